@@ -1,0 +1,110 @@
+# swatch: top-level build. `make` builds libswatch and the three programs into build/.
+# `make check` installs the Debian packages it needs (as root), builds and runs every test.
+# Sources are found by wildcard: a new src/**/*.c joins libswatch, a new tests/unit/test_*.c
+# becomes a cmocka test binary, a new tests/integration/test_*.sh an integration test.
+
+PREFIX   ?= /usr/local
+DESTDIR  ?=
+SANITIZE ?=
+OPT      ?= -O2
+
+ifeq ($(SANITIZE),1)
+BUILD    ?= build-san
+SANFLAGS  = -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+else
+BUILD    ?= build
+SANFLAGS  =
+endif
+
+CC      ?= cc
+CXX     ?= c++
+PKGS     = libgphoto2 libgpiod libusb-1.0 libraw jansson inih libsystemd
+PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
+PKG_LIBS   := $(shell pkg-config --libs $(PKGS) 2>/dev/null)
+CV_CFLAGS  = -I/usr/include/opencv4
+CV_LIBS    = -lopencv_imgcodecs -lopencv_imgproc -lopencv_core
+
+WARN     = -Wall -Wextra -Werror -Wno-format-truncation
+CPPFLAGS += -Isrc -D_GNU_SOURCE -MMD -MP
+CFLAGS   += -std=gnu11 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(PKG_CFLAGS)
+CXXFLAGS += -std=gnu++17 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(CV_CFLAGS)
+LDFLAGS  += -pthread $(SANFLAGS)
+LDLIBS   += $(PKG_LIBS) $(CV_LIBS) -lstdc++ -lm
+
+LIB_C    := $(sort $(shell find src -name '*.c'))
+LIB_CXX  := $(sort $(shell find src -name '*.cpp'))
+LIB_OBJ  := $(LIB_C:%.c=$(BUILD)/obj/%.o) $(LIB_CXX:%.cpp=$(BUILD)/obj/%.o)
+LIB      := $(BUILD)/libswatch.a
+
+DAEMON_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(sort $(wildcard daemon/*.c)))
+CTL_OBJ    := $(BUILD)/obj/client/swatchctl.o
+TOOL_OBJ   := $(patsubst %.c,$(BUILD)/obj/%.o,$(filter-out client/swatchctl.c,$(sort $(wildcard client/*.c))))
+
+PROGS    := $(BUILD)/swatchd $(BUILD)/swatchctl $(BUILD)/swatch
+UNIT_SRC := $(sort $(wildcard tests/unit/test_*.c))
+UNIT_BIN := $(UNIT_SRC:tests/unit/%.c=$(BUILD)/tests/%)
+TESTLIB_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(sort $(wildcard tests/lib/*.c)))
+
+.PHONY: all deps check test unit integration demo bench fuzz install clean firmware
+all: $(PROGS) firmware
+
+$(BUILD)/obj/%.o: %.c
+	@mkdir -p $(@D)
+	$(CC) $(CPPFLAGS) $(CFLAGS) -c $< -o $@
+
+$(BUILD)/obj/%.o: %.cpp
+	@mkdir -p $(@D)
+	$(CXX) $(CPPFLAGS) $(CXXFLAGS) -c $< -o $@
+
+$(LIB): $(LIB_OBJ)
+	@mkdir -p $(@D)
+	rm -f $@ && ar rcs $@ $^
+
+$(BUILD)/swatchd: $(DAEMON_OBJ) $(LIB)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
+
+$(BUILD)/swatchctl: $(CTL_OBJ) $(LIB)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
+
+$(BUILD)/swatch: $(TOOL_OBJ) $(LIB)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
+
+# A unit test may list extra linker flags (e.g. -Wl,--wrap=...) in tests/unit/NAME.ldflags.
+$(BUILD)/tests/%: $(BUILD)/obj/tests/unit/%.o $(TESTLIB_OBJ) $(LIB)
+	@mkdir -p $(@D)
+	$(CC) $(LDFLAGS) -o $@ $< $(TESTLIB_OBJ) $(shell cat tests/unit/$*.ldflags 2>/dev/null) $(LIB) $(LDLIBS) -lcmocka
+
+firmware:
+	$(MAKE) -C firmware-proto BUILD=$(abspath $(BUILD)) SANITIZE=$(SANITIZE) all
+
+deps:
+	@sh scripts/deps.sh
+
+# check: deps, build, every test (unit, then integration). The runner prints "N passed, N failed".
+check: deps
+	$(MAKE) all $(UNIT_BIN)
+	$(MAKE) -C firmware-proto BUILD=$(abspath $(BUILD)) SANITIZE=$(SANITIZE) check
+	sh tests/run.sh $(BUILD)
+
+test: all $(UNIT_BIN)
+	sh tests/run.sh $(BUILD)
+
+demo: deps
+	$(MAKE) all
+	sh scripts/demo.sh $(BUILD)
+
+bench: deps
+	$(MAKE) OPT="-O3" BUILD=build-bench all
+	sh bench/run.sh build-bench
+
+fuzz: deps
+	sh tests/fuzz/run.sh
+
+install: all
+	sh scripts/install.sh "$(DESTDIR)" "$(PREFIX)" "$(BUILD)"
+
+clean:
+	rm -rf build build-san build-bench build-fuzz
+	$(MAKE) -C firmware-proto clean
+
+-include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)

@@ -1,0 +1,32 @@
+#!/bin/sh
+# deps.sh: install every Debian package that swatch's build, tests and benchmarks need.
+# Idempotent and non-interactive; quick when everything is already there. Needs root (or sudo)
+# only when something is missing.
+set -e
+PKGS="build-essential pkg-config clang llvm
+libgphoto2-dev libgpiod-dev libusb-1.0-0-dev libraw-dev libjansson-dev libinih-dev
+libsystemd-dev libcmocka-dev
+libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
+python3 python3-numpy systemd man-db groff-base socat valgrind"
+
+missing=""
+# Node.js and npm (for glTF-Validator) come from Debian unless the machine already has them.
+command -v npm >/dev/null 2>&1 || PKGS="$PKGS nodejs npm"
+for p in $PKGS; do
+	dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing="$missing $p"
+done
+if [ -n "$missing" ]; then
+	echo "deps: installing:$missing"
+	SUDO=""
+	[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+	$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -qq
+	$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
+fi
+# Khronos glTF-Validator, for checking exported materials (npm, into tools/node_modules).
+if [ ! -x tools/node_modules/.bin/gltf_validator ] && command -v npm >/dev/null; then
+	echo "deps: installing gltf-validator (npm)"
+	mkdir -p tools
+	(cd tools && npm install --silent --no-audit --no-fund --prefix . gltf-validator@2 >/dev/null) ||
+		echo "deps: warning: gltf-validator could not be installed; glTF validation will be skipped" >&2
+fi
+echo "deps: all present"

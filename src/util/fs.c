@@ -1,0 +1,170 @@
+/* fs.c: atomic file writes and path helpers. */
+#include "util/fs.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <libgen.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "util/alloc.h"
+
+int sw_write_file_atomic(const char *path, const void *data, size_t len, struct sw_err *err)
+{
+	char tmp[4096];
+	if (snprintf(tmp, sizeof tmp, "%s.tmp.%d", path, (int)getpid()) >= (int)sizeof tmp)
+		return sw_err_set(err, "%s: path too long", path);
+	int fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+	if (fd < 0)
+		return sw_err_errno(err, "writing %s", path);
+	const char *p = data;
+	size_t left = len;
+	while (left) {
+		ssize_t n = write(fd, p, left);
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0) {
+			if (n == 0)
+				errno = ENOSPC;
+			sw_err_errno(err, "writing %s", path);
+			close(fd);
+			unlink(tmp);
+			return -1;
+		}
+		p += n;
+		left -= (size_t)n;
+	}
+	if (fsync(fd) < 0 && errno != EINVAL) {
+		sw_err_errno(err, "writing %s", path);
+		close(fd);
+		unlink(tmp);
+		return -1;
+	}
+	if (close(fd) < 0) {
+		sw_err_errno(err, "writing %s", path);
+		unlink(tmp);
+		return -1;
+	}
+	if (rename(tmp, path) < 0) {
+		sw_err_errno(err, "renaming %s into place", path);
+		unlink(tmp);
+		return -1;
+	}
+	return 0;
+}
+
+int sw_read_file(const char *path, size_t max, char **out, size_t *len, struct sw_err *err)
+{
+	int fd = open(path, O_RDONLY | O_CLOEXEC);
+	if (fd < 0)
+		return sw_err_errno(err, "%s", path);
+	struct stat st;
+	if (fstat(fd, &st) < 0) {
+		close(fd);
+		return sw_err_errno(err, "%s", path);
+	}
+	if (!S_ISREG(st.st_mode)) {
+		close(fd);
+		return sw_err_set(err, "%s: not a regular file", path);
+	}
+	if ((size_t)st.st_size > max) {
+		close(fd);
+		return sw_err_set(err, "%s: file too large (%lld bytes, at most %zu)", path,
+				  (long long)st.st_size, max);
+	}
+	size_t cap = (size_t)st.st_size + 1, n = 0;
+	char *buf = sw_xmalloc(cap);
+	for (;;) {
+		if (n + 1 >= cap) {
+			if (cap > max + 1) {
+				free(buf);
+				close(fd);
+				return sw_err_set(err, "%s: file too large (at most %zu bytes)", path, max);
+			}
+			cap *= 2;
+			buf = sw_xrealloc_array(buf, cap, 1);
+		}
+		ssize_t r = read(fd, buf + n, cap - 1 - n);
+		if (r < 0 && errno == EINTR)
+			continue;
+		if (r < 0) {
+			free(buf);
+			close(fd);
+			return sw_err_errno(err, "reading %s", path);
+		}
+		if (r == 0)
+			break;
+		n += (size_t)r;
+	}
+	close(fd);
+	buf[n] = '\0';
+	*out = buf;
+	if (len)
+		*len = n;
+	return 0;
+}
+
+int sw_mkdir_p(const char *path, unsigned mode, struct sw_err *err)
+{
+	char buf[4096];
+	if (snprintf(buf, sizeof buf, "%s", path) >= (int)sizeof buf)
+		return sw_err_set(err, "%s: path too long", path);
+	for (char *p = buf + 1; *p; p++) {
+		if (*p != '/')
+			continue;
+		*p = '\0';
+		if (mkdir(buf, mode) < 0 && errno != EEXIST)
+			return sw_err_errno(err, "creating directory %s", buf);
+		*p = '/';
+	}
+	if (mkdir(buf, mode) < 0 && errno != EEXIST)
+		return sw_err_errno(err, "creating directory %s", buf);
+	struct stat st;
+	if (stat(buf, &st) < 0 || !S_ISDIR(st.st_mode))
+		return sw_err_set(err, "%s: exists and is not a directory", buf);
+	return 0;
+}
+
+int sw_path_join(char *out, size_t size, const char *dir, const char *name)
+{
+	int n;
+	if (!dir || !*dir || name[0] == '/')
+		n = snprintf(out, size, "%s", name);
+	else
+		n = snprintf(out, size, "%s/%s", dir, name);
+	return (n < 0 || (size_t)n >= size) ? -1 : 0;
+}
+
+int sw_exists(const char *path)
+{
+	struct stat st;
+	return stat(path, &st) == 0;
+}
+
+int sw_path_is_contained(const char *rel)
+{
+	if (!rel || !*rel || rel[0] == '/')
+		return 0;
+	const char *p = rel;
+	while (*p) {
+		const char *slash = strchr(p, '/');
+		size_t n = slash ? (size_t)(slash - p) : strlen(p);
+		if (n == 0 || (n == 2 && p[0] == '.' && p[1] == '.'))
+			return 0;
+		if (!slash)
+			break;
+		p = slash + 1;
+	}
+	return 1;
+}
+
+double sw_now(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}

@@ -1,0 +1,26 @@
+/* fs.h: file helpers: atomic writes (temporary file + fsync + rename), mkdir -p, paths. */
+#ifndef SW_FS_H
+#define SW_FS_H
+
+#include <stddef.h>
+
+#include "util/err.h"
+
+/* Writes data to path through PATH.tmp.PID and rename(2), so readers see the old file or the
+ * whole new one. Returns 0, or -1 with err naming path (ENOSPC included). */
+int sw_write_file_atomic(const char *path, const void *data, size_t len, struct sw_err *err);
+/* Reads a whole file into a malloc'd buffer (NUL-terminated past len). Refuses files over
+ * max bytes. Returns 0, or -1 with err naming path. The caller frees *out. */
+int sw_read_file(const char *path, size_t max, char **out, size_t *len, struct sw_err *err);
+/* mkdir -p with mode. Returns 0, or -1 with err naming the directory that failed. */
+int sw_mkdir_p(const char *path, unsigned mode, struct sw_err *err);
+/* dir + "/" + name into out (size). Returns 0, or -1 when it does not fit. */
+int sw_path_join(char *out, size_t size, const char *dir, const char *name);
+/* 1 when path exists (any type). */
+int sw_exists(const char *path);
+/* 1 when a relative path stays inside its base: no "..", no leading '/', no empty parts. */
+int sw_path_is_contained(const char *rel);
+/* Seconds since an arbitrary start (CLOCK_MONOTONIC). */
+double sw_now(void);
+
+#endif
