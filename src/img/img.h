@@ -1,0 +1,79 @@
+/* img.h: the image type (8/16-bit integer or 32-bit float, 1..4 interleaved channels, RGB
+ * order, rows packed), loading (PNG, TIFF, JPEG, EXR through OpenCV; RAW through LibRaw as
+ * linear 16-bit) and writing (PNG 8/16-bit, EXR float), and sRGB <-> linear. A corrupt,
+ * truncated or unsupported file is an error naming the file. */
+#ifndef SW_IMG_H
+#define SW_IMG_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "util/err.h"
+
+enum img_type { IMG_U8, IMG_U16, IMG_F32 };
+
+struct img {
+	int w, h, c;          /* width, height, channels (1..4) */
+	enum img_type type;
+	void *data;           /* w*h*c samples, row-major, channels interleaved; owned */
+};
+
+/* What a file told about itself. */
+struct img_meta {
+	int raw;              /* 1 when decoded by LibRaw (linear, camera white balance) */
+	int bits;             /* bits per sample in the file (8, 16, 32) */
+	double focal_mm;      /* EXIF focal length, 0 when unknown */
+	double exposure_s;    /* EXIF exposure time, 0 when unknown */
+	double iso;           /* 0 when unknown */
+	char camera[64];      /* make and model when known */
+};
+
+/* Largest accepted image: 2^28 pixels (a 256 MP frame). */
+#define IMG_MAX_PIXELS (1u << 28)
+
+size_t img_type_size(enum img_type t);
+size_t img_bytes(const struct img *im);
+/* Allocates a zeroed image. Returns 0, or -1 with err (dimensions, out of memory). */
+int img_alloc(struct img *im, int w, int h, int c, enum img_type type, struct sw_err *err);
+void img_free(struct img *im);
+/* Deep copy. */
+int img_copy(const struct img *src, struct img *dst, struct sw_err *err);
+
+/* Loads any supported file; meta may be NULL. RAW files (by extension: CR2, CR3, NEF, ARW,
+ * DNG, RAF, ORF, RW2, PEF, SRW) go through LibRaw. Returns 0, or -1 with err naming path. */
+int img_load(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err);
+/* Decodes an in-memory PNG/TIFF/JPEG/EXR; `name` is used in errors. */
+int img_decode(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err);
+/* Loads a RAW file with LibRaw: linear 16-bit RGB, no gamma, no auto-brightness, camera white
+ * balance. */
+int img_load_raw(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err);
+
+/* Writes PNG: U8 or U16 as they are; F32 is clamped to [0,1] and written 16-bit. level is the
+ * zlib level 0..9 (-1 default). Atomic (temporary file + rename). */
+int img_write_png(const char *path, const struct img *im, int level, struct sw_err *err);
+/* Writes EXR (32-bit float; integer images are scaled to [0,1]). Atomic. */
+int img_write_exr(const char *path, const struct img *im, struct sw_err *err);
+/* Writes by extension: .png, .exr, .tif/.tiff, .jpg. Atomic. */
+int img_write(const char *path, const struct img *im, struct sw_err *err);
+
+/* Converts to F32 with integers scaled to [0,1] (U8 /255, U16 /65535). */
+int img_to_float(const struct img *src, struct img *dst, struct sw_err *err);
+/* Converts F32 [0,1] (clamped) to U8 or U16, rounding; or copies. */
+int img_from_float(const struct img *src, enum img_type type, struct img *dst, struct sw_err *err);
+
+/* sRGB transfer functions on [0,1]. */
+float srgb_to_linear(float v);
+float linear_to_srgb(float v);
+/* In place over every sample of an F32 image (alpha included: call on colour only). */
+void img_srgb_to_linear(struct img *im);
+void img_linear_to_srgb(struct img *im);
+
+/* Luminance (Rec. 709 weights) of an F32 image into a new 1-channel F32 image. */
+int img_luminance(const struct img *src, struct img *dst, struct sw_err *err);
+
+static inline float *img_f32(const struct img *im, int x, int y)
+{
+	return (float *)im->data + ((size_t)y * (size_t)im->w + (size_t)x) * (size_t)im->c;
+}
+
+#endif
