@@ -25,7 +25,7 @@ CV_CFLAGS  = -I/usr/include/opencv4
 CV_LIBS    = -lopencv_imgcodecs -lopencv_imgproc -lopencv_core
 
 WARN     = -Wall -Wextra -Werror -Wno-format-truncation
-CPPFLAGS += -Isrc -D_GNU_SOURCE -MMD -MP
+CPPFLAGS += -Isrc -Itests/lib -D_GNU_SOURCE -MMD -MP
 CFLAGS   += -std=gnu11 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(PKG_CFLAGS)
 CXXFLAGS += -std=gnu++17 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(CV_CFLAGS)
 LDFLAGS  += -pthread $(SANFLAGS)
@@ -45,6 +45,7 @@ UNIT_SRC := $(sort $(wildcard tests/unit/test_*.c))
 UNIT_BIN := $(UNIT_SRC:tests/unit/%.c=$(BUILD)/tests/%)
 TESTLIB_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(sort $(wildcard tests/lib/*.c)))
 
+.SECONDARY:
 .PHONY: all deps check test unit integration demo bench fuzz install clean firmware
 all: $(PROGS) firmware
 

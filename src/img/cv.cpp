@@ -11,7 +11,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+extern "C" {
 #include "util/alloc.h"
+}
 
 namespace {
 

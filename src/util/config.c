@@ -156,7 +156,7 @@ struct load_ctx {
 	const char *origin;
 	int line;           /* lines read so far: the reader below counts them */
 	struct sw_err *err;
-	int failed;
+	int err_line;       /* line of the first error the handler found, 0 none */
 	FILE *f;            /* file source, or */
 	const char *text;   /* string source */
 };
@@ -186,7 +186,9 @@ static char *cfg_line_reader(char *buf, int size, void *stream)
 static int cfg_handler(void *user, const char *section, const char *name, const char *value)
 {
 	struct load_ctx *c = user;
-	c->failed = 1;
+	if (c->err_line)
+		return 1; /* keep the first error's message */
+	c->err_line = c->line;
 	if (!*section)
 		return sw_err_set(c->err, "%s:%d: key '%s' is outside a [section]", c->origin, c->line, name), 0;
 	if (!known_section(section))
@@ -200,7 +202,7 @@ static int cfg_handler(void *user, const char *section, const char *name, const 
 	snprintf(where, sizeof where, "%s:%d", c->origin, c->line);
 	if (set_value(c->cfg, k, value, where, c->err))
 		return 0;
-	c->failed = 0;
+	c->err_line = 0;
 	return 1;
 }
 
@@ -209,7 +211,8 @@ static int run_parse(struct load_ctx *c)
 	int rc = ini_parse_stream(cfg_line_reader, c, cfg_handler, c);
 	if (rc == -2)
 		return sw_err_set(c->err, "%s: out of memory while parsing", c->origin);
-	if (rc > 0 && !c->failed)
+	/* inih reports the first bad line, whether its syntax or the handler refused it. */
+	if (rc > 0 && (c->err_line == 0 || rc < c->err_line))
 		return sw_err_set(c->err, "%s:%d: syntax error: expected '[section]' or 'key = value'",
 				  c->origin, rc);
 	return rc ? -1 : 0;

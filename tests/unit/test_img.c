@@ -1,0 +1,174 @@
+/* test_img.c: image round trips at 8 bit, 16 bit and float through PNG, TIFF and EXR; bad
+ * files (truncated, text named .png, empty, corrupt RAW) give errors naming the file. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "img/img.h"
+#include "testutil.h"
+#include "util/fs.h"
+
+static void fill(struct img *im)
+{
+	size_t n = (size_t)im->w * im->h * im->c;
+	for (size_t i = 0; i < n; i++) {
+		unsigned v = (unsigned)(i * 2654435761u >> 7);
+		if (im->type == IMG_U8)
+			((uint8_t *)im->data)[i] = (uint8_t)v;
+		else if (im->type == IMG_U16)
+			((uint16_t *)im->data)[i] = (uint16_t)v;
+		else
+			((float *)im->data)[i] = (float)(v % 100000) / 1000.0f - 20.0f;
+	}
+}
+
+static void round_trip(const char *dir, const char *name, int c, enum img_type t)
+{
+	struct img a, b;
+	struct sw_err err = { 0 };
+	char path[4096];
+	snprintf(path, sizeof path, "%s/%s", dir, name);
+	assert_int_equal(img_alloc(&a, 37, 23, c, t, &err), 0);
+	fill(&a);
+	if (img_write(path, &a, &err))
+		fail_msg("%s", err.msg);
+	if (img_load(path, &b, NULL, &err))
+		fail_msg("%s", err.msg);
+	assert_int_equal(b.w, 37);
+	assert_int_equal(b.h, 23);
+	assert_int_equal(b.c, c);
+	assert_int_equal(b.type, t);
+	assert_memory_equal(a.data, b.data, img_bytes(&a));
+	printf("  %s: %dx%dx%d %s bit-exact\n", name, b.w, b.h, b.c,
+	       t == IMG_U8 ? "u8" : t == IMG_U16 ? "u16" : "f32");
+	img_free(&a);
+	img_free(&b);
+}
+
+static void test_round_trips(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("img");
+	round_trip(dir, "g8.png", 1, IMG_U8);
+	round_trip(dir, "rgb8.png", 3, IMG_U8);
+	round_trip(dir, "rgba8.png", 4, IMG_U8);
+	round_trip(dir, "g16.png", 1, IMG_U16);
+	round_trip(dir, "rgb16.png", 3, IMG_U16);
+	round_trip(dir, "rgb16.tif", 3, IMG_U16);
+	round_trip(dir, "f1.exr", 1, IMG_F32);
+	round_trip(dir, "f3.exr", 3, IMG_F32);
+	round_trip(dir, "f4.exr", 4, IMG_F32);
+}
+
+static void expect_error(const char *path, const char *what)
+{
+	struct img im;
+	struct sw_err err = { 0 };
+	assert_int_equal(img_load(path, &im, NULL, &err), -1);
+	assert_null(im.data);
+	printf("  %s: %s\n", what, err.msg);
+	assert_non_null(strstr(err.msg, path));
+}
+
+static void test_bad_files(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("imgbad");
+	struct img a;
+	struct sw_err err = { 0 };
+	char path[4096], full[4096];
+	assert_int_equal(img_alloc(&a, 64, 64, 3, IMG_U16, &err), 0);
+	fill(&a);
+	snprintf(full, sizeof full, "%s/full.png", dir);
+	assert_int_equal(img_write(full, &a, &err), 0);
+	img_free(&a);
+	char *buf;
+	size_t len;
+	assert_int_equal(sw_read_file(full, 1 << 24, &buf, &len, &err), 0);
+	/* Truncated at several points: header only, mid-IDAT, missing IEND. */
+	size_t cuts[] = { 8, 33, len / 2, len - 12 };
+	for (size_t i = 0; i < sizeof cuts / sizeof *cuts; i++) {
+		char name[64];
+		snprintf(name, sizeof name, "trunc%zu.png", i);
+		tu_write(dir, name, buf, cuts[i]);
+		snprintf(path, sizeof path, "%s/%s", dir, name);
+		expect_error(path, "truncated png");
+	}
+	/* A flipped byte inside the compressed data. */
+	buf[len / 2] ^= 0x5a;
+	tu_write(dir, "flipped.png", buf, len);
+	snprintf(path, sizeof path, "%s/flipped.png", dir);
+	struct img im;
+	if (img_load(path, &im, NULL, &err) == 0) /* a CRC-valid decode is allowed, not a crash */
+		img_free(&im);
+	free(buf);
+	tu_write_str(dir, "text.png", "this is not an image\n");
+	snprintf(path, sizeof path, "%s/text.png", dir);
+	expect_error(path, "text named .png");
+	tu_write(dir, "empty.jpg", "", 0);
+	snprintf(path, sizeof path, "%s/empty.jpg", dir);
+	expect_error(path, "empty jpg");
+	tu_write_str(dir, "fake.cr2", "II*\0 not really a canon raw file");
+	snprintf(path, sizeof path, "%s/fake.cr2", dir);
+	expect_error(path, "corrupt raw");
+	snprintf(path, sizeof path, "%s/missing.png", dir);
+	expect_error(path, "missing file");
+}
+
+static void test_srgb(void **state)
+{
+	(void)state;
+	for (int i = 0; i <= 1000; i++) {
+		float v = (float)i / 1000.0f;
+		float r = linear_to_srgb(srgb_to_linear(v));
+		assert_true(fabsf(r - v) < 1e-5f);
+	}
+	assert_true(fabsf(srgb_to_linear(0.5f) - 0.2140f) < 1e-3f);
+	struct img im;
+	struct sw_err err;
+	assert_int_equal(img_alloc(&im, 256, 1, 1, IMG_F32, &err), 0);
+	for (int i = 0; i < 256; i++)
+		((float *)im.data)[i] = (float)i / 255.0f;
+	img_srgb_to_linear(&im);
+	for (int i = 0; i < 256; i++)
+		assert_true(fabsf(((float *)im.data)[i] - srgb_to_linear((float)i / 255.0f)) < 2e-5f);
+	img_free(&im);
+}
+
+static void test_conversions(void **state)
+{
+	(void)state;
+	struct img a, f, b;
+	struct sw_err err;
+	assert_int_equal(img_alloc(&a, 16, 16, 3, IMG_U16, &err), 0);
+	fill(&a);
+	assert_int_equal(img_to_float(&a, &f, &err), 0);
+	assert_int_equal(img_from_float(&f, IMG_U16, &b, &err), 0);
+	assert_memory_equal(a.data, b.data, img_bytes(&a));
+	struct img l;
+	assert_int_equal(img_luminance(&f, &l, &err), 0);
+	assert_int_equal(l.c, 1);
+	img_free(&a);
+	img_free(&f);
+	img_free(&b);
+	img_free(&l);
+	assert_int_equal(img_alloc(&a, 0, 10, 1, IMG_U8, &err), -1);
+	assert_int_equal(img_alloc(&a, 1 << 20, 1 << 20, 1, IMG_U8, &err), -1);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_round_trips),
+		cmocka_unit_test(test_bad_files),
+		cmocka_unit_test(test_srgb),
+		cmocka_unit_test(test_conversions),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
