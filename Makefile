@@ -8,7 +8,13 @@ DESTDIR  ?=
 SANITIZE ?=
 OPT      ?= -O2
 
-ifeq ($(SANITIZE),1)
+ifeq ($(FUZZ),1)
+BUILD    ?= build-fuzz
+CC        = clang
+CXX       = clang++
+SANFLAGS  = -fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+WARN_EXTRA = -Wno-unknown-warning-option
+else ifeq ($(SANITIZE),1)
 BUILD    ?= build-san
 SANFLAGS  = -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
 else
@@ -24,7 +30,7 @@ PKG_LIBS   := $(shell pkg-config --libs $(PKGS) 2>/dev/null)
 CV_CFLAGS  = -I/usr/include/opencv4
 CV_LIBS    = -lopencv_imgcodecs -lopencv_imgproc -lopencv_core
 
-WARN     = -Wall -Wextra -Werror -Wno-format-truncation
+WARN     = -Wall -Wextra -Werror -Wno-format-truncation $(WARN_EXTRA)
 CPPFLAGS += -Isrc -Itests/lib -D_GNU_SOURCE -MMD -MP
 CFLAGS   += -std=gnu11 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(PKG_CFLAGS)
 CXXFLAGS += -std=gnu++17 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(CV_CFLAGS)
@@ -46,7 +52,7 @@ UNIT_BIN := $(UNIT_SRC:tests/unit/%.c=$(BUILD)/tests/%)
 TESTLIB_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(sort $(wildcard tests/lib/*.c)))
 
 .SECONDARY:
-.PHONY: all deps check test unit integration demo bench fuzz install clean firmware
+.PHONY: all deps check test unit integration demo bench fuzz fuzz-build fuzz-replay install clean firmware
 all: $(PROGS) firmware
 
 $(BUILD)/obj/%.o: %.c
@@ -83,11 +89,11 @@ deps:
 
 # check: deps, build, every test (unit, then integration). The runner prints "N passed, N failed".
 check: deps
-	$(MAKE) all $(UNIT_BIN)
+	$(MAKE) all $(UNIT_BIN) fuzz-replay
 	$(MAKE) -C firmware-proto BUILD=$(abspath $(BUILD)) SANITIZE=$(SANITIZE) check
 	sh tests/run.sh $(BUILD)
 
-test: all $(UNIT_BIN)
+test: all $(UNIT_BIN) fuzz-replay
 	sh tests/run.sh $(BUILD)
 
 demo: deps
@@ -109,3 +115,22 @@ clean:
 	$(MAKE) -C firmware-proto clean
 
 -include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)
+
+# ---- fuzzing ------------------------------------------------------------------------------
+# tests/fuzz/fuzz_NAME.c is a libFuzzer target. `make fuzz` builds each with clang into
+# build-fuzz/ and runs it for FUZZ_SECONDS from tests/fuzz/corpus/NAME; `make check` replays
+# every kept input through the same entry point linked with tests/fuzz/replay.c instead.
+FUZZ_SRC  := $(sort $(wildcard tests/fuzz/fuzz_*.c))
+FUZZ_RPL  := $(FUZZ_SRC:tests/fuzz/%.c=$(BUILD)/fuzz-replay/%)
+FUZZ_BIN  := $(FUZZ_SRC:tests/fuzz/%.c=$(BUILD)/fuzz/%)
+
+$(BUILD)/fuzz-replay/%: $(BUILD)/obj/tests/fuzz/%.o $(BUILD)/obj/tests/fuzz/replay.o $(LIB)
+	@mkdir -p $(@D)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
+
+$(BUILD)/fuzz/%: $(BUILD)/obj/tests/fuzz/%.o $(LIB)
+	@mkdir -p $(@D)
+	$(CXX) $(LDFLAGS) -fsanitize=fuzzer -o $@ $^ $(LDLIBS)
+
+fuzz-replay: $(FUZZ_RPL)
+fuzz-build: $(FUZZ_BIN)

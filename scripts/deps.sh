@@ -3,7 +3,7 @@
 # Idempotent and non-interactive; quick when everything is already there. Needs root (or sudo)
 # only when something is missing.
 set -e
-PKGS="build-essential pkg-config clang llvm
+PKGS="build-essential pkg-config clang llvm libclang-rt-14-dev
 libgphoto2-dev libgpiod-dev libusb-1.0-0-dev libraw-dev libjansson-dev libinih-dev
 libsystemd-dev libcmocka-dev
 libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev

@@ -272,7 +272,9 @@ int scan_validate(const struct scan *s, unsigned flags, struct sw_err *err)
 	return rc;
 }
 
-int scan_load(const char *dir, struct scan *s, unsigned flags, struct sw_err *err)
+/* Parses a manifest's text as if read from dir/scan.json. */
+int scan_load_text(const char *dir, const char *text, size_t len, struct scan *s, unsigned flags,
+		   struct sw_err *err)
 {
 	memset(s, 0, sizeof *s);
 	if (strlen(dir) >= sizeof s->dir)
@@ -280,14 +282,30 @@ int scan_load(const char *dir, struct scan *s, unsigned flags, struct sw_err *er
 	snprintf(s->dir, sizeof s->dir, "%s", dir);
 	char where[PATH_MAX + 16];
 	snprintf(where, sizeof where, "%s/scan.json", dir);
-	if (sw_json_load(where, &s->root, err))
-		return -1;
+	json_error_t je;
+	s->root = json_loadb(text, len, JSON_REJECT_DUPLICATES, &je);
+	if (!s->root)
+		return sw_err_set(err, "%s:%d:%d: %s", where, je.line, je.column, je.text);
 	if (parse_manifest(s, where, flags, err) ||
 	    ((flags & SCAN_CHECK_FRAMES) && check_frames(s, err))) {
 		scan_free(s);
 		return -1;
 	}
 	return 0;
+}
+
+int scan_load(const char *dir, struct scan *s, unsigned flags, struct sw_err *err)
+{
+	char where[PATH_MAX + 16];
+	snprintf(where, sizeof where, "%s/scan.json", dir);
+	char *text;
+	size_t len;
+	memset(s, 0, sizeof *s);
+	if (sw_read_file(where, 16u << 20, &text, &len, err))
+		return -1;
+	int rc = scan_load_text(dir, text, len, s, flags, err);
+	free(text);
+	return rc;
 }
 
 void scan_free(struct scan *s)

@@ -51,6 +51,9 @@ struct scan {
 
 /* Loads DIR/scan.json. Returns 0, or -1 with err naming the file, the frame or the key. */
 int scan_load(const char *dir, struct scan *s, unsigned flags, struct sw_err *err);
+/* The same from the manifest's text (len bytes), as if read from dir/scan.json. */
+int scan_load_text(const char *dir, const char *text, size_t len, struct scan *s, unsigned flags,
+		   struct sw_err *err);
 void scan_free(struct scan *s);
 /* The checks of scan_load on an already-filled struct (after edits). */
 int scan_validate(const struct scan *s, unsigned flags, struct sw_err *err);
