@@ -77,7 +77,8 @@ const struct cfg_key cfg_keys[] = {
 	S("button.chip", "gpiochip0", "gpiod: chip of the button line"),
 	I("button.line", "-1", -1, 4096, "gpiod: line offset of the button"),
 	B("button.active_low", "true", "gpiod: the button pulls the line low when pressed"),
-	I("button.debounce_ms", "50", 0, 5000, "ignore further edges this long after a press"),
+	E("button.bias", "as-is", "as-is|pull-up|pull-down|disable", "gpiod: bias of the button line (pull-up for a button to ground with no resistor)"),
+	I("button.debounce_ms", "50", 0, 5000, "a press counts only after the line was quiet this long (bounce filter)"),
 	S("button.fifo", "", "mock: a FIFO; each byte written to it is one press"),
 
 	/* [solve] */
