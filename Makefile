@@ -108,3 +108,8 @@ clean:
 	$(MAKE) -C firmware-proto clean
 
 -include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)
+
+# swatch-lights-off: all lights off, for swatchd.service's ExecStopPost (client/lights_off/).
+$(BUILD)/swatch-lights-off: $(BUILD)/obj/client/lights_off/main.o $(LIB)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
+all: $(BUILD)/swatch-lights-off
