@@ -540,6 +540,24 @@ static int read_str(const char *path, char *buf, size_t size)
 	return 0;
 }
 
+static char sim_dir[128]; /* the gpio-sim device this test made, removed by sim_teardown */
+
+static int sim_teardown(void **state)
+{
+	(void)state;
+	char path[192];
+	F.real = 0;
+	if (!sim_dir[0])
+		return 0;
+	snprintf(path, sizeof path, "%s/live", sim_dir);
+	write_str(path, "0");
+	snprintf(path, sizeof path, "%s/bank0", sim_dir);
+	rmdir(path);
+	rmdir(sim_dir);
+	sim_dir[0] = '\0';
+	return 0;
+}
+
 static void test_gpio_sim(void **state)
 {
 	(void)state;
@@ -550,10 +568,12 @@ static void test_gpio_sim(void **state)
 		       SIM_ROOT);
 		skip();
 	}
-	char dir[128], path[256], chip[64] = "", dev[64] = "", val[16];
-	snprintf(dir, sizeof dir, SIM_ROOT "/swatch-test-%d", (int)getpid());
+	char path[256], chip[64] = "", dev[64] = "", val[16];
+	const char *dir = sim_dir;
+	snprintf(sim_dir, sizeof sim_dir, SIM_ROOT "/swatch-test-%d", (int)getpid());
 	if (mkdir(dir, 0755) != 0) {
 		printf("[  SKIP    ] gpio-sim: cannot create %s: %s\n", dir, strerror(errno));
+		sim_dir[0] = '\0';
 		skip();
 	}
 	snprintf(path, sizeof path, "%s/bank0", dir);
@@ -589,12 +609,6 @@ static void test_gpio_sim(void **state)
 		assert_string_equal(val, "1");
 	}
 	cfg_free(cfg);
-	F.real = 0;
-	snprintf(path, sizeof path, "%s/live", dir);
-	write_str(path, "0");
-	snprintf(path, sizeof path, "%s/bank0", dir);
-	rmdir(path);
-	rmdir(dir);
 }
 
 int main(void)
@@ -611,7 +625,7 @@ int main(void)
 		cmocka_unit_test_setup(test_line_busy, setup),
 		cmocka_unit_test_setup(test_config_errors, setup),
 		cmocka_unit_test_setup(test_set_fails, setup),
-		cmocka_unit_test_setup(test_gpio_sim, setup),
+		cmocka_unit_test_setup_teardown(test_gpio_sim, setup, sim_teardown),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
