@@ -134,3 +134,8 @@ $(BUILD)/fuzz/%: $(BUILD)/obj/tests/fuzz/%.o $(LIB)
 
 fuzz-replay: $(FUZZ_RPL)
 fuzz-build: $(FUZZ_BIN)
+
+# swatch-lights-off: all lights off, for swatchd.service's ExecStopPost (client/lights_off/).
+$(BUILD)/swatch-lights-off: $(BUILD)/obj/client/lights_off/main.o $(LIB)
+	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
+all: $(BUILD)/swatch-lights-off
