@@ -10,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "rig/gpiod_chip.h"
 #include "rig/rig.h"
 #include "util/log.h"
 
@@ -27,49 +28,6 @@ struct button_gpiod {
 	int have_edge;
 	int64_t last_edge_ns;    /* timestamp of the last edge of either kind */
 };
-
-static void bg_open_error(const char *path, struct sw_err *err)
-{
-	if (errno == EACCES || errno == EPERM)
-		sw_err_errno(err, "GPIO chip %s (is this user in group swatch? see the udev rule in "
-			     "docs/HARDWARE.md)", path);
-	else
-		sw_err_errno(err, "GPIO chip %s", path);
-}
-
-/* Opens a chip given by path, name or label (as lights_gpiod.c does). NULL with err. */
-static struct gpiod_chip *bg_chip_open(const char *desc, struct sw_err *err)
-{
-	struct gpiod_chip *chip;
-	if (!*desc) {
-		sw_err_set(err, "button.chip is empty: give a chip name, path or label");
-		return NULL;
-	}
-	if (strchr(desc, '/')) {
-		chip = gpiod_chip_open(desc);
-		if (!chip)
-			bg_open_error(desc, err);
-		return chip;
-	}
-	chip = gpiod_chip_open_by_name(desc);
-	if (chip)
-		return chip;
-	if (errno != ENOENT) {
-		char path[160];
-		snprintf(path, sizeof path, "/dev/%s", desc);
-		bg_open_error(path, err);
-		return NULL;
-	}
-	chip = gpiod_chip_open_by_label(desc);
-	if (!chip) {
-		if (errno == ENOENT)
-			sw_err_set(err, "GPIO chip '%s' not found (no /dev/%s, and no chip has that label; "
-				   "gpiodetect lists the chips)", desc, desc);
-		else
-			sw_err_errno(err, "GPIO chip with label '%s'", desc);
-	}
-	return chip;
-}
 
 static int bg_bias_flag(const char *bias)
 {
@@ -103,7 +61,7 @@ static int button_gpiod_open(struct button *b, const struct sw_config *cfg, stru
 	p->offset = (unsigned int)offset;
 	p->debounce_ns = (int64_t)cfg_int(cfg, "button.debounce_ms") * 1000000;
 	snprintf(p->chip_desc, sizeof p->chip_desc, "%s", cfg_str(cfg, "button.chip"));
-	p->chip = bg_chip_open(p->chip_desc, err);
+	p->chip = rig_gpiod_chip_open(p->chip_desc, "button.chip", err);
 	if (!p->chip)
 		goto fail;
 	p->line = gpiod_chip_get_line(p->chip, p->offset);

@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "rig/gpiod_chip.h"
 #include "rig/rig.h"
 #include "util/log.h"
 
@@ -22,50 +23,6 @@ struct lights_gpiod {
 	int channel[LIGHTS_MAX + 1];         /* channel of bulk entry i */
 	int requested;
 };
-
-static void lg_open_error(const char *path, struct sw_err *err)
-{
-	if (errno == EACCES || errno == EPERM)
-		sw_err_errno(err, "GPIO chip %s (is this user in group swatch? see the udev rule in "
-			     "docs/HARDWARE.md)", path);
-	else
-		sw_err_errno(err, "GPIO chip %s", path);
-}
-
-/* Opens a chip given by path ("/dev/gpiochip0"), name ("gpiochip0") or label ("pinctrl-bcm2711").
- * Returns the chip, or NULL with err naming it. */
-static struct gpiod_chip *lg_chip_open(const char *desc, struct sw_err *err)
-{
-	struct gpiod_chip *chip;
-	if (!*desc) {
-		sw_err_set(err, "lights.chip is empty: give a chip name, path or label");
-		return NULL;
-	}
-	if (strchr(desc, '/')) {
-		chip = gpiod_chip_open(desc);
-		if (!chip)
-			lg_open_error(desc, err);
-		return chip;
-	}
-	chip = gpiod_chip_open_by_name(desc);
-	if (chip)
-		return chip;
-	if (errno != ENOENT) {
-		char path[160];
-		snprintf(path, sizeof path, "/dev/%s", desc);
-		lg_open_error(path, err);
-		return NULL;
-	}
-	chip = gpiod_chip_open_by_label(desc);
-	if (!chip) {
-		if (errno == ENOENT)
-			sw_err_set(err, "GPIO chip '%s' not found (no /dev/%s, and no chip has that label; "
-				   "gpiodetect lists the chips)", desc, desc);
-		else
-			sw_err_errno(err, "GPIO chip with label '%s'", desc);
-	}
-	return chip;
-}
 
 /* After a failed request: names the busy line and its consumer when the kernel says. */
 static int lg_request_error(struct lights_gpiod *p, int e, struct sw_err *err)
@@ -136,7 +93,7 @@ static int lights_gpiod_open(struct lights *l, const struct sw_config *cfg, stru
 	if (!p)
 		return sw_err_set(err, "out of memory");
 	snprintf(p->chip_desc, sizeof p->chip_desc, "%s", cfg_str(cfg, "lights.chip"));
-	p->chip = lg_chip_open(p->chip_desc, err);
+	p->chip = rig_gpiod_chip_open(p->chip_desc, "lights.chip", err);
 	if (!p->chip)
 		goto fail;
 	gpiod_line_bulk_init(&p->bulk);
