@@ -32,6 +32,7 @@ LDFLAGS  += -pthread $(SANFLAGS)
 LDLIBS   += $(PKG_LIBS) $(CV_LIBS) -lstdc++ -lm
 
 LIB_C    := $(sort $(shell find src -name '*.c'))
+LIB_C    += firmware-proto/src/proto.c # the rigfw codec, shared with the firmware (issue 8)
 LIB_CXX  := $(sort $(shell find src -name '*.cpp'))
 LIB_OBJ  := $(LIB_C:%.c=$(BUILD)/obj/%.o) $(LIB_CXX:%.cpp=$(BUILD)/obj/%.o)
 LIB      := $(BUILD)/libswatch.a

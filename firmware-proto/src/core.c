@@ -1,7 +1,7 @@
 /* core.c: the firmware core: session, output state machine with the interlock, watchdog and
  * timed sequences. Every output change goes through drive(), the one place that enforces
  * the interlock and break-before-make. Freestanding: no libc, no allocation. */
-#include "rigfw_core.h"
+#include "../include/rigfw_core.h"
 
 /* a is at or after b on the wrapping microsecond clock. */
 static int after_eq(uint32_t a, uint32_t b)

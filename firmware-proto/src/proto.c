@@ -1,7 +1,7 @@
 /* proto.c: the rigfw codec: CRC, frame build and parse, message encode and decode, and the
  * stream framer. Shared by the firmware, the simulator and the host; never allocates, no
  * libc calls (freestanding). */
-#include "rigfw_proto.h"
+#include "../include/rigfw_proto.h"
 
 /* ---- little-endian helpers ------------------------------------------------------------ */
 
