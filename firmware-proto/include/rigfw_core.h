@@ -20,7 +20,7 @@
 
 /* A partial frame whose next byte is this late is dropped: a host writes a frame in one
  * go, so a gap means the rest was lost, and waiting would swallow the frames after it. */
-#define RIGFW_RX_GAP_US 50000u
+#define RIGFW_RX_GAP_US ((uint32_t)50000)
 
 /* What a target (or the simulator, or a test) provides. */
 struct rigfw_hal {

@@ -57,7 +57,7 @@ void rigfw_core_init(struct rigfw_core *c, const struct rigfw_hal *hal,
 	c->now = now;
 	c->uptime_us = 0;
 	c->uptime_ms = 0;
-	c->watchdog_us = RIGFW_WATCHDOG_DEFAULT_MS * 1000u;
+	c->watchdog_us = (uint32_t)RIGFW_WATCHDOG_DEFAULT_MS * 1000u;
 	c->last_rx = now;
 	c->last_byte = now;
 	c->seq.nsteps = 0;
@@ -84,7 +84,7 @@ static void step_outputs(const struct rigfw_core *c, const struct rigfw_seq_step
 	if (st->channel == RIGFW_SEQ_BACKLIGHT)
 		*flags = RIGFW_OUT_BACKLIGHT;
 	else if (st->channel != RIGFW_SEQ_DARK)
-		*lights = 1u << st->channel;
+		*lights = (uint32_t)1 << st->channel;
 	(void)c;
 }
 
@@ -100,7 +100,7 @@ static void step_begin(struct rigfw_core *c)
 
 static uint32_t ms_us(uint32_t ms)
 {
-	return ms * 1000u;
+	return ms * (uint32_t)1000;
 }
 
 static void seq_tick(struct rigfw_core *c, uint32_t now)

@@ -21,7 +21,7 @@ static void put32(uint8_t *p, uint32_t v)
 
 static uint16_t get16(const uint8_t *p)
 {
-	return (uint16_t)(p[0] | (p[1] << 8));
+	return (uint16_t)((unsigned)p[0] | ((unsigned)p[1] << 8));
 }
 
 static uint32_t get32(const uint8_t *p)
@@ -43,9 +43,9 @@ static int popcount32(uint32_t v)
 uint16_t rigfw_crc16(uint16_t crc, const uint8_t *buf, size_t n)
 {
 	for (size_t i = 0; i < n; i++) {
-		crc ^= (uint16_t)(buf[i] << 8);
+		crc ^= (uint16_t)((unsigned)buf[i] << 8);
 		for (int b = 0; b < 8; b++)
-			crc = (crc & 0x8000) ? (uint16_t)((crc << 1) ^ 0x1021) : (uint16_t)(crc << 1);
+			crc = (crc & 0x8000u) ? (uint16_t)(((unsigned)crc << 1) ^ 0x1021u) : (uint16_t)((unsigned)crc << 1);
 	}
 	return crc;
 }
