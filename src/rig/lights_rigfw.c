@@ -499,7 +499,20 @@ static int link_up(struct rigfw *r, struct sw_err *err)
 		return -1;
 	}
 	r->info = rep.u.hello_reply;
-	return 0;
+	/* Checked at every connect: another board may have been plugged in meanwhile. */
+	if (r->info.proto != RIGFW_PROTO_VERSION)
+		sw_err_set(err, "rigfw board at %s speaks protocol version %d, this host %d",
+			   r->device, r->info.proto, RIGFW_PROTO_VERSION);
+	else if (r->info.nlights < r->l->count)
+		sw_err_set(err, "rigfw board at %s has %d light channels; lights.count is %d",
+			   r->device, r->info.nlights, r->l->count);
+	else if (r->l->backlight >= 0 && !r->info.backlight)
+		sw_err_set(err, "rigfw board at %s has no backlight channel; lights.backlight is %d",
+			   r->device, r->l->backlight);
+	else
+		return 0;
+	link_down(r);
+	return -1;
 }
 
 /* One command under the lock: reconnects first when allowed. Returns 0 with *rep, or -1. */
@@ -559,16 +572,6 @@ static int lights_rigfw_open(struct lights *l, const struct sw_config *cfg, stru
 	pthread_mutex_init(&r->lock, NULL);
 	if (link_up(r, err))
 		goto fail;
-	if (r->info.nlights < l->count) {
-		sw_err_set(err, "rigfw board at %s has %d light channels; lights.count is %d",
-			   r->device, r->info.nlights, l->count);
-		goto fail;
-	}
-	if (l->backlight >= 0 && !r->info.backlight) {
-		sw_err_set(err, "rigfw board at %s has no backlight channel; lights.backlight is %d",
-			   r->device, l->backlight);
-		goto fail;
-	}
 	LOG_I("rigfw board at %s: firmware %d.%d, protocol %d, %d lights%s, watchdog %d ms",
 	      r->device, r->info.fw_major, r->info.fw_minor, r->info.proto, r->info.nlights,
 	      r->info.backlight ? " and a backlight" : "", r->watchdog_ms);

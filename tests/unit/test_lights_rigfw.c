@@ -4,6 +4,7 @@
  * reconnecting from lights-off, and close switching all off. Needs $SWATCH_BUILD/rigfw-sim;
  * skips, saying why, when it is not there. */
 #include <errno.h>
+#include <pthread.h>
 #include <setjmp.h>
 #include <signal.h>
 #include <stdarg.h>
@@ -356,6 +357,54 @@ static void test_board_restarted(void **state)
 	lights_close(&l);
 }
 
+struct hb_thread {
+	struct lights *l;
+	volatile int stop;
+	int ok, failed;
+};
+
+static void *heartbeats(void *arg)
+{
+	struct hb_thread *h = arg;
+	while (!h->stop) {
+		struct sw_err err;
+		if (lights_heartbeat(h->l, &err))
+			h->failed++;
+		else
+			h->ok++;
+		msleep(2);
+	}
+	return NULL;
+}
+
+/* The event loop's heartbeats and the sequencer's sets come from two threads. */
+static void test_two_threads(void **state)
+{
+	(void)state;
+	NEED_SIM();
+	sim_start(NULL);
+	struct lights l;
+	struct sw_err err = { .msg = "" };
+	open_lights(&l, "6", "6");
+	struct hb_thread h = { .l = &l };
+	pthread_t th;
+	assert_int_equal(pthread_create(&th, NULL, heartbeats, &h), 0);
+	for (int i = 0; i < 300; i++) {
+		uint32_t mask = i % 7 == 6 ? 1u << 6 : 1u << (i % 7);
+		if (lights_set(&l, mask, &err))
+			fail_msg("set %d: %s", i, err.msg);
+		if (i % 3 == 0)
+			msleep(1);
+	}
+	h.stop = 1;
+	pthread_join(th, NULL);
+	assert_int_equal(h.failed, 0);
+	assert_true(h.ok > 0);
+	print_message("  300 sets beside %d heartbeats\n", h.ok);
+	lights_close(&l);
+	assert_outputs(0, 0);
+}
+
 int main(void)
 {
 	const char *b = getenv("SWATCH_BUILD");
@@ -382,6 +431,7 @@ int main(void)
 		cmocka_unit_test_teardown(test_sim_silent, teardown),
 		cmocka_unit_test_teardown(test_watchdog, teardown),
 		cmocka_unit_test_teardown(test_board_restarted, teardown),
+		cmocka_unit_test_teardown(test_two_threads, teardown),
 	};
 	int rc = cmocka_run_group_tests(tests, NULL, NULL);
 	unlink(sock_path);
