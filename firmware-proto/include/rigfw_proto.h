@@ -201,9 +201,10 @@ struct rigfw_framer {
 
 void rigfw_framer_init(struct rigfw_framer *fr);
 
-/* Consumes bytes from in[n] until one frame is complete or the input is used up. Returns
- * the number of bytes consumed; *got is 1 when *f holds a frame (call again with the
- * rest of the input, even when that is empty: held bytes may complete another frame). */
+/* Consumes bytes from in[n] until one frame is complete. Returns the number of bytes
+ * consumed. *got is 1 when *f holds a frame: call again with the rest of the input (even
+ * when that is empty: after a resync the held bytes may hold another frame). *got is 0 only
+ * when all of in[n] and every held byte have been used. */
 size_t rigfw_framer_feed(struct rigfw_framer *fr, const uint8_t *in, size_t n,
 			 struct rigfw_frame *f, int *got);
 
