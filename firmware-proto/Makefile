@@ -5,16 +5,19 @@
 #   make fuzz [FUZZ_SECONDS=60]           libFuzzer target (clang), run over a copy of the corpus
 #   make cross CROSS=arm-none-eabi- ...   codec + core for the board (see README.md; not in CI)
 #   make clean
-# The top-level Makefile passes an absolute BUILD; alone, BUILD is ./build.
+# The top-level Makefile passes an absolute BUILD; alone, BUILD is ./build (./build-san
+# with SANITIZE=1).
 
-BUILD    ?= build
 SANITIZE ?=
 CC       ?= cc
 OPT      ?= -O2
 
+# Alone, sanitized objects get their own directory (make does not track flags).
 ifeq ($(SANITIZE),1)
+BUILD    ?= build-san
 SANFLAGS = -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
 else
+BUILD    ?= build
 SANFLAGS =
 endif
 
@@ -100,6 +103,6 @@ cross:
 	$(CROSS)size $(O)/cross/librigfw.a
 
 clean:
-	rm -rf $(O) $(SIM) build
+	rm -rf $(O) $(SIM) build build-san
 
 -include $(shell find $(O) -name '*.d' 2>/dev/null)
