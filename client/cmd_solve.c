@@ -1,12 +1,117 @@
-/* cmd_solve.c: `swatch solve`. Not written yet (issue 3): it says so and fails. */
+/* cmd_solve.c: `swatch solve SCANDIR [-o DIR] [--calib calib.json] [options]`: the whole solve
+ * of a scan folder into its material folder (solve_scan). */
+#include <getopt.h>
 #include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
 
 #include "commands.h"
+#include "solve/pipeline.h"
+
+static void usage(FILE *f)
+{
+	fprintf(f,
+		"usage: swatch solve SCANDIR [-o DIR] [--calib calib.json] [options]\n"
+		"  -o, --out DIR          material folder (default SCANDIR/material)\n"
+		"  --calib FILE           a calib.json to use when scan.json has no 'lights'\n"
+		"  --shadow F             reject samples below F * the pixel's brightest (0.1)\n"
+		"  --saturation F         reject samples at or above F of full scale (0.98)\n"
+		"  --no-flatten           keep the normals' low frequencies\n"
+		"  --no-flatten-albedo    keep the albedo's low frequencies\n"
+		"  --sigma PX             flattening Gaussian sigma in pixels (default: from image and weave)\n"
+		"  --focal PX             focal length in pixels when scan.json has none\n"
+		"  --threads N            solver threads (0: every core)\n"
+		"  --no-preview           do not render preview.png\n"
+		"  --no-tile              do not make seamless tiles\n"
+		"  -q, --quiet            print nothing on success\n");
+}
+
+static int num(const char *s, double lo, double hi, double *out)
+{
+	char *end;
+	double v = strtod(s, &end);
+	if (end == s || *end || !(v >= lo && v <= hi))
+		return -1;
+	*out = v;
+	return 0;
+}
 
 int cmd_solve(int argc, char **argv)
 {
-	(void)argc;
-	(void)argv;
-	fprintf(stderr, "swatch solve: not implemented yet\n");
-	return 1;
+	static const struct option lo[] = {
+		{ "out", required_argument, 0, 'o' }, { "calib", required_argument, 0, 'c' },
+		{ "shadow", required_argument, 0, 's' }, { "saturation", required_argument, 0, 'S' },
+		{ "no-flatten", no_argument, 0, 'F' }, { "no-flatten-albedo", no_argument, 0, 'A' },
+		{ "sigma", required_argument, 0, 'g' }, { "focal", required_argument, 0, 'f' },
+		{ "threads", required_argument, 0, 't' }, { "no-preview", no_argument, 0, 'P' },
+		{ "no-tile", no_argument, 0, 'T' }, { "quiet", no_argument, 0, 'q' },
+		{ "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
+	};
+	struct solve_opts o;
+	solve_opts_default(&o);
+	int quiet = 0, c;
+	double v;
+	optind = 1;
+	while ((c = getopt_long(argc, argv, "o:qh", lo, NULL)) != -1) {
+		switch (c) {
+		case 'o': o.outdir = optarg; break;
+		case 'c': o.calib = optarg; break;
+		case 's':
+			if (num(optarg, 0, 1, &o.shadow))
+				goto bad;
+			break;
+		case 'S':
+			if (num(optarg, 0, 1, &o.saturation))
+				goto bad;
+			break;
+		case 'F': o.flatten = 0; break;
+		case 'A': o.flatten_albedo = 0; break;
+		case 'g':
+			if (num(optarg, 0, 1e5, &o.flatten_sigma))
+				goto bad;
+			break;
+		case 'f':
+			if (num(optarg, 0, 1e7, &o.focal_px))
+				goto bad;
+			break;
+		case 't':
+			if (num(optarg, 0, 256, &v))
+				goto bad;
+			o.threads = (int)v;
+			break;
+		case 'P': o.preview = 0; break;
+		case 'T': o.tile = 0; break;
+		case 'q': quiet = 1; break;
+		case 'h': usage(stdout); return 0;
+		default: usage(stderr); return 2;
+		}
+	}
+	if (optind != argc - 1) {
+		fprintf(stderr, "swatch solve: expected one SCANDIR\n");
+		usage(stderr);
+		return 2;
+	}
+	struct solve_result res;
+	struct sw_err err = { { 0 }, 0 };
+	if (solve_scan(argv[optind], &o, &res, &err)) {
+		fprintf(stderr, "swatch solve: %s\n", err.msg);
+		return 1;
+	}
+	if (!quiet) {
+		json_t *t = json_object_get(res.material, "timings");
+		json_t *r = json_object_get(res.material, "residual");
+		printf("%s: %s lights from %s; residual median %.4f; %.2f s\n", res.material_dir,
+		       json_string_value(json_object_get(res.material, "scan")),
+		       json_string_value(json_object_get(res.material, "lights_from")),
+		       json_number_value(json_object_get(r, "relative_rms_median")),
+		       json_number_value(json_object_get(t, "total")));
+		json_t *w = json_object_get(res.material, "warnings");
+		for (size_t i = 0; i < json_array_size(w); i++)
+			printf("warning: %s\n", json_string_value(json_array_get(w, i)));
+	}
+	solve_result_free(&res);
+	return 0;
+bad:
+	fprintf(stderr, "swatch solve: bad value '%s' (see --help)\n", optarg);
+	return 2;
 }

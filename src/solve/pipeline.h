@@ -30,6 +30,8 @@ struct solve_opts {
 	solve_progress_fn progress;  /* optional: called at each stage */
 	void *user;
 	const volatile int *cancel;  /* optional: nonzero stops at the next stage ("cancelled") */
+	double focal_px;           /* camera.focal_px when the scan has none; 0 unknown */
+	double sensor_width_mm;    /* camera.sensor_width_mm, for focal_px from EXIF; 0 unknown */
 };
 
 struct solve_result {
@@ -52,5 +54,8 @@ void solve_result_free(struct solve_result *res);
  * (swatch-calib/1) to out. Returns 0, or -1 with err (no sphere, a light with no highlight,
  * two highlights...). *calib, when not NULL, receives the document (new reference). */
 int calibrate_scan(const char *scandir, const char *out, json_t **calib, struct sw_err *err);
+/* The same with options (focal length when the scan has none; progress and cancel). */
+int calibrate_scan_opts(const char *scandir, const char *out, const struct solve_opts *o,
+			json_t **calib, struct sw_err *err);
 
 #endif

@@ -1,0 +1,683 @@
+/* calib.c: the chrome sphere: finding it, locating each light's highlight on it, turning the
+ * highlight into a light direction (perspective or orthographic), and calib.json. */
+#include "solve/calib.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "util/alloc.h"
+#include "util/json.h"
+
+/* ---- small geometry helpers ---- */
+
+static void normalize3(double v[3])
+{
+	double l = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+	if (l > 0)
+		for (int i = 0; i < 3; i++)
+			v[i] /= l;
+}
+
+static double dot3(const double a[3], const double b[3])
+{
+	return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* The viewing ray (toward the scene) through pixel (u, v); principal point at the centre. */
+static void pixel_ray(const struct calib *c, double u, double v, double d[3])
+{
+	double cx = (c->w - 1) * 0.5, cy = (c->h - 1) * 0.5;
+	d[0] = (u - cx) / c->focal_px;
+	d[1] = -(v - cy) / c->focal_px;
+	d[2] = -1.0;
+	normalize3(d);
+}
+
+void calib_reflect(const struct calib *c, double u, double v, double L[3])
+{
+	double N[3], V[3];
+	if (!c->perspective) {
+		double x = (u - c->center[0]) / c->radius, y = -(v - c->center[1]) / c->radius;
+		double r2 = x * x + y * y;
+		if (r2 > 1.0) {
+			double s = 1.0 / sqrt(r2);
+			x *= s;
+			y *= s;
+			r2 = 1.0;
+		}
+		N[0] = x;
+		N[1] = y;
+		N[2] = sqrt(1.0 - r2);
+		V[0] = 0;
+		V[1] = 0;
+		V[2] = 1;
+	} else {
+		/* The sphere's image is (nearly) an ellipse elongated along the radial direction from
+		 * the principal point; the rays through the two radial extremes of the image circle
+		 * are tangent to the sphere, so their bisector is the axis to the sphere's centre
+		 * and half their angle the sphere's angular radius. Sphere radius 1. */
+		double cx = (c->w - 1) * 0.5, cy = (c->h - 1) * 0.5;
+		double ru = c->center[0] - cx, rv = c->center[1] - cy, rl = sqrt(ru * ru + rv * rv);
+		if (rl < 1e-9) {
+			ru = 1;
+			rv = 0;
+		} else {
+			ru /= rl;
+			rv /= rl;
+		}
+		double a[3], b[3], axis[3];
+		pixel_ray(c, c->center[0] - ru * c->radius, c->center[1] - rv * c->radius, a);
+		pixel_ray(c, c->center[0] + ru * c->radius, c->center[1] + rv * c->radius, b);
+		for (int i = 0; i < 3; i++)
+			axis[i] = a[i] + b[i];
+		normalize3(axis);
+		double half = 0.5 * acos(fmax(-1.0, fmin(1.0, dot3(a, b))));
+		double dist = 1.0 / sin(half);
+		double C[3] = { axis[0] * dist, axis[1] * dist, axis[2] * dist };
+		double d[3];
+		pixel_ray(c, u, v, d);
+		double dc = dot3(d, C), disc = dc * dc - (dot3(C, C) - 1.0);
+		double t = disc > 0 ? dc - sqrt(disc) : dc; /* a ray past the limb: the tangent point */
+		for (int i = 0; i < 3; i++) {
+			N[i] = t * d[i] - C[i];
+			V[i] = -d[i];
+		}
+		normalize3(N);
+	}
+	double nv = dot3(N, V);
+	for (int i = 0; i < 3; i++)
+		L[i] = 2.0 * nv * N[i] - V[i];
+	normalize3(L);
+}
+
+/* ---- sphere finding ---- */
+
+/* Median over the lights of the luminance, over the window [x0,x1) x [y0,y1). */
+static float *median_lum(const struct ps_frames *f, int x0, int y0, int x1, int y1)
+{
+	int ww = x1 - x0, wh = y1 - y0;
+	float *m = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(float));
+	float v[SCAN_MAX_LIGHTS];
+	for (int y = y0; y < y1; y++)
+		for (int x = x0; x < x1; x++) {
+			size_t i = (size_t)y * (size_t)f->w + (size_t)x;
+			for (int k = 0; k < f->n; k++)
+				v[k] = ps_lum(f, k, i);
+			/* insertion sort: n is small */
+			for (int a = 1; a < f->n; a++) {
+				float t = v[a];
+				int b = a - 1;
+				while (b >= 0 && v[b] > t) {
+					v[b + 1] = v[b];
+					b--;
+				}
+				v[b + 1] = t;
+			}
+			m[(size_t)(y - y0) * (size_t)ww + (size_t)(x - x0)] =
+				(f->n & 1) ? v[f->n / 2] : 0.5f * (v[f->n / 2 - 1] + v[f->n / 2]);
+		}
+	return m;
+}
+
+/* Kasa's algebraic circle fit to points (x, y); returns 0 or -1 when degenerate. */
+static int fit_circle(const double *px, const double *py, int n, double *cx, double *cy, double *r)
+{
+	double sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0, sxz = 0, syz = 0, sz = 0;
+	for (int i = 0; i < n; i++) {
+		double x = px[i], y = py[i], z = x * x + y * y;
+		sx += x; sy += y; sxx += x * x; syy += y * y; sxy += x * y;
+		sxz += x * z; syz += y * z; sz += z;
+	}
+	/* x^2 + y^2 + D x + E y + F = 0: [sxx sxy sx; sxy syy sy; sx sy n] [D E F] = -[sxz syz sz] */
+	double a[3][4] = { { sxx, sxy, sx, -sxz }, { sxy, syy, sy, -syz }, { sx, sy, (double)n, -sz } };
+	for (int c = 0; c < 3; c++) {
+		int p = c;
+		for (int rr = c + 1; rr < 3; rr++)
+			if (fabs(a[rr][c]) > fabs(a[p][c]))
+				p = rr;
+		if (fabs(a[p][c]) < 1e-12)
+			return -1;
+		for (int k = 0; k < 4; k++) {
+			double t = a[c][k];
+			a[c][k] = a[p][k];
+			a[p][k] = t;
+		}
+		for (int rr = 0; rr < 3; rr++) {
+			if (rr == c)
+				continue;
+			double m = a[rr][c] / a[c][c];
+			for (int k = 0; k < 4; k++)
+				a[rr][k] -= m * a[c][k];
+		}
+	}
+	double D = a[0][3] / a[0][0], E = a[1][3] / a[1][1], F = a[2][3] / a[2][2];
+	*cx = -D / 2;
+	*cy = -E / 2;
+	double r2 = *cx * *cx + *cy * *cy - F;
+	if (!(r2 > 0))
+		return -1;
+	*r = sqrt(r2);
+	return 0;
+}
+
+static int sphere_from_mask(const float *mask, int w, int h, struct calib *c)
+{
+	double sx = 0, sy = 0, n = 0;
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++)
+			if (mask[(size_t)y * (size_t)w + (size_t)x] > 0.5f) {
+				sx += x;
+				sy += y;
+				n++;
+			}
+	if (n < 30 || n > 0.6 * (double)w * (double)h)
+		return -1;
+	double cx = sx / n, cy = sy / n, r = sqrt(n / M_PI), far = 0;
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++)
+			if (mask[(size_t)y * (size_t)w + (size_t)x] > 0.5f) {
+				double d = hypot(x - cx, y - cy);
+				far = d > far ? d : far;
+			}
+	if (far > 1.1 * r + 1.5)
+		return -1; /* not a disc: a mask of the region to solve, not of the sphere */
+	c->center[0] = cx;
+	c->center[1] = cy;
+	c->radius = r;
+	snprintf(c->sphere_from, sizeof c->sphere_from, "mask");
+	return 0;
+}
+
+static unsigned lcg(unsigned *s)
+{
+	*s = *s * 1664525u + 1013904223u;
+	return *s >> 8;
+}
+
+/* The sphere by itself: each light's brightest excess over the median frame marks its
+ * highlight; the highlights cluster on the bead; the bead is the dark disc (a mirror in a dark
+ * room) around them; a robust circle fit to that disc's outline gives centre and radius. */
+static int sphere_auto(const struct ps_frames *f, const float *mask, struct calib *c, struct sw_err *err)
+{
+	int w = f->w, h = f->h;
+	float *med = median_lum(f, 0, 0, w, h);
+	double hx[SCAN_MAX_LIGHTS], hy[SCAN_MAX_LIGHTS];
+	int nh = 0, rc = -1;
+	for (int k = 0; k < f->n; k++) {
+		float best = 0;
+		size_t at = 0;
+		for (size_t i = 0; i < (size_t)w * (size_t)h; i++) {
+			if (mask && mask[i] > 0.5f)
+				continue;
+			float d = ps_lum(f, k, i) - med[i];
+			if (d > best) {
+				best = d;
+				at = i;
+			}
+		}
+		if (best > 0.1f) {
+			hx[nh] = (double)(at % (size_t)w);
+			hy[nh] = (double)(at / (size_t)w);
+			nh++;
+		}
+	}
+	double tx[SCAN_MAX_LIGHTS], ty[SCAN_MAX_LIGHTS];
+	memcpy(tx, hx, sizeof tx);
+	memcpy(ty, hy, sizeof ty);
+	if (nh < 2) {
+		sw_err_set(err, "no sphere found: no compact highlight stands out in the light frames "
+				"(give 'sphere' in scan.json)");
+		goto out;
+	}
+	/* medians of the highlight coordinates: the seed */
+	for (int a = 0; a < nh; a++)
+		for (int b = a + 1; b < nh; b++) {
+			if (tx[b] < tx[a]) { double t = tx[a]; tx[a] = tx[b]; tx[b] = t; }
+			if (ty[b] < ty[a]) { double t = ty[a]; ty[a] = ty[b]; ty[b] = t; }
+		}
+	double sx = tx[nh / 2], sy = ty[nh / 2];
+	int lim = (w < h ? w : h) / 4, close = 0;
+	double spread = 0;
+	for (int i = 0; i < nh; i++) {
+		double d = hypot(hx[i] - sx, hy[i] - sy);
+		if (d <= lim) {
+			close++;
+			spread = d > spread ? d : spread;
+		}
+	}
+	if (close < 2 || close * 2 < nh) {
+		sw_err_set(err, "no sphere found: the lights' highlights do not cluster on one bead "
+				"(give 'sphere' in scan.json)");
+		goto out;
+	}
+	int half = (int)fmax(spread * 2.5 + 8, (w < h ? w : h) / 6.0);
+	int x0 = (int)sx - half, x1 = (int)sx + half + 1, y0 = (int)sy - half, y1 = (int)sy + half + 1;
+	x0 = x0 < 0 ? 0 : x0;
+	y0 = y0 < 0 ? 0 : y0;
+	x1 = x1 > w ? w : x1;
+	y1 = y1 > h ? h : y1;
+	int ww = x1 - x0, wh = y1 - y0;
+	/* Otsu's threshold of the median frame in the window */
+	float mx = 0;
+	for (int y = y0; y < y1; y++)
+		for (int x = x0; x < x1; x++)
+			mx = fmaxf(mx, med[(size_t)y * (size_t)w + (size_t)x]);
+	double hist[256] = { 0 };
+	for (int y = y0; y < y1; y++)
+		for (int x = x0; x < x1; x++) {
+			int b = mx > 0 ? (int)(med[(size_t)y * (size_t)w + (size_t)x] / mx * 255.0f) : 0;
+			hist[b < 0 ? 0 : b > 255 ? 255 : b]++;
+		}
+	double total = (double)ww * wh, sum = 0, sumb = 0, wb = 0, bestv = -1;
+	int bestt = 128;
+	for (int i = 0; i < 256; i++)
+		sum += i * hist[i];
+	for (int t = 0; t < 256; t++) {
+		wb += hist[t];
+		if (wb == 0 || wb == total)
+			continue;
+		sumb += t * hist[t];
+		double mb = sumb / wb, mf = (sum - sumb) / (total - wb);
+		double v = wb * (total - wb) * (mb - mf) * (mb - mf);
+		if (v > bestv) {
+			bestv = v;
+			bestt = t;
+		}
+	}
+	float tau = mx * ((float)bestt + 0.5f) / 255.0f;
+	/* region: 1 dark and connected to the dark pixel nearest the seed */
+	unsigned char *reg = sw_xcalloc((size_t)ww * (size_t)wh, 1);
+	int *stack = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(int) * 4 + 16);
+	int start = -1;
+	for (int rad = 0; rad < half && start < 0; rad++)
+		for (int dy = -rad; dy <= rad && start < 0; dy++)
+			for (int dx = -rad; dx <= rad && start < 0; dx++) {
+				int x = (int)sx + dx, y = (int)sy + dy;
+				if (x < x0 || x >= x1 || y < y0 || y >= y1)
+					continue;
+				if (med[(size_t)y * (size_t)w + (size_t)x] < tau)
+					start = (y - y0) * ww + (x - x0);
+			}
+	double *bx = NULL, *by = NULL;
+	if (start < 0) {
+		sw_err_set(err, "no sphere found: no dark bead around the highlights");
+		goto out2;
+	}
+	int sp = 0, touches = 0;
+	stack[sp++] = start;
+	reg[start] = 1;
+	while (sp) {
+		int p = stack[--sp], x = p % ww, y = p / ww;
+		if (x == 0 || y == 0 || x == ww - 1 || y == wh - 1)
+			touches = 1;
+		const int nb[4][2] = { { 1, 0 }, { -1, 0 }, { 0, 1 }, { 0, -1 } };
+		for (int q = 0; q < 4; q++) {
+			int xx = x + nb[q][0], yy = y + nb[q][1];
+			if (xx < 0 || yy < 0 || xx >= ww || yy >= wh)
+				continue;
+			int pp = yy * ww + xx;
+			if (!reg[pp] && med[(size_t)(yy + y0) * (size_t)w + (size_t)(xx + x0)] < tau) {
+				reg[pp] = 1;
+				stack[sp++] = pp;
+			}
+		}
+	}
+	(void)touches;
+	/* fill holes (the highlights, bright reflections inside): outside = reachable from the
+	 * window border through non-region pixels */
+	for (int i = 0; i < ww * wh; i++) {
+		int x = i % ww, y = i / ww;
+		if ((x == 0 || y == 0 || x == ww - 1 || y == wh - 1) && !reg[i]) {
+			reg[i] = 2;
+			stack[sp++] = i;
+		}
+	}
+	while (sp) {
+		int p = stack[--sp], x = p % ww, y = p / ww;
+		const int nb[4][2] = { { 1, 0 }, { -1, 0 }, { 0, 1 }, { 0, -1 } };
+		for (int q = 0; q < 4; q++) {
+			int xx = x + nb[q][0], yy = y + nb[q][1];
+			if (xx < 0 || yy < 0 || xx >= ww || yy >= wh)
+				continue;
+			int pp = yy * ww + xx;
+			if (!reg[pp]) {
+				reg[pp] = 2;
+				stack[sp++] = pp;
+			}
+		}
+	}
+	/* outline: region pixels (reg != 2) with an outside neighbour */
+	int nb_pts = 0;
+	bx = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(double));
+	by = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(double));
+	for (int y = 1; y < wh - 1; y++)
+		for (int x = 1; x < ww - 1; x++) {
+			int p = y * ww + x;
+			if (reg[p] == 2)
+				continue;
+			if (reg[p - 1] == 2 || reg[p + 1] == 2 || reg[p - ww] == 2 || reg[p + ww] == 2) {
+				bx[nb_pts] = x + x0;
+				by[nb_pts] = y + y0;
+				nb_pts++;
+			}
+		}
+	if (nb_pts < 12) {
+		sw_err_set(err, "no sphere found: the dark region around the highlights is too small");
+		goto out2;
+	}
+	unsigned seed = 12345;
+	int best_in = -1;
+	double bcx = 0, bcy = 0, br = 0;
+	for (int it = 0; it < 400; it++) {
+		int i0 = (int)(lcg(&seed) % (unsigned)nb_pts), i1 = (int)(lcg(&seed) % (unsigned)nb_pts),
+		    i2 = (int)(lcg(&seed) % (unsigned)nb_pts);
+		double px[3] = { bx[i0], bx[i1], bx[i2] }, py[3] = { by[i0], by[i1], by[i2] };
+		double cx, cy, r;
+		if (fit_circle(px, py, 3, &cx, &cy, &r) || r < 3 || r > half)
+			continue;
+		int in = 0;
+		for (int i = 0; i < nb_pts; i++)
+			in += fabs(hypot(bx[i] - cx, by[i] - cy) - r) < 1.5;
+		if (in > best_in) {
+			best_in = in;
+			bcx = cx;
+			bcy = cy;
+			br = r;
+		}
+	}
+	if (best_in < nb_pts / 3) {
+		sw_err_set(err, "no sphere found: the dark region around the highlights is not a disc");
+		goto out2;
+	}
+	/* refine on the inliers, twice */
+	for (int pass = 0; pass < 2; pass++) {
+		int m = 0;
+		for (int i = 0; i < nb_pts; i++)
+			if (fabs(hypot(bx[i] - bcx, by[i] - bcy) - br) < 1.5) {
+				bx[m] = bx[i];
+				by[m] = by[i];
+				m++;
+			}
+		nb_pts = m;
+		if (fit_circle(bx, by, m, &bcx, &bcy, &br))
+			break;
+	}
+	br += 0.5; /* outline pixel centres sit half a pixel inside the edge */
+	for (int i = 0; i < nh; i++)
+		if (hypot(hx[i] - sx, hy[i] - sy) <= lim && hypot(hx[i] - bcx, hy[i] - bcy) > br * 1.1 + 1) {
+			sw_err_set(err, "no sphere found: a highlight at (%.0f, %.0f) lies outside the disc found "
+					"at (%.1f, %.1f) r %.1f", hx[i], hy[i], bcx, bcy, br);
+			goto out2;
+		}
+	c->center[0] = bcx;
+	c->center[1] = bcy;
+	c->radius = br;
+	snprintf(c->sphere_from, sizeof c->sphere_from, "found");
+	rc = 0;
+out2:
+	free(bx);
+	free(by);
+	free(reg);
+	free(stack);
+out:
+	free(med);
+	return rc;
+}
+
+int calib_find_sphere(const struct ps_frames *f, const struct scan *s, const float *mask,
+		      struct calib *c, struct sw_err *err)
+{
+	c->w = f->w;
+	c->h = f->h;
+	c->n = f->n;
+	if (s && s->has_sphere) {
+		c->center[0] = s->sphere_center[0];
+		c->center[1] = s->sphere_center[1];
+		c->radius = s->sphere_radius;
+		snprintf(c->sphere_from, sizeof c->sphere_from, "scan.json");
+		if (c->center[0] < -c->radius || c->center[1] < -c->radius || c->center[0] > f->w + c->radius ||
+		    c->center[1] > f->h + c->radius)
+			return sw_err_set(err, "the sphere given in scan.json at (%.1f, %.1f) is outside the %dx%d frame",
+					  c->center[0], c->center[1], f->w, f->h);
+		return 0;
+	}
+	if (mask && sphere_from_mask(mask, f->w, f->h, c) == 0)
+		return 0;
+	return sphere_auto(f, mask, c, err);
+}
+
+/* ---- highlights ---- */
+
+int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, struct sw_err *err)
+{
+	c->n = f->n;
+	c->w = f->w;
+	c->h = f->h;
+	c->focal_px = focal_px;
+	c->perspective = focal_px > 0;
+	double r = c->radius;
+	int x0 = (int)floor(c->center[0] - r - 1), x1 = (int)ceil(c->center[0] + r + 2);
+	int y0 = (int)floor(c->center[1] - r - 1), y1 = (int)ceil(c->center[1] + r + 2);
+	x0 = x0 < 0 ? 0 : x0;
+	y0 = y0 < 0 ? 0 : y0;
+	x1 = x1 > f->w ? f->w : x1;
+	y1 = y1 > f->h ? f->h : y1;
+	if (x1 - x0 < 3 || y1 - y0 < 3)
+		return sw_err_set(err, "the sphere at (%.1f, %.1f) r %.1f is not inside the frame",
+				  c->center[0], c->center[1], r);
+	int ww = x1 - x0, wh = y1 - y0;
+	size_t nw = (size_t)ww * (size_t)wh;
+	float *med = median_lum(f, x0, y0, x1, y1);
+	float *d = sw_xmalloc(nw * sizeof(float));
+	int *lab = sw_xmalloc(nw * sizeof(int));
+	int *stack = sw_xmalloc(nw * sizeof(int));
+	int rc = -1;
+	double area_disc = M_PI * r * r;
+	for (int k = 0; k < f->n; k++) {
+		float dmax = -1;
+		for (int y = 0; y < wh; y++)
+			for (int x = 0; x < ww; x++) {
+				size_t p = (size_t)y * (size_t)ww + (size_t)x;
+				double dd = hypot(x + x0 - c->center[0], y + y0 - c->center[1]);
+				size_t i = (size_t)(y + y0) * (size_t)f->w + (size_t)(x + x0);
+				d[p] = dd <= r ? ps_lum(f, k, i) - med[p] : -1.0f;
+				dmax = d[p] > dmax ? d[p] : dmax;
+				lab[p] = 0;
+			}
+		if (dmax < 0.02f) {
+			sw_err_set(err, "light %d: no highlight on the sphere at (%.1f, %.1f) r %.1f "
+					"(its brightest point is only %.3f above the other frames)",
+				   k, c->center[0], c->center[1], r, dmax < 0 ? 0.0 : (double)dmax);
+			goto out;
+		}
+		float thr = 0.5f * dmax;
+		/* components above thr: keep the compact ones (the bright rim, mirroring the lit
+		 * swatch, is an arc: large or elongated) */
+		int nlab = 0, best = -1, nbright = 0;
+		double bsx = 0, bsy = 0, bpeak = 0, barea = 0, other_peak = 0;
+		double ox = 0, oy = 0;
+		for (size_t p0 = 0; p0 < nw; p0++) {
+			if (lab[p0] || d[p0] < thr)
+				continue;
+			nlab++;
+			int sp = 0;
+			stack[sp++] = (int)p0;
+			lab[p0] = nlab;
+			double sw = 0, sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0, peak = 0, area = 0, sux = 0, suy = 0;
+			while (sp) {
+				int p = stack[--sp], x = p % ww, y = p / ww;
+				double wt = d[p] - thr;
+				sw += wt;
+				sx += wt * x;
+				sy += wt * y;
+				sux += x;
+				suy += y;
+				sxx += (double)x * x;
+				syy += (double)y * y;
+				sxy += (double)x * y;
+				area++;
+				peak = d[p] > peak ? d[p] : peak;
+				for (int dy = -1; dy <= 1; dy++)
+					for (int dx = -1; dx <= 1; dx++) {
+						int xx = x + dx, yy = y + dy;
+						if (xx < 0 || yy < 0 || xx >= ww || yy >= wh)
+							continue;
+						int pp = yy * ww + xx;
+						if (!lab[pp] && d[pp] >= thr) {
+							lab[pp] = nlab;
+							stack[sp++] = pp;
+						}
+					}
+			}
+			/* elongation from the unweighted second moments */
+			double n = area, ux = sux / n, uy = suy / n;
+			double vxx = sxx / n - ux * ux, vyy = syy / n - uy * uy, vxy = sxy / n - ux * uy;
+			double tr = vxx + vyy, det = vxx * vyy - vxy * vxy;
+			double disc = sqrt(fmax(0.0, tr * tr / 4 - det));
+			double l1 = tr / 2 + disc, l2 = tr / 2 - disc;
+			int compact = area <= fmax(0.08 * area_disc, 9.0) && (area < 6 || l1 <= 6.0 * fmax(l2, 0.25));
+			if (!compact)
+				continue;
+			nbright++;
+			if (peak > bpeak || (peak == bpeak && area < barea)) {
+				if (best >= 0 && bpeak > other_peak) {
+					other_peak = bpeak;
+					ox = bsx;
+					oy = bsy;
+				}
+				best = nlab;
+				bpeak = peak;
+				barea = area;
+				bsx = sx / sw;
+				bsy = sy / sw;
+			} else if (peak > other_peak) {
+				other_peak = peak;
+				ox = sx / sw;
+				oy = sy / sw;
+			}
+		}
+		if (best < 0) {
+			sw_err_set(err, "light %d: no compact highlight on the sphere at (%.1f, %.1f) r %.1f "
+					"(only large or elongated bright areas)", k, c->center[0], c->center[1], r);
+			goto out;
+		}
+		if (nbright > 1 && other_peak >= 0.8 * bpeak && hypot(ox - bsx, oy - bsy) > 2.5) {
+			sw_err_set(err, "light %d: two highlights on the sphere, at (%.1f, %.1f) and (%.1f, %.1f): "
+					"was a second light on?", k, bsx + x0, bsy + y0, ox + x0, oy + y0);
+			goto out;
+		}
+		struct calib_light *L = &c->lights[k];
+		L->highlight[0] = bsx + x0;
+		L->highlight[1] = bsy + y0;
+		L->intensity = 1.0;
+		calib_reflect(c, L->highlight[0], L->highlight[1], L->dir);
+	}
+	rc = 0;
+out:
+	free(med);
+	free(d);
+	free(lab);
+	free(stack);
+	return rc;
+}
+
+/* ---- calib.json ---- */
+
+json_t *calib_to_json(const struct calib *c)
+{
+	json_t *j = json_object();
+	json_object_set_new(j, "format", json_string(CALIB_FORMAT));
+	json_t *ls = json_array();
+	for (int k = 0; k < c->n; k++) {
+		const struct calib_light *L = &c->lights[k];
+		json_t *o = json_object();
+		json_object_set_new(o, "index", json_integer(k));
+		json_object_set_new(o, "direction", sw_json_vec(L->dir, 3));
+		json_object_set_new(o, "intensity", json_real(L->intensity));
+		json_object_set_new(o, "highlight", sw_json_vec(L->highlight, 2));
+		json_array_append_new(ls, o);
+	}
+	json_object_set_new(j, "lights", ls);
+	json_t *sp = json_object();
+	json_object_set_new(sp, "center", sw_json_vec(c->center, 2));
+	json_object_set_new(sp, "radius", json_real(c->radius));
+	json_object_set_new(sp, "from", json_string(c->sphere_from));
+	json_object_set_new(j, "sphere", sp);
+	json_object_set_new(j, "projection", json_string(c->perspective ? "perspective" : "orthographic"));
+	if (c->perspective)
+		json_object_set_new(j, "focal_px", json_real(c->focal_px));
+	else
+		json_object_set_new(j, "note", json_string("no focal length known (camera.focal_px, config or "
+							   "EXIF): directions assume an orthographic view"));
+	double fs[2] = { c->w, c->h };
+	json_object_set_new(j, "frame", sw_json_vec(fs, 2));
+	return j;
+}
+
+int calib_load(const char *path, struct calib *c, struct sw_err *err)
+{
+	memset(c, 0, sizeof *c);
+	json_t *j;
+	if (sw_json_load(path, &j, err))
+		return -1;
+	int rc = -1;
+	const char *fmt = json_string_value(json_object_get(j, "format"));
+	if (!fmt || strcmp(fmt, CALIB_FORMAT) != 0) {
+		sw_err_set(err, "%s: 'format' must be \"%s\"", path, CALIB_FORMAT);
+		goto out;
+	}
+	const json_t *ls = json_object_get(j, "lights");
+	if (!json_is_array(ls) || json_array_size(ls) < 3 || json_array_size(ls) > SCAN_MAX_LIGHTS) {
+		sw_err_set(err, "%s: 'lights' must be an array of 3..%d lights", path, SCAN_MAX_LIGHTS);
+		goto out;
+	}
+	c->n = (int)json_array_size(ls);
+	int seen[SCAN_MAX_LIGHTS] = { 0 };
+	for (int i = 0; i < c->n; i++) {
+		const json_t *o = json_array_get(ls, (size_t)i);
+		const json_t *ix = json_object_get(o, "index");
+		int k = json_is_integer(ix) ? (int)json_integer_value(ix) : i;
+		if (k < 0 || k >= c->n || seen[k]) {
+			sw_err_set(err, "%s: lights[%d]: bad or repeated 'index'", path, i);
+			goto out;
+		}
+		seen[k] = 1;
+		struct calib_light *L = &c->lights[k];
+		if (sw_json_numbers(json_object_get(o, "direction"), L->dir, 3)) {
+			sw_err_set(err, "%s: lights[%d]: 'direction' must be [x, y, z]", path, i);
+			goto out;
+		}
+		double len = sqrt(dot3(L->dir, L->dir));
+		if (!(len > 1e-6) || !isfinite(len)) {
+			sw_err_set(err, "%s: lights[%d]: 'direction' has zero length", path, i);
+			goto out;
+		}
+		normalize3(L->dir);
+		const json_t *in = json_object_get(o, "intensity");
+		L->intensity = json_is_number(in) ? json_number_value(in) : 1.0;
+		if (!(L->intensity > 0) || !isfinite(L->intensity)) {
+			sw_err_set(err, "%s: lights[%d]: 'intensity' must be positive", path, i);
+			goto out;
+		}
+		sw_json_numbers(json_object_get(o, "highlight"), L->highlight, 2);
+	}
+	const json_t *sp = json_object_get(j, "sphere");
+	if (sp) {
+		sw_json_numbers(json_object_get(sp, "center"), c->center, 2);
+		c->radius = json_number_value(json_object_get(sp, "radius"));
+	}
+	snprintf(c->sphere_from, sizeof c->sphere_from, "file");
+	const char *pr = json_string_value(json_object_get(j, "projection"));
+	c->perspective = pr && strcmp(pr, "perspective") == 0;
+	c->focal_px = json_number_value(json_object_get(j, "focal_px"));
+	double fs[2] = { 0, 0 };
+	sw_json_numbers(json_object_get(j, "frame"), fs, 2);
+	c->w = (int)fs[0];
+	c->h = (int)fs[1];
+	rc = 0;
+out:
+	json_decref(j);
+	return rc;
+}

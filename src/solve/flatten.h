@@ -1,0 +1,21 @@
+/* flatten.h: low-frequency removal (the paper's step): each normal is rotated by the rotation
+ * that takes its Gaussian-blurred neighbourhood normal to (0,0,1); the albedo is divided by
+ * its blurred self and multiplied by its mean. Weighted (normalised convolution) so pixels
+ * outside the swatch or without a solve do not leak in. */
+#ifndef SW_FLATTEN_H
+#define SW_FLATTEN_H
+
+#include "img/img.h"
+#include "util/err.h"
+
+/* The weave's dominant period in pixels from the spectrum of a map's central crop (normal x
+ * and y, or albedo luminance), 0 when none stands out. */
+double flatten_weave_period(const struct img *map, const float *weight);
+/* Default sigma: several weave repeats and a fraction of the image (see flatten.c). */
+double flatten_auto_sigma(int w, int h, double period);
+
+/* In place. weight: per pixel (NULL: all 1); pixels of weight 0 are left as they are. */
+int flatten_normals(struct img *normal, const float *weight, double sigma, struct sw_err *err);
+int flatten_albedo(struct img *albedo, const float *weight, double sigma, struct sw_err *err);
+
+#endif
