@@ -377,9 +377,16 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 		double cx, cy, r;
 		if (fit_circle(px, py, 3, &cx, &cy, &r) || r < 3 || r > half)
 			continue;
-		int in = 0;
-		for (int i = 0; i < nb_pts; i++)
-			in += fabs(hypot(bx[i] - cx, by[i] - cy) - r) < 1.5;
+		/* the circle must hold the whole dark region: a bright limb (the mirrored table)
+		 * cuts into the disc, and its inner arc fits a smaller circle */
+		int in = 0, out_pts = 0;
+		for (int i = 0; i < nb_pts; i++) {
+			double e = hypot(bx[i] - cx, by[i] - cy) - r;
+			in += fabs(e) < 1.5;
+			out_pts += e >= 1.5;
+		}
+		if (out_pts > nb_pts / 50)
+			continue;
 		if (in > best_in) {
 			best_in = in;
 			bcx = cx;
@@ -387,7 +394,7 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 			br = r;
 		}
 	}
-	if (best_in < nb_pts / 3) {
+	if (best_in < nb_pts / 5) {
 		sw_err_set(err, "no sphere found: the dark region around the highlights is not a disc");
 		goto out2;
 	}
