@@ -108,3 +108,8 @@ clean:
 	$(MAKE) -C firmware-proto clean
 
 -include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)
+
+# vcam: the virtual PTP/IP camera the gphoto2 backend's tests talk to (tests/ptpip).
+$(BUILD)/vcam: tests/ptpip/vcam.c
+	@mkdir -p $(@D)
+	$(CC) $(CPPFLAGS) $(CFLAGS) -o $@ $< $(LDFLAGS) -ljansson
