@@ -1,14 +1,879 @@
-/* camera_gphoto2.c: the gphoto2 camera backend. Not written yet (issue 7): opening it says so. */
+/* camera_gphoto2.c: the DSLR backend through libgphoto2: connecting (by model and port or by
+ * autodetection), capture target and exposure settings applied and read back, capture with
+ * every announced file downloaded and deleted, Device Busy retried, and a lost camera marked
+ * absent and reconnected with backoff. One libgphoto2 context per struct camera. */
 #include "rig/rig.h"
 
-static int camera_gphoto2_open(struct camera *x, const struct sw_config *cfg, struct sw_err *err)
+#include <errno.h>
+#include <math.h>
+#include <pthread.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <gphoto2/gphoto2.h>
+
+#include "util/alloc.h"
+#include "util/fs.h"
+#include "util/log.h"
+
+#define BUSY_BACKOFF_MS 100
+#define BUSY_BACKOFF_MAX_MS 2000
+#define RECONNECT_BACKOFF_MS 250
+#define RECONNECT_BACKOFF_MAX_MS 8000
+#define DRAIN_MS 50
+
+struct gp2 {
+	GPContext *ctx;
+	Camera *cam;                 /* NULL while absent */
+	CameraAbilitiesList *abilities;
+	GPPortInfoList *ports;
+	char model[128];             /* camera.model, or "" */
+	char port[128];              /* camera.port (normalised), or "" */
+	char found[256];             /* what we connected to, for status */
+	const char *settings[5];     /* camera.iso ... whitebalance, "" to leave */
+	char *settings_store[5];
+	long timeout_ms, quiet_ms, busy_retries;
+	double sensor_width_mm;
+	char ctx_msg[256];           /* last error libgphoto2 reported through the context */
+	double cancel_at;            /* libgphoto2 operations are cancelled past this; 0 never */
+	int reconnect_failures;
+	double next_reconnect;       /* sw_now() before which reconnect() does not try */
+	char last_reconnect_err[256];
+};
+
+/* The exposure keys, in the order of settings[], with the widget names cameras use. */
+static const struct {
+	const char *key;
+	const char *label;
+	const char *widgets[4];
+} setting_keys[5] = {
+	{ "camera.iso", "ISO", { "iso", "isospeed", NULL } },
+	{ "camera.shutterspeed", "shutter speed", { "shutterspeed", "shutterspeed2", "exptime", NULL } },
+	{ "camera.aperture", "aperture", { "aperture", "f-number", "fnumber", NULL } },
+	{ "camera.imageformat", "image format", { "imageformat", "imagequality", NULL } },
+	{ "camera.whitebalance", "white balance", { "whitebalance", NULL } },
+};
+
+static const char *const mode_widgets[] = { "expprogram", "autoexposuremode", "exposuremode", NULL };
+
+/* ---- small helpers ---------------------------------------------------------------------- */
+
+/* libgphoto2 writes to sockets and USB without MSG_NOSIGNAL: a camera that went away must not
+ * kill the daemon with SIGPIPE. Blocks it on this thread and swallows one raised meanwhile. */
+struct pipe_guard {
+	sigset_t old;
+	int was_pending;
+};
+
+static void guard_begin(struct pipe_guard *p)
 {
-	(void)x;
-	(void)cfg;
-	return sw_err_set(err, "the gphoto2 camera backend is not implemented yet");
+	sigset_t s, pend;
+	sigemptyset(&s);
+	sigaddset(&s, SIGPIPE);
+	sigpending(&pend);
+	p->was_pending = sigismember(&pend, SIGPIPE);
+	pthread_sigmask(SIG_BLOCK, &s, &p->old);
+}
+
+static void guard_end(struct pipe_guard *p)
+{
+	sigset_t s, pend;
+	sigemptyset(&s);
+	sigaddset(&s, SIGPIPE);
+	sigpending(&pend);
+	if (!p->was_pending && sigismember(&pend, SIGPIPE)) {
+		struct timespec zero = { 0, 0 };
+		while (sigtimedwait(&s, NULL, &zero) < 0 && errno == EINTR)
+			;
+	}
+	pthread_sigmask(SIG_SETMASK, &p->old, NULL);
+}
+
+static void sleep_ms(long ms)
+{
+	struct timespec ts = { ms / 1000, (ms % 1000) * 1000000L };
+	while (nanosleep(&ts, &ts) < 0 && errno == EINTR)
+		;
+}
+
+static void on_ctx_error(GPContext *ctx, const char *text, void *data)
+{
+	(void)ctx;
+	struct gp2 *g = data;
+	snprintf(g->ctx_msg, sizeof g->ctx_msg, "%s", text);
+	for (char *c = g->ctx_msg; *c; c++)
+		if (*c == '\n')
+			*c = ' ';
+}
+
+static GPContextFeedback on_ctx_cancel(GPContext *ctx, void *data)
+{
+	(void)ctx;
+	struct gp2 *g = data;
+	return g->cancel_at > 0 && sw_now() > g->cancel_at ? GP_CONTEXT_FEEDBACK_CANCEL
+							   : GP_CONTEXT_FEEDBACK_OK;
+}
+
+/* err = "WHAT: libgphoto2's result text (the context's message)". Returns -1. */
+static int gp_fail(struct gp2 *g, struct sw_err *err, int rc, const char *what)
+{
+	if (g->ctx_msg[0])
+		sw_err_set(err, "%s: %s (%s)", what, gp_result_as_string(rc), g->ctx_msg);
+	else
+		sw_err_set(err, "%s: %s", what, gp_result_as_string(rc));
+	if (err)
+		err->code = rc;
+	g->ctx_msg[0] = '\0';
+	return -1;
+}
+
+/* ---- connecting ------------------------------------------------------------------------- */
+
+/* "ptpip:HOST:PORT" means both connections on PORT; libgphoto2 would take 15740 for events. */
+static void normalise_port(char *out, size_t size, const char *port)
+{
+	snprintf(out, size, "%s", port);
+	if (strncmp(port, "ptpip:", 6) != 0)
+		return;
+	const char *host = port + 6;
+	const char *c1 = strchr(host, ':');
+	if (c1 && !strchr(c1 + 1, ':') && c1[1])
+		snprintf(out, size, "%s:%s", port, c1 + 1);
+}
+
+static void disconnect(struct gp2 *g)
+{
+	if (!g->cam)
+		return;
+	struct pipe_guard pg;
+	guard_begin(&pg);
+	gp_camera_exit(g->cam, g->ctx);
+	gp_camera_unref(g->cam);
+	guard_end(&pg);
+	g->cam = NULL;
+	g->ctx_msg[0] = '\0';
+}
+
+/* Finds model and port: the configured ones, filled in from autodetection when one or both
+ * are empty. Returns 0, or -1 with err. */
+static int choose_camera(struct gp2 *g, char *model, size_t msize, char *port, size_t psize,
+			 struct sw_err *err)
+{
+	snprintf(model, msize, "%s", g->model);
+	snprintf(port, psize, "%s", g->port);
+	if (*model && *port)
+		return 0;
+	CameraList *list;
+	if (gp_list_new(&list) < GP_OK)
+		return sw_err_set(err, "out of memory");
+	int n = gp_camera_autodetect(list, g->ctx);
+	if (n < GP_OK) {
+		gp_list_free(list);
+		return gp_fail(g, err, n, "autodetecting cameras");
+	}
+	int pick = -1;
+	for (int i = 0; i < n; i++) {
+		const char *m, *p;
+		gp_list_get_name(list, i, &m);
+		gp_list_get_value(list, i, &p);
+		if ((*model && strcmp(m, model) != 0) || (*port && strcmp(p, port) != 0))
+			continue;
+		if (pick < 0)
+			pick = i;
+		else
+			LOG_W("camera: more than one camera found; using the first (set camera.model and camera.port to choose)");
+	}
+	if (pick < 0) {
+		gp_list_free(list);
+		if (*port)
+			return sw_err_set(err, "no camera detected on %s (set camera.model for ports libgphoto2 cannot probe)", port);
+		if (*model)
+			return sw_err_set(err, "no '%s' detected: is it switched on, connected by USB and not claimed by another program (gvfs, a file manager)?", model);
+		return sw_err_set(err, "no camera detected: is it switched on, connected by USB and not claimed by another program (gvfs, a file manager)?");
+	}
+	const char *m, *p;
+	gp_list_get_name(list, pick, &m);
+	gp_list_get_value(list, pick, &p);
+	snprintf(model, msize, "%s", m);
+	snprintf(port, psize, "%s", p);
+	gp_list_free(list);
+	return 0;
+}
+
+static int set_capture_target_ram(struct gp2 *g)
+{
+	CameraWidget *w;
+	if (gp_camera_get_single_config(g->cam, "capturetarget", &w, g->ctx) < GP_OK) {
+		g->ctx_msg[0] = '\0';
+		return 0; /* no such setting: files go wherever this camera puts them */
+	}
+	int n = gp_widget_count_choices(w);
+	for (int i = 0; i < n; i++) {
+		const char *choice;
+		if (gp_widget_get_choice(w, i, &choice) < GP_OK || !strcasestr(choice, "ram"))
+			continue;
+		int rc = gp_widget_set_value(w, choice);
+		if (rc >= GP_OK)
+			rc = gp_camera_set_single_config(g->cam, "capturetarget", w, g->ctx);
+		if (rc < GP_OK)
+			LOG_W("camera: setting the capture target to %s failed: %s", choice, gp_result_as_string(rc));
+		break;
+	}
+	gp_widget_free(w);
+	return 0;
+}
+
+static int connect_camera(struct camera *c, struct gp2 *g, struct sw_err *err)
+{
+	char model[128], port[128];
+	g->ctx_msg[0] = '\0';
+	if (choose_camera(g, model, sizeof model, port, sizeof port, err))
+		return -1;
+	int mi = gp_abilities_list_lookup_model(g->abilities, model);
+	if (mi < GP_OK)
+		return sw_err_set(err, "camera.model '%s' is not a camera libgphoto2 knows (see gphoto2 --list-cameras)", model);
+	CameraAbilities a;
+	int pi = gp_port_info_list_lookup_path(g->ports, port);
+	if (pi < GP_OK)
+		return sw_err_set(err, "camera.port '%s' is not a port libgphoto2 knows (e.g. usb:001,004 or ptpip:127.0.0.1:15740)", port);
+	GPPortInfo info;
+	int rc = gp_abilities_list_get_abilities(g->abilities, mi, &a);
+	if (rc >= GP_OK)
+		rc = gp_port_info_list_get_info(g->ports, pi, &info);
+	if (rc < GP_OK)
+		return gp_fail(g, err, rc, "camera lookup");
+	Camera *cam;
+	if ((rc = gp_camera_new(&cam)) < GP_OK)
+		return gp_fail(g, err, rc, "gp_camera_new");
+	rc = gp_camera_set_abilities(cam, a);
+	if (rc >= GP_OK)
+		rc = gp_camera_set_port_info(cam, info);
+	if (rc >= GP_OK)
+		rc = gp_camera_init(cam, g->ctx);
+	if (rc < GP_OK) {
+		char what[320];
+		snprintf(what, sizeof what, "connecting to '%s' on %s", model, port);
+		gp_fail(g, err, rc, what);
+		gp_camera_unref(cam);
+		return -1;
+	}
+	g->cam = cam;
+	snprintf(g->found, sizeof g->found, "%s on %s", model, port);
+	snprintf(c->model, sizeof c->model, "%s", model);
+	set_capture_target_ram(g);
+	LOG_I("camera: connected to %s", g->found);
+	return 0;
+}
+
+/* libgphoto2 keeps its settings (the PTP/IP GUID among them) in $HOME/.gphoto; the daemon's
+ * home is its state directory. Process-wide, and read once by libgphoto2: the first camera
+ * opened decides. */
+static void point_home_at(const char *state_dir)
+{
+	if (!*state_dir)
+		return;
+	const char *home = getenv("HOME");
+	if (home && strcmp(home, state_dir) == 0)
+		return;
+	struct sw_err e;
+	if (sw_mkdir_p(state_dir, 0750, &e))
+		LOG_W("camera: %s; libgphoto2 cannot keep its settings", e.msg);
+	setenv("HOME", state_dir, 1);
+}
+
+static void gp2_free(struct gp2 *g)
+{
+	disconnect(g);
+	if (g->abilities)
+		gp_abilities_list_free(g->abilities);
+	if (g->ports)
+		gp_port_info_list_free(g->ports);
+	if (g->ctx)
+		gp_context_unref(g->ctx);
+	for (int i = 0; i < 5; i++)
+		free(g->settings_store[i]);
+	free(g);
+}
+
+static void camera_gphoto2_close(struct camera *c)
+{
+	if (c->priv)
+		gp2_free(c->priv);
+	c->priv = NULL;
+}
+
+/* Opens the camera. A camera that is not there is not fatal: -1 with err, and the struct stays
+ * set up so that reconnect() can find it later. Configuration errors are -1 too. */
+static int camera_gphoto2_open(struct camera *c, const struct sw_config *cfg, struct sw_err *err)
+{
+	point_home_at(cfg_str(cfg, "daemon.state_dir"));
+	struct gp2 *g = SW_NEW(struct gp2);
+	c->priv = g;
+	snprintf(g->model, sizeof g->model, "%s", cfg_str(cfg, "camera.model"));
+	normalise_port(g->port, sizeof g->port, cfg_str(cfg, "camera.port"));
+	for (int i = 0; i < 5; i++)
+		g->settings[i] = g->settings_store[i] = sw_xstrdup(cfg_str(cfg, setting_keys[i].key));
+	g->timeout_ms = cfg_int(cfg, "camera.timeout_ms");
+	g->quiet_ms = cfg_int(cfg, "camera.quiet_ms");
+	g->busy_retries = cfg_int(cfg, "camera.busy_retries");
+	g->sensor_width_mm = cfg_dbl(cfg, "camera.sensor_width_mm");
+	snprintf(c->model, sizeof c->model, "%s", *g->model ? g->model : "(autodetect)");
+
+	g->ctx = gp_context_new();
+	if (!g->ctx)
+		return sw_err_set(err, "out of memory");
+	gp_context_set_error_func(g->ctx, on_ctx_error, g);
+	gp_context_set_cancel_func(g->ctx, on_ctx_cancel, g);
+	int rc = gp_abilities_list_new(&g->abilities);
+	if (rc >= GP_OK)
+		rc = gp_abilities_list_load(g->abilities, g->ctx);
+	if (rc < GP_OK)
+		return gp_fail(g, err, rc, "loading libgphoto2's camera drivers");
+	rc = gp_port_info_list_new(&g->ports);
+	if (rc >= GP_OK)
+		rc = gp_port_info_list_load(g->ports);
+	if (rc < GP_OK)
+		return gp_fail(g, err, rc, "loading libgphoto2's port drivers");
+
+	struct pipe_guard pg;
+	guard_begin(&pg);
+	rc = connect_camera(c, g, err);
+	guard_end(&pg);
+	return rc;
+}
+
+/* Marks the camera gone after a failure that leaves its state unknown (I/O error, timeout,
+ * unplugged): the connection is dropped and reconnect() starts afresh. Returns -1. */
+static int lost(struct camera *c, struct gp2 *g)
+{
+	LOG_W("camera: %s lost; marking it absent", g->found);
+	g->cancel_at = 0;
+	disconnect(g);
+	c->state = CAM_ABSENT;
+	g->reconnect_failures = 0;
+	g->next_reconnect = 0;
+	return -1;
+}
+
+/* Tries once to connect again; after a failed try the next one waits (250 ms, doubling to
+ * 8 s), and calls before then fail at once with the last error. */
+static int camera_gphoto2_reconnect(struct camera *c, struct sw_err *err)
+{
+	struct gp2 *g = c->priv;
+	if (!g || !g->ctx)
+		return sw_err_set(err, "camera was not set up");
+	if (g->cam)
+		return 0;
+	double now = sw_now();
+	if (now < g->next_reconnect)
+		return sw_err_set(err, "camera absent (%s); next try in %.1f s",
+				  g->last_reconnect_err, g->next_reconnect - now);
+	struct pipe_guard pg;
+	guard_begin(&pg);
+	int rc = connect_camera(c, g, err);
+	guard_end(&pg);
+	if (rc == 0) {
+		g->reconnect_failures = 0;
+		g->next_reconnect = 0;
+		return 0;
+	}
+	long wait = RECONNECT_BACKOFF_MS;
+	for (int i = 0; i < g->reconnect_failures && wait < RECONNECT_BACKOFF_MAX_MS; i++)
+		wait *= 2;
+	if (wait > RECONNECT_BACKOFF_MAX_MS)
+		wait = RECONNECT_BACKOFF_MAX_MS;
+	g->reconnect_failures++;
+	g->next_reconnect = sw_now() + wait / 1000.0;
+	snprintf(g->last_reconnect_err, sizeof g->last_reconnect_err, "%s", err ? err->msg : "");
+	return -1;
+}
+
+/* ---- settings ---------------------------------------------------------------------------- */
+
+/* The number in a setting's text: "1/60" 0.0167, "f/8" 8, "0.0167s", "ISO 400", "8.0". */
+static int parse_number(const char *s, double *out)
+{
+	while (*s && !(*s >= '0' && *s <= '9') && *s != '.')
+		s++;
+	if (!*s)
+		return -1;
+	char *end;
+	double x = strtod(s, &end);
+	if (end == s)
+		return -1;
+	if (*end == '/') {
+		char *e2;
+		double d = strtod(end + 1, &e2);
+		if (e2 == end + 1 || d == 0)
+			return -1;
+		x /= d;
+		end = e2;
+	}
+	while (*end == ' ')
+		end++;
+	if (*end && strcasecmp(end, "s") != 0 && strcasecmp(end, "sec") != 0)
+		return -1;
+	*out = x;
+	return 0;
+}
+
+/* The choice of w that means want: the same text, or the same number within 3 %. */
+static const char *match_choice(CameraWidget *w, const char *want)
+{
+	int n = gp_widget_count_choices(w);
+	const char *best = NULL;
+	double want_x, best_d = 0.03;
+	int numeric = parse_number(want, &want_x) == 0 && want_x > 0;
+	for (int i = 0; i < n; i++) {
+		const char *ch;
+		if (gp_widget_get_choice(w, i, &ch) < GP_OK)
+			continue;
+		if (strcasecmp(ch, want) == 0)
+			return ch;
+		double x;
+		if (numeric && parse_number(ch, &x) == 0) {
+			double d = fabs(x - want_x) / want_x;
+			if (d <= best_d) {
+				best_d = d;
+				best = ch;
+			}
+		}
+	}
+	return best;
+}
+
+/* Reads a text, radio or menu widget's value into out. Returns 0, or -1 with err. */
+static int read_setting(struct gp2 *g, const char *name, char *out, size_t size, struct sw_err *err)
+{
+	CameraWidget *w;
+	int rc = gp_camera_get_single_config(g->cam, name, &w, g->ctx);
+	if (rc < GP_OK)
+		return gp_fail(g, err, rc, name);
+	const char *v = NULL;
+	CameraWidgetType t;
+	gp_widget_get_type(w, &t);
+	if (t == GP_WIDGET_TEXT || t == GP_WIDGET_RADIO || t == GP_WIDGET_MENU)
+		rc = gp_widget_get_value(w, &v);
+	snprintf(out, size, "%s", v ? v : "");
+	gp_widget_free(w);
+	return rc < GP_OK ? gp_fail(g, err, rc, name) : 0;
+}
+
+/* Applies one exposure setting and reads it back. Returns 0, or -1 with err naming the key. */
+static int apply_setting(struct gp2 *g, int k, struct sw_err *err)
+{
+	const char *want = g->settings[k];
+	const char *key = setting_keys[k].key;
+	CameraWidget *w = NULL;
+	const char *name = NULL;
+	for (int i = 0; setting_keys[k].widgets[i]; i++) {
+		if (gp_camera_get_single_config(g->cam, setting_keys[k].widgets[i], &w, g->ctx) >= GP_OK) {
+			name = setting_keys[k].widgets[i];
+			break;
+		}
+	}
+	g->ctx_msg[0] = '\0';
+	if (!name)
+		return sw_err_set(err, "%s: the camera has no %s setting", key, setting_keys[k].label);
+	CameraWidgetType t;
+	gp_widget_get_type(w, &t);
+	const char *value = want;
+	int rc = GP_OK;
+	if (t == GP_WIDGET_RADIO || t == GP_WIDGET_MENU) {
+		value = match_choice(w, want);
+		if (!value) {
+			char list[256] = "";
+			size_t len = 0;
+			int n = gp_widget_count_choices(w);
+			for (int i = 0; i < n && len + 2 < sizeof list; i++) {
+				const char *ch;
+				if (gp_widget_get_choice(w, i, &ch) >= GP_OK)
+					len += (size_t)snprintf(list + len, sizeof list - len, "%s%s", i ? ", " : "", ch);
+			}
+			gp_widget_free(w);
+			return sw_err_set(err, "%s: '%s' is not one of the camera's values (%s)", key, want, list);
+		}
+	} else if (t != GP_WIDGET_TEXT) {
+		gp_widget_free(w);
+		return sw_err_set(err, "%s: the camera's %s is not a setting that takes text", key, name);
+	}
+	char chosen[128];
+	snprintf(chosen, sizeof chosen, "%s", value);
+	rc = gp_widget_set_value(w, chosen);
+	if (rc >= GP_OK)
+		rc = gp_camera_set_single_config(g->cam, name, w, g->ctx);
+	gp_widget_free(w);
+	if (rc < GP_OK) {
+		char what[256];
+		snprintf(what, sizeof what, "%s: setting %s to '%s'", key, name, chosen);
+		return gp_fail(g, err, rc, what);
+	}
+	char now[128];
+	if (read_setting(g, name, now, sizeof now, err))
+		return sw_err_prefix(err, "%s: reading back", key);
+	if (strcmp(now, chosen) != 0)
+		return sw_err_set(err, "%s: set '%s' but the camera reports '%s' (a mode dial or lens that does not allow it?)",
+				  key, chosen, now);
+	LOG_I("camera: %s = %s", name, now);
+	return 0;
+}
+
+/* 1 when a mode widget's value means manual exposure. */
+static int is_manual(const char *mode)
+{
+	return strcasecmp(mode, "M") == 0 || strcasestr(mode, "manual") != NULL;
+}
+
+/* Before a scan: settings applied and read back, the exposure manual. A camera that stopped
+ * answering is marked absent. Returns 0, or -1 with err. */
+static int camera_gphoto2_prepare(struct camera *c, struct sw_err *err)
+{
+	struct gp2 *g = c->priv;
+	if (!g->cam) {
+		c->state = CAM_ABSENT;
+		return sw_err_set(err, "camera is absent");
+	}
+	struct pipe_guard pg;
+	guard_begin(&pg);
+	int rc = 0;
+	struct sw_err e = { .code = 0 };
+	for (int k = 0; k < 5 && !rc; k++)
+		if (*g->settings[k])
+			rc = apply_setting(g, k, &e);
+	if (rc) {
+		/* a libgphoto2 call failed (gp_fail sets a code): the camera's state is unknown */
+		if (e.code)
+			lost(c, g);
+		sw_err_set(err, "%s", e.msg);
+		guard_end(&pg);
+		return -1;
+	}
+	for (int i = 0; !rc && mode_widgets[i]; i++) {
+		char mode[128];
+		struct sw_err e;
+		if (read_setting(g, mode_widgets[i], mode, sizeof mode, &e))
+			continue;
+		if (!is_manual(mode))
+			rc = sw_err_set(err, "the camera is in exposure program '%s', not manual: every frame of a scan needs the same exposure; set the mode dial to M",
+					mode);
+		else
+			LOG_D("camera: %s = %s", mode_widgets[i], mode);
+		break;
+	}
+	if (!rc) {
+		char iso[64];
+		struct sw_err e;
+		for (int i = 0; setting_keys[0].widgets[i]; i++) {
+			if (read_setting(g, setting_keys[0].widgets[i], iso, sizeof iso, &e))
+				continue;
+			if (strcasestr(iso, "auto"))
+				rc = sw_err_set(err, "the camera's ISO is '%s': set camera.iso to a fixed value so every frame has the same exposure", iso);
+			break;
+		}
+	}
+	g->ctx_msg[0] = '\0';
+	guard_end(&pg);
+	return rc;
+}
+
+/* ---- EXIF -------------------------------------------------------------------------------- */
+
+struct tiff {
+	const unsigned char *p;
+	size_t n;
+	int be;
+};
+
+static unsigned t16(const struct tiff *t, size_t o)
+{
+	if (o + 2 > t->n)
+		return 0;
+	return t->be ? (unsigned)(t->p[o] << 8 | t->p[o + 1]) : (unsigned)(t->p[o] | t->p[o + 1] << 8);
+}
+
+static uint32_t t32(const struct tiff *t, size_t o)
+{
+	if (o + 4 > t->n)
+		return 0;
+	return t->be ? (uint32_t)t16(t, o) << 16 | t16(t, o + 2) : t16(t, o) | (uint32_t)t16(t, o + 2) << 16;
+}
+
+struct exif_info {
+	double focal_mm, exposure_s;
+	uint32_t width;
+};
+
+static double t_rational(const struct tiff *t, size_t entry)
+{
+	uint32_t off = t32(t, entry + 8);
+	uint32_t num = t32(t, off), den = t32(t, off + 4);
+	return den ? (double)num / den : 0;
+}
+
+static void tiff_ifd(const struct tiff *t, size_t off, struct exif_info *x, int depth)
+{
+	unsigned n = t16(t, off);
+	if (depth > 2 || off == 0 || off + 2 + n * 12u > t->n)
+		return;
+	for (unsigned i = 0; i < n; i++) {
+		size_t e = off + 2 + i * 12u;
+		unsigned tag = t16(t, e), type = t16(t, e + 2);
+		if (tag == 0x8769)
+			tiff_ifd(t, t32(t, e + 8), x, depth + 1);
+		else if (tag == 0x920A && type == 5 && !x->focal_mm)
+			x->focal_mm = t_rational(t, e);
+		else if (tag == 0x829A && type == 5 && !x->exposure_s)
+			x->exposure_s = t_rational(t, e);
+		else if (tag == 0xA002 && !x->width)
+			x->width = type == 3 ? t16(t, e + 8) : t32(t, e + 8);
+	}
+}
+
+static void parse_tiff(const unsigned char *p, size_t n, struct exif_info *x)
+{
+	if (n < 8)
+		return;
+	struct tiff t = { p, n, p[0] == 'M' };
+	if (!((p[0] == 'I' && p[1] == 'I') || (p[0] == 'M' && p[1] == 'M')) || t16(&t, 2) != 42)
+		return;
+	tiff_ifd(&t, t32(&t, 4), x, 0);
+}
+
+/* EXIF of a JPEG (APP1), a PNG (eXIf chunk) or a TIFF-based RAW (CR2, NEF, ARW, DNG). */
+static void read_exif(const unsigned char *p, size_t n, struct exif_info *x)
+{
+	if (n > 4 && p[0] == 0xff && p[1] == 0xd8) {
+		size_t o = 2;
+		while (o + 4 <= n && p[o] == 0xff) {
+			unsigned marker = p[o + 1];
+			size_t len = (size_t)p[o + 2] << 8 | p[o + 3];
+			if (marker == 0xda || marker == 0xd9 || len < 2)
+				break;
+			if (marker == 0xe1 && len >= 8 && o + 2 + len <= n && memcmp(p + o + 4, "Exif\0\0", 6) == 0) {
+				parse_tiff(p + o + 10, len - 8, x);
+				return;
+			}
+			o += 2 + len;
+		}
+	} else if (n > 8 && memcmp(p, "\x89PNG\r\n\x1a\n", 8) == 0) {
+		size_t o = 8;
+		while (o + 12 <= n) {
+			size_t len = (size_t)p[o] << 24 | p[o + 1] << 16 | p[o + 2] << 8 | p[o + 3];
+			if (len > n - o - 12)
+				break;
+			if (!x->width && memcmp(p + o + 4, "IHDR", 4) == 0 && len >= 8)
+				x->width = (uint32_t)p[o + 8] << 24 | p[o + 9] << 16 | p[o + 10] << 8 | p[o + 11];
+			if (memcmp(p + o + 4, "eXIf", 4) == 0) {
+				parse_tiff(p + o + 8, len, x);
+				return;
+			}
+			o += 12 + len;
+		}
+	} else {
+		parse_tiff(p, n, x);
+	}
+}
+
+/* The scan's color from one file: RAW and 16-bit PNG/TIFF are linear, JPEG and 8-bit PNG sRGB.
+ * NULL when it cannot tell. */
+static const char *file_color(const struct cam_file *f)
+{
+	const unsigned char *p = f->data;
+	if (f->size > 25 && memcmp(p, "\x89PNG\r\n\x1a\n", 8) == 0)
+		return p[24] == 16 ? "linear" : "srgb";
+	if (f->size > 2 && p[0] == 0xff && p[1] == 0xd8)
+		return "srgb";
+	if (strstr(f->mime, "jpeg"))
+		return "srgb";
+	if (strncmp(f->mime, "image/x-", 8) == 0 || strstr(f->mime, "dng") || strstr(f->mime, "raw"))
+		return "linear";
+	const char *dot = strrchr(f->name, '.');
+	static const char *const raws[] = { ".cr2", ".cr3", ".nef", ".arw", ".dng", ".raf", ".orf", ".rw2", ".pef", NULL };
+	for (int i = 0; dot && raws[i]; i++)
+		if (strcasecmp(dot, raws[i]) == 0)
+			return "linear";
+	return NULL;
+}
+
+/* ---- capture ----------------------------------------------------------------------------- */
+
+/* Downloads FOLDER/NAME into out (when there is room), then deletes it on the camera. */
+static int fetch_file(struct gp2 *g, const CameraFilePath *path, struct cam_capture *out, struct sw_err *err)
+{
+	CameraFile *f;
+	int rc = gp_file_new(&f);
+	if (rc < GP_OK)
+		return gp_fail(g, err, rc, "gp_file_new");
+	char what[320];
+	snprintf(what, sizeof what, "downloading %s/%s", path->folder, path->name);
+	rc = gp_camera_file_get(g->cam, path->folder, path->name, GP_FILE_TYPE_NORMAL, f, g->ctx);
+	if (rc < GP_OK) {
+		gp_file_unref(f);
+		return gp_fail(g, err, rc, what);
+	}
+	const char *data;
+	unsigned long size;
+	const char *mime = NULL;
+	gp_file_get_data_and_size(f, &data, &size);
+	gp_file_get_mime_type(f, &mime);
+	if (out->nfiles < CAM_FILES_MAX) {
+		struct cam_file *cf = &out->files[out->nfiles];
+		cf->data = sw_try_malloc_array(size ? size : 1, 1);
+		if (!cf->data) {
+			gp_file_unref(f);
+			return sw_err_set(err, "%s: out of memory for %lu bytes", what, size);
+		}
+		memcpy(cf->data, data, size);
+		cf->size = size;
+		snprintf(cf->name, sizeof cf->name, "%s", path->name);
+		snprintf(cf->mime, sizeof cf->mime, "%s", mime ? mime : "application/octet-stream");
+		out->nfiles++;
+	} else {
+		LOG_W("camera: more than %d files in one capture; dropping %s", CAM_FILES_MAX, path->name);
+	}
+	gp_file_unref(f);
+	rc = gp_camera_file_delete(g->cam, path->folder, path->name, g->ctx);
+	if (rc < GP_OK) {
+		snprintf(what, sizeof what, "deleting %s/%s on the camera", path->folder, path->name);
+		return gp_fail(g, err, rc, what);
+	}
+	return 0;
+}
+
+/* Fires the shutter, retrying Device Busy with backoff. Returns 0, 1 when the camera stayed
+ * busy (err set, still there), or -1 with err. */
+static int trigger(struct gp2 *g, double deadline, struct sw_err *err)
+{
+	long backoff = BUSY_BACKOFF_MS;
+	for (long tries = 0;; tries++) {
+		int rc = gp_camera_trigger_capture(g->cam, g->ctx);
+		if (rc >= GP_OK)
+			return 0;
+		if (rc != GP_ERROR_CAMERA_BUSY)
+			return gp_fail(g, err, rc, "firing the shutter");
+		if (tries >= g->busy_retries || sw_now() + backoff / 1000.0 > deadline) {
+			sw_err_set(err, "camera stayed busy: %ld retries over %.1f s (camera.busy_retries)",
+				   tries, sw_now() - (deadline - g->timeout_ms / 1000.0));
+			if (err)
+				err->code = GP_ERROR_CAMERA_BUSY;
+			g->ctx_msg[0] = '\0';
+			return 1;
+		}
+		LOG_I("camera: busy; retry %ld of %ld in %ld ms", tries + 1, g->busy_retries, backoff);
+		sleep_ms(backoff);
+		backoff = backoff * 2 > BUSY_BACKOFF_MAX_MS ? BUSY_BACKOFF_MAX_MS : backoff * 2;
+	}
+}
+
+/* Collects the files of one capture: every FILE_ADDED until CAPTURE_COMPLETE (and the events
+ * already queued behind it), or camera.quiet_ms after the last file, within the deadline. */
+static int collect(struct gp2 *g, double deadline, struct cam_capture *out, struct sw_err *err)
+{
+	double last_file = 0, completed = 0;
+	for (;;) {
+		double now = sw_now();
+		double until = deadline;
+		if (completed)
+			until = completed + (out->nfiles ? DRAIN_MS / 1000.0 : g->quiet_ms / 1000.0);
+		else if (out->nfiles)
+			until = last_file + g->quiet_ms / 1000.0;
+		if (until > deadline)
+			until = deadline;
+		if (now >= until) {
+			if (out->nfiles)
+				return 0;
+			if (completed)
+				return sw_err_set(err, "the camera completed the capture but announced no file");
+			return sw_err_set(err, "no picture from the camera within %ld ms (camera.timeout_ms)", g->timeout_ms);
+		}
+		int wait = (int)((until - now) * 1000.0) + 1;
+		CameraEventType type;
+		void *data = NULL;
+		int rc = gp_camera_wait_for_event(g->cam, wait, &type, &data, g->ctx);
+		if (rc < GP_OK)
+			return gp_fail(g, err, rc, "waiting for the capture");
+		switch (type) {
+		case GP_EVENT_FILE_ADDED:
+			rc = fetch_file(g, data, out, err);
+			free(data);
+			if (rc)
+				return -1;
+			last_file = sw_now();
+			break;
+		case GP_EVENT_CAPTURE_COMPLETE:
+			if (!completed)
+				completed = sw_now();
+			break;
+		case GP_EVENT_TIMEOUT:
+			if (completed && out->nfiles)
+				return 0;
+			break;
+		default:
+			free(data);
+			break;
+		}
+	}
+}
+
+static int camera_gphoto2_capture(struct camera *c, const struct cam_shot *shot, struct cam_capture *out,
+				  struct sw_err *err)
+{
+	struct gp2 *g = c->priv;
+	if (!g->cam) {
+		c->state = CAM_ABSENT;
+		return sw_err_set(err, "camera is absent");
+	}
+	struct pipe_guard pg;
+	guard_begin(&pg);
+	double t0 = sw_now();
+	double deadline = t0 + g->timeout_ms / 1000.0;
+	g->cancel_at = deadline + 1.0; /* a stuck transfer is cancelled a little past the deadline */
+	g->ctx_msg[0] = '\0';
+	c->state = CAM_BUSY;
+	int rc = trigger(g, deadline, err);
+	if (rc == 0)
+		rc = collect(g, deadline, out, err);
+	g->cancel_at = 0;
+	if (rc > 0) {
+		c->state = CAM_READY;  /* busy to the end, but there */
+		rc = -1;
+	} else if (rc < 0) {
+		sw_err_prefix(err, "capture %d", shot->index);
+		lost(c, g);
+	} else {
+		c->state = CAM_READY;
+		struct exif_info x = { 0 };
+		for (int i = 0; i < out->nfiles && !x.focal_mm; i++)
+			read_exif(out->files[i].data, out->files[i].size, &x);
+		out->focal_mm = x.focal_mm;
+		out->exposure_s = x.exposure_s;
+		const char *color = NULL;
+		for (int i = 0; i < out->nfiles; i++) {
+			const char *fc = file_color(&out->files[i]);
+			if (fc && (!color || strcmp(fc, "linear") == 0))
+				color = fc;
+		}
+		double focal_px = 0;
+		if (x.focal_mm > 0 && g->sensor_width_mm > 0 && x.width > 0)
+			focal_px = x.focal_mm / g->sensor_width_mm * x.width;
+		LOG_D("camera: capture %d: %d file(s) in %.0f ms, color %s, focal %.1f mm (%.1f px)",
+		      shot->index, out->nfiles, (sw_now() - t0) * 1000.0, color ? color : "?",
+		      x.focal_mm, focal_px);
+	}
+	guard_end(&pg);
+	return rc;
 }
 
 const struct camera_ops camera_gphoto2_ops = {
 	.name = "gphoto2",
 	.open = camera_gphoto2_open,
+	.prepare = camera_gphoto2_prepare,
+	.capture = camera_gphoto2_capture,
+	.reconnect = camera_gphoto2_reconnect,
+	.close = camera_gphoto2_close,
 };

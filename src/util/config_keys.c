@@ -71,6 +71,7 @@ const struct cfg_key cfg_keys[] = {
 	D("camera.focal_px", "0", 0, 1e6, "focal length in pixels when known; 0 takes it from EXIF or leaves it unknown"),
 	I("camera.timeout_ms", "30000", 100, 600000, "gphoto2: longest wait for a capture to complete"),
 	I("camera.quiet_ms", "1500", 0, 60000, "gphoto2: quiet period after the last new file of a capture"),
+	I("camera.busy_retries", "5", 0, 100, "gphoto2: retries of a capture the camera answers Device Busy (backoff 100 ms, doubling to 2 s)"),
 
 	/* [button] */
 	E("button.backend", "none", "none|mock|gpiod", "scan button"),

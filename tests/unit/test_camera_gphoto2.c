@@ -1,0 +1,593 @@
+/* test_camera_gphoto2.c: the gphoto2 camera backend against real libgphoto2, talking PTP/IP to
+ * build/vcam on a free loopback port: settings read back, captures byte for byte, RAW+JPEG
+ * pairs, Device Busy retried, a dropped connection failing cleanly and reconnecting, a stall
+ * and a hang timing out with a clear error, a camera in auto mode reported. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <arpa/inet.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include "rig/rig.h"
+#include "util/config.h"
+#include "util/fs.h"
+
+#define NFRAMES 4
+
+static char vcam_path[4096];
+static char tmpdir[256];
+static unsigned char *frame_data[NFRAMES];
+static size_t frame_size[NFRAMES];
+
+/* ---- a scan folder of small PNGs --------------------------------------------------------- */
+
+struct mem {
+	unsigned char *p;
+	size_t n;
+};
+
+static void put(struct mem *m, const void *p, size_t n)
+{
+	m->p = realloc(m->p, m->n + n);
+	assert_non_null(m->p);
+	memcpy(m->p + m->n, p, n);
+	m->n += n;
+}
+
+static void put32be(struct mem *m, uint32_t x)
+{
+	unsigned char b[4] = { (unsigned char)(x >> 24), (unsigned char)(x >> 16), (unsigned char)(x >> 8), (unsigned char)x };
+	put(m, b, 4);
+}
+
+static void chunk(struct mem *m, const char *type, const unsigned char *d, size_t n)
+{
+	put32be(m, (uint32_t)n);
+	struct mem c = { 0 };
+	put(&c, type, 4);
+	if (n)
+		put(&c, d, n);
+	put(m, c.p, c.n);
+	put32be(m, (uint32_t)crc32(0, c.p, (uInt)c.n));
+	free(c.p);
+}
+
+/* An 8-bit grey PNG of w x h filled with v; with exif, an eXIf chunk saying 50 mm, 1/60 s. */
+static struct mem make_png(uint32_t w, uint32_t h, unsigned v, int exif)
+{
+	struct mem m = { 0 };
+	put(&m, "\x89PNG\r\n\x1a\n", 8);
+	unsigned char ihdr[13] = { 0 };
+	for (int i = 0; i < 4; i++) {
+		ihdr[i] = (unsigned char)(w >> (24 - 8 * i));
+		ihdr[4 + i] = (unsigned char)(h >> (24 - 8 * i));
+	}
+	ihdr[8] = 8;
+	chunk(&m, "IHDR", ihdr, 13);
+	if (exif) {
+		static const unsigned char tiff[] = {
+			'M', 'M', 0, 42, 0, 0, 0, 8,
+			0, 1, 0x87, 0x69, 0, 4, 0, 0, 0, 1, 0, 0, 0, 26, 0, 0, 0, 0,      /* IFD0 */
+			0, 2, 0x92, 0x0A, 0, 5, 0, 0, 0, 1, 0, 0, 0, 56,                 /* Exif IFD */
+			0x82, 0x9A, 0, 5, 0, 0, 0, 1, 0, 0, 0, 64, 0, 0, 0, 0,
+			0, 0, 0, 50, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 60,                 /* rationals */
+		};
+		chunk(&m, "eXIf", tiff, sizeof tiff);
+	}
+	size_t rawn = (size_t)(w + 1) * h;
+	unsigned char *raw = calloc(1, rawn);
+	for (uint32_t y = 0; y < h; y++)
+		memset(raw + y * (w + 1) + 1, (int)v, w);
+	uLongf zn = compressBound(rawn);
+	unsigned char *z = malloc(zn);
+	assert_int_equal(compress(z, &zn, raw, rawn), Z_OK);
+	chunk(&m, "IDAT", z, zn);
+	chunk(&m, "IEND", NULL, 0);
+	free(raw);
+	free(z);
+	return m;
+}
+
+static void write_file(const char *path, const void *p, size_t n)
+{
+	struct sw_err err;
+	if (sw_write_file_atomic(path, p, n, &err))
+		fail_msg("%s", err.msg);
+}
+
+/* Frames in shooting order: dark, light 0, 1, 2; scan.json lists them in another order. */
+static void make_scan(void)
+{
+	char path[512];
+	snprintf(path, sizeof path, "%s/scan/frames", tmpdir);
+	struct sw_err err;
+	assert_int_equal(sw_mkdir_p(path, 0755, &err), 0);
+	static const char *const names[NFRAMES] = { "dark", "light-0", "light-1", "light-2" };
+	for (int i = 0; i < NFRAMES; i++) {
+		struct mem m = make_png(16 + (uint32_t)i, 12, 10 + 40 * (unsigned)i, i > 0);
+		snprintf(path, sizeof path, "%s/scan/frames/%s.png", tmpdir, names[i]);
+		write_file(path, m.p, m.n);
+		frame_data[i] = m.p;
+		frame_size[i] = m.n;
+	}
+	const char *json =
+		"{\"format\": \"swatch-scan/1\", \"id\": \"t\", \"color\": \"srgb\", \"frames\": ["
+		"{\"role\": \"light\", \"light\": 2, \"file\": \"frames/light-2.png\"},"
+		"{\"role\": \"light\", \"light\": 0, \"file\": \"frames/light-0.png\"},"
+		"{\"role\": \"dark\", \"file\": \"frames/dark.png\"},"
+		"{\"role\": \"light\", \"light\": 1, \"file\": \"frames/light-1.png\"}]}\n";
+	snprintf(path, sizeof path, "%s/scan/scan.json", tmpdir);
+	write_file(path, json, strlen(json));
+}
+
+/* ---- running vcam ------------------------------------------------------------------------ */
+
+struct vcam {
+	pid_t pid;
+	int out;     /* its stdout */
+	int port;
+};
+
+static int read_line(int fd, char *buf, size_t size, int timeout_ms)
+{
+	size_t n = 0;
+	while (n + 1 < size) {
+		struct pollfd pf = { .fd = fd, .events = POLLIN };
+		if (poll(&pf, 1, timeout_ms) <= 0)
+			return -1;
+		ssize_t r = read(fd, buf + n, 1);
+		if (r <= 0)
+			return -1;
+		if (buf[n] == '\n')
+			break;
+		n++;
+	}
+	buf[n] = '\0';
+	return 0;
+}
+
+/* Starts vcam with extra flags (NULL-terminated); port 0 picks a free one. */
+static void vcam_start(struct vcam *v, int port, ...)
+{
+	char scan[512], portstr[16];
+	snprintf(scan, sizeof scan, "%s/scan", tmpdir);
+	snprintf(portstr, sizeof portstr, "%d", port);
+	const char *argv[24] = { vcam_path, "--scan", scan, "--port", portstr };
+	int argc = 5;
+	va_list ap;
+	va_start(ap, port);
+	const char *a;
+	while ((a = va_arg(ap, const char *)) && argc < 22)
+		argv[argc++] = a;
+	va_end(ap);
+	argv[argc] = NULL;
+	int pfd[2];
+	assert_int_equal(pipe(pfd), 0);
+	v->pid = fork();
+	assert_true(v->pid >= 0);
+	if (v->pid == 0) {
+		dup2(pfd[1], 1);
+		close(pfd[0]);
+		close(pfd[1]);
+		execv(vcam_path, (char *const *)argv);
+		_exit(127);
+	}
+	close(pfd[1]);
+	v->out = pfd[0];
+	char line[128];
+	assert_int_equal(read_line(v->out, line, sizeof line, 5000), 0);
+	assert_int_equal(sscanf(line, "listening on %d", &v->port), 1);
+}
+
+static void vcam_stop(struct vcam *v)
+{
+	if (v->pid > 0) {
+		kill(v->pid, SIGTERM);
+		waitpid(v->pid, NULL, 0);
+	}
+	close(v->out);
+	v->pid = 0;
+}
+
+/* Counts lines of vcam's output starting with prefix, reading what is there now. */
+static int vcam_count(struct vcam *v, const char *prefix)
+{
+	char line[512];
+	int n = 0;
+	while (read_line(v->out, line, sizeof line, 100) == 0)
+		n += strncmp(line, prefix, strlen(prefix)) == 0;
+	return n;
+}
+
+static struct sw_config *config_for(int port)
+{
+	struct sw_config *cfg = cfg_new();
+	struct sw_err err;
+	char buf[512];
+	assert_int_equal(cfg_set(cfg, "camera.backend", "gphoto2", &err), 0);
+	assert_int_equal(cfg_set(cfg, "camera.model", "PTP/IP Camera", &err), 0);
+	snprintf(buf, sizeof buf, "ptpip:127.0.0.1:%d", port); /* the backend adds the event port */
+	assert_int_equal(cfg_set(cfg, "camera.port", buf, &err), 0);
+	snprintf(buf, sizeof buf, "%s/state", tmpdir);
+	assert_int_equal(cfg_set(cfg, "daemon.state_dir", buf, &err), 0);
+	assert_int_equal(cfg_set(cfg, "camera.timeout_ms", "3000", &err), 0);
+	assert_int_equal(cfg_set(cfg, "camera.quiet_ms", "300", &err), 0);
+	return cfg;
+}
+
+static void set(struct sw_config *cfg, const char *key, const char *value)
+{
+	struct sw_err err;
+	if (cfg_set(cfg, key, value, &err))
+		fail_msg("%s", err.msg);
+}
+
+static void open_ok(struct camera *c, struct sw_config *cfg)
+{
+	struct sw_err err = { 0 };
+	if (camera_open(c, cfg, NULL, &err))
+		fail_msg("camera_open: %s", err.msg);
+	assert_int_equal(c->state, CAM_READY);
+	assert_string_equal(c->model, "PTP/IP Camera");
+}
+
+static struct cam_shot shot_n(int i)
+{
+	struct cam_shot s = { .role = i == 0 ? "dark" : "light", .light = i - 1, .index = i };
+	return s;
+}
+
+/* Captures shot i and checks it is frame k, byte for byte. */
+static void capture_is(struct camera *c, int i, int k)
+{
+	struct cam_shot s = shot_n(i);
+	struct cam_capture cap;
+	struct sw_err err = { 0 };
+	if (camera_capture(c, &s, &cap, &err))
+		fail_msg("capture %d: %s", i, err.msg);
+	assert_int_equal(cap.nfiles, 1);
+	assert_int_equal(cap.files[0].size, frame_size[k]);
+	assert_memory_equal(cap.files[0].data, frame_data[k], frame_size[k]);
+	assert_string_equal(cap.files[0].mime, "image/png");
+	assert_non_null(strstr(cap.files[0].name, ".PNG"));
+	if (k > 0) {
+		assert_true(cap.focal_mm > 49.99 && cap.focal_mm < 50.01);
+		assert_true(cap.exposure_s > 0.0166 && cap.exposure_s < 0.0167);
+	} else {
+		assert_true(cap.focal_mm == 0);
+	}
+	cam_capture_free(&cap);
+}
+
+/* ---- tests ------------------------------------------------------------------------------- */
+
+static int setup(void **state)
+{
+	(void)state;
+	const char *b = getenv("SWATCH_BUILD");
+	snprintf(vcam_path, sizeof vcam_path, "%s/vcam", b && *b ? b : "build");
+	if (access(vcam_path, X_OK) != 0) {
+		printf("skipping: %s is not there (make build/vcam)\n", vcam_path);
+		return 0;
+	}
+	snprintf(tmpdir, sizeof tmpdir, "/tmp/swatch-camtest-XXXXXX");
+	assert_non_null(mkdtemp(tmpdir));
+	make_scan();
+	return 0;
+}
+
+static int teardown(void **state)
+{
+	(void)state;
+	for (int i = 0; i < NFRAMES; i++)
+		free(frame_data[i]);
+	if (tmpdir[0]) {
+		char cmd[512];
+		snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmpdir);
+		if (system(cmd) != 0)
+			fprintf(stderr, "could not remove %s\n", tmpdir);
+	}
+	return 0;
+}
+
+#define NEED_VCAM() do { if (!tmpdir[0]) skip(); } while (0)
+
+static void test_scan_sequence(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, NULL);
+	struct sw_config *cfg = config_for(v.port);
+	set(cfg, "camera.iso", "200");
+	set(cfg, "camera.shutterspeed", "1/60");
+	set(cfg, "camera.aperture", "8");
+	set(cfg, "camera.whitebalance", "Daylight");
+	struct camera c;
+	open_ok(&c, cfg);
+	struct sw_err err = { 0 };
+	if (camera_prepare(&c, &err))
+		fail_msg("prepare: %s", err.msg);
+	/* dark, light 0..2, then the order cycles */
+	for (int i = 0; i < NFRAMES + 2; i++)
+		capture_is(&c, i, i % NFRAMES);
+	assert_int_equal(vcam_count(&v, "deleted"), NFRAMES + 2);
+	/* libgphoto2's settings went to the state directory, not the test's HOME */
+	char path[512];
+	snprintf(path, sizeof path, "%s/state/.gphoto/settings", tmpdir);
+	assert_true(sw_exists(path));
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+static void test_settings_rejected(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, NULL);
+	struct sw_config *cfg = config_for(v.port);
+	set(cfg, "camera.iso", "123");
+	struct camera c;
+	open_ok(&c, cfg);
+	struct sw_err err = { 0 };
+	assert_int_equal(camera_prepare(&c, &err), -1);
+	assert_non_null(strstr(err.msg, "camera.iso: '123' is not one of the camera's values (100, 200"));
+	assert_int_equal(c.state, CAM_READY);
+	camera_close(&c);
+	cfg_free(cfg);
+
+	/* a setting the camera does not have */
+	cfg = config_for(v.port);
+	set(cfg, "camera.imageformat", "RAW");
+	open_ok(&c, cfg);
+	assert_int_equal(camera_prepare(&c, &err), -1);
+	assert_string_equal(err.msg, "camera.imageformat: the camera has no image format setting");
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+static void test_auto_mode_reported(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, "--mode", "auto", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	open_ok(&c, cfg);
+	struct sw_err err = { 0 };
+	assert_int_equal(camera_prepare(&c, &err), -1);
+	assert_non_null(strstr(err.msg, "exposure program 'P', not manual"));
+	assert_int_equal(c.state, CAM_READY);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+static void test_raw_jpeg_pair(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, "--pair", "jpeg", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	open_ok(&c, cfg);
+	struct cam_shot s = shot_n(0);
+	struct cam_capture cap;
+	struct sw_err err = { 0 };
+	if (camera_capture(&c, &s, &cap, &err))
+		fail_msg("capture: %s", err.msg);
+	assert_int_equal(cap.nfiles, 2);
+	assert_memory_equal(cap.files[0].data, frame_data[0], frame_size[0]);
+	assert_string_equal(cap.files[1].mime, "image/jpeg");
+	assert_non_null(strstr(cap.files[1].name, ".JPG"));
+	/* the dark frame has no EXIF; the JPEG beside it says 35 mm */
+	assert_true(cap.focal_mm > 34.99 && cap.focal_mm < 35.01);
+	cam_capture_free(&cap);
+	assert_int_equal(vcam_count(&v, "deleted"), 2);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+static void test_busy_retried(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, "--busy", "2", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	open_ok(&c, cfg);
+	double t0 = sw_now();
+	capture_is(&c, 0, 0);
+	double dt = sw_now() - t0;
+	assert_true(dt >= 0.3); /* 100 + 200 ms of backoff */
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+
+	/* busy for longer than the retries allow: fails, the camera is still there */
+	vcam_start(&v, 0, "--busy", "5", NULL);
+	cfg = config_for(v.port);
+	set(cfg, "camera.busy_retries", "2");
+	open_ok(&c, cfg);
+	struct cam_shot s = shot_n(0);
+	struct cam_capture cap;
+	struct sw_err err = { 0 };
+	assert_int_equal(camera_capture(&c, &s, &cap, &err), -1);
+	assert_non_null(strstr(err.msg, "camera stayed busy: 2 retries"));
+	assert_int_equal(c.state, CAM_READY);
+	assert_int_equal(cap.nfiles, 0);
+	/* two more busy answers are left: the third retry of the next capture gets through */
+	set(cfg, "camera.busy_retries", "3");
+	camera_close(&c);
+	open_ok(&c, cfg);
+	capture_is(&c, 0, 0);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+static void test_drop_and_reconnect(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, "--drop-at", "3", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	open_ok(&c, cfg);
+	for (int i = 0; i < 3; i++)
+		capture_is(&c, i, i);
+	struct cam_shot s = shot_n(3);
+	struct cam_capture cap;
+	struct sw_err err = { 0 };
+	double t0 = sw_now();
+	assert_int_equal(camera_capture(&c, &s, &cap, &err), -1);
+	assert_true(sw_now() - t0 < 5.0);
+	assert_int_equal(c.state, CAM_ABSENT);
+	assert_int_equal(cap.nfiles, 0);
+	assert_non_null(strstr(err.msg, "capture 3: "));
+	/* absent until reconnected */
+	assert_int_equal(camera_capture(&c, &s, &cap, &err), -1);
+	assert_string_equal(err.msg, "camera is absent");
+	/* the next scan: prepare reconnects, and the camera starts its frames again */
+	if (camera_prepare(&c, &err))
+		fail_msg("prepare after the drop: %s", err.msg);
+	assert_int_equal(c.state, CAM_READY);
+	for (int i = 0; i < NFRAMES; i++)
+		capture_is(&c, i, i);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+static void test_stall_times_out(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, "--stall-at", "1", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	set(cfg, "camera.timeout_ms", "1500");
+	struct camera c;
+	open_ok(&c, cfg);
+	capture_is(&c, 0, 0);
+	struct cam_shot s = shot_n(1);
+	struct cam_capture cap;
+	struct sw_err err = { 0 };
+	double t0 = sw_now();
+	assert_int_equal(camera_capture(&c, &s, &cap, &err), -1);
+	double dt = sw_now() - t0;
+	assert_true(dt >= 1.4 && dt < 4.0);
+	assert_string_equal(err.msg, "capture 1: no picture from the camera within 1500 ms (camera.timeout_ms)");
+	assert_int_equal(c.state, CAM_ABSENT);
+	assert_int_equal(camera_reconnect(&c, &err), 0);
+	capture_is(&c, 0, 0);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+static void test_hang_times_out(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, "--hang-at", "0", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	set(cfg, "camera.timeout_ms", "1000");
+	struct camera c;
+	open_ok(&c, cfg);
+	struct cam_shot s = shot_n(0);
+	struct cam_capture cap;
+	struct sw_err err = { 0 };
+	double t0 = sw_now();
+	assert_int_equal(camera_capture(&c, &s, &cap, &err), -1);
+	double dt = sw_now() - t0;
+	printf("hang: failed after %.2f s: %s\n", dt, err.msg);
+	assert_true(dt < 8.0);
+	assert_non_null(strstr(err.msg, "capture 0: firing the shutter: "));
+	assert_int_equal(c.state, CAM_ABSENT);
+	assert_int_equal(camera_reconnect(&c, &err), 0);
+	capture_is(&c, 0, 0);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+static int free_port(void)
+{
+	int fd = socket(AF_INET, SOCK_STREAM, 0);
+	struct sockaddr_in sa = { .sin_family = AF_INET };
+	sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+	socklen_t sl = sizeof sa;
+	assert_int_equal(bind(fd, (struct sockaddr *)&sa, sizeof sa), 0);
+	getsockname(fd, (struct sockaddr *)&sa, &sl);
+	close(fd);
+	return ntohs(sa.sin_port);
+}
+
+static void test_absent_at_open(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	int port = free_port();
+	struct sw_config *cfg = config_for(port);
+	struct camera c;
+	struct sw_err err = { 0 };
+	assert_int_equal(camera_open(&c, cfg, NULL, &err), -1);
+	assert_int_equal(c.state, CAM_ABSENT);
+	assert_non_null(strstr(err.msg, "camera (gphoto2): connecting to 'PTP/IP Camera' on ptpip:127.0.0.1:"));
+	/* still nobody there: the try fails, and the next one waits for its backoff */
+	assert_int_equal(camera_reconnect(&c, &err), -1);
+	assert_int_equal(camera_reconnect(&c, &err), -1);
+	assert_non_null(strstr(err.msg, "next try in"));
+	/* the camera is plugged in */
+	struct vcam v;
+	vcam_start(&v, port, NULL);
+	usleep(300 * 1000);
+	if (camera_reconnect(&c, &err))
+		fail_msg("reconnect: %s", err.msg);
+	assert_int_equal(c.state, CAM_READY);
+	capture_is(&c, 0, 0);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_scan_sequence),
+		cmocka_unit_test(test_settings_rejected),
+		cmocka_unit_test(test_auto_mode_reported),
+		cmocka_unit_test(test_raw_jpeg_pair),
+		cmocka_unit_test(test_busy_retried),
+		cmocka_unit_test(test_drop_and_reconnect),
+		cmocka_unit_test(test_stall_times_out),
+		cmocka_unit_test(test_hang_times_out),
+		cmocka_unit_test(test_absent_at_open),
+	};
+	return cmocka_run_group_tests(tests, setup, teardown);
+}
