@@ -44,6 +44,8 @@ struct gp2 {
 	int reconnect_failures;
 	double next_reconnect;       /* sw_now() before which reconnect() does not try */
 	char last_reconnect_err[256];
+	pthread_t teardown;          /* closing a lost camera, while teardown_running */
+	int teardown_running;
 };
 
 /* The exposure keys, in the order of settings[], with the widget names cameras use. */
@@ -146,8 +148,46 @@ static void normalise_port(char *out, size_t size, const char *port)
 		snprintf(out, size, "%s:%s", port, c1 + 1);
 }
 
+static void *teardown_main(void *arg)
+{
+	/* SIGPIPE is blocked (inherited); one raised here dies with the thread */
+	Camera *cam = arg;
+	gp_camera_exit(cam, NULL);
+	gp_camera_unref(cam);
+	return NULL;
+}
+
+/* Waits for the teardown of a lost camera, so its port is free again. */
+static void teardown_join(struct gp2 *g)
+{
+	if (g->teardown_running)
+		pthread_join(g->teardown, NULL);
+	g->teardown_running = 0;
+}
+
+/* Lets go of a camera that stopped answering: libgphoto2's exit still sends CloseSession and
+ * waits for its transport timeout, so that happens on a thread and the error is reported now.
+ * Call with SIGPIPE blocked (inside a pipe_guard). */
+static void disconnect_async(struct gp2 *g)
+{
+	if (!g->cam)
+		return;
+	teardown_join(g);
+	if (pthread_create(&g->teardown, NULL, teardown_main, g->cam) == 0) {
+		g->teardown_running = 1;
+		g->cam = NULL;
+		g->ctx_msg[0] = '\0';
+		return;
+	}
+	gp_camera_exit(g->cam, g->ctx);
+	gp_camera_unref(g->cam);
+	g->cam = NULL;
+	g->ctx_msg[0] = '\0';
+}
+
 static void disconnect(struct gp2 *g)
 {
+	teardown_join(g);
 	if (!g->cam)
 		return;
 	struct pipe_guard pg;
@@ -353,7 +393,7 @@ static int lost(struct camera *c, struct gp2 *g)
 {
 	LOG_W("camera: %s lost; marking it absent", g->found);
 	g->cancel_at = 0;
-	disconnect(g);
+	disconnect_async(g);
 	c->state = CAM_ABSENT;
 	g->reconnect_failures = 0;
 	g->next_reconnect = 0;
@@ -375,6 +415,7 @@ static int camera_gphoto2_reconnect(struct camera *c, struct sw_err *err)
 				  g->last_reconnect_err, g->next_reconnect - now);
 	struct pipe_guard pg;
 	guard_begin(&pg);
+	teardown_join(g);
 	int rc = connect_camera(c, g, err);
 	guard_end(&pg);
 	if (rc == 0) {

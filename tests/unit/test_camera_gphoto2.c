@@ -526,7 +526,7 @@ static void test_hang_times_out(void **state)
 	assert_int_equal(camera_capture(&c, &s, &cap, &err), -1);
 	double dt = sw_now() - t0;
 	printf("hang: failed after %.2f s: %s\n", dt, err.msg);
-	assert_true(dt < 8.0);
+	assert_true(dt < 4.0); /* libgphoto2's PTP/IP read timeout is 2.5 s */
 	assert_non_null(strstr(err.msg, "capture 0: firing the shutter: "));
 	assert_int_equal(c.state, CAM_ABSENT);
 	assert_int_equal(camera_reconnect(&c, &err), 0);
@@ -574,6 +574,20 @@ static void test_absent_at_open(void **state)
 	camera_close(&c);
 	cfg_free(cfg);
 	vcam_stop(&v);
+}
+
+/* Under SANITIZE=1: libgphoto2 leaks in a failed gp_camera_init (ptp2's iconv and params)
+ * and libusb in its device list; the stacks need slow unwinding to name them. */
+const char *__lsan_default_options(void);
+const char *__lsan_default_options(void)
+{
+	return "fast_unwind_on_malloc=0:malloc_context_size=40";
+}
+
+const char *__lsan_default_suppressions(void);
+const char *__lsan_default_suppressions(void)
+{
+	return "leak:libgphoto2.so\nleak:libgphoto2_port.so\nleak:libusb-1.0.so\nleak:/libgphoto2/\n";
 }
 
 int main(void)
