@@ -104,6 +104,7 @@ struct vcam {
 	long busy;
 	long latency_ms;
 	const char *pair;    /* NULL, "jpeg" or "dng" */
+	int no_complete;     /* never send CaptureComplete (files only) */
 	int verbose;
 
 	int lfd;
@@ -823,7 +824,8 @@ static void op_capture(struct vcam *v, uint32_t tid)
 	queue_event(v, t, EC_ObjectAdded, 1, o->handle, 0);
 	if (o2)
 		queue_event(v, t + 0.01, EC_ObjectAdded, 1, o2->handle, 0);
-	queue_event(v, t + 0.02, EC_CaptureComplete, 0, 0, tid);
+	if (!v->no_complete)
+		queue_event(v, t + 0.02, EC_CaptureComplete, 0, 0, tid);
 }
 
 static void dispatch(struct vcam *v, uint16_t code, uint32_t tid, const uint32_t *p, int np,
@@ -1051,6 +1053,7 @@ static void usage(FILE *f)
 	      "  --busy K        answer Device Busy to the first K InitiateCapture requests\n"
 	      "  --stall-at N    accept the N-th capture but never announce files or completion\n"
 	      "  --hang-at N     never answer the N-th capture (nor anything after, on that connection)\n"
+	      "  --no-complete   announce the files but never CaptureComplete (as some cameras do)\n"
 	      "  --mode MODE     exposure program: manual (default), auto, aperture, shutter\n"
 	      "  --latency-ms N  delay between a capture and its events (default 30)\n"
 	      "  -v              log every operation to stderr\n"
@@ -1066,7 +1069,7 @@ int main(int argc, char **argv)
 		{ "scan", 1, 0, 's' }, { "port", 1, 0, 'p' }, { "pair", 1, 0, 'P' },
 		{ "drop-at", 1, 0, 'd' }, { "busy", 1, 0, 'b' }, { "stall-at", 1, 0, 't' },
 		{ "hang-at", 1, 0, 'H' }, { "mode", 1, 0, 'm' }, { "latency-ms", 1, 0, 'l' },
-		{ "help", 0, 0, 'h' }, { 0, 0, 0, 0 },
+		{ "no-complete", 0, 0, 'n' }, { "help", 0, 0, 'h' }, { 0, 0, 0, 0 },
 	};
 	int c;
 	while ((c = getopt_long(argc, argv, "vh", lo, NULL)) != -1) {
@@ -1080,6 +1083,7 @@ int main(int argc, char **argv)
 		case 'H': v.hang_at = atol(optarg); break;
 		case 'm': mode = optarg; break;
 		case 'l': v.latency_ms = atol(optarg); break;
+		case 'n': v.no_complete = 1; break;
 		case 'v': v.verbose = 1; break;
 		case 'h': usage(stdout); return 0;
 		default: usage(stderr); return 2;

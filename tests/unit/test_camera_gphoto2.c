@@ -405,6 +405,28 @@ static void test_raw_jpeg_pair(void **state)
 	cam_capture_free(&cap);
 	assert_int_equal(vcam_count(&v, "deleted"), 2);
 	camera_close(&c);
+	vcam_stop(&v);
+
+	/* RAW beside the frame, from a camera that never says the capture is complete: the
+	 * files are collected until camera.quiet_ms passes without a new one */
+	vcam_start(&v, 0, "--pair", "dng", "--no-complete", NULL);
+	cam_capture_free(&cap);
+	cfg_free(cfg);
+	cfg = config_for(v.port);
+	open_ok(&c, cfg);
+	double t0 = sw_now();
+	s = shot_n(1);
+	if (camera_capture(&c, &s, &cap, &err))
+		fail_msg("capture: %s", err.msg);
+	double dt = sw_now() - t0;
+	assert_true(dt >= 0.3 && dt < 1.5); /* quiet_ms is 300 */
+	assert_int_equal(cap.nfiles, 2);
+	assert_memory_equal(cap.files[0].data, frame_data[0], frame_size[0]);
+	assert_non_null(strstr(cap.files[1].name, ".DNG"));
+	assert_string_equal(cap.files[1].mime, "image/x-adobe-dng");
+	assert_true(cap.focal_mm > 34.99 && cap.focal_mm < 35.01);
+	cam_capture_free(&cap);
+	camera_close(&c);
 	cfg_free(cfg);
 	vcam_stop(&v);
 }
