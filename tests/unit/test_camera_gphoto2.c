@@ -612,6 +612,36 @@ const char *__lsan_default_suppressions(void)
 	return "leak:libgphoto2.so\nleak:libgphoto2_port.so\nleak:libusb-1.0.so\nleak:/libgphoto2/\n";
 }
 
+static void test_not_found(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct sw_config *cfg = config_for(1);
+	struct camera c;
+	struct sw_err err = { 0 };
+	/* a model libgphoto2 does not know */
+	set(cfg, "camera.model", "Kodak Brownie");
+	assert_int_equal(camera_open(&c, cfg, NULL, &err), -1);
+	assert_int_equal(c.state, CAM_ABSENT);
+	assert_string_equal(err.msg, "camera (gphoto2): camera.model 'Kodak Brownie' is not a camera libgphoto2 knows (see gphoto2 --list-cameras)");
+	camera_close(&c);
+	/* a PTP/IP port and no model: nothing to autodetect there */
+	set(cfg, "camera.model", "");
+	assert_int_equal(camera_open(&c, cfg, NULL, &err), -1);
+	assert_non_null(strstr(err.msg, "no camera detected on ptpip:127.0.0.1:1:1 (set camera.model"));
+	camera_close(&c);
+	/* neither: autodetection over USB finds nothing on this machine (skip if it does) */
+	set(cfg, "camera.port", "");
+	if (camera_open(&c, cfg, NULL, &err) == 0) {
+		printf("a real camera is attached (%s): not checking the no-camera message\n", c.model);
+	} else {
+		assert_int_equal(c.state, CAM_ABSENT);
+		assert_non_null(strstr(err.msg, "no camera detected: is it switched on"));
+	}
+	camera_close(&c);
+	cfg_free(cfg);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -624,6 +654,7 @@ int main(void)
 		cmocka_unit_test(test_stall_times_out),
 		cmocka_unit_test(test_hang_times_out),
 		cmocka_unit_test(test_absent_at_open),
+		cmocka_unit_test(test_not_found),
 	};
 	return cmocka_run_group_tests(tests, setup, teardown);
 }
