@@ -86,6 +86,10 @@ struct cam_capture {
 	int nfiles;
 	double focal_mm;       /* from EXIF, 0 when unknown */
 	double exposure_s;     /* 0 when unknown */
+	double focal_px;       /* focal length in pixels (EXIF mm / camera.sensor_width_mm *
+	                        * width), 0 when unknown */
+	char color[8];         /* the scan's color as the files tell: "linear" (RAW, 16-bit) or
+	                        * "srgb" (JPEG, 8-bit); "" when the backend cannot tell */
 };
 
 void cam_capture_free(struct cam_capture *c);
