@@ -10,6 +10,10 @@
 
 #include "util/err.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 enum img_type { IMG_U8, IMG_U16, IMG_F32 };
 
 struct img {
@@ -75,5 +79,9 @@ static inline float *img_f32(const struct img *im, int x, int y)
 {
 	return (float *)im->data + ((size_t)y * (size_t)im->w + (size_t)x) * (size_t)im->c;
 }
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -9,6 +9,10 @@
 #include <stdint.h>
 #include <stdlib.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 void *sw_xmalloc(size_t n);
 void *sw_xcalloc(size_t n, size_t size);
 void *sw_xrealloc_array(void *p, size_t n, size_t size);
@@ -21,5 +25,9 @@ int sw_mul_overflows(size_t a, size_t b, size_t c);
 
 #define SW_NEW(type) ((type *)sw_xcalloc(1, sizeof(type)))
 #define SW_FREE(p) do { free(p); (p) = NULL; } while (0)
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -5,6 +5,10 @@
 
 #include <stddef.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 struct sw_err {
 	char msg[512];
 	int code; /* optional errno-like or module code; 0 when unset */
@@ -17,5 +21,9 @@ int sw_err_prefix(struct sw_err *err, const char *fmt, ...) __attribute__((forma
 /* Sets the message from errno: "<formatted>: strerror(errno)". Returns -1. */
 int sw_err_errno(struct sw_err *err, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 void sw_err_clear(struct sw_err *err);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif
