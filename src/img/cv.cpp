@@ -192,6 +192,12 @@ extern "C" int cvw_resize(const struct img *src, struct img *dst, int w, int h, 
 extern "C" int cvw_warp_affine(const struct img *src, struct img *dst, const double m[6], int w, int h,
 			       int wrap_border, struct sw_err *err)
 {
+	return cvw_warp_affine_interp(src, dst, m, w, h, wrap_border, CVW_LINEAR, err);
+}
+
+extern "C" int cvw_warp_affine_interp(const struct img *src, struct img *dst, const double m[6], int w,
+				      int h, int wrap_border, enum cvw_interp interp, struct sw_err *err)
+{
 	memset(dst, 0, sizeof *dst);
 	if (check_f32(src, "warp", err))
 		return -1;
@@ -200,7 +206,9 @@ extern "C" int cvw_warp_affine(const struct img *src, struct img *dst, const dou
 			return -1;
 		cv::Mat M = (cv::Mat_<double>(2, 3) << m[0], m[1], m[2], m[3], m[4], m[5]);
 		cv::Mat d = wrap(dst);
-		cv::warpAffine(wrap(src), d, M, cv::Size(w, h), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+		int flag = interp == CVW_CUBIC ? cv::INTER_CUBIC : interp == CVW_LANCZOS ? cv::INTER_LANCZOS4
+										  : cv::INTER_LINEAR;
+		cv::warpAffine(wrap(src), d, M, cv::Size(w, h), flag | cv::WARP_INVERSE_MAP,
 			       wrap_border ? cv::BORDER_WRAP : cv::BORDER_REPLICATE);
 		return 0;
 	} catch (const std::exception &e) {

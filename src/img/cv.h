@@ -30,6 +30,12 @@ int cvw_resize(const struct img *src, struct img *dst, int w, int h, struct sw_e
  * F32 image; out-of-range samples wrap when wrap is 1, else replicate the border. */
 int cvw_warp_affine(const struct img *src, struct img *dst, const double m[6], int w, int h,
 		    int wrap, struct sw_err *err);
+/* As cvw_warp_affine with a chosen interpolation: CVW_LINEAR (bilinear), CVW_CUBIC (bicubic,
+ * keeps more fine detail than bilinear when resampling at fractional offsets) or CVW_LANCZOS
+ * (8x8 Lanczos). Cubic and Lanczos overshoot at edges: clamp afterwards where that matters. */
+enum cvw_interp { CVW_LINEAR, CVW_CUBIC, CVW_LANCZOS };
+int cvw_warp_affine_interp(const struct img *src, struct img *dst, const double m[6], int w, int h,
+			   int wrap, enum cvw_interp interp, struct sw_err *err);
 /* 2-D DFT of a 1-channel F32 image into a 2-channel (re, im) F32 image; inverse when
  * inverse is 1 (input 2-channel, output real part scaled by 1/(w*h)). */
 int cvw_dft(const struct img *src, struct img *dst, int inverse, struct sw_err *err);

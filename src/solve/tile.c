@@ -1,0 +1,996 @@
+/* tile.c: the repeat of a fabric's maps and the seamless tile (tile.h). The repeat comes from
+ * the autocorrelation (through the DFT) of each map group in a central window; the tile from
+ * two lattice vectors matched across the borders by normalised cross-correlation over strips,
+ * and one affine warp of every map. */
+#include "solve/tile.h"
+
+#include <float.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "img/cv.h"
+#include "util/alloc.h"
+#include "util/log.h"
+
+/* Feature channels: albedo R, G, B; normal x, y; alpha. */
+enum { F_R, F_G, F_B, F_NX, F_NY, F_A, F_COUNT };
+
+static const int feat_group[F_COUNT] = { TILE_G_ALBEDO, TILE_G_ALBEDO, TILE_G_ALBEDO,
+					 TILE_G_NORMAL, TILE_G_NORMAL, TILE_G_ALPHA };
+
+static double pix_diff(const float *a, const float *b, int c)
+{
+	double s = 0;
+	for (int k = 0; k < c; k++) {
+		double d = (double)a[k] - b[k];
+		s += d * d;
+	}
+	return sqrt(s);
+}
+
+void tile_opts_default(struct tile_opts *o)
+{
+	memset(o, 0, sizeof *o);
+	o->max_skew_deg = 1.0;
+	o->min_px = 32;
+	o->analysis_px = 1024;
+	o->interp = CVW_CUBIC;
+}
+
+static int feat_present(const struct material *m, int f)
+{
+	if (f <= F_B)
+		return m->albedo.data != NULL;
+	if (f <= F_NY)
+		return m->normal.data != NULL;
+	return m->alpha.data != NULL;
+}
+
+/* The map image and channel behind a feature. */
+static const struct img *feat_img(const struct material *m, int f, int *ch)
+{
+	const struct img *im;
+	if (f <= F_B) {
+		im = &m->albedo;
+		*ch = im->c >= 3 ? f - F_R : 0;
+	} else if (f <= F_NY) {
+		im = &m->normal;
+		*ch = f - F_NX;
+	} else {
+		im = &m->alpha;
+		*ch = 0;
+	}
+	return im;
+}
+
+/* Copies a rectangle of one feature channel (clamped to the image) into out. */
+static int feat_rect(const struct material *m, int f, int x0, int y0, int w, int h, struct img *out,
+		     struct sw_err *err)
+{
+	int ch;
+	const struct img *im = feat_img(m, f, &ch);
+	if (img_alloc(out, w, h, 1, IMG_F32, err))
+		return -1;
+	float *d = out->data;
+	for (int y = 0; y < h; y++) {
+		int sy = y0 + y < 0 ? 0 : y0 + y >= im->h ? im->h - 1 : y0 + y;
+		for (int x = 0; x < w; x++) {
+			int sx = x0 + x < 0 ? 0 : x0 + x >= im->w ? im->w - 1 : x0 + x;
+			d[(size_t)y * w + x] = img_f32(im, sx, sy)[ch];
+		}
+	}
+	return 0;
+}
+
+/* The region to work in: the bounding box of the mask, or the whole map. */
+static void valid_region(const struct material *m, int r[4])
+{
+	const struct img *ref = m->normal.data ? &m->normal : &m->albedo;
+	r[0] = 0;
+	r[1] = 0;
+	r[2] = ref->w;
+	r[3] = ref->h;
+	if (!m->mask.data || m->mask.w != ref->w || m->mask.h != ref->h)
+		return;
+	int x0 = ref->w, y0 = ref->h, x1 = -1, y1 = -1;
+	for (int y = 0; y < ref->h; y++)
+		for (int x = 0; x < ref->w; x++)
+			if (*img_f32(&m->mask, x, y) > 0.5f) {
+				x0 = x < x0 ? x : x0;
+				x1 = x > x1 ? x : x1;
+				y0 = y < y0 ? y : y0;
+				y1 = y > y1 ? y : y1;
+			}
+	if (x1 < x0)
+		return;
+	r[0] = x0;
+	r[1] = y0;
+	r[2] = x1 - x0 + 1;
+	r[3] = y1 - y0 + 1;
+}
+
+/* Smallest 2^a 3^b 5^c >= n (sizes the DFT is fast at). */
+static int dft_size(int n)
+{
+	for (int m = n;; m++) {
+		int k = m;
+		while (k % 2 == 0)
+			k /= 2;
+		while (k % 3 == 0)
+			k /= 3;
+		while (k % 5 == 0)
+			k /= 5;
+		if (k == 1)
+			return m;
+	}
+}
+
+/* Autocorrelation of one map group over the analysis window, normalised so that 1 is a
+ * perfect match at every shift: R(s) / overlap(s) / (R(0) / area). */
+struct acorr {
+	int pw, ph;   /* padded (DFT) size */
+	int aw, ah;   /* analysis window size */
+	float *r;     /* pw x ph, circular index */
+};
+
+static float ac_at(const struct acorr *ac, int sx, int sy)
+{
+	int x = ((sx % ac->pw) + ac->pw) % ac->pw, y = ((sy % ac->ph) + ac->ph) % ac->ph;
+	return ac->r[(size_t)y * ac->pw + x];
+}
+
+/* Returns 1 when computed, 0 when the group has no variance, -1 on error. */
+static int group_acorr(const struct material *m, int group, const int win[4], int f, struct acorr *ac,
+		       struct sw_err *err)
+{
+	int aw = win[2] / f, ah = win[3] / f;
+	ac->aw = aw;
+	ac->ah = ah;
+	ac->pw = dft_size(2 * aw);
+	ac->ph = dft_size(2 * ah);
+	ac->r = NULL;
+	struct img pad = { 0 }, spec = { 0 }, pow = { 0 }, back = { 0 };
+	int used = 0, rc = -1;
+	if (img_alloc(&pow, ac->pw, ac->ph, 2, IMG_F32, err))
+		return -1;
+	for (int fi = 0; fi < F_COUNT; fi++) {
+		if (feat_group[fi] != group || !feat_present(m, fi))
+			continue;
+		struct img crop, small;
+		if (feat_rect(m, fi, win[0], win[1], win[2], win[3], &crop, err))
+			goto out;
+		if (f > 1) {
+			int r2 = cvw_resize(&crop, &small, aw, ah, err);
+			img_free(&crop);
+			if (r2)
+				goto out;
+		} else {
+			small = crop;
+		}
+		double mean = 0;
+		const float *s = small.data;
+		for (size_t i = 0; i < (size_t)aw * ah; i++)
+			mean += s[i];
+		mean /= (double)aw * ah;
+		if (img_alloc(&pad, ac->pw, ac->ph, 1, IMG_F32, err)) {
+			img_free(&small);
+			goto out;
+		}
+		float *pd = pad.data;
+		for (int y = 0; y < ah; y++)
+			for (int x = 0; x < aw; x++)
+				pd[(size_t)y * ac->pw + x] = (float)(s[(size_t)y * aw + x] - mean);
+		img_free(&small);
+		if (cvw_dft(&pad, &spec, 0, err))
+			goto out;
+		img_free(&pad);
+		float *sp = spec.data, *pp = pow.data;
+		for (size_t i = 0; i < (size_t)ac->pw * ac->ph; i++)
+			pp[2 * i] += sp[2 * i] * sp[2 * i] + sp[2 * i + 1] * sp[2 * i + 1];
+		img_free(&spec);
+		used++;
+	}
+	if (!used) {
+		rc = 0;
+		goto out;
+	}
+	if (cvw_dft(&pow, &back, 1, err))
+		goto out;
+	float *r = back.data;
+	double r0 = r[0] / ((double)aw * ah);
+	if (!(r0 > 1e-12)) {
+		rc = 0;
+		goto out;
+	}
+	for (int y = 0; y < ac->ph; y++) {
+		int sy = y <= ac->ph / 2 ? y : y - ac->ph;
+		for (int x = 0; x < ac->pw; x++) {
+			int sx = x <= ac->pw / 2 ? x : x - ac->pw;
+			double ov = (double)(aw - abs(sx)) * (ah - abs(sy));
+			float *v = &r[(size_t)y * ac->pw + x];
+			*v = ov >= 1 ? (float)(*v / ov / r0) : 0.0f;
+		}
+	}
+	ac->r = back.data;
+	back.data = NULL;
+	rc = 1;
+out:
+	img_free(&pad);
+	img_free(&spec);
+	img_free(&pow);
+	img_free(&back);
+	return rc;
+}
+
+/* Joint autocorrelation of the groups that repeat: the minimum (a shift is a repeat only when
+ * every group matches), and their mean (smooth, for sub-pixel peaks). */
+struct joint {
+	struct acorr g[3];
+	int used[3];
+	int n;
+};
+
+static float joint_min(const struct joint *j, int sx, int sy)
+{
+	float v = FLT_MAX;
+	for (int i = 0; i < 3; i++)
+		if (j->used[i]) {
+			float a = ac_at(&j->g[i], sx, sy);
+			v = a < v ? a : v;
+		}
+	return v;
+}
+
+static float joint_mean(const struct joint *j, int sx, int sy)
+{
+	float v = 0;
+	for (int i = 0; i < 3; i++)
+		if (j->used[i])
+			v += ac_at(&j->g[i], sx, sy);
+	return j->n ? v / (float)j->n : 0.0f;
+}
+
+typedef float (*ac_fn)(const struct joint *, int, int);
+
+static int is_local_max(const struct joint *j, ac_fn fn, int sx, int sy, float v)
+{
+	for (int dy = -1; dy <= 1; dy++)
+		for (int dx = -1; dx <= 1; dx++) {
+			if (!dx && !dy)
+				continue;
+			float u = fn(j, sx + dx, sy + dy);
+			/* strict on one side so that a flat pair yields one maximum */
+			if (u > v || (u == v && (dy < 0 || (dy == 0 && dx < 0))))
+				return 0;
+		}
+	return 1;
+}
+
+/* Largest local maximum of one group away from the origin, within the half window. */
+static float group_peak(const struct acorr *ac)
+{
+	float best = -1;
+	int hw = ac->aw / 2, hh = ac->ah / 2;
+	for (int sy = 0; sy <= hh; sy++)
+		for (int sx = -hw; sx <= hw; sx++) {
+			if (sy == 0 && sx <= 0)
+				continue;
+			if (sx * sx + sy * sy < 4)
+				continue;
+			float v = ac_at(ac, sx, sy);
+			if (v <= best)
+				continue;
+			int ok = 1;
+			for (int dy = -1; dy <= 1 && ok; dy++)
+				for (int dx = -1; dx <= 1 && ok; dx++)
+					if ((dx || dy) && ac_at(ac, sx + dx, sy + dy) > v)
+						ok = 0;
+			if (ok)
+				best = v;
+		}
+	return best;
+}
+
+/* Parabola through three samples: the offset of its vertex from the middle one, in [-0.5, 0.5]. */
+static double parabola(double l, double c, double r)
+{
+	double d = l - 2 * c + r;
+	if (!(d < 0))
+		return 0;
+	double o = 0.5 * (l - r) / d;
+	return o < -0.5 ? -0.5 : o > 0.5 ? 0.5 : o;
+}
+
+/* Sub-pixel peak from the 3x3 samples v[dy+1][dx+1] around a maximum: the vertex of the
+ * quadratic through them (cross term included: peaks of a weave at an angle are elongated
+ * along a diagonal, where separate parabolas in x and y are biased). */
+static void peak2d(const double v[3][3], double off[2])
+{
+	double bx = 0.5 * (v[1][2] - v[1][0]), by = 0.5 * (v[2][1] - v[0][1]);
+	double axx = v[1][2] + v[1][0] - 2 * v[1][1], ayy = v[2][1] + v[0][1] - 2 * v[1][1];
+	double axy = 0.25 * (v[2][2] - v[2][0] - v[0][2] + v[0][0]);
+	double det = axx * ayy - axy * axy;
+	if (axx < 0 && ayy < 0 && det > 1e-12) {
+		off[0] = -(ayy * bx - axy * by) / det;
+		off[1] = -(axx * by - axy * bx) / det;
+		if (fabs(off[0]) <= 1 && fabs(off[1]) <= 1)
+			return;
+	}
+	off[0] = parabola(v[1][0], v[1][1], v[1][2]);
+	off[1] = parabola(v[0][1], v[1][1], v[2][1]);
+}
+
+/* Climbs the smooth joint correlation from (sx, sy) to a local maximum within rad pixels;
+ * returns its value and the sub-pixel position. */
+static float climb(const struct joint *j, int sx, int sy, int rad, double pos[2])
+{
+	int x = sx, y = sy;
+	float v = joint_mean(j, x, y);
+	for (int it = 0; it < 4 * rad + 4; it++) {
+		int bx = x, by = y;
+		float bv = v;
+		for (int dy = -1; dy <= 1; dy++)
+			for (int dx = -1; dx <= 1; dx++) {
+				if (abs(x + dx - sx) > rad || abs(y + dy - sy) > rad)
+					continue;
+				float u = joint_mean(j, x + dx, y + dy);
+				if (u > bv) {
+					bv = u;
+					bx = x + dx;
+					by = y + dy;
+				}
+			}
+		if (bx == x && by == y)
+			break;
+		x = bx;
+		y = by;
+		v = bv;
+	}
+	double nb[3][3], off[2];
+	for (int dy = -1; dy <= 1; dy++)
+		for (int dx = -1; dx <= 1; dx++)
+			nb[dy + 1][dx + 1] = joint_mean(j, x + dx, y + dy);
+	peak2d(nb, off);
+	pos[0] = x + off[0];
+	pos[1] = y + off[1];
+	return v;
+}
+
+static double len2(const double v[2])
+{
+	return sqrt(v[0] * v[0] + v[1] * v[1]);
+}
+
+static double cross2(const double a[2], const double b[2])
+{
+	return a[0] * b[1] - a[1] * b[0];
+}
+
+/* Lagrange-Gauss reduction of a 2-D basis. */
+static void reduce_basis(double a[2], double b[2])
+{
+	for (int it = 0; it < 64; it++) {
+		if (len2(b) < len2(a)) {
+			double t[2] = { a[0], a[1] };
+			a[0] = b[0];
+			a[1] = b[1];
+			b[0] = t[0];
+			b[1] = t[1];
+		}
+		double aa = a[0] * a[0] + a[1] * a[1];
+		if (aa <= 0)
+			return;
+		double mu = round((a[0] * b[0] + a[1] * b[1]) / aa);
+		if (mu == 0)
+			break;
+		b[0] -= mu * a[0];
+		b[1] -= mu * a[1];
+	}
+	/* a canonical orientation: a points right (or down), b makes a right-handed pair in
+	 * image coordinates with a positive y part when it can */
+	if (a[0] < 0 || (a[0] == 0 && a[1] < 0)) {
+		a[0] = -a[0];
+		a[1] = -a[1];
+	}
+	if (b[1] < 0 || (b[1] == 0 && b[0] < 0)) {
+		b[0] = -b[0];
+		b[1] = -b[1];
+	}
+}
+
+struct cand {
+	int sx, sy;
+	float v;
+};
+
+int tile_find_lattice(const struct material *m, const struct tile_opts *o, struct tile_lattice *lat,
+		      struct sw_err *err)
+{
+	memset(lat, 0, sizeof *lat);
+	int reg[4];
+	valid_region(m, reg);
+	int side = o->analysis_px > 0 ? o->analysis_px : 1024;
+	/* A window up to twice the analysis side, halved when that large. */
+	int ww = reg[2] < 2 * side ? reg[2] : 2 * side, wh = reg[3] < 2 * side ? reg[3] : 2 * side;
+	int f = (ww > side || wh > side) ? 2 : 1;
+	int win[4] = { reg[0] + (reg[2] - ww) / 2, reg[1] + (reg[3] - wh) / 2, ww, wh };
+	if (ww / f < 16 || wh / f < 16)
+		return 0;
+
+	struct joint j;
+	memset(&j, 0, sizeof j);
+	int groups[3] = { TILE_G_ALBEDO, TILE_G_NORMAL, TILE_G_ALPHA };
+	int rc = -1;
+	struct cand *cands = NULL;
+	for (int g = 0; g < 3; g++) {
+		int r = group_acorr(m, groups[g], win, f, &j.g[g], err);
+		if (r < 0)
+			goto out;
+		if (r == 0)
+			continue;
+		float pk = group_peak(&j.g[g]);
+		LOG_D("tile: group %d autocorrelation peak %.3f", groups[g], pk);
+		/* A group that does not repeat (noise, a plain colour) has no say. */
+		if (pk >= 0.25f) {
+			j.used[g] = 1;
+			j.n++;
+			lat->groups |= groups[g];
+		}
+	}
+	if (!j.n) {
+		rc = 0;
+		goto out;
+	}
+
+	/* Candidate lattice points: local maxima of the joint correlation in the half plane. */
+	int hw = j.g[0].aw / 2 - 2, hh = j.g[0].ah / 2 - 2;
+	for (int g = 0; g < 3; g++)
+		if (j.used[g]) {
+			hw = j.g[g].aw / 2 - 2;
+			hh = j.g[g].ah / 2 - 2;
+		}
+	size_t ncand = 0, capc = 256;
+	cands = sw_xmalloc(capc * sizeof *cands);
+	float vmax = -1;
+	for (int sy = 0; sy <= hh; sy++)
+		for (int sx = -hw; sx <= hw; sx++) {
+			if ((sy == 0 && sx <= 0) || sx * sx + sy * sy < 4)
+				continue;
+			float v = joint_min(&j, sx, sy);
+			if (v < 0.2f || !is_local_max(&j, joint_min, sx, sy, v))
+				continue;
+			if (ncand == capc) {
+				capc *= 2;
+				cands = sw_xrealloc_array(cands, capc, sizeof *cands);
+			}
+			cands[ncand++] = (struct cand){ sx, sy, v };
+			vmax = v > vmax ? v : vmax;
+		}
+	if (ncand == 0) {
+		rc = 0;
+		goto out;
+	}
+	/* The repeat: the shortest strong peak, then the shortest strong one not along it. */
+	float thr = 0.8f * vmax;
+	int ia = -1, ib = -1;
+	for (size_t i = 0; i < ncand; i++) {
+		if (cands[i].v < thr)
+			continue;
+		double l = hypot(cands[i].sx, cands[i].sy);
+		if (ia < 0 || l < hypot(cands[ia].sx, cands[ia].sy))
+			ia = (int)i;
+	}
+	for (size_t i = 0; i < ncand; i++) {
+		if (cands[i].v < thr || (int)i == ia)
+			continue;
+		double c = fabs((double)cands[ia].sx * cands[i].sy - (double)cands[ia].sy * cands[i].sx);
+		double l = hypot(cands[i].sx, cands[i].sy);
+		if (c < 0.25 * l * hypot(cands[ia].sx, cands[ia].sy))
+			continue;
+		if (ib < 0 || l < hypot(cands[ib].sx, cands[ib].sy))
+			ib = (int)i;
+	}
+	if (ib < 0) {
+		/* Stripes repeat along one direction only: no lattice for a tile. */
+		rc = 0;
+		goto out;
+	}
+	double a[2] = { cands[ia].sx, cands[ia].sy }, b[2] = { cands[ib].sx, cands[ib].sy };
+	reduce_basis(a, b);
+
+	/* Sub-pixel: fit the basis to the lattice points whose peaks are clear in the window,
+	 * near ones first, each ring predicted from the fit of the rings inside it. */
+	double pa[2], pb[2];
+	float va = climb(&j, (int)lround(a[0]), (int)lround(a[1]), 1, pa);
+	float vb = climb(&j, (int)lround(b[0]), (int)lround(b[1]), 1, pb);
+	float vref = va < vb ? va : vb;
+	double det0 = fabs(cross2(a, b));
+	memcpy(a, pa, sizeof a);
+	memcpy(b, pb, sizeof b);
+	int fitted = 0;
+	double reach = hypot(hw, hh);
+	for (double lim = 2.5 * len2(b);; lim *= 1.6) {
+		double sii = 0, sij = 0, sjj = 0, sip[2] = { 0, 0 }, sjp[2] = { 0, 0 };
+		int kmax = (int)ceil(lim * len2(b) / det0) + 1, n = 0;
+		for (int bj = -kmax; bj <= kmax; bj++)
+			for (int ai = -kmax; ai <= kmax; ai++) {
+				double v[2] = { ai * a[0] + bj * b[0], ai * a[1] + bj * b[1] };
+				if (v[1] < 0 || (v[1] == 0 && v[0] <= 0) || len2(v) > lim)
+					continue;
+				if (fabs(v[0]) > hw - 1 || v[1] > hh - 1)
+					continue;
+				double pos[2];
+				float pv = climb(&j, (int)lround(v[0]), (int)lround(v[1]), 1, pos);
+				if (hypot(pos[0] - v[0], pos[1] - v[1]) > 1.0 || pv < 0.5f * vref ||
+				    joint_min(&j, (int)lround(pos[0]), (int)lround(pos[1])) < 0.5f * thr)
+					continue;
+				double w = pv;
+				sii += w * ai * ai;
+				sij += w * ai * bj;
+				sjj += w * bj * bj;
+				for (int k = 0; k < 2; k++) {
+					sip[k] += w * ai * pos[k];
+					sjp[k] += w * bj * pos[k];
+				}
+				n++;
+			}
+		double det = sii * sjj - sij * sij;
+		if (n >= 2 && det > 1e-9) {
+			double na[2], nb[2];
+			for (int k = 0; k < 2; k++) {
+				na[k] = (sjj * sip[k] - sij * sjp[k]) / det;
+				nb[k] = (sii * sjp[k] - sij * sip[k]) / det;
+			}
+			/* keep the fit only when it is the same lattice, moved less than a pixel */
+			if (fabs(fabs(cross2(na, nb)) - det0) < 0.1 * det0 && hypot(na[0] - a[0], na[1] - a[1]) < 1.0 &&
+			    hypot(nb[0] - b[0], nb[1] - b[1]) < 1.0) {
+				memcpy(a, na, sizeof a);
+				memcpy(b, nb, sizeof b);
+				fitted = n;
+			}
+		}
+		if (lim >= reach)
+			break;
+	}
+	for (int c = 0; c < 2; c++) {
+		lat->a[c] = a[c] * f;
+		lat->b[c] = b[c] * f;
+	}
+	lat->found = 1;
+	lat->peak = vref;
+	lat->peaks_fitted = fitted;
+	rc = 0;
+out:
+	free(cands);
+	for (int g = 0; g < 3; g++)
+		free(j.g[g].r);
+	if (rc == 0 && !lat->found)
+		lat->groups = 0;
+	return rc;
+}
+
+/* Normalised cross-correlation of the template rectangle t (x, y, w, h) against the maps
+ * shifted by about v0, within +-r pixels: the best shift to sub-pixel in v, its score. The
+ * channels are weighted so each group counts once. */
+static int match_shift(const struct material *m, int groups, const int t[4], const double v0[2], int r,
+		       double v[2], double *score, struct sw_err *err)
+{
+	int n = 2 * r + 1;
+	double *acc = sw_xcalloc((size_t)n * n, sizeof *acc);
+	double wsum = 0;
+	int gcount[8] = { 0 };
+	for (int fi = 0; fi < F_COUNT; fi++)
+		if ((groups & feat_group[fi]) && feat_present(m, fi))
+			gcount[feat_group[fi]]++;
+	int ix = (int)lround(v0[0]), iy = (int)lround(v0[1]);
+	for (int fi = 0; fi < F_COUNT; fi++) {
+		if (!(groups & feat_group[fi]) || !feat_present(m, fi))
+			continue;
+		struct img tp, sr, res;
+		if (feat_rect(m, fi, t[0], t[1], t[2], t[3], &tp, err)) {
+			free(acc);
+			return -1;
+		}
+		/* a flat channel has no correlation to give */
+		double s1 = 0, s2 = 0;
+		const float *td = tp.data;
+		for (size_t i = 0; i < (size_t)t[2] * t[3]; i++) {
+			s1 += td[i];
+			s2 += (double)td[i] * td[i];
+		}
+		double var = s2 / ((double)t[2] * t[3]) - (s1 / ((double)t[2] * t[3])) * (s1 / ((double)t[2] * t[3]));
+		if (!(var > 1e-10)) {
+			img_free(&tp);
+			continue;
+		}
+		if (feat_rect(m, fi, t[0] + ix - r, t[1] + iy - r, t[2] + 2 * r, t[3] + 2 * r, &sr, err)) {
+			img_free(&tp);
+			free(acc);
+			return -1;
+		}
+		int rc = cvw_match_template(&sr, &tp, &res, err);
+		img_free(&tp);
+		img_free(&sr);
+		if (rc) {
+			free(acc);
+			return -1;
+		}
+		double w = 1.0 / gcount[feat_group[fi]];
+		const float *rd = res.data;
+		for (int i = 0; i < n * n; i++)
+			acc[i] += w * (isfinite(rd[i]) ? rd[i] : 0.0);
+		wsum += w;
+		img_free(&res);
+	}
+	if (wsum <= 0) {
+		free(acc);
+		v[0] = v0[0];
+		v[1] = v0[1];
+		*score = 0;
+		return 0;
+	}
+	int bi = 0;
+	for (int i = 1; i < n * n; i++)
+		if (acc[i] > acc[bi])
+			bi = i;
+	int bx = bi % n, by = bi / n;
+	double ox = 0, oy = 0;
+	if (bx > 0 && bx < n - 1 && by > 0 && by < n - 1) {
+		double nb[3][3], off[2];
+		for (int dy = -1; dy <= 1; dy++)
+			for (int dx = -1; dx <= 1; dx++)
+				nb[dy + 1][dx + 1] = acc[(by + dy) * n + bx + dx];
+		peak2d(nb, off);
+		ox = off[0];
+		oy = off[1];
+	}
+	v[0] = ix + bx - r + ox;
+	v[1] = iy + by - r + oy;
+	*score = acc[bi] / wsum;
+	free(acc);
+	return 0;
+}
+
+/* The lattice vector closest to the axis (axis 0: x, 1: y) in direction, no longer than lmax:
+ * the shortest one within max_skew of it and at least min_len long, else the least skewed. */
+static int pick_vector(const struct tile_lattice *lat, int axis, double lmax, double min_len, double max_skew,
+		       double out[2])
+{
+	double la = len2(lat->a), lb = len2(lat->b);
+	double lmin = la < lb ? la : lb;
+	if (lmin <= 0)
+		return -1;
+	/* |i| and |j| are bounded by lmax over the lattice's smallest height */
+	double area = fabs(cross2(lat->a, lat->b));
+	int k = (int)ceil(lmax * (la > lb ? la : lb) / area) + 1;
+	if (k > 4096)
+		k = 4096;
+	double best_good = DBL_MAX, best_skew = DBL_MAX, best_skew_len = DBL_MAX;
+	int have_good = 0, have_any = 0;
+	double good[2] = { 0, 0 }, any[2] = { 0, 0 };
+	double tol = tan(max_skew * M_PI / 180.0);
+	for (int j = -k; j <= k; j++)
+		for (int i = -k; i <= k; i++) {
+			double v[2] = { i * lat->a[0] + j * lat->b[0], i * lat->a[1] + j * lat->b[1] };
+			double along = v[axis], across = fabs(v[1 - axis]);
+			if (along <= 0)
+				continue;
+			double l = len2(v);
+			if (l > lmax)
+				continue;
+			double skew = across / along;
+			if (skew <= tol && l >= min_len && l < best_good) {
+				best_good = l;
+				good[0] = v[0];
+				good[1] = v[1];
+				have_good = 1;
+			}
+			if (skew < best_skew - 1e-9 || (fabs(skew - best_skew) <= 1e-9 && l < best_skew_len)) {
+				best_skew = skew;
+				best_skew_len = l;
+				any[0] = v[0];
+				any[1] = v[1];
+				have_any = 1;
+			}
+		}
+	if (have_good) {
+		out[0] = good[0];
+		out[1] = good[1];
+		return 0;
+	}
+	if (have_any) {
+		out[0] = any[0];
+		out[1] = any[1];
+		return 0;
+	}
+	return -1;
+}
+
+/* Difference between two pixels of one map group (Euclidean over its channels), clamped. */
+static double group_diff(const struct material *m, int g, int x0, int y0, int x1, int y1)
+{
+	const struct img *im = g == TILE_G_ALBEDO ? &m->albedo : g == TILE_G_NORMAL ? &m->normal : &m->alpha;
+	if (!im->data)
+		return 0;
+	x0 = x0 < 0 ? 0 : x0 >= im->w ? im->w - 1 : x0;
+	x1 = x1 < 0 ? 0 : x1 >= im->w ? im->w - 1 : x1;
+	y0 = y0 < 0 ? 0 : y0 >= im->h ? im->h - 1 : y0;
+	y1 = y1 < 0 ? 0 : y1 >= im->h ? im->h - 1 : y1;
+	return pix_diff(img_f32(im, x0, y0), img_f32(im, x1, y1), im->c);
+}
+
+/* Where to cut: the borders of a periodic tile may lie anywhere along the repeat; put them
+ * where the pattern itself changes least across them (between threads rather than across a
+ * thread's crest or a stripe's edge), so that what remains of a mismatch is least visible.
+ * axis 0 moves the left border along x (the line along B); axis 1 the top border along y. */
+static int best_cut(const struct material *m, int groups, int ox, int oy, const double line[2], int period,
+		    int axis)
+{
+	int len = (int)lround(len2(line));
+	if (len < 1 || period < 2)
+		return 0;
+	double *cost = sw_xcalloc((size_t)period, sizeof *cost);
+	int gs[3] = { TILE_G_ALBEDO, TILE_G_NORMAL, TILE_G_ALPHA };
+	for (int gi = 0; gi < 3; gi++) {
+		if (!(groups & gs[gi]))
+			continue;
+		double *cg = sw_xcalloc((size_t)period, sizeof *cg), mean = 0;
+		for (int k = 0; k < period; k++) {
+			int d = k - period / 2;
+			for (int t = 0; t < len; t++) {
+				int x = ox + (int)lround(t * line[0] / len) + (axis == 0 ? d : 0);
+				int y = oy + (int)lround(t * line[1] / len) + (axis == 1 ? d : 0);
+				cg[k] += group_diff(m, gs[gi], x, y, x - (axis == 0), y - (axis == 1));
+			}
+			mean += cg[k];
+		}
+		mean /= period;
+		for (int k = 0; k < period && mean > 0; k++)
+			cost[k] += cg[k] / mean;
+		free(cg);
+	}
+	int best = period / 2;
+	for (int k = 0; k < period; k++)
+		if (cost[k] < cost[best])
+			best = k;
+	free(cost);
+	return best - period / 2;
+}
+
+int tile_make_plan(const struct material *m, const struct tile_opts *o, struct tile_plan *p,
+		   struct sw_err *err)
+{
+	memset(p, 0, sizeof *p);
+	if (!m->normal.data && !m->albedo.data)
+		return sw_err_set(err, "tile: no maps");
+	int reg[4];
+	valid_region(m, reg);
+	if (tile_find_lattice(m, o, &p->lattice, err))
+		return -1;
+	int f = (reg[2] > o->analysis_px || reg[3] > o->analysis_px) ? 2 : 1;
+	int rr = 2 + f; /* search radius around a lattice vector */
+	/* strip half-thickness and search radius, so the parallelogram and its strips fit */
+	int s = 12;
+	double A0[2], B0[2];
+	int groups = p->lattice.found ? p->lattice.groups : (TILE_G_ALBEDO | TILE_G_NORMAL | TILE_G_ALPHA);
+	int user = o->size_px > 0;
+	int size = o->size_px;
+	if (!user && !p->lattice.found) {
+		size = (reg[2] < reg[3] ? reg[2] : reg[3]) / 3;
+		p->method = "fallback";
+	}
+	if (user || !p->lattice.found) {
+		int lim = (reg[2] < reg[3] ? reg[2] : reg[3]) - 2 * (s + 8);
+		if (size > lim * 3 / 4)
+			size = lim * 3 / 4;
+		if (size < 4)
+			return sw_err_set(err, "tile: the maps (%dx%d) are too small for a tile", reg[2], reg[3]);
+		rr = size / 16 > 2 ? size / 16 : 2;
+		A0[0] = size;
+		A0[1] = 0;
+		B0[0] = 0;
+		B0[1] = size;
+		if (user)
+			p->method = "size";
+	} else {
+		double lmax_x = (reg[2] - 2.0 * (s + rr + 2)) * 0.5, lmax_y = (reg[3] - 2.0 * (s + rr + 2)) * 0.5;
+		if (pick_vector(&p->lattice, 0, lmax_x, o->min_px, o->max_skew_deg, A0) ||
+		    pick_vector(&p->lattice, 1, lmax_y, o->min_px, o->max_skew_deg, B0))
+			return sw_err_set(err, "tile: the repeat (%.1f, %.1f px) is too large for the %dx%d maps",
+					  len2(p->lattice.a), len2(p->lattice.b), reg[2], reg[3]);
+		p->method = "lattice";
+	}
+	double lA = len2(A0), lB = len2(B0);
+	int sh = (int)lround(0.25 * (lA < lB ? lA : lB));
+	s = sh < 4 ? 4 : sh > 12 ? 12 : sh;
+	/* origin: the parallelogram centred in the region */
+	double ox = reg[0] + reg[2] * 0.5 - (A0[0] + B0[0]) * 0.5;
+	double oy = reg[1] + reg[3] * 0.5 - (A0[1] + B0[1]) * 0.5;
+	int oxi = (int)lround(ox), oyi = (int)lround(oy);
+
+	/* The lower copy: a strip across the top border matched against the map shifted by B. */
+	int tl = (int)lround(A0[0]);
+	tl = tl > 1024 ? 1024 : tl;
+	int tb[4] = { oxi + (int)lround(A0[0] * 0.5) - tl / 2, oyi - s, tl, 2 * s };
+	double B[2], A[2];
+	if (match_shift(m, groups, tb, B0, rr, B, &p->ncc[1], err))
+		return -1;
+	/* The copy beside: a strip along the left border against the map shifted by A. */
+	int th = (int)lround(B[1]);
+	th = th > 1024 ? 1024 : th;
+	int ta[4] = { oxi - s, oyi + (int)lround(B0[1] * 0.5) - th / 2, 2 * s, th };
+	if (match_shift(m, groups, ta, A0, rr, A, &p->ncc[0], err))
+		return -1;
+	memcpy(p->A, A, sizeof A);
+	memcpy(p->B, B, sizeof B);
+	int dx = best_cut(m, groups, oxi, oyi, B, (int)lround(len2(A)), 0);
+	int dy = best_cut(m, groups, oxi, oyi, A, (int)lround(len2(B)), 1);
+	oxi += dx;
+	oyi += dy;
+	p->origin[0] = oxi;
+	p->origin[1] = oyi;
+	p->w = (int)lround(len2(A));
+	p->h = (int)lround(len2(B));
+	if (p->w < 2 || p->h < 2)
+		return sw_err_set(err, "tile: degenerate tile %dx%d", p->w, p->h);
+	/* every corner of the parallelogram must lie on the map */
+	double cx[4] = { 0, A[0], B[0], A[0] + B[0] }, cy[4] = { 0, A[1], B[1], A[1] + B[1] };
+	for (int i = 0; i < 4; i++) {
+		double x = oxi + cx[i], y = oyi + cy[i];
+		if (x < reg[0] || y < reg[1] || x > reg[0] + reg[2] - 1 || y > reg[1] + reg[3] - 1)
+			return sw_err_set(err, "tile: the %dx%d tile does not fit in the %dx%d maps", p->w, p->h,
+					  reg[2], reg[3]);
+	}
+	LOG_I("tile: %s, A (%.2f, %.2f) B (%.2f, %.2f), %dx%d px, border match %.3f %.3f", p->method, A[0],
+	      A[1], B[0], B[1], p->w, p->h, p->ncc[0], p->ncc[1]);
+	return 0;
+}
+
+static void clamp_img(struct img *im, float lo, float hi)
+{
+	float *d = im->data;
+	for (size_t i = 0; i < (size_t)im->w * im->h * im->c; i++)
+		d[i] = d[i] < lo ? lo : d[i] > hi ? hi : d[i];
+}
+
+/* The plan's warp into a w x h material (w, h: the tile's size, or one more to look past
+ * its far borders). */
+static int warp_maps(const struct material *src, const struct tile_plan *p, int interp, int w, int h,
+		     struct material *dst, struct sw_err *err)
+{
+	memset(dst, 0, sizeof *dst);
+	double M[6] = { p->A[0] / p->w, p->B[0] / p->h, p->origin[0], p->A[1] / p->w, p->B[1] / p->h, p->origin[1] };
+	const struct img *in[4] = { &src->albedo, &src->normal, &src->confidence, &src->alpha };
+	struct img *out[4] = { &dst->albedo, &dst->normal, &dst->confidence, &dst->alpha };
+	for (int i = 0; i < 4; i++) {
+		if (!in[i]->data)
+			continue;
+		if (cvw_warp_affine_interp(in[i], out[i], M, w, h, 0, (enum cvw_interp)interp, err)) {
+			material_free(dst);
+			return sw_err_prefix(err, "tile");
+		}
+	}
+	if (dst->albedo.data)
+		clamp_img(&dst->albedo, 0.0f, FLT_MAX);
+	if (dst->confidence.data)
+		clamp_img(&dst->confidence, 0.0f, 1.0f);
+	if (dst->alpha.data)
+		clamp_img(&dst->alpha, 0.0f, 1.0f);
+	if (dst->normal.data) {
+		/* The height field moves with the warp: its gradient in the tile's (physical)
+		 * axes is J^T g, J's columns being the unit vectors along A and B. */
+		double la = len2(p->A), lb = len2(p->B);
+		double j00 = p->A[0] / la, j10 = p->A[1] / la, j01 = p->B[0] / lb, j11 = p->B[1] / lb;
+		float *d = dst->normal.data;
+		int c = dst->normal.c;
+		for (size_t i = 0; i < (size_t)w * h; i++) {
+			float *n = d + i * c;
+			double nx = n[0], ny = n[1], nz = n[2];
+			double l = sqrt(nx * nx + ny * ny + nz * nz);
+			if (!(l > 1e-6)) {
+				n[0] = 0;
+				n[1] = 0;
+				n[2] = 1;
+				continue;
+			}
+			nx /= l;
+			ny /= l;
+			nz /= l;
+			if (nz < 0.05)
+				nz = 0.05;
+			/* slopes in image axes (x right, rows down); the normal's y is up */
+			double gx = -nx / nz, gr = ny / nz;
+			double gu = j00 * gx + j10 * gr, gv = j01 * gx + j11 * gr;
+			double mx = -gu, my = gv, mz = 1.0;
+			double ml = sqrt(mx * mx + my * my + mz * mz);
+			n[0] = (float)(mx / ml);
+			n[1] = (float)(my / ml);
+			n[2] = (float)(mz / ml);
+		}
+	}
+	dst->mm_per_px = src->mm_per_px > 0 ? src->mm_per_px * len2(p->A) / p->w : 0;
+	return 0;
+}
+
+int tile_apply(const struct material *src, const struct tile_plan *p, int interp, struct material *dst,
+	       struct sw_err *err)
+{
+	return warp_maps(src, p, interp, p->w, p->h, dst, err);
+}
+
+/* Border difference over the difference the source itself has across the same lines. */
+static double match_ratio(const struct img *e, int w, int h)
+{
+	double num = 0, den = 0;
+	for (int v = 0; v < h; v++) {
+		num += pix_diff(img_f32(e, w - 1, v), img_f32(e, 0, v), e->c);
+		den += pix_diff(img_f32(e, w - 1, v), img_f32(e, w, v), e->c);
+	}
+	for (int u = 0; u < w; u++) {
+		num += pix_diff(img_f32(e, u, h - 1), img_f32(e, u, 0), e->c);
+		den += pix_diff(img_f32(e, u, h - 1), img_f32(e, u, h), e->c);
+	}
+	return den > 0 ? num / den : 1.0;
+}
+
+int tile_seam_match(const struct material *src, const struct tile_plan *p, int interp, double *albedo,
+		    double *normal, struct sw_err *err)
+{
+	struct material e;
+	if (warp_maps(src, p, interp, p->w + 1, p->h + 1, &e, err))
+		return -1;
+	*albedo = e.albedo.data ? match_ratio(&e.albedo, p->w, p->h) : 1.0;
+	*normal = e.normal.data ? match_ratio(&e.normal, p->w, p->h) : 1.0;
+	material_free(&e);
+	return 0;
+}
+
+double tile_seam(const struct img *im, double *sx, double *sy)
+{
+	int w = im->w, h = im->h, c = im->c;
+	double bx = 0, by = 0, ix = 0, iy = 0;
+	for (int y = 0; y < h; y++) {
+		bx += pix_diff(img_f32(im, w - 1, y), img_f32(im, 0, y), c);
+		for (int x = 0; x + 1 < w; x++)
+			ix += pix_diff(img_f32(im, x + 1, y), img_f32(im, x, y), c);
+	}
+	for (int x = 0; x < w; x++) {
+		by += pix_diff(img_f32(im, x, h - 1), img_f32(im, x, 0), c);
+		for (int y = 0; y + 1 < h; y++)
+			iy += pix_diff(img_f32(im, x, y + 1), img_f32(im, x, y), c);
+	}
+	double mix = w > 1 ? ix / ((double)(w - 1) * h) : 0, miy = h > 1 ? iy / ((double)w * (h - 1)) : 0;
+	if (sx)
+		*sx = mix > 0 ? (bx / h) / mix : 1.0;
+	if (sy)
+		*sy = miy > 0 ? (by / w) / miy : 1.0;
+	double inside = (ix + iy) / ((double)(w - 1) * h + (double)w * (h - 1));
+	double border = (bx + by) / ((double)h + w);
+	return inside > 0 ? border / inside : 1.0;
+}
+
+double tile_detail(const struct img *im, int x0, int y0, int w, int h)
+{
+	if (w <= 0 || h <= 0) {
+		x0 = 0;
+		y0 = 0;
+		w = im->w;
+		h = im->h;
+	}
+	double s = 0;
+	size_t n = 0;
+	for (int y = y0; y < y0 + h; y++)
+		for (int x = x0; x < x0 + w; x++) {
+			const float *p = img_f32(im, x, y);
+			if (x + 1 < x0 + w) {
+				s += pix_diff(img_f32(im, x + 1, y), p, im->c);
+				n++;
+			}
+			if (y + 1 < y0 + h) {
+				s += pix_diff(img_f32(im, x, y + 1), p, im->c);
+				n++;
+			}
+		}
+	return n ? s / (double)n : 0;
+}

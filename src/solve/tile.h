@@ -1,0 +1,79 @@
+/* tile.h: the pattern's repeat (the lattice of the weave and of any colour pattern on it) and
+ * the seamless tile: a parallelogram spanned by two lattice vectors, matched across its
+ * borders by normalised cross-correlation and warped to a rectangle (docs/MAPS.md "Tile").
+ * Vectors are in source pixels as [x, y]: x along columns, y along rows (down). */
+#ifndef SW_TILE_H
+#define SW_TILE_H
+
+#include "img/img.h"
+#include "solve/material.h"
+#include "util/err.h"
+
+/* Map groups that can show the repeat (bits of tile_lattice.groups). */
+#define TILE_G_ALBEDO 1
+#define TILE_G_NORMAL 2
+#define TILE_G_ALPHA 4
+
+struct tile_lattice {
+	int found;         /* 1 when the maps repeat on a lattice */
+	double a[2], b[2]; /* reduced primitive basis: |a| <= |b|, |a.b| <= |a|^2 / 2 */
+	double peak;       /* autocorrelation at a and b, jointly over the groups (1 = exact) */
+	int groups;        /* TILE_G_* bits of the maps that repeat (the joint lattice is theirs) */
+	int peaks_fitted;  /* lattice points fitted for sub-pixel accuracy */
+};
+
+struct tile_opts {
+	int size_px;          /* > 0: the user's tile side in pixels; the border match still
+	                       * adjusts it to the nearest good match */
+	double max_skew_deg;  /* tile edges within this angle of the image axes when a lattice
+	                       * vector that short allows it (default 1) */
+	int min_px;           /* shortest tile side chosen from a lattice (default 32) */
+	int analysis_px;      /* side of the window the repeat is searched in (default 1024) */
+	int interp;           /* enum cvw_interp for the warp (default CVW_CUBIC) */
+};
+
+struct tile_plan {
+	struct tile_lattice lattice;
+	double A[2], B[2];  /* tile edges in source pixels: A the top edge, B the left edge */
+	double origin[2];   /* top-left corner of the parallelogram in source pixels */
+	int w, h;           /* tile size in pixels */
+	double ncc[2];      /* border match (normalised cross-correlation) along A and along B */
+	const char *method; /* "lattice", "size" (the user's) or "fallback" (no repeat found) */
+};
+
+void tile_opts_default(struct tile_opts *o);
+
+/* Finds the repeat of m's albedo, normals and alpha (those present) from the peaks of their
+ * autocorrelation (DFT) in a central window, refined to sub-pixel by fitting many lattice
+ * points. lat->found is 0 when nothing repeats. Returns 0, or -1 with err. */
+int tile_find_lattice(const struct material *m, const struct tile_opts *o, struct tile_lattice *lat,
+		      struct sw_err *err);
+
+/* Chooses the tile: two lattice vectors near the image axes (or the user's size), each
+ * adjusted by matching a strip along one border against the map shifted by it. Returns 0,
+ * or -1 with err (the maps too small for a tile). */
+int tile_make_plan(const struct material *m, const struct tile_opts *o, struct tile_plan *p,
+		   struct sw_err *err);
+
+/* Warps every map of src present (albedo, normal, confidence, alpha) into dst by the plan's
+ * one affine transform; normal vectors are turned with the warp, not copied as colours.
+ * Height and mask are not warped (integrate the tile's normals instead). dst is filled
+ * (material_free it); dst->mm_per_px is the tile's pixel size. Returns 0, or -1 with err. */
+int tile_apply(const struct material *src, const struct tile_plan *p, int interp, struct material *dst,
+	       struct sw_err *err);
+
+/* How well the tile's borders match: the difference across each wrap border over the
+ * difference the source has across the same line (the map continued past the border); 1.0
+ * when the tile repeats exactly. Returns 0, or -1 with err. */
+int tile_seam_match(const struct material *src, const struct tile_plan *p, int interp, double *albedo,
+		    double *normal, struct sw_err *err);
+
+/* Seam score of a tile: mean difference across the wrap borders over the mean difference
+ * between neighbours inside (1.0: invisible). sx, sy (may be NULL): the left/right and
+ * top/bottom borders alone. Differences are Euclidean over channels. */
+double tile_seam(const struct img *im, double *sx, double *sy);
+/* Detail: the mean difference between horizontal and vertical neighbours (Euclidean over
+ * channels) inside x0,y0,w,h (w <= 0: the whole image). */
+double tile_detail(const struct img *im, int x0, int y0, int w, int h);
+
+#endif

@@ -1,0 +1,156 @@
+/* test_tile.c: the repeat and the seamless tile on procedural weaves of known lattice: a plain
+ * weave, a twill at 17 degrees and a plaid over 8 threads. The repeat must be found within 1%,
+ * the tile's seam score be at most 1.1 for albedo and normals, and its detail stay within 10%
+ * of the source's. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <cmocka.h>
+
+#include "../lib/fabgen.h"
+#include "solve/tile.h"
+
+static void check_fabric(const struct fab_spec *s, const char *name)
+{
+	struct material m, t;
+	double lat[2][2];
+	struct sw_err err = { 0 };
+	fab_make(s, &m, NULL, lat);
+	struct tile_opts o;
+	tile_opts_default(&o);
+	struct tile_plan p;
+	int rc = tile_make_plan(&m, &o, &p, &err);
+	if (rc)
+		printf("%s: %s\n", name, err.msg);
+	assert_int_equal(rc, 0);
+	printf("%s: truth a (%.3f, %.3f) b (%.3f, %.3f)\n", name, lat[0][0], lat[0][1], lat[1][0], lat[1][1]);
+	printf("%s: found a (%.3f, %.3f) b (%.3f, %.3f), peak %.3f, %d peaks fitted, groups %d\n", name,
+	       p.lattice.a[0], p.lattice.a[1], p.lattice.b[0], p.lattice.b[1], p.lattice.peak,
+	       p.lattice.peaks_fitted, p.lattice.groups);
+	assert_true(p.lattice.found);
+	assert_true(fab_same_lattice(p.lattice.a, p.lattice.b, lat[0], lat[1], 0.01));
+	printf("%s: tile %dx%d A (%.3f, %.3f) B (%.3f, %.3f) ncc %.3f %.3f\n", name, p.w, p.h, p.A[0], p.A[1],
+	       p.B[0], p.B[1], p.ncc[0], p.ncc[1]);
+	/* the tile's edges are lattice vectors: the tile repeats */
+	assert_true(fab_on_lattice(p.A, lat[0], lat[1], 0.01));
+	assert_true(fab_on_lattice(p.B, lat[0], lat[1], 0.01));
+	assert_int_equal(tile_apply(&m, &p, o.interp, &t, &err), 0);
+	double ma, mn_;
+	assert_int_equal(tile_seam_match(&m, &p, o.interp, &ma, &mn_, &err), 0);
+	printf("%s: border match against the source: albedo %.3f normal %.3f\n", name, ma, mn_);
+	assert_true(ma <= 1.1 && mn_ <= 1.1);
+	const struct img *src[2] = { &m.albedo, &m.normal }, *til[2] = { &t.albedo, &t.normal };
+	const char *mn[2] = { "albedo", "normal" };
+	for (int k = 0; k < 2; k++) {
+		double sx, sy, seam = tile_seam(til[k], &sx, &sy);
+		double ds = tile_detail(src[k], 0, 0, 0, 0), dt = tile_detail(til[k], 0, 0, 0, 0);
+		printf("%s %s: seam %.3f (x %.3f, y %.3f), detail source %.5f tile %.5f ratio %.3f\n", name, mn[k],
+		       seam, sx, sy, ds, dt, dt / ds);
+		assert_true(seam <= 1.1);
+		assert_true(sx <= 1.1 && sy <= 1.1);
+		assert_true(fabs(dt / ds - 1.0) <= 0.10);
+	}
+	material_free(&t);
+	material_free(&m);
+}
+
+static void test_plain(void **state)
+{
+	(void)state;
+	struct fab_spec s = { .w = 256, .h = 256, .period = 8, .weave = FAB_PLAIN, .amp = 2.5, .noise = 0.004, .seed = 1 };
+	check_fabric(&s, "plain");
+}
+
+static void test_plain_off_grid(void **state)
+{
+	(void)state;
+	/* a pitch that is not a whole number of pixels, slightly turned */
+	struct fab_spec s = { .w = 288, .h = 256, .period = 9.37, .angle_deg = 3, .weave = FAB_PLAIN, .amp = 3,
+			      .noise = 0.004, .seed = 2 };
+	check_fabric(&s, "plain 9.37 px at 3 deg");
+}
+
+static void test_twill_angle(void **state)
+{
+	(void)state;
+	struct fab_spec s = { .w = 384, .h = 384, .period = 8, .angle_deg = 17, .weave = FAB_TWILL, .amp = 2.5,
+			      .noise = 0.004, .seed = 3 };
+	check_fabric(&s, "twill 17 deg");
+}
+
+static void test_plaid(void **state)
+{
+	(void)state;
+	struct fab_spec s = { .w = 352, .h = 320, .period = 7, .weave = FAB_PLAIN, .plaid = 8, .amp = 2.2,
+			      .noise = 0.004, .seed = 4 };
+	check_fabric(&s, "plaid 8 threads");
+}
+
+static void test_user_size(void **state)
+{
+	(void)state;
+	/* a size that is not a repeat: the border match moves it to one */
+	struct fab_spec s = { .w = 256, .h = 256, .period = 8, .weave = FAB_PLAIN, .amp = 2.5, .noise = 0.004, .seed = 5 };
+	struct material m, t;
+	double lat[2][2];
+	struct sw_err err = { 0 };
+	fab_make(&s, &m, NULL, lat);
+	struct tile_opts o;
+	tile_opts_default(&o);
+	o.size_px = 62;
+	struct tile_plan p;
+	assert_int_equal(tile_make_plan(&m, &o, &p, &err), 0);
+	printf("size 62: tile %dx%d A (%.3f, %.3f) B (%.3f, %.3f)\n", p.w, p.h, p.A[0], p.A[1], p.B[0], p.B[1]);
+	assert_true(fab_on_lattice(p.A, lat[0], lat[1], 0.01));
+	assert_true(fab_on_lattice(p.B, lat[0], lat[1], 0.01));
+	assert_int_equal(tile_apply(&m, &p, o.interp, &t, &err), 0);
+	assert_true(tile_seam(&t.normal, NULL, NULL) <= 1.1);
+	material_free(&t);
+	material_free(&m);
+}
+
+static void test_seam_detects_mismatch(void **state)
+{
+	(void)state;
+	/* a crop that is not a repeat has a visible seam: the score must say so */
+	struct fab_spec s = { .w = 128, .h = 128, .period = 8, .weave = FAB_PLAIN, .amp = 2.5, .seed = 6 };
+	struct material m;
+	fab_make(&s, &m, NULL, NULL);
+	struct img crop;
+	img_alloc(&crop, 60, 60, 3, IMG_F32, NULL);
+	for (int y = 0; y < 60; y++)
+		for (int x = 0; x < 60; x++)
+			for (int c = 0; c < 3; c++)
+				img_f32(&crop, x, y)[c] = img_f32(&m.normal, x, y)[c];
+	double seam = tile_seam(&crop, NULL, NULL);
+	printf("seam of a 60 px crop of an 8 px weave: %.3f\n", seam);
+	assert_true(seam > 1.5);
+	img_free(&crop);
+	/* a tile edge one pixel off the repeat, across the border, shows in the border match */
+	struct tile_opts o;
+	tile_opts_default(&o);
+	struct tile_plan p;
+	struct sw_err err = { 0 };
+	assert_int_equal(tile_make_plan(&m, &o, &p, &err), 0);
+	p.A[1] += 1.0;
+	double ma, mn;
+	assert_int_equal(tile_seam_match(&m, &p, o.interp, &ma, &mn, &err), 0);
+	printf("border match with A 1 px off: albedo %.3f normal %.3f\n", ma, mn);
+	assert_true(mn > 1.1);
+	material_free(&m);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_plain),
+		cmocka_unit_test(test_plain_off_grid),
+		cmocka_unit_test(test_twill_angle),
+		cmocka_unit_test(test_plaid),
+		cmocka_unit_test(test_user_size),
+		cmocka_unit_test(test_seam_detects_mismatch),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
