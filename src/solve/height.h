@@ -1,0 +1,17 @@
+/* height.h: the height field behind a normal map, by Frankot-Chellappa integration in the
+ * Fourier domain (periodic: exact for a tile, a narrow border effect on a full frame). */
+#ifndef SW_HEIGHT_H
+#define SW_HEIGHT_H
+
+#include "img/img.h"
+#include "util/err.h"
+
+/* Integrates unit normals (F32, 3 channels, camera frame, +Y up) into heights in pixels (the
+ * units of the pixel pitch), mean zero, into a new 1-channel F32 image. Slopes are clamped
+ * at 10 (normals within 6 degrees of the surface plane). Returns 0, or -1 with err. */
+int height_from_normals(const struct img *normal, struct img *height, struct sw_err *err);
+
+/* Smallest and largest height (for the 16-bit PNG's scale). */
+void height_range(const struct img *height, double *lo, double *hi);
+
+#endif
