@@ -1,0 +1,43 @@
+/* matte.h: the alpha matte of a perforated swatch from its frames over two backdrops
+ * (triangulation matting), the backdrops estimated where they are seen bare when no clean
+ * frames were shot, and the fill of albedo and normals under the holes. */
+#ifndef SW_MATTE_H
+#define SW_MATTE_H
+
+#include <jansson.h>
+
+#include "img/img.h"
+#include "scan/scan.h"
+#include "solve/material.h"
+#include "util/err.h"
+
+/* alpha = 1 - ((Iw - Ib) . (Bw - Bb)) / |Bw - Bb|^2, clamped to [0, 1], from the swatch over
+ * the white (iw) and black (ib) backdrops and those backdrops alone (bw, bb); all F32 of
+ * one size and channel count, linear. alpha is allocated (1 channel). Where the backdrops
+ * do not differ, alpha is 1. Returns 0, or -1 with err. */
+int matte_triangulate(const struct img *iw, const struct img *ib, const struct img *bw, const struct img *bb,
+		      struct img *alpha, struct sw_err *err);
+
+/* Estimates the bare backdrops from iw and ib alone: where the two frames differ most, the
+ * backdrop is seen bare; a smooth (quadratic) field per channel is fitted there to each,
+ * twice (the second time over where the first matte says alpha ~ 0). *bare receives the
+ * fraction of pixels found bare; 0 when no backdrop shows (an opaque swatch filling the
+ * frame): then bw and bb are left empty. Returns 0, or -1 with err. */
+int matte_estimate_backdrops(const struct img *iw, const struct img *ib, struct img *bw, struct img *bb,
+			     double *bare, struct sw_err *err);
+
+/* Fills m's albedo and normals under the holes from their neighbours (push-pull over a
+ * pyramid of the pixels with alpha >= 0.5): replaced where alpha ~ 0, blended toward the
+ * fill below 0.5, so that filtering and mipmaps do not bleed the backdrop in. Normals stay
+ * unit. Returns 0, or -1 with err. */
+int matte_fill(struct material *m, struct sw_err *err);
+
+/* The matte of a scan: reads its backdrop frames (and clean frames when present), computes
+ * m->alpha on the maps' grid and fills under it. Returns 1 when a matte was made, 0 when
+ * the scan has no backdrop frames or no backdrop shows through them (an opaque fabric), -1
+ * with err. Records what it did in
+ * info (an object, may be NULL): source ("clean frames" or "estimated"), bare fraction,
+ * mean alpha, open fraction. */
+int matte_from_scan(const struct scan *s, struct material *m, json_t *info, struct sw_err *err);
+
+#endif
