@@ -22,11 +22,15 @@ if [ -n "$missing" ]; then
 	$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -qq
 	$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
 fi
-# Khronos glTF-Validator, for checking exported materials (npm, into tools/node_modules).
-if [ ! -x tools/node_modules/.bin/gltf_validator ] && command -v npm >/dev/null; then
-	echo "deps: installing gltf-validator (npm)"
+# Khronos glTF-Validator, for checking exported materials (npm, into tools/node_modules). The
+# npm package is a library with no command line: tests/gltf/validate.mjs drives it. Its
+# versions are all 2.0.0-dev.*, so the version is pinned exactly.
+GLTF_VALIDATOR_VERSION=2.0.0-dev.3.10
+if command -v npm >/dev/null &&
+	! grep -qs "\"version\": \"$GLTF_VALIDATOR_VERSION\"" tools/node_modules/gltf-validator/package.json; then
+	echo "deps: installing gltf-validator $GLTF_VALIDATOR_VERSION (npm)"
 	mkdir -p tools
-	(cd tools && npm install --silent --no-audit --no-fund --prefix . gltf-validator@2 >/dev/null) ||
+	(cd tools && npm install --silent --no-audit --no-fund --prefix . "gltf-validator@$GLTF_VALIDATOR_VERSION" >/dev/null) ||
 		echo "deps: warning: gltf-validator could not be installed; glTF validation will be skipped" >&2
 fi
 echo "deps: all present"
