@@ -85,7 +85,7 @@ static int tile_scores(const struct material *src, const struct material *t, con
 		json_object_set_new(seam, names[i], json_real(s));
 		json_object_set_new(seam_xy, names[i], json_pack("[f, f]", sx, sy));
 		if (si[i] && si[i]->data) {
-			double ds = tile_detail(si[i], 0, 0, 0, 0), dt = tile_detail(ti[i], 0, 0, 0, 0);
+			double ds = tile_detail_masked(si[i], &src->mask), dt = tile_detail(ti[i], 0, 0, 0, 0);
 			json_object_set_new(detail, names[i],
 					    json_pack("{s:f, s:f, s:f}", "source", ds, "tile", dt, "ratio",
 						      ds > 0 ? dt / ds : 1.0));
@@ -242,7 +242,9 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 	double mm = m->mm_per_px > 0 ? m->mm_per_px : s ? s->mm_per_px : 0;
 	if (m->mm_per_px <= 0)
 		m->mm_per_px = mm;
-	json_t *timings = obj(mj, "timings");
+	/* stage times under our own key: the pipeline owns "timings" */
+	json_t *timings = json_object();
+	json_object_set_new(obj(mj, "finish"), "timings", timings);
 	json_t *files = obj(mj, "files");
 	double t0 = sw_now();
 	struct material t;

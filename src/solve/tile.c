@@ -710,7 +710,8 @@ static int pick_vector(const struct tile_lattice *lat, int axis, double lmax, do
 /* Difference between two pixels of one map group (Euclidean over its channels), clamped. */
 static double group_diff(const struct material *m, int g, int x0, int y0, int x1, int y1)
 {
-	const struct img *im = g == TILE_G_ALBEDO ? &m->albedo : g == TILE_G_NORMAL ? &m->normal : &m->alpha;
+	const struct img *im = g == TILE_G_ALBEDO ? &m->albedo : g == TILE_G_NORMAL ? &m->normal
+			     : g == TILE_G_ALPHA ? &m->alpha : &m->height;
 	if (!im->data)
 		return 0;
 	x0 = x0 < 0 ? 0 : x0 >= im->w ? im->w - 1 : x0;
@@ -731,9 +732,10 @@ static int best_cut(const struct material *m, int groups, int ox, int oy, const 
 	if (len < 1 || period < 2)
 		return 0;
 	double *cost = sw_xcalloc((size_t)period, sizeof *cost);
-	int gs[3] = { TILE_G_ALBEDO, TILE_G_NORMAL, TILE_G_ALPHA };
-	for (int gi = 0; gi < 3; gi++) {
-		if (!(groups & gs[gi]))
+	/* the height (when integrated already) has a say too: its seam shows in displacement */
+	int gs[4] = { TILE_G_ALBEDO, TILE_G_NORMAL, TILE_G_ALPHA, TILE_G_HEIGHT };
+	for (int gi = 0; gi < 4; gi++) {
+		if (gs[gi] == TILE_G_HEIGHT ? !m->height.data : !(groups & gs[gi]))
 			continue;
 		double *cg = sw_xcalloc((size_t)period, sizeof *cg), mean = 0;
 		for (int k = 0; k < period; k++) {
@@ -919,10 +921,13 @@ int tile_apply(const struct material *src, const struct tile_plan *p, int interp
 	return warp_maps(src, p, interp, p->w, p->h, dst, err);
 }
 
-/* Border difference over the difference the source itself has across the same lines. */
+/* 1 + (border difference - the source's difference across the same lines) / the mean
+ * neighbour difference inside: 1.0 when the tile repeats exactly, whatever the pattern does
+ * at the cut, and well-conditioned when the cut lies where the pattern is quiet. */
 static double match_ratio(const struct img *e, int w, int h)
 {
-	double num = 0, den = 0;
+	double num = 0, den = 0, in = 0;
+	size_t nin = 0;
 	for (int v = 0; v < h; v++) {
 		num += pix_diff(img_f32(e, w - 1, v), img_f32(e, 0, v), e->c);
 		den += pix_diff(img_f32(e, w - 1, v), img_f32(e, w, v), e->c);
@@ -931,7 +936,19 @@ static double match_ratio(const struct img *e, int w, int h)
 		num += pix_diff(img_f32(e, u, h - 1), img_f32(e, u, 0), e->c);
 		den += pix_diff(img_f32(e, u, h - 1), img_f32(e, u, h), e->c);
 	}
-	return den > 0 ? num / den : 1.0;
+	for (int v = 0; v < h; v++)
+		for (int u = 0; u < w; u++) {
+			if (u + 1 < w) {
+				in += pix_diff(img_f32(e, u + 1, v), img_f32(e, u, v), e->c);
+				nin++;
+			}
+			if (v + 1 < h) {
+				in += pix_diff(img_f32(e, u, v + 1), img_f32(e, u, v), e->c);
+				nin++;
+			}
+		}
+	in = nin ? in / (double)nin : 0;
+	return in > 0 ? 1.0 + (num - den) / (double)(w + h) / in : 1.0;
 }
 
 int tile_seam_match(const struct material *src, const struct tile_plan *p, int interp, double *albedo,
@@ -968,6 +985,29 @@ double tile_seam(const struct img *im, double *sx, double *sy)
 	double inside = (ix + iy) / ((double)(w - 1) * h + (double)w * (h - 1));
 	double border = (bx + by) / ((double)h + w);
 	return inside > 0 ? border / inside : 1.0;
+}
+
+double tile_detail_masked(const struct img *im, const struct img *mask)
+{
+	if (!mask || !mask->data || mask->w != im->w || mask->h != im->h)
+		return tile_detail(im, 0, 0, 0, 0);
+	double s = 0;
+	size_t n = 0;
+	for (int y = 0; y < im->h; y++)
+		for (int x = 0; x < im->w; x++) {
+			if (!(*img_f32(mask, x, y) > 0.5f))
+				continue;
+			const float *p = img_f32(im, x, y);
+			if (x + 1 < im->w && *img_f32(mask, x + 1, y) > 0.5f) {
+				s += pix_diff(img_f32(im, x + 1, y), p, im->c);
+				n++;
+			}
+			if (y + 1 < im->h && *img_f32(mask, x, y + 1) > 0.5f) {
+				s += pix_diff(img_f32(im, x, y + 1), p, im->c);
+				n++;
+			}
+		}
+	return n ? s / (double)n : 0;
 }
 
 double tile_detail(const struct img *im, int x0, int y0, int w, int h)

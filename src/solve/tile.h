@@ -13,6 +13,7 @@
 #define TILE_G_ALBEDO 1
 #define TILE_G_NORMAL 2
 #define TILE_G_ALPHA 4
+#define TILE_G_HEIGHT 8 /* only where the cut is placed */
 
 struct tile_lattice {
 	int found;         /* 1 when the maps repeat on a lattice */
@@ -62,9 +63,10 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 int tile_apply(const struct material *src, const struct tile_plan *p, int interp, struct material *dst,
 	       struct sw_err *err);
 
-/* How well the tile's borders match: the difference across each wrap border over the
- * difference the source has across the same line (the map continued past the border); 1.0
- * when the tile repeats exactly. Returns 0, or -1 with err. */
+/* How well the tile's borders match: 1 + (the mean difference across the wrap borders - the
+ * mean difference the source has across the same lines, the map continued past the border)
+ * over the mean neighbour difference inside. 1.0 when the tile repeats exactly. Returns 0,
+ * or -1 with err. */
 int tile_seam_match(const struct material *src, const struct tile_plan *p, int interp, double *albedo,
 		    double *normal, struct sw_err *err);
 
@@ -75,5 +77,9 @@ double tile_seam(const struct img *im, double *sx, double *sy);
 /* Detail: the mean difference between horizontal and vertical neighbours (Euclidean over
  * channels) inside x0,y0,w,h (w <= 0: the whole image). */
 double tile_detail(const struct img *im, int x0, int y0, int w, int h);
+
+/* tile_detail over the pixel pairs inside mask (> 0.5); the whole image when mask is NULL,
+ * empty or of another size. */
+double tile_detail_masked(const struct img *im, const struct img *mask);
 
 #endif
