@@ -1,0 +1,123 @@
+/* test_fs_faults.c: writes that fail part-way (ENOSPC, EIO from write(2), wrapped) leave the
+ * old file intact and no temporary behind, and the error names the file and the cause. */
+#include <errno.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <dirent.h>
+#include <unistd.h>
+#include <cmocka.h>
+
+#include "solve/material.h"
+#include "testutil.h"
+#include "util/fs.h"
+
+/* write(2) fails with fail_errno once fail_after bytes have gone through; -1 never. */
+static long fail_after = -1;
+static int fail_errno = ENOSPC;
+static long written;
+
+ssize_t __real_write(int fd, const void *buf, size_t n);
+ssize_t __wrap_write(int fd, const void *buf, size_t n)
+{
+	if (fd > 2 && fail_after >= 0) {
+		if (written >= fail_after) {
+			errno = fail_errno;
+			return -1;
+		}
+		if ((long)n > fail_after - written)
+			n = (size_t)(fail_after - written);
+	}
+	ssize_t r = __real_write(fd, buf, n);
+	if (r > 0 && fd > 2)
+		written += r;
+	return r;
+}
+
+static void arm(long after, int e)
+{
+	fail_after = after;
+	fail_errno = e;
+	written = 0;
+}
+
+static int count_tmp(const char *dir)
+{
+	DIR *d = opendir(dir);
+	int n = 0;
+	struct dirent *e;
+	while ((e = readdir(d)))
+		if (strstr(e->d_name, ".tmp."))
+			n++;
+	closedir(d);
+	return n;
+}
+
+static void test_atomic_write_enospc(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("enospc");
+	char path[4096];
+	snprintf(path, sizeof path, "%s/scan.json", dir);
+	struct sw_err err = { 0 };
+	assert_int_equal(sw_write_file_atomic(path, "old contents\n", 13, &err), 0);
+	static char big[1 << 16];
+	memset(big, 'x', sizeof big);
+	long points[] = { 0, 1, 4096, 30000 };
+	for (size_t i = 0; i < sizeof points / sizeof *points; i++) {
+		arm(points[i], ENOSPC);
+		assert_int_equal(sw_write_file_atomic(path, big, sizeof big, &err), -1);
+		arm(-1, 0);
+		printf("  after %ld bytes: %s\n", points[i], err.msg);
+		assert_non_null(strstr(err.msg, path));
+		assert_non_null(strstr(err.msg, "No space left on device"));
+		char *back;
+		size_t len;
+		assert_int_equal(sw_read_file(path, 1 << 20, &back, &len, &err), 0);
+		assert_int_equal(len, 13);
+		assert_memory_equal(back, "old contents\n", 13);
+		free(back);
+		assert_int_equal(count_tmp(dir), 0);
+	}
+	arm(100, EIO);
+	assert_int_equal(sw_write_file_atomic(path, big, sizeof big, &err), -1);
+	arm(-1, 0);
+	assert_non_null(strstr(err.msg, "Input/output error"));
+}
+
+static void test_export_maps_enospc(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("mapsfull");
+	struct material m = { 0 };
+	struct sw_err err = { 0 };
+	assert_int_equal(img_alloc(&m.albedo, 64, 48, 3, IMG_F32, &err), 0);
+	assert_int_equal(img_alloc(&m.normal, 64, 48, 3, IMG_F32, &err), 0);
+	float *n = m.normal.data;
+	for (int i = 0; i < 64 * 48; i++)
+		n[3 * i + 2] = 1.0f;
+	/* Room for the first map or two, then the disk is full. */
+	arm(1500, ENOSPC);
+	int rc = export_maps(dir, &m, NULL, &err);
+	arm(-1, 0);
+	assert_int_equal(rc, -1);
+	printf("  export_maps on a full disk: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, dir));
+	assert_non_null(strstr(err.msg, "No space left on device"));
+	assert_int_equal(count_tmp(dir), 0);
+	/* With room again, the same call succeeds. */
+	assert_int_equal(export_maps(dir, &m, NULL, &err), 0);
+	material_free(&m);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_atomic_write_enospc),
+		cmocka_unit_test(test_export_maps_enospc),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
