@@ -25,7 +25,7 @@ CV_CFLAGS  = -I/usr/include/opencv4
 CV_LIBS    = -lopencv_imgcodecs -lopencv_imgproc -lopencv_core
 
 WARN     = -Wall -Wextra -Werror -Wno-format-truncation
-CPPFLAGS += -Isrc -D_GNU_SOURCE -MMD -MP
+CPPFLAGS += -Isrc -Itests/lib -D_GNU_SOURCE -MMD -MP
 CFLAGS   += -std=gnu11 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(PKG_CFLAGS)
 CXXFLAGS += -std=gnu++17 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(CV_CFLAGS)
 LDFLAGS  += -pthread $(SANFLAGS)
@@ -44,6 +44,8 @@ PROGS    := $(BUILD)/swatchd $(BUILD)/swatchctl $(BUILD)/swatch
 UNIT_SRC := $(sort $(wildcard tests/unit/test_*.c))
 UNIT_BIN := $(UNIT_SRC:tests/unit/%.c=$(BUILD)/tests/%)
 TESTLIB_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(sort $(wildcard tests/lib/*.c)))
+# Helper programs the integration tests run (not tests themselves): tests/tools/NAME.c.
+TESTTOOL_BIN := $(patsubst tests/tools/%.c,$(BUILD)/tests/tools/%,$(sort $(wildcard tests/tools/*.c)))
 
 .PHONY: all deps check test unit integration demo bench fuzz install clean firmware
 all: $(PROGS) firmware
@@ -74,6 +76,10 @@ $(BUILD)/tests/%: $(BUILD)/obj/tests/unit/%.o $(TESTLIB_OBJ) $(LIB)
 	@mkdir -p $(@D)
 	$(CC) $(LDFLAGS) -o $@ $< $(TESTLIB_OBJ) $(shell cat tests/unit/$*.ldflags 2>/dev/null) $(LIB) $(LDLIBS) -lcmocka
 
+$(BUILD)/tests/tools/%: $(BUILD)/obj/tests/tools/%.o $(TESTLIB_OBJ) $(LIB)
+	@mkdir -p $(@D)
+	$(CC) $(LDFLAGS) -o $@ $< $(TESTLIB_OBJ) $(LIB) $(LDLIBS)
+
 firmware:
 	$(MAKE) -C firmware-proto BUILD=$(abspath $(BUILD)) SANITIZE=$(SANITIZE) all
 
@@ -82,11 +88,11 @@ deps:
 
 # check: deps, build, every test (unit, then integration). The runner prints "N passed, N failed".
 check: deps
-	$(MAKE) all $(UNIT_BIN)
+	$(MAKE) all $(UNIT_BIN) $(TESTTOOL_BIN)
 	$(MAKE) -C firmware-proto BUILD=$(abspath $(BUILD)) SANITIZE=$(SANITIZE) check
 	sh tests/run.sh $(BUILD)
 
-test: all $(UNIT_BIN)
+test: all $(UNIT_BIN) $(TESTTOOL_BIN)
 	sh tests/run.sh $(BUILD)
 
 demo: deps

@@ -5,14 +5,14 @@
 #ifndef SW_CV_H
 #define SW_CV_H
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #include <stddef.h>
 
 #include "img/img.h"
 #include "util/err.h"
-
-#ifdef __cplusplus
-extern "C" {
-#endif
 
 /* Decodes a file's bytes (PNG, TIFF, JPEG, EXR, ...) keeping depth and channels. */
 int cvw_decode(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err);

@@ -1,14 +1,202 @@
-/* camera_mock.c: the mock camera backend. Not written yet (issue 6): opening it says so. */
+/* camera_mock.c: the mock camera: replays a scan folder (camera.replay). Each capture returns
+ * the replayed frame of the role, light and backdrop being shot, as the file bytes a real
+ * camera would download. Faults for tests: camera.fail_at (that capture fails, the camera
+ * stays), camera.disconnect_at (the camera goes absent; reconnect brings it back),
+ * camera.corrupt_at (a file that does not decode) and camera.latency_ms. */
 #include "rig/rig.h"
 
-static int camera_mock_open(struct camera *x, const struct sw_config *cfg, struct sw_err *err)
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <time.h>
+
+#include "img/cv.h"
+#include "scan/scan.h"
+#include "util/alloc.h"
+#include "util/fs.h"
+
+struct camera_mock {
+	struct scan replay;
+	long fail_at, disconnect_at, corrupt_at, latency_ms;
+};
+
+static const char *mime_of(const char *name)
 {
-	(void)x;
-	(void)cfg;
-	return sw_err_set(err, "the mock camera backend is not implemented yet");
+	const char *dot = strrchr(name, '.');
+	if (!dot)
+		return "application/octet-stream";
+	if (!strcasecmp(dot, ".png"))
+		return "image/png";
+	if (!strcasecmp(dot, ".jpg") || !strcasecmp(dot, ".jpeg"))
+		return "image/jpeg";
+	if (!strcasecmp(dot, ".tif") || !strcasecmp(dot, ".tiff"))
+		return "image/tiff";
+	if (!strcasecmp(dot, ".exr"))
+		return "image/x-exr";
+	if (!strcasecmp(dot, ".cr2"))
+		return "image/x-canon-cr2";
+	if (!strcasecmp(dot, ".nef"))
+		return "image/x-nikon-nef";
+	if (!strcasecmp(dot, ".dng"))
+		return "image/x-adobe-dng";
+	return "application/octet-stream";
+}
+
+/* The replayed scan's scene keys, for the new scan's manifest. */
+static json_t *scene_of(const struct scan *s)
+{
+	static const char *const keys[] = { "color", "mm_per_px", "camera", "sphere", "lights" };
+	json_t *o = json_object();
+	for (size_t i = 0; i < sizeof keys / sizeof *keys; i++) {
+		json_t *v = json_object_get(s->root, keys[i]);
+		if (v)
+			json_object_set_new(o, keys[i], json_deep_copy(v));
+	}
+	return o;
+}
+
+static int camera_mock_open(struct camera *c, const struct sw_config *cfg, struct sw_err *err)
+{
+	const char *dir = cfg_str(cfg, "camera.replay");
+	if (!*dir)
+		return sw_err_set(err, "camera.replay is not set: the mock camera needs a scan folder to replay");
+	struct camera_mock *m = calloc(1, sizeof *m);
+	if (!m)
+		return sw_err_set(err, "out of memory");
+	if (scan_load(dir, &m->replay, SCAN_PARTIAL, err)) {
+		free(m);
+		return sw_err_prefix(err, "camera.replay");
+	}
+	m->fail_at = cfg_int(cfg, "camera.fail_at");
+	m->disconnect_at = cfg_int(cfg, "camera.disconnect_at");
+	m->corrupt_at = cfg_int(cfg, "camera.corrupt_at");
+	m->latency_ms = cfg_int(cfg, "camera.latency_ms");
+	snprintf(c->model, sizeof c->model, "mock camera replaying %s", dir);
+	c->scene = scene_of(&m->replay);
+	c->priv = m;
+	return 0;
+}
+
+static void sleep_ms(long ms)
+{
+	struct timespec ts = { ms / 1000, (ms % 1000) * 1000000L };
+	while (nanosleep(&ts, &ts) < 0 && errno == EINTR)
+		;
+}
+
+/* A black frame the size of the replay's first frame, for a dark shot the replay lacks. */
+static int black_frame(const struct camera_mock *m, struct cam_file *f, struct sw_err *err)
+{
+	if (m->replay.nframes == 0)
+		return sw_err_set(err, "the replayed scan has no frames");
+	char path[PATH_MAX];
+	if (scan_path(&m->replay, m->replay.frames[0].file, path, sizeof path))
+		return sw_err_set(err, "path too long");
+	struct img first, black;
+	if (img_load(path, &first, NULL, err))
+		return -1;
+	int rc = img_alloc(&black, first.w, first.h, first.c, first.type, err);
+	img_free(&first);
+	if (rc)
+		return -1;
+	rc = cvw_encode(&black, ".png", 1, &f->data, &f->size, err);
+	img_free(&black);
+	if (rc)
+		return -1;
+	snprintf(f->name, sizeof f->name, "MOCK_DARK.png");
+	snprintf(f->mime, sizeof f->mime, "image/png");
+	return 0;
+}
+
+static int camera_mock_capture(struct camera *c, const struct cam_shot *shot,
+			       struct cam_capture *out, struct sw_err *err)
+{
+	struct camera_mock *m = c->priv;
+	if (m->latency_ms > 0)
+		sleep_ms(m->latency_ms);
+	if (shot->index == m->fail_at)
+		return sw_err_set(err, "mock camera: capture %d fails (camera.fail_at)", shot->index);
+	if (shot->index == m->disconnect_at) {
+		c->state = CAM_ABSENT;
+		return sw_err_set(err, "mock camera: unplugged at capture %d (camera.disconnect_at)",
+				  shot->index);
+	}
+	enum frame_role role;
+	if (!strcmp(shot->role, "light"))
+		role = ROLE_LIGHT;
+	else if (!strcmp(shot->role, "dark"))
+		role = ROLE_DARK;
+	else if (!strcmp(shot->role, "backdrop"))
+		role = ROLE_BACKDROP;
+	else if (!strcmp(shot->role, "clean"))
+		role = ROLE_CLEAN;
+	else
+		return sw_err_set(err, "mock camera: unknown role '%s'", shot->role);
+	enum backdrop bd = BACKDROP_NONE;
+	if (shot->backdrop)
+		bd = !strcmp(shot->backdrop, "white") ? BACKDROP_WHITE : BACKDROP_BLACK;
+	const struct scan_frame *f = role == ROLE_LIGHT ? scan_light_frame(&m->replay, shot->light)
+							: scan_role_frame(&m->replay, role, bd);
+	struct cam_file *file = &out->files[0];
+	if (!f && role == ROLE_DARK) {
+		if (black_frame(m, file, err))
+			return sw_err_prefix(err, "mock camera");
+	} else if (!f) {
+		if (role == ROLE_LIGHT)
+			return sw_err_set(err, "mock camera: the replayed scan has no frame for light %d",
+					  shot->light);
+		return sw_err_set(err, "mock camera: the replayed scan has no %s %s frame", shot->role,
+				  shot->backdrop ? shot->backdrop : "");
+	} else {
+		char path[PATH_MAX];
+		if (scan_path(&m->replay, f->file, path, sizeof path))
+			return sw_err_set(err, "mock camera: path too long");
+		char *data;
+		size_t len;
+		if (sw_read_file(path, (size_t)1 << 31, &data, &len, err))
+			return sw_err_prefix(err, "mock camera");
+		file->data = (unsigned char *)data;
+		file->size = len;
+		const char *base = strrchr(f->file, '/');
+		snprintf(file->name, sizeof file->name, "%s", base ? base + 1 : f->file);
+		snprintf(file->mime, sizeof file->mime, "%s", mime_of(file->name));
+	}
+	out->nfiles = 1;
+	if (shot->index == m->corrupt_at && file->size > 0) {
+		/* Keep the header, scramble and truncate the rest: a download cut short. */
+		size_t keep = file->size > 64 ? file->size / 3 : file->size;
+		for (size_t i = 16; i < keep; i++)
+			file->data[i] ^= 0x5a;
+		file->size = keep;
+	}
+	return 0;
+}
+
+static int camera_mock_reconnect(struct camera *c, struct sw_err *err)
+{
+	(void)c;
+	(void)err;
+	return 0;
+}
+
+static void camera_mock_close(struct camera *c)
+{
+	struct camera_mock *m = c->priv;
+	if (!m)
+		return;
+	scan_free(&m->replay);
+	free(m);
+	json_decref(c->scene);
+	c->scene = NULL;
+	c->priv = NULL;
 }
 
 const struct camera_ops camera_mock_ops = {
 	.name = "mock",
 	.open = camera_mock_open,
+	.capture = camera_mock_capture,
+	.reconnect = camera_mock_reconnect,
+	.close = camera_mock_close,
 };

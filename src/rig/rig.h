@@ -115,6 +115,10 @@ struct camera {
 	enum cam_state state;
 	char model[128];        /* what the backend found, for status */
 	struct rig_trace *trace;
+	/* Optional (NULL): scan.json keys the backend knows about the scene, copied into each
+	 * new scan (the mock camera gives the replayed scan's color, mm_per_px, camera, sphere
+	 * and lights). Owned by the backend; read only while no capture runs. */
+	json_t *scene;
 };
 
 int camera_open(struct camera *c, const struct sw_config *cfg, struct rig_trace *trace,

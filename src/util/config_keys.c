@@ -35,6 +35,8 @@ const struct cfg_key cfg_keys[] = {
 	B("scan.solve", "true", "run the solver when capture ends"),
 	E("scan.backdrop", "operator", "operator|backlight", "how backdrops are swapped for perforated fabric"),
 	B("scan.clean_frames", "false", "also shoot each backdrop without the swatch (perforated scans)"),
+	B("scan.perforated", "false", "scans are of perforated fabric unless a request says otherwise (the button's scans)"),
+	B("scan.sphere", "false", "the chrome sphere lies in every scan: solve from it, not from the stored calibration"),
 
 	/* [rig] */
 	S("rig.name", "rig", "a name for this rig, shown in status"),
@@ -95,6 +97,7 @@ const struct cfg_key cfg_keys[] = {
 
 	/* [calibration] */
 	S("calibration.file", "", "current calibration; empty is STATE_DIR/calib.json"),
+	B("calibration.white_card", "false", "the rig has a white card: calibrate also shoots it (a flat field) after the sphere"),
 
 	{ 0 }
 };

@@ -1,0 +1,266 @@
+/* framecheck.c: per-frame checks after download: light fired, saturation, camera shift. */
+#include "scan/framecheck.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "img/cv.h"
+
+/* The reduced frame is at most this many pixels along its longer side. */
+#define FC_SIDE 512
+/* Below this correlation peak the shift estimate is not trusted (no texture to match). */
+#define FC_MIN_PEAK 0.03
+
+void fc_opts_default(struct fc_opts *o)
+{
+	o->min_gain = 1.05;
+	o->max_saturated = 0.25;
+	o->max_shift_px = 2.0;
+	o->saturation = 0.98;
+}
+
+void fc_init(struct fc_state *st)
+{
+	memset(st, 0, sizeof *st);
+	st->prev_light = -1;
+}
+
+void fc_fini(struct fc_state *st)
+{
+	img_free(&st->prev);
+	fc_init(st);
+}
+
+static double full_scale(enum img_type t)
+{
+	return t == IMG_U8 ? 255.0 : t == IMG_U16 ? 65535.0 : 1.0;
+}
+
+static double sample(const struct img *im, size_t i)
+{
+	switch (im->type) {
+	case IMG_U8: return ((const uint8_t *)im->data)[i];
+	case IMG_U16: return ((const uint16_t *)im->data)[i];
+	default: return ((const float *)im->data)[i];
+	}
+}
+
+/* Mean luminance and saturated fraction over the whole frame, and the reduced luminance image
+ * (box average over scale x scale blocks). */
+static int measure(const struct img *im, double sat_level, int scale, double *mean, double *sat,
+		   struct img *small, struct sw_err *err)
+{
+	double fs = full_scale(im->type), limit = sat_level * fs;
+	int sw = im->w / scale, sh = im->h / scale;
+	if (sw < 1 || sh < 1)
+		return sw_err_set(err, "frame too small (%dx%d)", im->w, im->h);
+	if (img_alloc(small, sw, sh, 1, IMG_F32, err))
+		return -1;
+	double sum = 0;
+	size_t nsat = 0, npx = (size_t)im->w * (size_t)im->h;
+	int colour = im->c >= 3;
+	for (int y = 0; y < im->h; y++) {
+		for (int x = 0; x < im->w; x++) {
+			size_t base = ((size_t)y * (size_t)im->w + (size_t)x) * (size_t)im->c;
+			double l;
+			int s = 0;
+			if (colour) {
+				double r = sample(im, base), g = sample(im, base + 1), b = sample(im, base + 2);
+				l = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+				s = r >= limit || g >= limit || b >= limit;
+			} else {
+				l = sample(im, base);
+				s = l >= limit;
+			}
+			l /= fs;
+			sum += l;
+			nsat += (size_t)s;
+			int xs = x / scale, ys = y / scale;
+			if (xs < sw && ys < sh)
+				*img_f32(small, xs, ys) += (float)(l / ((double)scale * scale));
+		}
+	}
+	*mean = sum / (double)npx;
+	*sat = (double)nsat / (double)npx;
+	return 0;
+}
+
+int fc_shift(const struct img *a, const struct img *b, double *dx, double *dy, double *peak,
+	     struct sw_err *err)
+{
+	if (a->w != b->w || a->h != b->h || a->c != 1 || b->c != 1 || a->type != IMG_F32 ||
+	    b->type != IMG_F32)
+		return sw_err_set(err, "shift: needs two 1-channel float images of one size");
+	int w = a->w, h = a->h;
+	struct img wa, wb, fa = { 0 }, fb = { 0 }, corr = { 0 };
+	if (img_alloc(&wa, w, h, 1, IMG_F32, err))
+		return -1;
+	if (img_alloc(&wb, w, h, 1, IMG_F32, err)) {
+		img_free(&wa);
+		return -1;
+	}
+	/* Zero mean, each image divided by its own mean (exposure-independent), Hann window. */
+	double ma = 0, mb = 0;
+	for (int i = 0; i < w * h; i++) {
+		ma += ((float *)a->data)[i];
+		mb += ((float *)b->data)[i];
+	}
+	ma /= (double)w * h;
+	mb /= (double)w * h;
+	if (ma <= 0)
+		ma = 1;
+	if (mb <= 0)
+		mb = 1;
+	for (int y = 0; y < h; y++) {
+		double wy = 0.5 - 0.5 * cos(2 * M_PI * (y + 0.5) / h);
+		for (int x = 0; x < w; x++) {
+			double wx = 0.5 - 0.5 * cos(2 * M_PI * (x + 0.5) / w);
+			*img_f32(&wa, x, y) = (float)((*img_f32(a, x, y) / ma - 1) * wx * wy);
+			*img_f32(&wb, x, y) = (float)((*img_f32(b, x, y) / mb - 1) * wx * wy);
+		}
+	}
+	int rc = -1;
+	if (cvw_dft(&wa, &fa, 0, err) || cvw_dft(&wb, &fb, 0, err))
+		goto out;
+	/* Cross power spectrum conj(A) * B / |conj(A) * B|: its inverse peaks at the shift of b. */
+	for (int i = 0; i < w * h; i++) {
+		float *pa = (float *)fa.data + 2 * i, *pb = (float *)fb.data + 2 * i;
+		double re = pa[0] * pb[0] + pa[1] * pb[1];
+		double im = pa[0] * pb[1] - pa[1] * pb[0];
+		double mag = sqrt(re * re + im * im);
+		if (mag < 1e-20)
+			re = im = 0;
+		else
+			re /= mag, im /= mag;
+		pa[0] = (float)re;
+		pa[1] = (float)im;
+	}
+	if (cvw_dft(&fa, &corr, 1, err))
+		goto out;
+	int bx = 0, by = 0;
+	float best = -1e30f;
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++)
+			if (*img_f32(&corr, x, y) > best) {
+				best = *img_f32(&corr, x, y);
+				bx = x;
+				by = y;
+			}
+	/* Parabolic refinement on the (wrapped) neighbours. */
+	double fx = 0, fy = 0;
+	{
+		float l = *img_f32(&corr, (bx + w - 1) % w, by), r = *img_f32(&corr, (bx + 1) % w, by);
+		float u = *img_f32(&corr, bx, (by + h - 1) % h), d = *img_f32(&corr, bx, (by + 1) % h);
+		double den = l - 2.0 * best + r;
+		if (fabs(den) > 1e-12)
+			fx = 0.5 * (l - r) / den;
+		den = u - 2.0 * best + d;
+		if (fabs(den) > 1e-12)
+			fy = 0.5 * (u - d) / den;
+		if (fabs(fx) > 1)
+			fx = 0;
+		if (fabs(fy) > 1)
+			fy = 0;
+	}
+	*dx = (bx > w / 2 ? bx - w : bx) + fx;
+	*dy = (by > h / 2 ? by - h : by) + fy;
+	*peak = best;
+	rc = 0;
+out:
+	img_free(&wa);
+	img_free(&wb);
+	img_free(&fa);
+	img_free(&fb);
+	img_free(&corr);
+	return rc;
+}
+
+int fc_check(struct fc_state *st, const struct fc_opts *o, const struct img *frame,
+	     enum frame_role role, int light, enum backdrop bd, struct fc_report *rep,
+	     struct sw_err *err)
+{
+	struct fc_report r = { 0, 0, -1 };
+	char what[48];
+	if (role == ROLE_LIGHT)
+		snprintf(what, sizeof what, "light %d", light);
+	else if (role == ROLE_DARK)
+		snprintf(what, sizeof what, "the dark frame");
+	else
+		snprintf(what, sizeof what, "the %s %s frame", scan_role_name(role), scan_backdrop_name(bd));
+	if (st->w == 0) {
+		st->w = frame->w;
+		st->h = frame->h;
+	} else if (frame->w != st->w || frame->h != st->h) {
+		return sw_err_set(err, "%s: frame is %dx%d but the first frame was %dx%d", what,
+				  frame->w, frame->h, st->w, st->h);
+	}
+	int side = frame->w > frame->h ? frame->w : frame->h;
+	int scale = (side + FC_SIDE - 1) / FC_SIDE;
+	if (scale < 1)
+		scale = 1;
+	struct img small;
+	if (measure(frame, o->saturation, scale, &r.mean, &r.saturated, &small, err))
+		return sw_err_prefix(err, "%s", what);
+	int rc = 0;
+	if (role == ROLE_DARK) {
+		st->have_dark = 1;
+		st->dark_mean = r.mean;
+		img_free(&small);
+		goto done;
+	}
+	if (role == ROLE_LIGHT) {
+		/* A light that did not fire leaves the frame as dark as the dark frame; with no dark
+		 * frame, far darker than the lit frames before it. */
+		if (st->have_dark && r.mean <= st->dark_mean * o->min_gain + 0.5 / 255.0) {
+			rc = sw_err_set(err, "light %d did not fire: the frame (mean %.4f) is no brighter "
+					"than the dark frame (mean %.4f)", light, r.mean, st->dark_mean);
+		} else if (!st->have_dark && st->max_lit_mean > 0 &&
+			   r.mean * 4.0 * o->min_gain < st->max_lit_mean) {
+			rc = sw_err_set(err, "light %d did not fire: the frame (mean %.4f) is far darker "
+					"than the other lit frames (brightest mean %.4f)", light, r.mean,
+					st->max_lit_mean);
+		} else if (r.saturated > o->max_saturated) {
+			rc = sw_err_set(err, "light %d: %.0f%% of the frame is saturated (at most %.0f%%): "
+					"shorten the exposure or dim the light", light, 100 * r.saturated,
+					100 * o->max_saturated);
+		}
+		if (r.mean > st->max_lit_mean)
+			st->max_lit_mean = r.mean;
+	}
+	if (rc == 0 && role != ROLE_CLEAN && st->prev.data && st->scale == scale) {
+		double dx, dy, peak;
+		if (fc_shift(&st->prev, &small, &dx, &dy, &peak, err) == 0) {
+			if (peak >= FC_MIN_PEAK) {
+				r.shift_px = sqrt(dx * dx + dy * dy) * scale;
+				if (r.shift_px > o->max_shift_px) {
+					char since[32];
+					if (st->prev_light >= 0)
+						snprintf(since, sizeof since, "light %d", st->prev_light);
+					else
+						snprintf(since, sizeof since, "the previous frame");
+					rc = sw_err_set(err, "%s: the camera moved %.1f px (%+.1f, %+.1f) since %s "
+							"(at most %.1f)", what, r.shift_px, dx * scale,
+							dy * scale, since, o->max_shift_px);
+				}
+			}
+		} else {
+			rc = sw_err_prefix(err, "%s: shift check", what);
+		}
+	}
+	/* Light frames are the reference for the next; backdrop frames are compared to the last
+	 * light frame but do not replace it (their content differs a lot from each other);
+	 * clean frames (no swatch) have nothing to compare. */
+	if (role == ROLE_LIGHT) {
+		img_free(&st->prev);
+		st->prev = small;
+		st->scale = scale;
+		st->prev_light = light;
+	} else {
+		img_free(&small);
+	}
+done:
+	if (rep)
+		*rep = r;
+	return rc;
+}

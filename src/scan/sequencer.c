@@ -1,0 +1,787 @@
+/* sequencer.c: the scan state machine: plan, shoot (lights, settle, capture, download, write,
+ * check, record), wait for the operator, solve, and record how it ended. */
+#include "scan/sequencer.h"
+
+#include <dirent.h>
+#include <errno.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <sys/stat.h>
+#include <time.h>
+
+#include "util/fs.h"
+#include "util/json.h"
+#include "util/log.h"
+
+static const char *const state_names[] = { "idle", "capturing", "waiting", "solving" };
+
+const char *seq_state_name(enum seq_state s)
+{
+	return state_names[s];
+}
+
+void seq_opts_from_config(struct seq_opts *o, const struct sw_config *cfg)
+{
+	memset(o, 0, sizeof *o);
+	o->kind = SEQ_SCAN;
+	snprintf(o->scan_root, sizeof o->scan_root, "%s", cfg_str(cfg, "scan.dir"));
+	o->perforated = cfg_bool(cfg, "scan.perforated");
+	o->dark_frame = cfg_bool(cfg, "scan.dark_frame");
+	o->clean_frames = cfg_bool(cfg, "scan.clean_frames");
+	o->backlight = strcmp(cfg_str(cfg, "scan.backdrop"), "backlight") == 0;
+	o->settle_ms = (int)cfg_int(cfg, "scan.settle_ms");
+	o->heartbeat_ms = (int)cfg_int(cfg, "lights.heartbeat_ms");
+	o->check = cfg_bool(cfg, "scan.check_frames");
+	o->fc.min_gain = cfg_dbl(cfg, "scan.check_min_gain");
+	o->fc.max_saturated = cfg_dbl(cfg, "scan.check_max_saturated");
+	o->fc.max_shift_px = cfg_dbl(cfg, "scan.check_max_shift_px");
+	o->fc.saturation = cfg_dbl(cfg, "solve.saturation");
+	o->solve = cfg_bool(cfg, "scan.solve");
+	solve_opts_from_config(&o->solve_opts, cfg);
+	const char *cal = cfg_str(cfg, "calibration.file");
+	if (*cal)
+		snprintf(o->calibration, sizeof o->calibration, "%s", cal);
+	else
+		snprintf(o->calibration, sizeof o->calibration, "%s/calib.json",
+			 cfg_str(cfg, "daemon.state_dir"));
+	o->use_sphere = cfg_bool(cfg, "scan.sphere");
+	o->white_card = cfg_bool(cfg, "calibration.white_card");
+	snprintf(o->rig_name, sizeof o->rig_name, "%s", cfg_str(cfg, "rig.name"));
+	o->focal_px = cfg_dbl(cfg, "camera.focal_px");
+}
+
+/* ---- plan ------------------------------------------------------------------------------ */
+
+static struct seq_shot *add_shot(struct seq_shot *out, int *n, int max, enum frame_role role,
+				 int light, enum backdrop bd, uint32_t mask, const char *prompt)
+{
+	if (*n >= max)
+		return NULL;
+	struct seq_shot *s = &out[(*n)++];
+	memset(s, 0, sizeof *s);
+	s->role = role;
+	s->light = light;
+	s->bd = bd;
+	s->mask = mask;
+	s->prompt = prompt;
+	if (role == ROLE_LIGHT)
+		snprintf(s->name, sizeof s->name, "light-%d", light);
+	else if (role == ROLE_DARK)
+		snprintf(s->name, sizeof s->name, "dark");
+	else
+		snprintf(s->name, sizeof s->name, "%s-%s", scan_role_name(role), scan_backdrop_name(bd));
+	return s;
+}
+
+int seq_plan(const struct seq_opts *o, const struct lights *l, struct seq_shot *out, int max,
+	     struct sw_err *err)
+{
+	int n = 0;
+	uint32_t front = l->count >= 32 ? 0xffffffffu : (1u << l->count) - 1;
+	if (o->dark_frame)
+		add_shot(out, &n, max, ROLE_DARK, -1, BACKDROP_NONE, 0, NULL);
+	for (int k = 0; k < l->count; k++)
+		add_shot(out, &n, max, ROLE_LIGHT, k, BACKDROP_NONE, 1u << k, NULL);
+	if (o->kind == SEQ_CALIBRATE) {
+		if (o->white_card)
+			for (int k = 0; k < l->count; k++) {
+				struct seq_shot *s = add_shot(out, &n, max, ROLE_LIGHT, k, BACKDROP_NONE,
+							      1u << k, k == 0 ? "lay the white card where the swatch goes, then continue" : NULL);
+				if (s)
+					s->white_card = 1;
+			}
+		return n;
+	}
+	if (!o->perforated)
+		return n;
+	if (o->backlight) {
+		if (l->backlight < 0)
+			return sw_err_set(err, "scan.backdrop=backlight but the rig has no backlight channel (lights.backlight)");
+		uint32_t back = 1u << l->backlight;
+		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_BLACK, front, NULL);
+		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_WHITE, front | back, NULL);
+		if (o->clean_frames) {
+			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_BLACK, front,
+				 "take the swatch away, then continue");
+			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_WHITE, front | back, NULL);
+		}
+	} else {
+		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_BLACK, front,
+			 "put the black backdrop under the swatch, then continue");
+		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_WHITE, front,
+			 "put the white backdrop under the swatch, then continue");
+		if (o->clean_frames) {
+			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_BLACK, front,
+				 "take the swatch away and put the black backdrop back, then continue");
+			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_WHITE, front,
+				 "put the white backdrop in, then continue");
+		}
+	}
+	return n;
+}
+
+/* ---- helpers --------------------------------------------------------------------------- */
+
+void seq_iso_time(char *out, size_t size)
+{
+	time_t t = time(NULL);
+	struct tm tm;
+	gmtime_r(&t, &tm);
+	strftime(out, size, "%Y-%m-%dT%H:%M:%SZ", &tm);
+}
+
+static void set_state(struct seq *q, enum seq_state st, const char *prompt)
+{
+	if (q->ev.state)
+		q->ev.state(q->ev.user, st, q->res.id, prompt);
+}
+
+static void progress(struct seq *q, const char *stage, int step, int steps)
+{
+	if (q->ev.progress)
+		q->ev.progress(q->ev.user, q->res.id, stage, step, steps);
+}
+
+static void solver_progress(void *user, const char *stage, int step, int steps)
+{
+	progress(user, stage, step, steps);
+}
+
+static int stopped(struct seq *q)
+{
+	pthread_mutex_lock(&q->lock);
+	int s = q->stop;
+	pthread_mutex_unlock(&q->lock);
+	return s;
+}
+
+static void deadline_after(struct timespec *ts, long ms)
+{
+	clock_gettime(CLOCK_MONOTONIC, ts);
+	ts->tv_sec += ms / 1000;
+	ts->tv_nsec += (ms % 1000) * 1000000L;
+	if (ts->tv_nsec >= 1000000000L) {
+		ts->tv_sec++;
+		ts->tv_nsec -= 1000000000L;
+	}
+}
+
+/* Sleeps ms unless stopped; keeps the light controller's heartbeat going. Returns the stop
+ * reason (0 when the time passed). */
+static int settle(struct seq *q, long ms)
+{
+	struct timespec end;
+	deadline_after(&end, ms);
+	pthread_mutex_lock(&q->lock);
+	while (!q->stop) {
+		struct timespec now, until;
+		clock_gettime(CLOCK_MONOTONIC, &now);
+		if (now.tv_sec > end.tv_sec || (now.tv_sec == end.tv_sec && now.tv_nsec >= end.tv_nsec))
+			break;
+		deadline_after(&until, q->o.heartbeat_ms > 0 ? q->o.heartbeat_ms : 500);
+		if (until.tv_sec > end.tv_sec || (until.tv_sec == end.tv_sec && until.tv_nsec > end.tv_nsec))
+			until = end;
+		if (pthread_cond_timedwait(&q->cond, &q->lock, &until) == ETIMEDOUT) {
+			pthread_mutex_unlock(&q->lock);
+			struct sw_err e;
+			if (lights_heartbeat(q->lights, &e))
+				LOG_W("scan %s: lights heartbeat: %s", q->res.id, e.msg);
+			pthread_mutex_lock(&q->lock);
+		}
+	}
+	int s = q->stop;
+	pthread_mutex_unlock(&q->lock);
+	return s;
+}
+
+/* Waits for seq_continue (or a stop). Returns the stop reason, 0 when resumed. */
+static int wait_operator(struct seq *q, const char *prompt)
+{
+	pthread_mutex_lock(&q->lock);
+	q->waiting = 1;
+	q->resume = 0;
+	pthread_mutex_unlock(&q->lock);
+	set_state(q, SEQ_WAITING, prompt);
+	pthread_mutex_lock(&q->lock);
+	while (!q->stop && !q->resume) {
+		struct timespec until;
+		deadline_after(&until, q->o.heartbeat_ms > 0 ? q->o.heartbeat_ms : 500);
+		if (pthread_cond_timedwait(&q->cond, &q->lock, &until) == ETIMEDOUT) {
+			pthread_mutex_unlock(&q->lock);
+			struct sw_err e;
+			if (lights_heartbeat(q->lights, &e))
+				LOG_W("scan %s: lights heartbeat: %s", q->res.id, e.msg);
+			pthread_mutex_lock(&q->lock);
+		}
+	}
+	q->waiting = 0;
+	int s = q->stop;
+	pthread_mutex_unlock(&q->lock);
+	if (!s)
+		set_state(q, SEQ_CAPTURING, NULL);
+	return s;
+}
+
+static int fail(struct seq *q, const char *code, const struct sw_err *e)
+{
+	snprintf(q->res.code, sizeof q->res.code, "%s", code);
+	snprintf(q->res.err.msg, sizeof q->res.err.msg, "%s", e->msg);
+	return -1;
+}
+
+static const char *ext_of(const char *name)
+{
+	const char *dot = strrchr(name, '.');
+	return dot && dot[1] && strlen(dot) < 8 && !strchr(dot, '/') ? dot : ".bin";
+}
+
+static int is_raw(const char *ext)
+{
+	static const char *const raw[] = { ".cr2", ".cr3", ".nef", ".arw", ".dng", ".raf",
+					   ".orf", ".rw2", ".pef", ".srw", ".nrw", ".crw" };
+	for (size_t i = 0; i < sizeof raw / sizeof *raw; i++)
+		if (!strcasecmp(ext, raw[i]))
+			return 1;
+	return 0;
+}
+
+/* Picks the frame among a capture's files: a RAW file when there is one, else the first. */
+static int primary_file(const struct cam_capture *c)
+{
+	for (int i = 0; i < c->nfiles; i++)
+		if (is_raw(ext_of(c->files[i].name)))
+			return i;
+	return 0;
+}
+
+/* Writes the capture's files into dir/frames as STEM.ext (others STEM-2.ext...); rel gets the
+ * primary's path relative to dir. */
+static int write_files(const char *dir, const struct seq_shot *shot, const struct cam_capture *c,
+		       char *rel, size_t relsize, struct sw_err *err)
+{
+	char frames[PATH_MAX];
+	if (sw_path_join(frames, sizeof frames, dir, "frames"))
+		return sw_err_set(err, "%s: path too long", dir);
+	if (sw_mkdir_p(frames, 0755, err))
+		return -1;
+	int p = primary_file(c);
+	for (int i = 0, extra = 2; i < c->nfiles; i++) {
+		char name[96], path[PATH_MAX];
+		char ext[8];
+		snprintf(ext, sizeof ext, "%s", ext_of(c->files[i].name));
+		for (char *e = ext; *e; e++)
+			if (*e >= 'A' && *e <= 'Z')
+				*e = (char)(*e - 'A' + 'a');
+		if (i == p)
+			snprintf(name, sizeof name, "frames/%s%s", shot->name, ext);
+		else
+			snprintf(name, sizeof name, "frames/%s-%d%s", shot->name, extra++, ext);
+		if (sw_path_join(path, sizeof path, dir, name))
+			return sw_err_set(err, "%s: path too long", dir);
+		if (sw_write_file_atomic(path, c->files[i].data, c->files[i].size, err))
+			return -1;
+		if (i == p)
+			snprintf(rel, relsize, "%s", name);
+	}
+	return 0;
+}
+
+static int decode_frame(const char *dir, const char *rel, const struct cam_file *f,
+			struct img *out, struct sw_err *err)
+{
+	if (is_raw(ext_of(f->name))) {
+		char path[PATH_MAX];
+		if (sw_path_join(path, sizeof path, dir, rel))
+			return sw_err_set(err, "path too long");
+		return img_load(path, out, NULL, err);
+	}
+	return img_decode(f->data, f->size, rel, out, err);
+}
+
+/* Copies the scene keys the camera knows (the mock's replay) into a new scan. */
+static void apply_scene(struct seq *q)
+{
+	json_t *scene = q->camera->scene;
+	if (!json_is_object(scene))
+		return;
+	const char *key;
+	json_t *v;
+	json_object_foreach(scene, key, v) {
+		if (q->o.kind == SEQ_CALIBRATE && !strcmp(key, "lights"))
+			continue; /* a calibration finds the lights itself */
+		json_object_set_new(q->scan.root, key, json_deep_copy(v));
+	}
+	/* Re-read what the scan struct mirrors so scan_save keeps it. */
+	const char *color = json_string_value(json_object_get(q->scan.root, "color"));
+	q->scan.srgb = color && !strcmp(color, "srgb");
+	json_t *mm = json_object_get(q->scan.root, "mm_per_px");
+	if (json_is_number(mm))
+		q->scan.mm_per_px = json_number_value(mm);
+	json_t *fp = json_object_get(json_object_get(q->scan.root, "camera"), "focal_px");
+	if (json_is_number(fp))
+		q->scan.focal_px = json_number_value(fp);
+	json_t *sp = json_object_get(q->scan.root, "sphere");
+	if (json_is_object(sp) && sw_json_numbers(json_object_get(sp, "center"), q->scan.sphere_center, 2) == 0 &&
+	    json_is_number(json_object_get(sp, "radius"))) {
+		q->scan.sphere_radius = json_number_value(json_object_get(sp, "radius"));
+		q->scan.has_sphere = 1;
+	}
+	json_t *lights = json_object_get(q->scan.root, "lights");
+	if (json_is_array(lights) && json_array_size(lights) == (size_t)q->lights->count) {
+		int ok = 1;
+		for (int k = 0; k < q->lights->count && ok; k++)
+			ok = sw_json_numbers(json_array_get(lights, (size_t)k), q->scan.lights[k], 3) == 0;
+		q->scan.has_lights = ok;
+		q->scan.nlights = q->lights->count;
+	}
+	if (!q->scan.has_lights)
+		json_object_del(q->scan.root, "lights");
+}
+
+/* Scans use the rig's stored calibration unless they carry their lights or the sphere is
+ * declared to be in every scan. The calibration is copied into the scan so the scan stays
+ * solvable after the next calibration. */
+static int apply_calibration(struct seq *q, struct sw_err *err)
+{
+	if (q->o.kind != SEQ_SCAN || q->o.use_sphere || q->scan.has_lights || !sw_exists(q->o.calibration))
+		return 0;
+	json_t *cal;
+	if (sw_json_load(q->o.calibration, &cal, err))
+		return sw_err_prefix(err, "calibration.file");
+	char path[PATH_MAX];
+	if (sw_path_join(path, sizeof path, q->scan.dir, "calib.json")) {
+		json_decref(cal);
+		return sw_err_set(err, "path too long");
+	}
+	int rc = sw_json_write_atomic(path, cal, err);
+	if (rc == 0) {
+		snprintf(q->scan.calibration, sizeof q->scan.calibration, "calib.json");
+		json_t *from = json_object();
+		json_object_set_new(from, "file", json_string(q->o.calibration));
+		json_t *id = json_object_get(cal, "scan");
+		if (json_is_string(id))
+			json_object_set_new(from, "scan", json_deep_copy(id));
+		scan_set(&q->scan, "calibration_from", from);
+		const char *ff = json_string_value(json_object_get(cal, "flatfield"));
+		if (ff && !q->scan.flatfield[0])
+			snprintf(q->scan.flatfield, sizeof q->scan.flatfield, "%s", ff);
+	}
+	json_decref(cal);
+	return rc;
+}
+
+/* ---- begin / run / end ----------------------------------------------------------------- */
+
+int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct camera *c,
+	      const struct seq_events *ev, struct sw_err *err)
+{
+	memset(q, 0, sizeof *q);
+	q->o = *o;
+	q->lights = l;
+	q->camera = c;
+	if (ev)
+		q->ev = *ev;
+	fc_init(&q->fc);
+	pthread_condattr_t ca;
+	pthread_condattr_init(&ca);
+	pthread_condattr_setclock(&ca, CLOCK_MONOTONIC);
+	pthread_cond_init(&q->cond, &ca);
+	pthread_condattr_destroy(&ca);
+	pthread_mutex_init(&q->lock, NULL);
+	q->begun = 1;
+
+	const char *label = o->label[0] ? o->label : o->kind == SEQ_CALIBRATE ? "calibration" : "";
+	if (*label && !scan_label_ok(label))
+		return sw_err_set(err, "label '%s': only letters, digits, '-', '_' and '.' (not first), "
+				  "at most %d characters", label, SCAN_LABEL_MAX);
+	if (!o->scan_root[0])
+		return sw_err_set(err, "scan.dir is not set");
+	if (sw_mkdir_p(o->scan_root, 0755, err))
+		return sw_err_prefix(err, "scan.dir");
+	char root[PATH_MAX];
+	if (!realpath(o->scan_root, root))
+		return sw_err_errno(err, "scan.dir %s", o->scan_root);
+
+	char stamp[32];
+	time_t t = time(NULL);
+	struct tm tm;
+	gmtime_r(&t, &tm);
+	strftime(stamp, sizeof stamp, "%Y-%m-%dT%H-%M-%S", &tm);
+	for (int n = 1; n < 1000; n++) {
+		char id[128], dir[PATH_MAX];
+		char suffix[16] = "";
+		if (n > 1)
+			snprintf(suffix, sizeof suffix, "-%d", n);
+		snprintf(id, sizeof id, "%s%s%s%s", stamp, *label ? "-" : "", label, suffix);
+		if (!sw_path_is_contained(id) || sw_path_join(dir, sizeof dir, root, id))
+			return sw_err_set(err, "scan id '%s' is not a plain name", id);
+		if (mkdir(dir, 0755) < 0) {
+			if (errno == EEXIST)
+				continue;
+			return sw_err_errno(err, "creating scan folder %s", dir);
+		}
+		snprintf(q->res.id, sizeof q->res.id, "%s", id);
+		snprintf(q->res.dir, sizeof q->res.dir, "%s", dir);
+		break;
+	}
+	if (!q->res.id[0])
+		return sw_err_set(err, "no free scan id for %s", stamp);
+
+	struct seq_shot shots[SEQ_SHOTS_MAX];
+	int n = seq_plan(o, l, shots, SEQ_SHOTS_MAX, err);
+	if (n < 0)
+		return -1;
+	q->res.steps = n;
+
+	scan_init(&q->scan, q->res.dir, q->res.id);
+	char now[32];
+	seq_iso_time(now, sizeof now);
+	scan_set(&q->scan, "kind", json_string(o->kind == SEQ_CALIBRATE ? "calibration" : "scan"));
+	if (o->label[0])
+		scan_set(&q->scan, "label", json_string(o->label));
+	scan_set(&q->scan, "perforated", json_boolean(o->perforated && o->kind == SEQ_SCAN));
+	scan_set(&q->scan, "rig", json_string(o->rig_name));
+	scan_set(&q->scan, "started", json_string(now));
+	if (o->focal_px > 0)
+		q->scan.focal_px = o->focal_px;
+	snprintf(q->res.status, sizeof q->res.status, "capturing");
+	if (scan_save(&q->scan, err))
+		return -1;
+	return 0;
+}
+
+static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
+{
+	struct sw_err e = { 0 };
+	char what[64];
+	if (shot->role == ROLE_LIGHT)
+		snprintf(what, sizeof what, "light %d%s", shot->light, shot->white_card ? " (white card)" : "");
+	else if (shot->role == ROLE_DARK)
+		snprintf(what, sizeof what, "dark frame");
+	else
+		snprintf(what, sizeof what, "%s %s", scan_role_name(shot->role), scan_backdrop_name(shot->bd));
+
+	if (lights_set(q->lights, shot->mask, &e)) {
+		sw_err_prefix(&e, "%s: switching lights", what);
+		return fail(q, "lights", &e);
+	}
+	if (settle(q, q->o.settle_ms))
+		return 1;
+	struct cam_shot cs = {
+		.role = scan_role_name(shot->role),
+		.light = shot->light,
+		.backdrop = shot->bd ? scan_backdrop_name(shot->bd) : NULL,
+		.index = index,
+	};
+	struct cam_capture cap;
+	if (camera_capture(q->camera, &cs, &cap, &e)) {
+		sw_err_prefix(&e, "%s (capture %d)", what, index);
+		return fail(q, "camera", &e);
+	}
+	struct scan *target = shot->white_card ? &q->white : &q->scan;
+	char rel[PATH_MAX];
+	int rc = 0;
+	if (write_files(target->dir, shot, &cap, rel, sizeof rel, &e)) {
+		sw_err_prefix(&e, "%s", what);
+		rc = fail(q, "io", &e);
+		goto out;
+	}
+	if (q->o.check || shot->role == ROLE_DARK || index == 0) {
+		/* Decoding always runs for checked frames; the first frame is decoded even without
+		 * checks so that a camera delivering garbage is caught before a whole scan. */
+		struct img im;
+		if (decode_frame(target->dir, rel, &cap.files[primary_file(&cap)], &im, &e)) {
+			sw_err_prefix(&e, "%s: the downloaded file is not a usable image", what);
+			rc = fail(q, "frame", &e);
+			goto out;
+		}
+		if (q->o.check && !shot->white_card &&
+		    fc_check(&q->fc, &q->o.fc, &im, shot->role, shot->light, shot->bd, NULL, &e)) {
+			img_free(&im);
+			rc = fail(q, "check", &e);
+			goto out;
+		}
+		/* 8-bit frames are camera JPEGs or PNGs: sRGB, unless the camera says otherwise. */
+		if (!json_object_get(q->camera->scene, "color"))
+			target->srgb = im.type == IMG_U8;
+		img_free(&im);
+	}
+	if (scan_add_frame(target, shot->role, shot->light, shot->bd, rel, &e) || scan_save(target, &e)) {
+		rc = fail(q, "io", &e);
+		goto out;
+	}
+	if (target == &q->scan)
+		q->res.frames = q->scan.nframes;
+out:
+	cam_capture_free(&cap);
+	return rc;
+}
+
+static void record_end(struct seq *q, const char *status)
+{
+	struct sw_err e;
+	char now[32];
+	seq_iso_time(now, sizeof now);
+	snprintf(q->res.status, sizeof q->res.status, "%s", status);
+	snprintf(q->scan.status, sizeof q->scan.status, "%s", status);
+	scan_set(&q->scan, "finished", json_string(now));
+	if (q->res.code[0]) {
+		json_t *eo = json_object();
+		json_object_set_new(eo, "code", json_string(q->res.code));
+		json_object_set_new(eo, "message", json_string(q->res.err.msg));
+		json_object_set_new(eo, "frames_kept", json_integer(q->scan.nframes));
+		scan_set(&q->scan, "error", eo);
+	} else {
+		json_object_del(q->scan.root, "error");
+	}
+	if (scan_save(&q->scan, &e))
+		LOG_E("scan %s: recording status %s: %s", q->res.id, status, e.msg);
+}
+
+static int stop_code(struct seq *q, int why)
+{
+	struct sw_err e;
+	if (why == SEQ_STOP_SHUTDOWN) {
+		sw_err_set(&e, "the daemon stopped while the scan ran");
+		fail(q, "interrupted", &e);
+		return 1;
+	}
+	sw_err_set(&e, "cancelled");
+	fail(q, "cancelled", &e);
+	return 0;
+}
+
+/* The solve (or calibration) after capture. Returns 0, or -1 with q->res set. */
+static int solve_stage(struct seq *q)
+{
+	struct sw_err e = { 0 };
+	snprintf(q->scan.status, sizeof q->scan.status, "solving");
+	if (scan_save(&q->scan, &e))
+		return fail(q, "io", &e);
+	set_state(q, SEQ_SOLVING, NULL);
+	if (q->o.kind == SEQ_CALIBRATE) {
+		char out[PATH_MAX];
+		json_t *doc = NULL;
+		progress(q, "calibrate", 0, 1);
+		if (sw_path_join(out, sizeof out, q->res.dir, "calib.json"))
+			return sw_err_set(&e, "path too long"), fail(q, "io", &e);
+		if (calibrate_scan(q->res.dir, out, &doc, &e))
+			return fail(q, "solve", &e);
+		if (!doc && sw_json_load(out, &doc, &e))
+			return fail(q, "solve", &e);
+		json_object_set_new(doc, "scan", json_string(q->res.id));
+		if (q->white.root) {
+			json_object_set_new(doc, "flatfield", json_string(q->white.dir));
+			json_object_set_new(q->scan.root, "flatfield", json_string("white-card"));
+		}
+		char caldir[PATH_MAX];
+		snprintf(caldir, sizeof caldir, "%s", q->o.calibration);
+		char *slash = strrchr(caldir, '/');
+		if (slash && slash != caldir) {
+			*slash = '\0';
+			if (sw_mkdir_p(caldir, 0755, &e)) {
+				json_decref(doc);
+				return fail(q, "io", &e);
+			}
+		}
+		int rc = sw_json_write_atomic(q->o.calibration, doc, &e);
+		json_decref(doc);
+		if (rc)
+			return fail(q, "io", &e);
+		snprintf(q->res.material, sizeof q->res.material, "%s", q->o.calibration);
+		progress(q, "calibrate", 1, 1);
+		return 0;
+	}
+	struct solve_opts so = q->o.solve_opts;
+	struct solve_result sr;
+	so.progress = solver_progress;
+	so.user = q;
+	so.cancel = &q->stop;
+	so.outdir = NULL;
+	if (solve_scan(q->res.dir, &so, &sr, &e)) {
+		int why = stopped(q);
+		if (why)
+			return stop_code(q, why), -1;
+		return fail(q, "solve", &e);
+	}
+	snprintf(q->res.material, sizeof q->res.material, "%s", sr.material_dir);
+	solve_result_free(&sr);
+	json_object_set_new(q->scan.root, "material", json_string("material"));
+	return 0;
+}
+
+int seq_run(struct seq *q)
+{
+	struct sw_err e = { 0 };
+	struct seq_shot shots[SEQ_SHOTS_MAX];
+	int n = seq_plan(&q->o, q->lights, shots, SEQ_SHOTS_MAX, &e);
+	int why = 0;
+	set_state(q, SEQ_CAPTURING, NULL);
+	if (n < 0) {
+		fail(q, "lights", &e);
+		goto end;
+	}
+	if (camera_prepare(q->camera, &e)) {
+		fail(q, "camera", &e);
+		goto end;
+	}
+	apply_scene(q);
+	if (apply_calibration(q, &e)) {
+		fail(q, "io", &e);
+		goto end;
+	}
+	if (scan_save(&q->scan, &e)) {
+		fail(q, "io", &e);
+		goto end;
+	}
+	progress(q, "capture", 0, n);
+	for (int i = 0; i < n; i++) {
+		if ((why = stopped(q)))
+			break;
+		if (shots[i].white_card && !q->white.root) {
+			char dir[PATH_MAX], id[160];
+			snprintf(id, sizeof id, "%s-white-card", q->res.id);
+			if (sw_path_join(dir, sizeof dir, q->res.dir, "white-card") || sw_mkdir_p(dir, 0755, &e)) {
+				fail(q, "io", &e);
+				break;
+			}
+			scan_init(&q->white, dir, id);
+			scan_set(&q->white, "kind", json_string("flatfield"));
+		}
+		if (shots[i].prompt) {
+			if (lights_all_off(q->lights, &e)) {
+				fail(q, "lights", &e);
+				break;
+			}
+			if ((why = wait_operator(q, shots[i].prompt)))
+				break;
+		}
+		int rc = capture_one(q, &shots[i], i);
+		if (rc < 0)
+			break;
+		if (rc > 0 || (why = stopped(q))) {
+			why = stopped(q);
+			break;
+		}
+		progress(q, "capture", i + 1, n);
+	}
+end:;
+	/* Every end switches every light off. */
+	struct sw_err off;
+	if (lights_all_off(q->lights, &off)) {
+		LOG_E("scan %s: switching the lights off: %s", q->res.id, off.msg);
+		if (!q->res.code[0])
+			fail(q, "lights", &off);
+	}
+	if (!q->res.code[0] && why)
+		stop_code(q, why);
+	if (q->res.code[0]) {
+		const char *st = !strcmp(q->res.code, "cancelled") ? "cancelled" :
+				 !strcmp(q->res.code, "interrupted") ? "interrupted" : "failed";
+		record_end(q, st);
+		return -1;
+	}
+	if (q->o.solve || q->o.kind == SEQ_CALIBRATE) {
+		if (solve_stage(q)) {
+			const char *st = !strcmp(q->res.code, "cancelled") ? "cancelled" :
+					 !strcmp(q->res.code, "interrupted") ? "interrupted" : "failed";
+			record_end(q, st);
+			return -1;
+		}
+	}
+	record_end(q, "done");
+	return 0;
+}
+
+void seq_cancel(struct seq *q, enum seq_stop why)
+{
+	pthread_mutex_lock(&q->lock);
+	if (!q->stop || why == SEQ_STOP_SHUTDOWN)
+		q->stop = why;
+	pthread_cond_broadcast(&q->cond);
+	pthread_mutex_unlock(&q->lock);
+}
+
+int seq_continue(struct seq *q)
+{
+	pthread_mutex_lock(&q->lock);
+	int ok = q->waiting;
+	if (ok) {
+		q->resume = 1;
+		pthread_cond_broadcast(&q->cond);
+	}
+	pthread_mutex_unlock(&q->lock);
+	return ok ? 0 : -1;
+}
+
+int seq_is_waiting(struct seq *q)
+{
+	pthread_mutex_lock(&q->lock);
+	int w = q->waiting;
+	pthread_mutex_unlock(&q->lock);
+	return w;
+}
+
+void seq_end(struct seq *q)
+{
+	if (!q->begun)
+		return;
+	scan_free(&q->scan);
+	if (q->white.root)
+		scan_free(&q->white);
+	fc_fini(&q->fc);
+	pthread_mutex_destroy(&q->lock);
+	pthread_cond_destroy(&q->cond);
+	q->begun = 0;
+}
+
+/* ---- crash recovery -------------------------------------------------------------------- */
+
+int seq_mark_interrupted(const char *root, struct sw_err *err)
+{
+	DIR *d = opendir(root);
+	if (!d) {
+		if (errno == ENOENT)
+			return 0;
+		return sw_err_errno(err, "scan.dir %s", root);
+	}
+	int marked = 0;
+	struct dirent *de;
+	while ((de = readdir(d))) {
+		if (de->d_name[0] == '.' || !sw_path_is_contained(de->d_name))
+			continue;
+		char dir[PATH_MAX], path[PATH_MAX];
+		if (sw_path_join(dir, sizeof dir, root, de->d_name) ||
+		    sw_path_join(path, sizeof path, dir, "scan.json") || !sw_exists(path))
+			continue;
+		json_t *j;
+		struct sw_err e;
+		if (sw_json_load(path, &j, &e)) {
+			LOG_W("scan %s: %s", de->d_name, e.msg);
+			continue;
+		}
+		const char *st = json_string_value(json_object_get(j, "status"));
+		if (st && (!strcmp(st, "capturing") || !strcmp(st, "waiting") || !strcmp(st, "solving"))) {
+			char msg[160];
+			snprintf(msg, sizeof msg, "the daemon stopped (a crash or a kill) while the scan was %s", st);
+			json_t *eo = json_object();
+			json_object_set_new(eo, "code", json_string("interrupted"));
+			json_object_set_new(eo, "message", json_string(msg));
+			json_object_set_new(eo, "frames_kept",
+					    json_integer((json_int_t)json_array_size(json_object_get(j, "frames"))));
+			json_object_set_new(j, "status", json_string("interrupted"));
+			json_object_set_new(j, "error", eo);
+			if (sw_json_write_atomic(path, j, &e))
+				LOG_E("scan %s: marking interrupted: %s", de->d_name, e.msg);
+			else {
+				LOG_W("scan %s was left %s: marked interrupted", de->d_name, st);
+				marked++;
+			}
+		}
+		json_decref(j);
+	}
+	closedir(d);
+	return marked;
+}

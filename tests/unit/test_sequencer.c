@@ -1,0 +1,592 @@
+/* test_sequencer.c: the scan sequencer on the mock rig: shooting order and lights from the
+ * trace, cancel, camera faults, frame checks, perforated scans, crash recovery, labels. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+#include <math.h>
+
+#include "scan/framecheck.h"
+#include "scan/sequencer.h"
+#include "synthscan.h"
+#include "util/fs.h"
+#include "util/json.h"
+#include "util/log.h"
+
+static char base[4096];
+static int counter;
+
+static const char *tmpdir(const char *tag)
+{
+	static char path[4096];
+	snprintf(path, sizeof path, "%s/%s-%d", base, tag, ++counter);
+	struct sw_err err;
+	assert_int_equal(sw_mkdir_p(path, 0755, &err), 0);
+	return path;
+}
+
+struct rig {
+	char dir[4096], replay[4096], scans[4096], trace_path[4096];
+	struct sw_config *cfg;
+	struct rig_trace *trace;
+	struct lights lights;
+	struct camera camera;
+	/* events */
+	pthread_mutex_t lock;
+	pthread_cond_t cond;
+	int waiting, step, steps;
+	char last_state[16];
+};
+
+static void rig_setup(struct rig *r, const struct synth_opts *so, const char *const *overrides)
+{
+	struct sw_err err;
+	memset(r, 0, sizeof *r);
+	snprintf(r->dir, sizeof r->dir, "%s", tmpdir("rig"));
+	snprintf(r->replay, sizeof r->replay, "%s/replay", r->dir);
+	snprintf(r->scans, sizeof r->scans, "%s/scans", r->dir);
+	snprintf(r->trace_path, sizeof r->trace_path, "%s/trace", r->dir);
+	struct synth_opts def;
+	synth_opts_default(&def);
+	assert_int_equal(synth_scan_write(r->replay, so ? so : &def, &err), 0);
+	r->cfg = cfg_new();
+	assert_int_equal(cfg_set(r->cfg, "camera.replay", r->replay, &err), 0);
+	assert_int_equal(cfg_set(r->cfg, "scan.dir", r->scans, &err), 0);
+	assert_int_equal(cfg_set(r->cfg, "daemon.state_dir", r->dir, &err), 0);
+	assert_int_equal(cfg_set(r->cfg, "rig.trace", r->trace_path, &err), 0);
+	assert_int_equal(cfg_set(r->cfg, "scan.settle_ms", "0", &err), 0);
+	assert_int_equal(cfg_set(r->cfg, "scan.solve", "false", &err), 0);
+	for (int i = 0; overrides && overrides[i]; i++)
+		if (cfg_override(r->cfg, overrides[i], &err)) {
+			fprintf(stderr, "%s\n", err.msg);
+			fail();
+		}
+	r->trace = rig_trace_open(r->trace_path, &err);
+	assert_non_null(r->trace);
+	if (lights_open(&r->lights, r->cfg, r->trace, &err) || camera_open(&r->camera, r->cfg, r->trace, &err)) {
+		fprintf(stderr, "%s\n", err.msg);
+		fail();
+	}
+	pthread_mutex_init(&r->lock, NULL);
+	pthread_cond_init(&r->cond, NULL);
+}
+
+static void rig_teardown(struct rig *r)
+{
+	camera_close(&r->camera);
+	lights_close(&r->lights);
+	rig_trace_close(r->trace);
+	cfg_free(r->cfg);
+	pthread_mutex_destroy(&r->lock);
+	pthread_cond_destroy(&r->cond);
+}
+
+static void on_state(void *user, enum seq_state st, const char *scan, const char *prompt)
+{
+	struct rig *r = user;
+	(void)scan;
+	pthread_mutex_lock(&r->lock);
+	snprintf(r->last_state, sizeof r->last_state, "%s", seq_state_name(st));
+	if (st == SEQ_WAITING) {
+		assert_non_null(prompt);
+		r->waiting++;
+	}
+	pthread_cond_broadcast(&r->cond);
+	pthread_mutex_unlock(&r->lock);
+}
+
+static void on_progress(void *user, const char *scan, const char *stage, int step, int steps)
+{
+	struct rig *r = user;
+	(void)scan;
+	pthread_mutex_lock(&r->lock);
+	if (!strcmp(stage, "capture")) {
+		r->step = step;
+		r->steps = steps;
+	}
+	pthread_cond_broadcast(&r->cond);
+	pthread_mutex_unlock(&r->lock);
+}
+
+struct run {
+	struct rig *r;
+	struct seq q;
+	int rc;
+	pthread_t th;
+};
+
+static void run_begin(struct run *x, struct rig *r, int perforated, const char *label)
+{
+	struct seq_opts o;
+	struct sw_err err;
+	seq_opts_from_config(&o, r->cfg);
+	o.perforated = perforated;
+	if (label)
+		snprintf(o.label, sizeof o.label, "%s", label);
+	struct seq_events ev = { on_state, on_progress, r };
+	x->r = r;
+	if (seq_begin(&x->q, &o, &r->lights, &r->camera, &ev, &err)) {
+		fprintf(stderr, "%s\n", err.msg);
+		fail();
+	}
+}
+
+static void *run_thread(void *arg)
+{
+	struct run *x = arg;
+	x->rc = seq_run(&x->q);
+	return NULL;
+}
+
+/* The trace as lines; checks that every capture had exactly its light on and that the last
+ * lights line is 0. Returns the number of captures. */
+static int check_trace(const char *path, int perforated_mask)
+{
+	char *text;
+	struct sw_err err;
+	assert_int_equal(sw_read_file(path, 1 << 20, &text, NULL, &err), 0);
+	long mask = -1;
+	int captures = 0;
+	for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
+		int k;
+		char a[32], b[32];
+		if (sscanf(line, "lights %ld", &mask) == 1)
+			continue;
+		captures++;
+		if (sscanf(line, "capture light %d", &k) == 1) {
+			if (mask != (1L << k))
+				fail_msg("'%s' with lights %ld", line, mask);
+		} else if (!strcmp(line, "capture dark")) {
+			assert_int_equal(mask, 0);
+		} else if (sscanf(line, "capture %31s %31s", a, b) == 2) {
+			assert_int_equal(mask, perforated_mask);
+		} else {
+			fail_msg("unexpected trace line '%s'", line);
+		}
+	}
+	assert_int_equal(mask, 0);
+	free(text);
+	return captures;
+}
+
+static json_t *load_manifest(const char *dir)
+{
+	char path[4096];
+	json_t *j;
+	struct sw_err err;
+	snprintf(path, sizeof path, "%s/scan.json", dir);
+	if (sw_json_load(path, &j, &err))
+		fail_msg("%s", err.msg);
+	return j;
+}
+
+static void test_plan_order(void **state)
+{
+	(void)state;
+	struct lights l = { .count = 6, .backlight = 6 };
+	struct seq_opts o = { 0 };
+	struct seq_shot s[SEQ_SHOTS_MAX];
+	struct sw_err err;
+	o.dark_frame = 1;
+	o.perforated = 1;
+	o.clean_frames = 1;
+	int n = seq_plan(&o, &l, s, SEQ_SHOTS_MAX, &err);
+	assert_int_equal(n, 11);
+	assert_int_equal(s[0].role, ROLE_DARK);
+	for (int k = 0; k < 6; k++) {
+		assert_int_equal(s[1 + k].role, ROLE_LIGHT);
+		assert_int_equal(s[1 + k].light, k);
+		assert_int_equal(s[1 + k].mask, 1u << k);
+	}
+	assert_int_equal(s[7].role, ROLE_BACKDROP);
+	assert_int_equal(s[7].bd, BACKDROP_BLACK);
+	assert_int_equal(s[8].bd, BACKDROP_WHITE);
+	assert_int_equal(s[9].role, ROLE_CLEAN);
+	assert_int_equal(s[9].bd, BACKDROP_BLACK);
+	assert_int_equal(s[10].bd, BACKDROP_WHITE);
+	assert_non_null(s[7].prompt);
+	assert_non_null(s[8].prompt);
+	/* The backlight swaps backdrops itself: no prompt until the swatch must go. */
+	o.backlight = 1;
+	n = seq_plan(&o, &l, s, SEQ_SHOTS_MAX, &err);
+	assert_int_equal(n, 11);
+	assert_null(s[7].prompt);
+	assert_null(s[8].prompt);
+	assert_int_equal(s[8].mask, 0x7fu);
+	assert_non_null(s[9].prompt);
+	l.backlight = -1;
+	assert_int_equal(seq_plan(&o, &l, s, SEQ_SHOTS_MAX, &err), -1);
+	assert_non_null(strstr(err.msg, "backlight"));
+}
+
+static void test_full_scan(void **state)
+{
+	(void)state;
+	struct rig r;
+	rig_setup(&r, NULL, NULL);
+	struct run x;
+	run_begin(&x, &r, 0, "linen");
+	assert_non_null(strstr(x.q.res.id, "-linen"));
+	assert_int_equal(seq_run(&x.q), 0);
+	assert_string_equal(x.q.res.status, "done");
+	assert_int_equal(x.q.res.frames, 7);
+	assert_int_equal(check_trace(r.trace_path, 0), 7);
+	struct scan s;
+	struct sw_err err;
+	if (scan_load(x.q.res.dir, &s, SCAN_CHECK_FRAMES, &err))
+		fail_msg("%s", err.msg);
+	assert_string_equal(s.status, "done");
+	assert_int_equal(s.nlights, 6);
+	assert_non_null(scan_role_frame(&s, ROLE_DARK, BACKDROP_NONE));
+	assert_true(s.has_lights); /* the mock camera's scene */
+	assert_string_equal(json_string_value(json_object_get(s.root, "label")), "linen");
+	assert_null(json_object_get(s.root, "error"));
+	scan_free(&s);
+	seq_end(&x.q);
+	/* A second scan in the same second gets its own folder. */
+	run_begin(&x, &r, 0, "linen");
+	assert_int_equal(seq_run(&x.q), 0);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
+static void test_fail_at(void **state)
+{
+	(void)state;
+	struct rig r;
+	const char *ov[] = { "camera.fail_at=3", NULL };
+	rig_setup(&r, NULL, ov);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	assert_int_equal(seq_run(&x.q), -1);
+	assert_string_equal(x.q.res.status, "failed");
+	assert_string_equal(x.q.res.code, "camera");
+	assert_non_null(strstr(x.q.res.err.msg, "light 2"));
+	assert_int_equal(x.q.res.frames, 3);
+	assert_int_equal(check_trace(r.trace_path, 0), 4);
+	json_t *j = load_manifest(x.q.res.dir);
+	assert_string_equal(json_string_value(json_object_get(j, "status")), "failed");
+	json_t *e = json_object_get(j, "error");
+	assert_string_equal(json_string_value(json_object_get(e, "code")), "camera");
+	assert_int_equal(json_array_size(json_object_get(j, "frames")), 3);
+	json_decref(j);
+	for (int k = 0; k < 2; k++) {
+		char p[4096];
+		snprintf(p, sizeof p, "%s/frames/light-%d.png", x.q.res.dir, k);
+		assert_true(sw_exists(p));
+	}
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
+static void test_disconnect_and_reconnect(void **state)
+{
+	(void)state;
+	struct rig r;
+	const char *ov[] = { "camera.disconnect_at=2", NULL };
+	rig_setup(&r, NULL, ov);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	assert_int_equal(seq_run(&x.q), -1);
+	assert_string_equal(x.q.res.code, "camera");
+	assert_int_equal(r.camera.state, CAM_ABSENT);
+	seq_end(&x.q);
+	/* The next scan reconnects first (and fails at the same capture again). */
+	run_begin(&x, &r, 0, NULL);
+	assert_int_equal(seq_run(&x.q), -1);
+	assert_int_equal(x.q.res.frames, 2);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
+static void test_corrupt(void **state)
+{
+	(void)state;
+	struct rig r;
+	const char *ov[] = { "camera.corrupt_at=2", NULL };
+	rig_setup(&r, NULL, ov);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	assert_int_equal(seq_run(&x.q), -1);
+	assert_string_equal(x.q.res.code, "frame");
+	assert_non_null(strstr(x.q.res.err.msg, "light 1"));
+	assert_int_equal(x.q.res.frames, 2);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
+static void test_cancel(void **state)
+{
+	(void)state;
+	struct rig r;
+	const char *ov[] = { "camera.latency_ms=60", NULL };
+	rig_setup(&r, NULL, ov);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	pthread_create(&x.th, NULL, run_thread, &x);
+	pthread_mutex_lock(&r.lock);
+	while (r.step < 2)
+		pthread_cond_wait(&r.cond, &r.lock);
+	pthread_mutex_unlock(&r.lock);
+	seq_cancel(&x.q, SEQ_STOP_CANCEL);
+	pthread_join(x.th, NULL);
+	assert_int_equal(x.rc, -1);
+	assert_string_equal(x.q.res.status, "cancelled");
+	assert_in_range(x.q.res.frames, 2, 4);
+	check_trace(r.trace_path, 0);
+	json_t *j = load_manifest(x.q.res.dir);
+	assert_string_equal(json_string_value(json_object_get(j, "status")), "cancelled");
+	json_decref(j);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
+static void test_shutdown_interrupts(void **state)
+{
+	(void)state;
+	struct rig r;
+	const char *ov[] = { "scan.settle_ms=5000", NULL };
+	rig_setup(&r, NULL, ov);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	pthread_create(&x.th, NULL, run_thread, &x);
+	usleep(100000);
+	double t0 = sw_now();
+	seq_cancel(&x.q, SEQ_STOP_SHUTDOWN);
+	pthread_join(x.th, NULL);
+	assert_true(sw_now() - t0 < 2.0); /* the settle wait is interruptible */
+	assert_string_equal(x.q.res.status, "interrupted");
+	check_trace(r.trace_path, 0);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
+static void expect_check_fails(const struct synth_opts *so, const char *const *ov, const char *what,
+			 const char *what2)
+{
+	struct rig r;
+	rig_setup(&r, so, ov);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	assert_int_equal(seq_run(&x.q), -1);
+	assert_string_equal(x.q.res.code, "check");
+	if (!strstr(x.q.res.err.msg, what) || !strstr(x.q.res.err.msg, what2))
+		fail_msg("expected '%s' and '%s' in: %s", what, what2, x.q.res.err.msg);
+	check_trace(r.trace_path, 0);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
+static void test_check_dead_light(void **state)
+{
+	(void)state;
+	struct synth_opts so;
+	synth_opts_default(&so);
+	so.dead_light = 2;
+	expect_check_fails(&so, NULL, "light 2", "did not fire");
+	/* Without a dark frame, compared with the lit frames before it. */
+	so.dark = 0;
+	const char *ov[] = { "scan.dark_frame=false", NULL };
+	expect_check_fails(&so, ov, "light 2", "did not fire");
+}
+
+static void test_check_saturated(void **state)
+{
+	(void)state;
+	struct synth_opts so;
+	synth_opts_default(&so);
+	so.saturate_light = 1;
+	expect_check_fails(&so, NULL, "light 1", "saturated");
+}
+
+static void test_check_moved(void **state)
+{
+	(void)state;
+	struct synth_opts so;
+	synth_opts_default(&so);
+	so.shift_light = 3;
+	so.shift_px = 6;
+	expect_check_fails(&so, NULL, "light 3", "moved");
+}
+
+static void test_checks_off(void **state)
+{
+	(void)state;
+	struct synth_opts so;
+	synth_opts_default(&so);
+	so.dead_light = 2;
+	struct rig r;
+	const char *ov[] = { "scan.check_frames=false", NULL };
+	rig_setup(&r, &so, ov);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	assert_int_equal(seq_run(&x.q), 0);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
+/* Smooth-ish noise defined on every integer pixel. */
+static double texture(int x, int y)
+{
+	unsigned h = (unsigned)(x + 1000) * 374761393u + (unsigned)(y + 1000) * 668265263u;
+	h = (h ^ (h >> 13)) * 1274126177u;
+	return 0.3 + 0.4 * (double)((h ^ (h >> 16)) & 0xffff) / 65536.0 + 0.2 * ((x / 6 + y / 6) & 1);
+}
+
+static void test_shift_estimate(void **state)
+{
+	(void)state;
+	struct img a, b;
+	struct sw_err err;
+	assert_int_equal(img_alloc(&a, 64, 48, 1, IMG_F32, &err), 0);
+	assert_int_equal(img_alloc(&b, 64, 48, 1, IMG_F32, &err), 0);
+	for (int y = 0; y < 48; y++)
+		for (int x = 0; x < 64; x++) {
+			*img_f32(&a, x, y) = (float)texture(x, y);
+			*img_f32(&b, x, y) = (float)(1.7 * texture(x - 3, y - 2)); /* moved and brighter */
+		}
+	double dx, dy, peak;
+	assert_int_equal(fc_shift(&a, &b, &dx, &dy, &peak, &err), 0);
+	assert_true(fabs(dx - 3) < 0.6);
+	assert_true(fabs(dy - 2) < 0.6);
+	assert_true(peak > 0.1);
+	assert_int_equal(fc_shift(&a, &a, &dx, &dy, &peak, &err), 0);
+	assert_true(fabs(dx) < 0.1 && fabs(dy) < 0.1);
+	img_free(&a);
+	img_free(&b);
+}
+
+static void test_perforated_operator(void **state)
+{
+	(void)state;
+	struct synth_opts so;
+	synth_opts_default(&so);
+	so.perforated = 1;
+	struct rig r;
+	rig_setup(&r, &so, NULL);
+	struct run x;
+	run_begin(&x, &r, 1, "burlap");
+	assert_int_equal(seq_continue(&x.q), -1); /* not waiting yet */
+	pthread_create(&x.th, NULL, run_thread, &x);
+	for (int w = 1; w <= 2; w++) {
+		pthread_mutex_lock(&r.lock);
+		while (r.waiting < w)
+			pthread_cond_wait(&r.cond, &r.lock);
+		pthread_mutex_unlock(&r.lock);
+		while (seq_continue(&x.q))
+			usleep(1000);
+	}
+	pthread_join(x.th, NULL);
+	assert_int_equal(x.rc, 0);
+	assert_int_equal(x.q.res.frames, 9);
+	assert_int_equal(check_trace(r.trace_path, 63), 9);
+	json_t *j = load_manifest(x.q.res.dir);
+	assert_true(json_is_true(json_object_get(j, "perforated")));
+	json_decref(j);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
+static void test_cancel_while_waiting(void **state)
+{
+	(void)state;
+	struct synth_opts so;
+	synth_opts_default(&so);
+	so.perforated = 1;
+	struct rig r;
+	rig_setup(&r, &so, NULL);
+	struct run x;
+	run_begin(&x, &r, 1, NULL);
+	pthread_create(&x.th, NULL, run_thread, &x);
+	pthread_mutex_lock(&r.lock);
+	while (r.waiting < 1)
+		pthread_cond_wait(&r.cond, &r.lock);
+	pthread_mutex_unlock(&r.lock);
+	assert_true(seq_is_waiting(&x.q));
+	seq_cancel(&x.q, SEQ_STOP_CANCEL);
+	pthread_join(x.th, NULL);
+	assert_string_equal(x.q.res.status, "cancelled");
+	assert_int_equal(x.q.res.frames, 7);
+	check_trace(r.trace_path, 63);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
+static void test_labels(void **state)
+{
+	(void)state;
+	struct rig r;
+	rig_setup(&r, NULL, NULL);
+	const char *bad[] = { "a/b", "..", ".hidden", "../../etc", "sp ace", "x\ny",
+			      NULL };
+	for (int i = 0; bad[i]; i++) {
+		struct seq q;
+		struct seq_opts o;
+		struct sw_err err;
+		seq_opts_from_config(&o, r.cfg);
+		snprintf(o.label, sizeof o.label, "%s", bad[i]);
+		assert_int_equal(seq_begin(&q, &o, &r.lights, &r.camera, NULL, &err), -1);
+		seq_end(&q);
+	}
+	rig_teardown(&r);
+}
+
+static void test_mark_interrupted(void **state)
+{
+	(void)state;
+	const char *root = tmpdir("crash");
+	char dir[4096];
+	snprintf(dir, sizeof dir, "%s/2026-01-01T00-00-00", root);
+	struct scan s;
+	struct sw_err err;
+	assert_int_equal(sw_mkdir_p(dir, 0755, &err), 0);
+	scan_init(&s, dir, "2026-01-01T00-00-00");
+	assert_int_equal(scan_save(&s, &err), 0);
+	scan_free(&s);
+	snprintf(dir, sizeof dir, "%s/2026-01-01T00-00-01", root);
+	assert_int_equal(sw_mkdir_p(dir, 0755, &err), 0);
+	scan_init(&s, dir, "2026-01-01T00-00-01");
+	snprintf(s.status, sizeof s.status, "done");
+	assert_int_equal(scan_save(&s, &err), 0);
+	scan_free(&s);
+	assert_int_equal(seq_mark_interrupted(root, &err), 1);
+	snprintf(dir, sizeof dir, "%s/2026-01-01T00-00-00", root);
+	json_t *j = load_manifest(dir);
+	assert_string_equal(json_string_value(json_object_get(j, "status")), "interrupted");
+	assert_string_equal(json_string_value(json_object_get(json_object_get(j, "error"), "code")), "interrupted");
+	json_decref(j);
+	assert_int_equal(seq_mark_interrupted(root, &err), 0);
+}
+
+int main(void)
+{
+	sw_log_init(SW_LOG_STDERR, SW_LOG_ERROR, "test");
+	const char *t = getenv("SWATCH_TMP");
+	snprintf(base, sizeof base, "%s/test_sequencer.%d", t && *t ? t : "/tmp", (int)getpid());
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_plan_order),
+		cmocka_unit_test(test_full_scan),
+		cmocka_unit_test(test_fail_at),
+		cmocka_unit_test(test_disconnect_and_reconnect),
+		cmocka_unit_test(test_corrupt),
+		cmocka_unit_test(test_cancel),
+		cmocka_unit_test(test_shutdown_interrupts),
+		cmocka_unit_test(test_check_dead_light),
+		cmocka_unit_test(test_check_saturated),
+		cmocka_unit_test(test_check_moved),
+		cmocka_unit_test(test_checks_off),
+		cmocka_unit_test(test_shift_estimate),
+		cmocka_unit_test(test_perforated_operator),
+		cmocka_unit_test(test_cancel_while_waiting),
+		cmocka_unit_test(test_labels),
+		cmocka_unit_test(test_mark_interrupted),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
