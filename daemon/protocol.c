@@ -1,0 +1,300 @@
+/* protocol.c: the command handlers of the socket protocol (docs/PROTOCOL.md). */
+#include "protocol.h"
+
+#include <dirent.h>
+#include <limits.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "control.h"
+#include "swatchd.h"
+#include "util/fs.h"
+#include "util/json.h"
+#include "util/log.h"
+#include "util/proto.h"
+
+typedef json_t *(*cmd_fn)(struct swatchd *d, struct client *c, const struct proto_req *r);
+
+static json_t *err_reply(const struct proto_req *r, enum proto_errc code, const struct sw_err *e)
+{
+	return proto_reply_error(r->id, code, "%s", e->msg);
+}
+
+static json_t *cmd_version(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	(void)d;
+	(void)c;
+	json_t *j = proto_reply_ok(r->id), *cmds = json_array();
+	json_object_set_new(j, "protocol", json_integer(PROTO_VERSION));
+	json_object_set_new(j, "daemon", json_string("swatchd " SWATCHD_VERSION));
+	for (int i = 0; i < CMD__COUNT; i++)
+		json_array_append_new(cmds, json_string(proto_cmd_name((enum proto_cmd)i)));
+	json_object_set_new(j, "commands", cmds);
+	return j;
+}
+
+static json_t *cmd_status(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	(void)c;
+	json_t *j = proto_reply_ok(r->id);
+	json_object_set_new(j, "state", json_string(seq_state_name(d->state)));
+	if (d->seq) {
+		json_t *s = json_object();
+		json_object_set_new(s, "scan", json_string(d->seq->res.id));
+		json_object_set_new(s, "kind", json_string(d->seq->o.kind == SEQ_CALIBRATE ? "calibration" : "scan"));
+		json_object_set_new(s, "dir", json_string(d->seq->res.dir));
+		json_object_set_new(s, "stage", json_string(d->stage));
+		json_object_set_new(s, "step", json_integer(d->step));
+		json_object_set_new(s, "steps", json_integer(d->steps));
+		if (d->state == SEQ_WAITING)
+			json_object_set_new(s, "prompt", json_string(d->prompt));
+		json_object_set_new(j, "current", s);
+	} else {
+		json_object_set_new(j, "current", json_null());
+	}
+	if (d->have_last) {
+		json_t *l = json_object();
+		json_object_set_new(l, "scan", json_string(d->last.id));
+		json_object_set_new(l, "status", json_string(d->last.status));
+		if (d->last.code[0]) {
+			json_t *e = json_object();
+			json_object_set_new(e, "code", json_string(d->last.code));
+			json_object_set_new(e, "message", json_string(d->last.err.msg));
+			json_object_set_new(l, "error", e);
+		}
+		json_object_set_new(j, "last", l);
+	}
+	json_object_set_new(j, "rig", control_rig_json(d));
+	json_object_set_new(j, "clients", json_integer(server_clients(d->srv)));
+	json_object_set_new(j, "uptime_s", json_integer((json_int_t)(time(NULL) - d->started)));
+	return j;
+}
+
+static json_t *start(struct swatchd *d, const struct proto_req *r, enum seq_kind kind)
+{
+	const char *label = json_string_value(json_object_get(r->root, "label"));
+	json_t *p = json_object_get(r->root, "perforated");
+	json_t *scan;
+	enum proto_errc code;
+	struct sw_err err = { 0 };
+	if (control_start(d, kind, label, p ? json_is_true(p) : -1, &scan, &code, &err))
+		return err_reply(r, code, &err);
+	json_t *j = proto_reply_ok(r->id);
+	json_object_update(j, scan);
+	json_decref(scan);
+	return j;
+}
+
+static json_t *cmd_scan(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	(void)c;
+	return start(d, r, SEQ_SCAN);
+}
+
+static json_t *cmd_calibrate(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	(void)c;
+	return start(d, r, SEQ_CALIBRATE);
+}
+
+static json_t *cmd_cancel(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	(void)c;
+	if (!d->seq)
+		return proto_reply_error(r->id, PE_NOT_RUNNING, "no scan is running");
+	seq_cancel(d->seq, SEQ_STOP_CANCEL);
+	LOG_I("scan %s: cancel requested", d->seq->res.id);
+	json_t *j = proto_reply_ok(r->id);
+	json_object_set_new(j, "scan", json_string(d->seq->res.id));
+	return j;
+}
+
+static json_t *cmd_continue(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	(void)c;
+	if (!d->seq || seq_continue(d->seq))
+		return proto_reply_error(r->id, PE_NOT_WAITING, "no scan is waiting for the operator");
+	json_t *j = proto_reply_ok(r->id);
+	json_object_set_new(j, "scan", json_string(d->seq->res.id));
+	return j;
+}
+
+static json_t *cmd_lights(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	(void)c;
+	if (d->seq)
+		return proto_reply_error(r->id, PE_BUSY, "scan %s is running: manual lights are refused",
+					 d->seq->res.id);
+	if (!d->lights_st.ok)
+		return proto_reply_error(r->id, PE_RIG, "lights: %s", d->lights_st.error);
+	json_t *k = json_object_get(r->root, "light");
+	struct sw_err err = { 0 };
+	int rc;
+	if (k) {
+		if (json_integer_value(k) >= d->lights.count)
+			return proto_reply_error(r->id, PE_BAD_ARGUMENT, "lights: light %lld: the rig has lights 0..%d",
+						 (long long)json_integer_value(k), d->lights.count - 1);
+		rc = lights_only(&d->lights, (int)json_integer_value(k), &err);
+	} else {
+		rc = lights_all_off(&d->lights, &err);
+	}
+	if (rc)
+		return err_reply(r, PE_RIG, &err);
+	json_t *j = proto_reply_ok(r->id);
+	json_object_set_new(j, "mask", json_integer(d->lights.state));
+	return j;
+}
+
+static int name_cmp(const void *a, const void *b)
+{
+	return strcmp(*(char *const *)a, *(char *const *)b);
+}
+
+static json_t *scan_summary(const char *id, const json_t *m)
+{
+	json_t *s = json_object();
+	static const char *const keys[] = { "status", "kind", "label", "started", "finished", "error" };
+	json_object_set_new(s, "scan", json_string(id));
+	for (size_t i = 0; i < sizeof keys / sizeof *keys; i++) {
+		json_t *v = json_object_get(m, keys[i]);
+		if (v)
+			json_object_set_new(s, keys[i], json_deep_copy(v));
+	}
+	if (!json_object_get(s, "status"))
+		json_object_set_new(s, "status", json_string("unknown"));
+	json_object_set_new(s, "frames", json_integer((json_int_t)json_array_size(json_object_get(m, "frames"))));
+	return s;
+}
+
+static json_t *cmd_scans(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	(void)c;
+	const char *root = cfg_str(d->cfg, "scan.dir");
+	json_t *list = json_array();
+	DIR *dir = opendir(root);
+	if (dir) {
+		char **names = NULL;
+		size_t n = 0, cap = 0;
+		struct dirent *de;
+		while ((de = readdir(dir))) {
+			if (!proto_scan_id_ok(de->d_name))
+				continue;
+			if (n == cap) {
+				cap = cap ? 2 * cap : 64;
+				names = realloc(names, cap * sizeof *names);
+				if (!names)
+					break;
+			}
+			names[n++] = strdup(de->d_name);
+		}
+		closedir(dir);
+		if (names)
+			qsort(names, n, sizeof *names, name_cmp);
+		for (size_t i = 0; names && i < n; i++) {
+			char path[PATH_MAX];
+			json_t *m;
+			struct sw_err err;
+			snprintf(path, sizeof path, "%s/%s/scan.json", root, names[i]);
+			if (sw_exists(path) && sw_json_load(path, &m, &err) == 0) {
+				json_array_append_new(list, scan_summary(names[i], m));
+				json_decref(m);
+			}
+			free(names[i]);
+		}
+		free(names);
+	}
+	json_t *j = proto_reply_ok(r->id);
+	json_object_set_new(j, "dir", json_string(root));
+	json_object_set_new(j, "scans", list);
+	return j;
+}
+
+static json_t *cmd_show(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	(void)c;
+	const char *id = json_string_value(json_object_get(r->root, "scan"));
+	char root[PATH_MAX], dir[PATH_MAX], path[PATH_MAX];
+	if (!realpath(cfg_str(d->cfg, "scan.dir"), root))
+		return proto_reply_error(r->id, PE_NOT_FOUND, "no scan '%s' (scan.dir is absent)", id);
+	/* id passed proto_scan_id_ok: a plain name, so dir stays inside scan.dir. */
+	snprintf(dir, sizeof dir, "%s/%s", root, id);
+	snprintf(path, sizeof path, "%s/scan.json", dir);
+	if (!sw_exists(path))
+		return proto_reply_error(r->id, PE_NOT_FOUND, "no scan '%s' in %s", id, root);
+	json_t *m;
+	struct sw_err err;
+	if (sw_json_load(path, &m, &err))
+		return err_reply(r, PE_IO, &err);
+	json_t *j = proto_reply_ok(r->id);
+	json_object_set_new(j, "scan", json_string(id));
+	json_object_set_new(j, "dir", json_string(dir));
+	json_object_set_new(j, "manifest", m);
+	char mat[PATH_MAX];
+	snprintf(mat, sizeof mat, "%s/material", dir);
+	if (sw_exists(mat)) {
+		json_object_set_new(j, "material", json_string(mat));
+		json_t *files = json_object();
+		static const char *const names[] = { "albedo.png", "normal.png", "height.png", "confidence.png",
+						     "alpha.png", "albedo.exr", "normal.exr", "height.exr",
+						     "material.json", "material.gltf", "material.mtlx", "preview.png", "tile" };
+		for (size_t i = 0; i < sizeof names / sizeof *names; i++) {
+			char f[PATH_MAX];
+			snprintf(f, sizeof f, "%s/%s", mat, names[i]);
+			if (sw_exists(f))
+				json_object_set_new(files, names[i], json_string(f));
+		}
+		json_object_set_new(j, "files", files);
+	} else {
+		json_object_set_new(j, "material", json_null());
+	}
+	return j;
+}
+
+static json_t *cmd_subscribe(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	c->subscribed = 1;
+	json_t *j = proto_reply_ok(r->id);
+	json_object_set_new(j, "state", json_string(seq_state_name(d->state)));
+	json_object_set_new(j, "scan", d->seq ? json_string(d->seq->res.id) : json_null());
+	return j;
+}
+
+static json_t *cmd_config(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	(void)c;
+	json_t *j = proto_reply_ok(r->id);
+	json_object_set_new(j, "file", d->cfg_path ? json_string(d->cfg_path) : json_null());
+	json_object_set_new(j, "config", cfg_to_json(d->cfg));
+	return j;
+}
+
+static const cmd_fn handlers[CMD__COUNT] = {
+	[CMD_VERSION] = cmd_version, [CMD_STATUS] = cmd_status, [CMD_SCAN] = cmd_scan,
+	[CMD_CALIBRATE] = cmd_calibrate, [CMD_CANCEL] = cmd_cancel, [CMD_CONTINUE] = cmd_continue,
+	[CMD_LIGHTS] = cmd_lights, [CMD_SCANS] = cmd_scans, [CMD_SHOW] = cmd_show,
+	[CMD_SUBSCRIBE] = cmd_subscribe, [CMD_CONFIG] = cmd_config,
+};
+
+void protocol_line(void *user, struct client *c, const char *line, size_t len)
+{
+	struct swatchd *d = user;
+	struct proto_req req;
+	enum proto_errc code;
+	struct sw_err err = { 0 };
+	json_t *reply;
+	if (proto_parse(line, len, &req, &code, &err)) {
+		LOG_D("client #%lu: %s: %s", c->serial, proto_errc_name(code), err.msg);
+		reply = proto_reply_error(req.id, code, "%s", err.msg);
+	} else {
+		LOG_D("client #%lu: %s", c->serial, proto_cmd_name(req.cmd));
+		reply = handlers[req.cmd](d, c, &req);
+	}
+	server_send(c, reply);
+	/* A started job announces its state after the reply, so the requester reads the reply
+	 * (with the scan id) first. */
+	if ((req.cmd == CMD_SCAN || req.cmd == CMD_CALIBRATE) && json_is_true(json_object_get(reply, "ok")))
+		control_state_event(d);
+	json_decref(reply);
+	proto_req_free(&req);
+}

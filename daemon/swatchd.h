@@ -1,0 +1,53 @@
+/* swatchd.h: the daemon's context struct, shared by main, control and protocol. One instance
+ * per process; nothing else in the daemon is global (but the log sink). */
+#ifndef SWD_SWATCHD_H
+#define SWD_SWATCHD_H
+
+#include <time.h>
+
+#include "jobs.h"
+#include "loop.h"
+#include "rig/rig.h"
+#include "scan/sequencer.h"
+#include "server.h"
+#include "util/config.h"
+
+#define SWATCHD_VERSION "0.1"
+
+struct rig_part {
+	int ok;                   /* opened */
+	char error[512];          /* why not, when !ok */
+};
+
+struct swatchd {
+	struct sw_config *cfg;
+	const char *cfg_path;     /* -c, or NULL for built-in defaults */
+	char **overrides;         /* -o values, in order */
+	int noverrides;
+	struct loop *loop;
+	struct server *srv;
+	struct jobs *jobs;
+	time_t started;
+
+	/* The rig. */
+	struct rig_trace *trace;
+	struct lights lights;
+	struct camera camera;
+	struct button button;
+	struct rig_part lights_st, camera_st, button_st;
+
+	/* The job (scan or calibration) running, or NULL; owned here, ended on the loop. */
+	struct seq *seq;
+	enum seq_state state;
+	char stage[32];
+	int step, steps;
+	char prompt[160];
+	/* The last job that ended. */
+	int have_last;
+	struct seq_result last;
+
+	int stopping;             /* SIGTERM/SIGINT seen */
+	int reload_pending;       /* SIGHUP while busy */
+};
+
+#endif
