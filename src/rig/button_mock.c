@@ -5,7 +5,9 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -22,6 +24,14 @@ static int button_mock_open(struct button *b, const struct sw_config *cfg, struc
 	const char *path = cfg_str(cfg, "button.fifo");
 	if (!*path)
 		return sw_err_set(err, "button.fifo is not set");
+	char dir[4096];
+	snprintf(dir, sizeof dir, "%s", path);
+	char *slash = strrchr(dir, '/');
+	if (slash && slash != dir) {
+		*slash = '\0';
+		if (sw_mkdir_p(dir, 0755, err))
+			return sw_err_prefix(err, "button.fifo");
+	}
 	struct stat st;
 	if (stat(path, &st) < 0) {
 		if (errno != ENOENT || mkfifo(path, 0660) < 0)

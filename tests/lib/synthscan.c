@@ -183,7 +183,10 @@ int synth_scan_write(const char *dir, const struct synth_opts *o, struct sw_err 
 		rc |= frame(dir, frames, o, "clean", -1, "black", all, 0, 0.3, err);
 		rc |= rc ? 0 : frame(dir, frames, o, "clean", -1, "white", all, 0, 0.3, err);
 	}
-	json_object_set_new(root, "lights", lights);
+	if (o->no_lights)
+		json_decref(lights);
+	else
+		json_object_set_new(root, "lights", lights);
 	double r = o->h / 6.0;
 	json_t *sp = json_object();
 	double c[2] = { o->w - r - 3, r + 3 };

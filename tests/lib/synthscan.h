@@ -17,6 +17,7 @@ struct synth_opts {
 	int saturate_light;     /* this light's frame is mostly saturated; -1 none */
 	int shift_light;        /* this light's frame (and later ones) moved by shift_px; -1 none */
 	int shift_px;
+	int no_lights;           /* leave the light directions out of scan.json */
 };
 
 void synth_opts_default(struct synth_opts *o);

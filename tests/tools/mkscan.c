@@ -1,6 +1,6 @@
 /* mkscan.c: writes a small synthetic scan folder for integration tests (tests/lib/synthscan).
  * mkscan -o DIR [-w W] [-h H] [-n LIGHTS] [--no-dark] [--perforated] [--clean] [--8bit]
- *        [--dead K] [--saturate K] [--shift K:PX] */
+ *        [--dead K] [--saturate K] [--shift K:PX] [--no-lights] */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -28,6 +28,8 @@ int main(int argc, char **argv)
 			o.perforated = 1;
 		else if (!strcmp(a, "--clean"))
 			o.clean = 1;
+		else if (!strcmp(a, "--no-lights"))
+			o.no_lights = 1;
 		else if (!strcmp(a, "--8bit"))
 			o.bits = 8;
 		else if (!strcmp(a, "--dead") && v)
