@@ -28,7 +28,7 @@ WARN     = -Wall -Wextra -Werror -Wno-format-truncation
 CPPFLAGS += -Isrc -Itests/lib -D_GNU_SOURCE -MMD -MP
 CFLAGS   += -std=gnu11 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(PKG_CFLAGS)
 CXXFLAGS += -std=gnu++17 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(CV_CFLAGS)
-LDFLAGS  += -pthread $(SANFLAGS)
+LDFLAGS  += -pthread -Wl,--as-needed $(SANFLAGS)
 LDLIBS   += $(PKG_LIBS) $(CV_LIBS) -lstdc++ -lm
 
 LIB_C    := $(sort $(shell find src -name '*.c'))

@@ -7,7 +7,10 @@
 set -u
 BUILD=${1:-build}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
-SWATCH_BUILD=$(cd "$ROOT/$BUILD" 2>/dev/null && pwd || cd "$BUILD" && pwd)
+case $BUILD in
+/*) SWATCH_BUILD=$BUILD ;;
+*) SWATCH_BUILD=$ROOT/$BUILD ;;
+esac
 SWATCH_SRC=$ROOT
 SWATCH_SHARED=${SWATCH_SHARED:-$ROOT/../shared}
 SWATCH_TMP=$(mktemp -d "${TMPDIR:-/tmp}/swatch-tests.XXXXXX")

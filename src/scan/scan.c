@@ -45,19 +45,6 @@ const struct scan_frame *scan_role_frame(const struct scan *s, enum frame_role r
 	return NULL;
 }
 
-int scan_label_ok(const char *label)
-{
-	size_t n = strlen(label);
-	if (n == 0 || n > SCAN_LABEL_MAX || label[0] == '.')
-		return 0;
-	for (size_t i = 0; i < n; i++) {
-		unsigned char c = (unsigned char)label[i];
-		if (!(isascii(c) && isalnum(c)) && c != '-' && c != '_' && c != '.')
-			return 0;
-	}
-	return 1;
-}
-
 /* Copies a string member into out; missing is fine (out stays ""), wrong type is not. */
 static int opt_string(const json_t *root, const char *key, char *out, size_t size,
 		      const char *where, struct sw_err *err)

@@ -762,8 +762,9 @@ int seq_mark_interrupted(const char *root, struct sw_err *err)
 			LOG_W("scan %s: %s", de->d_name, e.msg);
 			continue;
 		}
-		const char *st = json_string_value(json_object_get(j, "status"));
-		if (st && (!strcmp(st, "capturing") || !strcmp(st, "waiting") || !strcmp(st, "solving"))) {
+		char st[32];
+		snprintf(st, sizeof st, "%s", json_string_value(json_object_get(j, "status")) ?: "");
+		if (!strcmp(st, "capturing") || !strcmp(st, "waiting") || !strcmp(st, "solving")) {
 			char msg[160];
 			snprintf(msg, sizeof msg, "the daemon stopped (a crash or a kill) while the scan was %s", st);
 			json_t *eo = json_object();

@@ -35,10 +35,10 @@ check "all lights off" trace_ok "$T/trace"
 stop_daemon
 
 rm -f "$T/trace"
-start_daemon -o camera.latency_ms=250
+start_daemon -o camera.latency_ms=400
 id=$($CTL scan)
 check "scan starts" [ -n "$id" ]
-wait_for 5 sh -c "$CTL status | grep -q 'capture [2-9]/'"
+wait_for 5 sh -c "$CTL status | grep -q 'capture [2-5]/'"
 check "cancel mid-capture is accepted" $CTL cancel
 check "the scan ends cancelled" wait_for 5 status_is "$id" cancelled
 check "the daemon is idle again" wait_for 5 state_is idle

@@ -4,8 +4,8 @@
 # lights, busy while a scan runs, and a clean SIGTERM when idle.
 . "$(dirname "$0")/lib.sh"
 
-make_replay
-start_daemon -o camera.latency_ms=200
+make_replay --perforated
+start_daemon -o camera.latency_ms=20
 
 out=$($CTL scan --label linen --wait 2>&1)
 rc=$?
@@ -28,13 +28,18 @@ check "the trace shows it" [ "$(tail -n 1 "$T/trace")" = "lights 8" ]
 check "lights off" sh -c "$CTL lights off | grep -q 'mask 0'"
 check "lights 6 does not exist" sh -c "! $CTL lights 6 2>/dev/null"
 
-# While a scan runs: a second scan is busy, manual lights are refused, status tells the step.
-id2=$($CTL scan)
+# While a scan runs (parked deterministically: a perforated scan waits for the operator):
+# a second scan is busy, manual lights are refused, status tells the step; cancel ends it.
+id2=$($CTL scan --perforated)
+check "the perforated scan waits for the operator" wait_for 10 state_is waiting
 check "a second scan while one runs is refused with busy" sh -c "$CTL scan 2>&1 | grep -q '^swatchctl: busy'"
 check "swatchctl exits 1 on busy" sh -c "$CTL scan 2>/dev/null; [ \$? -eq 1 ]"
+check "calibrate is busy too" sh -c "$CTL calibrate 2>&1 | grep -q busy"
 check "manual lights are refused while scanning" sh -c "$CTL lights 1 2>&1 | grep -q busy"
-check "status shows the scan and its step" sh -c "$CTL status | grep -q 'scan: $id2 (capture'"
-check "the scan ends" wait_for 10 status_is "$id2" done
+check "status shows the scan and its step" sh -c "$CTL status | grep -q 'scan: $id2 (capture 7/9)'"
+check "cancel while waiting" $CTL cancel
+check "the scan ends cancelled" wait_for 10 status_is "$id2" cancelled
+check "its 7 frames are kept" [ "$(grep -c '"role"' "$T/scans/$id2/scan.json")" -eq 7 ]
 check "the trace is still right" trace_ok "$T/trace"
 check "the json stream ends with a done event" sh -c "$CTL --json scan --wait | tail -n 1 | grep -q '\"event\":\"done\"'"
 check "version" sh -c "$CTL version | grep -q 'protocol 1'"

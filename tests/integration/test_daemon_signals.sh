@@ -4,9 +4,9 @@
 . "$(dirname "$0")/lib.sh"
 
 make_replay
-start_daemon -o camera.latency_ms=250
+start_daemon -o camera.latency_ms=400
 id=$($CTL scan)
-wait_for 5 sh -c "$CTL status | grep -q 'capture [2-9]/'"
+wait_for 5 sh -c "$CTL status | grep -q 'capture [2-5]/'"
 stop_daemon TERM
 check "SIGTERM mid-scan: exit 0" [ $? -eq 0 ]
 check "the scan is marked interrupted" status_is "$id" interrupted
@@ -14,9 +14,9 @@ check "scan.json records why" grep -q '"code": "interrupted"' "$T/scans/$id/scan
 check "all lights off" trace_ok "$T/trace"
 check "the socket is gone" [ ! -e "$SOCK" ]
 
-start_daemon -o camera.latency_ms=250
+start_daemon -o camera.latency_ms=400
 id2=$($CTL scan)
-wait_for 5 sh -c "$CTL status | grep -q 'capture [2-9]/'"
+wait_for 5 sh -c "$CTL status | grep -q 'capture [2-5]/'"
 stop_daemon KILL
 check "scan.json still says capturing after SIGKILL" status_is "$id2" capturing
 start_daemon

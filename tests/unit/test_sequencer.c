@@ -538,6 +538,74 @@ static void test_labels(void **state)
 	rig_teardown(&r);
 }
 
+/* A scan that does not carry its lights records (and copies) the rig's current calibration;
+ * with scan.sphere it does not. */
+static void test_calibration_recorded(void **state)
+{
+	(void)state;
+	struct synth_opts so;
+	synth_opts_default(&so);
+	so.no_lights = 1;
+	struct rig r;
+	rig_setup(&r, &so, NULL);
+	char cal[4200];
+	snprintf(cal, sizeof cal, "%s/calib.json", r.dir);
+	struct sw_err err;
+	const char *doc = "{\"format\": \"swatch-calib/1\", \"scan\": \"2026-01-01T00-00-00-calibration\"}\n";
+	assert_int_equal(sw_write_file_atomic(cal, doc, strlen(doc), &err), 0);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	assert_int_equal(seq_run(&x.q), 0);
+	json_t *j = load_manifest(x.q.res.dir);
+	assert_string_equal(json_string_value(json_object_get(j, "calibration")), "calib.json");
+	json_t *from = json_object_get(j, "calibration_from");
+	assert_string_equal(json_string_value(json_object_get(from, "file")), cal);
+	assert_string_equal(json_string_value(json_object_get(from, "scan")), "2026-01-01T00-00-00-calibration");
+	json_decref(j);
+	char copy[4200];
+	snprintf(copy, sizeof copy, "%s/calib.json", x.q.res.dir);
+	assert_true(sw_exists(copy));
+	seq_end(&x.q);
+	assert_int_equal(cfg_set(r.cfg, "scan.sphere", "true", &err), 0);
+	run_begin(&x, &r, 0, NULL);
+	assert_int_equal(seq_run(&x.q), 0);
+	j = load_manifest(x.q.res.dir);
+	assert_null(json_object_get(j, "calibration"));
+	json_decref(j);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
+/* calibrate: shoots dark and lights into a "-calibration" scan, then the solver's
+ * calibrate_scan; its failure is recorded like any other. */
+static void test_calibrate_kind(void **state)
+{
+	(void)state;
+	struct rig r;
+	rig_setup(&r, NULL, NULL);
+	struct seq q;
+	struct seq_opts o;
+	struct sw_err err;
+	seq_opts_from_config(&o, r.cfg);
+	o.kind = SEQ_CALIBRATE;
+	assert_int_equal(seq_begin(&q, &o, &r.lights, &r.camera, NULL, &err), 0);
+	assert_non_null(strstr(q.res.id, "-calibration"));
+	int rc = seq_run(&q);
+	assert_int_equal(check_trace(r.trace_path, 0), 7);
+	json_t *j = load_manifest(q.res.dir);
+	assert_string_equal(json_string_value(json_object_get(j, "kind")), "calibration");
+	assert_null(json_object_get(j, "lights")); /* the scene's lights are not copied */
+	if (rc == 0) {
+		assert_true(sw_exists(o.calibration));
+	} else {
+		assert_string_equal(q.res.code, "solve");
+		assert_string_equal(json_string_value(json_object_get(j, "status")), "failed");
+	}
+	json_decref(j);
+	seq_end(&q);
+	rig_teardown(&r);
+}
+
 static void test_mark_interrupted(void **state)
 {
 	(void)state;
@@ -586,6 +654,8 @@ int main(void)
 		cmocka_unit_test(test_perforated_operator),
 		cmocka_unit_test(test_cancel_while_waiting),
 		cmocka_unit_test(test_labels),
+		cmocka_unit_test(test_calibration_recorded),
+		cmocka_unit_test(test_calibrate_kind),
 		cmocka_unit_test(test_mark_interrupted),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
