@@ -196,6 +196,30 @@ static unsigned lcg(unsigned *s)
 	return *s >> 8;
 }
 
+/* The image of the horizon on sphere c (where the reflected view ray is horizontal), as a
+ * circle fitted to 32 points found by bisection along rays from the image centre. */
+static int horizon_circle(const struct calib *c, double hc[2], double *hr)
+{
+	double px[32], py[32];
+	for (int i = 0; i < 32; i++) {
+		double a = 2 * M_PI * i / 32, du = cos(a), dv = sin(a), lo = 0, hi = c->radius * 0.999, L[3];
+		calib_reflect(c, c->center[0], c->center[1], L);
+		if (L[2] <= 0)
+			return -1;
+		for (int b = 0; b < 40; b++) {
+			double mid = 0.5 * (lo + hi);
+			calib_reflect(c, c->center[0] + du * mid, c->center[1] + dv * mid, L);
+			if (L[2] > 0)
+				lo = mid;
+			else
+				hi = mid;
+		}
+		px[i] = c->center[0] + du * lo;
+		py[i] = c->center[1] + dv * lo;
+	}
+	return fit_circle(px, py, 32, &hc[0], &hc[1], hr);
+}
+
 /* The sphere by itself: each light's brightest excess over the median frame marks its
  * highlight; the highlights cluster on the bead; the bead is the dark disc (a mirror in a dark
  * room) around them; a robust circle fit to that disc's outline gives centre and radius. */
@@ -418,9 +442,22 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 					"at (%.1f, %.1f) r %.1f", hx[i], hy[i], bcx, bcy, br);
 			goto out2;
 		}
+	/* The dark disc is the part of the bead that mirrors the dark room: its edge is the
+	 * horizon, where the reflected view ray runs parallel to the table; outside it the bead
+	 * mirrors the lit table and swatch, which look much like the table itself. Solve for the
+	 * sphere whose horizon is the disc found (orthographic: radius sqrt(2) times it). */
 	c->center[0] = bcx;
 	c->center[1] = bcy;
-	c->radius = br;
+	c->radius = br * M_SQRT2;
+	if (c->perspective)
+		for (int it = 0; it < 12; it++) {
+			double hc[2], hr;
+			if (horizon_circle(c, hc, &hr))
+				break;
+			c->center[0] += bcx - hc[0];
+			c->center[1] += bcy - hc[1];
+			c->radius *= br / hr;
+		}
 	snprintf(c->sphere_from, sizeof c->sphere_from, "found");
 	rc = 0;
 out2:
@@ -434,11 +471,13 @@ out:
 }
 
 int calib_find_sphere(const struct ps_frames *f, const struct scan *s, const float *mask,
-		      struct calib *c, struct sw_err *err)
+		      double focal_px, struct calib *c, struct sw_err *err)
 {
 	c->w = f->w;
 	c->h = f->h;
 	c->n = f->n;
+	c->focal_px = focal_px;
+	c->perspective = focal_px > 0;
 	if (s && s->has_sphere) {
 		c->center[0] = s->sphere_center[0];
 		c->center[1] = s->sphere_center[1];

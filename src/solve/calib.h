@@ -31,9 +31,10 @@ struct calib {
 
 /* Finds the sphere's image circle: from s->sphere when given, else from the scan's mask when
  * it is one disc (mask may be NULL), else by itself from the highlights and the dark disc
- * around them. Returns 0, or -1 with err "no sphere found ...". */
+ * around them (the part mirroring the dark room above the horizon; focal_px, 0 unknown, gives
+ * the horizon's place under perspective). Returns 0, or -1 with err "no sphere found ...". */
 int calib_find_sphere(const struct ps_frames *f, const struct scan *s, const float *mask,
-		      struct calib *c, struct sw_err *err);
+		      double focal_px, struct calib *c, struct sw_err *err);
 /* With c's sphere set: each light's highlight and direction. focal_px 0 means orthographic.
  * A light with no highlight or with two is an error naming it. */
 int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, struct sw_err *err);

@@ -93,9 +93,9 @@ static int calibrate_frames(const struct scan *s, const struct ps_frames *f, con
 			    struct sw_err *err)
 {
 	memset(c, 0, sizeof *c);
-	if (calib_find_sphere(f, s, mask, c, err))
-		return -1;
 	double focal = pick_focal(s, f, o, focal_from);
+	if (calib_find_sphere(f, s, mask, focal, c, err))
+		return -1;
 	if (calib_lights(f, focal, c, err))
 		return -1;
 	if (!c->perspective)

@@ -161,7 +161,7 @@ static double seg_dist(double x, double y, double x0, double y0, double x1, doub
 
 static int knit(const struct fabric *f, double u, double v, double *h, double rgb[3])
 {
-	double cw = f->px, ch = f->py, rr = 0.5 * f->wfrac * 0.5 * cw;
+	double cw = f->px, ch = f->py, rr = 0.32 * f->wfrac * cw;
 	int i = (int)floor(u / cw), j = (int)floor(v / ch);
 	double best = -1e9;
 	int bj = j;
@@ -531,7 +531,7 @@ int synth_scan(const char *dir, const struct synth_opts *o, struct sw_err *err)
 	s.focal_px = r.f;
 	s.mm_per_px = r.s;
 	snprintf(s.status, sizeof s.status, "captured");
-	if (o->sphere_hint) {
+	if (o->sphere_hint && !o->no_sphere) {
 		s.has_sphere = 1;
 		s.sphere_center[0] = r.scirc[0];
 		s.sphere_center[1] = r.scirc[1];
@@ -560,6 +560,8 @@ int synth_scan(const char *dir, const struct synth_opts *o, struct sw_err *err)
 	bx1 = bx1 > w - 1 ? w - 1 : bx1;
 	by1 = by1 > h - 1 ? h - 1 : by1;
 	const int SS = 5;
+	if (o->no_sphere)
+		by1 = by0 - 1; /* an empty box: no bead */
 	for (int kl = 0; kl < r.n; kl++) {
 		for (int v = 0; v < h; v++)
 			for (int u = 0; u < w; u++) {
