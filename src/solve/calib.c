@@ -235,13 +235,18 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 		for (size_t i = 0; i < (size_t)w * (size_t)h; i++) {
 			if (mask && mask[i] > 0.5f)
 				continue;
+			/* a highlight is bright over the other frames AND sits in the bead's dark
+			 * core; a lit thread of the swatch is bright over a lit median */
 			float d = ps_lum(f, k, i) - med[i];
-			if (d > best) {
-				best = d;
+			if (d < 0.1f)
+				continue;
+			float score = d / (med[i] + 0.02f);
+			if (score > best) {
+				best = score;
 				at = i;
 			}
 		}
-		if (best > 0.1f) {
+		if (best > 0) {
 			hx[nh] = (double)(at % (size_t)w);
 			hy[nh] = (double)(at / (size_t)w);
 			nh++;
@@ -283,34 +288,30 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 	x1 = x1 > w ? w : x1;
 	y1 = y1 > h ? h : y1;
 	int ww = x1 - x0, wh = y1 - y0;
-	/* Otsu's threshold of the median frame in the window */
+	/* threshold halfway between the dark core (the window's 5th percentile) and what
+	 * surrounds it (the window's median: table, swatch) */
 	float mx = 0;
 	for (int y = y0; y < y1; y++)
 		for (int x = x0; x < x1; x++)
 			mx = fmaxf(mx, med[(size_t)y * (size_t)w + (size_t)x]);
-	double hist[256] = { 0 };
+	enum { NB = 2048 };
+	double *hist = sw_xcalloc(NB, sizeof(double));
 	for (int y = y0; y < y1; y++)
 		for (int x = x0; x < x1; x++) {
-			int b = mx > 0 ? (int)(med[(size_t)y * (size_t)w + (size_t)x] / mx * 255.0f) : 0;
-			hist[b < 0 ? 0 : b > 255 ? 255 : b]++;
+			int b = mx > 0 ? (int)(med[(size_t)y * (size_t)w + (size_t)x] / mx * (NB - 1)) : 0;
+			hist[b < 0 ? 0 : b > NB - 1 ? NB - 1 : b]++;
 		}
-	double total = (double)ww * wh, sum = 0, sumb = 0, wb = 0, bestv = -1;
-	int bestt = 128;
-	for (int i = 0; i < 256; i++)
-		sum += i * hist[i];
-	for (int t = 0; t < 256; t++) {
-		wb += hist[t];
-		if (wb == 0 || wb == total)
-			continue;
-		sumb += t * hist[t];
-		double mb = sumb / wb, mf = (sum - sumb) / (total - wb);
-		double v = wb * (total - wb) * (mb - mf) * (mb - mf);
-		if (v > bestv) {
-			bestv = v;
-			bestt = t;
-		}
+	double total = (double)ww * wh, acc = 0;
+	int p05 = -1, p50 = -1;
+	for (int i = 0; i < NB; i++) {
+		acc += hist[i];
+		if (p05 < 0 && acc >= 0.05 * total)
+			p05 = i;
+		if (p50 < 0 && acc >= 0.5 * total)
+			p50 = i;
 	}
-	float tau = mx * ((float)bestt + 0.5f) / 255.0f;
+	free(hist);
+	float tau = mx * (float)(0.5 * (p05 + p50) + 0.5) / (float)(NB - 1);
 	/* region: 1 dark and connected to the dark pixel nearest the seed */
 	unsigned char *reg = sw_xcalloc((size_t)ww * (size_t)wh, 1);
 	int *stack = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(int) * 4 + 16);
@@ -418,6 +419,8 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 			br = r;
 		}
 	}
+	if (getenv("SWATCH_DEBUG_SPHERE"))
+		fprintf(stderr, "sphere: seed (%.0f, %.0f) window %d..%d x %d..%d tau %.4f outline %d best %d (%.1f, %.1f) r %.1f\n", sx, sy, x0, x1, y0, y1, tau, nb_pts, best_in, bcx, bcy, br);
 	if (best_in < nb_pts / 5) {
 		sw_err_set(err, "no sphere found: the dark region around the highlights is not a disc");
 		goto out2;

@@ -161,7 +161,7 @@ static double seg_dist(double x, double y, double x0, double y0, double x1, doub
 
 static int knit(const struct fabric *f, double u, double v, double *h, double rgb[3])
 {
-	double cw = f->px, ch = f->py, rr = 0.32 * f->wfrac * cw;
+	double cw = f->px, ch = f->py, rr = 0.25 * f->wfrac * cw;
 	int i = (int)floor(u / cw), j = (int)floor(v / ch);
 	double best = -1e9;
 	int bj = j;
@@ -470,7 +470,7 @@ int synth_scan(const char *dir, const struct synth_opts *o, struct sw_err *err)
 	}
 	r.dref = D;
 	r.power = 1.0;
-	r.bulb = 0.06 * D;
+	r.bulb = 0.1 * D;
 	r.exposure = 0.9;
 	r.black = o->dark ? 0.01 : 0.0;
 	r.table_albedo = 0.2;
