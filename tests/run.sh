@@ -7,7 +7,7 @@
 set -u
 BUILD=${1:-build}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
-SWATCH_BUILD=$(cd "$ROOT/$BUILD" 2>/dev/null && pwd || cd "$BUILD" && pwd)
+SWATCH_BUILD=$(cd "$ROOT/$BUILD" 2>/dev/null && pwd || { cd "$BUILD" && pwd; })
 SWATCH_SRC=$ROOT
 SWATCH_SHARED=${SWATCH_SHARED:-$ROOT/../shared}
 SWATCH_TMP=$(mktemp -d "${TMPDIR:-/tmp}/swatch-tests.XXXXXX")
