@@ -17,7 +17,6 @@
 #include "util/alloc.h"
 #include "util/fs.h"
 #include "util/json.h"
-#include "util/log.h"
 
 #define MATERIAL_FORMAT "swatch-material/1"
 
@@ -98,8 +97,6 @@ static int calibrate_frames(const struct scan *s, const struct ps_frames *f, con
 		return -1;
 	if (calib_lights(f, focal, c, err))
 		return -1;
-	if (!c->perspective)
-		LOG_W("%s: no focal length known: light directions assume an orthographic view", s->dir);
 	return 0;
 }
 
@@ -497,7 +494,6 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 			char msg[sizeof perr.msg + 16];
 			snprintf(msg, sizeof msg, "preview: %s", perr.msg);
 			json_array_append_new(warnings, json_string(msg));
-			LOG_W("%s", msg);
 		}
 		json_object_set_new(timings, "preview", json_real(sw_now() - t));
 	}
