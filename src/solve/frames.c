@@ -5,6 +5,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 
 #include "util/alloc.h"
 
@@ -70,6 +71,33 @@ static int load_one(const struct scan *s, const struct scan_frame *fr, struct im
 	return 0;
 }
 
+void *frames_big_alloc(size_t n)
+{
+	const size_t huge = (size_t)2 << 20;
+	void *p = NULL;
+	if (n == 0 || posix_memalign(&p, huge, (n + huge - 1) / huge * huge))
+		return NULL;
+#ifdef MADV_HUGEPAGE
+	madvise(p, (n + huge - 1) / huge * huge, MADV_HUGEPAGE);
+#endif
+	return p;
+}
+
+int frames_img_alloc(struct img *im, int w, int h, int c, struct sw_err *err)
+{
+	memset(im, 0, sizeof *im);
+	if (w <= 0 || h <= 0 || c < 1 || c > 4 || (size_t)w * (size_t)h > IMG_MAX_PIXELS)
+		return sw_err_set(err, "bad image dimensions %dx%dx%d", w, h, c);
+	im->data = frames_big_alloc((size_t)w * (size_t)h * (size_t)c * sizeof(float));
+	if (!im->data)
+		return sw_err_set(err, "out of memory for a %dx%d image", w, h);
+	im->w = w;
+	im->h = h;
+	im->c = c;
+	im->type = IMG_F32;
+	return 0;
+}
+
 void frames_free(struct ps_frames *f)
 {
 	for (int k = 0; k < SCAN_MAX_LIGHTS; k++)
@@ -105,7 +133,7 @@ int frames_load(const struct scan *s, double saturation, struct ps_frames *f, st
 			f->saturation_checked = im.type != IMG_F32;
 		}
 		size_t np = (size_t)w * (size_t)h;
-		float *buf = sw_try_malloc_array(np * 3, sizeof(float));
+		float *buf = frames_big_alloc(np * 3 * sizeof(float));
 		if (!buf) {
 			img_free(&im);
 			sw_err_set(err, "%s: out of memory for a %dx%d frame", fr->file, w, h);
@@ -124,7 +152,7 @@ int frames_load(const struct scan *s, double saturation, struct ps_frames *f, st
 		struct img im;
 		if (load_one(s, df, &im, NULL, &w, &h, &first, err))
 			goto out;
-		float *buf = sw_try_malloc_array(np * 3, sizeof(float));
+		float *buf = frames_big_alloc(np * 3 * sizeof(float));
 		if (!buf) {
 			img_free(&im);
 			sw_err_set(err, "%s: out of memory", df->file);

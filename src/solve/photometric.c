@@ -146,95 +146,134 @@ struct job {
 	int failed;
 };
 
-static void solve_rows(struct job *j, struct pcache *cache, int y0, int y1, long *pix, long *fb,
-		       double *used, double *rsum, double *hist)
+/* Per-thread scratch for one chunk of a row: planar, so every pass but the subset gather
+ * runs as straight vector loops over pixels. */
+#define CHUNK 512
+struct scratch {
+	float *y;        /* [n][CHUNK] luminance, zeroed where the sample is rejected */
+	uint64_t m[CHUNK];
+	float ymax[CHUNK], nx[CHUNK], ny[CHUNK], nz[CHUNK], a[CHUNK];
+	float ss[CHUNK], sr[CHUNK], sg[CHUNK], sb[CHUNK], res[CHUNK], yy[CHUNK], cnt[CHUNK];
+};
+
+static void solve_chunk(struct job *j, struct pcache *cache, struct scratch *sc, size_t i0, int len,
+			long *pix, long *fb, double *used, double *rsum, double *hist)
 {
 	const struct ps_frames *f = j->f;
 	const struct ps_pinv *p = j->p;
-	const int n = f->n, w = f->w;
-	const float lr = 0.2126f, lg = 0.7152f, lb = 0.0722f;
+	const int n = f->n;
+	const float lr = 0.2126f, lg = 0.7152f, lb = 0.0722f, shadow = j->shadow;
 	const float inv_n2 = n > 2 ? 1.0f / (float)(n - 2) : 1.0f;
-	float y[SCAN_MAX_LIGHTS], use[SCAN_MAX_LIGHTS];
-	for (int row = y0; row < y1; row++) {
-		size_t base = (size_t)row * (size_t)w;
-		float *no = (float *)j->normal->data + base * 3;
-		float *al = (float *)j->albedo->data + base * 3;
-		float *co = (float *)j->conf->data + base;
-		for (int x = 0; x < w; x++) {
-			size_t i = base + (size_t)x;
-			no[3 * x] = 0.0f;
-			no[3 * x + 1] = 0.0f;
-			no[3 * x + 2] = 1.0f;
-			al[3 * x] = al[3 * x + 1] = al[3 * x + 2] = 0.0f;
-			co[x] = 0.0f;
-			if (j->mask && !(j->mask[i] > 0.5f))
-				continue;
-			(*pix)++;
-			float ymax = 0.0f;
-			for (int k = 0; k < n; k++) {
-				float r = f->rgb[k][0][i], g = f->rgb[k][1][i], b = f->rgb[k][2][i];
-				float v = lr * r + lg * g + lb * b;
-				float vc = r >= PS_SAT_TEST ? 1.0f : v;
-				y[k] = v;
-				ymax = vc > ymax ? vc : ymax;
-			}
-			float thr = j->shadow * ymax;
-			uint64_t m = 0;
-			for (int k = 0; k < n; k++) {
-				int u = y[k] < PS_SAT_TEST && y[k] > thr && y[k] > 0.0f;
-				m |= (uint64_t)u << k;
-				use[k] = (float)u;
-				y[k] = u ? y[k] : 0.0f;
-			}
-			const float *P = __builtin_popcountll(m) >= 3 ? lookup(p, cache, m) : NULL;
-			if (!P) {
-				(*fb)++;
-				continue;
-			}
-			float x0 = 0, x1 = 0, x2 = 0;
-			for (int k = 0; k < n; k++) {
-				x0 += P[k] * y[k];
-				x1 += P[n + k] * y[k];
-				x2 += P[2 * n + k] * y[k];
-			}
-			float a = sqrtf(x0 * x0 + x1 * x1 + x2 * x2);
-			if (!(a > 1e-12f) || !isfinite(a)) {
-				(*fb)++;
-				continue;
-			}
-			float inv = 1.0f / a, nx = x0 * inv, ny = x1 * inv, nz = x2 * inv;
-			float ss = 0, sr = 0, sg = 0, sb = 0, res = 0, yy = 0;
-			for (int k = 0; k < n; k++) {
-				float s = (nx * p->a[k][0] + ny * p->a[k][1] + nz * p->a[k][2]) * use[k];
-				float r = use[k] > 0 ? f->rgb[k][0][i] : 0.0f;
-				float g = use[k] > 0 ? f->rgb[k][1][i] : 0.0f;
-				float b = use[k] > 0 ? f->rgb[k][2][i] : 0.0f;
-				ss += s * s;
-				sr += s * r;
-				sg += s * g;
-				sb += s * b;
-				float e = y[k] - a * s;
-				res += e * e;
-				yy += y[k] * y[k];
-			}
-			no[3 * x] = nx;
-			no[3 * x + 1] = ny;
-			no[3 * x + 2] = nz;
-			if (ss > 1e-20f) {
-				al[3 * x] = sr / ss;
-				al[3 * x + 1] = sg / ss;
-				al[3 * x + 2] = sb / ss;
-			}
-			int cnt = __builtin_popcountll(m);
-			float rel = yy > 0 ? sqrtf(res / yy) : 1.0f;
-			float q = rel / 0.05f;
-			co[x] = (float)(cnt - 2) * inv_n2 / (1.0f + q * q);
-			*used += cnt;
-			*rsum += rel;
-			int bin = (int)(rel * HIST_BINS);
-			hist[bin < 0 ? 0 : bin > HIST_BINS ? HIST_BINS : bin]++;
+	float *restrict ymax = sc->ymax;
+	uint64_t *restrict m = sc->m;
+	/* pass 1: luminance and each pixel's brightest (saturated counts as full scale) */
+	for (int x = 0; x < len; x++)
+		ymax[x] = 0.0f;
+	for (int k = 0; k < n; k++) {
+		const float *restrict R = f->rgb[k][0] + i0, *restrict G = f->rgb[k][1] + i0, *restrict B = f->rgb[k][2] + i0;
+		float *restrict y = sc->y + (size_t)k * CHUNK;
+		for (int x = 0; x < len; x++) {
+			float v = lr * R[x] + lg * G[x] + lb * B[x];
+			float vc = v >= PS_SAT_TEST ? 1.0f : v;
+			y[x] = v;
+			ymax[x] = vc > ymax[x] ? vc : ymax[x];
 		}
 	}
+	/* pass 2: the usable lights as a bit mask; rejected samples read as 0 */
+	for (int x = 0; x < len; x++) {
+		m[x] = 0;
+		ymax[x] *= shadow;
+	}
+	for (int k = 0; k < n; k++) {
+		float *restrict y = sc->y + (size_t)k * CHUNK;
+		for (int x = 0; x < len; x++) {
+			float v = y[x];
+			int u = (v < PS_SAT_TEST) & (v > ymax[x]) & (v > 0.0f);
+			m[x] |= (uint64_t)u << k;
+			y[x] = u ? v : 0.0f;
+		}
+	}
+	if (j->mask)
+		for (int x = 0; x < len; x++)
+			m[x] = j->mask[i0 + (size_t)x] > 0.5f ? m[x] : 0;
+	/* pass 3: x = P[mask] y, the one gather */
+	for (int x = 0; x < len; x++) {
+		const float *P = m[x] ? lookup(p, cache, m[x]) : NULL;
+		float x0 = 0, x1 = 0, x2 = 0;
+		if (P)
+			for (int k = 0; k < n; k++) {
+				float v = sc->y[(size_t)k * CHUNK + (size_t)x];
+				x0 += P[k] * v;
+				x1 += P[n + k] * v;
+				x2 += P[2 * n + k] * v;
+			}
+		float a = sqrtf(x0 * x0 + x1 * x1 + x2 * x2);
+		int ok = a > 1e-12f && a < 1e30f;
+		float inv = ok ? 1.0f / a : 0.0f;
+		sc->nx[x] = x0 * inv;
+		sc->ny[x] = x1 * inv;
+		sc->nz[x] = ok ? x2 * inv : 1.0f;
+		sc->a[x] = ok ? a : 0.0f;
+		m[x] = ok ? m[x] : 0;
+	}
+	/* pass 4: shading, albedo and residual sums */
+	for (int x = 0; x < len; x++)
+		sc->ss[x] = sc->sr[x] = sc->sg[x] = sc->sb[x] = sc->res[x] = sc->yy[x] = sc->cnt[x] = 0.0f;
+	for (int k = 0; k < n; k++) {
+		const float *restrict R = f->rgb[k][0] + i0, *restrict G = f->rgb[k][1] + i0, *restrict B = f->rgb[k][2] + i0;
+		const float *restrict y = sc->y + (size_t)k * CHUNK;
+		const float a0 = p->a[k][0], a1 = p->a[k][1], a2 = p->a[k][2];
+		for (int x = 0; x < len; x++) {
+			float u = (float)((m[x] >> k) & 1);
+			float s = (sc->nx[x] * a0 + sc->ny[x] * a1 + sc->nz[x] * a2) * u;
+			sc->ss[x] += s * s;
+			sc->sr[x] += s * R[x];
+			sc->sg[x] += s * G[x];
+			sc->sb[x] += s * B[x];
+			float e = y[x] - sc->a[x] * s;
+			sc->res[x] += e * e;
+			sc->yy[x] += y[x] * y[x];
+			sc->cnt[x] += u;
+		}
+	}
+	/* pass 5: outputs and statistics */
+	float *no = (float *)j->normal->data + i0 * 3;
+	float *al = (float *)j->albedo->data + i0 * 3;
+	float *co = (float *)j->conf->data + i0;
+	for (int x = 0; x < len; x++) {
+		int in = !j->mask || j->mask[i0 + (size_t)x] > 0.5f;
+		*pix += in;
+		no[3 * x] = sc->nx[x];
+		no[3 * x + 1] = sc->ny[x];
+		no[3 * x + 2] = sc->nz[x];
+		if (!m[x]) {
+			*fb += in;
+			al[3 * x] = al[3 * x + 1] = al[3 * x + 2] = 0.0f;
+			co[x] = 0.0f;
+			continue;
+		}
+		float is = sc->ss[x] > 1e-20f ? 1.0f / sc->ss[x] : 0.0f;
+		al[3 * x] = sc->sr[x] * is;
+		al[3 * x + 1] = sc->sg[x] * is;
+		al[3 * x + 2] = sc->sb[x] * is;
+		float rel = sc->yy[x] > 0 ? sqrtf(sc->res[x] / sc->yy[x]) : 1.0f;
+		float q = rel * 20.0f; /* rel / 0.05 */
+		co[x] = (sc->cnt[x] - 2.0f) * inv_n2 / (1.0f + q * q);
+		*used += sc->cnt[x];
+		*rsum += rel;
+		int bin = (int)(rel * HIST_BINS);
+		hist[bin < 0 ? 0 : bin > HIST_BINS ? HIST_BINS : bin]++;
+	}
+}
+
+static void solve_rows(struct job *j, struct pcache *cache, struct scratch *sc, int y0, int y1,
+		       long *pix, long *fb, double *used, double *rsum, double *hist)
+{
+	const int w = j->f->w;
+	for (int row = y0; row < y1; row++)
+		for (int x = 0; x < w; x += CHUNK)
+			solve_chunk(j, cache, sc, (size_t)row * (size_t)w + (size_t)x, w - x < CHUNK ? w - x : CHUNK,
+				    pix, fb, used, rsum, hist);
 }
 
 static void *worker(void *arg)
@@ -255,12 +294,14 @@ static void *worker(void *arg)
 	long pix = 0, fb = 0;
 	double used = 0, rsum = 0;
 	double *hist = sw_xcalloc(HIST_BINS + 1, sizeof(double));
+	struct scratch *sc = sw_xcalloc(1, sizeof *sc);
+	sc->y = sw_xcalloc((size_t)j->f->n * CHUNK, sizeof(float));
 	for (;;) {
 		int y0 = __atomic_fetch_add(&j->next_row, ROW_BLOCK, __ATOMIC_RELAXED);
 		if (y0 >= j->f->h)
 			break;
 		int y1 = y0 + ROW_BLOCK > j->f->h ? j->f->h : y0 + ROW_BLOCK;
-		solve_rows(j, cache, y0, y1, &pix, &fb, &used, &rsum, hist);
+		solve_rows(j, cache, sc, y0, y1, &pix, &fb, &used, &rsum, hist);
 	}
 	pthread_mutex_lock(&j->lock);
 	j->pixels += pix;
@@ -271,6 +312,8 @@ static void *worker(void *arg)
 		j->hist[b] += hist[b];
 	pthread_mutex_unlock(&j->lock);
 	free(hist);
+	free(sc->y);
+	free(sc);
 	if (cache) {
 		free(cache->mat);
 		free(cache->scratch);
@@ -304,8 +347,8 @@ int ps_solve(const struct ps_frames *f, const struct ps_lights *L, const float *
 	struct ps_pinv *p;
 	if (ps_pinv_new(L, &p, err))
 		return -1;
-	if (img_alloc(normal, f->w, f->h, 3, IMG_F32, err) || img_alloc(albedo, f->w, f->h, 3, IMG_F32, err) ||
-	    img_alloc(conf, f->w, f->h, 1, IMG_F32, err)) {
+	if (frames_img_alloc(normal, f->w, f->h, 3, err) || frames_img_alloc(albedo, f->w, f->h, 3, err) ||
+	    frames_img_alloc(conf, f->w, f->h, 1, err)) {
 		img_free(normal);
 		img_free(albedo);
 		img_free(conf);

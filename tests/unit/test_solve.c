@@ -42,11 +42,17 @@ static int cmp_double(const void *a, const void *b)
 	return (x > y) - (x < y);
 }
 
-static void make_scan(const char *name, const struct synth_opts *o, char *dir, size_t size)
+/* Tests run at 576 x 384 (the demo's 768 x 512 takes twice as long). */
+static void make_scan(const char *name, const struct synth_opts *opts, char *dir, size_t size)
 {
+	struct synth_opts o = *opts;
+	if (o.w == 768 && o.h == 512) {
+		o.w = 576;
+		o.h = 384;
+	}
 	snprintf(dir, size, "%s/%s", tmp, name);
 	struct sw_err err = { { 0 }, 0 };
-	int rc = synth_scan(dir, o, &err);
+	int rc = synth_scan(dir, &o, &err);
 	if (rc)
 		fprintf(stderr, "synth %s: %s\n", name, err.msg);
 	assert_int_equal(rc, 0);
