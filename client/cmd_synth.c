@@ -22,6 +22,7 @@ static void usage(FILE *f)
 		"  --sphere-corner        the chrome sphere in the top-right corner\n"
 		"  --sphere-hint          write the sphere's image circle into scan.json\n"
 		"  --no-sphere            leave the chrome sphere out\n"
+		"  --white-card           the same rig over a flat white card (a flatfield scan)\n"
 		"  --no-mask              no swatch mask in scan.json\n"
 		"  --no-dark              no black level and no dark frame\n"
 		"  --focal PX             focal length in pixels (default: the width)\n"
@@ -55,7 +56,7 @@ int cmd_synth(int argc, char **argv)
 		{ "noise", required_argument, 0, 'N' }, { "plaid", no_argument, 0, 'p' },
 		{ "twill-angle", required_argument, 0, 'a' }, { "pitch", required_argument, 0, 'P' },
 		{ "light-distance", required_argument, 0, 'D' }, { "mm-per-px", required_argument, 0, 'M' },
-		{ "no-sphere", no_argument, 0, 'X' }, { "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
+		{ "no-sphere", no_argument, 0, 'X' }, { "white-card", no_argument, 0, 'C' }, { "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
 	};
 	struct synth_opts o;
 	synth_opts_default(&o);
@@ -93,6 +94,7 @@ int cmd_synth(int argc, char **argv)
 		case 'c': o.sphere_corner = 1; break;
 		case 'i': o.sphere_hint = 1; break;
 		case 'X': o.no_sphere = 1; break;
+		case 'C': o.white_card = 1; break;
 		case 'm': o.mask = 0; break;
 		case 'd': o.dark = 0; break;
 		case 'f':

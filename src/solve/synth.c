@@ -474,6 +474,15 @@ int synth_scan(const char *dir, const struct synth_opts *o, struct sw_err *err)
 	r.exposure = 0.9;
 	r.black = o->dark ? 0.01 : 0.0;
 	r.table_albedo = 0.2;
+	int no_sphere = o->no_sphere, want_mask = o->mask;
+	if (o->white_card) {
+		/* the same lights (placed from the swatch rectangle above) over a white card */
+		memset(r.rect, 0, sizeof r.rect);
+		r.table_albedo = 0.8;
+		fb.holes = 0;
+		no_sphere = 1;
+		want_mask = 0;
+	}
 
 	size_t np = (size_t)w * (size_t)h;
 	float *tn = sw_try_malloc_array(np * 3, sizeof(float));
@@ -531,13 +540,13 @@ int synth_scan(const char *dir, const struct synth_opts *o, struct sw_err *err)
 	s.focal_px = r.f;
 	s.mm_per_px = r.s;
 	snprintf(s.status, sizeof s.status, "captured");
-	if (o->sphere_hint && !o->no_sphere) {
+	if (o->sphere_hint && !no_sphere) {
 		s.has_sphere = 1;
 		s.sphere_center[0] = r.scirc[0];
 		s.sphere_center[1] = r.scirc[1];
 		s.sphere_radius = r.scirc[2];
 	}
-	if (o->mask) {
+	if (want_mask) {
 		struct img m;
 		if (img_alloc(&m, w, h, 1, IMG_U8, err))
 			goto out;
@@ -560,7 +569,7 @@ int synth_scan(const char *dir, const struct synth_opts *o, struct sw_err *err)
 	bx1 = bx1 > w - 1 ? w - 1 : bx1;
 	by1 = by1 > h - 1 ? h - 1 : by1;
 	const int SS = 5;
-	if (o->no_sphere)
+	if (no_sphere)
 		by1 = by0 - 1; /* an empty box: no bead */
 	for (int kl = 0; kl < r.n; kl++) {
 		for (int v = 0; v < h; v++)

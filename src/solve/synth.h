@@ -21,6 +21,8 @@ struct synth_opts {
 	int sphere_corner;     /* 1: the sphere in the top-right corner; 0: beside the swatch */
 	int sphere_hint;       /* 1: write the sphere's image circle into scan.json */
 	int no_sphere;         /* 1: leave the sphere out (tests of "no sphere found") */
+	int white_card;        /* 1: the same rig and lights over a flat white card instead of the
+	                        * swatch and sphere: a `flatfield` scan for the others */
 	int mask;              /* 1: write swatch-mask.png (the swatch rectangle) as `mask` */
 	int dark;              /* 1: a black level in every frame, and a dark frame */
 	int plaid;             /* 1: a plaid colour pattern repeating over 12 threads */

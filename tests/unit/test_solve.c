@@ -305,6 +305,34 @@ static void test_many_lights_hint(void **state)
 	assert_true(med < 3.0);
 }
 
+static void test_flatfield(void **state)
+{
+	(void)state;
+	struct synth_opts o;
+	synth_opts_default(&o);
+	o.seed = 11;
+	char dir[4200], white[4200], out[4300];
+	make_scan("ff-scan", &o, dir, sizeof dir);
+	o.white_card = 1;
+	make_scan("ff-white", &o, white, sizeof white);
+	struct scan s;
+	struct sw_err err;
+	assert_int_equal(scan_load(dir, &s, 0, &err), 0);
+	snprintf(s.flatfield, sizeof s.flatfield, "../ff-white");
+	assert_int_equal(scan_save(&s, &err), 0);
+	scan_free(&s);
+	/* no flattening: the per-light gain maps alone take out the falloff of the near lights */
+	snprintf(out, sizeof out, "%s/material-raw", dir);
+	json_t *mj;
+	solve_into(dir, out, 0, &mj);
+	json_t *ii = json_object_get(json_object_get(mj, "inputs"), "flatfield_intensities");
+	assert_int_equal((int)json_array_size(ii), o.lights);
+	json_decref(mj);
+	double mean, med;
+	normal_errors(out, dir, "flat field from a white card, not flattened", &mean, &med);
+	assert_true(med < 3.0);
+}
+
 static int cancel_now = 1;
 
 static void test_cancel(void **state)
@@ -335,6 +363,7 @@ int main(void)
 		cmocka_unit_test(test_corner_perspective),
 		cmocka_unit_test(test_jpeg_twill),
 		cmocka_unit_test(test_many_lights_hint),
+		cmocka_unit_test(test_flatfield),
 		cmocka_unit_test(test_cancel),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
