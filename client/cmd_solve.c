@@ -100,7 +100,7 @@ int cmd_solve(int argc, char **argv)
 	if (!quiet) {
 		json_t *t = json_object_get(res.material, "timings");
 		json_t *r = json_object_get(res.material, "residual");
-		printf("%s: %s lights from %s; residual median %.4f; %.2f s\n", res.material_dir,
+		printf("%s: scan %s, lights from %s, relative residual median %.4f, %.2f s\n", res.material_dir,
 		       json_string_value(json_object_get(res.material, "scan")),
 		       json_string_value(json_object_get(res.material, "lights_from")),
 		       json_number_value(json_object_get(r, "relative_rms_median")),

@@ -419,8 +419,6 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 			br = r;
 		}
 	}
-	if (getenv("SWATCH_DEBUG_SPHERE"))
-		fprintf(stderr, "sphere: seed (%.0f, %.0f) window %d..%d x %d..%d tau %.4f outline %d best %d (%.1f, %.1f) r %.1f\n", sx, sy, x0, x1, y0, y1, tau, nb_pts, best_in, bcx, bcy, br);
 	if (best_in < nb_pts / 5) {
 		sw_err_set(err, "no sphere found: the dark region around the highlights is not a disc");
 		goto out2;

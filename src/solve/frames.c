@@ -115,6 +115,8 @@ int frames_load(const struct scan *s, double saturation, struct ps_frames *f, st
 	float *lut16 = sw_xmalloc(65536 * sizeof(float));
 	fill_lut(lut8, 256, s->srgb);
 	fill_lut(lut16, 65536, s->srgb);
+	float *lut16_lin = sw_xmalloc(65536 * sizeof(float));
+	fill_lut(lut16_lin, 65536, 0);
 	int w = 0, h = 0;
 	const char *first = NULL;
 	f->n = s->nlights;
@@ -142,7 +144,9 @@ int frames_load(const struct scan *s, double saturation, struct ps_frames *f, st
 		f->rgb[k][0] = buf;
 		f->rgb[k][1] = buf + np;
 		f->rgb[k][2] = buf + 2 * np;
-		to_planes(&im, s->srgb, saturation, im.type != IMG_F32, lut8, lut16, f->rgb[k]);
+		/* RAW is linear whatever the manifest says */
+		to_planes(&im, s->srgb && !meta.raw, saturation, im.type != IMG_F32, lut8,
+			  meta.raw ? lut16_lin : lut16, f->rgb[k]);
 		img_free(&im);
 	}
 	f->w = w;
@@ -191,6 +195,7 @@ out:
 	free(dark[0]);
 	free(lut8);
 	free(lut16);
+	free(lut16_lin);
 	if (rc)
 		frames_free(f);
 	return rc;
