@@ -196,6 +196,30 @@ static unsigned lcg(unsigned *s)
 	return *s >> 8;
 }
 
+/* The image of the horizon on sphere c (where the reflected view ray is horizontal), as a
+ * circle fitted to 32 points found by bisection along rays from the image centre. */
+static int horizon_circle(const struct calib *c, double hc[2], double *hr)
+{
+	double px[32], py[32];
+	for (int i = 0; i < 32; i++) {
+		double a = 2 * M_PI * i / 32, du = cos(a), dv = sin(a), lo = 0, hi = c->radius * 0.999, L[3];
+		calib_reflect(c, c->center[0], c->center[1], L);
+		if (L[2] <= 0)
+			return -1;
+		for (int b = 0; b < 40; b++) {
+			double mid = 0.5 * (lo + hi);
+			calib_reflect(c, c->center[0] + du * mid, c->center[1] + dv * mid, L);
+			if (L[2] > 0)
+				lo = mid;
+			else
+				hi = mid;
+		}
+		px[i] = c->center[0] + du * lo;
+		py[i] = c->center[1] + dv * lo;
+	}
+	return fit_circle(px, py, 32, &hc[0], &hc[1], hr);
+}
+
 /* The sphere by itself: each light's brightest excess over the median frame marks its
  * highlight; the highlights cluster on the bead; the bead is the dark disc (a mirror in a dark
  * room) around them; a robust circle fit to that disc's outline gives centre and radius. */
@@ -211,13 +235,18 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 		for (size_t i = 0; i < (size_t)w * (size_t)h; i++) {
 			if (mask && mask[i] > 0.5f)
 				continue;
+			/* a highlight is bright over the other frames AND sits in the bead's dark
+			 * core; a lit thread of the swatch is bright over a lit median */
 			float d = ps_lum(f, k, i) - med[i];
-			if (d > best) {
-				best = d;
+			if (d < 0.1f)
+				continue;
+			float score = d / (med[i] + 0.02f);
+			if (score > best) {
+				best = score;
 				at = i;
 			}
 		}
-		if (best > 0.1f) {
+		if (best > 0) {
 			hx[nh] = (double)(at % (size_t)w);
 			hy[nh] = (double)(at / (size_t)w);
 			nh++;
@@ -259,34 +288,30 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 	x1 = x1 > w ? w : x1;
 	y1 = y1 > h ? h : y1;
 	int ww = x1 - x0, wh = y1 - y0;
-	/* Otsu's threshold of the median frame in the window */
+	/* threshold halfway between the dark core (the window's 5th percentile) and what
+	 * surrounds it (the window's median: table, swatch) */
 	float mx = 0;
 	for (int y = y0; y < y1; y++)
 		for (int x = x0; x < x1; x++)
 			mx = fmaxf(mx, med[(size_t)y * (size_t)w + (size_t)x]);
-	double hist[256] = { 0 };
+	enum { NB = 2048 };
+	double *hist = sw_xcalloc(NB, sizeof(double));
 	for (int y = y0; y < y1; y++)
 		for (int x = x0; x < x1; x++) {
-			int b = mx > 0 ? (int)(med[(size_t)y * (size_t)w + (size_t)x] / mx * 255.0f) : 0;
-			hist[b < 0 ? 0 : b > 255 ? 255 : b]++;
+			int b = mx > 0 ? (int)(med[(size_t)y * (size_t)w + (size_t)x] / mx * (NB - 1)) : 0;
+			hist[b < 0 ? 0 : b > NB - 1 ? NB - 1 : b]++;
 		}
-	double total = (double)ww * wh, sum = 0, sumb = 0, wb = 0, bestv = -1;
-	int bestt = 128;
-	for (int i = 0; i < 256; i++)
-		sum += i * hist[i];
-	for (int t = 0; t < 256; t++) {
-		wb += hist[t];
-		if (wb == 0 || wb == total)
-			continue;
-		sumb += t * hist[t];
-		double mb = sumb / wb, mf = (sum - sumb) / (total - wb);
-		double v = wb * (total - wb) * (mb - mf) * (mb - mf);
-		if (v > bestv) {
-			bestv = v;
-			bestt = t;
-		}
+	double total = (double)ww * wh, acc = 0;
+	int p05 = -1, p50 = -1;
+	for (int i = 0; i < NB; i++) {
+		acc += hist[i];
+		if (p05 < 0 && acc >= 0.05 * total)
+			p05 = i;
+		if (p50 < 0 && acc >= 0.5 * total)
+			p50 = i;
 	}
-	float tau = mx * ((float)bestt + 0.5f) / 255.0f;
+	free(hist);
+	float tau = mx * (float)(0.5 * (p05 + p50) + 0.5) / (float)(NB - 1);
 	/* region: 1 dark and connected to the dark pixel nearest the seed */
 	unsigned char *reg = sw_xcalloc((size_t)ww * (size_t)wh, 1);
 	int *stack = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(int) * 4 + 16);
@@ -418,9 +443,22 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 					"at (%.1f, %.1f) r %.1f", hx[i], hy[i], bcx, bcy, br);
 			goto out2;
 		}
+	/* The dark disc is the part of the bead that mirrors the dark room: its edge is the
+	 * horizon, where the reflected view ray runs parallel to the table; outside it the bead
+	 * mirrors the lit table and swatch, which look much like the table itself. Solve for the
+	 * sphere whose horizon is the disc found (orthographic: radius sqrt(2) times it). */
 	c->center[0] = bcx;
 	c->center[1] = bcy;
-	c->radius = br;
+	c->radius = br * M_SQRT2;
+	if (c->perspective)
+		for (int it = 0; it < 12; it++) {
+			double hc[2], hr;
+			if (horizon_circle(c, hc, &hr))
+				break;
+			c->center[0] += bcx - hc[0];
+			c->center[1] += bcy - hc[1];
+			c->radius *= br / hr;
+		}
 	snprintf(c->sphere_from, sizeof c->sphere_from, "found");
 	rc = 0;
 out2:
@@ -434,11 +472,13 @@ out:
 }
 
 int calib_find_sphere(const struct ps_frames *f, const struct scan *s, const float *mask,
-		      struct calib *c, struct sw_err *err)
+		      double focal_px, struct calib *c, struct sw_err *err)
 {
 	c->w = f->w;
 	c->h = f->h;
 	c->n = f->n;
+	c->focal_px = focal_px;
+	c->perspective = focal_px > 0;
 	if (s && s->has_sphere) {
 		c->center[0] = s->sphere_center[0];
 		c->center[1] = s->sphere_center[1];

@@ -10,7 +10,7 @@
 #include "util/fs.h"
 #include "util/json.h"
 
-void synth_opts_default(struct synth_opts *o)
+void tscan_opts_default(struct tscan_opts *o)
 {
 	memset(o, 0, sizeof *o);
 	o->w = 96;
@@ -45,7 +45,7 @@ struct px {
 	int hole, sphere;
 };
 
-static void scene(const struct synth_opts *o, int x, int y, struct px *p)
+static void scene(const struct tscan_opts *o, int x, int y, struct px *p)
 {
 	memset(p, 0, sizeof *p);
 	double r = o->h / 6.0, cx = o->w - r - 3, cy = r + 3;
@@ -70,7 +70,7 @@ static void scene(const struct synth_opts *o, int x, int y, struct px *p)
 
 /* Radiance of (x, y) under the lights in mask, over backdrop bd (0 none, 1 black, 2 white),
  * with or without the swatch. */
-static double shade(const struct synth_opts *o, int x, int y, unsigned mask, int bd, int swatch)
+static double shade(const struct tscan_opts *o, int x, int y, unsigned mask, int bd, int swatch)
 {
 	struct px p;
 	scene(o, x, y, &p);
@@ -99,7 +99,7 @@ static double shade(const struct synth_opts *o, int x, int y, unsigned mask, int
 	return v;
 }
 
-static int write_frame(const char *dir, const char *name, const struct synth_opts *o,
+static int write_frame(const char *dir, const char *name, const struct tscan_opts *o,
 		       unsigned mask, int bd, int swatch, int shift, double gain, struct sw_err *err)
 {
 	struct img im;
@@ -127,7 +127,7 @@ static int write_frame(const char *dir, const char *name, const struct synth_opt
 	return rc;
 }
 
-static int frame(const char *dir, json_t *frames, const struct synth_opts *o, const char *role,
+static int frame(const char *dir, json_t *frames, const struct tscan_opts *o, const char *role,
 		 int light, const char *bd, unsigned mask, int shift, double gain, struct sw_err *err)
 {
 	char name[64];
@@ -151,7 +151,7 @@ static int frame(const char *dir, json_t *frames, const struct synth_opts *o, co
 	return 0;
 }
 
-int synth_scan_write(const char *dir, const struct synth_opts *o, struct sw_err *err)
+int tscan_write(const char *dir, const struct tscan_opts *o, struct sw_err *err)
 {
 	char fdir[4096];
 	snprintf(fdir, sizeof fdir, "%s/frames", dir);

@@ -6,7 +6,7 @@
 
 #include "util/err.h"
 
-struct synth_opts {
+struct tscan_opts {
 	int w, h;               /* frame size (default 96 x 80) */
 	int nlights;            /* default 6 */
 	int dark;               /* write a dark frame */
@@ -20,8 +20,8 @@ struct synth_opts {
 	int no_lights;           /* leave the light directions out of scan.json */
 };
 
-void synth_opts_default(struct synth_opts *o);
+void tscan_opts_default(struct tscan_opts *o);
 /* Writes DIR/scan.json and DIR/frames/... Returns 0, or -1 with err. */
-int synth_scan_write(const char *dir, const struct synth_opts *o, struct sw_err *err);
+int tscan_write(const char *dir, const struct tscan_opts *o, struct sw_err *err);
 
 #endif

@@ -9,8 +9,8 @@
 
 int main(int argc, char **argv)
 {
-	struct synth_opts o;
-	synth_opts_default(&o);
+	struct tscan_opts o;
+	tscan_opts_default(&o);
 	const char *out = NULL;
 	for (int i = 1; i < argc; i++) {
 		const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -48,7 +48,7 @@ int main(int argc, char **argv)
 		return 2;
 	}
 	struct sw_err err;
-	if (synth_scan_write(out, &o, &err)) {
+	if (tscan_write(out, &o, &err)) {
 		fprintf(stderr, "mkscan: %s\n", err.msg);
 		return 1;
 	}

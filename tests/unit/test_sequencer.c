@@ -45,7 +45,7 @@ struct rig {
 	char last_state[16];
 };
 
-static void rig_setup(struct rig *r, const struct synth_opts *so, const char *const *overrides)
+static void rig_setup(struct rig *r, const struct tscan_opts *so, const char *const *overrides)
 {
 	struct sw_err err;
 	memset(r, 0, sizeof *r);
@@ -53,9 +53,9 @@ static void rig_setup(struct rig *r, const struct synth_opts *so, const char *co
 	snprintf(r->replay, sizeof r->replay, "%s/replay", r->dir);
 	snprintf(r->scans, sizeof r->scans, "%s/scans", r->dir);
 	snprintf(r->trace_path, sizeof r->trace_path, "%s/trace", r->dir);
-	struct synth_opts def;
-	synth_opts_default(&def);
-	assert_int_equal(synth_scan_write(r->replay, so ? so : &def, &err), 0);
+	struct tscan_opts def;
+	tscan_opts_default(&def);
+	assert_int_equal(tscan_write(r->replay, so ? so : &def, &err), 0);
 	r->cfg = cfg_new();
 	assert_int_equal(cfg_set(r->cfg, "camera.replay", r->replay, &err), 0);
 	assert_int_equal(cfg_set(r->cfg, "scan.dir", r->scans, &err), 0);
@@ -368,7 +368,7 @@ static void test_shutdown_interrupts(void **state)
 	rig_teardown(&r);
 }
 
-static void expect_check_fails(const struct synth_opts *so, const char *const *ov, const char *what,
+static void expect_check_fails(const struct tscan_opts *so, const char *const *ov, const char *what,
 			 const char *what2)
 {
 	struct rig r;
@@ -387,8 +387,8 @@ static void expect_check_fails(const struct synth_opts *so, const char *const *o
 static void test_check_dead_light(void **state)
 {
 	(void)state;
-	struct synth_opts so;
-	synth_opts_default(&so);
+	struct tscan_opts so;
+	tscan_opts_default(&so);
 	so.dead_light = 2;
 	expect_check_fails(&so, NULL, "light 2", "did not fire");
 	/* Without a dark frame, compared with the lit frames before it. */
@@ -400,8 +400,8 @@ static void test_check_dead_light(void **state)
 static void test_check_saturated(void **state)
 {
 	(void)state;
-	struct synth_opts so;
-	synth_opts_default(&so);
+	struct tscan_opts so;
+	tscan_opts_default(&so);
 	so.saturate_light = 1;
 	expect_check_fails(&so, NULL, "light 1", "saturated");
 }
@@ -409,8 +409,8 @@ static void test_check_saturated(void **state)
 static void test_check_moved(void **state)
 {
 	(void)state;
-	struct synth_opts so;
-	synth_opts_default(&so);
+	struct tscan_opts so;
+	tscan_opts_default(&so);
 	so.shift_light = 3;
 	so.shift_px = 6;
 	expect_check_fails(&so, NULL, "light 3", "moved");
@@ -419,8 +419,8 @@ static void test_check_moved(void **state)
 static void test_checks_off(void **state)
 {
 	(void)state;
-	struct synth_opts so;
-	synth_opts_default(&so);
+	struct tscan_opts so;
+	tscan_opts_default(&so);
 	so.dead_light = 2;
 	struct rig r;
 	const char *ov[] = { "scan.check_frames=false", NULL };
@@ -466,8 +466,8 @@ static void test_shift_estimate(void **state)
 static void test_perforated_operator(void **state)
 {
 	(void)state;
-	struct synth_opts so;
-	synth_opts_default(&so);
+	struct tscan_opts so;
+	tscan_opts_default(&so);
 	so.perforated = 1;
 	struct rig r;
 	rig_setup(&r, &so, NULL);
@@ -497,8 +497,8 @@ static void test_perforated_operator(void **state)
 static void test_cancel_while_waiting(void **state)
 {
 	(void)state;
-	struct synth_opts so;
-	synth_opts_default(&so);
+	struct tscan_opts so;
+	tscan_opts_default(&so);
 	so.perforated = 1;
 	struct rig r;
 	rig_setup(&r, &so, NULL);
@@ -543,8 +543,8 @@ static void test_labels(void **state)
 static void test_calibration_recorded(void **state)
 {
 	(void)state;
-	struct synth_opts so;
-	synth_opts_default(&so);
+	struct tscan_opts so;
+	tscan_opts_default(&so);
 	so.no_lights = 1;
 	struct rig r;
 	rig_setup(&r, &so, NULL);
