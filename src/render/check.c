@@ -1,0 +1,327 @@
+/* check.c: the leave-one-light-out check: solve without light k, relight light k, compare
+ * with the capture; flag the outliers; the contact sheet and check.json. */
+#include "render/check.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "img/cv.h"
+#include "render/render.h"
+#include "util/fs.h"
+
+#define GAP 4
+#define BORDER 3
+
+static int cmp_dbl(const void *a, const void *b)
+{
+	double x = *(const double *)a, y = *(const double *)b;
+	return x < y ? -1 : x > y;
+}
+
+/* 3x3 inverse; returns 0, or -1 when singular. */
+static int inv3(const double m[9], double o[9])
+{
+	double d = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) +
+		   m[2] * (m[3] * m[7] - m[4] * m[6]);
+	if (fabs(d) < 1e-12)
+		return -1;
+	o[0] = (m[4] * m[8] - m[5] * m[7]) / d;
+	o[1] = (m[2] * m[7] - m[1] * m[8]) / d;
+	o[2] = (m[1] * m[5] - m[2] * m[4]) / d;
+	o[3] = (m[5] * m[6] - m[3] * m[8]) / d;
+	o[4] = (m[0] * m[8] - m[2] * m[6]) / d;
+	o[5] = (m[2] * m[3] - m[0] * m[5]) / d;
+	o[6] = (m[3] * m[7] - m[4] * m[6]) / d;
+	o[7] = (m[1] * m[6] - m[0] * m[7]) / d;
+	o[8] = (m[0] * m[4] - m[1] * m[3]) / d;
+	return 0;
+}
+
+int check_solve_lstsq(void *user, const struct img *const *frames, const double (*lights)[3],
+		      const double *gains, int n, const struct img *mask, struct img *albedo,
+		      struct img *normal, struct sw_err *err)
+{
+	(void)user;
+	memset(albedo, 0, sizeof *albedo);
+	memset(normal, 0, sizeof *normal);
+	if (n < 3)
+		return sw_err_set(err, "photometric stereo needs 3 lights, not %d", n);
+	double ata[9] = { 0 }, inv[9];
+	for (int i = 0; i < n; i++)
+		for (int r = 0; r < 3; r++)
+			for (int c = 0; c < 3; c++)
+				ata[3 * r + c] += lights[i][r] * lights[i][c];
+	if (inv3(ata, inv))
+		return sw_err_set(err, "the %d light directions are coplanar", n);
+	const struct img *f0 = frames[0];
+	int C = f0->c;
+	if (img_alloc(albedo, f0->w, f0->h, C, IMG_F32, err) ||
+	    img_alloc(normal, f0->w, f0->h, 3, IMG_F32, err)) {
+		img_free(albedo);
+		return -1;
+	}
+	double b[CHECK_MAX_LIGHTS][4];
+	for (int y = 0; y < f0->h; y++)
+		for (int x = 0; x < f0->w; x++) {
+			float *pn = img_f32(normal, x, y), *pa = img_f32(albedo, x, y);
+			pn[2] = 1;
+			if (mask && mask->data && !(img_f32(mask, x, y)[0] > 0.5f))
+				continue;
+			double atb[3] = { 0, 0, 0 };
+			for (int i = 0; i < n; i++) {
+				const float *p = img_f32(frames[i], x, y);
+				double g = gains ? gains[i] : 1.0, grey = 0;
+				for (int c = 0; c < C && c < 4; c++) {
+					b[i][c] = p[c] / g;
+					grey += b[i][c] / C;
+				}
+				for (int r = 0; r < 3; r++)
+					atb[r] += lights[i][r] * grey;
+			}
+			double v[3];
+			for (int r = 0; r < 3; r++)
+				v[r] = inv[3 * r] * atb[0] + inv[3 * r + 1] * atb[1] + inv[3 * r + 2] * atb[2];
+			double len = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+			if (!(len > 1e-12))
+				continue;
+			for (int r = 0; r < 3; r++)
+				pn[r] = (float)(v[r] / len);
+			for (int c = 0; c < C && c < 4; c++) {
+				double num = 0, den = 0;
+				for (int i = 0; i < n; i++) {
+					double s = pn[0] * lights[i][0] + pn[1] * lights[i][1] + pn[2] * lights[i][2];
+					if (s <= 0)
+						continue;
+					num += b[i][c] * s;
+					den += s * s;
+				}
+				pa[c] = den > 0 ? (float)(num / den) : 0.0f;
+			}
+		}
+	return 0;
+}
+
+/* Pastes src (F32, 1 or 3 channels, shown as grey or colour) into the sheet at (x0, y0). */
+static void paste(struct img *sheet, const struct img *src, int x0, int y0)
+{
+	for (int y = 0; y < src->h; y++)
+		for (int x = 0; x < src->w; x++) {
+			const float *s = img_f32(src, x, y);
+			float *d = img_f32(sheet, x0 + x, y0 + y);
+			for (int c = 0; c < 3; c++)
+				d[c] = s[src->c >= 3 ? c : 0];
+		}
+}
+
+static void fill_rect(struct img *im, int x0, int y0, int w, int h, const float col[3])
+{
+	for (int y = y0; y < y0 + h; y++)
+		for (int x = x0; x < x0 + w; x++) {
+			if (x < 0 || y < 0 || x >= im->w || y >= im->h)
+				continue;
+			float *d = img_f32(im, x, y);
+			d[0] = col[0];
+			d[1] = col[1];
+			d[2] = col[2];
+		}
+}
+
+/* The row of light k: captured | predicted | |difference| * 4, thumbnails of tw x th. */
+static int sheet_row(struct img *sheet, int row, int tw, int th, const struct img *cap,
+		     const struct img *pred, struct sw_err *err)
+{
+	struct img diff, t;
+	if (img_alloc(&diff, cap->w, cap->h, cap->c, IMG_F32, err))
+		return -1;
+	size_t n = (size_t)cap->w * cap->h * cap->c;
+	const float *a = cap->data, *b = pred->data;
+	float *d = diff.data;
+	for (size_t i = 0; i < n; i++) {
+		float v = 4.0f * fabsf(a[i] - b[i]);
+		d[i] = v < 1.0f ? v : 1.0f;
+	}
+	const struct img *cols[3] = { cap, pred, &diff };
+	int y0 = GAP + row * (th + GAP);
+	for (int c = 0; c < 3; c++) {
+		if (cvw_resize(cols[c], &t, tw, th, err)) {
+			img_free(&diff);
+			return -1;
+		}
+		paste(sheet, &t, GAP + c * (tw + GAP), y0);
+		img_free(&t);
+	}
+	img_free(&diff);
+	return 0;
+}
+
+static void frame_row(struct img *sheet, int row, int th)
+{
+	static const float red[3] = { 0.9f, 0.02f, 0.02f };
+	int y0 = GAP + row * (th + GAP);
+	int x1 = sheet->w - GAP;
+	fill_rect(sheet, GAP - BORDER, y0 - BORDER, x1 - GAP + 2 * BORDER, BORDER, red);
+	fill_rect(sheet, GAP - BORDER, y0 + th, x1 - GAP + 2 * BORDER, BORDER, red);
+	fill_rect(sheet, GAP - BORDER, y0, BORDER, th, red);
+	fill_rect(sheet, x1, y0, BORDER, th, red);
+}
+
+/* Solves from every light but k and skip (-1: none), relights light k and compares it with
+ * frame k. pred, when not NULL, keeps the prediction. */
+static int leave_out(const struct check_input *in, int k, int skip, check_solve_fn solve,
+		     void *user, struct check_light *cl, struct img *pred, struct sw_err *err)
+{
+	const struct img *sub[CHECK_MAX_LIGHTS];
+	double sl[CHECK_MAX_LIGHTS][3], sg[CHECK_MAX_LIGHTS];
+	int m = 0;
+	for (int i = 0; i < in->n; i++) {
+		if (i == k || i == skip)
+			continue;
+		sub[m] = in->frames[i];
+		memcpy(sl[m], in->lights[i], sizeof sl[m]);
+		sg[m] = in->gains ? in->gains[i] : 1.0;
+		m++;
+	}
+	struct img albedo, normal, p;
+	cl->index = in->index ? in->index[k] : k;
+	if (solve(user, sub, (const double (*)[3])sl, sg, m, in->mask, &albedo, &normal, err))
+		return sw_err_prefix(err, "solving without light %d", cl->index);
+	int rc = render_relight(&albedo, &normal, in->lights[k], in->gains ? in->gains[k] : 1.0,
+				&p, err);
+	img_free(&albedo);
+	img_free(&normal);
+	if (rc)
+		return -1;
+	if (p.c != in->frames[k]->c) {
+		img_free(&p);
+		return sw_err_set(err, "the solve gave %d albedo channels for %d-channel frames",
+				  p.c, in->frames[k]->c);
+	}
+	cl->pixels = render_compare(&p, in->frames[k], in->mask, &cl->rmse, &cl->psnr);
+	if (!cl->pixels) {
+		img_free(&p);
+		return sw_err_set(err, "no pixel to compare for light %d (empty mask?)", cl->index);
+	}
+	if (pred)
+		*pred = p;
+	else
+		img_free(&p);
+	return 0;
+}
+
+static double median(const double *v, int n)
+{
+	double s[CHECK_MAX_LIGHTS];
+	memcpy(s, v, (size_t)n * sizeof *s);
+	qsort(s, (size_t)n, sizeof *s, cmp_dbl);
+	return n % 2 ? s[n / 2] : 0.5 * (s[n / 2 - 1] + s[n / 2]);
+}
+
+int check_run(const struct check_input *in, check_solve_fn solve, void *user,
+	      struct check_result *res, struct img *sheet, int thumb_w, struct sw_err *err)
+{
+	double t0 = sw_now();
+	memset(res, 0, sizeof *res);
+	if (sheet)
+		memset(sheet, 0, sizeof *sheet);
+	int n = in->n;
+	if (n < 4 || n > CHECK_MAX_LIGHTS)
+		return sw_err_set(err, "the check needs 4..%d lights (3 to solve from), not %d",
+				  CHECK_MAX_LIGHTS, n);
+	const struct img *f0 = in->frames[0];
+	for (int i = 1; i < n; i++)
+		if (in->frames[i]->w != f0->w || in->frames[i]->h != f0->h ||
+		    in->frames[i]->c != f0->c || in->frames[i]->type != IMG_F32)
+			return sw_err_set(err, "frame of light %d differs in size or type from light %d",
+					  in->index ? in->index[i] : i, in->index ? in->index[0] : 0);
+	int tw = thumb_w > 0 ? thumb_w : 320;
+	tw = tw < f0->w ? tw : f0->w;
+	int th = (int)((double)f0->h * tw / f0->w + 0.5);
+	th = th < 1 ? 1 : th;
+	if (sheet && img_alloc(sheet, GAP + 3 * (tw + GAP), GAP + n * (th + GAP), 3, IMG_F32, err))
+		return -1;
+	double ps[CHECK_MAX_LIGHTS];
+	for (int k = 0; k < n; k++) {
+		struct img pred;
+		if (leave_out(in, k, -1, solve, user, &res->lights[k], sheet ? &pred : NULL, err))
+			goto fail;
+		if (sheet) {
+			int rc = sheet_row(sheet, k, tw, th, in->frames[k], &pred, err);
+			img_free(&pred);
+			if (rc)
+				goto fail;
+		}
+		ps[k] = res->lights[k].psnr;
+	}
+	res->n = n;
+	res->median_psnr = median(ps, n);
+	res->min_psnr = ps[0];
+	res->worst = 0;
+	for (int k = 1; k < n; k++)
+		if (ps[k] < ps[res->worst])
+			res->worst = k;
+	res->min_psnr = ps[res->worst];
+	/* A bad frame also spoils every solve it takes part in, which drags the median down.
+	 * Re-check: without the worst light, predict each other light again (from n - 2); the
+	 * flags compare with that median. */
+	double flag = in->flag_db > 0 ? in->flag_db : CHECK_FLAG_DB;
+	double q[CHECK_MAX_LIGHTS];
+	int nq = 0;
+	res->recheck_psnr = res->median_psnr;
+	if (n >= 5) {
+		for (int k = 0; k < n; k++) {
+			if (k == res->worst)
+				continue;
+			struct check_light cl;
+			if (leave_out(in, k, res->worst, solve, user, &cl, NULL, err))
+				goto fail;
+			q[k] = cl.psnr;
+			ps[nq++] = cl.psnr;
+		}
+		res->recheck_psnr = median(ps, nq);
+	}
+	for (int k = 0; k < n; k++) {
+		struct check_light *cl = &res->lights[k];
+		double v = (nq && k != res->worst) ? q[k] : cl->psnr;
+		cl->flagged = v < res->recheck_psnr - flag;
+		res->nflagged += cl->flagged;
+		if (cl->flagged && sheet)
+			frame_row(sheet, k, th);
+	}
+	res->seconds = sw_now() - t0;
+	return 0;
+fail:
+	if (sheet)
+		img_free(sheet);
+	return -1;
+}
+
+json_t *check_result_json(const struct check_result *res, double flag_db)
+{
+	json_t *j = json_object(), *ls = json_array(), *fl = json_array();
+	json_object_set_new(j, "format", json_string("swatch-check/1"));
+	for (int k = 0; k < res->n; k++) {
+		const struct check_light *cl = &res->lights[k];
+		json_t *o = json_object();
+		json_object_set_new(o, "index", json_integer(cl->index));
+		json_object_set_new(o, "rmse", json_real(cl->rmse));
+		json_object_set_new(o, "psnr", json_real(cl->psnr));
+		json_object_set_new(o, "pixels", json_integer(cl->pixels));
+		json_object_set_new(o, "flagged", json_boolean(cl->flagged));
+		json_array_append_new(ls, o);
+		if (cl->flagged)
+			json_array_append_new(fl, json_integer(cl->index));
+	}
+	json_object_set_new(j, "lights", ls);
+	json_object_set_new(j, "median_psnr", json_real(res->median_psnr));
+	json_object_set_new(j, "min_psnr", json_real(res->min_psnr));
+	json_t *rc = json_object();
+	json_object_set_new(rc, "without", json_integer(res->lights[res->worst].index));
+	json_object_set_new(rc, "median_psnr", json_real(res->recheck_psnr));
+	json_object_set_new(j, "recheck", rc);
+	json_object_set_new(j, "flag_db", json_real(flag_db > 0 ? flag_db : CHECK_FLAG_DB));
+	json_object_set_new(j, "flagged", fl);
+	json_object_set_new(j, "ok", json_boolean(res->nflagged == 0));
+	json_object_set_new(j, "seconds", json_real(res->seconds));
+	return j;
+}

@@ -1,0 +1,79 @@
+/* check.h: the leave-one-light-out relighting check of a scan (`swatch check`). For each
+ * light k: solve normals and albedo from the other lights, relight them under light k
+ * (Lambert, the light as calibrated) and compare with the captured frame k inside the
+ * swatch. A light whose prediction is far worse than the others' is flagged: a shifted
+ * swatch, a wrong light direction, a swapped frame or a specular fabric. The solve is a
+ * callback, so the check does not depend on how the solver is reached. */
+#ifndef SW_CHECK_H
+#define SW_CHECK_H
+
+#include <jansson.h>
+
+#include "img/img.h"
+#include "util/err.h"
+
+#define CHECK_MAX_LIGHTS 64
+/* A light is flagged when its PSNR is this many dB below the median of the lights (see
+ * check_run for the re-check without the worst light). */
+#define CHECK_FLAG_DB 6.0
+
+/* Solves maps from n frames (F32, linear, one size) under unit light directions lights
+ * (camera frame) with relative intensities gains (may be NULL: all 1), inside mask (F32 1
+ * channel, may be NULL). Fills albedo (F32, the frames' channels, linear; relight as
+ * albedo * gain * max(0, n.l) reproduces a frame) and normal (F32 3 channels, unit).
+ * Returns 0, or -1 with err. */
+typedef int (*check_solve_fn)(void *user, const struct img *const *frames,
+			      const double (*lights)[3], const double *gains, int n,
+			      const struct img *mask, struct img *albedo, struct img *normal,
+			      struct sw_err *err);
+
+struct check_input {
+	int n;                              /* lights, 4..CHECK_MAX_LIGHTS */
+	const struct img *const *frames;    /* frame of light i, F32 linear */
+	const int *index;                   /* the scan's light index of frame i (NULL: i) */
+	const double (*lights)[3];          /* unit directions */
+	const double *gains;                /* relative intensities (NULL: 1) */
+	const struct img *mask;             /* where to compare (NULL: everywhere) */
+	double flag_db;                     /* 0: CHECK_FLAG_DB */
+};
+
+struct check_light {
+	int index;
+	double rmse, psnr;
+	long pixels;
+	int flagged;
+};
+
+struct check_result {
+	int n;
+	struct check_light lights[CHECK_MAX_LIGHTS];
+	double median_psnr, min_psnr;
+	int worst;             /* the light with the lowest PSNR (position in the input) */
+	double recheck_psnr;   /* median PSNR of the others solved without the worst light
+	                        * (n >= 5; else median_psnr): what the flags compare with */
+	int nflagged;
+	double seconds;
+};
+
+/* Runs the check: per light k, solve from the others, relight k, RMSE and PSNR inside the
+ * mask. Then, with 5 or more lights, the re-check: the worst light w is left out of every
+ * solve and each other light predicted again; a light is flagged when its PSNR (w: its
+ * first one; the others: the re-check's) is flag_db below the re-check's median. sheet, when not NULL, receives the contact sheet (F32 RGB linear): a row
+ * per light of captured | predicted | |difference| x 4 thumbnails (at most thumb_w px wide;
+ * 0: 320), flagged rows framed in red. Returns 0, or -1 with err naming the light. */
+int check_run(const struct check_input *in, check_solve_fn solve, void *user,
+	      struct check_result *res, struct img *sheet, int thumb_w, struct sw_err *err);
+
+/* check.json's content: {"format": "swatch-check/1", "lights": [{"index", "rmse", "psnr",
+ * "pixels", "flagged"}], "median_psnr", "min_psnr", "recheck" {"without", "median_psnr"},
+ * "flag_db", "flagged": [indices],
+ * "ok": no light flagged}. A new reference. */
+json_t *check_result_json(const struct check_result *res, double flag_db);
+
+/* A plain least-squares photometric stereo solve (grey normals, per-channel albedo), the
+ * default solve_fn for tests and for scans without a solver configuration. user unused. */
+int check_solve_lstsq(void *user, const struct img *const *frames, const double (*lights)[3],
+		      const double *gains, int n, const struct img *mask, struct img *albedo,
+		      struct img *normal, struct sw_err *err);
+
+#endif
