@@ -76,4 +76,26 @@ int check_solve_lstsq(void *user, const struct img *const *frames, const double 
 		      const double *gains, int n, const struct img *mask, struct img *albedo,
 		      struct img *normal, struct sw_err *err);
 
+/* ---- a scan folder through the solver (check_scan.c) ---- */
+
+struct check_scan_opts {
+	const char *calib;     /* a calib.json when the scan has no lights; NULL: the scan's
+	                        * `calibration`, else the chrome sphere (written to
+	                        * OUTDIR/calib.json) */
+	double flag_db;        /* 0: CHECK_FLAG_DB */
+	int thumb;             /* contact sheet thumbnail width, 0: 320 */
+	double shadow;         /* the solver's shadow rejection (0: its default) */
+	double saturation;     /* samples at or above this fraction of full scale are left
+	                        * out of the comparison (0: the solver's default) */
+	int threads;           /* 0: every core */
+};
+
+/* The check of a scan folder: frames loaded and linearised as the solver loads them (dark
+ * frame subtracted), the lights as the solver finds them, each leave-one-out solve by
+ * ps_solve inside the scan's mask; the comparison is inside the mask, away from saturated
+ * samples and the chrome sphere. Writes outdir/check.json and outdir/check.png. *report
+ * (may be NULL) receives check.json's document (new reference). Returns 0, or -1 with err. */
+int check_scan(const char *scandir, const char *outdir, const struct check_scan_opts *o,
+	       struct check_result *res, json_t **report, struct sw_err *err);
+
 #endif
