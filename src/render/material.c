@@ -101,6 +101,54 @@ static int shrink(struct img *im, int w, int h, struct sw_err *err)
 	return 0;
 }
 
+/* Crops im to the rectangle (x0, y0, w, h). */
+static int crop(struct img *im, int x0, int y0, int w, int h, struct sw_err *err)
+{
+	if (!im->data)
+		return 0;
+	struct img c;
+	if (img_alloc(&c, w, h, im->c, IMG_F32, err))
+		return -1;
+	for (int y = 0; y < h; y++)
+		memcpy(img_f32(&c, 0, y), img_f32(im, x0, y0 + y), (size_t)w * im->c * sizeof(float));
+	img_free(im);
+	*im = c;
+	return 0;
+}
+
+/* The full-frame maps hold the whole photograph: the swatch and what lies around it
+ * (solved to nothing, confidence 0). Repeating that would show the surroundings, so keep
+ * the bounding box of the solved pixels (confidence > 0.05), 2 px inside. Leaves the maps
+ * as they are when there is no confidence map or nothing to cut. */
+static int crop_to_solved(const char *mapdir, struct img *albedo, struct img *normal,
+			  struct img *alpha, struct sw_err *err)
+{
+	struct img conf;
+	int r = load_map(mapdir, "confidence", &conf, err);
+	if (r)
+		return r < 0 ? -1 : 0;
+	int x0 = conf.w, y0 = conf.h, x1 = -1, y1 = -1;
+	if (conf.w == albedo->w && conf.h == albedo->h)
+		for (int y = 0; y < conf.h; y++)
+			for (int x = 0; x < conf.w; x++)
+				if (img_f32(&conf, x, y)[0] > 0.05f) {
+					x0 = x < x0 ? x : x0;
+					x1 = x > x1 ? x : x1;
+					y0 = y < y0 ? y : y0;
+					y1 = y > y1 ? y : y1;
+				}
+	img_free(&conf);
+	x0 += 2;
+	y0 += 2;
+	x1 -= 2;
+	y1 -= 2;
+	if (x1 - x0 < 8 || y1 - y0 < 8 || (x0 <= 2 && y0 <= 2 && x1 >= albedo->w - 3 && y1 >= albedo->h - 3))
+		return 0;
+	int w = x1 - x0 + 1, h = y1 - y0 + 1;
+	return crop(albedo, x0, y0, w, h, err) || crop(normal, x0, y0, w, h, err) ||
+	       crop(alpha, x0, y0, w, h, err) ? -1 : 0;
+}
+
 static double num(const json_t *o, const char *key, double def)
 {
 	const json_t *v = json_object_get(o, key);
@@ -137,7 +185,7 @@ static void size_from_json(const json_t *mj, int from_tile, int w, int h, double
 {
 	mm[0] = mm[1] = 0;
 	const json_t *tile = json_object_get(mj, "tile");
-	double mpp = num(mj, "mm_per_px", 0);
+	double mpp = num(mj, "mm_per_px", num(json_object_get(mj, "inputs"), "mm_per_px", 0));
 	if (from_tile && json_is_object(tile)) {
 		const json_t *s = json_object_get(tile, "size_mm");
 		double v[2];
@@ -225,6 +273,8 @@ int render_material_load(const char *dir, struct render_material *m, struct sw_e
 		goto out;
 	}
 	if (alpha.data && first_channel(&alpha, err))
+		goto out;
+	if (!from_tile && crop_to_solved(mapdir, &albedo, &normal, &alpha, err))
 		goto out;
 	double mm[2];
 	size_from_json(mj, from_tile, albedo.w, albedo.h, mm);

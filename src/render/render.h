@@ -108,8 +108,10 @@ const char *render_model_name(enum render_model m);
 
 /* Loads a material folder: tile/ maps when tile/albedo.* exists, else the full-frame maps;
  * EXR before PNG (albedo.png is sRGB-encoded, normal.png (n + 1) / 2, alpha.png optional).
+ * Full-frame maps are cropped to the solved pixels (confidence > 0.05) when a confidence map
+ * is there, so the surroundings of the swatch do not repeat.
  * The repeat size comes from material.json "tile" {"size_mm": S | [W, H]}, else from
- * "mm_per_px" (or "tile" "mm_per_px") times the map size, else RENDER_DEFAULT_TILE_MM across.
+ * "mm_per_px" ("inputs" "mm_per_px", or "tile" "mm_per_px") times the map size, else RENDER_DEFAULT_TILE_MM across.
  * Shading from material.json "shading" {"model", "specular", "shininess", "ward_along",
  * "ward_across", "aniso_deg", "ambient"} and "roughness" (glTF-style, to a shininess).
  * Returns 0, or -1 with err naming the file. */

@@ -653,6 +653,36 @@ static void test_material_folder_load(void **state)
 	img_free(&f);
 }
 
+/* Full-frame maps are cut to the solved pixels (confidence > 0.05) before they repeat. */
+static void test_full_frame_cropped_to_solved(void **state)
+{
+	(void)state;
+	struct sw_err err;
+	struct material mt;
+	memset(&mt, 0, sizeof mt);
+	smooth_maps(60, 50, &mt.albedo, &mt.normal);
+	must(img_alloc(&mt.confidence, 60, 50, 1, IMG_F32, &err), &err);
+	for (int y = 10; y < 40; y++)
+		for (int x = 5; x < 45; x++)
+			img_f32(&mt.confidence, x, y)[0] = 1;
+	const char *d = tu_tmpdir("render-crop");
+	char dir[4096];
+	snprintf(dir, sizeof dir, "%s", d);
+	must(export_maps(dir, &mt, NULL, &err), &err);
+	tu_write_str(dir, "material.json", "{\"inputs\": {\"mm_per_px\": 0.5}}");
+	struct render_material m;
+	must(render_material_load(dir, &m, &err), &err);
+	assert_int_equal(m.from_tile, 0);
+	assert_int_equal(m.tex.lv[0].w, 36);  /* 40 solved columns, 2 px inside each side */
+	assert_int_equal(m.tex.lv[0].h, 26);
+	assert_true(fabs(m.size_mm[0] - 18.0) < 1e-9 && fabs(m.size_mm[1] - 13.0) < 1e-9);
+	float o[RTEX_CH];
+	rtex_sample(&m.tex, 0.5f / 36, 1 - 0.5f / 26, 0, o);
+	assert_true(fabsf(o[0] - img_f32(&mt.albedo, 7, 12)[0]) < 1e-4f);
+	render_material_free(&m);
+	material_free(&mt);
+}
+
 static void test_preview_png(void **state)
 {
 	(void)state;
@@ -688,6 +718,7 @@ int main(void)
 		cmocka_unit_test(test_mipmaps_stop_aliasing),
 		cmocka_unit_test(test_threads_do_not_change_the_image),
 		cmocka_unit_test(test_material_folder_load),
+		cmocka_unit_test(test_full_frame_cropped_to_solved),
 		cmocka_unit_test(test_preview_png),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
