@@ -1,5 +1,5 @@
 #!/bin/sh
-# test_check.sh: `swatch check` on a synthetic 6-light Lambertian scan (every light high PSNR,
+# test_check_cli.sh: `swatch check` on a synthetic 6-light Lambertian scan (every light high PSNR,
 # none flagged) and on the same scan with light 2's frame swapped for light 4's (light 2
 # flagged, alone); check.json and check.png written; usage errors exit 2.
 set -eu
