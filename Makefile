@@ -50,6 +50,7 @@ TOOL_OBJ   := $(patsubst %.c,$(BUILD)/obj/%.o,$(filter-out client/swatchctl.c,$(
 PROGS    := $(BUILD)/swatchd $(BUILD)/swatchctl $(BUILD)/swatch
 UNIT_SRC := $(sort $(wildcard tests/unit/test_*.c))
 UNIT_BIN := $(UNIT_SRC:tests/unit/%.c=$(BUILD)/tests/%)
+TEST_TOOLS := $(BUILD)/vcam
 TESTLIB_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(sort $(wildcard tests/lib/*.c)))
 
 .SECONDARY:
@@ -90,11 +91,11 @@ deps:
 
 # check: deps, build, every test (unit, then integration). The runner prints "N passed, N failed".
 check: deps
-	$(MAKE) all $(UNIT_BIN) fuzz-replay
+	$(MAKE) all $(UNIT_BIN) $(TEST_TOOLS) fuzz-replay
 	$(MAKE) -C firmware-proto BUILD=$(abspath $(BUILD)) SANITIZE=$(SANITIZE) check
 	sh tests/run.sh $(BUILD)
 
-test: all $(UNIT_BIN) fuzz-replay
+test: all $(UNIT_BIN) $(TEST_TOOLS) fuzz-replay
 	sh tests/run.sh $(BUILD)
 
 demo: deps
@@ -140,3 +141,8 @@ fuzz-build: $(FUZZ_BIN)
 $(BUILD)/swatch-lights-off: $(BUILD)/obj/client/lights_off/main.o $(LIB)
 	$(CC) $(LDFLAGS) -o $@ $^ $(LDLIBS)
 all: $(BUILD)/swatch-lights-off
+
+# vcam: the virtual PTP/IP camera the gphoto2 backend's tests talk to (tests/ptpip).
+$(BUILD)/vcam: tests/ptpip/vcam.c
+	@mkdir -p $(@D)
+	$(CC) $(CPPFLAGS) $(CFLAGS) -o $@ $< $(LDFLAGS) -ljansson
