@@ -9,6 +9,11 @@
 
 /* The reduced frame is at most this many pixels along its longer side. */
 #define FC_SIDE 512
+/* Frequencies (cycles per reduced pixel) above about this are left out of the shift estimate:
+ * the weave lives there, and its shading moves with the light. */
+#define FC_MAX_FREQ (1.0 / 24.0)
+/* ... and below about this (the shading across the frame, which moves with the light). */
+#define FC_MIN_FREQ (1.0 / 96.0)
 /* Below this correlation peak the shift estimate is not trusted (no texture to match). */
 #define FC_MIN_PEAK 0.03
 
@@ -16,7 +21,7 @@ void fc_opts_default(struct fc_opts *o)
 {
 	o->min_gain = 1.05;
 	o->max_saturated = 0.25;
-	o->max_shift_px = 2.0;
+	o->max_shift_px = 4.0;
 	o->saturation = 0.98;
 }
 
@@ -123,16 +128,29 @@ int fc_shift(const struct img *a, const struct img *b, double *dx, double *dy, d
 	int rc = -1;
 	if (cvw_dft(&wa, &fa, 0, err) || cvw_dft(&wb, &fb, 0, err))
 		goto out;
-	/* Cross power spectrum conj(A) * B / |conj(A) * B|: its inverse peaks at the shift of b. */
+	/* Cross power spectrum conj(A) * B / |conj(A) * B|: its inverse peaks at the shift of b.
+	 * Only a middle band of frequencies takes part: a weave's fine texture looks shifted
+	 * between two lights (each thread's lit side changes), and so does the smooth shading
+	 * across the whole frame (it falls away from each light); the swatch's outline, the
+	 * sphere and the table's edges stay put unless the camera moved. */
+	const double sigma_f = FC_MAX_FREQ;
+	double weight = 0; /* the peak of a perfect match, to normalise the peak to 1 */
 	for (int i = 0; i < w * h; i++) {
 		float *pa = (float *)fa.data + 2 * i, *pb = (float *)fb.data + 2 * i;
+		int ix = i % w, iy = i / w;
+		double fx = (double)(ix <= w / 2 ? ix : ix - w) / w;
+		double fy = (double)(iy <= h / 2 ? iy : iy - h) / h;
+		double f2 = fx * fx + fy * fy;
+		double lowpass = exp(-f2 / (2 * sigma_f * sigma_f)) *
+				 (1.0 - exp(-f2 / (2 * FC_MIN_FREQ * FC_MIN_FREQ)));
 		double re = pa[0] * pb[0] + pa[1] * pb[1];
 		double im = pa[0] * pb[1] - pa[1] * pb[0];
 		double mag = sqrt(re * re + im * im);
 		if (mag < 1e-20)
 			re = im = 0;
 		else
-			re /= mag, im /= mag;
+			re *= lowpass / mag, im *= lowpass / mag;
+		weight += lowpass;
 		pa[0] = (float)re;
 		pa[1] = (float)im;
 	}
@@ -165,7 +183,7 @@ int fc_shift(const struct img *a, const struct img *b, double *dx, double *dy, d
 	}
 	*dx = (bx > w / 2 ? bx - w : bx) + fx;
 	*dy = (by > h / 2 ? by - h : by) + fy;
-	*peak = best;
+	*peak = best * (double)w * h / (weight > 0 ? weight : 1);
 	rc = 0;
 out:
 	img_free(&wa);
@@ -174,6 +192,80 @@ out:
 	img_free(&fb);
 	img_free(&corr);
 	return rc;
+}
+
+/* The log of the frame: shading multiplies the swatch's albedo, so in the log it only adds a
+ * smooth term (which the band-pass of fc_shift leaves out), while the swatch's outline
+ * against the table stays a step of the same height whichever light is on. */
+static int log_image(const struct img *in, struct img *out, struct sw_err *err)
+{
+	if (img_copy(in, out, err))
+		return -1;
+	size_t n = (size_t)out->w * (size_t)out->h;
+	float *p = out->data;
+	for (size_t i = 0; i < n; i++)
+		p[i] = logf(p[i] + 1e-3f);
+	return 0;
+}
+
+/* Copies the w x h window at (x0, y0) of a 1-channel float image. */
+static int crop(const struct img *src, int x0, int y0, int w, int h, struct img *dst, struct sw_err *err)
+{
+	if (img_alloc(dst, w, h, 1, IMG_F32, err))
+		return -1;
+	for (int y = 0; y < h; y++)
+		memcpy(img_f32(dst, 0, y), img_f32(src, x0, y0 + y), (size_t)w * sizeof(float));
+	return 0;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+	double x = *(const double *)a, y = *(const double *)b;
+	return (x > y) - (x < y);
+}
+
+/* The shift of the whole frame, robust to a part of it that changes with the light (the
+ * chrome sphere's reflections, a highlight): the median of the shifts of the four
+ * overlapping quadrant windows that have texture to match, or the whole frame's shift when
+ * fewer than three do. A camera that moved shifts every window alike. */
+static int frame_shift(const struct img *a, const struct img *b, double *dx, double *dy,
+		       double *peak, struct sw_err *err)
+{
+	int w = a->w * 5 / 8, h = a->h * 5 / 8;
+	double sx[4], sy[4], best = 0;
+	int n = 0;
+	if (w >= 32 && h >= 32) {
+		for (int q = 0; q < 4; q++) {
+			int x0 = (q & 1) ? a->w - w : 0, y0 = (q & 2) ? a->h - h : 0;
+			struct img ca, cb;
+			if (crop(a, x0, y0, w, h, &ca, err))
+				return -1;
+			if (crop(b, x0, y0, w, h, &cb, err)) {
+				img_free(&ca);
+				return -1;
+			}
+			double qx, qy, qp;
+			int rc = fc_shift(&ca, &cb, &qx, &qy, &qp, err);
+			img_free(&ca);
+			img_free(&cb);
+			if (rc)
+				return -1;
+			if (qp >= FC_MIN_PEAK) {
+				sx[n] = qx;
+				sy[n] = qy;
+				n++;
+				best = qp > best ? qp : best;
+			}
+		}
+	}
+	if (n < 3)
+		return fc_shift(a, b, dx, dy, peak, err);
+	qsort(sx, (size_t)n, sizeof *sx, cmp_double);
+	qsort(sy, (size_t)n, sizeof *sy, cmp_double);
+	*dx = n == 4 ? 0.5 * (sx[1] + sx[2]) : sx[1];
+	*dy = n == 4 ? 0.5 * (sy[1] + sy[2]) : sy[1];
+	*peak = best;
+	return 0;
 }
 
 int fc_check(struct fc_state *st, const struct fc_opts *o, const struct img *frame,
@@ -230,7 +322,15 @@ int fc_check(struct fc_state *st, const struct fc_opts *o, const struct img *fra
 	}
 	if (rc == 0 && role != ROLE_CLEAN && st->prev.data && st->scale == scale) {
 		double dx, dy, peak;
-		if (fc_shift(&st->prev, &small, &dx, &dy, &peak, err) == 0) {
+		struct img sa = { 0 }, sb = { 0 };
+		int src = log_image(&st->prev, &sa, err);
+		if (src == 0)
+			src = log_image(&small, &sb, err);
+		if (src == 0)
+			src = frame_shift(&sa, &sb, &dx, &dy, &peak, err);
+		img_free(&sa);
+		img_free(&sb);
+		if (src == 0) {
 			if (peak >= FC_MIN_PEAK) {
 				r.shift_px = sqrt(dx * dx + dy * dy) * scale;
 				if (r.shift_px > o->max_shift_px) {

@@ -473,6 +473,21 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		goto out;
 	}
 	json_object_set_new(timings, "finish", json_real(sw_now() - t));
+	/* The finish stage times its own parts (matte, height, tile, its exports): list them
+	 * beside the others, as "matte", "height", "tile", "export_tile". */
+	json_t *ft = json_object_get(json_object_get(mj, "finish"), "timings");
+	const char *fk;
+	json_t *fv;
+	json_object_foreach(ft, fk, fv) {
+		char name[64];
+		snprintf(name, sizeof name, "%s", fk);
+		size_t n = strlen(name);
+		if (n > 2 && strcmp(name + n - 2, "_s") == 0)
+			name[n - 2] = '\0';
+		if (strcmp(name, "export") == 0)
+			snprintf(name, sizeof name, "export_tile");
+		json_object_set(timings, name, fv);
+	}
 	if (stage(o, "export", 6, steps, err))
 		goto out;
 	t = sw_now();
@@ -483,6 +498,14 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		goto out;
 	}
 	json_object_set_new(timings, "export", json_real(sw_now() - t));
+	char path[PATH_MAX + 16];
+	snprintf(path, sizeof path, "%s/material.json", outdir);
+	/* material.json goes out before the preview, which reads it (tile size, shading); it is
+	 * written again below with the preview's time and any warning. */
+	json_object_set(mj, "timings", timings);
+	json_object_set(mj, "warnings", warnings);
+	if (sw_json_write_atomic(path, mj, err))
+		goto out;
 	if (o->preview) {
 		if (stage(o, "preview", 7, steps, err))
 			goto out;
@@ -501,8 +524,6 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	json_object_set_new(mj, "timings", timings);
 	timings = NULL;
 	json_object_set(mj, "warnings", warnings);
-	char path[PATH_MAX + 16];
-	snprintf(path, sizeof path, "%s/material.json", outdir);
 	if (sw_json_write_atomic(path, mj, err))
 		goto out;
 	if (!realpath(outdir, res->material_dir))
