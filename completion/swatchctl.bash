@@ -1,0 +1,83 @@
+# bash completion for swatchctl(1): options, commands, command options, light numbers and,
+# for `show`, the ids of the daemon's scans (asked of the daemon, when it answers quickly).
+
+_swatchctl_scan_ids()
+{
+	# the socket given on the line so far, else the default
+	local sock=() i
+	for ((i = 1; i < COMP_CWORD; i++)); do
+		if [[ ${COMP_WORDS[i]} == -s ]]; then
+			sock=(-s "${COMP_WORDS[i + 1]}")
+		fi
+	done
+	timeout 2 swatchctl "${sock[@]}" --json scans 2>/dev/null |
+		sed -n 's/.*"id": *"\([^"]*\)".*/\1/p'
+}
+
+_swatchctl()
+{
+	local cur prev words cword
+	if declare -F _init_completion >/dev/null; then
+		_init_completion || return
+	else
+		cur=${COMP_WORDS[COMP_CWORD]}
+		prev=${COMP_WORDS[COMP_CWORD - 1]}
+		words=("${COMP_WORDS[@]}")
+		cword=$COMP_CWORD
+	fi
+
+	local commands="status scan calibrate cancel continue lights scans show watch version config"
+
+	if [[ $prev == -s ]]; then
+		compopt -o filenames 2>/dev/null
+		COMPREPLY=($(compgen -f -- "$cur"))
+		return
+	fi
+
+	# the command, if one was typed before the current word
+	local cmd="" i
+	for ((i = 1; i < cword; i++)); do
+		case ${words[i]} in
+		-s) ((i++)) ;;
+		-*) ;;
+		*)
+			cmd=${words[i]}
+			break
+			;;
+		esac
+	done
+
+	if [[ -z $cmd ]]; then
+		if [[ $cur == -* ]]; then
+			COMPREPLY=($(compgen -W "-s --json --help" -- "$cur"))
+		else
+			COMPREPLY=($(compgen -W "$commands" -- "$cur"))
+		fi
+		return
+	fi
+
+	case $cmd in
+	scan)
+		if [[ $prev == --label ]]; then
+			COMPREPLY=()
+		else
+			COMPREPLY=($(compgen -W "--label --perforated --wait" -- "$cur"))
+		fi
+		;;
+	lights)
+		if ((i == cword - 1)); then
+			COMPREPLY=($(compgen -W "off 0 1 2 3 4 5" -- "$cur"))
+		fi
+		;;
+	show)
+		if ((i == cword - 1)); then
+			COMPREPLY=($(compgen -W "$(_swatchctl_scan_ids)" -- "$cur"))
+		fi
+		;;
+	*)
+		COMPREPLY=()
+		;;
+	esac
+}
+
+complete -F _swatchctl swatchctl
