@@ -83,6 +83,22 @@ else
 	fail "install.sh with PREFIX=/usr/local"
 fi
 
+# --- no DESTDIR (onto the running system; here a PREFIX in the scratch folder): a second
+# install keeps an edited config and puts the shipped one next to it as .new
+if [ -f "$SWATCH_SRC/config/swatchd.conf" ]; then
+	P=$T/live/usr/local
+	conf=$P/etc/swatchd/swatchd.conf
+	if sh "$SWATCH_SRC/scripts/install.sh" "" "$P" "$SWATCH_BUILD" >"$T/live1.log" 2>&1 &&
+		echo "# edited by the site" >>"$conf" &&
+		sh "$SWATCH_SRC/scripts/install.sh" "" "$P" "$SWATCH_BUILD" >"$T/live2.log" 2>&1 &&
+		grep -q '^# edited by the site' "$conf" && cmp -s "$SWATCH_SRC/config/swatchd.conf" "$conf.new"; then
+		ok "reinstall without DESTDIR keeps an edited swatchd.conf ($(grep -m1 kept "$T/live2.log"))"
+	else
+		cat "$T/live1.log" "$T/live2.log"
+		fail "reinstall without DESTDIR and an edited config"
+	fi
+fi
+
 # --- a program missing from BUILD is an error
 mkdir -p "$T/empty-build"
 if sh "$SWATCH_SRC/scripts/install.sh" "$T/dest-bad" /usr "$T/empty-build" >"$T/install-bad.log" 2>&1; then
