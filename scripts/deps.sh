@@ -3,7 +3,7 @@
 # Idempotent and non-interactive; quick when everything is already there. Needs root (or sudo)
 # only when something is missing.
 set -e
-PKGS="build-essential pkg-config clang llvm
+PKGS="build-essential pkg-config clang llvm libclang-rt-14-dev
 libgphoto2-dev libgpiod-dev libusb-1.0-0-dev libraw-dev libjansson-dev libinih-dev
 libsystemd-dev libcmocka-dev
 libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
@@ -22,12 +22,15 @@ if [ -n "$missing" ]; then
 	$SUDO env DEBIAN_FRONTEND=noninteractive apt-get update -qq
 	$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $missing
 fi
-# Khronos glTF-Validator, for checking exported materials (npm, into tools/node_modules;
-# a library with no command line: tests/gltf drives it with node).
-if [ ! -f tools/node_modules/gltf-validator/package.json ] && command -v npm >/dev/null; then
-	echo "deps: installing gltf-validator (npm)"
+# Khronos glTF-Validator, for checking exported materials (npm, into tools/node_modules). The
+# npm package is a library with no command line: tests/gltf/validate.mjs drives it. Its
+# versions are all 2.0.0-dev.*, so the version is pinned exactly.
+GLTF_VALIDATOR_VERSION=2.0.0-dev.3.10
+if command -v npm >/dev/null &&
+	! grep -qs "\"version\": \"$GLTF_VALIDATOR_VERSION\"" tools/node_modules/gltf-validator/package.json; then
+	echo "deps: installing gltf-validator $GLTF_VALIDATOR_VERSION (npm)"
 	mkdir -p tools
-	(cd tools && npm install --silent --no-audit --no-fund --prefix . gltf-validator@2.0.0-dev.3.10 >/dev/null) ||
+	(cd tools && npm install --silent --no-audit --no-fund --prefix . "gltf-validator@$GLTF_VALIDATOR_VERSION" >/dev/null) ||
 		echo "deps: warning: gltf-validator could not be installed; glTF validation will be skipped" >&2
 fi
 echo "deps: all present"

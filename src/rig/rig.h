@@ -86,6 +86,10 @@ struct cam_capture {
 	int nfiles;
 	double focal_mm;       /* from EXIF, 0 when unknown */
 	double exposure_s;     /* 0 when unknown */
+	double focal_px;       /* focal length in pixels (EXIF mm / camera.sensor_width_mm *
+	                        * width), 0 when unknown */
+	char color[8];         /* the scan's color as the files tell: "linear" (RAW, 16-bit) or
+	                        * "srgb" (JPEG, 8-bit); "" when the backend cannot tell */
 };
 
 void cam_capture_free(struct cam_capture *c);
@@ -115,6 +119,10 @@ struct camera {
 	enum cam_state state;
 	char model[128];        /* what the backend found, for status */
 	struct rig_trace *trace;
+	/* Optional (NULL): scan.json keys the backend knows about the scene, copied into each
+	 * new scan (the mock camera gives the replayed scan's color, mm_per_px, camera, sphere
+	 * and lights). Owned by the backend; read only while no capture runs. */
+	json_t *scene;
 };
 
 int camera_open(struct camera *c, const struct sw_config *cfg, struct rig_trace *trace,

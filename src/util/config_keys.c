@@ -35,6 +35,8 @@ const struct cfg_key cfg_keys[] = {
 	B("scan.solve", "true", "run the solver when capture ends"),
 	E("scan.backdrop", "operator", "operator|backlight", "how backdrops are swapped for perforated fabric"),
 	B("scan.clean_frames", "false", "also shoot each backdrop without the swatch (perforated scans)"),
+	B("scan.perforated", "false", "scans are of perforated fabric unless a request says otherwise (the button's scans)"),
+	B("scan.sphere", "false", "the chrome sphere lies in every scan: solve from it, not from the stored calibration"),
 
 	/* [rig] */
 	S("rig.name", "rig", "a name for this rig, shown in status"),
@@ -71,13 +73,15 @@ const struct cfg_key cfg_keys[] = {
 	D("camera.focal_px", "0", 0, 1e6, "focal length in pixels when known; 0 takes it from EXIF or leaves it unknown"),
 	I("camera.timeout_ms", "30000", 100, 600000, "gphoto2: longest wait for a capture to complete"),
 	I("camera.quiet_ms", "1500", 0, 60000, "gphoto2: quiet period after the last new file of a capture"),
+	I("camera.busy_retries", "5", 0, 100, "gphoto2: retries of a capture the camera answers Device Busy (backoff 100 ms, doubling to 2 s)"),
 
 	/* [button] */
 	E("button.backend", "none", "none|mock|gpiod", "scan button"),
 	S("button.chip", "gpiochip0", "gpiod: chip of the button line"),
 	I("button.line", "-1", -1, 4096, "gpiod: line offset of the button"),
 	B("button.active_low", "true", "gpiod: the button pulls the line low when pressed"),
-	I("button.debounce_ms", "50", 0, 5000, "ignore further edges this long after a press"),
+	E("button.bias", "as-is", "as-is|pull-up|pull-down|disable", "gpiod: bias of the button line (pull-up for a button to ground with no resistor)"),
+	I("button.debounce_ms", "50", 0, 5000, "a press counts only after the line was quiet this long (bounce filter)"),
 	S("button.fifo", "", "mock: a FIFO; each byte written to it is one press"),
 
 	/* [solve] */
@@ -95,6 +99,7 @@ const struct cfg_key cfg_keys[] = {
 
 	/* [calibration] */
 	S("calibration.file", "", "current calibration; empty is STATE_DIR/calib.json"),
+	B("calibration.white_card", "false", "the rig has a white card: calibrate also shoots it (a flat field) after the sphere"),
 
 	{ 0 }
 };
