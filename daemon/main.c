@@ -1,7 +1,7 @@
 /* main.c: swatchd's entry point: arguments, configuration, the modules' init in order
  * (log, loop, jobs, server, rig, signals) and their fini in reverse. Without --foreground it
  * detaches and the parent exits once the socket listens (or with the reason it could not).
- * Socket activation and sd_notify fit in start_server() and after it (a few lines). */
+ * Socket activation and sd_notify (READY, STATUS, STOPPING, watchdog) are in sdnotify.c. */
 #include <errno.h>
 #include <fcntl.h>
 #include <getopt.h>
@@ -15,6 +15,7 @@
 
 #include "control.h"
 #include "protocol.h"
+#include "sdnotify.h"
 #include "swatchd.h"
 #include "util/log.h"
 
@@ -48,9 +49,11 @@ static void on_signal(struct loop *l, int fd, uint32_t events, void *user)
 	}
 }
 
-static struct server *start_server(struct swatchd *d, struct sw_err *err)
+/* The socket passed by socket activation (listen_fd >= 0), else socket.path. */
+static struct server *start_server(struct swatchd *d, int listen_fd, struct sw_err *err)
 {
-	/* Socket activation goes here: if sd_listen_fds(1) == 1, server_adopt(SD_LISTEN_FDS_START). */
+	if (listen_fd >= 0)
+		return server_adopt(d->loop, listen_fd, d->cfg, protocol_line, d, err);
 	return server_open(d->loop, d->cfg, protocol_line, d, err);
 }
 
@@ -135,6 +138,16 @@ int main(int argc, char **argv)
 		free(d.overrides);
 		return 1;
 	}
+	/* Before detaching: LISTEN_PID and WATCHDOG_PID name this process. */
+	struct sdn sdn;
+	int listen_fd = -1;
+	sdn_init(&sdn);
+	if (sdn_listen_fd(&listen_fd, &err)) {
+		fprintf(stderr, "swatchd: %s\n", err.msg);
+		cfg_free(d.cfg);
+		free(d.overrides);
+		return 1;
+	}
 	enum sw_log_level lvl = SW_LOG_INFO;
 	sw_log_level_parse(cfg_str(d.cfg, "daemon.log_level"), &lvl);
 	int ready_fd = foreground ? -1 : daemonize();
@@ -169,19 +182,24 @@ int main(int argc, char **argv)
 		LOG_W("%s", err.msg);
 	else if (marked > 0)
 		LOG_I("%d scan%s left by an earlier run marked interrupted", marked, marked > 1 ? "s" : "");
-	d.srv = start_server(&d, &err);
+	d.srv = start_server(&d, listen_fd, &err);
 	if (!d.srv)
 		goto out;
 	control_rig_open(&d);
 	LOG_I("swatchd %s: rig '%s', listening on %s, scans in %s", SWATCHD_VERSION,
 	      cfg_str(d.cfg, "rig.name"), server_path(d.srv), cfg_str(d.cfg, "scan.dir"));
+	if (sdn_attach(&sdn, d.loop, &d, &err))
+		goto out;
 	ready(ready_fd, "ok");
 	ready_fd = -1;
-	/* sd_notify(0, "READY=1") goes here. */
+	char status[sizeof sdn.status];
+	sdn_describe(&d, status, sizeof status);
+	sdn_ready(&sdn, status);
 	if (loop_run(d.loop, &err) == 0)
 		exit_code = 0;
 	else
 		LOG_E("%s", err.msg);
+	sdn_stopping(&sdn, "stopping");
 	if (d.seq) {
 		/* loop_run failed mid-scan: stop the worker before closing its rig. */
 		seq_cancel(d.seq, SEQ_STOP_SHUTDOWN);
@@ -192,6 +210,7 @@ out:
 		if (foreground)
 			fprintf(stderr, "swatchd: %s\n", err.msg);
 		ready(ready_fd, err.msg);
+		sdn_stopping(&sdn, err.msg);
 	}
 	if (d.jobs)
 		jobs_free(d.jobs); /* joins a worker still running; its done callback runs */

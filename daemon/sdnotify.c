@@ -10,6 +10,8 @@
 #include <sys/socket.h>
 #include <systemd/sd-daemon.h>
 
+#include "swatchd.h"
+
 void sdn_init(struct sdn *n)
 {
 	uint64_t usec = 0;
@@ -69,6 +71,9 @@ int sdn_status(struct sdn *n, const char *fmt, ...)
 
 int sdn_stopping(struct sdn *n, const char *status)
 {
+	if (n->stopping)
+		return 0;
+	n->stopping = 1;
 	snprintf(n->status, sizeof n->status, "%s", status);
 	return sd_notifyf(0, "STOPPING=1\nSTATUS=%s", n->status);
 }
@@ -86,4 +91,67 @@ long sdn_watchdog_ms(const struct sdn *n)
 		return 0;
 	long ms = (long)(n->watchdog_usec / 2000);
 	return ms > 0 ? ms : 1;
+}
+
+void sdn_describe(const struct swatchd *d, char *buf, size_t size)
+{
+	const char *scan = d->seq ? d->seq->res.id : "";
+	if (d->stopping) {
+		snprintf(buf, size, "stopping%s%s", d->seq ? ", interrupting scan " : "", scan);
+		return;
+	}
+	switch (d->state) {
+	case SEQ_CAPTURING:
+		if (!strcmp(d->stage, "calibrate"))
+			snprintf(buf, size, "calibrating %s", scan);
+		else if (d->steps > 0)
+			snprintf(buf, size, "capturing frame %d/%d of scan %s",
+				 d->step < d->steps ? d->step + 1 : d->steps, d->steps, scan);
+		else
+			snprintf(buf, size, "capturing scan %s", scan);
+		return;
+	case SEQ_WAITING:
+		snprintf(buf, size, "waiting for the operator: %s", d->prompt[0] ? d->prompt : "continue");
+		return;
+	case SEQ_SOLVING:
+		if (d->stage[0] && d->steps > 0)
+			snprintf(buf, size, "solving (%s %d/%d) scan %s", d->stage, d->step, d->steps, scan);
+		else
+			snprintf(buf, size, "solving scan %s", scan);
+		return;
+	case SEQ_IDLE:
+		break;
+	}
+	const char *cam = !d->camera_st.ok ? "camera error"
+			  : d->camera.state == CAM_ABSENT ? "camera absent" : "camera ready";
+	snprintf(buf, size, "idle, %s%s", cam, d->lights_st.ok ? "" : ", lights unavailable");
+}
+
+static void on_watchdog(struct loop *l, void *user)
+{
+	struct sdn *n = user;
+	sdn_watchdog(n);
+	loop_timer(l, (double)sdn_watchdog_ms(n) / 1000.0, on_watchdog, n);
+}
+
+static void after_dispatch(struct loop *l, void *user)
+{
+	(void)l;
+	struct sdn *n = user;
+	char s[sizeof n->status];
+	sdn_describe(n->d, s, sizeof s);
+	if (n->d->stopping && !n->stopping)
+		sdn_stopping(n, s);
+	else
+		sdn_status(n, "%s", s);
+}
+
+int sdn_attach(struct sdn *n, struct loop *l, const struct swatchd *d, struct sw_err *err)
+{
+	n->d = d;
+	if (loop_after(l, after_dispatch, n))
+		return sw_err_set(err, "sd_notify: no room for a loop hook");
+	if (n->watchdog_usec)
+		loop_timer(l, (double)sdn_watchdog_ms(n) / 1000.0, on_watchdog, n);
+	return 0;
 }

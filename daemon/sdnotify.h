@@ -4,13 +4,19 @@
 #ifndef SW_SDNOTIFY_H
 #define SW_SDNOTIFY_H
 
+#include <stddef.h>
 #include <stdint.h>
 
+#include "loop.h"
 #include "util/err.h"
+
+struct swatchd;
 
 struct sdn {
 	uint64_t watchdog_usec; /* WATCHDOG_USEC for this process; 0 when there is no watchdog */
 	char status[256];       /* the last STATUS= sent, so that each change is sent once */
+	int stopping;           /* STOPPING=1 sent */
+	const struct swatchd *d; /* the daemon described by STATUS= (sdn_attach) */
 };
 
 /* Reads WATCHDOG_USEC (and WATCHDOG_PID) and removes them from the environment. Call once
@@ -29,7 +35,7 @@ int sdn_listen_fd(int *fd, struct sw_err *err);
 int sdn_ready(struct sdn *n, const char *status);
 /* STATUS=, e.g. "idle, camera absent" or "capturing light 3/6"; sent only when it changed. */
 int sdn_status(struct sdn *n, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-/* STOPPING=1 with a last STATUS=. */
+/* STOPPING=1 with a last STATUS=; once (later calls return 0). */
 int sdn_stopping(struct sdn *n, const char *status);
 /* WATCHDOG=1; the event loop calls it from a timer every sdn_watchdog_ms(). */
 int sdn_watchdog(struct sdn *n);
@@ -37,5 +43,16 @@ int sdn_watchdog(struct sdn *n);
 /* The event loop's watchdog timer interval: half of WATCHDOG_USEC, in milliseconds (at
  * least 1); 0 when the watchdog is off. */
 long sdn_watchdog_ms(const struct sdn *n);
+
+/* The daemon's state in one line, as STATUS= tells it: "idle, camera ready",
+ * "idle, camera absent", "capturing frame 3/8 of scan ID", "waiting for the operator: ...",
+ * "solving (normals 2/5) scan ID", "stopping". */
+void sdn_describe(const struct swatchd *d, char *buf, size_t size);
+
+/* After READY=1: arms the watchdog timer on the loop (when the watchdog is on) and an
+ * after-dispatch hook that sends STATUS= whenever sdn_describe() changes, and STOPPING=1 as
+ * soon as the daemon starts stopping. n and d must outlive the loop. Returns 0, or -1 with
+ * err (the loop has no room for the hook). */
+int sdn_attach(struct sdn *n, struct loop *l, const struct swatchd *d, struct sw_err *err);
 
 #endif

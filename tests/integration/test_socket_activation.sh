@@ -65,19 +65,22 @@ python3 "$T/notify.py" "$NOTIFY" "$NLOG" &
 pids="$pids $!"
 wait_for 15 test -S "$NOTIFY" || { echo "FAIL: the notify listener did not start"; exit 1; }
 
-# A mock rig with every path in the test's folder; the camera replays a synthetic scan when
-# `swatch synth` can make one.
+# A mock rig with every path in the test's folder; the camera replays a stored scan made by
+# the tests' mkscan (or, without it, by `swatch synth`, whose frames the checks would refuse).
 : >"$T/swatchd.conf"
 REPLAY=""
-if "$SWATCH_BUILD/swatch" synth -o "$T/replay" --weave plain >"$T/synth.log" 2>&1 && [ -f "$T/replay/scan.json" ]; then
+CHECK=true
+if [ -x "$SWATCH_BUILD/tests/tools/mkscan" ] && "$SWATCH_BUILD/tests/tools/mkscan" -o "$T/replay" >"$T/mkscan.log" 2>&1; then
 	REPLAY=$T/replay
+elif "$SWATCH_BUILD/swatch" synth -o "$T/replay" --weave plain >"$T/synth.log" 2>&1 && [ -f "$T/replay/scan.json" ]; then
+	REPLAY=$T/replay
+	CHECK=false
 else
-	echo "note: swatch synth made no scan (see below): no scan through the activated socket"
-	tail -n 3 "$T/synth.log"
+	echo "note: neither mkscan nor swatch synth made a scan: no scan through the activated socket"
 fi
 set -- -c "$T/swatchd.conf" -o lights.backend=mock -o camera.backend=mock -o button.backend=none \
-	-o daemon.state_dir="$T/state" -o scan.dir="$T/scans" -o scan.solve=false \
-	-o camera.replay="$REPLAY" --foreground
+	-o daemon.state_dir="$T/state" -o scan.dir="$T/scans" -o scan.solve=false -o scan.settle_ms=0 \
+	-o scan.check_frames=$CHECK -o camera.replay="$REPLAY" --foreground
 
 # --- 1. socket activation: systemd-socket-activate binds, execs swatchd on the first connection
 SOCK=$T/activated.sock
@@ -125,11 +128,11 @@ if [ -n "$REPLAY" ]; then
 		tail -n 20 "$T/scan.txt"
 		fail "swatchctl scan --wait through the activated socket"
 	fi
-	if grep -q "^$D1 STATUS=.*capturing light [0-9]*/[0-9]*" "$NLOG"; then
+	if grep -q "^$D1 STATUS=capturing frame [0-9]*/[0-9]*" "$NLOG"; then
 		ok "statuses during the scan: $(grep "^$D1 STATUS=" "$NLOG" | cut -d' ' -f2- | uniq | tr '\n' ';' | cut -c1-200)"
 	else
 		grep "^$D1 STATUS=" "$NLOG"
-		fail "no STATUS=capturing light N/M during the scan"
+		fail "no STATUS=capturing frame N/M during the scan"
 	fi
 fi
 
@@ -150,9 +153,10 @@ else
 	fail "READY=1 and STOPPING=1 out of order"
 fi
 
-# --- 2. no socket activation: swatchd binds socket.path itself (still notifying, no watchdog)
+# --- 2. no socket activation: swatchd binds socket.path itself (still notifying, no watchdog);
+# the mock camera unplugs during a scan, and the status says so
 OWN=$T/own.sock
-NOTIFY_SOCKET=$NOTIFY "$DAEMON" "$@" -o socket.path="$OWN" >"$T/daemon2.log" 2>&1 &
+NOTIFY_SOCKET=$NOTIFY "$DAEMON" "$@" -o socket.path="$OWN" -o camera.disconnect_at=1 >"$T/daemon2.log" 2>&1 &
 D2=$!
 pids="$pids $D2"
 if wait_for 10 test -S "$OWN" && timeout 10 "$CTL" -s "$OWN" status >"$T/status2.txt" 2>&1; then
@@ -164,6 +168,16 @@ fi
 wait_for 5 grep -q "^$D2 READY=1\$" "$NLOG" && ok "READY=1 without socket activation" ||
 	fail "no READY=1 from pid $D2"
 grep -q "^$D2 WATCHDOG=1\$" "$NLOG" && fail "WATCHDOG=1 sent although WATCHDOG_USEC is unset"
+if [ -n "$REPLAY" ]; then
+	timeout 60 "$CTL" -s "$OWN" scan --label unplug --wait >"$T/scan2.txt" 2>&1 &&
+		fail "the scan succeeded although the camera unplugged"
+	if wait_for 5 grep -q "^$D2 STATUS=idle, camera absent\$" "$NLOG"; then
+		ok "camera unplugged mid-scan: STATUS=idle, camera absent"
+	else
+		grep "^$D2 STATUS=" "$NLOG"
+		fail "no STATUS=idle, camera absent after the camera unplugged"
+	fi
+fi
 kill -TERM "$D2"
 wait "$D2"
 rc=$?
