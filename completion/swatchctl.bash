@@ -6,12 +6,12 @@ _swatchctl_scan_ids()
 	# the socket given on the line so far, else the default
 	local sock=() i
 	for ((i = 1; i < COMP_CWORD; i++)); do
-		if [[ ${COMP_WORDS[i]} == -s ]]; then
+		if [[ ${COMP_WORDS[i]} == -s || ${COMP_WORDS[i]} == --socket ]]; then
 			sock=(-s "${COMP_WORDS[i + 1]}")
 		fi
 	done
 	timeout 2 swatchctl "${sock[@]}" --json scans 2>/dev/null |
-		sed -n 's/.*"id": *"\([^"]*\)".*/\1/p'
+		grep -o '"scan": *"[^"]*"' | sed 's/.*"\([^"]*\)"$/\1/'
 }
 
 _swatchctl()
@@ -26,9 +26,9 @@ _swatchctl()
 		cword=$COMP_CWORD
 	fi
 
-	local commands="status scan calibrate cancel continue lights scans show watch version config"
+	local commands="status scan calibrate cancel continue lights scans show watch version config raw"
 
-	if [[ $prev == -s ]]; then
+	if [[ $prev == -s || $prev == --socket ]]; then
 		compopt -o filenames 2>/dev/null
 		COMPREPLY=($(compgen -f -- "$cur"))
 		return
@@ -38,7 +38,7 @@ _swatchctl()
 	local cmd="" i
 	for ((i = 1; i < cword; i++)); do
 		case ${words[i]} in
-		-s) ((i++)) ;;
+		-s | --socket) ((i++)) ;;
 		-*) ;;
 		*)
 			cmd=${words[i]}
@@ -49,7 +49,7 @@ _swatchctl()
 
 	if [[ -z $cmd ]]; then
 		if [[ $cur == -* ]]; then
-			COMPREPLY=($(compgen -W "-s --json --help" -- "$cur"))
+			COMPREPLY=($(compgen -W "-s --socket -j --json -h --help" -- "$cur"))
 		else
 			COMPREPLY=($(compgen -W "$commands" -- "$cur"))
 		fi
@@ -63,6 +63,9 @@ _swatchctl()
 		else
 			COMPREPLY=($(compgen -W "--label --perforated --wait" -- "$cur"))
 		fi
+		;;
+	calibrate)
+		COMPREPLY=($(compgen -W "--wait" -- "$cur"))
 		;;
 	lights)
 		if ((i == cword - 1)); then

@@ -130,6 +130,19 @@ else
 	fail "swatchd.conf(5) is out of step with the schema"
 fi
 
+# --- bash completion: loads, completes commands and their options
+if command -v bash >/dev/null; then
+	got=$(bash -c '. "$1"; COMP_WORDS=(swatchctl sc); COMP_CWORD=1; _swatchctl; echo "${COMPREPLY[*]}";
+		COMP_WORDS=(swatchctl -s x scan --); COMP_CWORD=4; _swatchctl; echo "${COMPREPLY[*]}"' \
+		sh "$D/usr/share/bash-completion/completions/swatchctl" 2>&1)
+	if [ "$got" = "$(printf 'scan scans\n--label --perforated --wait')" ]; then
+		ok "bash completion: 'swatchctl sc' and 'swatchctl -s x scan --' complete"
+	else
+		echo "$got"
+		fail "bash completion"
+	fi
+fi
+
 # --- sysusers and tmpfiles applied to an empty root
 if command -v systemd-sysusers >/dev/null && command -v systemd-tmpfiles >/dev/null; then
 	R=$T/root-users
