@@ -197,6 +197,21 @@ fi
 kill -TERM "$D3"
 wait "$D3"
 
+# --- 4. two sockets passed: refused with a reason, exit 1, socket.path not bound instead
+systemd-socket-activate -l "$T/two-a.sock" -l "$T/two-b.sock" \
+	"$DAEMON" "$@" -o socket.path="$T/two.sock" >"$T/daemon4.log" 2>&1 &
+D4=$!
+pids="$pids $D4"
+wait_for 5 test -S "$T/two-a.sock" && "$CTL" -s "$T/two-a.sock" status >/dev/null 2>&1
+wait "$D4"
+rc=$?
+if [ $rc -eq 1 ] && grep -q '2 sockets passed' "$T/daemon4.log" && [ ! -e "$T/two.sock" ]; then
+	ok "two passed sockets: $(grep -m1 'sockets passed' "$T/daemon4.log")"
+else
+	cat "$T/daemon4.log"
+	fail "two passed sockets: exit $rc"
+fi
+
 echo "notify messages received (watchdog pings left out):"
 grep -v 'WATCHDOG=1$' "$NLOG" | sed 's/^/    /'
 if [ $failures -ne 0 ]; then
