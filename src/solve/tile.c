@@ -653,9 +653,12 @@ static int match_shift(const struct material *m, int groups, const int t[4], con
 }
 
 /* The lattice vector closest to the axis (axis 0: x, 1: y) in direction, no longer than lmax:
- * the shortest one within max_skew of it and at least min_len long, else the least skewed. */
+ * the shortest one within max_skew of it and at least min_len long, else the least skewed;
+ * never one 45 degrees or more off the axis (that edge would run along the other axis). With
+ * other (the edge picked already), only vectors that span a cell of the lattice with it: the
+ * two edges of a tile must not be parallel. Returns -1 when there is none. */
 static int pick_vector(const struct tile_lattice *lat, int axis, double lmax, double min_len, double max_skew,
-		       double out[2])
+		       const double *other, double out[2])
 {
 	double la = len2(lat->a), lb = len2(lat->b);
 	double lmin = la < lb ? la : lb;
@@ -680,6 +683,10 @@ static int pick_vector(const struct tile_lattice *lat, int axis, double lmax, do
 			if (l > lmax)
 				continue;
 			double skew = across / along;
+			if (skew >= 1.0)
+				continue;
+			if (other && fabs(cross2(other, v)) < 0.5 * area)
+				continue;
 			if (skew <= tol && l >= min_len && l < best_good) {
 				best_good = l;
 				good[0] = v[0];
@@ -726,10 +733,10 @@ static double group_diff(const struct material *m, int g, int x0, int y0, int x1
  * thread's crest or a stripe's edge), so that what remains of a mismatch is least visible.
  * axis 0 moves the left border along x (the line along B); axis 1 the top border along y. */
 static int best_cut(const struct material *m, int groups, int ox, int oy, const double line[2], int period,
-		    int axis)
+		    int axis, int lo, int hi)
 {
 	int len = (int)lround(len2(line));
-	if (len < 1 || period < 2)
+	if (len < 1 || period < 2 || lo > hi)
 		return 0;
 	double *cost = sw_xcalloc((size_t)period, sizeof *cost);
 	/* the height (when integrated already) has a say too: its seam shows in displacement */
@@ -752,9 +759,10 @@ static int best_cut(const struct material *m, int groups, int ox, int oy, const 
 			cost[k] += cg[k] / mean;
 		free(cg);
 	}
+	/* only cuts that keep the parallelogram on the map: [lo, hi] (holds 0) */
 	int best = period / 2;
 	for (int k = 0; k < period; k++)
-		if (cost[k] < cost[best])
+		if (k - period / 2 >= lo && k - period / 2 <= hi && cost[k] < cost[best])
 			best = k;
 	free(cost);
 	return best - period / 2;
@@ -796,14 +804,23 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 		if (user)
 			p->method = "size";
 	} else {
-		double lmax_x = (reg[2] - 2.0 * (s + rr + 2)) * 0.5, lmax_y = (reg[3] - 2.0 * (s + rr + 2)) * 0.5;
-		if (pick_vector(&p->lattice, 0, lmax_x, o->min_px, o->max_skew_deg, A0) ||
-		    pick_vector(&p->lattice, 1, lmax_y, o->min_px, o->max_skew_deg, B0))
-			return sw_err_set(err, "tile: the repeat (%.1f, %.1f px) is too large for the %dx%d maps",
+		/* Each edge at most half the region, so the region holds two repeats along it; when
+		 * the lattice has no such vector, as long as the tile and its border strips fit. */
+		double fit_x = reg[2] - 2.0 * (s + rr + 2), fit_y = reg[3] - 2.0 * (s + rr + 2);
+		if (pick_vector(&p->lattice, 0, 0.5 * fit_x, o->min_px, o->max_skew_deg, NULL, A0) &&
+		    pick_vector(&p->lattice, 0, fit_x, o->min_px, o->max_skew_deg, NULL, A0))
+			return sw_err_set(err, "tile: no edge of the repeat (%.1f, %.1f px) along x fits in the %dx%d maps",
+					  len2(p->lattice.a), len2(p->lattice.b), reg[2], reg[3]);
+		if (pick_vector(&p->lattice, 1, 0.5 * fit_y, o->min_px, o->max_skew_deg, A0, B0) &&
+		    pick_vector(&p->lattice, 1, fit_y, o->min_px, o->max_skew_deg, A0, B0))
+			return sw_err_set(err, "tile: no edge of the repeat (%.1f, %.1f px) along y fits in the %dx%d maps",
 					  len2(p->lattice.a), len2(p->lattice.b), reg[2], reg[3]);
 		p->method = "lattice";
 	}
 	double lA = len2(A0), lB = len2(B0);
+	if (lA < 2 || lB < 2 || fabs(cross2(A0, B0)) < 1.0 || fabs(A0[0]) < 1 || fabs(B0[1]) < 1)
+		return sw_err_set(err, "tile: degenerate tile edges (%.2f, %.2f) and (%.2f, %.2f)", A0[0], A0[1],
+				  B0[0], B0[1]);
 	int sh = (int)lround(0.25 * (lA < lB ? lA : lB));
 	s = sh < 4 ? 4 : sh > 12 ? 12 : sh;
 	/* origin: the parallelogram centred in the region */
@@ -821,23 +838,36 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 	/* The copy beside: a strip along the left border against the map shifted by A. */
 	int th = (int)lround(B[1]);
 	th = th > 1024 ? 1024 : th;
+	if (tl < 1 || th < 1)
+		return sw_err_set(err, "tile: degenerate tile edges (%.2f, %.2f) and (%.2f, %.2f)", A0[0], A0[1],
+				  B[0], B[1]);
 	int ta[4] = { oxi - s, oyi + (int)lround(B0[1] * 0.5) - th / 2, 2 * s, th };
 	if (match_shift(m, groups, ta, A0, rr, A, &p->ncc[0], err))
 		return -1;
 	memcpy(p->A, A, sizeof A);
 	memcpy(p->B, B, sizeof B);
-	int dx = best_cut(m, groups, oxi, oyi, B, (int)lround(len2(A)), 0);
-	int dy = best_cut(m, groups, oxi, oyi, A, (int)lround(len2(B)), 1);
+	p->w = (int)lround(len2(A));
+	p->h = (int)lround(len2(B));
+	if (p->w < 2 || p->h < 2 || fabs(cross2(A, B)) < 1.0)
+		return sw_err_set(err, "tile: degenerate tile %dx%d, edges (%.2f, %.2f) and (%.2f, %.2f)", p->w, p->h,
+				  A[0], A[1], B[0], B[1]);
+	/* every corner of the parallelogram must lie on the map, wherever the cut puts it */
+	double cx[4] = { 0, A[0], B[0], A[0] + B[0] }, cy[4] = { 0, A[1], B[1], A[1] + B[1] };
+	double xlo = 0, xhi = 0, ylo = 0, yhi = 0;
+	for (int i = 1; i < 4; i++) {
+		xlo = cx[i] < xlo ? cx[i] : xlo;
+		xhi = cx[i] > xhi ? cx[i] : xhi;
+		ylo = cy[i] < ylo ? cy[i] : ylo;
+		yhi = cy[i] > yhi ? cy[i] : yhi;
+	}
+	int dx = best_cut(m, groups, oxi, oyi, B, p->w, 0, (int)ceil(reg[0] - oxi - xlo),
+			  (int)floor(reg[0] + reg[2] - 1 - oxi - xhi));
+	int dy = best_cut(m, groups, oxi, oyi, A, p->h, 1, (int)ceil(reg[1] - oyi - ylo),
+			  (int)floor(reg[1] + reg[3] - 1 - oyi - yhi));
 	oxi += dx;
 	oyi += dy;
 	p->origin[0] = oxi;
 	p->origin[1] = oyi;
-	p->w = (int)lround(len2(A));
-	p->h = (int)lround(len2(B));
-	if (p->w < 2 || p->h < 2)
-		return sw_err_set(err, "tile: degenerate tile %dx%d", p->w, p->h);
-	/* every corner of the parallelogram must lie on the map */
-	double cx[4] = { 0, A[0], B[0], A[0] + B[0] }, cy[4] = { 0, A[1], B[1], A[1] + B[1] };
 	for (int i = 0; i < 4; i++) {
 		double x = oxi + cx[i], y = oyi + cy[i];
 		if (x < reg[0] || y < reg[1] || x > reg[0] + reg[2] - 1 || y > reg[1] + reg[3] - 1)

@@ -88,6 +88,39 @@ static void test_plaid(void **state)
 	check_fabric(&s, "plaid 8 threads");
 }
 
+static void test_tall_repeat(void **state)
+{
+	(void)state;
+	/* a colour repeat (48 px) longer than half the map's height (112 px) along y: the y edge
+	 * must still run along y (it once fell back to a vector along x, a zero-height tile) */
+	struct fab_spec s = { .w = 256, .h = 112, .period = 8, .weave = FAB_PLAIN, .plaid = 6, .amp = 2.2,
+			      .noise = 0.004, .seed = 6 };
+	check_fabric(&s, "plaid 48 px in 112 rows");
+}
+
+static void test_repeat_too_large(void **state)
+{
+	(void)state;
+	/* a repeat the map holds too few times for a tile along y: a clear error, not a tile of
+	 * zero size */
+	struct fab_spec s = { .w = 256, .h = 60, .period = 8, .weave = FAB_PLAIN, .plaid = 6, .amp = 2.2,
+			      .noise = 0.004, .seed = 7 };
+	struct material m;
+	struct sw_err err = { 0 };
+	fab_make(&s, &m, NULL, NULL);
+	struct tile_opts o;
+	tile_opts_default(&o);
+	struct tile_plan p;
+	int rc = tile_make_plan(&m, &o, &p, &err);
+	printf("plaid 48 px in 60 rows: rc %d, %s %dx%d: %s\n", rc, p.method ? p.method : "-", p.w, p.h,
+	       rc ? err.msg : "");
+	if (rc == 0) {
+		assert_true(p.w >= 2 && p.h >= 2);
+		assert_true(fabs(p.A[0] * p.B[1] - p.A[1] * p.B[0]) >= 4.0);
+	}
+	material_free(&m);
+}
+
 static void test_user_size(void **state)
 {
 	(void)state;
@@ -149,6 +182,8 @@ int main(void)
 		cmocka_unit_test(test_plain_off_grid),
 		cmocka_unit_test(test_twill_angle),
 		cmocka_unit_test(test_plaid),
+		cmocka_unit_test(test_tall_repeat),
+		cmocka_unit_test(test_repeat_too_large),
 		cmocka_unit_test(test_user_size),
 		cmocka_unit_test(test_seam_detects_mismatch),
 	};
