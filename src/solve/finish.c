@@ -125,7 +125,8 @@ static json_t *lattice_json(const struct tile_lattice *l, double mm)
 	return j;
 }
 
-/* The tile: plan, warp, integrate its height, score, write tile/. */
+/* The tile: plan, warp, integrate its height, score, write tile/. Returns 0; 1 when the maps
+ * cannot be tiled (err says why; t is empty); -1 when tile/ cannot be written. */
 static int make_tile(const struct material *m, const struct solve_opts *o, const char *outdir, double mm,
 		     struct material *t, json_t *mj, json_t *files, struct sw_err *err)
 {
@@ -141,10 +142,10 @@ static int make_tile(const struct material *m, const struct solve_opts *o, const
 	}
 	struct tile_plan p;
 	if (tile_make_plan(m, &to, &p, err) || tile_apply(m, &p, to.interp, t, err))
-		return -1;
+		return 1;
 	if (t->normal.data && height_from_normals(&t->normal, &t->height, err)) {
 		material_free(t);
-		return -1;
+		return 1;
 	}
 	json_t *tj = json_object();
 	json_object_set_new(mj, "tile", tj);
@@ -164,8 +165,10 @@ static int make_tile(const struct material *m, const struct solve_opts *o, const
 						      atan2(-p.B[0], p.B[1]) * 180 / M_PI));
 	json_object_set_new(tj, "border_ncc", json_pack("[f, f]", p.ncc[0], p.ncc[1]));
 	json_object_set_new(tj, "resampling", json_string(to.interp == CVW_CUBIC ? "bicubic" : to.interp == CVW_LANCZOS ? "lanczos" : "bilinear"));
-	if (tile_scores(m, t, &p, to.interp, tj, err))
-		goto fail;
+	if (tile_scores(m, t, &p, to.interp, tj, err)) {
+		material_free(t);
+		return 1;
+	}
 	if (t->height.data)
 		json_object_set_new(tj, "height", height_json(&t->height, t->mm_per_px));
 	char dir[4096];
@@ -291,9 +294,30 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 	if (cancelled(o, err))
 		return -1;
 	progress(o, "tile", 2, 4);
+	int tiled = 0;
 	if (o->tile) {
-		if (make_tile(m, o, outdir, mm, &t, mj, files, err))
+		/* Maps that do not tile are no reason to lose the full-frame material: the error
+		 * goes into material.json and its warnings, and the material files show the frame. */
+		struct sw_err terr = { { 0 }, 0 };
+		int tr = make_tile(m, o, outdir, mm, &t, mj, files, &terr);
+		if (tr < 0) {
+			*err = terr;
 			return sw_err_prefix(err, "tile");
+		}
+		if (tr > 0) {
+			json_object_del(files, "tile");
+			json_object_set_new(mj, "tile", json_pack("{s:b, s:s}", "enabled", 1, "error", terr.msg));
+			json_t *w = json_object_get(mj, "warnings");
+			if (!json_is_array(w)) {
+				w = json_array();
+				json_object_set_new(mj, "warnings", w);
+			}
+			char msg[sizeof terr.msg + 64];
+			snprintf(msg, sizeof msg, "no seamless tile (%s): the material files use the full frame", terr.msg);
+			json_array_append_new(w, json_string(msg));
+		} else {
+			tiled = 1;
+		}
 	} else {
 		json_object_set_new(mj, "tile", json_pack("{s:b}", "enabled", 0));
 	}
@@ -307,12 +331,12 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 	progress(o, "export", 3, 4);
 	if (sw_mkdir_p(outdir, 0755, err))
 		goto out;
-	if (!o->tile && m->alpha.data && strcmp(gltf_alpha_mode(&m->alpha), "OPAQUE") != 0) {
+	if (!tiled && m->alpha.data && strcmp(gltf_alpha_mode(&m->alpha), "OPAQUE") != 0) {
 		if (gltf_write_basecolor(outdir, &m->albedo, &m->alpha, err))
 			goto out;
 		json_object_set_new(files, "basecolor", json_pack("{s:s}", "png", "basecolor.png"));
 	}
-	if (write_material_files(o->tile ? &t : m, o->tile, o, outdir, mm, files, mj, err))
+	if (write_material_files(tiled ? &t : m, tiled, o, outdir, mm, files, mj, err))
 		goto out;
 	json_object_set_new(timings, "export_s", json_real(sw_now() - t3));
 	rc = 0;

@@ -29,7 +29,9 @@ int export_maps(const char *dir, const struct material *m, json_t *files, struct
 
 /* After normals and albedo: alpha matte from the backdrop frames (perforated scans), height,
  * the seamless tile, and the material files (material/tile/, material.gltf, material.mtlx).
- * Adds what it did to mj (material.json). Returns 0, or -1 with err. (src/solve/finish.c) */
+ * Adds what it did to mj (material.json). Maps that cannot be tiled are not an error: mj's
+ * "tile" holds "error", a line joins mj's "warnings" (an array, created when absent) and the
+ * material files use the full frame. Returns 0, or -1 with err. (src/solve/finish.c) */
 int finish_material(const struct scan *s, struct material *m, const struct solve_opts *o,
 		    const char *outdir, json_t *mj, struct sw_err *err);
 

@@ -468,6 +468,8 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	if (sw_mkdir_p(outdir, 0755, err))
 		goto out;
 	t = sw_now();
+	/* the same array: finish adds its warnings (a material with no seamless tile) to it */
+	json_object_set(mj, "warnings", warnings);
 	if (finish_material(&s, &m, o, outdir, mj, err)) {
 		sw_err_prefix(err, "finish");
 		goto out;

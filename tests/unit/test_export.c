@@ -237,6 +237,41 @@ static void test_no_tile(void **state)
 	material_free(&m);
 }
 
+static void test_untileable(void **state)
+{
+	(void)state;
+	/* maps too small for a tile: the solve still succeeds, the tile's error is in
+	 * material.json and its warnings, and the material files show the full frame */
+	struct fab_spec s = { .w = 24, .h = 20, .period = 8, .weave = FAB_PLAIN, .amp = 2, .seed = 25 };
+	struct material m;
+	fab_make(&s, &m, NULL, NULL);
+	struct solve_opts o;
+	solve_opts_default(&o);
+	char out[600], p[1024];
+	snprintf(out, sizeof out, "%s/untileable", root);
+	json_t *mj = json_object();
+	run_finish(NULL, &m, &o, out, mj);
+	json_t *tj = json_object_get(mj, "tile");
+	const char *why = json_string_value(json_object_get(tj, "error"));
+	printf("untileable: tile error \"%s\", warning \"%s\"\n", why ? why : "(none)",
+	       json_string_value(json_array_get(json_object_get(mj, "warnings"), 0)));
+	assert_non_null(why);
+	assert_true(json_array_size(json_object_get(mj, "warnings")) == 1);
+	assert_string_equal(json_string_value(json_object_get(json_object_get(mj, "gltf"), "maps")), "full frame");
+	struct sw_err err = { 0 };
+	json_t *g;
+	snprintf(p, sizeof p, "%s/material.gltf", out);
+	assert_int_equal(sw_json_load(p, &g, &err), 0);
+	assert_string_equal(json_string_value(json_object_get(json_array_get(json_object_get(g, "images"), 0), "uri")),
+			    "albedo.png");
+	snprintf(p, sizeof p, "%s/tile", out);
+	assert_false(sw_exists(p));
+	must_exist(out, "albedo.png");
+	json_decref(g);
+	json_decref(mj);
+	material_free(&m);
+}
+
 static void test_cancel(void **state)
 {
 	(void)state;
@@ -263,6 +298,7 @@ int main(void)
 		cmocka_unit_test(test_plain),
 		cmocka_unit_test(test_perforated),
 		cmocka_unit_test(test_no_tile),
+		cmocka_unit_test(test_untileable),
 		cmocka_unit_test(test_cancel),
 	};
 	return cmocka_run_group_tests(tests, setup, teardown);
