@@ -19,8 +19,11 @@ fail=0
 for k in plain twill plaid burlap; do
 	case $k in
 	plaid) args="--size 512x384 --sphere-hint --weave plain --plaid" ;;
-	# burlap at the default size: at 512x384 its tile albedo matches worse (border match
-	# 1.34, detail 0.86), not yet understood
+	# burlap at the default size. Its albedo fails (border match 1.21, detail 0.84) because the
+	# solver takes the near lights (3x the swatch away) as distant: the albedo keeps a shading
+	# residue that grows from the centre outwards (source detail 0.019 there, 0.031 in the
+	# corners), so it does not repeat. The same scan with --light-distance 20000 passes
+	# (border match 0.999, detail 1.02). A solver fix, not a tile one: see the tilefix branch.
 	burlap) args="--weave burlap" ;;
 	*) args="--size 512x384 --sphere-hint --weave $k" ;;
 	esac
