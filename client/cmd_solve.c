@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "args.h"
 #include "commands.h"
 #include "solve/pipeline.h"
 
@@ -24,16 +25,6 @@ static void usage(FILE *f)
 		"  --no-preview           do not render preview.png\n"
 		"  --no-tile              do not make seamless tiles\n"
 		"  -q, --quiet            print nothing on success\n");
-}
-
-static int num(const char *s, double lo, double hi, double *out)
-{
-	char *end;
-	double v = strtod(s, &end);
-	if (end == s || *end || !(v >= lo && v <= hi))
-		return -1;
-	*out = v;
-	return 0;
 }
 
 int cmd_solve(int argc, char **argv)
@@ -57,25 +48,25 @@ int cmd_solve(int argc, char **argv)
 		case 'o': o.outdir = optarg; break;
 		case 'c': o.calib = optarg; break;
 		case 's':
-			if (num(optarg, 0, 1, &o.shadow))
+			if (arg_number(optarg, 0, 1, &o.shadow))
 				goto bad;
 			break;
 		case 'S':
-			if (num(optarg, 0, 1, &o.saturation))
+			if (arg_number(optarg, 0, 1, &o.saturation))
 				goto bad;
 			break;
 		case 'F': o.flatten = 0; break;
 		case 'A': o.flatten_albedo = 0; break;
 		case 'g':
-			if (num(optarg, 0, 1e5, &o.flatten_sigma))
+			if (arg_number(optarg, 0, 1e5, &o.flatten_sigma))
 				goto bad;
 			break;
 		case 'f':
-			if (num(optarg, 0, 1e7, &o.focal_px))
+			if (arg_number(optarg, 0, 1e7, &o.focal_px))
 				goto bad;
 			break;
 		case 't':
-			if (num(optarg, 0, 256, &v))
+			if (arg_number(optarg, 0, 256, &v))
 				goto bad;
 			o.threads = (int)v;
 			break;

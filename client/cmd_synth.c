@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "args.h"
 #include "commands.h"
 #include "solve/synth.h"
 
@@ -32,16 +33,6 @@ static void usage(FILE *f)
 		"  --pitch PX             thread pitch in pixels\n"
 		"  --light-distance MM    distance of the lights from the swatch centre\n"
 		"  --mm-per-px MM         scale on the swatch plane (default 0.2)\n");
-}
-
-static int num(const char *s, double lo, double hi, double *out)
-{
-	char *end;
-	double v = strtod(s, &end);
-	if (end == s || *end || !(v >= lo && v <= hi))
-		return -1;
-	*out = v;
-	return 0;
 }
 
 int cmd_synth(int argc, char **argv)
@@ -80,12 +71,12 @@ int cmd_synth(int argc, char **argv)
 			}
 			break;
 		case 'n':
-			if (num(optarg, 1, 64, &v))
+			if (arg_number(optarg, 1, 64, &v))
 				goto bad;
 			o.lights = (int)v;
 			break;
 		case 'S':
-			if (num(optarg, 0, 4294967295.0, &v))
+			if (arg_number(optarg, 0, 4294967295.0, &v))
 				goto bad;
 			o.seed = (unsigned)v;
 			break;
@@ -98,28 +89,28 @@ int cmd_synth(int argc, char **argv)
 		case 'm': o.mask = 0; break;
 		case 'd': o.dark = 0; break;
 		case 'f':
-			if (num(optarg, 1, 1e6, &o.focal_px))
+			if (arg_number(optarg, 1, 1e6, &o.focal_px))
 				goto bad;
 			break;
 		case 'N':
-			if (num(optarg, 0, 0.5, &o.noise))
+			if (arg_number(optarg, 0, 0.5, &o.noise))
 				goto bad;
 			break;
 		case 'p': o.plaid = 1; break;
 		case 'a':
-			if (num(optarg, 5, 85, &o.twill_angle))
+			if (arg_number(optarg, 5, 85, &o.twill_angle))
 				goto bad;
 			break;
 		case 'P':
-			if (num(optarg, 3, 1000, &o.pitch_px))
+			if (arg_number(optarg, 3, 1000, &o.pitch_px))
 				goto bad;
 			break;
 		case 'D':
-			if (num(optarg, 1, 1e6, &o.light_distance))
+			if (arg_number(optarg, 1, 1e6, &o.light_distance))
 				goto bad;
 			break;
 		case 'M':
-			if (num(optarg, 1e-4, 1e3, &o.mm_per_px))
+			if (arg_number(optarg, 1e-4, 1e3, &o.mm_per_px))
 				goto bad;
 			break;
 		case 'h': usage(stdout); return 0;
