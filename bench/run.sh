@@ -1,0 +1,24 @@
+#!/bin/sh
+# run.sh BUILD: builds every bench/*_bench.c against BUILD/libswatch.a (with the same
+# optimisation the top-level Makefile used for BUILD: `make bench` builds build-bench at -O3)
+# and runs each, printing its table. Timings only; nothing here fails on a slow machine.
+set -eu
+BUILD=${1:-build-bench}
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+cd "$ROOT"
+[ -f "$BUILD/libswatch.a" ] || { echo "bench: $BUILD/libswatch.a is missing (make bench builds it)" >&2; exit 1; }
+CC=${CC:-cc}
+PKGS="libgphoto2 libgpiod libusb-1.0 libraw jansson inih libsystemd"
+CFLAGS="-std=gnu11 -O3 -g -Wall -Wextra -Werror -Wno-format-truncation -pthread -Isrc -Itests/lib -D_GNU_SOURCE $(pkg-config --cflags $PKGS 2>/dev/null)"
+LIBS="$(pkg-config --libs $PKGS 2>/dev/null) -lopencv_imgcodecs -lopencv_imgproc -lopencv_core -lstdc++ -lm"
+# tests/lib/*_fixture.c: synthetic fixtures the benchmarks share with the tests
+FIXTURES=$(ls tests/lib/*_fixture.c 2>/dev/null || true)
+mkdir -p "$BUILD/bench"
+echo "machine: $(nproc) cores, $(uname -m); $(grep -m1 'model name' /proc/cpuinfo 2>/dev/null | cut -d: -f2- | sed 's/^ *//')"
+for src in bench/*_bench.c; do
+	[ -f "$src" ] || continue
+	name=$(basename "$src" .c)
+	$CC $CFLAGS -o "$BUILD/bench/$name" "$src" $FIXTURES "$BUILD/libswatch.a" $LIBS -pthread
+	echo "== $name"
+	"$BUILD/bench/$name"
+done

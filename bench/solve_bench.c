@@ -1,0 +1,758 @@
+/* solve_bench.c: the solver's benchmark (issue 11). For 6, 12 and 24 MP scans of six lights
+ * (RGB 16-bit PNG) it times `swatch solve` stage by stage with its peak RSS, and beside it, on
+ * the same stack in memory: the memory-bandwidth floor (reading the decoded input once), the
+ * solve kernel in this process, and the usual numpy least squares (bench/numpy_lstsq.py).
+ * Scans are synthesised once into BUILD/bench-scans/ and reused. Timings only: it never
+ * fails on a slow machine. SWATCH_BENCH_SIZES=6,12,24 (megapixels) picks the sizes. */
+#include <errno.h>
+#include <jansson.h>
+#include <limits.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <stddef.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "img/img.h"
+#include "solve/frames.h"
+#include "solve/photometric.h"
+#include "util/alloc.h"
+#include "util/fs.h"
+
+#define NL 6                /* lights */
+#define GEN_VERSION 1       /* bump when the synthetic scan changes: cached scans regenerate */
+#define PNG_LEVEL 1         /* the test input's zlib level: fast to write, a real PNG to read */
+#define MAX_SIZES 8
+
+static const double TARGET_FLOOR_X = 4.0;  /* solve <= 4x the floor (24 MP) */
+static const double TARGET_NUMPY_X = 50.0; /* numpy >= 50x the solve (24 MP) */
+static const double TARGET_RSS_X = 2.0;    /* peak RSS <= 2x the decoded input */
+static const double TARGET_EXPORT_S = 2.0; /* all maps written in 2 s (24 MP) */
+
+static char g_build[PATH_MAX];
+static int g_threads = 1;
+
+/* ---- the synthetic scan ------------------------------------------------------------------
+ * A weave-like height field h = A sin(X) sin(Y) (X, Y: thread phase along columns, rows), a
+ * plaid albedo with a few bright threads that saturate, six lights at 40 degrees elevation,
+ * a little hashed noise. Deterministic: the PNG files and the in-memory stack agree sample
+ * for sample. */
+
+struct gen {
+	int w, h;
+	double L[NL][3];
+	float *cx, *sx, *cy, *sy;  /* cos, sin of the thread phase per column / row */
+};
+
+static void gen_init(struct gen *g, int w, int h)
+{
+	g->w = w;
+	g->h = h;
+	for (int k = 0; k < NL; k++) {
+		double az = (60.0 * k + 15.0) * M_PI / 180.0, el = 40.0 * M_PI / 180.0;
+		g->L[k][0] = cos(el) * cos(az);
+		g->L[k][1] = cos(el) * sin(az);
+		g->L[k][2] = sin(el);
+	}
+	g->cx = sw_xmalloc((size_t)w * sizeof(float));
+	g->sx = sw_xmalloc((size_t)w * sizeof(float));
+	g->cy = sw_xmalloc((size_t)h * sizeof(float));
+	g->sy = sw_xmalloc((size_t)h * sizeof(float));
+	const double pitch = 23.0;
+	for (int x = 0; x < w; x++) {
+		g->cx[x] = (float)cos(2 * M_PI * x / pitch);
+		g->sx[x] = (float)sin(2 * M_PI * x / pitch);
+	}
+	for (int y = 0; y < h; y++) {
+		g->cy[y] = (float)cos(2 * M_PI * y / (pitch * 1.1));
+		g->sy[y] = (float)sin(2 * M_PI * y / (pitch * 1.1));
+	}
+}
+
+static void gen_fini(struct gen *g)
+{
+	free(g->cx);
+	free(g->sx);
+	free(g->cy);
+	free(g->sy);
+}
+
+static inline uint32_t hash3(uint32_t a, uint32_t b, uint32_t c)
+{
+	uint32_t h = a * 0x9E3779B1u ^ (b + 0x7F4A7C15u) * 0x85EBCA77u ^ c * 0xC2B2AE3Du;
+	h ^= h >> 15;
+	h *= 0x2C1B3C6Du;
+	h ^= h >> 12;
+	return h;
+}
+
+/* One row of light k: RGB samples at out[x * stride + c * cstride]. */
+static void gen_row(const struct gen *g, int k, int y, uint16_t *out, size_t stride, size_t cstride)
+{
+	const float A = 0.9f, lx = (float)g->L[k][0], ly = (float)g->L[k][1], lz = (float)g->L[k][2];
+	static const float base[3][3] = { { 0.75f, 0.30f, 0.20f }, { 0.25f, 0.55f, 0.70f }, { 0.9f, 0.85f, 0.8f } };
+	int band_y = (y / 46) % 3;
+	for (int x = 0; x < g->w; x++) {
+		/* image rows go down, the camera's y goes up */
+		float hx = A * g->cx[x] * g->sy[y], hy = -A * g->sx[x] * g->cy[y];
+		float nx = -hx, ny = -hy, nz = 1.0f;
+		float inv = 1.0f / sqrtf(nx * nx + ny * ny + nz * nz);
+		float s = (nx * lx + ny * ly + nz * lz) * inv;
+		s = s > 0 ? s : 0;
+		int band = (band_y + (x / 46) % 3) % 3;
+		float yarn = 0.8f + 0.25f * g->sx[x] * g->sy[y];
+		uint32_t hsh = hash3((uint32_t)x, (uint32_t)y, (uint32_t)k);
+		for (int c = 0; c < 3; c++) {
+			float noise = ((float)((hsh >> (c * 8)) & 255) - 127.5f) * (0.002f / 128.0f);
+			float v = 1.2f * base[band][c] * yarn * s + 0.01f + noise;
+			float q = v * 65535.0f + 0.5f;
+			out[(size_t)x * stride + (size_t)c * cstride] =
+				(uint16_t)(q < 0 ? 0 : q > 65535.0f ? 65535.0f : q);
+		}
+	}
+}
+
+struct frame_job {
+	const struct gen *g;
+	const char *dir;
+	int next;  /* atomic: next light to write */
+	int failed;
+};
+
+static void *write_frames(void *arg)
+{
+	struct frame_job *j = arg;
+	const struct gen *g = j->g;
+	struct img im;
+	struct sw_err err = { { 0 }, 0 };
+	if (img_alloc(&im, g->w, g->h, 3, IMG_U16, &err)) {
+		fprintf(stderr, "solve_bench: %s\n", err.msg);
+		__atomic_store_n(&j->failed, 1, __ATOMIC_RELAXED);
+		return NULL;
+	}
+	for (;;) {
+		int k = __atomic_fetch_add(&j->next, 1, __ATOMIC_RELAXED);
+		if (k >= NL)
+			break;
+		for (int y = 0; y < g->h; y++)
+			gen_row(g, k, y, (uint16_t *)im.data + (size_t)y * (size_t)g->w * 3, 3, 1);
+		char path[PATH_MAX + 32];
+		snprintf(path, sizeof path, "%s/frames/light-%d.png", j->dir, k);
+		if (img_write_png(path, &im, PNG_LEVEL, &err)) {
+			fprintf(stderr, "solve_bench: %s\n", err.msg);
+			__atomic_store_n(&j->failed, 1, __ATOMIC_RELAXED);
+			break;
+		}
+	}
+	img_free(&im);
+	return NULL;
+}
+
+/* Writes the scan folder dir (frames/light-K.png, scan.json with the lights, a stamp). */
+static int write_scan(const struct gen *g, const char *dir)
+{
+	char path[PATH_MAX + 32];
+	struct sw_err err = { { 0 }, 0 };
+	snprintf(path, sizeof path, "%s/frames", dir);
+	if (sw_mkdir_p(path, 0755, &err)) {
+		fprintf(stderr, "solve_bench: %s\n", err.msg);
+		return -1;
+	}
+	struct frame_job j = { g, dir, 0, 0 };
+	int nt = g_threads > NL ? NL : g_threads;
+	pthread_t th[NL];
+	int started = 0;
+	for (int t = 1; t < nt; t++)
+		if (pthread_create(&th[started], NULL, write_frames, &j) == 0)
+			started++;
+	write_frames(&j);
+	for (int t = 0; t < started; t++)
+		pthread_join(th[t], NULL);
+	if (j.failed)
+		return -1;
+	json_t *s = json_object();
+	json_object_set_new(s, "format", json_string("swatch-scan/1"));
+	char id[64];
+	snprintf(id, sizeof id, "bench-%dx%d", g->w, g->h);
+	json_object_set_new(s, "id", json_string(id));
+	json_object_set_new(s, "color", json_string("linear"));
+	json_t *fr = json_array(), *li = json_array();
+	for (int k = 0; k < NL; k++) {
+		char file[32];
+		snprintf(file, sizeof file, "frames/light-%d.png", k);
+		json_array_append_new(fr, json_pack("{s:s, s:i, s:s}", "role", "light", "light", k, "file", file));
+		json_array_append_new(li, json_pack("[f, f, f]", g->L[k][0], g->L[k][1], g->L[k][2]));
+	}
+	json_object_set_new(s, "frames", fr);
+	json_object_set_new(s, "lights", li);
+	json_object_set_new(s, "mm_per_px", json_real(0.05));
+	snprintf(path, sizeof path, "%s/scan.json", dir);
+	int rc = json_dump_file(s, path, JSON_INDENT(2));
+	json_decref(s);
+	if (rc)
+		return -1;
+	snprintf(path, sizeof path, "%s/bench-stamp", dir);
+	FILE *f = fopen(path, "w");
+	if (!f)
+		return -1;
+	fprintf(f, "%d %d %d %d\n", GEN_VERSION, g->w, g->h, PNG_LEVEL);
+	return fclose(f);
+}
+
+static int scan_is_current(const struct gen *g, const char *dir)
+{
+	char path[PATH_MAX + 32];
+	snprintf(path, sizeof path, "%s/bench-stamp", dir);
+	FILE *f = fopen(path, "r");
+	if (!f)
+		return 0;
+	int v, w, h, l;
+	int ok = fscanf(f, "%d %d %d %d", &v, &w, &h, &l) == 4 && v == GEN_VERSION && w == g->w &&
+		 h == g->h && l == PNG_LEVEL;
+	fclose(f);
+	return ok;
+}
+
+/* ---- the stack in memory ------------------------------------------------------------------ */
+
+/* Decoded input: planar uint16 [light][channel][pixel], what the PNGs hold. */
+static uint16_t *make_stack_u16(const struct gen *g)
+{
+	size_t np = (size_t)g->w * (size_t)g->h;
+	uint16_t *s = sw_try_malloc_array(np * NL * 3, sizeof(uint16_t));
+	if (!s)
+		return NULL;
+	for (int k = 0; k < NL; k++)
+		for (int y = 0; y < g->h; y++)
+			gen_row(g, k, y, s + (size_t)k * 3 * np + (size_t)y * (size_t)g->w, 1, np);
+	return s;
+}
+
+/* The same stack as frames_load leaves it (planar float, saturated samples marked). */
+static int make_frames(const struct gen *g, const uint16_t *s, double saturation, struct ps_frames *f)
+{
+	memset(f, 0, sizeof *f);
+	size_t np = (size_t)g->w * (size_t)g->h;
+	f->n = NL;
+	f->w = g->w;
+	f->h = g->h;
+	f->saturation = saturation;
+	f->saturation_checked = 1;
+	const float sq = (float)(saturation * 65535.0);
+	for (int k = 0; k < NL; k++) {
+		float *buf = sw_try_malloc_array(np * 3, sizeof(float));
+		if (!buf) {
+			frames_free(f);
+			return -1;
+		}
+		for (int c = 0; c < 3; c++)
+			f->rgb[k][c] = buf + (size_t)c * np;
+		const uint16_t *r = s + (size_t)k * 3 * np, *gg = r + np, *b = gg + np;
+		for (size_t i = 0; i < np; i++) {
+			int sat = r[i] >= sq || gg[i] >= sq || b[i] >= sq;
+			f->rgb[k][0][i] = sat ? PS_SAT : (float)r[i] / 65535.0f;
+			f->rgb[k][1][i] = sat ? PS_SAT : (float)gg[i] / 65535.0f;
+			f->rgb[k][2][i] = sat ? PS_SAT : (float)b[i] / 65535.0f;
+		}
+	}
+	return 0;
+}
+
+/* ---- the memory floor: every sample read once, with every core ----------------------------- */
+
+struct sum_job {
+	const void *base;
+	size_t count;     /* samples */
+	int bytes;        /* 2: uint16, 4: float */
+	int next;         /* atomic chunk index */
+	double acc;       /* result, to keep the reads alive */
+	pthread_mutex_t lock;
+};
+
+#define SUM_CHUNK ((size_t)1 << 16)
+
+__attribute__((target_clones("avx2", "default")))
+static uint64_t sum_u16(const uint16_t *p, size_t n)
+{
+	uint32_t s = 0; /* 65536 samples of at most 65535 fit */
+	for (size_t i = 0; i < n; i++)
+		s += p[i];
+	return s;
+}
+
+__attribute__((target_clones("avx2", "default")))
+static float sum_f32(const float *p, size_t n)
+{
+	float s[16] = { 0 };
+	size_t i = 0;
+	for (; i + 16 <= n; i += 16)
+		for (int l = 0; l < 16; l++)
+			s[l] += p[i + (size_t)l];
+	for (; i < n; i++)
+		s[0] += p[i];
+	float t = 0;
+	for (int l = 0; l < 16; l++)
+		t += s[l];
+	return t;
+}
+
+static void *sum_worker(void *arg)
+{
+	struct sum_job *j = arg;
+	double acc = 0;
+	size_t chunks = (j->count + SUM_CHUNK - 1) / SUM_CHUNK;
+	for (;;) {
+		size_t c = (size_t)__atomic_fetch_add(&j->next, 1, __ATOMIC_RELAXED);
+		if (c >= chunks)
+			break;
+		size_t at = c * SUM_CHUNK, n = at + SUM_CHUNK > j->count ? j->count - at : SUM_CHUNK;
+		if (j->bytes == 2)
+			acc += (double)sum_u16((const uint16_t *)j->base + at, n);
+		else
+			acc += sum_f32((const float *)j->base + at, n);
+	}
+	pthread_mutex_lock(&j->lock);
+	j->acc += acc;
+	pthread_mutex_unlock(&j->lock);
+	return NULL;
+}
+
+/* Seconds to read count samples of `bytes` each at base once (best of reps). */
+static double read_floor(const void *base, size_t count, int bytes, int reps)
+{
+	double best = 1e30;
+	for (int r = 0; r < reps; r++) {
+		struct sum_job j = { base, count, bytes, 0, 0, PTHREAD_MUTEX_INITIALIZER };
+		pthread_t th[256];
+		int started = 0;
+		double t0 = sw_now();
+		for (int t = 1; t < g_threads && t < 256; t++)
+			if (pthread_create(&th[started], NULL, sum_worker, &j) == 0)
+				started++;
+		sum_worker(&j);
+		for (int t = 0; t < started; t++)
+			pthread_join(th[t], NULL);
+		double dt = sw_now() - t0;
+		best = dt < best ? dt : best;
+		if (j.acc == 42.0) /* never: keeps the sum observable */
+			fprintf(stderr, ".");
+	}
+	return best;
+}
+
+/* Same, for the float planes of f (one allocation per light). */
+static double read_floor_frames(const struct ps_frames *f, int reps)
+{
+	double sum = 0;
+	size_t np = (size_t)f->w * (size_t)f->h;
+	double best = 1e30;
+	for (int r = 0; r < reps; r++) {
+		sum = 0;
+		for (int k = 0; k < f->n; k++)
+			sum += read_floor(f->rgb[k][0], np * 3, 4, 1);
+		best = sum < best ? sum : best;
+	}
+	return best;
+}
+
+/* ---- running swatch solve in a child ----------------------------------------------------- */
+
+struct run {
+	double load, calibrate, solve, flatten, matte, height, tile, export_maps, export_files,
+		finish, total;
+	int have_finish_split;
+	double rss_bytes;
+	int ok;
+};
+
+static double num(json_t *o, const char *key)
+{
+	json_t *v = json_object_get(o, key);
+	return json_is_number(v) ? json_number_value(v) : NAN;
+}
+
+static int run_solve(const char *scandir, const char *outdir, struct run *r)
+{
+	memset(r, 0, sizeof *r);
+	char exe[PATH_MAX + 16];
+	snprintf(exe, sizeof exe, "%s/swatch", g_build);
+	fflush(stdout);
+	pid_t pid = fork();
+	if (pid < 0)
+		return -1;
+	if (pid == 0) {
+		execl(exe, exe, "solve", scandir, "-o", outdir, "--no-preview", "-q", (char *)NULL);
+		fprintf(stderr, "solve_bench: %s: %s\n", exe, strerror(errno));
+		_exit(127);
+	}
+	int status;
+	struct rusage ru;
+	if (wait4(pid, &status, 0, &ru) != pid)
+		return -1;
+	if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+		fprintf(stderr, "solve_bench: swatch solve %s failed (status %d)\n", scandir, status);
+		return -1;
+	}
+	r->rss_bytes = (double)ru.ru_maxrss * 1024.0;
+	char path[PATH_MAX + 32];
+	snprintf(path, sizeof path, "%s/material.json", outdir);
+	json_error_t je;
+	json_t *m = json_load_file(path, 0, &je);
+	if (!m) {
+		fprintf(stderr, "solve_bench: %s: %s\n", path, je.text);
+		return -1;
+	}
+	json_t *t = json_object_get(m, "timings");
+	r->load = num(t, "load");
+	r->calibrate = num(t, "calibrate");
+	r->solve = num(t, "solve");
+	r->flatten = num(t, "flatten");
+	r->finish = num(t, "finish");
+	r->export_maps = num(t, "export");
+	r->total = num(t, "total");
+	/* the finish stages (tile branch) time themselves under finish.timings */
+	json_t *ft = json_object_get(json_object_get(m, "finish"), "timings");
+	r->matte = r->height = r->tile = r->export_files = NAN;
+	if (json_is_object(ft)) {
+		r->have_finish_split = 1;
+		r->matte = num(ft, "matte_s");
+		r->height = num(ft, "height_s");
+		r->tile = num(ft, "tile_s");
+		r->export_files = num(ft, "export_s");
+	}
+	json_decref(m);
+	r->ok = 1;
+	return 0;
+}
+
+/* ---- numpy ------------------------------------------------------------------------------- */
+
+static double run_numpy(const char *raw, const struct gen *g)
+{
+	char lights[512] = "", cmd[PATH_MAX * 2 + 1024];
+	for (int k = 0; k < NL; k++) {
+		size_t l = strlen(lights);
+		snprintf(lights + l, sizeof lights - l, "%s%.9f,%.9f,%.9f", k ? ";" : "", g->L[k][0],
+			 g->L[k][1], g->L[k][2]);
+	}
+	snprintf(cmd, sizeof cmd, "/usr/bin/python3 bench/numpy_lstsq.py '%s' %d %d %d '%s'", raw, NL,
+		 g->w, g->h, lights);
+	FILE *p = popen(cmd, "r");
+	if (!p)
+		return NAN;
+	char line[256];
+	double s = NAN;
+	while (fgets(line, sizeof line, p)) {
+		double v;
+		if (sscanf(line, "numpy_seconds %lf", &v) == 1)
+			s = v;
+	}
+	if (pclose(p) != 0)
+		return NAN;
+	return s;
+}
+
+static int dump_stack(const char *path, const uint16_t *s, size_t n)
+{
+	char tmp[PATH_MAX + 8];
+	snprintf(tmp, sizeof tmp, "%s.tmp", path);
+	FILE *f = fopen(tmp, "wb");
+	if (!f)
+		return -1;
+	size_t done = fwrite(s, sizeof *s, n, f);
+	if (fclose(f) || done != n)
+		return -1;
+	return rename(tmp, path);
+}
+
+/* ---- the table ----------------------------------------------------------------------------- */
+
+struct result {
+	int mp, w, h;
+	struct run run;
+	double decoded_bytes, floor_u16, floor_store, store_bytes, kernel, numpy;
+	double gen_s;
+	int generated;
+};
+
+static void fmt_s(char *b, size_t n, double s, double mp)
+{
+	if (!isfinite(s))
+		snprintf(b, n, "%8s %8s", "-", "");
+	else if (s < 5e-4)
+		snprintf(b, n, "%8.4f %8s", s, "");
+	else
+		snprintf(b, n, "%8.3f %8.1f", s, mp / s);
+}
+
+static void row(const char *name, const struct result *rs, int n, size_t off)
+{
+	printf("%-28s", name);
+	for (int i = 0; i < n; i++) {
+		char b[64];
+		double v = *(const double *)((const char *)&rs[i] + off);
+		fmt_s(b, sizeof b, v, rs[i].w * (double)rs[i].h / 1e6);
+		printf(" | %s", b);
+	}
+	printf("\n");
+}
+
+static void row_text(const char *name, const struct result *rs, int n,
+		     void (*cell)(const struct result *, char *, size_t))
+{
+	printf("%-28s", name);
+	for (int i = 0; i < n; i++) {
+		char b[64];
+		cell(&rs[i], b, sizeof b);
+		printf(" | %17s", b);
+	}
+	printf("\n");
+}
+
+static void c_rss(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, "%.2f GB", r->run.rss_bytes / 1e9);
+}
+static void c_decoded(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, "%.2f GB", r->decoded_bytes / 1e9);
+}
+static void c_rss_x(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, "%.2fx", r->run.rss_bytes / r->decoded_bytes);
+}
+static void c_floor_gbs(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, "%.1f GB/s", r->decoded_bytes / r->floor_u16 / 1e9);
+}
+static void c_store_gbs(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, "%.1f GB/s", r->store_bytes / r->floor_store / 1e9);
+}
+static void c_solve_floor(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, "%.2fx", r->run.solve / r->floor_u16);
+}
+static void c_kernel_floor(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, "%.2fx", r->kernel / r->floor_u16);
+}
+static void c_numpy_solve(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, "%.1fx", r->numpy / r->run.solve);
+}
+static void c_export(const struct result *r, char *b, size_t n)
+{
+	double e = r->run.export_maps + (isfinite(r->run.export_files) ? r->run.export_files : 0);
+	snprintf(b, n, "%.2f s", e);
+}
+
+static const char *verdict(int met)
+{
+	return met ? "met" : "MISSED";
+}
+
+static int parse_sizes(int *mp, int max)
+{
+	const char *env = getenv("SWATCH_BENCH_SIZES");
+	if (!env || !*env)
+		env = "6,12,24";
+	int n = 0;
+	const char *p = env;
+	while (*p && n < max) {
+		char *end;
+		long v = strtol(p, &end, 10);
+		if (end == p || v < 1 || v > 100) {
+			fprintf(stderr, "solve_bench: SWATCH_BENCH_SIZES: '%s' is not a list of megapixels\n", env);
+			return -1;
+		}
+		mp[n++] = (int)v;
+		p = *end == ',' ? end + 1 : end;
+		if (*end && *end != ',')
+			return -1;
+	}
+	return n;
+}
+
+/* A 3:2 frame of about mp megapixels, even sides (6 MP: 3000x2000, 24 MP: 6000x4000). */
+static void size_for(int mp, int *w, int *h)
+{
+	double hh = sqrt(mp * 1e6 / 1.5);
+	*h = ((int)(hh + 0.5) + 8) / 16 * 16;
+	*w = *h * 3 / 2;
+	if (mp == 6) { *w = 3000; *h = 2000; }
+	if (mp == 24) { *w = 6000; *h = 4000; }
+}
+
+int main(int argc, char **argv)
+{
+	(void)argc;
+	/* BUILD is where this binary lives: BUILD/bench/solve_bench */
+	char self[PATH_MAX];
+	ssize_t sl = readlink("/proc/self/exe", self, sizeof self - 1);
+	if (sl <= 0) {
+		fprintf(stderr, "%s: cannot find its own path\n", argv[0]);
+		return 1;
+	}
+	self[sl] = 0;
+	*strrchr(self, '/') = 0;
+	*strrchr(self, '/') = 0;
+	snprintf(g_build, sizeof g_build, "%s", self);
+	g_threads = (int)sysconf(_SC_NPROCESSORS_ONLN);
+	g_threads = g_threads < 1 ? 1 : g_threads;
+
+	int mps[MAX_SIZES];
+	int ns = parse_sizes(mps, MAX_SIZES);
+	if (ns <= 0)
+		return 1;
+	struct result rs[MAX_SIZES];
+	memset(rs, 0, sizeof rs);
+	struct ps_opts po = { 0.1, 0.98, 0 };
+
+	for (int i = 0; i < ns; i++) {
+		struct result *r = &rs[i];
+		r->mp = mps[i];
+		size_for(r->mp, &r->w, &r->h);
+		size_t np = (size_t)r->w * (size_t)r->h;
+		struct gen g;
+		gen_init(&g, r->w, r->h);
+		char dir[PATH_MAX], out[PATH_MAX + 16], raw[PATH_MAX + 16];
+		snprintf(dir, sizeof dir, "%s/bench-scans/%dx%d", g_build, r->w, r->h);
+		snprintf(out, sizeof out, "%s-material", dir);
+		snprintf(raw, sizeof raw, "%s-stack-u16.raw", dir);
+		fprintf(stderr, "solve_bench: %d MP (%dx%d)...\n", r->mp, r->w, r->h);
+		if (!scan_is_current(&g, dir)) {
+			double t0 = sw_now();
+			if (write_scan(&g, dir)) {
+				fprintf(stderr, "solve_bench: could not write %s\n", dir);
+				return 1;
+			}
+			r->gen_s = sw_now() - t0;
+			r->generated = 1;
+			unlink(raw);
+		}
+		/* the pipeline, in a child of its own (its peak RSS is the solve's) */
+		if (run_solve(dir, out, &r->run))
+			return 1;
+		/* the same stack in memory: floor, kernel, numpy */
+		uint16_t *s = make_stack_u16(&g);
+		if (!s) {
+			fprintf(stderr, "solve_bench: out of memory for the %d MP stack\n", r->mp);
+			return 1;
+		}
+		r->decoded_bytes = (double)np * NL * 3 * sizeof(uint16_t);
+		r->floor_u16 = read_floor(s, np * NL * 3, 2, 3);
+		struct stat st;
+		if (stat(raw, &st) != 0 || (double)st.st_size != r->decoded_bytes)
+			if (dump_stack(raw, s, np * NL * 3)) {
+				fprintf(stderr, "solve_bench: could not write %s\n", raw);
+				return 1;
+			}
+		struct ps_frames f;
+		if (make_frames(&g, s, po.saturation, &f)) {
+			fprintf(stderr, "solve_bench: out of memory for the %d MP frames\n", r->mp);
+			return 1;
+		}
+		free(s);
+		r->store_bytes = (double)np * NL * 3 * sizeof(float);
+		r->floor_store = read_floor_frames(&f, 3);
+		struct ps_lights L;
+		memset(&L, 0, sizeof L);
+		L.n = NL;
+		for (int k = 0; k < NL; k++) {
+			memcpy(L.dir[k], g.L[k], sizeof L.dir[k]);
+			L.intensity[k] = 1.0;
+		}
+		r->kernel = 1e30;
+		for (int rep = 0; rep < 2; rep++) {
+			struct img nm, al, cf;
+			struct ps_stats pst;
+			struct sw_err err = { { 0 }, 0 };
+			double t0 = sw_now();
+			if (ps_solve(&f, &L, NULL, &po, &nm, &al, &cf, &pst, &err)) {
+				fprintf(stderr, "solve_bench: ps_solve: %s\n", err.msg);
+				return 1;
+			}
+			double dt = sw_now() - t0;
+			r->kernel = dt < r->kernel ? dt : r->kernel;
+			img_free(&nm);
+			img_free(&al);
+			img_free(&cf);
+		}
+		frames_free(&f);
+		r->numpy = run_numpy(raw, &g);
+		gen_fini(&g);
+	}
+
+	int gen_any = 0;
+	for (int i = 0; i < ns; i++)
+		gen_any |= rs[i].generated;
+	printf("solve_bench: %d lights, RGB 16-bit PNG (zlib %d), lights from scan.json, no mask, "
+	       "%d threads%s\n", NL, PNG_LEVEL, g_threads,
+	       gen_any ? "; some scans were synthesised in this run" : "; scans reused from bench-scans/");
+	printf("%-28s", "stage (swatch solve)");
+	for (int i = 0; i < ns; i++) {
+		char b[64];
+		snprintf(b, sizeof b, "%d MP %dx%d", rs[i].mp, rs[i].w, rs[i].h);
+		printf(" | %17s", b);
+	}
+	printf("\n%-28s", "");
+	for (int i = 0; i < ns; i++)
+		printf(" | %8s %8s", "s", "MP/s");
+	printf("\n");
+	row("load", rs, ns, offsetof(struct result, run.load));
+	row("calibrate", rs, ns, offsetof(struct result, run.calibrate));
+	row("solve (with rejection)", rs, ns, offsetof(struct result, run.solve));
+	row("flatten", rs, ns, offsetof(struct result, run.flatten));
+	if (rs[0].run.have_finish_split) {
+		row("matte", rs, ns, offsetof(struct result, run.matte));
+		row("height", rs, ns, offsetof(struct result, run.height));
+		row("tile", rs, ns, offsetof(struct result, run.tile));
+		row("export glTF/MaterialX/tile", rs, ns, offsetof(struct result, run.export_files));
+	} else {
+		row("finish (matte,height,tile)", rs, ns, offsetof(struct result, run.finish));
+		printf("  (matte, height, tile: not split out: finish_material on this branch does not time its stages)\n");
+	}
+	row("export maps (PNG + EXR)", rs, ns, offsetof(struct result, run.export_maps));
+	row("total", rs, ns, offsetof(struct result, run.total));
+	row_text("peak RSS", rs, ns, c_rss);
+	row_text("decoded input (u16)", rs, ns, c_decoded);
+	row_text("peak RSS / decoded input", rs, ns, c_rss_x);
+	printf("-- same stack in memory, this process --\n");
+	row("floor: read input once", rs, ns, offsetof(struct result, floor_u16));
+	row_text("  bandwidth (u16 planes)", rs, ns, c_floor_gbs);
+	row("read solver's float planes", rs, ns, offsetof(struct result, floor_store));
+	row_text("  bandwidth (f32 planes)", rs, ns, c_store_gbs);
+	row("ps_solve kernel (best of 2)", rs, ns, offsetof(struct result, kernel));
+	row("numpy lstsq (luminance)", rs, ns, offsetof(struct result, numpy));
+	row_text("solve / floor", rs, ns, c_solve_floor);
+	row_text("ps_solve kernel / floor", rs, ns, c_kernel_floor);
+	row_text("numpy / solve", rs, ns, c_numpy_solve);
+	row_text("export, all maps", rs, ns, c_export);
+	printf("render 1280x720: not measured here: bench/render_bench.c (branch render) prints it\n");
+	printf("daemon overhead per shot (capture done -> next light): not measured yet: needs swatchd "
+	       "(branch daemon)\n");
+
+	/* the targets, judged at the largest size measured (24 MP by default) */
+	const struct result *big = &rs[0];
+	for (int i = 1; i < ns; i++)
+		if (rs[i].mp > big->mp)
+			big = &rs[i];
+	double sf = big->run.solve / big->floor_u16, nsx = big->numpy / big->run.solve;
+	double rx = big->run.rss_bytes / big->decoded_bytes;
+	double ex = big->run.export_maps + (isfinite(big->run.export_files) ? big->run.export_files : 0);
+	printf("targets at %d MP%s:\n", big->mp, big->mp == 24 ? "" : " (the issue's are at 24 MP)");
+	printf("  solve <= %.0fx floor:          %6.2fx  %s\n", TARGET_FLOOR_X, sf, verdict(sf <= TARGET_FLOOR_X));
+	printf("  numpy >= %.0fx solve:          %6.1fx  %s\n", TARGET_NUMPY_X, nsx,
+	       isfinite(nsx) ? verdict(nsx >= TARGET_NUMPY_X) : "not measured (numpy failed)");
+	printf("  peak RSS <= %.0fx decoded input: %6.2fx  %s\n", TARGET_RSS_X, rx, verdict(rx <= TARGET_RSS_X));
+	printf("  export of all maps <= %.0f s:    %6.2fs  %s\n", TARGET_EXPORT_S, ex, verdict(ex <= TARGET_EXPORT_S));
+	printf("  maps within 1 s of the last frame (streaming): not measured yet: needs swatchd\n");
+	return 0;
+}
