@@ -1,8 +1,9 @@
 /* maps.c: writing a material's maps as 16-bit PNG and float EXR, in the encodings of
- * docs/MAPS.md. */
+ * docs/MAPS.md (the fast writers are in mapio.c). */
 #include <stdio.h>
 #include <string.h>
 
+#include "export/mapio.h"
 #include "solve/material.h"
 #include "util/fs.h"
 
@@ -17,28 +18,29 @@ void material_free(struct material *m)
 }
 
 /* PNG encodings: albedo to sRGB, normal to (n + 1) / 2, height normalised to [0, 1]. */
-static int png_encoded(const char *name, const struct img *src, struct img *dst, struct sw_err *err)
+static int write_png(const char *path, const char *name, const struct img *im, struct sw_err *err)
 {
-	if (img_copy(src, dst, err))
-		return -1;
-	size_t n = (size_t)dst->w * (size_t)dst->h * (size_t)dst->c;
-	float *d = dst->data;
+	enum mapio_enc enc = MAPIO_PLAIN;
+	float lo = 0.0f, scale = 1.0f;
 	if (strcmp(name, "albedo") == 0) {
-		img_linear_to_srgb(dst);
+		enc = MAPIO_SRGB;
 	} else if (strcmp(name, "normal") == 0) {
-		for (size_t i = 0; i < n; i++)
-			d[i] = (d[i] + 1.0f) * 0.5f;
+		enc = MAPIO_SIGNED;
 	} else if (strcmp(name, "height") == 0) {
-		float lo = d[0], hi = d[0];
+		size_t n = (size_t)im->w * (size_t)im->h * (size_t)im->c;
+		const float *d = im->data;
+		float hi = d[0];
+		lo = d[0];
 		for (size_t i = 1; i < n; i++) {
 			lo = d[i] < lo ? d[i] : lo;
 			hi = d[i] > hi ? d[i] : hi;
 		}
-		float s = hi > lo ? 1.0f / (hi - lo) : 0.0f;
-		for (size_t i = 0; i < n; i++)
-			d[i] = (d[i] - lo) * s;
+		enc = MAPIO_RANGE;
+		scale = hi > lo ? 1.0f / (hi - lo) : 0.0f;
 	}
-	return 0;
+	/* Stored (zlib level 0), in row bands over every core: a 16-bit map shrinks by only
+	 * about 15% at level 1, at 10 s per 24 MP RGB map (bench/solve_bench.c measures). */
+	return mapio_write_png16(path, im, enc, lo, scale, 0, err);
 }
 
 static int write_map(const char *dir, const char *name, const struct img *im, json_t *files,
@@ -47,17 +49,11 @@ static int write_map(const char *dir, const char *name, const struct img *im, js
 	if (!im->data)
 		return 0;
 	char path[4096];
-	struct img enc;
 	snprintf(path, sizeof path, "%s/%s.png", dir, name);
-	if (png_encoded(name, im, &enc, err))
-		return -1;
-	/* zlib level 1: 16-bit maps compress little better at higher levels, and cost far more. */
-	int rc = img_write_png(path, &enc, 1, err);
-	img_free(&enc);
-	if (rc)
+	if (write_png(path, name, im, err))
 		return -1;
 	snprintf(path, sizeof path, "%s/%s.exr", dir, name);
-	if (img_write_exr(path, im, err))
+	if (mapio_write_exr(path, im, 0, err))
 		return -1;
 	if (files) {
 		json_t *f = json_object();
