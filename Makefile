@@ -34,7 +34,7 @@ WARN     = -Wall -Wextra -Werror -Wno-format-truncation $(WARN_EXTRA)
 CPPFLAGS += -Isrc -Itests/lib -D_GNU_SOURCE -MMD -MP
 CFLAGS   += -std=gnu11 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(PKG_CFLAGS)
 CXXFLAGS += -std=gnu++17 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(CV_CFLAGS)
-LDFLAGS  += -pthread $(SANFLAGS)
+LDFLAGS  += -pthread -Wl,--as-needed $(SANFLAGS)
 LDLIBS   += $(PKG_LIBS) $(CV_LIBS) -lstdc++ -lm
 
 LIB_C    := $(sort $(shell find src -name '*.c'))
@@ -50,8 +50,10 @@ TOOL_OBJ   := $(patsubst %.c,$(BUILD)/obj/%.o,$(filter-out client/swatchctl.c,$(
 PROGS    := $(BUILD)/swatchd $(BUILD)/swatchctl $(BUILD)/swatch
 UNIT_SRC := $(sort $(wildcard tests/unit/test_*.c))
 UNIT_BIN := $(UNIT_SRC:tests/unit/%.c=$(BUILD)/tests/%)
-TEST_TOOLS := $(BUILD)/vcam
 TESTLIB_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(sort $(wildcard tests/lib/*.c)))
+# Helper programs the integration tests run (not tests themselves): tests/tools/NAME.c.
+TESTTOOL_BIN := $(patsubst tests/tools/%.c,$(BUILD)/tests/tools/%,$(sort $(wildcard tests/tools/*.c)))
+TEST_TOOLS := $(BUILD)/vcam $(TESTTOOL_BIN)
 
 .SECONDARY:
 .PHONY: all deps check test unit integration demo bench fuzz fuzz-build fuzz-replay install clean firmware
@@ -82,6 +84,10 @@ $(BUILD)/swatch: $(TOOL_OBJ) $(LIB)
 $(BUILD)/tests/%: $(BUILD)/obj/tests/unit/%.o $(TESTLIB_OBJ) $(LIB)
 	@mkdir -p $(@D)
 	$(CC) $(LDFLAGS) -o $@ $< $(TESTLIB_OBJ) $(shell cat tests/unit/$*.ldflags 2>/dev/null) $(LIB) $(LDLIBS) -lcmocka
+
+$(BUILD)/tests/tools/%: $(BUILD)/obj/tests/tools/%.o $(TESTLIB_OBJ) $(LIB)
+	@mkdir -p $(@D)
+	$(CC) $(LDFLAGS) -o $@ $< $(TESTLIB_OBJ) $(LIB) $(LDLIBS)
 
 firmware:
 	$(MAKE) -C firmware-proto BUILD=$(abspath $(BUILD)) SANITIZE=$(SANITIZE) all

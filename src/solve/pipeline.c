@@ -17,7 +17,6 @@
 #include "util/alloc.h"
 #include "util/fs.h"
 #include "util/json.h"
-#include "util/log.h"
 
 #define MATERIAL_FORMAT "swatch-material/1"
 
@@ -93,13 +92,11 @@ static int calibrate_frames(const struct scan *s, const struct ps_frames *f, con
 			    struct sw_err *err)
 {
 	memset(c, 0, sizeof *c);
-	if (calib_find_sphere(f, s, mask, c, err))
-		return -1;
 	double focal = pick_focal(s, f, o, focal_from);
+	if (calib_find_sphere(f, s, mask, focal, c, err))
+		return -1;
 	if (calib_lights(f, focal, c, err))
 		return -1;
-	if (!c->perspective)
-		LOG_W("%s: no focal length known: light directions assume an orthographic view", s->dir);
 	return 0;
 }
 
@@ -476,6 +473,21 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		goto out;
 	}
 	json_object_set_new(timings, "finish", json_real(sw_now() - t));
+	/* The finish stage times its own parts (matte, height, tile, its exports): list them
+	 * beside the others, as "matte", "height", "tile", "export_tile". */
+	json_t *ft = json_object_get(json_object_get(mj, "finish"), "timings");
+	const char *fk;
+	json_t *fv;
+	json_object_foreach(ft, fk, fv) {
+		char name[64];
+		snprintf(name, sizeof name, "%s", fk);
+		size_t n = strlen(name);
+		if (n > 2 && strcmp(name + n - 2, "_s") == 0)
+			name[n - 2] = '\0';
+		if (strcmp(name, "export") == 0)
+			snprintf(name, sizeof name, "export_tile");
+		json_object_set(timings, name, fv);
+	}
 	if (stage(o, "export", 6, steps, err))
 		goto out;
 	t = sw_now();
@@ -486,6 +498,14 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		goto out;
 	}
 	json_object_set_new(timings, "export", json_real(sw_now() - t));
+	char path[PATH_MAX + 16];
+	snprintf(path, sizeof path, "%s/material.json", outdir);
+	/* material.json goes out before the preview, which reads it (tile size, shading); it is
+	 * written again below with the preview's time and any warning. */
+	json_object_set(mj, "timings", timings);
+	json_object_set(mj, "warnings", warnings);
+	if (sw_json_write_atomic(path, mj, err))
+		goto out;
 	if (o->preview) {
 		if (stage(o, "preview", 7, steps, err))
 			goto out;
@@ -497,7 +517,6 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 			char msg[sizeof perr.msg + 16];
 			snprintf(msg, sizeof msg, "preview: %s", perr.msg);
 			json_array_append_new(warnings, json_string(msg));
-			LOG_W("%s", msg);
 		}
 		json_object_set_new(timings, "preview", json_real(sw_now() - t));
 	}
@@ -505,8 +524,6 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	json_object_set_new(mj, "timings", timings);
 	timings = NULL;
 	json_object_set(mj, "warnings", warnings);
-	char path[PATH_MAX + 16];
-	snprintf(path, sizeof path, "%s/material.json", outdir);
 	if (sw_json_write_atomic(path, mj, err))
 		goto out;
 	if (!realpath(outdir, res->material_dir))
