@@ -37,6 +37,24 @@ ssize_t __wrap_write(int fd, const void *buf, size_t n)
 	return r;
 }
 
+/* the map writers (src/export/mapio.c) write bands at their offsets */
+ssize_t __real_pwrite(int fd, const void *buf, size_t n, off_t at);
+ssize_t __wrap_pwrite(int fd, const void *buf, size_t n, off_t at)
+{
+	if (fd > 2 && fail_after >= 0) {
+		if (written >= fail_after) {
+			errno = fail_errno;
+			return -1;
+		}
+		if ((long)n > fail_after - written)
+			n = (size_t)(fail_after - written);
+	}
+	ssize_t r = __real_pwrite(fd, buf, n, at);
+	if (r > 0 && fd > 2)
+		written += r;
+	return r;
+}
+
 static void arm(long after, int e)
 {
 	fail_after = after;
