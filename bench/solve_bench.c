@@ -736,8 +736,8 @@ int main(int argc, char **argv)
 	row_text("numpy / solve", rs, ns, c_numpy_solve);
 	row_text("export, all maps", rs, ns, c_export);
 	printf("render 1280x720: not measured here: bench/render_bench.c (branch render) prints it\n");
-	printf("daemon overhead per shot (capture done -> next light): not measured yet: needs swatchd "
-	       "(branch daemon)\n");
+	printf("daemon overhead per shot (capture done -> next light): not measured yet: swatchd has "
+	       "landed, this bench does not drive it on the mock rig yet\n");
 
 	/* the targets, judged at the largest size measured (24 MP by default) */
 	const struct result *big = &rs[0];
@@ -753,6 +753,7 @@ int main(int argc, char **argv)
 	       isfinite(nsx) ? verdict(nsx >= TARGET_NUMPY_X) : "not measured (numpy failed)");
 	printf("  peak RSS <= %.0fx decoded input: %6.2fx  %s\n", TARGET_RSS_X, rx, verdict(rx <= TARGET_RSS_X));
 	printf("  export of all maps <= %.0f s:    %6.2fs  %s\n", TARGET_EXPORT_S, ex, verdict(ex <= TARGET_EXPORT_S));
-	printf("  maps within 1 s of the last frame (streaming): not measured yet: needs swatchd\n");
+	printf("  maps within 1 s of the last frame (streaming): not measured yet: swatchd does not fold "
+	       "frames in as they arrive yet\n");
 	return 0;
 }
