@@ -7,6 +7,32 @@
 #include "img/cv.h"
 #include "util/alloc.h"
 
+/* A Gaussian blur for the large sigmas flattening uses (tens to hundreds of pixels): the
+ * image is area-averaged down by a factor of about sigma / FLATTEN_TAPS_PER_SIGMA, blurred
+ * there, and interpolated back up. What is kept lies far below the reduced grid's Nyquist
+ * frequency, so the result matches the full-size blur closely, at a cost that no longer
+ * grows with sigma (a 24 MP map with sigma 250 took minutes at full size). */
+#define FLATTEN_TAPS_PER_SIGMA 4.0
+static int low_pass(const struct img *src, double sigma, struct img *out, struct sw_err *err)
+{
+	int f = (int)(sigma / FLATTEN_TAPS_PER_SIGMA);
+	if (f < 2)
+		return cvw_gaussian_blur(src, out, sigma, 0, err);
+	int sw = (src->w + f - 1) / f, sh = (src->h + f - 1) / f;
+	struct img small, blurred;
+	if (cvw_resize(src, &small, sw, sh, err))
+		return -1;
+	/* The reduced grid's scale differs from f by the rounding up of its size. */
+	double sx = (double)src->w / sw, sy = (double)src->h / sh;
+	int rc = cvw_gaussian_blur(&small, &blurred, sigma / (0.5 * (sx + sy)), 0, err);
+	img_free(&small);
+	if (rc)
+		return -1;
+	rc = cvw_resize(&blurred, out, src->w, src->h, err);
+	img_free(&blurred);
+	return rc;
+}
+
 /* A 4-channel image (weight * value[0..2], weight) blurred: the normalised convolution. */
 static int weighted_blur(const struct img *m, const float *weight, double sigma, struct img *out,
 			 struct sw_err *err)
@@ -23,7 +49,7 @@ static int weighted_blur(const struct img *m, const float *weight, double sigma,
 			d[4 * i + (size_t)c] = wt * s[3 * i + (size_t)c];
 		d[4 * i + 3] = wt;
 	}
-	int rc = cvw_gaussian_blur(&tmp, out, sigma, 0, err);
+	int rc = low_pass(&tmp, sigma, out, err);
 	img_free(&tmp);
 	return rc;
 }
