@@ -422,6 +422,11 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 				continue;
 			return sw_err_errno(err, "creating scan folder %s", dir);
 		}
+		struct stat st;
+		if (stat(dir, &st) < 0)
+			return sw_err_errno(err, "scan folder %s", dir);
+		q->dir_dev = st.st_dev;
+		q->dir_ino = st.st_ino;
 		snprintf(q->res.id, sizeof q->res.id, "%s", id);
 		snprintf(q->res.dir, sizeof q->res.dir, "%s", dir);
 		break;
@@ -450,6 +455,33 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 	if (scan_save(&q->scan, err))
 		return -1;
 	return 0;
+}
+
+/* 0 while the scan folder seq_begin made is still in place; -1 with err when it was removed
+ * or replaced (writing on would re-create it with frames missing). */
+static int folder_intact(const struct seq *q, struct sw_err *err)
+{
+	struct stat st;
+	if (stat(q->res.dir, &st) < 0)
+		return sw_err_errno(err, "the scan folder %s was removed during the scan", q->res.dir);
+	if (st.st_dev != q->dir_dev || st.st_ino != q->dir_ino)
+		return sw_err_set(err, "the scan folder %s was replaced during the scan", q->res.dir);
+	return 0;
+}
+
+/* Frames of s recorded in scan.json and present on disk; the first missing one's name goes
+ * into err. */
+static int frames_present(const struct scan *s, struct sw_err *err)
+{
+	int n = 0;
+	for (int i = 0; i < s->nframes; i++) {
+		char path[PATH_MAX];
+		if (scan_path(s, s->frames[i].file, path, sizeof path) == 0 && sw_exists(path))
+			n++;
+		else if (n == i)
+			sw_err_set(err, "frame %s was removed from %s during the scan", s->frames[i].file, s->dir);
+	}
+	return n;
 }
 
 static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
@@ -483,6 +515,11 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 	struct scan *target = shot->white_card ? &q->white : &q->scan;
 	char rel[PATH_MAX];
 	int rc = 0;
+	if (folder_intact(q, &e)) {
+		sw_err_prefix(&e, "%s", what);
+		rc = fail(q, "io", &e);
+		goto out;
+	}
 	if (write_files(target->dir, shot, &cap, rel, sizeof rel, &e)) {
 		sw_err_prefix(&e, "%s", what);
 		rc = fail(q, "io", &e);
@@ -674,6 +711,14 @@ end:;
 		LOG_E("scan %s: switching the lights off: %s", q->res.id, off.msg);
 		if (!q->res.code[0])
 			fail(q, "lights", &off);
+	}
+	/* What is kept is what is on disk: a folder or frames removed under the scan. */
+	if (folder_intact(q, &e)) {
+		q->res.frames = 0;
+		if (!q->res.code[0])
+			fail(q, "io", &e);
+	} else if ((q->res.frames = frames_present(&q->scan, &e)) < q->scan.nframes && !q->res.code[0]) {
+		fail(q, "io", &e);
 	}
 	if (!q->res.code[0] && why)
 		stop_code(q, why);

@@ -12,6 +12,7 @@
 
 #include <limits.h>
 #include <pthread.h>
+#include <sys/types.h>
 #include <stdint.h>
 
 #include "rig/rig.h"
@@ -103,6 +104,8 @@ struct seq {
 	volatile int stop;            /* enum seq_stop; also the solver's cancel flag */
 	int waiting, resume;
 	int begun;
+	dev_t dir_dev;                /* the scan folder seq_begin made: a folder removed or */
+	ino_t dir_ino;                /* replaced mid-scan is an error, never re-created */
 };
 
 /* Creates the scan folder SCAN_ROOT/ID (ID = UTC time "YYYY-MM-DDTHH-MM-SS" plus "-LABEL",
