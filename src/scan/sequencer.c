@@ -4,6 +4,7 @@
 
 #include <dirent.h>
 #include <errno.h>
+#include <ftw.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -590,6 +591,27 @@ static int stop_code(struct seq *q, int why)
 	return 0;
 }
 
+static int remove_one(const char *path, const struct stat *st, int flag, struct FTW *ftw)
+{
+	(void)st;
+	(void)flag;
+	(void)ftw;
+	return remove(path) < 0 && errno != ENOENT ? -1 : 0;
+}
+
+/* A solve that failed leaves no half-written material behind: `show` would list its maps,
+ * and on a full disk it holds the space scan.json needs to record how the scan ended. */
+static void remove_partial_material(struct seq *q)
+{
+	char mat[PATH_MAX];
+	if (sw_path_join(mat, sizeof mat, q->res.dir, "material") || !sw_exists(mat))
+		return;
+	if (nftw(mat, remove_one, 16, FTW_DEPTH | FTW_PHYS) < 0)
+		LOG_W("scan %s: removing the failed solve's output %s: %s", q->res.id, mat, strerror(errno));
+	else
+		LOG_I("scan %s: the failed solve's partial output removed", q->res.id);
+}
+
 /* The solve (or calibration) after capture. Returns 0, or -1 with q->res set. */
 static int solve_stage(struct seq *q)
 {
@@ -638,6 +660,7 @@ static int solve_stage(struct seq *q)
 	so.cancel = &q->stop;
 	so.outdir = NULL;
 	if (solve_scan(q->res.dir, &so, &sr, &e)) {
+		remove_partial_material(q);
 		int why = stopped(q);
 		if (why)
 			return stop_code(q, why), -1;
