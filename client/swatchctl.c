@@ -30,6 +30,7 @@ struct conn {
 	int json;                 /* --json */
 	int tty;
 	long next_id;
+	int peer_closed;          /* a send found the daemon gone: what it said is still readable */
 };
 
 static void usage(FILE *f)
@@ -79,6 +80,12 @@ static int send_all(struct conn *c, const char *s, size_t n)
 		ssize_t w = send(c->fd, s, n, MSG_NOSIGNAL);
 		if (w < 0 && errno == EINTR)
 			continue;
+		if (w < 0 && (errno == EPIPE || errno == ECONNRESET)) {
+			/* The daemon refused us (denied, too many clients) and closed before our
+			 * request went out: its one error line waits to be read. */
+			c->peer_closed = 1;
+			return -1;
+		}
 		if (w <= 0) {
 			fprintf(stderr, "swatchctl: sending to swatchd: %s\n", strerror(errno));
 			return -1;
@@ -159,7 +166,7 @@ static long request(struct conn *c, const char *cmd, json_t *args)
 		return -1;
 	int rc = send_all(c, s, len);
 	free(s);
-	return rc ? -1 : id;
+	return rc && !c->peer_closed ? -1 : id;
 }
 
 static void print_event(const struct conn *c, const json_t *e);
@@ -479,6 +486,8 @@ static int run_raw(struct conn *c)
 	ssize_t n;
 	while ((n = getline(&line, &cap, stdin)) > 0)
 		if (send_all(c, line, (size_t)n)) {
+			if (c->peer_closed)
+				break; /* print what the daemon said before it closed */
 			free(line);
 			return EX_PROTO;
 		}
@@ -489,7 +498,9 @@ static int run_raw(struct conn *c)
 	while ((r = recv(c->fd, buf, sizeof buf, 0)) > 0 || (r < 0 && errno == EINTR))
 		if (r > 0 && fwrite(buf, 1, (size_t)r, stdout) != (size_t)r)
 			return EX_FAIL;
-	return r < 0 ? EX_PROTO : EX_OK;
+	if (r < 0 && errno == ECONNRESET)
+		r = 0; /* the daemon closed with our lines unread: it said why above */
+	return r < 0 || c->peer_closed ? EX_PROTO : EX_OK;
 }
 
 int main(int argc, char **argv)
