@@ -51,6 +51,7 @@ void control_rig_open(struct swatchd *d)
 		d->trace = rig_trace_open(cfg_str(d->cfg, "rig.trace"), &err);
 		if (!d->trace)
 			LOG_W("%s", err.msg);
+		rig_trace_times(d->trace, cfg_bool(d->cfg, "rig.trace_times"));
 	}
 	open_lights(d);
 	open_camera(d);

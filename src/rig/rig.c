@@ -5,11 +5,13 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "util/log.h"
 
 struct rig_trace {
 	FILE *f;
+	int times;
 };
 
 struct rig_trace *rig_trace_open(const char *path, struct sw_err *err)
@@ -39,6 +41,12 @@ void rig_trace_close(struct rig_trace *t)
 	free(t);
 }
 
+void rig_trace_times(struct rig_trace *t, int on)
+{
+	if (t)
+		t->times = on;
+}
+
 void rig_trace(struct rig_trace *t, const char *fmt, ...)
 {
 	if (!t)
@@ -47,6 +55,11 @@ void rig_trace(struct rig_trace *t, const char *fmt, ...)
 	va_start(ap, fmt);
 	vfprintf(t->f, fmt, ap);
 	va_end(ap);
+	if (t->times) {
+		struct timespec ts;
+		clock_gettime(CLOCK_MONOTONIC, &ts);
+		fprintf(t->f, " t=%lld.%06ld", (long long)ts.tv_sec, ts.tv_nsec / 1000);
+	}
 	fputc('\n', t->f);
 	fflush(t->f);
 }
@@ -185,6 +198,8 @@ int camera_capture(struct camera *c, const struct cam_shot *shot, struct cam_cap
 		cam_capture_free(out);
 		return -1;
 	}
+	if (c->trace && c->trace->times)
+		rig_trace(c->trace, "downloaded %s %d", shot->role, shot->light);
 	if (out->nfiles == 0)
 		return sw_err_set(err, "camera delivered no file");
 	return 0;

@@ -17,6 +17,10 @@ struct rig_trace;
 /* Opens PATH for appending; NULL path or "" gives NULL (no trace). */
 struct rig_trace *rig_trace_open(const char *path, struct sw_err *err);
 void rig_trace_close(struct rig_trace *t);
+/* rig.trace_times: each line ends in " t=SECONDS" (CLOCK_MONOTONIC), and each capture that
+ * returned adds a line "downloaded ROLE ..." (for the daemon's overhead per shot). Off by
+ * default: the plain lines are what tests compare. */
+void rig_trace_times(struct rig_trace *t, int on);
 /* Appends one line (a newline is added) and flushes. t may be NULL. */
 void rig_trace(struct rig_trace *t, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 

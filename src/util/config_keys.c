@@ -41,6 +41,7 @@ const struct cfg_key cfg_keys[] = {
 	/* [rig] */
 	S("rig.name", "rig", "a name for this rig, shown in status"),
 	S("rig.trace", "", "append one line per light change and capture to this file (tests)"),
+	B("rig.trace_times", "false", "end each rig.trace line in t=SECONDS (monotonic) and add a downloaded line per capture (benchmarks)"),
 
 	/* [lights] */
 	E("lights.backend", "mock", "mock|gpiod|hidrelay|rigfw", "light controller"),
