@@ -56,7 +56,7 @@ TESTTOOL_BIN := $(patsubst tests/tools/%.c,$(BUILD)/tests/tools/%,$(sort $(wildc
 TEST_TOOLS := $(BUILD)/vcam $(TESTTOOL_BIN)
 
 .SECONDARY:
-.PHONY: all deps check test unit integration demo bench fuzz fuzz-build fuzz-replay install clean firmware
+.PHONY: all deps check test unit integration demo bench fuzz fuzz-build fuzz-replay install clean firmware valgrind
 all: $(PROGS) firmware
 
 $(BUILD)/obj/%.o: %.c
@@ -114,6 +114,11 @@ bench: deps
 
 fuzz: deps
 	sh tests/fuzz/run.sh
+
+# valgrind: every unit test under memcheck (tests/valgrind.sh; suppressions for third-party
+# libraries only in tests/valgrind.supp), on the plain build.
+valgrind: all $(UNIT_BIN)
+	sh tests/valgrind.sh $(BUILD)
 
 install: all
 	sh scripts/install.sh "$(DESTDIR)" "$(PREFIX)" "$(BUILD)"
