@@ -735,9 +735,8 @@ int main(int argc, char **argv)
 	row_text("ps_solve kernel / floor", rs, ns, c_kernel_floor);
 	row_text("numpy / solve", rs, ns, c_numpy_solve);
 	row_text("export, all maps", rs, ns, c_export);
-	printf("render 1280x720: not measured here: bench/render_bench.c (branch render) prints it\n");
-	printf("daemon overhead per shot (capture done -> next light): not measured yet: swatchd has "
-	       "landed, this bench does not drive it on the mock rig yet\n");
+	printf("render 1280x720: see render_bench's table; daemon overhead per shot: see "
+	       "daemon_load_bench's\n");
 
 	/* the targets, judged at the largest size measured (24 MP by default) */
 	const struct result *big = &rs[0];
