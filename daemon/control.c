@@ -10,69 +10,206 @@
 
 /* ---- the rig --------------------------------------------------------------------------- */
 
+/* Opening a device and switching lights can block for a transport timeout (libgphoto2's
+ * camera init, a USB relay's transfers, the rigfw board's reply): that runs as a rig task
+ * on a worker, never on the loop. At most one task or one scan owns the rig at a time; the
+ * loop reads only the rig_part states, which it alone writes (in the task's done). */
+
 static void on_button(struct loop *l, int fd, uint32_t events, void *user);
 
-static void open_lights(struct swatchd *d)
+enum rig_task_kind { RT_OPEN, RT_LIGHTS };
+
+struct rig_task {
+	struct swatchd *d;
+	enum rig_task_kind kind;
+	int reopen;                   /* RT_OPEN: close what is open first (reload) */
+	int close_lights, close_camera;
+	int open_lights, open_camera;
+	int light;                    /* RT_LIGHTS: the light, -1 all off */
+	int rc;                       /* RT_LIGHTS */
+	struct sw_err err;
+	int lights_rc, camera_rc;
+	struct sw_err lights_err, camera_err;
+	struct pending *req;          /* the request it runs for, or NULL */
+};
+
+/* A request waiting for the rig. client is the requester's serial (0: the scan button). */
+struct pending {
+	unsigned long client;
+	json_t *id, *root;
+	enum proto_cmd cmd;
+	int opened;                   /* an open task already ran for it */
+	struct pending *next;
+};
+
+#define PENDING_MAX 16
+
+static void task_run(void *arg)
 {
-	struct sw_err err = { 0 };
-	if (d->lights_st.ok)
-		return;
-	if (lights_open(&d->lights, d->cfg, d->trace, &err)) {
-		snprintf(d->lights_st.error, sizeof d->lights_st.error, "%s", err.msg);
-		LOG_E("%s", err.msg);
+	struct rig_task *t = arg;
+	struct swatchd *d = t->d;
+	if (t->kind == RT_LIGHTS) {
+		t->rc = t->light < 0 ? lights_all_off(&d->lights, &t->err)
+				     : lights_only(&d->lights, t->light, &t->err);
 		return;
 	}
-	d->lights_st.ok = 1;
-	d->lights_st.error[0] = '\0';
-	if (lights_all_off(&d->lights, &err))
-		LOG_W("switching the lights off: %s", err.msg);
+	if (t->close_lights)
+		lights_close(&d->lights); /* all off first */
+	if (t->close_camera)
+		camera_close(&d->camera);
+	if (t->reopen) {
+		rig_trace_close(d->trace);
+		d->trace = NULL;
+	}
+	struct sw_err e = { 0 };
+	if (!d->trace && *cfg_str(d->cfg, "rig.trace")) {
+		d->trace = rig_trace_open(cfg_str(d->cfg, "rig.trace"), &e);
+		if (!d->trace)
+			LOG_W("%s", e.msg);
+	}
+	if (t->open_lights) {
+		t->lights_rc = lights_open(&d->lights, d->cfg, d->trace, &t->lights_err);
+		if (t->lights_rc == 0 && lights_all_off(&d->lights, &e))
+			LOG_W("switching the lights off: %s", e.msg);
+	}
+	if (t->open_camera) {
+		t->camera_rc = camera_open(&d->camera, d->cfg, d->trace, &t->camera_err);
+		if (t->camera_rc)
+			camera_close(&d->camera);
+	}
 }
 
-static void open_camera(struct swatchd *d)
+static void pending_free(struct pending *p)
+{
+	if (!p)
+		return;
+	json_decref(p->id);
+	json_decref(p->root);
+	free(p);
+}
+
+static void respond(struct swatchd *d, struct pending *p, json_t *reply);
+static void pump(struct swatchd *d);
+
+static void task_done(void *arg)
+{
+	struct rig_task *t = arg;
+	struct swatchd *d = t->d;
+	d->task = NULL;
+	if (t->open_lights) {
+		struct rig_part *st = &d->lights_st;
+		st->ok = t->lights_rc == 0;
+		st->failed = 0;
+		snprintf(st->error, sizeof st->error, "%s", st->ok ? "" : t->lights_err.msg);
+		if (!st->ok)
+			LOG_E("%s", st->error);
+	}
+	if (t->open_camera) {
+		struct rig_part *st = &d->camera_st;
+		st->ok = t->camera_rc == 0;
+		st->failed = 0;
+		snprintf(st->error, sizeof st->error, "%s", st->ok ? "" : t->camera_err.msg);
+		if (st->ok)
+			LOG_I("camera: %s", d->camera.model);
+		else
+			LOG_E("%s", st->error);
+	}
+	struct pending *p = t->req;
+	if (p && t->kind == RT_LIGHTS) {
+		json_t *reply;
+		if (t->rc) {
+			d->lights_st.failed = 1;
+			snprintf(d->lights_st.error, sizeof d->lights_st.error, "%s", t->err.msg);
+			reply = proto_reply_error(p->id, PE_RIG, "%s", t->err.msg);
+		} else {
+			d->lights_st.failed = 0;
+			d->lights_st.error[0] = '\0';
+			reply = proto_reply_ok(p->id);
+			json_object_set_new(reply, "mask", json_integer(d->lights.state));
+		}
+		respond(d, p, reply);
+		json_decref(reply);
+		pending_free(p);
+	} else if (p) {
+		/* The request it opened the rig for goes first. */
+		p->opened = 1;
+		p->next = d->pending;
+		d->pending = p;
+		if (!d->pending_tail)
+			d->pending_tail = p;
+		d->npending++;
+	}
+	free(t);
+	pump(d);
+	if (!d->task && !d->seq && d->reload_pending && !d->stopping)
+		control_reload(d);
+}
+
+/* Starts a task (t is taken). Returns 0, or -1 with err (t freed). */
+static int task_start(struct swatchd *d, struct rig_task *t, struct sw_err *err)
+{
+	t->d = d;
+	d->task = t;
+	if (jobs_start(d->jobs, task_run, task_done, t, err)) {
+		d->task = NULL;
+		free(t);
+		return -1;
+	}
+	return 0;
+}
+
+/* An open task for the parts not open (and their request p, may be NULL). */
+static int open_missing(struct swatchd *d, struct pending *p, struct sw_err *err)
+{
+	struct rig_task *t = SW_NEW(struct rig_task);
+	t->kind = RT_OPEN;
+	t->open_lights = !d->lights_st.ok;
+	t->open_camera = !d->camera_st.ok;
+	t->req = p;
+	return task_start(d, t, err);
+}
+
+static void open_button(struct swatchd *d)
 {
 	struct sw_err err = { 0 };
-	if (d->camera_st.ok)
-		return;
-	if (camera_open(&d->camera, d->cfg, d->trace, &err)) {
-		snprintf(d->camera_st.error, sizeof d->camera_st.error, "%s", err.msg);
+	if (button_open(&d->button, d->cfg, &err)) {
+		snprintf(d->button_st.error, sizeof d->button_st.error, "%s", err.msg);
 		LOG_E("%s", err.msg);
-		camera_close(&d->camera);
 		return;
 	}
-	d->camera_st.ok = 1;
-	d->camera_st.error[0] = '\0';
-	LOG_I("camera: %s", d->camera.model);
+	d->button_st.ok = 1;
+	d->button_st.error[0] = '\0';
+	int fd = button_fd(&d->button);
+	if (fd >= 0 && loop_add(d->loop, fd, EPOLLIN, on_button, d, &err))
+		LOG_E("button: %s", err.msg);
+}
+
+static void close_button(struct swatchd *d)
+{
+	if (!d->button_st.ok)
+		return;
+	loop_del(d->loop, button_fd(&d->button));
+	button_close(&d->button);
+	d->button_st.ok = 0;
 }
 
 void control_rig_open(struct swatchd *d)
 {
 	struct sw_err err = { 0 };
-	if (!d->trace && *cfg_str(d->cfg, "rig.trace")) {
-		d->trace = rig_trace_open(cfg_str(d->cfg, "rig.trace"), &err);
-		if (!d->trace)
-			LOG_W("%s", err.msg);
-	}
-	open_lights(d);
-	open_camera(d);
-	if (button_open(&d->button, d->cfg, &err)) {
-		snprintf(d->button_st.error, sizeof d->button_st.error, "%s", err.msg);
-		LOG_E("%s", err.msg);
-	} else {
-		d->button_st.ok = 1;
-		d->button_st.error[0] = '\0';
-		int fd = button_fd(&d->button);
-		if (fd >= 0 && loop_add(d->loop, fd, EPOLLIN, on_button, d, &err))
-			LOG_E("button: %s", err.msg);
+	open_button(d);
+	snprintf(d->lights_st.error, sizeof d->lights_st.error, "opening");
+	snprintf(d->camera_st.error, sizeof d->camera_st.error, "opening");
+	if (open_missing(d, NULL, &err)) {
+		LOG_E("opening the rig: %s", err.msg);
+		snprintf(d->lights_st.error, sizeof d->lights_st.error, "%s", err.msg);
+		snprintf(d->camera_st.error, sizeof d->camera_st.error, "%s", err.msg);
 	}
 }
 
 void control_rig_close(struct swatchd *d)
 {
-	if (d->button_st.ok) {
-		loop_del(d->loop, button_fd(&d->button));
-		button_close(&d->button);
-		d->button_st.ok = 0;
-	}
+	/* At exit, after every worker was joined: nothing else uses the rig. */
+	close_button(d);
 	if (d->camera_st.ok)
 		camera_close(&d->camera);
 	d->camera_st.ok = 0;
@@ -81,12 +218,19 @@ void control_rig_close(struct swatchd *d)
 	d->lights_st.ok = 0;
 	rig_trace_close(d->trace);
 	d->trace = NULL;
+	while (d->pending) {
+		struct pending *p = d->pending;
+		d->pending = p->next;
+		pending_free(p);
+	}
+	d->pending_tail = NULL;
+	d->npending = 0;
 }
 
 static const char *cam_state_name(const struct swatchd *d)
 {
 	if (!d->camera_st.ok)
-		return "error";
+		return d->task && d->task->open_camera ? "opening" : "absent";
 	switch (d->camera.state) {
 	case CAM_READY: return d->seq ? "busy" : "ready";
 	case CAM_BUSY: return "busy";
@@ -99,18 +243,22 @@ json_t *control_rig_json(struct swatchd *d)
 	json_t *r = json_object(), *l = json_object(), *c = json_object(), *b = json_object();
 	json_object_set_new(r, "name", json_string(cfg_str(d->cfg, "rig.name")));
 	json_object_set_new(l, "backend", json_string(cfg_str(d->cfg, "lights.backend")));
-	json_object_set_new(l, "ok", json_boolean(d->lights_st.ok));
+	json_object_set_new(l, "ok", json_boolean(d->lights_st.ok && !d->lights_st.failed));
 	json_object_set_new(l, "count", json_integer(cfg_int(d->cfg, "lights.count")));
+	if (!d->lights_st.ok)
+		json_object_set_new(l, "state", json_string(d->task && d->task->open_lights ? "opening" : "absent"));
+	else if (d->lights_st.failed)
+		json_object_set_new(l, "state", json_string("failed"));
 	if (d->lights_st.ok)
 		json_object_set_new(l, "mask", json_integer(d->lights.state));
-	else
+	if (!d->lights_st.ok || d->lights_st.failed)
 		json_object_set_new(l, "error", json_string(d->lights_st.error));
 	json_object_set_new(c, "backend", json_string(cfg_str(d->cfg, "camera.backend")));
 	json_object_set_new(c, "ok", json_boolean(d->camera_st.ok && d->camera.state != CAM_ABSENT));
 	json_object_set_new(c, "state", json_string(cam_state_name(d)));
 	if (d->camera_st.ok)
 		json_object_set_new(c, "model", json_string(d->camera.model));
-	else
+	if (!d->camera_st.ok || (d->camera.state == CAM_ABSENT && d->camera_st.error[0]))
 		json_object_set_new(c, "error", json_string(d->camera_st.error));
 	json_object_set_new(b, "backend", json_string(cfg_str(d->cfg, "button.backend")));
 	json_object_set_new(b, "ok", json_boolean(d->button_st.ok));
@@ -226,6 +374,17 @@ static void job_done(void *arg)
 	json_decref(e);
 	d->last = *r;
 	d->have_last = 1;
+	/* What the scan learnt about the rig, for status. */
+	if (!strcmp(r->code, "lights")) {
+		d->lights_st.failed = 1;
+		snprintf(d->lights_st.error, sizeof d->lights_st.error, "%s", r->err.msg);
+	} else if (!strcmp(r->status, "done")) {
+		d->lights_st.failed = 0;
+	}
+	if (!strcmp(r->code, "camera"))
+		snprintf(d->camera_st.error, sizeof d->camera_st.error, "%s", r->err.msg);
+	else if (!strcmp(r->status, "done"))
+		d->camera_st.error[0] = '\0';
 	seq_end(q);
 	free(q);
 	d->seq = NULL;
@@ -233,9 +392,12 @@ static void job_done(void *arg)
 	d->stage[0] = d->prompt[0] = '\0';
 	d->step = d->steps = 0;
 	control_state_event(d);
-	if (d->stopping)
+	if (d->stopping) {
 		loop_stop(d->loop);
-	else if (d->reload_pending)
+		return;
+	}
+	pump(d);
+	if (!d->task && !d->seq && d->reload_pending)
 		control_reload(d);
 }
 
@@ -251,9 +413,10 @@ int control_start(struct swatchd *d, enum seq_kind kind, const char *label, int 
 		return sw_err_set(err, "%s %s is %s", d->seq->o.kind == SEQ_CALIBRATE ? "calibration" : "scan",
 				  d->seq->res.id, seq_state_name(d->state));
 	}
-	/* A device that was missing may be back. */
-	open_lights(d);
-	open_camera(d);
+	if (d->task) {
+		*code = PE_BUSY;
+		return sw_err_set(err, "the rig is busy (opening a device or switching lights)");
+	}
 	if (!d->lights_st.ok || !d->camera_st.ok) {
 		*code = PE_RIG;
 		return sw_err_set(err, "%s", !d->lights_st.ok ? d->lights_st.error : d->camera_st.error);
@@ -299,6 +462,132 @@ int control_start(struct swatchd *d, enum seq_kind kind, const char *label, int 
 	return 0;
 }
 
+/* ---- requests that need the rig -------------------------------------------------------- */
+
+static void respond(struct swatchd *d, struct pending *p, json_t *reply)
+{
+	int started = (p->cmd == CMD_SCAN || p->cmd == CMD_CALIBRATE) &&
+		      json_is_true(json_object_get(reply, "ok"));
+	if (p->client) {
+		struct client *c = server_find(d->srv, p->client);
+		if (c)
+			server_send(c, reply);
+	} else if (!started) {
+		LOG_E("button: cannot start a scan: %s",
+		      json_string_value(json_object_get(json_object_get(reply, "error"), "message")));
+	}
+	/* After the reply, so the requester reads the scan id first. */
+	if (started)
+		control_state_event(d);
+}
+
+/* Answers p now (a new reply), or returns NULL when a task took p to answer it later. Called
+ * only while no task runs. */
+static json_t *serve(struct swatchd *d, struct pending *p)
+{
+	struct sw_err err = { 0 };
+	if (d->stopping)
+		return proto_reply_error(p->id, PE_SHUTTING_DOWN, "the daemon is stopping");
+	if (d->seq && p->cmd == CMD_LIGHTS)
+		return proto_reply_error(p->id, PE_BUSY, "scan %s is running: manual lights are refused",
+					 d->seq->res.id);
+	if (d->seq)
+		return proto_reply_error(p->id, PE_BUSY, "%s %s is %s",
+					 d->seq->o.kind == SEQ_CALIBRATE ? "calibration" : "scan",
+					 d->seq->res.id, seq_state_name(d->state));
+	int need_camera = p->cmd != CMD_LIGHTS;
+	if (!d->lights_st.ok || (need_camera && !d->camera_st.ok)) {
+		/* A device that was missing may be back: one try per request, on a worker. */
+		if (!p->opened) {
+			if (open_missing(d, p, &err) == 0)
+				return NULL;
+			return proto_reply_error(p->id, PE_INTERNAL, "%s", err.msg);
+		}
+		if (!d->lights_st.ok)
+			return proto_reply_error(p->id, PE_RIG, "%s%s", p->cmd == CMD_LIGHTS ? "lights: " : "",
+						 d->lights_st.error);
+		return proto_reply_error(p->id, PE_RIG, "%s", d->camera_st.error);
+	}
+	if (p->cmd == CMD_LIGHTS) {
+		json_t *k = json_object_get(p->root, "light");
+		struct rig_task *t = SW_NEW(struct rig_task);
+		t->kind = RT_LIGHTS;
+		t->light = -1;
+		if (k) {
+			if (json_integer_value(k) >= d->lights.count) {
+				free(t);
+				return proto_reply_error(p->id, PE_BAD_ARGUMENT, "lights: light %lld: the rig has lights 0..%d",
+							 (long long)json_integer_value(k), d->lights.count - 1);
+			}
+			t->light = (int)json_integer_value(k);
+		}
+		t->req = p;
+		if (task_start(d, t, &err))
+			return proto_reply_error(p->id, PE_INTERNAL, "%s", err.msg);
+		return NULL;
+	}
+	const char *label = json_string_value(json_object_get(p->root, "label"));
+	json_t *perf = json_object_get(p->root, "perforated");
+	json_t *scan;
+	enum proto_errc code;
+	if (control_start(d, p->cmd == CMD_CALIBRATE ? SEQ_CALIBRATE : SEQ_SCAN, label,
+			  perf ? json_is_true(perf) : -1, &scan, &code, &err))
+		return proto_reply_error(p->id, code, "%s", err.msg);
+	json_t *j = proto_reply_ok(p->id);
+	json_object_update(j, scan);
+	json_decref(scan);
+	return j;
+}
+
+/* Serves the queued requests while the rig is free. */
+static void pump(struct swatchd *d)
+{
+	while (!d->task && d->pending) {
+		struct pending *p = d->pending;
+		d->pending = p->next;
+		if (!d->pending)
+			d->pending_tail = NULL;
+		d->npending--;
+		p->next = NULL;
+		json_t *reply = serve(d, p);
+		if (!reply)
+			return; /* a task has it */
+		respond(d, p, reply);
+		json_decref(reply);
+		pending_free(p);
+	}
+}
+
+static json_t *request(struct swatchd *d, unsigned long client, enum proto_cmd cmd, json_t *root,
+		       const json_t *id)
+{
+	if (d->npending >= PENDING_MAX)
+		return proto_reply_error(id, PE_BUSY, "%d requests already wait for the rig", d->npending);
+	struct pending *p = SW_NEW(struct pending);
+	p->client = client;
+	p->cmd = cmd;
+	p->root = json_incref(root);
+	p->id = id ? json_deep_copy(id) : NULL;
+	if (d->task || d->pending) {
+		if (d->pending_tail)
+			d->pending_tail->next = p;
+		else
+			d->pending = p;
+		d->pending_tail = p;
+		d->npending++;
+		return NULL;
+	}
+	json_t *reply = serve(d, p);
+	if (reply)
+		pending_free(p);
+	return reply;
+}
+
+json_t *control_request(struct swatchd *d, struct client *c, const struct proto_req *r)
+{
+	return request(d, c->serial, r->cmd, r->root, r->id);
+}
+
 /* ---- button ---------------------------------------------------------------------------- */
 
 static void on_button(struct loop *l, int fd, uint32_t events, void *user)
@@ -321,13 +610,14 @@ static void on_button(struct loop *l, int fd, uint32_t events, void *user)
 	} else if (d->seq) {
 		LOG_I("button: pressed while %s: ignored", seq_state_name(d->state));
 	} else {
-		json_t *j = NULL;
-		enum proto_errc code;
-		if (control_start(d, SEQ_SCAN, NULL, -1, &j, &code, &err))
-			LOG_E("button: cannot start a scan: %s", err.msg);
-		else
-			control_state_event(d);
-		json_decref(j);
+		json_t *root = json_pack("{s:s}", "cmd", "scan");
+		json_t *reply = request(d, 0, CMD_SCAN, root, NULL);
+		json_decref(root);
+		if (reply) {
+			struct pending p = { .cmd = CMD_SCAN };
+			respond(d, &p, reply);
+			json_decref(reply);
+		}
 	}
 }
 
@@ -346,8 +636,9 @@ void control_shutdown(struct swatchd *d)
 
 void control_reload(struct swatchd *d)
 {
-	if (d->seq) {
-		LOG_I("SIGHUP: reloading the configuration when %s ends", d->seq->res.id);
+	if (d->seq || d->task) {
+		LOG_I("SIGHUP: reloading the configuration when %s ends",
+		      d->seq ? d->seq->res.id : "the rig task");
 		d->reload_pending = 1;
 		return;
 	}
@@ -366,12 +657,24 @@ void control_reload(struct swatchd *d)
 	}
 	if (strcmp(cfg_str(cfg, "socket.path"), cfg_str(d->cfg, "socket.path")))
 		LOG_W("reload: socket.path changes only at restart");
-	control_rig_close(d);
+	close_button(d);
 	cfg_free(d->cfg);
 	d->cfg = cfg;
 	enum sw_log_level lvl;
 	if (sw_log_level_parse(cfg_str(cfg, "daemon.log_level"), &lvl) == 0)
 		sw_log_set_level(lvl);
-	control_rig_open(d);
+	open_button(d);
+	/* Closing and opening lights and camera can block: a task does both. */
+	struct rig_task *t = SW_NEW(struct rig_task);
+	t->kind = RT_OPEN;
+	t->reopen = 1;
+	t->close_lights = d->lights_st.ok;
+	t->close_camera = d->camera_st.ok;
+	t->open_lights = t->open_camera = 1;
+	d->lights_st.ok = d->camera_st.ok = 0;
+	snprintf(d->lights_st.error, sizeof d->lights_st.error, "reopening");
+	snprintf(d->camera_st.error, sizeof d->camera_st.error, "reopening");
+	if (task_start(d, t, &err))
+		LOG_E("reload: reopening the rig: %s", err.msg);
 	LOG_I("configuration reloaded");
 }

@@ -71,31 +71,11 @@ static json_t *cmd_status(struct swatchd *d, struct client *c, const struct prot
 	return j;
 }
 
-static json_t *start(struct swatchd *d, const struct proto_req *r, enum seq_kind kind)
+/* scan, calibrate and lights need the rig: answered now, or later when the rig is free
+ * (NULL: control.c replies). */
+static json_t *cmd_rig(struct swatchd *d, struct client *c, const struct proto_req *r)
 {
-	const char *label = json_string_value(json_object_get(r->root, "label"));
-	json_t *p = json_object_get(r->root, "perforated");
-	json_t *scan;
-	enum proto_errc code;
-	struct sw_err err = { 0 };
-	if (control_start(d, kind, label, p ? json_is_true(p) : -1, &scan, &code, &err))
-		return err_reply(r, code, &err);
-	json_t *j = proto_reply_ok(r->id);
-	json_object_update(j, scan);
-	json_decref(scan);
-	return j;
-}
-
-static json_t *cmd_scan(struct swatchd *d, struct client *c, const struct proto_req *r)
-{
-	(void)c;
-	return start(d, r, SEQ_SCAN);
-}
-
-static json_t *cmd_calibrate(struct swatchd *d, struct client *c, const struct proto_req *r)
-{
-	(void)c;
-	return start(d, r, SEQ_CALIBRATE);
+	return control_request(d, c, r);
 }
 
 static json_t *cmd_cancel(struct swatchd *d, struct client *c, const struct proto_req *r)
@@ -117,32 +97,6 @@ static json_t *cmd_continue(struct swatchd *d, struct client *c, const struct pr
 		return proto_reply_error(r->id, PE_NOT_WAITING, "no scan is waiting for the operator");
 	json_t *j = proto_reply_ok(r->id);
 	json_object_set_new(j, "scan", json_string(d->seq->res.id));
-	return j;
-}
-
-static json_t *cmd_lights(struct swatchd *d, struct client *c, const struct proto_req *r)
-{
-	(void)c;
-	if (d->seq)
-		return proto_reply_error(r->id, PE_BUSY, "scan %s is running: manual lights are refused",
-					 d->seq->res.id);
-	if (!d->lights_st.ok)
-		return proto_reply_error(r->id, PE_RIG, "lights: %s", d->lights_st.error);
-	json_t *k = json_object_get(r->root, "light");
-	struct sw_err err = { 0 };
-	int rc;
-	if (k) {
-		if (json_integer_value(k) >= d->lights.count)
-			return proto_reply_error(r->id, PE_BAD_ARGUMENT, "lights: light %lld: the rig has lights 0..%d",
-						 (long long)json_integer_value(k), d->lights.count - 1);
-		rc = lights_only(&d->lights, (int)json_integer_value(k), &err);
-	} else {
-		rc = lights_all_off(&d->lights, &err);
-	}
-	if (rc)
-		return err_reply(r, PE_RIG, &err);
-	json_t *j = proto_reply_ok(r->id);
-	json_object_set_new(j, "mask", json_integer(d->lights.state));
 	return j;
 }
 
@@ -270,9 +224,9 @@ static json_t *cmd_config(struct swatchd *d, struct client *c, const struct prot
 }
 
 static const cmd_fn handlers[CMD__COUNT] = {
-	[CMD_VERSION] = cmd_version, [CMD_STATUS] = cmd_status, [CMD_SCAN] = cmd_scan,
-	[CMD_CALIBRATE] = cmd_calibrate, [CMD_CANCEL] = cmd_cancel, [CMD_CONTINUE] = cmd_continue,
-	[CMD_LIGHTS] = cmd_lights, [CMD_SCANS] = cmd_scans, [CMD_SHOW] = cmd_show,
+	[CMD_VERSION] = cmd_version, [CMD_STATUS] = cmd_status, [CMD_SCAN] = cmd_rig,
+	[CMD_CALIBRATE] = cmd_rig, [CMD_CANCEL] = cmd_cancel, [CMD_CONTINUE] = cmd_continue,
+	[CMD_LIGHTS] = cmd_rig, [CMD_SCANS] = cmd_scans, [CMD_SHOW] = cmd_show,
 	[CMD_SUBSCRIBE] = cmd_subscribe, [CMD_CONFIG] = cmd_config,
 };
 
@@ -290,11 +244,14 @@ void protocol_line(void *user, struct client *c, const char *line, size_t len)
 		LOG_D("client #%lu: %s", c->serial, proto_cmd_name(req.cmd));
 		reply = handlers[req.cmd](d, c, &req);
 	}
-	server_send(c, reply);
-	/* A started job announces its state after the reply, so the requester reads the reply
-	 * (with the scan id) first. */
-	if ((req.cmd == CMD_SCAN || req.cmd == CMD_CALIBRATE) && json_is_true(json_object_get(reply, "ok")))
-		control_state_event(d);
-	json_decref(reply);
+	if (reply) {
+		server_send(c, reply);
+		/* A started job announces its state after the reply, so the requester reads the
+		 * reply (with the scan id) first. */
+		if ((req.cmd == CMD_SCAN || req.cmd == CMD_CALIBRATE) &&
+		    json_is_true(json_object_get(reply, "ok")))
+			control_state_event(d);
+		json_decref(reply);
+	}
 	proto_req_free(&req);
 }

@@ -122,9 +122,10 @@ void sdn_describe(const struct swatchd *d, char *buf, size_t size)
 	case SEQ_IDLE:
 		break;
 	}
-	const char *cam = !d->camera_st.ok ? "camera error"
+	const char *cam = !d->camera_st.ok ? (d->task ? "camera opening" : "camera absent")
 			  : d->camera.state == CAM_ABSENT ? "camera absent" : "camera ready";
-	snprintf(buf, size, "idle, %s%s", cam, d->lights_st.ok ? "" : ", lights unavailable");
+	snprintf(buf, size, "idle, %s%s", cam,
+		 d->lights_st.ok && !d->lights_st.failed ? "" : ", lights unavailable");
 }
 
 static void on_watchdog(struct loop *l, void *user)

@@ -561,6 +561,14 @@ int server_clients(const struct server *s)
 	return s->nclients;
 }
 
+struct client *server_find(struct server *s, unsigned long serial)
+{
+	for (struct client *c = s->clients; c; c = c->next)
+		if (c->serial == serial && !c->dead)
+			return c;
+	return NULL;
+}
+
 const char *server_path(const struct server *s)
 {
 	return s->path;

@@ -55,6 +55,8 @@ void server_send(struct client *c, const json_t *j);
 /* Sends j to every subscribed client. */
 void server_broadcast(struct server *s, const json_t *j);
 int server_clients(const struct server *s);
+/* The live client with this serial, or NULL (it went away): for replies sent later. */
+struct client *server_find(struct server *s, unsigned long serial);
 const char *server_path(const struct server *s);
 
 #endif

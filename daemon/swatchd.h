@@ -16,8 +16,12 @@
 
 struct rig_part {
 	int ok;                   /* opened */
-	char error[512];          /* why not, when !ok */
+	int failed;               /* opened, but the last scan or command lost it */
+	char error[512];          /* why not, when !ok or failed */
 };
+
+struct rig_task;
+struct pending;
 
 struct swatchd {
 	struct sw_config *cfg;
@@ -35,6 +39,12 @@ struct swatchd {
 	struct camera camera;
 	struct button button;
 	struct rig_part lights_st, camera_st, button_st;
+	/* Blocking rig work outside scans (opening devices, manual lights) runs as a task on a
+	 * worker; while one runs, or a scan does, the rig belongs to that worker. Requests that
+	 * need the rig wait in a queue and are answered when it is free. */
+	struct rig_task *task;
+	struct pending *pending, *pending_tail;
+	int npending;
 
 	/* The job (scan or calibration) running, or NULL; owned here, ended on the loop. */
 	struct seq *seq;
