@@ -118,6 +118,26 @@ static int parse_frame(const json_t *f, int i, struct scan_frame *out, const cha
 	return 0;
 }
 
+/* The keys of a frame object other than the ones parse_frame reads (kept on save), or NULL. */
+static json_t *frame_extra(const json_t *f)
+{
+	static const char *const known[] = { "role", "light", "backdrop", "file" };
+	json_t *x = NULL;
+	const char *key;
+	json_t *v;
+	json_object_foreach((json_t *)f, key, v) {
+		int k = 0;
+		for (size_t i = 0; i < sizeof known / sizeof *known; i++)
+			k |= !strcmp(key, known[i]);
+		if (k)
+			continue;
+		if (!x)
+			x = json_object();
+		json_object_set(x, key, v);
+	}
+	return x;
+}
+
 static int parse_manifest(struct scan *s, const char *where, unsigned flags, struct sw_err *err)
 {
 	json_t *root = s->root;
@@ -167,6 +187,7 @@ static int parse_manifest(struct scan *s, const char *where, unsigned flags, str
 							  role_names[f->role], f->backdrop ? " " : "",
 							  backdrop_names[f->backdrop]);
 		}
+		f->extra = frame_extra(json_array_get(frames, i));
 		s->nframes++;
 	}
 	s->nlights = maxlight + 1;
@@ -297,6 +318,8 @@ int scan_load(const char *dir, struct scan *s, unsigned flags, struct sw_err *er
 
 void scan_free(struct scan *s)
 {
+	for (int i = 0; i < s->nframes; i++)
+		json_decref(s->frames[i].extra);
 	json_decref(s->root);
 	free(s->frames);
 	memset(s, 0, sizeof *s);
@@ -338,6 +361,17 @@ int scan_add_frame(struct scan *s, enum frame_role role, int light, enum backdro
 	return 0;
 }
 
+void scan_frame_set(struct scan *s, int i, const char *key, json_t *value)
+{
+	if (i < 0 || i >= s->nframes) {
+		json_decref(value);
+		return;
+	}
+	if (!s->frames[i].extra)
+		s->frames[i].extra = json_object();
+	json_object_set_new(s->frames[i].extra, key, value);
+}
+
 void scan_set(struct scan *s, const char *key, json_t *value)
 {
 	json_object_set_new(s->root, key, value);
@@ -360,6 +394,8 @@ int scan_save(struct scan *s, struct sw_err *err)
 		if (f->backdrop)
 			json_object_set_new(o, "backdrop", json_string(backdrop_names[f->backdrop]));
 		json_object_set_new(o, "file", json_string(f->file));
+		if (f->extra)
+			json_object_update_missing(o, f->extra);
 		json_array_append_new(frames, o);
 	}
 	json_object_set_new(root, "frames", frames);

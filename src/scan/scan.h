@@ -23,6 +23,8 @@ struct scan_frame {
 	int light;                 /* role light: its index; else -1 */
 	enum backdrop backdrop;    /* roles backdrop and clean */
 	char file[PATH_MAX];       /* relative to the scan folder, as in scan.json */
+	json_t *extra;             /* the frame's other keys ("also", unknown ones), kept on
+	                            * save; owned, NULL when none */
 };
 
 struct scan {
@@ -63,6 +65,8 @@ void scan_init(struct scan *s, const char *dir, const char *id);
 /* Appends a frame. Returns 0, or -1 when the frame repeats a light or backdrop. */
 int scan_add_frame(struct scan *s, enum frame_role role, int light, enum backdrop bd,
 		   const char *file, struct sw_err *err);
+/* Sets a key of frame i's object in scan.json (kept on save); steals the reference. */
+void scan_frame_set(struct scan *s, int i, const char *key, json_t *value);
 /* Sets a top-level key of the manifest (kept on save); steals the reference. */
 void scan_set(struct scan *s, const char *key, json_t *value);
 /* Writes DIR/scan.json atomically from the struct, keeping unknown keys of root. */

@@ -168,29 +168,14 @@ static void deadline_after(struct timespec *ts, long ms)
 	}
 }
 
-/* Sleeps ms unless stopped; keeps the light controller's heartbeat going. Returns the stop
- * reason (0 when the time passed). */
+/* Sleeps ms unless stopped. Returns the stop reason (0 when the time passed). */
 static int settle(struct seq *q, long ms)
 {
 	struct timespec end;
 	deadline_after(&end, ms);
 	pthread_mutex_lock(&q->lock);
-	while (!q->stop) {
-		struct timespec now, until;
-		clock_gettime(CLOCK_MONOTONIC, &now);
-		if (now.tv_sec > end.tv_sec || (now.tv_sec == end.tv_sec && now.tv_nsec >= end.tv_nsec))
-			break;
-		deadline_after(&until, q->o.heartbeat_ms > 0 ? q->o.heartbeat_ms : 500);
-		if (until.tv_sec > end.tv_sec || (until.tv_sec == end.tv_sec && until.tv_nsec > end.tv_nsec))
-			until = end;
-		if (pthread_cond_timedwait(&q->cond, &q->lock, &until) == ETIMEDOUT) {
-			pthread_mutex_unlock(&q->lock);
-			struct sw_err e;
-			if (lights_heartbeat(q->lights, &e))
-				LOG_W("scan %s: lights heartbeat: %s", q->res.id, e.msg);
-			pthread_mutex_lock(&q->lock);
-		}
-	}
+	while (!q->stop && pthread_cond_timedwait(&q->cond, &q->lock, &end) != ETIMEDOUT)
+		;
 	int s = q->stop;
 	pthread_mutex_unlock(&q->lock);
 	return s;
@@ -205,23 +190,70 @@ static int wait_operator(struct seq *q, const char *prompt)
 	pthread_mutex_unlock(&q->lock);
 	set_state(q, SEQ_WAITING, prompt);
 	pthread_mutex_lock(&q->lock);
-	while (!q->stop && !q->resume) {
-		struct timespec until;
-		deadline_after(&until, q->o.heartbeat_ms > 0 ? q->o.heartbeat_ms : 500);
-		if (pthread_cond_timedwait(&q->cond, &q->lock, &until) == ETIMEDOUT) {
-			pthread_mutex_unlock(&q->lock);
-			struct sw_err e;
-			if (lights_heartbeat(q->lights, &e))
-				LOG_W("scan %s: lights heartbeat: %s", q->res.id, e.msg);
-			pthread_mutex_lock(&q->lock);
-		}
-	}
+	while (!q->stop && !q->resume)
+		pthread_cond_wait(&q->cond, &q->lock);
 	q->waiting = 0;
 	int s = q->stop;
 	pthread_mutex_unlock(&q->lock);
 	if (!s)
 		set_state(q, SEQ_CAPTURING, NULL);
 	return s;
+}
+
+/* ---- the lights heartbeat --------------------------------------------------------------- */
+
+/* A light controller with a watchdog (rigfw) switches off when the host falls silent, and a
+ * capture blocks the sequencer for as long as the camera takes. So while the scan has lights
+ * to switch, a thread of the scan sends a heartbeat every lights.heartbeat_ms, whatever the
+ * sequencer is blocked in; the backend serialises it with the sequencer's own calls. */
+static void *heartbeat_main(void *arg)
+{
+	struct seq *q = arg;
+	long ms = q->o.heartbeat_ms > 0 ? q->o.heartbeat_ms : 500;
+	int failing = 0;
+	pthread_mutex_lock(&q->lock);
+	while (!q->hb_stop) {
+		struct timespec until;
+		deadline_after(&until, ms);
+		while (!q->hb_stop && pthread_cond_timedwait(&q->hb_cond, &q->lock, &until) != ETIMEDOUT)
+			;
+		if (q->hb_stop)
+			break;
+		pthread_mutex_unlock(&q->lock);
+		struct sw_err e;
+		if (lights_heartbeat(q->lights, &e)) {
+			if (!failing++)
+				LOG_W("scan %s: lights heartbeat: %s", q->res.id, e.msg);
+		} else {
+			failing = 0;
+		}
+		pthread_mutex_lock(&q->lock);
+	}
+	pthread_mutex_unlock(&q->lock);
+	return NULL;
+}
+
+static void heartbeat_start(struct seq *q)
+{
+	if (!q->lights->ops || !q->lights->ops->heartbeat || q->hb_running)
+		return;
+	q->hb_stop = 0;
+	if (pthread_create(&q->hb, NULL, heartbeat_main, q) == 0)
+		q->hb_running = 1;
+	else
+		LOG_W("scan %s: no heartbeat thread: the light controller may time out", q->res.id);
+}
+
+static void heartbeat_stop(struct seq *q)
+{
+	if (!q->hb_running)
+		return;
+	pthread_mutex_lock(&q->lock);
+	q->hb_stop = 1;
+	pthread_cond_broadcast(&q->hb_cond);
+	pthread_mutex_unlock(&q->lock);
+	pthread_join(q->hb, NULL);
+	q->hb_running = 0;
 }
 
 static int fail(struct seq *q, const char *code, const struct sw_err *e)
@@ -247,21 +279,73 @@ static int is_raw(const char *ext)
 	return 0;
 }
 
-/* Picks the frame among a capture's files: a RAW file when there is one, else the first. */
+/* The extension a downloaded file is saved with (lower case, with the dot): from its mime
+ * type when that names an image type, else from the camera's file name, else from its first
+ * bytes; ".bin" when nothing tells. */
+static void file_ext(const struct cam_file *f, char *ext, size_t size)
+{
+	static const struct { const char *mime, *ext; } types[] = {
+		{ "image/jpeg", ".jpg" }, { "image/png", ".png" }, { "image/tiff", ".tif" },
+		{ "image/x-exr", ".exr" }, { "image/x-adobe-dng", ".dng" }, { "image/dng", ".dng" },
+		{ "image/x-canon-cr2", ".cr2" }, { "image/x-canon-cr3", ".cr3" },
+		{ "image/x-canon-crw", ".crw" }, { "image/x-nikon-nef", ".nef" },
+		{ "image/x-nikon-nrw", ".nrw" }, { "image/x-sony-arw", ".arw" },
+		{ "image/x-fuji-raf", ".raf" }, { "image/x-olympus-orf", ".orf" },
+		{ "image/x-panasonic-rw2", ".rw2" }, { "image/x-panasonic-raw2", ".rw2" },
+		{ "image/x-pentax-pef", ".pef" }, { "image/x-samsung-srw", ".srw" },
+	};
+	const char *e = NULL;
+	for (size_t i = 0; i < sizeof types / sizeof *types && !e; i++)
+		if (!strcasecmp(f->mime, types[i].mime))
+			e = types[i].ext;
+	if (!e && strcmp(ext_of(f->name), ".bin") != 0)
+		e = ext_of(f->name);
+	const unsigned char *p = f->data;
+	if (!e && f->size >= 8 && !memcmp(p, "\x89PNG\r\n\x1a\n", 8))
+		e = ".png";
+	if (!e && f->size >= 3 && p[0] == 0xff && p[1] == 0xd8 && p[2] == 0xff)
+		e = ".jpg";
+	if (!e && f->size >= 4 && (!memcmp(p, "II*\0", 4) || !memcmp(p, "MM\0*", 4)))
+		e = ".tif";
+	snprintf(ext, size, "%s", e ? e : ".bin");
+	for (char *c = ext; *c; c++)
+		if (*c >= 'A' && *c <= 'Z')
+			*c = (char)(*c - 'A' + 'a');
+}
+
+/* How well a file serves as the frame: RAW 3, a 16-bit PNG or TIFF or an EXR (linear) 2,
+ * anything else (JPEG, 8-bit PNG: sRGB) 1. */
+static int file_rank(const struct cam_file *f)
+{
+	char ext[8];
+	file_ext(f, ext, sizeof ext);
+	if (is_raw(ext))
+		return 3;
+	if (!strcmp(ext, ".png"))
+		return f->size > 25 && f->data[24] == 16 ? 2 : 1;
+	if (!strcmp(ext, ".exr") || !strcmp(ext, ".tif"))
+		return 2;
+	return 1;
+}
+
+/* Picks the frame among a capture's files (RAW+JPEG: the RAW): the best ranked, the first
+ * of equals. */
 static int primary_file(const struct cam_capture *c)
 {
-	for (int i = 0; i < c->nfiles; i++)
-		if (is_raw(ext_of(c->files[i].name)))
-			return i;
-	return 0;
+	int best = 0;
+	for (int i = 1; i < c->nfiles; i++)
+		if (file_rank(&c->files[i]) > file_rank(&c->files[best]))
+			best = i;
+	return best;
 }
 
 /* Writes the capture's files into dir/frames as STEM.ext (others STEM-2.ext...); rel gets the
- * primary's path relative to dir. */
+ * primary's path relative to dir, and also (when not NULL) a new array of the others'. */
 static int write_files(const char *dir, const struct seq_shot *shot, const struct cam_capture *c,
-		       char *rel, size_t relsize, struct sw_err *err)
+		       char *rel, size_t relsize, json_t **also, struct sw_err *err)
 {
 	char frames[PATH_MAX];
+	*also = NULL;
 	if (sw_path_join(frames, sizeof frames, dir, "frames"))
 		return sw_err_set(err, "%s: path too long", dir);
 	if (sw_mkdir_p(frames, 0755, err))
@@ -270,20 +354,25 @@ static int write_files(const char *dir, const struct seq_shot *shot, const struc
 	for (int i = 0, extra = 2; i < c->nfiles; i++) {
 		char name[96], path[PATH_MAX];
 		char ext[8];
-		snprintf(ext, sizeof ext, "%s", ext_of(c->files[i].name));
-		for (char *e = ext; *e; e++)
-			if (*e >= 'A' && *e <= 'Z')
-				*e = (char)(*e - 'A' + 'a');
+		file_ext(&c->files[i], ext, sizeof ext);
 		if (i == p)
 			snprintf(name, sizeof name, "frames/%s%s", shot->name, ext);
 		else
 			snprintf(name, sizeof name, "frames/%s-%d%s", shot->name, extra++, ext);
 		if (sw_path_join(path, sizeof path, dir, name))
 			return sw_err_set(err, "%s: path too long", dir);
-		if (sw_write_file_atomic(path, c->files[i].data, c->files[i].size, err))
+		if (sw_write_file_atomic(path, c->files[i].data, c->files[i].size, err)) {
+			json_decref(*also);
+			*also = NULL;
 			return -1;
-		if (i == p)
+		}
+		if (i == p) {
 			snprintf(rel, relsize, "%s", name);
+		} else {
+			if (!*also)
+				*also = json_array();
+			json_array_append_new(*also, json_string(name));
+		}
 	}
 	return 0;
 }
@@ -291,7 +380,9 @@ static int write_files(const char *dir, const struct seq_shot *shot, const struc
 static int decode_frame(const char *dir, const char *rel, const struct cam_file *f,
 			struct img *out, struct sw_err *err)
 {
-	if (is_raw(ext_of(f->name))) {
+	char ext[8];
+	file_ext(f, ext, sizeof ext);
+	if (is_raw(ext)) {
 		char path[PATH_MAX];
 		if (sw_path_join(path, sizeof path, dir, rel))
 			return sw_err_set(err, "path too long");
@@ -388,6 +479,7 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 	pthread_condattr_init(&ca);
 	pthread_condattr_setclock(&ca, CLOCK_MONOTONIC);
 	pthread_cond_init(&q->cond, &ca);
+	pthread_cond_init(&q->hb_cond, &ca);
 	pthread_condattr_destroy(&ca);
 	pthread_mutex_init(&q->lock, NULL);
 	q->begun = 1;
@@ -482,8 +574,9 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 	}
 	struct scan *target = shot->white_card ? &q->white : &q->scan;
 	char rel[PATH_MAX];
+	json_t *also = NULL;
 	int rc = 0;
-	if (write_files(target->dir, shot, &cap, rel, sizeof rel, &e)) {
+	if (write_files(target->dir, shot, &cap, rel, sizeof rel, &also, &e)) {
 		sw_err_prefix(&e, "%s", what);
 		rc = fail(q, "io", &e);
 		goto out;
@@ -504,17 +597,31 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 			goto out;
 		}
 		/* 8-bit frames are camera JPEGs or PNGs: sRGB, unless the camera says otherwise. */
-		if (!json_object_get(q->camera->scene, "color"))
+		if (!cap.color[0] && !json_object_get(q->camera->scene, "color"))
 			target->srgb = im.type == IMG_U8;
 		img_free(&im);
 	}
-	if (scan_add_frame(target, shot->role, shot->light, shot->bd, rel, &e) || scan_save(target, &e)) {
+	/* What the camera tells about the files wins over guesses; camera.focal_px over EXIF. */
+	if (cap.color[0])
+		target->srgb = !strcmp(cap.color, "srgb");
+	if (cap.focal_px > 0 && !(q->o.focal_px > 0))
+		target->focal_px = cap.focal_px;
+	if (scan_add_frame(target, shot->role, shot->light, shot->bd, rel, &e)) {
+		rc = fail(q, "io", &e);
+		goto out;
+	}
+	if (also) {
+		scan_frame_set(target, target->nframes - 1, "also", also);
+		also = NULL;
+	}
+	if (scan_save(target, &e)) {
 		rc = fail(q, "io", &e);
 		goto out;
 	}
 	if (target == &q->scan)
 		q->res.frames = q->scan.nframes;
 out:
+	json_decref(also);
 	cam_capture_free(&cap);
 	return rc;
 }
@@ -636,6 +743,13 @@ int seq_run(struct seq *q)
 		fail(q, "io", &e);
 		goto end;
 	}
+	heartbeat_start(q);
+	/* From lights off: a controller that went away is reconnected here, not mid-scan. */
+	if (lights_all_off(q->lights, &e)) {
+		sw_err_prefix(&e, "switching the lights off before the first frame");
+		fail(q, "lights", &e);
+		goto end;
+	}
 	progress(q, "capture", 0, n);
 	for (int i = 0; i < n; i++) {
 		if ((why = stopped(q)))
@@ -675,6 +789,7 @@ end:;
 		if (!q->res.code[0])
 			fail(q, "lights", &off);
 	}
+	heartbeat_stop(q);
 	if (!q->res.code[0] && why)
 		stop_code(q, why);
 	if (q->res.code[0]) {
@@ -734,6 +849,7 @@ void seq_end(struct seq *q)
 	fc_fini(&q->fc);
 	pthread_mutex_destroy(&q->lock);
 	pthread_cond_destroy(&q->cond);
+	pthread_cond_destroy(&q->hb_cond);
 	q->begun = 0;
 }
 

@@ -36,7 +36,7 @@ struct seq_opts {
 	int clean_frames;             /* scan.clean_frames */
 	int backlight;                /* scan.backdrop=backlight: the relay swaps backdrops */
 	int settle_ms;
-	int heartbeat_ms;             /* lights heartbeat while waiting */
+	int heartbeat_ms;             /* lights heartbeat while capturing (backends that have one) */
 	int check;                    /* scan.check_frames */
 	struct fc_opts fc;
 	int solve;                    /* scan.solve */
@@ -102,6 +102,9 @@ struct seq {
 	pthread_cond_t cond;
 	volatile int stop;            /* enum seq_stop; also the solver's cancel flag */
 	int waiting, resume;
+	pthread_t hb;                 /* the lights heartbeat while capturing */
+	pthread_cond_t hb_cond;
+	int hb_running, hb_stop;
 	int begun;
 };
 
