@@ -114,6 +114,10 @@ static void task_done(void *arg)
 		else
 			LOG_E("%s", st->error);
 	}
+	/* Requests that waited for this open have had their try. */
+	if (t->kind == RT_OPEN)
+		for (struct pending *q = d->pending; q; q = q->next)
+			q->opened = 1;
 	struct pending *p = t->req;
 	if (p && t->kind == RT_LIGHTS) {
 		json_t *reply;
