@@ -221,13 +221,16 @@ static void *heartbeat_main(void *arg)
 			break;
 		pthread_mutex_unlock(&q->lock);
 		struct sw_err e;
-		if (lights_heartbeat(q->lights, &e)) {
-			if (!failing++)
-				LOG_W("scan %s: lights heartbeat: %s", q->res.id, e.msg);
-		} else {
+		int rc = lights_heartbeat(q->lights, &e);
+		if (rc && !failing++)
+			LOG_W("scan %s: lights heartbeat: %s", q->res.id, e.msg);
+		else if (!rc)
 			failing = 0;
-		}
 		pthread_mutex_lock(&q->lock);
+		if (rc && !q->hb_failed) {
+			q->hb_failed = 1;
+			q->hb_err = e;
+		}
 	}
 	pthread_mutex_unlock(&q->lock);
 	return NULL;
@@ -571,6 +574,18 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 	if (camera_capture(q->camera, &cs, &cap, &e)) {
 		sw_err_prefix(&e, "%s (capture %d)", what, index);
 		return fail(q, "camera", &e);
+	}
+	/* A controller that missed a heartbeat may have switched the light off mid-exposure:
+	 * the frame cannot be trusted. */
+	pthread_mutex_lock(&q->lock);
+	int hb_failed = q->hb_failed;
+	if (hb_failed)
+		e = q->hb_err;
+	pthread_mutex_unlock(&q->lock);
+	if (hb_failed) {
+		cam_capture_free(&cap);
+		sw_err_prefix(&e, "%s (capture %d): the light controller failed during the exposure", what, index);
+		return fail(q, "lights", &e);
 	}
 	struct scan *target = shot->white_card ? &q->white : &q->scan;
 	char rel[PATH_MAX];

@@ -105,6 +105,8 @@ struct seq {
 	pthread_t hb;                 /* the lights heartbeat while capturing */
 	pthread_cond_t hb_cond;
 	int hb_running, hb_stop;
+	int hb_failed;                /* a heartbeat failed: the lights may be off */
+	struct sw_err hb_err;
 	int begun;
 };
 
