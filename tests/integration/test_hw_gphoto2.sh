@@ -16,6 +16,13 @@ for p in "$VCAM" "$SWATCH"; do
 	fi
 done
 
+# Under SANITIZE=1: libgphoto2 leaks in a failed or dropped gp_camera_init (ptp2's iconv and
+# params, in a camlib unloaded at exit) and libusb in its device list, as test_camera_gphoto2
+# notes; the slow unwinder names them.
+printf 'leak:libgphoto2.so\nleak:libgphoto2_port.so\nleak:libusb-1.0.so\nleak:/libgphoto2/\n' >"$T/lsan.supp"
+LSAN_OPTIONS="suppressions=$T/lsan.supp:fast_unwind_on_malloc=0:malloc_context_size=40${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
+export LSAN_OPTIONS
+
 VPID=
 stop_vcam() {
 	if [ -n "$VPID" ]; then
