@@ -24,7 +24,7 @@ endif
 
 CC      ?= cc
 CXX     ?= c++
-PKGS     = libgphoto2 libgpiod libusb-1.0 libraw jansson inih libsystemd
+PKGS     = libgphoto2 libgpiod libusb-1.0 libraw jansson inih libsystemd zlib
 PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS) 2>/dev/null)
 CV_CFLAGS  = -I/usr/include/opencv4
@@ -56,7 +56,7 @@ TESTTOOL_BIN := $(patsubst tests/tools/%.c,$(BUILD)/tests/tools/%,$(sort $(wildc
 TEST_TOOLS := $(BUILD)/vcam $(TESTTOOL_BIN)
 
 .SECONDARY:
-.PHONY: all deps check test unit integration demo bench fuzz fuzz-build fuzz-replay install clean firmware
+.PHONY: all deps check test unit integration demo bench fuzz fuzz-build fuzz-replay install clean firmware valgrind
 all: $(PROGS) firmware
 
 $(BUILD)/obj/%.o: %.c
@@ -114,6 +114,11 @@ bench: deps
 
 fuzz: deps
 	sh tests/fuzz/run.sh
+
+# valgrind: every unit test under memcheck (tests/valgrind.sh; suppressions for third-party
+# libraries only in tests/valgrind.supp), on the plain build.
+valgrind: all $(UNIT_BIN)
+	sh tests/valgrind.sh $(BUILD)
 
 install: all
 	sh scripts/install.sh "$(DESTDIR)" "$(PREFIX)" "$(BUILD)"

@@ -66,6 +66,7 @@ static void task_run(void *arg)
 		d->trace = rig_trace_open(cfg_str(d->cfg, "rig.trace"), &e);
 		if (!d->trace)
 			LOG_W("%s", e.msg);
+		rig_trace_times(d->trace, cfg_bool(d->cfg, "rig.trace_times"));
 	}
 	if (t->open_lights) {
 		t->lights_rc = lights_open(&d->lights, d->cfg, d->trace, &t->lights_err);

@@ -4,6 +4,7 @@
 
 #include <dirent.h>
 #include <errno.h>
+#include <ftw.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -517,6 +518,11 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 				continue;
 			return sw_err_errno(err, "creating scan folder %s", dir);
 		}
+		struct stat st;
+		if (stat(dir, &st) < 0)
+			return sw_err_errno(err, "scan folder %s", dir);
+		q->dir_dev = st.st_dev;
+		q->dir_ino = st.st_ino;
 		snprintf(q->res.id, sizeof q->res.id, "%s", id);
 		snprintf(q->res.dir, sizeof q->res.dir, "%s", dir);
 		break;
@@ -545,6 +551,33 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 	if (scan_save(&q->scan, err))
 		return -1;
 	return 0;
+}
+
+/* 0 while the scan folder seq_begin made is still in place; -1 with err when it was removed
+ * or replaced (writing on would re-create it with frames missing). */
+static int folder_intact(const struct seq *q, struct sw_err *err)
+{
+	struct stat st;
+	if (stat(q->res.dir, &st) < 0)
+		return sw_err_errno(err, "the scan folder %s was removed during the scan", q->res.dir);
+	if (st.st_dev != q->dir_dev || st.st_ino != q->dir_ino)
+		return sw_err_set(err, "the scan folder %s was replaced during the scan", q->res.dir);
+	return 0;
+}
+
+/* Frames of s recorded in scan.json and present on disk; the first missing one's name goes
+ * into err. */
+static int frames_present(const struct scan *s, struct sw_err *err)
+{
+	int n = 0;
+	for (int i = 0; i < s->nframes; i++) {
+		char path[PATH_MAX];
+		if (scan_path(s, s->frames[i].file, path, sizeof path) == 0 && sw_exists(path))
+			n++;
+		else if (n == i)
+			sw_err_set(err, "frame %s was removed from %s during the scan", s->frames[i].file, s->dir);
+	}
+	return n;
 }
 
 static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
@@ -591,6 +624,11 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 	char rel[PATH_MAX];
 	json_t *also = NULL;
 	int rc = 0;
+	if (folder_intact(q, &e)) {
+		sw_err_prefix(&e, "%s", what);
+		rc = fail(q, "io", &e);
+		goto out;
+	}
 	if (write_files(target->dir, shot, &cap, rel, sizeof rel, &also, &e)) {
 		sw_err_prefix(&e, "%s", what);
 		rc = fail(q, "io", &e);
@@ -675,6 +713,27 @@ static int stop_code(struct seq *q, int why)
 	return 0;
 }
 
+static int remove_one(const char *path, const struct stat *st, int flag, struct FTW *ftw)
+{
+	(void)st;
+	(void)flag;
+	(void)ftw;
+	return remove(path) < 0 && errno != ENOENT ? -1 : 0;
+}
+
+/* A solve that failed leaves no half-written material behind: `show` would list its maps,
+ * and on a full disk it holds the space scan.json needs to record how the scan ended. */
+static void remove_partial_material(struct seq *q)
+{
+	char mat[PATH_MAX];
+	if (sw_path_join(mat, sizeof mat, q->res.dir, "material") || !sw_exists(mat))
+		return;
+	if (nftw(mat, remove_one, 16, FTW_DEPTH | FTW_PHYS) < 0)
+		LOG_W("scan %s: removing the failed solve's output %s: %s", q->res.id, mat, strerror(errno));
+	else
+		LOG_I("scan %s: the failed solve's partial output removed", q->res.id);
+}
+
 /* The solve (or calibration) after capture. Returns 0, or -1 with q->res set. */
 static int solve_stage(struct seq *q)
 {
@@ -723,6 +782,7 @@ static int solve_stage(struct seq *q)
 	so.cancel = &q->stop;
 	so.outdir = NULL;
 	if (solve_scan(q->res.dir, &so, &sr, &e)) {
+		remove_partial_material(q);
 		int why = stopped(q);
 		if (why)
 			return stop_code(q, why), -1;
@@ -805,6 +865,14 @@ end:;
 			fail(q, "lights", &off);
 	}
 	heartbeat_stop(q);
+	/* What is kept is what is on disk: a folder or frames removed under the scan. */
+	if (folder_intact(q, &e)) {
+		q->res.frames = 0;
+		if (!q->res.code[0])
+			fail(q, "io", &e);
+	} else if ((q->res.frames = frames_present(&q->scan, &e)) < q->scan.nframes && !q->res.code[0]) {
+		fail(q, "io", &e);
+	}
 	if (!q->res.code[0] && why)
 		stop_code(q, why);
 	if (q->res.code[0]) {

@@ -12,6 +12,7 @@
 
 #include <limits.h>
 #include <pthread.h>
+#include <sys/types.h>
 #include <stdint.h>
 
 #include "rig/rig.h"
@@ -108,6 +109,8 @@ struct seq {
 	int hb_failed;                /* a heartbeat failed: the lights may be off */
 	struct sw_err hb_err;
 	int begun;
+	dev_t dir_dev;                /* the scan folder seq_begin made: a folder removed or */
+	ino_t dir_ino;                /* replaced mid-scan is an error, never re-created */
 };
 
 /* Creates the scan folder SCAN_ROOT/ID (ID = UTC time "YYYY-MM-DDTHH-MM-SS" plus "-LABEL",
