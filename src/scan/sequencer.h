@@ -37,7 +37,7 @@ struct seq_opts {
 	int clean_frames;             /* scan.clean_frames */
 	int backlight;                /* scan.backdrop=backlight: the relay swaps backdrops */
 	int settle_ms;
-	int heartbeat_ms;             /* lights heartbeat while waiting */
+	int heartbeat_ms;             /* lights heartbeat while capturing (backends that have one) */
 	int check;                    /* scan.check_frames */
 	struct fc_opts fc;
 	int solve;                    /* scan.solve */
@@ -103,6 +103,11 @@ struct seq {
 	pthread_cond_t cond;
 	volatile int stop;            /* enum seq_stop; also the solver's cancel flag */
 	int waiting, resume;
+	pthread_t hb;                 /* the lights heartbeat while capturing */
+	pthread_cond_t hb_cond;
+	int hb_running, hb_stop;
+	int hb_failed;                /* a heartbeat failed: the lights may be off */
+	struct sw_err hb_err;
 	int begun;
 	dev_t dir_dev;                /* the scan folder seq_begin made: a folder removed or */
 	ino_t dir_ino;                /* replaced mid-scan is an error, never re-created */

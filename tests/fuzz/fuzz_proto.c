@@ -53,6 +53,8 @@ static void set(const char *kv)
 	}
 }
 
+static void settle(void);
+
 static void init(void)
 {
 	struct sw_err err = { 0 };
@@ -89,10 +91,31 @@ static void init(void)
 	}
 	D.started = time(NULL);
 	control_rig_open(&D);
+	settle();
 	if (!D.lights_st.ok || D.camera_st.ok) {
 		fprintf(stderr, "fuzz_proto: the context needs mock lights and no camera\n");
 		abort();
 	}
+}
+
+static void stop_soon(struct loop *l, void *user)
+{
+	(void)user;
+	loop_stop(l);
+}
+
+/* Runs the loop until no rig task (opening, manual lights: on a worker) and no queued request
+ * is left, so each input's replies all come back and the next input starts from a free rig. */
+static void settle(void)
+{
+	struct sw_err err;
+	for (int i = 0; i < 5000 && (D.task || D.pending); i++) {
+		loop_timer(D.loop, 0.001, stop_soon, NULL);
+		if (loop_run(D.loop, &err))
+			abort();
+	}
+	if (D.task || D.pending)
+		abort();
 }
 
 static void drain_peer(int fd)
@@ -142,6 +165,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 		c->in[c->inlen++] = '\n';
 		process_input(c);
 	}
+	settle();
 	drain_peer(sv[1]);
 	/* Anything left for another client: lights the input switched on are switched off. */
 	struct sw_err err;
