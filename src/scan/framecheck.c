@@ -133,7 +133,26 @@ int fc_shift(const struct img *a, const struct img *b, double *dx, double *dy, d
 	 * between two lights (each thread's lit side changes), and so does the smooth shading
 	 * across the whole frame (it falls away from each light); the swatch's outline, the
 	 * sphere and the table's edges stay put unless the camera moved. */
-	const double sigma_f = FC_MAX_FREQ;
+	/* The band sits well below the pattern's own repeat: the strongest frequency of the
+	 * reference frame with a period under a quarter of the window (the weave's fundamental)
+	 * caps it, for coarse weaves in small frames. */
+	double f_weave = 0.5, p_best = 0;
+	for (int i = 0; i < w * h; i++) {
+		int ix = i % w, iy = i / w;
+		double fx = (double)(ix <= w / 2 ? ix : ix - w) / w;
+		double fy = (double)(iy <= h / 2 ? iy : iy - h) / h;
+		double f = sqrt(fx * fx + fy * fy);
+		if (f * (w < h ? w : h) < 4.0)
+			continue;
+		const float *pa = (const float *)fa.data + 2 * i;
+		double pw = (double)pa[0] * pa[0] + (double)pa[1] * pa[1];
+		if (pw > p_best) {
+			p_best = pw;
+			f_weave = f;
+		}
+	}
+	const double sigma_f = fmin(FC_MAX_FREQ, f_weave / 3.0);
+	const double sigma_l = fmin(FC_MIN_FREQ, sigma_f / 2.5);
 	double weight = 0; /* the peak of a perfect match, to normalise the peak to 1 */
 	for (int i = 0; i < w * h; i++) {
 		float *pa = (float *)fa.data + 2 * i, *pb = (float *)fb.data + 2 * i;
@@ -142,7 +161,7 @@ int fc_shift(const struct img *a, const struct img *b, double *dx, double *dy, d
 		double fy = (double)(iy <= h / 2 ? iy : iy - h) / h;
 		double f2 = fx * fx + fy * fy;
 		double lowpass = exp(-f2 / (2 * sigma_f * sigma_f)) *
-				 (1.0 - exp(-f2 / (2 * FC_MIN_FREQ * FC_MIN_FREQ)));
+				 (1.0 - exp(-f2 / (2 * sigma_l * sigma_l)));
 		double re = pa[0] * pb[0] + pa[1] * pb[1];
 		double im = pa[0] * pb[1] - pa[1] * pb[0];
 		double mag = sqrt(re * re + im * im);
@@ -225,45 +244,49 @@ static int cmp_double(const void *a, const void *b)
 }
 
 /* The shift of the whole frame, robust to a part of it that changes with the light (the
- * chrome sphere's reflections, a highlight): the median of the shifts of the four
- * overlapping quadrant windows that have texture to match, or the whole frame's shift when
- * fewer than three do. A camera that moved shifts every window alike. */
+ * chrome sphere's reflections, a highlight) or that has nothing steady to match (weave
+ * alone): the shifts of the whole frame and of its four overlapping quadrant windows are
+ * measured, those whose correlation peak is under half the best are dropped as unreliable,
+ * and the median of the rest is taken. A camera that moved shifts every window alike. */
 static int frame_shift(const struct img *a, const struct img *b, double *dx, double *dy,
 		       double *peak, struct sw_err *err)
 {
 	int w = a->w * 5 / 8, h = a->h * 5 / 8;
-	double sx[4], sy[4], best = 0;
+	double sx[5], sy[5], pk[5], best = 0;
 	int n = 0;
-	if (w >= 32 && h >= 32) {
-		for (int q = 0; q < 4; q++) {
-			int x0 = (q & 1) ? a->w - w : 0, y0 = (q & 2) ? a->h - h : 0;
-			struct img ca, cb;
-			if (crop(a, x0, y0, w, h, &ca, err))
-				return -1;
-			if (crop(b, x0, y0, w, h, &cb, err)) {
-				img_free(&ca);
-				return -1;
-			}
-			double qx, qy, qp;
-			int rc = fc_shift(&ca, &cb, &qx, &qy, &qp, err);
+	if (fc_shift(a, b, &sx[0], &sy[0], &pk[0], err))
+		return -1;
+	n = 1;
+	best = pk[0];
+	for (int q = 0; q < 4 && w >= 32 && h >= 32; q++) {
+		int x0 = (q & 1) ? a->w - w : 0, y0 = (q & 2) ? a->h - h : 0;
+		struct img ca, cb;
+		if (crop(a, x0, y0, w, h, &ca, err))
+			return -1;
+		if (crop(b, x0, y0, w, h, &cb, err)) {
 			img_free(&ca);
-			img_free(&cb);
-			if (rc)
-				return -1;
-			if (qp >= FC_MIN_PEAK) {
-				sx[n] = qx;
-				sy[n] = qy;
-				n++;
-				best = qp > best ? qp : best;
-			}
+			return -1;
 		}
+		int rc = fc_shift(&ca, &cb, &sx[n], &sy[n], &pk[n], err);
+		img_free(&ca);
+		img_free(&cb);
+		if (rc)
+			return -1;
+		best = pk[n] > best ? pk[n] : best;
+		n++;
 	}
-	if (n < 3)
-		return fc_shift(a, b, dx, dy, peak, err);
-	qsort(sx, (size_t)n, sizeof *sx, cmp_double);
-	qsort(sy, (size_t)n, sizeof *sy, cmp_double);
-	*dx = n == 4 ? 0.5 * (sx[1] + sx[2]) : sx[1];
-	*dy = n == 4 ? 0.5 * (sy[1] + sy[2]) : sy[1];
+	double kx[5], ky[5];
+	int m = 0;
+	for (int i = 0; i < n; i++)
+		if (pk[i] >= 0.5 * best) {
+			kx[m] = sx[i];
+			ky[m] = sy[i];
+			m++;
+		}
+	qsort(kx, (size_t)m, sizeof *kx, cmp_double);
+	qsort(ky, (size_t)m, sizeof *ky, cmp_double);
+	*dx = (m % 2) ? kx[m / 2] : 0.5 * (kx[m / 2 - 1] + kx[m / 2]);
+	*dy = (m % 2) ? ky[m / 2] : 0.5 * (ky[m / 2 - 1] + ky[m / 2]);
 	*peak = best;
 	return 0;
 }
