@@ -20,21 +20,17 @@
 
 #define MATERIAL_FORMAT "swatch-material/1"
 
+/* The defaults are the config schema's: one place says what they are. */
 void solve_opts_default(struct solve_opts *o)
 {
-	memset(o, 0, sizeof *o);
-	o->shadow = 0.1;
-	o->saturation = 0.98;
-	o->flatten = 1;
-	o->flatten_albedo = 1;
-	o->tile = 1;
-	o->roughness = 0.8;
-	o->preview = 1;
+	struct sw_config *cfg = cfg_new();
+	solve_opts_from_config(o, cfg);
+	cfg_free(cfg);
 }
 
 void solve_opts_from_config(struct solve_opts *o, const struct sw_config *cfg)
 {
-	solve_opts_default(o);
+	memset(o, 0, sizeof *o);
 	o->shadow = cfg_dbl(cfg, "solve.shadow");
 	o->saturation = cfg_dbl(cfg, "solve.saturation");
 	o->flatten = cfg_bool(cfg, "solve.flatten");
