@@ -32,7 +32,10 @@ CV_LIBS    = -lopencv_imgcodecs -lopencv_imgproc -lopencv_core
 
 WARN     = -Wall -Wextra -Werror -Wno-format-truncation $(WARN_EXTRA)
 CPPFLAGS += -Isrc -Itests/lib -D_GNU_SOURCE -MMD -MP
-CFLAGS   += -std=gnu11 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(PKG_CFLAGS)
+# No code here reads errno after a math call or traps on FP exceptions: without these two the
+# compiler may not turn sqrtf and float selects into vector instructions (src/solve/photometric.c).
+FPFLAGS  = -fno-math-errno -fno-trapping-math
+CFLAGS   += -std=gnu11 $(OPT) -g $(WARN) $(FPFLAGS) -pthread $(SANFLAGS) $(PKG_CFLAGS)
 CXXFLAGS += -std=gnu++17 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(CV_CFLAGS)
 LDFLAGS  += -pthread -Wl,--as-needed $(SANFLAGS)
 LDLIBS   += $(PKG_LIBS) $(CV_LIBS) -lstdc++ -lm

@@ -234,31 +234,26 @@ static uint16_t *make_stack_u16(const struct gen *g)
 	return s;
 }
 
-/* The same stack as frames_load leaves it (planar float, saturated samples marked). */
+/* The stack as frames_load leaves it (blocked linear codes, saturated samples marked), from
+ * the planar stack s. */
 static int make_frames(const struct gen *g, const uint16_t *s, double saturation, struct ps_frames *f)
 {
-	memset(f, 0, sizeof *f);
+	struct sw_err err = { { 0 }, 0 };
 	size_t np = (size_t)g->w * (size_t)g->h;
-	f->n = NL;
-	f->w = g->w;
-	f->h = g->h;
-	f->saturation = saturation;
+	if (frames_begin(f, NL, 0, 0, saturation, &err) || frames_alloc(f, g->w, g->h, &err)) {
+		fprintf(stderr, "solve_bench: %s\n", err.msg);
+		frames_free(f);
+		return -1;
+	}
 	f->saturation_checked = 1;
-	const float sq = (float)(saturation * 65535.0);
+	const unsigned sq = (unsigned)ceil(saturation * 65535.0);
 	for (int k = 0; k < NL; k++) {
-		float *buf = sw_try_malloc_array(np * 3, sizeof(float));
-		if (!buf) {
-			frames_free(f);
-			return -1;
-		}
-		for (int c = 0; c < 3; c++)
-			f->rgb[k][c] = buf + (size_t)c * np;
 		const uint16_t *r = s + (size_t)k * 3 * np, *gg = r + np, *b = gg + np;
 		for (size_t i = 0; i < np; i++) {
 			int sat = r[i] >= sq || gg[i] >= sq || b[i] >= sq;
-			f->rgb[k][0][i] = sat ? PS_SAT : (float)r[i] / 65535.0f;
-			f->rgb[k][1][i] = sat ? PS_SAT : (float)gg[i] / 65535.0f;
-			f->rgb[k][2][i] = sat ? PS_SAT : (float)b[i] / 65535.0f;
+			*ps_at(f, k, 0, i) = sat ? PS_SAT16 : r[i] > 65534 ? 65534 : r[i];
+			*ps_at(f, k, 1, i) = sat ? PS_SAT16 : gg[i] > 65534 ? 65534 : gg[i];
+			*ps_at(f, k, 2, i) = sat ? PS_SAT16 : b[i] > 65534 ? 65534 : b[i];
 		}
 	}
 	return 0;
@@ -342,21 +337,6 @@ static double read_floor(const void *base, size_t count, int bytes, int reps)
 		best = dt < best ? dt : best;
 		if (j.acc == 42.0) /* never: keeps the sum observable */
 			fprintf(stderr, ".");
-	}
-	return best;
-}
-
-/* Same, for the float planes of f (one allocation per light). */
-static double read_floor_frames(const struct ps_frames *f, int reps)
-{
-	double sum = 0;
-	size_t np = (size_t)f->w * (size_t)f->h;
-	double best = 1e30;
-	for (int r = 0; r < reps; r++) {
-		sum = 0;
-		for (int k = 0; k < f->n; k++)
-			sum += read_floor(f->rgb[k][0], np * 3, 4, 1);
-		best = sum < best ? sum : best;
 	}
 	return best;
 }
@@ -476,7 +456,7 @@ static int dump_stack(const char *path, const uint16_t *s, size_t n)
 struct result {
 	int mp, w, h;
 	struct run run;
-	double decoded_bytes, floor_u16, floor_store, store_bytes, kernel, numpy;
+	double decoded_bytes, floor_u16, kernel, kernel_fresh, numpy;
 	double gen_s;
 	int generated;
 };
@@ -530,10 +510,6 @@ static void c_rss_x(const struct result *r, char *b, size_t n)
 static void c_floor_gbs(const struct result *r, char *b, size_t n)
 {
 	snprintf(b, n, "%.1f GB/s", r->decoded_bytes / r->floor_u16 / 1e9);
-}
-static void c_store_gbs(const struct result *r, char *b, size_t n)
-{
-	snprintf(b, n, "%.1f GB/s", r->store_bytes / r->floor_store / 1e9);
 }
 static void c_solve_floor(const struct result *r, char *b, size_t n)
 {
@@ -655,13 +631,9 @@ int main(int argc, char **argv)
 				return 1;
 			}
 		struct ps_frames f;
-		if (make_frames(&g, s, po.saturation, &f)) {
-			fprintf(stderr, "solve_bench: out of memory for the %d MP frames\n", r->mp);
+		if (make_frames(&g, s, po.saturation, &f))
 			return 1;
-		}
 		free(s);
-		r->store_bytes = (double)np * NL * 3 * sizeof(float);
-		r->floor_store = read_floor_frames(&f, 3);
 		struct ps_lights L;
 		memset(&L, 0, sizeof L);
 		L.n = NL;
@@ -669,22 +641,41 @@ int main(int argc, char **argv)
 			memcpy(L.dir[k], g.L[k], sizeof L.dir[k]);
 			L.intensity[k] = 1.0;
 		}
-		r->kernel = 1e30;
+		/* the kernel twice over: into fresh outputs (page faults and all, as `swatch solve`
+		 * pays them) and into outputs faulted in beforehand (as swatchd has them, during the
+		 * capture) */
+		r->kernel = r->kernel_fresh = 1e30;
+		struct img nm, al, cf;
+		struct ps_stats pst;
+		struct sw_err err = { { 0 }, 0 };
 		for (int rep = 0; rep < 2; rep++) {
-			struct img nm, al, cf;
-			struct ps_stats pst;
-			struct sw_err err = { { 0 }, 0 };
 			double t0 = sw_now();
 			if (ps_solve(&f, &L, NULL, &po, &nm, &al, &cf, &pst, &err)) {
 				fprintf(stderr, "solve_bench: ps_solve: %s\n", err.msg);
 				return 1;
 			}
 			double dt = sw_now() - t0;
-			r->kernel = dt < r->kernel ? dt : r->kernel;
+			r->kernel_fresh = dt < r->kernel_fresh ? dt : r->kernel_fresh;
 			img_free(&nm);
 			img_free(&al);
 			img_free(&cf);
 		}
+		if (ps_outputs_alloc(f.w, f.h, &nm, &al, &cf, 1, &err)) {
+			fprintf(stderr, "solve_bench: %s\n", err.msg);
+			return 1;
+		}
+		for (int rep = 0; rep < 3; rep++) {
+			double t0 = sw_now();
+			if (ps_solve_into(&f, &L, NULL, &po, &nm, &al, &cf, &pst, &err)) {
+				fprintf(stderr, "solve_bench: ps_solve: %s\n", err.msg);
+				return 1;
+			}
+			double dt = sw_now() - t0;
+			r->kernel = dt < r->kernel ? dt : r->kernel;
+		}
+		img_free(&nm);
+		img_free(&al);
+		img_free(&cf);
 		frames_free(&f);
 		r->numpy = run_numpy(raw, &g);
 		gen_fini(&g);
@@ -727,9 +718,8 @@ int main(int argc, char **argv)
 	printf("-- same stack in memory, this process --\n");
 	row("floor: read input once", rs, ns, offsetof(struct result, floor_u16));
 	row_text("  bandwidth (u16 planes)", rs, ns, c_floor_gbs);
-	row("read solver's float planes", rs, ns, offsetof(struct result, floor_store));
-	row_text("  bandwidth (f32 planes)", rs, ns, c_store_gbs);
-	row("ps_solve kernel (best of 2)", rs, ns, offsetof(struct result, kernel));
+	row("ps_solve, fresh outputs", rs, ns, offsetof(struct result, kernel_fresh));
+	row("ps_solve, outputs faulted in", rs, ns, offsetof(struct result, kernel));
 	row("numpy lstsq (luminance)", rs, ns, offsetof(struct result, numpy));
 	row_text("solve / floor", rs, ns, c_solve_floor);
 	row_text("ps_solve kernel / floor", rs, ns, c_kernel_floor);

@@ -105,6 +105,108 @@ extern "C" int cvw_decode(const void *buf, size_t len, const char *name, struct 
 	}
 }
 
+namespace {
+
+/* Hands OpenCV a caller's buffer for the one Mat it decodes into, when it fits; anything
+ * bigger (or a second allocation) comes from the heap as usual. The Mat starts empty, so a
+ * failed decode leaves it empty: a header over the old buffer would look like success. */
+class ReuseAllocator : public cv::MatAllocator {
+public:
+	ReuseAllocator(void *buf, size_t cap) : buf_(buf), cap_(cap) {}
+	cv::UMatData *allocate(int dims, const int *sizes, int type, void *data0, size_t *step,
+			       cv::AccessFlag, cv::UMatUsageFlags) const override
+	{
+		size_t total = CV_ELEM_SIZE(type);
+		for (int i = dims - 1; i >= 0; i--) {
+			if (step) {
+				if (data0 && step[i] != cv::Mat::AUTO_STEP)
+					total = step[i];
+				else
+					step[i] = total;
+			}
+			total *= (size_t)sizes[i];
+		}
+		uchar *data = (uchar *)data0;
+		if (!data) {
+			if (buf_ && !given_ && total <= cap_) {
+				data = (uchar *)buf_;
+				given_ = true;
+			} else {
+				data = (uchar *)cv::fastMalloc(total);
+			}
+		}
+		cv::UMatData *u = new cv::UMatData(this);
+		u->data = u->origdata = data;
+		u->size = total;
+		if (data0)
+			u->flags |= cv::UMatData::USER_ALLOCATED;
+		return u;
+	}
+	bool allocate(cv::UMatData *u, cv::AccessFlag, cv::UMatUsageFlags) const override
+	{
+		return u != nullptr;
+	}
+	void deallocate(cv::UMatData *u) const override
+	{
+		if (!u)
+			return;
+		if (!(u->flags & cv::UMatData::USER_ALLOCATED) && u->origdata != buf_)
+			cv::fastFree(u->origdata);
+		delete u;
+	}
+
+private:
+	void *buf_;
+	size_t cap_;
+	mutable bool given_ = false;
+};
+
+} // namespace
+
+extern "C" int cvw_decode_into(const void *buf, size_t len, const char *name, struct img *out,
+			       int *bgr, struct sw_err *err)
+{
+	*bgr = 0;
+	try {
+		if (len == 0)
+			return sw_err_set(err, "%s: empty file", name);
+		cv::Mat raw(1, (int)len, CV_8U, const_cast<void *>(buf));
+		/* the decoder writes its rows straight into out's buffer when the image fits it */
+		ReuseAllocator reuse(out->data, out->data ? img_bytes(out) : 0);
+		cv::Mat m;
+		m.allocator = &reuse;
+		cv::imdecode(raw, cv::IMREAD_UNCHANGED, &m);
+		if (m.empty())
+			return sw_err_set(err, "%s: not a decodable image (corrupt, truncated or unsupported format)", name);
+		if (m.depth() != CV_8U && m.depth() != CV_16U && m.depth() != CV_32F) {
+			cv::Mat f;
+			m.convertTo(f, CV_32F);
+			m = f;
+		}
+		if ((size_t)m.rows * (size_t)m.cols > IMG_MAX_PIXELS)
+			return sw_err_set(err, "%s: image too large (%dx%d)", name, m.cols, m.rows);
+		if (m.data == out->data && m.isContinuous()) {
+			/* in place: the same bytes, perhaps another shape */
+			out->w = m.cols;
+			out->h = m.rows;
+			out->c = m.channels();
+			out->type = m.depth() == CV_8U ? IMG_U8 : m.depth() == CV_16U ? IMG_U16 : IMG_F32;
+		} else {
+			struct img fresh;
+			if (from_mat(m, &fresh, err))
+				return sw_err_prefix(err, "%s", name);
+			img_free(out);
+			*out = fresh;
+		}
+		*bgr = m.channels() >= 3;
+		return 0;
+	} catch (const std::exception &e) {
+		return sw_err_set(err, "%s: cannot decode: %s", name, e.what());
+	} catch (...) {
+		return sw_err_set(err, "%s: cannot decode", name);
+	}
+}
+
 extern "C" int cvw_encode(const struct img *im, const char *ext, int png_level,
 			  unsigned char **out, size_t *len, struct sw_err *err)
 {

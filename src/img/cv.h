@@ -16,6 +16,12 @@ extern "C" {
 
 /* Decodes a file's bytes (PNG, TIFF, JPEG, EXR, ...) keeping depth and channels. */
 int cvw_decode(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err);
+/* Decodes into out, reusing out's buffer (decoding in place) when the image has its size,
+ * channels and depth, else replacing it. Channels stay in the file's order: *bgr is 1 when
+ * the first three are B, G, R (OpenCV's order), 0 for gray. out is the caller's to free,
+ * on errors too. */
+int cvw_decode_into(const void *buf, size_t len, const char *name, struct img *out, int *bgr,
+		    struct sw_err *err);
 /* Encodes to the format of ext (".png", ".exr", ".tif", ".jpg"); *out is malloc'd.
  * png_level: zlib level for PNG (-1 default). */
 int cvw_encode(const struct img *im, const char *ext, int png_level, unsigned char **out,

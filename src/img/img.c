@@ -91,6 +91,32 @@ int img_load(const char *path, struct img *out, struct img_meta *meta, struct sw
 	return rc;
 }
 
+int img_reader_load(struct img_reader *r, const char *path, struct img_meta *meta, struct sw_err *err)
+{
+	if (meta)
+		memset(meta, 0, sizeof *meta);
+	r->bgr = 0;
+	if (is_raw_ext(ext_of(path))) {
+		img_free(&r->im);
+		return img_load_raw(path, &r->im, meta, err);
+	}
+	size_t len;
+	if (sw_read_file_into(path, (size_t)1 << 31, &r->file, &r->cap, &len, err))
+		return -1;
+	if (cvw_decode_into(r->file, len, path, &r->im, &r->bgr, err))
+		return -1;
+	if (meta)
+		meta->bits = (int)img_type_size(r->im.type) * 8;
+	return 0;
+}
+
+void img_reader_free(struct img_reader *r)
+{
+	free(r->file);
+	img_free(&r->im);
+	memset(r, 0, sizeof *r);
+}
+
 static int write_encoded(const char *path, const struct img *im, const char *ext, int level,
 			 struct sw_err *err)
 {

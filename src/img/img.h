@@ -46,6 +46,18 @@ int img_copy(const struct img *src, struct img *dst, struct sw_err *err);
 /* Loads any supported file; meta may be NULL. RAW files (by extension: CR2, CR3, NEF, ARW,
  * DNG, RAF, ORF, RW2, PEF, SRW) go through LibRaw. Returns 0, or -1 with err naming path. */
 int img_load(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err);
+/* Buffers kept across loads of many images of one size (a scan's frames): the file's bytes
+ * and the decoded samples land in the same memory each time, so a frame costs no fresh pages
+ * and no copies. */
+struct img_reader {
+	char *file;           /* the last file's bytes */
+	size_t cap;
+	struct img im;        /* the last image loaded: valid until the next load */
+	int bgr;              /* 1: im's first three channels are B, G, R; 0: R, G, B (or gray) */
+};
+/* Loads path into r->im (as img_load does, but channel order per r->bgr). */
+int img_reader_load(struct img_reader *r, const char *path, struct img_meta *meta, struct sw_err *err);
+void img_reader_free(struct img_reader *r);
 /* Decodes an in-memory PNG/TIFF/JPEG/EXR; `name` is used in errors. */
 int img_decode(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err);
 /* Loads a RAW file with LibRaw: linear 16-bit RGB, no gamma, no auto-brightness, camera white

@@ -38,13 +38,18 @@ static int solve_ps(void *user, const struct img *const *frames, const double (*
 	sub.h = c->f->h;
 	sub.saturation = c->f->saturation;
 	sub.saturation_checked = c->f->saturation_checked;
+	sub.unit = c->f->unit;
+	sub.q = c->f->q;
+	sub.nblocks = c->f->nblocks;
+	sub.slots = c->f->slots;
+	sub.dark = c->f->dark;
+	sub.dark_slot = c->f->dark_slot;
 	L.n = n;
 	for (int j = 0; j < n; j++) {
 		int k = (int)(frames[j] - c->frames);
 		if (k < 0 || k >= c->f->n)
 			return sw_err_set(err, "check: a frame that is not the scan's");
-		for (int ch = 0; ch < 3; ch++)
-			sub.rgb[j][ch] = c->f->rgb[k][ch];
+		sub.slot[j] = c->f->slot[k];
 		memcpy(L.dir[j], lights[j], sizeof L.dir[j]);
 		L.intensity[j] = gains ? gains[j] : 1.0;
 	}
@@ -148,9 +153,9 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 			goto out;
 		float *d = frames[k].data;
 		for (size_t i = 0; i < np; i++) {
-			int sat = ps_is_sat(f.rgb[k][0][i]);
+			int sat = ps_sample_sat(&f, k, i);
 			for (int ch = 0; ch < 3; ch++)
-				d[3 * i + ch] = sat ? 1.0f : f.rgb[k][ch][i];
+				d[3 * i + ch] = sat ? 1.0f : ps_sample(&f, k, ch, i);
 			if (sat && cm[i] > 0) {
 				cm[i] = 0;
 				saturated++;
@@ -187,7 +192,7 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 	json_object_set_new(cmp, "mask", s.mask[0] ? json_string(s.mask) : json_null());
 	json_object_set_new(cmp, "excluded_saturated", json_integer(saturated));
 	json_object_set_new(cmp, "excluded_sphere", json_integer(sphere));
-	json_object_set_new(cmp, "dark", json_boolean(f.dark));
+	json_object_set_new(cmp, "dark", json_boolean(f.dark_present));
 	json_object_set_new(j, "compared", cmp);
 	json_object_set_new(j, "model", json_string("lambert: albedo * intensity * max(0, n.l), distant lights"));
 	json_t *warn = json_array();

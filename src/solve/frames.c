@@ -6,69 +6,118 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
+#include <unistd.h>
+
+#include "img/img.h"
 
 #include "util/alloc.h"
 
-/* Decoding tables: code -> linear value, for 8- and 16-bit sources. */
-static void fill_lut(float *lut, int codes, int srgb)
+enum { KIND_NONE, KIND_INT, KIND_FLOAT };
+
+/* Decoding tables, code -> linear code (0..65534), for 8- and 16-bit sRGB sources. */
+static uint16_t *srgb_lut(int codes)
 {
+	uint16_t *lut = sw_xmalloc((size_t)codes * sizeof *lut);
 	for (int i = 0; i < codes; i++) {
-		float v = (float)i / (float)(codes - 1);
-		lut[i] = srgb ? srgb_to_linear(v) : v;
+		float v = srgb_to_linear((float)i / (float)(codes - 1)) * 65535.0f + 0.5f;
+		lut[i] = (uint16_t)(v < 0 ? 0 : v > 65534.0f ? 65534.0f : v);
 	}
+	return lut;
 }
 
-/* Converts an interleaved image into three planes (linear), marking saturation. */
-static void to_planes(const struct img *im, int srgb, double saturation, int check_sat,
-		      const float *lut8, const float *lut16, float *planes[3])
+/* Which interleaved channel holds R, G, B. */
+static void channel_map(const struct img *im, int bgr, int map[3])
+{
+	for (int ch = 0; ch < 3; ch++)
+		map[ch] = im->c >= 3 ? (bgr ? 2 - ch : ch) : 0;
+}
+
+/* Integer source -> frame `slot` of the blocks: linear codes (through lut when not NULL),
+ * saturation marked (sat_code: first saturated source code; above the range: none).
+ * Returns the brightest luminance as a linear value. */
+static float quantise_int(struct ps_frames *f, int slot, const struct img *im, int bgr,
+			  const uint16_t *lut, unsigned sat_code)
 {
 	size_t n = (size_t)im->w * (size_t)im->h;
-	int c = im->c;
-	for (size_t i = 0; i < n; i++) {
-		float v[3];
-		int sat = 0;
-		for (int ch = 0; ch < 3; ch++) {
-			int sc = c >= 3 ? ch : 0;
-			size_t at = i * (size_t)c + (size_t)sc;
-			if (im->type == IMG_U8) {
-				uint8_t q = ((const uint8_t *)im->data)[at];
-				v[ch] = lut8[q];
-				sat |= check_sat && q >= saturation * 255.0;
-			} else if (im->type == IMG_U16) {
-				uint16_t q = ((const uint16_t *)im->data)[at];
-				v[ch] = lut16[q];
-				sat |= check_sat && q >= saturation * 65535.0;
-			} else {
-				float x = ((const float *)im->data)[at];
-				v[ch] = srgb ? srgb_to_linear(x) : x;
-				if (!isfinite(v[ch]))
-					v[ch] = 0.0f;
+	int c = im->c, map[3];
+	channel_map(im, bgr, map);
+	unsigned ymax = 0; /* luminance in 1/65535 x 2^16 units (weights sum to 65536) */
+	for (size_t blk = 0; blk < f->nblocks; blk++) {
+		uint16_t *restrict o = ps_block(f, blk, slot);
+		for (int l = 0; l < PS_LANES; l++) {
+			size_t i = blk * PS_LANES + (size_t)l;
+			unsigned s[3] = { 0, 0, 0 };
+			if (i < n && im->type == IMG_U8) {
+				const uint8_t *p = (const uint8_t *)im->data + i * (size_t)c;
+				s[0] = p[map[0]], s[1] = p[map[1]], s[2] = p[map[2]];
+			} else if (i < n) {
+				const uint16_t *p = (const uint16_t *)im->data + i * (size_t)c;
+				s[0] = p[map[0]], s[1] = p[map[1]], s[2] = p[map[2]];
 			}
+			int sat = i < n && ((s[0] >= sat_code) | (s[1] >= sat_code) | (s[2] >= sat_code));
+			unsigned v[3];
+			for (int ch = 0; ch < 3; ch++) {
+				unsigned q = lut ? lut[s[ch]] : s[ch];
+				v[ch] = sat ? PS_SAT16 : i >= n ? 0 : q > 65534u ? 65534u : q;
+				o[ch * PS_LANES + l] = (uint16_t)v[ch];
+			}
+			unsigned y = sat ? 65535u << 16 : 13933u * v[0] + 46871u * v[1] + 4732u * v[2];
+			ymax = y > ymax ? y : ymax;
 		}
-		for (int ch = 0; ch < 3; ch++)
-			planes[ch][i] = sat ? PS_SAT : v[ch];
 	}
+	return (float)ymax / (65535.0f * 65536.0f);
 }
 
-static int load_one(const struct scan *s, const struct scan_frame *fr, struct img *im,
-		    struct img_meta *meta, int *w, int *h, const char **first, struct sw_err *err)
+/* The largest finite sample of a float source (0 when none). */
+static float float_max(const struct img *im)
 {
-	char path[PATH_MAX];
-	if (scan_path(s, fr->file, path, sizeof path))
-		return sw_err_set(err, "%s: path too long", fr->file);
-	if (img_load(path, im, meta, err))
-		return -1;
-	if (!*first) {
-		*w = im->w;
-		*h = im->h;
-		*first = fr->file;
-	} else if (im->w != *w || im->h != *h) {
-		sw_err_set(err, "%s is %dx%d but %s is %dx%d: all frames of a scan must have one size",
-			   fr->file, im->w, im->h, *first, *w, *h);
-		img_free(im);
-		return -1;
+	size_t n = (size_t)im->w * (size_t)im->h * (size_t)im->c;
+	const float *d = im->data;
+	float mx = 0;
+	for (size_t i = 0; i < n; i++)
+		if (isfinite(d[i]) && d[i] > mx)
+			mx = d[i];
+	return mx;
+}
+
+/* Float source -> frame `slot` at unit 2^e / 65535 (sRGB decoded when srgb). */
+static float quantise_float(struct ps_frames *f, int slot, const struct img *im, int bgr, int e)
+{
+	size_t n = (size_t)im->w * (size_t)im->h;
+	int c = im->c, map[3];
+	channel_map(im, bgr, map);
+	const float scale = 65535.0f / ldexpf(1.0f, e);
+	const float *d = im->data;
+	float ymax = 0;
+	for (size_t blk = 0; blk < f->nblocks; blk++) {
+		uint16_t *o = ps_block(f, blk, slot);
+		for (int l = 0; l < PS_LANES; l++) {
+			size_t i = blk * PS_LANES + (size_t)l;
+			float v[3];
+			for (int ch = 0; ch < 3; ch++) {
+				float x = i < n ? d[i * (size_t)c + (size_t)map[ch]] : 0.0f;
+				x = f->srgb ? srgb_to_linear(x) : x;
+				x = isfinite(x) && x > 0 ? x * scale + 0.5f : 0.0f;
+				x = x > 65534.0f ? 65534.0f : x;
+				o[ch * PS_LANES + l] = (uint16_t)x;
+				v[ch] = (float)(uint16_t)x;
+			}
+			float y = 0.2126f * v[0] + 0.7152f * v[1] + 0.0722f * v[2];
+			ymax = y > ymax ? y : ymax;
+		}
 	}
-	return 0;
+	return ymax / scale;
+}
+
+/* Halves every stored code of frame `slot` e times (rounding): float sources, when a brighter
+ * frame needs a larger unit. Saturated samples do not occur in float sources. */
+static void rescale_frame(struct ps_frames *f, int slot, int e)
+{
+	for (size_t blk = 0; blk < f->nblocks; blk++) {
+		uint16_t *p = ps_block(f, blk, slot);
+		for (int j = 0; j < 3 * PS_LANES; j++)
+			p[j] = (uint16_t)(((unsigned)p[j] + (1u << (e - 1))) >> e);
+	}
 }
 
 void *frames_big_alloc(size_t n)
@@ -100,118 +149,293 @@ int frames_img_alloc(struct img *im, int w, int h, int c, struct sw_err *err)
 
 void frames_free(struct ps_frames *f)
 {
-	for (int k = 0; k < SCAN_MAX_LIGHTS; k++)
-		SW_FREE(f->rgb[k][0]);
+	free(f->q);
+	free(f->lut8);
+	free(f->lut16);
+	if (f->locked_init)
+		pthread_mutex_destroy(&f->lock);
 	memset(f, 0, sizeof *f);
+}
+
+int frames_begin(struct ps_frames *f, int n, int with_dark, int srgb, double saturation,
+		 struct sw_err *err)
+{
+	memset(f, 0, sizeof *f);
+	if (n < 3)
+		return sw_err_set(err, "%d light frame%s: photometric stereo needs at least 3 lights", n,
+				  n == 1 ? "" : "s");
+	if (n > SCAN_MAX_LIGHTS)
+		return sw_err_set(err, "%d light frames: at most %d are supported", n, SCAN_MAX_LIGHTS);
+	f->n = n;
+	f->slots = n + (with_dark ? 1 : 0);
+	f->dark_slot = with_dark ? n : -1;
+	for (int k = 0; k < n; k++)
+		f->slot[k] = k;
+	f->srgb = srgb;
+	f->saturation = saturation;
+	f->unit = 1.0f / 65535.0f;
+	/* 8-bit sources: sRGB decoded, or linear spread to 16 bits; 16-bit sRGB sources */
+	if (srgb) {
+		f->lut8 = srgb_lut(256);
+		f->lut16 = srgb_lut(65536);
+	} else {
+		f->lut8 = sw_xmalloc(256 * sizeof *f->lut8);
+		for (int i = 0; i < 256; i++)
+			f->lut8[i] = (uint16_t)(i * 257 > 65534 ? 65534 : i * 257);
+	}
+	pthread_mutex_init(&f->lock, NULL);
+	f->locked_init = 1;
+	return 0;
+}
+
+int frames_alloc(struct ps_frames *f, int w, int h, struct sw_err *err)
+{
+	if (w <= 0 || h <= 0 || (size_t)w * (size_t)h > IMG_MAX_PIXELS)
+		return sw_err_set(err, "bad frame size %dx%d", w, h);
+	if (f->slots < 1)
+		f->slots = f->n + (f->dark_slot >= 0 ? 1 : 0);
+	f->w = w;
+	f->h = h;
+	f->nblocks = ((size_t)w * (size_t)h + PS_LANES - 1) / PS_LANES;
+	size_t bytes = f->nblocks * (size_t)f->slots * 3 * PS_LANES * sizeof(uint16_t);
+	f->q = frames_big_alloc(bytes);
+	if (!f->q)
+		return sw_err_set(err, "out of memory for %d frames of %dx%d", f->slots, w, h);
+	/* the last block's lanes past the frame read as black */
+	memset(ps_block(f, f->nblocks - 1, 0), 0, (size_t)f->slots * 3 * PS_LANES * sizeof(uint16_t));
+	return 0;
+}
+
+static uint64_t frame_bit(int k)
+{
+	return k == FRAMES_DARK ? 1ull << 63 : 1ull << k;
+}
+
+/* Takes the frame size and kind from the first frame added; checks the others against it.
+ * Called with the lock held. */
+static int frame_shape(struct ps_frames *f, const struct img *im, const char *name, int kind,
+		       struct sw_err *err)
+{
+	if (!f->w) {
+		if (frames_alloc(f, im->w, im->h, err))
+			return sw_err_prefix(err, "%s", name);
+		f->kind = kind;
+		f->saturation_checked = kind == KIND_INT;
+		snprintf(f->first, sizeof f->first, "%s", name);
+		return 0;
+	}
+	if (im->w != f->w || im->h != f->h)
+		return sw_err_set(err, "%s is %dx%d but %s is %dx%d: all frames of a scan must have one size",
+				  name, im->w, im->h, f->first, f->w, f->h);
+	if (kind != f->kind)
+		return sw_err_set(err, "%s has %s samples but %s has %s: all frames of a scan must be of one kind",
+				  name, kind == KIND_FLOAT ? "float" : "integer", f->first,
+				  f->kind == KIND_FLOAT ? "float" : "integer");
+	return 0;
+}
+
+int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char *path,
+	       const char *name, struct sw_err *err)
+{
+	if (k != FRAMES_DARK && (k < 0 || k >= f->n))
+		return sw_err_set(err, "%s: light %d of a scan of %d", name, k, f->n);
+	if (k == FRAMES_DARK && f->dark_slot < 0)
+		return sw_err_set(err, "%s: a dark frame, but the stack was begun without room for one", name);
+	const int slot = k == FRAMES_DARK ? f->dark_slot : k;
+	struct img_reader own = { 0 };
+	struct img_reader *r = reader ? reader : &own;
+	struct img_meta meta;
+	int rc = -1;
+	if (img_reader_load(r, path, &meta, err))
+		goto out;
+	const struct img *im = &r->im;
+	int kind = im->type == IMG_F32 ? KIND_FLOAT : KIND_INT;
+	pthread_mutex_lock(&f->lock);
+	int bad = (f->added & frame_bit(k)) ? sw_err_set(err, "%s: light %d was added twice", name, k)
+					    : frame_shape(f, im, name, kind, err);
+	if (!bad && k == 0)
+		f->focal_mm = meta.focal_mm;
+	pthread_mutex_unlock(&f->lock);
+	if (bad)
+		goto out;
+	float ymax;
+	if (kind == KIND_INT) {
+		/* RAW is linear whatever the manifest says */
+		const uint16_t *lut = im->type == IMG_U8 ? f->lut8 : f->srgb && !meta.raw ? f->lut16 : NULL;
+		int codes = im->type == IMG_U8 ? 255 : 65535;
+		double t = k == FRAMES_DARK ? 2.0 : f->saturation;
+		unsigned sat = t * codes > codes ? (unsigned)codes + 1 : (unsigned)ceil(t * codes);
+		ymax = quantise_int(f, slot, im, r->bgr, lut, sat);
+	} else {
+		/* one unit for the whole stack: a brighter frame than any before halves the codes
+		 * of those (float sources are rare: done under the lock) */
+		pthread_mutex_lock(&f->lock);
+		float mx = float_max(im);
+		if (f->srgb)
+			mx = srgb_to_linear(mx);
+		int e = f->unit_exp;
+		while (mx > ldexpf(65534.0f / 65535.0f, e) && e < 60)
+			e++;
+		if (e > f->unit_exp) {
+			for (int j = 0; j < f->slots; j++)
+				if (f->added & frame_bit(j == f->dark_slot ? FRAMES_DARK : j))
+					rescale_frame(f, j, e - f->unit_exp);
+			f->unit_exp = e;
+			f->unit = ldexpf(1.0f, e) / 65535.0f;
+		}
+		ymax = quantise_float(f, slot, im, r->bgr, e);
+		pthread_mutex_unlock(&f->lock);
+	}
+	pthread_mutex_lock(&f->lock);
+	if (k == FRAMES_DARK)
+		f->dark = f->dark_present = 1;
+	else
+		f->lum_max[k] = ymax;
+	f->added |= frame_bit(k);
+	pthread_mutex_unlock(&f->lock);
+	rc = 0;
+out:
+	if (!reader)
+		img_reader_free(&own);
+	return rc;
+}
+
+int frames_complete(const struct ps_frames *f, int want_dark)
+{
+	uint64_t all = f->n == 64 ? ~0ull : (1ull << f->n) - 1;
+	if (want_dark)
+		all |= 1ull << 63;
+	return f->n > 0 && (f->added & all) == all;
+}
+
+int frames_end(struct ps_frames *f, const struct scan *s, struct sw_err *err)
+{
+	for (int k = 0; k < f->n; k++) {
+		const struct scan_frame *fr = s ? scan_light_frame(s, k) : NULL;
+		char name[PATH_MAX + 4];
+		snprintf(name, sizeof name, fr ? " (%s)" : "", fr ? fr->file : "");
+		if (!(f->added >> k & 1))
+			return sw_err_set(err, "light %d%s: the frame was not loaded", k, name);
+		/* A light frame with nothing in it: the light did not fire, or the lens was capped. */
+		float mx = f->lum_max[k];
+		if (f->dark && mx > 1e-3f) {
+			/* after the dark frame: every fourth row tells */
+			size_t w = (size_t)f->w;
+			mx = 0;
+			for (int y = 0; y < f->h; y += 4)
+				for (size_t x = 0; x < w; x++) {
+					float v = ps_lum(f, k, (size_t)y * w + x);
+					mx = v > mx ? v : mx;
+				}
+		}
+		if (!(mx > 1e-3f))
+			return sw_err_set(err, "light %d%s: the frame is black%s: no light reached the camera",
+					  k, name, f->dark ? " after the dark frame" : "");
+	}
+	free(f->lut8);
+	free(f->lut16);
+	f->lut8 = f->lut16 = NULL;
+	return 0;
+}
+
+struct load_job {
+	const struct scan *s;
+	struct ps_frames *f;
+	int nitems;            /* lights, then the dark frame when there is one */
+	int next;              /* atomic */
+	int failed;            /* atomic */
+	struct sw_err err;     /* the first error */
+	pthread_mutex_t lock;
+};
+
+static void *load_worker(void *arg)
+{
+	struct load_job *j = arg;
+	struct img_reader r = { 0 };
+	for (;;) {
+		int i = __atomic_fetch_add(&j->next, 1, __ATOMIC_RELAXED);
+		if (i >= j->nitems || __atomic_load_n(&j->failed, __ATOMIC_RELAXED))
+			break;
+		int k = i < j->f->n ? i : FRAMES_DARK;
+		const struct scan_frame *fr = k == FRAMES_DARK ? scan_role_frame(j->s, ROLE_DARK, BACKDROP_NONE)
+							       : scan_light_frame(j->s, k);
+		char path[PATH_MAX];
+		struct sw_err e = { { 0 }, 0 };
+		if (scan_path(j->s, fr->file, path, sizeof path))
+			sw_err_set(&e, "%s: path too long", fr->file);
+		else if (!frames_add(j->f, &r, k, path, fr->file, &e))
+			continue;
+		pthread_mutex_lock(&j->lock);
+		if (!j->failed)
+			j->err = e;
+		__atomic_store_n(&j->failed, 1, __ATOMIC_RELAXED);
+		pthread_mutex_unlock(&j->lock);
+		break;
+	}
+	img_reader_free(&r);
+	return NULL;
+}
+
+int frames_load_threads(const struct scan *s, double saturation, int threads, struct ps_frames *f,
+			struct sw_err *err)
+{
+	if (frames_begin(f, s->nlights, scan_role_frame(s, ROLE_DARK, BACKDROP_NONE) != NULL, s->srgb,
+			 saturation, err))
+		return sw_err_prefix(err, "%s", s->dir);
+	struct load_job j;
+	memset(&j, 0, sizeof j);
+	j.s = s;
+	j.f = f;
+	j.nitems = s->nlights + (scan_role_frame(s, ROLE_DARK, BACKDROP_NONE) ? 1 : 0);
+	pthread_mutex_init(&j.lock, NULL);
+	int nt = threads > 0 ? threads : (int)sysconf(_SC_NPROCESSORS_ONLN);
+	nt = nt < 1 ? 1 : nt > j.nitems ? j.nitems : nt;
+	pthread_t th[SCAN_MAX_LIGHTS];
+	int started = 0;
+	for (int t = 1; t < nt; t++)
+		if (pthread_create(&th[started], NULL, load_worker, &j) == 0)
+			started++;
+	load_worker(&j);
+	for (int t = 0; t < started; t++)
+		pthread_join(th[t], NULL);
+	pthread_mutex_destroy(&j.lock);
+	if (j.failed) {
+		*err = j.err;
+		frames_free(f);
+		return -1;
+	}
+	if (frames_end(f, s, err)) {
+		frames_free(f);
+		return -1;
+	}
+	return 0;
 }
 
 int frames_load(const struct scan *s, double saturation, struct ps_frames *f, struct sw_err *err)
 {
-	memset(f, 0, sizeof *f);
-	if (s->nlights < 3)
-		return sw_err_set(err, "%s: %d light frame%s: photometric stereo needs at least 3 lights",
-				  s->dir, s->nlights, s->nlights == 1 ? "" : "s");
-	float *lut8 = sw_xmalloc(256 * sizeof(float));
-	float *lut16 = sw_xmalloc(65536 * sizeof(float));
-	fill_lut(lut8, 256, s->srgb);
-	fill_lut(lut16, 65536, s->srgb);
-	float *lut16_lin = sw_xmalloc(65536 * sizeof(float));
-	fill_lut(lut16_lin, 65536, 0);
-	int w = 0, h = 0;
-	const char *first = NULL;
-	f->n = s->nlights;
-	f->saturation = saturation;
-	float *dark[3] = { NULL, NULL, NULL };
-	int rc = -1;
-	const struct scan_frame *df = scan_role_frame(s, ROLE_DARK, BACKDROP_NONE);
-	for (int k = 0; k < s->nlights; k++) {
-		const struct scan_frame *fr = scan_light_frame(s, k);
-		struct img im;
-		struct img_meta meta;
-		if (load_one(s, fr, &im, &meta, &w, &h, &first, err))
-			goto out;
-		if (k == 0) {
-			f->focal_mm = meta.focal_mm;
-			f->saturation_checked = im.type != IMG_F32;
-		}
-		size_t np = (size_t)w * (size_t)h;
-		float *buf = frames_big_alloc(np * 3 * sizeof(float));
-		if (!buf) {
-			img_free(&im);
-			sw_err_set(err, "%s: out of memory for a %dx%d frame", fr->file, w, h);
-			goto out;
-		}
-		f->rgb[k][0] = buf;
-		f->rgb[k][1] = buf + np;
-		f->rgb[k][2] = buf + 2 * np;
-		/* RAW is linear whatever the manifest says */
-		to_planes(&im, s->srgb && !meta.raw, saturation, im.type != IMG_F32, lut8,
-			  meta.raw ? lut16_lin : lut16, f->rgb[k]);
-		img_free(&im);
-	}
-	f->w = w;
-	f->h = h;
-	size_t np = (size_t)w * (size_t)h;
-	if (df) {
-		struct img im;
-		if (load_one(s, df, &im, NULL, &w, &h, &first, err))
-			goto out;
-		float *buf = frames_big_alloc(np * 3 * sizeof(float));
-		if (!buf) {
-			img_free(&im);
-			sw_err_set(err, "%s: out of memory", df->file);
-			goto out;
-		}
-		dark[0] = buf;
-		dark[1] = buf + np;
-		dark[2] = buf + 2 * np;
-		to_planes(&im, s->srgb, 2.0, 0, lut8, lut16, dark);
-		img_free(&im);
-		for (int k = 0; k < f->n; k++)
-			for (int ch = 0; ch < 3; ch++) {
-				float *p = f->rgb[k][ch];
-				const float *d = dark[ch];
-				for (size_t i = 0; i < np; i++)
-					if (!ps_is_sat(p[i]))
-						p[i] -= d[i];
-			}
-		f->dark = 1;
-	}
-	/* A light frame with nothing in it: the light did not fire, or the lens was capped. */
-	for (int k = 0; k < f->n; k++) {
-		float mx = 0.0f;
-		for (size_t i = 0; i < np; i++) {
-			float v = ps_lum(f, k, i);
-			mx = v > mx ? v : mx;
-		}
-		if (!(mx > 1e-3f)) {
-			sw_err_set(err, "light %d (%s): the frame is black%s: no light reached the camera",
-				   k, scan_light_frame(s, k)->file, f->dark ? " after the dark frame" : "");
-			goto out;
-		}
-	}
-	rc = 0;
-out:
-	free(dark[0]);
-	free(lut8);
-	free(lut16);
-	free(lut16_lin);
-	if (rc)
-		frames_free(f);
-	return rc;
+	return frames_load_threads(s, saturation, 0, f, err);
 }
 
 void frames_apply_gain(struct ps_frames *f, float *const *gain)
 {
 	size_t np = (size_t)f->w * (size_t)f->h;
-	for (int k = 0; k < f->n; k++)
-		for (int ch = 0; ch < 3; ch++) {
-			float *p = f->rgb[k][ch];
-			const float *g = gain[k];
-			for (size_t i = 0; i < np; i++)
-				if (!ps_is_sat(p[i]))
-					p[i] *= g[i];
+	for (int k = 0; k < f->n; k++) {
+		const float *g = gain[k];
+		for (size_t i = 0; i < np; i++) {
+			if (ps_sample_sat(f, k, i))
+				continue;
+			float v[3];
+			int over = 0;
+			for (int ch = 0; ch < 3; ch++) {
+				v[ch] = ps_sample(f, k, ch, i) / f->unit * g[i] + 0.5f;
+				over |= v[ch] > 65534.0f;
+			}
+			for (int ch = 0; ch < 3; ch++)
+				*ps_at(f, f->slot[k], ch, i) = over ? PS_SAT16 : (uint16_t)v[ch];
 		}
+	}
+	/* the dark frame is in the codes now */
+	f->dark = 0;
 	f->flatfield = 1;
 }
 

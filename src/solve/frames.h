@@ -1,49 +1,127 @@
-/* frames.h: the light frames of a scan as the solver wants them: linear, planar float (one
- * plane per light and channel), dark frame subtracted, flat field applied, saturated samples
- * marked. Also the solve mask. Owned by the solver (photometric, calib). */
+/* frames.h: the light frames of a scan as the solver wants them: linear, planar 16-bit codes
+ * (one plane per light and channel: the decoded input, no bigger), saturated samples marked,
+ * the dark frame kept beside them and subtracted where a sample is read, flat field applied
+ * in place. Also the solve mask. Owned by the solver (photometric, calib).
+ *
+ * Frames can be added one at a time as they arrive (frames_begin, frames_add from any thread,
+ * frames_end): swatchd decodes each frame of a scan while the next is being shot. */
 #ifndef SW_FRAMES_H
 #define SW_FRAMES_H
+
+#include <pthread.h>
+#include <stdint.h>
 
 #include "scan/scan.h"
 #include "util/err.h"
 
-/* A saturated sample holds this value in all three channels (tests use ps_is_sat). */
-#define PS_SAT 1e30f
-#define PS_SAT_TEST 1e29f
+/* A saturated sample holds this code in all three channels; other samples are below it. */
+#define PS_SAT16 65535u
+
+/* The stack is blocked: PS_LANES pixels at a time, every frame's R, G, B planes of those
+ * pixels side by side (planar within the block, 48 bytes a frame), so the solve reads one
+ * sequential stream while its loops stay planar (vector loads of 8 samples). */
+#define PS_LANES 8
 
 struct ps_frames {
-	int n, w, h;              /* lights, frame size */
-	float *rgb[SCAN_MAX_LIGHTS][3]; /* planar R, G, B of light k (one allocation per light) */
-	int dark;                 /* 1 when a dark frame was subtracted */
+	int n, w, h;              /* lights, frame size (0 until the first frame is added) */
+	uint16_t *q;              /* the blocks: see ps_at (NULL until the first frame) */
+	size_t nblocks;           /* ceil(w * h / PS_LANES); the last block's extra lanes are 0 */
+	int slots;                /* frames a block holds: n, plus one for the dark frame */
+	int slot[SCAN_MAX_LIGHTS];/* light k's frame within a block (a view of a subset maps) */
+	int dark_slot;            /* the dark frame's, or -1 */
+	int dark;                 /* 1: the dark frame is in dark_slot, subtracted on reading */
+	int dark_present;         /* 1 when a dark frame was given (in dark_slot or folded in) */
+	float unit;               /* the linear value of one code */
 	int flatfield;            /* 1 when per-light gain maps were applied */
-	double focal_mm;          /* EXIF of the first light frame, 0 unknown */
+	double focal_mm;          /* EXIF of light 0, 0 unknown */
 	double saturation;        /* the threshold used (fraction of full scale) */
 	int saturation_checked;   /* 0 for float frames, which have no full scale */
+	/* frames_begin .. frames_end */
+	int srgb;                 /* the scan's frames are sRGB encoded (RAW is linear whatever) */
+	int unit_exp;             /* float sources: unit = 2^unit_exp / 65535 */
+	int kind;                 /* integer or float samples, from the first frame */
+	uint64_t added;           /* bit k: light k is in; bit 63: the dark frame */
+	float lum_max[SCAN_MAX_LIGHTS]; /* brightest luminance of each light as added */
+	uint16_t *lut8, *lut16;   /* source code -> linear code, until frames_end */
+	char first[64];           /* the file that fixed w x h, for errors */
+	pthread_mutex_t lock;
+	int locked_init;
 };
 
-static inline int ps_is_sat(float v)
+/* The block of pixel i: frame `slot`'s 3 x PS_LANES codes. */
+static inline uint16_t *ps_block(const struct ps_frames *f, size_t blk, int slot)
 {
-	return v >= PS_SAT_TEST;
+	return f->q + (blk * (size_t)f->slots + (size_t)slot) * 3 * PS_LANES;
+}
+
+/* Channel ch of frame `slot` at pixel i. */
+static inline uint16_t *ps_at(const struct ps_frames *f, int slot, int ch, size_t i)
+{
+	return ps_block(f, i / PS_LANES, slot) + ch * PS_LANES + i % PS_LANES;
+}
+
+/* 1 when light k is saturated at pixel i (all three channels hold PS_SAT16). */
+static inline int ps_sample_sat(const struct ps_frames *f, int k, size_t i)
+{
+	return *ps_at(f, f->slot[k], 0, i) == PS_SAT16;
+}
+
+/* The linear value of channel ch of light k at pixel i, dark subtracted (meaningless where
+ * ps_sample_sat). */
+static inline float ps_sample(const struct ps_frames *f, int k, int ch, size_t i)
+{
+	int v = *ps_at(f, f->slot[k], ch, i);
+	if (f->dark) {
+		int d = *ps_at(f, f->dark_slot, ch, i);
+		v = v > d ? v - d : 0;
+	}
+	return (float)v * f->unit;
 }
 
 /* Rec. 709 luminance of light k at pixel i, saturated samples read as 1 (full scale). */
 static inline float ps_lum(const struct ps_frames *f, int k, size_t i)
 {
-	float r = f->rgb[k][0][i];
-	if (ps_is_sat(r))
+	if (ps_sample_sat(f, k, i))
 		return 1.0f;
-	return 0.2126f * r + 0.7152f * f->rgb[k][1][i] + 0.0722f * f->rgb[k][2][i];
+	return 0.2126f * ps_sample(f, k, 0, i) + 0.7152f * ps_sample(f, k, 1, i) +
+	       0.0722f * ps_sample(f, k, 2, i);
 }
 
-/* Loads the light frames of s (srgb decoded, linear as they are), subtracts the dark frame
- * when there is one and marks samples at or above `saturation` of full scale. A frame of
- * another size, an unreadable frame or a black light frame is an error naming it. */
+/* Allocates the blocks for w x h (not zeroed but for the last block's extra lanes), with
+ * room for a dark frame when f->dark_slot >= 0. For frames_add, and for tests and benchmarks
+ * that fill a stack by hand. */
+int frames_alloc(struct ps_frames *f, int w, int h, struct sw_err *err);
+
+/* Starts an empty stack of n lights, with room for a dark frame when with_dark (frames come
+ * with frames_add). srgb: the manifest's colour (RAW frames are linear whatever it says).
+ * Samples at or above `saturation` of full scale are marked saturated. */
+int frames_begin(struct ps_frames *f, int n, int with_dark, int srgb, double saturation,
+		 struct sw_err *err);
+/* Decodes the file at path as light k (0 <= k < n) or, for k = FRAMES_DARK, the dark frame,
+ * into the stack, through reader's buffers (NULL: fresh ones). Safe to call from several
+ * threads at once for different k, each with its own reader. A frame of another size or
+ * kind, or an unreadable one, is an error naming `name`. */
+#define FRAMES_DARK (-1)
+struct img_reader;
+int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char *path,
+	       const char *name, struct sw_err *err);
+/* Checks that every light is in and that none is black (after the dark frame). s names the
+ * files in errors (may be NULL). */
+int frames_end(struct ps_frames *f, const struct scan *s, struct sw_err *err);
+/* 1 when every light of f (and the dark frame when want_dark) has been added. */
+int frames_complete(const struct ps_frames *f, int want_dark);
+
+/* Loads the light frames of s (and its dark frame), decoding two or more at a time: begin,
+ * add (on `threads` threads, 0: every core), end. */
 int frames_load(const struct scan *s, double saturation, struct ps_frames *f, struct sw_err *err);
-/* Multiplies light k by gain[k] (one plane each, w*h); saturated samples stay marked. */
+int frames_load_threads(const struct scan *s, double saturation, int threads, struct ps_frames *f,
+			struct sw_err *err);
+/* Multiplies light k by gain[k] (one plane each, w*h), after folding the dark frame into the
+ * codes; a sample the gain lifts past full scale reads as saturated. */
 void frames_apply_gain(struct ps_frames *f, float *const *gain);
 void frames_free(struct ps_frames *f);
 
-/* n bytes for a big plane (frames, maps), 2 MiB aligned and advised for transparent huge
+/* n bytes for a big buffer (frames, maps), 2 MiB aligned and advised for transparent huge
  * pages: first-touch page faults are a large share of a solve at 24 MP, worst in a VM.
  * Not zeroed. Release with free(). NULL when memory is short. */
 void *frames_big_alloc(size_t n);

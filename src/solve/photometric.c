@@ -1,5 +1,6 @@
-/* photometric.c: the per-pixel least-squares solve over planar float rows, threaded over row
- * blocks; pseudo-inverses per light subset (bit mask) tabulated once or cached lazily. */
+/* photometric.c: the per-pixel least-squares solve over the planar 16-bit frames, threaded
+ * over row blocks, in chunks of a row that stay in L1/L2; pseudo-inverses per light subset
+ * (bit mask) tabulated once (a gather per pixel) or cached lazily beyond 12 lights. */
 #include "solve/photometric.h"
 
 #include <math.h>
@@ -14,7 +15,7 @@
 #define HIST_BINS 2000  /* relative residual histogram over [0, 1) */
 #define CACHE_SLOTS 4096
 #define CACHE_PROBE 8
-#define ROW_BLOCK 16
+#define BLOCKS_PER_TASK 2048  /* 16 Ki pixels a task: 0.6 MiB of six-light input */
 
 struct ps_pinv {
 	int n;
@@ -138,7 +139,7 @@ struct job {
 	const float *mask;
 	float shadow;
 	struct img *normal, *albedo, *conf;
-	int next_row;      /* atomic */
+	size_t next_block; /* atomic */
 	pthread_mutex_t lock;
 	long pixels, fallback;
 	double lights_used, resid_sum;
@@ -146,136 +147,231 @@ struct job {
 	int failed;
 };
 
-/* Per-thread scratch for one chunk of a row: planar, so every pass but the subset gather
- * runs as straight vector loops over pixels. */
-#define CHUNK 512
-struct scratch {
-	float *y;        /* [n][CHUNK] luminance, zeroed where the sample is rejected */
-	uint64_t m[CHUNK];
-	float ymax[CHUNK], nx[CHUNK], ny[CHUNK], nz[CHUNK], a[CHUNK];
-	float ss[CHUNK], sr[CHUNK], sg[CHUNK], sb[CHUNK], res[CHUNK], yy[CHUNK], cnt[CHUNK];
+/* The kernel gets an x86-64-v3 (AVX2, FMA) clone chosen when the program loads; other
+ * machines run the baseline (SSE2) code of the same source. */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define PS_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define PS_CLONES
+#endif
+
+/* Eight pixels at a time, every light folded in registers: one pass over the planes.
+ * GCC/Clang vector extensions: the compiler picks the instructions per clone. */
+#define LANES 8
+typedef float v8f __attribute__((vector_size(32)));
+typedef int32_t v8i __attribute__((vector_size(32)));
+typedef uint16_t v8h __attribute__((vector_size(16)));
+typedef int16_t v8hs __attribute__((vector_size(16)));
+
+/* (macros: a function returning a vector would change the baseline ABI) */
+#define vsel(c, a, b) ((v8f)(((c) & (v8i)(a)) | (~(c) & (v8i)(b))))
+#define vsplat(v) ((v8f){ (v), (v), (v), (v), (v), (v), (v), (v) })
+
+/* Per-thread accumulators of the statistics. */
+struct acc {
+	long pix, fb;
+	double used, rsum;
+	uint32_t *hist;  /* [HIST_BINS + 1] */
+	/* per lane, over one task (folded into the above after it) */
+	v8i vpix, vfb;
+	v8f vused, vrsum;
 };
 
-static void solve_chunk(struct job *j, struct pcache *cache, struct scratch *sc, size_t i0, int len,
-			long *pix, long *fb, double *used, double *rsum, double *hist)
+/* Where one block of LANES pixels reads and writes: the stack's block and the outputs at
+ * its pixels, or (the frame's last, partial block) padded copies. */
+struct block {
+	const uint16_t *q;     /* the block: frame s at q + s * 3 * LANES */
+	const float *mask;
+	float *no, *al, *co;
+	int cnt;  /* pixels that are real: LANES but in the last block */
+};
+
+PS_CLONES static void solve_block(const struct job *j, struct pcache *cache, const struct block *b,
+				  struct acc *st)
 {
 	const struct ps_frames *f = j->f;
 	const struct ps_pinv *p = j->p;
 	const int n = f->n;
-	const float lr = 0.2126f, lg = 0.7152f, lb = 0.0722f, shadow = j->shadow;
-	const float inv_n2 = n > 2 ? 1.0f / (float)(n - 2) : 1.0f;
-	float *restrict ymax = sc->ymax;
-	uint64_t *restrict m = sc->m;
-	/* pass 1: luminance and each pixel's brightest (saturated counts as full scale) */
-	for (int x = 0; x < len; x++)
-		ymax[x] = 0.0f;
+	const float full = 1.0f / f->unit, sat_y = 4.0f * full;
+	const v8f lr = vsplat(0.2126f), lg = vsplat(0.7152f), lb = vsplat(0.0722f), zero = vsplat(0.0f);
+	v8f R[SCAN_MAX_LIGHTS], G[SCAN_MAX_LIGHTS], B[SCAN_MAX_LIGHTS], Y[SCAN_MAX_LIGHTS];
+	v8i U[SCAN_MAX_LIGHTS];
+	v8f ymax = zero;
+	/* samples in codes, dark subtracted; a saturated sample's luminance reads as sat_y and
+	 * counts as full scale for the pixel's brightest */
+	const uint16_t *dq = f->dark ? b->q + (size_t)f->dark_slot * 3 * LANES : NULL;
 	for (int k = 0; k < n; k++) {
-		const float *restrict R = f->rgb[k][0] + i0, *restrict G = f->rgb[k][1] + i0, *restrict B = f->rgb[k][2] + i0;
-		float *restrict y = sc->y + (size_t)k * CHUNK;
-		for (int x = 0; x < len; x++) {
-			float v = lr * R[x] + lg * G[x] + lb * B[x];
-			float vc = v >= PS_SAT_TEST ? 1.0f : v;
-			y[x] = v;
-			ymax[x] = vc > ymax[x] ? vc : ymax[x];
+		const uint16_t *fq = b->q + (size_t)f->slot[k] * 3 * LANES;
+		v8h r, g, bb;
+		memcpy(&r, fq, sizeof r);
+		memcpy(&g, fq + LANES, sizeof g);
+		memcpy(&bb, fq + 2 * LANES, sizeof bb);
+		v8i sat = __builtin_convertvector((v8hs)(r == (v8h){ 0xffff, 0xffff, 0xffff, 0xffff, 0xffff, 0xffff, 0xffff, 0xffff }), v8i);
+		if (dq) {
+			v8h dr, dg, db;
+			memcpy(&dr, dq, sizeof dr);
+			memcpy(&dg, dq + LANES, sizeof dg);
+			memcpy(&db, dq + 2 * LANES, sizeof db);
+			r = (r - dr) & (v8h)(r > dr);
+			g = (g - dg) & (v8h)(g > dg);
+			bb = (bb - db) & (v8h)(bb > db);
 		}
+		R[k] = __builtin_convertvector(r, v8f);
+		G[k] = __builtin_convertvector(g, v8f);
+		B[k] = __builtin_convertvector(bb, v8f);
+		v8f v = lr * R[k] + lg * G[k] + lb * B[k];
+		Y[k] = vsel(sat, vsplat(sat_y), v);
+		v = vsel(sat, vsplat(full), v);
+		ymax = vsel(v > ymax, v, ymax);
 	}
-	/* pass 2: the usable lights as a bit mask; rejected samples read as 0 */
-	for (int x = 0; x < len; x++) {
-		m[x] = 0;
-		ymax[x] *= shadow;
+	/* the usable lights: not saturated, above shadow x the brightest, above zero; their
+	 * set as a bit mask (lights 32 and up in mhi) */
+	const v8f thr = ymax * vsplat(j->shadow);
+	const v8i iota = { 0, 1, 2, 3, 4, 5, 6, 7 };
+	v8i inside = iota < (v8i){ b->cnt, b->cnt, b->cnt, b->cnt, b->cnt, b->cnt, b->cnt, b->cnt };
+	if (b->mask) {
+		v8f mk;
+		memcpy(&mk, b->mask, sizeof mk);
+		inside &= mk > vsplat(0.5f);
 	}
+	v8i mlo = iota - iota, mhi = mlo;
 	for (int k = 0; k < n; k++) {
-		float *restrict y = sc->y + (size_t)k * CHUNK;
-		for (int x = 0; x < len; x++) {
-			float v = y[x];
-			int u = (v < PS_SAT_TEST) & (v > ymax[x]) & (v > 0.0f);
-			m[x] |= (uint64_t)u << k;
-			y[x] = u ? v : 0.0f;
-		}
+		v8i ok = (Y[k] < vsplat(sat_y)) & (Y[k] > thr) & (Y[k] > zero) & inside;
+		U[k] = ok;
+		Y[k] = vsel(ok, Y[k], zero);
+		if (k < 32)
+			mlo |= (ok & 1) << k;
+		else
+			mhi |= (ok & 1) << (k - 32);
 	}
-	if (j->mask)
-		for (int x = 0; x < len; x++)
-			m[x] = j->mask[i0 + (size_t)x] > 0.5f ? m[x] : 0;
-	/* pass 3: x = P[mask] y, the one gather */
-	for (int x = 0; x < len; x++) {
-		const float *P = m[x] ? lookup(p, cache, m[x]) : NULL;
-		float x0 = 0, x1 = 0, x2 = 0;
+	/* x = P[subset] y: one table row for the whole block when its pixels agree (most do),
+	 * else lane by lane */
+	v8f x0 = zero, x1 = zero, x2 = zero;
+	v8i same = (mlo == (v8i){ mlo[0], mlo[0], mlo[0], mlo[0], mlo[0], mlo[0], mlo[0], mlo[0] }) &
+		   (mhi == (v8i){ mhi[0], mhi[0], mhi[0], mhi[0], mhi[0], mhi[0], mhi[0], mhi[0] });
+	int all_same = 1;
+	for (int l = 0; l < LANES; l++)
+		all_same &= same[l];
+	if (all_same) {
+		uint64_t m = (uint64_t)(uint32_t)mhi[0] << 32 | (uint32_t)mlo[0];
+		const float *P = m ? lookup(p, cache, m) : NULL;
 		if (P)
 			for (int k = 0; k < n; k++) {
-				float v = sc->y[(size_t)k * CHUNK + (size_t)x];
-				x0 += P[k] * v;
-				x1 += P[n + k] * v;
-				x2 += P[2 * n + k] * v;
+				x0 += vsplat(P[k]) * Y[k];
+				x1 += vsplat(P[n + k]) * Y[k];
+				x2 += vsplat(P[2 * n + k]) * Y[k];
 			}
-		float a = sqrtf(x0 * x0 + x1 * x1 + x2 * x2);
-		int ok = a > 1e-12f && a < 1e30f;
-		float inv = ok ? 1.0f / a : 0.0f;
-		sc->nx[x] = x0 * inv;
-		sc->ny[x] = x1 * inv;
-		sc->nz[x] = ok ? x2 * inv : 1.0f;
-		sc->a[x] = ok ? a : 0.0f;
-		m[x] = ok ? m[x] : 0;
-	}
-	/* pass 4: shading, albedo and residual sums */
-	for (int x = 0; x < len; x++)
-		sc->ss[x] = sc->sr[x] = sc->sg[x] = sc->sb[x] = sc->res[x] = sc->yy[x] = sc->cnt[x] = 0.0f;
-	for (int k = 0; k < n; k++) {
-		const float *restrict R = f->rgb[k][0] + i0, *restrict G = f->rgb[k][1] + i0, *restrict B = f->rgb[k][2] + i0;
-		const float *restrict y = sc->y + (size_t)k * CHUNK;
-		const float a0 = p->a[k][0], a1 = p->a[k][1], a2 = p->a[k][2];
-		for (int x = 0; x < len; x++) {
-			float u = (float)((m[x] >> k) & 1);
-			float s = (sc->nx[x] * a0 + sc->ny[x] * a1 + sc->nz[x] * a2) * u;
-			sc->ss[x] += s * s;
-			sc->sr[x] += s * R[x];
-			sc->sg[x] += s * G[x];
-			sc->sb[x] += s * B[x];
-			float e = y[x] - sc->a[x] * s;
-			sc->res[x] += e * e;
-			sc->yy[x] += y[x] * y[x];
-			sc->cnt[x] += u;
+	} else {
+		for (int l = 0; l < LANES; l++) {
+			uint64_t m = (uint64_t)(uint32_t)mhi[l] << 32 | (uint32_t)mlo[l];
+			const float *P = m ? lookup(p, cache, m) : NULL;
+			if (!P)
+				continue;
+			float a0 = 0, a1 = 0, a2 = 0;
+			for (int k = 0; k < n; k++) {
+				a0 += P[k] * Y[k][l];
+				a1 += P[n + k] * Y[k][l];
+				a2 += P[2 * n + k] * Y[k][l];
+			}
+			x0[l] = a0, x1[l] = a1, x2[l] = a2;
 		}
 	}
-	/* pass 5: outputs and statistics */
-	float *no = (float *)j->normal->data + i0 * 3;
-	float *al = (float *)j->albedo->data + i0 * 3;
-	float *co = (float *)j->conf->data + i0;
-	for (int x = 0; x < len; x++) {
-		int in = !j->mask || j->mask[i0 + (size_t)x] > 0.5f;
-		*pix += in;
-		no[3 * x] = sc->nx[x];
-		no[3 * x + 1] = sc->ny[x];
-		no[3 * x + 2] = sc->nz[x];
-		if (!m[x]) {
-			*fb += in;
-			al[3 * x] = al[3 * x + 1] = al[3 * x + 2] = 0.0f;
-			co[x] = 0.0f;
+	/* normal and albedo from x = rho N */
+	v8f a2 = x0 * x0 + x1 * x1 + x2 * x2, al;
+	for (int l = 0; l < LANES; l++)
+		al[l] = sqrtf(a2[l]);
+	v8i solved = (al > vsplat(1e-12f)) & (al < vsplat(1e30f)) & ((mlo | mhi) != 0);
+	v8f inv = vsel(solved, vsplat(1.0f) / al, zero);
+	v8f nx = x0 * inv, ny = x1 * inv, nz = vsel(solved, x2 * inv, vsplat(1.0f));
+	al = vsel(solved, al, zero);
+	/* shading, per-channel albedo and residual over the used lights */
+	v8f ss = zero, sr = zero, sg = zero, sb = zero, res = zero, yy = zero, cnt = zero;
+	for (int k = 0; k < n; k++) {
+		v8f s = vsel(U[k], nx * vsplat(p->a[k][0]) + ny * vsplat(p->a[k][1]) + nz * vsplat(p->a[k][2]), zero);
+		ss += s * s;
+		sr += s * R[k];
+		sg += s * G[k];
+		sb += s * B[k];
+		v8f e = Y[k] - al * s;
+		res += e * e;
+		yy += Y[k] * Y[k];
+		cnt += vsel(U[k], vsplat(1.0f), zero);
+	}
+	/* albedo back from codes to linear values */
+	v8f is = vsel(solved & (ss > vsplat(1e-20f)), vsplat(f->unit) / ss, zero);
+	v8i lit = yy > zero;
+	v8f rel2 = vsel(lit, res / vsel(lit, yy, vsplat(1.0f)), vsplat(1.0f)), rel;
+	for (int l = 0; l < LANES; l++)
+		rel[l] = sqrtf(rel2[l]);
+	v8f q = rel * vsplat(20.0f); /* rel / 0.05 */
+	v8f conf = vsel(solved, (cnt - vsplat(2.0f)) * vsplat(n > 2 ? 1.0f / (float)(n - 2) : 1.0f) /
+					(vsplat(1.0f) + q * q), zero);
+	sr *= is, sg *= is, sb *= is;
+	/* out, interleaved (a partial block writes into padding) */
+	for (int l = 0; l < LANES; l++) {
+		b->no[3 * l] = nx[l];
+		b->no[3 * l + 1] = ny[l];
+		b->no[3 * l + 2] = nz[l];
+		b->al[3 * l] = sr[l];
+		b->al[3 * l + 1] = sg[l];
+		b->al[3 * l + 2] = sb[l];
+		b->co[l] = conf[l];
+	}
+	/* statistics */
+	v8i bin = __builtin_convertvector(rel * vsplat((float)HIST_BINS), v8i);
+	v8i top = iota - iota + HIST_BINS;
+	bin &= bin > iota - iota;
+	bin = ((bin > top) & top) | ((bin <= top) & bin);
+	st->vpix -= inside;
+	st->vfb -= inside & ~solved;
+	st->vused += vsel(solved, cnt, zero);
+	st->vrsum += vsel(solved, rel, zero);
+	for (int l = 0; l < LANES; l++)
+		st->hist[bin[l]] += (uint32_t)(solved[l] & 1);
+}
+
+static void solve_blocks(struct job *j, struct pcache *cache, size_t b0, size_t b1, struct acc *st)
+{
+	const struct ps_frames *f = j->f;
+	const size_t np = (size_t)f->w * (size_t)f->h;
+	struct block b;
+	memset(&st->vpix, 0, sizeof st->vpix);
+	memset(&st->vfb, 0, sizeof st->vfb);
+	memset(&st->vused, 0, sizeof st->vused);
+	memset(&st->vrsum, 0, sizeof st->vrsum);
+	for (size_t blk = b0; blk < b1; blk++) {
+		size_t i = blk * LANES;
+		b.q = ps_block(f, blk, 0);
+		b.cnt = np - i < LANES ? (int)(np - i) : LANES;
+		if (b.cnt == LANES) {
+			b.mask = j->mask ? j->mask + i : NULL;
+			b.no = (float *)j->normal->data + 3 * i;
+			b.al = (float *)j->albedo->data + 3 * i;
+			b.co = (float *)j->conf->data + i;
+			solve_block(j, cache, &b, st);
 			continue;
 		}
-		float is = sc->ss[x] > 1e-20f ? 1.0f / sc->ss[x] : 0.0f;
-		al[3 * x] = sc->sr[x] * is;
-		al[3 * x + 1] = sc->sg[x] * is;
-		al[3 * x + 2] = sc->sb[x] * is;
-		float rel = sc->yy[x] > 0 ? sqrtf(sc->res[x] / sc->yy[x]) : 1.0f;
-		float q = rel * 20.0f; /* rel / 0.05 */
-		co[x] = (sc->cnt[x] - 2.0f) * inv_n2 / (1.0f + q * q);
-		*used += sc->cnt[x];
-		*rsum += rel;
-		int bin = (int)(rel * HIST_BINS);
-		hist[bin < 0 ? 0 : bin > HIST_BINS ? HIST_BINS : bin]++;
+		/* the last block: padded outputs and mask */
+		float padm[LANES] = { 0 }, pado[3 * LANES], pada[3 * LANES], padc[LANES];
+		size_t cnt = (size_t)b.cnt;
+		if (j->mask)
+			memcpy(padm, j->mask + i, cnt * sizeof(float));
+		b.mask = j->mask ? padm : NULL;
+		b.no = pado;
+		b.al = pada;
+		b.co = padc;
+		solve_block(j, cache, &b, st);
+		memcpy((float *)j->normal->data + 3 * i, pado, cnt * 3 * sizeof(float));
+		memcpy((float *)j->albedo->data + 3 * i, pada, cnt * 3 * sizeof(float));
+		memcpy((float *)j->conf->data + i, padc, cnt * sizeof(float));
+	}
+	for (int l = 0; l < LANES; l++) {
+		st->pix += st->vpix[l];
+		st->fb += st->vfb[l];
+		st->used += st->vused[l];
+		st->rsum += st->vrsum[l];
 	}
 }
-
-static void solve_rows(struct job *j, struct pcache *cache, struct scratch *sc, int y0, int y1,
-		       long *pix, long *fb, double *used, double *rsum, double *hist)
-{
-	const int w = j->f->w;
-	for (int row = y0; row < y1; row++)
-		for (int x = 0; x < w; x += CHUNK)
-			solve_chunk(j, cache, sc, (size_t)row * (size_t)w + (size_t)x, w - x < CHUNK ? w - x : CHUNK,
-				    pix, fb, used, rsum, hist);
-}
-
 static void *worker(void *arg)
 {
 	struct job *j = arg;
@@ -291,29 +387,25 @@ static void *worker(void *arg)
 			return NULL;
 		}
 	}
-	long pix = 0, fb = 0;
-	double used = 0, rsum = 0;
-	double *hist = sw_xcalloc(HIST_BINS + 1, sizeof(double));
-	struct scratch *sc = sw_xcalloc(1, sizeof *sc);
-	sc->y = sw_xcalloc((size_t)j->f->n * CHUNK, sizeof(float));
+	struct acc st;
+	memset(&st, 0, sizeof st);
+	st.hist = sw_xcalloc(HIST_BINS + 1, sizeof(uint32_t));
 	for (;;) {
-		int y0 = __atomic_fetch_add(&j->next_row, ROW_BLOCK, __ATOMIC_RELAXED);
-		if (y0 >= j->f->h)
+		size_t b0 = __atomic_fetch_add(&j->next_block, BLOCKS_PER_TASK, __ATOMIC_RELAXED);
+		if (b0 >= j->f->nblocks)
 			break;
-		int y1 = y0 + ROW_BLOCK > j->f->h ? j->f->h : y0 + ROW_BLOCK;
-		solve_rows(j, cache, sc, y0, y1, &pix, &fb, &used, &rsum, hist);
+		size_t b1 = b0 + BLOCKS_PER_TASK > j->f->nblocks ? j->f->nblocks : b0 + BLOCKS_PER_TASK;
+		solve_blocks(j, cache, b0, b1, &st);
 	}
 	pthread_mutex_lock(&j->lock);
-	j->pixels += pix;
-	j->fallback += fb;
-	j->lights_used += used;
-	j->resid_sum += rsum;
+	j->pixels += st.pix;
+	j->fallback += st.fb;
+	j->lights_used += st.used;
+	j->resid_sum += st.rsum;
 	for (int b = 0; b <= HIST_BINS; b++)
-		j->hist[b] += hist[b];
+		j->hist[b] += st.hist[b];
 	pthread_mutex_unlock(&j->lock);
-	free(hist);
-	free(sc->y);
-	free(sc);
+	free(st.hist);
 	if (cache) {
 		free(cache->mat);
 		free(cache->scratch);
@@ -333,28 +425,67 @@ static double hist_quantile(const double *hist, double total, double q)
 	return 1.0;
 }
 
-int ps_solve(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
-	     const struct ps_opts *o, struct img *normal, struct img *albedo, struct img *conf,
-	     struct ps_stats *st, struct sw_err *err)
+/* Touches every page of n bytes (4 KiB apart: right for small pages and huge ones). */
+static void prefault(void *data, size_t n)
+{
+	volatile char *c = data;
+	for (size_t i = 0; i < n; i += 4096)
+		c[i] = 0;
+}
+
+int ps_outputs_alloc(int w, int h, struct img *normal, struct img *albedo, struct img *conf,
+		     int fault_in, struct sw_err *err)
 {
 	memset(normal, 0, sizeof *normal);
 	memset(albedo, 0, sizeof *albedo);
 	memset(conf, 0, sizeof *conf);
+	if (frames_img_alloc(normal, w, h, 3, err) || frames_img_alloc(albedo, w, h, 3, err) ||
+	    frames_img_alloc(conf, w, h, 1, err)) {
+		img_free(normal);
+		img_free(albedo);
+		img_free(conf);
+		return -1;
+	}
+	if (fault_in) {
+		prefault(normal->data, img_bytes(normal));
+		prefault(albedo->data, img_bytes(albedo));
+		prefault(conf->data, img_bytes(conf));
+	}
+	return 0;
+}
+
+int ps_solve(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
+	     const struct ps_opts *o, struct img *normal, struct img *albedo, struct img *conf,
+	     struct ps_stats *st, struct sw_err *err)
+{
+	memset(st, 0, sizeof *st);
+	if (ps_outputs_alloc(f->w, f->h, normal, albedo, conf, 0, err))
+		return -1;
+	if (ps_solve_into(f, L, mask, o, normal, albedo, conf, st, err)) {
+		img_free(normal);
+		img_free(albedo);
+		img_free(conf);
+		return -1;
+	}
+	return 0;
+}
+
+int ps_solve_into(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
+		  const struct ps_opts *o, struct img *normal, struct img *albedo, struct img *conf,
+		  struct ps_stats *st, struct sw_err *err)
+{
 	memset(st, 0, sizeof *st);
 	double t0 = sw_now();
 	if (L->n != f->n)
 		return sw_err_set(err, "%d light directions for %d light frames", L->n, f->n);
+	const struct img *outs[3] = { normal, albedo, conf };
+	for (int i = 0; i < 3; i++)
+		if (!outs[i]->data || outs[i]->w != f->w || outs[i]->h != f->h || outs[i]->type != IMG_F32 ||
+		    outs[i]->c != (i == 2 ? 1 : 3))
+			return sw_err_set(err, "ps_solve_into: output %d is not a %dx%d float map", i, f->w, f->h);
 	struct ps_pinv *p;
 	if (ps_pinv_new(L, &p, err))
 		return -1;
-	if (frames_img_alloc(normal, f->w, f->h, 3, err) || frames_img_alloc(albedo, f->w, f->h, 3, err) ||
-	    frames_img_alloc(conf, f->w, f->h, 1, err)) {
-		img_free(normal);
-		img_free(albedo);
-		img_free(conf);
-		ps_pinv_free(p);
-		return -1;
-	}
 	struct job *j = sw_xcalloc(1, sizeof *j);
 	j->f = f;
 	j->p = p;
@@ -366,8 +497,8 @@ int ps_solve(const struct ps_frames *f, const struct ps_lights *L, const float *
 	pthread_mutex_init(&j->lock, NULL);
 	int nt = o->threads > 0 ? o->threads : (int)sysconf(_SC_NPROCESSORS_ONLN);
 	nt = nt < 1 ? 1 : nt > 256 ? 256 : nt;
-	int rows = (f->h + ROW_BLOCK - 1) / ROW_BLOCK;
-	nt = nt > rows ? rows : nt;
+	long tasks = (long)((f->nblocks + BLOCKS_PER_TASK - 1) / BLOCKS_PER_TASK);
+	nt = nt > tasks ? (int)tasks : nt;
 	pthread_t *th = sw_xcalloc((size_t)nt, sizeof *th);
 	int started = 0;
 	for (int t = 1; t < nt; t++)
@@ -395,11 +526,6 @@ int ps_solve(const struct ps_frames *f, const struct ps_lights *L, const float *
 	pthread_mutex_destroy(&j->lock);
 	free(j);
 	ps_pinv_free(p);
-	if (rc) {
-		img_free(normal);
-		img_free(albedo);
-		img_free(conf);
-	}
 	st->seconds = sw_now() - t0;
 	return rc;
 }

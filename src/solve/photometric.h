@@ -51,4 +51,13 @@ int ps_solve(const struct ps_frames *f, const struct ps_lights *L, const float *
 	     const struct ps_opts *o, struct img *normal, struct img *albedo, struct img *conf,
 	     struct ps_stats *st, struct sw_err *err);
 
+/* Allocates the three outputs for a w x h solve (huge-page backed); fault_in touches every
+ * page now, so that the solve later pays no page faults (swatchd does it while capturing). */
+int ps_outputs_alloc(int w, int h, struct img *normal, struct img *albedo, struct img *conf,
+		     int fault_in, struct sw_err *err);
+/* As ps_solve into outputs from ps_outputs_alloc (of f's size); they are not freed on errors. */
+int ps_solve_into(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
+		  const struct ps_opts *o, struct img *normal, struct img *albedo, struct img *conf,
+		  struct ps_stats *st, struct sw_err *err);
+
 #endif

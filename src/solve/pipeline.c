@@ -295,7 +295,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	json_object_set_new(inputs, "lights", json_integer(f.n));
 	double size[2] = { f.w, f.h };
 	json_object_set_new(inputs, "size", sw_json_vec(size, 2));
-	json_object_set_new(inputs, "dark", json_boolean(f.dark));
+	json_object_set_new(inputs, "dark", json_boolean(f.dark_present));
 	json_object_set_new(inputs, "mask", s.mask[0] ? json_string(s.mask) : json_null());
 	if (s.mm_per_px > 0)
 		json_object_set_new(inputs, "mm_per_px", json_real(s.mm_per_px));

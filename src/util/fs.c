@@ -57,7 +57,8 @@ int sw_write_file_atomic(const char *path, const void *data, size_t len, struct 
 	return 0;
 }
 
-int sw_read_file(const char *path, size_t max, char **out, size_t *len, struct sw_err *err)
+int sw_read_file_into(const char *path, size_t max, char **buf, size_t *cap, size_t *len,
+		      struct sw_err *err)
 {
 	int fd = open(path, O_RDONLY | O_CLOEXEC);
 	if (fd < 0)
@@ -76,23 +77,26 @@ int sw_read_file(const char *path, size_t max, char **out, size_t *len, struct s
 		return sw_err_set(err, "%s: file too large (%lld bytes, at most %zu)", path,
 				  (long long)st.st_size, max);
 	}
-	size_t cap = (size_t)st.st_size + 1, n = 0;
-	char *buf = sw_xmalloc(cap);
+	if (!*buf || *cap < (size_t)st.st_size + 1) {
+		free(*buf);
+		*cap = (size_t)st.st_size + 1;
+		*buf = sw_xmalloc(*cap);
+	}
+	size_t n = 0;
 	for (;;) {
-		if (n + 1 >= cap) {
-			if (cap > max + 1) {
-				free(buf);
+		if (n + 1 >= *cap) {
+			/* the file grew while being read */
+			if (*cap > max + 1) {
 				close(fd);
 				return sw_err_set(err, "%s: file too large (at most %zu bytes)", path, max);
 			}
-			cap *= 2;
-			buf = sw_xrealloc_array(buf, cap, 1);
+			*cap *= 2;
+			*buf = sw_xrealloc_array(*buf, *cap, 1);
 		}
-		ssize_t r = read(fd, buf + n, cap - 1 - n);
+		ssize_t r = read(fd, *buf + n, *cap - 1 - n);
 		if (r < 0 && errno == EINTR)
 			continue;
 		if (r < 0) {
-			free(buf);
 			close(fd);
 			return sw_err_errno(err, "reading %s", path);
 		}
@@ -101,10 +105,21 @@ int sw_read_file(const char *path, size_t max, char **out, size_t *len, struct s
 		n += (size_t)r;
 	}
 	close(fd);
-	buf[n] = '\0';
-	*out = buf;
+	(*buf)[n] = '\0';
 	if (len)
 		*len = n;
+	return 0;
+}
+
+int sw_read_file(const char *path, size_t max, char **out, size_t *len, struct sw_err *err)
+{
+	char *buf = NULL;
+	size_t cap = 0;
+	if (sw_read_file_into(path, max, &buf, &cap, len, err)) {
+		free(buf);
+		return -1;
+	}
+	*out = buf;
 	return 0;
 }
 

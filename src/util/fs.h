@@ -12,6 +12,10 @@ int sw_write_file_atomic(const char *path, const void *data, size_t len, struct 
 /* Reads a whole file into a malloc'd buffer (NUL-terminated past len). Refuses files over
  * max bytes. Returns 0, or -1 with err naming path. The caller frees *out. */
 int sw_read_file(const char *path, size_t max, char **out, size_t *len, struct sw_err *err);
+/* As sw_read_file into a buffer kept across calls: *buf (of *cap bytes, or NULL) is reused
+ * when the file fits and replaced when not. The caller frees *buf, on errors too. */
+int sw_read_file_into(const char *path, size_t max, char **buf, size_t *cap, size_t *len,
+		      struct sw_err *err);
 /* mkdir -p with mode. Returns 0, or -1 with err naming the directory that failed. */
 int sw_mkdir_p(const char *path, unsigned mode, struct sw_err *err);
 /* dir + "/" + name into out (size). Returns 0, or -1 when it does not fit. */

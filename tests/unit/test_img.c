@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <math.h>
 #include <stdlib.h>
+#include <limits.h>
 #include <string.h>
 #include <cmocka.h>
 
@@ -121,6 +122,62 @@ static void test_bad_files(void **state)
 	expect_error(path, "missing file");
 }
 
+/* The reader decodes in place into the buffer of the image before when the size fits, gives
+ * what img_load gives (channels in file order), and a bad file after a good one is an error,
+ * not the old pixels again. */
+static void test_reader(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("imgreader");
+	struct sw_err err = { 0 };
+	struct img a, b;
+	assert_int_equal(img_alloc(&a, 61, 37, 3, IMG_U16, &err), 0);
+	assert_int_equal(img_alloc(&b, 61, 37, 3, IMG_U16, &err), 0);
+	for (size_t i = 0; i < (size_t)61 * 37 * 3; i++) {
+		((uint16_t *)a.data)[i] = (uint16_t)(i * 977u);
+		((uint16_t *)b.data)[i] = (uint16_t)(i * 131u + 7u);
+	}
+	char pa[PATH_MAX], pb[PATH_MAX], pbad[PATH_MAX], pbig[PATH_MAX];
+	snprintf(pa, sizeof pa, "%s/a.png", dir);
+	snprintf(pb, sizeof pb, "%s/b.png", dir);
+	snprintf(pbad, sizeof pbad, "%s/bad.png", dir);
+	snprintf(pbig, sizeof pbig, "%s/big.png", dir);
+	assert_int_equal(img_write_png(pa, &a, 1, &err), 0);
+	assert_int_equal(img_write_png(pb, &b, 1, &err), 0);
+	tu_write_str(dir, "bad.png", "not an image\n");
+	struct img big;
+	assert_int_equal(img_alloc(&big, 80, 50, 3, IMG_U16, &err), 0);
+	assert_int_equal(img_write_png(pbig, &big, 1, &err), 0);
+
+	struct img_reader r = { 0 };
+	const struct img *want[2] = { &a, &b };
+	const char *paths[2] = { pa, pb };
+	void *first = NULL;
+	for (int t = 0; t < 4; t++) {
+		assert_int_equal(img_reader_load(&r, paths[t & 1], NULL, &err), 0);
+		if (!first)
+			first = r.im.data;
+		assert_ptr_equal(r.im.data, first); /* in place */
+		assert_int_equal(r.im.w, 61);
+		assert_int_equal(r.bgr, 1);
+		const uint16_t *got = r.im.data, *exp = want[t & 1]->data;
+		for (size_t i = 0; i < (size_t)61 * 37; i++)
+			for (int c = 0; c < 3; c++)
+				assert_int_equal(got[3 * i + (size_t)(2 - c)], exp[3 * i + (size_t)c]);
+	}
+	assert_int_equal(img_reader_load(&r, pbad, NULL, &err), -1);
+	printf("  bad after good: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "bad.png"));
+	/* a bigger image gets a buffer of its own */
+	assert_int_equal(img_reader_load(&r, pbig, NULL, &err), 0);
+	assert_int_equal(r.im.w, 80);
+	assert_int_equal(r.im.h, 50);
+	img_reader_free(&r);
+	img_free(&a);
+	img_free(&b);
+	img_free(&big);
+}
+
 static void test_srgb(void **state)
 {
 	(void)state;
@@ -167,6 +224,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_round_trips),
 		cmocka_unit_test(test_bad_files),
+		cmocka_unit_test(test_reader),
 		cmocka_unit_test(test_srgb),
 		cmocka_unit_test(test_conversions),
 	};

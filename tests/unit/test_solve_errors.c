@@ -68,14 +68,9 @@ static void test_exact_pixels(void **state)
 		L.intensity[k] = 1;
 	}
 	struct ps_frames f;
-	memset(&f, 0, sizeof f);
-	f.n = 5;
-	f.w = 4;
-	f.h = 1;
-	float *buf = calloc(5 * 3 * 4, sizeof(float));
-	for (int k = 0; k < 5; k++)
-		for (int c = 0; c < 3; c++)
-			f.rgb[k][c] = buf + (k * 3 + c) * 4;
+	struct sw_err err;
+	assert_int_equal(frames_begin(&f, 5, 0, 0, 0.98, &err), 0);
+	assert_int_equal(frames_alloc(&f, 4, 1, &err), 0);
 	double n[3] = { 0.2, -0.1, 0 };
 	n[2] = sqrt(1 - n[0] * n[0] - n[1] * n[1]);
 	const double alb[3] = { 0.5, 0.4, 0.3 };
@@ -83,17 +78,16 @@ static void test_exact_pixels(void **state)
 		for (int k = 0; k < 5; k++) {
 			double s = n[0] * dirs[k][0] + n[1] * dirs[k][1] + n[2] * dirs[k][2];
 			for (int c = 0; c < 3; c++)
-				f.rgb[k][c][x] = (float)(alb[c] * s);
+				*ps_at(&f, k, c, (size_t)x) = (uint16_t)lround(alb[c] * s * 65535.0);
 		}
 	for (int c = 0; c < 3; c++) {
-		f.rgb[0][c][1] = 0.0f;    /* pixel 1: light 0 in shadow */
-		f.rgb[2][c][2] = PS_SAT;  /* pixel 2: light 2 saturated */
-		f.rgb[0][c][3] = f.rgb[1][c][3] = f.rgb[2][c][3] = 0.0f; /* pixel 3: two lights left */
+		*ps_at(&f, 0, c, 1) = 0;          /* pixel 1: light 0 in shadow */
+		*ps_at(&f, 2, c, 2) = PS_SAT16;   /* pixel 2: light 2 saturated */
+		*ps_at(&f, 0, c, 3) = *ps_at(&f, 1, c, 3) = *ps_at(&f, 2, c, 3) = 0; /* pixel 3: two lights left */
 	}
 	struct ps_opts o = { 0.1, 0.98, 2 };
 	struct img nm, al, cf;
 	struct ps_stats st;
-	struct sw_err err;
 	assert_int_equal(ps_solve(&f, &L, NULL, &o, &nm, &al, &cf, &st, &err), 0);
 	for (int x = 0; x < 3; x++) {
 		const float *p = img_f32(&nm, x, 0), *a = img_f32(&al, x, 0);
@@ -112,7 +106,7 @@ static void test_exact_pixels(void **state)
 	img_free(&nm);
 	img_free(&al);
 	img_free(&cf);
-	free(buf);
+	frames_free(&f);
 }
 
 static double ang(const float *a, const float *b)

@@ -1,0 +1,218 @@
+/* test_frames.c: the solver's frame stack: 16-bit linear codes in blocks of PS_LANES pixels,
+ * saturation marked, the dark frame subtracted on reading, float frames sharing one unit
+ * (rescaled when a brighter one comes), frames added from two threads at once giving the
+ * same stack as one after another, and the errors that name the frame. */
+#include <math.h>
+#include <pthread.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "img/img.h"
+#include "solve/frames.h"
+#include "testutil.h"
+
+#define W 13
+#define H 7   /* 91 pixels: the last block is partial */
+
+static const char *write_u16(const char *dir, const char *name, uint16_t (*fn)(int i, int c))
+{
+	static char path[4][512];
+	static int slot;
+	struct img im;
+	struct sw_err err = { 0 };
+	assert_int_equal(img_alloc(&im, W, H, 3, IMG_U16, &err), 0);
+	for (int i = 0; i < W * H; i++)
+		for (int c = 0; c < 3; c++)
+			((uint16_t *)im.data)[3 * i + c] = fn(i, c);
+	char *p = path[slot++ & 3];
+	snprintf(p, 512, "%s/%s", dir, name);
+	assert_int_equal(img_write_png(p, &im, 1, &err), 0);
+	img_free(&im);
+	return p;
+}
+
+static uint16_t ramp0(int i, int c) { return (uint16_t)(1000 + i * 300 + c * 17); }
+static uint16_t ramp1(int i, int c) { return (uint16_t)(40000 - i * 200 + c * 5); }
+static uint16_t ramp2(int i, int c) { return (uint16_t)(i == 5 ? 65535 : 20000 + i * 11 + c); }
+static uint16_t dark(int i, int c) { return (uint16_t)(500 + (i % 4) * 100 + c); }
+
+static void test_codes_dark_saturation(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("frames");
+	char p[4][512];
+	snprintf(p[0], 512, "%s", write_u16(dir, "l0.png", ramp0));
+	snprintf(p[1], 512, "%s", write_u16(dir, "l1.png", ramp1));
+	snprintf(p[2], 512, "%s", write_u16(dir, "l2.png", ramp2));
+	snprintf(p[3], 512, "%s", write_u16(dir, "dark.png", dark));
+	struct ps_frames f;
+	struct sw_err err = { 0 };
+	assert_int_equal(frames_begin(&f, 3, 1, 0, 0.98, &err), 0);
+	assert_int_equal(frames_add(&f, NULL, 2, p[2], "l2.png", &err), 0);
+	assert_int_equal(frames_add(&f, NULL, FRAMES_DARK, p[3], "dark.png", &err), 0);
+	assert_int_equal(frames_add(&f, NULL, 0, p[0], "l0.png", &err), 0);
+	assert_false(frames_complete(&f, 1));
+	assert_int_equal(frames_add(&f, NULL, 1, p[1], "l1.png", &err), 0);
+	assert_true(frames_complete(&f, 1));
+	assert_int_equal(frames_end(&f, NULL, &err), 0);
+	assert_int_equal(f.w, W);
+	assert_int_equal(f.h, H);
+	assert_true(f.dark);
+	uint16_t (*fn[3])(int, int) = { ramp0, ramp1, ramp2 };
+	for (int k = 0; k < 3; k++)
+		for (int i = 0; i < W * H; i++) {
+			int sat = fn[k](i, 0) >= 0.98 * 65535 || fn[k](i, 1) >= 0.98 * 65535 || fn[k](i, 2) >= 0.98 * 65535;
+			assert_int_equal(ps_sample_sat(&f, k, (size_t)i), sat);
+			if (sat)
+				continue;
+			for (int c = 0; c < 3; c++) {
+				int want = fn[k](i, c) - dark(i, c);
+				assert_true(fabsf(ps_sample(&f, k, c, (size_t)i) - (float)(want > 0 ? want : 0) / 65535.0f) < 1e-7f);
+			}
+		}
+	/* the partial last block's extra lanes are black */
+	for (size_t i = (size_t)W * H; i < f.nblocks * PS_LANES; i++)
+		for (int k = 0; k < 3; k++)
+			assert_int_equal(*ps_at(&f, k, 0, i), 0);
+	assert_true(ps_sample_sat(&f, 2, 5));
+	/* adding a frame twice, or one of another size, names it */
+	assert_int_equal(frames_add(&f, NULL, 1, p[1], "l1.png", &err), -1);
+	printf("  twice: %s\n", err.msg);
+	frames_free(&f);
+
+	struct img small;
+	assert_int_equal(img_alloc(&small, 5, 5, 3, IMG_U16, &err), 0);
+	char ps[512];
+	snprintf(ps, sizeof ps, "%s/small.png", dir);
+	assert_int_equal(img_write_png(ps, &small, 1, &err), 0);
+	img_free(&small);
+	assert_int_equal(frames_begin(&f, 3, 0, 0, 0.98, &err), 0);
+	assert_int_equal(frames_add(&f, NULL, 0, p[0], "l0.png", &err), 0);
+	assert_int_equal(frames_add(&f, NULL, 1, ps, "small.png", &err), -1);
+	printf("  size: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "small.png"));
+	assert_non_null(strstr(err.msg, "l0.png"));
+	/* the end names a missing light */
+	assert_int_equal(frames_end(&f, NULL, &err), -1);
+	printf("  missing: %s\n", err.msg);
+	frames_free(&f);
+}
+
+static void write_f32(const char *path, float scale)
+{
+	struct img im;
+	struct sw_err err = { 0 };
+	assert_int_equal(img_alloc(&im, W, H, 3, IMG_F32, &err), 0);
+	for (int i = 0; i < W * H; i++)
+		for (int c = 0; c < 3; c++)
+			((float *)im.data)[3 * i + c] = scale * (float)(i + 1 + c) / (float)(W * H + 3);
+	assert_int_equal(img_write_exr(path, &im, &err), 0);
+	img_free(&im);
+}
+
+/* Float frames share one unit: a frame brighter than full scale halves the codes of those
+ * before it; the values read back within the quantisation step either way round. */
+static void test_float_unit(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("framesf");
+	const float scale[3] = { 0.5f, 3.0f, 1.5f };
+	char p[3][512];
+	for (int k = 0; k < 3; k++) {
+		snprintf(p[k], 512, "%s/f%d.exr", dir, k);
+		write_f32(p[k], scale[k]);
+	}
+	const int orders[2][3] = { { 0, 1, 2 }, { 1, 2, 0 } };
+	for (int o = 0; o < 2; o++) {
+		struct ps_frames f;
+		struct sw_err err = { 0 };
+		assert_int_equal(frames_begin(&f, 3, 0, 0, 0.98, &err), 0);
+		for (int j = 0; j < 3; j++)
+			assert_int_equal(frames_add(&f, NULL, orders[o][j], p[orders[o][j]], "f.exr", &err), 0);
+		assert_int_equal(frames_end(&f, NULL, &err), 0);
+		assert_int_equal(f.unit_exp, 2); /* 3.0 needs 2^2 */
+		assert_false(f.saturation_checked);
+		double worst = 0;
+		for (int k = 0; k < 3; k++)
+			for (int i = 0; i < W * H; i++)
+				for (int c = 0; c < 3; c++) {
+					double want = scale[k] * (double)(i + 1 + c) / (double)(W * H + 3);
+					double e = fabs(ps_sample(&f, k, c, (size_t)i) - want);
+					worst = e > worst ? e : worst;
+				}
+		printf("  order %d: unit %.3g, worst error %.3g\n", o, (double)f.unit, worst);
+		assert_true(worst <= 1.01 * f.unit); /* half a step, twice rounded at most */
+		frames_free(&f);
+	}
+	/* float and integer frames do not mix */
+	struct ps_frames f;
+	struct sw_err err = { 0 };
+	const char *pi = write_u16(dir, "int.png", ramp0);
+	assert_int_equal(frames_begin(&f, 3, 0, 0, 0.98, &err), 0);
+	assert_int_equal(frames_add(&f, NULL, 0, p[0], "f0.exr", &err), 0);
+	assert_int_equal(frames_add(&f, NULL, 1, pi, "int.png", &err), -1);
+	printf("  kinds: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "int.png"));
+	frames_free(&f);
+}
+
+struct adder {
+	struct ps_frames *f;
+	const char *path[3];
+	int k0;
+	int rc;
+};
+
+static void *add_some(void *arg)
+{
+	struct adder *a = arg;
+	struct img_reader r = { 0 };
+	struct sw_err err = { 0 };
+	for (int k = a->k0; k < 3; k += 2)
+		a->rc |= frames_add(a->f, &r, k, a->path[k], "frame", &err);
+	img_reader_free(&r);
+	return NULL;
+}
+
+/* Two threads adding lights at once build the stack one thread builds. */
+static void test_threads(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("framest");
+	char p[3][512];
+	snprintf(p[0], 512, "%s", write_u16(dir, "l0.png", ramp0));
+	snprintf(p[1], 512, "%s", write_u16(dir, "l1.png", ramp1));
+	snprintf(p[2], 512, "%s", write_u16(dir, "l2.png", ramp2));
+	struct ps_frames one, two;
+	struct sw_err err = { 0 };
+	assert_int_equal(frames_begin(&one, 3, 0, 0, 0.98, &err), 0);
+	for (int k = 0; k < 3; k++)
+		assert_int_equal(frames_add(&one, NULL, k, p[k], "frame", &err), 0);
+	assert_int_equal(frames_begin(&two, 3, 0, 0, 0.98, &err), 0);
+	struct adder a[2] = { { &two, { p[0], p[1], p[2] }, 0, 0 }, { &two, { p[0], p[1], p[2] }, 1, 0 } };
+	pthread_t th;
+	assert_int_equal(pthread_create(&th, NULL, add_some, &a[1]), 0);
+	add_some(&a[0]);
+	pthread_join(th, NULL);
+	assert_int_equal(a[0].rc | a[1].rc, 0);
+	assert_int_equal(frames_end(&two, NULL, &err), 0);
+	assert_int_equal(memcmp(one.q, two.q, one.nblocks * (size_t)one.slots * 3 * PS_LANES * sizeof(uint16_t)), 0);
+	frames_free(&one);
+	frames_free(&two);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_codes_dark_saturation),
+		cmocka_unit_test(test_float_unit),
+		cmocka_unit_test(test_threads),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
