@@ -580,6 +580,42 @@ static int frames_present(const struct scan *s, struct sw_err *err)
 	return n;
 }
 
+/* Hands a light or dark frame, just saved, to the solve's stream (started at the first): it
+ * is decoded into the stack while the next is shot, so the solve starts from memory. The
+ * image the frame check decoded is passed on, not decoded again. A stream that cannot start
+ * is no error: the solve then reads the frames from disk. */
+static void stream_frame(struct seq *q, const struct seq_shot *shot, const char *rel, struct img *im)
+{
+	if (q->o.kind != SEQ_SCAN || !q->o.solve || q->stream_off)
+		return;
+	if (!q->stream) {
+		struct sw_err e = { { 0 }, 0 };
+		q->stream = ps_stream_new(q->nlights, q->o.dark_frame, q->scan.srgb, q->o.solve_opts.saturation, &e);
+		if (!q->stream) {
+			LOG_W("scan %s: %s: the solve will read the frames from disk", q->res.id, e.msg);
+			q->stream_off = 1;
+			return;
+		}
+		q->stream_srgb = q->scan.srgb;
+	}
+	if (q->scan.srgb != q->stream_srgb) {
+		/* the camera changed its mind about the colour: start over from disk */
+		ps_stream_free(q->stream);
+		q->stream = NULL;
+		q->stream_off = 1;
+		return;
+	}
+	char path[PATH_MAX];
+	if (scan_path(&q->scan, rel, path, sizeof path))
+		return;
+	/* the check's image is the file decoded, but for RAW the stream develops the file itself
+	 * (it needs to know the samples are linear) */
+	const char *dot = strrchr(rel, '.');
+	int raw = dot && is_raw(dot);
+	ps_stream_add(q->stream, shot->role == ROLE_DARK ? FRAMES_DARK : shot->light, path, rel,
+		      im->data && !raw ? im : NULL);
+}
+
 static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 {
 	struct sw_err e = { 0 };
@@ -623,6 +659,7 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 	struct scan *target = shot->white_card ? &q->white : &q->scan;
 	char rel[PATH_MAX];
 	json_t *also = NULL;
+	struct img im = { 0 };   /* the frame decoded, for the check and the solve's stream */
 	int rc = 0;
 	if (folder_intact(q, &e)) {
 		sw_err_prefix(&e, "%s", what);
@@ -637,7 +674,6 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 	if (q->o.check || shot->role == ROLE_DARK || index == 0) {
 		/* Decoding always runs for checked frames; the first frame is decoded even without
 		 * checks so that a camera delivering garbage is caught before a whole scan. */
-		struct img im;
 		if (decode_frame(target->dir, rel, &cap.files[primary_file(&cap)], &im, &e)) {
 			sw_err_prefix(&e, "%s: the downloaded file is not a usable image", what);
 			rc = fail(q, "frame", &e);
@@ -645,14 +681,12 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 		}
 		if (q->o.check && !shot->white_card &&
 		    fc_check(&q->fc, &q->o.fc, &im, shot->role, shot->light, shot->bd, NULL, &e)) {
-			img_free(&im);
 			rc = fail(q, "check", &e);
 			goto out;
 		}
 		/* 8-bit frames are camera JPEGs or PNGs: sRGB, unless the camera says otherwise. */
 		if (!cap.color[0] && !json_object_get(q->camera->scene, "color"))
 			target->srgb = im.type == IMG_U8;
-		img_free(&im);
 	}
 	/* What the camera tells about the files wins over guesses; camera.focal_px over EXIF. */
 	if (cap.color[0])
@@ -673,7 +707,10 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 	}
 	if (target == &q->scan)
 		q->res.frames = q->scan.nframes;
+	if (target == &q->scan && (shot->role == ROLE_LIGHT || shot->role == ROLE_DARK))
+		stream_frame(q, shot, rel, &im);
 out:
+	img_free(&im);
 	json_decref(also);
 	cam_capture_free(&cap);
 	return rc;
@@ -781,7 +818,20 @@ static int solve_stage(struct seq *q)
 	so.user = q;
 	so.cancel = &q->stop;
 	so.outdir = NULL;
-	if (solve_scan(q->res.dir, &so, &sr, &e)) {
+	struct solve_prepared prep;
+	memset(&prep, 0, sizeof prep);
+	if (q->stream) {
+		struct sw_err se = { { 0 }, 0 };
+		if (ps_stream_finish(q->stream, &prep, &se) == 0)
+			so.prepared = &prep;
+		else
+			LOG_W("scan %s: %s: the solve reads the frames from disk", q->res.id, se.msg);
+		ps_stream_free(q->stream);
+		q->stream = NULL;
+	}
+	int src = solve_scan(q->res.dir, &so, &sr, &e);
+	solve_prepared_free(&prep);
+	if (src) {
 		remove_partial_material(q);
 		int why = stopped(q);
 		if (why)
@@ -800,6 +850,9 @@ int seq_run(struct seq *q)
 	struct seq_shot shots[SEQ_SHOTS_MAX];
 	int n = seq_plan(&q->o, q->lights, shots, SEQ_SHOTS_MAX, &e);
 	int why = 0;
+	q->nlights = 0;
+	for (int i = 0; i < n; i++)
+		q->nlights += shots[i].role == ROLE_LIGHT && !shots[i].white_card;
 	set_state(q, SEQ_CAPTURING, NULL);
 	if (n < 0) {
 		fail(q, "lights", &e);
@@ -930,6 +983,8 @@ void seq_end(struct seq *q)
 	if (q->white.root)
 		scan_free(&q->white);
 	fc_fini(&q->fc);
+	ps_stream_free(q->stream);
+	q->stream = NULL;
 	pthread_mutex_destroy(&q->lock);
 	pthread_cond_destroy(&q->cond);
 	pthread_cond_destroy(&q->hb_cond);

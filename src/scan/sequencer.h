@@ -19,6 +19,7 @@
 #include "scan/framecheck.h"
 #include "scan/scan.h"
 #include "solve/pipeline.h"
+#include "solve/stream.h"
 #include "util/config.h"
 #include "util/err.h"
 
@@ -111,6 +112,9 @@ struct seq {
 	int begun;
 	dev_t dir_dev;                /* the scan folder seq_begin made: a folder removed or */
 	ino_t dir_ino;                /* replaced mid-scan is an error, never re-created */
+	int nlights;                  /* light frames planned */
+	struct ps_stream *stream;     /* the solve fed frame by frame (NULL until the first) */
+	int stream_off, stream_srgb;
 };
 
 /* Creates the scan folder SCAN_ROOT/ID (ID = UTC time "YYYY-MM-DDTHH-MM-SS" plus "-LABEL",

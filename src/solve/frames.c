@@ -234,38 +234,31 @@ static int frame_shape(struct ps_frames *f, const struct img *im, const char *na
 	return 0;
 }
 
-int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char *path,
-	       const char *name, struct sw_err *err)
+int frames_add_image(struct ps_frames *f, int k, const struct img *im, int bgr,
+		     const struct img_meta *meta, const char *name, struct sw_err *err)
 {
 	if (k != FRAMES_DARK && (k < 0 || k >= f->n))
 		return sw_err_set(err, "%s: light %d of a scan of %d", name, k, f->n);
 	if (k == FRAMES_DARK && f->dark_slot < 0)
 		return sw_err_set(err, "%s: a dark frame, but the stack was begun without room for one", name);
 	const int slot = k == FRAMES_DARK ? f->dark_slot : k;
-	struct img_reader own = { 0 };
-	struct img_reader *r = reader ? reader : &own;
-	struct img_meta meta;
-	int rc = -1;
-	if (img_reader_load(r, path, &meta, err))
-		goto out;
-	const struct img *im = &r->im;
 	int kind = im->type == IMG_F32 ? KIND_FLOAT : KIND_INT;
 	pthread_mutex_lock(&f->lock);
 	int bad = (f->added & frame_bit(k)) ? sw_err_set(err, "%s: light %d was added twice", name, k)
 					    : frame_shape(f, im, name, kind, err);
 	if (!bad && k == 0)
-		f->focal_mm = meta.focal_mm;
+		f->focal_mm = meta->focal_mm;
 	pthread_mutex_unlock(&f->lock);
 	if (bad)
-		goto out;
+		return -1;
 	float ymax;
 	if (kind == KIND_INT) {
 		/* RAW is linear whatever the manifest says */
-		const uint16_t *lut = im->type == IMG_U8 ? f->lut8 : f->srgb && !meta.raw ? f->lut16 : NULL;
+		const uint16_t *lut = im->type == IMG_U8 ? f->lut8 : f->srgb && !meta->raw ? f->lut16 : NULL;
 		int codes = im->type == IMG_U8 ? 255 : 65535;
 		double t = k == FRAMES_DARK ? 2.0 : f->saturation;
 		unsigned sat = t * codes > codes ? (unsigned)codes + 1 : (unsigned)ceil(t * codes);
-		ymax = quantise_int(f, slot, im, r->bgr, lut, sat);
+		ymax = quantise_int(f, slot, im, bgr, lut, sat);
 	} else {
 		/* one unit for the whole stack: a brighter frame than any before halves the codes
 		 * of those (float sources are rare: done under the lock) */
@@ -283,7 +276,7 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 			f->unit_exp = e;
 			f->unit = ldexpf(1.0f, e) / 65535.0f;
 		}
-		ymax = quantise_float(f, slot, im, r->bgr, e);
+		ymax = quantise_float(f, slot, im, bgr, e);
 		pthread_mutex_unlock(&f->lock);
 	}
 	pthread_mutex_lock(&f->lock);
@@ -293,8 +286,18 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 		f->lum_max[k] = ymax;
 	f->added |= frame_bit(k);
 	pthread_mutex_unlock(&f->lock);
-	rc = 0;
-out:
+	return 0;
+}
+
+int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char *path,
+	       const char *name, struct sw_err *err)
+{
+	struct img_reader own = { 0 };
+	struct img_reader *r = reader ? reader : &own;
+	struct img_meta meta;
+	int rc = img_reader_load(r, path, &meta, err);
+	if (rc == 0)
+		rc = frames_add_image(f, k, &r->im, r->bgr, &meta, name, err);
 	if (!reader)
 		img_reader_free(&own);
 	return rc;

@@ -105,6 +105,11 @@ int frames_begin(struct ps_frames *f, int n, int with_dark, int srgb, double sat
 struct img_reader;
 int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char *path,
 	       const char *name, struct sw_err *err);
+/* The same from an image already decoded (bgr: its first three channels are B, G, R); meta
+ * tells RAW (linear) and the focal length. */
+struct img_meta;
+int frames_add_image(struct ps_frames *f, int k, const struct img *im, int bgr,
+		     const struct img_meta *meta, const char *name, struct sw_err *err);
 /* Checks that every light is in and that none is black (after the dark frame). s names the
  * files in errors (may be NULL). */
 int frames_end(struct ps_frames *f, const struct scan *s, struct sw_err *err);

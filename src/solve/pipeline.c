@@ -14,6 +14,7 @@
 #include "solve/frames.h"
 #include "solve/material.h"
 #include "solve/photometric.h"
+#include "solve/stream.h"
 #include "util/alloc.h"
 #include "util/fs.h"
 #include "util/json.h"
@@ -277,11 +278,31 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		snprintf(outdir, sizeof outdir, "%s", o->outdir);
 	else
 		snprintf(outdir, sizeof outdir, "%s/material", scandir);
-	if (frames_load(&s, o->saturation, &f, err)) {
+	int has_dark = scan_role_frame(&s, ROLE_DARK, BACKDROP_NONE) != NULL;
+	struct solve_prepared *prep = o->prepared;
+	int streamed = prep && prep->f.n == s.nlights && frames_complete(&prep->f, has_dark) &&
+		       prep->f.saturation == o->saturation;
+	if (streamed) {
+		f = prep->f;
+		memset(&prep->f, 0, sizeof prep->f);
+	} else if (frames_load(&s, o->saturation, &f, err)) {
 		sw_err_prefix(err, "load");
 		goto out;
 	}
 	if (s.mask[0] && frames_load_mask(&s, s.mask, f.w, f.h, &mask, err)) {
+		sw_err_prefix(err, "load");
+		goto out;
+	}
+	/* the outputs: faulted in while capturing (streamed), else now, so that the solve pays
+	 * no page faults */
+	if (prep && prep->normal.data && prep->normal.w == f.w && prep->normal.h == f.h) {
+		m.normal = prep->normal;
+		m.albedo = prep->albedo;
+		m.confidence = prep->conf;
+		memset(&prep->normal, 0, sizeof prep->normal);
+		memset(&prep->albedo, 0, sizeof prep->albedo);
+		memset(&prep->conf, 0, sizeof prep->conf);
+	} else if (ps_outputs_alloc(f.w, f.h, &m.normal, &m.albedo, &m.confidence, 1, err)) {
 		sw_err_prefix(err, "load");
 		goto out;
 	}
@@ -296,6 +317,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	double size[2] = { f.w, f.h };
 	json_object_set_new(inputs, "size", sw_json_vec(size, 2));
 	json_object_set_new(inputs, "dark", json_boolean(f.dark_present));
+	json_object_set_new(inputs, "streamed", json_boolean(streamed));
 	json_object_set_new(inputs, "mask", s.mask[0] ? json_string(s.mask) : json_null());
 	if (s.mm_per_px > 0)
 		json_object_set_new(inputs, "mm_per_px", json_real(s.mm_per_px));
@@ -388,7 +410,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	t = sw_now();
 	struct ps_opts po = { o->shadow, o->saturation, o->threads };
 	struct ps_stats st;
-	if (ps_solve(&f, &L, mask, &po, &m.normal, &m.albedo, &m.confidence, &st, err)) {
+	if (ps_solve_into(&f, &L, mask, &po, &m.normal, &m.albedo, &m.confidence, &st, err)) {
 		sw_err_prefix(err, "solve");
 		goto out;
 	}

@@ -32,7 +32,12 @@ struct solve_opts {
 	const volatile int *cancel;  /* optional: nonzero stops at the next stage ("cancelled") */
 	double focal_px;           /* camera.focal_px when the scan has none; 0 unknown */
 	double sensor_width_mm;    /* camera.sensor_width_mm, for focal_px from EXIF; 0 unknown */
+	struct solve_prepared *prepared; /* optional: the frames decoded and the outputs faulted in
+	                            * while capturing (solve/stream.h); taken over (emptied) when
+	                            * they match the scan, else the frames are read from disk */
 };
+
+struct solve_prepared;
 
 struct solve_result {
 	char material_dir[PATH_MAX];  /* absolute path of the material folder */

@@ -1,0 +1,35 @@
+/* stream.h: a solve fed frame by frame. swatchd hands each light (and the dark frame) over
+ * as soon as it is on disk; a thread of the stream's decodes it into the frame stack (or takes
+ * the image the frame check already decoded) while the rig shoots the next, and faults in the
+ * solve's outputs once the first frame gives their size. When the last frame is in, the solve
+ * starts from memory: solve_scan takes the prepared stack through solve_opts.prepared. */
+#ifndef SW_STREAM_H
+#define SW_STREAM_H
+
+#include "img/img.h"
+#include "solve/frames.h"
+#include "util/err.h"
+
+/* What a solve can start from: the frames decoded, the outputs allocated and faulted in. */
+struct solve_prepared {
+	struct ps_frames f;
+	struct img normal, albedo, conf;  /* ps_outputs_alloc'd (empty when not) */
+};
+void solve_prepared_free(struct solve_prepared *p);
+
+struct ps_stream;
+
+/* Starts a stream for n lights (with a dark frame when with_dark); srgb and saturation as
+ * for frames_begin. Returns NULL with err when it cannot (n out of range, no thread). */
+struct ps_stream *ps_stream_new(int n, int with_dark, int srgb, double saturation, struct sw_err *err);
+/* Hands over light k (FRAMES_DARK: the dark frame) in the file at path (name: for errors).
+ * decoded, when not NULL, is the file already decoded (RGB order): the stream takes it over
+ * (it is left empty). Never waits for decoding. */
+void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *name, struct img *decoded);
+/* Waits for every frame handed over. Returns 0 with the stack complete and its outputs moved
+ * into *out, or -1 with err (a frame that failed to decode, one never handed over). */
+int ps_stream_finish(struct ps_stream *s, struct solve_prepared *out, struct sw_err *err);
+/* Stops the thread (dropping what is queued) and frees everything. NULL is fine. */
+void ps_stream_free(struct ps_stream *s);
+
+#endif
