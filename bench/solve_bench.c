@@ -22,6 +22,8 @@
 #include "img/img.h"
 #include "solve/frames.h"
 #include "solve/photometric.h"
+#include "solve/pipeline.h"
+#include "solve/stream.h"
 #include "util/alloc.h"
 #include "util/fs.h"
 
@@ -34,6 +36,7 @@ static const double TARGET_FLOOR_X = 4.0;  /* solve <= 4x the floor (24 MP) */
 static const double TARGET_NUMPY_X = 50.0; /* numpy >= 50x the solve (24 MP) */
 static const double TARGET_RSS_X = 2.0;    /* peak RSS <= 2x the decoded input */
 static const double TARGET_EXPORT_S = 2.0; /* all maps written in 2 s (24 MP) */
+static const double TARGET_STREAM_S = 1.0; /* streamed: maps 1 s after the last frame (24 MP) */
 
 static char g_build[PATH_MAX];
 static int g_threads = 1;
@@ -451,12 +454,102 @@ static int dump_stack(const char *path, const uint16_t *s, size_t n)
 	return rename(tmp, path);
 }
 
+/* ---- the scan streamed, as swatchd solves it ------------------------------------------------
+ * In a child: each frame is handed to a solve stream (solve/stream.h) and the next only after
+ * it is decoded, as if the camera took at least that long to deliver it; the clock starts when
+ * the last frame arrives and stops when the maps are in memory, done (writing them aside:
+ * solve_scan's export times are taken off). */
+
+struct stream_run {
+	double ready;      /* last frame handed over -> maps done, writing aside */
+	double solve_all;  /* the same, writing included */
+	double rss_bytes;
+	int ok;
+};
+
+static void stream_child(const char *scandir, const char *outdir, int fd)
+{
+	struct sw_err err = { { 0 }, 0 };
+	struct scan s;
+	if (scan_load(scandir, &s, 0, &err))
+		goto fail;
+	struct solve_opts o;
+	solve_opts_default(&o);
+	o.preview = 0;
+	o.outdir = outdir;
+	struct ps_stream *st = ps_stream_new(s.nlights, scan_role_frame(&s, ROLE_DARK, BACKDROP_NONE) != NULL,
+					     s.srgb, o.saturation, &err);
+	if (!st)
+		goto fail;
+	double t_last = 0;
+	for (int k = 0; k < s.nlights; k++) {
+		char path[PATH_MAX];
+		const struct scan_frame *fr = scan_light_frame(&s, k);
+		if (scan_path(&s, fr->file, path, sizeof path))
+			goto fail;
+		t_last = sw_now();
+		ps_stream_add(st, k, path, fr->file, NULL);
+		if (k + 1 < s.nlights)
+			ps_stream_wait(st);
+	}
+	struct solve_prepared prep;
+	if (ps_stream_finish(st, &prep, &err))
+		goto fail;
+	ps_stream_free(st);
+	o.prepared = &prep;
+	struct solve_result res;
+	if (solve_scan(scandir, &o, &res, &err))
+		goto fail;
+	double all = sw_now() - t_last;
+	json_t *t = json_object_get(res.material, "timings");
+	double writing = json_number_value(json_object_get(t, "export")) +
+			 json_number_value(json_object_get(t, "export_tile"));
+	dprintf(fd, "%.6f %.6f\n", all - writing, all);
+	solve_result_free(&res);
+	solve_prepared_free(&prep);
+	scan_free(&s);
+	_exit(0);
+fail:
+	fprintf(stderr, "solve_bench: streamed solve of %s: %s\n", scandir, err.msg);
+	_exit(1);
+}
+
+static int run_streamed(const char *scandir, const char *outdir, struct stream_run *r)
+{
+	memset(r, 0, sizeof *r);
+	int p[2];
+	if (pipe(p))
+		return -1;
+	fflush(stdout);
+	pid_t pid = fork();
+	if (pid < 0)
+		return -1;
+	if (pid == 0) {
+		close(p[0]);
+		stream_child(scandir, outdir, p[1]);
+	}
+	close(p[1]);
+	char buf[128] = { 0 };
+	ssize_t n = read(p[0], buf, sizeof buf - 1);
+	close(p[0]);
+	int status;
+	struct rusage ru;
+	if (wait4(pid, &status, 0, &ru) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0 || n <= 0)
+		return -1;
+	if (sscanf(buf, "%lf %lf", &r->ready, &r->solve_all) != 2)
+		return -1;
+	r->rss_bytes = (double)ru.ru_maxrss * 1024.0;
+	r->ok = 1;
+	return 0;
+}
+
 /* ---- the table ----------------------------------------------------------------------------- */
 
 struct result {
 	int mp, w, h;
 	struct run run;
 	double decoded_bytes, floor_u16, kernel, kernel_fresh, numpy;
+	struct stream_run st;
 	double gen_s;
 	int generated;
 };
@@ -522,6 +615,18 @@ static void c_kernel_floor(const struct result *r, char *b, size_t n)
 static void c_numpy_solve(const struct result *r, char *b, size_t n)
 {
 	snprintf(b, n, "%.1fx", r->numpy / r->run.solve);
+}
+static void c_st_ready(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, r->st.ok ? "%.3f s" : "failed", r->st.ready);
+}
+static void c_st_all(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, r->st.ok ? "%.3f s" : "failed", r->st.solve_all);
+}
+static void c_st_rss(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, r->st.ok ? "%.2fx" : "failed", r->st.rss_bytes / r->decoded_bytes);
 }
 static void c_export(const struct result *r, char *b, size_t n)
 {
@@ -616,6 +721,11 @@ int main(int argc, char **argv)
 		/* the pipeline, in a child of its own (its peak RSS is the solve's) */
 		if (run_solve(dir, out, &r->run))
 			return 1;
+		/* and streamed, as swatchd runs it */
+		char sout[PATH_MAX + 32];
+		snprintf(sout, sizeof sout, "%s-streamed", dir);
+		if (run_streamed(dir, sout, &r->st))
+			fprintf(stderr, "solve_bench: the streamed solve of %s failed\n", dir);
 		/* the same stack in memory: floor, kernel, numpy */
 		uint16_t *s = make_stack_u16(&g);
 		if (!s) {
@@ -725,6 +835,10 @@ int main(int argc, char **argv)
 	row_text("ps_solve kernel / floor", rs, ns, c_kernel_floor);
 	row_text("numpy / solve", rs, ns, c_numpy_solve);
 	row_text("export, all maps", rs, ns, c_export);
+	printf("-- streamed, as swatchd solves: frames decoded as they arrive --\n");
+	row_text("last frame -> maps ready", rs, ns, c_st_ready);
+	row_text("last frame -> maps written", rs, ns, c_st_all);
+	row_text("peak RSS / decoded input", rs, ns, c_st_rss);
 	printf("render 1280x720: see render_bench's table; daemon overhead per shot: see "
 	       "daemon_load_bench's\n");
 
@@ -742,7 +856,10 @@ int main(int argc, char **argv)
 	       isfinite(nsx) ? verdict(nsx >= TARGET_NUMPY_X) : "not measured (numpy failed)");
 	printf("  peak RSS <= %.0fx decoded input: %6.2fx  %s\n", TARGET_RSS_X, rx, verdict(rx <= TARGET_RSS_X));
 	printf("  export of all maps <= %.0f s:    %6.2fs  %s\n", TARGET_EXPORT_S, ex, verdict(ex <= TARGET_EXPORT_S));
-	printf("  maps within 1 s of the last frame (streaming): not measured yet: swatchd does not fold "
-	       "frames in as they arrive yet\n");
+	if (big->st.ok)
+		printf("  maps within 1 s of the last frame:  %6.2fs  %s\n", big->st.ready,
+		       verdict(big->st.ready <= TARGET_STREAM_S));
+	else
+		printf("  maps within 1 s of the last frame: not measured (the streamed solve failed)\n");
 	return 0;
 }

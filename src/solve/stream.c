@@ -79,6 +79,9 @@ static void *run(void *arg)
 			rc = -1;
 		if (rc)
 			fail(s, &e);
+		/* the last frame in: the decoding buffers go before the solve needs the memory */
+		if (frames_complete(&s->f, s->f.dark_slot >= 0))
+			img_reader_free(&r);
 		pthread_mutex_lock(&s->lock);
 		s->busy = 0;
 		pthread_cond_broadcast(&s->cond);
@@ -128,12 +131,19 @@ void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *nam
 	pthread_mutex_unlock(&s->lock);
 }
 
-int ps_stream_finish(struct ps_stream *s, struct solve_prepared *out, struct sw_err *err)
+void ps_stream_wait(struct ps_stream *s)
 {
-	memset(out, 0, sizeof *out);
 	pthread_mutex_lock(&s->lock);
 	while ((s->head || s->busy) && !s->failed)
 		pthread_cond_wait(&s->cond, &s->lock);
+	pthread_mutex_unlock(&s->lock);
+}
+
+int ps_stream_finish(struct ps_stream *s, struct solve_prepared *out, struct sw_err *err)
+{
+	memset(out, 0, sizeof *out);
+	ps_stream_wait(s);
+	pthread_mutex_lock(&s->lock);
 	int failed = s->failed;
 	if (failed)
 		*err = s->err;

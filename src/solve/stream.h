@@ -26,6 +26,8 @@ struct ps_stream *ps_stream_new(int n, int with_dark, int srgb, double saturatio
  * decoded, when not NULL, is the file already decoded (RGB order): the stream takes it over
  * (it is left empty). Never waits for decoding. */
 void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *name, struct img *decoded);
+/* Waits until every frame handed over so far is in the stack (or one failed). */
+void ps_stream_wait(struct ps_stream *s);
 /* Waits for every frame handed over. Returns 0 with the stack complete and its outputs moved
  * into *out, or -1 with err (a frame that failed to decode, one never handed over). */
 int ps_stream_finish(struct ps_stream *s, struct solve_prepared *out, struct sw_err *err);

@@ -14,7 +14,11 @@
 #include <cmocka.h>
 
 #include "img/img.h"
+#include "scan/scan.h"
 #include "solve/frames.h"
+#include "solve/pipeline.h"
+#include "solve/stream.h"
+#include "solve/synth.h"
 #include "testutil.h"
 
 #define W 13
@@ -207,12 +211,116 @@ static void test_threads(void **state)
 	frames_free(&two);
 }
 
+static int same_file_content(const char *a, const char *b)
+{
+	struct img x, y;
+	struct sw_err err = { 0 };
+	assert_int_equal(img_load(a, &x, NULL, &err), 0);
+	assert_int_equal(img_load(b, &y, NULL, &err), 0);
+	int same = x.w == y.w && x.h == y.h && x.c == y.c && x.type == y.type &&
+		   memcmp(x.data, y.data, img_bytes(&x)) == 0;
+	img_free(&x);
+	img_free(&y);
+	return same;
+}
+
+/* A scan streamed frame by frame (some files, some images already decoded, out of order)
+ * solves to the very maps the scan read from disk gives; a frame that fails in the stream is
+ * reported by finish, naming it; a stream freed half-way leaks nothing. */
+static void test_stream_solve(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("stream");
+	char scandir[512];
+	snprintf(scandir, sizeof scandir, "%s/scan", dir);
+	struct synth_opts so;
+	synth_opts_default(&so);
+	so.w = 576;
+	so.h = 384;
+	so.dark = 1;
+	struct sw_err err = { 0 };
+	assert_int_equal(synth_scan(scandir, &so, &err), 0);
+	struct scan s;
+	assert_int_equal(scan_load(scandir, &s, 0, &err), 0);
+	struct solve_opts o;
+	solve_opts_default(&o);
+	o.preview = 0;
+	o.tile = 0;
+	struct ps_stream *st = ps_stream_new(s.nlights, 1, s.srgb, o.saturation, &err);
+	assert_non_null(st);
+	char path[PATH_MAX];
+	const struct scan_frame *df = scan_role_frame(&s, ROLE_DARK, BACKDROP_NONE);
+	assert_non_null(df);
+	for (int j = s.nlights - 1; j >= -1; j--) {
+		const struct scan_frame *fr = j < 0 ? df : scan_light_frame(&s, j);
+		assert_int_equal(scan_path(&s, fr->file, path, sizeof path), 0);
+		if (j % 2) {
+			ps_stream_add(st, j < 0 ? FRAMES_DARK : j, path, fr->file, NULL);
+		} else {
+			struct img im;
+			assert_int_equal(img_load(path, &im, NULL, &err), 0);
+			ps_stream_add(st, j, path, fr->file, &im);
+			assert_null(im.data); /* taken over */
+		}
+	}
+	struct solve_prepared prep;
+	assert_int_equal(ps_stream_finish(st, &prep, &err), 0);
+	ps_stream_free(st);
+	assert_non_null(prep.normal.data);
+	char out_a[600], out_b[600];
+	snprintf(out_a, sizeof out_a, "%s/streamed", dir);
+	snprintf(out_b, sizeof out_b, "%s/disk", dir);
+	struct solve_result ra, rb;
+	o.outdir = out_a;
+	o.prepared = &prep;
+	assert_int_equal(solve_scan(scandir, &o, &ra, &err), 0);
+	assert_null(prep.f.q); /* taken over */
+	assert_true(json_is_true(json_object_get(json_object_get(ra.material, "inputs"), "streamed")));
+	solve_prepared_free(&prep);
+	o.outdir = out_b;
+	o.prepared = NULL;
+	assert_int_equal(solve_scan(scandir, &o, &rb, &err), 0);
+	assert_true(json_is_false(json_object_get(json_object_get(rb.material, "inputs"), "streamed")));
+	const char *maps[] = { "normal.exr", "albedo.exr", "confidence.png" };
+	for (int i = 0; i < 3; i++) {
+		char a[700], b[700];
+		snprintf(a, sizeof a, "%s/%s", out_a, maps[i]);
+		snprintf(b, sizeof b, "%s/%s", out_b, maps[i]);
+		printf("  %s: streamed and from disk %s\n", maps[i], same_file_content(a, b) ? "identical" : "DIFFER");
+		assert_true(same_file_content(a, b));
+	}
+	solve_result_free(&ra);
+	solve_result_free(&rb);
+
+	/* a corrupt frame: finish names it */
+	st = ps_stream_new(s.nlights, 1, s.srgb, o.saturation, &err);
+	assert_non_null(st);
+	tu_write_str(dir, "bad.png", "not an image\n");
+	snprintf(path, sizeof path, "%s/bad.png", dir);
+	ps_stream_add(st, 0, path, "frames/bad.png", NULL);
+	assert_int_equal(ps_stream_finish(st, &prep, &err), -1);
+	printf("  corrupt: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "bad.png"));
+	ps_stream_free(st);
+	/* missing frames: finish says so; freed with frames queued: nothing leaks */
+	st = ps_stream_new(s.nlights, 1, s.srgb, o.saturation, &err);
+	assert_int_equal(scan_path(&s, scan_light_frame(&s, 1)->file, path, sizeof path), 0);
+	ps_stream_add(st, 1, path, "light 1", NULL);
+	assert_int_equal(ps_stream_finish(st, &prep, &err), -1);
+	printf("  incomplete: %s\n", err.msg);
+	for (int k = 2; k < s.nlights; k++)
+		ps_stream_add(st, k, path, "light", NULL);
+	ps_stream_free(st);
+	scan_free(&s);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_codes_dark_saturation),
 		cmocka_unit_test(test_float_unit),
 		cmocka_unit_test(test_threads),
+		cmocka_unit_test(test_stream_solve),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
