@@ -315,8 +315,9 @@ int frames_end(struct ps_frames *f, const struct scan *s, struct sw_err *err)
 {
 	for (int k = 0; k < f->n; k++) {
 		const struct scan_frame *fr = s ? scan_light_frame(s, k) : NULL;
-		char name[PATH_MAX + 4];
-		snprintf(name, sizeof name, fr ? " (%s)" : "", fr ? fr->file : "");
+		char name[PATH_MAX + 4] = "";
+		if (fr)
+			snprintf(name, sizeof name, " (%s)", fr->file);
 		if (!(f->added >> k & 1))
 			return sw_err_set(err, "light %d%s: the frame was not loaded", k, name);
 		/* A light frame with nothing in it: the light did not fire, or the lens was capped. */

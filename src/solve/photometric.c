@@ -186,12 +186,13 @@ struct block {
 	int cnt;  /* pixels that are real: LANES but in the last block */
 };
 
-PS_CLONES static void solve_block(const struct job *j, struct pcache *cache, const struct block *b,
-				  struct acc *st)
+/* One block; n is a parameter so that the common light counts get a copy of their own with
+ * the loops over lights unrolled (see solve_blocks). */
+static inline __attribute__((always_inline)) void solve_block(const struct job *j, struct pcache *cache,
+							       const struct block *b, struct acc *st, const int n)
 {
 	const struct ps_frames *f = j->f;
 	const struct ps_pinv *p = j->p;
-	const int n = f->n;
 	const float full = 1.0f / f->unit, sat_y = 4.0f * full;
 	const v8f lr = vsplat(0.2126f), lg = vsplat(0.7152f), lb = vsplat(0.0722f), zero = vsplat(0.0f);
 	v8f R[SCAN_MAX_LIGHTS], G[SCAN_MAX_LIGHTS], B[SCAN_MAX_LIGHTS], Y[SCAN_MAX_LIGHTS];
@@ -330,7 +331,8 @@ PS_CLONES static void solve_block(const struct job *j, struct pcache *cache, con
 		st->hist[bin[l]] += (uint32_t)(solved[l] & 1);
 }
 
-static void solve_blocks(struct job *j, struct pcache *cache, size_t b0, size_t b1, struct acc *st)
+static inline __attribute__((always_inline)) void blocks(const struct job *j, struct pcache *cache, size_t b0,
+							  size_t b1, struct acc *st, const int n)
 {
 	const struct ps_frames *f = j->f;
 	const size_t np = (size_t)f->w * (size_t)f->h;
@@ -348,7 +350,7 @@ static void solve_blocks(struct job *j, struct pcache *cache, size_t b0, size_t 
 			b.no = (float *)j->normal->data + 3 * i;
 			b.al = (float *)j->albedo->data + 3 * i;
 			b.co = (float *)j->conf->data + i;
-			solve_block(j, cache, &b, st);
+			solve_block(j, cache, &b, st, n);
 			continue;
 		}
 		/* the last block: padded outputs and mask */
@@ -360,7 +362,7 @@ static void solve_blocks(struct job *j, struct pcache *cache, size_t b0, size_t 
 		b.no = pado;
 		b.al = pada;
 		b.co = padc;
-		solve_block(j, cache, &b, st);
+		solve_block(j, cache, &b, st, n);
 		memcpy((float *)j->normal->data + 3 * i, pado, cnt * 3 * sizeof(float));
 		memcpy((float *)j->albedo->data + 3 * i, pada, cnt * 3 * sizeof(float));
 		memcpy((float *)j->conf->data + i, padc, cnt * sizeof(float));
@@ -372,6 +374,25 @@ static void solve_blocks(struct job *j, struct pcache *cache, size_t b0, size_t 
 		st->rsum += st->vrsum[l];
 	}
 }
+PS_CLONES static void blocks_6(const struct job *j, struct pcache *cache, size_t b0, size_t b1, struct acc *st)
+{
+	blocks(j, cache, b0, b1, st, 6);
+}
+
+PS_CLONES static void blocks_n(const struct job *j, struct pcache *cache, size_t b0, size_t b1, struct acc *st)
+{
+	blocks(j, cache, b0, b1, st, j->f->n);
+}
+
+/* Six lights (the rig's) get the unrolled copy. */
+static void solve_blocks(const struct job *j, struct pcache *cache, size_t b0, size_t b1, struct acc *st)
+{
+	if (j->f->n == 6)
+		blocks_6(j, cache, b0, b1, st);
+	else
+		blocks_n(j, cache, b0, b1, st);
+}
+
 static void *worker(void *arg)
 {
 	struct job *j = arg;
