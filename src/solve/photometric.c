@@ -164,6 +164,24 @@ typedef uint16_t v8h __attribute__((vector_size(16)));
 typedef int16_t v8hs __attribute__((vector_size(16)));
 
 /* (macros: a function returning a vector would change the baseline ABI) */
+#ifdef __clang__
+#define SHUF(a, b, i0, i1, i2, i3, i4, i5, i6, i7) __builtin_shufflevector(a, b, i0, i1, i2, i3, i4, i5, i6, i7)
+#else
+#define SHUF(a, b, i0, i1, i2, i3, i4, i5, i6, i7) __builtin_shuffle(a, b, (v8i){ i0, i1, i2, i3, i4, i5, i6, i7 })
+#endif
+/* x, y, z of 8 pixels to 24 interleaved floats at out (three vector stores) */
+#define STORE3(out, x, y, z)                                                        \
+	do {                                                                        \
+		v8f lo_ = SHUF(x, y, 0, 8, 1, 9, 2, 10, 3, 11);                     \
+		v8f hi_ = SHUF(x, y, 4, 12, 5, 13, 6, 14, 7, 15);                   \
+		v8f o0_ = SHUF(lo_, z, 0, 1, 8, 2, 3, 9, 4, 5);                     \
+		v8f t_ = SHUF(lo_, hi_, 0, 6, 7, 0, 8, 9, 0, 10);                   \
+		v8f o1_ = SHUF(t_, z, 10, 1, 2, 11, 4, 5, 12, 7);                   \
+		v8f o2_ = SHUF(hi_, z, 3, 13, 4, 5, 14, 6, 7, 15);                  \
+		memcpy((out), &o0_, sizeof o0_);                                    \
+		memcpy((out) + 8, &o1_, sizeof o1_);                                \
+		memcpy((out) + 16, &o2_, sizeof o2_);                               \
+	} while (0)
 #define vsel(c, a, b) ((v8f)(((c) & (v8i)(a)) | (~(c) & (v8i)(b))))
 #define vsplat(v) ((v8f){ (v), (v), (v), (v), (v), (v), (v), (v) })
 
@@ -309,15 +327,9 @@ static inline __attribute__((always_inline)) void solve_block(const struct job *
 					(vsplat(1.0f) + q * q), zero);
 	sr *= is, sg *= is, sb *= is;
 	/* out, interleaved (a partial block writes into padding) */
-	for (int l = 0; l < LANES; l++) {
-		b->no[3 * l] = nx[l];
-		b->no[3 * l + 1] = ny[l];
-		b->no[3 * l + 2] = nz[l];
-		b->al[3 * l] = sr[l];
-		b->al[3 * l + 1] = sg[l];
-		b->al[3 * l + 2] = sb[l];
-		b->co[l] = conf[l];
-	}
+	STORE3(b->no, nx, ny, nz);
+	STORE3(b->al, sr, sg, sb);
+	memcpy(b->co, &conf, sizeof conf);
 	/* statistics */
 	v8i bin = __builtin_convertvector(rel * vsplat((float)HIST_BINS), v8i);
 	v8i top = iota - iota + HIST_BINS;
