@@ -143,7 +143,7 @@ static int make_tile(const struct material *m, const struct solve_opts *o, const
 	struct tile_plan p;
 	if (tile_make_plan(m, &to, &p, err) || tile_apply(m, &p, to.interp, t, err))
 		return 1;
-	if (t->normal.data && height_from_normals(&t->normal, &t->height, err)) {
+	if (t->normal.data && height_from_normals_threads(&t->normal, o->threads, &t->height, err)) {
 		material_free(t);
 		return 1;
 	}
@@ -284,7 +284,7 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 		return -1;
 	progress(o, "height", 1, 4);
 	img_free(&m->height);
-	if (height_from_normals(&m->normal, &m->height, err))
+	if (height_from_normals_threads(&m->normal, o->threads, &m->height, err))
 		return -1;
 	json_object_set_new(mj, "height", height_json(&m->height, mm));
 	double t2 = sw_now();

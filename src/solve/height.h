@@ -10,6 +10,9 @@
  * units of the pixel pitch), mean zero, into a new 1-channel F32 image. Slopes are clamped
  * at 10 (normals within 6 degrees of the surface plane). Returns 0, or -1 with err. */
 int height_from_normals(const struct img *normal, struct img *height, struct sw_err *err);
+/* The same over `threads` threads (0: every core); it needs 8 bytes a pixel besides the
+ * result while it runs. */
+int height_from_normals_threads(const struct img *normal, int threads, struct img *height, struct sw_err *err);
 
 /* Smallest and largest height (for the 16-bit PNG's scale). */
 void height_range(const struct img *height, double *lo, double *hi);

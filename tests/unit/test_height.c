@@ -1,10 +1,13 @@
 /* test_height.c: Frankot-Chellappa on a periodic procedural weave must give back its height
- * (mean removed) within 3% RMS of the height's own RMS; a tilted plane's periodic part is zero. */
+ * (mean removed) within 3% RMS of the height's own RMS; on random normals of even, odd and
+ * prime sizes the FFT integration must equal the formula evaluated by the DFT's definition in
+ * double (the real part of the inverse) within 1e-5 of its RMS, over 1 and 3 threads. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
 
@@ -48,6 +51,95 @@ static void test_weave_height(void **state)
 	material_free(&m);
 }
 
+/* The real part of the inverse DFT of H = -i (wx P + wy Q) / (wx^2 + wy^2), in double, by the
+ * definitions (small maps only). */
+static void fc_reference(const struct img *n, double *out)
+{
+	int w = n->w, h = n->h;
+	size_t np = (size_t)w * h;
+	double *p = malloc(np * sizeof *p), *q = malloc(np * sizeof *q);
+	double *hr = malloc(np * sizeof *hr), *hi = malloc(np * sizeof *hi);
+	for (size_t i = 0; i < np; i++) {
+		const float *v = (const float *)n->data + 3 * i;
+		double nz = v[2] > 0.1 ? v[2] : 0.1, sx = -v[0] / nz, sr = v[1] / nz;
+		p[i] = sx > 10 ? 10 : sx < -10 ? -10 : sx;
+		q[i] = sr > 10 ? 10 : sr < -10 ? -10 : sr;
+	}
+	for (int ky = 0; ky < h; ky++)
+		for (int kx = 0; kx < w; kx++) {
+			double pr = 0, pi = 0, qr = 0, qi = 0;
+			for (int y = 0; y < h; y++)
+				for (int x = 0; x < w; x++) {
+					double a = -2 * M_PI * ((double)(kx * x % w) / w + (double)(ky * y % h) / h);
+					size_t i = (size_t)y * w + x;
+					pr += p[i] * cos(a);
+					pi += p[i] * sin(a);
+					qr += q[i] * cos(a);
+					qi += q[i] * sin(a);
+				}
+			int sx = kx <= w / 2 ? kx : kx - w, sy = ky <= h / 2 ? ky : ky - h;
+			double wx = 2 * M_PI * sx / w, wy = 2 * M_PI * sy / h, d = wx * wx + wy * wy;
+			size_t k = (size_t)ky * w + kx;
+			double re = wx * pr + wy * qr, im = wx * pi + wy * qi;
+			hr[k] = d > 0 ? im / d : 0;
+			hi[k] = d > 0 ? -re / d : 0;
+		}
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++) {
+			double s = 0;
+			for (int ky = 0; ky < h; ky++)
+				for (int kx = 0; kx < w; kx++) {
+					double a = 2 * M_PI * ((double)(kx * x % w) / w + (double)(ky * y % h) / h);
+					size_t k = (size_t)ky * w + kx;
+					s += hr[k] * cos(a) - hi[k] * sin(a);
+				}
+			out[(size_t)y * w + x] = s / (double)np;
+		}
+	free(p);
+	free(q);
+	free(hr);
+	free(hi);
+}
+
+static void test_against_definition(void **state)
+{
+	(void)state;
+	const int sizes[][2] = { { 16, 12 }, { 15, 11 }, { 67, 8 }, { 9, 34 } };
+	unsigned seed = 99;
+	for (size_t t = 0; t < sizeof sizes / sizeof *sizes; t++) {
+		int w = sizes[t][0], h = sizes[t][1];
+		struct img n;
+		assert_int_equal(img_alloc(&n, w, h, 3, IMG_F32, NULL), 0);
+		for (size_t i = 0; i < (size_t)w * h; i++) {
+			float *v = (float *)n.data + 3 * i;
+			seed = seed * 1103515245u + 12345u;
+			v[0] = (float)((seed >> 8) % 1000) / 1000.0f - 0.5f;
+			seed = seed * 1103515245u + 12345u;
+			v[1] = (float)((seed >> 8) % 1000) / 1000.0f - 0.5f;
+			v[2] = sqrtf(1.0f - v[0] * v[0] - v[1] * v[1]);
+		}
+		double *ref = malloc(sizeof *ref * (size_t)w * h);
+		fc_reference(&n, ref);
+		for (int threads = 1; threads <= 3; threads += 2) {
+			struct img hgt;
+			struct sw_err err = { 0 };
+			assert_int_equal(height_from_normals_threads(&n, threads, &hgt, &err), 0);
+			double e2 = 0, r2 = 0;
+			for (size_t i = 0; i < (size_t)w * h; i++) {
+				double d = ((const float *)hgt.data)[i] - ref[i];
+				e2 += d * d;
+				r2 += ref[i] * ref[i];
+			}
+			printf("height %dx%d, %d threads: rms difference from the definition %.2e of rms %.3f\n", w, h,
+			       threads, sqrt(e2 / r2), sqrt(r2 / ((double)w * h)));
+			assert_true(sqrt(e2 / r2) < 1e-5);
+			img_free(&hgt);
+		}
+		free(ref);
+		img_free(&n);
+	}
+}
+
 static void test_rejects_bad_input(void **state)
 {
 	(void)state;
@@ -63,6 +155,7 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_weave_height),
+		cmocka_unit_test(test_against_definition),
 		cmocka_unit_test(test_rejects_bad_input),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
