@@ -1,141 +1,396 @@
-/* flatten.c: removing the low frequencies a real rig leaves in normals and albedo. */
+/* flatten.c: removing the low frequencies a real rig leaves in normals and albedo.
+ *
+ * The weighted Gaussian blur (normalised convolution) is evaluated on a reduced grid: the
+ * weighted maps are area-averaged down by a factor f of about sigma / FLATTEN_TAPS_PER_SIGMA,
+ * blurred there, and interpolated back up (bilinear). What is kept lies far below the reduced
+ * grid's Nyquist frequency, so the result matches the full-size blur closely, at a cost that
+ * does not grow with sigma. The reduction is OpenCV's INTER_AREA and the interpolation its
+ * INTER_LINEAR (cv::resize), done here in two passes over row blocks on every core, normals
+ * and albedo together, with no image-sized temporary: the first pass sums each block of
+ * source rows into the reduced grid's cells, the second interpolates each row of the blurred
+ * grid on the fly and rotates (or scales) the pixels of that row. */
 #include "solve/flatten.h"
 
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "img/cv.h"
+#include "solve/fft.h"
+#include "solve/par.h"
 #include "util/alloc.h"
 
-/* A Gaussian blur for the large sigmas flattening uses (tens to hundreds of pixels): the
- * image is area-averaged down by a factor of about sigma / FLATTEN_TAPS_PER_SIGMA, blurred
- * there, and interpolated back up. What is kept lies far below the reduced grid's Nyquist
- * frequency, so the result matches the full-size blur closely, at a cost that no longer
- * grows with sigma (a 24 MP map with sigma 250 took minutes at full size). */
 #define FLATTEN_TAPS_PER_SIGMA 4.0
-static int low_pass(const struct img *src, double sigma, struct img *out, struct sw_err *err)
+#define NCH 8 /* row sums per cell: weight * normal (3), weight, weight * albedo (3), weight */
+
+/* One axis of the area reduction from n source samples to `cells`, as OpenCV's
+ * computeResizeAreaTab builds it (fractions under 1e-3 of a sample dropped), inverted: the
+ * (at most two) cells each source sample adds to and with what weight. */
+struct area_axis {
+	int *c;   /* [2 * i], [2 * i + 1]: cells of source i, -1 none */
+	float *a; /* their weights */
+};
+
+static int area_axis_init(struct area_axis *ax, int n, int cells)
 {
-	int f = (int)(sigma / FLATTEN_TAPS_PER_SIGMA);
-	if (f < 2)
-		return cvw_gaussian_blur(src, out, sigma, 0, err);
-	int sw = (src->w + f - 1) / f, sh = (src->h + f - 1) / f;
-	struct img small, blurred;
-	if (cvw_resize(src, &small, sw, sh, err))
+	ax->c = sw_try_malloc_array((size_t)n * 2, sizeof *ax->c);
+	ax->a = sw_try_malloc_array((size_t)n * 2, sizeof *ax->a);
+	if (!ax->c || !ax->a)
 		return -1;
-	/* The reduced grid's scale differs from f by the rounding up of its size. */
-	double sx = (double)src->w / sw, sy = (double)src->h / sh;
-	int rc = cvw_gaussian_blur(&small, &blurred, sigma / (0.5 * (sx + sy)), 0, err);
-	img_free(&small);
-	if (rc)
+	for (int i = 0; i < 2 * n; i++) {
+		ax->c[i] = -1;
+		ax->a[i] = 0;
+	}
+	double scale = 1.0 / ((double)cells / n);
+	for (int d = 0; d < cells; d++) {
+		double f1 = d * scale, f2 = f1 + scale, cw = fmin(scale, n - f1);
+		int s1 = (int)ceil(f1), s2 = (int)floor(f2);
+		s2 = s2 < n - 1 ? s2 : n - 1;
+		s1 = s1 < s2 ? s1 : s2;
+		/* entries: (s1 - 1, partial), s1..s2-1 whole, (s2, partial) */
+		for (int s = s1 - 1; s <= s2; s++) {
+			float a;
+			if (s == s1 - 1) {
+				if (!(s1 - f1 > 1e-3))
+					continue;
+				a = (float)((s1 - f1) / cw);
+			} else if (s == s2) {
+				if (!(f2 - s2 > 1e-3))
+					continue;
+				a = (float)(fmin(fmin(f2 - s2, 1.0), cw) / cw);
+			} else {
+				a = (float)(1.0 / cw);
+			}
+			int k = ax->c[2 * s] < 0 ? 0 : 1;
+			if (ax->c[2 * s + k] >= 0)
+				return -1; /* a sample in three cells: not a reduction */
+			ax->c[2 * s + k] = d;
+			ax->a[2 * s + k] = a;
+		}
+	}
+	return 0;
+}
+
+static void area_axis_free(struct area_axis *ax)
+{
+	free(ax->c);
+	free(ax->a);
+}
+
+/* One axis of the bilinear enlargement from `cells` to n: sample i reads cells k[i] and
+ * k[i] + 1 (the same one at the border) with weights 1 - f[i], f[i]. */
+struct lin_axis {
+	int *k;
+	float *f;
+};
+
+static int lin_axis_init(struct lin_axis *ax, int n, int cells)
+{
+	ax->k = sw_try_malloc_array((size_t)n, sizeof *ax->k);
+	ax->f = sw_try_malloc_array((size_t)n, sizeof *ax->f);
+	if (!ax->k || !ax->f)
 		return -1;
-	rc = cvw_resize(&blurred, out, src->w, src->h, err);
-	img_free(&blurred);
+	double scale = 1.0 / ((double)n / cells);
+	for (int i = 0; i < n; i++) {
+		float fx = (float)((i + 0.5) * scale - 0.5);
+		int s = (int)floorf(fx);
+		fx -= (float)s;
+		if (s < 0) {
+			fx = 0;
+			s = 0;
+		}
+		if (s >= cells - 1) {
+			fx = 0;
+			s = cells - 1;
+		}
+		ax->k[i] = s;
+		ax->f[i] = fx;
+	}
+	return 0;
+}
+
+static void lin_axis_free(struct lin_axis *ax)
+{
+	free(ax->k);
+	free(ax->f);
+}
+
+struct flat {
+	struct img *normal, *albedo; /* NULL: not flattened */
+	const float *weight;
+	int w, h, sw, sh, threads;
+	int rows_per_block;       /* cell rows per block of the first pass */
+	struct area_axis ax, ay;
+	struct img sn, sa;        /* the reduced grids (sw x sh, 4 channels: weight * map, weight) */
+	double *rowacc;           /* per worker: sw x NCH */
+	double *mean;             /* per block: weight * albedo (3), weight */
+	struct img gn, ga;        /* the blurred grids (4 channels each) */
+	struct lin_axis lx, ly;
+	float *rowv;              /* per worker: sw x NCH */
+	float amean[3];
+};
+
+/* Pass 1: the cells of rows [cy0, cy0 + rows_per_block). */
+static void reduce_block(void *ctx, int b, int worker)
+{
+	struct flat *F = ctx;
+	const int w = F->w, sw = F->sw;
+	const int cy0 = b * F->rows_per_block;
+	const int cy1 = cy0 + F->rows_per_block < F->sh ? cy0 + F->rows_per_block : F->sh;
+	double *acc = F->rowacc + (size_t)worker * sw * NCH, *mean = F->mean + (size_t)b * 4;
+	mean[0] = mean[1] = mean[2] = mean[3] = 0;
+	const float *nd = F->normal ? F->normal->data : NULL, *ad = F->albedo ? F->albedo->data : NULL;
+	for (int y = 0; y < F->h; y++) {
+		const int *yc = F->ay.c + 2 * y;
+		int in0 = yc[0] >= cy0 && yc[0] < cy1, in1 = yc[1] >= cy0 && yc[1] < cy1;
+		if (!in0 && !in1)
+			continue;
+		memset(acc, 0, (size_t)sw * NCH * sizeof(double));
+		/* the albedo's mean: each row once, by the block holding its first cell */
+		int own = in0;
+		double m0 = 0, m1 = 0, m2 = 0, m3 = 0;
+		for (int x = 0; x < w; x++) {
+			size_t i = (size_t)y * w + x;
+			float wt = F->weight ? F->weight[i] : 1.0f;
+			double v[NCH] = { 0 };
+			if (nd) {
+				v[0] = wt * nd[3 * i];
+				v[1] = wt * nd[3 * i + 1];
+				v[2] = wt * nd[3 * i + 2];
+			}
+			v[3] = wt;
+			if (ad) {
+				v[4] = wt * ad[3 * i];
+				v[5] = wt * ad[3 * i + 1];
+				v[6] = wt * ad[3 * i + 2];
+				v[7] = wt;
+				if (own) {
+					m0 += v[4];
+					m1 += v[5];
+					m2 += v[6];
+					m3 += wt;
+				}
+			}
+			const int *xc = F->ax.c + 2 * x;
+			const float *xa = F->ax.a + 2 * x;
+			double *a0 = acc + (size_t)xc[0] * NCH;
+			for (int k = 0; k < NCH; k++)
+				a0[k] += xa[0] * v[k];
+			if (xc[1] >= 0) {
+				double *a1 = acc + (size_t)xc[1] * NCH;
+				for (int k = 0; k < NCH; k++)
+					a1[k] += xa[1] * v[k];
+			}
+		}
+		if (own) {
+			mean[0] += m0;
+			mean[1] += m1;
+			mean[2] += m2;
+			mean[3] += m3;
+		}
+		for (int e = 0; e < 2; e++) {
+			int cy = yc[e];
+			if (cy < cy0 || cy >= cy1)
+				continue;
+			double beta = F->ay.a[2 * y + e];
+			for (int m = 0; m < 2; m++) {
+				struct img *g = m ? &F->sa : &F->sn;
+				if (!g->data)
+					continue;
+				float *gr = (float *)g->data + (size_t)cy * sw * 4;
+				for (int cx = 0; cx < sw; cx++)
+					for (int c = 0; c < 4; c++)
+						gr[4 * cx + c] += (float)(beta * acc[(size_t)cx * NCH + 4 * m + c]);
+			}
+		}
+	}
+}
+
+/* The rotation that takes the blurred normal (bx, by, bz) to z, applied to n (length 3). */
+static inline void rotate(float *n, float bx, float by, float bz)
+{
+	/* axis v = B x z = (by, -bx, 0), cos = bz; R N = N + v x N + v x (v x N) / (1 + bz) */
+	float vx = by, vy = -bx;
+	float nx = n[0], ny = n[1], nz = n[2];
+	float cx = vy * nz, cy = -vx * nz, cz = vx * ny - vy * nx;
+	float ccx = vy * cz, ccy = -vx * cz, ccz = vx * cy - vy * cx;
+	float k = 1.0f / (1.0f + bz);
+	float ox = nx + cx + ccx * k, oy = ny + cy + ccy * k, oz = nz + cz + ccz * k;
+	float ol = sqrtf(ox * ox + oy * oy + oz * oz);
+	if (ol > 1e-12f) {
+		n[0] = ox / ol;
+		n[1] = oy / ol;
+		n[2] = oz / ol;
+	}
+}
+
+/* Pass 2: output rows [32 b, 32 b + 32). */
+#define APPLY_ROWS 32
+static void apply_block(void *ctx, int b, int worker)
+{
+	struct flat *F = ctx;
+	const int w = F->w, sw = F->sw;
+	float *rv = F->rowv + (size_t)worker * sw * NCH;
+	const float *gn = F->gn.data, *ga = F->ga.data;
+	float *nd = F->normal ? F->normal->data : NULL, *ad = F->albedo ? F->albedo->data : NULL;
+	const float m0 = F->amean[0], m1 = F->amean[1], m2 = F->amean[2];
+	const float t0 = 1e-6f * (m0 + 1e-12f), t1 = 1e-6f * (m1 + 1e-12f), t2 = 1e-6f * (m2 + 1e-12f);
+	for (int y = b * APPLY_ROWS; y < (b + 1) * APPLY_ROWS && y < F->h; y++) {
+		int k0 = F->ly.k[y], k1 = k0 + 1 < F->sh ? k0 + 1 : k0;
+		float fy = F->ly.f[y], gy = 1.0f - fy;
+		for (int cx = 0; cx < sw; cx++)
+			for (int c = 0; c < 4; c++) {
+				size_t i0 = ((size_t)k0 * sw + cx) * 4 + c, i1 = ((size_t)k1 * sw + cx) * 4 + c;
+				if (gn)
+					rv[(size_t)cx * NCH + c] = gy * gn[i0] + fy * gn[i1];
+				if (ga)
+					rv[(size_t)cx * NCH + 4 + c] = gy * ga[i0] + fy * ga[i1];
+			}
+		for (int x = 0; x < w; x++) {
+			size_t i = (size_t)y * w + x;
+			if (F->weight && !(F->weight[i] > 0))
+				continue;
+			int kx = F->lx.k[x], kx1 = kx + 1 < sw ? kx + 1 : kx;
+			float fx = F->lx.f[x], gx = 1.0f - fx;
+			const float *r0 = rv + (size_t)kx * NCH, *r1 = rv + (size_t)kx1 * NCH;
+			if (nd) {
+				float bw = gx * r0[3] + fx * r1[3];
+				if (bw > 1e-6f) {
+					float bx = (gx * r0[0] + fx * r1[0]) / bw, by = (gx * r0[1] + fx * r1[1]) / bw;
+					float bz = (gx * r0[2] + fx * r1[2]) / bw;
+					float l = sqrtf(bx * bx + by * by + bz * bz);
+					if (l > 1e-9f && bz / l >= -0.999f)
+						rotate(nd + 3 * i, bx / l, by / l, bz / l);
+				}
+			}
+			if (ad) {
+				float bw = gx * r0[7] + fx * r1[7];
+				if (bw > 1e-6f) {
+					float *a = ad + 3 * i;
+					float l0 = (gx * r0[4] + fx * r1[4]) / bw, l1 = (gx * r0[5] + fx * r1[5]) / bw;
+					float l2 = (gx * r0[6] + fx * r1[6]) / bw;
+					if (l0 > t0)
+						a[0] = a[0] * m0 / l0;
+					if (l1 > t1)
+						a[1] = a[1] * m1 / l1;
+					if (l2 > t2)
+						a[2] = a[2] * m2 / l2;
+				}
+			}
+		}
+	}
+}
+
+static int check_map(const struct img *m, const char *what, struct sw_err *err)
+{
+	if (m && (m->type != IMG_F32 || m->c != 3))
+		return sw_err_set(err, "flatten: the %s map must be float RGB", what);
+	return 0;
+}
+
+/* Blurs one reduced grid (sums) into out and frees the sums. */
+static int blur_grid(struct img *sums, double sigma_s, struct img *out, struct sw_err *err)
+{
+	int rc = cvw_gaussian_blur(sums, out, sigma_s, 0, err);
+	img_free(sums);
 	return rc;
 }
 
-/* A 4-channel image (weight * value[0..2], weight) blurred: the normalised convolution. */
-static int weighted_blur(const struct img *m, const float *weight, double sigma, struct img *out,
-			 struct sw_err *err)
+/* Normals and albedo (either may be NULL) flattened with one weight and sigma. */
+static int flatten_run(struct img *normal, struct img *albedo, const float *weight, double sigma, int threads,
+		       struct sw_err *err)
 {
-	struct img tmp;
-	if (img_alloc(&tmp, m->w, m->h, 4, IMG_F32, err))
-		return -1;
-	size_t np = (size_t)m->w * (size_t)m->h;
-	const float *s = m->data;
-	float *d = tmp.data;
-	for (size_t i = 0; i < np; i++) {
-		float wt = weight ? weight[i] : 1.0f;
-		for (int c = 0; c < 3; c++)
-			d[4 * i + (size_t)c] = wt * s[3 * i + (size_t)c];
-		d[4 * i + 3] = wt;
+	const struct img *ref = normal ? normal : albedo;
+	struct flat F;
+	memset(&F, 0, sizeof F);
+	F.normal = normal;
+	F.albedo = albedo;
+	F.weight = weight;
+	F.w = ref->w;
+	F.h = ref->h;
+	int f = (int)(sigma / FLATTEN_TAPS_PER_SIGMA);
+	if (f < 2)
+		f = 1; /* a blur at full size */
+	F.sw = (F.w + f - 1) / f;
+	F.sh = (F.h + f - 1) / f;
+	F.threads = par_threads(threads);
+	F.rows_per_block = (64 + f - 1) / f;
+	int blocks = (F.sh + F.rows_per_block - 1) / F.rows_per_block;
+	int rc = -1;
+	if ((normal && img_alloc(&F.sn, F.sw, F.sh, 4, IMG_F32, err)) ||
+	    (albedo && img_alloc(&F.sa, F.sw, F.sh, 4, IMG_F32, err)))
+		goto out;
+	F.rowacc = sw_try_malloc_array((size_t)F.sw * NCH * F.threads, sizeof(double));
+	F.mean = sw_try_malloc_array((size_t)blocks * 4, sizeof(double));
+	F.rowv = sw_try_malloc_array((size_t)F.sw * NCH * F.threads, sizeof(float));
+	if (!F.rowacc || !F.mean || !F.rowv || area_axis_init(&F.ax, F.w, F.sw) ||
+	    area_axis_init(&F.ay, F.h, F.sh) || lin_axis_init(&F.lx, F.w, F.sw) || lin_axis_init(&F.ly, F.h, F.sh)) {
+		sw_err_set(err, "out of memory");
+		goto out;
 	}
-	int rc = low_pass(&tmp, sigma, out, err);
-	img_free(&tmp);
+	par_for(F.threads, blocks, &F, reduce_block);
+	double ms[4] = { 0, 0, 0, 0 };
+	for (int b = 0; b < blocks; b++)
+		for (int k = 0; k < 4; k++)
+			ms[k] += F.mean[4 * b + k];
+	for (int k = 0; k < 3; k++)
+		F.amean[k] = (float)(ms[3] > 0 ? ms[k] / ms[3] : ms[k]);
+	/* The reduced grid's scale differs from f by the rounding up of its size. */
+	double sx = (double)F.w / F.sw, sy = (double)F.h / F.sh, sigma_s = f > 1 ? sigma / (0.5 * (sx + sy)) : sigma;
+	if (normal && blur_grid(&F.sn, sigma_s, &F.gn, err))
+		goto out;
+	if (albedo && blur_grid(&F.sa, sigma_s, &F.ga, err))
+		goto out;
+	par_for(F.threads, (F.h + APPLY_ROWS - 1) / APPLY_ROWS, &F, apply_block);
+	rc = 0;
+out:
+	img_free(&F.sn);
+	img_free(&F.sa);
+	free(F.rowacc);
+	free(F.mean);
+	free(F.rowv);
+	area_axis_free(&F.ax);
+	area_axis_free(&F.ay);
+	lin_axis_free(&F.lx);
+	lin_axis_free(&F.ly);
+	img_free(&F.gn);
+	img_free(&F.ga);
 	return rc;
+}
+
+int flatten_maps(struct img *normal, struct img *albedo, const float *weight, double sigma, int threads,
+		 struct sw_err *err)
+{
+	if (check_map(normal, "normal", err) || check_map(albedo, "albedo", err))
+		return -1;
+	if (!normal && !albedo)
+		return 0;
+	if (!(sigma > 0))
+		return sw_err_set(err, "flatten: sigma must be positive (got %g)", sigma);
+	if (normal && albedo && (normal->w != albedo->w || normal->h != albedo->h))
+		return sw_err_set(err, "flatten: the normal map is %dx%d but the albedo %dx%d", normal->w, normal->h,
+				  albedo->w, albedo->h);
+	/* At full size (sigma under 8 px) one map at a time keeps the grids' memory lower. */
+	if ((int)(sigma / FLATTEN_TAPS_PER_SIGMA) < 2 && normal && albedo)
+		return flatten_maps(normal, NULL, weight, sigma, threads, err) ||
+		       flatten_maps(NULL, albedo, weight, sigma, threads, err) ? -1 : 0;
+	if (flatten_run(normal, albedo, weight, sigma, threads, err))
+		return sw_err_prefix(err, normal ? "flatten normals" : "flatten albedo");
+	return 0;
 }
 
 int flatten_normals(struct img *normal, const float *weight, double sigma, struct sw_err *err)
 {
-	if (normal->type != IMG_F32 || normal->c != 3)
-		return sw_err_set(err, "flatten: the normal map must be float RGB");
-	if (!(sigma > 0))
-		return sw_err_set(err, "flatten: sigma must be positive (got %g)", sigma);
-	struct img b;
-	if (weighted_blur(normal, weight, sigma, &b, err))
-		return sw_err_prefix(err, "flatten normals");
-	size_t np = (size_t)normal->w * (size_t)normal->h;
-	float *n = normal->data;
-	const float *bl = b.data;
-	for (size_t i = 0; i < np; i++) {
-		if (weight && !(weight[i] > 0))
-			continue;
-		float bw = bl[4 * i + 3];
-		if (!(bw > 1e-6f))
-			continue;
-		double bx = bl[4 * i] / bw, by = bl[4 * i + 1] / bw, bz = bl[4 * i + 2] / bw;
-		double l = sqrt(bx * bx + by * by + bz * bz);
-		if (!(l > 1e-9))
-			continue;
-		bx /= l;
-		by /= l;
-		bz /= l;
-		if (bz < -0.999)
-			continue;
-		/* R takes B to z: axis v = B x z = (by, -bx, 0), cos = bz;
-		 * R N = N + v x N + v x (v x N) / (1 + bz) */
-		double vx = by, vy = -bx;
-		double nx = n[3 * i], ny = n[3 * i + 1], nz = n[3 * i + 2];
-		double cx = vy * nz, cy = -vx * nz, cz = vx * ny - vy * nx;      /* v x N */
-		double ccx = vy * cz, ccy = -vx * cz, ccz = vx * cy - vy * cx;   /* v x (v x N) */
-		double k = 1.0 / (1.0 + bz);
-		double ox = nx + cx + ccx * k, oy = ny + cy + ccy * k, oz = nz + cz + ccz * k;
-		double ol = sqrt(ox * ox + oy * oy + oz * oz);
-		if (ol > 1e-12) {
-			n[3 * i] = (float)(ox / ol);
-			n[3 * i + 1] = (float)(oy / ol);
-			n[3 * i + 2] = (float)(oz / ol);
-		}
-	}
-	img_free(&b);
-	return 0;
+	if (check_map(normal, "normal", err))
+		return -1;
+	return flatten_maps(normal, NULL, weight, sigma, 0, err);
 }
 
 int flatten_albedo(struct img *albedo, const float *weight, double sigma, struct sw_err *err)
 {
-	if (albedo->type != IMG_F32 || albedo->c != 3)
-		return sw_err_set(err, "flatten: the albedo map must be float RGB");
-	if (!(sigma > 0))
-		return sw_err_set(err, "flatten: sigma must be positive (got %g)", sigma);
-	struct img b;
-	if (weighted_blur(albedo, weight, sigma, &b, err))
-		return sw_err_prefix(err, "flatten albedo");
-	size_t np = (size_t)albedo->w * (size_t)albedo->h;
-	float *a = albedo->data;
-	const float *bl = b.data;
-	double mean[3] = { 0, 0, 0 }, ws = 0;
-	for (size_t i = 0; i < np; i++) {
-		float wt = weight ? weight[i] : 1.0f;
-		for (int c = 0; c < 3; c++)
-			mean[c] += wt * a[3 * i + (size_t)c];
-		ws += wt;
-	}
-	if (ws > 0)
-		for (int c = 0; c < 3; c++)
-			mean[c] /= ws;
-	for (size_t i = 0; i < np; i++) {
-		if (weight && !(weight[i] > 0))
-			continue;
-		float bw = bl[4 * i + 3];
-		if (!(bw > 1e-6f))
-			continue;
-		for (int c = 0; c < 3; c++) {
-			double low = bl[4 * i + (size_t)c] / bw;
-			if (low > 1e-6 * (mean[c] + 1e-12))
-				a[3 * i + (size_t)c] = (float)(a[3 * i + (size_t)c] * mean[c] / low);
-		}
-	}
-	img_free(&b);
-	return 0;
+	if (check_map(albedo, "albedo", err))
+		return -1;
+	return flatten_maps(NULL, albedo, weight, sigma, 0, err);
 }
 
 double flatten_weave_period(const struct img *map, const float *weight)
@@ -147,18 +402,21 @@ double flatten_weave_period(const struct img *map, const float *weight)
 	if (side < 32)
 		return 0;
 	int x0 = (map->w - side) / 2, y0 = (map->h - side) / 2;
+	int nch = map->c >= 3 ? 3 : 1;
+	size_t n = (size_t)side * side;
+	/* channels 0 + i 1 in one complex transform, channel 2 in another */
+	int nz = (nch + 1) / 2;
+	float *z = sw_try_malloc_array(n * 2 * (size_t)nz, sizeof(float));
+	double *hann = sw_try_malloc_array((size_t)side, sizeof(double));
 	double best = 0, bestp = 0;
 	struct sw_err err;
-	struct img sp[3] = { { 0 } };
-	int nch = map->c >= 3 ? 3 : 1;
-	double power_sum[1] = { 0 };
-	(void)power_sum;
-	float *acc = sw_xcalloc((size_t)side * (size_t)side, sizeof(float));
+	if (!z || !hann)
+		goto out;
+	for (int x = 0; x < side; x++)
+		hann[x] = 0.5 - 0.5 * cos(2 * M_PI * x / side);
+	memset(z, 0, n * 2 * (size_t)nz * sizeof(float));
 	for (int c = 0; c < nch; c++) {
-		struct img crop;
-		if (img_alloc(&crop, side, side, 1, IMG_F32, &err))
-			goto out;
-		float *d = crop.data;
+		float *d = z + n * 2 * (size_t)(c / 2) + (c % 2);
 		double mean = 0;
 		for (int y = 0; y < side; y++)
 			for (int x = 0; x < side; x++) {
@@ -166,40 +424,43 @@ double flatten_weave_period(const struct img *map, const float *weight)
 				float v = ((const float *)map->data)[i * (size_t)map->c + (size_t)c];
 				if (weight && !(weight[i] > 0))
 					v = 0;
-				d[y * side + x] = v;
+				d[2 * ((size_t)y * side + x)] = v;
 				mean += v;
 			}
 		mean /= (double)side * side;
 		/* remove the mean and taper with a Hann window against edge leakage */
 		for (int y = 0; y < side; y++)
 			for (int x = 0; x < side; x++) {
-				double hw = (0.5 - 0.5 * cos(2 * M_PI * x / side)) * (0.5 - 0.5 * cos(2 * M_PI * y / side));
-				d[y * side + x] = (float)((d[y * side + x] - mean) * hw);
+				float *v = &d[2 * ((size_t)y * side + x)];
+				*v = (float)((*v - mean) * (hann[x] * hann[y]));
 			}
-		int rc = cvw_dft(&crop, &sp[c], 0, &err);
-		img_free(&crop);
-		if (rc)
-			goto out;
-		const float *s = sp[c].data;
-		for (int i = 0; i < side * side; i++)
-			acc[i] += s[2 * i] * s[2 * i] + s[2 * i + 1] * s[2 * i + 1];
 	}
-	/* the strongest frequency whose period is between 3 px and a quarter of the crop */
+	for (int k = 0; k < nz; k++)
+		if (fft_2d(z + n * 2 * (size_t)k, side, side, 0, 1, &err))
+			goto out;
+	/* the strongest frequency whose period is between 3 px and a quarter of the crop; the
+	 * power of two real channels packed as a + i b is (|Z(k)|^2 + |Z(-k)|^2) / 2 */
 	for (int v = 0; v < side; v++)
 		for (int u = 0; u < side; u++) {
 			int fu = u <= side / 2 ? u : u - side, fv = v <= side / 2 ? v : v - side;
 			double fr = sqrt((double)fu * fu + (double)fv * fv);
 			if (fr < 4 || fr > side / 3.0)
 				continue;
-			if (acc[v * side + u] > best) {
-				best = acc[v * side + u];
+			size_t i = (size_t)v * side + u, j = (size_t)((side - v) % side) * side + (size_t)((side - u) % side);
+			double acc = 0;
+			for (int k = 0; k < nz; k++) {
+				const float *s = z + n * 2 * (size_t)k;
+				acc += 0.5 * ((double)s[2 * i] * s[2 * i] + (double)s[2 * i + 1] * s[2 * i + 1] +
+					      (double)s[2 * j] * s[2 * j] + (double)s[2 * j + 1] * s[2 * j + 1]);
+			}
+			if (acc > best) {
+				best = acc;
 				bestp = side / fr;
 			}
 		}
 out:
-	for (int c = 0; c < 3; c++)
-		img_free(&sp[c]);
-	free(acc);
+	free(z);
+	free(hann);
 	return bestp;
 }
 

@@ -14,7 +14,14 @@ double flatten_weave_period(const struct img *map, const float *weight);
 /* Default sigma: several weave repeats and a fraction of the image (see flatten.c). */
 double flatten_auto_sigma(int w, int h, double period);
 
-/* In place. weight: per pixel (NULL: all 1); pixels of weight 0 are left as they are. */
+/* In place. weight: per pixel (NULL: all 1); pixels of weight 0 are left as they are. Both
+ * maps at once (either may be NULL) over `threads` threads (0: every core): the blur is
+ * evaluated on a grid reduced by about sigma / 4 (flatten.c), so the memory it needs beyond
+ * the maps is that grid's, except for sigma under 8 px, where it is 32 bytes a pixel. Returns
+ * 0, or -1 with err. */
+int flatten_maps(struct img *normal, struct img *albedo, const float *weight, double sigma, int threads,
+		 struct sw_err *err);
+/* One map, over every core. */
 int flatten_normals(struct img *normal, const float *weight, double sigma, struct sw_err *err);
 int flatten_albedo(struct img *albedo, const float *weight, double sigma, struct sw_err *err);
 

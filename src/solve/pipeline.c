@@ -445,9 +445,9 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	json_object_set_new(fl, "sigma_px", json_real(sigma));
 	json_object_set_new(fl, "sigma_from", json_string(o->flatten_sigma > 0 ? "options" : "auto"));
 	json_object_set_new(mj, "flatten", fl);
-	if (o->flatten && flatten_normals(&m.normal, weight, sigma, err))
-		goto out;
-	if (o->flatten_albedo && flatten_albedo(&m.albedo, weight, sigma, err))
+	if ((o->flatten || o->flatten_albedo) &&
+	    flatten_maps(o->flatten ? &m.normal : NULL, o->flatten_albedo ? &m.albedo : NULL, weight, sigma,
+			 o->threads, err))
 		goto out;
 	json_object_set_new(timings, "flatten", json_real(sw_now() - t));
 
