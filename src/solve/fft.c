@@ -536,14 +536,20 @@ static void cols_block(void *ctx, int b, int worker)
 	}
 }
 
-int fft_2d(float *z, int w, int h, int inverse, int threads, struct sw_err *err)
+int fft_2d_part(float *z, int w, int h, int rows, int inverse, int threads, struct sw_err *err)
 {
 	struct fft_2d_ctx c;
 	if (fft_2d_ctx_new(&c, w, h, threads, err))
 		return -1;
-	struct job2d j = { &c, z, w, h, inverse };
-	par_for(c.workers, (h + L - 1) / L, &j, rows_block);
+	struct job2d j = { &c, z, w, rows < h ? rows : h, inverse };
+	par_for(c.workers, (j.h + L - 1) / L, &j, rows_block);
+	j.h = h;
 	par_for(c.workers, (w + L - 1) / L, &j, cols_block);
 	fft_2d_ctx_free(&c);
 	return 0;
+}
+
+int fft_2d(float *z, int w, int h, int inverse, int threads, struct sw_err *err)
+{
+	return fft_2d_part(z, w, h, h, inverse, threads, err);
 }

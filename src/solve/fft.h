@@ -33,6 +33,9 @@ void fft_lanes(const struct fft_plan *p, float *re, float *im, float *work);
  * or inverse (unscaled) when inverse is 1; over `threads` threads (0: every core). Returns 0,
  * or -1 with err (out of memory). */
 int fft_2d(float *z, int w, int h, int inverse, int threads, struct sw_err *err);
+/* The same when only rows [0, rows) may be nonzero: the others are zero and the row pass
+ * leaves them out (a zero-padded image). */
+int fft_2d_part(float *z, int w, int h, int rows, int inverse, int threads, struct sw_err *err);
 
 /* Per-thread scratch for transforms along rows of length w and columns of length h: lanes in
  * and out, and the plans' work. Allocated for par_threads(threads) workers. */

@@ -72,7 +72,7 @@ static json_t *height_json(const struct img *h, double mm)
 
 /* Seam, border match and detail of each tile map, into tj. */
 static int tile_scores(const struct material *src, const struct material *t, const struct tile_plan *p,
-		       int interp, json_t *tj, struct sw_err *err)
+		       int interp, int threads, json_t *tj, struct sw_err *err)
 {
 	json_t *seam = json_object(), *seam_xy = json_object(), *detail = json_object();
 	const char *names[4] = { "albedo", "normal", "alpha", "height" };
@@ -85,7 +85,7 @@ static int tile_scores(const struct material *src, const struct material *t, con
 		json_object_set_new(seam, names[i], json_real(s));
 		json_object_set_new(seam_xy, names[i], json_pack("[f, f]", sx, sy));
 		if (si[i] && si[i]->data) {
-			double ds = tile_detail_masked(si[i], &src->mask), dt = tile_detail(ti[i], 0, 0, 0, 0);
+			double ds = tile_detail_masked(si[i], &src->mask, threads), dt = tile_detail(ti[i], 0, 0, 0, 0);
 			json_object_set_new(detail, names[i],
 					    json_pack("{s:f, s:f, s:f}", "source", ds, "tile", dt, "ratio",
 						      ds > 0 ? dt / ds : 1.0));
@@ -132,6 +132,7 @@ static int make_tile(const struct material *m, const struct solve_opts *o, const
 {
 	struct tile_opts to;
 	tile_opts_default(&to);
+	to.threads = o->threads;
 	if (o->tile_px > 0)
 		to.size_px = o->tile_px;
 	else if (o->tile_mm > 0) {
@@ -165,7 +166,7 @@ static int make_tile(const struct material *m, const struct solve_opts *o, const
 						      atan2(-p.B[0], p.B[1]) * 180 / M_PI));
 	json_object_set_new(tj, "border_ncc", json_pack("[f, f]", p.ncc[0], p.ncc[1]));
 	json_object_set_new(tj, "resampling", json_string(to.interp == CVW_CUBIC ? "bicubic" : to.interp == CVW_LANCZOS ? "lanczos" : "bilinear"));
-	if (tile_scores(m, t, &p, to.interp, tj, err)) {
+	if (tile_scores(m, t, &p, to.interp, o->threads, tj, err)) {
 		material_free(t);
 		return 1;
 	}

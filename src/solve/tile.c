@@ -10,6 +10,9 @@
 #include <string.h>
 
 #include "img/cv.h"
+#include "solve/fft.h"
+#include "solve/par.h"
+#include "solve/resample.h"
 #include "util/alloc.h"
 #include "util/log.h"
 
@@ -83,8 +86,47 @@ static int feat_rect(const struct material *m, int f, int x0, int y0, int w, int
 	return 0;
 }
 
-/* The region to work in: the bounding box of the mask, or the whole map. */
-static void valid_region(const struct material *m, int r[4])
+/* The region to work in: the bounding box of the mask, or the whole map; the mask's rows in
+ * blocks on every core. */
+struct bbox_job {
+	const struct img *mask;
+	int (*box)[4]; /* per block: x0, y0, x1, y1 (x1 < x0: none) */
+};
+#define BBOX_ROWS 64
+
+static void bbox_rows(void *ctx, int b, int worker)
+{
+	(void)worker;
+	const struct bbox_job *J = ctx;
+	const int w = J->mask->w, ya = b * BBOX_ROWS, yb = ya + BBOX_ROWS < J->mask->h ? ya + BBOX_ROWS : J->mask->h;
+	int x0 = w, y0 = J->mask->h, x1 = -1, y1 = -1;
+	for (int y = ya; y < yb; y++) {
+		const float *r = (const float *)J->mask->data + (size_t)y * w;
+		int first = -1, last = -1;
+		for (int x = 0; x < w; x++)
+			if (r[x] > 0.5f) {
+				first = x;
+				break;
+			}
+		if (first < 0)
+			continue;
+		for (int x = w - 1; x >= first; x--)
+			if (r[x] > 0.5f) {
+				last = x;
+				break;
+			}
+		x0 = first < x0 ? first : x0;
+		x1 = last > x1 ? last : x1;
+		y0 = y < y0 ? y : y0;
+		y1 = y;
+	}
+	J->box[b][0] = x0;
+	J->box[b][1] = y0;
+	J->box[b][2] = x1;
+	J->box[b][3] = y1;
+}
+
+static void valid_region(const struct material *m, int threads, int r[4])
 {
 	const struct img *ref = m->normal.data ? &m->normal : &m->albedo;
 	r[0] = 0;
@@ -93,15 +135,19 @@ static void valid_region(const struct material *m, int r[4])
 	r[3] = ref->h;
 	if (!m->mask.data || m->mask.w != ref->w || m->mask.h != ref->h)
 		return;
+	int blocks = (ref->h + BBOX_ROWS - 1) / BBOX_ROWS;
+	struct bbox_job J = { &m->mask, sw_xcalloc((size_t)blocks, sizeof *J.box) };
+	par_for(threads, blocks, &J, bbox_rows);
 	int x0 = ref->w, y0 = ref->h, x1 = -1, y1 = -1;
-	for (int y = 0; y < ref->h; y++)
-		for (int x = 0; x < ref->w; x++)
-			if (*img_f32(&m->mask, x, y) > 0.5f) {
-				x0 = x < x0 ? x : x0;
-				x1 = x > x1 ? x : x1;
-				y0 = y < y0 ? y : y0;
-				y1 = y > y1 ? y : y1;
-			}
+	for (int b = 0; b < blocks; b++) {
+		if (J.box[b][2] < J.box[b][0])
+			continue;
+		x0 = J.box[b][0] < x0 ? J.box[b][0] : x0;
+		y0 = J.box[b][1] < y0 ? J.box[b][1] : y0;
+		x1 = J.box[b][2] > x1 ? J.box[b][2] : x1;
+		y1 = J.box[b][3] > y1 ? J.box[b][3] : y1;
+	}
+	free(J.box);
 	if (x1 < x0)
 		return;
 	r[0] = x0;
@@ -136,90 +182,268 @@ struct acorr {
 
 static float ac_at(const struct acorr *ac, int sx, int sy)
 {
-	int x = ((sx % ac->pw) + ac->pw) % ac->pw, y = ((sy % ac->ph) + ac->ph) % ac->ph;
+	int x = sx < 0 ? sx + ac->pw : sx, y = sy < 0 ? sy + ac->ph : sy;
+	if ((unsigned)x >= (unsigned)ac->pw || (unsigned)y >= (unsigned)ac->ph) {
+		x = ((sx % ac->pw) + ac->pw) % ac->pw;
+		y = ((sy % ac->ph) + ac->ph) % ac->ph;
+	}
 	return ac->r[(size_t)y * ac->pw + x];
 }
 
-/* Returns 1 when computed, 0 when the group has no variance, -1 on error. */
-static int group_acorr(const struct material *m, int group, const int win[4], int f, struct acorr *ac,
-		       struct sw_err *err)
+/* The analysis window's features, reduced by the area weights (OpenCV's INTER_AREA, as
+ * cv::resize would), mean-free and zero-padded, two at a time in one complex image: feature
+ * fa in the real part, fb (or nothing) in the imaginary part. */
+struct acjob {
+	const struct material *m;
+	const int *win;
+	int aw, ah, pw, ph;
+	struct area_axis ax, ay;
+	int *y0, *y1;      /* per reduced row: its source rows [y0, y1) */
+	int feat[2];       /* -1: none */
+	double *sums;      /* per reduced row and part: the row's sum (for the means) */
+	double mean[2];
+	double *acc;       /* per worker: aw doubles */
+	float *z;          /* pw x ph complex */
+	float *pow[3];     /* per group: power spectrum, then autocorrelation */
+	int g[2];          /* the groups of feat[] (power), or of the two inverses */
+};
+
+static void ac_reduce_row(void *ctx, int cy, int worker)
 {
-	int aw = win[2] / f, ah = win[3] / f;
-	ac->aw = aw;
-	ac->ah = ah;
-	ac->pw = dft_size(2 * aw);
-	ac->ph = dft_size(2 * ah);
-	ac->r = NULL;
-	struct img pad = { 0 }, spec = { 0 }, pow = { 0 }, back = { 0 };
-	int used = 0, rc = -1;
-	if (img_alloc(&pow, ac->pw, ac->ph, 2, IMG_F32, err))
-		return -1;
-	for (int fi = 0; fi < F_COUNT; fi++) {
-		if (feat_group[fi] != group || !feat_present(m, fi))
-			continue;
-		struct img crop, small;
-		if (feat_rect(m, fi, win[0], win[1], win[2], win[3], &crop, err))
-			goto out;
-		if (f > 1) {
-			int r2 = cvw_resize(&crop, &small, aw, ah, err);
-			img_free(&crop);
-			if (r2)
-				goto out;
+	struct acjob *J = ctx;
+	float *zr = J->z + (size_t)cy * J->pw * 2;
+	for (int part = 0; part < 2; part++) {
+		double sum = 0;
+		if (J->feat[part] < 0) {
+			for (int x = 0; x < J->aw; x++)
+				zr[2 * x + part] = 0;
 		} else {
-			small = crop;
+			int ch;
+			const struct img *im = feat_img(J->m, J->feat[part], &ch);
+			double *acc = J->acc + (size_t)worker * J->aw;
+			memset(acc, 0, (size_t)J->aw * sizeof *acc);
+			for (int y = J->y0[cy]; y < J->y1[cy]; y++) {
+				const int e = J->ay.c[2 * y] == cy ? 0 : 1;
+				const double beta = J->ay.a[2 * y + e];
+				int sy = J->win[1] + y;
+				sy = sy < 0 ? 0 : sy >= im->h ? im->h - 1 : sy;
+				const float *row = (const float *)im->data + (size_t)sy * im->w * im->c + ch;
+				for (int x = 0; x < J->win[2]; x++) {
+					int sx = J->win[0] + x;
+					sx = sx < 0 ? 0 : sx >= im->w ? im->w - 1 : sx;
+					const double v = beta * row[(size_t)sx * im->c];
+					acc[J->ax.c[2 * x]] += J->ax.a[2 * x] * v;
+					if (J->ax.c[2 * x + 1] >= 0)
+						acc[J->ax.c[2 * x + 1]] += J->ax.a[2 * x + 1] * v;
+				}
+			}
+			for (int x = 0; x < J->aw; x++) {
+				float v = (float)acc[x];
+				zr[2 * x + part] = v;
+				sum += v;
+			}
 		}
-		double mean = 0;
-		const float *s = small.data;
-		for (size_t i = 0; i < (size_t)aw * ah; i++)
-			mean += s[i];
-		mean /= (double)aw * ah;
-		if (img_alloc(&pad, ac->pw, ac->ph, 1, IMG_F32, err)) {
-			img_free(&small);
+		J->sums[2 * cy + part] = sum;
+	}
+	memset(zr + 2 * J->aw, 0, (size_t)(J->pw - J->aw) * 2 * sizeof(float));
+}
+
+static void ac_center_row(void *ctx, int cy, int worker)
+{
+	(void)worker;
+	struct acjob *J = ctx;
+	float *zr = J->z + (size_t)cy * J->pw * 2;
+	for (int x = 0; x < J->aw; x++) {
+		zr[2 * x] = (float)(zr[2 * x] - J->mean[0]);
+		zr[2 * x + 1] = (float)(zr[2 * x + 1] - J->mean[1]);
+	}
+}
+
+/* Z = A + iB: |A(k)|^2 = |Z(k) + conj Z(-k)|^2 / 4 and |B(k)|^2 = |Z(k) - conj Z(-k)|^2 / 4.
+ * Both are even in k: row ky gives row -ky too. */
+PAR_CLONES
+static void power_row(int pw, const float *restrict z, const float *restrict zm, float *restrict pa,
+		      float *restrict pb, float *restrict pam, float *restrict pbm)
+{
+	for (int kx = 0; kx < pw; kx++) {
+		const int xm = kx ? pw - kx : 0;
+		const float ar = z[2 * kx], ai = z[2 * kx + 1], br = zm[2 * xm], bi = -zm[2 * xm + 1];
+		const float sr = ar + br, si = ai + bi, dr = ar - br, di = ai - bi;
+		const float va = 0.25f * (sr * sr + si * si), vb = 0.25f * (dr * dr + di * di);
+		pa[kx] += va;
+		if (pam)
+			pam[xm] += va;
+		if (pb) {
+			pb[kx] += vb;
+			if (pbm)
+				pbm[xm] += vb;
+		}
+	}
+}
+
+static void ac_power_row(void *ctx, int ky, int worker)
+{
+	(void)worker;
+	const struct acjob *J = ctx;
+	const int pw = J->pw, km = ky ? J->ph - ky : 0;
+	const float *z = J->z + (size_t)ky * pw * 2, *zm = J->z + (size_t)km * pw * 2;
+	float *pa = J->pow[J->g[0]] + (size_t)ky * pw, *pb = J->feat[1] >= 0 ? J->pow[J->g[1]] + (size_t)ky * pw : NULL;
+	float *pam = km != ky ? J->pow[J->g[0]] + (size_t)km * pw : NULL;
+	float *pbm = km != ky && pb ? J->pow[J->g[1]] + (size_t)km * pw : NULL;
+	power_row(pw, z, zm, pa, pb, pam, pbm);
+}
+
+static void ac_pack_row(void *ctx, int y, int worker)
+{
+	(void)worker;
+	const struct acjob *J = ctx;
+	float *z = J->z + (size_t)y * J->pw * 2;
+	const float *a = J->pow[J->g[0]] + (size_t)y * J->pw, *b = J->g[1] >= 0 ? J->pow[J->g[1]] + (size_t)y * J->pw : NULL;
+	for (int x = 0; x < J->pw; x++) {
+		z[2 * x] = a[x];
+		z[2 * x + 1] = b ? b[x] : 0.0f;
+	}
+}
+
+/* The inverse of power + i power' is autocorrelation + i autocorrelation' (both real). */
+static void ac_unpack_row(void *ctx, int y, int worker)
+{
+	(void)worker;
+	const struct acjob *J = ctx;
+	const float *z = J->z + (size_t)y * J->pw * 2;
+	const float s = (float)(1.0 / ((double)J->pw * J->ph));
+	float *a = J->pow[J->g[0]] + (size_t)y * J->pw, *b = J->g[1] >= 0 ? J->pow[J->g[1]] + (size_t)y * J->pw : NULL;
+	for (int x = 0; x < J->pw; x++) {
+		a[x] = z[2 * x] * s;
+		if (b)
+			b[x] = z[2 * x + 1] * s;
+	}
+}
+
+/* Autocorrelation of each map group over the analysis window, normalised so that 1 is a
+ * perfect match at every shift: R(s) / overlap(s) / (R(0) / area). Every feature pair takes
+ * one complex FFT, every pair of groups one inverse. st[g]: 1 computed, 0 no feature or no
+ * variance. Returns 0, or -1 with err. */
+static int window_acorr(const struct material *m, const int win[4], int f, int threads, struct acorr ac[3],
+			int st[3], struct sw_err *err)
+{
+	struct acjob J;
+	memset(&J, 0, sizeof J);
+	J.m = m;
+	J.win = win;
+	J.aw = win[2] / f;
+	J.ah = win[3] / f;
+	/* Zero padding: the shifts read later reach |sx| <= aw/2 + 1, -2 <= sy <= ah/2 + 1 (peaks
+	 * within half the window, 3x3 neighbourhoods, one-pixel climbs); with a period of at
+	 * least 1.5 times the window plus 4 the circular correlation equals the linear one there. */
+	J.pw = dft_size(J.aw + J.aw / 2 + 4);
+	J.ph = dft_size(J.ah + J.ah / 2 + 4);
+	const int groups[3] = { TILE_G_ALBEDO, TILE_G_NORMAL, TILE_G_ALPHA };
+	int feats[F_COUNT], nf = 0, rc = -1, nt = par_threads(threads);
+	int has[3] = { 0, 0, 0 };
+	for (int g = 0; g < 3; g++) {
+		ac[g] = (struct acorr){ J.pw, J.ph, J.aw, J.ah, NULL };
+		st[g] = 0;
+	}
+	for (int fi = 0; fi < F_COUNT; fi++)
+		if (feat_present(m, fi)) {
+			feats[nf++] = fi;
+			for (int g = 0; g < 3; g++)
+				has[g] |= feat_group[fi] == groups[g];
+		}
+	size_t np = (size_t)J.pw * J.ph;
+	J.z = sw_mul_overflows(np, 2, sizeof(float)) ? NULL : par_alloc_big(np * 2 * sizeof(float));
+	J.sums = sw_try_malloc_array((size_t)J.ah * 2, sizeof(double));
+	J.acc = sw_try_malloc_array((size_t)J.aw * nt, sizeof(double));
+	J.y0 = sw_try_malloc_array((size_t)J.ah, sizeof(int));
+	J.y1 = sw_try_malloc_array((size_t)J.ah, sizeof(int));
+	int bad = !J.z || !J.sums || !J.acc || !J.y0 || !J.y1 || area_axis_init(&J.ax, win[2], J.aw) ||
+		  area_axis_init(&J.ay, win[3], J.ah);
+	for (int g = 0; g < 3 && !bad; g++)
+		if (has[g]) {
+			J.pow[g] = sw_try_calloc(np, sizeof(float));
+			bad |= !J.pow[g];
+		}
+	if (bad) {
+		sw_err_set(err, "tile: out of memory for the %dx%d autocorrelation", J.pw, J.ph);
+		goto out;
+	}
+	for (int cy = 0; cy < J.ah; cy++) {
+		J.y0[cy] = win[3];
+		J.y1[cy] = 0;
+	}
+	for (int y = 0; y < win[3]; y++)
+		for (int e = 0; e < 2; e++) {
+			int cy = J.ay.c[2 * y + e];
+			if (cy < 0)
+				continue;
+			J.y0[cy] = y < J.y0[cy] ? y : J.y0[cy];
+			J.y1[cy] = y + 1 > J.y1[cy] ? y + 1 : J.y1[cy];
+		}
+	for (int i = 0; i < nf; i += 2) {
+		/* the padding rows: zero, and left out of the transform's row pass */
+		memset(J.z + (size_t)J.ah * J.pw * 2, 0, (np - (size_t)J.ah * J.pw) * 2 * sizeof(float));
+		J.feat[0] = feats[i];
+		J.feat[1] = i + 1 < nf ? feats[i + 1] : -1;
+		for (int k = 0; k < 2; k++)
+			for (int g = 0; g < 3; g++)
+				if (J.feat[k] >= 0 && feat_group[J.feat[k]] == groups[g])
+					J.g[k] = g;
+		par_for(nt, J.ah, &J, ac_reduce_row);
+		for (int part = 0; part < 2; part++) {
+			double s = 0;
+			for (int cy = 0; cy < J.ah; cy++)
+				s += J.sums[2 * cy + part];
+			J.mean[part] = s / ((double)J.aw * J.ah);
+		}
+		par_for(nt, J.ah, &J, ac_center_row);
+		if (fft_2d_part(J.z, J.pw, J.ph, J.ah, 0, nt, err))
 			goto out;
-		}
-		float *pd = pad.data;
-		for (int y = 0; y < ah; y++)
-			for (int x = 0; x < aw; x++)
-				pd[(size_t)y * ac->pw + x] = (float)(s[(size_t)y * aw + x] - mean);
-		img_free(&small);
-		if (cvw_dft(&pad, &spec, 0, err))
+		par_for(nt, J.ph / 2 + 1, &J, ac_power_row);
+	}
+	int gl[3], ng = 0;
+	for (int g = 0; g < 3; g++)
+		if (has[g])
+			gl[ng++] = g;
+	for (int i = 0; i < ng; i += 2) {
+		J.g[0] = gl[i];
+		J.g[1] = i + 1 < ng ? gl[i + 1] : -1;
+		par_for(nt, J.ph, &J, ac_pack_row);
+		if (fft_2d(J.z, J.pw, J.ph, 1, nt, err))
 			goto out;
-		img_free(&pad);
-		float *sp = spec.data, *pp = pow.data;
-		for (size_t i = 0; i < (size_t)ac->pw * ac->ph; i++)
-			pp[2 * i] += sp[2 * i] * sp[2 * i] + sp[2 * i + 1] * sp[2 * i + 1];
-		img_free(&spec);
-		used++;
+		par_for(nt, J.ph, &J, ac_unpack_row);
 	}
-	if (!used) {
-		rc = 0;
-		goto out;
-	}
-	if (cvw_dft(&pow, &back, 1, err))
-		goto out;
-	float *r = back.data;
-	double r0 = r[0] / ((double)aw * ah);
-	if (!(r0 > 1e-12)) {
-		rc = 0;
-		goto out;
-	}
-	for (int y = 0; y < ac->ph; y++) {
-		int sy = y <= ac->ph / 2 ? y : y - ac->ph;
-		for (int x = 0; x < ac->pw; x++) {
-			int sx = x <= ac->pw / 2 ? x : x - ac->pw;
-			double ov = (double)(aw - abs(sx)) * (ah - abs(sy));
-			float *v = &r[(size_t)y * ac->pw + x];
-			*v = ov >= 1 ? (float)(*v / ov / r0) : 0.0f;
+	for (int g = 0; g < 3; g++) {
+		float *r = J.pow[g];
+		if (!r)
+			continue;
+		double r0 = r[0] / ((double)J.aw * J.ah);
+		if (!(r0 > 1e-12))
+			continue;
+		for (int y = 0; y < J.ph; y++) {
+			int sy = y <= J.ph / 2 ? y : y - J.ph;
+			for (int x = 0; x < J.pw; x++) {
+				int sx = x <= J.pw / 2 ? x : x - J.pw;
+				double ov = (double)(J.aw - abs(sx)) * (J.ah - abs(sy));
+				float *v = &r[(size_t)y * J.pw + x];
+				*v = ov >= 1 ? (float)(*v / ov / r0) : 0.0f;
+			}
 		}
+		ac[g].r = r;
+		J.pow[g] = NULL;
+		st[g] = 1;
 	}
-	ac->r = back.data;
-	back.data = NULL;
-	rc = 1;
+	rc = 0;
 out:
-	img_free(&pad);
-	img_free(&spec);
-	img_free(&pow);
-	img_free(&back);
+	free(J.z);
+	free(J.sums);
+	free(J.acc);
+	free(J.y0);
+	free(J.y1);
+	area_axis_free(&J.ax);
+	area_axis_free(&J.ay);
+	for (int g = 0; g < 3; g++)
+		free(J.pow[g]);
 	return rc;
 }
 
@@ -409,7 +633,7 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 {
 	memset(lat, 0, sizeof *lat);
 	int reg[4];
-	valid_region(m, reg);
+	valid_region(m, o->threads, reg);
 	int side = o->analysis_px > 0 ? o->analysis_px : 1024;
 	/* A window up to twice the analysis side, halved when that large. */
 	int ww = reg[2] < 2 * side ? reg[2] : 2 * side, wh = reg[3] < 2 * side ? reg[3] : 2 * side;
@@ -423,11 +647,11 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 	int groups[3] = { TILE_G_ALBEDO, TILE_G_NORMAL, TILE_G_ALPHA };
 	int rc = -1;
 	struct cand *cands = NULL;
+	int st[3];
+	if (window_acorr(m, win, f, o->threads, j.g, st, err))
+		goto out;
 	for (int g = 0; g < 3; g++) {
-		int r = group_acorr(m, groups[g], win, f, &j.g[g], err);
-		if (r < 0)
-			goto out;
-		if (r == 0)
+		if (!st[g])
 			continue;
 		float pk = group_peak(&j.g[g]);
 		LOG_D("tile: group %d autocorrelation peak %.3f", groups[g], pk);
@@ -775,7 +999,7 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 	if (!m->normal.data && !m->albedo.data)
 		return sw_err_set(err, "tile: no maps");
 	int reg[4];
-	valid_region(m, reg);
+	valid_region(m, o->threads, reg);
 	if (tile_find_lattice(m, o, &p->lattice, err))
 		return -1;
 	int f = (reg[2] > o->analysis_px || reg[3] > o->analysis_px) ? 2 : 1;
@@ -1017,27 +1241,81 @@ double tile_seam(const struct img *im, double *sx, double *sy)
 	return inside > 0 ? border / inside : 1.0;
 }
 
-double tile_detail_masked(const struct img *im, const struct img *mask)
+/* Sums of the neighbour differences over row blocks of a rectangle (with a mask: the pairs
+ * inside it), per block, so that the blocks can run on every core. */
+struct detail_job {
+	const struct img *im, *mask;
+	int x0, y0, w, h;
+	double *s;
+	size_t *n;
+};
+#define DETAIL_ROWS 32
+
+static inline double diff_at(const float *a, const float *b, int c)
 {
-	if (!mask || !mask->data || mask->w != im->w || mask->h != im->h)
-		return tile_detail(im, 0, 0, 0, 0);
+	if (c == 3) {
+		double d0 = (double)a[0] - b[0], d1 = (double)a[1] - b[1], d2 = (double)a[2] - b[2];
+		return sqrt(d0 * d0 + d1 * d1 + d2 * d2);
+	}
+	return pix_diff(a, b, c);
+}
+
+static void detail_rows(void *ctx, int b, int worker)
+{
+	(void)worker;
+	const struct detail_job *J = ctx;
+	const int c = J->im->c, iw = J->im->w, w = J->w, yend = J->y0 + J->h;
+	const int ya = J->y0 + b * DETAIL_ROWS, yb = ya + DETAIL_ROWS < yend ? ya + DETAIL_ROWS : yend;
 	double s = 0;
 	size_t n = 0;
-	for (int y = 0; y < im->h; y++)
-		for (int x = 0; x < im->w; x++) {
-			if (!(*img_f32(mask, x, y) > 0.5f))
+	for (int y = ya; y < yb; y++) {
+		const float *p = (const float *)J->im->data + ((size_t)y * iw + J->x0) * c;
+		const float *q = y + 1 < yend ? p + (size_t)iw * c : NULL;
+		const float *mk = J->mask ? (const float *)J->mask->data + (size_t)y * iw + J->x0 : NULL;
+		const float *mq = mk && q ? mk + iw : NULL;
+		for (int x = 0; x < w; x++) {
+			if (mk && !(mk[x] > 0.5f))
 				continue;
-			const float *p = img_f32(im, x, y);
-			if (x + 1 < im->w && *img_f32(mask, x + 1, y) > 0.5f) {
-				s += pix_diff(img_f32(im, x + 1, y), p, im->c);
+			if (x + 1 < w && (!mk || mk[x + 1] > 0.5f)) {
+				s += diff_at(p + (size_t)(x + 1) * c, p + (size_t)x * c, c);
 				n++;
 			}
-			if (y + 1 < im->h && *img_f32(mask, x, y + 1) > 0.5f) {
-				s += pix_diff(img_f32(im, x, y + 1), p, im->c);
+			if (q && (!mq || mq[x] > 0.5f)) {
+				s += diff_at(q + (size_t)x * c, p + (size_t)x * c, c);
 				n++;
 			}
 		}
+	}
+	J->s[b] = s;
+	J->n[b] = n;
+}
+
+static double detail(const struct img *im, const struct img *mask, int x0, int y0, int w, int h, int threads)
+{
+	int blocks = (h + DETAIL_ROWS - 1) / DETAIL_ROWS;
+	if (blocks <= 0 || w <= 0)
+		return 0;
+	double *bs = sw_xcalloc((size_t)blocks, sizeof *bs);
+	size_t *bn = sw_xcalloc((size_t)blocks, sizeof *bn);
+	struct detail_job J = { im, mask, x0, y0, w, h, bs, bn };
+	/* small images (a tile) are not worth a thread */
+	par_for((size_t)w * h < ((size_t)1 << 20) ? 1 : threads, blocks, &J, detail_rows);
+	double s = 0;
+	size_t n = 0;
+	for (int b = 0; b < blocks; b++) {
+		s += bs[b];
+		n += bn[b];
+	}
+	free(bs);
+	free(bn);
 	return n ? s / (double)n : 0;
+}
+
+double tile_detail_masked(const struct img *im, const struct img *mask, int threads)
+{
+	if (!mask || !mask->data || mask->w != im->w || mask->h != im->h)
+		mask = NULL;
+	return detail(im, mask, 0, 0, im->w, im->h, threads);
 }
 
 double tile_detail(const struct img *im, int x0, int y0, int w, int h)
@@ -1048,19 +1326,5 @@ double tile_detail(const struct img *im, int x0, int y0, int w, int h)
 		w = im->w;
 		h = im->h;
 	}
-	double s = 0;
-	size_t n = 0;
-	for (int y = y0; y < y0 + h; y++)
-		for (int x = x0; x < x0 + w; x++) {
-			const float *p = img_f32(im, x, y);
-			if (x + 1 < x0 + w) {
-				s += pix_diff(img_f32(im, x + 1, y), p, im->c);
-				n++;
-			}
-			if (y + 1 < y0 + h) {
-				s += pix_diff(img_f32(im, x, y + 1), p, im->c);
-				n++;
-			}
-		}
-	return n ? s / (double)n : 0;
+	return detail(im, NULL, x0, y0, w, h, 0);
 }

@@ -31,6 +31,7 @@ struct tile_opts {
 	int min_px;           /* shortest tile side chosen from a lattice (default 32) */
 	int analysis_px;      /* side of the window the repeat is searched in (default 1024) */
 	int interp;           /* enum cvw_interp for the warp (default CVW_CUBIC) */
+	int threads;          /* threads for the autocorrelation and the scores (0: every core) */
 };
 
 struct tile_plan {
@@ -79,7 +80,7 @@ double tile_seam(const struct img *im, double *sx, double *sy);
 double tile_detail(const struct img *im, int x0, int y0, int w, int h);
 
 /* tile_detail over the pixel pairs inside mask (> 0.5); the whole image when mask is NULL,
- * empty or of another size. */
-double tile_detail_masked(const struct img *im, const struct img *mask);
+ * empty or of another size. Over `threads` threads (0: every core). */
+double tile_detail_masked(const struct img *im, const struct img *mask, int threads);
 
 #endif
