@@ -36,6 +36,7 @@ struct flat {
 	struct img gn, ga;        /* the blurred grids (4 channels each) */
 	struct lin_axis lx, ly;
 	float *rowv;              /* per worker: sw x NCH */
+	float *rowbuf;            /* per worker: R_COUNT planes of a row (pass 2) */
 	float amean[3];
 };
 
@@ -115,22 +116,104 @@ static void reduce_block(void *ctx, int b, int worker)
 	}
 }
 
-/* The rotation that takes the blurred normal (bx, by, bz) to z, applied to n (length 3). */
-static inline void rotate(float *n, float bx, float by, float bz)
+/* ---- pass 2, eight pixels at a time (GCC/Clang vector extensions) ---- */
+
+typedef float v8 __attribute__((vector_size(8 * sizeof(float))));
+typedef int v8i __attribute__((vector_size(8 * sizeof(int))));
+typedef float v8_mem __attribute__((vector_size(8 * sizeof(float)), aligned(4), may_alias));
+#define LD(p) (*(const v8_mem *)(p))
+#define ST(p, v) (*(v8_mem *)(p) = (v))
+
+/* (Macros, not functions: 32-byte vectors as arguments would change the ABI between the
+ * clones.) m ? a : b, lane by lane, for a mask m of all-ones or zero lanes. */
+#define SEL(m, a, b) ((v8)(((v8i)(a) & (m)) | ((v8i)(b) & ~(m))))
+
+/* 1 / sqrt(x) for normal positive x: the classic bit estimate and two Newton steps (relative
+ * error under 1e-7, the float rounding). */
+#define RSQRT(x)                                                                                   \
+	({                                                                                         \
+		v8 x_ = (x), y_ = (v8)(0x5f3759df - ((v8i)x_ >> 1));                               \
+		y_ = y_ * (1.5f - 0.5f * x_ * y_ * y_);                                            \
+		y_ * (1.5f - 0.5f * x_ * y_ * y_);                                                 \
+	})
+
+/* Per worker, one row in planes: the interpolated low-pass B (8 channels), the maps' channels
+ * and the weight, each padded to a multiple of 8 pixels. */
+enum { R_B = 0, R_N = 8, R_A = 11, R_W = 14, R_COUNT = 15 };
+
+/* Normals: each is turned by the rotation that takes its blurred neighbourhood B to z (axis
+ * v = B x z = (by, -bx, 0), cos = bz: R N = N + v x N + v x (v x N) / (1 + bz)), where the
+ * weight and B allow it. */
+PAR_CLONES
+static void turn_row(int n8, float *restrict rb, float *restrict nx, float *restrict ny, float *restrict nz,
+		     const float *restrict wt)
 {
-	/* axis v = B x z = (by, -bx, 0), cos = bz; R N = N + v x N + v x (v x N) / (1 + bz) */
-	float vx = by, vy = -bx;
-	float nx = n[0], ny = n[1], nz = n[2];
-	float cx = vy * nz, cy = -vx * nz, cz = vx * ny - vy * nx;
-	float ccx = vy * cz, ccy = -vx * cz, ccz = vx * cy - vy * cx;
-	float k = 1.0f / (1.0f + bz);
-	float ox = nx + cx + ccx * k, oy = ny + cy + ccy * k, oz = nz + cz + ccz * k;
-	float ol = sqrtf(ox * ox + oy * oy + oz * oz);
-	if (ol > 1e-12f) {
-		n[0] = ox / ol;
-		n[1] = oy / ol;
-		n[2] = oz / ol;
+	for (int x = 0; x < n8; x += 8) {
+		v8 bw = LD(rb + 3 * (size_t)n8 + x), ibw = 1.0f / bw;
+		v8 bx = LD(rb + x) * ibw, by = LD(rb + (size_t)n8 + x) * ibw, bz = LD(rb + 2 * (size_t)n8 + x) * ibw;
+		v8 l2 = bx * bx + by * by + bz * bz, il = RSQRT(l2);
+		bx *= il;
+		by *= il;
+		bz *= il;
+		v8i ok = (LD(wt + x) > 0) & (bw > 1e-6f) & (l2 > 1e-18f) & (bz >= -0.999f);
+		v8 vx = by, vy = -bx, px = LD(nx + x), py = LD(ny + x), pz = LD(nz + x);
+		v8 cx = vy * pz, cy = -vx * pz, cz = vx * py - vy * px;
+		v8 ccx = vy * cz, ccy = -vx * cz, ccz = vx * cy - vy * cx;
+		v8 k = 1.0f / (1.0f + bz);
+		v8 ox = px + cx + ccx * k, oy = py + cy + ccy * k, oz = pz + cz + ccz * k;
+		v8 ol2 = ox * ox + oy * oy + oz * oz, iol = RSQRT(ol2);
+		ok &= ol2 > 1e-24f;
+		ST(nx + x, SEL(ok, ox * iol, px));
+		ST(ny + x, SEL(ok, oy * iol, py));
+		ST(nz + x, SEL(ok, oz * iol, pz));
 	}
+}
+
+/* Albedo: each channel times its mean over its blurred self, where that is not ~0. */
+PAR_CLONES
+static void scale_row(int n8, const float *restrict rb, float *restrict a0, float *restrict a1, float *restrict a2,
+		      const float *restrict wt, const float *restrict mean)
+{
+	float *a[3] = { a0, a1, a2 };
+	for (int x = 0; x < n8; x += 8) {
+		v8 bw = LD(rb + 7 * (size_t)n8 + x), ibw = 1.0f / bw;
+		v8i ok = (LD(wt + x) > 0) & (bw > 1e-6f);
+		for (int c = 0; c < 3; c++) {
+			v8 low = LD(rb + (size_t)(4 + c) * n8 + x) * ibw, v = LD(a[c] + x);
+			v8i okc = ok & (low > 1e-6f * (mean[c] + 1e-12f));
+			ST(a[c] + x, SEL(okc, v * mean[c] / low, v));
+		}
+	}
+}
+
+/* The blurred grid's row interpolated to the pixels of one row: per span of pixels that read
+ * the same two cells, B = (1 - fx) r0 + fx r1. */
+PAR_CLONES
+static void interp_row(const struct lin_axis *lx, int w, int n8, int sw, const float *restrict rv, int c0, int c1,
+		       float *restrict rb)
+{
+	int x = 0;
+	while (x < w) {
+		const int k = lx->k[x], k1 = k + 1 < sw ? k + 1 : k;
+		int e = x + 1;
+		while (e < w && lx->k[e] == k)
+			e++;
+		for (int c = c0; c < c1; c++) {
+			const float r0 = rv[(size_t)k * NCH + c], r1 = rv[(size_t)k1 * NCH + c];
+			float *d = rb + (size_t)c * n8;
+			int i = x;
+			for (; i + 8 <= e; i += 8) {
+				v8 f = LD(lx->f + i);
+				ST(d + i, (1.0f - f) * r0 + f * r1);
+			}
+			for (; i < e; i++)
+				d[i] = (1.0f - lx->f[i]) * r0 + lx->f[i] * r1;
+		}
+		x = e;
+	}
+	for (int c = c0; c < c1; c++)
+		for (int i = w; i < n8; i++)
+			rb[(size_t)c * n8 + i] = 0;
 }
 
 /* Pass 2: output rows [32 b, 32 b + 32). */
@@ -138,12 +221,12 @@ static inline void rotate(float *n, float bx, float by, float bz)
 static void apply_block(void *ctx, int b, int worker)
 {
 	struct flat *F = ctx;
-	const int w = F->w, sw = F->sw;
+	const int w = F->w, sw = F->sw, n8 = (w + 7) / 8 * 8;
 	float *rv = F->rowv + (size_t)worker * sw * NCH;
+	float *rb = F->rowbuf + (size_t)worker * R_COUNT * n8;
+	float *wt = rb + (size_t)R_W * n8, *pn = rb + (size_t)R_N * n8, *pa = rb + (size_t)R_A * n8;
 	const float *gn = F->gn.data, *ga = F->ga.data;
 	float *nd = F->normal ? F->normal->data : NULL, *ad = F->albedo ? F->albedo->data : NULL;
-	const float m0 = F->amean[0], m1 = F->amean[1], m2 = F->amean[2];
-	const float t0 = 1e-6f * (m0 + 1e-12f), t1 = 1e-6f * (m1 + 1e-12f), t2 = 1e-6f * (m2 + 1e-12f);
 	for (int y = b * APPLY_ROWS; y < (b + 1) * APPLY_ROWS && y < F->h; y++) {
 		int k0 = F->ly.k[y], k1 = k0 + 1 < F->sh ? k0 + 1 : k0;
 		float fy = F->ly.f[y], gy = 1.0f - fy;
@@ -155,37 +238,27 @@ static void apply_block(void *ctx, int b, int worker)
 				if (ga)
 					rv[(size_t)cx * NCH + 4 + c] = gy * ga[i0] + fy * ga[i1];
 			}
-		for (int x = 0; x < w; x++) {
-			size_t i = (size_t)y * w + x;
-			if (F->weight && !(F->weight[i] > 0))
+		interp_row(&F->lx, w, n8, sw, rv, gn ? 0 : 4, ga ? 8 : 4, rb);
+		for (int x = 0; x < n8; x++)
+			wt[x] = x >= w ? 0.0f : F->weight ? F->weight[(size_t)y * w + x] : 1.0f;
+		for (int m = 0; m < 2; m++) {
+			float *d = m ? ad : nd, *p = m ? pa : pn;
+			if (!d)
 				continue;
-			int kx = F->lx.k[x], kx1 = kx + 1 < sw ? kx + 1 : kx;
-			float fx = F->lx.f[x], gx = 1.0f - fx;
-			const float *r0 = rv + (size_t)kx * NCH, *r1 = rv + (size_t)kx1 * NCH;
-			if (nd) {
-				float bw = gx * r0[3] + fx * r1[3];
-				if (bw > 1e-6f) {
-					float bx = (gx * r0[0] + fx * r1[0]) / bw, by = (gx * r0[1] + fx * r1[1]) / bw;
-					float bz = (gx * r0[2] + fx * r1[2]) / bw;
-					float l = sqrtf(bx * bx + by * by + bz * bz);
-					if (l > 1e-9f && bz / l >= -0.999f)
-						rotate(nd + 3 * i, bx / l, by / l, bz / l);
-				}
-			}
-			if (ad) {
-				float bw = gx * r0[7] + fx * r1[7];
-				if (bw > 1e-6f) {
-					float *a = ad + 3 * i;
-					float l0 = (gx * r0[4] + fx * r1[4]) / bw, l1 = (gx * r0[5] + fx * r1[5]) / bw;
-					float l2 = (gx * r0[6] + fx * r1[6]) / bw;
-					if (l0 > t0)
-						a[0] = a[0] * m0 / l0;
-					if (l1 > t1)
-						a[1] = a[1] * m1 / l1;
-					if (l2 > t2)
-						a[2] = a[2] * m2 / l2;
-				}
-			}
+			d += (size_t)y * w * 3;
+			for (int x = 0; x < w; x++)
+				for (int c = 0; c < 3; c++)
+					p[(size_t)c * n8 + x] = d[3 * x + c];
+			for (int x = w; x < n8; x++)
+				for (int c = 0; c < 3; c++)
+					p[(size_t)c * n8 + x] = 0;
+			if (m)
+				scale_row(n8, rb, p, p + n8, p + 2 * (size_t)n8, wt, F->amean);
+			else
+				turn_row(n8, rb, p, p + n8, p + 2 * (size_t)n8, wt);
+			for (int x = 0; x < w; x++)
+				for (int c = 0; c < 3; c++)
+					d[3 * x + c] = p[(size_t)c * n8 + x];
 		}
 	}
 }
@@ -232,7 +305,8 @@ static int flatten_run(struct img *normal, struct img *albedo, const float *weig
 	F.rowacc = sw_try_malloc_array((size_t)F.sw * NCH * F.threads, sizeof(double));
 	F.mean = sw_try_malloc_array((size_t)blocks * 4, sizeof(double));
 	F.rowv = sw_try_malloc_array((size_t)F.sw * NCH * F.threads, sizeof(float));
-	if (!F.rowacc || !F.mean || !F.rowv || area_axis_init(&F.ax, F.w, F.sw) ||
+	F.rowbuf = sw_try_malloc_array((size_t)(F.w + 7) / 8 * 8 * 15, F.threads * sizeof(float));
+	if (!F.rowacc || !F.mean || !F.rowv || !F.rowbuf || area_axis_init(&F.ax, F.w, F.sw) ||
 	    area_axis_init(&F.ay, F.h, F.sh) || lin_axis_init(&F.lx, F.w, F.sw) || lin_axis_init(&F.ly, F.h, F.sh)) {
 		sw_err_set(err, "out of memory");
 		goto out;
@@ -258,6 +332,7 @@ out:
 	free(F.rowacc);
 	free(F.mean);
 	free(F.rowv);
+	free(F.rowbuf);
 	area_axis_free(&F.ax);
 	area_axis_free(&F.ay);
 	lin_axis_free(&F.lx);
