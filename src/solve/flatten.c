@@ -342,6 +342,28 @@ out:
 	return rc;
 }
 
+struct weight_job {
+	const float *conf, *mask;
+	float *weight;
+	size_t n;
+};
+#define WEIGHT_BLOCK ((size_t)1 << 18)
+
+static void weight_block(void *ctx, int b, int worker)
+{
+	(void)worker;
+	const struct weight_job *J = ctx;
+	size_t i0 = (size_t)b * WEIGHT_BLOCK, i1 = i0 + WEIGHT_BLOCK < J->n ? i0 + WEIGHT_BLOCK : J->n;
+	for (size_t i = i0; i < i1; i++)
+		J->weight[i] = J->conf[i] > 0 && (!J->mask || J->mask[i] > 0.5f) ? 1.0f : 0.0f;
+}
+
+void flatten_weight(const float *confidence, const float *mask, size_t np, int threads, float *weight)
+{
+	struct weight_job J = { confidence, mask, weight, np };
+	par_for(threads, (int)((np + WEIGHT_BLOCK - 1) / WEIGHT_BLOCK), &J, weight_block);
+}
+
 int flatten_maps(struct img *normal, struct img *albedo, const float *weight, double sigma, int threads,
 		 struct sw_err *err)
 {

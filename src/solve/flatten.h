@@ -14,6 +14,10 @@ double flatten_weave_period(const struct img *map, const float *weight);
 /* Default sigma: several weave repeats and a fraction of the image (see flatten.c). */
 double flatten_auto_sigma(int w, int h, double period);
 
+/* The weight flattening uses: 1 where the solve found a normal (confidence > 0) inside the
+ * mask (> 0.5; NULL: everywhere), else 0; np values into weight, over `threads` threads. */
+void flatten_weight(const float *confidence, const float *mask, size_t np, int threads, float *weight);
+
 /* In place. weight: per pixel (NULL: all 1); pixels of weight 0 are left as they are. Both
  * maps at once (either may be NULL) over `threads` threads (0: every core): the blur is
  * evaluated on a grid reduced by about sigma / 4 (flatten.c), so the memory it needs beyond

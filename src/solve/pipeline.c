@@ -418,13 +418,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		sw_err_set(err, "flatten: out of memory");
 		goto out;
 	}
-	const float *cf = m.confidence.data;
-	for (size_t i = 0; i < np; i++) {
-		float wv = cf[i] > 0 ? 1.0f : 0.0f;
-		if (mask && !(mask[i] > 0.5f))
-			wv = 0;
-		weight[i] = wv;
-	}
+	flatten_weight(m.confidence.data, mask, np, o->threads, weight);
 	if (have_sphere) {
 		/* the bead is no fabric: keep it out of every blur */
 		double r = c.radius * 1.2 + 2;
