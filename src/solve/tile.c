@@ -1242,49 +1242,118 @@ double tile_seam(const struct img *im, double *sx, double *sy)
 }
 
 /* Sums of the neighbour differences over row blocks of a rectangle (with a mask: the pairs
- * inside it), per block, so that the blocks can run on every core. */
+ * inside it), per block, so that the blocks can run on every core. Each row is split into
+ * channel planes once; the differences are taken eight pixels at a time in single precision
+ * and summed in double every 64 pixels. */
 struct detail_job {
 	const struct img *im, *mask;
-	int x0, y0, w, h;
+	int x0, y0, w, h, w8;
+	float *planes; /* per worker: two rows of c planes of w8, and two mask rows */
 	double *s;
 	size_t *n;
 };
 #define DETAIL_ROWS 32
 
-static inline double diff_at(const float *a, const float *b, int c)
+typedef float dv8 __attribute__((vector_size(8 * sizeof(float))));
+typedef int dv8i __attribute__((vector_size(8 * sizeof(int))));
+typedef float dv8_mem __attribute__((vector_size(8 * sizeof(float)), aligned(4), may_alias));
+#define DLD(p) (*(const dv8_mem *)(p))
+
+/* Row y of the rectangle into c planes of w8 floats (and its mask row, 1 or 0). */
+static void detail_split(const struct detail_job *J, int y, float *pl, float *mk)
 {
+	const int c = J->im->c, w = J->w;
+	const float *src = (const float *)J->im->data + ((size_t)y * J->im->w + J->x0) * c;
 	if (c == 3) {
-		double d0 = (double)a[0] - b[0], d1 = (double)a[1] - b[1], d2 = (double)a[2] - b[2];
-		return sqrt(d0 * d0 + d1 * d1 + d2 * d2);
+		float *p0 = pl, *p1 = pl + J->w8, *p2 = pl + 2 * (size_t)J->w8;
+		for (int x = 0; x < w; x++) {
+			p0[x] = src[3 * x];
+			p1[x] = src[3 * x + 1];
+			p2[x] = src[3 * x + 2];
+		}
+	} else {
+		for (int k = 0; k < c; k++)
+			for (int x = 0; x < w; x++)
+				pl[(size_t)k * J->w8 + x] = src[(size_t)x * c + k];
 	}
-	return pix_diff(a, b, c);
+	for (int k = 0; k < c; k++)
+		for (int x = w; x < J->w8; x++)
+			pl[(size_t)k * J->w8 + x] = 0;
+	const float *m = J->mask ? (const float *)J->mask->data + (size_t)y * J->im->w + J->x0 : NULL;
+	if (m)
+		for (int x = 0; x < w; x++)
+			mk[x] = m[x] > 0.5f ? 1.0f : 0.0f;
+	else
+		for (int x = 0; x < w; x++)
+			mk[x] = 1.0f;
+	for (int x = w; x < J->w8; x++)
+		mk[x] = 0;
+}
+
+/* The pairs (x, x + 1) of row p and (x, x) of rows p, q (q NULL: none). */
+PAR_CLONES
+static void detail_row(int w, int w8, int c, const float *restrict p, const float *restrict mp, const float *restrict q,
+		       const float *restrict mq, double *s, size_t *n)
+{
+	double ss = 0;
+	long nn = 0;
+	for (int x0 = 0; x0 < w; x0 += 64) {
+		dv8 acc = { 0 };
+		dv8i cnt = { 0 };
+		for (int x = x0; x < x0 + 64 && x < w; x += 8) {
+			dv8 r2 = { 0 }, d2 = { 0 };
+			for (int k = 0; k < c; k++) {
+				const float *pk = p + (size_t)k * w8 + x;
+				dv8 v = DLD(pk), dr = DLD(pk + 1) - v;
+				r2 += dr * dr;
+				if (q) {
+					dv8 dd = DLD(q + (size_t)k * w8 + x) - v;
+					d2 += dd * dd;
+				}
+			}
+			/* lanes: both pixels inside (the masks are 1 or 0; past w they are 0) */
+			dv8i okr = (DLD(mp + x) > 0.5f) & (DLD(mp + x + 1) > 0.5f);
+			dv8i okd = q ? (DLD(mp + x) > 0.5f) & (DLD(mq + x) > 0.5f) : (dv8i){ 0 };
+			/* sqrt(v) = v / sqrt(v): the bit estimate of 1/sqrt and two Newton steps */
+			dv8 yr = (dv8)(0x5f3759df - ((dv8i)r2 >> 1)), yd = (dv8)(0x5f3759df - ((dv8i)d2 >> 1));
+			yr = yr * (1.5f - 0.5f * r2 * yr * yr);
+			yd = yd * (1.5f - 0.5f * d2 * yd * yd);
+			yr = yr * (1.5f - 0.5f * r2 * yr * yr);
+			yd = yd * (1.5f - 0.5f * d2 * yd * yd);
+			dv8 sr = r2 * yr, sd = d2 * yd;
+			acc += (dv8)((dv8i)sr & okr) + (dv8)((dv8i)sd & okd);
+			cnt -= okr + okd;
+		}
+		double t = 0;
+		for (int l = 0; l < 8; l++) {
+			t += acc[l];
+			nn += cnt[l];
+		}
+		ss += t;
+	}
+	*s += ss;
+	*n += (size_t)nn;
 }
 
 static void detail_rows(void *ctx, int b, int worker)
 {
-	(void)worker;
 	const struct detail_job *J = ctx;
-	const int c = J->im->c, iw = J->im->w, w = J->w, yend = J->y0 + J->h;
+	const int c = J->im->c, yend = J->y0 + J->h;
 	const int ya = J->y0 + b * DETAIL_ROWS, yb = ya + DETAIL_ROWS < yend ? ya + DETAIL_ROWS : yend;
+	const size_t row = (size_t)c * J->w8 + J->w8;
+	float *buf = J->planes + (size_t)worker * 2 * row, *cur = buf, *nxt = buf + row;
 	double s = 0;
 	size_t n = 0;
+	detail_split(J, ya, cur, cur + (size_t)c * J->w8);
 	for (int y = ya; y < yb; y++) {
-		const float *p = (const float *)J->im->data + ((size_t)y * iw + J->x0) * c;
-		const float *q = y + 1 < yend ? p + (size_t)iw * c : NULL;
-		const float *mk = J->mask ? (const float *)J->mask->data + (size_t)y * iw + J->x0 : NULL;
-		const float *mq = mk && q ? mk + iw : NULL;
-		for (int x = 0; x < w; x++) {
-			if (mk && !(mk[x] > 0.5f))
-				continue;
-			if (x + 1 < w && (!mk || mk[x + 1] > 0.5f)) {
-				s += diff_at(p + (size_t)(x + 1) * c, p + (size_t)x * c, c);
-				n++;
-			}
-			if (q && (!mq || mq[x] > 0.5f)) {
-				s += diff_at(q + (size_t)x * c, p + (size_t)x * c, c);
-				n++;
-			}
-		}
+		int down = y + 1 < yend;
+		if (down)
+			detail_split(J, y + 1, nxt, nxt + (size_t)c * J->w8);
+		detail_row(J->w, J->w8, c, cur, cur + (size_t)c * J->w8, down ? nxt : NULL,
+			   down ? nxt + (size_t)c * J->w8 : NULL, &s, &n);
+		float *t = cur;
+		cur = nxt;
+		nxt = t;
 	}
 	J->s[b] = s;
 	J->n[b] = n;
@@ -1295,11 +1364,14 @@ static double detail(const struct img *im, const struct img *mask, int x0, int y
 	int blocks = (h + DETAIL_ROWS - 1) / DETAIL_ROWS;
 	if (blocks <= 0 || w <= 0)
 		return 0;
+	/* small images (a tile) are not worth a thread */
+	int nt = par_threads((size_t)w * h < ((size_t)1 << 20) ? 1 : threads);
+	int w8 = (w + 1 + 7) / 8 * 8 + 8;
 	double *bs = sw_xcalloc((size_t)blocks, sizeof *bs);
 	size_t *bn = sw_xcalloc((size_t)blocks, sizeof *bn);
-	struct detail_job J = { im, mask, x0, y0, w, h, bs, bn };
-	/* small images (a tile) are not worth a thread */
-	par_for((size_t)w * h < ((size_t)1 << 20) ? 1 : threads, blocks, &J, detail_rows);
+	float *planes = sw_xmalloc(sizeof(float) * 2 * (size_t)(im->c + 1) * (size_t)w8 * (size_t)nt);
+	struct detail_job J = { im, mask, x0, y0, w, h, w8, planes, bs, bn };
+	par_for(nt, blocks, &J, detail_rows);
 	double s = 0;
 	size_t n = 0;
 	for (int b = 0; b < blocks; b++) {
@@ -1308,6 +1380,7 @@ static double detail(const struct img *im, const struct img *mask, int x0, int y
 	}
 	free(bs);
 	free(bn);
+	free(planes);
 	return n ? s / (double)n : 0;
 }
 
