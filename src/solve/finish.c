@@ -259,14 +259,14 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 		return -1;
 	progress(o, "matte", 0, 4);
 	json_t *aj = json_object();
-	int r = s ? matte_from_scan(s, m, aj, err) : 0;
+	int r = s ? matte_from_scan_threads(s, m, o->threads, aj, err) : 0;
 	if (r < 0) {
 		json_decref(aj);
 		return sw_err_prefix(err, "matte");
 	}
 	if (r == 0 && s && scan_role_frame(s, ROLE_BACKDROP, BACKDROP_WHITE))
 		json_object_set_new(aj, "opaque", json_true());
-	if (m->alpha.data && r == 0 && matte_fill(m, err)) {
+	if (m->alpha.data && r == 0 && matte_fill_threads(m, o->threads, err)) {
 		/* an alpha the solver brought along: fill under it all the same */
 		json_decref(aj);
 		return -1;

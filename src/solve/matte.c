@@ -1,5 +1,10 @@
 /* matte.c: triangulation matting from two backdrops, backdrop estimation, and the push-pull
- * fill under the holes (matte.h). */
+ * fill under the holes (matte.h).
+ *
+ * The frames stay as they were decoded (8 or 16 bits, or float), each read row by row as
+ * linear float through a table (the same values img_to_float and img_srgb_to_linear give);
+ * estimated backdrops stay the coefficients of their quadratic fields, evaluated where they
+ * are needed. Every full-frame pass runs over row blocks on every core. */
 #include "solve/matte.h"
 
 #include <math.h>
@@ -7,8 +12,201 @@
 #include <string.h>
 
 #include "img/cv.h"
+#include "solve/par.h"
 #include "util/alloc.h"
 #include "util/log.h"
+
+#define NB 6 /* 1, u, v, u^2, uv, v^2 */
+
+/* A frame read as linear float: ch channels (1 to 3) of im's c for the matte, fitch of them
+ * for a backdrop field, through lut for integers. */
+struct mframe {
+	struct img im;
+	int owned;
+	int ch, fitch;
+	const float *lut; /* U8: 256 entries, U16: 65536; NULL for F32 */
+};
+
+/* Row y of f as ch floats a pixel into out. */
+static void mf_row(const struct mframe *f, int y, float *out)
+{
+	const int w = f->im.w, c = f->im.c, ch = f->ch;
+	const size_t at = (size_t)y * w * c;
+	switch (f->im.type) {
+	case IMG_U8: {
+		const uint8_t *s = (const uint8_t *)f->im.data + at;
+		for (int x = 0; x < w; x++)
+			for (int k = 0; k < ch; k++)
+				out[x * ch + k] = f->lut[s[(size_t)x * c + k]];
+		break;
+	}
+	case IMG_U16: {
+		const uint16_t *s = (const uint16_t *)f->im.data + at;
+		for (int x = 0; x < w; x++)
+			for (int k = 0; k < ch; k++)
+				out[x * ch + k] = f->lut[s[(size_t)x * c + k]];
+		break;
+	}
+	case IMG_F32: {
+		const float *s = (const float *)f->im.data + at;
+		for (int x = 0; x < w; x++)
+			for (int k = 0; k < ch; k++)
+				out[x * ch + k] = s[(size_t)x * c + k];
+		break;
+	}
+	}
+}
+
+/* Pixel i, channel k of f. */
+static float mf_at(const struct mframe *f, size_t i, int k)
+{
+	size_t j = i * (size_t)f->im.c + (size_t)k;
+	switch (f->im.type) {
+	case IMG_U8:
+		return f->lut[((const uint8_t *)f->im.data)[j]];
+	case IMG_U16:
+		return f->lut[((const uint16_t *)f->im.data)[j]];
+	default:
+		return ((const float *)f->im.data)[j];
+	}
+}
+
+static void mf_free(struct mframe *f)
+{
+	if (f->owned)
+		img_free(&f->im);
+	memset(f, 0, sizeof *f);
+}
+
+/* A borrowed F32 image as a frame: min(c, 3) channels matted, all c fitted. */
+static struct mframe mf_wrap(const struct img *im)
+{
+	struct mframe f;
+	memset(&f, 0, sizeof f);
+	f.im = *im;
+	f.ch = im->c < 3 ? im->c : 3;
+	f.fitch = im->c;
+	return f;
+}
+
+static void basis(double u, double v, double out[NB])
+{
+	out[0] = 1;
+	out[1] = u;
+	out[2] = v;
+	out[3] = u * u;
+	out[4] = u * v;
+	out[5] = v * v;
+}
+
+/* A smooth backdrop: per channel a quadratic in (2x/w - 1, 2y/h - 1). */
+struct field {
+	double coef[4][NB];
+	int ch;
+};
+
+/* The first nch channels of the field at (x, y). */
+static void field_at(const struct field *fd, int nch, int x, int y, int w, int h, float *out)
+{
+	double bf[NB];
+	basis(2.0 * x / w - 1, 2.0 * y / h - 1, bf);
+	for (int k = 0; k < nch; k++) {
+		double s = 0;
+		for (int i = 0; i < NB; i++)
+			s += fd->coef[k][i] * bf[i];
+		out[k] = (float)s;
+	}
+}
+
+/* ---- the triangulation pass ---------------------------------------------------------------- */
+
+/* alpha = 1 - ((Iw - Ib) . (Bw - Bb)) / |Bw - Bb|^2, clamped, over rows: the backdrops from
+ * frames (bw, bb) or from fields (fw, fb). Writes alpha (may be NULL), counts alpha < 0.02
+ * (and marks it on the stride grid in sel), sums alpha and counts alpha < 0.5, per block. */
+struct tri_job {
+	const struct mframe *iw, *ib, *bw, *bb;
+	const struct field *fw, *fb;
+	int w, h, ch;
+	float *alpha;
+	unsigned char *sel; /* the stride grid, gw wide; NULL: not marked */
+	int stride, gw;
+	float *rows;        /* per worker: 4 rows of w * 3 floats */
+	double *sum;        /* per block */
+	size_t *open, *bare;
+};
+#define TRI_ROWS 16
+
+static void tri_rows(void *ctx, int b, int worker)
+{
+	const struct tri_job *J = ctx;
+	const int w = J->w, ch = J->ch;
+	float *r = J->rows + (size_t)worker * 4 * (size_t)w * 3;
+	float *pw = r, *pb = r + (size_t)w * 3, *qw = r + 2 * (size_t)w * 3, *qb = r + 3 * (size_t)w * 3;
+	double sum = 0;
+	size_t open = 0, bare = 0;
+	for (int y = b * TRI_ROWS; y < (b + 1) * TRI_ROWS && y < J->h; y++) {
+		mf_row(J->iw, y, pw);
+		mf_row(J->ib, y, pb);
+		if (J->bw) {
+			mf_row(J->bw, y, qw);
+			mf_row(J->bb, y, qb);
+		} else {
+			for (int x = 0; x < w; x++) {
+				field_at(J->fw, ch, x, y, w, J->h, qw + (size_t)x * ch);
+				field_at(J->fb, ch, x, y, w, J->h, qb + (size_t)x * ch);
+			}
+		}
+		for (int x = 0; x < w; x++) {
+			double num = 0, den = 0;
+			for (int k = 0; k < ch; k++) {
+				size_t j = (size_t)x * ch + k;
+				double db = (double)qw[j] - qb[j];
+				num += ((double)pw[j] - pb[j]) * db;
+				den += db * db;
+			}
+			double v = den > 1e-8 ? 1.0 - num / den : 1.0;
+			float a = (float)(v < 0 ? 0 : v > 1 ? 1 : v);
+			if (J->alpha)
+				J->alpha[(size_t)y * w + x] = a;
+			sum += a;
+			open += a < 0.5f;
+			bare += a < 0.02f;
+			if (J->sel && y % J->stride == 0 && x % J->stride == 0)
+				J->sel[(size_t)(y / J->stride) * J->gw + (size_t)(x / J->stride)] = a < 0.02f;
+		}
+	}
+	J->sum[b] = sum;
+	J->open[b] = open;
+	J->bare[b] = bare;
+}
+
+/* Runs the pass; sums into *sum, *open, *bare when not NULL. */
+static void tri_run(struct tri_job *J, int threads, double *sum, size_t *open, size_t *bare)
+{
+	int blocks = (J->h + TRI_ROWS - 1) / TRI_ROWS, nt = par_threads(threads);
+	J->rows = sw_xmalloc(sizeof(float) * 4 * (size_t)J->w * 3 * (size_t)nt);
+	J->sum = sw_xcalloc((size_t)blocks, sizeof *J->sum);
+	J->open = sw_xcalloc((size_t)blocks, sizeof *J->open);
+	J->bare = sw_xcalloc((size_t)blocks, sizeof *J->bare);
+	par_for(nt, blocks, J, tri_rows);
+	double s = 0;
+	size_t o = 0, n = 0;
+	for (int b = 0; b < blocks; b++) {
+		s += J->sum[b];
+		o += J->open[b];
+		n += J->bare[b];
+	}
+	if (sum)
+		*sum = s;
+	if (open)
+		*open = o;
+	if (bare)
+		*bare = n;
+	SW_FREE(J->rows);
+	SW_FREE(J->sum);
+	SW_FREE(J->open);
+	SW_FREE(J->bare);
+}
 
 static int same_shape(const struct img *a, const struct img *b)
 {
@@ -20,25 +218,16 @@ int matte_triangulate(const struct img *iw, const struct img *ib, const struct i
 {
 	if (!same_shape(iw, ib) || !same_shape(iw, bw) || !same_shape(iw, bb))
 		return sw_err_set(err, "matte: the four backdrop images differ in size or type");
-	if (img_alloc(alpha, iw->w, iw->h, 1, IMG_F32, err))
+	if (par_img_alloc(alpha, iw->w, iw->h, 1, err))
 		return -1;
-	int c = iw->c < 3 ? iw->c : 3;
-	size_t n = (size_t)iw->w * iw->h;
-	const float *pw = iw->data, *pb = ib->data, *qw = bw->data, *qb = bb->data;
-	float *a = alpha->data;
-	for (size_t i = 0; i < n; i++) {
-		double num = 0, den = 0;
-		for (int k = 0; k < c; k++) {
-			size_t j = i * iw->c + k;
-			double db = (double)qw[j] - qb[j];
-			num += ((double)pw[j] - pb[j]) * db;
-			den += db * db;
-		}
-		double v = den > 1e-8 ? 1.0 - num / den : 1.0;
-		a[i] = (float)(v < 0 ? 0 : v > 1 ? 1 : v);
-	}
+	struct mframe f[4] = { mf_wrap(iw), mf_wrap(ib), mf_wrap(bw), mf_wrap(bb) };
+	struct tri_job J = { &f[0], &f[1], &f[2], &f[3], NULL, NULL, iw->w, iw->h, f[0].ch, alpha->data, NULL, 1, 0,
+			     NULL, NULL, NULL, NULL };
+	tri_run(&J, 0, NULL, NULL, NULL);
 	return 0;
 }
+
+/* ---- estimated backdrops ------------------------------------------------------------------- */
 
 /* Solves the n x n system a x = b in place (Gaussian elimination, partial pivoting). */
 static int solve_linear(double *a, double *b, int n)
@@ -76,43 +265,32 @@ static int solve_linear(double *a, double *b, int n)
 	return 0;
 }
 
-#define NB 6 /* 1, u, v, u^2, uv, v^2 */
-
-static void basis(double u, double v, double out[NB])
+/* Fits a quadratic field per channel to f over the stride grid's pixels marked in sel (gw
+ * wide). Returns 0, or -1 when too few. */
+static int fit_field(const struct mframe *f, const unsigned char *sel, int stride, int gw, struct field *fd,
+		     struct sw_err *err)
 {
-	out[0] = 1;
-	out[1] = u;
-	out[2] = v;
-	out[3] = u * u;
-	out[4] = u * v;
-	out[5] = v * v;
-}
-
-/* Fits a quadratic field per channel to img over the pixels where sel is set (sampled with a
- * stride), and writes the field into out (allocated like img). Returns 0, or -1 when too few. */
-static int fit_field(const struct img *im, const unsigned char *sel, int stride, struct img *out, struct sw_err *err)
-{
-	int c = im->c;
+	const int c = f->fitch, w = f->im.w, h = f->im.h;
 	double ata[NB * NB] = { 0 }, atb[4][NB] = { { 0 } };
 	size_t cnt = 0;
-	for (int y = 0; y < im->h; y += stride)
-		for (int x = 0; x < im->w; x += stride) {
-			if (!sel[(size_t)y * im->w + x])
+	for (int y = 0; y < h; y += stride)
+		for (int x = 0; x < w; x += stride) {
+			if (!sel[(size_t)(y / stride) * gw + (size_t)(x / stride)])
 				continue;
 			double bf[NB];
-			basis(2.0 * x / im->w - 1, 2.0 * y / im->h - 1, bf);
-			const float *p = img_f32(im, x, y);
-			for (int i = 0; i < NB; i++) {
-				for (int j = 0; j < NB; j++)
-					ata[i * NB + j] += bf[i] * bf[j];
+			basis(2.0 * x / w - 1, 2.0 * y / h - 1, bf);
+			size_t i = (size_t)y * w + x;
+			for (int a = 0; a < NB; a++) {
+				for (int b = 0; b < NB; b++)
+					ata[a * NB + b] += bf[a] * bf[b];
 				for (int k = 0; k < c; k++)
-					atb[k][i] += bf[i] * p[k];
+					atb[k][a] += bf[a] * mf_at(f, i, k);
 			}
 			cnt++;
 		}
 	if (cnt < 3 * NB)
 		return sw_err_set(err, "matte: too few bare backdrop pixels (%zu) to fit the backdrop", cnt);
-	double coef[4][NB];
+	fd->ch = c;
 	for (int k = 0; k < c; k++) {
 		double a[NB * NB], b[NB];
 		memcpy(a, ata, sizeof a);
@@ -122,22 +300,8 @@ static int fit_field(const struct img *im, const unsigned char *sel, int stride,
 			a[i * NB + i] += 1e-6 * (double)cnt;
 		if (solve_linear(a, b, NB))
 			return sw_err_set(err, "matte: the backdrop fit is singular");
-		memcpy(coef[k], b, sizeof b);
+		memcpy(fd->coef[k], b, sizeof b);
 	}
-	if (img_alloc(out, im->w, im->h, c, IMG_F32, err))
-		return -1;
-	for (int y = 0; y < im->h; y++)
-		for (int x = 0; x < im->w; x++) {
-			double bf[NB];
-			basis(2.0 * x / im->w - 1, 2.0 * y / im->h - 1, bf);
-			float *o = img_f32(out, x, y);
-			for (int k = 0; k < c; k++) {
-				double s = 0;
-				for (int i = 0; i < NB; i++)
-					s += coef[k][i] * bf[i];
-				o[k] = (float)s;
-			}
-		}
 	return 0;
 }
 
@@ -145,6 +309,80 @@ static int cmp_float(const void *a, const void *b)
 {
 	float x = *(const float *)a, y = *(const float *)b;
 	return (x > y) - (x < y);
+}
+
+static float diff2(const struct mframe *iw, const struct mframe *ib, size_t i)
+{
+	double s = 0;
+	for (int k = 0; k < iw->ch; k++) {
+		double d = (double)mf_at(iw, i, k) - mf_at(ib, i, k);
+		s += d * d;
+	}
+	return (float)s;
+}
+
+/* The backdrops' fields from iw and ib alone (matte.h, matte_estimate_backdrops). Returns 1
+ * with fw, fb and *bare, 0 when no backdrop shows, -1 with err. */
+static int estimate(const struct mframe *iw, const struct mframe *ib, int threads, struct field *fw,
+		    struct field *fb, double *bare, struct sw_err *err)
+{
+	const int w = iw->im.w, h = iw->im.h;
+	const size_t n = (size_t)w * h;
+	*bare = 0;
+	/* the 99th percentile of the difference, over a sample */
+	size_t step = n / 65536 + 1, ns = 0;
+	float *smp = sw_xmalloc((n / step + 1) * sizeof *smp);
+	for (size_t i = 0; i < n; i += step)
+		smp[ns++] = diff2(iw, ib, i);
+	qsort(smp, ns, sizeof *smp, cmp_float);
+	double top = smp[(size_t)(0.99 * (ns - 1))];
+	free(smp);
+	/* a backdrop difference under 2% of full scale is none: the swatch covers the frame */
+	if (top < 0.02 * 0.02) {
+		LOG_I("matte: no bare backdrop seen (largest difference %.4f): opaque", sqrt(top));
+		return 0;
+	}
+	/* the fits read the pixels on a stride grid only: the selection lives there */
+	int stride = (int)sqrt((double)n / 250000.0) + 1;
+	int gw = (w + stride - 1) / stride, gh = (h + stride - 1) / stride;
+	unsigned char *sel = sw_xcalloc((size_t)gw * gh, 1);
+	for (int y = 0; y < h; y += stride)
+		for (int x = 0; x < w; x += stride)
+			sel[(size_t)(y / stride) * gw + (size_t)(x / stride)] = diff2(iw, ib, (size_t)y * w + x) >= 0.6 * top;
+	int rc = -1;
+	size_t nb = 0;
+	for (int pass = 0; pass < 2; pass++) {
+		struct field nw, nbk;
+		if (fit_field(iw, sel, stride, gw, &nw, err) || fit_field(ib, sel, stride, gw, &nbk, err))
+			goto out;
+		*fw = nw;
+		*fb = nbk;
+		if (pass == 1)
+			break;
+		/* the pixels the first matte calls open */
+		struct tri_job J = { iw, ib, NULL, NULL, fw, fb, w, h, iw->ch, NULL, sel, stride, gw,
+				     NULL, NULL, NULL, NULL };
+		tri_run(&J, threads, NULL, NULL, &nb);
+		if (nb < 1000 && nb < n / 100) {
+			/* too few: keep the first fit */
+			break;
+		}
+	}
+	*bare = (double)nb / (double)n;
+	rc = 1;
+out:
+	free(sel);
+	return rc;
+}
+
+static int field_img(const struct field *fd, int w, int h, struct img *out, struct sw_err *err)
+{
+	if (img_alloc(out, w, h, fd->ch, IMG_F32, err))
+		return -1;
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++)
+			field_at(fd, fd->ch, x, y, w, h, img_f32(out, x, y));
+	return 0;
 }
 
 int matte_estimate_backdrops(const struct img *iw, const struct img *ib, struct img *bw, struct img *bb,
@@ -155,215 +393,247 @@ int matte_estimate_backdrops(const struct img *iw, const struct img *ib, struct 
 	*bare = 0;
 	if (!same_shape(iw, ib))
 		return sw_err_set(err, "matte: the two backdrop frames differ in size or type");
-	size_t n = (size_t)iw->w * iw->h;
-	int c = iw->c < 3 ? iw->c : 3;
-	float *d2 = sw_try_malloc_array(n, sizeof *d2);
-	unsigned char *sel = sw_try_calloc(n, 1);
-	if (!d2 || !sel) {
-		free(d2);
-		free(sel);
-		return sw_err_set(err, "matte: out of memory");
-	}
-	const float *pw = iw->data, *pb = ib->data;
-	for (size_t i = 0; i < n; i++) {
-		double s = 0;
-		for (int k = 0; k < c; k++) {
-			double d = (double)pw[i * iw->c + k] - pb[i * iw->c + k];
-			s += d * d;
-		}
-		d2[i] = (float)s;
-	}
-	/* the 99th percentile of the difference, over a sample */
-	size_t step = n / 65536 + 1, ns = 0;
-	float *smp = sw_xmalloc((n / step + 1) * sizeof *smp);
-	for (size_t i = 0; i < n; i += step)
-		smp[ns++] = d2[i];
-	qsort(smp, ns, sizeof *smp, cmp_float);
-	double top = smp[(size_t)(0.99 * (ns - 1))];
-	free(smp);
-	int rc = -1;
-	struct img a = { 0 };
-	int stride = (int)sqrt((double)n / 250000.0) + 1;
-	/* a backdrop difference under 2% of full scale is none: the swatch covers the frame */
-	if (top < 0.02 * 0.02) {
-		LOG_I("matte: no bare backdrop seen (largest difference %.4f): opaque", sqrt(top));
-		rc = 0;
-		goto out;
-	}
-	size_t nb = 0;
-	for (size_t i = 0; i < n; i++)
-		nb += sel[i] = d2[i] >= 0.6 * top;
-	for (int pass = 0; pass < 2; pass++) {
+	struct mframe fw = mf_wrap(iw), fb = mf_wrap(ib);
+	struct field w, b;
+	int r = estimate(&fw, &fb, 0, &w, &b, bare, err);
+	if (r <= 0)
+		return r;
+	if (field_img(&w, iw->w, iw->h, bw, err) || field_img(&b, iw->w, iw->h, bb, err)) {
 		img_free(bw);
 		img_free(bb);
-		if (fit_field(iw, sel, stride, bw, err) || fit_field(ib, sel, stride, bb, err))
-			goto out;
-		if (pass == 1)
-			break;
-		img_free(&a);
-		if (matte_triangulate(iw, ib, bw, bb, &a, err))
-			goto out;
-		const float *ad = a.data;
-		nb = 0;
-		for (size_t i = 0; i < n; i++)
-			nb += sel[i] = ad[i] < 0.02f;
-		if (nb < 1000 && nb < n / 100) {
-			/* too few: keep the first fit */
-			break;
-		}
+		return -1;
 	}
-	*bare = (double)nb / (double)n;
-	rc = 0;
-out:
-	if (rc) {
-		img_free(bw);
-		img_free(bb);
-	}
-	img_free(&a);
-	free(d2);
-	free(sel);
-	return rc;
+	return 0;
 }
 
-/* Push-pull: values v (c channels) known where w > 0 spread into the unknown pixels. */
-static void push_pull(float *v, float *w, int width, int height, int c)
+/* ---- the fill ------------------------------------------------------------------------------ */
+
+/* Push-pull: values v (c channels) known where w > 0 spread into the unknown pixels. Level by
+ * level, each over rows on every core (levels under 64k pixels on one). */
+struct pp_job {
+	float *v, *w, *cv, *cwt;
+	int width, height, cw, ch, c;
+};
+
+static void pp_push(void *ctx, int j, int worker)
+{
+	(void)worker;
+	const struct pp_job *P = ctx;
+	for (int y = 2 * j; y < 2 * j + 2 && y < P->height; y++)
+		for (int x = 0; x < P->width; x++) {
+			size_t i = (size_t)y * P->width + x, k = (size_t)j * P->cw + x / 2;
+			float wt = P->w[i];
+			if (wt <= 0)
+				continue;
+			for (int c = 0; c < P->c; c++)
+				P->cv[k * P->c + c] += wt * P->v[i * P->c + c];
+			P->cwt[k] += wt;
+		}
+	for (size_t k = (size_t)j * P->cw; k < (size_t)(j + 1) * P->cw; k++)
+		if (P->cwt[k] > 0)
+			for (int c = 0; c < P->c; c++)
+				P->cv[k * P->c + c] /= P->cwt[k];
+}
+
+static void pp_pull(void *ctx, int y, int worker)
+{
+	(void)worker;
+	const struct pp_job *P = ctx;
+	for (int x = 0; x < P->width; x++) {
+		size_t i = (size_t)y * P->width + x, k = (size_t)(y / 2) * P->cw + x / 2;
+		if (P->w[i] > 0)
+			continue;
+		for (int c = 0; c < P->c; c++)
+			P->v[i * P->c + c] = P->cv[k * P->c + c];
+		P->w[i] = P->cwt[k] > 0 ? 1e-3f : 0.0f;
+	}
+}
+
+static void push_pull(float *v, float *w, int width, int height, int c, int threads)
 {
 	if (width <= 1 && height <= 1)
 		return;
 	int cw = (width + 1) / 2, ch = (height + 1) / 2;
-	float *cv = sw_xcalloc((size_t)cw * ch * c, sizeof *cv), *cwt = sw_xcalloc((size_t)cw * ch, sizeof *cwt);
-	for (int y = 0; y < height; y++)
-		for (int x = 0; x < width; x++) {
-			size_t i = (size_t)y * width + x, j = (size_t)(y / 2) * cw + x / 2;
-			float wt = w[i];
-			if (wt <= 0)
-				continue;
-			for (int k = 0; k < c; k++)
-				cv[j * c + k] += wt * v[i * c + k];
-			cwt[j] += wt;
-		}
-	for (size_t j = 0; j < (size_t)cw * ch; j++)
-		if (cwt[j] > 0)
-			for (int k = 0; k < c; k++)
-				cv[j * c + k] /= cwt[j];
-	push_pull(cv, cwt, cw, ch, c);
-	for (int y = 0; y < height; y++)
-		for (int x = 0; x < width; x++) {
-			size_t i = (size_t)y * width + x, j = (size_t)(y / 2) * cw + x / 2;
-			if (w[i] > 0)
-				continue;
-			for (int k = 0; k < c; k++)
-				v[i * c + k] = cv[j * c + k];
-			w[i] = cwt[j] > 0 ? 1e-3f : 0.0f;
-		}
-	free(cv);
-	free(cwt);
+	struct pp_job P = { v, w, sw_xcalloc((size_t)cw * ch * c, sizeof(float)), sw_xcalloc((size_t)cw * ch, sizeof(float)),
+			    width, height, cw, ch, c };
+	int nt = (size_t)width * height < 65536 ? 1 : threads;
+	par_for(nt, ch, &P, pp_push);
+	push_pull(P.cv, P.cwt, cw, ch, c, threads);
+	par_for(nt, height, &P, pp_pull);
+	free(P.cv);
+	free(P.cwt);
 }
 
-static int fill_map(struct img *map, const struct img *alpha, int unit, struct sw_err *err)
+/* The top level reads the map itself (known where alpha >= 0.5) and blends the filled coarse
+ * level into it, with no full-size copy. */
+struct fill_job {
+	struct img *map;
+	const float *a;
+	float *cv, *cwt;
+	int cw, unit;
+};
+
+static void fill_push(void *ctx, int j, int worker)
 {
-	size_t n = (size_t)map->w * map->h;
-	int c = map->c;
-	float *v = sw_try_malloc_array(n * c, sizeof *v), *w = sw_try_malloc_array(n, sizeof *w);
-	if (!v || !w) {
-		free(v);
-		free(w);
-		return sw_err_set(err, "matte fill: out of memory");
-	}
-	const float *a = alpha->data;
-	float *d = map->data;
-	size_t known = 0;
-	for (size_t i = 0; i < n; i++) {
-		w[i] = a[i] >= 0.5f ? 1.0f : 0.0f;
-		known += a[i] >= 0.5f;
-		for (int k = 0; k < c; k++)
-			v[i * c + k] = w[i] > 0 ? d[i * c + k] : 0.0f;
-	}
-	if (known == 0 || known == n) {
-		free(v);
-		free(w);
-		return 0;
-	}
-	push_pull(v, w, map->w, map->h, c);
-	for (size_t i = 0; i < n; i++) {
-		if (a[i] >= 0.5f)
-			continue;
-		float t = a[i] / 0.5f;
-		double l2 = 0;
-		for (int k = 0; k < c; k++) {
-			float x = t * d[i * c + k] + (1 - t) * v[i * c + k];
-			d[i * c + k] = x;
-			l2 += (double)x * x;
+	(void)worker;
+	const struct fill_job *F = ctx;
+	const int W = F->map->w, H = F->map->h, c = F->map->c;
+	const float *d = F->map->data;
+	for (int y = 2 * j; y < 2 * j + 2 && y < H; y++)
+		for (int x = 0; x < W; x++) {
+			size_t i = (size_t)y * W + x, k = (size_t)j * F->cw + x / 2;
+			if (!(F->a[i] >= 0.5f))
+				continue;
+			for (int q = 0; q < c; q++)
+				F->cv[k * c + q] += 1.0f * d[i * c + q];
+			F->cwt[k] += 1.0f;
 		}
-		if (unit) {
+	for (size_t k = (size_t)j * F->cw; k < (size_t)(j + 1) * F->cw; k++)
+		if (F->cwt[k] > 0)
+			for (int q = 0; q < c; q++)
+				F->cv[k * c + q] /= F->cwt[k];
+}
+
+static void fill_blend(void *ctx, int y, int worker)
+{
+	(void)worker;
+	const struct fill_job *F = ctx;
+	const int W = F->map->w, c = F->map->c;
+	float *d = F->map->data;
+	for (int x = 0; x < W; x++) {
+		size_t i = (size_t)y * W + x, k = (size_t)(y / 2) * F->cw + x / 2;
+		if (F->a[i] >= 0.5f)
+			continue;
+		float t = F->a[i] / 0.5f;
+		double l2 = 0;
+		for (int q = 0; q < c; q++) {
+			float v = t * d[i * c + q] + (1 - t) * F->cv[k * c + q];
+			d[i * c + q] = v;
+			l2 += (double)v * v;
+		}
+		if (F->unit) {
 			if (l2 > 1e-12) {
 				float s = (float)(1.0 / sqrt(l2));
-				for (int k = 0; k < c; k++)
-					d[i * c + k] *= s;
+				for (int q = 0; q < c; q++)
+					d[i * c + q] *= s;
 			} else if (c >= 3) {
 				d[i * c] = d[i * c + 1] = 0;
 				d[i * c + 2] = 1;
 			}
 		}
 	}
-	free(v);
-	free(w);
+}
+
+static int fill_map(struct img *map, const struct img *alpha, int unit, int threads, struct sw_err *err)
+{
+	const size_t n = (size_t)map->w * map->h;
+	const float *a = alpha->data;
+	size_t known = 0;
+	for (size_t i = 0; i < n; i++)
+		known += a[i] >= 0.5f;
+	if (known == 0 || known == n)
+		return 0;
+	const int c = map->c, cw = (map->w + 1) / 2, ch = (map->h + 1) / 2;
+	struct fill_job F = { map, a, sw_try_calloc((size_t)cw * ch * c, sizeof(float)),
+			      sw_try_calloc((size_t)cw * ch, sizeof(float)), cw, unit };
+	if (!F.cv || !F.cwt) {
+		free(F.cv);
+		free(F.cwt);
+		return sw_err_set(err, "matte fill: out of memory");
+	}
+	par_for(threads, ch, &F, fill_push);
+	push_pull(F.cv, F.cwt, cw, ch, c, threads);
+	par_for(threads, map->h, &F, fill_blend);
+	free(F.cv);
+	free(F.cwt);
+	return 0;
+}
+
+int matte_fill_threads(struct material *m, int threads, struct sw_err *err)
+{
+	if (!m->alpha.data)
+		return 0;
+	if (m->albedo.data && fill_map(&m->albedo, &m->alpha, 0, threads, err))
+		return -1;
+	if (m->normal.data && fill_map(&m->normal, &m->alpha, 1, threads, err))
+		return -1;
 	return 0;
 }
 
 int matte_fill(struct material *m, struct sw_err *err)
 {
-	if (!m->alpha.data)
-		return 0;
-	if (m->albedo.data && fill_map(&m->albedo, &m->alpha, 0, err))
+	return matte_fill_threads(m, 0, err);
+}
+
+/* ---- from a scan --------------------------------------------------------------------------- */
+
+/* Linear values of every 8- and 16-bit code (img_to_float, then img_srgb_to_linear when the
+ * scan is sRGB: the same values). */
+struct luts {
+	float *u8, *u16;
+};
+
+static int make_lut(int codes, int srgb, float **out, struct sw_err *err)
+{
+	struct img t;
+	if (img_alloc(&t, codes, 1, 1, IMG_F32, err))
 		return -1;
-	if (m->normal.data && fill_map(&m->normal, &m->alpha, 1, err))
-		return -1;
+	float *d = t.data;
+	for (int i = 0; i < codes; i++)
+		d[i] = (float)i * (codes == 256 ? 1.0f / 255.0f : 1.0f / 65535.0f);
+	if (srgb)
+		img_srgb_to_linear(&t);
+	*out = t.data;
 	return 0;
 }
 
-/* Loads a frame as linear F32 RGB on the maps' grid. */
-static int load_frame(const struct scan *s, const struct scan_frame *f, int w, int h, struct img *out,
-		      struct sw_err *err)
+/* Loads a frame on the maps' grid, as decoded when it has their size. */
+static int load_frame(const struct scan *s, const struct scan_frame *f, int w, int h, struct luts *lut,
+		      struct mframe *out, struct sw_err *err)
 {
 	char path[PATH_MAX];
-	struct img raw, fl;
 	memset(out, 0, sizeof *out);
 	if (scan_path(s, f->file, path, sizeof path))
 		return sw_err_set(err, "%s: path too long", f->file);
+	struct img raw;
 	if (img_load(path, &raw, NULL, err))
 		return -1;
-	int rc = img_to_float(&raw, &fl, err);
-	img_free(&raw);
-	if (rc)
-		return -1;
-	if (s->srgb)
-		img_srgb_to_linear(&fl);
-	if (fl.c == 4 || fl.c == 2) {
-		/* drop an alpha channel */
-		struct img t;
-		int c = fl.c - 1;
-		if (img_alloc(&t, fl.w, fl.h, c, IMG_F32, err)) {
+	/* an alpha channel (grey + alpha, RGBA) is not read */
+	int ch = raw.c == 4 || raw.c == 2 ? raw.c - 1 : raw.c;
+	ch = ch < 3 ? ch : 3;
+	if (raw.w != w || raw.h != h || raw.type == IMG_F32) {
+		struct img fl;
+		int rc = img_to_float(&raw, &fl, err);
+		img_free(&raw);
+		if (rc)
+			return -1;
+		if (s->srgb)
+			img_srgb_to_linear(&fl);
+		if (fl.w != w || fl.h != h) {
+			LOG_W("matte: %s is %dx%d, the maps %dx%d: resampled", f->file, fl.w, fl.h, w, h);
+			rc = cvw_resize(&fl, &raw, w, h, err);
 			img_free(&fl);
+			if (rc)
+				return -1;
+		} else {
+			raw = fl;
+		}
+	} else {
+		float **t = raw.type == IMG_U8 ? &lut->u8 : &lut->u16;
+		if (!*t && make_lut(raw.type == IMG_U8 ? 256 : 65536, s->srgb, t, err)) {
+			img_free(&raw);
 			return -1;
 		}
-		for (size_t i = 0; i < (size_t)fl.w * fl.h; i++)
-			for (int k = 0; k < c; k++)
-				((float *)t.data)[i * c + k] = ((float *)fl.data)[i * fl.c + k];
-		img_free(&fl);
-		fl = t;
+		out->lut = *t;
 	}
-	if (fl.w != w || fl.h != h) {
-		LOG_W("matte: %s is %dx%d, the maps %dx%d: resampled", f->file, fl.w, fl.h, w, h);
-		rc = cvw_resize(&fl, out, w, h, err);
-		img_free(&fl);
-		return rc;
-	}
-	*out = fl;
+	out->im = raw;
+	out->owned = 1;
+	out->ch = ch;
+	out->fitch = ch;
 	return 0;
 }
 
-int matte_from_scan(const struct scan *s, struct material *m, json_t *info, struct sw_err *err)
+int matte_from_scan_threads(const struct scan *s, struct material *m, int threads, json_t *info, struct sw_err *err)
 {
 	const struct scan_frame *fw = scan_role_frame(s, ROLE_BACKDROP, BACKDROP_WHITE);
 	const struct scan_frame *fb = scan_role_frame(s, ROLE_BACKDROP, BACKDROP_BLACK);
@@ -376,47 +646,54 @@ int matte_from_scan(const struct scan *s, struct material *m, json_t *info, stru
 	const struct scan_frame *cb = scan_role_frame(s, ROLE_CLEAN, BACKDROP_BLACK);
 	const struct img *ref = m->normal.data ? &m->normal : &m->albedo;
 	int w = ref->w, h = ref->h;
-	struct img iw = { 0 }, ib = { 0 }, bw = { 0 }, bb = { 0 };
-	int rc = -1;
-	double bare = -1;
-	if (load_frame(s, fw, w, h, &iw, err) || load_frame(s, fb, w, h, &ib, err))
+	struct mframe iw = { 0 }, ib = { 0 }, bw = { 0 }, bb = { 0 };
+	struct luts lut = { NULL, NULL };
+	struct field fdw, fdb;
+	int rc = -1, clean = cw && cb;
+	double bare = -1, sum = 0;
+	size_t open = 0;
+	if (load_frame(s, fw, w, h, &lut, &iw, err) || load_frame(s, fb, w, h, &lut, &ib, err))
 		goto out;
-	if (iw.c != ib.c) {
+	if (iw.ch != ib.ch) {
 		sw_err_set(err, "matte: %s and %s differ in channels", fw->file, fb->file);
 		goto out;
 	}
-	if (cw && cb) {
-		if (load_frame(s, cw, w, h, &bw, err) || load_frame(s, cb, w, h, &bb, err))
+	if (clean) {
+		if (load_frame(s, cw, w, h, &lut, &bw, err) || load_frame(s, cb, w, h, &lut, &bb, err))
 			goto out;
-		if (bw.c != iw.c || bb.c != iw.c) {
+		if (bw.ch != iw.ch || bb.ch != iw.ch) {
 			sw_err_set(err, "matte: the clean frames differ in channels from the backdrop frames");
 			goto out;
 		}
 	} else {
-		if (matte_estimate_backdrops(&iw, &ib, &bw, &bb, &bare, err))
+		int r = estimate(&iw, &ib, threads, &fdw, &fdb, &bare, err);
+		if (r < 0)
 			goto out;
+		if (r == 0) {
+			/* no backdrop seen bare: the swatch is opaque where it was shot */
+			img_free(&m->alpha);
+			if (info)
+				json_object_set_new(info, "backdrops", json_string("none seen bare: opaque"));
+			rc = 0;
+			goto out;
+		}
 	}
 	img_free(&m->alpha);
-	if (!bw.data) {
-		/* no backdrop seen bare: the swatch is opaque where it was shot */
-		if (info)
-			json_object_set_new(info, "backdrops", json_string("none seen bare: opaque"));
-		rc = 0;
+	if (par_img_alloc(&m->alpha, w, h, 1, err))
 		goto out;
-	}
-	if (matte_triangulate(&iw, &ib, &bw, &bb, &m->alpha, err))
-		goto out;
-	if (matte_fill(m, err))
+	struct tri_job J = { &iw, &ib, clean ? &bw : NULL, clean ? &bb : NULL, clean ? NULL : &fdw, clean ? NULL : &fdb,
+			     w, h, iw.ch, m->alpha.data, NULL, 1, 0, NULL, NULL, NULL, NULL };
+	tri_run(&J, threads, &sum, &open, NULL);
+	/* the frames go before the fill */
+	mf_free(&iw);
+	mf_free(&ib);
+	mf_free(&bw);
+	mf_free(&bb);
+	if (matte_fill_threads(m, threads, err))
 		goto out;
 	if (info) {
-		const float *a = m->alpha.data;
-		double sum = 0;
-		size_t open = 0, n = (size_t)w * h;
-		for (size_t i = 0; i < n; i++) {
-			sum += a[i];
-			open += a[i] < 0.5f;
-		}
-		json_object_set_new(info, "backdrops", json_string(cw && cb ? "clean frames" : "estimated"));
+		size_t n = (size_t)w * h;
+		json_object_set_new(info, "backdrops", json_string(clean ? "clean frames" : "estimated"));
 		if (bare >= 0)
 			json_object_set_new(info, "bare_fraction", json_real(bare));
 		json_object_set_new(info, "mean", json_real(sum / (double)n));
@@ -424,9 +701,16 @@ int matte_from_scan(const struct scan *s, struct material *m, json_t *info, stru
 	}
 	rc = 1;
 out:
-	img_free(&iw);
-	img_free(&ib);
-	img_free(&bw);
-	img_free(&bb);
+	mf_free(&iw);
+	mf_free(&ib);
+	mf_free(&bw);
+	mf_free(&bb);
+	free(lut.u8);
+	free(lut.u16);
 	return rc;
+}
+
+int matte_from_scan(const struct scan *s, struct material *m, json_t *info, struct sw_err *err)
+{
+	return matte_from_scan_threads(s, m, 0, info, err);
 }

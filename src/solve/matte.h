@@ -31,6 +31,8 @@ int matte_estimate_backdrops(const struct img *iw, const struct img *ib, struct 
  * fill below 0.5, so that filtering and mipmaps do not bleed the backdrop in. Normals stay
  * unit. Returns 0, or -1 with err. */
 int matte_fill(struct material *m, struct sw_err *err);
+/* The same over `threads` threads (0: every core). */
+int matte_fill_threads(struct material *m, int threads, struct sw_err *err);
 
 /* The matte of a scan: reads its backdrop frames (and clean frames when present), computes
  * m->alpha on the maps' grid and fills under it. Returns 1 when a matte was made, 0 when
@@ -39,5 +41,9 @@ int matte_fill(struct material *m, struct sw_err *err);
  * info (an object, may be NULL): source ("clean frames" or "estimated"), bare fraction,
  * mean alpha, open fraction. */
 int matte_from_scan(const struct scan *s, struct material *m, json_t *info, struct sw_err *err);
+/* The same over `threads` threads (0: every core). The frames are kept as decoded (2 to 6
+ * bytes a pixel each) and freed before the fill, which needs about 5 bytes a pixel. */
+int matte_from_scan_threads(const struct scan *s, struct material *m, int threads, json_t *info,
+			    struct sw_err *err);
 
 #endif
