@@ -72,7 +72,7 @@ static json_t *height_json(const struct img *h, double mm)
 
 /* Seam, border match and detail of each tile map, into tj. */
 static int tile_scores(const struct material *src, const struct material *t, const struct tile_plan *p,
-		       int interp, json_t *tj, struct sw_err *err)
+		       int interp, int threads, json_t *tj, struct sw_err *err)
 {
 	json_t *seam = json_object(), *seam_xy = json_object(), *detail = json_object();
 	const char *names[4] = { "albedo", "normal", "alpha", "height" };
@@ -85,7 +85,7 @@ static int tile_scores(const struct material *src, const struct material *t, con
 		json_object_set_new(seam, names[i], json_real(s));
 		json_object_set_new(seam_xy, names[i], json_pack("[f, f]", sx, sy));
 		if (si[i] && si[i]->data) {
-			double ds = tile_detail_masked(si[i], &src->mask), dt = tile_detail(ti[i], 0, 0, 0, 0);
+			double ds = tile_detail_masked(si[i], &src->mask, threads), dt = tile_detail(ti[i], 0, 0, 0, 0);
 			json_object_set_new(detail, names[i],
 					    json_pack("{s:f, s:f, s:f}", "source", ds, "tile", dt, "ratio",
 						      ds > 0 ? dt / ds : 1.0));
@@ -132,6 +132,7 @@ static int make_tile(const struct material *m, const struct solve_opts *o, const
 {
 	struct tile_opts to;
 	tile_opts_default(&to);
+	to.threads = o->threads;
 	if (o->tile_px > 0)
 		to.size_px = o->tile_px;
 	else if (o->tile_mm > 0) {
@@ -143,7 +144,7 @@ static int make_tile(const struct material *m, const struct solve_opts *o, const
 	struct tile_plan p;
 	if (tile_make_plan(m, &to, &p, err) || tile_apply(m, &p, to.interp, t, err))
 		return 1;
-	if (t->normal.data && height_from_normals(&t->normal, &t->height, err)) {
+	if (t->normal.data && height_from_normals_threads(&t->normal, o->threads, &t->height, err)) {
 		material_free(t);
 		return 1;
 	}
@@ -165,7 +166,7 @@ static int make_tile(const struct material *m, const struct solve_opts *o, const
 						      atan2(-p.B[0], p.B[1]) * 180 / M_PI));
 	json_object_set_new(tj, "border_ncc", json_pack("[f, f]", p.ncc[0], p.ncc[1]));
 	json_object_set_new(tj, "resampling", json_string(to.interp == CVW_CUBIC ? "bicubic" : to.interp == CVW_LANCZOS ? "lanczos" : "bilinear"));
-	if (tile_scores(m, t, &p, to.interp, tj, err)) {
+	if (tile_scores(m, t, &p, to.interp, o->threads, tj, err)) {
 		material_free(t);
 		return 1;
 	}
@@ -258,14 +259,14 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 		return -1;
 	progress(o, "matte", 0, 4);
 	json_t *aj = json_object();
-	int r = s ? matte_from_scan(s, m, aj, err) : 0;
+	int r = s ? matte_from_scan_threads(s, m, o->threads, aj, err) : 0;
 	if (r < 0) {
 		json_decref(aj);
 		return sw_err_prefix(err, "matte");
 	}
 	if (r == 0 && s && scan_role_frame(s, ROLE_BACKDROP, BACKDROP_WHITE))
 		json_object_set_new(aj, "opaque", json_true());
-	if (m->alpha.data && r == 0 && matte_fill(m, err)) {
+	if (m->alpha.data && r == 0 && matte_fill_threads(m, o->threads, err)) {
 		/* an alpha the solver brought along: fill under it all the same */
 		json_decref(aj);
 		return -1;
@@ -284,7 +285,7 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 		return -1;
 	progress(o, "height", 1, 4);
 	img_free(&m->height);
-	if (height_from_normals(&m->normal, &m->height, err))
+	if (height_from_normals_threads(&m->normal, o->threads, &m->height, err))
 		return -1;
 	json_object_set_new(mj, "height", height_json(&m->height, mm));
 	double t2 = sw_now();

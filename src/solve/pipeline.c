@@ -440,13 +440,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		sw_err_set(err, "flatten: out of memory");
 		goto out;
 	}
-	const float *cf = m.confidence.data;
-	for (size_t i = 0; i < np; i++) {
-		float wv = cf[i] > 0 ? 1.0f : 0.0f;
-		if (mask && !(mask[i] > 0.5f))
-			wv = 0;
-		weight[i] = wv;
-	}
+	flatten_weight(m.confidence.data, mask, np, o->threads, weight);
 	if (have_sphere) {
 		/* the bead is no fabric: keep it out of every blur */
 		double r = c.radius * 1.2 + 2;
@@ -467,9 +461,9 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	json_object_set_new(fl, "sigma_px", json_real(sigma));
 	json_object_set_new(fl, "sigma_from", json_string(o->flatten_sigma > 0 ? "options" : "auto"));
 	json_object_set_new(mj, "flatten", fl);
-	if (o->flatten && flatten_normals(&m.normal, weight, sigma, err))
-		goto out;
-	if (o->flatten_albedo && flatten_albedo(&m.albedo, weight, sigma, err))
+	if ((o->flatten || o->flatten_albedo) &&
+	    flatten_maps(o->flatten ? &m.normal : NULL, o->flatten_albedo ? &m.albedo : NULL, weight, sigma,
+			 o->threads, err))
 		goto out;
 	json_object_set_new(timings, "flatten", json_real(sw_now() - t));
 
