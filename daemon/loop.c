@@ -1,8 +1,11 @@
 /* loop.c: epoll event loop with fd watchers (indexed by fd, generation-tagged so a closed
- * and reused fd never gets a stale event), one-shot timers and after-dispatch hooks. */
+ * and reused fd never gets a stale event), one-shot timers and after-dispatch hooks. A timer
+ * armed by a callback of a round runs in a later round, so work split into zero-delay timer
+ * steps lets the fds be polled between the steps. */
 #include "loop.h"
 
 #include <errno.h>
+#include <limits.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -22,6 +25,7 @@ struct watch {
 struct timer {
 	int id;
 	double when;
+	unsigned long round;   /* the round it was armed in */
 	loop_fn fn;
 	void *user;
 };
@@ -40,6 +44,7 @@ struct loop {
 	int nt, capt, next_timer;
 	struct hook hooks[8];
 	int nhooks;
+	unsigned long round;   /* dispatch rounds so far */
 	int stop;
 };
 
@@ -113,8 +118,10 @@ int loop_timer(struct loop *l, double delay, loop_fn fn, void *user)
 		l->t = sw_xrealloc_array(l->t, (size_t)l->capt, sizeof *l->t);
 	}
 	struct timer *t = &l->t[l->nt++];
-	t->id = ++l->next_timer;
+	l->next_timer = l->next_timer == INT_MAX ? 1 : l->next_timer + 1;
+	t->id = l->next_timer;
 	t->when = sw_now() + delay;
+	t->round = l->round;
 	t->fn = fn;
 	t->user = user;
 	return t->id;
@@ -137,11 +144,12 @@ int loop_after(struct loop *l, loop_fn fn, void *user)
 	return 0;
 }
 
+/* Runs the timers due that were armed before this round began. */
 static void run_timers(struct loop *l)
 {
 	double now = sw_now();
 	for (int i = 0; i < l->nt;) {
-		if (l->t[i].when <= now) {
+		if (l->t[i].when <= now && l->t[i].round != l->round) {
 			struct timer t = l->t[i];
 			l->t[i] = l->t[--l->nt];
 			t.fn(l, t.user);
@@ -156,6 +164,7 @@ int loop_run(struct loop *l, struct sw_err *err)
 {
 	l->stop = 0;
 	while (!l->stop) {
+		l->round++;
 		int timeout = -1;
 		if (l->nt) {
 			double next = l->t[0].when;

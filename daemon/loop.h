@@ -24,7 +24,8 @@ int loop_mod(struct loop *l, int fd, uint32_t events);
 /* Stops watching fd; safe from inside a callback (pending events for it are dropped). */
 void loop_del(struct loop *l, int fd);
 
-/* Calls fn once after delay seconds. Returns a timer id (> 0). */
+/* Calls fn once after delay seconds; armed from a callback, in a later round than this one
+ * even with delay 0 (the fds are polled first). Returns a timer id (> 0). */
 int loop_timer(struct loop *l, double delay, loop_fn fn, void *user);
 void loop_timer_cancel(struct loop *l, int id);
 /* Calls fn after every dispatch round (deferred frees, flushing). Returns 0 or -1. */

@@ -1,4 +1,8 @@
-/* server.c: listening socket, clients, line framing, output queues, limits, peer checks. */
+/* server.c: listening socket, clients, line framing, output queues, limits, peer checks.
+ * One client gets a bounded turn per loop round (a few reads, a few requests served, a few
+ * connections accepted): the rest of a pipelined burst waits in its buffer for the backlog
+ * timer, so a client that floods requests or never reads its replies cannot hold the loop
+ * while others wait for a reply. */
 #include "server.h"
 
 #include <errno.h>
@@ -21,6 +25,9 @@
 #include "util/proto.h"
 
 #define ALLOW_MAX 64
+#define LINES_PER_TURN 16     /* requests served from one client before the others' turn */
+#define READS_PER_TURN 4      /* recv calls per client per round */
+#define ACCEPTS_PER_TURN 16   /* connections accepted per round */
 
 struct server {
 	struct loop *loop;
@@ -39,6 +46,7 @@ struct server {
 	gid_t allow_gid[ALLOW_MAX];
 	int nallow_gid;
 	int hooked;
+	int backlog_timer;        /* armed while a client has lines waiting (0: none) */
 };
 
 /* ---- allow-lists ----------------------------------------------------------------------- */
@@ -162,9 +170,10 @@ static void client_drop(struct client *c, const char *why)
 	c->srv->nclients--;
 }
 
+/* Reads wait while the client's own lines wait: the kernel's buffer holds the rest. */
 static void update_events(struct client *c)
 {
-	uint32_t ev = (c->eof ? 0 : EPOLLIN) | (c->outlen > c->outoff ? EPOLLOUT : 0);
+	uint32_t ev = (c->eof || c->backlog ? 0 : EPOLLIN) | (c->outlen > c->outoff ? EPOLLOUT : 0);
 	loop_mod(c->srv->loop, c->fd, ev);
 }
 
@@ -243,17 +252,23 @@ void server_broadcast(struct server *s, const json_t *j)
 	free(text);
 }
 
-/* Hands every complete line in c->in to the callback; handles over-long lines. */
-static void process_input(struct client *c)
+/* Hands up to LINES_PER_TURN complete lines in c->in to the callback; handles over-long
+ * lines. Returns 1 when complete lines are left for a later turn, else 0. */
+static int process_input(struct client *c)
 {
 	struct server *s = c->srv;
 	size_t start = 0;
+	int served = 0, more = 0;
 	for (;;) {
 		if (c->dead)
-			return;
+			return 0;
 		char *nl = memchr(c->in + start, '\n', c->inlen - start);
 		if (!nl)
 			break;
+		if (served++ == LINES_PER_TURN) {
+			more = 1;
+			break;
+		}
 		size_t len = (size_t)(nl - (c->in + start));
 		if (c->discarding) {
 			c->discarding = 0; /* the end of the line we refused */
@@ -274,6 +289,8 @@ static void process_input(struct client *c)
 	}
 	memmove(c->in, c->in + start, c->inlen - start);
 	c->inlen -= start;
+	if (more)
+		return 1;
 	if (!c->discarding && c->inlen > s->max_line) {
 		json_t *r = proto_reply_error(NULL, PE_LINE_TOO_LONG,
 					      "line longer than %zu bytes: refused and skipped", s->max_line);
@@ -285,6 +302,53 @@ static void process_input(struct client *c)
 	} else if (c->discarding) {
 		c->inlen = 0;
 	}
+	return 0;
+}
+
+static void serve_backlog(struct loop *l, void *user);
+
+/* c has lines waiting: no reads until they are served, from the backlog timer. */
+static void set_backlog(struct client *c)
+{
+	struct server *s = c->srv;
+	c->backlog = 1;
+	update_events(c);
+	if (!s->backlog_timer)
+		s->backlog_timer = loop_timer(s->loop, 0, serve_backlog, s);
+}
+
+/* The peer shut down its side and every complete line was served: a last line without a
+ * newline still counts; the connection closes once the replies are sent. */
+static void finish_input(struct client *c)
+{
+	if (c->inlen && !c->discarding) {
+		c->in[c->inlen++] = '\n';
+		if (process_input(c)) {
+			set_backlog(c);
+			return;
+		}
+	}
+	if (!c->dead)
+		flush(c);
+}
+
+/* One more turn for every client with lines waiting. */
+static void serve_backlog(struct loop *l, void *user)
+{
+	(void)l;
+	struct server *s = user;
+	s->backlog_timer = 0;
+	for (struct client *c = s->clients; c; c = c->next) {
+		if (c->dead || !c->backlog)
+			continue;
+		c->backlog = 0;
+		if (process_input(c))
+			set_backlog(c);
+		else if (!c->dead && c->eof)
+			finish_input(c);
+		else if (!c->dead)
+			update_events(c);
+	}
 }
 
 static void on_client(struct loop *l, int fd, uint32_t events, void *user)
@@ -294,8 +358,8 @@ static void on_client(struct loop *l, int fd, uint32_t events, void *user)
 	struct client *c = user;
 	if (events & EPOLLOUT)
 		flush(c);
-	if (c->dead)
-		return;
+	if (c->dead || c->backlog)
+		return; /* its lines waiting are served first, from the backlog timer */
 	if (events & (EPOLLIN | EPOLLHUP | EPOLLERR)) {
 		size_t room = c->srv->max_line + 2;
 		if (c->incap < room) {
@@ -303,7 +367,7 @@ static void on_client(struct loop *l, int fd, uint32_t events, void *user)
 			c->incap = room;
 		}
 		/* Read what fits; a line longer than the limit is detected as the buffer fills. */
-		for (int rounds = 0; rounds < 16 && !c->dead && !c->eof; rounds++) {
+		for (int rounds = 0; rounds < READS_PER_TURN && !c->dead && !c->eof; rounds++) {
 			ssize_t n = recv(c->fd, c->in + c->inlen, c->incap - c->inlen - 1, MSG_DONTWAIT);
 			if (n < 0 && errno == EINTR)
 				continue;
@@ -318,17 +382,13 @@ static void on_client(struct loop *l, int fd, uint32_t events, void *user)
 				break;
 			}
 			c->inlen += (size_t)n;
-			process_input(c);
-		}
-		if (!c->dead && c->eof) {
-			if (c->inlen && !c->discarding) {
-				/* A last line without a newline still counts. */
-				c->in[c->inlen++] = '\n';
-				process_input(c);
+			if (process_input(c)) {
+				set_backlog(c);
+				return;
 			}
-			if (!c->dead)
-				flush(c);
 		}
+		if (!c->dead && c->eof)
+			finish_input(c);
 	}
 }
 
@@ -350,7 +410,7 @@ static void on_accept(struct loop *l, int lfd, uint32_t events, void *user)
 {
 	(void)events;
 	struct server *s = user;
-	for (int i = 0; i < 64; i++) {
+	for (int i = 0; i < ACCEPTS_PER_TURN; i++) {
 		int fd = accept4(lfd, NULL, NULL, SOCK_CLOEXEC | SOCK_NONBLOCK);
 		if (fd < 0) {
 			if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)
@@ -549,6 +609,8 @@ void server_close(struct server *s)
 		client_drop(c, "daemon stopping");
 	}
 	reap(s->loop, s);
+	if (s->backlog_timer)
+		loop_timer_cancel(s->loop, s->backlog_timer);
 	loop_del(s->loop, s->fd);
 	close(s->fd);
 	if (s->bound)

@@ -2,7 +2,8 @@
  * group, or adopted from socket activation), clients with their line buffers and output
  * queues, the limits (line length, client count, bytes queued per client) and the peer
  * credential check (SO_PEERCRED against socket.allow_users / allow_groups). Complete lines go
- * to a callback; a client that does not read is dropped, never waited for. */
+ * to a callback, a bounded number per client per loop round; a client that does not read is
+ * dropped, never waited for. */
 #ifndef SWD_SERVER_H
 #define SWD_SERVER_H
 
@@ -27,6 +28,7 @@ struct client {
 	char *in;
 	size_t inlen, incap;
 	int discarding;           /* skipping the rest of an over-long line */
+	int backlog;              /* complete lines in `in` wait for the next turn */
 	char *out;
 	size_t outlen, outoff, outcap;
 	int eof;                  /* the peer shut down its side: close once flushed */

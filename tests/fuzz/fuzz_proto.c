@@ -157,13 +157,17 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 		memcpy(c->in + c->inlen, data + off, n);
 		c->inlen += n;
 		off += n;
-		process_input(c);
+		/* A turn serves a bounded number of lines; the server's backlog timer gives the
+		 * next turns. */
+		while (process_input(c) && !c->dead)
+			drain_peer(sv[1]);
 		drain_peer(sv[1]);
 	}
 	/* End of input: a last line without a newline still counts (as in on_client). */
 	if (!c->dead && c->inlen && !c->discarding) {
 		c->in[c->inlen++] = '\n';
-		process_input(c);
+		while (process_input(c) && !c->dead)
+			drain_peer(sv[1]);
 	}
 	settle();
 	drain_peer(sv[1]);
