@@ -11,13 +11,16 @@
 /* ---- the rig --------------------------------------------------------------------------- */
 
 /* Opening a device and switching lights can block for a transport timeout (libgphoto2's
- * camera init, a USB relay's transfers, the rigfw board's reply): that runs as a rig task
- * on a worker, never on the loop. At most one task or one scan owns the rig at a time; the
- * loop reads only the rig_part states, which it alone writes (in the task's done). */
+ * camera init, a USB relay's transfers, the rigfw board's reply), and setting a scan up
+ * writes its folder and first scan.json with fsync (long on a busy disk): that runs as a
+ * rig task on a worker, never on the loop. At most one task or one scan owns the rig at a
+ * time; the loop reads only the rig_part states, which it alone writes (in the task's done). */
 
 static void on_button(struct loop *l, int fd, uint32_t events, void *user);
+static void seq_on_state(void *user, enum seq_state st, const char *scan, const char *prompt);
+static void seq_on_progress(void *user, const char *scan, const char *stage, int step, int steps);
 
-enum rig_task_kind { RT_OPEN, RT_LIGHTS };
+enum rig_task_kind { RT_OPEN, RT_LIGHTS, RT_BEGIN };
 
 struct rig_task {
 	struct swatchd *d;
@@ -26,7 +29,9 @@ struct rig_task {
 	int close_lights, close_camera;
 	int open_lights, open_camera;
 	int light;                    /* RT_LIGHTS: the light, -1 all off */
-	int rc;                       /* RT_LIGHTS */
+	struct seq *seq;              /* RT_BEGIN: the job being set up (seq_begin), and its */
+	struct seq_opts opts;         /* options */
+	int rc;                       /* RT_LIGHTS, RT_BEGIN */
 	struct sw_err err;
 	int lights_rc, camera_rc;
 	struct sw_err lights_err, camera_err;
@@ -51,6 +56,11 @@ static void task_run(void *arg)
 	if (t->kind == RT_LIGHTS) {
 		t->rc = t->light < 0 ? lights_all_off(&d->lights, &t->err)
 				     : lights_only(&d->lights, t->light, &t->err);
+		return;
+	}
+	if (t->kind == RT_BEGIN) {
+		struct seq_events ev = { seq_on_state, seq_on_progress, d };
+		t->rc = seq_begin(t->seq, &t->opts, &d->lights, &d->camera, &ev, &t->err);
 		return;
 	}
 	if (t->close_lights)
@@ -91,6 +101,7 @@ static void pending_free(struct pending *p)
 
 static void respond(struct swatchd *d, struct pending *p, json_t *reply);
 static void pump(struct swatchd *d);
+static json_t *job_begun(struct swatchd *d, struct rig_task *t);
 
 static void task_done(void *arg)
 {
@@ -120,7 +131,13 @@ static void task_done(void *arg)
 		for (struct pending *q = d->pending; q; q = q->next)
 			q->opened = 1;
 	struct pending *p = t->req;
-	if (p && t->kind == RT_LIGHTS) {
+	enum rig_task_kind kind = t->kind;
+	if (kind == RT_BEGIN) {
+		json_t *reply = job_begun(d, t);
+		respond(d, p, reply);
+		json_decref(reply);
+		pending_free(p);
+	} else if (p && kind == RT_LIGHTS) {
 		json_t *reply;
 		if (t->rc) {
 			d->lights_st.failed = 1;
@@ -145,6 +162,10 @@ static void task_done(void *arg)
 		d->npending++;
 	}
 	free(t);
+	if (kind == RT_BEGIN && d->stopping && !d->seq) {
+		loop_stop(d->loop); /* the shutdown waited for this setup, which failed */
+		return;
+	}
 	pump(d);
 	if (!d->task && !d->seq && d->reload_pending && !d->stopping)
 		control_reload(d);
@@ -406,65 +427,68 @@ static void job_done(void *arg)
 		control_reload(d);
 }
 
-int control_start(struct swatchd *d, enum seq_kind kind, const char *label, int perforated,
-		  json_t **scan_json, enum proto_errc *code, struct sw_err *err)
+/* Sets a scan or calibration up for p on a worker (seq_begin: the folder and its first
+ * scan.json). Returns NULL when the task took p (job_begun answers it), or the error reply. */
+static json_t *begin_job(struct swatchd *d, struct pending *p)
 {
-	if (d->stopping) {
-		*code = PE_SHUTTING_DOWN;
-		return sw_err_set(err, "the daemon is stopping");
-	}
-	if (d->seq) {
-		*code = PE_BUSY;
-		return sw_err_set(err, "%s %s is %s", d->seq->o.kind == SEQ_CALIBRATE ? "calibration" : "scan",
-				  d->seq->res.id, seq_state_name(d->state));
-	}
-	if (d->task) {
-		*code = PE_BUSY;
-		return sw_err_set(err, "the rig is busy (opening a device or switching lights)");
-	}
-	if (!d->lights_st.ok || !d->camera_st.ok) {
-		*code = PE_RIG;
-		return sw_err_set(err, "%s", !d->lights_st.ok ? d->lights_st.error : d->camera_st.error);
-	}
-	struct seq_opts o;
-	seq_opts_from_config(&o, d->cfg);
-	o.kind = kind;
+	struct rig_task *t = SW_NEW(struct rig_task);
+	t->kind = RT_BEGIN;
+	seq_opts_from_config(&t->opts, d->cfg);
+	t->opts.kind = p->cmd == CMD_CALIBRATE ? SEQ_CALIBRATE : SEQ_SCAN;
+	const char *label = json_string_value(json_object_get(p->root, "label"));
 	if (label)
-		snprintf(o.label, sizeof o.label, "%s", label);
-	if (perforated >= 0)
-		o.perforated = perforated;
+		snprintf(t->opts.label, sizeof t->opts.label, "%s", label);
+	json_t *perf = json_object_get(p->root, "perforated");
+	if (perf)
+		t->opts.perforated = json_is_true(perf);
 	struct seq *q = SW_NEW(struct seq);
-	struct seq_events ev = { seq_on_state, seq_on_progress, d };
-	if (seq_begin(q, &o, &d->lights, &d->camera, &ev, err)) {
-		*code = label && !scan_label_ok(label) ? PE_BAD_LABEL : PE_IO;
-		if (strstr(err->msg, "backlight"))
-			*code = PE_RIG;
+	t->seq = q;
+	t->req = p;
+	struct sw_err err = { 0 };
+	if (task_start(d, t, &err)) {
+		free(q);
+		return proto_reply_error(p->id, PE_INTERNAL, "%s", err.msg);
+	}
+	return NULL;
+}
+
+/* On the loop, once the setup is done: the job starts (a shutdown that came meanwhile
+ * interrupts it at once: it records that and ends), or the setup's failure is the reply.
+ * Returns the reply to t->req. */
+static json_t *job_begun(struct swatchd *d, struct rig_task *t)
+{
+	struct pending *p = t->req;
+	struct seq *q = t->seq;
+	const struct seq_opts *o = &t->opts;
+	if (t->rc) {
+		enum proto_errc code = o->label[0] && !scan_label_ok(o->label) ? PE_BAD_LABEL : PE_IO;
+		if (strstr(t->err.msg, "backlight"))
+			code = PE_RIG;
 		seq_end(q);
 		free(q);
-		return -1;
+		return proto_reply_error(p->id, code, "%s", t->err.msg);
 	}
 	d->seq = q;
 	d->state = SEQ_CAPTURING;
 	d->step = 0;
 	d->steps = q->res.steps;
 	snprintf(d->stage, sizeof d->stage, "capture");
-	if (jobs_start(d->jobs, job_run, job_done, d, err)) {
-		/* Nothing ran: record it as failed so the folder says why. */
-		snprintf(q->res.code, sizeof q->res.code, "internal");
+	if (d->stopping)
+		seq_cancel(q, SEQ_STOP_SHUTDOWN);
+	struct sw_err err = { 0 };
+	if (jobs_start(d->jobs, job_run, job_done, d, &err)) {
 		d->seq = NULL;
 		d->state = SEQ_IDLE;
 		seq_end(q);
 		free(q);
-		*code = PE_INTERNAL;
-		return -1;
+		return proto_reply_error(p->id, PE_INTERNAL, "%s", err.msg);
 	}
-	LOG_I("%s %s: started in %s", kind == SEQ_CALIBRATE ? "calibration" : "scan", q->res.id, q->res.dir);
-	json_t *j = json_object();
+	LOG_I("%s %s: started in %s", o->kind == SEQ_CALIBRATE ? "calibration" : "scan", q->res.id, q->res.dir);
+	json_t *j = proto_reply_ok(p->id);
 	json_object_set_new(j, "scan", json_string(q->res.id));
 	json_object_set_new(j, "dir", json_string(q->res.dir));
 	json_object_set_new(j, "steps", json_integer(q->res.steps));
-	*scan_json = j;
-	return 0;
+	return j;
 }
 
 /* ---- requests that need the rig -------------------------------------------------------- */
@@ -531,17 +555,7 @@ static json_t *serve(struct swatchd *d, struct pending *p)
 			return proto_reply_error(p->id, PE_INTERNAL, "%s", err.msg);
 		return NULL;
 	}
-	const char *label = json_string_value(json_object_get(p->root, "label"));
-	json_t *perf = json_object_get(p->root, "perforated");
-	json_t *scan;
-	enum proto_errc code;
-	if (control_start(d, p->cmd == CMD_CALIBRATE ? SEQ_CALIBRATE : SEQ_SCAN, label,
-			  perf ? json_is_true(perf) : -1, &scan, &code, &err))
-		return proto_reply_error(p->id, code, "%s", err.msg);
-	json_t *j = proto_reply_ok(p->id);
-	json_object_update(j, scan);
-	json_decref(scan);
-	return j;
+	return begin_job(d, p);
 }
 
 /* Serves the queued requests while the rig is free. */
@@ -634,6 +648,8 @@ void control_shutdown(struct swatchd *d)
 	if (d->seq) {
 		LOG_I("stopping: interrupting scan %s", d->seq->res.id);
 		seq_cancel(d->seq, SEQ_STOP_SHUTDOWN);
+	} else if (d->task && d->task->kind == RT_BEGIN) {
+		LOG_I("stopping: once the scan being set up is recorded interrupted");
 	} else {
 		loop_stop(d->loop);
 	}

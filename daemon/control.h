@@ -17,14 +17,10 @@ void control_rig_open(struct swatchd *d);
 /* All lights off, then closes every backend. At exit only, once no worker runs. */
 void control_rig_close(struct swatchd *d);
 
-/* Starts a scan (kind SEQ_SCAN; label may be NULL; perforated -1 takes scan.perforated) or a
- * calibration. Returns 0 with *scan_json = {"scan": ID, "dir": DIR} (new reference), or -1
- * with *code and err. */
-int control_start(struct swatchd *d, enum seq_kind kind, const char *label, int perforated,
-		  json_t **scan_json, enum proto_errc *code, struct sw_err *err);
 /* scan, calibrate and lights requests: returns the reply, or NULL when the request waits
- * for the rig (a device being opened on a worker, lights being switched) and will be
- * answered to its client when that is done. Never blocks on the rig. */
+ * for the rig (a device being opened on a worker, lights being switched, a scan's folder
+ * and first scan.json being written) and will be answered to its client when that is done.
+ * Never blocks on the rig or the disk. */
 json_t *control_request(struct swatchd *d, struct client *c, const struct proto_req *r);
 /* The rig's health, for status: {"name", "lights": {...}, "camera": {...}, "button": {...}}. */
 json_t *control_rig_json(struct swatchd *d);

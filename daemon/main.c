@@ -200,6 +200,7 @@ int main(int argc, char **argv)
 	else
 		LOG_E("%s", err.msg);
 	sdn_stopping(&sdn, "stopping");
+	d.stopping = 1; /* a scan set up on a worker joined below ends at once, interrupted */
 	if (d.seq) {
 		/* loop_run failed mid-scan: stop the worker before closing its rig. */
 		seq_cancel(d.seq, SEQ_STOP_SHUTDOWN);
