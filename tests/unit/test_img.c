@@ -1,5 +1,6 @@
 /* test_img.c: image round trips at 8 bit, 16 bit and float through PNG, TIFF and EXR; bad
- * files (truncated, text named .png, empty, corrupt RAW) give errors naming the file. */
+ * files (truncated, text named .png, empty, corrupt RAW) give errors naming the file; a real
+ * DNG (tests/lib/dngwrite) loads as linear 16-bit RGB of its size. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -10,6 +11,7 @@
 #include <string.h>
 #include <cmocka.h>
 
+#include "dngwrite.h"
 #include "img/img.h"
 #include "testutil.h"
 #include "util/fs.h"
@@ -162,6 +164,88 @@ static void test_conversions(void **state)
 	assert_int_equal(img_alloc(&a, 1 << 20, 1 << 20, 1, IMG_U8, &err), -1);
 }
 
+/* The mean of channel c over the image. */
+static double mean16(const struct img *im, int c)
+{
+	const uint16_t *d = im->data;
+	double s = 0;
+	for (int i = 0; i < im->w * im->h; i++)
+		s += d[(size_t)i * im->c + c];
+	return s / (im->w * im->h);
+}
+
+static void load_dng(const char *dir, const char *name, const struct dng_opts *o, struct img *im,
+		     struct img_meta *meta)
+{
+	char path[4200];
+	struct sw_err err;
+	snprintf(path, sizeof path, "%s/%s", dir, name);
+	assert_int_equal(dng_write(path, o, &err), 0);
+	if (img_load(path, im, meta, &err))
+		fail_msg("%s", err.msg);
+}
+
+/* A real DNG (tests/lib/dngwrite: uncompressed Bayer, DNG tags) through LibRaw: linear
+ * 16-bit RGB at the sensor's size, a grey scene grey and twice as bright at twice the
+ * signal, black level subtracted, every bit depth, byte order and CFA layout. */
+static void test_raw_dng(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("img-dng");
+	struct dng_opts o;
+	dng_opts_default(&o);
+	o.level = 0.25;
+	struct img a, b;
+	struct img_meta meta;
+	load_dng(dir, "a.dng", &o, &a, &meta);
+	assert_int_equal(a.w, 64);
+	assert_int_equal(a.h, 48);
+	assert_int_equal(a.c, 3);
+	assert_int_equal(a.type, IMG_U16);
+	assert_true(meta.raw);
+	assert_int_equal(meta.bits, 16);
+	assert_true(fabs(meta.focal_mm - 50) < 1e-6);
+	assert_non_null(strstr(meta.camera, "mkdng"));
+	o.level = 0.5;
+	load_dng(dir, "b.dng", &o, &b, &meta);
+	for (int c = 0; c < 3; c++) {
+		double ma = mean16(&a, c), mb = mean16(&b, c);
+		/* linear: no gamma, no auto-brightness; a quarter of full scale is 16384 */
+		assert_true(fabs(ma - 0.25 * 65535) < 0.01 * 65535);
+		assert_true(fabs(mb / ma - 2.0) < 0.01);
+	}
+	img_free(&a);
+	img_free(&b);
+
+	/* 12 and 8 bits, big-endian, a black level: the same grey. */
+	const struct { int bits, be; unsigned black; } var[] = { { 12, 0, 0 }, { 12, 1, 256 }, { 8, 0, 16 }, { 16, 1, 2048 } };
+	for (size_t i = 0; i < sizeof var / sizeof *var; i++) {
+		dng_opts_default(&o);
+		o.bits = var[i].bits;
+		o.big_endian = var[i].be;
+		o.black = var[i].black;
+		o.level = 0.25;
+		load_dng(dir, "v.dng", &o, &a, NULL);
+		assert_int_equal(a.w, 64);
+		assert_int_equal(a.h, 48);
+		for (int c = 0; c < 3; c++)
+			assert_true(fabs(mean16(&a, c) - 0.25 * 65535) < 0.01 * 65535);
+		img_free(&a);
+	}
+
+	/* The textured scene is reddest and least blue whatever the CFA layout: each site is
+	 * read as its colour. */
+	const char *cfa[] = { "RGGB", "BGGR", "GRBG", "GBRG" };
+	for (int i = 0; i < 4; i++) {
+		dng_opts_default(&o);
+		snprintf(o.cfa, sizeof o.cfa, "%s", cfa[i]);
+		load_dng(dir, "p.dng", &o, &a, NULL);
+		double r = mean16(&a, 0), g = mean16(&a, 1), bl = mean16(&a, 2);
+		assert_true(r > 1.15 * g && g > 1.15 * bl);
+		img_free(&a);
+	}
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -169,6 +253,7 @@ int main(void)
 		cmocka_unit_test(test_bad_files),
 		cmocka_unit_test(test_srgb),
 		cmocka_unit_test(test_conversions),
+		cmocka_unit_test(test_raw_dng),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
