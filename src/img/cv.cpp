@@ -74,37 +74,6 @@ int check_f32(const struct img *im, const char *what, struct sw_err *err)
 
 } // namespace
 
-extern "C" int cvw_decode(const void *buf, size_t len, const char *name, struct img *out,
-			  struct sw_err *err)
-{
-	memset(out, 0, sizeof *out);
-	try {
-		if (len == 0)
-			return sw_err_set(err, "%s: empty file", name);
-		cv::Mat raw(1, (int)len, CV_8U, const_cast<void *>(buf));
-		cv::Mat m = cv::imdecode(raw, cv::IMREAD_UNCHANGED);
-		if (m.empty())
-			return sw_err_set(err, "%s: not a decodable image (corrupt, truncated or unsupported format)", name);
-		if (m.depth() != CV_8U && m.depth() != CV_16U && m.depth() != CV_32F) {
-			cv::Mat f;
-			m.convertTo(f, CV_32F);
-			m = f;
-		}
-		if ((size_t)m.rows * (size_t)m.cols > IMG_MAX_PIXELS)
-			return sw_err_set(err, "%s: image too large (%dx%d)", name, m.cols, m.rows);
-		swap_rb(m);
-		if (from_mat(m, out, err))
-			return sw_err_prefix(err, "%s", name);
-		return 0;
-	} catch (const std::exception &e) {
-		img_free(out);
-		return sw_err_set(err, "%s: cannot decode: %s", name, e.what());
-	} catch (...) {
-		img_free(out);
-		return sw_err_set(err, "%s: cannot decode", name);
-	}
-}
-
 namespace {
 
 /* Hands OpenCV a caller's buffer for the one Mat it decodes into, when it fits; anything
@@ -205,6 +174,27 @@ extern "C" int cvw_decode_into(const void *buf, size_t len, const char *name, st
 	} catch (...) {
 		return sw_err_set(err, "%s: cannot decode", name);
 	}
+}
+
+extern "C" int cvw_decode(const void *buf, size_t len, const char *name, struct img *out,
+			  struct sw_err *err)
+{
+	memset(out, 0, sizeof *out);
+	int bgr;
+	if (cvw_decode_into(buf, len, name, out, &bgr, err)) {
+		img_free(out);
+		return -1;
+	}
+	if (bgr) {
+		try {
+			cv::Mat m = wrap(out);
+			swap_rb(m);
+		} catch (const std::exception &e) {
+			img_free(out);
+			return sw_err_set(err, "%s: cannot decode: %s", name, e.what());
+		}
+	}
+	return 0;
 }
 
 extern "C" int cvw_encode(const struct img *im, const char *ext, int png_level,

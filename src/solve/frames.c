@@ -5,10 +5,10 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/mman.h>
 #include <unistd.h>
 
 #include "img/img.h"
+#include "solve/par.h"
 
 #include "util/alloc.h"
 
@@ -120,33 +120,6 @@ static void rescale_frame(struct ps_frames *f, int slot, int e)
 	}
 }
 
-void *frames_big_alloc(size_t n)
-{
-	const size_t huge = (size_t)2 << 20;
-	void *p = NULL;
-	if (n == 0 || posix_memalign(&p, huge, (n + huge - 1) / huge * huge))
-		return NULL;
-#ifdef MADV_HUGEPAGE
-	madvise(p, (n + huge - 1) / huge * huge, MADV_HUGEPAGE);
-#endif
-	return p;
-}
-
-int frames_img_alloc(struct img *im, int w, int h, int c, struct sw_err *err)
-{
-	memset(im, 0, sizeof *im);
-	if (w <= 0 || h <= 0 || c < 1 || c > 4 || (size_t)w * (size_t)h > IMG_MAX_PIXELS)
-		return sw_err_set(err, "bad image dimensions %dx%dx%d", w, h, c);
-	im->data = frames_big_alloc((size_t)w * (size_t)h * (size_t)c * sizeof(float));
-	if (!im->data)
-		return sw_err_set(err, "out of memory for a %dx%d image", w, h);
-	im->w = w;
-	im->h = h;
-	im->c = c;
-	im->type = IMG_F32;
-	return 0;
-}
-
 void frames_free(struct ps_frames *f)
 {
 	free(f->q);
@@ -198,7 +171,7 @@ int frames_alloc(struct ps_frames *f, int w, int h, struct sw_err *err)
 	f->h = h;
 	f->nblocks = ((size_t)w * (size_t)h + PS_LANES - 1) / PS_LANES;
 	size_t bytes = f->nblocks * (size_t)f->slots * 3 * PS_LANES * sizeof(uint16_t);
-	f->q = frames_big_alloc(bytes);
+	f->q = par_alloc_big(bytes);
 	if (!f->q)
 		return sw_err_set(err, "out of memory for %d frames of %dx%d", f->slots, w, h);
 	/* the last block's lanes past the frame read as black */

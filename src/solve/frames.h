@@ -126,13 +126,6 @@ int frames_load_threads(const struct scan *s, double saturation, int threads, st
 void frames_apply_gain(struct ps_frames *f, float *const *gain);
 void frames_free(struct ps_frames *f);
 
-/* n bytes for a big buffer (frames, maps), 2 MiB aligned and advised for transparent huge
- * pages: first-touch page faults are a large share of a solve at 24 MP, worst in a VM.
- * Not zeroed. Release with free(). NULL when memory is short. */
-void *frames_big_alloc(size_t n);
-/* An F32 image whose data comes from frames_big_alloc (img_free releases it). */
-int frames_img_alloc(struct img *im, int w, int h, int c, struct sw_err *err);
-
 /* Loads one image file of s as a 1-channel float map of w x h (a mask: > 0.5 inside),
  * or -1 with err when it is missing or of another size. */
 int frames_load_mask(const struct scan *s, const char *file, int w, int h, float **out,

@@ -9,6 +9,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "solve/par.h"
 #include "util/alloc.h"
 #include "util/fs.h"
 
@@ -472,8 +473,8 @@ int ps_outputs_alloc(int w, int h, struct img *normal, struct img *albedo, struc
 	memset(normal, 0, sizeof *normal);
 	memset(albedo, 0, sizeof *albedo);
 	memset(conf, 0, sizeof *conf);
-	if (frames_img_alloc(normal, w, h, 3, err) || frames_img_alloc(albedo, w, h, 3, err) ||
-	    frames_img_alloc(conf, w, h, 1, err)) {
+	if (par_img_alloc(normal, w, h, 3, err) || par_img_alloc(albedo, w, h, 3, err) ||
+	    par_img_alloc(conf, w, h, 1, err)) {
 		img_free(normal);
 		img_free(albedo);
 		img_free(conf);
