@@ -15,14 +15,6 @@
 #define PAR_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define PAR_CLONES
-/* A buffer for an image-sized temporary of n bytes, not zeroed: from 4 MiB up, 2 MiB aligned
- * with huge pages advised, so that filling it costs few page faults. NULL when memory is
- * short or n is 0. Release with free(). */
-void *par_alloc_big(size_t n);
-/* An F32 image of w x h x c from par_alloc_big (not zeroed; img_free releases it). Returns 0,
- * or -1 with err (dimensions, out of memory). */
-int par_img_alloc(struct img *im, int w, int h, int c, struct sw_err *err);
-
 #endif
 
 /* The thread count par_for uses for threads (0: every online core), at least 1, at most 64. */
