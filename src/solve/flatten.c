@@ -120,6 +120,7 @@ static void reduce_block(void *ctx, int b, int worker)
 
 typedef float v8 __attribute__((vector_size(8 * sizeof(float))));
 typedef int v8i __attribute__((vector_size(8 * sizeof(int))));
+typedef unsigned v8u __attribute__((vector_size(8 * sizeof(unsigned))));
 typedef float v8_mem __attribute__((vector_size(8 * sizeof(float)), aligned(4), may_alias));
 #define LD(p) (*(const v8_mem *)(p))
 #define ST(p, v) (*(v8_mem *)(p) = (v))
@@ -132,7 +133,7 @@ typedef float v8_mem __attribute__((vector_size(8 * sizeof(float)), aligned(4), 
  * error under 1e-7, the float rounding). */
 #define RSQRT(x)                                                                                   \
 	({                                                                                         \
-		v8 x_ = (x), y_ = (v8)(0x5f3759df - ((v8i)x_ >> 1));                               \
+		v8 x_ = (x), y_ = (v8)(0x5f3759dfu - ((v8u)x_ >> 1));                             \
 		y_ = y_ * (1.5f - 0.5f * x_ * y_ * y_);                                            \
 		y_ * (1.5f - 0.5f * x_ * y_ * y_);                                                 \
 	})

@@ -443,6 +443,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	    flatten_maps(o->flatten ? &m.normal : NULL, o->flatten_albedo ? &m.albedo : NULL, weight, sigma,
 			 o->threads, err))
 		goto out;
+	SW_FREE(weight); /* nothing after flattening reads it */
 	json_object_set_new(timings, "flatten", json_real(sw_now() - t));
 
 	if (mask) {

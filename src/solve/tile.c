@@ -228,13 +228,27 @@ static void ac_reduce_row(void *ctx, int cy, int worker)
 				int sy = J->win[1] + y;
 				sy = sy < 0 ? 0 : sy >= im->h ? im->h - 1 : sy;
 				const float *row = (const float *)im->data + (size_t)sy * im->w * im->c + ch;
+				const int *xc = J->ax.c;
+				const float *xa = J->ax.a;
+				if (J->win[0] >= 0 && J->win[0] + J->win[2] <= im->w) {
+					/* inside the map (the window always is): no clamping */
+					const float *r = row + (size_t)J->win[0] * im->c;
+					const int c = im->c;
+					for (int x = 0; x < J->win[2]; x++) {
+						const double v = beta * r[(size_t)x * c];
+						acc[xc[2 * x]] += xa[2 * x] * v;
+						if (xc[2 * x + 1] >= 0)
+							acc[xc[2 * x + 1]] += xa[2 * x + 1] * v;
+					}
+					continue;
+				}
 				for (int x = 0; x < J->win[2]; x++) {
 					int sx = J->win[0] + x;
 					sx = sx < 0 ? 0 : sx >= im->w ? im->w - 1 : sx;
 					const double v = beta * row[(size_t)sx * im->c];
-					acc[J->ax.c[2 * x]] += J->ax.a[2 * x] * v;
-					if (J->ax.c[2 * x + 1] >= 0)
-						acc[J->ax.c[2 * x + 1]] += J->ax.a[2 * x + 1] * v;
+					acc[xc[2 * x]] += xa[2 * x] * v;
+					if (xc[2 * x + 1] >= 0)
+						acc[xc[2 * x + 1]] += xa[2 * x + 1] * v;
 				}
 			}
 			for (int x = 0; x < J->aw; x++) {
@@ -1256,6 +1270,7 @@ struct detail_job {
 
 typedef float dv8 __attribute__((vector_size(8 * sizeof(float))));
 typedef int dv8i __attribute__((vector_size(8 * sizeof(int))));
+typedef unsigned dv8u __attribute__((vector_size(8 * sizeof(unsigned))));
 typedef float dv8_mem __attribute__((vector_size(8 * sizeof(float)), aligned(4), may_alias));
 #define DLD(p) (*(const dv8_mem *)(p))
 
@@ -1315,7 +1330,7 @@ static void detail_row(int w, int w8, int c, const float *restrict p, const floa
 			dv8i okr = (DLD(mp + x) > 0.5f) & (DLD(mp + x + 1) > 0.5f);
 			dv8i okd = q ? (DLD(mp + x) > 0.5f) & (DLD(mq + x) > 0.5f) : (dv8i){ 0 };
 			/* sqrt(v) = v / sqrt(v): the bit estimate of 1/sqrt and two Newton steps */
-			dv8 yr = (dv8)(0x5f3759df - ((dv8i)r2 >> 1)), yd = (dv8)(0x5f3759df - ((dv8i)d2 >> 1));
+			dv8 yr = (dv8)(0x5f3759dfu - ((dv8u)r2 >> 1)), yd = (dv8)(0x5f3759dfu - ((dv8u)d2 >> 1));
 			yr = yr * (1.5f - 0.5f * r2 * yr * yr);
 			yd = yd * (1.5f - 0.5f * d2 * yd * yd);
 			yr = yr * (1.5f - 0.5f * r2 * yr * yr);
