@@ -12,6 +12,7 @@
 #include "solve/flatten.h"
 
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -359,10 +360,14 @@ static void weight_block(void *ctx, int b, int worker)
 		J->weight[i] = J->conf[i] > 0 && (!J->mask || J->mask[i] > 0.5f) ? 1.0f : 0.0f;
 }
 
-void flatten_weight(const float *confidence, const float *mask, size_t np, int threads, float *weight)
+float *flatten_weight(const float *confidence, const float *mask, size_t np, int threads)
 {
+	float *weight = np > SIZE_MAX / sizeof(float) ? NULL : par_alloc_big(np * sizeof(float));
+	if (!weight)
+		return NULL;
 	struct weight_job J = { confidence, mask, weight, np };
 	par_for(threads, (int)((np + WEIGHT_BLOCK - 1) / WEIGHT_BLOCK), &J, weight_block);
+	return weight;
 }
 
 int flatten_maps(struct img *normal, struct img *albedo, const float *weight, double sigma, int threads,

@@ -15,8 +15,9 @@ double flatten_weave_period(const struct img *map, const float *weight);
 double flatten_auto_sigma(int w, int h, double period);
 
 /* The weight flattening uses: 1 where the solve found a normal (confidence > 0) inside the
- * mask (> 0.5; NULL: everywhere), else 0; np values into weight, over `threads` threads. */
-void flatten_weight(const float *confidence, const float *mask, size_t np, int threads, float *weight);
+ * mask (> 0.5; NULL: everywhere), else 0: np values in a new array (huge pages advised; the
+ * caller frees it), filled over `threads` threads. NULL when memory is short. */
+float *flatten_weight(const float *confidence, const float *mask, size_t np, int threads);
 
 /* In place. weight: per pixel (NULL: all 1); pixels of weight 0 are left as they are. Both
  * maps at once (either may be NULL) over `threads` threads (0: every core): the blur is

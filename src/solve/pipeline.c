@@ -413,12 +413,11 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		goto out;
 	t = sw_now();
 	size_t np = (size_t)m.normal.w * (size_t)m.normal.h;
-	weight = sw_try_malloc_array(np, sizeof(float));
+	weight = flatten_weight(m.confidence.data, mask, np, o->threads);
 	if (!weight) {
 		sw_err_set(err, "flatten: out of memory");
 		goto out;
 	}
-	flatten_weight(m.confidence.data, mask, np, o->threads, weight);
 	if (have_sphere) {
 		/* the bead is no fabric: keep it out of every blur */
 		double r = c.radius * 1.2 + 2;
