@@ -12,6 +12,7 @@
 #include "solve/flatten.h"
 
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -120,6 +121,7 @@ static void reduce_block(void *ctx, int b, int worker)
 
 typedef float v8 __attribute__((vector_size(8 * sizeof(float))));
 typedef int v8i __attribute__((vector_size(8 * sizeof(int))));
+typedef unsigned v8u __attribute__((vector_size(8 * sizeof(unsigned))));
 typedef float v8_mem __attribute__((vector_size(8 * sizeof(float)), aligned(4), may_alias));
 #define LD(p) (*(const v8_mem *)(p))
 #define ST(p, v) (*(v8_mem *)(p) = (v))
@@ -132,7 +134,7 @@ typedef float v8_mem __attribute__((vector_size(8 * sizeof(float)), aligned(4), 
  * error under 1e-7, the float rounding). */
 #define RSQRT(x)                                                                                   \
 	({                                                                                         \
-		v8 x_ = (x), y_ = (v8)(0x5f3759df - ((v8i)x_ >> 1));                               \
+		v8 x_ = (x), y_ = (v8)(0x5f3759dfu - ((v8u)x_ >> 1));                             \
 		y_ = y_ * (1.5f - 0.5f * x_ * y_ * y_);                                            \
 		y_ * (1.5f - 0.5f * x_ * y_ * y_);                                                 \
 	})
@@ -358,10 +360,14 @@ static void weight_block(void *ctx, int b, int worker)
 		J->weight[i] = J->conf[i] > 0 && (!J->mask || J->mask[i] > 0.5f) ? 1.0f : 0.0f;
 }
 
-void flatten_weight(const float *confidence, const float *mask, size_t np, int threads, float *weight)
+float *flatten_weight(const float *confidence, const float *mask, size_t np, int threads)
 {
+	float *weight = np > SIZE_MAX / sizeof(float) ? NULL : par_alloc_big(np * sizeof(float));
+	if (!weight)
+		return NULL;
 	struct weight_job J = { confidence, mask, weight, np };
 	par_for(threads, (int)((np + WEIGHT_BLOCK - 1) / WEIGHT_BLOCK), &J, weight_block);
+	return weight;
 }
 
 int flatten_maps(struct img *normal, struct img *albedo, const float *weight, double sigma, int threads,

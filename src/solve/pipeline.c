@@ -435,12 +435,11 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		goto out;
 	t = sw_now();
 	size_t np = (size_t)m.normal.w * (size_t)m.normal.h;
-	weight = sw_try_malloc_array(np, sizeof(float));
+	weight = flatten_weight(m.confidence.data, mask, np, o->threads);
 	if (!weight) {
 		sw_err_set(err, "flatten: out of memory");
 		goto out;
 	}
-	flatten_weight(m.confidence.data, mask, np, o->threads, weight);
 	if (have_sphere) {
 		/* the bead is no fabric: keep it out of every blur */
 		double r = c.radius * 1.2 + 2;
@@ -465,6 +464,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	    flatten_maps(o->flatten ? &m.normal : NULL, o->flatten_albedo ? &m.albedo : NULL, weight, sigma,
 			 o->threads, err))
 		goto out;
+	SW_FREE(weight); /* nothing after flattening reads it */
 	json_object_set_new(timings, "flatten", json_real(sw_now() - t));
 
 	if (mask) {
