@@ -115,9 +115,10 @@ bench: deps
 fuzz: deps
 	sh tests/fuzz/run.sh
 
-# valgrind: every unit test under memcheck (tests/valgrind.sh; suppressions for third-party
-# libraries only in tests/valgrind.supp), on the plain build.
-valgrind: all $(UNIT_BIN)
+# valgrind: every unit test, and the integration tests with swatchd (and in some swatchctl)
+# under memcheck (tests/valgrind.sh; suppressions for third-party libraries only in
+# tests/valgrind.supp), on the plain build. Too slow for check: run on its own.
+valgrind: all $(UNIT_BIN) $(TEST_TOOLS)
 	sh tests/valgrind.sh $(BUILD)
 
 install: all

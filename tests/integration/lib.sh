@@ -1,13 +1,20 @@
 # lib.sh: helpers for the swatchd integration tests (sourced by test_daemon_*.sh, not run).
 # Each test gets a scratch folder $T, a replay scan, a daemon on $SOCK started in the
 # background with the mock rig, and a trap that kills the daemon whatever happens.
+# Under `make valgrind` (tests/valgrind.sh) SWATCH_VALGRIND holds the memcheck command the
+# daemon runs under ($SWATCHD), SWATCH_VALGRIND_CLIENTS=1 runs swatchctl ($CTL) under it too,
+# and SWATCH_TIME_SCALE stretches every wait (memcheck is some 20 to 50 times slower).
 set -u
 B=${SWATCH_BUILD:?run through tests/run.sh}
 S=${SWATCH_SRC:?run through tests/run.sh}
 NAME=$(basename "$0" .sh)
 T=$(mktemp -d "${SWATCH_TMP:-/tmp}/$NAME.XXXXXX")
 SOCK=$T/swatchd.sock
+VG=${SWATCH_VALGRIND:-}
+TSCALE=${SWATCH_TIME_SCALE:-1}
+SWATCHD="$VG $B/swatchd"
 CTL="$B/swatchctl -s $SOCK"
+[ "${SWATCH_VALGRIND_CLIENTS:-0}" = 1 ] && CTL="$VG $CTL"
 MKSCAN=$B/tests/tools/mkscan
 SWARM=$B/tests/tools/swarm
 fails=0
@@ -48,12 +55,12 @@ make_replay() {
 # this shell), waits for its socket.
 start_daemon() {
 	echo "--- swatchd $*" >>"$T/log"
-	"$B/swatchd" --foreground -o socket.path="$SOCK" -o scan.dir="$T/scans" \
+	$SWATCHD --foreground -o socket.path="$SOCK" -o scan.dir="$T/scans" \
 		-o camera.replay="$T/replay" -o daemon.state_dir="$T/state" -o rig.trace="$T/trace" \
 		-o scan.settle_ms=0 -o scan.solve=false -o daemon.log_level=debug "$@" >>"$T/log" 2>&1 &
 	DPID=$!
 	i=0
-	while [ $i -lt 100 ]; do
+	while [ $i -lt $((100 * TSCALE)) ]; do
 		if [ -S "$SOCK" ] && $CTL version >/dev/null 2>&1; then
 			return 0
 		fi
@@ -65,7 +72,7 @@ start_daemon() {
 		sleep 0.05
 		i=$((i + 1))
 	done
-	echo "FAIL - swatchd did not listen on $SOCK within 5 s"
+	echo "FAIL - swatchd did not listen on $SOCK within $((5 * TSCALE)) s"
 	tail -n 20 "$T/log"
 	exit 1
 }
@@ -79,16 +86,16 @@ stop_daemon() {
 	return $rc
 }
 
-# wait_for SECONDS COMMAND...: polls until the command succeeds.
+# wait_for SECONDS COMMAND...: polls until the command succeeds, for SECONDS (times
+# SWATCH_TIME_SCALE) of wall time however long each try takes.
 wait_for() {
-	n=$(($1 * 20))
+	end=$(($(date +%s) + $1 * TSCALE + 1))
 	shift
-	while [ $n -gt 0 ]; do
+	while :; do
 		if "$@" >/dev/null 2>&1; then return 0; fi
+		[ "$(date +%s)" -lt $end ] || return 1
 		sleep 0.05
-		n=$((n - 1))
 	done
-	return 1
 }
 
 # trace_ok FILE [BACKDROP_MASK]: every capture had exactly its light on (dark: none;

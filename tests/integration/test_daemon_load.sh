@@ -7,10 +7,11 @@
 . "$(dirname "$0")/lib.sh"
 
 fds() { ls "/proc/$DPID/fd" | wc -l; }
-# ASan keeps freed memory in quarantine: RSS says nothing there (LeakSanitizer checks leaks
-# when the daemon exits instead).
+# ASan keeps freed memory in quarantine, and memcheck (make valgrind) its own: RSS says
+# nothing there (LeakSanitizer or memcheck check leaks when the daemon exits instead).
 asan=0
 ldd "$B/swatchd" 2>/dev/null | grep -q libasan && asan=1
+[ -n "$VG" ] && asan=1
 bounded() { [ $asan -eq 1 ] || [ "$1" -lt "$2" ]; }
 kib() { sed -n "s/^$1:[[:space:]]*\([0-9]*\) kB/\1/p" "/proc/$DPID/status"; }
 
@@ -44,7 +45,7 @@ out=$("$SWARM" "$SOCK" 4194304 --longline 2>&1)
 echo "  | $out"
 check "a 4 MiB line without newline: line_too_long while open, the next request answered" [ "$out" = "refused answered" ]
 hwm=$(kib VmHWM)
-check "memory stays bounded (VmHWM $hwm KiB < VmRSS at start + 32 MiB; not checked under ASan)" bounded "$hwm" $((rss0 + 32768))
+check "memory stays bounded (VmHWM $hwm KiB < VmRSS at start + 32 MiB; not checked under ASan or valgrind)" bounded "$hwm" $((rss0 + 32768))
 
 # ---- 500 connect/close in a row -----------------------------------------------------------
 out=$("$SWARM" "$SOCK" 500 --connect-close 2>&1)
@@ -73,7 +74,7 @@ rss1=$(kib VmRSS)
 hwm=$(kib VmHWM)
 echo "  | after: $fd1 fds, VmRSS $rss1 KiB, VmHWM $hwm KiB"
 check "no file descriptor leaked ($fd0 before, $fd1 after)" [ "$fd1" -eq "$fd0" ]
-check "memory bounded after the load (VmRSS $rss1 KiB < $rss0 + 32 MiB; not checked under ASan)" bounded "$rss1" $((rss0 + 32768))
+check "memory bounded after the load (VmRSS $rss1 KiB < $rss0 + 32 MiB; not checked under ASan or valgrind)" bounded "$rss1" $((rss0 + 32768))
 check "the daemon's own count: no clients left" sh -c "$CTL --json status | grep -q '\"clients\":1,'"
 stop_daemon
 check "exit 0" [ $? -eq 0 ]

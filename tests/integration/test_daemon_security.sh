@@ -34,7 +34,7 @@ start_daemon -o socket.mode=0600 -o socket.group=65534
 check "socket.mode=0600 is applied" [ "$(stat -c %a "$SOCK")" = 600 ]
 check "socket.group by number" [ "$(stat -c %g "$SOCK")" = 65534 ]
 stop_daemon
-"$B/swatchd" --foreground -o socket.path="$SOCK" -o scan.dir="$T/scans" -o camera.replay="$T/replay" \
+$SWATCHD --foreground -o socket.path="$SOCK" -o scan.dir="$T/scans" -o camera.replay="$T/replay" \
 	-o socket.group=no-such-group-here >"$T/bad.log" 2>&1
 check "an unknown socket.group: swatchd exits 1" [ $? -eq 1 ]
 check "and says why" grep -q "socket.group: no group 'no-such-group-here'" "$T/bad.log"

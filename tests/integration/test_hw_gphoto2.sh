@@ -149,7 +149,9 @@ el=$(echo "$t1 - $t0" | bc 2>/dev/null || echo 0)
 sed 's/^/  | /' "$T/out" | tail -n 2
 check "the stalled scan fails" [ $rc -eq 1 ]
 check "with a clear timeout naming camera.timeout_ms" grep -q 'no picture from the camera within 1500 ms (camera.timeout_ms)' "$T/out"
-check "within camera.timeout_ms plus the setup (${el} s)" sh -c "echo '$el < 4.5' | bc | grep -q 1"
+# (the setup, opening the camera through libgphoto2, stretches SWATCH_TIME_SCALE times under
+# memcheck)
+check "within camera.timeout_ms plus the setup (${el} s)" sh -c "echo '$el < 4.5 * $TSCALE' | bc | grep -q 1"
 check "lights off" trace_ok "$T/trace"
 check "the daemon is serving" sh -c "$CTL status | grep -q '^state: idle'"
 stop_daemon
