@@ -200,6 +200,7 @@ struct acjob {
 	struct area_axis ax, ay;
 	int *y0, *y1;      /* per reduced row: its source rows [y0, y1) */
 	int feat[2];       /* -1: none */
+	int halve;         /* the columns reduce 2:1, each sample into one cell at 1/2 */
 	double *sums;      /* per reduced row and part: the row's sum (for the means) */
 	double mean[2];
 	double *acc;       /* per worker: aw doubles */
@@ -230,6 +231,15 @@ static void ac_reduce_row(void *ctx, int cy, int worker)
 				const float *row = (const float *)im->data + (size_t)sy * im->w * im->c + ch;
 				const int *xc = J->ax.c;
 				const float *xa = J->ax.a;
+				if (J->halve && J->win[0] >= 0 && J->win[0] + J->win[2] <= im->w) {
+					/* exactly two samples a cell, each weighing 1/2 (the same sums) */
+					const float *r = row + (size_t)J->win[0] * im->c;
+					const int c = im->c;
+					const double hb = 0.5 * beta;
+					for (int x = 0; x < J->aw; x++)
+						acc[x] += hb * ((double)r[(size_t)(2 * x) * c] + (double)r[(size_t)(2 * x + 1) * c]);
+					continue;
+				}
 				if (J->win[0] >= 0 && J->win[0] + J->win[2] <= im->w) {
 					/* inside the map (the window always is): no clamping */
 					const float *r = row + (size_t)J->win[0] * im->c;
@@ -382,6 +392,9 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 		sw_err_set(err, "tile: out of memory for the %dx%d autocorrelation", J.pw, J.ph);
 		goto out;
 	}
+	J.halve = win[2] == 2 * J.aw;
+	for (int x = 0; x < win[2] && J.halve; x++)
+		J.halve = J.ax.c[2 * x] == x / 2 && J.ax.c[2 * x + 1] < 0 && J.ax.a[2 * x] == 0.5f;
 	for (int cy = 0; cy < J.ah; cy++) {
 		J.y0[cy] = win[3];
 		J.y1[cy] = 0;
