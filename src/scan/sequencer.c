@@ -1,5 +1,6 @@
-/* sequencer.c: the scan state machine: plan, shoot (lights, settle, capture, download, write,
- * check, record), wait for the operator, solve, and record how it ended. */
+/* sequencer.c: the scan state machine: plan, shoot (lights, settle, capture, download, write;
+ * then decode and check on a thread while the next frame is shot, and record), wait for the
+ * operator, solve, and record how it ended. */
 #include "scan/sequencer.h"
 
 #include <dirent.h>
@@ -580,17 +581,48 @@ static int frames_present(const struct scan *s, struct sw_err *err)
 	return n;
 }
 
-static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
+/* ---- one frame: shot, stored, checked, recorded -------------------------------------- */
+
+/* A frame between its download and its entry in scan.json. Decoding and checking it (tens of
+ * ms for a PNG, up to seconds for a large RAW) runs on a thread of its own while the next
+ * frame is shot; the frame is recorded, or fails the scan, before the next one is stored, the
+ * scan waits for the operator, or it ends. So a frame that fails its check is found one shot
+ * later than it was taken, and nothing after it is kept. */
+struct seq_frame {
+	struct seq *q;
+	const struct seq_shot *shot;
+	int index, steps;
+	struct scan *target;
+	struct cam_capture cap;       /* owned */
+	char rel[PATH_MAX];           /* the primary file, relative to target->dir */
+	json_t *also;                 /* the other files' paths, owned; NULL when none */
+	char what[64];                /* "light 3", for messages */
+	int active;                   /* holds a frame not yet recorded */
+	pthread_t th;
+	int threaded;                 /* the check runs on th */
+	/* what the check found */
+	int rc;                       /* 0, or -1 with code and err */
+	char code[16];
+	struct sw_err err;
+	int decoded, u8;              /* the frame was decoded; to 8-bit samples */
+};
+
+static void shot_what(const struct seq_shot *shot, char *what, size_t size)
+{
+	if (shot->role == ROLE_LIGHT)
+		snprintf(what, size, "light %d%s", shot->light, shot->white_card ? " (white card)" : "");
+	else if (shot->role == ROLE_DARK)
+		snprintf(what, size, "dark frame");
+	else
+		snprintf(what, size, "%s %s", scan_role_name(shot->role), scan_backdrop_name(shot->bd));
+}
+
+/* Switches the shot's lights, waits for them to settle, fires and downloads into cap.
+ * Returns 0 (cap filled), 1 when the scan was stopped meanwhile, or -1 with q->res set. */
+static int shoot(struct seq *q, const struct seq_shot *shot, int index, const char *what,
+		 struct cam_capture *cap)
 {
 	struct sw_err e = { 0 };
-	char what[64];
-	if (shot->role == ROLE_LIGHT)
-		snprintf(what, sizeof what, "light %d%s", shot->light, shot->white_card ? " (white card)" : "");
-	else if (shot->role == ROLE_DARK)
-		snprintf(what, sizeof what, "dark frame");
-	else
-		snprintf(what, sizeof what, "%s %s", scan_role_name(shot->role), scan_backdrop_name(shot->bd));
-
 	if (lights_set(q->lights, shot->mask, &e)) {
 		sw_err_prefix(&e, "%s: switching lights", what);
 		return fail(q, "lights", &e);
@@ -603,8 +635,7 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 		.backdrop = shot->bd ? scan_backdrop_name(shot->bd) : NULL,
 		.index = index,
 	};
-	struct cam_capture cap;
-	if (camera_capture(q->camera, &cs, &cap, &e)) {
+	if (camera_capture(q->camera, &cs, cap, &e)) {
 		sw_err_prefix(&e, "%s (capture %d)", what, index);
 		return fail(q, "camera", &e);
 	}
@@ -616,56 +647,112 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 		e = q->hb_err;
 	pthread_mutex_unlock(&q->lock);
 	if (hb_failed) {
-		cam_capture_free(&cap);
+		cam_capture_free(cap);
 		sw_err_prefix(&e, "%s (capture %d): the light controller failed during the exposure", what, index);
 		return fail(q, "lights", &e);
 	}
-	struct scan *target = shot->white_card ? &q->white : &q->scan;
-	char rel[PATH_MAX];
-	json_t *also = NULL;
-	int rc = 0;
-	if (folder_intact(q, &e)) {
-		sw_err_prefix(&e, "%s", what);
-		rc = fail(q, "io", &e);
-		goto out;
+	return 0;
+}
+
+/* Decodes and checks f (on its thread, or here when none could start). Only this, one frame
+ * at a time, touches q->fc. */
+static void check_frame(struct seq_frame *f)
+{
+	struct seq *q = f->q;
+	const struct seq_shot *shot = f->shot;
+	struct img im;
+	if (decode_frame(f->target->dir, f->rel, &f->cap.files[primary_file(&f->cap)], &im, &f->err)) {
+		sw_err_prefix(&f->err, "%s: the downloaded file is not a usable image", f->what);
+		snprintf(f->code, sizeof f->code, "frame");
+		f->rc = -1;
+		return;
 	}
-	if (write_files(target->dir, shot, &cap, rel, sizeof rel, &also, &e)) {
-		sw_err_prefix(&e, "%s", what);
-		rc = fail(q, "io", &e);
-		goto out;
+	f->decoded = 1;
+	f->u8 = im.type == IMG_U8;
+	if (q->o.check && !shot->white_card &&
+	    fc_check(&q->fc, &q->o.fc, &im, shot->role, shot->light, shot->bd, NULL, &f->err)) {
+		snprintf(f->code, sizeof f->code, "check");
+		f->rc = -1;
 	}
+	img_free(&im);
+}
+
+static void *check_main(void *arg)
+{
+	check_frame(arg);
+	return NULL;
+}
+
+/* Writes the shot's files into its scan folder and starts their check; f takes cap. Returns
+ * 0, or -1 with q->res set (cap freed). */
+static int store_frame(struct seq *q, const struct seq_shot *shot, int index, int steps,
+		       const char *what, struct cam_capture *cap, struct seq_frame *f)
+{
+	struct sw_err e = { 0 };
+	memset(f, 0, sizeof *f);
+	f->q = q;
+	f->shot = shot;
+	f->index = index;
+	f->steps = steps;
+	f->target = shot->white_card ? &q->white : &q->scan;
+	f->cap = *cap;
+	snprintf(f->what, sizeof f->what, "%s", what);
+	if (folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, f->rel, sizeof f->rel, &f->also, &e)) {
+		cam_capture_free(&f->cap);
+		sw_err_prefix(&e, "%s", what);
+		return fail(q, "io", &e);
+	}
+	f->active = 1;
+	/* Decoding always runs for checked frames; the first frame is decoded even without checks
+	 * so that a camera delivering garbage is caught before a whole scan. */
 	if (q->o.check || shot->role == ROLE_DARK || index == 0) {
-		/* Decoding always runs for checked frames; the first frame is decoded even without
-		 * checks so that a camera delivering garbage is caught before a whole scan. */
-		struct img im;
-		if (decode_frame(target->dir, rel, &cap.files[primary_file(&cap)], &im, &e)) {
-			sw_err_prefix(&e, "%s: the downloaded file is not a usable image", what);
-			rc = fail(q, "frame", &e);
-			goto out;
-		}
-		if (q->o.check && !shot->white_card &&
-		    fc_check(&q->fc, &q->o.fc, &im, shot->role, shot->light, shot->bd, NULL, &e)) {
-			img_free(&im);
-			rc = fail(q, "check", &e);
-			goto out;
-		}
-		/* 8-bit frames are camera JPEGs or PNGs: sRGB, unless the camera says otherwise. */
-		if (!cap.color[0] && !json_object_get(q->camera->scene, "color"))
-			target->srgb = im.type == IMG_U8;
-		img_free(&im);
+		if (pthread_create(&f->th, NULL, check_main, f) == 0)
+			f->threaded = 1;
+		else
+			check_frame(f);
 	}
-	/* What the camera tells about the files wins over guesses; camera.focal_px over EXIF. */
-	if (cap.color[0])
-		target->srgb = !strcmp(cap.color, "srgb");
-	if (cap.focal_px > 0 && !(q->o.focal_px > 0))
-		target->focal_px = cap.focal_px;
-	if (scan_add_frame(target, shot->role, shot->light, shot->bd, rel, &e)) {
+	return 0;
+}
+
+/* Waits for f's check and records the frame in scan.json, or fails the scan with what the
+ * check found. Returns 0 (also when f holds no frame), or -1 with q->res set. */
+static int record_frame(struct seq_frame *f)
+{
+	if (!f->active)
+		return 0;
+	if (f->threaded)
+		pthread_join(f->th, NULL);
+	f->active = f->threaded = 0;
+	struct seq *q = f->q;
+	const struct seq_shot *shot = f->shot;
+	struct scan *target = f->target;
+	struct sw_err e = { 0 };
+	int rc = 0;
+	/* A folder removed meanwhile is the cause, whatever the check made of the frame. */
+	if (folder_intact(q, &e)) {
+		sw_err_prefix(&e, "%s", f->what);
 		rc = fail(q, "io", &e);
 		goto out;
 	}
-	if (also) {
-		scan_frame_set(target, target->nframes - 1, "also", also);
-		also = NULL;
+	if (f->rc) {
+		rc = fail(q, f->code, &f->err);
+		goto out;
+	}
+	/* 8-bit frames are camera JPEGs or PNGs: sRGB, unless the camera says otherwise; what the
+	 * camera tells about the files wins over guesses; camera.focal_px over EXIF. */
+	if (f->decoded && !f->cap.color[0] && !json_object_get(q->camera->scene, "color"))
+		target->srgb = f->u8;
+	if (f->cap.color[0])
+		target->srgb = !strcmp(f->cap.color, "srgb");
+	if (f->cap.focal_px > 0 && !(q->o.focal_px > 0))
+		target->focal_px = f->cap.focal_px;
+	if (scan_add_frame(target, shot->role, shot->light, shot->bd, f->rel, &e)) {
+		rc = fail(q, "io", &e);
+		goto out;
+	}
+	if (f->also) {
+		scan_frame_set(target, target->nframes - 1, "also", f->also);
+		f->also = NULL;
 	}
 	if (scan_save(target, &e)) {
 		rc = fail(q, "io", &e);
@@ -673,9 +760,11 @@ static int capture_one(struct seq *q, const struct seq_shot *shot, int index)
 	}
 	if (target == &q->scan)
 		q->res.frames = q->scan.nframes;
+	progress(q, "capture", f->index + 1, f->steps);
 out:
-	json_decref(also);
-	cam_capture_free(&cap);
+	json_decref(f->also);
+	f->also = NULL;
+	cam_capture_free(&f->cap);
 	return rc;
 }
 
@@ -797,6 +886,7 @@ static int solve_stage(struct seq *q)
 int seq_run(struct seq *q)
 {
 	struct sw_err e = { 0 };
+	struct seq_frame frame = { 0 }; /* shot, being checked: recorded before the next is stored */
 	struct seq_shot shots[SEQ_SHOTS_MAX];
 	int n = seq_plan(&q->o, q->lights, shots, SEQ_SHOTS_MAX, &e);
 	int why = 0;
@@ -840,6 +930,8 @@ int seq_run(struct seq *q)
 			scan_set(&q->white, "kind", json_string("flatfield"));
 		}
 		if (shots[i].prompt) {
+			if (record_frame(&frame))
+				break;
 			if (lights_all_off(q->lights, &e)) {
 				fail(q, "lights", &e);
 				break;
@@ -847,15 +939,28 @@ int seq_run(struct seq *q)
 			if ((why = wait_operator(q, shots[i].prompt)))
 				break;
 		}
-		int rc = capture_one(q, &shots[i], i);
+		char what[64];
+		shot_what(&shots[i], what, sizeof what);
+		struct cam_capture cap;
+		int rc = shoot(q, &shots[i], i, what, &cap);
+		/* The frame before was taken first: what its check found comes first. */
+		if (record_frame(&frame)) {
+			if (rc == 0)
+				cam_capture_free(&cap);
+			break;
+		}
 		if (rc < 0)
 			break;
-		if (rc > 0 || (why = stopped(q))) {
+		if (rc > 0) {
 			why = stopped(q);
 			break;
 		}
-		progress(q, "capture", i + 1, n);
+		if (store_frame(q, &shots[i], i, n, what, &cap, &frame))
+			break;
+		if ((why = stopped(q)))
+			break;
 	}
+	record_frame(&frame);
 end:;
 	/* Every end switches every light off. */
 	struct sw_err off;

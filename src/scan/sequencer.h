@@ -1,12 +1,13 @@
 /* sequencer.h: the scan sequencer: shoots one scan (or a calibration) on a rig and solves it.
  * seq_begin creates the scan folder and its first scan.json (written with fsync, so swatchd
  * calls it on a worker too); seq_run is the blocking part (lights, settle, capture, download,
- * checks, solver) and runs on a worker thread; seq_cancel and seq_continue may be called from
- * any thread while it runs. Events (state changes, progress) are reported through callbacks
- * on the worker's thread. On every end all lights are off, the frames taken so far are kept
- * and scan.json records the status and, on failure, the error. The canonical shooting order:
- * dark (scan.dark_frame), light 0..n-1, then for perforated scans backdrop black, backdrop
- * white, then clean black, clean white (scan.clean_frames). */
+ * checks: each frame's on a thread of its own while the next is shot, solver) and runs on a
+ * worker thread; seq_cancel and seq_continue may be called from any thread while it runs.
+ * Events (state changes, progress) are reported through callbacks on the worker's thread. On
+ * every end all lights are off, the frames taken so far are kept and scan.json records the
+ * status and, on failure, the error. The canonical shooting order: dark (scan.dark_frame),
+ * light 0..n-1, then for perforated scans backdrop black, backdrop white, then clean black,
+ * clean white (scan.clean_frames). */
 #ifndef SW_SEQUENCER_H
 #define SW_SEQUENCER_H
 

@@ -1,5 +1,6 @@
 /* test_sequencer.c: the scan sequencer on the mock rig: shooting order and lights from the
- * trace, cancel, camera faults, frame checks, perforated scans, crash recovery, labels. */
+ * trace, cancel, camera faults, frame checks (overlapping the next shot), perforated scans,
+ * crash recovery, labels. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -416,6 +417,86 @@ static void test_check_moved(void **state)
 	expect_check_fails(&so, NULL, "light 3", "moved");
 }
 
+/* A frame is decoded and checked while the next one is shot: when frame k is recorded (its
+ * progress event), the camera has already taken frame k + 1; the last is recorded after it. */
+struct overlap {
+	const char *trace;
+	int captures_at[SEQ_SHOTS_MAX + 1];
+	int last_step;
+};
+
+static int count_captures(const char *path)
+{
+	char *text;
+	struct sw_err err;
+	assert_int_equal(sw_read_file(path, 1 << 20, &text, NULL, &err), 0);
+	int n = 0;
+	for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n"))
+		n += !strncmp(line, "capture ", 8);
+	free(text);
+	return n;
+}
+
+static void overlap_progress(void *user, const char *scan, const char *stage, int step, int steps)
+{
+	struct overlap *o = user;
+	(void)scan;
+	(void)steps;
+	if (strcmp(stage, "capture") || step < 0 || step > SEQ_SHOTS_MAX)
+		return;
+	o->captures_at[step] = count_captures(o->trace);
+	o->last_step = step;
+}
+
+static void test_check_overlaps_next_shot(void **state)
+{
+	(void)state;
+	struct rig r;
+	rig_setup(&r, NULL, NULL);
+	struct overlap o = { .trace = r.trace_path };
+	struct seq q;
+	struct seq_opts opts;
+	struct sw_err err;
+	seq_opts_from_config(&opts, r.cfg);
+	assert_true(opts.check);
+	struct seq_events ev = { NULL, overlap_progress, &o };
+	assert_int_equal(seq_begin(&q, &opts, &r.lights, &r.camera, &ev, &err), 0);
+	assert_int_equal(seq_run(&q), 0);
+	int n = q.res.steps;
+	assert_int_equal(o.last_step, n);
+	for (int step = 1; step < n; step++)
+		if (o.captures_at[step] != step + 1)
+			fail_msg("frame %d recorded after %d captures, not %d", step - 1, o.captures_at[step], step + 1);
+	assert_int_equal(o.captures_at[n], n);
+	seq_end(&q);
+	rig_teardown(&r);
+}
+
+/* A frame that fails its check is found while the next is shot: the scan fails naming it,
+ * and keeps the frames before it only. */
+static void test_check_failure_keeps_earlier_frames(void **state)
+{
+	(void)state;
+	struct tscan_opts so;
+	tscan_opts_default(&so);
+	so.dead_light = 2; /* shot 3: dark, light 0, light 1 come before it */
+	struct rig r;
+	rig_setup(&r, &so, NULL);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	assert_int_equal(seq_run(&x.q), -1);
+	assert_string_equal(x.q.res.code, "check");
+	assert_non_null(strstr(x.q.res.err.msg, "light 2"));
+	assert_int_equal(x.q.res.frames, 3);
+	json_t *j = load_manifest(x.q.res.dir);
+	assert_int_equal(json_array_size(json_object_get(j, "frames")), 3);
+	assert_string_equal(json_string_value(json_object_get(j, "status")), "failed");
+	json_decref(j);
+	assert_int_equal(check_trace(r.trace_path, 0), 5); /* the next shot was taken meanwhile */
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
 static void test_checks_off(void **state)
 {
 	(void)state;
@@ -647,6 +728,8 @@ int main(void)
 		cmocka_unit_test(test_cancel),
 		cmocka_unit_test(test_shutdown_interrupts),
 		cmocka_unit_test(test_check_dead_light),
+		cmocka_unit_test(test_check_overlaps_next_shot),
+		cmocka_unit_test(test_check_failure_keeps_earlier_frames),
 		cmocka_unit_test(test_check_saturated),
 		cmocka_unit_test(test_check_moved),
 		cmocka_unit_test(test_checks_off),
