@@ -57,8 +57,7 @@ static int largest_prime_factor(int n)
 	return big;
 }
 
-/* Smallest 2^a 3^b 5^c >= n. */
-static int smooth_size(int n)
+int fft_good_size(int n)
 {
 	for (int m = n;; m++) {
 		int k = m;
@@ -85,7 +84,7 @@ static void root(long long num, long long den, float *c)
 static int bluestein_init(struct fft_plan *p, struct sw_err *err)
 {
 	int n = p->n;
-	p->M = smooth_size(2 * n - 1);
+	p->M = fft_good_size(2 * n - 1);
 	if (fft_plan_new(p->M, &p->sub, err))
 		return -1;
 	int M = p->M;

@@ -17,6 +17,8 @@ struct fft_plan;
 
 /* A plan for length n >= 1 (its tables: about 4 n floats; Bluestein lengths more). Returns 0,
  * or -1 with err. */
+/* Smallest 2^a 3^b 5^c >= n: the lengths the transforms are fastest at. */
+int fft_good_size(int n);
 int fft_plan_new(int n, struct fft_plan **out, struct sw_err *err);
 void fft_plan_free(struct fft_plan *p);
 int fft_plan_len(const struct fft_plan *p);

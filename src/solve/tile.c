@@ -156,22 +156,6 @@ static void valid_region(const struct material *m, int threads, int r[4])
 	r[3] = y1 - y0 + 1;
 }
 
-/* Smallest 2^a 3^b 5^c >= n (sizes the DFT is fast at). */
-static int dft_size(int n)
-{
-	for (int m = n;; m++) {
-		int k = m;
-		while (k % 2 == 0)
-			k /= 2;
-		while (k % 3 == 0)
-			k /= 3;
-		while (k % 5 == 0)
-			k /= 5;
-		if (k == 1)
-			return m;
-	}
-}
-
 /* Autocorrelation of one map group over the analysis window, normalised so that 1 is a
  * perfect match at every shift: R(s) / overlap(s) / (R(0) / area). */
 struct acorr {
@@ -360,8 +344,8 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 	/* Zero padding: the shifts read later reach |sx| <= aw/2 + 1, -2 <= sy <= ah/2 + 1 (peaks
 	 * within half the window, 3x3 neighbourhoods, one-pixel climbs); with a period of at
 	 * least 1.5 times the window plus 4 the circular correlation equals the linear one there. */
-	J.pw = dft_size(J.aw + J.aw / 2 + 4);
-	J.ph = dft_size(J.ah + J.ah / 2 + 4);
+	J.pw = fft_good_size(J.aw + J.aw / 2 + 4);
+	J.ph = fft_good_size(J.ah + J.ah / 2 + 4);
 	const int groups[3] = { TILE_G_ALBEDO, TILE_G_NORMAL, TILE_G_ALPHA };
 	int feats[F_COUNT], nf = 0, rc = -1, nt = par_threads(threads);
 	int has[3] = { 0, 0, 0 };
