@@ -40,6 +40,7 @@ static const double TARGET_STREAM_S = 1.0; /* streamed: maps 1 s after the last 
 
 static char g_build[PATH_MAX];
 static int g_threads = 1;
+static int g_kernel = PS_KERNEL_AUTO; /* the one ps_solve picked */
 
 /* ---- the synthetic scan ------------------------------------------------------------------
  * A weave-like height field h = A sin(X) sin(Y) (X, Y: thread phase along columns, rows), a
@@ -549,6 +550,7 @@ struct result {
 	int mp, w, h;
 	struct run run;
 	double decoded_bytes, floor_u16, kernel, kernel_fresh, numpy;
+	double by_kernel[PS_KERNEL_AVX512 + 1]; /* faulted-in outputs, each kernel (NAN: not here) */
 	struct stream_run st;
 	double gen_s;
 	int generated;
@@ -694,7 +696,7 @@ int main(int argc, char **argv)
 		return 1;
 	struct result rs[MAX_SIZES];
 	memset(rs, 0, sizeof rs);
-	struct ps_opts po = { 0.1, 0.98, 0 };
+	struct ps_opts po = { 0.1, 0.98, 0, 0 };
 
 	for (int i = 0; i < ns; i++) {
 		struct result *r = &rs[i];
@@ -783,6 +785,26 @@ int main(int argc, char **argv)
 			double dt = sw_now() - t0;
 			r->kernel = dt < r->kernel ? dt : r->kernel;
 		}
+		g_kernel = pst.kernel;
+		/* and each slower kernel this CPU runs, for comparison */
+		for (int k = 0; k <= PS_KERNEL_AVX512; k++)
+			r->by_kernel[k] = NAN;
+		for (int k = PS_KERNEL_PORTABLE; k < g_kernel; k++) {
+			if (ps_kernel_pick(k) != k)
+				continue;
+			struct ps_opts ko = po;
+			ko.kernel = k;
+			r->by_kernel[k] = 1e30;
+			for (int rep = 0; rep < (k == PS_KERNEL_PORTABLE ? 1 : 2); rep++) {
+				double t0 = sw_now();
+				if (ps_solve_into(&f, &L, NULL, &ko, &nm, &al, &cf, &pst, &err)) {
+					fprintf(stderr, "solve_bench: ps_solve: %s\n", err.msg);
+					return 1;
+				}
+				double dt = sw_now() - t0;
+				r->by_kernel[k] = dt < r->by_kernel[k] ? dt : r->by_kernel[k];
+			}
+		}
 		img_free(&nm);
 		img_free(&al);
 		img_free(&cf);
@@ -829,7 +851,14 @@ int main(int argc, char **argv)
 	row("floor: read input once", rs, ns, offsetof(struct result, floor_u16));
 	row_text("  bandwidth (u16 planes)", rs, ns, c_floor_gbs);
 	row("ps_solve, fresh outputs", rs, ns, offsetof(struct result, kernel_fresh));
-	row("ps_solve, outputs faulted in", rs, ns, offsetof(struct result, kernel));
+	char kname[64];
+	snprintf(kname, sizeof kname, "ps_solve, faulted in (%s)", ps_kernel_name(g_kernel));
+	row(kname, rs, ns, offsetof(struct result, kernel));
+	for (int k = PS_KERNEL_PORTABLE; k < g_kernel; k++)
+		if (isfinite(rs[0].by_kernel[k])) {
+			snprintf(kname, sizeof kname, "  the %s kernel", ps_kernel_name(k));
+			row(kname, rs, ns, offsetof(struct result, by_kernel) + (size_t)k * sizeof(double));
+		}
 	row("numpy lstsq (luminance)", rs, ns, offsetof(struct result, numpy));
 	row_text("solve / floor", rs, ns, c_solve_floor);
 	row_text("ps_solve kernel / floor", rs, ns, c_kernel_floor);

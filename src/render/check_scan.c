@@ -178,7 +178,7 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 				}
 			}
 
-	struct solver_ctx ctx = { &f, frames, mask, { o->shadow > 0 ? o->shadow : so.shadow, saturation, o->threads } };
+	struct solver_ctx ctx = { &f, frames, mask, { o->shadow > 0 ? o->shadow : so.shadow, saturation, o->threads, 0 } };
 	struct check_input in = {
 		.n = f.n, .frames = fp, .index = index, .lights = (const double (*)[3])dir,
 		.gains = gain, .mask = &cmask, .flag_db = o->flag_db,

@@ -1,6 +1,7 @@
-/* photometric.c: the per-pixel least-squares solve over the planar 16-bit frames, threaded
- * over row blocks, in chunks of a row that stay in L1/L2; pseudo-inverses per light subset
- * (bit mask) tabulated once (a gather per pixel) or cached lazily beyond 12 lights. */
+/* photometric.c: the per-pixel least-squares solve over the blocked 16-bit stack, threaded
+ * over tasks of blocks that stay in L1/L2; pseudo-inverses per light subset (bit mask)
+ * tabulated once or cached lazily beyond 12 lights. The portable kernel is here; x86-64
+ * with AVX2 and FMA runs ps_kernel_avx2.c's, chosen at run time. */
 #include "solve/photometric.h"
 
 #include <math.h>
@@ -10,21 +11,12 @@
 #include <unistd.h>
 
 #include "solve/par.h"
+#include "solve/ps_kernel.h"
 #include "util/alloc.h"
 #include "util/fs.h"
 
-#define HIST_BINS 2000  /* relative residual histogram over [0, 1) */
-#define CACHE_SLOTS 4096
 #define CACHE_PROBE 8
 #define BLOCKS_PER_TASK 2048  /* 16 Ki pixels a task: 0.6 MiB of six-light input */
-
-struct ps_pinv {
-	int n;
-	float a[SCAN_MAX_LIGHTS][3];  /* E_k L_k */
-	int table;                    /* 1: tab holds every subset */
-	float *tab;                   /* [1 << n][3][n] */
-	unsigned char *ok;            /* [1 << n]: subset determines a normal */
-};
 
 /* P = (A_S^T A_S)^-1 A_S^T into out[3][n] (zeros for lights outside S). Returns 1 when the
  * subset determines the normal (three or more lights, not coplanar), else 0. */
@@ -98,30 +90,11 @@ int ps_pinv_new(const struct ps_lights *L, struct ps_pinv **out, struct sw_err *
 	return 0;
 }
 
-void ps_pinv_free(struct ps_pinv *p)
+const float *ps_pinv_cached(const struct ps_pinv *p, struct ps_pcache *c, uint64_t m)
 {
-	if (!p)
-		return;
-	free(p->tab);
-	free(p->ok);
-	free(p);
-}
-
-/* Per-thread cache of subset pseudo-inverses for more than PS_TABLE_MAX_LIGHTS lights. */
-struct pcache {
-	uint64_t key[CACHE_SLOTS];
-	unsigned char ok[CACHE_SLOTS];
-	float *mat;      /* [CACHE_SLOTS][3][n] */
-	float *scratch;  /* [3][n], for a subset that finds no free slot */
-};
-
-static const float *lookup(const struct ps_pinv *p, struct pcache *c, uint64_t m)
-{
-	if (p->table)
-		return p->ok[m] ? p->tab + m * 3 * (size_t)p->n : NULL;
-	size_t h = (size_t)((m * 0x9E3779B97F4A7C15ull) >> 52) & (CACHE_SLOTS - 1);
+	size_t h = (size_t)((m * 0x9E3779B97F4A7C15ull) >> 52) & (PS_CACHE_SLOTS - 1);
 	for (int i = 0; i < CACHE_PROBE; i++) {
-		size_t s = (h + (size_t)i) & (CACHE_SLOTS - 1);
+		size_t s = (h + (size_t)i) & (PS_CACHE_SLOTS - 1);
 		float *mat = c->mat + s * 3 * (size_t)p->n;
 		if (c->key[s] == m)
 			return c->ok[s] ? mat : NULL;
@@ -134,31 +107,18 @@ static const float *lookup(const struct ps_pinv *p, struct pcache *c, uint64_t m
 	return pinv_subset(p, m, c->scratch) ? c->scratch : NULL;
 }
 
-struct job {
-	const struct ps_frames *f;
-	const struct ps_pinv *p;
-	const float *mask;
-	float shadow;
-	struct img *normal, *albedo, *conf;
-	size_t next_block; /* atomic */
-	pthread_mutex_t lock;
-	long pixels, fallback;
-	double lights_used, resid_sum;
-	double hist[HIST_BINS + 1];
-	int failed;
-};
+void ps_pinv_free(struct ps_pinv *p)
+{
+	if (!p)
+		return;
+	free(p->tab);
+	free(p->ok);
+	free(p);
+}
 
-/* The kernel gets an x86-64-v3 (AVX2, FMA) clone chosen when the program loads; other
- * machines run the baseline (SSE2) code of the same source. */
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define PS_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define PS_CLONES
-#endif
-
-/* Eight pixels at a time, every light folded in registers: one pass over the planes.
- * GCC/Clang vector extensions: the compiler picks the instructions per clone. */
-#define LANES 8
+/* The portable kernel: eight pixels at a time, every light folded in registers, in GCC/Clang
+ * vector extensions (the compiler picks the instructions; on x86-64 without AVX2, SSE2). */
+#define LANES PS_LANES
 typedef float v8f __attribute__((vector_size(32)));
 typedef int32_t v8i __attribute__((vector_size(32)));
 typedef uint16_t v8h __attribute__((vector_size(16)));
@@ -186,14 +146,10 @@ typedef int16_t v8hs __attribute__((vector_size(16)));
 #define vsel(c, a, b) ((v8f)(((c) & (v8i)(a)) | (~(c) & (v8i)(b))))
 #define vsplat(v) ((v8f){ (v), (v), (v), (v), (v), (v), (v), (v) })
 
-/* Per-thread accumulators of the statistics. */
-struct acc {
-	long pix, fb;
-	double used, rsum;
-	uint32_t *hist;  /* [HIST_BINS + 1] */
-	/* per lane, over one task (folded into the above after it) */
-	v8i vpix, vfb;
-	v8f vused, vrsum;
+/* Per lane, over one task (folded into the tally after it). */
+struct lanes {
+	v8i pix, fb;
+	v8f used, rsum;
 };
 
 /* Where one block of LANES pixels reads and writes: the stack's block and the outputs at
@@ -206,12 +162,13 @@ struct block {
 };
 
 /* One block; n is a parameter so that the common light counts get a copy of their own with
- * the loops over lights unrolled (see solve_blocks). */
-static inline __attribute__((always_inline)) void solve_block(const struct job *j, struct pcache *cache,
-							       const struct block *b, struct acc *st, const int n)
+ * the loops over lights unrolled (see ps_blocks_portable). */
+static inline __attribute__((always_inline)) void solve_block(const struct ps_task *t, struct ps_pcache *cache,
+							       const struct block *b, struct ps_tally *st,
+							       struct lanes *ln, const int n)
 {
-	const struct ps_frames *f = j->f;
-	const struct ps_pinv *p = j->p;
+	const struct ps_frames *f = t->f;
+	const struct ps_pinv *p = t->p;
 	const float full = 1.0f / f->unit, sat_y = 4.0f * full;
 	const v8f lr = vsplat(0.2126f), lg = vsplat(0.7152f), lb = vsplat(0.0722f), zero = vsplat(0.0f);
 	v8f R[SCAN_MAX_LIGHTS], G[SCAN_MAX_LIGHTS], B[SCAN_MAX_LIGHTS], Y[SCAN_MAX_LIGHTS];
@@ -236,9 +193,10 @@ static inline __attribute__((always_inline)) void solve_block(const struct job *
 			g = (g - dg) & (v8h)(g > dg);
 			bb = (bb - db) & (v8h)(bb > db);
 		}
-		R[k] = __builtin_convertvector(r, v8f);
-		G[k] = __builtin_convertvector(g, v8f);
-		B[k] = __builtin_convertvector(bb, v8f);
+		/* through int32: a signed conversion is one instruction, an unsigned one several */
+		R[k] = __builtin_convertvector(__builtin_convertvector(r, v8i), v8f);
+		G[k] = __builtin_convertvector(__builtin_convertvector(g, v8i), v8f);
+		B[k] = __builtin_convertvector(__builtin_convertvector(bb, v8i), v8f);
 		v8f v = lr * R[k] + lg * G[k] + lb * B[k];
 		Y[k] = vsel(sat, vsplat(sat_y), v);
 		v = vsel(sat, vsplat(full), v);
@@ -246,7 +204,7 @@ static inline __attribute__((always_inline)) void solve_block(const struct job *
 	}
 	/* the usable lights: not saturated, above shadow x the brightest, above zero; their
 	 * set as a bit mask (lights 32 and up in mhi) */
-	const v8f thr = ymax * vsplat(j->shadow);
+	const v8f thr = ymax * vsplat(t->shadow);
 	const v8i iota = { 0, 1, 2, 3, 4, 5, 6, 7 };
 	v8i inside = iota < (v8i){ b->cnt, b->cnt, b->cnt, b->cnt, b->cnt, b->cnt, b->cnt, b->cnt };
 	if (b->mask) {
@@ -264,37 +222,28 @@ static inline __attribute__((always_inline)) void solve_block(const struct job *
 		else
 			mhi |= (ok & 1) << (k - 32);
 	}
-	/* x = P[subset] y: one table row for the whole block when its pixels agree (most do),
-	 * else lane by lane */
+	/* x = P[subset] y: one table row per distinct subset in the block (one, mostly; two or
+	 * three at a shadow's edge), applied to all lanes and kept where the lanes use it */
 	v8f x0 = zero, x1 = zero, x2 = zero;
-	v8i same = (mlo == (v8i){ mlo[0], mlo[0], mlo[0], mlo[0], mlo[0], mlo[0], mlo[0], mlo[0] }) &
-		   (mhi == (v8i){ mhi[0], mhi[0], mhi[0], mhi[0], mhi[0], mhi[0], mhi[0], mhi[0] });
-	int all_same = 1;
-	for (int l = 0; l < LANES; l++)
-		all_same &= same[l];
-	if (all_same) {
-		uint64_t m = (uint64_t)(uint32_t)mhi[0] << 32 | (uint32_t)mlo[0];
-		const float *P = m ? lookup(p, cache, m) : NULL;
-		if (P)
-			for (int k = 0; k < n; k++) {
-				x0 += vsplat(P[k]) * Y[k];
-				x1 += vsplat(P[n + k]) * Y[k];
-				x2 += vsplat(P[2 * n + k]) * Y[k];
-			}
-	} else {
-		for (int l = 0; l < LANES; l++) {
-			uint64_t m = (uint64_t)(uint32_t)mhi[l] << 32 | (uint32_t)mlo[l];
-			const float *P = m ? lookup(p, cache, m) : NULL;
-			if (!P)
-				continue;
-			float a0 = 0, a1 = 0, a2 = 0;
-			for (int k = 0; k < n; k++) {
-				a0 += P[k] * Y[k][l];
-				a1 += P[n + k] * Y[k][l];
-				a2 += P[2 * n + k] * Y[k][l];
-			}
-			x0[l] = a0, x1[l] = a1, x2[l] = a2;
+	v8i pend = (mlo | mhi) != (iota - iota);
+	for (int l = 0; l < LANES; l++) {
+		if (!pend[l])
+			continue;
+		v8i sel = (mlo == (v8i){ mlo[l], mlo[l], mlo[l], mlo[l], mlo[l], mlo[l], mlo[l], mlo[l] }) &
+			  (mhi == (v8i){ mhi[l], mhi[l], mhi[l], mhi[l], mhi[l], mhi[l], mhi[l], mhi[l] });
+		pend &= ~sel;
+		const float *P = ps_pinv_for(p, cache, (uint64_t)(uint32_t)mhi[l] << 32 | (uint32_t)mlo[l]);
+		if (!P)
+			continue;
+		v8f s0 = zero, s1 = zero, s2 = zero;
+		for (int k = 0; k < n; k++) {
+			s0 += vsplat(P[k]) * Y[k];
+			s1 += vsplat(P[n + k]) * Y[k];
+			s2 += vsplat(P[2 * n + k]) * Y[k];
 		}
+		x0 = vsel(sel, s0, x0);
+		x1 = vsel(sel, s1, x1);
+		x2 = vsel(sel, s2, x2);
 	}
 	/* normal and albedo from x = rho N */
 	v8f a2 = x0 * x0 + x1 * x1 + x2 * x2, al;
@@ -331,89 +280,92 @@ static inline __attribute__((always_inline)) void solve_block(const struct job *
 	STORE3(b->no, nx, ny, nz);
 	STORE3(b->al, sr, sg, sb);
 	memcpy(b->co, &conf, sizeof conf);
-	/* statistics */
-	v8i bin = __builtin_convertvector(rel * vsplat((float)HIST_BINS), v8i);
-	v8i top = iota - iota + HIST_BINS;
+	/* statistics; the histogram is one per lane, interleaved: neighbours' residuals fall in
+	 * one bin, and eight increments of one counter would wait on each other */
+	v8i bin = __builtin_convertvector(rel * vsplat((float)PS_HIST_BINS), v8i);
+	v8i top = iota - iota + PS_HIST_BINS;
 	bin &= bin > iota - iota;
 	bin = ((bin > top) & top) | ((bin <= top) & bin);
-	st->vpix -= inside;
-	st->vfb -= inside & ~solved;
-	st->vused += vsel(solved, cnt, zero);
-	st->vrsum += vsel(solved, rel, zero);
+	bin = ((solved & bin) | (~solved & (top + 1))) * LANES + iota;
+	ln->pix -= inside;
+	ln->fb -= inside & ~solved;
+	ln->used += vsel(solved, cnt, zero);
+	ln->rsum += vsel(solved, rel, zero);
 	for (int l = 0; l < LANES; l++)
-		st->hist[bin[l]] += (uint32_t)(solved[l] & 1);
+		st->hist[bin[l]]++;
 }
 
-static inline __attribute__((always_inline)) void blocks(const struct job *j, struct pcache *cache, size_t b0,
-							  size_t b1, struct acc *st, const int n)
+static inline __attribute__((always_inline)) void blocks(const struct ps_task *t, struct ps_pcache *cache, size_t b0,
+							  size_t b1, struct ps_tally *st, const int n)
 {
-	const struct ps_frames *f = j->f;
+	const struct ps_frames *f = t->f;
 	const size_t np = (size_t)f->w * (size_t)f->h;
 	struct block b;
-	memset(&st->vpix, 0, sizeof st->vpix);
-	memset(&st->vfb, 0, sizeof st->vfb);
-	memset(&st->vused, 0, sizeof st->vused);
-	memset(&st->vrsum, 0, sizeof st->vrsum);
+	struct lanes ln;
+	memset(&ln, 0, sizeof ln);
 	for (size_t blk = b0; blk < b1; blk++) {
 		size_t i = blk * LANES;
 		b.q = ps_block(f, blk, 0);
 		b.cnt = np - i < LANES ? (int)(np - i) : LANES;
 		if (b.cnt == LANES) {
-			b.mask = j->mask ? j->mask + i : NULL;
-			b.no = (float *)j->normal->data + 3 * i;
-			b.al = (float *)j->albedo->data + 3 * i;
-			b.co = (float *)j->conf->data + i;
-			solve_block(j, cache, &b, st, n);
+			b.mask = t->mask ? t->mask + i : NULL;
+			b.no = t->normal + 3 * i;
+			b.al = t->albedo + 3 * i;
+			b.co = t->conf + i;
+			solve_block(t, cache, &b, st, &ln, n);
 			continue;
 		}
 		/* the last block: padded outputs and mask */
 		float padm[LANES] = { 0 }, pado[3 * LANES], pada[3 * LANES], padc[LANES];
 		size_t cnt = (size_t)b.cnt;
-		if (j->mask)
-			memcpy(padm, j->mask + i, cnt * sizeof(float));
-		b.mask = j->mask ? padm : NULL;
+		if (t->mask)
+			memcpy(padm, t->mask + i, cnt * sizeof(float));
+		b.mask = t->mask ? padm : NULL;
 		b.no = pado;
 		b.al = pada;
 		b.co = padc;
-		solve_block(j, cache, &b, st, n);
-		memcpy((float *)j->normal->data + 3 * i, pado, cnt * 3 * sizeof(float));
-		memcpy((float *)j->albedo->data + 3 * i, pada, cnt * 3 * sizeof(float));
-		memcpy((float *)j->conf->data + i, padc, cnt * sizeof(float));
+		solve_block(t, cache, &b, st, &ln, n);
+		memcpy(t->normal + 3 * i, pado, cnt * 3 * sizeof(float));
+		memcpy(t->albedo + 3 * i, pada, cnt * 3 * sizeof(float));
+		memcpy(t->conf + i, padc, cnt * sizeof(float));
 	}
 	for (int l = 0; l < LANES; l++) {
-		st->pix += st->vpix[l];
-		st->fb += st->vfb[l];
-		st->used += st->vused[l];
-		st->rsum += st->vrsum[l];
+		st->pix += ln.pix[l];
+		st->fb += ln.fb[l];
+		st->used += ln.used[l];
+		st->rsum += ln.rsum[l];
 	}
-}
-PS_CLONES static void blocks_6(const struct job *j, struct pcache *cache, size_t b0, size_t b1, struct acc *st)
-{
-	blocks(j, cache, b0, b1, st, 6);
-}
-
-PS_CLONES static void blocks_n(const struct job *j, struct pcache *cache, size_t b0, size_t b1, struct acc *st)
-{
-	blocks(j, cache, b0, b1, st, j->f->n);
 }
 
 /* Six lights (the rig's) get the unrolled copy. */
-static void solve_blocks(const struct job *j, struct pcache *cache, size_t b0, size_t b1, struct acc *st)
+void ps_blocks_portable(const struct ps_task *t, struct ps_pcache *c, size_t b0, size_t b1, struct ps_tally *st)
 {
-	if (j->f->n == 6)
-		blocks_6(j, cache, b0, b1, st);
+	if (t->f->n == 6)
+		blocks(t, c, b0, b1, st, 6);
 	else
-		blocks_n(j, cache, b0, b1, st);
+		blocks(t, c, b0, b1, st, t->f->n);
 }
+
+struct job {
+	struct ps_task t;
+	int kernel;  /* enum ps_kernel, not AUTO */
+	size_t next_block; /* atomic */
+	pthread_mutex_t lock;
+	long pixels, fallback;
+	double lights_used, resid_sum;
+	double hist[PS_HIST_BINS + 1];
+	int failed;
+};
 
 static void *worker(void *arg)
 {
 	struct job *j = arg;
-	struct pcache *cache = NULL;
-	if (!j->p->table) {
+	const struct ps_task *t = &j->t;
+	struct ps_pcache *cache = NULL;
+	if (!t->p->table) {
 		cache = sw_xcalloc(1, sizeof *cache);
-		cache->mat = sw_try_malloc_array((size_t)CACHE_SLOTS * 3 * (size_t)j->p->n, sizeof(float));
-		cache->scratch = sw_xmalloc(3 * (size_t)j->p->n * sizeof(float));
+		cache->mat = sw_try_malloc_array((size_t)PS_CACHE_SLOTS * 3 * (size_t)t->p->n, sizeof(float));
+		cache->scratch = sw_xmalloc(3 * (size_t)t->p->n * sizeof(float));
 		if (!cache->mat) {
 			free(cache->scratch);
 			free(cache);
@@ -421,23 +373,29 @@ static void *worker(void *arg)
 			return NULL;
 		}
 	}
-	struct acc st;
+	struct ps_tally st;
 	memset(&st, 0, sizeof st);
-	st.hist = sw_xcalloc(HIST_BINS + 1, sizeof(uint32_t));
+	st.hist = sw_xcalloc((size_t)PS_HIST_ROWS * PS_LANES, sizeof(uint32_t));
 	for (;;) {
 		size_t b0 = __atomic_fetch_add(&j->next_block, BLOCKS_PER_TASK, __ATOMIC_RELAXED);
-		if (b0 >= j->f->nblocks)
+		if (b0 >= t->f->nblocks)
 			break;
-		size_t b1 = b0 + BLOCKS_PER_TASK > j->f->nblocks ? j->f->nblocks : b0 + BLOCKS_PER_TASK;
-		solve_blocks(j, cache, b0, b1, &st);
+		size_t b1 = b0 + BLOCKS_PER_TASK > t->f->nblocks ? t->f->nblocks : b0 + BLOCKS_PER_TASK;
+		if (j->kernel == PS_KERNEL_AVX512)
+			ps_blocks_avx512(t, cache, b0, b1, &st);
+		else if (j->kernel == PS_KERNEL_AVX2)
+			ps_blocks_avx2(t, cache, b0, b1, &st);
+		else
+			ps_blocks_portable(t, cache, b0, b1, &st);
 	}
 	pthread_mutex_lock(&j->lock);
 	j->pixels += st.pix;
 	j->fallback += st.fb;
 	j->lights_used += st.used;
 	j->resid_sum += st.rsum;
-	for (int b = 0; b <= HIST_BINS; b++)
-		j->hist[b] += st.hist[b];
+	for (int b = 0; b <= PS_HIST_BINS; b++)
+		for (int l = 0; l < PS_LANES; l++)
+			j->hist[b] += st.hist[b * PS_LANES + l];
 	pthread_mutex_unlock(&j->lock);
 	free(st.hist);
 	if (cache) {
@@ -448,13 +406,34 @@ static void *worker(void *arg)
 	return NULL;
 }
 
+int ps_kernel_pick(int want)
+{
+	if (want == PS_KERNEL_AUTO)
+		want = PS_KERNEL_AVX512;
+	if (want >= PS_KERNEL_AVX512 && ps_have_avx512())
+		return PS_KERNEL_AVX512;
+	if (want >= PS_KERNEL_AVX2 && ps_have_avx2())
+		return PS_KERNEL_AVX2;
+	return PS_KERNEL_PORTABLE;
+}
+
+const char *ps_kernel_name(int kernel)
+{
+	switch (kernel) {
+	case PS_KERNEL_PORTABLE: return "portable";
+	case PS_KERNEL_AVX2: return "avx2";
+	case PS_KERNEL_AVX512: return "avx512";
+	default: return "auto";
+	}
+}
+
 static double hist_quantile(const double *hist, double total, double q)
 {
 	double acc = 0, want = q * total;
-	for (int b = 0; b <= HIST_BINS; b++) {
+	for (int b = 0; b <= PS_HIST_BINS; b++) {
 		acc += hist[b];
 		if (acc >= want)
-			return (b + 0.5) / HIST_BINS;
+			return (b + 0.5) / PS_HIST_BINS;
 	}
 	return 1.0;
 }
@@ -521,13 +500,14 @@ int ps_solve_into(const struct ps_frames *f, const struct ps_lights *L, const fl
 	if (ps_pinv_new(L, &p, err))
 		return -1;
 	struct job *j = sw_xcalloc(1, sizeof *j);
-	j->f = f;
-	j->p = p;
-	j->mask = mask;
-	j->shadow = (float)o->shadow;
-	j->normal = normal;
-	j->albedo = albedo;
-	j->conf = conf;
+	j->t.f = f;
+	j->t.p = p;
+	j->t.mask = mask;
+	j->t.shadow = (float)o->shadow;
+	j->t.normal = normal->data;
+	j->t.albedo = albedo->data;
+	j->t.conf = conf->data;
+	j->kernel = ps_kernel_pick(o->kernel);
 	pthread_mutex_init(&j->lock, NULL);
 	int nt = o->threads > 0 ? o->threads : (int)sysconf(_SC_NPROCESSORS_ONLN);
 	nt = nt < 1 ? 1 : nt > 256 ? 256 : nt;
@@ -556,6 +536,7 @@ int ps_solve_into(const struct ps_frames *f, const struct ps_lights *L, const fl
 		st->resid_median = solved > 0 ? hist_quantile(j->hist, (double)solved, 0.5) : 0;
 		st->resid_p90 = solved > 0 ? hist_quantile(j->hist, (double)solved, 0.9) : 0;
 		st->threads = started + 1;
+		st->kernel = j->kernel;
 	}
 	pthread_mutex_destroy(&j->lock);
 	free(j);

@@ -25,7 +25,15 @@ struct ps_opts {
 	double shadow;      /* reject samples below shadow * the pixel's brightest */
 	double saturation;  /* (recorded only: frames_load marks saturated samples) */
 	int threads;        /* 0: every core */
+	int kernel;         /* enum ps_kernel: PS_KERNEL_AUTO, or one to run (tests, benchmarks) */
 };
+
+/* The solve's kernels, slowest first: the same arithmetic in portable vector code, AVX2 and
+ * AVX-512. AUTO runs the fastest this CPU has; one it lacks falls back to the next slower. */
+enum ps_kernel { PS_KERNEL_AUTO, PS_KERNEL_PORTABLE, PS_KERNEL_AVX2, PS_KERNEL_AVX512 };
+/* The kernel that runs for `want` on this CPU (never AUTO), and its name. */
+int ps_kernel_pick(int want);
+const char *ps_kernel_name(int kernel);
 
 struct ps_stats {
 	long pixels;            /* solved inside the mask */
@@ -34,6 +42,7 @@ struct ps_stats {
 	double resid_mean, resid_median, resid_p90; /* relative RMS residual per pixel */
 	double seconds;
 	int threads;
+	int kernel;             /* enum ps_kernel: the one that ran */
 };
 
 /* The pseudo-inverse table for a light set. */

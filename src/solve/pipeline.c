@@ -408,7 +408,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	if (stage(o, "solve", 3, steps, err))
 		goto out;
 	t = sw_now();
-	struct ps_opts po = { o->shadow, o->saturation, o->threads };
+	struct ps_opts po = { o->shadow, o->saturation, o->threads, 0 };
 	struct ps_stats st;
 	if (ps_solve_into(&f, &L, mask, &po, &m.normal, &m.albedo, &m.confidence, &st, err)) {
 		sw_err_prefix(err, "solve");

@@ -85,7 +85,7 @@ static void test_exact_pixels(void **state)
 		*ps_at(&f, 2, c, 2) = PS_SAT16;   /* pixel 2: light 2 saturated */
 		*ps_at(&f, 0, c, 3) = *ps_at(&f, 1, c, 3) = *ps_at(&f, 2, c, 3) = 0; /* pixel 3: two lights left */
 	}
-	struct ps_opts o = { 0.1, 0.98, 2 };
+	struct ps_opts o = { 0.1, 0.98, 2, 0 };
 	struct img nm, al, cf;
 	struct ps_stats st;
 	assert_int_equal(ps_solve(&f, &L, NULL, &o, &nm, &al, &cf, &st, &err), 0);
