@@ -468,6 +468,14 @@ struct stream_run {
 	int ok;
 };
 
+/* The solve's progress: when the export stage starts, the maps are in memory. */
+static void on_stage(void *user, const char *stage, int step, int steps)
+{
+	(void)step, (void)steps;
+	if (strcmp(stage, "export") == 0)
+		*(double *)user = sw_now();
+}
+
 static void stream_child(const char *scandir, const char *outdir, int fd)
 {
 	struct sw_err err = { { 0 }, 0 };
@@ -498,14 +506,18 @@ static void stream_child(const char *scandir, const char *outdir, int fd)
 		goto fail;
 	ps_stream_free(st);
 	o.prepared = &prep;
+	double t_export = 0;
+	o.progress = on_stage;
+	o.user = &t_export;
 	struct solve_result res;
 	if (solve_scan(scandir, &o, &res, &err))
 		goto fail;
 	double all = sw_now() - t_last;
+	/* ready: the export stage reached, less the tile's files written before it (the maps,
+	 * material.json and its fsync, which flushes the maps on ext4, all come after) */
 	json_t *t = json_object_get(res.material, "timings");
-	double writing = json_number_value(json_object_get(t, "export")) +
-			 json_number_value(json_object_get(t, "export_tile"));
-	dprintf(fd, "%.6f %.6f\n", all - writing, all);
+	double ready = t_export - t_last - json_number_value(json_object_get(t, "export_tile"));
+	dprintf(fd, "%.6f %.6f\n", ready, all);
 	solve_result_free(&res);
 	solve_prepared_free(&prep);
 	scan_free(&s);
