@@ -1,4 +1,4 @@
-/* frames.c: loading a scan's light frames into the solver's planar linear layout. */
+/* frames.c: loading a scan's light frames into the solver's blocked linear layout. */
 #include "solve/frames.h"
 
 #include <math.h>
@@ -33,38 +33,80 @@ static void channel_map(const struct img *im, int bgr, int map[3])
 }
 
 /* Integer source -> frame `slot` of the blocks: linear codes (through lut when not NULL),
- * saturation marked (sat_code: first saturated source code; above the range: none).
- * Returns the brightest luminance as a linear value. */
-static float quantise_int(struct ps_frames *f, int slot, const struct img *im, int bgr,
-			  const uint16_t *lut, unsigned sat_code)
+ * saturation marked (sat_code: first saturated source code; above the range: none), on
+ * every core in chunks of blocks. The brightest luminance comes back as a linear value. */
+#define QUANT_CHUNK 4096 /* blocks: 32 Ki pixels */
+struct quant {
+	struct ps_frames *f;
+	int slot, c, map[3];
+	const struct img *im;
+	const uint16_t *lut;
+	unsigned sat_code;
+	unsigned ymax[64]; /* per worker: luminance in 1/65535 x 2^16 units (weights sum to 65536) */
+};
+
+/* One pixel's three source codes s to the block's lane l; returns its luminance. */
+static inline unsigned quant_px(const struct quant *q, uint16_t *restrict o, int l, const unsigned s[3])
 {
-	size_t n = (size_t)im->w * (size_t)im->h;
-	int c = im->c, map[3];
-	channel_map(im, bgr, map);
-	unsigned ymax = 0; /* luminance in 1/65535 x 2^16 units (weights sum to 65536) */
-	for (size_t blk = 0; blk < f->nblocks; blk++) {
-		uint16_t *restrict o = ps_block(f, blk, slot);
+	unsigned sat = (s[0] >= q->sat_code) | (s[1] >= q->sat_code) | (s[2] >= q->sat_code);
+	unsigned v[3];
+	for (int ch = 0; ch < 3; ch++) {
+		unsigned c = q->lut ? q->lut[s[ch]] : s[ch];
+		v[ch] = sat ? PS_SAT16 : c > 65534u ? 65534u : c;
+		o[ch * PS_LANES + l] = (uint16_t)v[ch];
+	}
+	return sat ? 65535u << 16 : 13933u * v[0] + 46871u * v[1] + 4732u * v[2];
+}
+
+static void quant_chunk(void *ctx, int chunk, int worker)
+{
+	struct quant *q = ctx;
+	struct ps_frames *f = q->f;
+	const size_t n = (size_t)q->im->w * (size_t)q->im->h, c = (size_t)q->c;
+	const size_t b0 = (size_t)chunk * QUANT_CHUNK;
+	const size_t b1 = b0 + QUANT_CHUNK < f->nblocks ? b0 + QUANT_CHUNK : f->nblocks;
+	const int m0 = q->map[0], m1 = q->map[1], m2 = q->map[2];
+	unsigned ymax = q->ymax[worker];
+	for (size_t blk = b0; blk < b1; blk++) {
+		uint16_t *restrict o = ps_block(f, blk, q->slot);
 		for (int l = 0; l < PS_LANES; l++) {
 			size_t i = blk * PS_LANES + (size_t)l;
-			unsigned s[3] = { 0, 0, 0 };
-			if (i < n && im->type == IMG_U8) {
-				const uint8_t *p = (const uint8_t *)im->data + i * (size_t)c;
-				s[0] = p[map[0]], s[1] = p[map[1]], s[2] = p[map[2]];
-			} else if (i < n) {
-				const uint16_t *p = (const uint16_t *)im->data + i * (size_t)c;
-				s[0] = p[map[0]], s[1] = p[map[1]], s[2] = p[map[2]];
+			unsigned s[3];
+			if (i >= n) { /* the last block's lanes past the frame: black */
+				for (int ch = 0; ch < 3; ch++)
+					o[ch * PS_LANES + l] = 0;
+				continue;
 			}
-			int sat = i < n && ((s[0] >= sat_code) | (s[1] >= sat_code) | (s[2] >= sat_code));
-			unsigned v[3];
-			for (int ch = 0; ch < 3; ch++) {
-				unsigned q = lut ? lut[s[ch]] : s[ch];
-				v[ch] = sat ? PS_SAT16 : i >= n ? 0 : q > 65534u ? 65534u : q;
-				o[ch * PS_LANES + l] = (uint16_t)v[ch];
+			if (q->im->type == IMG_U8) {
+				const uint8_t *p = (const uint8_t *)q->im->data + i * c;
+				s[0] = p[m0], s[1] = p[m1], s[2] = p[m2];
+			} else {
+				const uint16_t *p = (const uint16_t *)q->im->data + i * c;
+				s[0] = p[m0], s[1] = p[m1], s[2] = p[m2];
 			}
-			unsigned y = sat ? 65535u << 16 : 13933u * v[0] + 46871u * v[1] + 4732u * v[2];
+			unsigned y = quant_px(q, o, l, s);
 			ymax = y > ymax ? y : ymax;
 		}
 	}
+	q->ymax[worker] = ymax;
+}
+
+static float quantise_int(struct ps_frames *f, int slot, const struct img *im, int bgr,
+			  const uint16_t *lut, unsigned sat_code)
+{
+	struct quant q;
+	memset(&q, 0, sizeof q);
+	q.f = f;
+	q.slot = slot;
+	q.c = im->c;
+	q.im = im;
+	q.lut = lut;
+	q.sat_code = sat_code;
+	channel_map(im, bgr, q.map);
+	par_for(0, (int)((f->nblocks + QUANT_CHUNK - 1) / QUANT_CHUNK), &q, quant_chunk);
+	unsigned ymax = 0;
+	for (int t = 0; t < 64; t++)
+		ymax = q.ymax[t] > ymax ? q.ymax[t] : ymax;
 	return (float)ymax / (65535.0f * 65536.0f);
 }
 
