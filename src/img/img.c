@@ -1,4 +1,5 @@
-/* img.c: the image type, file loading and writing (through cv.h and raw.c), conversions. */
+/* img.c: the image type, file loading and writing (through pngdec.h, cv.h and raw.c),
+ * conversions. */
 #include "img/img.h"
 
 #include <math.h>
@@ -7,6 +8,7 @@
 #include <strings.h>
 
 #include "img/cv.h"
+#include "img/pngdec.h"
 #include "util/alloc.h"
 #include "util/fs.h"
 
@@ -68,9 +70,19 @@ static int is_raw_ext(const char *ext)
 	return 0;
 }
 
+/* A fresh RGB image from a file's bytes: our PNG decoder first, OpenCV for what it declines. */
+static int decode_rgb(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err)
+{
+	memset(out, 0, sizeof *out);
+	int rc = pngdec_decode_into(buf, len, name, out, 0, 0, err);
+	if (rc != PNGDEC_DECLINED)
+		return rc;
+	return cvw_decode(buf, len, name, out, err);
+}
+
 int img_decode(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err)
 {
-	return cvw_decode(buf, len, name, out, err);
+	return decode_rgb(buf, len, name, out, err);
 }
 
 int img_load(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err)
@@ -84,7 +96,7 @@ int img_load(const char *path, struct img *out, struct img_meta *meta, struct sw
 	size_t len;
 	if (sw_read_file(path, (size_t)1 << 31, &buf, &len, err))
 		return -1;
-	int rc = cvw_decode(buf, len, path, out, err);
+	int rc = decode_rgb(buf, len, path, out, err);
 	free(buf);
 	if (rc == 0 && meta)
 		meta->bits = (int)img_type_size(out->type) * 8;
@@ -103,7 +115,11 @@ int img_reader_load(struct img_reader *r, const char *path, struct img_meta *met
 	size_t len;
 	if (sw_read_file_into(path, (size_t)1 << 31, &r->file, &r->cap, &len, err))
 		return -1;
-	if (cvw_decode_into(r->file, len, path, &r->im, &r->bgr, err))
+	/* into the last image's buffer when it fits: no fresh pages, no copy */
+	int rc = pngdec_decode_into(r->file, len, path, &r->im, 0, 0, err);
+	if (rc == PNGDEC_DECLINED)
+		rc = cvw_decode_into(r->file, len, path, &r->im, &r->bgr, err);
+	if (rc)
 		return -1;
 	if (meta)
 		meta->bits = (int)img_type_size(r->im.type) * 8;

@@ -161,11 +161,11 @@ static void test_reader(void **state)
 			first = r.im.data;
 		assert_ptr_equal(r.im.data, first); /* in place */
 		assert_int_equal(r.im.w, 61);
-		assert_int_equal(r.bgr, 1);
+		assert_int_equal(r.bgr, 0); /* our PNG decoder gives R, G, B (OpenCV gave B, G, R) */
 		const uint16_t *got = r.im.data, *exp = want[t & 1]->data;
 		for (size_t i = 0; i < (size_t)61 * 37; i++)
 			for (int c = 0; c < 3; c++)
-				assert_int_equal(got[3 * i + (size_t)(2 - c)], exp[3 * i + (size_t)c]);
+				assert_int_equal(got[3 * i + (size_t)(r.bgr ? 2 - c : c)], exp[3 * i + (size_t)c]);
 	}
 	assert_int_equal(img_reader_load(&r, pbad, NULL, &err), -1);
 	printf("  bad after good: %s\n", err.msg);

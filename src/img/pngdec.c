@@ -1,0 +1,751 @@
+/* pngdec.c: the PNG decoder behind pngdec.h, written from the PNG specification over zlib.
+ * It owns chunk parsing (every CRC checked), the zlib stream (raw inflate, its header and
+ * Adler-32 checked here), unfiltering and the conversion to struct img's layout. The work is
+ * cut into bands of rows: one thread inflates band after band into a small ring while another
+ * unfilters and converts the bands before it; small images take the same path on one thread. */
+#include "img/pngdec.h"
+
+#include <pthread.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+#include <zlib.h>
+
+#if defined(__SSE2__) && defined(__x86_64__)
+#define PNGDEC_SSE2 1
+#include <emmintrin.h>
+#endif
+
+#include "util/alloc.h"
+
+#define BAND_BYTES (256u << 10)   /* filtered bytes per band, about */
+#define RING_BANDS 8              /* bands in flight when threaded: about 2 MB */
+#define THREAD_MIN_BYTES (4u << 20) /* threads 0: two threads from this many filtered bytes */
+#define DIM_MAX 1000000u          /* libpng's default width and height limit */
+
+static const unsigned char png_sig[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
+
+static uint32_t rd32(const unsigned char *p)
+{
+	return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3];
+}
+
+/* ---- chunks -------------------------------------------------------------------------------- */
+
+struct chunk {
+	uint32_t len;
+	char type[5];
+	const unsigned char *data;
+	size_t next;          /* offset of the chunk after this one */
+};
+
+/* One decode. The producer (inflate) fills ring bands, the consumer (unfilter, convert)
+ * empties them; in one-thread mode the producer calls the consumer itself. */
+struct dec {
+	const unsigned char *buf;
+	size_t len;
+	const char *name;
+	struct sw_err *err;   /* the producer's; the consumer reports through cerr */
+	/* the image */
+	uint32_t w, h;
+	int depth, ctype, cin, cout, bgr;
+	size_t bpp;           /* bytes per whole pixel in the file (1..8) */
+	size_t rowbytes;      /* a row's samples in the file, without the filter byte */
+	size_t stride;        /* rowbytes + 1 */
+	size_t outrow;        /* a row of out, in bytes */
+	unsigned char *out;
+	/* the IDAT stream */
+	size_t pos;           /* the next chunk's offset */
+	z_stream zs;
+	int zs_live, zs_end;
+	/* bands */
+	int rows_per_band, nbands, ring;
+	unsigned char *bands; /* ring * rows_per_band * stride */
+	unsigned char *prev;  /* the row above the band being unfiltered (zeros above row 0) */
+	uLong adler;          /* of the filtered bytes, kept by the consumer */
+	/* the threaded handoff */
+	int threaded;
+	pthread_mutex_t lock;
+	pthread_cond_t cond;
+	int produced, consumed; /* bands */
+	int stop;             /* producer failed or finished early: the consumer stops */
+	int cfail;            /* the consumer failed: the producer stops */
+	struct sw_err cerr;
+};
+
+/* Reads the chunk at off: 0 with *crc_ok telling whether its CRC holds, or -1 with err
+ * (truncated, length out of range). */
+static int chunk_at(struct dec *d, size_t off, struct chunk *c, int *crc_ok)
+{
+	if (off > d->len || d->len - off < 12)
+		return sw_err_set(d->err, "%s: truncated PNG (chunk header at byte %zu of %zu)", d->name, off,
+				  d->len);
+	const unsigned char *p = d->buf + off;
+	c->len = rd32(p);
+	if (c->len > 0x7fffffffu)
+		return sw_err_set(d->err, "%s: bad PNG chunk length %u at byte %zu", d->name, c->len, off);
+	memcpy(c->type, p + 4, 4);
+	c->type[4] = 0;
+	if (d->len - off - 12 < c->len)
+		return sw_err_set(d->err, "%s: truncated PNG (%s chunk at byte %zu needs %u bytes, %zu left)",
+				  d->name, c->type, off, c->len, d->len - off - 12);
+	c->data = p + 8;
+	c->next = off + 12 + c->len;
+	uLong crc = crc32(0L, p + 4, 4);
+	crc = crc32(crc, c->data, c->len);
+	*crc_ok = (uint32_t)crc == rd32(p + 8 + c->len);
+	return 0;
+}
+
+static int is_letters(const char *t)
+{
+	for (int i = 0; i < 4; i++)
+		if (!((t[i] >= 'A' && t[i] <= 'Z') || (t[i] >= 'a' && t[i] <= 'z')))
+			return 0;
+	return 1;
+}
+
+static int decline(struct dec *d, const char *why)
+{
+	sw_err_set(d->err, "%s: PNG left to OpenCV: %s", d->name, why);
+	return PNGDEC_DECLINED;
+}
+
+/* A chunk that is neither IHDR, IDAT nor IEND: ancillary chunks are skipped after their CRC
+ * is checked; anything libpng would treat specially (a palette, tRNS, an unknown critical
+ * chunk, a bad CRC it may only warn about) is left to it. */
+static int other_chunk(struct dec *d, const struct chunk *c, int crc_ok)
+{
+	if (!is_letters(c->type))
+		return decline(d, "a chunk type that is not four letters");
+	if (!strcmp(c->type, "tRNS"))
+		return decline(d, "tRNS chunk");
+	if (!strcmp(c->type, "PLTE"))
+		return decline(d, "PLTE chunk");
+	if (c->type[0] >= 'A' && c->type[0] <= 'Z')
+		return decline(d, "an unknown critical chunk");
+	if (!crc_ok)
+		return decline(d, "an ancillary chunk with a bad CRC");
+	return 0;
+}
+
+static int parse_ihdr(struct dec *d, const struct chunk *c, int crc_ok)
+{
+	if (strcmp(c->type, "IHDR") || c->len != 13)
+		return sw_err_set(d->err, "%s: PNG does not start with an IHDR chunk", d->name);
+	if (!crc_ok)
+		return sw_err_set(d->err, "%s: PNG IHDR chunk has a bad CRC", d->name);
+	const unsigned char *p = c->data;
+	d->w = rd32(p);
+	d->h = rd32(p + 4);
+	d->depth = p[8];
+	d->ctype = p[9];
+	int comp = p[10], filt = p[11], lace = p[12];
+	if (d->w == 0 || d->h == 0 || d->w > 0x7fffffffu || d->h > 0x7fffffffu)
+		return sw_err_set(d->err, "%s: bad PNG dimensions %ux%u", d->name, d->w, d->h);
+	if (d->w > DIM_MAX || d->h > DIM_MAX || (uint64_t)d->w * d->h > IMG_MAX_PIXELS)
+		return sw_err_set(d->err, "%s: image too large (%ux%u)", d->name, d->w, d->h);
+	int valid;
+	switch (d->ctype) {
+	case 0: valid = d->depth == 1 || d->depth == 2 || d->depth == 4 || d->depth == 8 || d->depth == 16; break;
+	case 3: valid = d->depth == 1 || d->depth == 2 || d->depth == 4 || d->depth == 8; break;
+	case 2: case 4: case 6: valid = d->depth == 8 || d->depth == 16; break;
+	default: valid = 0;
+	}
+	if (!valid || comp != 0 || filt != 0 || lace > 1)
+		return sw_err_set(d->err, "%s: bad PNG header (bit depth %d, colour type %d, methods %d/%d/%d)",
+				  d->name, d->depth, d->ctype, comp, filt, lace);
+	if (d->ctype == 3)
+		return decline(d, "palette image");
+	if (d->depth < 8)
+		return decline(d, "fewer than 8 bits per sample");
+	if (lace)
+		return decline(d, "interlaced");
+	static const int chans[7] = { 1, 0, 3, 0, 2, 0, 4 };
+	d->cin = chans[d->ctype];
+	d->cout = d->ctype == 4 ? 4 : d->cin; /* OpenCV spreads gray+alpha to G, G, G, A */
+	d->bpp = (size_t)d->cin * (size_t)(d->depth / 8);
+	d->rowbytes = (size_t)d->w * d->bpp;
+	d->stride = d->rowbytes + 1;
+	d->outrow = (size_t)d->w * (size_t)d->cout * (size_t)(d->depth / 8);
+	return 0;
+}
+
+/* ---- the zlib stream ----------------------------------------------------------------------- */
+
+/* Points zs at the next IDAT chunk's data: 1, 0 when the IDAT run is over (d->pos then names
+ * the chunk after it), -1 with err. */
+static int next_idat(struct dec *d)
+{
+	struct chunk c;
+	int crc_ok;
+	for (;;) {
+		if (chunk_at(d, d->pos, &c, &crc_ok))
+			return -1;
+		if (strcmp(c.type, "IDAT"))
+			return 0;
+		if (!crc_ok)
+			return sw_err_set(d->err, "%s: PNG IDAT chunk at byte %zu has a bad CRC", d->name, d->pos);
+		d->pos = c.next;
+		if (c.len == 0)
+			continue;
+		d->zs.next_in = (unsigned char *)c.data;
+		d->zs.avail_in = c.len;
+		return 1;
+	}
+}
+
+/* Takes n bytes of the IDAT stream outside inflate (the zlib header and trailer): 0, or -1
+ * with err when the stream ends first. */
+static int take_bytes(struct dec *d, unsigned char *dst, size_t n, const char *what)
+{
+	for (size_t i = 0; i < n; i++) {
+		if (d->zs.avail_in == 0) {
+			int rc = next_idat(d);
+			if (rc < 0)
+				return -1;
+			if (rc == 0)
+				return sw_err_set(d->err, "%s: truncated PNG image data (no %s)", d->name, what);
+		}
+		dst[i] = *d->zs.next_in++;
+		d->zs.avail_in--;
+	}
+	return 0;
+}
+
+static int zlib_start(struct dec *d)
+{
+	unsigned char h[2];
+	if (take_bytes(d, h, 2, "zlib header"))
+		return -1;
+	if ((h[0] & 15) != 8 || (h[0] >> 4) > 7 || ((unsigned)h[0] << 8 | h[1]) % 31 != 0 || (h[1] & 0x20))
+		return sw_err_set(d->err, "%s: bad zlib header in PNG image data", d->name);
+	if (inflateInit2(&d->zs, -(int)((h[0] >> 4) + 8)) != Z_OK)
+		return sw_err_set(d->err, "%s: out of memory for inflate", d->name);
+	d->zs_live = 1;
+	return 0;
+}
+
+/* Inflates exactly n bytes into dst: 0, or -1 with err. */
+static int inflate_n(struct dec *d, unsigned char *dst, size_t n)
+{
+	d->zs.next_out = dst;
+	d->zs.avail_out = (uInt)n;
+	while (d->zs.avail_out > 0) {
+		if (d->zs_end)
+			return sw_err_set(d->err, "%s: PNG image data ends early (row data missing)", d->name);
+		if (d->zs.avail_in == 0) {
+			int rc = next_idat(d);
+			if (rc < 0)
+				return -1;
+			if (rc == 0)
+				return sw_err_set(d->err, "%s: truncated PNG image data", d->name);
+		}
+		int zr = inflate(&d->zs, Z_NO_FLUSH);
+		if (zr == Z_STREAM_END)
+			d->zs_end = 1;
+		else if (zr != Z_OK && zr != Z_BUF_ERROR)
+			return sw_err_set(d->err, "%s: corrupt PNG image data (zlib: %s)", d->name,
+					  d->zs.msg ? d->zs.msg : "error");
+	}
+	return 0;
+}
+
+/* After the last row: the deflate stream must end there, its Adler-32 follow, and the IDAT
+ * run hold nothing more. Returns 0 (*want_adler set), -1 with err, or PNGDEC_DECLINED for
+ * extra data libpng would only warn about. */
+static int zlib_finish(struct dec *d, uLong *want_adler)
+{
+	unsigned char spare[64];
+	while (!d->zs_end) {
+		if (d->zs.avail_in == 0) {
+			int rc = next_idat(d);
+			if (rc < 0)
+				return -1;
+			if (rc == 0)
+				return sw_err_set(d->err, "%s: truncated PNG image data (deflate stream not ended)",
+						  d->name);
+		}
+		d->zs.next_out = spare;
+		d->zs.avail_out = sizeof spare;
+		int zr = inflate(&d->zs, Z_NO_FLUSH);
+		if (zr == Z_STREAM_END)
+			d->zs_end = 1;
+		else if (zr != Z_OK && zr != Z_BUF_ERROR)
+			return sw_err_set(d->err, "%s: corrupt PNG image data (zlib: %s)", d->name,
+					  d->zs.msg ? d->zs.msg : "error");
+		if (d->zs.avail_out != sizeof spare)
+			return decline(d, "more image data than the image holds");
+	}
+	unsigned char a[4];
+	if (take_bytes(d, a, 4, "Adler-32"))
+		return -1;
+	*want_adler = rd32(a);
+	if (d->zs.avail_in > 0)
+		return decline(d, "data after the zlib stream");
+	int rc = next_idat(d); /* only empty IDAT chunks may follow */
+	if (rc < 0)
+		return -1;
+	if (rc > 0)
+		return decline(d, "data after the zlib stream");
+	return 0;
+}
+
+/* The chunks after the image data, up to IEND. */
+static int tail_chunks(struct dec *d)
+{
+	for (;;) {
+		struct chunk c;
+		int crc_ok;
+		if (chunk_at(d, d->pos, &c, &crc_ok))
+			return -1;
+		if (!strcmp(c.type, "IEND")) {
+			if (!crc_ok)
+				return sw_err_set(d->err, "%s: PNG IEND chunk has a bad CRC", d->name);
+			if (c.len != 0)
+				return decline(d, "IEND chunk with data");
+			return 0;
+		}
+		if (!strcmp(c.type, "IDAT") || !strcmp(c.type, "IHDR"))
+			return decline(d, "IDAT or IHDR after the image data");
+		int rc = other_chunk(d, &c, crc_ok);
+		if (rc)
+			return rc;
+		d->pos = c.next;
+	}
+}
+
+/* ---- unfiltering --------------------------------------------------------------------------- */
+
+static inline unsigned paeth(unsigned a, unsigned b, unsigned c)
+{
+	int p = (int)a + (int)b - (int)c;
+	int pa = abs(p - (int)a), pb = abs(p - (int)b), pc = abs(p - (int)c);
+	return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+}
+
+static void unfilter_scalar(int f, unsigned char *cur, const unsigned char *prev, size_t n, size_t bpp)
+{
+	size_t i;
+	switch (f) {
+	case 1:
+		for (i = bpp; i < n; i++)
+			cur[i] = (unsigned char)(cur[i] + cur[i - bpp]);
+		break;
+	case 2:
+		for (i = 0; i < n; i++)
+			cur[i] = (unsigned char)(cur[i] + prev[i]);
+		break;
+	case 3:
+		for (i = 0; i < bpp; i++)
+			cur[i] = (unsigned char)(cur[i] + (prev[i] >> 1));
+		for (; i < n; i++)
+			cur[i] = (unsigned char)(cur[i] + ((cur[i - bpp] + prev[i]) >> 1));
+		break;
+	case 4:
+		for (i = 0; i < bpp; i++)
+			cur[i] = (unsigned char)(cur[i] + prev[i]);
+		for (; i < n; i++)
+			cur[i] = (unsigned char)(cur[i] + paeth(cur[i - bpp], prev[i], prev[i - bpp]));
+		break;
+	}
+}
+
+#ifdef PNGDEC_SSE2
+/* Sub, Average and Paeth carry from pixel to pixel: one pixel (bpp bytes, at most 8) per step
+ * in a vector register. bpp is a constant in each instance (see unfilter). */
+static inline __m128i load_px(const unsigned char *p, size_t bpp)
+{
+	uint64_t v = 0;
+	memcpy(&v, p, bpp);
+	return _mm_cvtsi64_si128((long long)v);
+}
+
+static inline void store_px(unsigned char *p, __m128i x, size_t bpp)
+{
+	uint64_t v = (uint64_t)_mm_cvtsi128_si64(x);
+	memcpy(p, &v, bpp);
+}
+
+static inline __attribute__((always_inline)) void unfilter_sse2(int f, unsigned char *cur,
+								 const unsigned char *prev, size_t n,
+								 const size_t bpp)
+{
+	const __m128i zero = _mm_setzero_si128();
+	size_t i;
+	switch (f) {
+	case 1: {
+		__m128i a = zero;
+		for (i = 0; i + bpp <= n; i += bpp) {
+			a = _mm_add_epi8(a, load_px(cur + i, bpp));
+			store_px(cur + i, a, bpp);
+		}
+		break;
+	}
+	case 2:
+		for (i = 0; i + 16 <= n; i += 16) {
+			__m128i x = _mm_loadu_si128((const __m128i *)(cur + i));
+			__m128i b = _mm_loadu_si128((const __m128i *)(prev + i));
+			_mm_storeu_si128((__m128i *)(cur + i), _mm_add_epi8(x, b));
+		}
+		for (; i < n; i++)
+			cur[i] = (unsigned char)(cur[i] + prev[i]);
+		break;
+	case 3: {
+		__m128i a = zero, one = _mm_set1_epi8(1);
+		for (i = 0; i + bpp <= n; i += bpp) {
+			__m128i b = load_px(prev + i, bpp);
+			/* floor((a + b) / 2) = rounding-up average minus the odd bit */
+			__m128i avg = _mm_sub_epi8(_mm_avg_epu8(a, b), _mm_and_si128(_mm_xor_si128(a, b), one));
+			a = _mm_add_epi8(load_px(cur + i, bpp), avg);
+			store_px(cur + i, a, bpp);
+		}
+		break;
+	}
+	case 4: {
+		/* 16-bit lanes: pa = |b - c|, pb = |a - c|, pc = |a + b - 2c| */
+		__m128i a = zero, c = zero, mask = _mm_set1_epi16(0xff);
+		for (i = 0; i + bpp <= n; i += bpp) {
+			__m128i b = _mm_unpacklo_epi8(load_px(prev + i, bpp), zero);
+			__m128i x = _mm_unpacklo_epi8(load_px(cur + i, bpp), zero);
+			__m128i bc = _mm_sub_epi16(b, c), ac = _mm_sub_epi16(a, c);
+			__m128i pc = _mm_add_epi16(bc, ac);
+			__m128i pa = _mm_max_epi16(bc, _mm_sub_epi16(zero, bc));
+			__m128i pb = _mm_max_epi16(ac, _mm_sub_epi16(zero, ac));
+			pc = _mm_max_epi16(pc, _mm_sub_epi16(zero, pc));
+			__m128i not_a = _mm_or_si128(_mm_cmpgt_epi16(pa, pb), _mm_cmpgt_epi16(pa, pc));
+			__m128i use_c = _mm_cmpgt_epi16(pb, pc);
+			__m128i pbc = _mm_or_si128(_mm_and_si128(use_c, c), _mm_andnot_si128(use_c, b));
+			__m128i pred = _mm_or_si128(_mm_and_si128(not_a, pbc), _mm_andnot_si128(not_a, a));
+			a = _mm_and_si128(_mm_add_epi16(x, pred), mask);
+			c = b;
+			store_px(cur + i, _mm_packus_epi16(a, a), bpp);
+		}
+		break;
+	}
+	}
+}
+#endif
+
+/* Undoes filter f on one row in place (prev: the unfiltered row above, zeros for row 0). */
+static void unfilter(int f, unsigned char *cur, const unsigned char *prev, size_t n, size_t bpp)
+{
+	if (f == 0)
+		return;
+#ifdef PNGDEC_SSE2
+	switch (bpp) {
+	case 1: unfilter_sse2(f, cur, prev, n, 1); return;
+	case 2: unfilter_sse2(f, cur, prev, n, 2); return;
+	case 3: unfilter_sse2(f, cur, prev, n, 3); return;
+	case 4: unfilter_sse2(f, cur, prev, n, 4); return;
+	case 6: unfilter_sse2(f, cur, prev, n, 6); return;
+	case 8: unfilter_sse2(f, cur, prev, n, 8); return;
+	}
+#endif
+	unfilter_scalar(f, cur, prev, n, bpp);
+}
+
+/* ---- conversion to struct img -------------------------------------------------------------- */
+
+static inline uint16_t be16(const unsigned char *p)
+{
+	uint16_t v;
+	memcpy(&v, p, 2);
+#if __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+	v = __builtin_bswap16(v);
+#endif
+	return v;
+}
+
+/* One unfiltered row s (file order, big-endian samples) into one row of out. */
+static void convert_row(const struct dec *d, const unsigned char *restrict s, unsigned char *restrict o)
+{
+	const size_t w = d->w;
+	size_t x;
+	if (d->depth == 8) {
+		switch (d->ctype) {
+		case 4:
+			for (x = 0; x < w; x++) {
+				o[4 * x] = o[4 * x + 1] = o[4 * x + 2] = s[2 * x];
+				o[4 * x + 3] = s[2 * x + 1];
+			}
+			return;
+		case 2:
+			if (d->bgr) {
+				for (x = 0; x < w; x++) {
+					o[3 * x] = s[3 * x + 2];
+					o[3 * x + 1] = s[3 * x + 1];
+					o[3 * x + 2] = s[3 * x];
+				}
+				return;
+			}
+			break;
+		case 6:
+			if (d->bgr) {
+				for (x = 0; x < w; x++) {
+					o[4 * x] = s[4 * x + 2];
+					o[4 * x + 1] = s[4 * x + 1];
+					o[4 * x + 2] = s[4 * x];
+					o[4 * x + 3] = s[4 * x + 3];
+				}
+				return;
+			}
+			break;
+		}
+		memcpy(o, s, d->rowbytes);
+		return;
+	}
+	uint16_t *restrict q = (uint16_t *)(void *)o;
+	switch (d->ctype) {
+	case 4:
+		for (x = 0; x < w; x++) {
+			uint16_t g = be16(s + 4 * x);
+			q[4 * x] = q[4 * x + 1] = q[4 * x + 2] = g;
+			q[4 * x + 3] = be16(s + 4 * x + 2);
+		}
+		return;
+	case 2:
+		if (d->bgr) {
+			for (x = 0; x < w; x++) {
+				q[3 * x] = be16(s + 6 * x + 4);
+				q[3 * x + 1] = be16(s + 6 * x + 2);
+				q[3 * x + 2] = be16(s + 6 * x);
+			}
+			return;
+		}
+		break;
+	case 6:
+		if (d->bgr) {
+			for (x = 0; x < w; x++) {
+				q[4 * x] = be16(s + 8 * x + 4);
+				q[4 * x + 1] = be16(s + 8 * x + 2);
+				q[4 * x + 2] = be16(s + 8 * x);
+				q[4 * x + 3] = be16(s + 8 * x + 6);
+			}
+			return;
+		}
+		break;
+	}
+	const size_t n = d->rowbytes / 2;
+	for (x = 0; x < n; x++)
+		q[x] = be16(s + 2 * x);
+}
+
+/* ---- bands --------------------------------------------------------------------------------- */
+
+static int band_rows(const struct dec *d, int b)
+{
+	int y0 = b * d->rows_per_band;
+	return (int)d->h - y0 < d->rows_per_band ? (int)d->h - y0 : d->rows_per_band;
+}
+
+static unsigned char *band_at(const struct dec *d, int b)
+{
+	return d->bands + (size_t)(b % d->ring) * (size_t)d->rows_per_band * d->stride;
+}
+
+/* Unfilters and converts band b: 0, or -1 with cerr (a bad filter type). */
+static int consume_band(struct dec *d, int b)
+{
+	unsigned char *row = band_at(d, b);
+	const unsigned char *prev = d->prev;
+	int rows = band_rows(d, b);
+	size_t y = (size_t)b * (size_t)d->rows_per_band;
+	for (int r = 0; r < rows; r++, y++, row += d->stride) {
+		d->adler = adler32(d->adler, row, (uInt)d->stride);
+		if (row[0] > 4)
+			return sw_err_set(&d->cerr, "%s: bad PNG filter type %d in row %zu", d->name, row[0], y);
+		unfilter(row[0], row + 1, prev + 1, d->rowbytes, d->bpp);
+		convert_row(d, row + 1, d->out + y * d->outrow);
+		prev = row;
+	}
+	/* the ring slot is reused: keep the band's last row for the next band */
+	memcpy(d->prev, prev, d->stride);
+	return 0;
+}
+
+static void *consumer_main(void *arg)
+{
+	struct dec *d = arg;
+	for (int b = 0; b < d->nbands; b++) {
+		pthread_mutex_lock(&d->lock);
+		while (d->produced <= b && !d->stop)
+			pthread_cond_wait(&d->cond, &d->lock);
+		int go = d->produced > b;
+		pthread_mutex_unlock(&d->lock);
+		if (!go)
+			break;
+		int rc = consume_band(d, b);
+		pthread_mutex_lock(&d->lock);
+		if (rc)
+			d->cfail = 1;
+		else
+			d->consumed = b + 1;
+		pthread_cond_broadcast(&d->cond);
+		pthread_mutex_unlock(&d->lock);
+		if (rc)
+			break;
+	}
+	return NULL;
+}
+
+/* Inflates every band, handing each to the consumer (or consuming it here when not
+ * threaded). Returns 0 or -1 with err (the producer's or the consumer's failure). */
+static int produce(struct dec *d)
+{
+	for (int b = 0; b < d->nbands; b++) {
+		if (d->threaded) {
+			pthread_mutex_lock(&d->lock);
+			while (d->produced - d->consumed >= d->ring && !d->cfail)
+				pthread_cond_wait(&d->cond, &d->lock);
+			int failed = d->cfail;
+			pthread_mutex_unlock(&d->lock);
+			if (failed)
+				return -1;
+		}
+		if (inflate_n(d, band_at(d, b), (size_t)band_rows(d, b) * d->stride))
+			return -1;
+		if (d->threaded) {
+			pthread_mutex_lock(&d->lock);
+			d->produced = b + 1;
+			pthread_cond_broadcast(&d->cond);
+			pthread_mutex_unlock(&d->lock);
+		} else if (consume_band(d, b)) {
+			return -1;
+		}
+	}
+	return 0;
+}
+
+/* Runs the decode proper into d->out: 0, -1 with err, or PNGDEC_DECLINED. */
+static int run(struct dec *d, int threads)
+{
+	uint64_t total = (uint64_t)d->stride * d->h;
+	d->rows_per_band = (int)(BAND_BYTES / d->stride);
+	if (d->rows_per_band < 1)
+		d->rows_per_band = 1;
+	if ((uint32_t)d->rows_per_band > d->h)
+		d->rows_per_band = (int)d->h;
+	d->nbands = (int)((d->h + (uint32_t)d->rows_per_band - 1) / (uint32_t)d->rows_per_band);
+	d->threaded = threads == 2 || (threads == 0 && total >= THREAD_MIN_BYTES);
+	if (d->threaded && d->nbands < 2)
+		d->threaded = 0;
+	d->ring = d->threaded ? (d->nbands < RING_BANDS ? d->nbands : RING_BANDS) : 1;
+	d->bands = sw_try_malloc_array((size_t)d->ring * (size_t)d->rows_per_band, d->stride);
+	d->prev = sw_try_calloc(d->stride, 1);
+	d->adler = adler32(0L, Z_NULL, 0);
+	int rc = -1;
+	if (!d->bands || !d->prev) {
+		sw_err_set(d->err, "%s: out of memory decoding PNG", d->name);
+		goto out;
+	}
+	if (zlib_start(d))
+		goto out;
+	if (!d->threaded) {
+		rc = produce(d);
+	} else {
+		pthread_t t;
+		pthread_mutex_init(&d->lock, NULL);
+		pthread_cond_init(&d->cond, NULL);
+		if (pthread_create(&t, NULL, consumer_main, d) != 0) {
+			/* no second thread to be had: decode on this one */
+			d->threaded = 0;
+			d->ring = 1;
+			rc = produce(d);
+		} else {
+			rc = produce(d);
+			pthread_mutex_lock(&d->lock);
+			if (rc)
+				d->stop = 1;
+			pthread_cond_broadcast(&d->cond);
+			pthread_mutex_unlock(&d->lock);
+			pthread_join(t, NULL);
+			if (d->cfail)
+				rc = -1;
+		}
+		pthread_mutex_destroy(&d->lock);
+		pthread_cond_destroy(&d->cond);
+	}
+	if (rc) {
+		if (d->cerr.msg[0] && d->err)
+			*d->err = d->cerr;
+		goto out;
+	}
+	uLong want = 0;
+	rc = zlib_finish(d, &want);
+	if (rc)
+		goto out;
+	if (want != d->adler) {
+		rc = sw_err_set(d->err, "%s: PNG image data fails its Adler-32 check", d->name);
+		goto out;
+	}
+	rc = tail_chunks(d);
+out:
+	if (d->zs_live)
+		inflateEnd(&d->zs);
+	free(d->bands);
+	free(d->prev);
+	return rc;
+}
+
+int pngdec_decode_into(const void *buf, size_t len, const char *name, struct img *out, int bgr,
+		       int threads, struct sw_err *err)
+{
+	struct dec d;
+	memset(&d, 0, sizeof d);
+	d.buf = buf;
+	d.len = len;
+	d.name = name;
+	d.err = err;
+	d.bgr = bgr;
+	if (len < 8 || memcmp(buf, png_sig, 8) != 0)
+		return decline(&d, "not a PNG");
+	struct chunk c;
+	int crc_ok;
+	if (chunk_at(&d, 8, &c, &crc_ok))
+		return -1;
+	int rc = parse_ihdr(&d, &c, crc_ok);
+	if (rc)
+		return rc;
+	/* the chunks before the image data */
+	d.pos = c.next;
+	for (;;) {
+		if (chunk_at(&d, d.pos, &c, &crc_ok))
+			return -1;
+		if (!strcmp(c.type, "IDAT"))
+			break;
+		if (!strcmp(c.type, "IEND"))
+			return sw_err_set(err, "%s: PNG has no image data", name);
+		if (!strcmp(c.type, "IHDR"))
+			return decline(&d, "a second IHDR");
+		rc = other_chunk(&d, &c, crc_ok);
+		if (rc)
+			return rc;
+		d.pos = c.next;
+	}
+	enum img_type type = d.depth == 16 ? IMG_U16 : IMG_U8;
+	size_t need = (size_t)d.h * d.outrow;
+	unsigned char *fresh = NULL;
+	if (out->data && img_bytes(out) >= need) {
+		d.out = out->data;
+	} else {
+		fresh = sw_try_malloc_array(need, 1);
+		if (!fresh)
+			return sw_err_set(err, "%s: out of memory for a %ux%u image", name, d.w, d.h);
+		d.out = fresh;
+	}
+	rc = run(&d, threads);
+	if (rc) {
+		free(fresh);
+		return rc;
+	}
+	if (fresh) {
+		img_free(out);
+		out->data = fresh;
+	}
+	out->w = (int)d.w;
+	out->h = (int)d.h;
+	out->c = d.cout;
+	out->type = type;
+	return 0;
+}

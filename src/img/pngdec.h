@@ -1,0 +1,38 @@
+/* pngdec.h: swatch's own PNG decoder, for the PNGs a scan is made of: non-interlaced, 8 or
+ * 16 bits, gray, RGB, gray+alpha or RGBA, without a palette or tRNS. It gives what OpenCV's
+ * imdecode (IMREAD_UNCHANGED) gives for the same file, sample for sample; anything else it
+ * declines and the caller decodes through OpenCV (cv.h). Big images inflate on one thread
+ * and unfilter on another. */
+#ifndef SW_PNGDEC_H
+#define SW_PNGDEC_H
+
+#include <stddef.h>
+
+#include "img/img.h"
+#include "util/err.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* What pngdec_decode_into returns besides 0 and -1: not a PNG, or a kind left to OpenCV
+ * (interlaced, palette, fewer than 8 bits, tRNS, a chunk libpng would only warn about). */
+#define PNGDEC_DECLINED 1
+
+/* Decodes a PNG's bytes into out, in the layout cvw_decode_into gives: gray is 1 channel,
+ * RGB 3, gray+alpha and RGBA 4 (gray+alpha as G, G, G, A), 8 bits as IMG_U8, 16 bits as
+ * native-endian IMG_U16. bgr 1 puts the colour channels in OpenCV's order (B, G, R), 0 in
+ * R, G, B. out's buffer is reused when it holds the image (its previous samples are then
+ * overwritten, even on failure), else replaced; out's shape changes only on success.
+ * threads: 1 decodes on the calling thread, 2 inflates on it while a second thread unfilters
+ * (through a ring of a few MB of rows), 0 picks 2 for big images. Returns 0; -1 with err
+ * naming `name` (corrupt, truncated, too large, out of memory); or PNGDEC_DECLINED with the
+ * reason in err and out untouched. */
+int pngdec_decode_into(const void *buf, size_t len, const char *name, struct img *out, int bgr,
+		       int threads, struct sw_err *err);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif
