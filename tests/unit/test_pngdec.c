@@ -1,0 +1,685 @@
+/* test_pngdec.c: our PNG decoder (src/img/pngdec.c) against OpenCV's imdecode, byte for byte:
+ * every supported depth and colour type at several sizes, from OpenCV's writer at several
+ * levels, mapio's stored-deflate writer, and files made here with each filter type, IDAT
+ * split every which way and ancillary chunks; on one thread and two, in both channel orders,
+ * into a reused buffer. Every PNG in the fuzz corpus and in the shared captures that we accept
+ * must match too. Bad files (CRC, truncation at every offset, bad IHDR, huge dimensions, zlib
+ * garbage, Adler-32) are errors naming the file; what we decline still decodes through
+ * OpenCV as before. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <dirent.h>
+#include <limits.h>
+#include <sys/stat.h>
+#include <cmocka.h>
+#include <zlib.h>
+
+#include "export/mapio.h"
+#include "img/cv.h"
+#include "img/img.h"
+#include "img/pngdec.h"
+#include "testutil.h"
+#include "util/fs.h"
+
+/* ---- a small PNG writer with every knob -------------------------------------------------- */
+
+struct buf {
+	unsigned char *p;
+	size_t n, cap;
+};
+
+static void put(struct buf *b, const void *d, size_t n)
+{
+	if (b->n + n > b->cap) {
+		b->cap = (b->n + n) * 2 + 64;
+		b->p = realloc(b->p, b->cap);
+		assert_non_null(b->p);
+	}
+	if (n)
+		memcpy(b->p + b->n, d, n);
+	b->n += n;
+}
+
+static void put32(struct buf *b, uint32_t v)
+{
+	unsigned char q[4] = { (unsigned char)(v >> 24), (unsigned char)(v >> 16), (unsigned char)(v >> 8),
+			       (unsigned char)v };
+	put(b, q, 4);
+}
+
+static void put_chunk(struct buf *b, const char *type, const void *data, uint32_t len)
+{
+	put32(b, len);
+	size_t at = b->n;
+	put(b, type, 4);
+	put(b, data, len);
+	put32(b, (uint32_t)crc32(0L, b->p + at, len + 4));
+}
+
+struct spec {
+	int w, h, depth, ctype;
+	int filter;      /* 0..4: that filter on every row; 5: row y uses y % 5; 6: pseudo-random */
+	int level;       /* zlib level */
+	size_t idat_max; /* split the zlib stream into IDAT chunks of at most this (0: one) */
+	int extras;      /* ancillary chunks before and after the data, empty IDATs in the run */
+	int interlace;   /* the IHDR's interlace byte (the data is not interlaced: declined first) */
+	int bad_row;     /* > 0: that row's filter byte is 9 */
+};
+
+static int chans_of(int ctype)
+{
+	static const int c[7] = { 1, 0, 3, 1, 2, 0, 4 };
+	return c[ctype];
+}
+
+static unsigned pred(int f, unsigned a, unsigned b, unsigned c)
+{
+	switch (f) {
+	case 1: return a;
+	case 2: return b;
+	case 3: return (a + b) / 2;
+	case 4: {
+		int p = (int)a + (int)b - (int)c, pa = abs(p - (int)a), pb = abs(p - (int)b), pc = abs(p - (int)c);
+		return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+	}
+	default: return 0;
+	}
+}
+
+static uint32_t rng_next(uint32_t *s)
+{
+	*s ^= *s << 13;
+	*s ^= *s >> 17;
+	*s ^= *s << 5;
+	return *s;
+}
+
+/* Samples in file order (big-endian), smooth enough that filters have work, with noise. */
+static unsigned char *make_raw(const struct spec *s, uint32_t seed)
+{
+	size_t rowbytes = (size_t)s->w * (size_t)chans_of(s->ctype) * (size_t)(s->depth / 8);
+	unsigned char *raw = malloc(rowbytes * (size_t)s->h + 1);
+	assert_non_null(raw);
+	uint32_t r = seed | 1;
+	for (int y = 0; y < s->h; y++)
+		for (size_t i = 0; i < rowbytes; i++)
+			raw[(size_t)y * rowbytes + i] = (unsigned char)((i * 7 + (size_t)y * 13) / 5 + (rng_next(&r) % 9));
+	return raw;
+}
+
+static void make_png(const struct spec *s, const unsigned char *raw, struct buf *out)
+{
+	int bpp = chans_of(s->ctype) * s->depth / 8;
+	size_t rowbytes = (size_t)s->w * (size_t)bpp, stride = rowbytes + 1;
+	unsigned char *filt = malloc(stride * (size_t)s->h);
+	assert_non_null(filt);
+	uint32_t r = 12345;
+	for (int y = 0; y < s->h; y++) {
+		int f = s->filter < 5 ? s->filter : s->filter == 5 ? y % 5 : (int)(rng_next(&r) % 5);
+		const unsigned char *cur = raw + (size_t)y * rowbytes, *up = y ? cur - rowbytes : NULL;
+		unsigned char *o = filt + (size_t)y * stride;
+		o[0] = (unsigned char)f;
+		for (size_t i = 0; i < rowbytes; i++) {
+			unsigned a = i >= (size_t)bpp ? cur[i - bpp] : 0, b = up ? up[i] : 0;
+			unsigned c = up && i >= (size_t)bpp ? up[i - bpp] : 0;
+			o[1 + i] = (unsigned char)(cur[i] - pred(f, a, b, c));
+		}
+		if (s->bad_row && y == s->bad_row)
+			o[0] = 9;
+	}
+	uLongf zlen = compressBound(stride * (size_t)s->h);
+	unsigned char *z = malloc(zlen);
+	assert_non_null(z);
+	assert_int_equal(compress2(z, &zlen, filt, stride * (size_t)s->h, s->level), Z_OK);
+	out->n = 0;
+	put(out, "\x89PNG\r\n\x1a\n", 8);
+	unsigned char ihdr[13] = { 0 };
+	ihdr[0] = (unsigned char)(s->w >> 24);
+	ihdr[1] = (unsigned char)(s->w >> 16);
+	ihdr[2] = (unsigned char)(s->w >> 8);
+	ihdr[3] = (unsigned char)s->w;
+	ihdr[4] = (unsigned char)(s->h >> 24);
+	ihdr[5] = (unsigned char)(s->h >> 16);
+	ihdr[6] = (unsigned char)(s->h >> 8);
+	ihdr[7] = (unsigned char)s->h;
+	ihdr[8] = (unsigned char)s->depth;
+	ihdr[9] = (unsigned char)s->ctype;
+	ihdr[12] = (unsigned char)s->interlace;
+	put_chunk(out, "IHDR", ihdr, 13);
+	if (s->extras) {
+		put_chunk(out, "tEXt", "Software\0swatch test", 20);
+		put_chunk(out, "swTz", "private", 7);
+	}
+	size_t step = s->idat_max ? s->idat_max : zlen;
+	for (size_t at = 0; at < zlen; at += step) {
+		size_t n = zlen - at < step ? zlen - at : step;
+		put_chunk(out, "IDAT", z + at, (uint32_t)n);
+		if (s->extras)
+			put_chunk(out, "IDAT", "", 0);
+	}
+	if (s->extras)
+		put_chunk(out, "tEXt", "Comment\0after the data", 22);
+	put_chunk(out, "IEND", "", 0);
+	free(z);
+	free(filt);
+}
+
+/* ---- comparison with OpenCV -------------------------------------------------------------- */
+
+static int g_compared;
+
+/* Ours (both orders, one and two threads, fresh and reused buffers) equals OpenCV. Returns 0
+ * when we decoded, PNGDEC_DECLINED when we declined (then img_decode must still equal
+ * OpenCV), -1 when we refused (then OpenCV must refuse too unless lenient_ok). */
+static int compare(const unsigned char *p, size_t n, const char *name)
+{
+	struct sw_err err = { 0 }, cerr = { 0 };
+	struct img cv_bgr = { 0 }, cv_rgb = { 0 };
+	int bgr = 0;
+	int cv_ok = cvw_decode_into(p, n, name, &cv_bgr, &bgr, &cerr) == 0;
+	if (!cv_ok)
+		img_free(&cv_bgr);
+	if (cv_ok)
+		assert_int_equal(cvw_decode(p, n, name, &cv_rgb, &cerr), 0);
+	int result = 0;
+	for (int threads = 1; threads <= 2; threads++) {
+		for (int order = 0; order < 2; order++) {
+			struct img ours = { 0 };
+			int rc = pngdec_decode_into(p, n, name, &ours, order, threads, &err);
+			if (rc == -1 || rc == PNGDEC_DECLINED) {
+				assert_null(ours.data);
+				assert_non_null(strstr(err.msg, name));
+				result = rc;
+				continue;
+			}
+			assert_int_equal(rc, 0);
+			if (!cv_ok)
+				fail_msg("%s: we decoded what OpenCV refuses (%s)", name, cerr.msg);
+			const struct img *want = order ? &cv_bgr : &cv_rgb;
+			if (ours.w != want->w || ours.h != want->h || ours.c != want->c || ours.type != want->type)
+				fail_msg("%s: ours %dx%dx%d type %d, OpenCV %dx%dx%d type %d", name, ours.w, ours.h,
+					 ours.c, ours.type, want->w, want->h, want->c, want->type);
+			assert_memory_equal(ours.data, want->data, img_bytes(want));
+			if (order == 1 && bgr != (want->c >= 3))
+				fail_msg("%s: OpenCV's order flag", name);
+			/* again into the same buffer: decoded in place, same bytes */
+			void *at = ours.data;
+			memset(ours.data, 0xa5, img_bytes(&ours));
+			assert_int_equal(pngdec_decode_into(p, n, name, &ours, order, threads, &err), 0);
+			assert_ptr_equal(ours.data, at);
+			assert_memory_equal(ours.data, want->data, img_bytes(want));
+			img_free(&ours);
+			g_compared++;
+		}
+	}
+	if (result == PNGDEC_DECLINED || result == 0) {
+		/* what img_decode gives is what OpenCV gives, whoever decoded */
+		struct img viaimg;
+		int rc = img_decode(p, n, name, &viaimg, &err);
+		assert_int_equal(rc == 0, cv_ok);
+		if (cv_ok) {
+			assert_int_equal(img_bytes(&viaimg), img_bytes(&cv_rgb));
+			assert_memory_equal(viaimg.data, cv_rgb.data, img_bytes(&cv_rgb));
+			img_free(&viaimg);
+		}
+	}
+	img_free(&cv_bgr);
+	img_free(&cv_rgb);
+	return result;
+}
+
+static const int sizes[][2] = { { 1, 1 }, { 1, 9 }, { 7, 1 }, { 3, 5 }, { 17, 9 }, { 33, 64 }, { 129, 7 } };
+static const int ctypes[] = { 0, 2, 4, 6 };
+
+static void test_crafted_filters(void **state)
+{
+	(void)state;
+	struct buf b = { 0 };
+	int n = 0;
+	for (int d = 8; d <= 16; d += 8)
+		for (size_t ci = 0; ci < 4; ci++)
+			for (size_t si = 0; si < sizeof sizes / sizeof *sizes; si++)
+				for (int f = 0; f <= 6; f++) {
+					struct spec s = { sizes[si][0], sizes[si][1], d, ctypes[ci], f,
+							  f % 2 ? 9 : 1, (size_t)(f == 3 ? 1 : f == 5 ? 7 : 0),
+							  f >= 4, 0, 0 };
+					unsigned char *raw = make_raw(&s, (uint32_t)(n * 7919 + 1));
+					make_png(&s, raw, &b);
+					char name[96];
+					snprintf(name, sizeof name, "crafted-d%d-c%d-%dx%d-f%d.png", d, s.ctype, s.w, s.h, f);
+					assert_int_equal(compare(b.p, b.n, name), 0);
+					free(raw);
+					n++;
+				}
+	printf("  %d crafted PNGs (filters 0..4, per row, random; IDAT split; ancillary chunks) match OpenCV\n", n);
+	free(b.p);
+}
+
+static void fill_img(struct img *im, uint32_t seed)
+{
+	size_t n = (size_t)im->w * (size_t)im->h * (size_t)im->c;
+	uint32_t r = seed | 1;
+	for (size_t i = 0; i < n; i++) {
+		unsigned v = (unsigned)(i * 37 / 3) + rng_next(&r) % 17;
+		if (im->type == IMG_U8)
+			((uint8_t *)im->data)[i] = (uint8_t)v;
+		else
+			((uint16_t *)im->data)[i] = (uint16_t)(v * 151u);
+	}
+}
+
+static void test_opencv_written(void **state)
+{
+	(void)state;
+	static const int chans[] = { 1, 3, 4 };
+	static const int levels[] = { 0, 1, 3, 6, 9 };
+	struct sw_err err = { 0 };
+	int n = 0;
+	for (int t = 0; t < 2; t++)
+		for (size_t ci = 0; ci < 3; ci++)
+			for (size_t si = 0; si < sizeof sizes / sizeof *sizes; si++)
+				for (size_t li = 0; li < sizeof levels / sizeof *levels; li++) {
+					struct img im;
+					assert_int_equal(img_alloc(&im, sizes[si][0], sizes[si][1], chans[ci],
+								   t ? IMG_U16 : IMG_U8, &err), 0);
+					fill_img(&im, (uint32_t)n + 3);
+					unsigned char *p;
+					size_t len;
+					assert_int_equal(cvw_encode(&im, ".png", levels[li], &p, &len, &err), 0);
+					char name[96];
+					snprintf(name, sizeof name, "opencv-%s-c%d-%dx%d-l%d.png", t ? "u16" : "u8", im.c, im.w,
+						 im.h, levels[li]);
+					assert_int_equal(compare(p, len, name), 0);
+					/* and the samples are the ones written (RGB order through img_decode) */
+					struct img back;
+					assert_int_equal(img_decode(p, len, name, &back, &err), 0);
+					assert_memory_equal(back.data, im.data, img_bytes(&im));
+					img_free(&back);
+					free(p);
+					img_free(&im);
+					n++;
+				}
+	printf("  %d PNGs written by OpenCV (8 and 16 bit; 1, 3, 4 channels; levels 0..9) match\n", n);
+}
+
+static void test_mapio_written(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("pngdec-mapio");
+	struct sw_err err = { 0 };
+	int n = 0;
+	for (int c = 1; c <= 4; c++)
+		for (size_t si = 0; si < sizeof sizes / sizeof *sizes; si++) {
+			struct img im;
+			assert_int_equal(img_alloc(&im, sizes[si][0], sizes[si][1], c, IMG_F32, &err), 0);
+			float *f = im.data;
+			for (size_t i = 0; i < (size_t)im.w * im.h * c; i++)
+				f[i] = (float)((i * 2654435761u) % 1000) / 999.0f;
+			char path[PATH_MAX];
+			snprintf(path, sizeof path, "%s/map-c%d-%dx%d.png", dir, c, im.w, im.h);
+			assert_int_equal(mapio_write_png16(path, &im, MAPIO_PLAIN, 0, 1, 2, &err), 0);
+			char *p;
+			size_t len;
+			assert_int_equal(sw_read_file(path, 1 << 26, &p, &len, &err), 0);
+			assert_int_equal(compare((unsigned char *)p, len, path), 0);
+			free(p);
+			img_free(&im);
+			n++;
+		}
+	/* big enough for many bands and several stored blocks per IDAT */
+	struct img im;
+	assert_int_equal(img_alloc(&im, 1021, 613, 3, IMG_F32, &err), 0);
+	float *f = im.data;
+	for (size_t i = 0; i < (size_t)im.w * im.h * 3; i++)
+		f[i] = (float)((i * 2654435761u) % 4096) / 4095.0f;
+	char path[PATH_MAX];
+	snprintf(path, sizeof path, "%s/map-big.png", dir);
+	assert_int_equal(mapio_write_png16(path, &im, MAPIO_SRGB, 0, 1, 2, &err), 0);
+	char *p;
+	size_t len;
+	assert_int_equal(sw_read_file(path, 1 << 26, &p, &len, &err), 0);
+	assert_int_equal(compare((unsigned char *)p, len, path), 0);
+	free(p);
+	img_free(&im);
+	printf("  %d PNGs from mapio's stored-deflate writer (1..4 channels) match\n", n + 1);
+}
+
+/* Big enough for many bands through the two-thread ring, every filter. */
+static void test_big_threaded(void **state)
+{
+	(void)state;
+	struct buf b = { 0 };
+	const int ct[] = { 2, 6, 0 };
+	for (int k = 0; k < 3; k++) {
+		struct spec s = { 1543, 1201, k == 2 ? 8 : 16, ct[k], 6, 1, 1 << 15, 0, 0, 0 };
+		unsigned char *raw = make_raw(&s, (uint32_t)k + 99);
+		make_png(&s, raw, &b);
+		char name[64];
+		snprintf(name, sizeof name, "big-c%d-d%d.png", s.ctype, s.depth);
+		assert_int_equal(compare(b.p, b.n, name), 0);
+		free(raw);
+	}
+	printf("  1543x1201 (RGB16, RGBA16, gray8) through the ring match\n");
+	free(b.p);
+}
+
+/* ---- files from elsewhere: the fuzz corpus, the shared captures -------------------------- */
+
+static void compare_tree(const char *path, int *matched, int *other)
+{
+	struct stat st;
+	if (stat(path, &st) < 0)
+		return;
+	if (S_ISDIR(st.st_mode)) {
+		DIR *d = opendir(path);
+		assert_non_null(d);
+		struct dirent *e;
+		while ((e = readdir(d))) {
+			if (e->d_name[0] == '.')
+				continue;
+			char sub[PATH_MAX];
+			snprintf(sub, sizeof sub, "%s/%s", path, e->d_name);
+			compare_tree(sub, matched, other);
+		}
+		closedir(d);
+		return;
+	}
+	char *p;
+	size_t len;
+	struct sw_err err = { 0 };
+	assert_int_equal(sw_read_file(path, 1 << 28, &p, &len, &err), 0);
+	if (len >= 8 && !memcmp(p, "\x89PNG", 4)) {
+		int rc = compare((unsigned char *)p, len, path);
+		if (rc == 0)
+			(*matched)++;
+		else
+			(*other)++;
+	}
+	free(p);
+}
+
+static void test_corpus(void **state)
+{
+	(void)state;
+	const char *src = getenv("SWATCH_SRC");
+	char path[PATH_MAX];
+	int matched = 0, other = 0;
+	snprintf(path, sizeof path, "%s/tests/fuzz/corpus", src ? src : ".");
+	compare_tree(path, &matched, &other);
+	snprintf(path, sizeof path, "%s/tests/fuzz/crashes", src ? src : ".");
+	compare_tree(path, &matched, &other);
+	printf("  fuzz corpus: %d PNGs decoded and match OpenCV, %d refused or declined\n", matched, other);
+	assert_true(matched >= 5);
+	const char *uw = tu_uwpsm("");
+	if (uw) {
+		matched = other = 0;
+		compare_tree(uw, &matched, &other);
+		printf("  shared captures (%s): %d PNGs match OpenCV, %d refused or declined\n", uw, matched, other);
+	}
+}
+
+/* ---- bad files ----------------------------------------------------------------------------- */
+
+static void small_png(struct buf *b, int ctype, int depth)
+{
+	struct spec s = { 13, 11, depth, ctype, 5, 6, 40, 1, 0, 0 };
+	unsigned char *raw = make_raw(&s, 77);
+	make_png(&s, raw, b);
+	free(raw);
+}
+
+/* Ours refuses with the name in the message; never decodes what OpenCV refuses. */
+static void expect_refused(const unsigned char *p, size_t n, const char *name, const char *what)
+{
+	struct sw_err err = { 0 };
+	struct img im = { 0 };
+	int rc = pngdec_decode_into(p, n, name, &im, 0, 1, &err);
+	if (rc != -1)
+		fail_msg("%s: %s: expected an error, got %d", name, what, rc);
+	assert_null(im.data);
+	assert_non_null(strstr(err.msg, name));
+	assert_int_equal(img_decode(p, n, name, &im, &err), -1);
+	assert_null(im.data);
+	assert_non_null(strstr(err.msg, name));
+	printf("  %s: %s\n", what, err.msg);
+}
+
+static size_t find_chunk(const struct buf *b, const char *type)
+{
+	for (size_t at = 8; at + 12 <= b->n;) {
+		uint32_t len = (uint32_t)b->p[at] << 24 | (uint32_t)b->p[at + 1] << 16 | (uint32_t)b->p[at + 2] << 8 |
+			       b->p[at + 3];
+		if (!memcmp(b->p + at + 4, type, 4))
+			return at;
+		at += 12 + len;
+	}
+	fail_msg("no %s chunk", type);
+	return 0;
+}
+
+static void refix_crc(struct buf *b, size_t at)
+{
+	uint32_t len = (uint32_t)b->p[at] << 24 | (uint32_t)b->p[at + 1] << 16 | (uint32_t)b->p[at + 2] << 8 | b->p[at + 3];
+	uint32_t crc = (uint32_t)crc32(0L, b->p + at + 4, len + 4);
+	unsigned char *q = b->p + at + 8 + len;
+	q[0] = (unsigned char)(crc >> 24);
+	q[1] = (unsigned char)(crc >> 16);
+	q[2] = (unsigned char)(crc >> 8);
+	q[3] = (unsigned char)crc;
+}
+
+static void test_bad_files(void **state)
+{
+	(void)state;
+	struct buf b = { 0 }, m = { 0 };
+	small_png(&b, 2, 16);
+	assert_int_equal(compare(b.p, b.n, "good.png"), 0);
+	/* a flipped bit in each critical chunk's data, CRC left as it was */
+	const char *crit[] = { "IHDR", "IDAT", "IEND" };
+	for (int k = 0; k < 3; k++) {
+		m.n = 0;
+		put(&m, b.p, b.n);
+		size_t at = find_chunk(&m, crit[k]);
+		m.p[at + 9] ^= 0x10; /* a data byte; IEND has none: a CRC byte */
+		char name[32];
+		snprintf(name, sizeof name, "crc-%s.png", crit[k]);
+		expect_refused(m.p, m.n, name, "bad CRC");
+	}
+	/* truncated at every offset: an error, never a crash, never a decode */
+	for (size_t cut = 0; cut < b.n; cut++) {
+		struct sw_err err = { 0 };
+		struct img im = { 0 };
+		char name[32];
+		snprintf(name, sizeof name, "cut-%zu.png", cut);
+		int rc = pngdec_decode_into(b.p, cut, name, &im, 0, 1, &err);
+		assert_int_equal(rc, cut < 8 ? PNGDEC_DECLINED : -1);
+		assert_non_null(strstr(err.msg, name));
+		if (cut >= 8)
+			assert_int_equal(img_decode(b.p, cut, name, &im, &err), -1);
+	}
+	printf("  truncated at each of %zu offsets: refused\n", b.n);
+	/* bad IHDR fields (CRC fixed, so the fields themselves are judged) */
+	struct { int off; unsigned char v; const char *what; } ihdr[] = {
+		{ 0, 0, "width 0 (high byte)" }, { 8 + 8, 7, "bit depth 7" }, { 8 + 9, 5, "colour type 5" },
+		{ 8 + 10, 1, "compression method 1" }, { 8 + 11, 1, "filter method 1" },
+		{ 8 + 12, 2, "interlace method 2" }, { 8 + 9, 3, "palette at 16 bits" },
+	};
+	for (size_t k = 0; k < sizeof ihdr / sizeof *ihdr; k++) {
+		m.n = 0;
+		put(&m, b.p, b.n);
+		if (ihdr[k].off == 0)
+			memset(m.p + 16, 0, 4);
+		else
+			m.p[8 + ihdr[k].off] = ihdr[k].v;
+		refix_crc(&m, 8);
+		expect_refused(m.p, m.n, "ihdr.png", ihdr[k].what);
+	}
+	/* too large: 2^28 pixels and more, a width over a million, 2^31 */
+	const uint32_t dims[][2] = { { 20000, 20000 }, { 1000001, 1 }, { 0x80000000u, 1 }, { 16385, 16385 } };
+	for (size_t k = 0; k < sizeof dims / sizeof *dims; k++) {
+		m.n = 0;
+		put(&m, b.p, b.n);
+		for (int i = 0; i < 2; i++)
+			for (int j = 0; j < 4; j++)
+				m.p[16 + 4 * i + j] = (unsigned char)(dims[k][i] >> (24 - 8 * j));
+		refix_crc(&m, 8);
+		expect_refused(m.p, m.n, "huge.png", "huge dimensions");
+	}
+	/* zlib garbage: IDAT data replaced, CRC fixed */
+	uint32_t r = 4242;
+	for (int k = 0; k < 20; k++) {
+		m.n = 0;
+		put(&m, b.p, b.n);
+		size_t at = find_chunk(&m, "IDAT");
+		uint32_t len = (uint32_t)m.p[at + 2] << 8 | m.p[at + 3];
+		for (uint32_t i = k < 10 ? 0 : 2; i < len; i++)
+			m.p[at + 8 + i] = (unsigned char)rng_next(&r);
+		refix_crc(&m, at);
+		struct sw_err err = { 0 };
+		struct img im = { 0 };
+		int rc = pngdec_decode_into(m.p, m.n, "garbage.png", &im, 0, 1, &err);
+		assert_int_equal(rc, -1);
+		assert_non_null(strstr(err.msg, "garbage.png"));
+		if (k == 0)
+			printf("  zlib garbage: %s\n", err.msg);
+	}
+	/* a wrong Adler-32: the last four bytes of the zlib stream */
+	{
+		struct spec s = { 13, 11, 8, 0, 5, 6, 0, 0, 0, 0 };
+		unsigned char *raw = make_raw(&s, 5);
+		make_png(&s, raw, &m);
+		free(raw);
+		size_t at = find_chunk(&m, "IDAT");
+		uint32_t len = (uint32_t)m.p[at + 2] << 8 | m.p[at + 3];
+		m.p[at + 8 + len - 1] ^= 1;
+		refix_crc(&m, at);
+		struct sw_err err = { 0 };
+		struct img im = { 0 };
+		assert_int_equal(pngdec_decode_into(m.p, m.n, "adler.png", &im, 0, 1, &err), -1);
+		assert_non_null(strstr(err.msg, "adler.png"));
+		assert_non_null(strstr(err.msg, "Adler"));
+		/* what OpenCV (libpng) makes of it, for the record */
+		struct img cv = { 0 };
+		int cv_rc = cvw_decode(m.p, m.n, "adler.png", &cv, &err);
+		img_free(&cv);
+		printf("  bad Adler-32: refused (OpenCV: %s)\n", cv_rc ? "refused too" : "decoded");
+	}
+	/* a bad filter type byte, on one thread and on two */
+	{
+		struct spec s = { 700, 900, 16, 2, 4, 1, 0, 0, 0, 800 };
+		unsigned char *raw = make_raw(&s, 6);
+		make_png(&s, raw, &m);
+		free(raw);
+		for (int threads = 1; threads <= 2; threads++) {
+			struct sw_err err = { 0 };
+			struct img im = { 0 };
+			assert_int_equal(pngdec_decode_into(m.p, m.n, "filter.png", &im, 0, threads, &err), -1);
+			assert_non_null(strstr(err.msg, "filter type 9"));
+			assert_null(im.data);
+		}
+		printf("  bad filter type: refused on one thread and two\n");
+	}
+	free(m.p);
+	free(b.p);
+}
+
+/* What we leave to OpenCV still decodes as before. */
+static void test_declined(void **state)
+{
+	(void)state;
+	struct buf b = { 0 };
+	struct sw_err err = { 0 };
+	struct img im = { 0 };
+	/* tRNS in an RGB image: OpenCV makes it 4 channels */
+	small_png(&b, 2, 8);
+	struct buf m = { 0 };
+	put(&m, b.p, 33);
+	put_chunk(&m, "tRNS", "\0\1\0\2\0\3", 6);
+	put(&m, b.p + 33, b.n - 33);
+	assert_int_equal(pngdec_decode_into(m.p, m.n, "trns.png", &im, 0, 1, &err), PNGDEC_DECLINED);
+	printf("  %s\n", err.msg);
+	assert_int_equal(compare(m.p, m.n, "trns.png"), PNGDEC_DECLINED);
+	/* an ancillary chunk with a bad CRC: libpng warns and goes on */
+	m.n = 0;
+	put(&m, b.p, b.n);
+	size_t at = find_chunk(&m, "tEXt");
+	m.p[at + 9] ^= 1;
+	assert_int_equal(compare(m.p, m.n, "anc-crc.png"), PNGDEC_DECLINED);
+	/* palette and 1-bit images, interlaced ones: OpenCV writes none of these; make them */
+	struct img g;
+	assert_int_equal(img_alloc(&g, 9, 5, 1, IMG_U8, &err), 0);
+	unsigned char plte[6] = { 0, 0, 0, 255, 128, 7 };
+	m.n = 0;
+	put(&m, "\x89PNG\r\n\x1a\n", 8);
+	unsigned char ihdr[13] = { 0, 0, 0, 9, 0, 0, 0, 5, 8, 3, 0, 0, 0 };
+	put_chunk(&m, "IHDR", ihdr, 13);
+	put_chunk(&m, "PLTE", plte, 6);
+	unsigned char rows[5 * 10] = { 0 };
+	for (int i = 0; i < 50; i++)
+		rows[i] = i % 10 ? (unsigned char)(i % 2) : 0;
+	unsigned char z[128];
+	uLongf zl = sizeof z;
+	assert_int_equal(compress2(z, &zl, rows, sizeof rows, 6), Z_OK);
+	put_chunk(&m, "IDAT", z, (uint32_t)zl);
+	put_chunk(&m, "IEND", "", 0);
+	assert_int_equal(compare(m.p, m.n, "palette.png"), PNGDEC_DECLINED);
+	struct spec s = { 9, 5, 8, 0, 0, 6, 0, 0, 1, 0 };
+	unsigned char *raw = make_raw(&s, 3);
+	make_png(&s, raw, &m);
+	free(raw);
+	assert_int_equal(pngdec_decode_into(m.p, m.n, "interlaced.png", &im, 0, 1, &err), PNGDEC_DECLINED);
+	printf("  %s\n", err.msg);
+	/* not a PNG at all */
+	assert_int_equal(pngdec_decode_into("GIF89a......", 12, "gif", &im, 0, 1, &err), PNGDEC_DECLINED);
+	img_free(&g);
+	free(m.p);
+	free(b.p);
+}
+
+/* img_reader_load: R, G, B from our decoder, in the reader's buffer. */
+static void test_reader_in_place(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("pngdec-reader");
+	struct sw_err err = { 0 };
+	struct img a;
+	assert_int_equal(img_alloc(&a, 301, 207, 3, IMG_U16, &err), 0);
+	fill_img(&a, 9);
+	char path[PATH_MAX];
+	snprintf(path, sizeof path, "%s/a.png", dir);
+	assert_int_equal(img_write_png(path, &a, 1, &err), 0);
+	struct img_reader r = { 0 };
+	void *first = NULL;
+	for (int t = 0; t < 3; t++) {
+		assert_int_equal(img_reader_load(&r, path, NULL, &err), 0);
+		if (!first)
+			first = r.im.data;
+		assert_ptr_equal(r.im.data, first);
+		assert_int_equal(r.bgr, 0);
+		assert_memory_equal(r.im.data, a.data, img_bytes(&a));
+	}
+	img_reader_free(&r);
+	img_free(&a);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_crafted_filters),
+		cmocka_unit_test(test_opencv_written),
+		cmocka_unit_test(test_mapio_written),
+		cmocka_unit_test(test_big_threaded),
+		cmocka_unit_test(test_corpus),
+		cmocka_unit_test(test_bad_files),
+		cmocka_unit_test(test_declined),
+		cmocka_unit_test(test_reader_in_place),
+	};
+	int rc = cmocka_run_group_tests(tests, NULL, NULL);
+	printf("  %d decodes compared byte for byte with OpenCV\n", g_compared);
+	return rc;
+}
