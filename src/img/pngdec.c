@@ -2,7 +2,8 @@
  * It owns chunk parsing (every CRC checked), the zlib stream (raw inflate, its header and
  * Adler-32 checked here), unfiltering and the conversion to struct img's layout. The work is
  * cut into bands of rows: one thread inflates band after band into a small ring while another
- * unfilters and converts the bands before it; small images take the same path on one thread. */
+ * checks the IDAT CRCs, the Adler-32, unfilters and converts the bands before it, so inflate
+ * alone is on the critical path; small images take the same path on one thread. */
 #include "img/pngdec.h"
 
 #include <pthread.h>
@@ -56,26 +57,28 @@ struct dec {
 	unsigned char *out;
 	/* the IDAT stream */
 	size_t pos;           /* the next chunk's offset */
+	size_t crc_pos;       /* the first IDAT chunk whose CRC is not checked yet */
 	z_stream zs;
 	int zs_live, zs_end;
 	/* bands */
 	int rows_per_band, nbands, ring;
 	unsigned char *bands; /* ring * rows_per_band * stride */
-	unsigned char *prev;  /* the row above the band being unfiltered (zeros above row 0) */
+	unsigned char *prev;  /* the unfiltered row above (zeros above row 0), SLACK more */
+	unsigned char *cur;   /* the row being unfiltered, SLACK more */
 	uLong adler;          /* of the filtered bytes, kept by the consumer */
 	/* the threaded handoff */
 	int threaded;
 	pthread_mutex_t lock;
 	pthread_cond_t cond;
 	int produced, consumed; /* bands */
+	size_t fed[RING_BANDS]; /* per ring slot: pos when its band was inflated */
 	int stop;             /* producer failed or finished early: the consumer stops */
 	int cfail;            /* the consumer failed: the producer stops */
 	struct sw_err cerr;
 };
 
-/* Reads the chunk at off: 0 with *crc_ok telling whether its CRC holds, or -1 with err
- * (truncated, length out of range). */
-static int chunk_at(struct dec *d, size_t off, struct chunk *c, int *crc_ok)
+/* Reads the chunk at off: 0, or -1 with err (truncated, length out of range). */
+static int chunk_at(struct dec *d, size_t off, struct chunk *c)
 {
 	if (off > d->len || d->len - off < 12)
 		return sw_err_set(d->err, "%s: truncated PNG (chunk header at byte %zu of %zu)", d->name, off,
@@ -91,10 +94,15 @@ static int chunk_at(struct dec *d, size_t off, struct chunk *c, int *crc_ok)
 				  d->name, c->type, off, c->len, d->len - off - 12);
 	c->data = p + 8;
 	c->next = off + 12 + c->len;
-	uLong crc = crc32(0L, p + 4, 4);
-	crc = crc32(crc, c->data, c->len);
-	*crc_ok = (uint32_t)crc == rd32(p + 8 + c->len);
 	return 0;
+}
+
+/* 1 when the chunk's CRC (over its type and data) holds. */
+static int crc_holds(const struct chunk *c)
+{
+	uLong crc = crc32(0L, c->data - 4, 4);
+	crc = crc32(crc, c->data, c->len);
+	return (uint32_t)crc == rd32(c->data + c->len);
 }
 
 static int is_letters(const char *t)
@@ -178,14 +186,11 @@ static int parse_ihdr(struct dec *d, const struct chunk *c, int crc_ok)
 static int next_idat(struct dec *d)
 {
 	struct chunk c;
-	int crc_ok;
 	for (;;) {
-		if (chunk_at(d, d->pos, &c, &crc_ok))
+		if (chunk_at(d, d->pos, &c))
 			return -1;
 		if (strcmp(c.type, "IDAT"))
 			return 0;
-		if (!crc_ok)
-			return sw_err_set(d->err, "%s: PNG IDAT chunk at byte %zu has a bad CRC", d->name, d->pos);
 		d->pos = c.next;
 		if (c.len == 0)
 			continue;
@@ -193,6 +198,24 @@ static int next_idat(struct dec *d)
 		d->zs.avail_in = c.len;
 		return 1;
 	}
+}
+
+/* Checks the CRCs of the IDAT chunks from d->crc_pos up to (not including) offset upto,
+ * which the producer has walked (so their bounds hold). The IDAT CRCs are checked here, off
+ * the inflate thread, a band behind it: inflating a corrupt chunk first is harmless, and no
+ * decode succeeds before every CRC is checked. Returns 0, or -1 with err. */
+static int check_idat_crcs(struct dec *d, size_t upto, struct sw_err *err)
+{
+	while (d->crc_pos < upto) {
+		struct chunk c;
+		const unsigned char *p = d->buf + d->crc_pos;
+		c.len = rd32(p);
+		c.data = p + 8;
+		if (!crc_holds(&c))
+			return sw_err_set(err, "%s: PNG IDAT chunk at byte %zu has a bad CRC", d->name, d->crc_pos);
+		d->crc_pos += 12 + (size_t)c.len;
+	}
+	return 0;
 }
 
 /* Takes n bytes of the IDAT stream outside inflate (the zlib header and trailer): 0, or -1
@@ -296,9 +319,9 @@ static int tail_chunks(struct dec *d)
 {
 	for (;;) {
 		struct chunk c;
-		int crc_ok;
-		if (chunk_at(d, d->pos, &c, &crc_ok))
+		if (chunk_at(d, d->pos, &c))
 			return -1;
+		int crc_ok = crc_holds(&c);
 		if (!strcmp(c.type, "IEND")) {
 			if (!crc_ok)
 				return sw_err_set(d->err, "%s: PNG IEND chunk has a bad CRC", d->name);
@@ -324,94 +347,95 @@ static inline unsigned paeth(unsigned a, unsigned b, unsigned c)
 	return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
 }
 
-static void unfilter_scalar(int f, unsigned char *cur, const unsigned char *prev, size_t n, size_t bpp)
+/* Every row buffer has this much slack past its end: the vector loops read and write whole
+ * 8-byte pixels. */
+#define SLACK 16
+
+static void unfilter_scalar(int f, const unsigned char *src, unsigned char *dst, const unsigned char *prev,
+			    size_t n, size_t bpp)
 {
 	size_t i;
 	switch (f) {
+	case 0:
+		memcpy(dst, src, n);
+		break;
 	case 1:
-		for (i = bpp; i < n; i++)
-			cur[i] = (unsigned char)(cur[i] + cur[i - bpp]);
+		for (i = 0; i < bpp; i++)
+			dst[i] = src[i];
+		for (; i < n; i++)
+			dst[i] = (unsigned char)(src[i] + dst[i - bpp]);
 		break;
 	case 2:
 		for (i = 0; i < n; i++)
-			cur[i] = (unsigned char)(cur[i] + prev[i]);
+			dst[i] = (unsigned char)(src[i] + prev[i]);
 		break;
 	case 3:
 		for (i = 0; i < bpp; i++)
-			cur[i] = (unsigned char)(cur[i] + (prev[i] >> 1));
+			dst[i] = (unsigned char)(src[i] + (prev[i] >> 1));
 		for (; i < n; i++)
-			cur[i] = (unsigned char)(cur[i] + ((cur[i - bpp] + prev[i]) >> 1));
+			dst[i] = (unsigned char)(src[i] + ((dst[i - bpp] + prev[i]) >> 1));
 		break;
 	case 4:
 		for (i = 0; i < bpp; i++)
-			cur[i] = (unsigned char)(cur[i] + prev[i]);
+			dst[i] = (unsigned char)(src[i] + prev[i]);
 		for (; i < n; i++)
-			cur[i] = (unsigned char)(cur[i] + paeth(cur[i - bpp], prev[i], prev[i - bpp]));
+			dst[i] = (unsigned char)(src[i] + paeth(dst[i - bpp], prev[i], prev[i - bpp]));
 		break;
 	}
 }
 
 #ifdef PNGDEC_SSE2
 /* Sub, Average and Paeth carry from pixel to pixel: one pixel (bpp bytes, at most 8) per step
- * in a vector register. bpp is a constant in each instance (see unfilter). */
-static inline __m128i load_px(const unsigned char *p, size_t bpp)
-{
-	uint64_t v = 0;
-	memcpy(&v, p, bpp);
-	return _mm_cvtsi64_si128((long long)v);
-}
-
-static inline void store_px(unsigned char *p, __m128i x, size_t bpp)
-{
-	uint64_t v = (uint64_t)_mm_cvtsi128_si64(x);
-	memcpy(p, &v, bpp);
-}
-
-static inline __attribute__((always_inline)) void unfilter_sse2(int f, unsigned char *cur,
+ * in a vector register, loaded and stored 8 bytes at a time (the bytes past the pixel are
+ * rewritten by the next step, or land in the slack). bpp is a constant in each instance. */
+static inline __attribute__((always_inline)) void unfilter_sse2(int f, const unsigned char *src,
+								 unsigned char *dst,
 								 const unsigned char *prev, size_t n,
 								 const size_t bpp)
 {
 	const __m128i zero = _mm_setzero_si128();
 	size_t i;
 	switch (f) {
+	case 0:
+		memcpy(dst, src, n);
+		break;
 	case 1: {
 		__m128i a = zero;
-		for (i = 0; i + bpp <= n; i += bpp) {
-			a = _mm_add_epi8(a, load_px(cur + i, bpp));
-			store_px(cur + i, a, bpp);
+		for (i = 0; i < n; i += bpp) {
+			a = _mm_add_epi8(a, _mm_loadl_epi64((const __m128i *)(src + i)));
+			_mm_storel_epi64((__m128i *)(dst + i), a);
 		}
 		break;
 	}
 	case 2:
-		for (i = 0; i + 16 <= n; i += 16) {
-			__m128i x = _mm_loadu_si128((const __m128i *)(cur + i));
+		for (i = 0; i < n; i += 16) {
+			__m128i x = _mm_loadu_si128((const __m128i *)(src + i));
 			__m128i b = _mm_loadu_si128((const __m128i *)(prev + i));
-			_mm_storeu_si128((__m128i *)(cur + i), _mm_add_epi8(x, b));
+			_mm_storeu_si128((__m128i *)(dst + i), _mm_add_epi8(x, b));
 		}
-		for (; i < n; i++)
-			cur[i] = (unsigned char)(cur[i] + prev[i]);
 		break;
 	case 3: {
 		__m128i a = zero, one = _mm_set1_epi8(1);
-		for (i = 0; i + bpp <= n; i += bpp) {
-			__m128i b = load_px(prev + i, bpp);
+		for (i = 0; i < n; i += bpp) {
+			__m128i b = _mm_loadl_epi64((const __m128i *)(prev + i));
 			/* floor((a + b) / 2) = rounding-up average minus the odd bit */
 			__m128i avg = _mm_sub_epi8(_mm_avg_epu8(a, b), _mm_and_si128(_mm_xor_si128(a, b), one));
-			a = _mm_add_epi8(load_px(cur + i, bpp), avg);
-			store_px(cur + i, a, bpp);
+			a = _mm_add_epi8(_mm_loadl_epi64((const __m128i *)(src + i)), avg);
+			_mm_storel_epi64((__m128i *)(dst + i), a);
 		}
 		break;
 	}
 	case 4: {
-		/* 16-bit lanes: pa = |b - c|, pb = |a - c|, pc = |a + b - 2c| */
+		/* 16-bit lanes: pa = |b - c|, pb = |a - c|, pc = |a + b - 2c|; only lanes below bpp
+		 * matter, the others carry junk that is never stored past the row's slack */
 		__m128i a = zero, c = zero, mask = _mm_set1_epi16(0xff);
-		for (i = 0; i + bpp <= n; i += bpp) {
-			__m128i b = _mm_unpacklo_epi8(load_px(prev + i, bpp), zero);
-			__m128i x = _mm_unpacklo_epi8(load_px(cur + i, bpp), zero);
+		for (i = 0; i < n; i += bpp) {
+			__m128i b = _mm_unpacklo_epi8(_mm_loadl_epi64((const __m128i *)(prev + i)), zero);
+			__m128i x = _mm_unpacklo_epi8(_mm_loadl_epi64((const __m128i *)(src + i)), zero);
 			__m128i bc = _mm_sub_epi16(b, c), ac = _mm_sub_epi16(a, c);
-			__m128i pc = _mm_add_epi16(bc, ac);
 			__m128i pa = _mm_max_epi16(bc, _mm_sub_epi16(zero, bc));
 			__m128i pb = _mm_max_epi16(ac, _mm_sub_epi16(zero, ac));
+			__m128i pc = _mm_add_epi16(bc, ac);
 			pc = _mm_max_epi16(pc, _mm_sub_epi16(zero, pc));
 			__m128i not_a = _mm_or_si128(_mm_cmpgt_epi16(pa, pb), _mm_cmpgt_epi16(pa, pc));
 			__m128i use_c = _mm_cmpgt_epi16(pb, pc);
@@ -419,7 +443,7 @@ static inline __attribute__((always_inline)) void unfilter_sse2(int f, unsigned 
 			__m128i pred = _mm_or_si128(_mm_and_si128(not_a, pbc), _mm_andnot_si128(not_a, a));
 			a = _mm_and_si128(_mm_add_epi16(x, pred), mask);
 			c = b;
-			store_px(cur + i, _mm_packus_epi16(a, a), bpp);
+			_mm_storel_epi64((__m128i *)(dst + i), _mm_packus_epi16(a, a));
 		}
 		break;
 	}
@@ -427,22 +451,23 @@ static inline __attribute__((always_inline)) void unfilter_sse2(int f, unsigned 
 }
 #endif
 
-/* Undoes filter f on one row in place (prev: the unfiltered row above, zeros for row 0). */
-static void unfilter(int f, unsigned char *cur, const unsigned char *prev, size_t n, size_t bpp)
+/* Undoes filter f on one row of n bytes: src (filtered) into dst, with prev the unfiltered
+ * row above (zeros above row 0). src, dst and prev have SLACK readable bytes past n; dst's
+ * may be overwritten. */
+static void unfilter(int f, const unsigned char *src, unsigned char *dst, const unsigned char *prev, size_t n,
+		     size_t bpp)
 {
-	if (f == 0)
-		return;
 #ifdef PNGDEC_SSE2
 	switch (bpp) {
-	case 1: unfilter_sse2(f, cur, prev, n, 1); return;
-	case 2: unfilter_sse2(f, cur, prev, n, 2); return;
-	case 3: unfilter_sse2(f, cur, prev, n, 3); return;
-	case 4: unfilter_sse2(f, cur, prev, n, 4); return;
-	case 6: unfilter_sse2(f, cur, prev, n, 6); return;
-	case 8: unfilter_sse2(f, cur, prev, n, 8); return;
+	case 1: unfilter_sse2(f, src, dst, prev, n, 1); return;
+	case 2: unfilter_sse2(f, src, dst, prev, n, 2); return;
+	case 3: unfilter_sse2(f, src, dst, prev, n, 3); return;
+	case 4: unfilter_sse2(f, src, dst, prev, n, 4); return;
+	case 6: unfilter_sse2(f, src, dst, prev, n, 6); return;
+	case 8: unfilter_sse2(f, src, dst, prev, n, 8); return;
 	}
 #endif
-	unfilter_scalar(f, cur, prev, n, bpp);
+	unfilter_scalar(f, src, dst, prev, n, bpp);
 }
 
 /* ---- conversion to struct img -------------------------------------------------------------- */
@@ -544,23 +569,25 @@ static unsigned char *band_at(const struct dec *d, int b)
 	return d->bands + (size_t)(b % d->ring) * (size_t)d->rows_per_band * d->stride;
 }
 
-/* Unfilters and converts band b: 0, or -1 with cerr (a bad filter type). */
+/* Checks the CRCs of the IDAT chunks band b was inflated from, unfilters and converts it: 0,
+ * or -1 with cerr (a bad CRC, a bad filter type). */
 static int consume_band(struct dec *d, int b)
 {
-	unsigned char *row = band_at(d, b);
-	const unsigned char *prev = d->prev;
+	const unsigned char *row = band_at(d, b);
 	int rows = band_rows(d, b);
 	size_t y = (size_t)b * (size_t)d->rows_per_band;
+	if (check_idat_crcs(d, d->fed[b % d->ring], &d->cerr))
+		return -1;
 	for (int r = 0; r < rows; r++, y++, row += d->stride) {
 		d->adler = adler32(d->adler, row, (uInt)d->stride);
 		if (row[0] > 4)
 			return sw_err_set(&d->cerr, "%s: bad PNG filter type %d in row %zu", d->name, row[0], y);
-		unfilter(row[0], row + 1, prev + 1, d->rowbytes, d->bpp);
-		convert_row(d, row + 1, d->out + y * d->outrow);
-		prev = row;
+		unfilter(row[0], row + 1, d->cur, d->prev, d->rowbytes, d->bpp);
+		convert_row(d, d->cur, d->out + y * d->outrow);
+		unsigned char *t = d->prev;
+		d->prev = d->cur;
+		d->cur = t;
 	}
-	/* the ring slot is reused: keep the band's last row for the next band */
-	memcpy(d->prev, prev, d->stride);
 	return 0;
 }
 
@@ -605,6 +632,7 @@ static int produce(struct dec *d)
 		}
 		if (inflate_n(d, band_at(d, b), (size_t)band_rows(d, b) * d->stride))
 			return -1;
+		d->fed[b % d->ring] = d->pos;
 		if (d->threaded) {
 			pthread_mutex_lock(&d->lock);
 			d->produced = b + 1;
@@ -631,48 +659,55 @@ static int run(struct dec *d, int threads)
 	if (d->threaded && d->nbands < 2)
 		d->threaded = 0;
 	d->ring = d->threaded ? (d->nbands < RING_BANDS ? d->nbands : RING_BANDS) : 1;
-	d->bands = sw_try_malloc_array((size_t)d->ring * (size_t)d->rows_per_band, d->stride);
-	d->prev = sw_try_calloc(d->stride, 1);
+	d->bands = sw_try_calloc((size_t)d->ring * (size_t)d->rows_per_band * d->stride + SLACK, 1);
+	d->prev = sw_try_calloc(d->rowbytes + SLACK, 1);
+	d->cur = sw_try_calloc(d->rowbytes + SLACK, 1);
 	d->adler = adler32(0L, Z_NULL, 0);
 	int rc = -1;
-	if (!d->bands || !d->prev) {
+	if (!d->bands || !d->prev || !d->cur) {
 		sw_err_set(d->err, "%s: out of memory decoding PNG", d->name);
 		goto out;
 	}
-	if (zlib_start(d))
-		goto out;
-	if (!d->threaded) {
-		rc = produce(d);
-	} else {
-		pthread_t t;
-		pthread_mutex_init(&d->lock, NULL);
-		pthread_cond_init(&d->cond, NULL);
-		if (pthread_create(&t, NULL, consumer_main, d) != 0) {
-			/* no second thread to be had: decode on this one */
-			d->threaded = 0;
-			d->ring = 1;
+	rc = zlib_start(d);
+	if (rc == 0) {
+		if (!d->threaded) {
 			rc = produce(d);
 		} else {
-			rc = produce(d);
-			pthread_mutex_lock(&d->lock);
-			if (rc)
-				d->stop = 1;
-			pthread_cond_broadcast(&d->cond);
-			pthread_mutex_unlock(&d->lock);
-			pthread_join(t, NULL);
-			if (d->cfail)
-				rc = -1;
+			pthread_t t;
+			pthread_mutex_init(&d->lock, NULL);
+			pthread_cond_init(&d->cond, NULL);
+			if (pthread_create(&t, NULL, consumer_main, d) != 0) {
+				/* no second thread to be had: decode on this one */
+				d->threaded = 0;
+				d->ring = 1;
+				rc = produce(d);
+			} else {
+				rc = produce(d);
+				pthread_mutex_lock(&d->lock);
+				if (rc)
+					d->stop = 1;
+				pthread_cond_broadcast(&d->cond);
+				pthread_mutex_unlock(&d->lock);
+				pthread_join(t, NULL);
+				if (d->cfail)
+					rc = -1;
+			}
+			pthread_mutex_destroy(&d->lock);
+			pthread_cond_destroy(&d->cond);
 		}
-		pthread_mutex_destroy(&d->lock);
-		pthread_cond_destroy(&d->cond);
 	}
-	if (rc) {
-		if (d->cerr.msg[0] && d->err)
-			*d->err = d->cerr;
-		goto out;
-	}
+	if (rc && d->cerr.msg[0] && d->err)
+		*d->err = d->cerr;
 	uLong want = 0;
-	rc = zlib_finish(d, &want);
+	if (rc == 0)
+		rc = zlib_finish(d, &want);
+	/* every IDAT chunk inflated so far; a bad CRC explains any failure above */
+	struct sw_err crc_err = { { 0 }, 0 };
+	if (check_idat_crcs(d, d->pos, &crc_err)) {
+		if (d->err)
+			*d->err = crc_err;
+		rc = -1;
+	}
 	if (rc)
 		goto out;
 	if (want != d->adler) {
@@ -685,6 +720,7 @@ out:
 		inflateEnd(&d->zs);
 	free(d->bands);
 	free(d->prev);
+	free(d->cur);
 	return rc;
 }
 
@@ -701,16 +737,15 @@ int pngdec_decode_into(const void *buf, size_t len, const char *name, struct img
 	if (len < 8 || memcmp(buf, png_sig, 8) != 0)
 		return decline(&d, "not a PNG");
 	struct chunk c;
-	int crc_ok;
-	if (chunk_at(&d, 8, &c, &crc_ok))
+	if (chunk_at(&d, 8, &c))
 		return -1;
-	int rc = parse_ihdr(&d, &c, crc_ok);
+	int rc = parse_ihdr(&d, &c, crc_holds(&c));
 	if (rc)
 		return rc;
 	/* the chunks before the image data */
 	d.pos = c.next;
 	for (;;) {
-		if (chunk_at(&d, d.pos, &c, &crc_ok))
+		if (chunk_at(&d, d.pos, &c))
 			return -1;
 		if (!strcmp(c.type, "IDAT"))
 			break;
@@ -718,11 +753,12 @@ int pngdec_decode_into(const void *buf, size_t len, const char *name, struct img
 			return sw_err_set(err, "%s: PNG has no image data", name);
 		if (!strcmp(c.type, "IHDR"))
 			return decline(&d, "a second IHDR");
-		rc = other_chunk(&d, &c, crc_ok);
+		rc = other_chunk(&d, &c, crc_holds(&c));
 		if (rc)
 			return rc;
 		d.pos = c.next;
 	}
+	d.crc_pos = d.pos;
 	enum img_type type = d.depth == 16 ? IMG_U16 : IMG_U8;
 	size_t need = (size_t)d.h * d.outrow;
 	unsigned char *fresh = NULL;

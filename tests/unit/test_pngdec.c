@@ -434,7 +434,8 @@ static void small_png(struct buf *b, int ctype, int depth)
 }
 
 /* Ours refuses with the name in the message; never decodes what OpenCV refuses. */
-static void expect_refused(const unsigned char *p, size_t n, const char *name, const char *what)
+static void expect_refused(const unsigned char *p, size_t n, const char *name, const char *what,
+			   const char *must)
 {
 	struct sw_err err = { 0 };
 	struct img im = { 0 };
@@ -443,6 +444,8 @@ static void expect_refused(const unsigned char *p, size_t n, const char *name, c
 		fail_msg("%s: %s: expected an error, got %d", name, what, rc);
 	assert_null(im.data);
 	assert_non_null(strstr(err.msg, name));
+	if (must && !strstr(err.msg, must))
+		fail_msg("%s: '%s' does not say '%s'", name, err.msg, must);
 	assert_int_equal(img_decode(p, n, name, &im, &err), -1);
 	assert_null(im.data);
 	assert_non_null(strstr(err.msg, name));
@@ -488,7 +491,7 @@ static void test_bad_files(void **state)
 		m.p[at + 9] ^= 0x10; /* a data byte; IEND has none: a CRC byte */
 		char name[32];
 		snprintf(name, sizeof name, "crc-%s.png", crit[k]);
-		expect_refused(m.p, m.n, name, "bad CRC");
+		expect_refused(m.p, m.n, name, "bad CRC", "CRC");
 	}
 	/* truncated at every offset: an error, never a crash, never a decode */
 	for (size_t cut = 0; cut < b.n; cut++) {
@@ -517,7 +520,7 @@ static void test_bad_files(void **state)
 		else
 			m.p[8 + ihdr[k].off] = ihdr[k].v;
 		refix_crc(&m, 8);
-		expect_refused(m.p, m.n, "ihdr.png", ihdr[k].what);
+		expect_refused(m.p, m.n, "ihdr.png", ihdr[k].what, NULL);
 	}
 	/* too large: 2^28 pixels and more, a width over a million, 2^31 */
 	const uint32_t dims[][2] = { { 20000, 20000 }, { 1000001, 1 }, { 0x80000000u, 1 }, { 16385, 16385 } };
@@ -528,7 +531,7 @@ static void test_bad_files(void **state)
 			for (int j = 0; j < 4; j++)
 				m.p[16 + 4 * i + j] = (unsigned char)(dims[k][i] >> (24 - 8 * j));
 		refix_crc(&m, 8);
-		expect_refused(m.p, m.n, "huge.png", "huge dimensions");
+		expect_refused(m.p, m.n, "huge.png", "huge dimensions", NULL);
 	}
 	/* zlib garbage: IDAT data replaced, CRC fixed */
 	uint32_t r = 4242;
@@ -583,6 +586,39 @@ static void test_bad_files(void **state)
 			assert_null(im.data);
 		}
 		printf("  bad filter type: refused on one thread and two\n");
+	}
+	/* a bad CRC on an IDAT chunk whose data inflates fine: in the middle, and the last one */
+	{
+		struct spec s = { 700, 900, 16, 2, 6, 1, 1 << 14, 0, 0, 0 };
+		unsigned char *raw = make_raw(&s, 8);
+		make_png(&s, raw, &m);
+		free(raw);
+		size_t idats[4096], ni = 0;
+		for (size_t at = 8; at + 12 <= m.n && ni < 4096;) {
+			uint32_t len = (uint32_t)m.p[at] << 24 | (uint32_t)m.p[at + 1] << 16 |
+				       (uint32_t)m.p[at + 2] << 8 | m.p[at + 3];
+			if (!memcmp(m.p + at + 4, "IDAT", 4))
+				idats[ni++] = at;
+			at += 12 + len;
+		}
+		assert_true(ni > 8);
+		size_t pick[2] = { idats[ni / 2], idats[ni - 1] };
+		for (int k = 0; k < 2; k++) {
+			size_t at = pick[k];
+			uint32_t len = (uint32_t)m.p[at] << 24 | (uint32_t)m.p[at + 1] << 16 | (uint32_t)m.p[at + 2] << 8 |
+				       m.p[at + 3];
+			m.p[at + 8 + len] ^= 0x80;
+			for (int threads = 1; threads <= 2; threads++) {
+				struct sw_err err = { 0 };
+				struct img im = { 0 };
+				assert_int_equal(pngdec_decode_into(m.p, m.n, "idatcrc.png", &im, 0, threads, &err), -1);
+				assert_non_null(strstr(err.msg, "CRC"));
+				assert_null(im.data);
+			}
+			m.p[at + 8 + len] ^= 0x80;
+		}
+		assert_int_equal(compare(m.p, m.n, "idatcrc-fixed.png"), 0);
+		printf("  bad CRC on a sound IDAT (middle, last): refused on one thread and two\n");
 	}
 	free(m.p);
 	free(b.p);
