@@ -2,9 +2,11 @@
  * OpenCV's imdecode (libpng) against our decoder (src/img/pngdec.c) on one thread and on
  * two, each into a buffer kept from the run before (as img_reader does). The frame is the
  * solve benchmark's light-0.png when BUILD/bench-scans holds it, else a synthetic weave of the
- * same kind written once (zlib level 1) into BUILD/bench-png/. Best and median of
- * SWATCH_BENCH_RUNS (default 5) runs, MB/s of decoded samples. Timings only: it never fails
- * on a slow machine. */
+ * same kind written once (zlib level 1) into BUILD/bench-png/. Beside them, zlib's inflate
+ * alone over the same stream: the floor for a decoder that inflates on one thread. Best and
+ * median of SWATCH_BENCH_RUNS (default 5) runs, MB/s of decoded samples, and the process CPU
+ * time of the median run (two threads: more CPU than wall). Timings only: it never fails on
+ * a slow machine. */
 #include <limits.h>
 #include <math.h>
 #include <stdint.h>
@@ -14,6 +16,7 @@
 #include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
+#include <zlib.h>
 
 #include "img/cv.h"
 #include "img/img.h"
@@ -22,17 +25,16 @@
 
 #define MAX_RUNS 32
 
-static double now(void)
+static double clock_s(clockid_t id)
 {
 	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
+	clock_gettime(id, &ts);
 	return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
 }
 
-static int cmp_double(const void *a, const void *b)
+static double now(void)
 {
-	double x = *(const double *)a, y = *(const double *)b;
-	return x < y ? -1 : x > y;
+	return clock_s(CLOCK_MONOTONIC);
 }
 
 /* A lit weave: sinusoidal threads, a plaid albedo, hashed noise of about 0.2%. */
@@ -90,35 +92,83 @@ fail:
 }
 
 struct stats {
-	double best, median;
+	double best, median, cpu;
 };
 
-/* way 0: OpenCV; 1, 2: ours on that many threads. */
+/* The zlib stream of a PNG's IDAT chunks, gathered (*z, malloc'd); *raw: its inflated size. */
+static int idat_stream(const unsigned char *p, size_t len, unsigned char **z, size_t *zn, size_t *raw)
+{
+	*z = malloc(len);
+	*zn = 0;
+	if (!*z || len < 33)
+		return -1;
+	uint32_t w = (uint32_t)p[16] << 24 | (uint32_t)p[17] << 16 | (uint32_t)p[18] << 8 | p[19];
+	uint32_t h = (uint32_t)p[20] << 24 | (uint32_t)p[21] << 16 | (uint32_t)p[22] << 8 | p[23];
+	*raw = ((size_t)w * 6 + 1) * h; /* 16-bit RGB */
+	for (size_t at = 8; at + 12 <= len;) {
+		uint32_t n = (uint32_t)p[at] << 24 | (uint32_t)p[at + 1] << 16 | (uint32_t)p[at + 2] << 8 | p[at + 3];
+		if (at + 12 + n > len)
+			return -1;
+		if (!memcmp(p + at + 4, "IDAT", 4)) {
+			memcpy(*z + *zn, p + at + 8, n);
+			*zn += n;
+		}
+		at += 12 + n;
+	}
+	return 0;
+}
+
+/* way 0: OpenCV; 1, 2: ours on that many threads; 3: zlib inflate alone. */
 static int time_way(int way, const char *buf, size_t len, int runs, struct stats *st)
 {
 	struct img im = { 0 };
 	struct sw_err err = { { 0 }, 0 };
-	double t[MAX_RUNS];
-	for (int r = -1; r < runs; r++) { /* run -1 warms the buffer */
-		double t0 = now();
-		int bgr, rc;
-		if (way == 0)
+	unsigned char *z = NULL, *raw = NULL;
+	size_t zn = 0, rawn = 0;
+	if (way == 3 && (idat_stream((const unsigned char *)buf, len, &z, &zn, &rawn) || !(raw = malloc(rawn)))) {
+		fprintf(stderr, "png_bench: cannot gather the IDAT stream\n");
+		free(z);
+		return -1;
+	}
+	double t[MAX_RUNS], cpu[MAX_RUNS];
+	int rc = 0;
+	for (int r = -1; r < runs && rc == 0; r++) { /* run -1 warms the buffer */
+		double t0 = now(), c0 = clock_s(CLOCK_PROCESS_CPUTIME_ID);
+		int bgr;
+		if (way == 0) {
 			rc = cvw_decode_into(buf, len, "frame", &im, &bgr, &err);
-		else
+		} else if (way == 3) {
+			uLongf n = rawn;
+			rc = uncompress(raw, &n, z, zn) == Z_OK && n == rawn ? 0 : sw_err_set(&err, "inflate failed");
+		} else {
 			rc = pngdec_decode_into(buf, len, "frame", &im, 0, way, &err);
-		double dt = now() - t0;
-		if (rc) {
-			fprintf(stderr, "png_bench: %s\n", err.msg);
-			img_free(&im);
-			return -1;
 		}
-		if (r >= 0)
+		double dt = now() - t0, dc = clock_s(CLOCK_PROCESS_CPUTIME_ID) - c0;
+		if (r >= 0) {
 			t[r] = dt;
+			cpu[r] = dc;
+		}
 	}
 	img_free(&im);
-	qsort(t, (size_t)runs, sizeof *t, cmp_double);
-	st->best = t[0];
-	st->median = runs % 2 ? t[runs / 2] : 0.5 * (t[runs / 2 - 1] + t[runs / 2]);
+	free(z);
+	free(raw);
+	if (rc) {
+		fprintf(stderr, "png_bench: %s\n", err.msg);
+		return -1;
+	}
+	/* the CPU time of the median run: sort indices by wall time */
+	int idx[MAX_RUNS];
+	for (int i = 0; i < runs; i++)
+		idx[i] = i;
+	for (int i = 1; i < runs; i++)
+		for (int j = i; j > 0 && t[idx[j]] < t[idx[j - 1]]; j--) {
+			int x = idx[j];
+			idx[j] = idx[j - 1];
+			idx[j - 1] = x;
+		}
+	st->best = t[idx[0]];
+	st->median = runs % 2 ? t[idx[runs / 2]] : 0.5 * (t[idx[runs / 2 - 1]] + t[idx[runs / 2]]);
+	st->cpu = cpu[idx[runs / 2]];
 	return 0;
 }
 
@@ -140,7 +190,8 @@ int main(int argc, char **argv)
 		runs = atoi(env) < MAX_RUNS ? atoi(env) : MAX_RUNS;
 	static const int dims[2][2] = { { 3000, 2000 }, { 6000, 4000 } };
 	printf("PNG decode, 16-bit RGB frame, into a kept buffer; %d runs each (best / median)\n", runs);
-	printf("%-6s %-24s %9s %9s %8s %8s\n", "size", "decoder", "best s", "median s", "MB/s", "vs cv");
+	printf("%-6s %-24s %9s %9s %8s %8s %8s\n", "size", "decoder", "best s", "median s", "cpu s", "MB/s",
+	       "vs cv");
 	for (int i = 0; i < 2; i++) {
 		char *buf;
 		size_t len;
@@ -150,15 +201,16 @@ int main(int argc, char **argv)
 		double mb = (double)dims[i][0] * dims[i][1] * 6 / 1e6;
 		printf("%d MP: %s (%.1f MB file, %.1f MB decoded)\n", dims[i][0] * dims[i][1] / 1000000, which,
 		       (double)len / 1e6, mb);
-		static const char *names[3] = { "OpenCV imdecode", "pngdec 1 thread", "pngdec 2 threads" };
-		struct stats st[3];
-		for (int way = 0; way < 3; way++) {
+		static const char *names[4] = { "OpenCV imdecode", "pngdec 1 thread", "pngdec 2 threads",
+						"(zlib inflate alone)" };
+		struct stats st[4];
+		for (int way = 0; way < 4; way++) {
 			if (time_way(way, buf, len, runs, &st[way])) {
 				free(buf);
 				return 1;
 			}
-			printf("%-6s %-24s %9.3f %9.3f %8.0f %7.2fx\n", i ? "24 MP" : "6 MP", names[way], st[way].best,
-			       st[way].median, mb / st[way].best, st[0].best / st[way].best);
+			printf("%-6s %-24s %9.3f %9.3f %8.3f %8.0f %7.2fx\n", i ? "24 MP" : "6 MP", names[way],
+			       st[way].best, st[way].median, st[way].cpu, mb / st[way].best, st[0].best / st[way].best);
 		}
 		free(buf);
 	}

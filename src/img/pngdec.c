@@ -22,6 +22,7 @@
 #define BAND_BYTES (256u << 10)   /* filtered bytes per band, about */
 #define RING_BANDS 8              /* bands in flight when threaded: about 2 MB */
 #define THREAD_MIN_BYTES (4u << 20) /* threads 0: two threads from this many filtered bytes */
+#define STAGE_BYTES (256u << 10) /* IDAT data handed to inflate at a time, about */
 #define DIM_MAX 1000000u          /* libpng's default width and height limit */
 
 static const unsigned char png_sig[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
@@ -60,6 +61,9 @@ struct dec {
 	size_t crc_pos;       /* the first IDAT chunk whose CRC is not checked yet */
 	z_stream zs;
 	int zs_live, zs_end;
+	const unsigned char *in; /* what is left of the current IDAT chunk's data */
+	size_t in_left;
+	unsigned char *stage; /* STAGE_BYTES: small IDAT chunks gathered for inflate */
 	/* bands */
 	int rows_per_band, nbands, ring;
 	unsigned char *bands; /* ring * rows_per_band * stride */
@@ -181,9 +185,9 @@ static int parse_ihdr(struct dec *d, const struct chunk *c, int crc_ok)
 
 /* ---- the zlib stream ----------------------------------------------------------------------- */
 
-/* Points zs at the next IDAT chunk's data: 1, 0 when the IDAT run is over (d->pos then names
- * the chunk after it), -1 with err. */
-static int next_idat(struct dec *d)
+/* Steps to the next non-empty IDAT chunk: 1 (its data in d->in, d->in_left), 0 when the
+ * IDAT run is over (d->pos then names the chunk after it), -1 with err. */
+static int step_idat(struct dec *d)
 {
 	struct chunk c;
 	for (;;) {
@@ -194,10 +198,46 @@ static int next_idat(struct dec *d)
 		d->pos = c.next;
 		if (c.len == 0)
 			continue;
-		d->zs.next_in = (unsigned char *)c.data;
-		d->zs.avail_in = c.len;
+		d->in = c.data;
+		d->in_left = c.len;
 		return 1;
 	}
+}
+
+/* Gives zs its next input: 1, 0 when the IDAT run is over, -1 with err. Each return from
+ * inflate() costs zlib a copy of up to 32 KB into its window, so small chunks (libpng writes
+ * 8 KB ones) are gathered into d->stage first and big ones handed over as they are. */
+static int next_idat(struct dec *d)
+{
+	if (d->in_left == 0) {
+		int rc = step_idat(d);
+		if (rc <= 0)
+			return rc;
+	}
+	if (d->in_left >= STAGE_BYTES / 2) {
+		d->zs.next_in = (unsigned char *)d->in;
+		d->zs.avail_in = (uInt)d->in_left;
+		d->in_left = 0;
+		return 1;
+	}
+	size_t n = 0;
+	while (n < STAGE_BYTES) {
+		if (d->in_left == 0) {
+			int rc = step_idat(d);
+			if (rc < 0)
+				return -1;
+			if (rc == 0)
+				break;
+		}
+		size_t k = d->in_left < STAGE_BYTES - n ? d->in_left : STAGE_BYTES - n;
+		memcpy(d->stage + n, d->in, k);
+		n += k;
+		d->in += k;
+		d->in_left -= k;
+	}
+	d->zs.next_in = d->stage;
+	d->zs.avail_in = (uInt)n;
+	return 1;
 }
 
 /* Checks the CRCs of the IDAT chunks from d->crc_pos up to (not including) offset upto,
@@ -662,9 +702,10 @@ static int run(struct dec *d, int threads)
 	d->bands = sw_try_calloc((size_t)d->ring * (size_t)d->rows_per_band * d->stride + SLACK, 1);
 	d->prev = sw_try_calloc(d->rowbytes + SLACK, 1);
 	d->cur = sw_try_calloc(d->rowbytes + SLACK, 1);
+	d->stage = sw_try_malloc_array(STAGE_BYTES, 1);
 	d->adler = adler32(0L, Z_NULL, 0);
 	int rc = -1;
-	if (!d->bands || !d->prev || !d->cur) {
+	if (!d->bands || !d->prev || !d->cur || !d->stage) {
 		sw_err_set(d->err, "%s: out of memory decoding PNG", d->name);
 		goto out;
 	}
@@ -721,6 +762,7 @@ out:
 	free(d->bands);
 	free(d->prev);
 	free(d->cur);
+	free(d->stage);
 	return rc;
 }
 
