@@ -1,12 +1,15 @@
-/* fuzz_image.c: libFuzzer target for the image decoders behind img_decode (PNG, JPEG, TIFF,
- * EXR, ... through OpenCV), then a float conversion of what decoded. The input's format and
- * what it decoded to are reported as coverage (outcome.h): OpenCV's codecs are not
- * instrumented. Seeds: tests/tools/mkseeds. */
+/* fuzz_image.c: libFuzzer target for the image decoders behind img_decode (our PNG decoder,
+ * src/img/pngdec.c, and JPEG, TIFF, EXR, ... through OpenCV), then a float conversion of what
+ * decoded. A PNG is decoded again by pngdec on two threads in OpenCV's channel order, which
+ * must agree with the first decode sample for sample. The input's format and what it decoded
+ * to are reported as coverage (outcome.h): OpenCV's codecs are not instrumented (pngdec is).
+ * Seeds: tests/tools/mkseeds. */
 #include <stddef.h>
 #include <stdint.h>
 #include <string.h>
 
 #include "img/img.h"
+#include "img/pngdec.h"
 #include "outcome.h"
 
 /* 0 PNG, 1 JPEG, 2 TIFF (little-endian), 3 TIFF (big-endian), 4 EXR, 5 anything else. */
@@ -30,12 +33,33 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 	struct img im, f;
 	struct sw_err err;
 	unsigned cls = format_of(data, size) * 16;
-	if (img_decode(data, size, "fuzz", &im, &err) == 0) {
+	int ok = img_decode(data, size, "fuzz", &im, &err) == 0;
+	if (ok) {
 		cls += 1 + (unsigned)im.type * 4 + (unsigned)(im.c - 1);
 		if (img_to_float(&im, &f, &err) == 0)
 			img_free(&f);
-		img_free(&im);
 	}
+	if (cls / 16 == 0) {
+		struct img two = { 0 };
+		int rc = pngdec_decode_into(data, size, "fuzz", &two, 1, 2, &err);
+		if (rc == 0) {
+			/* pngdec decoded it, so img_decode did too, through pngdec: the same samples */
+			if (!ok || two.w != im.w || two.h != im.h || two.c != im.c || two.type != im.type)
+				__builtin_trap();
+			size_t px = (size_t)im.w * (size_t)im.h, ss = img_type_size(im.type);
+			const unsigned char *a = im.data, *b = two.data;
+			for (size_t i = 0; i < px; i++)
+				for (int c = 0; c < im.c; c++) {
+					int cb = (im.c >= 3 && c < 3) ? 2 - c : c; /* B, G, R */
+					if (memcmp(a + (i * (size_t)im.c + (size_t)c) * ss,
+						   b + (i * (size_t)im.c + (size_t)cb) * ss, ss))
+						__builtin_trap();
+				}
+			img_free(&two);
+		}
+	}
+	if (ok)
+		img_free(&im);
 	fuzz_outcome(cls);
 	return 0;
 }

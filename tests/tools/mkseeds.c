@@ -1,12 +1,13 @@
 /* mkseeds.c: writes the seed inputs of the image fuzz targets: small real files from the
- * encoders swatch itself uses (OpenCV's PNG, JPEG, TIFF and EXR writers, through img_write)
- * for tests/fuzz/corpus/fuzz_image, and tiny DNGs (tests/lib/dngwrite) for
+ * encoders swatch itself uses (OpenCV's PNG, JPEG, TIFF and EXR writers, through img_write,
+ * and the maps' stored-deflate PNG writer, mapio) for tests/fuzz/corpus/fuzz_image, and tiny DNGs (tests/lib/dngwrite) for
  * tests/fuzz/corpus/fuzz_raw. mkseeds DIR writes DIR/fuzz_image/seed-* and DIR/fuzz_raw/seed-*. */
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "dngwrite.h"
+#include "export/mapio.h"
 #include "img/img.h"
 #include "util/fs.h"
 
@@ -50,6 +51,25 @@ fail:
 	return -1;
 }
 
+/* A 16-bit PNG from mapio (stored deflate; c 2 is gray+alpha, which OpenCV does not write). */
+static int map_seed(const char *dir, const char *name, int w, int h, int c)
+{
+	struct img im;
+	struct sw_err err;
+	char path[4200];
+	snprintf(path, sizeof path, "%s/seed-%s", dir, name);
+	if (img_alloc(&im, w, h, c, IMG_F32, &err))
+		goto fail;
+	paint(&im);
+	int rc = mapio_write_png16(path, &im, MAPIO_PLAIN, 0, 1, 1, &err);
+	img_free(&im);
+	if (rc == 0)
+		return 0;
+fail:
+	fprintf(stderr, "mkseeds: %s: %s\n", name, err.msg);
+	return -1;
+}
+
 int main(int argc, char **argv)
 {
 	if (argc != 2) {
@@ -78,6 +98,8 @@ int main(int argc, char **argv)
 	int rc = 0;
 	for (size_t i = 0; i < sizeof seeds / sizeof *seeds; i++)
 		rc |= image_seed(img_dir, seeds[i].name, seeds[i].w, seeds[i].h, seeds[i].c, seeds[i].t);
+	rc |= map_seed(img_dir, "graya16-stored.png", 7, 5, 2);
+	rc |= map_seed(img_dir, "rgb16-stored.png", 9, 4, 3);
 	static const struct { const char *name; int bits, be; const char *cfa; unsigned black; } dngs[] = {
 		{ "rggb16.dng", 16, 0, "RGGB", 0 },    { "bggr16-be.dng", 16, 1, "BGGR", 1024 },
 		{ "grbg12.dng", 12, 0, "GRBG", 64 },   { "gbrg12-be.dng", 12, 1, "GBRG", 0 },

@@ -175,7 +175,7 @@ static int g_compared;
 
 /* Ours (both orders, one and two threads, fresh and reused buffers) equals OpenCV. Returns 0
  * when we decoded, PNGDEC_DECLINED when we declined (then img_decode must still equal
- * OpenCV), -1 when we refused (then OpenCV must refuse too unless lenient_ok). */
+ * OpenCV), -1 when we refused (then OpenCV must refuse too). */
 static int compare(const unsigned char *p, size_t n, const char *name)
 {
 	struct sw_err err = { 0 }, cerr = { 0 };
@@ -217,6 +217,8 @@ static int compare(const unsigned char *p, size_t n, const char *name)
 			g_compared++;
 		}
 	}
+	if (result == -1 && cv_ok)
+		fail_msg("%s: we refuse what OpenCV decodes: %s", name, err.msg);
 	if (result == PNGDEC_DECLINED || result == 0) {
 		/* what img_decode gives is what OpenCV gives, whoever decoded */
 		struct img viaimg;
@@ -492,6 +494,7 @@ static void test_bad_files(void **state)
 		char name[32];
 		snprintf(name, sizeof name, "crc-%s.png", crit[k]);
 		expect_refused(m.p, m.n, name, "bad CRC", "CRC");
+		assert_int_equal(compare(m.p, m.n, name), -1); /* OpenCV refuses too */
 	}
 	/* truncated at every offset: an error, never a crash, never a decode */
 	for (size_t cut = 0; cut < b.n; cut++) {
@@ -503,9 +506,9 @@ static void test_bad_files(void **state)
 		assert_int_equal(rc, cut < 8 ? PNGDEC_DECLINED : -1);
 		assert_non_null(strstr(err.msg, name));
 		if (cut >= 8)
-			assert_int_equal(img_decode(b.p, cut, name, &im, &err), -1);
+			assert_int_equal(compare(b.p, cut, name), -1); /* OpenCV refuses too */
 	}
-	printf("  truncated at each of %zu offsets: refused\n", b.n);
+	printf("  truncated at each of %zu offsets: refused, as OpenCV does\n", b.n);
 	/* bad IHDR fields (CRC fixed, so the fields themselves are judged) */
 	struct { int off; unsigned char v; const char *what; } ihdr[] = {
 		{ 0, 0, "width 0 (high byte)" }, { 8 + 8, 7, "bit depth 7" }, { 8 + 9, 5, "colour type 5" },
@@ -521,6 +524,7 @@ static void test_bad_files(void **state)
 			m.p[8 + ihdr[k].off] = ihdr[k].v;
 		refix_crc(&m, 8);
 		expect_refused(m.p, m.n, "ihdr.png", ihdr[k].what, NULL);
+		assert_int_equal(compare(m.p, m.n, "ihdr.png"), -1);
 	}
 	/* too large: 2^28 pixels and more, a width over a million, 2^31 */
 	const uint32_t dims[][2] = { { 20000, 20000 }, { 1000001, 1 }, { 0x80000000u, 1 }, { 16385, 16385 } };
@@ -547,6 +551,7 @@ static void test_bad_files(void **state)
 		struct img im = { 0 };
 		int rc = pngdec_decode_into(m.p, m.n, "garbage.png", &im, 0, 1, &err);
 		assert_int_equal(rc, -1);
+		assert_int_equal(compare(m.p, m.n, "garbage.png"), -1);
 		assert_non_null(strstr(err.msg, "garbage.png"));
 		if (k == 0)
 			printf("  zlib garbage: %s\n", err.msg);
