@@ -204,9 +204,10 @@ static int step_idat(struct dec *d)
 	}
 }
 
-/* Gives zs its next input: 1, 0 when the IDAT run is over, -1 with err. Each return from
- * inflate() costs zlib a copy of up to 32 KB into its window, so small chunks (libpng writes
- * 8 KB ones) are gathered into d->stage first and big ones handed over as they are. */
+/* Gives zs its next input: 1, 0 when the IDAT run is over, -1 with err. Each inflate() call
+ * ends by copying its output (up to 32 KB) into zlib's window and leaves the fast loop near
+ * the end of its input, so small chunks (libpng writes 8 KB ones) are gathered into d->stage
+ * first (inflate fed 8 KB at a time took a quarter longer); big ones go as they are. */
 static int next_idat(struct dec *d)
 {
 	if (d->in_left == 0) {
