@@ -51,6 +51,30 @@ fail:
 	return -1;
 }
 
+/* An image whose rows are all the same pattern of runs, big enough that pngdec decodes it in
+ * bands on two threads, yet a few KB as a PNG (within the fuzzer's input size). */
+static int band_seed(const char *dir, const char *name, int w, int h, int c, enum img_type t)
+{
+	struct img im;
+	struct sw_err err;
+	char path[4200];
+	snprintf(path, sizeof path, "%s/seed-%s", dir, name);
+	if (img_alloc(&im, w, h, c, t, &err))
+		goto fail;
+	size_t row = (size_t)w * (size_t)c * img_type_size(t);
+	for (size_t i = 0; i < row; i++)
+		((unsigned char *)im.data)[i] = (unsigned char)((i / 997) * 37 + 11); /* runs: OpenCV writes Z_RLE */
+	for (int y = 1; y < h; y++)
+		memcpy((unsigned char *)im.data + (size_t)y * row, im.data, row);
+	int rc = img_write(path, &im, &err);
+	img_free(&im);
+	if (rc == 0)
+		return 0;
+fail:
+	fprintf(stderr, "mkseeds: %s: %s\n", name, err.msg);
+	return -1;
+}
+
 /* A 16-bit PNG from mapio (stored deflate; c 2 is gray+alpha, which OpenCV does not write). */
 static int map_seed(const char *dir, const char *name, int w, int h, int c)
 {
@@ -98,6 +122,7 @@ int main(int argc, char **argv)
 	int rc = 0;
 	for (size_t i = 0; i < sizeof seeds / sizeof *seeds; i++)
 		rc |= image_seed(img_dir, seeds[i].name, seeds[i].w, seeds[i].h, seeds[i].c, seeds[i].t);
+	rc |= band_seed(img_dir, "wide-rgb16.png", 20000, 9, 3, IMG_U16);
 	rc |= map_seed(img_dir, "graya16-stored.png", 7, 5, 2);
 	rc |= map_seed(img_dir, "rgb16-stored.png", 9, 4, 3);
 	static const struct { const char *name; int bits, be; const char *cfa; unsigned black; } dngs[] = {
