@@ -81,6 +81,20 @@ struct dec {
 	struct sw_err cerr;
 };
 
+static int is_letter(char ch)
+{
+	return (ch >= 'A' && ch <= 'Z') || (ch >= 'a' && ch <= 'z');
+}
+
+/* 1 when the type is four letters (chunk_at turns anything else into '?', for messages). */
+static int is_letters(const char *t)
+{
+	for (int i = 0; i < 4; i++)
+		if (!is_letter(t[i]))
+			return 0;
+	return 1;
+}
+
 /* Reads the chunk at off: 0, or -1 with err (truncated, length out of range). */
 static int chunk_at(struct dec *d, size_t off, struct chunk *c)
 {
@@ -91,7 +105,8 @@ static int chunk_at(struct dec *d, size_t off, struct chunk *c)
 	c->len = rd32(p);
 	if (c->len > 0x7fffffffu)
 		return sw_err_set(d->err, "%s: bad PNG chunk length %u at byte %zu", d->name, c->len, off);
-	memcpy(c->type, p + 4, 4);
+	for (int i = 0; i < 4; i++)
+		c->type[i] = is_letter((char)p[4 + i]) ? (char)p[4 + i] : '?';
 	c->type[4] = 0;
 	if (d->len - off - 12 < c->len)
 		return sw_err_set(d->err, "%s: truncated PNG (%s chunk at byte %zu needs %u bytes, %zu left)",
@@ -107,14 +122,6 @@ static int crc_holds(const struct chunk *c)
 	uLong crc = crc32(0L, c->data - 4, 4);
 	crc = crc32(crc, c->data, c->len);
 	return (uint32_t)crc == rd32(c->data + c->len);
-}
-
-static int is_letters(const char *t)
-{
-	for (int i = 0; i < 4; i++)
-		if (!((t[i] >= 'A' && t[i] <= 'Z') || (t[i] >= 'a' && t[i] <= 'z')))
-			return 0;
-	return 1;
 }
 
 static int decline(struct dec *d, const char *why)
