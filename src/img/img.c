@@ -103,7 +103,15 @@ int img_load(const char *path, struct img *out, struct img_meta *meta, struct sw
 	return rc;
 }
 
-int img_reader_load(struct img_reader *r, const char *path, struct img_meta *meta, struct sw_err *err)
+int img_reader_read(struct img_reader *r, const char *path, struct sw_err *err)
+{
+	r->len = 0;
+	if (is_raw_ext(ext_of(path)))
+		return 1;
+	return sw_read_file_into(path, (size_t)1 << 31, &r->file, &r->cap, &r->len, err) ? -1 : 0;
+}
+
+int img_reader_decode(struct img_reader *r, const char *path, struct img_meta *meta, struct sw_err *err)
 {
 	if (meta)
 		memset(meta, 0, sizeof *meta);
@@ -112,18 +120,26 @@ int img_reader_load(struct img_reader *r, const char *path, struct img_meta *met
 		img_free(&r->im);
 		return img_load_raw(path, &r->im, meta, err);
 	}
-	size_t len;
-	if (sw_read_file_into(path, (size_t)1 << 31, &r->file, &r->cap, &len, err))
-		return -1;
 	/* into the last image's buffer when it fits: no fresh pages, no copy */
-	int rc = pngdec_decode_into(r->file, len, path, &r->im, 0, 0, err);
+	int rc = pngdec_decode_into(r->file, r->len, path, &r->im, 0, 0, err);
 	if (rc == PNGDEC_DECLINED)
-		rc = cvw_decode_into(r->file, len, path, &r->im, &r->bgr, err);
+		rc = cvw_decode_into(r->file, r->len, path, &r->im, &r->bgr, err);
 	if (rc)
 		return -1;
 	if (meta)
 		meta->bits = (int)img_type_size(r->im.type) * 8;
 	return 0;
+}
+
+int img_reader_load(struct img_reader *r, const char *path, struct img_meta *meta, struct sw_err *err)
+{
+	int rc = img_reader_read(r, path, err);
+	if (rc < 0) {
+		if (meta)
+			memset(meta, 0, sizeof *meta);
+		return -1;
+	}
+	return img_reader_decode(r, path, meta, err);
 }
 
 void img_reader_free(struct img_reader *r)

@@ -52,12 +52,16 @@ int img_load(const char *path, struct img *out, struct img_meta *meta, struct sw
  * and no copies. */
 struct img_reader {
 	char *file;           /* the last file's bytes */
-	size_t cap;
+	size_t cap, len;
 	struct img im;        /* the last image loaded: valid until the next load */
 	int bgr;              /* 1: im's first three channels are B, G, R; 0: R, G, B (or gray) */
 };
 /* Loads path into r->im (as img_load does, but channel order per r->bgr). */
 int img_reader_load(struct img_reader *r, const char *path, struct img_meta *meta, struct sw_err *err);
+/* The two halves of img_reader_load: the file's bytes into r->file (r->len of them; 1 for a
+ * RAW file, which LibRaw reads itself), then decoded into r->im. */
+int img_reader_read(struct img_reader *r, const char *path, struct sw_err *err);
+int img_reader_decode(struct img_reader *r, const char *path, struct img_meta *meta, struct sw_err *err);
 void img_reader_free(struct img_reader *r);
 /* Decodes an in-memory PNG/TIFF/JPEG/EXR; `name` is used in errors. */
 int img_decode(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err);

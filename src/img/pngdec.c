@@ -55,7 +55,9 @@ struct dec {
 	size_t rowbytes;      /* a row's samples in the file, without the filter byte */
 	size_t stride;        /* rowbytes + 1 */
 	size_t outrow;        /* a row of out, in bytes */
-	unsigned char *out;
+	unsigned char *out;   /* the whole image, or (with a sink) one band */
+	pngdec_sink sink;     /* NULL: rows go to out at their place */
+	void *sink_ctx;
 	/* the IDAT stream */
 	size_t pos;           /* the next chunk's offset */
 	size_t crc_pos;       /* the first IDAT chunk whose CRC is not checked yet */
@@ -626,15 +628,21 @@ static int consume_band(struct dec *d, int b)
 	size_t y = (size_t)b * (size_t)d->rows_per_band;
 	if (check_idat_crcs(d, d->fed[b % d->ring], &d->cerr))
 		return -1;
+	const size_t y0 = y;
 	for (int r = 0; r < rows; r++, y++, row += d->stride) {
 		d->adler = adler32(d->adler, row, (uInt)d->stride);
 		if (row[0] > 4)
 			return sw_err_set(&d->cerr, "%s: bad PNG filter type %d in row %zu", d->name, row[0], y);
 		unfilter(row[0], row + 1, d->cur, d->prev, d->rowbytes, d->bpp);
-		convert_row(d, d->cur, d->out + y * d->outrow);
+		convert_row(d, d->cur, d->out + (d->sink ? (size_t)r : y) * d->outrow);
 		unsigned char *t = d->prev;
 		d->prev = d->cur;
 		d->cur = t;
+	}
+	if (d->sink) {
+		struct img band = { (int)d->w, rows, d->cout, d->depth == 16 ? IMG_U16 : IMG_U8, d->out };
+		if (d->sink(d->sink_ctx, &band, (int)y0, (int)d->h, &d->cerr))
+			return -1;
 	}
 	return 0;
 }
@@ -774,41 +782,70 @@ out:
 	return rc;
 }
 
-int pngdec_decode_into(const void *buf, size_t len, const char *name, struct img *out, int bgr,
-		       int threads, struct sw_err *err)
+/* The signature, IHDR and the chunks before the image data: 0 with d at the first IDAT,
+ * -1 with err, or PNGDEC_DECLINED. */
+static int start(struct dec *d, const void *buf, size_t len, const char *name, int bgr, struct sw_err *err)
 {
-	struct dec d;
-	memset(&d, 0, sizeof d);
-	d.buf = buf;
-	d.len = len;
-	d.name = name;
-	d.err = err;
-	d.bgr = bgr;
+	memset(d, 0, sizeof *d);
+	d->buf = buf;
+	d->len = len;
+	d->name = name;
+	d->err = err;
+	d->bgr = bgr;
 	if (len < 8 || memcmp(buf, png_sig, 8) != 0)
-		return decline(&d, "not a PNG");
+		return decline(d, "not a PNG");
 	struct chunk c;
-	if (chunk_at(&d, 8, &c))
+	if (chunk_at(d, 8, &c))
 		return -1;
-	int rc = parse_ihdr(&d, &c, crc_holds(&c));
+	int rc = parse_ihdr(d, &c, crc_holds(&c));
 	if (rc)
 		return rc;
-	/* the chunks before the image data */
-	d.pos = c.next;
+	d->pos = c.next;
 	for (;;) {
-		if (chunk_at(&d, d.pos, &c))
+		if (chunk_at(d, d->pos, &c))
 			return -1;
 		if (!strcmp(c.type, "IDAT"))
 			break;
 		if (!strcmp(c.type, "IEND"))
 			return sw_err_set(err, "%s: PNG has no image data", name);
 		if (!strcmp(c.type, "IHDR"))
-			return decline(&d, "a second IHDR");
-		rc = other_chunk(&d, &c, crc_holds(&c));
+			return decline(d, "a second IHDR");
+		rc = other_chunk(d, &c, crc_holds(&c));
 		if (rc)
 			return rc;
-		d.pos = c.next;
+		d->pos = c.next;
 	}
-	d.crc_pos = d.pos;
+	d->crc_pos = d->pos;
+	return 0;
+}
+
+int pngdec_decode_rows(const void *buf, size_t len, const char *name, int bgr, int threads, pngdec_sink sink,
+		       void *ctx, struct sw_err *err)
+{
+	struct dec d;
+	int rc = start(&d, buf, len, name, bgr, err);
+	if (rc)
+		return rc;
+	/* one band's rows at most (run picks rows_per_band the same way) */
+	size_t rows = BAND_BYTES / d.stride < 1 ? 1 : BAND_BYTES / d.stride;
+	rows = rows > d.h ? d.h : rows;
+	d.out = sw_try_malloc_array(rows, d.outrow);
+	if (!d.out)
+		return sw_err_set(err, "%s: out of memory for a band of %zu rows", name, rows);
+	d.sink = sink;
+	d.sink_ctx = ctx;
+	rc = run(&d, threads);
+	free(d.out);
+	return rc;
+}
+
+int pngdec_decode_into(const void *buf, size_t len, const char *name, struct img *out, int bgr,
+		       int threads, struct sw_err *err)
+{
+	struct dec d;
+	int rc = start(&d, buf, len, name, bgr, err);
+	if (rc)
+		return rc;
 	enum img_type type = d.depth == 16 ? IMG_U16 : IMG_U8;
 	size_t need = (size_t)d.h * d.outrow;
 	unsigned char *fresh = NULL;

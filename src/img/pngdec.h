@@ -31,6 +31,19 @@ extern "C" {
 int pngdec_decode_into(const void *buf, size_t len, const char *name, struct img *out, int bgr,
 		       int threads, struct sw_err *err);
 
+/* The same, but the image goes to sink a band of rows at a time instead of into one buffer:
+ * sink(ctx, band, y0, h, err) with band the rows from y0 down (band->h of them; width,
+ * channels and type as pngdec_decode_into gives) of an image h rows high, valid during the
+ * call, from one thread, top to
+ * bottom. A sink returns 0 to go on, or -1 with err set, which fails the decode. The file's
+ * last checks (CRCs, Adler-32, what follows the image) come after the last band: what a sink
+ * made of the rows is good only when this returns 0. Returns as pngdec_decode_into; it can
+ * decline after the bands (chunks after the image that libpng would only warn about), and
+ * the caller then decodes the file again through OpenCV. */
+typedef int (*pngdec_sink)(void *ctx, const struct img *band, int y0, int h, struct sw_err *err);
+int pngdec_decode_rows(const void *buf, size_t len, const char *name, int bgr, int threads, pngdec_sink sink,
+		       void *ctx, struct sw_err *err);
+
 #ifdef __cplusplus
 }
 #endif

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "img/img.h"
+#include "img/pngdec.h"
 #include "solve/par.h"
 
 #include "util/alloc.h"
@@ -39,7 +40,8 @@ static void channel_map(const struct img *im, int bgr, int map[3])
 struct quant {
 	struct ps_frames *f;
 	int slot, c, map[3];
-	const struct img *im;
+	const struct img *im; /* the frame's pixels from i0 on (all of it, or a band of rows) */
+	size_t i0;
 	const uint16_t *lut;
 	unsigned sat_code;
 	unsigned ymax[64]; /* per worker: luminance in 1/65535 x 2^16 units (weights sum to 65536) */
@@ -63,8 +65,10 @@ static void quant_chunk(void *ctx, int chunk, int worker)
 	struct quant *q = ctx;
 	struct ps_frames *f = q->f;
 	const size_t n = (size_t)q->im->w * (size_t)q->im->h, c = (size_t)q->c;
-	const size_t b0 = (size_t)chunk * QUANT_CHUNK;
-	const size_t b1 = b0 + QUANT_CHUNK < f->nblocks ? b0 + QUANT_CHUNK : f->nblocks;
+	const size_t npix = (size_t)f->w * (size_t)f->h, i1 = q->i0 + n;
+	const size_t first = q->i0 / PS_LANES, last = (i1 + PS_LANES - 1) / PS_LANES;
+	const size_t b0 = first + (size_t)chunk * QUANT_CHUNK;
+	const size_t b1 = b0 + QUANT_CHUNK < last ? b0 + QUANT_CHUNK : last;
 	const int m0 = q->map[0], m1 = q->map[1], m2 = q->map[2];
 	unsigned ymax = q->ymax[worker];
 	for (size_t blk = b0; blk < b1; blk++) {
@@ -72,16 +76,18 @@ static void quant_chunk(void *ctx, int chunk, int worker)
 		for (int l = 0; l < PS_LANES; l++) {
 			size_t i = blk * PS_LANES + (size_t)l;
 			unsigned s[3];
-			if (i >= n) { /* the last block's lanes past the frame: black */
+			if (i >= npix) { /* the last block's lanes past the frame: black */
 				for (int ch = 0; ch < 3; ch++)
 					o[ch * PS_LANES + l] = 0;
 				continue;
 			}
+			if (i < q->i0 || i >= i1) /* another band's */
+				continue;
 			if (q->im->type == IMG_U8) {
-				const uint8_t *p = (const uint8_t *)q->im->data + i * c;
+				const uint8_t *p = (const uint8_t *)q->im->data + (i - q->i0) * c;
 				s[0] = p[m0], s[1] = p[m1], s[2] = p[m2];
 			} else {
-				const uint16_t *p = (const uint16_t *)q->im->data + i * c;
+				const uint16_t *p = (const uint16_t *)q->im->data + (i - q->i0) * c;
 				s[0] = p[m0], s[1] = p[m1], s[2] = p[m2];
 			}
 			unsigned y = quant_px(q, o, l, s);
@@ -91,8 +97,8 @@ static void quant_chunk(void *ctx, int chunk, int worker)
 	q->ymax[worker] = ymax;
 }
 
-static float quantise_int(struct ps_frames *f, int slot, const struct img *im, int bgr,
-			  const uint16_t *lut, unsigned sat_code)
+static float quantise_int(struct ps_frames *f, int slot, const struct img *im, size_t i0, int bgr,
+			  const uint16_t *lut, unsigned sat_code, int threads)
 {
 	struct quant q;
 	memset(&q, 0, sizeof q);
@@ -100,10 +106,13 @@ static float quantise_int(struct ps_frames *f, int slot, const struct img *im, i
 	q.slot = slot;
 	q.c = im->c;
 	q.im = im;
+	q.i0 = i0;
 	q.lut = lut;
 	q.sat_code = sat_code;
 	channel_map(im, bgr, q.map);
-	par_for(0, (int)((f->nblocks + QUANT_CHUNK - 1) / QUANT_CHUNK), &q, quant_chunk);
+	size_t n = (size_t)im->w * (size_t)im->h;
+	size_t blocks = (i0 + n + PS_LANES - 1) / PS_LANES - i0 / PS_LANES;
+	par_for(threads, (int)((blocks + QUANT_CHUNK - 1) / QUANT_CHUNK), &q, quant_chunk);
 	unsigned ymax = 0;
 	for (int t = 0; t < 64; t++)
 		ymax = q.ymax[t] > ymax ? q.ymax[t] : ymax;
@@ -249,31 +258,61 @@ static int frame_shape(struct ps_frames *f, const struct img *im, const char *na
 	return 0;
 }
 
-int frames_add_image(struct ps_frames *f, int k, const struct img *im, int bgr,
-		     const struct img_meta *meta, const char *name, struct sw_err *err)
+/* Light k (or the dark frame) may come in with the shape of im (of height h): not in yet, of
+ * the stack's size and kind (the first frame sets them). Returns its slot, or -1 with err. */
+static int admit(struct ps_frames *f, int k, const struct img *im, int h, const struct img_meta *meta,
+		 const char *name, struct sw_err *err)
 {
 	if (k != FRAMES_DARK && (k < 0 || k >= f->n))
 		return sw_err_set(err, "%s: light %d of a scan of %d", name, k, f->n);
 	if (k == FRAMES_DARK && f->dark_slot < 0)
 		return sw_err_set(err, "%s: a dark frame, but the stack was begun without room for one", name);
-	const int slot = k == FRAMES_DARK ? f->dark_slot : k;
-	int kind = im->type == IMG_F32 ? KIND_FLOAT : KIND_INT;
+	struct img shape = *im;
+	shape.h = h;
 	pthread_mutex_lock(&f->lock);
 	int bad = (f->added & frame_bit(k)) ? sw_err_set(err, "%s: light %d was added twice", name, k)
-					    : frame_shape(f, im, name, kind, err);
+					    : frame_shape(f, &shape, name, im->type == IMG_F32 ? KIND_FLOAT : KIND_INT, err);
 	if (!bad && k == 0)
 		f->focal_mm = meta->focal_mm;
 	pthread_mutex_unlock(&f->lock);
-	if (bad)
+	return bad ? -1 : k == FRAMES_DARK ? f->dark_slot : k;
+}
+
+/* The first saturated code of an integer source and its decoding table (NULL: none). */
+static unsigned sat_code(const struct ps_frames *f, int k, enum img_type type)
+{
+	int codes = type == IMG_U8 ? 255 : 65535;
+	double t = k == FRAMES_DARK ? 2.0 : f->saturation;
+	return t * codes > codes ? (unsigned)codes + 1 : (unsigned)ceil(t * codes);
+}
+
+static const uint16_t *int_lut(const struct ps_frames *f, enum img_type type, const struct img_meta *meta)
+{
+	/* RAW is linear whatever the manifest says */
+	return type == IMG_U8 ? f->lut8 : f->srgb && !meta->raw ? f->lut16 : NULL;
+}
+
+/* Light k is in, its brightest luminance ymax. */
+static void commit(struct ps_frames *f, int k, float ymax)
+{
+	pthread_mutex_lock(&f->lock);
+	if (k == FRAMES_DARK)
+		f->dark = f->dark_present = 1;
+	else
+		f->lum_max[k] = ymax;
+	f->added |= frame_bit(k);
+	pthread_mutex_unlock(&f->lock);
+}
+
+int frames_add_image(struct ps_frames *f, int k, const struct img *im, int bgr,
+		     const struct img_meta *meta, const char *name, struct sw_err *err)
+{
+	const int slot = admit(f, k, im, im->h, meta, name, err);
+	if (slot < 0)
 		return -1;
 	float ymax;
-	if (kind == KIND_INT) {
-		/* RAW is linear whatever the manifest says */
-		const uint16_t *lut = im->type == IMG_U8 ? f->lut8 : f->srgb && !meta->raw ? f->lut16 : NULL;
-		int codes = im->type == IMG_U8 ? 255 : 65535;
-		double t = k == FRAMES_DARK ? 2.0 : f->saturation;
-		unsigned sat = t * codes > codes ? (unsigned)codes + 1 : (unsigned)ceil(t * codes);
-		ymax = quantise_int(f, slot, im, bgr, lut, sat);
+	if (im->type != IMG_F32) {
+		ymax = quantise_int(f, slot, im, 0, bgr, int_lut(f, im->type, meta), sat_code(f, k, im->type), 0);
 	} else {
 		/* one unit for the whole stack: a brighter frame than any before halves the codes
 		 * of those (float sources are rare: done under the lock) */
@@ -294,13 +333,28 @@ int frames_add_image(struct ps_frames *f, int k, const struct img *im, int bgr,
 		ymax = quantise_float(f, slot, im, bgr, e);
 		pthread_mutex_unlock(&f->lock);
 	}
-	pthread_mutex_lock(&f->lock);
-	if (k == FRAMES_DARK)
-		f->dark = f->dark_present = 1;
-	else
-		f->lum_max[k] = ymax;
-	f->added |= frame_bit(k);
-	pthread_mutex_unlock(&f->lock);
+	commit(f, k, ymax);
+	return 0;
+}
+
+/* A PNG frame quantised band by band as pngdec decodes it: no image of the whole frame. */
+struct banded {
+	struct ps_frames *f;
+	int k, slot;
+	const char *name;
+	struct img_meta meta;
+	float ymax;
+};
+
+static int band_in(void *ctx, const struct img *band, int y0, int h, struct sw_err *err)
+{
+	struct banded *b = ctx;
+	if (y0 == 0 && (b->slot = admit(b->f, b->k, band, h, &b->meta, b->name, err)) < 0)
+		return -1;
+	/* on one thread: the decoder's other one is inflating */
+	float y = quantise_int(b->f, b->slot, band, (size_t)y0 * (size_t)band->w, 0,
+			       int_lut(b->f, band->type, &b->meta), sat_code(b->f, b->k, band->type), 1);
+	b->ymax = y > b->ymax ? y : b->ymax;
 	return 0;
 }
 
@@ -309,13 +363,24 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 {
 	struct img_reader own = { 0 };
 	struct img_reader *r = reader ? reader : &own;
-	struct img_meta meta;
-	int rc = img_reader_load(r, path, &meta, err);
-	if (rc == 0)
-		rc = frames_add_image(f, k, &r->im, r->bgr, &meta, name, err);
+	int rc = img_reader_read(r, path, err);
+	if (rc == 0) {
+		/* a PNG goes from the file's bytes into the stack (pngdec declines anything else) */
+		struct banded b = { f, k, -1, name, { 0 }, 0 };
+		rc = pngdec_decode_rows(r->file, r->len, path, 0, 0, band_in, &b, err);
+		if (rc == 0)
+			commit(f, k, b.ymax);
+	}
+	if (rc > 0) {
+		/* decoded whole: RAW, other formats, PNGs left to OpenCV */
+		struct img_meta meta;
+		rc = img_reader_decode(r, path, &meta, err);
+		if (rc == 0)
+			rc = frames_add_image(f, k, &r->im, r->bgr, &meta, name, err);
+	}
 	if (!reader)
 		img_reader_free(&own);
-	return rc;
+	return rc ? -1 : 0;
 }
 
 int frames_complete(const struct ps_frames *f, int want_dark)

@@ -20,6 +20,7 @@
 #include "solve/stream.h"
 #include "solve/synth.h"
 #include "testutil.h"
+#include "util/fs.h"
 
 #define W 13
 #define H 7   /* 91 pixels: the last block is partial */
@@ -184,6 +185,67 @@ static void *add_some(void *arg)
 	return NULL;
 }
 
+/* A PNG big enough to decode in bands (several, on two threads, a width that is no multiple
+ * of the block's 8, so blocks straddle bands) goes into the stack band by band; the codes
+ * and the brightest are those of the frame decoded whole, 16-bit and 8-bit, sRGB or not, a
+ * dark frame too; a truncated one fails naming the file and leaves the light out. */
+static void test_banded(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("framesb");
+	const int w = 1201, h = 700;
+	for (int depth = 8; depth <= 16; depth += 8)
+		for (int srgb = 0; srgb <= 1; srgb++) {
+			struct img im;
+			struct sw_err err = { 0 };
+			assert_int_equal(img_alloc(&im, w, h, 3, depth == 16 ? IMG_U16 : IMG_U8, &err), 0);
+			for (int i = 0; i < w * h; i++)
+				for (int c = 0; c < 3; c++) {
+					unsigned v = (unsigned)(i * 7 + c * 1000 + (i / w) * 13) % 70000u;
+					v = v > 65535 ? 65535 : v; /* some saturate */
+					if (depth == 16)
+						((uint16_t *)im.data)[3 * i + c] = (uint16_t)v;
+					else
+						((uint8_t *)im.data)[3 * i + c] = (uint8_t)(v >> 8);
+				}
+			char path[600], bad[600];
+			snprintf(path, sizeof path, "%s/big%d%d.png", dir, depth, srgb);
+			assert_int_equal(img_write_png(path, &im, 1, &err), 0);
+			struct ps_frames f;
+			assert_int_equal(frames_begin(&f, 3, 1, srgb, 0.98, &err), 0);
+			assert_int_equal(frames_add(&f, NULL, 0, path, "big.png", &err), 0);
+			assert_int_equal(frames_add(&f, NULL, FRAMES_DARK, path, "big.png", &err), 0);
+			struct img back;
+			struct img_meta meta;
+			assert_int_equal(img_load(path, &back, &meta, &err), 0);
+			assert_int_equal(frames_add_image(&f, 1, &back, 0, &meta, "big.png", &err), 0);
+			img_free(&back);
+			size_t np = (size_t)w * (size_t)h;
+			for (size_t i = 0; i < np; i++)
+				for (int c = 0; c < 3; c++)
+					assert_int_equal(*ps_at(&f, 0, c, i), *ps_at(&f, 1, c, i));
+			assert_true(f.lum_max[0] == f.lum_max[1]);
+			assert_true(f.lum_max[0] > 0);
+			assert_true(f.dark);
+			/* the dark frame's codes too (no saturation there) */
+			for (size_t i = 0; i < np; i += 97)
+				assert_int_equal(*ps_at(&f, f.dark_slot, 0, i) == PS_SAT16, 0);
+			/* truncated: named, and light 2 stays out */
+			size_t len;
+			char *bytes;
+			assert_int_equal(sw_read_file(path, (size_t)1 << 30, &bytes, &len, &err), 0);
+			snprintf(bad, sizeof bad, "%s/cut%d%d.png", dir, depth, srgb);
+			assert_int_equal(sw_write_file_atomic(bad, bytes, len * 2 / 3, &err), 0);
+			free(bytes);
+			assert_int_equal(frames_add(&f, NULL, 2, bad, "cut.png", &err), -1);
+			printf("  cut: %s\n", err.msg);
+			assert_non_null(strstr(err.msg, "cut"));
+			assert_false(frames_complete(&f, 1));
+			frames_free(&f);
+			img_free(&im);
+		}
+}
+
 /* Two threads adding lights at once build the stack one thread builds. */
 static void test_threads(void **state)
 {
@@ -320,6 +382,7 @@ int main(void)
 		cmocka_unit_test(test_codes_dark_saturation),
 		cmocka_unit_test(test_float_unit),
 		cmocka_unit_test(test_threads),
+		cmocka_unit_test(test_banded),
 		cmocka_unit_test(test_stream_solve),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
