@@ -1,7 +1,8 @@
 /* fuzz_image.c: libFuzzer target for the image decoders behind img_decode (our PNG decoder,
  * src/img/pngdec.c, and JPEG, TIFF, EXR, ... through OpenCV), then a float conversion of what
  * decoded. A PNG is decoded again by pngdec on two threads in OpenCV's channel order, which
- * must agree with the first decode sample for sample. The input's format and what it decoded
+ * must agree with the first decode sample for sample, and once more band by band (the
+ * frame stack's way, pngdec_decode_rows), which must give the same rows. The input's format and what it decoded
  * to are reported as coverage (outcome.h): OpenCV's codecs are not instrumented (pngdec is).
  * Seeds: tests/tools/mkseeds. */
 #include <stddef.h>
@@ -26,6 +27,27 @@ static unsigned format_of(const uint8_t *d, size_t n)
 	if (n >= 4 && !memcmp(d, "\x76\x2f\x31\x01", 4))
 		return 4;
 	return 5;
+}
+
+/* pngdec_decode_rows' bands against the whole decode */
+struct bands {
+	const struct img *whole;
+	int next;  /* the row the next band must start at */
+};
+
+static int band_check(void *ctx, const struct img *band, int y0, int h, struct sw_err *err)
+{
+	(void)err;
+	struct bands *b = ctx;
+	const struct img *w = b->whole;
+	if (y0 != b->next || h != w->h || band->w != w->w || band->c != w->c || band->type != w->type ||
+	    band->h < 1 || y0 + band->h > h)
+		__builtin_trap();
+	size_t row = (size_t)w->w * (size_t)w->c * img_type_size(w->type);
+	if (memcmp((const unsigned char *)w->data + (size_t)y0 * row, band->data, (size_t)band->h * row))
+		__builtin_trap();
+	b->next = y0 + band->h;
+	return 0;
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -56,6 +78,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 						__builtin_trap();
 				}
 			img_free(&two);
+			struct bands bs = { &im, 0 };
+			if (pngdec_decode_rows(data, size, "fuzz", 0, 0, band_check, &bs, &err) != 0 || bs.next != im.h)
+				__builtin_trap();
 		}
 	}
 	if (ok)
