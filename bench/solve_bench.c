@@ -896,6 +896,10 @@ int main(int argc, char **argv)
 	printf("  numpy >= %.0fx solve:          %6.1fx  %s\n", TARGET_NUMPY_X, nsx,
 	       isfinite(nsx) ? verdict(nsx >= TARGET_NUMPY_X) : "not measured (numpy failed)");
 	printf("  peak RSS <= %.0fx decoded input: %6.2fx  %s\n", TARGET_RSS_X, rx, verdict(rx <= TARGET_RSS_X));
+	if (big->st.ok) {
+		double sx = big->st.rss_bytes / big->decoded_bytes;
+		printf("    and streamed:                %6.2fx  %s\n", sx, verdict(sx <= TARGET_RSS_X));
+	}
 	printf("  export of all maps <= %.0f s:    %6.2fs  %s\n", TARGET_EXPORT_S, ex, verdict(ex <= TARGET_EXPORT_S));
 	if (big->st.ok)
 		printf("  maps within 1 s of the last frame:  %6.2fs  %s\n", big->st.ready,
