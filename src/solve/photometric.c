@@ -1,7 +1,7 @@
 /* photometric.c: the per-pixel least-squares solve over the blocked 16-bit stack, threaded
  * over tasks of blocks that stay in L1/L2; pseudo-inverses per light subset (bit mask)
  * tabulated once or cached lazily beyond 12 lights. The portable kernel is here; x86-64
- * with AVX2 and FMA runs ps_kernel_avx2.c's, chosen at run time. */
+ * with AVX2 runs ps_kernel_avx2.c's, with AVX-512 ps_kernel_avx512.c's (ps_kernel_pick). */
 #include "solve/photometric.h"
 
 #include <math.h>
