@@ -291,7 +291,7 @@ static inline __attribute__((always_inline)) void solve_block(const struct ps_ta
 	ln->fb -= inside & ~solved;
 	ln->used += vsel(solved, cnt, zero);
 	ln->rsum += vsel(solved, rel, zero);
-	for (int l = 0; l < LANES; l++)
+	for (int l = 0; l < LANES; l += PS_HIST_STEP)
 		st->hist[bin[l]]++;
 }
 
@@ -533,8 +533,12 @@ int ps_solve_into(const struct ps_frames *f, const struct ps_lights *L, const fl
 		st->fallback = j->fallback;
 		st->mean_lights = solved > 0 ? j->lights_used / (double)solved : 0;
 		st->resid_mean = solved > 0 ? j->resid_sum / (double)solved : 0;
-		st->resid_median = solved > 0 ? hist_quantile(j->hist, (double)solved, 0.5) : 0;
-		st->resid_p90 = solved > 0 ? hist_quantile(j->hist, (double)solved, 0.9) : 0;
+		/* (the histogram holds every PS_HIST_STEP-th solved pixel) */
+		double sampled = 0;
+		for (int b = 0; b <= PS_HIST_BINS; b++)
+			sampled += j->hist[b];
+		st->resid_median = sampled > 0 ? hist_quantile(j->hist, sampled, 0.5) : 0;
+		st->resid_p90 = sampled > 0 ? hist_quantile(j->hist, sampled, 0.9) : 0;
 		st->threads = started + 1;
 		st->kernel = j->kernel;
 	}

@@ -39,7 +39,8 @@ struct ps_stats {
 	long pixels;            /* solved inside the mask */
 	long fallback;          /* fewer than three usable lights: normal (0,0,1), confidence 0 */
 	double mean_lights;     /* lights used per solved pixel */
-	double resid_mean, resid_median, resid_p90; /* relative RMS residual per pixel */
+	double resid_mean, resid_median, resid_p90; /* relative RMS residual per pixel (the median
+						     * and p90 of every fourth pixel's) */
 	double seconds;
 	int threads;
 	int kernel;             /* enum ps_kernel: the one that ran */

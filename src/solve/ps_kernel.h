@@ -11,6 +11,9 @@
 
 #define PS_HIST_BINS 2000  /* relative residual histogram over [0, 1), and one bin for >= 1 */
 #define PS_HIST_ROWS (PS_HIST_BINS + 2) /* ... and a last row for unsolved pixels, not read */
+/* The histogram (median, 90th percentile) counts every fourth pixel, i % 4 == 0, the same
+ * in every kernel; it cost a sixth of the kernel's time counting all. */
+#define PS_HIST_STEP 4
 
 /* The lights' pseudo-inverses: every subset tabulated up to PS_TABLE_MAX_LIGHTS lights,
  * cached per thread beyond. */

@@ -226,8 +226,8 @@ TARGET INLINE void block(const struct ps_task *t, const struct ps_kconst *K, str
 	store3(al_out, _mm256_mul_ps(sr, is), _mm256_mul_ps(sg, is), _mm256_mul_ps(sb, is));
 	_mm256_storeu_ps(co, conf);
 	/* statistics: a histogram per lane (interleaved: neighbours' residuals fall in one bin,
-	 * and eight increments of one counter would wait on each other); unsolved lanes count
-	 * in the last row, which is not read */
+	 * and eight increments of one counter would wait on each other), every PS_HIST_STEP-th
+	 * pixel; unsolved lanes count in the last row, which is not read */
 	const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
 	__m256i bin = _mm256_cvttps_epi32(_mm256_mul_ps(rel, _mm256_set1_ps((float)PS_HIST_BINS)));
 	bin = _mm256_min_epi32(_mm256_max_epi32(bin, _mm256_setzero_si256()), _mm256_set1_epi32(PS_HIST_BINS));
@@ -235,7 +235,7 @@ TARGET INLINE void block(const struct ps_task *t, const struct ps_kconst *K, str
 	bin = _mm256_add_epi32(_mm256_slli_epi32(bin, 3), iota);
 	uint32_t bi[PS_LANES];
 	_mm256_storeu_si256((__m256i *)bi, bin);
-	for (int l = 0; l < PS_LANES; l++)
+	for (int l = 0; l < PS_LANES; l += PS_HIST_STEP)
 		st->hist[bi[l]]++;
 	__m256i in = _mm256_castps_si256(inside);
 	ln->pix = _mm256_sub_epi32(ln->pix, in);

@@ -226,7 +226,8 @@ TARGET INLINE void pair(const struct ps_task *t, const struct ps_kconst *K, stru
 	store3(t->normal + 3 * i, nx, ny, nz);
 	store3(t->albedo + 3 * i, _mm512_mul_ps(sr, is), _mm512_mul_ps(sg, is), _mm512_mul_ps(sb, is));
 	_mm512_storeu_ps(t->conf + i, conf);
-	/* statistics (the histogram's lanes: pixel i + l counts in lane l mod 8) */
+	/* statistics (the histogram's lanes: pixel i + l counts in lane l mod 8, every
+	 * PS_HIST_STEP-th) */
 	const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 0, 1, 2, 3, 4, 5, 6, 7);
 	__m512i bin = _mm512_cvttps_epi32(_mm512_mul_ps(rel, _mm512_set1_ps((float)PS_HIST_BINS)));
 	bin = _mm512_min_epi32(_mm512_max_epi32(bin, _mm512_setzero_si512()), _mm512_set1_epi32(PS_HIST_BINS));
@@ -234,7 +235,7 @@ TARGET INLINE void pair(const struct ps_task *t, const struct ps_kconst *K, stru
 	bin = _mm512_add_epi32(_mm512_slli_epi32(bin, 3), lane);
 	uint32_t bi[W];
 	_mm512_storeu_si512(bi, bin);
-	for (int l = 0; l < W; l++)
+	for (int l = 0; l < W; l += PS_HIST_STEP)
 		st->hist[bi[l]]++;
 	ln->pix = _mm512_mask_add_epi32(ln->pix, inside, ln->pix, onei);
 	ln->fb = _mm512_mask_add_epi32(ln->fb, inside & ~solved, ln->fb, onei);
