@@ -538,8 +538,14 @@ static int run_streamed(const char *scandir, const char *outdir, struct stream_r
 	if (pid < 0)
 		return -1;
 	if (pid == 0) {
+		/* a fresh image (this process's own memory would count in the child's peak RSS):
+		 * this program again, told to run stream_child */
 		close(p[0]);
-		stream_child(scandir, outdir, p[1]);
+		char fd[16];
+		snprintf(fd, sizeof fd, "%d", p[1]);
+		execl("/proc/self/exe", "solve_bench", "--stream-child", scandir, outdir, fd, (char *)NULL);
+		fprintf(stderr, "solve_bench: cannot run itself: %s\n", strerror(errno));
+		_exit(127);
 	}
 	close(p[1]);
 	char buf[128] = { 0 };
@@ -687,7 +693,8 @@ static void size_for(int mp, int *w, int *h)
 
 int main(int argc, char **argv)
 {
-	(void)argc;
+	if (argc == 5 && strcmp(argv[1], "--stream-child") == 0)
+		stream_child(argv[2], argv[3], atoi(argv[4])); /* (run_streamed's child; exits) */
 	/* BUILD is where this binary lives: BUILD/bench/solve_bench */
 	char self[PATH_MAX];
 	ssize_t sl = readlink("/proc/self/exe", self, sizeof self - 1);
