@@ -168,11 +168,15 @@ TARGET INLINE void pair(const struct ps_task *t, const struct ps_kconst *K, stru
 		while (pend) {
 			/* lane l's subset, in every lane */
 			__m512i l = _mm512_set1_epi32(__builtin_ctz(pend));
-			__m512i bl = _mm512_permutexvar_epi32(l, mlo), bh = _mm512_permutexvar_epi32(l, mhi);
-			__mmask16 sel = _mm512_cmpeq_epi32_mask(mlo, bl) & _mm512_cmpeq_epi32_mask(mhi, bh);
+			__m512i bl = _mm512_permutexvar_epi32(l, mlo);
+			__mmask16 sel = _mm512_cmpeq_epi32_mask(mlo, bl);
+			uint64_t ml = (uint32_t)_mm_cvtsi128_si32(_mm512_castsi512_si128(bl)), mh = 0;
+			if (n > 32) { /* (a constant for the unrolled copies) */
+				__m512i bh = _mm512_permutexvar_epi32(l, mhi);
+				sel &= _mm512_cmpeq_epi32_mask(mhi, bh);
+				mh = (uint32_t)_mm_cvtsi128_si32(_mm512_castsi512_si128(bh));
+			}
 			pend &= ~bits(sel);
-			uint64_t ml = (uint32_t)_mm_cvtsi128_si32(_mm512_castsi512_si128(bl));
-			uint64_t mh = (uint32_t)_mm_cvtsi128_si32(_mm512_castsi512_si128(bh));
 			const float *P = ps_pinv_for(p, cache, mh << 32 | ml);
 			if (!P)
 				continue;
