@@ -108,6 +108,12 @@ int img_reader_read(struct img_reader *r, const char *path, struct sw_err *err)
 	r->len = 0;
 	if (is_raw_ext(ext_of(path)))
 		return 1;
+	if (r->lent) {
+		int rc = sw_read_file_fixed(path, r->file, r->cap, &r->len, err);
+		if (rc <= 0)
+			return rc;
+		r->file = NULL, r->cap = 0, r->lent = 0;
+	}
 	return sw_read_file_into(path, (size_t)1 << 31, &r->file, &r->cap, &r->len, err) ? -1 : 0;
 }
 
@@ -144,7 +150,8 @@ int img_reader_load(struct img_reader *r, const char *path, struct img_meta *met
 
 void img_reader_free(struct img_reader *r)
 {
-	free(r->file);
+	if (!r->lent)
+		free(r->file);
 	img_free(&r->im);
 	memset(r, 0, sizeof *r);
 }

@@ -53,6 +53,8 @@ int img_load(const char *path, struct img *out, struct img_meta *meta, struct sw
 struct img_reader {
 	char *file;           /* the last file's bytes */
 	size_t cap, len;
+	int lent;             /* file (cap bytes) is the caller's: read into, never grown or freed;
+			       * a file that does not fit goes to a buffer of the reader's own */
 	struct img im;        /* the last image loaded: valid until the next load */
 	int bgr;              /* 1: im's first three channels are B, G, R; 0: R, G, B (or gray) */
 };

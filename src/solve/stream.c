@@ -74,9 +74,20 @@ static void *run(void *arg)
 		free(it);
 		/* the outputs, once the first frame gave the size: their page faults happen
 		 * here, during the capture, not in the solve */
-		if (rc == 0 && !skip && !s->out[0].data &&
-		    ps_outputs_alloc(s->f.w, s->f.h, &s->out[0], &s->out[1], &s->out[2], 1, &e))
-			rc = -1;
+		if (rc == 0 && !skip && !s->out[0].data) {
+			/* (the first file's bytes go first: the stack, the outputs and one file's
+			 * bytes would be the peak) */
+			img_reader_free(&r);
+			if (ps_outputs_alloc(s->f.w, s->f.h, &s->out[0], &s->out[1], &s->out[2], 1, &e))
+				rc = -1;
+		}
+		/* from then on, a file's bytes go into the albedo map, which nothing writes
+		 * before the solve: the peak is the stack and the outputs */
+		if (s->out[1].data && !r.file) {
+			r.file = s->out[1].data;
+			r.cap = img_bytes(&s->out[1]);
+			r.lent = 1;
+		}
 		if (rc)
 			fail(s, &e);
 		/* the last frame in: the decoding buffers go before the solve needs the memory */

@@ -57,6 +57,44 @@ int sw_write_file_atomic(const char *path, const void *data, size_t len, struct 
 	return 0;
 }
 
+int sw_read_file_fixed(const char *path, char *buf, size_t cap, size_t *len, struct sw_err *err)
+{
+	int fd = open(path, O_RDONLY | O_CLOEXEC);
+	if (fd < 0)
+		return sw_err_errno(err, "%s", path);
+	struct stat st;
+	if (fstat(fd, &st) < 0) {
+		close(fd);
+		return sw_err_errno(err, "%s", path);
+	}
+	if (!S_ISREG(st.st_mode)) {
+		close(fd);
+		return sw_err_set(err, "%s: not a regular file", path);
+	}
+	size_t n = 0;
+	while (n + 1 < cap) {
+		ssize_t r = read(fd, buf + n, cap - 1 - n);
+		if (r < 0 && errno == EINTR)
+			continue;
+		if (r < 0) {
+			close(fd);
+			return sw_err_errno(err, "reading %s", path);
+		}
+		if (r == 0)
+			break;
+		n += (size_t)r;
+	}
+	/* full: is there more? */
+	char more;
+	ssize_t r = n + 1 >= cap ? read(fd, &more, 1) : 0;
+	close(fd);
+	if (r != 0)
+		return r < 0 ? sw_err_errno(err, "reading %s", path) : 1;
+	buf[n] = '\0';
+	*len = n;
+	return 0;
+}
+
 int sw_read_file_into(const char *path, size_t max, char **buf, size_t *cap, size_t *len,
 		      struct sw_err *err)
 {

@@ -127,6 +127,58 @@ static void test_bad_files(void **state)
 /* The reader decodes in place into the buffer of the image before when the size fits, gives
  * what img_load gives (channels in file order), and a bad file after a good one is an error,
  * not the old pixels again. */
+/* A reader lent a buffer reads into it while the file fits (and never frees it), and into a
+ * buffer of its own when it does not; sw_read_file_fixed says which, to the byte. */
+static void test_reader_lent(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("imglent");
+	struct sw_err err = { 0 };
+	struct img a;
+	assert_int_equal(img_alloc(&a, 40, 30, 3, IMG_U16, &err), 0);
+	for (size_t i = 0; i < (size_t)40 * 30 * 3; i++)
+		((uint16_t *)a.data)[i] = (uint16_t)(i * 613u);
+	char path[PATH_MAX];
+	snprintf(path, sizeof path, "%s/a.png", dir);
+	assert_int_equal(img_write_png(path, &a, 1, &err), 0);
+	char *bytes;
+	size_t size;
+	assert_int_equal(sw_read_file(path, 1 << 24, &bytes, &size, &err), 0);
+	/* the boundary: size + 1 bytes fit, size do not */
+	char *buf = malloc(size + 1);
+	size_t len = 0;
+	assert_int_equal(sw_read_file_fixed(path, buf, size + 1, &len, &err), 0);
+	assert_int_equal(len, size);
+	assert_memory_equal(buf, bytes, size);
+	assert_int_equal(sw_read_file_fixed(path, buf, size, &len, &err), 1);
+	char missing[PATH_MAX + 16];
+	snprintf(missing, sizeof missing, "%s/none.png", dir);
+	assert_int_equal(sw_read_file_fixed(missing, buf, size + 1, &len, &err), -1);
+	assert_non_null(strstr(err.msg, "none.png"));
+	/* lent and big enough: read into, decoded, not freed */
+	struct img_reader r = { 0 };
+	r.file = buf;
+	r.cap = size + 1;
+	r.lent = 1;
+	assert_int_equal(img_reader_load(&r, path, NULL, &err), 0);
+	assert_ptr_equal(r.file, buf);
+	assert_int_equal(r.im.w, 40);
+	assert_memory_equal(r.im.data, a.data, img_bytes(&a));
+	img_reader_free(&r);
+	/* lent and too small: a buffer of its own, the same image */
+	r.file = buf;
+	r.cap = size / 2;
+	r.lent = 1;
+	assert_int_equal(img_reader_load(&r, path, NULL, &err), 0);
+	assert_true(r.file != buf);
+	assert_false(r.lent);
+	assert_memory_equal(r.im.data, a.data, img_bytes(&a));
+	img_reader_free(&r);
+	free(buf); /* still ours: ASan would see a double free */
+	free(bytes);
+	img_free(&a);
+}
+
 static void test_reader(void **state)
 {
 	(void)state;
@@ -309,6 +361,7 @@ int main(void)
 		cmocka_unit_test(test_round_trips),
 		cmocka_unit_test(test_bad_files),
 		cmocka_unit_test(test_reader),
+		cmocka_unit_test(test_reader_lent),
 		cmocka_unit_test(test_srgb),
 		cmocka_unit_test(test_conversions),
 		cmocka_unit_test(test_raw_dng),
