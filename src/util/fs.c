@@ -57,7 +57,8 @@ int sw_write_file_atomic(const char *path, const void *data, size_t len, struct 
 	return 0;
 }
 
-int sw_read_file_fixed(const char *path, char *buf, size_t cap, size_t *len, struct sw_err *err)
+/* path opened for reading, a regular file (its size in *size): the fd, or -1 with err. */
+static int open_regular(const char *path, off_t *size, struct sw_err *err)
 {
 	int fd = open(path, O_RDONLY | O_CLOEXEC);
 	if (fd < 0)
@@ -70,6 +71,20 @@ int sw_read_file_fixed(const char *path, char *buf, size_t cap, size_t *len, str
 	if (!S_ISREG(st.st_mode)) {
 		close(fd);
 		return sw_err_set(err, "%s: not a regular file", path);
+	}
+	*size = st.st_size;
+	return fd;
+}
+
+int sw_read_file_fixed(const char *path, char *buf, size_t cap, size_t *len, struct sw_err *err)
+{
+	off_t size;
+	int fd = open_regular(path, &size, err);
+	if (fd < 0)
+		return -1;
+	if ((size_t)size + 1 > cap) { /* (and below: one that grew while being read) */
+		close(fd);
+		return 1;
 	}
 	size_t n = 0;
 	while (n + 1 < cap) {
@@ -98,26 +113,18 @@ int sw_read_file_fixed(const char *path, char *buf, size_t cap, size_t *len, str
 int sw_read_file_into(const char *path, size_t max, char **buf, size_t *cap, size_t *len,
 		      struct sw_err *err)
 {
-	int fd = open(path, O_RDONLY | O_CLOEXEC);
+	off_t size;
+	int fd = open_regular(path, &size, err);
 	if (fd < 0)
-		return sw_err_errno(err, "%s", path);
-	struct stat st;
-	if (fstat(fd, &st) < 0) {
-		close(fd);
-		return sw_err_errno(err, "%s", path);
-	}
-	if (!S_ISREG(st.st_mode)) {
-		close(fd);
-		return sw_err_set(err, "%s: not a regular file", path);
-	}
-	if ((size_t)st.st_size > max) {
+		return -1;
+	if ((size_t)size > max) {
 		close(fd);
 		return sw_err_set(err, "%s: file too large (%lld bytes, at most %zu)", path,
-				  (long long)st.st_size, max);
+				  (long long)size, max);
 	}
-	if (!*buf || *cap < (size_t)st.st_size + 1) {
+	if (!*buf || *cap < (size_t)size + 1) {
 		free(*buf);
-		*cap = (size_t)st.st_size + 1;
+		*cap = (size_t)size + 1;
 		*buf = sw_xmalloc(*cap);
 	}
 	size_t n = 0;
