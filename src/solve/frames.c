@@ -44,6 +44,7 @@ struct quant {
 	size_t i0;
 	const uint16_t *lut;
 	unsigned sat_code;
+	int simd;          /* whole blocks by quant_rgb16 */
 	unsigned ymax[64]; /* per worker: luminance in 1/65535 x 2^16 units (weights sum to 65536) */
 };
 
@@ -60,17 +61,13 @@ static inline unsigned quant_px(const struct quant *q, uint16_t *restrict o, int
 	return sat ? 65535u << 16 : 13933u * v[0] + 46871u * v[1] + 4732u * v[2];
 }
 
-static void quant_chunk(void *ctx, int chunk, int worker)
+/* Blocks [b0, b1) one lane at a time: any source, any block (partial, or at a band's edge). */
+static unsigned quant_lanes(const struct quant *q, size_t b0, size_t b1, unsigned ymax)
 {
-	struct quant *q = ctx;
-	struct ps_frames *f = q->f;
-	const size_t n = (size_t)q->im->w * (size_t)q->im->h, c = (size_t)q->c;
-	const size_t npix = (size_t)f->w * (size_t)f->h, i1 = q->i0 + n;
-	const size_t first = q->i0 / PS_LANES, last = (i1 + PS_LANES - 1) / PS_LANES;
-	const size_t b0 = first + (size_t)chunk * QUANT_CHUNK;
-	const size_t b1 = b0 + QUANT_CHUNK < last ? b0 + QUANT_CHUNK : last;
+	const struct ps_frames *f = q->f;
+	const size_t c = (size_t)q->c, npix = (size_t)f->w * (size_t)f->h;
+	const size_t i1 = q->i0 + (size_t)q->im->w * (size_t)q->im->h;
 	const int m0 = q->map[0], m1 = q->map[1], m2 = q->map[2];
-	unsigned ymax = q->ymax[worker];
 	for (size_t blk = b0; blk < b1; blk++) {
 		uint16_t *restrict o = ps_block(f, blk, q->slot);
 		for (int l = 0; l < PS_LANES; l++) {
@@ -94,7 +91,107 @@ static void quant_chunk(void *ctx, int chunk, int worker)
 			ymax = y > ymax ? y : ymax;
 		}
 	}
-	q->ymax[worker] = ymax;
+	return ymax;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+
+static int quant_have_avx2(void)
+{
+	__builtin_cpu_init();
+	return __builtin_cpu_supports("avx2");
+}
+
+/* Whole blocks [b0, b1) of a 16-bit, three-channel source without a table (the rig's linear
+ * frames), eight pixels at a time: the 24 interleaved codes split into R, G and B by byte
+ * shuffles, saturation and the clamp in 16-bit lanes, the luminance in 32-bit ones. The same
+ * codes and luminance as quant_px. */
+__attribute__((target("avx2"))) static unsigned quant_rgb16(const struct quant *q, size_t b0, size_t b1,
+							      unsigned ymax)
+{
+	/* word j of a (pixels 0-2), b (2-5), c (5-7) to its channel's lane (-1: none) */
+	const __m128i ra = _mm_setr_epi8(0, 1, 6, 7, 12, 13, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1);
+	const __m128i rb = _mm_setr_epi8(-1, -1, -1, -1, -1, -1, 2, 3, 8, 9, 14, 15, -1, -1, -1, -1);
+	const __m128i rc = _mm_setr_epi8(-1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, 4, 5, 10, 11);
+	const __m128i ga = _mm_setr_epi8(2, 3, 8, 9, 14, 15, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1);
+	const __m128i gb = _mm_setr_epi8(-1, -1, -1, -1, -1, -1, 4, 5, 10, 11, -1, -1, -1, -1, -1, -1);
+	const __m128i gc = _mm_setr_epi8(-1, -1, -1, -1, -1, -1, -1, -1, -1, -1, 0, 1, 6, 7, 12, 13);
+	const __m128i ba = _mm_setr_epi8(4, 5, 10, 11, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1);
+	const __m128i bb = _mm_setr_epi8(-1, -1, -1, -1, 0, 1, 6, 7, 12, 13, -1, -1, -1, -1, -1, -1);
+	const __m128i bc = _mm_setr_epi8(-1, -1, -1, -1, -1, -1, -1, -1, -1, -1, 2, 3, 8, 9, 14, 15);
+	const int swap = q->map[0] == 2; /* BGR */
+	const int has_sat = q->sat_code <= 65535u;
+	const __m128i satv = _mm_set1_epi16((short)(has_sat ? q->sat_code : 65535u));
+	const __m128i top = _mm_set1_epi16((short)65534), full = _mm_set1_epi16(-1);
+	const __m256i wr = _mm256_set1_epi32(13933), wg = _mm256_set1_epi32(46871), wb = _mm256_set1_epi32(4732);
+	const __m256i ysat = _mm256_set1_epi32((int)(65535u << 16));
+	__m256i ym = _mm256_set1_epi32((int)ymax);
+	const uint16_t *src = (const uint16_t *)q->im->data + (b0 * PS_LANES - q->i0) * 3;
+	for (size_t blk = b0; blk < b1; blk++, src += 3 * PS_LANES) {
+		__m128i a = _mm_loadu_si128((const __m128i *)src);
+		__m128i b = _mm_loadu_si128((const __m128i *)(src + 8));
+		__m128i c = _mm_loadu_si128((const __m128i *)(src + 16));
+		__m128i x0 = _mm_or_si128(_mm_or_si128(_mm_shuffle_epi8(a, ra), _mm_shuffle_epi8(b, rb)),
+					  _mm_shuffle_epi8(c, rc));
+		__m128i x1 = _mm_or_si128(_mm_or_si128(_mm_shuffle_epi8(a, ga), _mm_shuffle_epi8(b, gb)),
+					  _mm_shuffle_epi8(c, gc));
+		__m128i x2 = _mm_or_si128(_mm_or_si128(_mm_shuffle_epi8(a, ba), _mm_shuffle_epi8(b, bb)),
+					  _mm_shuffle_epi8(c, bc));
+		if (swap) {
+			__m128i t = x0;
+			x0 = x2, x2 = t;
+		}
+		__m128i sat = _mm_setzero_si128();
+		if (has_sat)
+			sat = _mm_or_si128(_mm_or_si128(_mm_cmpeq_epi16(_mm_max_epu16(x0, satv), x0),
+							_mm_cmpeq_epi16(_mm_max_epu16(x1, satv), x1)),
+					   _mm_cmpeq_epi16(_mm_max_epu16(x2, satv), x2));
+		x0 = _mm_blendv_epi8(_mm_min_epu16(x0, top), full, sat);
+		x1 = _mm_blendv_epi8(_mm_min_epu16(x1, top), full, sat);
+		x2 = _mm_blendv_epi8(_mm_min_epu16(x2, top), full, sat);
+		uint16_t *o = ps_block(q->f, blk, q->slot);
+		_mm_storeu_si128((__m128i *)o, x0);
+		_mm_storeu_si128((__m128i *)(o + PS_LANES), x1);
+		_mm_storeu_si128((__m128i *)(o + 2 * PS_LANES), x2);
+		__m256i y = _mm256_add_epi32(_mm256_mullo_epi32(_mm256_cvtepu16_epi32(x0), wr),
+					     _mm256_add_epi32(_mm256_mullo_epi32(_mm256_cvtepu16_epi32(x1), wg),
+							      _mm256_mullo_epi32(_mm256_cvtepu16_epi32(x2), wb)));
+		y = _mm256_blendv_epi8(y, ysat, _mm256_cvtepi16_epi32(sat));
+		ym = _mm256_max_epu32(ym, y);
+	}
+	__m128i m = _mm_max_epu32(_mm256_castsi256_si128(ym), _mm256_extracti128_si256(ym, 1));
+	m = _mm_max_epu32(m, _mm_shuffle_epi32(m, 0x4e));
+	m = _mm_max_epu32(m, _mm_shuffle_epi32(m, 0xb1));
+	return (unsigned)_mm_cvtsi128_si32(m);
+}
+#endif
+
+static void quant_chunk(void *ctx, int chunk, int worker)
+{
+	struct quant *q = ctx;
+	const struct ps_frames *f = q->f;
+	const size_t i1 = q->i0 + (size_t)q->im->w * (size_t)q->im->h;
+	const size_t first = q->i0 / PS_LANES, last = (i1 + PS_LANES - 1) / PS_LANES;
+	const size_t b0 = first + (size_t)chunk * QUANT_CHUNK;
+	const size_t b1 = b0 + QUANT_CHUNK < last ? b0 + QUANT_CHUNK : last;
+	unsigned ymax = q->ymax[worker];
+#if defined(__x86_64__) && defined(__GNUC__)
+	if (q->simd) {
+		/* the blocks wholly inside this band and the frame go eight pixels at a time */
+		size_t end = i1 < (size_t)f->w * (size_t)f->h ? i1 : (size_t)f->w * (size_t)f->h;
+		size_t w0 = (q->i0 + PS_LANES - 1) / PS_LANES, w1 = end / PS_LANES;
+		w0 = w0 > b0 ? w0 : b0;
+		w1 = w1 < b1 ? w1 : b1;
+		if (w0 < w1) {
+			ymax = quant_lanes(q, b0, w0, ymax);
+			ymax = quant_rgb16(q, w0, w1, ymax);
+			q->ymax[worker] = quant_lanes(q, w1, b1, ymax);
+			return;
+		}
+	}
+#endif
+	q->ymax[worker] = quant_lanes(q, b0, b1, ymax);
 }
 
 static float quantise_int(struct ps_frames *f, int slot, const struct img *im, size_t i0, int bgr,
@@ -110,6 +207,9 @@ static float quantise_int(struct ps_frames *f, int slot, const struct img *im, s
 	q.lut = lut;
 	q.sat_code = sat_code;
 	channel_map(im, bgr, q.map);
+#if defined(__x86_64__) && defined(__GNUC__)
+	q.simd = im->type == IMG_U16 && im->c == 3 && !lut && quant_have_avx2();
+#endif
 	size_t n = (size_t)im->w * (size_t)im->h;
 	size_t blocks = (i0 + n + PS_LANES - 1) / PS_LANES - i0 / PS_LANES;
 	par_for(threads, (int)((blocks + QUANT_CHUNK - 1) / QUANT_CHUNK), &q, quant_chunk);

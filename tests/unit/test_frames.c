@@ -246,6 +246,70 @@ static void test_banded(void **state)
 		}
 }
 
+/* Every code and the brightest luminance against the rule (saturated when any channel
+ * reaches the saturation code: all three marked; else the code, clamped below PS_SAT16), for
+ * RGB and BGR sources, with three channels (eight pixels at a time where the CPU can) and
+ * four (lane by lane), on a width that leaves blocks straddling rows. */
+static void test_codes_rule(void **state)
+{
+	(void)state;
+	const int w = 37, h = 11, np = w * h;
+	uint32_t r = 12345;
+	struct sw_err err = { 0 };
+	struct img im3, im4;
+	assert_int_equal(img_alloc(&im3, w, h, 3, IMG_U16, &err), 0);
+	assert_int_equal(img_alloc(&im4, w, h, 4, IMG_U16, &err), 0);
+	uint16_t *s3 = im3.data, *s4 = im4.data;
+	for (int i = 0; i < np; i++)
+		for (int c = 0; c < 4; c++) {
+			r = r * 1664525u + 1013904223u;
+			unsigned v = r >> 16;
+			if ((r >> 8 & 7) == 0) /* a few at the edges that matter */
+				v = (unsigned[]){ 64224, 64225, 65534, 65535, 0 }[(r >> 4) % 5];
+			else if (c < 3 && (r & 3) != 0)
+				v %= 64225; /* most pixels unsaturated at 0.98 */
+			if (c < 3)
+				s3[3 * i + c] = (uint16_t)v;
+			s4[4 * i + c] = c < 3 ? s3[3 * i + c] : (uint16_t)v;
+		}
+	/* saturation 0.98: from code 64225 on; 1: only 65535; 1.5: none, 65535 clamped */
+	const double level[3] = { 0.98, 1.0, 1.5 };
+	const unsigned first[3] = { 64225, 65535, 65536 };
+	for (int run = 0; run < 6; run++) {
+		const int bgr = run & 1;
+		const unsigned sat = first[run / 2];
+		struct ps_frames f;
+		struct img_meta meta = { 0 };
+		assert_int_equal(frames_begin(&f, 3, 0, 0, level[run / 2], &err), 0);
+		assert_int_equal(frames_add_image(&f, 0, &im3, bgr, &meta, "three", &err), 0);
+		assert_int_equal(frames_add_image(&f, 1, &im4, bgr, &meta, "four", &err), 0);
+		unsigned ymax = 0;
+		int nsat = 0;
+		for (int i = 0; i < np; i++) {
+			unsigned v[3];
+			int is_sat = 0;
+			for (int c = 0; c < 3; c++) {
+				v[c] = s3[3 * i + (bgr ? 2 - c : c)];
+				is_sat |= v[c] >= sat;
+				v[c] = v[c] > 65534 ? 65534 : v[c];
+			}
+			nsat += is_sat;
+			for (int k = 0; k < 2; k++)
+				for (int c = 0; c < 3; c++)
+					assert_int_equal(*ps_at(&f, k, c, (size_t)i),
+							 is_sat ? PS_SAT16 : v[c]);
+			unsigned y = is_sat ? 65535u << 16 : 13933u * v[0] + 46871u * v[1] + 4732u * v[2];
+			ymax = y > ymax ? y : ymax;
+		}
+		assert_true(sat > 65535 ? nsat == 0 : nsat > 0 && nsat < np);
+		assert_true(f.lum_max[0] == (float)ymax / (65535.0f * 65536.0f));
+		assert_true(f.lum_max[1] == f.lum_max[0]);
+		frames_free(&f);
+	}
+	img_free(&im3);
+	img_free(&im4);
+}
+
 /* Two threads adding lights at once build the stack one thread builds. */
 static void test_threads(void **state)
 {
@@ -380,6 +444,7 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_codes_dark_saturation),
+		cmocka_unit_test(test_codes_rule),
 		cmocka_unit_test(test_float_unit),
 		cmocka_unit_test(test_threads),
 		cmocka_unit_test(test_banded),
