@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "img/cv.h"
+#include "solve/par.h"
 
 /* The reduced frame is at most this many pixels along its longer side. */
 #define FC_SIDE 512
@@ -37,57 +38,145 @@ void fc_fini(struct fc_state *st)
 	fc_init(st);
 }
 
-static double full_scale(enum img_type t)
+static inline __attribute__((always_inline)) double at(const void *d, enum img_type t, size_t i)
 {
-	return t == IMG_U8 ? 255.0 : t == IMG_U16 ? 65535.0 : 1.0;
+	return t == IMG_U8 ? ((const uint8_t *)d)[i] : t == IMG_U16 ? ((const uint16_t *)d)[i] : ((const float *)d)[i];
 }
 
-static double sample(const struct img *im, size_t i)
+/* Frame rows [y0, y1) from src, whose first row is frame row sy0, of type t (a constant where
+ * inlined): their luminance summed into *sum, their saturated pixels counted into *nsat, and
+ * added to m's reduced image (each reduced pixel's sum made in row order). */
+static inline __attribute__((always_inline)) void span_t(struct fc_meas *m, const struct img *src, int sy0,
+							 int y0, int y1, double *sum, size_t *nsat, enum img_type t)
 {
-	switch (im->type) {
-	case IMG_U8: return ((const uint8_t *)im->data)[i];
-	case IMG_U16: return ((const uint16_t *)im->data)[i];
-	default: return ((const float *)im->data)[i];
-	}
-}
-
-/* Mean luminance and saturated fraction over the whole frame, and the reduced luminance image
- * (box average over scale x scale blocks). */
-static int measure(const struct img *im, double sat_level, int scale, double *mean, double *sat,
-		   struct img *small, struct sw_err *err)
-{
-	double fs = full_scale(im->type), limit = sat_level * fs;
-	int sw = im->w / scale, sh = im->h / scale;
-	if (sw < 1 || sh < 1)
-		return sw_err_set(err, "frame too small (%dx%d)", im->w, im->h);
-	if (img_alloc(small, sw, sh, 1, IMG_F32, err))
-		return -1;
-	double sum = 0;
-	size_t nsat = 0, npx = (size_t)im->w * (size_t)im->h;
-	int colour = im->c >= 3;
-	for (int y = 0; y < im->h; y++) {
-		for (int x = 0; x < im->w; x++) {
-			size_t base = ((size_t)y * (size_t)im->w + (size_t)x) * (size_t)im->c;
+	const int c = src->c, scale = m->scale, sw = m->small.w, sh = m->small.h;
+	const double limit = m->limit, inv = 1.0 / m->fs, wt = 1.0 / ((double)scale * scale);
+	double acc = 0;
+	size_t ns = 0;
+	for (int y = y0; y < y1; y++) {
+		const int ys = y / scale;
+		float *srow = ys < sh ? img_f32(&m->small, 0, ys) : NULL;
+		size_t base = (size_t)(y - sy0) * (size_t)src->w * (size_t)c;
+		for (int x = 0; x < src->w; x++, base += (size_t)c) {
 			double l;
-			int s = 0;
-			if (colour) {
-				double r = sample(im, base), g = sample(im, base + 1), b = sample(im, base + 2);
+			int sat;
+			if (c >= 3) {
+				double r = at(src->data, t, base), g = at(src->data, t, base + 1), b = at(src->data, t, base + 2);
 				l = 0.2126 * r + 0.7152 * g + 0.0722 * b;
-				s = r >= limit || g >= limit || b >= limit;
+				sat = r >= limit || g >= limit || b >= limit;
 			} else {
-				l = sample(im, base);
-				s = l >= limit;
+				l = at(src->data, t, base);
+				sat = l >= limit;
 			}
-			l /= fs;
-			sum += l;
-			nsat += (size_t)s;
-			int xs = x / scale, ys = y / scale;
-			if (xs < sw && ys < sh)
-				*img_f32(small, xs, ys) += (float)(l / ((double)scale * scale));
+			l *= inv;
+			acc += l;
+			ns += (size_t)sat;
+			int xs = x / scale;
+			if (srow && xs < sw)
+				srow[xs] += (float)(l * wt);
 		}
 	}
-	*mean = sum / (double)npx;
-	*sat = (double)nsat / (double)npx;
+	*sum = acc;
+	*nsat = ns;
+}
+
+static void span(struct fc_meas *m, const struct img *src, int sy0, int y0, int y1, double *sum, size_t *nsat)
+{
+	switch (src->type) {
+	case IMG_U8: span_t(m, src, sy0, y0, y1, sum, nsat, IMG_U8); break;
+	case IMG_U16: span_t(m, src, sy0, y0, y1, sum, nsat, IMG_U16); break;
+	default: span_t(m, src, sy0, y0, y1, sum, nsat, IMG_F32); break;
+	}
+}
+
+int fc_meas_begin(struct fc_meas *m, const struct fc_opts *o, int w, int h, struct sw_err *err)
+{
+	memset(m, 0, sizeof *m);
+	int side = w > h ? w : h;
+	m->scale = (side + FC_SIDE - 1) / FC_SIDE;
+	m->scale = m->scale < 1 ? 1 : m->scale;
+	m->w = w;
+	m->h = h;
+	m->saturation = o->saturation;
+	if (w / m->scale < 1 || h / m->scale < 1)
+		return sw_err_set(err, "frame too small (%dx%d)", w, h);
+	return img_alloc(&m->small, w / m->scale, h / m->scale, 1, IMG_F32, err);
+}
+
+/* The full scale and saturation level follow the samples' type (the first band's). */
+static int meas_type(struct fc_meas *m, const struct img *src)
+{
+	if (m->rows && src->type != m->type)
+		return -1;
+	m->type = src->type;
+	m->fs = src->type == IMG_U8 ? 255.0 : src->type == IMG_U16 ? 65535.0 : 1.0;
+	m->limit = m->saturation * m->fs;
+	return 0;
+}
+
+int fc_meas_rows(struct fc_meas *m, const struct img *band, int y0)
+{
+	if (y0 == 0 && m->rows > 0 && m->small.data) { /* the frame again, from the top */
+		memset(m->small.data, 0, img_bytes(&m->small));
+		m->sum = 0;
+		m->nsat = 0;
+		m->rows = 0;
+	}
+	if (!m->small.data || band->w != m->w || y0 != m->rows || y0 + band->h > m->h || meas_type(m, band))
+		return -1;
+	double sum;
+	size_t nsat;
+	span(m, band, y0, y0, y0 + band->h, &sum, &nsat);
+	m->sum += sum;
+	m->nsat += nsat;
+	m->rows += band->h;
+	return 0;
+}
+
+void fc_meas_free(struct fc_meas *m)
+{
+	img_free(&m->small);
+	memset(m, 0, sizeof *m);
+}
+
+/* A whole frame measured over every core, in bands of whole reduced rows; each band's sums
+ * added in band order after, so the result does not depend on the thread count. */
+#define FC_BANDS 64
+struct whole_job {
+	struct fc_meas *m;
+	const struct img *im;
+	int rows; /* reduced rows a band */
+	double sum[FC_BANDS];
+	size_t nsat[FC_BANDS];
+};
+
+static void whole_band(void *ctx, int band, int worker)
+{
+	(void)worker;
+	struct whole_job *j = ctx;
+	int y0 = band * j->rows * j->m->scale, y1 = y0 + j->rows * j->m->scale;
+	y1 = y1 < j->im->h ? y1 : j->im->h;
+	span(j->m, j->im, 0, y0, y1, &j->sum[band], &j->nsat[band]);
+}
+
+static int measure_whole(struct fc_meas *m, const struct img *im, struct sw_err *err)
+{
+	struct whole_job *j = calloc(1, sizeof *j);
+	if (!j)
+		return sw_err_set(err, "out of memory");
+	meas_type(m, im);
+	j->m = m;
+	j->im = im;
+	int rows_all = (im->h + m->scale - 1) / m->scale; /* reduced rows, the partial last one too */
+	j->rows = (rows_all + FC_BANDS - 1) / FC_BANDS;
+	int bands = (rows_all + j->rows - 1) / j->rows;
+	par_for(0, bands, j, whole_band);
+	for (int b = 0; b < bands; b++) {
+		m->sum += j->sum[b];
+		m->nsat += j->nsat[b];
+	}
+	m->rows = im->h;
+	free(j);
 	return 0;
 }
 
@@ -291,32 +380,55 @@ static int frame_shift(const struct img *a, const struct img *b, double *dx, dou
 	return 0;
 }
 
+static void role_what(enum frame_role role, int light, enum backdrop bd, char *what, size_t size)
+{
+	if (role == ROLE_LIGHT)
+		snprintf(what, size, "light %d", light);
+	else if (role == ROLE_DARK)
+		snprintf(what, size, "the dark frame");
+	else
+		snprintf(what, size, "the %s %s frame", scan_role_name(role), scan_backdrop_name(bd));
+}
+
 int fc_check(struct fc_state *st, const struct fc_opts *o, const struct img *frame,
 	     enum frame_role role, int light, enum backdrop bd, struct fc_report *rep,
 	     struct sw_err *err)
 {
+	struct fc_meas m;
+	if (fc_meas_begin(&m, o, frame->w, frame->h, err) || measure_whole(&m, frame, err)) {
+		char what[48];
+		role_what(role, light, bd, what, sizeof what);
+		fc_meas_free(&m);
+		return sw_err_prefix(err, "%s", what);
+	}
+	return fc_check_measured(st, o, &m, role, light, bd, rep, err);
+}
+
+int fc_check_measured(struct fc_state *st, const struct fc_opts *o, struct fc_meas *m, enum frame_role role,
+		      int light, enum backdrop bd, struct fc_report *rep, struct sw_err *err)
+{
 	struct fc_report r = { 0, 0, -1 };
 	char what[48];
-	if (role == ROLE_LIGHT)
-		snprintf(what, sizeof what, "light %d", light);
-	else if (role == ROLE_DARK)
-		snprintf(what, sizeof what, "the dark frame");
-	else
-		snprintf(what, sizeof what, "the %s %s frame", scan_role_name(role), scan_backdrop_name(bd));
-	if (st->w == 0) {
-		st->w = frame->w;
-		st->h = frame->h;
-	} else if (frame->w != st->w || frame->h != st->h) {
-		return sw_err_set(err, "%s: frame is %dx%d but the first frame was %dx%d", what,
-				  frame->w, frame->h, st->w, st->h);
+	role_what(role, light, bd, what, sizeof what);
+	if (!m->small.data || m->rows != m->h) {
+		fc_meas_free(m);
+		return sw_err_set(err, "%s: measured %d of its rows, not all", what, m->rows);
 	}
-	int side = frame->w > frame->h ? frame->w : frame->h;
-	int scale = (side + FC_SIDE - 1) / FC_SIDE;
-	if (scale < 1)
-		scale = 1;
-	struct img small;
-	if (measure(frame, o->saturation, scale, &r.mean, &r.saturated, &small, err))
-		return sw_err_prefix(err, "%s", what);
+	if (st->w == 0) {
+		st->w = m->w;
+		st->h = m->h;
+	} else if (m->w != st->w || m->h != st->h) {
+		int rc = sw_err_set(err, "%s: frame is %dx%d but the first frame was %dx%d", what, m->w, m->h, st->w,
+				    st->h);
+		fc_meas_free(m);
+		return rc;
+	}
+	int scale = m->scale;
+	struct img small = m->small;
+	memset(&m->small, 0, sizeof m->small);
+	r.mean = m->sum / ((double)m->w * (double)m->h);
+	r.saturated = (double)m->nsat / ((double)m->w * (double)m->h);
+	fc_meas_free(m);
 	int rc = 0;
 	if (role == ROLE_DARK) {
 		st->have_dark = 1;

@@ -46,6 +46,29 @@ int fc_check(struct fc_state *st, const struct fc_opts *o, const struct img *fra
 	     enum frame_role role, int light, enum backdrop bd, struct fc_report *rep,
 	     struct sw_err *err);
 
+/* A frame measured band by band as it is decoded, instead of whole: fc_meas_begin for its
+ * size, fc_meas_rows for each band of rows top to bottom (all of the frame's width, in the
+ * samples fc_check takes), then fc_check_measured, which judges as fc_check does. */
+struct fc_meas {
+	int w, h, scale;
+	double saturation;      /* fc_opts.saturation */
+	enum img_type type;     /* of the samples (the first band's) */
+	double fs, limit;       /* full scale, saturation level, in samples */
+	double sum;             /* luminance over the rows so far, of full scale */
+	size_t nsat;            /* saturated pixels */
+	int rows;               /* rows measured */
+	struct img small;       /* reduced luminance being summed */
+};
+int fc_meas_begin(struct fc_meas *m, const struct fc_opts *o, int w, int h, struct sw_err *err);
+/* band: frame rows y0 to y0 + band->h; a band at y0 = 0 starts the frame over. Returns 0,
+ * or -1 for a band out of turn or of the wrong width or type (m then stays incomplete, which
+ * fc_check_measured reports). */
+int fc_meas_rows(struct fc_meas *m, const struct img *band, int y0);
+void fc_meas_free(struct fc_meas *m);
+/* fc_check on what m measured (every row of the frame); m is freed. */
+int fc_check_measured(struct fc_state *st, const struct fc_opts *o, struct fc_meas *m, enum frame_role role,
+		      int light, enum backdrop bd, struct fc_report *rep, struct sw_err *err);
+
 /* Estimates the translation between two 1-channel F32 images of one size by phase
  * correlation. Returns 0 with *dx, *dy (b is a moved by dx, dy) and *peak (correlation peak
  * height, 0..1: low means the estimate is unreliable), or -1 with err. */

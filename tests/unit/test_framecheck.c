@@ -1,7 +1,9 @@
 /* test_framecheck.c: the camera-moved check on real synthetic rigs: a change of light alone
  * (the weave's shading, the sphere's reflections) is not movement, at several frame sizes and
  * weaves; the same frames shifted by a few pixels are. */
+#include <math.h>
 #include <setjmp.h>
+#include <stdint.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
@@ -99,9 +101,92 @@ static void test_movement_is_caught(void **state)
 	assert_int_equal(failed, 2);
 }
 
+/* The mean luminance and the saturated fraction the check reports, against their definition
+ * (luminance 0.2126 R + 0.7152 G + 0.0722 B of full scale; saturated: any channel at or over
+ * the level), for 8-bit, 16-bit and float frames, one channel and three, on sizes that leave
+ * partial reduced rows and columns. */
+static void test_measurements(void **state)
+{
+	(void)state;
+	const enum img_type types[3] = { IMG_U8, IMG_U16, IMG_F32 };
+	const int sizes[2][2] = { { 1031, 517 }, { 700, 1300 } };
+	uint32_t r = 99;
+	for (int t = 0; t < 3; t++)
+		for (int c = 1; c <= 3; c += 2)
+			for (int z = 0; z < 2; z++) {
+				const int w = sizes[z][0], h = sizes[z][1];
+				struct img im;
+				struct sw_err err;
+				assert_int_equal(img_alloc(&im, w, h, c, types[t], &err), 0);
+				const double fs = types[t] == IMG_U8 ? 255 : types[t] == IMG_U16 ? 65535 : 1;
+				double sum = 0;
+				size_t nsat = 0, n = (size_t)w * (size_t)h;
+				for (size_t i = 0; i < n; i++) {
+					double v[3];
+					int sat = 0;
+					for (int ch = 0; ch < c; ch++) {
+						r = r * 1664525u + 1013904223u;
+						double u = (double)(r >> 8) / 16777216.0; /* [0, 1) */
+						u = u < 0.9 ? u * 0.8 : 1.0;              /* a tenth at full scale */
+						size_t k = i * (size_t)c + (size_t)ch;
+						if (types[t] == IMG_U8)
+							v[ch] = ((uint8_t *)im.data)[k] = (uint8_t)(u * 255);
+						else if (types[t] == IMG_U16)
+							v[ch] = ((uint16_t *)im.data)[k] = (uint16_t)(u * 65535);
+						else
+							v[ch] = ((float *)im.data)[k] = (float)u;
+						sat |= v[ch] >= 0.98 * fs;
+					}
+					sum += (c == 3 ? 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2] : v[0]) / fs;
+					nsat += (size_t)sat;
+				}
+				struct fc_state st;
+				struct fc_opts o;
+				struct fc_report rep;
+				fc_init(&st);
+				fc_opts_default(&o);
+				o.max_saturated = 1;
+				assert_int_equal(fc_check(&st, &o, &im, ROLE_LIGHT, 0, BACKDROP_NONE, &rep, &err), 0);
+				assert_true(fabs(rep.mean - sum / (double)n) < 1e-12);
+				assert_true(rep.saturated == (double)nsat / (double)n);
+				assert_true(rep.saturated > 0.05);
+				fc_fini(&st);
+				/* band by band, as the stream decodes: bands of 37 rows, the first two
+				 * given twice (a decode started over) */
+				struct fc_meas m;
+				struct fc_report rb;
+				fc_init(&st);
+				assert_int_equal(fc_meas_begin(&m, &o, w, h, &err), 0);
+				for (int pass = 0; pass < 2; pass++)
+					for (int y0 = 0; y0 < (pass ? h : 74); y0 += 37) {
+						struct img band = im;
+						band.h = y0 + 37 < h ? 37 : h - y0;
+						band.data = (char *)im.data + (size_t)y0 * w * c * img_type_size(im.type);
+						assert_int_equal(fc_meas_rows(&m, &band, y0), 0);
+					}
+				assert_int_equal(fc_check_measured(&st, &o, &m, ROLE_LIGHT, 0, BACKDROP_NONE, &rb, &err), 0);
+				assert_true(fabs(rb.mean - rep.mean) < 1e-12);
+				assert_true(rb.saturated == rep.saturated);
+				fc_fini(&st);
+				/* a band out of turn is refused; a frame not measured to its end is
+				 * reported, naming the light */
+				fc_init(&st);
+				assert_int_equal(fc_meas_begin(&m, &o, w, h, &err), 0);
+				struct img top = im;
+				top.h = 10;
+				assert_int_equal(fc_meas_rows(&m, &top, 0), 0);
+				assert_int_equal(fc_meas_rows(&m, &top, 20), -1);
+				assert_int_equal(fc_check_measured(&st, &o, &m, ROLE_LIGHT, 4, BACKDROP_NONE, &rb, &err), -1);
+				assert_non_null(strstr(err.msg, "light 4"));
+				fc_fini(&st);
+				img_free(&im);
+			}
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_measurements),
 		cmocka_unit_test(test_light_change_is_not_movement),
 		cmocka_unit_test(test_movement_is_caught),
 	};
