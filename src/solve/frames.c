@@ -444,6 +444,8 @@ struct banded {
 	const char *name;
 	struct img_meta meta;
 	float ymax;
+	frames_observer obs;
+	void *obs_ctx;
 };
 
 static int band_in(void *ctx, const struct img *band, int y0, int h, struct sw_err *err)
@@ -455,7 +457,21 @@ static int band_in(void *ctx, const struct img *band, int y0, int h, struct sw_e
 	float y = quantise_int(b->f, b->slot, band, (size_t)y0 * (size_t)band->w, 0,
 			       int_lut(b->f, band->type, &b->meta), sat_code(b->f, b->k, band->type), 1);
 	b->ymax = y > b->ymax ? y : b->ymax;
+	if (b->obs)
+		b->obs(b->obs_ctx, band, y0, h);
 	return 0;
+}
+
+/* A PNG's bytes band by band into the stack: 0, -1 with err, or 1 when pngdec leaves the file
+ * to be decoded whole. */
+static int add_png(struct ps_frames *f, int k, const void *buf, size_t len, const char *path, const char *name,
+		   frames_observer obs, void *ctx, struct sw_err *err)
+{
+	struct banded b = { f, k, -1, name, { 0 }, 0, obs, ctx };
+	int rc = pngdec_decode_rows(buf, len, path, 0, 0, band_in, &b, err);
+	if (rc == 0)
+		commit(f, k, b.ymax);
+	return rc;
 }
 
 int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char *path,
@@ -464,13 +480,8 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 	struct img_reader own = { 0 };
 	struct img_reader *r = reader ? reader : &own;
 	int rc = img_reader_read(r, path, err);
-	if (rc == 0) {
-		/* a PNG goes from the file's bytes into the stack (pngdec declines anything else) */
-		struct banded b = { f, k, -1, name, { 0 }, 0 };
-		rc = pngdec_decode_rows(r->file, r->len, path, 0, 0, band_in, &b, err);
-		if (rc == 0)
-			commit(f, k, b.ymax);
-	}
+	if (rc == 0) /* a PNG goes from the file's bytes into the stack (pngdec declines anything else) */
+		rc = add_png(f, k, r->file, r->len, path, name, NULL, NULL, err);
 	if (rc > 0) {
 		/* decoded whole: RAW, other formats, PNGs left to OpenCV */
 		struct img_meta meta;
@@ -480,6 +491,25 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 	}
 	if (!reader)
 		img_reader_free(&own);
+	return rc ? -1 : 0;
+}
+
+int frames_add_bytes(struct ps_frames *f, int k, const void *buf, size_t len, const char *name,
+		     frames_observer obs, void *ctx, struct sw_err *err)
+{
+	int rc = add_png(f, k, buf, len, name, name, obs, ctx, err);
+	if (rc > 0) {
+		struct img im;
+		rc = img_decode(buf, len, name, &im, err);
+		if (rc == 0) {
+			struct img_meta meta;
+			memset(&meta, 0, sizeof meta);
+			rc = frames_add_image(f, k, &im, 0, &meta, name, err);
+			if (rc == 0 && obs)
+				obs(ctx, &im, 0, im.h);
+			img_free(&im);
+		}
+	}
 	return rc ? -1 : 0;
 }
 

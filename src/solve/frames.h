@@ -105,6 +105,15 @@ int frames_begin(struct ps_frames *f, int n, int with_dark, int srgb, double sat
 struct img_reader;
 int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char *path,
 	       const char *name, struct sw_err *err);
+/* Sees a frame's decoded samples (RGB order, as img_decode gives them) as frames_add_bytes
+ * puts them into the stack: bands of rows from y0 down of a frame h rows high, top to
+ * bottom, from one thread, valid during the call. A band at y0 = 0 starts the frame over (a
+ * PNG that pngdec gives up on after its bands is decoded again whole). */
+typedef void (*frames_observer)(void *ctx, const struct img *band, int y0, int h);
+/* frames_add from the bytes of a file in memory (not RAW, which is developed from its file),
+ * named `name`; obs (may be NULL) with ctx sees the samples. */
+int frames_add_bytes(struct ps_frames *f, int k, const void *buf, size_t len, const char *name,
+		     frames_observer obs, void *ctx, struct sw_err *err);
 /* The same from an image already decoded (bgr: its first three channels are B, G, R); meta
  * tells RAW (linear) and the focal length. */
 struct img_meta;

@@ -9,6 +9,10 @@
 #include "solve/photometric.h"
 #include "util/alloc.h"
 
+/* An item's k that is no frame: allocate the outputs (a frame decoded on another thread gave
+ * their size). */
+#define ITEM_OUTPUTS (-1000)
+
 struct item {
 	struct item *next;
 	int k;
@@ -28,6 +32,7 @@ struct ps_stream {
 	int stop;
 	int failed;
 	struct sw_err err;   /* the first failure */
+	int outputs_asked;   /* ps_stream_decode queued the outputs' allocation */
 };
 
 static void fail(struct ps_stream *s, const struct sw_err *e)
@@ -61,7 +66,7 @@ static void *run(void *arg)
 
 		struct sw_err e = { { 0 }, 0 };
 		int rc = 0;
-		if (skip)
+		if (skip || it->k == ITEM_OUTPUTS)
 			;
 		else if (it->im.data) {
 			struct img_meta meta;
@@ -74,7 +79,7 @@ static void *run(void *arg)
 		free(it);
 		/* the outputs, once the first frame gave the size: their page faults happen
 		 * here, during the capture, not in the solve */
-		if (rc == 0 && !skip && !s->out[0].data) {
+		if (rc == 0 && !skip && !s->out[0].data && s->f.w > 0) {
 			/* (the first file's bytes go first: the stack, the outputs and one file's
 			 * bytes would be the peak) */
 			img_reader_free(&r);
@@ -122,6 +127,18 @@ struct ps_stream *ps_stream_new(int n, int with_dark, int srgb, double saturatio
 	return s;
 }
 
+static void enqueue(struct ps_stream *s, struct item *it)
+{
+	pthread_mutex_lock(&s->lock);
+	if (s->tail)
+		s->tail->next = it;
+	else
+		s->head = it;
+	s->tail = it;
+	pthread_cond_broadcast(&s->cond);
+	pthread_mutex_unlock(&s->lock);
+}
+
 void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *name, struct img *decoded)
 {
 	struct item *it = SW_NEW(struct item);
@@ -132,14 +149,26 @@ void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *nam
 		it->im = *decoded;
 		memset(decoded, 0, sizeof *decoded);
 	}
+	enqueue(s, it);
+}
+
+int ps_stream_decode(struct ps_stream *s, int k, const void *buf, size_t len, const char *name,
+		     frames_observer obs, void *ctx, struct sw_err *err)
+{
+	if (frames_add_bytes(&s->f, k, buf, len, name, obs, ctx, err)) {
+		fail(s, err);
+		return -1;
+	}
 	pthread_mutex_lock(&s->lock);
-	if (s->tail)
-		s->tail->next = it;
-	else
-		s->head = it;
-	s->tail = it;
-	pthread_cond_broadcast(&s->cond);
+	int first = !s->outputs_asked;
+	s->outputs_asked = 1;
 	pthread_mutex_unlock(&s->lock);
+	if (first) { /* the outputs, on the stream's thread */
+		struct item *it = SW_NEW(struct item);
+		it->k = ITEM_OUTPUTS;
+		enqueue(s, it);
+	}
+	return 0;
 }
 
 void ps_stream_wait(struct ps_stream *s)

@@ -310,6 +310,86 @@ static void test_codes_rule(void **state)
 	img_free(&im4);
 }
 
+/* What frames_add_bytes' observer is shown: every row once, top to bottom, in the decoded
+ * samples' type; a frame fed from its bytes makes the stack its file makes. */
+struct seen {
+	int rows, h, bands, type, bad;
+	double sum;
+};
+
+static void observe(void *ctx, const struct img *band, int y0, int h)
+{
+	struct seen *s = ctx;
+	if (y0 == 0)
+		s->rows = 0, s->sum = 0;
+	s->bad |= y0 != s->rows || (s->h && h != s->h);
+	s->h = h;
+	s->type = band->type;
+	s->rows += band->h;
+	s->bands++;
+	for (size_t i = 0; i < (size_t)band->w * band->h * band->c; i++)
+		s->sum += band->type == IMG_U16 ? ((const uint16_t *)band->data)[i] : ((const float *)band->data)[i];
+}
+
+static void test_add_bytes(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("framesy");
+	struct sw_err err = { 0 };
+	const int w = 700, h = 900;
+	struct img im;
+	assert_int_equal(img_alloc(&im, w, h, 3, IMG_U16, &err), 0);
+	double want = 0;
+	for (int i = 0; i < w * h * 3; i++)
+		want += ((uint16_t *)im.data)[i] = (uint16_t)(i * 2654435761u >> 16);
+	char png[600], exr[600];
+	snprintf(png, sizeof png, "%s/f.png", dir);
+	snprintf(exr, sizeof exr, "%s/f.exr", dir);
+	assert_int_equal(img_write_png(png, &im, 1, &err), 0);
+	struct img fl;
+	assert_int_equal(img_alloc(&fl, w, h, 3, IMG_F32, &err), 0);
+	for (int i = 0; i < w * h * 3; i++)
+		((float *)fl.data)[i] = (float)((uint16_t *)im.data)[i] / 65535.0f;
+	assert_int_equal(img_write_exr(exr, &fl, &err), 0);
+	const char *files[2] = { png, exr };
+	for (int t = 0; t < 2; t++) {
+		char *bytes;
+		size_t len;
+		assert_int_equal(sw_read_file(files[t], (size_t)1 << 30, &bytes, &len, &err), 0);
+		struct ps_frames a, b;
+		assert_int_equal(frames_begin(&a, 3, 0, 0, 0.98, &err), 0);
+		assert_int_equal(frames_begin(&b, 3, 0, 0, 0.98, &err), 0);
+		struct seen s = { 0 };
+		assert_int_equal(frames_add_bytes(&a, 0, bytes, len, "f", observe, &s, &err), 0);
+		assert_int_equal(frames_add(&b, NULL, 0, files[t], "f", &err), 0);
+		assert_false(s.bad);
+		assert_int_equal(s.rows, h);
+		assert_int_equal(s.h, h);
+		printf("  %s: %d band%s\n", t ? "EXR" : "PNG", s.bands, s.bands == 1 ? "" : "s");
+		if (t == 0) {
+			assert_true(s.bands > 1); /* a PNG goes band by band */
+			assert_int_equal(s.type, IMG_U16);
+			assert_true(s.sum == want);
+		} else {
+			assert_int_equal(s.type, IMG_F32);
+		}
+		for (size_t i = 0; i < (size_t)w * h; i++)
+			for (int c = 0; c < 3; c++)
+				assert_int_equal(*ps_at(&a, 0, c, i), *ps_at(&b, 0, c, i));
+		assert_true(a.lum_max[0] == b.lum_max[0]);
+		/* a corrupt file: named, the stack untouched */
+		bytes[len / 2] ^= 0x55;
+		assert_int_equal(frames_add_bytes(&a, 1, bytes, len, "bad.png", NULL, NULL, &err), -1);
+		assert_non_null(strstr(err.msg, "bad.png"));
+		assert_false(frames_complete(&a, 0));
+		free(bytes);
+		frames_free(&a);
+		frames_free(&b);
+	}
+	img_free(&im);
+	img_free(&fl);
+}
+
 /* Two threads adding lights at once build the stack one thread builds. */
 static void test_threads(void **state)
 {
@@ -448,6 +528,7 @@ int main(void)
 		cmocka_unit_test(test_float_unit),
 		cmocka_unit_test(test_threads),
 		cmocka_unit_test(test_banded),
+		cmocka_unit_test(test_add_bytes),
 		cmocka_unit_test(test_stream_solve),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
