@@ -13,7 +13,7 @@
 
 #include "util/alloc.h"
 
-int sw_write_file_atomic(const char *path, const void *data, size_t len, struct sw_err *err)
+static int write_atomic(const char *path, const void *data, size_t len, int uncached, struct sw_err *err)
 {
 	char tmp[4096];
 	if (snprintf(tmp, sizeof tmp, "%s.tmp.%d", path, (int)getpid()) >= (int)sizeof tmp)
@@ -44,6 +44,8 @@ int sw_write_file_atomic(const char *path, const void *data, size_t len, struct 
 		unlink(tmp);
 		return -1;
 	}
+	if (uncached) /* on disk now: its pages are clean and can go (advice; failure is harmless) */
+		(void)posix_fadvise(fd, 0, 0, POSIX_FADV_DONTNEED);
 	if (close(fd) < 0) {
 		sw_err_errno(err, "writing %s", path);
 		unlink(tmp);
@@ -55,6 +57,16 @@ int sw_write_file_atomic(const char *path, const void *data, size_t len, struct 
 		return -1;
 	}
 	return 0;
+}
+
+int sw_write_file_atomic(const char *path, const void *data, size_t len, struct sw_err *err)
+{
+	return write_atomic(path, data, len, 0, err);
+}
+
+int sw_write_file_atomic_uncached(const char *path, const void *data, size_t len, struct sw_err *err)
+{
+	return write_atomic(path, data, len, 1, err);
 }
 
 /* path opened for reading, a regular file (its size in *size): the fd, or -1 with err. */

@@ -9,6 +9,11 @@
 /* Writes data to path through PATH.tmp.PID and rename(2), so readers see the old file or the
  * whole new one. Returns 0, or -1 with err naming path (ENOSPC included). */
 int sw_write_file_atomic(const char *path, const void *data, size_t len, struct sw_err *err);
+/* The same, and once on disk the file's pages leave the page cache: for big files not read
+ * back soon (a scan's frames, 100 MB or more each at 24 MP), whose cached copies would crowd
+ * out memory, and whose pages the next such write then reuses instead of taking fresh ones
+ * (slow in a VM). */
+int sw_write_file_atomic_uncached(const char *path, const void *data, size_t len, struct sw_err *err);
 /* Reads a whole file into a malloc'd buffer (NUL-terminated past len). Refuses files over
  * max bytes. Returns 0, or -1 with err naming path. The caller frees *out. */
 int sw_read_file(const char *path, size_t max, char **out, size_t *len, struct sw_err *err);

@@ -74,36 +74,50 @@ static int count_tmp(const char *dir)
 	return n;
 }
 
+/* Both atomic writes (the page-cache-dropping one too): a full disk or an I/O error at any
+ * point leaves the old file whole and no temporary behind; with room, the new file is whole. */
 static void test_atomic_write_enospc(void **state)
 {
 	(void)state;
-	const char *dir = tu_tmpdir("enospc");
-	char path[4096];
-	snprintf(path, sizeof path, "%s/scan.json", dir);
-	struct sw_err err = { 0 };
-	assert_int_equal(sw_write_file_atomic(path, "old contents\n", 13, &err), 0);
-	static char big[1 << 16];
-	memset(big, 'x', sizeof big);
-	long points[] = { 0, 1, 4096, 30000 };
-	for (size_t i = 0; i < sizeof points / sizeof *points; i++) {
-		arm(points[i], ENOSPC);
-		assert_int_equal(sw_write_file_atomic(path, big, sizeof big, &err), -1);
+	for (int uncached = 0; uncached <= 1; uncached++) {
+		int (*write_fn)(const char *, const void *, size_t, struct sw_err *) =
+			uncached ? sw_write_file_atomic_uncached : sw_write_file_atomic;
+		const char *dir = tu_tmpdir("enospc");
+		char path[4096];
+		snprintf(path, sizeof path, "%s/scan.json", dir);
+		struct sw_err err = { 0 };
+		assert_int_equal(write_fn(path, "old contents\n", 13, &err), 0);
+		static char big[1 << 16];
+		memset(big, 'x', sizeof big);
+		long points[] = { 0, 1, 4096, 30000 };
+		for (size_t i = 0; i < sizeof points / sizeof *points; i++) {
+			arm(points[i], ENOSPC);
+			assert_int_equal(write_fn(path, big, sizeof big, &err), -1);
+			arm(-1, 0);
+			printf("  after %ld bytes: %s\n", points[i], err.msg);
+			assert_non_null(strstr(err.msg, path));
+			assert_non_null(strstr(err.msg, "No space left on device"));
+			char *back;
+			size_t len;
+			assert_int_equal(sw_read_file(path, 1 << 20, &back, &len, &err), 0);
+			assert_int_equal(len, 13);
+			assert_memory_equal(back, "old contents\n", 13);
+			free(back);
+			assert_int_equal(count_tmp(dir), 0);
+		}
+		arm(100, EIO);
+		assert_int_equal(write_fn(path, big, sizeof big, &err), -1);
 		arm(-1, 0);
-		printf("  after %ld bytes: %s\n", points[i], err.msg);
-		assert_non_null(strstr(err.msg, path));
-		assert_non_null(strstr(err.msg, "No space left on device"));
+		assert_non_null(strstr(err.msg, "Input/output error"));
+		assert_int_equal(write_fn(path, big, sizeof big, &err), 0);
 		char *back;
 		size_t len;
 		assert_int_equal(sw_read_file(path, 1 << 20, &back, &len, &err), 0);
-		assert_int_equal(len, 13);
-		assert_memory_equal(back, "old contents\n", 13);
+		assert_int_equal(len, sizeof big);
+		assert_memory_equal(back, big, sizeof big);
 		free(back);
 		assert_int_equal(count_tmp(dir), 0);
 	}
-	arm(100, EIO);
-	assert_int_equal(sw_write_file_atomic(path, big, sizeof big, &err), -1);
-	arm(-1, 0);
-	assert_non_null(strstr(err.msg, "Input/output error"));
 }
 
 static void test_export_maps_enospc(void **state)
