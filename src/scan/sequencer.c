@@ -344,10 +344,25 @@ static int primary_file(const struct cam_capture *c)
 	return best;
 }
 
-/* Writes the capture's files into dir/frames as STEM.ext (others STEM-2.ext...); rel gets the
- * primary's path relative to dir, and also (when not NULL) a new array of the others'. */
+/* The name capture file i is saved under, relative to the scan folder: frames/STEM.ext for
+ * the primary, frames/STEM-2.ext, -3... for the others in their order. */
+static void file_name(const struct seq_shot *shot, const struct cam_capture *c, int i, char *name, size_t size)
+{
+	int p = primary_file(c), n = 2;
+	for (int j = 0; j < i; j++)
+		n += j != p;
+	char ext[8];
+	file_ext(&c->files[i], ext, sizeof ext);
+	if (i == p)
+		snprintf(name, size, "frames/%s%s", shot->name, ext);
+	else
+		snprintf(name, size, "frames/%s-%d%s", shot->name, n, ext);
+}
+
+/* Writes the capture's files into dir/frames under their file_name; also (when not NULL)
+ * gets a new array of the others' names. */
 static int write_files(const char *dir, const struct seq_shot *shot, const struct cam_capture *c,
-		       char *rel, size_t relsize, json_t **also, struct sw_err *err)
+		       json_t **also, struct sw_err *err)
 {
 	char frames[PATH_MAX];
 	*also = NULL;
@@ -356,24 +371,17 @@ static int write_files(const char *dir, const struct seq_shot *shot, const struc
 	if (sw_mkdir_p(frames, 0755, err))
 		return -1;
 	int p = primary_file(c);
-	for (int i = 0, extra = 2; i < c->nfiles; i++) {
+	for (int i = 0; i < c->nfiles; i++) {
 		char name[96], path[PATH_MAX];
-		char ext[8];
-		file_ext(&c->files[i], ext, sizeof ext);
-		if (i == p)
-			snprintf(name, sizeof name, "frames/%s%s", shot->name, ext);
-		else
-			snprintf(name, sizeof name, "frames/%s-%d%s", shot->name, extra++, ext);
+		file_name(shot, c, i, name, sizeof name);
 		if (sw_path_join(path, sizeof path, dir, name))
 			return sw_err_set(err, "%s: path too long", dir);
-		if (sw_write_file_atomic(path, c->files[i].data, c->files[i].size, err)) {
+		if (sw_write_file_atomic_uncached(path, c->files[i].data, c->files[i].size, err)) {
 			json_decref(*also);
 			*also = NULL;
 			return -1;
 		}
-		if (i == p) {
-			snprintf(rel, relsize, "%s", name);
-		} else {
+		if (i != p) {
 			if (!*also)
 				*also = json_array();
 			json_array_append_new(*also, json_string(name));
@@ -606,6 +614,8 @@ struct seq_frame {
 	struct sw_err err;
 	int decoded, u8;              /* the frame was decoded; to 8-bit samples */
 	struct img im;                /* the frame decoded, for the solve's stream; owned */
+	struct ps_stream *stream;     /* the check decodes the frame into it (NULL: whole) */
+	int streamed;                 /* ... and did: the stream has it */
 };
 
 static void shot_what(const struct seq_shot *shot, char *what, size_t size)
@@ -659,27 +669,51 @@ static int shoot(struct seq *q, const struct seq_shot *shot, int index, const ch
  * is decoded into the stack while the next is shot, so the solve starts from memory. The
  * image the frame check decoded is passed on, not decoded again. A stream that cannot start
  * is no error: the solve then reads the frames from disk. */
-static void stream_frame(struct seq *q, const struct seq_shot *shot, const char *rel, struct img *im)
+/* The solve's stream for frames of colour srgb, started at the first: NULL when the scan is
+ * not solved, the stream could not start, or it holds frames of the other colour. */
+static struct ps_stream *stream_for(struct seq *q, int srgb)
 {
 	if (q->o.kind != SEQ_SCAN || !q->o.solve || q->stream_off)
-		return;
+		return NULL;
 	if (!q->stream) {
 		struct sw_err e = { { 0 }, 0 };
-		q->stream = ps_stream_new(q->nlights, q->o.dark_frame, q->scan.srgb, q->o.solve_opts.saturation, &e);
+		q->stream = ps_stream_new(q->nlights, q->o.dark_frame, srgb, q->o.solve_opts.saturation, &e);
 		if (!q->stream) {
 			LOG_W("scan %s: %s: the solve will read the frames from disk", q->res.id, e.msg);
 			q->stream_off = 1;
-			return;
+			return NULL;
 		}
-		q->stream_srgb = q->scan.srgb;
+		q->stream_srgb = srgb;
 	}
-	if (q->scan.srgb != q->stream_srgb) {
-		/* the camera changed its mind about the colour: start over from disk */
-		ps_stream_free(q->stream);
-		q->stream = NULL;
-		q->stream_off = 1;
+	return q->stream_srgb == srgb ? q->stream : NULL;
+}
+
+/* The colour record_frame will give the scan for this capture, told before decoding it: what
+ * the camera says, else the scene's colour, else sRGB for 8-bit files (JPEG, 8-bit PNG) and
+ * linear for the rest. A wrong guess (an 8-bit TIFF) costs only the stream: record_frame
+ * finds the colour changed and the solve reads the frames from disk. */
+static int frame_srgb(const struct seq *q, const struct cam_capture *cap)
+{
+	if (cap->color[0])
+		return !strcmp(cap->color, "srgb");
+	if (json_object_get(q->camera->scene, "color"))
+		return q->scan.srgb;
+	return file_rank(&cap->files[primary_file(cap)]) == 1;
+}
+
+static void stream_frame(struct seq *q, const struct seq_shot *shot, const char *rel, struct img *im, int streamed)
+{
+	if (!stream_for(q, q->scan.srgb)) {
+		if (q->stream) {
+			/* the camera changed its mind about the colour: start over from disk */
+			ps_stream_free(q->stream);
+			q->stream = NULL;
+			q->stream_off = 1;
+		}
 		return;
 	}
+	if (streamed) /* the check put it in */
+		return;
 	char path[PATH_MAX];
 	if (scan_path(&q->scan, rel, path, sizeof path))
 		return;
@@ -691,12 +725,71 @@ static void stream_frame(struct seq *q, const struct seq_shot *shot, const char 
 		      im->data && !raw ? im : NULL);
 }
 
+/* The frame check's measurements taken from the bands the stream's decode gives. */
+struct measure_bands {
+	const struct fc_opts *o;
+	struct fc_meas m;
+	int begun, u8;
+	struct sw_err err; /* when the measurement could not begin */
+};
+
+static void measure_band(void *ctx, const struct img *band, int y0, int h)
+{
+	struct measure_bands *mb = ctx;
+	mb->u8 = band->type == IMG_U8;
+	if (!mb->begun && !mb->err.msg[0]) {
+		if (fc_meas_begin(&mb->m, mb->o, band->w, h, &mb->err) == 0)
+			mb->begun = 1;
+		else if (!mb->err.msg[0])
+			sw_err_set(&mb->err, "cannot measure the frame");
+	}
+	if (mb->begun)
+		fc_meas_rows(&mb->m, band, y0);
+}
+
+/* check_frame for a light or dark frame the solve streams: decoded once, band by band, into
+ * the stream's stack and through the check's measurements, without an image of the whole
+ * frame. */
+static void check_streamed(struct seq_frame *f)
+{
+	struct seq *q = f->q;
+	const struct seq_shot *shot = f->shot;
+	const struct cam_file *cf = &f->cap.files[primary_file(&f->cap)];
+	struct measure_bands mb;
+	memset(&mb, 0, sizeof mb);
+	mb.o = &q->o.fc;
+	int k = shot->role == ROLE_DARK ? FRAMES_DARK : shot->light;
+	if (ps_stream_decode(f->stream, k, cf->data, cf->size, f->rel, measure_band, &mb, &f->err)) {
+		fc_meas_free(&mb.m);
+		sw_err_prefix(&f->err, "%s: the downloaded file is not a usable image", f->what);
+		snprintf(f->code, sizeof f->code, "frame");
+		f->rc = -1;
+		return;
+	}
+	f->decoded = f->streamed = 1;
+	f->u8 = mb.u8;
+	if (q->o.check) {
+		int rc = mb.begun ? fc_check_measured(&q->fc, &q->o.fc, &mb.m, shot->role, shot->light, shot->bd, NULL,
+						      &f->err)
+				  : sw_err_set(&f->err, "%s: %s", f->what, mb.err.msg);
+		if (rc) {
+			snprintf(f->code, sizeof f->code, "check");
+			f->rc = -1;
+		}
+	}
+	fc_meas_free(&mb.m);
+}
+
 /* Decodes and checks f (on its thread, or here when none could start). Only this, one frame
  * at a time, touches q->fc. */
 static void check_frame(struct seq_frame *f)
 {
 	struct seq *q = f->q;
 	const struct seq_shot *shot = f->shot;
+	if (f->stream) {
+		check_streamed(f);
+		return;
+	}
 	struct img im = { 0 };
 	if (decode_frame(f->target->dir, f->rel, &f->cap.files[primary_file(&f->cap)], &im, &f->err)) {
 		sw_err_prefix(&f->err, "%s: the downloaded file is not a usable image", f->what);
@@ -737,15 +830,30 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 	f->target = shot->white_card ? &q->white : &q->scan;
 	f->cap = *cap;
 	snprintf(f->what, sizeof f->what, "%s", what);
-	if (folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, f->rel, sizeof f->rel, &f->also, &e)) {
+	file_name(shot, &f->cap, primary_file(&f->cap), f->rel, sizeof f->rel);
+	/* Decoding always runs for checked frames; the first frame is decoded even without checks
+	 * so that a camera delivering garbage is caught before a whole scan. A frame decoded from
+	 * the downloaded bytes is decoded while its files are written (RAW is developed from the
+	 * file, after). */
+	char ext[8];
+	file_ext(&f->cap.files[primary_file(&f->cap)], ext, sizeof ext);
+	int decode = q->o.check || shot->role == ROLE_DARK || index == 0, early = decode && !is_raw(ext);
+	/* a light or dark frame of the scan goes into the solve's stream as it is checked */
+	if (early && f->target == &q->scan && (shot->role == ROLE_LIGHT || shot->role == ROLE_DARK))
+		f->stream = stream_for(q, frame_srgb(q, &f->cap));
+	if (early && pthread_create(&f->th, NULL, check_main, f) == 0)
+		f->threaded = 1;
+	if (folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, &f->also, &e)) {
+		if (f->threaded)
+			pthread_join(f->th, NULL);
+		f->threaded = 0;
+		img_free(&f->im);
 		cam_capture_free(&f->cap);
 		sw_err_prefix(&e, "%s", what);
 		return fail(q, "io", &e);
 	}
 	f->active = 1;
-	/* Decoding always runs for checked frames; the first frame is decoded even without checks
-	 * so that a camera delivering garbage is caught before a whole scan. */
-	if (q->o.check || shot->role == ROLE_DARK || index == 0) {
+	if (decode && !f->threaded) {
 		if (pthread_create(&f->th, NULL, check_main, f) == 0)
 			f->threaded = 1;
 		else
@@ -801,7 +909,7 @@ static int record_frame(struct seq_frame *f)
 	if (target == &q->scan)
 		q->res.frames = q->scan.nframes;
 	if (target == &q->scan && (shot->role == ROLE_LIGHT || shot->role == ROLE_DARK))
-		stream_frame(q, shot, f->rel, &f->im);
+		stream_frame(q, shot, f->rel, &f->im, f->streamed);
 	progress(q, "capture", f->index + 1, f->steps);
 out:
 	img_free(&f->im);
@@ -917,8 +1025,10 @@ static int solve_stage(struct seq *q)
 	memset(&prep, 0, sizeof prep);
 	if (q->stream) {
 		struct sw_err se = { { 0 }, 0 };
-		if (ps_stream_finish(q->stream, &prep, &se) == 0)
+		if (ps_stream_finish(q->stream, &prep, &se) == 0) {
 			so.prepared = &prep;
+			q->res.streamed = 1;
+		}
 		else
 			LOG_W("scan %s: %s: the solve reads the frames from disk", q->res.id, se.msg);
 		ps_stream_free(q->stream);

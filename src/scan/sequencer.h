@@ -90,6 +90,7 @@ struct seq_result {
 	struct sw_err err;
 	int frames;                   /* frames recorded in scan.json */
 	int steps;                    /* captures planned */
+	int streamed;                 /* the solve began from the frames decoded during the capture */
 };
 
 struct seq {

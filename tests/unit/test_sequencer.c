@@ -16,6 +16,7 @@
 
 #include "scan/framecheck.h"
 #include "scan/sequencer.h"
+#include "solve/pipeline.h"
 #include "synthscan.h"
 #include "util/fs.h"
 #include "util/json.h"
@@ -87,6 +88,19 @@ static void rig_teardown(struct rig *r)
 	cfg_free(r->cfg);
 	pthread_mutex_destroy(&r->lock);
 	pthread_cond_destroy(&r->cond);
+}
+
+/* ov and, when solve, scan.solve=true: with the solve on, light and dark frames are checked
+ * as they are decoded into its stream (no image of the whole frame). */
+static const char *const *with_solve(const char *const *ov, int solve, const char *out[16])
+{
+	int n = 0;
+	for (; ov && ov[n] && n < 14; n++)
+		out[n] = ov[n];
+	if (solve)
+		out[n++] = "scan.solve=true";
+	out[n] = NULL;
+	return out;
 }
 
 static void on_state(void *user, enum seq_state st, const char *scan, const char *prompt)
@@ -312,15 +326,18 @@ static void test_corrupt(void **state)
 	(void)state;
 	struct rig r;
 	const char *ov[] = { "camera.corrupt_at=2", NULL };
-	rig_setup(&r, NULL, ov);
-	struct run x;
-	run_begin(&x, &r, 0, NULL);
-	assert_int_equal(seq_run(&x.q), -1);
-	assert_string_equal(x.q.res.code, "frame");
-	assert_non_null(strstr(x.q.res.err.msg, "light 1"));
-	assert_int_equal(x.q.res.frames, 2);
-	seq_end(&x.q);
-	rig_teardown(&r);
+	for (int solve = 0; solve <= 1; solve++) {
+		const char *ovs[16];
+		rig_setup(&r, NULL, with_solve(ov, solve, ovs));
+		struct run x;
+		run_begin(&x, &r, 0, NULL);
+		assert_int_equal(seq_run(&x.q), -1);
+		assert_string_equal(x.q.res.code, "frame");
+		assert_non_null(strstr(x.q.res.err.msg, "light 1"));
+		assert_int_equal(x.q.res.frames, 2);
+		seq_end(&x.q);
+		rig_teardown(&r);
+	}
 }
 
 static void test_cancel(void **state)
@@ -372,17 +389,75 @@ static void test_shutdown_interrupts(void **state)
 static void expect_check_fails(const struct tscan_opts *so, const char *const *ov, const char *what,
 			 const char *what2)
 {
-	struct rig r;
-	rig_setup(&r, so, ov);
-	struct run x;
-	run_begin(&x, &r, 0, NULL);
-	assert_int_equal(seq_run(&x.q), -1);
-	assert_string_equal(x.q.res.code, "check");
-	if (!strstr(x.q.res.err.msg, what) || !strstr(x.q.res.err.msg, what2))
-		fail_msg("expected '%s' and '%s' in: %s", what, what2, x.q.res.err.msg);
-	check_trace(r.trace_path, 0);
-	seq_end(&x.q);
-	rig_teardown(&r);
+	for (int solve = 0; solve <= 1; solve++) {
+		struct rig r;
+		const char *ovs[16];
+		rig_setup(&r, so, with_solve(ov, solve, ovs));
+		struct run x;
+		run_begin(&x, &r, 0, NULL);
+		assert_int_equal(seq_run(&x.q), -1);
+		assert_string_equal(x.q.res.code, "check");
+		if (!strstr(x.q.res.err.msg, what) || !strstr(x.q.res.err.msg, what2))
+			fail_msg("expected '%s' and '%s' in: %s", what, what2, x.q.res.err.msg);
+		check_trace(r.trace_path, 0);
+		seq_end(&x.q);
+		rig_teardown(&r);
+	}
+}
+
+static int same_map(const char *a, const char *b)
+{
+	struct img x, y;
+	struct sw_err err;
+	if (img_load(a, &x, NULL, &err) || img_load(b, &y, NULL, &err))
+		fail_msg("%s", err.msg);
+	int same = x.w == y.w && x.h == y.h && x.c == y.c && x.type == y.type && !memcmp(x.data, y.data, img_bytes(&x));
+	img_free(&x);
+	img_free(&y);
+	return same;
+}
+
+/* With the solve on, each light and dark frame goes into the solve's stream as its check
+ * decodes it (16-bit linear and 8-bit sRGB frames); the maps equal those of the same scan
+ * solved from disk. */
+static void test_streamed_scan(void **state)
+{
+	(void)state;
+	for (int bits = 16; bits >= 8; bits -= 8) {
+		struct tscan_opts so;
+		tscan_opts_default(&so);
+		so.bits = bits;
+		const char *ov[] = { "scan.solve=true", "solve.preview=false", NULL };
+		struct rig r;
+		rig_setup(&r, &so, ov);
+		struct run x;
+		run_begin(&x, &r, 0, NULL);
+		assert_int_equal(seq_run(&x.q), 0);
+		assert_string_equal(x.q.res.status, "done");
+		assert_int_equal(x.q.res.streamed, 1);
+		struct solve_opts o;
+		solve_opts_default(&o);
+		o.preview = 0;
+		char out[4200];
+		snprintf(out, sizeof out, "%s/from-disk", r.dir);
+		o.outdir = out;
+		struct solve_result res;
+		struct sw_err err;
+		if (solve_scan(x.q.res.dir, &o, &res, &err))
+			fail_msg("%s", err.msg);
+		solve_result_free(&res);
+		const char *maps[] = { "normal.exr", "albedo.exr", "confidence.png" };
+		for (int i = 0; i < 3; i++) {
+			char a[4300], b[4300];
+			snprintf(a, sizeof a, "%s/%s", x.q.res.material, maps[i]);
+			snprintf(b, sizeof b, "%s/%s", out, maps[i]);
+			if (!same_map(a, b))
+				fail_msg("%d-bit: %s streamed differs from the scan solved from disk", bits, maps[i]);
+			printf("  %d-bit %s: streamed and from disk identical\n", bits, maps[i]);
+		}
+		seq_end(&x.q);
+		rig_teardown(&r);
+	}
 }
 
 static void test_check_dead_light(void **state)
@@ -722,6 +797,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_plan_order),
 		cmocka_unit_test(test_full_scan),
+		cmocka_unit_test(test_streamed_scan),
 		cmocka_unit_test(test_fail_at),
 		cmocka_unit_test(test_disconnect_and_reconnect),
 		cmocka_unit_test(test_corrupt),
