@@ -9,6 +9,7 @@
 #include <limits.h>
 #include <math.h>
 #include <pthread.h>
+#include <signal.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -562,6 +563,134 @@ static int run_streamed(const char *scandir, const char *outdir, struct stream_r
 	return 0;
 }
 
+/* ---- swatchd on the mock rig --------------------------------------------------------------
+ * The real daemon scans the bench scan (the mock camera replays its frames, its lights come
+ * from its scan.json) and solves it, as an operator's scan: frames written, checked while the
+ * next is shot, streamed into the solve. The clock starts when the camera hands over the last
+ * frame (rig.trace's "downloaded" line, CLOCK_MONOTONIC) and stops at the solve's export
+ * progress event (read through swatchctl --json, on the same clock), less the tile's files
+ * written before it, as for the stream above. The frame check runs in full but its camera
+ * shift limit is raised to 1000 px: the bench's synthetic shading moves its phase correlation
+ * by up to ~260 px from light to light, which a real weave does not. Each capture takes the
+ * mock camera 1 s plus reading the replayed file, about what a DSLR needs to expose and send
+ * a 24 MP frame over USB 2.0; with no delay the replay outruns any camera and frames queue. */
+struct daemon_run {
+	double ready;      /* last frame downloaded -> maps in memory */
+	double rss_bytes;  /* swatchd's VmHWM */
+	int ok;
+};
+
+static long vm_hwm_kib(pid_t pid)
+{
+	char path[64], line[256];
+	snprintf(path, sizeof path, "/proc/%d/status", (int)pid);
+	FILE *f = fopen(path, "r");
+	long v = -1;
+	while (f && fgets(line, sizeof line, f))
+		if (!strncmp(line, "VmHWM:", 6))
+			v = strtol(line + 6, NULL, 10);
+	if (f)
+		fclose(f);
+	return v;
+}
+
+/* The time of the trace's last "downloaded light" line, or -1. */
+static double last_download(const char *trace)
+{
+	FILE *f = fopen(trace, "r");
+	char line[256];
+	double t = -1;
+	while (f && fgets(line, sizeof line, f)) {
+		char *at = strstr(line, " t=");
+		if (at && !strncmp(line, "downloaded light", 16))
+			t = strtod(at + 3, NULL);
+	}
+	if (f)
+		fclose(f);
+	return t;
+}
+
+static int run_daemon(const char *scandir, struct daemon_run *r)
+{
+	memset(r, 0, sizeof *r);
+	char tmp[] = "/tmp/swatch-solve-bench.XXXXXX";
+	if (!mkdtemp(tmp))
+		return -1;
+	char swatchd[PATH_MAX + 16], swatchctl[PATH_MAX + 16], o[6][PATH_MAX + 48], sock[PATH_MAX + 16], log[PATH_MAX + 8];
+	snprintf(swatchd, sizeof swatchd, "%s/swatchd", g_build);
+	snprintf(swatchctl, sizeof swatchctl, "%s/swatchctl", g_build);
+	snprintf(sock, sizeof sock, "%s/sock", tmp);
+	snprintf(log, sizeof log, "%s/log", tmp);
+	snprintf(o[0], sizeof o[0], "socket.path=%s", sock);
+	snprintf(o[1], sizeof o[1], "scan.dir=%s/scans", tmp);
+	snprintf(o[2], sizeof o[2], "camera.replay=%s", scandir);
+	snprintf(o[3], sizeof o[3], "daemon.state_dir=%s/state", tmp);
+	snprintf(o[4], sizeof o[4], "rig.trace=%s/trace", tmp);
+	snprintf(o[5], sizeof o[5], "%s/trace", tmp);
+	int rc = -1;
+	fflush(stdout);
+	pid_t pid = fork();
+	if (pid < 0)
+		goto out;
+	if (pid == 0) {
+		if (!freopen(log, "w", stderr))
+			_exit(127);
+		execl(swatchd, "swatchd", "--foreground", "-o", o[0], "-o", o[1], "-o", o[2], "-o", o[3], "-o", o[4],
+		      "-o", "rig.trace_times=true", "-o", "scan.settle_ms=0", "-o", "scan.dark_frame=false",
+		      "-o", "scan.check_max_shift_px=1000", "-o", "camera.latency_ms=1000", "-o", "daemon.log_level=warn",
+		      (char *)NULL);
+		_exit(127);
+	}
+	for (int i = 0; i < 400 && access(sock, F_OK) != 0; i++)
+		usleep(25000);
+	char cmd[3 * PATH_MAX];
+	snprintf(cmd, sizeof cmd, "'%s' -s '%s' --json scan --wait 2>&1", swatchctl, sock);
+	FILE *p = popen(cmd, "r");
+	if (!p)
+		goto stop;
+	char line[1 << 16], material[PATH_MAX] = "";
+	double t_export = -1;
+	while (fgets(line, sizeof line, p)) {
+		double t = sw_now();
+		json_t *ev = json_loads(line, 0, NULL);
+		const char *kind = json_string_value(json_object_get(ev, "event"));
+		const char *stage = json_string_value(json_object_get(ev, "stage"));
+		if (kind && !strcmp(kind, "progress") && stage && !strcmp(stage, "export") && t_export < 0)
+			t_export = t;
+		if (kind && !strcmp(kind, "done") && json_string_value(json_object_get(ev, "material")))
+			snprintf(material, sizeof material, "%s", json_string_value(json_object_get(ev, "material")));
+		if (kind && !strcmp(kind, "error"))
+			fprintf(stderr, "solve_bench: swatchd's scan failed: %s", line);
+		json_decref(ev);
+	}
+	int st = pclose(p);
+	long hwm = vm_hwm_kib(pid);
+	double t_last = last_download(o[5]);
+	if (st != 0 || t_export < 0 || t_last < 0 || !material[0]) {
+		fprintf(stderr, "solve_bench: swatchd's scan of %s did not finish (log in %s)\n", scandir, log);
+		goto stop;
+	}
+	char mj[PATH_MAX + 32];
+	snprintf(mj, sizeof mj, "%s/material.json", material);
+	json_t *m = json_load_file(mj, 0, NULL);
+	double tile_files = json_number_value(json_object_get(json_object_get(m, "timings"), "export_tile"));
+	json_decref(m);
+	r->ready = t_export - t_last - tile_files;
+	r->rss_bytes = hwm * 1024.0;
+	r->ok = 1;
+	rc = 0;
+stop:
+	kill(pid, SIGTERM);
+	waitpid(pid, NULL, 0);
+out:
+	if (rc == 0) {
+		snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmp);
+		if (system(cmd) != 0)
+			fprintf(stderr, "solve_bench: could not remove %s\n", tmp);
+	}
+	return rc;
+}
+
 /* ---- the table ----------------------------------------------------------------------------- */
 
 struct result {
@@ -570,6 +699,7 @@ struct result {
 	double decoded_bytes, floor_u16, kernel, kernel_fresh, numpy;
 	double by_kernel[PS_KERNEL_AVX512 + 1]; /* faulted-in outputs, each kernel (NAN: not here) */
 	struct stream_run st;
+	struct daemon_run dm;
 	double gen_s;
 	int generated;
 };
@@ -647,6 +777,14 @@ static void c_st_all(const struct result *r, char *b, size_t n)
 static void c_st_rss(const struct result *r, char *b, size_t n)
 {
 	snprintf(b, n, r->st.ok ? "%.2fx" : "failed", r->st.rss_bytes / r->decoded_bytes);
+}
+static void c_dm_ready(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, r->dm.ok ? "%.3f s" : "failed", r->dm.ready);
+}
+static void c_dm_rss(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, r->dm.ok ? "%.2fx" : "failed", r->dm.rss_bytes / r->decoded_bytes);
 }
 static void c_export(const struct result *r, char *b, size_t n)
 {
@@ -747,6 +885,9 @@ int main(int argc, char **argv)
 		snprintf(sout, sizeof sout, "%s-streamed", dir);
 		if (run_streamed(dir, sout, &r->st))
 			fprintf(stderr, "solve_bench: the streamed solve of %s failed\n", dir);
+		/* and by swatchd itself */
+		if (run_daemon(dir, &r->dm))
+			fprintf(stderr, "solve_bench: swatchd's scan of %s failed\n", dir);
 		/* the same stack in memory: floor, kernel, numpy */
 		uint16_t *s = make_stack_u16(&g);
 		if (!s) {
@@ -887,6 +1028,9 @@ int main(int argc, char **argv)
 	row_text("last frame -> maps ready", rs, ns, c_st_ready);
 	row_text("last frame -> maps written", rs, ns, c_st_all);
 	row_text("peak RSS / decoded input", rs, ns, c_st_rss);
+	printf("-- swatchd on the mock rig: a scan of the same frames, checked and streamed --\n");
+	row_text("last frame -> maps ready", rs, ns, c_dm_ready);
+	row_text("swatchd peak RSS / input", rs, ns, c_dm_rss);
 	printf("render 1280x720: see render_bench's table; daemon overhead per shot: see "
 	       "daemon_load_bench's\n");
 
@@ -909,9 +1053,14 @@ int main(int argc, char **argv)
 	}
 	printf("  export of all maps <= %.0f s:    %6.2fs  %s\n", TARGET_EXPORT_S, ex, verdict(ex <= TARGET_EXPORT_S));
 	if (big->st.ok)
-		printf("  maps within 1 s of the last frame:  %6.2fs  %s\n", big->st.ready,
+		printf("  maps within 1 s of the last frame:  %6.2fs  %s (the stream)\n", big->st.ready,
 		       verdict(big->st.ready <= TARGET_STREAM_S));
 	else
 		printf("  maps within 1 s of the last frame: not measured (the streamed solve failed)\n");
+	if (big->dm.ok)
+		printf("    in swatchd:                   %6.2fs  %s\n", big->dm.ready,
+		       verdict(big->dm.ready <= TARGET_STREAM_S));
+	else
+		printf("    in swatchd: not measured (the daemon's scan failed)\n");
 	return 0;
 }

@@ -1,8 +1,10 @@
-/* stream.h: a solve fed frame by frame. swatchd hands each light (and the dark frame) over
- * as soon as it is on disk; a thread of the stream's decodes it into the frame stack (or takes
- * the image the frame check already decoded) while the rig shoots the next, and faults in the
- * solve's outputs once the first frame gives their size. When the last frame is in, the solve
- * starts from memory: solve_scan takes the prepared stack through solve_opts.prepared. */
+/* stream.h: a solve fed frame by frame. swatchd's frame check decodes each light (and the
+ * dark frame) from the downloaded bytes straight into the frame stack as it measures it
+ * (ps_stream_decode), while the rig shoots the next; a frame it does not decode (RAW, or
+ * checks off) is handed over once on disk, and a thread of the stream's decodes it. That
+ * thread also faults in the solve's outputs once the first frame gives their size. When the
+ * last frame is in, the solve starts from memory: solve_scan takes the prepared stack through
+ * solve_opts.prepared. */
 #ifndef SW_STREAM_H
 #define SW_STREAM_H
 
