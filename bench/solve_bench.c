@@ -1051,6 +1051,10 @@ int main(int argc, char **argv)
 		double sx = big->st.rss_bytes / big->decoded_bytes;
 		printf("    and streamed:                %6.2fx  %s\n", sx, verdict(sx <= TARGET_RSS_X));
 	}
+	if (big->dm.ok) {
+		double dx = big->dm.rss_bytes / big->decoded_bytes;
+		printf("    and in swatchd:              %6.2fx  %s\n", dx, verdict(dx <= TARGET_RSS_X));
+	}
 	printf("  export of all maps <= %.0f s:    %6.2fs  %s\n", TARGET_EXPORT_S, ex, verdict(ex <= TARGET_EXPORT_S));
 	if (big->st.ok)
 		printf("  maps within 1 s of the last frame:  %6.2fs  %s (the stream)\n", big->st.ready,

@@ -6,6 +6,7 @@
 #include <dirent.h>
 #include <errno.h>
 #include <ftw.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -616,6 +617,8 @@ struct seq_frame {
 	struct img im;                /* the frame decoded, for the solve's stream; owned */
 	struct ps_stream *stream;     /* the check decodes the frame into it (NULL: whole) */
 	int streamed;                 /* ... and did: the stream has it */
+	atomic_int holders;           /* of the downloaded bytes: the writer and the check; the
+	                               * last to finish frees them (0: record_frame does) */
 };
 
 static void shot_what(const struct seq_shot *shot, char *what, size_t size)
@@ -810,9 +813,23 @@ static void check_frame(struct seq_frame *f)
 		img_free(&im);
 }
 
+/* One holder of f's downloaded bytes is done with them: the last frees them, so that a frame
+ * written and decoded does not keep 100 MB or more while the next is downloaded. */
+static void release_bytes(struct seq_frame *f)
+{
+	if (atomic_fetch_sub(&f->holders, 1) != 1)
+		return;
+	for (int i = 0; i < f->cap.nfiles; i++) {
+		free(f->cap.files[i].data);
+		f->cap.files[i].data = NULL;
+		f->cap.files[i].size = 0;
+	}
+}
+
 static void *check_main(void *arg)
 {
 	check_frame(arg);
+	release_bytes(arg);
 	return NULL;
 }
 
@@ -841,8 +858,11 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 	/* a light or dark frame of the scan goes into the solve's stream as it is checked */
 	if (early && f->target == &q->scan && (shot->role == ROLE_LIGHT || shot->role == ROLE_DARK))
 		f->stream = stream_for(q, frame_srgb(q, &f->cap));
-	if (early && pthread_create(&f->th, NULL, check_main, f) == 0)
-		f->threaded = 1;
+	if (early) {
+		atomic_store(&f->holders, 2);
+		if (pthread_create(&f->th, NULL, check_main, f) == 0)
+			f->threaded = 1;
+	}
 	if (folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, &f->also, &e)) {
 		if (f->threaded)
 			pthread_join(f->th, NULL);
@@ -853,11 +873,14 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 		return fail(q, "io", &e);
 	}
 	f->active = 1;
-	if (decode && !f->threaded) {
+	if (f->threaded) {
+		release_bytes(f); /* written */
+	} else if (decode) {
+		atomic_store(&f->holders, 1);
 		if (pthread_create(&f->th, NULL, check_main, f) == 0)
 			f->threaded = 1;
 		else
-			check_frame(f);
+			check_main(f);
 	}
 	return 0;
 }
