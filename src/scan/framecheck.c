@@ -2,6 +2,7 @@
 #include "scan/framecheck.h"
 
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -80,8 +81,56 @@ static inline __attribute__((always_inline)) void span_t(struct fc_meas *m, cons
 	*nsat = ns;
 }
 
+/* span_t for 8- and 16-bit colour (a camera's frames): channel sums in integers, a reduced
+ * pixel's row of `scale` samples at a time; the same sums as span_t's to rounding. */
+static inline __attribute__((always_inline)) void span_int(struct fc_meas *m, const struct img *src, int sy0,
+							   int y0, int y1, double *sum, size_t *nsat,
+							   enum img_type t)
+{
+	const int c = src->c, scale = m->scale, sw = m->small.w, sh = m->small.h, w = src->w;
+	const unsigned limit = (unsigned)ceil(m->limit); /* v >= limit for an integer v */
+	const double inv = 1.0 / m->fs, wt = inv / ((double)scale * scale);
+	uint64_t tr = 0, tg = 0, tb = 0;
+	size_t ns = 0;
+	for (int y = y0; y < y1; y++) {
+		const int ys = y / scale;
+		float *srow = ys < sh ? img_f32(&m->small, 0, ys) : NULL;
+		const size_t base = (size_t)(y - sy0) * (size_t)w * (size_t)c;
+		for (int x0 = 0; x0 < w; x0 += scale) {
+			const int x1 = x0 + scale < w ? x0 + scale : w;
+			uint32_t r = 0, g = 0, b = 0;
+			unsigned sat = 0;
+			for (int x = x0; x < x1; x++) {
+				size_t i = base + (size_t)x * (size_t)c;
+				unsigned vr, vg, vb;
+				if (t == IMG_U8) {
+					const uint8_t *p = (const uint8_t *)src->data + i;
+					vr = p[0], vg = p[1], vb = p[2];
+				} else {
+					const uint16_t *p = (const uint16_t *)src->data + i;
+					vr = p[0], vg = p[1], vb = p[2];
+				}
+				r += vr, g += vg, b += vb;
+				unsigned mx = vr > vg ? vr : vg;
+				mx = mx > vb ? mx : vb;
+				sat += mx >= limit;
+			}
+			tr += r, tg += g, tb += b;
+			ns += sat;
+			if (srow && x0 / scale < sw)
+				srow[x0 / scale] += (float)((0.2126 * r + 0.7152 * g + 0.0722 * b) * wt);
+		}
+	}
+	*sum = (0.2126 * (double)tr + 0.7152 * (double)tg + 0.0722 * (double)tb) * inv;
+	*nsat = ns;
+}
+
 static void span(struct fc_meas *m, const struct img *src, int sy0, int y0, int y1, double *sum, size_t *nsat)
 {
+	if (src->c >= 3 && src->type == IMG_U16)
+		return span_int(m, src, sy0, y0, y1, sum, nsat, IMG_U16);
+	if (src->c >= 3 && src->type == IMG_U8)
+		return span_int(m, src, sy0, y0, y1, sum, nsat, IMG_U8);
 	switch (src->type) {
 	case IMG_U8: span_t(m, src, sy0, y0, y1, sum, nsat, IMG_U8); break;
 	case IMG_U16: span_t(m, src, sy0, y0, y1, sum, nsat, IMG_U16); break;
