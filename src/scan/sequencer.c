@@ -733,6 +733,7 @@ struct measure_bands {
 	const struct fc_opts *o;
 	struct fc_meas m;
 	int begun, u8;
+	int w, h;          /* the frame's size, from its first band */
 	struct sw_err err; /* when the measurement could not begin */
 };
 
@@ -740,6 +741,8 @@ static void measure_band(void *ctx, const struct img *band, int y0, int h)
 {
 	struct measure_bands *mb = ctx;
 	mb->u8 = band->type == IMG_U8;
+	mb->w = band->w;
+	mb->h = h;
 	if (!mb->begun && !mb->err.msg[0]) {
 		if (fc_meas_begin(&mb->m, mb->o, band->w, h, &mb->err) == 0)
 			mb->begun = 1;
@@ -764,8 +767,16 @@ static void check_streamed(struct seq_frame *f)
 	int k = shot->role == ROLE_DARK ? FRAMES_DARK : shot->light;
 	if (ps_stream_decode(f->stream, k, cf->data, cf->size, f->rel, measure_band, &mb, &f->err)) {
 		fc_meas_free(&mb.m);
-		sw_err_prefix(&f->err, "%s: the downloaded file is not a usable image", f->what);
-		snprintf(f->code, sizeof f->code, "frame");
+		if (q->o.check && q->fc.w && mb.w && (mb.w != q->fc.w || mb.h != q->fc.h)) {
+			/* it decodes, but not to the scan's size (the stack refused it): the check's
+			 * failure, as for a frame decoded whole */
+			sw_err_set(&f->err, "%s: frame is %dx%d but the first frame was %dx%d", f->what, mb.w, mb.h,
+				   q->fc.w, q->fc.h);
+			snprintf(f->code, sizeof f->code, "check");
+		} else {
+			sw_err_prefix(&f->err, "%s: the downloaded file is not a usable image", f->what);
+			snprintf(f->code, sizeof f->code, "frame");
+		}
 		f->rc = -1;
 		return;
 	}

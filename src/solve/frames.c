@@ -451,14 +451,14 @@ struct banded {
 static int band_in(void *ctx, const struct img *band, int y0, int h, struct sw_err *err)
 {
 	struct banded *b = ctx;
+	if (b->obs) /* first: a frame the stack refuses is still seen (its size tells why) */
+		b->obs(b->obs_ctx, band, y0, h);
 	if (y0 == 0 && (b->slot = admit(b->f, b->k, band, h, &b->meta, b->name, err)) < 0)
 		return -1;
 	/* on one thread: the decoder's other one is inflating */
 	float y = quantise_int(b->f, b->slot, band, (size_t)y0 * (size_t)band->w, 0,
 			       int_lut(b->f, band->type, &b->meta), sat_code(b->f, b->k, band->type), 1);
 	b->ymax = y > b->ymax ? y : b->ymax;
-	if (b->obs)
-		b->obs(b->obs_ctx, band, y0, h);
 	return 0;
 }
 
@@ -504,9 +504,9 @@ int frames_add_bytes(struct ps_frames *f, int k, const void *buf, size_t len, co
 		if (rc == 0) {
 			struct img_meta meta;
 			memset(&meta, 0, sizeof meta);
-			rc = frames_add_image(f, k, &im, 0, &meta, name, err);
-			if (rc == 0 && obs)
+			if (obs)
 				obs(ctx, &im, 0, im.h);
+			rc = frames_add_image(f, k, &im, 0, &meta, name, err);
 			img_free(&im);
 		}
 	}

@@ -107,8 +107,10 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 	       const char *name, struct sw_err *err);
 /* Sees a frame's decoded samples (RGB order, as img_decode gives them) as frames_add_bytes
  * puts them into the stack: bands of rows from y0 down of a frame h rows high, top to
- * bottom, from one thread, valid during the call. A band at y0 = 0 starts the frame over (a
- * PNG that pngdec gives up on after its bands is decoded again whole). */
+ * bottom, from one thread, valid during the call, each before the stack takes it (a frame
+ * the stack refuses, of another size, is still seen: its size tells why). A band at y0 = 0
+ * starts the frame over (a PNG that pngdec gives up on after its bands is decoded again
+ * whole). */
 typedef void (*frames_observer)(void *ctx, const struct img *band, int y0, int h);
 /* frames_add from the bytes of a file in memory (not RAW, which is developed from its file),
  * named `name`; obs (may be NULL) with ctx sees the samples. */

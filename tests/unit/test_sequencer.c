@@ -405,6 +405,34 @@ static void expect_check_fails(const struct tscan_opts *so, const char *const *o
 	}
 }
 
+/* A frame of another size than the first fails the check, naming the light and both sizes,
+ * whether it is decoded whole or into the solve's stream. */
+static void test_check_size(void **state)
+{
+	(void)state;
+	for (int solve = 0; solve <= 1; solve++) {
+		struct rig r;
+		const char *ovs[16];
+		rig_setup(&r, NULL, with_solve(NULL, solve, ovs));
+		struct img small;
+		struct sw_err err;
+		assert_int_equal(img_alloc(&small, 64, 48, 3, IMG_U16, &err), 0);
+		char path[4200];
+		snprintf(path, sizeof path, "%s/frames/light-3.png", r.replay);
+		assert_int_equal(img_write_png(path, &small, 1, &err), 0);
+		img_free(&small);
+		struct run x;
+		run_begin(&x, &r, 0, NULL);
+		assert_int_equal(seq_run(&x.q), -1);
+		printf("  solve %s: %s: %s\n", solve ? "on" : "off", x.q.res.code, x.q.res.err.msg);
+		assert_string_equal(x.q.res.code, "check");
+		assert_non_null(strstr(x.q.res.err.msg, "light 3"));
+		assert_non_null(strstr(x.q.res.err.msg, "64x48"));
+		seq_end(&x.q);
+		rig_teardown(&r);
+	}
+}
+
 static int same_map(const char *a, const char *b)
 {
 	struct img x, y;
@@ -808,6 +836,7 @@ int main(void)
 		cmocka_unit_test(test_check_failure_keeps_earlier_frames),
 		cmocka_unit_test(test_check_saturated),
 		cmocka_unit_test(test_check_moved),
+		cmocka_unit_test(test_check_size),
 		cmocka_unit_test(test_checks_off),
 		cmocka_unit_test(test_shift_estimate),
 		cmocka_unit_test(test_perforated_operator),
