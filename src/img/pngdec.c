@@ -1,9 +1,11 @@
-/* pngdec.c: the PNG decoder behind pngdec.h, written from the PNG specification over zlib.
- * It owns chunk parsing (every CRC checked), the zlib stream (raw inflate, its header and
- * Adler-32 checked here), unfiltering and the conversion to struct img's layout. The work is
- * cut into bands of rows: one thread inflates band after band into a small ring while another
- * checks the IDAT CRCs, the Adler-32, unfilters and converts the bands before it, so inflate
- * alone is on the critical path; small images take the same path on one thread. */
+/* pngdec.c: the PNG decoder behind pngdec.h, written from the PNG specification. It owns
+ * chunk parsing (every CRC checked), the zlib stream (its header and Adler-32 checked here, the
+ * deflate data decoded by our inflate.h straight from the IDAT chunks where they lie in the
+ * file), unfiltering and the conversion to struct img's layout. The work is cut into bands of
+ * rows: one thread inflates band after band into a small ring while another checks the IDAT
+ * CRCs, the Adler-32, unfilters and converts the bands before it, so inflate alone is on the
+ * critical path; small images take the same path on one thread. zlib gives crc32 and
+ * adler32. */
 #include "img/pngdec.h"
 
 #include <pthread.h>
@@ -17,12 +19,12 @@
 #include <emmintrin.h>
 #endif
 
+#include "img/inflate.h"
 #include "util/alloc.h"
 
 #define BAND_BYTES (256u << 10)   /* filtered bytes per band, about */
 #define RING_BANDS 8              /* bands in flight when threaded: about 2 MB */
 #define THREAD_MIN_BYTES (4u << 20) /* threads 0: two threads from this many filtered bytes */
-#define STAGE_BYTES (256u << 10) /* IDAT data handed to inflate at a time, about */
 #define DIM_MAX 1000000u          /* libpng's default width and height limit */
 
 static const unsigned char png_sig[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
@@ -61,13 +63,11 @@ struct dec {
 	/* the IDAT stream */
 	size_t pos;           /* the next chunk's offset */
 	size_t crc_pos;       /* the first IDAT chunk whose CRC is not checked yet */
-	z_stream zs;
-	int zs_live, zs_end;
-	const unsigned char *in; /* what is left of the current IDAT chunk's data */
-	size_t in_left;
-	unsigned char *stage; /* STAGE_BYTES: small IDAT chunks gathered for inflate */
+	struct infl *inf;     /* reads the IDAT chunks' data through idat_input */
+	int inf_end;          /* the deflate stream has ended */
 	/* bands */
 	int rows_per_band, nbands, ring;
+	unsigned char *mem;   /* INFL_HISTORY bytes, then the ring of bands: */
 	unsigned char *bands; /* ring * rows_per_band * stride */
 	unsigned char *prev;  /* the unfiltered row above (zeros above row 0), SLACK more */
 	unsigned char *cur;   /* the row being unfiltered, SLACK more */
@@ -194,59 +194,21 @@ static int parse_ihdr(struct dec *d, const struct chunk *c, int crc_ok)
 
 /* ---- the zlib stream ----------------------------------------------------------------------- */
 
-/* Steps to the next non-empty IDAT chunk: 1 (its data in d->in, d->in_left), 0 when the
- * IDAT run is over (d->pos then names the chunk after it), -1 with err. */
-static int step_idat(struct dec *d)
+/* Steps to the next IDAT chunk: 1 with its data, 0 when the IDAT run is over (d->pos then
+ * names the chunk after it), -1 with err. inflate's input (infl_input): it reads the chunks'
+ * data where they lie, hopping over the 12 bytes between them; their CRCs are checked on the
+ * consumer's side (check_idat_crcs). */
+static int idat_input(void *ctx, const unsigned char **p, size_t *n)
 {
+	struct dec *d = ctx;
 	struct chunk c;
-	for (;;) {
-		if (chunk_at(d, d->pos, &c))
-			return -1;
-		if (strcmp(c.type, "IDAT"))
-			return 0;
-		d->pos = c.next;
-		if (c.len == 0)
-			continue;
-		d->in = c.data;
-		d->in_left = c.len;
-		return 1;
-	}
-}
-
-/* Gives zs its next input: 1, 0 when the IDAT run is over, -1 with err. Each inflate() call
- * ends by copying its output (up to 32 KB) into zlib's window and leaves the fast loop near
- * the end of its input, so small chunks (libpng writes 8 KB ones) are gathered into d->stage
- * first (inflate fed 8 KB at a time took a quarter longer); big ones go as they are. */
-static int next_idat(struct dec *d)
-{
-	if (d->in_left == 0) {
-		int rc = step_idat(d);
-		if (rc <= 0)
-			return rc;
-	}
-	if (d->in_left >= STAGE_BYTES / 2) {
-		d->zs.next_in = (unsigned char *)d->in;
-		d->zs.avail_in = (uInt)d->in_left;
-		d->in_left = 0;
-		return 1;
-	}
-	size_t n = 0;
-	while (n < STAGE_BYTES) {
-		if (d->in_left == 0) {
-			int rc = step_idat(d);
-			if (rc < 0)
-				return -1;
-			if (rc == 0)
-				break;
-		}
-		size_t k = d->in_left < STAGE_BYTES - n ? d->in_left : STAGE_BYTES - n;
-		memcpy(d->stage + n, d->in, k);
-		n += k;
-		d->in += k;
-		d->in_left -= k;
-	}
-	d->zs.next_in = d->stage;
-	d->zs.avail_in = (uInt)n;
+	if (chunk_at(d, d->pos, &c))
+		return -1;
+	if (strcmp(c.type, "IDAT"))
+		return 0;
+	d->pos = c.next;
+	*p = c.data;
+	*n = c.len;
 	return 1;
 }
 
@@ -268,60 +230,50 @@ static int check_idat_crcs(struct dec *d, size_t upto, struct sw_err *err)
 	return 0;
 }
 
-/* Takes n bytes of the IDAT stream outside inflate (the zlib header and trailer): 0, or -1
- * with err when the stream ends first. */
-static int take_bytes(struct dec *d, unsigned char *dst, size_t n, const char *what)
+/* An inflate failure as the decode's result: -1 with err, or PNGDEC_DECLINED for a distance
+ * past the window the zlib header declares (zlib refuses some of those and not others,
+ * depending on how its output is handed out: OpenCV's libpng decides). */
+static int infl_failed(struct dec *d, int rc, const char *what)
 {
-	for (size_t i = 0; i < n; i++) {
-		if (d->zs.avail_in == 0) {
-			int rc = next_idat(d);
-			if (rc < 0)
-				return -1;
-			if (rc == 0)
-				return sw_err_set(d->err, "%s: truncated PNG image data (no %s)", d->name, what);
-		}
-		dst[i] = *d->zs.next_in++;
-		d->zs.avail_in--;
+	switch (rc) {
+	case INFL_ESOURCE:
+		return -1; /* idat_input set err */
+	case INFL_ETRUNC:
+		return sw_err_set(d->err, "%s: truncated PNG image data%s", d->name, what);
+	case INFL_EWINDOW:
+		return decline(d, "a deflate distance past the window its zlib header declares");
+	default:
+		return sw_err_set(d->err, "%s: corrupt PNG image data (%s)", d->name, d->inf->msg);
 	}
-	return 0;
 }
 
 static int zlib_start(struct dec *d)
 {
 	unsigned char h[2];
-	if (take_bytes(d, h, 2, "zlib header"))
-		return -1;
+	infl_init(d->inf, 15, idat_input, d);
+	int rc = infl_bytes(d->inf, h, 2);
+	if (rc)
+		return infl_failed(d, rc, " (no zlib header)");
 	if ((h[0] & 15) != 8 || (h[0] >> 4) > 7 || ((unsigned)h[0] << 8 | h[1]) % 31 != 0 || (h[1] & 0x20))
 		return sw_err_set(d->err, "%s: bad zlib header in PNG image data", d->name);
-	if (inflateInit2(&d->zs, -(int)((h[0] >> 4) + 8)) != Z_OK)
-		return sw_err_set(d->err, "%s: out of memory for inflate", d->name);
-	d->zs_live = 1;
+	infl_window(d->inf, (unsigned)(h[0] >> 4) + 8);
 	return 0;
 }
 
-/* Inflates exactly n bytes into dst: 0, or -1 with err. */
+/* Inflates exactly n bytes into dst (a band of the ring, with the ring's rule for inflate's
+ * history: the band before it in memory, or INFL_HISTORY bytes in front of the ring): 0, -1
+ * with err, or PNGDEC_DECLINED. */
 static int inflate_n(struct dec *d, unsigned char *dst, size_t n)
 {
-	d->zs.next_out = dst;
-	d->zs.avail_out = (uInt)n;
-	while (d->zs.avail_out > 0) {
-		if (d->zs_end)
+	size_t got;
+	int rc = infl_read(d->inf, dst, n, &got);
+	if (rc == INFL_END) {
+		d->inf_end = 1;
+		if (got < n)
 			return sw_err_set(d->err, "%s: PNG image data ends early (row data missing)", d->name);
-		if (d->zs.avail_in == 0) {
-			int rc = next_idat(d);
-			if (rc < 0)
-				return -1;
-			if (rc == 0)
-				return sw_err_set(d->err, "%s: truncated PNG image data", d->name);
-		}
-		int zr = inflate(&d->zs, Z_NO_FLUSH);
-		if (zr == Z_STREAM_END)
-			d->zs_end = 1;
-		else if (zr != Z_OK && zr != Z_BUF_ERROR)
-			return sw_err_set(d->err, "%s: corrupt PNG image data (zlib: %s)", d->name,
-					  d->zs.msg ? d->zs.msg : "error");
+		return 0;
 	}
-	return 0;
+	return rc ? infl_failed(d, rc, "") : 0;
 }
 
 /* After the last row: the deflate stream must end there, its Adler-32 follow, and the IDAT
@@ -329,34 +281,27 @@ static int inflate_n(struct dec *d, unsigned char *dst, size_t n)
  * extra data libpng would only warn about. */
 static int zlib_finish(struct dec *d, uLong *want_adler)
 {
-	unsigned char spare[64];
-	while (!d->zs_end) {
-		if (d->zs.avail_in == 0) {
-			int rc = next_idat(d);
-			if (rc < 0)
-				return -1;
-			if (rc == 0)
-				return sw_err_set(d->err, "%s: truncated PNG image data (deflate stream not ended)",
-						  d->name);
-		}
-		d->zs.next_out = spare;
-		d->zs.avail_out = sizeof spare;
-		int zr = inflate(&d->zs, Z_NO_FLUSH);
-		if (zr == Z_STREAM_END)
-			d->zs_end = 1;
-		else if (zr != Z_OK && zr != Z_BUF_ERROR)
-			return sw_err_set(d->err, "%s: corrupt PNG image data (zlib: %s)", d->name,
-					  d->zs.msg ? d->zs.msg : "error");
-		if (d->zs.avail_out != sizeof spare)
+	if (!d->inf_end) {
+		/* more blocks (empty ones, or the final one's end) may follow: room for history
+		 * in front of a little spare output, which must stay empty */
+		unsigned char *spare = sw_try_malloc_array(INFL_HISTORY + 64, 1);
+		if (!spare)
+			return sw_err_set(d->err, "%s: out of memory decoding PNG", d->name);
+		size_t got;
+		int rc = infl_read(d->inf, spare + INFL_HISTORY, 64, &got);
+		free(spare);
+		if (got > 0 && (rc == 0 || rc == INFL_END))
 			return decline(d, "more image data than the image holds");
+		if (rc != INFL_END)
+			return infl_failed(d, rc, " (deflate stream not ended)");
+		d->inf_end = 1;
 	}
 	unsigned char a[4];
-	if (take_bytes(d, a, 4, "Adler-32"))
-		return -1;
+	int rc = infl_bytes(d->inf, a, 4);
+	if (rc)
+		return infl_failed(d, rc, " (no Adler-32)");
 	*want_adler = rd32(a);
-	if (d->zs.avail_in > 0)
-		return decline(d, "data after the zlib stream");
-	int rc = next_idat(d); /* only empty IDAT chunks may follow */
+	rc = infl_input_left(d->inf); /* only empty IDAT chunks may follow */
 	if (rc < 0)
 		return -1;
 	if (rc > 0)
@@ -715,13 +660,17 @@ static int run(struct dec *d, int threads)
 	if (d->threaded && d->nbands < 2)
 		d->threaded = 0;
 	d->ring = d->threaded ? (d->nbands < RING_BANDS ? d->nbands : RING_BANDS) : 1;
-	d->bands = sw_try_calloc((size_t)d->ring * (size_t)d->rows_per_band * d->stride + SLACK, 1);
+	/* inflate writes each band after the one before it in memory, and the first one of
+	 * the ring after the INFL_HISTORY bytes in front, where it copies its history when it
+	 * wraps around (infl_read) */
+	d->mem = sw_try_calloc(INFL_HISTORY + (size_t)d->ring * (size_t)d->rows_per_band * d->stride + SLACK, 1);
+	d->bands = d->mem ? d->mem + INFL_HISTORY : NULL;
 	d->prev = sw_try_calloc(d->rowbytes + SLACK, 1);
 	d->cur = sw_try_calloc(d->rowbytes + SLACK, 1);
-	d->stage = sw_try_malloc_array(STAGE_BYTES, 1);
+	d->inf = sw_try_malloc_array(1, sizeof *d->inf);
 	d->adler = adler32(0L, Z_NULL, 0);
 	int rc = -1;
-	if (!d->bands || !d->prev || !d->cur || !d->stage) {
+	if (!d->mem || !d->prev || !d->cur || !d->inf) {
 		sw_err_set(d->err, "%s: out of memory decoding PNG", d->name);
 		goto out;
 	}
@@ -773,12 +722,10 @@ static int run(struct dec *d, int threads)
 	}
 	rc = tail_chunks(d);
 out:
-	if (d->zs_live)
-		inflateEnd(&d->zs);
-	free(d->bands);
+	free(d->mem);
 	free(d->prev);
 	free(d->cur);
-	free(d->stage);
+	free(d->inf);
 	return rc;
 }
 
