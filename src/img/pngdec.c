@@ -618,7 +618,8 @@ static void *consumer_main(void *arg)
 }
 
 /* Inflates every band, handing each to the consumer (or consuming it here when not
- * threaded). Returns 0 or -1 with err (the producer's or the consumer's failure). */
+ * threaded). Returns 0, -1 with err (the producer's or the consumer's failure), or
+ * PNGDEC_DECLINED (inflate_n's). */
 static int produce(struct dec *d)
 {
 	for (int b = 0; b < d->nbands; b++) {
@@ -631,8 +632,9 @@ static int produce(struct dec *d)
 			if (failed)
 				return -1;
 		}
-		if (inflate_n(d, band_at(d, b), (size_t)band_rows(d, b) * d->stride))
-			return -1;
+		int rc = inflate_n(d, band_at(d, b), (size_t)band_rows(d, b) * d->stride);
+		if (rc)
+			return rc;
 		d->fed[b % d->ring] = d->pos;
 		if (d->threaded) {
 			pthread_mutex_lock(&d->lock);

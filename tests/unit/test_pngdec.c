@@ -3,9 +3,12 @@
  * levels, mapio's stored-deflate writer, and files made here with each filter type, IDAT
  * split every which way and ancillary chunks; on one thread and two, in both channel orders,
  * into a reused buffer. Every PNG in the fuzz corpus and in the shared captures that we accept
- * must match too. Bad files (CRC, truncation at every offset, bad IHDR, huge dimensions, zlib
- * garbage, Adler-32) are errors naming the file; what we decline still decodes through
- * OpenCV as before. */
+ * must match too. The zlib stream in IDAT chunks of 1 byte and odd sizes (inflate.h hops from
+ * chunk to chunk), ending with empty blocks, with more or less data than the image, bytes after
+ * the Adler-32, a window smaller than the header says. Bad files (CRC, truncation at every
+ * offset, bad IHDR, huge dimensions, zlib garbage, Adler-32) are errors naming the file, also
+ * when pngdec_decode_rows has handed bands over; what we decline still decodes through OpenCV
+ * as before. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -112,7 +115,8 @@ static unsigned char *make_raw(const struct spec *s, uint32_t seed)
 	return raw;
 }
 
-static void make_png(const struct spec *s, const unsigned char *raw, struct buf *out)
+/* The rows of raw with their filter bytes, filtered as s says (malloc'd, *n bytes). */
+static unsigned char *filter_rows(const struct spec *s, const unsigned char *raw, size_t *n)
 {
 	int bpp = chans_of(s->ctype) * s->depth / 8;
 	size_t rowbytes = (size_t)s->w * (size_t)bpp, stride = rowbytes + 1;
@@ -132,10 +136,15 @@ static void make_png(const struct spec *s, const unsigned char *raw, struct buf 
 		if (s->bad_row && y == s->bad_row)
 			o[0] = 9;
 	}
-	uLongf zlen = compressBound(stride * (size_t)s->h);
-	unsigned char *z = malloc(zlen);
-	assert_non_null(z);
-	assert_int_equal(compress2(z, &zlen, filt, stride * (size_t)s->h, s->level), Z_OK);
+	*n = stride * (size_t)s->h;
+	return filt;
+}
+
+/* A PNG of s's header around the zlib stream z, in IDAT chunks of idat[k % nidat] bytes (0:
+ * an empty chunk; nidat 0: one chunk), with s->extras' ancillary chunks. */
+static void png_around(const struct spec *s, const unsigned char *z, size_t zlen, const size_t *idat,
+		       size_t nidat, struct buf *out)
+{
 	out->n = 0;
 	put(out, "\x89PNG\r\n\x1a\n", 8);
 	unsigned char ihdr[13] = { 0 };
@@ -155,16 +164,28 @@ static void make_png(const struct spec *s, const unsigned char *raw, struct buf 
 		put_chunk(out, "tEXt", "Software\0swatch test", 20);
 		put_chunk(out, "swTz", "private", 7);
 	}
-	size_t step = s->idat_max ? s->idat_max : zlen;
-	for (size_t at = 0; at < zlen; at += step) {
+	for (size_t at = 0, k = 0; at < zlen; k++) {
+		size_t step = nidat ? idat[k % nidat] : zlen;
 		size_t n = zlen - at < step ? zlen - at : step;
 		put_chunk(out, "IDAT", z + at, (uint32_t)n);
+		at += n;
 		if (s->extras)
 			put_chunk(out, "IDAT", "", 0);
 	}
 	if (s->extras)
 		put_chunk(out, "tEXt", "Comment\0after the data", 22);
 	put_chunk(out, "IEND", "", 0);
+}
+
+static void make_png(const struct spec *s, const unsigned char *raw, struct buf *out)
+{
+	size_t n;
+	unsigned char *filt = filter_rows(s, raw, &n);
+	uLongf zlen = compressBound(n);
+	unsigned char *z = malloc(zlen);
+	assert_non_null(z);
+	assert_int_equal(compress2(z, &zlen, filt, n, s->level), Z_OK);
+	png_around(s, z, zlen, &s->idat_max, s->idat_max ? 1 : 0, out);
 	free(z);
 	free(filt);
 }
@@ -629,6 +650,220 @@ static void test_bad_files(void **state)
 	free(b.p);
 }
 
+/* ---- the zlib stream, read by inflate.h from the chunks where they lie -------------------- */
+
+/* A zlib stream of n bytes from deflate with these knobs; `flush_at` > 0: a Z_SYNC_FLUSH after
+ * that many bytes (an empty stored block), and a Z_FULL_FLUSH at the end before Z_FINISH. */
+static unsigned char *zstream(const unsigned char *p, size_t n, int level, int wbits, size_t flush_at,
+			      size_t *zn)
+{
+	z_stream zs;
+	memset(&zs, 0, sizeof zs);
+	assert_int_equal(deflateInit2(&zs, level, Z_DEFLATED, wbits, 8, Z_DEFAULT_STRATEGY), Z_OK);
+	size_t cap = deflateBound(&zs, n) + 64;
+	unsigned char *z = malloc(cap);
+	assert_non_null(z);
+	zs.next_out = z;
+	zs.avail_out = (uInt)cap;
+	zs.next_in = (unsigned char *)p;
+	if (flush_at) {
+		zs.avail_in = (uInt)flush_at;
+		assert_int_equal(deflate(&zs, Z_SYNC_FLUSH), Z_OK);
+		zs.avail_in = (uInt)(n - flush_at);
+		assert_int_equal(deflate(&zs, Z_FULL_FLUSH), Z_OK);
+	} else {
+		zs.avail_in = (uInt)n;
+	}
+	assert_int_equal(deflate(&zs, Z_FINISH), Z_STREAM_END);
+	*zn = cap - zs.avail_out;
+	deflateEnd(&zs);
+	return z;
+}
+
+/* The zlib stream cut into IDAT chunks of 1 byte and of every odd size, through one thread
+ * and through the two-thread ring (inflate steps from chunk to chunk in its bit reader). */
+static void test_idat_hops(void **state)
+{
+	(void)state;
+	static const size_t ones[] = { 1 };
+	static const size_t odd[] = { 1, 2, 0, 3, 5, 8, 13, 8192, 7, 1, 4, 65537, 11 };
+	static const size_t png[] = { 8192 };
+	struct buf b = { 0 };
+	int n = 0;
+	for (int k = 0; k < 4; k++) {
+		struct spec s = { k == 3 ? 1000 : 301, k == 3 ? 90 : 207, k == 2 ? 8 : 16, k == 1 ? 6 : 2, 6, 1, 0, 0, 0, 0 };
+		unsigned char *raw = make_raw(&s, (uint32_t)k + 21);
+		size_t fn;
+		unsigned char *filt = filter_rows(&s, raw, &fn);
+		for (int level = 0; level <= 9; level += 3) {
+			size_t zn;
+			unsigned char *z = zstream(filt, fn, level, 15, level == 3 ? fn / 3 : 0, &zn);
+			const size_t *sizes[3] = { ones, odd, png };
+			size_t counts[3] = { 1, sizeof odd / sizeof *odd, 1 };
+			for (int c = 0; c < 3; c++) {
+				if (c == 0 && level != 6)
+					continue; /* one-byte chunks: one stream of each image */
+				png_around(&s, z, zn, sizes[c], counts[c], &b);
+				char name[64];
+				snprintf(name, sizeof name, "hops-%d-l%d-c%d.png", k, level, c);
+				assert_int_equal(compare(b.p, b.n, name), 0);
+				n++;
+			}
+			free(z);
+		}
+		free(filt);
+		free(raw);
+	}
+	printf("  %d PNGs with IDAT chunks of 1 byte and odd sizes, stored to level 9, match OpenCV\n", n);
+	free(b.p);
+}
+
+/* How the zlib stream ends, and what window it declares: what libpng takes, we take; what it
+ * only warns about, or where zlib's answer depends on how output is handed out, we leave to it. */
+static void test_stream_edges(void **state)
+{
+	(void)state;
+	struct spec s = { 301, 207, 16, 2, 6, 1, 0, 0, 0, 0 };
+	unsigned char *raw = make_raw(&s, 31);
+	size_t fn;
+	unsigned char *filt = filter_rows(&s, raw, &fn);
+	struct buf b = { 0 };
+	static const size_t odd[] = { 1, 3, 8192, 5 };
+	size_t zn;
+	unsigned char *z;
+	/* a real small window, declared */
+	z = zstream(filt, fn, 6, 9, 0, &zn);
+	assert_int_equal(z[0] >> 4, 1);
+	png_around(&s, z, zn, odd, 4, &b);
+	assert_int_equal(compare(b.p, b.n, "window9.png"), 0);
+	free(z);
+	/* a header declaring 512 bytes over a stream using 32 KB: left to OpenCV */
+	z = zstream(filt, fn, 9, 15, 0, &zn);
+	z[0] = 0x18;
+	z[1] = 0;
+	z[1] = (unsigned char)(31 - ((unsigned)z[0] << 8) % 31);
+	png_around(&s, z, zn, odd, 4, &b);
+	struct sw_err err = { 0 };
+	struct img im = { 0 };
+	int wrc = pngdec_decode_into(b.p, b.n, "window-lie.png", &im, 0, 1, &err);
+	if (wrc != PNGDEC_DECLINED)
+		fail_msg("window-lie: %d %s", wrc, err.msg);
+	printf("  %s\n", err.msg);
+	assert_int_equal(compare(b.p, b.n, "window-lie.png"), PNGDEC_DECLINED);
+	free(z);
+	/* empty stored blocks after the rows, before the final one */
+	z = zstream(filt, fn, 6, 15, fn, &zn);
+	png_around(&s, z, zn, odd, 4, &b);
+	assert_int_equal(compare(b.p, b.n, "empty-blocks.png"), 0);
+	free(z);
+	/* a row's worth more data than the image holds; a byte less */
+	unsigned char *more = malloc(fn + 1);
+	assert_non_null(more);
+	memcpy(more, filt, fn);
+	more[fn] = 0;
+	z = zstream(more, fn + 1, 6, 15, 0, &zn);
+	png_around(&s, z, zn, odd, 4, &b);
+	assert_int_equal(pngdec_decode_into(b.p, b.n, "more.png", &im, 0, 2, &err), PNGDEC_DECLINED);
+	printf("  %s\n", err.msg);
+	assert_int_equal(compare(b.p, b.n, "more.png"), PNGDEC_DECLINED);
+	free(z);
+	z = zstream(filt, fn - 1, 6, 15, 0, &zn);
+	png_around(&s, z, zn, odd, 4, &b);
+	expect_refused(b.p, b.n, "less.png", "a byte short", "ends early");
+	free(z);
+	free(more);
+	/* bytes after the Adler-32, in the last IDAT chunk or in one of their own */
+	z = zstream(filt, fn, 6, 15, 0, &zn);
+	unsigned char *zt = malloc(zn + 3);
+	assert_non_null(zt);
+	memcpy(zt, z, zn);
+	memcpy(zt + zn, "xyz", 3);
+	png_around(&s, zt, zn + 3, odd, 4, &b);
+	assert_int_equal(compare(b.p, b.n, "after-adler.png"), PNGDEC_DECLINED);
+	size_t split[2] = { zn, 3 };
+	png_around(&s, zt, zn + 3, split, 2, &b);
+	assert_int_equal(compare(b.p, b.n, "after-adler-chunk.png"), PNGDEC_DECLINED);
+	/* the stream cut anywhere in its last 40 bytes (the last blocks, the Adler-32) */
+	for (size_t cut = zn - 40; cut < zn; cut++) {
+		png_around(&s, z, cut, odd, 4, &b);
+		char name[32];
+		snprintf(name, sizeof name, "cut-stream-%zu.png", zn - cut);
+		assert_int_equal(compare(b.p, b.n, name), -1);
+	}
+	free(zt);
+	free(z);
+	free(filt);
+	free(raw);
+	free(b.p);
+}
+
+/* pngdec_decode_rows hands bands over before the last CRCs are checked: a decode with a bad
+ * CRC in an IDAT chunk fails, whatever its sink saw; a good one gives decode_into's rows. */
+struct rows_seen {
+	const struct img *whole;
+	int bands, next, same;
+};
+
+static int rows_sink(void *ctx, const struct img *band, int y0, int h, struct sw_err *err)
+{
+	(void)err;
+	struct rows_seen *r = ctx;
+	size_t row = (size_t)band->w * (size_t)band->c * img_type_size(band->type);
+	assert_int_equal(y0, r->next);
+	assert_int_equal(h, r->whole->h);
+	if (memcmp((const unsigned char *)r->whole->data + (size_t)y0 * row, band->data, (size_t)band->h * row))
+		r->same = 0;
+	r->next += band->h;
+	r->bands++;
+	return 0;
+}
+
+static void test_rows_trust(void **state)
+{
+	(void)state;
+	struct spec s = { 700, 900, 16, 2, 6, 1, 8192, 0, 0, 0 };
+	unsigned char *raw = make_raw(&s, 13);
+	struct buf b = { 0 };
+	make_png(&s, raw, &b);
+	free(raw);
+	struct sw_err err = { 0 };
+	struct img whole = { 0 };
+	assert_int_equal(pngdec_decode_into(b.p, b.n, "rows.png", &whole, 0, 2, &err), 0);
+	for (int threads = 1; threads <= 2; threads++) {
+		struct rows_seen r = { &whole, 0, 0, 1 };
+		assert_int_equal(pngdec_decode_rows(b.p, b.n, "rows.png", 0, threads, rows_sink, &r, &err), 0);
+		assert_int_equal(r.next, whole.h);
+		assert_true(r.same);
+		assert_true(r.bands > 4);
+	}
+	/* a bad CRC on the first IDAT chunk, one in the middle, the last one */
+	size_t idats[4096], ni = 0;
+	for (size_t at = 8; at + 12 <= b.n && ni < 4096;) {
+		uint32_t len = (uint32_t)b.p[at] << 24 | (uint32_t)b.p[at + 1] << 16 | (uint32_t)b.p[at + 2] << 8 | b.p[at + 3];
+		if (!memcmp(b.p + at + 4, "IDAT", 4))
+			idats[ni++] = at;
+		at += 12 + len;
+	}
+	assert_true(ni > 8);
+	size_t pick[3] = { idats[0], idats[ni / 2], idats[ni - 1] };
+	for (int k = 0; k < 3; k++) {
+		size_t at = pick[k];
+		uint32_t len = (uint32_t)b.p[at] << 24 | (uint32_t)b.p[at + 1] << 16 | (uint32_t)b.p[at + 2] << 8 | b.p[at + 3];
+		b.p[at + 8 + len + 1] ^= 0x04;
+		for (int threads = 1; threads <= 2; threads++) {
+			struct rows_seen r = { &whole, 0, 0, 1 };
+			assert_int_equal(pngdec_decode_rows(b.p, b.n, "rows-crc.png", 0, threads, rows_sink, &r, &err), -1);
+			assert_non_null(strstr(err.msg, "CRC"));
+			assert_non_null(strstr(err.msg, "rows-crc.png"));
+			if (k == 1 && threads == 2)
+				printf("  bad CRC in the middle: %d bands handed over, then: %s\n", r.bands, err.msg);
+		}
+		b.p[at + 8 + len + 1] ^= 0x04;
+	}
+	img_free(&whole);
+	free(b.p);
+}
+
 /* What we leave to OpenCV still decodes as before. */
 static void test_declined(void **state)
 {
@@ -717,6 +952,9 @@ int main(void)
 		cmocka_unit_test(test_big_threaded),
 		cmocka_unit_test(test_corpus),
 		cmocka_unit_test(test_bad_files),
+		cmocka_unit_test(test_idat_hops),
+		cmocka_unit_test(test_stream_edges),
+		cmocka_unit_test(test_rows_trust),
 		cmocka_unit_test(test_declined),
 		cmocka_unit_test(test_reader_in_place),
 	};
