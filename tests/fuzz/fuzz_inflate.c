@@ -3,9 +3,10 @@
  * a read past one is an ASan report) and how the output is asked for (a piece size; in one
  * buffer or in buffers apart, history in front); the rest is a raw deflate stream. Where zlib
  * ends the stream, ours must end it with the same bytes and the same input left over; where
- * zlib fails, ours must fail; where zlib's output fills the 1 MB buffer, ours must give the
- * same first 1 MB. zlib's verdict is reported as coverage (outcome.h): zlib is not
- * instrumented. Seeds: raw deflate streams from zlib (tests/fuzz/corpus/fuzz_inflate). */
+ * zlib fails, ours must fail (maybe sooner: see test_inflate's agree_as); where zlib's output
+ * fills the 1 MB buffer, ours must give the same first 1 MB. zlib's verdict is reported as
+ * coverage (outcome.h): zlib is not instrumented. Seeds: raw deflate streams from zlib
+ * (tests/fuzz/corpus/fuzz_inflate). */
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -113,8 +114,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 		if (rc != 0 || n != CAP || memcmp(got, want, CAP))
 			__builtin_trap();
 	} else {
-		/* zlib failed: corrupt, or truncated (Z_BUF_ERROR with output room left) */
-		if (rc >= 0 || (zr == Z_BUF_ERROR && rc != INFL_ETRUNC))
+		/* zlib failed: corrupt, or out of input (ours may find such a stream corrupt
+		 * sooner: zlib takes a code-length code with no codes, then runs out) */
+		if (rc >= 0)
 			__builtin_trap();
 	}
 	free(s.copy);

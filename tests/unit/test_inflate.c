@@ -185,8 +185,10 @@ static struct result run_zlib(const unsigned char *z, size_t zn, unsigned wbits)
 static int g_streams;
 
 /* Ours under plan pl equals zlib on z: both end with the same output and the same input
- * left over, or both fail. Returns 1 when the stream decoded. */
-static int agree(const unsigned char *z, size_t zn, const struct plan *pl, const char *what)
+ * left over, or both fail (a prefix of a good stream, `prefix`: as truncated; otherwise what
+ * zlib finds truncated we may find corrupt sooner, e.g. a code-length code with no codes,
+ * which zlib takes and then runs out of input). Returns 1 when the stream decoded. */
+static int agree_as(const unsigned char *z, size_t zn, const struct plan *pl, int prefix, const char *what)
 {
 	struct result a = run_ours(z, zn, pl), b = run_zlib(z, zn, pl->wbits);
 	int ok = b.rc == Z_STREAM_END;
@@ -200,13 +202,18 @@ static int agree(const unsigned char *z, size_t zn, const struct plan *pl, const
 			fail_msg("%s: ours leaves %zu input bytes, zlib %zu", what, a.left, b.left);
 	} else if (a.rc == INFL_END) {
 		fail_msg("%s: zlib refuses it (%d), ours decodes %zu bytes", what, b.rc, a.n);
-	} else if (b.rc == Z_BUF_ERROR && a.rc != INFL_ETRUNC) {
+	} else if (prefix && (b.rc != Z_BUF_ERROR || a.rc != INFL_ETRUNC)) {
 		fail_msg("%s: truncated for zlib, ours says %d", what, a.rc);
 	}
 	free(a.out);
 	free(b.out);
 	g_streams++;
 	return ok;
+}
+
+static int agree(const unsigned char *z, size_t zn, const struct plan *pl, const char *what)
+{
+	return agree_as(z, zn, pl, 0, what);
 }
 
 /* ---- data and zlib's streams --------------------------------------------------------------- */
@@ -1005,7 +1012,7 @@ static void test_corruption(void **state)
 			n++;
 		}
 		for (size_t cut = 0; cut < zn; cut++) {
-			assert_int_equal(agree(z, cut, cut % 3 ? &one : &odd, "truncated"), 0);
+			assert_int_equal(agree_as(z, cut, cut % 3 ? &one : &odd, 1, "truncated"), 0);
 			n++;
 		}
 		/* random bytes over a run of the stream */
