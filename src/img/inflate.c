@@ -508,16 +508,18 @@ static int huffman(struct infl *s, unsigned char **outp, unsigned char *end, con
 		uint64_t bitbuf = s->bitbuf;
 		unsigned bitcnt = s->bitcnt;
 		const unsigned char *in = s->in, *in_end = s->in_end;
-#define REFILL()                                          \
-	do {                                              \
-		bitbuf |= load64(in) << bitcnt;           \
-		in += (63 - bitcnt) >> 3;                 \
-		bitcnt |= 56;                             \
+/* In the fast loop only bitcnt's low 6 bits count: an entry is taken off it whole (its low
+ * 6 bits are what it consumes), which saves masking it */
+#define REFILL()                                               \
+	do {                                                   \
+		bitbuf |= load64(in) << (bitcnt & 63);         \
+		in += (~bitcnt & 63) >> 3;                     \
+		bitcnt |= 56;                                  \
 	} while (0)
-#define CONSUME(n)                \
-	do {                      \
-		bitbuf >>= (n);   \
-		bitcnt -= (n);    \
+#define CONSUME(e)                      \
+	do {                            \
+		bitbuf >>= (e) & 63;    \
+		bitcnt -= (e);          \
 	} while (0)
 #define EXTRA(e) ((unsigned)((bitbuf & (((uint64_t)1 << ((e) & 63)) - 1)) >> (((e) >> 8) & 15)))
 		while (likely(in_end - in >= IN_MARGIN && end - out >= OUT_MARGIN)) {
@@ -525,15 +527,15 @@ static int huffman(struct infl *s, unsigned char **outp, unsigned char *end, con
 			uint32_t e = ll[bitbuf & LL_MASK];
 			if (e & E_LIT) {
 				/* after a refill, 56 bits: three literals of at most 15 */
-				CONSUME(e & 63);
+				CONSUME(e);
 				out[0] = (unsigned char)(e >> 16);
 				e = ll[bitbuf & LL_MASK];
 				if (e & E_LIT) {
-					CONSUME(e & 63);
+					CONSUME(e);
 					out[1] = (unsigned char)(e >> 16);
 					e = ll[bitbuf & LL_MASK];
 					if (e & E_LIT) {
-						CONSUME(e & 63);
+						CONSUME(e);
 						out[2] = (unsigned char)(e >> 16);
 						out += 3;
 						continue;
@@ -547,17 +549,17 @@ static int huffman(struct infl *s, unsigned char **outp, unsigned char *end, con
 			}
 			if (unlikely(e & E_EXC)) {
 				if (e & E_SUB) {
-					CONSUME(e & 63);
+					CONSUME(e);
 					e = ll[(e >> 16) + (bitbuf & ((1u << ((e >> 8) & 15)) - 1))];
 					if (e & E_LIT) {
-						CONSUME(e & 63);
+						CONSUME(e);
 						*out++ = (unsigned char)(e >> 16);
 						continue;
 					}
 				}
 				if (e & E_EXC) {
 					if (e & E_EOB) {
-						CONSUME(e & 63);
+						CONSUME(e);
 						rc = 1;
 					} else {
 						rc = fail(s, INFL_ECORRUPT, "invalid literal/length code");
@@ -567,11 +569,11 @@ static int huffman(struct infl *s, unsigned char **outp, unsigned char *end, con
 			}
 			/* a match: at most 15 + 5 bits of length, 15 + 13 of distance */
 			unsigned len = (e >> 16) + EXTRA(e);
-			CONSUME(e & 63);
+			CONSUME(e);
 			e = dt[bitbuf & D_MASK];
 			if (unlikely(e & E_EXC)) {
 				if (e & E_SUB) {
-					CONSUME(e & 63);
+					CONSUME(e);
 					e = dt[(e >> 16) + (bitbuf & ((1u << ((e >> 8) & 15)) - 1))];
 				}
 				if (e & E_EXC) {
@@ -580,7 +582,7 @@ static int huffman(struct infl *s, unsigned char **outp, unsigned char *end, con
 				}
 			}
 			size_t dist = (e >> 16) + EXTRA(e);
-			CONSUME(e & 63);
+			CONSUME(e);
 			size_t have = (size_t)(out - hist_base);
 			if (unlikely(dist > have || dist > wsize)) {
 				rc = far(s, dist, have);
@@ -621,7 +623,7 @@ static int huffman(struct infl *s, unsigned char **outp, unsigned char *end, con
 #undef CONSUME
 #undef EXTRA
 		s->bitbuf = bitbuf;
-		s->bitcnt = bitcnt;
+		s->bitcnt = bitcnt & 63;
 		s->in = in;
 		if (rc || out >= end)
 			break;
