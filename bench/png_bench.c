@@ -2,11 +2,13 @@
  * OpenCV's imdecode (libpng) against our decoder (src/img/pngdec.c) on one thread and on
  * two, each into a buffer kept from the run before (as img_reader does). The frame is the
  * solve benchmark's light-0.png when BUILD/bench-scans holds it, else a synthetic weave of the
- * same kind written once (zlib level 1) into BUILD/bench-png/. Beside them, zlib's inflate
- * alone over the same stream: the floor for a decoder that inflates on one thread. Best and
- * median of SWATCH_BENCH_RUNS (default 5) runs, MB/s of decoded samples, and the process CPU
- * time of the median run (two threads: more CPU than wall). Timings only: it never fails on
- * a slow machine. */
+ * same kind written once (zlib level 1) into BUILD/bench-png/. Beside them, inflate alone over
+ * the same stream into a kept, pre-faulted buffer: zlib's (uncompress, the IDAT data gathered
+ * into one buffer) and ours (src/img/inflate.c) on the same gathered buffer and reading the
+ * IDAT chunks where they lie, as pngdec does; then ours against zlib's. Inflate alone is the
+ * floor for a decoder that inflates on one thread. Best and median of SWATCH_BENCH_RUNS
+ * (default 5) runs, MB/s of decoded samples, and the process CPU time of the median run (two
+ * threads: more CPU than wall). Timings only: it never fails on a slow machine. */
 #include <limits.h>
 #include <math.h>
 #include <stdint.h>
@@ -20,6 +22,7 @@
 
 #include "img/cv.h"
 #include "img/img.h"
+#include "img/inflate.h"
 #include "img/pngdec.h"
 #include "util/fs.h"
 
@@ -118,28 +121,94 @@ static int idat_stream(const unsigned char *p, size_t len, unsigned char **z, si
 	return 0;
 }
 
-/* way 0: OpenCV; 1, 2: ours on that many threads; 3: zlib inflate alone. */
+/* Our inflate's input: one buffer (the gathered stream), or the PNG's IDAT chunks. */
+struct in_src {
+	const unsigned char *p;
+	size_t len, at;
+	int chunks;
+};
+
+static int in_next(void *ctx, const unsigned char **p, size_t *n)
+{
+	struct in_src *s = ctx;
+	if (!s->chunks) {
+		if (s->at)
+			return 0;
+		s->at = s->len;
+		*p = s->p;
+		*n = s->len;
+		return 1;
+	}
+	while (s->at + 12 <= s->len) {
+		const unsigned char *c = s->p + s->at;
+		uint32_t k = (uint32_t)c[0] << 24 | (uint32_t)c[1] << 16 | (uint32_t)c[2] << 8 | c[3];
+		if (k > s->len - s->at - 12)
+			return -1;
+		s->at += 12 + (size_t)k;
+		if (!memcmp(c + 4, "IDAT", 4)) {
+			*p = c + 8;
+			*n = k;
+			return 1;
+		}
+	}
+	return 0;
+}
+
+/* Our inflate over a zlib stream (its header skipped) into raw (rawn bytes, 64 spare after
+ * them): 0 when the stream gives exactly rawn bytes. */
+static int our_inflate(const unsigned char *p, size_t len, int chunks, unsigned char *raw, size_t rawn)
+{
+	static struct infl st;
+	struct in_src s = { p, len, chunks ? 8 : 0, chunks };
+	unsigned char h[2];
+	size_t got, more;
+	infl_init(&st, 15, in_next, &s);
+	if (infl_bytes(&st, h, 2) || infl_read(&st, raw, rawn, &got) != 0 || got != rawn)
+		return -1;
+	return infl_read(&st, raw + rawn, 64, &more) == INFL_END && more == 0 ? 0 : -1;
+}
+
+enum { W_CV, W_OURS1, W_OURS2, W_ZLIB, W_INFL, W_INFL_IDAT, W_N };
+
+/* One of the ways above; the inflate ones check their output against zlib's once. */
 static int time_way(int way, const char *buf, size_t len, int runs, struct stats *st)
 {
 	struct img im = { 0 };
 	struct sw_err err = { { 0 }, 0 };
-	unsigned char *z = NULL, *raw = NULL;
+	unsigned char *z = NULL, *raw = NULL, *ref = NULL;
 	size_t zn = 0, rawn = 0;
-	if (way == 3 && (idat_stream((const unsigned char *)buf, len, &z, &zn, &rawn) || !(raw = malloc(rawn)))) {
-		fprintf(stderr, "png_bench: cannot gather the IDAT stream\n");
-		free(z);
-		return -1;
+	if (way >= W_ZLIB) {
+		if (idat_stream((const unsigned char *)buf, len, &z, &zn, &rawn) || !(raw = malloc(rawn + 64)) ||
+		    !(ref = malloc(rawn))) {
+			fprintf(stderr, "png_bench: cannot gather the IDAT stream\n");
+			free(z);
+			free(raw);
+			return -1;
+		}
+		uLongf n = rawn;
+		if (uncompress(ref, &n, z, zn) != Z_OK || n != rawn) {
+			fprintf(stderr, "png_bench: zlib cannot inflate the IDAT stream\n");
+			free(z);
+			free(raw);
+			free(ref);
+			return -1;
+		}
 	}
 	double t[MAX_RUNS], cpu[MAX_RUNS];
 	int rc = 0;
 	for (int r = -1; r < runs && rc == 0; r++) { /* run -1 warms the buffer */
 		double t0 = now(), c0 = clock_s(CLOCK_PROCESS_CPUTIME_ID);
 		int bgr;
-		if (way == 0) {
+		if (way == W_CV) {
 			rc = cvw_decode_into(buf, len, "frame", &im, &bgr, &err);
-		} else if (way == 3) {
+		} else if (way == W_ZLIB) {
 			uLongf n = rawn;
 			rc = uncompress(raw, &n, z, zn) == Z_OK && n == rawn ? 0 : sw_err_set(&err, "inflate failed");
+		} else if (way >= W_INFL) {
+			rc = our_inflate(way == W_INFL ? z : (const unsigned char *)buf, way == W_INFL ? zn : len,
+					 way == W_INFL_IDAT, raw, rawn);
+			if (rc || (r < 0 && memcmp(raw, ref, rawn)))
+				rc = sw_err_set(&err, "our inflate failed, or differs from zlib's");
 		} else {
 			rc = pngdec_decode_into(buf, len, "frame", &im, 0, way, &err);
 		}
@@ -152,6 +221,7 @@ static int time_way(int way, const char *buf, size_t len, int runs, struct stats
 	img_free(&im);
 	free(z);
 	free(raw);
+	free(ref);
 	if (rc) {
 		fprintf(stderr, "png_bench: %s\n", err.msg);
 		return -1;
@@ -201,10 +271,10 @@ int main(int argc, char **argv)
 		double mb = (double)dims[i][0] * dims[i][1] * 6 / 1e6;
 		printf("%d MP: %s (%.1f MB file, %.1f MB decoded)\n", dims[i][0] * dims[i][1] / 1000000, which,
 		       (double)len / 1e6, mb);
-		static const char *names[4] = { "OpenCV imdecode", "pngdec 1 thread", "pngdec 2 threads",
-						"(zlib inflate alone)" };
-		struct stats st[4];
-		for (int way = 0; way < 4; way++) {
+		static const char *names[W_N] = { "OpenCV imdecode", "pngdec 1 thread", "pngdec 2 threads",
+						  "(zlib inflate alone)", "(our inflate alone)", "(ours, IDAT in place)" };
+		struct stats st[W_N];
+		for (int way = 0; way < W_N; way++) {
 			if (time_way(way, buf, len, runs, &st[way])) {
 				free(buf);
 				return 1;
@@ -212,6 +282,9 @@ int main(int argc, char **argv)
 			printf("%-6s %-24s %9.3f %9.3f %8.3f %8.0f %7.2fx\n", i ? "24 MP" : "6 MP", names[way],
 			       st[way].best, st[way].median, st[way].cpu, mb / st[way].best, st[0].best / st[way].best);
 		}
+		printf("%-6s our inflate vs zlib's: %.2fx (best), %.2fx (median); IDAT in place %.2fx, %.2fx\n",
+		       i ? "24 MP" : "6 MP", st[W_ZLIB].best / st[W_INFL].best, st[W_ZLIB].median / st[W_INFL].median,
+		       st[W_ZLIB].best / st[W_INFL_IDAT].best, st[W_ZLIB].median / st[W_INFL_IDAT].median);
 		free(buf);
 	}
 	return 0;
