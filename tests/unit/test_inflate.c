@@ -83,22 +83,24 @@ struct plan {
 };
 
 struct result {
-	int rc;                 /* INFL_END, or the error */
+	int rc;                 /* INFL_END, or the error (0: the output filled cap) */
+	int full;               /* the output filled cap before the stream ended */
 	unsigned char *out;
 	size_t n;
 	size_t left;            /* input bytes after the stream's end */
 };
 
-/* The most a stream of zn bytes can inflate to: 258 bytes a bit. */
+/* The output a stream of unknown output is decoded into: 258 bytes a bit at most, but no
+ * more than 1 MB (then both decoders' first MB is compared). */
 static size_t cap_for(size_t zn)
 {
-	return zn * 8 * 258 + 64;
+	size_t most = zn * 8 * 258 + 64;
+	return most < (1u << 20) ? most : 1u << 20;
 }
 
-static struct result run_ours(const unsigned char *z, size_t zn, const struct plan *pl)
+static struct result run_ours(const unsigned char *z, size_t zn, const struct plan *pl, size_t cap)
 {
-	struct result r = { 0, NULL, 0, 0 };
-	size_t cap = cap_for(zn);
+	struct result r = { 0, 0, NULL, 0, 0 };
 	r.out = malloc(cap);
 	assert_non_null(r.out);
 	struct src s = { z, zn, 0, pl->in_sizes, pl->n_in, 0, NULL, 0, 0, 0 };
@@ -111,7 +113,7 @@ static struct result run_ours(const unsigned char *z, size_t zn, const struct pl
 	while (rc == 0) {
 		size_t want = cap - r.n < piece ? cap - r.n : piece;
 		if (want == 0) {
-			rc = -100; /* more output than a stream this long can give */
+			r.full = 1;
 			break;
 		}
 		size_t got = 0;
@@ -133,7 +135,9 @@ static struct result run_ours(const unsigned char *z, size_t zn, const struct pl
 	}
 	free(prev);
 	r.rc = rc;
-	if (rc == INFL_END) {
+	if (r.full) {
+		/* stopped with room for no more: nothing to check after the end */
+	} else if (rc == INFL_END) {
 		/* the input after the stream: infl_bytes one byte at a time, then nothing */
 		unsigned char *after = malloc(zn + 1);
 		assert_non_null(after);
@@ -161,10 +165,9 @@ static struct result run_ours(const unsigned char *z, size_t zn, const struct pl
 }
 
 /* zlib's inflate over the whole stream at once: Z_STREAM_END, or its error; r.left as ours. */
-static struct result run_zlib(const unsigned char *z, size_t zn, unsigned wbits)
+static struct result run_zlib(const unsigned char *z, size_t zn, unsigned wbits, size_t cap)
 {
-	struct result r = { 0, NULL, 0, 0 };
-	size_t cap = cap_for(zn);
+	struct result r = { 0, 0, NULL, 0, 0 };
 	r.out = malloc(cap);
 	assert_non_null(r.out);
 	z_stream zs;
@@ -176,6 +179,7 @@ static struct result run_zlib(const unsigned char *z, size_t zn, unsigned wbits)
 	zs.avail_out = (uInt)cap;
 	int zr = inflate(&zs, Z_FINISH);
 	r.rc = zr;
+	r.full = zr == Z_BUF_ERROR && zs.avail_out == 0;
 	r.n = zs.total_out;
 	r.left = zs.avail_in;
 	inflateEnd(&zs);
@@ -190,9 +194,14 @@ static int g_streams;
  * which zlib takes and then runs out of input). Returns 1 when the stream decoded. */
 static int agree_as(const unsigned char *z, size_t zn, const struct plan *pl, int prefix, const char *what)
 {
-	struct result a = run_ours(z, zn, pl), b = run_zlib(z, zn, pl->wbits);
+	size_t cap = cap_for(zn);
+	struct result a = run_ours(z, zn, pl, cap), b = run_zlib(z, zn, pl->wbits, cap);
 	int ok = b.rc == Z_STREAM_END;
-	if (ok) {
+	if (b.full) {
+		if (!a.full)
+			fail_msg("%s: zlib fills %zu bytes, ours stops at %zu (%d)", what, cap, a.n, a.rc);
+		assert_memory_equal(a.out, b.out, cap);
+	} else if (ok) {
 		if (a.rc != INFL_END)
 			fail_msg("%s: zlib decodes it (%zu bytes), ours fails (%d)", what, b.n, a.rc);
 		if (a.n != b.n)
@@ -314,7 +323,7 @@ static unsigned char *zdeflate(const unsigned char *in, size_t n, int level, int
 static void check_stream(const unsigned char *data, size_t n, const unsigned char *z, size_t zn,
 			 const struct plan *pl, const char *what)
 {
-	struct result a = run_ours(z, zn, pl);
+	struct result a = run_ours(z, zn, pl, n + 1); /* room for a byte too many */
 	if (a.rc != INFL_END)
 		fail_msg("%s: ours fails (%d)", what, a.rc);
 	if (a.n != n)
@@ -619,14 +628,14 @@ static void crafted(struct bw *w, int good, const char *what)
 {
 	bw_flush(w);
 	struct plan one = { NULL, 0, 0, 0, 15 };
-	struct result b = run_zlib(w->p, w->n, 15);
+	struct result b = run_zlib(w->p, w->n, 15, cap_for(w->n));
 	if ((b.rc == Z_STREAM_END) != good)
 		fail_msg("%s: zlib says %d", what, b.rc);
 	free(b.out);
 	assert_int_equal(agree(w->p, w->n, &one, what), good);
 	struct plan bytes = { png_in, 1, 1, 1, 15 };
 	assert_int_equal(agree(w->p, w->n, &bytes, what), good);
-	struct result a = run_ours(w->p, w->n, &one);
+	struct result a = run_ours(w->p, w->n, &one, cap_for(w->n));
 	if (!good)
 		printf("  %s: refused (%d)\n", what, a.rc);
 	free(a.out);
@@ -903,7 +912,7 @@ static void test_window(void **state)
 	size_t zn;
 	unsigned char *z = zdeflate(data, len, 6, Z_DEFAULT_STRATEGY, 15, Z_NO_FLUSH, 0, &zn);
 	struct plan small = { NULL, 0, 0, 0, 9 };
-	struct result r = run_ours(z, zn, &small);
+	struct result r = run_ours(z, zn, &small, len + 1);
 	assert_int_equal(r.rc, INFL_EWINDOW);
 	free(r.out);
 	free(z);
