@@ -36,7 +36,7 @@ struct src {
 	const size_t *sizes;
 	size_t nsizes, k;
 	unsigned char **copies;
-	size_t ncopies;
+	size_t ncopies, cap;
 	int fail_at;          /* > 0: the fail_at-th call fails */
 	int calls;
 };
@@ -54,8 +54,11 @@ static int src_next(void *ctx, const unsigned char **p, size_t *n)
 	unsigned char *c = malloc(want ? want : 1);
 	assert_non_null(c);
 	memcpy(c, s->z + s->at, want);
-	s->copies = realloc(s->copies, (s->ncopies + 1) * sizeof *s->copies);
-	assert_non_null(s->copies);
+	if (s->ncopies == s->cap) {
+		s->cap = s->cap * 2 + 16;
+		s->copies = realloc(s->copies, s->cap * sizeof *s->copies);
+		assert_non_null(s->copies);
+	}
 	s->copies[s->ncopies++] = c;
 	s->at += want;
 	*p = c;
@@ -69,7 +72,7 @@ static void src_free(struct src *s)
 		free(s->copies[i]);
 	free(s->copies);
 	s->copies = NULL;
-	s->ncopies = 0;
+	s->ncopies = s->cap = 0;
 }
 
 /* ---- decoding both ways -------------------------------------------------------------------- */
@@ -103,7 +106,7 @@ static struct result run_ours(const unsigned char *z, size_t zn, const struct pl
 	struct result r = { 0, 0, NULL, 0, 0 };
 	r.out = malloc(cap);
 	assert_non_null(r.out);
-	struct src s = { z, zn, 0, pl->in_sizes, pl->n_in, 0, NULL, 0, 0, 0 };
+	struct src s = { z, zn, 0, pl->in_sizes, pl->n_in, 0, NULL, 0, 0, 0, 0 };
 	struct infl *st = malloc(sizeof *st);
 	assert_non_null(st);
 	infl_init(st, pl->wbits ? pl->wbits : 15, src_next, &s);
@@ -936,7 +939,7 @@ static void test_after_the_end(void **state)
 	memcpy(zt + zn, "ADLR", 4);
 	for (size_t cut = 0; cut <= zn + 4; cut++) {
 		size_t two[2] = { cut, SIZE_MAX };
-		struct src s = { zt, zn + 4, 0, two, 2, 0, NULL, 0, 0, 0 };
+		struct src s = { zt, zn + 4, 0, two, 2, 0, NULL, 0, 0, 0, 0 };
 		struct infl st;
 		infl_init(&st, 15, src_next, &s);
 		unsigned char *out = malloc(5000);
@@ -959,7 +962,7 @@ static void test_after_the_end(void **state)
 	/* the input callback failing, at each call */
 	for (int at = 1; at <= 4; at++) {
 		static const size_t k[] = { 1000 };
-		struct src s = { z, zn, 0, k, 1, 0, NULL, 0, at, 0 };
+		struct src s = { z, zn, 0, k, 1, 0, NULL, 0, 0, at, 0 };
 		struct infl st;
 		infl_init(&st, 15, src_next, &s);
 		unsigned char *out = malloc(6000);
