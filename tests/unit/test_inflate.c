@@ -94,11 +94,12 @@ struct result {
 };
 
 /* The output a stream of unknown output is decoded into: 258 bytes a bit at most, but no
- * more than 1 MB (then both decoders' first MB is compared). */
+ * more than 16 a byte or 64 KB (past that, both decoders' first bytes are compared; big
+ * buffers make the bit-flip tests slow under ASan). */
 static size_t cap_for(size_t zn)
 {
-	size_t most = zn * 8 * 258 + 64;
-	return most < (1u << 20) ? most : 1u << 20;
+	size_t most = zn * 8 * 258 + 64, room = zn * 16 > 65536 ? zn * 16 : 65536;
+	return most < room ? most : room;
 }
 
 static struct result run_ours(const unsigned char *z, size_t zn, const struct plan *pl, size_t cap)
