@@ -2,7 +2,8 @@
  * (pngdec.c): raw deflate, no zlib wrapper. Input is pulled piece by piece from a callback (a
  * PNG's IDAT chunks, read where they lie in the file); output goes where the caller says, a
  * requested number of bytes at a time, with the 32 KB of history kept in the caller's memory
- * (see infl_read). Accepts and refuses what zlib's inflate does for a window of 32 KB. */
+ * (see infl_read). Takes what zlib's inflate takes with a 32 KB window, with the same output,
+ * and refuses what it refuses (some streams sooner: a code-length code with no codes). */
 #ifndef SW_INFLATE_H
 #define SW_INFLATE_H
 
