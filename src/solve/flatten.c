@@ -20,10 +20,18 @@
 #include "solve/fft.h"
 #include "solve/par.h"
 #include "solve/resample.h"
+#include "solve/vec8.h"
 #include "util/alloc.h"
 
 #define FLATTEN_TAPS_PER_SIGMA 4.0
-#define NCH 8 /* row sums per cell: weight * normal (3), weight, weight * albedo (3), weight */
+#define NCH 8 /* sums per cell: weight * normal (3), weight, weight * albedo (3), weight */
+
+/* Pass 1 keeps, per cell of its block, the sums in the lanes they were added in: the 24
+ * floats of eight interleaved pixels for weight * normal and for weight * albedo (float j is
+ * channel j % 3), and 8 for the weight; reduced to the cell's channels once, at the block's
+ * end. */
+enum { A_N = 0, A_A = 24, A_W = 48, A_COUNT = 56 };
+#define ACC_BYTES ((size_t)1 << 20) /* at most this much of them per worker */
 
 struct flat {
 	struct img *normal, *albedo; /* NULL: not flattened */
@@ -31,8 +39,15 @@ struct flat {
 	int w, h, sw, sh, threads;
 	int rows_per_block;       /* cell rows per block of the first pass */
 	struct area_axis ax, ay;
+	int *run;                 /* x0, x1, cell of each run of pixels in one cell, same weight */
+	float *run_a;             /* their weight */
+	int nrun;
+	int *single;              /* the other pixels (in two cells, or a short run) */
+	int nsingle;
+	int *ylo, *yhi;           /* per cell row: its source rows [ylo, yhi) */
 	struct img sn, sa;        /* the reduced grids (sw x sh, 4 channels: weight * map, weight) */
-	double *rowacc;           /* per worker: sw x NCH */
+	double *acc;              /* per worker: rows_per_block x sw x A_COUNT, and 32 lanes of
+	                           * the albedo's mean */
 	double *mean;             /* per block: weight * albedo (3), weight */
 	struct img gn, ga;        /* the blurred grids (4 channels each) */
 	struct lin_axis lx, ly;
@@ -41,150 +56,329 @@ struct flat {
 	float amean[3];
 };
 
-/* Pass 1: the cells of rows [cy0, cy0 + rows_per_block). */
+/* The runs and single pixels of one row of the area reduction (the same for every row). */
+static int make_runs(struct flat *F)
+{
+	const struct area_axis *ax = &F->ax;
+	const int w = F->w;
+	F->run = sw_try_malloc_array((size_t)w, 3 * sizeof(int));
+	F->run_a = sw_try_malloc_array((size_t)w, sizeof(float));
+	F->single = sw_try_malloc_array((size_t)w, sizeof(int));
+	if (!F->run || !F->run_a || !F->single)
+		return -1;
+	for (int x = 0; x < w;) {
+		int e = x + 1;
+		if (ax->c[2 * x + 1] < 0)
+			while (e < w && ax->c[2 * e + 1] < 0 && ax->c[2 * e] == ax->c[2 * x] && ax->a[2 * e] == ax->a[2 * x])
+				e++;
+		if (e - x >= 4) {
+			F->run[3 * F->nrun] = x;
+			F->run[3 * F->nrun + 1] = e;
+			F->run[3 * F->nrun + 2] = ax->c[2 * x];
+			F->run_a[F->nrun++] = ax->a[2 * x];
+		} else {
+			for (int i = x; i < e; i++)
+				F->single[F->nsingle++] = i;
+		}
+		x = e;
+	}
+	return 0;
+}
+
+/* Eight pixels' products at n, a (24 floats each) and weights wt into the float sums: the
+ * lanes of m only (the others add nothing, whatever they hold). */
+#define REDUCE8(n, a, wt, m, has_n, has_a, sn0, sn1, sn2, sa0, sa1, sa2, sw8)                     \
+	do {                                                                                       \
+		v8i m_ = (m), m0_, m1_, m2_;                                                       \
+		v8f w_ = V8_SEL(m_, (wt), (v8f){ 0 }), w0_, w1_, w2_;                              \
+		V8_SPREAD3(w_, w0_, w1_, w2_);                                                     \
+		V8_SPREAD3(m_, m0_, m1_, m2_);                                                     \
+		if (has_n) {                                                                       \
+			sn0 += V8_SEL(m0_, V8_LD(n) * w0_, (v8f){ 0 });                            \
+			sn1 += V8_SEL(m1_, V8_LD((n) + 8) * w1_, (v8f){ 0 });                      \
+			sn2 += V8_SEL(m2_, V8_LD((n) + 16) * w2_, (v8f){ 0 });                     \
+		}                                                                                  \
+		if (has_a) {                                                                       \
+			sa0 += V8_SEL(m0_, V8_LD(a) * w0_, (v8f){ 0 });                            \
+			sa1 += V8_SEL(m1_, V8_LD((a) + 8) * w1_, (v8f){ 0 });                      \
+			sa2 += V8_SEL(m2_, V8_LD((a) + 16) * w2_, (v8f){ 0 });                     \
+		}                                                                                  \
+		sw8 += w_;                                                                         \
+	} while (0)
+
+/* d[0..7] += s * v (two double vectors) */
+#define ACC8(d, s, v)                                                                              \
+	do {                                                                                       \
+		V4D_ST(d, V4D_LD(d) + (s) * V8_TO_V4D(v, 0));                                      \
+		V4D_ST((d) + 4, V4D_LD((d) + 4) + (s) * V8_TO_V4D(v, 1));                          \
+	} while (0)
+
+/* The float sums of a run (at most 64 pixels of it) into the cells' double sums: acc0, acc1
+ * (the cell in one or two cell rows, NULL: none) scaled by s0, s1; into mean (the albedo's
+ * and the weight's 32 lanes) unscaled (NULL: not this block's row). */
+#define FLUSH(has_n, has_a)                                                                        \
+	do {                                                                                       \
+		for (int e_ = 0; e_ < 2; e_++) {                                                   \
+			double *d_ = e_ ? acc1 : acc0;                                             \
+			if (!d_)                                                                   \
+				continue;                                                          \
+			d_ += (size_t)cell * A_COUNT;                                              \
+			const double s_ = (e_ ? s1 : s0) * ra;                                     \
+			if (has_n) {                                                               \
+				ACC8(d_ + A_N, s_, sn0);                                           \
+				ACC8(d_ + A_N + 8, s_, sn1);                                       \
+				ACC8(d_ + A_N + 16, s_, sn2);                                      \
+			}                                                                          \
+			if (has_a) {                                                               \
+				ACC8(d_ + A_A, s_, sa0);                                           \
+				ACC8(d_ + A_A + 8, s_, sa1);                                       \
+				ACC8(d_ + A_A + 16, s_, sa2);                                      \
+			}                                                                          \
+			ACC8(d_ + A_W, s_, sw8);                                                   \
+		}                                                                                  \
+		if (mean && has_a) {                                                               \
+			ACC8(mean, 1.0, sa0);                                                      \
+			ACC8(mean + 8, 1.0, sa1);                                                  \
+			ACC8(mean + 16, 1.0, sa2);                                                 \
+			ACC8(mean + 24, 1.0, sw8);                                                 \
+		}                                                                                  \
+		sn0 = sn1 = sn2 = sa0 = sa1 = sa2 = sw8 = (v8f){ 0 };                              \
+	} while (0)
+
+/* One source row (normals n and albedo a, either NULL; weights wt, NULL: 1) into the sums of
+ * the cell rows it adds to: acc0 scaled by s0 and acc1 by s1 (NULL: not in this block), and
+ * into mean when it is this block's to count. */
+static inline __attribute__((always_inline)) void reduce_row_body(const struct flat *F, const float *restrict n,
+								   const float *restrict a, const float *restrict wt,
+								   double *acc0, double s0, double *acc1, double s1,
+								   double *mean, const int has_n, const int has_a)
+{
+	const int w = F->w;
+	const v8f ones = { 1, 1, 1, 1, 1, 1, 1, 1 };
+	const v8i iota = { 0, 1, 2, 3, 4, 5, 6, 7 };
+	v8f sn0 = { 0 }, sn1 = { 0 }, sn2 = { 0 }, sa0 = { 0 }, sa1 = { 0 }, sa2 = { 0 }, sw8 = { 0 };
+	for (int r = 0; r < F->nrun; r++) {
+		const int x0 = F->run[3 * r], x1 = F->run[3 * r + 1], cell = F->run[3 * r + 2];
+		const double ra = F->run_a[r];
+		int x = x0, k = 0;
+		for (; x + 8 <= x1; x += 8) {
+			REDUCE8(n + 3 * (size_t)x, a + 3 * (size_t)x, wt ? V8_LD(wt + x) : ones, ~(v8i){ 0 }, has_n,
+				has_a, sn0, sn1, sn2, sa0, sa1, sa2, sw8);
+			if (++k == 8) {
+				FLUSH(has_n, has_a);
+				k = 0;
+			}
+		}
+		if (x < x1) {
+			const v8i m = iota < x1 - x;
+			if (x + 8 <= w) {
+				REDUCE8(n + 3 * (size_t)x, a + 3 * (size_t)x, wt ? V8_LD(wt + x) : ones, m, has_n,
+					has_a, sn0, sn1, sn2, sa0, sa1, sa2, sw8);
+			} else {
+				/* the row's last pixels: a copy padded to eight */
+				float pn[24] = { 0 }, pa[24] = { 0 }, pw[8] = { 0 };
+				for (int i = 0; i < x1 - x; i++) {
+					for (int c = 0; c < 3; c++) {
+						pn[3 * i + c] = has_n ? n[3 * (size_t)(x + i) + c] : 0;
+						pa[3 * i + c] = has_a ? a[3 * (size_t)(x + i) + c] : 0;
+					}
+					pw[i] = wt ? wt[x + i] : 1.0f;
+				}
+				REDUCE8(pn, pa, V8_LD(pw), m, has_n, has_a, sn0, sn1, sn2, sa0, sa1, sa2, sw8);
+			}
+		}
+		FLUSH(has_n, has_a);
+	}
+	for (int i = 0; i < F->nsingle; i++) {
+		const int x = F->single[i];
+		const float wv = wt ? wt[x] : 1.0f;
+		double v[7];
+		for (int c = 0; c < 3; c++) {
+			v[c] = has_n ? (double)(wv * n[3 * (size_t)x + c]) : 0;
+			v[3 + c] = has_a ? (double)(wv * a[3 * (size_t)x + c]) : 0;
+		}
+		v[6] = wv;
+		for (int e = 0; e < 2; e++) {
+			const int cell = F->ax.c[2 * x + e];
+			if (cell < 0)
+				continue;
+			const double xa = F->ax.a[2 * x + e];
+			for (int r = 0; r < 2; r++) {
+				double *d = r ? acc1 : acc0;
+				if (!d)
+					continue;
+				d += (size_t)cell * A_COUNT;
+				const double s = (r ? s1 : s0) * xa;
+				for (int c = 0; c < 3; c++) {
+					d[A_N + c] += s * v[c];
+					d[A_A + c] += s * v[3 + c];
+				}
+				d[A_W] += s * v[6];
+			}
+		}
+		if (mean && has_a) {
+			mean[0] += v[3];
+			mean[1] += v[4];
+			mean[2] += v[5];
+			mean[24] += v[6];
+		}
+	}
+}
+
+PAR_CLONES
+static void reduce_row(const struct flat *F, const float *restrict n, const float *restrict a,
+		       const float *restrict wt, double *acc0, double s0, double *acc1, double s1, double *mean)
+{
+	if (n && a)
+		reduce_row_body(F, n, a, wt, acc0, s0, acc1, s1, mean, 1, 1);
+	else if (n)
+		reduce_row_body(F, n, a, wt, acc0, s0, acc1, s1, mean, 1, 0);
+	else
+		reduce_row_body(F, n, a, wt, acc0, s0, acc1, s1, mean, 0, 1);
+}
+
+/* Pass 1: the cells of rows [cy0, cy0 + rows_per_block). Each source row is read once for
+ * the cell rows of this block it adds to (a row on a block's border: by both blocks). */
 static void reduce_block(void *ctx, int b, int worker)
 {
 	struct flat *F = ctx;
 	const int w = F->w, sw = F->sw;
 	const int cy0 = b * F->rows_per_block;
 	const int cy1 = cy0 + F->rows_per_block < F->sh ? cy0 + F->rows_per_block : F->sh;
-	double *acc = F->rowacc + (size_t)worker * sw * NCH, *mean = F->mean + (size_t)b * 4;
-	mean[0] = mean[1] = mean[2] = mean[3] = 0;
+	double *acc = F->acc + (size_t)worker * (F->rows_per_block * (size_t)sw * A_COUNT + 32), *mean = acc + F->rows_per_block * (size_t)sw * A_COUNT;
+	memset(acc, 0, (F->rows_per_block * (size_t)sw * A_COUNT + 32) * sizeof(double));
 	const float *nd = F->normal ? F->normal->data : NULL, *ad = F->albedo ? F->albedo->data : NULL;
-	for (int y = 0; y < F->h; y++) {
+	for (int y = F->ylo[cy0]; y < F->yhi[cy1 - 1]; y++) {
 		const int *yc = F->ay.c + 2 * y;
-		int in0 = yc[0] >= cy0 && yc[0] < cy1, in1 = yc[1] >= cy0 && yc[1] < cy1;
-		if (!in0 && !in1)
+		double *ac[2] = { NULL, NULL };
+		double s[2] = { 0, 0 };
+		for (int e = 0; e < 2; e++)
+			if (yc[e] >= cy0 && yc[e] < cy1) {
+				ac[e] = acc + (size_t)(yc[e] - cy0) * sw * A_COUNT;
+				s[e] = F->ay.a[2 * y + e];
+			}
+		if (!ac[0] && !ac[1])
 			continue;
-		memset(acc, 0, (size_t)sw * NCH * sizeof(double));
 		/* the albedo's mean: each row once, by the block holding its first cell */
-		int own = in0;
-		double m0 = 0, m1 = 0, m2 = 0, m3 = 0;
-		for (int x = 0; x < w; x++) {
-			size_t i = (size_t)y * w + x;
-			float wt = F->weight ? F->weight[i] : 1.0f;
-			double v[NCH] = { 0 };
-			if (nd) {
-				v[0] = wt * nd[3 * i];
-				v[1] = wt * nd[3 * i + 1];
-				v[2] = wt * nd[3 * i + 2];
-			}
-			v[3] = wt;
-			if (ad) {
-				v[4] = wt * ad[3 * i];
-				v[5] = wt * ad[3 * i + 1];
-				v[6] = wt * ad[3 * i + 2];
-				v[7] = wt;
-				if (own) {
-					m0 += v[4];
-					m1 += v[5];
-					m2 += v[6];
-					m3 += wt;
-				}
-			}
-			const int *xc = F->ax.c + 2 * x;
-			const float *xa = F->ax.a + 2 * x;
-			double *a0 = acc + (size_t)xc[0] * NCH;
-			for (int k = 0; k < NCH; k++)
-				a0[k] += xa[0] * v[k];
-			if (xc[1] >= 0) {
-				double *a1 = acc + (size_t)xc[1] * NCH;
-				for (int k = 0; k < NCH; k++)
-					a1[k] += xa[1] * v[k];
-			}
-		}
-		if (own) {
-			mean[0] += m0;
-			mean[1] += m1;
-			mean[2] += m2;
-			mean[3] += m3;
-		}
-		for (int e = 0; e < 2; e++) {
-			int cy = yc[e];
-			if (cy < cy0 || cy >= cy1)
-				continue;
-			double beta = F->ay.a[2 * y + e];
-			for (int m = 0; m < 2; m++) {
-				struct img *g = m ? &F->sa : &F->sn;
-				if (!g->data)
-					continue;
-				float *gr = (float *)g->data + (size_t)cy * sw * 4;
-				for (int cx = 0; cx < sw; cx++)
-					for (int c = 0; c < 4; c++)
-						gr[4 * cx + c] += (float)(beta * acc[(size_t)cx * NCH + 4 * m + c]);
-			}
-		}
+		const size_t at = (size_t)y * w;
+		reduce_row(F, nd ? nd + 3 * at : NULL, ad ? ad + 3 * at : NULL, F->weight ? F->weight + at : NULL, ac[0],
+			   s[0], ac[1], s[1], ac[0] ? mean : NULL);
 	}
+	double *bm = F->mean + (size_t)b * 4;
+	bm[0] = bm[1] = bm[2] = bm[3] = 0;
+	for (int j = 0; j < 24; j++)
+		bm[j % 3] += mean[j];
+	for (int j = 24; j < 32; j++)
+		bm[3] += mean[j];
+	/* the lanes to channels: float j of the 24 is channel j % 3 */
+	for (int cy = cy0; cy < cy1; cy++)
+		for (int cx = 0; cx < sw; cx++) {
+			const double *d = acc + ((size_t)(cy - cy0) * sw + cx) * A_COUNT;
+			double ch[7] = { 0, 0, 0, 0, 0, 0, 0 };
+			for (int j = 0; j < 24; j++) {
+				ch[j % 3] += d[A_N + j];
+				ch[3 + j % 3] += d[A_A + j];
+			}
+			for (int j = 0; j < 8; j++)
+				ch[6] += d[A_W + j];
+			const size_t g = ((size_t)cy * sw + cx) * 4;
+			if (F->sn.data) {
+				float *o = (float *)F->sn.data + g;
+				o[0] = (float)ch[0];
+				o[1] = (float)ch[1];
+				o[2] = (float)ch[2];
+				o[3] = (float)ch[6];
+			}
+			if (F->sa.data) {
+				float *o = (float *)F->sa.data + g;
+				o[0] = (float)ch[3];
+				o[1] = (float)ch[4];
+				o[2] = (float)ch[5];
+				o[3] = (float)ch[6];
+			}
+		}
 }
 
-/* ---- pass 2, eight pixels at a time (GCC/Clang vector extensions) ---- */
+/* ---- pass 2, eight pixels at a time, on the interleaved rows ---- */
 
-typedef float v8 __attribute__((vector_size(8 * sizeof(float))));
-typedef int v8i __attribute__((vector_size(8 * sizeof(int))));
-typedef unsigned v8u __attribute__((vector_size(8 * sizeof(unsigned))));
-typedef float v8_mem __attribute__((vector_size(8 * sizeof(float)), aligned(4), may_alias));
-#define LD(p) (*(const v8_mem *)(p))
-#define ST(p, v) (*(v8_mem *)(p) = (v))
-
-/* (Macros, not functions: 32-byte vectors as arguments would change the ABI between the
- * clones.) m ? a : b, lane by lane, for a mask m of all-ones or zero lanes. */
-#define SEL(m, a, b) ((v8)(((v8i)(a) & (m)) | ((v8i)(b) & ~(m))))
-
-/* 1 / sqrt(x) for normal positive x: the classic bit estimate and two Newton steps (relative
- * error under 1e-7, the float rounding). */
-#define RSQRT(x)                                                                                   \
-	({                                                                                         \
-		v8 x_ = (x), y_ = (v8)(0x5f3759dfu - ((v8u)x_ >> 1));                             \
-		y_ = y_ * (1.5f - 0.5f * x_ * y_ * y_);                                            \
-		y_ * (1.5f - 0.5f * x_ * y_ * y_);                                                 \
-	})
-
-/* Per worker, one row in planes: the interpolated low-pass B (8 channels), the maps' channels
- * and the weight, each padded to a multiple of 8 pixels. */
-enum { R_B = 0, R_N = 8, R_A = 11, R_W = 14, R_COUNT = 15 };
+/* Per worker, the interpolated low-pass B of one row in planes (8 channels), each padded to
+ * a multiple of 8 pixels. */
+enum { R_B = 0, R_COUNT = 8 };
 
 /* Normals: each is turned by the rotation that takes its blurred neighbourhood B to z (axis
  * v = B x z = (by, -bx, 0), cos = bz: R N = N + v x N + v x (v x N) / (1 + bz)), where the
- * weight and B allow it. */
+ * weight and B allow it. Eight pixels: 24 floats at d, their weights at wt, B at rb + x. */
+#define TURN8(rb, n8, x, d, wt)                                                                    \
+	do {                                                                                       \
+		v8f bw = V8_LD(rb + 3 * (size_t)n8 + x), ibw = 1.0f / bw;                          \
+		v8f bx = V8_LD(rb + x) * ibw, by = V8_LD(rb + (size_t)n8 + x) * ibw;               \
+		v8f bz = V8_LD(rb + 2 * (size_t)n8 + x) * ibw;                                     \
+		v8f l2 = bx * bx + by * by + bz * bz, il = V8_RSQRT(l2);                           \
+		bx *= il;                                                                          \
+		by *= il;                                                                          \
+		bz *= il;                                                                          \
+		v8i ok = (V8_LD(wt) > 0) & (bw > 1e-6f) & (l2 > 1e-18f) & (bz >= -0.999f);         \
+		v8f px, py, pz;                                                                    \
+		V8_LOAD3(d, px, py, pz);                                                           \
+		v8f vx = by, vy = -bx;                                                             \
+		v8f cx = vy * pz, cy = -vx * pz, cz = vx * py - vy * px;                           \
+		v8f ccx = vy * cz, ccy = -vx * cz, ccz = vx * cy - vy * cx;                        \
+		v8f k = 1.0f / (1.0f + bz);                                                        \
+		v8f ox = px + cx + ccx * k, oy = py + cy + ccy * k, oz = pz + cz + ccz * k;        \
+		v8f ol2 = ox * ox + oy * oy + oz * oz, iol = V8_RSQRT(ol2);                        \
+		ok &= ol2 > 1e-24f;                                                                \
+		V8_STORE3(d, V8_SEL(ok, ox * iol, px), V8_SEL(ok, oy * iol, py), V8_SEL(ok, oz * iol, pz)); \
+	} while (0)
+
+/* Albedo: each channel times its mean over its blurred self, where that is not ~0. */
+#define SCALE8(rb, n8, x, d, wt, mean)                                                             \
+	do {                                                                                       \
+		v8f bw = V8_LD(rb + 7 * (size_t)n8 + x), ibw = 1.0f / bw;                          \
+		v8i ok = (V8_LD(wt) > 0) & (bw > 1e-6f);                                           \
+		v8f p[3];                                                                          \
+		V8_LOAD3(d, p[0], p[1], p[2]);                                                     \
+		for (int c = 0; c < 3; c++) {                                                      \
+			v8f low = V8_LD(rb + (size_t)(4 + c) * n8 + x) * ibw;                      \
+			v8i okc = ok & (low > 1e-6f * (mean[c] + 1e-12f));                         \
+			p[c] = V8_SEL(okc, p[c] * mean[c] / low, p[c]);                            \
+		}                                                                                  \
+		V8_STORE3(d, p[0], p[1], p[2]);                                                    \
+	} while (0)
+
+/* One row of w pixels (d: interleaved, wt: weights, NULL all 1), the row's B in rb; the
+ * last pixels (w not a multiple of 8) through a copy padded with weight 0. */
 PAR_CLONES
-static void turn_row(int n8, float *restrict rb, float *restrict nx, float *restrict ny, float *restrict nz,
-		     const float *restrict wt)
+static void turn_row(int w, int n8, const float *restrict rb, float *restrict d, const float *restrict wt)
 {
-	for (int x = 0; x < n8; x += 8) {
-		v8 bw = LD(rb + 3 * (size_t)n8 + x), ibw = 1.0f / bw;
-		v8 bx = LD(rb + x) * ibw, by = LD(rb + (size_t)n8 + x) * ibw, bz = LD(rb + 2 * (size_t)n8 + x) * ibw;
-		v8 l2 = bx * bx + by * by + bz * bz, il = RSQRT(l2);
-		bx *= il;
-		by *= il;
-		bz *= il;
-		v8i ok = (LD(wt + x) > 0) & (bw > 1e-6f) & (l2 > 1e-18f) & (bz >= -0.999f);
-		v8 vx = by, vy = -bx, px = LD(nx + x), py = LD(ny + x), pz = LD(nz + x);
-		v8 cx = vy * pz, cy = -vx * pz, cz = vx * py - vy * px;
-		v8 ccx = vy * cz, ccy = -vx * cz, ccz = vx * cy - vy * cx;
-		v8 k = 1.0f / (1.0f + bz);
-		v8 ox = px + cx + ccx * k, oy = py + cy + ccy * k, oz = pz + cz + ccz * k;
-		v8 ol2 = ox * ox + oy * oy + oz * oz, iol = RSQRT(ol2);
-		ok &= ol2 > 1e-24f;
-		ST(nx + x, SEL(ok, ox * iol, px));
-		ST(ny + x, SEL(ok, oy * iol, py));
-		ST(nz + x, SEL(ok, oz * iol, pz));
+	const float ones[8] = { 1, 1, 1, 1, 1, 1, 1, 1 };
+	int x = 0;
+	for (; x + 8 <= w; x += 8)
+		TURN8(rb, n8, x, d + 3 * (size_t)x, wt ? wt + x : ones);
+	if (x < w) {
+		float pd[24] = { 0 }, pw[8] = { 0 };
+		memcpy(pd, d + 3 * (size_t)x, (size_t)(w - x) * 3 * sizeof(float));
+		for (int i = 0; i < w - x; i++)
+			pw[i] = wt ? wt[x + i] : 1.0f;
+		TURN8(rb, n8, x, pd, pw);
+		memcpy(d + 3 * (size_t)x, pd, (size_t)(w - x) * 3 * sizeof(float));
 	}
 }
 
-/* Albedo: each channel times its mean over its blurred self, where that is not ~0. */
 PAR_CLONES
-static void scale_row(int n8, const float *restrict rb, float *restrict a0, float *restrict a1, float *restrict a2,
-		      const float *restrict wt, const float *restrict mean)
+static void scale_row(int w, int n8, const float *restrict rb, float *restrict d, const float *restrict wt,
+		      const float *restrict mean)
 {
-	float *a[3] = { a0, a1, a2 };
-	for (int x = 0; x < n8; x += 8) {
-		v8 bw = LD(rb + 7 * (size_t)n8 + x), ibw = 1.0f / bw;
-		v8i ok = (LD(wt + x) > 0) & (bw > 1e-6f);
-		for (int c = 0; c < 3; c++) {
-			v8 low = LD(rb + (size_t)(4 + c) * n8 + x) * ibw, v = LD(a[c] + x);
-			v8i okc = ok & (low > 1e-6f * (mean[c] + 1e-12f));
-			ST(a[c] + x, SEL(okc, v * mean[c] / low, v));
-		}
+	const float ones[8] = { 1, 1, 1, 1, 1, 1, 1, 1 };
+	int x = 0;
+	for (; x + 8 <= w; x += 8)
+		SCALE8(rb, n8, x, d + 3 * (size_t)x, wt ? wt + x : ones, mean);
+	if (x < w) {
+		float pd[24] = { 0 }, pw[8] = { 0 };
+		memcpy(pd, d + 3 * (size_t)x, (size_t)(w - x) * 3 * sizeof(float));
+		for (int i = 0; i < w - x; i++)
+			pw[i] = wt ? wt[x + i] : 1.0f;
+		SCALE8(rb, n8, x, pd, pw, mean);
+		memcpy(d + 3 * (size_t)x, pd, (size_t)(w - x) * 3 * sizeof(float));
 	}
 }
 
@@ -205,8 +399,8 @@ static void interp_row(const struct lin_axis *lx, int w, int n8, int sw, const f
 			float *d = rb + (size_t)c * n8;
 			int i = x;
 			for (; i + 8 <= e; i += 8) {
-				v8 f = LD(lx->f + i);
-				ST(d + i, (1.0f - f) * r0 + f * r1);
+				v8f f = V8_LD(lx->f + i);
+				V8_ST(d + i, (1.0f - f) * r0 + f * r1);
 			}
 			for (; i < e; i++)
 				d[i] = (1.0f - lx->f[i]) * r0 + lx->f[i] * r1;
@@ -226,7 +420,6 @@ static void apply_block(void *ctx, int b, int worker)
 	const int w = F->w, sw = F->sw, n8 = (w + 7) / 8 * 8;
 	float *rv = F->rowv + (size_t)worker * sw * NCH;
 	float *rb = F->rowbuf + (size_t)worker * R_COUNT * n8;
-	float *wt = rb + (size_t)R_W * n8, *pn = rb + (size_t)R_N * n8, *pa = rb + (size_t)R_A * n8;
 	const float *gn = F->gn.data, *ga = F->ga.data;
 	float *nd = F->normal ? F->normal->data : NULL, *ad = F->albedo ? F->albedo->data : NULL;
 	for (int y = b * APPLY_ROWS; y < (b + 1) * APPLY_ROWS && y < F->h; y++) {
@@ -241,27 +434,11 @@ static void apply_block(void *ctx, int b, int worker)
 					rv[(size_t)cx * NCH + 4 + c] = gy * ga[i0] + fy * ga[i1];
 			}
 		interp_row(&F->lx, w, n8, sw, rv, gn ? 0 : 4, ga ? 8 : 4, rb);
-		for (int x = 0; x < n8; x++)
-			wt[x] = x >= w ? 0.0f : F->weight ? F->weight[(size_t)y * w + x] : 1.0f;
-		for (int m = 0; m < 2; m++) {
-			float *d = m ? ad : nd, *p = m ? pa : pn;
-			if (!d)
-				continue;
-			d += (size_t)y * w * 3;
-			for (int x = 0; x < w; x++)
-				for (int c = 0; c < 3; c++)
-					p[(size_t)c * n8 + x] = d[3 * x + c];
-			for (int x = w; x < n8; x++)
-				for (int c = 0; c < 3; c++)
-					p[(size_t)c * n8 + x] = 0;
-			if (m)
-				scale_row(n8, rb, p, p + n8, p + 2 * (size_t)n8, wt, F->amean);
-			else
-				turn_row(n8, rb, p, p + n8, p + 2 * (size_t)n8, wt);
-			for (int x = 0; x < w; x++)
-				for (int c = 0; c < 3; c++)
-					d[3 * x + c] = p[(size_t)c * n8 + x];
-		}
+		const float *wt = F->weight ? F->weight + (size_t)y * w : NULL;
+		if (nd)
+			turn_row(w, n8, rb, nd + (size_t)y * w * 3, wt);
+		if (ad)
+			scale_row(w, n8, rb, ad + (size_t)y * w * 3, wt, F->amean);
 	}
 }
 
@@ -298,21 +475,40 @@ static int flatten_run(struct img *normal, struct img *albedo, const float *weig
 	F.sw = (F.w + f - 1) / f;
 	F.sh = (F.h + f - 1) / f;
 	F.threads = par_threads(threads);
+	/* about 64 source rows a block, fewer when the cells' sums would take too much memory */
 	F.rows_per_block = (64 + f - 1) / f;
+	size_t cell_row = (size_t)F.sw * A_COUNT * sizeof(double);
+	if ((size_t)F.rows_per_block * cell_row > ACC_BYTES)
+		F.rows_per_block = ACC_BYTES / cell_row > 0 ? (int)(ACC_BYTES / cell_row) : 1;
 	int blocks = (F.sh + F.rows_per_block - 1) / F.rows_per_block;
 	int rc = -1;
 	if ((normal && img_alloc(&F.sn, F.sw, F.sh, 4, IMG_F32, err)) ||
 	    (albedo && img_alloc(&F.sa, F.sw, F.sh, 4, IMG_F32, err)))
 		goto out;
-	F.rowacc = sw_try_malloc_array((size_t)F.sw * NCH * F.threads, sizeof(double));
+	F.acc = sw_try_malloc_array((size_t)F.rows_per_block * F.sw * A_COUNT + 32, F.threads * sizeof(double));
 	F.mean = sw_try_malloc_array((size_t)blocks * 4, sizeof(double));
 	F.rowv = sw_try_malloc_array((size_t)F.sw * NCH * F.threads, sizeof(float));
-	F.rowbuf = sw_try_malloc_array((size_t)(F.w + 7) / 8 * 8 * 15, F.threads * sizeof(float));
-	if (!F.rowacc || !F.mean || !F.rowv || !F.rowbuf || area_axis_init(&F.ax, F.w, F.sw) ||
-	    area_axis_init(&F.ay, F.h, F.sh) || lin_axis_init(&F.lx, F.w, F.sw) || lin_axis_init(&F.ly, F.h, F.sh)) {
+	F.rowbuf = sw_try_malloc_array((size_t)(F.w + 7) / 8 * 8 * R_COUNT, F.threads * sizeof(float));
+	F.ylo = sw_try_malloc_array((size_t)F.sh, sizeof(int));
+	F.yhi = sw_try_malloc_array((size_t)F.sh, sizeof(int));
+	if (!F.acc || !F.mean || !F.rowv || !F.rowbuf || !F.ylo || !F.yhi || area_axis_init(&F.ax, F.w, F.sw) ||
+	    area_axis_init(&F.ay, F.h, F.sh) || lin_axis_init(&F.lx, F.w, F.sw) || lin_axis_init(&F.ly, F.h, F.sh) ||
+	    make_runs(&F)) {
 		sw_err_set(err, "out of memory");
 		goto out;
 	}
+	for (int cy = 0; cy < F.sh; cy++) {
+		F.ylo[cy] = F.h;
+		F.yhi[cy] = 0;
+	}
+	for (int y = 0; y < F.h; y++)
+		for (int e = 0; e < 2; e++) {
+			int cy = F.ay.c[2 * y + e];
+			if (cy < 0)
+				continue;
+			F.ylo[cy] = y < F.ylo[cy] ? y : F.ylo[cy];
+			F.yhi[cy] = y + 1 > F.yhi[cy] ? y + 1 : F.yhi[cy];
+		}
 	par_for(F.threads, blocks, &F, reduce_block);
 	double ms[4] = { 0, 0, 0, 0 };
 	for (int b = 0; b < blocks; b++)
@@ -331,8 +527,13 @@ static int flatten_run(struct img *normal, struct img *albedo, const float *weig
 out:
 	img_free(&F.sn);
 	img_free(&F.sa);
-	free(F.rowacc);
+	free(F.acc);
 	free(F.mean);
+	free(F.run);
+	free(F.run_a);
+	free(F.single);
+	free(F.ylo);
+	free(F.yhi);
 	free(F.rowv);
 	free(F.rowbuf);
 	area_axis_free(&F.ax);
