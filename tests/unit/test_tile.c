@@ -1,12 +1,15 @@
 /* test_tile.c: the repeat and the seamless tile on procedural weaves of known lattice: a plain
  * weave, a twill at 17 degrees and a plaid over 8 threads. The repeat must be found within 1%,
  * the tile's seam score be at most 1.1 for albedo and normals, and its detail stay within 10%
- * of the source's. */
+ * of the source's. The detail score (eight pixels at a time, interleaved or in planes) must
+ * match a plain double-precision sum within 1e-5 (relative: its square roots are Newton steps
+ * from a bit estimate) for every channel count, odd widths, rectangles, masks and threads. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <cmocka.h>
 
 #include "../lib/fabgen.h"
@@ -175,6 +178,85 @@ static void test_seam_detects_mismatch(void **state)
 	material_free(&m);
 }
 
+/* tile_detail the plain way: every pair inside the rectangle (and the mask), in double. */
+static double ref_detail(const struct img *im, const struct img *mask, int x0, int y0, int w, int h)
+{
+	double s = 0;
+	size_t n = 0;
+	for (int y = y0; y < y0 + h; y++)
+		for (int x = x0; x < x0 + w; x++) {
+			const float *p = img_f32(im, x, y);
+			int in = !mask || ((const float *)mask->data)[(size_t)y * im->w + x] > 0.5f;
+			for (int e = 0; e < 2; e++) {
+				int qx = x + (e == 0), qy = y + (e == 1);
+				if (qx >= x0 + w || qy >= y0 + h || !in)
+					continue;
+				if (mask && !(((const float *)mask->data)[(size_t)qy * im->w + qx] > 0.5f))
+					continue;
+				const float *q = img_f32(im, qx, qy);
+				double d2 = 0;
+				for (int k = 0; k < im->c; k++)
+					d2 += ((double)q[k] - p[k]) * ((double)q[k] - p[k]);
+				s += sqrt(d2);
+				n++;
+			}
+		}
+	return n ? s / (double)n : 0;
+}
+
+static void fill_random(struct img *im, unsigned *seed)
+{
+	float *d = im->data;
+	for (size_t i = 0; i < (size_t)im->w * im->h * im->c; i++)
+		d[i] = (float)rand_r(seed) / RAND_MAX * 2.0f - 0.5f;
+}
+
+static void test_detail_reference(void **state)
+{
+	(void)state;
+	unsigned seed = 7;
+	const int widths[] = { 1, 2, 7, 8, 9, 15, 16, 17, 63, 64, 65, 130 };
+	for (int c = 1; c <= 4; c++)
+		for (size_t wi = 0; wi < sizeof widths / sizeof widths[0]; wi++) {
+			int w = widths[wi], h = 5 + (int)wi % 4;
+			struct img im, mask;
+			assert_int_equal(img_alloc(&im, w, h, c, IMG_F32, NULL), 0);
+			assert_int_equal(img_alloc(&mask, w, h, 1, IMG_F32, NULL), 0);
+			fill_random(&im, &seed);
+			fill_random(&mask, &seed); /* about 40% of the pixels out */
+			double a = tile_detail(&im, 0, 0, 0, 0), r = ref_detail(&im, NULL, 0, 0, w, h);
+			assert_true(fabs(a - r) <= 1e-5 * r);
+			a = tile_detail_masked(&im, &mask, 1);
+			r = ref_detail(&im, &mask, 0, 0, w, h);
+			assert_true(fabs(a - r) <= 1e-5 * r);
+			if (w > 3) {
+				/* a rectangle inside: the pixels past its right and lower borders are not read
+				 * as neighbours */
+				a = tile_detail(&im, 1, 1, w - 3, h - 2);
+				r = ref_detail(&im, NULL, 1, 1, w - 3, h - 2);
+				assert_true(fabs(a - r) <= 1e-5 * r);
+			}
+			img_free(&im);
+			img_free(&mask);
+		}
+	/* large enough for threads (a megapixel or more): 1, 2 and 3 of them agree */
+	for (int c = 1; c <= 3; c += 2) {
+		struct img im, mask;
+		assert_int_equal(img_alloc(&im, 1029, 1031, c, IMG_F32, NULL), 0);
+		assert_int_equal(img_alloc(&mask, 1029, 1031, 1, IMG_F32, NULL), 0);
+		fill_random(&im, &seed);
+		fill_random(&mask, &seed);
+		double r = ref_detail(&im, &mask, 0, 0, im.w, im.h);
+		for (int t = 1; t <= 3; t++) {
+			double a = tile_detail_masked(&im, &mask, t);
+			printf("detail of %d channels over %d threads: %.9f, plain %.9f\n", c, t, a, r);
+			assert_true(fabs(a - r) <= 1e-5 * r);
+		}
+		img_free(&im);
+		img_free(&mask);
+	}
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -186,6 +268,7 @@ int main(void)
 		cmocka_unit_test(test_repeat_too_large),
 		cmocka_unit_test(test_user_size),
 		cmocka_unit_test(test_seam_detects_mismatch),
+		cmocka_unit_test(test_detail_reference),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
