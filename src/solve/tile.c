@@ -269,25 +269,49 @@ static void ac_center_row(void *ctx, int cy, int worker)
 }
 
 /* Z = A + iB: |A(k)|^2 = |Z(k) + conj Z(-k)|^2 / 4 and |B(k)|^2 = |Z(k) - conj Z(-k)|^2 / 4.
- * Both are even in k: row ky gives row -ky too. */
+ * Both are even in k: row ky gives row -ky too. Eight kx at a time, Z(-k) read backwards;
+ * pa and pb (and pam and pbm) may be one array (two features of one group): each sum gets
+ * va, then vb. */
+#define POWER1(kx, xm)                                                                             \
+	do {                                                                                       \
+		const float ar = z[2 * (kx)], ai = z[2 * (kx) + 1], br = zm[2 * (xm)], bi = -zm[2 * (xm) + 1]; \
+		const float sr = ar + br, si = ai + bi, dr = ar - br, di = ai - bi;                \
+		const float va = 0.25f * (sr * sr + si * si), vb = 0.25f * (dr * dr + di * di);    \
+		pa[kx] += va;                                                                      \
+		if (pam)                                                                           \
+			pam[xm] += va;                                                             \
+		if (pb) {                                                                          \
+			pb[kx] += vb;                                                              \
+			if (pbm)                                                                   \
+				pbm[xm] += vb;                                                     \
+		}                                                                                  \
+	} while (0)
+
 PAR_CLONES
-static void power_row(int pw, const float *restrict z, const float *restrict zm, float *restrict pa,
-		      float *restrict pb, float *restrict pam, float *restrict pbm)
+static void power_row(int pw, const float *restrict z, const float *restrict zm, float *pa, float *pb, float *pam,
+		      float *pbm)
 {
-	for (int kx = 0; kx < pw; kx++) {
-		const int xm = kx ? pw - kx : 0;
-		const float ar = z[2 * kx], ai = z[2 * kx + 1], br = zm[2 * xm], bi = -zm[2 * xm + 1];
-		const float sr = ar + br, si = ai + bi, dr = ar - br, di = ai - bi;
-		const float va = 0.25f * (sr * sr + si * si), vb = 0.25f * (dr * dr + di * di);
-		pa[kx] += va;
+	POWER1(0, 0);
+	int kx = 1;
+	for (; kx + 8 <= pw; kx += 8) {
+		const int xm = pw - kx - 7; /* the lowest of the eight -kx */
+		v8f lo = V8_LD(z + 2 * (size_t)kx), hi = V8_LD(z + 2 * (size_t)kx + 8);
+		v8f ml = V8_LD(zm + 2 * (size_t)xm), mh = V8_LD(zm + 2 * (size_t)xm + 8);
+		v8f ar = V8_SHUF(lo, hi, 0, 2, 4, 6, 8, 10, 12, 14), ai = V8_SHUF(lo, hi, 1, 3, 5, 7, 9, 11, 13, 15);
+		v8f br = V8_SHUF(ml, mh, 14, 12, 10, 8, 6, 4, 2, 0), bi = -V8_SHUF(ml, mh, 15, 13, 11, 9, 7, 5, 3, 1);
+		v8f sr = ar + br, si = ai + bi, dr = ar - br, di = ai - bi;
+		v8f va = 0.25f * (sr * sr + si * si), vb = 0.25f * (dr * dr + di * di);
+		V8_ST(pa + kx, V8_LD(pa + kx) + va);
 		if (pam)
-			pam[xm] += va;
+			V8_ST(pam + xm, V8_LD(pam + xm) + V8_SHUF(va, va, 7, 6, 5, 4, 3, 2, 1, 0));
 		if (pb) {
-			pb[kx] += vb;
+			V8_ST(pb + kx, V8_LD(pb + kx) + vb);
 			if (pbm)
-				pbm[xm] += vb;
+				V8_ST(pbm + xm, V8_LD(pbm + xm) + V8_SHUF(vb, vb, 7, 6, 5, 4, 3, 2, 1, 0));
 		}
 	}
+	for (; kx < pw; kx++)
+		POWER1(kx, pw - kx);
 }
 
 static void ac_power_row(void *ctx, int ky, int worker)
@@ -314,18 +338,28 @@ static void ac_pack_row(void *ctx, int y, int worker)
 	}
 }
 
-/* The inverse of power + i power' is autocorrelation + i autocorrelation' (both real). */
+/* The inverse of power + i power' is autocorrelation + i autocorrelation' (both real),
+ * normalised here: R(s) / overlap(s) / (R(0) / area), R(0) from the transform's first
+ * element; a group whose R(0) is ~0 (no variance) stays as it is, and is left out. */
 static void ac_unpack_row(void *ctx, int y, int worker)
 {
 	(void)worker;
 	const struct acjob *J = ctx;
 	const float *z = J->z + (size_t)y * J->pw * 2;
 	const float s = (float)(1.0 / ((double)J->pw * J->ph));
+	const double area = (double)J->aw * J->ah;
+	const double r0a = (double)(J->z[0] * s) / area, r0b = (double)(J->z[1] * s) / area;
+	const int na = r0a > 1e-12, nb = r0b > 1e-12;
 	float *a = J->pow[J->g[0]] + (size_t)y * J->pw, *b = J->g[1] >= 0 ? J->pow[J->g[1]] + (size_t)y * J->pw : NULL;
+	const int sy = y <= J->ph / 2 ? y : y - J->ph;
+	const double oy = (double)(J->ah - abs(sy));
 	for (int x = 0; x < J->pw; x++) {
-		a[x] = z[2 * x] * s;
+		const int sx = x <= J->pw / 2 ? x : x - J->pw;
+		const double ov = (double)(J->aw - abs(sx)) * oy;
+		const float va = z[2 * x] * s, vb = z[2 * x + 1] * s;
+		a[x] = na ? (ov >= 1 ? (float)(va / ov / r0a) : 0.0f) : va;
 		if (b)
-			b[x] = z[2 * x + 1] * s;
+			b[x] = nb ? (ov >= 1 ? (float)(vb / ov / r0b) : 0.0f) : vb;
 	}
 }
 
@@ -370,8 +404,11 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 		  area_axis_init(&J.ay, win[3], J.ah);
 	for (int g = 0; g < 3 && !bad; g++)
 		if (has[g]) {
-			J.pow[g] = sw_try_calloc(np, sizeof(float));
+			/* huge pages: calloc's fresh 4 KB pages took about 4 ms a MB to fault in */
+			J.pow[g] = sw_mul_overflows(np, 1, sizeof(float)) ? NULL : par_alloc_big(np * sizeof(float));
 			bad |= !J.pow[g];
+			if (J.pow[g])
+				memset(J.pow[g], 0, np * sizeof(float));
 		}
 	if (bad) {
 		sw_err_set(err, "tile: out of memory for the %dx%d autocorrelation", J.pw, J.ph);
@@ -414,6 +451,7 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 		par_for(nt, J.ph / 2 + 1, &J, ac_power_row);
 	}
 	int gl[3], ng = 0;
+	double r0[3] = { 0, 0, 0 }; /* R(0) / area per group */
 	for (int g = 0; g < 3; g++)
 		if (has[g])
 			gl[ng++] = g;
@@ -423,24 +461,16 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 		par_for(nt, J.ph, &J, ac_pack_row);
 		if (fft_2d(J.z, J.pw, J.ph, 1, nt, err))
 			goto out;
+		const float sc = (float)(1.0 / ((double)J.pw * J.ph));
+		r0[J.g[0]] = (double)(J.z[0] * sc) / ((double)J.aw * J.ah);
+		if (J.g[1] >= 0)
+			r0[J.g[1]] = (double)(J.z[1] * sc) / ((double)J.aw * J.ah);
 		par_for(nt, J.ph, &J, ac_unpack_row);
 	}
 	for (int g = 0; g < 3; g++) {
 		float *r = J.pow[g];
-		if (!r)
+		if (!r || !(r0[g] > 1e-12))
 			continue;
-		double r0 = r[0] / ((double)J.aw * J.ah);
-		if (!(r0 > 1e-12))
-			continue;
-		for (int y = 0; y < J.ph; y++) {
-			int sy = y <= J.ph / 2 ? y : y - J.ph;
-			for (int x = 0; x < J.pw; x++) {
-				int sx = x <= J.pw / 2 ? x : x - J.pw;
-				double ov = (double)(J.aw - abs(sx)) * (J.ah - abs(sy));
-				float *v = &r[(size_t)y * J.pw + x];
-				*v = ov >= 1 ? (float)(*v / ov / r0) : 0.0f;
-			}
-		}
 		ac[g].r = r;
 		J.pow[g] = NULL;
 		st[g] = 1;
