@@ -51,10 +51,10 @@ static json_t *scaled2(const double v[2], double s)
 	return sw_json_vec(t, 2);
 }
 
-static json_t *height_json(const struct img *h, double mm)
+static json_t *height_json(const struct img *h, double mm, int threads)
 {
 	double lo, hi;
-	height_range(h, &lo, &hi);
+	height_range_threads(h, threads, &lo, &hi);
 	json_t *j = json_object();
 	json_object_set_new(j, "units", json_string("px"));
 	json_object_set_new(j, "method", json_string("Frankot-Chellappa"));
@@ -171,7 +171,7 @@ static int make_tile(const struct material *m, const struct solve_opts *o, const
 		return 1;
 	}
 	if (t->height.data)
-		json_object_set_new(tj, "height", height_json(&t->height, t->mm_per_px));
+		json_object_set_new(tj, "height", height_json(&t->height, t->mm_per_px, o->threads));
 	char dir[4096];
 	snprintf(dir, sizeof dir, "%s/tile", outdir);
 	json_t *tf = json_object();
@@ -287,7 +287,7 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 	img_free(&m->height);
 	if (height_from_normals_threads(&m->normal, o->threads, &m->height, err))
 		return -1;
-	json_object_set_new(mj, "height", height_json(&m->height, mm));
+	json_object_set_new(mj, "height", height_json(&m->height, mm, o->threads));
 	double t2 = sw_now();
 	json_object_set_new(timings, "height_s", json_real(t2 - t1));
 

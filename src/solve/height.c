@@ -17,6 +17,7 @@
 
 #include "solve/fft.h"
 #include "solve/par.h"
+#include "solve/vec8.h"
 #include "util/alloc.h"
 
 #define L FFT_LANES
@@ -37,17 +38,81 @@ static void worker_bufs(const struct hjob *j, int worker, float **lanes, float *
 	*work = *lanes + j->lanes_off;
 }
 
-/* Slopes along x (columns) and along rows (down), the normal's y pointing up, clamped at 10. */
+/* Slopes along x (columns) and along rows (down), the normal's y pointing up, clamped at 10:
+ * of one pixel, and of eight in vectors. */
+#define SLOPE1(v, sx, sr)                                                                          \
+	do {                                                                                       \
+		float nz_ = (v)[2] > 0.1f ? (v)[2] : 0.1f, a_ = -(v)[0] / nz_, b_ = (v)[1] / nz_;    \
+		sx = a_ > 10 ? 10 : a_ < -10 ? -10 : a_;                                           \
+		sr = b_ > 10 ? 10 : b_ < -10 ? -10 : b_;                                           \
+	} while (0)
+#define CLAMP10(a) V8_SEL((a) > 10, ten, V8_SEL((a) < -10, -ten, (a)))
+
+/* Rows y0 .. y0 + L - 1 (those below h: zeros) of slopes into the lanes: re the slope along
+ * x, im along rows. Eight pixels of the eight rows at a time, transposed in registers. */
 PAR_CLONES
-static void slopes_row(const float *restrict n, int c, int w, int l, float *restrict re, float *restrict im)
+static void slopes_rows(const struct hjob *j, int y0, float *restrict re, float *restrict im)
 {
-	for (int x = 0; x < w; x++) {
-		const float *v = n + (size_t)x * c;
-		float nz = v[2] > 0.1f ? v[2] : 0.1f;
-		float sx = -v[0] / nz, sr = v[1] / nz;
-		re[(size_t)x * L + l] = sx > 10 ? 10 : sx < -10 ? -10 : sx;
-		im[(size_t)x * L + l] = sr > 10 ? 10 : sr < -10 ? -10 : sr;
+	const int w = j->w, c = j->normal->c;
+	const float *n[L];
+	for (int l = 0; l < L; l++)
+		n[l] = y0 + l < j->h ? (const float *)j->normal->data + (size_t)(y0 + l) * w * c : NULL;
+	int x = 0;
+	if (c == 3) {
+		const v8f ten = { 10, 10, 10, 10, 10, 10, 10, 10 }, tenth = { 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f, 0.1f };
+		for (; x + 8 <= w; x += 8) {
+			v8f a[L], b[L];
+			for (int l = 0; l < L; l++) {
+				if (!n[l]) {
+					a[l] = b[l] = (v8f){ 0 };
+					continue;
+				}
+				v8f vx, vy, vz;
+				V8_LOAD3(n[l] + 3 * (size_t)x, vx, vy, vz);
+				v8f nz = V8_SEL(vz > 0.1f, vz, tenth), sx = -vx / nz, sr = vy / nz;
+				a[l] = CLAMP10(sx);
+				b[l] = CLAMP10(sr);
+			}
+			V8_TRANSPOSE8(a);
+			V8_TRANSPOSE8(b);
+			for (int k = 0; k < 8; k++) {
+				V8_ST(re + (size_t)(x + k) * L, a[k]);
+				V8_ST(im + (size_t)(x + k) * L, b[k]);
+			}
+		}
 	}
+	for (int l = 0; l < L; l++)
+		for (int i = x; i < w; i++) {
+			float sx = 0, sr = 0;
+			if (n[l])
+				SLOPE1(n[l] + (size_t)i * c, sx, sr);
+			re[(size_t)i * L + l] = sx;
+			im[(size_t)i * L + l] = sr;
+		}
+}
+
+/* The lanes (re, im) back into rows y0 .. (at most L of them, below h) of a complex image
+ * (interleaved, rows of w), eight numbers of the eight rows at a time. */
+PAR_CLONES
+static void lanes_to_rows(const float *restrict re, const float *restrict im, int w, int rows, float *restrict z)
+{
+	int x = 0;
+	for (; x + 8 <= w; x += 8) {
+		v8f a[L], b[L];
+		for (int k = 0; k < 8; k++) {
+			a[k] = V8_LD(re + (size_t)(x + k) * L);
+			b[k] = V8_LD(im + (size_t)(x + k) * L);
+		}
+		V8_TRANSPOSE8(a);
+		V8_TRANSPOSE8(b);
+		for (int l = 0; l < rows; l++)
+			V8_STORE2(z + ((size_t)l * w + x) * 2, a[l], b[l]);
+	}
+	for (int l = 0; l < rows; l++)
+		for (int i = x; i < w; i++) {
+			z[((size_t)l * w + i) * 2] = re[(size_t)i * L + l];
+			z[((size_t)l * w + i) * 2 + 1] = im[(size_t)i * L + l];
+		}
 }
 
 static void rows_forward(void *ctx, int b, int worker)
@@ -57,23 +122,9 @@ static void rows_forward(void *ctx, int b, int worker)
 	worker_bufs(j, worker, &re, &work);
 	const int w = j->w, y0 = b * L;
 	im = re + (size_t)w * L;
-	for (int l = 0; l < L; l++) {
-		if (y0 + l < j->h) {
-			const float *n = (const float *)j->normal->data + (size_t)(y0 + l) * w * j->normal->c;
-			slopes_row(n, j->normal->c, w, l, re, im);
-		} else {
-			for (int x = 0; x < w; x++)
-				re[(size_t)x * L + l] = im[(size_t)x * L + l] = 0;
-		}
-	}
+	slopes_rows(j, y0, re, im);
 	fft_lanes(j->pw, re, im, work);
-	for (int l = 0; l < L && y0 + l < j->h; l++) {
-		float *d = j->z + (size_t)(y0 + l) * w * 2;
-		for (int x = 0; x < w; x++) {
-			d[2 * x] = re[(size_t)x * L + l];
-			d[2 * x + 1] = im[(size_t)x * L + l];
-		}
-	}
+	lanes_to_rows(re, im, w, j->h - y0 < L ? j->h - y0 : L, j->z + (size_t)y0 * w * 2);
 }
 
 /* Lanes l = columns col[l] (-1: zeros) of z; run is 1 when they are col[0] + l, -1 when
@@ -85,11 +136,13 @@ static void gather_cols(const struct hjob *j, const int *col, int run, float *re
 		const float *s = j->z + (size_t)y * j->w * 2;
 		float *r = re + (size_t)y * L, *i = im + (size_t)y * L;
 		if (run) {
-			const float *c = s + 2 * col[0];
-			for (int l = 0; l < L; l++) {
-				r[l] = c[2 * run * l];
-				i[l] = c[2 * run * l + 1];
-			}
+			v8f vr, vi;
+			if (run > 0)
+				V8_LOAD2(s + 2 * col[0], vr, vi);
+			else
+				V8_LOAD2_REV(s + 2 * (col[0] - 7), vr, vi);
+			V8_ST(r, vr);
+			V8_ST(i, vi);
 		} else {
 			for (int l = 0; l < L; l++) {
 				r[l] = col[l] >= 0 ? s[2 * col[l]] : 0.0f;
@@ -97,6 +150,14 @@ static void gather_cols(const struct hjob *j, const int *col, int run, float *re
 			}
 		}
 	}
+}
+
+/* The lanes back into L columns from col of z. */
+PAR_CLONES
+static void scatter_cols(const struct hjob *j, int col, const float *restrict re, const float *restrict im)
+{
+	for (int y = 0; y < j->h; y++)
+		V8_STORE2(j->z + ((size_t)y * j->w + col) * 2, V8_LD(re + (size_t)y * L), V8_LD(im + (size_t)y * L));
 }
 
 /* The filter on the lanes of A (columns kx) from A and B (their mirrors -kx), in place in A,
@@ -146,7 +207,11 @@ static void cols_filter(void *ctx, int g, int worker)
 	fft_lanes(j->ph, br, bi, work);
 	filter_cols(h, wx, wxn, (float)(1.0 / ((double)w * h)), ar, ai, br, bi);
 	fft_lanes(j->ph, ai, ar, work); /* inverse */
-	int nl = full ? L : j->nh - g * L;
+	if (full) {
+		scatter_cols(j, g * L, ar, ai);
+		return;
+	}
+	int nl = j->nh - g * L;
 	for (int y = 0; y < h; y++) {
 		float *d = j->z + ((size_t)y * w + (size_t)g * L) * 2;
 		for (int l = 0; l < nl; l++) {
@@ -156,20 +221,79 @@ static void cols_filter(void *ctx, int g, int worker)
 	}
 }
 
-/* Two rows per lane: X = G1 + i G2, G past w/2 the conjugate of its mirror. */
+/* Two rows per lane: X = G1 + i G2, G past w/2 the conjugate of its mirror. Lane l packs
+ * rows g1[l], g2[l]; eight numbers of the eight lanes at a time, transposed in registers. */
 PAR_CLONES
-static void pack_rows(const float *restrict g1, const float *restrict g2, int w, int nh, int l, float *restrict re,
+static void pack_rows(const float *const *g1, const float *const *g2, int w, int nh, float *restrict re,
 		      float *restrict im)
 {
-	for (int x = 0; x < nh; x++) {
-		re[(size_t)x * L + l] = g1[2 * x] - g2[2 * x + 1];
-		im[(size_t)x * L + l] = g1[2 * x + 1] + g2[2 * x];
+	int x = 0;
+	for (; x + 8 <= nh; x += 8) {
+		v8f a[L], b[L];
+		for (int l = 0; l < L; l++) {
+			v8f r1, i1, r2, i2;
+			V8_LOAD2(g1[l] + 2 * x, r1, i1);
+			V8_LOAD2(g2[l] + 2 * x, r2, i2);
+			a[l] = r1 - i2;
+			b[l] = i1 + r2;
+		}
+		V8_TRANSPOSE8(a);
+		V8_TRANSPOSE8(b);
+		for (int k = 0; k < 8; k++) {
+			V8_ST(re + (size_t)(x + k) * L, a[k]);
+			V8_ST(im + (size_t)(x + k) * L, b[k]);
+		}
 	}
-	for (int x = nh; x < w; x++) {
-		const int m = w - x;
-		re[(size_t)x * L + l] = g1[2 * m] + g2[2 * m + 1];
-		im[(size_t)x * L + l] = g2[2 * m] - g1[2 * m + 1];
+	for (int l = 0; l < L; l++)
+		for (int i = x; i < nh; i++) {
+			re[(size_t)i * L + l] = g1[l][2 * i] - g2[l][2 * i + 1];
+			im[(size_t)i * L + l] = g1[l][2 * i + 1] + g2[l][2 * i];
+		}
+	/* past w/2: mirrors m = w - x, read backwards */
+	x = nh;
+	for (; x + 8 <= w; x += 8) {
+		const int m = w - x - 7; /* the lowest of the eight mirrors */
+		v8f a[L], b[L];
+		for (int l = 0; l < L; l++) {
+			v8f r1, i1, r2, i2;
+			V8_LOAD2_REV(g1[l] + 2 * m, r1, i1);
+			V8_LOAD2_REV(g2[l] + 2 * m, r2, i2);
+			a[l] = r1 + i2;
+			b[l] = r2 - i1;
+		}
+		V8_TRANSPOSE8(a);
+		V8_TRANSPOSE8(b);
+		for (int k = 0; k < 8; k++) {
+			V8_ST(re + (size_t)(x + k) * L, a[k]);
+			V8_ST(im + (size_t)(x + k) * L, b[k]);
+		}
 	}
+	for (int l = 0; l < L; l++)
+		for (int i = x; i < w; i++) {
+			const int m = w - i;
+			re[(size_t)i * L + l] = g1[l][2 * m] + g2[l][2 * m + 1];
+			im[(size_t)i * L + l] = g2[l][2 * m] - g1[l][2 * m + 1];
+		}
+}
+
+/* Lane l of v (x-major lanes of w) into row out[l] (NULL: none). */
+PAR_CLONES
+static void lanes_to_real_rows(const float *restrict v, int w, float *const *out)
+{
+	int x = 0;
+	for (; x + 8 <= w; x += 8) {
+		v8f a[L];
+		for (int k = 0; k < 8; k++)
+			a[k] = V8_LD(v + (size_t)(x + k) * L);
+		V8_TRANSPOSE8(a);
+		for (int l = 0; l < L; l++)
+			if (out[l])
+				V8_ST(out[l] + x, a[l]);
+	}
+	for (int l = 0; l < L; l++)
+		if (out[l])
+			for (int i = x; i < w; i++)
+				out[l][i] = v[(size_t)i * L + l];
 }
 
 static void rows_inverse(void *ctx, int b, int worker)
@@ -182,26 +306,19 @@ static void rows_inverse(void *ctx, int b, int worker)
 	/* a missing second row (odd heights) reads zeros */
 	float *zero = work;
 	memset(zero, 0, (size_t)w * 2 * sizeof(float));
+	const float *g1[L], *g2[L];
+	float *o1[L], *o2[L];
 	for (int l = 0; l < L; l++) {
 		int y1 = y0 + 2 * l, y2 = y1 + 1;
-		const float *g1 = y1 < j->h ? j->z + (size_t)y1 * w * 2 : zero;
-		const float *g2 = y2 < j->h ? j->z + (size_t)y2 * w * 2 : zero;
-		pack_rows(g1, g2, w, nh, l, re, im);
+		g1[l] = y1 < j->h ? j->z + (size_t)y1 * w * 2 : zero;
+		g2[l] = y2 < j->h ? j->z + (size_t)y2 * w * 2 : zero;
+		o1[l] = y1 < j->h ? j->out + (size_t)y1 * w : NULL;
+		o2[l] = y2 < j->h ? j->out + (size_t)y2 * w : NULL;
 	}
+	pack_rows(g1, g2, w, nh, re, im);
 	fft_lanes(j->pw, im, re, work); /* inverse */
-	for (int l = 0; l < L; l++) {
-		int y1 = y0 + 2 * l, y2 = y1 + 1;
-		if (y1 < j->h) {
-			float *d = j->out + (size_t)y1 * w;
-			for (int x = 0; x < w; x++)
-				d[x] = re[(size_t)x * L + l];
-		}
-		if (y2 < j->h) {
-			float *d = j->out + (size_t)y2 * w;
-			for (int x = 0; x < w; x++)
-				d[x] = im[(size_t)x * L + l];
-		}
-	}
+	lanes_to_real_rows(re, w, o1);
+	lanes_to_real_rows(im, w, o2);
 }
 
 int height_from_normals_threads(const struct img *normal, int threads, struct img *height, struct sw_err *err)
@@ -245,15 +362,65 @@ int height_from_normals(const struct img *normal, struct img *height, struct sw_
 	return height_from_normals_threads(normal, 0, height, err);
 }
 
-void height_range(const struct img *height, double *lo, double *hi)
+/* height_range over blocks of samples on every core, eight lanes at a time: each lane keeps
+ * the first sample until a smaller (larger) one comes, as the plain loop does. */
+struct range_job {
+	const float *d;
+	size_t n;
+	float *lo, *hi; /* per block */
+};
+#define RANGE_BLOCK ((size_t)1 << 18)
+
+PAR_CLONES
+static void range_block(void *ctx, int b, int worker)
+{
+	(void)worker;
+	const struct range_job *J = ctx;
+	const size_t i0 = (size_t)b * RANGE_BLOCK, i1 = i0 + RANGE_BLOCK < J->n ? i0 + RANGE_BLOCK : J->n;
+	const float *d = J->d;
+	const float first = d[0];
+	v8f a = { first, first, first, first, first, first, first, first }, z = a;
+	size_t i = i0;
+	for (; i + 8 <= i1; i += 8) {
+		v8f v = V8_LD(d + i);
+		a = V8_SEL(v < a, v, a);
+		z = V8_SEL(v > z, v, z);
+	}
+	float lo = first, hi = first;
+	for (int l = 0; l < 8; l++) {
+		lo = a[l] < lo ? a[l] : lo;
+		hi = z[l] > hi ? z[l] : hi;
+	}
+	for (; i < i1; i++) {
+		lo = d[i] < lo ? d[i] : lo;
+		hi = d[i] > hi ? d[i] : hi;
+	}
+	J->lo[b] = lo;
+	J->hi[b] = hi;
+}
+
+void height_range_threads(const struct img *height, int threads, double *lo, double *hi)
 {
 	const float *d = height->data;
 	size_t n = (size_t)height->w * height->h;
-	double a = n ? d[0] : 0, b = a;
-	for (size_t i = 1; i < n; i++) {
-		a = d[i] < a ? d[i] : a;
-		b = d[i] > b ? d[i] : b;
+	*lo = *hi = n ? d[0] : 0;
+	if (!n)
+		return;
+	int blocks = (int)((n + RANGE_BLOCK - 1) / RANGE_BLOCK);
+	float *bl = sw_xcalloc((size_t)blocks, 2 * sizeof(float));
+	struct range_job J = { d, n, bl, bl + blocks };
+	par_for(n < 4 * RANGE_BLOCK ? 1 : threads, blocks, &J, range_block);
+	float a = d[0], b = d[0];
+	for (int k = 0; k < blocks; k++) {
+		a = J.lo[k] < a ? J.lo[k] : a;
+		b = J.hi[k] > b ? J.hi[k] : b;
 	}
+	free(bl);
 	*lo = a;
 	*hi = b;
+}
+
+void height_range(const struct img *height, double *lo, double *hi)
+{
+	height_range_threads(height, 0, lo, hi);
 }

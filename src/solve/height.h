@@ -14,7 +14,9 @@ int height_from_normals(const struct img *normal, struct img *height, struct sw_
  * result while it runs. */
 int height_from_normals_threads(const struct img *normal, int threads, struct img *height, struct sw_err *err);
 
-/* Smallest and largest height (for the 16-bit PNG's scale). */
+/* Smallest and largest height (for the 16-bit PNG's scale), over every core; the same over
+ * `threads` threads (0: every core). */
 void height_range(const struct img *height, double *lo, double *hi);
+void height_range_threads(const struct img *height, int threads, double *lo, double *hi);
 
 #endif

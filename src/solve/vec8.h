@@ -81,4 +81,43 @@ typedef double v4d_mem __attribute__((vector_size(4 * sizeof(double)), aligned(8
 		(w2) = V8_SHUF(w, w, 5, 5, 6, 6, 6, 7, 7, 7);                                      \
 	} while (0)
 
+/* r[0..7] (an array of eight v8f) transposed in place: r[j][i] becomes r[i][j]. */
+#define V8_TRANSPOSE8(r)                                                                           \
+	do {                                                                                       \
+		v8f t_[8], u_[8];                                                                  \
+		for (int i_ = 0; i_ < 8; i_ += 2) {                                                \
+			t_[i_] = V8_SHUF(r[i_], r[i_ + 1], 0, 8, 1, 9, 4, 12, 5, 13);              \
+			t_[i_ + 1] = V8_SHUF(r[i_], r[i_ + 1], 2, 10, 3, 11, 6, 14, 7, 15);        \
+		}                                                                                  \
+		for (int i_ = 0; i_ < 8; i_ += 4)                                                  \
+			for (int k_ = 0; k_ < 2; k_++) {                                           \
+				u_[i_ + 2 * k_] = V8_SHUF(t_[i_ + k_], t_[i_ + k_ + 2], 0, 1, 8, 9, 4, 5, 12, 13); \
+				u_[i_ + 2 * k_ + 1] = V8_SHUF(t_[i_ + k_], t_[i_ + k_ + 2], 2, 3, 10, 11, 6, 7, 14, 15); \
+			}                                                                          \
+		for (int i_ = 0; i_ < 4; i_++) {                                                   \
+			r[i_] = V8_SHUF(u_[i_], u_[i_ + 4], 0, 1, 2, 3, 8, 9, 10, 11);             \
+			r[i_ + 4] = V8_SHUF(u_[i_], u_[i_ + 4], 4, 5, 6, 7, 12, 13, 14, 15);       \
+		}                                                                                  \
+	} while (0)
+
+/* Eight complex numbers at p (re, im interleaved: 16 floats) into re and im; and back. */
+#define V8_LOAD2(p, re, im)                                                                        \
+	do {                                                                                       \
+		v8f l_ = V8_LD(p), h_ = V8_LD((p) + 8);                                            \
+		(re) = V8_SHUF(l_, h_, 0, 2, 4, 6, 8, 10, 12, 14);                                 \
+		(im) = V8_SHUF(l_, h_, 1, 3, 5, 7, 9, 11, 13, 15);                                 \
+	} while (0)
+#define V8_STORE2(p, re, im)                                                                       \
+	do {                                                                                       \
+		V8_ST(p, V8_SHUF(re, im, 0, 8, 1, 9, 2, 10, 3, 11));                               \
+		V8_ST((p) + 8, V8_SHUF(re, im, 4, 12, 5, 13, 6, 14, 7, 15));                       \
+	} while (0)
+/* The same read backwards: lane l of re, im is the number 7 - l at p. */
+#define V8_LOAD2_REV(p, re, im)                                                                    \
+	do {                                                                                       \
+		v8f l_ = V8_LD(p), h_ = V8_LD((p) + 8);                                            \
+		(re) = V8_SHUF(l_, h_, 14, 12, 10, 8, 6, 4, 2, 0);                                 \
+		(im) = V8_SHUF(l_, h_, 15, 13, 11, 9, 7, 5, 3, 1);                                 \
+	} while (0)
+
 #endif

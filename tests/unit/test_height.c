@@ -1,7 +1,8 @@
 /* test_height.c: Frankot-Chellappa on a periodic procedural weave must give back its height
  * (mean removed) within 3% RMS of the height's own RMS; on random normals of even, odd and
  * prime sizes the FFT integration must equal the formula evaluated by the DFT's definition in
- * double (the real part of the inverse) within 1e-5 of its RMS, over 1 and 3 threads. */
+ * double (the real part of the inverse) within 1e-5 of its RMS, over 1 to 3 threads, and a
+ * fourth channel must change nothing; height_range must give the plain loop's extremes. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -104,7 +105,8 @@ static void fc_reference(const struct img *n, double *out)
 static void test_against_definition(void **state)
 {
 	(void)state;
-	const int sizes[][2] = { { 16, 12 }, { 15, 11 }, { 67, 8 }, { 9, 34 } };
+	/* the last two: rows in vectors of eight and the scalar rest, on both sides of w/2 */
+	const int sizes[][2] = { { 16, 12 }, { 15, 11 }, { 67, 8 }, { 9, 34 }, { 130, 37 }, { 41, 19 } };
 	unsigned seed = 99;
 	for (size_t t = 0; t < sizeof sizes / sizeof *sizes; t++) {
 		int w = sizes[t][0], h = sizes[t][1];
@@ -120,10 +122,20 @@ static void test_against_definition(void **state)
 		}
 		double *ref = malloc(sizeof *ref * (size_t)w * h);
 		fc_reference(&n, ref);
-		for (int threads = 1; threads <= 3; threads += 2) {
-			struct img hgt;
+		/* the same normals with a fourth channel: read past it, the same height */
+		struct img n4;
+		assert_int_equal(img_alloc(&n4, w, h, 4, IMG_F32, NULL), 0);
+		for (size_t i = 0; i < (size_t)w * h; i++) {
+			memcpy((float *)n4.data + 4 * i, (const float *)n.data + 3 * i, 3 * sizeof(float));
+			((float *)n4.data)[4 * i + 3] = 0.5f;
+		}
+		for (int threads = 1; threads <= 3; threads++) {
+			struct img hgt, hgt4;
 			struct sw_err err = { 0 };
 			assert_int_equal(height_from_normals_threads(&n, threads, &hgt, &err), 0);
+			assert_int_equal(height_from_normals_threads(&n4, threads, &hgt4, &err), 0);
+			assert_memory_equal(hgt.data, hgt4.data, (size_t)w * h * sizeof(float));
+			img_free(&hgt4);
 			double e2 = 0, r2 = 0;
 			for (size_t i = 0; i < (size_t)w * h; i++) {
 				double d = ((const float *)hgt.data)[i] - ref[i];
@@ -137,6 +149,39 @@ static void test_against_definition(void **state)
 		}
 		free(ref);
 		img_free(&n);
+		img_free(&n4);
+	}
+}
+
+/* height_range: the plain loop's minimum and maximum, whatever the size (vectors of eight and
+ * the rest, blocks over threads). */
+static void test_range(void **state)
+{
+	(void)state;
+	const int sizes[][2] = { { 1, 1 }, { 7, 1 }, { 9, 1 }, { 17, 3 }, { 1031, 1029 } };
+	unsigned seed = 5;
+	for (size_t t = 0; t < sizeof sizes / sizeof *sizes; t++) {
+		struct img hgt;
+		assert_int_equal(img_alloc(&hgt, sizes[t][0], sizes[t][1], 1, IMG_F32, NULL), 0);
+		float *d = hgt.data;
+		size_t n = (size_t)hgt.w * hgt.h;
+		for (size_t i = 0; i < n; i++) {
+			seed = seed * 1103515245u + 12345u;
+			d[i] = (float)((seed >> 8) % 100000) / 1000.0f - 50.0f;
+		}
+		/* the extremes last, where the scalar rest reads them */
+		d[n - 1] = n > 1 ? 60.0f : d[n - 1];
+		double lo0 = d[0], hi0 = d[0];
+		for (size_t i = 1; i < n; i++) {
+			lo0 = d[i] < lo0 ? d[i] : lo0;
+			hi0 = d[i] > hi0 ? d[i] : hi0;
+		}
+		for (int threads = 1; threads <= 3; threads++) {
+			double lo, hi;
+			height_range_threads(&hgt, threads, &lo, &hi);
+			assert_true(lo == lo0 && hi == hi0);
+		}
+		img_free(&hgt);
 	}
 }
 
@@ -156,6 +201,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_weave_height),
 		cmocka_unit_test(test_against_definition),
+		cmocka_unit_test(test_range),
 		cmocka_unit_test(test_rejects_bad_input),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
