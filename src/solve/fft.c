@@ -12,9 +12,11 @@
 #include <string.h>
 
 #include "solve/par.h"
+#include "solve/vec8.h"
 #include "util/alloc.h"
 
 #define L FFT_LANES
+_Static_assert(FFT_LANES == 8, "the lane transposes (vec8.h) are 8 x 8");
 #define MAX_PASSES 40
 #define GENERIC_MAX 61 /* larger prime factors: Bluestein */
 
@@ -483,28 +485,103 @@ struct job2d {
 	int w, h, inverse;
 };
 
+/* ---- rows to lanes and back: eight numbers of eight rows at a time, transposed in
+ * registers ---- */
+
+PAR_CLONES
+void fft_rows_to_lanes(const float *restrict z, int w, int rows, float *restrict re, float *restrict im)
+{
+	int x = 0;
+	for (; x + 8 <= w; x += 8) {
+		v8f a[L], b[L];
+		for (int l = 0; l < L; l++) {
+			if (l < rows)
+				V8_LOAD2(z + ((size_t)l * w + x) * 2, a[l], b[l]);
+			else
+				a[l] = b[l] = (v8f){ 0 };
+		}
+		V8_TRANSPOSE8(a);
+		V8_TRANSPOSE8(b);
+		for (int k = 0; k < 8; k++) {
+			V8_ST(re + (size_t)(x + k) * L, a[k]);
+			V8_ST(im + (size_t)(x + k) * L, b[k]);
+		}
+	}
+	for (int l = 0; l < L; l++)
+		for (int i = x; i < w; i++) {
+			re[(size_t)i * L + l] = l < rows ? z[((size_t)l * w + i) * 2] : 0.0f;
+			im[(size_t)i * L + l] = l < rows ? z[((size_t)l * w + i) * 2 + 1] : 0.0f;
+		}
+}
+
+PAR_CLONES
+void fft_lanes_to_rows(const float *restrict re, const float *restrict im, int w, int rows, float *restrict z)
+{
+	int x = 0;
+	for (; x + 8 <= w; x += 8) {
+		v8f a[L], b[L];
+		for (int k = 0; k < 8; k++) {
+			a[k] = V8_LD(re + (size_t)(x + k) * L);
+			b[k] = V8_LD(im + (size_t)(x + k) * L);
+		}
+		V8_TRANSPOSE8(a);
+		V8_TRANSPOSE8(b);
+		for (int l = 0; l < rows; l++)
+			V8_STORE2(z + ((size_t)l * w + x) * 2, a[l], b[l]);
+	}
+	for (int l = 0; l < rows; l++)
+		for (int i = x; i < w; i++) {
+			z[((size_t)l * w + i) * 2] = re[(size_t)i * L + l];
+			z[((size_t)l * w + i) * 2 + 1] = im[(size_t)i * L + l];
+		}
+}
+
 static void rows_block(void *ctx, int b, int worker)
 {
 	const struct job2d *j = ctx;
 	float *re, *im, *work;
 	fft_2d_ctx_lanes(j->c, worker, &re, &im, &work);
-	const int w = j->w, y0 = b * L;
-	for (int l = 0; l < L; l++) {
-		const float *src = y0 + l < j->h ? j->z + (size_t)(y0 + l) * w * 2 : NULL;
-		for (int x = 0; x < w; x++) {
-			re[(size_t)x * L + l] = src ? src[2 * x] : 0.0f;
-			im[(size_t)x * L + l] = src ? src[2 * x + 1] : 0.0f;
-		}
-	}
+	const int w = j->w, y0 = b * L, rows = j->h - y0 < L ? j->h - y0 : L;
+	fft_rows_to_lanes(j->z + (size_t)y0 * w * 2, w, rows, re, im);
 	if (j->inverse)
 		fft_lanes(j->c->pw, im, re, work);
 	else
 		fft_lanes(j->c->pw, re, im, work);
-	for (int l = 0; l < L && y0 + l < j->h; l++) {
-		float *dst = j->z + (size_t)(y0 + l) * w * 2;
-		for (int x = 0; x < w; x++) {
-			dst[2 * x] = re[(size_t)x * L + l];
-			dst[2 * x + 1] = im[(size_t)x * L + l];
+	fft_lanes_to_rows(re, im, w, rows, j->z + (size_t)y0 * w * 2);
+}
+
+/* Columns x0 .. x0 + nl - 1 of every row into the lanes (the others zero), and back. */
+PAR_CLONES
+static void cols_to_lanes(const float *restrict z, int w, int h, int x0, int nl, float *restrict re, float *restrict im)
+{
+	for (int y = 0; y < h; y++) {
+		const float *src = z + ((size_t)y * w + x0) * 2;
+		if (nl == L) {
+			v8f a, b;
+			V8_LOAD2(src, a, b);
+			V8_ST(re + (size_t)y * L, a);
+			V8_ST(im + (size_t)y * L, b);
+			continue;
+		}
+		for (int l = 0; l < L; l++) {
+			re[(size_t)y * L + l] = l < nl ? src[2 * l] : 0.0f;
+			im[(size_t)y * L + l] = l < nl ? src[2 * l + 1] : 0.0f;
+		}
+	}
+}
+
+PAR_CLONES
+static void lanes_to_cols(const float *restrict re, const float *restrict im, int w, int h, int x0, int nl, float *restrict z)
+{
+	for (int y = 0; y < h; y++) {
+		float *dst = z + ((size_t)y * w + x0) * 2;
+		if (nl == L) {
+			V8_STORE2(dst, V8_LD(re + (size_t)y * L), V8_LD(im + (size_t)y * L));
+			continue;
+		}
+		for (int l = 0; l < nl; l++) {
+			dst[2 * l] = re[(size_t)y * L + l];
+			dst[2 * l + 1] = im[(size_t)y * L + l];
 		}
 	}
 }
@@ -515,24 +592,12 @@ static void cols_block(void *ctx, int b, int worker)
 	float *re, *im, *work;
 	fft_2d_ctx_lanes(j->c, worker, &re, &im, &work);
 	const int w = j->w, x0 = b * L, nl = w - x0 < L ? w - x0 : L;
-	for (int y = 0; y < j->h; y++) {
-		const float *src = j->z + ((size_t)y * w + x0) * 2;
-		for (int l = 0; l < L; l++) {
-			re[(size_t)y * L + l] = l < nl ? src[2 * l] : 0.0f;
-			im[(size_t)y * L + l] = l < nl ? src[2 * l + 1] : 0.0f;
-		}
-	}
+	cols_to_lanes(j->z, w, j->h, x0, nl, re, im);
 	if (j->inverse)
 		fft_lanes(j->c->ph, im, re, work);
 	else
 		fft_lanes(j->c->ph, re, im, work);
-	for (int y = 0; y < j->h; y++) {
-		float *dst = j->z + ((size_t)y * w + x0) * 2;
-		for (int l = 0; l < nl; l++) {
-			dst[2 * l] = re[(size_t)y * L + l];
-			dst[2 * l + 1] = im[(size_t)y * L + l];
-		}
-	}
+	lanes_to_cols(re, im, w, j->h, x0, nl, j->z);
 }
 
 int fft_2d_part(float *z, int w, int h, int rows, int inverse, int threads, struct sw_err *err)

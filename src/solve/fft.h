@@ -31,6 +31,12 @@ size_t fft_work_floats(const struct fft_plan *p);
  * floats. */
 void fft_lanes(const struct fft_plan *p, float *re, float *im, float *work);
 
+/* Between rows of a complex image (re, im interleaved, rows of w numbers) and the lanes of
+ * fft_lanes: rows 0 .. rows - 1 (rows <= FFT_LANES) of z into lanes 0 .. rows - 1 of re, im
+ * (the other lanes zero), and back. */
+void fft_rows_to_lanes(const float *z, int w, int rows, float *re, float *im);
+void fft_lanes_to_rows(const float *re, const float *im, int w, int rows, float *z);
+
 /* The 2-D DFT in place of a w x h complex image z (re, im interleaved, rows packed): forward,
  * or inverse (unscaled) when inverse is 1; over `threads` threads (0: every core). Returns 0,
  * or -1 with err (out of memory). */

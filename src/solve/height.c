@@ -91,30 +91,6 @@ static void slopes_rows(const struct hjob *j, int y0, float *restrict re, float 
 		}
 }
 
-/* The lanes (re, im) back into rows y0 .. (at most L of them, below h) of a complex image
- * (interleaved, rows of w), eight numbers of the eight rows at a time. */
-PAR_CLONES
-static void lanes_to_rows(const float *restrict re, const float *restrict im, int w, int rows, float *restrict z)
-{
-	int x = 0;
-	for (; x + 8 <= w; x += 8) {
-		v8f a[L], b[L];
-		for (int k = 0; k < 8; k++) {
-			a[k] = V8_LD(re + (size_t)(x + k) * L);
-			b[k] = V8_LD(im + (size_t)(x + k) * L);
-		}
-		V8_TRANSPOSE8(a);
-		V8_TRANSPOSE8(b);
-		for (int l = 0; l < rows; l++)
-			V8_STORE2(z + ((size_t)l * w + x) * 2, a[l], b[l]);
-	}
-	for (int l = 0; l < rows; l++)
-		for (int i = x; i < w; i++) {
-			z[((size_t)l * w + i) * 2] = re[(size_t)i * L + l];
-			z[((size_t)l * w + i) * 2 + 1] = im[(size_t)i * L + l];
-		}
-}
-
 static void rows_forward(void *ctx, int b, int worker)
 {
 	const struct hjob *j = ctx;
@@ -124,7 +100,7 @@ static void rows_forward(void *ctx, int b, int worker)
 	im = re + (size_t)w * L;
 	slopes_rows(j, y0, re, im);
 	fft_lanes(j->pw, re, im, work);
-	lanes_to_rows(re, im, w, j->h - y0 < L ? j->h - y0 : L, j->z + (size_t)y0 * w * 2);
+	fft_lanes_to_rows(re, im, w, j->h - y0 < L ? j->h - y0 : L, j->z + (size_t)y0 * w * 2);
 }
 
 /* Lanes l = columns col[l] (-1: zeros) of z; run is 1 when they are col[0] + l, -1 when

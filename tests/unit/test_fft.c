@@ -1,8 +1,8 @@
 /* test_fft.c: the lane FFT (src/solve/fft.c) against the DFT by its definition in double, for
  * lengths of every kind of pass (radix 4, 2, 3, 5, other primes up to 61) and Bluestein
  * lengths (a prime factor above 61), forward and inverse, each lane its own sequence; and the
- * 2-D transform against the 2-D definition. Relative RMS error must stay below 2e-6
- * (single precision; the errors are printed). */
+ * 2-D transform against the 2-D definition, and fft_2d_part of a zero-padded image against
+ * it. Relative RMS error must stay below 2e-6 (single precision; the errors are printed). */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -158,6 +158,17 @@ static void test_2d(void **state)
 	check_2d(24, 20, 1);
 	check_2d(30, 17, 2); /* rows and columns that do not fill the lanes */
 	check_2d(67, 9, 3);  /* a Bluestein row length */
+	/* rows past 11 zero: fft_2d_part leaves them out of the row pass, the same result */
+	const int w = 30, h = 17, rows = 11;
+	float *a = calloc(2 * (size_t)w * h, sizeof *a), *b = calloc(2 * (size_t)w * h, sizeof *b);
+	for (size_t i = 0; i < 2 * (size_t)w * rows; i++)
+		a[i] = b[i] = frand();
+	struct sw_err err = { { 0 }, 0 };
+	assert_int_equal(fft_2d_part(a, w, h, rows, 0, 2, &err), 0);
+	assert_int_equal(fft_2d(b, w, h, 0, 1, &err), 0);
+	assert_memory_equal(a, b, 2 * (size_t)w * h * sizeof *a);
+	free(a);
+	free(b);
 }
 
 static void test_bad_length(void **state)
