@@ -552,13 +552,24 @@ struct weight_job {
 };
 #define WEIGHT_BLOCK ((size_t)1 << 18)
 
+PAR_CLONES
 static void weight_block(void *ctx, int b, int worker)
 {
 	(void)worker;
 	const struct weight_job *J = ctx;
 	size_t i0 = (size_t)b * WEIGHT_BLOCK, i1 = i0 + WEIGHT_BLOCK < J->n ? i0 + WEIGHT_BLOCK : J->n;
-	for (size_t i = i0; i < i1; i++)
-		J->weight[i] = J->conf[i] > 0 && (!J->mask || J->mask[i] > 0.5f) ? 1.0f : 0.0f;
+	const float *restrict conf = J->conf, *restrict mask = J->mask;
+	float *restrict wt = J->weight;
+	const v8f one = { 1, 1, 1, 1, 1, 1, 1, 1 };
+	size_t i = i0;
+	for (; i + 8 <= i1; i += 8) {
+		v8i ok = V8_LD(conf + i) > 0;
+		if (mask)
+			ok &= V8_LD(mask + i) > 0.5f;
+		V8_ST(wt + i, (v8f)((v8i)one & ok));
+	}
+	for (; i < i1; i++)
+		wt[i] = conf[i] > 0 && (!mask || mask[i] > 0.5f) ? 1.0f : 0.0f;
 }
 
 float *flatten_weight(const float *confidence, const float *mask, size_t np, int threads)
