@@ -194,6 +194,36 @@ struct acjob {
 	int g[2];          /* the groups of feat[] (power), or of the two inverses */
 };
 
+/* acc[x] += hb (r[2x] + r[2x + 1]) for x < n, r the samples of channel ch of c (r points at
+ * channel ch of the first pixel): for 1 and 3 channels eight cells at a time (3: split in
+ * registers), the two samples summed in double as one at a time. */
+PAR_CLONES
+static void halve_row(const float *restrict r, int c, int ch, int n, double hb, double *restrict acc)
+{
+	int x = 0;
+	if (c == 3 || c == 1) {
+		const float *p = r - ch;
+		for (; x + 8 <= n; x += 8) {
+			v8f a, b;
+			if (c == 3) {
+				v8f t[3], u[3];
+				V8_LOAD3(p + 6 * (size_t)x, t[0], t[1], t[2]);
+				V8_LOAD3(p + 6 * (size_t)x + 24, u[0], u[1], u[2]);
+				a = t[ch];
+				b = u[ch];
+			} else {
+				a = V8_LD(p + 2 * (size_t)x);
+				b = V8_LD(p + 2 * (size_t)x + 8);
+			}
+			v8f e = V8_SHUF(a, b, 0, 2, 4, 6, 8, 10, 12, 14), o = V8_SHUF(a, b, 1, 3, 5, 7, 9, 11, 13, 15);
+			V4D_ST(acc + x, V4D_LD(acc + x) + hb * (V8_TO_V4D(e, 0) + V8_TO_V4D(o, 0)));
+			V4D_ST(acc + x + 4, V4D_LD(acc + x + 4) + hb * (V8_TO_V4D(e, 1) + V8_TO_V4D(o, 1)));
+		}
+	}
+	for (; x < n; x++)
+		acc[x] += hb * ((double)r[(size_t)(2 * x) * c] + (double)r[(size_t)(2 * x + 1) * c]);
+}
+
 static void ac_reduce_row(void *ctx, int cy, int worker)
 {
 	struct acjob *J = ctx;
@@ -218,11 +248,7 @@ static void ac_reduce_row(void *ctx, int cy, int worker)
 				const float *xa = J->ax.a;
 				if (J->halve && J->win[0] >= 0 && J->win[0] + J->win[2] <= im->w) {
 					/* exactly two samples a cell, each weighing 1/2 (the same sums) */
-					const float *r = row + (size_t)J->win[0] * im->c;
-					const int c = im->c;
-					const double hb = 0.5 * beta;
-					for (int x = 0; x < J->aw; x++)
-						acc[x] += hb * ((double)r[(size_t)(2 * x) * c] + (double)r[(size_t)(2 * x + 1) * c]);
+					halve_row(row + (size_t)J->win[0] * im->c, im->c, ch, J->aw, 0.5 * beta, acc);
 					continue;
 				}
 				if (J->win[0] >= 0 && J->win[0] + J->win[2] <= im->w) {

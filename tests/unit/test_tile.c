@@ -178,6 +178,30 @@ static void test_seam_detects_mismatch(void **state)
 	material_free(&m);
 }
 
+/* A window twice the analysis side, halved (eight cells at a time and the rest: 100 of
+ * them), over albedo, normals and an alpha: the repeat all the same. */
+static void test_halved_window(void **state)
+{
+	(void)state;
+	struct fab_spec s = { .w = 256, .h = 256, .period = 8, .weave = FAB_PLAIN, .amp = 2.5, .noise = 0.004,
+			      .holes = 1, .seed = 3 };
+	struct material m;
+	double lat[2][2];
+	struct sw_err err = { 0 };
+	fab_make(&s, &m, NULL, lat);
+	assert_non_null(m.alpha.data);
+	struct tile_opts o;
+	tile_opts_default(&o);
+	o.analysis_px = 100;
+	struct tile_lattice l;
+	assert_int_equal(tile_find_lattice(&m, &o, &l, &err), 0);
+	printf("halved window: found a (%.3f, %.3f) b (%.3f, %.3f), groups %d\n", l.a[0], l.a[1], l.b[0], l.b[1],
+	       l.groups);
+	assert_true(l.found);
+	assert_true(fab_same_lattice(l.a, l.b, lat[0], lat[1], 0.01));
+	material_free(&m);
+}
+
 /* tile_detail the plain way: every pair inside the rectangle (and the mask), in double. */
 static double ref_detail(const struct img *im, const struct img *mask, int x0, int y0, int w, int h)
 {
@@ -268,6 +292,7 @@ int main(void)
 		cmocka_unit_test(test_repeat_too_large),
 		cmocka_unit_test(test_user_size),
 		cmocka_unit_test(test_seam_detects_mismatch),
+		cmocka_unit_test(test_halved_window),
 		cmocka_unit_test(test_detail_reference),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
