@@ -53,6 +53,7 @@ struct flat {
 	struct lin_axis lx, ly;
 	float *rowv;              /* per worker: sw x NCH */
 	float *rowbuf;            /* per worker: R_COUNT planes of a row (pass 2) */
+	int *spans, nspan;        /* pass 2: the spans of pixels that read the same cells */
 	float amean[3];
 };
 
@@ -383,17 +384,14 @@ static void scale_row(int w, int n8, const float *restrict rb, float *restrict d
 }
 
 /* The blurred grid's row interpolated to the pixels of one row: per span of pixels that read
- * the same two cells, B = (1 - fx) r0 + fx r1. */
+ * the same two cells (spans: where each starts, nspan + 1 entries), B = (1 - fx) r0 + fx r1. */
 PAR_CLONES
-static void interp_row(const struct lin_axis *lx, int w, int n8, int sw, const float *restrict rv, int c0, int c1,
-		       float *restrict rb)
+static void interp_row(const struct lin_axis *lx, const int *spans, int nspan, int w, int n8, int sw,
+		       const float *restrict rv, int c0, int c1, float *restrict rb)
 {
-	int x = 0;
-	while (x < w) {
+	for (int sp = 0; sp < nspan; sp++) {
+		const int x = spans[sp], e = spans[sp + 1];
 		const int k = lx->k[x], k1 = k + 1 < sw ? k + 1 : k;
-		int e = x + 1;
-		while (e < w && lx->k[e] == k)
-			e++;
 		for (int c = c0; c < c1; c++) {
 			const float r0 = rv[(size_t)k * NCH + c], r1 = rv[(size_t)k1 * NCH + c];
 			float *d = rb + (size_t)c * n8;
@@ -405,7 +403,6 @@ static void interp_row(const struct lin_axis *lx, int w, int n8, int sw, const f
 			for (; i < e; i++)
 				d[i] = (1.0f - lx->f[i]) * r0 + lx->f[i] * r1;
 		}
-		x = e;
 	}
 	for (int c = c0; c < c1; c++)
 		for (int i = w; i < n8; i++)
@@ -433,7 +430,7 @@ static void apply_block(void *ctx, int b, int worker)
 				if (ga)
 					rv[(size_t)cx * NCH + 4 + c] = gy * ga[i0] + fy * ga[i1];
 			}
-		interp_row(&F->lx, w, n8, sw, rv, gn ? 0 : 4, ga ? 8 : 4, rb);
+		interp_row(&F->lx, F->spans, F->nspan, w, n8, sw, rv, gn ? 0 : 4, ga ? 8 : 4, rb);
 		const float *wt = F->weight ? F->weight + (size_t)y * w : NULL;
 		if (nd)
 			turn_row(w, n8, rb, nd + (size_t)y * w * 3, wt);
@@ -497,6 +494,15 @@ static int flatten_run(struct img *normal, struct img *albedo, const float *weig
 		sw_err_set(err, "out of memory");
 		goto out;
 	}
+	F.spans = sw_try_malloc_array((size_t)F.w + 1, sizeof(int));
+	if (!F.spans) {
+		sw_err_set(err, "out of memory");
+		goto out;
+	}
+	for (int x = 0; x < F.w; x++)
+		if (x == 0 || F.lx.k[x] != F.lx.k[x - 1])
+			F.spans[F.nspan++] = x;
+	F.spans[F.nspan] = F.w;
 	for (int cy = 0; cy < F.sh; cy++) {
 		F.ylo[cy] = F.h;
 		F.yhi[cy] = 0;
@@ -536,6 +542,7 @@ out:
 	free(F.yhi);
 	free(F.rowv);
 	free(F.rowbuf);
+	free(F.spans);
 	area_axis_free(&F.ax);
 	area_axis_free(&F.ay);
 	lin_axis_free(&F.lx);
