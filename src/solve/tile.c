@@ -188,97 +188,146 @@ struct acjob {
 	int halve;         /* the columns reduce 2:1, each sample into one cell at 1/2 */
 	double *sums;      /* per reduced row and part: the row's sum (for the means) */
 	double mean[2];
-	double *acc;       /* per worker: aw doubles */
+	double *acc;       /* per worker: 3 x aw doubles */
+	float *red[F_COUNT]; /* each feature present reduced: aw x ah (NULL: absent) */
+	double *rsum[F_COUNT]; /* and the sums of its rows */
+	float *redbuf;
+	double *rsumbuf;
 	float *z;          /* pw x ph complex */
 	float *pow[3];     /* per group: power spectrum, then autocorrelation */
 	int g[2];          /* the groups of feat[] (power), or of the two inverses */
 };
 
-/* acc[x] += hb (r[2x] + r[2x + 1]) for x < n, r the samples of channel ch of c (r points at
- * channel ch of the first pixel): for 1 and 3 channels eight cells at a time (3: split in
- * registers), the two samples summed in double as one at a time. */
+/* acc[k][x] += hb (r[2x] + r[2x + 1]) for x < n and the nk channels ch[k] of c, r the
+ * samples of one channel (p: the first pixel): for 1 and 3 channels eight cells at a time (3:
+ * split in registers), the two samples summed in double as one at a time. */
 PAR_CLONES
-static void halve_row(const float *restrict r, int c, int ch, int n, double hb, double *restrict acc)
+static void halve_row(const float *restrict p, int c, int nk, const int *ch, int n, double hb, double *const *acc)
 {
 	int x = 0;
 	if (c == 3 || c == 1) {
-		const float *p = r - ch;
 		for (; x + 8 <= n; x += 8) {
-			v8f a, b;
+			v8f t[3], u[3];
 			if (c == 3) {
-				v8f t[3], u[3];
 				V8_LOAD3(p + 6 * (size_t)x, t[0], t[1], t[2]);
 				V8_LOAD3(p + 6 * (size_t)x + 24, u[0], u[1], u[2]);
-				a = t[ch];
-				b = u[ch];
 			} else {
-				a = V8_LD(p + 2 * (size_t)x);
-				b = V8_LD(p + 2 * (size_t)x + 8);
+				t[0] = V8_LD(p + 2 * (size_t)x);
+				u[0] = V8_LD(p + 2 * (size_t)x + 8);
 			}
-			v8f e = V8_SHUF(a, b, 0, 2, 4, 6, 8, 10, 12, 14), o = V8_SHUF(a, b, 1, 3, 5, 7, 9, 11, 13, 15);
-			V4D_ST(acc + x, V4D_LD(acc + x) + hb * (V8_TO_V4D(e, 0) + V8_TO_V4D(o, 0)));
-			V4D_ST(acc + x + 4, V4D_LD(acc + x + 4) + hb * (V8_TO_V4D(e, 1) + V8_TO_V4D(o, 1)));
+			for (int k = 0; k < nk; k++) {
+				const v8f a = t[ch[k]], b = u[ch[k]];
+				v8f e = V8_SHUF(a, b, 0, 2, 4, 6, 8, 10, 12, 14), o = V8_SHUF(a, b, 1, 3, 5, 7, 9, 11, 13, 15);
+				double *d = acc[k] + x;
+				V4D_ST(d, V4D_LD(d) + hb * (V8_TO_V4D(e, 0) + V8_TO_V4D(o, 0)));
+				V4D_ST(d + 4, V4D_LD(d + 4) + hb * (V8_TO_V4D(e, 1) + V8_TO_V4D(o, 1)));
+			}
 		}
 	}
-	for (; x < n; x++)
-		acc[x] += hb * ((double)r[(size_t)(2 * x) * c] + (double)r[(size_t)(2 * x + 1) * c]);
+	for (int k = 0; k < nk; k++) {
+		const float *r = p + ch[k];
+		for (int i = x; i < n; i++)
+			acc[k][i] += hb * ((double)r[(size_t)(2 * i) * c] + (double)r[(size_t)(2 * i + 1) * c]);
+	}
 }
 
+/* Cell row cy of the features fs[0 .. nk) of one map im (channels ch[]) into acc[k] (aw each,
+ * zeroed here): every source row read once for all of them. */
+static void reduce_map_row(const struct acjob *J, const struct img *im, int nk, const int *ch, int cy,
+			   double *const *acc)
+{
+	for (int k = 0; k < nk; k++)
+		memset(acc[k], 0, (size_t)J->aw * sizeof(double));
+	const int inside = J->win[0] >= 0 && J->win[0] + J->win[2] <= im->w;
+	for (int y = J->y0[cy]; y < J->y1[cy]; y++) {
+		const int e = J->ay.c[2 * y] == cy ? 0 : 1;
+		const double beta = J->ay.a[2 * y + e];
+		int sy = J->win[1] + y;
+		sy = sy < 0 ? 0 : sy >= im->h ? im->h - 1 : sy;
+		const float *row = (const float *)im->data + (size_t)sy * im->w * im->c;
+		const int *xc = J->ax.c;
+		const float *xa = J->ax.a;
+		if (J->halve && inside) {
+			/* exactly two samples a cell, each weighing 1/2 (the same sums) */
+			halve_row(row + (size_t)J->win[0] * im->c, im->c, nk, ch, J->aw, 0.5 * beta, acc);
+			continue;
+		}
+		for (int k = 0; k < nk; k++) {
+			double *a = acc[k];
+			const int c = im->c;
+			if (inside) {
+				/* inside the map (the window always is): no clamping */
+				const float *r = row + (size_t)J->win[0] * c + ch[k];
+				for (int x = 0; x < J->win[2]; x++) {
+					const double v = beta * r[(size_t)x * c];
+					a[xc[2 * x]] += xa[2 * x] * v;
+					if (xc[2 * x + 1] >= 0)
+						a[xc[2 * x + 1]] += xa[2 * x + 1] * v;
+				}
+				continue;
+			}
+			for (int x = 0; x < J->win[2]; x++) {
+				int sx = J->win[0] + x;
+				sx = sx < 0 ? 0 : sx >= im->w ? im->w - 1 : sx;
+				const double v = beta * row[(size_t)sx * c + ch[k]];
+				a[xc[2 * x]] += xa[2 * x] * v;
+				if (xc[2 * x + 1] >= 0)
+					a[xc[2 * x + 1]] += xa[2 * x + 1] * v;
+			}
+		}
+	}
+}
+
+/* Cell row cy of every feature present into its reduced plane (red) and its row sum (rsum),
+ * each map's rows read once. */
 static void ac_reduce_row(void *ctx, int cy, int worker)
 {
 	struct acjob *J = ctx;
+	double *acc[3];
+	for (int k = 0; k < 3; k++)
+		acc[k] = J->acc + ((size_t)worker * 3 + k) * J->aw;
+	const int first[3] = { F_R, F_NX, F_A }, last[3] = { F_B, F_NY, F_A };
+	for (int g = 0; g < 3; g++) {
+		int fs[3], ch[3], nk = 0;
+		const struct img *im = NULL;
+		for (int f = first[g]; f <= last[g]; f++) {
+			if (!J->red[f])
+				continue;
+			im = feat_img(J->m, f, &ch[nk]);
+			fs[nk++] = f;
+		}
+		/* a gray albedo: its three features are one channel, each reduced on its own */
+		for (int k0 = 0; k0 < nk;) {
+			int k1 = k0 + 1;
+			while (k1 < nk && ch[k1] > ch[k1 - 1])
+				k1++;
+			reduce_map_row(J, im, k1 - k0, ch + k0, cy, acc);
+			for (int k = k0; k < k1; k++) {
+				float *d = J->red[fs[k]] + (size_t)cy * J->aw;
+				double sum = 0;
+				for (int x = 0; x < J->aw; x++) {
+					float v = (float)acc[k - k0][x];
+					d[x] = v;
+					sum += v;
+				}
+				J->rsum[fs[k]][cy] = sum;
+			}
+			k0 = k1;
+		}
+	}
+}
+
+/* A pair of reduced features into z's row cy (real and imaginary parts), padded with zeros. */
+static void ac_fill_row(void *ctx, int cy, int worker)
+{
+	(void)worker;
+	struct acjob *J = ctx;
 	float *zr = J->z + (size_t)cy * J->pw * 2;
 	for (int part = 0; part < 2; part++) {
-		double sum = 0;
-		if (J->feat[part] < 0) {
-			for (int x = 0; x < J->aw; x++)
-				zr[2 * x + part] = 0;
-		} else {
-			int ch;
-			const struct img *im = feat_img(J->m, J->feat[part], &ch);
-			double *acc = J->acc + (size_t)worker * J->aw;
-			memset(acc, 0, (size_t)J->aw * sizeof *acc);
-			for (int y = J->y0[cy]; y < J->y1[cy]; y++) {
-				const int e = J->ay.c[2 * y] == cy ? 0 : 1;
-				const double beta = J->ay.a[2 * y + e];
-				int sy = J->win[1] + y;
-				sy = sy < 0 ? 0 : sy >= im->h ? im->h - 1 : sy;
-				const float *row = (const float *)im->data + (size_t)sy * im->w * im->c + ch;
-				const int *xc = J->ax.c;
-				const float *xa = J->ax.a;
-				if (J->halve && J->win[0] >= 0 && J->win[0] + J->win[2] <= im->w) {
-					/* exactly two samples a cell, each weighing 1/2 (the same sums) */
-					halve_row(row + (size_t)J->win[0] * im->c, im->c, ch, J->aw, 0.5 * beta, acc);
-					continue;
-				}
-				if (J->win[0] >= 0 && J->win[0] + J->win[2] <= im->w) {
-					/* inside the map (the window always is): no clamping */
-					const float *r = row + (size_t)J->win[0] * im->c;
-					const int c = im->c;
-					for (int x = 0; x < J->win[2]; x++) {
-						const double v = beta * r[(size_t)x * c];
-						acc[xc[2 * x]] += xa[2 * x] * v;
-						if (xc[2 * x + 1] >= 0)
-							acc[xc[2 * x + 1]] += xa[2 * x + 1] * v;
-					}
-					continue;
-				}
-				for (int x = 0; x < J->win[2]; x++) {
-					int sx = J->win[0] + x;
-					sx = sx < 0 ? 0 : sx >= im->w ? im->w - 1 : sx;
-					const double v = beta * row[(size_t)sx * im->c];
-					acc[xc[2 * x]] += xa[2 * x] * v;
-					if (xc[2 * x + 1] >= 0)
-						acc[xc[2 * x + 1]] += xa[2 * x + 1] * v;
-				}
-			}
-			for (int x = 0; x < J->aw; x++) {
-				float v = (float)acc[x];
-				zr[2 * x + part] = v;
-				sum += v;
-			}
-		}
-		J->sums[2 * cy + part] = sum;
+		const float *r = J->feat[part] >= 0 ? J->red[J->feat[part]] + (size_t)cy * J->aw : NULL;
+		for (int x = 0; x < J->aw; x++)
+			zr[2 * x + part] = r ? r[x] : 0.0f;
+		J->sums[2 * cy + part] = r ? J->rsum[J->feat[part]][cy] : 0;
 	}
 	memset(zr + 2 * J->aw, 0, (size_t)(J->pw - J->aw) * 2 * sizeof(float));
 }
@@ -423,10 +472,18 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 	size_t np = (size_t)J.pw * J.ph;
 	J.z = sw_mul_overflows(np, 2, sizeof(float)) ? NULL : par_alloc_big(np * 2 * sizeof(float));
 	J.sums = sw_try_malloc_array((size_t)J.ah * 2, sizeof(double));
-	J.acc = sw_try_malloc_array((size_t)J.aw * nt, sizeof(double));
+	J.acc = sw_try_malloc_array((size_t)J.aw * 3, nt * sizeof(double));
+	J.redbuf = sw_mul_overflows((size_t)J.aw * J.ah, (size_t)nf, sizeof(float))
+			   ? NULL
+			   : par_alloc_big((size_t)J.aw * J.ah * (size_t)nf * sizeof(float));
+	J.rsumbuf = sw_try_malloc_array((size_t)J.ah * (size_t)(nf ? nf : 1), sizeof(double));
+	for (int i = 0; i < nf && J.redbuf && J.rsumbuf; i++) {
+		J.red[feats[i]] = J.redbuf + (size_t)i * J.aw * J.ah;
+		J.rsum[feats[i]] = J.rsumbuf + (size_t)i * J.ah;
+	}
 	J.y0 = sw_try_malloc_array((size_t)J.ah, sizeof(int));
 	J.y1 = sw_try_malloc_array((size_t)J.ah, sizeof(int));
-	int bad = !J.z || !J.sums || !J.acc || !J.y0 || !J.y1 || area_axis_init(&J.ax, win[2], J.aw) ||
+	int bad = !J.z || !J.sums || !J.acc || (nf && !J.redbuf) || !J.rsumbuf || !J.y0 || !J.y1 || area_axis_init(&J.ax, win[2], J.aw) ||
 		  area_axis_init(&J.ay, win[3], J.ah);
 	for (int g = 0; g < 3 && !bad; g++)
 		if (has[g]) {
@@ -455,6 +512,7 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 			J.y0[cy] = y < J.y0[cy] ? y : J.y0[cy];
 			J.y1[cy] = y + 1 > J.y1[cy] ? y + 1 : J.y1[cy];
 		}
+	par_for(nt, J.ah, &J, ac_reduce_row);
 	for (int i = 0; i < nf; i += 2) {
 		/* the padding rows: zero, and left out of the transform's row pass */
 		memset(J.z + (size_t)J.ah * J.pw * 2, 0, (np - (size_t)J.ah * J.pw) * 2 * sizeof(float));
@@ -464,7 +522,7 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 			for (int g = 0; g < 3; g++)
 				if (J.feat[k] >= 0 && feat_group[J.feat[k]] == groups[g])
 					J.g[k] = g;
-		par_for(nt, J.ah, &J, ac_reduce_row);
+		par_for(nt, J.ah, &J, ac_fill_row);
 		for (int part = 0; part < 2; part++) {
 			double s = 0;
 			for (int cy = 0; cy < J.ah; cy++)
@@ -506,6 +564,8 @@ out:
 	free(J.z);
 	free(J.sums);
 	free(J.acc);
+	free(J.redbuf);
+	free(J.rsumbuf);
 	free(J.y0);
 	free(J.y1);
 	area_axis_free(&J.ax);

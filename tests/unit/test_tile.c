@@ -179,7 +179,7 @@ static void test_seam_detects_mismatch(void **state)
 }
 
 /* A window twice the analysis side, halved (eight cells at a time and the rest: 100 of
- * them), over albedo, normals and an alpha: the repeat all the same. */
+ * them), over albedo, normals and an alpha, then a gray albedo: the repeat all the same. */
 static void test_halved_window(void **state)
 {
 	(void)state;
@@ -197,6 +197,19 @@ static void test_halved_window(void **state)
 	assert_int_equal(tile_find_lattice(&m, &o, &l, &err), 0);
 	printf("halved window: found a (%.3f, %.3f) b (%.3f, %.3f), groups %d\n", l.a[0], l.a[1], l.b[0], l.b[1],
 	       l.groups);
+	assert_true(l.found);
+	assert_true(fab_same_lattice(l.a, l.b, lat[0], lat[1], 0.01));
+	/* a gray albedo (its three features one channel) and no alpha: the same repeat */
+	struct img gray;
+	assert_int_equal(img_alloc(&gray, m.albedo.w, m.albedo.h, 1, IMG_F32, NULL), 0);
+	for (size_t i = 0; i < (size_t)gray.w * gray.h; i++)
+		((float *)gray.data)[i] = ((const float *)m.albedo.data)[3 * i + 1];
+	img_free(&m.albedo);
+	img_free(&m.alpha);
+	m.albedo = gray;
+	assert_int_equal(tile_find_lattice(&m, &o, &l, &err), 0);
+	printf("halved window, gray albedo: found a (%.3f, %.3f) b (%.3f, %.3f), groups %d\n", l.a[0], l.a[1], l.b[0],
+	       l.b[1], l.groups);
 	assert_true(l.found);
 	assert_true(fab_same_lattice(l.a, l.b, lat[0], lat[1], 0.01));
 	material_free(&m);
