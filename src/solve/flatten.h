@@ -22,8 +22,8 @@ float *flatten_weight(const float *confidence, const float *mask, size_t np, int
 /* In place. weight: per pixel (NULL: all 1); pixels of weight 0 are left as they are. Both
  * maps at once (either may be NULL) over `threads` threads (0: every core): the blur is
  * evaluated on a grid reduced by about sigma / 4 (flatten.c), so the memory it needs beyond
- * the maps is that grid's, except for sigma under 8 px, where it is 32 bytes a pixel. Returns
- * 0, or -1 with err. */
+ * the maps is that grid's (and up to 1 MiB of sums a thread), except for sigma under 8 px,
+ * where it is 32 bytes a pixel. Returns 0, or -1 with err. */
 int flatten_maps(struct img *normal, struct img *albedo, const float *weight, double sigma, int threads,
 		 struct sw_err *err);
 /* One map, over every core. */
