@@ -13,6 +13,7 @@
 #include "solve/fft.h"
 #include "solve/par.h"
 #include "solve/resample.h"
+#include "solve/vec8.h"
 #include "util/alloc.h"
 #include "util/log.h"
 
@@ -187,71 +188,146 @@ struct acjob {
 	int halve;         /* the columns reduce 2:1, each sample into one cell at 1/2 */
 	double *sums;      /* per reduced row and part: the row's sum (for the means) */
 	double mean[2];
-	double *acc;       /* per worker: aw doubles */
+	double *acc;       /* per worker: 3 x aw doubles */
+	float *red[F_COUNT]; /* each feature present reduced: aw x ah (NULL: absent) */
+	double *rsum[F_COUNT]; /* and the sums of its rows */
+	float *redbuf;
+	double *rsumbuf;
 	float *z;          /* pw x ph complex */
 	float *pow[3];     /* per group: power spectrum, then autocorrelation */
 	int g[2];          /* the groups of feat[] (power), or of the two inverses */
 };
 
+/* acc[k][x] += hb (r[2x] + r[2x + 1]) for x < n and the nk channels ch[k] of c, r the
+ * samples of one channel (p: the first pixel): for 1 and 3 channels eight cells at a time (3:
+ * split in registers), the two samples summed in double as one at a time. */
+PAR_CLONES
+static void halve_row(const float *restrict p, int c, int nk, const int *ch, int n, double hb, double *const *acc)
+{
+	int x = 0;
+	if (c == 3 || c == 1) {
+		for (; x + 8 <= n; x += 8) {
+			v8f t[3], u[3];
+			if (c == 3) {
+				V8_LOAD3(p + 6 * (size_t)x, t[0], t[1], t[2]);
+				V8_LOAD3(p + 6 * (size_t)x + 24, u[0], u[1], u[2]);
+			} else {
+				t[0] = V8_LD(p + 2 * (size_t)x);
+				u[0] = V8_LD(p + 2 * (size_t)x + 8);
+			}
+			for (int k = 0; k < nk; k++) {
+				const v8f a = t[ch[k]], b = u[ch[k]];
+				v8f e = V8_SHUF(a, b, 0, 2, 4, 6, 8, 10, 12, 14), o = V8_SHUF(a, b, 1, 3, 5, 7, 9, 11, 13, 15);
+				double *d = acc[k] + x;
+				V4D_ST(d, V4D_LD(d) + hb * (V8_TO_V4D(e, 0) + V8_TO_V4D(o, 0)));
+				V4D_ST(d + 4, V4D_LD(d + 4) + hb * (V8_TO_V4D(e, 1) + V8_TO_V4D(o, 1)));
+			}
+		}
+	}
+	for (int k = 0; k < nk; k++) {
+		const float *r = p + ch[k];
+		for (int i = x; i < n; i++)
+			acc[k][i] += hb * ((double)r[(size_t)(2 * i) * c] + (double)r[(size_t)(2 * i + 1) * c]);
+	}
+}
+
+/* Cell row cy of the features fs[0 .. nk) of one map im (channels ch[]) into acc[k] (aw each,
+ * zeroed here): every source row read once for all of them. */
+static void reduce_map_row(const struct acjob *J, const struct img *im, int nk, const int *ch, int cy,
+			   double *const *acc)
+{
+	for (int k = 0; k < nk; k++)
+		memset(acc[k], 0, (size_t)J->aw * sizeof(double));
+	const int inside = J->win[0] >= 0 && J->win[0] + J->win[2] <= im->w;
+	for (int y = J->y0[cy]; y < J->y1[cy]; y++) {
+		const int e = J->ay.c[2 * y] == cy ? 0 : 1;
+		const double beta = J->ay.a[2 * y + e];
+		int sy = J->win[1] + y;
+		sy = sy < 0 ? 0 : sy >= im->h ? im->h - 1 : sy;
+		const float *row = (const float *)im->data + (size_t)sy * im->w * im->c;
+		const int *xc = J->ax.c;
+		const float *xa = J->ax.a;
+		if (J->halve && inside) {
+			/* exactly two samples a cell, each weighing 1/2 (the same sums) */
+			halve_row(row + (size_t)J->win[0] * im->c, im->c, nk, ch, J->aw, 0.5 * beta, acc);
+			continue;
+		}
+		for (int k = 0; k < nk; k++) {
+			double *a = acc[k];
+			const int c = im->c;
+			if (inside) {
+				/* inside the map (the window always is): no clamping */
+				const float *r = row + (size_t)J->win[0] * c + ch[k];
+				for (int x = 0; x < J->win[2]; x++) {
+					const double v = beta * r[(size_t)x * c];
+					a[xc[2 * x]] += xa[2 * x] * v;
+					if (xc[2 * x + 1] >= 0)
+						a[xc[2 * x + 1]] += xa[2 * x + 1] * v;
+				}
+				continue;
+			}
+			for (int x = 0; x < J->win[2]; x++) {
+				int sx = J->win[0] + x;
+				sx = sx < 0 ? 0 : sx >= im->w ? im->w - 1 : sx;
+				const double v = beta * row[(size_t)sx * c + ch[k]];
+				a[xc[2 * x]] += xa[2 * x] * v;
+				if (xc[2 * x + 1] >= 0)
+					a[xc[2 * x + 1]] += xa[2 * x + 1] * v;
+			}
+		}
+	}
+}
+
+/* Cell row cy of every feature present into its reduced plane (red) and its row sum (rsum),
+ * each map's rows read once. */
 static void ac_reduce_row(void *ctx, int cy, int worker)
 {
 	struct acjob *J = ctx;
+	double *acc[3];
+	for (int k = 0; k < 3; k++)
+		acc[k] = J->acc + ((size_t)worker * 3 + k) * J->aw;
+	const int first[3] = { F_R, F_NX, F_A }, last[3] = { F_B, F_NY, F_A };
+	for (int g = 0; g < 3; g++) {
+		int fs[3], ch[3], nk = 0;
+		const struct img *im = NULL;
+		for (int f = first[g]; f <= last[g]; f++) {
+			if (!J->red[f])
+				continue;
+			im = feat_img(J->m, f, &ch[nk]);
+			fs[nk++] = f;
+		}
+		/* a gray albedo: its three features are one channel, each reduced on its own */
+		for (int k0 = 0; k0 < nk;) {
+			int k1 = k0 + 1;
+			while (k1 < nk && ch[k1] > ch[k1 - 1])
+				k1++;
+			reduce_map_row(J, im, k1 - k0, ch + k0, cy, acc);
+			for (int k = k0; k < k1; k++) {
+				float *d = J->red[fs[k]] + (size_t)cy * J->aw;
+				double sum = 0;
+				for (int x = 0; x < J->aw; x++) {
+					float v = (float)acc[k - k0][x];
+					d[x] = v;
+					sum += v;
+				}
+				J->rsum[fs[k]][cy] = sum;
+			}
+			k0 = k1;
+		}
+	}
+}
+
+/* A pair of reduced features into z's row cy (real and imaginary parts), padded with zeros. */
+static void ac_fill_row(void *ctx, int cy, int worker)
+{
+	(void)worker;
+	struct acjob *J = ctx;
 	float *zr = J->z + (size_t)cy * J->pw * 2;
 	for (int part = 0; part < 2; part++) {
-		double sum = 0;
-		if (J->feat[part] < 0) {
-			for (int x = 0; x < J->aw; x++)
-				zr[2 * x + part] = 0;
-		} else {
-			int ch;
-			const struct img *im = feat_img(J->m, J->feat[part], &ch);
-			double *acc = J->acc + (size_t)worker * J->aw;
-			memset(acc, 0, (size_t)J->aw * sizeof *acc);
-			for (int y = J->y0[cy]; y < J->y1[cy]; y++) {
-				const int e = J->ay.c[2 * y] == cy ? 0 : 1;
-				const double beta = J->ay.a[2 * y + e];
-				int sy = J->win[1] + y;
-				sy = sy < 0 ? 0 : sy >= im->h ? im->h - 1 : sy;
-				const float *row = (const float *)im->data + (size_t)sy * im->w * im->c + ch;
-				const int *xc = J->ax.c;
-				const float *xa = J->ax.a;
-				if (J->halve && J->win[0] >= 0 && J->win[0] + J->win[2] <= im->w) {
-					/* exactly two samples a cell, each weighing 1/2 (the same sums) */
-					const float *r = row + (size_t)J->win[0] * im->c;
-					const int c = im->c;
-					const double hb = 0.5 * beta;
-					for (int x = 0; x < J->aw; x++)
-						acc[x] += hb * ((double)r[(size_t)(2 * x) * c] + (double)r[(size_t)(2 * x + 1) * c]);
-					continue;
-				}
-				if (J->win[0] >= 0 && J->win[0] + J->win[2] <= im->w) {
-					/* inside the map (the window always is): no clamping */
-					const float *r = row + (size_t)J->win[0] * im->c;
-					const int c = im->c;
-					for (int x = 0; x < J->win[2]; x++) {
-						const double v = beta * r[(size_t)x * c];
-						acc[xc[2 * x]] += xa[2 * x] * v;
-						if (xc[2 * x + 1] >= 0)
-							acc[xc[2 * x + 1]] += xa[2 * x + 1] * v;
-					}
-					continue;
-				}
-				for (int x = 0; x < J->win[2]; x++) {
-					int sx = J->win[0] + x;
-					sx = sx < 0 ? 0 : sx >= im->w ? im->w - 1 : sx;
-					const double v = beta * row[(size_t)sx * im->c];
-					acc[xc[2 * x]] += xa[2 * x] * v;
-					if (xc[2 * x + 1] >= 0)
-						acc[xc[2 * x + 1]] += xa[2 * x + 1] * v;
-				}
-			}
-			for (int x = 0; x < J->aw; x++) {
-				float v = (float)acc[x];
-				zr[2 * x + part] = v;
-				sum += v;
-			}
-		}
-		J->sums[2 * cy + part] = sum;
+		const float *r = J->feat[part] >= 0 ? J->red[J->feat[part]] + (size_t)cy * J->aw : NULL;
+		for (int x = 0; x < J->aw; x++)
+			zr[2 * x + part] = r ? r[x] : 0.0f;
+		J->sums[2 * cy + part] = r ? J->rsum[J->feat[part]][cy] : 0;
 	}
 	memset(zr + 2 * J->aw, 0, (size_t)(J->pw - J->aw) * 2 * sizeof(float));
 }
@@ -268,25 +344,49 @@ static void ac_center_row(void *ctx, int cy, int worker)
 }
 
 /* Z = A + iB: |A(k)|^2 = |Z(k) + conj Z(-k)|^2 / 4 and |B(k)|^2 = |Z(k) - conj Z(-k)|^2 / 4.
- * Both are even in k: row ky gives row -ky too. */
+ * Both are even in k: row ky gives row -ky too. Eight kx at a time, Z(-k) read backwards;
+ * pa and pb (and pam and pbm) may be one array (two features of one group): each sum gets
+ * va, then vb. */
+#define POWER1(kx, xm)                                                                             \
+	do {                                                                                       \
+		const float ar = z[2 * (kx)], ai = z[2 * (kx) + 1], br = zm[2 * (xm)], bi = -zm[2 * (xm) + 1]; \
+		const float sr = ar + br, si = ai + bi, dr = ar - br, di = ai - bi;                \
+		const float va = 0.25f * (sr * sr + si * si), vb = 0.25f * (dr * dr + di * di);    \
+		pa[kx] += va;                                                                      \
+		if (pam)                                                                           \
+			pam[xm] += va;                                                             \
+		if (pb) {                                                                          \
+			pb[kx] += vb;                                                              \
+			if (pbm)                                                                   \
+				pbm[xm] += vb;                                                     \
+		}                                                                                  \
+	} while (0)
+
 PAR_CLONES
-static void power_row(int pw, const float *restrict z, const float *restrict zm, float *restrict pa,
-		      float *restrict pb, float *restrict pam, float *restrict pbm)
+static void power_row(int pw, const float *restrict z, const float *restrict zm, float *pa, float *pb, float *pam,
+		      float *pbm)
 {
-	for (int kx = 0; kx < pw; kx++) {
-		const int xm = kx ? pw - kx : 0;
-		const float ar = z[2 * kx], ai = z[2 * kx + 1], br = zm[2 * xm], bi = -zm[2 * xm + 1];
-		const float sr = ar + br, si = ai + bi, dr = ar - br, di = ai - bi;
-		const float va = 0.25f * (sr * sr + si * si), vb = 0.25f * (dr * dr + di * di);
-		pa[kx] += va;
+	POWER1(0, 0);
+	int kx = 1;
+	for (; kx + 8 <= pw; kx += 8) {
+		const int xm = pw - kx - 7; /* the lowest of the eight -kx */
+		v8f lo = V8_LD(z + 2 * (size_t)kx), hi = V8_LD(z + 2 * (size_t)kx + 8);
+		v8f ml = V8_LD(zm + 2 * (size_t)xm), mh = V8_LD(zm + 2 * (size_t)xm + 8);
+		v8f ar = V8_SHUF(lo, hi, 0, 2, 4, 6, 8, 10, 12, 14), ai = V8_SHUF(lo, hi, 1, 3, 5, 7, 9, 11, 13, 15);
+		v8f br = V8_SHUF(ml, mh, 14, 12, 10, 8, 6, 4, 2, 0), bi = -V8_SHUF(ml, mh, 15, 13, 11, 9, 7, 5, 3, 1);
+		v8f sr = ar + br, si = ai + bi, dr = ar - br, di = ai - bi;
+		v8f va = 0.25f * (sr * sr + si * si), vb = 0.25f * (dr * dr + di * di);
+		V8_ST(pa + kx, V8_LD(pa + kx) + va);
 		if (pam)
-			pam[xm] += va;
+			V8_ST(pam + xm, V8_LD(pam + xm) + V8_SHUF(va, va, 7, 6, 5, 4, 3, 2, 1, 0));
 		if (pb) {
-			pb[kx] += vb;
+			V8_ST(pb + kx, V8_LD(pb + kx) + vb);
 			if (pbm)
-				pbm[xm] += vb;
+				V8_ST(pbm + xm, V8_LD(pbm + xm) + V8_SHUF(vb, vb, 7, 6, 5, 4, 3, 2, 1, 0));
 		}
 	}
+	for (; kx < pw; kx++)
+		POWER1(kx, pw - kx);
 }
 
 static void ac_power_row(void *ctx, int ky, int worker)
@@ -313,18 +413,28 @@ static void ac_pack_row(void *ctx, int y, int worker)
 	}
 }
 
-/* The inverse of power + i power' is autocorrelation + i autocorrelation' (both real). */
+/* The inverse of power + i power' is autocorrelation + i autocorrelation' (both real),
+ * normalised here: R(s) / overlap(s) / (R(0) / area), R(0) from the transform's first
+ * element; a group whose R(0) is ~0 (no variance) stays as it is, and is left out. */
 static void ac_unpack_row(void *ctx, int y, int worker)
 {
 	(void)worker;
 	const struct acjob *J = ctx;
 	const float *z = J->z + (size_t)y * J->pw * 2;
 	const float s = (float)(1.0 / ((double)J->pw * J->ph));
+	const double area = (double)J->aw * J->ah;
+	const double r0a = (double)(J->z[0] * s) / area, r0b = (double)(J->z[1] * s) / area;
+	const int na = r0a > 1e-12, nb = r0b > 1e-12;
 	float *a = J->pow[J->g[0]] + (size_t)y * J->pw, *b = J->g[1] >= 0 ? J->pow[J->g[1]] + (size_t)y * J->pw : NULL;
+	const int sy = y <= J->ph / 2 ? y : y - J->ph;
+	const double oy = (double)(J->ah - abs(sy));
 	for (int x = 0; x < J->pw; x++) {
-		a[x] = z[2 * x] * s;
+		const int sx = x <= J->pw / 2 ? x : x - J->pw;
+		const double ov = (double)(J->aw - abs(sx)) * oy;
+		const float va = z[2 * x] * s, vb = z[2 * x + 1] * s;
+		a[x] = na ? (ov >= 1 ? (float)(va / ov / r0a) : 0.0f) : va;
 		if (b)
-			b[x] = z[2 * x + 1] * s;
+			b[x] = nb ? (ov >= 1 ? (float)(vb / ov / r0b) : 0.0f) : vb;
 	}
 }
 
@@ -362,15 +472,26 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 	size_t np = (size_t)J.pw * J.ph;
 	J.z = sw_mul_overflows(np, 2, sizeof(float)) ? NULL : par_alloc_big(np * 2 * sizeof(float));
 	J.sums = sw_try_malloc_array((size_t)J.ah * 2, sizeof(double));
-	J.acc = sw_try_malloc_array((size_t)J.aw * nt, sizeof(double));
+	J.acc = sw_try_malloc_array((size_t)J.aw * 3, nt * sizeof(double));
+	J.redbuf = sw_mul_overflows((size_t)J.aw * J.ah, (size_t)nf, sizeof(float))
+			   ? NULL
+			   : par_alloc_big((size_t)J.aw * J.ah * (size_t)nf * sizeof(float));
+	J.rsumbuf = sw_try_malloc_array((size_t)J.ah * (size_t)(nf ? nf : 1), sizeof(double));
+	for (int i = 0; i < nf && J.redbuf && J.rsumbuf; i++) {
+		J.red[feats[i]] = J.redbuf + (size_t)i * J.aw * J.ah;
+		J.rsum[feats[i]] = J.rsumbuf + (size_t)i * J.ah;
+	}
 	J.y0 = sw_try_malloc_array((size_t)J.ah, sizeof(int));
 	J.y1 = sw_try_malloc_array((size_t)J.ah, sizeof(int));
-	int bad = !J.z || !J.sums || !J.acc || !J.y0 || !J.y1 || area_axis_init(&J.ax, win[2], J.aw) ||
+	int bad = !J.z || !J.sums || !J.acc || (nf && !J.redbuf) || !J.rsumbuf || !J.y0 || !J.y1 || area_axis_init(&J.ax, win[2], J.aw) ||
 		  area_axis_init(&J.ay, win[3], J.ah);
 	for (int g = 0; g < 3 && !bad; g++)
 		if (has[g]) {
-			J.pow[g] = sw_try_calloc(np, sizeof(float));
+			/* huge pages: calloc's fresh 4 KB pages took about 4 ms a MB to fault in */
+			J.pow[g] = sw_mul_overflows(np, 1, sizeof(float)) ? NULL : par_alloc_big(np * sizeof(float));
 			bad |= !J.pow[g];
+			if (J.pow[g])
+				memset(J.pow[g], 0, np * sizeof(float));
 		}
 	if (bad) {
 		sw_err_set(err, "tile: out of memory for the %dx%d autocorrelation", J.pw, J.ph);
@@ -391,6 +512,7 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 			J.y0[cy] = y < J.y0[cy] ? y : J.y0[cy];
 			J.y1[cy] = y + 1 > J.y1[cy] ? y + 1 : J.y1[cy];
 		}
+	par_for(nt, J.ah, &J, ac_reduce_row);
 	for (int i = 0; i < nf; i += 2) {
 		/* the padding rows: zero, and left out of the transform's row pass */
 		memset(J.z + (size_t)J.ah * J.pw * 2, 0, (np - (size_t)J.ah * J.pw) * 2 * sizeof(float));
@@ -400,7 +522,7 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 			for (int g = 0; g < 3; g++)
 				if (J.feat[k] >= 0 && feat_group[J.feat[k]] == groups[g])
 					J.g[k] = g;
-		par_for(nt, J.ah, &J, ac_reduce_row);
+		par_for(nt, J.ah, &J, ac_fill_row);
 		for (int part = 0; part < 2; part++) {
 			double s = 0;
 			for (int cy = 0; cy < J.ah; cy++)
@@ -413,6 +535,7 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 		par_for(nt, J.ph / 2 + 1, &J, ac_power_row);
 	}
 	int gl[3], ng = 0;
+	double r0[3] = { 0, 0, 0 }; /* R(0) / area per group */
 	for (int g = 0; g < 3; g++)
 		if (has[g])
 			gl[ng++] = g;
@@ -422,24 +545,16 @@ static int window_acorr(const struct material *m, const int win[4], int f, int t
 		par_for(nt, J.ph, &J, ac_pack_row);
 		if (fft_2d(J.z, J.pw, J.ph, 1, nt, err))
 			goto out;
+		const float sc = (float)(1.0 / ((double)J.pw * J.ph));
+		r0[J.g[0]] = (double)(J.z[0] * sc) / ((double)J.aw * J.ah);
+		if (J.g[1] >= 0)
+			r0[J.g[1]] = (double)(J.z[1] * sc) / ((double)J.aw * J.ah);
 		par_for(nt, J.ph, &J, ac_unpack_row);
 	}
 	for (int g = 0; g < 3; g++) {
 		float *r = J.pow[g];
-		if (!r)
+		if (!r || !(r0[g] > 1e-12))
 			continue;
-		double r0 = r[0] / ((double)J.aw * J.ah);
-		if (!(r0 > 1e-12))
-			continue;
-		for (int y = 0; y < J.ph; y++) {
-			int sy = y <= J.ph / 2 ? y : y - J.ph;
-			for (int x = 0; x < J.pw; x++) {
-				int sx = x <= J.pw / 2 ? x : x - J.pw;
-				double ov = (double)(J.aw - abs(sx)) * (J.ah - abs(sy));
-				float *v = &r[(size_t)y * J.pw + x];
-				*v = ov >= 1 ? (float)(*v / ov / r0) : 0.0f;
-			}
-		}
 		ac[g].r = r;
 		J.pow[g] = NULL;
 		st[g] = 1;
@@ -449,6 +564,8 @@ out:
 	free(J.z);
 	free(J.sums);
 	free(J.acc);
+	free(J.redbuf);
+	free(J.rsumbuf);
 	free(J.y0);
 	free(J.y1);
 	area_axis_free(&J.ax);
@@ -1253,41 +1370,27 @@ double tile_seam(const struct img *im, double *sx, double *sy)
 }
 
 /* Sums of the neighbour differences over row blocks of a rectangle (with a mask: the pairs
- * inside it), per block, so that the blocks can run on every core. Each row is split into
- * channel planes once; the differences are taken eight pixels at a time in single precision
- * and summed in double every 64 pixels. */
+ * inside it), per block, so that the blocks can run on every core. The differences are taken
+ * eight pixels at a time in single precision and summed in double every 64 pixels: for 1 and
+ * 3 channels straight from the interleaved rows (3: split into channels in registers), for
+ * others from each row split into channel planes once. */
 struct detail_job {
 	const struct img *im, *mask;
 	int x0, y0, w, h, w8;
-	float *planes; /* per worker: two rows of c planes of w8, and two mask rows */
+	float *planes; /* per worker (2 or 4 channels): two rows of c planes of w8, and two mask rows */
 	double *s;
 	size_t *n;
 };
 #define DETAIL_ROWS 32
-
-typedef float dv8 __attribute__((vector_size(8 * sizeof(float))));
-typedef int dv8i __attribute__((vector_size(8 * sizeof(int))));
-typedef unsigned dv8u __attribute__((vector_size(8 * sizeof(unsigned))));
-typedef float dv8_mem __attribute__((vector_size(8 * sizeof(float)), aligned(4), may_alias));
-#define DLD(p) (*(const dv8_mem *)(p))
 
 /* Row y of the rectangle into c planes of w8 floats (and its mask row, 1 or 0). */
 static void detail_split(const struct detail_job *J, int y, float *pl, float *mk)
 {
 	const int c = J->im->c, w = J->w;
 	const float *src = (const float *)J->im->data + ((size_t)y * J->im->w + J->x0) * c;
-	if (c == 3) {
-		float *p0 = pl, *p1 = pl + J->w8, *p2 = pl + 2 * (size_t)J->w8;
-		for (int x = 0; x < w; x++) {
-			p0[x] = src[3 * x];
-			p1[x] = src[3 * x + 1];
-			p2[x] = src[3 * x + 2];
-		}
-	} else {
-		for (int k = 0; k < c; k++)
-			for (int x = 0; x < w; x++)
-				pl[(size_t)k * J->w8 + x] = src[(size_t)x * c + k];
-	}
+	for (int k = 0; k < c; k++)
+		for (int x = 0; x < w; x++)
+			pl[(size_t)k * J->w8 + x] = src[(size_t)x * c + k];
 	for (int k = 0; k < c; k++)
 		for (int x = w; x < J->w8; x++)
 			pl[(size_t)k * J->w8 + x] = 0;
@@ -1302,7 +1405,21 @@ static void detail_split(const struct detail_job *J, int y, float *pl, float *mk
 		mk[x] = 0;
 }
 
-/* The pairs (x, x + 1) of row p and (x, x) of rows p, q (q NULL: none). */
+/* sqrt(v) = v / sqrt(v): the bit estimate of 1/sqrt and two Newton steps, with the lanes of
+ * ok summed into acc and counted in cnt */
+#define DETAIL_ADD(r2, d2, okr, okd, acc, cnt)                                                     \
+	do {                                                                                       \
+		v8f yr_ = (v8f)(0x5f3759dfu - ((v8u)(r2) >> 1)), yd_ = (v8f)(0x5f3759dfu - ((v8u)(d2) >> 1)); \
+		yr_ = yr_ * (1.5f - 0.5f * (r2) * yr_ * yr_);                                      \
+		yd_ = yd_ * (1.5f - 0.5f * (d2) * yd_ * yd_);                                      \
+		yr_ = yr_ * (1.5f - 0.5f * (r2) * yr_ * yr_);                                      \
+		yd_ = yd_ * (1.5f - 0.5f * (d2) * yd_ * yd_);                                      \
+		v8f sr_ = (r2) * yr_, sd_ = (d2) * yd_;                                            \
+		acc += (v8f)((v8i)sr_ & (okr)) + (v8f)((v8i)sd_ & (okd));                          \
+		cnt -= (okr) + (okd);                                                              \
+	} while (0)
+
+/* The pairs (x, x + 1) of row p and (x, x) of rows p, q (q NULL: none) in planes. */
 PAR_CLONES
 static void detail_row(int w, int w8, int c, const float *restrict p, const float *restrict mp, const float *restrict q,
 		       const float *restrict mq, double *s, size_t *n)
@@ -1310,31 +1427,103 @@ static void detail_row(int w, int w8, int c, const float *restrict p, const floa
 	double ss = 0;
 	long nn = 0;
 	for (int x0 = 0; x0 < w; x0 += 64) {
-		dv8 acc = { 0 };
-		dv8i cnt = { 0 };
+		v8f acc = { 0 };
+		v8i cnt = { 0 };
 		for (int x = x0; x < x0 + 64 && x < w; x += 8) {
-			dv8 r2 = { 0 }, d2 = { 0 };
+			v8f r2 = { 0 }, d2 = { 0 };
 			for (int k = 0; k < c; k++) {
 				const float *pk = p + (size_t)k * w8 + x;
-				dv8 v = DLD(pk), dr = DLD(pk + 1) - v;
+				v8f v = V8_LD(pk), dr = V8_LD(pk + 1) - v;
 				r2 += dr * dr;
 				if (q) {
-					dv8 dd = DLD(q + (size_t)k * w8 + x) - v;
+					v8f dd = V8_LD(q + (size_t)k * w8 + x) - v;
 					d2 += dd * dd;
 				}
 			}
 			/* lanes: both pixels inside (the masks are 1 or 0; past w they are 0) */
-			dv8i okr = (DLD(mp + x) > 0.5f) & (DLD(mp + x + 1) > 0.5f);
-			dv8i okd = q ? (DLD(mp + x) > 0.5f) & (DLD(mq + x) > 0.5f) : (dv8i){ 0 };
-			/* sqrt(v) = v / sqrt(v): the bit estimate of 1/sqrt and two Newton steps */
-			dv8 yr = (dv8)(0x5f3759dfu - ((dv8u)r2 >> 1)), yd = (dv8)(0x5f3759dfu - ((dv8u)d2 >> 1));
-			yr = yr * (1.5f - 0.5f * r2 * yr * yr);
-			yd = yd * (1.5f - 0.5f * d2 * yd * yd);
-			yr = yr * (1.5f - 0.5f * r2 * yr * yr);
-			yd = yd * (1.5f - 0.5f * d2 * yd * yd);
-			dv8 sr = r2 * yr, sd = d2 * yd;
-			acc += (dv8)((dv8i)sr & okr) + (dv8)((dv8i)sd & okd);
-			cnt -= okr + okd;
+			v8i okr = (V8_LD(mp + x) > 0.5f) & (V8_LD(mp + x + 1) > 0.5f);
+			v8i okd = q ? (V8_LD(mp + x) > 0.5f) & (V8_LD(mq + x) > 0.5f) : (v8i){ 0 };
+			DETAIL_ADD(r2, d2, okr, okd, acc, cnt);
+		}
+		double t = 0;
+		for (int l = 0; l < 8; l++) {
+			t += acc[l];
+			nn += cnt[l];
+		}
+		ss += t;
+	}
+	*s += ss;
+	*n += (size_t)nn;
+}
+
+/* The same for 1 or 3 interleaved channels (c) straight from the rows: p, q at the
+ * rectangle's first pixel (q NULL: no row below), mp, mq their mask rows (NULL: none);
+ * avail pixels of p (and mp) may be read from there. Eight pixels read up to the ninth; the
+ * last ones go through copies padded with zeros. */
+PAR_CLONES
+static void detail_row_il(int w, int avail, int c, const float *restrict p, const float *restrict mp,
+			  const float *restrict q, const float *restrict mq, double *s, size_t *n)
+{
+	const v8i iota = { 0, 1, 2, 3, 4, 5, 6, 7 };
+	const v8f one = { 1, 1, 1, 1, 1, 1, 1, 1 };
+	double ss = 0;
+	long nn = 0;
+	for (int x0 = 0; x0 < w; x0 += 64) {
+		v8f acc = { 0 };
+		v8i cnt = { 0 };
+		for (int x = x0; x < x0 + 64 && x < w; x += 8) {
+			const float *pp = p + (size_t)x * c, *qq = q ? q + (size_t)x * c : NULL;
+			const float *mpp = mp ? mp + x : NULL, *mqq = mq ? mq + x : NULL;
+			float tp[27], tq[24], tmp[9], tmq[8];
+			if (x + 9 > avail) {
+				/* pixels x .. x + 8 that exist, zeros after */
+				int np = avail - x < 9 ? avail - x : 9;
+				memset(tp, 0, sizeof tp);
+				memset(tq, 0, sizeof tq);
+				memset(tmp, 0, sizeof tmp);
+				memset(tmq, 0, sizeof tmq);
+				memcpy(tp, pp, (size_t)np * c * sizeof(float));
+				if (qq)
+					memcpy(tq, qq, (size_t)(np < 8 ? np : 8) * c * sizeof(float));
+				if (mpp)
+					memcpy(tmp, mpp, (size_t)np * sizeof(float));
+				if (mqq)
+					memcpy(tmq, mqq, (size_t)(np < 8 ? np : 8) * sizeof(float));
+				pp = tp;
+				qq = qq ? tq : NULL;
+				mpp = mpp ? tmp : NULL;
+				mqq = mqq ? tmq : NULL;
+			}
+			v8f r2, d2 = { 0 };
+			if (c == 3) {
+				v8f a0, a1, a2, b0, b1, b2;
+				V8_LOAD3(pp, a0, a1, a2);
+				V8_LOAD3(pp + 3, b0, b1, b2);
+				b0 -= a0;
+				b1 -= a1;
+				b2 -= a2;
+				r2 = b0 * b0 + b1 * b1 + b2 * b2;
+				if (qq) {
+					V8_LOAD3(qq, b0, b1, b2);
+					b0 -= a0;
+					b1 -= a1;
+					b2 -= a2;
+					d2 = b0 * b0 + b1 * b1 + b2 * b2;
+				}
+			} else {
+				v8f a = V8_LD(pp), dr = V8_LD(pp + 1) - a;
+				r2 = dr * dr;
+				if (qq) {
+					v8f dd = V8_LD(qq) - a;
+					d2 = dd * dd;
+				}
+			}
+			/* lanes: both pixels inside the rectangle and the mask */
+			v8i in = iota < w - x, inr = iota < w - 1 - x;
+			v8f m0 = mpp ? V8_LD(mpp) : one, m1 = mpp ? V8_LD(mpp + 1) : one;
+			v8i okr = inr & (m0 > 0.5f) & (m1 > 0.5f);
+			v8i okd = qq ? in & (m0 > 0.5f) & ((mqq ? V8_LD(mqq) : one) > 0.5f) : (v8i){ 0 };
+			DETAIL_ADD(r2, d2, okr, okd, acc, cnt);
 		}
 		double t = 0;
 		for (int l = 0; l < 8; l++) {
@@ -1352,10 +1541,23 @@ static void detail_rows(void *ctx, int b, int worker)
 	const struct detail_job *J = ctx;
 	const int c = J->im->c, yend = J->y0 + J->h;
 	const int ya = J->y0 + b * DETAIL_ROWS, yb = ya + DETAIL_ROWS < yend ? ya + DETAIL_ROWS : yend;
-	const size_t row = (size_t)c * J->w8 + J->w8;
-	float *buf = J->planes + (size_t)worker * 2 * row, *cur = buf, *nxt = buf + row;
 	double s = 0;
 	size_t n = 0;
+	if (c == 1 || c == 3) {
+		const float *d = J->im->data, *m = J->mask ? J->mask->data : NULL;
+		const size_t iw = (size_t)J->im->w;
+		for (int y = ya; y < yb; y++) {
+			int down = y + 1 < yend;
+			const size_t at = (size_t)y * iw + J->x0;
+			detail_row_il(J->w, J->im->w - J->x0, c, d + at * c, m ? m + at : NULL,
+				      down ? d + (at + iw) * c : NULL, down && m ? m + at + iw : NULL, &s, &n);
+		}
+		J->s[b] = s;
+		J->n[b] = n;
+		return;
+	}
+	const size_t row = (size_t)c * J->w8 + J->w8;
+	float *buf = J->planes + (size_t)worker * 2 * row, *cur = buf, *nxt = buf + row;
 	detail_split(J, ya, cur, cur + (size_t)c * J->w8);
 	for (int y = ya; y < yb; y++) {
 		int down = y + 1 < yend;
@@ -1381,7 +1583,8 @@ static double detail(const struct img *im, const struct img *mask, int x0, int y
 	int w8 = (w + 1 + 7) / 8 * 8 + 8;
 	double *bs = sw_xcalloc((size_t)blocks, sizeof *bs);
 	size_t *bn = sw_xcalloc((size_t)blocks, sizeof *bn);
-	float *planes = sw_xmalloc(sizeof(float) * 2 * (size_t)(im->c + 1) * (size_t)w8 * (size_t)nt);
+	float *planes = im->c == 1 || im->c == 3 ? NULL
+						 : sw_xmalloc(sizeof(float) * 2 * (size_t)(im->c + 1) * (size_t)w8 * (size_t)nt);
 	struct detail_job J = { im, mask, x0, y0, w, h, w8, planes, bs, bn };
 	par_for(nt, blocks, &J, detail_rows);
 	double s = 0;
