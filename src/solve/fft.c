@@ -500,12 +500,7 @@ void fft_rows_to_lanes(const float *restrict z, int w, int rows, float *restrict
 			else
 				a[l] = b[l] = (v8f){ 0 };
 		}
-		V8_TRANSPOSE8(a);
-		V8_TRANSPOSE8(b);
-		for (int k = 0; k < 8; k++) {
-			V8_ST(re + (size_t)(x + k) * L, a[k]);
-			V8_ST(im + (size_t)(x + k) * L, b[k]);
-		}
+		V8_TO_LANES(a, b, re, im, x, L);
 	}
 	for (int l = 0; l < L; l++)
 		for (int i = x; i < w; i++) {

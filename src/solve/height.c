@@ -73,12 +73,7 @@ static void slopes_rows(const struct hjob *j, int y0, float *restrict re, float 
 				a[l] = CLAMP10(sx);
 				b[l] = CLAMP10(sr);
 			}
-			V8_TRANSPOSE8(a);
-			V8_TRANSPOSE8(b);
-			for (int k = 0; k < 8; k++) {
-				V8_ST(re + (size_t)(x + k) * L, a[k]);
-				V8_ST(im + (size_t)(x + k) * L, b[k]);
-			}
+			V8_TO_LANES(a, b, re, im, x, L);
 		}
 	}
 	for (int l = 0; l < L; l++)
@@ -213,12 +208,7 @@ static void pack_rows(const float *const *g1, const float *const *g2, int w, int
 			a[l] = r1 - i2;
 			b[l] = i1 + r2;
 		}
-		V8_TRANSPOSE8(a);
-		V8_TRANSPOSE8(b);
-		for (int k = 0; k < 8; k++) {
-			V8_ST(re + (size_t)(x + k) * L, a[k]);
-			V8_ST(im + (size_t)(x + k) * L, b[k]);
-		}
+		V8_TO_LANES(a, b, re, im, x, L);
 	}
 	for (int l = 0; l < L; l++)
 		for (int i = x; i < nh; i++) {
@@ -237,12 +227,7 @@ static void pack_rows(const float *const *g1, const float *const *g2, int w, int
 			a[l] = r1 + i2;
 			b[l] = r2 - i1;
 		}
-		V8_TRANSPOSE8(a);
-		V8_TRANSPOSE8(b);
-		for (int k = 0; k < 8; k++) {
-			V8_ST(re + (size_t)(x + k) * L, a[k]);
-			V8_ST(im + (size_t)(x + k) * L, b[k]);
-		}
+		V8_TO_LANES(a, b, re, im, x, L);
 	}
 	for (int l = 0; l < L; l++)
 		for (int i = x; i < w; i++) {

@@ -100,6 +100,18 @@ typedef double v4d_mem __attribute__((vector_size(4 * sizeof(double)), aligned(8
 		}                                                                                  \
 	} while (0)
 
+/* a[l], b[l] (real and imaginary parts of pixels x..x+7 of lane l) transposed and stored as
+ * the FFT's lanes: pixel x + k's L lanes at re + (x + k) * L and im + (x + k) * L. */
+#define V8_TO_LANES(a, b, re, im, x, L)                                                            \
+	do {                                                                                       \
+		V8_TRANSPOSE8(a);                                                                  \
+		V8_TRANSPOSE8(b);                                                                  \
+		for (int k_ = 0; k_ < 8; k_++) {                                                   \
+			V8_ST((re) + (size_t)((x) + k_) * (L), (a)[k_]);                           \
+			V8_ST((im) + (size_t)((x) + k_) * (L), (b)[k_]);                           \
+		}                                                                                  \
+	} while (0)
+
 /* Eight complex numbers at p (re, im interleaved: 16 floats) into re and im; and back. */
 #define V8_LOAD2(p, re, im)                                                                        \
 	do {                                                                                       \
