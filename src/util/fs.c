@@ -88,6 +88,24 @@ static int open_regular(const char *path, off_t *size, struct sw_err *err)
 	return fd;
 }
 
+/* Reads fd into buf until room bytes are in or the file ends: the bytes read (*n), 0, or -1
+ * with err naming path. */
+static int read_upto(int fd, char *buf, size_t room, size_t *n, const char *path, struct sw_err *err)
+{
+	*n = 0;
+	while (*n < room) {
+		ssize_t r = read(fd, buf + *n, room - *n);
+		if (r < 0 && errno == EINTR)
+			continue;
+		if (r < 0)
+			return sw_err_errno(err, "reading %s", path);
+		if (r == 0)
+			break;
+		*n += (size_t)r;
+	}
+	return 0;
+}
+
 int sw_read_file_fixed(const char *path, char *buf, size_t cap, size_t *len, struct sw_err *err)
 {
 	off_t size;
@@ -98,18 +116,10 @@ int sw_read_file_fixed(const char *path, char *buf, size_t cap, size_t *len, str
 		close(fd);
 		return 1;
 	}
-	size_t n = 0;
-	while (n + 1 < cap) {
-		ssize_t r = read(fd, buf + n, cap - 1 - n);
-		if (r < 0 && errno == EINTR)
-			continue;
-		if (r < 0) {
-			close(fd);
-			return sw_err_errno(err, "reading %s", path);
-		}
-		if (r == 0)
-			break;
-		n += (size_t)r;
+	size_t n;
+	if (read_upto(fd, buf, cap - 1, &n, path, err)) {
+		close(fd);
+		return -1;
 	}
 	/* full: is there more? */
 	char more;
@@ -141,25 +151,29 @@ int sw_read_file_into(const char *path, size_t max, char **buf, size_t *cap, siz
 	}
 	size_t n = 0;
 	for (;;) {
-		if (n + 1 >= *cap) {
-			/* the file grew while being read */
-			if (*cap > max + 1) {
-				close(fd);
-				return sw_err_set(err, "%s: file too large (at most %zu bytes)", path, max);
-			}
-			*cap *= 2;
-			*buf = sw_xrealloc_array(*buf, *cap, 1);
-		}
-		ssize_t r = read(fd, *buf + n, *cap - 1 - n);
-		if (r < 0 && errno == EINTR)
-			continue;
-		if (r < 0) {
+		size_t got;
+		if (read_upto(fd, *buf + n, *cap - 1 - n, &got, path, err)) {
 			close(fd);
-			return sw_err_errno(err, "reading %s", path);
+			return -1;
 		}
-		if (r == 0)
+		n += got;
+		if (n + 1 < *cap)
+			break; /* the end */
+		/* full: the end, or a file that grew while being read */
+		char more;
+		if (read_upto(fd, &more, 1, &got, path, err)) {
+			close(fd);
+			return -1;
+		}
+		if (!got)
 			break;
-		n += (size_t)r;
+		if (*cap > max + 1) {
+			close(fd);
+			return sw_err_set(err, "%s: file too large (at most %zu bytes)", path, max);
+		}
+		*cap *= 2;
+		*buf = sw_xrealloc_array(*buf, *cap, 1);
+		(*buf)[n++] = more;
 	}
 	close(fd);
 	(*buf)[n] = '\0';

@@ -17,11 +17,12 @@ int sw_write_file_atomic_uncached(const char *path, const void *data, size_t len
 /* Reads a whole file into a malloc'd buffer (NUL-terminated past len). Refuses files over
  * max bytes. Returns 0, or -1 with err naming path. The caller frees *out. */
 int sw_read_file(const char *path, size_t max, char **out, size_t *len, struct sw_err *err);
-/* As sw_read_file into a buffer kept across calls: *buf (of *cap bytes, or NULL) is reused
- * when the file fits and replaced when not. The caller frees *buf, on errors too. */
 /* Reads a regular file into buf (cap bytes, one kept for a final NUL): 0 with *len, 1 when it
  * does not fit (nothing else wrong), -1 with err. */
 int sw_read_file_fixed(const char *path, char *buf, size_t cap, size_t *len, struct sw_err *err);
+/* As sw_read_file into a buffer kept across calls: *buf (of *cap bytes, or NULL) is reused
+ * when the file fits and replaced by one of its size (and a NUL) when not; it grows only for
+ * a file that grows while being read. The caller frees *buf, on errors too. */
 int sw_read_file_into(const char *path, size_t max, char **buf, size_t *cap, size_t *len,
 		      struct sw_err *err);
 /* mkdir -p with mode. Returns 0, or -1 with err naming the directory that failed. */

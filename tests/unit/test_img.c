@@ -155,6 +155,17 @@ static void test_reader_lent(void **state)
 	snprintf(missing, sizeof missing, "%s/none.png", dir);
 	assert_int_equal(sw_read_file_fixed(missing, buf, size + 1, &len, &err), -1);
 	assert_non_null(strstr(err.msg, "none.png"));
+	/* a kept buffer: made of the file's size and a NUL, not more; refused over max */
+	char *kept = NULL;
+	size_t kcap = 0, klen = 0;
+	assert_int_equal(sw_read_file_into(path, 1 << 24, &kept, &kcap, &klen, &err), 0);
+	assert_int_equal(klen, size);
+	assert_int_equal(kcap, size + 1);
+	assert_memory_equal(kept, bytes, size);
+	assert_int_equal(kept[size], '\0');
+	assert_int_equal(sw_read_file_into(path, size - 1, &kept, &kcap, &klen, &err), -1);
+	assert_non_null(strstr(err.msg, "too large"));
+	free(kept);
 	/* lent and big enough: read into, decoded, not freed */
 	struct img_reader r = { 0 };
 	r.file = buf;
