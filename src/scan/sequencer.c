@@ -728,7 +728,8 @@ static void stream_frame(struct seq *q, const struct seq_shot *shot, const char 
 		      im->data && !raw ? im : NULL);
 }
 
-/* The frame check's measurements taken from the bands the stream's decode gives. */
+/* The frame check's measurements taken from the bands the stream's decode gives (o NULL:
+ * checks off, only the frame's size and depth are kept). */
 struct measure_bands {
 	const struct fc_opts *o;
 	struct fc_meas m;
@@ -743,12 +744,10 @@ static void measure_band(void *ctx, const struct img *band, int y0, int h)
 	mb->u8 = band->type == IMG_U8;
 	mb->w = band->w;
 	mb->h = h;
-	if (!mb->begun && !mb->err.msg[0]) {
-		if (fc_meas_begin(&mb->m, mb->o, band->w, h, &mb->err) == 0)
-			mb->begun = 1;
-		else if (!mb->err.msg[0])
-			sw_err_set(&mb->err, "cannot measure the frame");
-	}
+	if (!mb->o)
+		return;
+	if (!mb->begun && !mb->err.msg[0] && fc_meas_begin(&mb->m, mb->o, band->w, h, &mb->err) == 0)
+		mb->begun = 1;
 	if (mb->begun)
 		fc_meas_rows(&mb->m, band, y0);
 }
@@ -763,7 +762,7 @@ static void check_streamed(struct seq_frame *f)
 	const struct cam_file *cf = &f->cap.files[primary_file(&f->cap)];
 	struct measure_bands mb;
 	memset(&mb, 0, sizeof mb);
-	mb.o = &q->o.fc;
+	mb.o = q->o.check ? &q->o.fc : NULL;
 	int k = shot->role == ROLE_DARK ? FRAMES_DARK : shot->light;
 	if (ps_stream_decode(f->stream, k, cf->data, cf->size, f->rel, measure_band, &mb, &f->err)) {
 		fc_meas_free(&mb.m);

@@ -446,16 +446,19 @@ static int same_map(const char *a, const char *b)
 }
 
 /* With the solve on, each light and dark frame goes into the solve's stream as its check
- * decodes it (16-bit linear and 8-bit sRGB frames); the maps equal those of the same scan
- * solved from disk. */
+ * decodes it (16-bit linear and 8-bit sRGB frames; with checks off, the first and the dark
+ * frame, the others from their files); the maps equal those of the same scan solved from
+ * disk. */
 static void test_streamed_scan(void **state)
 {
 	(void)state;
-	for (int bits = 16; bits >= 8; bits -= 8) {
+	for (int run = 0; run < 3; run++) {
+		const int bits = run == 1 ? 8 : 16;
 		struct tscan_opts so;
 		tscan_opts_default(&so);
 		so.bits = bits;
-		const char *ov[] = { "scan.solve=true", "solve.preview=false", NULL };
+		const char *ov[] = { "scan.solve=true", "solve.preview=false",
+				     run == 2 ? "scan.check_frames=false" : NULL, NULL };
 		struct rig r;
 		rig_setup(&r, &so, ov);
 		struct run x;
@@ -480,8 +483,10 @@ static void test_streamed_scan(void **state)
 			snprintf(a, sizeof a, "%s/%s", x.q.res.material, maps[i]);
 			snprintf(b, sizeof b, "%s/%s", out, maps[i]);
 			if (!same_map(a, b))
-				fail_msg("%d-bit: %s streamed differs from the scan solved from disk", bits, maps[i]);
-			printf("  %d-bit %s: streamed and from disk identical\n", bits, maps[i]);
+				fail_msg("%d-bit%s: %s streamed differs from the scan solved from disk", bits,
+					 run == 2 ? ", checks off" : "", maps[i]);
+			printf("  %d-bit%s %s: streamed and from disk identical\n", bits, run == 2 ? ", checks off" : "",
+			       maps[i]);
 		}
 		seq_end(&x.q);
 		rig_teardown(&r);
