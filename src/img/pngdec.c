@@ -21,6 +21,7 @@
 
 #include "img/inflate.h"
 #include "util/alloc.h"
+#include "util/flow.h"
 
 #define BAND_BYTES (256u << 10)   /* filtered bytes per band, about */
 #define RING_BANDS 8              /* bands in flight when threaded: about 2 MB */
@@ -47,7 +48,9 @@ struct chunk {
  * empties them; in one-thread mode the producer calls the consumer itself. */
 struct dec {
 	const unsigned char *buf;
-	size_t len;
+	size_t len;           /* the file's length: announced while it arrives, then final */
+	struct sw_flow *flow; /* the file arriving (NULL: all there) */
+	size_t seen;          /* bytes known to have arrived */
 	const char *name;
 	struct sw_err *err;   /* the producer's; the consumer reports through cerr */
 	/* the image */
@@ -97,9 +100,23 @@ static int is_letters(const char *t)
 	return 1;
 }
 
+/* Makes sure the file's bytes up to end have arrived, waiting for them while it downloads.
+ * A file that ended short of end is that long: d->len says so. Bytes past d->len are never
+ * read, so this is the decode's only wait. */
+static void ensure(struct dec *d, size_t end)
+{
+	if (!d->flow || end <= d->seen)
+		return;
+	size_t n = sw_flow_wait(d->flow, end, NULL);
+	d->seen = n;
+	if (n < end && n < d->len)
+		d->len = n;
+}
+
 /* Reads the chunk at off: 0, or -1 with err (truncated, length out of range). */
 static int chunk_at(struct dec *d, size_t off, struct chunk *c)
 {
+	ensure(d, off + 12);
 	if (off > d->len || d->len - off < 12)
 		return sw_err_set(d->err, "%s: truncated PNG (chunk header at byte %zu of %zu)", d->name, off,
 				  d->len);
@@ -110,6 +127,7 @@ static int chunk_at(struct dec *d, size_t off, struct chunk *c)
 	for (int i = 0; i < 4; i++)
 		c->type[i] = is_letter((char)p[4 + i]) ? (char)p[4 + i] : '?';
 	c->type[4] = 0;
+	ensure(d, off + 12 + (size_t)c->len);
 	if (d->len - off - 12 < c->len)
 		return sw_err_set(d->err, "%s: truncated PNG (%s chunk at byte %zu needs %u bytes, %zu left)",
 				  d->name, c->type, off, c->len, d->len - off - 12);
@@ -733,15 +751,18 @@ out:
 
 /* The signature, IHDR and the chunks before the image data: 0 with d at the first IDAT,
  * -1 with err, or PNGDEC_DECLINED. */
-static int start(struct dec *d, const void *buf, size_t len, const char *name, int bgr, struct sw_err *err)
+static int start(struct dec *d, const void *buf, size_t len, struct sw_flow *flow, const char *name, int bgr,
+		 struct sw_err *err)
 {
 	memset(d, 0, sizeof *d);
 	d->buf = buf;
 	d->len = len;
+	d->flow = flow;
 	d->name = name;
 	d->err = err;
 	d->bgr = bgr;
-	if (len < 8 || memcmp(buf, png_sig, 8) != 0)
+	ensure(d, 8);
+	if (d->len < 8 || memcmp(buf, png_sig, 8) != 0)
 		return decline(d, "not a PNG");
 	struct chunk c;
 	if (chunk_at(d, 8, &c))
@@ -768,11 +789,11 @@ static int start(struct dec *d, const void *buf, size_t len, const char *name, i
 	return 0;
 }
 
-int pngdec_decode_rows(const void *buf, size_t len, const char *name, int bgr, int threads, pngdec_sink sink,
-		       void *ctx, struct sw_err *err)
+static int decode_rows(const void *buf, size_t len, struct sw_flow *flow, const char *name, int bgr, int threads,
+		       pngdec_sink sink, void *ctx, struct sw_err *err)
 {
 	struct dec d;
-	int rc = start(&d, buf, len, name, bgr, err);
+	int rc = start(&d, buf, len, flow, name, bgr, err);
 	if (rc)
 		return rc;
 	/* one band's rows at most (run picks rows_per_band the same way) */
@@ -788,11 +809,23 @@ int pngdec_decode_rows(const void *buf, size_t len, const char *name, int bgr, i
 	return rc;
 }
 
+int pngdec_decode_rows(const void *buf, size_t len, const char *name, int bgr, int threads, pngdec_sink sink,
+		       void *ctx, struct sw_err *err)
+{
+	return decode_rows(buf, len, NULL, name, bgr, threads, sink, ctx, err);
+}
+
+int pngdec_decode_arriving(struct sw_flow *flow, const char *name, int bgr, int threads, pngdec_sink sink,
+			   void *ctx, struct sw_err *err)
+{
+	return decode_rows(flow->data, flow->cap, flow, name, bgr, threads, sink, ctx, err);
+}
+
 int pngdec_decode_into(const void *buf, size_t len, const char *name, struct img *out, int bgr,
 		       int threads, struct sw_err *err)
 {
 	struct dec d;
-	int rc = start(&d, buf, len, name, bgr, err);
+	int rc = start(&d, buf, len, NULL, name, bgr, err);
 	if (rc)
 		return rc;
 	enum img_type type = d.depth == 16 ? IMG_U16 : IMG_U8;

@@ -43,6 +43,12 @@ int pngdec_decode_into(const void *buf, size_t len, const char *name, struct img
 typedef int (*pngdec_sink)(void *ctx, const struct img *band, int y0, int h, struct sw_err *err);
 int pngdec_decode_rows(const void *buf, size_t len, const char *name, int bgr, int threads, pngdec_sink sink,
 		       void *ctx, struct sw_err *err);
+struct sw_flow;
+/* pngdec_decode_rows of a file still arriving (flow.h): the decode waits for each chunk's
+ * bytes as it comes to them, so it runs while the file downloads and ends soon after its last
+ * byte. A file that ends short, or a download that fails, is a truncated PNG. */
+int pngdec_decode_arriving(struct sw_flow *flow, const char *name, int bgr, int threads, pngdec_sink sink,
+			   void *ctx, struct sw_err *err);
 
 #ifdef __cplusplus
 }

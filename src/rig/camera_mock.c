@@ -2,24 +2,31 @@
  * the replayed frame of the role, light and backdrop being shot, as the file bytes a real
  * camera would download. Faults for tests: camera.fail_at (that capture fails, the camera
  * stays), camera.disconnect_at (the camera goes absent; reconnect brings it back),
- * camera.corrupt_at (a file that does not decode) and camera.latency_ms. */
+ * camera.corrupt_at (a file that does not decode). camera.latency_ms delays each capture and
+ * camera.transfer_mb_s paces its download, as a camera's link would; a replayed file is
+ * handed to the shot's sink as it is read, a step at a time. */
 #include "rig/rig.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "img/cv.h"
 #include "scan/scan.h"
 #include "util/alloc.h"
+#include "util/flow.h"
 #include "util/fs.h"
 
 struct camera_mock {
 	struct scan replay;
 	long fail_at, disconnect_at, corrupt_at, latency_ms;
+	double transfer_mb_s; /* 0: as fast as the file reads */
 };
 
 static const char *mime_of(const char *name)
@@ -73,6 +80,7 @@ static int camera_mock_open(struct camera *c, const struct sw_config *cfg, struc
 	m->disconnect_at = cfg_int(cfg, "camera.disconnect_at");
 	m->corrupt_at = cfg_int(cfg, "camera.corrupt_at");
 	m->latency_ms = cfg_int(cfg, "camera.latency_ms");
+	m->transfer_mb_s = cfg_dbl(cfg, "camera.transfer_mb_s");
 	snprintf(c->model, sizeof c->model, "mock camera replaying %s", dir);
 	c->scene = scene_of(&m->replay);
 	c->priv = m;
@@ -110,6 +118,84 @@ static int black_frame(const struct camera_mock *m, struct cam_file *f, struct s
 	return 0;
 }
 
+/* The download step: what a camera's link hands over at a time. */
+#define STEP ((size_t)1 << 20)
+
+/* Sleeps until t0 + bytes at the transfer rate. */
+static void pace(const struct camera_mock *m, struct timespec t0, size_t bytes)
+{
+	if (!(m->transfer_mb_s > 0))
+		return;
+	double due = (double)bytes / (m->transfer_mb_s * 1e6);
+	struct timespec ts = { t0.tv_sec + (time_t)due, t0.tv_nsec + (long)((due - (double)(time_t)due) * 1e9) };
+	if (ts.tv_nsec >= 1000000000L) {
+		ts.tv_sec++;
+		ts.tv_nsec -= 1000000000L;
+	}
+	while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) == EINTR)
+		;
+}
+
+/* Downloads the replayed file at path into file (name and mime set): into the sink's flow
+ * when it takes one, else into a buffer of its own. corrupt: the download is cut to a third
+ * and scrambled past its header (camera.corrupt_at), a transfer gone wrong. */
+static int download(const struct camera_mock *m, const char *path, struct cam_sink *sink, int corrupt,
+		    struct cam_file *file, struct sw_err *err)
+{
+	int fd = open(path, O_RDONLY | O_CLOEXEC);
+	struct stat st;
+	if (fd < 0 || fstat(fd, &st) < 0 || !S_ISREG(st.st_mode) || st.st_size > ((off_t)1 << 31)) {
+		int e = fd < 0 ? errno : EINVAL;
+		if (fd >= 0)
+			close(fd);
+		errno = e;
+		return sw_err_errno(err, "mock camera: %s", path);
+	}
+	size_t size = (size_t)st.st_size, keep = corrupt && size > 64 ? size / 3 : size;
+	struct sw_flow *fl = sink ? sink->begin(sink, 0, file->name, file->mime, keep) : NULL;
+	unsigned char *buf = fl ? fl->data : sw_try_malloc_array(keep ? keep : 1, 1);
+	if (!buf) {
+		close(fd);
+		return sw_err_set(err, "mock camera: out of memory for %zu bytes", keep);
+	}
+	struct timespec t0;
+	clock_gettime(CLOCK_MONOTONIC, &t0);
+	size_t got = 0;
+	while (got < keep) {
+		size_t want = keep - got < STEP ? keep - got : STEP;
+		ssize_t n = read(fd, buf + got, want);
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0) {
+			if (n == 0)
+				sw_err_set(err, "mock camera: %s: shrank while being read", path);
+			else
+				sw_err_errno(err, "mock camera: reading %s", path);
+			close(fd);
+			if (fl)
+				sw_flow_end(fl, 0);
+			else
+				free(buf);
+			return -1;
+		}
+		if (corrupt)
+			for (size_t i = got < 16 ? 16 : got; i < got + (size_t)n; i++)
+				buf[i] ^= 0x5a;
+		got += (size_t)n;
+		pace(m, t0, got);
+		if (fl)
+			sw_flow_arrived(fl, got);
+	}
+	close(fd);
+	if (fl) {
+		sw_flow_end(fl, 1);
+		buf = sw_flow_take(fl);
+	}
+	file->data = buf;
+	file->size = got;
+	return 0;
+}
+
 static int camera_mock_capture(struct camera *c, const struct cam_shot *shot,
 			       struct cam_capture *out, struct sw_err *err)
 {
@@ -140,9 +226,16 @@ static int camera_mock_capture(struct camera *c, const struct cam_shot *shot,
 	const struct scan_frame *f = role == ROLE_LIGHT ? scan_light_frame(&m->replay, shot->light)
 							: scan_role_frame(&m->replay, role, bd);
 	struct cam_file *file = &out->files[0];
+	int corrupt = shot->index == m->corrupt_at;
 	if (!f && role == ROLE_DARK) {
 		if (black_frame(m, file, err))
 			return sw_err_prefix(err, "mock camera");
+		if (corrupt && file->size > 64) {
+			size_t keep = file->size / 3;
+			for (size_t i = 16; i < keep; i++)
+				file->data[i] ^= 0x5a;
+			file->size = keep;
+		}
 	} else if (!f) {
 		if (role == ROLE_LIGHT)
 			return sw_err_set(err, "mock camera: the replayed scan has no frame for light %d",
@@ -153,24 +246,13 @@ static int camera_mock_capture(struct camera *c, const struct cam_shot *shot,
 		char path[PATH_MAX];
 		if (scan_path(&m->replay, f->file, path, sizeof path))
 			return sw_err_set(err, "mock camera: path too long");
-		char *data;
-		size_t len;
-		if (sw_read_file(path, (size_t)1 << 31, &data, &len, err))
-			return sw_err_prefix(err, "mock camera");
-		file->data = (unsigned char *)data;
-		file->size = len;
 		const char *base = strrchr(f->file, '/');
 		snprintf(file->name, sizeof file->name, "%s", base ? base + 1 : f->file);
 		snprintf(file->mime, sizeof file->mime, "%s", mime_of(file->name));
+		if (download(m, path, shot->sink, corrupt, file, err))
+			return -1;
 	}
 	out->nfiles = 1;
-	if (shot->index == m->corrupt_at && file->size > 0) {
-		/* Keep the header, scramble and truncate the rest: a download cut short. */
-		size_t keep = file->size > 64 ? file->size / 3 : file->size;
-		for (size_t i = 16; i < keep; i++)
-			file->data[i] ^= 0x5a;
-		file->size = keep;
-	}
 	return 0;
 }
 

@@ -69,11 +69,26 @@ void lights_close(struct lights *l);
 
 /* What the sequencer is shooting: the mock camera replays the matching frame, and traces
  * name it ("capture light 3", "capture backdrop white", "capture dark"). */
+struct cam_sink;
+struct sw_flow;
+
 struct cam_shot {
 	const char *role;      /* "light", "dark", "backdrop", "clean" */
 	int light;             /* for role "light"; -1 otherwise */
 	const char *backdrop;  /* "black" or "white" for backdrop/clean; NULL otherwise */
 	int index;             /* position of this capture in the scan, from 0 */
+	struct cam_sink *sink; /* optional: reads the files as they download (below) */
+};
+
+/* A reader of a capture's files while they download, so that decoding and writing a frame
+ * overlap its transfer. A backend that knows a file's size before its bytes come asks
+ * begin() (on the capturing thread) for a flow of that size, file the file's index in the
+ * capture; NULL means download as usual. Otherwise it fills the flow's buffer in order,
+ * telling each step (sw_flow_arrived), and ends it (sw_flow_end) before capture returns, also
+ * on failure. On success the cam_file's data is the flow's buffer (sw_flow_take) and its size
+ * what arrived. The flow stays the sink's: it is not freed with the capture. */
+struct cam_sink {
+	struct sw_flow *(*begin)(struct cam_sink *s, int file, const char *name, const char *mime, size_t size);
 };
 
 struct cam_file {

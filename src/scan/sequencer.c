@@ -14,6 +14,7 @@
 #include <sys/stat.h>
 #include <time.h>
 
+#include "util/flow.h"
 #include "util/fs.h"
 #include "util/json.h"
 #include "util/log.h"
@@ -764,7 +765,11 @@ static void check_streamed(struct seq_frame *f)
 	memset(&mb, 0, sizeof mb);
 	mb.o = q->o.check ? &q->o.fc : NULL;
 	int k = shot->role == ROLE_DARK ? FRAMES_DARK : shot->light;
-	if (ps_stream_decode(f->stream, k, cf->data, cf->size, f->rel, measure_band, &mb, &f->err)) {
+	struct sw_flow whole;
+	sw_flow_wrap(&whole, cf->data, cf->size);
+	int rc = ps_stream_decode(f->stream, k, &whole, f->rel, measure_band, &mb, &f->err);
+	sw_flow_destroy(&whole);
+	if (rc) {
 		fc_meas_free(&mb.m);
 		if (q->o.check && q->fc.w && mb.w && (mb.w != q->fc.w || mb.h != q->fc.h)) {
 			/* it decodes, but not to the scan's size (the stack refused it): the check's

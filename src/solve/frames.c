@@ -12,6 +12,7 @@
 #include "solve/par.h"
 
 #include "util/alloc.h"
+#include "util/flow.h"
 
 enum { KIND_NONE, KIND_INT, KIND_FLOAT };
 
@@ -464,11 +465,13 @@ static int band_in(void *ctx, const struct img *band, int y0, int h, struct sw_e
 
 /* A PNG's bytes band by band into the stack: 0, -1 with err, or 1 when pngdec leaves the file
  * to be decoded whole. */
-static int add_png(struct ps_frames *f, int k, const void *buf, size_t len, const char *path, const char *name,
-		   frames_observer obs, void *ctx, struct sw_err *err)
+/* A PNG's bytes (in memory, or still arriving: flow not NULL) into the stack, band by band. */
+static int add_png(struct ps_frames *f, int k, const void *buf, size_t len, struct sw_flow *flow, const char *path,
+		   const char *name, frames_observer obs, void *ctx, struct sw_err *err)
 {
 	struct banded b = { f, k, -1, name, { 0 }, 0, obs, ctx };
-	int rc = pngdec_decode_rows(buf, len, path, 0, 0, band_in, &b, err);
+	int rc = flow ? pngdec_decode_arriving(flow, path, 0, 0, band_in, &b, err)
+		      : pngdec_decode_rows(buf, len, path, 0, 0, band_in, &b, err);
 	if (rc == 0)
 		commit(f, k, b.ymax);
 	return rc;
@@ -481,7 +484,7 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 	struct img_reader *r = reader ? reader : &own;
 	int rc = img_reader_read(r, path, err);
 	if (rc == 0) /* a PNG goes from the file's bytes into the stack (pngdec declines anything else) */
-		rc = add_png(f, k, r->file, r->len, path, name, NULL, NULL, err);
+		rc = add_png(f, k, r->file, r->len, NULL, path, name, NULL, NULL, err);
 	if (rc > 0) {
 		/* decoded whole: RAW, other formats, PNGs left to OpenCV */
 		struct img_meta meta;
@@ -494,13 +497,17 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 	return rc ? -1 : 0;
 }
 
-int frames_add_bytes(struct ps_frames *f, int k, const void *buf, size_t len, const char *name,
-		     frames_observer obs, void *ctx, struct sw_err *err)
+int frames_add_arriving(struct ps_frames *f, int k, struct sw_flow *flow, const char *name, frames_observer obs,
+			void *ctx, struct sw_err *err)
 {
-	int rc = add_png(f, k, buf, len, name, name, obs, ctx, err);
+	int rc = add_png(f, k, NULL, 0, flow, name, name, obs, ctx, err);
 	if (rc > 0) {
+		/* not a PNG pngdec decodes: whole, once all of it is there */
+		enum sw_flow_state st;
+		size_t len = sw_flow_wait(flow, SIZE_MAX, &st);
 		struct img im;
-		rc = img_decode(buf, len, name, &im, err);
+		rc = st == SW_FLOW_FAILED ? sw_err_set(err, "%s: the download failed", name)
+					  : img_decode(flow->data, len, name, &im, err);
 		if (rc == 0) {
 			struct img_meta meta;
 			memset(&meta, 0, sizeof meta);
@@ -511,6 +518,16 @@ int frames_add_bytes(struct ps_frames *f, int k, const void *buf, size_t len, co
 		}
 	}
 	return rc ? -1 : 0;
+}
+
+int frames_add_bytes(struct ps_frames *f, int k, const void *buf, size_t len, const char *name,
+		     frames_observer obs, void *ctx, struct sw_err *err)
+{
+	struct sw_flow whole;
+	sw_flow_wrap(&whole, buf, len);
+	int rc = frames_add_arriving(f, k, &whole, name, obs, ctx, err);
+	sw_flow_destroy(&whole);
+	return rc;
 }
 
 int frames_complete(const struct ps_frames *f, int want_dark)

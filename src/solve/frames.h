@@ -116,6 +116,11 @@ typedef void (*frames_observer)(void *ctx, const struct img *band, int y0, int h
  * named `name`; obs (may be NULL) with ctx sees the samples. */
 int frames_add_bytes(struct ps_frames *f, int k, const void *buf, size_t len, const char *name,
 		     frames_observer obs, void *ctx, struct sw_err *err);
+/* The same for a file still arriving (flow.h, a camera's download): a PNG is decoded as its
+ * bytes come, anything else once they are all there. */
+struct sw_flow;
+int frames_add_arriving(struct ps_frames *f, int k, struct sw_flow *flow, const char *name, frames_observer obs,
+			void *ctx, struct sw_err *err);
 /* The same from an image already decoded (bgr: its first three channels are B, G, R); meta
  * tells RAW (linear) and the focal length. */
 struct img_meta;

@@ -152,10 +152,10 @@ void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *nam
 	enqueue(s, it);
 }
 
-int ps_stream_decode(struct ps_stream *s, int k, const void *buf, size_t len, const char *name,
-		     frames_observer obs, void *ctx, struct sw_err *err)
+int ps_stream_decode(struct ps_stream *s, int k, struct sw_flow *bytes, const char *name, frames_observer obs,
+		     void *ctx, struct sw_err *err)
 {
-	if (frames_add_bytes(&s->f, k, buf, len, name, obs, ctx, err)) {
+	if (frames_add_arriving(&s->f, k, bytes, name, obs, ctx, err)) {
 		fail(s, err);
 		return -1;
 	}

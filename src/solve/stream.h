@@ -1,6 +1,6 @@
 /* stream.h: a solve fed frame by frame. swatchd's frame check decodes each light (and the
  * dark frame) from the downloaded bytes straight into the frame stack as it measures it
- * (ps_stream_decode), while the rig shoots the next; a frame it does not decode (RAW, or
+ * (ps_stream_decode), as it downloads; a frame it does not decode (RAW, or
  * checks off) is handed over once on disk, and a thread of the stream's decodes it. That
  * thread also faults in the solve's outputs once the first frame gives their size. When the
  * last frame is in, the solve starts from memory: solve_scan takes the prepared stack through
@@ -28,12 +28,12 @@ struct ps_stream *ps_stream_new(int n, int with_dark, int srgb, double saturatio
  * decoded, when not NULL, is the file already decoded (RGB order): the stream takes it over
  * (it is left empty). Never waits for decoding. */
 void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *name, struct img *decoded);
-/* Decodes light k (FRAMES_DARK: the dark frame) from a file's bytes in memory (not RAW) into
- * the stack on the calling thread, now, while the stream's thread may decode others; obs
- * (may be NULL) sees the samples band by band (frames_add_bytes). Returns 0, or -1 with err
- * (the stream has then failed). */
-int ps_stream_decode(struct ps_stream *s, int k, const void *buf, size_t len, const char *name,
-		     frames_observer obs, void *ctx, struct sw_err *err);
+/* Decodes light k (FRAMES_DARK: the dark frame) from a file's bytes (not RAW), in memory or
+ * still arriving (flow.h: a download, decoded as it comes), into the stack on the calling
+ * thread, now, while the stream's thread may decode others; obs (may be NULL) sees the samples
+ * band by band (frames_add_arriving). Returns 0, or -1 with err (the stream has then failed). */
+int ps_stream_decode(struct ps_stream *s, int k, struct sw_flow *bytes, const char *name, frames_observer obs,
+		     void *ctx, struct sw_err *err);
 /* Waits until every frame handed over so far is in the stack (or one failed). */
 void ps_stream_wait(struct ps_stream *s);
 /* Waits for every frame handed over. Returns 0 with the stack complete and its outputs moved

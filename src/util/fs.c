@@ -12,8 +12,30 @@
 #include <unistd.h>
 
 #include "util/alloc.h"
+#include "util/flow.h"
 
-static int write_atomic(const char *path, const void *data, size_t len, int uncached, struct sw_err *err)
+/* Writes [from, to) of data to fd: 0, or -1 with errno (ENOSPC for a write of nothing). */
+static int write_all(int fd, const unsigned char *data, size_t from, size_t to)
+{
+	while (from < to) {
+		ssize_t n = write(fd, data + from, to - from);
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0) {
+			if (n == 0)
+				errno = ENOSPC;
+			return -1;
+		}
+		from += (size_t)n;
+	}
+	return 0;
+}
+
+/* src's bytes to path through PATH.tmp.PID, fsync and rename(2), written as they arrive.
+ * uncached: the pages leave the page cache once on disk; while the file arrives, each step
+ * is sent to the disk at once and dropped a step later, so that the fsync at the end finds
+ * little left and the pages are reused rather than fresh ones taken. */
+static int write_atomic(const char *path, struct sw_flow *src, int uncached, struct sw_err *err)
 {
 	char tmp[4096];
 	if (snprintf(tmp, sizeof tmp, "%s.tmp.%d", path, (int)getpid()) >= (int)sizeof tmp)
@@ -21,28 +43,36 @@ static int write_atomic(const char *path, const void *data, size_t len, int unca
 	int fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
 	if (fd < 0)
 		return sw_err_errno(err, "writing %s", path);
-	const char *p = data;
-	size_t left = len;
-	while (left) {
-		ssize_t n = write(fd, p, left);
-		if (n < 0 && errno == EINTR)
-			continue;
-		if (n <= 0) {
-			if (n == 0)
-				errno = ENOSPC;
-			sw_err_errno(err, "writing %s", path);
-			close(fd);
-			unlink(tmp);
-			return -1;
+	size_t done = 0, sent = 0; /* written; sent to the disk and dropped up to */
+	for (;;) {
+		enum sw_flow_state st;
+		size_t n = sw_flow_wait(src, done + 1, &st);
+		if (n <= done) {
+			if (st == SW_FLOW_FAILED) {
+				sw_err_set(err, "writing %s: the download failed", path);
+				goto fail;
+			}
+			break;
 		}
-		p += n;
-		left -= (size_t)n;
+		if (write_all(fd, src->data, done, n) < 0) {
+			sw_err_errno(err, "writing %s", path);
+			goto fail;
+		}
+		if (uncached && st == SW_FLOW_ARRIVING) {
+			/* the step before: on disk by now, or soon; this one: on its way */
+			if (done > sent && sync_file_range(fd, (off_t)sent, (off_t)(done - sent),
+							   SYNC_FILE_RANGE_WAIT_BEFORE | SYNC_FILE_RANGE_WRITE |
+								   SYNC_FILE_RANGE_WAIT_AFTER) == 0) {
+				(void)posix_fadvise(fd, (off_t)sent, (off_t)(done - sent), POSIX_FADV_DONTNEED);
+				sent = done;
+			}
+			(void)sync_file_range(fd, (off_t)done, (off_t)(n - done), SYNC_FILE_RANGE_WRITE);
+		}
+		done = n;
 	}
 	if (fsync(fd) < 0 && errno != EINVAL) {
 		sw_err_errno(err, "writing %s", path);
-		close(fd);
-		unlink(tmp);
-		return -1;
+		goto fail;
 	}
 	if (uncached) /* on disk now: its pages are clean and can go (advice; failure is harmless) */
 		(void)posix_fadvise(fd, 0, 0, POSIX_FADV_DONTNEED);
@@ -57,16 +87,34 @@ static int write_atomic(const char *path, const void *data, size_t len, int unca
 		return -1;
 	}
 	return 0;
+fail:
+	close(fd);
+	unlink(tmp);
+	return -1;
+}
+
+static int write_whole(const char *path, const void *data, size_t len, int uncached, struct sw_err *err)
+{
+	struct sw_flow whole;
+	sw_flow_wrap(&whole, data, len);
+	int rc = write_atomic(path, &whole, uncached, err);
+	sw_flow_destroy(&whole);
+	return rc;
 }
 
 int sw_write_file_atomic(const char *path, const void *data, size_t len, struct sw_err *err)
 {
-	return write_atomic(path, data, len, 0, err);
+	return write_whole(path, data, len, 0, err);
 }
 
 int sw_write_file_atomic_uncached(const char *path, const void *data, size_t len, struct sw_err *err)
 {
-	return write_atomic(path, data, len, 1, err);
+	return write_whole(path, data, len, 1, err);
+}
+
+int sw_write_flow_atomic_uncached(const char *path, struct sw_flow *src, struct sw_err *err)
+{
+	return write_atomic(path, src, 1, err);
 }
 
 /* path opened for reading, a regular file (its size in *size): the fd, or -1 with err. */

@@ -14,6 +14,11 @@ int sw_write_file_atomic(const char *path, const void *data, size_t len, struct 
  * out memory, and whose pages the next such write then reuses instead of taking fresh ones
  * (slow in a VM). */
 int sw_write_file_atomic_uncached(const char *path, const void *data, size_t len, struct sw_err *err);
+/* The same for a file still arriving (flow.h: a frame downloading from the camera), written
+ * as its bytes come: once the download ends only the last step and the fsync are left. A
+ * failed download leaves no file and is an error naming path. */
+struct sw_flow;
+int sw_write_flow_atomic_uncached(const char *path, struct sw_flow *src, struct sw_err *err);
 /* Reads a whole file into a malloc'd buffer (NUL-terminated past len). Refuses files over
  * max bytes. Returns 0, or -1 with err naming path. The caller frees *out. */
 int sw_read_file(const char *path, size_t max, char **out, size_t *len, struct sw_err *err);
