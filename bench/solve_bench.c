@@ -571,9 +571,12 @@ static int run_streamed(const char *scandir, const char *outdir, struct stream_r
  * progress event (read through swatchctl --json, on the same clock), less the tile's files
  * written before it, as for the stream above. The frame check runs in full but its camera
  * shift limit is raised to 1000 px: the bench's synthetic shading moves its phase correlation
- * by up to ~260 px from light to light, which a real weave does not. Each capture takes the
- * mock camera 1 s plus reading the replayed file, about what a DSLR needs to expose and send
- * a 24 MP frame over USB 2.0; with no delay the replay outruns any camera and frames queue. */
+ * by up to ~260 px from light to light, which a real weave does not. The camera is run two
+ * ways. Sending: each capture takes 0.3 s (exposure, the camera's processing), then the file
+ * comes at 100 MB/s, what a USB 3 camera sustains (the 24 MP PNG, 119 MB, in 1.2 s); swatchd
+ * decodes and writes it as it comes. Whole: each capture takes 1 s and the file is handed
+ * over at once, as a backend that cannot stream would, so everything starts at the last byte.
+ * With no delay at all the replay outruns any camera and frames queue. */
 struct daemon_run {
 	double ready;      /* last frame downloaded -> maps in memory */
 	double rss_bytes;  /* swatchd's VmHWM */
@@ -610,7 +613,7 @@ static double last_download(const char *trace)
 	return t;
 }
 
-static int run_daemon(const char *scandir, struct daemon_run *r)
+static int run_daemon(const char *scandir, int sending, struct daemon_run *r)
 {
 	memset(r, 0, sizeof *r);
 	char tmp[] = "/tmp/swatch-solve-bench.XXXXXX";
@@ -637,8 +640,9 @@ static int run_daemon(const char *scandir, struct daemon_run *r)
 			_exit(127);
 		execl(swatchd, "swatchd", "--foreground", "-o", o[0], "-o", o[1], "-o", o[2], "-o", o[3], "-o", o[4],
 		      "-o", "rig.trace_times=true", "-o", "scan.settle_ms=0", "-o", "scan.dark_frame=false",
-		      "-o", "scan.check_max_shift_px=1000", "-o", "camera.latency_ms=1000", "-o", "daemon.log_level=warn",
-		      (char *)NULL);
+		      "-o", "scan.check_max_shift_px=1000", "-o", "daemon.log_level=warn", "-o",
+		      sending ? "camera.latency_ms=300" : "camera.latency_ms=1000", "-o",
+		      sending ? "camera.transfer_mb_s=100" : "camera.transfer_mb_s=0", (char *)NULL);
 		_exit(127);
 	}
 	for (int i = 0; i < 400 && access(sock, F_OK) != 0; i++)
@@ -699,7 +703,7 @@ struct result {
 	double decoded_bytes, floor_u16, kernel, kernel_fresh, numpy;
 	double by_kernel[PS_KERNEL_AVX512 + 1]; /* faulted-in outputs, each kernel (NAN: not here) */
 	struct stream_run st;
-	struct daemon_run dm;
+	struct daemon_run dm, dm_whole; /* the camera sending at 100 MB/s; handing files over whole */
 	double gen_s;
 	int generated;
 };
@@ -785,6 +789,14 @@ static void c_dm_ready(const struct result *r, char *b, size_t n)
 static void c_dm_rss(const struct result *r, char *b, size_t n)
 {
 	snprintf(b, n, r->dm.ok ? "%.2fx" : "failed", r->dm.rss_bytes / r->decoded_bytes);
+}
+static void c_dmw_ready(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, r->dm_whole.ok ? "%.3f s" : "failed", r->dm_whole.ready);
+}
+static void c_dmw_rss(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, r->dm_whole.ok ? "%.2fx" : "failed", r->dm_whole.rss_bytes / r->decoded_bytes);
 }
 static void c_export(const struct result *r, char *b, size_t n)
 {
@@ -886,8 +898,10 @@ int main(int argc, char **argv)
 		if (run_streamed(dir, sout, &r->st))
 			fprintf(stderr, "solve_bench: the streamed solve of %s failed\n", dir);
 		/* and by swatchd itself */
-		if (run_daemon(dir, &r->dm))
+		if (run_daemon(dir, 1, &r->dm))
 			fprintf(stderr, "solve_bench: swatchd's scan of %s failed\n", dir);
+		if (run_daemon(dir, 0, &r->dm_whole))
+			fprintf(stderr, "solve_bench: swatchd's scan of %s (files whole) failed\n", dir);
 		/* the same stack in memory: floor, kernel, numpy */
 		uint16_t *s = make_stack_u16(&g);
 		if (!s) {
@@ -1029,8 +1043,12 @@ int main(int argc, char **argv)
 	row_text("last frame -> maps written", rs, ns, c_st_all);
 	row_text("peak RSS / decoded input", rs, ns, c_st_rss);
 	printf("-- swatchd on the mock rig: a scan of the same frames, checked and streamed --\n");
-	row_text("last frame -> maps ready", rs, ns, c_dm_ready);
+	printf("   camera sending at 100 MB/s, frames read as they come:\n");
+	row_text("last byte -> maps ready", rs, ns, c_dm_ready);
 	row_text("swatchd peak RSS / input", rs, ns, c_dm_rss);
+	printf("   camera handing each file over whole:\n");
+	row_text("last frame -> maps ready", rs, ns, c_dmw_ready);
+	row_text("swatchd peak RSS / input", rs, ns, c_dmw_rss);
 	printf("render 1280x720: see render_bench's table; daemon overhead per shot: see "
 	       "daemon_load_bench's\n");
 
@@ -1055,6 +1073,10 @@ int main(int argc, char **argv)
 		double dx = big->dm.rss_bytes / big->decoded_bytes;
 		printf("    and in swatchd:              %6.2fx  %s\n", dx, verdict(dx <= TARGET_RSS_X));
 	}
+	if (big->dm_whole.ok) {
+		double dx = big->dm_whole.rss_bytes / big->decoded_bytes;
+		printf("    in swatchd, files whole:     %6.2fx  %s\n", dx, verdict(dx <= TARGET_RSS_X));
+	}
 	printf("  export of all maps <= %.0f s:    %6.2fs  %s\n", TARGET_EXPORT_S, ex, verdict(ex <= TARGET_EXPORT_S));
 	if (big->st.ok)
 		printf("  maps within 1 s of the last frame:  %6.2fs  %s (the stream)\n", big->st.ready,
@@ -1062,9 +1084,12 @@ int main(int argc, char **argv)
 	else
 		printf("  maps within 1 s of the last frame: not measured (the streamed solve failed)\n");
 	if (big->dm.ok)
-		printf("    in swatchd:                   %6.2fs  %s\n", big->dm.ready,
+		printf("    in swatchd, camera sending:   %6.2fs  %s\n", big->dm.ready,
 		       verdict(big->dm.ready <= TARGET_STREAM_S));
 	else
 		printf("    in swatchd: not measured (the daemon's scan failed)\n");
+	if (big->dm_whole.ok)
+		printf("    in swatchd, files whole:      %6.2fs  %s\n", big->dm_whole.ready,
+		       verdict(big->dm_whole.ready <= TARGET_STREAM_S));
 	return 0;
 }

@@ -9,6 +9,7 @@
 #include "img/pngdec.h"
 
 #include <pthread.h>
+#include <stdatomic.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -51,6 +52,8 @@ struct dec {
 	size_t len;           /* the file's length: announced while it arrives, then final */
 	struct sw_flow *flow; /* the file arriving (NULL: all there) */
 	size_t seen;          /* bytes known to have arrived */
+	int slot;             /* the flow's reader slot: bytes given back behind the decode */
+	_Atomic size_t in_use; /* the IDAT chunk inflate reads from (the producer's) */
 	const char *name;
 	struct sw_err *err;   /* the producer's; the consumer reports through cerr */
 	/* the image */
@@ -224,6 +227,7 @@ static int idat_input(void *ctx, const unsigned char **p, size_t *n)
 		return -1;
 	if (strcmp(c.type, "IDAT"))
 		return 0;
+	atomic_store_explicit(&d->in_use, d->pos, memory_order_release);
 	d->pos = c.next;
 	*p = c.data;
 	*n = c.len;
@@ -591,6 +595,10 @@ static int consume_band(struct dec *d, int b)
 	size_t y = (size_t)b * (size_t)d->rows_per_band;
 	if (check_idat_crcs(d, d->fed[b % d->ring], &d->cerr))
 		return -1;
+	if (d->slot >= 0) { /* what neither inflate nor the CRCs will read again */
+		size_t use = atomic_load_explicit(&d->in_use, memory_order_acquire);
+		sw_flow_done(d->flow, d->slot, use < d->crc_pos ? use : d->crc_pos);
+	}
 	const size_t y0 = y;
 	for (int r = 0; r < rows; r++, y++, row += d->stride) {
 		d->adler = adler32(d->adler, row, (uInt)d->stride);
@@ -786,6 +794,8 @@ static int start(struct dec *d, const void *buf, size_t len, struct sw_flow *flo
 		d->pos = c.next;
 	}
 	d->crc_pos = d->pos;
+	atomic_init(&d->in_use, d->pos);
+	d->slot = flow ? sw_flow_claim(flow) : -1;
 	return 0;
 }
 

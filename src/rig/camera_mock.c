@@ -119,7 +119,7 @@ static int black_frame(const struct camera_mock *m, struct cam_file *f, struct s
 }
 
 /* The download step: what a camera's link hands over at a time. */
-#define STEP ((size_t)1 << 20)
+#define STEP ((size_t)256 << 10)
 
 /* Sleeps until t0 + bytes at the transfer rate. */
 static void pace(const struct camera_mock *m, struct timespec t0, size_t bytes)

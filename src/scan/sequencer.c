@@ -12,6 +12,7 @@
 #include <string.h>
 #include <strings.h>
 #include <sys/stat.h>
+#include <unistd.h>
 #include <time.h>
 
 #include "util/flow.h"
@@ -361,9 +362,9 @@ static void file_name(const struct seq_shot *shot, const struct cam_capture *c, 
 		snprintf(name, size, "frames/%s-%d%s", shot->name, n, ext);
 }
 
-/* Writes the capture's files into dir/frames under their file_name; also (when not NULL)
- * gets a new array of the others' names. */
-static int write_files(const char *dir, const struct seq_shot *shot, const struct cam_capture *c,
+/* Writes the capture's files from index `from` on into dir/frames under their file_name
+ * (those before are written already); *also gets a new array of the others' names, or NULL. */
+static int write_files(const char *dir, const struct seq_shot *shot, const struct cam_capture *c, int from,
 		       json_t **also, struct sw_err *err)
 {
 	char frames[PATH_MAX];
@@ -378,7 +379,7 @@ static int write_files(const char *dir, const struct seq_shot *shot, const struc
 		file_name(shot, c, i, name, sizeof name);
 		if (sw_path_join(path, sizeof path, dir, name))
 			return sw_err_set(err, "%s: path too long", dir);
-		if (sw_write_file_atomic_uncached(path, c->files[i].data, c->files[i].size, err)) {
+		if (i >= from && sw_write_file_atomic_uncached(path, c->files[i].data, c->files[i].size, err)) {
 			json_decref(*also);
 			*also = NULL;
 			return -1;
@@ -397,7 +398,7 @@ static int decode_frame(const char *dir, const char *rel, const struct cam_file 
 {
 	char ext[8];
 	file_ext(f, ext, sizeof ext);
-	if (is_raw(ext)) {
+	if (is_raw(ext) || !f->data) { /* RAW, or bytes gone: from the file */
 		char path[PATH_MAX];
 		if (sw_path_join(path, sizeof path, dir, rel))
 			return sw_err_set(err, "path too long");
@@ -620,6 +621,15 @@ struct seq_frame {
 	int streamed;                 /* ... and did: the stream has it */
 	atomic_int holders;           /* of the downloaded bytes: the writer and the check; the
 	                               * last to finish frees them (0: record_frame does) */
+	/* a frame read while it downloads (sink_begin): its primary file arrives in flow, a
+	 * thread writes it (wth) and the check decodes it into the stream as it comes */
+	int early, arrived;           /* early: flow and wth live; arrived: it was read so */
+	int redo;                     /* the check needs the file from disk (FRAMES_GONE) */
+	struct sw_flow flow;
+	pthread_t wth;
+	int wrc;                      /* the writer's result, err in werr */
+	struct sw_err werr;
+	char path[PATH_MAX];          /* where the writer puts it */
 };
 
 static void shot_what(const struct seq_shot *shot, char *what, size_t size)
@@ -632,10 +642,11 @@ static void shot_what(const struct seq_shot *shot, char *what, size_t size)
 		snprintf(what, size, "%s %s", scan_role_name(shot->role), scan_backdrop_name(shot->bd));
 }
 
-/* Switches the shot's lights, waits for them to settle, fires and downloads into cap.
- * Returns 0 (cap filled), 1 when the scan was stopped meanwhile, or -1 with q->res set. */
+/* Switches the shot's lights, waits for them to settle, fires and downloads into cap, through
+ * sink (may be NULL). Returns 0 (cap filled), 1 when the scan was stopped meanwhile, or -1
+ * with q->res set (cap may be filled: the caller frees it). */
 static int shoot(struct seq *q, const struct seq_shot *shot, int index, const char *what,
-		 struct cam_capture *cap)
+		 struct cam_capture *cap, struct cam_sink *sink)
 {
 	struct sw_err e = { 0 };
 	if (lights_set(q->lights, shot->mask, &e)) {
@@ -649,6 +660,7 @@ static int shoot(struct seq *q, const struct seq_shot *shot, int index, const ch
 		.light = shot->light,
 		.backdrop = shot->bd ? scan_backdrop_name(shot->bd) : NULL,
 		.index = index,
+		.sink = sink,
 	};
 	if (camera_capture(q->camera, &cs, cap, &e)) {
 		sw_err_prefix(&e, "%s (capture %d)", what, index);
@@ -661,8 +673,7 @@ static int shoot(struct seq *q, const struct seq_shot *shot, int index, const ch
 	if (hb_failed)
 		e = q->hb_err;
 	pthread_mutex_unlock(&q->lock);
-	if (hb_failed) {
-		cam_capture_free(cap);
+	if (hb_failed) { /* cap is the caller's to free: a frame read while downloading needs it */
 		sw_err_prefix(&e, "%s (capture %d): the light controller failed during the exposure", what, index);
 		return fail(q, "lights", &e);
 	}
@@ -760,15 +771,32 @@ static void check_streamed(struct seq_frame *f)
 {
 	struct seq *q = f->q;
 	const struct seq_shot *shot = f->shot;
-	const struct cam_file *cf = &f->cap.files[primary_file(&f->cap)];
 	struct measure_bands mb;
 	memset(&mb, 0, sizeof mb);
 	mb.o = q->o.check ? &q->o.fc : NULL;
 	int k = shot->role == ROLE_DARK ? FRAMES_DARK : shot->light;
-	struct sw_flow whole;
-	sw_flow_wrap(&whole, cf->data, cf->size);
-	int rc = ps_stream_decode(f->stream, k, &whole, f->rel, measure_band, &mb, &f->err);
-	sw_flow_destroy(&whole);
+	/* the bytes: arriving (f->cap is not filled before the download ends), or downloaded */
+	struct sw_flow whole, *bytes = &f->flow;
+	if (!f->early) {
+		const struct cam_file *cf = &f->cap.files[primary_file(&f->cap)];
+		sw_flow_wrap(&whole, cf->data, cf->size);
+		bytes = &whole;
+	}
+	int rc = ps_stream_decode(f->stream, k, bytes, f->rel, measure_band, &mb, &f->err);
+	if (bytes == &whole)
+		sw_flow_destroy(&whole);
+	if (rc == FRAMES_GONE) { /* checked from its file once written (join_check) */
+		fc_meas_free(&mb.m);
+		f->redo = 1;
+		return;
+	}
+	if (rc && !q->o.check && shot->role != ROLE_DARK && f->index != 0) {
+		/* decoded for the stream only (with checks off, only the first frame and the dark
+		 * one are judged): the stream has failed, the solve reads the frames from disk and
+		 * says what is wrong with this one */
+		fc_meas_free(&mb.m);
+		return;
+	}
 	if (rc) {
 		fc_meas_free(&mb.m);
 		if (q->o.check && q->fc.w && mb.w && (mb.w != q->fc.w || mb.h != q->fc.h)) {
@@ -843,9 +871,135 @@ static void release_bytes(struct seq_frame *f)
 
 static void *check_main(void *arg)
 {
-	check_frame(arg);
-	release_bytes(arg);
+	struct seq_frame *f = arg;
+	check_frame(f);
+	if (!f->early)
+		release_bytes(f);
 	return NULL;
+}
+
+/* ---- a frame read while it downloads ------------------------------------------------- */
+
+/* What sink_begin needs to start on a frame: the shot, and the frames before and being shot. */
+struct seq_sink {
+	struct cam_sink base;
+	struct seq *q;
+	const struct seq_shot *shot;
+	int index, steps;
+	const char *what;
+	struct seq_frame *f, *prev;
+};
+
+static void *write_main(void *arg)
+{
+	struct seq_frame *f = arg;
+	f->wrc = sw_write_flow_atomic_uncached(f->path, &f->flow, &f->werr);
+	return NULL;
+}
+
+/* Once f's check is over: the check's thread joined and, for a frame read while downloading,
+ * its flow gone and its bytes freed (its writer was joined when it was stored). */
+static void join_check(struct seq_frame *f)
+{
+	if (f->threaded)
+		pthread_join(f->th, NULL);
+	f->threaded = 0;
+	if (!f->early)
+		return;
+	sw_flow_destroy(&f->flow);
+	f->early = 0;
+	for (int i = 0; i < f->cap.nfiles; i++) {
+		free(f->cap.files[i].data);
+		f->cap.files[i].data = NULL;
+		f->cap.files[i].size = 0;
+	}
+	if (f->redo) {
+		/* a PNG the decode as it came gave up on after its bytes went back: checked whole
+		 * from the file written (the stream has failed, the solve reads from disk) */
+		LOG_W("scan %s: %s: %s; checked from its file", f->q->res.id, f->what, f->err.msg);
+		memset(&f->err, 0, sizeof f->err);
+		f->redo = 0;
+		f->stream = NULL;
+		check_frame(f);
+		img_free(&f->im);
+	}
+}
+
+/* A frame read while downloading that will not be recorded (its capture failed, the frame
+ * before failed the scan, or it is not what was guessed): both threads joined, the file
+ * written removed, the flow and the bytes not taken into cap freed. */
+static void drop_early(struct seq_frame *f)
+{
+	if (!f->early)
+		return;
+	pthread_join(f->wth, NULL);
+	if (f->wrc == 0)
+		unlink(f->path);
+	join_check(f);
+	memset(f, 0, sizeof *f);
+}
+
+/* The camera's sink: a light or dark frame of the scan that the solve streams, a PNG, is
+ * decoded into the stack and written while it downloads, so that both end soon after its
+ * last byte. Anything else (RAW, which LibRaw develops from its file; another format; a
+ * scene of unknown colour) is downloaded whole and taken from there, as before. */
+static struct sw_flow *sink_begin(struct cam_sink *base, int file, const char *name, const char *mime,
+				  size_t size)
+{
+	struct seq_sink *sk = (struct seq_sink *)base;
+	struct seq *q = sk->q;
+	const struct seq_shot *shot = sk->shot;
+	struct seq_frame *f = sk->f;
+	if (file != 0 || shot->white_card || (shot->role != ROLE_LIGHT && shot->role != ROLE_DARK) ||
+	    !json_object_get(q->camera->scene, "color"))
+		return NULL;
+	struct cam_capture one;
+	memset(&one, 0, sizeof one);
+	snprintf(one.files[0].name, sizeof one.files[0].name, "%s", name);
+	snprintf(one.files[0].mime, sizeof one.files[0].mime, "%s", mime);
+	one.nfiles = 1;
+	char ext[8];
+	file_ext(&one.files[0], ext, sizeof ext);
+	if (strcmp(ext, ".png") != 0)
+		return NULL;
+	struct ps_stream *stream = stream_for(q, q->scan.srgb);
+	if (!stream)
+		return NULL;
+	/* Only one frame's check at a time touches q->fc: the one before is over by now (it
+	 * ended with its download), and its bytes can go before these come. */
+	join_check(sk->prev);
+	char frames[PATH_MAX];
+	struct sw_err e = { { 0 }, 0 };
+	memset(f, 0, sizeof *f);
+	f->q = q;
+	f->shot = shot;
+	f->index = sk->index;
+	f->steps = sk->steps;
+	f->target = &q->scan;
+	f->stream = stream;
+	snprintf(f->what, sizeof f->what, "%s", sk->what);
+	file_name(shot, &one, 0, f->rel, sizeof f->rel);
+	if (sw_path_join(frames, sizeof frames, q->scan.dir, "frames") || sw_mkdir_p(frames, 0755, &e) ||
+	    sw_path_join(f->path, sizeof f->path, q->scan.dir, f->rel) || sw_flow_init(&f->flow, size, &e)) {
+		LOG_W("scan %s: %s: %s; it is taken whole", q->res.id, f->what, e.msg[0] ? e.msg : "path too long");
+		memset(f, 0, sizeof *f);
+		return NULL;
+	}
+	f->early = f->arrived = 1;
+	sw_flow_readers(&f->flow, 2); /* the writer and the decode: what both are past goes back */
+	if (pthread_create(&f->wth, NULL, write_main, f) != 0) {
+		sw_flow_destroy(&f->flow);
+		memset(f, 0, sizeof *f);
+		return NULL;
+	}
+	if (pthread_create(&f->th, NULL, check_main, f) == 0) {
+		f->threaded = 1;
+	} else { /* the writer has begun: end the flow for it, and take the frame whole */
+		sw_flow_end(&f->flow, 0);
+		drop_early(f);
+		return NULL;
+	}
+	return &f->flow;
 }
 
 /* Writes the shot's files into its scan folder and starts their check; f takes cap. Returns
@@ -854,6 +1008,35 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 		       const char *what, struct cam_capture *cap, struct seq_frame *f)
 {
 	struct sw_err e = { 0 };
+	if (f->early && primary_file(cap) == 0 && cap->files[0].data == f->flow.data) {
+		f->cap = *cap;
+		pthread_join(f->wth, NULL);
+		int rc = f->wrc;
+		if (rc)
+			e = f->werr;
+		else
+			rc = folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, 1, &f->also, &e);
+		if (rc) {
+			if (f->wrc == 0)
+				unlink(f->path);
+			join_check(f);
+			json_decref(f->also);
+			f->also = NULL;
+			cam_capture_free(&f->cap);
+			sw_err_prefix(&e, "%s", what);
+			return fail(q, "io", &e);
+		}
+		f->active = 1;
+		return 0;
+	}
+	if (f->early) {
+		/* another file of the capture is the frame: what was decoded into the stream is not
+		 * it, so the solve reads the frames from disk */
+		drop_early(f);
+		ps_stream_free(q->stream);
+		q->stream = NULL;
+		q->stream_off = 1;
+	}
 	memset(f, 0, sizeof *f);
 	f->q = q;
 	f->shot = shot;
@@ -878,7 +1061,7 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 		if (pthread_create(&f->th, NULL, check_main, f) == 0)
 			f->threaded = 1;
 	}
-	if (folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, &f->also, &e)) {
+	if (folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, 0, &f->also, &e)) {
 		if (f->threaded)
 			pthread_join(f->th, NULL);
 		f->threaded = 0;
@@ -906,9 +1089,8 @@ static int record_frame(struct seq_frame *f)
 {
 	if (!f->active)
 		return 0;
-	if (f->threaded)
-		pthread_join(f->th, NULL);
-	f->active = f->threaded = 0;
+	join_check(f);
+	f->active = 0;
 	struct seq *q = f->q;
 	const struct seq_shot *shot = f->shot;
 	struct scan *target = f->target;
@@ -944,8 +1126,10 @@ static int record_frame(struct seq_frame *f)
 		rc = fail(q, "io", &e);
 		goto out;
 	}
-	if (target == &q->scan)
+	if (target == &q->scan) {
 		q->res.frames = q->scan.nframes;
+		q->res.arriving += f->arrived;
+	}
 	if (target == &q->scan && (shot->role == ROLE_LIGHT || shot->role == ROLE_DARK))
 		stream_frame(q, shot, f->rel, &f->im, f->streamed);
 	progress(q, "capture", f->index + 1, f->steps);
@@ -1090,7 +1274,11 @@ static int solve_stage(struct seq *q)
 int seq_run(struct seq *q)
 {
 	struct sw_err e = { 0 };
-	struct seq_frame frame = { 0 }; /* shot, being checked: recorded before the next is stored */
+	/* frame: shot, being checked, recorded before the next is stored; next: the one being
+	 * shot, which the sink may start on while it downloads */
+	struct seq_frame slots[2];
+	memset(slots, 0, sizeof slots);
+	struct seq_frame *frame = &slots[0], *next = &slots[1];
 	struct seq_shot shots[SEQ_SHOTS_MAX];
 	int n = seq_plan(&q->o, q->lights, shots, SEQ_SHOTS_MAX, &e);
 	int why = 0;
@@ -1137,7 +1325,7 @@ int seq_run(struct seq *q)
 			scan_set(&q->white, "kind", json_string("flatfield"));
 		}
 		if (shots[i].prompt) {
-			if (record_frame(&frame))
+			if (record_frame(frame))
 				break;
 			if (lights_all_off(q->lights, &e)) {
 				fail(q, "lights", &e);
@@ -1149,25 +1337,26 @@ int seq_run(struct seq *q)
 		char what[64];
 		shot_what(&shots[i], what, sizeof what);
 		struct cam_capture cap;
-		int rc = shoot(q, &shots[i], i, what, &cap);
+		memset(&cap, 0, sizeof cap);
+		struct seq_sink sk = { { sink_begin }, q, &shots[i], i, n, what, next, frame };
+		int rc = shoot(q, &shots[i], i, what, &cap, &sk.base);
 		/* The frame before was taken first: what its check found comes first. */
-		if (record_frame(&frame)) {
-			if (rc == 0)
-				cam_capture_free(&cap);
+		if (record_frame(frame) || rc != 0) {
+			drop_early(next);
+			cam_capture_free(&cap);
+			if (rc > 0 && !q->res.code[0])
+				why = stopped(q);
 			break;
 		}
-		if (rc < 0)
+		if (store_frame(q, &shots[i], i, n, what, &cap, next))
 			break;
-		if (rc > 0) {
-			why = stopped(q);
-			break;
-		}
-		if (store_frame(q, &shots[i], i, n, what, &cap, &frame))
-			break;
+		struct seq_frame *t = frame;
+		frame = next;
+		next = t;
 		if ((why = stopped(q)))
 			break;
 	}
-	record_frame(&frame);
+	record_frame(frame);
 end:;
 	/* Every end switches every light off. */
 	struct sw_err off;

@@ -501,6 +501,8 @@ int frames_add_arriving(struct ps_frames *f, int k, struct sw_flow *flow, const 
 			void *ctx, struct sw_err *err)
 {
 	int rc = add_png(f, k, NULL, 0, flow, name, name, obs, ctx, err);
+	if (rc > 0 && sw_flow_released(flow)) /* declined after its bytes went */
+		return sw_err_set(err, "%s: PNG left to OpenCV after its bytes were given back", name), FRAMES_GONE;
 	if (rc > 0) {
 		/* not a PNG pngdec decodes: whole, once all of it is there */
 		enum sw_flow_state st;
@@ -527,7 +529,7 @@ int frames_add_bytes(struct ps_frames *f, int k, const void *buf, size_t len, co
 	sw_flow_wrap(&whole, buf, len);
 	int rc = frames_add_arriving(f, k, &whole, name, obs, ctx, err);
 	sw_flow_destroy(&whole);
-	return rc;
+	return rc ? -1 : 0;
 }
 
 int frames_complete(const struct ps_frames *f, int want_dark)

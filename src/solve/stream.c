@@ -155,9 +155,10 @@ void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *nam
 int ps_stream_decode(struct ps_stream *s, int k, struct sw_flow *bytes, const char *name, frames_observer obs,
 		     void *ctx, struct sw_err *err)
 {
-	if (frames_add_arriving(&s->f, k, bytes, name, obs, ctx, err)) {
+	int rc = frames_add_arriving(&s->f, k, bytes, name, obs, ctx, err);
+	if (rc) {
 		fail(s, err);
-		return -1;
+		return rc;
 	}
 	pthread_mutex_lock(&s->lock);
 	int first = !s->outputs_asked;

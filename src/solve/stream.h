@@ -31,7 +31,8 @@ void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *nam
 /* Decodes light k (FRAMES_DARK: the dark frame) from a file's bytes (not RAW), in memory or
  * still arriving (flow.h: a download, decoded as it comes), into the stack on the calling
  * thread, now, while the stream's thread may decode others; obs (may be NULL) sees the samples
- * band by band (frames_add_arriving). Returns 0, or -1 with err (the stream has then failed). */
+ * band by band (frames_add_arriving). Returns 0, or -1 or FRAMES_GONE with err (the stream has
+ * then failed). */
 int ps_stream_decode(struct ps_stream *s, int k, struct sw_flow *bytes, const char *name, frames_observer obs,
 		     void *ctx, struct sw_err *err);
 /* Waits until every frame handed over so far is in the stack (or one failed). */

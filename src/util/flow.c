@@ -1,7 +1,10 @@
 /* flow.c: a buffer filled by one thread, read by others as it fills. */
 #include "util/flow.h"
 
+#include <stdint.h>
 #include <stdlib.h>
+#include <sys/mman.h>
+#include <unistd.h>
 
 #include "util/alloc.h"
 
@@ -9,6 +12,11 @@ static void flow_base(struct sw_flow *f)
 {
 	pthread_mutex_init(&f->lock, NULL);
 	pthread_cond_init(&f->cond, NULL);
+	f->nreaders = 0;
+	atomic_init(&f->claimed, 0);
+	for (int i = 0; i < SW_FLOW_READERS_MAX; i++)
+		atomic_init(&f->mark[i], 0);
+	f->released = 0;
 }
 
 int sw_flow_init(struct sw_flow *f, size_t size, struct sw_err *err)
@@ -75,6 +83,54 @@ size_t sw_flow_wait(struct sw_flow *f, size_t need, enum sw_flow_state *state)
 	if (state)
 		*state = (enum sw_flow_state)st;
 	return n;
+}
+
+void sw_flow_readers(struct sw_flow *f, int n)
+{
+	f->nreaders = n < 0 ? 0 : n > SW_FLOW_READERS_MAX ? SW_FLOW_READERS_MAX : n;
+}
+
+int sw_flow_claim(struct sw_flow *f)
+{
+	int slot = atomic_fetch_add(&f->claimed, 1);
+	return slot < f->nreaders ? slot : -1;
+}
+
+/* The page size, and the first page boundary past the first 4 KiB of data. */
+static size_t page_size(void)
+{
+	long p = sysconf(_SC_PAGESIZE);
+	return p > 0 ? (size_t)p : 4096;
+}
+
+void sw_flow_done(struct sw_flow *f, int slot, size_t upto)
+{
+	if (slot < 0 || slot >= f->nreaders)
+		return;
+	atomic_store(&f->mark[slot], upto);
+	size_t low = SIZE_MAX;
+	for (int i = 0; i < f->nreaders; i++) {
+		size_t m = atomic_load(&f->mark[i]);
+		low = m < low ? m : low;
+	}
+	low = low < f->cap ? low : f->cap;
+	size_t ps = page_size();
+	uintptr_t base = (uintptr_t)f->data;
+	uintptr_t first = (base + 4096 + ps - 1) / ps * ps; /* the first 4 KiB stay */
+	uintptr_t end = (base + low) / ps * ps;             /* whole pages inside [data, data+low) */
+	pthread_mutex_lock(&f->lock);
+	uintptr_t from = base + f->released > first ? base + f->released : first;
+	if (end > from && madvise((void *)from, end - from, MADV_DONTNEED) == 0)
+		f->released = end - base;
+	pthread_mutex_unlock(&f->lock);
+}
+
+int sw_flow_released(struct sw_flow *f)
+{
+	pthread_mutex_lock(&f->lock);
+	int r = f->released > 0;
+	pthread_mutex_unlock(&f->lock);
+	return r;
 }
 
 unsigned char *sw_flow_take(struct sw_flow *f)

@@ -4,6 +4,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <libgen.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -44,6 +45,7 @@ static int write_atomic(const char *path, struct sw_flow *src, int uncached, str
 	if (fd < 0)
 		return sw_err_errno(err, "writing %s", path);
 	size_t done = 0, sent = 0; /* written; sent to the disk and dropped up to */
+	int slot = sw_flow_claim(src); /* written bytes go back (a reader of the flow) */
 	for (;;) {
 		enum sw_flow_state st;
 		size_t n = sw_flow_wait(src, done + 1, &st);
@@ -58,6 +60,7 @@ static int write_atomic(const char *path, struct sw_flow *src, int uncached, str
 			sw_err_errno(err, "writing %s", path);
 			goto fail;
 		}
+		sw_flow_done(src, slot, n);
 		if (uncached && st == SW_FLOW_ARRIVING) {
 			/* the step before: on disk by now, or soon; this one: on its way */
 			if (done > sent && sync_file_range(fd, (off_t)sent, (off_t)(done - sent),
@@ -88,6 +91,7 @@ static int write_atomic(const char *path, struct sw_flow *src, int uncached, str
 	}
 	return 0;
 fail:
+	sw_flow_done(src, slot, SIZE_MAX);
 	close(fd);
 	unlink(tmp);
 	return -1;

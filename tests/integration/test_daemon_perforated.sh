@@ -25,6 +25,7 @@ check "the trace: right lights for every frame, all off at the end" trace_ok "$T
 check "the trace: backdrop black then white" sh -c "grep '^capture backdrop' '$T/trace' | tr '\n' ' ' | grep -q 'capture backdrop black capture backdrop white'"
 
 n=$($CTL scans | wc -l)
+sleep 0.1 # past the button's 50 ms debounce: a press sooner after the last one is a bounce
 printf x >"$T/button"
 check "the button starts a scan when idle" wait_for 5 sh -c "[ \$($CTL scans | wc -l) -gt $n ]"
 check "which completes" wait_for 10 sh -c "$CTL status | grep -q '^state: idle' && $CTL scans | tail -n 1 | grep -q done"

@@ -20,6 +20,7 @@
 #include "solve/stream.h"
 #include "solve/synth.h"
 #include "testutil.h"
+#include "util/flow.h"
 #include "util/fs.h"
 
 #define W 13
@@ -390,6 +391,72 @@ static void test_add_bytes(void **state)
 	img_free(&fl);
 }
 
+/* A PNG as it arrives (frames_add_arriving), with its bytes given back behind the decode: the
+ * stack frames_add_bytes makes; and one pngdec leaves to OpenCV only at its end (an ancillary
+ * chunk with a bad CRC after the image data) is FRAMES_GONE once its bytes went back, or
+ * decoded through OpenCV when they are all there. */
+static void test_add_arriving(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("framesa");
+	struct sw_err err = { 0 };
+	const int w = 640, h = 480;
+	struct img im;
+	assert_int_equal(img_alloc(&im, w, h, 3, IMG_U16, &err), 0);
+	for (int i = 0; i < w * h * 3; i++)
+		((uint16_t *)im.data)[i] = (uint16_t)(i * 2654435761u >> 16);
+	char png[600];
+	snprintf(png, sizeof png, "%s/f.png", dir);
+	assert_int_equal(img_write_png(png, &im, 1, &err), 0);
+	char *bytes;
+	size_t len;
+	assert_int_equal(sw_read_file(png, (size_t)1 << 30, &bytes, &len, &err), 0);
+	/* the same PNG with a tEXt chunk whose CRC is wrong before its IEND */
+	static const unsigned char text[] = { 0, 0, 0, 2, 't', 'E', 'X', 't', 'a', 0, 0, 0, 0, 0 };
+	unsigned char *odd = malloc(len + sizeof text);
+	assert_non_null(odd);
+	memcpy(odd, bytes, len - 12);
+	memcpy(odd + len - 12, text, sizeof text);
+	memcpy(odd + len - 12 + sizeof text, bytes + len - 12, 12);
+	struct ps_frames want;
+	assert_int_equal(frames_begin(&want, 3, 0, 0, 0.98, &err), 0);
+	assert_int_equal(frames_add_bytes(&want, 0, bytes, len, "f", NULL, NULL, &err), 0);
+	for (int t = 0; t < 3; t++) {
+		/* 0: the PNG, given back; 1: the odd one, given back; 2: the odd one, kept whole */
+		const unsigned char *src = t ? odd : (unsigned char *)bytes;
+		size_t n = t ? len + sizeof text : len;
+		struct sw_flow f;
+		assert_int_equal(sw_flow_init(&f, n, &err), 0);
+		if (t < 2) {
+			sw_flow_readers(&f, 2);
+			sw_flow_done(&f, sw_flow_claim(&f), SIZE_MAX); /* the writer, done */
+		}
+		memcpy(f.data, src, n);
+		sw_flow_arrived(&f, n);
+		sw_flow_end(&f, 1);
+		struct ps_frames a;
+		assert_int_equal(frames_begin(&a, 3, 0, 0, 0.98, &err), 0);
+		int rc = frames_add_arriving(&a, 0, &f, "odd.png", NULL, NULL, &err);
+		if (t == 1) {
+			assert_int_equal(rc, FRAMES_GONE);
+			assert_non_null(strstr(err.msg, "odd.png"));
+			printf("  %s\n", err.msg);
+		} else {
+			assert_int_equal(rc, 0);
+			assert_int_equal(sw_flow_released(&f), t == 0);
+			for (size_t i = 0; i < (size_t)w * h; i++)
+				for (int c = 0; c < 3; c++)
+					assert_int_equal(*ps_at(&a, 0, c, i), *ps_at(&want, 0, c, i));
+		}
+		frames_free(&a);
+		sw_flow_destroy(&f);
+	}
+	frames_free(&want);
+	free(odd);
+	free(bytes);
+	img_free(&im);
+}
+
 /* Two threads adding lights at once build the stack one thread builds. */
 static void test_threads(void **state)
 {
@@ -529,6 +596,7 @@ int main(void)
 		cmocka_unit_test(test_threads),
 		cmocka_unit_test(test_banded),
 		cmocka_unit_test(test_add_bytes),
+		cmocka_unit_test(test_add_arriving),
 		cmocka_unit_test(test_stream_solve),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);

@@ -1,5 +1,6 @@
 /* test_fs_faults.c: writes that fail part-way (ENOSPC, EIO from write(2), wrapped) leave the
- * old file intact and no temporary behind, and the error names the file and the cause. */
+ * old file intact and no temporary behind, and the error names the file and the cause; so
+ * does a file written as it downloads when the download fails. */
 #include <errno.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -8,11 +9,13 @@
 #include <stdlib.h>
 #include <string.h>
 #include <dirent.h>
+#include <pthread.h>
 #include <unistd.h>
 #include <cmocka.h>
 
 #include "solve/material.h"
 #include "testutil.h"
+#include "util/flow.h"
 #include "util/fs.h"
 
 /* write(2) fails with fail_errno once fail_after bytes have gone through; -1 never. */
@@ -120,6 +123,82 @@ static void test_atomic_write_enospc(void **state)
 	}
 }
 
+/* A frame written as it downloads (sw_write_flow_atomic_uncached): whole once the download
+ * ends, what it wrote given back; a failed download or a full disk part-way leaves no file and
+ * no temporary, and the error names the file. */
+struct feed {
+	struct sw_flow *f;
+	size_t n;
+	int ok;
+};
+
+static void *feed_main(void *arg)
+{
+	struct feed *d = arg;
+	for (size_t got = 0; got < d->n;) {
+		size_t step = d->n - got < 50000 ? d->n - got : 50000;
+		for (size_t i = got; i < got + step; i++)
+			d->f->data[i] = (unsigned char)(i * 13 + 1);
+		got += step;
+		sw_flow_arrived(d->f, got);
+		usleep(300);
+	}
+	sw_flow_end(d->f, d->ok);
+	return NULL;
+}
+
+static int write_fed(const char *path, size_t n, int ok, int *released, struct sw_err *err)
+{
+	struct sw_flow f;
+	assert_int_equal(sw_flow_init(&f, n, err), 0);
+	sw_flow_readers(&f, 1);
+	struct feed d = { &f, n, ok };
+	pthread_t t;
+	assert_int_equal(pthread_create(&t, NULL, feed_main, &d), 0);
+	int rc = sw_write_flow_atomic_uncached(path, &f, err);
+	pthread_join(t, NULL);
+	*released = sw_flow_released(&f);
+	sw_flow_destroy(&f);
+	return rc;
+}
+
+static void test_flow_write(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("flowwrite");
+	char path[4096];
+	snprintf(path, sizeof path, "%s/light-0.png", dir);
+	struct sw_err err = { 0 };
+	const size_t n = 2000000;
+	int released;
+	assert_int_equal(write_fed(path, n, 1, &released, &err), 0);
+	assert_int_equal(released, 1);
+	char *back;
+	size_t len;
+	assert_int_equal(sw_read_file(path, 1 << 22, &back, &len, &err), 0);
+	assert_int_equal(len, n);
+	for (size_t i = 0; i < n; i++)
+		if ((unsigned char)back[i] != (unsigned char)(i * 13 + 1))
+			fail_msg("byte %zu differs", i);
+	free(back);
+	/* a download that fails: no file (the earlier one stays), no temporary */
+	snprintf(path, sizeof path, "%s/light-1.png", dir);
+	assert_int_equal(write_fed(path, n, 0, &released, &err), -1);
+	printf("  failed download: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, path));
+	assert_non_null(strstr(err.msg, "download failed"));
+	assert_false(sw_exists(path));
+	/* the disk full part-way */
+	arm(700000, ENOSPC);
+	int rc = write_fed(path, n, 1, &released, &err);
+	arm(-1, 0);
+	assert_int_equal(rc, -1);
+	printf("  full disk: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "No space left on device"));
+	assert_false(sw_exists(path));
+	assert_int_equal(count_tmp(dir), 0);
+}
+
 static void test_export_maps_enospc(void **state)
 {
 	(void)state;
@@ -150,6 +229,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_atomic_write_enospc),
 		cmocka_unit_test(test_export_maps_enospc),
+		cmocka_unit_test(test_flow_write),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }

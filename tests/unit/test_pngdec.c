@@ -18,6 +18,8 @@
 #include <string.h>
 #include <dirent.h>
 #include <limits.h>
+#include <pthread.h>
+#include <unistd.h>
 #include <sys/stat.h>
 #include <cmocka.h>
 #include <zlib.h>
@@ -27,6 +29,7 @@
 #include "img/img.h"
 #include "img/pngdec.h"
 #include "testutil.h"
+#include "util/flow.h"
 #include "util/fs.h"
 
 /* ---- a small PNG writer with every knob -------------------------------------------------- */
@@ -917,6 +920,126 @@ static void test_declined(void **state)
 	free(b.p);
 }
 
+/* ---- a file decoded as it arrives (pngdec_decode_arriving) ------------------------------- */
+
+/* A download: the file's bytes into a flow in uneven steps (1 byte to 64 KB, now and then a
+ * pause), cut at stop (ending as ok says there) or going on to the end. */
+struct dribble {
+	struct sw_flow *f;
+	const unsigned char *src;
+	size_t n, stop;
+	int ok;
+	uint32_t seed;
+};
+
+static void *dribble_main(void *arg)
+{
+	struct dribble *d = arg;
+	size_t got = 0;
+	while (got < d->stop) {
+		d->seed = d->seed * 1103515245u + 12345u;
+		size_t step = (size_t)1 << ((d->seed >> 16) % 17);
+		step = step > d->stop - got ? d->stop - got : step;
+		memcpy(d->f->data + got, d->src + got, step);
+		got += step;
+		sw_flow_arrived(d->f, got);
+		if ((d->seed >> 8) % 64 == 0)
+			usleep(200);
+	}
+	sw_flow_end(d->f, d->ok);
+	return NULL;
+}
+
+struct gather {
+	struct img im;
+	int rows;
+};
+
+static int gather_band(void *ctx, const struct img *band, int y0, int h, struct sw_err *err)
+{
+	(void)err;
+	struct gather *g = ctx;
+	if (!g->im.data && img_alloc(&g->im, band->w, h, band->c, band->type, err))
+		return -1;
+	size_t row = img_bytes(band) / (size_t)band->h;
+	memcpy((unsigned char *)g->im.data + (size_t)y0 * row, band->data, row * (size_t)band->h);
+	g->rows += band->h;
+	return 0;
+}
+
+/* Decodes p as it dribbles in (cut at stop, ending ok there or failing). give_back: the flow
+ * gives back what the decode is past (with a second reader, done at once, standing for the
+ * writer); *released says whether it did. */
+static int decode_dribbled(const unsigned char *p, size_t n, size_t stop, int ok, int threads, int give_back,
+			   struct gather *g, int *released, struct sw_err *err)
+{
+	struct sw_flow f;
+	assert_int_equal(sw_flow_init(&f, n, err), 0);
+	int other = -1;
+	if (give_back) {
+		sw_flow_readers(&f, 2);
+		other = sw_flow_claim(&f);
+		sw_flow_done(&f, other, SIZE_MAX);
+	}
+	struct dribble d = { &f, p, n, stop, ok, (uint32_t)n * 2654435761u };
+	pthread_t t;
+	assert_int_equal(pthread_create(&t, NULL, dribble_main, &d), 0);
+	memset(g, 0, sizeof *g);
+	int rc = pngdec_decode_arriving(&f, "arriving.png", 0, threads, gather_band, g, err);
+	pthread_join(t, NULL);
+	if (released)
+		*released = sw_flow_released(&f);
+	/* what was given back reads as zeros; the first 4 KiB stay */
+	if (give_back && sw_flow_released(&f) && n > 8192)
+		assert_memory_equal(f.data, p, 4096);
+	sw_flow_destroy(&f);
+	return rc;
+}
+
+static void test_arriving(void **state)
+{
+	(void)state;
+	struct buf b = { 0 };
+	const struct spec specs[] = {
+		{ 1543, 1201, 16, 2, 6, 1, 1 << 15, 0, 0, 0 }, /* big: the ring, two threads */
+		{ 301, 207, 8, 6, 5, 6, 97, 1, 0, 0 },          /* small IDAT chunks, ancillary ones */
+	};
+	for (int k = 0; k < 2; k++) {
+		unsigned char *raw = make_raw(&specs[k], (uint32_t)k + 5);
+		make_png(&specs[k], raw, &b);
+		free(raw);
+		struct img want = { 0 };
+		struct sw_err err = { 0 };
+		assert_int_equal(pngdec_decode_into(b.p, b.n, "whole.png", &want, 0, 1, &err), 0);
+		for (int threads = 1; threads <= 2; threads++)
+			for (int give_back = 0; give_back <= 1; give_back++) {
+				struct gather g;
+				int released = 0;
+				int rc = decode_dribbled(b.p, b.n, b.n, 1, threads, give_back, &g, &released, &err);
+				if (rc)
+					fail_msg("%dx%d, %d thread(s): %s", want.w, want.h, threads, err.msg);
+				assert_int_equal(g.rows, want.h);
+				assert_memory_equal(g.im.data, want.data, img_bytes(&want));
+				if (give_back && k == 0 && !released)
+					fail_msg("%dx%d: nothing was given back as the decode went", want.w, want.h);
+				img_free(&g.im);
+			}
+		printf("  %dx%d (%zu bytes) decoded as it dribbles in: identical, given back as it went%s\n",
+		       want.w, want.h, b.n, k == 0 ? "" : " (where whole pages were past)");
+		/* a download cut short: ending there (a file shorter than its chunks say), failing */
+		for (int ok = 0; ok <= 1; ok++) {
+			struct gather g;
+			int rc = decode_dribbled(b.p, b.n, b.n / 2, ok, 2, 1, &g, NULL, &err);
+			assert_int_equal(rc, -1);
+			assert_non_null(strstr(err.msg, "arriving.png"));
+			assert_non_null(strstr(err.msg, "truncated"));
+			img_free(&g.im);
+		}
+		img_free(&want);
+	}
+	free(b.p);
+}
+
 /* img_reader_load: R, G, B from our decoder, in the reader's buffer. */
 static void test_reader_in_place(void **state)
 {
@@ -956,6 +1079,7 @@ int main(void)
 		cmocka_unit_test(test_stream_edges),
 		cmocka_unit_test(test_rows_trust),
 		cmocka_unit_test(test_declined),
+		cmocka_unit_test(test_arriving),
 		cmocka_unit_test(test_reader_in_place),
 	};
 	int rc = cmocka_run_group_tests(tests, NULL, NULL);

@@ -452,13 +452,20 @@ static int same_map(const char *a, const char *b)
 static void test_streamed_scan(void **state)
 {
 	(void)state;
-	for (int run = 0; run < 3; run++) {
+	/* 16-bit, 8-bit, checks off, and bigger frames from a camera sending 8 MB/s: each (about
+	 * 1.8 MB) then arrives in steps over a fifth of a second, decoded and written as it does */
+	for (int run = 0; run < 4; run++) {
 		const int bits = run == 1 ? 8 : 16;
 		struct tscan_opts so;
 		tscan_opts_default(&so);
 		so.bits = bits;
+		if (run == 3) {
+			so.w = 640;
+			so.h = 480;
+		}
 		const char *ov[] = { "scan.solve=true", "solve.preview=false",
-				     run == 2 ? "scan.check_frames=false" : NULL, NULL };
+				     run == 2 ? "scan.check_frames=false" : run == 3 ? "camera.transfer_mb_s=8" : NULL,
+				     NULL };
 		struct rig r;
 		rig_setup(&r, &so, ov);
 		struct run x;
@@ -466,6 +473,7 @@ static void test_streamed_scan(void **state)
 		assert_int_equal(seq_run(&x.q), 0);
 		assert_string_equal(x.q.res.status, "done");
 		assert_int_equal(x.q.res.streamed, 1);
+		assert_int_equal(x.q.res.arriving, x.q.res.frames); /* every frame read as it came */
 		struct solve_opts o;
 		solve_opts_default(&o);
 		o.preview = 0;
@@ -484,13 +492,61 @@ static void test_streamed_scan(void **state)
 			snprintf(b, sizeof b, "%s/%s", out, maps[i]);
 			if (!same_map(a, b))
 				fail_msg("%d-bit%s: %s streamed differs from the scan solved from disk", bits,
-					 run == 2 ? ", checks off" : "", maps[i]);
-			printf("  %d-bit%s %s: streamed and from disk identical\n", bits, run == 2 ? ", checks off" : "",
-			       maps[i]);
+					 run == 2 ? ", checks off" : run == 3 ? ", 8 MB/s" : "", maps[i]);
+			printf("  %d-bit%s %s: streamed and from disk identical\n", bits,
+			       run == 2 ? ", checks off" : run == 3 ? ", 8 MB/s" : "", maps[i]);
 		}
 		seq_end(&x.q);
 		rig_teardown(&r);
 	}
+}
+
+/* A frame whose PNG the decode as it downloads gives up on only at its end (an ancillary chunk
+ * with a bad CRC after the image data, which OpenCV reads with a warning), once its bytes were
+ * given back: it is checked from its file instead, the solve reads the frames from disk, and
+ * the scan is done with every frame kept as the camera sent it. */
+static void test_declined_at_the_end(void **state)
+{
+	(void)state;
+	struct tscan_opts so;
+	tscan_opts_default(&so);
+	so.w = 640;
+	so.h = 480;
+	const char *ov[] = { "scan.solve=true", "solve.preview=false", "camera.transfer_mb_s=8", NULL };
+	struct rig r;
+	rig_setup(&r, &so, ov);
+	char path[4200];
+	snprintf(path, sizeof path, "%s/frames/light-2.png", r.replay);
+	char *bytes;
+	size_t len;
+	struct sw_err err;
+	assert_int_equal(sw_read_file(path, 1 << 26, &bytes, &len, &err), 0);
+	static const unsigned char text[] = { 0, 0, 0, 2, 't', 'E', 'X', 't', 'a', 0, 0, 0, 0, 0 };
+	char *odd = malloc(len + sizeof text);
+	assert_non_null(odd);
+	memcpy(odd, bytes, len - 12);
+	memcpy(odd + len - 12, text, sizeof text);
+	memcpy(odd + len - 12 + sizeof text, bytes + len - 12, 12);
+	assert_int_equal(sw_write_file_atomic(path, odd, len + sizeof text, &err), 0);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	assert_int_equal(seq_run(&x.q), 0);
+	assert_string_equal(x.q.res.status, "done");
+	assert_int_equal(x.q.res.arriving, x.q.res.frames);
+	printf("  %d frames, the solve %s\n", x.q.res.frames,
+	       x.q.res.streamed ? "streamed (the frame was whole when declined)" : "from disk");
+	char kept[4200];
+	snprintf(kept, sizeof kept, "%s/frames/light-2.png", x.q.res.dir);
+	char *back;
+	size_t blen;
+	assert_int_equal(sw_read_file(kept, 1 << 26, &back, &blen, &err), 0);
+	assert_int_equal(blen, len + sizeof text);
+	assert_memory_equal(back, odd, blen);
+	free(back);
+	free(odd);
+	free(bytes);
+	seq_end(&x.q);
+	rig_teardown(&r);
 }
 
 static void test_check_dead_light(void **state)
@@ -831,6 +887,7 @@ int main(void)
 		cmocka_unit_test(test_plan_order),
 		cmocka_unit_test(test_full_scan),
 		cmocka_unit_test(test_streamed_scan),
+		cmocka_unit_test(test_declined_at_the_end),
 		cmocka_unit_test(test_fail_at),
 		cmocka_unit_test(test_disconnect_and_reconnect),
 		cmocka_unit_test(test_corrupt),
