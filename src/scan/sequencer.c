@@ -598,7 +598,9 @@ static int frames_present(const struct scan *s, struct sw_err *err)
  * ms for a PNG, up to seconds for a large RAW) runs on a thread of its own while the next
  * frame is shot; the frame is recorded, or fails the scan, before the next one is stored, the
  * scan waits for the operator, or it ends. So a frame that fails its check is found one shot
- * later than it was taken, and nothing after it is kept. */
+ * later than it was taken, and nothing after it is kept. A PNG light or dark frame the solve
+ * streams starts earlier, with its download (sink_begin): decoded and written as its bytes
+ * come, it is checked by the time its last byte is in. */
 struct seq_frame {
 	struct seq *q;
 	const struct seq_shot *shot;
@@ -939,10 +941,11 @@ static void drop_early(struct seq_frame *f)
 	memset(f, 0, sizeof *f);
 }
 
-/* The camera's sink: a light or dark frame of the scan that the solve streams, a PNG, is
- * decoded into the stack and written while it downloads, so that both end soon after its
- * last byte. Anything else (RAW, which LibRaw develops from its file; another format; a
- * scene of unknown colour) is downloaded whole and taken from there, as before. */
+/* The camera's sink. A light or dark PNG frame of the scan that the solve streams is decoded
+ * into the stack and written while it downloads, so that both end soon after its last byte;
+ * a RAW file is written as it downloads (LibRaw develops it from the file afterwards, as
+ * before), which takes the write off the time between shots. Anything else (a JPEG, a scene
+ * of unknown colour) is downloaded whole and taken from there, as before. */
 static struct sw_flow *sink_begin(struct cam_sink *base, int file, const char *name, const char *mime,
 				  size_t size)
 {
@@ -950,8 +953,7 @@ static struct sw_flow *sink_begin(struct cam_sink *base, int file, const char *n
 	struct seq *q = sk->q;
 	const struct seq_shot *shot = sk->shot;
 	struct seq_frame *f = sk->f;
-	if (file != 0 || shot->white_card || (shot->role != ROLE_LIGHT && shot->role != ROLE_DARK) ||
-	    !json_object_get(q->camera->scene, "color"))
+	if (file != 0)
 		return NULL;
 	struct cam_capture one;
 	memset(&one, 0, sizeof one);
@@ -960,38 +962,46 @@ static struct sw_flow *sink_begin(struct cam_sink *base, int file, const char *n
 	one.nfiles = 1;
 	char ext[8];
 	file_ext(&one.files[0], ext, sizeof ext);
-	if (strcmp(ext, ".png") != 0)
-		return NULL;
-	struct ps_stream *stream = stream_for(q, q->scan.srgb);
-	if (!stream)
+	struct ps_stream *stream = NULL;
+	if (!strcmp(ext, ".png") && !shot->white_card && (shot->role == ROLE_LIGHT || shot->role == ROLE_DARK) &&
+	    json_object_get(q->camera->scene, "color"))
+		stream = stream_for(q, q->scan.srgb);
+	struct sw_err e = { { 0 }, 0 };
+	/* (a folder removed is not made again: store_frame says so) */
+	if ((!stream && !is_raw(ext)) || folder_intact(q, &e))
 		return NULL;
 	/* Only one frame's check at a time touches q->fc: the one before is over by now (it
 	 * ended with its download), and its bytes can go before these come. */
-	join_check(sk->prev);
+	if (stream)
+		join_check(sk->prev);
 	char frames[PATH_MAX];
-	struct sw_err e = { { 0 }, 0 };
 	memset(f, 0, sizeof *f);
 	f->q = q;
 	f->shot = shot;
 	f->index = sk->index;
 	f->steps = sk->steps;
-	f->target = &q->scan;
+	f->target = shot->white_card ? &q->white : &q->scan;
 	f->stream = stream;
 	snprintf(f->what, sizeof f->what, "%s", sk->what);
 	file_name(shot, &one, 0, f->rel, sizeof f->rel);
-	if (sw_path_join(frames, sizeof frames, q->scan.dir, "frames") || sw_mkdir_p(frames, 0755, &e) ||
-	    sw_path_join(f->path, sizeof f->path, q->scan.dir, f->rel) || sw_flow_init(&f->flow, size, &e)) {
+	if (sw_path_join(frames, sizeof frames, f->target->dir, "frames") || sw_mkdir_p(frames, 0755, &e) ||
+	    sw_path_join(f->path, sizeof f->path, f->target->dir, f->rel) || sw_flow_init(&f->flow, size, &e)) {
 		LOG_W("scan %s: %s: %s; it is taken whole", q->res.id, f->what, e.msg[0] ? e.msg : "path too long");
 		memset(f, 0, sizeof *f);
 		return NULL;
 	}
 	f->early = f->arrived = 1;
-	sw_flow_readers(&f->flow, 2); /* the writer and the decode: what both are past goes back */
+	/* decoding: what both the writer and the decode are past goes back; a RAW file is
+	 * developed from disk, and its bytes kept whole until then */
+	if (stream)
+		sw_flow_readers(&f->flow, 2);
 	if (pthread_create(&f->wth, NULL, write_main, f) != 0) {
 		sw_flow_destroy(&f->flow);
 		memset(f, 0, sizeof *f);
 		return NULL;
 	}
+	if (!stream)
+		return &f->flow;
 	if (pthread_create(&f->th, NULL, check_main, f) == 0) {
 		f->threaded = 1;
 	} else { /* the writer has begun: end the flow for it, and take the frame whole */
@@ -1008,13 +1018,14 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 		       const char *what, struct cam_capture *cap, struct seq_frame *f)
 {
 	struct sw_err e = { 0 };
+	int from = 0; /* files already written, as they downloaded */
 	if (f->early && primary_file(cap) == 0 && cap->files[0].data == f->flow.data) {
 		f->cap = *cap;
 		pthread_join(f->wth, NULL);
-		int rc = f->wrc;
+		int decoding = f->stream != NULL, rc = f->wrc;
 		if (rc)
 			e = f->werr;
-		else
+		else if (decoding)
 			rc = folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, 1, &f->also, &e);
 		if (rc) {
 			if (f->wrc == 0)
@@ -1026,18 +1037,28 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 			sw_err_prefix(&e, "%s", what);
 			return fail(q, "io", &e);
 		}
-		f->active = 1;
-		return 0;
-	}
-	if (f->early) {
+		if (decoding) {
+			f->active = 1;
+			return 0;
+		}
+		/* written: from here on it is a frame like any other, its first file on disk */
+		sw_flow_destroy(&f->flow);
+		f->early = 0;
+		from = 1;
+	} else if (f->early) {
 		/* another file of the capture is the frame: what was decoded into the stream is not
 		 * it, so the solve reads the frames from disk */
+		int decoding = f->stream != NULL;
 		drop_early(f);
-		ps_stream_free(q->stream);
-		q->stream = NULL;
-		q->stream_off = 1;
+		if (decoding) {
+			ps_stream_free(q->stream);
+			q->stream = NULL;
+			q->stream_off = 1;
+		}
 	}
+	int arrived = f->arrived;
 	memset(f, 0, sizeof *f);
+	f->arrived = arrived && from;
 	f->q = q;
 	f->shot = shot;
 	f->index = index;
@@ -1061,7 +1082,7 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 		if (pthread_create(&f->th, NULL, check_main, f) == 0)
 			f->threaded = 1;
 	}
-	if (folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, 0, &f->also, &e)) {
+	if (folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, from, &f->also, &e)) {
 		if (f->threaded)
 			pthread_join(f->th, NULL);
 		f->threaded = 0;

@@ -49,19 +49,22 @@ for pos in 0 1 2 3 4 5 6; do
 done
 
 # ---- the scan folder removed mid-scan ---------------------------------------------------
-rm -f "$T/trace"
-start_daemon -o camera.latency_ms=300
-id=$($CTL scan)
-wait_for 5 sh -c "$CTL status | grep -q 'capture [2-4]/'"
-rm -rf "$T/scans/$id"
-check "folder removed: the scan ends" wait_for 10 serving
-st=$($CTL --json status)
-check "folder removed: status reports failed with code io" sh -c "echo '$st' | grep -q '\"status\":\"failed\",\"error\":{\"code\":\"io\"'"
-check "folder removed: the error says the folder was removed" sh -c "echo '$st' | grep -q 'was removed during the scan'"
-check "folder removed: the folder is not re-created" [ ! -e "$T/scans/$id" ]
-check "folder removed: all lights off" trace_ok "$T/trace"
-check "folder removed: the next scan works" sh -c "$CTL scan --wait >/dev/null"
-stop_daemon
+# (with the solve on, frames are written as they download: the folder is not made again either)
+for solve in false true; do
+	rm -f "$T/trace"
+	start_daemon -o camera.latency_ms=300 -o scan.solve=$solve -o solve.preview=false
+	id=$($CTL scan)
+	wait_for 5 sh -c "$CTL status | grep -q 'capture [2-4]/'"
+	rm -rf "$T/scans/$id"
+	check "folder removed (solve $solve): the scan ends" wait_for 10 serving
+	st=$($CTL --json status)
+	check "folder removed: status reports failed with code io" sh -c "echo '$st' | grep -q '\"status\":\"failed\",\"error\":{\"code\":\"io\"'"
+	check "folder removed: the error says the folder was removed" sh -c "echo '$st' | grep -q 'was removed during the scan'"
+	check "folder removed: the folder is not re-created" [ ! -e "$T/scans/$id" ]
+	check "folder removed: all lights off" trace_ok "$T/trace"
+	check "folder removed: the next scan works" sh -c "$CTL scan --wait >/dev/null"
+	stop_daemon
+done
 
 # ---- a corrupt frame reaching the solver -------------------------------------------------
 rm -f "$T/trace"

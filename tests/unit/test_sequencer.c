@@ -17,6 +17,7 @@
 #include "scan/framecheck.h"
 #include "scan/sequencer.h"
 #include "solve/pipeline.h"
+#include "dngwrite.h"
 #include "synthscan.h"
 #include "util/fs.h"
 #include "util/json.h"
@@ -549,6 +550,67 @@ static void test_declined_at_the_end(void **state)
 	rig_teardown(&r);
 }
 
+/* RAW frames (DNG) from a camera sending at 4 MB/s: each is written as it downloads (the
+ * first developed from that file for its check), and kept byte for byte. */
+static void test_raw_written_as_it_comes(void **state)
+{
+	(void)state;
+	const char *ov[] = { "scan.check_frames=false", "camera.transfer_mb_s=4", NULL };
+	struct rig r;
+	rig_setup(&r, NULL, ov);
+	json_t *m = load_manifest(r.replay);
+	json_t *frames = json_object_get(m, "frames"), *fr;
+	size_t i;
+	struct sw_err err;
+	json_array_foreach(frames, i, fr)
+	{
+		char name[256], path[4400];
+		snprintf(name, sizeof name, "frames/f%zu.dng", i);
+		snprintf(path, sizeof path, "%s/%s", r.replay, name);
+		struct dng_opts d;
+		dng_opts_default(&d);
+		d.w = 640; /* 600 KB: three of the mock camera's steps */
+		d.h = 480;
+		d.level = 0.1 + 0.1 * (double)i;
+		assert_int_equal(dng_write(path, &d, &err), 0);
+		json_object_set_new(fr, "file", json_string(name));
+	}
+	json_object_set_new(m, "color", json_string("linear"));
+	char mpath[4200];
+	snprintf(mpath, sizeof mpath, "%s/scan.json", r.replay);
+	assert_int_equal(sw_json_write_atomic(mpath, m, &err), 0);
+	camera_close(&r.camera); /* again, on the DNG replay */
+	assert_int_equal(camera_open(&r.camera, r.cfg, r.trace, &err), 0);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	if (seq_run(&x.q))
+		fail_msg("%s: %s", x.q.res.code, x.q.res.err.msg);
+	assert_int_equal(x.q.res.frames, (int)json_array_size(frames));
+	assert_int_equal(x.q.res.arriving, x.q.res.frames);
+	json_t *got = load_manifest(x.q.res.dir);
+	json_array_foreach(json_object_get(got, "frames"), i, fr)
+	{
+		const char *file = json_string_value(json_object_get(fr, "file"));
+		assert_non_null(strstr(file, ".dng"));
+		char a[4400], b[4400];
+		snprintf(a, sizeof a, "%s/%s", x.q.res.dir, file);
+		snprintf(b, sizeof b, "%s/frames/f%zu.dng", r.replay, i);
+		char *pa, *pb;
+		size_t la, lb;
+		assert_int_equal(sw_read_file(a, 1 << 24, &pa, &la, &err), 0);
+		assert_int_equal(sw_read_file(b, 1 << 24, &pb, &lb, &err), 0);
+		assert_int_equal(la, lb);
+		assert_memory_equal(pa, pb, la);
+		free(pa);
+		free(pb);
+	}
+	printf("  %d DNG frames written as they came, kept byte for byte\n", x.q.res.frames);
+	json_decref(got);
+	json_decref(m);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
 static void test_check_dead_light(void **state)
 {
 	(void)state;
@@ -888,6 +950,7 @@ int main(void)
 		cmocka_unit_test(test_full_scan),
 		cmocka_unit_test(test_streamed_scan),
 		cmocka_unit_test(test_declined_at_the_end),
+		cmocka_unit_test(test_raw_written_as_it_comes),
 		cmocka_unit_test(test_fail_at),
 		cmocka_unit_test(test_disconnect_and_reconnect),
 		cmocka_unit_test(test_corrupt),
