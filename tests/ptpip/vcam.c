@@ -2,7 +2,7 @@
  * serves the frames of a swatch scan folder (scan.json) as captured images, one per
  * InitiateCapture, in the order the sequencer shoots them, and injects faults on request
  * (dropped connections, Device Busy, stalls) so the gphoto2 backend is tested against the real
- * library. Written from the PTP (ISO 15740) and PTP/IP (CIPA DC-005) layouts; one client at a
+ * library; GetObject's data can be paced like a camera's link and cut halfway. Written from the PTP (ISO 15740) and PTP/IP (CIPA DC-005) layouts; one client at a
  * time, single-threaded, poll(2) driven. Run with --help for the flags. */
 #ifndef _GNU_SOURCE
 #define _GNU_SOURCE
@@ -104,6 +104,9 @@ struct vcam {
 	long busy;
 	long latency_ms;
 	const char *pair;    /* NULL, "jpeg" or "dng" */
+	double object_rate;  /* GetObject's data in MB/s; 0 as fast as the socket takes it */
+	long drop_in_object; /* GetObject request (from 0) cut halfway through its data, or -1 */
+	long announce_delta; /* GetObjectInfo's size is the object's plus this (may be negative) */
 	int no_complete;     /* never send CaptureComplete (files only) */
 	int verbose;
 
@@ -119,6 +122,7 @@ struct vcam {
 	long frame_pos;      /* next frame to serve, restarts with each session */
 	long captures;       /* accepted InitiateCapture requests since start */
 	long busy_left;
+	long getobjects;     /* GetObject requests since start */
 
 	struct obj objs[MAX_OBJS];
 	uint32_t next_handle;
@@ -354,14 +358,37 @@ static void send_response(struct vcam *v, uint16_t code, uint32_t tid, int n, co
 	free(b.p);
 }
 
-static int send_data(struct vcam *v, uint32_t tid, const unsigned char *p, size_t n)
+/* Sleeps until t0 + bytes at rate MB/s. */
+static void pace(double t0, size_t bytes, double rate)
+{
+	double wait = t0 + (double)bytes / (rate * 1e6) - now_s();
+	if (wait <= 0)
+		return;
+	struct timespec ts = { (time_t)wait, (long)((wait - (double)(time_t)wait) * 1e9) };
+	while (nanosleep(&ts, &ts) < 0 && errno == EINTR)
+		;
+}
+
+/* A data phase of n bytes in CHUNK packets, at rate MB/s (0: unpaced). With cut, only the
+ * start and the first half of the packets go out, then both connections close (a camera
+ * that went away mid-transfer). Returns 0, or -1 when the connections are gone. */
+static int send_data_paced(struct vcam *v, uint32_t tid, const unsigned char *p, size_t n, double rate,
+			   int cut)
 {
 	struct buf b = { 0 };
 	b_u32(&b, tid);
 	b_u64(&b, n);
 	int rc = send_packet(v->cfd, PIP_START_DATA, b.p, b.len);
-	size_t off = 0;
+	size_t off = 0, cut_at = n / 2 / CHUNK * CHUNK;
+	double t0 = now_s();
 	do {
+		if (cut && off >= cut_at) {
+			free(b.p);
+			printf("drop in object after %zu of %zu bytes\n", off, n);
+			fflush(stdout);
+			close_session(v, "fault: drop in object");
+			return -1;
+		}
 		size_t chunk = n - off > CHUNK ? CHUNK : n - off;
 		int last = off + chunk == n;
 		b.len = 0;
@@ -370,11 +397,18 @@ static int send_data(struct vcam *v, uint32_t tid, const unsigned char *p, size_
 		if (!rc)
 			rc = send_packet(v->cfd, last ? PIP_END_DATA : PIP_DATA, b.p, b.len);
 		off += chunk;
+		if (!rc && rate > 0)
+			pace(t0, off, rate);
 	} while (off < n && !rc);
 	free(b.p);
 	if (rc)
 		close_session(v, "write failed");
 	return rc;
+}
+
+static int send_data(struct vcam *v, uint32_t tid, const unsigned char *p, size_t n)
+{
+	return send_data_paced(v, tid, p, n, 0, 0);
 }
 
 static void queue_event(struct vcam *v, double due, uint16_t code, int nparam, uint32_t param, uint32_t tid)
@@ -697,7 +731,8 @@ static void op_object_info(struct vcam *v, uint32_t tid, uint32_t h)
 	b_u32(&b, STORAGE_ID);
 	b_u16(&b, o->format);
 	b_u16(&b, 0);
-	b_u32(&b, (uint32_t)o->size);
+	long long announced = (long long)o->size + v->announce_delta;
+	b_u32(&b, announced < 0 ? 0 : (uint32_t)announced);
 	b_u16(&b, 0);            /* no thumbnail */
 	b_u32(&b, 0);
 	b_u32(&b, 0);
@@ -875,9 +910,12 @@ static void dispatch(struct vcam *v, uint16_t code, uint32_t tid, const uint32_t
 		break;
 	case OC_GetObject: {
 		struct obj *o = obj_find(v, p0);
-		if (!o)
+		if (!o) {
 			send_response(v, RC_InvalidObjectHandle, tid, 0, NULL);
-		else if (!send_data(v, tid, o->data, o->size))
+			break;
+		}
+		int cut = v->getobjects++ == v->drop_in_object;
+		if (!send_data_paced(v, tid, o->data, o->size, v->object_rate, cut))
 			send_response(v, RC_OK, tid, 0, NULL);
 		break;
 	}
@@ -1056,20 +1094,29 @@ static void usage(FILE *f)
 	      "  --no-complete   announce the files but never CaptureComplete (as some cameras do)\n"
 	      "  --mode MODE     exposure program: manual (default), auto, aperture, shutter\n"
 	      "  --latency-ms N  delay between a capture and its events (default 30)\n"
+	      "  --object-rate-mb-s R  pace GetObject's data to R MB/s, a packet of 64 KiB at a\n"
+	      "                  time (default: as fast as the socket takes it)\n"
+	      "  --drop-in-object N  close both connections halfway through the data of the N-th\n"
+	      "                  GetObject (counted from 0 since start), after whole packets\n"
+	      "  --announce-delta D  GetObjectInfo announces each object's size plus D bytes (D\n"
+	      "                  may be negative); GetObject still sends the whole object\n"
 	      "  -v              log every operation to stderr\n"
-	      "The frame order restarts with every session; faults count captures since start.\n", f);
+	      "The frame order restarts with every session; faults count captures since start\n"
+	      "(--drop-in-object counts GetObject requests).\n", f);
 }
 
 int main(int argc, char **argv)
 {
 	struct vcam v = { .port = 15740, .drop_at = -1, .stall_at = -1, .hang_at = -1,
-			  .latency_ms = 30, .cfd = -1, .efd = -1, .next_handle = 1 };
+			  .drop_in_object = -1, .latency_ms = 30, .cfd = -1, .efd = -1, .next_handle = 1 };
 	const char *mode = "manual";
 	static const struct option lo[] = {
 		{ "scan", 1, 0, 's' }, { "port", 1, 0, 'p' }, { "pair", 1, 0, 'P' },
 		{ "drop-at", 1, 0, 'd' }, { "busy", 1, 0, 'b' }, { "stall-at", 1, 0, 't' },
 		{ "hang-at", 1, 0, 'H' }, { "mode", 1, 0, 'm' }, { "latency-ms", 1, 0, 'l' },
-		{ "no-complete", 0, 0, 'n' }, { "help", 0, 0, 'h' }, { 0, 0, 0, 0 },
+		{ "no-complete", 0, 0, 'n' }, { "object-rate-mb-s", 1, 0, 'r' },
+		{ "drop-in-object", 1, 0, 'D' }, { "announce-delta", 1, 0, 'A' },
+		{ "help", 0, 0, 'h' }, { 0, 0, 0, 0 },
 	};
 	int c;
 	while ((c = getopt_long(argc, argv, "vh", lo, NULL)) != -1) {
@@ -1084,6 +1131,9 @@ int main(int argc, char **argv)
 		case 'm': mode = optarg; break;
 		case 'l': v.latency_ms = atol(optarg); break;
 		case 'n': v.no_complete = 1; break;
+		case 'r': v.object_rate = atof(optarg); break;
+		case 'D': v.drop_in_object = atol(optarg); break;
+		case 'A': v.announce_delta = atol(optarg); break;
 		case 'v': v.verbose = 1; break;
 		case 'h': usage(stdout); return 0;
 		default: usage(stderr); return 2;
