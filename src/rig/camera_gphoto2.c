@@ -1,7 +1,8 @@
 /* camera_gphoto2.c: the DSLR backend through libgphoto2: connecting (by model and port or by
  * autodetection), capture target and exposure settings applied and read back, capture with
- * every announced file downloaded and deleted, Device Busy retried, and a lost camera marked
- * absent and reconnected with backoff. One libgphoto2 context per struct camera. */
+ * every announced file downloaded (into the shot's sink as it arrives, when it takes the file)
+ * and deleted, Device Busy retried, and a lost camera marked absent and reconnected with
+ * backoff. One libgphoto2 context per struct camera. */
 #include "rig/rig.h"
 
 #include <errno.h>
@@ -18,6 +19,7 @@
 #include <gphoto2/gphoto2.h>
 
 #include "util/alloc.h"
+#include "util/flow.h"
 #include "util/fs.h"
 #include "util/log.h"
 
@@ -743,15 +745,116 @@ static const char *file_color(const struct cam_file *f)
 
 /* ---- capture ----------------------------------------------------------------------------- */
 
-/* Downloads FOLDER/NAME into out (when there is room), then deletes it on the camera. */
-static int fetch_file(struct gp2 *g, const CameraFilePath *path, struct cam_capture *out, struct sw_err *err)
+/* A download into the shot's sink: libgphoto2 hands each chunk it receives to write(), which
+ * puts it at the running offset of the flow and tells the readers. */
+struct stream {
+	struct sw_flow *fl;
+	size_t got;
+	int overflow;    /* the camera sent more than it announced: refused */
+};
+
+static int stream_write(void *priv, unsigned char *data, uint64_t *len)
+{
+	struct stream *s = priv;
+	if (s->overflow || *len > s->fl->cap - s->got) {
+		s->overflow = 1;
+		*len = 0;
+		return GP_ERROR_CORRUPTED_DATA;
+	}
+	memcpy(s->fl->data + s->got, data, (size_t)*len);
+	s->got += (size_t)*len;
+	sw_flow_arrived(s->fl, s->got);
+	return GP_OK;
+}
+
+static int stream_size(void *priv, uint64_t *size)
+{
+	*size = ((struct stream *)priv)->got;
+	return GP_OK;
+}
+
+static int stream_read(void *priv, unsigned char *data, uint64_t *len)
+{
+	(void)priv;
+	(void)data;
+	*len = 0;
+	return GP_ERROR_NOT_SUPPORTED;
+}
+
+static CameraFileHandler stream_handler = { stream_size, stream_read, stream_write };
+
+/* The file's size and MIME type as the camera announces them. 1 when the size is known (and
+ * not 0), 0 when not: then the file downloads as usual. */
+static int announced(struct gp2 *g, const CameraFilePath *path, size_t *size, char *mime, size_t msize)
+{
+	CameraFileInfo info;
+	memset(&info, 0, sizeof info);
+	if (gp_camera_file_get_info(g->cam, path->folder, path->name, &info, g->ctx) < GP_OK) {
+		g->ctx_msg[0] = '\0';
+		return 0;
+	}
+	if (!(info.file.fields & GP_FILE_INFO_SIZE) || info.file.size == 0 || info.file.size > SIZE_MAX)
+		return 0;
+	*size = (size_t)info.file.size;
+	info.file.type[sizeof info.file.type - 1] = '\0';
+	int typed = (info.file.fields & GP_FILE_INFO_TYPE) && info.file.type[0];
+	snprintf(mime, msize, "%s", typed ? info.file.type : GP_MIME_UNKNOWN);
+	return 1;
+}
+
+/* Downloads FOLDER/NAME into cf through the sink's flow. Returns 0, 1 when the file was not
+ * streamed (size unknown, or the sink declined: nothing done), or -1 with err (the flow ended
+ * failed, cf untouched). */
+static int fetch_streamed(struct gp2 *g, const CameraFilePath *path, struct cam_sink *sink, int index,
+			  struct cam_file *cf, const char *what, struct sw_err *err)
+{
+	size_t size;
+	char mime[64];
+	if (!announced(g, path, &size, mime, sizeof mime))
+		return 1;
+	struct stream s = { .fl = sink->begin(sink, index, path->name, mime, size) };
+	if (!s.fl)
+		return 1;
+	CameraFile *f;
+	int rc = gp_file_new_from_handler(&f, &stream_handler, &s);
+	if (rc < GP_OK) {
+		sw_flow_end(s.fl, 0);
+		return gp_fail(g, err, rc, "gp_file_new_from_handler");
+	}
+	rc = gp_camera_file_get(g->cam, path->folder, path->name, GP_FILE_TYPE_NORMAL, f, g->ctx);
+	const char *got_mime = NULL;
+	if (rc >= GP_OK && gp_file_get_mime_type(f, &got_mime) >= GP_OK && got_mime && *got_mime)
+		snprintf(mime, sizeof mime, "%s", got_mime); /* what the usual path gives */
+	gp_file_unref(f);
+	if (s.overflow) {
+		sw_flow_end(s.fl, 0);
+		g->ctx_msg[0] = '\0';
+		sw_err_set(err, "%s: the camera sent more than the %zu bytes it announced", what, size);
+		if (err)
+			err->code = GP_ERROR_CORRUPTED_DATA;
+		return -1;
+	}
+	if (rc < GP_OK) {
+		sw_flow_end(s.fl, 0);
+		return gp_fail(g, err, rc, what);
+	}
+	sw_flow_end(s.fl, 1);
+	cf->data = sw_flow_take(s.fl);
+	cf->size = s.got;
+	snprintf(cf->name, sizeof cf->name, "%s", path->name);
+	snprintf(cf->mime, sizeof cf->mime, "%s", mime);
+	return 0;
+}
+
+/* Downloads FOLDER/NAME into cf in one piece (cf NULL: downloaded and dropped). Returns 0, or
+ * -1 with err. */
+static int fetch_whole(struct gp2 *g, const CameraFilePath *path, struct cam_file *cf, const char *what,
+		       struct sw_err *err)
 {
 	CameraFile *f;
 	int rc = gp_file_new(&f);
 	if (rc < GP_OK)
 		return gp_fail(g, err, rc, "gp_file_new");
-	char what[320];
-	snprintf(what, sizeof what, "downloading %s/%s", path->folder, path->name);
 	rc = gp_camera_file_get(g->cam, path->folder, path->name, GP_FILE_TYPE_NORMAL, f, g->ctx);
 	if (rc < GP_OK) {
 		gp_file_unref(f);
@@ -762,8 +865,7 @@ static int fetch_file(struct gp2 *g, const CameraFilePath *path, struct cam_capt
 	const char *mime = NULL;
 	gp_file_get_data_and_size(f, &data, &size);
 	gp_file_get_mime_type(f, &mime);
-	if (out->nfiles < CAM_FILES_MAX) {
-		struct cam_file *cf = &out->files[out->nfiles];
+	if (cf) {
 		cf->data = sw_try_malloc_array(size ? size : 1, 1);
 		if (!cf->data) {
 			gp_file_unref(f);
@@ -773,11 +875,30 @@ static int fetch_file(struct gp2 *g, const CameraFilePath *path, struct cam_capt
 		cf->size = size;
 		snprintf(cf->name, sizeof cf->name, "%s", path->name);
 		snprintf(cf->mime, sizeof cf->mime, "%s", mime ? mime : "application/octet-stream");
-		out->nfiles++;
-	} else {
-		LOG_W("camera: more than %d files in one capture; dropping %s", CAM_FILES_MAX, path->name);
 	}
 	gp_file_unref(f);
+	return 0;
+}
+
+/* Downloads FOLDER/NAME into out (when there is room; through the sink when it takes the
+ * file), then deletes it on the camera. Returns 0, or -1 with err. */
+static int fetch_file(struct gp2 *g, const CameraFilePath *path, struct cam_sink *sink, struct cam_capture *out,
+		      struct sw_err *err)
+{
+	char what[320];
+	snprintf(what, sizeof what, "downloading %s/%s", path->folder, path->name);
+	struct cam_file *cf = NULL;
+	if (out->nfiles < CAM_FILES_MAX)
+		cf = &out->files[out->nfiles];
+	else
+		LOG_W("camera: more than %d files in one capture; dropping %s", CAM_FILES_MAX, path->name);
+	int rc = cf && sink ? fetch_streamed(g, path, sink, out->nfiles, cf, what, err) : 1;
+	if (rc > 0)
+		rc = fetch_whole(g, path, cf, what, err);
+	if (rc)
+		return -1;
+	if (cf)
+		out->nfiles++;
 	rc = gp_camera_file_delete(g->cam, path->folder, path->name, g->ctx);
 	if (rc < GP_OK) {
 		snprintf(what, sizeof what, "deleting %s/%s on the camera", path->folder, path->name);
@@ -813,7 +934,8 @@ static int trigger(struct gp2 *g, double deadline, struct sw_err *err)
 
 /* Collects the files of one capture: every FILE_ADDED until CAPTURE_COMPLETE (and the events
  * already queued behind it), or camera.quiet_ms after the last file, within the deadline. */
-static int collect(struct gp2 *g, double deadline, struct cam_capture *out, struct sw_err *err)
+static int collect(struct gp2 *g, double deadline, struct cam_sink *sink, struct cam_capture *out,
+		   struct sw_err *err)
 {
 	double last_file = 0, completed = 0;
 	for (;;) {
@@ -840,7 +962,7 @@ static int collect(struct gp2 *g, double deadline, struct cam_capture *out, stru
 			return gp_fail(g, err, rc, "waiting for the capture");
 		switch (type) {
 		case GP_EVENT_FILE_ADDED:
-			rc = fetch_file(g, data, out, err);
+			rc = fetch_file(g, data, sink, out, err);
 			free(data);
 			if (rc)
 				return -1;
@@ -878,7 +1000,7 @@ static int camera_gphoto2_capture(struct camera *c, const struct cam_shot *shot,
 	c->state = CAM_BUSY;
 	int rc = trigger(g, deadline, err);
 	if (rc == 0)
-		rc = collect(g, deadline, out, err);
+		rc = collect(g, deadline, shot->sink, out, err);
 	g->cancel_at = 0;
 	if (rc > 0) {
 		c->state = CAM_READY;  /* busy to the end, but there */
