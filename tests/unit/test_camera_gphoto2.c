@@ -178,6 +178,15 @@ static void vcam_start(struct vcam *v, int port, ...)
 	argv[argc] = NULL;
 	int pfd[2];
 	assert_int_equal(pipe(pfd), 0);
+	/* libgphoto2 2.5.30's ptp2 closes fd 0 in every gp_camera_exit (seen with strace -k:
+	 * close(0) from camera_exit), so once stdin is gone the pipe could get fd 0 and be
+	 * closed under the test by the next camera_close: keep it above 2 */
+	if (pfd[0] < 3) {
+		int fd = fcntl(pfd[0], F_DUPFD_CLOEXEC, 3);
+		assert_true(fd >= 3);
+		close(pfd[0]);
+		pfd[0] = fd;
+	}
 	v->pid = fork();
 	assert_true(v->pid >= 0);
 	if (v->pid == 0) {
