@@ -1,7 +1,10 @@
 /* test_camera_gphoto2.c: the gphoto2 camera backend against real libgphoto2, talking PTP/IP to
  * build/vcam on a free loopback port: settings read back, captures byte for byte, RAW+JPEG
  * pairs, Device Busy retried, a dropped connection failing cleanly and reconnecting, a stall
- * and a hang timing out with a clear error, a camera in auto mode reported. */
+ * and a hang timing out with a clear error, a camera in auto mode reported; downloads through
+ * a sink: streamed chunk by chunk while a reader watches, byte for byte what capture gives
+ * without one, a drop mid-download and a camera sending more than it announced failing the
+ * flow. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -13,6 +16,7 @@
 #include <fcntl.h>
 #include <netinet/in.h>
 #include <poll.h>
+#include <pthread.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -25,6 +29,7 @@
 
 #include "rig/rig.h"
 #include "util/config.h"
+#include "util/flow.h"
 #include "util/fs.h"
 
 #define NFRAMES 4
@@ -33,6 +38,8 @@ static char vcam_path[4096];
 static char tmpdir[256];
 static unsigned char *frame_data[NFRAMES];
 static size_t frame_size[NFRAMES];
+static unsigned char *big_data; /* the one frame of bigscan: 1 MiB of noise, 17 packets */
+static size_t big_size;
 
 /* ---- a scan folder of small PNGs --------------------------------------------------------- */
 
@@ -67,8 +74,9 @@ static void chunk(struct mem *m, const char *type, const unsigned char *d, size_
 	free(c.p);
 }
 
-/* An 8-bit grey PNG of w x h filled with v; with exif, an eXIf chunk saying 50 mm, 1/60 s. */
-static struct mem make_png(uint32_t w, uint32_t h, unsigned v, int exif)
+/* An 8-bit grey PNG of w x h filled with v (with noise, pseudo-random from seed v, so that it
+ * does not compress); with exif, an eXIf chunk saying 50 mm, 1/60 s. */
+static struct mem make_png(uint32_t w, uint32_t h, unsigned v, int exif, int noise)
 {
 	struct mem m = { 0 };
 	put(&m, "\x89PNG\r\n\x1a\n", 8);
@@ -91,8 +99,19 @@ static struct mem make_png(uint32_t w, uint32_t h, unsigned v, int exif)
 	}
 	size_t rawn = (size_t)(w + 1) * h;
 	unsigned char *raw = calloc(1, rawn);
-	for (uint32_t y = 0; y < h; y++)
-		memset(raw + y * (w + 1) + 1, (int)v, w);
+	uint32_t x = v | 1;
+	for (uint32_t y = 0; y < h; y++) {
+		if (!noise) {
+			memset(raw + y * (w + 1) + 1, (int)v, w);
+			continue;
+		}
+		for (uint32_t i = 0; i < w; i++) {
+			x ^= x << 13;
+			x ^= x >> 17;
+			x ^= x << 5;
+			raw[y * (w + 1) + 1 + i] = (unsigned char)(x >> 24);
+		}
+	}
 	uLongf zn = compressBound(rawn);
 	unsigned char *z = malloc(zn);
 	assert_int_equal(compress(z, &zn, raw, rawn), Z_OK);
@@ -119,7 +138,7 @@ static void make_scan(void)
 	assert_int_equal(sw_mkdir_p(path, 0755, &err), 0);
 	static const char *const names[NFRAMES] = { "dark", "light-0", "light-1", "light-2" };
 	for (int i = 0; i < NFRAMES; i++) {
-		struct mem m = make_png(16 + (uint32_t)i, 12, 10 + 40 * (unsigned)i, i > 0);
+		struct mem m = make_png(16 + (uint32_t)i, 12, 10 + 40 * (unsigned)i, i > 0, 0);
 		snprintf(path, sizeof path, "%s/scan/frames/%s.png", tmpdir, names[i]);
 		write_file(path, m.p, m.n);
 		frame_data[i] = m.p;
@@ -133,6 +152,19 @@ static void make_scan(void)
 		"{\"role\": \"light\", \"light\": 1, \"file\": \"frames/light-1.png\"}]}\n";
 	snprintf(path, sizeof path, "%s/scan/scan.json", tmpdir);
 	write_file(path, json, strlen(json));
+
+	/* bigscan: one dark frame large enough to arrive in many packets */
+	snprintf(path, sizeof path, "%s/bigscan/frames", tmpdir);
+	assert_int_equal(sw_mkdir_p(path, 0755, &err), 0);
+	struct mem m = make_png(1024, 1024, 7, 0, 1);
+	snprintf(path, sizeof path, "%s/bigscan/frames/dark.png", tmpdir);
+	write_file(path, m.p, m.n);
+	big_data = m.p;
+	big_size = m.n;
+	const char *bigjson = "{\"format\": \"swatch-scan/1\", \"id\": \"b\", \"color\": \"srgb\", \"frames\": ["
+			      "{\"role\": \"dark\", \"file\": \"frames/dark.png\"}]}\n";
+	snprintf(path, sizeof path, "%s/bigscan/scan.json", tmpdir);
+	write_file(path, bigjson, strlen(bigjson));
 }
 
 /* ---- running vcam ------------------------------------------------------------------------ */
@@ -161,20 +193,17 @@ static int read_line(int fd, char *buf, size_t size, int timeout_ms)
 	return 0;
 }
 
-/* Starts vcam with extra flags (NULL-terminated); port 0 picks a free one. */
-static void vcam_start(struct vcam *v, int port, ...)
+/* Starts vcam serving tmpdir/SCANDIR with extra flags; port 0 picks a free one. */
+static void vcam_startv(struct vcam *v, const char *scandir, int port, va_list ap)
 {
 	char scan[512], portstr[16];
-	snprintf(scan, sizeof scan, "%s/scan", tmpdir);
+	snprintf(scan, sizeof scan, "%s/%s", tmpdir, scandir);
 	snprintf(portstr, sizeof portstr, "%d", port);
 	const char *argv[24] = { vcam_path, "--scan", scan, "--port", portstr };
 	int argc = 5;
-	va_list ap;
-	va_start(ap, port);
 	const char *a;
 	while ((a = va_arg(ap, const char *)) && argc < 22)
 		argv[argc++] = a;
-	va_end(ap);
 	argv[argc] = NULL;
 	int pfd[2];
 	assert_int_equal(pipe(pfd), 0);
@@ -201,6 +230,24 @@ static void vcam_start(struct vcam *v, int port, ...)
 	char line[128];
 	assert_int_equal(read_line(v->out, line, sizeof line, 5000), 0);
 	assert_int_equal(sscanf(line, "listening on %d", &v->port), 1);
+}
+
+/* Starts vcam on the small frames with extra flags (NULL-terminated). */
+static void vcam_start(struct vcam *v, int port, ...)
+{
+	va_list ap;
+	va_start(ap, port);
+	vcam_startv(v, "scan", port, ap);
+	va_end(ap);
+}
+
+/* Starts vcam on bigscan (its one big frame), on a free port. */
+static void vcam_start_big(struct vcam *v, ...)
+{
+	va_list ap;
+	va_start(ap, v);
+	vcam_startv(v, "bigscan", 0, ap);
+	va_end(ap);
 }
 
 static void vcam_stop(struct vcam *v)
@@ -307,6 +354,7 @@ static int teardown(void **state)
 	(void)state;
 	for (int i = 0; i < NFRAMES; i++)
 		free(frame_data[i]);
+	free(big_data);
 	if (tmpdir[0]) {
 		char cmd[512];
 		snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmpdir);
@@ -609,6 +657,304 @@ static void test_absent_at_open(void **state)
 	vcam_stop(&v);
 }
 
+/* ---- downloads through a sink ------------------------------------------------------------ */
+
+#define STEPS_MAX 256
+
+/* What a reader of one flow saw: each amount that had arrived while the flow was still
+ * arriving and the file not whole, then the state and amount once it ended. */
+struct watch {
+	struct sw_flow *fl;
+	pthread_t thread;
+	size_t steps[STEPS_MAX];
+	int nsteps;
+	enum sw_flow_state end;
+	size_t end_avail;
+};
+
+struct test_sink {
+	struct cam_sink base;
+	int decline;            /* begin returns NULL (the camera downloads as usual) */
+	int nbegun;
+	int index[CAM_FILES_MAX];
+	char name[CAM_FILES_MAX][128];
+	char mime[CAM_FILES_MAX][64];
+	size_t size[CAM_FILES_MAX];
+	struct sw_flow flows[CAM_FILES_MAX];
+	struct watch watch[CAM_FILES_MAX];
+};
+
+static void *watch_main(void *arg)
+{
+	struct watch *w = arg;
+	size_t need = 1;
+	for (;;) {
+		enum sw_flow_state st;
+		size_t n = sw_flow_wait(w->fl, need, &st);
+		if (st != SW_FLOW_ARRIVING) {
+			w->end = st;
+			w->end_avail = n;
+			return NULL;
+		}
+		if (n < w->fl->cap && w->nsteps < STEPS_MAX)
+			w->steps[w->nsteps++] = n;
+		need = n + 1; /* past cap: waits for the end */
+	}
+}
+
+static struct sw_flow *test_begin(struct cam_sink *base, int file, const char *name, const char *mime, size_t size)
+{
+	struct test_sink *s = (struct test_sink *)base;
+	assert_true(s->nbegun < CAM_FILES_MAX);
+	int k = s->nbegun++;
+	s->index[k] = file;
+	snprintf(s->name[k], sizeof s->name[k], "%s", name);
+	snprintf(s->mime[k], sizeof s->mime[k], "%s", mime);
+	s->size[k] = size;
+	if (s->decline)
+		return NULL;
+	struct sw_err err;
+	if (sw_flow_init(&s->flows[k], size, &err))
+		fail_msg("%s", err.msg);
+	s->watch[k].fl = &s->flows[k];
+	assert_int_equal(pthread_create(&s->watch[k].thread, NULL, watch_main, &s->watch[k]), 0);
+	return &s->flows[k];
+}
+
+static void sink_init(struct test_sink *s, int decline)
+{
+	memset(s, 0, sizeof *s);
+	s->base.begin = test_begin;
+	s->decline = decline;
+}
+
+/* Joins the readers (every flow has ended once capture returned) and frees the flows. Call
+ * before freeing the capture that took their buffers. */
+static void sink_join(struct test_sink *s)
+{
+	for (int k = 0; k < s->nbegun && !s->decline; k++)
+		assert_int_equal(pthread_join(s->watch[k].thread, NULL), 0);
+}
+
+static void sink_free(struct test_sink *s)
+{
+	for (int k = 0; k < s->nbegun && !s->decline; k++)
+		sw_flow_destroy(&s->flows[k]);
+	s->nbegun = 0;
+}
+
+static int capture_with(struct camera *c, int i, struct cam_sink *sink, struct cam_capture *cap, struct sw_err *err)
+{
+	struct cam_shot s = shot_n(i);
+	s.sink = sink;
+	return camera_capture(c, &s, cap, err);
+}
+
+/* A RAW+JPEG pair of big frames: through a sink, the same bytes as without one, and the first
+ * file seen arriving in steps before its download ended. */
+static void test_sink_streams_pair(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start_big(&v, "--pair", "jpeg", "--object-rate-mb-s", "20", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	open_ok(&c, cfg);
+	struct cam_capture plain, cap;
+	struct sw_err err = { 0 };
+	if (capture_with(&c, 0, NULL, &plain, &err))
+		fail_msg("capture without a sink: %s", err.msg);
+	assert_int_equal(plain.nfiles, 2);
+	assert_int_equal(plain.files[0].size, big_size);
+	assert_memory_equal(plain.files[0].data, big_data, big_size);
+
+	struct test_sink sink;
+	sink_init(&sink, 0);
+	if (capture_with(&c, 0, &sink.base, &cap, &err))
+		fail_msg("capture with a sink: %s", err.msg);
+	sink_join(&sink);
+	assert_int_equal(sink.nbegun, 2);
+	assert_int_equal(cap.nfiles, 2);
+	for (int k = 0; k < 2; k++) {
+		struct cam_file *f = &cap.files[k];
+		assert_int_equal(sink.index[k], k);
+		assert_string_equal(sink.name[k], f->name);
+		assert_string_equal(sink.mime[k], f->mime);
+		assert_string_equal(f->mime, plain.files[k].mime);
+		assert_int_equal(sink.size[k], f->size);
+		assert_int_equal(f->size, plain.files[k].size);
+		assert_memory_equal(f->data, plain.files[k].data, f->size);
+		assert_ptr_equal(f->data, sink.flows[k].data); /* the flow's buffer, not a copy */
+		assert_int_equal(sink.watch[k].end, SW_FLOW_COMPLETE);
+		assert_int_equal(sink.watch[k].end_avail, f->size);
+	}
+	assert_string_equal(cap.files[0].mime, "image/png");
+	assert_string_equal(cap.files[1].mime, "image/jpeg");
+	assert_true(cap.focal_mm > 34.99 && cap.focal_mm < 35.01);
+	/* the big file came in steps, seen while it was still arriving */
+	struct watch *w = &sink.watch[0];
+	printf("sink: %zu bytes seen arriving in %d steps before the end (", big_size, w->nsteps);
+	for (int i = 0; i < w->nsteps; i++)
+		printf("%s%zu", i ? " " : "", w->steps[i]);
+	printf(")\n");
+	assert_true(w->nsteps >= 2);
+	for (int i = 1; i < w->nsteps; i++)
+		assert_true(w->steps[i] > w->steps[i - 1]);
+	assert_true(w->steps[0] > 0 && w->steps[w->nsteps - 1] < big_size);
+	cam_capture_free(&cap);
+	sink_free(&sink);
+	cam_capture_free(&plain);
+	assert_int_equal(vcam_count(&v, "deleted"), 4);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+/* Small frames through a sink that takes them, then one that declines them: a scan's frames
+ * byte for byte either way, and the sink told each file's index, name and size. */
+static void test_sink_small_and_declined(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	open_ok(&c, cfg);
+	for (int decline = 0; decline < 2; decline++) {
+		for (int i = 0; i < NFRAMES; i++) {
+			struct test_sink sink;
+			sink_init(&sink, decline);
+			struct cam_capture cap;
+			struct sw_err err = { 0 };
+			if (capture_with(&c, i, &sink.base, &cap, &err))
+				fail_msg("capture %d: %s", i, err.msg);
+			sink_join(&sink);
+			assert_int_equal(sink.nbegun, 1);
+			assert_int_equal(sink.index[0], 0);
+			assert_int_equal(sink.size[0], frame_size[i]);
+			assert_string_equal(sink.mime[0], "image/png");
+			assert_int_equal(cap.nfiles, 1);
+			assert_string_equal(cap.files[0].name, sink.name[0]);
+			assert_string_equal(cap.files[0].mime, "image/png");
+			assert_int_equal(cap.files[0].size, frame_size[i]);
+			assert_memory_equal(cap.files[0].data, frame_data[i], frame_size[i]);
+			if (!decline) {
+				assert_ptr_equal(cap.files[0].data, sink.flows[0].data);
+				assert_int_equal(sink.watch[0].end, SW_FLOW_COMPLETE);
+			}
+			cam_capture_free(&cap);
+			sink_free(&sink);
+		}
+		/* the next scan's frames start again from dark */
+		camera_close(&c);
+		open_ok(&c, cfg);
+	}
+	assert_int_equal(vcam_count(&v, "deleted"), 2 * NFRAMES);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+/* The connection drops halfway through a streamed download: the flow ends failed with part
+ * of the file there, the capture fails and gives nothing, and the camera comes back. */
+static void test_sink_drop_mid_download(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start_big(&v, "--object-rate-mb-s", "20", "--drop-in-object", "0", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	open_ok(&c, cfg);
+	struct test_sink sink;
+	sink_init(&sink, 0);
+	struct cam_capture cap;
+	struct sw_err err = { 0 };
+	double t0 = sw_now();
+	assert_int_equal(capture_with(&c, 0, &sink.base, &cap, &err), -1);
+	printf("drop mid-download: failed after %.2f s: %s\n", sw_now() - t0, err.msg);
+	assert_true(sw_now() - t0 < 5.0);
+	sink_join(&sink);
+	assert_int_equal(sink.nbegun, 1);
+	assert_int_equal(sink.watch[0].end, SW_FLOW_FAILED);
+	assert_int_equal(atomic_load(&sink.flows[0].state), SW_FLOW_FAILED);
+	assert_true(sink.watch[0].end_avail > 0 && sink.watch[0].end_avail < big_size);
+	assert_true(sink.flows[0].owned); /* not taken: freed with the flow */
+	assert_memory_equal(sink.flows[0].data, big_data, sink.watch[0].end_avail);
+	assert_non_null(strstr(err.msg, "capture 0: downloading /"));
+	assert_non_null(strstr(err.msg, ".PNG: "));
+	assert_int_equal(cap.nfiles, 0);
+	assert_int_equal(c.state, CAM_ABSENT);
+	sink_free(&sink);
+	assert_int_equal(vcam_count(&v, "drop in object after 524288 of"), 1);
+	/* back again, and the next download through a sink is whole */
+	assert_int_equal(camera_reconnect(&c, &err), 0);
+	sink_init(&sink, 0);
+	if (capture_with(&c, 0, &sink.base, &cap, &err))
+		fail_msg("capture after the drop: %s", err.msg);
+	sink_join(&sink);
+	assert_int_equal(cap.files[0].size, big_size);
+	assert_memory_equal(cap.files[0].data, big_data, big_size);
+	assert_int_equal(sink.watch[0].end, SW_FLOW_COMPLETE);
+	cam_capture_free(&cap);
+	sink_free(&sink);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+/* A camera that announces fewer bytes than it sends: the download is refused with the file's
+ * name; one that announces more: the file is what arrived. */
+static void test_sink_announced_size(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start_big(&v, "--announce-delta", "-100", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	open_ok(&c, cfg);
+	struct test_sink sink;
+	sink_init(&sink, 0);
+	struct cam_capture cap;
+	struct sw_err err = { 0 };
+	assert_int_equal(capture_with(&c, 0, &sink.base, &cap, &err), -1);
+	printf("announced short: %s\n", err.msg);
+	sink_join(&sink);
+	assert_int_equal(sink.size[0], big_size - 100);
+	assert_int_equal(sink.watch[0].end, SW_FLOW_FAILED);
+	char want[128];
+	snprintf(want, sizeof want, ".PNG: the camera sent more than the %zu bytes it announced", big_size - 100);
+	assert_non_null(strstr(err.msg, want));
+	assert_non_null(strstr(err.msg, "capture 0: downloading /"));
+	assert_int_equal(cap.nfiles, 0);
+	sink_free(&sink);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+
+	vcam_start_big(&v, "--announce-delta", "100", NULL);
+	cfg = config_for(v.port);
+	open_ok(&c, cfg);
+	sink_init(&sink, 0);
+	if (capture_with(&c, 0, &sink.base, &cap, &err))
+		fail_msg("capture: %s", err.msg);
+	sink_join(&sink);
+	assert_int_equal(sink.size[0], big_size + 100);
+	assert_int_equal(sink.watch[0].end, SW_FLOW_COMPLETE);
+	assert_int_equal(sink.watch[0].end_avail, big_size);
+	assert_int_equal(cap.files[0].size, big_size);
+	assert_memory_equal(cap.files[0].data, big_data, big_size);
+	cam_capture_free(&cap);
+	sink_free(&sink);
+	assert_int_equal(vcam_count(&v, "deleted"), 1);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
 /* Under SANITIZE=1: libgphoto2 leaks in a failed gp_camera_init (ptp2's iconv and params)
  * and libusb in its device list; the stacks need slow unwinding to name them. */
 const char *__lsan_default_options(void);
@@ -666,6 +1012,10 @@ int main(void)
 		cmocka_unit_test(test_hang_times_out),
 		cmocka_unit_test(test_absent_at_open),
 		cmocka_unit_test(test_not_found),
+		cmocka_unit_test(test_sink_streams_pair),
+		cmocka_unit_test(test_sink_small_and_declined),
+		cmocka_unit_test(test_sink_drop_mid_download),
+		cmocka_unit_test(test_sink_announced_size),
 	};
 	return cmocka_run_group_tests(tests, setup, teardown);
 }
