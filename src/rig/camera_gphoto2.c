@@ -6,6 +6,7 @@
 #include "rig/rig.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <pthread.h>
 #include <signal.h>
@@ -150,11 +151,30 @@ static void normalise_port(char *out, size_t size, const char *port)
 		snprintf(out, size, "%s:%s", port, c1 + 1);
 }
 
+/* fd 0 taken again if libgphoto2 closed it. libgphoto2 2.5.30's ptp2 closes fd 0
+ * when it lets go of a PTP/IP camera (a descriptor it never opened, left at 0), and the next
+ * file or socket opened anywhere in the daemon would get fd 0, to be closed under it by the
+ * next exit. With fd 0 held by /dev/null again, only the instant between the two is open. */
+static void fd0_back(void)
+{
+	if (fcntl(0, F_GETFD) < 0 && errno == EBADF) {
+		int fd = open("/dev/null", O_RDWR);
+		if (fd > 0) /* someone else has 0 already */
+			close(fd);
+	}
+}
+
+static void camera_exit(Camera *cam, GPContext *ctx)
+{
+	gp_camera_exit(cam, ctx);
+	fd0_back();
+}
+
 static void *teardown_main(void *arg)
 {
 	/* SIGPIPE is blocked (inherited); one raised here dies with the thread */
 	Camera *cam = arg;
-	gp_camera_exit(cam, NULL);
+	camera_exit(cam, NULL);
 	gp_camera_unref(cam);
 	return NULL;
 }
@@ -181,7 +201,7 @@ static void disconnect_async(struct gp2 *g)
 		g->ctx_msg[0] = '\0';
 		return;
 	}
-	gp_camera_exit(g->cam, g->ctx);
+	camera_exit(g->cam, g->ctx);
 	gp_camera_unref(g->cam);
 	g->cam = NULL;
 	g->ctx_msg[0] = '\0';
@@ -194,7 +214,7 @@ static void disconnect(struct gp2 *g)
 		return;
 	struct pipe_guard pg;
 	guard_begin(&pg);
-	gp_camera_exit(g->cam, g->ctx);
+	camera_exit(g->cam, g->ctx);
 	gp_camera_unref(g->cam);
 	guard_end(&pg);
 	g->cam = NULL;
@@ -301,7 +321,8 @@ static int connect_camera(struct camera *c, struct gp2 *g, struct sw_err *err)
 		char what[320];
 		snprintf(what, sizeof what, "connecting to '%s' on %s", model, port);
 		gp_fail(g, err, rc, what);
-		gp_camera_unref(cam);
+		gp_camera_unref(cam); /* (a failed init exits the camlib too) */
+		fd0_back();
 		return -1;
 	}
 	g->cam = cam;
@@ -839,7 +860,8 @@ static int fetch_streamed(struct gp2 *g, const CameraFilePath *path, struct cam_
 		return gp_fail(g, err, rc, what);
 	}
 	sw_flow_end(s.fl, 1);
-	cf->data = sw_flow_take(s.fl);
+	cf->data = s.fl->data; /* lent: the sink's to free */
+	cf->flow = s.fl;
 	cf->size = s.got;
 	snprintf(cf->name, sizeof cf->name, "%s", path->name);
 	snprintf(cf->mime, sizeof cf->mime, "%s", mime);

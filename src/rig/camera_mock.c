@@ -187,12 +187,11 @@ static int download(const struct camera_mock *m, const char *path, struct cam_si
 			sw_flow_arrived(fl, got);
 	}
 	close(fd);
-	if (fl) {
+	if (fl)
 		sw_flow_end(fl, 1);
-		buf = sw_flow_take(fl);
-	}
-	file->data = buf;
+	file->data = buf; /* (the flow's, lent, when there is one) */
 	file->size = got;
+	file->flow = fl;
 	return 0;
 }
 

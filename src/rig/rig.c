@@ -147,7 +147,8 @@ static const struct camera_ops *const camera_backends[] = {
 void cam_capture_free(struct cam_capture *c)
 {
 	for (int i = 0; i < c->nfiles; i++)
-		free(c->files[i].data);
+		if (!c->files[i].flow) /* (a flow's buffer is the sink's to free) */
+			free(c->files[i].data);
 	memset(c, 0, sizeof *c);
 }
 

@@ -85,8 +85,10 @@ struct cam_shot {
  * begin() (on the capturing thread) for a flow of that size, file the file's index in the
  * capture; NULL means download as usual. Otherwise it fills the flow's buffer in order,
  * telling each step (sw_flow_arrived), and ends it (sw_flow_end) before capture returns, also
- * on failure. On success the cam_file's data is the flow's buffer (sw_flow_take) and its size
- * what arrived. The flow stays the sink's: it is not freed with the capture. */
+ * on failure. On success the cam_file's data is the flow's buffer, lent (cam_file.flow names
+ * the flow), and its size what arrived. Flow and buffer stay the sink's: cam_capture_free
+ * leaves them, also when the capture fails after the file came, so that the sink's readers
+ * can finish before the sink frees them (sw_flow_destroy, or sw_flow_take to keep the bytes). */
 struct cam_sink {
 	struct sw_flow *(*begin)(struct cam_sink *s, int file, const char *name, const char *mime, size_t size);
 };
@@ -94,8 +96,9 @@ struct cam_sink {
 struct cam_file {
 	char name[128];        /* the camera's file name, e.g. IMG_0001.CR2 */
 	char mime[64];         /* e.g. image/x-canon-cr2, image/jpeg, image/png */
-	unsigned char *data;   /* malloc'd; owned by the cam_capture */
+	unsigned char *data;   /* malloc'd; owned by the cam_capture, unless lent by flow */
 	size_t size;
+	struct sw_flow *flow;  /* NULL, or the sink's flow whose buffer data is (see cam_sink) */
 };
 
 #define CAM_FILES_MAX 4

@@ -908,13 +908,15 @@ static void join_check(struct seq_frame *f)
 	f->threaded = 0;
 	if (!f->early)
 		return;
-	sw_flow_destroy(&f->flow);
-	f->early = 0;
 	for (int i = 0; i < f->cap.nfiles; i++) {
-		free(f->cap.files[i].data);
+		if (!f->cap.files[i].flow) /* (the flow's buffer goes with it) */
+			free(f->cap.files[i].data);
 		f->cap.files[i].data = NULL;
 		f->cap.files[i].size = 0;
+		f->cap.files[i].flow = NULL;
 	}
+	sw_flow_destroy(&f->flow);
+	f->early = 0;
 	if (f->redo) {
 		/* a PNG the decode as it came gave up on after its bytes went back: checked whole
 		 * from the file written (the stream has failed, the solve reads from disk) */
@@ -927,18 +929,23 @@ static void join_check(struct seq_frame *f)
 	}
 }
 
-/* A frame read while downloading that will not be recorded (its capture failed, the frame
- * before failed the scan, or it is not what was guessed): both threads joined, the file
- * written removed, the flow and the bytes not taken into cap freed. */
-static void drop_early(struct seq_frame *f)
+/* A frame read while downloading that will not be recorded as it is (its capture failed, the
+ * frame before failed the scan, or another file of the capture is the frame): both threads
+ * joined, the file written removed (unless keep), the flow and its buffer freed: a cam_file
+ * lent it must not be read after. Returns the writer's result (werr, may be NULL, its err). */
+static int drop_early(struct seq_frame *f, int keep, struct sw_err *werr)
 {
 	if (!f->early)
-		return;
+		return 0;
 	pthread_join(f->wth, NULL);
-	if (f->wrc == 0)
+	int wrc = f->wrc;
+	if (wrc && werr)
+		*werr = f->werr;
+	if (wrc == 0 && !keep)
 		unlink(f->path);
 	join_check(f);
 	memset(f, 0, sizeof *f);
+	return wrc;
 }
 
 /* The camera's sink. A light or dark PNG frame of the scan that the solve streams is decoded
@@ -1006,7 +1013,7 @@ static struct sw_flow *sink_begin(struct cam_sink *base, int file, const char *n
 		f->threaded = 1;
 	} else { /* the writer has begun: end the flow for it, and take the frame whole */
 		sw_flow_end(&f->flow, 0);
-		drop_early(f);
+		drop_early(f, 0, NULL);
 		return NULL;
 	}
 	return &f->flow;
@@ -1041,20 +1048,40 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 			f->active = 1;
 			return 0;
 		}
-		/* written: from here on it is a frame like any other, its first file on disk */
+		/* written: from here on it is a frame like any other, its first file on disk and
+		 * its bytes the capture's */
+		cap->files[0].data = sw_flow_take(&f->flow);
+		cap->files[0].flow = NULL;
 		sw_flow_destroy(&f->flow);
 		f->early = 0;
 		from = 1;
 	} else if (f->early) {
-		/* another file of the capture is the frame: what was decoded into the stream is not
-		 * it, so the solve reads the frames from disk */
+		/* another file of the capture is the frame (a RAW after a PNG): the file written is
+		 * one of the others, renamed to its name; its bytes are gone (given back as they
+		 * were decoded), and what was decoded into the stream is not the frame, so the solve
+		 * reads the frames from disk */
 		int decoding = f->stream != NULL;
-		drop_early(f);
+		char written[PATH_MAX], name[96], path[PATH_MAX];
+		snprintf(written, sizeof written, "%s", f->path);
+		int wrc = drop_early(f, 1, &e);
+		cap->files[0].data = NULL;
+		cap->files[0].size = 0;
+		cap->files[0].flow = NULL;
 		if (decoding) {
 			ps_stream_free(q->stream);
 			q->stream = NULL;
 			q->stream_off = 1;
 		}
+		struct scan *target = shot->white_card ? &q->white : &q->scan;
+		file_name(shot, cap, 0, name, sizeof name);
+		if (!wrc && (sw_path_join(path, sizeof path, target->dir, name) || rename(written, path) < 0))
+			wrc = sw_err_errno(&e, "renaming %s to %s", written, name);
+		if (wrc) {
+			cam_capture_free(cap);
+			sw_err_prefix(&e, "%s", what);
+			return fail(q, "io", &e);
+		}
+		from = 1;
 	}
 	int arrived = f->arrived;
 	memset(f, 0, sizeof *f);
@@ -1363,7 +1390,7 @@ int seq_run(struct seq *q)
 		int rc = shoot(q, &shots[i], i, what, &cap, &sk.base);
 		/* The frame before was taken first: what its check found comes first. */
 		if (record_frame(frame) || rc != 0) {
-			drop_early(next);
+			drop_early(next, 0, NULL);
 			cam_capture_free(&cap);
 			if (rc > 0 && !q->res.code[0])
 				why = stopped(q);

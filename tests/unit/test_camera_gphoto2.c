@@ -366,6 +366,34 @@ static int teardown(void **state)
 
 #define NEED_VCAM() do { if (!tmpdir[0]) skip(); } while (0)
 
+/* libgphoto2's ptp2 closes fd 0 when it lets go of a PTP/IP camera; the backend takes fd 0
+ * again (/dev/null), so that no file or socket opened later gets it and is closed under its
+ * owner by the next camera_close or reconnect. */
+static void test_fd0_kept(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	if (fcntl(0, F_GETFD) < 0)
+		assert_int_equal(open("/dev/null", O_RDONLY), 0);
+	struct vcam v;
+	vcam_start(&v, 0, NULL);
+	struct sw_config *cfg = config_for(v.port);
+	for (int round = 0; round < 2; round++) {
+		struct camera c;
+		open_ok(&c, cfg);
+		capture_is(&c, 0, 0);
+		camera_close(&c);
+		if (fcntl(0, F_GETFD) < 0)
+			fail_msg("round %d: fd 0 is closed after camera_close", round);
+		/* the next file opened is not fd 0 */
+		int fd = open("/dev/null", O_RDONLY);
+		assert_true(fd > 2);
+		close(fd);
+	}
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
 static void test_scan_sequence(void **state)
 {
 	(void)state;
@@ -1003,6 +1031,7 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_scan_sequence),
+		cmocka_unit_test(test_fd0_kept),
 		cmocka_unit_test(test_settings_rejected),
 		cmocka_unit_test(test_auto_mode_reported),
 		cmocka_unit_test(test_raw_jpeg_pair),

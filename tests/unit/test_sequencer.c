@@ -611,6 +611,85 @@ static void test_raw_written_as_it_comes(void **state)
 	rig_teardown(&r);
 }
 
+/* The mock camera with a second file to each capture, a DNG: the PNG the sink began to read
+ * as the frame turns out not to be it. */
+static int pair_capture(struct camera *c, const struct cam_shot *shot, struct cam_capture *out, struct sw_err *err)
+{
+	if (camera_mock_ops.capture(c, shot, out, err))
+		return -1;
+	struct dng_opts d;
+	dng_opts_default(&d);
+	d.w = 96;
+	d.h = 80;
+	d.level = 0.2 + 0.05 * shot->index;
+	struct cam_file *f = &out->files[1];
+	if (dng_encode(&d, &f->data, &f->size, err))
+		return -1;
+	snprintf(f->name, sizeof f->name, "IMG_%04d.DNG", shot->index);
+	snprintf(f->mime, sizeof f->mime, "image/x-adobe-dng");
+	out->nfiles = 2;
+	return 0;
+}
+
+/* A capture of a PNG then a RAW file, the PNG read as it downloads (decoded into the stream,
+ * written, its bytes given back): the RAW is the frame; the PNG is kept beside it under its
+ * own name, byte for byte; the stream is dropped and the solve reads the frames from disk. */
+static void test_frame_not_the_first_file(void **state)
+{
+	(void)state;
+	const char *ov[] = { "scan.solve=true", "solve.preview=false", "scan.check_frames=false",
+			     "camera.transfer_mb_s=8", NULL };
+	struct tscan_opts so;
+	tscan_opts_default(&so);
+	so.w = 640; /* big enough for bytes to be given back */
+	so.h = 480;
+	struct rig r;
+	rig_setup(&r, &so, ov);
+	struct camera_ops pair = camera_mock_ops;
+	pair.capture = pair_capture;
+	r.camera.ops = &pair;
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	int rc = seq_run(&x.q);
+	printf("  scan: %s%s%s; streamed %d\n", x.q.res.status, rc ? ": " : "", rc ? x.q.res.err.msg : "",
+	       x.q.res.streamed);
+	assert_int_equal(x.q.res.frames, 7);
+	assert_int_equal(x.q.res.streamed, 0);
+	json_t *m = load_manifest(x.q.res.dir);
+	json_t *fr;
+	size_t i;
+	struct sw_err err;
+	json_array_foreach(json_object_get(m, "frames"), i, fr)
+	{
+		const char *file = json_string_value(json_object_get(fr, "file"));
+		const char *also = json_string_value(json_array_get(json_object_get(fr, "also"), 0));
+		assert_non_null(strstr(file, ".dng"));
+		assert_non_null(also);
+		assert_non_null(strstr(also, "-2.png"));
+		/* the PNG as the camera sent it: the replay's frame of that role */
+		const char *role = json_string_value(json_object_get(fr, "role"));
+		char a[4400], b[4400];
+		snprintf(a, sizeof a, "%s/%s", x.q.res.dir, also);
+		if (!strcmp(role, "dark"))
+			snprintf(b, sizeof b, "%s/frames/dark.png", r.replay);
+		else
+			snprintf(b, sizeof b, "%s/frames/light-%d.png", r.replay,
+				 (int)json_integer_value(json_object_get(fr, "light")));
+		char *pa, *pb;
+		size_t la, lb;
+		assert_int_equal(sw_read_file(a, 1 << 24, &pa, &la, &err), 0);
+		assert_int_equal(sw_read_file(b, 1 << 24, &pb, &lb, &err), 0);
+		assert_int_equal(la, lb);
+		assert_memory_equal(pa, pb, la);
+		free(pa);
+		free(pb);
+	}
+	json_decref(m);
+	seq_end(&x.q);
+	r.camera.ops = &camera_mock_ops;
+	rig_teardown(&r);
+}
+
 static void test_check_dead_light(void **state)
 {
 	(void)state;
@@ -951,6 +1030,7 @@ int main(void)
 		cmocka_unit_test(test_streamed_scan),
 		cmocka_unit_test(test_declined_at_the_end),
 		cmocka_unit_test(test_raw_written_as_it_comes),
+		cmocka_unit_test(test_frame_not_the_first_file),
 		cmocka_unit_test(test_fail_at),
 		cmocka_unit_test(test_disconnect_and_reconnect),
 		cmocka_unit_test(test_corrupt),
