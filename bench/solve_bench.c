@@ -574,8 +574,8 @@ static int run_streamed(const char *scandir, const char *outdir, struct stream_r
  * by up to ~260 px from light to light, which a real weave does not. The camera is run two
  * ways. Sending: each capture takes 0.3 s (exposure, the camera's processing), then the file
  * comes at 100 MB/s, what a USB 3 camera sustains (the 24 MP PNG, 119 MB, in 1.2 s); swatchd
- * decodes and writes it as it comes. Whole: each capture takes 1 s and the file is handed
- * over at once, as a backend that cannot stream would, so everything starts at the last byte.
+ * decodes and writes it as it comes. Unpaced: each capture takes 1 s, then the file comes as
+ * fast as the page cache reads it (about 0.1 s), and the decode falls behind the download.
  * With no delay at all the replay outruns any camera and frames queue. */
 struct daemon_run {
 	double ready;      /* last frame downloaded -> maps in memory */
@@ -703,7 +703,7 @@ struct result {
 	double decoded_bytes, floor_u16, kernel, kernel_fresh, numpy;
 	double by_kernel[PS_KERNEL_AVX512 + 1]; /* faulted-in outputs, each kernel (NAN: not here) */
 	struct stream_run st;
-	struct daemon_run dm, dm_whole; /* the camera sending at 100 MB/s; handing files over whole */
+	struct daemon_run dm, dm_unpaced; /* the camera sending at 100 MB/s; unpaced */
 	double gen_s;
 	int generated;
 };
@@ -790,13 +790,13 @@ static void c_dm_rss(const struct result *r, char *b, size_t n)
 {
 	snprintf(b, n, r->dm.ok ? "%.2fx" : "failed", r->dm.rss_bytes / r->decoded_bytes);
 }
-static void c_dmw_ready(const struct result *r, char *b, size_t n)
+static void c_dmu_ready(const struct result *r, char *b, size_t n)
 {
-	snprintf(b, n, r->dm_whole.ok ? "%.3f s" : "failed", r->dm_whole.ready);
+	snprintf(b, n, r->dm_unpaced.ok ? "%.3f s" : "failed", r->dm_unpaced.ready);
 }
-static void c_dmw_rss(const struct result *r, char *b, size_t n)
+static void c_dmu_rss(const struct result *r, char *b, size_t n)
 {
-	snprintf(b, n, r->dm_whole.ok ? "%.2fx" : "failed", r->dm_whole.rss_bytes / r->decoded_bytes);
+	snprintf(b, n, r->dm_unpaced.ok ? "%.2fx" : "failed", r->dm_unpaced.rss_bytes / r->decoded_bytes);
 }
 static void c_export(const struct result *r, char *b, size_t n)
 {
@@ -900,8 +900,8 @@ int main(int argc, char **argv)
 		/* and by swatchd itself */
 		if (run_daemon(dir, 1, &r->dm))
 			fprintf(stderr, "solve_bench: swatchd's scan of %s failed\n", dir);
-		if (run_daemon(dir, 0, &r->dm_whole))
-			fprintf(stderr, "solve_bench: swatchd's scan of %s (files whole) failed\n", dir);
+		if (run_daemon(dir, 0, &r->dm_unpaced))
+			fprintf(stderr, "solve_bench: swatchd's scan of %s (camera unpaced) failed\n", dir);
 		/* the same stack in memory: floor, kernel, numpy */
 		uint16_t *s = make_stack_u16(&g);
 		if (!s) {
@@ -1046,9 +1046,9 @@ int main(int argc, char **argv)
 	printf("   camera sending at 100 MB/s, frames read as they come:\n");
 	row_text("last byte -> maps ready", rs, ns, c_dm_ready);
 	row_text("swatchd peak RSS / input", rs, ns, c_dm_rss);
-	printf("   camera handing each file over whole:\n");
-	row_text("last frame -> maps ready", rs, ns, c_dmw_ready);
-	row_text("swatchd peak RSS / input", rs, ns, c_dmw_rss);
+	printf("   camera unpaced, the file as fast as the page cache reads it:\n");
+	row_text("last frame -> maps ready", rs, ns, c_dmu_ready);
+	row_text("swatchd peak RSS / input", rs, ns, c_dmu_rss);
 	printf("render 1280x720: see render_bench's table; daemon overhead per shot: see "
 	       "daemon_load_bench's\n");
 
@@ -1073,9 +1073,9 @@ int main(int argc, char **argv)
 		double dx = big->dm.rss_bytes / big->decoded_bytes;
 		printf("    and in swatchd:              %6.2fx  %s\n", dx, verdict(dx <= TARGET_RSS_X));
 	}
-	if (big->dm_whole.ok) {
-		double dx = big->dm_whole.rss_bytes / big->decoded_bytes;
-		printf("    in swatchd, files whole:     %6.2fx  %s\n", dx, verdict(dx <= TARGET_RSS_X));
+	if (big->dm_unpaced.ok) {
+		double dx = big->dm_unpaced.rss_bytes / big->decoded_bytes;
+		printf("    in swatchd, camera unpaced:  %6.2fx  %s\n", dx, verdict(dx <= TARGET_RSS_X));
 	}
 	printf("  export of all maps <= %.0f s:    %6.2fs  %s\n", TARGET_EXPORT_S, ex, verdict(ex <= TARGET_EXPORT_S));
 	if (big->st.ok)
@@ -1088,8 +1088,8 @@ int main(int argc, char **argv)
 		       verdict(big->dm.ready <= TARGET_STREAM_S));
 	else
 		printf("    in swatchd: not measured (the daemon's scan failed)\n");
-	if (big->dm_whole.ok)
-		printf("    in swatchd, files whole:      %6.2fs  %s\n", big->dm_whole.ready,
-		       verdict(big->dm_whole.ready <= TARGET_STREAM_S));
+	if (big->dm_unpaced.ok)
+		printf("    in swatchd, camera unpaced:   %6.2fs  %s\n", big->dm_unpaced.ready,
+		       verdict(big->dm_unpaced.ready <= TARGET_STREAM_S));
 	return 0;
 }
