@@ -1,5 +1,6 @@
 /* solve_bench.c: the solver's benchmark (issue 11). For 6, 12 and 24 MP scans of six lights
- * (RGB 16-bit PNG) it times `swatch solve` stage by stage with its peak RSS, and beside it, on
+ * (RGB 16-bit PNG) it times `swatch solve` stage by stage (each stage's best of three runs)
+ * with its peak RSS, and beside it, on
  * the same stack in memory: the memory-bandwidth floor (reading the decoded input once), the
  * solve kernel in this process, and the usual numpy least squares (bench/numpy_lstsq.py).
  * Scans are synthesised once into BUILD/bench-scans/ and reused. Timings only: it never
@@ -360,6 +361,26 @@ static double num(json_t *o, const char *key)
 {
 	json_t *v = json_object_get(o, key);
 	return json_is_number(v) ? json_number_value(v) : NAN;
+}
+
+#define SOLVE_RUNS 3
+
+/* Each stage's time the least of best's and r's, the peak RSS the larger (first: r as is). */
+static void run_best(struct run *best, const struct run *r, int first)
+{
+	if (first) {
+		*best = *r;
+		return;
+	}
+	double *b[] = { &best->load, &best->calibrate, &best->solve, &best->flatten, &best->matte, &best->height,
+			&best->tile, &best->export_maps, &best->export_files, &best->finish, &best->total };
+	const double *v[] = { &r->load, &r->calibrate, &r->solve, &r->flatten, &r->matte, &r->height,
+			      &r->tile, &r->export_maps, &r->export_files, &r->finish, &r->total };
+	for (size_t i = 0; i < sizeof b / sizeof *b; i++)
+		if (*v[i] < *b[i])
+			*b[i] = *v[i];
+	if (r->rss_bytes > best->rss_bytes)
+		best->rss_bytes = r->rss_bytes;
 }
 
 static int run_solve(const char *scandir, const char *outdir, struct run *r)
@@ -889,9 +910,14 @@ int main(int argc, char **argv)
 			r->generated = 1;
 			unlink(raw);
 		}
-		/* the pipeline, in a child of its own (its peak RSS is the solve's) */
-		if (run_solve(dir, out, &r->run))
-			return 1;
+		/* the pipeline, in a child of its own (its peak RSS is the solve's); each stage's
+		 * best of SOLVE_RUNS, as the floor is a best of its runs */
+		for (int rep = 0; rep < SOLVE_RUNS; rep++) {
+			struct run one;
+			if (run_solve(dir, out, &one))
+				return 1;
+			run_best(&r->run, &one, rep == 0);
+		}
 		/* and streamed, as swatchd runs it */
 		char sout[PATH_MAX + 32];
 		snprintf(sout, sizeof sout, "%s-streamed", dir);
@@ -993,7 +1019,9 @@ int main(int argc, char **argv)
 	printf("solve_bench: %d lights, RGB 16-bit PNG (zlib %d), lights from scan.json, no mask, "
 	       "%d threads%s\n", NL, PNG_LEVEL, g_threads,
 	       gen_any ? "; some scans were synthesised in this run" : "; scans reused from bench-scans/");
-	printf("%-28s", "stage (swatch solve)");
+	char label[40];
+	snprintf(label, sizeof label, "stage (best of %d solves)", SOLVE_RUNS);
+	printf("%-28s", label);
 	for (int i = 0; i < ns; i++) {
 		char b[64];
 		snprintf(b, sizeof b, "%d MP %dx%d", rs[i].mp, rs[i].w, rs[i].h);
