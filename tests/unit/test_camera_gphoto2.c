@@ -909,7 +909,7 @@ static void test_sink_drop_mid_download(void **state)
 	assert_int_equal(sink.watch[0].end, SW_FLOW_FAILED);
 	assert_int_equal(atomic_load(&sink.flows[0].state), SW_FLOW_FAILED);
 	assert_true(sink.watch[0].end_avail > 0 && sink.watch[0].end_avail < big_size);
-	assert_true(sink.flows[0].owned); /* not taken: freed with the flow */
+	assert_true(sink.flows[0].owned); /* the flow still owns its buffer: freed with it */
 	assert_memory_equal(sink.flows[0].data, big_data, sink.watch[0].end_avail);
 	assert_non_null(strstr(err.msg, "capture 0: downloading /"));
 	assert_non_null(strstr(err.msg, ".PNG: "));

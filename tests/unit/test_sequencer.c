@@ -550,6 +550,20 @@ static void test_declined_at_the_end(void **state)
 	rig_teardown(&r);
 }
 
+/* The files at a and b hold the same bytes. */
+static void assert_same_file(const char *a, const char *b)
+{
+	char *pa, *pb;
+	size_t la, lb;
+	struct sw_err err;
+	if (sw_read_file(a, 1 << 26, &pa, &la, &err) || sw_read_file(b, 1 << 26, &pb, &lb, &err))
+		fail_msg("%s", err.msg);
+	if (la != lb || memcmp(pa, pb, la) != 0)
+		fail_msg("%s and %s differ", a, b);
+	free(pa);
+	free(pb);
+}
+
 /* RAW frames (DNG) from a camera sending at 4 MB/s: each is written as it downloads (the
  * first developed from that file for its check), and kept byte for byte. */
 static void test_raw_written_as_it_comes(void **state)
@@ -595,14 +609,7 @@ static void test_raw_written_as_it_comes(void **state)
 		char a[4400], b[4400];
 		snprintf(a, sizeof a, "%s/%s", x.q.res.dir, file);
 		snprintf(b, sizeof b, "%s/frames/f%zu.dng", r.replay, i);
-		char *pa, *pb;
-		size_t la, lb;
-		assert_int_equal(sw_read_file(a, 1 << 24, &pa, &la, &err), 0);
-		assert_int_equal(sw_read_file(b, 1 << 24, &pb, &lb, &err), 0);
-		assert_int_equal(la, lb);
-		assert_memory_equal(pa, pb, la);
-		free(pa);
-		free(pb);
+		assert_same_file(a, b);
 	}
 	printf("  %d DNG frames written as they came, kept byte for byte\n", x.q.res.frames);
 	json_decref(got);
@@ -653,12 +660,12 @@ static void test_frame_not_the_first_file(void **state)
 	int rc = seq_run(&x.q);
 	printf("  scan: %s%s%s; streamed %d\n", x.q.res.status, rc ? ": " : "", rc ? x.q.res.err.msg : "",
 	       x.q.res.streamed);
+	assert_int_equal(rc, 0);
 	assert_int_equal(x.q.res.frames, 7);
 	assert_int_equal(x.q.res.streamed, 0);
 	json_t *m = load_manifest(x.q.res.dir);
 	json_t *fr;
 	size_t i;
-	struct sw_err err;
 	json_array_foreach(json_object_get(m, "frames"), i, fr)
 	{
 		const char *file = json_string_value(json_object_get(fr, "file"));
@@ -675,14 +682,7 @@ static void test_frame_not_the_first_file(void **state)
 		else
 			snprintf(b, sizeof b, "%s/frames/light-%d.png", r.replay,
 				 (int)json_integer_value(json_object_get(fr, "light")));
-		char *pa, *pb;
-		size_t la, lb;
-		assert_int_equal(sw_read_file(a, 1 << 24, &pa, &la, &err), 0);
-		assert_int_equal(sw_read_file(b, 1 << 24, &pb, &lb, &err), 0);
-		assert_int_equal(la, lb);
-		assert_memory_equal(pa, pb, la);
-		free(pa);
-		free(pb);
+		assert_same_file(a, b);
 	}
 	json_decref(m);
 	seq_end(&x.q);
