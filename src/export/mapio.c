@@ -17,6 +17,7 @@
 #include <zlib.h>
 
 #include "util/alloc.h"
+#include "util/fs.h"
 
 _Static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the EXR writer stores host-order floats");
 
@@ -67,26 +68,6 @@ static int out_open(struct out *o, const char *path, struct sw_err *err)
 	o->fd = open(o->tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
 	if (o->fd < 0)
 		return sw_err_errno(err, "writing %s", path);
-	return 0;
-}
-
-/* 0, or -1 with errno */
-static int pwrite_all(int fd, const void *buf, size_t len, off_t at)
-{
-	const char *p = buf;
-	while (len) {
-		ssize_t n = pwrite(fd, p, len, at);
-		if (n < 0 && errno == EINTR)
-			continue;
-		if (n <= 0) {
-			if (n == 0)
-				errno = ENOSPC;
-			return -1;
-		}
-		p += n;
-		len -= (size_t)n;
-		at += n;
-	}
 	return 0;
 }
 
@@ -279,7 +260,7 @@ static int png_band(void *ctx, int b)
 	uLong crc = crc32(0L, buf + 4, (uInt)(data + 4));
 	be32(buf + 8 + data, (uint32_t)crc);
 	j->adler[b] = adler;
-	int rc = pwrite_all(j->fd, buf, data + 12, j->at[b]);
+	int rc = sw_pwrite_all(j->fd, buf, data + 12, j->at[b]);
 	free(codes);
 	free(row);
 	free(buf);
@@ -338,7 +319,7 @@ int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc
 	ihdr[9] = color[im->c];
 	ihdr[10] = ihdr[11] = ihdr[12] = 0;
 	chunk(head + 8, "IHDR", ihdr, 13);
-	int ok = pwrite_all(o.fd, head, sizeof head, 0) == 0 && pool_run(bands, threads, &j, png_band) == 0;
+	int ok = sw_pwrite_all(o.fd, head, sizeof head, 0) == 0 && pool_run(bands, threads, &j, png_band) == 0;
 	if (ok) {
 		uLong a = adler32(0L, Z_NULL, 0);
 		for (int b = 0; b < bands; b++)
@@ -347,7 +328,7 @@ int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc
 		be32(ad, (uint32_t)a);
 		chunk(tail, "IDAT", ad, 4);
 		chunk(tail + 16, "IEND", NULL, 0);
-		ok = pwrite_all(o.fd, tail, sizeof tail, at) == 0;
+		ok = sw_pwrite_all(o.fd, tail, sizeof tail, at) == 0;
 	}
 	if (!ok)
 		sw_err_errno(err, "writing %s", path);
@@ -395,7 +376,7 @@ static int exr_band(void *ctx, int b)
 				o[x] = s[(size_t)x * (size_t)c + (size_t)ch];
 		}
 	}
-	int rc = pwrite_all(j->fd, buf, n, j->first + (off_t)((size_t)y0 * j->line));
+	int rc = sw_pwrite_all(j->fd, buf, n, j->first + (off_t)((size_t)y0 * j->line));
 	free(buf);
 	return rc;
 }
@@ -474,8 +455,8 @@ int mapio_write_exr(const char *path, const struct img *im, int threads, struct 
 		return -1;
 	}
 	j.fd = o.fd;
-	int ok = pwrite_all(o.fd, head, hlen, 0) == 0 &&
-		 pwrite_all(o.fd, offs, 8 * (size_t)im->h, (off_t)hlen) == 0 &&
+	int ok = sw_pwrite_all(o.fd, head, hlen, 0) == 0 &&
+		 sw_pwrite_all(o.fd, offs, 8 * (size_t)im->h, (off_t)hlen) == 0 &&
 		 pool_run(bands, threads, &j, exr_band) == 0;
 	free(offs);
 	if (!ok)

@@ -118,6 +118,19 @@ static int black_frame(const struct camera_mock *m, struct cam_file *f, struct s
 	return 0;
 }
 
+/* camera.corrupt_at's download gone wrong: a third of the file arrives (a small one whole),
+ * scrambled past its first 16 bytes (the PNG signature and the IHDR's header). */
+static size_t corrupt_keep(size_t size)
+{
+	return size > 64 ? size / 3 : size;
+}
+
+static void scramble(unsigned char *buf, size_t from, size_t to)
+{
+	for (size_t i = from < 16 ? 16 : from; i < to; i++)
+		buf[i] ^= 0x5a;
+}
+
 /* The download step: what a camera's link hands over at a time. */
 #define STEP ((size_t)256 << 10)
 
@@ -137,8 +150,7 @@ static void pace(const struct camera_mock *m, struct timespec t0, size_t bytes)
 }
 
 /* Downloads the replayed file at path into file (name and mime set): into the sink's flow
- * when it takes one, else into a buffer of its own. corrupt: the download is cut to a third
- * and scrambled past its header (camera.corrupt_at), a transfer gone wrong. */
+ * when it takes one, else into a buffer of its own; corrupt: as camera.corrupt_at has it. */
 static int download(const struct camera_mock *m, const char *path, struct cam_sink *sink, int corrupt,
 		    struct cam_file *file, struct sw_err *err)
 {
@@ -151,7 +163,7 @@ static int download(const struct camera_mock *m, const char *path, struct cam_si
 		errno = e;
 		return sw_err_errno(err, "mock camera: %s", path);
 	}
-	size_t size = (size_t)st.st_size, keep = corrupt && size > 64 ? size / 3 : size;
+	size_t size = (size_t)st.st_size, keep = corrupt ? corrupt_keep(size) : size;
 	struct sw_flow *fl = sink ? sink->begin(sink, 0, file->name, file->mime, keep) : NULL;
 	unsigned char *buf = fl ? fl->data : sw_try_malloc_array(keep ? keep : 1, 1);
 	if (!buf) {
@@ -179,8 +191,7 @@ static int download(const struct camera_mock *m, const char *path, struct cam_si
 			return -1;
 		}
 		if (corrupt)
-			for (size_t i = got < 16 ? 16 : got; i < got + (size_t)n; i++)
-				buf[i] ^= 0x5a;
+			scramble(buf, got, got + (size_t)n);
 		got += (size_t)n;
 		pace(m, t0, got);
 		if (fl)
@@ -229,11 +240,9 @@ static int camera_mock_capture(struct camera *c, const struct cam_shot *shot,
 	if (!f && role == ROLE_DARK) {
 		if (black_frame(m, file, err))
 			return sw_err_prefix(err, "mock camera");
-		if (corrupt && file->size > 64) {
-			size_t keep = file->size / 3;
-			for (size_t i = 16; i < keep; i++)
-				file->data[i] ^= 0x5a;
-			file->size = keep;
+		if (corrupt) {
+			file->size = corrupt_keep(file->size);
+			scramble(file->data, 0, file->size);
 		}
 	} else if (!f) {
 		if (role == ROLE_LIGHT)

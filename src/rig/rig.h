@@ -67,11 +67,11 @@ void lights_close(struct lights *l);
 
 /* ---- camera --------------------------------------------------------------------------- */
 
-/* What the sequencer is shooting: the mock camera replays the matching frame, and traces
- * name it ("capture light 3", "capture backdrop white", "capture dark"). */
 struct cam_sink;
 struct sw_flow;
 
+/* What the sequencer is shooting: the mock camera replays the matching frame, and traces
+ * name it ("capture light 3", "capture backdrop white", "capture dark"). */
 struct cam_shot {
 	const char *role;      /* "light", "dark", "backdrop", "clean" */
 	int light;             /* for role "light"; -1 otherwise */
@@ -82,8 +82,8 @@ struct cam_shot {
 
 /* A reader of a capture's files while they download, so that decoding and writing a frame
  * overlap its transfer. A backend that knows a file's size before its bytes come asks
- * begin() (on the capturing thread) for a flow of that size, file the file's index in the
- * capture; NULL means download as usual. Otherwise it fills the flow's buffer in order,
+ * begin() (on the capturing thread) for a flow of that size, `file` being the file's index in
+ * the capture; NULL means download as usual. Otherwise it fills the flow's buffer in order,
  * telling each step (sw_flow_arrived), and ends it (sw_flow_end) before capture returns, also
  * on failure. On success the cam_file's data is the flow's buffer, lent (cam_file.flow names
  * the flow), and its size what arrived. Flow and buffer stay the sink's: cam_capture_free

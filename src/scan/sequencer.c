@@ -858,17 +858,24 @@ static void check_frame(struct seq_frame *f)
 		img_free(&im);
 }
 
+/* Frees the bytes of f's files, keeping their names (a buffer a flow lent goes with the flow). */
+static void free_bytes(struct seq_frame *f)
+{
+	for (int i = 0; i < f->cap.nfiles; i++) {
+		if (!f->cap.files[i].flow)
+			free(f->cap.files[i].data);
+		f->cap.files[i].data = NULL;
+		f->cap.files[i].size = 0;
+		f->cap.files[i].flow = NULL;
+	}
+}
+
 /* One holder of f's downloaded bytes is done with them: the last frees them, so that a frame
  * written and decoded does not keep 100 MB or more while the next is downloaded. */
 static void release_bytes(struct seq_frame *f)
 {
-	if (atomic_fetch_sub(&f->holders, 1) != 1)
-		return;
-	for (int i = 0; i < f->cap.nfiles; i++) {
-		free(f->cap.files[i].data);
-		f->cap.files[i].data = NULL;
-		f->cap.files[i].size = 0;
-	}
+	if (atomic_fetch_sub(&f->holders, 1) == 1)
+		free_bytes(f);
 }
 
 static void *check_main(void *arg)
@@ -899,8 +906,8 @@ static void *write_main(void *arg)
 	return NULL;
 }
 
-/* Once f's check is over: the check's thread joined and, for a frame read while downloading,
- * its flow gone and its bytes freed (its writer was joined when it was stored). */
+/* The check's thread joined and, for a frame read while downloading, its flow gone and its
+ * bytes freed (its writer was joined when it was stored, or is by drop_early). */
 static void join_check(struct seq_frame *f)
 {
 	if (f->threaded)
@@ -908,25 +915,25 @@ static void join_check(struct seq_frame *f)
 	f->threaded = 0;
 	if (!f->early)
 		return;
-	for (int i = 0; i < f->cap.nfiles; i++) {
-		if (!f->cap.files[i].flow) /* (the flow's buffer goes with it) */
-			free(f->cap.files[i].data);
-		f->cap.files[i].data = NULL;
-		f->cap.files[i].size = 0;
-		f->cap.files[i].flow = NULL;
-	}
+	free_bytes(f);
 	sw_flow_destroy(&f->flow);
 	f->early = 0;
-	if (f->redo) {
-		/* a PNG the decode as it came gave up on after its bytes went back: checked whole
-		 * from the file written (the stream has failed, the solve reads from disk) */
-		LOG_W("scan %s: %s: %s; checked from its file", f->q->res.id, f->what, f->err.msg);
-		memset(&f->err, 0, sizeof f->err);
-		f->redo = 0;
-		f->stream = NULL;
-		check_frame(f);
-		img_free(&f->im);
-	}
+}
+
+/* f's check over, for a frame to be recorded: join_check, and a PNG the decode as it came gave
+ * up on after its bytes went back checked whole from the file written (the stream has failed,
+ * the solve reads from disk). */
+static void finish_check(struct seq_frame *f)
+{
+	join_check(f);
+	if (!f->redo)
+		return;
+	LOG_W("scan %s: %s: %s; checked from its file", f->q->res.id, f->what, f->err.msg);
+	memset(&f->err, 0, sizeof f->err);
+	f->redo = 0;
+	f->stream = NULL;
+	check_frame(f);
+	img_free(&f->im);
 }
 
 /* A frame read while downloading that will not be recorded as it is (its capture failed, the
@@ -980,7 +987,7 @@ static struct sw_flow *sink_begin(struct cam_sink *base, int file, const char *n
 	/* Only one frame's check at a time touches q->fc: the one before is over by now (it
 	 * ended with its download), and its bytes can go before these come. */
 	if (stream)
-		join_check(sk->prev);
+		finish_check(sk->prev);
 	char frames[PATH_MAX];
 	memset(f, 0, sizeof *f);
 	f->q = q;
@@ -1025,7 +1032,7 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 		       const char *what, struct cam_capture *cap, struct seq_frame *f)
 {
 	struct sw_err e = { 0 };
-	int from = 0; /* files already written, as they downloaded */
+	int from = 0, arrived = 0; /* files already written, as they downloaded; the frame one */
 	if (f->early && primary_file(cap) == 0 && cap->files[0].data == f->flow.data) {
 		f->cap = *cap;
 		pthread_join(f->wth, NULL);
@@ -1054,7 +1061,7 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 		cap->files[0].flow = NULL;
 		sw_flow_destroy(&f->flow);
 		f->early = 0;
-		from = 1;
+		from = arrived = 1;
 	} else if (f->early) {
 		/* another file of the capture is the frame (a RAW after a PNG): the file written is
 		 * one of the others, renamed to its name; its bytes are gone (given back as they
@@ -1083,9 +1090,8 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 		}
 		from = 1;
 	}
-	int arrived = f->arrived;
 	memset(f, 0, sizeof *f);
-	f->arrived = arrived && from;
+	f->arrived = arrived;
 	f->q = q;
 	f->shot = shot;
 	f->index = index;
@@ -1137,7 +1143,7 @@ static int record_frame(struct seq_frame *f)
 {
 	if (!f->active)
 		return 0;
-	join_check(f);
+	finish_check(f);
 	f->active = 0;
 	struct seq *q = f->q;
 	const struct seq_shot *shot = f->shot;

@@ -463,15 +463,13 @@ static int band_in(void *ctx, const struct img *band, int y0, int h, struct sw_e
 	return 0;
 }
 
-/* A PNG's bytes band by band into the stack: 0, -1 with err, or 1 when pngdec leaves the file
- * to be decoded whole. */
-/* A PNG's bytes (in memory, or still arriving: flow not NULL) into the stack, band by band. */
-static int add_png(struct ps_frames *f, int k, const void *buf, size_t len, struct sw_flow *flow, const char *path,
-		   const char *name, frames_observer obs, void *ctx, struct sw_err *err)
+/* A PNG's bytes (in memory, or still arriving) band by band into the stack: 0, -1 with err,
+ * or 1 when pngdec leaves the file to be decoded whole. */
+static int add_png(struct ps_frames *f, int k, struct sw_flow *flow, const char *path, const char *name,
+		   frames_observer obs, void *ctx, struct sw_err *err)
 {
 	struct banded b = { f, k, -1, name, { 0 }, 0, obs, ctx };
-	int rc = flow ? pngdec_decode_arriving(flow, path, 0, 0, band_in, &b, err)
-		      : pngdec_decode_rows(buf, len, path, 0, 0, band_in, &b, err);
+	int rc = pngdec_decode_arriving(flow, path, 0, 0, band_in, &b, err);
 	if (rc == 0)
 		commit(f, k, b.ymax);
 	return rc;
@@ -483,8 +481,12 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 	struct img_reader own = { 0 };
 	struct img_reader *r = reader ? reader : &own;
 	int rc = img_reader_read(r, path, err);
-	if (rc == 0) /* a PNG goes from the file's bytes into the stack (pngdec declines anything else) */
-		rc = add_png(f, k, r->file, r->len, NULL, path, name, NULL, NULL, err);
+	if (rc == 0) { /* a PNG goes from the file's bytes into the stack (pngdec declines anything else) */
+		struct sw_flow whole;
+		sw_flow_wrap(&whole, r->file, r->len);
+		rc = add_png(f, k, &whole, path, name, NULL, NULL, err);
+		sw_flow_destroy(&whole);
+	}
 	if (rc > 0) {
 		/* decoded whole: RAW, other formats, PNGs left to OpenCV */
 		struct img_meta meta;
@@ -500,7 +502,7 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 int frames_add_arriving(struct ps_frames *f, int k, struct sw_flow *flow, const char *name, frames_observer obs,
 			void *ctx, struct sw_err *err)
 {
-	int rc = add_png(f, k, NULL, 0, flow, name, name, obs, ctx, err);
+	int rc = add_png(f, k, flow, name, name, obs, ctx, err);
 	if (rc > 0 && sw_flow_released(flow)) /* declined after its bytes went */
 		return sw_err_set(err, "%s: PNG left to OpenCV after its bytes were given back", name), FRAMES_GONE;
 	if (rc > 0) {

@@ -1,7 +1,8 @@
 /* stream.h: a solve fed frame by frame. swatchd's frame check decodes each light (and the
  * dark frame) from its bytes straight into the frame stack as it measures it
- * (ps_stream_decode), while the camera is still sending it; a frame it does not decode (RAW)
- * is handed over once on disk, and a thread of the stream's decodes it. That
+ * (ps_stream_decode), while the camera is still sending it when it can; a frame it does not
+ * decode (RAW, or with checks off one not read as it downloaded) is handed over once on disk,
+ * and a thread of the stream's decodes it. That
  * thread also faults in the solve's outputs once the first frame gives their size. When the
  * last frame is in, the solve starts from memory: solve_scan takes the prepared stack through
  * solve_opts.prepared. */

@@ -96,7 +96,7 @@ int sw_flow_claim(struct sw_flow *f)
 	return slot < f->nreaders ? slot : -1;
 }
 
-/* The page size, and the first page boundary past the first 4 KiB of data. */
+/* The page size (what madvise gives back whole). */
 static size_t page_size(void)
 {
 	long p = sysconf(_SC_PAGESIZE);

@@ -17,7 +17,8 @@ enum sw_flow_state { SW_FLOW_ARRIVING, SW_FLOW_COMPLETE, SW_FLOW_FAILED };
 #define SW_FLOW_READERS_MAX 4
 
 struct sw_flow {
-	unsigned char *data;   /* cap bytes; bytes [0, avail) have arrived and never change */
+	unsigned char *data;   /* cap bytes; bytes [0, avail) have arrived (and stay, unless given
+	                        * back: sw_flow_readers) */
 	size_t cap;            /* the size announced */
 	_Atomic size_t avail;
 	_Atomic int state;     /* enum sw_flow_state */

@@ -15,11 +15,11 @@
 #include "util/alloc.h"
 #include "util/flow.h"
 
-/* Writes [from, to) of data to fd: 0, or -1 with errno (ENOSPC for a write of nothing). */
-static int write_all(int fd, const unsigned char *data, size_t from, size_t to)
+int sw_pwrite_all(int fd, const void *buf, size_t len, off_t at)
 {
-	while (from < to) {
-		ssize_t n = write(fd, data + from, to - from);
+	const char *p = buf;
+	while (len) {
+		ssize_t n = pwrite(fd, p, len, at);
 		if (n < 0 && errno == EINTR)
 			continue;
 		if (n <= 0) {
@@ -27,7 +27,9 @@ static int write_all(int fd, const unsigned char *data, size_t from, size_t to)
 				errno = ENOSPC;
 			return -1;
 		}
-		from += (size_t)n;
+		p += n;
+		len -= (size_t)n;
+		at += n;
 	}
 	return 0;
 }
@@ -56,7 +58,7 @@ static int write_atomic(const char *path, struct sw_flow *src, int uncached, str
 			}
 			break;
 		}
-		if (write_all(fd, src->data, done, n) < 0) {
+		if (sw_pwrite_all(fd, src->data + done, n - done, (off_t)done) < 0) {
 			sw_err_errno(err, "writing %s", path);
 			goto fail;
 		}

@@ -3,6 +3,7 @@
 #define SW_FS_H
 
 #include <stddef.h>
+#include <sys/types.h>
 
 #include "util/err.h"
 
@@ -19,6 +20,9 @@ int sw_write_file_atomic_uncached(const char *path, const void *data, size_t len
  * failed download leaves no file and is an error naming path. */
 struct sw_flow;
 int sw_write_flow_atomic_uncached(const char *path, struct sw_flow *src, struct sw_err *err);
+/* pwrite(2) of all len bytes at offset at, through short writes and EINTR: 0, or -1 with errno
+ * (ENOSPC for a write that wrote nothing). */
+int sw_pwrite_all(int fd, const void *buf, size_t len, off_t at);
 /* Reads a whole file into a malloc'd buffer (NUL-terminated past len). Refuses files over
  * max bytes. Returns 0, or -1 with err naming path. The caller frees *out. */
 int sw_read_file(const char *path, size_t max, char **out, size_t *len, struct sw_err *err);

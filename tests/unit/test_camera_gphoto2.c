@@ -378,20 +378,23 @@ static void test_fd0_kept(void **state)
 	struct vcam v;
 	vcam_start(&v, 0, NULL);
 	struct sw_config *cfg = config_for(v.port);
-	for (int round = 0; round < 2; round++) {
+	int closed = -1, next_fd = 0; /* the round fd 0 was found closed in; the fd opened after */
+	for (int round = 0; round < 2 && closed < 0; round++) {
 		struct camera c;
 		open_ok(&c, cfg);
 		capture_is(&c, 0, 0);
 		camera_close(&c);
-		if (fcntl(0, F_GETFD) < 0)
-			fail_msg("round %d: fd 0 is closed after camera_close", round);
-		/* the next file opened is not fd 0 */
-		int fd = open("/dev/null", O_RDONLY);
-		assert_true(fd > 2);
-		close(fd);
+		int fd = open("/dev/null", O_RDONLY); /* gets fd 0 when it is free */
+		if (fcntl(0, F_GETFD) < 0 || fd == 0)
+			closed = round, next_fd = fd;
+		else
+			close(fd);
 	}
+	/* (vcam stopped first: a failure here must not leave it running) */
 	cfg_free(cfg);
 	vcam_stop(&v);
+	if (closed >= 0)
+		fail_msg("round %d: camera_close left fd 0 free (the next open got fd %d)", closed, next_fd);
 }
 
 static void test_scan_sequence(void **state)

@@ -1,4 +1,4 @@
-/* test_fs_faults.c: writes that fail part-way (ENOSPC, EIO from write(2), wrapped) leave the
+/* test_fs_faults.c: writes that fail part-way (ENOSPC, EIO from pwrite(2), wrapped) leave the
  * old file intact and no temporary behind, and the error names the file and the cause; so
  * does a file written as it downloads when the download fails. */
 #include <errno.h>
@@ -18,29 +18,12 @@
 #include "util/flow.h"
 #include "util/fs.h"
 
-/* write(2) fails with fail_errno once fail_after bytes have gone through; -1 never. */
+/* pwrite(2) fails with fail_errno once fail_after bytes have gone through; -1 never. */
 static long fail_after = -1;
 static int fail_errno = ENOSPC;
 static long written;
 
-ssize_t __real_write(int fd, const void *buf, size_t n);
-ssize_t __wrap_write(int fd, const void *buf, size_t n)
-{
-	if (fd > 2 && fail_after >= 0) {
-		if (written >= fail_after) {
-			errno = fail_errno;
-			return -1;
-		}
-		if ((long)n > fail_after - written)
-			n = (size_t)(fail_after - written);
-	}
-	ssize_t r = __real_write(fd, buf, n);
-	if (r > 0 && fd > 2)
-		written += r;
-	return r;
-}
-
-/* the map writers (src/export/mapio.c) write bands at their offsets */
+/* every atomic writer (src/util/fs.c, src/export/mapio.c) writes through pwrite(2) */
 ssize_t __real_pwrite(int fd, const void *buf, size_t n, off_t at);
 ssize_t __wrap_pwrite(int fd, const void *buf, size_t n, off_t at)
 {
