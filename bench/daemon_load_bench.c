@@ -20,7 +20,7 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "solve/synth.h"
+#include "synth/synth.h"
 
 #define SUBSCRIBERS 200
 #define LOAD_SECONDS 6.0

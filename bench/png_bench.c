@@ -20,11 +20,11 @@
 #include <unistd.h>
 #include <zlib.h>
 
+#include "base/fs.h"
 #include "img/cv.h"
 #include "img/img.h"
 #include "img/inflate.h"
 #include "img/pngdec.h"
-#include "util/fs.h"
 
 #define MAX_RUNS 32
 

@@ -21,13 +21,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "base/alloc.h"
+#include "base/fs.h"
 #include "img/img.h"
+#include "pipeline/pipeline.h"
+#include "pipeline/stream.h"
 #include "solve/frames.h"
 #include "solve/photometric.h"
-#include "solve/pipeline.h"
-#include "solve/stream.h"
-#include "util/alloc.h"
-#include "util/fs.h"
 
 #define NL 6                /* lights */
 #define GEN_VERSION 1       /* bump when the synthetic scan changes: cached scans regenerate */
@@ -478,7 +478,7 @@ static int dump_stack(const char *path, const uint16_t *s, size_t n)
 }
 
 /* ---- the scan streamed, as swatchd solves it ------------------------------------------------
- * In a child: each frame is handed to a solve stream (solve/stream.h) and the next only after
+ * In a child: each frame is handed to a solve stream (pipeline/stream.h) and the next only after
  * it is decoded, as if the camera took at least that long to deliver it; the clock starts when
  * the last frame arrives and stops when the maps are in memory, done (writing them aside:
  * solve_scan's export times are taken off). */

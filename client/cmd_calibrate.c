@@ -5,7 +5,7 @@
 #include <stdlib.h>
 
 #include "commands.h"
-#include "solve/pipeline.h"
+#include "pipeline/pipeline.h"
 
 static void usage(FILE *f)
 {

@@ -7,7 +7,7 @@
 
 #include "args.h"
 #include "commands.h"
-#include "solve/pipeline.h"
+#include "pipeline/pipeline.h"
 
 static void usage(FILE *f)
 {

@@ -7,7 +7,7 @@
 
 #include "args.h"
 #include "commands.h"
-#include "solve/synth.h"
+#include "synth/synth.h"
 
 static void usage(FILE *f)
 {

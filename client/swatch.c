@@ -3,7 +3,7 @@
 #include <string.h>
 
 #include "commands.h"
-#include "util/log.h"
+#include "base/log.h"
 
 static const struct {
 	const char *name;

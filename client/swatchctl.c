@@ -1,5 +1,5 @@
 /* swatchctl.c: the command-line client of swatchd: one command per run over the Unix socket
- * (util/proto.h), human output or the daemon's replies as they are (--json), a progress bar
+ * (protocol/proto.h), human output or the daemon's replies as they are (--json), a progress bar
  * for `scan --wait` on a terminal, `watch` for the event stream, `raw` for scripts.
  * Exit status: 0 success, 1 the daemon refused or the scan failed, 2 usage, 3 cannot
  * connect, 4 connection lost or a reply that is not the protocol, 5 the scan was cancelled
@@ -14,7 +14,7 @@
 #include <sys/un.h>
 #include <unistd.h>
 
-#include "util/proto.h"
+#include "protocol/proto.h"
 
 enum { EX_OK = 0, EX_FAIL = 1, EX_USAGE = 2, EX_CONNECT = 3, EX_PROTO = 4, EX_STOPPED = 5 };
 /* Internal: a reply arrived (not an exit status). */

@@ -5,8 +5,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "util/alloc.h"
-#include "util/log.h"
+#include "base/alloc.h"
+#include "base/log.h"
 
 /* ---- the rig --------------------------------------------------------------------------- */
 

@@ -8,7 +8,7 @@
 #include <jansson.h>
 
 #include "swatchd.h"
-#include "util/proto.h"
+#include "protocol/proto.h"
 
 /* Opens the button, and lights and camera from d->cfg on a worker (they can block);
  * failures are kept in d->*_st and logged, and retried at the next request that needs them.

@@ -11,8 +11,8 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "util/alloc.h"
-#include "util/log.h"
+#include "base/alloc.h"
+#include "base/log.h"
 
 struct msg {
 	job_msg_fn fn;

@@ -8,7 +8,7 @@
 #include <jansson.h>
 
 #include "loop.h"
-#include "util/err.h"
+#include "base/err.h"
 
 struct jobs;
 

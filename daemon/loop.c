@@ -12,8 +12,8 @@
 #include <sys/epoll.h>
 #include <unistd.h>
 
-#include "util/alloc.h"
-#include "util/fs.h"
+#include "base/alloc.h"
+#include "base/fs.h"
 
 struct watch {
 	loop_fd_fn fn;

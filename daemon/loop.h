@@ -6,7 +6,7 @@
 #include <stdint.h>
 #include <sys/epoll.h>
 
-#include "util/err.h"
+#include "base/err.h"
 
 struct loop;
 

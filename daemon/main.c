@@ -17,7 +17,7 @@
 #include "protocol.h"
 #include "sdnotify.h"
 #include "swatchd.h"
-#include "util/log.h"
+#include "base/log.h"
 
 static void usage(FILE *f)
 {

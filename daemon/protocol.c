@@ -9,10 +9,10 @@
 
 #include "control.h"
 #include "swatchd.h"
-#include "util/fs.h"
-#include "util/json.h"
-#include "util/log.h"
-#include "util/proto.h"
+#include "base/fs.h"
+#include "base/json.h"
+#include "base/log.h"
+#include "protocol/proto.h"
 
 typedef json_t *(*cmd_fn)(struct swatchd *d, struct client *c, const struct proto_req *r);
 

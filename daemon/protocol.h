@@ -1,4 +1,4 @@
-/* protocol.h: swatchd's request dispatch: one parsed line (util/proto.h) becomes one reply
+/* protocol.h: swatchd's request dispatch: one parsed line (protocol/proto.h) becomes one reply
  * to its client, through the command handlers here. */
 #ifndef SWD_PROTOCOL_H
 #define SWD_PROTOCOL_H

@@ -8,7 +8,7 @@
 #include <stdint.h>
 
 #include "loop.h"
-#include "util/err.h"
+#include "base/err.h"
 
 struct swatchd;
 

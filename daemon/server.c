@@ -19,10 +19,10 @@
 #include <sys/un.h>
 #include <unistd.h>
 
-#include "util/alloc.h"
-#include "util/fs.h"
-#include "util/log.h"
-#include "util/proto.h"
+#include "base/alloc.h"
+#include "base/fs.h"
+#include "base/log.h"
+#include "protocol/proto.h"
 
 #define ALLOW_MAX 64
 #define LINES_PER_TURN 16     /* requests served from one client before the others' turn */

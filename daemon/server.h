@@ -12,8 +12,8 @@
 #include <sys/types.h>
 
 #include "loop.h"
-#include "util/config.h"
-#include "util/err.h"
+#include "base/config.h"
+#include "base/err.h"
 
 struct server;
 

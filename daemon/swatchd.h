@@ -7,10 +7,10 @@
 
 #include "jobs.h"
 #include "loop.h"
+#include "capture/sequencer.h"
 #include "rig/rig.h"
-#include "scan/sequencer.h"
 #include "server.h"
-#include "util/config.h"
+#include "base/config.h"
 
 #define SWATCHD_VERSION "0.1"
 

@@ -1,10 +1,10 @@
 /* gen-conf-keys.c: prints the KEYS section of swatchd.conf(5) in roff from the config schema
- * (src/util/config_keys.c), one subsection per [section], so the page cannot drift from the
+ * (src/base/config_keys.c), one subsection per [section], so the page cannot drift from the
  * keys swatchd accepts. Built and spliced into swatchd.conf.5 by gen-conf-keys.sh. */
 #include <stdio.h>
 #include <string.h>
 
-#include "util/config.h"
+#include "base/config.h"
 
 /* Writes s as roff text: backslashes and minus signs escaped, and a leading control
  * character made literal. */

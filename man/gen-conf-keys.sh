@@ -1,6 +1,6 @@
 #!/bin/sh
 # gen-conf-keys.sh [--check] [CC]: rebuilds the KEYS section of man/swatchd.conf.5 (between the
-# "BEGIN KEYS" and "END KEYS" comment lines) from src/util/config_keys.c. With --check it
+# "BEGIN KEYS" and "END KEYS" comment lines) from src/base/config_keys.c. With --check it
 # changes nothing and fails, showing the difference, when the page is out of step.
 set -eu
 SRC=$(cd "$(dirname "$0")/.." && pwd)
@@ -13,7 +13,7 @@ trap 'rm -rf "$TMP"' EXIT
 
 # shellcheck disable=SC2046
 $CC -std=gnu11 -Wall -Wextra -Werror -I"$SRC/src" $(pkg-config --cflags jansson 2>/dev/null) \
-	-o "$TMP/gen" "$SRC/man/gen-conf-keys.c" "$SRC/src/util/config_keys.c"
+	-o "$TMP/gen" "$SRC/man/gen-conf-keys.c" "$SRC/src/base/config_keys.c"
 "$TMP/gen" >"$TMP/keys"
 grep -q '^\.\\" BEGIN KEYS' "$PAGE" && grep -q '^\.\\" END KEYS' "$PAGE" ||
 	{ echo "gen-conf-keys: $PAGE has no BEGIN KEYS / END KEYS lines" >&2; exit 1; }
@@ -24,7 +24,7 @@ awk -v keys="$TMP/keys" '
 ' "$PAGE" >"$TMP/page"
 if [ $CHECK = yes ]; then
 	if ! cmp -s "$PAGE" "$TMP/page"; then
-		echo "gen-conf-keys: man/swatchd.conf.5 is out of step with src/util/config_keys.c;" \
+		echo "gen-conf-keys: man/swatchd.conf.5 is out of step with src/base/config_keys.c;" \
 			"run sh man/gen-conf-keys.sh" >&2
 		diff -u "$PAGE" "$TMP/page" >&2 || true
 		exit 1

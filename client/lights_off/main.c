@@ -5,9 +5,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+#include "base/config.h"
+#include "base/log.h"
 #include "rig/rig.h"
-#include "util/config.h"
-#include "util/log.h"
 
 static void usage(FILE *f)
 {

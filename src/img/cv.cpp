@@ -12,7 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 extern "C" {
-#include "util/alloc.h"
+#include "base/alloc.h"
 }
 
 namespace {

@@ -11,8 +11,8 @@ extern "C" {
 
 #include <stddef.h>
 
+#include "base/err.h"
 #include "img/img.h"
-#include "util/err.h"
 
 /* Decodes a file's bytes (PNG, TIFF, JPEG, EXR, ...) keeping depth and channels. */
 int cvw_decode(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err);

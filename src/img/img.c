@@ -7,10 +7,10 @@
 #include <string.h>
 #include <strings.h>
 
+#include "base/alloc.h"
+#include "base/fs.h"
 #include "img/cv.h"
 #include "img/pngdec.h"
-#include "util/alloc.h"
-#include "util/fs.h"
 
 size_t img_type_size(enum img_type t)
 {

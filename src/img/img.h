@@ -9,7 +9,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "util/err.h"
+#include "base/err.h"
 
 #ifdef __cplusplus
 extern "C" {

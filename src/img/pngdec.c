@@ -20,9 +20,9 @@
 #include <emmintrin.h>
 #endif
 
+#include "base/alloc.h"
+#include "base/flow.h"
 #include "img/inflate.h"
-#include "util/alloc.h"
-#include "util/flow.h"
 
 #define BAND_BYTES (256u << 10)   /* filtered bytes per band, about */
 #define RING_BANDS 8              /* bands in flight when threaded: about 2 MB */

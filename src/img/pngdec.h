@@ -8,8 +8,8 @@
 
 #include <stddef.h>
 
+#include "base/err.h"
 #include "img/img.h"
-#include "util/err.h"
 
 #ifdef __cplusplus
 extern "C" {

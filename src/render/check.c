@@ -6,9 +6,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/fs.h"
 #include "img/cv.h"
 #include "render/render.h"
-#include "util/fs.h"
 
 #define GAP 4
 #define BORDER 3

@@ -9,8 +9,8 @@
 
 #include <jansson.h>
 
+#include "base/err.h"
 #include "img/img.h"
-#include "util/err.h"
 
 #define CHECK_MAX_LIGHTS 64
 /* A light is flagged when its PSNR is this many dB below the median of the lights (see

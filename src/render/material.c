@@ -5,10 +5,10 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "base/fs.h"
+#include "base/json.h"
 #include "img/cv.h"
 #include "render/render.h"
-#include "util/fs.h"
-#include "util/json.h"
 
 void render_shading_default(struct render_shading *sh)
 {

@@ -4,8 +4,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/alloc.h"
 #include "render/render.h"
-#include "util/alloc.h"
 
 #define PI 3.14159265358979323846
 

@@ -1,8 +1,8 @@
 /* preview.c: the default preview of a material folder (drape, 1280x720, 4 spp), as
  * `swatch solve` writes it into preview.png. */
+#include "base/log.h"
+#include "maps/material.h"
 #include "render/render.h"
-#include "solve/material.h"
-#include "util/log.h"
 
 int render_preview(const char *material_dir, const char *out, struct sw_err *err)
 {

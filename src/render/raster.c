@@ -8,9 +8,9 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "base/alloc.h"
+#include "base/fs.h"
 #include "render/render.h"
-#include "util/alloc.h"
-#include "util/fs.h"
 
 #define PI 3.14159265358979323846
 #define BAND_ROWS 8

@@ -8,8 +8,8 @@
 
 #include <stdint.h>
 
+#include "base/err.h"
 #include "img/img.h"
-#include "util/err.h"
 
 /* ---- textures (texture.c) ---- */
 
@@ -175,8 +175,9 @@ int render_image(const struct render_material *m, const struct render_shading *s
 /* Writes a linear F32 RGB image as an 8-bit sRGB PNG (atomic). */
 int render_write_png(const char *path, const struct img *linear, struct sw_err *err);
 
-/* Renders the material folder dir with the default view into out_png. Returns 0, or -1. */
-/* (declared in solve/material.h as render_preview) */
+/* Renders the default preview of the material folder material_dir into out (preview.png,
+ * preview.c). Returns 0, or -1 with err. */
+int render_preview(const char *material_dir, const char *out, struct sw_err *err);
 
 /* ---- relighting and comparison (relight.c) ---- */
 

@@ -5,8 +5,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/alloc.h"
 #include "render/render.h"
-#include "util/alloc.h"
 
 static inline uint16_t q16(float v)
 {

@@ -10,9 +10,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/log.h"
 #include "rig/gpiod_chip.h"
 #include "rig/rig.h"
-#include "util/log.h"
 
 #define BG_CONSUMER "swatchd"
 #define BG_EVENTS 16

@@ -11,7 +11,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "util/fs.h"
+#include "base/fs.h"
 
 struct button_mock {
 	int fd;

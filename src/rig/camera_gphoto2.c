@@ -19,10 +19,10 @@
 
 #include <gphoto2/gphoto2.h>
 
-#include "util/alloc.h"
-#include "util/flow.h"
-#include "util/fs.h"
-#include "util/log.h"
+#include "base/alloc.h"
+#include "base/flow.h"
+#include "base/fs.h"
+#include "base/log.h"
 
 #define BUSY_BACKOFF_MS 100
 #define BUSY_BACKOFF_MAX_MS 2000

@@ -17,11 +17,11 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "base/alloc.h"
+#include "base/flow.h"
+#include "base/fs.h"
 #include "img/cv.h"
 #include "scan/scan.h"
-#include "util/alloc.h"
-#include "util/flow.h"
-#include "util/fs.h"
 
 struct camera_mock {
 	struct scan replay;

@@ -5,7 +5,7 @@
 
 #include <gpiod.h>
 
-#include "util/err.h"
+#include "base/err.h"
 
 /* Opens a chip given by path ("/dev/gpiochip0"), name ("gpiochip0") or label
  * ("pinctrl-bcm2711"); key names the config key in errors ("lights.chip"). Returns the chip,

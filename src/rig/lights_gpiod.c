@@ -8,9 +8,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/log.h"
 #include "rig/gpiod_chip.h"
 #include "rig/rig.h"
-#include "util/log.h"
 
 #define LG_CONSUMER "swatchd"
 

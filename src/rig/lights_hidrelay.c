@@ -8,8 +8,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/log.h"
 #include "rig/rig.h"
-#include "util/log.h"
 
 #define HR_VID 0x16c0
 #define HR_PID 0x05df              /* V-USB's shared HID id: the strings tell the boards apart */

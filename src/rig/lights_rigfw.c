@@ -29,7 +29,7 @@
 #include <unistd.h>
 
 #include "../../firmware-proto/include/rigfw_proto.h"
-#include "util/log.h"
+#include "base/log.h"
 
 /* ---- transport ------------------------------------------------------------------------ */
 

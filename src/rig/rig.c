@@ -7,7 +7,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "util/log.h"
+#include "base/log.h"
 
 struct rig_trace {
 	FILE *f;

@@ -8,8 +8,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "util/config.h"
-#include "util/err.h"
+#include "base/config.h"
+#include "base/err.h"
 
 /* ---- trace: one line per event, for tests (rig.trace=PATH) ---------------------------- */
 

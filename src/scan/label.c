@@ -1,4 +1,4 @@
-/* label.c: the scan label rule, on its own so that clients (swatchctl, through util/proto)
+/* label.c: the scan label rule, on its own so that clients (swatchctl, through protocol/proto)
  * can check labels without linking the scan folder and image code. */
 #include <ctype.h>
 #include <string.h>

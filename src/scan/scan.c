@@ -7,9 +7,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "util/alloc.h"
-#include "util/fs.h"
-#include "util/json.h"
+#include "base/alloc.h"
+#include "base/fs.h"
+#include "base/json.h"
 
 static const char *const role_names[] = { "light", "dark", "backdrop", "clean" };
 static const char *const backdrop_names[] = { "", "black", "white" };

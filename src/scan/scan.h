@@ -8,8 +8,8 @@
 #include <jansson.h>
 #include <limits.h>
 
+#include "base/err.h"
 #include "img/img.h"
-#include "util/err.h"
 
 #define SCAN_FORMAT "swatch-scan/1"
 #define SCAN_MAX_LIGHTS 64

@@ -7,8 +7,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "util/alloc.h"
-#include "util/json.h"
+#include "base/alloc.h"
+#include "base/json.h"
 
 /* ---- small geometry helpers ---- */
 

@@ -7,9 +7,9 @@
 
 #include <jansson.h>
 
+#include "base/err.h"
 #include "scan/scan.h"
 #include "solve/frames.h"
-#include "util/err.h"
 
 #define CALIB_FORMAT "swatch-calib/1"
 

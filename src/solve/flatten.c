@@ -16,12 +16,12 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/alloc.h"
 #include "img/cv.h"
-#include "solve/fft.h"
-#include "solve/par.h"
-#include "solve/resample.h"
-#include "solve/vec8.h"
-#include "util/alloc.h"
+#include "math/fft.h"
+#include "math/par.h"
+#include "math/resample.h"
+#include "math/vec8.h"
 
 #define FLATTEN_TAPS_PER_SIGMA 4.0
 #define NCH 8 /* sums per cell: weight * normal (3), weight, weight * albedo (3), weight */

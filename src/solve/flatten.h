@@ -5,8 +5,8 @@
 #ifndef SW_FLATTEN_H
 #define SW_FLATTEN_H
 
+#include "base/err.h"
 #include "img/img.h"
-#include "util/err.h"
 
 /* The weave's dominant period in pixels from the spectrum of a map's central crop (normal x
  * and y, or albedo luminance), 0 when none stands out. */

@@ -9,10 +9,10 @@
 
 #include "img/img.h"
 #include "img/pngdec.h"
-#include "solve/par.h"
+#include "math/par.h"
 
-#include "util/alloc.h"
-#include "util/flow.h"
+#include "base/alloc.h"
+#include "base/flow.h"
 
 enum { KIND_NONE, KIND_INT, KIND_FLOAT };
 

@@ -11,8 +11,8 @@
 #include <pthread.h>
 #include <stdint.h>
 
+#include "base/err.h"
 #include "scan/scan.h"
-#include "util/err.h"
 
 /* A saturated sample holds this code in all three channels; other samples are below it. */
 #define PS_SAT16 65535u

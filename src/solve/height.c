@@ -15,10 +15,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "solve/fft.h"
-#include "solve/par.h"
-#include "solve/vec8.h"
-#include "util/alloc.h"
+#include "base/alloc.h"
+#include "math/fft.h"
+#include "math/par.h"
+#include "math/vec8.h"
 
 #define L FFT_LANES
 

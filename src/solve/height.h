@@ -3,8 +3,8 @@
 #ifndef SW_HEIGHT_H
 #define SW_HEIGHT_H
 
+#include "base/err.h"
 #include "img/img.h"
-#include "util/err.h"
 
 /* Integrates unit normals (F32, 3 channels, camera frame, +Y up) into heights in pixels (the
  * units of the pixel pitch), mean zero, into a new 1-channel F32 image. Slopes are clamped

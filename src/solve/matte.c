@@ -11,10 +11,10 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/alloc.h"
+#include "base/log.h"
 #include "img/cv.h"
-#include "solve/par.h"
-#include "util/alloc.h"
-#include "util/log.h"
+#include "math/par.h"
 
 #define NB 6 /* 1, u, v, u^2, uv, v^2 */
 

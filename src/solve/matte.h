@@ -6,10 +6,10 @@
 
 #include <jansson.h>
 
+#include "base/err.h"
 #include "img/img.h"
+#include "maps/material.h"
 #include "scan/scan.h"
-#include "solve/material.h"
-#include "util/err.h"
 
 /* alpha = 1 - ((Iw - Ib) . (Bw - Bb)) / |Bw - Bb|^2, clamped to [0, 1], from the swatch over
  * the white (iw) and black (ib) backdrops and those backdrops alone (bw, bb); all F32 of

@@ -10,10 +10,10 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "solve/par.h"
+#include "base/alloc.h"
+#include "base/fs.h"
+#include "math/par.h"
 #include "solve/ps_kernel.h"
-#include "util/alloc.h"
-#include "util/fs.h"
 
 #define CACHE_PROBE 8
 #define BLOCKS_PER_TASK 2048  /* 16 Ki pixels a task: 0.6 MiB of six-light input */

@@ -7,9 +7,9 @@
 
 #include <stdint.h>
 
+#include "base/err.h"
 #include "img/img.h"
 #include "solve/frames.h"
-#include "util/err.h"
 
 /* Up to this many lights, the pseudo-inverses of all 2^n subsets are tabulated up front;
  * beyond it they are computed per distinct subset on first use (a per-thread cache). */

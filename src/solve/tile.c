@@ -9,13 +9,13 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/alloc.h"
+#include "base/log.h"
 #include "img/cv.h"
-#include "solve/fft.h"
-#include "solve/par.h"
-#include "solve/resample.h"
-#include "solve/vec8.h"
-#include "util/alloc.h"
-#include "util/log.h"
+#include "math/fft.h"
+#include "math/par.h"
+#include "math/resample.h"
+#include "math/vec8.h"
 
 /* Feature channels: albedo R, G, B; normal x, y; alpha. */
 enum { F_R, F_G, F_B, F_NX, F_NY, F_A, F_COUNT };

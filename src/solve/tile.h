@@ -5,9 +5,9 @@
 #ifndef SW_TILE_H
 #define SW_TILE_H
 
+#include "base/err.h"
 #include "img/img.h"
-#include "solve/material.h"
-#include "util/err.h"
+#include "maps/material.h"
 
 /* Map groups that can show the repeat (bits of tile_lattice.groups). */
 #define TILE_G_ALBEDO 1

@@ -29,7 +29,7 @@ check "the scan path is absolute" sh -c "case '$dir' in /*) true ;; *) false ;; 
 for f in albedo.png normal.png height.png material.json preview.png; do
 	check "material/$f exists" [ -f "$mat/$f" ]
 done
-# the frames were decoded into the solve as they came (solve/stream.h), not read again
+# the frames were decoded into the solve as they came (pipeline/stream.h), not read again
 check "the solve started from the streamed frames" sh -c "tr -d ' \n' <'$mat/material.json' | grep -q '\"streamed\":true'"
 check "scan.json says done and names the material" sh -c "grep -q '\"status\": \"done\"' '$dir/scan.json' && grep -q '\"material\": \"material\"' '$dir/scan.json'"
 check "the trace is right" trace_ok "$T/trace"

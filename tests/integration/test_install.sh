@@ -124,7 +124,7 @@ for m in "$D"/usr/share/man/man*/*; do
 	fi
 done
 if sh "$SWATCH_SRC/man/gen-conf-keys.sh" --check >"$T/keys.log" 2>&1; then
-	ok "swatchd.conf(5) lists the schema's keys (src/util/config_keys.c)"
+	ok "swatchd.conf(5) lists the schema's keys (src/base/config_keys.c)"
 else
 	cat "$T/keys.log"
 	fail "swatchd.conf(5) is out of step with the schema"

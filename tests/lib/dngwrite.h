@@ -7,7 +7,7 @@
 
 #include <stddef.h>
 
-#include "util/err.h"
+#include "base/err.h"
 
 struct dng_opts {
 	int w, h;              /* sensor size (default 64 x 48; even) */

@@ -4,7 +4,7 @@
 #ifndef SW_TEST_FABGEN_H
 #define SW_TEST_FABGEN_H
 
-#include "solve/material.h"
+#include "maps/material.h"
 
 enum fab_weave { FAB_PLAIN, FAB_TWILL };
 

@@ -6,9 +6,9 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "solve/material.h"
-#include "util/fs.h"
-#include "util/json.h"
+#include "base/fs.h"
+#include "base/json.h"
+#include "maps/material.h"
 
 #define PI 3.14159265358979323846
 

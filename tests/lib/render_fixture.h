@@ -3,8 +3,8 @@
 #ifndef SW_RENDER_FIXTURE_H
 #define SW_RENDER_FIXTURE_H
 
+#include "base/err.h"
 #include "img/img.h"
-#include "util/err.h"
 
 /* A plain weave tile of size x size px with `threads` threads each way (warp red along
  * the columns, weft beige along the rows), F32 maps: albedo (linear RGB), normal (unit,

@@ -6,9 +6,9 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "base/fs.h"
+#include "base/json.h"
 #include "img/img.h"
-#include "util/fs.h"
-#include "util/json.h"
 
 void tscan_opts_default(struct tscan_opts *o)
 {

@@ -4,7 +4,7 @@
 #ifndef SW_TEST_SYNTHSCAN_H
 #define SW_TEST_SYNTHSCAN_H
 
-#include "util/err.h"
+#include "base/err.h"
 
 struct tscan_opts {
 	int w, h;               /* frame size (default 96 x 80) */

@@ -9,7 +9,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "util/fs.h"
+#include "base/fs.h"
 
 const char *tu_tmpdir(const char *tag)
 {

@@ -7,9 +7,9 @@
 #include <string.h>
 
 #include "dngwrite.h"
-#include "export/mapio.h"
+#include "base/fs.h"
 #include "img/img.h"
-#include "util/fs.h"
+#include "maps/mapio.h"
 
 /* A smooth gradient with a weave-like ripple and some noise: compresses like a photograph,
  * not like a flat field. */

@@ -27,10 +27,10 @@
 #include <unistd.h>
 #include <zlib.h>
 
+#include "base/config.h"
+#include "base/flow.h"
+#include "base/fs.h"
 #include "rig/rig.h"
-#include "util/config.h"
-#include "util/flow.h"
-#include "util/fs.h"
 
 #define NFRAMES 4
 

@@ -9,7 +9,7 @@
 #include <unistd.h>
 #include <cmocka.h>
 
-#include "util/config.h"
+#include "base/config.h"
 
 static void load_bad(const char *text, const char *expect)
 {

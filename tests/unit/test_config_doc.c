@@ -13,7 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "util/config.h"
+#include "base/config.h"
 
 static char src[4096];
 

@@ -22,7 +22,7 @@
 
 #include "synthscan.h"
 #include "testutil.h"
-#include "util/json.h"
+#include "base/json.h"
 
 /* ---- fsync, wrapped --------------------------------------------------------------------- */
 

@@ -16,9 +16,10 @@
 #include <cmocka.h>
 
 #include "../lib/fabgen.h"
-#include "solve/material.h"
-#include "util/fs.h"
-#include "util/json.h"
+#include "base/fs.h"
+#include "base/json.h"
+#include "maps/material.h"
+#include "pipeline/finish.h"
 
 static char root[512];
 static int keep;

@@ -1,4 +1,4 @@
-/* test_fft.c: the lane FFT (src/solve/fft.c) against the DFT by its definition in double, for
+/* test_fft.c: the lane FFT (src/math/fft.c) against the DFT by its definition in double, for
  * lengths of every kind of pass (radix 4, 2, 3, 5, other primes up to 61) and Bluestein
  * lengths (a prime factor above 61), forward and inverse, each lane its own sequence; and the
  * 2-D transform against the 2-D definition, and fft_2d_part of a zero-padded image against
@@ -13,7 +13,7 @@
 #include <string.h>
 #include <cmocka.h>
 
-#include "solve/fft.h"
+#include "math/fft.h"
 
 #define L FFT_LANES
 

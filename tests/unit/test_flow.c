@@ -1,4 +1,4 @@
-/* test_flow.c: a file's bytes as they arrive (util/flow.h): readers wait for what they need
+/* test_flow.c: a file's bytes as they arrive (base/flow.h): readers wait for what they need
  * and see the end, short or failed; a wrapped buffer is complete at once; bytes are given back
  * only below every reader's mark, whole pages past the first 4 KiB. */
 #include <setjmp.h>
@@ -12,7 +12,7 @@
 #include <unistd.h>
 #include <cmocka.h>
 
-#include "util/flow.h"
+#include "base/flow.h"
 
 struct producer {
 	struct sw_flow *f;

@@ -10,8 +10,8 @@
 #include <string.h>
 #include <cmocka.h>
 
-#include "scan/framecheck.h"
-#include "solve/synth.h"
+#include "capture/framecheck.h"
+#include "synth/synth.h"
 #include "testutil.h"
 
 /* Copies im shifted by (dx, dy) whole pixels, edges replicated. */

@@ -14,14 +14,14 @@
 #include <cmocka.h>
 
 #include "img/img.h"
+#include "pipeline/pipeline.h"
+#include "pipeline/stream.h"
 #include "scan/scan.h"
 #include "solve/frames.h"
-#include "solve/pipeline.h"
-#include "solve/stream.h"
-#include "solve/synth.h"
+#include "synth/synth.h"
 #include "testutil.h"
-#include "util/flow.h"
-#include "util/fs.h"
+#include "base/flow.h"
+#include "base/fs.h"
 
 #define W 13
 #define H 7   /* 91 pixels: the last block is partial */

@@ -13,17 +13,17 @@
 #include <unistd.h>
 #include <cmocka.h>
 
-#include "solve/material.h"
+#include "maps/material.h"
 #include "testutil.h"
-#include "util/flow.h"
-#include "util/fs.h"
+#include "base/flow.h"
+#include "base/fs.h"
 
 /* pwrite(2) fails with fail_errno once fail_after bytes have gone through; -1 never. */
 static long fail_after = -1;
 static int fail_errno = ENOSPC;
 static long written;
 
-/* every atomic writer (src/util/fs.c, src/export/mapio.c) writes through pwrite(2) */
+/* every atomic writer (src/base/fs.c, src/maps/mapio.c) writes through pwrite(2) */
 ssize_t __real_pwrite(int fd, const void *buf, size_t n, off_t at);
 ssize_t __wrap_pwrite(int fd, const void *buf, size_t n, off_t at)
 {

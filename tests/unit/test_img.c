@@ -15,7 +15,7 @@
 #include "dngwrite.h"
 #include "img/img.h"
 #include "testutil.h"
-#include "util/fs.h"
+#include "base/fs.h"
 
 static void fill(struct img *im)
 {

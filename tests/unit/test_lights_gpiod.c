@@ -13,8 +13,8 @@
 #include <unistd.h>
 #include <cmocka.h>
 
+#include "base/config.h"
 #include "rig/rig.h"
-#include "util/config.h"
 
 /* ---- fake libgpiod -------------------------------------------------------------------- */
 

@@ -10,8 +10,8 @@
 #include <string.h>
 #include <cmocka.h>
 
+#include "base/config.h"
 #include "rig/rig.h"
-#include "util/config.h"
 
 /* ---- fake libusb: a bus of boards ----------------------------------------------------- */
 

@@ -21,8 +21,8 @@
 
 #include <cmocka.h>
 
+#include "base/config.h"
 #include "rig/rig.h"
-#include "util/config.h"
 
 #define TIMEOUT_MS 300
 #define HEARTBEAT_MS 50

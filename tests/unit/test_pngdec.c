@@ -24,13 +24,13 @@
 #include <cmocka.h>
 #include <zlib.h>
 
-#include "export/mapio.h"
 #include "img/cv.h"
 #include "img/img.h"
 #include "img/pngdec.h"
+#include "maps/mapio.h"
 #include "testutil.h"
-#include "util/flow.h"
-#include "util/fs.h"
+#include "base/flow.h"
+#include "base/fs.h"
 
 /* ---- a small PNG writer with every knob -------------------------------------------------- */
 

@@ -1,4 +1,4 @@
-/* test_proto.c: request parsing and checking (util/proto.h): malformed JSON, missing id,
+/* test_proto.c: request parsing and checking (protocol/proto.h): malformed JSON, missing id,
  * unknown commands, versions, argument types, labels, replies and encoding. */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -9,7 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "util/proto.h"
+#include "protocol/proto.h"
 
 static enum proto_errc parse_fails(const char *line)
 {

@@ -17,9 +17,9 @@
 
 #include "render/render.h"
 #include "render_fixture.h"
-#include "solve/material.h"
+#include "maps/material.h"
 #include "testutil.h"
-#include "util/fs.h"
+#include "base/fs.h"
 
 #define PI 3.14159265358979323846
 

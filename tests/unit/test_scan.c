@@ -12,7 +12,7 @@
 #include "img/img.h"
 #include "scan/scan.h"
 #include "testutil.h"
-#include "util/fs.h"
+#include "base/fs.h"
 
 static void write_frame(const char *dir, const char *name, int w, int h)
 {

@@ -14,14 +14,14 @@
 #include <unistd.h>
 #include <math.h>
 
-#include "scan/framecheck.h"
-#include "scan/sequencer.h"
-#include "solve/pipeline.h"
+#include "capture/framecheck.h"
+#include "capture/sequencer.h"
+#include "pipeline/pipeline.h"
 #include "dngwrite.h"
 #include "synthscan.h"
-#include "util/fs.h"
-#include "util/json.h"
-#include "util/log.h"
+#include "base/fs.h"
+#include "base/json.h"
+#include "base/log.h"
 
 static char base[4096];
 static int counter;

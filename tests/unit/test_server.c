@@ -15,7 +15,7 @@
 #include "../../daemon/server.c"
 
 #include "testutil.h"
-#include "util/config.h"
+#include "base/config.h"
 
 #define MAX_SEEN 512
 

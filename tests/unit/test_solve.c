@@ -13,14 +13,14 @@
 #include <string.h>
 #include <cmocka.h>
 
+#include "base/fs.h"
+#include "base/json.h"
 #include "img/img.h"
+#include "pipeline/pipeline.h"
 #include "scan/scan.h"
 #include "solve/calib.h"
 #include "solve/frames.h"
-#include "solve/pipeline.h"
-#include "solve/synth.h"
-#include "util/fs.h"
-#include "util/json.h"
+#include "synth/synth.h"
 
 static char tmp[4096];
 

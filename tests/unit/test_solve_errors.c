@@ -13,15 +13,15 @@
 #include <string.h>
 #include <cmocka.h>
 
+#include "base/fs.h"
+#include "base/json.h"
 #include "img/img.h"
+#include "pipeline/pipeline.h"
 #include "scan/scan.h"
 #include "solve/flatten.h"
 #include "solve/frames.h"
 #include "solve/photometric.h"
-#include "solve/pipeline.h"
-#include "solve/synth.h"
-#include "util/fs.h"
-#include "util/json.h"
+#include "synth/synth.h"
 
 static char tmp[4096];
 

@@ -11,10 +11,10 @@
 #include <string.h>
 #include <cmocka.h>
 
+#include "base/fs.h"
+#include "base/json.h"
 #include "img/img.h"
-#include "solve/pipeline.h"
-#include "util/fs.h"
-#include "util/json.h"
+#include "pipeline/pipeline.h"
 
 static char data[4096], tmp[4096];
 

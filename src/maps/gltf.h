@@ -1,0 +1,33 @@
+/* gltf.h: the material as glTF 2.0 (one square mesh of the tile's physical size, its UVs, a
+ * pbrMetallicRoughness material with textures by relative URI), and the RGBA base colour
+ * texture glTF needs when the fabric has holes (docs/MAPS.md "glTF"). */
+#ifndef SW_GLTF_H
+#define SW_GLTF_H
+
+#include "base/err.h"
+#include "maps/material.h"
+
+struct gltf_material {
+	const char *name;        /* material and mesh name */
+	const char *basecolor;   /* URI of the sRGB base colour (RGBA with alpha), relative to the file */
+	const char *normal;      /* URI of the normal map (RGB = (n + 1) / 2, +Y up) */
+	const char *alpha_mode;  /* "OPAQUE", "MASK" or "BLEND" */
+	double alpha_cutoff;     /* MASK only */
+	double roughness;        /* [0, 1] */
+	double width_m, height_m;  /* the quad's size in metres (the tile's physical size) */
+};
+
+/* Writes path (a .gltf JSON file with its one small buffer embedded as a data URI).
+ * Returns 0, or -1 with err. */
+int gltf_write(const char *path, const struct gltf_material *g, struct sw_err *err);
+
+/* Writes dir/basecolor.png: 16-bit RGBA, sRGB-encoded albedo and linear alpha (glTF reads
+ * opacity from the base colour's alpha). Returns 0, or -1 with err. */
+int gltf_write_basecolor(const char *dir, const struct img *albedo, const struct img *alpha, struct sw_err *err);
+
+/* "MASK" for holes (pixels fully open, with soft edges no more than three times as many:
+ * no sorting needed), "BLEND" for a sheer fabric (mostly in between), "OPAQUE" when the
+ * alpha is all but everywhere near 1. */
+const char *gltf_alpha_mode(const struct img *alpha);
+
+#endif

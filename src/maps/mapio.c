@@ -1,0 +1,465 @@
+/* mapio.c: 16-bit PNG (stored deflate) and uncompressed float EXR writers for big maps, in
+ * row bands over threads. Every band's place in the file is known before any is encoded, so
+ * each thread converts its rows and writes them with pwrite; only the PNG's Adler-32 is
+ * combined at the end. Why stored: 16-bit maps with sensor noise shrink by about 15% at zlib
+ * level 1, which costs 10 s per 24 MP RGB map on one core; stored costs a copy and two
+ * checksums. */
+#include "maps/mapio.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include "base/alloc.h"
+#include "base/fs.h"
+
+_Static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the EXR writer stores host-order floats");
+
+#define BAND_BYTES ((size_t)1 << 20) /* raw bytes per band: small enough to stay in cache */
+#define STORED_MAX 65535u            /* a stored deflate block holds at most this much */
+#define SRGB_SEGS 16384              /* linear -> sRGB: piecewise linear over [0, 1] */
+
+static float srgb_tab[SRGB_SEGS + 1];
+static pthread_once_t srgb_once = PTHREAD_ONCE_INIT;
+
+static void srgb_init(void)
+{
+	for (int i = 0; i <= SRGB_SEGS; i++)
+		srgb_tab[i] = linear_to_srgb((float)i / SRGB_SEGS);
+}
+
+/* linear -> sRGB within 1e-6 (a tenth of a 16-bit code) of linear_to_srgb */
+static inline float srgb_fast(float v)
+{
+	v = v > 0.0f ? (v < 1.0f ? v : 1.0f) : 0.0f;
+	float t = v * SRGB_SEGS;
+	int i = (int)t;
+	i = i < SRGB_SEGS ? i : SRGB_SEGS - 1;
+	float f = t - (float)i;
+	return srgb_tab[i] + (srgb_tab[i + 1] - srgb_tab[i]) * f;
+}
+
+static inline uint16_t to_code(float v)
+{
+	v = v > 0.0f ? v : 0.0f; /* NaN reads as 0 */
+	v = v < 1.0f ? v : 1.0f;
+	return (uint16_t)(int)(v * 65535.0f + 0.5f);
+}
+
+/* ---- files --------------------------------------------------------------------------------- */
+
+struct out {
+	int fd;
+	char tmp[4096];
+	const char *path;
+};
+
+static int out_open(struct out *o, const char *path, struct sw_err *err)
+{
+	o->path = path;
+	if (snprintf(o->tmp, sizeof o->tmp, "%s.tmp.%d", path, (int)getpid()) >= (int)sizeof o->tmp)
+		return sw_err_set(err, "%s: path too long", path);
+	o->fd = open(o->tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+	if (o->fd < 0)
+		return sw_err_errno(err, "writing %s", path);
+	return 0;
+}
+
+static int out_close(struct out *o, int ok, struct sw_err *err)
+{
+	if (!ok) {
+		close(o->fd);
+		unlink(o->tmp);
+		return -1;
+	}
+	if (close(o->fd) < 0) {
+		sw_err_errno(err, "writing %s", o->path);
+		unlink(o->tmp);
+		return -1;
+	}
+	if (rename(o->tmp, o->path) < 0) {
+		sw_err_errno(err, "renaming %s into place", o->path);
+		unlink(o->tmp);
+		return -1;
+	}
+	return 0;
+}
+
+/* ---- the band pool ------------------------------------------------------------------------- */
+
+struct pool {
+	int bands, next, failed, err_no;
+	void *ctx;
+	int (*band)(void *ctx, int b);  /* 0, or -1 with errno */
+};
+
+static void *pool_worker(void *arg)
+{
+	struct pool *p = arg;
+	for (;;) {
+		int b = __atomic_fetch_add(&p->next, 1, __ATOMIC_RELAXED);
+		if (b >= p->bands || __atomic_load_n(&p->failed, __ATOMIC_RELAXED))
+			break;
+		if (p->band(p->ctx, b)) {
+			__atomic_store_n(&p->err_no, errno, __ATOMIC_RELAXED);
+			__atomic_store_n(&p->failed, 1, __ATOMIC_RELAXED);
+		}
+	}
+	return NULL;
+}
+
+/* Runs band(ctx, 0..bands-1) over threads; 0, or -1 with errno set by a failed band. */
+static int pool_run(int bands, int threads, void *ctx, int (*band)(void *, int))
+{
+	struct pool p = { bands, 0, 0, 0, ctx, band };
+	int nt = threads > 0 ? threads : (int)sysconf(_SC_NPROCESSORS_ONLN);
+	nt = nt < 1 ? 1 : nt > 64 ? 64 : nt;
+	nt = nt > bands ? bands : nt;
+	pthread_t th[64];
+	int started = 0;
+	for (int t = 1; t < nt; t++)
+		if (pthread_create(&th[started], NULL, pool_worker, &p) == 0)
+			started++;
+	pool_worker(&p);
+	for (int t = 0; t < started; t++)
+		pthread_join(th[t], NULL);
+	if (p.failed) {
+		errno = p.err_no;
+		return -1;
+	}
+	return 0;
+}
+
+static void be32(unsigned char *p, uint32_t v)
+{
+	p[0] = (unsigned char)(v >> 24);
+	p[1] = (unsigned char)(v >> 16);
+	p[2] = (unsigned char)(v >> 8);
+	p[3] = (unsigned char)v;
+}
+
+static void le32(unsigned char *p, uint32_t v)
+{
+	p[0] = (unsigned char)v;
+	p[1] = (unsigned char)(v >> 8);
+	p[2] = (unsigned char)(v >> 16);
+	p[3] = (unsigned char)(v >> 24);
+}
+
+/* ---- PNG ----------------------------------------------------------------------------------- */
+
+struct png_job {
+	const struct img *im;
+	enum mapio_enc enc;
+	float lo, scale;
+	int fd, rows_per_band;
+	size_t rowbytes;
+	off_t *at;          /* [bands] file offset of band b's IDAT chunk */
+	size_t *raw;        /* [bands] raw (filtered) bytes of band b */
+	uLong *adler;       /* [bands] Adler-32 of band b's raw bytes */
+	int last_band;
+};
+
+static size_t band_data_bytes(size_t raw, int first)
+{
+	size_t blocks = (raw + STORED_MAX - 1) / STORED_MAX;
+	return raw + 5 * blocks + (first ? 2 : 0);
+}
+
+/* One row: filter byte 0, then big-endian codes. Each encoding is its own straight loop (the
+ * sRGB one reads a table); the byte swap is a loop of its own the compiler vectorises. */
+static void png_row(const struct png_job *j, int y, unsigned char *row, uint16_t *codes)
+{
+	const struct img *im = j->im;
+	const int c = im->c;
+	const size_t n = (size_t)im->w * (size_t)c;
+	const float *restrict s = (const float *)im->data + (size_t)y * n;
+	uint16_t *restrict q = codes;
+	const float lo = j->lo, scale = j->scale;
+	switch (j->enc) {
+	case MAPIO_SRGB:
+		for (size_t i = 0; i < n; i++)
+			q[i] = to_code((c == 4 && i % 4 == 3) ? s[i] : srgb_fast(s[i]));
+		break;
+	case MAPIO_SIGNED:
+		for (size_t i = 0; i < n; i++)
+			q[i] = to_code((s[i] + 1.0f) * 0.5f);
+		break;
+	case MAPIO_RANGE:
+		for (size_t i = 0; i < n; i++)
+			q[i] = to_code((s[i] - lo) * scale);
+		break;
+	case MAPIO_PLAIN:
+		for (size_t i = 0; i < n; i++)
+			q[i] = to_code(s[i]);
+		break;
+	}
+	row[0] = 0; /* filter: none */
+	unsigned char *restrict d = row + 1;
+	for (size_t i = 0; i < n; i++) {
+		d[2 * i] = (unsigned char)(q[i] >> 8);
+		d[2 * i + 1] = (unsigned char)q[i];
+	}
+}
+
+static int png_band(void *ctx, int b)
+{
+	struct png_job *j = ctx;
+	int y0 = b * j->rows_per_band, y1 = y0 + j->rows_per_band;
+	y1 = y1 > j->im->h ? j->im->h : y1;
+	size_t raw = j->raw[b], data = band_data_bytes(raw, b == 0);
+	unsigned char *buf = sw_try_malloc_array(data + 12, 1);
+	unsigned char *row = sw_try_malloc_array(j->rowbytes, 1);
+	uint16_t *codes = sw_try_malloc_array(j->rowbytes / 2, sizeof(uint16_t));
+	if (!buf || !row || !codes) {
+		free(buf);
+		free(row);
+		free(codes);
+		errno = ENOMEM;
+		return -1;
+	}
+	be32(buf, (uint32_t)data);
+	memcpy(buf + 4, "IDAT", 4);
+	unsigned char *d = buf + 8;
+	if (b == 0) {
+		*d++ = 0x78; /* deflate, 32K window */
+		*d++ = 0x01; /* no preset dictionary, fastest; (0x78 << 8 | 0x01) % 31 == 0 */
+	}
+	size_t left_in_band = raw, left_in_block = 0;
+	uLong adler = adler32(0L, Z_NULL, 0);
+	for (int y = y0; y < y1; y++) {
+		png_row(j, y, row, codes);
+		adler = adler32(adler, row, (uInt)j->rowbytes);
+		size_t done = 0;
+		while (done < j->rowbytes) {
+			if (left_in_block == 0) {
+				size_t blk = left_in_band < STORED_MAX ? left_in_band : STORED_MAX;
+				int final = b == j->last_band && blk == left_in_band;
+				d[0] = (unsigned char)(final ? 1 : 0);
+				d[1] = (unsigned char)blk;
+				d[2] = (unsigned char)(blk >> 8);
+				d[3] = (unsigned char)~blk;
+				d[4] = (unsigned char)(~blk >> 8);
+				d += 5;
+				left_in_block = blk;
+			}
+			size_t n = j->rowbytes - done < left_in_block ? j->rowbytes - done : left_in_block;
+			memcpy(d, row + done, n);
+			d += n;
+			done += n;
+			left_in_block -= n;
+			left_in_band -= n;
+		}
+	}
+	uLong crc = crc32(0L, buf + 4, (uInt)(data + 4));
+	be32(buf + 8 + data, (uint32_t)crc);
+	j->adler[b] = adler;
+	int rc = sw_pwrite_all(j->fd, buf, data + 12, j->at[b]);
+	free(codes);
+	free(row);
+	free(buf);
+	return rc;
+}
+
+static void chunk(unsigned char *p, const char *type, const unsigned char *data, uint32_t len)
+{
+	be32(p, len);
+	memcpy(p + 4, type, 4);
+	if (len)
+		memcpy(p + 8, data, len);
+	be32(p + 8 + len, (uint32_t)crc32(0L, p + 4, len + 4));
+}
+
+int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc, float lo,
+		      float scale, int threads, struct sw_err *err)
+{
+	if (im->type != IMG_F32 || im->c < 1 || im->c > 4 || im->w <= 0 || im->h <= 0)
+		return sw_err_set(err, "%s: a PNG map needs a float image of 1 to 4 channels", path);
+	pthread_once(&srgb_once, srgb_init);
+	struct png_job j;
+	memset(&j, 0, sizeof j);
+	j.im = im;
+	j.enc = enc;
+	j.lo = lo;
+	j.scale = scale;
+	j.rowbytes = 1 + (size_t)im->w * (size_t)im->c * 2;
+	j.rows_per_band = (int)(BAND_BYTES / j.rowbytes);
+	j.rows_per_band = j.rows_per_band < 1 ? 1 : j.rows_per_band;
+	int bands = (im->h + j.rows_per_band - 1) / j.rows_per_band;
+	j.last_band = bands - 1;
+	j.at = sw_xcalloc((size_t)bands, sizeof *j.at);
+	j.raw = sw_xcalloc((size_t)bands, sizeof *j.raw);
+	j.adler = sw_xcalloc((size_t)bands, sizeof *j.adler);
+	off_t at = 8 + 25;
+	for (int b = 0; b < bands; b++) {
+		int rows = b == bands - 1 ? im->h - b * j.rows_per_band : j.rows_per_band;
+		j.raw[b] = (size_t)rows * j.rowbytes;
+		j.at[b] = at;
+		at += (off_t)(band_data_bytes(j.raw[b], b == 0) + 12);
+	}
+	struct out o;
+	int rc = -1;
+	if (out_open(&o, path, err))
+		goto out_free;
+	j.fd = o.fd;
+	unsigned char head[8 + 25];
+	static const unsigned char sig[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
+	static const unsigned char color[5] = { 0, 0, 4, 2, 6 }; /* grey, -, grey+alpha, RGB, RGBA */
+	memcpy(head, sig, 8);
+	unsigned char ihdr[13];
+	be32(ihdr, (uint32_t)im->w);
+	be32(ihdr + 4, (uint32_t)im->h);
+	ihdr[8] = 16;
+	ihdr[9] = color[im->c];
+	ihdr[10] = ihdr[11] = ihdr[12] = 0;
+	chunk(head + 8, "IHDR", ihdr, 13);
+	int ok = sw_pwrite_all(o.fd, head, sizeof head, 0) == 0 && pool_run(bands, threads, &j, png_band) == 0;
+	if (ok) {
+		uLong a = adler32(0L, Z_NULL, 0);
+		for (int b = 0; b < bands; b++)
+			a = adler32_combine(a, j.adler[b], (z_off_t)j.raw[b]);
+		unsigned char tail[16 + 12], ad[4];
+		be32(ad, (uint32_t)a);
+		chunk(tail, "IDAT", ad, 4);
+		chunk(tail + 16, "IEND", NULL, 0);
+		ok = sw_pwrite_all(o.fd, tail, sizeof tail, at) == 0;
+	}
+	if (!ok)
+		sw_err_errno(err, "writing %s", path);
+	rc = out_close(&o, ok, err);
+out_free:
+	free(j.at);
+	free(j.raw);
+	free(j.adler);
+	return rc;
+}
+
+/* ---- EXR ----------------------------------------------------------------------------------- */
+
+struct exr_job {
+	const struct img *im;
+	int fd, rows_per_band;
+	off_t first;        /* offset of scan line 0's block */
+	size_t line;        /* bytes of one scan-line block */
+	int order[4];       /* channel written k-th (names sorted: A B G R, or Y) */
+};
+
+static int exr_band(void *ctx, int b)
+{
+	struct exr_job *j = ctx;
+	const struct img *im = j->im;
+	int y0 = b * j->rows_per_band, y1 = y0 + j->rows_per_band;
+	y1 = y1 > im->h ? im->h : y1;
+	size_t n = (size_t)(y1 - y0) * j->line;
+	unsigned char *buf = sw_try_malloc_array(n, 1);
+	if (!buf) {
+		errno = ENOMEM;
+		return -1;
+	}
+	const int c = im->c, w = im->w;
+	for (int y = y0; y < y1; y++) {
+		unsigned char *d = buf + (size_t)(y - y0) * j->line;
+		le32(d, (uint32_t)y);
+		le32(d + 4, (uint32_t)(j->line - 8));
+		float *f = (float *)(d + 8); /* 8-byte aligned in a malloc'd buffer: little endian */
+		const float *s = (const float *)im->data + (size_t)y * (size_t)w * (size_t)c;
+		for (int k = 0; k < c; k++) {
+			int ch = j->order[k];
+			float *o = f + (size_t)k * (size_t)w;
+			for (int x = 0; x < w; x++)
+				o[x] = s[(size_t)x * (size_t)c + (size_t)ch];
+		}
+	}
+	int rc = sw_pwrite_all(j->fd, buf, n, j->first + (off_t)((size_t)y0 * j->line));
+	free(buf);
+	return rc;
+}
+
+static unsigned char *attr(unsigned char *p, const char *name, const char *type, const void *v,
+			   uint32_t size)
+{
+	size_t ln = strlen(name) + 1, lt = strlen(type) + 1;
+	memcpy(p, name, ln);
+	p += ln;
+	memcpy(p, type, lt);
+	p += lt;
+	le32(p, size);
+	p += 4;
+	memcpy(p, v, size);
+	return p + size;
+}
+
+int mapio_write_exr(const char *path, const struct img *im, int threads, struct sw_err *err)
+{
+	if (im->type != IMG_F32 || (im->c != 1 && im->c != 3 && im->c != 4) || im->w <= 0 || im->h <= 0)
+		return sw_err_set(err, "%s: an EXR map needs a float image of 1, 3 or 4 channels", path);
+	struct exr_job j;
+	memset(&j, 0, sizeof j);
+	j.im = im;
+	static const char *names1[] = { "Y" }, *names3[] = { "B", "G", "R" }, *names4[] = { "A", "B", "G", "R" };
+	static const int order1[] = { 0 }, order3[] = { 2, 1, 0 }, order4[] = { 3, 2, 1, 0 };
+	const char **names = im->c == 1 ? names1 : im->c == 3 ? names3 : names4;
+	memcpy(j.order, im->c == 1 ? order1 : im->c == 3 ? order3 : order4, sizeof(int) * (size_t)im->c);
+	unsigned char head[1024], *p = head;
+	static const unsigned char magic[8] = { 0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0 };
+	memcpy(p, magic, 8);
+	p += 8;
+	unsigned char chl[4 * 18 + 1], *q = chl;
+	for (int k = 0; k < im->c; k++) {
+		*q++ = (unsigned char)names[k][0];
+		*q++ = 0;
+		le32(q, 2); /* FLOAT */
+		q[4] = 0;   /* pLinear */
+		q[5] = q[6] = q[7] = 0;
+		le32(q + 8, 1);
+		le32(q + 12, 1);
+		q += 16;
+	}
+	*q++ = 0;
+	p = attr(p, "channels", "chlist", chl, (uint32_t)(q - chl));
+	unsigned char none = 0;
+	p = attr(p, "compression", "compression", &none, 1);
+	unsigned char box[16];
+	le32(box, 0);
+	le32(box + 4, 0);
+	le32(box + 8, (uint32_t)(im->w - 1));
+	le32(box + 12, (uint32_t)(im->h - 1));
+	p = attr(p, "dataWindow", "box2i", box, 16);
+	p = attr(p, "displayWindow", "box2i", box, 16);
+	p = attr(p, "lineOrder", "lineOrder", &none, 1);
+	float one = 1.0f, zero2[2] = { 0.0f, 0.0f };
+	p = attr(p, "pixelAspectRatio", "float", &one, 4);
+	p = attr(p, "screenWindowCenter", "v2f", zero2, 8);
+	p = attr(p, "screenWindowWidth", "float", &one, 4);
+	*p++ = 0;
+	size_t hlen = (size_t)(p - head);
+	j.line = 8 + (size_t)im->w * (size_t)im->c * 4;
+	j.first = (off_t)(hlen + 8 * (size_t)im->h);
+	j.rows_per_band = (int)(BAND_BYTES / j.line);
+	j.rows_per_band = j.rows_per_band < 1 ? 1 : j.rows_per_band;
+	int bands = (im->h + j.rows_per_band - 1) / j.rows_per_band;
+	uint64_t *offs = sw_try_malloc_array((size_t)im->h, sizeof *offs);
+	if (!offs)
+		return sw_err_set(err, "%s: out of memory", path);
+	for (int y = 0; y < im->h; y++)
+		offs[y] = (uint64_t)j.first + (uint64_t)y * j.line; /* little endian on x86 and arm */
+	struct out o;
+	if (out_open(&o, path, err)) {
+		free(offs);
+		return -1;
+	}
+	j.fd = o.fd;
+	int ok = sw_pwrite_all(o.fd, head, hlen, 0) == 0 &&
+		 sw_pwrite_all(o.fd, offs, 8 * (size_t)im->h, (off_t)hlen) == 0 &&
+		 pool_run(bands, threads, &j, exr_band) == 0;
+	free(offs);
+	if (!ok)
+		sw_err_errno(err, "writing %s", path);
+	return out_close(&o, ok, err);
+}

@@ -1,0 +1,91 @@
+/* mtlx.c: MaterialX export (mtlx.h): one node graph of image nodes (periodic addressing: the
+ * tile repeats), a normalmap node, a standard_surface and its surfacematerial. */
+#include "maps/mtlx.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "base/fs.h"
+
+/* XML attribute text: escapes the five special characters. */
+static void xml_attr(FILE *f, const char *s)
+{
+	for (; *s; s++) {
+		switch (*s) {
+		case '&': fputs("&amp;", f); break;
+		case '<': fputs("&lt;", f); break;
+		case '>': fputs("&gt;", f); break;
+		case '"': fputs("&quot;", f); break;
+		case '\'': fputs("&apos;", f); break;
+		default: fputc(*s, f);
+		}
+	}
+}
+
+static void image_node(FILE *f, const char *name, const char *type, const char *file, const char *cs)
+{
+	fprintf(f, "    <image name=\"%s\" type=\"%s\">\n", name, type);
+	fputs("      <input name=\"file\" type=\"filename\" value=\"", f);
+	xml_attr(f, file);
+	fputc('"', f);
+	if (cs)
+		fprintf(f, " colorspace=\"%s\"", cs);
+	fputs(" />\n", f);
+	fputs("      <input name=\"texcoord\" type=\"vector2\" nodename=\"uv\" />\n", f);
+	fputs("      <input name=\"uaddressmode\" type=\"string\" value=\"periodic\" />\n", f);
+	fputs("      <input name=\"vaddressmode\" type=\"string\" value=\"periodic\" />\n", f);
+	fputs("    </image>\n", f);
+}
+
+int mtlx_write(const char *path, const struct mtlx_material *m, struct sw_err *err)
+{
+	char *text = NULL;
+	size_t len = 0;
+	FILE *f = open_memstream(&text, &len);
+	if (!f)
+		return sw_err_errno(err, "%s", path);
+	const char *n = m->name;
+	fputs("<?xml version=\"1.0\"?>\n", f);
+	fputs("<materialx version=\"1.38\" colorspace=\"lin_rec709\">\n", f);
+	fprintf(f, "  <nodegraph name=\"NG_%s\">\n", n);
+	fputs("    <texcoord name=\"uv\" type=\"vector2\" />\n", f);
+	image_node(f, "albedo_image", "color3", m->albedo, "srgb_texture");
+	image_node(f, "normal_image", "vector3", m->normal, NULL);
+	fputs("    <normalmap name=\"normal_map\" type=\"vector3\">\n", f);
+	fputs("      <input name=\"in\" type=\"vector3\" nodename=\"normal_image\" />\n", f);
+	fputs("    </normalmap>\n", f);
+	if (m->alpha) {
+		image_node(f, "alpha_image", "float", m->alpha, NULL);
+		fputs("    <convert name=\"opacity_color\" type=\"color3\">\n", f);
+		fputs("      <input name=\"in\" type=\"float\" nodename=\"alpha_image\" />\n", f);
+		fputs("    </convert>\n", f);
+	}
+	fputs("    <output name=\"base_color_out\" type=\"color3\" nodename=\"albedo_image\" />\n", f);
+	fputs("    <output name=\"normal_out\" type=\"vector3\" nodename=\"normal_map\" />\n", f);
+	if (m->alpha)
+		fputs("    <output name=\"opacity_out\" type=\"color3\" nodename=\"opacity_color\" />\n", f);
+	fputs("  </nodegraph>\n", f);
+	fprintf(f, "  <standard_surface name=\"SR_%s\" type=\"surfaceshader\">\n", n);
+	fputs("    <input name=\"base\" type=\"float\" value=\"1\" />\n", f);
+	fprintf(f, "    <input name=\"base_color\" type=\"color3\" nodegraph=\"NG_%s\" output=\"base_color_out\" />\n", n);
+	fputs("    <input name=\"metalness\" type=\"float\" value=\"0\" />\n", f);
+	fprintf(f, "    <input name=\"specular_roughness\" type=\"float\" value=\"%.4g\" />\n", m->roughness);
+	fprintf(f, "    <input name=\"normal\" type=\"vector3\" nodegraph=\"NG_%s\" output=\"normal_out\" />\n", n);
+	if (m->alpha) {
+		fprintf(f, "    <input name=\"opacity\" type=\"color3\" nodegraph=\"NG_%s\" output=\"opacity_out\" />\n", n);
+		fputs("    <input name=\"thin_walled\" type=\"boolean\" value=\"true\" />\n", f);
+	}
+	fputs("  </standard_surface>\n", f);
+	fprintf(f, "  <surfacematerial name=\"M_%s\" type=\"material\">\n", n);
+	fprintf(f, "    <input name=\"surfaceshader\" type=\"surfaceshader\" nodename=\"SR_%s\" />\n", n);
+	fputs("  </surfacematerial>\n", f);
+	fputs("</materialx>\n", f);
+	if (fclose(f) != 0) {
+		free(text);
+		return sw_err_set(err, "%s: cannot format the document", path);
+	}
+	int rc = sw_write_file_atomic(path, text, len, err);
+	free(text);
+	return rc;
+}

@@ -1,0 +1,37 @@
+/* par.h: the solver stages' threads: a block loop over every core (or a given count) with
+ * dynamic scheduling, for work split into row or column blocks. Threads are started per call
+ * and joined before it returns; nothing outlives a call. */
+#ifndef SW_PAR_H
+#define SW_PAR_H
+
+#include <stddef.h>
+
+#include "base/err.h"
+#include "img/img.h"
+
+/* Run-time choice of vector code on x86-64 (one binary for every x86-64): the function is
+ * built for AVX2 and for the baseline, and the loader picks one. Elsewhere: nothing. */
+#if defined(__x86_64__) && (defined(__clang__) ? __clang_major__ >= 14 : __GNUC__ >= 6)
+#define PAR_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define PAR_CLONES
+#endif
+
+/* The thread count par_for uses for threads (0: every online core), at least 1, at most 64. */
+int par_threads(int threads);
+
+/* Calls fn(ctx, block, worker) for every block in [0, blocks), over par_threads(threads)
+ * threads (never more than blocks); worker in [0, that count) names the calling thread, for
+ * per-thread scratch. Blocks are handed out in order as threads come free. When a thread
+ * cannot be started the others (and the caller) do its share. */
+void par_for(int threads, int blocks, void *ctx, void (*fn)(void *ctx, int block, int worker));
+
+/* A buffer for an image-sized temporary of n bytes, not zeroed: from 4 MiB up, 2 MiB aligned
+ * with huge pages advised, so that filling it costs few page faults. NULL when memory is
+ * short or n is 0. Release with free(). */
+void *par_alloc_big(size_t n);
+/* An F32 image of w x h x c from par_alloc_big (not zeroed; img_free releases it). Returns 0,
+ * or -1 with err (dimensions, out of memory). */
+int par_img_alloc(struct img *im, int w, int h, int c, struct sw_err *err);
+
+#endif

@@ -1,0 +1,225 @@
+/* check_scan.c: `swatch check` over a scan folder: the frames, mask and lights as the
+ * solver sees them, the leave-one-out solves through ps_solve, check.json and check.png. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "base/fs.h"
+#include "base/json.h"
+#include "pipeline/pipeline.h"
+#include "render/check.h"
+#include "render/render.h"
+#include "solve/calib.h"
+#include "solve/frames.h"
+#include "solve/photometric.h"
+
+struct solver_ctx {
+	const struct ps_frames *f;
+	const struct img *frames;   /* interleaved copies, one per light, in f's order */
+	const float *mask;          /* the solve mask (w*h), or NULL */
+	struct ps_opts po;
+};
+
+/* check_solve_fn over ps_solve: the frames given are a subset of ctx->frames; their planar
+ * originals are handed to the solver without copying. */
+static int solve_ps(void *user, const struct img *const *frames, const double (*lights)[3],
+		    const double *gains, int n, const struct img *mask, struct img *albedo,
+		    struct img *normal, struct sw_err *err)
+{
+	(void)mask;
+	struct solver_ctx *c = user;
+	struct ps_frames sub;
+	struct ps_lights L;
+	memset(&sub, 0, sizeof sub);
+	memset(&L, 0, sizeof L);
+	sub.n = n;
+	sub.w = c->f->w;
+	sub.h = c->f->h;
+	sub.saturation = c->f->saturation;
+	sub.saturation_checked = c->f->saturation_checked;
+	sub.unit = c->f->unit;
+	sub.q = c->f->q;
+	sub.nblocks = c->f->nblocks;
+	sub.slots = c->f->slots;
+	sub.dark = c->f->dark;
+	sub.dark_slot = c->f->dark_slot;
+	L.n = n;
+	for (int j = 0; j < n; j++) {
+		int k = (int)(frames[j] - c->frames);
+		if (k < 0 || k >= c->f->n)
+			return sw_err_set(err, "check: a frame that is not the scan's");
+		sub.slot[j] = c->f->slot[k];
+		memcpy(L.dir[j], lights[j], sizeof L.dir[j]);
+		L.intensity[j] = gains ? gains[j] : 1.0;
+	}
+	struct img conf;
+	struct ps_stats st;
+	if (ps_solve(&sub, &L, c->mask, &c->po, normal, albedo, &conf, &st, err))
+		return -1;
+	img_free(&conf);
+	return 0;
+}
+
+/* Light directions and intensities: scan.json, a calib.json, or the sphere. */
+static int scan_lights(const char *scandir, const char *outdir, const struct scan *s,
+		       const struct check_scan_opts *o, int n, double (*dir)[3], double *gain,
+		       struct calib *c, char *from, size_t fromsz, struct sw_err *err)
+{
+	char path[PATH_MAX];
+	memset(c, 0, sizeof *c);
+	if (s->has_lights) {
+		for (int k = 0; k < n; k++) {
+			memcpy(dir[k], s->lights[k], sizeof dir[k]);
+			gain[k] = 1.0;
+		}
+		snprintf(from, fromsz, "scan.json");
+		return 0;
+	}
+	if (o->calib) {
+		snprintf(path, sizeof path, "%s", o->calib);
+	} else if (s->calibration[0]) {
+		if (s->calibration[0] == '/')
+			snprintf(path, sizeof path, "%s", s->calibration);
+		else
+			scan_path(s, s->calibration, path, sizeof path);
+	} else {
+		/* the solver's own calibration from the chrome sphere, kept beside check.json */
+		snprintf(path, sizeof path, "%s/calib.json", outdir);
+		struct solve_opts so;
+		solve_opts_default(&so);
+		so.threads = o->threads;
+		if (calibrate_scan_opts(scandir, path, &so, NULL, err))
+			return sw_err_prefix(err, "calibrate");
+	}
+	if (calib_load(path, c, err))
+		return -1;
+	if (c->n != n)
+		return sw_err_set(err, "%s has %d lights but the scan has %d", path, c->n, n);
+	for (int k = 0; k < n; k++) {
+		memcpy(dir[k], c->lights[k].dir, sizeof dir[k]);
+		gain[k] = c->lights[k].intensity > 0 ? c->lights[k].intensity : 1.0;
+	}
+	snprintf(from, fromsz, "calib.json %s", path);
+	return 0;
+}
+
+int check_scan(const char *scandir, const char *outdir, const struct check_scan_opts *o,
+	       struct check_result *res, json_t **report, struct sw_err *err)
+{
+	struct scan s;
+	struct ps_frames f;
+	struct img frames[SCAN_MAX_LIGHTS], cmask, sheet;
+	const struct img *fp[SCAN_MAX_LIGHTS];
+	double dir[SCAN_MAX_LIGHTS][3], gain[SCAN_MAX_LIGHTS];
+	int index[SCAN_MAX_LIGHTS];
+	float *mask = NULL;
+	char from[PATH_MAX + 16], path[PATH_MAX + 16];
+	struct calib c;
+	int nf = 0, rc = -1;
+	memset(&f, 0, sizeof f);
+	memset(&cmask, 0, sizeof cmask);
+	memset(&sheet, 0, sizeof sheet);
+	if (report)
+		*report = NULL;
+	struct solve_opts so;
+	solve_opts_default(&so);
+	double saturation = o->saturation > 0 ? o->saturation : so.saturation;
+	if (scan_load(scandir, &s, 0, err))
+		return -1;
+	if (sw_mkdir_p(outdir, 0755, err))
+		goto out;
+	if (frames_load(&s, saturation, &f, err))
+		goto out;
+	if (f.n > CHECK_MAX_LIGHTS) {
+		sw_err_set(err, "%s: %d lights, at most %d", scandir, f.n, CHECK_MAX_LIGHTS);
+		goto out;
+	}
+	if (s.mask[0] && frames_load_mask(&s, s.mask, f.w, f.h, &mask, err))
+		goto out;
+	if (scan_lights(scandir, outdir, &s, o, f.n, dir, gain, &c, from, sizeof from, err))
+		goto out;
+
+	/* interleaved frames and the comparison mask */
+	size_t np = (size_t)f.w * f.h;
+	if (img_alloc(&cmask, f.w, f.h, 1, IMG_F32, err))
+		goto out;
+	float *cm = cmask.data;
+	for (size_t i = 0; i < np; i++)
+		cm[i] = mask ? (mask[i] > 0.5f) : 1.0f;
+	long saturated = 0, sphere = 0;
+	for (int k = 0; k < f.n; k++, nf++) {
+		if (img_alloc(&frames[k], f.w, f.h, 3, IMG_F32, err))
+			goto out;
+		float *d = frames[k].data;
+		for (size_t i = 0; i < np; i++) {
+			int sat = ps_sample_sat(&f, k, i);
+			for (int ch = 0; ch < 3; ch++)
+				d[3 * i + ch] = sat ? 1.0f : ps_sample(&f, k, ch, i);
+			if (sat && cm[i] > 0) {
+				cm[i] = 0;
+				saturated++;
+			}
+		}
+		fp[k] = &frames[k];
+		index[k] = k;
+	}
+	double cx = c.radius > 0 ? c.center[0] : s.sphere_center[0];
+	double cy = c.radius > 0 ? c.center[1] : s.sphere_center[1];
+	double r = c.radius > 0 ? c.radius : s.has_sphere ? s.sphere_radius : 0;
+	if (r > 0)
+		for (int y = 0; y < f.h; y++)
+			for (int x = 0; x < f.w; x++) {
+				double dx = x + 0.5 - cx, dy = y + 0.5 - cy;
+				size_t i = (size_t)y * f.w + x;
+				if (dx * dx + dy * dy < 1.69 * r * r && cm[i] > 0) {
+					cm[i] = 0;
+					sphere++;
+				}
+			}
+
+	struct solver_ctx ctx = { &f, frames, mask, { o->shadow > 0 ? o->shadow : so.shadow, saturation, o->threads, 0 } };
+	struct check_input in = {
+		.n = f.n, .frames = fp, .index = index, .lights = (const double (*)[3])dir,
+		.gains = gain, .mask = &cmask, .flag_db = o->flag_db,
+	};
+	if (check_run(&in, solve_ps, &ctx, res, &sheet, o->thumb, err))
+		goto out;
+	json_t *j = check_result_json(res, o->flag_db);
+	json_object_set_new(j, "scan", json_string(s.id[0] ? s.id : scandir));
+	json_object_set_new(j, "lights_from", json_string(from));
+	json_t *cmp = json_object();
+	json_object_set_new(cmp, "mask", s.mask[0] ? json_string(s.mask) : json_null());
+	json_object_set_new(cmp, "excluded_saturated", json_integer(saturated));
+	json_object_set_new(cmp, "excluded_sphere", json_integer(sphere));
+	json_object_set_new(cmp, "dark", json_boolean(f.dark_present));
+	json_object_set_new(j, "compared", cmp);
+	json_object_set_new(j, "model", json_string("lambert: albedo * intensity * max(0, n.l), distant lights"));
+	json_t *warn = json_array();
+	if (s.flatfield[0])
+		json_array_append_new(warn, json_string("the scan's flatfield is not applied by the check: "
+							"unequal light falloff lowers every light's PSNR"));
+	json_object_set_new(j, "warnings", warn);
+	snprintf(path, sizeof path, "%s/check.json", outdir);
+	int w = sw_json_write_atomic(path, j, err);
+	if (!w) {
+		snprintf(path, sizeof path, "%s/check.png", outdir);
+		w = render_write_png(path, &sheet, err);
+	}
+	if (w || !report)
+		json_decref(j);
+	else
+		*report = j;
+	if (w)
+		goto out;
+	rc = 0;
+out:
+	for (int k = 0; k < nf; k++)
+		img_free(&frames[k]);
+	img_free(&cmask);
+	img_free(&sheet);
+	free(mask);
+	frames_free(&f);
+	scan_free(&s);
+	return rc;
+}

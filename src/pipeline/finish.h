@@ -1,0 +1,21 @@
+/* finish.h: what follows the normals and albedo of a solve: the alpha matte, height, the
+ * seamless tile and the material files (finish.c). */
+#ifndef SW_FINISH_H
+#define SW_FINISH_H
+
+#include <jansson.h>
+
+#include "base/err.h"
+#include "maps/material.h"
+#include "pipeline/pipeline.h"
+#include "scan/scan.h"
+
+/* After normals and albedo: alpha matte from the backdrop frames (perforated scans), height,
+ * the seamless tile, and the material files (material/tile/, material.gltf, material.mtlx).
+ * Adds what it did to mj (material.json). Maps that cannot be tiled are not an error: mj's
+ * "tile" holds "error", a line joins mj's "warnings" (an array, created when absent) and the
+ * material files use the full frame. Returns 0, or -1 with err. */
+int finish_material(const struct scan *s, struct material *m, const struct solve_opts *o,
+		    const char *outdir, json_t *mj, struct sw_err *err);
+
+#endif

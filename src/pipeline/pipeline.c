@@ -1,0 +1,566 @@
+/* pipeline.c: the solve of one scan folder: load and linearise, lights (scan.json, a
+ * calib.json or the sphere), flat field, normals and albedo, flattening, then the stages
+ * others own (finish, export, preview), and material.json with timings of every stage. */
+#include "pipeline/pipeline.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "base/alloc.h"
+#include "base/fs.h"
+#include "base/json.h"
+#include "img/cv.h"
+#include "maps/material.h"
+#include "pipeline/finish.h"
+#include "pipeline/stream.h"
+#include "render/render.h"
+#include "solve/calib.h"
+#include "solve/flatten.h"
+#include "solve/frames.h"
+#include "solve/photometric.h"
+
+#define MATERIAL_FORMAT "swatch-material/1"
+
+/* The defaults are the config schema's: one place says what they are. */
+void solve_opts_default(struct solve_opts *o)
+{
+	struct sw_config *cfg = cfg_new();
+	solve_opts_from_config(o, cfg);
+	cfg_free(cfg);
+}
+
+void solve_opts_from_config(struct solve_opts *o, const struct sw_config *cfg)
+{
+	memset(o, 0, sizeof *o);
+	o->shadow = cfg_dbl(cfg, "solve.shadow");
+	o->saturation = cfg_dbl(cfg, "solve.saturation");
+	o->flatten = cfg_bool(cfg, "solve.flatten");
+	o->flatten_sigma = cfg_dbl(cfg, "solve.flatten_sigma");
+	o->flatten_albedo = cfg_bool(cfg, "solve.flatten_albedo");
+	o->tile = cfg_bool(cfg, "solve.tile");
+	o->tile_mm = cfg_dbl(cfg, "solve.tile_mm");
+	o->tile_px = (int)cfg_int(cfg, "solve.tile_px");
+	o->roughness = cfg_dbl(cfg, "solve.roughness");
+	o->threads = (int)cfg_int(cfg, "solve.threads");
+	o->preview = cfg_bool(cfg, "solve.preview");
+	o->focal_px = cfg_dbl(cfg, "camera.focal_px");
+	o->sensor_width_mm = cfg_dbl(cfg, "camera.sensor_width_mm");
+}
+
+void solve_result_free(struct solve_result *res)
+{
+	json_decref(res->material);
+	res->material = NULL;
+}
+
+/* Reports a stage; fails with "cancelled" when the caller asked to stop. */
+static int stage(const struct solve_opts *o, const char *name, int step, int steps, struct sw_err *err)
+{
+	if (o->cancel && *o->cancel)
+		return sw_err_set(err, "cancelled");
+	if (o->progress)
+		o->progress(o->user, name, step, steps);
+	return 0;
+}
+
+/* The focal length in pixels and where it came from; 0 when unknown. */
+static double pick_focal(const struct scan *s, const struct ps_frames *f, const struct solve_opts *o,
+			 const char **from)
+{
+	if (s->focal_px > 0) {
+		*from = "scan.json";
+		return s->focal_px;
+	}
+	if (o && o->focal_px > 0) {
+		*from = "config";
+		return o->focal_px;
+	}
+	if (o && f->focal_mm > 0 && o->sensor_width_mm > 0) {
+		*from = "EXIF";
+		return f->focal_mm / o->sensor_width_mm * f->w;
+	}
+	*from = "none";
+	return 0;
+}
+
+/* Sphere and lights from the frames. */
+static int calibrate_frames(const struct scan *s, const struct ps_frames *f, const float *mask,
+			    const struct solve_opts *o, struct calib *c, const char **focal_from,
+			    struct sw_err *err)
+{
+	memset(c, 0, sizeof *c);
+	double focal = pick_focal(s, f, o, focal_from);
+	if (calib_find_sphere(f, s, mask, focal, c, err))
+		return -1;
+	if (calib_lights(f, focal, c, err))
+		return -1;
+	return 0;
+}
+
+int calibrate_scan_opts(const char *scandir, const char *out, const struct solve_opts *o,
+			json_t **calib, struct sw_err *err)
+{
+	if (calib)
+		*calib = NULL;
+	struct solve_opts def;
+	if (!o) {
+		solve_opts_default(&def);
+		o = &def;
+	}
+	struct scan s;
+	struct ps_frames f;
+	float *mask = NULL;
+	if (stage(o, "load", 1, 2, err))
+		return -1;
+	if (scan_load(scandir, &s, 0, err))
+		return -1;
+	int rc = -1;
+	if (frames_load(&s, o->saturation, &f, err))
+		goto out_scan;
+	if (s.mask[0] && frames_load_mask(&s, s.mask, f.w, f.h, &mask, err))
+		goto out;
+	if (stage(o, "calibrate", 2, 2, err))
+		goto out;
+	struct calib c;
+	const char *focal_from;
+	if (calibrate_frames(&s, &f, mask, o, &c, &focal_from, err))
+		goto out;
+	json_t *j = calib_to_json(&c);
+	json_object_set_new(j, "focal_from", json_string(focal_from));
+	json_object_set_new(j, "scan", json_string(scandir));
+	char path[PATH_MAX];
+	if (!out) {
+		snprintf(path, sizeof path, "%s/calib.json", scandir);
+		out = path;
+	}
+	if (sw_json_write_atomic(out, j, err)) {
+		json_decref(j);
+		goto out;
+	}
+	if (calib)
+		*calib = j;
+	else
+		json_decref(j);
+	rc = 0;
+out:
+	free(mask);
+	frames_free(&f);
+out_scan:
+	scan_free(&s);
+	return rc;
+}
+
+int calibrate_scan(const char *scandir, const char *out, json_t **calib, struct sw_err *err)
+{
+	return calibrate_scan_opts(scandir, out, NULL, calib, err);
+}
+
+/* Per-light gain maps from a white-card scan: gain_k = c * L_kz / W_k, so every corrected
+ * light acts as a unit light at infinity over the card. Sets intensity[k] to the lights'
+ * relative mean strengths (recorded; the corrected frames are equal). */
+static int load_flatfield(const struct scan *s, const struct ps_frames *f, struct ps_lights *L,
+			  double saturation, float ***gain_out, json_t *info, struct sw_err *err)
+{
+	char dir[PATH_MAX];
+	if (s->flatfield[0] == '/')
+		snprintf(dir, sizeof dir, "%s", s->flatfield);
+	else if (scan_path(s, s->flatfield, dir, sizeof dir))
+		return sw_err_set(err, "flatfield: path too long");
+	struct scan ws;
+	if (scan_load(dir, &ws, 0, err))
+		return sw_err_prefix(err, "flatfield");
+	struct ps_frames wf;
+	if (frames_load(&ws, saturation, &wf, err)) {
+		scan_free(&ws);
+		return sw_err_prefix(err, "flatfield %s", dir);
+	}
+	scan_free(&ws);
+	int rc = -1;
+	if (wf.n != f->n || wf.w != f->w || wf.h != f->h) {
+		sw_err_set(err, "flatfield %s: %d lights of %dx%d, but the scan has %d of %dx%d", dir, wf.n,
+			   wf.w, wf.h, f->n, f->w, f->h);
+		frames_free(&wf);
+		return -1;
+	}
+	size_t np = (size_t)f->w * (size_t)f->h;
+	float **gain = sw_xcalloc((size_t)f->n, sizeof *gain);
+	double mean[SCAN_MAX_LIGHTS], all = 0;
+	for (int k = 0; k < f->n; k++) {
+		struct img lum, bl;
+		if (img_alloc(&lum, f->w, f->h, 1, IMG_F32, err))
+			goto out;
+		float *d = lum.data;
+		for (size_t i = 0; i < np; i++)
+			d[i] = ps_lum(&wf, k, i);
+		int r = cvw_gaussian_blur(&lum, &bl, 2.0, 0, err);
+		img_free(&lum);
+		if (r)
+			goto out;
+		gain[k] = bl.data; /* steal */
+		double lz = L->dir[k][2] > 0.05 ? L->dir[k][2] : 0.05, sum = 0;
+		for (size_t i = 0; i < np; i++)
+			sum += gain[k][i];
+		mean[k] = sum / (double)np / lz;
+		all += mean[k] / f->n;
+		if (!(mean[k] > 1e-6)) {
+			sw_err_set(err, "flatfield %s: light %d's white-card frame is black", dir, k);
+			goto out;
+		}
+	}
+	for (int k = 0; k < f->n; k++) {
+		double lz = L->dir[k][2] > 0.05 ? L->dir[k][2] : 0.05;
+		float floor_v = (float)(1e-3 * mean[k] * lz);
+		for (size_t i = 0; i < np; i++) {
+			float wv = gain[k][i] > floor_v ? gain[k][i] : floor_v;
+			gain[k][i] = (float)(all * lz) / wv;
+		}
+		L->intensity[k] = 1.0;
+	}
+	json_t *ii = json_array();
+	for (int k = 0; k < f->n; k++)
+		json_array_append_new(ii, json_real(mean[k] / all));
+	json_object_set_new(info, "flatfield", json_string(dir));
+	json_object_set_new(info, "flatfield_intensities", ii);
+	*gain_out = gain;
+	gain = NULL;
+	rc = 0;
+out:
+	if (gain) {
+		for (int k = 0; k < f->n; k++)
+			free(gain[k]);
+		free(gain);
+	}
+	frames_free(&wf);
+	return rc;
+}
+
+static json_t *lights_json(const struct ps_lights *L, const struct calib *c)
+{
+	json_t *a = json_array();
+	for (int k = 0; k < L->n; k++) {
+		json_t *o = json_object();
+		json_object_set_new(o, "index", json_integer(k));
+		json_object_set_new(o, "direction", sw_json_vec(L->dir[k], 3));
+		json_object_set_new(o, "intensity", json_real(L->intensity[k]));
+		if (c && (c->lights[k].highlight[0] != 0 || c->lights[k].highlight[1] != 0))
+			json_object_set_new(o, "highlight", sw_json_vec(c->lights[k].highlight, 2));
+		json_array_append_new(a, o);
+	}
+	return a;
+}
+
+int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_result *res,
+	       struct sw_err *err)
+{
+	memset(res, 0, sizeof *res);
+	const int steps = 7;
+	double t_start = sw_now(), t;
+	json_t *timings = json_object();
+	json_t *mj = json_object();
+	json_t *warnings = json_array();
+	struct scan s;
+	struct ps_frames f;
+	struct material m;
+	memset(&m, 0, sizeof m);
+	memset(&f, 0, sizeof f);
+	float *mask = NULL, *weight = NULL, **gain = NULL;
+	int have_scan = 0, rc = -1;
+	char outdir[PATH_MAX];
+
+	/* load */
+	if (stage(o, "load", 1, steps, err))
+		goto out;
+	t = sw_now();
+	if (scan_load(scandir, &s, 0, err))
+		goto out;
+	have_scan = 1;
+	if (o->outdir)
+		snprintf(outdir, sizeof outdir, "%s", o->outdir);
+	else
+		snprintf(outdir, sizeof outdir, "%s/material", scandir);
+	int has_dark = scan_role_frame(&s, ROLE_DARK, BACKDROP_NONE) != NULL;
+	struct solve_prepared *prep = o->prepared;
+	int streamed = prep && prep->f.n == s.nlights && frames_complete(&prep->f, has_dark) &&
+		       prep->f.saturation == o->saturation;
+	if (streamed) {
+		f = prep->f;
+		memset(&prep->f, 0, sizeof prep->f);
+	} else if (frames_load(&s, o->saturation, &f, err)) {
+		sw_err_prefix(err, "load");
+		goto out;
+	}
+	if (s.mask[0] && frames_load_mask(&s, s.mask, f.w, f.h, &mask, err)) {
+		sw_err_prefix(err, "load");
+		goto out;
+	}
+	/* the outputs: faulted in while capturing (streamed), else now, so that the solve pays
+	 * no page faults */
+	if (prep && prep->normal.data && prep->normal.w == f.w && prep->normal.h == f.h) {
+		m.normal = prep->normal;
+		m.albedo = prep->albedo;
+		m.confidence = prep->conf;
+		memset(&prep->normal, 0, sizeof prep->normal);
+		memset(&prep->albedo, 0, sizeof prep->albedo);
+		memset(&prep->conf, 0, sizeof prep->conf);
+	} else if (ps_outputs_alloc(f.w, f.h, &m.normal, &m.albedo, &m.confidence, 1, err)) {
+		sw_err_prefix(err, "load");
+		goto out;
+	}
+	json_object_set_new(timings, "load", json_real(sw_now() - t));
+
+	json_object_set_new(mj, "format", json_string(MATERIAL_FORMAT));
+	json_object_set_new(mj, "scan", json_string(s.id[0] ? s.id : scandir));
+	json_t *inputs = json_object();
+	json_object_set_new(inputs, "dir", json_string(scandir));
+	json_object_set_new(inputs, "color", json_string(s.srgb ? "srgb" : "linear"));
+	json_object_set_new(inputs, "lights", json_integer(f.n));
+	double size[2] = { f.w, f.h };
+	json_object_set_new(inputs, "size", sw_json_vec(size, 2));
+	json_object_set_new(inputs, "dark", json_boolean(f.dark_present));
+	json_object_set_new(inputs, "streamed", json_boolean(streamed));
+	json_object_set_new(inputs, "mask", s.mask[0] ? json_string(s.mask) : json_null());
+	if (s.mm_per_px > 0)
+		json_object_set_new(inputs, "mm_per_px", json_real(s.mm_per_px));
+	json_object_set_new(mj, "inputs", inputs);
+
+	/* lights */
+	if (stage(o, "calibrate", 2, steps, err))
+		goto out;
+	t = sw_now();
+	struct ps_lights L;
+	struct calib c;
+	memset(&L, 0, sizeof L);
+	memset(&c, 0, sizeof c);
+	int have_sphere = 0;
+	const char *lights_from;
+	char from_buf[PATH_MAX + 32];
+	L.n = f.n;
+	if (s.has_lights) {
+		lights_from = "scan.json";
+		for (int k = 0; k < f.n; k++) {
+			memcpy(L.dir[k], s.lights[k], sizeof L.dir[k]);
+			L.intensity[k] = 1.0;
+		}
+	} else if (o->calib || s.calibration[0]) {
+		char path[PATH_MAX];
+		if (o->calib)
+			snprintf(path, sizeof path, "%s", o->calib);
+		else if (s.calibration[0] == '/')
+			snprintf(path, sizeof path, "%s", s.calibration);
+		else
+			scan_path(&s, s.calibration, path, sizeof path);
+		if (calib_load(path, &c, err)) {
+			sw_err_prefix(err, "calibrate");
+			goto out;
+		}
+		if (c.n != f.n) {
+			sw_err_set(err, "calibrate: %s has %d lights but the scan has %d", path, c.n, f.n);
+			goto out;
+		}
+		snprintf(from_buf, sizeof from_buf, "calib.json %s", path);
+		lights_from = from_buf;
+		have_sphere = c.radius > 0;
+	} else {
+		const char *focal_from;
+		if (calibrate_frames(&s, &f, mask, o, &c, &focal_from, err)) {
+			sw_err_prefix(err, "calibrate");
+			goto out;
+		}
+		lights_from = "sphere";
+		have_sphere = 1;
+		json_object_set_new(mj, "projection", json_string(c.perspective ? "perspective" : "orthographic"));
+		json_object_set_new(mj, "focal_from", json_string(focal_from));
+		if (!c.perspective)
+			json_array_append_new(warnings, json_string("no focal length known: light directions "
+								    "assume an orthographic view"));
+	}
+	if (!s.has_lights)
+		for (int k = 0; k < f.n; k++) {
+			memcpy(L.dir[k], c.lights[k].dir, sizeof L.dir[k]);
+			L.intensity[k] = c.lights[k].intensity > 0 ? c.lights[k].intensity : 1.0;
+		}
+	if (!have_sphere && s.has_sphere) {
+		c.center[0] = s.sphere_center[0];
+		c.center[1] = s.sphere_center[1];
+		c.radius = s.sphere_radius;
+		snprintf(c.sphere_from, sizeof c.sphere_from, "scan.json");
+		have_sphere = 1;
+	}
+	json_object_set_new(mj, "lights_from", json_string(lights_from));
+	if (have_sphere) {
+		json_t *sp = json_object();
+		json_object_set_new(sp, "center", sw_json_vec(c.center, 2));
+		json_object_set_new(sp, "radius", json_real(c.radius));
+		json_object_set_new(sp, "from", json_string(c.sphere_from));
+		json_object_set_new(mj, "sphere", sp);
+	}
+	if (s.flatfield[0]) {
+		if (load_flatfield(&s, &f, &L, o->saturation, &gain, inputs, err)) {
+			sw_err_prefix(err, "calibrate");
+			goto out;
+		}
+		frames_apply_gain(&f, gain);
+	}
+	json_object_set_new(mj, "lights", lights_json(&L, have_sphere && !s.has_lights ? &c : NULL));
+	json_object_set_new(timings, "calibrate", json_real(sw_now() - t));
+
+	/* normals and albedo */
+	if (stage(o, "solve", 3, steps, err))
+		goto out;
+	t = sw_now();
+	struct ps_opts po = { o->shadow, o->saturation, o->threads, 0 };
+	struct ps_stats st;
+	if (ps_solve_into(&f, &L, mask, &po, &m.normal, &m.albedo, &m.confidence, &st, err)) {
+		sw_err_prefix(err, "solve");
+		goto out;
+	}
+	frames_free(&f);
+	json_t *th = json_object();
+	json_object_set_new(th, "shadow", json_real(o->shadow));
+	json_object_set_new(th, "saturation", json_real(o->saturation));
+	json_object_set_new(mj, "thresholds", th);
+	json_t *rs = json_object();
+	json_object_set_new(rs, "pixels", json_integer(st.pixels));
+	json_object_set_new(rs, "unsolved", json_integer(st.fallback));
+	json_object_set_new(rs, "mean_lights_used", json_real(st.mean_lights));
+	json_object_set_new(rs, "relative_rms_mean", json_real(st.resid_mean));
+	json_object_set_new(rs, "relative_rms_median", json_real(st.resid_median));
+	json_object_set_new(rs, "relative_rms_p90", json_real(st.resid_p90));
+	json_object_set_new(rs, "threads", json_integer(st.threads));
+	json_object_set_new(mj, "residual", rs);
+	json_object_set_new(timings, "solve", json_real(sw_now() - t));
+
+	/* flatten */
+	if (stage(o, "flatten", 4, steps, err))
+		goto out;
+	t = sw_now();
+	size_t np = (size_t)m.normal.w * (size_t)m.normal.h;
+	weight = flatten_weight(m.confidence.data, mask, np, o->threads);
+	if (!weight) {
+		sw_err_set(err, "flatten: out of memory");
+		goto out;
+	}
+	if (have_sphere) {
+		/* the bead is no fabric: keep it out of every blur */
+		double r = c.radius * 1.2 + 2;
+		for (int y = (int)fmax(0, c.center[1] - r); y <= (int)fmin(m.normal.h - 1, c.center[1] + r); y++)
+			for (int x = (int)fmax(0, c.center[0] - r); x <= (int)fmin(m.normal.w - 1, c.center[0] + r); x++)
+				if (hypot(x - c.center[0], y - c.center[1]) <= r)
+					weight[(size_t)y * (size_t)m.normal.w + (size_t)x] = 0;
+	}
+	double period = 0, sigma = o->flatten_sigma;
+	json_t *fl = json_object();
+	if ((o->flatten || o->flatten_albedo) && !(sigma > 0)) {
+		period = flatten_weave_period(&m.normal, weight);
+		sigma = flatten_auto_sigma(m.normal.w, m.normal.h, period);
+		json_object_set_new(fl, "weave_period_px", json_real(period));
+	}
+	json_object_set_new(fl, "normals", json_boolean(o->flatten));
+	json_object_set_new(fl, "albedo", json_boolean(o->flatten_albedo));
+	json_object_set_new(fl, "sigma_px", json_real(sigma));
+	json_object_set_new(fl, "sigma_from", json_string(o->flatten_sigma > 0 ? "options" : "auto"));
+	json_object_set_new(mj, "flatten", fl);
+	if ((o->flatten || o->flatten_albedo) &&
+	    flatten_maps(o->flatten ? &m.normal : NULL, o->flatten_albedo ? &m.albedo : NULL, weight, sigma,
+			 o->threads, err))
+		goto out;
+	SW_FREE(weight); /* nothing after flattening reads it */
+	json_object_set_new(timings, "flatten", json_real(sw_now() - t));
+
+	if (mask) {
+		if (img_alloc(&m.mask, m.normal.w, m.normal.h, 1, IMG_F32, err))
+			goto out;
+		memcpy(m.mask.data, mask, np * sizeof(float));
+	}
+	m.mm_per_px = s.mm_per_px;
+
+	/* the stages others own */
+	if (stage(o, "finish", 5, steps, err))
+		goto out;
+	if (sw_mkdir_p(outdir, 0755, err))
+		goto out;
+	t = sw_now();
+	/* the same array: finish adds its warnings (a material with no seamless tile) to it */
+	json_object_set(mj, "warnings", warnings);
+	if (finish_material(&s, &m, o, outdir, mj, err)) {
+		sw_err_prefix(err, "finish");
+		goto out;
+	}
+	json_object_set_new(timings, "finish", json_real(sw_now() - t));
+	/* The finish stage times its own parts (matte, height, tile, its exports): list them
+	 * beside the others, as "matte", "height", "tile", "export_tile". */
+	json_t *ft = json_object_get(json_object_get(mj, "finish"), "timings");
+	const char *fk;
+	json_t *fv;
+	json_object_foreach(ft, fk, fv) {
+		char name[64];
+		snprintf(name, sizeof name, "%s", fk);
+		size_t n = strlen(name);
+		if (n > 2 && strcmp(name + n - 2, "_s") == 0)
+			name[n - 2] = '\0';
+		if (strcmp(name, "export") == 0)
+			snprintf(name, sizeof name, "export_tile");
+		json_object_set(timings, name, fv);
+	}
+	if (stage(o, "export", 6, steps, err))
+		goto out;
+	t = sw_now();
+	json_t *files = json_object();
+	json_object_set_new(mj, "maps", files);
+	if (export_maps(outdir, &m, files, err)) {
+		sw_err_prefix(err, "export");
+		goto out;
+	}
+	json_object_set_new(timings, "export", json_real(sw_now() - t));
+	char path[PATH_MAX + 16];
+	snprintf(path, sizeof path, "%s/material.json", outdir);
+	/* material.json goes out before the preview, which reads it (tile size, shading); it is
+	 * written again below with the preview's time and any warning. */
+	json_object_set(mj, "timings", timings);
+	json_object_set(mj, "warnings", warnings);
+	if (sw_json_write_atomic(path, mj, err))
+		goto out;
+	if (o->preview) {
+		if (stage(o, "preview", 7, steps, err))
+			goto out;
+		t = sw_now();
+		char prev[PATH_MAX + 16];
+		snprintf(prev, sizeof prev, "%s/preview.png", outdir);
+		struct sw_err perr = { { 0 }, 0 };
+		if (render_preview(outdir, prev, &perr)) {
+			char msg[sizeof perr.msg + 16];
+			snprintf(msg, sizeof msg, "preview: %s", perr.msg);
+			json_array_append_new(warnings, json_string(msg));
+		}
+		json_object_set_new(timings, "preview", json_real(sw_now() - t));
+	}
+	json_object_set_new(timings, "total", json_real(sw_now() - t_start));
+	json_object_set_new(mj, "timings", timings);
+	timings = NULL;
+	json_object_set(mj, "warnings", warnings);
+	if (sw_json_write_atomic(path, mj, err))
+		goto out;
+	if (!realpath(outdir, res->material_dir))
+		snprintf(res->material_dir, sizeof res->material_dir, "%s", outdir);
+	res->material = mj;
+	mj = NULL;
+	rc = 0;
+out:
+	if (gain) {
+		for (int k = 0; k < s.nlights; k++)
+			free(gain[k]);
+		free(gain);
+	}
+	free(weight);
+	free(mask);
+	frames_free(&f);
+	material_free(&m);
+	if (have_scan)
+		scan_free(&s);
+	json_decref(timings);
+	json_decref(warnings);
+	json_decref(mj);
+	return rc;
+}

@@ -1,0 +1,66 @@
+/* pipeline.h: the whole solve of one scan folder, as `swatch solve` and swatchd's worker run
+ * it: load and linearise, calibrate lights, normals and albedo, flatten, matte, height,
+ * tile, export, preview. Writes the material folder of DESIGN.md ("Material folder"). */
+#ifndef SW_PIPELINE_H
+#define SW_PIPELINE_H
+
+#include <jansson.h>
+#include <limits.h>
+
+#include "base/config.h"
+#include "base/err.h"
+
+typedef void (*solve_progress_fn)(void *user, const char *stage, int step, int steps);
+
+struct solve_opts {
+	const char *outdir;        /* NULL: SCANDIR/material */
+	const char *calib;         /* a calib.json to use when the scan has no `lights`; NULL:
+	                            * the scan's `calibration`, else the sphere in the frames */
+	double shadow;             /* solve.shadow */
+	double saturation;         /* solve.saturation */
+	int flatten;               /* solve.flatten */
+	double flatten_sigma;      /* solve.flatten_sigma, 0 auto */
+	int flatten_albedo;        /* solve.flatten_albedo */
+	int tile;                  /* solve.tile */
+	double tile_mm;            /* solve.tile_mm, 0 find */
+	int tile_px;               /* solve.tile_px, 0 find */
+	double roughness;          /* solve.roughness */
+	int threads;               /* solve.threads, 0 all cores */
+	int preview;               /* solve.preview */
+	solve_progress_fn progress;  /* optional: called at each stage */
+	void *user;
+	const volatile int *cancel;  /* optional: nonzero stops at the next stage ("cancelled") */
+	double focal_px;           /* camera.focal_px when the scan has none; 0 unknown */
+	double sensor_width_mm;    /* camera.sensor_width_mm, for focal_px from EXIF; 0 unknown */
+	struct solve_prepared *prepared; /* optional: the frames decoded and the outputs faulted in
+	                            * while capturing (pipeline/stream.h); taken over (emptied) when
+	                            * they match the scan, else the frames are read from disk */
+};
+
+struct solve_prepared;
+
+struct solve_result {
+	char material_dir[PATH_MAX];  /* absolute path of the material folder */
+	json_t *material;             /* the material.json written (a reference owned here) */
+};
+
+/* Defaults equal to the config schema's. */
+void solve_opts_default(struct solve_opts *o);
+/* The solve.* keys of a config. */
+void solve_opts_from_config(struct solve_opts *o, const struct sw_config *cfg);
+
+/* Solves scandir into its material folder. Returns 0 with res filled, or -1 with err naming
+ * the stage and what was wrong; what was written before the failure stays. */
+int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_result *res,
+	       struct sw_err *err);
+void solve_result_free(struct solve_result *res);
+
+/* Finds the lights from the chrome sphere in scandir's frames and writes calib.json
+ * (swatch-calib/1) to out. Returns 0, or -1 with err (no sphere, a light with no highlight,
+ * two highlights...). *calib, when not NULL, receives the document (new reference). */
+int calibrate_scan(const char *scandir, const char *out, json_t **calib, struct sw_err *err);
+/* The same with options (focal length when the scan has none; progress and cancel). */
+int calibrate_scan_opts(const char *scandir, const char *out, const struct solve_opts *o,
+			json_t **calib, struct sw_err *err);
+
+#endif
