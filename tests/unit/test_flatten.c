@@ -191,8 +191,20 @@ static double angle(const float *p, const float *q)
 	return acos(d > 1 ? 1 : d) * 180 / M_PI;
 }
 
-static void check(int w, int h, double sigma, int threads, int together, int weighted)
+/* One case of the comparison with the reference: maps of w x h, flattened at sigma over
+ * threads threads, normals and albedo in one call (together) or one at a time, with the
+ * confidence weight or none. */
+struct fcase {
+	int w, h;
+	double sigma;
+	int threads;
+	int together, weighted;
+};
+
+static void check(struct fcase k)
 {
+	const int w = k.w, h = k.h, threads = k.threads, together = k.together, weighted = k.weighted;
+	const double sigma = k.sigma;
 	struct img n0, a0, n1, a1;
 	float *wt;
 	make_maps(w, h, &n0, &a0, &wt);
@@ -246,17 +258,21 @@ static void check(int w, int h, double sigma, int threads, int together, int wei
 static void test_reduced(void **state)
 {
 	(void)state;
-	check(500, 333, 40, 1, 1, 1);  /* f = 10: a 50 x 34 grid over 500 x 333 */
-	check(500, 333, 40, 3, 0, 1);
-	check(613, 401, 37.5, 2, 1, 0); /* f = 9, sizes prime to it */
-	check(257, 700, 130, 3, 1, 1); /* one cell row per block and then some */
+	/* f = 10: a 50 x 34 grid over 500 x 333 */
+	check((struct fcase){ .w = 500, .h = 333, .sigma = 40, .threads = 1, .together = 1, .weighted = 1 });
+	check((struct fcase){ .w = 500, .h = 333, .sigma = 40, .threads = 3, .together = 0, .weighted = 1 });
+	/* f = 9, sizes prime to it */
+	check((struct fcase){ .w = 613, .h = 401, .sigma = 37.5, .threads = 2, .together = 1, .weighted = 0 });
+	/* one cell row per block and then some */
+	check((struct fcase){ .w = 257, .h = 700, .sigma = 130, .threads = 3, .together = 1, .weighted = 1 });
 }
 
 static void test_full_size(void **state)
 {
 	(void)state;
-	check(160, 120, 6, 1, 1, 1); /* sigma under 8 px: the blur at full size */
-	check(160, 120, 6, 2, 0, 0);
+	/* sigma under 8 px: the blur at full size */
+	check((struct fcase){ .w = 160, .h = 120, .sigma = 6, .threads = 1, .together = 1, .weighted = 1 });
+	check((struct fcase){ .w = 160, .h = 120, .sigma = 6, .threads = 2, .together = 0, .weighted = 0 });
 }
 
 static void test_errors(void **state)

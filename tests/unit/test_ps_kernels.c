@@ -137,8 +137,16 @@ static int compare(const struct ps_frames *f, const struct ps_lights *L, const f
 	return 1;
 }
 
-static void run(int n, int w, int h, int with_dark, int rot, int masked)
+/* One comparison of the vector kernels with the portable one: n lights over a w x h stack,
+ * with a dark frame or not, the frames' slots rotated by rot, with a mask or not. */
+struct kcase {
+	int lights, w, h;
+	int dark, rot, masked;
+};
+
+static void run(struct kcase k)
 {
+	const int n = k.lights, w = k.w, h = k.h, with_dark = k.dark, rot = k.rot, masked = k.masked;
 	struct ps_lights L;
 	lights(n, &L);
 	struct ps_frames f;
@@ -163,18 +171,23 @@ static void run(int n, int w, int h, int with_dark, int rot, int masked)
 static void test_six(void **state)
 {
 	(void)state;
-	run(6, 61, 37, 0, 0, 0);   /* 2257 pixels: 283 blocks, the last partial */
-	run(6, 64, 40, 1, 2, 0);   /* 320 blocks, all full; dark frame; slots rotated */
-	run(6, 59, 41, 1, 0, 1);   /* odd block count, mask */
+	/* 2257 pixels: 283 blocks, the last partial */
+	run((struct kcase){ .lights = 6, .w = 61, .h = 37, .dark = 0, .rot = 0, .masked = 0 });
+	/* 320 blocks, all full; dark frame; slots rotated */
+	run((struct kcase){ .lights = 6, .w = 64, .h = 40, .dark = 1, .rot = 2, .masked = 0 });
+	/* odd block count, mask */
+	run((struct kcase){ .lights = 6, .w = 59, .h = 41, .dark = 1, .rot = 0, .masked = 1 });
 }
 
 static void test_other_counts(void **state)
 {
 	(void)state;
-	run(3, 45, 23, 1, 1, 0);
-	run(7, 50, 30, 0, 3, 1);
-	run(14, 33, 21, 1, 5, 0);  /* beyond the table: the per-thread cache */
-	run(40, 17, 13, 0, 7, 0);  /* subsets past 32 bits */
+	run((struct kcase){ .lights = 3, .w = 45, .h = 23, .dark = 1, .rot = 1, .masked = 0 });
+	run((struct kcase){ .lights = 7, .w = 50, .h = 30, .dark = 0, .rot = 3, .masked = 1 });
+	/* beyond the table: the per-thread cache */
+	run((struct kcase){ .lights = 14, .w = 33, .h = 21, .dark = 1, .rot = 5, .masked = 0 });
+	/* subsets past 32 bits */
+	run((struct kcase){ .lights = 40, .w = 17, .h = 13, .dark = 0, .rot = 7, .masked = 0 });
 }
 
 /* The kernel the solve picks by itself is the fastest this CPU has, and one it lacks falls
