@@ -18,6 +18,7 @@
 
 #include "base/alloc.h"
 #include "base/fs.h"
+#include "math/par.h"
 
 _Static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the EXR writer stores host-order floats");
 
@@ -93,49 +94,6 @@ static int out_close(struct out *o, int ok, struct sw_err *err)
 
 /* ---- the band pool ------------------------------------------------------------------------- */
 
-struct pool {
-	int bands, next, failed, err_no;
-	void *ctx;
-	int (*band)(void *ctx, int b);  /* 0, or -1 with errno */
-};
-
-static void *pool_worker(void *arg)
-{
-	struct pool *p = arg;
-	for (;;) {
-		int b = __atomic_fetch_add(&p->next, 1, __ATOMIC_RELAXED);
-		if (b >= p->bands || __atomic_load_n(&p->failed, __ATOMIC_RELAXED))
-			break;
-		if (p->band(p->ctx, b)) {
-			__atomic_store_n(&p->err_no, errno, __ATOMIC_RELAXED);
-			__atomic_store_n(&p->failed, 1, __ATOMIC_RELAXED);
-		}
-	}
-	return NULL;
-}
-
-/* Runs band(ctx, 0..bands-1) over threads; 0, or -1 with errno set by a failed band. */
-static int pool_run(int bands, int threads, void *ctx, int (*band)(void *, int))
-{
-	struct pool p = { bands, 0, 0, 0, ctx, band };
-	int nt = threads > 0 ? threads : (int)sysconf(_SC_NPROCESSORS_ONLN);
-	nt = nt < 1 ? 1 : nt > 64 ? 64 : nt;
-	nt = nt > bands ? bands : nt;
-	pthread_t th[64];
-	int started = 0;
-	for (int t = 1; t < nt; t++)
-		if (pthread_create(&th[started], NULL, pool_worker, &p) == 0)
-			started++;
-	pool_worker(&p);
-	for (int t = 0; t < started; t++)
-		pthread_join(th[t], NULL);
-	if (p.failed) {
-		errno = p.err_no;
-		return -1;
-	}
-	return 0;
-}
-
 static void be32(unsigned char *p, uint32_t v)
 {
 	p[0] = (unsigned char)(v >> 24);
@@ -155,6 +113,7 @@ static void le32(unsigned char *p, uint32_t v)
 /* ---- PNG ----------------------------------------------------------------------------------- */
 
 struct png_job {
+	const char *path;
 	const struct img *im;
 	enum mapio_enc enc;
 	float lo, scale;
@@ -208,8 +167,9 @@ static void png_row(const struct png_job *j, int y, unsigned char *row, uint16_t
 	}
 }
 
-static int png_band(void *ctx, int b)
+static int png_band(void *ctx, int b, int worker, struct sw_err *err)
 {
+	(void)worker;
 	struct png_job *j = ctx;
 	int y0 = b * j->rows_per_band, y1 = y0 + j->rows_per_band;
 	y1 = y1 > j->im->h ? j->im->h : y1;
@@ -222,7 +182,7 @@ static int png_band(void *ctx, int b)
 		free(row);
 		free(codes);
 		errno = ENOMEM;
-		return -1;
+		return sw_err_errno(err, "writing %s", j->path);
 	}
 	be32(buf, (uint32_t)data);
 	memcpy(buf + 4, "IDAT", 4);
@@ -261,6 +221,8 @@ static int png_band(void *ctx, int b)
 	be32(buf + 8 + data, (uint32_t)crc);
 	j->adler[b] = adler;
 	int rc = sw_pwrite_all(j->fd, buf, data + 12, j->at[b]);
+	if (rc)
+		sw_err_errno(err, "writing %s", j->path);
 	free(codes);
 	free(row);
 	free(buf);
@@ -308,6 +270,7 @@ int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc
 	if (out_open(&o, path, err))
 		goto out_free;
 	j.fd = o.fd;
+	j.path = path;
 	unsigned char head[8 + 25];
 	static const unsigned char sig[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
 	static const unsigned char color[5] = { 0, 0, 4, 2, 6 }; /* grey, -, grey+alpha, RGB, RGBA */
@@ -319,7 +282,11 @@ int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc
 	ihdr[9] = color[im->c];
 	ihdr[10] = ihdr[11] = ihdr[12] = 0;
 	chunk(head + 8, "IHDR", ihdr, 13);
-	int ok = sw_pwrite_all(o.fd, head, sizeof head, 0) == 0 && pool_run(bands, threads, &j, png_band) == 0;
+	int ok = sw_pwrite_all(o.fd, head, sizeof head, 0) == 0;
+	if (!ok)
+		sw_err_errno(err, "writing %s", path);
+	else
+		ok = par_for_err(threads, bands, &j, png_band, err) == 0;
 	if (ok) {
 		uLong a = adler32(0L, Z_NULL, 0);
 		for (int b = 0; b < bands; b++)
@@ -329,9 +296,9 @@ int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc
 		chunk(tail, "IDAT", ad, 4);
 		chunk(tail + 16, "IEND", NULL, 0);
 		ok = sw_pwrite_all(o.fd, tail, sizeof tail, at) == 0;
+		if (!ok)
+			sw_err_errno(err, "writing %s", path);
 	}
-	if (!ok)
-		sw_err_errno(err, "writing %s", path);
 	rc = out_close(&o, ok, err);
 out_free:
 	free(j.at);
@@ -343,6 +310,7 @@ out_free:
 /* ---- EXR ----------------------------------------------------------------------------------- */
 
 struct exr_job {
+	const char *path;
 	const struct img *im;
 	int fd, rows_per_band;
 	off_t first;        /* offset of scan line 0's block */
@@ -350,8 +318,9 @@ struct exr_job {
 	int order[4];       /* channel written k-th (names sorted: A B G R, or Y) */
 };
 
-static int exr_band(void *ctx, int b)
+static int exr_band(void *ctx, int b, int worker, struct sw_err *err)
 {
+	(void)worker;
 	struct exr_job *j = ctx;
 	const struct img *im = j->im;
 	int y0 = b * j->rows_per_band, y1 = y0 + j->rows_per_band;
@@ -360,7 +329,7 @@ static int exr_band(void *ctx, int b)
 	unsigned char *buf = sw_try_malloc_array(n, 1);
 	if (!buf) {
 		errno = ENOMEM;
-		return -1;
+		return sw_err_errno(err, "writing %s", j->path);
 	}
 	const int c = im->c, w = im->w;
 	for (int y = y0; y < y1; y++) {
@@ -377,6 +346,8 @@ static int exr_band(void *ctx, int b)
 		}
 	}
 	int rc = sw_pwrite_all(j->fd, buf, n, j->first + (off_t)((size_t)y0 * j->line));
+	if (rc)
+		sw_err_errno(err, "writing %s", j->path);
 	free(buf);
 	return rc;
 }
@@ -455,11 +426,13 @@ int mapio_write_exr(const char *path, const struct img *im, int threads, struct 
 		return -1;
 	}
 	j.fd = o.fd;
+	j.path = path;
 	int ok = sw_pwrite_all(o.fd, head, hlen, 0) == 0 &&
-		 sw_pwrite_all(o.fd, offs, 8 * (size_t)im->h, (off_t)hlen) == 0 &&
-		 pool_run(bands, threads, &j, exr_band) == 0;
+		 sw_pwrite_all(o.fd, offs, 8 * (size_t)im->h, (off_t)hlen) == 0;
 	free(offs);
 	if (!ok)
 		sw_err_errno(err, "writing %s", path);
+	else
+		ok = par_for_err(threads, bands, &j, exr_band, err) == 0;
 	return out_close(&o, ok, err);
 }

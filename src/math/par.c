@@ -1,5 +1,5 @@
-/* par.c: par_for (par.h): the calling thread and up to 63 more take blocks off one atomic
- * counter; par_alloc_big. */
+/* par.c: par_for and par_for_err (par.h): the calling thread and up to 63 more take blocks
+ * off one atomic counter, and stop taking them after a block fails; par_alloc_big. */
 #include "math/par.h"
 
 #include <pthread.h>
@@ -12,9 +12,11 @@
 #define PAR_MAX 64
 
 struct par_job {
-	int blocks, next;
+	int blocks, next, failed;
 	void *ctx;
-	void (*fn)(void *ctx, int block, int worker);
+	int (*fn)(void *ctx, int block, int worker, struct sw_err *err);
+	pthread_mutex_t lock; /* guards err */
+	struct sw_err err;    /* the first failure's */
 };
 
 struct par_worker {
@@ -27,10 +29,20 @@ static void *par_run(void *arg)
 	struct par_worker *w = arg;
 	struct par_job *j = w->job;
 	for (;;) {
+		if (__atomic_load_n(&j->failed, __ATOMIC_RELAXED))
+			break;
 		int b = __atomic_fetch_add(&j->next, 1, __ATOMIC_RELAXED);
 		if (b >= j->blocks)
 			break;
-		j->fn(j->ctx, b, w->id);
+		struct sw_err e = { { 0 }, 0 };
+		if (j->fn(j->ctx, b, w->id, &e)) {
+			pthread_mutex_lock(&j->lock);
+			if (!j->failed)
+				j->err = e;
+			__atomic_store_n(&j->failed, 1, __ATOMIC_RELAXED);
+			pthread_mutex_unlock(&j->lock);
+			break;
+		}
 	}
 	return NULL;
 }
@@ -41,13 +53,15 @@ int par_threads(int threads)
 	return n < 1 ? 1 : n > PAR_MAX ? PAR_MAX : (int)n;
 }
 
-void par_for(int threads, int blocks, void *ctx, void (*fn)(void *ctx, int block, int worker))
+int par_for_err(int threads, int blocks, void *ctx,
+		int (*fn)(void *ctx, int block, int worker, struct sw_err *err), struct sw_err *err)
 {
 	if (blocks <= 0)
-		return;
+		return 0;
 	int nt = par_threads(threads);
 	nt = nt > blocks ? blocks : nt;
-	struct par_job j = { blocks, 0, ctx, fn };
+	struct par_job j = { .blocks = blocks, .ctx = ctx, .fn = fn };
+	pthread_mutex_init(&j.lock, NULL);
 	struct par_worker w[PAR_MAX];
 	pthread_t th[PAR_MAX];
 	int started = 0;
@@ -61,6 +75,33 @@ void par_for(int threads, int blocks, void *ctx, void (*fn)(void *ctx, int block
 	par_run(&w[0]);
 	for (int t = 1; t <= started; t++)
 		pthread_join(th[t], NULL);
+	pthread_mutex_destroy(&j.lock);
+	if (j.failed) {
+		if (err)
+			*err = j.err;
+		return -1;
+	}
+	return 0;
+}
+
+/* par_for's blocks cannot fail: its function rides on par_for_err's. */
+struct par_void {
+	void *ctx;
+	void (*fn)(void *ctx, int block, int worker);
+};
+
+static int par_void_block(void *ctx, int block, int worker, struct sw_err *err)
+{
+	(void)err;
+	struct par_void *v = ctx;
+	v->fn(v->ctx, block, worker);
+	return 0;
+}
+
+void par_for(int threads, int blocks, void *ctx, void (*fn)(void *ctx, int block, int worker))
+{
+	struct par_void v = { ctx, fn };
+	par_for_err(threads, blocks, &v, par_void_block, NULL);
 }
 
 void *par_alloc_big(size_t n)

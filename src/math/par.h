@@ -26,6 +26,12 @@ int par_threads(int threads);
  * cannot be started the others (and the caller) do its share. */
 void par_for(int threads, int blocks, void *ctx, void (*fn)(void *ctx, int block, int worker));
 
+/* par_for for blocks that can fail: fn returns 0, or -1 with its err set. After the first
+ * failure no block starts (those running finish); the call returns -1 with err (may be
+ * NULL) holding that block's error, else 0 once every block ran. */
+int par_for_err(int threads, int blocks, void *ctx,
+		int (*fn)(void *ctx, int block, int worker, struct sw_err *err), struct sw_err *err);
+
 /* A buffer for an image-sized temporary of n bytes, not zeroed: from 4 MiB up, 2 MiB aligned
  * with huge pages advised, so that filling it costs few page faults. NULL when memory is
  * short or n is 0. Release with free(). */

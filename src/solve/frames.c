@@ -576,39 +576,20 @@ int frames_end(struct ps_frames *f, const struct scan *s, struct sw_err *err)
 struct load_job {
 	const struct scan *s;
 	struct ps_frames *f;
-	int nitems;            /* lights, then the dark frame when there is one */
-	int next;              /* atomic */
-	int failed;            /* atomic */
-	struct sw_err err;     /* the first error */
-	pthread_mutex_t lock;
+	struct img_reader *r;  /* one a worker: its file buffer is kept from frame to frame */
 };
 
-static void *load_worker(void *arg)
+/* Item i of the load: light frame i, then the dark frame (FRAMES_DARK) when there is one. */
+static int load_item(void *ctx, int i, int worker, struct sw_err *err)
 {
-	struct load_job *j = arg;
-	struct img_reader r = { 0 };
-	for (;;) {
-		int i = __atomic_fetch_add(&j->next, 1, __ATOMIC_RELAXED);
-		if (i >= j->nitems || __atomic_load_n(&j->failed, __ATOMIC_RELAXED))
-			break;
-		int k = i < j->f->n ? i : FRAMES_DARK;
-		const struct scan_frame *fr = k == FRAMES_DARK ? scan_role_frame(j->s, ROLE_DARK, BACKDROP_NONE)
-							       : scan_light_frame(j->s, k);
-		char path[PATH_MAX];
-		struct sw_err e = { { 0 }, 0 };
-		if (scan_path(j->s, fr->file, path, sizeof path))
-			sw_err_set(&e, "%s: path too long", fr->file);
-		else if (!frames_add(j->f, &r, k, path, fr->file, &e))
-			continue;
-		pthread_mutex_lock(&j->lock);
-		if (!j->failed)
-			j->err = e;
-		__atomic_store_n(&j->failed, 1, __ATOMIC_RELAXED);
-		pthread_mutex_unlock(&j->lock);
-		break;
-	}
-	img_reader_free(&r);
-	return NULL;
+	struct load_job *j = ctx;
+	int k = i < j->f->n ? i : FRAMES_DARK;
+	const struct scan_frame *fr = k == FRAMES_DARK ? scan_role_frame(j->s, ROLE_DARK, BACKDROP_NONE)
+						       : scan_light_frame(j->s, k);
+	char path[PATH_MAX];
+	if (scan_path(j->s, fr->file, path, sizeof path))
+		return sw_err_set(err, "%s: path too long", fr->file);
+	return frames_add(j->f, &j->r[worker], k, path, fr->file, err) ? -1 : 0;
 }
 
 int frames_load_threads(const struct scan *s, double saturation, int threads, struct ps_frames *f,
@@ -617,29 +598,14 @@ int frames_load_threads(const struct scan *s, double saturation, int threads, st
 	if (frames_begin(f, s->nlights, scan_role_frame(s, ROLE_DARK, BACKDROP_NONE) != NULL, s->srgb,
 			 saturation, err))
 		return sw_err_prefix(err, "%s", s->dir);
-	struct load_job j;
-	memset(&j, 0, sizeof j);
-	j.s = s;
-	j.f = f;
-	j.nitems = s->nlights + (scan_role_frame(s, ROLE_DARK, BACKDROP_NONE) ? 1 : 0);
-	pthread_mutex_init(&j.lock, NULL);
-	int nt = threads > 0 ? threads : (int)sysconf(_SC_NPROCESSORS_ONLN);
-	nt = nt < 1 ? 1 : nt > j.nitems ? j.nitems : nt;
-	pthread_t th[SCAN_MAX_LIGHTS];
-	int started = 0;
-	for (int t = 1; t < nt; t++)
-		if (pthread_create(&th[started], NULL, load_worker, &j) == 0)
-			started++;
-	load_worker(&j);
-	for (int t = 0; t < started; t++)
-		pthread_join(th[t], NULL);
-	pthread_mutex_destroy(&j.lock);
-	if (j.failed) {
-		*err = j.err;
-		frames_free(f);
-		return -1;
-	}
-	if (frames_end(f, s, err)) {
+	int nitems = s->nlights + (scan_role_frame(s, ROLE_DARK, BACKDROP_NONE) ? 1 : 0);
+	int nt = par_threads(threads);
+	struct load_job j = { s, f, sw_xcalloc((size_t)nt, sizeof *j.r) };
+	int rc = par_for_err(nt, nitems, &j, load_item, err);
+	for (int t = 0; t < nt; t++)
+		img_reader_free(&j.r[t]);
+	free(j.r);
+	if (rc || frames_end(f, s, err)) {
 		frames_free(f);
 		return -1;
 	}
