@@ -15,175 +15,14 @@
 #include "base/config.h"
 #include "rig/rig.h"
 
-/* ---- fake libgpiod -------------------------------------------------------------------- */
-
-#define QMAX 256
-
-struct fake_gpiod {
-	char log[4096];
-	int name_errno;
-	int label_errno;
-	unsigned int num_lines;
-	int request_errno;
-	int used;                 /* gpiod_line_is_used answer */
-	const char *used_by;
-	int read_errno;           /* next gpiod_line_event_read_multiple fails with this */
-	int pipefd[2];            /* the "event fd" handed out */
-	struct gpiod_line_event q[QMAX]; /* queued events */
-	int qhead, qtail;
-	int reads;                /* gpiod_line_event_read_multiple calls */
-	int chip_open, requested;
-};
-
-static struct fake_gpiod F;
-static char fake_chip;
-static char fake_line[64];
-
-static void flog(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static void flog(const char *fmt, ...)
-{
-	size_t n = strlen(F.log);
-	va_list ap;
-	va_start(ap, fmt);
-	vsnprintf(F.log + n, sizeof F.log - n, fmt, ap);
-	va_end(ap);
-	n = strlen(F.log);
-	if (n + 1 < sizeof F.log) {
-		F.log[n] = '\n';
-		F.log[n + 1] = '\0';
-	}
-}
-
-static unsigned int line_off(struct gpiod_line *l)
-{
-	return (unsigned int)((char *)l - fake_line);
-}
-
-struct gpiod_chip *__wrap_gpiod_chip_open(const char *path)
-{
-	flog("chip_open %s", path);
-	F.chip_open = 1;
-	return (struct gpiod_chip *)&fake_chip;
-}
-
-struct gpiod_chip *__wrap_gpiod_chip_open_by_name(const char *name)
-{
-	flog("chip_open_by_name %s", name);
-	if (F.name_errno) {
-		errno = F.name_errno;
-		return NULL;
-	}
-	F.chip_open = 1;
-	return (struct gpiod_chip *)&fake_chip;
-}
-
-struct gpiod_chip *__wrap_gpiod_chip_open_by_label(const char *label)
-{
-	flog("chip_open_by_label %s", label);
-	if (F.label_errno) {
-		errno = F.label_errno;
-		return NULL;
-	}
-	F.chip_open = 1;
-	return (struct gpiod_chip *)&fake_chip;
-}
-
-void __wrap_gpiod_chip_close(struct gpiod_chip *chip)
-{
-	assert_ptr_equal(chip, &fake_chip);
-	assert_true(F.chip_open);
-	F.chip_open = 0;
-	flog("chip_close");
-}
-
-struct gpiod_line *__wrap_gpiod_chip_get_line(struct gpiod_chip *chip, unsigned int offset)
-{
-	assert_ptr_equal(chip, &fake_chip);
-	flog("get_line %u", offset);
-	if (offset >= F.num_lines) {
-		errno = EINVAL;
-		return NULL;
-	}
-	return (struct gpiod_line *)&fake_line[offset];
-}
-
-int __wrap_gpiod_line_request(struct gpiod_line *line, const struct gpiod_line_request_config *c,
-			      int default_val)
-{
-	flog("request line=%u consumer=%s type=%d flags=%d default=%d", line_off(line), c->consumer,
-	     c->request_type, c->flags, default_val);
-	if (F.request_errno) {
-		errno = F.request_errno;
-		return -1;
-	}
-	F.requested = 1;
-	return 0;
-}
-
-void __wrap_gpiod_line_release(struct gpiod_line *line)
-{
-	assert_true(F.requested);
-	F.requested = 0;
-	flog("release %u", line_off(line));
-}
-
-int __wrap_gpiod_line_event_get_fd(struct gpiod_line *line)
-{
-	flog("event_get_fd %u", line_off(line));
-	return F.pipefd[0];
-}
-
-int __wrap_gpiod_line_event_read_multiple(struct gpiod_line *line, struct gpiod_line_event *ev,
-					  unsigned int num)
-{
-	assert_true(F.requested);
-	assert_ptr_equal(line, &fake_line[4]);
-	F.reads++;
-	if (F.read_errno) {
-		errno = F.read_errno;
-		F.read_errno = 0;
-		return -1;
-	}
-	if (F.qhead == F.qtail) {
-		errno = EAGAIN; /* the fd is non-blocking */
-		return -1;
-	}
-	int n = 0;
-	while (F.qhead != F.qtail && (unsigned int)n < num)
-		ev[n++] = F.q[F.qhead++];
-	return n;
-}
-
-bool __wrap_gpiod_line_is_used(struct gpiod_line *line)
-{
-	flog("is_used %u", line_off(line));
-	return F.used;
-}
-
-const char *__wrap_gpiod_line_consumer(struct gpiod_line *line)
-{
-	flog("consumer %u", line_off(line));
-	return F.used_by;
-}
-
-/* Queues an edge at t_ms milliseconds ('R' rising = pressed, 'F' falling = released). */
-static void edge(char kind, double t_ms)
-{
-	assert_true(F.qtail < QMAX);
-	struct gpiod_line_event *e = &F.q[F.qtail++];
-	long long ns = (long long)(t_ms * 1e6);
-	e->ts.tv_sec = ns / 1000000000;
-	e->ts.tv_nsec = ns % 1000000000;
-	e->event_type = kind == 'R' ? GPIOD_LINE_EVENT_RISING_EDGE : GPIOD_LINE_EVENT_FALLING_EDGE;
-}
+#include "gpiod_fake.h"
 
 /* ---- helpers -------------------------------------------------------------------------- */
 
 static int setup(void **state)
 {
 	(void)state;
-	memset(&F, 0, sizeof F);
-	F.num_lines = 54;
+	fake_gpiod_reset();
 	assert_int_equal(pipe(F.pipefd), 0);
 	return 0;
 }
@@ -211,13 +50,6 @@ static struct sw_config *mkcfg(const char *key, ...)
 	}
 	va_end(ap);
 	return cfg;
-}
-
-static void expect_log(const char *want)
-{
-	if (strcmp(F.log, want) != 0)
-		fail_msg("calls differ.\n--- want\n%s--- got\n%s", want, F.log);
-	F.log[0] = '\0';
 }
 
 static void open_ok(struct button *b, struct sw_config *cfg)
@@ -288,25 +120,25 @@ static void test_bounce_burst_is_one_press(void **state)
 	assert_int_equal(button_read(&b, &err), 0); /* nothing queued */
 
 	/* the press: contacts bounce for 12 ms */
-	edge('R', 1000.0);
-	edge('F', 1000.4);
-	edge('R', 1001.1);
-	edge('F', 1003.0);
-	edge('R', 1004.2);
-	edge('F', 1008.0);
-	edge('R', 1012.0);
+	fake_gpiod_edge('R', 1000.0);
+	fake_gpiod_edge('F', 1000.4);
+	fake_gpiod_edge('R', 1001.1);
+	fake_gpiod_edge('F', 1003.0);
+	fake_gpiod_edge('R', 1004.2);
+	fake_gpiod_edge('F', 1008.0);
+	fake_gpiod_edge('R', 1012.0);
 	assert_int_equal(button_read(&b, &err), 1);
 	/* held for 300 ms, then let go: that burst holds rising edges too, and is no press */
-	edge('F', 1300.0);
-	edge('R', 1301.0);
-	edge('F', 1302.5);
-	edge('R', 1340.0);
-	edge('F', 1341.0);
+	fake_gpiod_edge('F', 1300.0);
+	fake_gpiod_edge('R', 1301.0);
+	fake_gpiod_edge('F', 1302.5);
+	fake_gpiod_edge('R', 1340.0);
+	fake_gpiod_edge('F', 1341.0);
 	assert_int_equal(button_read(&b, &err), 0);
 	/* a burst longer than the debounce time is still one press: each edge is < 50 ms apart */
-	edge('R', 2000.0);
+	fake_gpiod_edge('R', 2000.0);
 	for (int i = 1; i <= 10; i++)
-		edge(i % 2 ? 'F' : 'R', 2000.0 + 40.0 * i);
+		fake_gpiod_edge(i % 2 ? 'F' : 'R', 2000.0 + 40.0 * i);
 	assert_int_equal(button_read(&b, &err), 1);
 	assert_int_equal(button_read(&b, &err), 0);
 	button_close(&b);
@@ -320,19 +152,19 @@ static void test_burst_split_across_reads(void **state)
 	struct button b;
 	struct sw_err err = { 0 };
 	open_ok(&b, cfg);
-	edge('R', 500.0);
+	fake_gpiod_edge('R', 500.0);
 	assert_int_equal(button_read(&b, &err), 1);
-	edge('F', 501.0);
-	edge('R', 502.0);
+	fake_gpiod_edge('F', 501.0);
+	fake_gpiod_edge('R', 502.0);
 	assert_int_equal(button_read(&b, &err), 0);
-	edge('F', 530.0);
+	fake_gpiod_edge('F', 530.0);
 	assert_int_equal(button_read(&b, &err), 0);
 	/* 50 ms of quiet exactly: a new press */
-	edge('R', 580.0);
+	fake_gpiod_edge('R', 580.0);
 	assert_int_equal(button_read(&b, &err), 1);
 	/* 49.9 ms after the last edge: bounce */
-	edge('F', 700.0);
-	edge('R', 749.9);
+	fake_gpiod_edge('F', 700.0);
+	fake_gpiod_edge('R', 749.9);
 	assert_int_equal(button_read(&b, &err), 0);
 	button_close(&b);
 	cfg_free(cfg);
@@ -347,7 +179,7 @@ static void test_many_events_in_one_read(void **state)
 	open_ok(&b, cfg);
 	/* 40 bouncing edges (more than one read holds), then quiet */
 	for (int i = 0; i < 40; i++)
-		edge(i % 2 ? 'F' : 'R', 100.0 + i);
+		fake_gpiod_edge(i % 2 ? 'F' : 'R', 100.0 + i);
 	F.reads = 0;
 	assert_int_equal(button_read(&b, &err), 1);
 	assert_int_equal(F.qhead, F.qtail); /* all consumed */
@@ -363,11 +195,11 @@ static void test_no_debounce(void **state)
 	struct button b;
 	struct sw_err err = { 0 };
 	open_ok(&b, cfg);
-	edge('R', 10.0);
+	fake_gpiod_edge('R', 10.0);
 	assert_int_equal(button_read(&b, &err), 1);
-	edge('F', 10.1);
+	fake_gpiod_edge('F', 10.1);
 	assert_int_equal(button_read(&b, &err), 0);
-	edge('R', 10.2);
+	fake_gpiod_edge('R', 10.2);
 	assert_int_equal(button_read(&b, &err), 1);
 	button_close(&b);
 	cfg_free(cfg);
@@ -380,10 +212,10 @@ static void test_clock_step_back(void **state)
 	struct button b;
 	struct sw_err err = { 0 };
 	open_ok(&b, cfg);
-	edge('R', 100000.0);
-	edge('F', 100100.0);
+	fake_gpiod_edge('R', 100000.0);
+	fake_gpiod_edge('F', 100100.0);
 	assert_int_equal(button_read(&b, &err), 1);
-	edge('R', 5000.0); /* the clock went back: not swallowed */
+	fake_gpiod_edge('R', 5000.0); /* the clock went back: not swallowed */
 	assert_int_equal(button_read(&b, &err), 1);
 	button_close(&b);
 	cfg_free(cfg);
@@ -435,7 +267,7 @@ static void test_open_errors(void **state)
 
 	cfg = mkcfg(NULL);
 	F.request_errno = EBUSY;
-	F.used = 1;
+	F.used_offset = 4;
 	F.used_by = "swatchd";
 	assert_int_equal(button_open(&b, cfg, &err), -1);
 	assert_string_equal(err.msg, "button (gpiod): gpiochip0 line 4 is busy: used by 'swatchd'");
@@ -447,7 +279,7 @@ static void test_open_errors(void **state)
 	cfg_free(cfg);
 
 	F.request_errno = EINVAL; /* e.g. a bias flag on a kernel older than 5.5 */
-	F.used = 0;
+	F.used_offset = -1;
 	cfg = mkcfg("button.bias", "pull-up", NULL);
 	assert_int_equal(button_open(&b, cfg, &err), -1);
 	assert_string_equal(err.msg, "button (gpiod): gpiochip0 line 4: requesting edge events: "
