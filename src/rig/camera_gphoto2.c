@@ -49,6 +49,7 @@ struct gp2 {
 	char last_reconnect_err[256];
 	pthread_t teardown;          /* closing a lost camera, while teardown_running */
 	int teardown_running;
+	int exposure_warned;         /* the "exposure unchecked" warning was given for this connection */
 };
 
 /* The exposure keys, in the order of settings[], with the widget names cameras use. */
@@ -240,9 +241,9 @@ static int choose_camera(struct gp2 *g, char *model, size_t msize, char *port, s
 	}
 	int pick = -1;
 	for (int i = 0; i < n; i++) {
-		const char *m, *p;
-		gp_list_get_name(list, i, &m);
-		gp_list_get_value(list, i, &p);
+		const char *m = NULL, *p = NULL;
+		if (gp_list_get_name(list, i, &m) < GP_OK || gp_list_get_value(list, i, &p) < GP_OK || !m || !p)
+			continue;
 		if ((*model && strcmp(m, model) != 0) || (*port && strcmp(p, port) != 0))
 			continue;
 		if (pick < 0)
@@ -258,7 +259,7 @@ static int choose_camera(struct gp2 *g, char *model, size_t msize, char *port, s
 			return sw_err_set(err, "no '%s' detected: is it switched on, connected by USB and not claimed by another program (gvfs, a file manager)?", model);
 		return sw_err_set(err, "no camera detected: is it switched on, connected by USB and not claimed by another program (gvfs, a file manager)?");
 	}
-	const char *m, *p;
+	const char *m = "", *p = "";
 	gp_list_get_name(list, pick, &m);
 	gp_list_get_value(list, pick, &p);
 	snprintf(model, msize, "%s", m);
@@ -267,27 +268,119 @@ static int choose_camera(struct gp2 *g, char *model, size_t msize, char *port, s
 	return 0;
 }
 
-static int set_capture_target_ram(struct gp2 *g)
+/* ---- widgets ----------------------------------------------------------------------------- */
+
+/* The camera's setting NAME in *w, NULL unless 0 is returned. libgphoto2 2.5.30's ptp2 answers
+ * GP_OK without touching the widget for a name it does not have when the camera lists no
+ * device properties at all: that is "no such setting" too. Returns 0, or a libgphoto2 error
+ * (GP_ERROR_NOT_SUPPORTED for the answer without a widget). */
+static int get_widget(struct gp2 *g, const char *name, CameraWidget **w)
+{
+	CameraWidget *got = NULL;
+	*w = NULL;
+	int rc = gp_camera_get_single_config(g->cam, name, &got, g->ctx);
+	if (rc < GP_OK)
+		return rc;
+	if (!got)
+		return GP_ERROR_NOT_SUPPORTED;
+	*w = got;
+	return GP_OK;
+}
+
+static const char *widget_kind(CameraWidgetType t)
+{
+	switch (t) {
+	case GP_WIDGET_TEXT: return "text";
+	case GP_WIDGET_RADIO: return "list of choices";
+	case GP_WIDGET_MENU: return "menu";
+	case GP_WIDGET_RANGE: return "range";
+	case GP_WIDGET_TOGGLE: return "toggle";
+	case GP_WIDGET_DATE: return "date";
+	case GP_WIDGET_BUTTON: return "button";
+	default: return "section";
+	}
+}
+
+/* The widget's value as text: text, choices and menus as they are, a range as its number, a
+ * toggle as 0 or 1. Returns 0, or -1 when it has none (another kind, or an empty value). */
+static int widget_text(CameraWidget *w, char *out, size_t size)
+{
+	CameraWidgetType t;
+	out[0] = '\0';
+	if (gp_widget_get_type(w, &t) < GP_OK)
+		return -1;
+	if (t == GP_WIDGET_TEXT || t == GP_WIDGET_RADIO || t == GP_WIDGET_MENU) {
+		const char *v = NULL;
+		if (gp_widget_get_value(w, &v) < GP_OK || !v)
+			return -1;
+		snprintf(out, size, "%s", v);
+	} else if (t == GP_WIDGET_RANGE) {
+		float f = 0;
+		if (gp_widget_get_value(w, &f) < GP_OK || !isfinite(f))
+			return -1;
+		snprintf(out, size, "%g", (double)f);
+	} else if (t == GP_WIDGET_TOGGLE) {
+		int on = 0;
+		if (gp_widget_get_value(w, &on) < GP_OK)
+			return -1;
+		snprintf(out, size, "%d", on != 0);
+	} else {
+		return -1;
+	}
+	return out[0] ? 0 : -1;
+}
+
+/* 1 when the widget says it is read-only. */
+static int widget_readonly(CameraWidget *w)
+{
+	int ro = 0;
+	return gp_widget_get_readonly(w, &ro) >= GP_OK && ro;
+}
+
+/* Points the camera's capture target at its RAM, so that captures do not fill a card. A camera
+ * without the setting, or whose setting is not a writable list with a RAM choice, keeps its
+ * files where it puts them (they are deleted after each download): a warning says so. */
+static void set_capture_target_ram(struct gp2 *g)
 {
 	CameraWidget *w;
-	if (gp_camera_get_single_config(g->cam, "capturetarget", &w, g->ctx) < GP_OK) {
-		g->ctx_msg[0] = '\0';
-		return 0; /* no such setting: files go wherever this camera puts them */
+	int rc = get_widget(g, "capturetarget", &w);
+	g->ctx_msg[0] = '\0';
+	if (rc < GP_OK) {
+		LOG_W("camera: %s has no capture target setting; its files stay where it puts them until downloaded",
+		      g->found);
+		return;
 	}
-	int n = gp_widget_count_choices(w);
-	for (int i = 0; i < n; i++) {
-		const char *choice;
-		if (gp_widget_get_choice(w, i, &choice) < GP_OK || !strcasestr(choice, "ram"))
-			continue;
-		int rc = gp_widget_set_value(w, choice);
+	CameraWidgetType t = GP_WIDGET_WINDOW;
+	const char *ram = NULL;
+	char why[96] = "";
+	if (gp_widget_get_type(w, &t) < GP_OK || (t != GP_WIDGET_RADIO && t != GP_WIDGET_MENU)) {
+		snprintf(why, sizeof why, "is a %s, not a list of choices", widget_kind(t));
+	} else if (widget_readonly(w)) {
+		snprintf(why, sizeof why, "is read-only");
+	} else {
+		int n = gp_widget_count_choices(w);
+		for (int i = 0; i < n && !ram; i++) {
+			const char *choice = NULL;
+			if (gp_widget_get_choice(w, i, &choice) >= GP_OK && choice && strcasestr(choice, "ram"))
+				ram = choice;
+		}
+		if (!ram)
+			snprintf(why, sizeof why, n > 0 ? "has no RAM choice" : "offers no choices");
+	}
+	if (ram) {
+		char choice[128];
+		snprintf(choice, sizeof choice, "%s", ram);
+		rc = gp_widget_set_value(w, choice);
 		if (rc >= GP_OK)
 			rc = gp_camera_set_single_config(g->cam, "capturetarget", w, g->ctx);
 		if (rc < GP_OK)
 			LOG_W("camera: setting the capture target to %s failed: %s", choice, gp_result_as_string(rc));
-		break;
+		g->ctx_msg[0] = '\0';
+	} else {
+		LOG_W("camera: the capture target setting of %s %s; its files stay where it puts them until downloaded",
+		      g->found, why);
 	}
 	gp_widget_free(w);
-	return 0;
 }
 
 static int connect_camera(struct camera *c, struct gp2 *g, struct sw_err *err)
@@ -326,6 +419,7 @@ static int connect_camera(struct camera *c, struct gp2 *g, struct sw_err *err)
 		return -1;
 	}
 	g->cam = cam;
+	g->exposure_warned = 0; /* a camera connected (again) is told about once more */
 	snprintf(g->found, sizeof g->found, "%s on %s", model, port);
 	snprintf(c->model, sizeof c->model, "%s", model);
 	set_capture_target_ram(g);
@@ -368,6 +462,8 @@ static void camera_gphoto2_close(struct camera *c)
 	if (c->priv)
 		gp2_free(c->priv);
 	c->priv = NULL;
+	json_decref(c->scene);
+	c->scene = NULL;
 }
 
 /* Opens the camera. A camera that is not there is not fatal: -1 with err, and the struct stays
@@ -494,8 +590,8 @@ static const char *match_choice(CameraWidget *w, const char *want)
 	double want_x, best_d = 0.03;
 	int numeric = parse_number(want, &want_x) == 0 && want_x > 0;
 	for (int i = 0; i < n; i++) {
-		const char *ch;
-		if (gp_widget_get_choice(w, i, &ch) < GP_OK)
+		const char *ch = NULL;
+		if (gp_widget_get_choice(w, i, &ch) < GP_OK || !ch)
 			continue;
 		if (strcasecmp(ch, want) == 0)
 			return ch;
@@ -511,64 +607,106 @@ static const char *match_choice(CameraWidget *w, const char *want)
 	return best;
 }
 
-/* Reads a text, radio or menu widget's value into out. Returns 0, or -1 with err. */
-static int read_setting(struct gp2 *g, const char *name, char *out, size_t size, struct sw_err *err)
+/* Reads setting NAME's value as text into out; with text_only, only a text, choice or menu
+ * setting has one (a mode is a word, not a number or a switch). Returns 0; 1 when the camera has
+ * no such setting or it holds no value (err says which); -1 with err (and its code) when
+ * libgphoto2 failed. */
+static int read_setting(struct gp2 *g, const char *name, int text_only, char *out, size_t size,
+			struct sw_err *err)
 {
 	CameraWidget *w;
-	int rc = gp_camera_get_single_config(g->cam, name, &w, g->ctx);
+	out[0] = '\0';
+	int rc = get_widget(g, name, &w);
+	if (rc == GP_ERROR_NOT_SUPPORTED || rc == GP_ERROR_BAD_PARAMETERS) {
+		g->ctx_msg[0] = '\0';
+		sw_err_set(err, "the camera has no %s setting", name);
+		return 1;
+	}
 	if (rc < GP_OK)
 		return gp_fail(g, err, rc, name);
-	const char *v = NULL;
-	CameraWidgetType t;
+	CameraWidgetType t = GP_WIDGET_WINDOW;
 	gp_widget_get_type(w, &t);
-	if (t == GP_WIDGET_TEXT || t == GP_WIDGET_RADIO || t == GP_WIDGET_MENU)
-		rc = gp_widget_get_value(w, &v);
-	snprintf(out, size, "%s", v ? v : "");
+	int text = t == GP_WIDGET_TEXT || t == GP_WIDGET_RADIO || t == GP_WIDGET_MENU;
+	int got = text_only && !text ? -1 : widget_text(w, out, size);
 	gp_widget_free(w);
-	return rc < GP_OK ? gp_fail(g, err, rc, name) : 0;
+	if (got) {
+		sw_err_set(err, "the camera's %s (a %s) holds no value", name, widget_kind(t));
+		return 1;
+	}
+	return 0;
 }
 
-/* Applies one exposure setting and reads it back. Returns 0, or -1 with err naming the key. */
+/* 1 when the two texts are the same value: the same text, or numbers within 0.1 %. */
+static int same_value(const char *a, const char *b)
+{
+	double x, y;
+	if (strcmp(a, b) == 0)
+		return 1;
+	if (parse_number(a, &x) || parse_number(b, &y))
+		return 0;
+	return fabs(x - y) <= 0.001 * fmax(fabs(x), fabs(y));
+}
+
+/* Applies one exposure setting and reads it back. Returns 0, or -1 with err naming the key (and
+ * a code when a libgphoto2 call failed). */
 static int apply_setting(struct gp2 *g, int k, struct sw_err *err)
 {
 	const char *want = g->settings[k];
 	const char *key = setting_keys[k].key;
 	CameraWidget *w = NULL;
 	const char *name = NULL;
-	for (int i = 0; setting_keys[k].widgets[i]; i++) {
-		if (gp_camera_get_single_config(g->cam, setting_keys[k].widgets[i], &w, g->ctx) >= GP_OK) {
+	for (int i = 0; setting_keys[k].widgets[i] && !name; i++)
+		if (get_widget(g, setting_keys[k].widgets[i], &w) >= GP_OK)
 			name = setting_keys[k].widgets[i];
-			break;
-		}
-	}
 	g->ctx_msg[0] = '\0';
 	if (!name)
 		return sw_err_set(err, "%s: the camera has no %s setting", key, setting_keys[k].label);
-	CameraWidgetType t;
+	CameraWidgetType t = GP_WIDGET_WINDOW;
 	gp_widget_get_type(w, &t);
-	const char *value = want;
+	char chosen[128];
+	snprintf(chosen, sizeof chosen, "%s", want);
 	int rc = GP_OK;
+	if (widget_readonly(w)) {
+		gp_widget_free(w);
+		return sw_err_set(err, "%s: the camera's %s is read-only (a mode dial or lens that fixes it?)", key, name);
+	}
 	if (t == GP_WIDGET_RADIO || t == GP_WIDGET_MENU) {
-		value = match_choice(w, want);
+		int n = gp_widget_count_choices(w);
+		const char *value = n > 0 ? match_choice(w, want) : NULL;
 		if (!value) {
 			char list[256] = "";
 			size_t len = 0;
-			int n = gp_widget_count_choices(w);
 			for (int i = 0; i < n && len + 2 < sizeof list; i++) {
-				const char *ch;
-				if (gp_widget_get_choice(w, i, &ch) >= GP_OK)
-					len += (size_t)snprintf(list + len, sizeof list - len, "%s%s", i ? ", " : "", ch);
+				const char *ch = NULL;
+				if (gp_widget_get_choice(w, i, &ch) >= GP_OK && ch)
+					len += (size_t)snprintf(list + len, sizeof list - len, "%s%s", len ? ", " : "", ch);
 			}
 			gp_widget_free(w);
+			if (n <= 0)
+				return sw_err_set(err, "%s: the camera's %s offers no values to choose from", key, name);
 			return sw_err_set(err, "%s: '%s' is not one of the camera's values (%s)", key, want, list);
 		}
-	} else if (t != GP_WIDGET_TEXT) {
+		snprintf(chosen, sizeof chosen, "%s", value);
+		rc = gp_widget_set_value(w, chosen);
+	} else if (t == GP_WIDGET_TEXT) {
+		rc = gp_widget_set_value(w, chosen);
+	} else if (t == GP_WIDGET_RANGE) {
+		double x;
+		float lo = 0, hi = 0, step = 0;
+		gp_widget_get_range(w, &lo, &hi, &step);
+		if (parse_number(want, &x) || x < lo || x > hi) {
+			gp_widget_free(w);
+			return sw_err_set(err, "%s: '%s' is not a number from %g to %g (the camera's %s is a range)",
+					  key, want, (double)lo, (double)hi, name);
+		}
+		float f = (float)x;
+		snprintf(chosen, sizeof chosen, "%g", (double)f);
+		rc = gp_widget_set_value(w, &f);
+	} else {
 		gp_widget_free(w);
-		return sw_err_set(err, "%s: the camera's %s is not a setting that takes text", key, name);
+		return sw_err_set(err, "%s: the camera's %s is a %s, not a setting that takes a value", key, name,
+				  widget_kind(t));
 	}
-	char chosen[128];
-	snprintf(chosen, sizeof chosen, "%s", value);
-	rc = gp_widget_set_value(w, chosen);
 	if (rc >= GP_OK)
 		rc = gp_camera_set_single_config(g->cam, name, w, g->ctx);
 	gp_widget_free(w);
@@ -578,9 +716,10 @@ static int apply_setting(struct gp2 *g, int k, struct sw_err *err)
 		return gp_fail(g, err, rc, what);
 	}
 	char now[128];
-	if (read_setting(g, name, now, sizeof now, err))
+	rc = read_setting(g, name, 0, now, sizeof now, err);
+	if (rc)
 		return sw_err_prefix(err, "%s: reading back", key);
-	if (strcmp(now, chosen) != 0)
+	if (!same_value(now, chosen))
 		return sw_err_set(err, "%s: set '%s' but the camera reports '%s' (a mode dial or lens that does not allow it?)",
 				  key, chosen, now);
 	LOG_I("camera: %s = %s", name, now);
@@ -593,8 +732,40 @@ static int is_manual(const char *mode)
 	return strcasecmp(mode, "M") == 0 || strcasestr(mode, "manual") != NULL;
 }
 
-/* Before a scan: settings applied and read back, the exposure manual. A camera that stopped
- * answering is marked absent. Returns 0, or -1 with err. */
+/* Reads the first of names[] the camera has a value for into out. Returns the name, or NULL
+ * when the camera reports none of them. */
+static const char *read_first(struct gp2 *g, const char *const *names, int text_only, char *out, size_t size)
+{
+	for (int i = 0; names[i]; i++) {
+		struct sw_err e;
+		if (read_setting(g, names[i], text_only, out, size, &e) == 0)
+			return names[i];
+		LOG_D("camera: %s", e.msg);
+	}
+	g->ctx_msg[0] = '\0';
+	return NULL;
+}
+
+/* What the scan records of a camera whose exposure could not be checked: scene key "exposure"
+ * = "unchecked" (copied into scan.json), and one warning per connection. */
+static void note_exposure(struct camera *c, struct gp2 *g, int have_mode, int have_iso)
+{
+	json_decref(c->scene);
+	c->scene = NULL;
+	if (have_mode && have_iso)
+		return;
+	c->scene = json_pack("{s:s}", "exposure", "unchecked");
+	if (g->exposure_warned)
+		return;
+	g->exposure_warned = 1;
+	LOG_W("camera: %s reports %s: the exposure is unchecked (scans record \"exposure\": \"unchecked\"); "
+	      "make sure it is in manual mode with a fixed ISO",
+	      g->found, !have_mode && !have_iso ? "no exposure program and no ISO" : !have_mode ? "no exposure program" : "no ISO");
+}
+
+/* Before a scan: settings applied and read back, the exposure manual (a camera that reports no
+ * exposure program or ISO is unchecked, not refused). A camera that stopped answering is marked
+ * absent. Returns 0, or -1 with err. */
 static int camera_gphoto2_prepare(struct camera *c, struct sw_err *err)
 {
 	struct gp2 *g = c->priv;
@@ -617,29 +788,18 @@ static int camera_gphoto2_prepare(struct camera *c, struct sw_err *err)
 		guard_end(&pg);
 		return -1;
 	}
-	for (int i = 0; !rc && mode_widgets[i]; i++) {
-		char mode[128];
-		struct sw_err e;
-		if (read_setting(g, mode_widgets[i], mode, sizeof mode, &e))
-			continue;
-		if (!is_manual(mode))
-			rc = sw_err_set(err, "the camera is in exposure program '%s', not manual: every frame of a scan needs the same exposure; set the mode dial to M",
-					mode);
-		else
-			LOG_D("camera: %s = %s", mode_widgets[i], mode);
-		break;
-	}
-	if (!rc) {
-		char iso[64];
-		struct sw_err e;
-		for (int i = 0; setting_keys[0].widgets[i]; i++) {
-			if (read_setting(g, setting_keys[0].widgets[i], iso, sizeof iso, &e))
-				continue;
-			if (strcasestr(iso, "auto"))
-				rc = sw_err_set(err, "the camera's ISO is '%s': set camera.iso to a fixed value so every frame has the same exposure", iso);
-			break;
-		}
-	}
+	char mode[128], iso[64];
+	const char *mode_name = read_first(g, mode_widgets, 1, mode, sizeof mode);
+	const char *iso_name = read_first(g, setting_keys[0].widgets, 0, iso, sizeof iso);
+	if (mode_name && !is_manual(mode))
+		rc = sw_err_set(err, "the camera is in exposure program '%s', not manual: every frame of a scan needs the same exposure; set the mode dial to M",
+				mode);
+	else if (iso_name && strcasestr(iso, "auto"))
+		rc = sw_err_set(err, "the camera's ISO is '%s': set camera.iso to a fixed value so every frame has the same exposure", iso);
+	else
+		note_exposure(c, g, mode_name != NULL, iso_name != NULL);
+	if (mode_name)
+		LOG_D("camera: %s = %s", mode_name, mode);
 	g->ctx_msg[0] = '\0';
 	guard_end(&pg);
 	return rc;
@@ -882,11 +1042,16 @@ static int fetch_whole(struct gp2 *g, const CameraFilePath *path, struct cam_fil
 		gp_file_unref(f);
 		return gp_fail(g, err, rc, what);
 	}
-	const char *data;
-	unsigned long size;
+	const char *data = NULL;
+	unsigned long size = 0;
 	const char *mime = NULL;
-	gp_file_get_data_and_size(f, &data, &size);
-	gp_file_get_mime_type(f, &mime);
+	rc = gp_file_get_data_and_size(f, &data, &size);
+	if (rc < GP_OK || (!data && size)) {
+		gp_file_unref(f);
+		return rc < GP_OK ? gp_fail(g, err, rc, what) : sw_err_set(err, "%s: the camera gave no data", what);
+	}
+	if (gp_file_get_mime_type(f, &mime) < GP_OK || (mime && !*mime))
+		mime = NULL;
 	if (cf) {
 		cf->data = sw_try_malloc_array(size ? size : 1, 1);
 		if (!cf->data) {
@@ -984,6 +1149,10 @@ static int collect(struct gp2 *g, double deadline, struct cam_sink *sink, struct
 			return gp_fail(g, err, rc, "waiting for the capture");
 		switch (type) {
 		case GP_EVENT_FILE_ADDED:
+			if (!data) { /* a file announced without its path: nothing to fetch */
+				LOG_W("camera: the camera announced a file without naming it; ignored");
+				break;
+			}
 			rc = fetch_file(g, data, sink, out, err);
 			free(data);
 			if (rc)

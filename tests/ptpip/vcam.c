@@ -2,8 +2,12 @@
  * serves the frames of a swatch scan folder (scan.json) as captured images, one per
  * InitiateCapture, in the order the sequencer shoots them, and injects faults on request
  * (dropped connections, Device Busy, stalls) so the gphoto2 backend is tested against the real
- * library; GetObject's data can be paced like a camera's link and cut halfway. Written from the PTP (ISO 15740) and PTP/IP (CIPA DC-005) layouts; one client at a
- * time, single-threaded, poll(2) driven. Run with --help for the flags. */
+ * library; GetObject's data can be paced like a camera's link and cut halfway. A personality
+ * (--personality) shapes its DeviceInfo and device properties like a Canon EOS, a Nikon, a Sony
+ * or a bare PTP camera, so that libgphoto2's ptp2 driver builds that camera's settings; the
+ * properties can be made odd (no enumeration, a range, no choices, read-only). Written from the
+ * PTP (ISO 15740) and PTP/IP (CIPA DC-005) layouts; one client at a time, single-threaded,
+ * poll(2) driven. Run with --help for the flags. */
 #ifndef _GNU_SOURCE
 #define _GNU_SOURCE
 #endif
@@ -48,7 +52,7 @@ enum {
 	RC_InvalidObjectHandle = 0x2009, RC_DevicePropNotSupported = 0x200A,
 	RC_NoThumbnailPresent = 0x2010, RC_DeviceBusy = 0x2019,
 	RC_InvalidDevicePropFormat = 0x201B, RC_InvalidDevicePropValue = 0x201C,
-	RC_SessionAlreadyOpen = 0x201E,
+	RC_SessionAlreadyOpen = 0x201E, RC_AccessDenied = 0x200F,
 };
 
 enum { EC_ObjectAdded = 0x4002, EC_DevicePropChanged = 0x4006, EC_CaptureComplete = 0x400D };
@@ -63,7 +67,19 @@ enum { DTC_UINT16 = 0x0004, DTC_UINT32 = 0x0006 };
 enum {
 	DPC_WhiteBalance = 0x5005, DPC_FNumber = 0x5007, DPC_ExposureTime = 0x500D,
 	DPC_ExposureProgramMode = 0x500E, DPC_ExposureIndex = 0x500F,
+	/* Canon EOS */
+	DPC_CANON_EOS_Aperture = 0xD101, DPC_CANON_EOS_ShutterSpeed = 0xD102,
+	DPC_CANON_EOS_ISOSpeed = 0xD103, DPC_CANON_EOS_AutoExposureMode = 0xD105,
+	/* Sony */
+	DPC_SONY_ShutterSpeed = 0xD20D, DPC_SONY_ISO = 0xD21E,
+	DPC_SONY_StillImageStoreDestination = 0xD222,
 };
+
+/* DeviceInfo's VendorExtensionID */
+enum { VENDOR_NONE = 0, VENDOR_MICROSOFT = 6, VENDOR_NIKON = 0x0A, VENDOR_SONY = 0x11 };
+
+/* A device property's form: an enumeration (the usual), none (any value), a range */
+enum { FORM_NONE = 0, FORM_RANGE = 1, FORM_ENUM = 2 };
 
 #define STORAGE_ID 0x00010001u
 #define MAX_OBJS 64
@@ -94,6 +110,27 @@ struct prop {
 	uint32_t def, cur;
 	int n;
 	uint32_t choices[16];
+	int form;            /* FORM_ENUM with n choices; FORM_RANGE from choices[0] to [n-1] */
+	int readonly;        /* GetSet 0: the camera does not take a new value */
+	int iso;             /* the personality's ISO property (--iso-form applies) */
+};
+
+/* What DeviceInfo says the camera is; libgphoto2 picks its vendor's settings from it. */
+struct personality {
+	const char *name;
+	uint32_t vendor_ext;
+	uint16_t vendor_ver;
+	const char *vendor_desc;
+	const char *manufacturer, *model;
+};
+
+static const struct personality personalities[] = {
+	{ "vcam", VENDOR_NONE, 0, "", "swatch", "vcam" },
+	/* an EOS over Wi-Fi says MTP; libgphoto2 makes it Canon from the manufacturer */
+	{ "canon", VENDOR_MICROSOFT, 100, "microsoft.com: 1.0; canon.com: 1.0;", "Canon Inc.", "Canon EOS 6D Mark II" },
+	{ "nikon", VENDOR_NIKON, 100, "microsoft.com: 1.0;", "Nikon Corporation", "D750" },
+	{ "sony", VENDOR_SONY, 100, "sony.net/SEN_PRXUPNP: 1.0;", "Sony Corporation", "ILCE-7M3" },
+	{ "bare", VENDOR_NONE, 0, "", "Generic", "PTP Camera" },
 };
 
 struct vcam {
@@ -108,6 +145,9 @@ struct vcam {
 	long drop_in_object; /* GetObject request (from 0) cut halfway through its data, or -1 */
 	long announce_delta; /* GetObjectInfo's size is the object's plus this (may be negative) */
 	int no_complete;     /* never send CaptureComplete (files only) */
+	int no_file;         /* CaptureComplete without any ObjectAdded */
+	long object_format;  /* the format code every object is announced with, or -1 */
+	const struct personality *pers;
 	int verbose;
 
 	int lfd;
@@ -141,7 +181,7 @@ struct vcam {
 	unsigned char *dp_buf;
 	size_t dp_len, dp_cap;
 
-	struct prop props[5];
+	struct prop props[16];
 	int nprops;
 };
 
@@ -614,7 +654,11 @@ static struct obj *obj_new(struct vcam *v)
 static void add_prop(struct vcam *v, uint16_t code, uint16_t type, uint32_t def, uint32_t cur,
 		     int n, const uint32_t *choices)
 {
+	if (v->nprops >= (int)(sizeof v->props / sizeof *v->props) || n > 16)
+		die("too many properties");
 	struct prop *p = &v->props[v->nprops++];
+	memset(p, 0, sizeof *p);
+	p->form = FORM_ENUM;
 	p->code = code;
 	p->type = type;
 	p->def = def;
@@ -651,22 +695,22 @@ static void op_device_info(struct vcam *v, uint32_t tid)
 {
 	static const uint16_t events[] = { EC_ObjectAdded, EC_DevicePropChanged, EC_CaptureComplete };
 	static const uint16_t formats[] = { OFC_PNG, OFC_JPEG, OFC_TIFF, OFC_DNG };
-	uint16_t props[8];
+	uint16_t props[16];
 	for (int i = 0; i < v->nprops; i++)
 		props[i] = v->props[i].code;
 	struct buf b = { 0 };
 	b_u16(&b, 100);          /* PTP 1.00 */
-	b_u32(&b, 0);            /* no vendor extension */
-	b_u16(&b, 0);
-	b_str(&b, "");
+	b_u32(&b, v->pers->vendor_ext);
+	b_u16(&b, v->pers->vendor_ver);
+	b_str(&b, v->pers->vendor_desc);
 	b_u16(&b, 0);            /* functional mode: standard */
 	b_u16_array(&b, ops_supported, sizeof ops_supported / sizeof *ops_supported);
 	b_u16_array(&b, events, 3);
 	b_u16_array(&b, props, (uint32_t)v->nprops);
 	b_u16_array(&b, formats, 1);   /* capture formats */
 	b_u16_array(&b, formats, 4);   /* image formats */
-	b_str(&b, "swatch");
-	b_str(&b, "vcam");
+	b_str(&b, v->pers->manufacturer);
+	b_str(&b, v->pers->model);
 	b_str(&b, "1.0");
 	b_str(&b, "VCAM0001");
 	if (!send_data(v, tid, b.p, b.len))
@@ -766,13 +810,19 @@ static void op_prop_desc(struct vcam *v, uint32_t tid, uint16_t code, int value_
 	} else {
 		b_u16(&b, p->code);
 		b_u16(&b, p->type);
-		b_u8(&b, 1);         /* get/set */
+		b_u8(&b, p->readonly ? 0 : 1); /* get, or get/set */
 		b_propval(&b, p, p->def);
 		b_propval(&b, p, p->cur);
-		b_u8(&b, 2);         /* enumeration */
-		b_u16(&b, (uint16_t)p->n);
-		for (int i = 0; i < p->n; i++)
-			b_propval(&b, p, p->choices[i]);
+		b_u8(&b, (uint8_t)p->form);
+		if (p->form == FORM_ENUM) {
+			b_u16(&b, (uint16_t)p->n);
+			for (int i = 0; i < p->n; i++)
+				b_propval(&b, p, p->choices[i]);
+		} else if (p->form == FORM_RANGE) { /* min, max, step */
+			b_propval(&b, p, p->n ? p->choices[0] : 0);
+			b_propval(&b, p, p->n ? p->choices[p->n - 1] : 0);
+			b_propval(&b, p, 1);
+		}
 	}
 	if (!send_data(v, tid, b.p, b.len))
 		send_response(v, RC_OK, tid, 0, NULL);
@@ -792,10 +842,22 @@ static void op_set_prop(struct vcam *v, uint32_t tid, uint16_t code, const unsig
 		return;
 	}
 	uint32_t x = want == 2 ? rd16(d) : rd32(d);
+	if (p->readonly) {
+		send_response(v, RC_AccessDenied, tid, 0, NULL);
+		return;
+	}
+	if (p->form != FORM_ENUM && (p->form == FORM_NONE || (p->n && x >= p->choices[0] && x <= p->choices[p->n - 1]))) {
+		p->cur = x;
+		printf("property 0x%04x = %u\n", code, x);
+		fflush(stdout);
+		send_response(v, RC_OK, tid, 0, NULL);
+		return;
+	}
 	for (int i = 0; i < p->n; i++) {
 		if (p->choices[i] == x) {
 			p->cur = x;
-			vlog(v, "  property 0x%04x = %u", code, x);
+			printf("property 0x%04x = %u\n", code, x);
+			fflush(stdout);
 			send_response(v, RC_OK, tid, 0, NULL);
 			return;
 		}
@@ -824,6 +886,13 @@ static void op_capture(struct vcam *v, uint32_t tid)
 		v->hung = 1;
 		return;
 	}
+	if (v->no_file) { /* a capture that yields nothing */
+		send_response(v, RC_OK, tid, 0, NULL);
+		printf("capture %ld: no file\n", n);
+		fflush(stdout);
+		queue_event(v, now_s() + v->latency_ms / 1000.0, EC_CaptureComplete, 0, 0, tid);
+		return;
+	}
 	struct frame *f = &v->frames[v->frame_pos++ % v->nframes];
 	struct obj *o = obj_new(v);
 	struct obj *o2 = v->pair ? obj_new(v) : NULL;
@@ -833,6 +902,8 @@ static void op_capture(struct vcam *v, uint32_t tid)
 	}
 	const char *ext;
 	o->format = format_of(f->path, &ext);
+	if (v->object_format >= 0)
+		o->format = (uint16_t)v->object_format;
 	snprintf(o->name, sizeof o->name, "IMG_%04u.%s", o->handle, ext);
 	for (char *c = o->name; *c; c++)
 		if (*c >= 'a' && *c <= 'z')
@@ -1080,6 +1151,67 @@ static void on_event_conn(struct vcam *v)
 	free(body);
 }
 
+/* The personality's device properties. mode is the exposure program (manual, auto, aperture,
+ * shutter: 0..3); iso_form the form of its ISO property; readonly makes every one get-only. */
+static void setup_props(struct vcam *v, int mode, int iso_form, int readonly)
+{
+	static const uint32_t isos[] = { 100, 200, 400, 800, 1600, 3200 };
+	/* exposure time in 1/10000 s: 1, 1/2, 1/4, 1/8, 1/15, 1/30, 1/60, 1/125, 1/250 s */
+	static const uint32_t times[] = { 10000, 5000, 2500, 1250, 667, 333, 167, 80, 40 };
+	static const uint32_t fnums[] = { 280, 400, 560, 800, 1100, 1600 };
+	static const uint32_t progs[] = { 1, 2, 3, 4 };
+	static const uint32_t wbs[] = { 1, 2, 4, 6 };
+	const char *name = v->pers->name;
+	int iso_at = -1;
+	if (!strcmp(name, "vcam") || !strcmp(name, "nikon")) {
+		/* the standard PTP properties (a Nikon's capture target is libgphoto2's own) */
+		iso_at = v->nprops;
+		add_prop(v, DPC_ExposureIndex, DTC_UINT16, 100, 400, 6, isos);
+		add_prop(v, DPC_ExposureTime, DTC_UINT32, 167, 167, 9, times);
+		add_prop(v, DPC_FNumber, DTC_UINT16, 560, 560, 6, fnums);
+		add_prop(v, DPC_ExposureProgramMode, DTC_UINT16, 1, progs[mode], 4, progs);
+		add_prop(v, DPC_WhiteBalance, DTC_UINT16, 2, 2, 4, wbs);
+	} else if (!strcmp(name, "canon")) {
+		/* EOS property codes and Canon's value codes: ISO 100..3200, 1 s..1/125 s, f/2.8..16,
+		 * auto exposure mode P, TV, AV, Manual, Bulb */
+		static const uint32_t c_isos[] = { 0x48, 0x50, 0x58, 0x60, 0x68, 0x70 };
+		static const uint32_t c_times[] = { 0x38, 0x58, 0x60, 0x68, 0x70 };
+		static const uint32_t c_fnums[] = { 0x20, 0x28, 0x30, 0x38, 0x40, 0x48 };
+		static const uint32_t c_modes[] = { 0, 1, 2, 3, 4 };
+		static const uint32_t c_mode_of[] = { 3, 0, 2, 1 };
+		iso_at = v->nprops;
+		add_prop(v, DPC_CANON_EOS_ISOSpeed, DTC_UINT16, 0x48, 0x58, 6, c_isos);
+		add_prop(v, DPC_CANON_EOS_ShutterSpeed, DTC_UINT16, 0x68, 0x68, 5, c_times);
+		add_prop(v, DPC_CANON_EOS_Aperture, DTC_UINT16, 0x30, 0x30, 6, c_fnums);
+		add_prop(v, DPC_CANON_EOS_AutoExposureMode, DTC_UINT16, 3, c_mode_of[mode], 5, c_modes);
+	} else if (!strcmp(name, "sony")) {
+		/* Sony's store destination (1 RAM, 0x10 card, 0x11 both), ISO as 32 bits, shutter
+		 * speed as numerator << 16 | denominator */
+		static const uint32_t s_dest[] = { 0x1, 0x10, 0x11 };
+		static const uint32_t s_isos[] = { 100, 200, 400, 800, 1600 };
+		static const uint32_t s_times[] = { 1u << 16 | 30, 1u << 16 | 60, 1u << 16 | 125 };
+		add_prop(v, DPC_SONY_StillImageStoreDestination, DTC_UINT16, 0x11, 0x11, 3, s_dest);
+		iso_at = v->nprops;
+		add_prop(v, DPC_SONY_ISO, DTC_UINT32, 400, 400, 5, s_isos);
+		add_prop(v, DPC_SONY_ShutterSpeed, DTC_UINT32, s_times[1], s_times[1], 3, s_times);
+		add_prop(v, DPC_FNumber, DTC_UINT16, 560, 560, 6, fnums);
+		add_prop(v, DPC_ExposureProgramMode, DTC_UINT16, 1, progs[mode], 4, progs);
+	} /* bare: no device properties at all */
+	if (iso_at >= 0) {
+		v->props[iso_at].iso = 1;
+		if (iso_form >= 0)
+			v->props[iso_at].form = iso_form;
+		if (iso_form == FORM_ENUM + 1) { /* "empty": an enumeration of nothing */
+			v->props[iso_at].form = FORM_ENUM;
+			v->props[iso_at].n = 0;
+		}
+	} else if (iso_form >= 0) {
+		die("--iso-form: personality %s has no ISO property", name);
+	}
+	for (int i = 0; i < v->nprops; i++)
+		v->props[i].readonly = readonly;
+}
+
 static void usage(FILE *f)
 {
 	fputs("usage: vcam --scan DIR [options]\n"
@@ -1093,6 +1225,22 @@ static void usage(FILE *f)
 	      "  --hang-at N     never answer the N-th capture (nor anything after, on that connection)\n"
 	      "  --no-complete   announce the files but never CaptureComplete (as some cameras do)\n"
 	      "  --mode MODE     exposure program: manual (default), auto, aperture, shutter\n"
+	      "  --personality P the camera's DeviceInfo and properties, which decide the settings\n"
+	      "                  libgphoto2 builds: vcam (default: standard PTP ISO, exposure time,\n"
+	      "                  f-number, exposure program, white balance; no vendor), canon (an\n"
+	      "                  EOS: MTP vendor id, manufacturer \"Canon Inc.\", EOS ISO, shutter\n"
+	      "                  speed, aperture and auto exposure mode codes), nikon (Nikon's\n"
+	      "                  vendor id and the standard properties), sony (Sony's vendor id,\n"
+	      "                  store destination, ISO and shutter speed codes, f-number,\n"
+	      "                  exposure program) or bare (no device properties at all). All\n"
+	      "                  capture with the standard InitiateCapture and events.\n"
+	      "  --iso-form F    the ISO property's form: enum (default), none (any value: a text\n"
+	      "                  setting), range (from the lowest to the highest value) or empty\n"
+	      "                  (an enumeration of no values)\n"
+	      "  --read-only     every device property is get-only (sets are refused)\n"
+	      "  --no-file       every capture completes without announcing a file\n"
+	      "  --object-format CODE  announce every object with this PTP format code (e.g.\n"
+	      "                  0xb999, one nobody knows); the name keeps the frame's extension\n"
 	      "  --latency-ms N  delay between a capture and its events (default 30)\n"
 	      "  --object-rate-mb-s R  pace GetObject's data to R MB/s, a packet of 64 KiB at a\n"
 	      "                  time (default: as fast as the socket takes it)\n"
@@ -1101,6 +1249,8 @@ static void usage(FILE *f)
 	      "  --announce-delta D  GetObjectInfo announces each object's size plus D bytes (D\n"
 	      "                  may be negative); GetObject still sends the whole object\n"
 	      "  -v              log every operation to stderr\n"
+	      "Output lines: \"capture N: FILE\", \"deleted NAME\", \"property 0xCODE = VALUE\" (a set\n"
+	      "accepted), and one per fault injected.\n"
 	      "The frame order restarts with every session; faults count captures since start\n"
 	      "(--drop-in-object counts GetObject requests).\n", f);
 }
@@ -1108,14 +1258,18 @@ static void usage(FILE *f)
 int main(int argc, char **argv)
 {
 	struct vcam v = { .port = 15740, .drop_at = -1, .stall_at = -1, .hang_at = -1,
-			  .drop_in_object = -1, .latency_ms = 30, .cfd = -1, .efd = -1, .next_handle = 1 };
-	const char *mode = "manual";
+			  .drop_in_object = -1, .latency_ms = 30, .cfd = -1, .efd = -1, .next_handle = 1,
+			  .object_format = -1, .pers = &personalities[0] };
+	const char *mode = "manual", *pers = "vcam", *iso_form = NULL;
+	int readonly = 0;
 	static const struct option lo[] = {
 		{ "scan", 1, 0, 's' }, { "port", 1, 0, 'p' }, { "pair", 1, 0, 'P' },
 		{ "drop-at", 1, 0, 'd' }, { "busy", 1, 0, 'b' }, { "stall-at", 1, 0, 't' },
 		{ "hang-at", 1, 0, 'H' }, { "mode", 1, 0, 'm' }, { "latency-ms", 1, 0, 'l' },
 		{ "no-complete", 0, 0, 'n' }, { "object-rate-mb-s", 1, 0, 'r' },
 		{ "drop-in-object", 1, 0, 'D' }, { "announce-delta", 1, 0, 'A' },
+		{ "personality", 1, 0, 'C' }, { "iso-form", 1, 0, 'I' }, { "read-only", 0, 0, 'R' },
+		{ "no-file", 0, 0, 'N' }, { "object-format", 1, 0, 'F' },
 		{ "help", 0, 0, 'h' }, { 0, 0, 0, 0 },
 	};
 	int c;
@@ -1134,6 +1288,11 @@ int main(int argc, char **argv)
 		case 'r': v.object_rate = atof(optarg); break;
 		case 'D': v.drop_in_object = atol(optarg); break;
 		case 'A': v.announce_delta = atol(optarg); break;
+		case 'C': pers = optarg; break;
+		case 'I': iso_form = optarg; break;
+		case 'R': readonly = 1; break;
+		case 'N': v.no_file = 1; break;
+		case 'F': v.object_format = strtol(optarg, NULL, 0); break;
 		case 'v': v.verbose = 1; break;
 		case 'h': usage(stdout); return 0;
 		default: usage(stderr); return 2;
@@ -1145,34 +1304,43 @@ int main(int argc, char **argv)
 	}
 	if (v.pair && strcmp(v.pair, "jpeg") && strcmp(v.pair, "dng"))
 		die("--pair takes jpeg or dng");
-	uint32_t prog;
+	int prog;
 	if (!strcmp(mode, "manual"))
-		prog = 1;
+		prog = 0;
 	else if (!strcmp(mode, "auto"))
-		prog = 2;
+		prog = 1;
 	else if (!strcmp(mode, "aperture"))
-		prog = 3;
+		prog = 2;
 	else if (!strcmp(mode, "shutter"))
-		prog = 4;
+		prog = 3;
 	else
 		die("--mode takes manual, auto, aperture or shutter");
+	v.pers = NULL;
+	for (size_t i = 0; i < sizeof personalities / sizeof *personalities; i++)
+		if (!strcmp(pers, personalities[i].name))
+			v.pers = &personalities[i];
+	if (!v.pers)
+		die("--personality takes vcam, canon, nikon, sony or bare");
+	int form = -1;
+	if (iso_form && !strcmp(iso_form, "enum"))
+		form = FORM_ENUM;
+	else if (iso_form && !strcmp(iso_form, "none"))
+		form = FORM_NONE;
+	else if (iso_form && !strcmp(iso_form, "range"))
+		form = FORM_RANGE;
+	else if (iso_form && !strcmp(iso_form, "empty"))
+		form = FORM_ENUM + 1;
+	else if (iso_form)
+		die("--iso-form takes enum, none, range or empty");
+	if (v.object_format > 0xffff)
+		die("--object-format takes a 16-bit code");
 	v.busy_left = v.busy;
 	signal(SIGPIPE, SIG_IGN);
 	load_scan(&v);
 	if (v.pair)
 		make_pair(&v);
 
-	static const uint32_t isos[] = { 100, 200, 400, 800, 1600, 3200 };
-	/* exposure time in 1/10000 s: 1, 1/2, 1/4, 1/8, 1/15, 1/30, 1/60, 1/125, 1/250 s */
-	static const uint32_t times[] = { 10000, 5000, 2500, 1250, 667, 333, 167, 80, 40 };
-	static const uint32_t fnums[] = { 280, 400, 560, 800, 1100, 1600 };
-	static const uint32_t progs[] = { 1, 2, 3, 4 };
-	static const uint32_t wbs[] = { 1, 2, 4, 6 };
-	add_prop(&v, DPC_ExposureIndex, DTC_UINT16, 100, 400, 6, isos);
-	add_prop(&v, DPC_ExposureTime, DTC_UINT32, 167, 167, 9, times);
-	add_prop(&v, DPC_FNumber, DTC_UINT16, 560, 560, 6, fnums);
-	add_prop(&v, DPC_ExposureProgramMode, DTC_UINT16, 1, prog, 4, progs);
-	add_prop(&v, DPC_WhiteBalance, DTC_UINT16, 2, 2, 4, wbs);
+	setup_props(&v, prog, form, readonly);
 
 	for (int i = 0; i < MAX_PENDING; i++)
 		v.pending[i] = -1;

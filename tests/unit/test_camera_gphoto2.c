@@ -4,7 +4,10 @@
  * and a hang timing out with a clear error, a camera in auto mode reported; downloads through
  * a sink: streamed chunk by chunk while a reader watches, byte for byte what capture gives
  * without one, a drop mid-download and a camera sending more than it announced failing the
- * flow. */
+ * flow; cameras that are not vcam (vcam's personalities: Canon, Nikon, Sony, a bare PTP camera
+ * with no properties), odd settings (text, range, no choices, read-only), a capture with no
+ * file, an unknown object format, and libgphoto2 answering GP_OK without a widget or with a
+ * toggle (gp_camera_get_single_config and sw_log wrapped: test_camera_gphoto2.ldflags). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -27,8 +30,11 @@
 #include <unistd.h>
 #include <zlib.h>
 
+#include <gphoto2/gphoto2.h>
+
 #include "rig/rig.h"
 #include "util/config.h"
+#include "util/log.h"
 #include "util/flow.h"
 #include "util/fs.h"
 
@@ -330,6 +336,64 @@ static void capture_is(struct camera *c, int i, int k)
 		assert_true(cap.focal_mm == 0);
 	}
 	cam_capture_free(&cap);
+}
+
+/* ---- wrapped: libgphoto2's get_single_config and the log ---------------------------------- */
+
+/* What __wrap_gp_camera_get_single_config answers: the real thing, GP_OK leaving the widget as
+ * it was (libgphoto2 2.5.30's ptp2 does that for a camera with no device properties), or a
+ * toggle widget for every name. */
+enum { GSC_REAL, GSC_UNTOUCHED, GSC_TOGGLE };
+static int gsc_mode = GSC_REAL;
+
+int __real_gp_camera_get_single_config(Camera *camera, const char *name, CameraWidget **widget, GPContext *context);
+int __wrap_gp_camera_get_single_config(Camera *camera, const char *name, CameraWidget **widget, GPContext *context);
+int __wrap_gp_camera_get_single_config(Camera *camera, const char *name, CameraWidget **widget, GPContext *context)
+{
+	if (gsc_mode == GSC_UNTOUCHED)
+		return GP_OK;
+	if (gsc_mode == GSC_TOGGLE) {
+		int rc = gp_widget_new(GP_WIDGET_TOGGLE, name, widget);
+		if (rc >= GP_OK) {
+			int on = 1;
+			gp_widget_set_name(*widget, name);
+			gp_widget_set_value(*widget, &on);
+		}
+		return rc;
+	}
+	return __real_gp_camera_get_single_config(camera, name, widget, context);
+}
+
+/* The warnings the backend logged since log_reset(), one a line. */
+static char warnings[8192];
+
+static void log_reset(void)
+{
+	warnings[0] = '\0';
+}
+
+void __real_sw_log(enum sw_log_level level, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+void __wrap_sw_log(enum sw_log_level level, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+void __wrap_sw_log(enum sw_log_level level, const char *fmt, ...)
+{
+	char msg[1024];
+	va_list ap;
+	va_start(ap, fmt);
+	vsnprintf(msg, sizeof msg, fmt, ap);
+	va_end(ap);
+	if (level == SW_LOG_WARN) {
+		size_t n = strlen(warnings);
+		snprintf(warnings + n, sizeof warnings - n, "%s\n", msg);
+	}
+	__real_sw_log(level, "%s", msg);
+}
+
+static int count_in(const char *hay, const char *needle)
+{
+	int n = 0;
+	for (const char *p = hay; (p = strstr(p, needle)); p++)
+		n++;
+	return n;
 }
 
 /* ---- tests ------------------------------------------------------------------------------- */
@@ -986,6 +1050,267 @@ static void test_sink_announced_size(void **state)
 	vcam_stop(&v);
 }
 
+
+/* ---- cameras that are not vcam ----------------------------------------------------------- */
+
+static const char *scene_exposure(const struct camera *c)
+{
+	return json_string_value(json_object_get(c->scene, "exposure"));
+}
+
+/* Each personality: opened, its own settings applied and read back, the exposure checked
+ * (nothing recorded), the capture target put in RAM where it has one, and a scan's frames
+ * byte for byte. */
+static void test_personalities(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	static const struct {
+		const char *name;
+		const char *iso, *shutter, *aperture; /* what a user of that camera would write */
+		const char *warning;                  /* the one warning at open, or NULL */
+	} P[] = {
+		{ "canon", "200", "1/60", "8", NULL },
+		{ "nikon", "200", "1/60", "f/8", NULL },
+		/* libgphoto2 2.5.30 lists Sony's store destination with data type 0 and cannot
+		 * pack a value for it: the capture target stays as it is, said */
+		{ "sony", "", "", "", "camera: setting the capture target to sdram failed: Bad parameters\n" },
+	};
+	for (size_t p = 0; p < sizeof P / sizeof *P; p++) {
+		struct vcam v;
+		vcam_start(&v, 0, "--personality", P[p].name, NULL);
+		struct sw_config *cfg = config_for(v.port);
+		set(cfg, "camera.iso", P[p].iso);
+		set(cfg, "camera.shutterspeed", P[p].shutter);
+		set(cfg, "camera.aperture", P[p].aperture);
+		struct camera c;
+		log_reset();
+		open_ok(&c, cfg);
+		struct sw_err err = { 0 };
+		if (camera_prepare(&c, &err))
+			fail_msg("%s: prepare: %s", P[p].name, err.msg);
+		printf("%s: warnings: %s\n", P[p].name, warnings[0] ? warnings : "none\n");
+		assert_string_equal(warnings, P[p].warning ? P[p].warning : "");
+		assert_null(c.scene);
+		for (int i = 0; i < NFRAMES; i++)
+			capture_is(&c, i, i);
+		camera_close(&c);
+		cfg_free(cfg);
+		/* the three settings were set where asked */
+		assert_int_equal(vcam_count(&v, "property "), *P[p].iso ? 3 : 0);
+		vcam_stop(&v);
+	}
+}
+
+/* Sony's ISO takes steps through an operation this camera lacks: refused naming the key, the
+ * camera still there. */
+static void test_sony_iso_refused(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, "--personality", "sony", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	set(cfg, "camera.iso", "200");
+	struct camera c;
+	open_ok(&c, cfg);
+	struct sw_err err = { 0 };
+	assert_int_equal(camera_prepare(&c, &err), -1);
+	printf("sony, camera.iso=200: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "camera.iso: setting iso to '200': Bad parameters"));
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+/* A PTP camera with no device properties: libgphoto2 answers GP_OK without a widget for every
+ * setting. Opened and shot without reading a widget that is not there; the exposure unknown:
+ * one warning, "exposure": "unchecked" for the scan; a setting asked for is refused by name. */
+static void test_bare_camera(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, "--personality", "bare", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	log_reset();
+	open_ok(&c, cfg);
+	assert_int_equal(count_in(warnings, "PTP/IP Camera on ptpip:127.0.0.1:"), 1);
+	assert_int_equal(count_in(warnings, "has no capture target setting"), 1);
+	struct sw_err err = { 0 };
+	for (int scan = 0; scan < 2; scan++) {
+		if (camera_prepare(&c, &err))
+			fail_msg("prepare %d: %s", scan, err.msg);
+		assert_non_null(scene_exposure(&c));
+		assert_string_equal(scene_exposure(&c), "unchecked");
+		for (int i = 0; i < NFRAMES; i++)
+			capture_is(&c, i, i);
+	}
+	printf("bare: warnings:\n%s", warnings);
+	assert_int_equal(count_in(warnings, "reports no exposure program and no ISO: the exposure is unchecked"), 1);
+	camera_close(&c);
+	assert_null(c.scene);
+	set(cfg, "camera.iso", "200");
+	open_ok(&c, cfg);
+	assert_int_equal(camera_prepare(&c, &err), -1);
+	assert_string_equal(err.msg, "camera.iso: the camera has no ISO setting");
+	assert_int_equal(c.state, CAM_READY);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+/* Odd ISO settings: a text (no enumeration), a range, a list of nothing, read-only. */
+static void test_odd_settings(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	static const struct {
+		const char *flag, *arg, *iso;
+		const char *error; /* NULL: set and read back */
+	} O[] = {
+		{ "--iso-form", "none", "200", NULL },
+		{ "--iso-form", "range", "800", NULL },
+		{ "--iso-form", "range", "99999", "camera.iso: '99999' is not a number from 100 to 3200 (the camera's iso is a range)" },
+		{ "--iso-form", "empty", "200", "camera.iso: the camera's iso offers no values to choose from" },
+		{ "--read-only", NULL, "200", "camera.iso: the camera's iso is read-only (a mode dial or lens that fixes it?)" },
+	};
+	for (size_t o = 0; o < sizeof O / sizeof *O; o++) {
+		struct vcam v;
+		vcam_start(&v, 0, "--personality", "nikon", O[o].flag, O[o].arg, NULL);
+		struct sw_config *cfg = config_for(v.port);
+		set(cfg, "camera.iso", O[o].iso);
+		struct camera c;
+		log_reset();
+		open_ok(&c, cfg);
+		struct sw_err err = { 0 };
+		int rc = camera_prepare(&c, &err);
+		printf("%s %s, camera.iso=%s: %s\n", O[o].flag, O[o].arg ? O[o].arg : "", O[o].iso, rc ? err.msg : "ok");
+		if (O[o].error) {
+			assert_int_equal(rc, -1);
+			assert_string_equal(err.msg, O[o].error);
+			assert_int_equal(c.state, CAM_READY);
+		} else {
+			assert_int_equal(rc, 0);
+			assert_int_equal(vcam_count(&v, "property 0x500f = "), 1);
+			assert_null(c.scene); /* the ISO was read: a number, not auto */
+		}
+		capture_is(&c, 0, 0);
+		camera_close(&c);
+		cfg_free(cfg);
+		vcam_stop(&v);
+	}
+	/* a read-only capture target: said, and the camera used as it is */
+	struct vcam v;
+	vcam_start(&v, 0, "--personality", "sony", "--read-only", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	log_reset();
+	open_ok(&c, cfg);
+	assert_int_equal(count_in(warnings, "capture target setting of PTP/IP Camera on ptpip:127.0.0.1:"), 1);
+	assert_int_equal(count_in(warnings, " is read-only; its files stay where it puts them"), 1);
+	capture_is(&c, 0, 0);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+/* A capture that completes with no file fails clearly, the camera still there; an object of a
+ * format nobody knows downloads byte for byte. */
+static void test_no_file_and_unknown_format(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, "--personality", "bare", "--no-file", NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	open_ok(&c, cfg);
+	struct cam_shot s = shot_n(0);
+	struct cam_capture cap;
+	struct sw_err err = { 0 };
+	assert_int_equal(camera_capture(&c, &s, &cap, &err), -1);
+	assert_string_equal(err.msg, "capture 0: the camera completed the capture but announced no file");
+	assert_int_equal(cap.nfiles, 0);
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+
+	vcam_start(&v, 0, "--personality", "canon", "--object-format", "0xb999", NULL);
+	cfg = config_for(v.port);
+	open_ok(&c, cfg);
+	for (int sink = 0; sink < 2; sink++) {
+		struct test_sink ts;
+		sink_init(&ts, 0);
+		s = shot_n(1);
+		s.sink = sink ? &ts.base : NULL;
+		if (camera_capture(&c, &s, &cap, &err))
+			fail_msg("capture of an unknown format: %s", err.msg);
+		sink_join(&ts);
+		assert_int_equal(cap.nfiles, 1);
+		printf("object format 0xb999: %s, %s\n", cap.files[0].name, cap.files[0].mime);
+		assert_int_equal(cap.files[0].size, frame_size[0]);
+		assert_memory_equal(cap.files[0].data, frame_data[0], frame_size[0]);
+		assert_string_equal(cap.color, "srgb"); /* told by the bytes, not the format */
+		cam_capture_free(&cap);
+		sink_free(&ts);
+		camera_close(&c);
+		open_ok(&c, cfg); /* frames from dark again */
+	}
+	camera_close(&c);
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
+/* libgphoto2 answering GP_OK and leaving the widget as it was (what 2.5.30's ptp2 does for a
+ * camera with no device properties), and a toggle where a list is expected: never a read of a
+ * widget that is not there, clear errors naming the setting. */
+static void test_widget_answers(void **state)
+{
+	(void)state;
+	NEED_VCAM();
+	struct vcam v;
+	vcam_start(&v, 0, NULL);
+	struct sw_config *cfg = config_for(v.port);
+	struct camera c;
+	struct sw_err err = { 0 };
+
+	gsc_mode = GSC_UNTOUCHED;
+	log_reset();
+	open_ok(&c, cfg);
+	assert_int_equal(count_in(warnings, "has no capture target setting"), 1);
+	assert_int_equal(camera_prepare(&c, &err), 0);
+	assert_string_equal(scene_exposure(&c), "unchecked");
+	capture_is(&c, 0, 0);
+	camera_close(&c);
+	set(cfg, "camera.iso", "200");
+	open_ok(&c, cfg);
+	assert_int_equal(camera_prepare(&c, &err), -1);
+	assert_string_equal(err.msg, "camera.iso: the camera has no ISO setting");
+	camera_close(&c);
+
+	gsc_mode = GSC_TOGGLE;
+	log_reset();
+	open_ok(&c, cfg);
+	assert_int_equal(count_in(warnings, "capture target setting of PTP/IP Camera on ptpip:127.0.0.1:"), 1);
+	assert_int_equal(count_in(warnings, " is a toggle, not a list of choices"), 1);
+	assert_int_equal(camera_prepare(&c, &err), -1);
+	assert_string_equal(err.msg, "camera.iso: the camera's iso is a toggle, not a setting that takes a value");
+	camera_close(&c);
+	set(cfg, "camera.iso", "");
+	open_ok(&c, cfg);
+	/* a toggle is no exposure program; the ISO reads as 1 */
+	assert_int_equal(camera_prepare(&c, &err), 0);
+	assert_string_equal(scene_exposure(&c), "unchecked");
+	assert_int_equal(count_in(warnings, "reports no exposure program: the exposure is unchecked"), 1);
+	capture_is(&c, 0, 0);
+	camera_close(&c);
+	gsc_mode = GSC_REAL;
+	cfg_free(cfg);
+	vcam_stop(&v);
+}
+
 /* Under SANITIZE=1: libgphoto2 leaks in a failed gp_camera_init (ptp2's iconv and params)
  * and libusb in its device list; the stacks need slow unwinding to name them. */
 const char *__lsan_default_options(void);
@@ -1048,6 +1373,12 @@ int main(void)
 		cmocka_unit_test(test_sink_small_and_declined),
 		cmocka_unit_test(test_sink_drop_mid_download),
 		cmocka_unit_test(test_sink_announced_size),
+		cmocka_unit_test(test_personalities),
+		cmocka_unit_test(test_sony_iso_refused),
+		cmocka_unit_test(test_bare_camera),
+		cmocka_unit_test(test_odd_settings),
+		cmocka_unit_test(test_no_file_and_unknown_format),
+		cmocka_unit_test(test_widget_answers),
 	};
 	return cmocka_run_group_tests(tests, setup, teardown);
 }
