@@ -486,10 +486,11 @@ struct job2d {
 };
 
 /* ---- rows to lanes and back: eight numbers of eight rows at a time, transposed in
- * registers ---- */
+ * registers. The clones are static (par.h says why); fft_rows_to_lanes and fft_lanes_to_rows
+ * below are the calls other files link to. ---- */
 
 PAR_CLONES
-void fft_rows_to_lanes(const float *restrict z, int w, int rows, float *restrict re, float *restrict im)
+static void rows_to_lanes(const float *restrict z, int w, int rows, float *restrict re, float *restrict im)
 {
 	int x = 0;
 	for (; x + 8 <= w; x += 8) {
@@ -510,7 +511,7 @@ void fft_rows_to_lanes(const float *restrict z, int w, int rows, float *restrict
 }
 
 PAR_CLONES
-void fft_lanes_to_rows(const float *restrict re, const float *restrict im, int w, int rows, float *restrict z)
+static void lanes_to_rows(const float *restrict re, const float *restrict im, int w, int rows, float *restrict z)
 {
 	int x = 0;
 	for (; x + 8 <= w; x += 8) {
@@ -531,18 +532,28 @@ void fft_lanes_to_rows(const float *restrict re, const float *restrict im, int w
 		}
 }
 
+void fft_rows_to_lanes(const float *z, int w, int rows, float *re, float *im)
+{
+	rows_to_lanes(z, w, rows, re, im);
+}
+
+void fft_lanes_to_rows(const float *re, const float *im, int w, int rows, float *z)
+{
+	lanes_to_rows(re, im, w, rows, z);
+}
+
 static void rows_block(void *ctx, int b, int worker)
 {
 	const struct job2d *j = ctx;
 	float *re, *im, *work;
 	fft_2d_ctx_lanes(j->c, worker, &re, &im, &work);
 	const int w = j->w, y0 = b * L, rows = j->h - y0 < L ? j->h - y0 : L;
-	fft_rows_to_lanes(j->z + (size_t)y0 * w * 2, w, rows, re, im);
+	rows_to_lanes(j->z + (size_t)y0 * w * 2, w, rows, re, im);
 	if (j->inverse)
 		fft_lanes(j->c->pw, im, re, work);
 	else
 		fft_lanes(j->c->pw, re, im, work);
-	fft_lanes_to_rows(re, im, w, rows, j->z + (size_t)y0 * w * 2);
+	lanes_to_rows(re, im, w, rows, j->z + (size_t)y0 * w * 2);
 }
 
 /* Columns x0 .. x0 + nl - 1 of every row into the lanes (the others zero), and back. */

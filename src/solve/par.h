@@ -10,7 +10,10 @@
 #include "util/err.h"
 
 /* Run-time choice of vector code on x86-64 (one binary for every x86-64): the function is
- * built for AVX2 and for the baseline, and the loader picks one. Elsewhere: nothing. */
+ * built for AVX2 and for the baseline, and the loader picks one. Elsewhere: nothing. Only on
+ * static functions: clang before 16 names the dispatcher NAME.ifunc, leaving no symbol NAME, so
+ * a call from another file does not link (make fuzz, which builds with clang, would fail); a
+ * function other files call is a plain one that calls a static clone. */
 #if defined(__x86_64__) && (defined(__clang__) ? __clang_major__ >= 14 : __GNUC__ >= 6)
 #define PAR_CLONES __attribute__((target_clones("avx2", "default")))
 #else
