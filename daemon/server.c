@@ -27,7 +27,9 @@
 #define ALLOW_MAX 64
 #define LINES_PER_TURN 16     /* requests served from one client before the others' turn */
 #define READS_PER_TURN 4      /* recv calls per client per round */
-#define ACCEPTS_PER_TURN 16   /* connections accepted per round */
+/* Connections accepted per round. Not "until EAGAIN": a client connecting in a loop would
+ * hold the loop there. A burst waits in the listen backlog (SOMAXCONN) meanwhile. */
+#define ACCEPTS_PER_TURN 16
 
 struct server {
 	struct loop *loop;
@@ -579,7 +581,11 @@ struct server *server_open(struct loop *l, const struct sw_config *cfg, server_l
 		sw_err_errno(err, "socket.mode: chmod %s", path);
 		goto fail;
 	}
-	if (listen(s->fd, 128) < 0) {
+	/* The longest backlog the kernel allows (net.core.somaxconn caps it): a burst of connects
+	 * waits there for its turn (ACCEPTS_PER_TURN a round) instead of failing. A client whose
+	 * socket does not block (Python's socket.settimeout, for one) gets EAGAIN from connect
+	 * once the backlog is full. systemd/swatchd.socket asks for the same (Backlog=). */
+	if (listen(s->fd, SOMAXCONN) < 0) {
 		sw_err_errno(err, "listen %s", path);
 		goto fail;
 	}
