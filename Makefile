@@ -135,8 +135,10 @@ clean:
 
 # ---- fuzzing ------------------------------------------------------------------------------
 # tests/fuzz/fuzz_NAME.c is a libFuzzer target. `make fuzz` builds each with clang into
-# build-fuzz/ and runs it for FUZZ_SECONDS from tests/fuzz/corpus/NAME; `make check` replays
-# every kept input through the same entry point linked with tests/fuzz/replay.c instead.
+# build-fuzz/ and runs it for FUZZ_SECONDS from tests/fuzz/corpus/NAME; `make check` and
+# `make test` build them the same way and run each for a few seconds without writing the
+# corpus (tests/integration/test_fuzz_build.sh), and replay every kept input through the same
+# entry point linked with tests/fuzz/replay.c instead (test_fuzz_regress.sh).
 FUZZ_SRC  := $(sort $(wildcard tests/fuzz/fuzz_*.c))
 FUZZ_RPL  := $(FUZZ_SRC:tests/fuzz/%.c=$(BUILD)/fuzz-replay/%)
 FUZZ_BIN  := $(FUZZ_SRC:tests/fuzz/%.c=$(BUILD)/fuzz/%)
