@@ -12,11 +12,16 @@ than waiting). Run by test_daemon_backlog.sh.
         accepted, all wait in the listen backlog), each sending a status request; prints
         "held C failed F", then waits for a line on stdin (the shell has continued the
         daemon) and reads the reply on each; prints "answered A of C".
+
+Every timeout is stretched SWATCH_TIME_SCALE times (make valgrind: the daemon under memcheck).
 """
 import errno
+import os
 import socket
 import sys
 import time
+
+SCALE = float(os.environ.get("SWATCH_TIME_SCALE", "1") or 1)
 
 
 def dial(path, timeout):
@@ -33,7 +38,7 @@ def dial(path, timeout):
 def connect_close(path, n):
     failed = []
     for _ in range(n):
-        s, e = dial(path, 5.0)
+        s, e = dial(path, 5.0 * SCALE)
         if s is None:
             failed.append(e)
             continue
@@ -47,7 +52,7 @@ def connect_close(path, n):
 def hold(path, n):
     held, failed = [], []
     for i in range(n):
-        s, e = dial(path, 20.0)
+        s, e = dial(path, 20.0 * SCALE)
         if s is None:
             failed.append(e)
             continue
@@ -58,7 +63,7 @@ def hold(path, n):
         print(f"  connect: {errno.errorcode.get(e.errno, e.errno)}: {e.strerror}", flush=True)
     sys.stdin.readline()  # the daemon runs again
     answered = 0
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 30 * SCALE
     for ident, s in held:
         s.settimeout(max(0.1, deadline - time.monotonic()))
         buf = b""
