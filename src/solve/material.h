@@ -1,5 +1,5 @@
 /* material.h: the solved maps of one scan on the frames' pixel grid, and the stages that
- * turn them into a material folder (DESIGN.md "Material folder", docs/MAPS.md). */
+ * turn them into a material folder (docs/MAPS.md "The material folder"). */
 #ifndef SW_MATERIAL_H
 #define SW_MATERIAL_H
 

@@ -1,6 +1,6 @@
 /* pipeline.h: the whole solve of one scan folder, as `swatch solve` and swatchd's worker run
  * it: load and linearise, calibrate lights, normals and albedo, flatten, matte, height,
- * tile, export, preview. Writes the material folder of DESIGN.md ("Material folder"). */
+ * tile, export, preview. Writes the material folder of docs/MAPS.md ("The material folder"). */
 #ifndef SW_PIPELINE_H
 #define SW_PIPELINE_H
 
