@@ -19,10 +19,7 @@ else
 fi
 # Text files only (corpora and seeds are binary).
 list=$SWATCH_TMP/docs-files
-: >"$list"
-for f in $files; do
-	[ -f "$f" ] && grep -Iq . "$f" && echo "$f" >>"$list"
-done
+for f in $files; do [ -f "$f" ] && echo "$f"; done | xargs grep -Il . >"$list"
 [ -s "$list" ] || { echo "FAIL: no files found under $SWATCH_SRC"; exit 1; }
 echo "$(wc -l <"$list") text files"
 
