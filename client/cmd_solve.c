@@ -15,6 +15,8 @@ static void usage(FILE *f)
 		"usage: swatch solve SCANDIR [-o DIR] [--calib calib.json] [options]\n"
 		"  -o, --out DIR          material folder (default SCANDIR/material)\n"
 		"  --calib FILE           a calib.json to use when scan.json has no 'lights'\n"
+		"                         (default: scan.json's 'calibration', else SCANDIR/calib.json\n"
+		"                         as swatch calibrate writes it, else the chrome sphere)\n"
 		"  --shadow F             reject samples below F * the pixel's brightest (0.1)\n"
 		"  --saturation F         reject samples at or above F of full scale (0.98)\n"
 		"  --no-flatten           keep the normals' low frequencies\n"
@@ -89,6 +91,18 @@ int cmd_solve(int argc, char **argv)
 		return 1;
 	}
 	if (!quiet) {
+		/* which light directions the solve used, and where they came from */
+		const char *from = json_string_value(json_object_get(res.material, "lights_from"));
+		json_t *ls = json_object_get(res.material, "lights");
+		fprintf(stderr, "swatch solve: light directions from %s%s:\n", from ? from : "?",
+			from && strcmp(from, "sphere") == 0 ? " (the chrome sphere in the frames)" : "");
+		for (size_t i = 0; i < json_array_size(ls); i++) {
+			json_t *d = json_object_get(json_array_get(ls, i), "direction");
+			fprintf(stderr, "  light %zu: [%.4f, %.4f, %.4f] intensity %.3f\n", i,
+				json_number_value(json_array_get(d, 0)), json_number_value(json_array_get(d, 1)),
+				json_number_value(json_array_get(d, 2)),
+				json_number_value(json_object_get(json_array_get(ls, i), "intensity")));
+		}
 		json_t *t = json_object_get(res.material, "timings");
 		json_t *r = json_object_get(res.material, "residual");
 		printf("%s: scan %s, lights from %s, relative residual median %.4f, %.2f s\n", res.material_dir,

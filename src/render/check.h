@@ -80,8 +80,8 @@ int check_solve_lstsq(void *user, const struct img *const *frames, const double 
 
 struct check_scan_opts {
 	const char *calib;     /* a calib.json when the scan has no lights; NULL: the scan's
-	                        * `calibration`, else the chrome sphere (written to
-	                        * OUTDIR/calib.json) */
+	                        * `calibration`, else SCANDIR/calib.json, else the chrome
+	                        * sphere (written to OUTDIR/calib.json); solve/lightsrc.h */
 	double flag_db;        /* 0: CHECK_FLAG_DB */
 	int thumb;             /* contact sheet thumbnail width, 0: 320 */
 	double shadow;         /* the solver's shadow rejection (0: its default) */

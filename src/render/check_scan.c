@@ -9,6 +9,7 @@
 #include "render/render.h"
 #include "solve/calib.h"
 #include "solve/frames.h"
+#include "solve/lightsrc.h"
 #include "solve/photometric.h"
 #include "solve/pipeline.h"
 #include "util/fs.h"
@@ -61,14 +62,19 @@ static int solve_ps(void *user, const struct img *const *frames, const double (*
 	return 0;
 }
 
-/* Light directions and intensities: scan.json, a calib.json, or the sphere. */
+/* Light directions and intensities by the solver's rule (solve/lightsrc.h); the sphere's
+ * calibration is written to OUTDIR/calib.json. note receives why SCANDIR/calib.json was not
+ * used, when it is there and was not. */
 static int scan_lights(const char *scandir, const char *outdir, const struct scan *s,
 		       const struct check_scan_opts *o, int n, double (*dir)[3], double *gain,
-		       struct calib *c, char *from, size_t fromsz, struct sw_err *err)
+		       struct calib *c, char *from, size_t fromsz, char *note, size_t notesz,
+		       struct sw_err *err)
 {
 	char path[PATH_MAX];
-	memset(c, 0, sizeof *c);
-	if (s->has_lights) {
+	int src = lightsrc_find(s, o->calib, n, c, path, sizeof path, note, notesz, err);
+	if (src < 0)
+		return -1;
+	if (src == LIGHTSRC_SCAN) {
 		for (int k = 0; k < n; k++) {
 			memcpy(dir[k], s->lights[k], sizeof dir[k]);
 			gain[k] = 1.0;
@@ -76,14 +82,7 @@ static int scan_lights(const char *scandir, const char *outdir, const struct sca
 		snprintf(from, fromsz, "scan.json");
 		return 0;
 	}
-	if (o->calib) {
-		snprintf(path, sizeof path, "%s", o->calib);
-	} else if (s->calibration[0]) {
-		if (s->calibration[0] == '/')
-			snprintf(path, sizeof path, "%s", s->calibration);
-		else
-			scan_path(s, s->calibration, path, sizeof path);
-	} else {
+	if (src == LIGHTSRC_SPHERE) {
 		/* the solver's own calibration from the chrome sphere, kept beside check.json */
 		snprintf(path, sizeof path, "%s/calib.json", outdir);
 		struct solve_opts so;
@@ -91,16 +90,16 @@ static int scan_lights(const char *scandir, const char *outdir, const struct sca
 		so.threads = o->threads;
 		if (calibrate_scan_opts(scandir, path, &so, NULL, err))
 			return sw_err_prefix(err, "calibrate");
+		if (calib_load(path, c, err))
+			return -1;
+		if (c->n != n)
+			return sw_err_set(err, "%s has %d lights but the scan has %d", path, c->n, n);
 	}
-	if (calib_load(path, c, err))
-		return -1;
-	if (c->n != n)
-		return sw_err_set(err, "%s has %d lights but the scan has %d", path, c->n, n);
 	for (int k = 0; k < n; k++) {
 		memcpy(dir[k], c->lights[k].dir, sizeof dir[k]);
 		gain[k] = c->lights[k].intensity > 0 ? c->lights[k].intensity : 1.0;
 	}
-	snprintf(from, fromsz, "calib.json %s", path);
+	snprintf(from, fromsz, "%s %s", src == LIGHTSRC_SPHERE ? "sphere, written to" : "calib.json", path);
 	return 0;
 }
 
@@ -114,7 +113,7 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 	double dir[SCAN_MAX_LIGHTS][3], gain[SCAN_MAX_LIGHTS];
 	int index[SCAN_MAX_LIGHTS];
 	float *mask = NULL;
-	char from[PATH_MAX + 16], path[PATH_MAX + 16];
+	char from[PATH_MAX + 32], path[PATH_MAX + 16], note[PATH_MAX + 160];
 	struct calib c;
 	int nf = 0, rc = -1;
 	memset(&f, 0, sizeof f);
@@ -137,7 +136,8 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 	}
 	if (s.mask[0] && frames_load_mask(&s, s.mask, f.w, f.h, &mask, err))
 		goto out;
-	if (scan_lights(scandir, outdir, &s, o, f.n, dir, gain, &c, from, sizeof from, err))
+	if (scan_lights(scandir, outdir, &s, o, f.n, dir, gain, &c, from, sizeof from, note,
+			sizeof note, err))
 		goto out;
 
 	/* interleaved frames and the comparison mask */
@@ -196,6 +196,8 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 	json_object_set_new(j, "compared", cmp);
 	json_object_set_new(j, "model", json_string("lambert: albedo * intensity * max(0, n.l), distant lights"));
 	json_t *warn = json_array();
+	if (note[0])
+		json_array_append_new(warn, json_string(note));
 	if (s.flatfield[0])
 		json_array_append_new(warn, json_string("the scan's flatfield is not applied by the check: "
 							"unequal light falloff lowers every light's PSNR"));

@@ -12,6 +12,7 @@
 #include "solve/calib.h"
 #include "solve/flatten.h"
 #include "solve/frames.h"
+#include "solve/lightsrc.h"
 #include "solve/material.h"
 #include "solve/photometric.h"
 #include "solve/stream.h"
@@ -335,29 +336,23 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	const char *lights_from;
 	char from_buf[PATH_MAX + 32];
 	L.n = f.n;
-	if (s.has_lights) {
+	char calib_path[PATH_MAX], note[PATH_MAX + 160];
+	int src = lightsrc_find(&s, o->calib, f.n, &c, calib_path, sizeof calib_path, note,
+				sizeof note, err);
+	if (src < 0) {
+		sw_err_prefix(err, "calibrate");
+		goto out;
+	}
+	if (note[0])
+		json_array_append_new(warnings, json_string(note));
+	if (src == LIGHTSRC_SCAN) {
 		lights_from = "scan.json";
 		for (int k = 0; k < f.n; k++) {
 			memcpy(L.dir[k], s.lights[k], sizeof L.dir[k]);
 			L.intensity[k] = 1.0;
 		}
-	} else if (o->calib || s.calibration[0]) {
-		char path[PATH_MAX];
-		if (o->calib)
-			snprintf(path, sizeof path, "%s", o->calib);
-		else if (s.calibration[0] == '/')
-			snprintf(path, sizeof path, "%s", s.calibration);
-		else
-			scan_path(&s, s.calibration, path, sizeof path);
-		if (calib_load(path, &c, err)) {
-			sw_err_prefix(err, "calibrate");
-			goto out;
-		}
-		if (c.n != f.n) {
-			sw_err_set(err, "calibrate: %s has %d lights but the scan has %d", path, c.n, f.n);
-			goto out;
-		}
-		snprintf(from_buf, sizeof from_buf, "calib.json %s", path);
+	} else if (src == LIGHTSRC_FILE || src == LIGHTSRC_FOUND) {
+		snprintf(from_buf, sizeof from_buf, "calib.json %s", calib_path);
 		lights_from = from_buf;
 		have_sphere = c.radius > 0;
 	} else {

@@ -15,7 +15,8 @@ typedef void (*solve_progress_fn)(void *user, const char *stage, int step, int s
 struct solve_opts {
 	const char *outdir;        /* NULL: SCANDIR/material */
 	const char *calib;         /* a calib.json to use when the scan has no `lights`; NULL:
-	                            * the scan's `calibration`, else the sphere in the frames */
+	                            * the scan's `calibration`, else SCANDIR/calib.json, else
+	                            * the sphere in the frames (solve/lightsrc.h) */
 	double shadow;             /* solve.shadow */
 	double saturation;         /* solve.saturation */
 	int flatten;               /* solve.flatten */
