@@ -4,9 +4,12 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <limits.h>
+#include <sys/stat.h>
 
 #include "commands.h"
 #include "render/render.h"
+#include "util/fs.h"
 
 static void usage(FILE *f)
 {
@@ -16,6 +19,7 @@ static void usage(FILE *f)
 		"\n"
 		"Renders the material folder's tile (tile/ maps, else the full-frame maps) repeated at\n"
 		"its physical size over a shape, and writes an 8-bit sRGB PNG (default preview.png).\n"
+		"Given a scan folder (scan.json in it), renders its material/ folder.\n"
 		"\n"
 		"  -o FILE               output PNG (default preview.png)\n"
 		"  --shape NAME          drape (default), sphere or plane\n"
@@ -198,6 +202,22 @@ int cmd_render(int argc, char **argv)
 		return 2;
 	}
 	const char *dir = argv[optind];
+	/* a scan folder given for its material folder: take DIR/material */
+	char scanjson[PATH_MAX + 16], matdir[PATH_MAX + 16];
+	snprintf(scanjson, sizeof scanjson, "%s/scan.json", dir);
+	snprintf(matdir, sizeof matdir, "%s/material", dir);
+	if (sw_exists(scanjson)) {
+		struct stat st;
+		if (stat(matdir, &st) || !S_ISDIR(st.st_mode)) {
+			fprintf(stderr, "swatch render: %s is a scan folder; its material is in %s "
+				"(run swatch solve %s first)\n", dir, matdir, dir);
+			return 1;
+		}
+		if (!quiet)
+			fprintf(stderr, "swatch render: %s is a scan folder: rendering its material %s\n",
+				dir, matdir);
+		dir = matdir;
+	}
 	struct sw_err err = { 0 };
 	struct render_material m;
 	if (render_material_load(dir, &m, &err)) {
