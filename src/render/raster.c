@@ -1,7 +1,8 @@
 /* raster.c: the preview renderer proper: camera, triangle setup, binning into bands of rows,
  * a pthread band scheduler, a per-band sample buffer (depth, triangle, perspective-correct
  * barycentrics) with alpha-to-coverage cut-out, then shading of every sample: normal mapping
- * in the interpolated tangent frame, Lambert, Blinn-Phong or Ward over trilinear texels. */
+ * in the interpolated tangent frame, Lambert, Blinn-Phong or Ward over texels filtered for
+ * the sample's footprint (1 / sqrt(spp) of the pixel's; rtex_footprint). */
 #include <math.h>
 #include <pthread.h>
 #include <stdlib.h>
@@ -100,6 +101,7 @@ struct frame {
 	struct tsetup *ts;
 	int *bin_start, *bin_tris;
 	int nbands, W, H, spp;
+	float fp_scale;           /* a sample's share of the pixel's footprint: 1 / sqrt(spp) */
 	float off[4][2];
 	int ortho;
 	float eye[3], fwd[3];
@@ -249,8 +251,10 @@ static int bin(struct frame *f, struct sw_err *err)
 	return 0;
 }
 
-/* uv (in repeats) and its screen derivatives at perspective-correct barycentrics b. */
-static inline void uv_at(const struct frame *f, int t, const float b[3], float uv[2], float *lod)
+/* uv (in repeats) and the footprint of a sample on the texture (from uv's screen
+ * derivatives) at perspective-correct barycentrics b. */
+static inline void uv_at(const struct frame *f, int t, const float b[3], float uv[2],
+			 struct rtex_fp *fp)
 {
 	const int *ix = f->mesh.tri + 3 * t;
 	const struct tsetup *s = &f->ts[t];
@@ -271,8 +275,8 @@ static inline void uv_at(const struct frame *f, int t, const float b[3], float u
 		dudy += bq * (u[k] - uv[0]);
 		dvdy += bq * (v[k] - uv[1]);
 	}
-	float iq = 1.0f / Q;
-	*lod = rtex_lod(&f->m->tex, dudx * iq, dvdx * iq, dudy * iq, dvdy * iq);
+	float iq = f->fp_scale / Q;
+	rtex_footprint(&f->m->tex, dudx * iq, dvdx * iq, dudy * iq, dvdy * iq, fp);
 }
 
 static inline unsigned hash2(unsigned x, unsigned y)
@@ -316,9 +320,10 @@ static void raster_band(const struct frame *f, int band, struct smp *buf)
 					float iq = 1.0f / (a0 + a1 + a2);
 					float b[3] = { a0 * iq, a1 * iq, a2 * iq };
 					if (cut) {
-						float uv[2], lod;
-						uv_at(f, t, b, uv, &lod);
-						float a = rtex_sample_alpha(&f->m->tex, uv[0], uv[1], lod);
+						float uv[2];
+						struct rtex_fp fp;
+						uv_at(f, t, b, uv, &fp);
+						float a = rtex_sample_alpha_fp(&f->m->tex, uv[0], uv[1], &fp);
 						/* alpha to coverage: a per-pixel rotation of per-sample thresholds */
 						unsigned r = hash2((unsigned)px, (unsigned)py);
 						float th = ((float)((si + (r & 3u)) % (unsigned)f->spp) +
@@ -361,9 +366,10 @@ static void shade(const struct frame *f, const struct smp *S, float col[3])
 	for (int c = 0; c < 3; c++)
 		B[c] *= hand;
 
-	float uv[2], lod, tx[RTEX_CH];
-	uv_at(f, t, b, uv, &lod);
-	rtex_sample(&f->m->tex, uv[0], uv[1], lod, tx);
+	float uv[2], tx[RTEX_CH];
+	struct rtex_fp fp;
+	uv_at(f, t, b, uv, &fp);
+	rtex_sample_fp(&f->m->tex, uv[0], uv[1], &fp, tx);
 
 	float V[3];
 	if (f->ortho) {
@@ -551,6 +557,7 @@ int render_image(const struct render_material *m, const struct render_shading *s
 	f.W = o->width;
 	f.H = o->height;
 	f.spp = o->spp;
+	f.fp_scale = f.spp == 4 ? 0.5f : 1.0f;
 	f.nbands = (f.H + BAND_ROWS - 1) / BAND_ROWS;
 	f.inv_size[0] = (float)(1.0 / m->size_mm[0]);
 	f.inv_size[1] = (float)(1.0 / m->size_mm[1]);

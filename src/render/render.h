@@ -1,6 +1,8 @@
 /* render.h: the preview renderer and the flat relighting of `swatch check`.
  * The renderer is a multi-threaded CPU rasteriser: a material tile, mip-mapped and repeated at
- * its physical size, over a procedural drape, sphere or plane, shaded with Lambert,
+ * its physical size (each sample filtered over its footprint on the tile: anisotropic probes
+ * along the footprint's long axis, a mip level for its short one), over a procedural drape,
+ * sphere or plane, shaded with Lambert,
  * Blinn-Phong or Lambert + anisotropic Ward, with normal mapping, alpha cut-out over a
  * backdrop and 1 or 4 samples per pixel. Plain C and pthreads; OpenCV only to load maps. */
 #ifndef SW_RENDER_H
@@ -47,6 +49,29 @@ float rtex_lod(const struct rtex *t, float dudx, float dvdx, float dudy, float d
 void rtex_sample(const struct rtex *t, float u, float v, float lod, float out[RTEX_CH]);
 /* Only the alpha channel (1 when opaque). */
 float rtex_sample_alpha(const struct rtex *t, float u, float v, float lod);
+
+/* Most probes of an anisotropic lookup. */
+#define RTEX_MAX_ANISO 8
+
+/* A pixel's footprint on the texture: n trilinear probes at lod, spaced (du, dv) apart (in
+ * repeats) along the footprint's long axis and centred on the pixel; n is the ratio of the
+ * long axis to the short one (1..RTEX_MAX_ANISO), and lod the log2 of the long axis over n,
+ * never below the short one. At a grazing view the texture is filtered along the long axis
+ * by more probes, not blurred across it by a coarser level. */
+struct rtex_fp {
+	float lod;
+	int n;
+	float du, dv;
+};
+
+/* The footprint of screen-space derivatives of (u, v). */
+void rtex_footprint(const struct rtex *t, float dudx, float dvdx, float dudy, float dvdy,
+		    struct rtex_fp *fp);
+/* The mean of the footprint's probes around (u, v) into out (RTEX_CH floats in [0, 1]). */
+void rtex_sample_fp(const struct rtex *t, float u, float v, const struct rtex_fp *fp,
+		    float out[RTEX_CH]);
+/* Only the alpha channel over the footprint (1 when opaque). */
+float rtex_sample_alpha_fp(const struct rtex *t, float u, float v, const struct rtex_fp *fp);
 
 /* ---- meshes (mesh.c) ---- */
 

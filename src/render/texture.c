@@ -1,6 +1,6 @@
 /* texture.c: the renderer's packed material texture: a mip pyramid of albedo, alpha and
  * normal in 16-bit texels, built with a wrapping box filter, sampled trilinearly over a
- * repeating tile. */
+ * repeating tile, or over a pixel's anisotropic footprint by several trilinear probes. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -232,4 +232,67 @@ float rtex_sample_alpha(const struct rtex *t, float u, float v, float lod)
 		a += (l == l0 ? 1.0f - f : f) * s;
 	}
 	return a * (1.0f / 65535.0f);
+}
+
+void rtex_footprint(const struct rtex *t, float dudx, float dvdx, float dudy, float dvdy,
+		    struct rtex_fp *fp)
+{
+	float W = (float)t->lv[0].w, H = (float)t->lv[0].h;
+	float ax = dudx * W, ay = dvdx * H, bx = dudy * W, by = dvdy * H;
+	float la = ax * ax + ay * ay, lb = bx * bx + by * by;
+	/* the long axis, in repeats and in texels */
+	float mu = la >= lb ? dudx : dudy, mv = la >= lb ? dvdx : dvdy;
+	float major = sqrtf(fmaxf(la, lb)), minor = sqrtf(fminf(la, lb));
+	fp->n = 1;
+	fp->du = fp->dv = 0.0f;
+	if (!(major > 1e-10f)) {
+		fp->lod = 0.0f;
+		return;
+	}
+	float ratio = minor > 1e-10f ? major / minor : (float)RTEX_MAX_ANISO;
+	int n = (int)ceilf(ratio - 1e-3f);
+	n = n < 1 ? 1 : n > RTEX_MAX_ANISO ? RTEX_MAX_ANISO : n;
+	/* below a texel the probes would only repeat the same texels */
+	if (major <= 1.0f)
+		n = 1;
+	float w = fmaxf(major / (float)n, minor);
+	fp->lod = w > 1e-10f ? log2f(w) : 0.0f;
+	fp->n = n;
+	fp->du = mu / (float)n;
+	fp->dv = mv / (float)n;
+}
+
+void rtex_sample_fp(const struct rtex *t, float u, float v, const struct rtex_fp *fp,
+		    float out[RTEX_CH])
+{
+	if (fp->n <= 1) {
+		rtex_sample(t, u, v, fp->lod, out);
+		return;
+	}
+	int l0;
+	float f;
+	level_pick(t, fp->lod, &l0, &f);
+	for (int c = 0; c < RTEX_CH; c++)
+		out[c] = 0.0f;
+	const float k = 1.0f / (65535.0f * (float)fp->n);
+	float s = -0.5f * (float)(fp->n - 1);
+	for (int i = 0; i < fp->n; i++, s += 1.0f) {
+		float pu = u + s * fp->du, pv = v + s * fp->dv;
+		if (f == 0.0f) {
+			bilinear(&t->lv[l0], pu, pv, k, out);
+		} else {
+			bilinear(&t->lv[l0], pu, pv, k * (1.0f - f), out);
+			bilinear(&t->lv[l0 + 1], pu, pv, k * f, out);
+		}
+	}
+}
+
+float rtex_sample_alpha_fp(const struct rtex *t, float u, float v, const struct rtex_fp *fp)
+{
+	if (!t->has_alpha)
+		return 1.0f;
+	float a = 0.0f, s = -0.5f * (float)(fp->n - 1);
+	for (int i = 0; i < fp->n; i++, s += 1.0f)
+		a += rtex_sample_alpha(t, u + s * fp->du, v + s * fp->dv, fp->lod);
+	return a / (float)fp->n;
 }

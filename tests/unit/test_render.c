@@ -2,7 +2,8 @@
  * wrap, mesh frames are orthonormal and agree with uv, relight and render of a flat
  * Lambertian material match a synthetic capture within its noise, the Ward highlight is
  * elongated along its direction (round when isotropic), alpha holes show the backdrop,
- * mipmaps stop the weave aliasing from afar, threads do not change the image, material
+ * mipmaps stop the weave aliasing from afar, a weave on a plane at a grazing angle matches
+ * its supersampled render (anisotropic footprints), threads do not change the image, material
  * folders load (tile/ first, EXR or PNG). */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -535,6 +536,160 @@ static void test_mipmaps_stop_aliasing(void **state)
 	img_free(&n);
 }
 
+/* ---- a fine weave on a plane at a grazing angle ---- */
+
+/* A plain weave of threads 8 texels wide: warp blocks curved across u, weft blocks across v
+ * (a cosine profile, tilting the normal up to 0.6 either way), warp lighter than weft. */
+static void weave_maps(int w, struct img *albedo, struct img *normal)
+{
+	struct sw_err err;
+	must(img_alloc(albedo, w, w, 3, IMG_F32, &err), &err);
+	must(img_alloc(normal, w, w, 3, IMG_F32, &err), &err);
+	for (int y = 0; y < w; y++)
+		for (int x = 0; x < w; x++) {
+			int warp = ((x / 8) + (y / 8)) & 1;
+			float t = 0.6f * sinf((float)(2 * PI * ((x % 8) + 0.5) / 8));
+			float s = 0.6f * sinf((float)(2 * PI * ((y % 8) + 0.5) / 8));
+			float n[3] = { warp ? t : 0.0f, warp ? 0.0f : s, 1.0f };
+			float l = sqrtf(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+			float *a = img_f32(albedo, x, y), *p = img_f32(normal, x, y);
+			a[0] = a[1] = a[2] = warp ? 0.75f : 0.4f;
+			for (int c = 0; c < 3; c++)
+				p[c] = n[c] / l;
+		}
+}
+
+/* Renders m at w x h times ss, each ss x ss block averaged into one pixel of out. */
+static void render_box(const struct render_material *m, const struct render_shading *sh,
+		       const struct render_opts *o0, int ss, struct img *out)
+{
+	struct sw_err err;
+	struct render_opts o = *o0;
+	o.width *= ss;
+	o.height *= ss;
+	struct img big;
+	must(render_image(m, sh, &o, &big, NULL, &err), &err);
+	must(img_alloc(out, o0->width, o0->height, 3, IMG_F32, &err), &err);
+	for (int y = 0; y < o0->height; y++)
+		for (int x = 0; x < o0->width; x++)
+			for (int c = 0; c < 3; c++) {
+				double acc = 0;
+				for (int j = 0; j < ss; j++)
+					for (int i = 0; i < ss; i++)
+						acc += img_f32(&big, x * ss + i, y * ss + j)[c];
+				img_f32(out, x, y)[c] = (float)(acc / (ss * ss));
+			}
+	img_free(&big);
+}
+
+/* In the middle of the plane: the RMS of a - ref, and of its high frequencies (a - ref less
+ * its 9x9 mean): the detail a render lost (blur) or made up (aliasing, moire). */
+static void error_vs(const struct img *a, const struct img *ref, double *rmse, double *hf)
+{
+	int x0 = a->w * 35 / 100, x1 = a->w * 65 / 100, y0 = a->h * 45 / 100, y1 = a->h * 90 / 100;
+	double e = 0, h = 0;
+	long n = 0;
+	for (int y = y0; y < y1; y++)
+		for (int x = x0; x < x1; x++) {
+			double d = img_f32(a, x, y)[1] - img_f32(ref, x, y)[1], lm = 0;
+			for (int j = -4; j <= 4; j++)
+				for (int i = -4; i <= 4; i++)
+					lm += img_f32(a, x + i, y + j)[1] - img_f32(ref, x + i, y + j)[1];
+			lm /= 81;
+			e += d * d;
+			h += (d - lm) * (d - lm);
+			n++;
+		}
+	*rmse = sqrt(e / n);
+	*hf = sqrt(h / n);
+}
+
+/* `swatch render MATERIAL --shape plane --light 0,10,2` on a fine weave: the footprint of a
+ * pixel is long across the view and short along it. Compared with the same view supersampled
+ * 8 x 8 (and 4 spp) without mipmaps, the box-filtered truth: the render without mipmaps at
+ * 1 spp aliases (moire); a square footprint as wide as the long axis (the renderer before
+ * anisotropic footprints: high-frequency error 0.09) blurs the threads away across the view;
+ * the anisotropic footprint keeps the threads and makes no moire. */
+static void test_grazing_plane_matches_supersampled(void **state)
+{
+	(void)state;
+	struct sw_err err;
+	struct img a, n;
+	weave_maps(64, &a, &n);
+	struct render_material m;
+	/* a thread 5 mm wide: 2 to 4 pixels across the view, many fewer along it */
+	must(render_material_from_maps(&m, &a, &n, NULL, 40.0, 40.0, &err), &err);
+	struct render_shading sh;
+	render_shading_default(&sh);
+	sh.model = RENDER_LAMBERT;
+	sh.ambient = 0;
+	struct render_opts o;
+	render_opts_default(&o);
+	o.shape = RENDER_PLANE;
+	o.width = 320;
+	o.height = 180;
+	o.nlights = 1;
+	render_light_azel(&o.lights[0], 0, 10, 2);
+	int levels = m.tex.nlevels;
+	struct img ref, img, raw;
+	m.tex.nlevels = 1;
+	render_box(&m, &sh, &o, 8, &ref);
+	o.spp = 1;
+	must(render_image(&m, &sh, &o, &raw, NULL, &err), &err);  /* no mipmaps, 1 spp */
+	m.tex.nlevels = levels;
+	o.spp = 4;
+	must(render_image(&m, &sh, &o, &img, NULL, &err), &err);
+	double e_raw, hf_raw, e, hf;
+	error_vs(&raw, &ref, &e_raw, &hf_raw);
+	error_vs(&img, &ref, &e, &hf);
+	print_message("weave plane, light at 10 deg: vs 8x8 supersampled: unfiltered 1 spp rmse %.4f "
+		      "(high frequencies %.4f); filtered 4 spp rmse %.4f (%.4f)\n", e_raw, hf_raw, e, hf);
+	assert_true(hf_raw > 0.05);     /* the view does alias without mipmaps at 1 spp */
+	assert_true(hf < 0.035);        /* no moire made up, no threads blurred away */
+	assert_true(e < 0.04);
+	assert_true(hf < 0.4 * hf_raw);
+	img_free(&ref);
+	img_free(&img);
+	img_free(&raw);
+	render_material_free(&m);
+	img_free(&a);
+	img_free(&n);
+}
+
+static void test_footprint(void **state)
+{
+	(void)state;
+	struct sw_err err;
+	struct img a, n;
+	weave_maps(64, &a, &n);
+	struct rtex t;
+	must(rtex_build(&t, &a, &n, NULL, &err), &err);
+	struct rtex_fp fp;
+	/* 2 texels across x, 8 along y: 4 probes a level-1 footprint apart along y */
+	rtex_footprint(&t, 2.0f / 64, 0, 0, 8.0f / 64, &fp);
+	assert_int_equal(fp.n, 4);
+	assert_true(fabsf(fp.lod - 1.0f) < 1e-4f);
+	assert_true(fabsf(fp.du) < 1e-7f && fabsf(fp.dv - 2.0f / 64) < 1e-6f);
+	/* more than RTEX_MAX_ANISO: the level rises so the probes still cover the long axis */
+	rtex_footprint(&t, 1.0f / 64, 0, 0, 32.0f / 64, &fp);
+	assert_int_equal(fp.n, RTEX_MAX_ANISO);
+	assert_true(fabsf(fp.lod - log2f(32.0f / RTEX_MAX_ANISO)) < 1e-4f);
+	/* square: one probe at the lod of rtex_lod */
+	rtex_footprint(&t, 4.0f / 64, 0, 0, 4.0f / 64, &fp);
+	assert_int_equal(fp.n, 1);
+	assert_true(fabsf(fp.lod - rtex_lod(&t, 4.0f / 64, 0, 0, 4.0f / 64)) < 1e-4f);
+	/* a footprint's probes average: at level 0, 2 probes 1 texel apart across a warp/weft
+	 * border are the mean of the two texels */
+	struct rtex_fp two = { 0.0f, 2, 1.0f / 64, 0.0f };
+	float o[RTEX_CH];
+	rtex_sample_fp(&t, 2.0f / 64, 1 - 0.5f / 64, &two, o);
+	float want = 0.5f * (img_f32(&a, 1, 0)[0] + img_f32(&a, 2, 0)[0]);
+	assert_true(fabsf(o[0] - want) < 1e-4f);
+	rtex_free(&t);
+	img_free(&a);
+	img_free(&n);
+}
+
 /* ---- threads, shapes, folders ---- */
 
 static void test_threads_do_not_change_the_image(void **state)
@@ -716,6 +871,8 @@ int main(void)
 		cmocka_unit_test(test_anisotropic_highlight_elongation),
 		cmocka_unit_test(test_alpha_holes_show_backdrop),
 		cmocka_unit_test(test_mipmaps_stop_aliasing),
+		cmocka_unit_test(test_grazing_plane_matches_supersampled),
+		cmocka_unit_test(test_footprint),
 		cmocka_unit_test(test_threads_do_not_change_the_image),
 		cmocka_unit_test(test_material_folder_load),
 		cmocka_unit_test(test_full_frame_cropped_to_solved),
