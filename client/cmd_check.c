@@ -17,9 +17,13 @@ static void usage(FILE *f)
 		"\n"
 		"Leave one light out: for each light k, solves normals and albedo from the other\n"
 		"lights, renders frame k from them (Lambert, the lights as calibrated) and compares\n"
-		"it with the captured frame k inside the swatch. Writes DIR/check.json (RMSE and PSNR\n"
-		"per light, flagged lights) and DIR/check.png (captured | predicted | difference x 4\n"
-		"per light, flagged rows framed in red). DIR defaults to SCANDIR/check.\n"
+		"it with the captured frame k inside the swatch: RMSE and PSNR (-20 log10 of the RMS\n"
+		"error over full scale; higher is better) per light. The worst light also spoils the\n"
+		"others' solves, so they are predicted again without it; a light is flagged when it\n"
+		"is more than --flag-db below that re-check's median. Prints what was measured, the\n"
+		"figures and the flags; writes DIR/check.json (the figures) and DIR/check.png (a row per\n"
+		"light of captured | predicted | difference x 4, labelled with the light and its PSNR,\n"
+		"the worst in amber, flagged rows in red). DIR defaults to SCANDIR/check.\n"
 		"\n"
 		"  -o DIR          output folder\n"
 		"  --calib FILE    light directions from a calib.json (when scan.json has no lights;\n"
@@ -34,6 +38,69 @@ static void usage(FILE *f)
 		"Exit status: 0 when the check ran (flags are in check.json), 1 on failure (or a\n"
 		"flagged light with --strict), 2 usage.\n",
 		CHECK_FLAG_DB);
+}
+
+/* What the check measured, each light's figures, the worst light and the re-check without
+ * it, the flags and what they mean. */
+static void print_report(const char *dir, const char *out, const struct check_result *res,
+			 json_t *report, double flag_db)
+{
+	const char *from = json_string_value(json_object_get(report, "lights_from"));
+	json_t *cmp = json_object_get(report, "compared");
+	const struct check_light *w = &res->lights[res->worst];
+	printf("Leave-one-light-out relighting check of %s (light directions from %s).\n"
+	       "For each light, normals and albedo are solved from the other %d lights, that light's\n"
+	       "frame is predicted from them (Lambert) and compared with its captured frame inside the\n"
+	       "swatch%s (%ld pixels; %lld saturated pixels and %lld pixels of the chrome sphere left\n"
+	       "out). PSNR = -20 log10(RMS error / full scale), higher is better: 40 dB is an RMS error\n"
+	       "of 1%% of full scale, 30 dB 3.2%%, 20 dB 10%%. How high depends on the fabric and the\n"
+	       "noise; what matters is a light far below the others.\n\n",
+	       dir, from ? from : "?", res->n - 1,
+	       json_is_string(json_object_get(cmp, "mask")) ? " mask" : "", res->lights[0].pixels,
+	       (long long)json_integer_value(json_object_get(cmp, "excluded_saturated")),
+	       (long long)json_integer_value(json_object_get(cmp, "excluded_sphere")));
+	int re = res->n >= 5;
+	if (re)
+		printf("                                    without light %d\n", w->index);
+	for (int k = 0; k < res->n; k++) {
+		const struct check_light *cl = &res->lights[k];
+		printf("light %2d  rmse %.5f  psnr %6.2f dB", cl->index, cl->rmse, cl->psnr);
+		if (re && k != res->worst)
+			printf("  %6.2f dB", cl->recheck_psnr);
+		else if (re)
+			printf("         -");
+		printf("%s\n", cl->flagged ? "  FLAGGED" : k == res->worst ? "  worst" : "");
+	}
+	printf("\nmedian %.2f dB over the %d lights; the worst is light %d at %.2f dB (%.2f dB below).\n",
+	       res->median_psnr, res->n, w->index, w->psnr, res->median_psnr - w->psnr);
+	if (res->n >= 5)
+		printf("A bad frame also spoils every other light's solve, so each other light was predicted\n"
+		       "again without light %d (from %d lights): median %.2f dB. A light is flagged when it\n"
+		       "is more than %.1f dB below that, under %.2f dB (light %d by its first figure, the\n"
+		       "others by their figure without it).\n",
+		       w->index, res->n - 2, res->recheck_psnr, flag_db, res->recheck_psnr - flag_db,
+		       w->index);
+	else
+		printf("A light is flagged when it is more than %.1f dB below the median, under %.2f dB\n"
+		       "(with %d lights there is no re-check without the worst).\n",
+		       flag_db, res->recheck_psnr - flag_db, res->n);
+	if (!res->nflagged) {
+		printf("No light flagged: every light's frame agrees with what the others predict.\n");
+	} else {
+		printf("%d flagged:", res->nflagged);
+		for (int k = 0; k < res->n; k++)
+			if (res->lights[k].flagged)
+				printf(" light %d (%.2f dB)", res->lights[k].index, res->lights[k].psnr);
+		printf(".\nA flagged light's frame disagrees with the others: the swatch moved, the light's\n"
+		       "direction or intensity in the calibration is wrong, the frame is another light's,\n"
+		       "or the fabric is shiny (Lambert does not predict highlights).\n");
+	}
+	json_t *warn = json_object_get(report, "warnings");
+	for (size_t i = 0; i < json_array_size(warn); i++)
+		printf("warning: %s\n", json_string_value(json_array_get(warn, i)));
+	printf("Wrote %s/check.json and %s/check.png\n"
+	       "(a row per light: captured | predicted | difference x 4) in %.2f s.\n", out, out,
+	       res->seconds);
 }
 
 int cmd_check(int argc, char **argv)
@@ -112,18 +179,14 @@ int cmd_check(int argc, char **argv)
 	o.thumb = thumb;
 	struct sw_err err = { 0 };
 	struct check_result res;
-	if (check_scan(dir, out, &o, &res, NULL, &err)) {
+	json_t *report = NULL;
+	if (check_scan(dir, out, &o, &res, quiet ? NULL : &report, &err)) {
 		fprintf(stderr, "swatch check: %s\n", err.msg);
 		return 1;
 	}
 	if (!quiet) {
-		for (int k = 0; k < res.n; k++)
-			printf("light %2d  rmse %.5f  psnr %6.2f dB%s\n", res.lights[k].index,
-			       res.lights[k].rmse, res.lights[k].psnr,
-			       res.lights[k].flagged ? "  FLAGGED" : "");
-		printf("median %.2f dB (%.2f dB without light %d); %d flagged; wrote %s/check.json "
-		       "and check.png (%.2f s)\n", res.median_psnr, res.recheck_psnr,
-		       res.lights[res.worst].index, res.nflagged, out, res.seconds);
+		print_report(dir, out, &res, report, flag_db);
+		json_decref(report);
 	}
 	if (res.nflagged && strict) {
 		fprintf(stderr, "swatch check: %d light(s) flagged\n", res.nflagged);

@@ -352,3 +352,44 @@ extern "C" int cvw_match_template(const struct img *src, const struct img *templ
 		return sw_err_set(err, "match template: %s", e.what());
 	}
 }
+
+/* Hershey simplex's cap height is about 22 units of fontScale 1 (getTextSize's height). */
+static double text_scale(double px)
+{
+	int base = 0;
+	cv::Size one = cv::getTextSize("H", cv::FONT_HERSHEY_SIMPLEX, 1.0, 1, &base);
+	return px / (one.height > 0 ? one.height : 22);
+}
+
+extern "C" int cvw_text_size(const char *text, double px, int thickness, int *w, int *h,
+			     int *baseline, struct sw_err *err)
+{
+	try {
+		int base = 0;
+		cv::Size sz = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, text_scale(px),
+					      thickness, &base);
+		*w = sz.width;
+		*h = sz.height;
+		*baseline = base;
+		return 0;
+	} catch (const std::exception &e) {
+		return sw_err_set(err, "text size: %s", e.what());
+	}
+}
+
+extern "C" int cvw_put_text(struct img *im, const char *text, int x, int y, double px,
+			    int thickness, const float rgb[3], struct sw_err *err)
+{
+	if (check_f32(im, "text", err))
+		return -1;
+	if (im->c != 3)
+		return sw_err_set(err, "text: needs a 3-channel image, not %d", im->c);
+	try {
+		cv::Mat m = wrap(im);
+		cv::putText(m, text, cv::Point(x, y), cv::FONT_HERSHEY_SIMPLEX, text_scale(px),
+			    cv::Scalar(rgb[0], rgb[1], rgb[2]), thickness, cv::LINE_AA);
+		return 0;
+	} catch (const std::exception &e) {
+		return sw_err_set(err, "text: %s", e.what());
+	}
+}

@@ -48,6 +48,14 @@ int cvw_dft(const struct img *src, struct img *dst, int inverse, struct sw_err *
 /* Normalised cross-correlation of templ over src (both 1-channel F32): result is
  * (W-w+1) x (H-h+1), values in [-1, 1]. */
 int cvw_match_template(const struct img *src, const struct img *templ, struct img *dst, struct sw_err *err);
+/* Text in OpenCV's Hershey simplex font, height px pixels (cap height, about), line
+ * thickness 1 or more. cvw_text_size gives the box of text (w, h above the baseline, baseline
+ * below it); cvw_put_text draws it into an F32 image of 3 channels in colour rgb with its
+ * baseline's left end at (x, y), anti-aliased and clipped to the image. */
+int cvw_text_size(const char *text, double px, int thickness, int *w, int *h, int *baseline,
+		  struct sw_err *err);
+int cvw_put_text(struct img *im, const char *text, int x, int y, double px, int thickness,
+		 const float rgb[3], struct sw_err *err);
 
 #ifdef __cplusplus
 }

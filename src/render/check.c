@@ -3,6 +3,7 @@
 #include "render/check.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -127,10 +128,32 @@ static void fill_rect(struct img *im, int x0, int y0, int w, int h, const float 
 		}
 }
 
-/* The row of light k: captured | predicted | |difference| * 4, thumbnails of tw x th. */
-static int sheet_row(struct img *sheet, int row, int tw, int th, const struct img *cap,
-		     const struct img *pred, struct sw_err *err)
+void check_sheet_layout(int n, int frame_w, int frame_h, int thumb_w, struct check_sheet_layout *L)
 {
+	int tw = thumb_w > 0 ? thumb_w : 320;
+	tw = tw < frame_w ? tw : frame_w;
+	int th = (int)((double)frame_h * tw / frame_w + 0.5);
+	th = th < 1 ? 1 : th;
+	L->tw = tw;
+	L->th = th;
+	/* text: a seventh of a thumbnail's height, 9 to 14 px */
+	double px = th / 7.0;
+	L->text_px = px < 9 ? 9 : px > 14 ? 14 : px;
+	L->line = (int)(L->text_px * 1.7 + 0.5);
+	/* the label column holds "light 63", "99.99 dB", "w/o 63: 99.99" (Hershey simplex is
+	 * about 0.8 of its height wide a character) */
+	L->label_w = (int)(13 * 0.8 * L->text_px + 0.5) + 2 * GAP;
+	L->x0 = GAP + L->label_w;
+	L->y0 = 2 * GAP + 3 * L->line;
+	L->w = L->x0 + 3 * (tw + GAP);
+	L->h = L->y0 + n * (th + GAP);
+}
+
+/* The row of light k: captured | predicted | |difference| * 4, thumbnails of tw x th. */
+static int sheet_row(struct img *sheet, const struct check_sheet_layout *L, int row,
+		     const struct img *cap, const struct img *pred, struct sw_err *err)
+{
+	int tw = L->tw, th = L->th;
 	struct img diff, t;
 	if (img_alloc(&diff, cap->w, cap->h, cap->c, IMG_F32, err))
 		return -1;
@@ -142,28 +165,100 @@ static int sheet_row(struct img *sheet, int row, int tw, int th, const struct im
 		d[i] = v < 1.0f ? v : 1.0f;
 	}
 	const struct img *cols[3] = { cap, pred, &diff };
-	int y0 = GAP + row * (th + GAP);
+	int y0 = L->y0 + row * (th + GAP);
 	for (int c = 0; c < 3; c++) {
 		if (cvw_resize(cols[c], &t, tw, th, err)) {
 			img_free(&diff);
 			return -1;
 		}
-		paste(sheet, &t, GAP + c * (tw + GAP), y0);
+		paste(sheet, &t, L->x0 + c * (tw + GAP), y0);
 		img_free(&t);
 	}
 	img_free(&diff);
 	return 0;
 }
 
-static void frame_row(struct img *sheet, int row, int th)
+static const float red[3] = { 0.9f, 0.02f, 0.02f };
+static const float white[3] = { 0.9f, 0.9f, 0.9f };
+static const float amber[3] = { 0.9f, 0.45f, 0.02f };
+
+/* A flagged row, its label and thumbnails, framed in red. */
+static void frame_row(struct img *sheet, const struct check_sheet_layout *L, int row)
 {
-	static const float red[3] = { 0.9f, 0.02f, 0.02f };
-	int y0 = GAP + row * (th + GAP);
+	int th = L->th;
+	int y0 = L->y0 + row * (th + GAP);
 	int x1 = sheet->w - GAP;
 	fill_rect(sheet, GAP - BORDER, y0 - BORDER, x1 - GAP + 2 * BORDER, BORDER, red);
 	fill_rect(sheet, GAP - BORDER, y0 + th, x1 - GAP + 2 * BORDER, BORDER, red);
 	fill_rect(sheet, GAP - BORDER, y0, BORDER, th, red);
 	fill_rect(sheet, x1, y0, BORDER, th, red);
+}
+
+/* Text at (x, baseline y), made smaller until it fits in width w (no smaller than 6 px). */
+static int text_fit(struct img *sheet, const char *text, int x, int y, int w, double px,
+		    const float col[3], struct sw_err *err)
+{
+	int tw, th, base;
+	if (cvw_text_size(text, px, 1, &tw, &th, &base, err))
+		return -1;
+	if (tw > w && w > 0)
+		px = px * w / tw;
+	if (px < 6)
+		px = 6;
+	return cvw_put_text(sheet, text, x, y, px, 1, col, err);
+}
+
+int check_sheet_label(const struct check_result *res, int k, char lines[3][32])
+{
+	const struct check_light *cl = &res->lights[k];
+	snprintf(lines[0], 32, "light %d", cl->index);
+	snprintf(lines[1], 32, "%.2f dB", cl->psnr);
+	if (cl->flagged || k == res->worst || cl->recheck_psnr == cl->psnr)
+		snprintf(lines[2], 32, "%s", cl->flagged ? "FLAGGED" : k == res->worst ? "worst" : "");
+	else
+		snprintf(lines[2], 32, "w/o %d: %.2f", res->lights[res->worst].index, cl->recheck_psnr);
+	return cl->flagged ? 2 : k == res->worst ? 1 : 0;
+}
+
+/* The sheet's words: what it shows (title, figures, column heads) and each row's label. */
+static int sheet_text(struct img *sheet, const struct check_sheet_layout *L,
+		      const struct check_result *res, double flag, struct sw_err *err)
+{
+	char buf[160];
+	double px = L->text_px;
+	int tw = sheet->w - 2 * GAP, base = GAP + L->line - (int)(0.45 * L->line);
+	snprintf(buf, sizeof buf, "leave one light out: each light's frame predicted from the "
+		 "other lights' solve (Lambert)");
+	if (text_fit(sheet, buf, GAP, base, tw, px, white, err))
+		return -1;
+	if (res->n >= 5)
+		snprintf(buf, sizeof buf, "PSNR median %.2f dB; without the worst (light %d) %.2f dB; "
+			 "flagged below %.2f dB", res->median_psnr, res->lights[res->worst].index,
+			 res->recheck_psnr, res->recheck_psnr - flag);
+	else
+		snprintf(buf, sizeof buf, "PSNR median %.2f dB; flagged below %.2f dB",
+			 res->median_psnr, res->recheck_psnr - flag);
+	if (text_fit(sheet, buf, GAP, base + L->line, tw, px, white, err))
+		return -1;
+	static const char *heads[3] = { "captured", "predicted", "|difference| x 4" };
+	for (int c = 0; c < 3; c++)
+		if (text_fit(sheet, heads[c], L->x0 + c * (L->tw + GAP), base + 2 * L->line, L->tw,
+			     px, white, err))
+			return -1;
+	for (int k = 0; k < res->n; k++) {
+		char lines[3][32];
+		int kind = check_sheet_label(res, k, lines);
+		const float *col = kind == 2 ? red : kind == 1 ? amber : white;
+		int y0 = L->y0 + k * (L->th + GAP);
+		for (int i = 0; i < 3; i++) {
+			int y = y0 + (i + 1) * L->line - (int)(0.45 * L->line);
+			if (!lines[i][0] || y > y0 + L->th)
+				continue;
+			if (text_fit(sheet, lines[i], GAP, y, L->label_w - GAP, px, col, err))
+				return -1;
+		}
+	}
+	return 0;
 }
 
 /* Solves from every light but k and skip (-1: none), relights light k and compares it with
@@ -234,11 +329,9 @@ int check_run(const struct check_input *in, check_solve_fn solve, void *user,
 		    in->frames[i]->c != f0->c || in->frames[i]->type != IMG_F32)
 			return sw_err_set(err, "frame of light %d differs in size or type from light %d",
 					  in->index ? in->index[i] : i, in->index ? in->index[0] : 0);
-	int tw = thumb_w > 0 ? thumb_w : 320;
-	tw = tw < f0->w ? tw : f0->w;
-	int th = (int)((double)f0->h * tw / f0->w + 0.5);
-	th = th < 1 ? 1 : th;
-	if (sheet && img_alloc(sheet, GAP + 3 * (tw + GAP), GAP + n * (th + GAP), 3, IMG_F32, err))
+	struct check_sheet_layout L;
+	check_sheet_layout(n, f0->w, f0->h, thumb_w, &L);
+	if (sheet && img_alloc(sheet, L.w, L.h, 3, IMG_F32, err))
 		return -1;
 	double ps[CHECK_MAX_LIGHTS];
 	for (int k = 0; k < n; k++) {
@@ -246,7 +339,7 @@ int check_run(const struct check_input *in, check_solve_fn solve, void *user,
 		if (leave_out(in, k, -1, solve, user, &res->lights[k], sheet ? &pred : NULL, err))
 			goto fail;
 		if (sheet) {
-			int rc = sheet_row(sheet, k, tw, th, in->frames[k], &pred, err);
+			int rc = sheet_row(sheet, &L, k, in->frames[k], &pred, err);
 			img_free(&pred);
 			if (rc)
 				goto fail;
@@ -283,11 +376,14 @@ int check_run(const struct check_input *in, check_solve_fn solve, void *user,
 	for (int k = 0; k < n; k++) {
 		struct check_light *cl = &res->lights[k];
 		double v = (nq && k != res->worst) ? q[k] : cl->psnr;
+		cl->recheck_psnr = v;
 		cl->flagged = v < res->recheck_psnr - flag;
 		res->nflagged += cl->flagged;
 		if (cl->flagged && sheet)
-			frame_row(sheet, k, th);
+			frame_row(sheet, &L, k);
 	}
+	if (sheet && sheet_text(sheet, &L, res, flag, err))
+		goto fail;
 	res->seconds = sw_now() - t0;
 	return 0;
 fail:
@@ -306,6 +402,7 @@ json_t *check_result_json(const struct check_result *res, double flag_db)
 		json_object_set_new(o, "index", json_integer(cl->index));
 		json_object_set_new(o, "rmse", json_real(cl->rmse));
 		json_object_set_new(o, "psnr", json_real(cl->psnr));
+		json_object_set_new(o, "recheck_psnr", json_real(cl->recheck_psnr));
 		json_object_set_new(o, "pixels", json_integer(cl->pixels));
 		json_object_set_new(o, "flagged", json_boolean(cl->flagged));
 		json_array_append_new(ls, o);

@@ -40,6 +40,8 @@ struct check_input {
 struct check_light {
 	int index;
 	double rmse, psnr;
+	double recheck_psnr;   /* PSNR solved without the worst light too (the worst light and
+	                        * checks of 4 lights: psnr): what its flag compares */
 	long pixels;
 	int flagged;
 };
@@ -58,14 +60,31 @@ struct check_result {
 /* Runs the check: per light k, solve from the others, relight k, RMSE and PSNR inside the
  * mask. Then, with 5 or more lights, the re-check: the worst light w is left out of every
  * solve and each other light predicted again; a light is flagged when its PSNR (w: its
- * first one; the others: the re-check's) is flag_db below the re-check's median. sheet, when not NULL, receives the contact sheet (F32 RGB linear): a row
- * per light of captured | predicted | |difference| x 4 thumbnails (at most thumb_w px wide;
- * 0: 320), flagged rows framed in red. Returns 0, or -1 with err naming the light. */
+ * first one; the others: the re-check's) is flag_db below the re-check's median. sheet,
+ * when not NULL, receives the contact sheet (F32 RGB linear, check_sheet_layout): a title
+ * saying what is measured, the median, the re-check's median and the flag threshold, column
+ * heads "captured", "predicted", "|difference| x 4", then a row per light of those three
+ * thumbnails (at most thumb_w px wide; 0: 320) with its label at the left (check_sheet_label:
+ * white, amber for the worst light, red and framed in red when flagged). Returns 0, or -1
+ * with err naming the light. */
 int check_run(const struct check_input *in, check_solve_fn solve, void *user,
 	      struct check_result *res, struct img *sheet, int thumb_w, struct sw_err *err);
 
+/* Where the contact sheet puts things: thumbnails tw x th, the first at (x0, y0), light k's
+ * row at y0 + k * (th + 4), column c at x0 + c * (tw + 4); its label in the label_w px left
+ * of x0; three lines of text (line px apart, text_px high) above y0; the sheet w x h. */
+struct check_sheet_layout {
+	int tw, th, x0, y0, label_w, line, w, h;
+	double text_px;
+};
+void check_sheet_layout(int n, int frame_w, int frame_h, int thumb_w, struct check_sheet_layout *L);
+/* The label of light k's row: "light I", "PSNR dB", then "FLAGGED" or "worst" (the worst
+ * light), or "w/o W: P" (its PSNR in dB without the worst light W, which the flag compares),
+ * or "". Returns 2 when flagged, 1 for the worst light, else 0. */
+int check_sheet_label(const struct check_result *res, int k, char lines[3][32]);
+
 /* check.json's content: {"format": "swatch-check/1", "lights": [{"index", "rmse", "psnr",
- * "pixels", "flagged"}], "median_psnr", "min_psnr", "recheck" {"without", "median_psnr"},
+ * "recheck_psnr", "pixels", "flagged"}], "median_psnr", "min_psnr", "recheck" {"without", "median_psnr"},
  * "flag_db", "flagged": [indices],
  * "ok": no light flagged}. A new reference. */
 json_t *check_result_json(const struct check_result *res, double flag_db);

@@ -2,8 +2,9 @@
 # test_check_synth.sh: `swatch check` on a `swatch synth` Lambertian scan with distant lights,
 # the lights given as a calib.json made from the synth's truth: every light predicted at high
 # PSNR, none flagged. The same scan with light 2's frame replaced by light 4's: light 2 is
-# flagged, alone. (With the solver's own sphere calibration the check's median is printed,
-# not asserted: that judges the calibration, not the check.)
+# flagged, alone, and the text says what was measured, the worst light, the re-check without
+# it and what a flag means. (With the solver's own sphere calibration the check's median is
+# printed, not asserted: that judges the calibration, not the check.)
 set -eu
 SW="$SWATCH_BUILD/swatch"
 T="$SWATCH_TMP/check-synth"
@@ -22,7 +23,8 @@ c = {"format": "swatch-calib/1",
      "lights": [{"index": l["index"], "direction": l["direction"], "intensity": 1.0} for l in t["lights"]]}
 json.dump(c, open(sys.argv[2], "w"))
 PY
-"$SW" check "$T/scan" --calib "$T/truth-calib.json" -o "$T/good"
+"$SW" check "$T/scan" --calib "$T/truth-calib.json" -o "$T/good" >"$T/good.out"
+grep -qF "No light flagged" "$T/good.out" || { echo "FAIL: the good scan's text: $(cat "$T/good.out")"; exit 1; }
 "$PY" - "$T/good/check.json" <<'PY'
 import json, sys
 j = json.load(open(sys.argv[1]))
@@ -38,7 +40,17 @@ test -s "$T/good/check.png"
 
 cp -r "$T/scan" "$T/swapped"
 cp "$T/swapped/frames/light-4.png" "$T/swapped/frames/light-2.png"
-"$SW" check "$T/swapped" --calib "$T/truth-calib.json" -o "$T/bad"
+"$SW" check "$T/swapped" --calib "$T/truth-calib.json" -o "$T/bad" >"$T/bad.out"
+cat "$T/bad.out"
+# the text says what was measured, which light is worst, why it is left out of the re-check
+# and what its flag means
+for want in "Leave-one-light-out relighting check" "solved from the other 5 lights" \
+	"predicted from them (Lambert)" "PSNR = -20 log10(RMS error / full scale), higher is better" \
+	"light  2  rmse" "FLAGGED" "the worst is light 2" "spoils every other light's solve" \
+	"predicted" "again without light 2 (from 4 lights)" "more than 6.0 dB below that" \
+	"1 flagged: light 2" "the frame is another light's"; do
+	grep -qF -- "$want" "$T/bad.out" || { echo "FAIL: swatch check's text lacks '$want'"; exit 1; }
+done
 "$PY" - "$T/bad/check.json" <<'PY'
 import json, sys
 j = json.load(open(sys.argv[1]))

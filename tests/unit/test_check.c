@@ -1,7 +1,8 @@
 /* test_check.c: the leave-one-light-out check on in-memory synthetic scans: a Lambertian
  * scan gives high PSNR for every light and flags none; a frame swapped for another light's
- * is flagged, alone; the contact sheet has a row per light; check.json has the contract's
- * keys. The solve is the plain least-squares one (check_solve_lstsq). */
+ * is flagged, alone; the contact sheet has a row per light, a title and column heads, and
+ * a label per row (the light, its PSNR; the worst amber, a flagged one red); check.json has
+ * the contract's keys. The solve is the plain least-squares one (check_solve_lstsq). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -70,6 +71,57 @@ static void free_scene(struct scene *s)
 		img_free(&s->frames[k]);
 }
 
+/* Pixels of text in [x0, x1) x [y0, y1) of the sheet (the background is black): all, and
+ * those drawn in red and in amber. */
+struct ink {
+	int all, red, amber;
+};
+
+static struct ink ink_in(const struct img *sheet, int x0, int y0, int x1, int y1)
+{
+	struct ink k = { 0, 0, 0 };
+	for (int y = y0; y < y1; y++)
+		for (int x = x0; x < x1; x++) {
+			const float *p = img_f32(sheet, x, y);
+			if (p[0] < 0.3f && p[1] < 0.3f && p[2] < 0.3f)
+				continue;
+			k.all++;
+			k.red += p[0] > 0.5f && p[1] < 0.15f;
+			k.amber += p[0] > 0.5f && p[1] > 0.25f && p[1] < 0.6f && p[2] < 0.15f;
+		}
+	return k;
+}
+
+/* The sheet's words: a title and column heads above the thumbnails, a label left of each
+ * row, different for every light; the label of light `red` (-1: none) red, of the worst
+ * light (when not flagged) amber, the others neither. */
+static void assert_labelled(const struct img *sheet, const struct check_result *r,
+			    const struct check_sheet_layout *L, int red)
+{
+	struct ink title = ink_in(sheet, 0, 0, sheet->w, L->y0 - L->line);
+	assert_true(title.all > 200);
+	for (int c = 0; c < 3; c++) {
+		int x = L->x0 + c * (L->tw + 4);
+		assert_true(ink_in(sheet, x, L->y0 - L->line - 2, x + L->tw, L->y0).all > 20);
+	}
+	for (int k = 0; k < r->n; k++) {
+		int y = L->y0 + k * (L->th + 4);
+		struct ink lab = ink_in(sheet, 4, y, L->x0 - 4, y + L->th);
+		print_message("row %d label: %d text pixels, %d red, %d amber\n", k, lab.all, lab.red, lab.amber);
+		assert_true(lab.all > 40);
+		assert_int_equal(lab.red > 10, k == red);
+		assert_int_equal(lab.amber > 10, k == r->worst && k != red);
+		if (k > 0) {
+			/* another light's label: another index and figure */
+			int yp = y - (L->th + 4), diff = 0;
+			for (int yy = 0; yy < L->th; yy++)
+				for (int x = 4; x < L->x0 - 4; x++)
+					diff += fabsf(img_f32(sheet, x, y + yy)[0] - img_f32(sheet, x, yp + yy)[0]) > 0.3f;
+			assert_true(diff > 10);
+		}
+	}
+}
+
 static void test_lambertian_scan_passes(void **state)
 {
 	(void)state;
@@ -89,8 +141,17 @@ static void test_lambertian_scan_passes(void **state)
 		assert_int_equal(r.lights[k].pixels, 120 * 90);
 	}
 	assert_int_equal(r.nflagged, 0);
-	assert_int_equal(sheet.w, 4 + 3 * (60 + 4));
-	assert_int_equal(sheet.h, 4 + NL * (45 + 4));
+	struct check_sheet_layout L;
+	check_sheet_layout(NL, 120, 90, 60, &L);
+	assert_int_equal(L.tw, 60);
+	assert_int_equal(L.th, 45);
+	assert_int_equal(sheet.w, L.x0 + 3 * (60 + 4));
+	assert_int_equal(sheet.h, L.y0 + NL * (45 + 4));
+	assert_true(L.x0 > 40 && L.y0 > 3 * 9);  /* room for the labels and the heads */
+	assert_labelled(&sheet, &r, &L, -1);
+	char lines[3][32];
+	assert_int_equal(check_sheet_label(&r, r.worst, lines), 1);
+	assert_string_equal(lines[2], "worst");
 	json_t *j = check_result_json(&r, 0);
 	assert_true(json_is_true(json_object_get(j, "ok")));
 	assert_int_equal(json_array_size(json_object_get(j, "lights")), NL);
@@ -129,9 +190,28 @@ static void test_swapped_frame_is_flagged(void **state)
 		assert_int_equal(r.lights[k].flagged, k == 2);
 	}
 	assert_int_equal(r.nflagged, 1);
-	/* the flagged row is framed in red */
-	const float *p = img_f32(&sheet, 2, 4 + 2 * (90 + 4) + 10);
+	/* the flagged row is framed in red, and labelled in red with its figure */
+	struct check_sheet_layout L;
+	check_sheet_layout(NL, 120, 90, 0, &L);
+	assert_int_equal(sheet.w, L.w);
+	assert_int_equal(sheet.h, L.h);
+	const float *p = img_f32(&sheet, 2, L.y0 + 2 * (90 + 4) + 10);
 	assert_true(p[0] > 0.8f && p[1] < 0.1f);
+	p = img_f32(&sheet, L.x0 + 10, L.y0 + 2 * (90 + 4) - 2);
+	assert_true(p[0] > 0.8f && p[1] < 0.1f);
+	assert_labelled(&sheet, &r, &L, 2);
+	char lines[3][32], want[32];
+	assert_int_equal(check_sheet_label(&r, 2, lines), 2);
+	assert_string_equal(lines[0], "light 12");
+	snprintf(want, sizeof want, "%.2f dB", r.lights[2].psnr);
+	assert_string_equal(lines[1], want);
+	assert_string_equal(lines[2], "FLAGGED");
+	assert_int_equal(check_sheet_label(&r, 3, lines), 0);
+	assert_string_equal(lines[0], "light 13");
+	/* what its flag compares: its PSNR solved without the worst light too */
+	snprintf(want, sizeof want, "w/o 12: %.2f", r.lights[3].recheck_psnr);
+	assert_string_equal(lines[2], want);
+	assert_true(r.lights[3].recheck_psnr > 40.0);
 	json_t *j = check_result_json(&r, 0);
 	assert_true(json_is_false(json_object_get(j, "ok")));
 	assert_int_equal(json_integer_value(json_array_get(json_object_get(j, "flagged"), 0)), 12);
