@@ -1,12 +1,17 @@
 /* swatchctl.c: the command-line client of swatchd: one command per run over the Unix socket
  * (util/proto.h), human output or the daemon's replies as they are (--json), a progress bar
- * for `scan --wait` on a terminal, `watch` for the event stream, `raw` for scripts.
+ * for `scan --wait` and `watch` on a terminal, `watch` for the event stream, `raw` for scripts.
+ * Every command takes -h/--help (its usage, without asking the daemon). Ctrl-C during
+ * `scan --wait` cancels the scan and waits for the daemon to confirm; a second one detaches.
  * Exit status: 0 success, 1 the daemon refused or the scan failed, 2 usage, 3 cannot
  * connect, 4 connection lost or a reply that is not the protocol, 5 the scan was cancelled
- * or interrupted. */
+ * or interrupted, 130 a second Ctrl-C detached from a scan that had not yet stopped. */
 #include <errno.h>
 #include <getopt.h>
 #include <jansson.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -15,10 +20,13 @@
 #include <unistd.h>
 
 #include "util/proto.h"
+#include "util/version.h"
 
-enum { EX_OK = 0, EX_FAIL = 1, EX_USAGE = 2, EX_CONNECT = 3, EX_PROTO = 4, EX_STOPPED = 5 };
+enum { EX_OK = 0, EX_FAIL = 1, EX_USAGE = 2, EX_CONNECT = 3, EX_PROTO = 4, EX_STOPPED = 5, EX_DETACHED = 130 };
 /* Internal: a reply arrived (not an exit status). */
 #define GOT_REPLY 100
+/* Internal (read_msg): a Ctrl-C arrived while waiting. */
+#define INTERRUPTED (-2)
 
 #define REPLY_MAX (64u << 20)
 
@@ -31,31 +39,236 @@ struct conn {
 	int tty;
 	long next_id;
 	int peer_closed;          /* a send found the daemon gone: what it said is still readable */
+	int interruptible;        /* SIGINT is caught: it is let in only while waiting (waitmask) */
+	sigset_t waitmask;
+	int interrupts_seen;
 };
+
+/* SIGINT's count: a signal handler has nowhere else to say it. */
+static volatile sig_atomic_t interrupts;
+
+/* One option of a command: "--name" (a flag) or "--name VALUE" / "--name=VALUE". */
+struct ctl_opt {
+	const char *name;
+	const char *value;        /* the value's name in the usage, or NULL for a flag */
+	const char *help;
+};
+
+/* One command: its usage, its options and its positional arguments. */
+struct ctl_cmd {
+	const char *name;
+	const char *args;         /* the synopsis after the name */
+	const char *summary;      /* one line, for the list of commands */
+	const char *more;         /* further lines of `COMMAND --help`, or NULL */
+	const struct ctl_opt *opts; /* ended by a NULL name */
+	int nargs;                /* positional arguments: exactly this many */
+	const char *argname;      /* their name, for errors */
+};
+
+static const struct ctl_opt scan_opts[] = {
+	{ "--label", "L", "name the scan: the label ends its id (1 to 64 letters, digits,\n"
+			  "- _ and ., not starting with .)" },
+	{ "--perforated", NULL, "also shoot the swatch over the black and the white backdrop, for\n"
+				"an alpha map (the scan waits for the operator at each swap)" },
+	{ "--wait", NULL, "follow the scan to its end: progress, prompts, then the scan,\n"
+			  "material, map and preview paths" },
+	{ NULL, NULL, NULL },
+};
+static const struct ctl_opt calibrate_opts[] = {
+	{ "--wait", NULL, "follow the calibration to its end" },
+	{ NULL, NULL, NULL },
+};
+static const struct ctl_opt no_opts[] = { { NULL, NULL, NULL } };
+
+#define WAIT_MORE "with --wait, Ctrl-C cancels the scan and waits until swatchd confirms it has\n" \
+		  "stopped with every light off (exit 5); a second Ctrl-C detaches at once (exit 130)\n"
+
+static const struct ctl_cmd commands[] = {
+	{ "status", "", "state, current scan and step, rig health", NULL, no_opts, 0, NULL },
+	{ "scan", "[--label L] [--perforated] [--wait]",
+	  "start a scan; --wait shows progress and the material paths", WAIT_MORE, scan_opts, 0, NULL },
+	{ "calibrate", "[--wait]", "shoot the sphere and keep it as the rig's calibration", WAIT_MORE,
+	  calibrate_opts, 0, NULL },
+	{ "cancel", "", "stop the running scan (frames taken are kept)", NULL, no_opts, 0, NULL },
+	{ "continue", "", "resume a scan waiting for the operator", NULL, no_opts, 0, NULL },
+	{ "lights", "K|off", "light K alone on, or every light off (not while scanning)",
+	  "K counts from 0\n", no_opts, 1, "a light number or off" },
+	{ "scans", "", "every scan with its status", NULL, no_opts, 0, NULL },
+	{ "show", "SCAN", "one scan's manifest and material paths", NULL, no_opts, 1, "a scan id" },
+	{ "watch", "", "print events until interrupted",
+	  "on a terminal the progress of a scan is one line, redrawn; exits 4 when swatchd closes\n"
+	  "the connection (it stopped)\n", no_opts, 0, NULL },
+	{ "config", "", "the daemon's configuration (read-only)", NULL, no_opts, 0, NULL },
+	{ "version", "", "swatchctl's version, the daemon's and the protocol's",
+	  "swatchctl's own version is printed even when the daemon cannot be reached (exit 3)\n",
+	  no_opts, 0, NULL },
+	{ "raw", "", "send stdin's lines as they are, print every reply", NULL, no_opts, 0, NULL },
+};
+#define NCOMMANDS (sizeof commands / sizeof *commands)
+
+static const char exit_text[] =
+	"exit status: 0 success, 1 refused or failed, 2 usage, 3 cannot connect, 4 connection\n"
+	"lost or bad reply, 5 scan cancelled or interrupted, 130 detached by a second Ctrl-C\n";
 
 static void usage(FILE *f)
 {
-	fprintf(f,
-		"usage: swatchctl [-s SOCKET] [--json] COMMAND [ARGS]\n"
-		"commands:\n"
-		"  status                      state, current scan and step, rig health\n"
-		"  scan [--label L] [--perforated] [--wait]\n"
-		"                              start a scan; --wait shows progress and the material paths\n"
-		"  calibrate [--wait]          shoot the sphere and keep it as the rig's calibration\n"
-		"  cancel                      stop the running scan (frames taken are kept)\n"
-		"  continue                    resume a scan waiting for the operator\n"
-		"  lights K | lights off       light K alone on, or every light off (not while scanning)\n"
-		"  scans                       every scan with its status\n"
-		"  show SCAN                   one scan's manifest and material paths\n"
-		"  watch                       print events until interrupted\n"
-		"  config                      the daemon's configuration (read-only)\n"
-		"  version                     protocol and daemon versions\n"
-		"  raw                         send stdin's lines as they are, print every reply\n"
-		"options:\n"
-		"  -s, --socket PATH           default $SWATCHD_SOCKET or " PROTO_DEFAULT_SOCKET "\n"
-		"  -j, --json                  print the daemon's replies (and events) as they are\n"
-		"exit status: 0 success, 1 refused or failed, 2 usage, 3 cannot connect, 4 connection\n"
-		"lost or bad reply, 5 scan cancelled or interrupted\n");
+	fprintf(f, "usage: swatchctl [-s SOCKET] [--json] COMMAND [ARGS]\n"
+		   "       swatchctl COMMAND --help\n"
+		   "commands:\n");
+	for (size_t i = 0; i < NCOMMANDS; i++) {
+		char syn[80];
+		snprintf(syn, sizeof syn, "%s%s%s", commands[i].name, *commands[i].args ? " " : "",
+			 commands[i].args);
+		if (strlen(syn) > 27)
+			fprintf(f, "  %s\n  %-27s %s\n", syn, "", commands[i].summary);
+		else
+			fprintf(f, "  %-27s %s\n", syn, commands[i].summary);
+	}
+	fprintf(f, "options:\n"
+		   "  -s, --socket PATH           default $SWATCHD_SOCKET or " PROTO_DEFAULT_SOCKET "\n"
+		   "  -j, --json                  print the daemon's replies (and events) as they are\n"
+		   "  -h, --help                  this help\n"
+		   "%s", exit_text);
+}
+
+static void cmd_usage_line(FILE *f, const struct ctl_cmd *k)
+{
+	fprintf(f, "usage: swatchctl [-s SOCKET] [--json] %s%s%s\n", k->name, *k->args ? " " : "", k->args);
+}
+
+/* COMMAND --help: its usage, what it does, its options. */
+static void cmd_help(const struct ctl_cmd *k)
+{
+	cmd_usage_line(stdout, k);
+	printf("%s\n", k->summary);
+	if (k->more)
+		printf("%s", k->more);
+	printf("options:\n");
+	for (const struct ctl_opt *o = k->opts; o->name; o++) {
+		char left[40];
+		snprintf(left, sizeof left, "%s%s%s", o->name, o->value ? " " : "", o->value ? o->value : "");
+		printf("  %-16s ", left);
+		for (const char *h = o->help; *h; h++) {
+			putchar(*h);
+			if (*h == '\n')
+				printf("  %-16s ", "");
+		}
+		putchar('\n');
+	}
+	printf("  %-16s %s\n", "-h, --help", "print this help and exit");
+	printf("%s", exit_text);
+}
+
+static const struct ctl_cmd *cmd_find(const char *name)
+{
+	for (size_t i = 0; i < NCOMMANDS; i++)
+		if (!strcmp(commands[i].name, name))
+			return &commands[i];
+	return NULL;
+}
+
+/* A usage error in command k: the message (printf-style), the command's usage line, exit 2. */
+static int cmd_bad(const struct ctl_cmd *k, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static int cmd_bad(const struct ctl_cmd *k, const char *fmt, ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	fprintf(stderr, "swatchctl: %s: ", k->name);
+	vfprintf(stderr, fmt, ap);
+	va_end(ap);
+	fputc('\n', stderr);
+	cmd_usage_line(stderr, k);
+	fprintf(stderr, "('swatchctl %s --help' for more)\n", k->name);
+	return EX_USAGE;
+}
+
+/* 1 when a word is an option (not a value such as "-1" for lights). */
+static int is_option(const char *a)
+{
+	return a[0] == '-' && a[1] && !(a[1] >= '0' && a[1] <= '9');
+}
+
+/* Parses a command's words: options into vals[] (index of the option; "" for a flag), the
+ * rest into pos[]. Returns 0, 1 for --help/-h (anywhere before "--"), or EX_USAGE (said). */
+static int cmd_parse(const struct ctl_cmd *k, int n, char **v, const char **vals, const char **pos)
+{
+	for (int i = 0; i < n && strcmp(v[i], "--"); i++)
+		if (!strcmp(v[i], "-h") || !strcmp(v[i], "--help"))
+			return 1;
+	int npos = 0, opts_done = 0;
+	for (int i = 0; i < n; i++) {
+		const char *a = v[i];
+		if (!opts_done && !strcmp(a, "--")) {
+			opts_done = 1;
+			continue;
+		}
+		if (!opts_done && is_option(a)) {
+			size_t len = strcspn(a, "=");
+			int j = 0;
+			while (k->opts[j].name && !(strlen(k->opts[j].name) == len && !strncmp(k->opts[j].name, a, len)))
+				j++;
+			const struct ctl_opt *o = &k->opts[j];
+			if (!o->name)
+				return cmd_bad(k, "unknown option '%.*s'", (int)len, a);
+			if (!o->value && a[len])
+				return cmd_bad(k, "option '%s' takes no value", o->name);
+			if (o->value && a[len])
+				vals[j] = a + len + 1;
+			else if (o->value && i + 1 < n)
+				vals[j] = v[++i];
+			else if (o->value)
+				return cmd_bad(k, "option '%s' needs a value (%s)", o->name, o->value);
+			else
+				vals[j] = "";
+			continue;
+		}
+		if (npos >= k->nargs)
+			return k->nargs ? cmd_bad(k, "one argument expected (%s), got another: '%s'", k->argname, a)
+					: cmd_bad(k, "takes no argument, got '%s'", a);
+		pos[npos++] = a;
+	}
+	if (npos < k->nargs)
+		return cmd_bad(k, "missing argument: %s", k->argname);
+	return 0;
+}
+
+/* The value of k's option name after cmd_parse, or NULL when not given. */
+static const char *opt_val(const struct ctl_cmd *k, const char **vals, const char *name)
+{
+	for (int j = 0; k->opts[j].name; j++)
+		if (!strcmp(k->opts[j].name, name))
+			return vals[j];
+	return NULL;
+}
+
+static void on_interrupt(int sig)
+{
+	(void)sig;
+	interrupts++;
+	/* The Ctrl-C also ends the rest of a pipeline (`| tee log`): what we print next goes
+	 * nowhere, and the cancel must still be seen through rather than die of SIGPIPE. */
+	struct sigaction ign = { .sa_handler = SIG_IGN };
+	sigemptyset(&ign.sa_mask);
+	sigaction(SIGPIPE, &ign, NULL);
+}
+
+/* Catches SIGINT, let in only while read_msg waits (so none is lost between a check and a
+ * wait). One that was ignored when we started (a script's background job) stays ignored. */
+static void catch_interrupts(struct conn *c)
+{
+	struct sigaction old;
+	if (sigaction(SIGINT, NULL, &old) || old.sa_handler == SIG_IGN)
+		return;
+	sigset_t block;
+	sigemptyset(&block);
+	sigaddset(&block, SIGINT);
+	if (sigprocmask(SIG_BLOCK, &block, &c->waitmask))
+		return;
+	sigdelset(&c->waitmask, SIGINT);
+	struct sigaction sa = { .sa_handler = on_interrupt };
+	sigemptyset(&sa.sa_mask);
+	if (sigaction(SIGINT, &sa, NULL) == 0)
+		c->interruptible = 1;
 }
 
 static int connect_to(struct conn *c, const char *path)
@@ -97,8 +310,8 @@ static int send_all(struct conn *c, const char *s, size_t n)
 }
 
 /* Reads one line into a new JSON value. Returns 1 with *out, 0 at end of stream, -1 on a
- * read error or a line that is not JSON. *raw (if given) points at the line until the next
- * call. */
+ * read error or a line that is not JSON, INTERRUPTED when a Ctrl-C came while waiting (only
+ * after catch_interrupts). *raw (if given) points at the line until the next call. */
 static int read_msg(struct conn *c, json_t **out, char **raw)
 {
 	free(c->line);
@@ -134,6 +347,20 @@ static int read_msg(struct conn *c, json_t **out, char **raw)
 			c->buf = realloc(c->buf, c->cap);
 			if (!c->buf)
 				return -1;
+		}
+		if (c->interruptible) {
+			struct pollfd p = { .fd = c->fd, .events = POLLIN };
+			if (ppoll(&p, 1, NULL, &c->waitmask) < 0) {
+				if (errno != EINTR) {
+					fprintf(stderr, "swatchctl: waiting for swatchd: %s\n", strerror(errno));
+					return -1;
+				}
+				if (interrupts != c->interrupts_seen) {
+					c->interrupts_seen = interrupts;
+					return INTERRUPTED;
+				}
+				continue;
+			}
 		}
 		ssize_t r = recv(c->fd, c->buf + c->len, c->cap - c->len, 0);
 		if (r < 0 && errno == EINTR)
@@ -179,6 +406,13 @@ static int wait_reply(struct conn *c, long id, json_t **reply, int show_events)
 		json_t *m;
 		char *raw;
 		int rc = read_msg(c, &m, &raw);
+		if (rc == INTERRUPTED && interrupts < 2)
+			continue; /* the first Ctrl-C: run_wait cancels once it knows the scan */
+		if (rc == INTERRUPTED) {
+			fprintf(stderr, "\nswatchctl: detached before swatchd answered: 'swatchctl status' shows "
+					"whether the scan started\n");
+			return EX_DETACHED;
+		}
 		if (rc == 0) {
 			fprintf(stderr, "swatchctl: swatchd closed the connection\n");
 			return EX_PROTO;
@@ -247,6 +481,40 @@ static int simple(struct conn *c, const char *cmd, json_t *args, json_t **reply)
 	return GOT_REPLY;
 }
 
+static const char *plural(long long n, const char *one, const char *many)
+{
+	return n == 1 ? one : many;
+}
+
+/* The lights a mask holds, in the operator's words: "all lights off", "light 2 on (others
+ * off)", "lights 0, 3 on (others off)". */
+static void lights_words(char *buf, size_t n, long long mask)
+{
+	if (mask == 0) {
+		snprintf(buf, n, "all lights off");
+		return;
+	}
+	size_t len = (size_t)snprintf(buf, n, "light%s", (mask & (mask - 1)) ? "s" : "");
+	const char *sep = " ";
+	for (int k = 0; k < 63 && len < n; k++)
+		if (mask & (1ll << k)) {
+			len += (size_t)snprintf(buf + len, n - len, "%s%d", sep, k);
+			sep = ", ";
+		}
+	if (len < n)
+		snprintf(buf + len, n - len, " on (others off)");
+}
+
+/* What ended a scan beyond its status, said once: "" when the error only repeats the status
+ * (code and message "cancelled"), else "message", "code" or "code: message". */
+static void end_detail(char *buf, size_t n, const char *status, const json_t *err)
+{
+	const char *code = str(err, "code"), *msg = str(err, "message");
+	int code_new = *code && strcmp(code, status) != 0;
+	int msg_new = *msg && strcmp(msg, status) != 0 && strcmp(msg, code) != 0;
+	snprintf(buf, n, "%s%s%s", code_new ? code : "", code_new && msg_new ? ": " : "", msg_new ? msg : "");
+}
+
 static void print_rig(const json_t *rig)
 {
 	printf("rig: %s\n", str(rig, "name"));
@@ -256,8 +524,11 @@ static void print_rig(const json_t *rig)
 		printf("  %-7s %-8s %s", parts[i], str(p, "backend"), json_is_true(json_object_get(p, "ok")) ? "ok" : "NOT OK");
 		if (json_object_get(p, "state"))
 			printf(" (%s)", str(p, "state"));
-		if (json_object_get(p, "mask"))
-			printf(" mask %lld", (long long)json_integer_value(json_object_get(p, "mask")));
+		if (json_object_get(p, "mask")) {
+			char w[256];
+			lights_words(w, sizeof w, (long long)json_integer_value(json_object_get(p, "mask")));
+			printf(": %s", w);
+		}
 		if (*str(p, "model"))
 			printf(": %s", str(p, "model"));
 		if (*str(p, "error"))
@@ -279,11 +550,9 @@ static void print_status(const json_t *r)
 	}
 	const json_t *last = json_object_get(r, "last");
 	if (last) {
-		printf("last: %s %s", str(last, "scan"), str(last, "status"));
-		const json_t *e = json_object_get(last, "error");
-		if (e)
-			printf(" (%s: %s)", str(e, "code"), str(e, "message"));
-		printf("\n");
+		char d[1024];
+		end_detail(d, sizeof d, str(last, "status"), json_object_get(last, "error"));
+		printf("last: %s %s%s%s%s\n", str(last, "scan"), str(last, "status"), *d ? " (" : "", d, *d ? ")" : "");
 	}
 	print_rig(json_object_get(r, "rig"));
 }
@@ -294,12 +563,11 @@ static void print_scans(const json_t *r)
 	size_t i;
 	const json_t *s;
 	json_array_foreach(list, i, s) {
-		printf("%-40s %-11s %3lld frames", str(s, "scan"), str(s, "status"),
-		       (long long)json_integer_value(json_object_get(s, "frames")));
-		const json_t *e = json_object_get(s, "error");
-		if (e)
-			printf("  %s: %s", str(e, "code"), str(e, "message"));
-		printf("\n");
+		long long n = (long long)json_integer_value(json_object_get(s, "frames"));
+		char d[1024];
+		end_detail(d, sizeof d, str(s, "status"), json_object_get(s, "error"));
+		printf("%-40s %-11s %3lld %s%s%s\n", str(s, "scan"), str(s, "status"), n,
+		       *d ? plural(n, "frame ", "frames") : plural(n, "frame", "frames"), *d ? "  " : "", d);
 	}
 	if (json_array_size(list) == 0)
 		printf("no scans in %s\n", str(r, "dir"));
@@ -311,8 +579,12 @@ static void print_show(const json_t *r)
 	printf("scan: %s\nstatus: %s\ndir: %s\nframes: %zu\n", str(r, "scan"), str(m, "status"), str(r, "dir"),
 	       json_array_size(json_object_get(m, "frames")));
 	const json_t *e = json_object_get(m, "error");
-	if (e)
-		printf("error: %s: %s\n", str(e, "code"), str(e, "message"));
+	if (e) {
+		char d[1024];
+		end_detail(d, sizeof d, str(m, "status"), e);
+		if (*d)
+			printf("error: %s\n", d);
+	}
 	if (json_is_string(json_object_get(r, "material"))) {
 		printf("material: %s\n", str(r, "material"));
 		const char *k;
@@ -322,12 +594,17 @@ static void print_show(const json_t *r)
 	}
 }
 
-static void progress_bar(const struct conn *c, const json_t *e)
+/* A progress event: on a terminal one line redrawn (with the scan's id when watching every
+ * scan), else a line each. */
+static void progress_bar(const struct conn *c, const json_t *e, int with_scan)
 {
 	long step = (long)json_integer_value(json_object_get(e, "step"));
 	long steps = (long)json_integer_value(json_object_get(e, "steps"));
 	if (!c->tty) {
-		printf("%s %ld/%ld\n", str(e, "stage"), step, steps);
+		if (with_scan)
+			printf("progress %s %s %ld/%ld\n", str(e, "scan"), str(e, "stage"), step, steps);
+		else
+			printf("%s %ld/%ld\n", str(e, "stage"), step, steps);
 		fflush(stdout);
 		return;
 	}
@@ -336,40 +613,69 @@ static void progress_bar(const struct conn *c, const json_t *e)
 	for (int i = 0; i < width; i++)
 		bar[i] = i < fill ? '#' : '.';
 	bar[width] = '\0';
-	printf("\r\033[K[%s] %-10s %ld/%ld", bar, str(e, "stage"), step, steps);
+	printf("\r\033[K[%s] %-10s %ld/%ld%s%s", bar, str(e, "stage"), step, steps, with_scan ? "  " : "",
+	       with_scan ? str(e, "scan") : "");
 	fflush(stdout);
 }
 
 static void print_event(const struct conn *c, const json_t *e)
 {
 	const char *ev = str(e, "event");
+	const char *cr = c->tty ? "\r\033[K" : "";
 	if (!strcmp(ev, "progress")) {
-		if (c->tty)
-			progress_bar(c, e);
-		else
-			printf("progress %s %s %lld/%lld\n", str(e, "scan"), str(e, "stage"),
-			       (long long)json_integer_value(json_object_get(e, "step")),
-			       (long long)json_integer_value(json_object_get(e, "steps")));
+		progress_bar(c, e, 1);
 	} else if (!strcmp(ev, "state")) {
-		printf("%sstate %s %s%s%s\n", c->tty ? "\r\033[K" : "", str(e, "state"), str(e, "scan"),
+		printf("%sstate %s%s%s%s%s\n", cr, str(e, "state"), *str(e, "scan") ? " " : "", str(e, "scan"),
 		       *str(e, "prompt") ? ": " : "", str(e, "prompt"));
 	} else if (!strcmp(ev, "done")) {
-		printf("%sdone %s %s%s%s\n", c->tty ? "\r\033[K" : "", str(e, "scan"), str(e, "dir"),
+		printf("%sdone %s %s%s%s\n", cr, str(e, "scan"), str(e, "dir"),
 		       *str(e, "material") ? " material " : "", str(e, "material"));
 	} else if (!strcmp(ev, "error")) {
-		const json_t *er = json_object_get(e, "error");
-		printf("%serror %s %s: %s: %s\n", c->tty ? "\r\033[K" : "", str(e, "scan"), str(e, "status"),
-		       str(er, "code"), str(er, "message"));
+		char d[1024];
+		end_detail(d, sizeof d, str(e, "status"), json_object_get(e, "error"));
+		printf("%serror %s %s%s%s%s\n", cr, str(e, "scan"), str(e, "status"), *d ? " (" : "", d, *d ? ")" : "");
 	} else {
-		printf("%s\n", ev);
+		printf("%s%s\n", cr, ev);
 	}
 	fflush(stdout);
 }
 
-/* scan/calibrate --wait: subscribe, start, follow the events of that scan to its end. */
+/* scan --wait, a second Ctrl-C: what becomes of the scan, then detach. */
+static int detach(const struct conn *c, const char *scan, int cancel_accepted)
+{
+	if (cancel_accepted)
+		fprintf(stderr, "%sswatchctl: detached; scan %s is stopping (its cancel was accepted): "
+				"'swatchctl status' shows when it has\n", c->tty ? "\r\033[K" : "", scan);
+	else
+		fprintf(stderr, "%sswatchctl: detached; the scan goes on: swatchctl cancel to stop it\n",
+			c->tty ? "\r\033[K" : "");
+	return EX_DETACHED;
+}
+
+/* After a cancel we asked for: what the daemon says of the lights now. */
+static void say_lights(struct conn *c)
+{
+	json_t *st;
+	if (simple(c, "status", NULL, &st) != GOT_REPLY)
+		return;
+	const json_t *l = json_object_get(json_object_get(st, "rig"), "lights");
+	if (json_object_get(l, "mask")) {
+		char w[256];
+		lights_words(w, sizeof w, (long long)json_integer_value(json_object_get(l, "mask")));
+		fprintf(stderr, "  lights:   %s\n", w);
+	} else {
+		fprintf(stderr, "  lights:   %s%s%s\n", *str(l, "state") ? str(l, "state") : "unknown",
+			*str(l, "error") ? ": " : "", str(l, "error"));
+	}
+	json_decref(st);
+}
+
+/* scan/calibrate --wait: subscribe, start, follow the events of that scan to its end. The
+ * first Ctrl-C cancels the scan and waits for the daemon to confirm; the second detaches. */
 static int run_wait(struct conn *c, const char *cmd, json_t *args)
 {
 	json_t *reply;
+	catch_interrupts(c);
 	int rc = simple(c, "subscribe", NULL, &reply);
 	if (rc != GOT_REPLY) {
 		json_decref(args);
@@ -383,14 +689,38 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 	if (!c->json)
 		printf("%s %s in %s\n", !strcmp(cmd, "scan") ? "scan" : "calibration", scan, str(reply, "dir"));
 	json_decref(reply);
+	fflush(stdout);
+	long cancel_id = -1;
+	int cancel_accepted = 0;
 	for (;;) {
+		if (interrupts && cancel_id < 0) {
+			fprintf(stderr, "%sswatchctl: cancelling %s (Ctrl-C again to detach)\n", c->tty ? "\r\033[K" : "",
+				scan);
+			if ((cancel_id = request(c, "cancel", NULL)) < 0)
+				return EX_PROTO;
+		}
 		json_t *m;
 		char *raw;
 		int r = read_msg(c, &m, &raw);
+		if (r == INTERRUPTED) {
+			if (interrupts >= 2)
+				return detach(c, scan, cancel_accepted);
+			continue;
+		}
 		if (r <= 0) {
 			fprintf(stderr, "%sswatchctl: the connection to swatchd was lost during %s\n",
 				c->tty && !c->json ? "\n" : "", scan);
 			return EX_PROTO;
+		}
+		const json_t *rid = json_object_get(m, "id");
+		if (cancel_id >= 0 && json_is_integer(rid) && json_integer_value(rid) == cancel_id) {
+			if (c->json)
+				printf("%s\n", raw);
+			else if (!json_is_true(json_object_get(m, "ok")))
+				refused(c, m); /* not_running: it ended meanwhile; its end event follows */
+			cancel_accepted = json_is_true(json_object_get(m, "ok"));
+			json_decref(m);
+			continue;
 		}
 		if (strcmp(str(m, "scan"), scan) != 0 && json_object_get(m, "event") &&
 		    strcmp(str(m, "event"), "state") != 0) {
@@ -401,15 +731,15 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 		if (c->json) {
 			if (*ev)
 				printf("%s\n", raw);
-			fflush(stdout);
 		} else if (!strcmp(ev, "progress")) {
-			progress_bar(c, m);
+			progress_bar(c, m, 0);
 		} else if (!strcmp(ev, "state") && !strcmp(str(m, "state"), "waiting")) {
 			printf("%swaiting: %s\n  (press the scan button or run 'swatchctl continue')\n",
 			       c->tty ? "\r\033[K" : "", str(m, "prompt"));
 		} else if (!strcmp(ev, "state") && !strcmp(str(m, "state"), "solving")) {
 			printf("%ssolving\n", c->tty ? "\r\033[K" : "");
 		}
+		fflush(stdout);
 		if (!strcmp(ev, "done")) {
 			int out = EX_OK;
 			if (!c->json) {
@@ -432,18 +762,27 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 						json_decref(show);
 					}
 				}
+				if (cancel_id >= 0)
+					fprintf(stderr, "swatchctl: %s had ended before the cancel\n", scan);
 			}
 			json_decref(m);
 			return out;
 		}
 		if (!strcmp(ev, "error")) {
-			const json_t *er = json_object_get(m, "error");
 			const json_t *kept = json_object_get(m, "kept");
-			int out = !strcmp(str(m, "status"), "failed") ? EX_FAIL : EX_STOPPED;
-			if (!c->json)
-				fprintf(stderr, "%s%s %s: %s: %s\n  kept: %lld frames in %s\n", c->tty ? "\r\033[K" : "",
-					scan, str(m, "status"), str(er, "code"), str(er, "message"),
-					(long long)json_integer_value(json_object_get(kept, "frames")), str(kept, "dir"));
+			const char *status = str(m, "status");
+			int out = !strcmp(status, "failed") ? EX_FAIL : EX_STOPPED;
+			if (!c->json) {
+				char d[1024];
+				end_detail(d, sizeof d, status, json_object_get(m, "error"));
+				int ours = cancel_id >= 0 && !strcmp(status, "cancelled");
+				long long n = (long long)json_integer_value(json_object_get(kept, "frames"));
+				fprintf(stderr, "%s%s %s%s%s%s\n  kept:     %lld %s in %s\n", c->tty ? "\r\033[K" : "", scan,
+					status, *d || ours ? " (" : "", ours ? "Ctrl-C" : d, *d || ours ? ")" : "", n,
+					plural(n, "frame", "frames"), str(kept, "dir"));
+				if (ours)
+					say_lights(c);
+			}
 			json_decref(m);
 			return out;
 		}
@@ -458,15 +797,17 @@ static int run_watch(struct conn *c)
 	if (rc != GOT_REPLY)
 		return rc;
 	if (!c->json)
-		printf("state %s %s\n", str(reply, "state"), str(reply, "scan"));
+		printf("state %s%s%s\n", str(reply, "state"), *str(reply, "scan") ? " " : "", str(reply, "scan"));
 	json_decref(reply);
 	fflush(stdout);
 	for (;;) {
 		json_t *m;
 		char *raw;
 		int r = read_msg(c, &m, &raw);
-		if (r == 0)
-			return EX_OK; /* the daemon stopped */
+		if (r == 0) {
+			fprintf(stderr, "%sswatchctl: swatchd closed the connection (it stopped)\n", c->tty ? "\n" : "");
+			return EX_PROTO;
+		}
 		if (r < 0)
 			return EX_PROTO;
 		if (c->json) {
@@ -503,6 +844,61 @@ static int run_raw(struct conn *c)
 	return r < 0 || c->peer_closed ? EX_PROTO : EX_OK;
 }
 
+/* The request of command k from its parsed words (args stolen by the caller), or EX_USAGE. */
+static int build_request(const struct ctl_cmd *k, const char **vals, const char **pos, json_t *a, int *wait)
+{
+	if (!strcmp(k->name, "scan") || !strcmp(k->name, "calibrate")) {
+		*wait = opt_val(k, vals, "--wait") != NULL;
+		if (opt_val(k, vals, "--perforated"))
+			json_object_set_new(a, "perforated", json_true());
+		if (opt_val(k, vals, "--label"))
+			json_object_set_new(a, "label", json_string(opt_val(k, vals, "--label")));
+	} else if (!strcmp(k->name, "lights")) {
+		char *end;
+		long n = strtol(pos[0], &end, 10);
+		if (!strcmp(pos[0], "off"))
+			json_object_set_new(a, "off", json_true());
+		else if (*pos[0] && !*end && n >= 0)
+			json_object_set_new(a, "light", json_integer(n));
+		else
+			return cmd_bad(k, "'%s' is not a light number (0, 1, ...) nor off", pos[0]);
+	} else if (!strcmp(k->name, "show")) {
+		json_object_set_new(a, "scan", json_string(pos[0]));
+	}
+	return 0;
+}
+
+/* A command's reply, in words. */
+static void print_reply(const char *cmd, const json_t *reply)
+{
+	if (!strcmp(cmd, "status")) {
+		print_status(reply);
+	} else if (!strcmp(cmd, "scans")) {
+		print_scans(reply);
+	} else if (!strcmp(cmd, "show")) {
+		print_show(reply);
+	} else if (!strcmp(cmd, "scan") || !strcmp(cmd, "calibrate")) {
+		printf("%s\n", str(reply, "scan"));
+	} else if (!strcmp(cmd, "version")) {
+		printf("%s, protocol %lld\n", str(reply, "daemon"),
+		       (long long)json_integer_value(json_object_get(reply, "protocol")));
+	} else if (!strcmp(cmd, "lights")) {
+		char w[256];
+		lights_words(w, sizeof w, (long long)json_integer_value(json_object_get(reply, "mask")));
+		printf("%s\n", w);
+	} else if (!strcmp(cmd, "cancel")) {
+		printf("cancelling %s: it stops at its next step, every light off, the frames taken kept\n",
+		       str(reply, "scan"));
+	} else if (!strcmp(cmd, "continue")) {
+		printf("%s goes on\n", str(reply, "scan"));
+	} else if (!strcmp(cmd, "config")) {
+		char *s = json_dumps(json_object_get(reply, "config"), JSON_INDENT(2) | JSON_PRESERVE_ORDER);
+		if (s)
+			printf("%s\n", s);
+		free(s);
+	}
+}
+
 int main(int argc, char **argv)
 {
 	static const struct option opts[] = {
@@ -512,6 +908,7 @@ int main(int argc, char **argv)
 	const char *sock = getenv("SWATCHD_SOCKET");
 	struct conn c = { .fd = -1 };
 	int ch;
+	/* The options before the command ("+": the command's own are its business). */
 	while ((ch = getopt_long(argc, argv, "+s:jh", opts, NULL)) != -1) {
 		switch (ch) {
 		case 's': sock = optarg; break;
@@ -520,63 +917,49 @@ int main(int argc, char **argv)
 		default: usage(stderr); return EX_USAGE;
 		}
 	}
-	if (optind >= argc) {
+	int i = optind;
+	if (i >= argc) {
 		usage(stderr);
 		return EX_USAGE;
 	}
 	if (!sock || !*sock)
 		sock = PROTO_DEFAULT_SOCKET;
-	const char *cmd = argv[optind];
-	int nargs = argc - optind - 1;
-	char **args = argv + optind + 1;
-	c.tty = isatty(STDOUT_FILENO) && !c.json;
-
-	/* Arguments first: a usage error never needs the daemon. */
-	json_t *a = json_object();
-	int wait = 0;
-	if (!strcmp(cmd, "scan") || !strcmp(cmd, "calibrate")) {
-		for (int i = 0; i < nargs; i++) {
-			if (!strcmp(args[i], "--wait"))
-				wait = 1;
-			else if (!strcmp(cmd, "scan") && !strcmp(args[i], "--perforated"))
-				json_object_set_new(a, "perforated", json_true());
-			else if (!strcmp(cmd, "scan") && !strcmp(args[i], "--label") && i + 1 < nargs)
-				json_object_set_new(a, "label", json_string(args[++i]));
-			else if (!strcmp(cmd, "scan") && !strncmp(args[i], "--label=", 8))
-				json_object_set_new(a, "label", json_string(args[i] + 8));
-			else
-				goto bad;
-		}
-	} else if (!strcmp(cmd, "lights")) {
-		if (nargs != 1)
-			goto bad;
-		char *end;
-		long k = strtol(args[0], &end, 10);
-		if (!strcmp(args[0], "off"))
-			json_object_set_new(a, "off", json_true());
-		else if (*args[0] && !*end && k >= 0)
-			json_object_set_new(a, "light", json_integer(k));
-		else
-			goto bad;
-	} else if (!strcmp(cmd, "show")) {
-		if (nargs != 1)
-			goto bad;
-		json_object_set_new(a, "scan", json_string(args[0]));
-	} else if (proto_cmd_lookup(cmd) >= 0 || !strcmp(cmd, "watch") || !strcmp(cmd, "raw")) {
-		if (nargs != 0 || !strcmp(cmd, "subscribe"))
-			goto bad;
-	} else {
+	const char *cmd = argv[i];
+	const struct ctl_cmd *k = cmd_find(cmd);
+	if (!k) {
 		fprintf(stderr, "swatchctl: unknown command '%s'\n", cmd);
-		json_decref(a);
 		usage(stderr);
 		return EX_USAGE;
+	}
+	c.tty = isatty(STDOUT_FILENO) && !c.json;
+	/* Prompts and progress reach a pipe or a file as they happen (`| tee log`). */
+	if (!isatty(STDOUT_FILENO))
+		setvbuf(stdout, NULL, _IOLBF, 0);
+
+	/* Arguments first: a usage error or --help never needs the daemon. */
+	const char *vals[8] = { 0 }, *pos[1] = { 0 };
+	int rc = cmd_parse(k, argc - i - 1, argv + i + 1, vals, pos);
+	if (rc == 1) {
+		cmd_help(k);
+		return EX_OK;
+	}
+	if (rc)
+		return rc;
+	json_t *a = json_object();
+	int wait = 0;
+	if ((rc = build_request(k, vals, pos, a, &wait))) {
+		json_decref(a);
+		return rc;
+	}
+	if (!strcmp(cmd, "version") && !c.json) {
+		printf("swatchctl %s, protocol %d\n", SWATCH_VERSION, PROTO_VERSION);
+		fflush(stdout);
 	}
 
 	if (connect_to(&c, sock)) {
 		json_decref(a);
 		return EX_CONNECT;
 	}
-	int rc;
 	json_t *reply = NULL;
 	if (!strcmp(cmd, "raw")) {
 		json_decref(a);
@@ -590,27 +973,8 @@ int main(int argc, char **argv)
 		rc = simple(&c, cmd, a, &reply);
 		if (rc == GOT_REPLY) {
 			rc = EX_OK;
-			if (c.json) {
-				/* printed by wait_reply */
-			} else if (!strcmp(cmd, "status")) {
-				print_status(reply);
-			} else if (!strcmp(cmd, "scans")) {
-				print_scans(reply);
-			} else if (!strcmp(cmd, "show")) {
-				print_show(reply);
-			} else if (!strcmp(cmd, "scan") || !strcmp(cmd, "calibrate")) {
-				printf("%s\n", str(reply, "scan"));
-			} else if (!strcmp(cmd, "version")) {
-				printf("%s, protocol %lld\n", str(reply, "daemon"),
-				       (long long)json_integer_value(json_object_get(reply, "protocol")));
-			} else if (!strcmp(cmd, "lights")) {
-				printf("lights: mask %lld\n", (long long)json_integer_value(json_object_get(reply, "mask")));
-			} else if (!strcmp(cmd, "config")) {
-				char *s = json_dumps(json_object_get(reply, "config"), JSON_INDENT(2) | JSON_PRESERVE_ORDER);
-				if (s)
-					printf("%s\n", s);
-				free(s);
-			}
+			if (!c.json) /* else printed by wait_reply */
+				print_reply(cmd, reply);
 			json_decref(reply);
 		}
 	}
@@ -618,9 +982,4 @@ int main(int argc, char **argv)
 	free(c.line);
 	close(c.fd);
 	return rc;
-bad:
-	fprintf(stderr, "swatchctl: bad arguments for '%s'\n", cmd);
-	json_decref(a);
-	usage(stderr);
-	return EX_USAGE;
 }

@@ -1,5 +1,6 @@
-# bash completion for swatchctl(1): options, commands, command options, light numbers and,
-# for `show`, the ids of the daemon's scans (asked of the daemon, when it answers quickly).
+# bash completion for swatchctl(1): options, commands, command options (-h/--help for every
+# command), light numbers and, for `show`, the ids of the daemon's scans (asked of the
+# daemon, when it answers quickly).
 
 _swatchctl_scan_ids()
 {
@@ -56,16 +57,22 @@ _swatchctl()
 		return
 	fi
 
+	# every command takes -h/--help
+	if [[ $cur == -* && $cmd != scan && $cmd != calibrate ]]; then
+		COMPREPLY=($(compgen -W "-h --help" -- "$cur"))
+		return
+	fi
+
 	case $cmd in
 	scan)
 		if [[ $prev == --label ]]; then
 			COMPREPLY=()
 		else
-			COMPREPLY=($(compgen -W "--label --perforated --wait" -- "$cur"))
+			COMPREPLY=($(compgen -W "--label --perforated --wait -h --help" -- "$cur"))
 		fi
 		;;
 	calibrate)
-		COMPREPLY=($(compgen -W "--wait" -- "$cur"))
+		COMPREPLY=($(compgen -W "--wait -h --help" -- "$cur"))
 		;;
 	lights)
 		if ((i == cword - 1)); then

@@ -11,8 +11,9 @@
 #include "scan/sequencer.h"
 #include "server.h"
 #include "util/config.h"
+#include "util/version.h"
 
-#define SWATCHD_VERSION "0.1"
+#define SWATCHD_VERSION SWATCH_VERSION
 
 struct rig_part {
 	int ok;                   /* opened */

@@ -23,9 +23,9 @@ check "show gives its folder" sh -c "$CTL show '$id' | grep -q 'dir: $T/scans/$i
 check "show --json has the manifest" sh -c "$CTL --json show '$id' | grep -q '\"format\":\"swatch-scan/1\"'"
 check "status is idle, last scan done" sh -c "$CTL status | grep -q 'last: $id done'"
 
-check "lights 3 switches light 3 alone on" sh -c "$CTL lights 3 | grep -q 'mask 8'"
+check "lights 3 switches light 3 alone on" sh -c "$CTL lights 3 | grep -qx 'light 3 on (others off)'"
 check "the trace shows it" [ "$(tail -n 1 "$T/trace")" = "lights 8" ]
-check "lights off" sh -c "$CTL lights off | grep -q 'mask 0'"
+check "lights off" sh -c "$CTL lights off | grep -qx 'all lights off'"
 check "lights 6 does not exist" sh -c "! $CTL lights 6 2>/dev/null"
 
 # While a scan runs (parked deterministically: a perforated scan waits for the operator):

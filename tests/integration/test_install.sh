@@ -135,7 +135,7 @@ if command -v bash >/dev/null; then
 	got=$(bash -c '. "$1"; COMP_WORDS=(swatchctl sc); COMP_CWORD=1; _swatchctl; echo "${COMPREPLY[*]}";
 		COMP_WORDS=(swatchctl -s x scan --); COMP_CWORD=4; _swatchctl; echo "${COMPREPLY[*]}"' \
 		sh "$D/usr/share/bash-completion/completions/swatchctl" 2>&1)
-	if [ "$got" = "$(printf 'scan scans\n--label --perforated --wait')" ]; then
+	if [ "$got" = "$(printf 'scan scans\n--label --perforated --wait --help')" ]; then
 		ok "bash completion: 'swatchctl sc' and 'swatchctl -s x scan --' complete"
 	else
 		echo "$got"
