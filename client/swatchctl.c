@@ -245,15 +245,12 @@ static void on_interrupt(int sig)
 {
 	(void)sig;
 	interrupts++;
-	/* The Ctrl-C also ends the rest of a pipeline (`| tee log`): what we print next goes
-	 * nowhere, and the cancel must still be seen through rather than die of SIGPIPE. */
-	struct sigaction ign = { .sa_handler = SIG_IGN };
-	sigemptyset(&ign.sa_mask);
-	sigaction(SIGPIPE, &ign, NULL);
 }
 
 /* Catches SIGINT, let in only while read_msg waits (so none is lost between a check and a
- * wait). One that was ignored when we started (a script's background job) stays ignored. */
+ * wait). One that was ignored when we started (a script's background job) stays ignored.
+ * SIGPIPE is ignored too: a Ctrl-C also ends the rest of a pipeline (`| tee log`), and the
+ * cancel must be seen through rather than die at the next line printed (stdout_check). */
 static void catch_interrupts(struct conn *c)
 {
 	struct sigaction old;
@@ -265,10 +262,27 @@ static void catch_interrupts(struct conn *c)
 	if (sigprocmask(SIG_BLOCK, &block, &c->waitmask))
 		return;
 	sigdelset(&c->waitmask, SIGINT);
-	struct sigaction sa = { .sa_handler = on_interrupt };
+	struct sigaction sa = { .sa_handler = on_interrupt }, ign = { .sa_handler = SIG_IGN };
 	sigemptyset(&sa.sa_mask);
-	if (sigaction(SIGINT, &sa, NULL) == 0)
+	sigemptyset(&ign.sa_mask);
+	if (sigaction(SIGINT, &sa, NULL) == 0 && sigaction(SIGPIPE, &ign, NULL) == 0)
 		c->interruptible = 1;
+}
+
+/* After printing, with SIGPIPE ignored: when the reader of stdout went away by itself (not
+ * through a Ctrl-C, seen or still pending), end as SIGPIPE would have ended us. */
+static void stdout_check(const struct conn *c)
+{
+	if (!c->interruptible || !ferror(stdout))
+		return;
+	clearerr(stdout);
+	sigset_t p;
+	if (interrupts || (sigpending(&p) == 0 && sigismember(&p, SIGINT)))
+		return;
+	struct sigaction dfl = { .sa_handler = SIG_DFL };
+	sigemptyset(&dfl.sa_mask);
+	sigaction(SIGPIPE, &dfl, NULL);
+	raise(SIGPIPE);
 }
 
 static int connect_to(struct conn *c, const char *path)
@@ -740,6 +754,7 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 			printf("%ssolving\n", c->tty ? "\r\033[K" : "");
 		}
 		fflush(stdout);
+		stdout_check(c);
 		if (!strcmp(ev, "done")) {
 			int out = EX_OK;
 			if (!c->json) {

@@ -139,6 +139,23 @@ check "saying what becomes of the scan" grep -q "^swatchctl: detached; scan $id 
 check "which the first one's cancel still stops" wait_for 5 status_is "$id" cancelled
 wait_for 5 state_is idle
 
+# Ctrl-C on `scan --wait | tee log`: the Ctrl-C ends tee too; swatchctl still sees the
+# cancel through (its next line to the pipe does not kill it). The shell on that terminal
+# survives it (a trap), as an operator's interactive shell does.
+on_tty "$T/tty3.out" "sh -c 'trap : INT; $CTL scan --wait 2>$T/tee.err | tee $T/tee.out; wait'"
+wait_for 5 sh -c "$CTL status | grep -q 'capture [1-5]/'"
+key '\003'
+wait $TTYPID
+id=$(sed -n 's/^scan \([^ ]*\) in .*/\1/p' "$T/tee.out")
+check "| tee, Ctrl-C: swatchctl waited for the cancel" wait_for 5 grep -q "^$id cancelled (Ctrl-C)" "$T/tee.err"
+check "| tee, Ctrl-C: the scan ended cancelled" wait_for 5 status_is "$id" cancelled
+wait_for 5 state_is idle
+# and a reader that goes away by itself still ends swatchctl at its next line, as SIGPIPE
+# did: `| head -n 1` returns while the scan goes on
+$CTL scan --wait | head -n 1 >"$T/head.out"
+check "| head -n 1: returns while the scan still runs" sh -c "$CTL status | grep -q '^state: capturing'"
+wait_for 10 state_is idle
+
 # ---- watch: a progress line on a terminal, exit 4 when the daemon stops (pipe and terminal)
 on_tty "$T/watch.tty" $CTL watch
 wpid=$TTYPID
