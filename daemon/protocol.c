@@ -3,6 +3,7 @@
 
 #include <dirent.h>
 #include <limits.h>
+#include <pwd.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -78,13 +79,33 @@ static json_t *cmd_rig(struct swatchd *d, struct client *c, const struct proto_r
 	return control_request(d, c, r);
 }
 
+/* Who a client is, for people: its program (when /proc shows it), pid and user. */
+static void peer_name(const struct client *c, char *buf, size_t n)
+{
+	char path[64], comm[64] = "", pwbuf[1024], uid[32];
+	snprintf(path, sizeof path, "/proc/%d/comm", (int)c->pid);
+	FILE *f = c->pid > 0 ? fopen(path, "re") : NULL;
+	if (f) {
+		if (!fgets(comm, sizeof comm, f))
+			comm[0] = '\0';
+		comm[strcspn(comm, "\n")] = '\0';
+		fclose(f);
+	}
+	struct passwd pw, *p = NULL;
+	if (getpwuid_r(c->uid, &pw, pwbuf, sizeof pwbuf, &p))
+		p = NULL;
+	snprintf(uid, sizeof uid, "uid %u", (unsigned)c->uid);
+	snprintf(buf, n, "%s, pid %d, user %s", *comm ? comm : "a client", (int)c->pid, p ? p->pw_name : uid);
+}
+
 static json_t *cmd_cancel(struct swatchd *d, struct client *c, const struct proto_req *r)
 {
-	(void)c;
 	if (!d->seq)
 		return proto_reply_error(r->id, PE_NOT_RUNNING, "no scan is running");
-	seq_cancel(d->seq, SEQ_STOP_CANCEL);
-	LOG_I("scan %s: cancel requested", d->seq->res.id);
+	char who[160];
+	peer_name(c, who, sizeof who);
+	seq_cancel_by(d->seq, who);
+	LOG_I("scan %s: cancel requested by %s", d->seq->res.id, who);
 	json_t *j = proto_reply_ok(r->id);
 	json_object_set_new(j, "scan", json_string(d->seq->res.id));
 	return j;

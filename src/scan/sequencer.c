@@ -1224,7 +1224,12 @@ static int stop_code(struct seq *q, int why)
 		fail(q, "interrupted", &e);
 		return 1;
 	}
-	sw_err_set(&e, "cancelled");
+	pthread_mutex_lock(&q->lock);
+	if (q->stop_by[0])
+		sw_err_set(&e, "cancel requested by %s", q->stop_by);
+	else
+		sw_err_set(&e, "cancelled");
+	pthread_mutex_unlock(&q->lock);
 	fail(q, "cancelled", &e);
 	return 0;
 }
@@ -1455,6 +1460,15 @@ void seq_cancel(struct seq *q, enum seq_stop why)
 		q->stop = why;
 	pthread_cond_broadcast(&q->cond);
 	pthread_mutex_unlock(&q->lock);
+}
+
+void seq_cancel_by(struct seq *q, const char *who)
+{
+	pthread_mutex_lock(&q->lock);
+	if (!q->stop)
+		snprintf(q->stop_by, sizeof q->stop_by, "%s", who);
+	pthread_mutex_unlock(&q->lock);
+	seq_cancel(q, SEQ_STOP_CANCEL);
 }
 
 int seq_continue(struct seq *q)

@@ -106,6 +106,7 @@ struct seq {
 	pthread_mutex_t lock;
 	pthread_cond_t cond;
 	volatile int stop;            /* enum seq_stop; also the solver's cancel flag */
+	char stop_by[160];            /* who asked for the cancel ("" unknown), under lock */
 	int waiting, resume;
 	pthread_t hb;                 /* the lights heartbeat while capturing */
 	pthread_cond_t hb_cond;
@@ -131,6 +132,9 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 int seq_run(struct seq *q);
 /* Asks the running scan to stop (cancelled, or interrupted for a shutdown). Any thread. */
 void seq_cancel(struct seq *q, enum seq_stop why);
+/* seq_cancel(q, SEQ_STOP_CANCEL), saying who asked: the scan's error message is then
+ * "cancel requested by WHO" rather than "cancelled". Any thread. */
+void seq_cancel_by(struct seq *q, const char *who);
 /* Resumes a scan waiting for the operator. Returns 0, or -1 when it is not waiting. */
 int seq_continue(struct seq *q);
 /* 1 while the scan waits for the operator. */

@@ -101,8 +101,12 @@ out=$($CTL cancel)
 check "cancel: exit 0, names the scan" sh -c "[ $? -eq 0 ] && echo '$out' | grep -q '^cancelling $id'"
 check "the scan ends cancelled" wait_for 5 status_is "$id" cancelled
 wait_for 5 state_is idle
-check "status: last: ID cancelled, said once" sh -c "$CTL status | grep -qx 'last: $id cancelled'"
-check "scans: cancelled, said once" sh -c "$CTL scans | grep '^$id ' | grep -q 'cancelled *[0-9]* frames\$'"
+me=$(id -un)
+check "status: last: ID cancelled, said once, and who asked" \
+	sh -c "$CTL status | grep -qx 'last: $id cancelled (cancel requested by swatchctl, pid [0-9]*, user $me)'"
+check "scans: cancelled, said once, and who asked" \
+	sh -c "$CTL scans | grep '^$id ' | grep -q 'cancelled *[0-9]* frames  cancel requested by swatchctl, pid [0-9]*, user $me\$'"
+check "scan.json: the message says who asked" grep -q "\"message\": \"cancel requested by swatchctl, pid [0-9]*, user $me\"" "$T/scans/$id/scan.json"
 check "the trace: all off after cancel" trace_ok "$T/trace"
 $CTL cancel >"$T/c.out" 2>"$T/c.err"
 check "cancel with nothing running: exit 1, says no scan is running" sh -c "[ $? -eq 1 ] && grep -q 'no scan is running' '$T/c.err'"
@@ -124,20 +128,6 @@ check "scan.json says cancelled" status_is "$id" cancelled
 check "the daemon is idle when it returns" state_is idle
 check "the trace: all off" trace_ok "$T/trace"
 
-on_tty "$T/tty2.out" $CTL scan --wait
-wait_for 5 sh -c "$CTL status | grep -q 'capture [1-5]/'"
-key '\003'
-wait_for 5 grep -q 'cancelling' "$T/tty2.out"
-key '\003'
-wait $TTYPID
-rc=$?
-plain "$T/tty2.out"
-O=$T/tty2.out.txt
-id=$(sed -n 's/^scan \([^ ]*\) in .*/\1/p' "$O")
-check "a second Ctrl-C detaches: exit 130" [ $rc -eq 130 ]
-check "saying what becomes of the scan" grep -q "^swatchctl: detached; scan $id is stopping" "$O"
-check "which the first one's cancel still stops" wait_for 5 status_is "$id" cancelled
-wait_for 5 state_is idle
 
 # Ctrl-C on `scan --wait | tee log`: the Ctrl-C ends tee too; swatchctl still sees the
 # cancel through (its next line to the pipe does not kill it). The shell on that terminal
@@ -193,5 +183,24 @@ check "a camera failing at the second shot: exit 1" [ $? -eq 1 ]
 check "kept: 1 frame, not 1 frames" sh -c "grep -q '^  kept: *1 frame in ' '$T/one.err'"
 check "scans: 1 frame" sh -c "$CTL scans | grep failed | grep -q ' 1 frame  *camera: '"
 check "the failure said once: failed (camera: ...)" grep -q ' failed (camera: ' "$T/one.err"
+stop_daemon
+
+# ---- a second Ctrl-C: a camera slow enough (1.5 s a shot) that the scan is still stopping
+start_daemon -o camera.latency_ms=1500
+on_tty "$T/tty2.out" $CTL scan --wait
+wait_for 5 sh -c "$CTL status | grep -q 'capture [1-5]/'"
+key '\003'
+wait_for 5 grep -q 'cancelling' "$T/tty2.out"
+key '\003'
+wait $TTYPID
+rc=$?
+check "it returned at once, the scan still stopping" sh -c "$CTL status | grep -q '^state: capturing'"
+plain "$T/tty2.out"
+O=$T/tty2.out.txt
+id=$(sed -n 's/^scan \([^ ]*\) in .*/\1/p' "$O")
+check "a second Ctrl-C detaches: exit 130" [ $rc -eq 130 ]
+check "saying what becomes of the scan" grep -q "^swatchctl: detached; scan $id is stopping" "$O"
+check "which the first one's cancel still stops" wait_for 10 status_is "$id" cancelled
+wait_for 10 state_is idle
 stop_daemon
 finish
