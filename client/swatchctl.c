@@ -41,6 +41,7 @@ struct conn {
 	int peer_closed;          /* a send found the daemon gone: what it said is still readable */
 	int interruptible;        /* SIGINT is caught: it is let in only while waiting (waitmask) */
 	sigset_t waitmask;
+	struct sigaction old_int; /* SIGINT's action before catch_interrupts */
 	int interrupts_seen;
 };
 
@@ -267,6 +268,17 @@ static void catch_interrupts(struct conn *c)
 	sigemptyset(&ign.sa_mask);
 	if (sigaction(SIGINT, &sa, NULL) == 0 && sigaction(SIGPIPE, &ign, NULL) == 0)
 		c->interruptible = 1;
+	c->old_int = old;
+}
+
+/* The scan has ended: a Ctrl-C from now on just ends swatchctl, as before catch_interrupts. */
+static void release_interrupts(struct conn *c)
+{
+	if (!c->interruptible)
+		return;
+	c->interruptible = 0;
+	sigaction(SIGINT, &c->old_int, NULL);
+	sigprocmask(SIG_SETMASK, &c->waitmask, NULL);
 }
 
 /* After printing, with SIGPIPE ignored: when the reader of stdout went away by itself (not
@@ -757,6 +769,7 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 		stdout_check(c);
 		if (!strcmp(ev, "done")) {
 			int out = EX_OK;
+			release_interrupts(c);
 			if (!c->json) {
 				printf("%sdone: %s\n  scan:     %s\n", c->tty ? "\r\033[K" : "", scan, str(m, "dir"));
 				if (*str(m, "calibration"))
@@ -787,6 +800,7 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 			const json_t *kept = json_object_get(m, "kept");
 			const char *status = str(m, "status");
 			int out = !strcmp(status, "failed") ? EX_FAIL : EX_STOPPED;
+			release_interrupts(c);
 			if (!c->json) {
 				char d[1024];
 				end_detail(d, sizeof d, status, json_object_get(m, "error"));
