@@ -68,11 +68,11 @@ $CTL scan --wait >"$T/out" 2>&1
 check "a scan on the rigfw board completes" [ $? -eq 0 ]
 check "the rig trace: the right light for every frame, all off at the end" trace_ok "$T/trace"
 check "the board's trace: one light at a time, 0..5 in order, all off at the end" fw_trace_ok "$T/fw.trace" 6
-check "status: lights ok" sh -c "$CTL status | grep -q 'lights  rigfw    ok mask 0'"
+check "status: lights ok" sh -c "$CTL status | grep -q 'lights  rigfw    ok: all lights off'"
 : >"$T/fw.trace"
-check "manual lights 2 reaches the board" sh -c "$CTL lights 2 | grep -q 'mask 4'"
+check "manual lights 2 reaches the board" sh -c "$CTL lights 2 | grep -qx 'light 2 on (others off)'"
 check "the board shows light 2" grep -q 'lights=0x4 ' "$T/fw.trace"
-check "lights off" sh -c "$CTL lights off | grep -q 'mask 0'"
+check "lights off" sh -c "$CTL lights off | grep -qx 'all lights off'"
 check "the board is off" sh -c "tail -n 1 '$T/fw.trace' | grep -q 'lights=0x0 backlight=0'"
 stop_daemon
 check "exit 0" [ $? -eq 0 ]
@@ -122,7 +122,7 @@ rc=$?
 [ $rc -eq 0 ] || sed 's/^/  | /' "$T/out" | tail -n 2
 check "the restarted simulator is picked up by the next scan" [ $rc -eq 0 ]
 check "the daemon said so" grep -q 'rigfw board at unix:.*connected again' "$T/log"
-check "status: lights ok again" sh -c "$CTL status | grep -q 'lights  rigfw    ok mask 0'"
+check "status: lights ok again" sh -c "$CTL status | grep -q 'lights  rigfw    ok: all lights off'"
 check "the new board's trace: one light at a time, all off at the end" fw_trace_ok "$T/fw.trace" 6
 stop_daemon
 check "exit 0" [ $? -eq 0 ]
