@@ -164,7 +164,8 @@ ex=$(sed -n 's/\\-/-/g; s/^\(swatchctl --json scans | jq .*\)$/\1/p' "$MAN")
 check "the man page has the jq example" [ -n "$ex" ]
 got=$(sh -c "$(echo "$ex" | sed "s|^swatchctl|$CTL|")" | sort)
 want=$(ls "$T/scans" | sort)
-check "which prints the scan ids" [ -n "$got" ] && [ "$got" = "$want" ]
+check "which prints the scan ids" [ "x$got" = "x$want" ]
+check "(there are some)" [ -n "$want" ]
 
 stop_daemon
 check "exit 0" [ $? -eq 0 ]
