@@ -36,6 +36,8 @@ void fc_init(struct fc_state *st)
 void fc_fini(struct fc_state *st)
 {
 	img_free(&st->prev);
+	img_free(&st->lit_sum);
+	img_free(&st->backdrop);
 	fc_init(st);
 }
 
@@ -229,8 +231,26 @@ static int measure_whole(struct fc_meas *m, const struct img *im, struct sw_err 
 	return 0;
 }
 
+/* A correlation peak at least this fraction of the highest is as good as it: of several, the
+ * nearest to no shift is taken (a periodic weave repeats its match at every period). */
+#define FC_EQUAL_PEAK 0.8
+
+/* Which frequencies take part: those below the weave, whose shading moves with the light
+ * (light frames against each other), or all but the smoothest (frames lit alike: a backdrop
+ * against the other, or against the light frames' sum). */
+enum fc_band { BAND_BELOW_WEAVE, BAND_ALL };
+
+static int shift_band(const struct img *a, const struct img *b, enum fc_band band, double *dx, double *dy,
+		      double *peak, struct sw_err *err);
+
 int fc_shift(const struct img *a, const struct img *b, double *dx, double *dy, double *peak,
 	     struct sw_err *err)
+{
+	return shift_band(a, b, BAND_BELOW_WEAVE, dx, dy, peak, err);
+}
+
+static int shift_band(const struct img *a, const struct img *b, enum fc_band band, double *dx, double *dy,
+		      double *peak, struct sw_err *err)
 {
 	if (a->w != b->w || a->h != b->h || a->c != 1 || b->c != 1 || a->type != IMG_F32 ||
 	    b->type != IMG_F32)
@@ -289,8 +309,8 @@ int fc_shift(const struct img *a, const struct img *b, double *dx, double *dy, d
 			f_weave = f;
 		}
 	}
-	const double sigma_f = fmin(FC_MAX_FREQ, f_weave / 3.0);
-	const double sigma_l = fmin(FC_MIN_FREQ, sigma_f / 2.5);
+	const double sigma_f = band == BAND_ALL ? 0.25 : fmin(FC_MAX_FREQ, f_weave / 3.0);
+	const double sigma_l = band == BAND_ALL ? FC_MIN_FREQ : fmin(FC_MIN_FREQ, sigma_f / 2.5);
 	double weight = 0; /* the peak of a perfect match, to normalise the peak to 1 */
 	for (int i = 0; i < w * h; i++) {
 		float *pa = (float *)fa.data + 2 * i, *pb = (float *)fb.data + 2 * i;
@@ -313,15 +333,36 @@ int fc_shift(const struct img *a, const struct img *b, double *dx, double *dy, d
 	}
 	if (cvw_dft(&fa, &corr, 1, err))
 		goto out;
-	int bx = 0, by = 0;
-	float best = -1e30f;
+	float top = -1e30f;
 	for (int y = 0; y < h; y++)
 		for (int x = 0; x < w; x++)
-			if (*img_f32(&corr, x, y) > best) {
-				best = *img_f32(&corr, x, y);
+			top = *img_f32(&corr, x, y) > top ? *img_f32(&corr, x, y) : top;
+	/* Of the local maxima nearly as high as the highest, the nearest to no shift: a pattern
+	 * that repeats matches itself one period away nearly as well as in place. */
+	int bx = 0, by = 0;
+	float best = top;
+	double bd2 = INFINITY;
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++) {
+			float v = *img_f32(&corr, x, y);
+			if (v < FC_EQUAL_PEAK * top || v <= 0)
+				continue;
+			int local = 1;
+			for (int j = -1; j <= 1 && local; j++)
+				for (int i = -1; i <= 1; i++)
+					if ((i || j) && *img_f32(&corr, (x + i + w) % w, (y + j + h) % h) > v) {
+						local = 0;
+						break;
+					}
+			int sx = x > w / 2 ? x - w : x, sy = y > h / 2 ? y - h : y;
+			double d2 = (double)sx * sx + (double)sy * sy;
+			if (local && d2 < bd2) {
+				bd2 = d2;
+				best = v;
 				bx = x;
 				by = y;
 			}
+		}
 	/* Parabolic refinement on the (wrapped) neighbours. */
 	double fx = 0, fy = 0;
 	{
@@ -365,6 +406,27 @@ static int log_image(const struct img *in, struct img *out, struct sw_err *err)
 	return 0;
 }
 
+/* The gradient magnitude of a log image, in place: where its edges are, whichever side is the
+ * brighter (the threads' edges against the holes, the swatch's outline, are where they are
+ * over the black backdrop, over the white one and over the table, though their sign differs). */
+static int edge_image(struct img *im, struct sw_err *err)
+{
+	struct img g;
+	if (img_alloc(&g, im->w, im->h, 1, IMG_F32, err))
+		return -1;
+	for (int y = 0; y < im->h; y++)
+		for (int x = 0; x < im->w; x++) {
+			int xl = x > 0 ? x - 1 : x, xr = x < im->w - 1 ? x + 1 : x;
+			int yu = y > 0 ? y - 1 : y, yd = y < im->h - 1 ? y + 1 : y;
+			double gx = *img_f32(im, xr, y) - *img_f32(im, xl, y);
+			double gy = *img_f32(im, x, yd) - *img_f32(im, x, yu);
+			*img_f32(&g, x, y) = (float)sqrt(gx * gx + gy * gy);
+		}
+	img_free(im);
+	*im = g;
+	return 0;
+}
+
 /* Copies the w x h window at (x0, y0) of a 1-channel float image. */
 static int crop(const struct img *src, int x0, int y0, int w, int h, struct img *dst, struct sw_err *err)
 {
@@ -386,13 +448,13 @@ static int cmp_double(const void *a, const void *b)
  * alone): the shifts of the whole frame and of its four overlapping quadrant windows are
  * measured, those whose correlation peak is under half the best are dropped as unreliable,
  * and the median of the rest is taken. A camera that moved shifts every window alike. */
-static int frame_shift(const struct img *a, const struct img *b, double *dx, double *dy,
+static int frame_shift(const struct img *a, const struct img *b, enum fc_band band, double *dx, double *dy,
 		       double *peak, struct sw_err *err)
 {
 	int w = a->w * 5 / 8, h = a->h * 5 / 8;
 	double sx[5], sy[5], pk[5], best = 0;
 	int n = 0;
-	if (fc_shift(a, b, &sx[0], &sy[0], &pk[0], err))
+	if (shift_band(a, b, band, &sx[0], &sy[0], &pk[0], err))
 		return -1;
 	n = 1;
 	best = pk[0];
@@ -405,7 +467,7 @@ static int frame_shift(const struct img *a, const struct img *b, double *dx, dou
 			img_free(&ca);
 			return -1;
 		}
-		int rc = fc_shift(&ca, &cb, &sx[n], &sy[n], &pk[n], err);
+		int rc = shift_band(&ca, &cb, band, &sx[n], &sy[n], &pk[n], err);
 		img_free(&ca);
 		img_free(&cb);
 		if (rc)
@@ -504,42 +566,66 @@ int fc_check_measured(struct fc_state *st, const struct fc_opts *o, struct fc_me
 		if (r.mean > st->max_lit_mean)
 			st->max_lit_mean = r.mean;
 	}
-	if (rc == 0 && role != ROLE_CLEAN && st->prev.data && st->scale == scale) {
+	/* What the frame is compared with, lit as it is: a light frame with the light frame before
+	 * it; the first backdrop frame (every light on) with the light frames' sum; a later one
+	 * with the first backdrop frame. Clean frames (no swatch) have nothing steady to match. */
+	const struct img *ref = NULL;
+	char since[48];
+	if (role == ROLE_LIGHT && st->prev.data && st->scale == scale) {
+		ref = &st->prev;
+		snprintf(since, sizeof since, "light %d", st->prev_light);
+	} else if (role == ROLE_BACKDROP && st->backdrop.data && st->scale == scale) {
+		ref = &st->backdrop;
+		snprintf(since, sizeof since, "the backdrop %s frame", scan_backdrop_name(st->backdrop_bd));
+	} else if (role == ROLE_BACKDROP && st->lit_sum.data && st->scale == scale) {
+		ref = &st->lit_sum;
+		snprintf(since, sizeof since, "the light frames");
+	}
+	if (rc == 0 && ref) {
 		double dx, dy, peak;
 		struct img sa = { 0 }, sb = { 0 };
-		int src = log_image(&st->prev, &sa, err);
+		int src = log_image(ref, &sa, err);
 		if (src == 0)
 			src = log_image(&small, &sb, err);
+		if (src == 0 && role == ROLE_BACKDROP)
+			src = edge_image(&sa, err) || edge_image(&sb, err) ? -1 : 0;
 		if (src == 0)
-			src = frame_shift(&sa, &sb, &dx, &dy, &peak, err);
+			src = frame_shift(&sa, &sb, role == ROLE_LIGHT ? BAND_BELOW_WEAVE : BAND_ALL, &dx, &dy, &peak,
+					  err);
 		img_free(&sa);
 		img_free(&sb);
 		if (src == 0) {
 			if (peak >= FC_MIN_PEAK) {
 				r.shift_px = sqrt(dx * dx + dy * dy) * scale;
-				if (r.shift_px > o->max_shift_px) {
-					char since[32];
-					if (st->prev_light >= 0)
-						snprintf(since, sizeof since, "light %d", st->prev_light);
-					else
-						snprintf(since, sizeof since, "the previous frame");
+				if (r.shift_px > o->max_shift_px)
 					rc = sw_err_set(err, "%s: the camera moved %.1f px (%+.1f, %+.1f) since %s "
 							"(at most %.1f)", what, r.shift_px, dx * scale,
 							dy * scale, since, o->max_shift_px);
-				}
 			}
 		} else {
 			rc = sw_err_prefix(err, "%s: shift check", what);
 		}
 	}
-	/* Light frames are the reference for the next; backdrop frames are compared to the last
-	 * light frame but do not replace it (their content differs a lot from each other);
-	 * clean frames (no swatch) have nothing to compare. */
+	/* A light frame is the next one's reference and adds to the light frames' sum; the first
+	 * backdrop frame is the reference of the other. */
+	if (role == ROLE_LIGHT && (!st->lit_sum.data || st->scale == scale)) {
+		if (!st->lit_sum.data && img_alloc(&st->lit_sum, small.w, small.h, 1, IMG_F32, err) && rc == 0)
+			rc = sw_err_prefix(err, "%s", what);
+		if (st->lit_sum.data) {
+			float *d = st->lit_sum.data;
+			const float *p = small.data;
+			for (size_t i = 0, n = (size_t)small.w * (size_t)small.h; i < n; i++)
+				d[i] += p[i];
+		}
+	}
 	if (role == ROLE_LIGHT) {
 		img_free(&st->prev);
 		st->prev = small;
 		st->scale = scale;
 		st->prev_light = light;
+	} else if (role == ROLE_BACKDROP && !st->backdrop.data && st->scale == scale) {
+		st->backdrop = small;
+		st->backdrop_bd = bd;
 	} else {
 		img_free(&small);
 	}

@@ -29,8 +29,12 @@ struct fc_state {
 	double dark_mean;
 	double max_lit_mean;    /* brightest light frame so far */
 	int prev_light;         /* light index of prev, -1 none */
-	struct img prev;        /* reduced luminance of the previous checked frame (F32, 1 ch) */
-	int scale;              /* reduction factor of prev */
+	struct img prev;        /* reduced luminance of the previous light frame (F32, 1 ch) */
+	struct img lit_sum;     /* the light frames' reduced luminance summed (a first backdrop
+	                         * frame, every light on, is compared with it) */
+	struct img backdrop;    /* the first backdrop frame's (a later one is compared with it) */
+	enum backdrop backdrop_bd; /* which backdrop that was */
+	int scale;              /* reduction factor of prev, lit_sum and backdrop */
 	int w, h;               /* full size of the first frame */
 };
 

@@ -101,6 +101,107 @@ static void test_movement_is_caught(void **state)
 	assert_int_equal(failed, 2);
 }
 
+/* Runs the checks over a perforated synthetic scan as the sequencer shoots it: the dark frame,
+ * the light frames, the black then the white backdrop frame (every light on, the swatch over a
+ * sheet). The frame named `moved` (or none, NULL) is shifted by (dx, dy) px. Returns the index
+ * of the frame that failed (0 dark, 1.. lights, then the backdrops) with its message in msg,
+ * or -1; *worst gets the largest shift a backdrop frame measured. */
+static int run_perforated(enum synth_weave weave, int jpeg, const char *moved, int dx, int dy, char *msg,
+			  size_t size, double *worst)
+{
+	const char *dir = tu_tmpdir("framecheck-perforated");
+	struct synth_opts so;
+	synth_opts_default(&so);
+	so.weave = weave;
+	so.holes = 1;
+	so.jpeg = jpeg;
+	so.w = 384;
+	so.h = 256;
+	struct sw_err err = { { 0 }, 0 };
+	if (synth_scan(dir, &so, &err))
+		fail_msg("synth: %s", err.msg);
+	struct fc_opts o;
+	fc_opts_default(&o);
+	struct fc_state st;
+	fc_init(&st);
+	int failed = -1, n = so.lights + 3;
+	*worst = -1;
+	for (int i = 0; i < n && failed < 0; i++) {
+		char name[32], path[4096];
+		enum frame_role role = i == 0 ? ROLE_DARK : i <= so.lights ? ROLE_LIGHT : ROLE_BACKDROP;
+		enum backdrop bd = i == so.lights + 1 ? BACKDROP_BLACK : i == so.lights + 2 ? BACKDROP_WHITE : BACKDROP_NONE;
+		if (role == ROLE_DARK)
+			snprintf(name, sizeof name, "dark");
+		else if (role == ROLE_LIGHT)
+			snprintf(name, sizeof name, "light-%d", i - 1);
+		else
+			snprintf(name, sizeof name, "backdrop-%s", scan_backdrop_name(bd));
+		snprintf(path, sizeof path, "%s/frames/%s.%s", dir, name, jpeg ? "jpg" : "png");
+		struct img im, sh;
+		if (img_load(path, &im, NULL, &err))
+			fail_msg("%s", err.msg);
+		if (moved && strcmp(moved, name) == 0) {
+			shifted(&im, dx, dy, &sh);
+			img_free(&im);
+			im = sh;
+		}
+		struct fc_report r;
+		if (fc_check(&st, &o, &im, role, i - 1, bd, &r, &err)) {
+			snprintf(msg, size, "%s", err.msg);
+			failed = i;
+		}
+		if (role == ROLE_BACKDROP) {
+			assert_true(r.shift_px >= 0); /* it was measured */
+			*worst = r.shift_px > *worst ? r.shift_px : *worst;
+		}
+		img_free(&im);
+	}
+	fc_fini(&st);
+	return failed;
+}
+
+/* A backdrop frame is not a relit light frame: the black one is measured against the light
+ * frames' sum (lit alike, every light on), the white one against the black one, on where
+ * edges are (the holes and the swatch's outline change sign between backdrops), and a weave's
+ * repeat is not a shift. Burlap used to fail here ("the camera moved 20.2 px since light 5"). */
+static void test_backdrops_are_not_movement(void **state)
+{
+	(void)state;
+	static const struct { enum synth_weave weave; int jpeg; } cases[] = {
+		{ WEAVE_BURLAP, 0 }, { WEAVE_BURLAP, 1 }, { WEAVE_PLAIN, 0 }, { WEAVE_TWILL, 0 }, { WEAVE_KNIT, 0 },
+	};
+	for (size_t i = 0; i < sizeof cases / sizeof *cases; i++) {
+		char msg[256] = "";
+		double worst;
+		int failed = run_perforated(cases[i].weave, cases[i].jpeg, NULL, 0, 0, msg, sizeof msg, &worst);
+		printf("  %s with holes%s, camera still: backdrops' largest apparent shift %.2f px %s\n",
+		       synth_weave_name(cases[i].weave), cases[i].jpeg ? " (JPEG)" : "", worst, msg);
+		assert_int_equal(failed, -1);
+		assert_true(worst < 1.0);
+	}
+}
+
+/* A camera moved before either backdrop frame is caught, the shift and the reference named. */
+static void test_backdrop_movement_is_caught(void **state)
+{
+	(void)state;
+	char msg[256] = "";
+	double worst;
+	int failed = run_perforated(WEAVE_BURLAP, 0, "backdrop-black", 6, 3, msg, sizeof msg, &worst);
+	printf("  burlap, camera moved (6, 3) px before the black backdrop: %s\n", msg);
+	assert_int_equal(failed, 7);
+	assert_non_null(strstr(msg, "the backdrop black frame: the camera moved 6.7 px (+6.0, +3.0) since the light frames"));
+	failed = run_perforated(WEAVE_BURLAP, 0, "backdrop-white", -4, 3, msg, sizeof msg, &worst);
+	printf("  burlap, camera moved (-4, 3) px before the white backdrop: %s\n", msg);
+	assert_int_equal(failed, 8);
+	assert_non_null(strstr(msg, "the backdrop white frame: the camera moved 5.0 px (-4.0, +3.0) since the backdrop black frame"));
+	failed = run_perforated(WEAVE_TWILL, 0, "backdrop-white", 0, 9, msg, sizeof msg, &worst);
+	printf("  twill with holes, camera moved (0, 9) px before the white backdrop: %s\n", msg);
+	assert_int_equal(failed, 8);
+	assert_non_null(strstr(msg, "the camera moved 9.0 px ("));
+	assert_non_null(strstr(msg, ".0, +9.0) since the backdrop black frame"));
+}
+
 /* The mean luminance and the saturated fraction the check reports, against their definition
  * (luminance 0.2126 R + 0.7152 G + 0.0722 B of full scale; saturated: any channel at or over
  * the level), for 8-bit, 16-bit and float frames, one channel and three, on sizes that leave
@@ -189,6 +290,8 @@ int main(void)
 		cmocka_unit_test(test_measurements),
 		cmocka_unit_test(test_light_change_is_not_movement),
 		cmocka_unit_test(test_movement_is_caught),
+		cmocka_unit_test(test_backdrops_are_not_movement),
+		cmocka_unit_test(test_backdrop_movement_is_caught),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
