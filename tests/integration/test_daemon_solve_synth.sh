@@ -1,0 +1,77 @@
+#!/bin/sh
+# Full scans through swatchd with the solve and the frame checks on, on synthetic rigs (swatch
+# synth: a woven fabric, a chrome sphere, lights at finite distance, sensor noise) replayed by
+# the mock camera: plain, twill and knit, and perforated burlap (its backdrops swapped by the
+# operator, continue between them). Each must complete, and its maps must be the offline
+# solve's of the same scan folder byte for byte: the solver's sums run in a fixed order
+# whatever the thread count, so the daemon's solve (streamed as the frames arrive) and
+# `swatch solve` (from the files) agree exactly unless they were given different frames.
+. "$(dirname "$0")/lib.sh"
+
+SWATCH=$B/swatch
+[ -x "$SWATCH" ] || { echo "SKIP: $SWATCH is not built"; exit 77; }
+
+# same_maps SCANDIR: the material the daemon wrote and the offline solve's, file for file.
+same_maps() {
+	"$SWATCH" solve "$1" -o "$T/offline" -q || return 1
+	n=0
+	for f in "$1"/material/*.png "$1"/material/*.exr "$1"/material/tile/*; do
+		[ "$(basename "$f")" = preview.png ] && continue # a render of the maps, not a map
+		o=$T/offline/${f#"$1"/material/}
+		if ! cmp -s "$f" "$o"; then
+			echo "  $f differs from $o"
+			return 1
+		fi
+		n=$((n + 1))
+	done
+	rm -rf "$T/offline"
+	echo "  $n map files identical"
+	[ $n -ge 10 ]
+}
+
+# daemon: a daemon with the solve and the checks on (the mock camera reads its replay once).
+daemon() { start_daemon -o scan.solve=true -o scan.check_frames=true; }
+
+# scan_synth WEAVE [synth options]: the scan replayed, shot with the solve and checks on.
+scan_synth() {
+	weave=$1
+	shift
+	rm -rf "$T/replay"
+	"$SWATCH" synth -o "$T/replay" --weave "$weave" --size 384x256 "$@" >/dev/null || return 1
+	daemon
+	out=$($CTL scan --label "$weave" --wait 2>&1)
+	rc=$?
+	echo "$out" | grep -v '^capture\|^load\|^calibrate\|^solve\|^flatten\|^finish\|^export\|^preview\|^matte\|^height\|^tile' | sed 's/^/  | /'
+	id=$(echo "$out" | sed -n 's/^done: //p')
+	stop_daemon || return 1
+	[ $rc -eq 0 ] && [ -n "$id" ]
+}
+
+for weave in plain twill knit; do
+	check "$weave: the scan completes, checks and solve on" scan_synth $weave
+	check "$weave: scan.json says done" status_is "$id" done
+	check "$weave: the daemon's maps are the offline solve's" same_maps "$T/scans/$id"
+done
+
+# Perforated burlap: black backdrop, continue, white backdrop, continue. The camera-moved
+# check once took a backdrop frame for a relit light frame and the weave's repeat for a shift
+# ("the backdrop white frame: the camera moved 20.2 px (-19.9, +3.8) since light 5").
+rm -rf "$T/replay"
+check "burlap: synth" sh -c "'$SWATCH' synth -o '$T/replay' --weave burlap --size 384x256 >/dev/null"
+daemon
+($CTL scan --perforated --label burlap --wait >"$T/wait.out" 2>&1; echo $? >"$T/wait.rc") &
+check "burlap: the scan waits for the black backdrop" wait_for 20 sh -c "$CTL status | grep -q 'waiting: put the black backdrop'"
+check "continue" $CTL continue
+check "burlap: it waits for the white backdrop" wait_for 20 sh -c "$CTL status | grep -q 'waiting: put the white backdrop'"
+check "continue" $CTL continue
+check "burlap: the scan ends" wait_for 60 sh -c "[ -s '$T/wait.rc' ]"
+grep -v '^capture\|^load\|^calibrate\|^solve\|^flatten\|^finish\|^export\|^preview\|^matte\|^height\|^tile' "$T/wait.out" | sed 's/^/  | /'
+check "burlap: scan --wait exits 0" [ "$(cat "$T/wait.rc")" = 0 ]
+id=$(sed -n 's/^done: //p' "$T/wait.out")
+check "burlap: scan.json says done" status_is "$id" done
+check "burlap: both backdrop frames kept" sh -c "[ -f '$T/scans/$id/frames/backdrop-black.png' ] && [ -f '$T/scans/$id/frames/backdrop-white.png' ]"
+check "burlap: an alpha map" [ -f "$T/scans/$id/material/alpha.png" ]
+check "burlap: the daemon's maps, alpha too, are the offline solve's" same_maps "$T/scans/$id"
+stop_daemon
+check "exit 0" [ $? -eq 0 ]
+finish
