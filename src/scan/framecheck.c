@@ -609,8 +609,10 @@ int fc_check_measured(struct fc_state *st, const struct fc_opts *o, struct fc_me
 	/* A light frame is the next one's reference and adds to the light frames' sum; the first
 	 * backdrop frame is the reference of the other. */
 	if (role == ROLE_LIGHT && (!st->lit_sum.data || st->scale == scale)) {
-		if (!st->lit_sum.data && img_alloc(&st->lit_sum, small.w, small.h, 1, IMG_F32, err) && rc == 0)
-			rc = sw_err_prefix(err, "%s", what);
+		struct sw_err aerr;
+		if (!st->lit_sum.data && img_alloc(&st->lit_sum, small.w, small.h, 1, IMG_F32, &aerr) && rc == 0) {
+			rc = sw_err_set(err, "%s: %s", what, aerr.msg);
+		}
 		if (st->lit_sum.data) {
 			float *d = st->lit_sum.data;
 			const float *p = small.data;

@@ -1,8 +1,14 @@
 /* framecheck.h: the quick checks the sequencer runs on each frame right after download: did
  * the light fire (brighter than the dark frame, or than the other lit frames when there is
- * no dark frame), is the frame largely saturated, did the camera move since the last frame
- * (phase correlation on a reduced luminance image). A context struct carries what earlier
- * frames of the scan told. */
+ * no dark frame), is the frame largely saturated, did the camera move (phase correlation on
+ * a reduced luminance image) since a frame lit alike: a light frame since the light frame
+ * before it; the first backdrop frame (every light on) since the light frames' sum, the
+ * second since the first, both on where the edges are (the holes and the swatch's outline
+ * change sign from one backdrop to the other). Of correlation peaks nearly as high as the
+ * highest the nearest to no shift is taken: a weave matches itself one repeat away nearly as
+ * well as in place, so a move of over half the weave's repeat between backdrops is refused
+ * but may be named by what is left of it past a whole repeat. Clean frames (no swatch) are
+ * not checked for movement. A context struct carries what earlier frames of the scan told. */
 #ifndef SW_FRAMECHECK_H
 #define SW_FRAMECHECK_H
 
@@ -21,7 +27,8 @@ struct fc_opts {
 struct fc_report {
 	double mean;            /* mean luminance, 0..1 of full scale */
 	double saturated;       /* fraction of pixels with a saturated sample */
-	double shift_px;        /* estimated shift from the previous lit frame, -1 not measured */
+	double shift_px;        /* estimated shift from the frame it is checked against (see
+	                         * above), -1 not measured */
 };
 
 struct fc_state {
@@ -74,8 +81,9 @@ int fc_check_measured(struct fc_state *st, const struct fc_opts *o, struct fc_me
 		      int light, enum backdrop bd, struct fc_report *rep, struct sw_err *err);
 
 /* Estimates the translation between two 1-channel F32 images of one size by phase
- * correlation. Returns 0 with *dx, *dy (b is a moved by dx, dy) and *peak (correlation peak
- * height, 0..1: low means the estimate is unreliable), or -1 with err. */
+ * correlation on the frequencies below the pattern's own repeat (as between light frames).
+ * Returns 0 with *dx, *dy (b is a moved by dx, dy) and *peak (correlation peak height, 0..1:
+ * low means the estimate is unreliable), or -1 with err. */
 int fc_shift(const struct img *a, const struct img *b, double *dx, double *dy, double *peak,
 	     struct sw_err *err);
 
