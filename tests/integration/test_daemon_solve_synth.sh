@@ -6,10 +6,13 @@
 # solve's of the same scan folder byte for byte: the solver's sums run in a fixed order
 # whatever the thread count, so the daemon's solve (streamed as the frames arrive) and
 # `swatch solve` (from the files) agree exactly unless they were given different frames.
+# A camera knocked between the backdrops is still refused, its shift named.
 . "$(dirname "$0")/lib.sh"
 
 SWATCH=$B/swatch
-[ -x "$SWATCH" ] || { echo "SKIP: $SWATCH is not built"; exit 77; }
+for p in "$SWATCH" "$B/tests/tools/shiftframe"; do
+	[ -x "$p" ] || { echo "SKIP: $p is not built"; exit 77; }
+done
 
 # same_maps SCANDIR: the material the daemon wrote and the offline solve's, file for file.
 same_maps() {
@@ -72,6 +75,26 @@ check "burlap: scan.json says done" status_is "$id" done
 check "burlap: both backdrop frames kept" sh -c "[ -f '$T/scans/$id/frames/backdrop-black.png' ] && [ -f '$T/scans/$id/frames/backdrop-white.png' ]"
 check "burlap: an alpha map" [ -f "$T/scans/$id/material/alpha.png" ]
 check "burlap: the daemon's maps, alpha too, are the offline solve's" same_maps "$T/scans/$id"
+stop_daemon
+check "exit 0" [ $? -eq 0 ]
+
+# The same scan with the camera knocked (5, 3) px while the white backdrop went in: refused,
+# the shift and the frame it was measured against named; the daemon serves on.
+check "burlap: the white backdrop frame moved" "$B/tests/tools/shiftframe" "$T/replay/frames/backdrop-white.png" 5 3
+daemon
+rm -f "$T/wait.rc"
+($CTL scan --perforated --label knocked --wait >"$T/wait.out" 2>&1; echo $? >"$T/wait.rc") &
+for swap in black white; do
+	check "knocked: waits for the $swap backdrop" wait_for 20 sh -c "$CTL status | grep -q 'waiting: put the $swap backdrop'"
+	check "continue" $CTL continue
+done
+check "knocked: the scan ends" wait_for 60 sh -c "[ -s '$T/wait.rc' ]"
+sed 's/^/  | /' "$T/wait.out"
+check "knocked: scan --wait fails" [ "$(cat "$T/wait.rc")" != 0 ]
+check "knocked: the shift is named" grep -Eq 'failed: check: the backdrop white frame: the camera moved 5\.[89] px \(\+5\.0, \+3\.0\) since the backdrop black frame \(at most 4\.0\)' "$T/wait.out"
+id=$(ls "$T/scans" | grep -- '-knocked$')
+check "knocked: scan.json says failed, code check" sh -c "grep -q '\"status\": \"failed\"' '$T/scans/$id/scan.json' && grep -q '\"code\": \"check\"' '$T/scans/$id/scan.json'"
+check "knocked: the daemon serves on" state_is idle
 stop_daemon
 check "exit 0" [ $? -eq 0 ]
 finish
