@@ -103,11 +103,13 @@ static void test_movement_is_caught(void **state)
 
 /* Runs the checks over a perforated synthetic scan as the sequencer shoots it: the dark frame,
  * the light frames, the black then the white backdrop frame (every light on, the swatch over a
- * sheet). The frame named `moved` (or none, NULL) is shifted by (dx, dy) px. Returns the index
+ * sheet), each cut to window (x, y, w, h; NULL: whole; a window's light frames are checked
+ * but may fail). The frame named `moved` (or none, NULL)
+ * is shifted by (dx, dy) px. Returns the index
  * of the frame that failed (0 dark, 1.. lights, then the backdrops) with its message in msg,
  * or -1; *worst gets the largest shift a backdrop frame measured. */
-static int run_perforated(enum synth_weave weave, int jpeg, const char *moved, int dx, int dy, char *msg,
-			  size_t size, double *worst)
+static int run_perforated(enum synth_weave weave, int jpeg, const int *window, const char *moved, int dx, int dy,
+			  char *msg, size_t size, double *worst)
 {
 	const char *dir = tu_tmpdir("framecheck-perforated");
 	struct synth_opts so;
@@ -140,13 +142,26 @@ static int run_perforated(enum synth_weave weave, int jpeg, const char *moved, i
 		struct img im, sh;
 		if (img_load(path, &im, NULL, &err))
 			fail_msg("%s", err.msg);
+		if (window) {
+			struct img cut;
+			size_t px = img_type_size(im.type) * (size_t)im.c;
+			assert_int_equal(img_alloc(&cut, window[2], window[3], im.c, im.type, &err), 0);
+			for (int y = 0; y < window[3]; y++)
+				memcpy((char *)cut.data + (size_t)y * (size_t)window[2] * px,
+				       (const char *)im.data + ((size_t)(y + window[1]) * (size_t)im.w + (size_t)window[0]) * px,
+				       (size_t)window[2] * px);
+			img_free(&im);
+			im = cut;
+		}
 		if (moved && strcmp(moved, name) == 0) {
 			shifted(&im, dx, dy, &sh);
 			img_free(&im);
 			im = sh;
 		}
 		struct fc_report r;
-		if (fc_check(&st, &o, &im, role, i - 1, bd, &r, &err)) {
+		/* (in a window of weave alone, light frames have nothing below the weave to match:
+		 * their check is not what a window tests) */
+		if (fc_check(&st, &o, &im, role, i - 1, bd, &r, &err) && !(window && role == ROLE_LIGHT)) {
 			snprintf(msg, size, "%s", err.msg);
 			failed = i;
 		}
@@ -173,9 +188,28 @@ static void test_backdrops_are_not_movement(void **state)
 	for (size_t i = 0; i < sizeof cases / sizeof *cases; i++) {
 		char msg[256] = "";
 		double worst;
-		int failed = run_perforated(cases[i].weave, cases[i].jpeg, NULL, 0, 0, msg, sizeof msg, &worst);
+		int failed = run_perforated(cases[i].weave, cases[i].jpeg, NULL, NULL, 0, 0, msg, sizeof msg, &worst);
 		printf("  %s with holes%s, camera still: backdrops' largest apparent shift %.2f px %s\n",
 		       synth_weave_name(cases[i].weave), cases[i].jpeg ? " (JPEG)" : "", worst, msg);
+		assert_int_equal(failed, -1);
+		assert_true(worst < 1.0);
+	}
+}
+
+/* Weave alone, nothing else in view (a window inside the swatch): the backdrops' correlation
+ * has a peak at every repeat of the weave's edges, nearly equal; that one of them is the
+ * highest is no shift (a plain weave's read 11.5 px before the nearest such peak was taken). */
+static void test_weave_repeat_is_not_movement(void **state)
+{
+	(void)state;
+	static const int window[4] = { 40, 30, 256, 192 };
+	static const enum synth_weave weaves[] = { WEAVE_PLAIN, WEAVE_BURLAP, WEAVE_TWILL, WEAVE_KNIT };
+	for (size_t i = 0; i < sizeof weaves / sizeof *weaves; i++) {
+		char msg[256] = "";
+		double worst;
+		int failed = run_perforated(weaves[i], 0, window, NULL, 0, 0, msg, sizeof msg, &worst);
+		printf("  %s with holes, weave alone in view, camera still: backdrops' largest apparent shift "
+		       "%.2f px %s\n", synth_weave_name(weaves[i]), worst, msg);
 		assert_int_equal(failed, -1);
 		assert_true(worst < 1.0);
 	}
@@ -187,15 +221,15 @@ static void test_backdrop_movement_is_caught(void **state)
 	(void)state;
 	char msg[256] = "";
 	double worst;
-	int failed = run_perforated(WEAVE_BURLAP, 0, "backdrop-black", 6, 3, msg, sizeof msg, &worst);
+	int failed = run_perforated(WEAVE_BURLAP, 0, NULL, "backdrop-black", 6, 3, msg, sizeof msg, &worst);
 	printf("  burlap, camera moved (6, 3) px before the black backdrop: %s\n", msg);
 	assert_int_equal(failed, 7);
 	assert_non_null(strstr(msg, "the backdrop black frame: the camera moved 6.7 px (+6.0, +3.0) since the light frames"));
-	failed = run_perforated(WEAVE_BURLAP, 0, "backdrop-white", -4, 3, msg, sizeof msg, &worst);
+	failed = run_perforated(WEAVE_BURLAP, 0, NULL, "backdrop-white", -4, 3, msg, sizeof msg, &worst);
 	printf("  burlap, camera moved (-4, 3) px before the white backdrop: %s\n", msg);
 	assert_int_equal(failed, 8);
 	assert_non_null(strstr(msg, "the backdrop white frame: the camera moved 5.0 px (-4.0, +3.0) since the backdrop black frame"));
-	failed = run_perforated(WEAVE_TWILL, 0, "backdrop-white", 0, 9, msg, sizeof msg, &worst);
+	failed = run_perforated(WEAVE_TWILL, 0, NULL, "backdrop-white", 0, 9, msg, sizeof msg, &worst);
 	printf("  twill with holes, camera moved (0, 9) px before the white backdrop: %s\n", msg);
 	assert_int_equal(failed, 8);
 	assert_non_null(strstr(msg, "the camera moved 9.0 px ("));
@@ -292,6 +326,7 @@ int main(void)
 		cmocka_unit_test(test_movement_is_caught),
 		cmocka_unit_test(test_backdrops_are_not_movement),
 		cmocka_unit_test(test_backdrop_movement_is_caught),
+		cmocka_unit_test(test_weave_repeat_is_not_movement),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
