@@ -31,7 +31,7 @@ const struct cfg_key cfg_keys[] = {
 	B("scan.check_frames", "true", "check each frame after download, while the next is shot (light fired, not saturated, camera still)"),
 	D("scan.check_min_gain", "1.05", 1.0, 100.0, "a lit frame must be this many times brighter than the dark frame"),
 	D("scan.check_max_saturated", "0.25", 0.0, 1.0, "largest fraction of saturated pixels in a frame"),
-	D("scan.check_max_shift_px", "4.0", 0.0, 1000.0, "largest apparent shift of a frame from the one it is checked against (a light frame: the light frame before it; the first backdrop frame: the light frames' sum; the second: the first), in pixels (a change of light alone moves the estimate by up to about 1.5)"),
+	D("scan.check_max_shift_px", "4.0", 0.0, 1000.0, "largest apparent shift in pixels of a light frame from the last, of a backdrop frame from the lights' sum or the first backdrop (light alone: up to about 1.5)"),
 	B("scan.solve", "true", "run the solver when capture ends"),
 	E("scan.backdrop", "operator", "operator|backlight", "how backdrops are swapped for perforated fabric"),
 	B("scan.clean_frames", "false", "also shoot each backdrop without the swatch (perforated scans)"),
