@@ -111,7 +111,8 @@ static void test_movement_is_caught(void **state)
 static int run_perforated(enum synth_weave weave, int jpeg, const int *window, const char *moved, int dx, int dy,
 			  char *msg, size_t size, double *worst)
 {
-	const char *dir = tu_tmpdir("framecheck-perforated");
+	static char made[4][2][4096]; /* each weave's scan, synthesized once */
+	char *dir = made[weave][jpeg != 0];
 	struct synth_opts so;
 	synth_opts_default(&so);
 	so.weave = weave;
@@ -120,8 +121,11 @@ static int run_perforated(enum synth_weave weave, int jpeg, const int *window, c
 	so.w = 384;
 	so.h = 256;
 	struct sw_err err = { { 0 }, 0 };
-	if (synth_scan(dir, &so, &err))
-		fail_msg("synth: %s", err.msg);
+	if (!dir[0]) {
+		snprintf(dir, sizeof made[0][0], "%s", tu_tmpdir("framecheck-perforated"));
+		if (synth_scan(dir, &so, &err))
+			fail_msg("synth: %s", err.msg);
+	}
 	struct fc_opts o;
 	fc_opts_default(&o);
 	struct fc_state st;
