@@ -3,11 +3,13 @@
 
 #include <errno.h>
 #include <ini.h>
+#include <limits.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <unistd.h>
 
 #include "util/alloc.h"
 
@@ -117,7 +119,20 @@ static int set_value(struct sw_config *cfg, int k, const char *value, const char
 		nv.d = (double)nv.i;
 		break;
 	}
-	nv.str = sw_xstrdup(value);
+	if (key->path && value[0] && value[0] != '/') {
+		char cwd[PATH_MAX];
+		if (!getcwd(cwd, sizeof cwd))
+			return sw_err_errno(err, "%s: %s: '%s' is relative and the working directory is unknown",
+					    where, key->name, value);
+		const char *rel = value;
+		while (rel[0] == '.' && rel[1] == '/')
+			rel += 2;
+		size_t len = strlen(cwd) + 1 + strlen(rel) + 1;
+		nv.str = sw_xmalloc(len);
+		snprintf(nv.str, len, "%s%s%s", cwd, strcmp(cwd, "/") ? "/" : "", rel);
+	} else {
+		nv.str = sw_xstrdup(value);
+	}
 	snprintf(nv.origin, sizeof nv.origin, "%s", where);
 	free(cfg->v[k].str);
 	cfg->v[k] = nv;

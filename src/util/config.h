@@ -1,6 +1,8 @@
 /* config.h: swatchd's configuration: INI sections loaded with inih, checked against one schema
  * of known keys (config_keys.c). Unknown sections or keys and bad values are errors naming
- * the file, line and key; `-o section.key=value` overrides any key after loading. */
+ * the file, line and key; `-o section.key=value` overrides any key after loading. Keys naming
+ * files or folders hold absolute paths: a relative one is resolved against the working
+ * directory when it is read, so that what reaches scans, events and replies is absolute. */
 #ifndef SW_CONFIG_H
 #define SW_CONFIG_H
 
@@ -17,6 +19,8 @@ struct cfg_key {
 	double min, max;   /* for CFG_INT and CFG_DBL, when min < max */
 	const char *choices; /* for CFG_STR: "a|b|c", or NULL for any string */
 	const char *help;  /* one line, as in config/swatchd.conf */
+	int path;          /* CFG_STR naming a file or folder: a relative value is made absolute
+	                    * (against the working directory) when set */
 };
 
 /* The schema: every key any module reads. Terminated by a NULL name. */

@@ -2,20 +2,21 @@
  * config/swatchd.conf documents the same keys (a unit test keeps the two in step). */
 #include "util/config.h"
 
-#define S(n, d, h) { n, CFG_STR, d, 0, 0, NULL, h }
-#define E(n, d, c, h) { n, CFG_STR, d, 0, 0, c, h }
-#define I(n, d, lo, hi, h) { n, CFG_INT, d, lo, hi, NULL, h }
-#define D(n, d, lo, hi, h) { n, CFG_DBL, d, lo, hi, NULL, h }
-#define B(n, d, h) { n, CFG_BOOL, d, 0, 0, NULL, h }
-#define M(n, d, h) { n, CFG_MODE, d, 0, 0, NULL, h }
+#define S(n, d, h) { n, CFG_STR, d, 0, 0, NULL, h, 0 }
+#define P(n, d, h) { n, CFG_STR, d, 0, 0, NULL, h, 1 }
+#define E(n, d, c, h) { n, CFG_STR, d, 0, 0, c, h, 0 }
+#define I(n, d, lo, hi, h) { n, CFG_INT, d, lo, hi, NULL, h, 0 }
+#define D(n, d, lo, hi, h) { n, CFG_DBL, d, lo, hi, NULL, h, 0 }
+#define B(n, d, h) { n, CFG_BOOL, d, 0, 0, NULL, h, 0 }
+#define M(n, d, h) { n, CFG_MODE, d, 0, 0, NULL, h, 0 }
 
 const struct cfg_key cfg_keys[] = {
 	/* [daemon] */
 	E("daemon.log_level", "info", "error|warn|info|debug", "log verbosity"),
-	S("daemon.state_dir", "/var/lib/swatchd", "state: current calibration, libgphoto2's settings (HOME)"),
+	P("daemon.state_dir", "/var/lib/swatchd", "state: current calibration, libgphoto2's settings (HOME)"),
 
 	/* [socket] */
-	S("socket.path", "/run/swatchd/swatchd.sock", "Unix socket clients connect to (ignored under socket activation)"),
+	P("socket.path", "/run/swatchd/swatchd.sock", "Unix socket clients connect to (ignored under socket activation)"),
 	M("socket.mode", "0660", "file mode of the socket"),
 	S("socket.group", "", "group owning the socket; empty keeps the daemon's group"),
 	S("socket.allow_users", "", "comma-separated user names or uids allowed to connect; empty allows all that can open the socket"),
@@ -25,7 +26,7 @@ const struct cfg_key cfg_keys[] = {
 	I("socket.max_queue", "1048576", 4096, 268435456, "bytes queued to one client before it is dropped"),
 
 	/* [scan] */
-	S("scan.dir", "/var/lib/swatchd/scans", "folder holding one sub-folder per scan"),
+	P("scan.dir", "/var/lib/swatchd/scans", "folder holding one sub-folder per scan"),
 	I("scan.settle_ms", "150", 0, 60000, "wait after switching a light before the shutter fires"),
 	B("scan.dark_frame", "true", "shoot a frame with every light off and subtract it"),
 	B("scan.check_frames", "true", "check each frame after download, while the next is shot (light fired, not saturated, camera still)"),
@@ -40,7 +41,7 @@ const struct cfg_key cfg_keys[] = {
 
 	/* [rig] */
 	S("rig.name", "rig", "a name for this rig, shown in status"),
-	S("rig.trace", "", "append one line per light change and capture to this file (tests)"),
+	P("rig.trace", "", "append one line per light change and capture to this file (tests)"),
 	B("rig.trace_times", "false", "end each rig.trace line in t=SECONDS (monotonic) and add a downloaded line per capture (benchmarks)"),
 
 	/* [lights] */
@@ -58,7 +59,7 @@ const struct cfg_key cfg_keys[] = {
 
 	/* [camera] */
 	E("camera.backend", "mock", "mock|gphoto2", "camera driver"),
-	S("camera.replay", "", "mock: scan folder whose frames the mock camera returns"),
+	P("camera.replay", "", "mock: scan folder whose frames the mock camera returns"),
 	I("camera.fail_at", "-1", -1, 1000000, "mock: the N-th capture of a scan (from 0) fails; -1 never"),
 	I("camera.disconnect_at", "-1", -1, 1000000, "mock: the camera unplugs at the N-th capture; -1 never"),
 	I("camera.corrupt_at", "-1", -1, 1000000, "mock: the N-th capture returns a corrupt file; -1 never"),
@@ -84,7 +85,7 @@ const struct cfg_key cfg_keys[] = {
 	B("button.active_low", "true", "gpiod: the button pulls the line low when pressed"),
 	E("button.bias", "as-is", "as-is|pull-up|pull-down|disable", "gpiod: bias of the button line (pull-up for a button to ground with no resistor)"),
 	I("button.debounce_ms", "50", 0, 5000, "a press counts only after the line was quiet this long (bounce filter)"),
-	S("button.fifo", "", "mock: a FIFO; each byte written to it is one press"),
+	P("button.fifo", "", "mock: a FIFO; each byte written to it is one press"),
 
 	/* [solve] */
 	D("solve.shadow", "0.1", 0.0, 1.0, "a sample below this fraction of the pixel's brightest is shadowed and rejected"),
@@ -100,7 +101,7 @@ const struct cfg_key cfg_keys[] = {
 	B("solve.preview", "true", "render preview.png after solving"),
 
 	/* [calibration] */
-	S("calibration.file", "", "current calibration; empty is STATE_DIR/calib.json"),
+	P("calibration.file", "", "current calibration; empty is STATE_DIR/calib.json"),
 	B("calibration.white_card", "false", "the rig has a white card: calibrate also shoots it (a flat field) after the sphere"),
 
 	{ 0 }

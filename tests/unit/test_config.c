@@ -93,6 +93,36 @@ static void test_overrides(void **state)
 	cfg_free(cfg);
 }
 
+/* Keys naming files or folders hold absolute paths, whether set in a file or with -o: a
+ * relative value is resolved against the working directory; other strings stay as given. */
+static void test_paths_absolute(void **state)
+{
+	(void)state;
+	struct sw_config *cfg = cfg_new();
+	struct sw_err err = { 0 };
+	char cwd[4096], want[8192];
+	assert_non_null(getcwd(cwd, sizeof cwd));
+	const char *text = "[scan]\ndir = scans\n[daemon]\nstate_dir = ./state\n[camera]\nreplay = /abs/replay\n"
+			   "[calibration]\nfile = \n[rig]\nname = bench\n";
+	assert_int_equal(cfg_load_string(cfg, text, "paths.conf", &err), 0);
+	snprintf(want, sizeof want, "%s/scans", cwd);
+	assert_string_equal(cfg_str(cfg, "scan.dir"), want);
+	snprintf(want, sizeof want, "%s/state", cwd);
+	assert_string_equal(cfg_str(cfg, "daemon.state_dir"), want);
+	assert_string_equal(cfg_str(cfg, "camera.replay"), "/abs/replay");
+	assert_string_equal(cfg_str(cfg, "calibration.file"), ""); /* empty stays empty */
+	assert_string_equal(cfg_str(cfg, "rig.name"), "bench");
+	assert_int_equal(cfg_override(cfg, "rig.trace=build/mock/trace", &err), 0);
+	snprintf(want, sizeof want, "%s/build/mock/trace", cwd);
+	assert_string_equal(cfg_str(cfg, "rig.trace"), want);
+	assert_int_equal(cfg_override(cfg, "calibration.file=build/mock/calib.json", &err), 0);
+	snprintf(want, sizeof want, "%s/build/mock/calib.json", cwd);
+	assert_string_equal(cfg_str(cfg, "calibration.file"), want);
+	assert_int_equal(cfg_override(cfg, "lights.device=unix:rel/sock", &err), 0);
+	assert_string_equal(cfg_str(cfg, "lights.device"), "unix:rel/sock");
+	cfg_free(cfg);
+}
+
 static void test_missing_file(void **state)
 {
 	(void)state;
@@ -137,6 +167,7 @@ int main(void)
 		cmocka_unit_test(test_good_file),
 		cmocka_unit_test(test_each_error),
 		cmocka_unit_test(test_overrides),
+		cmocka_unit_test(test_paths_absolute),
 		cmocka_unit_test(test_missing_file),
 		cmocka_unit_test(test_int_list),
 		cmocka_unit_test(test_json_view),
