@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 #include "util/alloc.h"
 #include "util/fs.h"
@@ -138,6 +139,114 @@ static json_t *frame_extra(const json_t *f)
 	return x;
 }
 
+/* ---- near misses of known keys -------------------------------------------------------- */
+
+/* The keys a manifest may hold (DESIGN.md's and what swatchd records), those of a frame
+ * object, of "camera" and of "sphere". Other keys are kept, unread; one that looks like a
+ * typo of a known key is a warning. */
+static const char *const top_keys[] = { "format", "id", "color", "frames", "camera", "mm_per_px",
+	"mask", "sphere", "lights", "calibration", "flatfield", "status", "error", "kind", "label",
+	"perforated", "rig", "started", "finished", "calibration_from", "material", NULL };
+static const char *const frame_keys[] = { "role", "light", "backdrop", "file", "also", NULL };
+static const char *const camera_keys[] = { "focal_px", NULL };
+static const char *const sphere_keys[] = { "center", "radius", NULL };
+
+/* The optimal string alignment distance (Damerau-Levenshtein with adjacent transpositions),
+ * ignoring case; more than 3 is reported as 4. */
+static int key_distance(const char *a, const char *b)
+{
+	size_t n = strlen(a), m = strlen(b);
+	if (n > 63 || m > 63 || (n > m ? n - m : m - n) > 3)
+		return 4;
+	int d[64][64];
+	for (size_t i = 0; i <= n; i++)
+		d[i][0] = (int)i;
+	for (size_t j = 0; j <= m; j++)
+		d[0][j] = (int)j;
+	for (size_t i = 1; i <= n; i++)
+		for (size_t j = 1; j <= m; j++) {
+			int ca = tolower((unsigned char)a[i - 1]), cb = tolower((unsigned char)b[j - 1]);
+			int v = d[i - 1][j - 1] + (ca != cb);
+			if (d[i - 1][j] + 1 < v)
+				v = d[i - 1][j] + 1;
+			if (d[i][j - 1] + 1 < v)
+				v = d[i][j - 1] + 1;
+			if (i > 1 && j > 1 && ca == tolower((unsigned char)b[j - 2]) &&
+			    tolower((unsigned char)a[i - 2]) == cb && d[i - 2][j - 2] + 1 < v)
+				v = d[i - 2][j - 2] + 1;
+			d[i][j] = v;
+		}
+	return d[n][m] > 3 ? 4 : d[n][m];
+}
+
+/* 1 when unknown is a prefix of known, at least 3 characters and half of it long ("focal"
+ * for "focal_px"), ignoring case. */
+static int key_prefix(const char *unknown, const char *known)
+{
+	size_t n = strlen(unknown), m = strlen(known);
+	return n >= 3 && n < m && 2 * n >= m && strncasecmp(unknown, known, n) == 0;
+}
+
+/* The known key unknown is a near miss of, or NULL: the same but for case, an edit distance
+ * of 1 for keys of 4 to 7 characters and 2 for longer ones (at most a quarter of the length),
+ * or a prefix of one. */
+static const char *near_miss(const char *unknown, const char *const *known)
+{
+	const char *best = NULL;
+	int bestd = 4;
+	for (int i = 0; known[i]; i++) {
+		if (!strcmp(unknown, known[i]))
+			return NULL;
+		size_t m = strlen(known[i]);
+		int dist = key_distance(unknown, known[i]);
+		int limit = m < 4 ? 0 : m < 8 ? 1 : 2;
+		if (dist == 0 || dist > limit) /* 0: a key differing in case only is a miss too */
+			dist = dist == 0 ? 1 : key_prefix(unknown, known[i]) ? 3 : 4;
+		if (dist < bestd) {
+			bestd = dist;
+			best = known[i];
+		}
+	}
+	return best;
+}
+
+static void warn_keys(struct scan *s, const json_t *obj, const char *const *known, const char *in)
+{
+	const char *key;
+	json_t *v;
+	json_object_foreach((json_t *)obj, key, v) {
+		const char *m = near_miss(key, known);
+		if (!m)
+			continue;
+		char msg[512];
+		snprintf(msg, sizeof msg, "scan.json: unknown key '%s%s': did you mean '%s%s'?", in, key, in, m);
+		if (!s->warnings)
+			s->warnings = json_array();
+		/* one line per spelling, however many frames repeat it */
+		int seen = 0;
+		for (size_t i = 0; i < json_array_size(s->warnings) && !seen; i++)
+			seen = !strcmp(json_string_value(json_array_get(s->warnings, i)), msg);
+		if (!seen)
+			json_array_append_new(s->warnings, json_string(msg));
+	}
+}
+
+static void warn_near_misses(struct scan *s)
+{
+	const json_t *root = s->root;
+	warn_keys(s, root, top_keys, "");
+	const json_t *cam = json_object_get(root, "camera");
+	if (json_is_object(cam))
+		warn_keys(s, cam, camera_keys, "camera.");
+	const json_t *sp = json_object_get(root, "sphere");
+	if (json_is_object(sp))
+		warn_keys(s, sp, sphere_keys, "sphere.");
+	const json_t *frames = json_object_get(root, "frames");
+	for (size_t i = 0; i < json_array_size(frames); i++)
+		if (json_is_object(json_array_get(frames, i)))
+			warn_keys(s, json_array_get(frames, i), frame_keys, "frames[].");
+}
+
 static int parse_manifest(struct scan *s, const char *where, unsigned flags, struct sw_err *err)
 {
 	json_t *root = s->root;
@@ -237,6 +346,7 @@ static int parse_manifest(struct scan *s, const char *where, unsigned flags, str
 		}
 		s->has_lights = 1;
 	}
+	warn_near_misses(s);
 	return 0;
 }
 
@@ -276,6 +386,9 @@ int scan_validate(const struct scan *s, unsigned flags, struct sw_err *err)
 	int rc = parse_manifest(&copy, where, flags, err);
 	if (rc == 0 && (flags & SCAN_CHECK_FRAMES))
 		rc = check_frames(&copy, err);
+	for (int i = 0; i < copy.nframes; i++)
+		json_decref(copy.frames[i].extra);
+	json_decref(copy.warnings);
 	free(copy.frames);
 	return rc;
 }
@@ -320,6 +433,7 @@ void scan_free(struct scan *s)
 {
 	for (int i = 0; i < s->nframes; i++)
 		json_decref(s->frames[i].extra);
+	json_decref(s->warnings);
 	json_decref(s->root);
 	free(s->frames);
 	memset(s, 0, sizeof *s);

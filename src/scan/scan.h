@@ -45,6 +45,9 @@ struct scan {
 	char calibration[PATH_MAX];  /* "" none */
 	char flatfield[PATH_MAX];    /* "" none */
 	char status[32];           /* "" when absent; capturing, solving, done, failed, ... */
+	json_t *warnings;          /* what loading found doubtful (an unknown key that looks like
+	                            * a typo of a known one: "scan.json: unknown key 'msk': did
+	                            * you mean 'mask'?"): an array of strings; owned, NULL none */
 };
 
 /* Flags for scan_load. */

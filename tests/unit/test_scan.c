@@ -1,5 +1,6 @@
 /* test_scan.c: the scan folder: a valid manifest loads; each malformed one gives its own
- * clear error; saving is atomic and keeps unknown keys. */
+ * clear error; a near miss of a known key is a warning; saving is atomic and keeps unknown
+ * keys. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -134,6 +135,57 @@ static void test_errors(void **state)
 	assert_non_null(strstr(err.msg, "scan.json: not a decodable image"));
 }
 
+/* The warnings of a manifest with frames 0..2 plus extra (top-level members), as one string. */
+static void warnings_of(const char *extra, char *out, size_t size)
+{
+	char text[2048];
+	snprintf(text, sizeof text, "{\"format\": \"swatch-scan/1\", \"frames\": [" F(0) "," F(1) "," F(2) "]%s%s}",
+		 *extra ? ", " : "", extra);
+	struct scan s;
+	struct sw_err err = { 0 };
+	if (scan_load_text("/nowhere", text, strlen(text), &s, 0, &err))
+		fail_msg("%s: %s", text, err.msg);
+	out[0] = '\0';
+	for (size_t i = 0; i < json_array_size(s.warnings); i++) {
+		size_t n = strlen(out);
+		snprintf(out + n, size - n, "%s%s", n ? "\n" : "", json_string_value(json_array_get(s.warnings, i)));
+	}
+	printf("  %-40s -> %s\n", extra, out[0] ? out : "(none)");
+	scan_free(&s);
+}
+
+/* A near miss of a known key is a warning naming both spellings; the key is kept; known
+ * keys and unrelated unknown ones are no warning. */
+static void test_near_misses(void **state)
+{
+	(void)state;
+	char w[2048];
+	warnings_of("\"mm_per_pix\": 0.05", w, sizeof w);
+	assert_string_equal(w, "scan.json: unknown key 'mm_per_pix': did you mean 'mm_per_px'?");
+	warnings_of("\"msk\": \"m.png\"", w, sizeof w);
+	assert_string_equal(w, "scan.json: unknown key 'msk': did you mean 'mask'?");
+	warnings_of("\"camera\": {\"focal\": 1200}", w, sizeof w);
+	assert_string_equal(w, "scan.json: unknown key 'camera.focal': did you mean 'camera.focal_px'?");
+	warnings_of("\"Mask\": \"m.png\", \"colour\": \"srgb\"", w, sizeof w);
+	assert_string_equal(w, "scan.json: unknown key 'Mask': did you mean 'mask'?\n"
+			       "scan.json: unknown key 'colour': did you mean 'color'?");
+	warnings_of("\"sphere\": {\"center\": [1, 2], \"radius\": 3, \"raduis\": 3}", w, sizeof w);
+	assert_string_equal(w, "scan.json: unknown key 'sphere.raduis': did you mean 'sphere.radius'?");
+	/* known keys, and keys that are no typo of one */
+	warnings_of("\"mm_per_px\": 0.05, \"mask\": \"m.png\", \"camera\": {\"focal_px\": 900, \"maker\": \"x\"}, "
+		    "\"notes\": \"linen\", \"future_key\": 1, \"rgb\": 1, \"operator\": \"ann\", \"kind\": \"scan\"",
+		    w, sizeof w);
+	assert_string_equal(w, "");
+	/* the key stays in the manifest */
+	char text[] = "{\"format\": \"swatch-scan/1\", \"frames\": [" F(0) "," F(1) "," F(2) "], \"msk\": \"m.png\"}";
+	struct scan s;
+	struct sw_err err = { 0 };
+	assert_int_equal(scan_load_text("/nowhere", text, strlen(text), &s, 0, &err), 0);
+	assert_non_null(json_object_get(s.root, "msk"));
+	assert_int_equal(s.mask[0], '\0');
+	scan_free(&s);
+}
+
 static void test_build_and_save(void **state)
 {
 	(void)state;
@@ -182,6 +234,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_valid),
 		cmocka_unit_test(test_errors),
+		cmocka_unit_test(test_near_misses),
 		cmocka_unit_test(test_build_and_save),
 		cmocka_unit_test(test_labels),
 	};
