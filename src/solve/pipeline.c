@@ -18,6 +18,7 @@
 #include "util/alloc.h"
 #include "util/fs.h"
 #include "util/json.h"
+#include "util/log.h"
 
 #define MATERIAL_FORMAT "swatch-material/1"
 
@@ -61,6 +62,78 @@ static int stage(const struct solve_opts *o, const char *name, int step, int ste
 	if (o->progress)
 		o->progress(o->user, name, step, steps);
 	return 0;
+}
+
+/* The stages of one solve, known once the manifest is read, so that progress only goes
+ * forward: load, calibrate, solve, flatten, matte (scans with backdrop frames), height, tile
+ * (solve.tile), export, preview (solve.preview). finish_material reports its parts (matte,
+ * height, tile, export) by name through plan_progress; a name reported again, or one not in
+ * the list, moves nothing. */
+#define PLAN_MAX 12
+
+struct stage_plan {
+	const struct solve_opts *o;  /* the caller's: progress and cancel */
+	const char *names[PLAN_MAX];
+	int n;
+	int at;                      /* the last stage reported, 0 none */
+};
+
+static void plan_make(struct stage_plan *p, const struct solve_opts *o, const struct scan *s)
+{
+	memset(p, 0, sizeof *p);
+	p->o = o;
+	p->names[p->n++] = "load";
+	p->names[p->n++] = "calibrate";
+	p->names[p->n++] = "solve";
+	p->names[p->n++] = "flatten";
+	if (scan_role_frame(s, ROLE_BACKDROP, BACKDROP_BLACK) || scan_role_frame(s, ROLE_BACKDROP, BACKDROP_WHITE))
+		p->names[p->n++] = "matte";
+	p->names[p->n++] = "height";
+	if (o->tile)
+		p->names[p->n++] = "tile";
+	p->names[p->n++] = "export";
+	if (o->preview)
+		p->names[p->n++] = "preview";
+}
+
+static void plan_report(struct stage_plan *p, const char *name)
+{
+	for (int i = p->at; i < p->n; i++)
+		if (!strcmp(p->names[i], name)) {
+			p->at = i + 1;
+			if (p->o->progress)
+				p->o->progress(p->o->user, name, p->at, p->n);
+			return;
+		}
+}
+
+/* The pipeline's own stages: cancel, then progress. */
+static int plan_stage(struct stage_plan *p, const char *name, struct sw_err *err)
+{
+	if (p->o->cancel && *p->o->cancel)
+		return sw_err_set(err, "cancelled");
+	plan_report(p, name);
+	return 0;
+}
+
+/* finish_material's progress (its own step numbers are ignored). */
+static void plan_progress(void *user, const char *name, int step, int steps)
+{
+	(void)step;
+	(void)steps;
+	plan_report(user, name);
+}
+
+/* What loading the manifest found doubtful (a key that looks like a typo): logged (stderr of
+ * `swatch solve`, swatchd's log) and, when warnings is not NULL, added to it (material.json). */
+static void scan_warnings(const struct scan *s, json_t *warnings)
+{
+	for (size_t i = 0; i < json_array_size(s->warnings); i++) {
+		json_t *w = json_array_get(s->warnings, i);
+		LOG_W("%s: %s", s->dir, json_string_value(w));
+		if (warnings)
+			json_array_append(warnings, w);
+	}
 }
 
 /* The focal length in pixels and where it came from; 0 when unknown. */
@@ -114,6 +187,7 @@ int calibrate_scan_opts(const char *scandir, const char *out, const struct solve
 		return -1;
 	if (scan_load(scandir, &s, 0, err))
 		return -1;
+	scan_warnings(&s, NULL);
 	int rc = -1;
 	if (frames_load(&s, o->saturation, &f, err))
 		goto out_scan;
@@ -128,6 +202,8 @@ int calibrate_scan_opts(const char *scandir, const char *out, const struct solve
 	json_t *j = calib_to_json(&c);
 	json_object_set_new(j, "focal_from", json_string(focal_from));
 	json_object_set_new(j, "scan", json_string(scandir));
+	if (s.warnings)
+		json_object_set(j, "warnings", s.warnings);
 	char path[PATH_MAX];
 	if (!out) {
 		snprintf(path, sizeof path, "%s/calib.json", scandir);
@@ -253,7 +329,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	       struct sw_err *err)
 {
 	memset(res, 0, sizeof *res);
-	const int steps = 7;
+	struct stage_plan plan;
 	double t_start = sw_now(), t;
 	json_t *timings = json_object();
 	json_t *mj = json_object();
@@ -268,12 +344,18 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	char outdir[PATH_MAX];
 
 	/* load */
-	if (stage(o, "load", 1, steps, err))
+	if (o->cancel && *o->cancel) {
+		sw_err_set(err, "cancelled");
 		goto out;
+	}
 	t = sw_now();
 	if (scan_load(scandir, &s, 0, err))
 		goto out;
 	have_scan = 1;
+	scan_warnings(&s, warnings);
+	plan_make(&plan, o, &s);
+	if (plan_stage(&plan, "load", err))
+		goto out;
 	if (o->outdir)
 		snprintf(outdir, sizeof outdir, "%s", o->outdir);
 	else
@@ -324,7 +406,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	json_object_set_new(mj, "inputs", inputs);
 
 	/* lights */
-	if (stage(o, "calibrate", 2, steps, err))
+	if (plan_stage(&plan, "calibrate", err))
 		goto out;
 	t = sw_now();
 	struct ps_lights L;
@@ -405,7 +487,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	json_object_set_new(timings, "calibrate", json_real(sw_now() - t));
 
 	/* normals and albedo */
-	if (stage(o, "solve", 3, steps, err))
+	if (plan_stage(&plan, "solve", err))
 		goto out;
 	t = sw_now();
 	struct ps_opts po = { o->shadow, o->saturation, o->threads, 0 };
@@ -431,7 +513,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	json_object_set_new(timings, "solve", json_real(sw_now() - t));
 
 	/* flatten */
-	if (stage(o, "flatten", 4, steps, err))
+	if (plan_stage(&plan, "flatten", err))
 		goto out;
 	t = sw_now();
 	size_t np = (size_t)m.normal.w * (size_t)m.normal.h;
@@ -474,15 +556,21 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	}
 	m.mm_per_px = s.mm_per_px;
 
-	/* the stages others own */
-	if (stage(o, "finish", 5, steps, err))
+	/* the stages others own: finish reports its parts (matte, height, tile, export) into the
+	 * plan */
+	if (o->cancel && *o->cancel) {
+		sw_err_set(err, "cancelled");
 		goto out;
+	}
 	if (sw_mkdir_p(outdir, 0755, err))
 		goto out;
 	t = sw_now();
 	/* the same array: finish adds its warnings (a material with no seamless tile) to it */
 	json_object_set(mj, "warnings", warnings);
-	if (finish_material(&s, &m, o, outdir, mj, err)) {
+	struct solve_opts fo = *o;
+	fo.progress = plan_progress;
+	fo.user = &plan;
+	if (finish_material(&s, &m, &fo, outdir, mj, err)) {
 		sw_err_prefix(err, "finish");
 		goto out;
 	}
@@ -502,7 +590,8 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 			snprintf(name, sizeof name, "export_tile");
 		json_object_set(timings, name, fv);
 	}
-	if (stage(o, "export", 6, steps, err))
+	/* the maps: still the export stage finish began */
+	if (plan_stage(&plan, "export", err))
 		goto out;
 	t = sw_now();
 	json_t *files = json_object();
@@ -521,7 +610,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	if (sw_json_write_atomic(path, mj, err))
 		goto out;
 	if (o->preview) {
-		if (stage(o, "preview", 7, steps, err))
+		if (plan_stage(&plan, "preview", err))
 			goto out;
 		t = sw_now();
 		char prev[PATH_MAX + 16];
