@@ -316,10 +316,17 @@ static void on_msg(void *ctx, json_t *msg)
 	const char *ev = json_string_value(json_object_get(msg, "event"));
 	if (ev && !strcmp(ev, "state")) {
 		const char *st = json_string_value(json_object_get(msg, "state"));
+		enum seq_state was = d->state;
 		for (int s = SEQ_IDLE; s <= SEQ_SOLVING; s++)
 			if (!strcmp(st, seq_state_name((enum seq_state)s)))
 				d->state = (enum seq_state)s;
 		const char *p = json_string_value(json_object_get(msg, "prompt"));
+		if (d->state == was && !strcmp(d->prompt, p ? p : "")) {
+			/* no change (the scan's first "capturing" was sent when it started): a state
+			 * event only says what changed */
+			json_decref(msg);
+			return;
+		}
 		snprintf(d->prompt, sizeof d->prompt, "%s", p ? p : "");
 		if (d->state == SEQ_WAITING)
 			LOG_I("scan %s: waiting: %s", d->seq ? d->seq->res.id : "?", d->prompt);
@@ -379,8 +386,15 @@ static void job_done(void *arg)
 			json_object_set_new(e, "material", r->material[0] ? json_string(r->material) : json_null());
 		}
 		json_object_set_new(e, "frames", json_integer(r->frames));
-		LOG_I("scan %s: done (%d frames)%s%s", r->id, r->frames, r->material[0] ? ", material in " : "",
-		      r->material);
+		json_object_set_new(e, "warnings", q->warnings ? json_deep_copy(q->warnings) : json_array());
+		if (q->o.kind == SEQ_CALIBRATE)
+			LOG_I("calibration %s: done (%d frames), the rig's calibration is now %s", r->id, r->frames,
+			      r->material);
+		else
+			LOG_I("scan %s: done (%d frames)%s%s", r->id, r->frames, r->material[0] ? ", material in " : "",
+			      r->material);
+		for (size_t i = 0; i < json_array_size(q->warnings); i++)
+			LOG_W("scan %s: warning: %s", r->id, json_string_value(json_array_get(q->warnings, i)));
 	} else {
 		e = proto_event("error");
 		json_object_set_new(e, "scan", json_string(r->id));
@@ -393,7 +407,8 @@ static void job_done(void *arg)
 		json_object_set_new(kept, "dir", json_string(r->dir));
 		json_object_set_new(kept, "frames", json_integer(r->frames));
 		json_object_set_new(e, "kept", kept);
-		LOG_W("scan %s: %s (%s): %s; %d frames kept in %s", r->id, r->status, r->code, r->err.msg,
+		LOG_W("%s %s: %s (%s): %s; %d frames kept in %s", q->o.kind == SEQ_CALIBRATE ? "calibration" : "scan",
+		      r->id, r->status, r->code, r->err.msg,
 		      r->frames, r->dir);
 	}
 	server_broadcast(d->srv, e);
@@ -461,9 +476,11 @@ static json_t *job_begun(struct swatchd *d, struct rig_task *t)
 	struct seq *q = t->seq;
 	const struct seq_opts *o = &t->opts;
 	if (t->rc) {
-		enum proto_errc code = o->label[0] && !scan_label_ok(o->label) ? PE_BAD_LABEL : PE_IO;
-		if (strstr(t->err.msg, "backlight"))
-			code = PE_RIG;
+		/* seq_begin's code: a label, a pre-flight check of the rig (nothing shot, nothing
+		 * created), or scan.dir and the scan folder */
+		enum proto_errc code = !strcmp(q->res.code, "label") ? PE_BAD_LABEL :
+				       !strcmp(q->res.code, "rig") ? PE_RIG : PE_IO;
+		LOG_W("%s refused: %s", o->kind == SEQ_CALIBRATE ? "calibration" : "scan", t->err.msg);
 		seq_end(q);
 		free(q);
 		return proto_reply_error(p->id, code, "%s", t->err.msg);
@@ -671,6 +688,8 @@ void control_reload(struct swatchd *d)
 		rc = cfg_override(cfg, d->overrides[i], &err);
 	if (rc == 0)
 		rc = server_configure(d->srv, cfg, &err);
+	if (rc == 0)
+		rc = seq_check_scan_dir(cfg_str(cfg, "scan.dir"), &err);
 	if (rc) {
 		LOG_E("reload: %s; keeping the old configuration", err.msg);
 		cfg_free(cfg);

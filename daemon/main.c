@@ -132,6 +132,9 @@ int main(int argc, char **argv)
 	int rc = d.cfg_path ? cfg_load_file(d.cfg, d.cfg_path, &err) : 0;
 	for (int i = 0; rc == 0 && i < d.noverrides; i++)
 		rc = cfg_override(d.cfg, d.overrides[i], &err);
+	/* A scan folder that cannot be written is found now, not at the first scan. */
+	if (rc == 0)
+		rc = seq_check_scan_dir(cfg_str(d.cfg, "scan.dir"), &err);
 	if (rc) {
 		fprintf(stderr, "swatchd: %s\n", err.msg);
 		cfg_free(d.cfg);

@@ -4,7 +4,8 @@
  * stays), camera.disconnect_at (the camera goes absent; reconnect brings it back),
  * camera.corrupt_at (a file that does not decode). camera.latency_ms delays each capture and
  * camera.transfer_mb_s paces its download, as a camera's link would; a replayed file is
- * handed to the shot's sink as it is read, a step at a time. */
+ * handed to the shot's sink as it is read, a step at a time. Before a scan, can_shoot tells
+ * whether the replay has the frames of the whole plan. */
 #include "rig/rig.h"
 
 #include <errno.h>
@@ -206,6 +207,41 @@ static int download(const struct camera_mock *m, const char *path, struct cam_si
 	return 0;
 }
 
+/* The replayed frame for shot into *f (NULL: a dark shot the replay lacks, answered with a
+ * black frame). Returns 0, or -1 with err naming the frame the replay lacks. */
+static int replay_frame(const struct camera_mock *m, const struct cam_shot *shot, enum frame_role *role,
+			const struct scan_frame **f, struct sw_err *err)
+{
+	if (!strcmp(shot->role, "light"))
+		*role = ROLE_LIGHT;
+	else if (!strcmp(shot->role, "dark"))
+		*role = ROLE_DARK;
+	else if (!strcmp(shot->role, "backdrop"))
+		*role = ROLE_BACKDROP;
+	else if (!strcmp(shot->role, "clean"))
+		*role = ROLE_CLEAN;
+	else
+		return sw_err_set(err, "mock camera: unknown role '%s'", shot->role);
+	enum backdrop bd = BACKDROP_NONE;
+	if (shot->backdrop)
+		bd = !strcmp(shot->backdrop, "white") ? BACKDROP_WHITE : BACKDROP_BLACK;
+	*f = *role == ROLE_LIGHT ? scan_light_frame(&m->replay, shot->light) : scan_role_frame(&m->replay, *role, bd);
+	if (*f || *role == ROLE_DARK)
+		return 0;
+	if (*role == ROLE_LIGHT)
+		return sw_err_set(err, "mock camera: the replayed scan %s has no frame for light %d",
+				  m->replay.dir, shot->light);
+	return sw_err_set(err, "mock camera: the replayed scan %s has no %s %s frame", m->replay.dir,
+			  shot->role, shot->backdrop ? shot->backdrop : "");
+}
+
+static int camera_mock_can_shoot(struct camera *c, const struct cam_shot *shot, struct sw_err *err)
+{
+	enum frame_role role;
+	const struct scan_frame *f;
+	return replay_frame(c->priv, shot, &role, &f, err);
+}
+
 static int camera_mock_capture(struct camera *c, const struct cam_shot *shot,
 			       struct cam_capture *out, struct sw_err *err)
 {
@@ -220,36 +256,18 @@ static int camera_mock_capture(struct camera *c, const struct cam_shot *shot,
 				  shot->index);
 	}
 	enum frame_role role;
-	if (!strcmp(shot->role, "light"))
-		role = ROLE_LIGHT;
-	else if (!strcmp(shot->role, "dark"))
-		role = ROLE_DARK;
-	else if (!strcmp(shot->role, "backdrop"))
-		role = ROLE_BACKDROP;
-	else if (!strcmp(shot->role, "clean"))
-		role = ROLE_CLEAN;
-	else
-		return sw_err_set(err, "mock camera: unknown role '%s'", shot->role);
-	enum backdrop bd = BACKDROP_NONE;
-	if (shot->backdrop)
-		bd = !strcmp(shot->backdrop, "white") ? BACKDROP_WHITE : BACKDROP_BLACK;
-	const struct scan_frame *f = role == ROLE_LIGHT ? scan_light_frame(&m->replay, shot->light)
-							: scan_role_frame(&m->replay, role, bd);
+	const struct scan_frame *f;
+	if (replay_frame(m, shot, &role, &f, err))
+		return -1;
 	struct cam_file *file = &out->files[0];
 	int corrupt = shot->index == m->corrupt_at;
-	if (!f && role == ROLE_DARK) {
+	if (!f) {
 		if (black_frame(m, file, err))
 			return sw_err_prefix(err, "mock camera");
 		if (corrupt) {
 			file->size = corrupt_keep(file->size);
 			scramble(file->data, 0, file->size);
 		}
-	} else if (!f) {
-		if (role == ROLE_LIGHT)
-			return sw_err_set(err, "mock camera: the replayed scan has no frame for light %d",
-					  shot->light);
-		return sw_err_set(err, "mock camera: the replayed scan has no %s %s frame", shot->role,
-				  shot->backdrop ? shot->backdrop : "");
 	} else {
 		char path[PATH_MAX];
 		if (scan_path(&m->replay, f->file, path, sizeof path))
@@ -288,5 +306,6 @@ const struct camera_ops camera_mock_ops = {
 	.open = camera_mock_open,
 	.capture = camera_mock_capture,
 	.reconnect = camera_mock_reconnect,
+	.can_shoot = camera_mock_can_shoot,
 	.close = camera_mock_close,
 };

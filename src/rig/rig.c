@@ -181,6 +181,13 @@ int camera_prepare(struct camera *c, struct sw_err *err)
 	return c->ops->prepare ? c->ops->prepare(c, err) : 0;
 }
 
+int camera_can_shoot(struct camera *c, const struct cam_shot *shot, struct sw_err *err)
+{
+	if (!c->ops)
+		return sw_err_set(err, "camera is not open");
+	return c->ops->can_shoot ? c->ops->can_shoot(c, shot, err) : 0;
+}
+
 int camera_capture(struct camera *c, const struct cam_shot *shot, struct cam_capture *out,
 		   struct sw_err *err)
 {

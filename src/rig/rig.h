@@ -132,6 +132,10 @@ struct camera_ops {
 		       struct sw_err *err);
 	/* Optional: tries to reconnect an absent camera. Returns 0 when it is back. */
 	int (*reconnect)(struct camera *c, struct sw_err *err);
+	/* Optional (NULL: any): before a scan, whether the backend can take this shot (shot->sink
+	 * NULL; nothing is fired). The mock camera: its replay has the shot's frame. Returns 0,
+	 * or -1 with err naming the shot. */
+	int (*can_shoot)(struct camera *c, const struct cam_shot *shot, struct sw_err *err);
 	void (*close)(struct camera *c);
 };
 
@@ -155,6 +159,8 @@ int camera_prepare(struct camera *c, struct sw_err *err);
 int camera_capture(struct camera *c, const struct cam_shot *shot, struct cam_capture *out,
 		   struct sw_err *err);
 int camera_reconnect(struct camera *c, struct sw_err *err);
+/* The backend's can_shoot (0 when it has none). */
+int camera_can_shoot(struct camera *c, const struct cam_shot *shot, struct sw_err *err);
 void camera_close(struct camera *c);
 
 /* ---- scan button ---------------------------------------------------------------------- */

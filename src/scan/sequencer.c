@@ -15,6 +15,8 @@
 #include <unistd.h>
 #include <time.h>
 
+#include "solve/calib.h"
+#include "util/alloc.h"
 #include "util/flow.h"
 #include "util/fs.h"
 #include "util/json.h"
@@ -479,6 +481,85 @@ static int apply_calibration(struct seq *q, struct sw_err *err)
 	return rc;
 }
 
+/* ---- pre-flight ------------------------------------------------------------------------ */
+
+int seq_check_scan_dir(const char *dir, struct sw_err *err)
+{
+	if (!dir[0])
+		return sw_err_set(err, "scan.dir is not set");
+	if (sw_mkdir_p(dir, 0755, err))
+		return sw_err_prefix(err, "scan.dir");
+	struct stat st;
+	if (stat(dir, &st) < 0)
+		return sw_err_errno(err, "scan.dir %s", dir);
+	if (!S_ISDIR(st.st_mode))
+		return sw_err_set(err, "scan.dir %s is not a directory", dir);
+	/* what a scan does first: a file created in it (permissions, a read-only mount, /proc) */
+	char probe[PATH_MAX];
+	if (snprintf(probe, sizeof probe, "%s/.swatchd-probe-XXXXXX", dir) >= (int)sizeof probe)
+		return sw_err_set(err, "scan.dir %s: path too long", dir);
+	int fd = mkstemp(probe);
+	if (fd < 0)
+		return sw_err_errno(err, "scan.dir %s is not writable: creating a file in it", dir);
+	close(fd);
+	unlink(probe);
+	return 0;
+}
+
+/* The rig's calibration, when the scan will use it (apply_calibration), must have a light
+ * per light of the rig: else the solve fails, after the whole capture. */
+static int check_calibration(const struct seq_opts *o, const struct lights *l, const struct camera *c,
+			     struct sw_err *err)
+{
+	if (o->kind != SEQ_SCAN || o->use_sphere || !sw_exists(o->calibration))
+		return 0;
+	const json_t *sl = c && json_is_object(c->scene) ? json_object_get(c->scene, "lights") : NULL;
+	if (json_is_array(sl) && json_array_size(sl) == (size_t)l->count)
+		return 0; /* the scan carries its lights (apply_scene) */
+	struct calib *cal = sw_xcalloc(1, sizeof *cal);
+	int rc = 0;
+	if (calib_load(o->calibration, cal, err))
+		rc = sw_err_prefix(err, "calibration.file");
+	else if (cal->n != l->count)
+		rc = sw_err_set(err, "calibration %s has %d lights but the rig has %d (lights.count): "
+				"calibrate again (swatchctl calibrate), or set lights.count to the rig's lights",
+				o->calibration, cal->n, l->count);
+	free(cal);
+	return rc;
+}
+
+/* Everything that can be known before the first shutter: scan.dir (checked at each scan: a
+ * disk may have gone), the plan, the calibration the scan will use, the camera (there, its
+ * settings usable: the backend's prepare) and that it can take every planned shot (the mock
+ * camera's replay has its frames). Returns the plan's length, or -1 with err and code (io,
+ * rig). Nothing is created or switched. */
+static int preflight(const struct seq_opts *o, struct lights *l, struct camera *c, struct seq_shot *shots,
+		     const char **code, struct sw_err *err)
+{
+	*code = "io";
+	if (seq_check_scan_dir(o->scan_root, err))
+		return -1;
+	*code = "rig";
+	int n = seq_plan(o, l, shots, SEQ_SHOTS_MAX, err);
+	if (n < 0)
+		return -1;
+	if (check_calibration(o, l, c, err))
+		return -1;
+	if (camera_prepare(c, err))
+		return sw_err_prefix(err, "camera");
+	for (int i = 0; i < n; i++) {
+		struct cam_shot cs = {
+			.role = scan_role_name(shots[i].role),
+			.light = shots[i].light,
+			.backdrop = shots[i].bd ? scan_backdrop_name(shots[i].bd) : NULL,
+			.index = i,
+		};
+		if (camera_can_shoot(c, &cs, err))
+			return sw_err_prefix(err, "capture %d of %d", i + 1, n);
+	}
+	return n;
+}
+
 /* ---- begin / run / end ----------------------------------------------------------------- */
 
 int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct camera *c,
@@ -501,13 +582,17 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 	q->begun = 1;
 
 	const char *label = o->label[0] ? o->label : o->kind == SEQ_CALIBRATE ? "calibration" : "";
+	snprintf(q->res.code, sizeof q->res.code, "label");
 	if (*label && !scan_label_ok(label))
 		return sw_err_set(err, "label '%s': only letters, digits, '-', '_' and '.' (not first), "
 				  "at most %d characters", label, SCAN_LABEL_MAX);
-	if (!o->scan_root[0])
-		return sw_err_set(err, "scan.dir is not set");
-	if (sw_mkdir_p(o->scan_root, 0755, err))
-		return sw_err_prefix(err, "scan.dir");
+	struct seq_shot shots[SEQ_SHOTS_MAX];
+	const char *code;
+	int n = preflight(o, l, c, shots, &code, err);
+	snprintf(q->res.code, sizeof q->res.code, "%s", code);
+	if (n < 0)
+		return -1;
+	snprintf(q->res.code, sizeof q->res.code, "io");
 	char root[PATH_MAX];
 	if (!realpath(o->scan_root, root))
 		return sw_err_errno(err, "scan.dir %s", o->scan_root);
@@ -542,10 +627,6 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 	if (!q->res.id[0])
 		return sw_err_set(err, "no free scan id for %s", stamp);
 
-	struct seq_shot shots[SEQ_SHOTS_MAX];
-	int n = seq_plan(o, l, shots, SEQ_SHOTS_MAX, err);
-	if (n < 0)
-		return -1;
 	q->res.steps = n;
 
 	scan_init(&q->scan, q->res.dir, q->res.id);
@@ -562,6 +643,7 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 	snprintf(q->res.status, sizeof q->res.status, "capturing");
 	if (scan_save(&q->scan, err))
 		return -1;
+	q->res.code[0] = '\0';
 	return 0;
 }
 
@@ -1269,6 +1351,8 @@ static int solve_stage(struct seq *q)
 		if (!doc && sw_json_load(out, &doc, &e))
 			return fail(q, "solve", &e);
 		json_object_set_new(doc, "scan", json_string(q->res.id));
+		if (json_array_size(json_object_get(doc, "warnings")))
+			q->warnings = json_deep_copy(json_object_get(doc, "warnings"));
 		if (q->white.root) {
 			json_object_set_new(doc, "flatfield", json_string(q->white.dir));
 			json_object_set_new(q->scan.root, "flatfield", json_string("white-card"));
@@ -1320,6 +1404,8 @@ static int solve_stage(struct seq *q)
 		return fail(q, "solve", &e);
 	}
 	snprintf(q->res.material, sizeof q->res.material, "%s", sr.material_dir);
+	if (json_array_size(json_object_get(sr.material, "warnings")))
+		q->warnings = json_deep_copy(json_object_get(sr.material, "warnings"));
 	solve_result_free(&sr);
 	json_object_set_new(q->scan.root, "material", json_string("material"));
 	return 0;
@@ -1342,10 +1428,6 @@ int seq_run(struct seq *q)
 	set_state(q, SEQ_CAPTURING, NULL);
 	if (n < 0) {
 		fail(q, "lights", &e);
-		goto end;
-	}
-	if (camera_prepare(q->camera, &e)) {
-		fail(q, "camera", &e);
 		goto end;
 	}
 	apply_scene(q);
@@ -1487,6 +1569,8 @@ void seq_end(struct seq *q)
 	fc_fini(&q->fc);
 	ps_stream_free(q->stream);
 	q->stream = NULL;
+	json_decref(q->warnings);
+	q->warnings = NULL;
 	pthread_mutex_destroy(&q->lock);
 	pthread_cond_destroy(&q->cond);
 	pthread_cond_destroy(&q->hb_cond);

@@ -118,12 +118,18 @@ struct seq {
 	int nlights;                  /* light frames planned */
 	struct ps_stream *stream;     /* the solve fed frame by frame (NULL until the first) */
 	int stream_off, stream_srgb;
+	json_t *warnings;             /* done: the solve's warnings (material.json's, or the
+	                               * calibration's), strings; owned, NULL when none */
 };
 
-/* Creates the scan folder SCAN_ROOT/ID (ID = UTC time "YYYY-MM-DDTHH-MM-SS" plus "-LABEL",
- * and "-2", "-3"... when taken) and its scan.json (status capturing). q->res.id and .dir are
- * set. The label must pass scan_label_ok. Returns 0, or -1 with err (then seq_end is still
- * to be called). */
+/* Checks first what can be checked before the first shutter: the label (scan_label_ok),
+ * scan.dir (seq_check_scan_dir), the plan, that the rig's calibration the scan would use has
+ * lights.count lights, the camera (camera_prepare: there and usable) and that it can take
+ * every planned shot (camera_can_shoot: the mock's replay has the frames); then creates the
+ * scan folder SCAN_ROOT/ID (ID = UTC time "YYYY-MM-DDTHH-MM-SS" plus "-LABEL", and "-2",
+ * "-3"... when taken) and its scan.json (status capturing). q->res.id and .dir are set.
+ * Returns 0, or -1 with err and q->res.code: "label", "rig" (a pre-flight check: nothing was
+ * created, no light switched) or "io" (scan.dir, the folder); seq_end is still to be called. */
 int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct camera *c,
 	      const struct seq_events *ev, struct sw_err *err);
 /* Shoots and solves; blocking. Returns 0 when the scan is done, -1 otherwise with q->res
@@ -136,6 +142,10 @@ int seq_continue(struct seq *q);
 /* 1 while the scan waits for the operator. */
 int seq_is_waiting(struct seq *q);
 void seq_end(struct seq *q);
+
+/* 0 when dir (scan.dir) is a directory, made when missing, in which a file can be created;
+ * else -1 with err naming scan.dir, the folder and why. */
+int seq_check_scan_dir(const char *dir, struct sw_err *err);
 
 /* Marks every scan under root left capturing, waiting or solving (a crash, a SIGKILL) as
  * interrupted. Returns the number marked, or -1 with err. */

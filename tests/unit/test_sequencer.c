@@ -7,6 +7,7 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include <dirent.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -924,6 +925,119 @@ static void test_labels(void **state)
 	rig_teardown(&r);
 }
 
+/* A calibration of n lights (swatch-calib/1) from scan id at path. */
+static void write_calib(const char *path, int n, const char *id)
+{
+	json_t *ls = json_array();
+	for (int k = 0; k < n; k++) {
+		double a = 6.283185307179586 * k / n;
+		json_array_append_new(ls, json_pack("{s:i, s:[f, f, f], s:f}", "index", k, "direction",
+						    0.5 * cos(a), 0.5 * sin(a), 0.8, "intensity", 1.0));
+	}
+	json_t *j = json_pack("{s:s, s:s, s:o}", "format", "swatch-calib/1", "scan", id, "lights", ls);
+	struct sw_err err;
+	assert_int_equal(sw_json_write_atomic(path, j, &err), 0);
+	json_decref(j);
+}
+
+/* The number of entries in dir (0 when it does not exist). */
+static int entries(const char *dir)
+{
+	DIR *d = opendir(dir);
+	if (!d)
+		return 0;
+	int n = 0;
+	struct dirent *e;
+	while ((e = readdir(d)))
+		n += strcmp(e->d_name, ".") && strcmp(e->d_name, "..");
+	closedir(d);
+	return n;
+}
+
+/* 1 when the trace has a capture or a light switched on. */
+static int trace_shot(const char *path)
+{
+	char *text;
+	struct sw_err err;
+	if (sw_read_file(path, 1 << 20, &text, NULL, &err))
+		return 0;
+	int shot = strstr(text, "capture") != NULL;
+	for (char *line = strtok(text, "\n"); line; line = strtok(NULL, "\n")) {
+		long m;
+		if (sscanf(line, "lights %ld", &m) == 1 && m != 0)
+			shot = 1;
+	}
+	free(text);
+	return shot;
+}
+
+/* seq_begin's pre-flight: a scan the rig cannot finish is refused before the first shutter,
+ * with code "rig" and a message naming what is wrong, nothing created, no light on. */
+static void test_preflight(void **state)
+{
+	(void)state;
+	struct sw_err err;
+	/* the rig's calibration has 6 lights, the rig 8 */
+	struct tscan_opts so;
+	tscan_opts_default(&so);
+	so.no_lights = 1;
+	so.nlights = 8;
+	const char *ov[] = { "lights.count=8", NULL };
+	struct rig r;
+	rig_setup(&r, &so, ov);
+	char cal[4200];
+	snprintf(cal, sizeof cal, "%s/calib.json", r.dir);
+	write_calib(cal, 6, "2026-01-01T00-00-00-calibration");
+	struct seq q;
+	struct seq_opts o;
+	seq_opts_from_config(&o, r.cfg);
+	assert_int_equal(seq_begin(&q, &o, &r.lights, &r.camera, NULL, &err), -1);
+	fprintf(stderr, "  %s\n", err.msg);
+	assert_string_equal(q.res.code, "rig");
+	assert_non_null(strstr(err.msg, "has 6 lights but the rig has 8"));
+	assert_non_null(strstr(err.msg, cal));
+	seq_end(&q);
+	assert_int_equal(entries(r.scans), 0);
+	assert_false(trace_shot(r.trace_path));
+	/* with a calibration of 8 it starts */
+	write_calib(cal, 8, "2026-01-01T00-00-00-calibration");
+	assert_int_equal(seq_begin(&q, &o, &r.lights, &r.camera, NULL, &err), 0);
+	seq_end(&q);
+	rig_teardown(&r);
+
+	/* a perforated scan on a replay without backdrop frames */
+	rig_setup(&r, NULL, NULL);
+	seq_opts_from_config(&o, r.cfg);
+	o.perforated = 1;
+	assert_int_equal(seq_begin(&q, &o, &r.lights, &r.camera, NULL, &err), -1);
+	fprintf(stderr, "  %s\n", err.msg);
+	assert_string_equal(q.res.code, "rig");
+	assert_non_null(strstr(err.msg, "no backdrop black frame"));
+	seq_end(&q);
+	assert_int_equal(entries(r.scans), 0);
+	assert_false(trace_shot(r.trace_path));
+
+	/* scan.dir: a file, then a folder nothing can be created in */
+	char file[4200];
+	snprintf(file, sizeof file, "%s/not-a-dir", r.dir);
+	assert_int_equal(sw_write_file_atomic(file, "x", 1, &err), 0);
+	assert_int_equal(seq_check_scan_dir(file, &err), -1);
+	assert_non_null(strstr(err.msg, "scan.dir"));
+	assert_int_equal(seq_check_scan_dir("/proc/scans", &err), -1);
+	fprintf(stderr, "  %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "scan.dir"));
+	assert_int_equal(seq_check_scan_dir("/proc", &err), -1);
+	fprintf(stderr, "  %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "scan.dir /proc is not writable"));
+	seq_opts_from_config(&o, r.cfg);
+	snprintf(o.scan_root, sizeof o.scan_root, "%s", file);
+	assert_int_equal(seq_begin(&q, &o, &r.lights, &r.camera, NULL, &err), -1);
+	assert_string_equal(q.res.code, "io");
+	seq_end(&q);
+	assert_int_equal(seq_check_scan_dir(r.scans, &err), 0);
+	rig_teardown(&r);
+}
+
 /* A scan that does not carry its lights records (and copies) the rig's current calibration;
  * with scan.sphere it does not. */
 static void test_calibration_recorded(void **state)
@@ -937,8 +1051,7 @@ static void test_calibration_recorded(void **state)
 	char cal[4200];
 	snprintf(cal, sizeof cal, "%s/calib.json", r.dir);
 	struct sw_err err;
-	const char *doc = "{\"format\": \"swatch-calib/1\", \"scan\": \"2026-01-01T00-00-00-calibration\"}\n";
-	assert_int_equal(sw_write_file_atomic(cal, doc, strlen(doc), &err), 0);
+	write_calib(cal, r.lights.count, "2026-01-01T00-00-00-calibration");
 	struct run x;
 	run_begin(&x, &r, 0, NULL);
 	assert_int_equal(seq_run(&x.q), 0);
@@ -1048,6 +1161,7 @@ int main(void)
 		cmocka_unit_test(test_cancel_while_waiting),
 		cmocka_unit_test(test_labels),
 		cmocka_unit_test(test_calibration_recorded),
+		cmocka_unit_test(test_preflight),
 		cmocka_unit_test(test_calibrate_kind),
 		cmocka_unit_test(test_mark_interrupted),
 	};
