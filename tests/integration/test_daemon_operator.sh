@@ -181,6 +181,19 @@ else
 	check "... naming scan.dir" grep -q '^swatchd: scan.dir.*/proc/scans' "$T/start.log"
 fi
 
+# a reload naming such a scan.dir keeps the old configuration
+printf '[scan]\ndir = %s\n' "$T/scans-a" >"$T/r.conf"
+$SWATCHD --foreground -c "$T/r.conf" -o socket.path="$SOCK" -o camera.replay="$T/replay" \
+	-o daemon.state_dir="$T/state" >>"$T/log" 2>&1 &
+DPID=$!
+wait_for 5 $CTL version
+printf '[scan]\ndir = /proc/scans\n' >"$T/r.conf"
+kill -HUP $DPID
+check "SIGHUP with scan.dir=/proc/scans: refused, logged" wait_for 5 grep -q 'reload: scan.dir.*/proc/scans.*keeping the old configuration' "$T/log"
+check "... the old scan.dir is kept" sh -c "$CTL config | grep -q '\"dir\": \"$T/scans-a\"'"
+check "... and scans still work" sh -c "$CTL scan --wait >/dev/null"
+stop_daemon
+
 # ---- relative config paths are absolute in replies, events and scan.json --------------------
 make_replay --no-lights
 mkdir -p "$T/state"
