@@ -11,8 +11,9 @@
 #include "rig/rig.h"
 #include "server.h"
 #include "base/config.h"
+#include "base/version.h"
 
-#define SWATCHD_VERSION "0.1"
+#define SWATCHD_VERSION SWATCH_VERSION
 
 struct rig_part {
 	int ok;                   /* opened */

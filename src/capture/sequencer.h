@@ -106,6 +106,7 @@ struct seq {
 	pthread_mutex_t lock;
 	pthread_cond_t cond;
 	volatile int stop;            /* enum seq_stop; also the solver's cancel flag */
+	char stop_by[160];            /* who asked for the cancel ("" unknown), under lock */
 	int waiting, resume;
 	pthread_t hb;                 /* the lights heartbeat while capturing */
 	pthread_cond_t hb_cond;
@@ -118,12 +119,18 @@ struct seq {
 	int nlights;                  /* light frames planned */
 	struct ps_stream *stream;     /* the solve fed frame by frame (NULL until the first) */
 	int stream_off, stream_srgb;
+	json_t *warnings;             /* done: the solve's warnings (material.json's, or the
+	                               * calibration's), strings; owned, NULL when none */
 };
 
-/* Creates the scan folder SCAN_ROOT/ID (ID = UTC time "YYYY-MM-DDTHH-MM-SS" plus "-LABEL",
- * and "-2", "-3"... when taken) and its scan.json (status capturing). q->res.id and .dir are
- * set. The label must pass scan_label_ok. Returns 0, or -1 with err (then seq_end is still
- * to be called). */
+/* Checks first what can be checked before the first shutter: the label (scan_label_ok),
+ * scan.dir (seq_check_scan_dir), the plan, that the rig's calibration the scan would use has
+ * lights.count lights, the camera (camera_prepare: there and usable) and that it can take
+ * every planned shot (camera_can_shoot: the mock's replay has the frames); then creates the
+ * scan folder SCAN_ROOT/ID (ID = UTC time "YYYY-MM-DDTHH-MM-SS" plus "-LABEL", and "-2",
+ * "-3"... when taken) and its scan.json (status capturing). q->res.id and .dir are set.
+ * Returns 0, or -1 with err and q->res.code: "label", "rig" (a pre-flight check: nothing was
+ * created, no light switched) or "io" (scan.dir, the folder); seq_end is still to be called. */
 int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct camera *c,
 	      const struct seq_events *ev, struct sw_err *err);
 /* Shoots and solves; blocking. Returns 0 when the scan is done, -1 otherwise with q->res
@@ -131,11 +138,18 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 int seq_run(struct seq *q);
 /* Asks the running scan to stop (cancelled, or interrupted for a shutdown). Any thread. */
 void seq_cancel(struct seq *q, enum seq_stop why);
+/* seq_cancel(q, SEQ_STOP_CANCEL), saying who asked: the scan's error message is then
+ * "cancel requested by WHO" rather than "cancelled". Any thread. */
+void seq_cancel_by(struct seq *q, const char *who);
 /* Resumes a scan waiting for the operator. Returns 0, or -1 when it is not waiting. */
 int seq_continue(struct seq *q);
 /* 1 while the scan waits for the operator. */
 int seq_is_waiting(struct seq *q);
 void seq_end(struct seq *q);
+
+/* 0 when dir (scan.dir) is a directory, made when missing, in which a file can be created;
+ * else -1 with err naming scan.dir, the folder and why. */
+int seq_check_scan_dir(const char *dir, struct sw_err *err);
 
 /* Marks every scan under root left capturing, waiting or solving (a crash, a SIGKILL) as
  * interrupted. Returns the number marked, or -1 with err. */

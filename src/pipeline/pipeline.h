@@ -1,6 +1,6 @@
 /* pipeline.h: the whole solve of one scan folder, as `swatch solve` and swatchd's worker run
  * it: load and linearise, calibrate lights, normals and albedo, flatten, matte, height,
- * tile, export, preview. Writes the material folder of DESIGN.md ("Material folder"). */
+ * tile, export, preview. Writes the material folder of docs/MAPS.md ("The material folder"). */
 #ifndef SW_PIPELINE_H
 #define SW_PIPELINE_H
 
@@ -15,7 +15,8 @@ typedef void (*solve_progress_fn)(void *user, const char *stage, int step, int s
 struct solve_opts {
 	const char *outdir;        /* NULL: SCANDIR/material */
 	const char *calib;         /* a calib.json to use when the scan has no `lights`; NULL:
-	                            * the scan's `calibration`, else the sphere in the frames */
+	                            * the scan's `calibration`, else SCANDIR/calib.json, else
+	                            * the sphere in the frames (solve/lightsrc.h) */
 	double shadow;             /* solve.shadow */
 	double saturation;         /* solve.saturation */
 	int flatten;               /* solve.flatten */
