@@ -388,11 +388,11 @@ static void job_done(void *arg)
 		json_object_set_new(e, "frames", json_integer(r->frames));
 		json_object_set_new(e, "warnings", q->warnings ? json_deep_copy(q->warnings) : json_array());
 		if (q->o.kind == SEQ_CALIBRATE)
-			LOG_I("calibration %s: done (%d frames), the rig's calibration is now %s", r->id, r->frames,
-			      r->material);
+			LOG_I("calibration %s: done (%d frame%s), the rig's calibration is now %s", r->id, r->frames,
+			      r->frames == 1 ? "" : "s", r->material);
 		else
-			LOG_I("scan %s: done (%d frames)%s%s", r->id, r->frames, r->material[0] ? ", material in " : "",
-			      r->material);
+			LOG_I("scan %s: done (%d frame%s)%s%s", r->id, r->frames, r->frames == 1 ? "" : "s",
+			      r->material[0] ? ", material in " : "", r->material);
 		for (size_t i = 0; i < json_array_size(q->warnings); i++)
 			LOG_W("scan %s: warning: %s", r->id, json_string_value(json_array_get(q->warnings, i)));
 	} else {
@@ -407,9 +407,11 @@ static void job_done(void *arg)
 		json_object_set_new(kept, "dir", json_string(r->dir));
 		json_object_set_new(kept, "frames", json_integer(r->frames));
 		json_object_set_new(e, "kept", kept);
-		LOG_W("%s %s: %s (%s): %s; %d frames kept in %s", q->o.kind == SEQ_CALIBRATE ? "calibration" : "scan",
-		      r->id, r->status, r->code, r->err.msg,
-		      r->frames, r->dir);
+		/* "scan ID cancelled: cancel requested by ...", "scan ID failed (camera): ..." */
+		int plain = !strcmp(r->status, r->code);
+		LOG_W("%s %s %s%s%s%s: %s; %d frame%s kept in %s", q->o.kind == SEQ_CALIBRATE ? "calibration" : "scan",
+		      r->id, r->status, plain ? "" : " (", plain ? "" : r->code, plain ? "" : ")", r->err.msg,
+		      r->frames, r->frames == 1 ? "" : "s", r->dir);
 	}
 	server_broadcast(d->srv, e);
 	json_decref(e);

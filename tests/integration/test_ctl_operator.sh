@@ -127,6 +127,10 @@ check "and the lights the daemon reports: all off" grep -q '^  lights: *all ligh
 check "scan.json says cancelled" status_is "$id" cancelled
 check "the daemon is idle when it returns" state_is idle
 check "the trace: all off" trace_ok "$T/trace"
+check "the daemon's log says it once: scan ID cancelled: cancel requested by ..., N frame(s) kept" \
+	grep -Eq "scan $id cancelled: cancel requested by .*; [0-9]+ frames? kept in " "$T/log"
+check "the daemon's log has no 'cancelled (cancelled)' and no '1 frames'" \
+	sh -c "! grep -Eq 'cancelled \\(cancelled\\)|[^0-9]1 frames' '$T/log'"
 
 
 # Ctrl-C on `scan --wait | tee log`: the Ctrl-C ends tee too; swatchctl still sees the
