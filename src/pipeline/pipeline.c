@@ -328,176 +328,167 @@ static json_t *lights_json(const struct ps_lights *L, const struct calib *c)
 	return a;
 }
 
-int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_result *res,
-	       struct sw_err *err)
-{
-	memset(res, 0, sizeof *res);
+/* One solve in progress: what the stages hand each other. */
+struct solve_run {
+	const char *scandir;
+	const struct solve_opts *o;
 	struct stage_plan plan;
-	double t_start = sw_now(), t;
-	json_t *timings = json_object();
-	json_t *mj = json_object();
-	json_t *warnings = json_array();
 	struct scan s;
+	int have_scan;
 	struct ps_frames f;
+	int streamed;
+	float *mask, *weight, **gain;
 	struct material m;
-	memset(&m, 0, sizeof m);
-	memset(&f, 0, sizeof f);
-	float *mask = NULL, *weight = NULL, **gain = NULL;
-	int have_scan = 0, rc = -1;
+	struct ps_lights L;
+	struct calib c;
+	int have_sphere;
 	char outdir[PATH_MAX];
+	char mj_path[PATH_MAX + 16];
+	json_t *mj, *inputs, *timings, *warnings;
+};
 
-	/* load */
-	if (o->cancel && *o->cancel) {
-		sw_err_set(err, "cancelled");
-		goto out;
-	}
-	t = sw_now();
-	if (scan_load(scandir, &s, 0, err))
-		goto out;
-	have_scan = 1;
-	scan_warnings(&s, warnings);
-	plan_make(&plan, o, &s);
-	if (plan_stage(&plan, "load", err))
-		goto out;
+/* load: the manifest, the frames (from the capture's stream when they match, else from disk),
+ * the mask and the outputs; material.json's inputs. Makes the plan, so reports itself. */
+static int st_load(struct solve_run *r, struct sw_err *err)
+{
+	const struct solve_opts *o = r->o;
+	if (scan_load(r->scandir, &r->s, 0, err))
+		return -1;
+	r->have_scan = 1;
+	scan_warnings(&r->s, r->warnings);
+	plan_make(&r->plan, o, &r->s);
+	if (plan_stage(&r->plan, "load", err))
+		return -1;
 	if (o->outdir)
-		snprintf(outdir, sizeof outdir, "%s", o->outdir);
+		snprintf(r->outdir, sizeof r->outdir, "%s", o->outdir);
 	else
-		snprintf(outdir, sizeof outdir, "%s/material", scandir);
-	int has_dark = scan_role_frame(&s, ROLE_DARK, BACKDROP_NONE) != NULL;
+		snprintf(r->outdir, sizeof r->outdir, "%s/material", r->scandir);
+	snprintf(r->mj_path, sizeof r->mj_path, "%s/material.json", r->outdir);
+	int has_dark = scan_role_frame(&r->s, ROLE_DARK, BACKDROP_NONE) != NULL;
 	struct solve_prepared *prep = o->prepared;
-	int streamed = prep && prep->f.n == s.nlights && frames_complete(&prep->f, has_dark) &&
-		       prep->f.saturation == o->saturation;
-	if (streamed) {
-		f = prep->f;
+	r->streamed = prep && prep->f.n == r->s.nlights && frames_complete(&prep->f, has_dark) &&
+		      prep->f.saturation == o->saturation;
+	if (r->streamed) {
+		r->f = prep->f;
 		memset(&prep->f, 0, sizeof prep->f);
-	} else if (frames_load(&s, o->saturation, &f, err)) {
-		sw_err_prefix(err, "load");
-		goto out;
+	} else if (frames_load(&r->s, o->saturation, &r->f, err)) {
+		return sw_err_prefix(err, "load");
 	}
-	if (s.mask[0] && frames_load_mask(&s, s.mask, f.w, f.h, &mask, err)) {
-		sw_err_prefix(err, "load");
-		goto out;
-	}
+	if (r->s.mask[0] && frames_load_mask(&r->s, r->s.mask, r->f.w, r->f.h, &r->mask, err))
+		return sw_err_prefix(err, "load");
 	/* the outputs: faulted in while capturing (streamed), else now, so that the solve pays
 	 * no page faults */
-	if (prep && prep->normal.data && prep->normal.w == f.w && prep->normal.h == f.h) {
-		m.normal = prep->normal;
-		m.albedo = prep->albedo;
-		m.confidence = prep->conf;
+	struct material *m = &r->m;
+	if (prep && prep->normal.data && prep->normal.w == r->f.w && prep->normal.h == r->f.h) {
+		m->normal = prep->normal;
+		m->albedo = prep->albedo;
+		m->confidence = prep->conf;
 		memset(&prep->normal, 0, sizeof prep->normal);
 		memset(&prep->albedo, 0, sizeof prep->albedo);
 		memset(&prep->conf, 0, sizeof prep->conf);
-	} else if (ps_outputs_alloc(f.w, f.h, &m.normal, &m.albedo, &m.confidence, 1, err)) {
-		sw_err_prefix(err, "load");
-		goto out;
+	} else if (ps_outputs_alloc(r->f.w, r->f.h, &m->normal, &m->albedo, &m->confidence, 1, err)) {
+		return sw_err_prefix(err, "load");
 	}
-	json_object_set_new(timings, "load", json_real(sw_now() - t));
+	const struct scan *s = &r->s;
+	json_object_set_new(r->mj, "format", json_string(MATERIAL_FORMAT));
+	json_object_set_new(r->mj, "scan", json_string(s->id[0] ? s->id : r->scandir));
+	r->inputs = json_object();
+	json_object_set_new(r->inputs, "dir", json_string(r->scandir));
+	json_object_set_new(r->inputs, "color", json_string(s->srgb ? "srgb" : "linear"));
+	json_object_set_new(r->inputs, "lights", json_integer(r->f.n));
+	double size[2] = { r->f.w, r->f.h };
+	json_object_set_new(r->inputs, "size", sw_json_vec(size, 2));
+	json_object_set_new(r->inputs, "dark", json_boolean(r->f.dark_present));
+	json_object_set_new(r->inputs, "streamed", json_boolean(r->streamed));
+	json_object_set_new(r->inputs, "mask", s->mask[0] ? json_string(s->mask) : json_null());
+	if (s->mm_per_px > 0)
+		json_object_set_new(r->inputs, "mm_per_px", json_real(s->mm_per_px));
+	json_object_set_new(r->mj, "inputs", r->inputs);
+	return 0;
+}
 
-	json_object_set_new(mj, "format", json_string(MATERIAL_FORMAT));
-	json_object_set_new(mj, "scan", json_string(s.id[0] ? s.id : scandir));
-	json_t *inputs = json_object();
-	json_object_set_new(inputs, "dir", json_string(scandir));
-	json_object_set_new(inputs, "color", json_string(s.srgb ? "srgb" : "linear"));
-	json_object_set_new(inputs, "lights", json_integer(f.n));
-	double size[2] = { f.w, f.h };
-	json_object_set_new(inputs, "size", sw_json_vec(size, 2));
-	json_object_set_new(inputs, "dark", json_boolean(f.dark_present));
-	json_object_set_new(inputs, "streamed", json_boolean(streamed));
-	json_object_set_new(inputs, "mask", s.mask[0] ? json_string(s.mask) : json_null());
-	if (s.mm_per_px > 0)
-		json_object_set_new(inputs, "mm_per_px", json_real(s.mm_per_px));
-	json_object_set_new(mj, "inputs", inputs);
-
-	/* lights */
-	if (plan_stage(&plan, "calibrate", err))
-		goto out;
-	t = sw_now();
-	struct ps_lights L;
-	struct calib c;
-	memset(&L, 0, sizeof L);
-	memset(&c, 0, sizeof c);
-	int have_sphere = 0;
+/* calibrate: the light directions by lightsrc's rule (scan.json, a calib.json, or the sphere
+ * in the frames), the sphere's circle, the flat field applied to the frames. */
+static int st_calibrate(struct solve_run *r, struct sw_err *err)
+{
+	const struct solve_opts *o = r->o;
+	const struct scan *s = &r->s;
+	struct ps_frames *f = &r->f;
+	struct calib *c = &r->c;
 	const char *lights_from;
 	char from_buf[PATH_MAX + 32];
-	L.n = f.n;
+	r->L.n = f->n;
 	char calib_path[PATH_MAX], note[PATH_MAX + 160];
-	int src = lightsrc_find(&s, o->calib, f.n, &c, calib_path, sizeof calib_path, note,
-				sizeof note, err);
-	if (src < 0) {
-		sw_err_prefix(err, "calibrate");
-		goto out;
-	}
+	int src = lightsrc_find(s, o->calib, f->n, c, calib_path, sizeof calib_path, note, sizeof note, err);
+	if (src < 0)
+		return sw_err_prefix(err, "calibrate");
 	if (note[0])
-		json_array_append_new(warnings, json_string(note));
+		json_array_append_new(r->warnings, json_string(note));
 	if (src == LIGHTSRC_SCAN) {
 		lights_from = "scan.json";
-		for (int k = 0; k < f.n; k++) {
-			memcpy(L.dir[k], s.lights[k], sizeof L.dir[k]);
-			L.intensity[k] = 1.0;
+		for (int k = 0; k < f->n; k++) {
+			memcpy(r->L.dir[k], s->lights[k], sizeof r->L.dir[k]);
+			r->L.intensity[k] = 1.0;
 		}
 	} else if (src == LIGHTSRC_FILE || src == LIGHTSRC_FOUND) {
 		snprintf(from_buf, sizeof from_buf, "calib.json %s", calib_path);
 		lights_from = from_buf;
-		have_sphere = c.radius > 0;
+		r->have_sphere = c->radius > 0;
 	} else {
 		const char *focal_from;
-		if (calibrate_frames(&s, &f, mask, o, &c, &focal_from, err)) {
-			sw_err_prefix(err, "calibrate");
-			goto out;
-		}
+		if (calibrate_frames(s, f, r->mask, o, c, &focal_from, err))
+			return sw_err_prefix(err, "calibrate");
 		lights_from = "sphere";
-		have_sphere = 1;
-		json_object_set_new(mj, "projection", json_string(c.perspective ? "perspective" : "orthographic"));
-		json_object_set_new(mj, "focal_from", json_string(focal_from));
-		if (!c.perspective)
-			json_array_append_new(warnings, json_string("no focal length known: light directions "
-								    "assume an orthographic view"));
+		r->have_sphere = 1;
+		json_object_set_new(r->mj, "projection", json_string(c->perspective ? "perspective" : "orthographic"));
+		json_object_set_new(r->mj, "focal_from", json_string(focal_from));
+		if (!c->perspective)
+			json_array_append_new(r->warnings, json_string("no focal length known: light directions "
+								       "assume an orthographic view"));
 	}
-	if (!s.has_lights)
-		for (int k = 0; k < f.n; k++) {
-			memcpy(L.dir[k], c.lights[k].dir, sizeof L.dir[k]);
-			L.intensity[k] = c.lights[k].intensity > 0 ? c.lights[k].intensity : 1.0;
+	if (!s->has_lights)
+		for (int k = 0; k < f->n; k++) {
+			memcpy(r->L.dir[k], c->lights[k].dir, sizeof r->L.dir[k]);
+			r->L.intensity[k] = c->lights[k].intensity > 0 ? c->lights[k].intensity : 1.0;
 		}
-	if (!have_sphere && s.has_sphere) {
-		c.center[0] = s.sphere_center[0];
-		c.center[1] = s.sphere_center[1];
-		c.radius = s.sphere_radius;
-		snprintf(c.sphere_from, sizeof c.sphere_from, "scan.json");
-		have_sphere = 1;
+	if (!r->have_sphere && s->has_sphere) {
+		c->center[0] = s->sphere_center[0];
+		c->center[1] = s->sphere_center[1];
+		c->radius = s->sphere_radius;
+		snprintf(c->sphere_from, sizeof c->sphere_from, "scan.json");
+		r->have_sphere = 1;
 	}
-	json_object_set_new(mj, "lights_from", json_string(lights_from));
-	if (have_sphere) {
+	json_object_set_new(r->mj, "lights_from", json_string(lights_from));
+	if (r->have_sphere) {
 		json_t *sp = json_object();
-		json_object_set_new(sp, "center", sw_json_vec(c.center, 2));
-		json_object_set_new(sp, "radius", json_real(c.radius));
-		json_object_set_new(sp, "from", json_string(c.sphere_from));
-		json_object_set_new(mj, "sphere", sp);
+		json_object_set_new(sp, "center", sw_json_vec(c->center, 2));
+		json_object_set_new(sp, "radius", json_real(c->radius));
+		json_object_set_new(sp, "from", json_string(c->sphere_from));
+		json_object_set_new(r->mj, "sphere", sp);
 	}
-	if (s.flatfield[0]) {
-		if (load_flatfield(&s, &f, &L, o->saturation, &gain, inputs, err)) {
-			sw_err_prefix(err, "calibrate");
-			goto out;
-		}
-		frames_apply_gain(&f, gain);
+	if (s->flatfield[0]) {
+		if (load_flatfield(s, f, &r->L, o->saturation, &r->gain, r->inputs, err))
+			return sw_err_prefix(err, "calibrate");
+		frames_apply_gain(f, r->gain);
 	}
-	json_object_set_new(mj, "lights", lights_json(&L, have_sphere && !s.has_lights ? &c : NULL));
-	json_object_set_new(timings, "calibrate", json_real(sw_now() - t));
+	json_object_set_new(r->mj, "lights", lights_json(&r->L, r->have_sphere && !s->has_lights ? c : NULL));
+	return 0;
+}
 
-	/* normals and albedo */
-	if (plan_stage(&plan, "solve", err))
-		goto out;
-	t = sw_now();
+/* solve: normals, albedo and confidence; the frames are given back after it. */
+static int st_solve(struct solve_run *r, struct sw_err *err)
+{
+	const struct solve_opts *o = r->o;
+	struct material *m = &r->m;
 	struct ps_opts po = { o->shadow, o->saturation, o->threads, 0 };
 	struct ps_stats st;
-	if (ps_solve_into(&f, &L, mask, &po, &m.normal, &m.albedo, &m.confidence, &st, err)) {
-		sw_err_prefix(err, "solve");
-		goto out;
-	}
-	frames_free(&f);
+	if (ps_solve_into(&r->f, &r->L, r->mask, &po, &m->normal, &m->albedo, &m->confidence, &st, err))
+		return sw_err_prefix(err, "solve");
+	frames_free(&r->f);
 	json_t *th = json_object();
 	json_object_set_new(th, "shadow", json_real(o->shadow));
 	json_object_set_new(th, "saturation", json_real(o->saturation));
-	json_object_set_new(mj, "thresholds", th);
+	json_object_set_new(r->mj, "thresholds", th);
 	json_t *rs = json_object();
 	json_object_set_new(rs, "pixels", json_integer(st.pixels));
 	json_object_set_new(rs, "unsolved", json_integer(st.fallback));
@@ -506,75 +497,70 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	json_object_set_new(rs, "relative_rms_median", json_real(st.resid_median));
 	json_object_set_new(rs, "relative_rms_p90", json_real(st.resid_p90));
 	json_object_set_new(rs, "threads", json_integer(st.threads));
-	json_object_set_new(mj, "residual", rs);
-	json_object_set_new(timings, "solve", json_real(sw_now() - t));
+	json_object_set_new(r->mj, "residual", rs);
+	return 0;
+}
 
-	/* flatten */
-	if (plan_stage(&plan, "flatten", err))
-		goto out;
-	t = sw_now();
-	size_t np = (size_t)m.normal.w * (size_t)m.normal.h;
-	weight = flatten_weight(m.confidence.data, mask, np, o->threads);
-	if (!weight) {
-		sw_err_set(err, "flatten: out of memory");
-		goto out;
-	}
-	if (have_sphere) {
+/* flatten: the low frequencies out of the normals (and albedo), weighted by confidence and
+ * the mask, the bead kept out; the mask joins the material. */
+static int st_flatten(struct solve_run *r, struct sw_err *err)
+{
+	const struct solve_opts *o = r->o;
+	struct material *m = &r->m;
+	const struct calib *c = &r->c;
+	size_t np = (size_t)m->normal.w * (size_t)m->normal.h;
+	r->weight = flatten_weight(m->confidence.data, r->mask, np, o->threads);
+	if (!r->weight)
+		return sw_err_set(err, "flatten: out of memory");
+	if (r->have_sphere) {
 		/* the bead is no fabric: keep it out of every blur */
-		double r = c.radius * 1.2 + 2;
-		for (int y = (int)fmax(0, c.center[1] - r); y <= (int)fmin(m.normal.h - 1, c.center[1] + r); y++)
-			for (int x = (int)fmax(0, c.center[0] - r); x <= (int)fmin(m.normal.w - 1, c.center[0] + r); x++)
-				if (hypot(x - c.center[0], y - c.center[1]) <= r)
-					weight[(size_t)y * (size_t)m.normal.w + (size_t)x] = 0;
+		double rad = c->radius * 1.2 + 2;
+		for (int y = (int)fmax(0, c->center[1] - rad); y <= (int)fmin(m->normal.h - 1, c->center[1] + rad); y++)
+			for (int x = (int)fmax(0, c->center[0] - rad); x <= (int)fmin(m->normal.w - 1, c->center[0] + rad); x++)
+				if (hypot(x - c->center[0], y - c->center[1]) <= rad)
+					r->weight[(size_t)y * (size_t)m->normal.w + (size_t)x] = 0;
 	}
 	double period = 0, sigma = o->flatten_sigma;
 	json_t *fl = json_object();
 	if ((o->flatten || o->flatten_albedo) && !(sigma > 0)) {
-		period = flatten_weave_period(&m.normal, weight);
-		sigma = flatten_auto_sigma(m.normal.w, m.normal.h, period);
+		period = flatten_weave_period(&m->normal, r->weight);
+		sigma = flatten_auto_sigma(m->normal.w, m->normal.h, period);
 		json_object_set_new(fl, "weave_period_px", json_real(period));
 	}
 	json_object_set_new(fl, "normals", json_boolean(o->flatten));
 	json_object_set_new(fl, "albedo", json_boolean(o->flatten_albedo));
 	json_object_set_new(fl, "sigma_px", json_real(sigma));
 	json_object_set_new(fl, "sigma_from", json_string(o->flatten_sigma > 0 ? "options" : "auto"));
-	json_object_set_new(mj, "flatten", fl);
+	json_object_set_new(r->mj, "flatten", fl);
 	if ((o->flatten || o->flatten_albedo) &&
-	    flatten_maps(o->flatten ? &m.normal : NULL, o->flatten_albedo ? &m.albedo : NULL, weight, sigma,
+	    flatten_maps(o->flatten ? &m->normal : NULL, o->flatten_albedo ? &m->albedo : NULL, r->weight, sigma,
 			 o->threads, err))
-		goto out;
-	SW_FREE(weight); /* nothing after flattening reads it */
-	json_object_set_new(timings, "flatten", json_real(sw_now() - t));
-
-	if (mask) {
-		if (img_alloc(&m.mask, m.normal.w, m.normal.h, 1, IMG_F32, err))
-			goto out;
-		memcpy(m.mask.data, mask, np * sizeof(float));
+		return -1;
+	SW_FREE(r->weight); /* nothing after flattening reads it */
+	if (r->mask) {
+		if (img_alloc(&m->mask, m->normal.w, m->normal.h, 1, IMG_F32, err))
+			return -1;
+		memcpy(m->mask.data, r->mask, np * sizeof(float));
 	}
-	m.mm_per_px = s.mm_per_px;
+	m->mm_per_px = r->s.mm_per_px;
+	return 0;
+}
 
-	/* the stages others own: finish reports its parts (matte, height, tile, export) into the
-	 * plan */
-	if (o->cancel && *o->cancel) {
-		sw_err_set(err, "cancelled");
-		goto out;
-	}
-	if (sw_mkdir_p(outdir, 0755, err))
-		goto out;
-	t = sw_now();
+/* finish: the stages others own (matte, height, tile, the tile's exports, the material
+ * files), which report their parts into the plan and time themselves: their times are listed
+ * beside the others, as "matte", "height", "tile", "export_tile". */
+static int st_finish(struct solve_run *r, struct sw_err *err)
+{
+	if (sw_mkdir_p(r->outdir, 0755, err))
+		return -1;
 	/* the same array: finish adds its warnings (a material with no seamless tile) to it */
-	json_object_set(mj, "warnings", warnings);
-	struct solve_opts fo = *o;
+	json_object_set(r->mj, "warnings", r->warnings);
+	struct solve_opts fo = *r->o;
 	fo.progress = plan_progress;
-	fo.user = &plan;
-	if (finish_material(&s, &m, &fo, outdir, mj, err)) {
-		sw_err_prefix(err, "finish");
-		goto out;
-	}
-	json_object_set_new(timings, "finish", json_real(sw_now() - t));
-	/* The finish stage times its own parts (matte, height, tile, its exports): list them
-	 * beside the others, as "matte", "height", "tile", "export_tile". */
-	json_t *ft = json_object_get(json_object_get(mj, "finish"), "timings");
+	fo.user = &r->plan;
+	if (finish_material(&r->s, &r->m, &fo, r->outdir, r->mj, err))
+		return sw_err_prefix(err, "finish");
+	json_t *ft = json_object_get(json_object_get(r->mj, "finish"), "timings");
 	const char *fk;
 	json_t *fv;
 	json_object_foreach(ft, fk, fv) {
@@ -585,66 +571,108 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 			name[n - 2] = '\0';
 		if (strcmp(name, "export") == 0)
 			snprintf(name, sizeof name, "export_tile");
-		json_object_set(timings, name, fv);
+		json_object_set(r->timings, name, fv);
 	}
-	/* the maps: still the export stage finish began */
-	if (plan_stage(&plan, "export", err))
-		goto out;
-	t = sw_now();
+	return 0;
+}
+
+/* export: the full-frame maps, then material.json (before the preview, which reads it: tile
+ * size, shading; written again at the end with the preview's time and any warning). */
+static int st_export(struct solve_run *r, struct sw_err *err)
+{
 	json_t *files = json_object();
-	json_object_set_new(mj, "maps", files);
-	if (export_maps(outdir, &m, files, err)) {
-		sw_err_prefix(err, "export");
-		goto out;
+	json_object_set_new(r->mj, "maps", files);
+	if (export_maps(r->outdir, &r->m, files, err))
+		return sw_err_prefix(err, "export");
+	json_object_set(r->mj, "timings", r->timings);
+	json_object_set(r->mj, "warnings", r->warnings);
+	return sw_json_write_atomic(r->mj_path, r->mj, err);
+}
+
+/* preview: the default render of the material folder; a failure is a warning, not an error. */
+static int st_preview(struct solve_run *r, struct sw_err *err)
+{
+	(void)err;
+	char prev[PATH_MAX + 16];
+	snprintf(prev, sizeof prev, "%s/preview.png", r->outdir);
+	struct sw_err perr = { { 0 }, 0 };
+	if (render_preview(r->outdir, prev, &perr)) {
+		char msg[sizeof perr.msg + 16];
+		snprintf(msg, sizeof msg, "preview: %s", perr.msg);
+		json_array_append_new(r->warnings, json_string(msg));
 	}
-	json_object_set_new(timings, "export", json_real(sw_now() - t));
-	char path[PATH_MAX + 16];
-	snprintf(path, sizeof path, "%s/material.json", outdir);
-	/* material.json goes out before the preview, which reads it (tile size, shading); it is
-	 * written again below with the preview's time and any warning. */
-	json_object_set(mj, "timings", timings);
-	json_object_set(mj, "warnings", warnings);
-	if (sw_json_write_atomic(path, mj, err))
-		goto out;
-	if (o->preview) {
-		if (plan_stage(&plan, "preview", err))
+	return 0;
+}
+
+/* The solve's stages in order. Before each: cancel, then its progress (load reports itself,
+ * once the plan is known; finish's parts report through the plan); each is timed under its
+ * name in material.json's timings. */
+static const struct solve_stage {
+	const char *name;
+	int (*run)(struct solve_run *r, struct sw_err *err);
+	int reports;   /* the driver reports the stage by name in the plan */
+} solve_stages[] = {
+	{ "load", st_load, 0 },
+	{ "calibrate", st_calibrate, 1 },
+	{ "solve", st_solve, 1 },
+	{ "flatten", st_flatten, 1 },
+	{ "finish", st_finish, 0 },
+	{ "export", st_export, 1 },
+	{ "preview", st_preview, 1 },
+};
+
+int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_result *res,
+	       struct sw_err *err)
+{
+	memset(res, 0, sizeof *res);
+	struct solve_run r;
+	memset(&r, 0, sizeof r);
+	r.scandir = scandir;
+	r.o = o;
+	r.timings = json_object();
+	r.mj = json_object();
+	r.warnings = json_array();
+	double t_start = sw_now();
+	int rc = -1;
+	for (size_t i = 0; i < sizeof solve_stages / sizeof solve_stages[0]; i++) {
+		const struct solve_stage *st = &solve_stages[i];
+		if (st->run == st_preview && !o->preview)
+			continue;
+		if (o->cancel && *o->cancel) {
+			sw_err_set(err, "cancelled");
 			goto out;
-		t = sw_now();
-		char prev[PATH_MAX + 16];
-		snprintf(prev, sizeof prev, "%s/preview.png", outdir);
-		struct sw_err perr = { { 0 }, 0 };
-		if (render_preview(outdir, prev, &perr)) {
-			char msg[sizeof perr.msg + 16];
-			snprintf(msg, sizeof msg, "preview: %s", perr.msg);
-			json_array_append_new(warnings, json_string(msg));
 		}
-		json_object_set_new(timings, "preview", json_real(sw_now() - t));
+		if (st->reports)
+			plan_report(&r.plan, st->name);
+		double t = sw_now();
+		if (st->run(&r, err))
+			goto out;
+		json_object_set_new(r.timings, st->name, json_real(sw_now() - t));
 	}
-	json_object_set_new(timings, "total", json_real(sw_now() - t_start));
-	json_object_set_new(mj, "timings", timings);
-	timings = NULL;
-	json_object_set(mj, "warnings", warnings);
-	if (sw_json_write_atomic(path, mj, err))
+	json_object_set_new(r.timings, "total", json_real(sw_now() - t_start));
+	json_object_set(r.mj, "timings", r.timings);
+	json_object_set(r.mj, "warnings", r.warnings);
+	if (sw_json_write_atomic(r.mj_path, r.mj, err))
 		goto out;
-	if (!realpath(outdir, res->material_dir))
-		snprintf(res->material_dir, sizeof res->material_dir, "%s", outdir);
-	res->material = mj;
-	mj = NULL;
+	if (!realpath(r.outdir, res->material_dir))
+		snprintf(res->material_dir, sizeof res->material_dir, "%s", r.outdir);
+	res->material = r.mj;
+	r.mj = NULL;
 	rc = 0;
 out:
-	if (gain) {
-		for (int k = 0; k < s.nlights; k++)
-			free(gain[k]);
-		free(gain);
+	if (r.gain) {
+		for (int k = 0; k < r.s.nlights; k++)
+			free(r.gain[k]);
+		free(r.gain);
 	}
-	free(weight);
-	free(mask);
-	frames_free(&f);
-	material_free(&m);
-	if (have_scan)
-		scan_free(&s);
-	json_decref(timings);
-	json_decref(warnings);
-	json_decref(mj);
+	free(r.weight);
+	free(r.mask);
+	frames_free(&r.f);
+	material_free(&r.m);
+	if (r.have_scan)
+		scan_free(&r.s);
+	json_decref(r.timings);
+	json_decref(r.warnings);
+	json_decref(r.mj);
 	return rc;
 }
