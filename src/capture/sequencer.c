@@ -20,6 +20,8 @@
 #include "base/fs.h"
 #include "base/json.h"
 #include "base/log.h"
+#include "capture/camfile.h"
+#include "capture/preflight.h"
 #include "solve/calib.h"
 
 static const char *const state_names[] = { "idle", "capturing", "waiting", "solving" };
@@ -57,76 +59,6 @@ void seq_opts_from_config(struct seq_opts *o, const struct sw_config *cfg)
 	o->white_card = cfg_bool(cfg, "calibration.white_card");
 	snprintf(o->rig_name, sizeof o->rig_name, "%s", cfg_str(cfg, "rig.name"));
 	o->focal_px = cfg_dbl(cfg, "camera.focal_px");
-}
-
-/* ---- plan ------------------------------------------------------------------------------ */
-
-static struct seq_shot *add_shot(struct seq_shot *out, int *n, int max, enum frame_role role,
-				 int light, enum backdrop bd, uint32_t mask, const char *prompt)
-{
-	if (*n >= max)
-		return NULL;
-	struct seq_shot *s = &out[(*n)++];
-	memset(s, 0, sizeof *s);
-	s->role = role;
-	s->light = light;
-	s->bd = bd;
-	s->mask = mask;
-	s->prompt = prompt;
-	if (role == ROLE_LIGHT)
-		snprintf(s->name, sizeof s->name, "light-%d", light);
-	else if (role == ROLE_DARK)
-		snprintf(s->name, sizeof s->name, "dark");
-	else
-		snprintf(s->name, sizeof s->name, "%s-%s", scan_role_name(role), scan_backdrop_name(bd));
-	return s;
-}
-
-int seq_plan(const struct seq_opts *o, const struct lights *l, struct seq_shot *out, int max,
-	     struct sw_err *err)
-{
-	int n = 0;
-	uint32_t front = l->count >= 32 ? 0xffffffffu : (1u << l->count) - 1;
-	if (o->dark_frame)
-		add_shot(out, &n, max, ROLE_DARK, -1, BACKDROP_NONE, 0, NULL);
-	for (int k = 0; k < l->count; k++)
-		add_shot(out, &n, max, ROLE_LIGHT, k, BACKDROP_NONE, 1u << k, NULL);
-	if (o->kind == SEQ_CALIBRATE) {
-		if (o->white_card)
-			for (int k = 0; k < l->count; k++) {
-				struct seq_shot *s = add_shot(out, &n, max, ROLE_LIGHT, k, BACKDROP_NONE,
-							      1u << k, k == 0 ? "lay the white card where the swatch goes, then continue" : NULL);
-				if (s)
-					s->white_card = 1;
-			}
-		return n;
-	}
-	if (!o->perforated)
-		return n;
-	if (o->backlight) {
-		if (l->backlight < 0)
-			return sw_err_set(err, "scan.backdrop=backlight but the rig has no backlight channel (lights.backlight)");
-		uint32_t back = 1u << l->backlight;
-		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_BLACK, front, NULL);
-		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_WHITE, front | back, NULL);
-		if (o->clean_frames) {
-			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_BLACK, front,
-				 "take the swatch away, then continue");
-			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_WHITE, front | back, NULL);
-		}
-	} else {
-		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_BLACK, front,
-			 "put the black backdrop under the swatch, then continue");
-		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_WHITE, front,
-			 "put the white backdrop under the swatch, then continue");
-		if (o->clean_frames) {
-			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_BLACK, front,
-				 "take the swatch away and put the black backdrop back, then continue");
-			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_WHITE, front,
-				 "put the white backdrop in, then continue");
-		}
-	}
-	return n;
 }
 
 /* ---- helpers --------------------------------------------------------------------------- */
@@ -273,142 +205,6 @@ static int fail(struct seq *q, const char *code, const struct sw_err *e)
 	return -1;
 }
 
-static const char *ext_of(const char *name)
-{
-	const char *dot = strrchr(name, '.');
-	return dot && dot[1] && strlen(dot) < 8 && !strchr(dot, '/') ? dot : ".bin";
-}
-
-static int is_raw(const char *ext)
-{
-	static const char *const raw[] = { ".cr2", ".cr3", ".nef", ".arw", ".dng", ".raf",
-					   ".orf", ".rw2", ".pef", ".srw", ".nrw", ".crw" };
-	for (size_t i = 0; i < sizeof raw / sizeof *raw; i++)
-		if (!strcasecmp(ext, raw[i]))
-			return 1;
-	return 0;
-}
-
-/* The extension a downloaded file is saved with (lower case, with the dot): from its mime
- * type when that names an image type, else from the camera's file name, else from its first
- * bytes; ".bin" when nothing tells. */
-static void file_ext(const struct cam_file *f, char *ext, size_t size)
-{
-	static const struct { const char *mime, *ext; } types[] = {
-		{ "image/jpeg", ".jpg" }, { "image/png", ".png" }, { "image/tiff", ".tif" },
-		{ "image/x-exr", ".exr" }, { "image/x-adobe-dng", ".dng" }, { "image/dng", ".dng" },
-		{ "image/x-canon-cr2", ".cr2" }, { "image/x-canon-cr3", ".cr3" },
-		{ "image/x-canon-crw", ".crw" }, { "image/x-nikon-nef", ".nef" },
-		{ "image/x-nikon-nrw", ".nrw" }, { "image/x-sony-arw", ".arw" },
-		{ "image/x-fuji-raf", ".raf" }, { "image/x-olympus-orf", ".orf" },
-		{ "image/x-panasonic-rw2", ".rw2" }, { "image/x-panasonic-raw2", ".rw2" },
-		{ "image/x-pentax-pef", ".pef" }, { "image/x-samsung-srw", ".srw" },
-	};
-	const char *e = NULL;
-	for (size_t i = 0; i < sizeof types / sizeof *types && !e; i++)
-		if (!strcasecmp(f->mime, types[i].mime))
-			e = types[i].ext;
-	if (!e && strcmp(ext_of(f->name), ".bin") != 0)
-		e = ext_of(f->name);
-	const unsigned char *p = f->data;
-	if (!e && f->size >= 8 && !memcmp(p, "\x89PNG\r\n\x1a\n", 8))
-		e = ".png";
-	if (!e && f->size >= 3 && p[0] == 0xff && p[1] == 0xd8 && p[2] == 0xff)
-		e = ".jpg";
-	if (!e && f->size >= 4 && (!memcmp(p, "II*\0", 4) || !memcmp(p, "MM\0*", 4)))
-		e = ".tif";
-	snprintf(ext, size, "%s", e ? e : ".bin");
-	for (char *c = ext; *c; c++)
-		if (*c >= 'A' && *c <= 'Z')
-			*c = (char)(*c - 'A' + 'a');
-}
-
-/* How well a file serves as the frame: RAW 3, a 16-bit PNG or TIFF or an EXR (linear) 2,
- * anything else (JPEG, 8-bit PNG: sRGB) 1. */
-static int file_rank(const struct cam_file *f)
-{
-	char ext[8];
-	file_ext(f, ext, sizeof ext);
-	if (is_raw(ext))
-		return 3;
-	if (!strcmp(ext, ".png"))
-		return f->size > 25 && f->data[24] == 16 ? 2 : 1;
-	if (!strcmp(ext, ".exr") || !strcmp(ext, ".tif"))
-		return 2;
-	return 1;
-}
-
-/* Picks the frame among a capture's files (RAW+JPEG: the RAW): the best ranked, the first
- * of equals. */
-static int primary_file(const struct cam_capture *c)
-{
-	int best = 0;
-	for (int i = 1; i < c->nfiles; i++)
-		if (file_rank(&c->files[i]) > file_rank(&c->files[best]))
-			best = i;
-	return best;
-}
-
-/* The name capture file i is saved under, relative to the scan folder: frames/STEM.ext for
- * the primary, frames/STEM-2.ext, -3... for the others in their order. */
-static void file_name(const struct seq_shot *shot, const struct cam_capture *c, int i, char *name, size_t size)
-{
-	int p = primary_file(c), n = 2;
-	for (int j = 0; j < i; j++)
-		n += j != p;
-	char ext[8];
-	file_ext(&c->files[i], ext, sizeof ext);
-	if (i == p)
-		snprintf(name, size, "frames/%s%s", shot->name, ext);
-	else
-		snprintf(name, size, "frames/%s-%d%s", shot->name, n, ext);
-}
-
-/* Writes the capture's files from index `from` on into dir/frames under their file_name
- * (those before are written already); *also gets a new array of the others' names, or NULL. */
-static int write_files(const char *dir, const struct seq_shot *shot, const struct cam_capture *c, int from,
-		       json_t **also, struct sw_err *err)
-{
-	char frames[PATH_MAX];
-	*also = NULL;
-	if (sw_path_join(frames, sizeof frames, dir, "frames"))
-		return sw_err_set(err, "%s: path too long", dir);
-	if (sw_mkdir_p(frames, 0755, err))
-		return -1;
-	int p = primary_file(c);
-	for (int i = 0; i < c->nfiles; i++) {
-		char name[96], path[PATH_MAX];
-		file_name(shot, c, i, name, sizeof name);
-		if (sw_path_join(path, sizeof path, dir, name))
-			return sw_err_set(err, "%s: path too long", dir);
-		if (i >= from && sw_write_file_atomic_uncached(path, c->files[i].data, c->files[i].size, err)) {
-			json_decref(*also);
-			*also = NULL;
-			return -1;
-		}
-		if (i != p) {
-			if (!*also)
-				*also = json_array();
-			json_array_append_new(*also, json_string(name));
-		}
-	}
-	return 0;
-}
-
-static int decode_frame(const char *dir, const char *rel, const struct cam_file *f,
-			struct img *out, struct sw_err *err)
-{
-	char ext[8];
-	file_ext(f, ext, sizeof ext);
-	if (is_raw(ext) || !f->data) { /* RAW, or bytes gone: from the file */
-		char path[PATH_MAX];
-		if (sw_path_join(path, sizeof path, dir, rel))
-			return sw_err_set(err, "path too long");
-		return img_load(path, out, NULL, err);
-	}
-	return img_decode(f->data, f->size, rel, out, err);
-}
-
 /* Copies the scene keys the camera knows (the mock's replay) into a new scan. */
 static void apply_scene(struct seq *q)
 {
@@ -481,85 +277,6 @@ static int apply_calibration(struct seq *q, struct sw_err *err)
 	return rc;
 }
 
-/* ---- pre-flight ------------------------------------------------------------------------ */
-
-int seq_check_scan_dir(const char *dir, struct sw_err *err)
-{
-	if (!dir[0])
-		return sw_err_set(err, "scan.dir is not set");
-	if (sw_mkdir_p(dir, 0755, err))
-		return sw_err_prefix(err, "scan.dir");
-	struct stat st;
-	if (stat(dir, &st) < 0)
-		return sw_err_errno(err, "scan.dir %s", dir);
-	if (!S_ISDIR(st.st_mode))
-		return sw_err_set(err, "scan.dir %s is not a directory", dir);
-	/* what a scan does first: a file created in it (permissions, a read-only mount, /proc) */
-	char probe[PATH_MAX];
-	if (snprintf(probe, sizeof probe, "%s/.swatchd-probe-XXXXXX", dir) >= (int)sizeof probe)
-		return sw_err_set(err, "scan.dir %s: path too long", dir);
-	int fd = mkstemp(probe);
-	if (fd < 0)
-		return sw_err_errno(err, "scan.dir %s is not writable: creating a file in it", dir);
-	close(fd);
-	unlink(probe);
-	return 0;
-}
-
-/* The rig's calibration, when the scan will use it (apply_calibration), must have a light
- * per light of the rig: else the solve fails, after the whole capture. */
-static int check_calibration(const struct seq_opts *o, const struct lights *l, const struct camera *c,
-			     struct sw_err *err)
-{
-	if (o->kind != SEQ_SCAN || o->use_sphere || !sw_exists(o->calibration))
-		return 0;
-	const json_t *sl = c && json_is_object(c->scene) ? json_object_get(c->scene, "lights") : NULL;
-	if (json_is_array(sl) && json_array_size(sl) == (size_t)l->count)
-		return 0; /* the scan carries its lights (apply_scene) */
-	struct calib *cal = sw_xcalloc(1, sizeof *cal);
-	int rc = 0;
-	if (calib_load(o->calibration, cal, err))
-		rc = sw_err_prefix(err, "calibration.file");
-	else if (cal->n != l->count)
-		rc = sw_err_set(err, "calibration %s has %d lights but the rig has %d (lights.count): "
-				"calibrate again (swatchctl calibrate), or set lights.count to the rig's lights",
-				o->calibration, cal->n, l->count);
-	free(cal);
-	return rc;
-}
-
-/* Everything that can be known before the first shutter: scan.dir (checked at each scan: a
- * disk may have gone), the plan, the calibration the scan will use, the camera (there, its
- * settings usable: the backend's prepare) and that it can take every planned shot (the mock
- * camera's replay has its frames). Returns the plan's length, or -1 with err and code (io,
- * rig). Nothing is created or switched. */
-static int preflight(const struct seq_opts *o, struct lights *l, struct camera *c, struct seq_shot *shots,
-		     const char **code, struct sw_err *err)
-{
-	*code = "io";
-	if (seq_check_scan_dir(o->scan_root, err))
-		return -1;
-	*code = "rig";
-	int n = seq_plan(o, l, shots, SEQ_SHOTS_MAX, err);
-	if (n < 0)
-		return -1;
-	if (check_calibration(o, l, c, err))
-		return -1;
-	if (camera_prepare(c, err))
-		return sw_err_prefix(err, "camera");
-	for (int i = 0; i < n; i++) {
-		struct cam_shot cs = {
-			.role = scan_role_name(shots[i].role),
-			.light = shots[i].light,
-			.backdrop = shots[i].bd ? scan_backdrop_name(shots[i].bd) : NULL,
-			.index = i,
-		};
-		if (camera_can_shoot(c, &cs, err))
-			return sw_err_prefix(err, "capture %d of %d", i + 1, n);
-	}
-	return n;
-}
-
 /* ---- begin / run / end ----------------------------------------------------------------- */
 
 int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct camera *c,
@@ -588,7 +305,7 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 				  "at most %d characters", label, SCAN_LABEL_MAX);
 	struct seq_shot shots[SEQ_SHOTS_MAX];
 	const char *code;
-	int n = preflight(o, l, c, shots, &code, err);
+	int n = seq_preflight(o, l, c, shots, &code, err);
 	snprintf(q->res.code, sizeof q->res.code, "%s", code);
 	if (n < 0)
 		return -1;
@@ -797,7 +514,7 @@ static int frame_srgb(const struct seq *q, const struct cam_capture *cap)
 		return !strcmp(cap->color, "srgb");
 	if (json_object_get(q->camera->scene, "color"))
 		return q->scan.srgb;
-	return file_rank(&cap->files[primary_file(cap)]) == 1;
+	return camfile_rank(&cap->files[camfile_primary(cap)]) == 1;
 }
 
 static void stream_frame(struct seq *q, const struct seq_shot *shot, const char *rel, struct img *im, int streamed)
@@ -819,7 +536,7 @@ static void stream_frame(struct seq *q, const struct seq_shot *shot, const char 
 	/* the check's image is the file decoded, but for RAW the stream develops the file itself
 	 * (it needs to know the samples are linear) */
 	const char *dot = strrchr(rel, '.');
-	int raw = dot && is_raw(dot);
+	int raw = dot && camfile_is_raw(dot);
 	ps_stream_add(q->stream, shot->role == ROLE_DARK ? FRAMES_DARK : shot->light, path, rel,
 		      im->data && !raw ? im : NULL);
 }
@@ -862,7 +579,7 @@ static void check_streamed(struct seq_frame *f)
 	/* the bytes: arriving (f->cap is not filled before the download ends), or downloaded */
 	struct sw_flow whole, *bytes = &f->flow;
 	if (!f->early) {
-		const struct cam_file *cf = &f->cap.files[primary_file(&f->cap)];
+		const struct cam_file *cf = &f->cap.files[camfile_primary(&f->cap)];
 		sw_flow_wrap(&whole, cf->data, cf->size);
 		bytes = &whole;
 	}
@@ -921,7 +638,7 @@ static void check_frame(struct seq_frame *f)
 		return;
 	}
 	struct img im = { 0 };
-	if (decode_frame(f->target->dir, f->rel, &f->cap.files[primary_file(&f->cap)], &im, &f->err)) {
+	if (camfile_decode(f->target->dir, f->rel, &f->cap.files[camfile_primary(&f->cap)], &im, &f->err)) {
 		sw_err_prefix(&f->err, "%s: the downloaded file is not a usable image", f->what);
 		snprintf(f->code, sizeof f->code, "frame");
 		f->rc = -1;
@@ -1057,14 +774,14 @@ static struct sw_flow *sink_begin(struct cam_sink *base, int file, const char *n
 	snprintf(one.files[0].mime, sizeof one.files[0].mime, "%s", mime);
 	one.nfiles = 1;
 	char ext[8];
-	file_ext(&one.files[0], ext, sizeof ext);
+	camfile_ext(&one.files[0], ext, sizeof ext);
 	struct ps_stream *stream = NULL;
 	if (!strcmp(ext, ".png") && !shot->white_card && (shot->role == ROLE_LIGHT || shot->role == ROLE_DARK) &&
 	    json_object_get(q->camera->scene, "color"))
 		stream = stream_for(q, q->scan.srgb);
 	struct sw_err e = { { 0 }, 0 };
 	/* (a folder removed is not made again: store_frame says so) */
-	if ((!stream && !is_raw(ext)) || folder_intact(q, &e))
+	if ((!stream && !camfile_is_raw(ext)) || folder_intact(q, &e))
 		return NULL;
 	/* Only one frame's check at a time touches q->fc: the one before is over by now (it
 	 * ended with its download), and its bytes can go before these come. */
@@ -1079,7 +796,7 @@ static struct sw_flow *sink_begin(struct cam_sink *base, int file, const char *n
 	f->target = shot->white_card ? &q->white : &q->scan;
 	f->stream = stream;
 	snprintf(f->what, sizeof f->what, "%s", sk->what);
-	file_name(shot, &one, 0, f->rel, sizeof f->rel);
+	camfile_name(shot, &one, 0, f->rel, sizeof f->rel);
 	if (sw_path_join(frames, sizeof frames, f->target->dir, "frames") || sw_mkdir_p(frames, 0755, &e) ||
 	    sw_path_join(f->path, sizeof f->path, f->target->dir, f->rel) || sw_flow_init(&f->flow, size, &e)) {
 		LOG_W("scan %s: %s: %s; it is taken whole", q->res.id, f->what, e.msg[0] ? e.msg : "path too long");
@@ -1115,14 +832,14 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 {
 	struct sw_err e = { 0 };
 	int from = 0, arrived = 0; /* files already written, as they downloaded; the frame one */
-	if (f->early && primary_file(cap) == 0 && cap->files[0].data == f->flow.data) {
+	if (f->early && camfile_primary(cap) == 0 && cap->files[0].data == f->flow.data) {
 		f->cap = *cap;
 		pthread_join(f->wth, NULL);
 		int decoding = f->stream != NULL, rc = f->wrc;
 		if (rc)
 			e = f->werr;
 		else if (decoding)
-			rc = folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, 1, &f->also, &e);
+			rc = folder_intact(q, &e) || camfile_write(f->target->dir, shot, &f->cap, 1, &f->also, &e);
 		if (rc) {
 			if (f->wrc == 0)
 				unlink(f->path);
@@ -1162,7 +879,7 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 			q->stream_off = 1;
 		}
 		struct scan *target = shot->white_card ? &q->white : &q->scan;
-		file_name(shot, cap, 0, name, sizeof name);
+		camfile_name(shot, cap, 0, name, sizeof name);
 		if (!wrc && (sw_path_join(path, sizeof path, target->dir, name) || rename(written, path) < 0))
 			wrc = sw_err_errno(&e, "renaming %s to %s", written, name);
 		if (wrc) {
@@ -1181,14 +898,14 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 	f->target = shot->white_card ? &q->white : &q->scan;
 	f->cap = *cap;
 	snprintf(f->what, sizeof f->what, "%s", what);
-	file_name(shot, &f->cap, primary_file(&f->cap), f->rel, sizeof f->rel);
+	camfile_name(shot, &f->cap, camfile_primary(&f->cap), f->rel, sizeof f->rel);
 	/* Decoding always runs for checked frames; the first frame is decoded even without checks
 	 * so that a camera delivering garbage is caught before a whole scan. A frame decoded from
 	 * the downloaded bytes is decoded while its files are written (RAW is developed from the
 	 * file, after). */
 	char ext[8];
-	file_ext(&f->cap.files[primary_file(&f->cap)], ext, sizeof ext);
-	int decode = q->o.check || shot->role == ROLE_DARK || index == 0, early = decode && !is_raw(ext);
+	camfile_ext(&f->cap.files[camfile_primary(&f->cap)], ext, sizeof ext);
+	int decode = q->o.check || shot->role == ROLE_DARK || index == 0, early = decode && !camfile_is_raw(ext);
 	/* a light or dark frame of the scan goes into the solve's stream as it is checked */
 	if (early && f->target == &q->scan && (shot->role == ROLE_LIGHT || shot->role == ROLE_DARK))
 		f->stream = stream_for(q, frame_srgb(q, &f->cap));
@@ -1197,7 +914,7 @@ static int store_frame(struct seq *q, const struct seq_shot *shot, int index, in
 		if (pthread_create(&f->th, NULL, check_main, f) == 0)
 			f->threaded = 1;
 	}
-	if (folder_intact(q, &e) || write_files(f->target->dir, shot, &f->cap, from, &f->also, &e)) {
+	if (folder_intact(q, &e) || camfile_write(f->target->dir, shot, &f->cap, from, &f->also, &e)) {
 		if (f->threaded)
 			pthread_join(f->th, NULL);
 		f->threaded = 0;
@@ -1589,54 +1306,4 @@ void seq_end(struct seq *q)
 	pthread_cond_destroy(&q->cond);
 	pthread_cond_destroy(&q->hb_cond);
 	q->begun = 0;
-}
-
-/* ---- crash recovery -------------------------------------------------------------------- */
-
-int seq_mark_interrupted(const char *root, struct sw_err *err)
-{
-	DIR *d = opendir(root);
-	if (!d) {
-		if (errno == ENOENT)
-			return 0;
-		return sw_err_errno(err, "scan.dir %s", root);
-	}
-	int marked = 0;
-	struct dirent *de;
-	while ((de = readdir(d))) {
-		if (de->d_name[0] == '.' || !sw_path_is_contained(de->d_name))
-			continue;
-		char dir[PATH_MAX], path[PATH_MAX];
-		if (sw_path_join(dir, sizeof dir, root, de->d_name) ||
-		    sw_path_join(path, sizeof path, dir, "scan.json") || !sw_exists(path))
-			continue;
-		json_t *j;
-		struct sw_err e;
-		if (sw_json_load(path, &j, &e)) {
-			LOG_W("scan %s: %s", de->d_name, e.msg);
-			continue;
-		}
-		char st[32];
-		snprintf(st, sizeof st, "%s", json_string_value(json_object_get(j, "status")) ?: "");
-		if (!strcmp(st, "capturing") || !strcmp(st, "waiting") || !strcmp(st, "solving")) {
-			char msg[160];
-			snprintf(msg, sizeof msg, "the daemon stopped (a crash or a kill) while the scan was %s", st);
-			json_t *eo = json_object();
-			json_object_set_new(eo, "code", json_string("interrupted"));
-			json_object_set_new(eo, "message", json_string(msg));
-			json_object_set_new(eo, "frames_kept",
-					    json_integer((json_int_t)json_array_size(json_object_get(j, "frames"))));
-			json_object_set_new(j, "status", json_string("interrupted"));
-			json_object_set_new(j, "error", eo);
-			if (sw_json_write_atomic(path, j, &e))
-				LOG_E("scan %s: marking interrupted: %s", de->d_name, e.msg);
-			else {
-				LOG_W("scan %s was left %s: marked interrupted", de->d_name, st);
-				marked++;
-			}
-		}
-		json_decref(j);
-	}
-	closedir(d);
-	return marked;
 }
