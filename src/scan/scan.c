@@ -141,9 +141,9 @@ static json_t *frame_extra(const json_t *f)
 
 /* ---- near misses of known keys -------------------------------------------------------- */
 
-/* The keys a manifest may hold (DESIGN.md's and what swatchd records), those of a frame
- * object, of "camera" and of "sphere". Other keys are kept, unread; one that looks like a
- * typo of a known key is a warning. */
+/* The keys a manifest may hold (docs/SCAN-FORMAT.md: the base keys and what swatchd
+ * records), those of a frame object, of "camera" and of "sphere". Other keys are kept,
+ * unread; one that looks like a typo of a known key is a warning. */
 static const char *const top_keys[] = { "format", "id", "color", "frames", "camera", "mm_per_px",
 	"mask", "sphere", "lights", "calibration", "flatfield", "status", "error", "kind", "label",
 	"perforated", "rig", "started", "finished", "calibration_from", "material", NULL };

@@ -91,7 +91,7 @@ done
 check "knocked: the scan ends" wait_for 60 sh -c "[ -s '$T/wait.rc' ]"
 sed 's/^/  | /' "$T/wait.out"
 check "knocked: scan --wait fails" [ "$(cat "$T/wait.rc")" != 0 ]
-check "knocked: the shift is named" grep -Eq 'failed: check: the backdrop white frame: the camera moved 5\.[89] px \(\+5\.0, \+3\.0\) since the backdrop black frame \(at most 4\.0\)' "$T/wait.out"
+check "knocked: the shift is named" grep -Eq 'failed \(check: the backdrop white frame: the camera moved 5\.[89] px \(\+5\.0, \+3\.0\) since the backdrop black frame \(at most 4\.0\)' "$T/wait.out"
 id=$(ls "$T/scans" | grep -- '-knocked$')
 check "knocked: scan.json says failed, code check" sh -c "grep -q '\"status\": \"failed\"' '$T/scans/$id/scan.json' && grep -q '\"code\": \"check\"' '$T/scans/$id/scan.json'"
 check "knocked: the daemon serves on" state_is idle
