@@ -59,7 +59,8 @@ TESTTOOL_BIN := $(patsubst tests/tools/%.c,$(BUILD)/tests/tools/%,$(sort $(wildc
 TEST_TOOLS := $(BUILD)/vcam $(TESTTOOL_BIN)
 
 .SECONDARY:
-.PHONY: all deps check test unit integration demo bench fuzz fuzz-build fuzz-replay install clean firmware valgrind
+.PHONY: all deps check test unit integration demo bench fuzz fuzz-build fuzz-replay install clean firmware valgrind \
+	scenes accuracy
 all: $(PROGS) firmware
 
 $(BUILD)/obj/%.o: %.c
@@ -123,6 +124,18 @@ fuzz: deps
 # tests/valgrind.supp), on the plain build. Too slow for check: run on its own.
 valgrind: all $(UNIT_BIN) $(TEST_TOOLS)
 	sh tests/valgrind.sh $(BUILD)
+
+# scenes: re-renders tests/scenes/ with Blender Cycles (tests/scenes/rig.py; Blender is not
+# a dependency of check: the renders are committed). accuracy: swatch against their truth, one
+# table and "N passed, N failed" (tests/tools/accuracy.py, docs/ACCURACY.md).
+SCENES  ?= plain-plaid burlap-holes nonflat-unequal white-card
+NUMPY_PY = $(shell for p in python3 /usr/bin/python3; do $$p -c 'import numpy' 2>/dev/null && echo $$p && break; done)
+scenes:
+	for s in $(SCENES); do nice -n 19 blender -b --factory-startup --python tests/scenes/rig.py -- \
+		--scene $$s --out tests/scenes || exit 1; done
+
+accuracy: all
+	$(NUMPY_PY) tests/tools/accuracy.py --swatch $(BUILD)/swatch
 
 install: all
 	sh scripts/install.sh "$(DESTDIR)" "$(PREFIX)" "$(BUILD)"

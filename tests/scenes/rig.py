@@ -1,0 +1,606 @@
+"""rig.py: a physically rendered swatch rig in Blender Cycles, written as swatch scan folders
+with the renderer's own truth beside the frames (tests/scenes/README.md, docs/ACCURACY.md).
+
+Run headless (Blender 3.4, Debian's `blender` package):
+
+    blender -b --factory-startup --python tests/scenes/rig.py -- --scene NAME --out DIR
+            [--size PX] [--samples N]
+
+NAME is one of SCENES below. DIR/NAME/ gets scan.json, swatch-mask.png, frames/*.png (linear
+16-bit) and frames/*.jpg (8-bit sRGB, as a camera delivers them), and truth/ (normal.png,
+albedo.png, alpha.png from Cycles' Normal and DiffCol passes and its alpha with everything
+but the swatch hidden from the camera; truth.json with the lights, bead, camera, exposure,
+materials and the pattern's repeat).
+
+Axes: Blender's world with the camera at (0, 0, H) looking straight down (no rotation), so
+world x is image right and world y image up, as in swatch's camera frame; truth positions
+are given in the camera frame (camera at the origin looking down -z), in millimetres. One
+Blender unit is one millimetre.
+"""
+import json
+import math
+import os
+import struct
+import sys
+import zlib
+
+import bpy
+import numpy as np
+
+# ---- the rig --------------------------------------------------------------------------------
+
+CAM_H = 250.0          # camera above the table, mm
+FOV_MM = 48.0          # field of view across on the table, mm
+SWATCH = (-22.0, -22.0, 10.0, 22.0)   # x0, y0, x1, y1 on its plane, mm
+BEAD_R = 4.0           # chrome bead radius, mm
+BEAD_XY = (17.0, 0.0)
+LIGHT_D = 150.0        # light distance from the swatch centre, mm
+LIGHT_SIZE = 5.0       # bulb radius (a frosted globe), mm
+
+
+def light_positions(seed, centre):
+    rng = np.random.default_rng(seed)
+    phase = rng.uniform(0, 2 * math.pi)
+    out = []
+    for i in range(6):
+        az = phase + 2 * math.pi * i / 6 + rng.uniform(-0.1, 0.1)
+        el = math.radians((40.0 if i % 2 == 0 else 58.0) + rng.uniform(-3, 3))
+        out.append([centre[0] + LIGHT_D * math.cos(el) * math.cos(az),
+                    centre[1] + LIGHT_D * math.cos(el) * math.sin(az),
+                    centre[2] + LIGHT_D * math.sin(el)])
+    return out
+
+
+# ---- procedural fabrics: height (mm), colour (linear RGB), coverage, on a grid of points ----
+
+def smoothstep_sign(t, s0, s1):
+    """s0 -> s1 across one crossing pitch, cosine eased; t in [0, 1)."""
+    return s0 + (s1 - s0) * (1 - np.cos(np.pi * t)) * 0.5
+
+
+def yarn_profile(d):
+    """Height of a round-topped yarn across its width, d in half-widths (|d| < 1 inside)."""
+    return np.power(np.clip(1 - d * d, 0, 1), 0.6)
+
+
+def plain_weave(x, y, p, wfrac, thick, und, over):
+    """Warp yarns run along y (column i at x = (i + .5) p), weft along x. over(i, j): warp on top
+    at crossing (i, j). Returns height, which (1 warp, 0 weft, -1 gap), warp index, weft index,
+    position along the yarn (for twist ridges)."""
+    au, av = x / p, y / p
+    i, j = np.floor(au).astype(int), np.floor(av).astype(int)
+    da = (au - i - 0.5) * 2 / wfrac
+    db = (av - j - 0.5) * 2 / wfrac
+    t = av - 0.5
+    j0 = np.floor(t).astype(int)
+    s0 = np.where(over(i, j0), 1.0, -1.0)
+    s1 = np.where(over(i, j0 + 1), 1.0, -1.0)
+    hw = np.where(np.abs(da) < 1, und * smoothstep_sign(t - j0, s0, s1) + thick * yarn_profile(da), -1e9)
+    t = au - 0.5
+    i0 = np.floor(t).astype(int)
+    s0 = np.where(over(i0, j), -1.0, 1.0)
+    s1 = np.where(over(i0 + 1, j), -1.0, 1.0)
+    hf = np.where(np.abs(db) < 1, und * smoothstep_sign(t - i0, s0, s1) + thick * yarn_profile(db), -1e9)
+    which = np.where(hw >= hf, 1, 0)
+    which = np.where((hw < -1e8) & (hf < -1e8), -1, which)
+    h = np.maximum(hw, hf)
+    return h, which, i, j, np.where(which == 1, y, x), np.where(which == 1, da, db)
+
+
+PLAID_SEQ = [0, 0, 0, 0, 1, 1, 2, 2, 1, 1, 3, 3]
+PLAID_PAL = np.array([[0.50, 0.08, 0.06], [0.06, 0.10, 0.32], [0.70, 0.62, 0.38], [0.05, 0.22, 0.08]])
+
+
+def fabric(scene, x, y):
+    """Height (mm, over the swatch plane), colour, coverage (1 thread, 0 hole) at points."""
+    p = scene["pitch_mm"]
+    kind = scene["fabric"]
+    if kind == "plain-plaid" or kind == "plain":
+        h, which, i, j, along, across = plain_weave(x, y, p, 0.92, 0.22 * p, 0.10 * p,
+                                                    lambda a, b: (a + b) % 2 == 0)
+        gap_h = -0.10 * p - 0.2 * 0.22 * p
+        if kind == "plain-plaid":
+            seq = np.array(PLAID_SEQ)
+            cw = PLAID_PAL[seq[np.mod(i, 12)]]
+            cf = PLAID_PAL[seq[np.mod(j, 12)]]
+        else:
+            cw = np.broadcast_to(np.array([0.55, 0.40, 0.28]), x.shape + (3,))
+            cf = np.broadcast_to(np.array([0.42, 0.43, 0.50]), x.shape + (3,))
+        twist = 0.03 * p
+    elif kind == "burlap":
+        h, which, i, j, along, across = plain_weave(x, y, p, 0.58, 0.28 * p, 0.14 * p,
+                                                    lambda a, b: (a + b) % 2 == 0)
+        gap_h = None
+        # jute's uneven tone, one of three per yarn (so the repeat is 6 yarns, 9.6 mm)
+        tone = np.array([1.0, 0.86, 1.12])
+        base = np.array([0.46, 0.33, 0.17])
+        cw = base[None] * tone[np.mod(i, 3)][..., None]
+        cf = base[None] * tone[np.mod(j + 1, 3)][..., None]
+        twist = 0.05 * p
+    else:
+        raise SystemExit("rig.py: unknown fabric '%s'" % kind)
+    col = np.where((which == 1)[..., None], cw, cf)
+    # ply twist: ridges across the yarn at 50 degrees, a quarter of the pitch apart
+    ridge = twist * np.cos(2 * np.pi * (along + 0.8 * across * p * 0.5) / (0.25 * p))
+    cover = which >= 0
+    h = np.where(cover, h + ridge * np.clip(1 - across * across, 0, 1), gap_h if gap_h is not None else 0.0)
+    col = np.where(cover[..., None], col * (0.85 + 0.15 * np.clip(1 - across * across, 0, 1))[..., None],
+                   np.array([0.05, 0.05, 0.05]))
+    return h, col, cover
+
+
+def base_surface(scene, x, y):
+    """The swatch's large-scale shape (mm above its plane): a fold for the non-flat scenes."""
+    if scene.get("fold"):
+        a, x0, s = scene["fold"]
+        return a * np.exp(-((x - x0) ** 2) / (2 * s * s)) + 0.04 * (y + 22.0)
+    return np.zeros_like(x)
+
+
+# ---- Blender scene --------------------------------------------------------------------------
+
+def new_material(name, build):
+    m = bpy.data.materials.new(name)
+    m.use_nodes = True
+    nt = m.node_tree
+    for n in list(nt.nodes):
+        nt.nodes.remove(n)
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    shader = build(nt)
+    nt.links.new(shader.outputs[0], out.inputs["Surface"])
+    return m
+
+
+def principled(nt, colour=None, attr=None, **kw):
+    b = nt.nodes.new("ShaderNodeBsdfPrincipled")
+    if attr:
+        a = nt.nodes.new("ShaderNodeAttribute")
+        a.attribute_name = attr
+        nt.links.new(a.outputs["Color"], b.inputs["Base Color"])
+    elif colour is not None:
+        b.inputs["Base Color"].default_value = (colour[0], colour[1], colour[2], 1.0)
+    for k, v in kw.items():
+        b.inputs[k].default_value = v
+    return b
+
+
+def mesh_object(name, verts, quads, colours=None):
+    me = bpy.data.meshes.new(name)
+    nv, nq = len(verts), len(quads)
+    me.vertices.add(nv)
+    me.vertices.foreach_set("co", verts.astype(np.float32).ravel())
+    me.loops.add(nq * 4)
+    me.loops.foreach_set("vertex_index", quads.astype(np.int32).ravel())
+    me.polygons.add(nq)
+    me.polygons.foreach_set("loop_start", np.arange(0, nq * 4, 4, dtype=np.int32))
+    me.polygons.foreach_set("loop_total", np.full(nq, 4, dtype=np.int32))
+    me.polygons.foreach_set("use_smooth", np.ones(nq, dtype=bool))
+    if colours is not None:
+        ca = me.color_attributes.new(name="Col", type="FLOAT_COLOR", domain="POINT")
+        rgba = np.concatenate([colours, np.ones((nv, 1))], axis=1).astype(np.float32)
+        ca.data.foreach_set("color", rgba.ravel())
+    me.update(calc_edges=True)
+    me.validate()
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(ob)
+    return ob
+
+
+def build_swatch(scene, z0, step):
+    x0, y0, x1, y1 = SWATCH
+    xs = np.arange(x0, x1 + 1e-9, step)
+    ys = np.arange(y0, y1 + 1e-9, step)
+    X, Y = np.meshgrid(xs, ys)
+    h, col, cover = fabric(scene, X, Y)
+    Z = z0 + base_surface(scene, X, Y) + h
+    ny, nx = X.shape
+    verts = np.stack([X, Y, Z], -1).reshape(-1, 3)
+    idx = np.arange(nx * ny).reshape(ny, nx)
+    q = np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]], -1).reshape(-1, 4)
+    if scene.get("holes"):
+        # a quad stays where the fabric covers its centre: real holes in the mesh
+        cx = 0.5 * (X[:-1, :-1] + X[1:, 1:])
+        cy = 0.5 * (Y[:-1, :-1] + Y[1:, 1:])
+        _, _, cc = fabric(scene, cx, cy)
+        q = q[cc.ravel()]
+    return mesh_object("swatch", verts, q, col.reshape(-1, 3))
+
+
+def plane(name, x0, y0, x1, y1, z):
+    v = np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]], float)
+    return mesh_object(name, v, np.array([[0, 1, 2, 3]]))
+
+
+def setup(scene, size, samples):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    sc = bpy.context.scene
+    sc.render.engine = "CYCLES"
+    sc.cycles.device = "CPU"
+    sc.cycles.samples = samples
+    sc.cycles.use_adaptive_sampling = False
+    sc.cycles.use_denoising = False
+    sc.cycles.max_bounces = 6
+    sc.cycles.diffuse_bounces = 3
+    sc.cycles.glossy_bounces = 3
+    sc.cycles.transmission_bounces = 0
+    sc.cycles.transparent_max_bounces = 2
+    # no caustics from the bead onto the table (they are fireflies at these sample counts)
+    sc.cycles.caustics_reflective = False
+    sc.cycles.caustics_refractive = False
+    sc.cycles.sample_clamp_indirect = 0.0
+    # no Russian roulette on weak light samples: these lights are dim in Blender's units
+    sc.cycles.light_sampling_threshold = 0.0
+    sc.render.threads_mode = "FIXED"
+    sc.render.threads = 2
+    sc.render.resolution_x = size
+    sc.render.resolution_y = size
+    sc.render.resolution_percentage = 100
+    sc.render.dither_intensity = 0.0
+    sc.view_settings.view_transform = "Standard"
+    sc.view_settings.look = "None"
+    sc.view_settings.exposure = 0.0
+    sc.view_settings.gamma = 1.0
+    sc.display_settings.display_device = "sRGB"
+    sc.sequencer_colorspace_settings.name = "sRGB"
+    sc.unit_settings.system = "NONE"
+    world = bpy.data.worlds.new("room")
+    world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+    world.cycles.sampling_method = "NONE"  # the dark room is no light: never sample it
+    sc.world = world
+
+    cam = bpy.data.cameras.new("camera")
+    cam.type = "PERSP"
+    cam.sensor_fit = "HORIZONTAL"
+    cam.sensor_width = 36.0
+    focal_px = CAM_H / (FOV_MM / size)
+    cam.lens = focal_px * 36.0 / size
+    cam.clip_start = 1.0
+    cam.clip_end = 1000.0
+    co = bpy.data.objects.new("camera", cam)
+    co.location = (0.0, 0.0, CAM_H)
+    sc.collection.objects.link(co)
+    sc.camera = co
+    return sc, focal_px
+
+
+def exr_out(sc, folder):
+    """Compositor: every pass we read, as 32-bit float EXR files in folder (linear)."""
+    vl = sc.view_layers[0]
+    vl.use_pass_normal = True
+    vl.use_pass_diffuse_color = True
+    sc.use_nodes = True
+    nt = sc.node_tree
+    for n in list(nt.nodes):
+        nt.nodes.remove(n)
+    rl = nt.nodes.new("CompositorNodeRLayers")
+    fo = nt.nodes.new("CompositorNodeOutputFile")
+    fo.base_path = folder
+    fo.format.file_format = "OPEN_EXR"
+    fo.format.color_depth = "32"
+    fo.format.exr_codec = "ZIP"
+    fo.file_slots.clear()
+    for name in ("Image", "Normal", "DiffCol"):
+        fo.file_slots.new(name)
+        nt.links.new(rl.outputs[name], fo.inputs[name])
+    comp = nt.nodes.new("CompositorNodeComposite")
+    nt.links.new(rl.outputs["Image"], comp.inputs["Image"])
+
+
+def render_passes(sc, folder, tag, seed):
+    d = os.path.join(folder, tag)
+    os.makedirs(d, exist_ok=True)
+    sc.node_tree.nodes["File Output"].base_path = d
+    sc.cycles.seed = seed
+    sc.frame_set(1)
+    sc.render.filepath = os.path.join(d, "composite")
+    bpy.ops.render.render(write_still=False)
+    out = {}
+    for name in ("Image", "Normal", "DiffCol"):
+        path = os.path.join(d, "%s0001.exr" % name)
+        img = bpy.data.images.load(path)
+        w, h = img.size
+        a = np.empty(w * h * 4, np.float32)
+        img.pixels.foreach_get(a)
+        out[name] = a.reshape(h, w, 4)[::-1].copy()
+        bpy.data.images.remove(img)
+    return out
+
+
+# ---- files ----------------------------------------------------------------------------------
+
+def png_bytes(a, bits):
+    """PNG (grey or RGB) with every row Sub-filtered (filter type 1), zlib level 9."""
+    if a.ndim == 2:
+        a = a[:, :, None]
+    h, w, c = a.shape
+    mx = (1 << bits) - 1
+    q = np.clip(np.rint(a * mx), 0, mx).astype(">u2" if bits == 16 else np.uint8)
+    raw = q.reshape(h, w * c).view(np.uint8).reshape(h, -1)
+    bpp = c * bits // 8
+    filt = raw.copy()
+    filt[:, bpp:] = raw[:, bpp:] - raw[:, :-bpp]
+    rows = np.concatenate([np.ones((h, 1), np.uint8), filt], axis=1).tobytes()
+
+    def chunk(tag, data):
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, bits, {1: 0, 3: 2}[c], 0, 0, 0)) +
+            chunk(b"IDAT", zlib.compress(rows, 9)) + chunk(b"IEND", b""))
+
+
+def write_png(path, a, bits=16):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "wb") as f:
+        f.write(png_bytes(a, bits))
+
+
+def write_jpeg(sc, path, lin):
+    """8-bit sRGB JPEG through Blender's colour management (view transform Standard, no
+    dither), as a camera delivers it."""
+    h, w, _ = lin.shape
+    img = bpy.data.images.new("jpeg", w, h, alpha=True, float_buffer=True)
+    rgba = np.concatenate([lin, np.ones((h, w, 1), np.float32)], axis=2)[::-1]
+    img.pixels.foreach_set(rgba.astype(np.float32).ravel())
+    sc.render.image_settings.file_format = "JPEG"
+    sc.render.image_settings.quality = 92
+    sc.render.image_settings.color_mode = "RGB"
+    img.save_render(path, scene=sc)
+    bpy.data.images.remove(img)
+
+
+# ---- scenes ---------------------------------------------------------------------------------
+
+SCENES = {
+    "plain-plaid": {
+        "stresses": "a plain weave whose colour repeat (a 12-thread plaid) is six times the weave's",
+        "fabric": "plain-plaid", "pitch_mm": 1.0, "seed": 11,
+        "spec": {"Specular": 0.25, "Roughness": 0.75},
+        "repeat_mm": [12.0, 12.0],
+    },
+    "burlap-holes": {
+        "stresses": "open holes: a perforated weave 10 mm over its backdrop (alpha, shadows on the card)",
+        "fabric": "burlap", "pitch_mm": 1.6, "seed": 23, "holes": True, "gap_mm": 10.0,
+        "spec": {"Specular": 0.2, "Roughness": 0.85},
+        "repeat_mm": [9.6, 9.6],
+    },
+    "nonflat-unequal": {
+        "stresses": "a swatch that is not flat (a 2.5 mm fold) under lights of unequal power",
+        "fabric": "plain", "pitch_mm": 1.0, "seed": 37, "fold": [2.5, -8.0, 5.0],
+        "powers": [1.0, 0.62, 1.35, 0.8, 1.18, 0.7], "flatfield": "white-card",
+        "spec": {"Specular": 0.25, "Roughness": 0.75},
+        "repeat_mm": [2.0, 2.0],
+    },
+    "white-card": {
+        "stresses": "a flat white card under nonflat-unequal's lights: the flat field, and a flat truth",
+        "fabric": "card", "seed": 37, "powers": [1.0, 0.62, 1.35, 0.8, 1.18, 0.7],
+        "spec": {"Specular": 0.1, "Roughness": 0.9},
+        "repeat_mm": None,
+    },
+}
+
+
+def project(focal_px, size, P):
+    """Camera-frame point (mm) to pixel (pixel-centre coordinates)."""
+    c = (size - 1) * 0.5
+    return c + focal_px * P[0] / -P[2], c - focal_px * P[1] / -P[2]
+
+
+def bead_circle(focal_px, size, C, r):
+    """The bead's image circle along the radial direction (the tangent rays' projections)."""
+    C = np.asarray(C, float)
+    dist = np.linalg.norm(C)
+    a = C / dist
+    beta = math.asin(r / dist)
+    z = np.array([0.0, 0.0, -1.0])
+    p = z - a.dot(z) * a
+    p = p / np.linalg.norm(p) if np.linalg.norm(p) > 1e-9 else np.array([1.0, 0, 0])
+    e1 = math.cos(beta) * a + math.sin(beta) * p
+    e2 = math.cos(beta) * a - math.sin(beta) * p
+    u1, v1 = project(focal_px, size, e1)
+    u2, v2 = project(focal_px, size, e2)
+    return [0.5 * (u1 + u2), 0.5 * (v1 + v2), 0.5 * math.hypot(u1 - u2, v1 - v2)]
+
+
+def main(argv):
+    args = {"--size": "384", "--samples": "48"}
+    it = iter(argv)
+    for a in it:
+        if a in ("--scene", "--out", "--size", "--samples"):
+            args[a] = next(it, None)
+        else:
+            raise SystemExit("rig.py: unknown argument '%s'" % a)
+    name = args.get("--scene")
+    if name not in SCENES:
+        raise SystemExit("rig.py: --scene must be one of %s" % ", ".join(SCENES))
+    if not args.get("--out"):
+        raise SystemExit("rig.py: --out DIR is needed")
+    size, samples = int(args["--size"]), int(args["--samples"])
+    S = SCENES[name]
+    out = os.path.join(args["--out"], name)
+    tmp = os.path.join(out, ".exr")
+    os.makedirs(os.path.join(out, "frames"), exist_ok=True)
+    os.makedirs(os.path.join(out, "truth"), exist_ok=True)
+
+    sc, focal_px = setup(S, size, samples)
+    gap = S.get("gap_mm", 0.0)
+    zsw = gap + 0.3                      # the swatch's plane (world z, mm)
+    card = S["fabric"] == "card"
+    objs = []
+    if card:
+        sw = plane("swatch", -24.5, -24.5, 24.5, 24.5, zsw)
+        sw.data.materials.append(new_material("card", lambda nt: principled(
+            nt, colour=(0.80, 0.80, 0.78), **S["spec"])))
+    else:
+        sw = build_swatch(S, zsw, FOV_MM / size / 2.0)
+        sw.data.materials.append(new_material("yarn", lambda nt: principled(nt, attr="Col", **S["spec"])))
+    objs.append(sw)
+    # a grey table (the bead, dark with the dark room in it, stands out against it); for
+    # perforated fabric a card under the swatch that is the backdrop: black, white or emissive
+    table = plane("table", -200, -200, 200, 200, 0.0)
+    table.data.materials.append(new_material("table", lambda nt: principled(
+        nt, colour=(0.2, 0.2, 0.2), Specular=0.2, Roughness=0.8)))
+    hidden = [table]
+    if S.get("holes"):
+        card_ob = plane("card", -30.0, -30.0, 12.5, 30.0, 0.05)
+        card_ob.data.materials.append(new_material("black", lambda nt: principled(
+            nt, colour=(0.03, 0.03, 0.03), Specular=0.2, Roughness=0.8)))
+        hidden.append(card_ob)
+    bead_c = (BEAD_XY[0], BEAD_XY[1], zsw + BEAD_R)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=96, ring_count=48, radius=BEAD_R, location=bead_c)
+    bead = bpy.context.active_object
+    bpy.ops.object.shade_smooth()
+    bead.data.materials.append(new_material("chrome", lambda nt: principled(
+        nt, colour=(0.9, 0.9, 0.9), Metallic=1.0, Roughness=0.0)))
+
+    centre_w = np.array([0.5 * (SWATCH[0] + SWATCH[2]), 0.5 * (SWATCH[1] + SWATCH[3]), zsw])
+    lp = light_positions(S["seed"], centre_w)
+    powers = S.get("powers", [1.0] * 6)
+    lights = []
+    for k, P in enumerate(lp):
+        ld = bpy.data.lights.new("light-%d" % k, "POINT")
+        ld.energy = 2000.0 * powers[k]
+        ld.shadow_soft_size = LIGHT_SIZE
+        lo = bpy.data.objects.new("light-%d" % k, ld)
+        lo.location = P
+        sc.collection.objects.link(lo)
+        lights.append(lo)
+
+    exr_out(sc, tmp)
+    # one frame per light, that light alone
+    lin = []
+    for k in range(6):
+        for j, lo in enumerate(lights):
+            lo.hide_render = j != k
+        r = render_passes(sc, tmp, "light-%d" % k, 1000 + k)
+        lin.append(r["Image"][:, :, :3])
+    # truth: Normal, DiffCol and alpha with everything but the swatch hidden from the camera
+    for o in hidden + [bead]:
+        o.visible_camera = False
+    sc.render.film_transparent = True
+    for lo in lights:
+        lo.hide_render = False
+    truth = render_passes(sc, tmp, "truth", 7)
+    sc.render.film_transparent = False
+    for o in hidden + [bead]:
+        o.visible_camera = True
+    extra = {}
+    if S.get("holes"):
+        # over the white card, every light on at 1/6 of its power (as the daemon's backdrop
+        # frames), and the backlight panel alone; over the black card the same exposure is the
+        # mean of the light frames (light transport is linear), so it is not rendered again
+        tmat_white = new_material("white", lambda nt: principled(nt, colour=(0.85, 0.85, 0.85), Specular=0.1, Roughness=0.9))
+        card_ob.data.materials[0] = tmat_white
+        for j, lo in enumerate(lights):
+            lo.data.energy = 2000.0 * powers[j] / 6.0
+        extra["backdrop-white"] = render_passes(sc, tmp, "backdrop-white", 2001)["Image"][:, :, :3]
+        extra["backdrop-black"] = sum(lin) / 6.0
+        def emit(nt):
+            e = nt.nodes.new("ShaderNodeEmission")
+            e.inputs["Strength"].default_value = 1.0
+            e.inputs["Color"].default_value = (1, 1, 1, 1)
+            return e
+        card_ob.data.materials[0] = new_material("panel", emit)
+        for lo in lights:
+            lo.hide_render = True
+        extra["backlight"] = render_passes(sc, tmp, "backlight", 2002)["Image"][:, :, :3]
+
+    # the swatch region and its mask (the outline projected from its plane, 3 px inside)
+    cam = np.array([0.0, 0.0, CAM_H])
+    zc = zsw - CAM_H
+    u0, v0 = project(focal_px, size, [SWATCH[0], SWATCH[3], zc])
+    u1, v1 = project(focal_px, size, [SWATCH[2], SWATCH[1], zc])
+    if card:
+        u0, v0, u1, v1 = 4.0, 4.0, size - 5.0, size - 5.0
+        bc = bead_circle(focal_px, size, np.array(bead_c) - cam, BEAD_R)
+        u1 = min(u1, bc[0] - 1.6 * bc[2])
+    uu, vv = np.meshgrid(np.arange(size), np.arange(size))
+    mask = (uu >= u0 + 3) & (uu <= u1 - 3) & (vv >= v0 + 3) & (vv <= v1 - 3)
+    write_png(os.path.join(out, "swatch-mask.png"), mask.astype(float), bits=8)
+
+    # the bead's image circle, given as the scan's sphere hint (swatch's bead finder takes the
+    # grey table's reflection in the bead's rim for the table: docs/ACCURACY.md)
+    bc_hint = bead_circle(focal_px, size, np.array(bead_c) - cam, BEAD_R)
+    # one exposure for every light frame: the swatch's 99.9th percentile at 0.85 of full scale
+    stack = np.stack(lin)
+    exposure = 0.85 / float(np.percentile(stack[:, mask, :], 99.9))
+    frames = []
+    for k in range(6):
+        f = lin[k] * exposure
+        write_png(os.path.join(out, "frames/light-%d.png" % k), f)
+        write_jpeg(sc, os.path.join(out, "frames/light-%d.jpg" % k), np.clip(f, 0, 1))
+        frames.append({"role": "light", "light": k, "file": "frames/light-%d.png" % k,
+                       "also": ["frames/light-%d.jpg" % k]})
+    scan = {"format": "swatch-scan/1", "id": "scene-" + name, "color": "linear", "frames": frames,
+            "camera": {"focal_px": focal_px}, "mm_per_px": (CAM_H - zsw) / focal_px,
+            "mask": "swatch-mask.png", "sphere": {"center": bc_hint[:2], "radius": bc_hint[2]}, "status": "done", "kind": "scan", "label": name, "rig": "blender-cycles"}
+    if S.get("holes"):
+        for bd in ("black", "white"):
+            f = extra["backdrop-" + bd] * exposure
+            write_png(os.path.join(out, "frames/backdrop-%s.png" % bd), f)
+            write_jpeg(sc, os.path.join(out, "frames/backdrop-%s.jpg" % bd), np.clip(f, 0, 1))
+            frames.append({"role": "backdrop", "backdrop": bd, "file": "frames/backdrop-%s.png" % bd,
+                           "also": ["frames/backdrop-%s.jpg" % bd]})
+        bl_exp = 0.8  # the bare panel at 0.8 of full scale
+        write_png(os.path.join(out, "frames/backlight.png"), extra["backlight"] * bl_exp)
+        scan["backlight"] = {"file": "frames/backlight.png", "panel": bl_exp,
+                             "note": "the emissive backdrop alone, front lights off; not a swatch-scan/1 role"}
+        scan["perforated"] = True
+    if S.get("flatfield"):
+        scan["flatfield"] = "../" + S["flatfield"]
+    with open(os.path.join(out, "scan.json"), "w") as f:
+        json.dump(scan, f, indent=2)
+
+    # truth maps
+    a = np.clip(truth["Image"][:, :, 3], 0, 1)
+    safe = np.maximum(a, 1e-6)[..., None]
+    n = truth["Normal"][:, :, :3]
+    n = n / np.maximum(np.linalg.norm(n, axis=2, keepdims=True), 1e-9)
+    n[a < 1e-3] = (0, 0, 1)
+    alb = np.where(a[..., None] > 1e-3, truth["DiffCol"][:, :, :3] / safe, 0)
+    write_png(os.path.join(out, "truth/normal.png"), (n + 1) / 2)
+    write_png(os.path.join(out, "truth/albedo.png"), np.clip(alb, 0, 1))
+    write_png(os.path.join(out, "truth/alpha.png"), a)
+
+    C = centre_w - cam
+    C[2] = zc + float(np.mean(base_surface(S, np.array([centre_w[0]]), np.array([centre_w[1]]))))
+    bc = bead_circle(focal_px, size, np.array(bead_c) - cam, BEAD_R)
+    tl = []
+    for k, P in enumerate(lp):
+        Pc = np.array(P) - cam
+        d = Pc - C
+        dist = np.linalg.norm(d)
+        db = Pc - (np.array(bead_c) - cam)
+        tl.append({"index": k, "position_mm": Pc.tolist(), "power_w": 2000.0 * powers[k],
+                   "direction": (d / dist).tolist(), "direction_at_bead": (db / np.linalg.norm(db)).tolist(),
+                   "distance_mm": dist, "irradiance_at_centre": 2000.0 * powers[k] / dist ** 2})
+    mean_e = np.mean([l["irradiance_at_centre"] for l in tl])
+    for l in tl:
+        l["relative_irradiance"] = l["irradiance_at_centre"] / mean_e
+    rep = S.get("repeat_mm")
+    truth_j = {
+        "scene": name, "stresses": S["stresses"], "blender": bpy.app.version_string,
+        "frame": "camera: x right, y up, z toward the camera; mm; the camera at the origin looking down -z",
+        "size": [size, size], "samples": samples, "focal_px": focal_px, "camera_height_mm": CAM_H,
+        "mm_per_px": (CAM_H - zsw) / focal_px, "exposure": exposure,
+        "swatch_plane_z_mm": zc, "swatch_centre_mm": C.tolist(),
+        "swatch_rect_px": [u0, v0, u1, v1], "gap_to_backdrop_mm": gap if S.get("holes") else None,
+        "lights": tl, "light_radius_mm": LIGHT_SIZE,
+        "bead": {"center_mm": (np.array(bead_c) - cam).tolist(), "radius_mm": BEAD_R, "center": bc[:2],
+                 "radius": bc[2], "material": "Principled, metallic 1, roughness 0, base 0.9"},
+        "material": {"bsdf": "Principled", **S["spec"]},
+        "fabric": S["fabric"], "pitch_mm": S.get("pitch_mm"), "fold": S.get("fold"),
+        "repeat_mm": rep, "repeat_px": None if rep is None else [r / ((CAM_H - zsw) / focal_px) for r in rep],
+        "maps": {"normal": "truth/normal.png: (n + 1) / 2, camera frame, from Cycles' Normal pass",
+                 "albedo": "truth/albedo.png: linear (not sRGB), from Cycles' DiffCol pass over alpha",
+                 "alpha": "truth/alpha.png: linear, the swatch's coverage (all else hidden from the camera)"},
+    }
+    with open(os.path.join(out, "truth/truth.json"), "w") as f:
+        json.dump(truth_j, f, indent=2)
+    import shutil
+    shutil.rmtree(tmp, ignore_errors=True)
+    print("rig.py: wrote %s (exposure %.4g)" % (out, exposure))
+
+
+if __name__ == "__main__":
+    main(sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else [])
