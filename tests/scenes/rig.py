@@ -403,7 +403,7 @@ def bead_circle(focal_px, size, C, r):
 
 
 def main(argv):
-    args = {"--size": "384", "--samples": "48"}
+    args = {"--size": "384", "--samples": "32"}
     it = iter(argv)
     for a in it:
         if a in ("--scene", "--out", "--size", "--samples"):
