@@ -288,8 +288,14 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 	x1 = x1 > w ? w : x1;
 	y1 = y1 > h ? h : y1;
 	int ww = x1 - x0, wh = y1 - y0;
-	/* threshold halfway between the dark core (the window's 5th percentile) and what
-	 * surrounds it (the window's median: table, swatch) */
+	/* threshold just above the dark core (the window's 5th percentile): 5% of the way to
+	 * what surrounds it (the window's median: table, swatch). The core's edge is the horizon,
+	 * but past it the bead mirrors the far table, lit less the farther it is, so the image
+	 * rises from the core as a ramp over a pixel or two, not as a step; and past the ramp may
+	 * come darker things than the table (a table beyond a white card). Halfway up that rise
+	 * the disc came out 2-4% too large on synthetic and Cycles-rendered beads, and 17% on a
+	 * bead whose rim mirrors the table past a white card's edge; the foot of the rise is the
+	 * horizon to within a few tenths of a pixel (tests/unit/test_calib_scenes.c). */
 	float mx = 0;
 	for (int y = y0; y < y1; y++)
 		for (int x = x0; x < x1; x++)
@@ -311,7 +317,7 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 			p50 = i;
 	}
 	free(hist);
-	float tau = mx * (float)(0.5 * (p05 + p50) + 0.5) / (float)(NB - 1);
+	float tau = mx * (float)(p05 + 0.05 * (p50 - p05) + 0.5) / (float)(NB - 1);
 	/* region: 1 dark and connected to the dark pixel nearest the seed */
 	unsigned char *reg = sw_xcalloc((size_t)ww * (size_t)wh, 1);
 	int *stack = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(int) * 4 + 16);
