@@ -518,9 +518,6 @@ def main(argv):
     mask = (uu >= u0 + 3) & (uu <= u1 - 3) & (vv >= v0 + 3) & (vv <= v1 - 3)
     write_png(os.path.join(out, "swatch-mask.png"), mask.astype(float), bits=8)
 
-    # the bead's image circle, given as the scan's sphere hint (swatch's bead finder takes the
-    # grey table's reflection in the bead's rim for the table: docs/ACCURACY.md)
-    bc_hint = bead_circle(focal_px, size, np.array(bead_c) - cam, BEAD_R)
     # one exposure for every light frame: the swatch's 99.9th percentile at 0.85 of full scale
     stack = np.stack(lin)
     exposure = 0.85 / float(np.percentile(stack[:, mask, :], 99.9))
@@ -533,7 +530,8 @@ def main(argv):
                        "also": ["frames/light-%d.jpg" % k]})
     scan = {"format": "swatch-scan/1", "id": "scene-" + name, "color": "linear", "frames": frames,
             "camera": {"focal_px": focal_px}, "mm_per_px": (CAM_H - zsw) / focal_px,
-            "mask": "swatch-mask.png", "sphere": {"center": bc_hint[:2], "radius": bc_hint[2]}, "status": "done", "kind": "scan", "label": name, "rig": "blender-cycles"}
+            "mask": "swatch-mask.png", "status": "done", "kind": "scan", "label": name, "rig": "blender-cycles"}
+    # no 'sphere' hint: swatch finds the bead itself; its true image circle is in truth.json
     if S.get("holes"):
         for bd in ("black", "white"):
             f = extra["backdrop-" + bd] * exposure
