@@ -89,6 +89,11 @@ def plain_weave(x, y, p, wfrac, thick, und, over):
 
 PLAID_SEQ = [0, 0, 0, 0, 1, 1, 2, 2, 1, 1, 3, 3]
 PLAID_PAL = np.array([[0.50, 0.08, 0.06], [0.06, 0.10, 0.32], [0.70, 0.62, 0.38], [0.05, 0.22, 0.08]])
+# twill: a warp stripe over 10 threads (6 navy, 1 ochre, 2 wine, 1 ochre), so the colour
+# repeat (10 threads) is longer than the 2/2 twill's (4 threads)
+STRIPE_SEQ = [0, 0, 0, 0, 0, 0, 1, 2, 2, 1]
+STRIPE_PAL = np.array([[0.05, 0.07, 0.20], [0.62, 0.45, 0.12], [0.36, 0.05, 0.09]])
+TWILL_WEFT = np.array([0.30, 0.30, 0.33])
 
 
 def fabric(scene, x, y):
@@ -106,6 +111,15 @@ def fabric(scene, x, y):
         else:
             cw = np.broadcast_to(np.array([0.55, 0.40, 0.28]), x.shape + (3,))
             cf = np.broadcast_to(np.array([0.42, 0.43, 0.50]), x.shape + (3,))
+        twist = 0.03 * p
+    elif kind == "twill-stripe":
+        # 2/2 twill: warp i over weft j where (i - j) mod 4 < 2, floats over two threads, the
+        # diagonal rising to the right; striped warp, plain grey weft
+        h, which, i, j, along, across = plain_weave(x, y, p, 0.94, 0.22 * p, 0.09 * p,
+                                                    lambda a, b: np.mod(a - b, 4) < 2)
+        gap_h = -0.09 * p - 0.2 * 0.22 * p
+        cw = STRIPE_PAL[np.array(STRIPE_SEQ)[np.mod(i, 10)]]
+        cf = np.broadcast_to(TWILL_WEFT, x.shape + (3,))
         twist = 0.03 * p
     elif kind == "burlap":
         h, which, i, j, along, across = plain_weave(x, y, p, 0.58, 0.28 * p, 0.14 * p,
@@ -162,6 +176,24 @@ def principled(nt, colour=None, attr=None, **kw):
     for k, v in kw.items():
         b.inputs[k].default_value = v
     return b
+
+
+def yarn_shader(nt, scene):
+    """The yarn: a Principled BSDF coloured per vertex, plus, for a scene with "sheen", a Velvet
+    BSDF added on top (a cloth's grazing lobe). Principled's own Sheen is not used: Cycles
+    counts it as diffuse, so it would leak into the DiffCol pass that is the albedo truth;
+    Velvet is a glossy closure and stays out of it."""
+    b = principled(nt, attr="Col", **scene["spec"])
+    sh = scene.get("sheen")
+    if not sh:
+        return b
+    v = nt.nodes.new("ShaderNodeBsdfVelvet")
+    v.inputs["Sigma"].default_value = sh["sigma"]
+    v.inputs["Color"].default_value = (sh["weight"], sh["weight"], sh["weight"], 1.0)
+    add = nt.nodes.new("ShaderNodeAddShader")
+    nt.links.new(b.outputs[0], add.inputs[0])
+    nt.links.new(v.outputs[0], add.inputs[1])
+    return add
 
 
 def mesh_object(name, verts, quads, colours=None):
@@ -358,6 +390,13 @@ SCENES = {
         "spec": {"Specular": 0.25, "Roughness": 0.75},
         "repeat_mm": [12.0, 12.0],
     },
+    "twill-stripe": {
+        "stresses": "a 2/2 twill with sheen (a cloth's grazing lobe) and a 10-thread warp stripe longer "
+                    "than the twill's 4-thread repeat: the tile must hold 20 x 4 threads",
+        "fabric": "twill-stripe", "pitch_mm": 0.8, "seed": 53,
+        "spec": {"Specular": 0.3, "Roughness": 0.6}, "sheen": {"sigma": 0.35, "weight": 0.25},
+        "repeat_mm": [16.0, 3.2],
+    },
     "burlap-holes": {
         "stresses": "open holes: a perforated weave 10 mm over its backdrop (alpha, shadows on the card)",
         "fabric": "burlap", "pitch_mm": 1.6, "seed": 23, "holes": True, "gap_mm": 10.0,
@@ -433,7 +472,7 @@ def main(argv):
             nt, colour=(0.80, 0.80, 0.78), **S["spec"])))
     else:
         sw = build_swatch(S, zsw, FOV_MM / size / 2.0)
-        sw.data.materials.append(new_material("yarn", lambda nt: principled(nt, attr="Col", **S["spec"])))
+        sw.data.materials.append(new_material("yarn", lambda nt: yarn_shader(nt, S)))
     objs.append(sw)
     # a grey table (the bead, dark with the dark room in it, stands out against it); for
     # perforated fabric a card under the swatch that is the backdrop: black, white or emissive
@@ -586,7 +625,9 @@ def main(argv):
         "lights": tl, "light_radius_mm": LIGHT_SIZE,
         "bead": {"center_mm": (np.array(bead_c) - cam).tolist(), "radius_mm": BEAD_R, "center": bc[:2],
                  "radius": bc[2], "material": "Principled, metallic 1, roughness 0, base 0.9"},
-        "material": {"bsdf": "Principled", **S["spec"]},
+        "material": {"bsdf": "Principled", **S["spec"],
+                     **({"sheen": "Velvet BSDF added: sigma %g, colour %g" % (S["sheen"]["sigma"], S["sheen"]["weight"])}
+                        if S.get("sheen") else {})},
         "fabric": S["fabric"], "pitch_mm": S.get("pitch_mm"), "fold": S.get("fold"),
         "repeat_mm": rep, "repeat_px": None if rep is None else [r / ((CAM_H - zsw) / focal_px) for r in rep],
         "maps": {"normal": "truth/normal.png: (n + 1) / 2, camera frame, from Cycles' Normal pass",

@@ -99,6 +99,12 @@ static void test_plain_plaid(void **state)
 	find_bead("plain-plaid");
 }
 
+static void test_twill_stripe(void **state)
+{
+	(void)state;
+	find_bead("twill-stripe");
+}
+
 static void test_burlap_holes(void **state)
 {
 	(void)state;
@@ -124,6 +130,7 @@ int main(void)
 	snprintf(scenes, sizeof scenes, "%s/tests/scenes", src ? src : ".");
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_plain_plaid),
+		cmocka_unit_test(test_twill_stripe),
 		cmocka_unit_test(test_burlap_holes),
 		cmocka_unit_test(test_nonflat_unequal),
 		cmocka_unit_test(test_white_card),
