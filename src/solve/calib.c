@@ -220,94 +220,120 @@ static int horizon_circle(const struct calib *c, double hc[2], double *hr)
 	return fit_circle(px, py, 32, &hc[0], &hc[1], hr);
 }
 
-/* The sphere by itself: each light's brightest excess over the median frame marks its
- * highlight; the highlights cluster on the bead; the bead is the dark disc (a mirror in a dark
- * room) around them; a robust circle fit to that disc's outline gives centre and radius. */
-static int sphere_auto(const struct ps_frames *f, const float *mask, struct calib *c, struct sw_err *err)
+/* The bead's search: what sphere_auto's steps hand each other. */
+struct bead {
+	const struct ps_frames *f;
+	int w, h;
+	float *med;                              /* the median luminance over the light frames */
+	double hx[SCAN_MAX_LIGHTS], hy[SCAN_MAX_LIGHTS]; /* each light's highlight */
+	int nh;
+	double sx, sy;                           /* the seed: the highlights' median */
+	int lim;                                 /* how far from the seed a highlight belongs */
+	int half, x0, y0, x1, y1, ww, wh;        /* the window around the seed */
+	unsigned char *reg;                      /* 1 the dark region, 2 outside, 0 neither */
+	int *stack;
+	double *bx, *by;                         /* the region's outline */
+};
+
+/* Each light's highlight: its brightest excess over the median frame, relative to the
+ * median (a highlight is bright over the other frames AND sits in the bead's dark core; a
+ * lit thread of the swatch is bright over a lit median), outside the swatch's mask. */
+static void bead_highlights(struct bead *b, const float *mask)
 {
-	int w = f->w, h = f->h;
-	float *med = median_lum(f, 0, 0, w, h);
-	double hx[SCAN_MAX_LIGHTS], hy[SCAN_MAX_LIGHTS];
-	int nh = 0, rc = -1;
+	const struct ps_frames *f = b->f;
+	size_t np = (size_t)b->w * (size_t)b->h;
 	for (int k = 0; k < f->n; k++) {
 		float best = 0;
 		size_t at = 0;
-		for (size_t i = 0; i < (size_t)w * (size_t)h; i++) {
+		for (size_t i = 0; i < np; i++) {
 			if (mask && mask[i] > 0.5f)
 				continue;
-			/* a highlight is bright over the other frames AND sits in the bead's dark
-			 * core; a lit thread of the swatch is bright over a lit median */
-			float d = ps_lum(f, k, i) - med[i];
+			float d = ps_lum(f, k, i) - b->med[i];
 			if (d < 0.1f)
 				continue;
-			float score = d / (med[i] + 0.02f);
+			float score = d / (b->med[i] + 0.02f);
 			if (score > best) {
 				best = score;
 				at = i;
 			}
 		}
 		if (best > 0) {
-			hx[nh] = (double)(at % (size_t)w);
-			hy[nh] = (double)(at / (size_t)w);
-			nh++;
+			b->hx[b->nh] = (double)(at % (size_t)b->w);
+			b->hy[b->nh] = (double)(at / (size_t)b->w);
+			b->nh++;
 		}
 	}
+}
+
+/* The seed (the medians of the highlights' coordinates) and the window around it, sized by
+ * how far the clustered highlights spread. Fails when they do not cluster on one bead. */
+static int bead_seed(struct bead *b, struct sw_err *err)
+{
+	int nh = b->nh, w = b->w, h = b->h;
 	double tx[SCAN_MAX_LIGHTS], ty[SCAN_MAX_LIGHTS];
-	memcpy(tx, hx, sizeof tx);
-	memcpy(ty, hy, sizeof ty);
-	if (nh < 2) {
-		sw_err_set(err, "no sphere found: no compact highlight stands out in the light frames "
-				"(give 'sphere' in scan.json)");
-		goto out;
-	}
-	/* medians of the highlight coordinates: the seed */
+	memcpy(tx, b->hx, sizeof tx);
+	memcpy(ty, b->hy, sizeof ty);
+	if (nh < 2)
+		return sw_err_set(err, "no sphere found: no compact highlight stands out in the light frames "
+				       "(give 'sphere' in scan.json)");
 	for (int a = 0; a < nh; a++)
-		for (int b = a + 1; b < nh; b++) {
-			if (tx[b] < tx[a]) { double t = tx[a]; tx[a] = tx[b]; tx[b] = t; }
-			if (ty[b] < ty[a]) { double t = ty[a]; ty[a] = ty[b]; ty[b] = t; }
+		for (int c = a + 1; c < nh; c++) {
+			if (tx[c] < tx[a]) { double t = tx[a]; tx[a] = tx[c]; tx[c] = t; }
+			if (ty[c] < ty[a]) { double t = ty[a]; ty[a] = ty[c]; ty[c] = t; }
 		}
-	double sx = tx[nh / 2], sy = ty[nh / 2];
-	int lim = (w < h ? w : h) / 4, close = 0;
+	b->sx = tx[nh / 2];
+	b->sy = ty[nh / 2];
+	b->lim = (w < h ? w : h) / 4;
+	int close = 0;
 	double spread = 0;
 	for (int i = 0; i < nh; i++) {
-		double d = hypot(hx[i] - sx, hy[i] - sy);
-		if (d <= lim) {
+		double d = hypot(b->hx[i] - b->sx, b->hy[i] - b->sy);
+		if (d <= b->lim) {
 			close++;
 			spread = d > spread ? d : spread;
 		}
 	}
-	if (close < 2 || close * 2 < nh) {
-		sw_err_set(err, "no sphere found: the lights' highlights do not cluster on one bead "
-				"(give 'sphere' in scan.json)");
-		goto out;
-	}
-	int half = (int)fmax(spread * 2.5 + 8, (w < h ? w : h) / 6.0);
-	int x0 = (int)sx - half, x1 = (int)sx + half + 1, y0 = (int)sy - half, y1 = (int)sy + half + 1;
-	x0 = x0 < 0 ? 0 : x0;
-	y0 = y0 < 0 ? 0 : y0;
-	x1 = x1 > w ? w : x1;
-	y1 = y1 > h ? h : y1;
-	int ww = x1 - x0, wh = y1 - y0;
-	/* threshold just above the dark core (the window's 5th percentile): 5% of the way to
-	 * what surrounds it (the window's median: table, swatch). The core's edge is the horizon,
-	 * but past it the bead mirrors the far table, lit less the farther it is, so the image
-	 * rises from the core as a ramp over a pixel or two, not as a step; and past the ramp may
-	 * come darker things than the table (a table beyond a white card). Halfway up that rise
-	 * the disc came out 2-4% too large on synthetic and Cycles-rendered beads, and 17% on a
-	 * bead whose rim mirrors the table past a white card's edge; the foot of the rise is the
-	 * horizon to within a few tenths of a pixel (tests/unit/test_calib_scenes.c). */
+	if (close < 2 || close * 2 < nh)
+		return sw_err_set(err, "no sphere found: the lights' highlights do not cluster on one bead "
+				       "(give 'sphere' in scan.json)");
+	b->half = (int)fmax(spread * 2.5 + 8, (w < h ? w : h) / 6.0);
+	b->x0 = (int)b->sx - b->half;
+	b->x1 = (int)b->sx + b->half + 1;
+	b->y0 = (int)b->sy - b->half;
+	b->y1 = (int)b->sy + b->half + 1;
+	b->x0 = b->x0 < 0 ? 0 : b->x0;
+	b->y0 = b->y0 < 0 ? 0 : b->y0;
+	b->x1 = b->x1 > w ? w : b->x1;
+	b->y1 = b->y1 > h ? h : b->y1;
+	b->ww = b->x1 - b->x0;
+	b->wh = b->y1 - b->y0;
+	return 0;
+}
+
+/* The threshold just above the dark core (the window's 5th percentile): 5% of the way to
+ * what surrounds it (the window's median: table, swatch). The core's edge is the horizon,
+ * but past it the bead mirrors the far table, lit less the farther it is, so the image
+ * rises from the core as a ramp over a pixel or two, not as a step; and past the ramp may
+ * come darker things than the table (a table beyond a white card). Halfway up that rise
+ * the disc came out 2-4% too large on synthetic and Cycles-rendered beads, and 17% on a
+ * bead whose rim mirrors the table past a white card's edge; the foot of the rise is the
+ * horizon to within a few tenths of a pixel (tests/unit/test_calib_scenes.c). */
+static float bead_threshold(const struct bead *b)
+{
+	const float *med = b->med;
+	size_t w = (size_t)b->w;
 	float mx = 0;
-	for (int y = y0; y < y1; y++)
-		for (int x = x0; x < x1; x++)
-			mx = fmaxf(mx, med[(size_t)y * (size_t)w + (size_t)x]);
+	for (int y = b->y0; y < b->y1; y++)
+		for (int x = b->x0; x < b->x1; x++)
+			mx = fmaxf(mx, med[(size_t)y * w + (size_t)x]);
 	enum { NB = 2048 };
 	double *hist = sw_xcalloc(NB, sizeof(double));
-	for (int y = y0; y < y1; y++)
-		for (int x = x0; x < x1; x++) {
-			int b = mx > 0 ? (int)(med[(size_t)y * (size_t)w + (size_t)x] / mx * (NB - 1)) : 0;
-			hist[b < 0 ? 0 : b > NB - 1 ? NB - 1 : b]++;
+	for (int y = b->y0; y < b->y1; y++)
+		for (int x = b->x0; x < b->x1; x++) {
+			int k = mx > 0 ? (int)(med[(size_t)y * w + (size_t)x] / mx * (NB - 1)) : 0;
+			hist[k < 0 ? 0 : k > NB - 1 ? NB - 1 : k]++;
 		}
-	double total = (double)ww * wh, acc = 0;
+	double total = (double)b->ww * b->wh, acc = 0;
 	int p05 = -1, p50 = -1;
 	for (int i = 0; i < NB; i++) {
 		acc += hist[i];
@@ -317,47 +343,48 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 			p50 = i;
 	}
 	free(hist);
-	float tau = mx * (float)(p05 + 0.05 * (p50 - p05) + 0.5) / (float)(NB - 1);
-	/* region: 1 dark and connected to the dark pixel nearest the seed */
-	unsigned char *reg = sw_xcalloc((size_t)ww * (size_t)wh, 1);
-	int *stack = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(int) * 4 + 16);
+	return mx * (float)(p05 + 0.05 * (p50 - p05) + 0.5) / (float)(NB - 1);
+}
+
+/* The dark region: pixels under tau connected to the dark pixel nearest the seed, its holes
+ * (the highlights, bright reflections inside) filled: outside is what the window's border
+ * reaches through pixels not in the region (reg 2). */
+static int bead_region(struct bead *b, float tau, struct sw_err *err)
+{
+	int ww = b->ww, wh = b->wh, x0 = b->x0, y0 = b->y0;
+	size_t w = (size_t)b->w;
+	const float *med = b->med;
+	unsigned char *reg = b->reg = sw_xcalloc((size_t)ww * (size_t)wh, 1);
+	int *stack = b->stack = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(int) * 4 + 16);
 	int start = -1;
-	for (int rad = 0; rad < half && start < 0; rad++)
+	for (int rad = 0; rad < b->half && start < 0; rad++)
 		for (int dy = -rad; dy <= rad && start < 0; dy++)
 			for (int dx = -rad; dx <= rad && start < 0; dx++) {
-				int x = (int)sx + dx, y = (int)sy + dy;
-				if (x < x0 || x >= x1 || y < y0 || y >= y1)
+				int x = (int)b->sx + dx, y = (int)b->sy + dy;
+				if (x < x0 || x >= b->x1 || y < y0 || y >= b->y1)
 					continue;
-				if (med[(size_t)y * (size_t)w + (size_t)x] < tau)
+				if (med[(size_t)y * w + (size_t)x] < tau)
 					start = (y - y0) * ww + (x - x0);
 			}
-	double *bx = NULL, *by = NULL;
-	if (start < 0) {
-		sw_err_set(err, "no sphere found: no dark bead around the highlights");
-		goto out2;
-	}
-	int sp = 0, touches = 0;
+	if (start < 0)
+		return sw_err_set(err, "no sphere found: no dark bead around the highlights");
+	const int nb[4][2] = { { 1, 0 }, { -1, 0 }, { 0, 1 }, { 0, -1 } };
+	int sp = 0;
 	stack[sp++] = start;
 	reg[start] = 1;
 	while (sp) {
 		int p = stack[--sp], x = p % ww, y = p / ww;
-		if (x == 0 || y == 0 || x == ww - 1 || y == wh - 1)
-			touches = 1;
-		const int nb[4][2] = { { 1, 0 }, { -1, 0 }, { 0, 1 }, { 0, -1 } };
 		for (int q = 0; q < 4; q++) {
 			int xx = x + nb[q][0], yy = y + nb[q][1];
 			if (xx < 0 || yy < 0 || xx >= ww || yy >= wh)
 				continue;
 			int pp = yy * ww + xx;
-			if (!reg[pp] && med[(size_t)(yy + y0) * (size_t)w + (size_t)(xx + x0)] < tau) {
+			if (!reg[pp] && med[(size_t)(yy + y0) * w + (size_t)(xx + x0)] < tau) {
 				reg[pp] = 1;
 				stack[sp++] = pp;
 			}
 		}
 	}
-	(void)touches;
-	/* fill holes (the highlights, bright reflections inside): outside = reachable from the
-	 * window border through non-region pixels */
 	for (int i = 0; i < ww * wh; i++) {
 		int x = i % ww, y = i / ww;
 		if ((x == 0 || y == 0 || x == ww - 1 || y == wh - 1) && !reg[i]) {
@@ -367,7 +394,6 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 	}
 	while (sp) {
 		int p = stack[--sp], x = p % ww, y = p / ww;
-		const int nb[4][2] = { { 1, 0 }, { -1, 0 }, { 0, 1 }, { 0, -1 } };
 		for (int q = 0; q < 4; q++) {
 			int xx = x + nb[q][0], yy = y + nb[q][1];
 			if (xx < 0 || yy < 0 || xx >= ww || yy >= wh)
@@ -379,25 +405,32 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 			}
 		}
 	}
-	/* outline: region pixels (reg != 2) with an outside neighbour */
+	return 0;
+}
+
+/* The disc: the region's outline (region pixels with an outside neighbour), a robust circle
+ * fitted to it (400 random triples; the circle must hold the whole region), refined twice on
+ * its inliers; every clustered highlight must lie inside. */
+static int bead_disc(struct bead *b, double *cx_out, double *cy_out, double *r_out, struct sw_err *err)
+{
+	int ww = b->ww, wh = b->wh;
+	const unsigned char *reg = b->reg;
+	double *bx = b->bx = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(double));
+	double *by = b->by = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(double));
 	int nb_pts = 0;
-	bx = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(double));
-	by = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(double));
 	for (int y = 1; y < wh - 1; y++)
 		for (int x = 1; x < ww - 1; x++) {
 			int p = y * ww + x;
 			if (reg[p] == 2)
 				continue;
 			if (reg[p - 1] == 2 || reg[p + 1] == 2 || reg[p - ww] == 2 || reg[p + ww] == 2) {
-				bx[nb_pts] = x + x0;
-				by[nb_pts] = y + y0;
+				bx[nb_pts] = x + b->x0;
+				by[nb_pts] = y + b->y0;
 				nb_pts++;
 			}
 		}
-	if (nb_pts < 12) {
-		sw_err_set(err, "no sphere found: the dark region around the highlights is too small");
-		goto out2;
-	}
+	if (nb_pts < 12)
+		return sw_err_set(err, "no sphere found: the dark region around the highlights is too small");
 	unsigned seed = 12345;
 	int best_in = -1;
 	double bcx = 0, bcy = 0, br = 0;
@@ -406,7 +439,7 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 		    i2 = (int)(lcg(&seed) % (unsigned)nb_pts);
 		double px[3] = { bx[i0], bx[i1], bx[i2] }, py[3] = { by[i0], by[i1], by[i2] };
 		double cx, cy, r;
-		if (fit_circle(px, py, 3, &cx, &cy, &r) || r < 3 || r > half)
+		if (fit_circle(px, py, 3, &cx, &cy, &r) || r < 3 || r > b->half)
 			continue;
 		/* the circle must hold the whole dark region: a bright limb (the mirrored table)
 		 * cuts into the disc, and its inner arc fits a smaller circle */
@@ -425,11 +458,8 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 			br = r;
 		}
 	}
-	if (best_in < nb_pts / 5) {
-		sw_err_set(err, "no sphere found: the dark region around the highlights is not a disc");
-		goto out2;
-	}
-	/* refine on the inliers, twice */
+	if (best_in < nb_pts / 5)
+		return sw_err_set(err, "no sphere found: the dark region around the highlights is not a disc");
 	for (int pass = 0; pass < 2; pass++) {
 		int m = 0;
 		for (int i = 0; i < nb_pts; i++)
@@ -443,16 +473,24 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 			break;
 	}
 	br += 0.5; /* outline pixel centres sit half a pixel inside the edge */
-	for (int i = 0; i < nh; i++)
-		if (hypot(hx[i] - sx, hy[i] - sy) <= lim && hypot(hx[i] - bcx, hy[i] - bcy) > br * 1.1 + 1) {
-			sw_err_set(err, "no sphere found: a highlight at (%.0f, %.0f) lies outside the disc found "
-					"at (%.1f, %.1f) r %.1f", hx[i], hy[i], bcx, bcy, br);
-			goto out2;
-		}
-	/* The dark disc is the part of the bead that mirrors the dark room: its edge is the
-	 * horizon, where the reflected view ray runs parallel to the table; outside it the bead
-	 * mirrors the lit table and swatch, which look much like the table itself. Solve for the
-	 * sphere whose horizon is the disc found (orthographic: radius sqrt(2) times it). */
+	for (int i = 0; i < b->nh; i++)
+		if (hypot(b->hx[i] - b->sx, b->hy[i] - b->sy) <= b->lim &&
+		    hypot(b->hx[i] - bcx, b->hy[i] - bcy) > br * 1.1 + 1)
+			return sw_err_set(err, "no sphere found: a highlight at (%.0f, %.0f) lies outside the disc "
+					       "found at (%.1f, %.1f) r %.1f", b->hx[i], b->hy[i], bcx, bcy, br);
+	*cx_out = bcx;
+	*cy_out = bcy;
+	*r_out = br;
+	return 0;
+}
+
+/* The dark disc is the part of the bead that mirrors the dark room: its edge is the horizon,
+ * where the reflected view ray runs parallel to the table; outside it the bead mirrors the
+ * lit table and swatch, which look much like the table itself. The sphere whose horizon is
+ * the disc (bcx, bcy, br): orthographic, radius sqrt(2) times it; under perspective, moved
+ * and scaled until its horizon's image is the disc. */
+static void sphere_from_horizon(struct calib *c, double bcx, double bcy, double br)
+{
 	c->center[0] = bcx;
 	c->center[1] = bcy;
 	c->radius = br * M_SQRT2;
@@ -466,14 +504,30 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 			c->radius *= br / hr;
 		}
 	snprintf(c->sphere_from, sizeof c->sphere_from, "found");
-	rc = 0;
-out2:
-	free(bx);
-	free(by);
-	free(reg);
-	free(stack);
-out:
-	free(med);
+}
+
+/* The sphere by itself: each light's brightest excess over the median frame marks its
+ * highlight; the highlights cluster on the bead; the bead is the dark disc (a mirror in a dark
+ * room) around them; a robust circle fit to that disc's outline gives centre and radius. */
+static int sphere_auto(const struct ps_frames *f, const float *mask, struct calib *c, struct sw_err *err)
+{
+	struct bead b;
+	memset(&b, 0, sizeof b);
+	b.f = f;
+	b.w = f->w;
+	b.h = f->h;
+	b.med = median_lum(f, 0, 0, f->w, f->h);
+	double cx = 0, cy = 0, r = 0;
+	bead_highlights(&b, mask);
+	int rc = bead_seed(&b, err) || bead_region(&b, bead_threshold(&b), err) ||
+		 bead_disc(&b, &cx, &cy, &r, err) ? -1 : 0;
+	if (!rc)
+		sphere_from_horizon(c, cx, cy, r);
+	free(b.bx);
+	free(b.by);
+	free(b.reg);
+	free(b.stack);
+	free(b.med);
 	return rc;
 }
 
