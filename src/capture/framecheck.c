@@ -6,7 +6,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "img/cv.h"
+#include "base/alloc.h"
+#include "math/fft.h"
 #include "math/par.h"
 
 /* The reduced frame is at most this many pixels along its longer side. */
@@ -256,12 +257,13 @@ static int shift_band(const struct img *a, const struct img *b, enum fc_band ban
 	    b->type != IMG_F32)
 		return sw_err_set(err, "shift: needs two 1-channel float images of one size");
 	int w = a->w, h = a->h;
-	struct img wa, wb, fa = { 0 }, fb = { 0 }, corr = { 0 };
-	if (img_alloc(&wa, w, h, 1, IMG_F32, err))
-		return -1;
-	if (img_alloc(&wb, w, h, 1, IMG_F32, err)) {
-		img_free(&wa);
-		return -1;
+	size_t n = (size_t)w * (size_t)h;
+	/* a and b windowed, as complex images (re, im interleaved), transformed in place */
+	float *za = sw_try_malloc_array(2 * n, sizeof(float)), *zb = sw_try_malloc_array(2 * n, sizeof(float));
+	int rc = -1;
+	if (!za || !zb) {
+		sw_err_set(err, "shift: out of memory for %dx%d", w, h);
+		goto out;
 	}
 	/* Zero mean, each image divided by its own mean (exposure-independent), Hann window. */
 	double ma = 0, mb = 0;
@@ -279,12 +281,14 @@ static int shift_band(const struct img *a, const struct img *b, enum fc_band ban
 		double wy = 0.5 - 0.5 * cos(2 * M_PI * (y + 0.5) / h);
 		for (int x = 0; x < w; x++) {
 			double wx = 0.5 - 0.5 * cos(2 * M_PI * (x + 0.5) / w);
-			*img_f32(&wa, x, y) = (float)((*img_f32(a, x, y) / ma - 1) * wx * wy);
-			*img_f32(&wb, x, y) = (float)((*img_f32(b, x, y) / mb - 1) * wx * wy);
+			size_t i = (size_t)y * (size_t)w + (size_t)x;
+			za[2 * i] = (float)((*img_f32(a, x, y) / ma - 1) * wx * wy);
+			zb[2 * i] = (float)((*img_f32(b, x, y) / mb - 1) * wx * wy);
+			za[2 * i + 1] = zb[2 * i + 1] = 0;
 		}
 	}
-	int rc = -1;
-	if (cvw_dft(&wa, &fa, 0, err) || cvw_dft(&wb, &fb, 0, err))
+	/* one thread: the check runs beside the capture and the stream's decoding */
+	if (fft_2d(za, w, h, 0, 1, err) || fft_2d(zb, w, h, 0, 1, err))
 		goto out;
 	/* Cross power spectrum conj(A) * B / |conj(A) * B|: its inverse peaks at the shift of b.
 	 * Only a middle band of frequencies takes part: a weave's fine texture looks shifted
@@ -302,7 +306,7 @@ static int shift_band(const struct img *a, const struct img *b, enum fc_band ban
 		double f = sqrt(fx * fx + fy * fy);
 		if (f * (w < h ? w : h) < 4.0)
 			continue;
-		const float *pa = (const float *)fa.data + 2 * i;
+		const float *pa = za + 2 * i;
 		double pw = (double)pa[0] * pa[0] + (double)pa[1] * pa[1];
 		if (pw > p_best) {
 			p_best = pw;
@@ -313,7 +317,7 @@ static int shift_band(const struct img *a, const struct img *b, enum fc_band ban
 	const double sigma_l = band == BAND_ALL ? FC_MIN_FREQ : fmin(FC_MIN_FREQ, sigma_f / 2.5);
 	double weight = 0; /* the peak of a perfect match, to normalise the peak to 1 */
 	for (int i = 0; i < w * h; i++) {
-		float *pa = (float *)fa.data + 2 * i, *pb = (float *)fb.data + 2 * i;
+		float *pa = za + 2 * i, *pb = zb + 2 * i;
 		int ix = i % w, iy = i / w;
 		double fx = (double)(ix <= w / 2 ? ix : ix - w) / w;
 		double fy = (double)(iy <= h / 2 ? iy : iy - h) / h;
@@ -331,12 +335,14 @@ static int shift_band(const struct img *a, const struct img *b, enum fc_band ban
 		pa[0] = (float)re;
 		pa[1] = (float)im;
 	}
-	if (cvw_dft(&fa, &corr, 1, err))
+	/* the inverse, unscaled: the correlation is its real part (CORR) */
+	if (fft_2d(za, w, h, 1, 1, err))
 		goto out;
+#define CORR(x, y) za[2 * ((size_t)(y) * (size_t)w + (size_t)(x))]
 	float top = -1e30f;
 	for (int y = 0; y < h; y++)
 		for (int x = 0; x < w; x++)
-			top = *img_f32(&corr, x, y) > top ? *img_f32(&corr, x, y) : top;
+			top = CORR(x, y) > top ? CORR(x, y) : top;
 	/* Of the local maxima nearly as high as the highest, the nearest to no shift: a pattern
 	 * that repeats matches itself one period away nearly as well as in place. */
 	int bx = 0, by = 0;
@@ -344,13 +350,13 @@ static int shift_band(const struct img *a, const struct img *b, enum fc_band ban
 	double bd2 = INFINITY;
 	for (int y = 0; y < h; y++)
 		for (int x = 0; x < w; x++) {
-			float v = *img_f32(&corr, x, y);
+			float v = CORR(x, y);
 			if (v < FC_EQUAL_PEAK * top || v <= 0)
 				continue;
 			int local = 1;
 			for (int j = -1; j <= 1 && local; j++)
 				for (int i = -1; i <= 1; i++)
-					if ((i || j) && *img_f32(&corr, (x + i + w) % w, (y + j + h) % h) > v) {
+					if ((i || j) && CORR((x + i + w) % w, (y + j + h) % h) > v) {
 						local = 0;
 						break;
 					}
@@ -366,8 +372,8 @@ static int shift_band(const struct img *a, const struct img *b, enum fc_band ban
 	/* Parabolic refinement on the (wrapped) neighbours. */
 	double fx = 0, fy = 0;
 	{
-		float l = *img_f32(&corr, (bx + w - 1) % w, by), r = *img_f32(&corr, (bx + 1) % w, by);
-		float u = *img_f32(&corr, bx, (by + h - 1) % h), d = *img_f32(&corr, bx, (by + 1) % h);
+		float l = CORR((bx + w - 1) % w, by), r = CORR((bx + 1) % w, by);
+		float u = CORR(bx, (by + h - 1) % h), d = CORR(bx, (by + 1) % h);
 		double den = l - 2.0 * best + r;
 		if (fabs(den) > 1e-12)
 			fx = 0.5 * (l - r) / den;
@@ -381,14 +387,12 @@ static int shift_band(const struct img *a, const struct img *b, enum fc_band ban
 	}
 	*dx = (bx > w / 2 ? bx - w : bx) + fx;
 	*dy = (by > h / 2 ? by - h : by) + fy;
-	*peak = best * (double)w * h / (weight > 0 ? weight : 1);
+#undef CORR
+	*peak = best / (weight > 0 ? weight : 1);
 	rc = 0;
 out:
-	img_free(&wa);
-	img_free(&wb);
-	img_free(&fa);
-	img_free(&fb);
-	img_free(&corr);
+	free(za);
+	free(zb);
 	return rc;
 }
 

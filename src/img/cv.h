@@ -43,7 +43,8 @@ enum cvw_interp { CVW_LINEAR, CVW_CUBIC, CVW_LANCZOS };
 int cvw_warp_affine_interp(const struct img *src, struct img *dst, const double m[6], int w, int h,
 			   int wrap, enum cvw_interp interp, struct sw_err *err);
 /* 2-D DFT of a 1-channel F32 image into a 2-channel (re, im) F32 image; inverse when
- * inverse is 1 (input 2-channel, output real part scaled by 1/(w*h)). */
+ * inverse is 1 (input 2-channel, output real part scaled by 1/(w*h)). libswatch's own
+ * transforms use src/math/fft.h; this one is the tests' independent reference. */
 int cvw_dft(const struct img *src, struct img *dst, int inverse, struct sw_err *err);
 /* Normalised cross-correlation of templ over src (both 1-channel F32): result is
  * (W-w+1) x (H-h+1), values in [-1, 1]. */
