@@ -4,13 +4,12 @@
  * in the interpolated tangent frame, Lambert, Blinn-Phong or Ward over texels filtered for
  * the sample's footprint (1 / sqrt(spp) of the pixel's; rtex_footprint). */
 #include <math.h>
-#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 #include "base/alloc.h"
 #include "base/fs.h"
+#include "math/par.h"
 #include "render/render.h"
 
 #define PI 3.14159265358979323846
@@ -113,7 +112,7 @@ struct frame {
 	float ambient, ks, shin, blinn_norm;
 	float ward_ix2, ward_iy2, ward_norm, acos_, asin_;
 	float exposure;
-	int next;  /* the next band to take (atomic) */
+	struct smp *buf[64]; /* each worker's samples of one band, taken at its first band */
 	struct img *out;
 };
 
@@ -476,21 +475,18 @@ static void shade_band(const struct frame *f, int band, const struct smp *buf)
 	}
 }
 
-static void *worker(void *arg)
+/* Band b, by worker (par_for_err): rasterised into the worker's samples, then shaded. */
+static int band(void *ctx, int b, int worker, struct sw_err *err)
 {
-	struct frame *f = arg;
-	struct smp *buf = sw_try_malloc_array((size_t)BAND_ROWS * f->W * f->spp, sizeof *buf);
-	if (!buf)
-		return NULL;  /* the other workers take the bands */
-	for (;;) {
-		int b = __atomic_fetch_add(&f->next, 1, __ATOMIC_RELAXED);
-		if (b >= f->nbands)
-			break;
-		raster_band(f, b, buf);
-		shade_band(f, b, buf);
+	struct frame *f = ctx;
+	if (!f->buf[worker]) {
+		f->buf[worker] = sw_try_malloc_array((size_t)BAND_ROWS * f->W * f->spp, sizeof *f->buf[worker]);
+		if (!f->buf[worker])
+			return sw_err_set(err, "out of memory for the render's sample buffers");
 	}
-	free(buf);
-	return NULL;
+	raster_band(f, b, f->buf[worker]);
+	shade_band(f, b, f->buf[worker]);
+	return 0;
 }
 
 static void shading_setup(struct frame *f, const struct render_shading *sh, const struct render_opts *o)
@@ -530,12 +526,6 @@ static void shading_setup(struct frame *f, const struct render_shading *sh, cons
 		f->LI[0] = (float)key.intensity;
 		f->LI[1] = (float)fill.intensity;
 	}
-}
-
-static int online_cpus(void)
-{
-	long n = sysconf(_SC_NPROCESSORS_ONLN);
-	return n < 1 ? 1 : n > 64 ? 64 : (int)n;
 }
 
 int render_image(const struct render_material *m, const struct render_shading *sh,
@@ -590,27 +580,19 @@ int render_image(const struct render_material *m, const struct render_shading *s
 	if (img_alloc(out, f.W, f.H, 3, IMG_F32, err))
 		goto out;
 	f.out = out;
-	int nt = o->threads > 0 ? o->threads : online_cpus();
-	nt = nt > 64 ? 64 : nt;
-	pthread_t th[64];
-	int started = 0;
-	for (int i = 1; i < nt; i++) {
-		if (pthread_create(&th[started], NULL, worker, &f) != 0)
-			break;
-		started++;
-	}
-	worker(&f);
-	for (int i = 0; i < started; i++)
-		pthread_join(th[i], NULL);
-	if (f.next < f.nbands) {  /* every worker failed to get its buffer */
+	int nt = par_threads(o->threads);
+	nt = nt > f.nbands ? f.nbands : nt;
+	int brc = par_for_err(nt, f.nbands, &f, band, err);
+	for (int t = 0; t < nt; t++)
+		free(f.buf[t]);
+	if (brc) {
 		img_free(out);
-		sw_err_set(err, "out of memory for the render's sample buffers");
 		goto out;
 	}
 	if (st) {
 		st->seconds = sw_now() - t0;
 		st->triangles = f.mesh.nt;
-		st->threads = started + 1;
+		st->threads = nt;
 	}
 	rc = 0;
 out:

@@ -5,7 +5,6 @@
 #include "solve/photometric.h"
 
 #include <math.h>
-#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
@@ -346,64 +345,56 @@ void ps_blocks_portable(const struct ps_task *t, struct ps_pcache *c, size_t b0,
 		blocks(t, c, b0, b1, st, t->f->n);
 }
 
+/* One worker's share of a solve: its subset cache (when the lights are too many for the
+ * shared table) and its tally, taken at its first task. */
+struct ps_worker {
+	int ready;
+	struct ps_pcache *cache;
+	struct ps_tally st;
+};
+
 struct job {
 	struct ps_task t;
 	int kernel;  /* enum ps_kernel, not AUTO */
-	size_t next_block; /* atomic */
-	pthread_mutex_t lock;
-	long pixels, fallback;
-	double lights_used, resid_sum;
-	double hist[PS_HIST_BINS + 1];
-	int failed;
+	struct ps_worker *w; /* one a worker */
 };
 
-static void *worker(void *arg)
+static void worker_free(struct ps_worker *w)
 {
-	struct job *j = arg;
+	free(w->st.hist);
+	if (w->cache) {
+		free(w->cache->mat);
+		free(w->cache->scratch);
+		free(w->cache);
+	}
+}
+
+/* Task b (BLOCKS_PER_TASK pixel blocks) by worker (par_for_err). */
+static int task(void *ctx, int b, int worker, struct sw_err *err)
+{
+	struct job *j = ctx;
 	const struct ps_task *t = &j->t;
-	struct ps_pcache *cache = NULL;
-	if (!t->p->table) {
-		cache = sw_xcalloc(1, sizeof *cache);
-		cache->mat = sw_try_malloc_array((size_t)PS_CACHE_SLOTS * 3 * (size_t)t->p->n, sizeof(float));
-		cache->scratch = sw_xmalloc(3 * (size_t)t->p->n * sizeof(float));
-		if (!cache->mat) {
-			free(cache->scratch);
-			free(cache);
-			__atomic_store_n(&j->failed, 1, __ATOMIC_RELAXED);
-			return NULL;
+	struct ps_worker *w = &j->w[worker];
+	if (!w->ready) {
+		w->ready = 1;
+		w->st.hist = sw_xcalloc((size_t)PS_HIST_ROWS * PS_LANES, sizeof(uint32_t));
+		if (!t->p->table) {
+			w->cache = sw_xcalloc(1, sizeof *w->cache);
+			w->cache->mat = sw_try_malloc_array((size_t)PS_CACHE_SLOTS * 3 * (size_t)t->p->n, sizeof(float));
+			w->cache->scratch = sw_xmalloc(3 * (size_t)t->p->n * sizeof(float));
+			if (!w->cache->mat)
+				return sw_err_set(err, "out of memory for the subset cache of %d lights", t->p->n);
 		}
 	}
-	struct ps_tally st;
-	memset(&st, 0, sizeof st);
-	st.hist = sw_xcalloc((size_t)PS_HIST_ROWS * PS_LANES, sizeof(uint32_t));
-	for (;;) {
-		size_t b0 = __atomic_fetch_add(&j->next_block, BLOCKS_PER_TASK, __ATOMIC_RELAXED);
-		if (b0 >= t->f->nblocks)
-			break;
-		size_t b1 = b0 + BLOCKS_PER_TASK > t->f->nblocks ? t->f->nblocks : b0 + BLOCKS_PER_TASK;
-		if (j->kernel == PS_KERNEL_AVX512)
-			ps_blocks_avx512(t, cache, b0, b1, &st);
-		else if (j->kernel == PS_KERNEL_AVX2)
-			ps_blocks_avx2(t, cache, b0, b1, &st);
-		else
-			ps_blocks_portable(t, cache, b0, b1, &st);
-	}
-	pthread_mutex_lock(&j->lock);
-	j->pixels += st.pix;
-	j->fallback += st.fb;
-	j->lights_used += st.used;
-	j->resid_sum += st.rsum;
-	for (int b = 0; b <= PS_HIST_BINS; b++)
-		for (int l = 0; l < PS_LANES; l++)
-			j->hist[b] += st.hist[b * PS_LANES + l];
-	pthread_mutex_unlock(&j->lock);
-	free(st.hist);
-	if (cache) {
-		free(cache->mat);
-		free(cache->scratch);
-		free(cache);
-	}
-	return NULL;
+	size_t b0 = (size_t)b * BLOCKS_PER_TASK;
+	size_t b1 = b0 + BLOCKS_PER_TASK > t->f->nblocks ? t->f->nblocks : b0 + BLOCKS_PER_TASK;
+	if (j->kernel == PS_KERNEL_AVX512)
+		ps_blocks_avx512(t, w->cache, b0, b1, &w->st);
+	else if (j->kernel == PS_KERNEL_AVX2)
+		ps_blocks_avx2(t, w->cache, b0, b1, &w->st);
+	else
+		ps_blocks_portable(t, w->cache, b0, b1, &w->st);
+	return 0;
 }
 
 int ps_kernel_pick(int want)
@@ -499,51 +490,49 @@ int ps_solve_into(const struct ps_frames *f, const struct ps_lights *L, const fl
 	struct ps_pinv *p;
 	if (ps_pinv_new(L, &p, err))
 		return -1;
-	struct job *j = sw_xcalloc(1, sizeof *j);
-	j->t.f = f;
-	j->t.p = p;
-	j->t.mask = mask;
-	j->t.shadow = (float)o->shadow;
-	j->t.normal = normal->data;
-	j->t.albedo = albedo->data;
-	j->t.conf = conf->data;
-	j->kernel = ps_kernel_pick(o->kernel);
-	pthread_mutex_init(&j->lock, NULL);
-	int nt = o->threads > 0 ? o->threads : (int)sysconf(_SC_NPROCESSORS_ONLN);
-	nt = nt < 1 ? 1 : nt > 256 ? 256 : nt;
+	struct job j = { .t.f = f, .t.p = p, .t.mask = mask, .t.shadow = (float)o->shadow,
+			 .t.normal = normal->data, .t.albedo = albedo->data, .t.conf = conf->data,
+			 .kernel = ps_kernel_pick(o->kernel) };
 	long tasks = (long)((f->nblocks + BLOCKS_PER_TASK - 1) / BLOCKS_PER_TASK);
+	int nt = par_threads(o->threads);
 	nt = nt > tasks ? (int)tasks : nt;
-	pthread_t *th = sw_xcalloc((size_t)nt, sizeof *th);
-	int started = 0;
-	for (int t = 1; t < nt; t++)
-		if (pthread_create(&th[t], NULL, worker, j) == 0)
-			started = t;
-		else
-			break;
-	worker(j); /* this thread works too */
-	for (int t = 1; t <= started; t++)
-		pthread_join(th[t], NULL);
-	free(th);
-	int rc = 0;
-	if (j->failed) {
-		rc = sw_err_set(err, "out of memory for the subset cache of %d lights", f->n);
-	} else {
-		long solved = j->pixels - j->fallback;
-		st->pixels = j->pixels;
-		st->fallback = j->fallback;
-		st->mean_lights = solved > 0 ? j->lights_used / (double)solved : 0;
-		st->resid_mean = solved > 0 ? j->resid_sum / (double)solved : 0;
+	nt = nt < 1 ? 1 : nt;
+	j.w = sw_xcalloc((size_t)nt, sizeof *j.w);
+	int rc = par_for_err(nt, (int)tasks, &j, task, err);
+	if (!rc) {
+		long pixels = 0, fallback = 0;
+		double lights_used = 0, resid_sum = 0, hist[PS_HIST_BINS + 1] = { 0 };
+		int used = 0;
+		for (int t = 0; t < nt; t++) {
+			const struct ps_tally *ta = &j.w[t].st;
+			if (!j.w[t].ready)
+				continue;
+			used++;
+			pixels += ta->pix;
+			fallback += ta->fb;
+			lights_used += ta->used;
+			resid_sum += ta->rsum;
+			for (int b = 0; b <= PS_HIST_BINS; b++)
+				for (int l = 0; l < PS_LANES; l++)
+					hist[b] += ta->hist[b * PS_LANES + l];
+		}
+		long solved = pixels - fallback;
+		st->pixels = pixels;
+		st->fallback = fallback;
+		st->mean_lights = solved > 0 ? lights_used / (double)solved : 0;
+		st->resid_mean = solved > 0 ? resid_sum / (double)solved : 0;
 		/* (the histogram holds every PS_HIST_STEP-th solved pixel) */
 		double sampled = 0;
 		for (int b = 0; b <= PS_HIST_BINS; b++)
-			sampled += j->hist[b];
-		st->resid_median = sampled > 0 ? hist_quantile(j->hist, sampled, 0.5) : 0;
-		st->resid_p90 = sampled > 0 ? hist_quantile(j->hist, sampled, 0.9) : 0;
-		st->threads = started + 1;
-		st->kernel = j->kernel;
+			sampled += hist[b];
+		st->resid_median = sampled > 0 ? hist_quantile(hist, sampled, 0.5) : 0;
+		st->resid_p90 = sampled > 0 ? hist_quantile(hist, sampled, 0.9) : 0;
+		st->threads = used;
+		st->kernel = j.kernel;
 	}
-	pthread_mutex_destroy(&j->lock);
-	free(j);
+	for (int t = 0; t < nt; t++)
+		worker_free(&j.w[t]);
+	free(j.w);
 	ps_pinv_free(p);
 	st->seconds = sw_now() - t0;
 	return rc;
