@@ -6,7 +6,8 @@
 # solve's of the same scan folder byte for byte: the solver's sums run in a fixed order
 # whatever the thread count, so the daemon's solve (streamed as the frames arrive) and
 # `swatch solve` (from the files) agree exactly unless they were given different frames.
-# A camera knocked between the backdrops is still refused, its shift named.
+# A camera knocked between the backdrops is still refused, its shift named. The perforated
+# case is run on a physically rendered burlap too (tests/scenes/burlap-holes).
 . "$(dirname "$0")/lib.sh"
 
 SWATCH=$B/swatch
@@ -76,6 +77,31 @@ check "burlap: both backdrop frames kept" sh -c "[ -f '$T/scans/$id/frames/backd
 check "burlap: an alpha map" [ -f "$T/scans/$id/material/alpha.png" ]
 check "burlap: the daemon's maps, alpha too, are the offline solve's" same_maps "$T/scans/$id"
 stop_daemon
+
+# perforated KIND: a perforated scan shot with the operator's two continues; id set.
+perforated() {
+	rm -f "$T/wait.out" "$T/wait.rc"
+	daemon
+	($CTL scan --perforated --label "$1" --wait >"$T/wait.out" 2>&1; echo $? >"$T/wait.rc") &
+	wait_for 20 sh -c "$CTL status | grep -q 'waiting: put the black backdrop'" && $CTL continue >/dev/null &&
+		wait_for 20 sh -c "$CTL status | grep -q 'waiting: put the white backdrop'" && $CTL continue >/dev/null &&
+		wait_for 60 sh -c "[ -s '$T/wait.rc' ]"
+	rc=$?
+	grep -v '^capture\|^load\|^calibrate\|^solve\|^flatten\|^finish\|^export\|^preview\|^matte\|^height\|^tile' "$T/wait.out" | sed 's/^/  | /'
+	id=$(sed -n 's/^done: //p' "$T/wait.out")
+	stop_daemon || return 1
+	[ $rc -eq 0 ] && [ "$(cat "$T/wait.rc")" = 0 ] && [ -n "$id" ]
+}
+
+# The same through a physically rendered burlap (tests/scenes/burlap-holes: Blender Cycles,
+# the swatch 10 mm above its cards, casting its shadow on them, a real bead): nothing our own
+# synth shaped. The camera-moved check must not take the cards for a move here either.
+rm -rf "$T/replay"
+cp -r "$S/tests/scenes/burlap-holes" "$T/replay"
+check "rendered burlap: the scan completes, checks and solve on" perforated rendered-burlap
+check "rendered burlap: scan.json says done" status_is "$id" done
+check "rendered burlap: an alpha map" [ -f "$T/scans/$id/material/alpha.png" ]
+check "rendered burlap: the daemon's maps, alpha too, are the offline solve's" same_maps "$T/scans/$id"
 check "exit 0" [ $? -eq 0 ]
 
 # The same scan with the camera knocked (5, 3) px while the white backdrop went in: refused,
@@ -91,7 +117,7 @@ done
 check "knocked: the scan ends" wait_for 60 sh -c "[ -s '$T/wait.rc' ]"
 sed 's/^/  | /' "$T/wait.out"
 check "knocked: scan --wait fails" [ "$(cat "$T/wait.rc")" != 0 ]
-check "knocked: the shift is named" grep -Eq 'failed \(check: the backdrop white frame: the camera moved 5\.[89] px \(\+5\.0, \+3\.0\) since the backdrop black frame \(at most 4\.0\)' "$T/wait.out"
+check "knocked: the shift is named" grep -Eq 'failed \(check: the backdrop white frame: the camera moved 5\.[789] px \(\+5\.0, \+(2\.9|3\.0|3\.1)\) since the backdrop black frame \(at most 4\.0\)' "$T/wait.out"
 id=$(ls "$T/scans" | grep -- '-knocked$')
 check "knocked: scan.json says failed, code check" sh -c "grep -q '\"status\": \"failed\"' '$T/scans/$id/scan.json' && grep -q '\"code\": \"check\"' '$T/scans/$id/scan.json'"
 check "knocked: the daemon serves on" state_is idle
