@@ -6,40 +6,7 @@
 # "exposure": "unchecked" in scan.json and one warning, and the daemon keeps serving.
 # PERSONALITIES (default "canon nikon sony bare") narrows it, e.g. for one run under valgrind.
 . "$(dirname "$0")/lib.sh"
-
-VCAM=$B/vcam
-SWATCH=$B/swatch
-for p in "$VCAM" "$SWATCH"; do
-	if [ ! -x "$p" ]; then
-		echo "SKIP: $p is not built (make all build/vcam)"
-		exit 77
-	fi
-done
-
-# Under SANITIZE=1: libgphoto2's own leaks, as in test_hw_gphoto2.
-printf 'leak:libgphoto2.so\nleak:libgphoto2_port.so\nleak:libusb-1.0.so\nleak:/libgphoto2/\n' >"$T/lsan.supp"
-LSAN_OPTIONS="suppressions=$T/lsan.supp:fast_unwind_on_malloc=0:malloc_context_size=40${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
-export LSAN_OPTIONS
-
-VPID=
-stop_vcam() {
-	if [ -n "$VPID" ]; then
-		kill "$VPID" 2>/dev/null
-		wait "$VPID" 2>/dev/null
-	fi
-	VPID=
-}
-trap 'stop_vcam; cleanup' EXIT
-trap 'stop_vcam; cleanup; exit 1' INT TERM
-
-# start_vcam [vcam options]: serves $T/synth on a free port; sets VPORT.
-start_vcam() {
-	: >"$T/vcam.out"
-	"$VCAM" --scan "$T/synth" --port 0 --latency-ms 5 "$@" >"$T/vcam.out" 2>>"$T/vcam.err" &
-	VPID=$!
-	wait_for 5 grep -q '^listening on' "$T/vcam.out" || { echo "FAIL - vcam did not start"; cat "$T/vcam.err"; exit 1; }
-	VPORT=$(sed -n 's/^listening on //p' "$T/vcam.out")
-}
+. "$(dirname "$0")/vcam.sh"
 
 last_id() { ls "$T/scans" | sort | tail -n 1; }
 frames_of() { grep -c '"role"' "$T/scans/$1/scan.json"; }
@@ -50,7 +17,7 @@ make_replay # lib.sh wants a replay folder; the gphoto2 backend does not read it
 for pers in ${PERSONALITIES:-canon nikon sony bare}; do
 	echo "--- personality $pers"
 	rm -f "$T/trace"
-	start_vcam --personality "$pers"
+	start_vcam 0 --personality "$pers"
 	: >"$T/log"
 	start_daemon -o camera.backend=gphoto2 -o camera.model="PTP/IP Camera" \
 		-o camera.port="ptpip:127.0.0.1:$VPORT" -o camera.quiet_ms=150 -o scan.dark_frame=true \
