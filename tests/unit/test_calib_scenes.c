@@ -18,20 +18,9 @@
 #include "scan/scan.h"
 #include "solve/calib.h"
 #include "solve/frames.h"
+#include "testutil.h"
 
 static char scenes[4096];
-
-static double angle_deg(const double *a, const double *b)
-{
-	double d = 0, la = 0, lb = 0;
-	for (int i = 0; i < 3; i++) {
-		d += a[i] * b[i];
-		la += a[i] * a[i];
-		lb += b[i] * b[i];
-	}
-	d /= sqrt(la * lb);
-	return acos(d > 1 ? 1 : d < -1 ? -1 : d) * 180.0 / M_PI;
-}
 
 static void find_bead(const char *name)
 {
@@ -79,7 +68,7 @@ static void find_bead(const char *name)
 		json_t *l = json_array_get(tl, (size_t)k);
 		double d[3];
 		assert_int_equal(sw_json_numbers(json_object_get(l, "direction_at_bead"), d, 3), 0);
-		double e = angle_deg(c.lights[k].dir, d);
+		double e = tu_angle_deg(c.lights[k].dir, d);
 		sum += e;
 		worst = e > worst ? e : worst;
 	}

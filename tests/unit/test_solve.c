@@ -21,20 +21,9 @@
 #include "solve/calib.h"
 #include "solve/frames.h"
 #include "synth/synth.h"
+#include "testutil.h"
 
 static char tmp[4096];
-
-static double angle_deg(const double *a, const double *b)
-{
-	double d = 0, la = 0, lb = 0;
-	for (int i = 0; i < 3; i++) {
-		d += a[i] * b[i];
-		la += a[i] * a[i];
-		lb += b[i] * b[i];
-	}
-	d /= sqrt(la * lb);
-	return acos(d > 1 ? 1 : d < -1 ? -1 : d) * 180.0 / M_PI;
-}
 
 static int cmp_double(const void *a, const void *b)
 {
@@ -74,7 +63,7 @@ static void light_errors(const char *scandir, const struct calib *c, const char 
 	for (int k = 0; k < c->n; k++) {
 		double d[3];
 		assert_int_equal(sw_json_numbers(json_object_get(json_array_get(ls, (size_t)k), "direction_at_sphere"), d, 3), 0);
-		double e = angle_deg(d, c->lights[k].dir);
+		double e = tu_angle_deg(d, c->lights[k].dir);
 		printf("%s light %d: error %.2f deg\n", label, k, e);
 		*mean += e / c->n;
 		*worst = e > *worst ? e : *worst;
@@ -119,7 +108,7 @@ static void normal_errors(const char *matdir, const char *scandir, const char *l
 				continue;
 			const float *q = img_f32(&t, x, y);
 			double d1[3] = { p[0], p[1], p[2] }, d2[3] = { q[0], q[1], q[2] };
-			v[cnt] = angle_deg(d1, d2);
+			v[cnt] = tu_angle_deg(d1, d2);
 			sum += v[cnt++];
 		}
 	assert_int_equal(nan, 0);

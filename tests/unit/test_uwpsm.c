@@ -15,20 +15,9 @@
 #include "base/json.h"
 #include "img/img.h"
 #include "pipeline/pipeline.h"
+#include "testutil.h"
 
 static char data[4096], tmp[4096];
-
-static double angle_deg(const double *a, const double *b)
-{
-	double d = 0, la = 0, lb = 0;
-	for (int i = 0; i < 3; i++) {
-		d += a[i] * b[i];
-		la += a[i] * a[i];
-		lb += b[i] * b[i];
-	}
-	d /= sqrt(la * lb);
-	return acos(d > 1 ? 1 : d < -1 ? -1 : d) * 180.0 / M_PI;
-}
 
 static int cmp_double(const void *a, const void *b)
 {
@@ -61,7 +50,7 @@ static void test_chrome_calibration(void **state)
 		double r[3], d[3];
 		assert_int_equal(fscanf(f, "%lf %lf %lf", &r[0], &r[1], &r[2]), 3);
 		assert_int_equal(sw_json_numbers(json_object_get(json_array_get(ls, (size_t)k), "direction"), d, 3), 0);
-		double e = angle_deg(r, d);
+		double e = tu_angle_deg(r, d);
 		printf("uw-psm chrome light %2d: calibrated [%.4f %.4f %.4f] reference [%.4f %.4f %.4f] error %.2f deg\n",
 		       k, d[0], d[1], d[2], r[0], r[1], r[2], e);
 		sum += e;
@@ -129,7 +118,7 @@ static void test_buddha_normals(void **state)
 				continue;
 			const float *n = img_f32(&nm, x, y);
 			double a[3] = { n[0], n[1], n[2] }, b[3] = { r[0], r[1], r[2] };
-			errs[ne] = angle_deg(a, b);
+			errs[ne] = tu_angle_deg(a, b);
 			sum += errs[ne++];
 		}
 	qsort(errs, ne, sizeof *errs, cmp_double);
