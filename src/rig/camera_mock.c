@@ -212,6 +212,7 @@ static int download(const struct camera_mock *m, const char *path, struct cam_si
 static int replay_frame(const struct camera_mock *m, const struct cam_shot *shot, enum frame_role *role,
 			const struct scan_frame **f, struct sw_err *err)
 {
+	*f = NULL;
 	if (!strcmp(shot->role, "light"))
 		*role = ROLE_LIGHT;
 	else if (!strcmp(shot->role, "dark"))
