@@ -346,12 +346,14 @@ void ps_blocks_portable(const struct ps_task *t, struct ps_pcache *c, size_t b0,
 }
 
 /* One worker's share of a solve: its subset cache (when the lights are too many for the
- * shared table) and its tally, taken at its first task. */
+ * shared table) and its tally, taken at its first task. A cache line of its own: the kernels
+ * add to the tally block by block, and two workers' tallies in one line cost the solve a
+ * fifth of its time (6 MP, 2 cores). */
 struct ps_worker {
 	int ready;
 	struct ps_pcache *cache;
 	struct ps_tally st;
-};
+} __attribute__((aligned(64)));
 
 struct job {
 	struct ps_task t;
@@ -497,7 +499,12 @@ int ps_solve_into(const struct ps_frames *f, const struct ps_lights *L, const fl
 	int nt = par_threads(o->threads);
 	nt = nt > tasks ? (int)tasks : nt;
 	nt = nt < 1 ? 1 : nt;
-	j.w = sw_xcalloc((size_t)nt, sizeof *j.w);
+	j.w = aligned_alloc(64, (size_t)nt * sizeof *j.w);
+	if (!j.w) {
+		ps_pinv_free(p);
+		return sw_err_set(err, "out of memory for %d workers", nt);
+	}
+	memset(j.w, 0, (size_t)nt * sizeof *j.w);
 	int rc = par_for_err(nt, (int)tasks, &j, task, err);
 	if (!rc) {
 		long pixels = 0, fallback = 0;
