@@ -3,7 +3,6 @@
  * operator, solve, and record how it ended. */
 #include "capture/sequencer.h"
 
-#include <dirent.h>
 #include <errno.h>
 #include <ftw.h>
 #include <stdatomic.h>

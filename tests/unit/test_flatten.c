@@ -203,28 +203,26 @@ struct fcase {
 
 static void check(struct fcase k)
 {
-	const int w = k.w, h = k.h, threads = k.threads, together = k.together, weighted = k.weighted;
-	const double sigma = k.sigma;
 	struct img n0, a0, n1, a1;
 	float *wt;
-	make_maps(w, h, &n0, &a0, &wt);
-	const float *weight = weighted ? wt : NULL;
+	make_maps(k.w, k.h, &n0, &a0, &wt);
+	const float *weight = k.weighted ? wt : NULL;
 	assert_int_equal(img_copy(&n0, &n1, NULL), 0);
 	assert_int_equal(img_copy(&a0, &a1, NULL), 0);
 	struct sw_err err = { { 0 }, 0 };
-	if (together) {
-		assert_int_equal(flatten_maps(&n1, &a1, weight, sigma, threads, &err), 0);
+	if (k.together) {
+		assert_int_equal(flatten_maps(&n1, &a1, weight, k.sigma, k.threads, &err), 0);
 	} else {
-		assert_int_equal(flatten_maps(&n1, NULL, weight, sigma, threads, &err), 0);
-		assert_int_equal(flatten_maps(NULL, &a1, weight, sigma, threads, &err), 0);
+		assert_int_equal(flatten_maps(&n1, NULL, weight, k.sigma, k.threads, &err), 0);
+		assert_int_equal(flatten_maps(NULL, &a1, weight, k.sigma, k.threads, &err), 0);
 	}
 	struct img nr, ar;
 	assert_int_equal(img_copy(&n0, &nr, NULL), 0);
 	assert_int_equal(img_copy(&a0, &ar, NULL), 0);
-	ref_normals(&nr, weight, sigma);
-	ref_albedo(&ar, weight, sigma);
+	ref_normals(&nr, weight, k.sigma);
+	ref_albedo(&ar, weight, k.sigma);
 	double amax = 0, asum = 0, rmax = 0, moved = 0;
-	size_t cnt = (size_t)w * h;
+	size_t cnt = (size_t)k.w * k.h;
 	for (size_t i = 0; i < cnt; i++) {
 		const float *p = (const float *)n1.data + 3 * i, *q = (const float *)nr.data + 3 * i;
 		double e = angle(p, q);
@@ -238,7 +236,8 @@ static void check(struct fcase k)
 	}
 	printf("flatten %dx%d sigma %.1f, %d threads, %s, %s: normals vs reference mean %.2e max %.2e deg "
 	       "(flattening turned them %.2f deg on average); albedo max relative difference %.2e\n",
-	       w, h, sigma, threads, together ? "together" : "one at a time", weighted ? "weighted" : "no weight",
+	       k.w, k.h, k.sigma, k.threads, k.together ? "together" : "one at a time",
+	       k.weighted ? "weighted" : "no weight",
 	       asum / cnt, amax, moved / cnt, rmax);
 	assert_true(moved / cnt > 1.0); /* the case flattens something */
 	assert_true(amax < 0.001);

@@ -146,20 +146,19 @@ struct kcase {
 
 static void run(struct kcase k)
 {
-	const int n = k.lights, w = k.w, h = k.h, with_dark = k.dark, rot = k.rot, masked = k.masked;
 	struct ps_lights L;
-	lights(n, &L);
+	lights(k.lights, &L);
 	struct ps_frames f;
-	stack(&f, &L, w, h, with_dark, rot);
+	stack(&f, &L, k.w, k.h, k.dark, k.rot);
 	float *mask = NULL;
-	if (masked) {
-		mask = malloc((size_t)w * (size_t)h * sizeof *mask);
-		for (int i = 0; i < w * h; i++)
-			mask[i] = (i / 5) % 7 == 3 || (i % w) < 3 ? 0.0f : 1.0f;
+	if (k.masked) {
+		mask = malloc((size_t)k.w * (size_t)k.h * sizeof *mask);
+		for (int i = 0; i < k.w * k.h; i++)
+			mask[i] = (i / 5) % 7 == 3 || (i % k.w) < 3 ? 0.0f : 1.0f;
 	}
 	char what[128];
-	snprintf(what, sizeof what, "%d lights %dx%d%s%s%s", n, w, h, with_dark ? ", dark" : "",
-		 rot ? ", slots rotated" : "", masked ? ", mask" : "");
+	snprintf(what, sizeof what, "%d lights %dx%d%s%s%s", k.lights, k.w, k.h, k.dark ? ", dark" : "",
+		 k.rot ? ", slots rotated" : "", k.masked ? ", mask" : "");
 	int ran = compare(&f, &L, mask, PS_KERNEL_AVX2, what);
 	ran += compare(&f, &L, mask, PS_KERNEL_AVX512, what);
 	if (!ran)
