@@ -96,6 +96,48 @@ STRIPE_PAL = np.array([[0.05, 0.07, 0.20], [0.62, 0.45, 0.12], [0.36, 0.05, 0.09
 TWILL_WEFT = np.array([0.30, 0.30, 0.33])
 
 
+# jersey: course stripes, 8 courses each of navy, cream and brick (a 24-course colour repeat
+# in y; in x the repeat is one wale)
+JERSEY_SEQ = [0] * 8 + [1] * 8 + [2] * 8
+JERSEY_PAL = np.array([[0.05, 0.08, 0.22], [0.66, 0.60, 0.46], [0.42, 0.10, 0.06]])
+
+
+def jersey_knit(x, y, wale, course, thick, und):
+    """Single jersey, technical face: wales (columns of stitches) along y at x = (i + .5) wale,
+    courses (rows) along x, course j from y = j course. Each stitch shows as a V: two legs, round
+    yarns tilted out from the wale's centre line, the V's point at the bottom of its course and
+    its legs running up past the top of it, where they pass behind the next course's stitch
+    (the interlooping): each leg dips at both ends. Returns height, coverage (0 between the
+    legs: the back of the loops), the course of the yarn on top, its distance across the leg
+    (in half-widths)."""
+    hw = 0.22 * wale                     # the leg's half-width, mm
+    t0, t1 = -0.25, 1.3                  # a leg's extent along its course, in courses
+    best = np.full(x.shape, -1e9)
+    cj = np.zeros(x.shape, int)
+    across = np.ones(x.shape)
+    au, av = x / wale, y / course
+    i0, j0 = np.floor(au).astype(int), np.floor(av).astype(int)
+    for di in (-1, 0, 1):
+        u = au - (i0 + di) - 0.5
+        for dj in (-1, 0, 1):
+            j = j0 + dj
+            t = av - j
+            inside_t = (t > t0) & (t < t1)
+            for side in (-1.0, 1.0):
+                uc = side * (0.07 + 0.30 * t)          # the leg's centre line, in wales
+                slope = 0.30 * wale / course           # dx/dy of the leg
+                d = (u - uc) * wale / math.sqrt(1 + slope * slope) / hw
+                along = np.sin(np.pi * np.clip((t - t0) / (t1 - t0), 0, 1))
+                h = np.where(inside_t & (np.abs(d) < 1),
+                             thick * yarn_profile(d) + und * (along - 0.5), -1e9)
+                take = h > best
+                best = np.where(take, h, best)
+                cj = np.where(take, j, cj)
+                across = np.where(take, d, across)
+    cover = best > -1e8
+    return best, cover, cj, across
+
+
 def fabric(scene, x, y):
     """Height (mm, over the swatch plane), colour, coverage (1 thread, 0 hole) at points."""
     p = scene["pitch_mm"]
@@ -131,6 +173,25 @@ def fabric(scene, x, y):
         cw = base[None] * tone[np.mod(i, 3)][..., None]
         cf = base[None] * tone[np.mod(j + 1, 3)][..., None]
         twist = 0.05 * p
+    elif kind == "jersey-knit":
+        wale, course = scene["pitch_mm"], scene["course_mm"]
+        h, knit, j, across = jersey_knit(x, y, wale, course, 0.30 * wale, 0.12 * wale)
+        # between the legs: the back of the loops, low and in shadow, the same yarn's colour
+        jj = np.floor(y / course).astype(int)
+        back = JERSEY_PAL[np.array(JERSEY_SEQ)[np.mod(jj, 24)]] * 0.45
+        col = np.where(knit[..., None], JERSEY_PAL[np.array(JERSEY_SEQ)[np.mod(j, 24)]], back)
+        col = col * (0.85 + 0.15 * np.clip(1 - across * across, 0, 1))[..., None]
+        h = np.where(knit, h, -0.12 * wale - 0.35 * 0.30 * wale)
+        return h, col, np.ones(x.shape, bool)
+    elif kind == "satin":
+        # 5-harness satin (move 2), warp-faced: warp i goes under weft j only where
+        # (j - 2 i) mod 5 == 0, so it floats over four wefts along y; near-untwisted filament
+        h, which, i, j, along, across = plain_weave(x, y, p, 0.96, 0.16 * p, 0.07 * p,
+                                                    lambda a, b: np.mod(b - 2 * a, 5) != 0)
+        gap_h = -0.07 * p - 0.2 * 0.16 * p
+        cw = np.broadcast_to(np.array([0.40, 0.05, 0.09]), x.shape + (3,))
+        cf = np.broadcast_to(np.array([0.28, 0.04, 0.07]), x.shape + (3,))
+        twist = 0.008 * p
     else:
         raise SystemExit("rig.py: unknown fabric '%s'" % kind)
     col = np.where((which == 1)[..., None], cw, cf)
@@ -184,6 +245,13 @@ def yarn_shader(nt, scene):
     counts it as diffuse, so it would leak into the DiffCol pass that is the albedo truth;
     Velvet is a glossy closure and stays out of it."""
     b = principled(nt, attr="Col", **scene["spec"])
+    if scene.get("tangent"):
+        # the anisotropic lobe's tangent: one world direction (along the floats); Cycles
+        # makes it orthogonal to the shading normal
+        tv = nt.nodes.new("ShaderNodeCombineXYZ")
+        for k, c in zip("XYZ", scene["tangent"]):
+            tv.inputs[k].default_value = c
+        nt.links.new(tv.outputs[0], b.inputs["Tangent"])
     sh = scene.get("sheen")
     if not sh:
         return b
@@ -410,6 +478,22 @@ SCENES = {
         "spec": {"Specular": 0.25, "Roughness": 0.75},
         "repeat_mm": [2.0, 2.0],
     },
+    "jersey-knit": {
+        "stresses": "a single jersey knit (V-shaped interlooped stitches, 1.0 mm wales, 0.7 mm courses) with "
+                    "course stripes every 8 courses in three colours: a colour lattice whose period is one "
+                    "wale in x and 24 courses in y",
+        "fabric": "jersey-knit", "pitch_mm": 1.0, "course_mm": 0.7, "seed": 61,
+        "spec": {"Specular": 0.25, "Roughness": 0.8},
+        "repeat_mm": [1.0, 16.8], "knit_repeat_mm": [1.0, 0.7], "stripe_repeat_mm": [None, 16.8],
+    },
+    "satin-silk": {
+        "stresses": "a 5-harness satin (floats over four wefts along y) with a low-roughness anisotropic "
+                    "specular lobe whose tangent runs along the floats: anisotropic highlights",
+        "fabric": "satin", "pitch_mm": 0.6, "seed": 71,
+        "spec": {"Specular": 0.5, "Roughness": 0.3, "Anisotropic": 0.8, "Anisotropic Rotation": 0.0},
+        "tangent": [0.0, 1.0, 0.0], "anisotropy_direction_deg": 90.0,
+        "repeat_mm": [3.0, 3.0],
+    },
     "white-card": {
         "stresses": "a flat white card under nonflat-unequal's lights: the flat field, and a flat truth",
         "fabric": "card", "seed": 37, "powers": [1.0, 0.62, 1.35, 0.8, 1.18, 0.7],
@@ -417,6 +501,17 @@ SCENES = {
         "repeat_mm": None,
     },
 }
+
+
+def anisotropy_truth(S):
+    """The anisotropic lobe as Cycles 3.4's Principled BSDF sets it up: GGX alphas roughness^2
+    over and times sqrt(1 - 0.9 anisotropic) along and across the tangent."""
+    r, an = S["spec"]["Roughness"], S["spec"].get("Anisotropic", 0.0)
+    aspect = math.sqrt(1 - 0.9 * an)
+    return {"tangent_world": S["tangent"], "rotation": S["spec"].get("Anisotropic Rotation", 0.0),
+            "direction_image_deg": S["anisotropy_direction_deg"],
+            "direction_note": "the tangent's angle in the image from +x (right) toward +y (up): along the floats",
+            "alpha_along_tangent": r * r / aspect, "alpha_across_tangent": r * r * aspect}
 
 
 def project(focal_px, size, P):
@@ -629,6 +724,9 @@ def main(argv):
                      **({"sheen": "Velvet BSDF added: sigma %g, colour %g" % (S["sheen"]["sigma"], S["sheen"]["weight"])}
                         if S.get("sheen") else {})},
         "fabric": S["fabric"], "pitch_mm": S.get("pitch_mm"), "fold": S.get("fold"),
+        **({"course_mm": S["course_mm"], "knit_repeat_mm": S["knit_repeat_mm"],
+            "stripe_repeat_mm": S["stripe_repeat_mm"]} if S.get("knit_repeat_mm") else {}),
+        **({"anisotropy": anisotropy_truth(S)} if S.get("tangent") else {}),
         "repeat_mm": rep, "repeat_px": None if rep is None else [r / ((CAM_H - zsw) / focal_px) for r in rep],
         "maps": {"normal": "truth/normal.png: (n + 1) / 2, camera frame, from Cycles' Normal pass",
                  "albedo": "truth/albedo.png: linear (not sRGB), from Cycles' DiffCol pass over alpha",
