@@ -8,6 +8,8 @@ libgphoto2-dev libgpiod-dev libusb-1.0-0-dev libraw-dev libjansson-dev libinih-d
 libsystemd-dev libcmocka-dev zlib1g-dev
 libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
 python3 python3-numpy systemd man-db groff-base socat valgrind"
+# djpeg: tests/tools/accuracy.py reads the rendered scenes' JPEG frames with it
+PKGS="$PKGS libjpeg-turbo-progs"
 
 missing=""
 # Node.js and npm (for glTF-Validator) come from Debian unless the machine already has them.

@@ -104,6 +104,43 @@ def read_png(path):
     return img.reshape(h, w, chans)
 
 
+def read_jpeg(path):
+    """An 8-bit JPEG through djpeg (libjpeg-turbo-progs) as a binary PNM; values in [0, 1]."""
+    try:
+        p = subprocess.run(["djpeg", "-pnm", path], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    except OSError as e:
+        raise Bad("%s: djpeg cannot run (%s; it is in libjpeg-turbo-progs)" % (path, e.strerror))
+    if p.returncode:
+        raise Bad("%s: djpeg failed: %s" % (path, p.stderr.decode(errors="replace").strip()))
+    data = p.stdout
+    fields, pos = [], 0
+    while len(fields) < 4:
+        while pos < len(data) and data[pos:pos + 1].isspace():
+            pos += 1
+        if data[pos:pos + 1] == b"#":
+            pos = data.index(b"\n", pos)
+            continue
+        end = pos
+        while end < len(data) and not data[end:end + 1].isspace():
+            end += 1
+        fields.append(data[pos:end])
+        pos = end
+    magic, w, h, mx = fields[0], int(fields[1]), int(fields[2]), int(fields[3])
+    chans = {b"P5": 1, b"P6": 3}.get(magic)
+    if chans is None or mx != 255:
+        raise Bad("%s: djpeg wrote %s with maximum %d, not read here" % (path, magic, mx))
+    px = np.frombuffer(data[pos + 1:pos + 1 + w * h * chans], np.uint8)
+    if px.size != w * h * chans:
+        raise Bad("%s: djpeg wrote %d bytes of pixels, expected %d" % (path, px.size, w * h * chans))
+    return px.reshape(h, w, chans).astype(np.float64) / 255.0
+
+
+def read_frame(path, color):
+    """A frame as linear values: PNG or JPEG, linearised when the scan's colour is sRGB."""
+    img = read_jpeg(path) if path.lower().endswith((".jpg", ".jpeg")) else read_png(path)
+    return srgb_to_linear(img) if color == "srgb" else img
+
+
 def srgb_to_linear(v):
     return np.where(v <= 0.04045, v / 12.92, np.power((v + 0.055) / 1.055, 2.4))
 
@@ -140,6 +177,92 @@ def highpass_normals(n, m, sigma):
     p = p - blur(p, m, sigma)
     q = q - blur(q, m, sigma)
     return unit(np.stack([p, q, np.ones_like(p)], -1))
+
+
+# ---- tile scores (the formulas of src/solve/tile_score.c, docs/MAPS.md "Tile") -------------
+
+def neighbour_diffs(im):
+    """Euclidean differences (over channels) of horizontal and of vertical neighbours."""
+    return (np.sqrt(np.sum((im[:, 1:] - im[:, :-1]) ** 2, axis=-1)),
+            np.sqrt(np.sum((im[1:] - im[:-1]) ** 2, axis=-1)))
+
+
+def tile_seam(t):
+    """Mean difference across the wrap borders over the mean neighbour difference inside."""
+    h, w = t.shape[:2]
+    dx, dy = neighbour_diffs(t)
+    border = (np.sqrt(np.sum((t[:, -1] - t[:, 0]) ** 2, -1)).sum() +
+              np.sqrt(np.sum((t[-1] - t[0]) ** 2, -1)).sum()) / (h + w)
+    inside = (dx.sum() + dy.sum()) / (dx.size + dy.size)
+    return float(border / inside) if inside > 0 else 1.0
+
+
+def tile_detail(im, m=None):
+    """Mean neighbour difference, over the pairs inside m when given."""
+    dx, dy = neighbour_diffs(im)
+    if m is None:
+        return float((dx.sum() + dy.sum()) / (dx.size + dy.size))
+    mx, my = m[:, 1:] & m[:, :-1], m[1:] & m[:-1]
+    return float((dx[mx].sum() + dy[my].sum()) / max(mx.sum() + my.sum(), 1))
+
+
+def cubic_weights(pos, n):
+    """Rows of bicubic (a = -0.75, OpenCV's) interpolation weights at positions pos over n
+    samples, the edge replicated."""
+    a = -0.75
+    W = np.zeros((len(pos), n))
+    base = np.floor(pos).astype(int)
+    for k in range(-1, 3):
+        d = np.abs(pos - (base + k))
+        w = np.where(d <= 1, ((a + 2) * d - (a + 3)) * d * d + 1,
+                     np.where(d < 2, ((a * d - 5 * a) * d + 8 * a) * d - 4 * a, 0.0))
+        np.add.at(W, (np.arange(len(pos)), np.clip(base + k, 0, n - 1)), w)
+    return W
+
+
+def cut_tile(im, origin, size_px, wh):
+    """The axis-aligned tile of size_px (x, y; fractional) from origin, resampled to wh pixels
+    (bicubic), as swatch's warp does for a tile whose edges are the image axes."""
+    xs = origin[0] + np.arange(wh[0]) * size_px[0] / wh[0]
+    ys = origin[1] + np.arange(wh[1]) * size_px[1] / wh[1]
+    Wx, Wy = cubic_weights(xs, im.shape[1]), cubic_weights(ys, im.shape[0])
+    rows = (Wy @ im.reshape(im.shape[0], -1)).reshape(len(ys), im.shape[1], -1)
+    return np.einsum("xw,ywc->yxc", Wx, rows, optimize=True)
+
+
+def tile_figures(d, mj, truth, mask, s_a, s_n, s_al):
+    """Seam and detail of swatch's tile (material.json) and of a tile cut at the true repeat
+    (the multiple nearest swatch's tile size, from swatch's origin) from swatch's full-frame
+    maps, scored by the same formulas."""
+    tile = mj.get("tile") or {}
+    if not tile.get("size_px") or not isinstance(tile.get("seam"), dict):
+        return {}
+    R = {}
+    rep = truth.get("repeat_mm")
+    true_t = {}
+    if rep:
+        mm = truth["mm_per_px"]
+        n = [max(1, round(tile["size_mm"][i] / rep[i])) if tile.get("size_mm") else 1 for i in range(2)]
+        size = [n[i] * rep[i] / mm for i in range(2)]
+        wh = [max(2, int(round(v))) for v in size]
+        org = tile.get("origin_px") or [0.0, 0.0]
+        if org[0] + size[0] + 2 <= s_a.shape[1] and org[1] + size[1] + 2 <= s_a.shape[0]:
+            true_t["albedo"] = cut_tile(s_a, org, size, wh)
+            true_t["normal"] = unit(cut_tile(s_n, org, size, wh))
+            if s_al is not None:
+                true_t["alpha"] = cut_tile(s_al[..., None], org, size, wh)
+            R["tile_true_px"] = wh
+    src = {"albedo": s_a, "normal": s_n}
+    for k in ("albedo", "normal", "alpha"):
+        if k not in tile["seam"]:
+            continue
+        t = true_t.get(k)
+        R["tile_seam_" + k] = (float(tile["seam"][k]), tile_seam(t) if t is not None else None)
+        dj = (tile.get("detail") or {}).get(k)
+        if isinstance(dj, dict) and k in src:
+            dt = tile_detail(t) / tile_detail(src[k], mask) if t is not None else None
+            R["tile_detail_" + k] = (float(dj["ratio"]), dt)
+    return R
 
 
 # ---- the reference solve ----------------------------------------------------------------------
@@ -204,6 +327,38 @@ def run(cmd, log):
     return p.stdout
 
 
+JPEG = ".jpeg"
+
+
+def has_jpeg(d):
+    """Whether every light frame of the scan in d lists an 8-bit JPEG in its `also`."""
+    try:
+        scan = json.load(open(os.path.join(d, "scan.json")))
+    except (OSError, ValueError):
+        return False
+    lf = [f for f in scan.get("frames", []) if f.get("role") == "light"]
+    return bool(lf) and all(any(str(a).lower().endswith(".jpg") for a in f.get("also", [])) for f in lf)
+
+
+def make_jpeg_variant(src, dst):
+    """The scan in src as a camera's JPEGs deliver it: a copy whose frames are their `also`
+    JPEGs, colour sRGB, and whose flat field (a sibling scene) is that scene's JPEG variant."""
+    shutil.rmtree(dst, ignore_errors=True)
+    shutil.copytree(src, dst)
+    scan = json.load(open(os.path.join(dst, "scan.json")))
+    for f in scan["frames"]:
+        jp = [a for a in f.get("also", []) if str(a).lower().endswith(".jpg")]
+        if jp:
+            f["also"] = [f["file"]]
+            f["file"] = jp[0]
+    scan["color"] = "srgb"
+    scan["id"] = scan.get("id", "scene") + "-jpeg"
+    if isinstance(scan.get("flatfield"), str):
+        scan["flatfield"] = scan["flatfield"].rstrip("/") + JPEG
+    with open(os.path.join(dst, "scan.json"), "w") as f:
+        json.dump(scan, f, indent=2)
+
+
 def measure(sw, d, log):
     truth = json.load(open(os.path.join(d, "truth/truth.json")))
     scan = json.load(open(os.path.join(d, "scan.json")))
@@ -212,7 +367,7 @@ def measure(sw, d, log):
     t_a = read_png(os.path.join(d, "truth/albedo.png"))
     t_al = read_png(os.path.join(d, "truth/alpha.png"))[..., 0]
     frames = sorted((f for f in scan["frames"] if f["role"] == "light"), key=lambda f: f["light"])
-    I = np.stack([read_png(os.path.join(d, f["file"])) for f in frames])
+    I = np.stack([read_frame(os.path.join(d, f["file"]), scan.get("color", "linear")) for f in frames])
 
     run([sw, "calibrate", d, "-q"], log)
     calib = os.path.join(d, "calib.json")
@@ -234,6 +389,15 @@ def measure(sw, d, log):
     er = angles_deg(rdir, tdir)
     R["light_mean_deg"] = (float(e.mean()), float(er.mean()))
     R["light_worst_deg"] = (float(e.max()), float(er.max()))
+    # light positions (mm, camera frame) when calib.json gives them ("-" until it does)
+    spos = [l.get("position_mm", l.get("position")) for l in sorted(cj["lights"], key=lambda l: l["index"])]
+    if all(isinstance(p, list) and len(p) == 3 for p in spos) and len(spos) == len(tl):
+        ep = np.linalg.norm(np.array(spos, float) - np.array([l["position_mm"] for l in tl]), axis=1)
+        R["light_pos_mean_mm"] = (float(ep.mean()), None)
+        R["light_pos_worst_mm"] = (float(ep.max()), None)
+    else:
+        R["light_pos_mean_mm"] = (None, None)
+        R["light_pos_worst_mm"] = (None, None)
     ints = None
     ff = mj.get("inputs", {}) if isinstance(mj.get("inputs"), dict) else {}
     for src in (mj, ff, mj.get("flatten") if isinstance(mj.get("flatten"), dict) else {}):
@@ -265,6 +429,7 @@ def measure(sw, d, log):
         x, y = est[full], t_a[full]
         s = float(np.sum(x * y) / max(np.sum(x * x), 1e-12))
         R.setdefault("albedo_rel_rms_pct", []).append(float(np.sqrt(np.mean((s * x - y) ** 2)) / np.mean(y) * 100))
+    s_al = None
     if scan.get("perforated"):
         ap = os.path.join(d, "material/alpha.png")
         s_al = read_png(ap)[..., 0] if os.path.exists(ap) else np.ones_like(t_al)
@@ -281,6 +446,7 @@ def measure(sw, d, log):
     elif rep:
         R["tile_vs_repeat_pct"] = (100.0, None)
         R["tile_ratio"] = None
+    R.update(tile_figures(d, mj, truth, mask, s_a, s_n, s_al))
     ps = [l["psnr"] for l in chk["lights"]]
     rp = reference_loo(I, L, full)
     R["loo_psnr_median_db"] = (float(np.median(ps)), float(np.median(rp)))
@@ -291,6 +457,8 @@ def measure(sw, d, log):
 ROWS = [
     ("light_mean_deg", "light dir mean (deg)", "max"),
     ("light_worst_deg", "light dir worst (deg)", "max"),
+    ("light_pos_mean_mm", "light position mean (mm)", "max"),
+    ("light_pos_worst_mm", "light position worst (mm)", "max"),
     ("power_worst_pct", "light power worst (%)", "max"),
     ("normal_mean_deg", "normal mean (deg)", "max"),
     ("normal_median_deg", "normal median (deg)", "max"),
@@ -299,6 +467,11 @@ ROWS = [
     ("albedo_rel_rms_pct", "albedo rel. RMS (%)", "max"),
     ("alpha_mae", "alpha MAE", "max"),
     ("tile_vs_repeat_pct", "tile off repeat (%)", "max"),
+    ("tile_seam_albedo", "tile seam albedo", "max"),
+    ("tile_seam_normal", "tile seam normal", "max"),
+    ("tile_seam_alpha", "tile seam alpha", "max"),
+    ("tile_detail_albedo", "tile detail albedo (ratio)", "min"),
+    ("tile_detail_normal", "tile detail normal (ratio)", "min"),
     ("loo_psnr_median_db", "leave-one-out PSNR median (dB)", "min"),
     ("loo_psnr_worst_db", "leave-one-out PSNR worst (dB)", "min"),
 ]
@@ -337,8 +510,14 @@ def main(argv):
     except (OSError, ValueError, KeyError) as e:
         print("accuracy: bounds %s, set '%s': %s" % (bpath, opt["--set"], e), file=sys.stderr)
         return 2
-    names = sorted(n for n in os.listdir(opt["--scenes"])
-                   if os.path.exists(os.path.join(opt["--scenes"], n, "scan.json")))
+    scenes = sorted(n for n in os.listdir(opt["--scenes"])
+                    if os.path.exists(os.path.join(opt["--scenes"], n, "scan.json")))
+    # every scene, each followed by its JPEG variant (NAME.jpeg: the frames' `also` JPEGs)
+    names = []
+    for n in scenes:
+        names.append(n)
+        if has_jpeg(os.path.join(opt["--scenes"], n)):
+            names.append(n + JPEG)
     if opt["--only"]:
         want = opt["--only"].split(",")
         missing = [w for w in want if w not in names]
@@ -350,11 +529,13 @@ def main(argv):
     os.makedirs(work, exist_ok=True)
     log = os.path.join(work, "log")
     results = {}
-    for n in sorted(os.listdir(opt["--scenes"])):
-        src = os.path.join(opt["--scenes"], n)
-        if os.path.exists(os.path.join(src, "scan.json")):
-            shutil.rmtree(os.path.join(work, n), ignore_errors=True)
-            shutil.copytree(src, os.path.join(work, n))
+    for n in scenes:
+        shutil.rmtree(os.path.join(work, n), ignore_errors=True)
+        shutil.copytree(os.path.join(opt["--scenes"], n), os.path.join(work, n))
+    for n in scenes:
+        # a JPEG variant's flat field is the sibling's variant: made for every scene
+        if has_jpeg(os.path.join(work, n)):
+            make_jpeg_variant(os.path.join(work, n), os.path.join(work, n + JPEG))
     rc = 0
     for n in names:
         try:
@@ -364,11 +545,11 @@ def main(argv):
             results[n] = None
             rc = 2
     passed = failed = known = 0
-    print("%-16s %-31s %10s %10s %10s  %s" % ("scene", "figure", "swatch", "reference", "bound", "result"))
+    print("%-21s %-31s %10s %10s %10s  %s" % ("scene", "figure", "swatch", "reference", "bound", "result"))
     for n in names:
         R = results[n]
         if R is None:
-            print("%-16s %-31s %10s" % (n, "(not measured: see above)", ""))
+            print("%-21s %-31s %10s" % (n, "(not measured: see above)", ""))
             failed += 1
             continue
         sb = bounds.get(n, {})
@@ -394,9 +575,9 @@ def main(argv):
                 bs = ("<= " if sense == "max" else ">= ") + fmt(lim)
             else:
                 bs = "-"
-            print("%-16s %-31s %10s %10s %10s  %s" % (n, label, fmt(s), fmt(r), bs, res))
-        if R.get("tile_ratio"):
-            print("%-16s %-31s %10s" % (n, "  tile / true repeat", "%.3f x %.3f" % tuple(R["tile_ratio"])))
+            print("%-21s %-31s %10s %10s %10s  %s" % (n, label, fmt(s), fmt(r), bs, res))
+            if key == "tile_vs_repeat_pct" and R.get("tile_ratio"):
+                print("%-21s %-31s %10s" % (n, "  tile / true repeat", "%.3f x %.3f" % tuple(R["tile_ratio"])))
     with open(os.path.join(work, "accuracy.json"), "w") as f:
         json.dump(results, f, indent=1)
     print("work folder: %s (calibrate/solve/check output in log, figures in accuracy.json)" % work
