@@ -359,7 +359,18 @@ def make_jpeg_variant(src, dst):
         json.dump(scan, f, indent=2)
 
 
-def measure(sw, d, log):
+def calib_from_truth(truth, path):
+    """calib.json with the true directions at the bead (what a bead calibration that works
+    finds: on the other scenes swatch's are within 0.6-0.8 deg of them), intensities 1."""
+    lights = [{"index": l["index"], "direction": l["direction_at_bead"], "intensity": 1.0}
+              for l in truth["lights"]]
+    with open(path, "w") as f:
+        json.dump({"format": "swatch-calib/1", "lights": lights, "projection": "perspective",
+                   "focal_px": truth["focal_px"], "frame": truth["size"],
+                   "note": "written by accuracy.py from truth.json: swatch calibrate failed (a known failure)"}, f, indent=1)
+
+
+def measure(sw, d, log, calib_known=False):
     truth = json.load(open(os.path.join(d, "truth/truth.json")))
     scan = json.load(open(os.path.join(d, "scan.json")))
     mask = read_png(os.path.join(d, scan["mask"]))[..., 0] > 0.5
@@ -369,8 +380,17 @@ def measure(sw, d, log):
     frames = sorted((f for f in scan["frames"] if f["role"] == "light"), key=lambda f: f["light"])
     I = np.stack([read_frame(os.path.join(d, f["file"]), scan.get("color", "linear")) for f in frames])
 
-    run([sw, "calibrate", d, "-q"], log)
     calib = os.path.join(d, "calib.json")
+    R = {"calibrate_error": None}
+    try:
+        run([sw, "calibrate", d, "-q"], log)
+    except Bad as e:
+        # a failure the bounds mark known: solve on with the true directions at the bead, so
+        # the rest of the table is still measured (the light rows are then not swatch's)
+        if not calib_known:
+            raise
+        R["calibrate_error"] = str(e)
+        calib_from_truth(truth, calib)
     run([sw, "solve", d, "--calib", calib, "--no-preview", "-q"], log)
     run([sw, "check", d, "--calib", calib, "-o", os.path.join(d, "check"), "-q"], log)
     cj = json.load(open(calib))
@@ -379,7 +399,6 @@ def measure(sw, d, log):
     s_n = read_png(os.path.join(d, "material/normal.png")) * 2 - 1
     s_a = srgb_to_linear(read_png(os.path.join(d, "material/albedo.png")))
 
-    R = {}
     tl = truth["lights"]
     tdir = np.array([l["direction"] for l in tl])
     trel = np.array([l["relative_irradiance"] for l in tl])
@@ -387,8 +406,9 @@ def measure(sw, d, log):
     e = angles_deg(sdir, tdir)
     rdir = bead_highlights(I, truth["bead"])
     er = angles_deg(rdir, tdir)
-    R["light_mean_deg"] = (float(e.mean()), float(er.mean()))
-    R["light_worst_deg"] = (float(e.max()), float(er.max()))
+    if R["calibrate_error"] is None:
+        R["light_mean_deg"] = (float(e.mean()), float(er.mean()))
+        R["light_worst_deg"] = (float(e.max()), float(er.max()))
     # light positions (mm, camera frame) when calib.json gives them ("-" until it does)
     spos = [l.get("position_mm", l.get("position")) for l in sorted(cj["lights"], key=lambda l: l["index"])]
     if all(isinstance(p, list) and len(p) == 3 for p in spos) and len(spos) == len(tl):
@@ -539,7 +559,9 @@ def main(argv):
     rc = 0
     for n in names:
         try:
-            results[n] = measure(opt["--swatch"], os.path.join(work, n), log)
+            cb = bounds.get(n, {}).get("calibrate")
+            results[n] = measure(opt["--swatch"], os.path.join(work, n), log,
+                                 isinstance(cb, dict) and bool(cb.get("known")))
         except (Bad, OSError, ValueError, KeyError) as e:
             print("accuracy: scene %s: %s" % (n, e), file=sys.stderr)
             results[n] = None
@@ -553,6 +575,17 @@ def main(argv):
             failed += 1
             continue
         sb = bounds.get(n, {})
+        cb = sb.get("calibrate")
+        if isinstance(cb, dict) and cb.get("known"):
+            if R["calibrate_error"]:
+                failed += 1
+                known += 1
+                print("%-21s %-31s %10s %10s %10s  KNOWN (%s): %s; solved with the true directions at the bead" %
+                      (n, "swatch calibrate", "failed", "-", "succeeds", cb["known"], R["calibrate_error"]))
+            else:
+                passed += 1
+                print("%-21s %-31s %10s %10s %10s  pass (marked known: drop the mark)" %
+                      (n, "swatch calibrate", "ok", "-", "succeeds"))
         for key, label, sense in ROWS:
             if key not in R:
                 continue
