@@ -5,15 +5,21 @@
                 [--only SCENE,...] [--work DIR] [--keep]
 
 For every scene (a scan folder with truth/ beside its frames, rendered by tests/scenes/rig.py)
-it copies the scenes into a scratch folder, runs `swatch calibrate` (light directions from the
-chrome bead), `swatch solve --calib` and `swatch check --calib`, and compares what swatch wrote
-with the renderer's truth. Beside each figure it prints the same figure for a reference solve
-done here in numpy: per-pixel least squares with the true distant light directions (and
-powers) at the swatch centre. Each figure that has a bound in the bounds file's set (default
-"accuracy") passes or fails; a row marked "known" there is a failure owned by a later issue:
-reported as KNOWN, and it does not change the exit status. Ends with "N passed, N failed" (N
-known of the failed); exits 0 when every failure is a known one, 1 otherwise, 2 on bad usage
-or a scene that cannot be read.
+and its JPEG variant (NAME.jpeg: the same scan with each frame's `also` 8-bit sRGB JPEG as its
+file, colour srgb, read here through djpeg) it copies the scenes into a scratch folder, runs
+`swatch calibrate` (light directions from the chrome bead), `swatch solve --calib` and `swatch
+check --calib`, and compares what swatch wrote with the renderer's truth. Beside each figure it
+prints the same figure for a reference solve done here in numpy: per-pixel least squares with
+the true distant light directions (and powers) at the swatch centre; beside the tile's seam
+and detail scores (material.json's), the same scores of a tile cut at the true repeat from
+swatch's maps where swatch cuts its own. Each figure that has a bound in the bounds file's set
+(default "accuracy") passes or fails; a bound {"times_reference": F} is F times the reference
+of the same run; a row marked "known" there is a failure owned by a later issue: reported as
+KNOWN, and it does not change the exit status ("calibrate": {"known": ...} lets a scene whose
+`swatch calibrate` fails be solved on with the true directions at the bead). Ends with "N
+passed, N failed" (N known of the failed); exits 0 when every failure is a known one, 1 when
+another fails or a known one passes (drop the mark), 2 on bad usage or a scene that cannot be
+read or measured.
 """
 import json
 import math
@@ -549,11 +555,22 @@ def main(argv):
     os.makedirs(work, exist_ok=True)
     log = os.path.join(work, "log")
     results = {}
-    for n in scenes:
+    # copies of the scenes measured and of the scenes their scans name as flat field (a JPEG
+    # variant's flat field is the sibling's variant)
+    need = set()
+    for n in names:
+        base = n[:-len(JPEG)] if n.endswith(JPEG) else n
+        need.add(base)
+        try:
+            ff = json.load(open(os.path.join(opt["--scenes"], base, "scan.json"))).get("flatfield")
+        except (OSError, ValueError):
+            ff = None
+        if isinstance(ff, str) and os.path.basename(ff.rstrip("/")) in scenes:
+            need.add(os.path.basename(ff.rstrip("/")))
+    for n in sorted(need):
         shutil.rmtree(os.path.join(work, n), ignore_errors=True)
         shutil.copytree(os.path.join(opt["--scenes"], n), os.path.join(work, n))
-    for n in scenes:
-        # a JPEG variant's flat field is the sibling's variant: made for every scene
+    for n in sorted(need):
         if has_jpeg(os.path.join(work, n)):
             make_jpeg_variant(os.path.join(work, n), os.path.join(work, n + JPEG))
     rc = 0
@@ -566,7 +583,7 @@ def main(argv):
             print("accuracy: scene %s: %s" % (n, e), file=sys.stderr)
             results[n] = None
             rc = 2
-    passed = failed = known = 0
+    passed = failed = known = stale = 0
     print("%-21s %-31s %10s %10s %10s  %s" % ("scene", "figure", "swatch", "reference", "bound", "result"))
     for n in names:
         R = results[n]
@@ -584,6 +601,7 @@ def main(argv):
                       (n, "swatch calibrate", "failed", "-", "succeeds", cb["known"], R["calibrate_error"]))
             else:
                 passed += 1
+                stale += 1
                 print("%-21s %-31s %10s %10s %10s  pass (marked known: drop the mark)" %
                       (n, "swatch calibrate", "ok", "-", "succeeds"))
         for key, label, sense in ROWS:
@@ -592,12 +610,19 @@ def main(argv):
             s, r = R[key]
             b = sb.get(key)
             res = ""
+            if isinstance(b, dict) and "times_reference" in b:
+                # a bound relative to the reference in the same run (the tile rows: what a tile
+                # cut at the true repeat scores where swatch cuts its own)
+                b = dict(b, bound=b["times_reference"] * r) if r is not None else None
             if b is not None:
                 lim = b["bound"] if isinstance(b, dict) else b
                 ok = s is not None and (s <= lim if sense == "max" else s >= lim)
                 if ok:
                     passed += 1
-                    res = "pass" + (" (marked known: drop the mark)" if isinstance(b, dict) and b.get("known") else "")
+                    res = "pass"
+                    if isinstance(b, dict) and b.get("known"):
+                        stale += 1
+                        res += " (marked known: drop the mark)"
                 elif isinstance(b, dict) and b.get("known"):
                     failed += 1
                     known += 1
@@ -617,10 +642,11 @@ def main(argv):
           if keep or opt["--work"] else "")
     if not keep and not opt["--work"]:
         shutil.rmtree(work, ignore_errors=True)
-    print("%d passed, %d failed (%d of them known)" % (passed, failed, known))
+    print("%d passed, %d failed (%d of them known)%s" % (passed, failed, known,
+          ", %d marked known but passing" % stale if stale else ""))
     if rc:
         return rc
-    return 0 if failed == known else 1
+    return 0 if failed == known and not stale else 1
 
 
 if __name__ == "__main__":
