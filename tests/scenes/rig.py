@@ -1,5 +1,5 @@
 """rig.py: a physically rendered swatch rig in Blender Cycles, written as swatch scan folders
-with the renderer's own truth beside the frames (tests/scenes/README.md, docs/ACCURACY.md).
+with the renderer's own truth beside the frames (docs/ACCURACY.md).
 
 Run headless (Blender 3.4, Debian's `blender` package):
 
