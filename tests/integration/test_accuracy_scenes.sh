@@ -7,7 +7,8 @@
 #
 # The scenes: plain-plaid, twill-stripe, burlap-holes, white-card and plain-plaid's JPEG
 # variant (ACCURACY_CI_SCENES overrides the list). Then the same measure on plain-plaid with
-# light 2's frame replaced by light 4's must fail: the bounds catch a regression.
+# light 2's frame replaced by light 4's must fail: the bounds catch a regression; a malformed
+# bound must be named (exit 2).
 set -u
 PY=""
 for p in python3 /usr/bin/python3; do
@@ -45,6 +46,17 @@ grep ' FAIL$' "$T/regress-table"
 if [ $rc -ne 1 ] || [ "$nfail" -lt 1 ]; then
 	echo "FAIL: the swapped frame was not caught (expected exit 1 and failing rows)"
 	cat "$T/regress-table"
+	fail=1
+fi
+# a malformed bound is named, not measured against
+"$PY" -c 'import json, sys; b = json.load(open(sys.argv[1])); b["ci"]["plain-plaid"]["normal_mean_deg"] = {"bound": "x"}; json.dump(b, open(sys.argv[2], "w"))' \
+	"$SCENES/bounds.json" "$T/bad-bounds.json"
+"$PY" "$ACC" --swatch "$SWATCH_BUILD/swatch" --scenes "$SCENES" --bounds "$T/bad-bounds.json" --set ci \
+	--only plain-plaid --work "$T/bad-run" >"$T/bad-out" 2>&1
+rc=$?
+if [ $rc -ne 2 ] || ! grep -q "scene plain-plaid, normal_mean_deg: must be a number" "$T/bad-out"; then
+	echo "FAIL: a malformed bound must exit 2 naming the scene and figure (exit $rc)"
+	cat "$T/bad-out"
 	fail=1
 fi
 exit $fail

@@ -509,6 +509,33 @@ def fmt(v):
     return "%.3f" % v if abs(v) < 1 else "%.2f" % v
 
 
+def bounds_problem(bounds):
+    """What is wrong with a bounds set (None when nothing): each scene's keys are figures of
+    ROWS (or "calibrate"), each a number, {"bound": number, "known": text} or
+    {"times_reference": number, "known": text} ("known" optional; "calibrate" only known)."""
+    if not isinstance(bounds, dict):
+        return "not an object of scenes"
+    figures = {k for k, _, _ in ROWS}
+    num = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)
+    for n, sb in bounds.items():
+        if not isinstance(sb, dict):
+            return "scene %s: not an object of figures" % n
+        for k, v in sb.items():
+            where = "scene %s, %s" % (n, k)
+            if k == "calibrate":
+                if not (isinstance(v, dict) and isinstance(v.get("known"), str)):
+                    return "%s: must be {\"known\": \"why\"}" % where
+                continue
+            if k not in figures:
+                return "%s: no such figure (one of %s)" % (where, ", ".join(sorted(figures)))
+            if num(v):
+                continue
+            if not isinstance(v, dict) or sum(1 for x in ("bound", "times_reference") if num(v.get(x))) != 1 \
+                    or not isinstance(v.get("known", ""), str) or set(v) - {"bound", "times_reference", "known"}:
+                return "%s: must be a number, {\"bound\": B} or {\"times_reference\": F}, with an optional \"known\"" % where
+    return None
+
+
 def main(argv):
     here = os.path.dirname(os.path.abspath(__file__))
     root = os.path.dirname(os.path.dirname(here))
@@ -535,6 +562,10 @@ def main(argv):
         bounds = json.load(open(bpath))[opt["--set"]]
     except (OSError, ValueError, KeyError) as e:
         print("accuracy: bounds %s, set '%s': %s" % (bpath, opt["--set"], e), file=sys.stderr)
+        return 2
+    bad = bounds_problem(bounds)
+    if bad:
+        print("accuracy: bounds %s, set '%s': %s" % (bpath, opt["--set"], bad), file=sys.stderr)
         return 2
     scenes = sorted(n for n in os.listdir(opt["--scenes"])
                     if os.path.exists(os.path.join(opt["--scenes"], n, "scan.json")))
