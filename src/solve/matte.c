@@ -128,6 +128,7 @@ struct tri_job {
 	const struct field *fw, *fb;
 	int w, h, ch;
 	float *alpha;
+	int raw;            /* alpha receives the transmission t = num / den itself, unclamped */
 	unsigned char *sel; /* the stride grid, gw wide; NULL: not marked */
 	int stride, gw;
 	float *rows;        /* per worker: 4 rows of w * 3 floats */
@@ -167,7 +168,7 @@ static void tri_rows(void *ctx, int b, int worker)
 			double v = den > 1e-8 ? 1.0 - num / den : 1.0;
 			float a = (float)(v < 0 ? 0 : v > 1 ? 1 : v);
 			if (J->alpha)
-				J->alpha[(size_t)y * w + x] = a;
+				J->alpha[(size_t)y * w + x] = J->raw ? (float)(1.0 - v) : a;
 			sum += a;
 			open += a < 0.5f;
 			bare += a < 0.02f;
@@ -221,7 +222,7 @@ int matte_triangulate(const struct img *iw, const struct img *ib, const struct i
 	if (par_img_alloc(alpha, iw->w, iw->h, 1, err))
 		return -1;
 	struct mframe f[4] = { mf_wrap(iw), mf_wrap(ib), mf_wrap(bw), mf_wrap(bb) };
-	struct tri_job J = { &f[0], &f[1], &f[2], &f[3], NULL, NULL, iw->w, iw->h, f[0].ch, alpha->data, NULL, 1, 0,
+	struct tri_job J = { &f[0], &f[1], &f[2], &f[3], NULL, NULL, iw->w, iw->h, f[0].ch, alpha->data, 0, NULL, 1, 0,
 			     NULL, NULL, NULL, NULL };
 	tri_run(&J, 0, NULL, NULL, NULL);
 	return 0;
@@ -360,7 +361,7 @@ static int estimate(const struct mframe *iw, const struct mframe *ib, int thread
 		if (pass == 1)
 			break;
 		/* the pixels the first matte calls open */
-		struct tri_job J = { iw, ib, NULL, NULL, fw, fb, w, h, iw->ch, NULL, sel, stride, gw,
+		struct tri_job J = { iw, ib, NULL, NULL, fw, fb, w, h, iw->ch, NULL, 0, sel, stride, gw,
 				     NULL, NULL, NULL, NULL };
 		tri_run(&J, threads, NULL, NULL, &nb);
 		if (nb < 1000 && nb < n / 100) {
@@ -404,6 +405,182 @@ int matte_estimate_backdrops(const struct img *iw, const struct img *ib, struct 
 		return -1;
 	}
 	return 0;
+}
+
+/* ---- the shadow model (lit cards) ---------------------------------------------------------- */
+
+/* The guided filter (3x3 windows, edges replicated) of p with guide g: in each window p is
+ * taken as a g + b, a and b averaged over the windows of a pixel. Pass 1 writes a and b. */
+struct gf_job {
+	const float *g;
+	float *p, *a, *b;
+	int w, h;
+	double eps;
+};
+
+static void gf_coef(void *ctx, int y, int worker)
+{
+	(void)worker;
+	const struct gf_job *G = ctx;
+	const int w = G->w, h = G->h;
+	for (int x = 0; x < w; x++) {
+		double si = 0, sp = 0, sip = 0, sii = 0;
+		for (int dy = -1; dy <= 1; dy++) {
+			int yy = y + dy < 0 ? 0 : y + dy >= h ? h - 1 : y + dy;
+			for (int dx = -1; dx <= 1; dx++) {
+				int xx = x + dx < 0 ? 0 : x + dx >= w ? w - 1 : x + dx;
+				size_t j = (size_t)yy * w + xx;
+				double gi = G->g[j], pi = G->p[j];
+				si += gi;
+				sp += pi;
+				sip += gi * pi;
+				sii += gi * gi;
+			}
+		}
+		double mi = si / 9, mp = sp / 9, var = sii / 9 - mi * mi, cov = sip / 9 - mi * mp;
+		double a = cov / ((var > 0 ? var : 0) + G->eps);
+		G->a[(size_t)y * w + x] = (float)a;
+		G->b[(size_t)y * w + x] = (float)(mp - a * mi);
+	}
+}
+
+static void gf_out(void *ctx, int y, int worker)
+{
+	(void)worker;
+	const struct gf_job *G = ctx;
+	const int w = G->w, h = G->h;
+	for (int x = 0; x < w; x++) {
+		double sa = 0, sb = 0;
+		for (int dy = -1; dy <= 1; dy++) {
+			int yy = y + dy < 0 ? 0 : y + dy >= h ? h - 1 : y + dy;
+			for (int dx = -1; dx <= 1; dx++) {
+				int xx = x + dx < 0 ? 0 : x + dx >= w ? w - 1 : x + dx;
+				size_t j = (size_t)yy * w + xx;
+				sa += G->a[j];
+				sb += G->b[j];
+			}
+		}
+		size_t i = (size_t)y * w + x;
+		G->p[i] = (float)(sa / 9 * G->g[i] + sb / 9);
+	}
+}
+
+/* The shadow field S from t over the cores (marked 1 in wt, t * wt in vw): a normalised
+ * Gaussian average of t over the cores, at the finest scale that has cores near enough
+ * (weight over 0.05), the coarsest wherever it reaches, else 1 (no shadow). */
+static int shadow_field(const struct img *wt, const struct img *vw, float *S, struct sw_err *err)
+{
+	static const double sigmas[] = { 36, 12, 4, 1.5 };
+	const size_t n = (size_t)wt->w * wt->h;
+	for (size_t i = 0; i < n; i++)
+		S[i] = 1.0f;
+	for (size_t k = 0; k < sizeof sigmas / sizeof *sigmas; k++) {
+		struct img bw, bv;
+		if (cvw_gaussian_blur(wt, &bw, sigmas[k], 0, err))
+			return -1;
+		if (cvw_gaussian_blur(vw, &bv, sigmas[k], 0, err)) {
+			img_free(&bw);
+			return -1;
+		}
+		const float *W = bw.data, *V = bv.data;
+		const float floor = k == 0 ? 1e-6f : 0.05f;
+		for (size_t i = 0; i < n; i++)
+			if (W[i] > floor)
+				S[i] = V[i] / W[i];
+		img_free(&bw);
+		img_free(&bv);
+	}
+	return 0;
+}
+
+static float shadow_alpha(float t, float S)
+{
+	float v = 1.0f - t / (S > 1e-3f ? S : 1e-3f);
+	return v < 0 ? 0 : v > 1 ? 1 : v;
+}
+
+static float pctile_sample(const float *v, size_t n, double q)
+{
+	size_t step = n / 65536 + 1, ns = 0;
+	float *smp = sw_xmalloc((n / step + 1) * sizeof *smp);
+	for (size_t i = 0; i < n; i += step)
+		smp[ns++] = v[i];
+	qsort(smp, ns, sizeof *smp, cmp_float);
+	float r = smp[(size_t)(q * (double)(ns - 1))];
+	free(smp);
+	return r;
+}
+
+int matte_shadow(float *t, const float *guide, int w, int h, float *alpha, int threads, struct sw_err *err)
+{
+	const size_t n = (size_t)w * h;
+	if (w < 1 || h < 1)
+		return sw_err_set(err, "matte: empty frame");
+	int rc = -1;
+	float *g = sw_try_malloc_array(n, sizeof *g), *a = sw_try_malloc_array(n, sizeof *a),
+	      *b = sw_try_malloc_array(n, sizeof *b);
+	struct img wt = { 0 }, vw = { 0 };
+	if (!g || !a || !b) {
+		sw_err_set(err, "matte: out of memory for the shadow model (%dx%d)", w, h);
+		goto out;
+	}
+	/* the guide on a unit scale, so that eps means the same for every exposure */
+	float top = pctile_sample(guide, n, 0.99);
+	float sc = top > 1e-6f ? 1.0f / top : 1.0f;
+	for (size_t i = 0; i < n; i++)
+		g[i] = guide[i] * sc;
+	struct gf_job G = { g, t, a, b, w, h, 1e-4 };
+	for (int pass = 0; pass < 2; pass++) {
+		par_for(threads, h, &G, gf_coef);
+		par_for(threads, h, &G, gf_out);
+	}
+	free(g);
+	g = NULL;
+	free(b);
+	b = NULL;
+	/* a is the shadow field from here */
+	float *S = a;
+	if (img_alloc(&wt, w, h, 1, IMG_F32, err) || img_alloc(&vw, w, h, 1, IMG_F32, err))
+		goto out;
+	for (size_t i = 0; i < n; i++)
+		S[i] = 1.0f;
+	/* the cores of the holes: open (alpha under the threshold) with all 8 neighbours; the
+	 * first thresholds find the bright holes, the shadow they give finds the dim ones */
+	static const float thr[] = { 0.8f, 0.3f, 0.15f };
+	for (size_t k = 0; k < sizeof thr / sizeof *thr; k++) {
+		float *W = wt.data, *V = vw.data;
+		for (size_t i = 0; i < n; i++)
+			alpha[i] = shadow_alpha(t[i], S[i]);
+		for (int y = 0; y < h; y++)
+			for (int x = 0; x < w; x++) {
+				int core = 1;
+				for (int dy = -1; dy <= 1 && core; dy++) {
+					int yy = y + dy < 0 ? 0 : y + dy >= h ? h - 1 : y + dy;
+					for (int dx = -1; dx <= 1; dx++) {
+						int xx = x + dx < 0 ? 0 : x + dx >= w ? w - 1 : x + dx;
+						if (!(alpha[(size_t)yy * w + xx] < thr[k])) {
+							core = 0;
+							break;
+						}
+					}
+				}
+				size_t i = (size_t)y * w + x;
+				W[i] = (float)core;
+				V[i] = core ? t[i] : 0.0f;
+			}
+		if (shadow_field(&wt, &vw, S, err))
+			goto out;
+	}
+	for (size_t i = 0; i < n; i++)
+		alpha[i] = shadow_alpha(t[i], S[i]);
+	rc = 0;
+out:
+	free(g);
+	free(a);
+	free(b);
+	img_free(&wt);
+	img_free(&vw);
+	return rc;
 }
 
 /* ---- the fill ------------------------------------------------------------------------------ */
@@ -642,6 +819,11 @@ int matte_from_scan_threads(const struct scan *s, struct material *m, int thread
 	if (!fw || !fb)
 		return sw_err_set(err, "matte: the scan has a backdrop frame over %s only; both black and white are needed",
 				  fw ? "white" : "black");
+	const char *mode = json_string_value(json_object_get(s->root, "backdrop"));
+	if (mode && strcmp(mode, "operator") && strcmp(mode, "backlight"))
+		return sw_err_set(err, "matte: the scan's \"backdrop\" is '%s'; it must be \"operator\" or \"backlight\"",
+				  mode);
+	int backlight = mode && !strcmp(mode, "backlight");
 	const struct scan_frame *cw = scan_role_frame(s, ROLE_CLEAN, BACKDROP_WHITE);
 	const struct scan_frame *cb = scan_role_frame(s, ROLE_CLEAN, BACKDROP_BLACK);
 	const struct img *ref = m->normal.data ? &m->normal : &m->albedo;
@@ -681,9 +863,63 @@ int matte_from_scan_threads(const struct scan *s, struct material *m, int thread
 	img_free(&m->alpha);
 	if (par_img_alloc(&m->alpha, w, h, 1, err))
 		goto out;
+	const size_t n = (size_t)w * h;
+	float *al = m->alpha.data;
+	/* the transmission t = (Iw - Ib) . (Bw - Bb) / |Bw - Bb|^2, unclamped, into alpha's
+	 * buffer; the straightforward triangulation matte is 1 - t, clamped */
 	struct tri_job J = { &iw, &ib, clean ? &bw : NULL, clean ? &bb : NULL, clean ? NULL : &fdw, clean ? NULL : &fdb,
-			     w, h, iw.ch, m->alpha.data, NULL, 1, 0, NULL, NULL, NULL, NULL };
-	tri_run(&J, threads, &sum, &open, NULL);
+			     w, h, iw.ch, al, 1, NULL, 1, 0, NULL, NULL, NULL, NULL };
+	tri_run(&J, threads, NULL, NULL, NULL);
+	const float *msk = m->mask.data && m->mask.w == w && m->mask.h == h ? m->mask.data : NULL;
+	size_t inside = 0, tri_open = 0;
+	for (size_t i = 0; i < n; i++)
+		if (!msk || msk[i] >= 0.5f) {
+			inside++;
+			tri_open += 1.0f - al[i] < 0.5f;
+		}
+	if (!backlight) {
+		/* lit cards: the swatch shadows the card it lies over; the guide is the swatch over
+		 * the black card (yarn bright, holes dark) */
+		float *t = sw_try_malloc_array(n, sizeof *t), *g = sw_try_malloc_array(n, sizeof *g);
+		float *row = sw_try_malloc_array((size_t)w * 3, sizeof *row);
+		if (!t || !g || !row) {
+			free(t);
+			free(g);
+			free(row);
+			sw_err_set(err, "matte: out of memory for the shadow model (%dx%d)", w, h);
+			goto out;
+		}
+		memcpy(t, al, n * sizeof *t);
+		for (int y = 0; y < h; y++) {
+			mf_row(&ib, y, row);
+			for (int x = 0; x < w; x++) {
+				float v = 0;
+				for (int k = 0; k < ib.ch; k++)
+					v += row[x * ib.ch + k];
+				g[(size_t)y * w + x] = v / (float)ib.ch;
+			}
+		}
+		free(row);
+		int r = matte_shadow(t, g, w, h, al, threads, err);
+		free(t);
+		free(g);
+		if (r)
+			goto out;
+	} else {
+		for (size_t i = 0; i < n; i++) {
+			float v = 1.0f - al[i];
+			al[i] = v < 0 ? 0 : v > 1 ? 1 : v;
+		}
+	}
+	/* outside the swatch there is no swatch: the table and the bead do not leak in */
+	for (size_t i = 0; i < n; i++) {
+		if (msk && msk[i] < 0.5f)
+			al[i] = 0;
+		else {
+			sum += al[i];
+			open += al[i] < 0.5f;
+		}
+	}
 	/* the frames go before the fill */
 	mf_free(&iw);
 	mf_free(&ib);
@@ -692,12 +928,16 @@ int matte_from_scan_threads(const struct scan *s, struct material *m, int thread
 	if (matte_fill_threads(m, threads, err))
 		goto out;
 	if (info) {
-		size_t n = (size_t)w * h;
+		double cnt = inside ? (double)inside : 1.0;
 		json_object_set_new(info, "backdrops", json_string(clean ? "clean frames" : "estimated"));
+		json_object_set_new(info, "backdrop_mode", json_string(backlight ? "backlight" : "operator"));
+		json_object_set_new(info, "model", json_string(backlight ? "triangulation" : "shadow"));
 		if (bare >= 0)
 			json_object_set_new(info, "bare_fraction", json_real(bare));
-		json_object_set_new(info, "mean", json_real(sum / (double)n));
-		json_object_set_new(info, "open_fraction", json_real((double)open / (double)n));
+		json_object_set_new(info, "over", json_string(msk ? "mask" : "frame"));
+		json_object_set_new(info, "mean", json_real(sum / cnt));
+		json_object_set_new(info, "open_fraction", json_real((double)open / cnt));
+		json_object_set_new(info, "triangulation_open_fraction", json_real((double)tri_open / cnt));
 	}
 	rc = 1;
 out:

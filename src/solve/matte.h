@@ -26,6 +26,18 @@ int matte_triangulate(const struct img *iw, const struct img *ib, const struct i
 int matte_estimate_backdrops(const struct img *iw, const struct img *ib, struct img *bw, struct img *bb,
 			     double *bare, struct sw_err *err);
 
+/* The shadow model for lit cards (the swatch lies over its card and shadows it, so through a
+ * hole the camera sees the card dimmed by the swatch's own shadow): t is the transmission the
+ * triangulation finds, (Iw - Ib) . (Bw - Bb) / |Bw - Bb|^2 unclamped, guide the swatch over
+ * the black card (grey, linear), both w * h floats. t is passed twice through a guided filter
+ * (3x3 windows, the guide scaled to its 99th percentile, eps 1e-4), which takes out the
+ * noise along the guide's edges; the hole cores (open with all 8 neighbours) are found three
+ * times (alpha under 0.8, 0.3, 0.15, each with the shadow the last one gave); the shadow S is
+ * t averaged over the cores (normalised Gaussians of 1.5, 4, 12, 36 px: the finest with
+ * cores near, else 1). alpha = 1 - t / S, clamped. t is overwritten. Returns 0, or -1 with
+ * err. */
+int matte_shadow(float *t, const float *guide, int w, int h, float *alpha, int threads, struct sw_err *err);
+
 /* Fills m's albedo and normals under the holes from their neighbours (push-pull over a
  * pyramid of the pixels with alpha >= 0.5): replaced where alpha ~ 0, blended toward the
  * fill below 0.5, so that filtering and mipmaps do not bleed the backdrop in. Normals stay
