@@ -62,12 +62,14 @@ int seq_plan(const struct seq_opts *o, const struct lights *l, struct seq_shot *
 		if (l->backlight < 0)
 			return sw_err_set(err, "scan.backdrop=backlight but the rig has no backlight channel (lights.backlight)");
 		uint32_t back = 1u << l->backlight;
-		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_BLACK, front, NULL);
-		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_WHITE, front | back, NULL);
+		/* the front lights off: the lit panel is emitted light behind the swatch, which
+		 * casts no shadow of it; panel off is the dark frame */
+		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_BLACK, 0, NULL);
+		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_WHITE, back, NULL);
 		if (o->clean_frames) {
-			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_BLACK, front,
+			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_BLACK, 0,
 				 "take the swatch away, then continue");
-			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_WHITE, front | back, NULL);
+			add_shot(out, &n, max, ROLE_CLEAN, -1, BACKDROP_WHITE, back, NULL);
 		}
 	} else {
 		add_shot(out, &n, max, ROLE_BACKDROP, -1, BACKDROP_BLACK, front,

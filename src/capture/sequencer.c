@@ -353,6 +353,8 @@ int seq_begin(struct seq *q, const struct seq_opts *o, struct lights *l, struct 
 	if (o->label[0])
 		scan_set(&q->scan, "label", json_string(o->label));
 	scan_set(&q->scan, "perforated", json_boolean(o->perforated && o->kind == SEQ_SCAN));
+	if (o->perforated && o->kind == SEQ_SCAN)
+		scan_set(&q->scan, "backdrop", json_string(o->backlight ? "backlight" : "operator"));
 	scan_set(&q->scan, "rig", json_string(o->rig_name));
 	scan_set(&q->scan, "started", json_string(now));
 	if (o->focal_px > 0)

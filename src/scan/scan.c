@@ -146,7 +146,7 @@ static json_t *frame_extra(const json_t *f)
  * unread; one that looks like a typo of a known key is a warning. */
 static const char *const top_keys[] = { "format", "id", "color", "frames", "camera", "mm_per_px",
 	"mask", "sphere", "lights", "calibration", "flatfield", "status", "error", "kind", "label",
-	"perforated", "rig", "started", "finished", "calibration_from", "material", NULL };
+	"perforated", "rig", "started", "finished", "calibration_from", "material", "backdrop", NULL };
 static const char *const frame_keys[] = { "role", "light", "backdrop", "file", "also", NULL };
 static const char *const camera_keys[] = { "focal_px", NULL };
 static const char *const sphere_keys[] = { "center", "radius", NULL };

@@ -230,14 +230,23 @@ static void test_plan_order(void **state)
 	assert_int_equal(s[10].bd, BACKDROP_WHITE);
 	assert_non_null(s[7].prompt);
 	assert_non_null(s[8].prompt);
-	/* The backlight swaps backdrops itself: no prompt until the swatch must go. */
+	/* operator mode: both cards lit by every front light */
+	assert_int_equal(s[7].mask, 0x3fu);
+	assert_int_equal(s[8].mask, 0x3fu);
+	/* The backlight swaps backdrops itself: no prompt until the swatch must go. The front
+	 * lights are off: panel off (a dark frame), then the panel alone. */
 	o.backlight = 1;
 	n = seq_plan(&o, &l, s, SEQ_SHOTS_MAX, &err);
 	assert_int_equal(n, 11);
 	assert_null(s[7].prompt);
 	assert_null(s[8].prompt);
-	assert_int_equal(s[8].mask, 0x7fu);
+	assert_int_equal(s[7].bd, BACKDROP_BLACK);
+	assert_int_equal(s[7].mask, 0u);
+	assert_int_equal(s[8].bd, BACKDROP_WHITE);
+	assert_int_equal(s[8].mask, 0x40u);
 	assert_non_null(s[9].prompt);
+	assert_int_equal(s[9].mask, 0u);
+	assert_int_equal(s[10].mask, 0x40u);
 	l.backlight = -1;
 	assert_int_equal(seq_plan(&o, &l, s, SEQ_SHOTS_MAX, &err), -1);
 	assert_non_null(strstr(err.msg, "backlight"));
