@@ -193,6 +193,28 @@ def bead_highlights(I, bead):
     return np.array(dirs)
 
 
+def triangulation_alpha(d, scan):
+    """The straightforward triangulation matte: the bare backdrops a quadratic per channel
+    fitted where the two backdrop frames differ most (the top 40% of the 99th percentile of
+    |Iw - Ib|^2), alpha = 1 - (Iw - Ib).(Bw - Bb) / |Bw - Bb|^2; no model of the swatch's
+    shadow on its card."""
+    fr = {f.get("backdrop"): f["file"] for f in scan["frames"] if f["role"] == "backdrop"}
+    iw, ib = read_png(os.path.join(d, fr["white"])), read_png(os.path.join(d, fr["black"]))
+    d2 = ((iw - ib) ** 2).sum(axis=2)
+    sel = d2 >= 0.6 * np.percentile(d2, 99)
+    h, w = d2.shape
+    vv, uu = np.mgrid[0:h, 0:w]
+    u, v = 2.0 * uu / w - 1, 2.0 * vv / h - 1
+    B = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], -1)
+    db = np.zeros_like(iw)
+    for c in range(iw.shape[2]):
+        cw = np.linalg.lstsq(B[sel], iw[..., c][sel], rcond=None)[0]
+        cb = np.linalg.lstsq(B[sel], ib[..., c][sel], rcond=None)[0]
+        db[..., c] = B @ (cw - cb)
+    t = ((iw - ib) * db).sum(axis=2) / np.maximum((db * db).sum(axis=2), 1e-8)
+    return np.clip(1 - t, 0, 1)
+
+
 # ---- one scene ----------------------------------------------------------------------------------
 
 def run(cmd, log):
@@ -271,6 +293,11 @@ def measure(sw, d, log):
         bl = scan.get("backlight")
         r_al = np.clip(1 - read_png(os.path.join(d, bl["file"])).mean(axis=2) / bl["panel"], 0, 1)
         R["alpha_mae"] = (float(np.mean(np.abs(s_al - t_al)[mask])), float(np.mean(np.abs(r_al - t_al)[mask])))
+        tri = triangulation_alpha(d, scan)
+        R["alpha_tri_mae"] = (float(np.mean(np.abs(tri - t_al)[mask])), None)
+        op = [float(np.mean(a[mask] < 0.5) * 100) for a in (s_al, r_al, t_al, tri)]
+        R["alpha_open_off_pts"] = (abs(op[0] - op[2]), abs(op[1] - op[2]))
+        R["alpha_open_pct"] = op
     rep = truth.get("repeat_mm")
     tile = mj.get("tile", {})
     if rep and tile.get("size_mm"):
@@ -298,6 +325,8 @@ ROWS = [
     ("normal_hp_mean_deg", "normal high-pass mean (deg)", "max"),
     ("albedo_rel_rms_pct", "albedo rel. RMS (%)", "max"),
     ("alpha_mae", "alpha MAE", "max"),
+    ("alpha_tri_mae", "alpha MAE, plain triangulation", "max"),
+    ("alpha_open_off_pts", "alpha open fraction off (pts)", "max"),
     ("tile_vs_repeat_pct", "tile off repeat (%)", "max"),
     ("loo_psnr_median_db", "leave-one-out PSNR median (dB)", "min"),
     ("loo_psnr_worst_db", "leave-one-out PSNR worst (dB)", "min"),
@@ -395,6 +424,8 @@ def main(argv):
             else:
                 bs = "-"
             print("%-16s %-31s %10s %10s %10s  %s" % (n, label, fmt(s), fmt(r), bs, res))
+        if R.get("alpha_open_pct"):
+            print("%-16s %-31s %s" % (n, "  open % swatch/ref/truth/tri", "%.1f / %.1f / %.1f / %.1f" % tuple(R["alpha_open_pct"])))
         if R.get("tile_ratio"):
             print("%-16s %-31s %10s" % (n, "  tile / true repeat", "%.3f x %.3f" % tuple(R["tile_ratio"])))
     with open(os.path.join(work, "accuracy.json"), "w") as f:
