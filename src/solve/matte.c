@@ -810,6 +810,86 @@ static int load_frame(const struct scan *s, const struct scan_frame *f, int w, i
 	return 0;
 }
 
+/* Without a mask: the swatch is what the bare backdrop encloses. The pixels that are not
+ * open (alpha >= 0.5) and connect to the frame's border through such pixels (4-connected) are
+ * the table, the bead and the like, seen where no backdrop is; they are set to 0. Kept only
+ * when what stays holds at least a tenth of the frame (a swatch that runs off the frame
+ * touches the border too): returns 1 then, 0 when alpha is left as it was. */
+static int enclosed_only(float *alpha, int w, int h)
+{
+	const size_t n = (size_t)w * h;
+	unsigned char *out = sw_try_calloc(n, 1);
+	uint32_t *q = sw_try_malloc_array(n, sizeof *q);
+	if (!out || !q || n > UINT32_MAX) {
+		free(out);
+		free(q);
+		return 0;
+	}
+	size_t head = 0, tail = 0;
+#define SEED(i)                                                   \
+	do {                                                      \
+		size_t i_ = (i);                                  \
+		if (!out[i_] && alpha[i_] >= 0.5f) {              \
+			out[i_] = 1;                              \
+			q[tail++] = (uint32_t)i_;                 \
+		}                                                 \
+	} while (0)
+	for (int x = 0; x < w; x++) {
+		SEED((size_t)x);
+		SEED((size_t)(h - 1) * w + x);
+	}
+	for (int y = 0; y < h; y++) {
+		SEED((size_t)y * w);
+		SEED((size_t)y * w + w - 1);
+	}
+	while (head < tail) {
+		size_t i = q[head++];
+		int x = (int)(i % (size_t)w), y = (int)(i / (size_t)w);
+		if (x > 0)
+			SEED(i - 1);
+		if (x < w - 1)
+			SEED(i + 1);
+		if (y > 0)
+			SEED(i - (size_t)w);
+		if (y < h - 1)
+			SEED(i + (size_t)w);
+	}
+#undef SEED
+	size_t kept = 0;
+	for (size_t i = 0; i < n; i++)
+		kept += !out[i] && alpha[i] >= 0.5f;
+	int use = kept >= n / 10;
+	if (use) {
+		/* the swatch: its yarn and what lies within ENCLOSED_R px of it (the edges of its
+		 * holes); beyond, an open-looking pixel is no hole of it (the bead mirroring the
+		 * card) */
+		enum { ENCLOSED_R = 3 };
+		unsigned char *yarn = (unsigned char *)q, *tmp = yarn + n; /* q holds 4 n bytes */
+		for (size_t i = 0; i < n; i++)
+			tmp[i] = !out[i] && alpha[i] >= 0.5f;
+		for (int y = 0; y < h; y++)
+			for (int x = 0; x < w; x++) {
+				unsigned char v = 0;
+				for (int d = -ENCLOSED_R; d <= ENCLOSED_R && !v; d++)
+					v = x + d >= 0 && x + d < w && tmp[(size_t)y * w + x + d];
+				yarn[(size_t)y * w + x] = v;
+			}
+		for (int y = 0; y < h; y++)
+			for (int x = 0; x < w; x++) {
+				unsigned char v = 0;
+				for (int d = -ENCLOSED_R; d <= ENCLOSED_R && !v; d++)
+					v = y + d >= 0 && y + d < h && yarn[(size_t)(y + d) * w + x];
+				tmp[(size_t)y * w + x] = v;
+			}
+		for (size_t i = 0; i < n; i++)
+			if (out[i] || !tmp[i])
+				alpha[i] = 0;
+	}
+	free(out);
+	free(q);
+	return use;
+}
+
 int matte_from_scan_threads(const struct scan *s, struct material *m, int threads, json_t *info, struct sw_err *err)
 {
 	const struct scan_frame *fw = scan_role_frame(s, ROLE_BACKDROP, BACKDROP_WHITE);
@@ -912,6 +992,7 @@ int matte_from_scan_threads(const struct scan *s, struct material *m, int thread
 		}
 	}
 	/* outside the swatch there is no swatch: the table and the bead do not leak in */
+	int enclosed = !msk && enclosed_only(al, w, h);
 	for (size_t i = 0; i < n; i++) {
 		if (msk && msk[i] < 0.5f)
 			al[i] = 0;
@@ -934,6 +1015,7 @@ int matte_from_scan_threads(const struct scan *s, struct material *m, int thread
 		json_object_set_new(info, "model", json_string(backlight ? "triangulation" : "shadow"));
 		if (bare >= 0)
 			json_object_set_new(info, "bare_fraction", json_real(bare));
+		json_object_set_new(info, "swatch", json_string(msk ? "mask" : enclosed ? "enclosed" : "frame"));
 		json_object_set_new(info, "over", json_string(msk ? "mask" : "frame"));
 		json_object_set_new(info, "mean", json_real(sum / cnt));
 		json_object_set_new(info, "open_fraction", json_real((double)open / cnt));

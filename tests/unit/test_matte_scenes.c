@@ -68,7 +68,11 @@ static void write_jpeg(const char *from, const char *to)
 
 struct figures {
 	double mae, open, truth_open, tri_mae, tri_open;
+	double frame_mae; /* over the whole frame */
+	float far_max;    /* the largest alpha 4 px or more from the swatch's coverage */
 };
+
+static int use_mask = 1; /* 0: the matte is given no mask */
 
 /* The matte of a scan folder made of the scene's truth grid: white and black frames (files
  * under dir), mode "operator" or "backlight". */
@@ -103,6 +107,9 @@ static void measure(const char *dir, const char *white, const char *black, int s
 		al[0] = al[1] = al[2] = 0.5f;
 		((float *)m.mask.data)[i] = ((const float *)maskim.data)[i * (size_t)maskim.c];
 	}
+	struct img keep = m.mask;
+	if (!use_mask)
+		memset(&m.mask, 0, sizeof m.mask);
 	int r = matte_from_scan(&s, &m, info, &err);
 	if (r < 0)
 		fail_msg("%s", err.msg);
@@ -121,7 +128,7 @@ static void measure(const char *dir, const char *white, const char *black, int s
 	double e = 0, et = 0;
 	size_t cnt = 0, open = 0, topen = 0, triopen = 0;
 	for (size_t i = 0; i < n; i++) {
-		if (((const float *)m.mask.data)[i] < 0.5f)
+		if (((const float *)keep.data)[i] < 0.5f)
 			continue;
 		float t = ((const float *)truth.data)[i * (size_t)truth.c], a = ((const float *)m.alpha.data)[i];
 		float ta = ((const float *)tri.data)[i];
@@ -133,6 +140,24 @@ static void measure(const char *dir, const char *white, const char *black, int s
 		cnt++;
 	}
 	assert_true(cnt > 1000);
+	double ef = 0;
+	fg->far_max = 0;
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++) {
+			size_t i = (size_t)y * w + x;
+			float a = ((const float *)m.alpha.data)[i];
+			ef += fabs(a - ((const float *)truth.data)[i * (size_t)truth.c]);
+			int near = 0;
+			for (int dy = -4; dy <= 4 && !near; dy++)
+				for (int dx = -4; dx <= 4 && !near; dx++) {
+					int xx = x + dx, yy = y + dy;
+					near = xx >= 0 && yy >= 0 && xx < w && yy < h &&
+					       ((const float *)truth.data)[((size_t)yy * w + xx) * (size_t)truth.c] > 0;
+				}
+			if (!near && a > fg->far_max)
+				fg->far_max = a;
+		}
+	fg->frame_mae = ef / (double)n;
 	fg->mae = e / (double)cnt;
 	fg->tri_mae = et / (double)cnt;
 	fg->open = (double)open / (double)cnt;
@@ -145,6 +170,8 @@ static void measure(const char *dir, const char *white, const char *black, int s
 	img_free(&tri);
 	img_free(&truth);
 	img_free(&maskim);
+	if (!use_mask)
+		m.mask = keep;
 	material_free(&m);
 	scan_free(&s);
 }
@@ -172,12 +199,20 @@ static void run_case(const char *name, const char *white, const char *black, int
 	json_t *info = json_object();
 	measure(dir, white, black, srgb, mode, &fg, info);
 	printf("  %-28s alpha MAE %.4f (triangulation %.4f), open %.1f%% (triangulation %.1f%%, truth %.1f%%); "
-	       "model %s\n",
+	       "model %s; swatch from %s: whole frame MAE %.4f, largest alpha away from the swatch %.3f\n",
 	       name, fg.mae, fg.tri_mae, 100 * fg.open, 100 * fg.tri_open, 100 * fg.truth_open,
-	       json_string_value(json_object_get(info, "model")));
+	       json_string_value(json_object_get(info, "model")), json_string_value(json_object_get(info, "swatch")),
+	       fg.frame_mae, fg.far_max);
+	/* the table and the bead never leak in */
+	assert_true(fg.far_max == 0);
+	assert_string_equal(json_string_value(json_object_get(info, "swatch")), use_mask ? "mask" : "enclosed");
 	assert_string_equal(json_string_value(json_object_get(info, "backdrop_mode")), mode);
-	assert_string_equal(json_string_value(json_object_get(info, "over")), "mask");
-	assert_true(fabs(json_number_value(json_object_get(info, "open_fraction")) - fg.open) < 1e-9);
+	if (use_mask) {
+		assert_string_equal(json_string_value(json_object_get(info, "over")), "mask");
+		assert_true(fabs(json_number_value(json_object_get(info, "open_fraction")) - fg.open) < 1e-9);
+	} else {
+		assert_true(fg.frame_mae <= 0.03);
+	}
 	assert_true(fg.mae <= 0.03);
 	assert_true(fabs(fg.open - fg.truth_open) <= 0.02);
 	if (!strcmp(mode, "operator")) {
@@ -205,6 +240,17 @@ static void test_backlight(void **state)
 	run_case("backlight, JPEG (made here)", "backlight-made.jpg", "dark-made.jpg", 1, "backlight");
 }
 
+/* No mask: the swatch is what the bare backdrop encloses; outside it (the table past the
+ * card, the bead mirroring the card) alpha is 0. */
+static void test_no_mask(void **state)
+{
+	(void)state;
+	use_mask = 0;
+	run_case("lit cards, no mask", "backdrop-white.png", "backdrop-black.png", 0, "operator");
+	run_case("backlight, no mask", "backlight.png", "dark.png", 0, "backlight");
+	use_mask = 1;
+}
+
 int main(void)
 {
 	const char *src = getenv("SWATCH_SRC");
@@ -221,6 +267,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_lit_cards),
 		cmocka_unit_test(test_backlight),
+		cmocka_unit_test(test_no_mask),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
