@@ -701,6 +701,37 @@ static void fill_blend(void *ctx, int y, int worker)
 	}
 }
 
+/* The albedo the solve finds where the yarn covers part of a pixel is the yarn's times alpha
+ * plus the backdrop's (the black card, as the light frames saw it: K, the mean over the open
+ * pixels, alpha < 0.02) times 1 - alpha. Unpremultiplied and the backdrop taken out where alpha
+ * >= 0.25 (below, the division would multiply the noise more than 4 times: those pixels are
+ * blended toward the fill anyway), clamped at 0. */
+static void unpremultiply(struct img *map, const float *a)
+{
+	const size_t n = (size_t)map->w * map->h;
+	const int c = map->c;
+	float *d = map->data;
+	double K[4] = { 0 };
+	size_t cnt = 0;
+	for (size_t i = 0; i < n; i++)
+		if (a[i] < 0.02f) {
+			for (int q = 0; q < c && q < 4; q++)
+				K[q] += d[i * c + q];
+			cnt++;
+		}
+	for (int q = 0; q < c && q < 4; q++)
+		K[q] = cnt ? K[q] / (double)cnt : 0;
+	for (size_t i = 0; i < n; i++) {
+		float al = a[i];
+		if (!(al >= 0.25f && al < 1.0f))
+			continue;
+		for (int q = 0; q < c && q < 4; q++) {
+			float v = (float)((d[i * c + q] - (1.0 - al) * K[q]) / al);
+			d[i * c + q] = v > 0 ? v : 0;
+		}
+	}
+}
+
 static int fill_map(struct img *map, const struct img *alpha, int unit, int threads, struct sw_err *err)
 {
 	const size_t n = (size_t)map->w * map->h;
@@ -711,6 +742,8 @@ static int fill_map(struct img *map, const struct img *alpha, int unit, int thre
 	if (known == 0 || known == n)
 		return 0;
 	const int c = map->c, cw = (map->w + 1) / 2, ch = (map->h + 1) / 2;
+	if (!unit)
+		unpremultiply(map, a);
 	struct fill_job F = { map, a, sw_try_calloc((size_t)cw * ch * c, sizeof(float)),
 			      sw_try_calloc((size_t)cw * ch, sizeof(float)), cw, unit };
 	if (!F.cv || !F.cwt) {

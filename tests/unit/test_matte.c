@@ -201,6 +201,42 @@ static void test_fill(void **state)
 	free_frames(&f);
 }
 
+/* Where the yarn covers part of a pixel the solve's albedo is the yarn's times alpha plus the
+ * black card's (as the light frames saw it) times 1 - alpha; the fill gives the yarn's own
+ * colour back there (unpremultiplied, the card taken out), not a darker, card-tinted edge. */
+static void test_unpremultiplied(void **state)
+{
+	(void)state;
+	struct frames f;
+	struct sw_err err = { 0 };
+	make_frames(&f, 0.004);
+	img_copy(&f.truth, &f.m.alpha, NULL);
+	const float rho[3] = { 0.6f, 0.4f, 0.2f }, K[3] = { 0.03f, 0.05f, 0.02f };
+	size_t edge = 0;
+	for (int y = 0; y < H; y++)
+		for (int x = 0; x < W; x++) {
+			float a = *img_f32(&f.truth, x, y), *al = img_f32(&f.m.albedo, x, y);
+			for (int k = 0; k < 3; k++)
+				al[k] = a * rho[k] + (1 - a) * K[k];
+			edge += a >= 0.25f && a < 0.99f;
+		}
+	assert_true(edge > 100);
+	assert_int_equal(matte_fill(&f.m, &err), 0);
+	double worst = 0;
+	for (int y = 0; y < H; y++)
+		for (int x = 0; x < W; x++) {
+			float a = *img_f32(&f.truth, x, y);
+			if (!(a >= 0.5f))
+				continue;
+			const float *al = img_f32(&f.m.albedo, x, y);
+			for (int k = 0; k < 3; k++)
+				worst = fmax(worst, fabs(al[k] - rho[k]));
+		}
+	printf("albedo where alpha >= 0.5 (%zu partly covered pixels): worst %.5f off the yarn's\n", edge, worst);
+	assert_true(worst < 1e-3);
+	free_frames(&f);
+}
+
 static void test_from_scan(void **state)
 {
 	(void)state;
@@ -248,6 +284,7 @@ int main(void)
 		cmocka_unit_test(test_wrong_backdrop_fails_bound),
 		cmocka_unit_test(test_opaque),
 		cmocka_unit_test(test_fill),
+		cmocka_unit_test(test_unpremultiplied),
 		cmocka_unit_test(test_from_scan),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
