@@ -237,6 +237,71 @@ static void test_unpremultiplied(void **state)
 	free_frames(&f);
 }
 
+/* The shadow model on a lattice of holes over a card the swatch shadows: through each hole
+ * the card is lit from 0.9 at the swatch's edge down to 0.35 in its middle. hole_px: the holes'
+ * side; shadow: 0 for an unshadowed card. Returns the MAE of matte_shadow's alpha inside the
+ * swatch, and in *plain that of 1 - t. */
+static double shadow_case(int hole_px, int period, int shadow, double *plain)
+{
+	const int w = W, h = H;
+	const size_t n = (size_t)w * h;
+	float *t = malloc(n * sizeof *t), *g = malloc(n * sizeof *g), *a = malloc(n * sizeof *a),
+	      *tr = malloc(n * sizeof *tr);
+	assert_non_null(t && g && a && tr);
+	unsigned st = 7;
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++) {
+			size_t i = (size_t)y * w + x;
+			int inside = x >= EDGE && y >= EDGE && x < w - EDGE && y < h - EDGE;
+			int hole = (x % period) < hole_px && (y % period) < hole_px;
+			float al = inside && !hole ? 1.0f : 0.0f;
+			double u = (x - w / 2.0) / (w / 2.0 - EDGE), v = (y - h / 2.0) / (h / 2.0 - EDGE);
+			double S = inside && shadow ? 0.35 + 0.55 * fmin(1, fmax(fabs(u), fabs(v)) * fmax(fabs(u), fabs(v))) : 1.0;
+			st = st * 1103515245u + 12345u;
+			double nz = ((st >> 16) & 0x7fff) / 32768.0 - 0.5;
+			tr[i] = al;
+			t[i] = (float)((1 - al) * S + 0.02 * nz);
+			g[i] = (float)(al * 0.3 + (1 - al) * 0.02 + 0.01 * nz);
+		}
+	struct sw_err err = { 0 };
+	double e = 0, ep = 0;
+	size_t cnt = 0;
+	for (size_t i = 0; i < n; i++) {
+		int x = (int)(i % (size_t)w), y = (int)(i / (size_t)w);
+		if (x >= EDGE && y >= EDGE && x < w - EDGE && y < h - EDGE)
+			ep += fabs(fmin(1, fmax(0, 1 - t[i])) - tr[i]);
+	}
+	assert_int_equal(matte_shadow(t, g, w, h, a, 0, &err), 0);
+	for (size_t i = 0; i < n; i++) {
+		int x = (int)(i % (size_t)w), y = (int)(i / (size_t)w);
+		assert_true(a[i] >= 0 && a[i] <= 1);
+		if (x >= EDGE && y >= EDGE && x < w - EDGE && y < h - EDGE) {
+			e += fabs(a[i] - tr[i]);
+			cnt++;
+		}
+	}
+	free(t);
+	free(g);
+	free(a);
+	free(tr);
+	*plain = ep / (double)cnt;
+	return e / (double)cnt;
+}
+
+static void test_shadow_model(void **state)
+{
+	(void)state;
+	double plain, e = shadow_case(5, 12, 1, &plain);
+	printf("shadowed card, 5 px holes: alpha MAE %.4f (1 - t: %.4f)\n", e, plain);
+	assert_true(e < 0.01);
+	assert_true(plain > 0.05);
+	/* holes under 2 px have no core to measure the shadow from: the nearest cores (the bare
+	 * backdrop around the swatch) give it; on an unshadowed card that is right */
+	e = shadow_case(1, 6, 0, &plain);
+	printf("unshadowed card, 1 px holes: alpha MAE %.4f (1 - t: %.4f)\n", e, plain);
+	assert_true(e < 0.02);
+}
+
 static void test_from_scan(void **state)
 {
 	(void)state;
@@ -285,6 +350,7 @@ int main(void)
 		cmocka_unit_test(test_opaque),
 		cmocka_unit_test(test_fill),
 		cmocka_unit_test(test_unpremultiplied),
+		cmocka_unit_test(test_shadow_model),
 		cmocka_unit_test(test_from_scan),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
