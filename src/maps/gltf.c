@@ -147,15 +147,18 @@ const char *gltf_alpha_mode(const struct img *alpha)
 		return "OPAQUE";
 	size_t n = (size_t)alpha->w * alpha->h, open = 0, part = 0;
 	const float *a = alpha->data;
+	double cut = 0;
 	for (size_t i = 0; i < n; i++) {
 		if (a[i] <= 0.05f)
 			open++;
 		else if (a[i] < 0.95f)
 			part++;
+		cut += a[i] < 0.5f ? a[i] : 1.0f - a[i];
 	}
 	if (open + part < n / 1000 + 1)
 		return "OPAQUE";
-	/* holes (some fully open, soft edges around them) cut out well; a sheer fabric (mostly
-	 * in between, little fully open) needs blending */
-	return part <= 3 * open ? "MASK" : "BLEND";
+	/* holes (fully open, soft edges and slightly translucent yarn around them) cut out
+	 * well: the cutoff at 0.5 changes the coverage by little on average; a sheer fabric
+	 * (mostly in between) needs blending */
+	return cut / (double)n <= 0.08 ? "MASK" : "BLEND";
 }

@@ -25,9 +25,9 @@ int gltf_write(const char *path, const struct gltf_material *g, struct sw_err *e
  * opacity from the base colour's alpha). Returns 0, or -1 with err. */
 int gltf_write_basecolor(const char *dir, const struct img *albedo, const struct img *alpha, struct sw_err *err);
 
-/* "MASK" for holes (pixels fully open, with soft edges no more than three times as many:
- * no sorting needed), "BLEND" for a sheer fabric (mostly in between), "OPAQUE" when the
- * alpha is all but everywhere near 1. */
+/* "MASK" for holes (a cutoff at 0.5 changes alpha by at most 0.08 on average: soft edges and
+ * slightly translucent yarn around open holes; no sorting needed), "BLEND" for a sheer fabric
+ * (mostly in between), "OPAQUE" when the alpha is all but everywhere near 1. */
 const char *gltf_alpha_mode(const struct img *alpha);
 
 #endif

@@ -28,6 +28,7 @@
 #include <cmocka.h>
 
 #include "img/img.h"
+#include "maps/gltf.h"
 #include "scan/scan.h"
 #include "solve/matte.h"
 #include "testutil.h"
@@ -70,6 +71,7 @@ struct figures {
 	double mae, open, truth_open, tri_mae, tri_open;
 	double frame_mae; /* over the whole frame */
 	float far_max;    /* the largest alpha 4 px or more from the swatch's coverage */
+	char gltf_mode[16]; /* glTF alphaMode of a window inside the swatch */
 };
 
 static int use_mask = 1; /* 0: the matte is given no mask */
@@ -170,6 +172,15 @@ static void measure(const char *dir, const char *white, const char *black, int s
 	img_free(&tri);
 	img_free(&truth);
 	img_free(&maskim);
+	/* a window inside the swatch, as a tile is: the glTF cuts its holes out (MASK) */
+	struct img win;
+	const int x0 = 40, y0 = 40, ww = 200, wh = 280;
+	assert_true(w >= x0 + ww && h >= y0 + wh);
+	assert_int_equal(img_alloc(&win, ww, wh, 1, IMG_F32, &err), 0);
+	for (int y = 0; y < wh; y++)
+		memcpy(img_f32(&win, 0, y), img_f32(&m.alpha, x0, y + y0), (size_t)ww * sizeof(float));
+	snprintf(fg->gltf_mode, sizeof fg->gltf_mode, "%s", gltf_alpha_mode(&win));
+	img_free(&win);
 	if (!use_mask)
 		m.mask = keep;
 	material_free(&m);
@@ -203,6 +214,8 @@ static void run_case(const char *name, const char *white, const char *black, int
 	       name, fg.mae, fg.tri_mae, 100 * fg.open, 100 * fg.tri_open, 100 * fg.truth_open,
 	       json_string_value(json_object_get(info, "model")), json_string_value(json_object_get(info, "swatch")),
 	       fg.frame_mae, fg.far_max);
+	printf("    glTF alphaMode of a window inside the swatch: %s\n", fg.gltf_mode);
+	assert_string_equal(fg.gltf_mode, "MASK");
 	/* the table and the bead never leak in */
 	assert_true(fg.far_max == 0);
 	assert_string_equal(json_string_value(json_object_get(info, "swatch")), use_mask ? "mask" : "enclosed");
@@ -251,6 +264,23 @@ static void test_no_mask(void **state)
 	use_mask = 1;
 }
 
+/* A sheer fabric (alpha 0.6 everywhere) blends; holes in it would not make it a mask. */
+static void test_gltf_modes(void **state)
+{
+	(void)state;
+	struct img a;
+	assert_int_equal(img_alloc(&a, 64, 64, 1, IMG_F32, NULL), 0);
+	for (int y = 0; y < 64; y++)
+		for (int x = 0; x < 64; x++)
+			*img_f32(&a, x, y) = (x % 16 < 4 && y % 16 < 4) ? 0.0f : 0.6f;
+	assert_string_equal(gltf_alpha_mode(&a), "BLEND");
+	for (int y = 0; y < 64; y++)
+		for (int x = 0; x < 64; x++)
+			*img_f32(&a, x, y) = 1.0f;
+	assert_string_equal(gltf_alpha_mode(&a), "OPAQUE");
+	img_free(&a);
+}
+
 int main(void)
 {
 	const char *src = getenv("SWATCH_SRC");
@@ -268,6 +298,7 @@ int main(void)
 		cmocka_unit_test(test_lit_cards),
 		cmocka_unit_test(test_backlight),
 		cmocka_unit_test(test_no_mask),
+		cmocka_unit_test(test_gltf_modes),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
