@@ -322,6 +322,66 @@ static void test_measurements(void **state)
 			}
 }
 
+/* Backlight mode on the rendered burlap (tests/scenes/burlap-holes): the dark frame, the light
+ * frames, the backdrop pair with the front lights off: panel off (a dark frame), then the
+ * panel alone; the panel frame shifted (dx, dy). Returns the index that failed or -1; *shift
+ * and *dark_shift get the two backdrop frames' measured shifts (-1: not measured). Neither is
+ * measured today: the dark one has nothing to match and, as the reference of the other, leaves
+ * it nothing either (matched against the light frames' sum instead, the panel frame read 4 px
+ * with the camera still: a silhouette is not the lit swatch). */
+static int run_backlit(int dx, int dy, char *msg, size_t size, double *shift, double *dark_shift)
+{
+	const char *src = getenv("SWATCH_SRC");
+	char dir[4096];
+	snprintf(dir, sizeof dir, "%s/tests/scenes/burlap-holes/frames", src && *src ? src : ".");
+	const char *names[9] = { "dark", "light-0", "light-1", "light-2", "light-3", "light-4", "light-5", "dark",
+				 "backlight" };
+	struct fc_opts o;
+	fc_opts_default(&o);
+	struct fc_state st;
+	fc_init(&st);
+	struct sw_err err = { { 0 }, 0 };
+	int failed = -1;
+	for (int i = 0; i < 9 && failed < 0; i++) {
+		enum frame_role role = i == 0 ? ROLE_DARK : i <= 6 ? ROLE_LIGHT : ROLE_BACKDROP;
+		enum backdrop bd = i == 7 ? BACKDROP_BLACK : i == 8 ? BACKDROP_WHITE : BACKDROP_NONE;
+		char path[4300];
+		snprintf(path, sizeof path, "%s/%s.png", dir, names[i]);
+		struct img im, sh;
+		if (img_load(path, &im, NULL, &err))
+			fail_msg("%s", err.msg);
+		if (i == 8 && (dx || dy)) {
+			shifted(&im, dx, dy, &sh);
+			img_free(&im);
+			im = sh;
+		}
+		struct fc_report r;
+		if (fc_check(&st, &o, &im, role, i - 1, bd, &r, &err)) {
+			snprintf(msg, size, "%s", err.msg);
+			failed = i;
+		}
+		if (i == 7)
+			*dark_shift = r.shift_px;
+		if (i == 8)
+			*shift = r.shift_px;
+		img_free(&im);
+	}
+	fc_fini(&st);
+	return failed;
+}
+
+static void test_backlit_backdrops(void **state)
+{
+	(void)state;
+	char msg[256] = "";
+	double shift = -2, dark = -2;
+	int failed = run_backlit(0, 0, msg, sizeof msg, &shift, &dark);
+	printf("  rendered burlap, backlight, camera still: panel off shift %.2f, panel frame shift %.2f px %s\n",
+	       dark, shift, msg);
+	/* a camera that did not move is not refused */
+	assert_int_equal(failed, -1);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -331,6 +391,7 @@ int main(void)
 		cmocka_unit_test(test_backdrops_are_not_movement),
 		cmocka_unit_test(test_backdrop_movement_is_caught),
 		cmocka_unit_test(test_weave_repeat_is_not_movement),
+		cmocka_unit_test(test_backlit_backdrops),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
