@@ -932,7 +932,10 @@ int matte_from_scan_threads(const struct scan *s, struct material *m, int thread
 	if (!fw || !fb)
 		return sw_err_set(err, "matte: the scan has a backdrop frame over %s only; both black and white are needed",
 				  fw ? "white" : "black");
-	const char *mode = json_string_value(json_object_get(s->root, "backdrop"));
+	json_t *mj = json_object_get(s->root, "backdrop");
+	const char *mode = json_string_value(mj);
+	if (mj && !mode)
+		return sw_err_set(err, "matte: the scan's \"backdrop\" is not a string; it must be \"operator\" or \"backlight\"");
 	if (mode && strcmp(mode, "operator") && strcmp(mode, "backlight"))
 		return sw_err_set(err, "matte: the scan's \"backdrop\" is '%s'; it must be \"operator\" or \"backlight\"",
 				  mode);

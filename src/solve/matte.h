@@ -47,11 +47,14 @@ int matte_fill(struct material *m, struct sw_err *err);
 int matte_fill_threads(struct material *m, int threads, struct sw_err *err);
 
 /* The matte of a scan: reads its backdrop frames (and clean frames when present), computes
- * m->alpha on the maps' grid and fills under it. Returns 1 when a matte was made, 0 when
- * the scan has no backdrop frames or no backdrop shows through them (an opaque fabric), -1
- * with err. Records what it did in
- * info (an object, may be NULL): source ("clean frames" or "estimated"), bare fraction,
- * mean alpha, open fraction. */
+ * m->alpha on the maps' grid and fills under it. The scan's "backdrop" picks the model:
+ * "backlight" the plain triangulation, "operator" (or none) the shadow model (matte_shadow);
+ * any other value is an error. Alpha is 0 outside m->mask, or without one outside what the
+ * bare backdrop encloses. Returns 1 when a matte was made, 0 when the scan has no backdrop
+ * frames or no backdrop shows through them (an opaque fabric), -1 with err. Records what it
+ * did in info (an object, may be NULL): backdrops ("clean frames" or "estimated"),
+ * backdrop_mode, model, swatch, over, bare_fraction, mean, open_fraction,
+ * triangulation_open_fraction (docs/MAPS.md). */
 int matte_from_scan(const struct scan *s, struct material *m, json_t *info, struct sw_err *err);
 /* The same over `threads` threads (0: every core). The frames are kept as decoded (2 to 6
  * bytes a pixel each) and freed before the fill, which needs about 5 bytes a pixel. */

@@ -42,9 +42,12 @@ EOF
 # alpha_mae SCANDIR: the alpha against truth/alpha.png over the mask, at most 0.03 (16-bit
 # grey PNGs read with the accuracy tool's reader).
 alpha_mae() {
-	[ -n "$NUMPY_PY" ] || NUMPY_PY=python3
-	$NUMPY_PY -c 'import numpy' 2>/dev/null || { echo "  (no numpy: not measured)"; return 0; }
-	$NUMPY_PY - "$S/tests/tools" "$1/material/alpha.png" "$SCENE" <<'EOF'
+	npy=""
+	for p in python3 /usr/bin/python3; do
+		if "$p" -c 'import numpy' 2>/dev/null; then npy=$p; break; fi
+	done
+	[ -n "$npy" ] || { echo "  (no python3 with numpy: not measured)"; return 0; }
+	"$npy" - "$S/tests/tools" "$1/material/alpha.png" "$SCENE" <<'EOF'
 import sys
 sys.path.insert(0, sys.argv[1])
 import numpy as np

@@ -281,6 +281,29 @@ static void test_gltf_modes(void **state)
 	img_free(&a);
 }
 
+/* A scan whose "backdrop" is neither mode is refused, naming the value; nothing is lost. */
+static void test_bad_mode(void **state)
+{
+	(void)state;
+	struct scan s;
+	struct material m;
+	struct sw_err err = { { 0 }, 0 };
+	memset(&m, 0, sizeof m);
+	assert_int_equal(img_alloc(&m.normal, 8, 8, 3, IMG_F32, &err), 0);
+	scan_init(&s, tu_tmpdir("matte-bad-mode"), "bad");
+	assert_int_equal(scan_add_frame(&s, ROLE_BACKDROP, -1, BACKDROP_WHITE, "w.png", &err), 0);
+	assert_int_equal(scan_add_frame(&s, ROLE_BACKDROP, -1, BACKDROP_BLACK, "b.png", &err), 0);
+	scan_set(&s, "backdrop", json_string("backlit"));
+	assert_int_equal(matte_from_scan(&s, &m, NULL, &err), -1);
+	assert_non_null(strstr(err.msg, "'backlit'"));
+	scan_set(&s, "backdrop", json_integer(2));
+	assert_int_equal(matte_from_scan(&s, &m, NULL, &err), -1);
+	assert_non_null(strstr(err.msg, "not a string"));
+	assert_non_null(m.normal.data);
+	material_free(&m);
+	scan_free(&s);
+}
+
 int main(void)
 {
 	const char *src = getenv("SWATCH_SRC");
@@ -299,6 +322,7 @@ int main(void)
 		cmocka_unit_test(test_backlight),
 		cmocka_unit_test(test_no_mask),
 		cmocka_unit_test(test_gltf_modes),
+		cmocka_unit_test(test_bad_mode),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
