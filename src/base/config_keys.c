@@ -34,7 +34,7 @@ const struct cfg_key cfg_keys[] = {
 	D("scan.check_max_saturated", "0.25", 0.0, 1.0, "largest fraction of saturated pixels in a frame"),
 	D("scan.check_max_shift_px", "4.0", 0.0, 1000.0, "largest apparent shift in pixels of a light frame from the last, of a backdrop frame from the lights' sum or the first backdrop (light alone: up to about 1.5)"),
 	B("scan.solve", "true", "run the solver when capture ends"),
-	E("scan.backdrop", "operator", "operator|backlight", "how backdrops are swapped for perforated fabric: operator (a black then a white card, every front light on), backlight (the front lights off; the panel off, then on)"),
+	E("scan.backdrop", "operator", "operator|backlight", "how backdrops are swapped for perforated fabric, operator (a black then a white card, every front light on) or backlight (the front lights off, the panel off then on)"),
 	B("scan.clean_frames", "false", "also shoot each backdrop without the swatch (perforated scans)"),
 	B("scan.perforated", "false", "scans are of perforated fabric unless a request says otherwise (the button's scans)"),
 	B("scan.sphere", "false", "the chrome sphere lies in every scan: solve from it, not from the stored calibration"),
