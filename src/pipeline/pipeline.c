@@ -21,6 +21,7 @@
 #include "solve/flatten.h"
 #include "solve/frames.h"
 #include "solve/lightsrc.h"
+#include "solve/nearlight.h"
 #include "solve/photometric.h"
 
 #define MATERIAL_FORMAT "swatch-material/1"
@@ -49,6 +50,8 @@ void solve_opts_from_config(struct solve_opts *o, const struct sw_config *cfg)
 	o->preview = cfg_bool(cfg, "solve.preview");
 	o->focal_px = cfg_dbl(cfg, "camera.focal_px");
 	o->sensor_width_mm = cfg_dbl(cfg, "camera.sensor_width_mm");
+	o->bead_diameter_mm = cfg_dbl(cfg, "calibration.bead_diameter_mm");
+	o->light_distance_mm = cfg_dbl(cfg, "calibration.light_distance_mm");
 }
 
 void solve_result_free(struct solve_result *res)
@@ -159,6 +162,66 @@ static double pick_focal(const struct scan *s, const struct ps_frames *f, const 
 	return 0;
 }
 
+/* The white card's scan named by s's flatfield: its frames (n of w x h) and its mask (NULL
+ * when it has none); dir receives its folder. */
+static int flatfield_frames(const struct scan *s, double saturation, int n, int w, int h, struct ps_frames *wf,
+			    float **wmask, char *dir, size_t dirsz, struct sw_err *err)
+{
+	if (wmask)
+		*wmask = NULL;
+	if (s->flatfield[0] == '/')
+		snprintf(dir, dirsz, "%s", s->flatfield);
+	else if (scan_path(s, s->flatfield, dir, dirsz))
+		return sw_err_set(err, "flatfield: path too long");
+	struct scan ws;
+	if (scan_load(dir, &ws, 0, err))
+		return sw_err_prefix(err, "flatfield");
+	if (frames_load(&ws, saturation, wf, err)) {
+		scan_free(&ws);
+		return sw_err_prefix(err, "flatfield %s", dir);
+	}
+	int rc = 0;
+	if (wf->n != n || wf->w != w || wf->h != h)
+		rc = sw_err_set(err, "flatfield %s: %d lights of %dx%d, but the scan has %d of %dx%d", dir, wf->n,
+				wf->w, wf->h, n, w, h);
+	else if (wmask && ws.mask[0] && frames_load_mask(&ws, ws.mask, w, h, wmask, err))
+		rc = sw_err_prefix(err, "flatfield %s", dir);
+	if (rc)
+		frames_free(wf);
+	scan_free(&ws);
+	return rc;
+}
+
+/* The lights as points (solve/nearlight.h): the bead in 3D, each lamp on its ray from the
+ * bead, at the configured distance or where the shading of the white card (the scan's flat
+ * field) or of the swatch puts it. What cannot be done leaves distant lights and says why
+ * in c->model_note; only a white card that cannot be read is an error. */
+static int place_lights(const struct scan *s, const struct ps_frames *f, const float *mask,
+			const struct solve_opts *o, struct calib *c, struct sw_err *err)
+{
+	struct nl_geom g;
+	struct sw_err e = { { 0 }, 0 };
+	if (nl_geom_init(&g, f->w, f->h, c->focal_px, s->mm_per_px, mask, &e) ||
+	    calib_bead(c, o ? o->bead_diameter_mm : 0, g.plane_z, &e)) {
+		snprintf(c->model_note, sizeof c->model_note, "distant lights: %s", e.msg);
+		return 0;
+	}
+	struct nl_fit_opts fo = { o ? o->light_distance_mm : 0, "shading" };
+	if (!(fo.distance_mm > 0) && s->flatfield[0]) {
+		struct ps_frames wf;
+		float *wmask;
+		char dir[PATH_MAX];
+		if (flatfield_frames(s, o ? o->saturation : 0.98, f->n, f->w, f->h, &wf, &wmask, dir, sizeof dir, err))
+			return -1;
+		fo.from = "white card";
+		int rc = nl_place_lights(c, &g, &wf, wmask, &fo, err);
+		free(wmask);
+		frames_free(&wf);
+		return rc;
+	}
+	return nl_place_lights(c, &g, f, mask, &fo, err);
+}
+
 /* Sphere and lights from the frames. */
 static int calibrate_frames(const struct scan *s, const struct ps_frames *f, const float *mask,
 			    const struct solve_opts *o, struct calib *c, const char **focal_from,
@@ -170,6 +233,8 @@ static int calibrate_frames(const struct scan *s, const struct ps_frames *f, con
 		return -1;
 	if (calib_lights(f, focal, c, err))
 		return -1;
+	if (c->perspective)
+		return place_lights(s, f, mask, o, c, err);
 	return 0;
 }
 
@@ -241,26 +306,10 @@ static int load_flatfield(const struct scan *s, const struct ps_frames *f, struc
 			  double saturation, float ***gain_out, json_t *info, struct sw_err *err)
 {
 	char dir[PATH_MAX];
-	if (s->flatfield[0] == '/')
-		snprintf(dir, sizeof dir, "%s", s->flatfield);
-	else if (scan_path(s, s->flatfield, dir, sizeof dir))
-		return sw_err_set(err, "flatfield: path too long");
-	struct scan ws;
-	if (scan_load(dir, &ws, 0, err))
-		return sw_err_prefix(err, "flatfield");
 	struct ps_frames wf;
-	if (frames_load(&ws, saturation, &wf, err)) {
-		scan_free(&ws);
-		return sw_err_prefix(err, "flatfield %s", dir);
-	}
-	scan_free(&ws);
-	int rc = -1;
-	if (wf.n != f->n || wf.w != f->w || wf.h != f->h) {
-		sw_err_set(err, "flatfield %s: %d lights of %dx%d, but the scan has %d of %dx%d", dir, wf.n,
-			   wf.w, wf.h, f->n, f->w, f->h);
-		frames_free(&wf);
+	if (flatfield_frames(s, saturation, f->n, f->w, f->h, &wf, NULL, dir, sizeof dir, err))
 		return -1;
-	}
+	int rc = -1;
 	size_t np = (size_t)f->w * (size_t)f->h;
 	float **gain = sw_xcalloc((size_t)f->n, sizeof *gain);
 	double mean[SCAN_MAX_LIGHTS], all = 0;
@@ -319,10 +368,16 @@ static json_t *lights_json(const struct ps_lights *L, const struct calib *c)
 	for (int k = 0; k < L->n; k++) {
 		json_t *o = json_object();
 		json_object_set_new(o, "index", json_integer(k));
-		json_object_set_new(o, "direction", sw_json_vec(L->dir[k], 3));
-		json_object_set_new(o, "intensity", json_real(L->intensity[k]));
+		/* point lights: the direction and relative irradiance at the swatch centre (the
+		 * solve's own are those scaled by nl_apply) */
+		json_object_set_new(o, "direction", sw_json_vec(c && c->point ? c->lights[k].dir : L->dir[k], 3));
+		json_object_set_new(o, "intensity", json_real(c && c->point ? c->lights[k].intensity : L->intensity[k]));
 		if (c && (c->lights[k].highlight[0] != 0 || c->lights[k].highlight[1] != 0))
 			json_object_set_new(o, "highlight", sw_json_vec(c->lights[k].highlight, 2));
+		if (c && c->point) {
+			json_object_set_new(o, "position", sw_json_vec(c->lights[k].position, 3));
+			json_object_set_new(o, "power", json_real(c->lights[k].power));
+		}
 		json_array_append_new(a, o);
 	}
 	return a;
@@ -342,6 +397,9 @@ struct solve_run {
 	struct ps_lights L;
 	struct calib c;
 	int have_sphere;
+	int point;             /* point lights: the frames scaled by nl_apply, normals by nl_correct */
+	struct nl_geom g;
+	double nl_scale;
 	char outdir[PATH_MAX];
 	char mj_path[PATH_MAX + 16];
 	json_t *mj, *inputs, *timings, *warnings;
@@ -407,6 +465,8 @@ static int st_load(struct solve_run *r, struct sw_err *err)
 	return 0;
 }
 
+static int near_calibrate(struct solve_run *r, struct sw_err *err);
+
 /* calibrate: the light directions by lightsrc's rule (scan.json, a calib.json, or the sphere
  * in the frames), the sphere's circle, the flat field applied to the frames. */
 static int st_calibrate(struct solve_run *r, struct sw_err *err)
@@ -466,12 +526,76 @@ static int st_calibrate(struct solve_run *r, struct sw_err *err)
 		json_object_set_new(sp, "from", json_string(c->sphere_from));
 		json_object_set_new(r->mj, "sphere", sp);
 	}
-	if (s->flatfield[0]) {
+	if (!s->has_lights && c->point && near_calibrate(r, err))
+		return sw_err_prefix(err, "calibrate");
+	if (!r->point && s->flatfield[0]) {
 		if (load_flatfield(s, f, &r->L, o->saturation, &r->gain, r->inputs, err))
 			return sw_err_prefix(err, "calibrate");
 		frames_apply_gain(f, r->gain);
 	}
+	json_object_set_new(r->mj, "light_model", json_string(r->point ? "point" : "distant"));
+	if (!s->has_lights && c->model_note[0])
+		json_object_set_new(r->mj, "light_model_note", json_string(c->model_note));
+	if (r->point)
+		json_object_set_new(r->mj, "light_positions_from", json_string(c->position_from));
 	json_object_set_new(r->mj, "lights", lights_json(&r->L, r->have_sphere && !s->has_lights ? c : NULL));
+	return 0;
+}
+
+/* calibrate with point lights: the geometry of this scan (its plane and centre), the powers
+ * (the white card's when the scan has a flat field, which then corrects only what the point
+ * lights leave: lamp anisotropy, vignetting), the frames scaled, the solve's lights. 0 with
+ * r->point 0 when this scan lacks what point lights need (a warning says so). */
+static int near_calibrate(struct solve_run *r, struct sw_err *err)
+{
+	const struct scan *s = &r->s;
+	struct ps_frames *f = &r->f;
+	struct calib *c = &r->c;
+	struct sw_err e = { { 0 }, 0 };
+	if (nl_geom_init(&r->g, f->w, f->h, c->focal_px, s->mm_per_px, r->mask, &e)) {
+		char msg[sizeof e.msg + 64];
+		snprintf(msg, sizeof msg, "the calibration's point lights taken as distant: %s", e.msg);
+		json_array_append_new(r->warnings, json_string(msg));
+		c->point = 0;
+		return 0;
+	}
+	nl_at_ref(c, r->g.ref);
+	double power[SCAN_MAX_LIGHTS];
+	for (int k = 0; k < f->n; k++)
+		power[k] = c->lights[k].power;
+	if (s->flatfield[0]) {
+		struct ps_frames wf;
+		float *wmask;
+		char dir[PATH_MAX];
+		double irr[SCAN_MAX_LIGHTS];
+		if (flatfield_frames(s, r->o->saturation, f->n, f->w, f->h, &wf, &wmask, dir, sizeof dir, err))
+			return -1;
+		int rc = nl_card_residual(c, &r->g, &wf, wmask, &r->gain, irr, err);
+		free(wmask);
+		frames_free(&wf);
+		if (rc)
+			return sw_err_prefix(err, "flatfield %s", dir);
+		json_t *ii = json_array();
+		double pm = 0;
+		for (int k = 0; k < f->n; k++) {
+			double v[3];
+			for (int i = 0; i < 3; i++)
+				v[i] = c->lights[k].position[i] - r->g.ref[i];
+			power[k] = irr[k] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+			pm += power[k] / f->n;
+			json_array_append_new(ii, json_real(irr[k]));
+		}
+		for (int k = 0; k < f->n; k++)
+			c->lights[k].power = power[k] / pm;
+		nl_at_ref(c, r->g.ref);
+		json_object_set_new(r->inputs, "flatfield", json_string(dir));
+		json_object_set_new(r->inputs, "flatfield_intensities", ii);
+		json_object_set_new(r->inputs, "flatfield_model", json_string("point lights: the card's powers, its gains "
+									       "what the point lights leave"));
+	}
+	nl_apply(f, c, &r->g, power, r->gain, r->mask, r->o->threads, &r->nl_scale);
+	nl_solve_lights(c, &r->L);
+	r->point = 1;
 	return 0;
 }
 
@@ -484,6 +608,8 @@ static int st_solve(struct solve_run *r, struct sw_err *err)
 	struct ps_stats st;
 	if (ps_solve_into(&r->f, &r->L, r->mask, &po, &m->normal, &m->albedo, &m->confidence, &st, err))
 		return sw_err_prefix(err, "solve");
+	if (r->point)
+		nl_correct(&r->g, &r->L, nl_mean_distance(&r->c), &m->normal, &m->albedo, r->mask, r->nl_scale, o->threads);
 	frames_free(&r->f);
 	json_t *th = json_object();
 	json_object_set_new(th, "shadow", json_real(o->shadow));

@@ -33,6 +33,8 @@ struct solve_opts {
 	const volatile int *cancel;  /* optional: nonzero stops at the next stage ("cancelled") */
 	double focal_px;           /* camera.focal_px when the scan has none; 0 unknown */
 	double sensor_width_mm;    /* camera.sensor_width_mm, for focal_px from EXIF; 0 unknown */
+	double bead_diameter_mm;   /* calibration.bead_diameter_mm, 0: the bead rests on the swatch's plane */
+	double light_distance_mm;  /* calibration.light_distance_mm, 0: from the shading */
 	struct solve_prepared *prepared; /* optional: the frames decoded and the outputs faulted in
 	                            * while capturing (pipeline/stream.h); taken over (emptied) when
 	                            * they match the scan, else the frames are read from disk */

@@ -35,9 +35,62 @@ static void pixel_ray(const struct calib *c, double u, double v, double d[3])
 	normalize3(d);
 }
 
+/* The sphere's centre under perspective, in sphere radii from the camera. The sphere's image
+ * is (nearly) an ellipse elongated along the radial direction from the principal point; the
+ * rays through the two radial extremes of the image circle are tangent to the sphere, so
+ * their bisector is the axis to the sphere's centre and half their angle the sphere's
+ * angular radius. */
+static void sphere_centre(const struct calib *c, double C[3])
+{
+	double cx = (c->w - 1) * 0.5, cy = (c->h - 1) * 0.5;
+	double ru = c->center[0] - cx, rv = c->center[1] - cy, rl = sqrt(ru * ru + rv * rv);
+	if (rl < 1e-9) {
+		ru = 1;
+		rv = 0;
+	} else {
+		ru /= rl;
+		rv /= rl;
+	}
+	double a[3], b[3], axis[3];
+	pixel_ray(c, c->center[0] - ru * c->radius, c->center[1] - rv * c->radius, a);
+	pixel_ray(c, c->center[0] + ru * c->radius, c->center[1] + rv * c->radius, b);
+	for (int i = 0; i < 3; i++)
+		axis[i] = a[i] + b[i];
+	normalize3(axis);
+	double half = 0.5 * acos(fmax(-1.0, fmin(1.0, dot3(a, b))));
+	double dist = 1.0 / sin(half);
+	for (int i = 0; i < 3; i++)
+		C[i] = axis[i] * dist;
+}
+
+/* Perspective: the point on the unit sphere (centre C) that pixel (u, v) sees, its normal
+ * N and the direction V back to the camera. */
+static void sphere_hit(const struct calib *c, double u, double v, double P[3], double N[3], double V[3])
+{
+	double C[3], d[3];
+	sphere_centre(c, C);
+	pixel_ray(c, u, v, d);
+	double dc = dot3(d, C), disc = dc * dc - (dot3(C, C) - 1.0);
+	double t = disc > 0 ? dc - sqrt(disc) : dc; /* a ray past the limb: the tangent point */
+	for (int i = 0; i < 3; i++) {
+		P[i] = t * d[i];
+		N[i] = P[i] - C[i];
+		V[i] = -d[i];
+	}
+	normalize3(N);
+}
+
+static void reflect(const double N[3], const double V[3], double L[3])
+{
+	double nv = dot3(N, V);
+	for (int i = 0; i < 3; i++)
+		L[i] = 2.0 * nv * N[i] - V[i];
+	normalize3(L);
+}
+
 void calib_reflect(const struct calib *c, double u, double v, double L[3])
 {
-	double N[3], V[3];
+	double N[3], V[3], P[3];
 	if (!c->perspective) {
 		double x = (u - c->center[0]) / c->radius, y = -(v - c->center[1]) / c->radius;
 		double r2 = x * x + y * y;
@@ -54,42 +107,53 @@ void calib_reflect(const struct calib *c, double u, double v, double L[3])
 		V[1] = 0;
 		V[2] = 1;
 	} else {
-		/* The sphere's image is (nearly) an ellipse elongated along the radial direction from
-		 * the principal point; the rays through the two radial extremes of the image circle
-		 * are tangent to the sphere, so their bisector is the axis to the sphere's centre
-		 * and half their angle the sphere's angular radius. Sphere radius 1. */
-		double cx = (c->w - 1) * 0.5, cy = (c->h - 1) * 0.5;
-		double ru = c->center[0] - cx, rv = c->center[1] - cy, rl = sqrt(ru * ru + rv * rv);
-		if (rl < 1e-9) {
-			ru = 1;
-			rv = 0;
-		} else {
-			ru /= rl;
-			rv /= rl;
-		}
-		double a[3], b[3], axis[3];
-		pixel_ray(c, c->center[0] - ru * c->radius, c->center[1] - rv * c->radius, a);
-		pixel_ray(c, c->center[0] + ru * c->radius, c->center[1] + rv * c->radius, b);
-		for (int i = 0; i < 3; i++)
-			axis[i] = a[i] + b[i];
-		normalize3(axis);
-		double half = 0.5 * acos(fmax(-1.0, fmin(1.0, dot3(a, b))));
-		double dist = 1.0 / sin(half);
-		double C[3] = { axis[0] * dist, axis[1] * dist, axis[2] * dist };
-		double d[3];
-		pixel_ray(c, u, v, d);
-		double dc = dot3(d, C), disc = dc * dc - (dot3(C, C) - 1.0);
-		double t = disc > 0 ? dc - sqrt(disc) : dc; /* a ray past the limb: the tangent point */
-		for (int i = 0; i < 3; i++) {
-			N[i] = t * d[i] - C[i];
-			V[i] = -d[i];
-		}
-		normalize3(N);
+		sphere_hit(c, u, v, P, N, V);
 	}
-	double nv = dot3(N, V);
+	reflect(N, V, L);
+}
+
+int calib_reflect_ray(const struct calib *c, double u, double v, double point[3], double dir[3])
+{
+	if (!c->perspective)
+		return -1;
+	double N[3], V[3];
+	sphere_hit(c, u, v, point, N, V);
+	reflect(N, V, dir);
+	return 0;
+}
+
+int calib_bead(struct calib *c, double diameter_mm, double plane_z_mm, struct sw_err *err)
+{
+	c->bead_radius_mm = 0;
+	if (!c->perspective || !(c->focal_px > 0))
+		return sw_err_set(err, "the bead's place needs the focal length (camera.focal_px)");
+	if (!(c->radius > 0))
+		return sw_err_set(err, "the bead's place needs its image circle");
+	double C[3];
+	sphere_centre(c, C); /* in bead radii */
+	double R;
+	if (diameter_mm > 0) {
+		R = 0.5 * diameter_mm;
+		snprintf(c->bead_from, sizeof c->bead_from, "diameter");
+	} else if (plane_z_mm < 0 && C[2] < -1.0) {
+		/* resting on the plane: its centre one radius over it, R (C_z / 1) = plane + R */
+		R = plane_z_mm / (C[2] - 1.0);
+		snprintf(c->bead_from, sizeof c->bead_from, "plane");
+	} else {
+		return sw_err_set(err, "the bead's place needs its diameter (calib.bead_diameter_mm, or "
+				       "scan.json's mm_per_px for a bead resting on the swatch's plane)");
+	}
 	for (int i = 0; i < 3; i++)
-		L[i] = 2.0 * nv * N[i] - V[i];
-	normalize3(L);
+		c->bead_center_mm[i] = C[i] * R;
+	c->bead_radius_mm = R;
+	for (int k = 0; k < c->n; k++) {
+		struct calib_light *L = &c->lights[k];
+		double p[3];
+		calib_reflect_ray(c, L->highlight[0], L->highlight[1], p, L->ray_dir);
+		for (int i = 0; i < 3; i++)
+			L->ray_origin[i] = p[i] * R;
+	}
+	return 0;
 }
 
 /* ---- sphere finding ---- */
@@ -704,6 +768,17 @@ json_t *calib_to_json(const struct calib *c)
 		json_object_set_new(o, "direction", sw_json_vec(L->dir, 3));
 		json_object_set_new(o, "intensity", json_real(L->intensity));
 		json_object_set_new(o, "highlight", sw_json_vec(L->highlight, 2));
+		if (c->bead_radius_mm > 0) {
+			json_t *ray = json_object();
+			json_object_set_new(ray, "origin_mm", sw_json_vec(L->ray_origin, 3));
+			json_object_set_new(ray, "direction", sw_json_vec(L->ray_dir, 3));
+			json_object_set_new(o, "ray", ray);
+		}
+		if (c->point) {
+			json_object_set_new(o, "position", sw_json_vec(L->position, 3));
+			json_object_set_new(o, "position_sigma_mm", json_real(L->position_sigma_mm));
+			json_object_set_new(o, "power", json_real(L->power));
+		}
 		json_array_append_new(ls, o);
 	}
 	json_object_set_new(j, "lights", ls);
@@ -712,6 +787,21 @@ json_t *calib_to_json(const struct calib *c)
 	json_object_set_new(sp, "radius", json_real(c->radius));
 	json_object_set_new(sp, "from", json_string(c->sphere_from));
 	json_object_set_new(j, "sphere", sp);
+	if (c->bead_radius_mm > 0) {
+		json_t *b = json_object();
+		json_object_set_new(b, "center_mm", sw_json_vec(c->bead_center_mm, 3));
+		json_object_set_new(b, "radius_mm", json_real(c->bead_radius_mm));
+		json_object_set_new(b, "from", json_string(c->bead_from));
+		json_object_set_new(j, "bead", b);
+	}
+	json_object_set_new(j, "model", json_string(c->point ? "point" : "distant"));
+	if (c->model_note[0])
+		json_object_set_new(j, "model_note", json_string(c->model_note));
+	if (c->point) {
+		json_object_set_new(j, "position_from", json_string(c->position_from));
+		json_object_set_new(j, "reference_mm", sw_json_vec(c->ref_mm, 3));
+		json_object_set_new(j, "plane_z_mm", json_real(c->plane_z_mm));
+	}
 	json_object_set_new(j, "projection", json_string(c->perspective ? "perspective" : "orthographic"));
 	if (c->perspective)
 		json_object_set_new(j, "focal_px", json_real(c->focal_px));
@@ -741,6 +831,13 @@ int calib_load(const char *path, struct calib *c, struct sw_err *err)
 		goto out;
 	}
 	c->n = (int)json_array_size(ls);
+	const json_t *mo = json_object_get(j, "model");
+	if (mo && (!json_is_string(mo) || (strcmp(json_string_value(mo), "point") != 0 &&
+					   strcmp(json_string_value(mo), "distant") != 0))) {
+		sw_err_set(err, "%s: 'model' must be \"point\" or \"distant\"", path);
+		goto out;
+	}
+	int point = mo && strcmp(json_string_value(mo), "point") == 0;
 	int seen[SCAN_MAX_LIGHTS] = { 0 };
 	for (int i = 0; i < c->n; i++) {
 		const json_t *o = json_array_get(ls, (size_t)i);
@@ -769,6 +866,32 @@ int calib_load(const char *path, struct calib *c, struct sw_err *err)
 			goto out;
 		}
 		sw_json_numbers(json_object_get(o, "highlight"), L->highlight, 2);
+		if (point) {
+			const json_t *pw = json_object_get(o, "power");
+			if (sw_json_numbers(json_object_get(o, "position"), L->position, 3) ||
+			    !isfinite(L->position[0] + L->position[1] + L->position[2])) {
+				sw_err_set(err, "%s: lights[%d]: 'position' must be [x, y, z] (mm) with model \"point\"",
+					   path, i);
+				goto out;
+			}
+			L->power = json_is_number(pw) ? json_number_value(pw) : 1.0;
+			if (!(L->power > 0) || !isfinite(L->power)) {
+				sw_err_set(err, "%s: lights[%d]: 'power' must be positive", path, i);
+				goto out;
+			}
+			L->position_sigma_mm = json_number_value(json_object_get(o, "position_sigma_mm"));
+		}
+	}
+	if (point) {
+		c->point = 1;
+		if (sw_json_numbers(json_object_get(j, "reference_mm"), c->ref_mm, 3) ||
+		    !isfinite(c->ref_mm[0] + c->ref_mm[1] + c->ref_mm[2])) {
+			sw_err_set(err, "%s: 'reference_mm' must be [x, y, z] (mm) with model \"point\"", path);
+			goto out;
+		}
+		c->plane_z_mm = json_number_value(json_object_get(j, "plane_z_mm"));
+		const char *pf = json_string_value(json_object_get(j, "position_from"));
+		snprintf(c->position_from, sizeof c->position_from, "%s", pf ? pf : "file");
 	}
 	const json_t *sp = json_object_get(j, "sphere");
 	if (sp) {

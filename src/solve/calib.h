@@ -14,9 +14,17 @@
 #define CALIB_FORMAT "swatch-calib/1"
 
 struct calib_light {
-	double dir[3];            /* unit, from the surface toward the light (camera frame) */
-	double intensity;         /* relative; 1 when equal */
+	double dir[3];            /* unit, from the surface toward the light (camera frame); with
+	                           * point lights, at the swatch centre (calib.ref_mm) */
+	double intensity;         /* relative irradiance (at the swatch centre with point lights); 1 when equal */
 	double highlight[2];      /* subpixel (u, v) of the highlight, pixel-centre coordinates */
+	/* the point-light model (calib.point): mm, camera frame (x right, y up, z toward the
+	 * camera, the camera at the origin looking down -z) */
+	double ray_origin[3];     /* the highlight's point on the bead */
+	double ray_dir[3];        /* unit: the reflected ray toward the lamp */
+	double position[3];       /* the lamp */
+	double position_sigma_mm; /* its 1-sigma uncertainty along the ray */
+	double power;             /* relative radiant intensity (mean 1) */
 };
 
 struct calib {
@@ -27,6 +35,15 @@ struct calib {
 	int perspective;          /* 1: true perspective from focal_px; 0: orthographic guess */
 	double focal_px;
 	int w, h;                 /* frame size (principal point at the centre) */
+	/* the bead in 3D (calib_bead; bead_radius_mm 0: not known) */
+	double bead_center_mm[3], bead_radius_mm;
+	char bead_from[24];       /* "diameter" (scan.json or config), "plane" (resting on the swatch's plane) */
+	/* point lights (0: distant lights, dir and intensity only) */
+	int point;
+	char position_from[24];   /* "config" (calib.light_distance_mm), "white card", "shading" */
+	char model_note[200];     /* why the model is the one it is */
+	double ref_mm[3];         /* the swatch centre on its plane: where dir and intensity hold */
+	double plane_z_mm;        /* the swatch's plane (z = -focal_px * mm_per_px), 0 unknown */
 };
 
 /* Finds the sphere's image circle: from s->sphere when given, else from the scan's mask when
@@ -40,6 +57,15 @@ int calib_find_sphere(const struct ps_frames *f, const struct scan *s, const flo
 int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, struct sw_err *err);
 /* The light direction for a highlight at (u, v) on sphere c (perspective when c->perspective). */
 void calib_reflect(const struct calib *c, double u, double v, double dir[3]);
+
+/* The highlight's point on the bead (in bead radii from the camera) and its reflected ray
+ * toward the light, under perspective; returns -1 when c is orthographic. */
+int calib_reflect_ray(const struct calib *c, double u, double v, double point[3], double dir[3]);
+/* The bead's centre in mm (camera frame) from its image circle and focal length, and either
+ * its diameter (diameter_mm > 0) or, with diameter 0, the assumption that it rests on the
+ * swatch's plane at z = plane_z_mm (< 0); then each light's ray from its highlight.
+ * Returns 0, or -1 with err (orthographic, no diameter and no plane). */
+int calib_bead(struct calib *c, double diameter_mm, double plane_z_mm, struct sw_err *err);
 
 json_t *calib_to_json(const struct calib *c);
 /* Reads a calib.json. Returns 0, or -1 with err naming the file and key. */
