@@ -219,6 +219,13 @@ static int place_lights(const struct scan *s, const struct ps_frames *f, const f
 		frames_free(&wf);
 		return rc;
 	}
+	if (!(fo.distance_mm > 0) && (scan_role_frame(s, ROLE_BACKDROP, BACKDROP_BLACK) ||
+				      scan_role_frame(s, ROLE_BACKDROP, BACKDROP_WHITE))) {
+		snprintf(c->model_note, sizeof c->model_note, "distant lights: a perforated swatch shows its backdrop "
+			 "through its holes, so its shading cannot place the lamps; set calibration.light_distance_mm "
+			 "or give the scan a white card (flatfield)");
+		return 0;
+	}
 	return nl_place_lights(c, &g, f, mask, &fo, err);
 }
 
@@ -648,18 +655,24 @@ static int st_flatten(struct solve_run *r, struct sw_err *err)
 	}
 	double period = 0, sigma = o->flatten_sigma;
 	json_t *fl = json_object();
-	if ((o->flatten || o->flatten_albedo) && !(sigma > 0)) {
+	/* point lights put the falloff in the model: what the albedo keeps at low frequencies is
+	 * the swatch's own colour (a plaid's), not illumination, so it is not flattened */
+	int fl_albedo = o->flatten_albedo && !r->point;
+	if ((o->flatten || fl_albedo) && !(sigma > 0)) {
 		period = flatten_weave_period(&m->normal, r->weight);
 		sigma = flatten_auto_sigma(m->normal.w, m->normal.h, period);
 		json_object_set_new(fl, "weave_period_px", json_real(period));
 	}
 	json_object_set_new(fl, "normals", json_boolean(o->flatten));
-	json_object_set_new(fl, "albedo", json_boolean(o->flatten_albedo));
+	json_object_set_new(fl, "albedo", json_boolean(fl_albedo));
+	if (o->flatten_albedo && !fl_albedo)
+		json_object_set_new(fl, "albedo_note", json_string("point lights: the falloff is in the light model, "
+								   "the albedo's low frequencies are the swatch's"));
 	json_object_set_new(fl, "sigma_px", json_real(sigma));
 	json_object_set_new(fl, "sigma_from", json_string(o->flatten_sigma > 0 ? "options" : "auto"));
 	json_object_set_new(r->mj, "flatten", fl);
-	if ((o->flatten || o->flatten_albedo) &&
-	    flatten_maps(o->flatten ? &m->normal : NULL, o->flatten_albedo ? &m->albedo : NULL, r->weight, sigma,
+	if ((o->flatten || fl_albedo) &&
+	    flatten_maps(o->flatten ? &m->normal : NULL, fl_albedo ? &m->albedo : NULL, r->weight, sigma,
 			 o->threads, err))
 		return -1;
 	SW_FREE(r->weight); /* nothing after flattening reads it */
