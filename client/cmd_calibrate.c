@@ -3,6 +3,7 @@
 #include <getopt.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "commands.h"
 #include "pipeline/pipeline.h"
@@ -10,9 +11,13 @@
 static void usage(FILE *f)
 {
 	fprintf(f,
-		"usage: swatch calibrate SCANDIR [-o calib.json] [--focal PX]\n"
+		"usage: swatch calibrate SCANDIR [-o calib.json] [--focal PX] [--bead-diameter MM]\n"
+		"                   [--light-distance MM]\n"
 		"  -o, --out FILE   where to write (default SCANDIR/calib.json)\n"
 		"  --focal PX       focal length in pixels when scan.json has none (else orthographic)\n"
+		"  --bead-diameter MM  the chrome bead's diameter (default: it rests on the swatch's plane)\n"
+		"  --light-distance MM each lamp's distance from the swatch centre (default: from the\n"
+		"                   shading of the scan's white card, else of the swatch)\n"
 		"  -q, --quiet      print nothing on success\n");
 }
 
@@ -20,6 +25,7 @@ int cmd_calibrate(int argc, char **argv)
 {
 	static const struct option lo[] = {
 		{ "out", required_argument, 0, 'o' }, { "focal", required_argument, 0, 'f' },
+		{ "bead-diameter", required_argument, 0, 'b' }, { "light-distance", required_argument, 0, 'd' },
 		{ "quiet", no_argument, 0, 'q' }, { "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
 	};
 	struct solve_opts o;
@@ -37,6 +43,18 @@ int cmd_calibrate(int argc, char **argv)
 				fprintf(stderr, "swatch calibrate: --focal needs a positive number of pixels\n");
 				return 2;
 			}
+			break;
+		}
+		case 'b':
+		case 'd': {
+			char *end;
+			double v = strtod(optarg, &end);
+			if (end == optarg || *end || !(v > 0)) {
+				fprintf(stderr, "swatch calibrate: --%s needs a positive number of millimetres\n",
+					c == 'b' ? "bead-diameter" : "light-distance");
+				return 2;
+			}
+			*(c == 'b' ? &o.bead_diameter_mm : &o.light_distance_mm) = v;
 			break;
 		}
 		case 'q': quiet = 1; break;
@@ -71,6 +89,22 @@ int cmd_calibrate(int argc, char **argv)
 			       json_number_value(json_array_get(d, 2)), json_number_value(json_array_get(h, 0)),
 			       json_number_value(json_array_get(h, 1)));
 		}
+		const char *model = json_string_value(json_object_get(j, "model"));
+		if (model && !strcmp(model, "point")) {
+			printf("point lights (positions from %s), mm in the camera frame:\n",
+			       json_string_value(json_object_get(j, "position_from")));
+			for (size_t i = 0; i < json_array_size(ls); i++) {
+				json_t *l = json_array_get(ls, i), *p = json_object_get(l, "position");
+				printf("light %zu: at [%.1f, %.1f, %.1f] +- %.1f, power %.3f, irradiance %.3f\n", i,
+				       json_number_value(json_array_get(p, 0)), json_number_value(json_array_get(p, 1)),
+				       json_number_value(json_array_get(p, 2)),
+				       json_number_value(json_object_get(l, "position_sigma_mm")),
+				       json_number_value(json_object_get(l, "power")),
+				       json_number_value(json_object_get(l, "intensity")));
+			}
+		}
+		if (json_object_get(j, "model_note"))
+			printf("note: %s\n", json_string_value(json_object_get(j, "model_note")));
 		if (json_object_get(j, "note"))
 			printf("note: %s\n", json_string_value(json_object_get(j, "note")));
 	}

@@ -465,7 +465,13 @@ static int solve_stage(struct seq *q)
 		seq_progress(q, "calibrate", 0, 1);
 		if (sw_path_join(out, sizeof out, q->res.dir, "calib.json"))
 			return sw_err_set(&e, "path too long"), seq_fail(q, "io", &e);
-		if (calibrate_scan(q->res.dir, out, &doc, &e))
+		/* the config's bead diameter and lamp distance; no progress or cancel here */
+		struct solve_opts co = q->o.solve_opts;
+		co.progress = NULL;
+		co.user = NULL;
+		co.cancel = NULL;
+		co.prepared = NULL;
+		if (calibrate_scan_opts(q->res.dir, out, &co, &doc, &e))
 			return seq_fail(q, "solve", &e);
 		if (!doc && sw_json_load(out, &doc, &e))
 			return seq_fail(q, "solve", &e);

@@ -616,6 +616,9 @@ static int st_solve(struct solve_run *r, struct sw_err *err)
 	if (ps_solve_into(&r->f, &r->L, r->mask, &po, &m->normal, &m->albedo, &m->confidence, &st, err))
 		return sw_err_prefix(err, "solve");
 	if (r->point)
+		json_object_set_new(r->mj, "light_powers_from",
+				    json_string(r->s.flatfield[0] ? "white card" : "calibration"));
+	if (r->point)
 		nl_correct(&r->g, &r->L, nl_mean_distance(&r->c), &m->normal, &m->albedo, r->mask, r->nl_scale, o->threads);
 	frames_free(&r->f);
 	json_t *th = json_object();

@@ -83,7 +83,7 @@ struct cells {
 static int cells_make(struct cells *cl, const struct calib *c, const struct nl_geom *g, const struct ps_frames *f,
 		      const float *mask)
 {
-	int cs = (f->w < f->h ? f->w : f->h) / 48;
+	int cs = (f->w < f->h ? f->w : f->h) / 24;
 	cs = cs < 4 ? 4 : cs;
 	int gw = f->w / cs, gh = f->h / cs, nl = f->n;
 	memset(cl, 0, sizeof *cl);
@@ -760,33 +760,40 @@ static void correct_rows(void *ctx, int band, int worker)
 		}
 }
 
-void nl_correct(const struct nl_geom *g, const struct ps_lights *L, double D, struct img *normal,
-		struct img *albedo, const float *mask, double scale, int threads)
+/* u = (A^T A)^-1 A^T e, A's rows e_k L_k (e_k the intensities): the per-pixel term's
+ * direction in the solve's x (nearlight.h); 0 for a singular set. */
+static void correction_u(const struct ps_lights *L, double u[3])
 {
-	/* u = (A^T A)^-1 A^T 1 over every light */
 	double M[3][3] = { { 0 } }, b[3] = { 0 };
 	for (int k = 0; k < L->n; k++) {
 		double a[3];
 		for (int i = 0; i < 3; i++)
 			a[i] = L->intensity[k] * L->dir[k][i];
 		for (int i = 0; i < 3; i++) {
-			b[i] += a[i];
+			b[i] += L->intensity[k] * a[i];
 			for (int q = 0; q < 3; q++)
 				M[i][q] += a[i] * a[q];
 		}
 	}
 	double det = M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
 		     M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]);
-	struct correct_job j = { .g = g, .D = D, .inv_scale = scale > 0 ? 1.0 / scale : 1.0, .no = normal->data,
-				 .al = albedo->data, .mask = mask };
-	/* Cramer (a singular set: no correction, u = 0) */
+	u[0] = u[1] = u[2] = 0;
+	/* Cramer */
 	for (int c = 0; c < 3 && fabs(det) > 1e-12; c++) {
 		double T[3][3];
 		memcpy(T, M, sizeof T);
 		for (int r = 0; r < 3; r++)
 			T[r][c] = b[r];
-		j.u[c] = (T[0][0] * (T[1][1] * T[2][2] - T[1][2] * T[2][1]) - T[0][1] * (T[1][0] * T[2][2] - T[1][2] * T[2][0]) +
-			  T[0][2] * (T[1][0] * T[2][1] - T[1][1] * T[2][0])) / det;
+		u[c] = (T[0][0] * (T[1][1] * T[2][2] - T[1][2] * T[2][1]) - T[0][1] * (T[1][0] * T[2][2] - T[1][2] * T[2][0]) +
+			T[0][2] * (T[1][0] * T[2][1] - T[1][1] * T[2][0])) / det;
 	}
+}
+
+void nl_correct(const struct nl_geom *g, const struct ps_lights *L, double D, struct img *normal,
+		struct img *albedo, const float *mask, double scale, int threads)
+{
+	struct correct_job j = { .g = g, .D = D, .inv_scale = scale > 0 ? 1.0 / scale : 1.0, .no = normal->data,
+				 .al = albedo->data, .mask = mask };
+	correction_u(L, j.u);
 	par_for(threads, (g->h + APPLY_ROWS - 1) / APPLY_ROWS, &j, correct_rows);
 }

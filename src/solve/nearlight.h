@@ -11,8 +11,9 @@
  * |v_k|^3 / (D E_k) (D: the lamps' mean distance from X_c), which leaves
  *     y_k = rho n . (P_k - X_c) / D  -  rho n . (X - X_c) / D,
  * the distant-light solve's model (directions (P_k - X_c) / D, equal powers) plus a term
- * common to all lights; the kernel solves the first, nl_correct_normals the second exactly
- * for the pixel (x = x0 + u (d . x) with u = P 1, d = (X - X_c) / D). */
+ * common to all lights; the kernel solves the first, nl_correct the second exactly for the
+ * pixel (x = x0 + u (d . x) with u = P e, d = (X - X_c) / D, e the solve's intensities,
+ * 1 here). */
 #ifndef SW_NEARLIGHT_H
 #define SW_NEARLIGHT_H
 
