@@ -559,7 +559,9 @@ static int near_calibrate(struct solve_run *r, struct sw_err *err)
 	struct ps_frames *f = &r->f;
 	struct calib *c = &r->c;
 	struct sw_err e = { { 0 }, 0 };
-	if (nl_geom_init(&r->g, f->w, f->h, c->focal_px, s->mm_per_px, r->mask, &e)) {
+	const char *focal_from;
+	double focal = pick_focal(s, f, r->o, &focal_from);
+	if (nl_geom_init(&r->g, f->w, f->h, focal > 0 ? focal : c->focal_px, s->mm_per_px, r->mask, &e)) {
 		char msg[sizeof e.msg + 64];
 		snprintf(msg, sizeof msg, "the calibration's point lights taken as distant: %s", e.msg);
 		json_array_append_new(r->warnings, json_string(msg));

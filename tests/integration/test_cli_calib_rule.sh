@@ -18,12 +18,15 @@ done
 "$B" synth -o "$T/scan" --size 384x256 >/dev/null || fail "synth"
 "$B" calibrate "$T/scan" -q || fail "calibrate"
 [ -f "$T/scan/calib.json" ] || fail "calibrate did not write SCANDIR/calib.json"
-# light 0 nudged by hand: only a solve that reads this file reports this direction
+# light 0 nudged by hand: only a solve that reads this file reports this direction (the file
+# made distant: with point lights a light's direction follows from its position)
 "$PY" - "$T/scan/calib.json" <<'PY' || fail "edit calib.json"
 import json, math, sys
 c = json.load(open(sys.argv[1]))
+assert c["model"] == "point", c.get("model_note")
 d = [0.30, 0.40, math.sqrt(1 - 0.30 ** 2 - 0.40 ** 2)]
 c["lights"][0]["direction"] = d
+c["model"] = "distant"
 json.dump(c, open(sys.argv[1], "w"))
 PY
 "$B" solve "$T/scan" --no-preview --no-tile >"$T/solve.out" 2>"$T/solve.err" || fail "solve: $(cat "$T/solve.err")"

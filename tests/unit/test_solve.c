@@ -203,12 +203,17 @@ static void test_plain_beside(void **state)
 	normal_errors(out, dir, "plain flattened", &mean, &med);
 	assert_true(med < 3.0);
 	assert_true(mean < 3.5);
-	/* without the low-frequency removal the finite-distance lights bend the normals */
+	/* the finite-distance lights are modelled as points (light_model "point"): without the
+	 * low-frequency removal the normals are as right (they were over 2 deg worse when the
+	 * lights were taken as distant) */
 	snprintf(out, sizeof out, "%s/material-raw", dir);
-	solve_into(dir, out, 0, NULL);
+	solve_into(dir, out, 0, &mj);
+	assert_string_equal(json_string_value(json_object_get(mj, "light_model")), "point");
+	json_decref(mj);
 	double mean0, med0;
 	normal_errors(out, dir, "plain not flattened", &mean0, &med0);
-	assert_true(med0 > med + 2.0);
+	assert_true(med0 < med + 0.3);
+	assert_true(mean0 < 1.5);
 }
 
 static void test_corner_perspective(void **state)
