@@ -323,12 +323,14 @@ def bead_highlights(I, bead):
 
 
 def triangulation_alpha(d, scan):
-    """The straightforward triangulation matte: the bare backdrops a quadratic per channel
+    """The straightforward triangulation matte (on linear values, the JPEG variant's decoded
+    and linearised): the bare backdrops a quadratic per channel
     fitted where the two backdrop frames differ most (the top 40% of the 99th percentile of
     |Iw - Ib|^2), alpha = 1 - (Iw - Ib).(Bw - Bb) / |Bw - Bb|^2; no model of the swatch's
     shadow on its card."""
     fr = {f.get("backdrop"): f["file"] for f in scan["frames"] if f["role"] == "backdrop"}
-    iw, ib = read_png(os.path.join(d, fr["white"])), read_png(os.path.join(d, fr["black"]))
+    col = scan.get("color")
+    iw, ib = (read_frame(os.path.join(d, fr[k]), col) for k in ("white", "black"))
     d2 = ((iw - ib) ** 2).sum(axis=2)
     sel = d2 >= 0.6 * np.percentile(d2, 99)
     h, w = d2.shape
