@@ -16,6 +16,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <time.h>
 #include <sys/un.h>
 #include <unistd.h>
 
@@ -79,6 +80,19 @@ static const struct ctl_opt calibrate_opts[] = {
 	{ "--wait", NULL, "follow the calibration to its end" },
 	{ NULL, NULL, NULL },
 };
+static const struct ctl_opt scans_opts[] = {
+	{ "--label", "PATTERN", "only scans whose label matches PATTERN (shell wildcards: 'lin*')" },
+	{ "--since", "WHEN", "only scans started at or after WHEN: a UTC time YYYY-MM-DD[THH:MM:SS]\n"
+			     "(or a prefix: 2026-12), or Nd / Nh: N days / hours ago" },
+	{ "--status", "S", "only scans of status S: done, failed, cancelled, interrupted,\n"
+			   "capturing, solving" },
+	{ "--tag", "TAG", "only scans tagged TAG" },
+	{ NULL, NULL, NULL },
+};
+static const struct ctl_opt tag_opts[] = {
+	{ "--remove", NULL, "take the tag off instead" },
+	{ NULL, NULL, NULL },
+};
 static const struct ctl_opt no_opts[] = { { NULL, NULL, NULL } };
 
 #define WAIT_MORE "with --wait, Ctrl-C cancels the scan and waits until swatchd confirms it has\n" \
@@ -94,7 +108,19 @@ static const struct ctl_cmd commands[] = {
 	{ "continue", "", "resume a scan waiting for the operator", NULL, no_opts, 0, NULL },
 	{ "lights", "K|off", "light K alone on, or every light off (not while scanning)",
 	  "K counts from 0\n", no_opts, 1, "a light number or off" },
-	{ "scans", "", "every scan with its status", NULL, no_opts, 0, NULL },
+	{ "scans", "[--label PATTERN] [--since WHEN] [--status S] [--tag TAG]",
+	  "the scans as a table: id, label, date, tile size, status, frames",
+	  "the date is the scan's start (UTC); the tile is material.json's tile size in mm\n"
+	  "(- without a material, a tile or mm_per_px); --json gives the daemon's reply\n",
+	  scans_opts, 0, NULL },
+	{ "note", "SCAN TEXT", "keep TEXT as the scan's note in its scan.json (\"\" removes it)",
+	  NULL, no_opts, 2, "a scan id and the note's text" },
+	{ "tag", "SCAN TAG [--remove]", "tag a scan (kept in its scan.json), or take a tag off",
+	  "a tag is 1 to 64 letters, digits, - _ and ., not starting with .; `scans --tag TAG`\n"
+	  "finds the scans tagged TAG\n", tag_opts, 2, "a scan id and a tag" },
+	{ "rm", "SCAN", "move a scan to the trash folder (scan.dir/.trash): nothing is deleted",
+	  "refused while the scan is being captured or re-solved; the reply names where it went\n",
+	  no_opts, 1, "a scan id" },
 	{ "show", "SCAN", "one scan's manifest and material paths", NULL, no_opts, 1, "a scan id" },
 	{ "watch", "", "print events until interrupted",
 	  "on a terminal the progress of a scan is one line, redrawn; exits 4 when swatchd closes\n"
@@ -224,8 +250,10 @@ static int cmd_parse(const struct ctl_cmd *k, int n, char **v, const char **vals
 			continue;
 		}
 		if (npos >= k->nargs)
-			return k->nargs ? cmd_bad(k, "one argument expected (%s), got another: '%s'", k->argname, a)
-					: cmd_bad(k, "takes no argument, got '%s'", a);
+			return k->nargs == 1 ? cmd_bad(k, "one argument expected (%s), got another: '%s'", k->argname, a)
+			       : k->nargs ? cmd_bad(k, "%d arguments expected (%s), got another: '%s'", k->nargs,
+						    k->argname, a)
+					  : cmd_bad(k, "takes no argument, got '%s'", a);
 		pos[npos++] = a;
 	}
 	if (npos < k->nargs)
@@ -583,20 +611,56 @@ static void print_status(const json_t *r)
 	print_rig(json_object_get(r, "rig"));
 }
 
+/* "2026-12-13T19:40:00Z" as "2026-12-13 19:40" (UTC), or "-". */
+static void short_date(char *buf, size_t n, const char *t)
+{
+	if (strlen(t) >= 16)
+		snprintf(buf, n, "%.10s %.5s", t, t + 11);
+	else
+		snprintf(buf, n, "%s", *t ? t : "-");
+}
+
+/* The tile's size, "24.1 x 24.3", or "-". */
+static void tile_words(char *buf, size_t n, const json_t *t)
+{
+	if (json_array_size(t) == 2)
+		snprintf(buf, n, "%.1f x %.1f", json_number_value(json_array_get(t, 0)),
+			 json_number_value(json_array_get(t, 1)));
+	else
+		snprintf(buf, n, "-");
+}
+
+/* The scans as a table under a header, columns as wide as their widest entry. */
 static void print_scans(const json_t *r)
 {
 	const json_t *list = json_object_get(r, "scans");
 	size_t i;
 	const json_t *s;
+	int wid = 4, wlab = 5, wtile = 7;
+	json_array_foreach(list, i, s) {
+		char t[64];
+		tile_words(t, sizeof t, json_object_get(s, "tile_mm"));
+		int a = (int)strlen(str(s, "scan")), b = (int)strlen(str(s, "label")), c = (int)strlen(t);
+		wid = a > wid ? a : wid;
+		wlab = b > wlab ? b : wlab;
+		wtile = c > wtile ? c : wtile;
+	}
+	if (json_array_size(list) == 0) {
+		printf("no scans in %s\n", str(r, "dir"));
+		return;
+	}
+	printf("%-*s  %-*s  %-16s  %-*s  %-11s %s\n", wid, "ID", wlab, "LABEL", "DATE (UTC)", wtile, "TILE MM",
+	       "STATUS", "FRAMES");
 	json_array_foreach(list, i, s) {
 		long long n = (long long)json_integer_value(json_object_get(s, "frames"));
-		char d[1024];
+		char d[1024], date[32], tile[64];
 		end_detail(d, sizeof d, str(s, "status"), json_object_get(s, "error"));
-		printf("%-40s %-11s %3lld %s%s%s\n", str(s, "scan"), str(s, "status"), n,
+		short_date(date, sizeof date, str(s, "started"));
+		tile_words(tile, sizeof tile, json_object_get(s, "tile_mm"));
+		printf("%-*s  %-*s  %-16s  %-*s  %-11s %3lld %s%s%s\n", wid, str(s, "scan"), wlab,
+		       *str(s, "label") ? str(s, "label") : "-", date, wtile, tile, str(s, "status"), n,
 		       *d ? plural(n, "frame ", "frames") : plural(n, "frame", "frames"), *d ? "  " : "", d);
 	}
-	if (json_array_size(list) == 0)
-		printf("no scans in %s\n", str(r, "dir"));
 }
 
 static void print_show(const json_t *r)
@@ -610,6 +674,16 @@ static void print_show(const json_t *r)
 		end_detail(d, sizeof d, str(m, "status"), e);
 		if (*d)
 			printf("error: %s\n", d);
+	}
+	if (*str(m, "note"))
+		printf("note: %s\n", str(m, "note"));
+	if (json_array_size(json_object_get(m, "tags"))) {
+		size_t i;
+		const json_t *t;
+		printf("tags:");
+		json_array_foreach(json_object_get(m, "tags"), i, t)
+			printf(" %s", json_string_value(t));
+		printf("\n");
 	}
 	if (json_is_string(json_object_get(r, "material"))) {
 		printf("material: %s\n", str(r, "material"));
@@ -891,8 +965,32 @@ static int build_request(const struct ctl_cmd *k, const char **vals, const char 
 			json_object_set_new(a, "light", json_integer(n));
 		else
 			return cmd_bad(k, "'%s' is not a light number (0, 1, ...) nor off", pos[0]);
-	} else if (!strcmp(k->name, "show")) {
+	} else if (!strcmp(k->name, "show") || !strcmp(k->name, "rm")) {
 		json_object_set_new(a, "scan", json_string(pos[0]));
+	} else if (!strcmp(k->name, "note")) {
+		json_object_set_new(a, "scan", json_string(pos[0]));
+		json_object_set_new(a, "text", json_string(pos[1]));
+	} else if (!strcmp(k->name, "tag")) {
+		json_object_set_new(a, "scan", json_string(pos[0]));
+		json_object_set_new(a, opt_val(k, vals, "--remove") ? "remove" : "add", json_pack("[s]", pos[1]));
+	} else if (!strcmp(k->name, "scans")) {
+		static const char *const f[] = { "--label", "--status", "--tag" };
+		for (int j = 0; j < 3; j++)
+			if (opt_val(k, vals, f[j]))
+				json_object_set_new(a, f[j] + 2, json_string(opt_val(k, vals, f[j])));
+		const char *since = opt_val(k, vals, "--since");
+		if (since) {
+			char *end, t[32];
+			long n = strtol(since, &end, 10);
+			if (end != since && n >= 0 && (!strcmp(end, "d") || !strcmp(end, "h"))) {
+				time_t when = time(NULL) - (time_t)n * (*end == 'd' ? 86400 : 3600);
+				struct tm tm;
+				gmtime_r(&when, &tm);
+				strftime(t, sizeof t, "%Y-%m-%dT%H:%M:%SZ", &tm);
+				since = t;
+			}
+			json_object_set_new(a, "since", json_string(since));
+		}
 	}
 	return 0;
 }
@@ -906,6 +1004,20 @@ static void print_reply(const char *cmd, const json_t *reply)
 		print_scans(reply);
 	} else if (!strcmp(cmd, "show")) {
 		print_show(reply);
+	} else if (!strcmp(cmd, "note")) {
+		if (json_is_string(json_object_get(reply, "note")))
+			printf("%s: note kept\n", str(reply, "scan"));
+		else
+			printf("%s: note removed\n", str(reply, "scan"));
+	} else if (!strcmp(cmd, "tag")) {
+		size_t i;
+		const json_t *t;
+		printf("%s: tags:", str(reply, "scan"));
+		json_array_foreach(json_object_get(reply, "tags"), i, t)
+			printf(" %s", json_string_value(t));
+		printf("%s\n", json_array_size(json_object_get(reply, "tags")) ? "" : " none");
+	} else if (!strcmp(cmd, "rm")) {
+		printf("%s moved to %s\n", str(reply, "scan"), str(reply, "trash"));
 	} else if (!strcmp(cmd, "scan") || !strcmp(cmd, "calibrate")) {
 		printf("%s\n", str(reply, "scan"));
 	} else if (!strcmp(cmd, "version")) {
@@ -966,7 +1078,7 @@ int main(int argc, char **argv)
 		setvbuf(stdout, NULL, _IOLBF, 0);
 
 	/* Arguments first: a usage error or --help never needs the daemon. */
-	const char *vals[8] = { 0 }, *pos[1] = { 0 };
+	const char *vals[8] = { 0 }, *pos[4] = { 0 };
 	int rc = cmd_parse(k, argc - i - 1, argv + i + 1, vals, pos);
 	if (rc == 1) {
 		cmd_help(k);

@@ -1,5 +1,5 @@
 # bash completion for swatchctl(1): options, commands, command options (-h/--help for every
-# command), light numbers and, for `show`, the ids of the daemon's scans (asked of the
+# command), light numbers and, for `show`, `note`, `tag` and `rm`, the ids of the daemon's scans (asked of the
 # daemon, when it answers quickly).
 
 _swatchctl_scan_ids()
@@ -27,7 +27,7 @@ _swatchctl()
 		cword=$COMP_CWORD
 	fi
 
-	local commands="status scan calibrate cancel continue lights scans show watch version config raw"
+	local commands="status scan calibrate cancel continue lights scans show note tag rm watch version config raw"
 
 	if [[ $prev == -s || $prev == --socket ]]; then
 		compopt -o filenames 2>/dev/null
@@ -58,7 +58,7 @@ _swatchctl()
 	fi
 
 	# every command takes -h/--help
-	if [[ $cur == -* && $cmd != scan && $cmd != calibrate ]]; then
+	if [[ $cur == -* && $cmd != scan && $cmd != calibrate && $cmd != scans && $cmd != tag ]]; then
 		COMPREPLY=($(compgen -W "-h --help" -- "$cur"))
 		return
 	fi
@@ -73,6 +73,25 @@ _swatchctl()
 		;;
 	calibrate)
 		COMPREPLY=($(compgen -W "--wait -h --help" -- "$cur"))
+		;;
+	scans)
+		case $prev in
+		--status) COMPREPLY=($(compgen -W "done failed cancelled interrupted capturing solving" -- "$cur")) ;;
+		--label | --since | --tag) COMPREPLY=() ;;
+		*) COMPREPLY=($(compgen -W "--label --since --status --tag -h --help" -- "$cur")) ;;
+		esac
+		;;
+	tag)
+		if [[ $cur == -* ]]; then
+			COMPREPLY=($(compgen -W "--remove -h --help" -- "$cur"))
+		elif ((i == cword - 1)); then
+			COMPREPLY=($(compgen -W "$(_swatchctl_scan_ids)" -- "$cur"))
+		fi
+		;;
+	note | rm)
+		if ((i == cword - 1)); then
+			COMPREPLY=($(compgen -W "$(_swatchctl_scan_ids)" -- "$cur"))
+		fi
 		;;
 	lights)
 		if ((i == cword - 1)); then

@@ -1,7 +1,6 @@
 /* protocol.c: the command handlers of the socket protocol (docs/PROTOCOL.md). */
 #include "protocol.h"
 
-#include <dirent.h>
 #include <limits.h>
 #include <pwd.h>
 #include <stdio.h>
@@ -9,6 +8,7 @@
 #include <string.h>
 
 #include "control.h"
+#include "library.h"
 #include "swatchd.h"
 #include "base/fs.h"
 #include "base/json.h"
@@ -121,70 +121,6 @@ static json_t *cmd_continue(struct swatchd *d, struct client *c, const struct pr
 	return j;
 }
 
-static int name_cmp(const void *a, const void *b)
-{
-	return strcmp(*(char *const *)a, *(char *const *)b);
-}
-
-static json_t *scan_summary(const char *id, const json_t *m)
-{
-	json_t *s = json_object();
-	static const char *const keys[] = { "status", "kind", "label", "started", "finished", "error" };
-	json_object_set_new(s, "scan", json_string(id));
-	for (size_t i = 0; i < sizeof keys / sizeof *keys; i++) {
-		json_t *v = json_object_get(m, keys[i]);
-		if (v)
-			json_object_set_new(s, keys[i], json_deep_copy(v));
-	}
-	if (!json_object_get(s, "status"))
-		json_object_set_new(s, "status", json_string("unknown"));
-	json_object_set_new(s, "frames", json_integer((json_int_t)json_array_size(json_object_get(m, "frames"))));
-	return s;
-}
-
-static json_t *cmd_scans(struct swatchd *d, struct client *c, const struct proto_req *r)
-{
-	(void)c;
-	const char *root = cfg_str(d->cfg, "scan.dir");
-	json_t *list = json_array();
-	DIR *dir = opendir(root);
-	if (dir) {
-		char **names = NULL;
-		size_t n = 0, cap = 0;
-		struct dirent *de;
-		while ((de = readdir(dir))) {
-			if (!proto_scan_id_ok(de->d_name))
-				continue;
-			if (n == cap) {
-				cap = cap ? 2 * cap : 64;
-				names = realloc(names, cap * sizeof *names);
-				if (!names)
-					break;
-			}
-			names[n++] = strdup(de->d_name);
-		}
-		closedir(dir);
-		if (names)
-			qsort(names, n, sizeof *names, name_cmp);
-		for (size_t i = 0; names && i < n; i++) {
-			char path[PATH_MAX];
-			json_t *m;
-			struct sw_err err;
-			snprintf(path, sizeof path, "%s/%s/scan.json", root, names[i]);
-			if (sw_exists(path) && sw_json_load(path, &m, &err) == 0) {
-				json_array_append_new(list, scan_summary(names[i], m));
-				json_decref(m);
-			}
-			free(names[i]);
-		}
-		free(names);
-	}
-	json_t *j = proto_reply_ok(r->id);
-	json_object_set_new(j, "dir", json_string(root));
-	json_object_set_new(j, "scans", list);
-	return j;
-}
-
 static json_t *cmd_show(struct swatchd *d, struct client *c, const struct proto_req *r)
 {
 	(void)c;
@@ -247,8 +183,9 @@ static json_t *cmd_config(struct swatchd *d, struct client *c, const struct prot
 static const cmd_fn handlers[CMD__COUNT] = {
 	[CMD_VERSION] = cmd_version, [CMD_STATUS] = cmd_status, [CMD_SCAN] = cmd_rig,
 	[CMD_CALIBRATE] = cmd_rig, [CMD_CANCEL] = cmd_cancel, [CMD_CONTINUE] = cmd_continue,
-	[CMD_LIGHTS] = cmd_rig, [CMD_SCANS] = cmd_scans, [CMD_SHOW] = cmd_show,
+	[CMD_LIGHTS] = cmd_rig, [CMD_SCANS] = library_scans, [CMD_SHOW] = cmd_show,
 	[CMD_SUBSCRIBE] = cmd_subscribe, [CMD_CONFIG] = cmd_config,
+	[CMD_NOTE] = library_note, [CMD_TAG] = library_tag, [CMD_RM] = library_rm,
 };
 
 void protocol_line(void *user, struct client *c, const char *line, size_t len)

@@ -57,6 +57,9 @@ struct swatchd {
 	int have_last;
 	struct seq_result last;
 
+	/* The scan being re-solved (`resolve`, daemon/resolve.c), or "". */
+	char resolving[128];
+
 	int stopping;             /* SIGTERM/SIGINT seen */
 	int reload_pending;       /* SIGHUP while busy */
 };

@@ -10,7 +10,7 @@
 
 static const char *const cmd_names[CMD__COUNT] = {
 	"version", "status", "scan", "calibrate", "cancel", "continue", "lights", "scans", "show",
-	"subscribe", "config",
+	"subscribe", "config", "note", "tag", "rm",
 };
 
 static const char *const errc_names[PE__COUNT] = {
@@ -20,12 +20,16 @@ static const char *const errc_names[PE__COUNT] = {
 };
 
 /* Arguments each command accepts: "name:T" with T s (string), b (boolean), i (integer >= 0),
- * a trailing '!' for required. */
-static const char *const cmd_args[CMD__COUNT][3] = {
+ * a (array of strings), a trailing '!' for required. */
+static const char *const cmd_args[CMD__COUNT][5] = {
 	[CMD_SCAN] = { "label:s", "perforated:b", NULL },
 	[CMD_CALIBRATE] = { NULL },
 	[CMD_LIGHTS] = { "light:i", "off:b", NULL },
 	[CMD_SHOW] = { "scan:s!", NULL },
+	[CMD_SCANS] = { "label:s", "since:s", "status:s", "tag:s", NULL },
+	[CMD_NOTE] = { "scan:s!", "text:s!", NULL },
+	[CMD_TAG] = { "scan:s!", "add:a", "remove:a", NULL },
+	[CMD_RM] = { "scan:s!", NULL },
 };
 
 const char *proto_cmd_name(enum proto_cmd c)
@@ -68,6 +72,41 @@ int proto_scan_id_ok(const char *id)
 	return 1;
 }
 
+int proto_since_ok(const char *s)
+{
+	static const char pat[] = "dddd-dd-ddTdd:dd:ddZ";
+	size_t n = strlen(s);
+	if (n > sizeof pat - 1)
+		return 0;
+	for (size_t i = 0; i < n; i++)
+		if (pat[i] == 'd' ? !(s[i] >= '0' && s[i] <= '9') : s[i] != pat[i])
+			return 0;
+	/* ends where a field ends: 4, 7, 10, 13, 16, 19 or 20 characters */
+	return n == 4 || n == 7 || n == 10 || n == 13 || n == 16 || n == 19 || n == 20;
+}
+
+int proto_scan_status_ok(const char *s)
+{
+	static const char *const st[] = { "capturing", "solving", "done", "failed", "cancelled", "interrupted" };
+	for (size_t i = 0; i < sizeof st / sizeof *st; i++)
+		if (!strcmp(s, st[i]))
+			return 1;
+	return 0;
+}
+
+/* 1 when v is an array of strings. */
+static int string_array(const json_t *v)
+{
+	size_t i;
+	const json_t *e;
+	if (!json_is_array(v))
+		return 0;
+	json_array_foreach(v, i, e)
+		if (!json_is_string(e))
+			return 0;
+	return 1;
+}
+
 static int fail(enum proto_errc *code, enum proto_errc c)
 {
 	*code = c;
@@ -95,10 +134,12 @@ static int check_args(struct proto_req *req, enum proto_errc *code, struct sw_er
 		}
 		char t = strchr(s, ':')[1];
 		int ok = (t == 's' && json_is_string(v)) || (t == 'b' && json_is_boolean(v)) ||
-			 (t == 'i' && json_is_integer(v) && json_integer_value(v) >= 0);
+			 (t == 'i' && json_is_integer(v) && json_integer_value(v) >= 0) ||
+			 (t == 'a' && string_array(v));
 		if (!ok) {
 			sw_err_set(err, "%s: '%s' must be %s", cmd_names[req->cmd], key,
-				   t == 's' ? "a string" : t == 'b' ? "true or false" : "an integer >= 0");
+				   t == 's' ? "a string" : t == 'b' ? "true or false" :
+				   t == 'a' ? "an array of strings" : "an integer >= 0");
 			return fail(code, PE_BAD_ARGUMENT);
 		}
 	}
@@ -129,9 +170,42 @@ static int check_args(struct proto_req *req, enum proto_errc *code, struct sw_er
 			return fail(code, PE_BAD_ARGUMENT);
 		}
 	}
-	if (req->cmd == CMD_SHOW && !proto_scan_id_ok(json_string_value(json_object_get(req->root, "scan")))) {
-		sw_err_set(err, "show: '%.80s' is not a scan id", json_string_value(json_object_get(req->root, "scan")));
+	const char *scan = json_string_value(json_object_get(req->root, "scan"));
+	if ((req->cmd == CMD_SHOW || req->cmd == CMD_NOTE || req->cmd == CMD_TAG || req->cmd == CMD_RM) &&
+	    !proto_scan_id_ok(scan)) {
+		sw_err_set(err, "%s: '%.80s' is not a scan id", cmd_names[req->cmd], scan);
 		return fail(code, PE_BAD_ARGUMENT);
+	}
+	if (req->cmd == CMD_SCANS) {
+		const char *since = json_string_value(json_object_get(req->root, "since"));
+		const char *st = json_string_value(json_object_get(req->root, "status"));
+		if (since && !proto_since_ok(since)) {
+			sw_err_set(err, "scans: since '%.80s' is not a UTC time: YYYY-MM-DD, optionally "
+				   "THH:MM:SS (or a shorter prefix of one, ending at a field)", since);
+			return fail(code, PE_BAD_ARGUMENT);
+		}
+		if (st && !proto_scan_status_ok(st)) {
+			sw_err_set(err, "scans: status '%.80s' is none of capturing, solving, done, failed, "
+				   "cancelled, interrupted", st);
+			return fail(code, PE_BAD_ARGUMENT);
+		}
+	}
+	if (req->cmd == CMD_NOTE && strlen(json_string_value(json_object_get(req->root, "text"))) > PROTO_NOTE_MAX) {
+		sw_err_set(err, "note: the text is longer than %d bytes", PROTO_NOTE_MAX);
+		return fail(code, PE_BAD_ARGUMENT);
+	}
+	if (req->cmd == CMD_TAG) {
+		static const char *const which[] = { "add", "remove" };
+		for (int w = 0; w < 2; w++) {
+			size_t i;
+			json_t *t;
+			json_array_foreach(json_object_get(req->root, which[w]), i, t)
+				if (!scan_label_ok(json_string_value(t))) {
+					sw_err_set(err, "tag: tag '%.80s' refused: 1 to %d letters, digits, '-', '_' "
+						   "and '.', not starting with '.'", json_string_value(t), SCAN_LABEL_MAX);
+					return fail(code, PE_BAD_ARGUMENT);
+				}
+		}
 	}
 	return 0;
 }

@@ -12,11 +12,13 @@
 
 #define PROTO_VERSION 1
 #define PROTO_MAX_LINE 65536      /* default longest line, in bytes, newline excluded */
+#define PROTO_NOTE_MAX 4096       /* longest `note` text, in bytes */
 #define PROTO_DEFAULT_SOCKET "/run/swatchd/swatchd.sock"
 
 enum proto_cmd {
 	CMD_VERSION, CMD_STATUS, CMD_SCAN, CMD_CALIBRATE, CMD_CANCEL, CMD_CONTINUE, CMD_LIGHTS,
 	CMD_SCANS, CMD_SHOW, CMD_SUBSCRIBE, CMD_CONFIG,
+	CMD_NOTE, CMD_TAG, CMD_RM,
 	CMD__COUNT
 };
 
@@ -66,6 +68,11 @@ void proto_req_free(struct proto_req *req);
 
 /* 1 when id names a scan folder: 1..127 of [A-Za-z0-9._-], not starting with '.'. */
 int proto_scan_id_ok(const char *id);
+/* 1 when s is a UTC time or a prefix of one at a field boundary, as `scans` "since" takes it:
+ * YYYY, YYYY-MM, YYYY-MM-DD, YYYY-MM-DDTHH, ...:MM, ...:SS, ...Z. */
+int proto_since_ok(const char *s);
+/* 1 when s is a status a scan.json records (docs/SCAN-FORMAT.md). */
+int proto_scan_status_ok(const char *s);
 
 /* {"id": id, "ok": true} (id may be NULL: JSON null). New reference. */
 json_t *proto_reply_ok(const json_t *id);

@@ -80,8 +80,8 @@ static void test_commands(void **state)
 	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"STATUS\"}"), PE_UNKNOWN_COMMAND);
 	for (int i = 0; i < CMD__COUNT; i++) {
 		assert_int_equal(proto_cmd_lookup(proto_cmd_name((enum proto_cmd)i)), i);
-		if (i == CMD_SHOW || i == CMD_LIGHTS)
-			continue;
+		if (i == CMD_SHOW || i == CMD_LIGHTS || i == CMD_NOTE || i == CMD_TAG || i == CMD_RM)
+			continue; /* required arguments */
 		char line[128];
 		snprintf(line, sizeof line, "{\"id\": 1, \"cmd\": \"%s\"}", proto_cmd_name((enum proto_cmd)i));
 		parse_ok(line, (enum proto_cmd)i);
@@ -141,6 +141,29 @@ static void test_labels(void **state)
 	assert_false(proto_scan_id_ok(".."));
 }
 
+/* The scan library's commands: ids, filters, tags as arrays of label-like strings. */
+static void test_library(void **state)
+{
+	(void)state;
+	parse_ok("{\"id\": 1, \"cmd\": \"scans\", \"label\": \"lin*\", \"since\": \"2026-12\", \"status\": \"done\"}", CMD_SCANS);
+	parse_ok("{\"id\": 1, \"cmd\": \"scans\", \"since\": \"2026-12-13T19:40:00Z\", \"tag\": \"a\"}", CMD_SCANS);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"scans\", \"since\": \"yesterday\"}"), PE_BAD_ARGUMENT);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"scans\", \"since\": \"2026-1\"}"), PE_BAD_ARGUMENT);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"scans\", \"status\": \"ok\"}"), PE_BAD_ARGUMENT);
+	assert_true(proto_since_ok("2026") && proto_since_ok("2026-12-13T19") && !proto_since_ok("2026-12-13T19:4"));
+	assert_true(!proto_since_ok("2026-12-13T19:40:00Z1") && !proto_since_ok(""));
+	parse_ok("{\"id\": 1, \"cmd\": \"note\", \"scan\": \"x\", \"text\": \"frayed edge\"}", CMD_NOTE);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"note\", \"scan\": \"x\"}"), PE_BAD_ARGUMENT);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"note\", \"scan\": \"../x\", \"text\": \"\"}"), PE_BAD_ARGUMENT);
+	parse_ok("{\"id\": 1, \"cmd\": \"tag\", \"scan\": \"x\", \"add\": [\"a\", \"b-2\"], \"remove\": []}", CMD_TAG);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"tag\", \"scan\": \"x\", \"add\": \"a\"}"), PE_BAD_ARGUMENT);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"tag\", \"scan\": \"x\", \"add\": [1]}"), PE_BAD_ARGUMENT);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"tag\", \"scan\": \"x\", \"remove\": [\"a b\"]}"), PE_BAD_ARGUMENT);
+	parse_ok("{\"id\": 1, \"cmd\": \"rm\", \"scan\": \"2026-12-13T19-40-00-linen\"}", CMD_RM);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"rm\", \"scan\": \".trash\"}"), PE_BAD_ARGUMENT);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"rm\"}"), PE_BAD_ARGUMENT);
+}
+
 static void test_encode(void **state)
 {
 	(void)state;
@@ -166,7 +189,7 @@ int main(void)
 		cmocka_unit_test(test_malformed), cmocka_unit_test(test_id),
 		cmocka_unit_test(test_commands),  cmocka_unit_test(test_version),
 		cmocka_unit_test(test_arguments), cmocka_unit_test(test_labels),
-		cmocka_unit_test(test_encode),
+		cmocka_unit_test(test_encode),    cmocka_unit_test(test_library),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
