@@ -1,5 +1,6 @@
 /* cmd_solve.c: `swatch solve SCANDIR [-o DIR] [--calib calib.json] [options]`: the whole solve
- * of a scan folder into its material folder (solve_scan). */
+ * of a scan folder into its material folder (solve_scan); `swatch solve --all DIR [--failed]
+ * [--jobs N]`: every scan folder in DIR (solve_all.h). */
 #include <getopt.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -7,12 +8,21 @@
 
 #include "args.h"
 #include "commands.h"
+#include "solve_all.h"
 #include "pipeline/pipeline.h"
 
 static void usage(FILE *f)
 {
 	fprintf(f,
 		"usage: swatch solve SCANDIR [-o DIR] [--calib calib.json] [options]\n"
+		"       swatch solve --all DIR [--failed] [--jobs N] [options]\n"
+		"  --all                  DIR holds scan folders: solve each (hidden ones skipped),\n"
+		"                         its new material replacing the old once whole; a progress\n"
+		"                         bar on a terminal, then a summary of what failed and why\n"
+		"  --failed               with --all: only scans without a whole material (none,\n"
+		"                         or no material.json: a solve that failed or never ran)\n"
+		"  --jobs N               with --all: N scans at a time (default 1); the cores are\n"
+		"                         shared among them unless --threads is given\n"
 		"  -o, --out DIR          material folder (default SCANDIR/material)\n"
 		"  --calib FILE           a calib.json to use when scan.json has no 'lights'\n"
 		"                         (default: scan.json's 'calibration', else SCANDIR/calib.json\n"
@@ -38,11 +48,13 @@ int cmd_solve(int argc, char **argv)
 		{ "sigma", required_argument, 0, 'g' }, { "focal", required_argument, 0, 'f' },
 		{ "threads", required_argument, 0, 't' }, { "no-preview", no_argument, 0, 'P' },
 		{ "no-tile", no_argument, 0, 'T' }, { "quiet", no_argument, 0, 'q' },
+		{ "all", no_argument, 0, 'a' }, { "failed", no_argument, 0, 'x' },
+		{ "jobs", required_argument, 0, 'j' },
 		{ "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
 	};
 	struct solve_opts o;
 	solve_opts_default(&o);
-	int quiet = 0, c;
+	int quiet = 0, all = 0, failed = 0, jobs = 1, c;
 	double v;
 	optind = 1;
 	while ((c = getopt_long(argc, argv, "o:qh", lo, NULL)) != -1) {
@@ -75,15 +87,34 @@ int cmd_solve(int argc, char **argv)
 		case 'P': o.preview = 0; break;
 		case 'T': o.tile = 0; break;
 		case 'q': quiet = 1; break;
+		case 'a': all = 1; break;
+		case 'x': failed = 1; break;
+		case 'j':
+			if (arg_number(optarg, 1, 64, &v) || v != (int)v)
+				goto bad;
+			jobs = (int)v;
+			break;
 		case 'h': usage(stdout); return 0;
 		default: usage(stderr); return 2;
 		}
 	}
 	if (optind != argc - 1) {
-		fprintf(stderr, "swatch solve: expected one SCANDIR\n");
+		fprintf(stderr, "swatch solve: expected one %s\n", all ? "DIR of scan folders" : "SCANDIR");
 		usage(stderr);
 		return 2;
 	}
+	if (!all && (failed || jobs != 1)) {
+		fprintf(stderr, "swatch solve: --failed and --jobs go with --all\n");
+		usage(stderr);
+		return 2;
+	}
+	if (all && o.outdir) {
+		fprintf(stderr, "swatch solve: --all writes each scan's own material folder: -o does not apply\n");
+		usage(stderr);
+		return 2;
+	}
+	if (all)
+		return solve_all(argv[optind], &o, failed, jobs, quiet);
 	struct solve_result res;
 	struct sw_err err = { { 0 }, 0 };
 	if (solve_scan(argv[optind], &o, &res, &err)) {

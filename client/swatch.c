@@ -11,6 +11,7 @@ static const struct {
 	const char *usage;
 } commands[] = {
 	{ "solve", cmd_solve, "solve SCANDIR [-o DIR] [--calib calib.json] [options]  normals, albedo, tiles, material files" },
+	{ "solve", cmd_solve, "solve --all DIR [--failed] [--jobs N] [options]   every scan folder in DIR, with a summary" },
 	{ "calibrate", cmd_calibrate, "calibrate SCANDIR [-o calib.json]              light directions from the chrome sphere" },
 	{ "render", cmd_render, "render MATERIAL [-o preview.png] [options]       preview of the material on cloth" },
 	{ "check", cmd_check, "check SCANDIR [-o DIR]                          leave-one-light-out relighting check" },

@@ -93,6 +93,18 @@ static const struct ctl_opt tag_opts[] = {
 	{ "--remove", NULL, "take the tag off instead" },
 	{ NULL, NULL, NULL },
 };
+static const struct ctl_opt resolve_opts[] = {
+	{ "--wait", NULL, "follow the solve to its end: progress, then the material's path" },
+	{ "--shadow", "F", "reject samples below F * the pixel's brightest (solve.shadow)" },
+	{ "--saturation", "F", "reject samples at or above F of full scale (solve.saturation)" },
+	{ "--sigma", "PX", "flattening Gaussian sigma in pixels (solve.flatten_sigma)" },
+	{ "--tile-mm", "MM", "the tile's size in mm instead of the repeat found (solve.tile_mm)" },
+	{ "--no-flatten", NULL, "keep the normals' low frequencies" },
+	{ "--no-flatten-albedo", NULL, "keep the albedo's low frequencies" },
+	{ "--no-tile", NULL, "no seamless tile" },
+	{ "--no-preview", NULL, "no preview.png" },
+	{ NULL, NULL, NULL },
+};
 static const struct ctl_opt no_opts[] = { { NULL, NULL, NULL } };
 
 #define WAIT_MORE "with --wait, Ctrl-C cancels the scan and waits until swatchd confirms it has\n" \
@@ -118,6 +130,11 @@ static const struct ctl_cmd commands[] = {
 	{ "tag", "SCAN TAG [--remove]", "tag a scan (kept in its scan.json), or take a tag off",
 	  "a tag is 1 to 64 letters, digits, - _ and ., not starting with .; `scans --tag TAG`\n"
 	  "finds the scans tagged TAG\n", tag_opts, 2, "a scan id and a tag" },
+	{ "resolve", "SCAN [--wait] [solve options]", "solve a kept scan again in the daemon",
+	  "the daemon's solve.* settings, changed by the options given; the new material replaces\n"
+	  "the old one in one rename once it is whole (a failed solve keeps the old one); one\n"
+	  "re-solve at a time, not of a scan being captured; with --wait, Ctrl-C stops following\n"
+	  "(the solve goes on)\n", resolve_opts, 1, "a scan id" },
 	{ "rm", "SCAN", "move a scan to the trash folder (scan.dir/.trash): nothing is deleted",
 	  "refused while the scan is being captured or re-solved; the reply names where it went\n",
 	  no_opts, 1, "a scan id" },
@@ -602,6 +619,11 @@ static void print_status(const json_t *r)
 		if (*str(cur, "prompt"))
 			printf("waiting: %s\n", str(cur, "prompt"));
 	}
+	const json_t *rs = json_object_get(r, "resolving");
+	if (rs)
+		printf("re-solving: %s (%s %lld/%lld)\n", str(rs, "scan"), str(rs, "stage"),
+		       (long long)json_integer_value(json_object_get(rs, "step")),
+		       (long long)json_integer_value(json_object_get(rs, "steps")));
 	const json_t *last = json_object_get(r, "last");
 	if (last) {
 		char d[1024];
@@ -893,6 +915,67 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 	}
 }
 
+/* resolve --wait: subscribe, ask, follow that scan's re-solve events to its done or error. */
+static int run_resolve_wait(struct conn *c, json_t *args)
+{
+	json_t *reply;
+	int rc = simple(c, "subscribe", NULL, &reply);
+	if (rc != GOT_REPLY) {
+		json_decref(args);
+		return rc;
+	}
+	json_decref(reply);
+	if ((rc = simple(c, "resolve", args, &reply)) != GOT_REPLY)
+		return rc;
+	char scan[160];
+	snprintf(scan, sizeof scan, "%s", str(reply, "scan"));
+	if (!c->json)
+		printf("re-solving %s\n", scan);
+	json_decref(reply);
+	fflush(stdout);
+	for (;;) {
+		json_t *m;
+		char *raw;
+		int r = read_msg(c, &m, &raw);
+		if (r <= 0) {
+			fprintf(stderr, "%sswatchctl: the connection to swatchd was lost during the re-solve of %s\n",
+				c->tty && !c->json ? "\n" : "", scan);
+			return EX_PROTO;
+		}
+		if (strcmp(str(m, "scan"), scan) || strcmp(str(m, "kind"), "resolve")) {
+			json_decref(m);
+			continue;
+		}
+		const char *ev = str(m, "event");
+		if (c->json)
+			printf("%s\n", raw);
+		else if (!strcmp(ev, "progress"))
+			progress_bar(c, m, 0);
+		fflush(stdout);
+		if (!strcmp(ev, "done") || !strcmp(ev, "error")) {
+			int ok = !strcmp(ev, "done");
+			if (!c->json && ok) {
+				printf("%sdone: %s\n  material: %s\n", c->tty ? "\r\033[K" : "", scan, str(m, "material"));
+				size_t i;
+				const json_t *w;
+				json_array_foreach(json_object_get(m, "warnings"), i, w)
+					printf("  warning:  %s\n", json_string_value(w));
+			} else if (!c->json) {
+				char d[1024];
+				end_detail(d, sizeof d, str(m, "status"), json_object_get(m, "error"));
+				const char *kept = str(json_object_get(m, "kept"), "material");
+				fprintf(stderr, "%s%s re-solve %s%s%s%s\n  kept:     %s\n", c->tty ? "\r\033[K" : "", scan,
+					str(m, "status"), *d ? " (" : "", d, *d ? ")" : "",
+					*kept ? kept : "no material (there was none)");
+			}
+			int out = ok ? EX_OK : !strcmp(str(m, "status"), "failed") ? EX_FAIL : EX_STOPPED;
+			json_decref(m);
+			return out;
+		}
+		json_decref(m);
+	}
+}
+
 static int run_watch(struct conn *c)
 {
 	json_t *reply;
@@ -973,6 +1056,26 @@ static int build_request(const struct ctl_cmd *k, const char **vals, const char 
 	} else if (!strcmp(k->name, "tag")) {
 		json_object_set_new(a, "scan", json_string(pos[0]));
 		json_object_set_new(a, opt_val(k, vals, "--remove") ? "remove" : "add", json_pack("[s]", pos[1]));
+	} else if (!strcmp(k->name, "resolve")) {
+		static const char *const nums[][2] = { { "--shadow", "shadow" }, { "--saturation", "saturation" },
+							{ "--sigma", "sigma" }, { "--tile-mm", "tile_mm" } };
+		static const char *const offs[][2] = { { "--no-flatten", "flatten" }, { "--no-flatten-albedo", "flatten_albedo" },
+							{ "--no-tile", "tile" }, { "--no-preview", "preview" } };
+		json_object_set_new(a, "scan", json_string(pos[0]));
+		*wait = opt_val(k, vals, "--wait") != NULL;
+		for (int j = 0; j < 4; j++) {
+			const char *v = opt_val(k, vals, nums[j][0]);
+			if (!v)
+				continue;
+			char *end;
+			double x = strtod(v, &end);
+			if (end == v || *end || !(x >= 0))
+				return cmd_bad(k, "%s: '%s' is not a number >= 0", nums[j][0], v);
+			json_object_set_new(a, nums[j][1], json_real(x));
+		}
+		for (int j = 0; j < 4; j++)
+			if (opt_val(k, vals, offs[j][0]))
+				json_object_set_new(a, offs[j][1], json_false());
 	} else if (!strcmp(k->name, "scans")) {
 		static const char *const f[] = { "--label", "--status", "--tag" };
 		for (int j = 0; j < 3; j++)
@@ -1016,6 +1119,8 @@ static void print_reply(const char *cmd, const json_t *reply)
 		json_array_foreach(json_object_get(reply, "tags"), i, t)
 			printf(" %s", json_string_value(t));
 		printf("%s\n", json_array_size(json_object_get(reply, "tags")) ? "" : " none");
+	} else if (!strcmp(cmd, "resolve")) {
+		printf("re-solving %s ('swatchctl watch' follows it)\n", str(reply, "scan"));
 	} else if (!strcmp(cmd, "rm")) {
 		printf("%s moved to %s\n", str(reply, "scan"), str(reply, "trash"));
 	} else if (!strcmp(cmd, "scan") || !strcmp(cmd, "calibrate")) {
@@ -1078,7 +1183,7 @@ int main(int argc, char **argv)
 		setvbuf(stdout, NULL, _IOLBF, 0);
 
 	/* Arguments first: a usage error or --help never needs the daemon. */
-	const char *vals[8] = { 0 }, *pos[4] = { 0 };
+	const char *vals[16] = { 0 }, *pos[4] = { 0 };
 	int rc = cmd_parse(k, argc - i - 1, argv + i + 1, vals, pos);
 	if (rc == 1) {
 		cmd_help(k);
@@ -1108,6 +1213,8 @@ int main(int argc, char **argv)
 	} else if (!strcmp(cmd, "watch")) {
 		json_decref(a);
 		rc = run_watch(&c);
+	} else if (wait && !strcmp(cmd, "resolve")) {
+		rc = run_resolve_wait(&c, a);
 	} else if (wait) {
 		rc = run_wait(&c, cmd, a);
 	} else {

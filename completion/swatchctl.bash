@@ -27,7 +27,7 @@ _swatchctl()
 		cword=$COMP_CWORD
 	fi
 
-	local commands="status scan calibrate cancel continue lights scans show note tag rm watch version config raw"
+	local commands="status scan calibrate cancel continue lights scans show note tag resolve rm watch version config raw"
 
 	if [[ $prev == -s || $prev == --socket ]]; then
 		compopt -o filenames 2>/dev/null
@@ -58,7 +58,7 @@ _swatchctl()
 	fi
 
 	# every command takes -h/--help
-	if [[ $cur == -* && $cmd != scan && $cmd != calibrate && $cmd != scans && $cmd != tag ]]; then
+	if [[ $cur == -* && $cmd != scan && $cmd != calibrate && $cmd != scans && $cmd != tag && $cmd != resolve ]]; then
 		COMPREPLY=($(compgen -W "-h --help" -- "$cur"))
 		return
 	fi
@@ -87,6 +87,18 @@ _swatchctl()
 		elif ((i == cword - 1)); then
 			COMPREPLY=($(compgen -W "$(_swatchctl_scan_ids)" -- "$cur"))
 		fi
+		;;
+	resolve)
+		case $prev in
+		--shadow | --saturation | --sigma | --tile-mm) COMPREPLY=() ;;
+		*)
+			if [[ $cur == -* ]]; then
+				COMPREPLY=($(compgen -W "--wait --shadow --saturation --sigma --tile-mm --no-flatten --no-flatten-albedo --no-tile --no-preview -h --help" -- "$cur"))
+			elif ((i == cword - 1)); then
+				COMPREPLY=($(compgen -W "$(_swatchctl_scan_ids)" -- "$cur"))
+			fi
+			;;
+		esac
 		;;
 	note | rm)
 		if ((i == cword - 1)); then

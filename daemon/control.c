@@ -1,5 +1,6 @@
 /* control.c: the rig, the scan jobs and their events, the button, shutdown and reload. */
 #include "control.h"
+#include "resolve.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -664,6 +665,7 @@ static void on_button(struct loop *l, int fd, uint32_t events, void *user)
 void control_shutdown(struct swatchd *d)
 {
 	d->stopping = 1;
+	resolve_shutdown(d);
 	if (d->seq) {
 		LOG_I("stopping: interrupting scan %s", d->seq->res.id);
 		seq_cancel(d->seq, SEQ_STOP_SHUTDOWN);

@@ -12,13 +12,14 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "resolve.h"
 #include "base/fs.h"
 #include "base/json.h"
 #include "base/log.h"
 
 int library_busy(const struct swatchd *d, const char *id)
 {
-	return (d->seq && !strcmp(d->seq->res.id, id)) || (d->resolving[0] && !strcmp(d->resolving, id));
+	return (d->seq && !strcmp(d->seq->res.id, id)) || resolve_busy(d, id);
 }
 
 /* The tile's size in mm from the material's material.json: a new [a, b], or NULL (no

@@ -9,6 +9,7 @@
 
 #include "control.h"
 #include "library.h"
+#include "resolve.h"
 #include "swatchd.h"
 #include "base/fs.h"
 #include "base/json.h"
@@ -66,6 +67,9 @@ static json_t *cmd_status(struct swatchd *d, struct client *c, const struct prot
 		}
 		json_object_set_new(j, "last", l);
 	}
+	json_t *rs = resolve_status(d);
+	if (rs)
+		json_object_set_new(j, "resolving", rs);
 	json_object_set_new(j, "rig", control_rig_json(d));
 	json_object_set_new(j, "clients", json_integer(server_clients(d->srv)));
 	json_object_set_new(j, "uptime_s", json_integer((json_int_t)(time(NULL) - d->started)));
@@ -186,6 +190,7 @@ static const cmd_fn handlers[CMD__COUNT] = {
 	[CMD_LIGHTS] = cmd_rig, [CMD_SCANS] = library_scans, [CMD_SHOW] = cmd_show,
 	[CMD_SUBSCRIBE] = cmd_subscribe, [CMD_CONFIG] = cmd_config,
 	[CMD_NOTE] = library_note, [CMD_TAG] = library_tag, [CMD_RM] = library_rm,
+	[CMD_RESOLVE] = resolve_request,
 };
 
 void protocol_line(void *user, struct client *c, const char *line, size_t len)

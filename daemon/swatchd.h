@@ -23,6 +23,7 @@ struct rig_part {
 
 struct rig_task;
 struct pending;
+struct resolve_job;
 
 struct swatchd {
 	struct sw_config *cfg;
@@ -57,8 +58,8 @@ struct swatchd {
 	int have_last;
 	struct seq_result last;
 
-	/* The scan being re-solved (`resolve`, daemon/resolve.c), or "". */
-	char resolving[128];
+	/* The scan being re-solved (`resolve`, daemon/resolve.c), or NULL. */
+	struct resolve_job *resolve;
 
 	int stopping;             /* SIGTERM/SIGINT seen */
 	int reload_pending;       /* SIGHUP while busy */

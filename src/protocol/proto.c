@@ -10,7 +10,7 @@
 
 static const char *const cmd_names[CMD__COUNT] = {
 	"version", "status", "scan", "calibrate", "cancel", "continue", "lights", "scans", "show",
-	"subscribe", "config", "note", "tag", "rm",
+	"subscribe", "config", "note", "tag", "rm", "resolve",
 };
 
 static const char *const errc_names[PE__COUNT] = {
@@ -20,8 +20,8 @@ static const char *const errc_names[PE__COUNT] = {
 };
 
 /* Arguments each command accepts: "name:T" with T s (string), b (boolean), i (integer >= 0),
- * a (array of strings), a trailing '!' for required. */
-static const char *const cmd_args[CMD__COUNT][5] = {
+ * a (array of strings), n (number >= 0), a trailing '!' for required. */
+static const char *const cmd_args[CMD__COUNT][12] = {
 	[CMD_SCAN] = { "label:s", "perforated:b", NULL },
 	[CMD_CALIBRATE] = { NULL },
 	[CMD_LIGHTS] = { "light:i", "off:b", NULL },
@@ -30,6 +30,8 @@ static const char *const cmd_args[CMD__COUNT][5] = {
 	[CMD_NOTE] = { "scan:s!", "text:s!", NULL },
 	[CMD_TAG] = { "scan:s!", "add:a", "remove:a", NULL },
 	[CMD_RM] = { "scan:s!", NULL },
+	[CMD_RESOLVE] = { "scan:s!", "shadow:n", "saturation:n", "sigma:n", "tile_mm:n", "flatten:b",
+			  "flatten_albedo:b", "tile:b", "preview:b", NULL },
 };
 
 const char *proto_cmd_name(enum proto_cmd c)
@@ -135,11 +137,11 @@ static int check_args(struct proto_req *req, enum proto_errc *code, struct sw_er
 		char t = strchr(s, ':')[1];
 		int ok = (t == 's' && json_is_string(v)) || (t == 'b' && json_is_boolean(v)) ||
 			 (t == 'i' && json_is_integer(v) && json_integer_value(v) >= 0) ||
-			 (t == 'a' && string_array(v));
+			 (t == 'a' && string_array(v)) || (t == 'n' && json_is_number(v) && json_number_value(v) >= 0);
 		if (!ok) {
 			sw_err_set(err, "%s: '%s' must be %s", cmd_names[req->cmd], key,
 				   t == 's' ? "a string" : t == 'b' ? "true or false" :
-				   t == 'a' ? "an array of strings" : "an integer >= 0");
+				   t == 'a' ? "an array of strings" : t == 'n' ? "a number >= 0" : "an integer >= 0");
 			return fail(code, PE_BAD_ARGUMENT);
 		}
 	}
@@ -171,7 +173,8 @@ static int check_args(struct proto_req *req, enum proto_errc *code, struct sw_er
 		}
 	}
 	const char *scan = json_string_value(json_object_get(req->root, "scan"));
-	if ((req->cmd == CMD_SHOW || req->cmd == CMD_NOTE || req->cmd == CMD_TAG || req->cmd == CMD_RM) &&
+	if ((req->cmd == CMD_SHOW || req->cmd == CMD_NOTE || req->cmd == CMD_TAG || req->cmd == CMD_RM ||
+	     req->cmd == CMD_RESOLVE) &&
 	    !proto_scan_id_ok(scan)) {
 		sw_err_set(err, "%s: '%.80s' is not a scan id", cmd_names[req->cmd], scan);
 		return fail(code, PE_BAD_ARGUMENT);
@@ -193,6 +196,16 @@ static int check_args(struct proto_req *req, enum proto_errc *code, struct sw_er
 	if (req->cmd == CMD_NOTE && strlen(json_string_value(json_object_get(req->root, "text"))) > PROTO_NOTE_MAX) {
 		sw_err_set(err, "note: the text is longer than %d bytes", PROTO_NOTE_MAX);
 		return fail(code, PE_BAD_ARGUMENT);
+	}
+	if (req->cmd == CMD_RESOLVE) {
+		static const char *const unit[] = { "shadow", "saturation" };
+		for (int i = 0; i < 2; i++) {
+			json_t *v = json_object_get(req->root, unit[i]);
+			if (v && json_number_value(v) > 1) {
+				sw_err_set(err, "resolve: '%s' must be between 0 and 1", unit[i]);
+				return fail(code, PE_BAD_ARGUMENT);
+			}
+		}
 	}
 	if (req->cmd == CMD_TAG) {
 		static const char *const which[] = { "add", "remove" };

@@ -80,7 +80,7 @@ static void test_commands(void **state)
 	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"STATUS\"}"), PE_UNKNOWN_COMMAND);
 	for (int i = 0; i < CMD__COUNT; i++) {
 		assert_int_equal(proto_cmd_lookup(proto_cmd_name((enum proto_cmd)i)), i);
-		if (i == CMD_SHOW || i == CMD_LIGHTS || i == CMD_NOTE || i == CMD_TAG || i == CMD_RM)
+		if (i == CMD_SHOW || i == CMD_LIGHTS || i == CMD_NOTE || i == CMD_TAG || i == CMD_RM || i == CMD_RESOLVE)
 			continue; /* required arguments */
 		char line[128];
 		snprintf(line, sizeof line, "{\"id\": 1, \"cmd\": \"%s\"}", proto_cmd_name((enum proto_cmd)i));
@@ -162,6 +162,11 @@ static void test_library(void **state)
 	parse_ok("{\"id\": 1, \"cmd\": \"rm\", \"scan\": \"2026-12-13T19-40-00-linen\"}", CMD_RM);
 	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"rm\", \"scan\": \".trash\"}"), PE_BAD_ARGUMENT);
 	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"rm\"}"), PE_BAD_ARGUMENT);
+	parse_ok("{\"id\": 1, \"cmd\": \"resolve\", \"scan\": \"x\", \"shadow\": 0.2, \"tile\": false, \"sigma\": 12}", CMD_RESOLVE);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"resolve\", \"scan\": \"x\", \"shadow\": 2}"), PE_BAD_ARGUMENT);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"resolve\", \"scan\": \"x\", \"sigma\": -1}"), PE_BAD_ARGUMENT);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"resolve\", \"scan\": \"x\", \"tile\": 1}"), PE_BAD_ARGUMENT);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"resolve\", \"scan\": \"x\", \"threads\": 1}"), PE_BAD_ARGUMENT);
 }
 
 static void test_encode(void **state)
