@@ -15,6 +15,7 @@ static const struct {
 	{ "calibrate", cmd_calibrate, "calibrate SCANDIR [-o calib.json]              light directions from the chrome sphere" },
 	{ "render", cmd_render, "render MATERIAL [-o preview.png] [options]       preview of the material on cloth" },
 	{ "check", cmd_check, "check SCANDIR [-o DIR]                          leave-one-light-out relighting check" },
+	{ "export", cmd_export, "export MATERIAL -o NAME.glb|NAME.zip              one file to send: GLB, or glTF+MaterialX zip" },
 	{ "synth", cmd_synth, "synth -o SCANDIR [--weave KIND] [options]       a synthetic scan with its truth" },
 };
 
