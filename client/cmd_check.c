@@ -7,6 +7,8 @@
 #include <string.h>
 
 #include "commands.h"
+#include "base/fs.h"
+#include "pipeline/page.h"
 #include "render/check.h"
 #include "scan/scan.h"
 
@@ -23,7 +25,8 @@ static void usage(FILE *f)
 		"is more than --flag-db below that re-check's median. Prints what was measured, the\n"
 		"figures and the flags; writes DIR/check.json (the figures) and DIR/check.png (a row per\n"
 		"light of captured | predicted | difference x 4, labelled with the light and its PSNR,\n"
-		"the worst in amber, flagged rows in red). DIR defaults to SCANDIR/check.\n"
+		"the worst in amber, flagged rows in red). DIR defaults to SCANDIR/check; then a\n"
+		"SCANDIR/material/index.html (the results page) is written again with the check.\n"
 		"\n"
 		"  -o DIR          output folder\n"
 		"  --calib FILE    light directions from a calib.json (when scan.json has no lights;\n"
@@ -187,6 +190,16 @@ int cmd_check(int argc, char **argv)
 	if (!quiet) {
 		print_report(dir, out, &res, report, flag_db);
 		json_decref(report);
+	}
+	/* the scan's results page shows the check: written again (the default folder only) */
+	char mat[PATH_MAX], mj[PATH_MAX];
+	snprintf(mat, sizeof mat, "%s/material", dir);
+	snprintf(mj, sizeof mj, "%s/material.json", mat);
+	if (!outdir && sw_exists(mj)) {
+		if (page_write(mat, NULL, dir, &err))
+			fprintf(stderr, "swatch check: the results page: %s\n", err.msg);
+		else if (!quiet)
+			printf("results page: %s/index.html\n", mat);
 	}
 	if (res.nflagged && strict) {
 		fprintf(stderr, "swatch check: %d light(s) flagged\n", res.nflagged);

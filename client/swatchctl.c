@@ -883,6 +883,8 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 								printf("  map:      %s\n", str(files, maps[i]));
 						if (json_object_get(files, "preview.png"))
 							printf("  preview:  %s\n", str(files, "preview.png"));
+						if (json_object_get(files, "index.html"))
+							printf("  page:     %s\n", str(files, "index.html"));
 						json_decref(show);
 					}
 				}

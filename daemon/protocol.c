@@ -152,7 +152,8 @@ static json_t *cmd_show(struct swatchd *d, struct client *c, const struct proto_
 		json_t *files = json_object();
 		static const char *const names[] = { "albedo.png", "normal.png", "height.png", "confidence.png",
 						     "alpha.png", "albedo.exr", "normal.exr", "height.exr",
-						     "material.json", "material.gltf", "material.mtlx", "preview.png", "tile" };
+						     "material.json", "material.gltf", "material.mtlx", "preview.png", "tile",
+						     "index.html" };
 		for (size_t i = 0; i < sizeof names / sizeof *names; i++) {
 			char f[PATH_MAX];
 			snprintf(f, sizeof f, "%s/%s", mat, names[i]);

@@ -12,6 +12,8 @@ python3 python3-numpy systemd man-db groff-base socat valgrind"
 missing=""
 # Node.js and npm (for glTF-Validator) come from Debian unless the machine already has them.
 command -v npm >/dev/null 2>&1 || PKGS="$PKGS nodejs npm"
+# Chromium: the results page (material/index.html) is loaded headless by test_results_page.
+PKGS="$PKGS chromium"
 for p in $PKGS; do
 	dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing="$missing $p"
 done

@@ -2,6 +2,7 @@
  * calib.json or the sphere), flat field, normals and albedo, flattening, then the stages
  * others own (finish, export, preview), and material.json with timings of every stage. */
 #include "pipeline/pipeline.h"
+#include "pipeline/page.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -652,6 +653,14 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	json_object_set_new(r.timings, "total", json_real(sw_now() - t_start));
 	json_object_set(r.mj, "timings", r.timings);
 	json_object_set(r.mj, "warnings", r.warnings);
+	/* the results page before material.json, which says the folder is complete */
+	{
+		struct sw_err pe = { { 0 }, 0 };
+		if (page_write(r.outdir, r.mj, scandir, &pe) == 0)
+			json_object_set_new(json_object_get(r.mj, "files"), "page", json_string("index.html"));
+		else
+			json_array_append_new(r.warnings, json_sprintf("results page not written: %s", pe.msg));
+	}
 	if (sw_json_write_atomic(r.mj_path, r.mj, err))
 		goto out;
 	if (!realpath(r.outdir, res->material_dir))

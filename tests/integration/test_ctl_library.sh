@@ -11,6 +11,7 @@ start_daemon -o scan.solve=true -o solve.threads=2 -o camera.latency_ms=100
 check "no scans yet: says so" sh -c "$CTL scans | grep -q '^no scans in $T/scans'"
 linen=$($CTL scan --label linen --wait | sed -n 's/^done: //p')
 check "a solved scan labelled linen" [ -n "$linen" ]
+check "its material has the results page, and show lists it" sh -c "[ -f '$T/scans/$linen/material/index.html' ] && $CTL show $linen | grep -q '^  index.html *$T/scans/$linen/material/index.html'"
 # a second scan, cancelled at once: a status to filter on, no material
 twill=$($CTL scan --label twill)
 $CTL cancel >/dev/null
