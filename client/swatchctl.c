@@ -105,6 +105,10 @@ static const struct ctl_opt resolve_opts[] = {
 	{ "--no-preview", NULL, "no preview.png" },
 	{ NULL, NULL, NULL },
 };
+static const struct ctl_opt testshot_opts[] = {
+	{ "--light", "N", "the light to shoot under (default 0)" },
+	{ NULL, NULL, NULL },
+};
 static const struct ctl_opt no_opts[] = { { NULL, NULL, NULL } };
 
 #define WAIT_MORE "with --wait, Ctrl-C cancels the scan and waits until swatchd confirms it has\n" \
@@ -120,6 +124,14 @@ static const struct ctl_cmd commands[] = {
 	{ "continue", "", "resume a scan waiting for the operator", NULL, no_opts, 0, NULL },
 	{ "lights", "K|off", "light K alone on, or every light off (not while scanning)",
 	  "K counts from 0\n", no_opts, 1, "a light number or off" },
+	{ "test-shot", "[--light N]", "one full frame under one light: exposure, black level, focus, bead",
+	  "per channel: the fraction of the swatch's pixels clipped (at solve.saturation), the\n"
+	  "headroom from its 99.9th percentile to full scale in stops, the black level (the\n"
+	  "frame's 0.1st percentile); a focus measure on the weave (the Laplacian's variance over\n"
+	  "the mean squared: compare shots of one swatch, higher is sharper); whether the chrome\n"
+	  "bead is found (the swatch is the frame but the bead). Nothing is kept; exit 1 when the\n"
+	  "exposure would clip the swatch (scan.preflight_max_clipped), as the pre-flight refuses\n",
+	  testshot_opts, 0, NULL },
 	{ "scans", "[--label PATTERN] [--since WHEN] [--status S] [--tag TAG]",
 	  "the scans as a table: id, label, date, tile size, status, frames",
 	  "the date is the scan's start (UTC); the tile is material.json's tile size in mm\n"
@@ -1058,6 +1070,13 @@ static int build_request(const struct ctl_cmd *k, const char **vals, const char 
 	} else if (!strcmp(k->name, "tag")) {
 		json_object_set_new(a, "scan", json_string(pos[0]));
 		json_object_set_new(a, opt_val(k, vals, "--remove") ? "remove" : "add", json_pack("[s]", pos[1]));
+	} else if (!strcmp(k->name, "test-shot")) {
+		const char *v = opt_val(k, vals, "--light");
+		char *end;
+		long n = v ? strtol(v, &end, 10) : 0;
+		if (v && (!*v || *end || n < 0))
+			return cmd_bad(k, "--light: '%s' is not a light number (0, 1, ...)", v);
+		json_object_set_new(a, "light", json_integer(n));
 	} else if (!strcmp(k->name, "resolve")) {
 		static const char *const nums[][2] = { { "--shadow", "shadow" }, { "--saturation", "saturation" },
 							{ "--sigma", "sigma" }, { "--tile-mm", "tile_mm" } };
@@ -1100,6 +1119,31 @@ static int build_request(const struct ctl_cmd *k, const char **vals, const char 
 	return 0;
 }
 
+static void print_testshot(const json_t *r)
+{
+	const json_t *sz = json_object_get(r, "size");
+	printf("test shot under light %lld: %lldx%lld\n", (long long)json_integer_value(json_object_get(r, "light")),
+	       (long long)json_integer_value(json_array_get(sz, 0)), (long long)json_integer_value(json_array_get(sz, 1)));
+	printf("  %-8s %9s %10s %9s\n", "channel", "clipped", "headroom", "black");
+	const char *k;
+	const json_t *v;
+	json_object_foreach((json_t *)json_object_get(r, "channels"), k, v)
+		printf("  %-8s %8.3f%% %6.2f stops %8.4f\n", k, 100 * json_number_value(json_object_get(v, "clipped")),
+		       json_number_value(json_object_get(v, "headroom_stops")), json_number_value(json_object_get(v, "black")));
+	printf("  focus:   %.4g (the weave's Laplacian variance over the mean squared)\n",
+	       json_number_value(json_object_get(r, "focus")));
+	const json_t *b = json_object_get(r, "bead");
+	if (json_is_true(json_object_get(b, "found")))
+		printf("  bead:    found at (%.1f, %.1f), radius %.1f px\n", json_number_value(json_array_get(json_object_get(b, "center"), 0)),
+		       json_number_value(json_array_get(json_object_get(b, "center"), 1)), json_number_value(json_object_get(b, "radius")));
+	else
+		printf("  bead:    NOT FOUND: %s\n", str(b, "error"));
+	if (*str(r, "clips"))
+		printf("  CLIPS:   %s\n", str(r, "clips"));
+	else
+		printf("  exposure: does not clip the swatch\n");
+}
+
 /* A command's reply, in words. */
 static void print_reply(const char *cmd, const json_t *reply)
 {
@@ -1109,6 +1153,8 @@ static void print_reply(const char *cmd, const json_t *reply)
 		print_scans(reply);
 	} else if (!strcmp(cmd, "show")) {
 		print_show(reply);
+	} else if (!strcmp(cmd, "test-shot")) {
+		print_testshot(reply);
 	} else if (!strcmp(cmd, "note")) {
 		if (json_is_string(json_object_get(reply, "note")))
 			printf("%s: note kept\n", str(reply, "scan"));
@@ -1220,9 +1266,11 @@ int main(int argc, char **argv)
 	} else if (wait) {
 		rc = run_wait(&c, cmd, a);
 	} else {
-		rc = simple(&c, cmd, a, &reply);
+		/* the protocol's names have '_' where swatchctl's have '-' */
+		rc = simple(&c, !strcmp(cmd, "test-shot") ? "test_shot" : cmd, a, &reply);
 		if (rc == GOT_REPLY) {
-			rc = EX_OK;
+			/* a test shot whose exposure would clip the swatch: what the pre-flight refuses */
+			rc = !strcmp(cmd, "test-shot") && *str(reply, "clips") ? EX_FAIL : EX_OK;
 			if (!c.json) /* else printed by wait_reply */
 				print_reply(cmd, reply);
 			json_decref(reply);

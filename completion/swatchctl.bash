@@ -27,7 +27,7 @@ _swatchctl()
 		cword=$COMP_CWORD
 	fi
 
-	local commands="status scan calibrate cancel continue lights scans show note tag resolve rm watch version config raw"
+	local commands="status scan calibrate cancel continue lights test-shot scans show note tag resolve rm watch version config raw"
 
 	if [[ $prev == -s || $prev == --socket ]]; then
 		compopt -o filenames 2>/dev/null
@@ -58,7 +58,7 @@ _swatchctl()
 	fi
 
 	# every command takes -h/--help
-	if [[ $cur == -* && $cmd != scan && $cmd != calibrate && $cmd != scans && $cmd != tag && $cmd != resolve ]]; then
+	if [[ $cur == -* && $cmd != scan && $cmd != calibrate && $cmd != scans && $cmd != tag && $cmd != resolve && $cmd != test-shot ]]; then
 		COMPREPLY=($(compgen -W "-h --help" -- "$cur"))
 		return
 	fi
@@ -86,6 +86,13 @@ _swatchctl()
 			COMPREPLY=($(compgen -W "--remove -h --help" -- "$cur"))
 		elif ((i == cword - 1)); then
 			COMPREPLY=($(compgen -W "$(_swatchctl_scan_ids)" -- "$cur"))
+		fi
+		;;
+	test-shot)
+		if [[ $prev == --light ]]; then
+			COMPREPLY=($(compgen -W "0 1 2 3 4 5" -- "$cur"))
+		else
+			COMPREPLY=($(compgen -W "--light -h --help" -- "$cur"))
 		fi
 		;;
 	resolve)

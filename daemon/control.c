@@ -1,6 +1,7 @@
 /* control.c: the rig, the scan jobs and their events, the button, shutdown and reload. */
 #include "control.h"
 #include "resolve.h"
+#include "capture/testshot.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -21,7 +22,7 @@ static void on_button(struct loop *l, int fd, uint32_t events, void *user);
 static void seq_on_state(void *user, enum seq_state st, const char *scan, const char *prompt);
 static void seq_on_progress(void *user, const char *scan, const char *stage, int step, int steps);
 
-enum rig_task_kind { RT_OPEN, RT_LIGHTS, RT_BEGIN };
+enum rig_task_kind { RT_OPEN, RT_LIGHTS, RT_BEGIN, RT_TESTSHOT };
 
 struct rig_task {
 	struct swatchd *d;
@@ -29,7 +30,8 @@ struct rig_task {
 	int reopen;                   /* RT_OPEN: close what is open first (reload) */
 	int close_lights, close_camera;
 	int open_lights, open_camera;
-	int light;                    /* RT_LIGHTS: the light, -1 all off */
+	int light;                    /* RT_LIGHTS: the light, -1 all off; RT_TESTSHOT: the light */
+	struct testshot shot;         /* RT_TESTSHOT: what it measured */
 	struct seq *seq;              /* RT_BEGIN: the job being set up (seq_begin), and its */
 	struct seq_opts opts;         /* options */
 	int rc;                       /* RT_LIGHTS, RT_BEGIN */
@@ -57,6 +59,11 @@ static void task_run(void *arg)
 	if (t->kind == RT_LIGHTS) {
 		t->rc = t->light < 0 ? lights_all_off(&d->lights, &t->err)
 				     : lights_only(&d->lights, t->light, &t->err);
+		return;
+	}
+	if (t->kind == RT_TESTSHOT) {
+		t->rc = testshot_take(&d->lights, &d->camera, t->light, cfg_dbl(d->cfg, "solve.saturation"),
+				      cfg_dbl(d->cfg, "camera.focal_px"), &t->shot, &t->err);
 		return;
 	}
 	if (t->kind == RT_BEGIN) {
@@ -135,6 +142,24 @@ static void task_done(void *arg)
 	enum rig_task_kind kind = t->kind;
 	if (kind == RT_BEGIN) {
 		json_t *reply = job_begun(d, t);
+		respond(d, p, reply);
+		json_decref(reply);
+		pending_free(p);
+	} else if (p && kind == RT_TESTSHOT) {
+		json_t *reply;
+		if (t->rc) {
+			reply = proto_reply_error(p->id, PE_RIG, "test shot: %s", t->err.msg);
+		} else {
+			char msg[512];
+			reply = proto_reply_ok(p->id);
+			json_t *sh = testshot_json(&t->shot, t->light);
+			json_object_update(reply, sh);
+			json_decref(sh);
+			if (testshot_clips(&t->shot, t->light, cfg_dbl(d->cfg, "scan.preflight_max_clipped"), msg, sizeof msg))
+				json_object_set_new(reply, "clips", json_string(msg));
+			else
+				json_object_set_new(reply, "clips", json_null());
+		}
 		respond(d, p, reply);
 		json_decref(reply);
 		pending_free(p);
@@ -556,6 +581,19 @@ static json_t *serve(struct swatchd *d, struct pending *p)
 			return proto_reply_error(p->id, PE_RIG, "%s%s", p->cmd == CMD_LIGHTS ? "lights: " : "",
 						 d->lights_st.error);
 		return proto_reply_error(p->id, PE_RIG, "%s", d->camera_st.error);
+	}
+	if (p->cmd == CMD_TEST_SHOT) {
+		json_int_t k = json_integer_value(json_object_get(p->root, "light"));
+		if (k >= d->lights.count)
+			return proto_reply_error(p->id, PE_BAD_ARGUMENT, "test_shot: light %lld: the rig has lights 0..%d",
+						 (long long)k, d->lights.count - 1);
+		struct rig_task *t = SW_NEW(struct rig_task);
+		t->kind = RT_TESTSHOT;
+		t->light = (int)k;
+		t->req = p;
+		if (task_start(d, t, &err))
+			return proto_reply_error(p->id, PE_INTERNAL, "%s", err.msg);
+		return NULL;
 	}
 	if (p->cmd == CMD_LIGHTS) {
 		json_t *k = json_object_get(p->root, "light");

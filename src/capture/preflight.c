@@ -1,5 +1,6 @@
 /* preflight.c: what a scan checks before the first shutter (preflight.h). */
 #include "capture/preflight.h"
+#include "capture/testshot.h"
 
 #include <errno.h>
 #include <stdio.h>
@@ -90,6 +91,17 @@ int seq_preflight(const struct seq_opts *o, struct lights *l, struct camera *c, 
 		};
 		if (camera_can_shoot(c, &cs, err))
 			return sw_err_prefix(err, "capture %d of %d", i + 1, n);
+	}
+	if (o->preflight_shot && o->kind == SEQ_SCAN) {
+		/* scan.preflight: one frame under light 0, all off again, nothing kept */
+		struct testshot t;
+		char msg[512];
+		if (testshot_take(l, c, 0, o->fc.saturation, o->focal_px, &t, err))
+			return sw_err_prefix(err, "pre-flight test shot");
+		if (testshot_clips(&t, 0, o->preflight_max_clipped, msg, sizeof msg)) {
+			sw_err_set(err, "pre-flight: %s", msg);
+			return -1;
+		}
 	}
 	return n;
 }

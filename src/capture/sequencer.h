@@ -41,6 +41,8 @@ struct seq_opts {
 	int settle_ms;
 	int heartbeat_ms;             /* lights heartbeat while capturing (backends that have one) */
 	int check;                    /* scan.check_frames */
+	int preflight_shot;           /* scan.preflight: a test shot before the scan (testshot.h) */
+	double preflight_max_clipped; /* scan.preflight_max_clipped */
 	struct fc_opts fc;
 	int solve;                    /* scan.solve */
 	struct solve_opts solve_opts; /* progress, user and cancel are set by the sequencer */

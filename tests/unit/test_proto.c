@@ -162,6 +162,8 @@ static void test_library(void **state)
 	parse_ok("{\"id\": 1, \"cmd\": \"rm\", \"scan\": \"2026-12-13T19-40-00-linen\"}", CMD_RM);
 	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"rm\", \"scan\": \".trash\"}"), PE_BAD_ARGUMENT);
 	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"rm\"}"), PE_BAD_ARGUMENT);
+	parse_ok("{\"id\": 1, \"cmd\": \"test_shot\", \"light\": 2}", CMD_TEST_SHOT);
+	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"test_shot\", \"light\": -1}"), PE_BAD_ARGUMENT);
 	parse_ok("{\"id\": 1, \"cmd\": \"resolve\", \"scan\": \"x\", \"shadow\": 0.2, \"tile\": false, \"sigma\": 12}", CMD_RESOLVE);
 	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"resolve\", \"scan\": \"x\", \"shadow\": 2}"), PE_BAD_ARGUMENT);
 	assert_int_equal(parse_fails("{\"id\": 1, \"cmd\": \"resolve\", \"scan\": \"x\", \"sigma\": -1}"), PE_BAD_ARGUMENT);
