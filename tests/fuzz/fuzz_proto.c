@@ -10,6 +10,8 @@
 #include "../../daemon/jobs.c"
 #include "../../daemon/control.c"
 #include "../../daemon/protocol.c"
+#include "../../daemon/library.c"
+#include "../../daemon/resolve.c"
 
 #include <ftw.h>
 #include <stdint.h>
@@ -104,17 +106,18 @@ static void stop_soon(struct loop *l, void *user)
 	loop_stop(l);
 }
 
-/* Runs the loop until no rig task (opening, manual lights: on a worker) and no queued request
- * is left, so each input's replies all come back and the next input starts from a free rig. */
+/* Runs the loop until no rig task (opening, manual lights: on a worker), no re-solve and no
+ * queued request is left, so each input's replies all come back and the next input starts
+ * from a free rig. */
 static void settle(void)
 {
 	struct sw_err err;
-	for (int i = 0; i < 5000 && (D.task || D.pending); i++) {
+	for (int i = 0; i < 5000 && (D.task || D.pending || D.resolve); i++) {
 		loop_timer(D.loop, 0.001, stop_soon, NULL);
 		if (loop_run(D.loop, &err))
 			abort();
 	}
-	if (D.task || D.pending)
+	if (D.task || D.pending || D.resolve)
 		abort();
 }
 
