@@ -109,6 +109,13 @@ static const struct ctl_opt testshot_opts[] = {
 	{ "--light", "N", "the light to shoot under (default 0)" },
 	{ NULL, NULL, NULL },
 };
+static const struct ctl_opt live_opts[] = {
+	{ "-o", "FILE", "write one frame (JPEG) to FILE and exit" },
+	{ "--file", "FILE", "on a terminal, the image file refreshed (default\n"
+			    "$TMPDIR/swatchctl-live-UID.jpg)" },
+	{ "--frames", "N", "on a terminal, stop after N frames (default: until Ctrl-C)" },
+	{ NULL, NULL, NULL },
+};
 static const struct ctl_opt no_opts[] = { { NULL, NULL, NULL } };
 
 #define WAIT_MORE "with --wait, Ctrl-C cancels the scan and waits until swatchd confirms it has\n" \
@@ -124,6 +131,12 @@ static const struct ctl_cmd commands[] = {
 	{ "continue", "", "resume a scan waiting for the operator", NULL, no_opts, 0, NULL },
 	{ "lights", "K|off", "light K alone on, or every light off (not while scanning)",
 	  "K counts from 0\n", no_opts, 1, "a light number or off" },
+	{ "live", "[-o FILE] [--file FILE] [--frames N]", "what the camera sees, swatch and bead outlined",
+	  "the camera's live view (libgphoto2's capture preview; the mock camera replays its\n"
+	  "frames) at most 640 px a side, the swatch outlined in green, the chrome bead in red\n"
+	  "when found, under whatever lights are on ('swatchctl lights K' first); -o writes one\n"
+	  "frame; on a terminal an image file is refreshed about 3 times a second (it says where:\n"
+	  "open it in a viewer that reloads) until Ctrl-C\n", live_opts, 0, NULL },
 	{ "test-shot", "[--light N]", "one full frame under one light: exposure, black level, focus, bead",
 	  "per channel: the fraction of the swatch's pixels clipped (at solve.saturation), the\n"
 	  "headroom from its 99.9th percentile to full scale in stops, the black level (the\n"
@@ -297,6 +310,13 @@ static const char *opt_val(const struct ctl_cmd *k, const char **vals, const cha
 		if (!strcmp(k->opts[j].name, name))
 			return vals[j];
 	return NULL;
+}
+
+static double sw_clock(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return ts.tv_sec + ts.tv_nsec / 1e9;
 }
 
 static void on_interrupt(int sig)
@@ -929,6 +949,114 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 	}
 }
 
+static int b64v(int c)
+{
+	return c >= 'A' && c <= 'Z' ? c - 'A' : c >= 'a' && c <= 'z' ? c - 'a' + 26 : c >= '0' && c <= '9' ? c - '0' + 52 :
+	       c == '+' ? 62 : c == '/' ? 63 : -1;
+}
+
+/* Writes the reply's base64 JPEG to path through path.tmp and a rename (a viewer reloading it
+ * never sees half a frame). Returns 0, or -1 (said). */
+static int live_write(const json_t *reply, const char *path)
+{
+	const char *b = str(reply, "jpeg");
+	size_t n = strlen(b), o = 0;
+	unsigned char *buf = malloc(n / 4 * 3 + 3);
+	if (!buf)
+		return -1;
+	unsigned acc = 0;
+	int bits = 0;
+	for (size_t i = 0; i < n && b[i] != '='; i++) {
+		int v = b64v((unsigned char)b[i]);
+		if (v < 0) {
+			free(buf);
+			fprintf(stderr, "swatchctl: live: the frame is not base64\n");
+			return -1;
+		}
+		acc = acc << 6 | (unsigned)v;
+		if ((bits += 6) >= 8)
+			buf[o++] = (unsigned char)(acc >> (bits -= 8));
+	}
+	char tmp[4200];
+	snprintf(tmp, sizeof tmp, "%s.tmp", path);
+	FILE *f = fopen(tmp, "wb");
+	int ok = f && fwrite(buf, 1, o, f) == o;
+	ok = f && fclose(f) == 0 && ok;
+	free(buf);
+	if (!ok || rename(tmp, path)) {
+		fprintf(stderr, "swatchctl: live: writing %s: %s\n", path, strerror(errno));
+		remove(tmp);
+		return -1;
+	}
+	return 0;
+}
+
+/* One line on a live frame: its size, the swatch's box, the bead. */
+static void live_words(char *out, size_t n, const json_t *r)
+{
+	const json_t *sw = json_object_get(r, "swatch"), *bd = json_object_get(r, "bead");
+	const json_t *box = json_object_get(sw, "box"), *sz = json_object_get(r, "size");
+	char a[96], b[160];
+	if (json_is_true(json_object_get(sw, "found")))
+		snprintf(a, sizeof a, "swatch at %lld,%lld %lldx%lld", (long long)json_integer_value(json_array_get(box, 0)),
+			 (long long)json_integer_value(json_array_get(box, 1)), (long long)json_integer_value(json_array_get(box, 2)),
+			 (long long)json_integer_value(json_array_get(box, 3)));
+	else
+		snprintf(a, sizeof a, "no swatch found");
+	if (json_is_true(json_object_get(bd, "found")))
+		snprintf(b, sizeof b, "bead at %.0f,%.0f r %.0f", json_number_value(json_array_get(json_object_get(bd, "center"), 0)),
+			 json_number_value(json_array_get(json_object_get(bd, "center"), 1)), json_number_value(json_object_get(bd, "radius")));
+	else
+		snprintf(b, sizeof b, "bead not found");
+	snprintf(out, n, "%lldx%lld, %s, %s", (long long)json_integer_value(json_array_get(sz, 0)),
+		 (long long)json_integer_value(json_array_get(sz, 1)), a, b);
+}
+
+/* live: one frame to -o FILE, or on a terminal a file refreshed ~3 times a second. */
+static int run_live(struct conn *c, const char *out, const char *file, long frames)
+{
+	char def[4096];
+	if (!out && !file) {
+		const char *tmp = getenv("TMPDIR");
+		snprintf(def, sizeof def, "%s/swatchctl-live-%u.jpg", tmp && *tmp ? tmp : "/tmp", (unsigned)getuid());
+		file = def;
+	}
+	const char *path = out ? out : file;
+	if (!out && !c->tty && !c->json)
+		fprintf(stderr, "swatchctl: live: not on a terminal: writing %ld frame%s to %s\n", frames > 0 ? frames : 1,
+			frames > 1 ? "s" : "", path);
+	long want = out ? 1 : frames > 0 ? frames : c->tty ? -1 : 1;
+	if (!out && c->tty)
+		printf("live view in %s (open it in an image viewer that reloads; Ctrl-C stops)\n", path);
+	for (long i = 0; want < 0 || i < want; i++) {
+		double t0 = sw_clock();
+		json_t *reply;
+		int rc = simple(c, "live", NULL, &reply);
+		if (rc != GOT_REPLY)
+			return rc;
+		if (live_write(reply, path)) {
+			json_decref(reply);
+			return EX_FAIL;
+		}
+		if (!c->json) {
+			char w[512];
+			live_words(w, sizeof w, reply);
+			if (out)
+				printf("%s: %s\n", path, w);
+			else
+				printf("%sframe %ld: %s%s", c->tty ? "\r\033[K" : "", i + 1, w, c->tty ? "" : "\n");
+			fflush(stdout);
+		}
+		json_decref(reply);
+		double left = 0.33 - (sw_clock() - t0);
+		if ((want < 0 || i + 1 < want) && left > 0)
+			usleep((useconds_t)(left * 1e6));
+	}
+	if (!out && c->tty && !c->json)
+		printf("\n");
+	return EX_OK;
+}
+
 /* resolve --wait: subscribe, ask, follow that scan's re-solve events to its done or error. */
 static int run_resolve_wait(struct conn *c, json_t *args)
 {
@@ -1070,6 +1198,11 @@ static int build_request(const struct ctl_cmd *k, const char **vals, const char 
 	} else if (!strcmp(k->name, "tag")) {
 		json_object_set_new(a, "scan", json_string(pos[0]));
 		json_object_set_new(a, opt_val(k, vals, "--remove") ? "remove" : "add", json_pack("[s]", pos[1]));
+	} else if (!strcmp(k->name, "live")) {
+		const char *v = opt_val(k, vals, "--frames");
+		char *end;
+		if (v && (strtol(v, &end, 10) < 1 || *end))
+			return cmd_bad(k, "--frames: '%s' is not a number of frames (1, 2, ...)", v);
 	} else if (!strcmp(k->name, "test-shot")) {
 		const char *v = opt_val(k, vals, "--light");
 		char *end;
@@ -1261,6 +1394,10 @@ int main(int argc, char **argv)
 	} else if (!strcmp(cmd, "watch")) {
 		json_decref(a);
 		rc = run_watch(&c);
+	} else if (!strcmp(cmd, "live")) {
+		json_decref(a);
+		const char *fr = opt_val(k, vals, "--frames");
+		rc = run_live(&c, opt_val(k, vals, "-o"), opt_val(k, vals, "--file"), fr ? strtol(fr, NULL, 10) : 0);
 	} else if (wait && !strcmp(cmd, "resolve")) {
 		rc = run_resolve_wait(&c, a);
 	} else if (wait) {

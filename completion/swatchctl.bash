@@ -27,7 +27,7 @@ _swatchctl()
 		cword=$COMP_CWORD
 	fi
 
-	local commands="status scan calibrate cancel continue lights test-shot scans show note tag resolve rm watch version config raw"
+	local commands="status scan calibrate cancel continue lights live test-shot scans show note tag resolve rm watch version config raw"
 
 	if [[ $prev == -s || $prev == --socket ]]; then
 		compopt -o filenames 2>/dev/null
@@ -58,7 +58,7 @@ _swatchctl()
 	fi
 
 	# every command takes -h/--help
-	if [[ $cur == -* && $cmd != scan && $cmd != calibrate && $cmd != scans && $cmd != tag && $cmd != resolve && $cmd != test-shot ]]; then
+	if [[ $cur == -* && $cmd != scan && $cmd != calibrate && $cmd != scans && $cmd != tag && $cmd != resolve && $cmd != test-shot && $cmd != live ]]; then
 		COMPREPLY=($(compgen -W "-h --help" -- "$cur"))
 		return
 	fi
@@ -87,6 +87,16 @@ _swatchctl()
 		elif ((i == cword - 1)); then
 			COMPREPLY=($(compgen -W "$(_swatchctl_scan_ids)" -- "$cur"))
 		fi
+		;;
+	live)
+		case $prev in
+		-o | --file)
+			compopt -o filenames 2>/dev/null
+			COMPREPLY=($(compgen -f -- "$cur"))
+			;;
+		--frames) COMPREPLY=() ;;
+		*) COMPREPLY=($(compgen -W "-o --file --frames -h --help" -- "$cur")) ;;
+		esac
 		;;
 	test-shot)
 		if [[ $prev == --light ]]; then

@@ -1,6 +1,7 @@
 /* control.c: the rig, the scan jobs and their events, the button, shutdown and reload. */
 #include "control.h"
 #include "resolve.h"
+#include "capture/live.h"
 #include "capture/testshot.h"
 
 #include <stdio.h>
@@ -22,7 +23,7 @@ static void on_button(struct loop *l, int fd, uint32_t events, void *user);
 static void seq_on_state(void *user, enum seq_state st, const char *scan, const char *prompt);
 static void seq_on_progress(void *user, const char *scan, const char *stage, int step, int steps);
 
-enum rig_task_kind { RT_OPEN, RT_LIGHTS, RT_BEGIN, RT_TESTSHOT };
+enum rig_task_kind { RT_OPEN, RT_LIGHTS, RT_BEGIN, RT_TESTSHOT, RT_LIVE };
 
 struct rig_task {
 	struct swatchd *d;
@@ -32,6 +33,7 @@ struct rig_task {
 	int open_lights, open_camera;
 	int light;                    /* RT_LIGHTS: the light, -1 all off; RT_TESTSHOT: the light */
 	struct testshot shot;         /* RT_TESTSHOT: what it measured */
+	struct live_frame live;       /* RT_LIVE: the frame */
 	struct seq *seq;              /* RT_BEGIN: the job being set up (seq_begin), and its */
 	struct seq_opts opts;         /* options */
 	int rc;                       /* RT_LIGHTS, RT_BEGIN */
@@ -52,6 +54,26 @@ struct pending {
 
 #define PENDING_MAX 16
 
+/* Base64 of a live frame's JPEG, as a JSON string. */
+static json_t *live_base64(const unsigned char *p, size_t n)
+{
+	static const char tab[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+	char *s = malloc((n + 2) / 3 * 4 + 1);
+	if (!s)
+		return json_null();
+	size_t o = 0;
+	for (size_t i = 0; i < n; i += 3) {
+		unsigned v = (unsigned)p[i] << 16 | (i + 1 < n ? (unsigned)p[i + 1] << 8 : 0) | (i + 2 < n ? p[i + 2] : 0);
+		s[o++] = tab[v >> 18 & 63];
+		s[o++] = tab[v >> 12 & 63];
+		s[o++] = i + 1 < n ? tab[v >> 6 & 63] : '=';
+		s[o++] = i + 2 < n ? tab[v & 63] : '=';
+	}
+	json_t *j = json_stringn(s, o);
+	free(s);
+	return j;
+}
+
 static void task_run(void *arg)
 {
 	struct rig_task *t = arg;
@@ -59,6 +81,10 @@ static void task_run(void *arg)
 	if (t->kind == RT_LIGHTS) {
 		t->rc = t->light < 0 ? lights_all_off(&d->lights, &t->err)
 				     : lights_only(&d->lights, t->light, &t->err);
+		return;
+	}
+	if (t->kind == RT_LIVE) {
+		t->rc = live_frame_take(&d->camera, cfg_dbl(d->cfg, "solve.saturation"), &t->live, &t->err);
 		return;
 	}
 	if (t->kind == RT_TESTSHOT) {
@@ -142,6 +168,28 @@ static void task_done(void *arg)
 	enum rig_task_kind kind = t->kind;
 	if (kind == RT_BEGIN) {
 		json_t *reply = job_begun(d, t);
+		respond(d, p, reply);
+		json_decref(reply);
+		pending_free(p);
+	} else if (p && kind == RT_LIVE) {
+		json_t *reply;
+		if (t->rc) {
+			reply = proto_reply_error(p->id, PE_RIG, "live view: %s", t->err.msg);
+		} else {
+			const struct live_frame *f = &t->live;
+			reply = proto_reply_ok(p->id);
+			json_object_set_new(reply, "size", json_pack("[i, i]", f->w, f->h));
+			json_object_set_new(reply, "camera_size", json_pack("[i, i]", f->src_w, f->src_h));
+			json_object_set_new(reply, "jpeg", live_base64(f->jpeg, f->len));
+			json_object_set_new(reply, "swatch", f->swatch ? json_pack("{s:b, s:[i, i, i, i]}", "found", 1, "box",
+										  f->box[0], f->box[1], f->box[2], f->box[3])
+								       : json_pack("{s:b}", "found", 0));
+			json_object_set_new(reply, "bead", f->bead ? json_pack("{s:b, s:[f, f], s:f}", "found", 1, "center",
+									       f->bead_center[0], f->bead_center[1], "radius",
+									       f->bead_radius)
+								   : json_pack("{s:b, s:s}", "found", 0, "error", f->bead_error));
+		}
+		live_frame_free(&t->live);
 		respond(d, p, reply);
 		json_decref(reply);
 		pending_free(p);
@@ -581,6 +629,14 @@ static json_t *serve(struct swatchd *d, struct pending *p)
 			return proto_reply_error(p->id, PE_RIG, "%s%s", p->cmd == CMD_LIGHTS ? "lights: " : "",
 						 d->lights_st.error);
 		return proto_reply_error(p->id, PE_RIG, "%s", d->camera_st.error);
+	}
+	if (p->cmd == CMD_LIVE) {
+		struct rig_task *t = SW_NEW(struct rig_task);
+		t->kind = RT_LIVE;
+		t->req = p;
+		if (task_start(d, t, &err))
+			return proto_reply_error(p->id, PE_INTERNAL, "%s", err.msg);
+		return NULL;
 	}
 	if (p->cmd == CMD_TEST_SHOT) {
 		json_int_t k = json_integer_value(json_object_get(p->root, "light"));

@@ -191,7 +191,7 @@ static const cmd_fn handlers[CMD__COUNT] = {
 	[CMD_LIGHTS] = cmd_rig, [CMD_SCANS] = library_scans, [CMD_SHOW] = cmd_show,
 	[CMD_SUBSCRIBE] = cmd_subscribe, [CMD_CONFIG] = cmd_config,
 	[CMD_NOTE] = library_note, [CMD_TAG] = library_tag, [CMD_RM] = library_rm,
-	[CMD_RESOLVE] = resolve_request, [CMD_TEST_SHOT] = cmd_rig,
+	[CMD_RESOLVE] = resolve_request, [CMD_TEST_SHOT] = cmd_rig, [CMD_LIVE] = cmd_rig,
 };
 
 void protocol_line(void *user, struct client *c, const char *line, size_t len)

@@ -24,8 +24,7 @@ static int cmp_double(const void *a, const void *b)
 	return (x > y) - (x < y);
 }
 
-/* The chrome bead in one frame, through the calibration's sphere finder. */
-static void find_bead(const struct img *frame, double saturation, double focal_px, struct testshot *t)
+void testshot_find_bead(const struct img *frame, double saturation, double focal_px, struct testshot *t)
 {
 	struct ps_frames f;
 	struct sw_err e = { { 0 }, 0 };
@@ -63,7 +62,7 @@ int testshot_measure(const struct img *frame, double saturation, double focal_px
 	t->w = w;
 	t->h = h;
 	t->channels = ch;
-	find_bead(frame, saturation, focal_px, t);
+	testshot_find_bead(frame, saturation, focal_px, t);
 	/* the swatch: every pixel but the bead's disc (a margin of a fifth of its radius) */
 	double cx = t->bead_center[0], cy = t->bead_center[1], r2 = t->bead ? pow(t->bead_radius * 1.2, 2) : -1;
 	size_t n = (size_t)w * h, step = n > 2000000 ? n / 2000000 + 1 : 1, m = 0, all = 0;

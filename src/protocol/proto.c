@@ -10,7 +10,7 @@
 
 static const char *const cmd_names[CMD__COUNT] = {
 	"version", "status", "scan", "calibrate", "cancel", "continue", "lights", "scans", "show",
-	"subscribe", "config", "note", "tag", "rm", "resolve", "test_shot",
+	"subscribe", "config", "note", "tag", "rm", "resolve", "test_shot", "live",
 };
 
 static const char *const errc_names[PE__COUNT] = {
@@ -31,6 +31,7 @@ static const char *const cmd_args[CMD__COUNT][12] = {
 	[CMD_TAG] = { "scan:s!", "add:a", "remove:a", NULL },
 	[CMD_RM] = { "scan:s!", NULL },
 	[CMD_TEST_SHOT] = { "light:i", NULL },
+	[CMD_LIVE] = { NULL },
 	[CMD_RESOLVE] = { "scan:s!", "shadow:n", "saturation:n", "sigma:n", "tile_mm:n", "flatten:b",
 			  "flatten_albedo:b", "tile:b", "preview:b", NULL },
 };

@@ -1225,7 +1225,49 @@ static int camera_gphoto2_capture(struct camera *c, const struct cam_shot *shot,
 	return rc;
 }
 
+/* Live view: libgphoto2's capture preview (the viewfinder image; no shutter, nothing stored). */
+static int camera_gphoto2_preview(struct camera *c, struct cam_file *out, struct sw_err *err)
+{
+	struct gp2 *g = c->priv;
+	if (!g->cam) {
+		c->state = CAM_ABSENT;
+		return sw_err_set(err, "camera is absent");
+	}
+	CameraFile *f;
+	int rc = gp_file_new(&f);
+	if (rc < GP_OK)
+		return gp_fail(g, err, rc, "gp_file_new");
+	g->cancel_at = sw_now() + g->timeout_ms / 1000.0;
+	rc = gp_camera_capture_preview(g->cam, f, g->ctx);
+	g->cancel_at = 0;
+	if (rc < GP_OK) {
+		gp_file_unref(f);
+		return gp_fail(g, err, rc, "live view (capture preview)");
+	}
+	const char *data = NULL, *mime = NULL;
+	unsigned long size = 0;
+	rc = gp_file_get_data_and_size(f, &data, &size);
+	if (rc < GP_OK || !data || !size) {
+		gp_file_unref(f);
+		return rc < GP_OK ? gp_fail(g, err, rc, "live view") : sw_err_set(err, "live view: the camera gave no image");
+	}
+	out->data = malloc(size);
+	if (!out->data) {
+		gp_file_unref(f);
+		return sw_err_set(err, "live view: out of memory for %lu bytes", size);
+	}
+	memcpy(out->data, data, size);
+	out->size = size;
+	if (gp_file_get_mime_type(f, &mime) < GP_OK || !mime || !*mime)
+		mime = "image/jpeg";
+	snprintf(out->mime, sizeof out->mime, "%s", mime);
+	snprintf(out->name, sizeof out->name, "preview.jpg");
+	gp_file_unref(f);
+	return 0;
+}
+
 const struct camera_ops camera_gphoto2_ops = {
+	.preview = camera_gphoto2_preview,
 	.name = "gphoto2",
 	.open = camera_gphoto2_open,
 	.prepare = camera_gphoto2_prepare,

@@ -28,6 +28,7 @@ struct camera_mock {
 	struct scan replay;
 	long fail_at, disconnect_at, corrupt_at, latency_ms;
 	double transfer_mb_s; /* 0: as fast as the file reads */
+	int previews;         /* preview frames given: the next is light (previews mod n) */
 };
 
 static const char *mime_of(const char *name)
@@ -302,7 +303,31 @@ static void camera_mock_close(struct camera *c)
 	c->priv = NULL;
 }
 
+/* Live view: the replay's light frames in turn, as they are on disk. */
+static int camera_mock_preview(struct camera *c, struct cam_file *out, struct sw_err *err)
+{
+	struct camera_mock *m = c->priv;
+	int n = m->replay.nlights;
+	if (n < 1)
+		return sw_err_set(err, "mock camera: the replayed scan %s has no light frame to preview", m->replay.dir);
+	const struct scan_frame *f = scan_light_frame(&m->replay, m->previews++ % n);
+	char path[PATH_MAX];
+	if (!f || scan_path(&m->replay, f->file, path, sizeof path))
+		return sw_err_set(err, "mock camera: no frame to preview");
+	char *data;
+	size_t len;
+	if (sw_read_file(path, (size_t)1 << 30, &data, &len, err))
+		return sw_err_prefix(err, "mock camera");
+	const char *base = strrchr(f->file, '/');
+	snprintf(out->name, sizeof out->name, "%s", base ? base + 1 : f->file);
+	snprintf(out->mime, sizeof out->mime, "%s", mime_of(out->name));
+	out->data = (unsigned char *)data;
+	out->size = len;
+	return 0;
+}
+
 const struct camera_ops camera_mock_ops = {
+	.preview = camera_mock_preview,
 	.name = "mock",
 	.open = camera_mock_open,
 	.capture = camera_mock_capture,

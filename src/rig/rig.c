@@ -181,6 +181,16 @@ int camera_prepare(struct camera *c, struct sw_err *err)
 	return c->ops->prepare ? c->ops->prepare(c, err) : 0;
 }
 
+int camera_preview(struct camera *c, struct cam_file *out, struct sw_err *err)
+{
+	memset(out, 0, sizeof *out);
+	if (!c->ops)
+		return sw_err_set(err, "camera is not open");
+	if (!c->ops->preview)
+		return sw_err_set(err, "the %s camera has no live view", c->ops->name);
+	return c->ops->preview(c, out, err);
+}
+
 int camera_can_shoot(struct camera *c, const struct cam_shot *shot, struct sw_err *err)
 {
 	if (!c->ops)

@@ -137,6 +137,10 @@ struct camera_ops {
 	 * or -1 with err naming the shot. */
 	int (*can_shoot)(struct camera *c, const struct cam_shot *shot, struct sw_err *err);
 	void (*close)(struct camera *c);
+	/* Optional (NULL: no live view): one viewfinder frame into out (data malloc'd), nothing
+	 * stored on the camera and no shutter fired: libgphoto2's capture preview (usually a small
+	 * JPEG); the mock camera gives its replay's light frames in turn. */
+	int (*preview)(struct camera *c, struct cam_file *out, struct sw_err *err);
 };
 
 struct camera {
@@ -159,6 +163,9 @@ int camera_prepare(struct camera *c, struct sw_err *err);
 int camera_capture(struct camera *c, const struct cam_shot *shot, struct cam_capture *out,
 		   struct sw_err *err);
 int camera_reconnect(struct camera *c, struct sw_err *err);
+/* The backend's preview (an error naming the backend when it has none); out's data is the
+ * caller's to free. */
+int camera_preview(struct camera *c, struct cam_file *out, struct sw_err *err);
 /* The backend's can_shoot (0 when it has none). */
 int camera_can_shoot(struct camera *c, const struct cam_shot *shot, struct sw_err *err);
 void camera_close(struct camera *c);
