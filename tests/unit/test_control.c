@@ -19,6 +19,8 @@
 #include "../../daemon/loop.c"
 #include "../../daemon/protocol.c"
 #include "../../daemon/server.c"
+#include "../../daemon/library.c"
+#include "../../daemon/resolve.c"
 
 #include "synthscan.h"
 #include "testutil.h"
