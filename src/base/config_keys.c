@@ -33,7 +33,7 @@ const struct cfg_key cfg_keys[] = {
 	D("scan.check_min_gain", "1.05", 1.0, 100.0, "a lit frame must be this many times brighter than the dark frame"),
 	D("scan.check_max_saturated", "0.25", 0.0, 1.0, "largest fraction of saturated pixels in a frame"),
 	D("scan.check_max_shift_px", "4.0", 0.0, 1000.0, "largest apparent shift in pixels of a light frame from the last, of a backdrop frame from the lights' sum or the first backdrop (light alone: up to about 1.5)"),
-	B("scan.preflight", "false", "before each scan, a test shot under light 0: the scan is refused when the exposure would clip the swatch"),
+	B("scan.preflight", "false", "a test shot under light 0 before each scan, which is refused when the exposure would clip the swatch (swatchctl test-shot)"),
 	D("scan.preflight_max_clipped", "0.005", 0.0, 1.0, "largest fraction of the swatch's pixels at full scale, in any channel, the pre-flight test shot accepts"),
 	B("scan.solve", "true", "run the solver when capture ends"),
 	E("scan.backdrop", "operator", "operator|backlight", "how backdrops are swapped for perforated fabric"),
