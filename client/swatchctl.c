@@ -16,6 +16,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <time.h>
 #include <sys/un.h>
 #include <unistd.h>
 
@@ -79,6 +80,42 @@ static const struct ctl_opt calibrate_opts[] = {
 	{ "--wait", NULL, "follow the calibration to its end" },
 	{ NULL, NULL, NULL },
 };
+static const struct ctl_opt scans_opts[] = {
+	{ "--label", "PATTERN", "only scans whose label matches PATTERN (shell wildcards: 'lin*')" },
+	{ "--since", "WHEN", "only scans started at or after WHEN: a UTC time YYYY-MM-DD[THH:MM:SS]\n"
+			     "(or a prefix: 2026-12), or Nd / Nh: N days / hours ago" },
+	{ "--status", "S", "only scans of status S: done, failed, cancelled, interrupted,\n"
+			   "capturing, solving" },
+	{ "--tag", "TAG", "only scans tagged TAG" },
+	{ NULL, NULL, NULL },
+};
+static const struct ctl_opt tag_opts[] = {
+	{ "--remove", NULL, "take the tag off instead" },
+	{ NULL, NULL, NULL },
+};
+static const struct ctl_opt resolve_opts[] = {
+	{ "--wait", NULL, "follow the solve to its end: progress, then the material's path" },
+	{ "--shadow", "F", "reject samples below F * the pixel's brightest (solve.shadow)" },
+	{ "--saturation", "F", "reject samples at or above F of full scale (solve.saturation)" },
+	{ "--sigma", "PX", "flattening Gaussian sigma in pixels (solve.flatten_sigma)" },
+	{ "--tile-mm", "MM", "the tile's size in mm instead of the repeat found (solve.tile_mm)" },
+	{ "--no-flatten", NULL, "keep the normals' low frequencies" },
+	{ "--no-flatten-albedo", NULL, "keep the albedo's low frequencies" },
+	{ "--no-tile", NULL, "no seamless tile" },
+	{ "--no-preview", NULL, "no preview.png" },
+	{ NULL, NULL, NULL },
+};
+static const struct ctl_opt testshot_opts[] = {
+	{ "--light", "N", "the light to shoot under (default 0)" },
+	{ NULL, NULL, NULL },
+};
+static const struct ctl_opt live_opts[] = {
+	{ "-o", "FILE", "write one frame (JPEG) to FILE and exit" },
+	{ "--file", "FILE", "on a terminal, the image file refreshed (default\n"
+			    "$TMPDIR/swatchctl-live-UID.jpg)" },
+	{ "--frames", "N", "on a terminal, stop after N frames (default: until Ctrl-C)" },
+	{ NULL, NULL, NULL },
+};
 static const struct ctl_opt no_opts[] = { { NULL, NULL, NULL } };
 
 #define WAIT_MORE "with --wait, Ctrl-C cancels the scan and waits until swatchd confirms it has\n" \
@@ -94,7 +131,38 @@ static const struct ctl_cmd commands[] = {
 	{ "continue", "", "resume a scan waiting for the operator", NULL, no_opts, 0, NULL },
 	{ "lights", "K|off", "light K alone on, or every light off (not while scanning)",
 	  "K counts from 0\n", no_opts, 1, "a light number or off" },
-	{ "scans", "", "every scan with its status", NULL, no_opts, 0, NULL },
+	{ "live", "[-o FILE] [--file FILE] [--frames N]", "what the camera sees, swatch and bead outlined",
+	  "the camera's live view (libgphoto2's capture preview; the mock camera replays its\n"
+	  "frames) at most 640 px a side, the swatch outlined in green, the chrome bead in red\n"
+	  "when found, under whatever lights are on ('swatchctl lights K' first); -o writes one\n"
+	  "frame; on a terminal an image file is refreshed about 3 times a second (it says where:\n"
+	  "open it in a viewer that reloads) until Ctrl-C\n", live_opts, 0, NULL },
+	{ "test-shot", "[--light N]", "one full frame under one light: exposure, black level, focus, bead",
+	  "per channel: the fraction of the swatch's pixels clipped (at solve.saturation), the\n"
+	  "headroom from its 99.9th percentile to full scale in stops, the black level (the\n"
+	  "frame's 0.1st percentile); a focus measure on the weave (the Laplacian's variance over\n"
+	  "the mean squared: compare shots of one swatch, higher is sharper); whether the chrome\n"
+	  "bead is found (the swatch is the frame but the bead). Nothing is kept; exit 1 when the\n"
+	  "exposure would clip the swatch (scan.preflight_max_clipped), as the pre-flight refuses\n",
+	  testshot_opts, 0, NULL },
+	{ "scans", "[--label PATTERN] [--since WHEN] [--status S] [--tag TAG]",
+	  "the scans as a table: id, label, date, tile size, status, frames",
+	  "the date is the scan's start (UTC); the tile is material.json's tile size in mm\n"
+	  "(- without a material, a tile or mm_per_px); --json gives the daemon's reply\n",
+	  scans_opts, 0, NULL },
+	{ "note", "SCAN TEXT", "keep TEXT as the scan's note in its scan.json (\"\" removes it)",
+	  NULL, no_opts, 2, "a scan id and the note's text" },
+	{ "tag", "SCAN TAG [--remove]", "tag a scan (kept in its scan.json), or take a tag off",
+	  "a tag is 1 to 64 letters, digits, - _ and ., not starting with .; `scans --tag TAG`\n"
+	  "finds the scans tagged TAG\n", tag_opts, 2, "a scan id and a tag" },
+	{ "resolve", "SCAN [--wait] [solve options]", "solve a kept scan again in the daemon",
+	  "the daemon's solve.* settings, changed by the options given; the new material replaces\n"
+	  "the old one in one rename once it is whole (a failed solve keeps the old one); one\n"
+	  "re-solve at a time, not of a scan being captured; with --wait, Ctrl-C stops following\n"
+	  "(the solve goes on)\n", resolve_opts, 1, "a scan id" },
+	{ "rm", "SCAN", "move a scan to the trash folder (scan.dir/.trash): nothing is deleted",
+	  "refused while the scan is being captured or re-solved; the reply names where it went\n",
+	  no_opts, 1, "a scan id" },
 	{ "show", "SCAN", "one scan's manifest and material paths", NULL, no_opts, 1, "a scan id" },
 	{ "watch", "", "print events until interrupted",
 	  "on a terminal the progress of a scan is one line, redrawn; exits 4 when swatchd closes\n"
@@ -224,8 +292,10 @@ static int cmd_parse(const struct ctl_cmd *k, int n, char **v, const char **vals
 			continue;
 		}
 		if (npos >= k->nargs)
-			return k->nargs ? cmd_bad(k, "one argument expected (%s), got another: '%s'", k->argname, a)
-					: cmd_bad(k, "takes no argument, got '%s'", a);
+			return k->nargs == 1 ? cmd_bad(k, "one argument expected (%s), got another: '%s'", k->argname, a)
+			       : k->nargs ? cmd_bad(k, "%d arguments expected (%s), got another: '%s'", k->nargs,
+						    k->argname, a)
+					  : cmd_bad(k, "takes no argument, got '%s'", a);
 		pos[npos++] = a;
 	}
 	if (npos < k->nargs)
@@ -240,6 +310,13 @@ static const char *opt_val(const struct ctl_cmd *k, const char **vals, const cha
 		if (!strcmp(k->opts[j].name, name))
 			return vals[j];
 	return NULL;
+}
+
+static double sw_clock(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return ts.tv_sec + ts.tv_nsec / 1e9;
 }
 
 static void on_interrupt(int sig)
@@ -574,6 +651,11 @@ static void print_status(const json_t *r)
 		if (*str(cur, "prompt"))
 			printf("waiting: %s\n", str(cur, "prompt"));
 	}
+	const json_t *rs = json_object_get(r, "resolving");
+	if (rs)
+		printf("re-solving: %s (%s %lld/%lld)\n", str(rs, "scan"), str(rs, "stage"),
+		       (long long)json_integer_value(json_object_get(rs, "step")),
+		       (long long)json_integer_value(json_object_get(rs, "steps")));
 	const json_t *last = json_object_get(r, "last");
 	if (last) {
 		char d[1024];
@@ -583,20 +665,56 @@ static void print_status(const json_t *r)
 	print_rig(json_object_get(r, "rig"));
 }
 
+/* "2026-12-13T19:40:00Z" as "2026-12-13 19:40" (UTC), or "-". */
+static void short_date(char *buf, size_t n, const char *t)
+{
+	if (strlen(t) >= 16)
+		snprintf(buf, n, "%.10s %.5s", t, t + 11);
+	else
+		snprintf(buf, n, "%s", *t ? t : "-");
+}
+
+/* The tile's size, "24.1 x 24.3", or "-". */
+static void tile_words(char *buf, size_t n, const json_t *t)
+{
+	if (json_array_size(t) == 2)
+		snprintf(buf, n, "%.1f x %.1f", json_number_value(json_array_get(t, 0)),
+			 json_number_value(json_array_get(t, 1)));
+	else
+		snprintf(buf, n, "-");
+}
+
+/* The scans as a table under a header, columns as wide as their widest entry. */
 static void print_scans(const json_t *r)
 {
 	const json_t *list = json_object_get(r, "scans");
 	size_t i;
 	const json_t *s;
+	int wid = 4, wlab = 5, wtile = 7;
+	json_array_foreach(list, i, s) {
+		char t[64];
+		tile_words(t, sizeof t, json_object_get(s, "tile_mm"));
+		int a = (int)strlen(str(s, "scan")), b = (int)strlen(str(s, "label")), c = (int)strlen(t);
+		wid = a > wid ? a : wid;
+		wlab = b > wlab ? b : wlab;
+		wtile = c > wtile ? c : wtile;
+	}
+	if (json_array_size(list) == 0) {
+		printf("no scans in %s\n", str(r, "dir"));
+		return;
+	}
+	printf("%-*s  %-*s  %-16s  %-*s  %-11s %s\n", wid, "ID", wlab, "LABEL", "DATE (UTC)", wtile, "TILE MM",
+	       "STATUS", "FRAMES");
 	json_array_foreach(list, i, s) {
 		long long n = (long long)json_integer_value(json_object_get(s, "frames"));
-		char d[1024];
+		char d[1024], date[32], tile[64];
 		end_detail(d, sizeof d, str(s, "status"), json_object_get(s, "error"));
-		printf("%-40s %-11s %3lld %s%s%s\n", str(s, "scan"), str(s, "status"), n,
+		short_date(date, sizeof date, str(s, "started"));
+		tile_words(tile, sizeof tile, json_object_get(s, "tile_mm"));
+		printf("%-*s  %-*s  %-16s  %-*s  %-11s %3lld %s%s%s\n", wid, str(s, "scan"), wlab,
+		       *str(s, "label") ? str(s, "label") : "-", date, wtile, tile, str(s, "status"), n,
 		       *d ? plural(n, "frame ", "frames") : plural(n, "frame", "frames"), *d ? "  " : "", d);
 	}
-	if (json_array_size(list) == 0)
-		printf("no scans in %s\n", str(r, "dir"));
 }
 
 static void print_show(const json_t *r)
@@ -610,6 +728,16 @@ static void print_show(const json_t *r)
 		end_detail(d, sizeof d, str(m, "status"), e);
 		if (*d)
 			printf("error: %s\n", d);
+	}
+	if (*str(m, "note"))
+		printf("note: %s\n", str(m, "note"));
+	if (json_array_size(json_object_get(m, "tags"))) {
+		size_t i;
+		const json_t *t;
+		printf("tags:");
+		json_array_foreach(json_object_get(m, "tags"), i, t)
+			printf(" %s", json_string_value(t));
+		printf("\n");
 	}
 	if (json_is_string(json_object_get(r, "material"))) {
 		printf("material: %s\n", str(r, "material"));
@@ -787,6 +915,8 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 								printf("  map:      %s\n", str(files, maps[i]));
 						if (json_object_get(files, "preview.png"))
 							printf("  preview:  %s\n", str(files, "preview.png"));
+						if (json_object_get(files, "index.html"))
+							printf("  page:     %s\n", str(files, "index.html"));
 						json_decref(show);
 					}
 				}
@@ -812,6 +942,175 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 				if (ours)
 					say_lights(c);
 			}
+			json_decref(m);
+			return out;
+		}
+		json_decref(m);
+	}
+}
+
+static int b64v(int c)
+{
+	return c >= 'A' && c <= 'Z' ? c - 'A' : c >= 'a' && c <= 'z' ? c - 'a' + 26 : c >= '0' && c <= '9' ? c - '0' + 52 :
+	       c == '+' ? 62 : c == '/' ? 63 : -1;
+}
+
+/* Writes the reply's base64 JPEG to path through path.tmp and a rename (a viewer reloading it
+ * never sees half a frame). Returns 0, or -1 (said). */
+static int live_write(const json_t *reply, const char *path)
+{
+	const char *b = str(reply, "jpeg");
+	size_t n = strlen(b), o = 0;
+	unsigned char *buf = malloc(n / 4 * 3 + 3);
+	if (!buf)
+		return -1;
+	unsigned acc = 0;
+	int bits = 0;
+	for (size_t i = 0; i < n && b[i] != '='; i++) {
+		int v = b64v((unsigned char)b[i]);
+		if (v < 0) {
+			free(buf);
+			fprintf(stderr, "swatchctl: live: the frame is not base64\n");
+			return -1;
+		}
+		acc = acc << 6 | (unsigned)v;
+		if ((bits += 6) >= 8)
+			buf[o++] = (unsigned char)(acc >> (bits -= 8));
+	}
+	char tmp[4200];
+	snprintf(tmp, sizeof tmp, "%s.tmp", path);
+	FILE *f = fopen(tmp, "wb");
+	int ok = f && fwrite(buf, 1, o, f) == o;
+	ok = f && fclose(f) == 0 && ok;
+	free(buf);
+	if (!ok || rename(tmp, path)) {
+		fprintf(stderr, "swatchctl: live: writing %s: %s\n", path, strerror(errno));
+		remove(tmp);
+		return -1;
+	}
+	return 0;
+}
+
+/* One line on a live frame: its size, the swatch's box, the bead. */
+static void live_words(char *out, size_t n, const json_t *r)
+{
+	const json_t *sw = json_object_get(r, "swatch"), *bd = json_object_get(r, "bead");
+	const json_t *box = json_object_get(sw, "box"), *sz = json_object_get(r, "size");
+	char a[96], b[160];
+	if (json_is_true(json_object_get(sw, "found")))
+		snprintf(a, sizeof a, "swatch at %lld,%lld %lldx%lld", (long long)json_integer_value(json_array_get(box, 0)),
+			 (long long)json_integer_value(json_array_get(box, 1)), (long long)json_integer_value(json_array_get(box, 2)),
+			 (long long)json_integer_value(json_array_get(box, 3)));
+	else
+		snprintf(a, sizeof a, "no swatch found");
+	if (json_is_true(json_object_get(bd, "found")))
+		snprintf(b, sizeof b, "bead at %.0f,%.0f r %.0f", json_number_value(json_array_get(json_object_get(bd, "center"), 0)),
+			 json_number_value(json_array_get(json_object_get(bd, "center"), 1)), json_number_value(json_object_get(bd, "radius")));
+	else
+		snprintf(b, sizeof b, "bead not found");
+	snprintf(out, n, "%lldx%lld, %s, %s", (long long)json_integer_value(json_array_get(sz, 0)),
+		 (long long)json_integer_value(json_array_get(sz, 1)), a, b);
+}
+
+/* live: one frame to -o FILE, or on a terminal a file refreshed ~3 times a second. */
+static int run_live(struct conn *c, const char *out, const char *file, long frames)
+{
+	char def[4096];
+	if (!out && !file) {
+		const char *tmp = getenv("TMPDIR");
+		snprintf(def, sizeof def, "%s/swatchctl-live-%u.jpg", tmp && *tmp ? tmp : "/tmp", (unsigned)getuid());
+		file = def;
+	}
+	const char *path = out ? out : file;
+	if (!out && !c->tty && !c->json)
+		fprintf(stderr, "swatchctl: live: not on a terminal: writing %ld frame%s to %s\n", frames > 0 ? frames : 1,
+			frames > 1 ? "s" : "", path);
+	long want = out ? 1 : frames > 0 ? frames : c->tty ? -1 : 1;
+	if (!out && c->tty)
+		printf("live view in %s (open it in an image viewer that reloads; Ctrl-C stops)\n", path);
+	for (long i = 0; want < 0 || i < want; i++) {
+		double t0 = sw_clock();
+		json_t *reply;
+		int rc = simple(c, "live", NULL, &reply);
+		if (rc != GOT_REPLY)
+			return rc;
+		if (live_write(reply, path)) {
+			json_decref(reply);
+			return EX_FAIL;
+		}
+		if (!c->json) {
+			char w[512];
+			live_words(w, sizeof w, reply);
+			if (out)
+				printf("%s: %s\n", path, w);
+			else
+				printf("%sframe %ld: %s%s", c->tty ? "\r\033[K" : "", i + 1, w, c->tty ? "" : "\n");
+			fflush(stdout);
+		}
+		json_decref(reply);
+		double left = 0.33 - (sw_clock() - t0);
+		if ((want < 0 || i + 1 < want) && left > 0)
+			usleep((useconds_t)(left * 1e6));
+	}
+	if (!out && c->tty && !c->json)
+		printf("\n");
+	return EX_OK;
+}
+
+/* resolve --wait: subscribe, ask, follow that scan's re-solve events to its done or error. */
+static int run_resolve_wait(struct conn *c, json_t *args)
+{
+	json_t *reply;
+	int rc = simple(c, "subscribe", NULL, &reply);
+	if (rc != GOT_REPLY) {
+		json_decref(args);
+		return rc;
+	}
+	json_decref(reply);
+	if ((rc = simple(c, "resolve", args, &reply)) != GOT_REPLY)
+		return rc;
+	char scan[160];
+	snprintf(scan, sizeof scan, "%s", str(reply, "scan"));
+	if (!c->json)
+		printf("re-solving %s\n", scan);
+	json_decref(reply);
+	fflush(stdout);
+	for (;;) {
+		json_t *m;
+		char *raw;
+		int r = read_msg(c, &m, &raw);
+		if (r <= 0) {
+			fprintf(stderr, "%sswatchctl: the connection to swatchd was lost during the re-solve of %s\n",
+				c->tty && !c->json ? "\n" : "", scan);
+			return EX_PROTO;
+		}
+		if (strcmp(str(m, "scan"), scan) || strcmp(str(m, "kind"), "resolve")) {
+			json_decref(m);
+			continue;
+		}
+		const char *ev = str(m, "event");
+		if (c->json)
+			printf("%s\n", raw);
+		else if (!strcmp(ev, "progress"))
+			progress_bar(c, m, 0);
+		fflush(stdout);
+		if (!strcmp(ev, "done") || !strcmp(ev, "error")) {
+			int ok = !strcmp(ev, "done");
+			if (!c->json && ok) {
+				printf("%sdone: %s\n  material: %s\n", c->tty ? "\r\033[K" : "", scan, str(m, "material"));
+				size_t i;
+				const json_t *w;
+				json_array_foreach(json_object_get(m, "warnings"), i, w)
+					printf("  warning:  %s\n", json_string_value(w));
+			} else if (!c->json) {
+				char d[1024];
+				end_detail(d, sizeof d, str(m, "status"), json_object_get(m, "error"));
+				const char *kept = str(json_object_get(m, "kept"), "material");
+				fprintf(stderr, "%s%s re-solve %s%s%s%s\n  kept:     %s\n", c->tty ? "\r\033[K" : "", scan,
+					str(m, "status"), *d ? " (" : "", d, *d ? ")" : "",
+					*kept ? kept : "no material (there was none)");
+			}
+			int out = ok ? EX_OK : !strcmp(str(m, "status"), "failed") ? EX_FAIL : EX_STOPPED;
 			json_decref(m);
 			return out;
 		}
@@ -891,10 +1190,91 @@ static int build_request(const struct ctl_cmd *k, const char **vals, const char 
 			json_object_set_new(a, "light", json_integer(n));
 		else
 			return cmd_bad(k, "'%s' is not a light number (0, 1, ...) nor off", pos[0]);
-	} else if (!strcmp(k->name, "show")) {
+	} else if (!strcmp(k->name, "show") || !strcmp(k->name, "rm")) {
 		json_object_set_new(a, "scan", json_string(pos[0]));
+	} else if (!strcmp(k->name, "note")) {
+		json_object_set_new(a, "scan", json_string(pos[0]));
+		json_object_set_new(a, "text", json_string(pos[1]));
+	} else if (!strcmp(k->name, "tag")) {
+		json_object_set_new(a, "scan", json_string(pos[0]));
+		json_object_set_new(a, opt_val(k, vals, "--remove") ? "remove" : "add", json_pack("[s]", pos[1]));
+	} else if (!strcmp(k->name, "live")) {
+		const char *v = opt_val(k, vals, "--frames");
+		char *end;
+		if (v && (strtol(v, &end, 10) < 1 || *end))
+			return cmd_bad(k, "--frames: '%s' is not a number of frames (1, 2, ...)", v);
+	} else if (!strcmp(k->name, "test-shot")) {
+		const char *v = opt_val(k, vals, "--light");
+		char *end;
+		long n = v ? strtol(v, &end, 10) : 0;
+		if (v && (!*v || *end || n < 0))
+			return cmd_bad(k, "--light: '%s' is not a light number (0, 1, ...)", v);
+		json_object_set_new(a, "light", json_integer(n));
+	} else if (!strcmp(k->name, "resolve")) {
+		static const char *const nums[][2] = { { "--shadow", "shadow" }, { "--saturation", "saturation" },
+							{ "--sigma", "sigma" }, { "--tile-mm", "tile_mm" } };
+		static const char *const offs[][2] = { { "--no-flatten", "flatten" }, { "--no-flatten-albedo", "flatten_albedo" },
+							{ "--no-tile", "tile" }, { "--no-preview", "preview" } };
+		json_object_set_new(a, "scan", json_string(pos[0]));
+		*wait = opt_val(k, vals, "--wait") != NULL;
+		for (int j = 0; j < 4; j++) {
+			const char *v = opt_val(k, vals, nums[j][0]);
+			if (!v)
+				continue;
+			char *end;
+			double x = strtod(v, &end);
+			if (end == v || *end || !(x >= 0))
+				return cmd_bad(k, "%s: '%s' is not a number >= 0", nums[j][0], v);
+			json_object_set_new(a, nums[j][1], json_real(x));
+		}
+		for (int j = 0; j < 4; j++)
+			if (opt_val(k, vals, offs[j][0]))
+				json_object_set_new(a, offs[j][1], json_false());
+	} else if (!strcmp(k->name, "scans")) {
+		static const char *const f[] = { "--label", "--status", "--tag" };
+		for (int j = 0; j < 3; j++)
+			if (opt_val(k, vals, f[j]))
+				json_object_set_new(a, f[j] + 2, json_string(opt_val(k, vals, f[j])));
+		const char *since = opt_val(k, vals, "--since");
+		if (since) {
+			char *end, t[32];
+			long n = strtol(since, &end, 10);
+			if (end != since && n >= 0 && (!strcmp(end, "d") || !strcmp(end, "h"))) {
+				time_t when = time(NULL) - (time_t)n * (*end == 'd' ? 86400 : 3600);
+				struct tm tm;
+				gmtime_r(&when, &tm);
+				strftime(t, sizeof t, "%Y-%m-%dT%H:%M:%SZ", &tm);
+				since = t;
+			}
+			json_object_set_new(a, "since", json_string(since));
+		}
 	}
 	return 0;
+}
+
+static void print_testshot(const json_t *r)
+{
+	const json_t *sz = json_object_get(r, "size");
+	printf("test shot under light %lld: %lldx%lld\n", (long long)json_integer_value(json_object_get(r, "light")),
+	       (long long)json_integer_value(json_array_get(sz, 0)), (long long)json_integer_value(json_array_get(sz, 1)));
+	printf("  %-8s %9s %10s %9s\n", "channel", "clipped", "headroom", "black");
+	const char *k;
+	const json_t *v;
+	json_object_foreach((json_t *)json_object_get(r, "channels"), k, v)
+		printf("  %-8s %8.3f%% %6.2f stops %8.4f\n", k, 100 * json_number_value(json_object_get(v, "clipped")),
+		       json_number_value(json_object_get(v, "headroom_stops")), json_number_value(json_object_get(v, "black")));
+	printf("  focus:   %.4g (the weave's Laplacian variance over the mean squared)\n",
+	       json_number_value(json_object_get(r, "focus")));
+	const json_t *b = json_object_get(r, "bead");
+	if (json_is_true(json_object_get(b, "found")))
+		printf("  bead:    found at (%.1f, %.1f), radius %.1f px\n", json_number_value(json_array_get(json_object_get(b, "center"), 0)),
+		       json_number_value(json_array_get(json_object_get(b, "center"), 1)), json_number_value(json_object_get(b, "radius")));
+	else
+		printf("  bead:    NOT FOUND: %s\n", str(b, "error"));
+	if (*str(r, "clips"))
+		printf("  CLIPS:   %s\n", str(r, "clips"));
+	else
+		printf("  exposure: does not clip the swatch\n");
 }
 
 /* A command's reply, in words. */
@@ -906,6 +1286,24 @@ static void print_reply(const char *cmd, const json_t *reply)
 		print_scans(reply);
 	} else if (!strcmp(cmd, "show")) {
 		print_show(reply);
+	} else if (!strcmp(cmd, "test-shot")) {
+		print_testshot(reply);
+	} else if (!strcmp(cmd, "note")) {
+		if (json_is_string(json_object_get(reply, "note")))
+			printf("%s: note kept\n", str(reply, "scan"));
+		else
+			printf("%s: note removed\n", str(reply, "scan"));
+	} else if (!strcmp(cmd, "tag")) {
+		size_t i;
+		const json_t *t;
+		printf("%s: tags:", str(reply, "scan"));
+		json_array_foreach(json_object_get(reply, "tags"), i, t)
+			printf(" %s", json_string_value(t));
+		printf("%s\n", json_array_size(json_object_get(reply, "tags")) ? "" : " none");
+	} else if (!strcmp(cmd, "resolve")) {
+		printf("re-solving %s ('swatchctl watch' follows it)\n", str(reply, "scan"));
+	} else if (!strcmp(cmd, "rm")) {
+		printf("%s moved to %s\n", str(reply, "scan"), str(reply, "trash"));
 	} else if (!strcmp(cmd, "scan") || !strcmp(cmd, "calibrate")) {
 		printf("%s\n", str(reply, "scan"));
 	} else if (!strcmp(cmd, "version")) {
@@ -966,7 +1364,7 @@ int main(int argc, char **argv)
 		setvbuf(stdout, NULL, _IOLBF, 0);
 
 	/* Arguments first: a usage error or --help never needs the daemon. */
-	const char *vals[8] = { 0 }, *pos[1] = { 0 };
+	const char *vals[16] = { 0 }, *pos[4] = { 0 };
 	int rc = cmd_parse(k, argc - i - 1, argv + i + 1, vals, pos);
 	if (rc == 1) {
 		cmd_help(k);
@@ -996,12 +1394,20 @@ int main(int argc, char **argv)
 	} else if (!strcmp(cmd, "watch")) {
 		json_decref(a);
 		rc = run_watch(&c);
+	} else if (!strcmp(cmd, "live")) {
+		json_decref(a);
+		const char *fr = opt_val(k, vals, "--frames");
+		rc = run_live(&c, opt_val(k, vals, "-o"), opt_val(k, vals, "--file"), fr ? strtol(fr, NULL, 10) : 0);
+	} else if (wait && !strcmp(cmd, "resolve")) {
+		rc = run_resolve_wait(&c, a);
 	} else if (wait) {
 		rc = run_wait(&c, cmd, a);
 	} else {
-		rc = simple(&c, cmd, a, &reply);
+		/* the protocol's names have '_' where swatchctl's have '-' */
+		rc = simple(&c, !strcmp(cmd, "test-shot") ? "test_shot" : cmd, a, &reply);
 		if (rc == GOT_REPLY) {
-			rc = EX_OK;
+			/* a test shot whose exposure would clip the swatch: what the pre-flight refuses */
+			rc = !strcmp(cmd, "test-shot") && *str(reply, "clips") ? EX_FAIL : EX_OK;
 			if (!c.json) /* else printed by wait_reply */
 				print_reply(cmd, reply);
 			json_decref(reply);
