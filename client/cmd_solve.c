@@ -26,7 +26,28 @@ static void usage(FILE *f)
 		"  --threads N            solver threads (0: every core)\n"
 		"  --no-preview           do not render preview.png\n"
 		"  --no-tile              do not make seamless tiles\n"
+		"  --tile-size PX         the tile's side in pixels (overrides solve.tile_px and the\n"
+		"                         repeat found; the border match still adjusts it a little)\n"
 		"  -q, --quiet            print nothing on success\n");
+}
+
+/* The tile's size, the repeat it holds, and its seam and detail kept on every map. */
+static void print_tile(json_t *t)
+{
+	json_t *sz = json_object_get(t, "size_px");
+	if (!json_is_array(sz))
+		return;
+	printf("tile: %lldx%lld px, %s repeat (%s)\n", (long long)json_integer_value(json_array_get(sz, 0)),
+	       (long long)json_integer_value(json_array_get(sz, 1)), json_string_value(json_object_get(t, "chosen")),
+	       json_string_value(json_object_get(t, "why")));
+	const char *maps[4] = { "albedo", "normal", "alpha", "height" };
+	for (int i = 0; i < 4; i++) {
+		json_t *s = json_object_get(json_object_get(t, "seam"), maps[i]);
+		json_t *d = json_object_get(json_object_get(json_object_get(t, "detail"), maps[i]), "ratio");
+		if (!s)
+			continue;
+		printf("  %-6s seam %.3f, detail kept %.3f\n", maps[i], json_number_value(s), json_number_value(d));
+	}
 }
 
 int cmd_solve(int argc, char **argv)
@@ -38,6 +59,7 @@ int cmd_solve(int argc, char **argv)
 		{ "sigma", required_argument, 0, 'g' }, { "focal", required_argument, 0, 'f' },
 		{ "threads", required_argument, 0, 't' }, { "no-preview", no_argument, 0, 'P' },
 		{ "no-tile", no_argument, 0, 'T' }, { "quiet", no_argument, 0, 'q' },
+		{ "tile-size", required_argument, 0, 'z' },
 		{ "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
 	};
 	struct solve_opts o;
@@ -74,6 +96,12 @@ int cmd_solve(int argc, char **argv)
 			break;
 		case 'P': o.preview = 0; break;
 		case 'T': o.tile = 0; break;
+		case 'z':
+			if (arg_number(optarg, 4, 100000, &v) || v != (int)v)
+				goto bad;
+			o.tile_px = (int)v;
+			o.tile_mm = 0;
+			break;
 		case 'q': quiet = 1; break;
 		case 'h': usage(stdout); return 0;
 		default: usage(stderr); return 2;
@@ -110,6 +138,7 @@ int cmd_solve(int argc, char **argv)
 		       json_string_value(json_object_get(res.material, "lights_from")),
 		       json_number_value(json_object_get(r, "relative_rms_median")),
 		       json_number_value(json_object_get(t, "total")));
+		print_tile(json_object_get(res.material, "tile"));
 		json_t *w = json_object_get(res.material, "warnings");
 		for (size_t i = 0; i < json_array_size(w); i++)
 			printf("warning: %s\n", json_string_value(json_array_get(w, i)));

@@ -78,7 +78,7 @@ static int tile_scores(const struct material *src, const struct material *t, con
 	json_t *seam = json_object(), *seam_xy = json_object(), *detail = json_object();
 	const char *names[4] = { "albedo", "normal", "alpha", "height" };
 	const struct img *ti[4] = { &t->albedo, &t->normal, &t->alpha, &t->height };
-	const struct img *si[4] = { &src->albedo, &src->normal, &src->alpha, NULL };
+	const struct img *si[4] = { &src->albedo, &src->normal, &src->alpha, &src->height };
 	for (int i = 0; i < 4; i++) {
 		if (!ti[i]->data)
 			continue;
@@ -126,6 +126,37 @@ static json_t *lattice_json(const struct tile_lattice *l, double mm)
 	return j;
 }
 
+/* One group's own repeat (tile.h struct tile_repeat). */
+static json_t *repeat_json(const struct tile_repeat *r, double mm)
+{
+	if (r->dim == 0)
+		return json_pack("{s:s, s:b}", "kind", "none", "structured", r->structured);
+	json_t *j = json_pack("{s:s, s:o, s:f}", "kind", r->dim == 2 ? "lattice" : "stripes", "a_px", vec2(r->a),
+			      "peak", r->peak);
+	json_object_set_new(j, r->dim == 2 ? "b_px" : "along", vec2(r->b));
+	if (mm > 0)
+		json_object_set_new(j, "a_mm", scaled2(r->a, mm));
+	if (mm > 0 && r->dim == 2)
+		json_object_set_new(j, "b_mm", scaled2(r->b, mm));
+	return j;
+}
+
+/* Which repeat the tile holds and why, the groups' own repeats and the relief's phase at the
+ * seam, into tj. */
+static void tile_choice_json(const struct tile_plan *p, double mm, json_t *tj)
+{
+	json_object_set_new(tj, "chosen", json_string(p->chosen ? p->chosen : "?"));
+	json_object_set_new(tj, "why", json_string(p->why));
+	json_object_set_new(tj, "repeats", json_pack("{s:o, s:o, s:o}", "colour", repeat_json(&p->lattice.colour, mm),
+						     "relief", repeat_json(&p->lattice.relief, mm), "holes",
+						     repeat_json(&p->lattice.holes, mm)));
+	json_t *ph = json_pack("{s:[f, f], s:[f, f]}", "px", p->phase_px[0], p->phase_px[1], "relief_periods",
+			       p->phase_rel[0], p->phase_rel[1]);
+	if (mm > 0)
+		json_object_set_new(ph, "mm", json_pack("[f, f]", p->phase_px[0] * mm, p->phase_px[1] * mm));
+	json_object_set_new(tj, "relief_phase_error", ph);
+}
+
 /* The tile: plan, warp, integrate its height, score, write tile/. Returns 0; 1 when the maps
  * cannot be tiled (err says why; t is empty); -1 when tile/ cannot be written. */
 static int make_tile(const struct material *m, const struct solve_opts *o, const char *outdir, double mm,
@@ -152,6 +183,7 @@ static int make_tile(const struct material *m, const struct solve_opts *o, const
 	json_t *tj = json_object();
 	json_object_set_new(mj, "tile", tj);
 	json_object_set_new(tj, "method", json_string(p.method));
+	tile_choice_json(&p, mm, tj);
 	json_object_set_new(tj, "axes", json_string("pixels of the full-frame maps: x along columns, y along rows (down)"));
 	json_object_set_new(tj, "lattice", lattice_json(&p.lattice, mm));
 	json_object_set_new(tj, "edges_px", json_pack("{s:o, s:o}", "A", vec2(p.A), "B", vec2(p.B)));
@@ -319,6 +351,19 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 			json_array_append_new(w, json_string(msg));
 		} else {
 			tiled = 1;
+			/* a tile that does not hold the whole pattern says so among the warnings */
+			const char *ch = json_string_value(json_object_get(json_object_get(mj, "tile"), "chosen"));
+			if (ch && (!strcmp(ch, "colour") || !strcmp(ch, "none"))) {
+				json_t *w = json_object_get(mj, "warnings");
+				if (!json_is_array(w)) {
+					w = json_array();
+					json_object_set_new(mj, "warnings", w);
+				}
+				char msg[512];
+				snprintf(msg, sizeof msg, "tile: %s",
+					 json_string_value(json_object_get(json_object_get(mj, "tile"), "why")));
+				json_array_append_new(w, json_string(msg));
+			}
 		}
 	} else {
 		json_object_set_new(mj, "tile", json_pack("{s:b}", "enabled", 0));

@@ -15,12 +15,26 @@
 #define TILE_G_ALPHA 4
 #define TILE_G_HEIGHT 8 /* only where the cut is placed */
 
+/* The repeat of one map group on its own, searched over every shift up to half the analysis
+ * window: dim 2, a lattice (a, b a reduced basis); dim 1, stripes (a the period vector, across
+ * the stripes; b the unit direction along them, where the group does not change); dim 0, no
+ * repeat (structured: the group has a pattern that does not repeat within the window, a print,
+ * rather than noise or a plain colour). */
+struct tile_repeat {
+	int dim;
+	double a[2], b[2];
+	double peak;       /* the group's autocorrelation at its repeat (1 = exact) */
+	int structured;
+};
+
 struct tile_lattice {
-	int found;         /* 1 when the maps repeat on a lattice */
+	int found;         /* 1 when the maps repeat on a common lattice within the window */
 	double a[2], b[2]; /* reduced primitive basis: |a| <= |b|, |a.b| <= |a|^2 / 2 */
 	double peak;       /* autocorrelation at a and b, jointly over the groups (1 = exact) */
 	int groups;        /* TILE_G_* bits of the maps that repeat (the joint lattice is theirs) */
 	int peaks_fitted;  /* lattice points fitted for sub-pixel accuracy */
+	struct tile_repeat colour, relief, holes; /* albedo, normal and alpha each on its own */
+	int norepeat;      /* TILE_G_* bits of the groups with a pattern that does not repeat */
 };
 
 struct tile_opts {
@@ -41,9 +55,19 @@ struct tile_plan {
 	int w, h;           /* tile size in pixels */
 	double ncc[2];      /* border match (normalised cross-correlation) along A and along B */
 	const char *method; /* "lattice", "size" (the user's) or "fallback" (no repeat found) */
+	const char *chosen; /* the repeat the tile holds: "common" (every group's), "colour" (the
+	                     * albedo's: the common one does not fit), "relief", "none", "size" */
+	char why[256];      /* why that one, in words */
+	double phase_px[2]; /* along A and B: how far the edge is from the nearest vector of the
+	                     * repeats it does not hold (the relief's), px; 0 when it holds them all */
+	double phase_rel[2]; /* the same over the length of that repeat's shortest vector */
 };
 
 void tile_opts_default(struct tile_opts *o);
+
+/* 1 when v lies on the repeat r within tol pixels (dim 0: never; dim 1: across the stripes
+ * only). *dist (may be NULL): the distance from v to the nearest vector of r. */
+int tile_on_repeat(const struct tile_repeat *r, const double v[2], double tol, double *dist);
 
 /* Finds the repeat of m's albedo, normals and alpha (those present) from the peaks of their
  * autocorrelation (DFT) in a central window, refined to sub-pixel by fitting many lattice

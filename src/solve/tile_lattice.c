@@ -45,47 +45,6 @@ static float joint_mean(const struct joint *j, int sx, int sy)
 	return j->n ? v / (float)j->n : 0.0f;
 }
 
-typedef float (*ac_fn)(const struct joint *, int, int);
-
-static int is_local_max(const struct joint *j, ac_fn fn, int sx, int sy, float v)
-{
-	for (int dy = -1; dy <= 1; dy++)
-		for (int dx = -1; dx <= 1; dx++) {
-			if (!dx && !dy)
-				continue;
-			float u = fn(j, sx + dx, sy + dy);
-			/* strict on one side so that a flat pair yields one maximum */
-			if (u > v || (u == v && (dy < 0 || (dy == 0 && dx < 0))))
-				return 0;
-		}
-	return 1;
-}
-
-/* Largest local maximum of one group away from the origin, within the half window. */
-static float group_peak(const struct acorr *ac)
-{
-	float best = -1;
-	int hw = ac->aw / 2, hh = ac->ah / 2;
-	for (int sy = 0; sy <= hh; sy++)
-		for (int sx = -hw; sx <= hw; sx++) {
-			if (sy == 0 && sx <= 0)
-				continue;
-			if (sx * sx + sy * sy < 4)
-				continue;
-			float v = tile_ac_at(ac, sx, sy);
-			if (v <= best)
-				continue;
-			int ok = 1;
-			for (int dy = -1; dy <= 1 && ok; dy++)
-				for (int dx = -1; dx <= 1 && ok; dx++)
-					if ((dx || dy) && tile_ac_at(ac, sx + dx, sy + dy) > v)
-						ok = 0;
-			if (ok)
-				best = v;
-		}
-	return best;
-}
-
 /* Parabola through three samples: the offset of its vertex from the middle one, in [-0.5, 0.5]. */
 static double parabola(double l, double c, double r)
 {
@@ -190,6 +149,150 @@ struct cand {
 	float v;
 };
 
+int tile_on_repeat(const struct tile_repeat *r, const double v[2], double tol, double *dist)
+{
+	double d = DBL_MAX;
+	if (r->dim == 2) {
+		double det = cross2(r->a, r->b);
+		if (fabs(det) > 1e-9) {
+			double i = round(cross2(v, r->b) / det), j = round(cross2(r->a, v) / det);
+			d = hypot(v[0] - i * r->a[0] - j * r->b[0], v[1] - i * r->a[1] - j * r->b[1]);
+		}
+	} else if (r->dim == 1) {
+		double aa = r->a[0] * r->a[0] + r->a[1] * r->a[1];
+		if (aa > 0) {
+			double t = (v[0] * r->a[0] + v[1] * r->a[1]) / aa;
+			d = fabs(t - round(t)) * sqrt(aa);
+		}
+	}
+	if (dist)
+		*dist = d;
+	return d <= tol;
+}
+
+/* Whether the group stays at least thr along the line from the origin to c: a ridge, the
+ * autocorrelation of stripes along their direction (a lattice dips between its points). */
+static int on_ridge(const struct acorr *ac, const struct cand *c, float thr)
+{
+	double l = hypot(c->sx, c->sy);
+	for (int t = 1; t <= (int)l; t++) {
+		int x = (int)lround(t * c->sx / l), y = (int)lround(t * c->sy / l);
+		if (tile_ac_at(ac, x, y) < thr)
+			return 0;
+	}
+	return 1;
+}
+
+/* The repeat of one group on its own (struct tile_repeat), in reduced pixels: the local maxima
+ * of its autocorrelation over the half window; the repeat is the shortest one of those as
+ * strong as the strongest within the noise (a shift that matches the weave but not the colour
+ * pattern on it falls short by the colour's share), so the search reaches every scale the
+ * window holds. thr: the group's threshold. */
+static void group_repeat(const struct acorr *ac, struct tile_repeat *r, float *thr_out)
+{
+	memset(r, 0, sizeof *r);
+	*thr_out = 1;
+	/* a pattern: smooth at the pixel scale (not noise) but changing within an eighth of the
+	 * window (not a plain colour under slow shading) */
+	const int d8 = (ac->aw < ac->ah ? ac->aw : ac->ah) / 8;
+	const float near = 0.5f * (tile_ac_at(ac, 1, 0) + tile_ac_at(ac, 0, 1));
+	const float far = 0.5f * (tile_ac_at(ac, d8, 0) + tile_ac_at(ac, 0, d8));
+	r->structured = near >= 0.5f && far < 0.5f;
+	int hw = ac->aw / 2 - 2, hh = ac->ah / 2 - 2;
+	size_t n = 0, cap = 256;
+	struct cand *c = sw_xmalloc(cap * sizeof *c);
+	float vmax = -1;
+	for (int sy = 0; sy <= hh; sy++)
+		for (int sx = -hw; sx <= hw; sx++) {
+			if ((sy == 0 && sx <= 0) || sx * sx + sy * sy < 4)
+				continue;
+			float v = tile_ac_at(ac, sx, sy);
+			if (v < 0.2f)
+				continue;
+			int ok = 1;
+			for (int dy = -1; dy <= 1 && ok; dy++)
+				for (int dx = -1; dx <= 1 && ok; dx++) {
+					if (!dx && !dy)
+						continue;
+					float u = tile_ac_at(ac, sx + dx, sy + dy);
+					if (u > v || (u == v && (dy < 0 || (dy == 0 && dx < 0))))
+						ok = 0;
+				}
+			if (!ok)
+				continue;
+			if (n == cap) {
+				cap *= 2;
+				c = sw_xrealloc_array(c, cap, sizeof *c);
+			}
+			c[n++] = (struct cand){ sx, sy, v };
+			vmax = v > vmax ? v : vmax;
+		}
+	/* A group that does not repeat (noise, a plain colour, a print) has no say. */
+	if (n == 0 || vmax < 0.25f) {
+		free(c);
+		return;
+	}
+	float thr = vmax - (float)fmax(0.05, 0.6 * (1.0 - vmax));
+	thr = thr > 0.8f * vmax ? thr : 0.8f * vmax;
+	*thr_out = thr;
+	/* stripes: a strong peak reached from the origin without a dip */
+	int iridge = -1, ia = -1, ib = -1;
+	for (size_t i = 0; i < n; i++)
+		if (c[i].v >= thr && (iridge < 0 || hypot(c[i].sx, c[i].sy) > hypot(c[iridge].sx, c[iridge].sy)) &&
+		    on_ridge(ac, &c[i], thr - 0.05f))
+			iridge = (int)i;
+	double d[2] = { 0, 0 };
+	if (iridge >= 0) {
+		double l = hypot(c[iridge].sx, c[iridge].sy);
+		d[0] = c[iridge].sx / l;
+		d[1] = c[iridge].sy / l;
+	}
+	for (size_t i = 0; i < n; i++) {
+		if (c[i].v < thr)
+			continue;
+		if (iridge >= 0 && fabs(c[i].sx * d[1] - c[i].sy * d[0]) < 2.0)
+			continue;
+		double l = hypot(c[i].sx, c[i].sy);
+		if (ia < 0 || l < hypot(c[ia].sx, c[ia].sy))
+			ia = (int)i;
+	}
+	for (size_t i = 0; i < n && ia >= 0 && iridge < 0; i++) {
+		if (c[i].v < thr || (int)i == ia)
+			continue;
+		double cr = fabs((double)c[ia].sx * c[i].sy - (double)c[ia].sy * c[i].sx);
+		double l = hypot(c[i].sx, c[i].sy);
+		if (cr < 0.25 * l * hypot(c[ia].sx, c[ia].sy))
+			continue;
+		if (ib < 0 || l < hypot(c[ib].sx, c[ib].sy))
+			ib = (int)i;
+	}
+	struct joint one;
+	memset(&one, 0, sizeof one);
+	one.g[0] = *ac;
+	one.used[0] = 1;
+	one.n = 1;
+	if (ia >= 0 && iridge >= 0) {
+		double pos[2];
+		r->peak = climb(&one, c[ia].sx, c[ia].sy, 1, pos);
+		double t = pos[0] * d[0] + pos[1] * d[1];
+		r->a[0] = pos[0] - t * d[0];
+		r->a[1] = pos[1] - t * d[1];
+		r->b[0] = d[0];
+		r->b[1] = d[1];
+		r->dim = 1;
+	} else if (ia >= 0 && ib >= 0) {
+		double a[2] = { c[ia].sx, c[ia].sy }, b[2] = { c[ib].sx, c[ib].sy }, pa[2], pb[2];
+		reduce_basis(a, b);
+		float va = climb(&one, (int)lround(a[0]), (int)lround(a[1]), 1, pa);
+		float vb = climb(&one, (int)lround(b[0]), (int)lround(b[1]), 1, pb);
+		memcpy(r->a, pa, sizeof pa);
+		memcpy(r->b, pb, sizeof pb);
+		r->peak = va < vb ? va : vb;
+		r->dim = 2;
+	}
+	free(c);
+}
+
 int tile_find_lattice(const struct material *m, const struct tile_opts *o, struct tile_lattice *lat,
 		      struct sw_err *err)
 {
@@ -207,82 +310,109 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 	struct joint j;
 	memset(&j, 0, sizeof j);
 	int groups[3] = { TILE_G_ALBEDO, TILE_G_NORMAL, TILE_G_ALPHA };
+	struct tile_repeat *rep[3] = { &lat->colour, &lat->relief, &lat->holes };
 	int rc = -1;
-	struct cand *cands = NULL;
 	int st[3];
+	float gthr[3] = { 1, 1, 1 };
 	if (tile_window_acorr(m, win, f, o->threads, j.g, st, err))
 		goto out;
 	for (int g = 0; g < 3; g++) {
 		if (!st[g])
 			continue;
-		float pk = group_peak(&j.g[g]);
-		LOG_D("tile: group %d autocorrelation peak %.3f", groups[g], pk);
-		/* A group that does not repeat (noise, a plain colour) has no say. */
-		if (pk >= 0.25f) {
+		group_repeat(&j.g[g], rep[g], &gthr[g]);
+		LOG_D("tile: group %d repeat dim %d a (%.2f, %.2f) b (%.2f, %.2f) peak %.3f", groups[g], rep[g]->dim,
+		      rep[g]->a[0], rep[g]->a[1], rep[g]->b[0], rep[g]->b[1], rep[g]->peak);
+		if (rep[g]->dim > 0) {
 			j.used[g] = 1;
 			j.n++;
 			lat->groups |= groups[g];
-		}
+		} else if (rep[g]->structured)
+			lat->norepeat |= groups[g];
 	}
 	if (!j.n) {
 		rc = 0;
 		goto out;
 	}
 
-	/* Candidate lattice points: local maxima of the joint correlation in the half plane. */
-	int hw = j.g[0].aw / 2 - 2, hh = j.g[0].ah / 2 - 2;
+	/* The common lattice: the vectors of the coarsest group's lattice that lie on every other
+	 * group's repeat, within the half window. */
+	int hw = j.g[0].aw / 2 - 2, hh = j.g[0].ah / 2 - 2, base = -1;
 	for (int g = 0; g < 3; g++)
 		if (j.used[g]) {
 			hw = j.g[g].aw / 2 - 2;
 			hh = j.g[g].ah / 2 - 2;
+			if (rep[g]->dim == 2 && (base < 0 || fabs(cross2(rep[g]->a, rep[g]->b)) >
+							   fabs(cross2(rep[base]->a, rep[base]->b))))
+				base = g;
 		}
+	float thr = 1;
+	for (int g = 0; g < 3; g++)
+		if (j.used[g] && gthr[g] < thr)
+			thr = gthr[g];
+	if (base < 0) {
+		/* Stripes alone repeat along one direction only: no lattice for a tile. */
+		rc = 0;
+		goto out;
+	}
+	const double *ba = rep[base]->a, *bb = rep[base]->b;
+	double area0 = fabs(cross2(ba, bb));
+	int kmax = (int)ceil(hypot(hw, hh) * fmax(len2(ba), len2(bb)) / area0) + 1;
+	double a[2] = { 0, 0 }, b[2] = { 0, 0 };
+	int have_a = 0, have_b = 0;
 	size_t ncand = 0, capc = 256;
-	cands = sw_xmalloc(capc * sizeof *cands);
-	float vmax = -1;
-	for (int sy = 0; sy <= hh; sy++)
-		for (int sx = -hw; sx <= hw; sx++) {
-			if ((sy == 0 && sx <= 0) || sx * sx + sy * sy < 4)
+	double (*vs)[2] = sw_xmalloc(capc * sizeof *vs);
+	for (int bj = -kmax; bj <= kmax; bj++)
+		for (int ai = -kmax; ai <= kmax; ai++) {
+			double v[2] = { ai * ba[0] + bj * bb[0], ai * ba[1] + bj * bb[1] };
+			if ((ai == 0 && bj == 0) || v[1] < -0.5 || (fabs(v[1]) <= 0.5 && v[0] <= 0))
 				continue;
-			float v = joint_min(&j, sx, sy);
-			if (v < 0.2f || !is_local_max(&j, joint_min, sx, sy, v))
+			if (fabs(v[0]) > hw || v[1] > hh)
+				continue;
+			int ok = 1;
+			for (int g = 0; g < 3 && ok; g++)
+				if (j.used[g] && g != base)
+					ok = tile_on_repeat(rep[g], v, 1.0 + 0.01 * len2(v), NULL);
+			if (!ok)
 				continue;
 			if (ncand == capc) {
 				capc *= 2;
-				cands = sw_xrealloc_array(cands, capc, sizeof *cands);
+				vs = sw_xrealloc_array(vs, capc, sizeof *vs);
 			}
-			cands[ncand++] = (struct cand){ sx, sy, v };
-			vmax = v > vmax ? v : vmax;
+			vs[ncand][0] = v[0];
+			vs[ncand][1] = v[1];
+			ncand++;
+			if (!have_a || len2(v) < len2(a)) {
+				memcpy(a, v, sizeof a);
+				have_a = 1;
+			}
 		}
-	if (ncand == 0) {
+	/* b: the least cell area with a, then the shortest */
+	double best_area = DBL_MAX;
+	for (size_t i = 0; i < ncand && have_a; i++) {
+		double ar = fabs(cross2(a, vs[i]));
+		if (ar < 0.1 * len2(a) * len2(vs[i]))
+			continue;
+		if (ar < best_area - 0.05 * area0 || (ar <= best_area + 0.05 * area0 && len2(vs[i]) < len2(b))) {
+			best_area = ar < best_area ? ar : best_area;
+			memcpy(b, vs[i], sizeof b);
+			have_b = 1;
+		}
+	}
+	free(vs);
+	if (!have_b) {
+		/* the common repeat is longer than half the window: no lattice here (the plan
+		 * chooses from the groups' own repeats) */
+		LOG_D("tile: no common lattice of the groups' repeats within the window");
+		for (int g = 0; g < 3; g++)
+			if (rep[g]->dim)
+				for (int c = 0; c < 2; c++) {
+					rep[g]->a[c] *= f;
+					if (rep[g]->dim == 2)
+						rep[g]->b[c] *= f;
+				}
 		rc = 0;
 		goto out;
 	}
-	/* The repeat: the shortest strong peak, then the shortest strong one not along it. */
-	float thr = 0.8f * vmax;
-	int ia = -1, ib = -1;
-	for (size_t i = 0; i < ncand; i++) {
-		if (cands[i].v < thr)
-			continue;
-		double l = hypot(cands[i].sx, cands[i].sy);
-		if (ia < 0 || l < hypot(cands[ia].sx, cands[ia].sy))
-			ia = (int)i;
-	}
-	for (size_t i = 0; i < ncand; i++) {
-		if (cands[i].v < thr || (int)i == ia)
-			continue;
-		double c = fabs((double)cands[ia].sx * cands[i].sy - (double)cands[ia].sy * cands[i].sx);
-		double l = hypot(cands[i].sx, cands[i].sy);
-		if (c < 0.25 * l * hypot(cands[ia].sx, cands[ia].sy))
-			continue;
-		if (ib < 0 || l < hypot(cands[ib].sx, cands[ib].sy))
-			ib = (int)i;
-	}
-	if (ib < 0) {
-		/* Stripes repeat along one direction only: no lattice for a tile. */
-		rc = 0;
-		goto out;
-	}
-	double a[2] = { cands[ia].sx, cands[ia].sy }, b[2] = { cands[ib].sx, cands[ib].sy };
 	reduce_basis(a, b);
 
 	/* Sub-pixel: fit the basis to the lattice points whose peaks are clear in the window,
@@ -343,12 +473,18 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 		lat->a[c] = a[c] * f;
 		lat->b[c] = b[c] * f;
 	}
+	for (int g = 0; g < 3; g++)
+		if (rep[g]->dim)
+			for (int c = 0; c < 2; c++) {
+				rep[g]->a[c] *= f;
+				if (rep[g]->dim == 2)
+					rep[g]->b[c] *= f;
+			}
 	lat->found = 1;
 	lat->peak = vref;
 	lat->peaks_fitted = fitted;
 	rc = 0;
 out:
-	free(cands);
 	for (int g = 0; g < 3; g++)
 		free(j.g[g].r);
 	if (rc == 0 && !lat->found)

@@ -4,7 +4,9 @@
 #include "solve/tile.h"
 
 #include <float.h>
+#include <limits.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -109,12 +111,15 @@ static int match_shift(const struct material *m, int groups, const int t[4], con
 }
 
 /* The lattice vector closest to the axis (axis 0: x, 1: y) in direction, no longer than lmax:
- * the shortest one within max_skew of it and at least min_len long, else the least skewed;
- * never one 45 degrees or more off the axis (that edge would run along the other axis). With
- * other (the edge picked already), only vectors that span a cell of the lattice with it: the
- * two edges of a tile must not be parallel. Returns -1 when there is none. */
+ * the shortest one within max_skew of it and at least min_len long, else (unless need_good)
+ * the least skewed; never one 45 degrees or more off the axis (that edge would run along the
+ * other axis). With other (the edge picked already), only vectors that span a cell of the
+ * lattice with it: the two edges of a tile must not be parallel. With match (a repeat the
+ * lattice does not hold), the vectors nearest to one of match's come first (to a quarter
+ * pixel), the rest as above: the seam keeps match's phase as well as the lattice allows.
+ * Returns -1 when there is none. */
 static int pick_vector(const struct tile_lattice *lat, int axis, double lmax, double min_len, double max_skew,
-		       const double *other, double out[2])
+		       const double *other, int need_good, const struct tile_repeat *match, double out[2])
 {
 	double la = len2(lat->a), lb = len2(lat->b);
 	double lmin = la < lb ? la : lb;
@@ -126,6 +131,7 @@ static int pick_vector(const struct tile_lattice *lat, int axis, double lmax, do
 	if (k > 4096)
 		k = 4096;
 	double best_good = DBL_MAX, best_skew = DBL_MAX, best_skew_len = DBL_MAX;
+	double ph_good = DBL_MAX, ph_any = DBL_MAX;
 	int have_good = 0, have_any = 0;
 	double good[2] = { 0, 0 }, any[2] = { 0, 0 };
 	double tol = tan(max_skew * M_PI / 180.0);
@@ -143,13 +149,21 @@ static int pick_vector(const struct tile_lattice *lat, int axis, double lmax, do
 				continue;
 			if (other && fabs(cross2(other, v)) < 0.5 * area)
 				continue;
-			if (skew <= tol && l >= min_len && l < best_good) {
+			double ph = 0;
+			if (match) {
+				tile_on_repeat(match, v, 0, &ph);
+				ph = round(ph * 4) / 4;
+			}
+			if (skew <= tol && l >= min_len && (ph < ph_good || (ph == ph_good && l < best_good))) {
 				best_good = l;
+				ph_good = ph;
 				good[0] = v[0];
 				good[1] = v[1];
 				have_good = 1;
 			}
-			if (skew < best_skew - 1e-9 || (fabs(skew - best_skew) <= 1e-9 && l < best_skew_len)) {
+			if (ph < ph_any ||
+			    (ph == ph_any && (skew < best_skew - 1e-9 || (fabs(skew - best_skew) <= 1e-9 && l < best_skew_len)))) {
+				ph_any = ph;
 				best_skew = skew;
 				best_skew_len = l;
 				any[0] = v[0];
@@ -162,12 +176,34 @@ static int pick_vector(const struct tile_lattice *lat, int axis, double lmax, do
 		out[1] = good[1];
 		return 0;
 	}
-	if (have_any) {
+	if (have_any && !need_good) {
 		out[0] = any[0];
 		out[1] = any[1];
 		return 0;
 	}
 	return -1;
+}
+
+/* A tile edge along axis from lat: near the axis and held twice by the region (fit: the room
+ * for one), else near the axis and held once, else skewed (twice, then once). */
+static int pick_edge(const struct tile_lattice *lat, int axis, double fit, const struct tile_opts *o,
+		     const double *other, const struct tile_repeat *match, double out[2])
+{
+	for (int pass = 0; pass < 4; pass++)
+		if (!pick_vector(lat, axis, pass % 2 ? fit : 0.5 * fit, o->min_px, o->max_skew_deg, other, pass < 2,
+				 match, out))
+			return 0;
+	return -1;
+}
+
+/* The shortest vector of a repeat (its length: a "period" of it). */
+static double repeat_period(const struct tile_repeat *r)
+{
+	if (r->dim == 1)
+		return len2(r->a);
+	if (r->dim == 2)
+		return fmin(len2(r->a), len2(r->b));
+	return 0;
 }
 
 /* Difference between two pixels of one map group (Euclidean over its channels), clamped. */
@@ -240,13 +276,59 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 	int s = 12;
 	double A0[2], B0[2];
 	int groups = p->lattice.found ? p->lattice.groups : (TILE_G_ALBEDO | TILE_G_NORMAL | TILE_G_ALPHA);
+	int match_groups = groups; /* the groups the border match follows */
 	int user = o->size_px > 0;
 	int size = o->size_px;
-	if (!user && !p->lattice.found) {
-		size = (reg[2] < reg[3] ? reg[2] : reg[3]) / 3;
-		p->method = "fallback";
+	double fit_x = reg[2] - 2.0 * (s + rr + 2), fit_y = reg[3] - 2.0 * (s + rr + 2);
+	const struct tile_lattice *L = &p->lattice;
+	p->chosen = NULL;
+	if (!user && L->found && !(L->norepeat & TILE_G_ALBEDO)) {
+		/* Every group's repeat at once: the tile holds the whole pattern. */
+		if (!pick_edge(L, 0, fit_x, o, NULL, NULL, A0) && !pick_edge(L, 1, fit_y, o, A0, NULL, B0)) {
+			p->method = "lattice";
+			p->chosen = "common";
+			snprintf(p->why, sizeof p->why, "the common repeat of %s fits in the %dx%d maps",
+				 (L->groups & TILE_G_NORMAL) && (L->groups & TILE_G_ALBEDO) ? "colour and relief"
+				 : L->groups & TILE_G_ALBEDO ? "the colour" : "the relief", reg[2], reg[3]);
+		}
 	}
-	if (user || !p->lattice.found) {
+	if (!user && !p->chosen && L->colour.dim == 2 && !(L->norepeat & TILE_G_ALBEDO)) {
+		/* The common repeat does not fit (or is longer than the analysis window): the
+		 * colour's repeat, its edges the ones nearest to the relief's phase. */
+		struct tile_lattice cl = *L;
+		memcpy(cl.a, L->colour.a, sizeof cl.a);
+		memcpy(cl.b, L->colour.b, sizeof cl.b);
+		const struct tile_repeat *match = L->relief.dim ? &L->relief : NULL;
+		if (!pick_edge(&cl, 0, fit_x, o, NULL, match, A0) && !pick_edge(&cl, 1, fit_y, o, A0, match, B0)) {
+			p->method = "lattice";
+			p->chosen = "colour";
+			match_groups = TILE_G_ALBEDO;
+			snprintf(p->why, sizeof p->why,
+				 "the common repeat of colour and relief %s: the tile holds the colour's repeat, "
+				 "its seam at the relief's phase as near as the colour's repeat allows",
+				 L->found ? "does not fit in the maps" : "is longer than half the maps");
+		}
+	}
+	if (!user && !p->chosen && (L->found || L->colour.dim == 2))
+		return sw_err_set(err, "tile: no edge of the repeat (%.1f, %.1f px) fits in the %dx%d maps",
+				  len2(L->found ? L->a : L->colour.a), len2(L->found ? L->b : L->colour.b), reg[2], reg[3]);
+	if (!user && !p->chosen) {
+		p->method = "fallback";
+		p->chosen = "none";
+		if (L->norepeat & TILE_G_ALBEDO) {
+			/* a print: the largest tile the maps allow, its size matched at the borders */
+			size = INT_MAX;
+			snprintf(p->why, sizeof p->why,
+				 "the albedo has a pattern that does not repeat within the %dx%d maps: the tile is "
+				 "the largest the maps allow, at the best border match near it, and it does not repeat",
+				 reg[2], reg[3]);
+		} else {
+			size = (reg[2] < reg[3] ? reg[2] : reg[3]) / 3;
+			snprintf(p->why, sizeof p->why, "nothing repeats in the %dx%d maps", reg[2], reg[3]);
+		}
+		LOG_W("tile: %s", p->why);
+	}
+	if (user || !strcmp(p->chosen, "none")) {
 		int lim = (reg[2] < reg[3] ? reg[2] : reg[3]) - 2 * (s + 8);
 		if (size > lim * 3 / 4)
 			size = lim * 3 / 4;
@@ -257,21 +339,11 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 		A0[1] = 0;
 		B0[0] = 0;
 		B0[1] = size;
-		if (user)
+		if (user) {
 			p->method = "size";
-	} else {
-		/* Each edge at most half the region, so the region holds two repeats along it; when
-		 * the lattice has no such vector, as long as the tile and its border strips fit. */
-		double fit_x = reg[2] - 2.0 * (s + rr + 2), fit_y = reg[3] - 2.0 * (s + rr + 2);
-		if (pick_vector(&p->lattice, 0, 0.5 * fit_x, o->min_px, o->max_skew_deg, NULL, A0) &&
-		    pick_vector(&p->lattice, 0, fit_x, o->min_px, o->max_skew_deg, NULL, A0))
-			return sw_err_set(err, "tile: no edge of the repeat (%.1f, %.1f px) along x fits in the %dx%d maps",
-					  len2(p->lattice.a), len2(p->lattice.b), reg[2], reg[3]);
-		if (pick_vector(&p->lattice, 1, 0.5 * fit_y, o->min_px, o->max_skew_deg, A0, B0) &&
-		    pick_vector(&p->lattice, 1, fit_y, o->min_px, o->max_skew_deg, A0, B0))
-			return sw_err_set(err, "tile: no edge of the repeat (%.1f, %.1f px) along y fits in the %dx%d maps",
-					  len2(p->lattice.a), len2(p->lattice.b), reg[2], reg[3]);
-		p->method = "lattice";
+			p->chosen = "size";
+			snprintf(p->why, sizeof p->why, "the user's size, %d px", size);
+		}
 	}
 	double lA = len2(A0), lB = len2(B0);
 	if (lA < 2 || lB < 2 || fabs(cross2(A0, B0)) < 1.0 || fabs(A0[0]) < 1 || fabs(B0[1]) < 1)
@@ -289,7 +361,7 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 	tl = tl > 1024 ? 1024 : tl;
 	int tb[4] = { oxi + (int)lround(A0[0] * 0.5) - tl / 2, oyi - s, tl, 2 * s };
 	double B[2], A[2];
-	if (match_shift(m, groups, tb, B0, rr, B, &p->ncc[1], err))
+	if (match_shift(m, match_groups, tb, B0, rr, B, &p->ncc[1], err))
 		return -1;
 	/* The copy beside: a strip along the left border against the map shifted by A. */
 	int th = (int)lround(B[1]);
@@ -298,7 +370,7 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 		return sw_err_set(err, "tile: degenerate tile edges (%.2f, %.2f) and (%.2f, %.2f)", A0[0], A0[1],
 				  B[0], B[1]);
 	int ta[4] = { oxi - s, oyi + (int)lround(B0[1] * 0.5) - th / 2, 2 * s, th };
-	if (match_shift(m, groups, ta, A0, rr, A, &p->ncc[0], err))
+	if (match_shift(m, match_groups, ta, A0, rr, A, &p->ncc[0], err))
 		return -1;
 	memcpy(p->A, A, sizeof A);
 	memcpy(p->B, B, sizeof B);
@@ -330,8 +402,15 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 			return sw_err_set(err, "tile: the %dx%d tile does not fit in the %dx%d maps", p->w, p->h,
 					  reg[2], reg[3]);
 	}
-	LOG_I("tile: %s, A (%.2f, %.2f) B (%.2f, %.2f), %dx%d px, border match %.3f %.3f", p->method, A[0],
-	      A[1], B[0], B[1], p->w, p->h, p->ncc[0], p->ncc[1]);
+	/* what the seam leaves of the relief's phase (0 on a tile of the common repeat) */
+	double per = repeat_period(&p->lattice.relief);
+	for (int e = 0; e < 2 && per > 0; e++) {
+		tile_on_repeat(&p->lattice.relief, e ? B : A, 0, &p->phase_px[e]);
+		p->phase_rel[e] = p->phase_px[e] / per;
+	}
+	LOG_I("tile: %s (%s), A (%.2f, %.2f) B (%.2f, %.2f), %dx%d px, border match %.3f %.3f, relief phase %.2f %.2f px",
+	      p->method, p->chosen, A[0], A[1], B[0], B[1], p->w, p->h, p->ncc[0], p->ncc[1], p->phase_px[0],
+	      p->phase_px[1]);
 	return 0;
 }
 
