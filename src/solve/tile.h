@@ -24,6 +24,8 @@ struct tile_repeat {
 	int dim;
 	double a[2], b[2];
 	double peak;       /* the group's autocorrelation at its repeat (1 = exact) */
+	double far;        /* its mean at the lattice's points far from the origin (the outer half
+	                    * of the window's reach) */
 	int structured;
 };
 

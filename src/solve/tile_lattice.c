@@ -170,13 +170,16 @@ int tile_on_repeat(const struct tile_repeat *r, const double v[2], double tol, d
 	return d <= tol;
 }
 
-/* Whether the group stays at least thr along the line from the origin to c: a ridge, the
- * autocorrelation of stripes along their direction (a lattice dips between its points). */
-static int on_ridge(const struct acorr *ac, const struct cand *c, float thr)
+/* Whether the group stays at least thr along the line from the origin through c to the
+ * window's reach R: a ridge, the autocorrelation of stripes along their direction (a lattice
+ * dips between its points; a print fades with the shift). */
+static int on_ridge(const struct acorr *ac, const struct cand *c, float thr, double R)
 {
 	double l = hypot(c->sx, c->sy);
-	for (int t = 1; t <= (int)l; t++) {
+	for (int t = 1; t <= (int)R; t++) {
 		int x = (int)lround(t * c->sx / l), y = (int)lround(t * c->sy / l);
+		if (abs(x) > ac->aw / 2 - 2 || y > ac->ah / 2 - 2 || y < -(ac->ah / 2 - 2))
+			break;
 		if (tile_ac_at(ac, x, y) < thr)
 			return 0;
 	}
@@ -239,7 +242,7 @@ static void group_repeat(const struct acorr *ac, struct tile_repeat *r, float *t
 	int iridge = -1, ia = -1, ib = -1;
 	for (size_t i = 0; i < n; i++)
 		if (c[i].v >= thr && (iridge < 0 || hypot(c[i].sx, c[i].sy) > hypot(c[iridge].sx, c[iridge].sy)) &&
-		    on_ridge(ac, &c[i], thr - 0.05f))
+		    on_ridge(ac, &c[i], thr, hw < hh ? hw : hh))
 			iridge = (int)i;
 	double d[2] = { 0, 0 };
 	if (iridge >= 0) {
@@ -289,6 +292,19 @@ static void group_repeat(const struct acorr *ac, struct tile_repeat *r, float *t
 		memcpy(r->b, pb, sizeof pb);
 		r->peak = va < vb ? va : vb;
 		r->dim = 2;
+		/* far from the origin: a repeat stays as strong; a pattern over the weave that does
+		 * not repeat (a print) fades with the shift */
+		double R = hw < hh ? hw : hh, sum = 0;
+		int nfar = 0, k = (int)ceil(R * fmax(len2(pa), len2(pb)) / fabs(cross2(pa, pb))) + 1;
+		for (int bj = -k; bj <= k; bj++)
+			for (int ai = -k; ai <= k; ai++) {
+				double v[2] = { ai * pa[0] + bj * pb[0], ai * pa[1] + bj * pb[1] }, pos[2];
+				if (v[1] < 0 || len2(v) < 0.5 * R || len2(v) > R - 1)
+					continue;
+				sum += climb(&one, (int)lround(v[0]), (int)lround(v[1]), 1, pos);
+				nfar++;
+			}
+		r->far = nfar ? (float)(sum / nfar) : r->peak;
 	}
 	free(c);
 }
@@ -320,8 +336,24 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 		if (!st[g])
 			continue;
 		group_repeat(&j.g[g], rep[g], &gthr[g]);
-		LOG_D("tile: group %d repeat dim %d a (%.2f, %.2f) b (%.2f, %.2f) peak %.3f", groups[g], rep[g]->dim,
-		      rep[g]->a[0], rep[g]->a[1], rep[g]->b[0], rep[g]->b[1], rep[g]->peak);
+		LOG_D("tile: group %d repeat dim %d a (%.2f, %.2f) b (%.2f, %.2f) peak %.3f, far %.3f", groups[g],
+		      rep[g]->dim, rep[g]->a[0], rep[g]->a[1], rep[g]->b[0], rep[g]->b[1], rep[g]->peak, rep[g]->far);
+	}
+	/* A colour pattern that does not repeat over a weave that does (a print): the albedo's
+	 * lattice (the weave's, seen through the print) fades far from the origin where the
+	 * relief's does not; the relief's own fading (perspective, a fold) is the reference. */
+	if (rep[0]->dim == 2) {
+		double fa = rep[0]->far / fmax(rep[0]->peak, 1e-6);
+		double fr = rep[1]->dim == 2 ? rep[1]->far / fmax(rep[1]->peak, 1e-6) : 1.0;
+		LOG_D("tile: albedo keeps %.3f of its peak far out, the relief %.3f", fa, fr);
+		if (fa < fr - 0.15) {
+			rep[0]->dim = 0;
+			rep[0]->structured = 1;
+		}
+	}
+	for (int g = 0; g < 3; g++) {
+		if (!st[g])
+			continue;
 		if (rep[g]->dim > 0) {
 			j.used[g] = 1;
 			j.n++;

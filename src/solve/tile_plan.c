@@ -184,14 +184,14 @@ static int pick_vector(const struct tile_lattice *lat, int axis, double lmax, do
 	return -1;
 }
 
-/* A tile edge along axis from lat: near the axis and held twice by the region (fit: the room
- * for one), else near the axis and held once, else skewed (twice, then once). */
+/* A tile edge along axis from lat: held twice by the region (fit: the room for one), else once;
+ * near the axis, or (skewed) the least skewed one. */
 static int pick_edge(const struct tile_lattice *lat, int axis, double fit, const struct tile_opts *o,
-		     const double *other, const struct tile_repeat *match, double out[2])
+		     const double *other, const struct tile_repeat *match, int skewed, double out[2])
 {
-	for (int pass = 0; pass < 4; pass++)
-		if (!pick_vector(lat, axis, pass % 2 ? fit : 0.5 * fit, o->min_px, o->max_skew_deg, other, pass < 2,
-				 match, out))
+	for (int pass = 0; pass < 2; pass++)
+		if (!pick_vector(lat, axis, pass ? fit : 0.5 * fit, o->min_px, o->max_skew_deg, other, !skewed, match,
+				 out))
 			return 0;
 	return -1;
 }
@@ -282,34 +282,40 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 	double fit_x = reg[2] - 2.0 * (s + rr + 2), fit_y = reg[3] - 2.0 * (s + rr + 2);
 	const struct tile_lattice *L = &p->lattice;
 	p->chosen = NULL;
-	if (!user && L->found && !(L->norepeat & TILE_G_ALBEDO)) {
+	/* Edges near the axes before skewed ones (the warp shears a skewed tile): the common
+	 * repeat, else the colour's; then the same skewed. */
+	for (int skewed = 0; skewed < 2 && !user && !p->chosen && !(L->norepeat & TILE_G_ALBEDO); skewed++) {
 		/* Every group's repeat at once: the tile holds the whole pattern. */
-		if (!pick_edge(L, 0, fit_x, o, NULL, NULL, A0) && !pick_edge(L, 1, fit_y, o, A0, NULL, B0)) {
+		if (L->found && !pick_edge(L, 0, fit_x, o, NULL, NULL, skewed, A0) &&
+		    !pick_edge(L, 1, fit_y, o, A0, NULL, skewed, B0)) {
 			p->method = "lattice";
 			p->chosen = "common";
 			snprintf(p->why, sizeof p->why, "the common repeat of %s fits in the %dx%d maps",
 				 (L->groups & TILE_G_NORMAL) && (L->groups & TILE_G_ALBEDO) ? "colour and relief"
 				 : L->groups & TILE_G_ALBEDO ? "the colour" : "the relief", reg[2], reg[3]);
+			break;
 		}
-	}
-	if (!user && !p->chosen && L->colour.dim == 2 && !(L->norepeat & TILE_G_ALBEDO)) {
+		if (L->colour.dim != 2)
+			continue;
 		/* The common repeat does not fit (or is longer than the analysis window): the
 		 * colour's repeat, its edges the ones nearest to the relief's phase. */
 		struct tile_lattice cl = *L;
 		memcpy(cl.a, L->colour.a, sizeof cl.a);
 		memcpy(cl.b, L->colour.b, sizeof cl.b);
 		const struct tile_repeat *match = L->relief.dim ? &L->relief : NULL;
-		if (!pick_edge(&cl, 0, fit_x, o, NULL, match, A0) && !pick_edge(&cl, 1, fit_y, o, A0, match, B0)) {
+		if (!pick_edge(&cl, 0, fit_x, o, NULL, match, skewed, A0) &&
+		    !pick_edge(&cl, 1, fit_y, o, A0, match, skewed, B0)) {
 			p->method = "lattice";
 			p->chosen = "colour";
 			match_groups = TILE_G_ALBEDO;
 			snprintf(p->why, sizeof p->why,
 				 "the common repeat of colour and relief %s: the tile holds the colour's repeat, "
 				 "its seam at the relief's phase as near as the colour's repeat allows",
-				 L->found ? "does not fit in the maps" : "is longer than half the maps");
+				 L->found ? "does not fit in the maps with edges near the axes"
+					  : "is longer than half the maps");
 		}
 	}
-	if (!user && !p->chosen && (L->found || L->colour.dim == 2))
+	if (!user && !p->chosen && (L->found || L->colour.dim == 2) && !(L->norepeat & TILE_G_ALBEDO))
 		return sw_err_set(err, "tile: no edge of the repeat (%.1f, %.1f px) fits in the %dx%d maps",
 				  len2(L->found ? L->a : L->colour.a), len2(L->found ? L->b : L->colour.b), reg[2], reg[3]);
 	if (!user && !p->chosen) {

@@ -27,8 +27,37 @@ struct pt {
 	int i, j;
 };
 
+static double course_px(const struct fab_spec *s)
+{
+	return s->course > 0 ? s->course : 0.8 * s->period;
+}
+
+/* A jersey knit: on each wale i and course j a loop of two legs leaning to the middle, each a
+ * round yarn; the legs meet the next course at its ends (the height fades there). */
+static void eval_knit(const struct fab_spec *s, double x, double y, struct pt *o)
+{
+	double th = s->angle_deg * M_PI / 180.0, c = cos(th), sn = sin(th);
+	double su = (c * x + sn * y) / s->period, tu = (-sn * x + c * y) / course_px(s);
+	int i = (int)floor(su), j = (int)floor(tu);
+	double fs = su - i - 0.5, ft = tu - j - 0.5;
+	double dl = fabs(fs + 0.25 - 0.3 * ft), dr = fabs(fs - 0.25 + 0.3 * ft);
+	double pl = dl < 0.22 ? cos(M_PI * dl / 0.44) : 0, pr = dr < 0.22 ? cos(M_PI * dr / 0.44) : 0;
+	double env = 0.6 + 0.4 * cos(M_PI * ft);
+	o->hw = pl * pl * env;
+	o->hf = pr * pr * env;
+	o->h = s->amp * (o->hw > o->hf ? o->hw : o->hf);
+	double a = (fmin(dl, dr) - 0.2) / 0.05;
+	o->alpha = 1 - (a < 0 ? 0 : a > 1 ? 1 : a);
+	o->i = i;
+	o->j = j;
+}
+
 static void eval(const struct fab_spec *s, double x, double y, struct pt *o)
 {
+	if (s->weave == FAB_KNIT) {
+		eval_knit(s, x, y, o);
+		return;
+	}
 	double th = s->angle_deg * M_PI / 180.0, c = cos(th), sn = sin(th);
 	double su = (c * x + sn * y) / s->period, tu = (-sn * x + c * y) / s->period;
 	int i = (int)floor(su), j = (int)floor(tu);
@@ -58,9 +87,15 @@ static void colour(const struct fab_spec *s, int idx, int warp, double out[3])
 	static const double pal[4][3] = { { 0.50, 0.08, 0.08 }, { 0.08, 0.12, 0.40 }, { 0.70, 0.68, 0.55 },
 					  { 0.08, 0.30, 0.10 } };
 	static const int stripes[8] = { 0, 0, 1, 1, 1, 2, 0, 3 };
-	if (s->plaid > 0) {
-		int k = ((idx % s->plaid) + s->plaid) % s->plaid;
-		const double *p = pal[stripes[k * 8 / s->plaid]];
+	int per = warp ? (s->stripe_x > 0 ? s->stripe_x : s->plaid) : (s->stripe_y > 0 ? s->stripe_y : s->plaid);
+	if (s->check > 0) {
+		int k = (((idx % (2 * s->check)) + 2 * s->check) % (2 * s->check)) / s->check;
+		memcpy(out, pal[k ? 2 : 1], 3 * sizeof *out);
+		return;
+	}
+	if (per > 0) {
+		int k = ((idx % per) + per) % per;
+		const double *p = pal[stripes[k * 8 / per]];
 		memcpy(out, p, 3 * sizeof *out);
 		return;
 	}
@@ -80,6 +115,19 @@ int fab_make(const struct fab_spec *s, struct material *m, struct img *height, d
 		img_alloc(height, s->w, s->h, 1, IMG_F32, NULL);
 	unsigned st = s->seed ? s->seed : 12345u;
 	const double e = 0.25;
+	/* the print: blobs of random size, place and colour (a tint over the yarn colours) */
+	enum { NBLOB = 48 };
+	double blob[NBLOB][6];
+	unsigned bs = st ^ 0x9e3779b9u;
+	for (int b = 0; b < NBLOB && s->print; b++) {
+		for (int k = 0; k < 6; k++) {
+			bs = bs * 1664525u + 1013904223u;
+			blob[b][k] = ((bs >> 8) + 0.5) / 16777216.0;
+		}
+		blob[b][0] *= s->w;
+		blob[b][1] *= s->h;
+		blob[b][2] = 6 + 0.08 * (s->w < s->h ? s->w : s->h) * blob[b][2];
+	}
 	for (int y = 0; y < s->h; y++)
 		for (int x = 0; x < s->w; x++) {
 			struct pt p, px0, px1, py0, py1;
@@ -97,10 +145,38 @@ int fab_make(const struct fab_spec *s, struct material *m, struct img *height, d
 			for (int k = 0; k < 3; k++)
 				nd[k] = (float)(n[k] / l);
 			double cw[3], cf[3];
-			colour(s, p.i, 1, cw);
-			colour(s, p.j, 0, cf);
+			if (s->weave == FAB_KNIT) {
+				/* one yarn a course: the stripes and checks run by course (and wale) */
+				double ck[3];
+				colour(s, p.j, 0, cw);
+				if (s->stripe_x > 0 || s->plaid > 0) {
+					colour(s, p.i, 1, ck);
+					for (int k = 0; k < 3; k++)
+						cw[k] = 0.5 * (cw[k] + ck[k]);
+				}
+				memcpy(cf, cw, sizeof cw);
+			} else {
+				colour(s, p.i, 1, cw);
+				colour(s, p.j, 0, cf);
+			}
+			for (int b = 0; b < NBLOB && s->print; b++) {
+				double r2 = ((x - blob[b][0]) * (x - blob[b][0]) + (y - blob[b][1]) * (y - blob[b][1])) /
+					    (blob[b][2] * blob[b][2]);
+				double wgt = exp(-r2);
+				for (int k = 0; k < 3; k++) {
+					cw[k] = (1 - wgt) * cw[k] + wgt * (0.1 + 0.8 * blob[b][3 + k]);
+					cf[k] = (1 - wgt) * cf[k] + wgt * (0.1 + 0.8 * blob[b][3 + k]);
+				}
+			}
 			double t = 1.0 / (1.0 + exp(-12.0 * (p.hw - p.hf)));
 			double shade = 0.7 + 0.3 * (p.hw > p.hf ? p.hw : p.hf);
+			if (s->printed) {
+				/* the pattern alone, half warp and half weft colour */
+				for (int k = 0; k < 3; k++)
+					cw[k] = cf[k] = 0.5 * (cw[k] + cf[k]);
+				t = 1;
+				shade = 1;
+			}
 			float *ad = img_f32(&m->albedo, x, y);
 			for (int k = 0; k < 3; k++)
 				ad[k] = (float)(shade * (t * cw[k] + (1 - t) * cf[k]) + s->noise * fab_gauss(&st));
@@ -111,23 +187,57 @@ int fab_make(const struct fab_spec *s, struct material *m, struct img *height, d
 				*img_f32(height, x, y) = (float)p.h;
 		}
 	if (lat) {
-		/* primitive lattice in thread units */
+		/* the weave's primitive lattice in thread units (knit: wales, courses) */
 		double u[2][2];
-		if (s->plaid > 0) {
-			u[0][0] = s->plaid; u[0][1] = 0;
-			u[1][0] = 0; u[1][1] = s->plaid;
-		} else if (s->weave == FAB_PLAIN) {
+		if (s->weave == FAB_PLAIN) {
 			/* a plain weave repeats on the diagonals (the holes on every thread) */
 			u[0][0] = 1; u[0][1] = 1;
 			u[1][0] = 1; u[1][1] = -1;
-		} else {
+		} else if (s->weave == FAB_TWILL) {
 			u[0][0] = 1; u[0][1] = -1;
 			u[1][0] = 2; u[1][1] = 2;
+		} else {
+			u[0][0] = 1; u[0][1] = 0;
+			u[1][0] = 0; u[1][1] = 1;
+		}
+		/* with a colour pattern: the weave's vectors on whole colour repeats along each axis
+		 * (by enumeration: the shortest, then the least cell with it) */
+		int px = s->check > 0 ? 2 * s->check : s->stripe_x > 0 ? s->stripe_x : s->plaid;
+		int py = s->check > 0 ? 2 * s->check : s->stripe_y > 0 ? s->stripe_y : s->plaid;
+		if (s->print)
+			px = py = 0;
+		if (px > 0 || py > 0) {
+			double best[2][2] = { { 0, 0 }, { 0, 0 } }, bl = 1e30, ba = 1e30;
+			int have = 0;
+			for (int pass = 0; pass < 2; pass++)
+				for (int m = -80; m <= 80; m++)
+					for (int n = -80; n <= 80; n++) {
+						double v0 = m * u[0][0] + n * u[1][0], v1 = m * u[0][1] + n * u[1][1];
+						if ((m == 0 && n == 0) || (px > 0 && fmod(fabs(v0), px) != 0) ||
+						    (py > 0 && fmod(fabs(v1), py) != 0))
+							continue;
+						double l = hypot(v0, v1);
+						if (pass == 0 && l < bl) {
+							bl = l;
+							best[0][0] = v0;
+							best[0][1] = v1;
+							have = 1;
+						}
+						double ar = fabs(best[0][0] * v1 - best[0][1] * v0);
+						if (pass == 1 && ar > 1e-9 && (ar < ba - 1e-9 || (fabs(ar - ba) <= 1e-9 && l < hypot(best[1][0], best[1][1])))) {
+							ba = ar;
+							best[1][0] = v0;
+							best[1][1] = v1;
+						}
+					}
+			if (have)
+				memcpy(u, best, sizeof u);
 		}
 		double th = s->angle_deg * M_PI / 180.0, c = cos(th), sn = sin(th);
+		double sy = s->weave == FAB_KNIT ? course_px(s) : s->period;
 		for (int k = 0; k < 2; k++) {
-			lat[k][0] = s->period * (c * u[k][0] - sn * u[k][1]);
-			lat[k][1] = s->period * (sn * u[k][0] + c * u[k][1]);
+			lat[k][0] = c * s->period * u[k][0] - sn * sy * u[k][1];
+			lat[k][1] = sn * s->period * u[k][0] + c * sy * u[k][1];
 		}
 	}
 	return 0;

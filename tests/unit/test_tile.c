@@ -1,5 +1,8 @@
-/* test_tile.c: the repeat and the seamless tile on procedural weaves of known lattice: a plain
- * weave, a twill at 17 degrees and a plaid over 8 threads. The repeat must be found within 1%,
+/* test_tile.c: the repeat and the seamless tile on procedural weaves of known lattice (fabgen:
+ * our own model, not a measurement; tests/scenes and tests/tools/accuracy.py hold the rendered
+ * truth): a plain weave, a twill at 17 degrees, plaids over plain and twill, stripes over a
+ * twill and over a knit (different periods in x and y), a check, a print that does not repeat,
+ * and a colour repeat whose common lattice with the weave the map cannot hold. The repeat must be found within 1%,
  * the tile's seam score be at most 1.1 for albedo and normals, and its detail stay within 10%
  * of the source's. The detail score (eight pixels at a time, interleaved or in planes) must
  * match a plain double-precision sum within 1e-5 (relative: its square roots are Newton steps
@@ -10,12 +13,35 @@
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <cmocka.h>
 
 #include "../lib/fabgen.h"
 #include "solve/tile.h"
 
-static void check_fabric(const struct fab_spec *s, const char *name)
+/* check_fabric, and the tile holds the whole pattern: chosen "common", each side at least
+ * min_w, min_h pixels (the colour repeat along it). */
+static void check_fabric_seam(const struct fab_spec *s, const char *name, double seam_max);
+static void check_whole(const struct fab_spec *s, const char *name, double min_w, double min_h, double seam_max)
+{
+	struct material m;
+	struct sw_err err = { 0 };
+	fab_make(s, &m, NULL, NULL);
+	struct tile_opts o;
+	tile_opts_default(&o);
+	struct tile_plan p;
+	assert_int_equal(tile_make_plan(&m, &o, &p, &err), 0);
+	printf("%s: %s, %dx%d px (the colour repeat: %.1f x %.1f): %s\n", name, p.chosen, p.w, p.h, min_w, min_h,
+	       p.why);
+	assert_string_equal(p.chosen, "common");
+	assert_true(p.w >= 0.98 * min_w && p.h >= 0.98 * min_h);
+	material_free(&m);
+	check_fabric_seam(s, name, seam_max);
+}
+
+/* The lattice found, the tile's edges on it, its border match at most 1.1, its seams at most
+ * seam_max and its detail within 10% of the source's. */
+static void check_fabric_seam(const struct fab_spec *s, const char *name, double seam_max)
 {
 	struct material m, t;
 	double lat[2][2];
@@ -51,12 +77,17 @@ static void check_fabric(const struct fab_spec *s, const char *name)
 		double ds = tile_detail(src[k], 0, 0, 0, 0), dt = tile_detail(til[k], 0, 0, 0, 0);
 		printf("%s %s: seam %.3f (x %.3f, y %.3f), detail source %.5f tile %.5f ratio %.3f\n", name, mn[k],
 		       seam, sx, sy, ds, dt, dt / ds);
-		assert_true(seam <= 1.1);
-		assert_true(sx <= 1.1 && sy <= 1.1);
+		assert_true(seam <= seam_max);
+		assert_true(sx <= seam_max && sy <= seam_max);
 		assert_true(fabs(dt / ds - 1.0) <= 0.10);
 	}
 	material_free(&t);
 	material_free(&m);
+}
+
+static void check_fabric(const struct fab_spec *s, const char *name)
+{
+	check_fabric_seam(s, name, 1.1);
 }
 
 static void test_plain(void **state)
@@ -89,6 +120,115 @@ static void test_plaid(void **state)
 	struct fab_spec s = { .w = 352, .h = 320, .period = 7, .weave = FAB_PLAIN, .plaid = 8, .amp = 2.2,
 			      .noise = 0.004, .seed = 4 };
 	check_fabric(&s, "plaid 8 threads");
+}
+
+static void test_plaid_plain_14(void **state)
+{
+	(void)state;
+	struct fab_spec s = { .w = 320, .h = 320, .period = 7, .weave = FAB_PLAIN, .plaid = 14, .amp = 2.2,
+			      .noise = 0.004, .seed = 11 };
+	check_whole(&s, "plaid 14 over plain", 98, 98, 1.1);
+}
+
+static void test_plaid_twill(void **state)
+{
+	(void)state;
+	/* a 10-thread plaid over a 2/2 twill: the whole pattern is 20 threads along each axis */
+	struct fab_spec s = { .w = 320, .h = 320, .period = 6, .weave = FAB_TWILL, .plaid = 10, .amp = 2.2,
+			      .noise = 0.004, .seed = 12 };
+	/* the seam on the normals 1.33: every cut along an axis crosses the twill's diagonal
+	 * ridges where they are steep, and the cut is placed where the plaid's colour is quiet;
+	 * the border match (1.000) says the tile repeats exactly */
+	check_whole(&s, "plaid 10 over twill", 120, 120, 1.35);
+}
+
+static void test_stripe_twill(void **state)
+{
+	(void)state;
+	/* a 10-thread warp stripe over a twill (as the rendered twill-stripe): 20 x 4 threads */
+	struct fab_spec s = { .w = 320, .h = 320, .period = 6.4, .weave = FAB_TWILL, .stripe_x = 10, .amp = 2.2,
+			      .noise = 0.004, .seed = 13 };
+	check_whole(&s, "stripe 10 over twill", 128, 25.6, 1.1);
+}
+
+static void test_stripes_knit(void **state)
+{
+	(void)state;
+	/* 8-course stripes over a jersey knit (8 px wales, 6 px courses): 8 x 48 px, one period
+	 * along each axis, different in x and y */
+	struct fab_spec s = { .w = 256, .h = 256, .period = 8, .course = 6, .weave = FAB_KNIT, .stripe_y = 8,
+			      .amp = 2.2, .noise = 0.004, .seed = 14 };
+	check_whole(&s, "stripes 8 over knit", 8, 48, 1.1);
+}
+
+static void test_check(void **state)
+{
+	(void)state;
+	struct fab_spec s = { .w = 320, .h = 320, .period = 7, .weave = FAB_PLAIN, .check = 4, .amp = 2.2,
+			      .noise = 0.004, .seed = 15 };
+	check_whole(&s, "check 4 over plain", 56, 56, 1.1);
+}
+
+static void test_print(void **state)
+{
+	(void)state;
+	/* a print that does not repeat: a warning's reason and the largest tile, not the weave's
+	 * small one (which the same weave without the print gets) */
+	for (int print = 1; print >= 0; print--) {
+		struct fab_spec s = { .w = 256, .h = 256, .period = 8, .weave = FAB_PLAIN, .print = print, .amp = 2.2,
+				      .noise = 0.004, .seed = 16 };
+		struct material m;
+		struct sw_err err = { 0 };
+		fab_make(&s, &m, NULL, NULL);
+		struct tile_opts o;
+		tile_opts_default(&o);
+		struct tile_plan p;
+		int rc = tile_make_plan(&m, &o, &p, &err);
+		if (rc)
+			printf("%s\n", err.msg);
+		assert_int_equal(rc, 0);
+		printf("%s: %s (%s), %dx%d px: %s\n", print ? "print over plain" : "plain", p.chosen, p.method, p.w, p.h,
+		       p.why);
+		if (print) {
+			assert_string_equal(p.chosen, "none");
+			assert_true(p.lattice.norepeat & TILE_G_ALBEDO);
+			assert_non_null(strstr(p.why, "does not repeat"));
+			assert_true(p.w >= 140 && p.h >= 140);
+		} else {
+			assert_string_equal(p.chosen, "common");
+			assert_true(p.w <= 64 && p.h <= 64);
+		}
+		material_free(&m);
+	}
+}
+
+static void test_colour_when_common_too_large(void **state)
+{
+	(void)state;
+	/* a check of 5 + 5 threads printed on a twill: colour 10 threads, common 20 along x, and
+	 * the map (150 px across) holds 10 threads (60 px) but not 20 (120 px). The tile holds the
+	 * colour's repeat; the twill's nearest vector to (10, 0) threads is (11, 1) or (9, -1): a
+	 * phase error of sqrt 2 threads, 8.49 px, at the seam. */
+	struct fab_spec s = { .w = 150, .h = 320, .period = 6, .weave = FAB_TWILL, .check = 5, .printed = 1,
+			      .amp = 2.2, .noise = 0.004, .seed = 17 };
+	struct material m;
+	struct sw_err err = { 0 };
+	fab_make(&s, &m, NULL, NULL);
+	struct tile_opts o;
+	tile_opts_default(&o);
+	struct tile_plan p;
+	assert_int_equal(tile_make_plan(&m, &o, &p, &err), 0);
+	printf("check printed on twill in 150 px: %s, A (%.2f, %.2f) B (%.2f, %.2f), relief phase %.2f %.2f px "
+	       "(%.2f %.2f periods): %s\n",
+	       p.chosen, p.A[0], p.A[1], p.B[0], p.B[1], p.phase_px[0], p.phase_px[1], p.phase_rel[0], p.phase_rel[1],
+	       p.why);
+	assert_string_equal(p.chosen, "colour");
+	const double ca[2] = { 60, 0 }, cb[2] = { 0, 60 };
+	assert_true(fab_on_lattice(p.A, ca, cb, 0.01));
+	assert_true(fab_on_lattice(p.B, ca, cb, 0.01));
+	assert_true(fabs(p.A[0] - 60) < 1 && fabs(p.A[1]) < 1);
+	assert_true(fabs(p.phase_px[0] - 6 * sqrt(2)) < 1.0);
+	material_free(&m);
 }
 
 static void test_tall_repeat(void **state)
@@ -301,6 +441,13 @@ int main(void)
 		cmocka_unit_test(test_plain_off_grid),
 		cmocka_unit_test(test_twill_angle),
 		cmocka_unit_test(test_plaid),
+		cmocka_unit_test(test_plaid_plain_14),
+		cmocka_unit_test(test_plaid_twill),
+		cmocka_unit_test(test_stripe_twill),
+		cmocka_unit_test(test_stripes_knit),
+		cmocka_unit_test(test_check),
+		cmocka_unit_test(test_print),
+		cmocka_unit_test(test_colour_when_common_too_large),
 		cmocka_unit_test(test_tall_repeat),
 		cmocka_unit_test(test_repeat_too_large),
 		cmocka_unit_test(test_user_size),
