@@ -86,7 +86,7 @@ static int tile_scores(const struct material *src, const struct material *t, con
 		json_object_set_new(seam, names[i], json_real(s));
 		json_object_set_new(seam_xy, names[i], json_pack("[f, f]", sx, sy));
 		if (si[i] && si[i]->data) {
-			double ds = tile_detail_masked(si[i], &src->mask, threads), dt = tile_detail(ti[i], 0, 0, 0, 0);
+			double ds = tile_detail_inside(si[i], &src->mask, 8, threads), dt = tile_detail(ti[i], 0, 0, 0, 0);
 			json_object_set_new(detail, names[i],
 					    json_pack("{s:f, s:f, s:f}", "source", ds, "tile", dt, "ratio",
 						      ds > 0 ? dt / ds : 1.0));

@@ -108,5 +108,8 @@ double tile_detail(const struct img *im, int x0, int y0, int w, int h);
 /* tile_detail over the pixel pairs inside mask (> 0.5); the whole image when mask is NULL,
  * empty or of another size. Over `threads` threads (0: every core). */
 double tile_detail_masked(const struct img *im, const struct img *mask, int threads);
+/* The same over the mask eroded by margin pixels: away from the swatch's edge, where the
+ * pixel filter mixes the table in (the source's detail without that edge). */
+double tile_detail_inside(const struct img *im, const struct img *mask, int margin, int threads);
 
 #endif

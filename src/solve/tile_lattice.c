@@ -149,6 +149,14 @@ struct cand {
 	float v;
 };
 
+/* qsort: the longest shift first. */
+static int cand_farther(const void *pa, const void *pb)
+{
+	const struct cand *a = pa, *b = pb;
+	long la = (long)a->sx * a->sx + (long)a->sy * a->sy, lb = (long)b->sx * b->sx + (long)b->sy * b->sy;
+	return la < lb ? 1 : la > lb ? -1 : 0;
+}
+
 int tile_on_repeat(const struct tile_repeat *r, const double v[2], double tol, double *dist)
 {
 	double d = DBL_MAX;
@@ -238,6 +246,19 @@ static void group_repeat(const struct acorr *ac, struct tile_repeat *r, float *t
 	float thr = vmax - (float)fmax(0.05, 0.6 * (1.0 - vmax));
 	thr = thr > 0.8f * vmax ? thr : 0.8f * vmax;
 	*thr_out = thr;
+	/* Each peak against the strongest at its distance or farther (the peaks of a repeat fade
+	 * a little with the shift: less overlap, perspective): strong when within the noise of
+	 * that. c[].v becomes the peak's margin over its threshold, plus thr. */
+	qsort(c, n, sizeof *c, cand_farther);
+	float best = -1;
+	for (size_t i = 0; i < n; i++) {
+		/* the farthest first: best is the strongest at this distance or beyond (ties in
+		 * length: the first of them sees the others' later, a negligible difference) */
+		best = c[i].v > best ? c[i].v : best;
+		float t = best - (float)fmax(0.05, 0.6 * (1.0 - best));
+		t = t > 0.8f * vmax ? t : 0.8f * vmax;
+		c[i].v = c[i].v - t + thr;
+	}
 	/* stripes: a strong peak reached from the origin without a dip */
 	int iridge = -1, ia = -1, ib = -1;
 	for (size_t i = 0; i < n; i++)

@@ -329,3 +329,43 @@ double tile_detail(const struct img *im, int x0, int y0, int w, int h)
 	}
 	return detail(im, NULL, x0, y0, w, h, 0);
 }
+
+/* mask eroded by margin pixels (a square): 1 where every pixel within margin is inside. */
+static void erode_mask(const struct img *mask, int margin, float *out)
+{
+	const int w = mask->w, h = mask->h;
+	const float *m = mask->data;
+	float *row = sw_xmalloc((size_t)w * h * sizeof *row);
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++) {
+			float v = 1;
+			for (int d = -margin; d <= margin && v > 0; d++) {
+				int xx = x + d;
+				v = xx < 0 || xx >= w || !(m[(size_t)y * w + xx] > 0.5f) ? 0 : v;
+			}
+			row[(size_t)y * w + x] = v;
+		}
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++) {
+			float v = 1;
+			for (int d = -margin; d <= margin && v > 0; d++) {
+				int yy = y + d;
+				v = yy < 0 || yy >= h || !(row[(size_t)yy * w + x] > 0.5f) ? 0 : v;
+			}
+			out[(size_t)y * w + x] = v;
+		}
+	free(row);
+}
+
+double tile_detail_inside(const struct img *im, const struct img *mask, int margin, int threads)
+{
+	if (!mask || !mask->data || mask->w != im->w || mask->h != im->h || margin <= 0)
+		return tile_detail_masked(im, mask, threads);
+	struct img in;
+	if (img_alloc(&in, im->w, im->h, 1, IMG_F32, NULL))
+		return tile_detail_masked(im, mask, threads);
+	erode_mask(mask, margin, in.data);
+	double d = detail(im, &in, 0, 0, im->w, im->h, threads);
+	img_free(&in);
+	return d;
+}
