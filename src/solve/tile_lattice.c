@@ -198,8 +198,12 @@ static int on_ridge(const struct acorr *ac, const struct cand *c, float thr, dou
  * of its autocorrelation over the half window; the repeat is the shortest one of those as
  * strong as the strongest within the noise (a shift that matches the weave but not the colour
  * pattern on it falls short by the colour's share), so the search reaches every scale the
- * window holds. thr: the group's threshold. */
-static void group_repeat(const struct acorr *ac, struct tile_repeat *r, float *thr_out)
+ * window holds. thr: the group's threshold. Not strict (the relief's, the holes'): every peak
+ * of at least 0.8 of the strongest counts, the weave's own lattice (the solve's residues
+ * make a relief's peaks differ by more than a colour's share: on a synth burlap the weave's
+ * diagonal, a true repeat, fell 0.06 short of the strongest); the colour's long repeat comes
+ * from the albedo, and the common lattice holds both. */
+static void group_repeat(const struct acorr *ac, int strict, struct tile_repeat *r, float *thr_out)
 {
 	memset(r, 0, sizeof *r);
 	*thr_out = 1;
@@ -255,7 +259,7 @@ static void group_repeat(const struct acorr *ac, struct tile_repeat *r, float *t
 		/* the farthest first: best is the strongest at this distance or beyond (ties in
 		 * length: the first of them sees the others' later, a negligible difference) */
 		best = c[i].v > best ? c[i].v : best;
-		float t = best - (float)fmax(0.05, 0.6 * (1.0 - best));
+		float t = strict ? best - (float)fmax(0.05, 0.6 * (1.0 - best)) : 0;
 		t = t > 0.8f * vmax ? t : 0.8f * vmax;
 		c[i].v = c[i].v - t + thr;
 	}
@@ -356,7 +360,7 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 	for (int g = 0; g < 3; g++) {
 		if (!st[g])
 			continue;
-		group_repeat(&j.g[g], rep[g], &gthr[g]);
+		group_repeat(&j.g[g], g == 0, rep[g], &gthr[g]);
 		LOG_D("tile: group %d repeat dim %d a (%.2f, %.2f) b (%.2f, %.2f) peak %.3f, far %.3f", groups[g],
 		      rep[g]->dim, rep[g]->a[0], rep[g]->a[1], rep[g]->b[0], rep[g]->b[1], rep[g]->peak, rep[g]->far);
 	}

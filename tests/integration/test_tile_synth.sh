@@ -3,6 +3,8 @@
 # holes) through `swatch solve`: the repeat in material.json within 1% of truth.json's
 # lattice, tile seam <= 1.1 and border match <= 1.1 for albedo and normals, detail within
 # 10% of the source's, an alpha matte for burlap, and glTF-Validator clean when installed.
+# `swatch solve` prints the tile and each map's seam and detail kept; --tile-size forces the
+# tile's side (material.json's tile.chosen "size"), and a bad size is refused.
 # Skips (77) while `swatch synth` is not built in.
 set -u
 ROOT=${SWATCH_SRC:-$(cd "$(dirname "$0")/../.." && pwd)}
@@ -71,6 +73,31 @@ for x in bad:
 sys.exit(1 if bad else 0)
 PY
 done
+# the printed tile, and the user's size
+if [ -f "$TMP/plain/material/material.json" ]; then
+	grep -q "^tile: .* px, common repeat" "$TMP/plain-solve.log" && grep -q "^  normal seam .*, detail kept " "$TMP/plain-solve.log" ||
+		{ cat "$TMP/plain-solve.log"; echo "FAIL: swatch solve does not print the tile's repeat, seams and detail"; fail=1; }
+	if "$SW" solve "$TMP/plain" -o "$TMP/plain-sized" --tile-size 100 --no-preview >"$TMP/sized.log" 2>&1; then
+		python3 - "$TMP/plain-sized/material.json" <<'PY' || fail=1
+import json, sys
+t = json.load(open(sys.argv[1]))["tile"]
+ok = t["chosen"] == "size" and t["method"] == "size" and all(abs(v - 100) <= 100 / 16 + 1 for v in t["size_px"])
+print("--tile-size 100: %s, %s px" % (t["chosen"], t["size_px"]))
+if not ok:
+    print("FAIL: --tile-size 100 gave %s %s" % (t["chosen"], t["size_px"]))
+sys.exit(0 if ok else 1)
+PY
+	else
+		cat "$TMP/sized.log"; echo "FAIL: solve --tile-size 100"; fail=1
+	fi
+	"$SW" solve "$TMP/plain" -o "$TMP/plain-bad" --tile-size 2 >"$TMP/bad.log" 2>&1
+	rc=$?
+	if [ $rc -ne 2 ] || ! grep -q "bad value '2'" "$TMP/bad.log" || [ -e "$TMP/plain-bad/material.json" ]; then
+		cat "$TMP/bad.log"; echo "FAIL: --tile-size 2 must be refused (exit 2, naming the value), exit $rc"; fail=1
+	else
+		echo "--tile-size 2: refused (exit 2)"
+	fi
+fi
 if command -v node >/dev/null 2>&1 && [ -f "$ROOT/tools/node_modules/gltf-validator/package.json" ]; then
 	node "$ROOT/tests/gltf/validate.mjs" "$TMP"/*/material/material.gltf || fail=1
 else
