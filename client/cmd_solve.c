@@ -37,9 +37,11 @@ static void print_tile(json_t *t)
 	json_t *sz = json_object_get(t, "size_px");
 	if (!json_is_array(sz))
 		return;
-	printf("tile: %lldx%lld px, %s repeat (%s)\n", (long long)json_integer_value(json_array_get(sz, 0)),
-	       (long long)json_integer_value(json_array_get(sz, 1)), json_string_value(json_object_get(t, "chosen")),
-	       json_string_value(json_object_get(t, "why")));
+	const char *ch = json_string_value(json_object_get(t, "chosen"));
+	const char *holds = !ch ? "?" : !strcmp(ch, "common") ? "the common repeat" : !strcmp(ch, "colour") ? "the colour's repeat"
+			    : !strcmp(ch, "size") ? "the size asked for" : "no repeat";
+	printf("tile: %lldx%lld px, %s (%s)\n", (long long)json_integer_value(json_array_get(sz, 0)),
+	       (long long)json_integer_value(json_array_get(sz, 1)), holds, json_string_value(json_object_get(t, "why")));
 	const char *maps[4] = { "albedo", "normal", "alpha", "height" };
 	for (int i = 0; i < 4; i++) {
 		json_t *s = json_object_get(json_object_get(t, "seam"), maps[i]);

@@ -75,7 +75,7 @@ PY
 done
 # the printed tile, and the user's size
 if [ -f "$TMP/plain/material/material.json" ]; then
-	grep -q "^tile: .* px, common repeat" "$TMP/plain-solve.log" && grep -q "^  normal seam .*, detail kept " "$TMP/plain-solve.log" ||
+	grep -q "^tile: .* px, the common repeat (" "$TMP/plain-solve.log" && grep -q "^  normal seam .*, detail kept " "$TMP/plain-solve.log" ||
 		{ cat "$TMP/plain-solve.log"; echo "FAIL: swatch solve does not print the tile's repeat, seams and detail"; fail=1; }
 	if "$SW" solve "$TMP/plain" -o "$TMP/plain-sized" --tile-size 100 --no-preview >"$TMP/sized.log" 2>&1; then
 		python3 - "$TMP/plain-sized/material.json" <<'PY' || fail=1
