@@ -26,6 +26,7 @@ struct tile_repeat {
 	double peak;       /* the group's autocorrelation at its repeat (1 = exact) */
 	double far;        /* its mean at the lattice's points far from the origin (the outer half
 	                    * of the window's reach) */
+	int far_ok;        /* the window reaches far enough for that (4 cells, 8 points) */
 	int structured;
 };
 

@@ -330,6 +330,8 @@ static void group_repeat(const struct acorr *ac, int strict, struct tile_repeat 
 				nfar++;
 			}
 		r->far = nfar ? (float)(sum / nfar) : r->peak;
+		/* fading is judged only where the window reaches four cells out, over 8 points */
+		r->far_ok = nfar >= 8 && R >= 4 * fmax(len2(pa), len2(pb));
 	}
 	free(c);
 }
@@ -367,7 +369,7 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 	/* A colour pattern that does not repeat over a weave that does (a print): the albedo's
 	 * lattice (the weave's, seen through the print) fades far from the origin where the
 	 * relief's does not; the relief's own fading (perspective, a fold) is the reference. */
-	if (rep[0]->dim == 2) {
+	if (rep[0]->dim == 2 && rep[0]->far_ok) {
 		double fa = rep[0]->far / fmax(rep[0]->peak, 1e-6);
 		double fr = rep[1]->dim == 2 ? rep[1]->far / fmax(rep[1]->peak, 1e-6) : 1.0;
 		LOG_D("tile: albedo keeps %.3f of its peak far out, the relief %.3f", fa, fr);
