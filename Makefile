@@ -29,6 +29,8 @@ PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS) 2>/dev/null)
 CV_CFLAGS  = -I/usr/include/opencv4
 CV_LIBS    = -lopencv_imgcodecs -lopencv_imgproc -lopencv_core
+# OpenEXR's C library alone (pkg-config OpenEXR also lists its C++ ones): src/maps/exrio.c
+EXR_LIBS   = -lOpenEXRCore-3_1
 
 WARN     = -Wall -Wextra -Werror -Wno-format-truncation $(WARN_EXTRA)
 CPPFLAGS += -Isrc -Itests/lib -D_GNU_SOURCE -MMD -MP
@@ -38,7 +40,7 @@ FPFLAGS  = -fno-math-errno -fno-trapping-math
 CFLAGS   += -std=gnu11 $(OPT) -g $(WARN) $(FPFLAGS) -pthread $(SANFLAGS) $(PKG_CFLAGS)
 CXXFLAGS += -std=gnu++17 $(OPT) -g $(WARN) -pthread $(SANFLAGS) $(CV_CFLAGS)
 LDFLAGS  += -pthread -Wl,--as-needed $(SANFLAGS)
-LDLIBS   += $(PKG_LIBS) $(CV_LIBS) -lstdc++ -lm
+LDLIBS   += $(PKG_LIBS) $(CV_LIBS) $(EXR_LIBS) -lstdc++ -lm
 
 LIB_C    := $(sort $(shell find src -name '*.c'))
 LIB_C    += firmware-proto/src/proto.c # the rigfw codec, shared with the firmware (issue 8)

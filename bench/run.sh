@@ -10,7 +10,7 @@ cd "$ROOT"
 CC=${CC:-cc}
 PKGS="libgphoto2 libgpiod libusb-1.0 libraw jansson inih libsystemd zlib"
 CFLAGS="-std=gnu11 -O3 -g -Wall -Wextra -Werror -Wno-format-truncation -pthread -Isrc -Itests/lib -D_GNU_SOURCE $(pkg-config --cflags $PKGS 2>/dev/null)"
-LIBS="$(pkg-config --libs $PKGS 2>/dev/null) -lopencv_imgcodecs -lopencv_imgproc -lopencv_core -lstdc++ -lm"
+LIBS="$(pkg-config --libs $PKGS 2>/dev/null) -lopencv_imgcodecs -lopencv_imgproc -lopencv_core -lOpenEXRCore-3_1 -lstdc++ -lm"
 # tests/lib/*_fixture.c: synthetic fixtures the benchmarks share with the tests
 FIXTURES=$(ls tests/lib/*_fixture.c 2>/dev/null || true)
 mkdir -p "$BUILD/bench"

@@ -7,6 +7,7 @@
 
 #include "args.h"
 #include "commands.h"
+#include "maps/material.h"
 #include "pipeline/pipeline.h"
 
 static void usage(FILE *f)
@@ -26,6 +27,7 @@ static void usage(FILE *f)
 		"  --threads N            solver threads (0: every core)\n"
 		"  --no-preview           do not render preview.png\n"
 		"  --no-tile              do not make seamless tiles\n"
+		"  --formats LIST         files of each full-frame map: png (default) or png,exr\n"
 		"  -q, --quiet            print nothing on success\n");
 }
 
@@ -38,6 +40,7 @@ int cmd_solve(int argc, char **argv)
 		{ "sigma", required_argument, 0, 'g' }, { "focal", required_argument, 0, 'f' },
 		{ "threads", required_argument, 0, 't' }, { "no-preview", no_argument, 0, 'P' },
 		{ "no-tile", no_argument, 0, 'T' }, { "quiet", no_argument, 0, 'q' },
+		{ "formats", required_argument, 0, 'x' },
 		{ "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
 	};
 	struct solve_opts o;
@@ -74,6 +77,14 @@ int cmd_solve(int argc, char **argv)
 			break;
 		case 'P': o.preview = 0; break;
 		case 'T': o.tile = 0; break;
+		case 'x': {
+			struct sw_err ferr;
+			if (export_formats_parse(optarg, &o.formats, &ferr)) {
+				fprintf(stderr, "swatch solve: --formats: %s\n", ferr.msg);
+				return 2;
+			}
+			break;
+		}
 		case 'q': quiet = 1; break;
 		case 'h': usage(stdout); return 0;
 		default: usage(stderr); return 2;

@@ -100,6 +100,9 @@ const struct cfg_key cfg_keys[] = {
 	I("solve.threads", "0", 0, 256, "solver threads; 0 uses every core"),
 	B("solve.preview", "true", "render preview.png after solving"),
 
+	/* [export] */
+	E("export.formats", "png", "png|png,exr", "files of each full-frame map: png (one compressed PNG each), or png,exr (a half-float EXR beside it); tiles are PNG only"),
+
 	/* [calibration] */
 	P("calibration.file", "", "current calibration; empty is STATE_DIR/calib.json"),
 	B("calibration.white_card", "false", "the rig has a white card: calibrate also shoots it (a flat field) after the sphere"),

@@ -307,6 +307,272 @@ out_free:
 	return rc;
 }
 
+/* ---- compressed PNG ------------------------------------------------------------------------
+ * Row bands over threads, each its own raw deflate stream (zlib, level and strategy as asked)
+ * ended by a sync flush (byte aligned, not final) so that the bands' streams joined are one
+ * zlib stream; the last band finishes it. A band's size is known only once it is compressed:
+ * bands are handed out in order and each waits for the one before it to be written (its
+ * offset), then writes its IDAT chunk with pwrite. The Adler-32s are combined at the end. */
+
+struct zpng_job {
+	const char *path;
+	const struct img *im;
+	struct mapio_png opt;
+	int fd, rows_per_band, bands;
+	size_t rowbytes;        /* filter byte + samples */
+	int bpp;                /* bytes per pixel: the Sub filter's distance */
+	uLong *adler;           /* [bands] */
+	size_t *raw;            /* [bands] raw bytes */
+	pthread_mutex_t lock;
+	pthread_cond_t turn;
+	int next;               /* the band whose turn it is to be written */
+	int failed;             /* a band failed: the others stop waiting */
+	off_t at;               /* where the next band's chunk goes */
+};
+
+/* One row's samples as bytes (8-bit codes or big-endian 16-bit), after the filter byte. */
+static void zpng_codes(const struct zpng_job *j, int y, unsigned char *d, uint16_t *q)
+{
+	struct png_job pj;
+	memset(&pj, 0, sizeof pj);
+	pj.im = j->im;
+	pj.enc = j->opt.enc;
+	pj.lo = j->opt.lo;
+	pj.scale = j->opt.scale;
+	const size_t n = (size_t)j->im->w * (size_t)j->im->c;
+	if (j->opt.bits == 16) {
+		png_row(&pj, y, d - 1, q); /* writes the filter byte too: set again by the caller */
+		return;
+	}
+	const int c = j->im->c;
+	const float *restrict s = (const float *)j->im->data + (size_t)y * n;
+	const float lo = j->opt.lo, scale = j->opt.scale;
+	for (size_t i = 0; i < n; i++) {
+		float v = s[i];
+		switch (j->opt.enc) {
+		case MAPIO_SRGB: v = (c == 4 && i % 4 == 3) ? v : srgb_fast(v); break;
+		case MAPIO_SIGNED: v = (v + 1.0f) * 0.5f; break;
+		case MAPIO_RANGE: v = (v - lo) * scale; break;
+		case MAPIO_PLAIN: break;
+		}
+		v = v > 0.0f ? v : 0.0f;
+		v = v < 1.0f ? v : 1.0f;
+		d[i] = (unsigned char)(int)(v * 255.0f + 0.5f);
+	}
+}
+
+/* The Sub filter (each byte less the byte one pixel to its left), in place from the right. */
+static void filter_sub(unsigned char *d, size_t n, int bpp)
+{
+	for (size_t i = n; i-- > (size_t)bpp;)
+		d[i] = (unsigned char)(d[i] - d[i - (size_t)bpp]);
+}
+
+/* The Up filter (each byte less the byte above it) into out. */
+static void filter_up(const unsigned char *restrict d, const unsigned char *restrict above,
+		      unsigned char *restrict out, size_t n)
+{
+	for (size_t i = 0; i < n; i++)
+		out[i] = (unsigned char)(d[i] - above[i]);
+}
+
+static int zpng_wait_turn(struct zpng_job *j, int b)
+{
+	pthread_mutex_lock(&j->lock);
+	while (j->next != b && !j->failed)
+		pthread_cond_wait(&j->turn, &j->lock);
+	int ok = !j->failed;
+	pthread_mutex_unlock(&j->lock);
+	return ok;
+}
+
+static void zpng_done(struct zpng_job *j, int failed, off_t len)
+{
+	pthread_mutex_lock(&j->lock);
+	if (failed)
+		j->failed = 1;
+	else {
+		j->at += len;
+		j->next++;
+	}
+	pthread_cond_broadcast(&j->turn);
+	pthread_mutex_unlock(&j->lock);
+}
+
+static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
+{
+	(void)worker;
+	struct zpng_job *j = ctx;
+	int y0 = b * j->rows_per_band, y1 = y0 + j->rows_per_band;
+	y1 = y1 > j->im->h ? j->im->h : y1;
+	size_t raw = (size_t)(y1 - y0) * j->rowbytes;
+	j->raw[b] = raw;
+	z_stream z;
+	memset(&z, 0, sizeof z);
+	int zok = deflateInit2(&z, j->opt.level, Z_DEFLATED, -15, 8, j->opt.strategy) == Z_OK;
+	size_t cap = zok ? deflateBound(&z, (uLong)raw) + 64 : 0;
+	unsigned char *buf = zok ? sw_try_malloc_array(cap + 12 + 2, 1) : NULL;
+	unsigned char *rows = sw_try_malloc_array(3 * j->rowbytes, 1); /* this row, the one above, filtered */
+	uint16_t *codes = sw_try_malloc_array(j->rowbytes / 2 + 1, sizeof(uint16_t));
+	if (!zok || !buf || !rows || !codes) {
+		if (zok)
+			deflateEnd(&z);
+		free(buf);
+		free(rows);
+		free(codes);
+		zpng_done(j, 1, 0);
+		errno = ENOMEM;
+		return sw_err_errno(err, "writing %s", j->path);
+	}
+	unsigned char *cur = rows, *above = rows + j->rowbytes, *flt = rows + 2 * j->rowbytes;
+	const size_t n = j->rowbytes - 1;
+	unsigned char *d = buf + 8;
+	if (b == 0) {
+		*d++ = 0x78; /* deflate, 32K window */
+		*d++ = 0x01; /* (0x78 << 8 | 0x01) % 31 == 0 */
+	}
+	z.next_out = d;
+	z.avail_out = (uInt)(cap - (size_t)(d - (buf + 8)));
+	uLong adler = adler32(0L, Z_NULL, 0);
+	int zrc = Z_OK;
+	if (j->opt.filter == MAPIO_FILTER_UP && y0 > 0)
+		zpng_codes(j, y0 - 1, above + 1, codes);
+	for (int y = y0; y < y1 && zrc == Z_OK; y++) {
+		zpng_codes(j, y, cur + 1, codes);
+		unsigned char *row = cur;
+		switch (j->opt.filter) {
+		case MAPIO_FILTER_NONE:
+			cur[0] = 0;
+			break;
+		case MAPIO_FILTER_SUB:
+			cur[0] = 1;
+			filter_sub(cur + 1, n, j->bpp);
+			break;
+		case MAPIO_FILTER_UP:
+			if (y == 0) {
+				cur[0] = 0; /* nothing above the first row: Up would be the row itself */
+				memcpy(flt, cur, j->rowbytes);
+			} else {
+				flt[0] = 2;
+				filter_up(cur + 1, above + 1, flt + 1, n);
+			}
+			row = flt;
+			unsigned char *t = above;
+			above = cur;
+			cur = t;
+			break;
+		}
+		adler = adler32(adler, row, (uInt)j->rowbytes);
+		z.next_in = row;
+		z.avail_in = (uInt)j->rowbytes;
+		zrc = deflate(&z, y + 1 < y1 ? Z_NO_FLUSH : b == j->bands - 1 ? Z_FINISH : Z_SYNC_FLUSH);
+		if (zrc == Z_STREAM_END || (zrc == Z_BUF_ERROR && z.avail_in == 0))
+			zrc = Z_OK;
+	}
+	size_t data = (size_t)(z.next_out - (buf + 8));
+	deflateEnd(&z);
+	free(rows);
+	free(codes);
+	if (zrc != Z_OK || z.avail_in != 0) {
+		free(buf);
+		zpng_done(j, 1, 0);
+		return sw_err_set(err, "writing %s: deflate failed (%d)", j->path, zrc);
+	}
+	be32(buf, (uint32_t)data);
+	memcpy(buf + 4, "IDAT", 4);
+	be32(buf + 8 + data, (uint32_t)crc32(0L, buf + 4, (uInt)(data + 4)));
+	j->adler[b] = adler;
+	if (!zpng_wait_turn(j, b)) {
+		free(buf);
+		return sw_err_set(err, "writing %s: an earlier band failed", j->path);
+	}
+	int rc = sw_pwrite_all(j->fd, buf, data + 12, j->at);
+	if (rc)
+		sw_err_errno(err, "writing %s", j->path);
+	zpng_done(j, rc != 0, (off_t)(data + 12));
+	free(buf);
+	return rc;
+}
+
+void mapio_png_default(struct mapio_png *o)
+{
+	memset(o, 0, sizeof *o);
+	o->bits = 16;
+	o->enc = MAPIO_PLAIN;
+	o->scale = 1.0f;
+	o->level = 1;
+	o->strategy = Z_RLE;
+	o->filter = MAPIO_FILTER_UP;
+	o->threads = 0;
+}
+
+int mapio_write_png(const char *path, const struct img *im, const struct mapio_png *opt,
+		    struct sw_err *err)
+{
+	if (im->type != IMG_F32 || im->c < 1 || im->c > 4 || im->w <= 0 || im->h <= 0)
+		return sw_err_set(err, "%s: a PNG map needs a float image of 1 to 4 channels", path);
+	if (opt->bits != 8 && opt->bits != 16)
+		return sw_err_set(err, "%s: a PNG map has 8 or 16 bits, not %d", path, opt->bits);
+	if (opt->level < 0 || opt->level > 9)
+		return sw_err_set(err, "%s: zlib level %d is not 0 to 9", path, opt->level);
+	pthread_once(&srgb_once, srgb_init);
+	struct zpng_job j;
+	memset(&j, 0, sizeof j);
+	j.im = im;
+	j.opt = *opt;
+	j.path = path;
+	j.bpp = im->c * opt->bits / 8;
+	j.rowbytes = 1 + (size_t)im->w * (size_t)j.bpp;
+	j.rows_per_band = (int)(BAND_BYTES / j.rowbytes);
+	j.rows_per_band = j.rows_per_band < 1 ? 1 : j.rows_per_band;
+	j.bands = (im->h + j.rows_per_band - 1) / j.rows_per_band;
+	j.adler = sw_xcalloc((size_t)j.bands, sizeof *j.adler);
+	j.raw = sw_xcalloc((size_t)j.bands, sizeof *j.raw);
+	pthread_mutex_init(&j.lock, NULL);
+	pthread_cond_init(&j.turn, NULL);
+	struct out o;
+	int rc = -1;
+	if (out_open(&o, path, err))
+		goto out_free;
+	j.fd = o.fd;
+	unsigned char head[8 + 25];
+	static const unsigned char sig[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
+	static const unsigned char color[5] = { 0, 0, 4, 2, 6 }; /* grey, -, grey+alpha, RGB, RGBA */
+	memcpy(head, sig, 8);
+	unsigned char ihdr[13];
+	be32(ihdr, (uint32_t)im->w);
+	be32(ihdr + 4, (uint32_t)im->h);
+	ihdr[8] = (unsigned char)opt->bits;
+	ihdr[9] = color[im->c];
+	ihdr[10] = ihdr[11] = ihdr[12] = 0;
+	chunk(head + 8, "IHDR", ihdr, 13);
+	j.at = sizeof head;
+	int ok = sw_pwrite_all(o.fd, head, sizeof head, 0) == 0;
+	if (!ok)
+		sw_err_errno(err, "writing %s", path);
+	else
+		ok = par_for_err(opt->threads, j.bands, &j, zpng_band, err) == 0;
+	if (ok) {
+		uLong a = adler32(0L, Z_NULL, 0);
+		for (int b = 0; b < j.bands; b++)
+			a = adler32_combine(a, j.adler[b], (z_off_t)j.raw[b]);
+		unsigned char tail[16 + 12], ad[4];
+		be32(ad, (uint32_t)a);
+		chunk(tail, "IDAT", ad, 4);
+		chunk(tail + 16, "IEND", NULL, 0);
+		ok = sw_pwrite_all(o.fd, tail, sizeof tail, j.at) == 0;
+		if (!ok)
+			sw_err_errno(err, "writing %s", path);
+	}
+	rc = out_close(&o, ok, err);
+out_free:
+	pthread_cond_destroy(&j.turn);
+	pthread_mutex_destroy(&j.lock);
+	free(j.adler);
+	free(j.raw);
+	return rc;
+}
+
 /* ---- EXR ----------------------------------------------------------------------------------- */
 
 struct exr_job {

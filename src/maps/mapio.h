@@ -1,6 +1,8 @@
-/* mapio.h: fast writers for full-frame maps (a 24 MP map is 50 to 300 MB): 16-bit PNG with
- * stored deflate blocks (zlib level 0) and uncompressed float EXR, each encoded and written
- * by several threads in row bands at precomputed file offsets. Used by export_maps. */
+/* mapio.h: fast writers for full-frame maps (a 24 MP map is 50 to 300 MB), each encoded and
+ * written by several threads in row bands: compressed 8- or 16-bit PNG (what export_maps
+ * writes; EXR through OpenEXR is exrio.h), and the uncompressed writers that came before it,
+ * 16-bit PNG with stored deflate blocks and 32-bit float EXR without compression (kept as the
+ * benchmark's reference and for test fixtures). */
 #ifndef SW_MAPIO_H
 #define SW_MAPIO_H
 
@@ -21,5 +23,26 @@ int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc
 /* Writes im (F32, 1: Y, 3: RGB, 4: RGBA) to path as a scan-line EXR of 32-bit floats without
  * compression, atomically as above. Returns 0, or -1 with err naming path. */
 int mapio_write_exr(const char *path, const struct img *im, int threads, struct sw_err *err);
+
+/* The compressed PNG writer's choices (mapio_png_default: 16 bits, zlib level 1 with the RLE
+ * strategy, the Up filter, every core). */
+enum mapio_filter { MAPIO_FILTER_NONE, MAPIO_FILTER_SUB, MAPIO_FILTER_UP };
+struct mapio_png {
+	int bits;                /* 8 or 16 */
+	enum mapio_enc enc;
+	float lo, scale;         /* MAPIO_RANGE */
+	int level;               /* zlib level 0 to 9 */
+	int strategy;            /* zlib's: Z_DEFAULT_STRATEGY, Z_RLE, Z_HUFFMAN_ONLY, ... */
+	enum mapio_filter filter;
+	int threads;             /* 0: every core */
+};
+void mapio_png_default(struct mapio_png *o);
+
+/* Writes im (F32, 1 to 4 channels; MAPIO_SRGB leaves a fourth channel linear) to path as an
+ * 8- or 16-bit PNG compressed as o says, atomically as above: each row band its own deflate
+ * stream (sync-flushed, so they join into one), compressed in parallel and written in order.
+ * Returns 0, or -1 with err naming path. */
+int mapio_write_png(const char *path, const struct img *im, const struct mapio_png *o,
+		    struct sw_err *err);
 
 #endif

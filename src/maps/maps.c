@@ -1,9 +1,13 @@
-/* maps.c: writing a material's maps as 16-bit PNG and float EXR, in the encodings of
- * docs/MAPS.md (the fast writers are in mapio.c). */
+/* maps.c: writing a material's maps in the encodings of docs/MAPS.md: each map as a compressed
+ * PNG of the depth that holds it (mapio.c) and, when asked, as a half- or float EXR (exrio.c). */
+#include <dirent.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <zlib.h>
 
 #include "base/fs.h"
+#include "maps/exrio.h"
 #include "maps/mapio.h"
 #include "maps/material.h"
 
@@ -17,65 +21,161 @@ void material_free(struct material *m)
 	img_free(&m->mask);
 }
 
-/* PNG encodings: albedo to sRGB, normal to (n + 1) / 2, height normalised to [0, 1]. */
-static int write_png(const char *path, const char *name, const struct img *im, struct sw_err *err)
+/* Each map's files: PNG depth, encoding and deflate settings, EXR sample type. Precision
+ * (docs/MAPS.md): a PNG code is within half a step of the value, an EXR half within 2^-11 of
+ * it relatively. The deflate settings are bench/export_bench.c's pick: on 16-bit maps with
+ * noise the Up filter and zlib level 1 (default strategy) make the smallest files of the
+ * fast settings (about 2/3 of raw; RLE or Huffman alone leave about 7/8), on the 8-bit
+ * confidence Huffman alone without a filter (about 1/4). */
+static const struct map_spec {
+	const char *name;
+	int png_bits;
+	enum mapio_enc enc;
+	int strategy;
+	enum mapio_filter filter;
+	int exr_half;
+} map_specs[] = {
+	{ "albedo", 16, MAPIO_SRGB, Z_DEFAULT_STRATEGY, MAPIO_FILTER_UP, 1 },
+	{ "normal", 16, MAPIO_SIGNED, Z_DEFAULT_STRATEGY, MAPIO_FILTER_UP, 1 },
+	/* heights in pixels can be hundreds: half floats would lose them */
+	{ "height", 16, MAPIO_RANGE, Z_DEFAULT_STRATEGY, MAPIO_FILTER_UP, 0 },
+	{ "confidence", 8, MAPIO_PLAIN, Z_HUFFMAN_ONLY, MAPIO_FILTER_NONE, 1 },
+	{ "alpha", 16, MAPIO_PLAIN, Z_DEFAULT_STRATEGY, MAPIO_FILTER_UP, 1 },
+};
+
+const char *export_formats_name(unsigned formats)
 {
-	enum mapio_enc enc = MAPIO_PLAIN;
-	float lo = 0.0f, scale = 1.0f;
-	if (strcmp(name, "albedo") == 0) {
-		enc = MAPIO_SRGB;
-	} else if (strcmp(name, "normal") == 0) {
-		enc = MAPIO_SIGNED;
-	} else if (strcmp(name, "height") == 0) {
-		size_t n = (size_t)im->w * (size_t)im->h * (size_t)im->c;
-		const float *d = im->data;
-		float hi = d[0];
-		lo = d[0];
-		for (size_t i = 1; i < n; i++) {
-			lo = d[i] < lo ? d[i] : lo;
-			hi = d[i] > hi ? d[i] : hi;
-		}
-		enc = MAPIO_RANGE;
-		scale = hi > lo ? 1.0f / (hi - lo) : 0.0f;
-	}
-	/* Stored (zlib level 0), in row bands over every core: a 16-bit map shrinks by only
-	 * about 15% at level 1, at 10 s per 24 MP RGB map (bench/solve_bench.c measures). */
-	return mapio_write_png16(path, im, enc, lo, scale, 0, err);
+	return (formats & EXPORT_EXR) ? "png,exr" : "png";
 }
 
-static int write_map(const char *dir, const char *name, const struct img *im, json_t *files,
-		     struct sw_err *err)
+int export_formats_parse(const char *s, unsigned *formats, struct sw_err *err)
+{
+	if (strcmp(s, "png") == 0)
+		*formats = EXPORT_PNG;
+	else if (strcmp(s, "png,exr") == 0 || strcmp(s, "exr,png") == 0)
+		*formats = EXPORT_PNG | EXPORT_EXR;
+	else
+		return sw_err_set(err, "export formats '%s': expected png or png,exr", s);
+	return 0;
+}
+
+static json_t *file_entry(const char *dir, const char *rel, const char *format, int bits, const char *sample,
+			  const char *compression)
+{
+	char path[4096];
+	snprintf(path, sizeof path, "%s/%s", dir, rel);
+	struct stat st;
+	json_t *f = json_object();
+	json_object_set_new(f, "file", json_string(rel));
+	json_object_set_new(f, "format", json_string(format));
+	json_object_set_new(f, "bits", json_integer(bits));
+	json_object_set_new(f, "sample", json_string(sample));
+	json_object_set_new(f, "compression", json_string(compression));
+	json_object_set_new(f, "bytes", json_integer(stat(path, &st) == 0 ? (json_int_t)st.st_size : -1));
+	return f;
+}
+
+/* The PNG's height range (MAPIO_RANGE): material.json's png_min_px, png_max_px say the same. */
+static void range_of(const struct img *im, float *lo, float *scale)
+{
+	size_t n = (size_t)im->w * (size_t)im->h * (size_t)im->c;
+	const float *d = im->data;
+	float hi = d[0];
+	*lo = d[0];
+	for (size_t i = 1; i < n; i++) {
+		*lo = d[i] < *lo ? d[i] : *lo;
+		hi = d[i] > hi ? d[i] : hi;
+	}
+	*scale = hi > *lo ? 1.0f / (hi - *lo) : 0.0f;
+}
+
+static int write_map(const char *dir, const struct map_spec *sp, const struct img *im, unsigned formats,
+		     json_t *files, struct sw_err *err)
 {
 	if (!im->data)
 		return 0;
-	char path[4096];
-	snprintf(path, sizeof path, "%s/%s.png", dir, name);
-	if (write_png(path, name, im, err))
+	char path[4096], rel[160];
+	struct mapio_png po;
+	mapio_png_default(&po);
+	po.bits = sp->png_bits;
+	po.enc = sp->enc;
+	po.strategy = sp->strategy;
+	po.filter = sp->filter;
+	if (sp->enc == MAPIO_RANGE)
+		range_of(im, &po.lo, &po.scale);
+	snprintf(rel, sizeof rel, "%s.png", sp->name);
+	snprintf(path, sizeof path, "%s/%s", dir, rel);
+	if (mapio_write_png(path, im, &po, err))
 		return -1;
-	snprintf(path, sizeof path, "%s/%s.exr", dir, name);
-	if (mapio_write_exr(path, im, 0, err))
-		return -1;
+	json_t *f = NULL, *list = NULL;
 	if (files) {
-		json_t *f = json_object();
-		char rel[160];
-		snprintf(rel, sizeof rel, "%s.png", name);
+		f = json_object();
+		list = json_array();
 		json_object_set_new(f, "png", json_string(rel));
-		snprintf(rel, sizeof rel, "%s.exr", name);
-		json_object_set_new(f, "exr", json_string(rel));
-		json_object_set_new(files, name, f);
+		json_object_set_new(f, "files", list);
+		json_object_set_new(files, sp->name, f);
+		char comp[96];
+		snprintf(comp, sizeof comp, "deflate (zlib level %d, %s, %s filter)", po.level,
+			 po.strategy == Z_RLE ? "RLE" : po.strategy == Z_HUFFMAN_ONLY ? "Huffman only" : "default strategy",
+			 po.filter == MAPIO_FILTER_UP ? "Up" : po.filter == MAPIO_FILTER_SUB ? "Sub" : "no");
+		json_array_append_new(list, file_entry(dir, rel, "png", po.bits, "uint", comp));
+	}
+	if (formats & EXPORT_EXR) {
+		struct exrio_opts eo;
+		exrio_opts_default(&eo);
+		eo.half = sp->exr_half;
+		snprintf(rel, sizeof rel, "%s.exr", sp->name);
+		snprintf(path, sizeof path, "%s/%s", dir, rel);
+		if (exrio_write(path, im, &eo, err))
+			return -1;
+		if (f) {
+			char comp[64];
+			snprintf(comp, sizeof comp, "%s (zlib level %d)", exrio_comp_name(eo.comp), eo.zip_level);
+			json_object_set_new(f, "exr", json_string(rel));
+			json_array_append_new(list, file_entry(dir, rel, "exr", eo.half ? 16 : 32, eo.half ? "half" : "float",
+							       eo.comp == EXRIO_ZIP ? comp : exrio_comp_name(eo.comp)));
+		}
 	}
 	return 0;
+}
+
+int export_maps_as(const char *dir, const struct material *m, unsigned formats, json_t *files,
+		   struct sw_err *err)
+{
+	if (sw_mkdir_p(dir, 0755, err))
+		return -1;
+	const struct img *ims[] = { &m->albedo, &m->normal, &m->height, &m->confidence, &m->alpha };
+	for (size_t i = 0; i < sizeof map_specs / sizeof map_specs[0]; i++)
+		if (write_map(dir, &map_specs[i], ims[i], formats, files, err))
+			return -1;
+	return 0;
+}
+
+long long export_folder_bytes(const char *dir, const char *skip)
+{
+	DIR *d = opendir(dir);
+	if (!d)
+		return 0;
+	long long n = 0;
+	struct dirent *e;
+	while ((e = readdir(d))) {
+		if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, "..") || (skip && !strcmp(e->d_name, skip)))
+			continue;
+		char p[4096];
+		snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
+		struct stat st;
+		if (lstat(p, &st) < 0)
+			continue;
+		if (S_ISDIR(st.st_mode))
+			n += export_folder_bytes(p, NULL);
+		else if (S_ISREG(st.st_mode))
+			n += (long long)st.st_size;
+	}
+	closedir(d);
+	return n;
 }
 
 int export_maps(const char *dir, const struct material *m, json_t *files, struct sw_err *err)
 {
-	if (sw_mkdir_p(dir, 0755, err))
-		return -1;
-	if (write_map(dir, "albedo", &m->albedo, files, err) ||
-	    write_map(dir, "normal", &m->normal, files, err) ||
-	    write_map(dir, "height", &m->height, files, err) ||
-	    write_map(dir, "confidence", &m->confidence, files, err) ||
-	    write_map(dir, "alpha", &m->alpha, files, err))
-		return -1;
-	return 0;
+	return export_maps_as(dir, m, EXPORT_PNG, files, err);
 }

@@ -20,9 +20,27 @@ struct material {
 
 void material_free(struct material *m);
 
-/* Writes the maps present in m into dir as NAME.png (16-bit: albedo sRGB-encoded, normal
- * (n+1)/2, others as they are) and NAME.exr (floats; albedo linear, normal raw). Records
- * each file in files (an object, may be NULL). Returns 0, or -1 with err naming the file. */
+/* The files a map is written as (export.formats): PNG always (glTF and MaterialX read it),
+ * EXR beside it when asked. */
+#define EXPORT_PNG 1u
+#define EXPORT_EXR 2u
+/* "png" or "png,exr" (export.formats, swatch solve --formats) into *formats. Returns 0, or -1
+ * with err naming s. */
+int export_formats_parse(const char *s, unsigned *formats, struct sw_err *err);
+const char *export_formats_name(unsigned formats);
+
+/* Writes the maps present in m into dir as NAME.png (albedo 16-bit sRGB-encoded, normal 16-bit
+ * (n+1)/2, height 16-bit over its range, confidence 8-bit, alpha 16-bit; compressed) and, with
+ * EXPORT_EXR in formats, NAME.exr (ZIP; half floats, height 32-bit; albedo linear, normal
+ * raw). Records each map in files (an object, may be NULL): its "png" and "exr" file names
+ * and "files", each file's format, bits, sample type, compression and bytes. Returns 0, or -1
+ * with err naming the file. */
+int export_maps_as(const char *dir, const struct material *m, unsigned formats, json_t *files,
+		   struct sw_err *err);
+/* Bytes of every file under dir (recursively) but the one named skip at its top (may be
+ * NULL): material.json's "folder_bytes". */
+long long export_folder_bytes(const char *dir, const char *skip);
+/* export_maps_as with EXPORT_PNG. */
 int export_maps(const char *dir, const struct material *m, json_t *files, struct sw_err *err);
 
 #endif

@@ -47,6 +47,9 @@ void solve_opts_from_config(struct solve_opts *o, const struct sw_config *cfg)
 	o->roughness = cfg_dbl(cfg, "solve.roughness");
 	o->threads = (int)cfg_int(cfg, "solve.threads");
 	o->preview = cfg_bool(cfg, "solve.preview");
+	struct sw_err ferr;
+	if (export_formats_parse(cfg_str(cfg, "export.formats"), &o->formats, &ferr))
+		o->formats = EXPORT_PNG; /* the schema admits only what parses */
 	o->focal_px = cfg_dbl(cfg, "camera.focal_px");
 	o->sensor_width_mm = cfg_dbl(cfg, "camera.sensor_width_mm");
 }
@@ -582,7 +585,7 @@ static int st_export(struct solve_run *r, struct sw_err *err)
 {
 	json_t *files = json_object();
 	json_object_set_new(r->mj, "maps", files);
-	if (export_maps(r->outdir, &r->m, files, err))
+	if (export_maps_as(r->outdir, &r->m, r->o->formats ? r->o->formats : EXPORT_PNG, files, err))
 		return sw_err_prefix(err, "export");
 	json_object_set(r->mj, "timings", r->timings);
 	json_object_set(r->mj, "warnings", r->warnings);
@@ -650,6 +653,8 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		json_object_set_new(r.timings, st->name, json_real(sw_now() - t));
 	}
 	json_object_set_new(r.timings, "total", json_real(sw_now() - t_start));
+	/* every file in the folder but material.json itself, as it is now (preview included) */
+	json_object_set_new(r.mj, "folder_bytes", json_integer((json_int_t)export_folder_bytes(r.outdir, "material.json")));
 	json_object_set(r.mj, "timings", r.timings);
 	json_object_set(r.mj, "warnings", r.warnings);
 	if (sw_json_write_atomic(r.mj_path, r.mj, err))

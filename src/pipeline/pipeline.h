@@ -28,6 +28,7 @@ struct solve_opts {
 	double roughness;          /* solve.roughness */
 	int threads;               /* solve.threads, 0 all cores */
 	int preview;               /* solve.preview */
+	unsigned formats;          /* export.formats: EXPORT_PNG, | EXPORT_EXR (maps/material.h); 0: PNG */
 	solve_progress_fn progress;  /* optional: called at each stage */
 	void *user;
 	const volatile int *cancel;  /* optional: nonzero stops at the next stage ("cancelled") */

@@ -21,9 +21,25 @@ grep -q '"swatch-calib/1"' "$T/calib.json" || fail "calib.json format"
 grep -q '"perspective"' "$T/calib.json" || fail "calib.json is not perspective"
 
 "$B" solve "$T/scan" -o "$T/mat" --calib "$T/calib.json" --no-preview || fail "solve"
-for f in albedo.png albedo.exr normal.png normal.exr confidence.png material.json; do
+for f in albedo.png normal.png height.png confidence.png material.json; do
 	[ -f "$T/mat/$f" ] || fail "solve did not write $f"
 done
+# one copy of each map by default (export.formats = png); --formats png,exr adds the EXRs,
+# never under tile/ (glTF reads PNG); material.json lists each file and the folder's size
+for f in albedo.exr normal.exr tile/normal.exr; do
+	[ -e "$T/mat/$f" ] && fail "the default solve wrote $f"
+done
+grep -q '"folder_bytes"' "$T/mat/material.json" || fail "material.json has no folder_bytes"
+grep -q '"compression"' "$T/mat/material.json" || fail "material.json does not say how the maps are compressed"
+"$B" solve "$T/scan" -o "$T/mat2" --calib "$T/calib.json" --no-preview --formats png,exr -q || fail "solve --formats png,exr"
+for f in albedo.exr normal.exr height.exr confidence.exr albedo.png normal.png; do
+	[ -f "$T/mat2/$f" ] || fail "solve --formats png,exr did not write $f"
+done
+[ -e "$T/mat2/tile/normal.exr" ] && fail "solve --formats png,exr wrote an EXR tile"
+grep -q '"half"' "$T/mat2/material.json" || fail "material.json does not say the EXRs are half floats"
+msg=$("$B" solve "$T/scan" -o "$T/mat3" --formats tiff 2>&1); rc=$?
+[ $rc -eq 2 ] || fail "--formats tiff must exit 2 (got $rc)"
+echo "$msg" | grep -q "tiff" || fail "the message must name the bad format: $msg"
 grep -q '"total"' "$T/mat/material.json" || fail "material.json has no timings"
 grep -q "calib.json" "$T/mat/material.json" || fail "material.json does not say where the lights came from"
 

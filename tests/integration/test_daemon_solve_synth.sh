@@ -21,6 +21,7 @@ same_maps() {
 	n=0
 	for f in "$1"/material/*.png "$1"/material/*.exr "$1"/material/tile/*; do
 		[ "$(basename "$f")" = preview.png ] && continue # a render of the maps, not a map
+		[ -e "$f" ] || continue # no EXR unless export.formats asks for it
 		o=$T/offline/${f#"$1"/material/}
 		if ! cmp -s "$f" "$o"; then
 			echo "  $f differs from $o"
@@ -30,7 +31,7 @@ same_maps() {
 	done
 	rm -rf "$T/offline"
 	echo "  $n map files identical"
-	[ $n -ge 10 ]
+	[ $n -ge 8 ]
 }
 
 # daemon: a daemon with the solve and the checks on (the mock camera reads its replay once).

@@ -13,7 +13,7 @@
 int rf_weave(int size, int threads, struct img *albedo, struct img *normal, struct img *alpha,
 	     struct sw_err *err);
 
-/* Writes a material folder: the maps through export_maps (PNG + EXR) into dir/tile when
+/* Writes a material folder: the maps through export_maps_as (PNG + half EXR) into dir/tile when
  * as_tile, else into dir, and material.json with "tile" {"size_mm": [w, h]} (as_tile) or
  * "mm_per_px" (size_mm / width) when size_mm > 0. alpha may be NULL. Returns 0, or -1. */
 int rf_write_material(const char *dir, const struct img *albedo, const struct img *normal,

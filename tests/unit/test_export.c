@@ -106,8 +106,8 @@ static void test_plain(void **state)
 	for (int i = 0; i < 4; i++) {
 		snprintf(name, sizeof name, "tile/%s.png", maps[i]);
 		must_exist(out, name);
-		snprintf(name, sizeof name, "tile/%s.exr", maps[i]);
-		must_exist(out, name);
+		snprintf(name, sizeof name, "%s/tile/%s.exr", out, maps[i]);
+		assert_false(sw_exists(name)); /* the tiles are PNG only */
 		snprintf(name, sizeof name, "%s.png", maps[i]);
 		must_exist(out, name);
 	}
@@ -194,7 +194,8 @@ static void test_perforated(void **state)
 	assert_true(e <= 0.03);
 	must_exist(out, "alpha.png");
 	must_exist(out, "tile/alpha.png");
-	must_exist(out, "tile/alpha.exr");
+	snprintf(p, sizeof p, "%s/tile/alpha.exr", out);
+	assert_false(sw_exists(p)); /* the tiles are PNG only */
 	must_exist(out, "tile/basecolor.png");
 	json_t *g;
 	snprintf(p, sizeof p, "%s/material.gltf", out);

@@ -554,7 +554,7 @@ static void test_stream_solve(void **state)
 	o.prepared = NULL;
 	assert_int_equal(solve_scan(scandir, &o, &rb, &err), 0);
 	assert_true(json_is_false(json_object_get(json_object_get(rb.material, "inputs"), "streamed")));
-	const char *maps[] = { "normal.exr", "albedo.exr", "confidence.png" };
+	const char *maps[] = { "normal.png", "albedo.png", "confidence.png" };
 	for (int i = 0; i < 3; i++) {
 		char a[700], b[700];
 		snprintf(a, sizeof a, "%s/%s", out_a, maps[i]);

@@ -190,9 +190,15 @@ static void test_export_maps_enospc(void **state)
 	struct sw_err err = { 0 };
 	assert_int_equal(img_alloc(&m.albedo, 64, 48, 3, IMG_F32, &err), 0);
 	assert_int_equal(img_alloc(&m.normal, 64, 48, 3, IMG_F32, &err), 0);
-	float *n = m.normal.data;
-	for (int i = 0; i < 64 * 48; i++)
+	float *n = m.normal.data, *a = m.albedo.data;
+	uint32_t h = 1;
+	for (int i = 0; i < 64 * 48; i++) {
 		n[3 * i + 2] = 1.0f;
+		for (int c = 0; c < 3; c++) { /* noise: the compressed albedo alone outgrows the room */
+			h = h * 1664525u + 1013904223u;
+			a[3 * i + c] = (float)(h >> 8) / 16777216.0f;
+		}
+	}
 	/* Room for the first map or two, then the disk is full. */
 	arm(1500, ENOSPC);
 	int rc = export_maps(dir, &m, NULL, &err);

@@ -759,9 +759,10 @@ static void test_material_folder_load(void **state)
 	assert_true(fabs(m.size_mm[0] - 6.0) < 1e-9 && fabs(m.size_mm[1] - 6.0) < 1e-9);
 	float o[RTEX_CH];
 	rtex_sample(&m.tex, 10.5f / 48, 1 - 20.5f / 48, 0, o);
+	/* the EXR's half floats: within 2^-11 of the value relatively (the maps are under 1) */
 	for (int c = 0; c < 3; c++) {
-		assert_true(fabsf(o[c] - img_f32(&a, 10, 20)[c]) < 1e-4f);
-		assert_true(fabsf(o[4 + c] * 2 - 1 - img_f32(&n, 10, 20)[c]) < 1e-4f);
+		assert_true(fabsf(o[c] - img_f32(&a, 10, 20)[c]) < 5e-4f);
+		assert_true(fabsf(o[4 + c] * 2 - 1 - img_f32(&n, 10, 20)[c]) < 5e-4f);
 	}
 	render_material_free(&m);
 	/* PNG only: sRGB albedo and (n + 1) / 2 normals decode to the same maps */

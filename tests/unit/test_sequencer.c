@@ -487,7 +487,7 @@ static void test_streamed_scan(void **state)
 		if (solve_scan(x.q.res.dir, &o, &res, &err))
 			fail_msg("%s", err.msg);
 		solve_result_free(&res);
-		const char *maps[] = { "normal.exr", "albedo.exr", "confidence.png" };
+		const char *maps[] = { "normal.png", "albedo.png", "confidence.png" };
 		for (int i = 0; i < 3; i++) {
 			char a[4300], b[4300];
 			snprintf(a, sizeof a, "%s/%s", x.q.res.material, maps[i]);

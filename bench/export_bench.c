@@ -1,0 +1,349 @@
+/* export_bench.c: writing a 24 MP material's maps (issues 25 and 27), in one run: the writers
+ * before (16-bit PNG with stored deflate blocks and uncompressed 32-bit float EXR, both files
+ * of every map) beside export_maps as it is (compressed PNG only, and PNG + half/ZIP EXR with
+ * export.formats = png,exr), and the PNG and EXR writers' settings one map at a time. Time:
+ * best of SWATCH_BENCH_RUNS (default 3) runs; size: the files' bytes.
+ *
+ * The maps: a solve's, from BUILD/bench-scans/6000x4000-material (solve_bench's 24 MP scan)
+ * when it is there, else BUILD/bench-scans/3000x2000-material's repeated 2 x 2 (a deflate
+ * window is 32 KB: a repeat 3000 px away does not compress), else a 3000x2000 scan from
+ * tests/lib/synthscan.c solved here (all synthetic: the noise is the synth model's, which
+ * decides how much 16-bit maps compress; the table says which was used). Timings only: it
+ * never fails on a slow machine. */
+#include <dirent.h>
+#include <limits.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include "base/fs.h"
+#include "img/img.h"
+#include "maps/exrio.h"
+#include "maps/mapio.h"
+#include "maps/material.h"
+#include "pipeline/pipeline.h"
+#include "synthscan.h"
+
+static const double TARGET_EXPORT_S = 0.5;   /* all maps of a 24 MP scan (issue 25) */
+static const double TARGET_FOLDER_MB = 250;  /* the default material folder (issue 27) */
+
+static double now(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+static double file_mb(const char *path)
+{
+	struct stat st;
+	return stat(path, &st) == 0 ? (double)st.st_size / 1e6 : 0;
+}
+
+/* Bytes of every file under dir (recursively). */
+static double dir_mb(const char *dir)
+{
+	DIR *d = opendir(dir);
+	if (!d)
+		return 0;
+	double mb = 0;
+	struct dirent *e;
+	while ((e = readdir(d))) {
+		if (e->d_name[0] == '.')
+			continue;
+		char p[PATH_MAX];
+		snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
+		struct stat st;
+		if (stat(p, &st) < 0)
+			continue;
+		mb += S_ISDIR(st.st_mode) ? dir_mb(p) : (double)st.st_size / 1e6;
+	}
+	closedir(d);
+	return mb;
+}
+
+static void rm_dir(const char *dir)
+{
+	DIR *d = opendir(dir);
+	if (!d)
+		return;
+	struct dirent *e;
+	while ((e = readdir(d))) {
+		if (e->d_name[0] == '.')
+			continue;
+		char p[PATH_MAX];
+		snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
+		unlink(p);
+	}
+	closedir(d);
+}
+
+static int load_map(const char *dir, const char *name, int c, int srgb, int signed_, struct img *out)
+{
+	char p[PATH_MAX];
+	struct sw_err err;
+	struct img raw;
+	snprintf(p, sizeof p, "%s/%s.exr", dir, name);
+	int exr = sw_exists(p);
+	if (!exr)
+		snprintf(p, sizeof p, "%s/%s.png", dir, name);
+	if (img_load(p, &raw, NULL, &err))
+		return -1;
+	int rc = img_to_float(&raw, out, &err);
+	img_free(&raw);
+	if (rc || out->c < c)
+		return -1;
+	if (!exr && srgb)
+		img_srgb_to_linear(out);
+	if (!exr && signed_) {
+		float *d = out->data;
+		for (size_t i = 0, n = (size_t)out->w * out->h * out->c; i < n; i++)
+			d[i] = d[i] * 2 - 1;
+	}
+	return 0;
+}
+
+/* src repeated fx x fy times (mirrored, so that the joins are continuous). */
+static int repeat(struct img *im, int fx, int fy)
+{
+	if (fx == 1 && fy == 1)
+		return 0;
+	struct img o;
+	struct sw_err err;
+	if (img_alloc(&o, im->w * fx, im->h * fy, im->c, IMG_F32, &err))
+		return -1;
+	const float *s = im->data;
+	float *d = o.data;
+	for (int y = 0; y < o.h; y++) {
+		int sy = y % (2 * im->h);
+		sy = sy < im->h ? sy : 2 * im->h - 1 - sy;
+		for (int x = 0; x < o.w; x++) {
+			int sx = x % (2 * im->w);
+			sx = sx < im->w ? sx : 2 * im->w - 1 - sx;
+			memcpy(d + ((size_t)y * o.w + x) * o.c, s + ((size_t)sy * im->w + sx) * im->c, sizeof(float) * im->c);
+		}
+	}
+	img_free(im);
+	*im = o;
+	return 0;
+}
+
+static int load_material(const char *dir, int fx, int fy, struct material *m)
+{
+	memset(m, 0, sizeof *m);
+	if (load_map(dir, "albedo", 3, 1, 0, &m->albedo) || load_map(dir, "normal", 3, 0, 1, &m->normal) ||
+	    load_map(dir, "confidence", 1, 0, 0, &m->confidence))
+		return -1;
+	if (load_map(dir, "height", 1, 0, 0, &m->height))
+		memset(&m->height, 0, sizeof m->height);
+	if (repeat(&m->albedo, fx, fy) || repeat(&m->normal, fx, fy) || repeat(&m->confidence, fx, fy) ||
+	    (m->height.data && repeat(&m->height, fx, fy)))
+		return -1;
+	return 0;
+}
+
+/* The writers before this issue: every map as stored PNG and float EXR. */
+static int old_export(const char *dir, const struct material *m, struct sw_err *err)
+{
+	const char *names[] = { "albedo", "normal", "height", "confidence" };
+	const struct img *ims[] = { &m->albedo, &m->normal, &m->height, &m->confidence };
+	enum mapio_enc enc[] = { MAPIO_SRGB, MAPIO_SIGNED, MAPIO_PLAIN, MAPIO_PLAIN };
+	for (int i = 0; i < 4; i++) {
+		if (!ims[i]->data)
+			continue;
+		char p[PATH_MAX];
+		snprintf(p, sizeof p, "%s/%s.png", dir, names[i]);
+		if (mapio_write_png16(p, ims[i], enc[i], 0, 1, 0, err))
+			return -1;
+		snprintf(p, sizeof p, "%s/%s.exr", dir, names[i]);
+		if (mapio_write_exr(p, ims[i], 0, err))
+			return -1;
+	}
+	return 0;
+}
+
+static int g_runs = 3;
+
+typedef int (*export_fn)(const char *dir, const struct material *m, void *arg, struct sw_err *err);
+
+static int run_old(const char *dir, const struct material *m, void *arg, struct sw_err *err)
+{
+	(void)arg;
+	return old_export(dir, m, err);
+}
+
+static int run_new(const char *dir, const struct material *m, void *arg, struct sw_err *err)
+{
+	return export_maps_as(dir, m, *(unsigned *)arg, NULL, err);
+}
+
+static void time_export(const char *label, const char *dir, const struct material *m, export_fn fn, void *arg)
+{
+	double best = INFINITY, mb = 0;
+	for (int r = 0; r < g_runs; r++) {
+		rm_dir(dir);
+		struct sw_err err;
+		double t = now();
+		if (fn(dir, m, arg, &err)) {
+			printf("  %-44s failed: %s\n", label, err.msg);
+			return;
+		}
+		t = now() - t;
+		best = t < best ? t : best;
+		mb = dir_mb(dir);
+	}
+	printf("  %-44s %7.3f s  %8.1f MB\n", label, best, mb);
+}
+
+struct one {
+	const struct img *im;
+	struct mapio_png png;
+	struct exrio_opts exr;
+	int is_exr;
+};
+
+static void time_one(const char *label, const char *path, struct one *o, double raw_mb)
+{
+	double best = INFINITY;
+	for (int r = 0; r < g_runs; r++) {
+		struct sw_err err;
+		double t = now();
+		int rc = o->is_exr ? exrio_write(path, o->im, &o->exr, &err) : mapio_write_png(path, o->im, &o->png, &err);
+		if (rc) {
+			printf("    %-40s failed: %s\n", label, err.msg);
+			return;
+		}
+		t = now() - t;
+		best = t < best ? t : best;
+	}
+	double mb = file_mb(path);
+	printf("    %-40s %7.3f s  %7.1f MB  %5.1f%% of raw\n", label, best, mb, 100 * mb / raw_mb);
+	unlink(path);
+}
+
+static void settings(const char *dir, const char *name, const struct img *im, enum mapio_enc enc, int bits)
+{
+	char p[PATH_MAX];
+	snprintf(p, sizeof p, "%s/%s-try", dir, name);
+	double raw = (double)im->w * im->h * im->c * bits / 8 / 1e6;
+	printf("  %s (%dx%d x %d, %d-bit: %.1f MB raw)\n", name, im->w, im->h, im->c, bits, raw);
+	static const struct { int level, strategy; enum mapio_filter filter; const char *what; } pv[] = {
+		{ 0, Z_DEFAULT_STRATEGY, MAPIO_FILTER_NONE, "PNG stored, no filter" },
+		{ 1, Z_HUFFMAN_ONLY, MAPIO_FILTER_NONE, "PNG level 1 Huffman only, no filter" },
+		{ 1, Z_HUFFMAN_ONLY, MAPIO_FILTER_UP, "PNG level 1 Huffman only, Up" },
+		{ 1, Z_HUFFMAN_ONLY, MAPIO_FILTER_SUB, "PNG level 1 Huffman only, Sub" },
+		{ 1, Z_RLE, MAPIO_FILTER_UP, "PNG level 1 RLE, Up" },
+		{ 1, Z_RLE, MAPIO_FILTER_SUB, "PNG level 1 RLE, Sub" },
+		{ 1, Z_DEFAULT_STRATEGY, MAPIO_FILTER_UP, "PNG level 1, Up" },
+		{ 1, Z_DEFAULT_STRATEGY, MAPIO_FILTER_SUB, "PNG level 1, Sub" },
+	};
+	for (size_t i = 0; i < sizeof pv / sizeof pv[0]; i++) {
+		struct one o = { .im = im };
+		mapio_png_default(&o.png);
+		o.png.bits = bits;
+		o.png.enc = enc;
+		o.png.level = pv[i].level;
+		o.png.strategy = pv[i].strategy;
+		o.png.filter = pv[i].filter;
+		time_one(pv[i].what, p, &o, raw);
+	}
+	static const struct { int half; enum exrio_comp comp; int level; const char *what; } ev[] = {
+		{ 1, EXRIO_NONE, -1, "EXR half, no compression" },
+		{ 1, EXRIO_ZIP, 1, "EXR half, ZIP level 1" },
+		{ 1, EXRIO_ZIP, 4, "EXR half, ZIP level 4" },
+		{ 1, EXRIO_PIZ, -1, "EXR half, PIZ" },
+		{ 0, EXRIO_ZIP, 1, "EXR float, ZIP level 1" },
+	};
+	for (size_t i = 0; i < sizeof ev / sizeof ev[0]; i++) {
+		struct one o = { .im = im, .is_exr = 1 };
+		exrio_opts_default(&o.exr);
+		o.exr.half = ev[i].half;
+		o.exr.comp = ev[i].comp;
+		o.exr.zip_level = ev[i].level;
+		time_one(ev[i].what, p, &o, raw);
+	}
+}
+
+int main(void)
+{
+	const char *build = getenv("SWATCH_BENCH_BUILD");
+	build = build ? build : "build-bench";
+	if (getenv("SWATCH_BENCH_RUNS"))
+		g_runs = atoi(getenv("SWATCH_BENCH_RUNS")) > 0 ? atoi(getenv("SWATCH_BENCH_RUNS")) : 3;
+	char src[PATH_MAX], out[PATH_MAX];
+	struct material m;
+	const char *what;
+	snprintf(src, sizeof src, "%s/bench-scans/6000x4000-material", build);
+	if (sw_exists(src) && load_material(src, 1, 1, &m) == 0) {
+		what = "solve_bench's 24 MP synthetic scan, solved";
+	} else {
+		snprintf(src, sizeof src, "%s/bench-scans/3000x2000-material", build);
+		if (sw_exists(src) && load_material(src, 2, 2, &m) == 0) {
+			what = "solve_bench's 6 MP synthetic scan, solved, its maps repeated 2 x 2";
+		} else {
+			char scan[PATH_MAX];
+			snprintf(scan, sizeof scan, "%s/bench-export/scan", build);
+			snprintf(src, sizeof src, "%s/bench-export/scan/material", build);
+			struct tscan_opts to;
+			tscan_opts_default(&to);
+			to.w = 3000;
+			to.h = 2000;
+			to.dark = 1;
+			struct sw_err err;
+			struct solve_opts so;
+			solve_opts_default(&so);
+			so.preview = 0;
+			so.tile = 0;
+			so.outdir = src;
+			struct solve_result res;
+			if (!sw_exists(src) && (sw_mkdir_p(scan, 0755, &err) || tscan_write(scan, &to, &err) ||
+						solve_scan(scan, &so, &res, &err))) {
+				fprintf(stderr, "export_bench: no maps to write: %s\n", err.msg);
+				return 1;
+			}
+			if (load_material(src, 2, 2, &m)) {
+				fprintf(stderr, "export_bench: cannot read the maps in %s\n", src);
+				return 1;
+			}
+			what = "tests/lib/synthscan's 6 MP scan, solved, its maps repeated 2 x 2";
+		}
+	}
+	snprintf(out, sizeof out, "%s/bench-export/out", build);
+	struct sw_err err;
+	if (sw_mkdir_p(out, 0755, &err)) {
+		fprintf(stderr, "export_bench: %s\n", err.msg);
+		return 1;
+	}
+	printf("maps %dx%d: %s; best of %d runs\n", m.normal.w, m.normal.h, what, g_runs);
+	printf("all maps (albedo, normal, height, confidence):\n");
+	time_export("before: stored PNG16 + float EXR, both", out, &m, run_old, NULL);
+	unsigned png = EXPORT_PNG, both = EXPORT_PNG | EXPORT_EXR;
+	time_export("export_maps, export.formats = png (default)", out, &m, run_new, &png);
+	double t_png = INFINITY;
+	{
+		for (int r = 0; r < g_runs; r++) {
+			rm_dir(out);
+			double t = now();
+			if (export_maps_as(out, &m, EXPORT_PNG, NULL, &err) == 0)
+				t_png = fmin(t_png, now() - t);
+		}
+	}
+	double mb_png = dir_mb(out);
+	time_export("export_maps, export.formats = png,exr", out, &m, run_new, &both);
+	printf("one map at a time, by setting:\n");
+	settings(out, "normal", &m.normal, MAPIO_SIGNED, 16);
+	settings(out, "albedo", &m.albedo, MAPIO_SRGB, 16);
+	settings(out, "confidence", &m.confidence, MAPIO_PLAIN, 8);
+	rm_dir(out);
+	printf("targets at %dx%d:\n", m.normal.w, m.normal.h);
+	printf("  export of all maps <= %.1f s:  %6.3f s  %s\n", TARGET_EXPORT_S, t_png, t_png <= TARGET_EXPORT_S ? "met" : "NOT met");
+	printf("  maps' files <= %.0f MB:       %6.1f MB %s (the folder adds the tile and the material files)\n",
+	       TARGET_FOLDER_MB, mb_png, mb_png <= TARGET_FOLDER_MB ? "met" : "NOT met");
+	material_free(&m);
+	return 0;
+}
