@@ -1,0 +1,265 @@
+/* test_mapio.c: the material's map files read back by other readers equal the arrays written,
+ * within each format's precision (docs/MAPS.md "Precision"): the PNGs by OpenCV's imgcodecs
+ * (libpng), the EXRs by OpenEXR's own reader and by OpenCV's; the compressed PNG the same at
+ * any thread count and across row bands; bad requests refused with the path named. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include <cmocka.h>
+
+#include "base/fs.h"
+#include "base/json.h"
+#include "fabgen.h"
+#include "img/img.h"
+#include "maps/exrio.h"
+#include "maps/mapio.h"
+#include "maps/material.h"
+#include "solve/height.h"
+#include "testutil.h"
+
+/* A noisy woven material of w x h with its height: what a solve hands export_maps. */
+static void make_material(int w, int h, struct material *m)
+{
+	struct fab_spec s = { .w = w, .h = h, .period = 9, .weave = FAB_TWILL, .amp = 3.0, .noise = 0.01,
+			      .holes = 1, .seed = 7 };
+	memset(m, 0, sizeof *m);
+	assert_int_equal(fab_make(&s, m, NULL, NULL), 0);
+	struct sw_err err;
+	assert_int_equal(height_from_normals_threads(&m->normal, 2, &m->height, &err), 0);
+	/* albedo past 1 and below 0 here and there: the PNG clamps, the EXR keeps */
+	float *a = m->albedo.data;
+	a[0] = 1.7f;
+	a[4] = -0.01f;
+}
+
+static struct img load_float(const char *path)
+{
+	struct img raw, f;
+	struct sw_err err;
+	if (img_load(path, &raw, NULL, &err))
+		fail_msg("%s", err.msg);
+	assert_int_equal(img_to_float(&raw, &f, &err), 0);
+	img_free(&raw);
+	return f;
+}
+
+static float clamp01(float v)
+{
+	return v < 0 ? 0 : v > 1 ? 1 : v;
+}
+
+/* The largest |decoded PNG value - the array's value in the PNG's encoding|, in codes. */
+static double png_err_codes(const char *path, const struct img *im, int bits, enum mapio_enc enc, float lo, float scale)
+{
+	struct img f = load_float(path); /* OpenCV: value / (2^bits - 1) */
+	assert_int_equal(f.w, im->w);
+	assert_int_equal(f.h, im->h);
+	assert_int_equal(f.c, im->c);
+	const double full = bits == 16 ? 65535.0 : 255.0;
+	const float *s = im->data, *d = f.data;
+	double worst = 0;
+	for (size_t i = 0, n = (size_t)im->w * im->h * im->c; i < n; i++) {
+		float v = s[i];
+		switch (enc) {
+		case MAPIO_SRGB: v = (im->c == 4 && i % 4 == 3) ? v : linear_to_srgb(clamp01(v)); break;
+		case MAPIO_SIGNED: v = (v + 1) * 0.5f; break;
+		case MAPIO_RANGE: v = (v - lo) * scale; break;
+		case MAPIO_PLAIN: break;
+		}
+		double e = fabs((double)d[i] - clamp01(v)) * full;
+		worst = e > worst ? e : worst;
+	}
+	img_free(&f);
+	return worst;
+}
+
+/* The largest |EXR value - array value| over max(|value|, 2^-14) (half's normal range). */
+static double exr_rel_err(const struct img *r, const struct img *im)
+{
+	assert_int_equal(r->w, im->w);
+	assert_int_equal(r->h, im->h);
+	assert_int_equal(r->c, im->c);
+	const float *s = im->data, *d = r->data;
+	double worst = 0;
+	for (size_t i = 0, n = (size_t)im->w * im->h * im->c; i < n; i++) {
+		double e = fabs((double)d[i] - s[i]) / fmax(fabs(s[i]), 1.0 / 16384);
+		worst = e > worst ? e : worst;
+	}
+	return worst;
+}
+
+static void test_material_read_back(void **state)
+{
+	(void)state;
+	struct material m;
+	make_material(700, 520, &m); /* 700 * 6 + 1 bytes a 16-bit RGB row: 3 row bands */
+	const char *dir = tu_tmpdir("mapio-back");
+	json_t *files = json_object();
+	struct sw_err err;
+	assert_int_equal(export_maps_as(dir, &m, EXPORT_PNG | EXPORT_EXR, files, &err), 0);
+	double lo = 0, hi = 0;
+	height_range_threads(&m.height, 1, &lo, &hi);
+	const struct {
+		const char *name;
+		const struct img *im;
+		int bits;
+		enum mapio_enc enc;
+		int half;
+	} maps[] = {
+		{ "albedo", &m.albedo, 16, MAPIO_SRGB, 1 },   { "normal", &m.normal, 16, MAPIO_SIGNED, 1 },
+		{ "height", &m.height, 16, MAPIO_RANGE, 0 },  { "confidence", &m.confidence, 8, MAPIO_PLAIN, 1 },
+		{ "alpha", &m.alpha, 16, MAPIO_PLAIN, 1 },
+	};
+	for (size_t k = 0; k < sizeof maps / sizeof maps[0]; k++) {
+		char path[1024];
+		snprintf(path, sizeof path, "%s/%s.png", dir, maps[k].name);
+		float flo = (float)lo, fscale = (float)(1.0 / (hi - lo));
+		double pe = png_err_codes(path, maps[k].im, maps[k].bits, maps[k].enc, flo, fscale);
+		/* rounding: half a code; the sRGB table adds under a tenth of a code */
+		printf("  %-10s PNG %2d-bit: within %.3f codes (OpenCV)\n", maps[k].name, maps[k].bits, pe);
+		assert_true(pe <= (maps[k].enc == MAPIO_SRGB ? 0.6 : 0.5 + 1e-3));
+		snprintf(path, sizeof path, "%s/%s.exr", dir, maps[k].name);
+		struct img r, c;
+		assert_int_equal(exrio_read(path, &r, &err), 0);
+		double ee = exr_rel_err(&r, maps[k].im);
+		printf("  %-10s EXR %s: within %.2g relatively (OpenEXR)\n", maps[k].name, maps[k].half ? "half" : "float", ee);
+		assert_true(ee <= (maps[k].half ? 1.0 / 2048 : 0.0));
+		/* OpenCV's EXR reader sees the same samples */
+		c = load_float(path);
+		assert_int_equal(c.c, r.c);
+		assert_int_equal(memcmp(c.data, r.data, img_bytes(&r)), 0);
+		img_free(&c);
+		img_free(&r);
+		/* material.json's entry for each file */
+		json_t *fl = json_object_get(json_object_get(files, maps[k].name), "files");
+		assert_int_equal(json_array_size(fl), 2);
+		json_t *p = json_array_get(fl, 0), *e = json_array_get(fl, 1);
+		assert_string_equal(json_string_value(json_object_get(p, "format")), "png");
+		assert_int_equal(json_integer_value(json_object_get(p, "bits")), maps[k].bits);
+		assert_string_equal(json_string_value(json_object_get(e, "sample")), maps[k].half ? "half" : "float");
+		assert_non_null(strstr(json_string_value(json_object_get(e, "compression")), "zip"));
+		assert_true(json_integer_value(json_object_get(e, "bytes")) > 0);
+	}
+	/* compressed: the folder well under the raw samples (16-bit, 8-bit confidence) */
+	long long raw = (long long)700 * 520 * (3 * 2 + 3 * 2 + 2 + 1 + 2);
+	long long png = 0;
+	for (size_t k = 0; k < sizeof maps / sizeof maps[0]; k++)
+		png += json_integer_value(json_object_get(json_array_get(json_object_get(json_object_get(files, maps[k].name), "files"), 0), "bytes"));
+	printf("  PNGs %lld bytes, %.0f%% of their raw samples\n", png, 100.0 * png / raw);
+	assert_true(png < raw * 0.8);
+	assert_true(export_folder_bytes(dir, NULL) > png);
+	json_decref(files);
+	material_free(&m);
+}
+
+/* The same file at 1, 2 and 3 threads, for every filter and both depths; and libpng reads
+ * each (the bands' streams joined are one zlib stream, its Adler-32 right). */
+static void test_png_threads_bands(void **state)
+{
+	(void)state;
+	struct material m;
+	make_material(300, 900, &m); /* 16-bit RGB: 1801 bytes a row, 582 rows a band: 2 bands */
+	const char *dir = tu_tmpdir("mapio-bands");
+	static const enum mapio_filter filters[] = { MAPIO_FILTER_NONE, MAPIO_FILTER_SUB, MAPIO_FILTER_UP };
+	static const int strategies[] = { Z_DEFAULT_STRATEGY, Z_RLE, Z_HUFFMAN_ONLY };
+	for (int bits = 8; bits <= 16; bits += 8)
+		for (int f = 0; f < 3; f++) {
+			char ref[1024];
+			size_t ref_len = 0;
+			char *ref_data = NULL;
+			for (int t = 1; t <= 3; t++) {
+				struct mapio_png o;
+				mapio_png_default(&o);
+				o.bits = bits;
+				o.enc = MAPIO_SIGNED;
+				o.filter = filters[f];
+				o.strategy = strategies[f];
+				o.threads = t;
+				char path[1024];
+				snprintf(path, sizeof path, "%s/n%d-%d-%d.png", dir, bits, f, t);
+				struct sw_err err;
+				assert_int_equal(mapio_write_png(path, &m.normal, &o, &err), 0);
+				double e = png_err_codes(path, &m.normal, bits, MAPIO_SIGNED, 0, 1);
+				assert_true(e <= 0.5 + 1e-3);
+				size_t len;
+				char *data = NULL;
+				assert_int_equal(sw_read_file(path, 64 << 20, &data, &len, &err), 0);
+				if (t == 1) {
+					snprintf(ref, sizeof ref, "%s", path);
+					ref_data = data;
+					ref_len = len;
+				} else {
+					assert_int_equal(len, ref_len);
+					assert_int_equal(memcmp(data, ref_data, len), 0);
+					free(data);
+				}
+			}
+			free(ref_data);
+		}
+	material_free(&m);
+}
+
+static void test_bad_requests(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("mapio-bad");
+	char path[1024];
+	snprintf(path, sizeof path, "%s/x.png", dir);
+	struct img im;
+	struct sw_err err;
+	assert_int_equal(img_alloc(&im, 8, 8, 2, IMG_F32, &err), 0);
+	struct mapio_png o;
+	mapio_png_default(&o);
+	o.bits = 12;
+	assert_int_equal(mapio_write_png(path, &im, &o, &err), -1);
+	assert_non_null(strstr(err.msg, path));
+	assert_non_null(strstr(err.msg, "12"));
+	o.bits = 16;
+	o.level = 11;
+	assert_int_equal(mapio_write_png(path, &im, &o, &err), -1);
+	assert_non_null(strstr(err.msg, "11"));
+	snprintf(path, sizeof path, "%s/x.exr", dir);
+	struct exrio_opts eo;
+	exrio_opts_default(&eo);
+	assert_int_equal(exrio_write(path, &im, &eo, &err), -1); /* two channels: no map has two */
+	assert_non_null(strstr(err.msg, path));
+	assert_false(sw_exists(path));
+	/* a folder that is not there: the error names the file, nothing is left behind */
+	snprintf(path, sizeof path, "%s/missing/x.exr", dir);
+	img_free(&im);
+	assert_int_equal(img_alloc(&im, 8, 8, 3, IMG_F32, &err), 0);
+	assert_int_equal(exrio_write(path, &im, &eo, &err), -1);
+	printf("  missing folder: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "missing/x.exr"));
+	/* reading: not an EXR */
+	tu_write_str(dir, "not.exr", "not an image\n");
+	snprintf(path, sizeof path, "%s/not.exr", dir);
+	struct img r;
+	assert_int_equal(exrio_read(path, &r, &err), -1);
+	printf("  not an EXR: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "not.exr"));
+	unsigned f;
+	assert_int_equal(export_formats_parse("png,tiff", &f, &err), -1);
+	assert_non_null(strstr(err.msg, "png,tiff"));
+	assert_int_equal(export_formats_parse("png,exr", &f, &err), 0);
+	assert_int_equal(f, EXPORT_PNG | EXPORT_EXR);
+	img_free(&im);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_material_read_back),
+		cmocka_unit_test(test_png_threads_bands),
+		cmocka_unit_test(test_bad_requests),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
