@@ -7,6 +7,7 @@
 #include <string.h>
 #include <strings.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include "base/alloc.h"
@@ -38,6 +39,36 @@ int seq_check_scan_dir(const char *dir, struct sw_err *err)
 	close(fd);
 	unlink(probe);
 	return 0;
+}
+
+void seq_space_needed(const struct cam_frame_info *fi, int shots, int perforated, double *frames,
+		      double *maps)
+{
+	double px = (double)fi->w * (double)fi->h;
+	/* a shot's files, else a 16-bit RGB PNG stored (the largest a frame file gets) */
+	double shot = fi->file_bytes > 0 ? fi->file_bytes : px * 6 + 4096;
+	*frames = shot * shots;
+	/* the maps uncompressed (what compression saves depends on the fabric): albedo and
+	 * normal 6 bytes a pixel, height 2, confidence 1, alpha 2 and the base colour 8 when
+	 * perforated; the tile and the material files are small beside them */
+	*maps = px * (6 + 6 + 2 + 1 + (perforated ? 2 + 8 : 0)) + (1 << 20);
+}
+
+int seq_check_space(const char *dir, const struct cam_frame_info *fi, int shots, int perforated,
+		    struct sw_err *err)
+{
+	double frames, maps;
+	seq_space_needed(fi, shots, perforated, &frames, &maps);
+	struct statvfs vs;
+	if (statvfs(dir, &vs) < 0)
+		return sw_err_errno(err, "scan.dir %s: free space", dir);
+	double avail = (double)vs.f_bavail * (double)vs.f_frsize, need = (frames + maps) * 1.1;
+	if (avail >= need)
+		return 0;
+	return sw_err_set(err, "scan.dir %s has %.1f MB free; this scan needs about %.1f MB: %d frames of "
+			  "%dx%d (%.1f MB) and their maps (%.1f MB), with 10%% to spare: free some space "
+			  "or point scan.dir at a larger disk", dir, avail / 1e6, need / 1e6, shots, fi->w,
+			  fi->h, frames / 1e6, maps / 1e6);
 }
 
 /* The rig's calibration, when the scan will use it (apply_calibration), must have a light
@@ -81,6 +112,18 @@ int seq_preflight(const struct seq_opts *o, struct lights *l, struct camera *c, 
 		return -1;
 	if (camera_prepare(c, err))
 		return sw_err_prefix(err, "camera");
+	/* room for the frames and the maps, when the camera tells their size (else the
+	 * export's own errors, ENOSPC named, are what stops a full disk) */
+	struct cam_frame_info fi;
+	struct sw_err ferr;
+	if (camera_frame_info(c, &fi, &ferr) == 0) {
+		if (seq_check_space(o->scan_root, &fi, n, o->perforated, err)) {
+			*code = "io";
+			return -1;
+		}
+	} else {
+		LOG_D("pre-flight: no free-space check: %s", ferr.msg);
+	}
 	for (int i = 0; i < n; i++) {
 		struct cam_shot cs = {
 			.role = scan_role_name(shots[i].role),

@@ -26,6 +26,7 @@
 
 struct camera_mock {
 	struct scan replay;
+	struct cam_frame_info info; /* the replay's first frame, once read (w 0: not yet) */
 	long fail_at, disconnect_at, corrupt_at, latency_ms;
 	double transfer_mb_s; /* 0: as fast as the file reads */
 };
@@ -302,7 +303,33 @@ static void camera_mock_close(struct camera *c)
 	c->priv = NULL;
 }
 
+/* The replay's first frame: its size, and its file's bytes for each shot. */
+static int camera_mock_frame_info(struct camera *c, struct cam_frame_info *fi, struct sw_err *err)
+{
+	struct camera_mock *m = c->priv;
+	if (m->info.w == 0) {
+		if (m->replay.nframes == 0)
+			return sw_err_set(err, "the replayed scan has no frames");
+		char path[PATH_MAX];
+		if (scan_path(&m->replay, m->replay.frames[0].file, path, sizeof path))
+			return sw_err_set(err, "path too long");
+		struct stat st;
+		if (stat(path, &st) < 0)
+			return sw_err_errno(err, "%s", path);
+		struct img first;
+		if (img_load(path, &first, NULL, err))
+			return -1;
+		m->info.w = first.w;
+		m->info.h = first.h;
+		m->info.file_bytes = (double)st.st_size;
+		img_free(&first);
+	}
+	*fi = m->info;
+	return 0;
+}
+
 const struct camera_ops camera_mock_ops = {
+	.frame_info = camera_mock_frame_info,
 	.name = "mock",
 	.open = camera_mock_open,
 	.capture = camera_mock_capture,

@@ -181,6 +181,16 @@ int camera_prepare(struct camera *c, struct sw_err *err)
 	return c->ops->prepare ? c->ops->prepare(c, err) : 0;
 }
 
+int camera_frame_info(struct camera *c, struct cam_frame_info *fi, struct sw_err *err)
+{
+	memset(fi, 0, sizeof *fi);
+	if (!c->ops)
+		return sw_err_set(err, "camera is not open");
+	if (!c->ops->frame_info)
+		return sw_err_set(err, "the %s camera does not tell its frames' size", c->ops->name);
+	return c->ops->frame_info(c, fi, err);
+}
+
 int camera_can_shoot(struct camera *c, const struct cam_shot *shot, struct sw_err *err)
 {
 	if (!c->ops)

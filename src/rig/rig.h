@@ -120,6 +120,11 @@ enum cam_state { CAM_ABSENT, CAM_READY, CAM_BUSY };
 
 struct camera;
 
+struct cam_frame_info {
+	int w, h;              /* pixels */
+	double file_bytes;     /* one shot's files; 0 unknown */
+};
+
 struct camera_ops {
 	const char *name;
 	int (*open)(struct camera *c, const struct sw_config *cfg, struct sw_err *err);
@@ -137,6 +142,10 @@ struct camera_ops {
 	 * or -1 with err naming the shot. */
 	int (*can_shoot)(struct camera *c, const struct cam_shot *shot, struct sw_err *err);
 	void (*close)(struct camera *c);
+	/* Optional (NULL: unknown): the frames a shot brings, for the free-space pre-flight:
+	 * their size in pixels and the bytes of one shot's files (0 when only the size is
+	 * known). Returns 0, or -1 with err when the camera cannot tell. */
+	int (*frame_info)(struct camera *c, struct cam_frame_info *fi, struct sw_err *err);
 };
 
 struct camera {
@@ -159,6 +168,8 @@ int camera_prepare(struct camera *c, struct sw_err *err);
 int camera_capture(struct camera *c, const struct cam_shot *shot, struct cam_capture *out,
 		   struct sw_err *err);
 int camera_reconnect(struct camera *c, struct sw_err *err);
+/* The backend's frame_info: 0 with fi, or -1 with err (also when the backend has none). */
+int camera_frame_info(struct camera *c, struct cam_frame_info *fi, struct sw_err *err);
 /* The backend's can_shoot (0 when it has none). */
 int camera_can_shoot(struct camera *c, const struct cam_shot *shot, struct sw_err *err);
 void camera_close(struct camera *c);
