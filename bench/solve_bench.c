@@ -37,7 +37,8 @@
 static const double TARGET_FLOOR_X = 4.0;  /* solve <= 4x the floor (24 MP) */
 static const double TARGET_NUMPY_X = 50.0; /* numpy >= 50x the solve (24 MP) */
 static const double TARGET_RSS_X = 2.0;    /* peak RSS <= 2x the decoded input */
-static const double TARGET_EXPORT_S = 2.0; /* all maps written in 2 s (24 MP) */
+static const double TARGET_EXPORT_S = 0.5; /* all maps written in 0.5 s (24 MP, issue 25) */
+static const double TARGET_FOLDER_MB = 250; /* the default material folder (24 MP, issue 27) */
 static const double TARGET_STREAM_S = 1.0; /* streamed: maps 1 s after the last frame (24 MP) */
 
 static char g_build[PATH_MAX];
@@ -354,6 +355,7 @@ struct run {
 		finish, total;
 	int have_finish_split;
 	double rss_bytes;
+	double folder_bytes;        /* material.json's folder_bytes (NAN: not recorded) */
 	int ok;
 };
 
@@ -422,6 +424,7 @@ static int run_solve(const char *scandir, const char *outdir, struct run *r)
 	r->finish = num(t, "finish");
 	r->export_maps = num(t, "export");
 	r->total = num(t, "total");
+	r->folder_bytes = num(m, "folder_bytes");
 	/* the finish stages (tile branch) time themselves under finish.timings */
 	json_t *ft = json_object_get(json_object_get(m, "finish"), "timings");
 	r->matte = r->height = r->tile = r->export_files = NAN;
@@ -819,6 +822,14 @@ static void c_dmu_rss(const struct result *r, char *b, size_t n)
 {
 	snprintf(b, n, r->dm_unpaced.ok ? "%.2fx" : "failed", r->dm_unpaced.rss_bytes / r->decoded_bytes);
 }
+static void c_folder(const struct result *r, char *b, size_t n)
+{
+	if (isfinite(r->run.folder_bytes))
+		snprintf(b, n, "%.1f MB", r->run.folder_bytes / 1e6);
+	else
+		snprintf(b, n, "-");
+}
+
 static void c_export(const struct result *r, char *b, size_t n)
 {
 	double e = r->run.export_maps + (isfinite(r->run.export_files) ? r->run.export_files : 0);
@@ -1044,7 +1055,8 @@ int main(int argc, char **argv)
 		row("finish (matte,height,tile)", rs, ns, offsetof(struct result, run.finish));
 		printf("  (matte, height, tile: not split out: finish_material on this branch does not time its stages)\n");
 	}
-	row("export maps (PNG + EXR)", rs, ns, offsetof(struct result, run.export_maps));
+	row("export maps (export.formats)", rs, ns, offsetof(struct result, run.export_maps));
+	row_text("material folder size", rs, ns, c_folder);
 	row("total", rs, ns, offsetof(struct result, run.total));
 	row_text("peak RSS", rs, ns, c_rss);
 	row_text("decoded input (u16)", rs, ns, c_decoded);
@@ -1105,7 +1117,10 @@ int main(int argc, char **argv)
 		double dx = big->dm_unpaced.rss_bytes / big->decoded_bytes;
 		printf("    in swatchd, camera unpaced:  %6.2fx  %s\n", dx, verdict(dx <= TARGET_RSS_X));
 	}
-	printf("  export of all maps <= %.0f s:    %6.2fs  %s\n", TARGET_EXPORT_S, ex, verdict(ex <= TARGET_EXPORT_S));
+	printf("  export of all maps <= %.1f s:  %6.2fs  %s\n", TARGET_EXPORT_S, ex, verdict(ex <= TARGET_EXPORT_S));
+	if (isfinite(big->run.folder_bytes))
+		printf("  material folder <= %.0f MB:    %6.1f MB %s\n", TARGET_FOLDER_MB, big->run.folder_bytes / 1e6,
+		       verdict(big->run.folder_bytes / 1e6 <= TARGET_FOLDER_MB));
 	if (big->st.ok)
 		printf("  maps within 1 s of the last frame:  %6.2fs  %s (the stream)\n", big->st.ready,
 		       verdict(big->st.ready <= TARGET_STREAM_S));

@@ -1,9 +1,10 @@
-/* mapio.c: 16-bit PNG (stored deflate) and uncompressed float EXR writers for big maps, in
- * row bands over threads. Every band's place in the file is known before any is encoded, so
- * each thread converts its rows and writes them with pwrite; only the PNG's Adler-32 is
- * combined at the end. Why stored: 16-bit maps with sensor noise shrink by about 15% at zlib
- * level 1, which costs 10 s per 24 MP RGB map on one core; stored costs a copy and two
- * checksums. */
+/* mapio.c: PNG and EXR writers for big maps, in row bands over threads. The compressed PNG
+ * (what export_maps writes, see "compressed PNG" below) filters and deflates each band on
+ * its own thread. The uncompressed writers before it, 16-bit PNG with stored deflate blocks
+ * and 32-bit float EXR, know every band's place in the file before any is encoded, so each
+ * thread converts its rows and writes them with pwrite; only the PNG's Adler-32 is combined
+ * at the end. They stay as bench/export_bench.c's reference and for test fixtures: a 24 MP
+ * scan's maps written both ways took 1.2 GB. */
 #include "maps/mapio.h"
 
 #include <errno.h>
