@@ -3,7 +3,7 @@
  * its own thread. The uncompressed writers before it, 16-bit PNG with stored deflate blocks
  * and 32-bit float EXR, know every band's place in the file before any is encoded, so each
  * thread converts its rows and writes them with pwrite; only the PNG's Adler-32 is combined
- * at the end. They stay as bench/export_bench.c's reference and for test fixtures: a 24 MP
+ * at the end. They stay as bench/solve_export_bench.c's reference and for test fixtures: a 24 MP
  * scan's maps written both ways took 1.2 GB. */
 #include "maps/mapio.h"
 

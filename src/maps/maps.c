@@ -23,7 +23,7 @@ void material_free(struct material *m)
 
 /* Each map's files: PNG depth, encoding and deflate settings, EXR sample type. Precision
  * (docs/MAPS.md): a PNG code is within half a step of the value, an EXR half within 2^-11 of
- * it relatively. The deflate settings are bench/export_bench.c's pick: on 16-bit maps with
+ * it relatively. The deflate settings are bench/solve_export_bench.c's pick: on 16-bit maps with
  * noise the Up filter and zlib level 1 (default strategy) make the smallest files of the
  * fast settings (about 2/3 of raw; RLE or Huffman alone leave about 7/8), on the 8-bit
  * confidence Huffman alone without a filter (about 1/4). */

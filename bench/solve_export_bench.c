@@ -1,15 +1,16 @@
-/* export_bench.c: writing a 24 MP material's maps (issues 25 and 27), in one run: the writers
+/* solve_export_bench.c: writing a 24 MP material's maps (issues 25 and 27), in one run: the writers
  * before (16-bit PNG with stored deflate blocks and uncompressed 32-bit float EXR, both files
  * of every map) beside export_maps as it is (compressed PNG only, and PNG + half/ZIP EXR with
  * export.formats = png,exr), and the PNG and EXR writers' settings one map at a time. Time:
  * best of SWATCH_BENCH_RUNS (default 3) runs; size: the files' bytes.
  *
- * The maps: a solve's, from BUILD/bench-scans/6000x4000-material (solve_bench's 24 MP scan)
- * when it is there, else BUILD/bench-scans/3000x2000-material's repeated 2 x 2 (a deflate
- * window is 32 KB: a repeat 3000 px away does not compress), else a 3000x2000 scan from
- * tests/lib/synthscan.c solved here (all synthetic: the noise is the synth model's, which
- * decides how much 16-bit maps compress; the table says which was used). Timings only: it
- * never fails on a slow machine. */
+ * The maps: a solve's, from BUILD/bench-scans/6000x4000-material (solve_bench's 24 MP scan,
+ * which bench/run.sh runs just before this one) when it is there, else
+ * BUILD/bench-scans/3000x2000-material's repeated 2 x 2 (a deflate window is 32 KB: a repeat
+ * 3000 px away does not compress). Both synthetic: the noise, which decides how much 16-bit
+ * maps compress, is the synth model's; the table says which was used. BUILD is where this
+ * binary lives (BUILD/bench/), or SWATCH_BENCH_BUILD. Timings only: it never fails on a
+ * slow machine. */
 #include <dirent.h>
 #include <limits.h>
 #include <math.h>
@@ -26,8 +27,6 @@
 #include "maps/exrio.h"
 #include "maps/mapio.h"
 #include "maps/material.h"
-#include "pipeline/pipeline.h"
-#include "synthscan.h"
 
 static const double TARGET_EXPORT_S = 0.5;   /* all maps of a 24 MP scan (issue 25) */
 static const double TARGET_FOLDER_MB = 250;  /* the default material folder (issue 27) */
@@ -271,8 +270,19 @@ static void settings(const char *dir, const char *name, const struct img *im, en
 
 int main(void)
 {
+	char self[PATH_MAX];
 	const char *build = getenv("SWATCH_BENCH_BUILD");
-	build = build ? build : "build-bench";
+	if (!build) {
+		ssize_t sl = readlink("/proc/self/exe", self, sizeof self - 1);
+		if (sl <= 0) {
+			fprintf(stderr, "solve_export_bench: cannot find its own path\n");
+			return 1;
+		}
+		self[sl] = 0;
+		*strrchr(self, '/') = 0;
+		*strrchr(self, '/') = 0;
+		build = self;
+	}
 	if (getenv("SWATCH_BENCH_RUNS"))
 		g_runs = atoi(getenv("SWATCH_BENCH_RUNS")) > 0 ? atoi(getenv("SWATCH_BENCH_RUNS")) : 3;
 	char src[PATH_MAX], out[PATH_MAX];
@@ -286,31 +296,9 @@ int main(void)
 		if (sw_exists(src) && load_material(src, 2, 2, &m) == 0) {
 			what = "solve_bench's 6 MP synthetic scan, solved, its maps repeated 2 x 2";
 		} else {
-			char scan[PATH_MAX];
-			snprintf(scan, sizeof scan, "%s/bench-export/scan", build);
-			snprintf(src, sizeof src, "%s/bench-export/scan/material", build);
-			struct tscan_opts to;
-			tscan_opts_default(&to);
-			to.w = 3000;
-			to.h = 2000;
-			to.dark = 1;
-			struct sw_err err;
-			struct solve_opts so;
-			solve_opts_default(&so);
-			so.preview = 0;
-			so.tile = 0;
-			so.outdir = src;
-			struct solve_result res;
-			if (!sw_exists(src) && (sw_mkdir_p(scan, 0755, &err) || tscan_write(scan, &to, &err) ||
-						solve_scan(scan, &so, &res, &err))) {
-				fprintf(stderr, "export_bench: no maps to write: %s\n", err.msg);
-				return 1;
-			}
-			if (load_material(src, 2, 2, &m)) {
-				fprintf(stderr, "export_bench: cannot read the maps in %s\n", src);
-				return 1;
-			}
-			what = "tests/lib/synthscan's 6 MP scan, solved, its maps repeated 2 x 2";
+			fprintf(stderr, "solve_export_bench: no solved maps in %s/bench-scans (solve_bench "
+				"writes them: SWATCH_BENCH_SIZES with 6 or 24)\n", build);
+			return 1;
 		}
 	}
 	snprintf(out, sizeof out, "%s/bench-export/out", build);
