@@ -16,6 +16,7 @@
 #include "base/fs.h"
 #include "base/json.h"
 #include "img/img.h"
+#include "maps/material.h"
 #include "pipeline/pipeline.h"
 #include "scan/scan.h"
 #include "solve/calib.h"
@@ -133,6 +134,7 @@ static void solve_into(const char *scandir, const char *out, int flatten, json_t
 	o.flatten = flatten;
 	o.flatten_albedo = flatten;
 	o.preview = 0;
+	o.formats = EXPORT_PNG | EXPORT_EXR; /* the normals read back as half floats (normal_errors) */
 	struct solve_result res;
 	struct sw_err err = { { 0 }, 0 };
 	int rc = solve_scan(scandir, &o, &res, &err);

@@ -14,6 +14,7 @@
 #include "base/fs.h"
 #include "base/json.h"
 #include "img/img.h"
+#include "maps/material.h"
 #include "pipeline/pipeline.h"
 #include "testutil.h"
 
@@ -77,6 +78,7 @@ static void test_buddha_normals(void **state)
 	o.flatten = 0;        /* a statue is not a flat swatch */
 	o.flatten_albedo = 0;
 	o.preview = 0;
+	o.formats = EXPORT_PNG | EXPORT_EXR; /* normal.exr read back below (half floats) */
 	o.tile = 0;
 	struct solve_result res;
 	struct sw_err err = { { 0 }, 0 };
