@@ -116,7 +116,9 @@ int seq_preflight(const struct seq_opts *o, struct lights *l, struct camera *c, 
 	 * export's own errors, ENOSPC named, are what stops a full disk) */
 	struct cam_frame_info fi;
 	struct sw_err ferr;
-	if (camera_frame_info(c, &fi, &ferr) == 0) {
+	if (!o->check_space) {
+		LOG_D("pre-flight: scan.check_space is off");
+	} else if (camera_frame_info(c, &fi, &ferr) == 0) {
 		if (seq_check_space(o->scan_root, &fi, n, o->perforated, err)) {
 			*code = "io";
 			return -1;

@@ -43,6 +43,7 @@ void seq_opts_from_config(struct seq_opts *o, const struct sw_config *cfg)
 	o->settle_ms = (int)cfg_int(cfg, "scan.settle_ms");
 	o->heartbeat_ms = (int)cfg_int(cfg, "lights.heartbeat_ms");
 	o->check = cfg_bool(cfg, "scan.check_frames");
+	o->check_space = cfg_bool(cfg, "scan.check_space");
 	o->fc.min_gain = cfg_dbl(cfg, "scan.check_min_gain");
 	o->fc.max_saturated = cfg_dbl(cfg, "scan.check_max_saturated");
 	o->fc.max_shift_px = cfg_dbl(cfg, "scan.check_max_shift_px");

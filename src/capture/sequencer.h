@@ -41,6 +41,7 @@ struct seq_opts {
 	int settle_ms;
 	int heartbeat_ms;             /* lights heartbeat while capturing (backends that have one) */
 	int check;                    /* scan.check_frames */
+	int check_space;              /* scan.check_space */
 	struct fc_opts fc;
 	int solve;                    /* scan.solve */
 	struct solve_opts solve_opts; /* progress, user and cancel are set by the sequencer */

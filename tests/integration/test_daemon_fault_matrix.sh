@@ -135,9 +135,20 @@ if ! mount -t tmpfs -o size=64k tmpfs "$MNT" 2>"$T/mount.err"; then
 	echo "note: cannot mount a tmpfs ($(cat "$T/mount.err")): the ENOSPC cases are skipped"
 	finish
 fi
-# 64 KiB: scan.json and three of the ~19 KiB frames fit.
+# The pre-flight sees there is no room for the frames and maps: refused before any shot.
 rm -f "$T/trace"
 start_daemon
+out=$($CTL --json scan --wait 2>&1)
+rc=$?
+check "no room: the scan is refused (exit 1)" [ $rc -ne 0 ]
+check "no room: code io, the free and needed MB named" \
+	sh -c "echo '$out' | grep -q '\"code\":\"io\"' && echo '$out' | grep -q 'MB free; this scan needs about'"
+check "no room: nothing created" [ -z "$(ls "$MNT")" ]
+stop_daemon
+# With scan.check_space off, the writers' own errors. 64 KiB: scan.json and three of the
+# ~19 KiB frames fit.
+rm -f "$T/trace"
+start_daemon -o scan.check_space=false
 out=$($CTL --json scan --wait 2>&1)
 rc=$?
 ev=$(last_event "$out")
@@ -160,7 +171,7 @@ umnt
 need=$(( $(du -sk "$T/replay/frames" | cut -f1) + 40 ))
 mount -t tmpfs -o size=${need}k tmpfs "$MNT"
 rm -f "$T/trace"
-start_daemon -o scan.solve=true
+start_daemon -o scan.solve=true -o scan.check_space=false
 out=$($CTL --json scan --wait 2>&1)
 rc=$?
 ev=$(last_event "$out")
