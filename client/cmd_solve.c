@@ -9,6 +9,7 @@
 #include "args.h"
 #include "commands.h"
 #include "solve_all.h"
+#include "maps/material.h"
 #include "pipeline/pipeline.h"
 
 static void usage(FILE *f)
@@ -38,6 +39,7 @@ static void usage(FILE *f)
 		"  --no-tile              do not make seamless tiles\n"
 		"  --tile-size PX         the tile's side in pixels (overrides solve.tile_px and the\n"
 		"                         repeat found; the border match still adjusts it a little)\n"
+		"  --formats LIST         files of each full-frame map: png (default) or png,exr\n"
 		"  -q, --quiet            print nothing on success\n");
 }
 
@@ -74,6 +76,7 @@ int cmd_solve(int argc, char **argv)
 		{ "all", no_argument, 0, 'a' }, { "failed", no_argument, 0, 'x' },
 		{ "jobs", required_argument, 0, 'j' },
 		{ "tile-size", required_argument, 0, 'z' },
+		{ "formats", required_argument, 0, 'E' },
 		{ "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
 	};
 	struct solve_opts o;
@@ -116,6 +119,14 @@ int cmd_solve(int argc, char **argv)
 			o.tile_px = (int)v;
 			o.tile_mm = 0;
 			break;
+		case 'E': {
+			struct sw_err ferr;
+			if (export_formats_parse(optarg, &o.formats, &ferr)) {
+				fprintf(stderr, "swatch solve: --formats: %s\n", ferr.msg);
+				return 2;
+			}
+			break;
+		}
 		case 'q': quiet = 1; break;
 		case 'a': all = 1; break;
 		case 'x': failed = 1; break;

@@ -43,6 +43,7 @@ struct seq_opts {
 	int check;                    /* scan.check_frames */
 	int preflight_shot;           /* scan.preflight: a test shot before the scan (testshot.h) */
 	double preflight_max_clipped; /* scan.preflight_max_clipped */
+	int check_space;              /* scan.check_space */
 	struct fc_opts fc;
 	int solve;                    /* scan.solve */
 	struct solve_opts solve_opts; /* progress, user and cancel are set by the sequencer */

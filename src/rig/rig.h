@@ -120,6 +120,11 @@ enum cam_state { CAM_ABSENT, CAM_READY, CAM_BUSY };
 
 struct camera;
 
+struct cam_frame_info {
+	int w, h;              /* pixels */
+	double file_bytes;     /* one shot's files; 0 unknown */
+};
+
 struct camera_ops {
 	const char *name;
 	int (*open)(struct camera *c, const struct sw_config *cfg, struct sw_err *err);
@@ -141,6 +146,10 @@ struct camera_ops {
 	 * stored on the camera and no shutter fired: libgphoto2's capture preview (usually a small
 	 * JPEG); the mock camera gives its replay's light frames in turn. */
 	int (*preview)(struct camera *c, struct cam_file *out, struct sw_err *err);
+	/* Optional (NULL: unknown): the frames a shot brings, for the free-space pre-flight:
+	 * their size in pixels and the bytes of one shot's files (0 when only the size is
+	 * known). Returns 0, or -1 with err when the camera cannot tell. */
+	int (*frame_info)(struct camera *c, struct cam_frame_info *fi, struct sw_err *err);
 };
 
 struct camera {
@@ -166,6 +175,8 @@ int camera_reconnect(struct camera *c, struct sw_err *err);
 /* The backend's preview (an error naming the backend when it has none); out's data is the
  * caller's to free. */
 int camera_preview(struct camera *c, struct cam_file *out, struct sw_err *err);
+/* The backend's frame_info: 0 with fi, or -1 with err (also when the backend has none). */
+int camera_frame_info(struct camera *c, struct cam_frame_info *fi, struct sw_err *err);
 /* The backend's can_shoot (0 when it has none). */
 int camera_can_shoot(struct camera *c, const struct cam_shot *shot, struct sw_err *err);
 void camera_close(struct camera *c);
