@@ -24,7 +24,7 @@ endif
 
 CC      ?= cc
 CXX     ?= c++
-PKGS     = libgphoto2 libgpiod libusb-1.0 libraw jansson inih libsystemd zlib
+PKGS     = libgphoto2 libgpiod libusb-1.0 libraw jansson inih libsystemd zlib libjpeg
 PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS) 2>/dev/null)
 CV_CFLAGS  = -I/usr/include/opencv4

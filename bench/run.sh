@@ -8,7 +8,7 @@ ROOT=$(cd "$(dirname "$0")/.." && pwd)
 cd "$ROOT"
 [ -f "$BUILD/libswatch.a" ] || { echo "bench: $BUILD/libswatch.a is missing (make bench builds it)" >&2; exit 1; }
 CC=${CC:-cc}
-PKGS="libgphoto2 libgpiod libusb-1.0 libraw jansson inih libsystemd zlib"
+PKGS="libgphoto2 libgpiod libusb-1.0 libraw jansson inih libsystemd zlib libjpeg"
 CFLAGS="-std=gnu11 -O3 -g -Wall -Wextra -Werror -Wno-format-truncation -pthread -Isrc -Itests/lib -D_GNU_SOURCE $(pkg-config --cflags $PKGS 2>/dev/null)"
 LIBS="$(pkg-config --libs $PKGS 2>/dev/null) -lopencv_imgcodecs -lopencv_imgproc -lopencv_core -lstdc++ -lm"
 # tests/lib/*_fixture.c: synthetic fixtures the benchmarks share with the tests

@@ -5,9 +5,10 @@
 set -e
 PKGS="build-essential pkg-config clang llvm libclang-rt-14-dev
 libgphoto2-dev libgpiod-dev libusb-1.0-0-dev libraw-dev libjansson-dev libinih-dev
-libsystemd-dev libcmocka-dev zlib1g-dev
+libsystemd-dev libcmocka-dev zlib1g-dev libjpeg62-turbo-dev libturbojpeg0-dev
 libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
-python3 python3-numpy systemd man-db groff-base socat valgrind"
+python3 python3-numpy systemd man-db groff-base socat valgrind
+libjpeg-turbo-progs libraw-bin"
 
 missing=""
 # Node.js and npm (for glTF-Validator) come from Debian unless the machine already has them.

@@ -10,6 +10,7 @@
 #include "base/alloc.h"
 #include "base/fs.h"
 #include "img/cv.h"
+#include "img/jpegdec.h"
 #include "img/pngdec.h"
 
 size_t img_type_size(enum img_type t)
@@ -70,12 +71,15 @@ static int is_raw_ext(const char *ext)
 	return 0;
 }
 
-/* A fresh RGB image from a file's bytes: our PNG decoder first, OpenCV for what it declines. */
+/* A fresh RGB image from a file's bytes: our PNG decoder and libjpeg-turbo first, OpenCV for
+ * what they decline. */
 static int decode_rgb(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err)
 {
 	memset(out, 0, sizeof *out);
 	int rc = pngdec_decode_into(buf, len, name, out, 0, 0, err);
-	if (rc != PNGDEC_DECLINED)
+	if (rc == PNGDEC_DECLINED)
+		rc = jpegdec_decode_into(buf, len, name, out, 0, err);
+	if (rc != JPEGDEC_DECLINED)
 		return rc;
 	return cvw_decode(buf, len, name, out, err);
 }
@@ -129,6 +133,8 @@ int img_reader_decode(struct img_reader *r, const char *path, struct img_meta *m
 	/* into the last image's buffer when it fits: no fresh pages, no copy */
 	int rc = pngdec_decode_into(r->file, r->len, path, &r->im, 0, 0, err);
 	if (rc == PNGDEC_DECLINED)
+		rc = jpegdec_decode_into(r->file, r->len, path, &r->im, 0, err);
+	if (rc == JPEGDEC_DECLINED)
 		rc = cvw_decode_into(r->file, r->len, path, &r->im, &r->bgr, err);
 	if (rc)
 		return -1;

@@ -1,6 +1,6 @@
 /* img.h: the image type (8/16-bit integer or 32-bit float, 1..4 interleaved channels, RGB
- * order, rows packed), loading (PNG through our decoder, pngdec.h, and what it declines,
- * TIFF, JPEG, EXR through OpenCV; RAW through LibRaw as linear 16-bit) and writing (PNG
+ * order, rows packed), loading (PNG through our decoder, pngdec.h, JPEG through libjpeg-turbo,
+ * jpegdec.h, and what they decline, TIFF, EXR, CMYK JPEG, through OpenCV; RAW through LibRaw as linear 16-bit) and writing (PNG
  * 8/16-bit, EXR float), and sRGB <-> linear. A corrupt, truncated or unsupported file is an
  * error naming the file. */
 #ifndef SW_IMG_H

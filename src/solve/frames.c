@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "img/img.h"
+#include "img/jpegdec.h"
 #include "img/pngdec.h"
 #include "math/par.h"
 
@@ -438,7 +439,8 @@ int frames_add_image(struct ps_frames *f, int k, const struct img *im, int bgr,
 	return 0;
 }
 
-/* A PNG frame quantised band by band as pngdec decodes it: no image of the whole frame. */
+/* A PNG or JPEG frame quantised band by band as pngdec or jpegdec decodes it: no image of the
+ * whole frame. */
 struct banded {
 	struct ps_frames *f;
 	int k, slot;
@@ -456,20 +458,23 @@ static int band_in(void *ctx, const struct img *band, int y0, int h, struct sw_e
 		b->obs(b->obs_ctx, band, y0, h);
 	if (y0 == 0 && (b->slot = admit(b->f, b->k, band, h, &b->meta, b->name, err)) < 0)
 		return -1;
-	/* on one thread: the decoder's other one is inflating */
+	/* on one thread: pngdec's other one is inflating; JPEG frames decode two or more at a time */
 	float y = quantise_int(b->f, b->slot, band, (size_t)y0 * (size_t)band->w, 0,
 			       int_lut(b->f, band->type, &b->meta), sat_code(b->f, b->k, band->type), 1);
 	b->ymax = y > b->ymax ? y : b->ymax;
 	return 0;
 }
 
-/* A PNG's bytes (in memory, or still arriving) band by band into the stack: 0, -1 with err,
- * or 1 when pngdec leaves the file to be decoded whole. */
-static int add_png(struct ps_frames *f, int k, struct sw_flow *flow, const char *path, const char *name,
-		   frames_observer obs, void *ctx, struct sw_err *err)
+/* A PNG's or JPEG's bytes (in memory, or still arriving) band by band into the stack: 0, -1
+ * with err, or 1 when pngdec and jpegdec leave the file to be decoded whole. A JPEG's sRGB codes
+ * become linear through the stack's 8-bit table as each band comes. */
+static int add_banded(struct ps_frames *f, int k, struct sw_flow *flow, const char *path, const char *name,
+		      frames_observer obs, void *ctx, struct sw_err *err)
 {
 	struct banded b = { f, k, -1, name, { 0 }, 0, obs, ctx };
 	int rc = pngdec_decode_arriving(flow, path, 0, 0, band_in, &b, err);
+	if (rc == PNGDEC_DECLINED && !sw_flow_released(flow))
+		rc = jpegdec_decode_arriving(flow, path, 0, band_in, &b, err);
 	if (rc == 0)
 		commit(f, k, b.ymax);
 	return rc;
@@ -481,14 +486,15 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 	struct img_reader own = { 0 };
 	struct img_reader *r = reader ? reader : &own;
 	int rc = img_reader_read(r, path, err);
-	if (rc == 0) { /* a PNG goes from the file's bytes into the stack (pngdec declines anything else) */
+	if (rc == 0) { /* a PNG or JPEG goes from the file's bytes into the stack (pngdec and jpegdec
+			* decline anything else) */
 		struct sw_flow whole;
 		sw_flow_wrap(&whole, r->file, r->len);
-		rc = add_png(f, k, &whole, path, name, NULL, NULL, err);
+		rc = add_banded(f, k, &whole, path, name, NULL, NULL, err);
 		sw_flow_destroy(&whole);
 	}
 	if (rc > 0) {
-		/* decoded whole: RAW, other formats, PNGs left to OpenCV */
+		/* decoded whole: RAW, other formats, PNGs and JPEGs left to OpenCV */
 		struct img_meta meta;
 		rc = img_reader_decode(r, path, &meta, err);
 		if (rc == 0)
@@ -502,11 +508,11 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 int frames_add_arriving(struct ps_frames *f, int k, struct sw_flow *flow, const char *name, frames_observer obs,
 			void *ctx, struct sw_err *err)
 {
-	int rc = add_png(f, k, flow, name, name, obs, ctx, err);
+	int rc = add_banded(f, k, flow, name, name, obs, ctx, err);
 	if (rc > 0 && sw_flow_released(flow)) /* declined after its bytes went */
 		return sw_err_set(err, "%s: PNG left to OpenCV after its bytes were given back", name), FRAMES_GONE;
 	if (rc > 0) {
-		/* not a PNG pngdec decodes: whole, once all of it is there */
+		/* not a PNG or JPEG that pngdec or jpegdec decodes: whole, once all of it is there */
 		enum sw_flow_state st;
 		size_t len = sw_flow_wait(flow, SIZE_MAX, &st);
 		struct img im;

@@ -116,8 +116,8 @@ typedef void (*frames_observer)(void *ctx, const struct img *band, int y0, int h
  * named `name`; obs (may be NULL) with ctx sees the samples. */
 int frames_add_bytes(struct ps_frames *f, int k, const void *buf, size_t len, const char *name,
 		     frames_observer obs, void *ctx, struct sw_err *err);
-/* The same for a file still arriving (flow.h, a camera's download): a PNG is decoded as its
- * bytes come, anything else once they are all there. Returns 0, -1 with err, or FRAMES_GONE
+/* The same for a file still arriving (flow.h, a camera's download): a PNG or a JPEG
+ * (pngdec.h, jpegdec.h) is decoded as its bytes come, anything else once they are all there. Returns 0, -1 with err, or FRAMES_GONE
  * (err says why) for a PNG pngdec leaves to OpenCV after the flow gave its bytes back
  * (sw_flow_readers): the caller decodes the file from elsewhere (its copy on disk). */
 #define FRAMES_GONE 1
