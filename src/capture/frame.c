@@ -351,9 +351,12 @@ struct sw_flow *seq_sink_begin(struct cam_sink *base, int file, const char *name
 	char ext[8];
 	camfile_ext(&one.files[0], ext, sizeof ext);
 	struct ps_stream *stream = NULL;
-	if (!strcmp(ext, ".png") && !shot->white_card && (shot->role == ROLE_LIGHT || shot->role == ROLE_DARK) &&
-	    json_object_get(q->camera->scene, "color"))
-		stream = stream_for(q, q->scan.srgb);
+	/* a PNG's colour is the scene's (its depth is not known yet); a JPEG is sRGB unless the
+	 * scene says otherwise (frame_srgb's guess) */
+	int scene_color = json_object_get(q->camera->scene, "color") != NULL, jpeg = !strcmp(ext, ".jpg");
+	if ((!strcmp(ext, ".png") || jpeg) && !shot->white_card && (shot->role == ROLE_LIGHT || shot->role == ROLE_DARK) &&
+	    (scene_color || jpeg))
+		stream = stream_for(q, scene_color ? q->scan.srgb : 1);
 	struct sw_err e = { { 0 }, 0 };
 	/* (a folder removed is not made again: store_frame says so) */
 	if ((!stream && !camfile_is_raw(ext)) || seq_folder_intact(q, &e))

@@ -91,7 +91,7 @@ struct seq_result {
 	int frames;                   /* frames recorded in scan.json */
 	int steps;                    /* captures planned */
 	int streamed;                 /* the solve began from the frames decoded during the capture */
-	int arriving;                 /* frames written (PNGs also decoded) while they downloaded */
+	int arriving;                 /* frames written (PNGs and JPEGs also decoded) while they downloaded */
 };
 
 struct seq {

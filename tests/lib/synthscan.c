@@ -122,7 +122,7 @@ static int write_frame(const char *dir, const char *name, const struct tscan_opt
 		}
 	char path[4096];
 	snprintf(path, sizeof path, "%s/%s", dir, name);
-	int rc = img_write_png(path, &im, 1, err);
+	int rc = o->jpeg ? img_write(path, &im, err) : img_write_png(path, &im, 1, err);
 	img_free(&im);
 	return rc;
 }
@@ -131,12 +131,13 @@ static int frame(const char *dir, json_t *frames, const struct tscan_opts *o, co
 		 int light, const char *bd, unsigned mask, int shift, double gain, struct sw_err *err)
 {
 	char name[64];
+	const char *ext = o->jpeg ? "jpg" : "png";
 	if (light >= 0)
-		snprintf(name, sizeof name, "frames/light-%d.png", light);
+		snprintf(name, sizeof name, "frames/light-%d.%s", light, ext);
 	else if (bd)
-		snprintf(name, sizeof name, "frames/%s-%s.png", role, bd);
+		snprintf(name, sizeof name, "frames/%s-%s.%s", role, bd, ext);
 	else
-		snprintf(name, sizeof name, "frames/%s.png", role);
+		snprintf(name, sizeof name, "frames/%s.%s", role, ext);
 	int bdi = !bd ? 0 : !strcmp(bd, "white") ? 2 : 1;
 	if (write_frame(dir, name, o, mask, bdi, strcmp(role, "clean") != 0, shift, gain, err))
 		return -1;

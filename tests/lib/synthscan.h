@@ -13,6 +13,7 @@ struct tscan_opts {
 	int perforated;         /* backdrop black and white frames, holes in the swatch */
 	int clean;              /* clean black and white frames */
 	int bits;               /* 16 (linear, default) or 8 (sRGB) */
+	int jpeg;               /* 8-bit sRGB frames as JPEG files (bits is then 8) */
 	int dead_light;         /* this light's frame is as dark as the dark frame; -1 none */
 	int saturate_light;     /* this light's frame is mostly saturated; -1 none */
 	int shift_light;        /* this light's frame (and later ones) moved by shift_px; -1 none */

@@ -14,6 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <pthread.h>
+#include <stdatomic.h>
 #include <unistd.h>
 #include <cmocka.h>
 
@@ -290,16 +291,24 @@ struct feeder {
 	int fail;        /* end the flow as failed */
 };
 
+static atomic_int banded; /* the observer has seen a band */
+
 static void *feed(void *arg)
 {
 	struct feeder *fd = arg;
 	size_t at = 0, end = fd->cut < fd->len ? fd->cut : fd->len;
+	int paused = 0;
 	while (at < end) {
 		size_t n = end - at < 7001 ? end - at : 7001;
 		memcpy(fd->flow->data + at, fd->buf + at, n);
 		at += n;
 		sw_flow_arrived(fd->flow, at);
 		usleep(200);
+		/* half-way, the rest held back until the decode has given a band (5 s at most): a
+		 * decode that waited for the whole file would give none */
+		for (int t = 0; !paused && at >= fd->len / 2 && t < 5000 && !atomic_load(&banded); t++)
+			usleep(1000);
+		paused |= at >= fd->len / 2;
 	}
 	sw_flow_end(fd->flow, !fd->fail);
 	return NULL;
@@ -307,11 +316,15 @@ static void *feed(void *arg)
 
 struct seen {
 	int rows, bands;
+	int early;               /* bands seen before the download ended */
+	struct sw_flow *flow;
 };
 
 static void observe(void *ctx, const struct img *band, int y0, int h)
 {
 	struct seen *s = ctx;
+	s->early += atomic_load(&s->flow->state) == SW_FLOW_ARRIVING;
+	atomic_store(&banded, 1);
 	assert_int_equal(y0, s->rows);
 	assert_true(band->h >= 1 && y0 + band->h <= h);
 	s->rows += band->h;
@@ -326,6 +339,8 @@ static int add_arriving(struct ps_frames *f, const char *buf, size_t len, size_t
 	if (readers)
 		sw_flow_readers(&flow, 1);
 	struct feeder fd = { &flow, buf, len, cut, fail };
+	seen->flow = &flow;
+	atomic_store(&banded, 0);
 	pthread_t th;
 	assert_int_equal(pthread_create(&th, NULL, feed, &fd), 0);
 	int rc = frames_add_arriving(f, 0, &flow, "frames/light-0.jpg", observe, seen, err);
@@ -367,22 +382,23 @@ static void test_arriving(void **state)
 		fail_msg("%s", err.msg);
 	for (int readers = 0; readers <= 1; readers++) {
 		assert_int_equal(frames_begin(&arr, 3, 0, 1, 0.99, &err), 0);
-		struct seen seen = { 0, 0 };
+		struct seen seen = { 0, 0, 0, NULL };
 		if (add_arriving(&arr, (const char *)jpg, n, SIZE_MAX, 0, readers, &seen, &err))
 			fail_msg("%s", err.msg);
 		assert_int_equal(seen.rows, big.h);
+		assert_true(seen.early > 0); /* decoded while it downloaded */
 		assert_int_equal(arr.w, whole.w);
 		for (size_t b = 0; b < whole.nblocks; b++)
 			assert_memory_equal(ps_block(&arr, b, 0), ps_block(&whole, b, 0), 3 * PS_LANES * sizeof(uint16_t));
-		printf("  arriving in 7001-byte pieces%s: %d bands, the stack the file's\n",
-		       readers ? ", bytes given back" : "", seen.bands);
+		printf("  arriving in 7001-byte pieces%s: %d bands, %d before the download ended, the stack\n"
+		       "  the file's\n", readers ? ", bytes given back" : "", seen.bands, seen.early);
 		frames_free(&arr);
 	}
 	/* cut short, and a failed download: errors naming the file */
 	size_t cuts[] = { 2, 300, n / 2, n - 2 };
 	for (size_t i = 0; i < sizeof cuts / sizeof *cuts; i++) {
 		assert_int_equal(frames_begin(&arr, 3, 0, 1, 0.99, &err), 0);
-		struct seen seen = { 0, 0 };
+		struct seen seen = { 0, 0, 0, NULL };
 		memset(&err, 0, sizeof err);
 		assert_int_not_equal(add_arriving(&arr, (const char *)jpg, n, cuts[i], 0, 1, &seen, &err), 0);
 		printf("  cut at %zu: %s\n", cuts[i], err.msg);
@@ -390,7 +406,7 @@ static void test_arriving(void **state)
 		frames_free(&arr);
 	}
 	assert_int_equal(frames_begin(&arr, 3, 0, 1, 0.99, &err), 0);
-	struct seen seen = { 0, 0 };
+	struct seen seen = { 0, 0, 0, NULL };
 	assert_int_not_equal(add_arriving(&arr, (const char *)jpg, n, n / 3, 1, 0, &seen, &err), 0);
 	printf("  failed download: %s\n", err.msg);
 	assert_non_null(strstr(err.msg, "download failed"));

@@ -448,25 +448,26 @@ static int same_map(const char *a, const char *b)
 }
 
 /* With the solve on, each light and dark frame goes into the solve's stream as its check
- * decodes it (16-bit linear and 8-bit sRGB frames; with checks off, the first and the dark
- * frame, the others from their files); the maps equal those of the same scan solved from
- * disk. */
+ * decodes it (16-bit linear and 8-bit sRGB frames, and JPEGs, decoded as they download; with
+ * checks off, the first and the dark frame, the others from their files); the maps equal those
+ * of the same scan solved from disk. */
 static void test_streamed_scan(void **state)
 {
 	(void)state;
 	/* 16-bit, 8-bit, checks off, and bigger frames from a camera sending 8 MB/s: each (about
 	 * 1.8 MB) then arrives in steps over a fifth of a second, decoded and written as it does */
-	for (int run = 0; run < 4; run++) {
-		const int bits = run == 1 ? 8 : 16;
+	for (int run = 0; run < 5; run++) {
+		const int bits = run == 1 || run == 4 ? 8 : 16;
 		struct tscan_opts so;
 		tscan_opts_default(&so);
 		so.bits = bits;
-		if (run == 3) {
+		so.jpeg = run == 4; /* JPEGs from the camera at 8 MB/s, decoded as they arrive */
+		if (run >= 3) {
 			so.w = 640;
 			so.h = 480;
 		}
 		const char *ov[] = { "scan.solve=true", "solve.preview=false",
-				     run == 2 ? "scan.check_frames=false" : run == 3 ? "camera.transfer_mb_s=8" : NULL,
+				     run == 2 ? "scan.check_frames=false" : run >= 3 ? "camera.transfer_mb_s=8" : NULL,
 				     NULL };
 		struct rig r;
 		rig_setup(&r, &so, ov);
@@ -494,9 +495,10 @@ static void test_streamed_scan(void **state)
 			snprintf(b, sizeof b, "%s/%s", out, maps[i]);
 			if (!same_map(a, b))
 				fail_msg("%d-bit%s: %s streamed differs from the scan solved from disk", bits,
-					 run == 2 ? ", checks off" : run == 3 ? ", 8 MB/s" : "", maps[i]);
+					 run == 2 ? ", checks off" : run == 3 ? ", 8 MB/s" : run == 4 ? " JPEG, 8 MB/s" : "",
+					 maps[i]);
 			printf("  %d-bit%s %s: streamed and from disk identical\n", bits,
-			       run == 2 ? ", checks off" : run == 3 ? ", 8 MB/s" : "", maps[i]);
+			       run == 2 ? ", checks off" : run == 3 ? ", 8 MB/s" : run == 4 ? " JPEG, 8 MB/s" : "", maps[i]);
 		}
 		seq_end(&x.q);
 		rig_teardown(&r);
