@@ -137,15 +137,17 @@ int camfile_write(const char *dir, const struct seq_shot *shot, const struct cam
 }
 
 int camfile_decode(const char *dir, const char *rel, const struct cam_file *f, struct img *out,
-		   struct sw_err *err)
+		   struct img_meta *meta, struct sw_err *err)
 {
 	char ext[8];
 	camfile_ext(f, ext, sizeof ext);
+	if (meta)
+		memset(meta, 0, sizeof *meta);
 	if (camfile_is_raw(ext) || !f->data) { /* RAW, or bytes gone: from the file */
 		char path[PATH_MAX];
 		if (sw_path_join(path, sizeof path, dir, rel))
 			return sw_err_set(err, "path too long");
-		return img_load(path, out, NULL, err);
+		return img_load(path, out, meta, err);
 	}
 	return img_decode(f->data, f->size, rel, out, err);
 }

@@ -38,8 +38,8 @@ int camfile_write(const char *dir, const struct seq_shot *shot, const struct cam
 		  json_t **also, struct sw_err *err);
 
 /* Decodes the frame file f saved as rel in dir: from its bytes, or from the file for a RAW
- * or when the bytes are gone. */
+ * (developed by LibRaw: meta->raw says so) or when the bytes are gone. meta may be NULL. */
 int camfile_decode(const char *dir, const char *rel, const struct cam_file *f, struct img *out,
-		   struct sw_err *err);
+		   struct img_meta *meta, struct sw_err *err);
 
 #endif

@@ -101,7 +101,8 @@ static int frame_srgb(const struct seq *q, const struct cam_capture *cap)
 	return camfile_rank(&cap->files[camfile_primary(cap)]) == 1;
 }
 
-static void stream_frame(struct seq *q, const struct seq_shot *shot, const char *rel, struct img *im, int streamed)
+static void stream_frame(struct seq *q, const struct seq_shot *shot, const char *rel, struct img *im,
+			 const struct img_meta *meta, int streamed)
 {
 	if (!stream_for(q, q->scan.srgb)) {
 		if (q->stream) {
@@ -117,12 +118,10 @@ static void stream_frame(struct seq *q, const struct seq_shot *shot, const char 
 	char path[PATH_MAX];
 	if (scan_path(&q->scan, rel, path, sizeof path))
 		return;
-	/* the check's image is the file decoded, but for RAW the stream develops the file itself
-	 * (it needs to know the samples are linear) */
-	const char *dot = strrchr(rel, '.');
-	int raw = dot && camfile_is_raw(dot);
-	ps_stream_add(q->stream, shot->role == ROLE_DARK ? FRAMES_DARK : shot->light, path, rel,
-		      im->data && !raw ? im : NULL);
+	/* the check's image is the file decoded (a RAW developed once, for both: meta says it is
+	 * linear) */
+	ps_stream_add_image(q->stream, shot->role == ROLE_DARK ? FRAMES_DARK : shot->light, path, rel,
+			    im->data ? im : NULL, meta);
 }
 
 /* The frame check's measurements taken from the bands the stream's decode gives (o NULL:
@@ -222,7 +221,7 @@ static void check_frame(struct seq_frame *f)
 		return;
 	}
 	struct img im = { 0 };
-	if (camfile_decode(f->target->dir, f->rel, &f->cap.files[camfile_primary(&f->cap)], &im, &f->err)) {
+	if (camfile_decode(f->target->dir, f->rel, &f->cap.files[camfile_primary(&f->cap)], &im, &f->meta, &f->err)) {
 		sw_err_prefix(&f->err, "%s: the downloaded file is not a usable image", f->what);
 		snprintf(f->code, sizeof f->code, "frame");
 		f->rc = -1;
@@ -562,7 +561,7 @@ int seq_record_frame(struct seq_frame *f)
 		q->res.arriving += f->arrived;
 	}
 	if (target == &q->scan && (shot->role == ROLE_LIGHT || shot->role == ROLE_DARK))
-		stream_frame(q, shot, f->rel, &f->im, f->streamed);
+		stream_frame(q, shot, f->rel, &f->im, &f->meta, f->streamed);
 	seq_progress(q, "capture", f->index + 1, f->steps);
 out:
 	img_free(&f->im);

@@ -42,6 +42,7 @@ struct seq_frame {
 	struct sw_err err;
 	int decoded, u8;              /* the frame was decoded; to 8-bit samples */
 	struct img im;                /* the frame decoded, for the solve's stream; owned */
+	struct img_meta meta;         /* what decoding it told (RAW: developed, linear) */
 	struct ps_stream *stream;     /* the check decodes the frame into it (NULL: whole) */
 	int streamed;                 /* ... and did: the stream has it */
 	atomic_int holders;           /* of the downloaded bytes: the writer and the check; the

@@ -68,7 +68,8 @@ void img_reader_free(struct img_reader *r);
 /* Decodes an in-memory PNG/TIFF/JPEG/EXR; `name` is used in errors. */
 int img_decode(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err);
 /* Loads a RAW file with LibRaw: linear 16-bit RGB, no gamma, no auto-brightness, camera white
- * balance. */
+ * balance, bilinear demosaic (what `dcraw_emu -4 -w -o 1 -q 0 -t 0` writes). Image data that
+ * ends short or is corrupt is an error naming path. */
 int img_load_raw(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err);
 
 /* Writes PNG: U8 or U16 as they are; F32 is clamped to [0,1] and written 16-bit. level is the

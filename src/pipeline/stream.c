@@ -19,6 +19,7 @@ struct item {
 	char path[PATH_MAX];
 	char name[64];
 	struct img im;       /* decoded by the caller, or empty */
+	struct img_meta meta;/* what its decode told (raw) */
 };
 
 struct ps_stream {
@@ -68,13 +69,10 @@ static void *run(void *arg)
 		int rc = 0;
 		if (skip || it->k == ITEM_OUTPUTS)
 			;
-		else if (it->im.data) {
-			struct img_meta meta;
-			memset(&meta, 0, sizeof meta);
-			rc = frames_add_image(&s->f, it->k, &it->im, 0, &meta, it->name, &e);
-		} else {
+		else if (it->im.data)
+			rc = frames_add_image(&s->f, it->k, &it->im, 0, &it->meta, it->name, &e);
+		else
 			rc = frames_add(&s->f, &r, it->k, it->path, it->name, &e);
-		}
 		img_free(&it->im);
 		free(it);
 		/* the outputs, once the first frame gave the size: their page faults happen
@@ -139,7 +137,8 @@ static void enqueue(struct ps_stream *s, struct item *it)
 	pthread_mutex_unlock(&s->lock);
 }
 
-void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *name, struct img *decoded)
+void ps_stream_add_image(struct ps_stream *s, int k, const char *path, const char *name, struct img *decoded,
+			 const struct img_meta *meta)
 {
 	struct item *it = SW_NEW(struct item);
 	it->k = k;
@@ -148,8 +147,15 @@ void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *nam
 	if (decoded) {
 		it->im = *decoded;
 		memset(decoded, 0, sizeof *decoded);
+		if (meta)
+			it->meta = *meta;
 	}
 	enqueue(s, it);
+}
+
+void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *name, struct img *decoded)
+{
+	ps_stream_add_image(s, k, path, name, decoded, NULL);
 }
 
 int ps_stream_decode(struct ps_stream *s, int k, struct sw_flow *bytes, const char *name, frames_observer obs,

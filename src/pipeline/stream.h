@@ -1,8 +1,9 @@
 /* stream.h: a solve fed frame by frame. swatchd's frame check decodes each light (and the
  * dark frame) from its bytes straight into the frame stack as it measures it
- * (ps_stream_decode), while the camera is still sending it when it can; a frame it does not
- * decode (RAW, or with checks off one not read as it downloaded) is handed over once on disk,
- * and a thread of the stream's decodes it. That
+ * (ps_stream_decode), while the camera is still sending it when it can; a frame the check
+ * decoded whole (a RAW it developed) is handed over as that image, and one it did not decode
+ * (with checks off, one not read as it downloaded) once on disk, and a thread of the stream's
+ * decodes it. That
  * thread also faults in the solve's outputs once the first frame gives their size. When the
  * last frame is in, the solve starts from memory: solve_scan takes the prepared stack through
  * solve_opts.prepared. */
@@ -29,6 +30,11 @@ struct ps_stream *ps_stream_new(int n, int with_dark, int srgb, double saturatio
  * decoded, when not NULL, is the file already decoded (RGB order): the stream takes it over
  * (it is left empty). Never waits for decoding. */
 void ps_stream_add(struct ps_stream *s, int k, const char *path, const char *name, struct img *decoded);
+/* The same with what decoding told (meta may be NULL): a RAW file the caller developed goes in
+ * as linear whatever the stream's colour, not developed again. */
+struct img_meta;
+void ps_stream_add_image(struct ps_stream *s, int k, const char *path, const char *name, struct img *decoded,
+			 const struct img_meta *meta);
 /* Decodes light k (FRAMES_DARK: the dark frame) from a file's bytes (not RAW), in memory or
  * still arriving (flow.h: a download, decoded as it comes), into the stack on the calling
  * thread, now, while the stream's thread may decode others; obs (may be NULL) sees the samples

@@ -24,6 +24,19 @@
 #include "base/json.h"
 #include "base/log.h"
 
+#include <libraw/libraw.h>
+#include <stdatomic.h>
+
+/* LibRaw's develops, counted: test_sequencer.ldflags wraps libraw_dcraw_process */
+static atomic_int raw_develops;
+int __real_libraw_dcraw_process(libraw_data_t *lr);
+int __wrap_libraw_dcraw_process(libraw_data_t *lr);
+int __wrap_libraw_dcraw_process(libraw_data_t *lr)
+{
+	atomic_fetch_add(&raw_develops, 1);
+	return __real_libraw_dcraw_process(lr);
+}
+
 static char base[4096];
 static int counter;
 
@@ -621,6 +634,76 @@ static void test_raw_written_as_it_comes(void **state)
 	rig_teardown(&r);
 }
 
+/* RAW frames (DNG) with checks and the solve on: each is developed once, for its check and
+ * the solve's stream both, and the maps equal the offline solve's (which develops each once
+ * more, from disk). */
+static void test_raw_developed_once(void **state)
+{
+	(void)state;
+	const char *ov[] = { "scan.solve=true", "solve.preview=false", NULL };
+	struct rig r;
+	rig_setup(&r, NULL, ov);
+	json_t *m = load_manifest(r.replay);
+	json_t *frames = json_object_get(m, "frames"), *fr;
+	size_t i;
+	struct sw_err err;
+	int lights = 0;
+	json_array_foreach(frames, i, fr)
+	{
+		char name[256], path[4400];
+		snprintf(name, sizeof name, "frames/f%zu.dng", i);
+		snprintf(path, sizeof path, "%s/%s", r.replay, name);
+		struct dng_opts d;
+		dng_opts_default(&d);
+		d.w = 96;
+		d.h = 80;
+		d.bits = 12;
+		if (strcmp(json_string_value(json_object_get(fr, "role")), "light"))
+			d.level = 0.01; /* the dark frame (and any other): dark */
+		assert_int_equal(dng_write(path, &d, &err), 0);
+		json_object_set_new(fr, "file", json_string(name));
+		lights += !strcmp(json_string_value(json_object_get(fr, "role")), "light");
+	}
+	json_object_set_new(m, "color", json_string("linear"));
+	char mpath[4200];
+	snprintf(mpath, sizeof mpath, "%s/scan.json", r.replay);
+	assert_int_equal(sw_json_write_atomic(mpath, m, &err), 0);
+	camera_close(&r.camera);
+	assert_int_equal(camera_open(&r.camera, r.cfg, r.trace, &err), 0);
+	struct run x;
+	run_begin(&x, &r, 0, NULL);
+	atomic_store(&raw_develops, 0);
+	if (seq_run(&x.q))
+		fail_msg("%s: %s", x.q.res.code, x.q.res.err.msg);
+	int developed = atomic_load(&raw_develops);
+	printf("  %d DNG frames (%d lights): %d develops, the solve %s\n", x.q.res.frames, lights, developed,
+	       x.q.res.streamed ? "streamed" : "from disk");
+	assert_string_equal(x.q.res.status, "done");
+	assert_int_equal(x.q.res.streamed, 1);
+	assert_int_equal(developed, x.q.res.frames); /* each once: checked, then streamed */
+	struct solve_opts o;
+	solve_opts_default(&o);
+	o.preview = 0;
+	char out[4200];
+	snprintf(out, sizeof out, "%s/from-disk", r.dir);
+	o.outdir = out;
+	struct solve_result res;
+	if (solve_scan(x.q.res.dir, &o, &res, &err))
+		fail_msg("%s", err.msg);
+	solve_result_free(&res);
+	const char *maps[] = { "normal.exr", "albedo.exr", "confidence.png" };
+	for (int k = 0; k < 3; k++) {
+		char a[4300], b[4300];
+		snprintf(a, sizeof a, "%s/%s", x.q.res.material, maps[k]);
+		snprintf(b, sizeof b, "%s/%s", out, maps[k]);
+		if (!same_map(a, b))
+			fail_msg("DNG: %s streamed differs from the scan solved from disk", maps[k]);
+	}
+	json_decref(m);
+	seq_end(&x.q);
+	rig_teardown(&r);
+}
+
 /* The mock camera with a second file to each capture, a DNG: the PNG the sink began to read
  * as the frame turns out not to be it. */
 static int pair_capture(struct camera *c, const struct cam_shot *shot, struct cam_capture *out, struct sw_err *err)
@@ -1145,6 +1228,7 @@ int main(void)
 		cmocka_unit_test(test_streamed_scan),
 		cmocka_unit_test(test_declined_at_the_end),
 		cmocka_unit_test(test_raw_written_as_it_comes),
+		cmocka_unit_test(test_raw_developed_once),
 		cmocka_unit_test(test_frame_not_the_first_file),
 		cmocka_unit_test(test_fail_at),
 		cmocka_unit_test(test_disconnect_and_reconnect),

@@ -1,0 +1,128 @@
+/* test_raw.c: RAW through LibRaw (src/img/raw.c) against LibRaw's own dcraw_emu developing the
+ * same files with the options swatch documents (-4 -w -o 1 -q 0 -t 0: linear 16-bit, camera
+ * white balance, sRGB primaries, bilinear demosaic, no flip): DNGs from tests/lib/dngwrite at
+ * 12 bits packed, 14 bits in 16-bit samples (as cameras write them), 16 bits, both byte
+ * orders, black levels and CFA layouts. Truncated files give an error naming the file. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "base/fs.h"
+#include "dngwrite.h"
+#include "img/img.h"
+#include "testutil.h"
+
+static int have_dcraw_emu(void)
+{
+	return system("command -v dcraw_emu >/dev/null 2>&1") == 0;
+}
+
+static void test_against_dcraw_emu(void **state)
+{
+	(void)state;
+	if (!have_dcraw_emu()) {
+		printf("  skipped: dcraw_emu (Debian's libraw-bin, scripts/deps.sh) is not installed\n");
+		skip();
+	}
+	const char *dir = tu_tmpdir("raw-emu");
+	static const struct {
+		const char *what;
+		int bits, be;
+		unsigned black, white;
+		const char *cfa;
+	} cases[] = {
+		{ "12-bit packed RGGB", 12, 0, 0, 0, "RGGB" },
+		{ "12-bit big-endian black 256", 12, 1, 256, 0, "BGGR" },
+		{ "14-bit in 16 (white 16383) GRBG", 16, 0, 512, 16383, "GRBG" },
+		{ "14-bit in 16 big-endian GBRG", 16, 1, 0, 16383, "GBRG" },
+		{ "16-bit RGGB black 2048", 16, 0, 2048, 0, "RGGB" },
+	};
+	for (size_t i = 0; i < sizeof cases / sizeof *cases; i++) {
+		struct dng_opts o;
+		dng_opts_default(&o);
+		o.w = 320;
+		o.h = 240;
+		o.bits = cases[i].bits;
+		o.big_endian = cases[i].be;
+		o.black = cases[i].black;
+		if (cases[i].white)
+			o.white = cases[i].white;
+		snprintf(o.cfa, sizeof o.cfa, "%s", cases[i].cfa);
+		char path[4200], cmd[9000], tif[4300];
+		snprintf(path, sizeof path, "%s/f%zu.dng", dir, i);
+		struct sw_err err = { 0 };
+		assert_int_equal(dng_write(path, &o, &err), 0);
+		snprintf(cmd, sizeof cmd, "dcraw_emu -4 -w -o 1 -q 0 -t 0 -T '%s' >/dev/null 2>&1", path);
+		assert_int_equal(system(cmd), 0);
+		snprintf(tif, sizeof tif, "%s.tiff", path);
+		struct img ours, theirs;
+		struct img_meta meta;
+		if (img_load(path, &ours, &meta, &err))
+			fail_msg("%s", err.msg);
+		if (img_load(tif, &theirs, NULL, &err))
+			fail_msg("%s", err.msg);
+		assert_true(meta.raw);
+		assert_int_equal(ours.w, theirs.w);
+		assert_int_equal(ours.h, theirs.h);
+		assert_int_equal(ours.c, theirs.c);
+		assert_int_equal(theirs.type, IMG_U16);
+		const uint16_t *a = ours.data, *b = theirs.data;
+		int worst = 0;
+		double mean = 0;
+		for (size_t j = 0; j < (size_t)ours.w * ours.h * ours.c; j++) {
+			int d = abs((int)a[j] - (int)b[j]);
+			worst = d > worst ? d : worst;
+			mean += a[j];
+		}
+		mean /= (double)ours.w * ours.h * ours.c;
+		printf("  %-34s %dx%d: largest difference from dcraw_emu %d (mean %.0f of 65535)\n", cases[i].what,
+		       ours.w, ours.h, worst, mean);
+		assert_int_equal(worst, 0);
+		assert_true(mean > 1000); /* a scene, not black */
+		img_free(&ours);
+		img_free(&theirs);
+	}
+}
+
+static void test_truncated(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("raw-cut");
+	struct dng_opts o;
+	dng_opts_default(&o);
+	o.w = 320;
+	o.h = 240;
+	o.bits = 12;
+	unsigned char *buf;
+	size_t len;
+	struct sw_err err = { 0 };
+	assert_int_equal(dng_encode(&o, &buf, &len, &err), 0);
+	size_t cuts[] = { 16, 300, len / 2, len - 100, len - 1 };
+	for (size_t i = 0; i < sizeof cuts / sizeof *cuts; i++) {
+		char name[64], path[4200];
+		snprintf(name, sizeof name, "cut-%zu.dng", cuts[i]);
+		tu_write(dir, name, buf, cuts[i]);
+		snprintf(path, sizeof path, "%s/%s", dir, name);
+		struct img im;
+		memset(&err, 0, sizeof err);
+		assert_int_equal(img_load(path, &im, NULL, &err), -1);
+		printf("  cut at %zu of %zu: %s\n", cuts[i], len, err.msg);
+		assert_non_null(strstr(err.msg, name));
+		assert_null(im.data);
+	}
+	free(buf);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_against_dcraw_emu),
+		cmocka_unit_test(test_truncated),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
