@@ -13,6 +13,8 @@ CFLAGS="-std=gnu11 -O3 -g -Wall -Wextra -Werror -Wno-format-truncation -pthread 
 LIBS="$(pkg-config --libs $PKGS 2>/dev/null) -lopencv_imgcodecs -lopencv_imgproc -lopencv_core -lstdc++ -lm"
 # tests/lib/*_fixture.c: synthetic fixtures the benchmarks share with the tests
 FIXTURES=$(ls tests/lib/*_fixture.c 2>/dev/null || true)
+# and the tests' DNG writer (decode_bench's RAW stack)
+FIXTURES="$FIXTURES tests/lib/dngwrite.c"
 mkdir -p "$BUILD/bench"
 echo "machine: $(nproc) cores, $(uname -m); $(grep -m1 'model name' /proc/cpuinfo 2>/dev/null | cut -d: -f2- | sed 's/^ *//')"
 for src in bench/*_bench.c; do

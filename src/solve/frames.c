@@ -46,7 +46,7 @@ struct quant {
 	size_t i0;
 	const uint16_t *lut;
 	unsigned sat_code;
-	int simd;          /* whole blocks by quant_rgb16 */
+	int simd;          /* whole blocks by quant_rgb16 (1) or quant_rgb8 (2) */
 	unsigned ymax[64]; /* per worker: luminance in 1/65535 x 2^16 units (weights sum to 65536) */
 };
 
@@ -169,6 +169,32 @@ __attribute__((target("avx2"))) static unsigned quant_rgb16(const struct quant *
 }
 #endif
 
+/* Whole blocks [b0, b1) of an 8-bit, three-channel source through its table (JPEG frames, 8-bit
+ * PNGs): no per-lane tests. The same codes and luminance as quant_px (the tables stop at
+ * 65534, so no clamp). */
+static unsigned quant_rgb8(const struct quant *q, size_t b0, size_t b1, unsigned ymax)
+{
+	const uint16_t *restrict lut = q->lut;
+	const unsigned satc = q->sat_code;
+	const int m0 = q->map[0], m1 = q->map[1], m2 = q->map[2];
+	const uint8_t *src = (const uint8_t *)q->im->data + (b0 * PS_LANES - q->i0) * 3;
+	for (size_t blk = b0; blk < b1; blk++, src += 3 * PS_LANES) {
+		uint16_t *restrict o = ps_block(q->f, blk, q->slot);
+		for (int l = 0; l < PS_LANES; l++) {
+			const unsigned s0 = src[3 * l + m0], s1 = src[3 * l + m1], s2 = src[3 * l + m2];
+			const unsigned sat = (s0 >= satc) | (s1 >= satc) | (s2 >= satc);
+			const unsigned v0 = sat ? PS_SAT16 : lut[s0], v1 = sat ? PS_SAT16 : lut[s1],
+				       v2 = sat ? PS_SAT16 : lut[s2];
+			o[l] = (uint16_t)v0;
+			o[PS_LANES + l] = (uint16_t)v1;
+			o[2 * PS_LANES + l] = (uint16_t)v2;
+			const unsigned y = sat ? 65535u << 16 : 13933u * v0 + 46871u * v1 + 4732u * v2;
+			ymax = y > ymax ? y : ymax;
+		}
+	}
+	return ymax;
+}
+
 static void quant_chunk(void *ctx, int chunk, int worker)
 {
 	struct quant *q = ctx;
@@ -178,21 +204,24 @@ static void quant_chunk(void *ctx, int chunk, int worker)
 	const size_t b0 = first + (size_t)chunk * QUANT_CHUNK;
 	const size_t b1 = b0 + QUANT_CHUNK < last ? b0 + QUANT_CHUNK : last;
 	unsigned ymax = q->ymax[worker];
-#if defined(__x86_64__) && defined(__GNUC__)
 	if (q->simd) {
-		/* the blocks wholly inside this band and the frame go eight pixels at a time */
+		/* the blocks wholly inside this band and the frame go a block at a time */
 		size_t end = i1 < (size_t)f->w * (size_t)f->h ? i1 : (size_t)f->w * (size_t)f->h;
 		size_t w0 = (q->i0 + PS_LANES - 1) / PS_LANES, w1 = end / PS_LANES;
 		w0 = w0 > b0 ? w0 : b0;
 		w1 = w1 < b1 ? w1 : b1;
 		if (w0 < w1) {
 			ymax = quant_lanes(q, b0, w0, ymax);
-			ymax = quant_rgb16(q, w0, w1, ymax);
+#if defined(__x86_64__) && defined(__GNUC__)
+			if (q->simd == 1)
+				ymax = quant_rgb16(q, w0, w1, ymax);
+			else
+#endif
+				ymax = quant_rgb8(q, w0, w1, ymax);
 			q->ymax[worker] = quant_lanes(q, w1, b1, ymax);
 			return;
 		}
 	}
-#endif
 	q->ymax[worker] = quant_lanes(q, b0, b1, ymax);
 }
 
@@ -212,6 +241,8 @@ static float quantise_int(struct ps_frames *f, int slot, const struct img *im, s
 #if defined(__x86_64__) && defined(__GNUC__)
 	q.simd = im->type == IMG_U16 && im->c == 3 && !lut && quant_have_avx2();
 #endif
+	if (im->type == IMG_U8 && im->c == 3 && lut)
+		q.simd = 2;
 	size_t n = (size_t)im->w * (size_t)im->h;
 	size_t blocks = (i0 + n + PS_LANES - 1) / PS_LANES - i0 / PS_LANES;
 	par_for(threads, (int)((blocks + QUANT_CHUNK - 1) / QUANT_CHUNK), &q, quant_chunk);

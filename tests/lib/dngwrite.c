@@ -114,6 +114,8 @@ void dng_opts_default(struct dng_opts *o)
 /* The scene at (x, y) in channel c (0 R, 1 G, 2 B), in [0, 1]. */
 static double scene(const struct dng_opts *o, int x, int y, int c)
 {
+	if (o->scene)
+		return o->scene(o->scene_ctx, x, y, c);
 	if (o->level >= 0)
 		return o->level;
 	static const double tint[3] = { 0.9, 0.7, 0.5 };

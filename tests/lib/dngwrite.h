@@ -19,6 +19,10 @@ struct dng_opts {
 	double level;          /* >= 0: a flat grey scene, every site at black + level *
 	                        * (white - black); < 0 (default): a textured test pattern */
 	double focal_mm;       /* FocalLength (default 50) */
+	/* when not NULL: the scene, channel c (0 R, 1 G, 2 B) at (x, y) in [0, 1], instead of
+	 * level's (the benchmark's lit weave) */
+	double (*scene)(void *ctx, int x, int y, int c);
+	void *scene_ctx;
 };
 
 void dng_opts_default(struct dng_opts *o);

@@ -235,25 +235,26 @@ static void test_encodings(void **state)
 	img_free(&im);
 }
 
-/* The stack's codes from a JPEG: OpenCV's samples through the sRGB formula (in double) */
-static void test_stack_linear(void **state)
+/* The stack's codes from a JPEG against OpenCV's samples through the sRGB formula (in
+ * double): a rendered frame, and the same cropped to an odd size (a last block partly past
+ * the frame) */
+static void stack_vs_formula(const char *path, const char *what)
 {
-	(void)state;
-	char path[4096];
-	snprintf(path, sizeof path, "%s/tests/scenes/twill-stripe/frames/light-1.jpg", src_dir());
 	struct sw_err err = { 0 };
 	char *buf;
 	size_t len;
 	if (sw_read_file(path, (size_t)1 << 28, &buf, &len, &err))
 		fail_msg("%s", err.msg);
 	struct img cv = { 0 };
-	if (cvw_decode(buf, len, "light-1.jpg", &cv, &err))
+	if (cvw_decode(buf, len, what, &cv, &err))
 		fail_msg("%s", err.msg);
 	for (int srgb = 0; srgb <= 1; srgb++) {
 		struct ps_frames f;
 		assert_int_equal(frames_begin(&f, 3, 0, srgb, 0.99, &err), 0);
-		if (frames_add(&f, NULL, 1, path, "light-1.jpg", &err))
+		if (frames_add(&f, NULL, 1, path, what, &err))
 			fail_msg("%s", err.msg);
+		assert_int_equal(f.w, cv.w);
+		assert_int_equal(f.h, cv.h);
 		double worst = 0;
 		size_t sat = 0;
 		const uint8_t *s = cv.data;
@@ -274,13 +275,44 @@ static void test_stack_linear(void **state)
 				worst = d > worst ? d : worst;
 			}
 		}
-		printf("  %s: stack codes within %.3f of the formula (of 65535), %zu saturated pixels marked\n",
-		       srgb ? "sRGB" : "linear", worst, sat);
+		/* the last block's lanes past the frame read as black */
+		for (size_t i = (size_t)cv.w * cv.h; i < f.nblocks * PS_LANES; i++)
+			for (int ch = 0; ch < 3; ch++)
+				assert_int_equal(*ps_at(&f, 1, ch, i), 0);
+		printf("  %s %dx%d, %s: stack codes within %.3f of the formula (of 65535), %zu saturated pixels\n"
+		       "  marked\n", what, cv.w, cv.h, srgb ? "sRGB" : "linear", worst, sat);
 		assert_true(worst <= 0.51);
 		frames_free(&f);
 	}
 	img_free(&cv);
 	free(buf);
+}
+
+static void test_stack_linear(void **state)
+{
+	(void)state;
+	char path[4096];
+	snprintf(path, sizeof path, "%s/tests/scenes/twill-stripe/frames/light-1.jpg", src_dir());
+	stack_vs_formula(path, "light-1.jpg");
+	/* cropped to 383 x 381 and encoded again */
+	struct sw_err err = { 0 };
+	struct img im = { 0 }, crop;
+	if (img_load(path, &im, NULL, &err))
+		fail_msg("%s", err.msg);
+	assert_int_equal(img_alloc(&crop, 383, 381, 3, IMG_U8, &err), 0);
+	for (int y = 0; y < crop.h; y++)
+		memcpy((uint8_t *)crop.data + (size_t)y * crop.w * 3, (uint8_t *)im.data + (size_t)y * im.w * 3,
+		       (size_t)crop.w * 3);
+	struct enc_opts o = { 90, 0, 0, 2, 2 };
+	unsigned long n;
+	unsigned char *jpg = encode(&crop, &o, &n);
+	const char *dir = tu_tmpdir("jpegodd");
+	tu_write(dir, "odd.jpg", jpg, n);
+	snprintf(path, sizeof path, "%s/odd.jpg", dir);
+	stack_vs_formula(path, "odd.jpg");
+	free(jpg);
+	img_free(&crop);
+	img_free(&im);
 }
 
 /* A download: the file's bytes given to a flow in small pieces by another thread. */
