@@ -1,6 +1,7 @@
 /* fuzz_image.c: libFuzzer target for the image decoders behind img_decode (our PNG decoder,
- * src/img/pngdec.c, and JPEG, TIFF, EXR, ... through OpenCV), then a float conversion of what
- * decoded. A PNG is decoded again by pngdec on two threads in OpenCV's channel order, which
+ * src/img/pngdec.c, JPEG through libjpeg-turbo, src/img/jpegdec.c, and TIFF, EXR, ... through
+ * OpenCV), then a float conversion of what decoded. A JPEG jpegdec decoded is decoded again band
+ * by band (jpegdec_decode_rows, the frame stack's way), which must give the same rows. A PNG is decoded again by pngdec on two threads in OpenCV's channel order, which
  * must agree with the first decode sample for sample, and once more band by band (the
  * frame stack's way, pngdec_decode_rows), which must give the same rows. The input's format and what it decoded
  * to are reported as coverage (outcome.h): OpenCV's codecs are not instrumented (pngdec is).
@@ -10,6 +11,7 @@
 #include <string.h>
 
 #include "img/img.h"
+#include "img/jpegdec.h"
 #include "img/pngdec.h"
 #include "outcome.h"
 
@@ -81,6 +83,19 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 			struct bands bs = { &im, 0 };
 			if (pngdec_decode_rows(data, size, "fuzz", 0, 0, band_check, &bs, &err) != 0 || bs.next != im.h)
 				__builtin_trap();
+		}
+	}
+	if (cls / 16 == 1) {
+		struct img whole = { 0 };
+		if (jpegdec_decode_into(data, size, "fuzz", &whole, 0, &err) == 0) {
+			/* jpegdec decoded it, so img_decode did too, through jpegdec: the same samples */
+			if (!ok || whole.w != im.w || whole.h != im.h || whole.c != im.c || whole.type != im.type ||
+			    memcmp(whole.data, im.data, img_bytes(&im)))
+				__builtin_trap();
+			struct bands bs = { &whole, 0 };
+			if (jpegdec_decode_rows(data, size, "fuzz", 0, band_check, &bs, &err) != 0 || bs.next != whole.h)
+				__builtin_trap();
+			img_free(&whole);
 		}
 	}
 	if (ok)
