@@ -402,6 +402,29 @@ static double time_inproc(const char *dir, enum form form, int opencv)
 	return total;
 }
 
+/* The solve's load alone, in this process: the six frames into the stack on every core
+ * (frames_load, the stack's pages faulted in as it fills). */
+static double time_load(const char *dir)
+{
+	struct sw_err err = { { 0 }, 0 };
+	struct scan s;
+	if (scan_load(dir, &s, 0, &err)) {
+		fprintf(stderr, "decode_bench: %s\n", err.msg);
+		return NAN;
+	}
+	struct ps_frames f;
+	double t0 = sw_now();
+	int rc = frames_load(&s, 0.98, &f, &err);
+	double t = sw_now() - t0;
+	scan_free(&s);
+	if (rc) {
+		fprintf(stderr, "decode_bench: %s\n", err.msg);
+		return NAN;
+	}
+	frames_free(&f);
+	return t;
+}
+
 /* numpy's least squares on the JPEG stack as the solve decodes it (planar uint16 for
  * bench/numpy_lstsq.py, written once beside the scans). */
 static double run_numpy(const struct gen *g, const char *root)
@@ -524,7 +547,7 @@ int main(int argc, char **argv)
 	       "load average at the start: %s (the machine may be shared: compare within this run)\n",
 	       mp, w, h, NL, runs, la);
 	struct run best[NFORMS];
-	double ref[NFORMS], lib[NFORMS], files[NFORMS], decoded[NFORMS];
+	double ref[NFORMS], lib[NFORMS], files[NFORMS], decoded[NFORMS], load[NFORMS];
 	for (int f = 0; f < NFORMS; f++) {
 		char dir[PATH_MAX + 32], out[PATH_MAX + 64];
 		snprintf(dir, sizeof dir, "%s/%s", root, form_name[f]);
@@ -543,6 +566,7 @@ int main(int argc, char **argv)
 					   (enum form)f);
 			lib[f] = NAN;
 		}
+		load[f] = time_load(dir);
 		memset(&best[f], 0, sizeof best[f]);
 		for (int r = 0; r < runs; r++) {
 			struct run x;
@@ -584,6 +608,13 @@ int main(int argc, char **argv)
 		printf("%-6s %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f\n", form_name[f], r->load,
 		       r->calibrate, r->solve, r->flatten, r->matte, r->height, r->tile, r->export_files, r->preview,
 		       r->export_maps, r->total);
+	}
+	printf("\nthe load alone in this process (frames_load on every core, right after the references):\n");
+	for (int f = 0; f < NFORMS; f++) {
+		char l[32], x[32];
+		fmt(l, sizeof l, load[f], " s");
+		fmt(x, sizeof x, load[f] / ref[f], "x");
+		printf("  %-6s %s, %s the 1-thread reference\n", form_name[f], l, x);
 	}
 	char np[32];
 	fmt(np, sizeof np, numpy, " s");

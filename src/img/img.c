@@ -1,4 +1,4 @@
-/* img.c: the image type, file loading and writing (through pngdec.h, cv.h and raw.c),
+/* img.c: the image type, file loading and writing (through pngdec.h, jpegdec.h, cv.h and rawdev.cpp),
  * conversions. */
 #include "img/img.h"
 
@@ -126,10 +126,8 @@ int img_reader_decode(struct img_reader *r, const char *path, struct img_meta *m
 	if (meta)
 		memset(meta, 0, sizeof *meta);
 	r->bgr = 0;
-	if (is_raw_ext(ext_of(path))) {
-		img_free(&r->im);
-		return img_load_raw(path, &r->im, meta, err);
-	}
+	if (is_raw_ext(ext_of(path))) /* into the last frame's buffer */
+		return img_load_raw_into(path, &r->im, meta, err);
 	/* into the last image's buffer when it fits: no fresh pages, no copy */
 	int rc = pngdec_decode_into(r->file, r->len, path, &r->im, 0, 0, err);
 	if (rc == PNGDEC_DECLINED)

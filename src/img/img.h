@@ -71,6 +71,9 @@ int img_decode(const void *buf, size_t len, const char *name, struct img *out, s
  * balance, bilinear demosaic (what `dcraw_emu -4 -w -o 1 -q 0 -t 0` writes). Image data that
  * ends short or is corrupt is an error naming path. */
 int img_load_raw(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err);
+/* The same into out's buffer when it holds an image of the developed size (out is then
+ * overwritten), else a fresh one replacing it; out is the caller's to free, on errors too. */
+int img_load_raw_into(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err);
 
 /* Writes PNG: U8 or U16 as they are; F32 is clamped to [0,1] and written 16-bit. level is the
  * zlib level 0..9 (-1 default). Atomic (temporary file + rename). */

@@ -89,6 +89,44 @@ static void test_against_dcraw_emu(void **state)
 	}
 }
 
+/* A scan's frames one after the other into one buffer: the second develop lands where the
+ * first did, with the samples a fresh develop gives */
+static void test_into_kept_buffer(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("raw-into");
+	struct sw_err err = { 0 };
+	char a[4200], b[4200];
+	struct dng_opts o;
+	dng_opts_default(&o);
+	o.w = 160;
+	o.h = 120;
+	snprintf(a, sizeof a, "%s/a.dng", dir);
+	assert_int_equal(dng_write(a, &o, &err), 0);
+	o.level = 0.3;
+	snprintf(b, sizeof b, "%s/b.dng", dir);
+	assert_int_equal(dng_write(b, &o, &err), 0);
+	struct img kept = { 0 }, fresh;
+	struct img_meta meta;
+	if (img_load_raw_into(a, &kept, &meta, &err))
+		fail_msg("%s", err.msg);
+	void *buf = kept.data;
+	if (img_load_raw_into(b, &kept, &meta, &err) || img_load_raw(b, &fresh, NULL, &err))
+		fail_msg("%s", err.msg);
+	assert_ptr_equal(kept.data, buf);
+	assert_true(meta.raw);
+	assert_memory_equal(kept.data, fresh.data, img_bytes(&fresh));
+	/* a frame of another size replaces the buffer */
+	img_free(&fresh);
+	o.w = 64;
+	o.h = 48;
+	assert_int_equal(dng_write(a, &o, &err), 0);
+	if (img_load_raw_into(a, &kept, NULL, &err))
+		fail_msg("%s", err.msg);
+	assert_int_equal(kept.w, 64);
+	img_free(&kept);
+}
+
 static void test_truncated(void **state)
 {
 	(void)state;
@@ -122,6 +160,7 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_against_dcraw_emu),
+		cmocka_unit_test(test_into_kept_buffer),
 		cmocka_unit_test(test_truncated),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);

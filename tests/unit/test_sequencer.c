@@ -24,17 +24,17 @@
 #include "base/json.h"
 #include "base/log.h"
 
-#include <libraw/libraw.h>
 #include <stdatomic.h>
 
-/* LibRaw's develops, counted: test_sequencer.ldflags wraps libraw_dcraw_process */
+/* LibRaw's develops, counted: test_sequencer.ldflags wraps LibRaw::dcraw_process (its mangled
+ * name; `this` is the first argument) */
 static atomic_int raw_develops;
-int __real_libraw_dcraw_process(libraw_data_t *lr);
-int __wrap_libraw_dcraw_process(libraw_data_t *lr);
-int __wrap_libraw_dcraw_process(libraw_data_t *lr)
+int __real__ZN6LibRaw13dcraw_processEv(void *self);
+int __wrap__ZN6LibRaw13dcraw_processEv(void *self);
+int __wrap__ZN6LibRaw13dcraw_processEv(void *self)
 {
 	atomic_fetch_add(&raw_develops, 1);
-	return __real_libraw_dcraw_process(lr);
+	return __real__ZN6LibRaw13dcraw_processEv(self);
 }
 
 static char base[4096];
