@@ -4,7 +4,8 @@
 # JPEG style pairs: the linear file is the frame, the other kept as "also"; color and focal
 # length recorded), the connection dropped at shot 3 (clean failure, camera absent, the next
 # scan reconnects), Device Busy retried, a stalled capture timing out while the daemon keeps
-# answering, and a camera missing at start (non-fatal, picked up by the next scan).
+# answering, a camera missing at start (non-fatal, picked up by the next scan), and JPEG frames
+# sent at 40 MB/s read into the solve as they download.
 . "$(dirname "$0")/lib.sh"
 . "$(dirname "$0")/vcam.sh"
 
@@ -171,4 +172,24 @@ check "the daemon is serving" sh -c "$CTL status | grep -q '^state: idle'"
 stop_daemon
 check "exit 0" [ $? -eq 0 ]
 stop_vcam
+
+# ---- 7. JPEG frames at 40 MB/s: read into the solve as they download ----------------------
+"$SWATCH" synth --jpeg -o "$T/synth-jpeg" >"$T/synth.log" 2>&1 || { echo "FAIL - swatch synth --jpeg"; cat "$T/synth.log"; exit 1; }
+mv "$T/synth" "$T/synth-png" && mv "$T/synth-jpeg" "$T/synth"
+rm -f "$T/trace"
+start_vcam 0 --object-rate-mb-s 40
+gp_daemon -o scan.solve=true -o solve.preview=false
+$CTL scan --label jpeg --wait >"$T/out" 2>&1
+rc=$?
+tail -n 2 "$T/out" | sed 's/^/  | /'
+check "a scan of JPEG frames sent at 40 MB/s is done" [ $rc -eq 0 ]
+id=$(last_id)
+check "its frames are the camera's JPEGs" [ -f "$T/scans/$id/frames/light-0.jpg" ]
+check "scan.json: color srgb" grep -q '"color": "srgb"' "$T/scans/$id/scan.json"
+check "the solve started from the stack filled during the capture" \
+	grep -Eq '"streamed": *true' "$T/scans/$id/material/material.json"
+check "all lights off" trace_ok "$T/trace"
+stop_daemon
+stop_vcam
+mv "$T/synth" "$T/synth-jpeg" && mv "$T/synth-png" "$T/synth"
 finish
