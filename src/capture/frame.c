@@ -328,11 +328,12 @@ int seq_drop_early(struct seq_frame *f, int keep, struct sw_err *werr)
 	return wrc;
 }
 
-/* The camera's sink. A light or dark PNG frame of the scan that the solve streams is decoded
- * into the stack and written while it downloads, so that both end soon after its last byte;
- * a RAW file is written as it downloads (LibRaw develops it from the file afterwards, as
- * before), which takes the write off the time between shots. Anything else (a JPEG, a scene
- * of unknown colour) is downloaded whole and taken from there, as before. */
+/* The camera's sink. A light or dark PNG or JPEG frame of the scan that the solve streams is
+ * decoded into the stack and written while it downloads, so that both end soon after its last
+ * byte; a RAW file is written as it downloads (LibRaw develops it from the file afterwards,
+ * once, for the check and the stream), which takes the write off the time between shots.
+ * Anything else (a PNG of a scene of unknown colour, TIFF, EXR) is downloaded whole and taken
+ * from there. */
 struct sw_flow *seq_sink_begin(struct cam_sink *base, int file, const char *name, const char *mime,
 			       size_t size)
 {
