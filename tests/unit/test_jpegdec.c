@@ -397,9 +397,9 @@ static void test_arriving(void **state)
 	free(buf);
 	assert_int_equal(img_alloc(&big, im.w * 3, im.h * 3, 3, IMG_U8, &err), 0);
 	for (int y = 0; y < big.h; y++)
-		memcpy((uint8_t *)big.data + (size_t)y * big.w * 3, (uint8_t *)im.data + (size_t)(y % im.h) * im.w * 3,
-		       (size_t)im.w * 3), memcpy((uint8_t *)big.data + ((size_t)y * big.w + im.w) * 3,
-						 (uint8_t *)im.data + (size_t)(y % im.h) * im.w * 3, (size_t)im.w * 6);
+		for (int t = 0; t < 3; t++)
+			memcpy((uint8_t *)big.data + ((size_t)y * big.w + (size_t)t * im.w) * 3,
+			       (uint8_t *)im.data + (size_t)(y % im.h) * im.w * 3, (size_t)im.w * 3);
 	struct enc_opts o = { 92, 0, 0, 2, 1 };
 	unsigned long n;
 	unsigned char *jpg = encode(&big, &o, &n);
