@@ -8,11 +8,13 @@ ROOT=$(cd "$(dirname "$0")/.." && pwd)
 cd "$ROOT"
 [ -f "$BUILD/libswatch.a" ] || { echo "bench: $BUILD/libswatch.a is missing (make bench builds it)" >&2; exit 1; }
 CC=${CC:-cc}
-PKGS="libgphoto2 libgpiod libusb-1.0 libraw jansson inih libsystemd zlib"
+PKGS="libgphoto2 libgpiod libusb-1.0 libraw jansson inih libsystemd zlib libjpeg"
 CFLAGS="-std=gnu11 -O3 -g -Wall -Wextra -Werror -Wno-format-truncation -pthread -Isrc -Itests/lib -D_GNU_SOURCE $(pkg-config --cflags $PKGS 2>/dev/null)"
 LIBS="$(pkg-config --libs $PKGS 2>/dev/null) -lopencv_imgcodecs -lopencv_imgproc -lopencv_core -lOpenEXRCore-3_1 -lstdc++ -lm"
 # tests/lib/*_fixture.c: synthetic fixtures the benchmarks share with the tests
 FIXTURES=$(ls tests/lib/*_fixture.c 2>/dev/null || true)
+# and the tests' DNG writer (decode_bench's RAW stack)
+FIXTURES="$FIXTURES tests/lib/dngwrite.c"
 mkdir -p "$BUILD/bench"
 echo "machine: $(nproc) cores, $(uname -m); $(grep -m1 'model name' /proc/cpuinfo 2>/dev/null | cut -d: -f2- | sed 's/^ *//')"
 for src in bench/*_bench.c; do

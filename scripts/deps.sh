@@ -5,11 +5,12 @@
 set -e
 PKGS="build-essential pkg-config clang llvm libclang-rt-14-dev
 libgphoto2-dev libgpiod-dev libusb-1.0-0-dev libraw-dev libjansson-dev libinih-dev
-libsystemd-dev libcmocka-dev zlib1g-dev libopenexr-dev
+libsystemd-dev libcmocka-dev zlib1g-dev libopenexr-dev libjpeg62-turbo-dev
 libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
 python3 python3-numpy systemd man-db groff-base socat valgrind"
-# djpeg: tests/tools/accuracy.py reads the rendered scenes' JPEG frames with it
-PKGS="$PKGS libjpeg-turbo-progs"
+# djpeg: tests/tools/accuracy.py reads the rendered scenes' JPEG frames with it, and the bench
+# times it beside swatch's decoder; dcraw_emu (libraw-bin): the bench's RAW reference
+PKGS="$PKGS libjpeg-turbo-progs libraw-bin"
 
 missing=""
 # Node.js and npm (for glTF-Validator) come from Debian unless the machine already has them.

@@ -1,4 +1,4 @@
-/* img.c: the image type, file loading and writing (through pngdec.h, cv.h and raw.c),
+/* img.c: the image type, file loading and writing (through pngdec.h, jpegdec.h, cv.h and rawdev.cpp),
  * conversions. */
 #include "img/img.h"
 
@@ -10,6 +10,7 @@
 #include "base/alloc.h"
 #include "base/fs.h"
 #include "img/cv.h"
+#include "img/jpegdec.h"
 #include "img/pngdec.h"
 
 size_t img_type_size(enum img_type t)
@@ -70,12 +71,15 @@ static int is_raw_ext(const char *ext)
 	return 0;
 }
 
-/* A fresh RGB image from a file's bytes: our PNG decoder first, OpenCV for what it declines. */
+/* A fresh RGB image from a file's bytes: our PNG decoder and libjpeg-turbo first, OpenCV for
+ * what they decline. */
 static int decode_rgb(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err)
 {
 	memset(out, 0, sizeof *out);
 	int rc = pngdec_decode_into(buf, len, name, out, 0, 0, err);
-	if (rc != PNGDEC_DECLINED)
+	if (rc == PNGDEC_DECLINED)
+		rc = jpegdec_decode_into(buf, len, name, out, 0, err);
+	if (rc != JPEGDEC_DECLINED)
 		return rc;
 	return cvw_decode(buf, len, name, out, err);
 }
@@ -122,13 +126,13 @@ int img_reader_decode(struct img_reader *r, const char *path, struct img_meta *m
 	if (meta)
 		memset(meta, 0, sizeof *meta);
 	r->bgr = 0;
-	if (is_raw_ext(ext_of(path))) {
-		img_free(&r->im);
-		return img_load_raw(path, &r->im, meta, err);
-	}
+	if (is_raw_ext(ext_of(path))) /* into the last frame's buffer */
+		return img_load_raw_into(path, &r->im, meta, err);
 	/* into the last image's buffer when it fits: no fresh pages, no copy */
 	int rc = pngdec_decode_into(r->file, r->len, path, &r->im, 0, 0, err);
 	if (rc == PNGDEC_DECLINED)
+		rc = jpegdec_decode_into(r->file, r->len, path, &r->im, 0, err);
+	if (rc == JPEGDEC_DECLINED)
 		rc = cvw_decode_into(r->file, r->len, path, &r->im, &r->bgr, err);
 	if (rc)
 		return -1;

@@ -1,6 +1,6 @@
 /* img.h: the image type (8/16-bit integer or 32-bit float, 1..4 interleaved channels, RGB
- * order, rows packed), loading (PNG through our decoder, pngdec.h, and what it declines,
- * TIFF, JPEG, EXR through OpenCV; RAW through LibRaw as linear 16-bit) and writing (PNG
+ * order, rows packed), loading (PNG through our decoder, pngdec.h, JPEG through libjpeg-turbo,
+ * jpegdec.h, and what they decline, TIFF, EXR, CMYK JPEG, through OpenCV; RAW through LibRaw as linear 16-bit) and writing (PNG
  * 8/16-bit, EXR float), and sRGB <-> linear. A corrupt, truncated or unsupported file is an
  * error naming the file. */
 #ifndef SW_IMG_H
@@ -68,8 +68,12 @@ void img_reader_free(struct img_reader *r);
 /* Decodes an in-memory PNG/TIFF/JPEG/EXR; `name` is used in errors. */
 int img_decode(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err);
 /* Loads a RAW file with LibRaw: linear 16-bit RGB, no gamma, no auto-brightness, camera white
- * balance. */
+ * balance, bilinear demosaic (what `dcraw_emu -4 -w -o 1 -q 0 -t 0` writes). Image data that
+ * ends short or is corrupt is an error naming path. */
 int img_load_raw(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err);
+/* The same into out's buffer when it holds an image of the developed size (out is then
+ * overwritten), else a fresh one replacing it; out is the caller's to free, on errors too. */
+int img_load_raw_into(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err);
 
 /* Writes PNG: U8 or U16 as they are; F32 is clamped to [0,1] and written 16-bit. level is the
  * zlib level 0..9 (-1 default). Atomic (temporary file + rename). */

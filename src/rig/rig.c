@@ -189,6 +189,8 @@ int camera_preview(struct camera *c, struct cam_file *out, struct sw_err *err)
 	if (!c->ops->preview)
 		return sw_err_set(err, "the %s camera has no live view", c->ops->name);
 	return c->ops->preview(c, out, err);
+}
+
 int camera_frame_info(struct camera *c, struct cam_frame_info *fi, struct sw_err *err)
 {
 	memset(fi, 0, sizeof *fi);

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "img/img.h"
+#include "img/jpegdec.h"
 #include "img/pngdec.h"
 #include "math/par.h"
 
@@ -45,7 +46,7 @@ struct quant {
 	size_t i0;
 	const uint16_t *lut;
 	unsigned sat_code;
-	int simd;          /* whole blocks by quant_rgb16 */
+	int simd;          /* whole blocks by quant_rgb16 (1) or quant_rgb8 (2) */
 	unsigned ymax[64]; /* per worker: luminance in 1/65535 x 2^16 units (weights sum to 65536) */
 };
 
@@ -168,6 +169,32 @@ __attribute__((target("avx2"))) static unsigned quant_rgb16(const struct quant *
 }
 #endif
 
+/* Whole blocks [b0, b1) of an 8-bit, three-channel source through its table (JPEG frames, 8-bit
+ * PNGs): no per-lane tests. The same codes and luminance as quant_px (the tables stop at
+ * 65534, so no clamp). */
+static unsigned quant_rgb8(const struct quant *q, size_t b0, size_t b1, unsigned ymax)
+{
+	const uint16_t *restrict lut = q->lut;
+	const unsigned satc = q->sat_code;
+	const int m0 = q->map[0], m1 = q->map[1], m2 = q->map[2];
+	const uint8_t *src = (const uint8_t *)q->im->data + (b0 * PS_LANES - q->i0) * 3;
+	for (size_t blk = b0; blk < b1; blk++, src += 3 * PS_LANES) {
+		uint16_t *restrict o = ps_block(q->f, blk, q->slot);
+		for (int l = 0; l < PS_LANES; l++) {
+			const unsigned s0 = src[3 * l + m0], s1 = src[3 * l + m1], s2 = src[3 * l + m2];
+			const unsigned sat = (s0 >= satc) | (s1 >= satc) | (s2 >= satc);
+			const unsigned v0 = sat ? PS_SAT16 : lut[s0], v1 = sat ? PS_SAT16 : lut[s1],
+				       v2 = sat ? PS_SAT16 : lut[s2];
+			o[l] = (uint16_t)v0;
+			o[PS_LANES + l] = (uint16_t)v1;
+			o[2 * PS_LANES + l] = (uint16_t)v2;
+			const unsigned y = sat ? 65535u << 16 : 13933u * v0 + 46871u * v1 + 4732u * v2;
+			ymax = y > ymax ? y : ymax;
+		}
+	}
+	return ymax;
+}
+
 static void quant_chunk(void *ctx, int chunk, int worker)
 {
 	struct quant *q = ctx;
@@ -177,21 +204,24 @@ static void quant_chunk(void *ctx, int chunk, int worker)
 	const size_t b0 = first + (size_t)chunk * QUANT_CHUNK;
 	const size_t b1 = b0 + QUANT_CHUNK < last ? b0 + QUANT_CHUNK : last;
 	unsigned ymax = q->ymax[worker];
-#if defined(__x86_64__) && defined(__GNUC__)
 	if (q->simd) {
-		/* the blocks wholly inside this band and the frame go eight pixels at a time */
+		/* the blocks wholly inside this band and the frame go a block at a time */
 		size_t end = i1 < (size_t)f->w * (size_t)f->h ? i1 : (size_t)f->w * (size_t)f->h;
 		size_t w0 = (q->i0 + PS_LANES - 1) / PS_LANES, w1 = end / PS_LANES;
 		w0 = w0 > b0 ? w0 : b0;
 		w1 = w1 < b1 ? w1 : b1;
 		if (w0 < w1) {
 			ymax = quant_lanes(q, b0, w0, ymax);
-			ymax = quant_rgb16(q, w0, w1, ymax);
+#if defined(__x86_64__) && defined(__GNUC__)
+			if (q->simd == 1)
+				ymax = quant_rgb16(q, w0, w1, ymax);
+			else
+#endif
+				ymax = quant_rgb8(q, w0, w1, ymax);
 			q->ymax[worker] = quant_lanes(q, w1, b1, ymax);
 			return;
 		}
 	}
-#endif
 	q->ymax[worker] = quant_lanes(q, b0, b1, ymax);
 }
 
@@ -211,6 +241,8 @@ static float quantise_int(struct ps_frames *f, int slot, const struct img *im, s
 #if defined(__x86_64__) && defined(__GNUC__)
 	q.simd = im->type == IMG_U16 && im->c == 3 && !lut && quant_have_avx2();
 #endif
+	if (im->type == IMG_U8 && im->c == 3 && lut)
+		q.simd = 2;
 	size_t n = (size_t)im->w * (size_t)im->h;
 	size_t blocks = (i0 + n + PS_LANES - 1) / PS_LANES - i0 / PS_LANES;
 	par_for(threads, (int)((blocks + QUANT_CHUNK - 1) / QUANT_CHUNK), &q, quant_chunk);
@@ -438,7 +470,8 @@ int frames_add_image(struct ps_frames *f, int k, const struct img *im, int bgr,
 	return 0;
 }
 
-/* A PNG frame quantised band by band as pngdec decodes it: no image of the whole frame. */
+/* A PNG or JPEG frame quantised band by band as pngdec or jpegdec decodes it: no image of the
+ * whole frame. */
 struct banded {
 	struct ps_frames *f;
 	int k, slot;
@@ -456,20 +489,23 @@ static int band_in(void *ctx, const struct img *band, int y0, int h, struct sw_e
 		b->obs(b->obs_ctx, band, y0, h);
 	if (y0 == 0 && (b->slot = admit(b->f, b->k, band, h, &b->meta, b->name, err)) < 0)
 		return -1;
-	/* on one thread: the decoder's other one is inflating */
+	/* on one thread: pngdec's other one is inflating; JPEG frames decode two or more at a time */
 	float y = quantise_int(b->f, b->slot, band, (size_t)y0 * (size_t)band->w, 0,
 			       int_lut(b->f, band->type, &b->meta), sat_code(b->f, b->k, band->type), 1);
 	b->ymax = y > b->ymax ? y : b->ymax;
 	return 0;
 }
 
-/* A PNG's bytes (in memory, or still arriving) band by band into the stack: 0, -1 with err,
- * or 1 when pngdec leaves the file to be decoded whole. */
-static int add_png(struct ps_frames *f, int k, struct sw_flow *flow, const char *path, const char *name,
-		   frames_observer obs, void *ctx, struct sw_err *err)
+/* A PNG's or JPEG's bytes (in memory, or still arriving) band by band into the stack: 0, -1
+ * with err, or 1 when pngdec and jpegdec leave the file to be decoded whole. A JPEG's sRGB codes
+ * become linear through the stack's 8-bit table as each band comes. */
+static int add_banded(struct ps_frames *f, int k, struct sw_flow *flow, const char *path, const char *name,
+		      frames_observer obs, void *ctx, struct sw_err *err)
 {
 	struct banded b = { f, k, -1, name, { 0 }, 0, obs, ctx };
 	int rc = pngdec_decode_arriving(flow, path, 0, 0, band_in, &b, err);
+	if (rc == PNGDEC_DECLINED && !sw_flow_released(flow))
+		rc = jpegdec_decode_arriving(flow, path, 0, band_in, &b, err);
 	if (rc == 0)
 		commit(f, k, b.ymax);
 	return rc;
@@ -481,14 +517,15 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 	struct img_reader own = { 0 };
 	struct img_reader *r = reader ? reader : &own;
 	int rc = img_reader_read(r, path, err);
-	if (rc == 0) { /* a PNG goes from the file's bytes into the stack (pngdec declines anything else) */
+	if (rc == 0) { /* a PNG or JPEG goes from the file's bytes into the stack (pngdec and jpegdec
+			* decline anything else) */
 		struct sw_flow whole;
 		sw_flow_wrap(&whole, r->file, r->len);
-		rc = add_png(f, k, &whole, path, name, NULL, NULL, err);
+		rc = add_banded(f, k, &whole, path, name, NULL, NULL, err);
 		sw_flow_destroy(&whole);
 	}
 	if (rc > 0) {
-		/* decoded whole: RAW, other formats, PNGs left to OpenCV */
+		/* decoded whole: RAW, other formats, PNGs and JPEGs left to OpenCV */
 		struct img_meta meta;
 		rc = img_reader_decode(r, path, &meta, err);
 		if (rc == 0)
@@ -502,11 +539,11 @@ int frames_add(struct ps_frames *f, struct img_reader *reader, int k, const char
 int frames_add_arriving(struct ps_frames *f, int k, struct sw_flow *flow, const char *name, frames_observer obs,
 			void *ctx, struct sw_err *err)
 {
-	int rc = add_png(f, k, flow, name, name, obs, ctx, err);
+	int rc = add_banded(f, k, flow, name, name, obs, ctx, err);
 	if (rc > 0 && sw_flow_released(flow)) /* declined after its bytes went */
 		return sw_err_set(err, "%s: PNG left to OpenCV after its bytes were given back", name), FRAMES_GONE;
 	if (rc > 0) {
-		/* not a PNG pngdec decodes: whole, once all of it is there */
+		/* not a PNG or JPEG that pngdec or jpegdec decodes: whole, once all of it is there */
 		enum sw_flow_state st;
 		size_t len = sw_flow_wait(flow, SIZE_MAX, &st);
 		struct img im;
