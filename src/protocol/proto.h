@@ -1,7 +1,8 @@
 /* proto.h: the swatchd socket protocol, shared by the daemon and swatchctl: the version,
  * command names, error codes, line limit, and the parsing and checking of one request line
  * (JSON Lines: one object per line). docs/PROTOCOL.md is its documentation; a change here
- * changes PROTO_VERSION and that document. */
+ * changes that document, and PROTO_VERSION when it breaks what an older client relies on (new
+ * commands and fields do not: clients learn the commands from `version`). */
 #ifndef SW_PROTO_H
 #define SW_PROTO_H
 
