@@ -24,6 +24,8 @@ static void usage(FILE *f)
 		"  --sigma PX             flattening Gaussian sigma in pixels (default: from image and weave)\n"
 		"  --focal PX             focal length in pixels when scan.json has none\n"
 		"  --threads N            solver threads (0: every core)\n"
+		"  --no-highlights        keep every sample a pixel can use (no glint rejection)\n"
+		"  --no-lobe              fit no specular or sheen lobe\n"
 		"  --no-preview           do not render preview.png\n"
 		"  --no-tile              do not make seamless tiles\n"
 		"  -q, --quiet            print nothing on success\n");
@@ -38,6 +40,7 @@ int cmd_solve(int argc, char **argv)
 		{ "sigma", required_argument, 0, 'g' }, { "focal", required_argument, 0, 'f' },
 		{ "threads", required_argument, 0, 't' }, { "no-preview", no_argument, 0, 'P' },
 		{ "no-tile", no_argument, 0, 'T' }, { "quiet", no_argument, 0, 'q' },
+		{ "no-highlights", no_argument, 0, 'H' }, { "no-lobe", no_argument, 0, 'L' },
 		{ "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
 	};
 	struct solve_opts o;
@@ -59,6 +62,8 @@ int cmd_solve(int argc, char **argv)
 			break;
 		case 'F': o.flatten = 0; break;
 		case 'A': o.flatten_albedo = 0; break;
+		case 'H': o.highlights = 0; break;
+		case 'L': o.lobe = 0; break;
 		case 'g':
 			if (arg_number(optarg, 0, 1e5, &o.flatten_sigma))
 				goto bad;

@@ -7,6 +7,7 @@
 
 #include "base/err.h"
 #include "img/img.h"
+#include "maps/lobe.h"
 
 struct material {
 	struct img albedo;      /* F32 RGB, linear */
@@ -16,6 +17,7 @@ struct material {
 	struct img height;      /* F32 1 channel, in pixels; data NULL until integrated */
 	struct img mask;        /* F32 1 channel: 1 inside the swatch; data NULL: everywhere */
 	double mm_per_px;       /* 0 unknown */
+	struct lobe lobe;       /* the measured reflectance lobe (solve/lobe_fit.h); found 0: none */
 };
 
 void material_free(struct material *m);

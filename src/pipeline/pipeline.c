@@ -21,6 +21,8 @@
 #include "solve/flatten.h"
 #include "solve/frames.h"
 #include "solve/lightsrc.h"
+#include "solve/highlight.h"
+#include "solve/lobe_fit.h"
 #include "solve/photometric.h"
 
 #define MATERIAL_FORMAT "swatch-material/1"
@@ -38,6 +40,8 @@ void solve_opts_from_config(struct solve_opts *o, const struct sw_config *cfg)
 	memset(o, 0, sizeof *o);
 	o->shadow = cfg_dbl(cfg, "solve.shadow");
 	o->saturation = cfg_dbl(cfg, "solve.saturation");
+	o->highlights = cfg_bool(cfg, "solve.highlights");
+	o->lobe = cfg_bool(cfg, "solve.lobe");
 	o->flatten = cfg_bool(cfg, "solve.flatten");
 	o->flatten_sigma = cfg_dbl(cfg, "solve.flatten_sigma");
 	o->flatten_albedo = cfg_bool(cfg, "solve.flatten_albedo");
@@ -475,6 +479,50 @@ static int st_calibrate(struct solve_run *r, struct sw_err *err)
 	return 0;
 }
 
+/* highlights and lobe: glints out of the normals and albedo (solve/highlight.h) and the
+ * reflectance lobe fitted to what is left (solve/lobe_fit.h); material.json's "highlights"
+ * and "reflectance" (and "shading", for the preview, when a lobe is found). */
+static int st_highlights(struct solve_run *r, struct sw_err *err)
+{
+	struct material *m = &r->m;
+	size_t np = (size_t)r->f.w * (size_t)r->f.h;
+	uint8_t *drop = sw_xmalloc(np);
+	struct hl_opts ho = { .shadow = r->o->shadow, .threads = r->o->threads };
+	struct hl_stats hs;
+	memset(drop, 0, np);
+	memset(&hs, 0, sizeof hs);
+	if (r->o->highlights &&
+	    hl_reject(&r->f, &r->L, r->mask, &ho, &m->normal, &m->albedo, &m->confidence, drop, &hs, err)) {
+		free(drop);
+		return -1;
+	}
+	json_t *h = json_object();
+	json_object_set_new(h, "pixels_tested", json_integer(hs.pixels));
+	json_object_set_new(h, "pixels_rejected", json_integer(hs.rejected));
+	json_object_set_new(h, "samples_rejected", json_integer(hs.samples));
+	json_t *pl = json_array();
+	for (int k = 0; k < r->f.n; k++)
+		json_array_append_new(pl, json_integer(hs.per_light[k]));
+	json_object_set_new(h, "per_light", pl);
+	json_object_set_new(h, "enabled", json_boolean(r->o->highlights));
+	json_object_set_new(r->mj, "highlights", h);
+	if (!r->o->lobe) {
+		free(drop);
+		return 0;
+	}
+	struct lobe_fit_opts lo = { .shadow = r->o->shadow, .threads = r->o->threads };
+	struct lobe_fit_report rep;
+	if (lobe_fit(&r->f, &r->L, r->mask, &m->normal, &m->confidence, drop, &lo, &m->lobe, &rep, err)) {
+		free(drop);
+		return -1;
+	}
+	free(drop);
+	json_object_set_new(r->mj, "reflectance", lobe_report_json(&m->lobe, &rep));
+	if (m->lobe.found)
+		json_object_set_new(r->mj, "shading", lobe_shading_json(&m->lobe));
+	return 0;
+}
+
 /* solve: normals, albedo and confidence; the frames are given back after it. */
 static int st_solve(struct solve_run *r, struct sw_err *err)
 {
@@ -483,6 +531,8 @@ static int st_solve(struct solve_run *r, struct sw_err *err)
 	struct ps_opts po = { o->shadow, o->saturation, o->threads, 0 };
 	struct ps_stats st;
 	if (ps_solve_into(&r->f, &r->L, r->mask, &po, &m->normal, &m->albedo, &m->confidence, &st, err))
+		return sw_err_prefix(err, "solve");
+	if ((o->highlights || o->lobe) && st_highlights(r, err))
 		return sw_err_prefix(err, "solve");
 	frames_free(&r->f);
 	json_t *th = json_object();

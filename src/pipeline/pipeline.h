@@ -19,6 +19,8 @@ struct solve_opts {
 	                            * the sphere in the frames (solve/lightsrc.h) */
 	double shadow;             /* solve.shadow */
 	double saturation;         /* solve.saturation */
+	int highlights;            /* solve.highlights */
+	int lobe;                  /* solve.lobe */
 	int flatten;               /* solve.flatten */
 	double flatten_sigma;      /* solve.flatten_sigma, 0 auto */
 	int flatten_albedo;        /* solve.flatten_albedo */

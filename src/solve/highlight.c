@@ -1,0 +1,462 @@
+/* highlight.c: the highlight-rejecting pass over the photometric solve (highlight.h). Per
+ * pixel, in double: each usable light's leave-one-out fit from the others (a 3 x 3 solve),
+ * and that light's relative excess over the fit's prediction. The lights' directions and
+ * powers are never exact (near lights, a bead's parallax, a flat field), so that excess has
+ * a smooth part that is model error, not glints: a first pass takes, per light, the median
+ * excess over blocks of the image (a histogram each), and a sample is a glint only when its
+ * excess is that far above its block's (bilinear between block centres). */
+#include "solve/highlight.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "base/alloc.h"
+#include "math/par.h"
+
+#define HBINS 256          /* relative excess histogram over [HLO, HHI) */
+#define HLO (-1.0)
+#define HHI 1.56
+#define MIN_BLOCK_SAMPLES 24
+
+struct hl_job {
+	const struct ps_frames *f;
+	const float *mask;
+	const struct hl_opts *o;
+	double a[SCAN_MAX_LIGHTS][3];   /* E_k L_k */
+	double l[SCAN_MAX_LIGHTS][3];   /* L_k */
+	float *normal, *albedo, *conf;
+	uint8_t *drop;
+	int pass;                       /* 1: histograms of the excess; 2: reject */
+	int rank;                       /* a glint's light is among the rank + 1 whose mirror
+					 * directions are nearest the normal */
+	int bs, bw, bh;                 /* block size (px) and the grid's blocks across, down */
+	uint32_t *hist;                 /* [bh][bw][n][HBINS] */
+	float *base;                    /* [bh][bw][n]: the block's median excess */
+	struct hl_stats st[64];         /* one a worker */
+};
+
+/* Light k's leave-one-out fit from the others in use: its prediction, the relative excess
+ * of y[k] over it and the others' RMS residual; 0 when the others do not determine a fit. */
+static int loo(const struct hl_job *J, int n, uint64_t use, const double *y, int k, double *pred,
+	       double *rel, double *rms, double x[3]);
+
+/* x = M^-1 b; 0 when M is (nearly) singular, as photometric.c's subset test. */
+static int solve3(const double M[3][3], const double b[3], double x[3])
+{
+	double c00 = M[1][1] * M[2][2] - M[1][2] * M[2][1];
+	double c01 = M[1][2] * M[2][0] - M[1][0] * M[2][2];
+	double c02 = M[1][0] * M[2][1] - M[1][1] * M[2][0];
+	double det = M[0][0] * c00 + M[0][1] * c01 + M[0][2] * c02;
+	double tr = (M[0][0] + M[1][1] + M[2][2]) / 3.0;
+	if (!(tr > 0) || !(det / (tr * tr * tr) > 1e-5))
+		return 0;
+	double i0[3] = { c00, (M[0][2] * M[2][1] - M[0][1] * M[2][2]), (M[0][1] * M[1][2] - M[0][2] * M[1][1]) };
+	double i1[3] = { c01, (M[0][0] * M[2][2] - M[0][2] * M[2][0]), (M[0][2] * M[1][0] - M[0][0] * M[1][2]) };
+	double i2[3] = { c02, (M[0][1] * M[2][0] - M[0][0] * M[2][1]), (M[0][0] * M[1][1] - M[0][1] * M[1][0]) };
+	x[0] = (i0[0] * b[0] + i0[1] * b[1] + i0[2] * b[2]) / det;
+	x[1] = (i1[0] * b[0] + i1[1] * b[1] + i1[2] * b[2]) / det;
+	x[2] = (i2[0] * b[0] + i2[1] * b[1] + i2[2] * b[2]) / det;
+	return 1;
+}
+
+/* The fit over the lights in use (bit k), into x; 0 when they do not determine it. */
+static int fit(const struct hl_job *J, int n, uint64_t use, const double *y, double x[3])
+{
+	double M[3][3] = { { 0 } }, b[3] = { 0 };
+	int cnt = 0;
+	for (int k = 0; k < n; k++) {
+		if (!(use >> k & 1))
+			continue;
+		cnt++;
+		for (int i = 0; i < 3; i++) {
+			b[i] += J->a[k][i] * y[k];
+			for (int j = 0; j < 3; j++)
+				M[i][j] += J->a[k][i] * J->a[k][j];
+		}
+	}
+	return cnt >= 3 && solve3(M, b, x);
+}
+
+static int loo(const struct hl_job *J, int n, uint64_t use, const double *y, int k, double *pred,
+	       double *rel, double *rms, double x[3])
+{
+	if (!fit(J, n, use & ~(1ull << k), y, x))
+		return 0;
+	*pred = J->a[k][0] * x[0] + J->a[k][1] * x[1] + J->a[k][2] * x[2];
+	*rel = (y[k] - *pred) / fmax(*pred, J->o->noise);
+	double ss = 0;
+	int m = 0;
+	for (int j = 0; j < n; j++) {
+		if (j == k || !(use >> j & 1))
+			continue;
+		double e = y[j] - (J->a[j][0] * x[0] + J->a[j][1] * x[1] + J->a[j][2] * x[2]);
+		ss += e * e;
+		m++;
+	}
+	*rms = m > 3 ? sqrt(ss / (m - 3)) : 0;
+	return 1;
+}
+
+/* How many lights in use have their half vector (between the light and the camera overhead)
+ * nearer the normal of fit x than light k has: 0 for the light whose mirror direction is
+ * nearest the surface's, where a specular lobe is brightest. */
+static int mirror_rank(const struct hl_job *J, int n, uint64_t use, const double x[3], int k)
+{
+	double l = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+	if (!(l > 0))
+		return n;
+	double hk = 0;
+	double hn[SCAN_MAX_LIGHTS];
+	for (int j = 0; j < n; j++) {
+		if (!(use >> j & 1) && j != k)
+			continue;
+		double h[3] = { J->l[j][0], J->l[j][1], J->l[j][2] + 1 };
+		double hl = sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]);
+		hn[j] = (h[0] * x[0] + h[1] * x[1] + h[2] * x[2]) / (hl * l);
+		if (j == k)
+			hk = hn[j];
+	}
+	int r = 0;
+	for (int j = 0; j < n; j++)
+		if (j != k && use >> j & 1 && hn[j] > hk)
+			r++;
+	return r;
+}
+
+/* Light k's baseline excess at pixel (px, py): its blocks' medians, bilinear between the
+ * blocks' centres. */
+static double baseline(const struct hl_job *J, int n, int k, int px, int py)
+{
+	double gx = (px + 0.5) / J->bs - 0.5, gy = (py + 0.5) / J->bs - 0.5;
+	gx = fmin(fmax(gx, 0), J->bw - 1);
+	gy = fmin(fmax(gy, 0), J->bh - 1);
+	int x0 = (int)gx, y0 = (int)gy;
+	int x1 = x0 + 1 < J->bw ? x0 + 1 : x0, y1 = y0 + 1 < J->bh ? y0 + 1 : y0;
+	double fx = gx - x0, fy = gy - y0;
+#define B(x, y) ((double)J->base[((size_t)(y) * (size_t)J->bw + (size_t)(x)) * (size_t)n + (size_t)k])
+	return (1 - fy) * ((1 - fx) * B(x0, y0) + fx * B(x1, y0)) + fy * ((1 - fx) * B(x0, y1) + fx * B(x1, y1));
+#undef B
+}
+
+/* The light to drop from `use`, or -1: the one whose excess over the others' fit stands
+ * furthest above its baseline, when that is more than the thresholds allow and the others
+ * fit well (their RMS residual a fraction of the excess). */
+static int worst(const struct hl_job *J, int n, uint64_t use, const double *y, int px, int py)
+{
+	const struct hl_opts *o = J->o;
+	int best = -1;
+	double best_rel = 0;
+	for (int k = 0; k < n; k++) {
+		if (!(use >> k & 1))
+			continue;
+		double pred, rel, rms, x[3];
+		if (!loo(J, n, use, y, k, &pred, &rel, &rms, x) || !(pred > 0))
+			continue;
+		if (mirror_rank(J, n, use, x, k) > J->rank)
+			continue;
+		rel -= baseline(J, n, k, px, py);
+		double ex = rel * pred;
+		if (!(ex > o->excess * pred + o->noise) || !(rms <= o->fit * ex))
+			continue;
+		if (rel > best_rel) {
+			best_rel = rel;
+			best = k;
+		}
+	}
+	return best;
+}
+
+/* Two lights to drop together from `use` (bits into *pair), when no one light alone stands
+ * out: with two glints, each one's fit from the others still holds the other's. The pair
+ * whose smaller excess over the fit of the rest (above its baseline) is largest, when both
+ * pass the thresholds and the rest fit well. Returns 1 when found. */
+static int worst_pair(const struct hl_job *J, int n, uint64_t use, const double *y, int px, int py, uint64_t *pair)
+{
+	const struct hl_opts *o = J->o;
+	double best_rel = 0;
+	int found = 0;
+	for (int k = 0; k < n; k++)
+		for (int j = k + 1; j < n; j++) {
+			uint64_t two = 1ull << k | 1ull << j;
+			if ((use & two) != two)
+				continue;
+			double x[3];
+			uint64_t rest = use & ~two;
+			if (!fit(J, n, rest, y, x))
+				continue;
+			double ss = 0;
+			int m = 0;
+			for (int i = 0; i < n; i++) {
+				if (!(rest >> i & 1))
+					continue;
+				double e = y[i] - (J->a[i][0] * x[0] + J->a[i][1] * x[1] + J->a[i][2] * x[2]);
+				ss += e * e;
+				m++;
+			}
+			double rms = m > 3 ? sqrt(ss / (m - 3)) : 0, lo = INFINITY, exlo = INFINITY;
+			int ok = 1;
+			for (int q = 0; q < 2 && ok; q++) {
+				int i = q ? j : k;
+				double pred = J->a[i][0] * x[0] + J->a[i][1] * x[1] + J->a[i][2] * x[2];
+				if (!(pred > 0) || mirror_rank(J, n, use, x, i) > J->rank + 1) {
+					ok = 0;
+					break;
+				}
+				double rel = (y[i] - pred) / fmax(pred, o->noise) - baseline(J, n, i, px, py);
+				double ex = rel * pred;
+				if (!(ex > o->excess * pred + o->noise))
+					ok = 0;
+				lo = fmin(lo, rel);
+				exlo = fmin(exlo, ex);
+			}
+			if (ok && rms <= o->fit * exlo && lo > best_rel) {
+				best_rel = lo;
+				*pair = two;
+				found = 1;
+			}
+		}
+	return found;
+}
+
+/* Pass 1 at one pixel: each usable light's excess into its block's histogram. */
+static void tally(struct hl_job *J, int n, uint64_t use, const double *y, int px, int py)
+{
+	size_t b = (size_t)(py / J->bs) * (size_t)J->bw + (size_t)(px / J->bs);
+	for (int k = 0; k < n; k++) {
+		double pred, rel, rms, x[3];
+		if (!(use >> k & 1) || !loo(J, n, use, y, k, &pred, &rel, &rms, x) || !(pred > 0))
+			continue;
+		int bin = (int)floor((rel - HLO) / (HHI - HLO) * HBINS);
+		bin = bin < 0 ? 0 : bin >= HBINS ? HBINS - 1 : bin;
+		J->hist[(b * (size_t)n + (size_t)k) * HBINS + (size_t)bin]++;
+	}
+}
+
+/* The median of a histogram (linear within its bin); NAN when it holds fewer than min. */
+static double hist_median(const uint32_t *h, long min)
+{
+	long tot = 0;
+	for (int i = 0; i < HBINS; i++)
+		tot += h[i];
+	if (tot < min)
+		return NAN;
+	double half = tot / 2.0, acc = 0;
+	for (int i = 0; i < HBINS; i++) {
+		if (acc + h[i] >= half && h[i])
+			return HLO + (i + (half - acc) / h[i]) * (HHI - HLO) / HBINS;
+		acc += h[i];
+	}
+	return HHI;
+}
+
+int hl_block_size(int w, int h)
+{
+	int side = w < h ? w : h;
+	return side / 12 < 16 ? 16 : side / 12 > 128 ? 128 : side / 12;
+}
+
+int hl_pinv(const double (*a)[3], int n, uint64_t use, double P[3][SCAN_MAX_LIGHTS])
+{
+	double M[3][3] = { { 0 } };
+	for (int k = 0; k < n; k++)
+		if (use >> k & 1)
+			for (int i = 0; i < 3; i++)
+				for (int j = 0; j < 3; j++)
+					M[i][j] += a[k][i] * a[k][j];
+	if (__builtin_popcountll(use) < 3)
+		return 0;
+	/* column j of M^-1 from M x = e_j */
+	double inv[3][3];
+	for (int j = 0; j < 3; j++) {
+		double e[3] = { j == 0, j == 1, j == 2 }, x[3];
+		if (!solve3(M, e, x))
+			return 0;
+		for (int i = 0; i < 3; i++)
+			inv[i][j] = x[i];
+	}
+	for (int k = 0; k < n; k++)
+		for (int i = 0; i < 3; i++)
+			P[i][k] = use >> k & 1 ? inv[i][0] * a[k][0] + inv[i][1] * a[k][1] + inv[i][2] * a[k][2] : 0;
+	return 1;
+}
+
+uint64_t hl_usable(const struct ps_frames *f, size_t i, double shadow, double *y)
+{
+	double ymax = 0;
+	uint64_t sat = 0, use = 0;
+	for (int k = 0; k < f->n; k++) {
+		if (ps_sample_sat(f, k, i)) {
+			sat |= 1ull << k;
+			y[k] = 0;
+			ymax = fmax(ymax, 1.0);
+			continue;
+		}
+		y[k] = ps_lum(f, k, i);
+		ymax = fmax(ymax, y[k]);
+	}
+	for (int k = 0; k < f->n; k++)
+		if (!(sat >> k & 1) && y[k] > shadow * ymax && y[k] > 0)
+			use |= 1ull << k;
+	return use;
+}
+
+static void rows(void *ctx, int task, int worker)
+{
+	struct hl_job *J = ctx;
+	const struct ps_frames *f = J->f;
+	const struct hl_opts *o = J->o;
+	const int n = f->n;
+	struct hl_stats *st = &J->st[worker];
+	int y0 = task * J->bs, y1 = y0 + J->bs > f->h ? f->h : y0 + J->bs;
+	for (size_t i = (size_t)y0 * (size_t)f->w; i < (size_t)y1 * (size_t)f->w; i++) {
+		int px = (int)(i % (size_t)f->w), py = (int)(i / (size_t)f->w);
+		if (J->drop && J->pass == 2)
+			J->drop[i] = 0;
+		if (J->mask && !(J->mask[i] > 0.5f))
+			continue;
+		double y[SCAN_MAX_LIGHTS];
+		uint64_t use = hl_usable(f, i, o->shadow, y);
+		int cnt = __builtin_popcountll(use);
+		if (cnt < 4)
+			continue;
+		if (J->pass == 1) {
+			tally(J, n, use, y, px, py);
+			continue;
+		}
+		st->pixels++;
+		uint64_t dropped = 0;
+		int nd = 0;
+		while (nd < o->max_drop && cnt > 3) {
+			int k = worst(J, n, use, y, px, py);
+			uint64_t two;
+			if (k >= 0) {
+				use &= ~(1ull << k);
+				dropped |= 1ull << k;
+				cnt--;
+				nd++;
+				continue;
+			}
+			/* no single glint: two at once (never below three lights) */
+			if (nd == 0 && o->max_drop >= 2 && cnt >= 5 && worst_pair(J, n, use, y, px, py, &two)) {
+				use &= ~two;
+				dropped |= two;
+				cnt -= 2;
+				nd += 2;
+			}
+			break;
+		}
+		if (!nd)
+			continue;
+		double x[3];
+		if (!fit(J, n, use, y, x))
+			continue;
+		double al = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+		if (!(al > 1e-12))
+			continue;
+		double nn[3] = { x[0] / al, x[1] / al, x[2] / al };
+		double ss = 0, sc[3] = { 0 }, res = 0, yy = 0;
+		for (int k = 0; k < n; k++) {
+			if (!(use >> k & 1))
+				continue;
+			double s = J->a[k][0] * nn[0] + J->a[k][1] * nn[1] + J->a[k][2] * nn[2];
+			ss += s * s;
+			for (int c = 0; c < 3; c++)
+				sc[c] += s * ps_sample(f, k, c, i);
+			double e = y[k] - al * s;
+			res += e * e;
+			yy += y[k] * y[k];
+		}
+		double rel = yy > 0 ? sqrt(res / yy) : 1.0, q = rel * 20.0;
+		for (int c = 0; c < 3; c++) {
+			J->normal[3 * i + (size_t)c] = (float)nn[c];
+			J->albedo[3 * i + (size_t)c] = ss > 1e-20 ? (float)(sc[c] / ss) : 0.0f;
+		}
+		J->conf[i] = (float)((cnt - 2.0) / (n > 2 ? n - 2.0 : 1.0) / (1.0 + q * q));
+		if (J->drop)
+			J->drop[i] = (uint8_t)(dropped & 0xff);
+		st->rejected++;
+		st->samples += nd;
+		for (int k = 0; k < n; k++)
+			if (dropped >> k & 1)
+				st->per_light[k]++;
+	}
+}
+
+int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
+	      const struct hl_opts *o, struct img *normal, struct img *albedo, struct img *conf,
+	      uint8_t *drop, struct hl_stats *st, struct sw_err *err)
+{
+	memset(st, 0, sizeof *st);
+	if (L->n != f->n)
+		return sw_err_set(err, "highlights: %d light directions for %d light frames", L->n, f->n);
+	const struct img *outs[3] = { normal, albedo, conf };
+	for (int i = 0; i < 3; i++)
+		if (!outs[i]->data || outs[i]->w != f->w || outs[i]->h != f->h || outs[i]->type != IMG_F32 ||
+		    outs[i]->c != (i == 2 ? 1 : 3))
+			return sw_err_set(err, "highlights: output %d is not a %dx%d float map", i, f->w, f->h);
+	struct hl_opts oo = *o;
+	if (!(oo.excess > 0))
+		oo.excess = HL_EXCESS;
+	if (!(oo.noise > 0))
+		oo.noise = HL_NOISE;
+	if (!(oo.fit > 0))
+		oo.fit = HL_FIT;
+	if (oo.max_drop < 1 || oo.max_drop > 2)
+		oo.max_drop = 2;
+	if (oo.rank <= 0)
+		oo.rank = HL_RANK;
+	struct hl_job *J = sw_xcalloc(1, sizeof *J);
+	J->f = f;
+	J->mask = mask;
+	J->o = &oo;
+	J->normal = normal->data;
+	J->albedo = albedo->data;
+	J->conf = conf->data;
+	J->drop = drop;
+	for (int k = 0; k < L->n; k++) {
+		double e = L->intensity[k] > 0 ? L->intensity[k] : 1.0;
+		for (int i = 0; i < 3; i++) {
+			J->a[k][i] = e * L->dir[k][i];
+			J->l[k][i] = L->dir[k][i];
+		}
+	}
+	J->bs = hl_block_size(f->w, f->h);
+	J->bw = (f->w + J->bs - 1) / J->bs;
+	J->bh = (f->h + J->bs - 1) / J->bs;
+	size_t nb = (size_t)J->bw * (size_t)J->bh;
+	J->hist = sw_xcalloc(nb * (size_t)f->n * HBINS, sizeof *J->hist);
+	J->base = sw_xcalloc(nb * (size_t)f->n, sizeof *J->base);
+	int tasks = J->bh;
+	J->rank = oo.rank;
+	J->pass = 1;
+	par_for(o->threads, tasks, J, rows);
+	/* the baselines: each block's median, the light's over every block where a block has
+	 * too few samples (the swatch's edge, shadows), 0 for a light with none at all */
+	for (int k = 0; k < f->n; k++) {
+		uint32_t *all = sw_xcalloc(HBINS, sizeof *all);
+		for (size_t b = 0; b < nb; b++)
+			for (int i = 0; i < HBINS; i++)
+				all[i] += J->hist[(b * (size_t)f->n + (size_t)k) * HBINS + (size_t)i];
+		double g = hist_median(all, 1);
+		free(all);
+		g = isnan(g) ? 0 : g;
+		for (size_t b = 0; b < nb; b++) {
+			double m = hist_median(J->hist + (b * (size_t)f->n + (size_t)k) * HBINS, MIN_BLOCK_SAMPLES);
+			J->base[b * (size_t)f->n + (size_t)k] = (float)(isnan(m) ? g : m);
+		}
+	}
+	J->pass = 2;
+	par_for(o->threads, tasks, J, rows);
+	for (int t = 0; t < 64; t++) {
+		st->pixels += J->st[t].pixels;
+		st->rejected += J->st[t].rejected;
+		st->samples += J->st[t].samples;
+		for (int k = 0; k < f->n; k++)
+			st->per_light[k] += J->st[t].per_light[k];
+	}
+	free(J->hist);
+	free(J->base);
+	free(J);
+	return 0;
+}

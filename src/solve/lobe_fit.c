@@ -1,0 +1,595 @@
+/* lobe_fit.c: the reflectance (lobe) fit over the swatch's residuals (lobe_fit.h). */
+#include "solve/lobe_fit.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "base/alloc.h"
+#include "math/par.h"
+#include "solve/highlight.h"
+
+static const double V[3] = { 0, 0, 1 };  /* the camera straight over the swatch */
+
+/* The sampled pixels, their fits and residuals. */
+struct data {
+	int n;
+	long np, ns;                   /* pixels, samples (pixel x light) */
+	double a[SCAN_MAX_LIGHTS][3];  /* E_k L_k */
+	double l[SCAN_MAX_LIGHTS][3], E[SCAN_MAX_LIGHTS];
+	float *nrm;                    /* [np][3] */
+	float *P;                      /* [np][3][n]: the pixel's fit */
+	uint64_t *inc;                 /* the samples fitted: the fit's lights and the dropped */
+	int *blk;                      /* the pixel's block */
+	int nb;
+	float *r;                      /* [np][n]: residual, block means out */
+	float *y;                      /* [np][n]: the samples */
+	double mean_y;
+};
+
+/* A candidate lobe: Ward (ax, ay, direction) or sheen (r). */
+struct cand {
+	int sheen;
+	double ax, ay, deg, r;
+	/* its statistics against the residual and the sheen bases */
+	double g, G, Gh[8];
+	double cap;  /* the largest weight the samples allow (see basis) */
+};
+
+#define NSHEEN 4
+static const double sheen_r[NSHEEN] = { 0.3, 0.5, 0.7, 1.0 };
+
+/* The k-th smallest of v[0..n) (reorders v). */
+static float kth(float *v, long n, long k)
+{
+	long lo = 0, hi = n - 1;
+	while (lo < hi) {
+		float p = v[(lo + hi) / 2];
+		long i = lo, j = hi;
+		while (i <= j) {
+			while (v[i] < p)
+				i++;
+			while (v[j] > p)
+				j--;
+			if (i <= j) {
+				float t = v[i];
+				v[i++] = v[j];
+				v[j--] = t;
+			}
+		}
+		if (k <= j)
+			hi = j;
+		else if (k >= i)
+			lo = i;
+		else
+			break;
+	}
+	return v[k];
+}
+
+/* Candidate c's basis over the samples into out[np][n], projected through each pixel's fit
+ * and with its block means per light taken out; c->cap the weight at which the lobe alone
+ * would be brighter than LOBE_CAP_SHARE of the samples it lights (a lobe cannot be brighter
+ * than the light a pixel gives: a broad lobe looks much like Lambert's cosine once a pixel's
+ * fit has taken its share, and without this bound its weight runs away). mean: scratch of
+ * nb * n * 2 doubles; ratio: of np * n floats. */
+static void basis(const struct data *D, struct cand *c, float *out, double *mean, float *ratio)
+{
+	long nr = 0;
+	const int n = D->n;
+	double dc = cos(c->deg * M_PI / 180), ds = sin(c->deg * M_PI / 180);
+	memset(mean, 0, sizeof(double) * 2 * (size_t)D->nb * (size_t)n);
+	for (long i = 0; i < D->np; i++) {
+		double nn[3] = { D->nrm[3 * i], D->nrm[3 * i + 1], D->nrm[3 * i + 2] };
+		double b[SCAN_MAX_LIGHTS], x[3] = { 0, 0, 0 };
+		const float *P = D->P + (size_t)i * 3 * (size_t)n;
+		for (int k = 0; k < n; k++) {
+			b[k] = 0;
+			if (!(D->inc[i] >> k & 1))
+				continue;
+			b[k] = D->E[k] * (c->sheen ? lobe_sheen(nn, D->l[k], V, c->r)
+						   : lobe_ward(nn, D->l[k], V, dc, ds, c->ax, c->ay));
+			if (b[k] > 1e-6)
+				ratio[nr++] = (float)(D->y[(size_t)i * (size_t)n + (size_t)k] / b[k]);
+			for (int j = 0; j < 3; j++)
+				x[j] += P[j * n + k] * b[k];
+		}
+		float *o = out + (size_t)i * (size_t)n;
+		double *m = mean + (size_t)D->blk[i] * 2 * (size_t)n;
+		for (int k = 0; k < n; k++) {
+			if (!(D->inc[i] >> k & 1)) {
+				o[k] = 0;
+				continue;
+			}
+			o[k] = (float)(b[k] - (D->a[k][0] * x[0] + D->a[k][1] * x[1] + D->a[k][2] * x[2]));
+			m[2 * k] += o[k];
+			m[2 * k + 1] += 1;
+		}
+	}
+	c->cap = nr ? kth(ratio, nr, (long)(LOBE_CAP_SHARE * (double)nr)) : 0;
+	for (long i = 0; i < D->np; i++) {
+		const double *m = mean + (size_t)D->blk[i] * 2 * (size_t)n;
+		float *o = out + (size_t)i * (size_t)n;
+		for (int k = 0; k < n; k++)
+			if (D->inc[i] >> k & 1)
+				o[k] -= (float)(m[2 * k] / m[2 * k + 1]);
+	}
+}
+
+static double dotv(const float *a, const float *b, size_t len)
+{
+	double s = 0;
+	for (size_t i = 0; i < len; i++)
+		s += (double)a[i] * b[i];
+	return s;
+}
+
+struct eval_job {
+	const struct data *D;
+	struct cand *c;
+	float *const *sheen;   /* NSHEEN bases */
+	float **scratch;       /* one a worker */
+	double **mean;
+	float **ratio;
+};
+
+static void eval_one(void *ctx, int ci, int worker)
+{
+	struct eval_job *J = ctx;
+	const struct data *D = J->D;
+	size_t len = (size_t)D->np * (size_t)D->n;
+	struct cand *c = &J->c[ci];
+	float *b = J->scratch[worker];
+	basis(D, c, b, J->mean[worker], J->ratio[worker]);
+	c->g = dotv(b, D->r, len);
+	c->G = dotv(b, b, len);
+	for (int j = 0; j < NSHEEN; j++)
+		c->Gh[j] = dotv(b, J->sheen[j], len);
+}
+
+/* Least squares of two bases (Gram G, right side g) with weights in [0, hi[i]]: weights w,
+ * and the sum of squares taken away (2 g.w - w.G.w). The box's optimum is inside it or on a
+ * face; each face is a one-variable problem. */
+static double sse_taken(const double G[2][2], const double g[2], const double w[2])
+{
+	return 2 * (g[0] * w[0] + g[1] * w[1]) - (G[0][0] * w[0] * w[0] + 2 * G[0][1] * w[0] * w[1] + G[1][1] * w[1] * w[1]);
+}
+
+static double nnls2(const double G[2][2], const double g[2], const double hi[2], double w[2])
+{
+	double best = 0;
+	w[0] = w[1] = 0;
+	double det = G[0][0] * G[1][1] - G[0][1] * G[1][0];
+	if (det > 1e-12 * (G[0][0] * G[1][1]) && det > 0) {
+		double u[2] = { (G[1][1] * g[0] - G[0][1] * g[1]) / det, (G[0][0] * g[1] - G[1][0] * g[0]) / det };
+		if (u[0] >= 0 && u[1] >= 0 && u[0] <= hi[0] && u[1] <= hi[1]) {
+			w[0] = u[0];
+			w[1] = u[1];
+			return sse_taken(G, g, w);
+		}
+	}
+	/* faces: one weight at 0 or its bound, the other free within its box */
+	for (int i = 0; i < 2; i++) {
+		int o = 1 - i;
+		double fixv[2] = { 0, hi[i] };
+		for (int f = 0; f < 2; f++) {
+			double u[2];
+			u[i] = fixv[f];
+			u[o] = G[o][o] > 0 ? (g[o] - G[o][i] * u[i]) / G[o][o] : 0;
+			u[o] = u[o] < 0 ? 0 : u[o] > hi[o] ? hi[o] : u[o];
+			double t = sse_taken(G, g, u);
+			if (t > best) {
+				best = t;
+				w[0] = u[0];
+				w[1] = u[1];
+			}
+		}
+	}
+	return best;
+}
+
+/* The best weights of candidate c with sheen j (-1: none; c NULL: sheen alone); returns the
+ * sum of squares taken away. */
+static double combo(const struct cand *c, int j, const struct cand *sh, double w[2])
+{
+	double G[2][2] = { { c ? c->G : 0, c && j >= 0 ? c->Gh[j] : 0 }, { c && j >= 0 ? c->Gh[j] : 0, j >= 0 ? sh[j].G : 0 } };
+	double g[2] = { c ? c->g : 0, j >= 0 ? sh[j].g : 0 };
+	double hi[2] = { c ? c->cap : 0, j >= 0 ? sh[j].cap : 0 };
+	return nnls2(G, g, hi, w);
+}
+
+/* The normal the lobe is evaluated at for pixel (px, py): the mean of its eight neighbours'
+ * (solved ones) in the normal map, not its own. A pixel's own normal carries its own
+ * samples' noise, and a lobe evaluated there correlates with that noise in the residual: a
+ * lobe is found in pure noise (a flat card's) and comes out too strong everywhere. Returns 0
+ * when no neighbour is solved. */
+static int neighbour_normal(const struct img *normal, const struct img *conf, const float *mask, int px,
+			    int py, double out[3])
+{
+	double s[3] = { 0, 0, 0 };
+	int m = 0;
+	for (int dy = -1; dy <= 1; dy++)
+		for (int dx = -1; dx <= 1; dx++) {
+			int x = px + dx, y = py + dy;
+			if ((!dx && !dy) || x < 0 || y < 0 || x >= normal->w || y >= normal->h)
+				continue;
+			size_t j = (size_t)y * (size_t)normal->w + (size_t)x;
+			if ((mask && !(mask[j] > 0.5f)) || !(((const float *)conf->data)[j] > 0))
+				continue;
+			const float *nn = img_f32(normal, x, y);
+			for (int c = 0; c < 3; c++)
+				s[c] += nn[c];
+			m++;
+		}
+	double l = sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
+	if (!m || !(l > 0))
+		return 0;
+	for (int c = 0; c < 3; c++)
+		out[c] = s[c] / l;
+	return 1;
+}
+
+static int collect(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
+		   const struct img *normal, const struct img *conf, const uint8_t *drop, double shadow,
+		   struct data *D)
+{
+	const int n = f->n;
+	size_t npx = (size_t)f->w * (size_t)f->h;
+	long elig = 0;
+	for (size_t i = 0; i < npx; i++)
+		if ((!mask || mask[i] > 0.5f) && ((const float *)conf->data)[i] > 0)
+			elig++;
+	int stride = 1;
+	while (elig / ((long)stride * stride) > LOBE_MAX_PIXELS)
+		stride++;
+	D->n = n;
+	for (int k = 0; k < n; k++) {
+		double e = L->intensity[k] > 0 ? L->intensity[k] : 1.0;
+		D->E[k] = e;
+		for (int i = 0; i < 3; i++) {
+			D->l[k][i] = L->dir[k][i];
+			D->a[k][i] = e * L->dir[k][i];
+		}
+	}
+	long cap = elig / ((long)stride * stride) + (long)f->w + (long)f->h + 8;
+	D->nrm = sw_xmalloc(sizeof(float) * 3 * (size_t)cap);
+	D->P = sw_xmalloc(sizeof(float) * 3 * (size_t)n * (size_t)cap);
+	D->inc = sw_xmalloc(sizeof(uint64_t) * (size_t)cap);
+	D->blk = sw_xmalloc(sizeof(int) * (size_t)cap);
+	D->r = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)cap);
+	D->y = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)cap);
+	int bs = hl_block_size(f->w, f->h), bw = (f->w + bs - 1) / bs, bh = (f->h + bs - 1) / bs;
+	D->nb = bw * bh;
+	double ysum = 0;
+	for (int py = 0; py < f->h; py += stride)
+		for (int px = 0; px < f->w; px += stride) {
+			size_t i = (size_t)py * (size_t)f->w + (size_t)px;
+			if ((mask && !(mask[i] > 0.5f)) || !(((const float *)conf->data)[i] > 0) || D->np >= cap)
+				continue;
+			double y[SCAN_MAX_LIGHTS], P[3][SCAN_MAX_LIGHTS];
+			uint64_t use = hl_usable(f, i, shadow, y), dr = drop ? drop[i] : 0;
+			uint64_t fitset = use & ~dr;
+			if (__builtin_popcountll(fitset) < 3 || !hl_pinv(D->a, n, fitset, P))
+				continue;
+			double x[3] = { 0, 0, 0 };
+			for (int k = 0; k < n; k++)
+				for (int j = 0; j < 3; j++)
+					x[j] += P[j][k] * y[k];
+			double al = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]), nb[3];
+			if (!(al > 1e-12) || !neighbour_normal(normal, conf, mask, px, py, nb))
+				continue;
+			long s = D->np++;
+			for (int j = 0; j < 3; j++) {
+				D->nrm[3 * s + j] = (float)nb[j];
+				for (int k = 0; k < n; k++)
+					D->P[((size_t)s * 3 + (size_t)j) * (size_t)n + (size_t)k] = (float)P[j][k];
+			}
+			D->inc[s] = use;
+			D->blk[s] = (py / bs) * bw + px / bs;
+			for (int k = 0; k < n; k++) {
+				float *r = D->r + (size_t)s * (size_t)n + (size_t)k;
+				*r = 0;
+				D->y[(size_t)s * (size_t)n + (size_t)k] = (float)y[k];
+				if (!(use >> k & 1))
+					continue;
+				*r = (float)(y[k] - (D->a[k][0] * x[0] + D->a[k][1] * x[1] + D->a[k][2] * x[2]));
+				ysum += y[k];
+				D->ns++;
+			}
+		}
+	D->mean_y = D->ns ? ysum / (double)D->ns : 0;
+	/* the residual's block means out */
+	double *m = sw_xcalloc(2 * (size_t)D->nb * (size_t)n, sizeof *m);
+	for (long s = 0; s < D->np; s++)
+		for (int k = 0; k < n; k++)
+			if (D->inc[s] >> k & 1) {
+				m[((size_t)D->blk[s] * (size_t)n + (size_t)k) * 2] += D->r[(size_t)s * (size_t)n + (size_t)k];
+				m[((size_t)D->blk[s] * (size_t)n + (size_t)k) * 2 + 1] += 1;
+			}
+	for (long s = 0; s < D->np; s++)
+		for (int k = 0; k < n; k++)
+			if (D->inc[s] >> k & 1) {
+				const double *mm = m + ((size_t)D->blk[s] * (size_t)n + (size_t)k) * 2;
+				D->r[(size_t)s * (size_t)n + (size_t)k] -= (float)(mm[0] / mm[1]);
+			}
+	free(m);
+	return 0;
+}
+
+/* The RMS angle (degrees) between the sampled normals and their block's mean normal: how
+ * far the surface's facets tilt, which is what samples a lobe across pixels. */
+static double tilt_spread(const struct data *D)
+{
+	double *m = sw_xcalloc(3 * (size_t)D->nb, sizeof *m);
+	for (long i = 0; i < D->np; i++)
+		for (int c = 0; c < 3; c++)
+			m[3 * (size_t)D->blk[i] + (size_t)c] += D->nrm[3 * i + c];
+	double ss = 0;
+	for (long i = 0; i < D->np; i++) {
+		const double *b = m + 3 * (size_t)D->blk[i];
+		double l = sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+		double d = l > 0 ? (b[0] * D->nrm[3 * i] + b[1] * D->nrm[3 * i + 1] + b[2] * D->nrm[3 * i + 2]) / l : 1;
+		double a = acos(d > 1 ? 1 : d < -1 ? -1 : d);
+		ss += a * a;
+	}
+	free(m);
+	return D->np ? sqrt(ss / (double)D->np) * 180 / M_PI : 0;
+}
+
+static void data_free(struct data *D)
+{
+	free(D->nrm);
+	free(D->P);
+	free(D->inc);
+	free(D->blk);
+	free(D->r);
+	free(D->y);
+}
+
+/* Evaluates cands [0, nc) against the residual and the sheen bases. */
+static void eval_all(const struct data *D, struct cand *c, int nc, float *const *sheen, int threads)
+{
+	int nt = par_threads(threads);
+	struct eval_job J = { D, c, sheen, sw_xcalloc((size_t)nt, sizeof(float *)), sw_xcalloc((size_t)nt, sizeof(double *)),
+			      sw_xcalloc((size_t)nt, sizeof(float *)) };
+	for (int t = 0; t < nt; t++) {
+		J.scratch[t] = sw_xmalloc(sizeof(float) * (size_t)D->np * (size_t)D->n);
+		J.mean[t] = sw_xmalloc(sizeof(double) * 2 * (size_t)D->nb * (size_t)D->n);
+		J.ratio[t] = sw_xmalloc(sizeof(float) * (size_t)D->np * (size_t)D->n);
+	}
+	par_for(nt, nc, &J, eval_one);
+	for (int t = 0; t < nt; t++) {
+		free(J.scratch[t]);
+		free(J.mean[t]);
+		free(J.ratio[t]);
+	}
+	free(J.scratch);
+	free(J.mean);
+	free(J.ratio);
+}
+
+/* Ward (ax, ay) from a mean roughness and an along / across ratio. */
+static void ward_cand(struct cand *c, double alpha, double ratio, double deg)
+{
+	memset(c, 0, sizeof *c);
+	c->ax = alpha * sqrt(ratio);
+	c->ay = alpha / sqrt(ratio);
+	c->deg = fmod(deg + 180.0, 180.0);
+}
+
+/* The best (candidate, sheen) pair over cands; *iso: only ratio 1. Returns the SSE removed. */
+static double best_pair(const struct cand *c, int nc, const struct cand *sh, int want_spec, int want_sheen, int iso,
+			int *bc, int *bj, double w[2])
+{
+	double best = -1;
+	*bc = -1;
+	*bj = -1;
+	w[0] = w[1] = 0;
+	for (int i = want_spec ? 0 : -1; i < (want_spec ? nc : 0); i++) {
+		if (i >= 0 && iso && fabs(c[i].ax - c[i].ay) > 1e-9)
+			continue;
+		for (int j = want_sheen ? 0 : -1; j < (want_sheen ? NSHEEN : 0); j++) {
+			double ww[2];
+			double g = combo(i >= 0 ? &c[i] : NULL, j, sh, ww);
+			if (g > best) {
+				best = g;
+				*bc = i;
+				*bj = j;
+				w[0] = ww[0];
+				w[1] = ww[1];
+			}
+		}
+	}
+	return best < 0 ? 0 : best;
+}
+
+int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
+	     const struct img *normal, const struct img *conf, const uint8_t *drop, const struct lobe_fit_opts *o, struct lobe *out,
+	     struct lobe_fit_report *rep, struct sw_err *err)
+{
+	memset(out, 0, sizeof *out);
+	memset(rep, 0, sizeof *rep);
+	if (L->n != f->n)
+		return sw_err_set(err, "lobe fit: %d light directions for %d light frames", L->n, f->n);
+	if (!conf->data || conf->w != f->w || conf->h != f->h || conf->c != 1 || conf->type != IMG_F32 ||
+	    !normal->data || normal->w != f->w || normal->h != f->h || normal->c != 3 || normal->type != IMG_F32)
+		return sw_err_set(err, "lobe fit: the normal and confidence maps are not %dx%d float maps", f->w, f->h);
+	double min_gain = o->min_gain > 0 ? o->min_gain : LOBE_MIN_GAIN;
+	struct data D;
+	memset(&D, 0, sizeof D);
+	collect(f, L, mask, normal, conf, drop, o->shadow, &D);
+	rep->pixels = D.np;
+	rep->samples = D.ns;
+	size_t len = (size_t)D.np * (size_t)D.n;
+	double sse0 = dotv(D.r, D.r, len);
+	if (D.np < 100 || !(sse0 > 0) || !(D.mean_y > 0)) {
+		snprintf(rep->why, sizeof rep->why, "too few solved pixels (%ld) to measure a lobe: specular 0", D.np);
+		data_free(&D);
+		return 0;
+	}
+	rep->rms_before = rep->rms_after = sqrt(sse0 / (double)D.ns) / D.mean_y;
+	rep->tilt_deg = tilt_spread(&D);
+	if (rep->tilt_deg < LOBE_MIN_TILT_DEG) {
+		snprintf(rep->why, sizeof rep->why, "the surface is flat (normals %.2f deg RMS about their local mean, under "
+			 "%.1f): its pixels see the lobe at the same few angles, so the data cannot tell one; specular 0",
+			 rep->tilt_deg, LOBE_MIN_TILT_DEG);
+		data_free(&D);
+		return 0;
+	}
+	/* the sheen bases, kept */
+	struct cand sh[NSHEEN];
+	float *shb[NSHEEN];
+	double *mean = sw_xmalloc(sizeof(double) * 2 * (size_t)D.nb * (size_t)D.n);
+	float *ratio = sw_xmalloc(sizeof(float) * len);
+	for (int j = 0; j < NSHEEN; j++) {
+		memset(&sh[j], 0, sizeof sh[j]);
+		sh[j].sheen = 1;
+		sh[j].r = sheen_r[j];
+		shb[j] = sw_xmalloc(sizeof(float) * len);
+		basis(&D, &sh[j], shb[j], mean, ratio);
+	}
+	free(mean);
+	free(ratio);
+	for (int j = 0; j < NSHEEN; j++) {
+		sh[j].g = dotv(shb[j], D.r, len);
+		sh[j].G = dotv(shb[j], shb[j], len);
+	}
+	/* the Ward grid: mean roughness, along / across ratio, direction */
+	static const double alpha[] = { 0.04, 0.07, 0.1, 0.15, 0.22, 0.32, 0.45 };
+	static const double ratios[] = { 2, 4, 8 };
+	const int na = (int)(sizeof alpha / sizeof alpha[0]), nr = (int)(sizeof ratios / sizeof ratios[0]), nd = 12;
+	int nc = na * (1 + nr * nd);
+	struct cand *c = sw_xcalloc((size_t)nc + 64, sizeof *c);
+	int m = 0;
+	for (int a = 0; a < na; a++) {
+		ward_cand(&c[m++], alpha[a], 1, 0);
+		for (int r = 0; r < nr; r++)
+			for (int d = 0; d < nd; d++)
+				ward_cand(&c[m++], alpha[a], ratios[r], d * 180.0 / nd);
+	}
+	eval_all(&D, c, m, shb, o->threads);
+	int bc, bj;
+	double w[2];
+	best_pair(c, m, sh, 1, 1, 0, &bc, &bj, w);
+	/* refine around the best anisotropic (or isotropic) Ward lobe */
+	if (bc >= 0) {
+		struct cand b0 = c[bc];
+		double a0 = sqrt(b0.ax * b0.ay), q0 = b0.ax / b0.ay;
+		int m0 = m;
+		for (int ia = -1; ia <= 1; ia++)
+			for (int iq = -1; iq <= 1; iq++)
+				for (int id = -3; id <= 3; id++) {
+					if (m - m0 >= 63)
+						break;
+					double q = q0 > 1.0001 ? q0 * pow(1.41, iq) : (iq == 0 ? 1 : -1);
+					if (q < 1 || (q0 <= 1.0001 && id))
+						continue;
+					ward_cand(&c[m++], a0 * pow(1.25, ia), q < 1 ? 1 : q, b0.deg + id * 3.75);
+				}
+		eval_all(&D, c + m0, m - m0, shb, o->threads);
+	}
+	double full = best_pair(c, m, sh, 1, 1, 0, &bc, &bj, w);
+	int ic, ij, sc, sj, hc, hj;
+	double wi[2], ws[2], wh[2];
+	double iso = best_pair(c, m, sh, 1, 1, 1, &ic, &ij, wi);
+	double spec_only = best_pair(c, m, sh, 1, 0, 0, &sc, &sj, ws);
+	double sheen_only = best_pair(c, m, sh, 0, 1, 0, &hc, &hj, wh);
+	rep->gain = full / sse0;
+	rep->gain_aniso = (full - iso) / sse0;
+	rep->gain_spec = (full - sheen_only) / sse0;
+	rep->gain_sheen = (full - spec_only) / sse0;
+	/* what the data can tell: the whole lobe must take min_gain of the residual away; each
+	 * part half of that, anisotropy LOBE_ANISO_GAIN over the isotropic lobe */
+	int use_spec = rep->gain >= min_gain && rep->gain_spec >= min_gain / 2 && w[0] > 0;
+	int use_sheen = rep->gain >= min_gain && rep->gain_sheen >= min_gain / 2 && w[1] > 0;
+	int use_aniso = use_spec && rep->gain_aniso >= LOBE_ANISO_GAIN;
+	double taken = 0;
+	const struct cand *pick = NULL;
+	int pj = -1;
+	if (use_spec || use_sheen) {
+		double ww[2];
+		double best = -1;
+		for (int i = use_spec ? 0 : -1; i < (use_spec ? m : 0); i++) {
+			if (i >= 0 && !use_aniso && fabs(c[i].ax - c[i].ay) > 1e-9)
+				continue;
+			for (int j = use_sheen ? 0 : -1; j < (use_sheen ? NSHEEN : 0); j++) {
+				double g = combo(i >= 0 ? &c[i] : NULL, j, sh, ww);
+				if (g > best) {
+					best = g;
+					pick = i >= 0 ? &c[i] : NULL;
+					pj = j;
+					w[0] = ww[0];
+					w[1] = ww[1];
+				}
+			}
+		}
+		taken = best;
+	}
+	if (pick && w[0] > 0) {
+		out->found = 1;
+		out->specular = w[0];
+		out->along = pick->ax;
+		out->across = pick->ay;
+		out->dir_deg = pick->ax > pick->ay + 1e-9 ? pick->deg : 0;
+	}
+	if (pj >= 0 && w[1] > 0) {
+		out->found = 1;
+		out->sheen = w[1];
+		out->sheen_roughness = sh[pj].r;
+	}
+	if (out->found) {
+		rep->rms_after = sqrt(fmax(sse0 - taken, 0) / (double)D.ns) / D.mean_y;
+		snprintf(rep->why, sizeof rep->why, "%s%s%s: the lobe takes %.1f%% of the residual away (specular %.1f%%, "
+			 "sheen %.1f%%, anisotropy %.1f%%)", out->specular > 0 ? "specular" : "",
+			 out->specular > 0 && out->sheen > 0 ? " and " : "", out->sheen > 0 ? "sheen" : "",
+			 100 * taken / sse0, 100 * rep->gain_spec, 100 * rep->gain_sheen, 100 * rep->gain_aniso);
+	} else {
+		snprintf(rep->why, sizeof rep->why, "no highlight seen: the best lobe takes %.1f%% of the residual away, "
+			 "under the %.1f%% it must; specular stays 0", 100 * rep->gain, 100 * min_gain);
+	}
+	for (int j = 0; j < NSHEEN; j++)
+		free(shb[j]);
+	free(c);
+	data_free(&D);
+	return 0;
+}
+
+json_t *lobe_report_json(const struct lobe *l, const struct lobe_fit_report *rep)
+{
+	int aniso = l->found && l->specular > 0 && l->along > l->across + 1e-9;
+	json_t *j = json_object();
+	json_object_set_new(j, "found", json_boolean(l->found));
+	json_object_set_new(j, "note", json_string(rep->why));
+	json_object_set_new(j, "model", json_string("ward+charlie"));
+	json_object_set_new(j, "specular", json_real(l->specular));
+	json_object_set_new(j, "roughness_along", json_real(l->specular > 0 ? l->along : 0));
+	json_object_set_new(j, "roughness_across", json_real(l->specular > 0 ? l->across : 0));
+	json_object_set_new(j, "anisotropy_ratio", json_real(l->specular > 0 ? l->along / l->across : 1));
+	json_object_set_new(j, "anisotropy_deg", aniso ? json_real(l->dir_deg) : json_null());
+	json_object_set_new(j, "sheen", json_real(l->sheen));
+	json_object_set_new(j, "sheen_roughness", json_real(l->sheen > 0 ? l->sheen_roughness : 0));
+	json_object_set_new(j, "residual_rms_before", json_real(rep->rms_before));
+	json_object_set_new(j, "residual_rms_after", json_real(rep->rms_after));
+	json_object_set_new(j, "gain", json_real(rep->gain));
+	json_object_set_new(j, "gain_specular", json_real(rep->gain_spec));
+	json_object_set_new(j, "gain_sheen", json_real(rep->gain_sheen));
+	json_object_set_new(j, "gain_anisotropy", json_real(rep->gain_aniso));
+	json_object_set_new(j, "tilt_deg", json_real(rep->tilt_deg));
+	json_object_set_new(j, "pixels", json_integer(rep->pixels));
+	json_object_set_new(j, "samples", json_integer(rep->samples));
+	return j;
+}
+
+json_t *lobe_shading_json(const struct lobe *l)
+{
+	json_t *j = json_object();
+	json_object_set_new(j, "model", json_string("ward"));
+	json_object_set_new(j, "specular", json_real(l->specular));
+	json_object_set_new(j, "ward_along", json_real(l->along > 0 ? l->along : 0.1));
+	json_object_set_new(j, "ward_across", json_real(l->across > 0 ? l->across : 0.1));
+	json_object_set_new(j, "aniso_deg", json_real(l->dir_deg));
+	json_object_set_new(j, "sheen", json_real(l->sheen));
+	json_object_set_new(j, "sheen_roughness", json_real(l->sheen_roughness > 0 ? l->sheen_roughness : 0.5));
+	return j;
+}

@@ -1,0 +1,74 @@
+/* lobe_fit.h: the reflectance fit after the normals. What a Lambertian solve leaves over the
+ * whole swatch (each sample's residual against its pixel's fit, glints rejected by
+ * highlight.h included) is fitted with one lobe for the material (maps/lobe.h): an
+ * anisotropic Ward specular lobe (weight, roughness along and across, direction in the map)
+ * and a sheen lobe (weight, roughness). Each pixel sees a glint or two at most, but the
+ * swatch holds facets at every tilt, so the lobe is sampled across pixels.
+ *
+ * The model is fitted to the residual as the least-squares solve leaves it: each candidate
+ * lobe is projected through the pixel's own fit (the part of a lobe a Lambertian fit absorbs
+ * is not in the residual), and both residual and lobe are taken relative to their block
+ * means per light (blocks of highlight.h's size): the smooth part of the residual is the
+ * light model's error (near lights, powers), which no lobe explains. Weights by linear least
+ * squares (non-negative) over a grid of roughness, anisotropy and direction, refined around
+ * the best. When the lobe takes less than LOBE_MIN_GAIN of the residual away, the data
+ * cannot tell: nothing is found and the specular stays 0; so too on a surface too flat to
+ * sample the lobe at more than the lights' few angles (LOBE_MIN_TILT_DEG).
+ *
+ * The normals and albedo are not solved again with the lobe taken out: on the rendered
+ * scenes that made them far worse (the broad lobes found there are mostly absorbed by each
+ * pixel's fit, so the part the fit sees fixes the lobe's weight poorly). */
+#ifndef SW_LOBE_FIT_H
+#define SW_LOBE_FIT_H
+
+#include <jansson.h>
+#include <stdint.h>
+
+#include "base/err.h"
+#include "img/img.h"
+#include "maps/lobe.h"
+#include "solve/frames.h"
+#include "solve/photometric.h"
+
+#define LOBE_MIN_GAIN 0.03      /* of the residual's sum of squares */
+#define LOBE_ANISO_GAIN 0.005   /* ... more for an anisotropic lobe over the isotropic one */
+#define LOBE_MAX_PIXELS 20000   /* pixels sampled across the swatch */
+#define LOBE_MIN_TILT_DEG 3.0  /* the normals' spread a lobe can be measured from */
+#define LOBE_CAP_SHARE 0.05     /* the lobe alone may be brighter than this share of the
+				 * samples it lights, no more */
+
+struct lobe_fit_opts {
+	double shadow;     /* the solve's shadow rejection (ps_opts.shadow) */
+	double min_gain;   /* 0: LOBE_MIN_GAIN */
+	int threads;       /* 0: every core */
+};
+
+struct lobe_fit_report {
+	long pixels, samples;    /* sampled */
+	double rms_before;       /* the residual's RMS (high-passed, over the samples'
+				  * mean), before the lobe ... */
+	double rms_after;        /* ... and after it */
+	double gain;             /* 1 - SSE after / SSE before */
+	double gain_spec, gain_sheen, gain_aniso; /* what each part adds (its removal costs) */
+	double tilt_deg;         /* the normals' RMS angle about their local mean */
+	char why[200];           /* what was found, or why nothing was */
+};
+
+/* Fits f's lobe from the pixels inside mask (NULL: all) whose confidence is > 0, at the
+ * normals of normal (each pixel's lobe at its neighbours' mean normal), drop being
+ * highlight.h's rejected lights per pixel (may be NULL). out->found 0 when the data cannot
+ * tell (rep->why says so). Returns 0, or -1 with err (sizes). */
+int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
+	     const struct img *normal, const struct img *conf, const uint8_t *drop, const struct lobe_fit_opts *o, struct lobe *out,
+	     struct lobe_fit_report *rep, struct sw_err *err);
+
+/* material.json's "reflectance": {"found", "note", "model", "specular", "roughness_along",
+ * "roughness_across", "anisotropy_ratio", "anisotropy_deg" (null when isotropic), "sheen",
+ * "sheen_roughness", "residual_rms_before", "residual_rms_after", "gain", "gain_specular",
+ * "gain_sheen", "gain_anisotropy", "pixels", "samples"} (docs/MAPS.md). A new reference. */
+json_t *lobe_report_json(const struct lobe *l, const struct lobe_fit_report *rep);
+/* material.json's "shading" for the lobe (render.h's: "model" "ward", "specular",
+ * "ward_along", "ward_across", "aniso_deg", "sheen", "sheen_roughness"). */
+json_t *lobe_shading_json(const struct lobe *l);
+
+#endif
