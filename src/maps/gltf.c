@@ -3,6 +3,7 @@
 #include "maps/gltf.h"
 
 #include <jansson.h>
+#include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -42,6 +43,8 @@ static json_t *accessor(int view_i, int ctype, int count, const char *type)
 	return json_pack("{s:i, s:i, s:i, s:s}", "bufferView", view_i, "componentType", ctype, "count", count,
 			 "type", type);
 }
+
+static void lobe_extensions(json_t *root, json_t *mat, const struct lobe *l);
 
 int gltf_write(const char *path, const struct gltf_material *g, struct sw_err *err)
 {
@@ -111,10 +114,69 @@ int gltf_write(const char *path, const struct gltf_material *g, struct sw_err *e
 				g->alpha_mode, "doubleSided", 1);
 	if (strcmp(g->alpha_mode, "MASK") == 0)
 		json_object_set_new(mat, "alphaCutoff", json_real(g->alpha_cutoff));
+	if (g->lobe && g->lobe->found)
+		lobe_extensions(root, mat, g->lobe);
 	json_object_set_new(root, "materials", json_pack("[o]", mat));
 	int rc = sw_json_write_atomic(path, root, err);
 	json_decref(root);
 	return rc;
+}
+
+void gltf_lobe_params(const struct lobe *l, struct gltf_lobe *o)
+{
+	memset(o, 0, sizeof *o);
+	o->roughness = 1;
+	if (!l || !l->found)
+		return;
+	if (l->specular > 0) {
+		double a = l->across > 1e-4 ? l->across : 1e-4, t = l->along > a ? l->along : a;
+		a = a > 1 ? 1 : a;
+		t = t > 1 ? 1 : t;
+		o->specular = 1;
+		o->specular_color = l->specular / 0.04;
+		o->roughness = sqrt(a);
+		if (t > a * 1.0001 && a < 1) {
+			o->aniso = 1;
+			o->aniso_strength = sqrt((t - a) / (1 - a));
+			o->aniso_rotation = l->dir_deg * M_PI / 180.0;
+		}
+	}
+	if (l->sheen > 0) {
+		o->sheen = 1;
+		o->sheen_color = l->sheen / M_PI > 1 ? 1 : l->sheen / M_PI;
+		o->sheen_roughness = sqrt(l->sheen_roughness > 0 ? (l->sheen_roughness > 1 ? 1 : l->sheen_roughness) : 0.5);
+	}
+}
+
+/* The lobe's extensions on material mat, declared in root's extensionsUsed. */
+static void lobe_extensions(json_t *root, json_t *mat, const struct lobe *l)
+{
+	struct gltf_lobe p;
+	gltf_lobe_params(l, &p);
+	json_t *ext = json_object(), *used = json_array();
+	json_t *pbr = json_object_get(mat, "pbrMetallicRoughness");
+	if (p.specular) {
+		json_object_set_new(pbr, "roughnessFactor", json_real(p.roughness));
+		double c = p.specular_color;
+		json_object_set_new(ext, "KHR_materials_specular",
+				    json_pack("{s:f, s:[f, f, f]}", "specularFactor", 1.0, "specularColorFactor", c, c, c));
+		json_array_append_new(used, json_string("KHR_materials_specular"));
+	}
+	if (p.aniso) {
+		json_object_set_new(ext, "KHR_materials_anisotropy",
+				    json_pack("{s:f, s:f}", "anisotropyStrength", p.aniso_strength, "anisotropyRotation",
+					      p.aniso_rotation));
+		json_array_append_new(used, json_string("KHR_materials_anisotropy"));
+	}
+	if (p.sheen) {
+		double c = p.sheen_color;
+		json_object_set_new(ext, "KHR_materials_sheen",
+				    json_pack("{s:[f, f, f], s:f}", "sheenColorFactor", c, c, c, "sheenRoughnessFactor",
+					      p.sheen_roughness));
+		json_array_append_new(used, json_string("KHR_materials_sheen"));
+	}
+	json_object_set_new(mat, "extensions", ext);
+	json_object_set_new(root, "extensionsUsed", used);
 }
 
 int gltf_write_basecolor(const char *dir, const struct img *albedo, const struct img *alpha, struct sw_err *err)

@@ -5,6 +5,7 @@
 #define SW_GLTF_H
 
 #include "base/err.h"
+#include "maps/lobe.h"
 #include "maps/material.h"
 
 struct gltf_material {
@@ -15,7 +16,22 @@ struct gltf_material {
 	double alpha_cutoff;     /* MASK only */
 	double roughness;        /* [0, 1] */
 	double width_m, height_m;  /* the quad's size in metres (the tile's physical size) */
+	const struct lobe *lobe;   /* the measured lobe (NULL or not found: roughness only, no
+				    * extensions): KHR_materials_specular, _sheen, _anisotropy as
+				    * gltf_lobe_params gives them, roughnessFactor from it */
 };
+
+/* The lobe as glTF's parameters (docs/MAPS.md "glTF"): F0 = specular (Ward's rho_s), as
+ * specularFactor 1 and specularColorFactor F0 / 0.04 (the dielectric F0 of IOR 1.5);
+ * roughnessFactor sqrt(across) and anisotropyStrength sqrt((along - across) / (1 - across))
+ * (glTF's alpha_b = roughness^2, alpha_t = mix(alpha_b, 1, strength^2)), anisotropyRotation
+ * the direction in radians from the tangent (+u); sheenColorFactor sheen / pi (grey, at most
+ * 1), sheenRoughnessFactor sqrt(sheen_roughness). */
+struct gltf_lobe {
+	double roughness, specular_color, aniso_strength, aniso_rotation, sheen_color, sheen_roughness;
+	int specular, aniso, sheen;  /* which extensions apply */
+};
+void gltf_lobe_params(const struct lobe *l, struct gltf_lobe *out);
 
 /* Writes path (a .gltf JSON file with its one small buffer embedded as a data URI).
  * Returns 0, or -1 with err. */

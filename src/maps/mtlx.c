@@ -2,6 +2,7 @@
  * tile repeats), a normalmap node, a standard_surface and its surfacematerial. */
 #include "maps/mtlx.h"
 
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -38,6 +39,37 @@ static void image_node(FILE *f, const char *name, const char *type, const char *
 	fputs("    </image>\n", f);
 }
 
+/* The lobe as standard_surface inputs: F0 = specular as specular 1 with specular_IOR
+ * (1 + sqrt F0) / (1 - sqrt F0); specular_roughness (along across)^(1/4) and
+ * specular_anisotropy 1 - across / along (MaterialX's alpha_x = r^2 / sqrt(1 - a), alpha_y =
+ * r^2 sqrt(1 - a)), specular_rotation the direction in turns; sheen 1, sheen_color sheen / pi,
+ * sheen_roughness sqrt(sheen_roughness). No lobe measured: specular 0. */
+static void lobe_inputs(FILE *f, const struct lobe *l, double roughness)
+{
+	if (l->specular > 0) {
+		double f0 = l->specular > 0.9 ? 0.9 : l->specular, s0 = sqrt(f0);
+		double a = l->across > 1e-4 ? l->across : 1e-4, t = l->along > a ? l->along : a;
+		fputs("    <input name=\"specular\" type=\"float\" value=\"1\" />\n", f);
+		fprintf(f, "    <input name=\"specular_IOR\" type=\"float\" value=\"%.4g\" />\n", (1 + s0) / (1 - s0));
+		fprintf(f, "    <input name=\"specular_roughness\" type=\"float\" value=\"%.4g\" />\n",
+			fmin(1, pow(a * t, 0.25)));
+		if (t > a * 1.0001) {
+			fprintf(f, "    <input name=\"specular_anisotropy\" type=\"float\" value=\"%.4g\" />\n", 1 - a / t);
+			fprintf(f, "    <input name=\"specular_rotation\" type=\"float\" value=\"%.4g\" />\n", l->dir_deg / 360.0);
+		}
+	} else {
+		fputs("    <input name=\"specular\" type=\"float\" value=\"0\" />\n", f);
+		fprintf(f, "    <input name=\"specular_roughness\" type=\"float\" value=\"%.4g\" />\n", roughness);
+	}
+	if (l->sheen > 0) {
+		double c = fmin(1, l->sheen / M_PI);
+		fputs("    <input name=\"sheen\" type=\"float\" value=\"1\" />\n", f);
+		fprintf(f, "    <input name=\"sheen_color\" type=\"color3\" value=\"%.4g, %.4g, %.4g\" />\n", c, c, c);
+		fprintf(f, "    <input name=\"sheen_roughness\" type=\"float\" value=\"%.4g\" />\n",
+			sqrt(fmin(1, l->sheen_roughness > 0 ? l->sheen_roughness : 0.5)));
+	}
+}
+
 int mtlx_write(const char *path, const struct mtlx_material *m, struct sw_err *err)
 {
 	char *text = NULL;
@@ -70,7 +102,10 @@ int mtlx_write(const char *path, const struct mtlx_material *m, struct sw_err *e
 	fputs("    <input name=\"base\" type=\"float\" value=\"1\" />\n", f);
 	fprintf(f, "    <input name=\"base_color\" type=\"color3\" nodegraph=\"NG_%s\" output=\"base_color_out\" />\n", n);
 	fputs("    <input name=\"metalness\" type=\"float\" value=\"0\" />\n", f);
-	fprintf(f, "    <input name=\"specular_roughness\" type=\"float\" value=\"%.4g\" />\n", m->roughness);
+	if (m->lobe && m->lobe->found)
+		lobe_inputs(f, m->lobe, m->roughness);
+	else
+		fprintf(f, "    <input name=\"specular_roughness\" type=\"float\" value=\"%.4g\" />\n", m->roughness);
 	fprintf(f, "    <input name=\"normal\" type=\"vector3\" nodegraph=\"NG_%s\" output=\"normal_out\" />\n", n);
 	if (m->alpha) {
 		fprintf(f, "    <input name=\"opacity\" type=\"color3\" nodegraph=\"NG_%s\" output=\"opacity_out\" />\n", n);

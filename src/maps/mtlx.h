@@ -4,6 +4,7 @@
 #define SW_MTLX_H
 
 #include "base/err.h"
+#include "maps/lobe.h"
 
 struct mtlx_material {
 	const char *name;      /* a MaterialX identifier: letters, digits, '_' */
@@ -11,6 +12,10 @@ struct mtlx_material {
 	const char *normal;    /* tangent-space normal map, +Y up */
 	const char *alpha;     /* opacity texture, NULL when opaque */
 	double roughness;
+	const struct lobe *lobe; /* the measured lobe (NULL or not found: roughness only): the
+				  * standard_surface's specular, specular_IOR, specular_roughness,
+				  * specular_anisotropy, specular_rotation and sheen from it
+				  * (docs/MAPS.md "MaterialX") */
 };
 
 /* Writes path. Returns 0, or -1 with err. */

@@ -215,6 +215,7 @@ static int write_material_files(const struct material *shown, int tiled, const s
 		.alpha_cutoff = 0.5,
 		.roughness = o->roughness,
 		.width_m = ref->w * pmm / 1000.0,
+		.lobe = &shown->lobe,
 		.height_m = ref->h * pmm / 1000.0,
 	};
 	snprintf(path, sizeof path, "%s/material.gltf", outdir);
@@ -226,6 +227,7 @@ static int write_material_files(const struct material *shown, int tiled, const s
 		.normal = normal,
 		.alpha = has_alpha ? alpha : NULL,
 		.roughness = o->roughness,
+		.lobe = &shown->lobe,
 	};
 	snprintf(path, sizeof path, "%s/material.mtlx", outdir);
 	if (mtlx_write(path, &x, err))
@@ -338,6 +340,8 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 			goto out;
 		json_object_set_new(files, "basecolor", json_pack("{s:s}", "png", "basecolor.png"));
 	}
+	if (tiled)
+		t.lobe = m->lobe;
 	if (write_material_files(tiled ? &t : m, tiled, o, outdir, mm, files, mj, err))
 		goto out;
 	json_object_set_new(timings, "export_s", json_real(sw_now() - t3));

@@ -2,7 +2,7 @@
  * perforated one (backdrop frames in a scan folder) give material/tile/ (16-bit PNG and EXR),
  * material.gltf, material.mtlx and their record in material.json; without tiling the glTF
  * shows the full frame; a cancel stops it. With SWATCH_KEEP_DIR set, the materials are kept
- * there (plain/, perforated/) for tests/integration/test_gltf.sh to validate. */
+ * there (plain/, perforated/, no-tile/, shiny/) for tests/integration/test_gltf.sh to validate. */
 #include <ftw.h>
 #include <math.h>
 #include <setjmp.h>
@@ -238,6 +238,59 @@ static void test_no_tile(void **state)
 	material_free(&m);
 }
 
+/* A measured lobe (anisotropic, with sheen) reaches the glTF as KHR_materials_specular,
+ * _anisotropy and _sheen, declared in extensionsUsed, and the MaterialX's standard_surface
+ * as specular, specular_IOR, specular_roughness, specular_anisotropy, specular_rotation and
+ * sheen; the figures are gltf_lobe_params' and mtlx.c's conversions of it (docs/MAPS.md). */
+static void test_shiny(void **state)
+{
+	(void)state;
+	struct fab_spec s = { .w = 96, .h = 80, .period = 8, .weave = FAB_TWILL, .amp = 2, .seed = 23 };
+	struct material m;
+	fab_make(&s, &m, NULL, NULL);
+	m.lobe = (struct lobe){ .found = 1, .specular = 0.06, .along = 0.25, .across = 0.09, .dir_deg = 90,
+				.sheen = 0.8, .sheen_roughness = 0.5 };
+	struct solve_opts o;
+	solve_opts_default(&o);
+	char out[600], p[1024];
+	snprintf(out, sizeof out, "%s/shiny", root);
+	json_t *mj = json_object();
+	run_finish(NULL, &m, &o, out, mj);
+	struct sw_err err = { 0 };
+	json_t *g;
+	snprintf(p, sizeof p, "%s/material.gltf", out);
+	assert_int_equal(sw_json_load(p, &g, &err), 0);
+	json_t *used = json_object_get(g, "extensionsUsed");
+	assert_int_equal(json_array_size(used), 3);
+	json_t *mat = json_array_get(json_object_get(g, "materials"), 0), *ext = json_object_get(mat, "extensions");
+	json_t *sp = json_object_get(ext, "KHR_materials_specular"), *an = json_object_get(ext, "KHR_materials_anisotropy"),
+	       *sh = json_object_get(ext, "KHR_materials_sheen");
+	assert_non_null(sp);
+	assert_non_null(an);
+	assert_non_null(sh);
+	assert_true(fabs(json_number_value(json_array_get(json_object_get(sp, "specularColorFactor"), 0)) - 1.5) < 1e-6);
+	double r = json_number_value(json_object_get(json_object_get(mat, "pbrMetallicRoughness"), "roughnessFactor"));
+	assert_true(fabs(r - 0.3) < 1e-6); /* sqrt(across) */
+	double st = json_number_value(json_object_get(an, "anisotropyStrength"));
+	assert_true(fabs(st - sqrt(0.16 / 0.91)) < 1e-6);
+	assert_true(fabs(json_number_value(json_object_get(an, "anisotropyRotation")) - M_PI / 2) < 1e-6);
+	assert_true(fabs(json_number_value(json_array_get(json_object_get(sh, "sheenColorFactor"), 0)) - 0.8 / M_PI) < 1e-6);
+	assert_true(fabs(json_number_value(json_object_get(sh, "sheenRoughnessFactor")) - sqrt(0.5)) < 1e-6);
+	json_decref(g);
+	snprintf(p, sizeof p, "%s/material.mtlx", out);
+	char *x = NULL;
+	size_t len = 0;
+	assert_int_equal(sw_read_file(p, 1 << 20, &x, &len, &err), 0);
+	assert_non_null(strstr(x, "name=\"specular_anisotropy\" type=\"float\" value=\"0.64\""));
+	assert_non_null(strstr(x, "name=\"specular_rotation\" type=\"float\" value=\"0.25\""));
+	assert_non_null(strstr(x, "name=\"specular_roughness\" type=\"float\" value=\"0.3873\""));
+	assert_non_null(strstr(x, "name=\"sheen\" type=\"float\" value=\"1\""));
+	assert_non_null(strstr(x, "name=\"specular_IOR\""));
+	free(x);
+	json_decref(mj);
+	material_free(&m);
+}
+
 static void test_untileable(void **state)
 {
 	(void)state;
@@ -299,6 +352,7 @@ int main(void)
 		cmocka_unit_test(test_plain),
 		cmocka_unit_test(test_perforated),
 		cmocka_unit_test(test_no_tile),
+		cmocka_unit_test(test_shiny),
 		cmocka_unit_test(test_untileable),
 		cmocka_unit_test(test_cancel),
 	};
