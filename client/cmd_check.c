@@ -16,7 +16,9 @@ static void usage(FILE *f)
 		"usage: swatch check SCANDIR [-o DIR] [--calib calib.json] [--flag-db DB] [--thumb PX]\n"
 		"\n"
 		"Leave one light out: for each light k, solves normals and albedo from the other\n"
-		"lights, renders frame k from them (Lambert, the lights as calibrated) and compares\n"
+		"lights (highlights rejected as the solver does), renders frame k from them (Lambert,\n"
+		"with --lobe plus the specular and sheen lobe fitted from those lights; the lights as\n"
+		"calibrated) and compares\n"
 		"it with the captured frame k inside the swatch: RMSE and PSNR (-20 log10 of the RMS\n"
 		"error over full scale; higher is better) per light. The worst light also spoils the\n"
 		"others' solves, so they are predicted again without it; a light is flagged when it\n"
@@ -30,6 +32,9 @@ static void usage(FILE *f)
 		"                  default: the scan's calibration, else SCANDIR/calib.json, else\n"
 		"                  the chrome sphere)\n"
 		"  --threads N     solver threads (default: every core)\n"
+		"  --no-highlights solve without highlight rejection\n"
+		"  --lobe          fit the lobe from the other lights and relight with it too\n"
+		"  --no-lobe       relight with Lambert alone (the default, as solve.lobe's)\n"
 		"  --flag-db DB    flag a light this many dB below the median (default %.0f)\n"
 		"  --thumb PX      contact sheet thumbnail width (default 320)\n"
 		"  --strict        exit 1 when a light is flagged\n"
@@ -113,6 +118,9 @@ int cmd_check(int argc, char **argv)
 		{ "strict", no_argument, NULL, 's' },
 		{ "calib", required_argument, NULL, 'c' },
 		{ "threads", required_argument, NULL, 'j' },
+		{ "no-highlights", no_argument, NULL, 'H' },
+		{ "no-lobe", no_argument, NULL, 'L' },
+		{ "lobe", no_argument, NULL, 'l' },
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *outdir = NULL;
@@ -139,6 +147,15 @@ int cmd_check(int argc, char **argv)
 			break;
 		case 'c':
 			o.calib = optarg;
+			break;
+		case 'H':
+			o.no_highlights = 1;
+			break;
+		case 'L':
+			o.no_lobe = 1;
+			break;
+		case 'l':
+			o.lobe = 1;
 			break;
 		case 'j':
 			o.threads = (int)strtol(optarg, &end, 10);

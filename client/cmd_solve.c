@@ -25,7 +25,9 @@ static void usage(FILE *f)
 		"  --focal PX             focal length in pixels when scan.json has none\n"
 		"  --threads N            solver threads (0: every core)\n"
 		"  --no-highlights        keep every sample a pixel can use (no glint rejection)\n"
-		"  --no-lobe              fit no specular or sheen lobe\n"
+		"  --lobe                 fit a specular and sheen lobe (material.json 'reflectance',\n"
+		"                         the glTF's and MaterialX's specular, anisotropy and sheen)\n"
+		"  --no-lobe              fit none (the default, solve.lobe)\n"
 		"  --no-preview           do not render preview.png\n"
 		"  --no-tile              do not make seamless tiles\n"
 		"  -q, --quiet            print nothing on success\n");
@@ -41,6 +43,7 @@ int cmd_solve(int argc, char **argv)
 		{ "threads", required_argument, 0, 't' }, { "no-preview", no_argument, 0, 'P' },
 		{ "no-tile", no_argument, 0, 'T' }, { "quiet", no_argument, 0, 'q' },
 		{ "no-highlights", no_argument, 0, 'H' }, { "no-lobe", no_argument, 0, 'L' },
+		{ "lobe", no_argument, 0, 'B' },
 		{ "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
 	};
 	struct solve_opts o;
@@ -64,6 +67,7 @@ int cmd_solve(int argc, char **argv)
 		case 'A': o.flatten_albedo = 0; break;
 		case 'H': o.highlights = 0; break;
 		case 'L': o.lobe = 0; break;
+		case 'B': o.lobe = 1; break;
 		case 'g':
 			if (arg_number(optarg, 0, 1e5, &o.flatten_sigma))
 				goto bad;

@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "base/alloc.h"
 #include "base/fs.h"
 #include "base/json.h"
 #include "pipeline/pipeline.h"
@@ -12,7 +13,9 @@
 #include "render/render.h"
 #include "solve/calib.h"
 #include "solve/frames.h"
+#include "solve/highlight.h"
 #include "solve/lightsrc.h"
+#include "solve/lobe_fit.h"
 #include "solve/photometric.h"
 
 struct solver_ctx {
@@ -20,6 +23,9 @@ struct solver_ctx {
 	const struct img *frames;   /* interleaved copies, one per light, in f's order */
 	const float *mask;          /* the solve mask (w*h), or NULL */
 	struct ps_opts po;
+	int highlights, lobe;       /* as solve.highlights and solve.lobe */
+	struct lobe fit;            /* the lobe of the last solve (check_input.lobe) */
+	long lobes_found, solves;
 };
 
 /* check_solve_fn over ps_solve: the frames given are a subset of ctx->frames; their planar
@@ -58,7 +64,27 @@ static int solve_ps(void *user, const struct img *const *frames, const double (*
 	struct ps_stats st;
 	if (ps_solve(&sub, &L, c->mask, &c->po, normal, albedo, &conf, &st, err))
 		return -1;
+	/* the solver's highlight rejection and lobe, from these lights alone */
+	memset(&c->fit, 0, sizeof c->fit);
+	uint8_t *drop = c->highlights || c->lobe ? sw_xcalloc((size_t)sub.w * (size_t)sub.h, 1) : NULL;
+	struct hl_opts ho = { .shadow = c->po.shadow, .threads = c->po.threads };
+	struct hl_stats hs;
+	struct lobe_fit_opts lo = { .shadow = c->po.shadow, .threads = c->po.threads };
+	struct lobe_fit_report rep;
+	int rc = 0;
+	if (c->highlights)
+		rc = hl_reject(&sub, &L, c->mask, &ho, normal, albedo, &conf, drop, &hs, err);
+	if (!rc && c->lobe)
+		rc = lobe_fit(&sub, &L, c->mask, normal, &conf, drop, &lo, &c->fit, &rep, err);
+	free(drop);
 	img_free(&conf);
+	if (rc) {
+		img_free(normal);
+		img_free(albedo);
+		return -1;
+	}
+	c->solves++;
+	c->lobes_found += c->fit.found;
 	return 0;
 }
 
@@ -178,10 +204,11 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 				}
 			}
 
-	struct solver_ctx ctx = { &f, frames, mask, { o->shadow > 0 ? o->shadow : so.shadow, saturation, o->threads, 0 } };
+	struct solver_ctx ctx = { &f, frames, mask, { o->shadow > 0 ? o->shadow : so.shadow, saturation, o->threads, 0 },
+				  so.highlights && !o->no_highlights, (so.lobe || o->lobe) && !o->no_lobe, { 0 }, 0, 0 };
 	struct check_input in = {
 		.n = f.n, .frames = fp, .index = index, .lights = (const double (*)[3])dir,
-		.gains = gain, .mask = &cmask, .flag_db = o->flag_db,
+		.gains = gain, .mask = &cmask, .flag_db = o->flag_db, .lobe = &ctx.fit,
 	};
 	if (check_run(&in, solve_ps, &ctx, res, &sheet, o->thumb, err))
 		goto out;
@@ -194,7 +221,12 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 	json_object_set_new(cmp, "excluded_sphere", json_integer(sphere));
 	json_object_set_new(cmp, "dark", json_boolean(f.dark_present));
 	json_object_set_new(j, "compared", cmp);
-	json_object_set_new(j, "model", json_string("lambert: albedo * intensity * max(0, n.l), distant lights"));
+	json_object_set_new(j, "model", json_string(ctx.lobe ? "lambert plus the lobe fitted from the other lights: intensity * "
+							"(albedo * max(0, n.l) + lobe), distant lights"
+						      : "lambert: albedo * intensity * max(0, n.l), distant lights"));
+	json_object_set_new(j, "highlights_rejected", json_boolean(ctx.highlights));
+	json_object_set_new(j, "lobe", json_pack("{s:b, s:I, s:I}", "fitted", ctx.lobe, "found_in", (json_int_t)ctx.lobes_found,
+						 "solves", (json_int_t)ctx.solves));
 	json_t *warn = json_array();
 	if (note[0])
 		json_array_append_new(warn, json_string(note));

@@ -11,6 +11,7 @@
 
 #include "base/err.h"
 #include "img/img.h"
+#include "maps/lobe.h"
 
 #define CHECK_MAX_LIGHTS 64
 /* A light is flagged when its PSNR is this many dB below the median of the lights (see
@@ -35,6 +36,9 @@ struct check_input {
 	const double *gains;                /* relative intensities (NULL: 1) */
 	const struct img *mask;             /* where to compare (NULL: everywhere) */
 	double flag_db;                     /* 0: CHECK_FLAG_DB */
+	const struct lobe *lobe;            /* relit with each prediction (maps/lobe.h), read
+					     * after each solve, which may set it; NULL or not
+					     * found: Lambert only */
 };
 
 struct check_light {
@@ -107,6 +111,9 @@ struct check_scan_opts {
 	double saturation;     /* samples at or above this fraction of full scale are left
 	                        * out of the comparison (0: the solver's default) */
 	int threads;           /* 0: every core */
+	int no_highlights;     /* 1: no highlight rejection in the solves (solve.highlights) */
+	int no_lobe;           /* 1: no lobe fitted and relit */
+	int lobe;              /* 1: the lobe fitted and relit (else as solve.lobe's default) */
 };
 
 /* The check of a scan folder: frames loaded and linearised as the solver loads them (dark

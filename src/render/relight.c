@@ -3,10 +3,17 @@
 #include <math.h>
 #include <string.h>
 
+#include "maps/lobe.h"
 #include "render/render.h"
 
 int render_relight(const struct img *albedo, const struct img *normal, const double l[3],
 		   double intensity, struct img *out, struct sw_err *err)
+{
+	return render_relight_lobe(albedo, normal, l, intensity, NULL, out, err);
+}
+
+int render_relight_lobe(const struct img *albedo, const struct img *normal, const double l[3],
+			double intensity, const struct lobe *lobe, struct img *out, struct sw_err *err)
 {
 	memset(out, 0, sizeof *out);
 	if (albedo->type != IMG_F32 || normal->type != IMG_F32 || normal->c < 3)
@@ -21,14 +28,21 @@ int render_relight(const struct img *albedo, const struct img *normal, const dou
 		len = 1;
 	float L[3] = { (float)(l[0] / len), (float)(l[1] / len), (float)(l[2] / len) };
 	float E = (float)intensity;
+	const int shiny = lobe && lobe->found;
+	const double Ld[3] = { L[0], L[1], L[2] }, V[3] = { 0, 0, 1 };
 	for (int y = 0; y < albedo->h; y++)
 		for (int x = 0; x < albedo->w; x++) {
 			const float *n = img_f32(normal, x, y), *a = img_f32(albedo, x, y);
 			float d = n[0] * L[0] + n[1] * L[1] + n[2] * L[2];
 			d = d > 0 ? d * E : 0;
+			float sp = 0;
+			if (shiny) {
+				const double nd[3] = { n[0], n[1], n[2] };
+				sp = (float)(intensity * lobe_eval(lobe, nd, Ld, V));
+			}
 			float *o = img_f32(out, x, y);
 			for (int c = 0; c < albedo->c; c++)
-				o[c] = a[c] * d;
+				o[c] = a[c] * d + sp;
 		}
 	return 0;
 }

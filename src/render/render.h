@@ -212,6 +212,12 @@ int render_preview(const char *material_dir, const char *out, struct sw_err *err
  * Returns 0, or -1 with err (sizes differ). */
 int render_relight(const struct img *albedo, const struct img *normal, const double l[3],
 		   double intensity, struct img *out, struct sw_err *err);
+/* The same plus the lobe (maps/lobe.h; NULL or not found: none) in every channel:
+ * intensity * (albedo * max(0, n.l) + lobe_eval(n, l, v)), the camera straight overhead
+ * (v = +z), as the lobe was fitted. */
+struct lobe;
+int render_relight_lobe(const struct img *albedo, const struct img *normal, const double l[3],
+			double intensity, const struct lobe *lobe, struct img *out, struct sw_err *err);
 
 /* RMSE over every channel of the pixels where mask (1 channel, may be NULL) is > 0.5, and
  * PSNR for a peak of 1 (capped at 99 dB). Images of one size and channel count.

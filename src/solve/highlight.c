@@ -318,7 +318,7 @@ static void rows(void *ctx, int task, int worker)
 		double y[SCAN_MAX_LIGHTS];
 		uint64_t use = hl_usable(f, i, o->shadow, y);
 		int cnt = __builtin_popcountll(use);
-		if (cnt < 4)
+		if (cnt < 5)
 			continue;
 		if (J->pass == 1) {
 			tally(J, n, use, y, px, py);
@@ -327,7 +327,9 @@ static void rows(void *ctx, int task, int worker)
 		st->pixels++;
 		uint64_t dropped = 0;
 		int nd = 0;
-		while (nd < o->max_drop && cnt > 3) {
+		/* a drop leaves at least four lights: the rest's fit must have a residual to be
+		 * judged by (three always fit exactly) */
+		while (nd < o->max_drop && cnt > 4) {
 			int k = worst(J, n, use, y, px, py);
 			uint64_t two;
 			if (k >= 0) {
@@ -337,8 +339,8 @@ static void rows(void *ctx, int task, int worker)
 				nd++;
 				continue;
 			}
-			/* no single glint: two at once (never below three lights) */
-			if (nd == 0 && o->max_drop >= 2 && cnt >= 5 && worst_pair(J, n, use, y, px, py, &two)) {
+			/* no single glint: two at once */
+			if (nd == 0 && o->max_drop >= 2 && cnt >= 6 && worst_pair(J, n, use, y, px, py, &two)) {
 				use &= ~two;
 				dropped |= two;
 				cnt -= 2;

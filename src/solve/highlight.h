@@ -5,7 +5,8 @@
  * where the rest fit well, and from a light whose mirror direction is among the nearest to
  * the fitted normal (where a specular lobe is brightest), is a glint and is dropped. When no
  * one light stands out, two are tested together (two glints hide each other). The pixel is
- * solved again without them (at most two a pixel, never below three lights), its confidence
+ * solved again without them (at most two a pixel, never below four lights: the rest's fit
+ * must leave a residual to judge by; pixels with fewer than five are left alone), its confidence
  * computed again over the fewer lights, as the kernels do. Pixels with nothing rejected keep
  * the kernel's output unchanged. */
 #ifndef SW_HIGHLIGHT_H
@@ -37,7 +38,7 @@ struct hl_opts {
 #define HL_RANK 2
 
 struct hl_stats {
-	long pixels;          /* inside the mask with four or more usable lights */
+	long pixels;          /* inside the mask with five or more usable lights */
 	long rejected;        /* pixels that lost a sample */
 	long samples;         /* samples rejected */
 	long per_light[SCAN_MAX_LIGHTS];

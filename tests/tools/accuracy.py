@@ -471,6 +471,24 @@ def measure(sw, d, log, calib_known=False):
     rp = reference_loo(I, L, full)
     R["loo_psnr_median_db"] = (float(np.median(ps)), float(np.median(rp)))
     R["loo_psnr_worst_db"] = (float(np.min(ps)), float(np.min(rp)))
+    # the reflectance lobe (docs/ACCURACY.md): swatch check --lobe beside swatch check (the
+    # Lambertian relighting above) in the reference column; the lobe's anisotropy direction
+    # from swatch solve --lobe against the truth's, where the truth has one
+    run([sw, "check", d, "--calib", calib, "--lobe", "-o", os.path.join(d, "check-lobe"), "-q"], log)
+    pl = [l["psnr"] for l in json.load(open(os.path.join(d, "check-lobe/check.json")))["lights"]]
+    R["loo_lobe_psnr_median_db"] = (float(np.median(pl)), float(np.median(ps)))
+    R["loo_lobe_psnr_worst_db"] = (float(np.min(pl)), float(np.min(ps)))
+    an = truth.get("anisotropy")
+    if an and an.get("direction_image_deg") is not None:
+        run([sw, "solve", d, "--calib", calib, "--lobe", "--no-preview", "--no-tile", "-o",
+             os.path.join(d, "material-lobe"), "-q"], log)
+        lobe = json.load(open(os.path.join(d, "material-lobe/material.json"))).get("reflectance", {})
+        deg = lobe.get("anisotropy_deg")
+        if deg is None:
+            R["lobe_aniso_dir_deg"] = (180.0, None)  # no anisotropy found: as far off as can be
+        else:
+            e = abs(float(deg) - float(an["direction_image_deg"])) % 180.0
+            R["lobe_aniso_dir_deg"] = (min(e, 180.0 - e), None)
     return R
 
 
@@ -494,6 +512,9 @@ ROWS = [
     ("tile_detail_normal", "tile detail normal (ratio)", "min"),
     ("loo_psnr_median_db", "leave-one-out PSNR median (dB)", "min"),
     ("loo_psnr_worst_db", "leave-one-out PSNR worst (dB)", "min"),
+    ("loo_lobe_psnr_median_db", "LOO PSNR with lobe median (dB)", "min"),
+    ("loo_lobe_psnr_worst_db", "LOO PSNR with lobe worst (dB)", "min"),
+    ("lobe_aniso_dir_deg", "lobe anisotropy dir off (deg)", "max"),
 ]
 
 
