@@ -35,6 +35,10 @@ static void usage(FILE *f)
 		"  --sigma PX             flattening Gaussian sigma in pixels (default: from image and weave)\n"
 		"  --focal PX             focal length in pixels when scan.json has none\n"
 		"  --threads N            solver threads (0: every core)\n"
+		"  --no-highlights        keep every sample a pixel can use (no glint rejection)\n"
+		"  --lobe                 fit a specular and sheen lobe (material.json 'reflectance',\n"
+		"                         the glTF's and MaterialX's specular, anisotropy and sheen)\n"
+		"  --no-lobe              fit none (the default, solve.lobe)\n"
 		"  --no-preview           do not render preview.png\n"
 		"  --no-tile              do not make seamless tiles\n"
 		"  --tile-size PX         the tile's side in pixels (overrides solve.tile_px and the\n"
@@ -77,6 +81,8 @@ int cmd_solve(int argc, char **argv)
 		{ "jobs", required_argument, 0, 'j' },
 		{ "tile-size", required_argument, 0, 'z' },
 		{ "formats", required_argument, 0, 'E' },
+		{ "no-highlights", no_argument, 0, 'H' }, { "no-lobe", no_argument, 0, 'L' },
+		{ "lobe", no_argument, 0, 'B' },
 		{ "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
 	};
 	struct solve_opts o;
@@ -98,6 +104,9 @@ int cmd_solve(int argc, char **argv)
 			break;
 		case 'F': o.flatten = 0; break;
 		case 'A': o.flatten_albedo = 0; break;
+		case 'H': o.highlights = 0; break;
+		case 'L': o.lobe = 0; break;
+		case 'B': o.lobe = 1; break;
 		case 'g':
 			if (arg_number(optarg, 0, 1e5, &o.flatten_sigma))
 				goto bad;

@@ -93,13 +93,15 @@ const struct cfg_key cfg_keys[] = {
 	/* [solve] */
 	D("solve.shadow", "0.1", 0.0, 1.0, "a sample below this fraction of the pixel's brightest is shadowed and rejected"),
 	D("solve.saturation", "0.98", 0.0, 1.0, "a sample above this fraction of full scale is saturated and rejected"),
+	B("solve.highlights", "true", "reject highlights: a sample brighter than the other lights' Lambertian fit predicts (a glint) is left out of that pixel's normal and albedo"),
+	B("solve.lobe", "false", "fit a specular and sheen lobe and write it into the material files (off: on the rendered scenes it predicts held-out lights worse than Lambert)"),
 	B("solve.flatten", "true", "remove low-frequency error from the normals"),
 	D("solve.flatten_sigma", "0", 0, 10000, "Gaussian sigma in pixels for flattening; 0 chooses from the image and weave"),
 	B("solve.flatten_albedo", "true", "divide low-frequency illumination out of the albedo"),
 	B("solve.tile", "true", "make seamless tiles"),
 	D("solve.tile_mm", "0", 0, 10000, "tile size in millimetres; 0 finds the repeat"),
 	I("solve.tile_px", "0", 0, 100000, "tile size in pixels; 0 finds the repeat"),
-	D("solve.roughness", "0.8", 0.0, 1.0, "roughness written into the material files"),
+	D("solve.roughness", "0.8", 0.0, 1.0, "roughness written into the material files when no lobe is measured"),
 	I("solve.threads", "0", 0, 256, "solver threads; 0 uses every core"),
 	B("solve.preview", "true", "render preview.png after solving"),
 
