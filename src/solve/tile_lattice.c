@@ -368,8 +368,11 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 	}
 	/* A colour pattern that does not repeat over a weave that does (a print): the albedo's
 	 * lattice (the weave's, seen through the print) fades far from the origin where the
-	 * relief's does not; the relief's own fading (perspective, a fold) is the reference. */
-	if (rep[0]->dim == 2 && rep[0]->far_ok) {
+	 * relief's does not; the relief's own fading (perspective, a fold) is the reference.
+	 * Only where the swatch is known (a mask): without one the window may hold the table and
+	 * the bead beside the swatch (a swatchd scan has no mask), whose albedo does not repeat
+	 * either, and a plain weave would be taken for a print. */
+	if (rep[0]->dim == 2 && rep[0]->far_ok && m->mask.data) {
 		double fa = rep[0]->far / fmax(rep[0]->peak, 1e-6);
 		double fr = rep[1]->dim == 2 ? rep[1]->far / fmax(rep[1]->peak, 1e-6) : 1.0;
 		LOG_D("tile: albedo keeps %.3f of its peak far out, the relief %.3f", fa, fr);

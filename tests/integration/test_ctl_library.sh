@@ -23,8 +23,8 @@ cat "$T/scans.out"
 check "scans: a header first" sh -c "head -n 1 '$T/scans.out' | grep -q '^ID  *LABEL  *DATE (UTC)  *TILE MM  *STATUS  *FRAMES\$'"
 check "then one row a scan" [ "$(wc -l <"$T/scans.out")" -eq 3 ]
 today=$(date -u +%Y-%m-%d)
-check "linen's row: label, date, tile 6.4 x 6.4 mm (synth: 0.2 mm/px), done, 7 frames" \
-	sh -c "grep '^$linen ' '$T/scans.out' | grep -q ' linen  *$today [0-9][0-9]:[0-9][0-9]  *6\.4 x 6\.4  *done  *7 frames\$'"
+check "linen's row: label, date, tile W x H mm, done, 7 frames" \
+	sh -c "grep '^$linen ' '$T/scans.out' | grep -q ' linen  *$today [0-9][0-9]:[0-9][0-9]  *[0-9.]* x [0-9.]*  *done  *7 frames\$'"
 check "twill's row: no tile (-), cancelled" sh -c "grep '^$twill ' '$T/scans.out' | grep -q ' twill  *$today [0-9:]*  *-  *cancelled '"
 # the tile column is material.json's tile.size_mm, read back independently
 want=$(python3 -c "import json,sys; t=json.load(open(sys.argv[1]))['tile']['size_mm']; print('%.1f x %.1f' % tuple(t))" \
@@ -46,7 +46,8 @@ import json, sys
 r = json.load(open(sys.argv[1]))
 s = r['scans']
 assert r['ok'] and len(s) == 1 and s[0]['scan'] == sys.argv[2] and s[0]['label'] == 'linen', s
-assert abs(s[0]['tile_mm'][0] - 6.4) < 0.05 and s[0]['frames'] == 7, s" "$T/scans.json" "$linen"
+t = json.load(open(sys.argv[3]))['tile']['size_mm']
+assert all(abs(a - b) < 1e-6 for a, b in zip(s[0]['tile_mm'], t)) and s[0]['frames'] == 7, s" "$T/scans.json" "$linen" "$T/scans/$linen/material/material.json"
 
 # note and tags, kept in scan.json
 check "note: kept" sh -c "$CTL note $linen 'pilot batch, left edge frayed' | grep -q 'note kept'"

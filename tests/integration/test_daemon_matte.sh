@@ -23,6 +23,7 @@ same_alpha() {
 	"$SWATCH" solve "$1" -o "$T/offline" -q || return 1
 	[ -f "$1/material/alpha.png" ] || { echo "  no alpha.png"; return 1; }
 	for f in "$1"/material/*.png "$1"/material/*.exr; do
+		[ -e "$f" ] || continue # no EXR unless export.formats asks for it
 		[ "$(basename "$f")" = preview.png ] && continue
 		cmp -s "$f" "$T/offline/$(basename "$f")" || { echo "  $f differs from the offline solve's"; return 1; }
 	done

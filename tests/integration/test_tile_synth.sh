@@ -98,6 +98,33 @@ PY
 		echo "--tile-size 2: refused (exit 2)"
 	fi
 fi
+# a swatchd scan has no mask: the frame holds the table and the bead beside the swatch, whose
+# albedo does not repeat. That is no print: the tile is the weave's, with no "does not repeat"
+# warning (before the print test asked for a mask this scan got the largest tile and one).
+if [ -f "$TMP/plain/scan.json" ]; then
+	rm -rf "$TMP/nomask" && cp -r "$TMP/plain" "$TMP/nomask" && rm -rf "$TMP/nomask/material"
+	python3 - "$TMP/nomask/scan.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+s.pop("mask", None)
+json.dump(s, open(sys.argv[1], "w"))
+PY
+	if "$SW" solve "$TMP/nomask" --no-preview >"$TMP/nomask.log" 2>&1; then
+		python3 - "$TMP/nomask/material/material.json" <<'PY' || { cat "$TMP/nomask.log"; fail=1; }
+import json, sys
+m = json.load(open(sys.argv[1]))
+t = m["tile"]
+warn = [w for w in m.get("warnings", []) if "does not repeat" in w]
+print("no mask: %s, %s px%s" % (t["chosen"], t["size_px"], ", warned: " + warn[0] if warn else ""))
+ok = t["chosen"] == "common" and max(t["size_px"]) <= 64 and not warn
+if not ok:
+    print("FAIL: a plain weave without a mask was tiled as a print")
+sys.exit(0 if ok else 1)
+PY
+	else
+		cat "$TMP/nomask.log"; echo "FAIL: solve without a mask"; fail=1
+	fi
+fi
 if command -v node >/dev/null 2>&1 && [ -f "$ROOT/tools/node_modules/gltf-validator/package.json" ]; then
 	node "$ROOT/tests/gltf/validate.mjs" "$TMP"/*/material/material.gltf || fail=1
 else

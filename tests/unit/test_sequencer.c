@@ -700,7 +700,7 @@ static void test_raw_developed_once(void **state)
 	if (solve_scan(x.q.res.dir, &o, &res, &err))
 		fail_msg("%s", err.msg);
 	solve_result_free(&res);
-	const char *maps[] = { "normal.exr", "albedo.exr", "confidence.png" };
+	const char *maps[] = { "normal.png", "albedo.png", "confidence.png" };
 	for (int k = 0; k < 3; k++) {
 		char a[4300], b[4300];
 		snprintf(a, sizeof a, "%s/%s", x.q.res.material, maps[k]);

@@ -180,6 +180,10 @@ static void test_print(void **state)
 		struct material m;
 		struct sw_err err = { 0 };
 		fab_make(&s, &m, NULL, NULL);
+		/* a print is told only where the swatch is known: here it fills the frame */
+		assert_int_equal(img_alloc(&m.mask, s.w, s.h, 1, IMG_F32, NULL), 0);
+		for (size_t i = 0; i < (size_t)s.w * s.h; i++)
+			((float *)m.mask.data)[i] = 1;
 		struct tile_opts o;
 		tile_opts_default(&o);
 		struct tile_plan p;
