@@ -12,6 +12,7 @@
 #include <string.h>
 
 #include "base/alloc.h"
+#include "math/mat3.h"
 #include "math/par.h"
 
 #define HBINS 256          /* relative excess histogram over [HLO, HHI) */
@@ -41,22 +42,14 @@ struct hl_job {
 static int loo(const struct hl_job *J, int n, uint64_t use, const double *y, int k, double *pred,
 	       double *rel, double *rms, double x[3]);
 
-/* x = M^-1 b; 0 when M is (nearly) singular, as photometric.c's subset test. */
+/* x = M^-1 b; 0 when M is (nearly) singular, as in the solve's subsets (math/mat3.h). */
 static int solve3(const double M[3][3], const double b[3], double x[3])
 {
-	double c00 = M[1][1] * M[2][2] - M[1][2] * M[2][1];
-	double c01 = M[1][2] * M[2][0] - M[1][0] * M[2][2];
-	double c02 = M[1][0] * M[2][1] - M[1][1] * M[2][0];
-	double det = M[0][0] * c00 + M[0][1] * c01 + M[0][2] * c02;
-	double tr = (M[0][0] + M[1][1] + M[2][2]) / 3.0;
-	if (!(tr > 0) || !(det / (tr * tr * tr) > 1e-5))
+	double inv[3][3];
+	if (!mat3_inverse(M, inv))
 		return 0;
-	double i0[3] = { c00, (M[0][2] * M[2][1] - M[0][1] * M[2][2]), (M[0][1] * M[1][2] - M[0][2] * M[1][1]) };
-	double i1[3] = { c01, (M[0][0] * M[2][2] - M[0][2] * M[2][0]), (M[0][2] * M[1][0] - M[0][0] * M[1][2]) };
-	double i2[3] = { c02, (M[0][1] * M[2][0] - M[0][0] * M[2][1]), (M[0][0] * M[1][1] - M[0][1] * M[1][0]) };
-	x[0] = (i0[0] * b[0] + i0[1] * b[1] + i0[2] * b[2]) / det;
-	x[1] = (i1[0] * b[0] + i1[1] * b[1] + i1[2] * b[2]) / det;
-	x[2] = (i2[0] * b[0] + i2[1] * b[1] + i2[2] * b[2]) / det;
+	for (int i = 0; i < 3; i++)
+		x[i] = inv[i][0] * b[0] + inv[i][1] * b[1] + inv[i][2] * b[2];
 	return 1;
 }
 

@@ -11,6 +11,7 @@
 
 #include "base/alloc.h"
 #include "base/fs.h"
+#include "math/mat3.h"
 #include "math/par.h"
 #include "solve/ps_kernel.h"
 
@@ -31,20 +32,9 @@ static int pinv_subset(const struct ps_pinv *p, uint64_t m, float *out)
 			for (int i = 0; i < 3; i++)
 				for (int j = 0; j < 3; j++)
 					M[i][j] += (double)p->a[k][i] * p->a[k][j];
-	double c00 = M[1][1] * M[2][2] - M[1][2] * M[2][1];
-	double c01 = M[1][2] * M[2][0] - M[1][0] * M[2][2];
-	double c02 = M[1][0] * M[2][1] - M[1][1] * M[2][0];
-	double det = M[0][0] * c00 + M[0][1] * c01 + M[0][2] * c02;
-	double tr = (M[0][0] + M[1][1] + M[2][2]) / 3.0;
-	/* det / (trace/3)^3 is 1 for an isotropic set and goes to 0 as the lights flatten
-	 * into a plane */
-	if (!(tr > 0) || !(det / (tr * tr * tr) > 1e-5))
+	double inv[3][3];
+	if (!mat3_inverse(M, inv))
 		return 0;
-	double inv[3][3] = {
-		{ c00 / det, (M[0][2] * M[2][1] - M[0][1] * M[2][2]) / det, (M[0][1] * M[1][2] - M[0][2] * M[1][1]) / det },
-		{ c01 / det, (M[0][0] * M[2][2] - M[0][2] * M[2][0]) / det, (M[0][2] * M[1][0] - M[0][0] * M[1][2]) / det },
-		{ c02 / det, (M[0][1] * M[2][0] - M[0][0] * M[2][1]) / det, (M[0][0] * M[1][1] - M[0][1] * M[1][0]) / det },
-	};
 	for (int k = 0; k < n; k++)
 		if (m >> k & 1)
 			for (int i = 0; i < 3; i++)
