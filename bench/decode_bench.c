@@ -53,6 +53,7 @@ static const char *const form_ext[NFORMS] = { "jpg", "png", "dng" };
 /* ---- the scene: a lit weave ---------------------------------------------------------------- */
 
 #include "benchgen.h"
+#include "benchsolve.h"
 
 /* Linear RGB of light k at (x, y), in [0, 1]. */
 static void gen_px(const struct gen *g, int k, int x, int y, float rgb[3])
@@ -240,71 +241,6 @@ static int make_scans(const struct gen *g, const char *root)
 }
 
 /* ---- swatch solve ---------------------------------------------------------------------------- */
-
-struct run {
-	double wall, rss;
-	double load, calibrate, solve, flatten, finish, preview, export_maps, total;
-	double matte, height, tile, export_files;
-	int ok;
-};
-
-static double num(json_t *o, const char *key)
-{
-	json_t *v = json_object_get(o, key);
-	return json_is_number(v) ? json_number_value(v) : NAN;
-}
-
-static int run_solve(const char *scandir, const char *outdir, struct run *r)
-{
-	memset(r, 0, sizeof *r);
-	char exe[PATH_MAX + 16];
-	snprintf(exe, sizeof exe, "%s/swatch", g_build);
-	fflush(stdout);
-	double t0 = sw_now();
-	pid_t pid = fork();
-	if (pid < 0)
-		return -1;
-	if (pid == 0) {
-		execl(exe, exe, "solve", scandir, "-o", outdir, "-q", (char *)NULL);
-		fprintf(stderr, "decode_bench: %s: %s\n", exe, strerror(errno));
-		_exit(127);
-	}
-	int status;
-	struct rusage ru;
-	if (wait4(pid, &status, 0, &ru) != pid)
-		return -1;
-	r->wall = sw_now() - t0;
-	if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-		fprintf(stderr, "decode_bench: swatch solve %s failed (status %d)\n", scandir, status);
-		return -1;
-	}
-	r->rss = (double)ru.ru_maxrss * 1024.0;
-	char path[PATH_MAX + 32];
-	snprintf(path, sizeof path, "%s/material.json", outdir);
-	json_error_t je;
-	json_t *m = json_load_file(path, 0, &je);
-	if (!m) {
-		fprintf(stderr, "decode_bench: %s: %s\n", path, je.text);
-		return -1;
-	}
-	json_t *t = json_object_get(m, "timings");
-	r->load = num(t, "load");
-	r->calibrate = num(t, "calibrate");
-	r->solve = num(t, "solve");
-	r->flatten = num(t, "flatten");
-	r->finish = num(t, "finish");
-	r->preview = num(t, "preview");
-	r->export_maps = num(t, "export");
-	r->total = num(t, "total");
-	json_t *ft = json_object_get(json_object_get(m, "finish"), "timings");
-	r->matte = num(ft, "matte_s");
-	r->height = num(ft, "height_s");
-	r->tile = num(ft, "tile_s");
-	r->export_files = num(ft, "export_s");
-	json_decref(m);
-	r->ok = 1;
-	return 0;
-}
 
 /* ---- the references -------------------------------------------------------------------------- */
 
@@ -533,7 +469,7 @@ int main(int argc, char **argv)
 		memset(&best[f], 0, sizeof best[f]);
 		for (int r = 0; r < runs; r++) {
 			struct run x;
-			if (run_solve(dir, out, &x))
+			if (run_solve_exe(g_build, dir, out, 1, &x))
 				break;
 			if (!best[f].ok || x.wall < best[f].wall)
 				best[f] = x;
@@ -555,8 +491,8 @@ int main(int argc, char **argv)
 			snprintf(refs, sizeof refs, "%s %s, %s %s", rn, r1, ln, r2);
 		fmt(s, sizeof s, best[f].ok ? best[f].wall : NAN, " s");
 		fmt(x, sizeof x, best[f].ok ? best[f].wall / ref[f] : NAN, "x");
-		fmt(rss, sizeof rss, best[f].ok ? best[f].rss / 1e9 : NAN, " GB");
-		fmt(rx, sizeof rx, best[f].ok ? best[f].rss / decoded[f] : NAN, "x");
+		fmt(rss, sizeof rss, best[f].ok ? best[f].rss_bytes / 1e9 : NAN, " GB");
+		fmt(rx, sizeof rx, best[f].ok ? best[f].rss_bytes / decoded[f] : NAN, "x");
 		printf("%-6s %9.1f %7.0f MB  %-26s %9s %7s %8s %7s\n", form_name[f], files[f] / 1e6, decoded[f] / 1e6, refs,
 		       s, x, rss, rx);
 	}
@@ -588,9 +524,9 @@ int main(int argc, char **argv)
 	       !best[F_JPEG].ok || isnan(ref[F_JPEG]) ? "-" : best[F_JPEG].wall <= TARGET_JPEG_X * ref[F_JPEG] ? "met" : "not met",
 	       TARGET_DNG_X,
 	       !best[F_DNG].ok || isnan(ref[F_DNG]) ? "-" : best[F_DNG].wall <= TARGET_DNG_X * ref[F_DNG] ? "met" : "not met",
-	       TARGET_RSS_X, best[F_JPEG].ok && best[F_JPEG].rss <= TARGET_RSS_X * decoded[F_JPEG] ? "JPEG met" : "JPEG not met",
-	       best[F_PNG].ok && best[F_PNG].rss <= TARGET_RSS_X * decoded[F_PNG] ? "PNG16 met" : "PNG16 not met",
-	       best[F_DNG].ok && best[F_DNG].rss <= TARGET_RSS_X * decoded[F_DNG] ? "DNG met" : "DNG not met");
+	       TARGET_RSS_X, best[F_JPEG].ok && best[F_JPEG].rss_bytes <= TARGET_RSS_X * decoded[F_JPEG] ? "JPEG met" : "JPEG not met",
+	       best[F_PNG].ok && best[F_PNG].rss_bytes <= TARGET_RSS_X * decoded[F_PNG] ? "PNG16 met" : "PNG16 not met",
+	       best[F_DNG].ok && best[F_DNG].rss_bytes <= TARGET_RSS_X * decoded[F_DNG] ? "DNG met" : "DNG not met");
 	gen_fini(&g);
 	return 0;
 }

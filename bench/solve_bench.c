@@ -52,6 +52,7 @@ static int g_kernel = PS_KERNEL_AUTO; /* the one ps_solve picked */
  * for sample. */
 
 #include "benchgen.h"
+#include "benchsolve.h"
 
 static inline uint32_t hash3(uint32_t a, uint32_t b, uint32_t c)
 {
@@ -313,21 +314,6 @@ static double read_floor(const void *base, size_t count, int bytes, int reps)
 
 /* ---- running swatch solve in a child ----------------------------------------------------- */
 
-struct run {
-	double load, calibrate, solve, flatten, matte, height, tile, export_maps, export_files,
-		finish, total;
-	int have_finish_split;
-	double rss_bytes;
-	double folder_bytes;        /* material.json's folder_bytes (NAN: not recorded) */
-	int ok;
-};
-
-static double num(json_t *o, const char *key)
-{
-	json_t *v = json_object_get(o, key);
-	return json_is_number(v) ? json_number_value(v) : NAN;
-}
-
 #define SOLVE_RUNS 3
 
 /* Each stage's time the least of best's and r's, the peak RSS the larger (first: r as is). */
@@ -346,61 +332,6 @@ static void run_best(struct run *best, const struct run *r, int first)
 			*b[i] = *v[i];
 	if (r->rss_bytes > best->rss_bytes)
 		best->rss_bytes = r->rss_bytes;
-}
-
-static int run_solve(const char *scandir, const char *outdir, struct run *r)
-{
-	memset(r, 0, sizeof *r);
-	char exe[PATH_MAX + 16];
-	snprintf(exe, sizeof exe, "%s/swatch", g_build);
-	fflush(stdout);
-	pid_t pid = fork();
-	if (pid < 0)
-		return -1;
-	if (pid == 0) {
-		execl(exe, exe, "solve", scandir, "-o", outdir, "--no-preview", "-q", (char *)NULL);
-		fprintf(stderr, "solve_bench: %s: %s\n", exe, strerror(errno));
-		_exit(127);
-	}
-	int status;
-	struct rusage ru;
-	if (wait4(pid, &status, 0, &ru) != pid)
-		return -1;
-	if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-		fprintf(stderr, "solve_bench: swatch solve %s failed (status %d)\n", scandir, status);
-		return -1;
-	}
-	r->rss_bytes = (double)ru.ru_maxrss * 1024.0;
-	char path[PATH_MAX + 32];
-	snprintf(path, sizeof path, "%s/material.json", outdir);
-	json_error_t je;
-	json_t *m = json_load_file(path, 0, &je);
-	if (!m) {
-		fprintf(stderr, "solve_bench: %s: %s\n", path, je.text);
-		return -1;
-	}
-	json_t *t = json_object_get(m, "timings");
-	r->load = num(t, "load");
-	r->calibrate = num(t, "calibrate");
-	r->solve = num(t, "solve");
-	r->flatten = num(t, "flatten");
-	r->finish = num(t, "finish");
-	r->export_maps = num(t, "export");
-	r->total = num(t, "total");
-	r->folder_bytes = num(m, "folder_bytes");
-	/* the finish stages (tile branch) time themselves under finish.timings */
-	json_t *ft = json_object_get(json_object_get(m, "finish"), "timings");
-	r->matte = r->height = r->tile = r->export_files = NAN;
-	if (json_is_object(ft)) {
-		r->have_finish_split = 1;
-		r->matte = num(ft, "matte_s");
-		r->height = num(ft, "height_s");
-		r->tile = num(ft, "tile_s");
-		r->export_files = num(ft, "export_s");
-	}
-	json_decref(m);
-	r->ok = 1;
-	return 0;
 }
 
 /* ---- numpy ------------------------------------------------------------------------------- */
@@ -888,7 +819,7 @@ int main(int argc, char **argv)
 		 * best of SOLVE_RUNS, as the floor is a best of its runs */
 		for (int rep = 0; rep < SOLVE_RUNS; rep++) {
 			struct run one;
-			if (run_solve(dir, out, &one))
+			if (run_solve_exe(g_build, dir, out, 0, &one))
 				return 1;
 			run_best(&r->run, &one, rep == 0);
 		}
