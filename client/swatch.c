@@ -12,7 +12,7 @@ static const struct {
 } commands[] = {
 	{ "solve", cmd_solve, "solve SCANDIR [-o DIR] [--calib calib.json] [options]  normals, albedo, tiles, material files" },
 	{ "solve", cmd_solve, "solve --all DIR [--failed] [--jobs N] [options]   every scan folder in DIR, with a summary" },
-	{ "calibrate", cmd_calibrate, "calibrate SCANDIR [-o calib.json]              light directions from the chrome sphere" },
+	{ "calibrate", cmd_calibrate, "calibrate SCANDIR [-o calib.json]              the lights (directions, lamp positions) from the bead" },
 	{ "render", cmd_render, "render MATERIAL [-o preview.png] [options]       preview of the material on cloth" },
 	{ "check", cmd_check, "check SCANDIR [-o DIR]                          leave-one-light-out relighting check" },
 	{ "export", cmd_export, "export MATERIAL -o NAME.glb|NAME.zip              one file to send: GLB, or glTF+MaterialX zip" },
