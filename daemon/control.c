@@ -84,7 +84,7 @@ static void task_run(void *arg)
 		return;
 	}
 	if (t->kind == RT_LIVE) {
-		t->rc = live_frame_take(&d->camera, cfg_dbl(d->cfg, "solve.saturation"), &t->live, &t->err);
+		t->rc = live_frame_take(&d->camera, cfg_dbl(d->cfg, "camera.focal_px"), &t->live, &t->err);
 		return;
 	}
 	if (t->kind == RT_TESTSHOT) {

@@ -100,7 +100,7 @@ static void dot(struct img *im, int x, int y, const unsigned char rgb[3])
 	memcpy(p, rgb, 3);
 }
 
-int live_frame_from(const struct img *src, double saturation, struct live_frame *out, struct sw_err *err)
+int live_frame_from(const struct img *src, double focal_px, struct live_frame *out, struct sw_err *err)
 {
 	memset(out, 0, sizeof *out);
 	struct img fl = { 0 }, sm = { 0 }, rgb = { 0 }, u8 = { 0 };
@@ -133,7 +133,7 @@ int live_frame_from(const struct img *src, double saturation, struct live_frame 
 	}
 	struct testshot t;
 	memset(&t, 0, sizeof t);
-	testshot_find_bead(src, saturation, 0, &t);
+	testshot_find_bead(src, focal_px, &t);
 	out->bead = t.bead;
 	snprintf(out->bead_error, sizeof out->bead_error, "%s", t.bead_error);
 	if (t.bead) {
@@ -192,7 +192,7 @@ out:
 	return rc;
 }
 
-int live_frame_take(struct camera *c, double saturation, struct live_frame *out, struct sw_err *err)
+int live_frame_take(struct camera *c, double focal_px, struct live_frame *out, struct sw_err *err)
 {
 	struct cam_file f;
 	memset(out, 0, sizeof *out);
@@ -201,8 +201,12 @@ int live_frame_take(struct camera *c, double saturation, struct live_frame *out,
 	struct img im = { 0 };
 	int rc = img_decode(f.data, f.size, f.name[0] ? f.name : "preview", &im, err);
 	free(f.data);
+	/* the focal length in the preview's pixels, when the camera tells its frames' width */
+	struct cam_frame_info fi;
+	struct sw_err ferr;
+	double fp = rc == 0 && focal_px > 0 && camera_frame_info(c, &fi, &ferr) == 0 && fi.w > 0 ? focal_px * im.w / fi.w : 0;
 	if (rc == 0)
-		rc = live_frame_from(&im, saturation, out, err);
+		rc = live_frame_from(&im, fp, out, err);
 	img_free(&im);
 	return rc;
 }

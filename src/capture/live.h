@@ -2,7 +2,8 @@
  * camera's preview (camera_preview: libgphoto2's capture preview; the mock camera's replay
  * frames), reduced to at most LIVE_MAX_PX a side, with the swatch outlined in green (the
  * bounding box of the largest region brighter than Otsu's threshold of the luminance) and
- * the chrome bead in red when the sphere finder finds it in the frame, as a JPEG. */
+ * the chrome bead's image circle in red when it is found in the frame (beadfind.h), as a
+ * JPEG. */
 #ifndef SW_LIVE_H
 #define SW_LIVE_H
 
@@ -26,10 +27,12 @@ struct live_frame {
 	char bead_error[256];
 };
 
-/* One preview from c, measured and outlined. Returns 0, or -1 with err. */
-int live_frame_take(struct camera *c, double saturation, struct live_frame *out, struct sw_err *err);
-/* The same from a decoded image (tests). */
-int live_frame_from(const struct img *im, double saturation, struct live_frame *out, struct sw_err *err);
+/* One preview from c, measured and outlined. focal_px: the full frame's focal length in pixels
+ * (camera.focal_px, 0 unknown), scaled to the preview by the camera's frame width
+ * (camera_frame_info; unknown: the bead's circle found orthographic). Returns 0, or -1 with err. */
+int live_frame_take(struct camera *c, double focal_px, struct live_frame *out, struct sw_err *err);
+/* The same from a decoded image (tests); focal_px in its pixels, 0 unknown. */
+int live_frame_from(const struct img *im, double focal_px, struct live_frame *out, struct sw_err *err);
 void live_frame_free(struct live_frame *f);
 
 #endif

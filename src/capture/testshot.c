@@ -6,8 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "solve/calib.h"
-#include "solve/frames.h"
+#include "capture/beadfind.h"
 
 static double sample(const struct img *im, size_t i)
 {
@@ -24,30 +23,18 @@ static int cmp_double(const void *a, const void *b)
 	return (x > y) - (x < y);
 }
 
-void testshot_find_bead(const struct img *frame, double saturation, double focal_px, struct testshot *t)
+void testshot_find_bead(const struct img *frame, double focal_px, struct testshot *t)
 {
-	struct ps_frames f;
+	struct bead_found b;
 	struct sw_err e = { { 0 }, 0 };
-	memset(&f, 0, sizeof f);
-	struct scan s;
-	memset(&s, 0, sizeof s);
-	struct calib c;
-	memset(&c, 0, sizeof c);
-	/* the stack wants three lights: the one frame stands for each (one highlight) */
-	struct img_meta meta;
-	memset(&meta, 0, sizeof meta);
-	int ok = frames_begin(&f, 3, 0, frame->type == IMG_U8, saturation, &e) == 0;
-	for (int k = 0; ok && k < 3; k++)
-		ok = frames_add_image(&f, k, frame, 0, &meta, "the test frame", &e) == 0;
-	if (ok && calib_find_sphere(&f, &s, NULL, focal_px, &c, &e) == 0) {
+	if (bead_find_frame(frame, focal_px, &b, &e) == 0) {
 		t->bead = 1;
-		t->bead_center[0] = c.center[0];
-		t->bead_center[1] = c.center[1];
-		t->bead_radius = c.radius;
+		t->bead_center[0] = b.center[0];
+		t->bead_center[1] = b.center[1];
+		t->bead_radius = b.radius;
 	} else {
 		snprintf(t->bead_error, sizeof t->bead_error, "%s", e.msg[0] ? e.msg : "no bead found");
 	}
-	frames_free(&f);
 }
 
 int testshot_measure(const struct img *frame, double saturation, double focal_px, struct testshot *t,
@@ -62,7 +49,7 @@ int testshot_measure(const struct img *frame, double saturation, double focal_px
 	t->w = w;
 	t->h = h;
 	t->channels = ch;
-	testshot_find_bead(frame, saturation, focal_px, t);
+	testshot_find_bead(frame, focal_px, t);
 	/* the swatch: every pixel but the bead's disc (a margin of a fifth of its radius) */
 	double cx = t->bead_center[0], cy = t->bead_center[1], r2 = t->bead ? pow(t->bead_radius * 1.2, 2) : -1;
 	size_t n = (size_t)w * h, step = n > 2000000 ? n / 2000000 + 1 : 1, m = 0, all = 0;

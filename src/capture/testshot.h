@@ -29,10 +29,9 @@ struct testshot {
  * Returns 0, or -1 with err. */
 int testshot_measure(const struct img *frame, double saturation, double focal_px, struct testshot *t,
 		     struct sw_err *err);
-/* The chrome bead in one frame through the calibration's sphere finder: sets t->bead and its
- * circle, or t->bead_error. That finder looks for a highlight standing out across lights, so
- * in one frame it often finds none. */
-void testshot_find_bead(const struct img *frame, double saturation, double focal_px, struct testshot *t);
+/* The chrome bead in one frame (beadfind.h: the lit lamp's highlight in the bead's dark disc;
+ * focal_px 0: orthographic): sets t->bead and its circle, or t->bead_error. */
+void testshot_find_bead(const struct img *frame, double focal_px, struct testshot *t);
 /* Light k alone on, one capture, every light off, the capture's first file decoded and
  * measured. Returns 0, or -1 with err (lights, camera, a file that does not decode). */
 int testshot_take(struct lights *l, struct camera *c, int k, double saturation, double focal_px,

@@ -553,7 +553,7 @@ static int bead_disc(struct bead *b, double *cx_out, double *cy_out, double *r_o
  * lit table and swatch, which look much like the table itself. The sphere whose horizon is
  * the disc (bcx, bcy, br): orthographic, radius sqrt(2) times it; under perspective, moved
  * and scaled until its horizon's image is the disc. */
-static void sphere_from_horizon(struct calib *c, double bcx, double bcy, double br)
+void calib_sphere_from_horizon(struct calib *c, double bcx, double bcy, double br)
 {
 	c->center[0] = bcx;
 	c->center[1] = bcy;
@@ -586,7 +586,7 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 	int rc = bead_seed(&b, err) || bead_region(&b, bead_threshold(&b), err) ||
 		 bead_disc(&b, &cx, &cy, &r, err) ? -1 : 0;
 	if (!rc)
-		sphere_from_horizon(c, cx, cy, r);
+		calib_sphere_from_horizon(c, cx, cy, r);
 	free(b.bx);
 	free(b.by);
 	free(b.reg);

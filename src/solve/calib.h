@@ -52,6 +52,11 @@ struct calib {
  * the horizon's place under perspective). Returns 0, or -1 with err "no sphere found ...". */
 int calib_find_sphere(const struct ps_frames *f, const struct scan *s, const float *mask,
 		      double focal_px, struct calib *c, struct sw_err *err);
+/* The sphere whose horizon (the edge of the dark disc a chrome bead shows in a dark room) is
+ * the circle (cx, cy) r: orthographic, r sqrt(2); under perspective (c->perspective, with
+ * c->focal_px, c->w and c->h set) moved and scaled until its horizon's image is that circle.
+ * Sets c's center, radius and sphere_from ("found"). */
+void calib_sphere_from_horizon(struct calib *c, double cx, double cy, double r);
 /* With c's sphere set: each light's highlight and direction. focal_px 0 means orthographic.
  * A light with no highlight or with two is an error naming it. */
 int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, struct sw_err *err);

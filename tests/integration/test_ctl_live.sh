@@ -2,13 +2,13 @@
 # swatchctl live over the real socket on the mock rig (its preview: the replay's light
 # frames in turn): -o FILE writes one JPEG at most 640 px a side with the swatch outlined in
 # green (its box inside the frame, the outline's pixels green in the file, read back by
-# djpeg when installed); on a terminal (script(1)) a file is refreshed frame after frame,
-# the place said; not on a terminal without -o, the frames go to the file too, said on
-# stderr; refused (busy) while a scan runs; the mock's frames change from call to call.
+# djpeg when installed) and the bead in red where synth's truth has it; on a terminal
+# (script(1)) a file is refreshed frame after frame, the place said; not on a terminal
+# without -o, the frames go to the file too, said on stderr; refused (busy) while a scan runs; the mock's frames change from call to call.
 . "$(dirname "$0")/lib.sh"
 
 "$B/swatch" synth -o "$T/replay" --size 768x512 >"$T/synth.log" 2>&1 || { echo "FAIL - swatch synth"; exit 1; }
-start_daemon -o camera.latency_ms=300
+start_daemon -o camera.latency_ms=300 -o camera.focal_px=768   # synth's lens: its width
 $CTL live -o "$T/one.jpg" >"$T/one.out"
 rc=$?
 cat "$T/one.out"
@@ -24,6 +24,18 @@ x, y, w, h = r["swatch"]["box"]
 assert r["swatch"]["found"] and x >= 0 and y >= 0 and x + w <= 640 and y + h <= 427, r["swatch"]
 # synth's swatch covers most of the frame, the sphere in a corner aside
 assert w * h > 0.3 * 640 * 427, r["swatch"]
+PY
+check "the bead found in the frame where synth's truth says (scaled to 640: centre 1.5 px, radius 6%)" python3 - "$T/two.json" "$T/replay/truth/lights.json" <<'PY'
+import json, sys
+r = json.loads(open(sys.argv[1]).read().splitlines()[0])
+b = r["bead"]
+assert b["found"], b
+sp = json.load(open(sys.argv[2]))["sphere"]
+s = 640 / 768
+(tx, ty), tr = [c * s for c in sp["center"]], sp["radius"] * s
+(x, y), rr = b["center"], b["radius"]
+print("bead (%.1f, %.1f) r %.1f; synth's, scaled: (%.1f, %.1f) r %.1f" % (x, y, rr, tx, ty, tr))
+assert ((x - tx) ** 2 + (y - ty) ** 2) ** 0.5 < 1.5 and abs(rr / tr - 1) < 0.06
 PY
 if command -v djpeg >/dev/null; then
 	djpeg -pnm "$T/two.jpg" >"$T/two.ppm"
@@ -41,6 +53,23 @@ for xx in range(x + 2, x + bw - 2):
     R, G, B = px[i], px[i + 1], px[i + 2]
     green += G > 180 and R < 110 and B < 110
 assert green > 0.8 * (bw - 4), (green, bw)
+PY
+	check "the bead's outline is drawn: red pixels on its circle" python3 - "$T/two.ppm" "$T/two.json" <<'PY'
+import json, math, sys
+data = open(sys.argv[1], "rb").read()
+parts = data.split(b"\n", 3)
+w, h = map(int, parts[1].split())
+px = parts[3]
+b = json.loads(open(sys.argv[2]).read().splitlines()[0])["bead"]
+(cx, cy), r = b["center"], b["radius"]
+red = n = 0
+for a in range(0, 360, 5):
+    x, y = round(cx + (r + 0.5) * math.cos(math.radians(a))), round(cy + (r + 0.5) * math.sin(math.radians(a)))
+    if 0 <= x < w and 0 <= y < h:
+        i = 3 * (y * w + x)
+        n += 1
+        red += px[i] > 180 and px[i + 1] < 110 and px[i + 2] < 110
+assert n > 36 and red > 0.8 * n, (red, n)
 PY
 else
 	echo "note: djpeg absent: the outline's pixels are not checked"

@@ -1,24 +1,34 @@
 #!/bin/sh
 # swatchctl test-shot [--light N] over the real socket on the mock rig (its replay frames):
 # per channel the clipped fraction, headroom and black level, a focus measure, the bead
-# line (mkscan's scan has none: not found, said why); the lights all off after.
+# line (found in one frame of synth's scan where its truth says; mkscan's scan has none:
+# not found, said why); the lights all off after.
 # (The focus figure's response to blur: tests/unit/test_testshot.c.) scan.preflight = true refuses a scan
 # whose light 0 frame clips (mkscan --saturate 0), naming the light and channels, nothing
 # created; a scan that does not clip starts.
 . "$(dirname "$0")/lib.sh"
 
 "$B/swatch" synth -o "$T/replay" --size 384x256 >"$T/synth.log" 2>&1 || { echo "FAIL - swatch synth"; exit 1; }
-start_daemon
+start_daemon -o camera.focal_px=384   # synth's lens: its width
 $CTL test-shot --light 2 >"$T/ts.out"
 rc=$?
 cat "$T/ts.out"
 check "test-shot --light 2: exit 0 (nothing clips)" [ $rc -eq 0 ]
 check "it names the light and the size" grep -qx 'test shot under light 2: 384x256' "$T/ts.out"
 check "a row per channel" [ "$(grep -c '^  [RGB]  *[0-9.]*%  *[-0-9.]* stops  *[0-9.]*$' "$T/ts.out")" -eq 3 ]
-# the bead: said either way (found at..., or NOT FOUND with the finder's reason); the sphere
-# finder looks for a highlight standing out across several lights, which one frame of
-# synth's scan does not give: finding it in one frame is unfinished (not asserted here)
+# the bead: said either way (found at..., or NOT FOUND with the finder's reason); in one frame
+# of synth's scan it is found where synth's truth says its image circle is
 check "the bead line says found or why not" grep -q '^  bead:    \(found at (\|NOT FOUND: \)' "$T/ts.out"
+check "the bead found in the one frame, at synth's sphere (centre within 1.5 px, radius 6%)" python3 - "$T/ts.out" "$T/replay/truth/lights.json" <<'PY'
+import json, re, sys
+m = re.search(r"^  bead:    found at \(([-0-9.]+), ([-0-9.]+)\), radius ([0-9.]+) px$", open(sys.argv[1]).read(), re.M)
+assert m, "not found"
+x, y, r = map(float, m.groups())
+sp = json.load(open(sys.argv[2]))["sphere"]
+(tx, ty), tr = sp["center"], sp["radius"]
+print("bead (%.1f, %.1f) r %.1f; synth's (%.1f, %.1f) r %.1f" % (x, y, r, tx, ty, tr))
+assert ((x - tx) ** 2 + (y - ty) ** 2) ** 0.5 < 1.5 and abs(r / tr - 1) < 0.06
+PY
 check "the exposure does not clip" grep -qx '  exposure: does not clip the swatch' "$T/ts.out"
 check "the trace: light 2 alone on for the capture, all off after" sh -c "tail -n 3 '$T/trace' | tr '\n' '|' | grep -q '^lights 4|capture light 2|lights 0|\$'"
 $CTL --json test-shot --light 2 >"$T/ts.json"
