@@ -136,7 +136,8 @@ static const struct ctl_cmd commands[] = {
 	  "frames) at most 640 px a side, the swatch outlined in green, the chrome bead in red\n"
 	  "when found, under whatever lights are on ('swatchctl lights K' first); -o writes one\n"
 	  "frame; on a terminal an image file is refreshed about 3 times a second (it says where:\n"
-	  "open it in a viewer that reloads) until Ctrl-C\n", live_opts, 0, NULL },
+	  "open it in a viewer that reloads) until Ctrl-C. A camera libgphoto2 has no live view\n"
+	  "for (a Nikon without StartLiveView, a generic PTP camera) is an error naming it\n", live_opts, 0, NULL },
 	{ "test-shot", "[--light N]", "one full frame under one light: exposure, black level, focus, bead",
 	  "per channel: the fraction of the swatch's pixels clipped (at solve.saturation), the\n"
 	  "headroom from its 99.9th percentile to full scale in stops, the black level (the\n"

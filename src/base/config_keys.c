@@ -29,7 +29,7 @@ const struct cfg_key cfg_keys[] = {
 	P("scan.dir", "/var/lib/swatchd/scans", "folder holding one sub-folder per scan"),
 	I("scan.settle_ms", "150", 0, 60000, "wait after switching a light before the shutter fires"),
 	B("scan.dark_frame", "true", "shoot a frame with every light off and subtract it"),
-	B("scan.check_space", "true", "before a scan, refuse it when scan.dir has no room for its frames and maps (the camera's frame size, maps uncompressed)"),
+	B("scan.check_space", "true", "before a scan, refuse it when scan.dir has no room for its frames and maps (the camera's frame size, gphoto2's: its imagesize or last capture; maps uncompressed)"),
 	B("scan.check_frames", "true", "check each frame after download, while the next is shot (light fired, not saturated, camera still)"),
 	D("scan.check_min_gain", "1.05", 1.0, 100.0, "a lit frame must be this many times brighter than the dark frame"),
 	D("scan.check_max_saturated", "0.25", 0.0, 1.0, "largest fraction of saturated pixels in a frame"),

@@ -125,7 +125,7 @@ int seq_preflight(const struct seq_opts *o, struct lights *l, struct camera *c, 
 			return -1;
 		}
 	} else {
-		LOG_D("pre-flight: no free-space check: %s", ferr.msg);
+		LOG_W("pre-flight: no free-space check for this scan: %s", ferr.msg);
 	}
 	for (int i = 0; i < n; i++) {
 		struct cam_shot cs = {

@@ -50,6 +50,8 @@ struct gp2 {
 	pthread_t teardown;          /* closing a lost camera, while teardown_running */
 	int teardown_running;
 	int exposure_warned;         /* the "exposure unchecked" warning was given for this connection */
+	int last_w, last_h;          /* the last capture's frame since connecting (0: none yet) */
+	double last_bytes;           /* and its files' bytes */
 };
 
 /* The exposure keys, in the order of settings[], with the widget names cameras use. */
@@ -420,6 +422,8 @@ static int connect_camera(struct camera *c, struct gp2 *g, struct sw_err *err)
 	}
 	g->cam = cam;
 	g->exposure_warned = 0; /* a camera connected (again) is told about once more */
+	g->last_w = g->last_h = 0; /* (it may be another camera, or set otherwise) */
+	g->last_bytes = 0;
 	snprintf(g->found, sizeof g->found, "%s on %s", model, port);
 	snprintf(c->model, sizeof c->model, "%s", model);
 	set_capture_target_ram(g);
@@ -829,7 +833,7 @@ static uint32_t t32(const struct tiff *t, size_t o)
 
 struct exif_info {
 	double focal_mm, exposure_s;
-	uint32_t width;
+	uint32_t width, height;
 };
 
 static double t_rational(const struct tiff *t, size_t entry)
@@ -855,6 +859,8 @@ static void tiff_ifd(const struct tiff *t, size_t off, struct exif_info *x, int 
 			x->exposure_s = t_rational(t, e);
 		else if (tag == 0xA002 && !x->width)
 			x->width = type == 3 ? t16(t, e + 8) : t32(t, e + 8);
+		else if (tag == 0xA003 && !x->height)
+			x->height = type == 3 ? t16(t, e + 8) : t32(t, e + 8);
 	}
 }
 
@@ -901,6 +907,39 @@ static void read_exif(const unsigned char *p, size_t n, struct exif_info *x)
 	} else {
 		parse_tiff(p, n, x);
 	}
+}
+
+/* A frame file's size in pixels: a PNG's IHDR, a JPEG's start of frame, else the EXIF
+ * pixel dimensions (a TIFF-based RAW). 0 when it cannot tell. */
+static int file_dims(const unsigned char *p, size_t n, int *w, int *h)
+{
+	*w = *h = 0;
+	if (n >= 24 && memcmp(p, "\x89PNG\r\n\x1a\n", 8) == 0 && memcmp(p + 12, "IHDR", 4) == 0) {
+		*w = (int)((uint32_t)p[16] << 24 | p[17] << 16 | p[18] << 8 | p[19]);
+		*h = (int)((uint32_t)p[20] << 24 | p[21] << 16 | p[22] << 8 | p[23]);
+	} else if (n > 4 && p[0] == 0xff && p[1] == 0xd8) {
+		size_t o = 2;
+		while (o + 9 <= n && p[o] == 0xff) {
+			unsigned m = p[o + 1];
+			size_t len = (size_t)p[o + 2] << 8 | p[o + 3];
+			if (m >= 0xc0 && m <= 0xcf && m != 0xc4 && m != 0xc8 && m != 0xcc) {
+				*h = p[o + 5] << 8 | p[o + 6];
+				*w = p[o + 7] << 8 | p[o + 8];
+				break;
+			}
+			if (m == 0xda || m == 0xd9 || len < 2)
+				break;
+			o += 2 + len;
+		}
+	} else {
+		struct exif_info x = { 0 };
+		read_exif(p, n, &x);
+		*w = (int)x.width;
+		*h = (int)x.height;
+	}
+	if (*w <= 0 || *h <= 0)
+		*w = *h = 0;
+	return *w > 0;
 }
 
 /* The scan's color from one file: RAW and 16-bit PNG/TIFF are linear, JPEG and 8-bit PNG sRGB.
@@ -1217,6 +1256,19 @@ static int camera_gphoto2_capture(struct camera *c, const struct cam_shot *shot,
 			focal_px = x.focal_mm / g->sensor_width_mm * x.width;
 		out->focal_px = focal_px;
 		snprintf(out->color, sizeof out->color, "%s", color ? color : "");
+		/* the frame's size and the shot's bytes, for the next pre-flight's free-space check */
+		double bytes = 0;
+		int fw = 0, fh = 0;
+		for (int i = 0; i < out->nfiles; i++) {
+			bytes += (double)out->files[i].size;
+			if (!fw)
+				file_dims(out->files[i].data, out->files[i].size, &fw, &fh);
+		}
+		if (fw) {
+			g->last_w = fw;
+			g->last_h = fh;
+			g->last_bytes = bytes;
+		}
 		LOG_D("camera: capture %d: %d file(s) in %.0f ms, color %s, focal %.1f mm (%.1f px)",
 		      shot->index, out->nfiles, (sw_now() - t0) * 1000.0, color ? color : "?",
 		      x.focal_mm, focal_px);
@@ -1240,6 +1292,13 @@ static int camera_gphoto2_preview(struct camera *c, struct cam_file *out, struct
 	g->cancel_at = sw_now() + g->timeout_ms / 1000.0;
 	rc = gp_camera_capture_preview(g->cam, f, g->ctx);
 	g->cancel_at = 0;
+	if (rc == GP_ERROR_NOT_SUPPORTED) {
+		gp_file_unref(f);
+		sw_err_set(err, "%s has none through libgphoto2 (its capture preview is not supported%s%s)",
+			   g->found, g->ctx_msg[0] ? ": " : "", g->ctx_msg);
+		g->ctx_msg[0] = '\0';
+		return -1;
+	}
 	if (rc < GP_OK) {
 		gp_file_unref(f);
 		return gp_fail(g, err, rc, "live view (capture preview)");
@@ -1266,8 +1325,49 @@ static int camera_gphoto2_preview(struct camera *c, struct cam_file *out, struct
 	return 0;
 }
 
+/* The frames a shot brings, for the free-space pre-flight: their size from the camera's
+ * "imagesize" setting when it reads WIDTHxHEIGHT (PTP's ImageSize, e.g. a Nikon's
+ * "6016x4016"), with the last capture's bytes when that capture was of that size; else the
+ * last capture's size and bytes since the camera connected; else an error saying why not
+ * (no such setting, or one that names sizes as words, like Sony's and Canon's "Large"). */
+static int camera_gphoto2_frame_info(struct camera *c, struct cam_frame_info *fi, struct sw_err *err)
+{
+	struct gp2 *g = c->priv;
+	memset(fi, 0, sizeof *fi);
+	if (!g->cam)
+		return sw_err_set(err, "camera is absent");
+	struct pipe_guard pg;
+	guard_begin(&pg);
+	char v[64], why[300];
+	struct sw_err e = { { 0 }, 0 };
+	int rc = read_setting(g, "imagesize", 1, v, sizeof v, &e), w = 0, h = 0;
+	char tail = 0;
+	g->ctx_msg[0] = '\0';
+	guard_end(&pg);
+	if (rc == 0 && sscanf(v, "%dx%d%c", &w, &h, &tail) == 2 && w > 0 && h > 0) {
+		fi->w = w;
+		fi->h = h;
+		fi->file_bytes = g->last_w == w && g->last_h == h ? g->last_bytes : 0;
+		return 0;
+	}
+	if (rc == 0)
+		snprintf(why, sizeof why, "the camera's imagesize is \"%s\", not WIDTHxHEIGHT", v);
+	else
+		snprintf(why, sizeof why, "%s", e.msg);
+	if (g->last_w) {
+		fi->w = g->last_w;
+		fi->h = g->last_h;
+		fi->file_bytes = g->last_bytes;
+		LOG_D("camera: %s: the frames' size from the last capture, %dx%d", why, fi->w, fi->h);
+		return 0;
+	}
+	return sw_err_set(err, "%s, and nothing was captured since it connected: its frames' size is not known "
+			  "(it is after the first capture)", why);
+}
+
 const struct camera_ops camera_gphoto2_ops = {
 	.preview = camera_gphoto2_preview,
+	.frame_info = camera_gphoto2_frame_info,
 	.name = "gphoto2",
 	.open = camera_gphoto2_open,
 	.prepare = camera_gphoto2_prepare,

@@ -5,7 +5,8 @@
  * library; GetObject's data can be paced like a camera's link and cut halfway. A personality
  * (--personality) shapes its DeviceInfo and device properties like a Canon EOS, a Nikon, a Sony
  * or a bare PTP camera, so that libgphoto2's ptp2 driver builds that camera's settings; the
- * properties can be made odd (no enumeration, a range, no choices, read-only). Written from the
+ * properties can be made odd (no enumeration, a range, no choices, read-only); the Sony one
+ * answers libgphoto2's capture preview (its live-view object). Written from the
  * PTP (ISO 15740) and PTP/IP (CIPA DC-005) layouts; one client at a time, single-threaded,
  * poll(2) driven. Run with --help for the flags. */
 #ifndef _GNU_SOURCE
@@ -62,10 +63,10 @@ enum {
 	OFC_DNG = 0x3811,
 };
 
-enum { DTC_UINT16 = 0x0004, DTC_UINT32 = 0x0006 };
+enum { DTC_UINT16 = 0x0004, DTC_UINT32 = 0x0006, DTC_STR = 0xFFFF };
 
 enum {
-	DPC_WhiteBalance = 0x5005, DPC_FNumber = 0x5007, DPC_ExposureTime = 0x500D,
+	DPC_ImageSize = 0x5003, DPC_WhiteBalance = 0x5005, DPC_FNumber = 0x5007, DPC_ExposureTime = 0x500D,
 	DPC_ExposureProgramMode = 0x500E, DPC_ExposureIndex = 0x500F,
 	/* Canon EOS */
 	DPC_CANON_EOS_Aperture = 0xD101, DPC_CANON_EOS_ShutterSpeed = 0xD102,
@@ -92,7 +93,12 @@ struct frame {
 	char path[4096];
 	unsigned char *data;
 	size_t size;
+	unsigned char *jpeg;  /* a light frame as a JPEG (the file, or a JPEG in its "also"), or NULL */
+	size_t jpeg_size;
 };
+
+/* Sony's live-view object: GetObjectInfo, then GetObject of this handle gives the frame */
+#define SONY_LIVEVIEW 0xffffc002u
 
 struct obj {
 	int live;
@@ -113,6 +119,7 @@ struct prop {
 	int form;            /* FORM_ENUM with n choices; FORM_RANGE from choices[0] to [n-1] */
 	int readonly;        /* GetSet 0: the camera does not take a new value */
 	int iso;             /* the personality's ISO property (--iso-form applies) */
+	char strs[4][32];    /* DTC_STR: the values; def, cur and choices index them */
 };
 
 /* What DeviceInfo says the camera is; libgphoto2 picks its vendor's settings from it. */
@@ -163,6 +170,9 @@ struct vcam {
 	long captures;       /* accepted InitiateCapture requests since start */
 	long busy_left;
 	long getobjects;     /* GetObject requests since start */
+	long previews;       /* live-view frames given */
+	long preview_at;     /* the frame the next live-view frame is looked for from */
+	uint32_t image_w, image_h; /* --image-size: the ImageSize said, 0: the frames' */
 
 	struct obj objs[MAX_OBJS];
 	uint32_t next_handle;
@@ -592,6 +602,22 @@ static void load_scan(struct vcam *v)
 		snprintf(f->path, sizeof f->path, "%s/%s", v->scan,
 			 json_string_value(json_object_get(fr, "file")));
 		f->data = slurp(f->path, &f->size);
+		int lit = rank[best] >= 1 && rank[best] < 1001; /* a light frame: live view's */
+		const char *dot = strrchr(f->path, '.');
+		if (lit && dot && (!strcasecmp(dot, ".jpg") || !strcasecmp(dot, ".jpeg"))) {
+			f->jpeg = f->data;
+			f->jpeg_size = f->size;
+		}
+		json_t *also = json_object_get(fr, "also");
+		for (size_t a = 0; lit && !f->jpeg && a < json_array_size(also); a++) {
+			const char *af = json_string_value(json_array_get(also, a));
+			const char *ad = af ? strrchr(af, '.') : NULL;
+			if (ad && (!strcasecmp(ad, ".jpg") || !strcasecmp(ad, ".jpeg"))) {
+				char ap[8192];
+				snprintf(ap, sizeof ap, "%s/%s", v->scan, af);
+				f->jpeg = slurp(ap, &f->jpeg_size);
+			}
+		}
 		rank[best] = -1;
 	}
 	free(rank);
@@ -677,7 +703,9 @@ static struct prop *prop_find(struct vcam *v, uint16_t code)
 
 static void b_propval(struct buf *b, const struct prop *p, uint32_t x)
 {
-	if (p->type == DTC_UINT16)
+	if (p->type == DTC_STR)
+		b_str(b, p->strs[x < 4 ? x : 0]);
+	else if (p->type == DTC_UINT16)
 		b_u16(b, (uint16_t)x);
 	else
 		b_u32(b, x);
@@ -797,6 +825,56 @@ static void op_object_info(struct vcam *v, uint32_t tid, uint32_t h)
 	free(b.p);
 }
 
+/* Sony's live view (libgphoto2's camera_capture_preview for PTP_VENDOR_SONY): the object
+ * 0xffffc002's info, then its data: an offset to the JPEG (8), the JPEG's size, the JPEG, of
+ * the scan's light frames in turn (those that are or have a JPEG). Other personalities have no such
+ * object (a Nikon without StartLiveView, a bare PTP camera: libgphoto2 says it has none). */
+static int op_liveview(struct vcam *v, uint32_t tid, int info_only)
+{
+	if (strcmp(v->pers->name, "sony"))
+		return 0;
+	struct frame *f = NULL;
+	long at = 0;
+	for (int i = 0; i < v->nframes && !f; i++) {
+		at = (v->preview_at + i) % v->nframes;
+		f = v->frames[at].jpeg ? &v->frames[at] : NULL;
+	}
+	if (!f) {
+		vlog(v, "  live view: no light frame of the scan is or has a JPEG");
+		send_response(v, RC_GeneralError, tid, 0, NULL);
+		return 1;
+	}
+	struct buf b = { 0 };
+	if (info_only) {
+		b_u32(&b, STORAGE_ID);
+		b_u16(&b, OFC_JPEG);
+		b_u16(&b, 0);
+		b_u32(&b, (uint32_t)(f->jpeg_size + 8));
+		b_u16(&b, 0);            /* no thumbnail */
+		for (int i = 0; i < 7; i++)
+			b_u32(&b, 0);    /* thumb size and dims, dims, depth, parent: none */
+		b_u16(&b, 0);
+		b_u32(&b, 0);
+		b_u32(&b, 0);
+		b_str(&b, "liveview.jpg");
+		b_str(&b, "");
+		b_str(&b, "");
+		b_str(&b, "");
+	} else {
+		b_u32(&b, 8);
+		b_u32(&b, (uint32_t)f->jpeg_size);
+		b_bytes(&b, f->jpeg, f->jpeg_size);
+		printf("live view %ld: %s\n", v->previews, f->path);
+		fflush(stdout);
+		v->previews++;
+		v->preview_at = at + 1;
+	}
+	if (!send_data(v, tid, b.p, b.len))
+		send_response(v, RC_OK, tid, 0, NULL);
+	free(b.p);
+	return 1;
+}
+
 static void op_prop_desc(struct vcam *v, uint32_t tid, uint16_t code, int value_only)
 {
 	struct prop *p = prop_find(v, code);
@@ -834,6 +912,26 @@ static void op_set_prop(struct vcam *v, uint32_t tid, uint16_t code, const unsig
 	struct prop *p = prop_find(v, code);
 	if (!p) {
 		send_response(v, RC_DevicePropNotSupported, tid, 0, NULL);
+		return;
+	}
+	if (p->type == DTC_STR) { /* a PTP string: its UCS-2 units' count, the units */
+		char got[32] = "";
+		size_t units = n ? d[0] : 0;
+		if (n < 1 + 2 * units || units > sizeof got) {
+			send_response(v, RC_InvalidDevicePropFormat, tid, 0, NULL);
+			return;
+		}
+		for (size_t i = 0; i + 1 < units; i++)
+			got[i] = (char)d[1 + 2 * i];
+		for (int i = 0; i < p->n && !p->readonly; i++)
+			if (!strcmp(p->strs[i], got)) {
+				p->cur = (uint32_t)i;
+				printf("property 0x%04x = %s\n", code, got);
+				fflush(stdout);
+				send_response(v, RC_OK, tid, 0, NULL);
+				return;
+			}
+		send_response(v, p->readonly ? RC_AccessDenied : RC_InvalidDevicePropValue, tid, 0, NULL);
 		return;
 	}
 	size_t want = p->type == DTC_UINT16 ? 2 : 4;
@@ -977,9 +1075,12 @@ static void dispatch(struct vcam *v, uint16_t code, uint32_t tid, const uint32_t
 		op_handles(v, tid, code == OC_GetNumObjects, p0, p1);
 		break;
 	case OC_GetObjectInfo:
-		op_object_info(v, tid, p0);
+		if (p0 != SONY_LIVEVIEW || !op_liveview(v, tid, 1))
+			op_object_info(v, tid, p0);
 		break;
 	case OC_GetObject: {
+		if (p0 == SONY_LIVEVIEW && op_liveview(v, tid, 0))
+			break;
 		struct obj *o = obj_find(v, p0);
 		if (!o) {
 			send_response(v, RC_InvalidObjectHandle, tid, 0, NULL);
@@ -1171,6 +1272,17 @@ static void setup_props(struct vcam *v, int mode, int iso_form, int readonly)
 		add_prop(v, DPC_FNumber, DTC_UINT16, 560, 560, 6, fnums);
 		add_prop(v, DPC_ExposureProgramMode, DTC_UINT16, 1, progs[mode], 4, progs);
 		add_prop(v, DPC_WhiteBalance, DTC_UINT16, 2, 2, 4, wbs);
+		/* ImageSize: the scan's frames' size (what a capture gives), half and a quarter of it */
+		uint32_t fw = v->image_w, fh = v->image_h, depth = 0;
+		for (int i = 0; i < v->nframes && !fw; i++)
+			png_dims(v->frames[i].data, v->frames[i].size, &fw, &fh, &depth);
+		if (fw) {
+			static const uint32_t idx[] = { 0, 1, 2 };
+			add_prop(v, DPC_ImageSize, DTC_STR, 0, 0, 3, idx);
+			struct prop *p = &v->props[v->nprops - 1];
+			for (int i = 0; i < 3; i++)
+				snprintf(p->strs[i], sizeof p->strs[i], "%ux%u", fw >> i, fh >> i);
+		}
 	} else if (!strcmp(name, "canon")) {
 		/* EOS property codes and Canon's value codes: ISO 100..3200, 1 s..1/125 s, f/2.8..16,
 		 * auto exposure mode P, TV, AV, Manual, Bulb */
@@ -1227,17 +1339,23 @@ static void usage(FILE *f)
 	      "  --mode MODE     exposure program: manual (default), auto, aperture, shutter\n"
 	      "  --personality P the camera's DeviceInfo and properties, which decide the settings\n"
 	      "                  libgphoto2 builds: vcam (default: standard PTP ISO, exposure time,\n"
-	      "                  f-number, exposure program, white balance; no vendor), canon (an\n"
+	      "                  f-number, exposure program, white balance, image size: the scan's\n"
+	      "                  PNG frames' WxH, half, a quarter; no vendor), canon (an\n"
 	      "                  EOS: MTP vendor id, manufacturer \"Canon Inc.\", EOS ISO, shutter\n"
 	      "                  speed, aperture and auto exposure mode codes), nikon (Nikon's\n"
-	      "                  vendor id and the standard properties), sony (Sony's vendor id,\n"
-	      "                  store destination, ISO and shutter speed codes, f-number,\n"
-	      "                  exposure program) or bare (no device properties at all). All\n"
-	      "                  capture with the standard InitiateCapture and events.\n"
+	      "                  vendor id and the standard properties, but no StartLiveView: no\n"
+	      "                  live view), sony (Sony's vendor id, store destination, ISO and\n"
+	      "                  shutter speed codes, f-number, exposure program, no image size;\n"
+	      "                  live view: the object 0xffffc002, the scan's light frames in turn as\n"
+	      "                  JPEGs, a frame's file or the JPEG in its \"also\") or bare (no\n"
+	      "                  device properties at all). All capture with the standard\n"
+	      "                  InitiateCapture and events; only sony has live view.\n"
 	      "  --iso-form F    the ISO property's form: enum (default), none (any value: a text\n"
 	      "                  setting), range (from the lowest to the highest value) or empty\n"
 	      "                  (an enumeration of no values)\n"
 	      "  --read-only     every device property is get-only (sets are refused)\n"
+	      "  --image-size WxH  the ImageSize property's current value (vcam, nikon: a camera\n"
+	      "                  set to a size other than the frames it serves)\n"
 	      "  --no-file       every capture completes without announcing a file\n"
 	      "  --object-format CODE  announce every object with this PTP format code (e.g.\n"
 	      "                  0xb999, one nobody knows); the name keeps the frame's extension\n"
@@ -1250,7 +1368,7 @@ static void usage(FILE *f)
 	      "                  may be negative); GetObject still sends the whole object\n"
 	      "  -v              log every operation to stderr\n"
 	      "Output lines: \"capture N: FILE\", \"deleted NAME\", \"property 0xCODE = VALUE\" (a set\n"
-	      "accepted), and one per fault injected.\n"
+	      "accepted), \"live view N: FILE\", and one per fault injected.\n"
 	      "The frame order restarts with every session; faults count captures since start\n"
 	      "(--drop-in-object counts GetObject requests).\n", f);
 }
@@ -1269,7 +1387,7 @@ int main(int argc, char **argv)
 		{ "no-complete", 0, 0, 'n' }, { "object-rate-mb-s", 1, 0, 'r' },
 		{ "drop-in-object", 1, 0, 'D' }, { "announce-delta", 1, 0, 'A' },
 		{ "personality", 1, 0, 'C' }, { "iso-form", 1, 0, 'I' }, { "read-only", 0, 0, 'R' },
-		{ "no-file", 0, 0, 'N' }, { "object-format", 1, 0, 'F' },
+		{ "no-file", 0, 0, 'N' }, { "object-format", 1, 0, 'F' }, { "image-size", 1, 0, 'S' },
 		{ "help", 0, 0, 'h' }, { 0, 0, 0, 0 },
 	};
 	int c;
@@ -1293,6 +1411,10 @@ int main(int argc, char **argv)
 		case 'R': readonly = 1; break;
 		case 'N': v.no_file = 1; break;
 		case 'F': v.object_format = strtol(optarg, NULL, 0); break;
+		case 'S':
+			if (sscanf(optarg, "%ux%u", &v.image_w, &v.image_h) != 2 || !v.image_w || !v.image_h)
+				die("--image-size takes WIDTHxHEIGHT");
+			break;
 		case 'v': v.verbose = 1; break;
 		case 'h': usage(stdout); return 0;
 		default: usage(stderr); return 2;
