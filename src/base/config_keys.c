@@ -37,6 +37,7 @@ const struct cfg_key cfg_keys[] = {
 	B("scan.preflight", "false", "a test shot under light 0 before each scan, which is refused when the exposure would clip the swatch (swatchctl test-shot)"),
 	D("scan.preflight_max_clipped", "0.005", 0.0, 1.0, "largest fraction of the swatch's pixels at full scale, in any channel, the pre-flight test shot accepts"),
 	B("scan.solve", "true", "run the solver when capture ends"),
+	B("scan.check_relight", "false", "after the solve, the leave-one-light-out relighting check into the scan's check folder, shown per light on the results page (some 12 solves: off by default)"),
 	E("scan.backdrop", "operator", "operator|backlight", "how backdrops are swapped for perforated fabric, operator (a black then a white card, every front light on) or backlight (the front lights off, the panel off then on)"),
 	B("scan.clean_frames", "false", "also shoot each backdrop without the swatch (perforated scans)"),
 	B("scan.perforated", "false", "scans are of perforated fabric unless a request says otherwise (the button's scans)"),

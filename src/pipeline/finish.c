@@ -13,6 +13,7 @@
 #include "maps/gltf.h"
 #include "maps/material.h"
 #include "maps/mtlx.h"
+#include "render/check.h"
 #include "solve/height.h"
 #include "solve/matte.h"
 #include "solve/tile.h"
@@ -394,4 +395,40 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 out:
 	material_free(&t);
 	return rc;
+}
+
+void finish_check(const char *scandir, const struct solve_opts *o, json_t *mj, json_t *warnings)
+{
+	char dir[PATH_MAX];
+	struct sw_err err = { { 0 }, 0 };
+	struct check_scan_opts co;
+	memset(&co, 0, sizeof co);
+	co.calib = o->calib;
+	co.shadow = o->shadow;
+	co.saturation = o->saturation;
+	co.threads = o->threads;
+	co.no_highlights = !o->highlights;
+	co.no_lobe = !o->lobe;
+	co.lobe = o->lobe;
+	struct check_result res;
+	double t0 = sw_now();
+	if (sw_path_join(dir, sizeof dir, scandir, "check") || check_scan(scandir, dir, &co, &res, NULL, &err)) {
+		if (!err.msg[0])
+			sw_err_set(&err, "%s/check: path too long", scandir);
+		json_object_set_new(mj, "check", json_pack("{s:s}", "error", err.msg));
+		json_array_append_new(warnings, json_sprintf("relighting check not made: %s", err.msg));
+		LOG_W("relighting check of %s: %s", scandir, err.msg);
+		return;
+	}
+	json_t *flagged = json_array();
+	for (int k = 0; k < res.n; k++)
+		if (res.lights[k].flagged)
+			json_array_append_new(flagged, json_integer(res.lights[k].index));
+	json_object_set_new(mj, "check", json_pack("{s:s, s:f, s:f, s:i, s:o, s:b, s:f}", "dir", "../check",
+						  "median_psnr", res.median_psnr, "min_psnr", res.min_psnr,
+						  "worst", res.lights[res.worst].index, "flagged", flagged,
+						  "ok", res.nflagged == 0, "seconds", sw_now() - t0));
+	if (res.nflagged)
+		json_array_append_new(warnings, json_sprintf("relighting check: %d light(s) flagged (%s/check/check.json)",
+							     res.nflagged, scandir));
 }

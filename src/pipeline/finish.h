@@ -18,4 +18,11 @@
 int finish_material(const struct scan *s, struct material *m, const struct solve_opts *o,
 		    const char *outdir, json_t *mj, struct sw_err *err);
 
+/* The leave-one-light-out relighting check of the scan (render/check.h: check_scan, as
+ * `swatch check` runs it, with o's solver settings) into scandir/check (check.json,
+ * check.png), where the results page finds it; mj's "check" gets its figures {"dir",
+ * "median_psnr", "min_psnr", "worst", "flagged": [lights], "ok", "seconds"}. A check that
+ * cannot run is not an error: mj's "check" holds "error" and a line joins warnings. */
+void finish_check(const char *scandir, const struct solve_opts *o, json_t *mj, json_t *warnings);
+
 #endif

@@ -266,7 +266,8 @@ static int put_check(FILE *f, const char *scandir, struct sw_err *err)
 	if (sw_path_join(cj, sizeof cj, scandir, "check/check.json") || !sw_exists(cj) ||
 	    sw_json_load(cj, &c, err)) {
 		fputs("<p id=\"check-none\">No leave-one-light-out check yet: <code>swatch check SCAN</code> "
-		      "makes one and writes this page again.</p></section>\n", f);
+		      "makes one and writes this page again (swatchd makes one after each scan's solve with "
+		      "<code>scan.check_relight = true</code>).</p></section>\n", f);
 		return 0;
 	}
 	fprintf(f, "<p>Each light left out in turn, predicted from the others (%s): median %.2f dB, "

@@ -53,6 +53,7 @@ void solve_opts_from_config(struct solve_opts *o, const struct sw_config *cfg)
 	o->roughness = cfg_dbl(cfg, "solve.roughness");
 	o->threads = (int)cfg_int(cfg, "solve.threads");
 	o->preview = cfg_bool(cfg, "solve.preview");
+	o->check = cfg_bool(cfg, "scan.check_relight");
 	struct sw_err ferr;
 	if (export_formats_parse(cfg_str(cfg, "export.formats"), &o->formats, &ferr))
 		o->formats = EXPORT_PNG; /* the schema admits only what parses */
@@ -108,6 +109,8 @@ static void plan_make(struct stage_plan *p, const struct solve_opts *o, const st
 	p->names[p->n++] = "export";
 	if (o->preview)
 		p->names[p->n++] = "preview";
+	if (o->check)
+		p->names[p->n++] = "check";
 }
 
 static void plan_report(struct stage_plan *p, const char *name)
@@ -804,6 +807,17 @@ static int st_preview(struct solve_run *r, struct sw_err *err)
 	return 0;
 }
 
+/* check: the leave-one-light-out relighting check (scan.check_relight), for the results
+ * page; the solve's frames are let go first (the check loads its own). Not an error when it
+ * cannot run: a warning. */
+static int st_check(struct solve_run *r, struct sw_err *err)
+{
+	(void)err;
+	frames_free(&r->f);
+	finish_check(r->scandir, r->o, r->mj, r->warnings);
+	return 0;
+}
+
 /* The solve's stages in order. Before each: cancel, then its progress (load reports itself,
  * once the plan is known; finish's parts report through the plan); each is timed under its
  * name in material.json's timings. */
@@ -819,6 +833,7 @@ static const struct solve_stage {
 	{ "finish", st_finish, 0 },
 	{ "export", st_export, 1 },
 	{ "preview", st_preview, 1 },
+	{ "check", st_check, 1 },
 };
 
 int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_result *res,
@@ -836,7 +851,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	int rc = -1;
 	for (size_t i = 0; i < sizeof solve_stages / sizeof solve_stages[0]; i++) {
 		const struct solve_stage *st = &solve_stages[i];
-		if (st->run == st_preview && !o->preview)
+		if ((st->run == st_preview && !o->preview) || (st->run == st_check && !o->check))
 			continue;
 		if (o->cancel && *o->cancel) {
 			sw_err_set(err, "cancelled");

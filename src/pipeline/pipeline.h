@@ -30,6 +30,8 @@ struct solve_opts {
 	double roughness;          /* solve.roughness */
 	int threads;               /* solve.threads, 0 all cores */
 	int preview;               /* solve.preview */
+	int check;                 /* scan.check_relight: the relighting check into SCANDIR/check
+	                            * after the preview (pipeline/finish.h: finish_check) */
 	unsigned formats;          /* export.formats: EXPORT_PNG, | EXPORT_EXR (maps/material.h); 0: PNG */
 	solve_progress_fn progress;  /* optional: called at each stage */
 	void *user;
