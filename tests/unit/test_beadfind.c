@@ -3,7 +3,8 @@
  * circle found must be the renderer's (truth.json's bead: centre within 1 px, radius within
  * 4%) in every frame, with and without the focal length; and nothing is found in a frame
  * without a bead (a scene's frame with the bead painted over with the table's grey) nor in a
- * flat grey one; and in swatch synth's frames where its truth says. */
+ * flat grey one; in swatch synth's frames where its truth says; and in frames enlarged past
+ * the search's 1024 px, through the reduced search and the full-frame refinement. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -16,6 +17,7 @@
 
 #include "base/json.h"
 #include "capture/beadfind.h"
+#include "img/cv.h"
 #include "img/img.h"
 #include "synth/synth.h"
 
@@ -141,6 +143,45 @@ static void test_synth_frames(void **state)
 	assert_true(worst_rel < 0.06);
 }
 
+/* Frames over 1024 px a side are searched reduced, then refined on the full frame: a scene's
+ * frame enlarged 3x (1152 px: searched at half) and 6x (2304 px: at a third), the truth
+ * scaled alike (the image scaled about the pixel grid's origin corner), with the focal
+ * length scaled too */
+static void test_large_frames(void **state)
+{
+	(void)state;
+	double tc[2], tr, focal;
+	truth_bead("plain-plaid", tc, &tr, &focal);
+	char path[4400];
+	snprintf(path, sizeof path, "%s/plain-plaid/frames/light-2.png", scenes);
+	struct img im, fl;
+	struct sw_err err = { { 0 }, 0 };
+	assert_int_equal(img_load(path, &im, NULL, &err), 0);
+	assert_int_equal(img_to_float(&im, &fl, &err), 0);
+	static const int scales[] = { 3, 6 };
+	for (size_t i = 0; i < sizeof scales / sizeof *scales; i++) {
+		int s = scales[i];
+		struct img big;
+		assert_int_equal(cvw_resize(&fl, &big, fl.w * s, fl.h * s, &err), 0);
+		struct bead_found b;
+		int rc = bead_find_frame(&big, focal * s, &b, &err);
+		if (rc)
+			fprintf(stderr, "%dx: %s\n", s, err.msg);
+		assert_int_equal(rc, 0);
+		double ex = (tc[0] + 0.5) * s - 0.5, ey = (tc[1] + 0.5) * s - 0.5, er = tr * s;
+		double off = hypot(b.center[0] - ex, b.center[1] - ey), rel = b.radius / er - 1;
+		printf("plain-plaid light 2 at %dx (%dx%d): (%.2f, %.2f) r %.2f; truth (%.2f, %.2f) r %.2f: off %.2f px "
+		       "(%.2f of the frame's), radius %+.2f%% (%d of %d edge points)\n", s, big.w, big.h, b.center[0],
+		       b.center[1], b.radius, ex, ey, er, off, off / s, 100 * rel, b.inliers, b.edge_points);
+		assert_true(off < 1.0 * s);
+		assert_true(fabs(rel) < 0.04);
+		assert_true(b.inliers >= 128);
+		img_free(&big);
+	}
+	img_free(&fl);
+	img_free(&im);
+}
+
 static void test_no_bead(void **state)
 {
 	(void)state;
@@ -187,6 +228,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_scene_frames),
 		cmocka_unit_test(test_synth_frames),
+		cmocka_unit_test(test_large_frames),
 		cmocka_unit_test(test_no_bead),
 		cmocka_unit_test(test_too_small),
 	};
