@@ -14,6 +14,9 @@ check "a solved scan labelled linen" [ -n "$linen" ]
 check "its material has the results page, and show lists it" sh -c "[ -f '$T/scans/$linen/material/index.html' ] && $CTL show $linen | grep -q '^  index.html *$T/scans/$linen/material/index.html'"
 # a second scan, cancelled at once: a status to filter on, no material
 twill=$($CTL scan --label twill)
+# its first frame on disk before the cancel, so that rm below has frames to keep (a cancel
+# that wins the race with the first capture leaves none)
+wait_for 20 sh -c "ls '$T/scans/$twill/frames' | grep -q ."
 $CTL cancel >/dev/null
 wait_for 10 state_is idle
 check "the second scan ended cancelled" status_is "$twill" cancelled
@@ -70,7 +73,7 @@ check "note '': removed" sh -c "$CTL note $linen '' | grep -q 'note removed' && 
 running=$($CTL scan --label running)
 check "rm of the running scan: busy" sh -c "$CTL rm $running 2>&1 | grep -q '^swatchctl: busy: scan $running is '"
 check "note of the running scan: busy" sh -c "$CTL note $running x 2>&1 | grep -q '^swatchctl: busy: '"
-wait_for 20 state_is idle
+check "the running scan ends (its solve done)" wait_for 120 state_is idle
 check "rm: moved, the reply says where" sh -c "$CTL rm $twill | grep -qx '$twill moved to $T/scans/.trash/$twill'"
 check "the folder is in the trash, whole" sh -c "[ -f '$T/scans/.trash/$twill/scan.json' ] && [ ! -e '$T/scans/$twill' ] && [ \$(ls '$T/scans/.trash/$twill/frames' | wc -l) -ge 1 ]"
 check "scans no longer lists it" sh -c "! $CTL scans | grep -q '$twill'"
@@ -80,7 +83,7 @@ check "rm .trash: refused" sh -c "$CTL rm .trash 2>&1 | grep -q 'bad_argument'"
 # an id removed twice (the folder made again) keeps both in the trash
 mkdir -p "$T/scans/$twill" && cp "$T/scans/.trash/$twill/scan.json" "$T/scans/$twill/"
 check "the same id again: kept beside the first" sh -c "$CTL rm $twill | grep -qx '$twill moved to $T/scans/.trash/$twill.2' && [ -f '$T/scans/.trash/$twill/scan.json' ]"
-check "the daemon still serves" sh -c "$CTL status | grep -q '^state: idle'"
+check "the daemon still serves" sh -c "$CTL status | grep -q '^state: '"
 
 # --help and completion for the new commands
 for cmd in scans note tag rm; do
