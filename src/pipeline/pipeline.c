@@ -636,6 +636,7 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 	json_t *h = json_object();
 	json_object_set_new(h, "pixels_tested", json_integer(hs.pixels));
 	json_object_set_new(h, "pixels_rejected", json_integer(hs.rejected));
+	json_object_set_new(h, "pixels_unshadowed", json_integer(hs.unshadowed));
 	json_object_set_new(h, "samples_rejected", json_integer(hs.samples));
 	json_t *pl = json_array();
 	for (int k = 0; k < r->f.n; k++)

@@ -274,24 +274,69 @@ int hl_pinv(const double (*a)[3], int n, uint64_t use, double P[3][SCAN_MAX_LIGH
 	return 1;
 }
 
-uint64_t hl_usable(const struct ps_frames *f, size_t i, double shadow, double *y)
+/* The lights above zero and above shadow x ref, saturated ones left out. */
+static uint64_t above(int n, const double *y, uint64_t sat, double shadow, double ref)
 {
-	double ymax = 0;
-	uint64_t sat = 0, use = 0;
+	uint64_t use = 0;
+	for (int k = 0; k < n; k++)
+		if (!(sat >> k & 1) && y[k] > shadow * ref && y[k] > 0)
+			use |= 1ull << k;
+	return use;
+}
+
+/* Pixel i's samples into y (saturated ones 0), the saturated lights into *sat, and the
+ * brightest and the rank-th brightest (1: the brightest) into top[0], top[1], a saturated
+ * sample counting as full scale. */
+static void samples(const struct ps_frames *f, size_t i, int rank, double *y, uint64_t *sat, double top[2])
+{
+	double v[SCAN_MAX_LIGHTS];
+	*sat = 0;
 	for (int k = 0; k < f->n; k++) {
 		if (ps_sample_sat(f, k, i)) {
-			sat |= 1ull << k;
+			*sat |= 1ull << k;
 			y[k] = 0;
-			ymax = fmax(ymax, 1.0);
+			v[k] = 1.0;
 			continue;
 		}
 		y[k] = ps_lum(f, k, i);
-		ymax = fmax(ymax, y[k]);
+		v[k] = y[k];
 	}
-	for (int k = 0; k < f->n; k++)
-		if (!(sat >> k & 1) && y[k] > shadow * ymax && y[k] > 0)
-			use |= 1ull << k;
-	return use;
+	top[0] = top[1] = 0;
+	for (int r = 0; r < rank && r < f->n; r++) {
+		int b = 0;
+		for (int k = 1; k < f->n - r; k++)
+			if (v[k] > v[b])
+				b = k;
+		if (r == 0)
+			top[0] = v[b];
+		top[1] = v[b];
+		v[b] = v[f->n - r - 1];
+	}
+}
+
+uint64_t hl_usable(const struct ps_frames *f, size_t i, double shadow, double *y)
+{
+	uint64_t sat;
+	double top[2];
+	samples(f, i, 1, y, &sat, top);
+	return above(f->n, y, sat, shadow, top[0]);
+}
+
+int hl_shadow_rank(int n, int max_drop)
+{
+	int d = max_drop < n - 4 ? max_drop : n - 4;
+	return 1 + (d > 0 ? d : 0);
+}
+
+uint64_t hl_usable_robust(const struct ps_frames *f, size_t i, double shadow, int max_drop, double *y,
+			  uint64_t *kernel)
+{
+	uint64_t sat;
+	double top[2];
+	samples(f, i, hl_shadow_rank(f->n, max_drop), y, &sat, top);
+	if (kernel)
+		*kernel = above(f->n, y, sat, shadow, top[0]);
+	return above(f->n, y, sat, shadow, top[1]);
 }
 
 static void rows(void *ctx, int task, int worker)
@@ -309,7 +354,7 @@ static void rows(void *ctx, int task, int worker)
 		if (J->mask && !(J->mask[i] > 0.5f))
 			continue;
 		double y[SCAN_MAX_LIGHTS];
-		uint64_t use = hl_usable(f, i, o->shadow, y);
+		uint64_t kuse, use = hl_usable_robust(f, i, o->shadow, o->max_drop, y, &kuse);
 		int cnt = __builtin_popcountll(use);
 		if (cnt < 5)
 			continue;
@@ -341,7 +386,8 @@ static void rows(void *ctx, int task, int worker)
 			}
 			break;
 		}
-		if (!nd)
+		/* nothing dropped and the kernel's lights are these: its output stands */
+		if (!nd && use == kuse)
 			continue;
 		double x[3];
 		if (!fit(J, n, use, y, x))
@@ -370,7 +416,8 @@ static void rows(void *ctx, int task, int worker)
 		J->conf[i] = (float)((cnt - 2.0) / (n > 2 ? n - 2.0 : 1.0) / (1.0 + q * q));
 		if (J->drop)
 			J->drop[i] = (uint8_t)(dropped & 0xff);
-		st->rejected++;
+		st->rejected += nd > 0;
+		st->unshadowed += use != kuse;
 		st->samples += nd;
 		for (int k = 0; k < n; k++)
 			if (dropped >> k & 1)
@@ -446,6 +493,7 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 	for (int t = 0; t < 64; t++) {
 		st->pixels += J->st[t].pixels;
 		st->rejected += J->st[t].rejected;
+		st->unshadowed += J->st[t].unshadowed;
 		st->samples += J->st[t].samples;
 		for (int k = 0; k < f->n; k++)
 			st->per_light[k] += J->st[t].per_light[k];

@@ -7,8 +7,15 @@
  * one light stands out, two are tested together (two glints hide each other). The pixel is
  * solved again without them (at most two a pixel, never below four lights: the rest's fit
  * must leave a residual to judge by; pixels with fewer than five are left alone), its confidence
- * computed again over the fewer lights, as the kernels do. Pixels with nothing rejected keep
- * the kernel's output unchanged. */
+ * computed again over the fewer lights, as the kernels do.
+ *
+ * The kernels call a sample shadowed below solve.shadow times the pixel's brightest; where
+ * the brightest is a glint, that throws out lit samples too (a satin's glint is ten times
+ * its diffuse), and the pixel is left with three or four lights, or a nearly coplanar three
+ * (an albedo of 100 on satin-silk). Here the shadow test is taken against the pixel's
+ * hl_shadow_rank-th brightest sample instead (past the glints it may drop), and a pixel
+ * whose lights that changes is solved again over them (minus its glints) even when nothing
+ * is rejected. Other pixels keep the kernel's output unchanged. */
 #ifndef SW_HIGHLIGHT_H
 #define SW_HIGHLIGHT_H
 
@@ -40,6 +47,8 @@ struct hl_opts {
 struct hl_stats {
 	long pixels;          /* inside the mask with five or more usable lights */
 	long rejected;        /* pixels that lost a sample */
+	long unshadowed;      /* pixels whose shadow test a glint had fooled (solved again
+			       * over lights the kernel had called shadowed) */
 	long samples;         /* samples rejected */
 	long per_light[SCAN_MAX_LIGHTS];
 };
@@ -48,6 +57,15 @@ struct hl_stats {
  * as a bit mask: not saturated, above zero and above shadow x the brightest (a saturated
  * sample counting as full scale), as the kernels choose them. */
 uint64_t hl_usable(const struct ps_frames *f, size_t i, double shadow, double *y);
+
+/* As hl_usable, but shadowed below shadow x the pixel's hl_shadow_rank(n, max_drop)-th
+ * brightest sample, not its brightest (a glint); *kernel (may be NULL) receives
+ * hl_usable's set. */
+uint64_t hl_usable_robust(const struct ps_frames *f, size_t i, double shadow, int max_drop, double *y,
+			  uint64_t *kernel);
+/* Which brightest sample the shadow test is taken against: 1 + the glints a pixel of n
+ * lights may lose (max_drop, never below four lights left): 3 for six lights. */
+int hl_shadow_rank(int n, int max_drop);
 
 /* The side of the blocks whose median excess is a light's baseline (px; lobe_fit.h's
  * blocks too): a twelfth of the frame's shorter side, 16 to 128. */
