@@ -354,7 +354,7 @@ static void rows(void *ctx, int task, int worker)
 		if (J->mask && !(J->mask[i] > 0.5f))
 			continue;
 		double y[SCAN_MAX_LIGHTS];
-		uint64_t kuse, use = hl_usable_robust(f, i, o->shadow, o->max_drop, y, &kuse);
+		uint64_t kuse, use = hl_usable_robust(f, i, o->shadow, o->max_drop, y, &kuse), use0 = use;
 		int cnt = __builtin_popcountll(use);
 		if (cnt < 5)
 			continue;
@@ -387,7 +387,7 @@ static void rows(void *ctx, int task, int worker)
 			break;
 		}
 		/* nothing dropped and the kernel's lights are these: its output stands */
-		if (!nd && use == kuse)
+		if (!nd && use0 == kuse)
 			continue;
 		double x[3];
 		if (!fit(J, n, use, y, x))
@@ -417,7 +417,7 @@ static void rows(void *ctx, int task, int worker)
 		if (J->drop)
 			J->drop[i] = (uint8_t)(dropped & 0xff);
 		st->rejected += nd > 0;
-		st->unshadowed += use != kuse;
+		st->unshadowed += use0 != kuse;
 		st->samples += nd;
 		for (int k = 0; k < n; k++)
 			if (dropped >> k & 1)

@@ -8,6 +8,8 @@
  *     roughness along and across, direction) within stated tolerances;
  *   - the same swatch, Lambertian: no lobe found, normals changed by under 0.1 deg mean;
  *   - a flat card: no lobe ("the surface is flat");
+ *   - a glint six times the diffuse, which fools the kernels' shadow test: the pixels it
+ *     left with too few lights are solved again (under a quarter as many 10 deg off);
  *   - maps of another size: a clear error. */
 #include <math.h>
 #include <setjmp.h>
@@ -212,6 +214,58 @@ static void test_flat(void **state)
 	run_free(&r);
 }
 
+/* Share of the pixels (away from the border) whose normal is more than deg off the truth. */
+static double share_off(const struct img *normal, double deg)
+{
+	long bad = 0, m = 0;
+	for (int y = 2; y < H - 2; y++)
+		for (int x = 2; x < W - 2; x++) {
+			double t[3];
+			true_normal(x, y, 0, t);
+			const float *p = img_f32(normal, x, y);
+			double d = p[0] * t[0] + p[1] * t[1] + p[2] * t[2];
+			bad += acos(d > 1 ? 1 : d < -1 ? -1 : d) * 180 / M_PI > deg;
+			m++;
+		}
+	return (double)bad / (double)m;
+}
+
+/* A glint much brighter than the diffuse fools the kernels' shadow test (a sample below
+ * shadow x the pixel's brightest is shadowed): lit samples are thrown out with it and the
+ * pixel is solved from three or four lights, the glint among them. hl_reject takes the test
+ * against the third-brightest sample and solves those pixels again. */
+static void test_glint_shadow(void **state)
+{
+	(void)state;
+	struct sw_err err = { { 0 }, 0 };
+	struct ps_lights L;
+	struct ps_frames f;
+	memset(&f, 0, sizeof f);
+	rig_lights(&L);
+	/* peak 0.05 / (4 * 0.07^2) = 2.6, six times the diffuse */
+	struct lobe lo = { .found = 1, .specular = 0.05, .along = 0.07, .across = 0.07 };
+	make_stack(&f, &L, &lo, 0);
+	struct ps_opts po = { 0.25, 0.98, 2, 0 };
+	struct ps_stats st;
+	struct img normal, albedo, conf;
+	assert_int_equal(ps_solve(&f, &L, NULL, &po, &normal, &albedo, &conf, &st, &err), 0);
+	double off0 = share_off(&normal, 10), lights0 = st.mean_lights;
+	struct hl_opts ho = { .shadow = 0.25, .threads = 2 };
+	struct hl_stats hs;
+	assert_int_equal(hl_reject(&f, &L, NULL, &ho, &normal, &albedo, &conf, NULL, &hs, &err), 0);
+	double off1 = share_off(&normal, 10);
+	printf("glint vs shadow test: kernel %.2f lights a pixel, %.1f%% of pixels over 10 deg off; after "
+	       "rejection %.1f%% (%ld pixels solved again over lights the kernel called shadowed)\n",
+	       lights0, 100 * off0, 100 * off1, hs.unshadowed);
+	assert_true(hs.unshadowed > 0);
+	assert_true(off0 > 0.05);
+	assert_true(off1 < off0 / 4);
+	img_free(&normal);
+	img_free(&albedo);
+	img_free(&conf);
+	frames_free(&f);
+}
+
 static void test_bad_sizes(void **state)
 {
 	(void)state;
@@ -249,6 +303,7 @@ int main(void)
 		cmocka_unit_test(test_anisotropic_lobe),
 		cmocka_unit_test(test_lambertian),
 		cmocka_unit_test(test_flat),
+		cmocka_unit_test(test_glint_shadow),
 		cmocka_unit_test(test_bad_sizes),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
