@@ -25,6 +25,8 @@ struct solver_ctx {
 	struct ps_opts po;
 	int highlights, lobe;       /* as solve.highlights and solve.lobe */
 	struct lobe fit;            /* the lobe of the last solve (check_input.lobe) */
+	struct img fit_normal;      /* the normals it is evaluated at, lobe_normals of the
+				     * plain fit (check_input.lobe_normal; no data without a lobe) */
 	long lobes_found, solves;
 };
 
@@ -69,13 +71,21 @@ static int solve_ps(void *user, const struct img *const *frames, const double (*
 	uint8_t *drop = c->highlights || c->lobe ? sw_xcalloc((size_t)sub.w * (size_t)sub.h, 1) : NULL;
 	struct hl_opts ho = { .shadow = c->po.shadow, .threads = c->po.threads };
 	struct hl_stats hs;
-	struct lobe_fit_opts lo = { .shadow = c->po.shadow, .threads = c->po.threads };
+	struct lobe_fit_opts lo = { .shadow = c->po.shadow, .threads = c->po.threads, .highlights = c->highlights };
 	struct lobe_fit_report rep;
 	int rc = 0;
 	if (c->highlights)
 		rc = hl_reject(&sub, &L, c->mask, &ho, normal, albedo, &conf, drop, &hs, err);
 	if (!rc && c->lobe)
 		rc = lobe_fit(&sub, &L, c->mask, normal, &conf, drop, &lo, &c->fit, &rep, err);
+	/* relit with the lobe, the albedo and normals must be the lobe's too: solved again with
+	 * the lobe's share out of the samples (the plain fit holds what of it looks Lambertian) */
+	img_free(&c->fit_normal);
+	if (!rc && c->lobe && c->fit.found) {
+		rc = lobe_normals(normal, &conf, c->mask, &c->fit_normal, err);
+		if (!rc)
+			lobe_resolve(&sub, &L, c->mask, &c->fit, drop, &lo, &c->fit_normal, normal, albedo, &conf);
+	}
 	free(drop);
 	img_free(&conf);
 	if (rc) {
@@ -205,12 +215,14 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 			}
 
 	struct solver_ctx ctx = { &f, frames, mask, { o->shadow > 0 ? o->shadow : so.shadow, saturation, o->threads, 0 },
-				  so.highlights && !o->no_highlights, (so.lobe || o->lobe) && !o->no_lobe, { 0 }, 0, 0 };
+				  so.highlights && !o->no_highlights, (so.lobe || o->lobe) && !o->no_lobe, { 0 }, { 0 }, 0, 0 };
 	struct check_input in = {
 		.n = f.n, .frames = fp, .index = index, .lights = (const double (*)[3])dir,
-		.gains = gain, .mask = &cmask, .flag_db = o->flag_db, .lobe = &ctx.fit,
+		.gains = gain, .mask = &cmask, .flag_db = o->flag_db, .lobe = &ctx.fit, .lobe_normal = &ctx.fit_normal,
 	};
-	if (check_run(&in, solve_ps, &ctx, res, &sheet, o->thumb, err))
+	int crc = check_run(&in, solve_ps, &ctx, res, &sheet, o->thumb, err);
+	img_free(&ctx.fit_normal);
+	if (crc)
 		goto out;
 	json_t *j = check_result_json(res, o->flag_db);
 	json_object_set_new(j, "scan", json_string(s.id[0] ? s.id : scandir));
@@ -221,7 +233,7 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 	json_object_set_new(cmp, "excluded_sphere", json_integer(sphere));
 	json_object_set_new(cmp, "dark", json_boolean(f.dark_present));
 	json_object_set_new(j, "compared", cmp);
-	json_object_set_new(j, "model", json_string(ctx.lobe ? "lambert plus the lobe fitted from the other lights: intensity * "
+	json_object_set_new(j, "model", json_string(ctx.lobe ? "lambert plus the lobe fitted from the other lights (albedo and normals solved again with its share out): intensity * "
 							"(albedo * max(0, n.l) + lobe), distant lights"
 						      : "lambert: albedo * intensity * max(0, n.l), distant lights"));
 	json_object_set_new(j, "highlights_rejected", json_boolean(ctx.highlights));

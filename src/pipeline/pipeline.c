@@ -648,7 +648,7 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 		free(drop);
 		return 0;
 	}
-	struct lobe_fit_opts lo = { .shadow = r->o->shadow, .threads = r->o->threads };
+	struct lobe_fit_opts lo = { .shadow = r->o->shadow, .threads = r->o->threads, .highlights = r->o->highlights };
 	struct lobe_fit_report rep;
 	if (lobe_fit(&r->f, &r->L, r->mask, &m->normal, &m->confidence, drop, &lo, &m->lobe, &rep, err)) {
 		free(drop);

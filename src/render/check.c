@@ -281,7 +281,8 @@ static int leave_out(const struct check_input *in, int k, int skip, check_solve_
 	cl->index = in->index ? in->index[k] : k;
 	if (solve(user, sub, (const double (*)[3])sl, sg, m, in->mask, &albedo, &normal, err))
 		return sw_err_prefix(err, "solving without light %d", cl->index);
-	int rc = render_relight_lobe(&albedo, &normal, in->lights[k], in->gains ? in->gains[k] : 1.0, in->lobe,
+	const struct img *ln = in->lobe_normal && in->lobe_normal->data ? in->lobe_normal : NULL;
+	int rc = render_relight_lobe(&albedo, &normal, ln, in->lights[k], in->gains ? in->gains[k] : 1.0, in->lobe,
 				     &p, err);
 	img_free(&albedo);
 	img_free(&normal);

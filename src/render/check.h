@@ -39,6 +39,9 @@ struct check_input {
 	const struct lobe *lobe;            /* relit with each prediction (maps/lobe.h), read
 					     * after each solve, which may set it; NULL or not
 					     * found: Lambert only */
+	const struct img *lobe_normal;      /* the normals the lobe is evaluated at, read
+					     * after each solve as lobe (NULL or no data: the
+					     * solve's normal) */
 };
 
 struct check_light {

@@ -9,18 +9,25 @@
 int render_relight(const struct img *albedo, const struct img *normal, const double l[3],
 		   double intensity, struct img *out, struct sw_err *err)
 {
-	return render_relight_lobe(albedo, normal, l, intensity, NULL, out, err);
+	return render_relight_lobe(albedo, normal, NULL, l, intensity, NULL, out, err);
 }
 
-int render_relight_lobe(const struct img *albedo, const struct img *normal, const double l[3],
-			double intensity, const struct lobe *lobe, struct img *out, struct sw_err *err)
+int render_relight_lobe(const struct img *albedo, const struct img *normal, const struct img *lobe_normal,
+			const double l[3], double intensity, const struct lobe *lobe, struct img *out,
+			struct sw_err *err)
 {
 	memset(out, 0, sizeof *out);
+	if (!lobe_normal)
+		lobe_normal = normal;
 	if (albedo->type != IMG_F32 || normal->type != IMG_F32 || normal->c < 3)
 		return sw_err_set(err, "relight: needs float albedo and 3-channel float normal maps");
 	if (albedo->w != normal->w || albedo->h != normal->h)
 		return sw_err_set(err, "relight: albedo is %dx%d but normal is %dx%d", albedo->w,
 				  albedo->h, normal->w, normal->h);
+	if (lobe_normal->type != IMG_F32 || lobe_normal->c < 3 || lobe_normal->w != normal->w ||
+	    lobe_normal->h != normal->h)
+		return sw_err_set(err, "relight: the lobe's normal map is not a %dx%d 3-channel float map",
+				  normal->w, normal->h);
 	if (img_alloc(out, albedo->w, albedo->h, albedo->c, IMG_F32, err))
 		return -1;
 	double len = sqrt(l[0] * l[0] + l[1] * l[1] + l[2] * l[2]);
@@ -37,7 +44,8 @@ int render_relight_lobe(const struct img *albedo, const struct img *normal, cons
 			d = d > 0 ? d * E : 0;
 			float sp = 0;
 			if (shiny) {
-				const double nd[3] = { n[0], n[1], n[2] };
+				const float *m = img_f32(lobe_normal, x, y);
+				const double nd[3] = { m[0], m[1], m[2] };
 				sp = (float)(intensity * lobe_eval(lobe, nd, Ld, V));
 			}
 			float *o = img_f32(out, x, y);

@@ -213,11 +213,13 @@ int render_preview(const char *material_dir, const char *out, struct sw_err *err
 int render_relight(const struct img *albedo, const struct img *normal, const double l[3],
 		   double intensity, struct img *out, struct sw_err *err);
 /* The same plus the lobe (maps/lobe.h; NULL or not found: none) in every channel:
- * intensity * (albedo * max(0, n.l) + lobe_eval(n, l, v)), the camera straight overhead
- * (v = +z), as the lobe was fitted. */
+ * intensity * (albedo * max(0, n.l) + lobe_eval(m, l, v)), the camera straight overhead
+ * (v = +z), as the lobe was fitted; m the normal of lobe_normal (the normals the lobe was
+ * fitted at: solve/lobe_fit.h's lobe_resolve), or n's when it is NULL. */
 struct lobe;
-int render_relight_lobe(const struct img *albedo, const struct img *normal, const double l[3],
-			double intensity, const struct lobe *lobe, struct img *out, struct sw_err *err);
+int render_relight_lobe(const struct img *albedo, const struct img *normal, const struct img *lobe_normal,
+			const double l[3], double intensity, const struct lobe *lobe, struct img *out,
+			struct sw_err *err);
 
 /* RMSE over every channel of the pixels where mask (1 channel, may be NULL) is > 0.5, and
  * PSNR for a peak of 1 (capped at 99 dB). Images of one size and channel count.

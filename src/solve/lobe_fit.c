@@ -19,11 +19,16 @@ struct data {
 	double a[SCAN_MAX_LIGHTS][3];  /* E_k L_k */
 	double l[SCAN_MAX_LIGHTS][3], E[SCAN_MAX_LIGHTS];
 	float *nrm;                    /* [np][3] */
-	float *P;                      /* [np][3][n]: the pixel's fit */
-	uint64_t *inc;                 /* the samples fitted: the fit's lights and the dropped */
+	float *Q;                      /* [np][n][n]: light k's prediction from the others'
+					* fit, Q[k] . y (the leave-one-out fit) */
+	uint64_t *fit;                 /* the pixel's fit's lights */
+	uint64_t *inc;                 /* the samples predicted: the fit's lights and the
+					* dropped, where the others determine a fit */
 	int *blk;                      /* the pixel's block */
 	int nb;
-	float *r;                      /* [np][n]: residual, block means out */
+	float *r;                      /* [np][n]: leave-one-out residual, block means out */
+	float *r0;                     /* [np][n]: the same with them in (what a held-out
+					* light's prediction misses) */
 	float *y;                      /* [np][n]: the samples */
 	double mean_y;
 };
@@ -74,7 +79,7 @@ static float kth(float *v, long n, long k)
  * than the light a pixel gives: a broad lobe looks much like Lambert's cosine once a pixel's
  * fit has taken its share, and without this bound its weight runs away). mean: scratch of
  * nb * n * 2 doubles; ratio: of np * n floats. */
-static void basis(const struct data *D, struct cand *c, float *out, double *mean, float *ratio)
+static void basis(const struct data *D, struct cand *c, float *out, double *mean, float *ratio, int raw)
 {
 	long nr = 0;
 	const int n = D->n;
@@ -82,18 +87,16 @@ static void basis(const struct data *D, struct cand *c, float *out, double *mean
 	memset(mean, 0, sizeof(double) * 2 * (size_t)D->nb * (size_t)n);
 	for (long i = 0; i < D->np; i++) {
 		double nn[3] = { D->nrm[3 * i], D->nrm[3 * i + 1], D->nrm[3 * i + 2] };
-		double b[SCAN_MAX_LIGHTS], x[3] = { 0, 0, 0 };
-		const float *P = D->P + (size_t)i * 3 * (size_t)n;
+		double b[SCAN_MAX_LIGHTS];
+		const float *Q = D->Q + (size_t)i * (size_t)n * (size_t)n;
 		for (int k = 0; k < n; k++) {
 			b[k] = 0;
-			if (!(D->inc[i] >> k & 1))
+			if (!(D->fit[i] >> k & 1) && !(D->inc[i] >> k & 1))
 				continue;
 			b[k] = D->E[k] * (c->sheen ? lobe_sheen(nn, D->l[k], V, c->r)
 						   : lobe_ward(nn, D->l[k], V, dc, ds, c->ax, c->ay));
-			if (b[k] > 1e-6)
+			if (b[k] > 1e-6 && D->inc[i] >> k & 1)
 				ratio[nr++] = (float)(D->y[(size_t)i * (size_t)n + (size_t)k] / b[k]);
-			for (int j = 0; j < 3; j++)
-				x[j] += P[j * n + k] * b[k];
 		}
 		float *o = out + (size_t)i * (size_t)n;
 		double *m = mean + (size_t)D->blk[i] * 2 * (size_t)n;
@@ -102,13 +105,16 @@ static void basis(const struct data *D, struct cand *c, float *out, double *mean
 				o[k] = 0;
 				continue;
 			}
-			o[k] = (float)(b[k] - (D->a[k][0] * x[0] + D->a[k][1] * x[1] + D->a[k][2] * x[2]));
+			double q = 0;
+			for (int j = 0; j < n; j++)
+				q += (double)Q[k * n + j] * b[j];
+			o[k] = (float)(b[k] - q);
 			m[2 * k] += o[k];
 			m[2 * k + 1] += 1;
 		}
 	}
 	c->cap = nr ? kth(ratio, nr, (long)(LOBE_CAP_SHARE * (double)nr)) : 0;
-	for (long i = 0; i < D->np; i++) {
+	for (long i = 0; i < D->np && !raw; i++) {
 		const double *m = mean + (size_t)D->blk[i] * 2 * (size_t)n;
 		float *o = out + (size_t)i * (size_t)n;
 		for (int k = 0; k < n; k++)
@@ -141,7 +147,7 @@ static void eval_one(void *ctx, int ci, int worker)
 	size_t len = (size_t)D->np * (size_t)D->n;
 	struct cand *c = &J->c[ci];
 	float *b = J->scratch[worker];
-	basis(D, c, b, J->mean[worker], J->ratio[worker]);
+	basis(D, c, b, J->mean[worker], J->ratio[worker], 0);
 	c->g = dotv(b, D->r, len);
 	c->G = dotv(b, b, len);
 	for (int j = 0; j < NSHEEN; j++)
@@ -232,7 +238,7 @@ static int neighbour_normal(const struct img *normal, const struct img *conf, co
 
 static int collect(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
 		   const struct img *normal, const struct img *conf, const uint8_t *drop, double shadow,
-		   struct data *D)
+		   int robust, struct data *D)
 {
 	const int n = f->n;
 	size_t npx = (size_t)f->w * (size_t)f->h;
@@ -254,10 +260,12 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 	}
 	long cap = elig / ((long)stride * stride) + (long)f->w + (long)f->h + 8;
 	D->nrm = sw_xmalloc(sizeof(float) * 3 * (size_t)cap);
-	D->P = sw_xmalloc(sizeof(float) * 3 * (size_t)n * (size_t)cap);
+	D->Q = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)n * (size_t)cap);
 	D->inc = sw_xmalloc(sizeof(uint64_t) * (size_t)cap);
+	D->fit = sw_xmalloc(sizeof(uint64_t) * (size_t)cap);
 	D->blk = sw_xmalloc(sizeof(int) * (size_t)cap);
 	D->r = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)cap);
+	D->r0 = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)cap);
 	D->y = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)cap);
 	int bs = hl_block_size(f->w, f->h), bw = (f->w + bs - 1) / bs, bh = (f->h + bs - 1) / bs;
 	D->nb = bw * bh;
@@ -268,7 +276,8 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 			if ((mask && !(mask[i] > 0.5f)) || !(((const float *)conf->data)[i] > 0) || D->np >= cap)
 				continue;
 			double y[SCAN_MAX_LIGHTS], P[3][SCAN_MAX_LIGHTS];
-			uint64_t use = hl_usable(f, i, shadow, y), dr = drop ? drop[i] : 0;
+			uint64_t use = robust ? hl_usable_robust(f, i, shadow, 2, y, NULL) : hl_usable(f, i, shadow, y);
+			uint64_t dr = drop ? drop[i] : 0;
 			uint64_t fitset = use & ~dr;
 			if (__builtin_popcountll(fitset) < 3 || !hl_pinv(D->a, n, fitset, P))
 				continue;
@@ -279,26 +288,43 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 			double al = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]), nb[3];
 			if (!(al > 1e-12) || !neighbour_normal(normal, conf, mask, px, py, nb))
 				continue;
-			long s = D->np++;
-			for (int j = 0; j < 3; j++) {
-				D->nrm[3 * s + j] = (float)nb[j];
-				for (int k = 0; k < n; k++)
-					D->P[((size_t)s * 3 + (size_t)j) * (size_t)n + (size_t)k] = (float)P[j][k];
+			/* each sample's prediction from the fit of the pixel's other lights */
+			long s = D->np;
+			float *Q = D->Q + (size_t)s * (size_t)n * (size_t)n;
+			uint64_t inc = 0;
+			for (int k = 0; k < n; k++) {
+				double Po[3][SCAN_MAX_LIGHTS];
+				uint64_t others = fitset & ~(1ull << k);
+				int ok = use >> k & 1 && __builtin_popcountll(others) >= 4 && hl_pinv(D->a, n, others, Po);
+				for (int j = 0; j < n; j++)
+					Q[k * n + j] = ok ? (float)(D->a[k][0] * Po[0][j] + D->a[k][1] * Po[1][j] + D->a[k][2] * Po[2][j]) : 0.0f;
+				if (ok)
+					inc |= 1ull << k;
 			}
-			D->inc[s] = use;
+			if (!inc)
+				continue;
+			D->np++;
+			for (int j = 0; j < 3; j++)
+				D->nrm[3 * s + j] = (float)nb[j];
+			D->inc[s] = inc;
+			D->fit[s] = fitset;
 			D->blk[s] = (py / bs) * bw + px / bs;
 			for (int k = 0; k < n; k++) {
 				float *r = D->r + (size_t)s * (size_t)n + (size_t)k;
 				*r = 0;
 				D->y[(size_t)s * (size_t)n + (size_t)k] = (float)y[k];
-				if (!(use >> k & 1))
+				if (!(inc >> k & 1))
 					continue;
-				*r = (float)(y[k] - (D->a[k][0] * x[0] + D->a[k][1] * x[1] + D->a[k][2] * x[2]));
+				double q = 0;
+				for (int j = 0; j < n; j++)
+					q += (double)Q[k * n + j] * y[j];
+				*r = (float)(y[k] - q);
 				ysum += y[k];
 				D->ns++;
 			}
 		}
 	D->mean_y = D->ns ? ysum / (double)D->ns : 0;
+	memcpy(D->r0, D->r, sizeof(float) * (size_t)n * (size_t)D->np);
 	/* the residual's block means out */
 	double *m = sw_xcalloc(2 * (size_t)D->nb * (size_t)n, sizeof *m);
 	for (long s = 0; s < D->np; s++)
@@ -340,10 +366,12 @@ static double tilt_spread(const struct data *D)
 static void data_free(struct data *D)
 {
 	free(D->nrm);
-	free(D->P);
+	free(D->Q);
 	free(D->inc);
+	free(D->fit);
 	free(D->blk);
 	free(D->r);
+	free(D->r0);
 	free(D->y);
 }
 
@@ -404,6 +432,51 @@ static double best_pair(const struct cand *c, int nc, const struct cand *sh, int
 	return best < 0 ? 0 : best;
 }
 
+/* The lobe (Ward cs with weight ws and / or sheen ch with wh; NULL: none) against the
+ * leave-one-out residual with its block means in, per light: returns the largest, over the
+ * weights scaled by 1/LOBE_SCALES .. 1, of the smallest of the lights' 1 - SSE / Lambert's
+ * SSE (0 when no scale helps every light), the scale into *scale (0 then). */
+static double held_out(const struct data *D, const struct cand *cs, double ws, const struct cand *ch, double wh,
+		       double *scale)
+{
+	size_t len = (size_t)D->np * (size_t)D->n;
+	float *bs = sw_xcalloc(len, sizeof(float)), *bh = sw_xcalloc(len, sizeof(float));
+	float *ratio = sw_xmalloc(sizeof(float) * len);
+	double *mean = sw_xmalloc(sizeof(double) * 2 * (size_t)D->nb * (size_t)D->n);
+	struct cand t;
+	if (cs && ws > 0) {
+		t = *cs;
+		basis(D, &t, bs, mean, ratio, 1);
+	}
+	if (ch && wh > 0) {
+		t = *ch;
+		basis(D, &t, bh, mean, ratio, 1);
+	}
+	double e0[SCAN_MAX_LIGHTS] = { 0 }, best = 0;
+	*scale = 0;
+	for (size_t q = 0; q < len; q++)
+		e0[q % (size_t)D->n] += (double)D->r0[q] * D->r0[q];
+	for (int k = 1; k <= LOBE_SCALES; k++) {
+		double sc = (double)k / LOBE_SCALES, e[SCAN_MAX_LIGHTS] = { 0 }, worst = INFINITY;
+		for (size_t q = 0; q < len; q++) {
+			double d = D->r0[q] - sc * ((cs ? ws : 0) * bs[q] + (ch ? wh : 0) * bh[q]);
+			e[q % (size_t)D->n] += d * d;
+		}
+		for (int j = 0; j < D->n; j++)
+			if (e0[j] > 0)
+				worst = fmin(worst, 1 - e[j] / e0[j]);
+		if (worst > best) {
+			best = worst;
+			*scale = sc;
+		}
+	}
+	free(bs);
+	free(bh);
+	free(ratio);
+	free(mean);
+	return best;
+}
+
 int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
 	     const struct img *normal, const struct img *conf, const uint8_t *drop, const struct lobe_fit_opts *o, struct lobe *out,
 	     struct lobe_fit_report *rep, struct sw_err *err)
@@ -418,7 +491,7 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 	double min_gain = o->min_gain > 0 ? o->min_gain : LOBE_MIN_GAIN;
 	struct data D;
 	memset(&D, 0, sizeof D);
-	collect(f, L, mask, normal, conf, drop, o->shadow, &D);
+	collect(f, L, mask, normal, conf, drop, o->shadow, o->highlights, &D);
 	rep->pixels = D.np;
 	rep->samples = D.ns;
 	size_t len = (size_t)D.np * (size_t)D.n;
@@ -447,7 +520,7 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 		sh[j].sheen = 1;
 		sh[j].r = sheen_r[j];
 		shb[j] = sw_xmalloc(sizeof(float) * len);
-		basis(&D, &sh[j], shb[j], mean, ratio);
+		basis(&D, &sh[j], shb[j], mean, ratio, 0);
 	}
 	free(mean);
 	free(ratio);
@@ -526,6 +599,41 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 		}
 		taken = best;
 	}
+	/* what the check measures: the lobe must predict the samples the pixels' fits did not
+	 * see (the leave-one-out residual, block means in) better than without it, for every
+	 * light; of the lobe chosen and the best specular or sheen alone, the one that does
+	 * best for its worst light, its weights scaled down as far as that helps */
+	rep->scale = 0;
+	rep->loo_gain = 0;
+	if (pick || pj >= 0) {
+		/* both at once only with LOBE_BOTH: with five lights a broad specular lobe and a
+		 * sheen trade off (weights 0.18 and 1.7 on plain-plaid) in a way the pixels'
+		 * own held-out samples do not catch and a held-out light does */
+		int both = pick && pj >= 0 && !LOBE_BOTH;
+		const struct cand *os[3] = { both ? NULL : pick, sc >= 0 && use_spec ? &c[sc] : NULL, NULL };
+		const struct cand *oh[3] = { both || pj < 0 ? NULL : &sh[pj], NULL, hj >= 0 && use_sheen ? &sh[hj] : NULL };
+		double ow[3][2] = { { w[0], w[1] }, { ws[0], 0 }, { 0, wh[1] } };
+		int bo = -1;
+		double bscale = 0, bgain = 0;
+		for (int q = 0; q < 3; q++) {
+			if (!os[q] && !oh[q])
+				continue;
+			double sc_q, g = held_out(&D, os[q], ow[q][0], oh[q], ow[q][1], &sc_q);
+			if (g > bgain) {
+				bgain = g;
+				bscale = sc_q;
+				bo = q;
+			}
+		}
+		pick = bo >= 0 ? os[bo] : NULL;
+		pj = bo >= 0 && oh[bo] ? (int)(oh[bo] - sh) : -1;
+		w[0] = bo >= 0 ? ow[bo][0] * bscale : 0;
+		w[1] = bo >= 0 ? ow[bo][1] * bscale : 0;
+		rep->scale = bscale;
+		rep->loo_gain = bgain;
+		if (bo < 0)
+			pj = -1;
+	}
 	if (pick && w[0] > 0) {
 		out->found = 1;
 		out->specular = w[0];
@@ -544,6 +652,9 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 			 "sheen %.1f%%, anisotropy %.1f%%)", out->specular > 0 ? "specular" : "",
 			 out->specular > 0 && out->sheen > 0 ? " and " : "", out->sheen > 0 ? "sheen" : "",
 			 100 * taken / sse0, 100 * rep->gain_spec, 100 * rep->gain_sheen, 100 * rep->gain_aniso);
+	} else if (pick || pj >= 0) {
+		snprintf(rep->why, sizeof rep->why, "the lobe that fits (%.1f%% of the residual) predicts no sample its "
+			 "pixel's fit did not see better than Lambert: specular stays 0", 100 * taken / sse0);
 	} else {
 		snprintf(rep->why, sizeof rep->why, "no highlight seen: the best lobe takes %.1f%% of the residual away, "
 			 "under the %.1f%% it must; specular stays 0", 100 * rep->gain, 100 * min_gain);
@@ -576,6 +687,8 @@ json_t *lobe_report_json(const struct lobe *l, const struct lobe_fit_report *rep
 	json_object_set_new(j, "gain_sheen", json_real(rep->gain_sheen));
 	json_object_set_new(j, "gain_anisotropy", json_real(rep->gain_aniso));
 	json_object_set_new(j, "tilt_deg", json_real(rep->tilt_deg));
+	json_object_set_new(j, "scale", json_real(rep->scale));
+	json_object_set_new(j, "loo_gain", json_real(rep->loo_gain));
 	json_object_set_new(j, "pixels", json_integer(rep->pixels));
 	json_object_set_new(j, "samples", json_integer(rep->samples));
 	return j;
@@ -592,4 +705,113 @@ json_t *lobe_shading_json(const struct lobe *l)
 	json_object_set_new(j, "sheen", json_real(l->sheen));
 	json_object_set_new(j, "sheen_roughness", json_real(l->sheen_roughness > 0 ? l->sheen_roughness : 0.5));
 	return j;
+}
+
+struct resolve_job {
+	const struct ps_frames *f;
+	const struct ps_lights *L;
+	const float *mask, *conf;
+	const struct lobe *lobe;
+	const uint8_t *drop;
+	double shadow;
+	int robust;
+	float *normal, *albedo;
+	const float *lnormal;
+	long changed[64];
+};
+
+static void resolve_rows(void *ctx, int row, int worker)
+{
+	struct resolve_job *J = ctx;
+	const struct ps_frames *f = J->f;
+	const int n = f->n;
+	double a[SCAN_MAX_LIGHTS][3];
+	for (int k = 0; k < n; k++) {
+		double e = J->L->intensity[k] > 0 ? J->L->intensity[k] : 1.0;
+		for (int i = 0; i < 3; i++)
+			a[k][i] = e * J->L->dir[k][i];
+	}
+	for (int px = 0; px < f->w; px++) {
+		size_t i = (size_t)row * (size_t)f->w + (size_t)px;
+		if ((J->mask && !(J->mask[i] > 0.5f)) || !(J->conf[i] > 0))
+			continue;
+		double y[SCAN_MAX_LIGHTS], P[3][SCAN_MAX_LIGHTS];
+		uint64_t use = J->robust ? hl_usable_robust(f, i, J->shadow, 2, y, NULL) : hl_usable(f, i, J->shadow, y);
+		use &= ~(uint64_t)(J->drop ? J->drop[i] : 0);
+		if (__builtin_popcountll(use) < 3 || !hl_pinv(a, n, use, P))
+			continue;
+		/* the lobe at the normal it was fitted at, its share out of the samples */
+		const double n0[3] = { J->lnormal[3 * i], J->lnormal[3 * i + 1], J->lnormal[3 * i + 2] };
+		double sp[SCAN_MAX_LIGHTS], x[3] = { 0, 0, 0 }, nn[3];
+		for (int k = 0; k < n; k++) {
+			sp[k] = 0;
+			if (!(use >> k & 1))
+				continue;
+			double e = J->L->intensity[k] > 0 ? J->L->intensity[k] : 1.0;
+			sp[k] = e * lobe_eval(J->lobe, n0, J->L->dir[k], V);
+			for (int j = 0; j < 3; j++)
+				x[j] += P[j][k] * (y[k] - sp[k]);
+		}
+		double xl = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+		if (!(xl > 1e-12) || !(x[2] > 0))
+			continue;
+		for (int j = 0; j < 3; j++)
+			nn[j] = x[j] / xl;
+		/* each channel's albedo against the new shading, the lobe out */
+		double ss = 0, sc[3] = { 0, 0, 0 };
+		for (int k = 0; k < n; k++) {
+			if (!(use >> k & 1))
+				continue;
+			double s = a[k][0] * nn[0] + a[k][1] * nn[1] + a[k][2] * nn[2];
+			if (!(s > 0))
+				continue;
+			ss += s * s;
+			for (int c = 0; c < 3; c++)
+				sc[c] += s * (ps_sample(f, k, c, i) - sp[k]);
+		}
+		if (!(ss > 1e-20))
+			continue;
+		for (int c = 0; c < 3; c++) {
+			J->normal[3 * i + (size_t)c] = (float)nn[c];
+			J->albedo[3 * i + (size_t)c] = (float)fmax(sc[c] / ss, 0.0);
+		}
+		J->changed[worker]++;
+	}
+}
+
+int lobe_normals(const struct img *normal, const struct img *conf, const float *mask, struct img *out,
+		 struct sw_err *err)
+{
+	if (!normal->data || normal->c != 3 || normal->type != IMG_F32 || !conf->data || conf->w != normal->w ||
+	    conf->h != normal->h || conf->c != 1 || conf->type != IMG_F32)
+		return sw_err_set(err, "lobe normals: the normal and confidence maps are not float maps of one size");
+	if (img_alloc(out, normal->w, normal->h, 3, IMG_F32, err))
+		return -1;
+	for (int y = 0; y < normal->h; y++)
+		for (int x = 0; x < normal->w; x++) {
+			double nb[3];
+			float *o = img_f32(out, x, y);
+			const float *nn = img_f32(normal, x, y);
+			int ok = neighbour_normal(normal, conf, mask, x, y, nb);
+			for (int c = 0; c < 3; c++)
+				o[c] = ok ? (float)nb[c] : nn[c];
+		}
+	return 0;
+}
+
+long lobe_resolve(const struct ps_frames *f, const struct ps_lights *L, const float *mask, const struct lobe *lobe,
+		  const uint8_t *drop, const struct lobe_fit_opts *o, const struct img *lobe_normal, struct img *normal,
+		  struct img *albedo, const struct img *conf)
+{
+	if (!lobe->found || L->n != f->n || !normal->data || !albedo->data || !conf->data || normal->w != f->w ||
+	    normal->h != f->h || albedo->w != f->w || albedo->h != f->h || normal->c != 3 || albedo->c != 3 ||
+	    !lobe_normal->data || lobe_normal->w != f->w || lobe_normal->h != f->h || lobe_normal->c != 3)
+		return 0;
+	struct resolve_job J = { f, L, mask, conf->data, lobe, drop, o->shadow, o->highlights, normal->data, albedo->data,
+				 lobe_normal->data, { 0 } };
+	par_for(o->threads, f->h, &J, resolve_rows);
+	long s = 0;
+	for (int t = 0; t < 64; t++)
+		s += J.changed[t];
+	return s;
 }

@@ -34,12 +34,16 @@
 #define LOBE_ANISO_GAIN 0.005   /* ... more for an anisotropic lobe over the isotropic one */
 #define LOBE_MAX_PIXELS 20000   /* pixels sampled across the swatch */
 #define LOBE_MIN_TILT_DEG 3.0  /* the normals' spread a lobe can be measured from */
+#define LOBE_BOTH 0             /* 1: a specular and a sheen lobe together */
+#define LOBE_SCALES 16          /* the weights' scales tried against held-out samples */
 #define LOBE_CAP_SHARE 0.05     /* the lobe alone may be brighter than this share of the
 				 * samples it lights, no more */
 
 struct lobe_fit_opts {
 	double shadow;     /* the solve's shadow rejection (ps_opts.shadow) */
 	double min_gain;   /* 0: LOBE_MIN_GAIN */
+	int highlights;    /* 1: the normals came through hl_reject (its shadow test,
+			    * hl_usable_robust, chose each pixel's lights), 0: the kernels' */
 	int threads;       /* 0: every core */
 };
 
@@ -51,6 +55,10 @@ struct lobe_fit_report {
 	double gain;             /* 1 - SSE after / SSE before */
 	double gain_spec, gain_sheen, gain_aniso; /* what each part adds (its removal costs) */
 	double tilt_deg;         /* the normals' RMS angle about their local mean */
+	double scale;            /* the share of the fitted weights kept: the one of 1/LOBE_SCALES
+				  * .. 1 whose prediction of held-out samples improves most on
+				  * Lambert's for the light it improves least (0: none helps all) */
+	double loo_gain;         /* that light's 1 - SSE / Lambert's SSE */
 	char why[200];           /* what was found, or why nothing was */
 };
 
@@ -61,6 +69,27 @@ struct lobe_fit_report {
 int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
 	     const struct img *normal, const struct img *conf, const uint8_t *drop, const struct lobe_fit_opts *o, struct lobe *out,
 	     struct lobe_fit_report *rep, struct sw_err *err);
+
+/* The normals lobe_fit evaluates the lobe at, as a map: each pixel's neighbours' mean
+ * (solved ones, the pixel's own where none is). out allocated here. Returns 0, or -1 with
+ * err. */
+int lobe_normals(const struct img *normal, const struct img *conf, const float *mask, struct img *out,
+		 struct sw_err *err);
+
+/* Solves the pixels inside mask (conf > 0) again with the lobe's share out of their
+ * samples: x = P (y - E_k lobe(n0, l_k)) over the lights each pixel's solve used (minus
+ * drop's), n0 lobe_normal's (lobe_normals of the plain fit), then each channel's albedo against
+ * the new shading over the same samples with the lobe out. The Lambertian fit absorbs the
+ * part of a lobe that looks like a cosine (a broad lobe much of it), so relighting the plain
+ * fit's albedo and normal plus the lobe counts that part twice: `swatch check --lobe`
+ * relights these, with the lobe at n0 as it was fitted (lobe_fit's model: the lobe at a
+ * fixed normal; evaluated at the new normal and solved again in turn, the two feed each
+ * other, and on twill-stripe a lobe that predicts held-out lights better at n0 predicts them
+ * worse). Pixels that do not solve keep theirs. Returns the pixels rewritten (0 when
+ * !lobe->found). */
+long lobe_resolve(const struct ps_frames *f, const struct ps_lights *L, const float *mask, const struct lobe *lobe,
+		  const uint8_t *drop, const struct lobe_fit_opts *o, const struct img *lobe_normal, struct img *normal,
+		  struct img *albedo, const struct img *conf);
 
 /* material.json's "reflectance": {"found", "note", "model", "specular", "roughness_along",
  * "roughness_across", "anisotropy_ratio", "anisotropy_deg" (null when isotropic), "sheen",
