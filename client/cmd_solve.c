@@ -36,7 +36,7 @@ static void usage(FILE *f)
 		"  --focal PX             focal length in pixels when scan.json has none\n"
 		"  --threads N            solver threads (0: every core)\n"
 		"  --no-highlights        keep every sample a pixel can use (no glint rejection)\n"
-		"  --lobe                 fit a specular and sheen lobe (material.json 'reflectance',\n"
+		"  --lobe                 fit a specular or sheen lobe (material.json 'reflectance',\n"
 		"                         the glTF's and MaterialX's specular, anisotropy and sheen)\n"
 		"  --no-lobe              fit none (the default, solve.lobe)\n"
 		"  --no-preview           do not render preview.png\n"

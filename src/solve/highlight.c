@@ -386,8 +386,11 @@ static void rows(void *ctx, int task, int worker)
 			}
 			break;
 		}
-		/* nothing dropped and the kernel's lights are these: its output stands */
-		if (!nd && use0 == kuse)
+		/* nothing dropped: the kernel's output stands, even where the test against the
+		 * third-brightest sample would use more lights (with no glint there, those are
+		 * shadows: on burlap-holes solving them again too took the normals from 5.9 to
+		 * 6.2 degrees mean) */
+		if (!nd)
 			continue;
 		double x[3];
 		if (!fit(J, n, use, y, x))

@@ -14,8 +14,8 @@
  * its diffuse), and the pixel is left with three or four lights, or a nearly coplanar three
  * (an albedo of 100 on satin-silk). Here the shadow test is taken against the pixel's
  * hl_shadow_rank-th brightest sample instead (past the glints it may drop), and a pixel
- * whose lights that changes is solved again over them (minus its glints) even when nothing
- * is rejected. Other pixels keep the kernel's output unchanged. */
+ * that loses a glint is solved again over the lights that test leaves (minus the glints).
+ * Pixels with nothing rejected keep the kernel's output unchanged. */
 #ifndef SW_HIGHLIGHT_H
 #define SW_HIGHLIGHT_H
 
@@ -47,8 +47,8 @@ struct hl_opts {
 struct hl_stats {
 	long pixels;          /* inside the mask with five or more usable lights */
 	long rejected;        /* pixels that lost a sample */
-	long unshadowed;      /* pixels whose shadow test a glint had fooled (solved again
-			       * over lights the kernel had called shadowed) */
+	long unshadowed;      /* of those, pixels whose shadow test the glint had fooled
+			       * (solved again over lights the kernel had called shadowed) */
 	long samples;         /* samples rejected */
 	long per_light[SCAN_MAX_LIGHTS];
 };
