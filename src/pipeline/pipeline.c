@@ -639,6 +639,7 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 	json_t *h = json_object();
 	json_object_set_new(h, "pixels_tested", json_integer(hs.pixels));
 	json_object_set_new(h, "pixels_rejected", json_integer(hs.rejected));
+	json_object_set_new(h, "pixels_unshadowed", json_integer(hs.unshadowed));
 	json_object_set_new(h, "samples_rejected", json_integer(hs.samples));
 	json_t *pl = json_array();
 	for (int k = 0; k < r->f.n; k++)
@@ -650,7 +651,7 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 		free(drop);
 		return 0;
 	}
-	struct lobe_fit_opts lo = { .shadow = r->o->shadow, .threads = r->o->threads };
+	struct lobe_fit_opts lo = { .shadow = r->o->shadow, .threads = r->o->threads, .highlights = r->o->highlights };
 	struct lobe_fit_report rep;
 	if (lobe_fit(&r->f, &r->L, r->mask, &m->normal, &m->confidence, drop, &lo, &m->lobe, &rep, err)) {
 		free(drop);
