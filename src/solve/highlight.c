@@ -19,13 +19,19 @@
 #define HLO (-1.0)
 #define HHI 1.56
 #define MIN_BLOCK_SAMPLES 24
+#define TAB_LIGHTS 8       /* up to this many lights, every subset's pseudo-inverse is tabled */
 
 struct hl_job {
 	const struct ps_frames *f;
 	const float *mask;
 	const struct hl_opts *o;
 	double a[SCAN_MAX_LIGHTS][3];   /* E_k L_k */
-	double l[SCAN_MAX_LIGHTS][3];   /* L_k */
+	double h[SCAN_MAX_LIGHTS][3];   /* L_k's half vector with the camera overhead, unit */
+	/* With n <= TAB_LIGHTS: tab[use], the fit's pseudo-inverse over the lights in `use`
+	 * (a pixel's fit is then 3 x n multiply-adds, not a 3 x 3 system), tab_ok[use] 0 where
+	 * those lights do not determine a fit. NULL with more lights: each fit solves its own. */
+	double (*tab)[3][TAB_LIGHTS];
+	uint8_t *tab_ok;
 	float *normal, *albedo, *conf;
 	uint8_t *drop;
 	int pass;                       /* 1: histograms of the excess; 2: reject */
@@ -56,6 +62,18 @@ static int solve3(const double M[3][3], const double b[3], double x[3])
 /* The fit over the lights in use (bit k), into x; 0 when they do not determine it. */
 static int fit(const struct hl_job *J, int n, uint64_t use, const double *y, double x[3])
 {
+	if (J->tab) {
+		if (!J->tab_ok[use])
+			return 0;
+		const double (*P)[TAB_LIGHTS] = J->tab[use];
+		for (int i = 0; i < 3; i++) {
+			double v = 0;
+			for (int k = 0; k < n; k++)
+				v += P[i][k] * y[k]; /* 0 where light k is not in use */
+			x[i] = v;
+		}
+		return 1;
+	}
 	double M[3][3] = { { 0 } }, b[3] = { 0 };
 	int cnt = 0;
 	for (int k = 0; k < n; k++) {
@@ -96,23 +114,14 @@ static int loo(const struct hl_job *J, int n, uint64_t use, const double *y, int
  * nearest the surface's, where a specular lobe is brightest. */
 static int mirror_rank(const struct hl_job *J, int n, uint64_t use, const double x[3], int k)
 {
-	double l = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
-	if (!(l > 0))
+	if (!(x[0] * x[0] + x[1] * x[1] + x[2] * x[2] > 0))
 		return n;
-	double hk = 0;
-	double hn[SCAN_MAX_LIGHTS];
-	for (int j = 0; j < n; j++) {
-		if (!(use >> j & 1) && j != k)
-			continue;
-		double h[3] = { J->l[j][0], J->l[j][1], J->l[j][2] + 1 };
-		double hl = sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]);
-		hn[j] = (h[0] * x[0] + h[1] * x[1] + h[2] * x[2]) / (hl * l);
-		if (j == k)
-			hk = hn[j];
-	}
+	/* cosines to the normal, all over the same |x|: their order is the dot products' */
+	const double (*h)[3] = J->h;
+	double hk = h[k][0] * x[0] + h[k][1] * x[1] + h[k][2] * x[2];
 	int r = 0;
 	for (int j = 0; j < n; j++)
-		if (j != k && use >> j & 1 && hn[j] > hk)
+		if (j != k && use >> j & 1 && h[j][0] * x[0] + h[j][1] * x[1] + h[j][2] * x[2] > hk)
 			r++;
 	return r;
 }
@@ -463,7 +472,24 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 		double e = L->intensity[k] > 0 ? L->intensity[k] : 1.0;
 		for (int i = 0; i < 3; i++) {
 			J->a[k][i] = e * L->dir[k][i];
-			J->l[k][i] = L->dir[k][i];
+		}
+		double h[3] = { L->dir[k][0], L->dir[k][1], L->dir[k][2] + 1 };
+		double hl = sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]);
+		for (int i = 0; i < 3; i++)
+			J->h[k][i] = hl > 0 ? h[i] / hl : 0;
+	}
+	if (f->n <= TAB_LIGHTS) {
+		size_t nm = (size_t)1 << f->n;
+		J->tab = sw_xcalloc(nm, sizeof *J->tab);
+		J->tab_ok = sw_xcalloc(nm, 1);
+		for (size_t m = 0; m < nm; m++) {
+			double P[3][SCAN_MAX_LIGHTS];
+			if (!hl_pinv((const double (*)[3])J->a, f->n, m, P))
+				continue;
+			J->tab_ok[m] = 1;
+			for (int i = 0; i < 3; i++)
+				for (int k = 0; k < f->n; k++)
+					J->tab[m][i][k] = P[i][k];
 		}
 	}
 	J->bs = hl_block_size(f->w, f->h);
@@ -503,6 +529,8 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 	}
 	free(J->hist);
 	free(J->base);
+	free(J->tab);
+	free(J->tab_ok);
 	free(J);
 	return 0;
 }
