@@ -220,44 +220,94 @@ static double group_diff(const struct material *m, int g, int x0, int y0, int x1
 	return pix_diff(img_f32(im, x0, y0), img_f32(im, x1, y1), im->c);
 }
 
-/* Where to cut: the borders of a periodic tile may lie anywhere along the repeat; put them
- * where the pattern itself changes least across them (between threads rather than across a
- * thread's crest or a stripe's edge), so that what remains of a mismatch is least visible.
- * axis 0 moves the left border along x (the line along B); axis 1 the top border along y. */
-static int best_cut(const struct material *m, int groups, int ox, int oy, const double line[2], int period,
-		    int axis, int lo, int hi)
+/* The mean difference of group g across the line from (ox, oy) along `line` moved by each
+ * k - period / 2 pixels along axis (axis 0: the left border, moved along x; 1: the top border,
+ * moved along y), into c[period]: the differences between each pixel on it and its neighbour
+ * before it along axis. */
+static void cut_line_costs(const struct material *m, int g, int ox, int oy, const double line[2], int period,
+			   int axis, double *c)
 {
 	int len = (int)lround(len2(line));
-	if (len < 1 || period < 2 || lo > hi)
-		return 0;
-	double *cost = sw_xcalloc((size_t)period, sizeof *cost);
-	/* the height (when integrated already) has a say too: its seam shows in displacement */
-	int gs[4] = { TILE_G_ALBEDO, TILE_G_NORMAL, TILE_G_ALPHA, TILE_G_HEIGHT };
+	len = len < 1 ? 1 : len;
+	for (int k = 0; k < period; k++) {
+		int d = k - period / 2;
+		double s = 0;
+		for (int t = 0; t < len; t++) {
+			int x = ox + (int)lround(t * line[0] / len) + (axis == 0 ? d : 0);
+			int y = oy + (int)lround(t * line[1] / len) + (axis == 1 ? d : 0);
+			s += group_diff(m, g, x, y, x - (axis == 0), y - (axis == 1));
+		}
+		c[k] = s / len;
+	}
+}
+
+/* Where to cut: the borders of a periodic tile may lie anywhere along the repeat (the tile's
+ * place in the swatch is free within the lattice); put them where the seam each map will show
+ * is least. A border's seam is the difference across it over the mean neighbour difference
+ * inside (tile_seam), so each map's seam is predicted from the differences across the two
+ * lines at each place, over its mean difference across every place of both; the cut taken
+ * is the one whose worst map's seam is least (then the least sum): one map's quiet place is
+ * not bought with another's seam (on a knit the colour's quiet column fell on the loops'
+ * steep legs). Left border moved along x by dx in [xlo, xhi] (period pw: the tile's width),
+ * the top one along y by dy in [ylo, yhi] (period ph). The height (when integrated already)
+ * has a say too: its seam shows in displacement. */
+static void best_cut(const struct material *m, int groups, int ox, int oy, const double A[2], const double B[2],
+		     int pw, int ph, const int xr[2], const int yr[2], int *dx, int *dy)
+{
+	*dx = 0;
+	*dy = 0;
+	if (pw < 2 || ph < 2 || xr[0] > xr[1] || yr[0] > yr[1])
+		return;
+	int gs[4] = { TILE_G_ALBEDO, TILE_G_NORMAL, TILE_G_ALPHA, TILE_G_HEIGHT }, ng = 0;
+	double *cx = sw_xcalloc((size_t)4 * pw, sizeof *cx), *cy = sw_xcalloc((size_t)4 * ph, sizeof *cy);
+	double lx = len2(B), ly = len2(A);
 	for (int gi = 0; gi < 4; gi++) {
 		if (gs[gi] == TILE_G_HEIGHT ? !m->height.data : !(groups & gs[gi]))
 			continue;
-		double *cg = sw_xcalloc((size_t)period, sizeof *cg), mean = 0;
-		for (int k = 0; k < period; k++) {
-			int d = k - period / 2;
-			for (int t = 0; t < len; t++) {
-				int x = ox + (int)lround(t * line[0] / len) + (axis == 0 ? d : 0);
-				int y = oy + (int)lround(t * line[1] / len) + (axis == 1 ? d : 0);
-				cg[k] += group_diff(m, gs[gi], x, y, x - (axis == 0), y - (axis == 1));
-			}
-			mean += cg[k];
-		}
-		mean /= period;
-		for (int k = 0; k < period && mean > 0; k++)
-			cost[k] += cg[k] / mean;
-		free(cg);
+		double *gx = cx + (size_t)ng * pw, *gy = cy + (size_t)ng * ph, mx = 0, my = 0;
+		cut_line_costs(m, gs[gi], ox, oy, B, pw, 0, gx);
+		cut_line_costs(m, gs[gi], ox, oy, A, ph, 1, gy);
+		for (int k = 0; k < pw; k++)
+			mx += gx[k] / pw;
+		for (int k = 0; k < ph; k++)
+			my += gy[k] / ph;
+		double in = 0.5 * (mx + my);
+		if (!(in > 0))
+			continue;
+		/* the seam's two borders weigh by their lengths, as tile_seam's mean does */
+		for (int k = 0; k < pw; k++)
+			gx[k] *= lx / (lx + ly) / in;
+		for (int k = 0; k < ph; k++)
+			gy[k] *= ly / (lx + ly) / in;
+		ng++;
 	}
-	/* only cuts that keep the parallelogram on the map: [lo, hi] (holds 0) */
-	int best = period / 2;
-	for (int k = 0; k < period; k++)
-		if (k - period / 2 >= lo && k - period / 2 <= hi && cost[k] < cost[best])
-			best = k;
-	free(cost);
-	return best - period / 2;
+	double best = DBL_MAX, best_sum = DBL_MAX;
+	for (int ky = 0; ky < ph && ng; ky++) {
+		int ddy = ky - ph / 2;
+		if (ddy < yr[0] || ddy > yr[1])
+			continue;
+		for (int kx = 0; kx < pw; kx++) {
+			int ddx = kx - pw / 2;
+			if (ddx < xr[0] || ddx > xr[1])
+				continue;
+			double over = 0, sum = 0;
+			for (int g = 0; g < ng; g++) {
+				double v = cx[(size_t)g * pw + kx] + cy[(size_t)g * ph + ky];
+				over += v > 1.0 ? v - 1.0 : 0.0;
+				sum += v;
+			}
+			if (over < best - 1e-9 || (over <= best + 1e-9 && sum < best_sum)) {
+				best = over;
+				best_sum = sum;
+				*dx = ddx;
+				*dy = ddy;
+			}
+		}
+	}
+	LOG_D("tile: cut moved by (%d, %d), the maps' seams predicted %.3f over 1 and %.3f in all", *dx, *dy, best,
+	      best_sum);
+	free(cx);
+	free(cy);
 }
 
 int tile_make_plan(const struct material *m, const struct tile_opts *o, struct tile_plan *p,
@@ -394,10 +444,10 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 		ylo = cy[i] < ylo ? cy[i] : ylo;
 		yhi = cy[i] > yhi ? cy[i] : yhi;
 	}
-	int dx = best_cut(m, groups, oxi, oyi, B, p->w, 0, (int)ceil(reg[0] - oxi - xlo),
-			  (int)floor(reg[0] + reg[2] - 1 - oxi - xhi));
-	int dy = best_cut(m, groups, oxi, oyi, A, p->h, 1, (int)ceil(reg[1] - oyi - ylo),
-			  (int)floor(reg[1] + reg[3] - 1 - oyi - yhi));
+	int xr[2] = { (int)ceil(reg[0] - oxi - xlo), (int)floor(reg[0] + reg[2] - 1 - oxi - xhi) };
+	int yr[2] = { (int)ceil(reg[1] - oyi - ylo), (int)floor(reg[1] + reg[3] - 1 - oyi - yhi) };
+	int dx, dy;
+	best_cut(m, groups, oxi, oyi, A, B, p->w, p->h, xr, yr, &dx, &dy);
 	oxi += dx;
 	oyi += dy;
 	p->origin[0] = oxi;

@@ -136,10 +136,25 @@ static void test_plaid_twill(void **state)
 	/* a 10-thread plaid over a 2/2 twill: the whole pattern is 20 threads along each axis */
 	struct fab_spec s = { .w = 320, .h = 320, .period = 6, .weave = FAB_TWILL, .plaid = 10, .amp = 2.2,
 			      .noise = 0.004, .seed = 12 };
-	/* the seam on the normals 1.33: every cut along an axis crosses the twill's diagonal
-	 * ridges where they are steep, and the cut is placed where the plaid's colour is quiet;
-	 * the border match (1.000) says the tile repeats exactly */
+	/* every cut along an axis crosses the twill's diagonal ridges, steep along y wherever
+	 * it falls (the normals' y seam 1.33); the cut is placed where the worst map's seam is
+	 * least, not where the plaid's colour alone is quiet (that put the normals' x seam at
+	 * 1.33 too: 1.33 in all); the border match (1.000) says the tile repeats exactly */
 	check_whole(&s, "plaid 10 over twill", 120, 120, 1.35);
+	struct material m;
+	struct sw_err err = { 0 };
+	fab_make(&s, &m, NULL, NULL);
+	struct tile_opts o;
+	tile_opts_default(&o);
+	struct tile_plan p;
+	struct material t;
+	assert_int_equal(tile_make_plan(&m, &o, &p, &err), 0);
+	assert_int_equal(tile_apply(&m, &p, o.interp, &t, &err), 0);
+	double sa = tile_seam(&t.albedo, NULL, NULL), sn = tile_seam(&t.normal, NULL, NULL);
+	printf("plaid 10 over twill: seams albedo %.3f normal %.3f (the worst at most 1.05)\n", sa, sn);
+	assert_true(sa <= 1.05 && sn <= 1.05);
+	material_free(&t);
+	material_free(&m);
 }
 
 static void test_stripe_twill(void **state)
