@@ -1,6 +1,7 @@
 /* finish.c: what follows the solve of normals and albedo: the alpha matte (perforated scans),
  * the fill under the holes, the height, the seamless tile and its maps, and the material
  * files (material.gltf, material.mtlx), each recorded in material.json. */
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -71,7 +72,10 @@ static json_t *height_json(const struct img *h, double mm, int threads)
 	return j;
 }
 
-/* Seam, border match and detail of each tile map, into tj. */
+/* Seam, border match and detail of each tile map, into tj. The albedo is scored as its PNG
+ * holds it, in [0, 1]: a glint's residue far above white (a shiny fabric's albedo, where the
+ * highlight rejection leaves some) is no detail of the fabric, and the map written has none
+ * of it; the satin's source detail was 0.053 with it, 0.041 as written. */
 static int tile_scores(const struct material *src, const struct material *t, const struct tile_plan *p,
 		       int interp, int threads, json_t *tj, struct sw_err *err)
 {
@@ -82,11 +86,22 @@ static int tile_scores(const struct material *src, const struct material *t, con
 	for (int i = 0; i < 4; i++) {
 		if (!ti[i]->data)
 			continue;
-		double sx, sy, s = tile_seam(ti[i], &sx, &sy);
+		const float lo = i == 0 ? 0.0f : -FLT_MAX, hi = i == 0 ? 1.0f : FLT_MAX;
+		struct img tc = { 0 };
+		const struct img *tim = ti[i];
+		if (i == 0 && !img_copy(ti[i], &tc, NULL)) {
+			float *d = tc.data;
+			for (size_t k = 0; k < (size_t)tc.w * tc.h * tc.c; k++)
+				d[k] = d[k] < lo ? lo : d[k] > hi ? hi : d[k];
+			tim = &tc;
+		}
+		double sx, sy, s = tile_seam(tim, &sx, &sy);
+		img_free(&tc);
 		json_object_set_new(seam, names[i], json_real(s));
 		json_object_set_new(seam_xy, names[i], json_pack("[f, f]", sx, sy));
 		if (si[i] && si[i]->data) {
-			double ds = tile_detail_inside(si[i], &src->mask, 8, threads), dt = tile_detail(ti[i], 0, 0, 0, 0);
+			double ds = tile_detail_clamped(si[i], &src->mask, 8, lo, hi, threads),
+			       dt = tile_detail_clamped(ti[i], NULL, 0, lo, hi, threads);
 			json_object_set_new(detail, names[i],
 					    json_pack("{s:f, s:f, s:f}", "source", ds, "tile", dt, "ratio",
 						      ds > 0 ? dt / ds : 1.0));

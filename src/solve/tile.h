@@ -112,5 +112,8 @@ double tile_detail_masked(const struct img *im, const struct img *mask, int thre
 /* The same over the mask eroded by margin pixels: away from the swatch's edge, where the
  * pixel filter mixes the table in (the source's detail without that edge). */
 double tile_detail_inside(const struct img *im, const struct img *mask, int margin, int threads);
+/* The same with every value clamped to [lo, hi] first (the range a map is written in: an
+ * albedo's PNG holds [0, 1]); mask NULL: the whole image, margin 0: the mask as it is. */
+double tile_detail_clamped(const struct img *im, const struct img *mask, int margin, float lo, float hi, int threads);
 
 #endif

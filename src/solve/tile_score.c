@@ -90,6 +90,7 @@ double tile_seam(const struct img *im, double *sx, double *sy)
 struct detail_job {
 	const struct img *im, *mask;
 	int x0, y0, w, h, w8;
+	float lo, hi;  /* the values clamped to [lo, hi] first */
 	float *planes; /* per worker (2 or 4 channels): two rows of c planes of w8, and two mask rows */
 	double *s;
 	size_t *n;
@@ -101,9 +102,12 @@ static void detail_split(const struct detail_job *J, int y, float *pl, float *mk
 {
 	const int c = J->im->c, w = J->w;
 	const float *src = (const float *)J->im->data + ((size_t)y * J->im->w + J->x0) * c;
+	const float lo = J->lo, hi = J->hi;
 	for (int k = 0; k < c; k++)
-		for (int x = 0; x < w; x++)
-			pl[(size_t)k * J->w8 + x] = src[(size_t)x * c + k];
+		for (int x = 0; x < w; x++) {
+			float v = src[(size_t)x * c + k];
+			pl[(size_t)k * J->w8 + x] = v < lo ? lo : v > hi ? hi : v;
+		}
 	for (int k = 0; k < c; k++)
 		for (int x = w; x < J->w8; x++)
 			pl[(size_t)k * J->w8 + x] = 0;
@@ -175,8 +179,10 @@ static void detail_row(int w, int w8, int c, const float *restrict p, const floa
  * last ones go through copies padded with zeros. */
 PAR_CLONES
 static void detail_row_il(int w, int avail, int c, const float *restrict p, const float *restrict mp,
-			  const float *restrict q, const float *restrict mq, double *s, size_t *n)
+			  const float *restrict q, const float *restrict mq, float lo, float hi, double *s, size_t *n)
 {
+	const v8f vlo = { lo, lo, lo, lo, lo, lo, lo, lo }, vhi = { hi, hi, hi, hi, hi, hi, hi, hi };
+#define CLAMP8(v) ((v) = V8_SEL((v) < vlo, vlo, V8_SEL((v) > vhi, vhi, (v))))
 	const v8i iota = { 0, 1, 2, 3, 4, 5, 6, 7 };
 	const v8f one = { 1, 1, 1, 1, 1, 1, 1, 1 };
 	double ss = 0;
@@ -212,22 +218,36 @@ static void detail_row_il(int w, int avail, int c, const float *restrict p, cons
 				v8f a0, a1, a2, b0, b1, b2;
 				V8_LOAD3(pp, a0, a1, a2);
 				V8_LOAD3(pp + 3, b0, b1, b2);
+				CLAMP8(a0);
+				CLAMP8(a1);
+				CLAMP8(a2);
+				CLAMP8(b0);
+				CLAMP8(b1);
+				CLAMP8(b2);
 				b0 -= a0;
 				b1 -= a1;
 				b2 -= a2;
 				r2 = b0 * b0 + b1 * b1 + b2 * b2;
 				if (qq) {
 					V8_LOAD3(qq, b0, b1, b2);
+					CLAMP8(b0);
+					CLAMP8(b1);
+					CLAMP8(b2);
 					b0 -= a0;
 					b1 -= a1;
 					b2 -= a2;
 					d2 = b0 * b0 + b1 * b1 + b2 * b2;
 				}
 			} else {
-				v8f a = V8_LD(pp), dr = V8_LD(pp + 1) - a;
+				v8f a = V8_LD(pp), a1 = V8_LD(pp + 1);
+				CLAMP8(a);
+				CLAMP8(a1);
+				v8f dr = a1 - a;
 				r2 = dr * dr;
 				if (qq) {
-					v8f dd = V8_LD(qq) - a;
+					v8f b = V8_LD(qq);
+					CLAMP8(b);
+					v8f dd = b - a;
 					d2 = dd * dd;
 				}
 			}
@@ -247,6 +267,7 @@ static void detail_row_il(int w, int avail, int c, const float *restrict p, cons
 	}
 	*s += ss;
 	*n += (size_t)nn;
+#undef CLAMP8
 }
 
 static void detail_rows(void *ctx, int b, int worker)
@@ -263,7 +284,7 @@ static void detail_rows(void *ctx, int b, int worker)
 			int down = y + 1 < yend;
 			const size_t at = (size_t)y * iw + J->x0;
 			detail_row_il(J->w, J->im->w - J->x0, c, d + at * c, m ? m + at : NULL,
-				      down ? d + (at + iw) * c : NULL, down && m ? m + at + iw : NULL, &s, &n);
+				      down ? d + (at + iw) * c : NULL, down && m ? m + at + iw : NULL, J->lo, J->hi, &s, &n);
 		}
 		J->s[b] = s;
 		J->n[b] = n;
@@ -286,7 +307,8 @@ static void detail_rows(void *ctx, int b, int worker)
 	J->n[b] = n;
 }
 
-static double detail(const struct img *im, const struct img *mask, int x0, int y0, int w, int h, int threads)
+static double detail(const struct img *im, const struct img *mask, int x0, int y0, int w, int h, float lo, float hi,
+		     int threads)
 {
 	int blocks = (h + DETAIL_ROWS - 1) / DETAIL_ROWS;
 	if (blocks <= 0 || w <= 0)
@@ -298,7 +320,7 @@ static double detail(const struct img *im, const struct img *mask, int x0, int y
 	size_t *bn = sw_xcalloc((size_t)blocks, sizeof *bn);
 	float *planes = im->c == 1 || im->c == 3 ? NULL
 						 : sw_xmalloc(sizeof(float) * 2 * (size_t)(im->c + 1) * (size_t)w8 * (size_t)nt);
-	struct detail_job J = { im, mask, x0, y0, w, h, w8, planes, bs, bn };
+	struct detail_job J = { im, mask, x0, y0, w, h, w8, lo, hi, planes, bs, bn };
 	par_for(nt, blocks, &J, detail_rows);
 	double s = 0;
 	size_t n = 0;
@@ -316,7 +338,7 @@ double tile_detail_masked(const struct img *im, const struct img *mask, int thre
 {
 	if (!mask || !mask->data || mask->w != im->w || mask->h != im->h)
 		mask = NULL;
-	return detail(im, mask, 0, 0, im->w, im->h, threads);
+	return detail(im, mask, 0, 0, im->w, im->h, -FLT_MAX, FLT_MAX, threads);
 }
 
 double tile_detail(const struct img *im, int x0, int y0, int w, int h)
@@ -327,7 +349,7 @@ double tile_detail(const struct img *im, int x0, int y0, int w, int h)
 		w = im->w;
 		h = im->h;
 	}
-	return detail(im, NULL, x0, y0, w, h, 0);
+	return detail(im, NULL, x0, y0, w, h, -FLT_MAX, FLT_MAX, 0);
 }
 
 /* mask eroded by margin pixels (a square): 1 where every pixel within margin is inside. */
@@ -357,15 +379,22 @@ static void erode_mask(const struct img *mask, int margin, float *out)
 	free(row);
 }
 
-double tile_detail_inside(const struct img *im, const struct img *mask, int margin, int threads)
+double tile_detail_clamped(const struct img *im, const struct img *mask, int margin, float lo, float hi, int threads)
 {
-	if (!mask || !mask->data || mask->w != im->w || mask->h != im->h || margin <= 0)
-		return tile_detail_masked(im, mask, threads);
+	if (!mask || !mask->data || mask->w != im->w || mask->h != im->h)
+		return detail(im, NULL, 0, 0, im->w, im->h, lo, hi, threads);
+	if (margin <= 0)
+		return detail(im, mask, 0, 0, im->w, im->h, lo, hi, threads);
 	struct img in;
 	if (img_alloc(&in, im->w, im->h, 1, IMG_F32, NULL))
-		return tile_detail_masked(im, mask, threads);
+		return detail(im, mask, 0, 0, im->w, im->h, lo, hi, threads);
 	erode_mask(mask, margin, in.data);
-	double d = detail(im, &in, 0, 0, im->w, im->h, threads);
+	double d = detail(im, &in, 0, 0, im->w, im->h, lo, hi, threads);
 	img_free(&in);
 	return d;
+}
+
+double tile_detail_inside(const struct img *im, const struct img *mask, int margin, int threads)
+{
+	return tile_detail_clamped(im, mask, margin, -FLT_MAX, FLT_MAX, threads);
 }

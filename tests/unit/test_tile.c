@@ -407,6 +407,13 @@ static void fill_random(struct img *im, unsigned *seed)
 		d[i] = (float)rand_r(seed) / RAND_MAX * 2.0f - 0.5f;
 }
 
+static void clamp01(struct img *im)
+{
+	float *d = im->data;
+	for (size_t i = 0; i < (size_t)im->w * im->h * im->c; i++)
+		d[i] = d[i] < 0 ? 0 : d[i] > 1 ? 1 : d[i];
+}
+
 static void test_detail_reference(void **state)
 {
 	(void)state;
@@ -425,6 +432,17 @@ static void test_detail_reference(void **state)
 			a = tile_detail_masked(&im, &mask, 1);
 			r = ref_detail(&im, &mask, 0, 0, w, h);
 			assert_true(fabs(a - r) <= 1e-5 * r);
+			/* clamped to [0, 1] first (the values are in [-0.5, 1.5]): as a clamped copy */
+			struct img cl;
+			assert_int_equal(img_copy(&im, &cl, NULL), 0);
+			clamp01(&cl);
+			a = tile_detail_clamped(&im, &mask, 0, 0.0f, 1.0f, 1);
+			r = ref_detail(&cl, &mask, 0, 0, w, h);
+			assert_true(fabs(a - r) <= 1e-5 * r + 1e-9);
+			a = tile_detail_clamped(&im, NULL, 0, 0.0f, 1.0f, 1);
+			r = ref_detail(&cl, NULL, 0, 0, w, h);
+			assert_true(fabs(a - r) <= 1e-5 * r + 1e-9);
+			img_free(&cl);
 			if (w > 3) {
 				/* a rectangle inside: the pixels past its right and lower borders are not read
 				 * as neighbours */
@@ -443,11 +461,18 @@ static void test_detail_reference(void **state)
 		fill_random(&im, &seed);
 		fill_random(&mask, &seed);
 		double r = ref_detail(&im, &mask, 0, 0, im.w, im.h);
+		struct img cl;
+		assert_int_equal(img_copy(&im, &cl, NULL), 0);
+		clamp01(&cl);
+		double rc = ref_detail(&cl, &mask, 0, 0, im.w, im.h);
 		for (int t = 1; t <= 3; t++) {
-			double a = tile_detail_masked(&im, &mask, t);
-			printf("detail of %d channels over %d threads: %.9f, plain %.9f\n", c, t, a, r);
+			double a = tile_detail_masked(&im, &mask, t), ac = tile_detail_clamped(&im, &mask, 0, 0.0f, 1.0f, t);
+			printf("detail of %d channels over %d threads: %.9f, plain %.9f; clamped %.9f, plain %.9f\n", c, t,
+			       a, r, ac, rc);
 			assert_true(fabs(a - r) <= 1e-5 * r);
+			assert_true(fabs(ac - rc) <= 1e-5 * rc);
 		}
+		img_free(&cl);
 		img_free(&im);
 		img_free(&mask);
 	}
