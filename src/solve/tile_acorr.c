@@ -55,11 +55,14 @@ int tile_feat_rect(const struct material *m, int f, int x0, int y0, int w, int h
 	if (img_alloc(out, w, h, 1, IMG_F32, err))
 		return -1;
 	float *d = out->data;
+	/* the albedo in [0, 1], as its map is written (a glint's residue is no pattern) */
+	const float lo = f <= F_B ? 0.0f : -FLT_MAX, hi = f <= F_B ? 1.0f : FLT_MAX;
 	for (int y = 0; y < h; y++) {
 		int sy = y0 + y < 0 ? 0 : y0 + y >= im->h ? im->h - 1 : y0 + y;
 		for (int x = 0; x < w; x++) {
 			int sx = x0 + x < 0 ? 0 : x0 + x >= im->w ? im->w - 1 : x0 + x;
-			d[(size_t)y * w + x] = img_f32(im, sx, sy)[ch];
+			float v = img_f32(im, sx, sy)[ch];
+			d[(size_t)y * w + x] = v < lo ? lo : v > hi ? hi : v;
 		}
 	}
 	return 0;
@@ -263,11 +266,16 @@ static void ac_reduce_row(void *ctx, int cy, int worker)
 			while (k1 < nk && ch[k1] > ch[k1 - 1])
 				k1++;
 			reduce_map_row(J, im, k1 - k0, ch + k0, cy, acc);
+			/* the albedo (reduced) as its map is written, in [0, 1]: a glint's residue
+			 * far above white (a shiny fabric's albedo) would take the variance and hide
+			 * the pattern's repeat (tile_feat_rect clamps it too) */
+			const float hi = g == 0 ? 1.0f : FLT_MAX, lo = g == 0 ? 0.0f : -FLT_MAX;
 			for (int k = k0; k < k1; k++) {
 				float *d = J->red[fs[k]] + (size_t)cy * J->aw;
 				double sum = 0;
 				for (int x = 0; x < J->aw; x++) {
 					float v = (float)acc[k - k0][x];
+					v = v < lo ? lo : v > hi ? hi : v;
 					d[x] = v;
 					sum += v;
 				}

@@ -369,14 +369,20 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 	/* A colour pattern that does not repeat over a weave that does (a print): the albedo's
 	 * lattice (the weave's, seen through the print) fades far from the origin where the
 	 * relief's does not; the relief's own fading (perspective, a fold) is the reference.
-	 * Only where the swatch is known (a mask): without one the window may hold the table and
-	 * the bead beside the swatch (a swatchd scan has no mask), whose albedo does not repeat
-	 * either, and a plain weave would be taken for a print. */
+	 * And only when what is left far out is less than the 0.25 a group's repeat needs
+	 * anywhere: a repeat that keeps that much of the albedo's variance all across the window
+	 * is the pattern's, however much a smooth error that does not repeat adds near the
+	 * origin (satin-silk.jpeg's albedo, with what the highlight rejection leaves in it: 0.64
+	 * at its repeat, 0.40 far out, the relief 1.08 of its peak; its PNG variant 0.61 and
+	 * 0.42 with the glints clamped; a print over a weave keeps 0.03). Only where the swatch
+	 * is known (a mask): without one the window may hold the table and the bead beside the
+	 * swatch (a swatchd scan has no mask), whose albedo does not repeat either, and a plain
+	 * weave would be taken for a print. */
 	if (rep[0]->dim == 2 && rep[0]->far_ok && m->mask.data) {
 		double fa = rep[0]->far / fmax(rep[0]->peak, 1e-6);
 		double fr = rep[1]->dim == 2 ? rep[1]->far / fmax(rep[1]->peak, 1e-6) : 1.0;
 		LOG_D("tile: albedo keeps %.3f of its peak far out, the relief %.3f", fa, fr);
-		if (fa < fr - 0.15) {
+		if (fa < fr - 0.15 && rep[0]->far < 0.25) {
 			rep[0]->dim = 0;
 			rep[0]->structured = 1;
 		}

@@ -206,7 +206,8 @@ static double repeat_period(const struct tile_repeat *r)
 	return 0;
 }
 
-/* Difference between two pixels of one map group (Euclidean over its channels), clamped. */
+/* Difference between two pixels of one map group (Euclidean over its channels), the pixels
+ * clamped to the map. */
 static double group_diff(const struct material *m, int g, int x0, int y0, int x1, int y1)
 {
 	const struct img *im = g == TILE_G_ALBEDO ? &m->albedo : g == TILE_G_NORMAL ? &m->normal
@@ -217,6 +218,16 @@ static double group_diff(const struct material *m, int g, int x0, int y0, int x1
 	x1 = x1 < 0 ? 0 : x1 >= im->w ? im->w - 1 : x1;
 	y0 = y0 < 0 ? 0 : y0 >= im->h ? im->h - 1 : y0;
 	y1 = y1 < 0 ? 0 : y1 >= im->h ? im->h - 1 : y1;
+	if (g == TILE_G_ALBEDO && im->c <= 4) {
+		/* in [0, 1], as the albedo's map is written and its seam scored */
+		float a[4], b[4];
+		const float *pa = img_f32(im, x0, y0), *pb = img_f32(im, x1, y1);
+		for (int k = 0; k < im->c; k++) {
+			a[k] = pa[k] < 0 ? 0 : pa[k] > 1 ? 1 : pa[k];
+			b[k] = pb[k] < 0 ? 0 : pb[k] > 1 ? 1 : pb[k];
+		}
+		return pix_diff(a, b, im->c);
+	}
 	return pix_diff(img_f32(im, x0, y0), img_f32(im, x1, y1), im->c);
 }
 

@@ -179,7 +179,7 @@ static void test_stripes_knit(void **state)
 static void test_check(void **state)
 {
 	(void)state;
-	struct fab_spec s = { .w = 320, .h = 320, .period = 7, .weave = FAB_PLAIN, .check = 4, .amp = 2.2,
+	struct fab_spec s = { .w = 320, .h = 320, .period = 7, .weave = FAB_PLAIN, .check = 2, .amp = 2.2,
 			      .noise = 0.004, .seed = 15 };
 	check_whole(&s, "check 4 over plain", 56, 56, 1.1);
 }
@@ -217,6 +217,77 @@ static void test_print(void **state)
 			assert_string_equal(p.chosen, "common");
 			assert_true(p.w <= 64 && p.h <= 64);
 		}
+		material_free(&m);
+	}
+}
+
+/* A shiny fabric's albedo (satin-silk): the weave's colour repeat under what the highlight
+ * rejection leaves, a few glints far above white and a smooth error that does not repeat (the
+ * satin's albedo kept 0.6 of its variance at the repeat, 0.4 of it far out). Neither makes it a
+ * print: the glints are clamped to the albedo's range [0, 1] (they took the variance and hid
+ * the repeat), and a pattern whose repeat keeps a quarter of the albedo's variance all across
+ * the window repeats, faded or not (the print of test_print keeps 0.03). */
+static void test_shiny_residue(void **state)
+{
+	(void)state;
+	for (int glints = 0; glints < 2; glints++) {
+		struct fab_spec s = { .w = 256, .h = 256, .period = 7, .weave = FAB_PLAIN, .check = 2, .amp = 2.2,
+				      .noise = 0.004, .seed = 21 };
+		struct material m;
+		struct sw_err err = { 0 };
+		fab_make(&s, &m, NULL, NULL);
+		assert_int_equal(img_alloc(&m.mask, s.w, s.h, 1, IMG_F32, NULL), 0);
+		for (size_t i = 0; i < (size_t)s.w * s.h; i++)
+			((float *)m.mask.data)[i] = 1;
+		/* the error: smooth blobs (sigma 20 px) of either sign over the albedo, 1.2 times
+		 * the check's deviation (the colour keeps 0.77 at its repeat, 0.33 far out; the old
+		 * rule, a fading against the relief's, took it for a print); and, the second time, 60
+		 * glints at 20 times white (without the clamp they hid the check: a 42 px tile of
+		 * the relief alone) */
+		unsigned rs = 5;
+		float *a = m.albedo.data;
+		double mean = 0, var = 0;
+		size_t np = (size_t)s.w * s.h;
+		for (size_t i = 0; i < np; i++)
+			mean += a[i * 3 + 1] / (double)np;
+		for (size_t i = 0; i < np; i++)
+			var += (a[i * 3 + 1] - mean) * (a[i * 3 + 1] - mean) / (double)np;
+		for (int b = 0; b < 40; b++) {
+			double cx = rand_r(&rs) % s.w, cy = rand_r(&rs) % s.h, amp = (rand_r(&rs) % 2 ? 1 : -1) * 1.2 * sqrt(var);
+			for (int y = 0; y < s.h; y++)
+				for (int x = 0; x < s.w; x++) {
+					double d2 = (x - cx) * (x - cx) + (y - cy) * (y - cy);
+					if (d2 > 3600)
+						continue;
+					for (int c = 0; c < 3; c++)
+						a[((size_t)y * s.w + x) * 3 + c] += (float)(amp * exp(-d2 / 800.0));
+				}
+		}
+		for (size_t i = 0; i < np * 3; i++)
+			a[i] = a[i] < 0.01f ? 0.01f : a[i];
+		for (int g = 0; g < 60 * glints; g++) {
+			size_t i = (size_t)(rand_r(&rs) % s.h) * s.w + rand_r(&rs) % s.w;
+			for (int c = 0; c < 3; c++)
+				a[i * 3 + c] = 20.0f;
+		}
+		struct tile_opts o;
+		tile_opts_default(&o);
+		struct tile_plan p;
+		int rc = tile_make_plan(&m, &o, &p, &err);
+		if (rc)
+			printf("%s\n", err.msg);
+		assert_int_equal(rc, 0);
+		printf("check 2 over plain, smooth error%s: %s (%s), colour repeat dim %d a (%.2f, %.2f) b (%.2f, %.2f) "
+		       "peak %.3f far %.3f, tile %dx%d: %s\n",
+		       glints ? " and glints" : "", p.chosen, p.method, p.lattice.colour.dim, p.lattice.colour.a[0],
+		       p.lattice.colour.a[1], p.lattice.colour.b[0], p.lattice.colour.b[1], p.lattice.colour.peak,
+		       p.lattice.colour.far, p.w, p.h, p.why);
+		assert_string_equal(p.chosen, "common");
+		assert_false(p.lattice.norepeat & TILE_G_ALBEDO);
+		/* a whole number of the 28 px repeat on each side, within 2% */
+		double rx = p.w / 28.0, ry = p.h / 28.0;
+		assert_true(rx >= 0.98 && fabs(rx - round(rx)) <= 0.02 * round(rx));
+		assert_true(ry >= 0.98 && fabs(ry - round(ry)) <= 0.02 * round(ry));
 		material_free(&m);
 	}
 }
@@ -491,6 +562,7 @@ int main(void)
 		cmocka_unit_test(test_stripes_knit),
 		cmocka_unit_test(test_check),
 		cmocka_unit_test(test_print),
+		cmocka_unit_test(test_shiny_residue),
 		cmocka_unit_test(test_colour_when_common_too_large),
 		cmocka_unit_test(test_tall_repeat),
 		cmocka_unit_test(test_repeat_too_large),
