@@ -167,6 +167,14 @@ static void tile_choice_json(const struct tile_plan *p, double mm, json_t *tj)
 						     repeat_json(&p->lattice.holes, mm)));
 	json_t *ph = json_pack("{s:[f, f], s:[f, f]}", "px", p->phase_px[0], p->phase_px[1], "relief_periods",
 			       p->phase_rel[0], p->phase_rel[1]);
+	/* in threads: over the relief's thread pitch along each edge (null where it has none) */
+	json_t *th = json_array(), *tp = json_array();
+	for (int e = 0; e < 2; e++) {
+		json_array_append_new(th, p->thread_px[e] > 0 ? json_real(p->phase_threads[e]) : json_null());
+		json_array_append_new(tp, p->thread_px[e] > 0 ? json_real(p->thread_px[e]) : json_null());
+	}
+	json_object_set_new(ph, "threads", th);
+	json_object_set_new(ph, "thread_px", tp);
 	if (mm > 0)
 		json_object_set_new(ph, "mm", json_pack("[f, f]", p->phase_px[0] * mm, p->phase_px[1] * mm));
 	json_object_set_new(tj, "relief_phase_error", ph);

@@ -64,6 +64,8 @@ struct tile_plan {
 	double phase_px[2]; /* along A and B: how far the edge is from the nearest vector of the
 	                     * repeats it does not hold (the relief's), px; 0 when it holds them all */
 	double phase_rel[2]; /* the same over the length of that repeat's shortest vector */
+	double thread_px[2];  /* the relief's thread pitch along A and B (tile_thread_pitch; 0: none) */
+	double phase_threads[2]; /* phase_px over thread_px: the phase error in threads */
 };
 
 void tile_opts_default(struct tile_opts *o);
@@ -71,6 +73,14 @@ void tile_opts_default(struct tile_opts *o);
 /* 1 when v lies on the repeat r within tol pixels (dim 0: never; dim 1: across the stripes
  * only). *dist (may be NULL): the distance from v to the nearest vector of r. */
 int tile_on_repeat(const struct tile_repeat *r, const double v[2], double tol, double *dist);
+
+/* A thread's pitch along the direction u (a unit vector) from the relief's repeat r: the
+ * least step along u of r's short vectors (up to two cells) within 50 degrees of u, in
+ * pixels (a weave at the axes: its pitch; a plain weave's lattice at 45 degrees gives one
+ * thread, a twill's one thread of its diagonal step; a weave turned by t degrees comes out
+ * within sin t + 1 - cos t of it, its diagonal's step: 5.4% at 3 degrees). 0 when r has none
+ * (no repeat, stripes along u). */
+double tile_thread_pitch(const struct tile_repeat *r, const double u[2]);
 
 /* Finds the repeat of m's albedo, normals and alpha (those present) from the peaks of their
  * autocorrelation (DFT) in a central window, refined to sub-pixel by fitting many lattice

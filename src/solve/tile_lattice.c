@@ -178,6 +178,32 @@ int tile_on_repeat(const struct tile_repeat *r, const double v[2], double tol, d
 	return d <= tol;
 }
 
+double tile_thread_pitch(const struct tile_repeat *r, const double u[2])
+{
+	if (r->dim == 0)
+		return 0;
+	const double cmin = cos(50.0 * M_PI / 180.0);
+	double best = 0;
+	int k = r->dim == 2 ? 2 : 0;
+	for (int j = -k; j <= k; j++)
+		for (int i = 1; i <= 2; i++) {
+			double v[2] = { i * r->a[0] + (r->dim == 2 ? j * r->b[0] : 0),
+					i * r->a[1] + (r->dim == 2 ? j * r->b[1] : 0) };
+			double l = len2(v), along = fabs(v[0] * u[0] + v[1] * u[1]);
+			if (l <= 0 || along < cmin * l || along < 0.5)
+				continue;
+			best = best == 0 || along < best ? along : best;
+		}
+	/* the repeat's b alone (a on its own line across u) */
+	for (int j = 1; j <= 2 && r->dim == 2; j++) {
+		double v[2] = { j * r->b[0], j * r->b[1] };
+		double l = len2(v), along = fabs(v[0] * u[0] + v[1] * u[1]);
+		if (l > 0 && along >= cmin * l && along >= 0.5)
+			best = best == 0 || along < best ? along : best;
+	}
+	return best;
+}
+
 /* Whether the group stays at least thr along the line from the origin through c to the
  * window's reach R: a ridge, the autocorrelation of stripes along their direction (a lattice
  * dips between its points; a print fades with the shift). */

@@ -472,12 +472,17 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 	/* what the seam leaves of the relief's phase (0 on a tile of the common repeat) */
 	double per = repeat_period(&p->lattice.relief);
 	for (int e = 0; e < 2 && per > 0; e++) {
-		tile_on_repeat(&p->lattice.relief, e ? B : A, 0, &p->phase_px[e]);
+		const double *E = e ? B : A;
+		tile_on_repeat(&p->lattice.relief, E, 0, &p->phase_px[e]);
 		p->phase_rel[e] = p->phase_px[e] / per;
+		double le = len2(E), u[2] = { E[0] / le, E[1] / le };
+		p->thread_px[e] = tile_thread_pitch(&p->lattice.relief, u);
+		p->phase_threads[e] = p->thread_px[e] > 0 ? p->phase_px[e] / p->thread_px[e] : 0;
 	}
-	LOG_I("tile: %s (%s), A (%.2f, %.2f) B (%.2f, %.2f), %dx%d px, border match %.3f %.3f, relief phase %.2f %.2f px",
+	LOG_I("tile: %s (%s), A (%.2f, %.2f) B (%.2f, %.2f), %dx%d px, border match %.3f %.3f, relief phase %.2f %.2f px "
+	      "(%.2f %.2f threads)",
 	      p->method, p->chosen, A[0], A[1], B[0], B[1], p->w, p->h, p->ncc[0], p->ncc[1], p->phase_px[0],
-	      p->phase_px[1]);
+	      p->phase_px[1], p->phase_threads[0], p->phase_threads[1]);
 	return 0;
 }
 

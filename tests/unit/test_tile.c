@@ -478,6 +478,34 @@ static void fill_random(struct img *im, unsigned *seed)
 		d[i] = (float)rand_r(seed) / RAND_MAX * 2.0f - 0.5f;
 }
 
+/* A thread's pitch along the tile's edges from the relief's repeat (the phase error in
+ * threads): a plain weave's lattice at 45 degrees, a 2/2 twill's, a knit's wales and courses,
+ * stripes (none along them), a plain weave turned 3 degrees (its diagonal's step: within
+ * sin 3 + 1 - cos 3, 5.4%, of its pitch). */
+static void test_thread_pitch(void **state)
+{
+	(void)state;
+	const double x[2] = { 1, 0 }, y[2] = { 0, 1 };
+	struct tile_repeat plain = { .dim = 2, .a = { 8, -8 }, .b = { 8, 8 } };
+	struct tile_repeat twill = { .dim = 2, .a = { 6, -6 }, .b = { 12, 12 } };
+	struct tile_repeat knit = { .dim = 2, .a = { -0.0024, 5.6397 }, .b = { 8.011, 0.0006 } };
+	struct tile_repeat stripes = { .dim = 1, .a = { 0, 25 }, .b = { 1, 0 } };
+	double c = 9.37 * cos(3 * M_PI / 180), sn = 9.37 * sin(3 * M_PI / 180);
+	struct tile_repeat turned = { .dim = 2, .a = { c + sn, sn - c }, .b = { c - sn, c + sn } };
+	struct tile_repeat none = { .dim = 0 };
+	printf("thread pitch: plain %.3f %.3f, twill %.3f %.3f, knit %.3f %.3f, stripes %.3f %.3f, turned %.3f %.3f\n",
+	       tile_thread_pitch(&plain, x), tile_thread_pitch(&plain, y), tile_thread_pitch(&twill, x),
+	       tile_thread_pitch(&twill, y), tile_thread_pitch(&knit, x), tile_thread_pitch(&knit, y),
+	       tile_thread_pitch(&stripes, x), tile_thread_pitch(&stripes, y), tile_thread_pitch(&turned, x),
+	       tile_thread_pitch(&turned, y));
+	assert_true(fabs(tile_thread_pitch(&plain, x) - 8) < 1e-9 && fabs(tile_thread_pitch(&plain, y) - 8) < 1e-9);
+	assert_true(fabs(tile_thread_pitch(&twill, x) - 6) < 1e-9 && fabs(tile_thread_pitch(&twill, y) - 6) < 1e-9);
+	assert_true(fabs(tile_thread_pitch(&knit, x) - 8.011) < 0.01 && fabs(tile_thread_pitch(&knit, y) - 5.64) < 0.01);
+	assert_true(tile_thread_pitch(&stripes, x) == 0 && fabs(tile_thread_pitch(&stripes, y) - 25) < 1e-9);
+	assert_true(fabs(tile_thread_pitch(&turned, x) - 9.37) <= 9.37 * (sin(3 * M_PI / 180) + 1 - cos(3 * M_PI / 180)) + 1e-6);
+	assert_true(tile_thread_pitch(&none, x) == 0);
+}
+
 static void clamp01(struct img *im)
 {
 	float *d = im->data;
@@ -563,6 +591,7 @@ int main(void)
 		cmocka_unit_test(test_check),
 		cmocka_unit_test(test_print),
 		cmocka_unit_test(test_shiny_residue),
+		cmocka_unit_test(test_thread_pitch),
 		cmocka_unit_test(test_colour_when_common_too_large),
 		cmocka_unit_test(test_tall_repeat),
 		cmocka_unit_test(test_repeat_too_large),
