@@ -257,9 +257,10 @@ static void cut_line_costs(const struct material *m, int g, int ox, int oy, cons
  * is least. A border's seam is the difference across it over the mean neighbour difference
  * inside (tile_seam), so each map's seam is predicted from the differences across the two
  * lines at each place, over its mean difference across every place of both; the cut taken
- * is the one whose worst map's seam is least (then the least sum): one map's quiet place is
- * not bought with another's seam (on a knit the colour's quiet column fell on the loops'
- * steep legs). Left border moved along x by dx in [xlo, xhi] (period pw: the tile's width),
+ * is the one whose seams exceed 1 (what an ordinary neighbour pair shows) least in sum, then
+ * the one with the least seams in all: one map's quiet place is not bought with another's
+ * visible seam (on a knit the colour's quiet column fell on the loops' steep legs: normal
+ * seam 1.27), and where every map can be quiet the cut is where they are quietest. Left border moved along x by dx in [xlo, xhi] (period pw: the tile's width),
  * the top one along y by dy in [ylo, yhi] (period ph). The height (when integrated already)
  * has a say too: its seam shows in displacement. */
 static void best_cut(const struct material *m, int groups, int ox, int oy, const double A[2], const double B[2],
