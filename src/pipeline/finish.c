@@ -1,6 +1,7 @@
 /* finish.c: what follows the solve of normals and albedo: the alpha matte (perforated scans),
  * the fill under the holes, the height, the seamless tile and its maps, and the material
  * files (material.gltf, material.mtlx), each recorded in material.json. */
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -72,7 +73,10 @@ static json_t *height_json(const struct img *h, double mm, int threads)
 	return j;
 }
 
-/* Seam, border match and detail of each tile map, into tj. */
+/* Seam, border match and detail of each tile map, into tj. The albedo is scored as its PNG
+ * holds it, in [0, 1]: a glint's residue far above white (a shiny fabric's albedo, where the
+ * highlight rejection leaves some) is no detail of the fabric, and the map written has none
+ * of it; the satin's source detail was 0.053 with it, 0.041 as written. */
 static int tile_scores(const struct material *src, const struct material *t, const struct tile_plan *p,
 		       int interp, int threads, json_t *tj, struct sw_err *err)
 {
@@ -83,11 +87,22 @@ static int tile_scores(const struct material *src, const struct material *t, con
 	for (int i = 0; i < 4; i++) {
 		if (!ti[i]->data)
 			continue;
-		double sx, sy, s = tile_seam(ti[i], &sx, &sy);
+		const float lo = i == 0 ? 0.0f : -FLT_MAX, hi = i == 0 ? 1.0f : FLT_MAX;
+		struct img tc = { 0 };
+		const struct img *tim = ti[i];
+		if (i == 0 && !img_copy(ti[i], &tc, NULL)) {
+			float *d = tc.data;
+			for (size_t k = 0; k < (size_t)tc.w * tc.h * tc.c; k++)
+				d[k] = d[k] < lo ? lo : d[k] > hi ? hi : d[k];
+			tim = &tc;
+		}
+		double sx, sy, s = tile_seam(tim, &sx, &sy);
+		img_free(&tc);
 		json_object_set_new(seam, names[i], json_real(s));
 		json_object_set_new(seam_xy, names[i], json_pack("[f, f]", sx, sy));
 		if (si[i] && si[i]->data) {
-			double ds = tile_detail_inside(si[i], &src->mask, 8, threads), dt = tile_detail(ti[i], 0, 0, 0, 0);
+			double ds = tile_detail_clamped(si[i], &src->mask, 8, lo, hi, threads),
+			       dt = tile_detail_clamped(ti[i], NULL, 0, lo, hi, threads);
 			json_object_set_new(detail, names[i],
 					    json_pack("{s:f, s:f, s:f}", "source", ds, "tile", dt, "ratio",
 						      ds > 0 ? dt / ds : 1.0));
@@ -153,6 +168,14 @@ static void tile_choice_json(const struct tile_plan *p, double mm, json_t *tj)
 						     repeat_json(&p->lattice.holes, mm)));
 	json_t *ph = json_pack("{s:[f, f], s:[f, f]}", "px", p->phase_px[0], p->phase_px[1], "relief_periods",
 			       p->phase_rel[0], p->phase_rel[1]);
+	/* in threads: over the relief's thread pitch along each edge (null where it has none) */
+	json_t *th = json_array(), *tp = json_array();
+	for (int e = 0; e < 2; e++) {
+		json_array_append_new(th, p->thread_px[e] > 0 ? json_real(p->phase_threads[e]) : json_null());
+		json_array_append_new(tp, p->thread_px[e] > 0 ? json_real(p->thread_px[e]) : json_null());
+	}
+	json_object_set_new(ph, "threads", th);
+	json_object_set_new(ph, "thread_px", tp);
 	if (mm > 0)
 		json_object_set_new(ph, "mm", json_pack("[f, f]", p->phase_px[0] * mm, p->phase_px[1] * mm));
 	json_object_set_new(tj, "relief_phase_error", ph);

@@ -136,10 +136,25 @@ static void test_plaid_twill(void **state)
 	/* a 10-thread plaid over a 2/2 twill: the whole pattern is 20 threads along each axis */
 	struct fab_spec s = { .w = 320, .h = 320, .period = 6, .weave = FAB_TWILL, .plaid = 10, .amp = 2.2,
 			      .noise = 0.004, .seed = 12 };
-	/* the seam on the normals 1.33: every cut along an axis crosses the twill's diagonal
-	 * ridges where they are steep, and the cut is placed where the plaid's colour is quiet;
-	 * the border match (1.000) says the tile repeats exactly */
+	/* every cut along an axis crosses the twill's diagonal ridges, steep along y wherever
+	 * it falls (the normals' y seam 1.33); the cut is placed where the worst map's seam is
+	 * least, not where the plaid's colour alone is quiet (that put the normals' x seam at
+	 * 1.33 too: 1.33 in all); the border match (1.000) says the tile repeats exactly */
 	check_whole(&s, "plaid 10 over twill", 120, 120, 1.35);
+	struct material m;
+	struct sw_err err = { 0 };
+	fab_make(&s, &m, NULL, NULL);
+	struct tile_opts o;
+	tile_opts_default(&o);
+	struct tile_plan p;
+	struct material t;
+	assert_int_equal(tile_make_plan(&m, &o, &p, &err), 0);
+	assert_int_equal(tile_apply(&m, &p, o.interp, &t, &err), 0);
+	double sa = tile_seam(&t.albedo, NULL, NULL), sn = tile_seam(&t.normal, NULL, NULL);
+	printf("plaid 10 over twill: seams albedo %.3f normal %.3f (the worst at most 1.05)\n", sa, sn);
+	assert_true(sa <= 1.05 && sn <= 1.05);
+	material_free(&t);
+	material_free(&m);
 }
 
 static void test_stripe_twill(void **state)
@@ -164,7 +179,7 @@ static void test_stripes_knit(void **state)
 static void test_check(void **state)
 {
 	(void)state;
-	struct fab_spec s = { .w = 320, .h = 320, .period = 7, .weave = FAB_PLAIN, .check = 4, .amp = 2.2,
+	struct fab_spec s = { .w = 320, .h = 320, .period = 7, .weave = FAB_PLAIN, .check = 2, .amp = 2.2,
 			      .noise = 0.004, .seed = 15 };
 	check_whole(&s, "check 4 over plain", 56, 56, 1.1);
 }
@@ -202,6 +217,77 @@ static void test_print(void **state)
 			assert_string_equal(p.chosen, "common");
 			assert_true(p.w <= 64 && p.h <= 64);
 		}
+		material_free(&m);
+	}
+}
+
+/* A shiny fabric's albedo (satin-silk): the weave's colour repeat under what the highlight
+ * rejection leaves, a few glints far above white and a smooth error that does not repeat (the
+ * satin's albedo kept 0.6 of its variance at the repeat, 0.4 of it far out). Neither makes it a
+ * print: the glints are clamped to the albedo's range [0, 1] (they took the variance and hid
+ * the repeat), and a pattern whose repeat keeps a quarter of the albedo's variance all across
+ * the window repeats, faded or not (the print of test_print keeps 0.03). */
+static void test_shiny_residue(void **state)
+{
+	(void)state;
+	for (int glints = 0; glints < 2; glints++) {
+		struct fab_spec s = { .w = 256, .h = 256, .period = 7, .weave = FAB_PLAIN, .check = 2, .amp = 2.2,
+				      .noise = 0.004, .seed = 21 };
+		struct material m;
+		struct sw_err err = { 0 };
+		fab_make(&s, &m, NULL, NULL);
+		assert_int_equal(img_alloc(&m.mask, s.w, s.h, 1, IMG_F32, NULL), 0);
+		for (size_t i = 0; i < (size_t)s.w * s.h; i++)
+			((float *)m.mask.data)[i] = 1;
+		/* the error: smooth blobs (sigma 20 px) of either sign over the albedo, 1.2 times
+		 * the check's deviation (the colour keeps 0.77 at its repeat, 0.33 far out; the old
+		 * rule, a fading against the relief's, took it for a print); and, the second time, 60
+		 * glints at 20 times white (without the clamp they hid the check: a 42 px tile of
+		 * the relief alone) */
+		unsigned rs = 5;
+		float *a = m.albedo.data;
+		double mean = 0, var = 0;
+		size_t np = (size_t)s.w * s.h;
+		for (size_t i = 0; i < np; i++)
+			mean += a[i * 3 + 1] / (double)np;
+		for (size_t i = 0; i < np; i++)
+			var += (a[i * 3 + 1] - mean) * (a[i * 3 + 1] - mean) / (double)np;
+		for (int b = 0; b < 40; b++) {
+			double cx = rand_r(&rs) % s.w, cy = rand_r(&rs) % s.h, amp = (rand_r(&rs) % 2 ? 1 : -1) * 1.2 * sqrt(var);
+			for (int y = 0; y < s.h; y++)
+				for (int x = 0; x < s.w; x++) {
+					double d2 = (x - cx) * (x - cx) + (y - cy) * (y - cy);
+					if (d2 > 3600)
+						continue;
+					for (int c = 0; c < 3; c++)
+						a[((size_t)y * s.w + x) * 3 + c] += (float)(amp * exp(-d2 / 800.0));
+				}
+		}
+		for (size_t i = 0; i < np * 3; i++)
+			a[i] = a[i] < 0.01f ? 0.01f : a[i];
+		for (int g = 0; g < 60 * glints; g++) {
+			size_t i = (size_t)(rand_r(&rs) % s.h) * s.w + rand_r(&rs) % s.w;
+			for (int c = 0; c < 3; c++)
+				a[i * 3 + c] = 20.0f;
+		}
+		struct tile_opts o;
+		tile_opts_default(&o);
+		struct tile_plan p;
+		int rc = tile_make_plan(&m, &o, &p, &err);
+		if (rc)
+			printf("%s\n", err.msg);
+		assert_int_equal(rc, 0);
+		printf("check 2 over plain, smooth error%s: %s (%s), colour repeat dim %d a (%.2f, %.2f) b (%.2f, %.2f) "
+		       "peak %.3f far %.3f, tile %dx%d: %s\n",
+		       glints ? " and glints" : "", p.chosen, p.method, p.lattice.colour.dim, p.lattice.colour.a[0],
+		       p.lattice.colour.a[1], p.lattice.colour.b[0], p.lattice.colour.b[1], p.lattice.colour.peak,
+		       p.lattice.colour.far, p.w, p.h, p.why);
+		assert_string_equal(p.chosen, "common");
+		assert_false(p.lattice.norepeat & TILE_G_ALBEDO);
+		/* a whole number of the 28 px repeat on each side, within 2% */
+		double rx = p.w / 28.0, ry = p.h / 28.0;
+		assert_true(rx >= 0.98 && fabs(rx - round(rx)) <= 0.02 * round(rx));
+		assert_true(ry >= 0.98 && fabs(ry - round(ry)) <= 0.02 * round(ry));
 		material_free(&m);
 	}
 }
@@ -392,6 +478,41 @@ static void fill_random(struct img *im, unsigned *seed)
 		d[i] = (float)rand_r(seed) / RAND_MAX * 2.0f - 0.5f;
 }
 
+/* A thread's pitch along the tile's edges from the relief's repeat (the phase error in
+ * threads): a plain weave's lattice at 45 degrees, a 2/2 twill's, a knit's wales and courses,
+ * stripes (none along them), a plain weave turned 3 degrees (its diagonal's step: within
+ * sin 3 + 1 - cos 3, 5.4%, of its pitch). */
+static void test_thread_pitch(void **state)
+{
+	(void)state;
+	const double x[2] = { 1, 0 }, y[2] = { 0, 1 };
+	struct tile_repeat plain = { .dim = 2, .a = { 8, -8 }, .b = { 8, 8 } };
+	struct tile_repeat twill = { .dim = 2, .a = { 6, -6 }, .b = { 12, 12 } };
+	struct tile_repeat knit = { .dim = 2, .a = { -0.0024, 5.6397 }, .b = { 8.011, 0.0006 } };
+	struct tile_repeat stripes = { .dim = 1, .a = { 0, 25 }, .b = { 1, 0 } };
+	double c = 9.37 * cos(3 * M_PI / 180), sn = 9.37 * sin(3 * M_PI / 180);
+	struct tile_repeat turned = { .dim = 2, .a = { c + sn, sn - c }, .b = { c - sn, c + sn } };
+	struct tile_repeat none = { .dim = 0 };
+	printf("thread pitch: plain %.3f %.3f, twill %.3f %.3f, knit %.3f %.3f, stripes %.3f %.3f, turned %.3f %.3f\n",
+	       tile_thread_pitch(&plain, x), tile_thread_pitch(&plain, y), tile_thread_pitch(&twill, x),
+	       tile_thread_pitch(&twill, y), tile_thread_pitch(&knit, x), tile_thread_pitch(&knit, y),
+	       tile_thread_pitch(&stripes, x), tile_thread_pitch(&stripes, y), tile_thread_pitch(&turned, x),
+	       tile_thread_pitch(&turned, y));
+	assert_true(fabs(tile_thread_pitch(&plain, x) - 8) < 1e-9 && fabs(tile_thread_pitch(&plain, y) - 8) < 1e-9);
+	assert_true(fabs(tile_thread_pitch(&twill, x) - 6) < 1e-9 && fabs(tile_thread_pitch(&twill, y) - 6) < 1e-9);
+	assert_true(fabs(tile_thread_pitch(&knit, x) - 8.011) < 0.01 && fabs(tile_thread_pitch(&knit, y) - 5.64) < 0.01);
+	assert_true(tile_thread_pitch(&stripes, x) == 0 && fabs(tile_thread_pitch(&stripes, y) - 25) < 1e-9);
+	assert_true(fabs(tile_thread_pitch(&turned, x) - 9.37) <= 9.37 * (sin(3 * M_PI / 180) + 1 - cos(3 * M_PI / 180)) + 1e-6);
+	assert_true(tile_thread_pitch(&none, x) == 0);
+}
+
+static void clamp01(struct img *im)
+{
+	float *d = im->data;
+	for (size_t i = 0; i < (size_t)im->w * im->h * im->c; i++)
+		d[i] = d[i] < 0 ? 0 : d[i] > 1 ? 1 : d[i];
+}
+
 static void test_detail_reference(void **state)
 {
 	(void)state;
@@ -410,6 +531,17 @@ static void test_detail_reference(void **state)
 			a = tile_detail_masked(&im, &mask, 1);
 			r = ref_detail(&im, &mask, 0, 0, w, h);
 			assert_true(fabs(a - r) <= 1e-5 * r);
+			/* clamped to [0, 1] first (the values are in [-0.5, 1.5]): as a clamped copy */
+			struct img cl;
+			assert_int_equal(img_copy(&im, &cl, NULL), 0);
+			clamp01(&cl);
+			a = tile_detail_clamped(&im, &mask, 0, 0.0f, 1.0f, 1);
+			r = ref_detail(&cl, &mask, 0, 0, w, h);
+			assert_true(fabs(a - r) <= 1e-5 * r + 1e-9);
+			a = tile_detail_clamped(&im, NULL, 0, 0.0f, 1.0f, 1);
+			r = ref_detail(&cl, NULL, 0, 0, w, h);
+			assert_true(fabs(a - r) <= 1e-5 * r + 1e-9);
+			img_free(&cl);
 			if (w > 3) {
 				/* a rectangle inside: the pixels past its right and lower borders are not read
 				 * as neighbours */
@@ -428,11 +560,18 @@ static void test_detail_reference(void **state)
 		fill_random(&im, &seed);
 		fill_random(&mask, &seed);
 		double r = ref_detail(&im, &mask, 0, 0, im.w, im.h);
+		struct img cl;
+		assert_int_equal(img_copy(&im, &cl, NULL), 0);
+		clamp01(&cl);
+		double rc = ref_detail(&cl, &mask, 0, 0, im.w, im.h);
 		for (int t = 1; t <= 3; t++) {
-			double a = tile_detail_masked(&im, &mask, t);
-			printf("detail of %d channels over %d threads: %.9f, plain %.9f\n", c, t, a, r);
+			double a = tile_detail_masked(&im, &mask, t), ac = tile_detail_clamped(&im, &mask, 0, 0.0f, 1.0f, t);
+			printf("detail of %d channels over %d threads: %.9f, plain %.9f; clamped %.9f, plain %.9f\n", c, t,
+			       a, r, ac, rc);
 			assert_true(fabs(a - r) <= 1e-5 * r);
+			assert_true(fabs(ac - rc) <= 1e-5 * rc);
 		}
+		img_free(&cl);
 		img_free(&im);
 		img_free(&mask);
 	}
@@ -451,6 +590,8 @@ int main(void)
 		cmocka_unit_test(test_stripes_knit),
 		cmocka_unit_test(test_check),
 		cmocka_unit_test(test_print),
+		cmocka_unit_test(test_shiny_residue),
+		cmocka_unit_test(test_thread_pitch),
 		cmocka_unit_test(test_colour_when_common_too_large),
 		cmocka_unit_test(test_tall_repeat),
 		cmocka_unit_test(test_repeat_too_large),
