@@ -1,0 +1,532 @@
+/* deflate.c: the DEFLATE encoder behind deflate.h, written from RFC 1951. It owns the
+ * tokens (literals, and runs of the byte before as matches at distance 1, found the same way
+ * when counting and when writing), the Huffman code of a block (lengths from the counts by the
+ * two-queue method, limited to DEFL_MAXBITS by the JPEG standard's adjustment of the length
+ * counts, then canonical codes), the block header (code lengths run-length coded with their
+ * own code), the bit writer (a 64-bit buffer stored 8 bytes at a time) and Adler-32. */
+#include "img/deflate.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#define MIN_RUN 16       /* a run shorter than this stays literals: a length code and its
+			  * distance cost about what a few of the commonest literals do */
+#define MAX_MATCH 258
+#define STORED_MAX 65535u
+#define EOB 256
+#define NCL 19           /* the code-length alphabet */
+#define CL_MAXBITS 7
+
+/* ---- bits ---------------------------------------------------------------------------------- */
+
+static inline void put(struct defl *d, uint64_t v, unsigned n)
+{
+	d->bits |= v << d->nbits;
+	d->nbits += n;
+}
+
+/* Stores the whole bytes of the buffer (nbits <= 63 on entry; at most 7 left). Writes 8
+ * bytes at out. */
+static inline void flush(struct defl *d)
+{
+	memcpy(d->out, &d->bits, 8);
+	unsigned k = d->nbits >> 3;
+	d->out += k;
+	d->bits >>= 8 * k;
+	d->nbits &= 7;
+}
+
+static void align(struct defl *d)
+{
+	d->nbits = (d->nbits + 7) & ~7u;
+	flush(d);
+}
+
+void defl_start(struct defl *d, unsigned char *out)
+{
+	d->out = out;
+	d->bits = 0;
+	d->nbits = 0;
+}
+
+unsigned char *defl_end(struct defl *d)
+{
+	return d->out + ((d->nbits + 7) >> 3);
+}
+
+size_t defl_block_bound(size_t n)
+{
+	/* stored: 3 header bits and the padding (with the bits pending before, two bytes at
+	 * most), then per block of 65535 bytes LEN and NLEN; a dynamic block is written only when
+	 * no longer than that */
+	return n + 5 * (n / STORED_MAX + 1) + 2 + 8;
+}
+
+/* ---- runs ---------------------------------------------------------------------------------- */
+
+static inline uint32_t load32(const unsigned char *p)
+{
+	uint32_t v;
+	memcpy(&v, p, 4);
+	return v;
+}
+
+/* The bytes from in[i] on equal to in[i - 1] (i >= 1). */
+static size_t run_at(const unsigned char *in, size_t n, size_t i)
+{
+	const unsigned char b = in[i - 1];
+	size_t j = i;
+	uint64_t rep = 0x0101010101010101ull * b;
+	while (j + 8 <= n) {
+		uint64_t v;
+		memcpy(&v, in + j, 8);
+		uint64_t x = v ^ rep;
+		if (x)
+			return j - i + (size_t)(__builtin_ctzll(x) >> 3);
+		j += 8;
+	}
+	while (j < n && in[j] == b)
+		j++;
+	return j - i;
+}
+
+/* Length code of a match of len (3..258): symbol, extra bits and their value. */
+static const uint16_t len_base[29] = { 3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31,
+				       35, 43, 51, 59, 67, 83, 99, 115, 131, 163, 195, 227, 258 };
+static const uint8_t len_extra[29] = { 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2,
+				       3, 3, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 0 };
+
+static int len_code(unsigned len)
+{
+	int k = 28;
+	while (len_base[k] > len)
+		k--;
+	return k;
+}
+
+/* The pieces a run of r bytes is written as: matches of 258 while more than that is left,
+ * then one of what is left when at least 3, else literals. Calls piece(ctx, len) for a match
+ * and lit(ctx, count) for the literals at the end. Shared by counting and writing so that the
+ * two agree. */
+#define RUN_PIECES(r, MATCH, LITS)                                                             \
+	do {                                                                                   \
+		size_t left_ = (r);                                                            \
+		while (left_ >= MAX_MATCH) {                                                   \
+			MATCH(MAX_MATCH);                                                      \
+			left_ -= MAX_MATCH;                                                    \
+		}                                                                              \
+		if (left_ >= 3)                                                                \
+			MATCH((unsigned)left_);                                                \
+		else if (left_)                                                                \
+			LITS((unsigned)left_);                                                 \
+	} while (0)
+
+void defl_count(const unsigned char *in, size_t n, uint32_t freq[DEFL_NSYM])
+{
+	uint32_t h[4][256];
+	memset(h, 0, sizeof h);
+	size_t i = 0;
+	while (i + 4 <= n) {
+		uint32_t w = load32(in + i);
+		if (i > 0 && w == 0x01010101u * in[i - 1]) {
+			size_t r = run_at(in, n, i);
+			if (r >= MIN_RUN) {
+				unsigned char b = in[i - 1];
+#define COUNT_MATCH(len) freq[257 + len_code(len)]++
+#define COUNT_LITS(k) h[0][b] += (k)
+				RUN_PIECES(r, COUNT_MATCH, COUNT_LITS);
+#undef COUNT_MATCH
+#undef COUNT_LITS
+				i += r;
+				continue;
+			}
+		}
+		h[0][w & 255]++;
+		h[1][(w >> 8) & 255]++;
+		h[2][(w >> 16) & 255]++;
+		h[3][w >> 24]++;
+		i += 4;
+	}
+	for (; i < n; i++)
+		h[0][in[i]]++;
+	for (int s = 0; s < 256; s++)
+		freq[s] += h[0][s] + h[1][s] + h[2][s] + h[3][s];
+}
+
+/* ---- Huffman codes ------------------------------------------------------------------------- */
+
+struct symf {
+	uint32_t f;
+	uint16_t s;
+};
+
+static int cmp_symf(const void *a, const void *b)
+{
+	const struct symf *x = a, *y = b;
+	if (x->f != y->f)
+		return x->f < y->f ? -1 : 1;
+	return (int)x->s - (int)y->s;
+}
+
+/* Code lengths len[0..n) for freq[0..n) (0 for a symbol with no count), none over maxlen bits
+ * (2^maxlen >= n). At least two symbols must have counts; the code is then complete. */
+static void huff_lengths(const uint32_t *freq, int n, int maxlen, uint8_t *len)
+{
+	struct symf sf[DEFL_NSYM];
+	int m = 0;
+	for (int i = 0; i < n; i++)
+		if (freq[i])
+			sf[m++] = (struct symf){ freq[i], (uint16_t)i };
+	memset(len, 0, (size_t)n);
+	qsort(sf, (size_t)m, sizeof sf[0], cmp_symf);
+	/* two queues: the leaves in order, and the internal nodes, made in order of weight */
+	uint64_t w[2 * DEFL_NSYM];
+	int parent[2 * DEFL_NSYM];
+	unsigned char depth[2 * DEFL_NSYM];
+	for (int i = 0; i < m; i++)
+		w[i] = sf[i].f;
+	int leaf = 0, node = m, made = m;
+	while (made < 2 * m - 1) {
+		int pick[2];
+		for (int k = 0; k < 2; k++) {
+			if (leaf < m && (node >= made || w[leaf] <= w[node]))
+				pick[k] = leaf++;
+			else
+				pick[k] = node++;
+		}
+		w[made] = w[pick[0]] + w[pick[1]];
+		parent[pick[0]] = parent[pick[1]] = made;
+		made++;
+	}
+	/* depths from the root down (a parent comes after its children); capped at 255 */
+	int count[256];
+	memset(count, 0, sizeof count);
+	depth[2 * m - 2] = 0;
+	for (int k = 2 * m - 3; k >= 0; k--) {
+		int dk = depth[parent[k]] + 1;
+		depth[k] = (unsigned char)(dk < 255 ? dk : 255);
+	}
+	int deepest = 0;
+	for (int i = 0; i < m; i++) {
+		count[depth[i]]++;
+		deepest = depth[i] > deepest ? depth[i] : deepest;
+	}
+	/* the length limit (ITU T.81 K.3's adjustment, which keeps the Kraft sum at 1): two
+	 * codes of the deepest length become one a level up, and a shorter code becomes two one
+	 * level longer */
+	for (int i = deepest; i > maxlen; i--) {
+		while (count[i] > 0) {
+			int j = i - 2;
+			while (count[j] == 0)
+				j--;
+			count[i] -= 2;
+			count[i - 1]++;
+			count[j + 1] += 2;
+			count[j]--;
+		}
+	}
+	/* the commonest symbols (the end of sf) get the shortest codes */
+	int at = m - 1;
+	for (int l = 1; l <= maxlen; l++)
+		for (int k = 0; k < count[l]; k++)
+			len[sf[at--].s] = (uint8_t)l;
+}
+
+/* Canonical codes (RFC 1951 3.2.2), bit-reversed for the LSB-first stream. */
+static void huff_codes(const uint8_t *len, int n, uint16_t *code)
+{
+	unsigned bl[16] = { 0 }, next[16];
+	for (int i = 0; i < n; i++)
+		bl[len[i]]++;
+	bl[0] = 0;
+	unsigned c = 0;
+	for (int b = 1; b < 16; b++) {
+		c = (c + bl[b - 1]) << 1;
+		next[b] = c;
+	}
+	for (int i = 0; i < n; i++) {
+		if (!len[i]) {
+			code[i] = 0;
+			continue;
+		}
+		unsigned v = next[len[i]]++, r = 0;
+		for (int b = 0; b < len[i]; b++)
+			r |= ((v >> b) & 1u) << (len[i] - 1 - b);
+		code[i] = (uint16_t)r;
+	}
+}
+
+/* ---- the block header ---------------------------------------------------------------------- */
+
+/* Code-length tokens for lens[0..n): symbols 0..18, with their extra bits' value. */
+struct cltok {
+	uint8_t sym, extra;
+};
+
+static int cl_tokens(const uint8_t *lens, int n, struct cltok *t)
+{
+	int k = 0;
+	for (int i = 0; i < n;) {
+		int l = lens[i], r = 1;
+		while (i + r < n && lens[i + r] == l)
+			r++;
+		i += r;
+		if (l == 0) {
+			while (r >= 11) {
+				int c = r < 138 ? r : 138;
+				t[k++] = (struct cltok){ 18, (uint8_t)(c - 11) };
+				r -= c;
+			}
+			if (r >= 3) {
+				t[k++] = (struct cltok){ 17, (uint8_t)(r - 3) };
+				r = 0;
+			}
+			while (r-- > 0)
+				t[k++] = (struct cltok){ 0, 0 };
+		} else {
+			t[k++] = (struct cltok){ (uint8_t)l, 0 };
+			r--;
+			while (r >= 3) {
+				int c = r < 6 ? r : 6;
+				t[k++] = (struct cltok){ 16, (uint8_t)(c - 3) };
+				r -= c;
+			}
+			while (r-- > 0)
+				t[k++] = (struct cltok){ (uint8_t)l, 0 };
+		}
+	}
+	return k;
+}
+
+static const uint8_t cl_extra[NCL] = { [16] = 2, [17] = 3, [18] = 7 };
+static const uint8_t cl_order[NCL] = { 16, 17, 18, 0, 8, 7, 9, 6, 10, 5, 11, 4, 12, 3, 13, 2, 14, 1, 15 };
+
+/* A dynamic block's header, laid out to be written or costed. */
+struct header {
+	int hlit, hdist, hclen;
+	uint8_t ll_len[DEFL_NSYM], d_len[2], cl_len[NCL];
+	uint16_t ll_code[DEFL_NSYM], d_code[2], cl_code[NCL];
+	struct cltok tok[DEFL_NSYM + 2];
+	int ntok, ntok_ll;
+	uint64_t bits; /* the header's */
+};
+
+static void header_make(struct header *h, const uint32_t *freq)
+{
+	huff_lengths(freq, DEFL_NSYM, DEFL_MAXBITS, h->ll_len);
+	huff_codes(h->ll_len, DEFL_NSYM, h->ll_code);
+	/* two distance codes of one bit (distance 1 and 2; only 1 is used): a complete code, which
+	 * every decoder takes, whether or not the block has a run */
+	h->d_len[0] = h->d_len[1] = 1;
+	h->d_code[0] = 0;
+	h->d_code[1] = 1;
+	h->hlit = DEFL_NSYM;
+	while (h->hlit > 257 && h->ll_len[h->hlit - 1] == 0)
+		h->hlit--;
+	h->hdist = 2;
+	h->ntok_ll = cl_tokens(h->ll_len, h->hlit, h->tok);
+	h->ntok = h->ntok_ll + cl_tokens(h->d_len, h->hdist, h->tok + h->ntok_ll);
+	uint32_t cf[NCL] = { 0 };
+	for (int i = 0; i < h->ntok; i++)
+		cf[h->tok[i].sym]++;
+	/* at least two code-length symbols: the code must be complete */
+	int used = 0;
+	for (int i = 0; i < NCL; i++)
+		used += cf[i] != 0;
+	if (used < 2)
+		cf[cf[0] ? 1 : 0]++;
+	huff_lengths(cf, NCL, CL_MAXBITS, h->cl_len);
+	huff_codes(h->cl_len, NCL, h->cl_code);
+	h->hclen = NCL;
+	while (h->hclen > 4 && h->cl_len[cl_order[h->hclen - 1]] == 0)
+		h->hclen--;
+	h->bits = 3 + 5 + 5 + 4 + 3 * (uint64_t)h->hclen;
+	for (int i = 0; i < h->ntok; i++)
+		h->bits += h->cl_len[h->tok[i].sym] + cl_extra[h->tok[i].sym];
+}
+
+static void header_put(struct defl *d, const struct header *h, int final)
+{
+	put(d, final ? 1u : 0u, 1);
+	put(d, 2, 2); /* dynamic Huffman */
+	put(d, (uint64_t)(h->hlit - 257), 5);
+	put(d, (uint64_t)(h->hdist - 1), 5);
+	put(d, (uint64_t)(h->hclen - 4), 4);
+	flush(d);
+	for (int i = 0; i < h->hclen; i++) {
+		put(d, h->cl_len[cl_order[i]], 3);
+		flush(d);
+	}
+	for (int i = 0; i < h->ntok; i++) {
+		const struct cltok *t = &h->tok[i];
+		put(d, h->cl_code[t->sym], h->cl_len[t->sym]);
+		put(d, t->extra, cl_extra[t->sym]);
+		flush(d);
+	}
+}
+
+/* ---- blocks -------------------------------------------------------------------------------- */
+
+static void stored(struct defl *d, const unsigned char *in, size_t n, int final)
+{
+	size_t at = 0;
+	do {
+		size_t k = n - at < STORED_MAX ? n - at : STORED_MAX;
+		int last = final && at + k == n;
+		put(d, last ? 1u : 0u, 1);
+		put(d, 0, 2);
+		align(d);
+		d->out[0] = (unsigned char)k;
+		d->out[1] = (unsigned char)(k >> 8);
+		d->out[2] = (unsigned char)~k;
+		d->out[3] = (unsigned char)(~k >> 8);
+		memcpy(d->out + 4, in + at, k);
+		d->out += 4 + k;
+		at += k;
+	} while (at < n);
+}
+
+void defl_block(struct defl *d, const unsigned char *in, size_t n, const uint32_t *freq, int final)
+{
+	uint32_t f[DEFL_NSYM];
+	if (freq)
+		memcpy(f, freq, sizeof f);
+	else {
+		memset(f, 0, sizeof f);
+		defl_count(in, n, f);
+	}
+	f[EOB] = 1;
+	/* two symbols at least, so that the code is complete (one symbol alone would have a
+	 * code of zero bits, which deflate has not): a literal besides */
+	int used = 0;
+	for (int i = 0; i < DEFL_NSYM && used < 2; i++)
+		used += f[i] != 0;
+	if (used < 2)
+		f[f[0] ? 1 : 0] = 1;
+	struct header h;
+	header_make(&h, f);
+	uint64_t body = 0;
+	for (int s = 0; s < DEFL_NSYM; s++) {
+		uint64_t per = h.ll_len[s];
+		if (s > EOB)
+			per += len_extra[s - 257] + 1; /* the extra bits and the distance's bit */
+		body += per * f[s];
+	}
+	/* as stored: the header bits and padding to a byte, then LEN and NLEN per 65535 bytes */
+	uint64_t stored_bits = 8 * (uint64_t)(n + 5 * (n / STORED_MAX + (n % STORED_MAX || !n ? 1 : 0))) + 8;
+	if (h.bits + body > stored_bits) {
+		stored(d, in, n, final);
+		return;
+	}
+	header_put(d, &h, final);
+	uint32_t tab[256];
+	for (int s = 0; s < 256; s++)
+		tab[s] = h.ll_code[s] | (uint32_t)h.ll_len[s] << 16;
+	size_t i = 0;
+	while (i + 4 <= n) {
+		uint32_t w = load32(in + i);
+		if (i > 0 && w == 0x01010101u * in[i - 1]) {
+			size_t r = run_at(in, n, i);
+			if (r >= MIN_RUN) {
+				uint32_t lit = tab[in[i - 1]];
+#define PUT_MATCH(len)                                                                          \
+	do {                                                                                   \
+		int k_ = len_code(len);                                                        \
+		put(d, h.ll_code[257 + k_], h.ll_len[257 + k_]);                               \
+		put(d, (len) - len_base[k_], len_extra[k_]);                                   \
+		put(d, h.d_code[0], h.d_len[0]);                                               \
+		flush(d);                                                                      \
+	} while (0)
+#define PUT_LITS(k)                                                                             \
+	do {                                                                                   \
+		for (unsigned q_ = 0; q_ < (k); q_++) {                                        \
+			put(d, lit & 0xffff, lit >> 16);                                       \
+			flush(d);                                                              \
+		}                                                                              \
+	} while (0)
+				RUN_PIECES(r, PUT_MATCH, PUT_LITS);
+#undef PUT_MATCH
+#undef PUT_LITS
+				i += r;
+				continue;
+			}
+		}
+		uint32_t e0 = tab[w & 255], e1 = tab[(w >> 8) & 255], e2 = tab[(w >> 16) & 255],
+			 e3 = tab[w >> 24];
+		uint64_t v = e0 & 0xffff;
+		unsigned nb = e0 >> 16;
+		v |= (uint64_t)(e1 & 0xffff) << nb;
+		nb += e1 >> 16;
+		v |= (uint64_t)(e2 & 0xffff) << nb;
+		nb += e2 >> 16;
+		v |= (uint64_t)(e3 & 0xffff) << nb;
+		nb += e3 >> 16;
+		put(d, v, nb);
+		flush(d);
+		i += 4;
+	}
+	for (; i < n; i++) {
+		put(d, tab[in[i]] & 0xffff, tab[in[i]] >> 16);
+		flush(d);
+	}
+	put(d, h.ll_code[EOB], h.ll_len[EOB]);
+	if (final)
+		align(d);
+	else
+		flush(d);
+}
+
+void defl_sync(struct defl *d)
+{
+	put(d, 0, 3); /* not final, stored */
+	align(d);
+	memset(d->out, 0, 2);
+	d->out[2] = d->out[3] = 0xff;
+	d->out += 4;
+}
+
+/* ---- Adler-32 ------------------------------------------------------------------------------ */
+
+#define ADLER_MOD 65521u
+#define ADLER_LANES 32
+#define ADLER_CHUNKS 160 /* chunks of 32 bytes before the lanes' sums must be reduced */
+
+uint32_t defl_adler32(uint32_t adler, const unsigned char *p, size_t n)
+{
+	uint64_t s1 = adler & 0xffff, s2 = adler >> 16;
+	while (n >= ADLER_LANES) {
+		size_t k = n / ADLER_LANES;
+		k = k < ADLER_CHUNKS ? k : ADLER_CHUNKS;
+		/* a[j]: the sum of lane j's bytes; c[j]: the sum over chunks of a[j] before each */
+		uint32_t a[ADLER_LANES] = { 0 }, c[ADLER_LANES] = { 0 };
+		for (size_t q = 0; q < k; q++) {
+			const unsigned char *b = p + q * ADLER_LANES;
+			for (int j = 0; j < ADLER_LANES; j++) {
+				c[j] += a[j];
+				a[j] += b[j];
+			}
+		}
+		/* over m = 32k bytes: s2 += m s1 + sum (m - i) b_i, where byte i = 32q + j has
+		 * weight 32 (k - q) - j */
+		uint64_t sa = 0, sc = 0, sj = 0;
+		for (int j = 0; j < ADLER_LANES; j++) {
+			sa += a[j];
+			sc += c[j];
+			sj += (uint64_t)j * a[j];
+		}
+		size_t m = k * ADLER_LANES;
+		s2 += (uint64_t)m * s1 + ADLER_LANES * (sc + sa) - sj;
+		s1 += sa;
+		s1 %= ADLER_MOD;
+		s2 %= ADLER_MOD;
+		p += m;
+		n -= m;
+	}
+	for (size_t i = 0; i < n; i++) {
+		s1 += p[i];
+		s2 += s1;
+	}
+	s1 %= ADLER_MOD;
+	s2 %= ADLER_MOD;
+	return (uint32_t)(s2 << 16 | s1);
+}
