@@ -19,6 +19,7 @@
 
 #include "base/alloc.h"
 #include "base/fs.h"
+#include "img/deflate.h"
 #include "math/par.h"
 
 _Static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the EXR writer stores host-order floats");
@@ -309,11 +310,22 @@ out_free:
 }
 
 /* ---- compressed PNG ------------------------------------------------------------------------
- * Row bands over threads, each its own raw deflate stream (zlib, level and strategy as asked)
- * ended by a sync flush (byte aligned, not final) so that the bands' streams joined are one
- * zlib stream; the last band finishes it. A band's size is known only once it is compressed:
- * bands are handed out in order and each waits for the one before it to be written (its
- * offset), then writes its IDAT chunk with pwrite. The Adler-32s are combined at the end. */
+ * Row bands over threads. Each band's rows are converted to codes, filtered into a buffer of
+ * the band (about 1 MB, in cache), and deflated as one raw deflate stream ended at a byte
+ * boundary and not final (defl_sync, or zlib's sync flush) so that the bands' streams joined
+ * are one zlib stream; the last band finishes it. Our coder (img/deflate.h) writes one block
+ * a band, coded for the band's own counts; zlib's (the reference) takes the level and
+ * strategy asked. A band's size is known only once it is compressed: bands are handed out in
+ * order and each waits for the one before it to be written (its offset), then writes its IDAT
+ * chunk with pwrite. The Adler-32s are combined at the end. */
+
+/* One thread's buffers, reused from band to band. */
+struct zpng_scratch {
+	unsigned char *band;  /* the band's filtered rows */
+	unsigned char *out;   /* the IDAT chunk: length, type, data, CRC */
+	size_t out_cap;
+	uint16_t *codes[2];   /* a row's codes and the row above's */
+};
 
 struct zpng_job {
 	const char *path;
@@ -321,9 +333,9 @@ struct zpng_job {
 	struct mapio_png opt;
 	int fd, rows_per_band, bands;
 	size_t rowbytes;        /* filter byte + samples */
-	int bpp;                /* bytes per pixel: the Sub filter's distance */
-	uLong *adler;           /* [bands] */
+	uint32_t *adler;        /* [bands] */
 	size_t *raw;            /* [bands] raw bytes */
+	struct zpng_scratch *scratch; /* [workers] */
 	pthread_mutex_t lock;
 	pthread_cond_t turn;
 	int next;               /* the band whose turn it is to be written */
@@ -331,50 +343,109 @@ struct zpng_job {
 	off_t at;               /* where the next band's chunk goes */
 };
 
-/* One row's samples as bytes (8-bit codes or big-endian 16-bit), after the filter byte. */
-static void zpng_codes(const struct zpng_job *j, int y, unsigned char *d, uint16_t *q)
+/* One row's samples as codes of opt->bits bits. One straight loop per encoding. */
+PAR_CLONES
+static void zpng_codes(const struct zpng_job *j, int y, uint16_t *restrict q)
 {
-	struct png_job pj;
-	memset(&pj, 0, sizeof pj);
-	pj.im = j->im;
-	pj.enc = j->opt.enc;
-	pj.lo = j->opt.lo;
-	pj.scale = j->opt.scale;
-	const size_t n = (size_t)j->im->w * (size_t)j->im->c;
-	if (j->opt.bits == 16) {
-		png_row(&pj, y, d - 1, q); /* writes the filter byte too: set again by the caller */
-		return;
-	}
 	const int c = j->im->c;
+	const size_t n = (size_t)j->im->w * (size_t)c;
 	const float *restrict s = (const float *)j->im->data + (size_t)y * n;
 	const float lo = j->opt.lo, scale = j->opt.scale;
-	for (size_t i = 0; i < n; i++) {
-		float v = s[i];
-		switch (j->opt.enc) {
-		case MAPIO_SRGB: v = (c == 4 && i % 4 == 3) ? v : srgb_fast(v); break;
-		case MAPIO_SIGNED: v = (v + 1.0f) * 0.5f; break;
-		case MAPIO_RANGE: v = (v - lo) * scale; break;
-		case MAPIO_PLAIN: break;
+	const float top = j->opt.bits == 16 ? 65535.0f : 255.0f;
+#define CODE(v) (uint16_t)(int)((v) * top + 0.5f)
+#define CLAMP(v) ((v) > 0.0f ? ((v) < 1.0f ? (v) : 1.0f) : 0.0f) /* NaN reads as 0 */
+	switch (j->opt.enc) {
+	case MAPIO_SRGB:
+		if (c == 4) {
+			for (size_t i = 0; i < n; i += 4) {
+				for (int k = 0; k < 3; k++) {
+					float v = srgb_fast(s[i + (size_t)k]);
+					q[i + (size_t)k] = CODE(CLAMP(v));
+				}
+				q[i + 3] = CODE(CLAMP(s[i + 3]));
+			}
+		} else {
+			for (size_t i = 0; i < n; i++) {
+				float v = srgb_fast(s[i]);
+				q[i] = CODE(CLAMP(v));
+			}
 		}
-		v = v > 0.0f ? v : 0.0f;
-		v = v < 1.0f ? v : 1.0f;
-		d[i] = (unsigned char)(int)(v * 255.0f + 0.5f);
+		break;
+	case MAPIO_SIGNED:
+		for (size_t i = 0; i < n; i++) {
+			float v = (s[i] + 1.0f) * 0.5f;
+			q[i] = CODE(CLAMP(v));
+		}
+		break;
+	case MAPIO_RANGE:
+		for (size_t i = 0; i < n; i++) {
+			float v = (s[i] - lo) * scale;
+			q[i] = CODE(CLAMP(v));
+		}
+		break;
+	case MAPIO_PLAIN:
+		for (size_t i = 0; i < n; i++)
+			q[i] = CODE(CLAMP(s[i]));
+		break;
 	}
+#undef CODE
+#undef CLAMP
 }
 
-/* The Sub filter (each byte less the byte one pixel to its left), in place from the right. */
-static void filter_sub(unsigned char *d, size_t n, int bpp)
+/* A row's filter byte and filtered bytes into d from its codes q and the row above's (a,
+ * NULL on the first row: no filter that looks up). 16-bit samples are big-endian and filtered
+ * byte by byte, as PNG does: high bytes less high bytes, low less low. */
+PAR_CLONES
+static void zpng_filter(const struct zpng_job *j, const uint16_t *restrict q, const uint16_t *restrict a,
+			unsigned char *restrict d)
 {
-	for (size_t i = n; i-- > (size_t)bpp;)
-		d[i] = (unsigned char)(d[i] - d[i - (size_t)bpp]);
-}
-
-/* The Up filter (each byte less the byte above it) into out. */
-static void filter_up(const unsigned char *restrict d, const unsigned char *restrict above,
-		      unsigned char *restrict out, size_t n)
-{
-	for (size_t i = 0; i < n; i++)
-		out[i] = (unsigned char)(d[i] - above[i]);
+	const size_t n = (size_t)j->im->w * (size_t)j->im->c, c = (size_t)j->im->c;
+	enum mapio_filter f = j->opt.filter;
+	if (f == MAPIO_FILTER_UP && !a)
+		f = MAPIO_FILTER_NONE; /* nothing above the first row: Up would be the row itself */
+	d[0] = f == MAPIO_FILTER_UP ? 2 : f == MAPIO_FILTER_SUB ? 1 : 0;
+	d++;
+	if (j->opt.bits == 8) {
+		switch (f) {
+		case MAPIO_FILTER_NONE:
+			for (size_t i = 0; i < n; i++)
+				d[i] = (unsigned char)q[i];
+			break;
+		case MAPIO_FILTER_UP:
+			for (size_t i = 0; i < n; i++)
+				d[i] = (unsigned char)(q[i] - a[i]);
+			break;
+		case MAPIO_FILTER_SUB:
+			for (size_t i = 0; i < n; i++)
+				d[i] = (unsigned char)(i < c ? q[i] : q[i] - q[i - c]);
+			break;
+		}
+		return;
+	}
+	switch (f) {
+	case MAPIO_FILTER_NONE:
+		for (size_t i = 0; i < n; i++) {
+			d[2 * i] = (unsigned char)(q[i] >> 8);
+			d[2 * i + 1] = (unsigned char)q[i];
+		}
+		break;
+	case MAPIO_FILTER_UP:
+		for (size_t i = 0; i < n; i++) {
+			d[2 * i] = (unsigned char)((q[i] >> 8) - (a[i] >> 8));
+			d[2 * i + 1] = (unsigned char)(q[i] - a[i]);
+		}
+		break;
+	case MAPIO_FILTER_SUB:
+		for (size_t i = 0; i < c && i < n; i++) {
+			d[2 * i] = (unsigned char)(q[i] >> 8);
+			d[2 * i + 1] = (unsigned char)q[i];
+		}
+		for (size_t i = c; i < n; i++) {
+			d[2 * i] = (unsigned char)((q[i] >> 8) - (q[i - c] >> 8));
+			d[2 * i + 1] = (unsigned char)(q[i] - q[i - c]);
+		}
+		break;
+	}
 }
 
 static int zpng_wait_turn(struct zpng_job *j, int b)
@@ -400,98 +471,108 @@ static void zpng_done(struct zpng_job *j, int failed, off_t len)
 	pthread_mutex_unlock(&j->lock);
 }
 
+/* The band's filtered rows deflated by zlib into data[0..cap): returns the bytes written, or 0
+ * with err set. */
+static size_t zpng_zlib(struct zpng_job *j, int b, const unsigned char *raw, size_t n, unsigned char *data,
+			size_t cap, struct sw_err *err)
+{
+	z_stream z;
+	memset(&z, 0, sizeof z);
+	if (deflateInit2(&z, j->opt.level, Z_DEFLATED, -15, 8, j->opt.strategy) != Z_OK) {
+		sw_err_set(err, "writing %s: zlib's deflate would not start", j->path);
+		return 0;
+	}
+	z.next_in = (unsigned char *)raw;
+	z.avail_in = (uInt)n;
+	z.next_out = data;
+	z.avail_out = (uInt)cap;
+	int zrc = deflate(&z, b == j->bands - 1 ? Z_FINISH : Z_SYNC_FLUSH);
+	size_t len = (size_t)(z.next_out - data);
+	int ok = (zrc == Z_OK || zrc == Z_STREAM_END) && z.avail_in == 0;
+	deflateEnd(&z);
+	if (!ok) {
+		sw_err_set(err, "writing %s: deflate failed (%d)", j->path, zrc);
+		return 0;
+	}
+	return len;
+}
+
+/* The bytes a band's deflate data may take, zlib header included. */
+static size_t zpng_data_bound(const struct zpng_job *j, size_t raw)
+{
+	if (j->opt.coder == MAPIO_CODER_ZLIB)
+		return compressBound((uLong)raw) + 64;
+	return 2 + defl_block_bound(raw) + 5;
+}
+
 static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 {
-	(void)worker;
 	struct zpng_job *j = ctx;
+	struct zpng_scratch *s = &j->scratch[worker];
+	const size_t n = (size_t)j->im->w * (size_t)j->im->c;
+	if (!s->band) {
+		size_t full = (size_t)j->rows_per_band * j->rowbytes;
+		s->out_cap = 8 + zpng_data_bound(j, full) + 4;
+		s->band = sw_try_malloc_array(full, 1);
+		s->out = sw_try_malloc_array(s->out_cap, 1);
+		s->codes[0] = sw_try_malloc_array(n, sizeof(uint16_t));
+		s->codes[1] = sw_try_malloc_array(n, sizeof(uint16_t));
+		if (!s->band || !s->out || !s->codes[0] || !s->codes[1]) {
+			zpng_done(j, 1, 0);
+			errno = ENOMEM;
+			return sw_err_errno(err, "writing %s", j->path);
+		}
+	}
 	int y0 = b * j->rows_per_band, y1 = y0 + j->rows_per_band;
 	y1 = y1 > j->im->h ? j->im->h : y1;
 	size_t raw = (size_t)(y1 - y0) * j->rowbytes;
 	j->raw[b] = raw;
-	z_stream z;
-	memset(&z, 0, sizeof z);
-	int zok = deflateInit2(&z, j->opt.level, Z_DEFLATED, -15, 8, j->opt.strategy) == Z_OK;
-	size_t cap = zok ? deflateBound(&z, (uLong)raw) + 64 : 0;
-	unsigned char *buf = zok ? sw_try_malloc_array(cap + 12 + 2, 1) : NULL;
-	unsigned char *rows = sw_try_malloc_array(3 * j->rowbytes, 1); /* this row, the one above, filtered */
-	uint16_t *codes = sw_try_malloc_array(j->rowbytes / 2 + 1, sizeof(uint16_t));
-	if (!zok || !buf || !rows || !codes) {
-		if (zok)
-			deflateEnd(&z);
-		free(buf);
-		free(rows);
-		free(codes);
-		zpng_done(j, 1, 0);
-		errno = ENOMEM;
-		return sw_err_errno(err, "writing %s", j->path);
+	uint16_t *cur = s->codes[0], *above = s->codes[1];
+	const int up = j->opt.filter == MAPIO_FILTER_UP;
+	if (up && y0 > 0)
+		zpng_codes(j, y0 - 1, above);
+	for (int y = y0; y < y1; y++) {
+		zpng_codes(j, y, cur);
+		zpng_filter(j, cur, y > 0 ? above : NULL, s->band + (size_t)(y - y0) * j->rowbytes);
+		uint16_t *t = above;
+		above = cur;
+		cur = t;
 	}
-	unsigned char *cur = rows, *above = rows + j->rowbytes, *flt = rows + 2 * j->rowbytes;
-	const size_t n = j->rowbytes - 1;
-	unsigned char *d = buf + 8;
+	j->adler[b] = defl_adler32(1, s->band, raw);
+	unsigned char *data = s->out + 8, *d = data;
+	const int last = b == j->bands - 1;
 	if (b == 0) {
 		*d++ = 0x78; /* deflate, 32K window */
 		*d++ = 0x01; /* (0x78 << 8 | 0x01) % 31 == 0 */
 	}
-	z.next_out = d;
-	z.avail_out = (uInt)(cap - (size_t)(d - (buf + 8)));
-	uLong adler = adler32(0L, Z_NULL, 0);
-	int zrc = Z_OK;
-	if (j->opt.filter == MAPIO_FILTER_UP && y0 > 0)
-		zpng_codes(j, y0 - 1, above + 1, codes);
-	for (int y = y0; y < y1 && zrc == Z_OK; y++) {
-		zpng_codes(j, y, cur + 1, codes);
-		unsigned char *row = cur;
-		switch (j->opt.filter) {
-		case MAPIO_FILTER_NONE:
-			cur[0] = 0;
-			break;
-		case MAPIO_FILTER_SUB:
-			cur[0] = 1;
-			filter_sub(cur + 1, n, j->bpp);
-			break;
-		case MAPIO_FILTER_UP:
-			if (y == 0) {
-				cur[0] = 0; /* nothing above the first row: Up would be the row itself */
-				memcpy(flt, cur, j->rowbytes);
-			} else {
-				flt[0] = 2;
-				filter_up(cur + 1, above + 1, flt + 1, n);
-			}
-			row = flt;
-			unsigned char *t = above;
-			above = cur;
-			cur = t;
-			break;
+	size_t len;
+	if (j->opt.coder == MAPIO_CODER_ZLIB) {
+		size_t k = zpng_zlib(j, b, s->band, raw, d, s->out_cap - 12 - (size_t)(d - data), err);
+		if (!k) {
+			zpng_done(j, 1, 0);
+			return -1;
 		}
-		adler = adler32(adler, row, (uInt)j->rowbytes);
-		z.next_in = row;
-		z.avail_in = (uInt)j->rowbytes;
-		zrc = deflate(&z, y + 1 < y1 ? Z_NO_FLUSH : b == j->bands - 1 ? Z_FINISH : Z_SYNC_FLUSH);
-		if (zrc == Z_STREAM_END || (zrc == Z_BUF_ERROR && z.avail_in == 0))
-			zrc = Z_OK;
+		len = (size_t)(d - data) + k;
+	} else {
+		uint32_t freq[DEFL_NSYM];
+		memset(freq, 0, sizeof freq);
+		defl_count(s->band, raw, freq);
+		struct defl df;
+		defl_start(&df, d);
+		defl_block(&df, s->band, raw, freq, last);
+		if (!last)
+			defl_sync(&df);
+		len = (size_t)(defl_end(&df) - data);
 	}
-	size_t data = (size_t)(z.next_out - (buf + 8));
-	deflateEnd(&z);
-	free(rows);
-	free(codes);
-	if (zrc != Z_OK || z.avail_in != 0) {
-		free(buf);
-		zpng_done(j, 1, 0);
-		return sw_err_set(err, "writing %s: deflate failed (%d)", j->path, zrc);
-	}
-	be32(buf, (uint32_t)data);
-	memcpy(buf + 4, "IDAT", 4);
-	be32(buf + 8 + data, (uint32_t)crc32(0L, buf + 4, (uInt)(data + 4)));
-	j->adler[b] = adler;
-	if (!zpng_wait_turn(j, b)) {
-		free(buf);
+	be32(s->out, (uint32_t)len);
+	memcpy(s->out + 4, "IDAT", 4);
+	be32(data + len, (uint32_t)crc32(0L, s->out + 4, (uInt)(len + 4)));
+	if (!zpng_wait_turn(j, b))
 		return sw_err_set(err, "writing %s: an earlier band failed", j->path);
-	}
-	int rc = sw_pwrite_all(j->fd, buf, data + 12, j->at);
+	int rc = sw_pwrite_all(j->fd, s->out, len + 12, j->at);
 	if (rc)
 		sw_err_errno(err, "writing %s", j->path);
-	zpng_done(j, rc != 0, (off_t)(data + 12));
-	free(buf);
+	zpng_done(j, rc != 0, (off_t)(len + 12));
 	return rc;
 }
 
@@ -501,10 +582,23 @@ void mapio_png_default(struct mapio_png *o)
 	o->bits = 16;
 	o->enc = MAPIO_PLAIN;
 	o->scale = 1.0f;
+	o->coder = MAPIO_CODER_OURS;
 	o->level = 1;
-	o->strategy = Z_RLE;
+	o->strategy = Z_DEFAULT_STRATEGY;
 	o->filter = MAPIO_FILTER_UP;
 	o->threads = 0;
+}
+
+const char *mapio_png_compression(const struct mapio_png *o, char *buf, size_t size)
+{
+	const char *filter = o->filter == MAPIO_FILTER_UP ? "Up" : o->filter == MAPIO_FILTER_SUB ? "Sub" : "no";
+	if (o->coder == MAPIO_CODER_OURS)
+		snprintf(buf, size, "deflate-huffman (literals and runs, %s filter)", filter);
+	else
+		snprintf(buf, size, "deflate (zlib level %d, %s, %s filter)", o->level,
+			 o->strategy == Z_RLE ? "RLE" : o->strategy == Z_HUFFMAN_ONLY ? "Huffman only" : "default strategy",
+			 filter);
+	return buf;
 }
 
 int mapio_write_png(const char *path, const struct img *im, const struct mapio_png *opt,
@@ -514,21 +608,28 @@ int mapio_write_png(const char *path, const struct img *im, const struct mapio_p
 		return sw_err_set(err, "%s: a PNG map needs a float image of 1 to 4 channels", path);
 	if (opt->bits != 8 && opt->bits != 16)
 		return sw_err_set(err, "%s: a PNG map has 8 or 16 bits, not %d", path, opt->bits);
-	if (opt->level < 0 || opt->level > 9)
+	if (opt->coder != MAPIO_CODER_OURS && opt->coder != MAPIO_CODER_ZLIB)
+		return sw_err_set(err, "%s: unknown deflate coder %d", path, (int)opt->coder);
+	if (opt->coder == MAPIO_CODER_ZLIB && (opt->level < 0 || opt->level > 9))
 		return sw_err_set(err, "%s: zlib level %d is not 0 to 9", path, opt->level);
+	if (opt->filter != MAPIO_FILTER_NONE && opt->filter != MAPIO_FILTER_SUB && opt->filter != MAPIO_FILTER_UP)
+		return sw_err_set(err, "%s: unknown PNG filter %d", path, (int)opt->filter);
+	if ((size_t)im->w * (size_t)im->c > ((size_t)1 << 30) / (size_t)opt->bits)
+		return sw_err_set(err, "%s: a PNG row of %d x %d samples is too long", path, im->w, im->c);
 	pthread_once(&srgb_once, srgb_init);
 	struct zpng_job j;
 	memset(&j, 0, sizeof j);
 	j.im = im;
 	j.opt = *opt;
 	j.path = path;
-	j.bpp = im->c * opt->bits / 8;
-	j.rowbytes = 1 + (size_t)im->w * (size_t)j.bpp;
+	j.rowbytes = 1 + (size_t)im->w * (size_t)im->c * (size_t)opt->bits / 8;
 	j.rows_per_band = (int)(BAND_BYTES / j.rowbytes);
 	j.rows_per_band = j.rows_per_band < 1 ? 1 : j.rows_per_band;
 	j.bands = (im->h + j.rows_per_band - 1) / j.rows_per_band;
+	int workers = par_threads(opt->threads);
 	j.adler = sw_xcalloc((size_t)j.bands, sizeof *j.adler);
 	j.raw = sw_xcalloc((size_t)j.bands, sizeof *j.raw);
+	j.scratch = sw_xcalloc((size_t)workers, sizeof *j.scratch);
 	pthread_mutex_init(&j.lock, NULL);
 	pthread_cond_init(&j.turn, NULL);
 	struct out o;
@@ -552,7 +653,7 @@ int mapio_write_png(const char *path, const struct img *im, const struct mapio_p
 	if (!ok)
 		sw_err_errno(err, "writing %s", path);
 	else
-		ok = par_for_err(opt->threads, j.bands, &j, zpng_band, err) == 0;
+		ok = par_for_err(workers, j.bands, &j, zpng_band, err) == 0;
 	if (ok) {
 		uLong a = adler32(0L, Z_NULL, 0);
 		for (int b = 0; b < j.bands; b++)
@@ -567,6 +668,13 @@ int mapio_write_png(const char *path, const struct img *im, const struct mapio_p
 	}
 	rc = out_close(&o, ok, err);
 out_free:
+	for (int w = 0; w < workers; w++) {
+		free(j.scratch[w].band);
+		free(j.scratch[w].out);
+		free(j.scratch[w].codes[0]);
+		free(j.scratch[w].codes[1]);
+	}
+	free(j.scratch);
 	pthread_cond_destroy(&j.turn);
 	pthread_mutex_destroy(&j.lock);
 	free(j.adler);

@@ -24,23 +24,32 @@ int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc
  * compression, atomically as above. Returns 0, or -1 with err naming path. */
 int mapio_write_exr(const char *path, const struct img *im, int threads, struct sw_err *err);
 
-/* The compressed PNG writer's choices (mapio_png_default: 16 bits, zlib level 1 with the RLE
- * strategy, the Up filter, every core). */
+/* The compressed PNG writer's choices (mapio_png_default: 16 bits, our deflate coder, the Up
+ * filter, every core). MAPIO_CODER_OURS is img/deflate.h: literals and runs only, one Huffman
+ * code a band, several times zlib level 1's speed on 16-bit maps; MAPIO_CODER_ZLIB takes
+ * level and strategy (the benchmark's reference, what export wrote before). */
 enum mapio_filter { MAPIO_FILTER_NONE, MAPIO_FILTER_SUB, MAPIO_FILTER_UP };
+enum mapio_coder { MAPIO_CODER_OURS, MAPIO_CODER_ZLIB };
 struct mapio_png {
 	int bits;                /* 8 or 16 */
 	enum mapio_enc enc;
 	float lo, scale;         /* MAPIO_RANGE */
-	int level;               /* zlib level 0 to 9 */
-	int strategy;            /* zlib's: Z_DEFAULT_STRATEGY, Z_RLE, Z_HUFFMAN_ONLY, ... */
+	enum mapio_coder coder;
+	int level;               /* MAPIO_CODER_ZLIB: zlib level 0 to 9 */
+	int strategy;            /* MAPIO_CODER_ZLIB: Z_DEFAULT_STRATEGY, Z_RLE, Z_HUFFMAN_ONLY, ... */
 	enum mapio_filter filter;
 	int threads;             /* 0: every core */
 };
 void mapio_png_default(struct mapio_png *o);
 
+/* What o compresses with, for material.json's "compression" (e.g. "deflate-huffman (literals
+ * and runs, Up filter)"), in buf[0..size); returns buf. */
+const char *mapio_png_compression(const struct mapio_png *o, char *buf, size_t size);
+
 /* Writes im (F32, 1 to 4 channels; MAPIO_SRGB leaves a fourth channel linear) to path as an
  * 8- or 16-bit PNG compressed as o says, atomically as above: each row band its own deflate
- * stream (sync-flushed, so they join into one), compressed in parallel and written in order.
+ * stream (ended at a byte boundary, not final, so they join into one), compressed in parallel
+ * and written in order. The file is the same at any thread count.
  * Returns 0, or -1 with err naming path. */
 int mapio_write_png(const char *path, const struct img *im, const struct mapio_png *o,
 		    struct sw_err *err);

@@ -31,16 +31,15 @@ static const struct map_spec {
 	const char *name;
 	int png_bits;
 	enum mapio_enc enc;
-	int strategy;
 	enum mapio_filter filter;
 	int exr_half;
 } map_specs[] = {
-	{ "albedo", 16, MAPIO_SRGB, Z_DEFAULT_STRATEGY, MAPIO_FILTER_UP, 1 },
-	{ "normal", 16, MAPIO_SIGNED, Z_DEFAULT_STRATEGY, MAPIO_FILTER_UP, 1 },
+	{ "albedo", 16, MAPIO_SRGB, MAPIO_FILTER_UP, 1 },
+	{ "normal", 16, MAPIO_SIGNED, MAPIO_FILTER_UP, 1 },
 	/* heights in pixels can be hundreds: half floats would lose them */
-	{ "height", 16, MAPIO_RANGE, Z_DEFAULT_STRATEGY, MAPIO_FILTER_UP, 0 },
-	{ "confidence", 8, MAPIO_PLAIN, Z_HUFFMAN_ONLY, MAPIO_FILTER_NONE, 1 },
-	{ "alpha", 16, MAPIO_PLAIN, Z_DEFAULT_STRATEGY, MAPIO_FILTER_UP, 1 },
+	{ "height", 16, MAPIO_RANGE, MAPIO_FILTER_UP, 0 },
+	{ "confidence", 8, MAPIO_PLAIN, MAPIO_FILTER_NONE, 1 },
+	{ "alpha", 16, MAPIO_PLAIN, MAPIO_FILTER_UP, 1 },
 };
 
 const char *export_formats_name(unsigned formats)
@@ -99,7 +98,6 @@ static int write_map(const char *dir, const struct map_spec *sp, const struct im
 	mapio_png_default(&po);
 	po.bits = sp->png_bits;
 	po.enc = sp->enc;
-	po.strategy = sp->strategy;
 	po.filter = sp->filter;
 	if (sp->enc == MAPIO_RANGE)
 		range_of(im, &po.lo, &po.scale);
@@ -115,10 +113,8 @@ static int write_map(const char *dir, const struct map_spec *sp, const struct im
 		json_object_set_new(f, "files", list);
 		json_object_set_new(files, sp->name, f);
 		char comp[96];
-		snprintf(comp, sizeof comp, "deflate (zlib level %d, %s, %s filter)", po.level,
-			 po.strategy == Z_RLE ? "RLE" : po.strategy == Z_HUFFMAN_ONLY ? "Huffman only" : "default strategy",
-			 po.filter == MAPIO_FILTER_UP ? "Up" : po.filter == MAPIO_FILTER_SUB ? "Sub" : "no");
-		json_array_append_new(list, file_entry(dir, rel, "png", po.bits, "uint", comp));
+		json_array_append_new(list, file_entry(dir, rel, "png", po.bits, "uint",
+						       mapio_png_compression(&po, comp, sizeof comp)));
 	}
 	if (formats & EXPORT_EXR) {
 		struct exrio_opts eo;

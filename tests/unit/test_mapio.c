@@ -1,7 +1,9 @@
 /* test_mapio.c: the material's map files read back by other readers equal the arrays written,
- * within each format's precision (docs/MAPS.md "Precision"): the PNGs by OpenCV's imgcodecs
- * (libpng), the EXRs by OpenEXR's own reader and by OpenCV's; the compressed PNG the same at
- * any thread count and across row bands; bad requests refused with the path named. */
+ * within each format's precision (docs/MAPS.md "Precision"): the PNGs by our decoder
+ * (img/pngdec.c) and by OpenCV's imgcodecs (libpng), sample for sample the same, the EXRs by
+ * OpenEXR's own reader and by OpenCV's; the compressed PNG the same at any thread count and
+ * across row bands, with our deflate coder and with zlib's; bad requests refused with the
+ * path named. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -18,6 +20,7 @@
 #include "base/fs.h"
 #include "base/json.h"
 #include "fabgen.h"
+#include "img/cv.h"
 #include "img/img.h"
 #include "maps/exrio.h"
 #include "maps/mapio.h"
@@ -56,10 +59,44 @@ static float clamp01(float v)
 	return v < 0 ? 0 : v > 1 ? 1 : v;
 }
 
+/* The PNG at path as our decoder reads it and as OpenCV's (libpng) does: the same samples. */
+static void same_as_libpng(const char *path)
+{
+	struct img ours, cv;
+	struct sw_err err;
+	char *buf = NULL;
+	size_t len = 0;
+	if (img_load(path, &ours, NULL, &err))
+		fail_msg("%s", err.msg);
+	assert_int_equal(sw_read_file(path, 1 << 30, &buf, &len, &err), 0);
+	memset(&cv, 0, sizeof cv);
+	int bgr = 0;
+	if (cvw_decode_into(buf, len, path, &cv, &bgr, &err))
+		fail_msg("%s", err.msg);
+	assert_int_equal(cv.w, ours.w);
+	assert_int_equal(cv.h, ours.h);
+	/* OpenCV gives grey + alpha as BGRA */
+	assert_int_equal(cv.c, ours.c == 2 ? 4 : ours.c);
+	assert_int_equal(cv.type, ours.type);
+	size_t px = (size_t)ours.w * (size_t)ours.h, c = (size_t)ours.c, cc = (size_t)cv.c;
+	size_t bps = ours.type == IMG_U16 ? 2 : 1;
+	const unsigned char *a = ours.data, *b = cv.data;
+	for (size_t i = 0; i < px; i++)
+		for (size_t k = 0; k < c; k++) {
+			size_t kb = c == 2 ? 3 * k : bgr && c >= 3 && k < 3 ? 2 - k : k;
+			if (memcmp(a + (i * c + k) * bps, b + (i * cc + kb) * bps, bps))
+				fail_msg("%s: pixel %zu channel %zu: ours and libpng's differ", path, i, k);
+		}
+	free(buf);
+	img_free(&ours);
+	img_free(&cv);
+}
+
 /* The largest |decoded PNG value - the array's value in the PNG's encoding|, in codes. */
 static double png_err_codes(const char *path, const struct img *im, int bits, enum mapio_enc enc, float lo, float scale)
 {
-	struct img f = load_float(path); /* OpenCV: value / (2^bits - 1) */
+	same_as_libpng(path);
+	struct img f = load_float(path); /* value / (2^bits - 1) */
 	assert_int_equal(f.w, im->w);
 	assert_int_equal(f.h, im->h);
 	assert_int_equal(f.c, im->c);
@@ -124,7 +161,7 @@ static void test_material_read_back(void **state)
 		float flo = (float)lo, fscale = (float)(1.0 / (hi - lo));
 		double pe = png_err_codes(path, maps[k].im, maps[k].bits, maps[k].enc, flo, fscale);
 		/* rounding: half a code; the sRGB table adds under a tenth of a code */
-		printf("  %-10s PNG %2d-bit: within %.3f codes (OpenCV)\n", maps[k].name, maps[k].bits, pe);
+		printf("  %-10s PNG %2d-bit: within %.3f codes (ours and libpng)\n", maps[k].name, maps[k].bits, pe);
 		assert_true(pe <= (maps[k].enc == MAPIO_SRGB ? 0.6 : 0.5 + 1e-3));
 		snprintf(path, sizeof path, "%s/%s.exr", dir, maps[k].name);
 		struct img r, c;
@@ -144,6 +181,7 @@ static void test_material_read_back(void **state)
 		json_t *p = json_array_get(fl, 0), *e = json_array_get(fl, 1);
 		assert_string_equal(json_string_value(json_object_get(p, "format")), "png");
 		assert_int_equal(json_integer_value(json_object_get(p, "bits")), maps[k].bits);
+		assert_non_null(strstr(json_string_value(json_object_get(p, "compression")), "deflate-huffman"));
 		assert_string_equal(json_string_value(json_object_get(e, "sample")), maps[k].half ? "half" : "float");
 		assert_non_null(strstr(json_string_value(json_object_get(e, "compression")), "zip"));
 		assert_true(json_integer_value(json_object_get(e, "bytes")) > 0);
@@ -160,8 +198,8 @@ static void test_material_read_back(void **state)
 	material_free(&m);
 }
 
-/* The same file at 1, 2 and 3 threads, for every filter and both depths; and libpng reads
- * each (the bands' streams joined are one zlib stream, its Adler-32 right). */
+/* The same file at 1, 2 and 3 threads, for both coders, every filter and both depths; and
+ * libpng reads each (the bands' streams joined are one zlib stream, its Adler-32 right). */
 static void test_png_threads_bands(void **state)
 {
 	(void)state;
@@ -170,6 +208,7 @@ static void test_png_threads_bands(void **state)
 	const char *dir = tu_tmpdir("mapio-bands");
 	static const enum mapio_filter filters[] = { MAPIO_FILTER_NONE, MAPIO_FILTER_SUB, MAPIO_FILTER_UP };
 	static const int strategies[] = { Z_DEFAULT_STRATEGY, Z_RLE, Z_HUFFMAN_ONLY };
+	for (int coder = 0; coder < 2; coder++)
 	for (int bits = 8; bits <= 16; bits += 8)
 		for (int f = 0; f < 3; f++) {
 			char ref[1024];
@@ -180,11 +219,12 @@ static void test_png_threads_bands(void **state)
 				mapio_png_default(&o);
 				o.bits = bits;
 				o.enc = MAPIO_SIGNED;
+				o.coder = coder ? MAPIO_CODER_ZLIB : MAPIO_CODER_OURS;
 				o.filter = filters[f];
 				o.strategy = strategies[f];
 				o.threads = t;
 				char path[1024];
-				snprintf(path, sizeof path, "%s/n%d-%d-%d.png", dir, bits, f, t);
+				snprintf(path, sizeof path, "%s/n%d-%d-%d-%d.png", dir, coder, bits, f, t);
 				struct sw_err err;
 				assert_int_equal(mapio_write_png(path, &m.normal, &o, &err), 0);
 				double e = png_err_codes(path, &m.normal, bits, MAPIO_SIGNED, 0, 1);
@@ -207,6 +247,42 @@ static void test_png_threads_bands(void **state)
 	material_free(&m);
 }
 
+/* Small and odd shapes (1x1, one row, one column, odd widths; grey, RGB, RGBA) at both
+ * depths, every filter and both coders, read back by ours and libpng within half a code. */
+static void test_png_shapes(void **state)
+{
+	(void)state;
+	static const struct { int w, h, c; } dims[] = { { 1, 1, 1 }, { 2, 1, 1 }, { 1, 1, 3 }, { 1, 1, 4 },
+							{ 7, 1, 3 }, { 1, 9, 1 }, { 333, 5, 4 }, { 1001, 3, 1 } };
+	const char *dir = tu_tmpdir("mapio-shapes");
+	uint32_t r = 12345;
+	for (size_t k = 0; k < sizeof dims / sizeof dims[0]; k++) {
+		struct img im;
+		struct sw_err err;
+		assert_int_equal(img_alloc(&im, dims[k].w, dims[k].h, dims[k].c, IMG_F32, &err), 0);
+		float *d = im.data;
+		for (size_t i = 0, n = (size_t)im.w * im.h * im.c; i < n; i++) {
+			r = r * 1664525u + 1013904223u;
+			d[i] = (i / 5) % 3 ? (float)(r >> 8) / 16777216.0f : 0.25f; /* noise and flat runs */
+		}
+		for (int coder = 0; coder < 2; coder++)
+			for (int bits = 8; bits <= 16; bits += 8)
+				for (int f = 0; f < 3; f++) {
+					struct mapio_png o;
+					mapio_png_default(&o);
+					o.coder = coder ? MAPIO_CODER_ZLIB : MAPIO_CODER_OURS;
+					o.bits = bits;
+					o.filter = (enum mapio_filter)f;
+					o.threads = 2;
+					char path[1024];
+					snprintf(path, sizeof path, "%s/s%zu-%d-%d-%d.png", dir, k, coder, bits, f);
+					assert_int_equal(mapio_write_png(path, &im, &o, &err), 0);
+					assert_true(png_err_codes(path, &im, bits, MAPIO_PLAIN, 0, 1) <= 0.5 + 1e-3);
+				}
+		img_free(&im);
+	}
+}
+
 static void test_bad_requests(void **state)
 {
 	(void)state;
@@ -223,9 +299,19 @@ static void test_bad_requests(void **state)
 	assert_non_null(strstr(err.msg, path));
 	assert_non_null(strstr(err.msg, "12"));
 	o.bits = 16;
+	o.coder = MAPIO_CODER_ZLIB;
 	o.level = 11;
 	assert_int_equal(mapio_write_png(path, &im, &o, &err), -1);
 	assert_non_null(strstr(err.msg, "11"));
+	o.level = 1;
+	o.filter = (enum mapio_filter)7;
+	assert_int_equal(mapio_write_png(path, &im, &o, &err), -1);
+	assert_non_null(strstr(err.msg, "filter 7"));
+	mapio_png_default(&o);
+	o.coder = (enum mapio_coder)5;
+	assert_int_equal(mapio_write_png(path, &im, &o, &err), -1);
+	assert_non_null(strstr(err.msg, "coder 5"));
+	assert_false(sw_exists(path));
 	snprintf(path, sizeof path, "%s/x.exr", dir);
 	struct exrio_opts eo;
 	exrio_opts_default(&eo);
@@ -259,6 +345,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_material_read_back),
 		cmocka_unit_test(test_png_threads_bands),
+		cmocka_unit_test(test_png_shapes),
 		cmocka_unit_test(test_bad_requests),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
