@@ -1,8 +1,10 @@
 /* solve_export_bench.c: writing a 24 MP material's maps (issues 25 and 27), in one run: the writers
  * before (16-bit PNG with stored deflate blocks and uncompressed 32-bit float EXR, both files
- * of every map) beside export_maps as it is (compressed PNG only, and PNG + half/ZIP EXR with
- * export.formats = png,exr), and the PNG and EXR writers' settings one map at a time. Time:
- * best of SWATCH_BENCH_RUNS (default 3) runs; size: the files' bytes.
+ * of every map; then compressed PNG through zlib level 1, the default before our deflate
+ * coder) beside export_maps as it is (compressed PNG through img/deflate.c only, and PNG +
+ * half/ZIP EXR with export.formats = png,exr), and the PNG and EXR writers' settings one map
+ * at a time (SWATCH_BENCH_SETTINGS=0 leaves that table out). Time: best of SWATCH_BENCH_RUNS
+ * (default 3) runs; size: the files' bytes.
  *
  * The maps: a solve's, from BUILD/bench-scans/6000x4000-material (solve_bench's 24 MP scan,
  * which bench/run.sh runs just before this one) when it is there, else
@@ -166,6 +168,42 @@ static int old_export(const char *dir, const struct material *m, struct sw_err *
 	return 0;
 }
 
+/* The default before our deflate coder: zlib level 1, default strategy, Up filter (the 8-bit
+ * confidence unfiltered, Huffman only), the maps' encodings as export_maps's. */
+static int zlib_export(const char *dir, const struct material *m, struct sw_err *err)
+{
+	const char *names[] = { "albedo", "normal", "height", "confidence" };
+	const struct img *ims[] = { &m->albedo, &m->normal, &m->height, &m->confidence };
+	enum mapio_enc enc[] = { MAPIO_SRGB, MAPIO_SIGNED, MAPIO_RANGE, MAPIO_PLAIN };
+	for (int i = 0; i < 4; i++) {
+		if (!ims[i]->data)
+			continue;
+		struct mapio_png o;
+		mapio_png_default(&o);
+		o.coder = MAPIO_CODER_ZLIB;
+		o.level = 1;
+		o.enc = enc[i];
+		o.bits = i == 3 ? 8 : 16;
+		o.strategy = i == 3 ? Z_HUFFMAN_ONLY : Z_DEFAULT_STRATEGY;
+		o.filter = i == 3 ? MAPIO_FILTER_NONE : MAPIO_FILTER_UP;
+		if (enc[i] == MAPIO_RANGE) {
+			const float *d = ims[i]->data;
+			float lo = d[0], hi = d[0];
+			for (size_t k = 1, n = (size_t)ims[i]->w * ims[i]->h; k < n; k++) {
+				lo = d[k] < lo ? d[k] : lo;
+				hi = d[k] > hi ? d[k] : hi;
+			}
+			o.lo = lo;
+			o.scale = hi > lo ? 1.0f / (hi - lo) : 0.0f;
+		}
+		char p[PATH_MAX];
+		snprintf(p, sizeof p, "%s/%s.png", dir, names[i]);
+		if (mapio_write_png(p, ims[i], &o, err))
+			return -1;
+	}
+	return 0;
+}
+
 static int g_runs = 3;
 
 typedef int (*export_fn)(const char *dir, const struct material *m, void *arg, struct sw_err *err);
@@ -176,12 +214,20 @@ static int run_old(const char *dir, const struct material *m, void *arg, struct 
 	return old_export(dir, m, err);
 }
 
+static int run_zlib(const char *dir, const struct material *m, void *arg, struct sw_err *err)
+{
+	(void)arg;
+	return zlib_export(dir, m, err);
+}
+
 static int run_new(const char *dir, const struct material *m, void *arg, struct sw_err *err)
 {
 	return export_maps_as(dir, m, *(unsigned *)arg, NULL, err);
 }
 
-static void time_export(const char *label, const char *dir, const struct material *m, export_fn fn, void *arg)
+/* Prints and returns the best time (INFINITY when it failed), the folder's MB in *mb_out. */
+static double time_export(const char *label, const char *dir, const struct material *m, export_fn fn, void *arg,
+			  double *mb_out)
 {
 	double best = INFINITY, mb = 0;
 	for (int r = 0; r < g_runs; r++) {
@@ -190,13 +236,16 @@ static void time_export(const char *label, const char *dir, const struct materia
 		double t = now();
 		if (fn(dir, m, arg, &err)) {
 			printf("  %-44s failed: %s\n", label, err.msg);
-			return;
+			return INFINITY;
 		}
 		t = now() - t;
 		best = t < best ? t : best;
 		mb = dir_mb(dir);
 	}
 	printf("  %-44s %7.3f s  %8.1f MB\n", label, best, mb);
+	if (mb_out)
+		*mb_out = mb;
+	return best;
 }
 
 struct one {
@@ -232,6 +281,10 @@ static void settings(const char *dir, const char *name, const struct img *im, en
 	double raw = (double)im->w * im->h * im->c * bits / 8 / 1e6;
 	printf("  %s (%dx%d x %d, %d-bit: %.1f MB raw)\n", name, im->w, im->h, im->c, bits, raw);
 	static const struct { int level, strategy; enum mapio_filter filter; const char *what; } pv[] = {
+		{ -1, 0, MAPIO_FILTER_NONE, "PNG ours (Huffman, runs), no filter" },
+		{ -1, 0, MAPIO_FILTER_SUB, "PNG ours (Huffman, runs), Sub" },
+		{ -1, 0, MAPIO_FILTER_UP, "PNG ours (Huffman, runs), Up" },
+		{ -1, 0, MAPIO_FILTER_PAETH, "PNG ours (Huffman, runs), Paeth" },
 		{ 0, Z_DEFAULT_STRATEGY, MAPIO_FILTER_NONE, "PNG stored, no filter" },
 		{ 1, Z_HUFFMAN_ONLY, MAPIO_FILTER_NONE, "PNG level 1 Huffman only, no filter" },
 		{ 1, Z_HUFFMAN_ONLY, MAPIO_FILTER_UP, "PNG level 1 Huffman only, Up" },
@@ -240,13 +293,15 @@ static void settings(const char *dir, const char *name, const struct img *im, en
 		{ 1, Z_RLE, MAPIO_FILTER_SUB, "PNG level 1 RLE, Sub" },
 		{ 1, Z_DEFAULT_STRATEGY, MAPIO_FILTER_UP, "PNG level 1, Up" },
 		{ 1, Z_DEFAULT_STRATEGY, MAPIO_FILTER_SUB, "PNG level 1, Sub" },
+		{ 1, Z_DEFAULT_STRATEGY, MAPIO_FILTER_PAETH, "PNG level 1, Paeth" },
 	};
 	for (size_t i = 0; i < sizeof pv / sizeof pv[0]; i++) {
 		struct one o = { .im = im };
 		mapio_png_default(&o.png);
 		o.png.bits = bits;
 		o.png.enc = enc;
-		o.png.level = pv[i].level;
+		o.png.coder = pv[i].level < 0 ? MAPIO_CODER_OURS : MAPIO_CODER_ZLIB;
+		o.png.level = pv[i].level < 0 ? 1 : pv[i].level;
 		o.png.strategy = pv[i].strategy;
 		o.png.filter = pv[i].filter;
 		time_one(pv[i].what, p, &o, raw);
@@ -309,24 +364,19 @@ int main(void)
 	}
 	printf("maps %dx%d: %s; best of %d runs\n", m.normal.w, m.normal.h, what, g_runs);
 	printf("all maps (albedo, normal, height, confidence):\n");
-	time_export("before: stored PNG16 + float EXR, both", out, &m, run_old, NULL);
+	time_export("before: stored PNG16 + float EXR, both", out, &m, run_old, NULL, NULL);
+	time_export("before: PNG through zlib level 1, Up", out, &m, run_zlib, NULL, NULL);
 	unsigned png = EXPORT_PNG, both = EXPORT_PNG | EXPORT_EXR;
-	time_export("export_maps, export.formats = png (default)", out, &m, run_new, &png);
-	double t_png = INFINITY;
-	{
-		for (int r = 0; r < g_runs; r++) {
-			rm_dir(out);
-			double t = now();
-			if (export_maps_as(out, &m, EXPORT_PNG, NULL, &err) == 0)
-				t_png = fmin(t_png, now() - t);
-		}
+	double mb_png = 0;
+	double t_png = time_export("export_maps, export.formats = png (default)", out, &m, run_new, &png, &mb_png);
+	time_export("export_maps, export.formats = png,exr", out, &m, run_new, &both, NULL);
+	const char *st = getenv("SWATCH_BENCH_SETTINGS");
+	if (!st || strcmp(st, "0")) {
+		printf("one map at a time, by setting:\n");
+		settings(out, "normal", &m.normal, MAPIO_SIGNED, 16);
+		settings(out, "albedo", &m.albedo, MAPIO_SRGB, 16);
+		settings(out, "confidence", &m.confidence, MAPIO_PLAIN, 8);
 	}
-	double mb_png = dir_mb(out);
-	time_export("export_maps, export.formats = png,exr", out, &m, run_new, &both);
-	printf("one map at a time, by setting:\n");
-	settings(out, "normal", &m.normal, MAPIO_SIGNED, 16);
-	settings(out, "albedo", &m.albedo, MAPIO_SRGB, 16);
-	settings(out, "confidence", &m.confidence, MAPIO_PLAIN, 8);
 	rm_dir(out);
 	printf("targets at %dx%d:\n", m.normal.w, m.normal.h);
 	printf("  export of all maps <= %.1f s:  %6.3f s  %s\n", TARGET_EXPORT_S, t_png, t_png <= TARGET_EXPORT_S ? "met" : "NOT met");

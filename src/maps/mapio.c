@@ -344,7 +344,7 @@ struct zpng_job {
 };
 
 /* One row's samples as codes of opt->bits bits. One straight loop per encoding. */
-PAR_CLONES
+PAR_CLONES PAR_VECTORISE
 static void zpng_codes(const struct zpng_job *j, int y, uint16_t *restrict q)
 {
 	const int c = j->im->c;
@@ -392,10 +392,17 @@ static void zpng_codes(const struct zpng_job *j, int y, uint16_t *restrict q)
 #undef CLAMP
 }
 
+/* PNG's Paeth predictor of a byte from the one to its left (a), above (b) and above left (c). */
+static inline int paeth(int a, int b, int c)
+{
+	int pa = abs(b - c), pb = abs(a - c), pc = abs(a + b - 2 * c);
+	return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+}
+
 /* A row's filter byte and filtered bytes into d from its codes q and the row above's (a,
- * NULL on the first row: no filter that looks up). 16-bit samples are big-endian and filtered
- * byte by byte, as PNG does: high bytes less high bytes, low less low. */
-PAR_CLONES
+ * NULL on the first row: Up is then no filter, Paeth is Sub). 16-bit samples are big-endian
+ * and filtered byte by byte, as PNG does: high bytes less high bytes, low less low. */
+PAR_CLONES PAR_VECTORISE
 static void zpng_filter(const struct zpng_job *j, const uint16_t *restrict q, const uint16_t *restrict a,
 			unsigned char *restrict d)
 {
@@ -403,7 +410,11 @@ static void zpng_filter(const struct zpng_job *j, const uint16_t *restrict q, co
 	enum mapio_filter f = j->opt.filter;
 	if (f == MAPIO_FILTER_UP && !a)
 		f = MAPIO_FILTER_NONE; /* nothing above the first row: Up would be the row itself */
-	d[0] = f == MAPIO_FILTER_UP ? 2 : f == MAPIO_FILTER_SUB ? 1 : 0;
+	if (f == MAPIO_FILTER_PAETH && !a)
+		f = MAPIO_FILTER_SUB;  /* Paeth with zeros above */
+	static const unsigned char type[] = { [MAPIO_FILTER_NONE] = 0, [MAPIO_FILTER_SUB] = 1,
+					      [MAPIO_FILTER_UP] = 2, [MAPIO_FILTER_PAETH] = 4 };
+	d[0] = type[f];
 	d++;
 	if (j->opt.bits == 8) {
 		switch (f) {
@@ -418,6 +429,12 @@ static void zpng_filter(const struct zpng_job *j, const uint16_t *restrict q, co
 		case MAPIO_FILTER_SUB:
 			for (size_t i = 0; i < n; i++)
 				d[i] = (unsigned char)(i < c ? q[i] : q[i] - q[i - c]);
+			break;
+		case MAPIO_FILTER_PAETH:
+			for (size_t i = 0; i < c && i < n; i++) /* nothing to the left: Paeth is Up */
+				d[i] = (unsigned char)(q[i] - a[i]);
+			for (size_t i = c; i < n; i++)
+				d[i] = (unsigned char)(q[i] - paeth(q[i - c], a[i], a[i - c]));
 			break;
 		}
 		return;
@@ -443,6 +460,17 @@ static void zpng_filter(const struct zpng_job *j, const uint16_t *restrict q, co
 		for (size_t i = c; i < n; i++) {
 			d[2 * i] = (unsigned char)((q[i] >> 8) - (q[i - c] >> 8));
 			d[2 * i + 1] = (unsigned char)(q[i] - q[i - c]);
+		}
+		break;
+	case MAPIO_FILTER_PAETH:
+		for (size_t i = 0; i < c && i < n; i++) {
+			d[2 * i] = (unsigned char)((q[i] >> 8) - (a[i] >> 8));
+			d[2 * i + 1] = (unsigned char)(q[i] - a[i]);
+		}
+		for (size_t i = c; i < n; i++) {
+			int l = q[i - c], u = a[i], ul = a[i - c];
+			d[2 * i] = (unsigned char)((q[i] >> 8) - paeth(l >> 8, u >> 8, ul >> 8));
+			d[2 * i + 1] = (unsigned char)((q[i] & 255) - paeth(l & 255, u & 255, ul & 255));
 		}
 		break;
 	}
@@ -528,7 +556,7 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 	size_t raw = (size_t)(y1 - y0) * j->rowbytes;
 	j->raw[b] = raw;
 	uint16_t *cur = s->codes[0], *above = s->codes[1];
-	const int up = j->opt.filter == MAPIO_FILTER_UP;
+	const int up = j->opt.filter == MAPIO_FILTER_UP || j->opt.filter == MAPIO_FILTER_PAETH;
 	if (up && y0 > 0)
 		zpng_codes(j, y0 - 1, above);
 	for (int y = y0; y < y1; y++) {
@@ -591,7 +619,8 @@ void mapio_png_default(struct mapio_png *o)
 
 const char *mapio_png_compression(const struct mapio_png *o, char *buf, size_t size)
 {
-	const char *filter = o->filter == MAPIO_FILTER_UP ? "Up" : o->filter == MAPIO_FILTER_SUB ? "Sub" : "no";
+	const char *filter = o->filter == MAPIO_FILTER_UP ? "Up" : o->filter == MAPIO_FILTER_SUB ? "Sub"
+			     : o->filter == MAPIO_FILTER_PAETH ? "Paeth" : "no";
 	if (o->coder == MAPIO_CODER_OURS)
 		snprintf(buf, size, "deflate-huffman (literals and runs, %s filter)", filter);
 	else
@@ -612,7 +641,8 @@ int mapio_write_png(const char *path, const struct img *im, const struct mapio_p
 		return sw_err_set(err, "%s: unknown deflate coder %d", path, (int)opt->coder);
 	if (opt->coder == MAPIO_CODER_ZLIB && (opt->level < 0 || opt->level > 9))
 		return sw_err_set(err, "%s: zlib level %d is not 0 to 9", path, opt->level);
-	if (opt->filter != MAPIO_FILTER_NONE && opt->filter != MAPIO_FILTER_SUB && opt->filter != MAPIO_FILTER_UP)
+	if (opt->filter != MAPIO_FILTER_NONE && opt->filter != MAPIO_FILTER_SUB && opt->filter != MAPIO_FILTER_UP &&
+	    opt->filter != MAPIO_FILTER_PAETH)
 		return sw_err_set(err, "%s: unknown PNG filter %d", path, (int)opt->filter);
 	if ((size_t)im->w * (size_t)im->c > ((size_t)1 << 30) / (size_t)opt->bits)
 		return sw_err_set(err, "%s: a PNG row of %d x %d samples is too long", path, im->w, im->c);

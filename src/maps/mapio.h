@@ -28,7 +28,7 @@ int mapio_write_exr(const char *path, const struct img *im, int threads, struct 
  * filter, every core). MAPIO_CODER_OURS is img/deflate.h: literals and runs only, one Huffman
  * code a band, several times zlib level 1's speed on 16-bit maps; MAPIO_CODER_ZLIB takes
  * level and strategy (the benchmark's reference, what export wrote before). */
-enum mapio_filter { MAPIO_FILTER_NONE, MAPIO_FILTER_SUB, MAPIO_FILTER_UP };
+enum mapio_filter { MAPIO_FILTER_NONE, MAPIO_FILTER_SUB, MAPIO_FILTER_UP, MAPIO_FILTER_PAETH };
 enum mapio_coder { MAPIO_CODER_OURS, MAPIO_CODER_ZLIB };
 struct mapio_png {
 	int bits;                /* 8 or 16 */

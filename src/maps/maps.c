@@ -4,7 +4,6 @@
 #include <stdio.h>
 #include <string.h>
 #include <sys/stat.h>
-#include <zlib.h>
 
 #include "base/fs.h"
 #include "maps/exrio.h"
@@ -21,12 +20,12 @@ void material_free(struct material *m)
 	img_free(&m->mask);
 }
 
-/* Each map's files: PNG depth, encoding and deflate settings, EXR sample type. Precision
- * (docs/MAPS.md): a PNG code is within half a step of the value, an EXR half within 2^-11 of
- * it relatively. The deflate settings are bench/solve_export_bench.c's pick: on 16-bit maps with
- * noise the Up filter and zlib level 1 (default strategy) make the smallest files of the
- * fast settings (about 2/3 of raw; RLE or Huffman alone leave about 7/8), on the 8-bit
- * confidence Huffman alone without a filter (about 1/4). */
+/* Each map's files: PNG depth, encoding and filter, EXR sample type. Precision (docs/MAPS.md):
+ * a PNG code is within half a step of the value, an EXR half within 2^-11 of it relatively.
+ * The PNGs go through our deflate coder (literals and runs, mapio.h); the filters are
+ * bench/solve_export_bench.c's pick: on 16-bit maps with noise Paeth leaves the fewest bits
+ * (a 24 MP solve's normals 86% of raw, albedo 77%, against 91% and 83% with Up), on the
+ * 8-bit confidence no filter (about 1/4). */
 static const struct map_spec {
 	const char *name;
 	int png_bits;
@@ -34,12 +33,12 @@ static const struct map_spec {
 	enum mapio_filter filter;
 	int exr_half;
 } map_specs[] = {
-	{ "albedo", 16, MAPIO_SRGB, MAPIO_FILTER_UP, 1 },
-	{ "normal", 16, MAPIO_SIGNED, MAPIO_FILTER_UP, 1 },
+	{ "albedo", 16, MAPIO_SRGB, MAPIO_FILTER_PAETH, 1 },
+	{ "normal", 16, MAPIO_SIGNED, MAPIO_FILTER_PAETH, 1 },
 	/* heights in pixels can be hundreds: half floats would lose them */
-	{ "height", 16, MAPIO_RANGE, MAPIO_FILTER_UP, 0 },
+	{ "height", 16, MAPIO_RANGE, MAPIO_FILTER_PAETH, 0 },
 	{ "confidence", 8, MAPIO_PLAIN, MAPIO_FILTER_NONE, 1 },
-	{ "alpha", 16, MAPIO_PLAIN, MAPIO_FILTER_UP, 1 },
+	{ "alpha", 16, MAPIO_PLAIN, MAPIO_FILTER_PAETH, 1 },
 };
 
 const char *export_formats_name(unsigned formats)

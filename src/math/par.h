@@ -20,6 +20,16 @@
 #define PAR_CLONES
 #endif
 
+/* GCC's -O2 (the default build) vectorises only loops its "very cheap" cost model takes,
+ * which leaves out most loops over a row of runtime length; on a function whose loops must
+ * be vectorised in every build, this asks for the cost model -O3 uses. Clang vectorises at
+ * -O2 already. */
+#if defined(__GNUC__) && !defined(__clang__)
+#define PAR_VECTORISE __attribute__((optimize("tree-loop-vectorize", "vect-cost-model=dynamic")))
+#else
+#define PAR_VECTORISE
+#endif
+
 /* The thread count par_for uses for threads (0: every online core), at least 1, at most 64. */
 int par_threads(int threads);
 

@@ -206,11 +206,11 @@ static void test_png_threads_bands(void **state)
 	struct material m;
 	make_material(300, 900, &m); /* 16-bit RGB: 1801 bytes a row, 582 rows a band: 2 bands */
 	const char *dir = tu_tmpdir("mapio-bands");
-	static const enum mapio_filter filters[] = { MAPIO_FILTER_NONE, MAPIO_FILTER_SUB, MAPIO_FILTER_UP };
-	static const int strategies[] = { Z_DEFAULT_STRATEGY, Z_RLE, Z_HUFFMAN_ONLY };
+	static const enum mapio_filter filters[] = { MAPIO_FILTER_NONE, MAPIO_FILTER_SUB, MAPIO_FILTER_UP, MAPIO_FILTER_PAETH };
+	static const int strategies[] = { Z_DEFAULT_STRATEGY, Z_RLE, Z_HUFFMAN_ONLY, Z_DEFAULT_STRATEGY };
 	for (int coder = 0; coder < 2; coder++)
 	for (int bits = 8; bits <= 16; bits += 8)
-		for (int f = 0; f < 3; f++) {
+		for (int f = 0; f < 4; f++) {
 			char ref[1024];
 			size_t ref_len = 0;
 			char *ref_data = NULL;
@@ -267,7 +267,7 @@ static void test_png_shapes(void **state)
 		}
 		for (int coder = 0; coder < 2; coder++)
 			for (int bits = 8; bits <= 16; bits += 8)
-				for (int f = 0; f < 3; f++) {
+				for (int f = 0; f < 4; f++) {
 					struct mapio_png o;
 					mapio_png_default(&o);
 					o.coder = coder ? MAPIO_CODER_ZLIB : MAPIO_CODER_OURS;
