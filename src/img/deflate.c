@@ -367,6 +367,25 @@ static void header_put(struct defl *d, const struct header *h, int final)
 
 /* ---- blocks -------------------------------------------------------------------------------- */
 
+#define PAIR_MIN ((size_t)1 << 17) /* a block this long pays for the pair table */
+#define PAIR_SHIFT 27              /* a pair's code below, its length from this bit */
+#define PAIR_CODE ((1u << PAIR_SHIFT) - 1)
+_Static_assert(2 * DEFL_MAXBITS <= PAIR_SHIFT && 2 * DEFL_MAXBITS < 32, "a pair's code and length fit 32 bits");
+
+/* pair[a | b << 8]: the codes of bytes a then b, the second above the first, and their
+ * length from PAIR_SHIFT up. */
+static void pair_table(const uint32_t tab[256], uint32_t *pair)
+{
+	for (unsigned b = 0; b < 256; b++) {
+		uint32_t cb = tab[b] & 0xffff, lb = tab[b] >> 16;
+		uint32_t *row = pair + (b << 8);
+		for (unsigned a = 0; a < 256; a++) {
+			uint32_t la = tab[a] >> 16;
+			row[a] = (tab[a] & 0xffff) | cb << la | (la + lb) << PAIR_SHIFT;
+		}
+	}
+}
+
 static void stored(struct defl *d, const unsigned char *in, size_t n, int final)
 {
 	size_t at = 0;
@@ -422,6 +441,11 @@ void defl_block(struct defl *d, const unsigned char *in, size_t n, const uint32_
 	uint32_t tab[256];
 	for (int s = 0; s < 256; s++)
 		tab[s] = h.ll_code[s] | (uint32_t)h.ll_len[s] << 16;
+	/* a big block's literals go two at a time through a table of byte pairs (codes of up to
+	 * 2 x DEFL_MAXBITS bits and their length above them), two pairs a store */
+	uint32_t *pair = n >= PAIR_MIN ? malloc(sizeof(uint32_t) << 16) : NULL;
+	if (pair)
+		pair_table(tab, pair);
 	size_t i = 0;
 	while (i + 4 <= n) {
 		uint32_t w = load32(in + i);
@@ -451,6 +475,14 @@ void defl_block(struct defl *d, const unsigned char *in, size_t n, const uint32_
 				continue;
 			}
 		}
+		if (pair) {
+			uint32_t p0 = pair[w & 0xffff], p1 = pair[w >> 16];
+			put(d, (p0 & PAIR_CODE) | (uint64_t)(p1 & PAIR_CODE) << (p0 >> PAIR_SHIFT),
+			    (p0 >> PAIR_SHIFT) + (p1 >> PAIR_SHIFT));
+			flush(d);
+			i += 4;
+			continue;
+		}
 		uint32_t e0 = tab[w & 255], e1 = tab[(w >> 8) & 255], e2 = tab[(w >> 16) & 255],
 			 e3 = tab[w >> 24];
 		uint64_t v = e0 & 0xffff;
@@ -465,6 +497,7 @@ void defl_block(struct defl *d, const unsigned char *in, size_t n, const uint32_
 		flush(d);
 		i += 4;
 	}
+	free(pair);
 	for (; i < n; i++) {
 		put(d, tab[in[i]] & 0xffff, tab[in[i]] >> 16);
 		flush(d);

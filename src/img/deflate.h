@@ -15,9 +15,11 @@
  * length codes 257..285. */
 #define DEFL_NSYM 286
 
-/* Code lengths are limited to this many bits (deflate allows 15): four codes and a partial
- * byte fit the 64-bit bit buffer, so the emit loop stores once every four literals. */
-#define DEFL_MAXBITS 14
+/* Code lengths are limited to this many bits (deflate allows 15): two codes and their length
+ * fit a 32-bit entry of the table of byte pairs a big block's literals are coded through, and
+ * four codes and a partial byte the 64-bit bit buffer, so that the emit loop stores once every
+ * four literals. What the limit costs is the rarest symbols' few bits. */
+#define DEFL_MAXBITS 13
 
 /* One stream being written. Plain data: bits not yet stored wait in `bits` (the first at
  * bit 0); `out` is where the next whole byte goes. */
