@@ -178,6 +178,11 @@ static void huff_lengths(const uint32_t *freq, int n, int maxlen, uint8_t *len)
 		if (freq[i])
 			sf[m++] = (struct symf){ freq[i], (uint16_t)i };
 	memset(len, 0, (size_t)n);
+	if (m < 2) { /* not called so (the callers add a second symbol); a code of one bit */
+		if (m == 1)
+			len[sf[0].s] = 1;
+		return;
+	}
 	qsort(sf, (size_t)m, sizeof sf[0], cmp_symf);
 	/* two queues: the leaves in order, and the internal nodes, made in order of weight */
 	uint64_t w[2 * DEFL_NSYM];
