@@ -1,6 +1,6 @@
 /* mapio.c: PNG and EXR writers for big maps, in row bands over threads. The compressed PNG
- * (what export_maps writes, see "compressed PNG" below) filters and deflates each band on
- * its own thread. The uncompressed writers before it, 16-bit PNG with stored deflate blocks
+ * (what export_maps writes, see "compressed PNG" below) converts, filters and deflates each
+ * band on its own thread, through our deflate coder (img/deflate.h) or zlib's. The uncompressed writers before it, 16-bit PNG with stored deflate blocks
  * and 32-bit float EXR, know every band's place in the file before any is encoded, so each
  * thread converts its rows and writes them with pwrite; only the PNG's Adler-32 is combined
  * at the end. They stay as bench/solve_export_bench.c's reference and for test fixtures: a 24 MP
