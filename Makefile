@@ -114,9 +114,11 @@ demo: deps
 	$(MAKE) all
 	sh scripts/demo.sh $(BUILD)
 
+# the build users get (`make`, `make install`: OPT, -O2 unless told), in a folder of its own
+# for the benches' cached scans; bench/run.sh compiles the benches with the same OPT
 bench: deps
-	$(MAKE) OPT="-O3" BUILD=build-bench all
-	sh bench/run.sh build-bench
+	$(MAKE) OPT="$(OPT)" BUILD=build-bench all
+	OPT="$(OPT)" sh bench/run.sh build-bench
 
 fuzz: deps
 	sh tests/fuzz/run.sh
