@@ -10,10 +10,14 @@
 #include <string.h>
 #include <time.h>
 
+#include "base/alloc.h"
 #include "base/fs.h"
 #include "base/json.h"
 #include "img/cv.h"
 #include "img/img.h"
+#include "maps/material.h"
+#include "math/par.h"
+#include "math/resample.h"
 
 /* Largest side of an image on the page, in pixels. */
 #define PAGE_MAP_PX 480
@@ -46,38 +50,297 @@ static void put_html(FILE *f, const char *s)
 	}
 }
 
+/* The size an image of w x h is shown at: fitted in max x max, or square_px x square_px. */
+static void fit_size(int w, int h, int max, int square_px, int *ow, int *oh)
+{
+	if (square_px > 0) {
+		*ow = *oh = square_px;
+		return;
+	}
+	*ow = w;
+	*oh = h;
+	if (w > max || h > max) {
+		double s = (double)max / (w > h ? w : h);
+		*ow = (int)lround(w * s);
+		*oh = (int)lround(h * s);
+		*ow = *ow < 1 ? 1 : *ow;
+		*oh = *oh < 1 ? 1 : *oh;
+	}
+}
+
+/* fl (F32, shown as it is) as an 8-bit PNG data: URI into f. */
+static int put_float(FILE *f, const struct img *fl, struct sw_err *err)
+{
+	struct img u8 = { 0 };
+	unsigned char *png = NULL;
+	size_t len;
+	int rc = -1;
+	if (img_from_float(fl, IMG_U8, &u8, err) || cvw_encode(&u8, ".png", 6, &png, &len, err))
+		goto out;
+	fputs("data:image/png;base64,", f);
+	put_b64(f, png, len);
+	rc = 0;
+out:
+	free(png);
+	img_free(&u8);
+	return rc;
+}
+
+/* ---- a full-frame map from memory ---------------------------------------------------------
+ * The solve holds its maps when it writes the page: reading the files back (a 24 MP map is
+ * 50 to 300 MB of PNG) would cost more than the export. A map's samples are encoded as its PNG
+ * encodes them (docs/MAPS.md: sRGB albedo, (n + 1) / 2 normals, the height over its range,
+ * plain confidence and alpha; clamped, rounded to the file's depth) and area-averaged as
+ * cv::resize INTER_AREA averages the decoded file (math/resample.h: its weights), in one pass
+ * over the map on every core, each task one row of the shown image. */
+enum page_enc { PAGE_PLAIN, PAGE_SRGB, PAGE_SIGNED, PAGE_RANGE };
+
+struct page_map {
+	const struct img *im; /* F32, full frame */
+	enum page_enc enc;
+	int bits;             /* the PNG's depth: 8 or 16 */
+};
+
+#define SRGB_SEGS 16384 /* linear -> sRGB piecewise linear over [0, 1]: within 1e-6 */
+
+struct shrink_job {
+	const struct page_map *pm;
+	float lo, scale;        /* PAGE_RANGE */
+	const float *srgb;      /* SRGB_SEGS + 1 */
+	struct area_axis ax, ay;
+	int *ylo, *yhi;         /* each shown row's source rows [ylo, yhi) */
+	int *run;               /* x0, x1, cell: pixels of a row in one cell, with one weight */
+	float *run_a;           /* that weight */
+	int nrun;
+	int *single;            /* the row's other pixels (in two cells) */
+	int nsingle;
+	double *acc[64];        /* a worker's row of sums */
+	struct img *out;
+};
+
+/* n samples of a row (c channels) encoded as the file encodes them into d: clamped to [0, 1]
+ * (NaN reads as 0, as in the file) and rounded to the file's depth. */
+static void enc_row(const struct shrink_job *J, const float *restrict s, float *restrict d, size_t n, int c)
+{
+	const float q = J->pm->bits == 8 ? 255.0f : 65535.0f, iq = 1.0f / q;
+	switch (J->pm->enc) {
+	case PAGE_SRGB:
+		for (size_t i = 0; i < n; i++) {
+			float v = s[i];
+			v = v > 0.0f ? (v < 1.0f ? v : 1.0f) : 0.0f;
+			if (!(c == 4 && i % 4 == 3)) {
+				float t = v * SRGB_SEGS;
+				int k = (int)t;
+				k = k < SRGB_SEGS ? k : SRGB_SEGS - 1;
+				v = J->srgb[k] + (J->srgb[k + 1] - J->srgb[k]) * (t - (float)k);
+			}
+			d[i] = v;
+		}
+		break;
+	case PAGE_SIGNED:
+		for (size_t i = 0; i < n; i++)
+			d[i] = (s[i] + 1.0f) * 0.5f;
+		break;
+	case PAGE_RANGE:
+		for (size_t i = 0; i < n; i++)
+			d[i] = (s[i] - J->lo) * J->scale;
+		break;
+	case PAGE_PLAIN:
+		for (size_t i = 0; i < n; i++)
+			d[i] = s[i];
+		break;
+	}
+	for (size_t i = 0; i < n; i++) {
+		float v = d[i];
+		v = v > 0.0f ? v : 0.0f;
+		v = v < 1.0f ? v : 1.0f;
+		d[i] = (float)(int)(v * q + 0.5f) * iq;
+	}
+}
+
+static int shrink_row(void *ctx, int cy, int worker, struct sw_err *err)
+{
+	struct shrink_job *J = ctx;
+	const struct img *im = J->pm->im;
+	const int c = im->c, ow = J->out->w;
+	const size_t n = (size_t)im->w * (size_t)c, on = (size_t)ow * (size_t)c;
+	if (!J->acc[worker] && !(J->acc[worker] = sw_try_malloc_array(on * sizeof(double) + n * sizeof(float) + on * sizeof(float), 1)))
+		return sw_err_set(err, "out of memory for the page's images");
+	double *acc = J->acc[worker];
+	float *row = (float *)(acc + on), *rs = row + n;
+	memset(acc, 0, on * sizeof *acc);
+	for (int y = J->ylo[cy]; y < J->yhi[cy]; y++) {
+		int k = J->ay.c[2 * y] == cy ? 0 : 1;
+		if (J->ay.c[2 * y + k] != cy)
+			continue;
+		enc_row(J, (const float *)im->data + (size_t)y * n, row, n, c);
+		/* the row's cells, then the row's weight */
+		memset(rs, 0, on * sizeof *rs);
+		for (int r = 0; r < J->nrun; r++) {
+			/* a run of pixels in one cell with one weight: their sum, weighted once */
+			const int x0 = J->run[3 * r], x1 = J->run[3 * r + 1], cx = J->run[3 * r + 2];
+			float sum[4] = { 0, 0, 0, 0 };
+			for (int x = x0; x < x1; x++)
+				for (int ch = 0; ch < c; ch++)
+					sum[ch] += row[(size_t)x * (size_t)c + (size_t)ch];
+			float a = J->run_a[r], *d = rs + (size_t)cx * (size_t)c;
+			for (int ch = 0; ch < c; ch++)
+				d[ch] += a * sum[ch];
+		}
+		for (int i = 0; i < J->nsingle; i++) {
+			const int x = J->single[i];
+			const float *v = row + (size_t)x * (size_t)c;
+			for (int q = 0; q < 2; q++) {
+				int cx = J->ax.c[2 * x + q];
+				if (cx < 0)
+					continue;
+				float a = J->ax.a[2 * x + q], *d = rs + (size_t)cx * (size_t)c;
+				for (int ch = 0; ch < c; ch++)
+					d[ch] += a * v[ch];
+			}
+		}
+		double wy = J->ay.a[2 * y + k];
+		for (size_t i = 0; i < on; i++)
+			acc[i] += wy * rs[i];
+	}
+	float *d = (float *)J->out->data + (size_t)cy * on;
+	for (size_t i = 0; i < on; i++)
+		d[i] = (float)acc[i];
+	return 0;
+}
+
+/* pm's map encoded as its file and shown at w x h (no larger than the map) into out. */
+static int shrink_map(const struct page_map *pm, int w, int h, int threads, struct img *out, struct sw_err *err)
+{
+	const struct img *im = pm->im;
+	struct shrink_job J;
+	memset(&J, 0, sizeof J);
+	J.pm = pm;
+	float srgb[SRGB_SEGS + 1];
+	if (pm->enc == PAGE_SRGB) {
+		for (int i = 0; i <= SRGB_SEGS; i++)
+			srgb[i] = linear_to_srgb((float)i / SRGB_SEGS);
+		J.srgb = srgb;
+	}
+	if (pm->enc == PAGE_RANGE) {
+		/* as the PNG's range (material.json's png_min_px, png_max_px) */
+		size_t n = (size_t)im->w * (size_t)im->h * (size_t)im->c;
+		const float *d = im->data;
+		float lo = d[0], hi = d[0];
+		for (size_t i = 1; i < n; i++) {
+			lo = d[i] < lo ? d[i] : lo;
+			hi = d[i] > hi ? d[i] : hi;
+		}
+		J.lo = lo;
+		J.scale = hi > lo ? 1.0f / (hi - lo) : 0.0f;
+	}
+	int rc = -1;
+	memset(out, 0, sizeof *out);
+	J.ylo = sw_try_malloc_array((size_t)h, sizeof *J.ylo);
+	J.yhi = sw_try_malloc_array((size_t)h, sizeof *J.yhi);
+	if (!J.ylo || !J.yhi || area_axis_init(&J.ax, im->w, w) || area_axis_init(&J.ay, im->h, h)) {
+		sw_err_set(err, "out of memory for the page's images");
+		goto out;
+	}
+	J.run = sw_try_malloc_array((size_t)im->w, 3 * sizeof *J.run);
+	J.run_a = sw_try_malloc_array((size_t)im->w, sizeof *J.run_a);
+	J.single = sw_try_malloc_array((size_t)im->w, sizeof *J.single);
+	if (!J.run || !J.run_a || !J.single) {
+		sw_err_set(err, "out of memory for the page's images");
+		goto out;
+	}
+	for (int x = 0; x < im->w;) {
+		int e = x + 1;
+		if (J.ax.c[2 * x + 1] >= 0) {
+			J.single[J.nsingle++] = x;
+			x = e;
+			continue;
+		}
+		while (e < im->w && J.ax.c[2 * e + 1] < 0 && J.ax.c[2 * e] == J.ax.c[2 * x] && J.ax.a[2 * e] == J.ax.a[2 * x])
+			e++;
+		J.run[3 * J.nrun] = x;
+		J.run[3 * J.nrun + 1] = e;
+		J.run[3 * J.nrun + 2] = J.ax.c[2 * x];
+		J.run_a[J.nrun++] = J.ax.a[2 * x];
+		x = e;
+	}
+	for (int cy = 0; cy < h; cy++) {
+		J.ylo[cy] = im->h;
+		J.yhi[cy] = 0;
+	}
+	for (int y = 0; y < im->h; y++)
+		for (int q = 0; q < 2; q++) {
+			int cy = J.ay.c[2 * y + q];
+			if (cy < 0)
+				continue;
+			J.ylo[cy] = y < J.ylo[cy] ? y : J.ylo[cy];
+			J.yhi[cy] = y + 1 > J.yhi[cy] ? y + 1 : J.yhi[cy];
+		}
+	if (img_alloc(out, w, h, im->c, IMG_F32, err))
+		goto out;
+	J.out = out;
+	if (par_for_err(threads, h, &J, shrink_row, err)) {
+		img_free(out);
+		goto out;
+	}
+	rc = 0;
+out:
+	for (int t = 0; t < 64; t++)
+		free(J.acc[t]);
+	free(J.ylo);
+	free(J.yhi);
+	free(J.run);
+	free(J.run_a);
+	free(J.single);
+	area_axis_free(&J.ax);
+	area_axis_free(&J.ay);
+	return rc;
+}
+
+/* The in-memory map pm as put_image shows its file: an 8-bit PNG data: URI into f. */
+static int put_map_mem(FILE *f, const struct page_map *pm, int max, int square_px, int threads, struct sw_err *err)
+{
+	const struct img *im = pm->im;
+	int w, h;
+	fit_size(im->w, im->h, max, square_px, &w, &h);
+	struct img sm = { 0 };
+	int rc;
+	if (w <= im->w && h <= im->h) {
+		rc = shrink_map(pm, w, h, threads, &sm, err);
+	} else {
+		/* shown larger than it is (a small scan's viewer texture): encoded whole, then
+		 * resized as the file would be */
+		struct img enc = { 0 };
+		struct page_map one = *pm;
+		rc = shrink_map(&one, im->w, im->h, threads, &enc, err) || cvw_resize(&enc, &sm, w, h, err) ? -1 : 0;
+		img_free(&enc);
+	}
+	if (rc == 0)
+		rc = put_float(f, &sm, err);
+	img_free(&sm);
+	return rc;
+}
+
 /* The image file path as an 8-bit PNG data: URI, fitted in max x max (or exactly w x h when
  * square_px > 0), written to f. Returns 0, 1 when the file does not exist, -1 with err. */
 static int put_image(FILE *f, const char *path, int max, int square_px, int *ow, int *oh, struct sw_err *err)
 {
 	if (!sw_exists(path))
 		return 1;
-	struct img im = { 0 }, fl = { 0 }, sm = { 0 }, u8 = { 0 };
-	unsigned char *png = NULL;
-	size_t len;
+	struct img im = { 0 }, fl = { 0 }, sm = { 0 };
 	int rc = -1;
 	if (img_load(path, &im, NULL, err) || img_to_float(&im, &fl, err))
 		goto out;
-	int w = fl.w, h = fl.h;
-	if (square_px > 0) {
-		w = h = square_px;
-	} else if (w > max || h > max) {
-		double s = (double)max / (w > h ? w : h);
-		w = (int)lround(fl.w * s);
-		h = (int)lround(fl.h * s);
-		w = w < 1 ? 1 : w;
-		h = h < 1 ? 1 : h;
-	}
+	int w, h;
+	fit_size(fl.w, fl.h, max, square_px, &w, &h);
 	const struct img *src = &fl;
 	if (w != fl.w || h != fl.h) {
 		if (cvw_resize(&fl, &sm, w, h, err))
 			goto out;
 		src = &sm;
 	}
-	if (img_from_float(src, IMG_U8, &u8, err) || cvw_encode(&u8, ".png", 6, &png, &len, err))
+	if (put_float(f, src, err))
 		goto out;
-	fputs("data:image/png;base64,", f);
-	put_b64(f, png, len);
 	if (ow)
 		*ow = w;
 	if (oh)
@@ -86,11 +349,9 @@ static int put_image(FILE *f, const char *path, int max, int square_px, int *ow,
 out:
 	if (rc)
 		sw_err_set(err, "%s: %s", path, err->msg);
-	free(png);
 	img_free(&im);
 	img_free(&fl);
 	img_free(&sm);
-	img_free(&u8);
 	return rc;
 }
 
@@ -200,7 +461,68 @@ static const char script[] =
 	" out.errors=errors;document.getElementById('selftest').textContent=JSON.stringify(out);});\n"
 	"})();\n";
 
-static void put_maps(FILE *f, const char *dir, struct sw_err *err, int *nmaps)
+/* What the page shows from memory: the solve's full-frame maps (NULL: every image from its
+ * file) and the threads to shrink them with. */
+struct page_mem {
+	const struct material *m;
+	int threads;
+};
+
+/* The map in memory that the full-frame file rel (albedo.png, ...) holds, as that file
+ * encodes it; 0 when there is none (a tile's file, the preview, no material). */
+static int mem_map(const struct page_mem *pg, const char *rel, struct page_map *pm)
+{
+	if (!pg || !pg->m)
+		return 0;
+	const struct material *m = pg->m;
+	const struct {
+		const char *file;
+		const struct img *im;
+		enum page_enc enc;
+		int bits;
+	} maps[] = {
+		{ "albedo.png", &m->albedo, PAGE_SRGB, 16 },   { "normal.png", &m->normal, PAGE_SIGNED, 16 },
+		{ "height.png", &m->height, PAGE_RANGE, 16 },  { "confidence.png", &m->confidence, PAGE_PLAIN, 8 },
+		{ "alpha.png", &m->alpha, PAGE_PLAIN, 16 },
+	};
+	for (size_t i = 0; i < sizeof maps / sizeof *maps; i++)
+		if (!strcmp(rel, maps[i].file)) {
+			const struct img *im = maps[i].im;
+			if (!im->data || im->type != IMG_F32 || im->c < 1 || im->c > 4)
+				return 0;
+			pm->im = im;
+			pm->enc = maps[i].enc;
+			pm->bits = maps[i].bits;
+			return 1;
+		}
+	return 0;
+}
+
+/* dir/rel shown as put_image shows it, from memory when the solve holds that map. Returns 0,
+ * 1 when the file does not exist, -1 with err. */
+static int put_shown(FILE *f, const char *dir, const char *rel, const struct page_mem *pg, int max, int square_px,
+		     int *ow, int *oh, struct sw_err *err)
+{
+	char path[PATH_MAX];
+	if (sw_path_join(path, sizeof path, dir, rel))
+		return sw_err_set(err, "%s: path too long", dir);
+	if (!sw_exists(path))
+		return 1;
+	struct page_map pm;
+	if (!mem_map(pg, rel, &pm))
+		return put_image(f, path, max, square_px, ow, oh, err);
+	if (put_map_mem(f, &pm, max, square_px, pg->threads, err))
+		return sw_err_set(err, "%s: %s", path, err->msg);
+	int w, h;
+	fit_size(pm.im->w, pm.im->h, max, square_px, &w, &h);
+	if (ow)
+		*ow = w;
+	if (oh)
+		*oh = h;
+	return 0;
+}
+
+static void put_maps(FILE *f, const char *dir, const struct page_mem *pg, struct sw_err *err, int *nmaps)
 {
 	static const char *const maps[][2] = {
 		{ "albedo.png", "albedo" }, { "normal.png", "normal" }, { "height.png", "height" },
@@ -212,7 +534,7 @@ static void put_maps(FILE *f, const char *dir, struct sw_err *err, int *nmaps)
 		if (sw_path_join(p, sizeof p, dir, maps[i][0]) || !sw_exists(p))
 			continue;
 		fprintf(f, "<figure><img id=\"map-%s\" alt=\"%s\" src=\"", maps[i][1], maps[i][1]);
-		if (put_image(f, p, PAGE_MAP_PX, 0, NULL, NULL, err) < 0)
+		if (put_shown(f, dir, maps[i][0], pg, PAGE_MAP_PX, 0, NULL, NULL, err) < 0)
 			return;
 		fprintf(f, "\"><figcaption>%s</figcaption></figure>\n", maps[i][1]);
 		(*nmaps)++;
@@ -294,9 +616,17 @@ static int put_check(FILE *f, const char *scandir, struct sw_err *err)
 	return 0;
 }
 
-int page_write(const char *dir, const json_t *mj_in, const char *scandir_in, struct sw_err *err)
+int page_write(const char *dir, const json_t *mj, const char *scandir, struct sw_err *err)
+{
+	return page_write_maps(dir, mj, scandir, NULL, 0, err);
+}
+
+int page_write_maps(const char *dir, const json_t *mj_in, const char *scandir_in, const struct material *m,
+		    int threads, struct sw_err *err)
 {
 	char path[PATH_MAX], scandir[PATH_MAX], p[PATH_MAX], tile_alb[PATH_MAX], tile_nrm[PATH_MAX];
+	const char *alb_rel, *nrm_rel;
+	const struct page_mem pg = { m, threads };
 	json_t *own = NULL;
 	const json_t *mj = mj_in;
 	if (!mj) {
@@ -328,7 +658,7 @@ int page_write(const char *dir, const json_t *mj_in, const char *scandir_in, str
 	fprintf(f, "</h1>\n<p class=\"sub\">swatch results page, written %s</p>\n", when);
 	put_figures(f, mj);
 	int nmaps = 0;
-	put_maps(f, dir, &e, &nmaps);
+	put_maps(f, dir, &pg, &e, &nmaps);
 	if (e.msg[0])
 		goto fail;
 	if (sw_path_join(p, sizeof p, dir, "preview.png") == 0 && sw_exists(p)) {
@@ -339,16 +669,24 @@ int page_write(const char *dir, const json_t *mj_in, const char *scandir_in, str
 	}
 	/* the tile (or, without one, the full-frame maps) */
 	int tiled = 0;
-	snprintf(tile_alb, sizeof tile_alb, "%s/tile/basecolor.png", dir);
-	if (!sw_exists(tile_alb))
-		snprintf(tile_alb, sizeof tile_alb, "%s/tile/albedo.png", dir);
-	snprintf(tile_nrm, sizeof tile_nrm, "%s/tile/normal.png", dir);
+	alb_rel = "tile/basecolor.png";
+	snprintf(tile_alb, sizeof tile_alb, "%s/%s", dir, alb_rel);
+	if (!sw_exists(tile_alb)) {
+		alb_rel = "tile/albedo.png";
+		snprintf(tile_alb, sizeof tile_alb, "%s/%s", dir, alb_rel);
+	}
+	nrm_rel = "tile/normal.png";
+	snprintf(tile_nrm, sizeof tile_nrm, "%s/%s", dir, nrm_rel);
 	tiled = sw_exists(tile_alb) && sw_exists(tile_nrm);
 	if (!tiled) {
-		snprintf(tile_alb, sizeof tile_alb, "%s/basecolor.png", dir);
-		if (!sw_exists(tile_alb))
-			snprintf(tile_alb, sizeof tile_alb, "%s/albedo.png", dir);
-		snprintf(tile_nrm, sizeof tile_nrm, "%s/normal.png", dir);
+		alb_rel = "basecolor.png";
+		snprintf(tile_alb, sizeof tile_alb, "%s/%s", dir, alb_rel);
+		if (!sw_exists(tile_alb)) {
+			alb_rel = "albedo.png";
+			snprintf(tile_alb, sizeof tile_alb, "%s/%s", dir, alb_rel);
+		}
+		nrm_rel = "normal.png";
+		snprintf(tile_nrm, sizeof tile_nrm, "%s/%s", dir, nrm_rel);
 	}
 	int tw = 0, th = 0;
 	if (tiled) {
@@ -383,10 +721,10 @@ int page_write(const char *dir, const json_t *mj_in, const char *scandir_in, str
 		   "roughness %.2f; drag on it to move the light.</p>\n<canvas id=\"view\" width=\"%d\" height=\"%d\" "
 		   "data-roughness=\"%.3f\"></canvas><p id=\"light\"></p>\n<div hidden><img id=\"tex-albedo\" alt=\"\" src=\"",
 		tiled ? "tile" : "full frame", tiled ? "repeated 3 x 3" : "(no tile)", rough, vw, vh, rough);
-	if (put_image(f, tile_alb, 0, PAGE_VIEW_TEX, NULL, NULL, &e) < 0)
+	if (put_shown(f, dir, alb_rel, &pg, 0, PAGE_VIEW_TEX, NULL, NULL, &e) < 0)
 		goto fail;
 	fputs("\"><img id=\"tex-normal\" alt=\"\" src=\"", f);
-	if (put_image(f, tile_nrm, 0, PAGE_VIEW_TEX, NULL, NULL, &e) < 0)
+	if (put_shown(f, dir, nrm_rel, &pg, 0, PAGE_VIEW_TEX, NULL, NULL, &e) < 0)
 		goto fail;
 	fputs("\"></div></section>\n", f);
 	if (put_check(f, scandir, &e))

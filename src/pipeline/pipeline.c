@@ -854,13 +854,16 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	json_object_set_new(r.mj, "folder_bytes", json_integer((json_int_t)export_folder_bytes(r.outdir, "material.json")));
 	json_object_set(r.mj, "timings", r.timings);
 	json_object_set(r.mj, "warnings", r.warnings);
-	/* the results page before material.json, which says the folder is complete */
+	/* the results page before material.json, which says the folder is complete (its time
+	 * under timings.page, outside "total", which the page shows) */
 	{
+		double tp = sw_now();
 		struct sw_err pe = { { 0 }, 0 };
-		if (page_write(r.outdir, r.mj, scandir, &pe) == 0)
+		if (page_write_maps(r.outdir, r.mj, scandir, &r.m, o->threads, &pe) == 0)
 			json_object_set_new(json_object_get(r.mj, "files"), "page", json_string("index.html"));
 		else
 			json_array_append_new(r.warnings, json_sprintf("results page not written: %s", pe.msg));
+		json_object_set_new(r.timings, "page", json_real(sw_now() - tp));
 	}
 	if (sw_json_write_atomic(r.mj_path, r.mj, err))
 		goto out;

@@ -5,8 +5,9 @@
 # it loads with no console error, the WebGL viewer's canvas is not blank and changes when
 # the light is dragged (the page reads its own pixels back and writes the figures into
 # #selftest, which --dump-dom shows); on a twill with its tile and a perforated burlap
-# (RGBA base colour). Writes a screenshot of each page into $SWATCH_BUILD/tests/ for a
-# person to look at. Skips without chromium.
+# (RGBA base colour); the map images the solve makes from its maps in memory the same as
+# those `swatch check` makes from the files, within one 8-bit code. Writes a screenshot of
+# each page into $SWATCH_BUILD/tests/ for a person to look at. Skips without chromium.
 set -u
 B="$SWATCH_BUILD/swatch"
 T="$SWATCH_TMP/results-page"
@@ -34,14 +35,69 @@ chrome() {
 
 "$B" synth -o "$T/twill" --weave twill --size 384x256 >/dev/null || { echo "FAIL - synth"; exit 1; }
 "$B" synth -o "$T/burlap" --weave burlap --size 384x256 >/dev/null || { echo "FAIL - synth burlap"; exit 1; }
+"$B" synth -o "$T/plain" --weave plain --size 1000x700 >/dev/null || { echo "FAIL - synth plain"; exit 1; }
 "$B" solve "$T/twill" -q || { echo "FAIL - solve"; exit 1; }
 "$B" solve "$T/burlap" -q || { echo "FAIL - solve burlap"; exit 1; }
+"$B" solve "$T/plain" -q --no-tile || { echo "FAIL - solve plain"; exit 1; }
 P=$T/twill/material/index.html
 check "the solve wrote material/index.html" [ -f "$P" ]
+# The solve makes the page's map images from the maps it holds; `swatch check` writes the page
+# again from the files. Each map's image the same within one 8-bit code (the files' sRGB is
+# a table's, within 1e-6), nearly every sample exactly; at the maps' size (twill, burlap's
+# alpha) and shrunk (plain: 1000 px maps shown at 480, the viewer's textures from the frame).
+for m in twill burlap plain; do
+	cp "$T/$m/material/index.html" "$T/$m.solve.html"
+	"$B" check "$T/$m" >"$T/$m.check.out" 2>&1 || { echo "FAIL - check $m"; cat "$T/$m.check.out"; exit 1; }
+	check "$m: the solve's page shows the maps as the files do" python3 - "$T/$m.solve.html" "$T/$m/material/index.html" <<'PY'
+import base64, re, struct, sys, zlib
+def png(b):
+    i, idat = 8, b''
+    while i < len(b):
+        n, t = struct.unpack('>I4s', b[i:i + 8])
+        d = b[i + 8:i + 8 + n]
+        i += 12 + n
+        if t == b'IHDR':
+            w, h, bd, ct = struct.unpack('>IIBB', d[:10])
+        elif t == b'IDAT':
+            idat += d
+    bpp = {0: 1, 2: 3, 4: 2, 6: 4}[ct] * bd // 8
+    raw, stride, out, prev = zlib.decompress(idat), w * bpp, [], bytearray(w * bpp)
+    for y in range(h):
+        f, r = raw[y * (stride + 1)], raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)]
+        cur = bytearray(stride)
+        for x in range(stride):
+            a = cur[x - bpp] if x >= bpp else 0
+            c = prev[x - bpp] if x >= bpp else 0
+            u = prev[x]
+            if f == 0: p = 0
+            elif f == 1: p = a
+            elif f == 2: p = u
+            elif f == 3: p = (a + u) // 2
+            else:
+                pa, pb, pc = abs(u - c), abs(a - c), abs(a + u - 2 * c)
+                p = a if pa <= pb and pa <= pc else (u if pb <= pc else c)
+            cur[x] = (r[x] + p) & 255
+        out.append(bytes(cur))
+        prev = cur
+    return (w, h, bpp), b''.join(out)
+def maps(path):
+    s = open(path).read()
+    return {k: png(base64.b64decode(v)) for k, v in
+            re.findall(r'id="(map-[a-z]+|tex-[a-z]+)" alt="[^"]*" src="data:image/png;base64,([^"]+)"', s)}
+a, b = maps(sys.argv[1]), maps(sys.argv[2])
+assert a.keys() == b.keys() and 'map-albedo' in a and 'map-normal' in a and 'map-height' in a, (a.keys(), b.keys())
+for k in a:
+    (sa, da), (sb, db) = a[k], b[k]
+    assert sa == sb, (k, sa, sb)
+    diff = [abs(x - y) for x, y in zip(da, db) if x != y]
+    assert not diff or max(diff) <= 1, (k, max(diff))
+    assert len(diff) <= len(da) // 1000, (k, len(diff), len(da))
+    print('  %s: %dx%d, %d of %d samples one code apart' % (k, sa[0], sa[1], len(diff), len(da)))
+PY
+done
 check "material.json lists it" sh -c "tr -d ' \n' <'$T/twill/material/material.json' | grep -q '\"page\":\"index.html\"'"
-check "before a check: the page says how to make one" grep -q 'id="check-none"' "$P"
-"$B" check "$T/twill" >"$T/check.out" 2>&1
-check "swatch check writes the page again, says so" grep -qx "results page: $T/twill/material/index.html" "$T/check.out"
+check "before a check: the page says how to make one" grep -q 'id="check-none"' "$T/twill.solve.html"
+check "swatch check writes the page again, says so" grep -qx "results page: $T/twill/material/index.html" "$T/twill.check.out"
 check "now with the check's figure for each of the 6 lights" sh -c "[ \$(grep -o '<tr[^>]*><td>[0-9]*</td><td>[0-9.]* dB</td>' '$P' | wc -l) -eq 6 ]"
 # each light's PSNR on the page is check.json's
 check "the figures are check.json's" python3 - "$P" "$T/twill/check/check.json" <<'PY'
