@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "base/alloc.h"
+#include "math/vec8.h"
 #include "render/render.h"
 
 static inline uint16_t q16(float v)
@@ -166,17 +167,23 @@ static inline void taps(const struct rtex_level *L, float u, float v, size_t off
 	w[3] = tx * ty;
 }
 
+/* A texel's eight 16-bit channels as one vector (the eighth is always 0). */
+typedef uint16_t v8u16_mem __attribute__((vector_size(8 * sizeof(uint16_t)), aligned(2), may_alias));
+_Static_assert(RTEX_CH == 8, "a texel is one vector of eight channels");
+
+/* out += scale * the bilinear lookup, the eight channels at once: each channel's sum in the
+ * same order as one at a time (the eighth adds zeros). */
 static inline void bilinear(const struct rtex_level *L, float u, float v, float scale, float out[RTEX_CH])
 {
 	size_t off[4];
 	float w[4];
 	taps(L, u, v, off, w);
+	v8f acc = V8_LD(out);
 	for (int k = 0; k < 4; k++) {
-		const uint16_t *t = L->texels + off[k];
-		float s = w[k] * scale;
-		for (int c = 0; c < 7; c++)
-			out[c] += s * (float)t[c];
+		v8f t = __builtin_convertvector(*(const v8u16_mem *)(L->texels + off[k]), v8f);
+		acc = acc + (w[k] * scale) * t;
 	}
+	V8_ST(out, acc);
 }
 
 static inline void level_pick(const struct rtex *t, float lod, int *l0, float *f)
