@@ -7,6 +7,7 @@
 struct run {
 	double wall, rss_bytes;
 	double load, calibrate, solve, flatten, finish, preview, export_maps, total; /* timings */
+	double page;                              /* timings.page (after total; NAN: not recorded) */
 	double matte, height, tile, export_files; /* finish.timings (NAN: not recorded) */
 	int have_finish_split;                    /* finish.timings was there */
 	double folder_bytes;                      /* material.json's folder_bytes (NAN: not recorded) */
@@ -66,6 +67,7 @@ static int run_solve_exe(const char *build, const char *scandir, const char *out
 	r->preview = num(t, "preview");
 	r->export_maps = num(t, "export");
 	r->total = num(t, "total");
+	r->page = num(t, "page");
 	r->folder_bytes = num(m, "folder_bytes");
 	/* the finish stages (tile branch) time themselves under finish.timings */
 	json_t *ft = json_object_get(json_object_get(m, "finish"), "timings");

@@ -127,7 +127,7 @@ int img_reader_decode(struct img_reader *r, const char *path, struct img_meta *m
 		memset(meta, 0, sizeof *meta);
 	r->bgr = 0;
 	if (is_raw_ext(ext_of(path))) /* into the last frame's buffer */
-		return img_load_raw_into(path, &r->im, meta, err);
+		return img_load_raw_into_threads(path, &r->im, meta, r->raw_threads, err);
 	/* into the last image's buffer when it fits: no fresh pages, no copy */
 	int rc = pngdec_decode_into(r->file, r->len, path, &r->im, 0, 0, err);
 	if (rc == PNGDEC_DECLINED)

@@ -57,6 +57,8 @@ struct img_reader {
 			       * a file that does not fit goes to a buffer of the reader's own */
 	struct img im;        /* the last image loaded: valid until the next load */
 	int bgr;              /* 1: im's first three channels are B, G, R; 0: R, G, B (or gray) */
+	int raw_threads;      /* a RAW develop's OpenMP threads (LibRaw's): 0 LibRaw's default (every
+			       * core), 1 when frames develop side by side on every core already */
 };
 /* Loads path into r->im (as img_load does, but channel order per r->bgr). */
 int img_reader_load(struct img_reader *r, const char *path, struct img_meta *meta, struct sw_err *err);
@@ -74,6 +76,10 @@ int img_load_raw(const char *path, struct img *out, struct img_meta *meta, struc
 /* The same into out's buffer when it holds an image of the developed size (out is then
  * overwritten), else a fresh one replacing it; out is the caller's to free, on errors too. */
 int img_load_raw_into(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err);
+/* img_load_raw_into with LibRaw's OpenMP parallel parts on threads threads (0: its default,
+ * every core), for this call on this thread only. */
+int img_load_raw_into_threads(const char *path, struct img *out, struct img_meta *meta, int threads,
+			      struct sw_err *err);
 
 /* Writes PNG: U8 or U16 as they are; F32 is clamped to [0,1] and written 16-bit. level is the
  * zlib level 0..9 (-1 default). Atomic (temporary file + rename). */

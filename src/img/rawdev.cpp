@@ -6,9 +6,11 @@
  * dcraw_emu use), straight into the caller's image: into its buffer when it already holds a
  * frame of this size (a scan's frames), so a frame costs no fresh pages there. A file whose
  * data ends short or is corrupt (LibRaw's data error, which it would only print) is an error
- * naming it. C++ only for LibRaw's class (its C API has no copy into a given buffer); every
- * exception stops at this border. */
+ * naming it. LibRaw's OpenMP parts run on as many threads as the caller says (frames that
+ * develop side by side: one each). C++ only for LibRaw's class (its C API has no copy into a
+ * given buffer); every exception stops at this border. */
 #include <libraw/libraw.h>
+#include <omp.h>
 
 #include <cstdio>
 #include <cstring>
@@ -88,11 +90,32 @@ int develop(LibRaw &lr, const char *path, struct img *out, struct img_meta *meta
 	return 0;
 }
 
+/* LibRaw's OpenMP threads for this thread's parallel regions while it lives (n > 0), then as
+ * they were: two frames developing side by side on two cores would otherwise each start a
+ * team of every core's size. */
+struct omp_threads {
+	int prev;
+	explicit omp_threads(int n) : prev(n > 0 ? omp_get_max_threads() : 0)
+	{
+		if (n > 0)
+			omp_set_num_threads(n);
+	}
+	~omp_threads()
+	{
+		if (prev > 0)
+			omp_set_num_threads(prev);
+	}
+	omp_threads(const omp_threads &) = delete;
+	omp_threads &operator=(const omp_threads &) = delete;
+};
+
 } // namespace
 
-extern "C" int img_load_raw_into(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err)
+extern "C" int img_load_raw_into_threads(const char *path, struct img *out, struct img_meta *meta, int threads,
+					 struct sw_err *err)
 {
 	try {
+		omp_threads team(threads);
 		LibRaw *lr = new (std::nothrow) LibRaw(0);
 		if (!lr)
 			return sw_err_set(err, "%s: cannot initialise LibRaw", path);
@@ -104,6 +127,11 @@ extern "C" int img_load_raw_into(const char *path, struct img *out, struct img_m
 	} catch (...) {
 		return sw_err_set(err, "%s: LibRaw failed on the file", path);
 	}
+}
+
+extern "C" int img_load_raw_into(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err)
+{
+	return img_load_raw_into_threads(path, out, meta, 0, err);
 }
 
 extern "C" int img_load_raw(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err)

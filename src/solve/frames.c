@@ -638,6 +638,9 @@ int frames_load_threads(const struct scan *s, double saturation, int threads, st
 	int nitems = s->nlights + (scan_role_frame(s, ROLE_DARK, BACKDROP_NONE) ? 1 : 0);
 	int nt = par_threads(threads);
 	struct load_job j = { s, f, sw_xcalloc((size_t)nt, sizeof *j.r) };
+	/* frames develop side by side, one a core: LibRaw's own threads would oversubscribe them */
+	for (int t = 0; t < nt && nt > 1 && nitems > 1; t++)
+		j.r[t].raw_threads = 1;
 	int rc = par_for_err(nt, nitems, &j, load_item, err);
 	for (int t = 0; t < nt; t++)
 		img_reader_free(&j.r[t]);

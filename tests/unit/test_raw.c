@@ -2,7 +2,8 @@
  * same files with the options swatch documents (-4 -w -o 1 -q 0 -t 0: linear 16-bit, camera
  * white balance, sRGB primaries, bilinear demosaic, no flip): DNGs from tests/lib/dngwrite at
  * 12 bits packed, 14 bits in 16-bit samples (as cameras write them), 16 bits, both byte
- * orders, black levels and CFA layouts. Truncated files give an error naming the file. */
+ * orders, black levels and CFA layouts. Truncated files give an error naming the file. LibRaw's
+ * OpenMP threads as the caller says, the image the same. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -11,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
+#include <omp.h>
 
 #include "base/fs.h"
 #include "dngwrite.h"
@@ -127,6 +129,32 @@ static void test_into_kept_buffer(void **state)
 	img_free(&kept);
 }
 
+/* LibRaw's OpenMP threads (frames developing side by side take one each): the same image
+ * whatever their number, and the caller's own thread count as it was after. */
+static void test_threads(void **state)
+{
+	(void)state;
+	const char *dir = tu_tmpdir("raw-threads");
+	struct sw_err err = { 0 };
+	char a[4200];
+	struct dng_opts o;
+	dng_opts_default(&o);
+	o.w = 320;
+	o.h = 240;
+	snprintf(a, sizeof a, "%s/a.dng", dir);
+	assert_int_equal(dng_write(a, &o, &err), 0);
+	int before = omp_get_max_threads();
+	struct img one = { 0 }, every = { 0 };
+	if (img_load_raw_into_threads(a, &one, NULL, 1, &err) || img_load_raw_into_threads(a, &every, NULL, 0, &err))
+		fail_msg("%s", err.msg);
+	assert_int_equal(omp_get_max_threads(), before);
+	assert_int_equal(one.w, every.w);
+	assert_int_equal(one.h, every.h);
+	assert_memory_equal(one.data, every.data, img_bytes(&every));
+	img_free(&one);
+	img_free(&every);
+}
+
 static void test_truncated(void **state)
 {
 	(void)state;
@@ -161,6 +189,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_against_dcraw_emu),
 		cmocka_unit_test(test_into_kept_buffer),
+		cmocka_unit_test(test_threads),
 		cmocka_unit_test(test_truncated),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
