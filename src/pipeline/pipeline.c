@@ -738,9 +738,9 @@ static int st_flatten(struct solve_run *r, struct sw_err *err)
 		return -1;
 	SW_FREE(r->weight); /* nothing after flattening reads it */
 	if (r->mask) {
-		if (img_alloc(&m->mask, m->normal.w, m->normal.h, 1, IMG_F32, err))
-			return -1;
-		memcpy(m->mask.data, r->mask, np * sizeof(float));
+		/* nothing after this reads r->mask: the material takes it, no copy */
+		m->mask = (struct img){ m->normal.w, m->normal.h, 1, IMG_F32, r->mask };
+		r->mask = NULL;
 	}
 	m->mm_per_px = r->s.mm_per_px;
 	return 0;
