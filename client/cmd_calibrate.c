@@ -91,8 +91,9 @@ int cmd_calibrate(int argc, char **argv)
 		}
 		const char *model = json_string_value(json_object_get(j, "model"));
 		if (model && !strcmp(model, "point")) {
-			printf("point lights (positions from %s), mm in the camera frame:\n",
-			       json_string_value(json_object_get(j, "position_from")));
+			printf("point lights (positions from %s, powers from %s), mm in the camera frame:\n",
+			       json_string_value(json_object_get(j, "position_from")),
+			       json_string_value(json_object_get(j, "power_from")));
 			for (size_t i = 0; i < json_array_size(ls); i++) {
 				json_t *l = json_array_get(ls, i), *p = json_object_get(l, "position");
 				printf("light %zu: at [%.1f, %.1f, %.1f] +- %.1f, power %.3f, irradiance %.3f\n", i,
@@ -103,6 +104,8 @@ int cmd_calibrate(int argc, char **argv)
 				       json_number_value(json_object_get(l, "intensity")));
 			}
 		}
+		if (json_object_get(j, "power_note"))
+			printf("powers: %s\n", json_string_value(json_object_get(j, "power_note")));
 		if (json_object_get(j, "model_note"))
 			printf("note: %s\n", json_string_value(json_object_get(j, "model_note")));
 		if (json_object_get(j, "note"))

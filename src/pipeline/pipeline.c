@@ -551,8 +551,12 @@ static int st_calibrate(struct solve_run *r, struct sw_err *err)
 	json_object_set_new(r->mj, "light_model", json_string(r->point ? "point" : "distant"));
 	if (!s->has_lights && c->model_note[0])
 		json_object_set_new(r->mj, "light_model_note", json_string(c->model_note));
-	if (r->point)
+	if (r->point) {
 		json_object_set_new(r->mj, "light_positions_from", json_string(c->position_from));
+		json_object_set_new(r->mj, "light_powers_from", json_string(c->power_from[0] ? c->power_from : "file"));
+		if (c->power_note[0])
+			json_object_set_new(r->mj, "light_powers_note", json_string(c->power_note));
+	}
 	json_object_set_new(r->mj, "lights", lights_json(&r->L, r->have_sphere && !s->has_lights ? c : NULL));
 	return 0;
 }
@@ -605,6 +609,8 @@ static int near_calibrate(struct solve_run *r, struct sw_err *err)
 		for (int k = 0; k < f->n; k++)
 			c->lights[k].power = power[k] / pm;
 		nl_at_ref(c, r->g.ref);
+		snprintf(c->power_from, sizeof c->power_from, "white card");
+		c->power_note[0] = '\0';
 		json_object_set_new(r->inputs, "flatfield", json_string(dir));
 		json_object_set_new(r->inputs, "flatfield_intensities", ii);
 		json_object_set_new(r->inputs, "flatfield_model", json_string("point lights: the card's powers, its gains "
@@ -673,9 +679,6 @@ static int st_solve(struct solve_run *r, struct sw_err *err)
 	 * point lights' per-pixel correction below */
 	if ((o->highlights || o->lobe) && st_highlights(r, err))
 		return sw_err_prefix(err, "solve");
-	if (r->point)
-		json_object_set_new(r->mj, "light_powers_from",
-				    json_string(r->s.flatfield[0] ? "white card" : "calibration"));
 	if (r->point)
 		nl_correct(&r->g, &r->L, nl_mean_distance(&r->c), &m->normal, &m->albedo, r->mask, r->nl_scale, o->threads);
 	frames_free(&r->f);

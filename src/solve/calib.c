@@ -799,6 +799,11 @@ json_t *calib_to_json(const struct calib *c)
 		json_object_set_new(j, "model_note", json_string(c->model_note));
 	if (c->point) {
 		json_object_set_new(j, "position_from", json_string(c->position_from));
+		json_object_set_new(j, "power_from", json_string(c->power_from[0] ? c->power_from : "file"));
+		if (c->power_note[0])
+			json_object_set_new(j, "power_note", json_string(c->power_note));
+		if (c->tilt_deg > 0)
+			json_object_set_new(j, "swatch_tilt_deg", json_real(c->tilt_deg));
 		json_object_set_new(j, "reference_mm", sw_json_vec(c->ref_mm, 3));
 		json_object_set_new(j, "plane_z_mm", json_real(c->plane_z_mm));
 	}
@@ -892,6 +897,11 @@ int calib_load(const char *path, struct calib *c, struct sw_err *err)
 		c->plane_z_mm = json_number_value(json_object_get(j, "plane_z_mm"));
 		const char *pf = json_string_value(json_object_get(j, "position_from"));
 		snprintf(c->position_from, sizeof c->position_from, "%s", pf ? pf : "file");
+		const char *wf = json_string_value(json_object_get(j, "power_from"));
+		snprintf(c->power_from, sizeof c->power_from, "%s", wf ? wf : "file");
+		const char *wn = json_string_value(json_object_get(j, "power_note"));
+		snprintf(c->power_note, sizeof c->power_note, "%s", wn ? wn : "");
+		c->tilt_deg = json_number_value(json_object_get(j, "swatch_tilt_deg"));
 	}
 	const json_t *sp = json_object_get(j, "sphere");
 	if (sp) {

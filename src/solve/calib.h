@@ -40,7 +40,11 @@ struct calib {
 	char bead_from[24];       /* "diameter" (scan.json or config), "plane" (resting on the swatch's plane) */
 	/* point lights (0: distant lights, dir and intensity only) */
 	int point;
-	char position_from[24];   /* "config" (calib.light_distance_mm), "white card", "shading" */
+	char position_from[24];   /* "config" (calib.light_distance_mm), "white card", "shading",
+	                           * "semi-calibrated" (with the powers, from the swatch's normals) */
+	char power_from[24];      /* "white card", "shading" (a flat surface's), "semi-calibrated" */
+	char power_note[240];     /* why the powers are found as they are ("" when plainly) */
+	double tilt_deg;          /* the swatch's cells' mean tilt under the flat fit (0 not measured) */
 	char model_note[200];     /* why the model is the one it is */
 	double ref_mm[3];         /* the swatch centre on its plane: where dir and intensity hold */
 	double plane_z_mm;        /* the swatch's plane (z = -focal_px * mm_per_px), 0 unknown */

@@ -7,7 +7,14 @@
 #include <string.h>
 
 #include "base/alloc.h"
+#include "math/mat3.h"
 #include "math/par.h"
+#include "solve/semical.h"
+
+/* Over this mean tilt of the cells' normals under the flat fit's lamps the swatch is not
+ * flat enough for it: the powers (and distances) come from its normals (semical.h). A flat
+ * weave's cells tilt 0.2 to 1 degree (3 with a sheen lobe), a 2.5 mm fold's 7. */
+#define NL_TILT_DEG 4.5
 
 static double dot3(const double a[3], const double b[3])
 {
@@ -267,12 +274,47 @@ static void descend(struct fit *F, double *t, int nl)
 	}
 }
 
+/* The mean angle to +z of the counted cells' normals (least squares of their mean
+ * luminance under the lamps at t with powers exp(a)): how far from flat the surface is. */
+static double flat_tilt(struct fit *F, const double *t, const double *a)
+{
+	const struct cells *cl = F->cl;
+	int n = cl->n, nl = cl->nl;
+	double P[SCAN_MAX_LIGHTS][3], sum = 0, cnt = 0;
+	for (int k = 0; k < nl; k++)
+		lamp_at(F->c, k, t[k], P[k]);
+	for (int p = 0; p < n; p++) {
+		if (!(cl->w[p] > 0))
+			continue;
+		double M[3][3] = { { 0 } }, Mi[3][3], r[3] = { 0, 0, 0 };
+		for (int k = 0; k < nl; k++) {
+			double v[3] = { P[k][0] - cl->X[p][0], P[k][1] - cl->X[p][1], P[k][2] - cl->X[p][2] };
+			double d2 = dot3(v, v), s = exp(a[k]) / (d2 * sqrt(d2)), z = exp(cl->lum[(size_t)k * n + p]);
+			for (int i = 0; i < 3; i++) {
+				r[i] += s * v[i] * z;
+				for (int j = 0; j < 3; j++)
+					M[i][j] += s * v[i] * s * v[j];
+			}
+		}
+		if (!mat3_inverse(M, Mi))
+			continue;
+		double b[3] = { dot3(Mi[0], r), dot3(Mi[1], r), dot3(Mi[2], r) }, len = norm3(b);
+		if (!(len > 0))
+			continue;
+		sum += acos(fmax(-1.0, fmin(1.0, b[2] / len))) * 180.0 / M_PI;
+		cnt++;
+	}
+	return cnt > 0 ? sum / cnt : 0;
+}
+
 int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_frames *f, const float *mask,
 		    const struct nl_fit_opts *o, struct sw_err *err)
 {
 	int nl = c->n;
 	c->point = 0;
 	c->model_note[0] = '\0';
+	c->power_note[0] = '\0';
+	c->tilt_deg = 0;
 	if (!(c->bead_radius_mm > 0))
 		return sw_err_set(err, "point lights: the bead's place is not known");
 	if (f->n != nl || f->w != g->w || f->h != g->h)
@@ -403,6 +445,34 @@ int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_fr
 	c->point = 1;
 	c->plane_z_mm = g->plane_z;
 	snprintf(c->position_from, sizeof c->position_from, "%s", from);
+	snprintf(c->power_from, sizeof c->power_from, "%s", strcmp(from, "config") ? from : "shading");
+	if (strcmp(from, "white card") != 0) {
+		/* a swatch that is not flat: its normals and the powers together (semical.h) */
+		c->tilt_deg = flat_tilt(&F, t, a);
+		if (c->tilt_deg > NL_TILT_DEG) {
+			struct sc_report rep;
+			char why[160];
+			int fit_d = strcmp(from, "config") != 0;
+			int sc = sc_fit(c, g, f, mask, fit_d, &rep, why, sizeof why, err);
+			if (sc < 0) {
+				rc = -1;
+				goto out;
+			}
+			if (sc == 0) {
+				snprintf(c->power_from, sizeof c->power_from, "semi-calibrated");
+				if (fit_d)
+					snprintf(c->position_from, sizeof c->position_from, "semi-calibrated");
+				snprintf(c->power_note, sizeof c->power_note,
+					 "the swatch is not flat (its cells tilt %.1f deg mean under the flat fit): %s from its "
+					 "normals, %d cells, eigenvalue gap %.0f", c->tilt_deg,
+					 fit_d ? "powers and distances" : "powers", rep.cells, rep.gap);
+			} else {
+				snprintf(c->power_note, sizeof c->power_note,
+					 "the swatch is not flat (its cells tilt %.1f deg mean) but %s: powers from the flat fit",
+					 c->tilt_deg, why);
+			}
+		}
+	}
 out:
 	free(e);
 	free(F.r);

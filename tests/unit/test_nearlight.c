@@ -5,7 +5,12 @@
  * model (said so where it is): a near-lit bumpy plane solved with the per-pixel light vectors
  * and falloff recovers its normals where the distant-light solve is degrees off; a white card
  * with the bead's shadow on it still gives the lamps' smooth remainder; calib.json's point
- * lights read back, and malformed ones are errors naming the key. */
+ * lights read back, and malformed ones are errors naming the key. Without the white card,
+ * nonflat-unequal's fold (a swatch that is not flat) gives the powers and distances from its
+ * normals (semi-calibrated, solve/semical.h): irradiance within 3% where the flat fit is 5.9%
+ * off; on our own model a bumpy plane gives them back exactly, a flat one under far lamps
+ * cannot. */
+#include <limits.h>
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -14,6 +19,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 #include <cmocka.h>
 
 #include "base/json.h"
@@ -22,16 +29,17 @@
 #include "solve/frames.h"
 #include "solve/nearlight.h"
 #include "solve/photometric.h"
+#include "solve/semical.h"
 #include "testutil.h"
 
 static char scenes[4096];
 
 /* Calibrates scene `name` (light_distance_mm: 0 found) into a scratch calib.json and holds
  * its lamps against truth.json's. */
-static void scene_lamps(const char *name, double distance_mm, const char *want_from)
+static void scene_lamps_in(const char *dir, const char *name, double distance_mm, const char *want_from,
+			   const char *want_power_from)
 {
-	char dir[4200], tpath[4300], out[4300];
-	snprintf(dir, sizeof dir, "%s/%s", scenes, name);
+	char tpath[4300], out[4300];
 	snprintf(tpath, sizeof tpath, "%s/truth/truth.json", dir);
 	snprintf(out, sizeof out, "%s/calib-%s.json", tu_tmpdir("nearlight"), name);
 	struct sw_err err = { { 0 }, 0 };
@@ -50,6 +58,7 @@ static void scene_lamps(const char *name, double distance_mm, const char *want_f
 	assert_int_equal(calib_load(out, &c, &err), 0);
 	assert_int_equal(c.point, 1);
 	assert_string_equal(c.position_from, want_from);
+	assert_string_equal(c.power_from, want_power_from);
 	json_t *tl = json_object_get(truth, "lights");
 	assert_int_equal((int)json_array_size(tl), c.n);
 	double irr[SCAN_MAX_LIGHTS], im = 0, ang = 0, worst_ang = 0, worst_pos = 0, worst_irr = 0;
@@ -89,6 +98,50 @@ static void scene_lamps(const char *name, double distance_mm, const char *want_f
 	assert_true(worst_ang < 1.6);
 	assert_true(worst_irr < 0.03);
 	json_decref(truth);
+}
+
+static void scene_lamps(const char *name, double distance_mm, const char *want_from)
+{
+	char dir[4200];
+	snprintf(dir, sizeof dir, "%s/%s", scenes, name);
+	scene_lamps_in(dir, name, distance_mm, want_from, strcmp(want_from, "config") ? want_from : "shading");
+}
+
+/* Scene name's scan without its flat field, in a scratch folder (frames, mask and truth
+ * linked); returns the folder. */
+static const char *without_card(const char *name)
+{
+	static char dir[4300];
+	char src[4200], path[4400], from[4400];
+	char abs[PATH_MAX];
+	assert_non_null(realpath(scenes, abs));
+	snprintf(src, sizeof src, "%s/%s", abs, name);
+	snprintf(dir, sizeof dir, "%s/%s-nocard", tu_tmpdir("nearlight-nocard"), name);
+	assert_int_equal(mkdir(dir, 0755), 0);
+	const char *links[] = { "frames", "truth", "swatch-mask.png" };
+	for (size_t i = 0; i < sizeof links / sizeof *links; i++) {
+		snprintf(from, sizeof from, "%s/%s", src, links[i]);
+		snprintf(path, sizeof path, "%s/%s", dir, links[i]);
+		assert_int_equal(symlink(from, path), 0);
+	}
+	struct sw_err err = { { 0 }, 0 };
+	json_t *j = NULL;
+	snprintf(path, sizeof path, "%s/scan.json", src);
+	assert_int_equal(sw_json_load(path, &j, &err), 0);
+	assert_non_null(json_object_get(j, "flatfield"));
+	json_object_del(j, "flatfield");
+	snprintf(path, sizeof path, "%s/scan.json", dir);
+	assert_int_equal(json_dump_file(j, path, 0), 0);
+	json_decref(j);
+	return dir;
+}
+
+/* no white card: the fold's normals give the powers and the distances */
+static void test_nonflat_unequal_nocard(void **state)
+{
+	(void)state;
+	scene_lamps_in(without_card("nonflat-unequal"), "nonflat-unequal (no card)", 0, "semi-calibrated",
+		       "semi-calibrated");
 }
 
 static void test_plain_plaid(void **state)
@@ -264,6 +317,108 @@ static void test_model_solve(void **state)
 	frames_free(&f);
 }
 
+/* The lamps' rays from a bead 20 mm right of the centre, and their places moved along them
+ * by `off` of the distance. */
+static void model_rays(struct calib *c, const struct nl_geom *g, double off)
+{
+	c->bead_radius_mm = 4;
+	for (int k = 0; k < c->n; k++) {
+		struct calib_light *L = &c->lights[k];
+		double o[3] = { g->ref[0] + 20, g->ref[1], g->ref[2] + 4 }, v[3], t = 0;
+		for (int i = 0; i < 3; i++) {
+			v[i] = L->position[i] - o[i];
+			t += v[i] * v[i];
+		}
+		t = sqrt(t);
+		for (int i = 0; i < 3; i++) {
+			L->ray_origin[i] = o[i];
+			L->ray_dir[i] = v[i] / t;
+			L->position[i] = o[i] + (1 + off) * t * L->ray_dir[i];
+		}
+	}
+}
+
+/* Semi-calibrated (our own model): a bumpy plane's normals give the lamps' powers back and,
+ * from places 15% off along the rays, their distances; a flat plane under far lamps cannot
+ * (every cell the same), and says so. */
+static void test_model_semical(void **state)
+{
+	(void)state;
+	struct sw_err err = { { 0 }, 0 };
+	struct nl_geom g;
+	assert_int_equal(nl_geom_init(&g, SW, SH, 2000, 0.125, NULL, &err), 0);
+	struct calib c, truth;
+	model_lamps(&truth, &g);
+	struct ps_frames f;
+	model_stack(&f, &truth, &g);
+	struct sc_report rep;
+	char note[200];
+	for (int fit_d = 0; fit_d < 2; fit_d++) {
+		c = truth;
+		model_rays(&c, &g, fit_d ? 0.15 : 0);
+		for (int k = 0; k < c.n; k++)
+			c.lights[k].power = 1;
+		assert_int_equal(sc_fit(&c, &g, &f, NULL, fit_d, &rep, note, sizeof note, &err), 0);
+		double worst_p = 0, worst_i = 0;
+		for (int k = 0; k < c.n; k++) {
+			double dp = 0;
+			for (int i = 0; i < 3; i++)
+				dp += (c.lights[k].position[i] - truth.lights[k].position[i]) *
+				      (c.lights[k].position[i] - truth.lights[k].position[i]);
+			worst_p = fmax(worst_p, sqrt(dp));
+			worst_i = fmax(worst_i, fabs(c.lights[k].intensity / truth.lights[k].intensity - 1));
+		}
+		printf("model semical (%s): %d cells, gap %.0f, worst position %.2f mm, irradiance %.3f%%\n",
+		       fit_d ? "distances 15% off" : "places given", rep.cells, rep.gap, worst_p, worst_i * 100);
+		assert_true(worst_i < 0.005);
+		assert_true(worst_p < (fit_d ? 1.5 : 1e-9));
+	}
+	frames_free(&f);
+	/* flat (every normal (0, 0, 1)) under lamps 100 times as far, with 1% noise: every cell
+	 * sees nearly the same light vectors, so nothing tells the powers */
+	uint32_t seed = 12345;
+	struct calib far = truth;
+	for (int k = 0; k < far.n; k++)
+		for (int i = 0; i < 3; i++)
+			far.lights[k].position[i] = g.ref[i] + 100 * (truth.lights[k].position[i] - g.ref[i]);
+	assert_int_equal(frames_begin(&f, far.n, 0, 0, 0.98, &err), 0);
+	assert_int_equal(frames_alloc(&f, SW, SH, &err), 0);
+	f.saturation_checked = 1;
+	f.unit = 1.0f / 65535.0f;
+	for (int k = 0; k < far.n; k++)
+		f.slot[k] = k;
+	for (int y = 0; y < SH; y++)
+		for (int x = 0; x < SW; x++) {
+			double X[3];
+			nl_plane_point(&g, x, y, X);
+			for (int k = 0; k < far.n; k++) {
+				double v[3] = { far.lights[k].position[0] - X[0], far.lights[k].position[1] - X[1],
+						far.lights[k].position[2] - X[2] };
+				double d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+				seed = seed * 1664525u + 1013904223u;
+				double noise = 1 + 0.02 * ((seed >> 8) / 16777216.0 - 0.5) * 1.7320508;
+				double val = 0.6 * far.lights[k].power * v[2] / (d2 * sqrt(d2)) * 15000.0 * 15000.0 * 0.75 * noise;
+				uint16_t code = (uint16_t)lrint(fmin(65534.0, val * 65535.0));
+				for (int ch = 0; ch < 3; ch++)
+					*ps_at(&f, k, ch, (size_t)y * SW + (size_t)x) = code;
+			}
+		}
+	c = far;
+	model_rays(&c, &g, 0);
+	struct calib before = c;
+	int frc = sc_fit(&c, &g, &f, NULL, 0, &rep, note, sizeof note, &err);
+	printf("model semical, flat under far lamps: rc %d, gap %.2f: %s\n", frc, rep.gap, note);
+	assert_int_equal(frc, 1);
+	assert_non_null(strstr(note, "do not tell"));
+	assert_memory_equal(c.lights, before.lights, sizeof c.lights); /* untouched */
+	frames_free(&f);
+	/* distant lights are bad input */
+	c.point = 0;
+	assert_int_equal(sc_fit(&c, &g, &f, NULL, 1, &rep, note, sizeof note, &err), -1);
+	printf("%s\n", err.msg);
+	assert_non_null(strstr(err.msg, "placed as points"));
+}
+
 /* A white card under c's lamps, with a remainder per lamp (anisotropy, vignetting: smooth) and
  * the bead's shadow in light 2's frame; the card's remainder comes back smooth, the shadow
  * not in it, and the lamps' irradiance at the centre (our own model). */
@@ -403,6 +558,8 @@ int main(void)
 		cmocka_unit_test(test_twill_stripe),
 		cmocka_unit_test(test_white_card),
 		cmocka_unit_test(test_nonflat_unequal),
+		cmocka_unit_test(test_nonflat_unequal_nocard),
+		cmocka_unit_test(test_model_semical),
 		cmocka_unit_test(test_plain_plaid_distance),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
