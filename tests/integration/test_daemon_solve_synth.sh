@@ -7,7 +7,8 @@
 # whatever the thread count, so the daemon's solve (streamed as the frames arrive) and
 # `swatch solve` (from the files) agree exactly unless they were given different frames.
 # A camera knocked between the backdrops is still refused, its shift named. The perforated
-# case is run on a physically rendered burlap too (tests/scenes/burlap-holes).
+# case is run on a physically rendered burlap too (tests/scenes/burlap-holes), and point lights
+# on a rendered fold (tests/scenes/nonflat-unequal).
 . "$(dirname "$0")/lib.sh"
 
 SWATCH=$B/swatch
@@ -124,4 +125,31 @@ check "knocked: scan.json says failed, code check" sh -c "grep -q '\"status\": \
 check "knocked: the daemon serves on" state_is idle
 stop_daemon
 check "exit 0" [ $? -eq 0 ]
+
+# Point lights through the daemon: a rendered scene (tests/scenes/nonflat-unequal: a fold under
+# unequal lamps 150 mm away, a real bead; the mock camera replays its mm_per_px and focal
+# length, not its mask or white card) shot with the solve on. The streamed solve places the
+# lamps on their rays from the bead and models them per pixel (falloff, light vectors) as
+# `swatch solve` of the same folder does: the maps identical, both saying "point". The frame
+# checks stay off here: their camera-moved test reads the fold's shading under light 2 as a
+# 23.7 px move since light 1 (not the lights' concern).
+rm -rf "$T/replay"
+cp -r "$S/tests/scenes/nonflat-unequal" "$T/replay"
+scan_replay() {
+	start_daemon -o scan.solve=true -o scan.check_frames=false
+	out=$($CTL scan --label "$1" --wait 2>&1)
+	rc=$?
+	id=$(echo "$out" | sed -n 's/^done: //p')
+	stop_daemon || return 1
+	[ $rc -eq 0 ] && [ -n "$id" ]
+}
+point_model() { tr -d ' \n' <"$1" | grep -q '"light_model":"point"'; }
+check "rendered fold: the scan completes, solve on" scan_replay rendered-fold
+check "rendered fold: the daemon solved with point lights" point_model "$T/scans/$id/material/material.json"
+check "rendered fold: from the streamed frames" sh -c "tr -d ' \n' <'$T/scans/$id/material/material.json' | grep -q '\"streamed\":true'"
+check "rendered fold: the daemon's maps are the offline solve's" same_maps "$T/scans/$id"
+"$SWATCH" solve "$T/scans/$id" -o "$T/offline-fold" -q
+check "rendered fold: the offline solve used point lights too" point_model "$T/offline-fold/material.json"
+rm -rf "$T/offline-fold"
+
 finish
