@@ -4,7 +4,9 @@
  * the same stack in memory: the memory-bandwidth floor (reading the decoded input once), the
  * solve kernel in this process, and the usual numpy least squares (bench/numpy_lstsq.py).
  * Scans are synthesised once into BUILD/bench-scans/ and reused. Timings only: it never
- * fails on a slow machine. SWATCH_BENCH_SIZES=6,12,24 (megapixels) picks the sizes. */
+ * fails on a slow machine. SWATCH_BENCH_SIZES=6,12,24 (megapixels) picks the sizes. The
+ * streamed solve is timed with the scan's distant lights and again with point lights (a
+ * calib.json of lamps 500 mm away: the falloff and light vector per pixel). */
 #include <errno.h>
 #include <jansson.h>
 #include <limits.h>
@@ -26,7 +28,9 @@
 #include "img/img.h"
 #include "pipeline/pipeline.h"
 #include "pipeline/stream.h"
+#include "solve/calib.h"
 #include "solve/frames.h"
+#include "solve/nearlight.h"
 #include "solve/photometric.h"
 
 #define NL 6                /* lights */
@@ -174,6 +178,74 @@ static int write_scan(const struct gen *g, const char *dir)
 		return -1;
 	fprintf(f, "%d %d %d %d\n", GEN_VERSION, g->w, g->h, PNG_LEVEL);
 	return fclose(f);
+}
+
+/* The bench scan under point lights, in pdir: its frames linked, scan.json without lights
+ * and with a focal length (the camera 600 mm over the swatch), and a calib.json of the lamps
+ * 500 mm from the centre along the scan's directions, powers 1 (what `swatch calibrate`
+ * leaves in the folder: the solve takes SCANDIR/calib.json). */
+static int write_point_scan(const struct gen *g, const char *dir, const char *pdir)
+{
+	char path[PATH_MAX + 32], target[PATH_MAX + 32];
+	struct sw_err err = { { 0 }, 0 };
+	if (sw_mkdir_p(pdir, 0755, &err)) {
+		fprintf(stderr, "solve_bench: %s\n", err.msg);
+		return -1;
+	}
+	snprintf(path, sizeof path, "%s/frames", pdir);
+	snprintf(target, sizeof target, "%s/frames", dir);
+	unlink(path);
+	if (symlink(target, path))
+		return -1;
+	const double mm_per_px = 0.05, focal = 600.0 / mm_per_px;
+	json_t *s = json_object();
+	json_object_set_new(s, "format", json_string("swatch-scan/1"));
+	char id[64];
+	snprintf(id, sizeof id, "bench-point-%dx%d", g->w, g->h);
+	json_object_set_new(s, "id", json_string(id));
+	json_object_set_new(s, "color", json_string("linear"));
+	json_t *fr = json_array();
+	for (int k = 0; k < NL; k++) {
+		char file[32];
+		snprintf(file, sizeof file, "frames/light-%d.png", k);
+		json_array_append_new(fr, json_pack("{s:s, s:i, s:s}", "role", "light", "light", k, "file", file));
+	}
+	json_object_set_new(s, "frames", fr);
+	json_object_set_new(s, "mm_per_px", json_real(mm_per_px));
+	json_object_set_new(s, "camera", json_pack("{s:f}", "focal_px", focal));
+	snprintf(path, sizeof path, "%s/scan.json", pdir);
+	int rc = json_dump_file(s, path, JSON_INDENT(2));
+	json_decref(s);
+	if (rc)
+		return -1;
+	struct nl_geom geo;
+	if (nl_geom_init(&geo, g->w, g->h, focal, mm_per_px, NULL, &err)) {
+		fprintf(stderr, "solve_bench: %s\n", err.msg);
+		return -1;
+	}
+	struct calib c;
+	memset(&c, 0, sizeof c);
+	c.n = NL;
+	c.w = g->w;
+	c.h = g->h;
+	c.perspective = 1;
+	c.focal_px = focal;
+	c.point = 1;
+	c.plane_z_mm = geo.plane_z;
+	snprintf(c.sphere_from, sizeof c.sphere_from, "file");
+	snprintf(c.position_from, sizeof c.position_from, "config");
+	snprintf(c.power_from, sizeof c.power_from, "shading");
+	for (int k = 0; k < NL; k++) {
+		for (int i = 0; i < 3; i++)
+			c.lights[k].position[i] = geo.ref[i] + 500.0 * g->L[k][i];
+		c.lights[k].power = 1;
+	}
+	nl_at_ref(&c, geo.ref);
+	json_t *j = calib_to_json(&c);
+	snprintf(path, sizeof path, "%s/calib.json", pdir);
+	rc = json_dump_file(j, path, JSON_INDENT(1));
+	json_decref(j);
+	return rc ? -1 : 0;
 }
 
 static int scan_is_current(const struct gen *g, const char *dir)
@@ -620,7 +692,7 @@ struct result {
 	struct run run;
 	double decoded_bytes, floor_u16, kernel, kernel_fresh, numpy;
 	double by_kernel[PS_KERNEL_AVX512 + 1]; /* faulted-in outputs, each kernel (NAN: not here) */
-	struct stream_run st;
+	struct stream_run st, st_point; /* the scan's distant lights; point lights */
 	struct daemon_run dm, dm_unpaced; /* the camera sending at 100 MB/s; unpaced */
 	double gen_s;
 	int generated;
@@ -691,6 +763,10 @@ static void c_numpy_solve(const struct result *r, char *b, size_t n)
 static void c_st_ready(const struct result *r, char *b, size_t n)
 {
 	snprintf(b, n, r->st.ok ? "%.3f s" : "failed", r->st.ready);
+}
+static void c_stp_ready(const struct result *r, char *b, size_t n)
+{
+	snprintf(b, n, r->st_point.ok ? "%.3f s" : "failed", r->st_point.ready);
 }
 static void c_st_all(const struct result *r, char *b, size_t n)
 {
@@ -828,6 +904,12 @@ int main(int argc, char **argv)
 		snprintf(sout, sizeof sout, "%s-streamed", dir);
 		if (run_streamed(dir, sout, &r->st))
 			fprintf(stderr, "solve_bench: the streamed solve of %s failed\n", dir);
+		/* and streamed with point lights */
+		char pdir[PATH_MAX + 32], pout[PATH_MAX + 48];
+		snprintf(pdir, sizeof pdir, "%s-point", dir);
+		snprintf(pout, sizeof pout, "%s-streamed", pdir);
+		if (write_point_scan(&g, dir, pdir) || run_streamed(pdir, pout, &r->st_point))
+			fprintf(stderr, "solve_bench: the streamed point-light solve of %s failed\n", pdir);
 		/* and by swatchd itself */
 		if (run_daemon(dir, 1, &r->dm))
 			fprintf(stderr, "solve_bench: swatchd's scan of %s failed\n", dir);
@@ -974,6 +1056,7 @@ int main(int argc, char **argv)
 	row_text("export, all maps", rs, ns, c_export);
 	printf("-- streamed, as swatchd solves: frames decoded as they arrive --\n");
 	row_text("last frame -> maps ready", rs, ns, c_st_ready);
+	row_text("  with point lights", rs, ns, c_stp_ready);
 	row_text("last frame -> maps written", rs, ns, c_st_all);
 	row_text("peak RSS / decoded input", rs, ns, c_st_rss);
 	printf("-- swatchd on the mock rig: a scan of the same frames, checked and streamed --\n");
@@ -1020,6 +1103,11 @@ int main(int argc, char **argv)
 		       verdict(big->st.ready <= TARGET_STREAM_S));
 	else
 		printf("  maps within 1 s of the last frame: not measured (the streamed solve failed)\n");
+	if (big->st_point.ok)
+		printf("    with point lights:            %6.2fs  %s (the stream)\n", big->st_point.ready,
+		       verdict(big->st_point.ready <= TARGET_STREAM_S));
+	else
+		printf("    with point lights: not measured (the streamed solve failed)\n");
 	if (big->dm.ok)
 		printf("    in swatchd, camera sending:   %6.2fs  %s\n", big->dm.ready,
 		       verdict(big->dm.ready <= TARGET_STREAM_S));
