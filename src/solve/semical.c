@@ -2,6 +2,7 @@
 #include "solve/semical.h"
 
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
