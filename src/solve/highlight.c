@@ -43,10 +43,24 @@ struct hl_job {
 	struct hl_stats st[64];         /* one a worker */
 };
 
+/* A pixel's fit over all the lights in `use` (with the tables only): x, each light's
+ * residual e and their sum of squares. Every leave-one-out and leave-two-out fit follows from
+ * it and the hat matrix's entries (h_jk = a_j . P_k, P the table's pseudo-inverse), not from
+ * a fit of its own: deleting light k, the deleted residual is e_k / (1 - h_kk), the fit moves
+ * by P_k times that and the others' sum of squares drops by e_k^2 / (1 - h_kk); deleting a
+ * pair, the same with the pair's 2 x 2 block of I - H. */
+struct hl_full {
+	double x[3];
+	double e[TAB_LIGHTS];
+	double sse;
+	int cnt;
+};
+
 /* Light k's leave-one-out fit from the others in use: its prediction, the relative excess
- * of y[k] over it and the others' RMS residual; 0 when the others do not determine a fit. */
-static int loo(const struct hl_job *J, int n, uint64_t use, const double *y, int k, double *pred,
-	       double *rel, double *rms, double x[3]);
+ * of y[k] over it and the others' RMS residual; 0 when the others do not determine a fit.
+ * F: the pixel's full fit over `use` when the tables are there, else NULL. */
+static int loo(const struct hl_job *J, int n, uint64_t use, const double *y, int k, const struct hl_full *F,
+	       double *pred, double *rel, double *rms, double x[3]);
 
 /* x = M^-1 b; 0 when M is (nearly) singular, as in the solve's subsets (math/mat3.h). */
 static int solve3(const double M[3][3], const double b[3], double x[3])
@@ -89,9 +103,50 @@ static int fit(const struct hl_job *J, int n, uint64_t use, const double *y, dou
 	return cnt >= 3 && solve3(M, b, x);
 }
 
-static int loo(const struct hl_job *J, int n, uint64_t use, const double *y, int k, double *pred,
-	       double *rel, double *rms, double x[3])
+/* F over `use` from the tables; 0 when those lights do not determine a fit. */
+static int full_fit(const struct hl_job *J, int n, uint64_t use, const double *y, struct hl_full *F)
 {
+	if (!fit(J, n, use, y, F->x))
+		return 0;
+	F->sse = 0;
+	F->cnt = 0;
+	for (int j = 0; j < n; j++) {
+		F->e[j] = 0;
+		if (!(use >> j & 1))
+			continue;
+		F->e[j] = y[j] - (J->a[j][0] * F->x[0] + J->a[j][1] * F->x[1] + J->a[j][2] * F->x[2]);
+		F->sse += F->e[j] * F->e[j];
+		F->cnt++;
+	}
+	return 1;
+}
+
+/* h_jk of the fit over `use`: a_j . P_k */
+static inline double hat(const struct hl_job *J, uint64_t use, int j, int k)
+{
+	const double (*P)[TAB_LIGHTS] = J->tab[use];
+	return J->a[j][0] * P[0][k] + J->a[j][1] * P[1][k] + J->a[j][2] * P[2][k];
+}
+
+static int loo(const struct hl_job *J, int n, uint64_t use, const double *y, int k, const struct hl_full *F,
+	       double *pred, double *rel, double *rms, double x[3])
+{
+	if (F) {
+		if (!J->tab_ok[use & ~(1ull << k)])
+			return 0;
+		double d = 1 - hat(J, use, k, k);
+		if (!(d > 1e-12))
+			return 0;
+		const double (*P)[TAB_LIGHTS] = J->tab[use];
+		double ek = F->e[k] / d; /* y[k] less the others' prediction */
+		for (int i = 0; i < 3; i++)
+			x[i] = F->x[i] - P[i][k] * ek;
+		*pred = y[k] - ek;
+		*rel = ek / fmax(*pred, J->o->noise);
+		int m = F->cnt - 1;
+		*rms = m > 3 ? sqrt(fmax(F->sse - F->e[k] * ek, 0) / (m - 3)) : 0;
+		return 1;
+	}
 	if (!fit(J, n, use & ~(1ull << k), y, x))
 		return 0;
 	*pred = J->a[k][0] * x[0] + J->a[k][1] * x[1] + J->a[k][2] * x[2];
@@ -149,11 +204,15 @@ static int worst(const struct hl_job *J, int n, uint64_t use, const double *y, i
 	const struct hl_opts *o = J->o;
 	int best = -1;
 	double best_rel = 0;
+	struct hl_full F;
+	const struct hl_full *pf = J->tab && full_fit(J, n, use, y, &F) ? &F : NULL;
+	if (J->tab && !pf)
+		return -1; /* no subset of lights that do not determine a fit does */
 	for (int k = 0; k < n; k++) {
 		if (!(use >> k & 1))
 			continue;
 		double pred, rel, rms, x[3];
-		if (!loo(J, n, use, y, k, &pred, &rel, &rms, x) || !(pred > 0))
+		if (!loo(J, n, use, y, k, pf, &pred, &rel, &rms, x) || !(pred > 0))
 			continue;
 		if (mirror_rank(J, n, use, x, k) > J->rank)
 			continue;
@@ -169,6 +228,47 @@ static int worst(const struct hl_job *J, int n, uint64_t use, const double *y, i
 	return best;
 }
 
+/* The fit of the lights in use but k and j: into x, with k's and j's predictions from it and
+ * the rest's RMS residual; 0 when the rest do not determine a fit. F as for loo. */
+static int pair_fit(const struct hl_job *J, int n, uint64_t use, const double *y, int k, int j,
+		    const struct hl_full *F, double x[3], double pred[2], double *rms)
+{
+	uint64_t rest = use & ~(1ull << k | 1ull << j);
+	if (F) {
+		if (!J->tab_ok[rest])
+			return 0;
+		/* the pair's deleted residuals: (I - H_SS)^-1 e_S */
+		double A = 1 - hat(J, use, k, k), B = 1 - hat(J, use, j, j), c = hat(J, use, k, j);
+		double det = A * B - c * c;
+		if (!(det > 1e-12))
+			return 0;
+		double d0 = (B * F->e[k] + c * F->e[j]) / det, d1 = (c * F->e[k] + A * F->e[j]) / det;
+		const double (*P)[TAB_LIGHTS] = J->tab[use];
+		for (int i = 0; i < 3; i++)
+			x[i] = F->x[i] - P[i][k] * d0 - P[i][j] * d1;
+		pred[0] = y[k] - d0;
+		pred[1] = y[j] - d1;
+		int m = F->cnt - 2;
+		*rms = m > 3 ? sqrt(fmax(F->sse - (F->e[k] * d0 + F->e[j] * d1), 0) / (m - 3)) : 0;
+		return 1;
+	}
+	if (!fit(J, n, rest, y, x))
+		return 0;
+	double ss = 0;
+	int m = 0;
+	for (int i = 0; i < n; i++) {
+		if (!(rest >> i & 1))
+			continue;
+		double e = y[i] - (J->a[i][0] * x[0] + J->a[i][1] * x[1] + J->a[i][2] * x[2]);
+		ss += e * e;
+		m++;
+	}
+	*rms = m > 3 ? sqrt(ss / (m - 3)) : 0;
+	pred[0] = J->a[k][0] * x[0] + J->a[k][1] * x[1] + J->a[k][2] * x[2];
+	pred[1] = J->a[j][0] * x[0] + J->a[j][1] * x[1] + J->a[j][2] * x[2];
+	return 1;
+}
+
 /* Two lights to drop together from `use` (bits into *pair), when no one light alone stands
  * out: with two glints, each one's fit from the others still holds the other's. The pair
  * whose smaller excess over the fit of the rest (above its baseline) is largest, when both
@@ -178,29 +278,23 @@ static int worst_pair(const struct hl_job *J, int n, uint64_t use, const double 
 	const struct hl_opts *o = J->o;
 	double best_rel = 0;
 	int found = 0;
+	struct hl_full F;
+	const struct hl_full *pf = J->tab && full_fit(J, n, use, y, &F) ? &F : NULL;
+	if (J->tab && !pf)
+		return 0;
 	for (int k = 0; k < n; k++)
 		for (int j = k + 1; j < n; j++) {
 			uint64_t two = 1ull << k | 1ull << j;
 			if ((use & two) != two)
 				continue;
-			double x[3];
-			uint64_t rest = use & ~two;
-			if (!fit(J, n, rest, y, x))
+			double x[3], pr[2], rms;
+			if (!pair_fit(J, n, use, y, k, j, pf, x, pr, &rms))
 				continue;
-			double ss = 0;
-			int m = 0;
-			for (int i = 0; i < n; i++) {
-				if (!(rest >> i & 1))
-					continue;
-				double e = y[i] - (J->a[i][0] * x[0] + J->a[i][1] * x[1] + J->a[i][2] * x[2]);
-				ss += e * e;
-				m++;
-			}
-			double rms = m > 3 ? sqrt(ss / (m - 3)) : 0, lo = INFINITY, exlo = INFINITY;
+			double lo = INFINITY, exlo = INFINITY;
 			int ok = 1;
 			for (int q = 0; q < 2 && ok; q++) {
 				int i = q ? j : k;
-				double pred = J->a[i][0] * x[0] + J->a[i][1] * x[1] + J->a[i][2] * x[2];
+				double pred = pr[q];
 				if (!(pred > 0) || mirror_rank(J, n, use, x, i) > J->rank + 1) {
 					ok = 0;
 					break;
@@ -225,9 +319,13 @@ static int worst_pair(const struct hl_job *J, int n, uint64_t use, const double 
 static void tally(struct hl_job *J, int n, uint64_t use, const double *y, int px, int py)
 {
 	size_t b = (size_t)(py / J->bs) * (size_t)J->bw + (size_t)(px / J->bs);
+	struct hl_full F;
+	const struct hl_full *pf = J->tab && full_fit(J, n, use, y, &F) ? &F : NULL;
+	if (J->tab && !pf)
+		return;
 	for (int k = 0; k < n; k++) {
 		double pred, rel, rms, x[3];
-		if (!(use >> k & 1) || !loo(J, n, use, y, k, &pred, &rel, &rms, x) || !(pred > 0))
+		if (!(use >> k & 1) || !loo(J, n, use, y, k, pf, &pred, &rel, &rms, x) || !(pred > 0))
 			continue;
 		int bin = (int)floor((rel - HLO) / (HHI - HLO) * HBINS);
 		bin = bin < 0 ? 0 : bin >= HBINS ? HBINS - 1 : bin;
