@@ -68,47 +68,6 @@ static int cmp_score(const void *a, const void *b)
 	return (x < y) - (x > y);
 }
 
-/* Kasa's algebraic circle fit; 0, or -1 when degenerate. */
-static int fit_circle(const double *x, const double *y, int n, double *cx, double *cy, double *r)
-{
-	double m[3][4] = { { 0 } };
-	for (int i = 0; i < n; i++) {
-		double z = x[i] * x[i] + y[i] * y[i], row[3] = { x[i], y[i], 1 };
-		for (int a = 0; a < 3; a++) {
-			for (int b = 0; b < 3; b++)
-				m[a][b] += row[a] * row[b];
-			m[a][3] -= row[a] * z;
-		}
-	}
-	for (int c = 0; c < 3; c++) {
-		int p = c;
-		for (int r2 = c + 1; r2 < 3; r2++)
-			if (fabs(m[r2][c]) > fabs(m[p][c]))
-				p = r2;
-		if (fabs(m[p][c]) < 1e-12)
-			return -1;
-		for (int k = 0; k < 4; k++) {
-			double t = m[c][k];
-			m[c][k] = m[p][k];
-			m[p][k] = t;
-		}
-		for (int r2 = 0; r2 < 3; r2++)
-			if (r2 != c) {
-				double f = m[r2][c] / m[c][c];
-				for (int k = 0; k < 4; k++)
-					m[r2][k] -= f * m[c][k];
-			}
-	}
-	double D = m[0][3] / m[0][0], E = m[1][3] / m[1][1], F = m[2][3] / m[2][2];
-	*cx = -D / 2;
-	*cy = -E / 2;
-	double r2 = *cx * *cx + *cy * *cy - F;
-	if (!(r2 > 0))
-		return -1;
-	*r = sqrt(r2);
-	return 0;
-}
-
 /* The bright spots (4-connected, over level, at most a 500th of the frame). */
 static int bright_spots(const float *L, int w, int h, float level, struct cand *out, int max)
 {
@@ -224,7 +183,7 @@ static int robust_circle(double *ex, double *ey, int n, double hx, double hy, do
 		int i[3] = { (int)(lcg(&seed) % (unsigned)n), (int)(lcg(&seed) % (unsigned)n), (int)(lcg(&seed) % (unsigned)n) };
 		double px3[3] = { ex[i[0]], ex[i[1]], ex[i[2]] }, py3[3] = { ey[i[0]], ey[i[1]], ey[i[2]] };
 		double x, y, rr;
-		if (fit_circle(px3, py3, 3, &x, &y, &rr) || rr < rlo || rr > rhi || hypot(hx - x, hy - y) >= rr)
+		if (calib_fit_circle(px3, py3, 3, &x, &y, &rr) || rr < rlo || rr > rhi || hypot(hx - x, hy - y) >= rr)
 			continue;
 		int in = 0;
 		for (int k = 0; k < n; k++)
@@ -253,7 +212,7 @@ static int robust_circle(double *ex, double *ey, int n, double hx, double hy, do
 				m++;
 			}
 		double x, y, rr;
-		if (m < 3 || fit_circle(ix, iy, m, &x, &y, &rr))
+		if (m < 3 || calib_fit_circle(ix, iy, m, &x, &y, &rr))
 			break;
 		*cx = x;
 		*cy = y;

@@ -185,8 +185,7 @@ static float *median_lum(const struct ps_frames *f, int x0, int y0, int x1, int 
 	return m;
 }
 
-/* Kasa's algebraic circle fit to points (x, y); returns 0 or -1 when degenerate. */
-static int fit_circle(const double *px, const double *py, int n, double *cx, double *cy, double *r)
+int calib_fit_circle(const double *px, const double *py, int n, double *cx, double *cy, double *r)
 {
 	double sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0, sxz = 0, syz = 0, sz = 0;
 	for (int i = 0; i < n; i++) {
@@ -281,7 +280,7 @@ static int horizon_circle(const struct calib *c, double hc[2], double *hr)
 		px[i] = c->center[0] + du * lo;
 		py[i] = c->center[1] + dv * lo;
 	}
-	return fit_circle(px, py, 32, &hc[0], &hc[1], hr);
+	return calib_fit_circle(px, py, 32, &hc[0], &hc[1], hr);
 }
 
 /* The bead's search: what sphere_auto's steps hand each other. */
@@ -503,7 +502,7 @@ static int bead_disc(struct bead *b, double *cx_out, double *cy_out, double *r_o
 		    i2 = (int)(lcg(&seed) % (unsigned)nb_pts);
 		double px[3] = { bx[i0], bx[i1], bx[i2] }, py[3] = { by[i0], by[i1], by[i2] };
 		double cx, cy, r;
-		if (fit_circle(px, py, 3, &cx, &cy, &r) || r < 3 || r > b->half)
+		if (calib_fit_circle(px, py, 3, &cx, &cy, &r) || r < 3 || r > b->half)
 			continue;
 		/* the circle must hold the whole dark region: a bright limb (the mirrored table)
 		 * cuts into the disc, and its inner arc fits a smaller circle */
@@ -533,7 +532,7 @@ static int bead_disc(struct bead *b, double *cx_out, double *cy_out, double *r_o
 				m++;
 			}
 		nb_pts = m;
-		if (fit_circle(bx, by, m, &bcx, &bcy, &br))
+		if (calib_fit_circle(bx, by, m, &bcx, &bcy, &br))
 			break;
 	}
 	br += 0.5; /* outline pixel centres sit half a pixel inside the edge */

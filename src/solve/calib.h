@@ -61,6 +61,11 @@ int calib_find_sphere(const struct ps_frames *f, const struct scan *s, const flo
  * c->focal_px, c->w and c->h set) moved and scaled until its horizon's image is that circle.
  * Sets c's center, radius and sphere_from ("found"). */
 void calib_sphere_from_horizon(struct calib *c, double cx, double cy, double r);
+
+/* Kasa's algebraic circle fit to the n points (px, py): centre and radius; 0, or -1 when
+ * they are degenerate (collinear, fewer than three). capture/beadfind.c's one-frame bead
+ * finder shares it. */
+int calib_fit_circle(const double *px, const double *py, int n, double *cx, double *cy, double *r);
 /* With c's sphere set: each light's highlight and direction. focal_px 0 means orthographic.
  * A light with no highlight or with two is an error naming it. */
 int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, struct sw_err *err);
