@@ -348,9 +348,13 @@ int sc_fit(struct calib *c, const struct nl_geom *g, const struct ps_frames *f, 
 	int nl = c->n;
 	memset(rep, 0, sizeof *rep);
 	note[0] = '\0';
-	if (!c->point || nl < 4)
-		return sw_err_set(err, "semi-calibrated powers: need at least 4 lamps placed as points (%d, %s)", nl,
-				  c->point ? "points" : "distant");
+	if (!c->point)
+		return sw_err_set(err, "semi-calibrated powers: the lamps are not placed as points");
+	if (nl < 4) {
+		/* three lamps: any powers fit some normals exactly, nothing to tell them apart */
+		snprintf(note, notesz, "only %d lamps (it needs 4)", nl);
+		return 1;
+	}
 	if (f->n != nl || f->w != g->w || f->h != g->h)
 		return sw_err_set(err, "semi-calibrated powers: %d frames of %dx%d for %d lights of %dx%d", f->n, f->w, f->h,
 				  nl, g->w, g->h);

@@ -36,8 +36,8 @@ struct sc_report {
  * frames f inside mask (NULL all; the bead left out), and with fit_distances also their
  * distances along the rays (sigma from the eigenvalue's curvature). Returns 0 and sets c's
  * position, power, position_sigma_mm, dir and intensity (nl_at_ref at g->ref); 1 when the
- * frames cannot tell (too few usable cells, a small gap: a flat swatch), c untouched and
- * why in note; -1 with err on bad input. */
+ * frames cannot tell (fewer than 4 lamps, too few usable cells, a small gap: a flat swatch),
+ * c untouched and why in note; -1 with err on bad input. */
 int sc_fit(struct calib *c, const struct nl_geom *g, const struct ps_frames *f, const float *mask,
 	   int fit_distances, struct sc_report *rep, char *note, size_t notesz, struct sw_err *err);
 
