@@ -38,6 +38,7 @@ struct hl_job {
 	int rank;                       /* a glint's light is among the rank + 1 whose mirror
 					 * directions are nearest the normal */
 	int bs, bw, bh;                 /* block size (px) and the grid's blocks across, down */
+	int step;                       /* pass 1 tallies every step-th pixel of every step-th row */
 	uint32_t *hist;                 /* [bh][bw][n][HBINS] */
 	float *base;                    /* [bh][bw][n]: the block's median excess */
 	struct hl_stats st[64];         /* one a worker */
@@ -456,6 +457,8 @@ static void rows(void *ctx, int task, int worker)
 	int y0 = task * J->bs, y1 = y0 + J->bs > f->h ? f->h : y0 + J->bs;
 	for (size_t i = (size_t)y0 * (size_t)f->w; i < (size_t)y1 * (size_t)f->w; i++) {
 		int px = (int)(i % (size_t)f->w), py = (int)(i / (size_t)f->w);
+		if (J->pass == 1 && (px % J->step || py % J->step))
+			continue;
 		if (J->drop && J->pass == 2)
 			J->drop[i] = 0;
 		if (J->mask && !(J->mask[i] > 0.5f))
@@ -591,6 +594,9 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 		}
 	}
 	J->bs = hl_block_size(f->w, f->h);
+	/* a block's median from some 1000 of its pixels or more (a 128 px block: every 4th of
+	 * every 4th row), all of them in blocks under 64 px */
+	J->step = J->bs >= 128 ? 4 : J->bs >= 64 ? 2 : 1;
 	J->bw = (f->w + J->bs - 1) / J->bs;
 	J->bh = (f->h + J->bs - 1) / J->bs;
 	size_t nb = (size_t)J->bw * (size_t)J->bh;
