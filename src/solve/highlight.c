@@ -182,9 +182,9 @@ static int mirror_rank(const struct hl_job *J, int n, uint64_t use, const double
 	return r;
 }
 
-/* Light k's baseline excess at pixel (px, py): its blocks' medians, bilinear between the
- * blocks' centres. */
-static double baseline(const struct hl_job *J, int n, int k, int px, int py)
+/* Every light's baseline excess at pixel (px, py), into b: its blocks' medians, bilinear
+ * between the blocks' centres. */
+static void baselines(const struct hl_job *J, int n, int px, int py, double *b)
 {
 	double gx = (px + 0.5) / J->bs - 0.5, gy = (py + 0.5) / J->bs - 0.5;
 	gx = fmin(fmax(gx, 0), J->bw - 1);
@@ -192,15 +192,19 @@ static double baseline(const struct hl_job *J, int n, int k, int px, int py)
 	int x0 = (int)gx, y0 = (int)gy;
 	int x1 = x0 + 1 < J->bw ? x0 + 1 : x0, y1 = y0 + 1 < J->bh ? y0 + 1 : y0;
 	double fx = gx - x0, fy = gy - y0;
-#define B(x, y) ((double)J->base[((size_t)(y) * (size_t)J->bw + (size_t)(x)) * (size_t)n + (size_t)k])
-	return (1 - fy) * ((1 - fx) * B(x0, y0) + fx * B(x1, y0)) + fy * ((1 - fx) * B(x0, y1) + fx * B(x1, y1));
-#undef B
+	const float *b00 = J->base + ((size_t)y0 * (size_t)J->bw + (size_t)x0) * (size_t)n;
+	const float *b10 = J->base + ((size_t)y0 * (size_t)J->bw + (size_t)x1) * (size_t)n;
+	const float *b01 = J->base + ((size_t)y1 * (size_t)J->bw + (size_t)x0) * (size_t)n;
+	const float *b11 = J->base + ((size_t)y1 * (size_t)J->bw + (size_t)x1) * (size_t)n;
+	for (int k = 0; k < n; k++)
+		b[k] = (1 - fy) * ((1 - fx) * (double)b00[k] + fx * (double)b10[k]) +
+		       fy * ((1 - fx) * (double)b01[k] + fx * (double)b11[k]);
 }
 
 /* The light to drop from `use`, or -1: the one whose excess over the others' fit stands
  * furthest above its baseline, when that is more than the thresholds allow and the others
  * fit well (their RMS residual a fraction of the excess). */
-static int worst(const struct hl_job *J, int n, uint64_t use, const double *y, int px, int py)
+static int worst(const struct hl_job *J, int n, uint64_t use, const double *y, const double *base)
 {
 	const struct hl_opts *o = J->o;
 	int best = -1;
@@ -217,7 +221,7 @@ static int worst(const struct hl_job *J, int n, uint64_t use, const double *y, i
 			continue;
 		if (mirror_rank(J, n, use, x, k) > J->rank)
 			continue;
-		rel -= baseline(J, n, k, px, py);
+		rel -= base[k];
 		double ex = rel * pred;
 		if (!(ex > o->excess * pred + o->noise) || !(rms <= o->fit * ex))
 			continue;
@@ -274,7 +278,8 @@ static int pair_fit(const struct hl_job *J, int n, uint64_t use, const double *y
  * out: with two glints, each one's fit from the others still holds the other's. The pair
  * whose smaller excess over the fit of the rest (above its baseline) is largest, when both
  * pass the thresholds and the rest fit well. Returns 1 when found. */
-static int worst_pair(const struct hl_job *J, int n, uint64_t use, const double *y, int px, int py, uint64_t *pair)
+static int worst_pair(const struct hl_job *J, int n, uint64_t use, const double *y, const double *base,
+		      uint64_t *pair)
 {
 	const struct hl_opts *o = J->o;
 	double best_rel = 0;
@@ -300,7 +305,7 @@ static int worst_pair(const struct hl_job *J, int n, uint64_t use, const double 
 					ok = 0;
 					break;
 				}
-				double rel = (y[i] - pred) / fmax(pred, o->noise) - baseline(J, n, i, px, py);
+				double rel = (y[i] - pred) / fmax(pred, o->noise) - base[i];
 				double ex = rel * pred;
 				if (!(ex > o->excess * pred + o->noise))
 					ok = 0;
@@ -473,12 +478,14 @@ static void rows(void *ctx, int task, int worker)
 			continue;
 		}
 		st->pixels++;
+		double base[SCAN_MAX_LIGHTS];
+		baselines(J, n, px, py, base);
 		uint64_t dropped = 0;
 		int nd = 0;
 		/* a drop leaves at least four lights: the rest's fit must have a residual to be
 		 * judged by (three always fit exactly) */
 		while (nd < o->max_drop && cnt > 4) {
-			int k = worst(J, n, use, y, px, py);
+			int k = worst(J, n, use, y, base);
 			uint64_t two;
 			if (k >= 0) {
 				use &= ~(1ull << k);
@@ -488,7 +495,7 @@ static void rows(void *ctx, int task, int worker)
 				continue;
 			}
 			/* no single glint: two at once */
-			if (nd == 0 && o->max_drop >= 2 && cnt >= 6 && worst_pair(J, n, use, y, px, py, &two)) {
+			if (nd == 0 && o->max_drop >= 2 && cnt >= 6 && worst_pair(J, n, use, y, base, &two)) {
 				use &= ~two;
 				dropped |= two;
 				cnt -= 2;
