@@ -118,6 +118,31 @@ void *par_alloc_big(size_t n)
 	return p;
 }
 
+#define PREFAULT_BLOCK ((size_t)32 << 20)
+
+struct prefault_job {
+	volatile char *p;
+	size_t n;
+};
+
+static void prefault_block(void *ctx, int block, int worker)
+{
+	(void)worker;
+	const struct prefault_job *j = ctx;
+	size_t a = (size_t)block * PREFAULT_BLOCK, b = a + PREFAULT_BLOCK < j->n ? a + PREFAULT_BLOCK : j->n;
+	for (size_t i = a; i < b; i += 4096)
+		j->p[i] = 0;
+}
+
+void par_prefault(void *p, size_t n, int threads)
+{
+	if (!p || !n)
+		return;
+	struct prefault_job j = { p, n };
+	size_t blocks = (n + PREFAULT_BLOCK - 1) / PREFAULT_BLOCK;
+	par_for(threads, blocks > INT32_MAX ? INT32_MAX : (int)blocks, &j, prefault_block);
+}
+
 int par_img_alloc(struct img *im, int w, int h, int c, struct sw_err *err)
 {
 	memset(im, 0, sizeof *im);

@@ -49,6 +49,10 @@ int par_for_err(int threads, int blocks, void *ctx,
  * with huge pages advised, so that filling it costs few page faults. NULL when memory is
  * short or n is 0. Release with free(). */
 void *par_alloc_big(size_t n);
+/* Writes a byte of every page of [p, p + n) over par_threads(threads) threads, so that the
+ * kernel maps and zeroes them there, not in whichever loop touches them first. First touch
+ * is what a fresh buffer costs: on a 2-core VM 2.7 s a GiB from one thread, 1.6 s from two. */
+void par_prefault(void *p, size_t n, int threads);
 /* An F32 image of w x h x c from par_alloc_big (not zeroed; img_free releases it). Returns 0,
  * or -1 with err (dimensions, out of memory). */
 int par_img_alloc(struct img *im, int w, int h, int c, struct sw_err *err);

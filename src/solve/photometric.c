@@ -422,13 +422,6 @@ static double hist_quantile(const double *hist, double total, double q)
 }
 
 /* Touches every page of n bytes (4 KiB apart: right for small pages and huge ones). */
-static void prefault(void *data, size_t n)
-{
-	volatile char *c = data;
-	for (size_t i = 0; i < n; i += 4096)
-		c[i] = 0;
-}
-
 int ps_outputs_alloc(int w, int h, struct img *normal, struct img *albedo, struct img *conf,
 		     int fault_in, struct sw_err *err)
 {
@@ -443,9 +436,9 @@ int ps_outputs_alloc(int w, int h, struct img *normal, struct img *albedo, struc
 		return -1;
 	}
 	if (fault_in) {
-		prefault(normal->data, img_bytes(normal));
-		prefault(albedo->data, img_bytes(albedo));
-		prefault(conf->data, img_bytes(conf));
+		par_prefault(normal->data, img_bytes(normal), 0);
+		par_prefault(albedo->data, img_bytes(albedo), 0);
+		par_prefault(conf->data, img_bytes(conf), 0);
 	}
 	return 0;
 }
