@@ -162,7 +162,8 @@ static void eig_sym(int n, double A[SCAN_MAX_LIGHTS][SCAN_MAX_LIGHTS], double ev
 		for (int k = 0; k < n; k++)
 			W[k][i] = V[k][idx[i]];
 	}
-	memcpy(V, W, sizeof W);
+	for (int k = 0; k < n; k++)
+		memcpy(V[k], W[k], (size_t)n * sizeof W[k][0]);
 }
 
 /* Q at the lamps' places t (along their rays): its two smallest eigenvalues (per cell), the
