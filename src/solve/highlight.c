@@ -1,10 +1,13 @@
 /* highlight.c: the highlight-rejecting pass over the photometric solve (highlight.h). Per
- * pixel, in double: each usable light's leave-one-out fit from the others (a 3 x 3 solve),
- * and that light's relative excess over the fit's prediction. The lights' directions and
- * powers are never exact (near lights, a bead's parallax, a flat field), so that excess has
- * a smooth part that is model error, not glints: a first pass takes, per light, the median
- * excess over blocks of the image (a histogram each), and a sample is a glint only when its
- * excess is that far above its block's (bilinear between block centres). */
+ * pixel, in double: each usable light's leave-one-out fit from the others, and that light's
+ * relative excess over the fit's prediction. With up to eight lights every subset's
+ * pseudo-inverse is tabled once, and every leave-one-out (and leave-two-out) fit follows
+ * from the pixel's one fit over all its lights (struct hl_full); with more, each fit solves
+ * its own 3 x 3 system. The lights' directions and powers are never exact (near lights, a
+ * bead's parallax, a flat field), so that excess has a smooth part that is model error, not
+ * glints: a first pass takes, per light, the median excess over blocks of the image (a
+ * histogram each, from a sample of the block's pixels in big frames), and a sample is a glint
+ * only when its excess is that far above its block's (bilinear between block centres). */
 #include "solve/highlight.h"
 
 #include <math.h>
