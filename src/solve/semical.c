@@ -166,6 +166,27 @@ static void eig_sym(int n, double A[SCAN_MAX_LIGHTS][SCAN_MAX_LIGHTS], double ev
 		memcpy(V[k], W[k], (size_t)n * sizeof W[k][0]);
 }
 
+/* The cell at X's light vectors from lamps P (each scaled by s2 / its distance cubed: the
+ * inverse square and the direction, relative to the swatch's centre), the inverse of their
+ * Gram matrix and |z|^2; 0 when the lights do not determine a normal or z is all 0. */
+static int cell_lights(int nl, const double (*P)[3], const double *s2, const double X[3], const double *z,
+		       double (*L)[3], double Gi[3][3], double *zz)
+{
+	double G[3][3] = { { 0 } };
+	*zz = 0;
+	for (int k = 0; k < nl; k++) {
+		double v[3] = { P[k][0] - X[0], P[k][1] - X[1], P[k][2] - X[2] };
+		double d2 = dot3(v, v), s = s2[k] / (d2 * sqrt(d2));
+		for (int i = 0; i < 3; i++)
+			L[k][i] = v[i] * s;
+		for (int i = 0; i < 3; i++)
+			for (int j = 0; j < 3; j++)
+				G[i][j] += L[k][i] * L[k][j];
+		*zz += z[k] * z[k];
+	}
+	return mat3_inverse(G, Gi) && *zz > 0;
+}
+
 /* Q at the lamps' places t (along their rays): its two smallest eigenvalues (per cell), the
  * smallest's eigenvector d (sum 1 when it can be signed so), and each cell's residual
  * under d in cl.r. Returns ev0, or INFINITY when no cell counts. */
@@ -185,20 +206,9 @@ static double q_eval(struct sc_ctx *S, const double *t, double *ev1, double *d)
 	for (int p = 0; p < cl->n; p++) {
 		if (!(cl->w[p] > 0))
 			continue;
-		double L[SCAN_MAX_LIGHTS][3], G[3][3] = { { 0 } }, Gi[3][3];
+		double L[SCAN_MAX_LIGHTS][3], Gi[3][3], zz;
 		const double *z = cl->z + (size_t)p * (size_t)nl;
-		double zz = 0;
-		for (int k = 0; k < nl; k++) {
-			double v[3] = { P[k][0] - cl->X[p][0], P[k][1] - cl->X[p][1], P[k][2] - cl->X[p][2] };
-			double d2 = dot3(v, v), s = s2[k] / (d2 * sqrt(d2));
-			for (int i = 0; i < 3; i++)
-				L[k][i] = v[i] * s;
-			for (int i = 0; i < 3; i++)
-				for (int j = 0; j < 3; j++)
-					G[i][j] += L[k][i] * L[k][j];
-			zz += z[k] * z[k];
-		}
-		if (!mat3_inverse(G, Gi) || !(zz > 0))
+		if (!cell_lights(nl, P, s2, cl->X[p], z, L, Gi, &zz))
 			continue;
 		double GL[SCAN_MAX_LIGHTS][3];
 		for (int k = 0; k < nl; k++)
@@ -231,22 +241,13 @@ static double q_eval(struct sc_ctx *S, const double *t, double *ev1, double *d)
 	/* each cell's residual under d: |(I - P_p) diag(z) d|^2 / |z|^2 */
 	for (int p = 0; p < cl->n; p++) {
 		const double *z = cl->z + (size_t)p * (size_t)nl;
-		double L[SCAN_MAX_LIGHTS][3], G[3][3] = { { 0 } }, Gi[3][3], y[SCAN_MAX_LIGHTS], zz = 0;
-		for (int k = 0; k < nl; k++) {
-			double v[3] = { P[k][0] - cl->X[p][0], P[k][1] - cl->X[p][1], P[k][2] - cl->X[p][2] };
-			double d2 = dot3(v, v), s = s2[k] / (d2 * sqrt(d2));
-			for (int i = 0; i < 3; i++)
-				L[k][i] = v[i] * s;
-			for (int i = 0; i < 3; i++)
-				for (int j = 0; j < 3; j++)
-					G[i][j] += L[k][i] * L[k][j];
-			y[k] = z[k] * d[k];
-			zz += z[k] * z[k];
-		}
-		if (!mat3_inverse(G, Gi) || !(zz > 0)) {
+		double L[SCAN_MAX_LIGHTS][3], Gi[3][3], y[SCAN_MAX_LIGHTS], zz;
+		if (!cell_lights(nl, P, s2, cl->X[p], z, L, Gi, &zz)) {
 			cl->r[p] = INFINITY;
 			continue;
 		}
+		for (int k = 0; k < nl; k++)
+			y[k] = z[k] * d[k];
 		double Ly[3] = { 0, 0, 0 }, b[3];
 		for (int k = 0; k < nl; k++)
 			for (int i = 0; i < 3; i++)
