@@ -478,7 +478,7 @@ static void stream_child(const char *scandir, const char *outdir, int fd)
 	o.preview = 0;
 	o.outdir = outdir;
 	struct ps_stream *st = ps_stream_new(s.nlights, scan_role_frame(&s, ROLE_DARK, BACKDROP_NONE) != NULL,
-					     s.srgb, o.saturation, &err);
+					     s.srgb, o.saturation, 0, &err);
 	if (!st)
 		goto fail;
 	double t_last = 0;

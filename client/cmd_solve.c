@@ -44,6 +44,9 @@ static void usage(FILE *f)
 		"  --tile-size PX         the tile's side in pixels (overrides solve.tile_px and the\n"
 		"                         repeat found; the border match still adjusts it a little)\n"
 		"  --formats LIST         files of each full-frame map: png (default) or png,exr\n"
+		"  --raw-half             develop RAW frames at half size (solve.raw_half): a pixel\n"
+		"                         a 2x2 Bayer quad, maps half as wide and high, mm_per_px\n"
+		"                         doubled; --sigma, --focal, --tile-size stay full-frame px\n"
 		"  -q, --quiet            print nothing on success\n");
 }
 
@@ -82,7 +85,7 @@ int cmd_solve(int argc, char **argv)
 		{ "tile-size", required_argument, 0, 'z' },
 		{ "formats", required_argument, 0, 'E' },
 		{ "no-highlights", no_argument, 0, 'H' }, { "no-lobe", no_argument, 0, 'L' },
-		{ "lobe", no_argument, 0, 'B' },
+		{ "lobe", no_argument, 0, 'B' }, { "raw-half", no_argument, 0, 'R' },
 		{ "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
 	};
 	struct solve_opts o;
@@ -107,6 +110,7 @@ int cmd_solve(int argc, char **argv)
 		case 'H': o.highlights = 0; break;
 		case 'L': o.lobe = 0; break;
 		case 'B': o.lobe = 1; break;
+		case 'R': o.raw_half = 1; break;
 		case 'g':
 			if (arg_number(optarg, 0, 1e5, &o.flatten_sigma))
 				goto bad;

@@ -136,7 +136,7 @@ int camfile_write(const char *dir, const struct seq_shot *shot, const struct cam
 	return 0;
 }
 
-int camfile_decode(const char *dir, const char *rel, const struct cam_file *f, struct img *out,
+int camfile_decode(const char *dir, const char *rel, const struct cam_file *f, int raw_half, struct img *out,
 		   struct img_meta *meta, struct sw_err *err)
 {
 	char ext[8];
@@ -147,6 +147,10 @@ int camfile_decode(const char *dir, const char *rel, const struct cam_file *f, s
 		char path[PATH_MAX];
 		if (sw_path_join(path, sizeof path, dir, rel))
 			return sw_err_set(err, "path too long");
+		if (camfile_is_raw(ext)) {
+			memset(out, 0, sizeof *out);
+			return img_load_raw_opts(path, out, meta, 0, raw_half, err);
+		}
 		return img_load(path, out, meta, err);
 	}
 	return img_decode(f->data, f->size, rel, out, err);

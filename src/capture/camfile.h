@@ -38,8 +38,9 @@ int camfile_write(const char *dir, const struct seq_shot *shot, const struct cam
 		  json_t **also, struct sw_err *err);
 
 /* Decodes the frame file f saved as rel in dir: from its bytes, or from the file for a RAW
- * (developed by LibRaw: meta->raw says so) or when the bytes are gone. meta may be NULL. */
-int camfile_decode(const char *dir, const char *rel, const struct cam_file *f, struct img *out,
+ * (developed by LibRaw, at half size when raw_half: meta->raw and meta->half say so) or when
+ * the bytes are gone. meta may be NULL. */
+int camfile_decode(const char *dir, const char *rel, const struct cam_file *f, int raw_half, struct img *out,
 		   struct img_meta *meta, struct sw_err *err);
 
 #endif

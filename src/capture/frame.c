@@ -77,7 +77,8 @@ static struct ps_stream *stream_for(struct seq *q, int srgb)
 		return NULL;
 	if (!q->stream) {
 		struct sw_err e = { { 0 }, 0 };
-		q->stream = ps_stream_new(q->nlights, q->o.dark_frame, srgb, q->o.solve_opts.saturation, &e);
+		q->stream = ps_stream_new(q->nlights, q->o.dark_frame, srgb, q->o.solve_opts.saturation,
+					  q->o.solve_opts.raw_half, &e);
 		if (!q->stream) {
 			LOG_W("scan %s: %s: the solve will read the frames from disk", q->res.id, e.msg);
 			q->stream_off = 1;
@@ -221,7 +222,10 @@ static void check_frame(struct seq_frame *f)
 		return;
 	}
 	struct img im = { 0 };
-	if (camfile_decode(f->target->dir, f->rel, &f->cap.files[camfile_primary(&f->cap)], &im, &f->meta, &f->err)) {
+	/* a RAW is developed here once, for the check and the solve: at half size when the solve
+	 * wants it so (solve.raw_half), the white card's too (its frames must match the scan's) */
+	if (camfile_decode(f->target->dir, f->rel, &f->cap.files[camfile_primary(&f->cap)], q->o.solve_opts.raw_half,
+			   &im, &f->meta, &f->err)) {
 		sw_err_prefix(&f->err, "%s: the downloaded file is not a usable image", f->what);
 		snprintf(f->code, sizeof f->code, "frame");
 		f->rc = -1;

@@ -71,6 +71,11 @@ static int is_raw_ext(const char *ext)
 	return 0;
 }
 
+int img_is_raw_name(const char *path)
+{
+	return is_raw_ext(ext_of(path));
+}
+
 /* A fresh RGB image from a file's bytes: our PNG decoder and libjpeg-turbo first, OpenCV for
  * what they decline. */
 static int decode_rgb(const void *buf, size_t len, const char *name, struct img *out, struct sw_err *err)
@@ -127,7 +132,7 @@ int img_reader_decode(struct img_reader *r, const char *path, struct img_meta *m
 		memset(meta, 0, sizeof *meta);
 	r->bgr = 0;
 	if (is_raw_ext(ext_of(path))) /* into the last frame's buffer */
-		return img_load_raw_into_threads(path, &r->im, meta, r->raw_threads, err);
+		return img_load_raw_opts(path, &r->im, meta, r->raw_threads, r->raw_half, err);
 	/* into the last image's buffer when it fits: no fresh pages, no copy */
 	int rc = pngdec_decode_into(r->file, r->len, path, &r->im, 0, 0, err);
 	if (rc == PNGDEC_DECLINED)

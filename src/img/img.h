@@ -26,6 +26,7 @@ struct img {
 /* What a file told about itself. */
 struct img_meta {
 	int raw;              /* 1 when decoded by LibRaw (linear, camera white balance) */
+	int half;             /* 1 when LibRaw developed it at half size (one pixel a 2x2 Bayer quad) */
 	int bits;             /* bits per sample in the file (8, 16, 32) */
 	double focal_mm;      /* EXIF focal length, 0 when unknown */
 	double exposure_s;    /* EXIF exposure time, 0 when unknown */
@@ -47,6 +48,8 @@ int img_copy(const struct img *src, struct img *dst, struct sw_err *err);
 /* Loads any supported file; meta may be NULL. RAW files (by extension: CR2, CR3, NEF, ARW,
  * DNG, RAF, ORF, RW2, PEF, SRW) go through LibRaw. Returns 0, or -1 with err naming path. */
 int img_load(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err);
+/* 1 when img_load takes path for a RAW file (its extension), else 0. */
+int img_is_raw_name(const char *path);
 /* Buffers kept across loads of many images of one size (a scan's frames): the file's bytes
  * and the decoded samples land in the same memory each time, so a frame costs no fresh pages
  * and no copies. */
@@ -59,6 +62,8 @@ struct img_reader {
 	int bgr;              /* 1: im's first three channels are B, G, R; 0: R, G, B (or gray) */
 	int raw_threads;      /* a RAW develop's OpenMP threads (LibRaw's): 0 LibRaw's default (every
 			       * core), 1 when frames develop side by side on every core already */
+	int raw_half;         /* 1: a RAW file is developed at half size (img_load_raw_opts); other
+			       * files are decoded as they are */
 };
 /* Loads path into r->im (as img_load does, but channel order per r->bgr). */
 int img_reader_load(struct img_reader *r, const char *path, struct img_meta *meta, struct sw_err *err);
@@ -80,6 +85,10 @@ int img_load_raw_into(const char *path, struct img *out, struct img_meta *meta, 
  * every core), for this call on this thread only. */
 int img_load_raw_into_threads(const char *path, struct img *out, struct img_meta *meta, int threads,
 			      struct sw_err *err);
+/* The same, at half size when half is 1: LibRaw's half_size, one RGB pixel for each 2x2 Bayer
+ * quad and no demosaic (floor(w/2) x floor(h/2) of the sensor's grid; meta->half says so). */
+int img_load_raw_opts(const char *path, struct img *out, struct img_meta *meta, int threads, int half,
+		      struct sw_err *err);
 
 /* Writes PNG: U8 or U16 as they are; F32 is clamped to [0,1] and written 16-bit. level is the
  * zlib level 0..9 (-1 default). Atomic (temporary file + rename). */

@@ -7,8 +7,10 @@
  * frame of this size (a scan's frames), so a frame costs no fresh pages there. A file whose
  * data ends short or is corrupt (LibRaw's data error, which it would only print) is an error
  * naming it. LibRaw's OpenMP parts run on as many threads as the caller says (frames that
- * develop side by side: one each). C++ only for LibRaw's class (its C API has no copy into a
- * given buffer); every exception stops at this border. */
+ * develop side by side: one each). On request (solve.raw_half) the develop is LibRaw's half
+ * size: one RGB pixel for each 2x2 Bayer quad, its own samples scaled, no demosaic at all (the
+ * image half as wide and half as high, a quarter of the pixels). C++ only for LibRaw's class
+ * (its C API has no copy into a given buffer); every exception stops at this border. */
 #include <libraw/libraw.h>
 #include <omp.h>
 
@@ -34,7 +36,7 @@ void on_data_error(void *data, const char *file, const int offset)
 	t->seen = 1;
 }
 
-int develop(LibRaw &lr, const char *path, struct img *out, struct img_meta *meta, struct sw_err *err)
+int develop(LibRaw &lr, const char *path, struct img *out, struct img_meta *meta, int half, struct sw_err *err)
 {
 	raw_trouble trouble = { 0, 0 };
 	lr.set_dataerror_handler(on_data_error, &trouble);
@@ -50,6 +52,7 @@ int develop(LibRaw &lr, const char *path, struct img *out, struct img_meta *meta
 	p.output_color = 1;     /* sRGB primaries, linear */
 	p.user_flip = 0;        /* keep the sensor's orientation: frames must align */
 	p.user_qual = 0;        /* bilinear demosaic */
+	p.half_size = half ? 1 : 0; /* one pixel a Bayer quad: no demosaic */
 	if ((rc = lr.unpack()) != LIBRAW_SUCCESS)
 		return sw_err_set(err, "%s: cannot unpack RAW data: %s", path, libraw_strerror(rc));
 	if (trouble.seen) {
@@ -81,6 +84,7 @@ int develop(LibRaw &lr, const char *path, struct img *out, struct img_meta *meta
 	}
 	if (meta) {
 		meta->raw = 1;
+		meta->half = half ? 1 : 0;
 		meta->bits = 16;
 		meta->focal_mm = lr.imgdata.other.focal_len;
 		meta->exposure_s = lr.imgdata.other.shutter;
@@ -111,15 +115,15 @@ struct omp_threads {
 
 } // namespace
 
-extern "C" int img_load_raw_into_threads(const char *path, struct img *out, struct img_meta *meta, int threads,
-					 struct sw_err *err)
+extern "C" int img_load_raw_opts(const char *path, struct img *out, struct img_meta *meta, int threads, int half,
+				 struct sw_err *err)
 {
 	try {
 		omp_threads team(threads);
 		LibRaw *lr = new (std::nothrow) LibRaw(0);
 		if (!lr)
 			return sw_err_set(err, "%s: cannot initialise LibRaw", path);
-		int rc = develop(*lr, path, out, meta, err);
+		int rc = develop(*lr, path, out, meta, half, err);
 		delete lr;
 		return rc ? -1 : 0;
 	} catch (const std::bad_alloc &) {
@@ -127,6 +131,12 @@ extern "C" int img_load_raw_into_threads(const char *path, struct img *out, stru
 	} catch (...) {
 		return sw_err_set(err, "%s: LibRaw failed on the file", path);
 	}
+}
+
+extern "C" int img_load_raw_into_threads(const char *path, struct img *out, struct img_meta *meta, int threads,
+					 struct sw_err *err)
+{
+	return img_load_raw_opts(path, out, meta, threads, 0, err);
 }
 
 extern "C" int img_load_raw_into(const char *path, struct img *out, struct img_meta *meta, struct sw_err *err)

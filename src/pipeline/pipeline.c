@@ -50,6 +50,7 @@ void solve_opts_from_config(struct solve_opts *o, const struct sw_config *cfg)
 	o->tile = cfg_bool(cfg, "solve.tile");
 	o->tile_mm = cfg_dbl(cfg, "solve.tile_mm");
 	o->tile_px = (int)cfg_int(cfg, "solve.tile_px");
+	o->raw_half = cfg_bool(cfg, "solve.raw_half");
 	o->roughness = cfg_dbl(cfg, "solve.roughness");
 	o->threads = (int)cfg_int(cfg, "solve.threads");
 	o->preview = cfg_bool(cfg, "solve.preview");
@@ -175,8 +176,8 @@ static double pick_focal(const struct scan *s, const struct ps_frames *f, const 
 
 /* The white card's scan named by s's flatfield: its frames (n of w x h) and its mask (NULL
  * when it has none); dir receives its folder. */
-static int flatfield_frames(const struct scan *s, double saturation, int n, int w, int h, struct ps_frames *wf,
-			    float **wmask, char *dir, size_t dirsz, struct sw_err *err)
+static int flatfield_frames(const struct scan *s, double saturation, int n, int w, int h, int half,
+			    struct ps_frames *wf, float **wmask, char *dir, size_t dirsz, struct sw_err *err)
 {
 	if (wmask)
 		*wmask = NULL;
@@ -187,7 +188,8 @@ static int flatfield_frames(const struct scan *s, double saturation, int n, int 
 	struct scan ws;
 	if (scan_load(dir, &ws, 0, err))
 		return sw_err_prefix(err, "flatfield");
-	if (frames_load(&ws, saturation, wf, err)) {
+	/* the card's RAW frames at the size the scan's were developed at */
+	if (frames_load_opts(&ws, saturation, 0, half && frames_all_raw(&ws), wf, err)) {
 		scan_free(&ws);
 		return sw_err_prefix(err, "flatfield %s", dir);
 	}
@@ -222,7 +224,7 @@ static int place_lights(const struct scan *s, const struct ps_frames *f, const f
 		struct ps_frames wf;
 		float *wmask;
 		char dir[PATH_MAX];
-		if (flatfield_frames(s, o ? o->saturation : 0.98, f->n, f->w, f->h, &wf, &wmask, dir, sizeof dir, err))
+		if (flatfield_frames(s, o ? o->saturation : 0.98, f->n, f->w, f->h, f->half, &wf, &wmask, dir, sizeof dir, err))
 			return -1;
 		fo.from = "white card";
 		int rc = nl_place_lights(c, &g, &wf, wmask, &fo, err);
@@ -325,7 +327,7 @@ static int load_flatfield(const struct scan *s, const struct ps_frames *f, struc
 {
 	char dir[PATH_MAX];
 	struct ps_frames wf;
-	if (flatfield_frames(s, saturation, f->n, f->w, f->h, &wf, NULL, dir, sizeof dir, err))
+	if (flatfield_frames(s, saturation, f->n, f->w, f->h, f->half, &wf, NULL, dir, sizeof dir, err))
 		return -1;
 	int rc = -1;
 	size_t np = (size_t)f->w * (size_t)f->h;
@@ -404,7 +406,9 @@ static json_t *lights_json(const struct ps_lights *L, const struct calib *c)
 /* One solve in progress: what the stages hand each other. */
 struct solve_run {
 	const char *scandir;
-	const struct solve_opts *o;
+	const struct solve_opts *o;  /* the caller's, or o_half */
+	struct solve_opts o_half;    /* solve.raw_half: the options in pixels halved */
+	int half;                    /* the RAW frames developed at half size */
 	struct stage_plan plan;
 	struct scan s;
 	int have_scan;
@@ -422,6 +426,61 @@ struct solve_run {
 	char mj_path[PATH_MAX + 16];
 	json_t *mj, *inputs, *timings, *warnings;
 };
+
+/* Full-frame pixel coordinates (pixel centres at integers) on the half-size grid, where pixel
+ * j covers the full frame's pixels 2j and 2j + 1. */
+static double half_coord(double v)
+{
+	return (v - 0.5) / 2.0;
+}
+
+/* The frames were developed at half size: every length in the scan's pixels halves (focal
+ * length, the sphere), mm_per_px doubles, and the options given in pixels halve (tile_px,
+ * flatten_sigma, camera.focal_px), so that the maps describe the same swatch in mm. */
+static void halve_run(struct solve_run *r)
+{
+	r->half = 1;
+	struct scan *s = &r->s;
+	if (s->focal_px > 0)
+		s->focal_px /= 2.0;
+	if (s->mm_per_px > 0)
+		s->mm_per_px *= 2.0;
+	if (s->has_sphere) {
+		s->sphere_center[0] = half_coord(s->sphere_center[0]);
+		s->sphere_center[1] = half_coord(s->sphere_center[1]);
+		s->sphere_radius /= 2.0;
+	}
+	r->o_half = *r->o;
+	struct solve_opts *h = &r->o_half;
+	if (h->tile_px > 0)
+		h->tile_px = h->tile_px / 2 > 1 ? h->tile_px / 2 : 1;
+	if (h->flatten_sigma > 0)
+		h->flatten_sigma /= 2.0;
+	if (h->focal_px > 0)
+		h->focal_px /= 2.0;
+	r->o = h;
+}
+
+/* A calib.json made on full-size frames, for frames developed at half size: its circle, its
+ * highlights, its focal length and its frame on the half grid (positions in mm stay). */
+static void halve_calib(struct calib *c, int w, int h)
+{
+	if (c->w == w && c->h == h)
+		return; /* made on half-size frames already */
+	c->center[0] = half_coord(c->center[0]);
+	c->center[1] = half_coord(c->center[1]);
+	c->radius /= 2.0;
+	c->focal_px /= 2.0;
+	for (int k = 0; k < c->n; k++) {
+		double *hl = c->lights[k].highlight;
+		if (hl[0] != 0 || hl[1] != 0) {
+			hl[0] = half_coord(hl[0]);
+			hl[1] = half_coord(hl[1]);
+		}
+	}
+	c->w = w;
+	c->h = h;
+}
 
 /* load: the manifest, the frames (from the capture's stream when they match, else from disk),
  * the mask and the outputs; material.json's inputs. Makes the plan, so reports itself. */
@@ -441,15 +500,23 @@ static int st_load(struct solve_run *r, struct sw_err *err)
 		snprintf(r->outdir, sizeof r->outdir, "%s/material", r->scandir);
 	snprintf(r->mj_path, sizeof r->mj_path, "%s/material.json", r->outdir);
 	int has_dark = scan_role_frame(&r->s, ROLE_DARK, BACKDROP_NONE) != NULL;
+	/* solve.raw_half: RAW frames developed at half size (one pixel a Bayer quad) */
+	int half = o->raw_half && frames_all_raw(&r->s);
+	if (o->raw_half && !half)
+		json_array_append_new(r->warnings, json_string("solve.raw_half: the scan's frames are not all RAW "
+							       "files: solved at their full size"));
 	struct solve_prepared *prep = o->prepared;
 	r->streamed = prep && prep->f.n == r->s.nlights && frames_complete(&prep->f, has_dark) &&
-		      prep->f.saturation == o->saturation;
+		      prep->f.saturation == o->saturation && prep->f.half == half;
 	if (r->streamed) {
 		r->f = prep->f;
 		memset(&prep->f, 0, sizeof prep->f);
-	} else if (frames_load(&r->s, o->saturation, &r->f, err)) {
+	} else if (frames_load_opts(&r->s, o->saturation, 0, half, &r->f, err)) {
 		return sw_err_prefix(err, "load");
 	}
+	if (r->f.half)
+		halve_run(r);
+	o = r->o;
 	if (r->s.mask[0] && frames_load_mask(&r->s, r->s.mask, r->f.w, r->f.h, &r->mask, err))
 		return sw_err_prefix(err, "load");
 	/* the outputs: faulted in while capturing (streamed), else now, so that the solve pays
@@ -476,6 +543,7 @@ static int st_load(struct solve_run *r, struct sw_err *err)
 	json_object_set_new(r->inputs, "size", sw_json_vec(size, 2));
 	json_object_set_new(r->inputs, "dark", json_boolean(r->f.dark_present));
 	json_object_set_new(r->inputs, "streamed", json_boolean(r->streamed));
+	json_object_set_new(r->inputs, "raw_half", json_boolean(r->half));
 	json_object_set_new(r->inputs, "mask", s->mask[0] ? json_string(s->mask) : json_null());
 	if (s->mm_per_px > 0)
 		json_object_set_new(r->inputs, "mm_per_px", json_real(s->mm_per_px));
@@ -509,6 +577,8 @@ static int st_calibrate(struct solve_run *r, struct sw_err *err)
 			r->L.intensity[k] = 1.0;
 		}
 	} else if (src == LIGHTSRC_FILE || src == LIGHTSRC_FOUND) {
+		if (r->half)
+			halve_calib(c, f->w, f->h);
 		snprintf(from_buf, sizeof from_buf, "calib.json %s", calib_path);
 		lights_from = from_buf;
 		r->have_sphere = c->radius > 0;
@@ -592,7 +662,7 @@ static int near_calibrate(struct solve_run *r, struct sw_err *err)
 		float *wmask;
 		char dir[PATH_MAX];
 		double irr[SCAN_MAX_LIGHTS];
-		if (flatfield_frames(s, r->o->saturation, f->n, f->w, f->h, &wf, &wmask, dir, sizeof dir, err))
+		if (flatfield_frames(s, r->o->saturation, f->n, f->w, f->h, f->half, &wf, &wmask, dir, sizeof dir, err))
 			return -1;
 		int rc = nl_card_residual(c, &r->g, &wf, wmask, &r->gain, irr, err);
 		free(wmask);

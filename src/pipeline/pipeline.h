@@ -27,6 +27,11 @@ struct solve_opts {
 	int tile;                  /* solve.tile */
 	double tile_mm;            /* solve.tile_mm, 0 find */
 	int tile_px;               /* solve.tile_px, 0 find */
+	int raw_half;              /* solve.raw_half: RAW frames developed at half size (LibRaw's
+	                            * half_size, one pixel a 2x2 Bayer quad): maps of half the
+	                            * frames' width and height, mm_per_px doubled; lengths given in
+	                            * pixels (tile_px, flatten_sigma, focal_px, the scan's sphere, a
+	                            * calib.json's) are the full frames' and halved */
 	double roughness;          /* solve.roughness */
 	int threads;               /* solve.threads, 0 all cores */
 	int preview;               /* solve.preview */

@@ -34,6 +34,7 @@ struct ps_stream {
 	int failed;
 	struct sw_err err;   /* the first failure */
 	int outputs_asked;   /* ps_stream_decode queued the outputs' allocation */
+	int raw_half;        /* RAW files read from their path are developed at half size */
 };
 
 static void fail(struct ps_stream *s, const struct sw_err *e)
@@ -49,6 +50,7 @@ static void *run(void *arg)
 {
 	struct ps_stream *s = arg;
 	struct img_reader r = { 0 };
+	r.raw_half = s->raw_half;
 	for (;;) {
 		pthread_mutex_lock(&s->lock);
 		while (!s->head && !s->stop)
@@ -81,6 +83,7 @@ static void *run(void *arg)
 			/* (the first file's bytes go first: the stack, the outputs and one file's
 			 * bytes would be the peak) */
 			img_reader_free(&r);
+			r.raw_half = s->raw_half;
 			if (ps_outputs_alloc(s->f.w, s->f.h, &s->out[0], &s->out[1], &s->out[2], 1, &e))
 				rc = -1;
 		}
@@ -94,8 +97,10 @@ static void *run(void *arg)
 		if (rc)
 			fail(s, &e);
 		/* the last frame in: the decoding buffers go before the solve needs the memory */
-		if (frames_complete(&s->f, s->f.dark_slot >= 0))
+		if (frames_complete(&s->f, s->f.dark_slot >= 0)) {
 			img_reader_free(&r);
+			r.raw_half = s->raw_half;
+		}
 		pthread_mutex_lock(&s->lock);
 		s->busy = 0;
 		pthread_cond_broadcast(&s->cond);
@@ -105,13 +110,14 @@ static void *run(void *arg)
 	return NULL;
 }
 
-struct ps_stream *ps_stream_new(int n, int with_dark, int srgb, double saturation, struct sw_err *err)
+struct ps_stream *ps_stream_new(int n, int with_dark, int srgb, double saturation, int raw_half, struct sw_err *err)
 {
 	struct ps_stream *s = SW_NEW(struct ps_stream);
 	if (frames_begin(&s->f, n, with_dark, srgb, saturation, err)) {
 		free(s);
 		return NULL;
 	}
+	s->raw_half = raw_half;
 	pthread_mutex_init(&s->lock, NULL);
 	pthread_cond_init(&s->cond, NULL);
 	if (pthread_create(&s->thread, NULL, run, s)) {

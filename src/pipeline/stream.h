@@ -24,8 +24,9 @@ void solve_prepared_free(struct solve_prepared *p);
 struct ps_stream;
 
 /* Starts a stream for n lights (with a dark frame when with_dark); srgb and saturation as
- * for frames_begin. Returns NULL with err when it cannot (n out of range, no thread). */
-struct ps_stream *ps_stream_new(int n, int with_dark, int srgb, double saturation, struct sw_err *err);
+ * for frames_begin; raw_half: a RAW file handed over undecoded is developed at half size
+ * (solve.raw_half, as the frame check develops it). Returns NULL with err when it cannot (n out of range, no thread). */
+struct ps_stream *ps_stream_new(int n, int with_dark, int srgb, double saturation, int raw_half, struct sw_err *err);
 /* Hands over light k (FRAMES_DARK: the dark frame) in the file at path (name: for errors).
  * decoded, when not NULL, is the file already decoded (RGB order): the stream takes it over
  * (it is left empty). Never waits for decoding. */

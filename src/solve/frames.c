@@ -407,6 +407,8 @@ static int admit(struct ps_frames *f, int k, const struct img *im, int h, const 
 					    : frame_shape(f, &shape, name, im->type == IMG_F32 ? KIND_FLOAT : KIND_INT, err);
 	if (!bad && k == 0)
 		f->focal_mm = meta->focal_mm;
+	if (!bad && meta->half)
+		f->half = 1;
 	pthread_mutex_unlock(&f->lock);
 	return bad ? -1 : k == FRAMES_DARK ? f->dark_slot : k;
 }
@@ -612,6 +614,7 @@ int frames_end(struct ps_frames *f, const struct scan *s, struct sw_err *err)
 
 struct load_job {
 	const struct scan *s;
+	int raw_half;
 	struct ps_frames *f;
 	struct img_reader *r;  /* one a worker: its file buffer is kept from frame to frame */
 };
@@ -629,18 +632,34 @@ static int load_item(void *ctx, int i, int worker, struct sw_err *err)
 	return frames_add(j->f, &j->r[worker], k, path, fr->file, err) ? -1 : 0;
 }
 
-int frames_load_threads(const struct scan *s, double saturation, int threads, struct ps_frames *f,
-			struct sw_err *err)
+int frames_all_raw(const struct scan *s)
+{
+	int n = 0;
+	for (int i = 0; i < s->nframes; i++) {
+		const struct scan_frame *fr = &s->frames[i];
+		if (fr->role != ROLE_LIGHT && fr->role != ROLE_DARK)
+			continue;
+		if (!img_is_raw_name(fr->file))
+			return 0;
+		n++;
+	}
+	return n > 0;
+}
+
+int frames_load_opts(const struct scan *s, double saturation, int threads, int raw_half, struct ps_frames *f,
+		     struct sw_err *err)
 {
 	if (frames_begin(f, s->nlights, scan_role_frame(s, ROLE_DARK, BACKDROP_NONE) != NULL, s->srgb,
 			 saturation, err))
 		return sw_err_prefix(err, "%s", s->dir);
 	int nitems = s->nlights + (scan_role_frame(s, ROLE_DARK, BACKDROP_NONE) ? 1 : 0);
 	int nt = par_threads(threads);
-	struct load_job j = { s, f, sw_xcalloc((size_t)nt, sizeof *j.r) };
+	struct load_job j = { s, raw_half, f, sw_xcalloc((size_t)nt, sizeof *j.r) };
 	/* frames develop side by side, one a core: LibRaw's own threads would oversubscribe them */
-	for (int t = 0; t < nt && nt > 1 && nitems > 1; t++)
-		j.r[t].raw_threads = 1;
+	for (int t = 0; t < nt; t++) {
+		j.r[t].raw_threads = nt > 1 && nitems > 1 ? 1 : 0;
+		j.r[t].raw_half = raw_half;
+	}
 	int rc = par_for_err(nt, nitems, &j, load_item, err);
 	for (int t = 0; t < nt; t++)
 		img_reader_free(&j.r[t]);
@@ -650,6 +669,12 @@ int frames_load_threads(const struct scan *s, double saturation, int threads, st
 		return -1;
 	}
 	return 0;
+}
+
+int frames_load_threads(const struct scan *s, double saturation, int threads, struct ps_frames *f,
+			struct sw_err *err)
+{
+	return frames_load_opts(s, saturation, threads, 0, f, err);
 }
 
 int frames_load(const struct scan *s, double saturation, struct ps_frames *f, struct sw_err *err)
@@ -690,7 +715,10 @@ int frames_load_mask(const struct scan *s, const char *file, int w, int h, float
 	struct img im, fl;
 	if (img_load(path, &im, NULL, err))
 		return sw_err_prefix(err, "mask");
-	if (im.w != w || im.h != h) {
+	/* a mask drawn on the full frames, for frames developed at half size: binned 2x2 */
+	int bin = (im.w != w || im.h != h) && (im.w == 2 * w || im.w == 2 * w - 1) &&
+		  (im.h == 2 * h || im.h == 2 * h - 1);
+	if ((im.w != w || im.h != h) && !bin) {
 		sw_err_set(err, "mask %s is %dx%d but the frames are %dx%d", file, im.w, im.h, w, h);
 		img_free(&im);
 		return -1;
@@ -706,12 +734,23 @@ int frames_load_mask(const struct scan *s, const char *file, int w, int h, float
 		return sw_err_set(err, "mask %s: out of memory", file);
 	}
 	const float *d = fl.data;
-	for (size_t i = 0; i < np; i++) {
-		float v = 0;
-		for (int c = 0; c < (fl.c >= 3 ? 3 : 1); c++)
-			v = d[i * (size_t)fl.c + (size_t)c] > v ? d[i * (size_t)fl.c + (size_t)c] : v;
-		m[i] = v > 0.5f ? 1.0f : 0.0f;
-	}
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++) {
+			int in = 0, all = 0;
+			for (int dy = 0; dy <= bin; dy++)
+				for (int dx = 0; dx <= bin; dx++) {
+					int sx = bin ? 2 * x + dx : x, sy = bin ? 2 * y + dy : y;
+					if (sx >= fl.w || sy >= fl.h)
+						continue;
+					size_t i = (size_t)sy * (size_t)fl.w + (size_t)sx;
+					float v = 0;
+					for (int c = 0; c < (fl.c >= 3 ? 3 : 1); c++)
+						v = d[i * (size_t)fl.c + (size_t)c] > v ? d[i * (size_t)fl.c + (size_t)c] : v;
+					in += v > 0.5f;
+					all++;
+				}
+			m[(size_t)y * (size_t)w + (size_t)x] = 2 * in > all ? 1.0f : 0.0f;
+		}
 	img_free(&fl);
 	*out = m;
 	return 0;

@@ -34,6 +34,8 @@ struct ps_frames {
 	float unit;               /* the linear value of one code */
 	int flatfield;            /* 1 when per-light gain maps were applied */
 	double focal_mm;          /* EXIF of light 0, 0 unknown */
+	int half;                 /* 1: RAW frames developed at half size (img_meta.half): one pixel
+	                           * a 2x2 Bayer quad (solve.raw_half) */
 	double saturation;        /* the threshold used (fraction of full scale) */
 	int saturation_checked;   /* 0 for float frames, which have no full scale */
 	/* frames_begin .. frames_end */
@@ -140,13 +142,22 @@ int frames_complete(const struct ps_frames *f, int want_dark);
 int frames_load(const struct scan *s, double saturation, struct ps_frames *f, struct sw_err *err);
 int frames_load_threads(const struct scan *s, double saturation, int threads, struct ps_frames *f,
 			struct sw_err *err);
+/* The same with RAW frames developed at half size when raw_half is 1 (f->half then says so;
+ * frames that are not RAW are decoded as they are, and one of another size is an error). */
+int frames_load_opts(const struct scan *s, double saturation, int threads, int raw_half, struct ps_frames *f,
+		     struct sw_err *err);
+/* 1 when every light frame and the dark frame of s is a RAW file (by extension, as img_load
+ * tells them): what solve.raw_half applies to. */
+int frames_all_raw(const struct scan *s);
 /* Multiplies light k by gain[k] (one plane each, w*h), after folding the dark frame into the
  * codes; a sample the gain lifts past full scale reads as saturated. */
 void frames_apply_gain(struct ps_frames *f, float *const *gain);
 void frames_free(struct ps_frames *f);
 
 /* Loads one image file of s as a 1-channel float map of w x h (a mask: > 0.5 inside),
- * or -1 with err when it is missing or of another size. */
+ * or -1 with err when it is missing or of another size. A file of twice the size (2w x 2h,
+ * or one more: the frames were RAW developed at half size) is binned 2x2 first, a pixel
+ * inside when most of its quad is. */
 int frames_load_mask(const struct scan *s, const char *file, int w, int h, float **out,
 		     struct sw_err *err);
 

@@ -519,7 +519,7 @@ static void test_stream_solve(void **state)
 	solve_opts_default(&o);
 	o.preview = 0;
 	o.tile = 0;
-	struct ps_stream *st = ps_stream_new(s.nlights, 1, s.srgb, o.saturation, &err);
+	struct ps_stream *st = ps_stream_new(s.nlights, 1, s.srgb, o.saturation, 0, &err);
 	assert_non_null(st);
 	char path[PATH_MAX];
 	const struct scan_frame *df = scan_role_frame(&s, ROLE_DARK, BACKDROP_NONE);
@@ -566,7 +566,7 @@ static void test_stream_solve(void **state)
 	solve_result_free(&rb);
 
 	/* a corrupt frame: finish names it */
-	st = ps_stream_new(s.nlights, 1, s.srgb, o.saturation, &err);
+	st = ps_stream_new(s.nlights, 1, s.srgb, o.saturation, 0, &err);
 	assert_non_null(st);
 	tu_write_str(dir, "bad.png", "not an image\n");
 	snprintf(path, sizeof path, "%s/bad.png", dir);
@@ -576,7 +576,7 @@ static void test_stream_solve(void **state)
 	assert_non_null(strstr(err.msg, "bad.png"));
 	ps_stream_free(st);
 	/* missing frames: finish says so; freed with frames queued: nothing leaks */
-	st = ps_stream_new(s.nlights, 1, s.srgb, o.saturation, &err);
+	st = ps_stream_new(s.nlights, 1, s.srgb, o.saturation, 0, &err);
 	assert_int_equal(scan_path(&s, scan_light_frame(&s, 1)->file, path, sizeof path), 0);
 	ps_stream_add(st, 1, path, "light 1", NULL);
 	assert_int_equal(ps_stream_finish(st, &prep, &err), -1);

@@ -3,7 +3,8 @@
  * white balance, sRGB primaries, bilinear demosaic, no flip): DNGs from tests/lib/dngwrite at
  * 12 bits packed, 14 bits in 16-bit samples (as cameras write them), 16 bits, both byte
  * orders, black levels and CFA layouts. Truncated files give an error naming the file. LibRaw's
- * OpenMP threads as the caller says, the image the same. */
+ * OpenMP threads as the caller says, the image the same. Half size (LibRaw's half_size, for
+ * solve.raw_half) against `dcraw_emu -h`. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -89,6 +90,85 @@ static void test_against_dcraw_emu(void **state)
 		img_free(&ours);
 		img_free(&theirs);
 	}
+}
+
+/* Half size (solve.raw_half): what `dcraw_emu -h` writes with the same options, sample for
+ * sample, half as wide and high; each pixel the quad's own samples (a flat grey develops to
+ * the same level as at full size), meta->half set. */
+static void test_half_against_dcraw_emu(void **state)
+{
+	(void)state;
+	if (!have_dcraw_emu()) {
+		printf("  skipped: dcraw_emu (Debian's libraw-bin, scripts/deps.sh) is not installed\n");
+		skip();
+	}
+	const char *dir = tu_tmpdir("raw-half");
+	static const char *const cfa[] = { "RGGB", "GBRG" };
+	for (int i = 0; i < 2; i++) {
+		struct dng_opts o;
+		dng_opts_default(&o);
+		o.w = 320;
+		o.h = 240;
+		o.bits = 16;
+		o.white = 16383;
+		o.black = 512;
+		snprintf(o.cfa, sizeof o.cfa, "%s", cfa[i]);
+		char path[4200], cmd[9000], tif[4300];
+		snprintf(path, sizeof path, "%s/h%d.dng", dir, i);
+		struct sw_err err = { 0 };
+		assert_int_equal(dng_write(path, &o, &err), 0);
+		snprintf(cmd, sizeof cmd, "dcraw_emu -4 -w -o 1 -h -t 0 -T '%s' >/dev/null 2>&1", path);
+		assert_int_equal(system(cmd), 0);
+		snprintf(tif, sizeof tif, "%s.tiff", path);
+		struct img ours = { 0 }, theirs;
+		struct img_meta meta;
+		if (img_load_raw_opts(path, &ours, &meta, 0, 1, &err))
+			fail_msg("%s", err.msg);
+		if (img_load(tif, &theirs, NULL, &err))
+			fail_msg("%s", err.msg);
+		assert_true(meta.raw);
+		assert_true(meta.half);
+		assert_int_equal(ours.w, 160);
+		assert_int_equal(ours.h, 120);
+		assert_int_equal(theirs.w, ours.w);
+		assert_int_equal(theirs.h, ours.h);
+		assert_int_equal(ours.c, theirs.c);
+		const uint16_t *a = ours.data, *b = theirs.data;
+		int worst = 0;
+		for (size_t j = 0; j < (size_t)ours.w * ours.h * ours.c; j++) {
+			int d = abs((int)a[j] - (int)b[j]);
+			worst = d > worst ? d : worst;
+		}
+		printf("  half size %s %dx%d: largest difference from dcraw_emu -h %d\n", cfa[i], ours.w, ours.h, worst);
+		assert_int_equal(worst, 0);
+		img_free(&ours);
+		img_free(&theirs);
+	}
+	/* a flat grey: the same level at half and at full size */
+	struct dng_opts o;
+	dng_opts_default(&o);
+	o.w = 64;
+	o.h = 48;
+	o.level = 0.25;
+	char path[4200];
+	snprintf(path, sizeof path, "%s/grey.dng", dir);
+	struct sw_err err = { 0 };
+	assert_int_equal(dng_write(path, &o, &err), 0);
+	struct img full, half = { 0 };
+	struct img_meta meta;
+	if (img_load_raw(path, &full, &meta, &err) || img_load_raw_opts(path, &half, NULL, 0, 1, &err))
+		fail_msg("%s", err.msg);
+	assert_false(meta.half);
+	assert_int_equal(half.w, 32);
+	assert_int_equal(half.h, 24);
+	const uint16_t *f = full.data, *h = half.data;
+	for (int c = 0; c < 3; c++) {
+		size_t cx = (size_t)(24 * 64 + 32) * 3 + (size_t)c, hx = (size_t)(12 * 32 + 16) * 3 + (size_t)c;
+		printf("  grey 0.25, channel %d: full %u, half %u\n", c, f[cx], h[hx]);
+		assert_true(abs((int)f[cx] - (int)h[hx]) <= 2 + f[cx] / 500);
+	}
+	img_free(&full);
+	img_free(&half);
 }
 
 /* A scan's frames one after the other into one buffer: the second develop lands where the
@@ -188,6 +268,7 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_against_dcraw_emu),
+		cmocka_unit_test(test_half_against_dcraw_emu),
 		cmocka_unit_test(test_into_kept_buffer),
 		cmocka_unit_test(test_threads),
 		cmocka_unit_test(test_truncated),
