@@ -645,11 +645,10 @@ static void test_raw_written_as_it_comes(void **state)
 
 /* RAW frames (DNG) with checks and the solve on: each is developed once, for its check and
  * the solve's stream both, and the maps equal the offline solve's (which develops each once
- * more, from disk). */
-static void test_raw_developed_once(void **state)
+ * more, from disk); with solve.raw_half at half size, both ways. */
+static void raw_developed_once(int half)
 {
-	(void)state;
-	const char *ov[] = { "scan.solve=true", "solve.preview=false", NULL };
+	const char *ov[] = { "scan.solve=true", "solve.preview=false", half ? "solve.raw_half=true" : NULL, NULL };
 	struct rig r;
 	rig_setup(&r, NULL, ov);
 	json_t *m = load_manifest(r.replay);
@@ -685,14 +684,15 @@ static void test_raw_developed_once(void **state)
 	if (seq_run(&x.q))
 		fail_msg("%s: %s", x.q.res.code, x.q.res.err.msg);
 	int developed = atomic_load(&raw_develops);
-	printf("  %d DNG frames (%d lights): %d develops, the solve %s\n", x.q.res.frames, lights, developed,
-	       x.q.res.streamed ? "streamed" : "from disk");
+	printf("  %d DNG frames (%d lights)%s: %d develops, the solve %s\n", x.q.res.frames, lights,
+	       half ? " at half size" : "", developed, x.q.res.streamed ? "streamed" : "from disk");
 	assert_string_equal(x.q.res.status, "done");
 	assert_int_equal(x.q.res.streamed, 1);
 	assert_int_equal(developed, x.q.res.frames); /* each once: checked, then streamed */
 	struct solve_opts o;
 	solve_opts_default(&o);
 	o.preview = 0;
+	o.raw_half = half;
 	char out[4200];
 	snprintf(out, sizeof out, "%s/from-disk", r.dir);
 	o.outdir = out;
@@ -707,10 +707,28 @@ static void test_raw_developed_once(void **state)
 		snprintf(b, sizeof b, "%s/%s", out, maps[k]);
 		if (!same_map(a, b))
 			fail_msg("DNG: %s streamed differs from the scan solved from disk", maps[k]);
+		struct img im;
+		if (img_load(a, &im, NULL, &err))
+			fail_msg("%s", err.msg);
+		assert_int_equal(im.w, half ? 48 : 96);
+		assert_int_equal(im.h, half ? 40 : 80);
+		img_free(&im);
 	}
 	json_decref(m);
 	seq_end(&x.q);
 	rig_teardown(&r);
+}
+
+static void test_raw_developed_once(void **state)
+{
+	(void)state;
+	raw_developed_once(0);
+}
+
+static void test_raw_half_developed_once(void **state)
+{
+	(void)state;
+	raw_developed_once(1);
 }
 
 /* The mock camera with a second file to each capture, a DNG: the PNG the sink began to read
@@ -1238,6 +1256,7 @@ int main(void)
 		cmocka_unit_test(test_declined_at_the_end),
 		cmocka_unit_test(test_raw_written_as_it_comes),
 		cmocka_unit_test(test_raw_developed_once),
+		cmocka_unit_test(test_raw_half_developed_once),
 		cmocka_unit_test(test_frame_not_the_first_file),
 		cmocka_unit_test(test_fail_at),
 		cmocka_unit_test(test_disconnect_and_reconnect),
