@@ -20,9 +20,11 @@ static double num(json_t *o, const char *key)
 	return json_is_number(v) ? json_number_value(v) : NAN;
 }
 
-/* build/swatch solve SCANDIR -o OUTDIR -q (with --no-preview unless preview) into r. Returns
- * 0 with r->ok, or -1 (said on stderr). */
-static int run_solve_exe(const char *build, const char *scandir, const char *outdir, int preview, struct run *r)
+/* build/swatch solve SCANDIR -o OUTDIR -q (with --no-preview unless preview, and one more
+ * option when extra is not NULL: --raw-half) into r. Returns 0 with r->ok, or -1 (said on
+ * stderr). */
+static int run_solve_exe_with(const char *build, const char *scandir, const char *outdir, int preview,
+			      const char *extra, struct run *r)
 {
 	memset(r, 0, sizeof *r);
 	char exe[PATH_MAX + 16];
@@ -33,10 +35,20 @@ static int run_solve_exe(const char *build, const char *scandir, const char *out
 	if (pid < 0)
 		return -1;
 	if (pid == 0) {
-		if (preview)
-			execl(exe, exe, "solve", scandir, "-o", outdir, "-q", (char *)NULL);
-		else
-			execl(exe, exe, "solve", scandir, "-o", outdir, "--no-preview", "-q", (char *)NULL);
+		const char *argv[10];
+		int n = 0;
+		argv[n++] = exe;
+		argv[n++] = "solve";
+		argv[n++] = scandir;
+		argv[n++] = "-o";
+		argv[n++] = outdir;
+		argv[n++] = "-q";
+		if (!preview)
+			argv[n++] = "--no-preview";
+		if (extra)
+			argv[n++] = extra;
+		argv[n] = NULL;
+		execv(exe, (char *const *)argv);
 		fprintf(stderr, "bench: %s: %s\n", exe, strerror(errno));
 		_exit(127);
 	}

@@ -5,7 +5,8 @@
  * timings), peak RSS. Beside it, in the same run, the single-thread decode of the same six
  * files by the reference decoders: libjpeg-turbo's djpeg (and the library through jpegdec on
  * one thread), OpenCV's imdecode (libpng) for the PNGs (and pngdec on one thread), LibRaw's
- * dcraw_emu with swatch's options (OMP_NUM_THREADS=1); and the usual numpy least squares
+ * dcraw_emu with swatch's options (OMP_NUM_THREADS=1); the DNG stack once more with
+ * `swatch solve --raw-half` (solve.raw_half: LibRaw's half size) beside `dcraw_emu -h`; and the usual numpy least squares
  * (bench/numpy_lstsq.py, as RelightLab solves) on the JPEG stack decoded. The frames are a lit
  * weave made here (our own model: the figures are speed, not accuracy), written once into
  * BUILD/bench-decode/ and reused. Best of SWATCH_BENCH_RUNS (default 1) runs. Timings only: it
@@ -303,7 +304,7 @@ static double time_inproc(const char *dir, enum form form, int opencv)
 
 /* The solve's load alone, in this process: the six frames into the stack on every core
  * (frames_load, the stack's pages faulted in as it fills). */
-static double time_load(const char *dir)
+static double time_load(const char *dir, int raw_half)
 {
 	struct sw_err err = { { 0 }, 0 };
 	struct scan s;
@@ -313,7 +314,7 @@ static double time_load(const char *dir)
 	}
 	struct ps_frames f;
 	double t0 = sw_now();
-	int rc = frames_load(&s, 0.98, &f, &err);
+	int rc = frames_load_opts(&s, 0.98, 0, raw_half, &f, &err);
 	double t = sw_now() - t0;
 	scan_free(&s);
 	if (rc) {
@@ -445,47 +446,57 @@ int main(int argc, char **argv)
 	printf("decode_bench: %d MP (%dx%d), %d lights, `swatch solve` with every map and the preview, best of %d;\n"
 	       "load average at the start: %s (the machine may be shared: compare within this run)\n",
 	       mp, w, h, NL, runs, la);
-	struct run best[NFORMS];
-	double ref[NFORMS], lib[NFORMS], files[NFORMS], decoded[NFORMS], load[NFORMS];
-	for (int f = 0; f < NFORMS; f++) {
+	/* the rows: each form, then the DNG stack at half size (ROW_HALF) */
+	enum { ROW_HALF = NFORMS, NROWS };
+	static const char *const row_name[NROWS] = { "JPEG", "PNG16", "DNG", "DNG/2" };
+	struct run best[NROWS];
+	double ref[NROWS], lib[NROWS], files[NROWS], decoded[NROWS], load[NROWS];
+	for (int row = 0; row < NROWS; row++) {
+		int f = row == ROW_HALF ? F_DNG : row, half = row == ROW_HALF;
 		char dir[PATH_MAX + 32], out[PATH_MAX + 64];
 		snprintf(dir, sizeof dir, "%s/%s", root, form_name[f]);
-		snprintf(out, sizeof out, "%s/%s-material", root, form_name[f]);
-		files[f] = file_bytes(dir, (enum form)f);
-		decoded[f] = (double)w * h * 3 * NL * (f == F_JPEG ? 1 : 2);
-		if (f == F_JPEG) {
-			ref[f] = time_tool("djpeg", "djpeg -outfile /dev/null '%s'", dir, (enum form)f);
-			lib[f] = time_inproc(dir, (enum form)f, 0);
+		snprintf(out, sizeof out, "%s/%s-material%s", root, form_name[f], half ? "-half" : "");
+		files[row] = file_bytes(dir, (enum form)f);
+		/* what the solve decodes: a quarter of the pixels at half size */
+		decoded[row] = (double)w * h * 3 * NL * (f == F_JPEG ? 1 : 2) / (half ? 4 : 1);
+		if (half) {
+			ref[row] = time_tool("dcraw_emu",
+					     "OMP_NUM_THREADS=1 dcraw_emu -4 -w -o 1 -h -t 0 -Z - '%s' >/dev/null 2>&1", dir,
+					     (enum form)f);
+			lib[row] = NAN;
+		} else if (f == F_JPEG) {
+			ref[row] = time_tool("djpeg", "djpeg -outfile /dev/null '%s'", dir, (enum form)f);
+			lib[row] = time_inproc(dir, (enum form)f, 0);
 		} else if (f == F_PNG) {
-			ref[f] = time_inproc(dir, (enum form)f, 1);
-			lib[f] = time_inproc(dir, (enum form)f, 0);
+			ref[row] = time_inproc(dir, (enum form)f, 1);
+			lib[row] = time_inproc(dir, (enum form)f, 0);
 		} else {
-			ref[f] = time_tool("dcraw_emu",
-					   "OMP_NUM_THREADS=1 dcraw_emu -4 -w -o 1 -q 0 -t 0 -Z - '%s' >/dev/null 2>&1", dir,
-					   (enum form)f);
-			lib[f] = NAN;
+			ref[row] = time_tool("dcraw_emu",
+					     "OMP_NUM_THREADS=1 dcraw_emu -4 -w -o 1 -q 0 -t 0 -Z - '%s' >/dev/null 2>&1", dir,
+					     (enum form)f);
+			lib[row] = NAN;
 		}
-		load[f] = time_load(dir);
-		memset(&best[f], 0, sizeof best[f]);
+		load[row] = time_load(dir, half);
+		memset(&best[row], 0, sizeof best[row]);
 		for (int r = 0; r < runs; r++) {
 			struct run x;
-			if (run_solve_exe(g_build, dir, out, 1, &x))
+			if (run_solve_exe_with(g_build, dir, out, 1, half ? "--raw-half" : NULL, &x))
 				break;
-			if (!best[f].ok || x.wall < best[f].wall)
-				best[f] = x;
+			if (!best[row].ok || x.wall < best[row].wall)
+				best[row] = x;
 		}
 	}
 	double numpy = run_numpy(&g, root);
 
 	printf("\n%-6s %9s %9s  %-26s %9s %7s %8s %7s\n", "stack", "files MB", "decoded", "1-thread decode of the six",
 	       "solve", "x ref", "peak RSS", "x dec");
-	for (int f = 0; f < NFORMS; f++) {
+	for (int f = 0; f < NROWS; f++) {
 		char r1[32], r2[32], s[32], x[32], rss[32], rx[32], refs[64];
 		fmt(r1, sizeof r1, ref[f], " s");
 		fmt(r2, sizeof r2, lib[f], " s");
-		const char *rn = f == F_JPEG ? "djpeg" : f == F_PNG ? "OpenCV" : "dcraw_emu";
+		const char *rn = f == F_JPEG ? "djpeg" : f == F_PNG ? "OpenCV" : f == ROW_HALF ? "dcraw_emu -h" : "dcraw_emu";
 		const char *ln = f == F_JPEG ? "jpegdec" : f == F_PNG ? "pngdec" : "";
-		if (f == F_DNG)
+		if (f >= F_DNG)
 			snprintf(refs, sizeof refs, "%s %s", rn, r1);
 		else
 			snprintf(refs, sizeof refs, "%s %s, %s %s", rn, r1, ln, r2);
@@ -493,28 +504,33 @@ int main(int argc, char **argv)
 		fmt(x, sizeof x, best[f].ok ? best[f].wall / ref[f] : NAN, "x");
 		fmt(rss, sizeof rss, best[f].ok ? best[f].rss_bytes / 1e9 : NAN, " GB");
 		fmt(rx, sizeof rx, best[f].ok ? best[f].rss_bytes / decoded[f] : NAN, "x");
-		printf("%-6s %9.1f %7.0f MB  %-26s %9s %7s %8s %7s\n", form_name[f], files[f] / 1e6, decoded[f] / 1e6, refs,
+		printf("%-6s %9.1f %7.0f MB  %-26s %9s %7s %8s %7s\n", row_name[f], files[f] / 1e6, decoded[f] / 1e6, refs,
 		       s, x, rss, rx);
 	}
 	printf("\nstages (material.json timings, s; the results page after the total)\n"
 	       "%-6s %6s %6s %6s %7s %6s %6s %6s %6s %7s %6s %6s %6s\n", "stack", "load",
 	       "calib", "solve", "flatten", "matte", "height", "tile", "files", "preview", "export", "total", "page");
-	for (int f = 0; f < NFORMS; f++) {
+	for (int f = 0; f < NROWS; f++) {
 		const struct run *r = &best[f];
 		if (!r->ok) {
-			printf("%-6s (the solve failed)\n", form_name[f]);
+			printf("%-6s (the solve failed)\n", row_name[f]);
 			continue;
 		}
-		printf("%-6s %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f\n", form_name[f], r->load,
+		printf("%-6s %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f\n", row_name[f], r->load,
 		       r->calibrate, r->solve, r->flatten, r->matte, r->height, r->tile, r->export_files, r->preview,
 		       r->export_maps, r->total, r->page);
 	}
 	printf("\nthe load alone in this process (frames_load on every core, right after the references):\n");
-	for (int f = 0; f < NFORMS; f++) {
+	for (int f = 0; f < NROWS; f++) {
 		char l[32], x[32];
 		fmt(l, sizeof l, load[f], " s");
 		fmt(x, sizeof x, load[f] / ref[f], "x");
-		printf("  %-6s %s, %s the 1-thread reference\n", form_name[f], l, x);
+		printf("  %-6s %s, %s the 1-thread reference\n", row_name[f], l, x);
+	}
+	{
+		char hx[32];
+		fmt(hx, sizeof hx, best[ROW_HALF].ok && best[F_DNG].ok ? best[ROW_HALF].wall / ref[F_DNG] : NAN, "x");
+		printf("\nDNG/2 (swatch solve --raw-half, maps at half the frames' size): %s full-size dcraw_emu\n", hx);
 	}
 	char np[32];
 	fmt(np, sizeof np, numpy, " s");

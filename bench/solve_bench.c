@@ -895,7 +895,7 @@ int main(int argc, char **argv)
 		 * best of SOLVE_RUNS, as the floor is a best of its runs */
 		for (int rep = 0; rep < SOLVE_RUNS; rep++) {
 			struct run one;
-			if (run_solve_exe(g_build, dir, out, 0, &one))
+			if (run_solve_exe_with(g_build, dir, out, 0, NULL, &one))
 				return 1;
 			run_best(&r->run, &one, rep == 0);
 		}

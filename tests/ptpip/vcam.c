@@ -1087,8 +1087,12 @@ static void dispatch(struct vcam *v, uint16_t code, uint32_t tid, const uint32_t
 			break;
 		}
 		int cut = v->getobjects++ == v->drop_in_object;
-		if (!send_data_paced(v, tid, o->data, o->size, v->object_rate, cut))
+		if (!send_data_paced(v, tid, o->data, o->size, v->object_rate, cut)) {
+			/* when the last byte went (CLOCK_MONOTONIC, as a bench on this machine reads it) */
+			printf("sent %s: %zu bytes, last byte at %.6f\n", o->name, o->size, now_s());
+			fflush(stdout);
 			send_response(v, RC_OK, tid, 0, NULL);
+		}
 		break;
 	}
 	case OC_GetThumb:
@@ -1367,8 +1371,9 @@ static void usage(FILE *f)
 	      "  --announce-delta D  GetObjectInfo announces each object's size plus D bytes (D\n"
 	      "                  may be negative); GetObject still sends the whole object\n"
 	      "  -v              log every operation to stderr\n"
-	      "Output lines: \"capture N: FILE\", \"deleted NAME\", \"property 0xCODE = VALUE\" (a set\n"
-	      "accepted), \"live view N: FILE\", and one per fault injected.\n"
+	      "Output lines: \"capture N: FILE\", \"sent NAME: N bytes, last byte at T\" (a GetObject's\n"
+	      "data all written; T CLOCK_MONOTONIC seconds), \"deleted NAME\", \"property 0xCODE =\n"
+	      "VALUE\" (a set accepted), \"live view N: FILE\", and one per fault injected.\n"
 	      "The frame order restarts with every session; faults count captures since start\n"
 	      "(--drop-in-object counts GetObject requests).\n", f);
 }
