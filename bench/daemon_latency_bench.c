@@ -311,10 +311,12 @@ int main(int argc, char **argv)
 	snprintf(scan, sizeof scan, "%s/bench-latency/synth-%dx%d", g_build, w, h);
 	snprintf(probe, sizeof probe, "%s/scan.json", scan);
 	if (access(probe, R_OK) != 0) {
-		char cmd[PATH_MAX * 2 + 128];
+		char cmd[PATH_MAX * 3 + 160];
 		printf("writing the scan into %s (once)\n", scan);
 		fflush(stdout);
-		snprintf(cmd, sizeof cmd, "'%s/swatch' synth --jpeg --size %dx%d -o '%s' >/dev/null 2>&1", g_build, w, h, scan);
+		/* written aside and renamed whole: an interrupted run leaves no half scan */
+		snprintf(cmd, sizeof cmd, "rm -rf '%s.new' && '%s/swatch' synth --jpeg --size %dx%d -o '%s.new' >/dev/null 2>&1 && "
+			 "mv '%s.new' '%s'", scan, g_build, w, h, scan, scan, scan);
 		if (system(cmd) != 0) {
 			printf("daemon_latency_bench: swatch synth failed: skipped\n");
 			return 0;

@@ -102,7 +102,7 @@ const struct cfg_key cfg_keys[] = {
 	B("solve.tile", "true", "make seamless tiles"),
 	D("solve.tile_mm", "0", 0, 10000, "tile size in millimetres; 0 finds the repeat"),
 	I("solve.tile_px", "0", 0, 100000, "tile size in pixels; 0 finds the repeat"),
-	B("solve.raw_half", "false", "develop RAW frames at half size (one pixel a 2x2 Bayer quad, no demosaic): about four times less to develop and solve, maps of half the frames' width and height with mm_per_px doubled; lengths in pixels (tile_px, flatten_sigma, camera.focal_px) stay the full frames'"),
+	B("solve.raw_half", "false", "develop RAW frames at half size (a pixel a 2x2 Bayer quad, no demosaic): maps half as wide and high, mm_per_px doubled; pixel lengths (tile_px, flatten_sigma) stay full-frame"),
 	D("solve.roughness", "0.8", 0.0, 1.0, "roughness written into the material files when no lobe is measured"),
 	I("solve.threads", "0", 0, 256, "solver threads; 0 uses every core"),
 	B("solve.preview", "true", "render preview.png after solving"),

@@ -205,12 +205,42 @@ static int flatfield_frames(const struct scan *s, double saturation, int n, int 
 	return rc;
 }
 
+/* The white card's frames and mask, read once a solve however many stages use them (placing
+ * the lamps, their powers, the gains): a RAW card is developed once. */
+struct card {
+	int have;
+	struct ps_frames wf;
+	float *wmask;
+	char dir[PATH_MAX];
+};
+
+static int card_get(struct card *cd, const struct scan *s, double saturation, const struct ps_frames *f,
+		    struct sw_err *err)
+{
+	if (cd->have)
+		return 0;
+	if (flatfield_frames(s, saturation, f->n, f->w, f->h, f->half, &cd->wf, &cd->wmask, cd->dir, sizeof cd->dir,
+			     err))
+		return -1;
+	cd->have = 1;
+	return 0;
+}
+
+static void card_free(struct card *cd)
+{
+	if (cd->have) {
+		frames_free(&cd->wf);
+		free(cd->wmask);
+	}
+	memset(cd, 0, sizeof *cd);
+}
+
 /* The lights as points (solve/nearlight.h): the bead in 3D, each lamp on its ray from the
  * bead, at the configured distance or where the shading of the white card (the scan's flat
  * field) or of the swatch puts it. What cannot be done leaves distant lights and says why
  * in c->model_note; only a white card that cannot be read is an error. */
 static int place_lights(const struct scan *s, const struct ps_frames *f, const float *mask,
-			const struct solve_opts *o, struct calib *c, struct sw_err *err)
+			const struct solve_opts *o, struct card *cd, struct calib *c, struct sw_err *err)
 {
 	struct nl_geom g;
 	struct sw_err e = { { 0 }, 0 };
@@ -221,16 +251,10 @@ static int place_lights(const struct scan *s, const struct ps_frames *f, const f
 	}
 	struct nl_fit_opts fo = { o ? o->light_distance_mm : 0, "shading" };
 	if (!(fo.distance_mm > 0) && s->flatfield[0]) {
-		struct ps_frames wf;
-		float *wmask;
-		char dir[PATH_MAX];
-		if (flatfield_frames(s, o ? o->saturation : 0.98, f->n, f->w, f->h, f->half, &wf, &wmask, dir, sizeof dir, err))
+		if (card_get(cd, s, o ? o->saturation : 0.98, f, err))
 			return -1;
 		fo.from = "white card";
-		int rc = nl_place_lights(c, &g, &wf, wmask, &fo, err);
-		free(wmask);
-		frames_free(&wf);
-		return rc;
+		return nl_place_lights(c, &g, &cd->wf, cd->wmask, &fo, err);
 	}
 	if (!(fo.distance_mm > 0) && (scan_role_frame(s, ROLE_BACKDROP, BACKDROP_BLACK) ||
 				      scan_role_frame(s, ROLE_BACKDROP, BACKDROP_WHITE))) {
@@ -244,7 +268,7 @@ static int place_lights(const struct scan *s, const struct ps_frames *f, const f
 
 /* Sphere and lights from the frames. */
 static int calibrate_frames(const struct scan *s, const struct ps_frames *f, const float *mask,
-			    const struct solve_opts *o, struct calib *c, const char **focal_from,
+			    const struct solve_opts *o, struct card *cd, struct calib *c, const char **focal_from,
 			    struct sw_err *err)
 {
 	memset(c, 0, sizeof *c);
@@ -254,7 +278,7 @@ static int calibrate_frames(const struct scan *s, const struct ps_frames *f, con
 	if (calib_lights(f, focal, c, err))
 		return -1;
 	if (c->perspective)
-		return place_lights(s, f, mask, o, c, err);
+		return place_lights(s, f, mask, o, cd, c, err);
 	return 0;
 }
 
@@ -285,8 +309,12 @@ int calibrate_scan_opts(const char *scandir, const char *out, const struct solve
 		goto out;
 	struct calib c;
 	const char *focal_from;
-	if (calibrate_frames(&s, &f, mask, o, &c, &focal_from, err))
+	struct card cd = { 0 };
+	rc = calibrate_frames(&s, &f, mask, o, &cd, &c, &focal_from, err);
+	card_free(&cd);
+	if (rc)
 		goto out;
+	rc = -1;
 	json_t *j = calib_to_json(&c);
 	json_object_set_new(j, "focal_from", json_string(focal_from));
 	json_object_set_new(j, "scan", json_string(scandir));
@@ -323,12 +351,12 @@ int calibrate_scan(const char *scandir, const char *out, json_t **calib, struct 
  * light acts as a unit light at infinity over the card. Sets intensity[k] to the lights'
  * relative mean strengths (recorded; the corrected frames are equal). */
 static int load_flatfield(const struct scan *s, const struct ps_frames *f, struct ps_lights *L,
-			  double saturation, float ***gain_out, json_t *info, struct sw_err *err)
+			  double saturation, struct card *cd, float ***gain_out, json_t *info, struct sw_err *err)
 {
-	char dir[PATH_MAX];
-	struct ps_frames wf;
-	if (flatfield_frames(s, saturation, f->n, f->w, f->h, f->half, &wf, NULL, dir, sizeof dir, err))
+	if (card_get(cd, s, saturation, f, err))
 		return -1;
+	const char *dir = cd->dir;
+	const struct ps_frames *wf = &cd->wf;
 	int rc = -1;
 	size_t np = (size_t)f->w * (size_t)f->h;
 	float **gain = sw_xcalloc((size_t)f->n, sizeof *gain);
@@ -339,7 +367,7 @@ static int load_flatfield(const struct scan *s, const struct ps_frames *f, struc
 			goto out;
 		float *d = lum.data;
 		for (size_t i = 0; i < np; i++)
-			d[i] = ps_lum(&wf, k, i);
+			d[i] = ps_lum(wf, k, i);
 		int r = cvw_gaussian_blur(&lum, &bl, 2.0, 0, err);
 		img_free(&lum);
 		if (r)
@@ -378,7 +406,6 @@ out:
 			free(gain[k]);
 		free(gain);
 	}
-	frames_free(&wf);
 	return rc;
 }
 
@@ -409,6 +436,7 @@ struct solve_run {
 	const struct solve_opts *o;  /* the caller's, or o_half */
 	struct solve_opts o_half;    /* solve.raw_half: the options in pixels halved */
 	int half;                    /* the RAW frames developed at half size */
+	struct card card;            /* the white card's frames, once read */
 	struct stage_plan plan;
 	struct scan s;
 	int have_scan;
@@ -555,7 +583,7 @@ static int near_calibrate(struct solve_run *r, struct sw_err *err);
 
 /* calibrate: the light directions by lightsrc's rule (scan.json, a calib.json, or the sphere
  * in the frames), the sphere's circle, the flat field applied to the frames. */
-static int st_calibrate(struct solve_run *r, struct sw_err *err)
+static int calibrate_stage(struct solve_run *r, struct sw_err *err)
 {
 	const struct solve_opts *o = r->o;
 	const struct scan *s = &r->s;
@@ -584,7 +612,7 @@ static int st_calibrate(struct solve_run *r, struct sw_err *err)
 		r->have_sphere = c->radius > 0;
 	} else {
 		const char *focal_from;
-		if (calibrate_frames(s, f, r->mask, o, c, &focal_from, err))
+		if (calibrate_frames(s, f, r->mask, o, &r->card, c, &focal_from, err))
 			return sw_err_prefix(err, "calibrate");
 		lights_from = "sphere";
 		r->have_sphere = 1;
@@ -617,7 +645,7 @@ static int st_calibrate(struct solve_run *r, struct sw_err *err)
 	if (!s->has_lights && c->point && near_calibrate(r, err))
 		return sw_err_prefix(err, "calibrate");
 	if (!r->point && s->flatfield[0]) {
-		if (load_flatfield(s, f, &r->L, o->saturation, &r->gain, r->inputs, err))
+		if (load_flatfield(s, f, &r->L, o->saturation, &r->card, &r->gain, r->inputs, err))
 			return sw_err_prefix(err, "calibrate");
 		frames_apply_gain(f, r->gain);
 	}
@@ -632,6 +660,14 @@ static int st_calibrate(struct solve_run *r, struct sw_err *err)
 	}
 	json_object_set_new(r->mj, "lights", lights_json(&r->L, r->have_sphere && !s->has_lights ? c : NULL));
 	return 0;
+}
+
+/* calibrate, then the white card's frames go: nothing after the calibration reads them */
+static int st_calibrate(struct solve_run *r, struct sw_err *err)
+{
+	int rc = calibrate_stage(r, err);
+	card_free(&r->card);
+	return rc;
 }
 
 /* calibrate with point lights: the geometry of this scan (its plane and centre), the powers
@@ -658,15 +694,11 @@ static int near_calibrate(struct solve_run *r, struct sw_err *err)
 	for (int k = 0; k < f->n; k++)
 		power[k] = c->lights[k].power;
 	if (s->flatfield[0]) {
-		struct ps_frames wf;
-		float *wmask;
-		char dir[PATH_MAX];
 		double irr[SCAN_MAX_LIGHTS];
-		if (flatfield_frames(s, r->o->saturation, f->n, f->w, f->h, f->half, &wf, &wmask, dir, sizeof dir, err))
+		if (card_get(&r->card, s, r->o->saturation, f, err))
 			return -1;
-		int rc = nl_card_residual(c, &r->g, &wf, wmask, &r->gain, irr, err);
-		free(wmask);
-		frames_free(&wf);
+		const char *dir = r->card.dir;
+		int rc = nl_card_residual(c, &r->g, &r->card.wf, r->card.wmask, &r->gain, irr, err);
 		if (rc)
 			return sw_err_prefix(err, "flatfield %s", dir);
 		json_t *ii = json_array();
@@ -969,6 +1001,7 @@ out:
 	}
 	free(r.weight);
 	free(r.mask);
+	card_free(&r.card);
 	frames_free(&r.f);
 	material_free(&r.m);
 	if (r.have_scan)
