@@ -115,9 +115,10 @@ demo: deps
 	sh scripts/demo.sh $(BUILD)
 
 # the build users get (`make`, `make install`: OPT, -O2 unless told), in a folder of its own
-# for the benches' cached scans; bench/run.sh compiles the benches with the same OPT
+# for the benches' cached scans; bench/run.sh compiles the benches with the same OPT (and vcam,
+# the PTP/IP camera daemon_latency_bench shoots through libgphoto2)
 bench: deps
-	$(MAKE) OPT="$(OPT)" BUILD=build-bench all
+	$(MAKE) OPT="$(OPT)" BUILD=build-bench all build-bench/vcam
 	OPT="$(OPT)" sh bench/run.sh build-bench
 
 fuzz: deps
