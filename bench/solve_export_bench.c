@@ -68,6 +68,25 @@ static double dir_mb(const char *dir)
 	return mb;
 }
 
+/* One line: each file of dir and its MB. */
+static void print_files(const char *dir)
+{
+	DIR *d = opendir(dir);
+	if (!d)
+		return;
+	printf("    by file:");
+	struct dirent *e;
+	while ((e = readdir(d))) {
+		char p[PATH_MAX];
+		struct stat st;
+		snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
+		if (e->d_name[0] != '.' && stat(p, &st) == 0 && S_ISREG(st.st_mode))
+			printf(" %s %.1f", e->d_name, (double)st.st_size / 1e6);
+	}
+	printf(" (MB)\n");
+	closedir(d);
+}
+
 static void rm_dir(const char *dir)
 {
 	DIR *d = opendir(dir);
@@ -222,7 +241,7 @@ static int run_zlib(const char *dir, const struct material *m, void *arg, struct
 
 static int run_new(const char *dir, const struct material *m, void *arg, struct sw_err *err)
 {
-	return export_maps_as(dir, m, *(unsigned *)arg, NULL, err);
+	return export_maps_as(dir, m, arg, NULL, err);
 }
 
 /* Prints and returns the best time (INFINITY when it failed), the folder's MB in *mb_out. */
@@ -243,8 +262,10 @@ static double time_export(const char *label, const char *dir, const struct mater
 		mb = dir_mb(dir);
 	}
 	printf("  %-44s %7.3f s  %8.1f MB\n", label, best, mb);
-	if (mb_out)
+	if (mb_out) {
 		*mb_out = mb;
+		print_files(dir);
+	}
 	return best;
 }
 
@@ -279,7 +300,8 @@ static void settings(const char *dir, const char *name, const struct img *im, en
 	char p[PATH_MAX];
 	snprintf(p, sizeof p, "%s/%s-try", dir, name);
 	double raw = (double)im->w * im->h * im->c * bits / 8 / 1e6;
-	printf("  %s (%dx%d x %d, %d-bit: %.1f MB raw)\n", name, im->w, im->h, im->c, bits, raw);
+	const int sig = bits == 16 ? EXPORT_PNG_BITS : 8; /* export.png_bits' default */
+	printf("  %s (%dx%d x %d, %d-bit, %d significant: %.1f MB raw)\n", name, im->w, im->h, im->c, bits, sig, raw);
 	static const struct { int level, strategy; enum mapio_filter filter; const char *what; } pv[] = {
 		{ -1, 0, MAPIO_FILTER_NONE, "PNG ours (Huffman, runs), no filter" },
 		{ -1, 0, MAPIO_FILTER_SUB, "PNG ours (Huffman, runs), Sub" },
@@ -299,6 +321,7 @@ static void settings(const char *dir, const char *name, const struct img *im, en
 		struct one o = { .im = im };
 		mapio_png_default(&o.png);
 		o.png.bits = bits;
+		o.png.sig = bits == 16 ? sig : 0;
 		o.png.enc = enc;
 		o.png.coder = pv[i].level < 0 ? MAPIO_CODER_OURS : MAPIO_CODER_ZLIB;
 		o.png.level = pv[i].level < 0 ? 1 : pv[i].level;
@@ -366,9 +389,14 @@ int main(void)
 	printf("all maps (albedo, normal, height, confidence):\n");
 	time_export("before: stored PNG16 + float EXR, both", out, &m, run_old, NULL, NULL);
 	time_export("before: PNG through zlib level 1, Up", out, &m, run_zlib, NULL, NULL);
-	unsigned png = EXPORT_PNG, both = EXPORT_PNG | EXPORT_EXR;
+	struct export_opts png, both, png16;
+	export_opts_default(&png);
+	both = png16 = png;
+	both.formats = EXPORT_PNG | EXPORT_EXR;
+	png16.png_bits = 16;
 	double mb_png = 0;
-	double t_png = time_export("export_maps, export.formats = png (default)", out, &m, run_new, &png, &mb_png);
+	double t_png = time_export("export_maps, png (default: 12 of 16 bits)", out, &m, run_new, &png, &mb_png);
+	time_export("export_maps, png, export.png_bits = 16", out, &m, run_new, &png16, NULL);
 	time_export("export_maps, export.formats = png,exr", out, &m, run_new, &both, NULL);
 	const char *st = getenv("SWATCH_BENCH_SETTINGS");
 	if (!st || strcmp(st, "0")) {

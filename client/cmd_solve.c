@@ -44,6 +44,8 @@ static void usage(FILE *f)
 		"  --tile-size PX         the tile's side in pixels (overrides solve.tile_px and the\n"
 		"                         repeat found; the border match still adjusts it a little)\n"
 		"  --formats LIST         files of each full-frame map: png (default) or png,exr\n"
+		"  --png-bits N           significant bits of the 16-bit PNG maps, 8 to 16 (default 12,\n"
+		"                         export.png_bits: within 1/8190 of each map's range)\n"
 		"  -q, --quiet            print nothing on success\n");
 }
 
@@ -80,7 +82,7 @@ int cmd_solve(int argc, char **argv)
 		{ "all", no_argument, 0, 'a' }, { "failed", no_argument, 0, 'x' },
 		{ "jobs", required_argument, 0, 'j' },
 		{ "tile-size", required_argument, 0, 'z' },
-		{ "formats", required_argument, 0, 'E' },
+		{ "formats", required_argument, 0, 'E' }, { "png-bits", required_argument, 0, 'W' },
 		{ "no-highlights", no_argument, 0, 'H' }, { "no-lobe", no_argument, 0, 'L' },
 		{ "lobe", no_argument, 0, 'B' },
 		{ "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
@@ -136,6 +138,11 @@ int cmd_solve(int argc, char **argv)
 			}
 			break;
 		}
+		case 'W':
+			if (arg_number(optarg, 8, 16, &v) || v != (int)v)
+				goto bad;
+			o.png_bits = (int)v;
+			break;
 		case 'q': quiet = 1; break;
 		case 'a': all = 1; break;
 		case 'x': failed = 1; break;

@@ -108,6 +108,7 @@ const struct cfg_key cfg_keys[] = {
 
 	/* [export] */
 	E("export.formats", "png", "png|png,exr", "files of each full-frame map: png (one compressed PNG each), or png,exr (a half-float EXR beside it); tiles are PNG only"),
+	I("export.png_bits", "12", 8, 16, "significant bits of the 16-bit PNG maps (albedo, normal, height, alpha): 12 keeps each within 1/8190 of its range, far under a scan's noise; 16 keeps every bit"),
 
 	/* [calibration] */
 	P("calibration.file", "", "current calibration; empty is STATE_DIR/calib.json"),

@@ -351,8 +351,12 @@ static void zpng_codes(const struct zpng_job *j, int y, uint16_t *restrict q)
 	const size_t n = (size_t)j->im->w * (size_t)c;
 	const float *restrict s = (const float *)j->im->data + (size_t)y * n;
 	const float lo = j->opt.lo, scale = j->opt.scale;
-	const float top = j->opt.bits == 16 ? 65535.0f : 255.0f;
-#define CODE(v) (uint16_t)(int)((v) * top + 0.5f)
+	/* sig significant bits, scaled to the full 16 by left bit replication (PNG's sBIT): the
+	 * low 16 - sig bits repeat the top ones, so 0 and 1 stay 0 and 65535 */
+	const int sig = j->opt.bits == 16 && j->opt.sig ? j->opt.sig : j->opt.bits;
+	const float top = (float)((1 << sig) - 1);
+	const int up = j->opt.bits - sig, down = sig - up;
+#define CODE(v) (uint16_t)((int)((v) * top + 0.5f) << up | (int)((v) * top + 0.5f) >> down)
 #define CLAMP(v) ((v) > 0.0f ? ((v) < 1.0f ? (v) : 1.0f) : 0.0f) /* NaN reads as 0 */
 	switch (j->opt.enc) {
 	case MAPIO_SRGB:
@@ -644,6 +648,8 @@ int mapio_write_png(const char *path, const struct img *im, const struct mapio_p
 	if (opt->filter != MAPIO_FILTER_NONE && opt->filter != MAPIO_FILTER_SUB && opt->filter != MAPIO_FILTER_UP &&
 	    opt->filter != MAPIO_FILTER_PAETH)
 		return sw_err_set(err, "%s: unknown PNG filter %d", path, (int)opt->filter);
+	if (opt->sig && (opt->bits != 16 || opt->sig < 8 || opt->sig > 16))
+		return sw_err_set(err, "%s: a 16-bit PNG map keeps 8 to 16 significant bits, not %d", path, opt->sig);
 	if ((size_t)im->w * (size_t)im->c > ((size_t)1 << 30) / (size_t)opt->bits)
 		return sw_err_set(err, "%s: a PNG row of %d x %d samples is too long", path, im->w, im->c);
 	pthread_once(&srgb_once, srgb_init);
@@ -667,7 +673,8 @@ int mapio_write_png(const char *path, const struct img *im, const struct mapio_p
 	if (out_open(&o, path, err))
 		goto out_free;
 	j.fd = o.fd;
-	unsigned char head[8 + 25];
+	const int sbit = opt->sig && opt->sig < opt->bits;
+	unsigned char head[8 + 25 + 12 + 4];
 	static const unsigned char sig[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
 	static const unsigned char color[5] = { 0, 0, 4, 2, 6 }; /* grey, -, grey+alpha, RGB, RGBA */
 	memcpy(head, sig, 8);
@@ -678,8 +685,15 @@ int mapio_write_png(const char *path, const struct img *im, const struct mapio_p
 	ihdr[9] = color[im->c];
 	ihdr[10] = ihdr[11] = ihdr[12] = 0;
 	chunk(head + 8, "IHDR", ihdr, 13);
-	j.at = sizeof head;
-	int ok = sw_pwrite_all(o.fd, head, sizeof head, 0) == 0;
+	size_t nhead = 8 + 25;
+	if (sbit) { /* the significant bits of each channel */
+		unsigned char sb[4] = { (unsigned char)opt->sig, (unsigned char)opt->sig, (unsigned char)opt->sig,
+					(unsigned char)opt->sig };
+		chunk(head + nhead, "sBIT", sb, (uint32_t)im->c);
+		nhead += 12 + (size_t)im->c;
+	}
+	j.at = (off_t)nhead;
+	int ok = sw_pwrite_all(o.fd, head, nhead, 0) == 0;
 	if (!ok)
 		sw_err_errno(err, "writing %s", path);
 	else

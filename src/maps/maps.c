@@ -57,8 +57,8 @@ int export_formats_parse(const char *s, unsigned *formats, struct sw_err *err)
 	return 0;
 }
 
-static json_t *file_entry(const char *dir, const char *rel, const char *format, int bits, const char *sample,
-			  const char *compression)
+static json_t *file_entry(const char *dir, const char *rel, const char *format, int bits, int sig,
+			  const char *sample, const char *compression)
 {
 	char path[4096];
 	snprintf(path, sizeof path, "%s/%s", dir, rel);
@@ -67,6 +67,7 @@ static json_t *file_entry(const char *dir, const char *rel, const char *format, 
 	json_object_set_new(f, "file", json_string(rel));
 	json_object_set_new(f, "format", json_string(format));
 	json_object_set_new(f, "bits", json_integer(bits));
+	json_object_set_new(f, "significant_bits", json_integer(sig));
 	json_object_set_new(f, "sample", json_string(sample));
 	json_object_set_new(f, "compression", json_string(compression));
 	json_object_set_new(f, "bytes", json_integer(stat(path, &st) == 0 ? (json_int_t)st.st_size : -1));
@@ -87,8 +88,8 @@ static void range_of(const struct img *im, float *lo, float *scale)
 	*scale = hi > *lo ? 1.0f / (hi - *lo) : 0.0f;
 }
 
-static int write_map(const char *dir, const struct map_spec *sp, const struct img *im, unsigned formats,
-		     json_t *files, struct sw_err *err)
+static int write_map(const char *dir, const struct map_spec *sp, const struct img *im,
+		     const struct export_opts *o, json_t *files, struct sw_err *err)
 {
 	if (!im->data)
 		return 0;
@@ -98,6 +99,7 @@ static int write_map(const char *dir, const struct map_spec *sp, const struct im
 	po.bits = sp->png_bits;
 	po.enc = sp->enc;
 	po.filter = sp->filter;
+	po.sig = po.bits == 16 ? o->png_bits : 0;
 	if (sp->enc == MAPIO_RANGE)
 		range_of(im, &po.lo, &po.scale);
 	snprintf(rel, sizeof rel, "%s.png", sp->name);
@@ -112,10 +114,10 @@ static int write_map(const char *dir, const struct map_spec *sp, const struct im
 		json_object_set_new(f, "files", list);
 		json_object_set_new(files, sp->name, f);
 		char comp[96];
-		json_array_append_new(list, file_entry(dir, rel, "png", po.bits, "uint",
+		json_array_append_new(list, file_entry(dir, rel, "png", po.bits, po.sig ? po.sig : po.bits, "uint",
 						       mapio_png_compression(&po, comp, sizeof comp)));
 	}
-	if (formats & EXPORT_EXR) {
+	if (o->formats & EXPORT_EXR) {
 		struct exrio_opts eo;
 		exrio_opts_default(&eo);
 		eo.half = sp->exr_half;
@@ -127,21 +129,31 @@ static int write_map(const char *dir, const struct map_spec *sp, const struct im
 			char comp[64];
 			snprintf(comp, sizeof comp, "%s (zlib level %d)", exrio_comp_name(eo.comp), eo.zip_level);
 			json_object_set_new(f, "exr", json_string(rel));
-			json_array_append_new(list, file_entry(dir, rel, "exr", eo.half ? 16 : 32, eo.half ? "half" : "float",
+			json_array_append_new(list, file_entry(dir, rel, "exr", eo.half ? 16 : 32, eo.half ? 11 : 24,
+							       eo.half ? "half" : "float",
 							       eo.comp == EXRIO_ZIP ? comp : exrio_comp_name(eo.comp)));
 		}
 	}
 	return 0;
 }
 
-int export_maps_as(const char *dir, const struct material *m, unsigned formats, json_t *files,
+void export_opts_default(struct export_opts *o)
+{
+	o->formats = EXPORT_PNG;
+	o->png_bits = EXPORT_PNG_BITS;
+}
+
+int export_maps_as(const char *dir, const struct material *m, const struct export_opts *o, json_t *files,
 		   struct sw_err *err)
 {
+	if (o->png_bits < 8 || o->png_bits > 16)
+		return sw_err_set(err, "export.png_bits %d: a 16-bit PNG map keeps 8 to 16 significant bits",
+				  o->png_bits);
 	if (sw_mkdir_p(dir, 0755, err))
 		return -1;
 	const struct img *ims[] = { &m->albedo, &m->normal, &m->height, &m->confidence, &m->alpha };
 	for (size_t i = 0; i < sizeof map_specs / sizeof map_specs[0]; i++)
-		if (write_map(dir, &map_specs[i], ims[i], formats, files, err))
+		if (write_map(dir, &map_specs[i], ims[i], o, files, err))
 			return -1;
 	return 0;
 }
@@ -172,5 +184,7 @@ long long export_folder_bytes(const char *dir, const char *skip)
 
 int export_maps(const char *dir, const struct material *m, json_t *files, struct sw_err *err)
 {
-	return export_maps_as(dir, m, EXPORT_PNG, files, err);
+	struct export_opts o;
+	export_opts_default(&o);
+	return export_maps_as(dir, m, &o, files, err);
 }

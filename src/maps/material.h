@@ -31,18 +31,28 @@ void material_free(struct material *m);
 int export_formats_parse(const char *s, unsigned *formats, struct sw_err *err);
 const char *export_formats_name(unsigned formats);
 
+/* How the maps are written: export.formats and export.png_bits. */
+#define EXPORT_PNG_BITS 12      /* export.png_bits' default */
+struct export_opts {
+	unsigned formats;       /* EXPORT_PNG, | EXPORT_EXR */
+	int png_bits;           /* significant bits of the 16-bit PNG maps, 8 to 16 (sBIT) */
+};
+/* PNG only, EXPORT_PNG_BITS. */
+void export_opts_default(struct export_opts *o);
+
 /* Writes the maps present in m into dir as NAME.png (albedo 16-bit sRGB-encoded, normal 16-bit
- * (n+1)/2, height 16-bit over its range, confidence 8-bit, alpha 16-bit; compressed) and, with
- * EXPORT_EXR in formats, NAME.exr (ZIP; half floats, height 32-bit; albedo linear, normal
- * raw). Records each map in files (an object, may be NULL): its "png" and "exr" file names
- * and "files", each file's format, bits, sample type, compression and bytes. Returns 0, or -1
- * with err naming the file. */
-int export_maps_as(const char *dir, const struct material *m, unsigned formats, json_t *files,
+ * (n+1)/2, height 16-bit over its range, alpha 16-bit, each of o->png_bits significant bits;
+ * confidence 8-bit; compressed) and, with EXPORT_EXR in o->formats, NAME.exr (ZIP; half
+ * floats, height 32-bit; albedo linear, normal raw). Records each map in files (an object,
+ * may be NULL): its "png" and "exr" file names and "files", each file's format, bits,
+ * significant bits, sample type, compression and bytes. Returns 0, or -1 with err naming the
+ * file (or the bad option). */
+int export_maps_as(const char *dir, const struct material *m, const struct export_opts *o, json_t *files,
 		   struct sw_err *err);
 /* Bytes of every file under dir (recursively) but the one named skip at its top (may be
  * NULL): material.json's "folder_bytes". */
 long long export_folder_bytes(const char *dir, const char *skip);
-/* export_maps_as with EXPORT_PNG. */
+/* export_maps_as with export_opts_default's options. */
 int export_maps(const char *dir, const struct material *m, json_t *files, struct sw_err *err);
 
 #endif

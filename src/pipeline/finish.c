@@ -233,7 +233,9 @@ static int make_tile(const struct material *m, const struct solve_opts *o, const
 	snprintf(dir, sizeof dir, "%s/tile", outdir);
 	json_t *tf = json_object();
 	json_object_set_new(files, "tile", tf);
-	if (export_maps(dir, t, tf, err))
+	struct export_opts eo;
+	solve_export_opts(o, EXPORT_PNG, &eo);
+	if (export_maps_as(dir, t, &eo, tf, err))
 		goto fail;
 	if (t->alpha.data) {
 		if (gltf_write_basecolor(dir, &t->albedo, &t->alpha, err))

@@ -29,6 +29,15 @@
 
 #define MATERIAL_FORMAT "swatch-material/1"
 
+void solve_export_opts(const struct solve_opts *o, unsigned formats, struct export_opts *e)
+{
+	export_opts_default(e);
+	if (formats)
+		e->formats = formats;
+	if (o->png_bits)
+		e->png_bits = o->png_bits;
+}
+
 /* The defaults are the config schema's: one place says what they are. */
 void solve_opts_default(struct solve_opts *o)
 {
@@ -57,6 +66,7 @@ void solve_opts_from_config(struct solve_opts *o, const struct sw_config *cfg)
 	struct sw_err ferr;
 	if (export_formats_parse(cfg_str(cfg, "export.formats"), &o->formats, &ferr))
 		o->formats = EXPORT_PNG; /* the schema admits only what parses */
+	o->png_bits = (int)cfg_int(cfg, "export.png_bits");
 	o->focal_px = cfg_dbl(cfg, "camera.focal_px");
 	o->sensor_width_mm = cfg_dbl(cfg, "camera.sensor_width_mm");
 	o->bead_diameter_mm = cfg_dbl(cfg, "calibration.bead_diameter_mm");
@@ -789,7 +799,9 @@ static int st_export(struct solve_run *r, struct sw_err *err)
 {
 	json_t *files = json_object();
 	json_object_set_new(r->mj, "maps", files);
-	if (export_maps_as(r->outdir, &r->m, r->o->formats ? r->o->formats : EXPORT_PNG, files, err))
+	struct export_opts eo;
+	solve_export_opts(r->o, r->o->formats, &eo);
+	if (export_maps_as(r->outdir, &r->m, &eo, files, err))
 		return sw_err_prefix(err, "export");
 	json_object_set(r->mj, "timings", r->timings);
 	json_object_set(r->mj, "warnings", r->warnings);

@@ -9,6 +9,7 @@
 
 #include "base/config.h"
 #include "base/err.h"
+#include "maps/material.h"
 
 typedef void (*solve_progress_fn)(void *user, const char *stage, int step, int steps);
 
@@ -33,6 +34,8 @@ struct solve_opts {
 	int check;                 /* scan.check_relight: the relighting check into SCANDIR/check
 	                            * after the preview (pipeline/finish.h: finish_check) */
 	unsigned formats;          /* export.formats: EXPORT_PNG, | EXPORT_EXR (maps/material.h); 0: PNG */
+	int png_bits;              /* export.png_bits: significant bits of the 16-bit PNG maps; 0:
+	                            * EXPORT_PNG_BITS */
 	solve_progress_fn progress;  /* optional: called at each stage */
 	void *user;
 	const volatile int *cancel;  /* optional: nonzero stops at the next stage ("cancelled") */
@@ -56,6 +59,9 @@ struct solve_result {
 void solve_opts_default(struct solve_opts *o);
 /* The solve.* keys of a config. */
 void solve_opts_from_config(struct solve_opts *o, const struct sw_config *cfg);
+/* The export options o asks for (formats and png_bits, 0 meaning their defaults); the tile's
+ * maps take formats EXPORT_PNG. */
+void solve_export_opts(const struct solve_opts *o, unsigned formats, struct export_opts *e);
 
 /* Solves scandir into its material folder. Returns 0 with res filled, or -1 with err naming
  * the stage and what was wrong; what was written before the failure stays. */

@@ -85,7 +85,10 @@ int rf_write_material(const char *dir, const struct img *albedo, const struct im
 		m.alpha = *alpha;
 	char mapdir[4096], path[4096];
 	snprintf(mapdir, sizeof mapdir, as_tile ? "%s/tile" : "%s", dir);
-	if (sw_mkdir_p(dir, 0755, err) || export_maps_as(mapdir, &m, EXPORT_PNG | EXPORT_EXR, NULL, err))
+	struct export_opts eo;
+	export_opts_default(&eo);
+	eo.formats = EXPORT_PNG | EXPORT_EXR;
+	if (sw_mkdir_p(dir, 0755, err) || export_maps_as(mapdir, &m, &eo, NULL, err))
 		return -1;
 	json_t *mj = json_object();
 	json_object_set_new(mj, "format", json_string("swatch-material/1"));

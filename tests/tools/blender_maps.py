@@ -4,8 +4,9 @@
 # albedo, normal, height, confidence and alpha. Each file is loaded with bpy (PNG as
 # Non-Color, so that Blender hands back the stored codes over 2^bits - 1; EXR linear as
 # stored) and compared with the array in the file's encoding (docs/MAPS.md "Precision"):
-# PNG within 0.6 of a code, EXR half within 2^-11 relatively, EXR float exactly. Prints a
-# line per file and exits 1 when any is off.
+# PNG within half a step of its significant bits (its sBIT chunk; 16 without one) and a code
+# for the low bits' replication (0.1 more for the sRGB table), EXR half within 2^-11
+# relatively, EXR float exactly. Prints a line per file and exits 1 when any is off.
 import math
 import struct
 import sys
@@ -35,6 +36,22 @@ def read_f32(name):
     return w, h, c, a
 
 
+def sbit(path):
+    """The significant bits the PNG's sBIT chunk gives its first channel, or None."""
+    with open(path, "rb") as f:
+        b = f.read()
+    at = 8
+    while at + 12 <= len(b):
+        n = struct.unpack(">I", b[at:at + 4])[0]
+        kind = b[at + 4:at + 8]
+        if kind == b"sBIT":
+            return b[at + 8]
+        if kind == b"IDAT":
+            break
+        at += 12 + n
+    return None
+
+
 def load(path, non_color):
     im = bpy.data.images.load(path)
     if non_color:
@@ -51,6 +68,9 @@ for name, bits, enc, half in specs:
     lo = min(a) if enc == "range" else 0.0
     hi = max(a) if enc == "range" else 1.0
     full = (1 << bits) - 1
+    sig = sbit("%s/%s.png" % (d, name)) or bits
+    step = full / ((1 << sig) - 1)
+    bound = 0.5 * step + (1.0 if sig < bits else 0.0) + (0.1 if enc == "srgb" else 0.0)
     bw, bh, px = load("%s/%s.png" % (d, name), True)
     assert (bw, bh) == (w, h), (name, bw, bh, w, h)
     worst = 0.0
@@ -66,9 +86,10 @@ for name, bits, enc, half in specs:
                     v = (v - lo) / (hi - lo)
                 got = px[((h - 1 - y) * w + x) * 4 + k]
                 worst = max(worst, abs(got - clamp(v)) * full)
-    ok = worst <= 0.6
+    ok = worst <= bound
     bad += not ok
-    print("blender %-10s PNG %2d-bit: within %.3f codes %s" % (name, bits, worst, "ok" if ok else "OFF"))
+    print("blender %-10s PNG %2d-bit, %2d significant: within %.3f codes (bound %.2f) %s"
+          % (name, bits, sig, worst, bound, "ok" if ok else "OFF"))
     bw, bh, px = load("%s/%s.exr" % (d, name), False)
     assert (bw, bh) == (w, h), (name, bw, bh, w, h)
     worst = 0.0

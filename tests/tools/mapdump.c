@@ -1,6 +1,6 @@
 /* mapdump.c: a material's maps for readers outside swatch (tests/tools/blender_maps.py):
  * mapdump DIR writes a noisy woven material (tests/lib/fabgen, perforated, its height
- * integrated) through export_maps_as with PNG and EXR, and beside each map NAME.f32, the
+ * integrated) through export_maps_as with PNG (export.png_bits' default) and EXR, and beside each map NAME.f32, the
  * array written: int32 width, height, channels, then the float samples row by row (top row
  * first, channels interleaved). Exit 0, or 1 with a message. */
 #include <stdint.h>
@@ -35,8 +35,11 @@ int main(int argc, char **argv)
 	struct material m;
 	memset(&m, 0, sizeof m);
 	struct sw_err err;
+	struct export_opts eo;
+	export_opts_default(&eo);
+	eo.formats = EXPORT_PNG | EXPORT_EXR;
 	if (fab_make(&s, &m, NULL, NULL) || height_from_normals_threads(&m.normal, 1, &m.height, &err) ||
-	    export_maps_as(argv[1], &m, EXPORT_PNG | EXPORT_EXR, NULL, &err)) {
+	    export_maps_as(argv[1], &m, &eo, NULL, &err)) {
 		fprintf(stderr, "mapdump: %s\n", err.msg);
 		return 1;
 	}

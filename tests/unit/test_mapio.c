@@ -92,6 +92,27 @@ static void same_as_libpng(const char *path)
 	img_free(&cv);
 }
 
+/* The significant bits a PNG's sBIT chunk gives its first channel (0: no sBIT). */
+static int png_sbit(const char *path)
+{
+	char *buf = NULL;
+	size_t len = 0;
+	struct sw_err err;
+	assert_int_equal(sw_read_file(path, 1 << 30, &buf, &len, &err), 0);
+	int sig = 0;
+	for (size_t at = 8; at + 12 <= len;) { /* chunk: length, type, data, CRC */
+		const unsigned char *p = (const unsigned char *)buf + at;
+		size_t n = (size_t)p[0] << 24 | (size_t)p[1] << 16 | (size_t)p[2] << 8 | p[3];
+		if (!memcmp(p + 4, "sBIT", 4) && n >= 1)
+			sig = p[8];
+		if (!memcmp(p + 4, "IDAT", 4))
+			break;
+		at += 12 + n;
+	}
+	free(buf);
+	return sig;
+}
+
 /* The largest |decoded PNG value - the array's value in the PNG's encoding|, in codes. */
 static double png_err_codes(const char *path, const struct img *im, int bits, enum mapio_enc enc, float lo, float scale)
 {
@@ -138,10 +159,13 @@ static void test_material_read_back(void **state)
 	(void)state;
 	struct material m;
 	make_material(700, 520, &m); /* 700 * 6 + 1 bytes a 16-bit RGB row: 3 row bands */
-	const char *dir = tu_tmpdir("mapio-back");
+	for (int png_bits = EXPORT_PNG_BITS; png_bits <= 16; png_bits += 16 - EXPORT_PNG_BITS) {
+	const char *dir = tu_tmpdir(png_bits == 16 ? "mapio-back-16" : "mapio-back");
 	json_t *files = json_object();
 	struct sw_err err;
-	assert_int_equal(export_maps_as(dir, &m, EXPORT_PNG | EXPORT_EXR, files, &err), 0);
+	struct export_opts eo = { EXPORT_PNG | EXPORT_EXR, png_bits };
+	assert_int_equal(export_maps_as(dir, &m, &eo, files, &err), 0);
+	printf(" export.png_bits = %d:\n", png_bits);
 	double lo = 0, hi = 0;
 	height_range_threads(&m.height, 1, &lo, &hi);
 	const struct {
@@ -160,9 +184,14 @@ static void test_material_read_back(void **state)
 		snprintf(path, sizeof path, "%s/%s.png", dir, maps[k].name);
 		float flo = (float)lo, fscale = (float)(1.0 / (hi - lo));
 		double pe = png_err_codes(path, maps[k].im, maps[k].bits, maps[k].enc, flo, fscale);
-		/* rounding: half a code; the sRGB table adds under a tenth of a code */
-		printf("  %-10s PNG %2d-bit: within %.3f codes (ours and libpng)\n", maps[k].name, maps[k].bits, pe);
-		assert_true(pe <= (maps[k].enc == MAPIO_SRGB ? 0.6 : 0.5 + 1e-3));
+		/* rounding: half a step of the significant bits, the low bits' replication under a
+		 * 16-bit code more; the sRGB table adds under a tenth of a code */
+		const int sig = maps[k].bits == 16 ? png_bits : 8;
+		const double step = maps[k].bits == 16 ? 65535.0 / ((1 << sig) - 1) : 1.0;
+		printf("  %-10s PNG %2d-bit, %2d significant: within %.3f codes, %.3f steps (ours and libpng)\n",
+		       maps[k].name, maps[k].bits, sig, pe, pe / step);
+		assert_true(pe <= 0.5 * step + (sig < 16 ? 1.0 : 1e-3) + (maps[k].enc == MAPIO_SRGB ? 0.1 : 0.0));
+		assert_int_equal(png_sbit(path), sig < maps[k].bits ? sig : 0);
 		snprintf(path, sizeof path, "%s/%s.exr", dir, maps[k].name);
 		struct img r, c;
 		assert_int_equal(exrio_read(path, &r, &err), 0);
@@ -181,6 +210,7 @@ static void test_material_read_back(void **state)
 		json_t *p = json_array_get(fl, 0), *e = json_array_get(fl, 1);
 		assert_string_equal(json_string_value(json_object_get(p, "format")), "png");
 		assert_int_equal(json_integer_value(json_object_get(p, "bits")), maps[k].bits);
+		assert_int_equal(json_integer_value(json_object_get(p, "significant_bits")), sig);
 		assert_non_null(strstr(json_string_value(json_object_get(p, "compression")), "deflate-huffman"));
 		assert_string_equal(json_string_value(json_object_get(e, "sample")), maps[k].half ? "half" : "float");
 		assert_non_null(strstr(json_string_value(json_object_get(e, "compression")), "zip"));
@@ -195,6 +225,13 @@ static void test_material_read_back(void **state)
 	assert_true(png < raw * 0.8);
 	assert_true(export_folder_bytes(dir, NULL) > png);
 	json_decref(files);
+	}
+	/* a depth out of range is refused, naming the key */
+	struct export_opts bad = { EXPORT_PNG, 7 };
+	struct sw_err err;
+	assert_int_equal(export_maps_as(tu_tmpdir("mapio-bad-bits"), &m, &bad, NULL, &err), -1);
+	printf("  export.png_bits 7: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "export.png_bits"));
 	material_free(&m);
 }
 
