@@ -496,18 +496,19 @@ int main(int argc, char **argv)
 		printf("%-6s %9.1f %7.0f MB  %-26s %9s %7s %8s %7s\n", form_name[f], files[f] / 1e6, decoded[f] / 1e6, refs,
 		       s, x, rss, rx);
 	}
-	printf("\nstages (material.json timings, s; the results page after the total)\n"
-	       "%-6s %6s %6s %6s %7s %6s %6s %6s %6s %7s %6s %6s %6s\n", "stack", "load",
-	       "calib", "solve", "flatten", "matte", "height", "tile", "files", "preview", "export", "total", "page");
+	printf("\nstages (material.json timings, s; the results page after the total; the material folder's size)\n"
+	       "%-6s %6s %6s %6s %7s %6s %6s %6s %6s %7s %6s %6s %6s %9s\n", "stack", "load",
+	       "calib", "solve", "flatten", "matte", "height", "tile", "files", "preview", "export", "total", "page",
+	       "folder");
 	for (int f = 0; f < NFORMS; f++) {
 		const struct run *r = &best[f];
 		if (!r->ok) {
 			printf("%-6s (the solve failed)\n", form_name[f]);
 			continue;
 		}
-		printf("%-6s %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f\n", form_name[f], r->load,
-		       r->calibrate, r->solve, r->flatten, r->matte, r->height, r->tile, r->export_files, r->preview,
-		       r->export_maps, r->total, r->page);
+		printf("%-6s %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f %6.1f MB\n", form_name[f],
+		       r->load, r->calibrate, r->solve, r->flatten, r->matte, r->height, r->tile, r->export_files, r->preview,
+		       r->export_maps, r->total, r->page, r->folder_bytes / 1e6);
 	}
 	printf("\nthe load alone in this process (frames_load on every core, right after the references):\n");
 	for (int f = 0; f < NFORMS; f++) {
