@@ -343,6 +343,11 @@ struct zpng_job {
 	off_t at;               /* where the next band's chunk goes */
 };
 
+static inline uint16_t fill_code(int v, int up, int vmax, int mid, int ones)
+{
+	return (uint16_t)(v << up | (v == 0 ? 0 : v == vmax ? ones : mid));
+}
+
 /* One row's samples as codes of opt->bits bits. One straight loop per encoding. */
 PAR_CLONES PAR_VECTORISE
 static void zpng_codes(const struct zpng_job *j, int y, uint16_t *restrict q)
@@ -351,12 +356,16 @@ static void zpng_codes(const struct zpng_job *j, int y, uint16_t *restrict q)
 	const size_t n = (size_t)j->im->w * (size_t)c;
 	const float *restrict s = (const float *)j->im->data + (size_t)y * n;
 	const float lo = j->opt.lo, scale = j->opt.scale;
-	/* sig significant bits, scaled to the full 16 by left bit replication (PNG's sBIT): the
-	 * low 16 - sig bits repeat the top ones, so 0 and 1 stay 0 and 65535 */
+	/* sig significant bits (PNG's sBIT): code v in the high bits, the low 16 - sig bits a
+	 * constant half of their range (all 0 at v = 0, all 1 at the top code), so that readers
+	 * ignoring sBIT get within a step of the value, 0 and 1 exactly, and the filtered low
+	 * bytes keep nothing but v's own low bits (replicating v's top bits there would add
+	 * noise to them wherever neighbours straddle a 256-code boundary) */
 	const int sig = j->opt.bits == 16 && j->opt.sig ? j->opt.sig : j->opt.bits;
-	const float top = (float)((1 << sig) - 1);
-	const int up = j->opt.bits - sig, down = sig - up;
-#define CODE(v) (uint16_t)((int)((v) * top + 0.5f) << up | (int)((v) * top + 0.5f) >> down)
+	const int vmax = (1 << sig) - 1, up = j->opt.bits - sig;
+	const float top = (float)vmax;
+	const int mid = up ? 1 << (up - 1) : 0, ones = (1 << up) - 1;
+#define CODE(v) fill_code((int)((v) * top + 0.5f), up, vmax, mid, ones)
 #define CLAMP(v) ((v) > 0.0f ? ((v) < 1.0f ? (v) : 1.0f) : 0.0f) /* NaN reads as 0 */
 	switch (j->opt.enc) {
 	case MAPIO_SRGB:

@@ -32,7 +32,8 @@ enum mapio_filter { MAPIO_FILTER_NONE, MAPIO_FILTER_SUB, MAPIO_FILTER_UP, MAPIO_
 enum mapio_coder { MAPIO_CODER_OURS, MAPIO_CODER_ZLIB };
 struct mapio_png {
 	int bits;                /* 8 or 16 */
-	int sig;                 /* 16-bit: significant bits kept, 8 to 16 (sBIT chunk); 0: all */
+	int sig;                 /* 16-bit: significant bits kept, 8 to 16 (an sBIT chunk; the low bits
+	                          * a constant half their range, 0 and 1 exact); 0: all */
 	enum mapio_enc enc;
 	float lo, scale;         /* MAPIO_RANGE */
 	enum mapio_coder coder;

@@ -4,9 +4,9 @@
 # albedo, normal, height, confidence and alpha. Each file is loaded with bpy (PNG as
 # Non-Color, so that Blender hands back the stored codes over 2^bits - 1; EXR linear as
 # stored) and compared with the array in the file's encoding (docs/MAPS.md "Precision"):
-# PNG within half a step of its significant bits (its sBIT chunk; 16 without one) and a code
-# for the low bits' replication (0.1 more for the sRGB table), EXR half within 2^-11
-# relatively, EXR float exactly. Prints a line per file and exits 1 when any is off.
+# PNG within half a code (16 bits), or a step of its significant bits when its sBIT chunk says
+# fewer (half a step rounding, half the low bits' fill; 0.1 of a code more for the sRGB
+# table), EXR half within 2^-11 relatively, EXR float exactly. Prints a line per file and exits 1 when any is off.
 import math
 import struct
 import sys
@@ -70,7 +70,7 @@ for name, bits, enc, half in specs:
     full = (1 << bits) - 1
     sig = sbit("%s/%s.png" % (d, name)) or bits
     step = full / ((1 << sig) - 1)
-    bound = 0.5 * step + (1.0 if sig < bits else 0.0) + (0.1 if enc == "srgb" else 0.0)
+    bound = (step if sig < bits else 0.5) + (0.1 if enc == "srgb" else 0.0)
     bw, bh, px = load("%s/%s.png" % (d, name), True)
     assert (bw, bh) == (w, h), (name, bw, bh, w, h)
     worst = 0.0

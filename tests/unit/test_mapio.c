@@ -134,6 +134,9 @@ static double png_err_codes(const char *path, const struct img *im, int bits, en
 		}
 		double e = fabs((double)d[i] - clamp01(v)) * full;
 		worst = e > worst ? e : worst;
+		/* 0 and 1 (an opaque or open alpha, a clamped albedo) come back exactly */
+		if ((clamp01(v) == 0.0f || clamp01(v) == 1.0f) && d[i] != clamp01(v))
+			fail_msg("%s: sample %zu: %g reads back as %g", path, i, (double)clamp01(v), (double)d[i]);
 	}
 	img_free(&f);
 	return worst;
@@ -184,13 +187,13 @@ static void test_material_read_back(void **state)
 		snprintf(path, sizeof path, "%s/%s.png", dir, maps[k].name);
 		float flo = (float)lo, fscale = (float)(1.0 / (hi - lo));
 		double pe = png_err_codes(path, maps[k].im, maps[k].bits, maps[k].enc, flo, fscale);
-		/* rounding: half a step of the significant bits, the low bits' replication under a
-		 * 16-bit code more; the sRGB table adds under a tenth of a code */
+		/* 16 bits: half a code of rounding. Fewer: half a step of rounding and half a step
+		 * for the low bits' constant fill. The sRGB table adds under a tenth of a code. */
 		const int sig = maps[k].bits == 16 ? png_bits : 8;
 		const double step = maps[k].bits == 16 ? 65535.0 / ((1 << sig) - 1) : 1.0;
 		printf("  %-10s PNG %2d-bit, %2d significant: within %.3f codes, %.3f steps (ours and libpng)\n",
 		       maps[k].name, maps[k].bits, sig, pe, pe / step);
-		assert_true(pe <= 0.5 * step + (sig < 16 ? 1.0 : 1e-3) + (maps[k].enc == MAPIO_SRGB ? 0.1 : 0.0));
+		assert_true(pe <= (sig < 16 ? step : 0.5 + 1e-3) + (maps[k].enc == MAPIO_SRGB ? 0.1 : 0.0));
 		assert_int_equal(png_sbit(path), sig < maps[k].bits ? sig : 0);
 		snprintf(path, sizeof path, "%s/%s.exr", dir, maps[k].name);
 		struct img r, c;
