@@ -340,6 +340,7 @@ struct zpng_job {
 	pthread_cond_t turn;
 	int next;               /* the band whose turn it is to be written */
 	int failed;             /* a band failed: the others stop waiting */
+	struct sw_err first;    /* what the first band to fail said: the bands after it say the same */
 	off_t at;               /* where the next band's chunk goes */
 };
 
@@ -489,22 +490,29 @@ static void zpng_filter(const struct zpng_job *j, const uint16_t *restrict q, co
 	}
 }
 
-static int zpng_wait_turn(struct zpng_job *j, int b)
+/* Waits for band b's turn to be written: 0, or -1 with err the failed band's error (whichever
+ * band's error par_for_err keeps, it names the cause, not "an earlier band failed"). */
+static int zpng_wait_turn(struct zpng_job *j, int b, struct sw_err *err)
 {
 	pthread_mutex_lock(&j->lock);
 	while (j->next != b && !j->failed)
 		pthread_cond_wait(&j->turn, &j->lock);
-	int ok = !j->failed;
+	int failed = j->failed;
+	if (failed)
+		*err = j->first;
 	pthread_mutex_unlock(&j->lock);
-	return ok;
+	return failed ? -1 : 0;
 }
 
-static void zpng_done(struct zpng_job *j, int failed, off_t len)
+/* Band done: written (e NULL, len bytes) or failed with e. */
+static void zpng_done(struct zpng_job *j, const struct sw_err *e, off_t len)
 {
 	pthread_mutex_lock(&j->lock);
-	if (failed)
+	if (e) {
+		if (!j->failed)
+			j->first = *e;
 		j->failed = 1;
-	else {
+	} else {
 		j->at += len;
 		j->next++;
 	}
@@ -559,9 +567,10 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 		s->codes[0] = sw_try_malloc_array(n, sizeof(uint16_t));
 		s->codes[1] = sw_try_malloc_array(n, sizeof(uint16_t));
 		if (!s->band || !s->out || !s->codes[0] || !s->codes[1]) {
-			zpng_done(j, 1, 0);
 			errno = ENOMEM;
-			return sw_err_errno(err, "writing %s", j->path);
+			sw_err_errno(err, "writing %s", j->path);
+			zpng_done(j, err, 0);
+			return -1;
 		}
 	}
 	int y0 = b * j->rows_per_band, y1 = y0 + j->rows_per_band;
@@ -590,7 +599,7 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 	if (j->opt.coder == MAPIO_CODER_ZLIB) {
 		size_t k = zpng_zlib(j, b, s->band, raw, d, s->out_cap - 12 - (size_t)(d - data), err);
 		if (!k) {
-			zpng_done(j, 1, 0);
+			zpng_done(j, err, 0);
 			return -1;
 		}
 		len = (size_t)(d - data) + k;
@@ -608,12 +617,12 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 	be32(s->out, (uint32_t)len);
 	memcpy(s->out + 4, "IDAT", 4);
 	be32(data + len, (uint32_t)crc32(0L, s->out + 4, (uInt)(len + 4)));
-	if (!zpng_wait_turn(j, b))
-		return sw_err_set(err, "writing %s: an earlier band failed", j->path);
+	if (zpng_wait_turn(j, b, err))
+		return -1;
 	int rc = sw_pwrite_all(j->fd, s->out, len + 12, j->at);
 	if (rc)
 		sw_err_errno(err, "writing %s", j->path);
-	zpng_done(j, rc != 0, (off_t)(len + 12));
+	zpng_done(j, rc ? err : NULL, (off_t)(len + 12));
 	return rc;
 }
 
