@@ -47,6 +47,8 @@ static void usage(FILE *f)
 		"  --raw-half             develop RAW frames at half size (solve.raw_half): a pixel\n"
 		"                         a 2x2 Bayer quad, maps half as wide and high, mm_per_px\n"
 		"                         doubled; --sigma, --focal, --tile-size stay full-frame px\n"
+		"  --png-bits N           significant bits of the 16-bit PNG maps, 8 to 16 (default 12,\n"
+		"                         export.png_bits: within 1/4095 of each map's range)\n"
 		"  -q, --quiet            print nothing on success\n");
 }
 
@@ -83,7 +85,7 @@ int cmd_solve(int argc, char **argv)
 		{ "all", no_argument, 0, 'a' }, { "failed", no_argument, 0, 'x' },
 		{ "jobs", required_argument, 0, 'j' },
 		{ "tile-size", required_argument, 0, 'z' },
-		{ "formats", required_argument, 0, 'E' },
+		{ "formats", required_argument, 0, 'E' }, { "png-bits", required_argument, 0, 'W' },
 		{ "no-highlights", no_argument, 0, 'H' }, { "no-lobe", no_argument, 0, 'L' },
 		{ "lobe", no_argument, 0, 'B' }, { "raw-half", no_argument, 0, 'R' },
 		{ "help", no_argument, 0, 'h' }, { 0, 0, 0, 0 }
@@ -140,6 +142,11 @@ int cmd_solve(int argc, char **argv)
 			}
 			break;
 		}
+		case 'W':
+			if (arg_number(optarg, 8, 16, &v) || v != (int)v)
+				goto bad;
+			o.png_bits = (int)v;
+			break;
 		case 'q': quiet = 1; break;
 		case 'a': all = 1; break;
 		case 'x': failed = 1; break;

@@ -340,8 +340,14 @@ struct zpng_job {
 	pthread_cond_t turn;
 	int next;               /* the band whose turn it is to be written */
 	int failed;             /* a band failed: the others stop waiting */
+	struct sw_err first;    /* what the first band to fail said: the bands after it say the same */
 	off_t at;               /* where the next band's chunk goes */
 };
+
+static inline uint16_t fill_code(int v, int up, int vmax, int mid, int ones)
+{
+	return (uint16_t)(v << up | (v == 0 ? 0 : v == vmax ? ones : mid));
+}
 
 /* One row's samples as codes of opt->bits bits. One straight loop per encoding. */
 PAR_CLONES PAR_VECTORISE
@@ -351,8 +357,16 @@ static void zpng_codes(const struct zpng_job *j, int y, uint16_t *restrict q)
 	const size_t n = (size_t)j->im->w * (size_t)c;
 	const float *restrict s = (const float *)j->im->data + (size_t)y * n;
 	const float lo = j->opt.lo, scale = j->opt.scale;
-	const float top = j->opt.bits == 16 ? 65535.0f : 255.0f;
-#define CODE(v) (uint16_t)(int)((v) * top + 0.5f)
+	/* sig significant bits (PNG's sBIT): code v in the high bits, the low 16 - sig bits a
+	 * constant half of their range (all 0 at v = 0, all 1 at the top code), so that readers
+	 * ignoring sBIT get within a step of the value, 0 and 1 exactly, and the filtered low
+	 * bytes keep nothing but v's own low bits (replicating v's top bits there would add
+	 * noise to them wherever neighbours straddle a 256-code boundary) */
+	const int sig = j->opt.bits == 16 && j->opt.sig ? j->opt.sig : j->opt.bits;
+	const int vmax = (1 << sig) - 1, up = j->opt.bits - sig;
+	const float top = (float)vmax;
+	const int mid = up ? 1 << (up - 1) : 0, ones = (1 << up) - 1;
+#define CODE(v) fill_code((int)((v) * top + 0.5f), up, vmax, mid, ones)
 #define CLAMP(v) ((v) > 0.0f ? ((v) < 1.0f ? (v) : 1.0f) : 0.0f) /* NaN reads as 0 */
 	switch (j->opt.enc) {
 	case MAPIO_SRGB:
@@ -476,22 +490,29 @@ static void zpng_filter(const struct zpng_job *j, const uint16_t *restrict q, co
 	}
 }
 
-static int zpng_wait_turn(struct zpng_job *j, int b)
+/* Waits for band b's turn to be written: 0, or -1 with err the failed band's error (whichever
+ * band's error par_for_err keeps, it names the cause, not "an earlier band failed"). */
+static int zpng_wait_turn(struct zpng_job *j, int b, struct sw_err *err)
 {
 	pthread_mutex_lock(&j->lock);
 	while (j->next != b && !j->failed)
 		pthread_cond_wait(&j->turn, &j->lock);
-	int ok = !j->failed;
+	int failed = j->failed;
+	if (failed)
+		*err = j->first;
 	pthread_mutex_unlock(&j->lock);
-	return ok;
+	return failed ? -1 : 0;
 }
 
-static void zpng_done(struct zpng_job *j, int failed, off_t len)
+/* Band done: written (e NULL, len bytes) or failed with e. */
+static void zpng_done(struct zpng_job *j, const struct sw_err *e, off_t len)
 {
 	pthread_mutex_lock(&j->lock);
-	if (failed)
+	if (e) {
+		if (!j->failed)
+			j->first = *e;
 		j->failed = 1;
-	else {
+	} else {
 		j->at += len;
 		j->next++;
 	}
@@ -546,9 +567,10 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 		s->codes[0] = sw_try_malloc_array(n, sizeof(uint16_t));
 		s->codes[1] = sw_try_malloc_array(n, sizeof(uint16_t));
 		if (!s->band || !s->out || !s->codes[0] || !s->codes[1]) {
-			zpng_done(j, 1, 0);
 			errno = ENOMEM;
-			return sw_err_errno(err, "writing %s", j->path);
+			sw_err_errno(err, "writing %s", j->path);
+			zpng_done(j, err, 0);
+			return -1;
 		}
 	}
 	int y0 = b * j->rows_per_band, y1 = y0 + j->rows_per_band;
@@ -577,7 +599,7 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 	if (j->opt.coder == MAPIO_CODER_ZLIB) {
 		size_t k = zpng_zlib(j, b, s->band, raw, d, s->out_cap - 12 - (size_t)(d - data), err);
 		if (!k) {
-			zpng_done(j, 1, 0);
+			zpng_done(j, err, 0);
 			return -1;
 		}
 		len = (size_t)(d - data) + k;
@@ -595,12 +617,12 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 	be32(s->out, (uint32_t)len);
 	memcpy(s->out + 4, "IDAT", 4);
 	be32(data + len, (uint32_t)crc32(0L, s->out + 4, (uInt)(len + 4)));
-	if (!zpng_wait_turn(j, b))
-		return sw_err_set(err, "writing %s: an earlier band failed", j->path);
+	if (zpng_wait_turn(j, b, err))
+		return -1;
 	int rc = sw_pwrite_all(j->fd, s->out, len + 12, j->at);
 	if (rc)
 		sw_err_errno(err, "writing %s", j->path);
-	zpng_done(j, rc != 0, (off_t)(len + 12));
+	zpng_done(j, rc ? err : NULL, (off_t)(len + 12));
 	return rc;
 }
 
@@ -644,6 +666,8 @@ int mapio_write_png(const char *path, const struct img *im, const struct mapio_p
 	if (opt->filter != MAPIO_FILTER_NONE && opt->filter != MAPIO_FILTER_SUB && opt->filter != MAPIO_FILTER_UP &&
 	    opt->filter != MAPIO_FILTER_PAETH)
 		return sw_err_set(err, "%s: unknown PNG filter %d", path, (int)opt->filter);
+	if (opt->sig && (opt->bits != 16 || opt->sig < 8 || opt->sig > 16))
+		return sw_err_set(err, "%s: a 16-bit PNG map keeps 8 to 16 significant bits, not %d", path, opt->sig);
 	if ((size_t)im->w * (size_t)im->c > ((size_t)1 << 30) / (size_t)opt->bits)
 		return sw_err_set(err, "%s: a PNG row of %d x %d samples is too long", path, im->w, im->c);
 	pthread_once(&srgb_once, srgb_init);
@@ -667,7 +691,8 @@ int mapio_write_png(const char *path, const struct img *im, const struct mapio_p
 	if (out_open(&o, path, err))
 		goto out_free;
 	j.fd = o.fd;
-	unsigned char head[8 + 25];
+	const int sbit = opt->sig && opt->sig < opt->bits;
+	unsigned char head[8 + 25 + 12 + 4];
 	static const unsigned char sig[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
 	static const unsigned char color[5] = { 0, 0, 4, 2, 6 }; /* grey, -, grey+alpha, RGB, RGBA */
 	memcpy(head, sig, 8);
@@ -678,8 +703,15 @@ int mapio_write_png(const char *path, const struct img *im, const struct mapio_p
 	ihdr[9] = color[im->c];
 	ihdr[10] = ihdr[11] = ihdr[12] = 0;
 	chunk(head + 8, "IHDR", ihdr, 13);
-	j.at = sizeof head;
-	int ok = sw_pwrite_all(o.fd, head, sizeof head, 0) == 0;
+	size_t nhead = 8 + 25;
+	if (sbit) { /* the significant bits of each channel */
+		unsigned char sb[4] = { (unsigned char)opt->sig, (unsigned char)opt->sig, (unsigned char)opt->sig,
+					(unsigned char)opt->sig };
+		chunk(head + nhead, "sBIT", sb, (uint32_t)im->c);
+		nhead += 12 + (size_t)im->c;
+	}
+	j.at = (off_t)nhead;
+	int ok = sw_pwrite_all(o.fd, head, nhead, 0) == 0;
 	if (!ok)
 		sw_err_errno(err, "writing %s", path);
 	else
