@@ -297,7 +297,7 @@ static int write_material_files(const struct material *shown, int tiled, const s
 	return 0;
 }
 
-int finish_material(const struct scan *s, struct material *m, const struct solve_opts *o,
+int finish_material(const struct scan *s, struct material *m, const struct img *region, const struct solve_opts *o,
 		    const char *outdir, json_t *mj, struct sw_err *err)
 {
 	if (!m->normal.data)
@@ -359,7 +359,12 @@ int finish_material(const struct scan *s, struct material *m, const struct solve
 		/* Maps that do not tile are no reason to lose the full-frame material: the error
 		 * goes into material.json and its warnings, and the material files show the frame. */
 		struct sw_err terr = { { 0 }, 0 };
-		int tr = make_tile(m, o, outdir, mm, &t, mj, files, &terr);
+		/* the maps as the tiler sees them: with the swatch's region as their mask when the
+		 * scan had none (a view: nothing is copied, m keeps no mask) */
+		struct material view = *m;
+		if (!m->mask.data && region && region->data && region->w == m->normal.w && region->h == m->normal.h)
+			view.mask = *region;
+		int tr = make_tile(&view, o, outdir, mm, &t, mj, files, &terr);
 		if (tr < 0) {
 			*err = terr;
 			return sw_err_prefix(err, "tile");

@@ -14,8 +14,10 @@
  * the seamless tile, and the material files (material/tile/, material.gltf, material.mtlx).
  * Adds what it did to mj (material.json). Maps that cannot be tiled are not an error: mj's
  * "tile" holds "error", a line joins mj's "warnings" (an array, created when absent) and the
- * material files use the full frame. Returns 0, or -1 with err. */
-int finish_material(const struct scan *s, struct material *m, const struct solve_opts *o,
+ * material files use the full frame. region (may be NULL): where the swatch is when m has no
+ * mask (swatch_region_find), for the tile and its scores alone (the matte finds its own).
+ * Returns 0, or -1 with err. */
+int finish_material(const struct scan *s, struct material *m, const struct img *region, const struct solve_opts *o,
 		    const char *outdir, json_t *mj, struct sw_err *err);
 
 /* The leave-one-light-out relighting check of the scan (render/check.h: check_scan, as

@@ -26,6 +26,8 @@
 #include "solve/highlight.h"
 #include "solve/lobe_fit.h"
 #include "solve/photometric.h"
+#include "solve/swatch_region.h"
+#include "solve/tile.h"
 
 #define MATERIAL_FORMAT "swatch-material/1"
 
@@ -412,6 +414,7 @@ struct solve_run {
 	int streamed;
 	float *mask, *weight, **gain;
 	struct material m;
+	struct img region;     /* the swatch found from the relief when the scan has no mask */
 	struct ps_lights L;
 	struct calib c;
 	int have_sphere;
@@ -749,6 +752,38 @@ static int st_flatten(struct solve_run *r, struct sw_err *err)
 		m->mask = (struct img){ m->normal.w, m->normal.h, 1, IMG_F32, r->mask };
 		r->mask = NULL;
 	}
+	json_t *sj;
+	if (m->mask.data) {
+		sj = json_pack("{s:s}", "from", "mask");
+	} else {
+		/* no mask (a swatchd scan): the tile is searched and cut where the relief says
+		 * the swatch is, not over the table and the bead beside it */
+		double t0 = sw_now(), bead[3] = { c->center[0], c->center[1], r->have_sphere ? c->radius : 0 };
+		/* the relief's lattice over the whole frame (the table is flat: it adds nothing to
+		 * the normals' autocorrelation), to tell the weave from what merely has relief */
+		struct material nm;
+		memset(&nm, 0, sizeof nm);
+		nm.normal = m->normal;
+		struct tile_opts to;
+		tile_opts_default(&to);
+		to.threads = o->threads;
+		struct tile_lattice lat;
+		if (tile_find_lattice(&nm, &to, &lat, err))
+			return sw_err_prefix(err, "swatch region");
+		const double lv[2][2] = { { lat.relief.a[0], lat.relief.a[1] }, { lat.relief.b[0], lat.relief.b[1] } };
+		struct swatch_region sr;
+		if (swatch_region_find(&m->normal, bead, lv, lat.relief.dim == 2 ? 2 : 0, o->threads, &r->region, &sr, err))
+			return -1;
+		sj = json_pack("{s:s, s:s, s:f, s:f, s:b, s:f}", "from", sr.found ? "relief" : "frame", "why", sr.why,
+			       "decades", sr.decades, "cell_px", sr.cell_px, "repeat", sr.lattice_vectors > 0, "seconds",
+			       sw_now() - t0);
+		if (sr.found) {
+			json_object_set_new(sj, "box_px", json_pack("[i, i, i, i]", sr.box[0], sr.box[1], sr.box[2], sr.box[3]));
+			json_object_set_new(sj, "fraction", json_real(sr.fraction));
+		}
+		LOG_I("swatch region: %s", sr.why);
+	}
+	json_object_set_new(r->mj, "swatch_region", sj);
 	m->mm_per_px = r->s.mm_per_px;
 	return 0;
 }
@@ -765,7 +800,7 @@ static int st_finish(struct solve_run *r, struct sw_err *err)
 	struct solve_opts fo = *r->o;
 	fo.progress = plan_progress;
 	fo.user = &r->plan;
-	if (finish_material(&r->s, &r->m, &fo, r->outdir, r->mj, err))
+	if (finish_material(&r->s, &r->m, r->region.data ? &r->region : NULL, &fo, r->outdir, r->mj, err))
 		return sw_err_prefix(err, "finish");
 	json_t *ft = json_object_get(json_object_get(r->mj, "finish"), "timings");
 	const char *fk;
@@ -899,6 +934,7 @@ out:
 	}
 	free(r.weight);
 	free(r.mask);
+	img_free(&r.region);
 	frames_free(&r.f);
 	material_free(&r.m);
 	if (r.have_scan)

@@ -1,0 +1,345 @@
+/* swatch_region.c: the swatch's region from the relief, for scans without a mask
+ * (swatch_region.h). */
+#include "solve/swatch_region.h"
+
+#include <float.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "base/alloc.h"
+#include "img/cv.h"
+#include "math/par.h"
+
+/* Cells at most this many a side: the energy is smooth at that scale, and the steps after it
+ * (classes, parts, erosion) cost nothing beside the one pass over the normals. */
+#define REGION_CELLS 768
+#define HIST_BINS 256
+/* A cell repeats when its difference at the lattice's vectors is under this share of that at
+ * their halves (a weave's cells: 0.15 on the rendered fold, its 99th percentile 0.45; the
+ * table, the bead and the shadows of the swatch's edge: 0.4 to 1) */
+#define REGION_REPEAT 0.35f
+
+struct energy_job {
+	const struct img *n;
+	int cs, lag, gw, gh;
+	int nv;            /* lattice vectors given (0 to 2) */
+	int v[2][2], hv[2][2]; /* each rounded, and its half */
+	float *e, *f, *hf; /* gw x gh each: the cell's mean energy, and its mean difference at the
+	                    * lattice's vectors and at their halves (f, hf: NULL without vectors) */
+};
+
+/* |n(p + (dx, dy)) - n(p)|^2 over the x and y components into *s (and one count), when the
+ * shifted pixel is in the frame. */
+static inline void diff_at(const struct img *n, int x, int y, int dx, int dy, double *s, long *cnt)
+{
+	if (x + dx < 0 || y + dy < 0 || x + dx >= n->w || y + dy >= n->h)
+		return;
+	const float *p = img_f32(n, x, y), *q = img_f32(n, x + dx, y + dy);
+	double a = (double)q[0] - p[0], b = (double)q[1] - p[1];
+	*s += a * a + b * b;
+	(*cnt)++;
+}
+
+/* One row of cells: each pixel's |n(x + lag) - n(x)|^2 + |n(y + lag) - n(y)|^2 over the x and y
+ * components, averaged over the cell's pixels (the terms that stay in the frame); and with
+ * lattice vectors, the same differences at each vector and at its half. */
+static void energy_row(void *ctx, int cy, int worker)
+{
+	(void)worker;
+	const struct energy_job *J = ctx;
+	const struct img *n = J->n;
+	const int L = J->lag, y0 = cy * J->cs, y1 = y0 + J->cs < n->h ? y0 + J->cs : n->h;
+	for (int cx = 0; cx < J->gw; cx++) {
+		const int x0 = cx * J->cs, x1 = x0 + J->cs < n->w ? x0 + J->cs : n->w;
+		double s = 0, sf = 0, sh = 0;
+		long cnt = 0, cf = 0, ch = 0;
+		for (int y = y0; y < y1; y++)
+			for (int x = x0; x < x1; x++) {
+				diff_at(n, x, y, L, 0, &s, &cnt);
+				diff_at(n, x, y, 0, L, &s, &cnt);
+				for (int k = 0; k < J->nv; k++) {
+					diff_at(n, x, y, J->v[k][0], J->v[k][1], &sf, &cf);
+					diff_at(n, x, y, J->hv[k][0], J->hv[k][1], &sh, &ch);
+				}
+			}
+		const size_t i = (size_t)cy * J->gw + cx;
+		J->e[i] = cnt ? (float)(s / (double)cnt) : 0.0f;
+		if (J->f) {
+			J->f[i] = cf ? (float)(sf / (double)cf) : 0.0f;
+			J->hf[i] = ch ? (float)(sh / (double)ch) : 0.0f;
+		}
+	}
+}
+
+/* The largest 4-connected part of the cells with in[i] set, into out (1 there, else 0); its
+ * size. queue: gw * gh ints of scratch; lab: gw * gh ints of scratch. */
+static size_t largest_part(const unsigned char *in, int gw, int gh, int *queue, int *lab, unsigned char *out)
+{
+	const size_t nc = (size_t)gw * gh;
+	memset(lab, 0, nc * sizeof *lab);
+	int k = 0, best = 0;
+	size_t bestn = 0;
+	for (size_t s = 0; s < nc; s++) {
+		if (!in[s] || lab[s])
+			continue;
+		k++;
+		size_t head = 0, tail = 0;
+		queue[tail++] = (int)s;
+		lab[s] = k;
+		while (head < tail) {
+			int i = queue[head++], x = i % gw, y = i / gw;
+			const int nb[4] = { x > 0 ? i - 1 : -1, x + 1 < gw ? i + 1 : -1, y > 0 ? i - gw : -1,
+					    y + 1 < gh ? i + gw : -1 };
+			for (int d = 0; d < 4; d++)
+				if (nb[d] >= 0 && in[nb[d]] && !lab[nb[d]]) {
+					lab[nb[d]] = k;
+					queue[tail++] = nb[d];
+				}
+		}
+		if (tail > bestn) {
+			bestn = tail;
+			best = k;
+		}
+	}
+	for (size_t i = 0; i < nc; i++)
+		out[i] = best && lab[i] == best;
+	return bestn;
+}
+
+/* Fills the holes of the part in r: the cells outside it that do not reach the frame's border
+ * through cells outside it. */
+static void fill_holes(unsigned char *r, int gw, int gh, int *queue)
+{
+	const size_t nc = (size_t)gw * gh;
+	unsigned char *seen = sw_xcalloc(nc, 1);
+	size_t head = 0, tail = 0;
+	for (int y = 0; y < gh; y++)
+		for (int x = 0; x < gw; x++) {
+			size_t i = (size_t)y * gw + x;
+			if ((x == 0 || y == 0 || x == gw - 1 || y == gh - 1) && !r[i] && !seen[i]) {
+				seen[i] = 1;
+				queue[tail++] = (int)i;
+			}
+		}
+	while (head < tail) {
+		int i = queue[head++], x = i % gw, y = i / gw;
+		const int nb[4] = { x > 0 ? i - 1 : -1, x + 1 < gw ? i + 1 : -1, y > 0 ? i - gw : -1,
+				    y + 1 < gh ? i + gw : -1 };
+		for (int d = 0; d < 4; d++)
+			if (nb[d] >= 0 && !r[nb[d]] && !seen[nb[d]]) {
+				seen[nb[d]] = 1;
+				queue[tail++] = nb[d];
+			}
+	}
+	for (size_t i = 0; i < nc; i++)
+		r[i] = !seen[i];
+	free(seen);
+}
+
+/* k steps of 4-neighbour erosion; the frame's border is no edge (a swatch that runs off the
+ * frame keeps its cells there). */
+static void erode(unsigned char *r, int gw, int gh, int k)
+{
+	const size_t nc = (size_t)gw * gh;
+	unsigned char *t = sw_xmalloc(nc);
+	for (int it = 0; it < k; it++) {
+		memcpy(t, r, nc);
+		for (int y = 0; y < gh; y++)
+			for (int x = 0; x < gw; x++) {
+				size_t i = (size_t)y * gw + x;
+				if (t[i] && ((x > 0 && !t[i - 1]) || (x + 1 < gw && !t[i + 1]) || (y > 0 && !t[i - gw]) ||
+					     (y + 1 < gh && !t[i + gw])))
+					r[i] = 0;
+			}
+	}
+	free(t);
+}
+
+int swatch_region_find(const struct img *n, const double bead[3], const double lattice[][2], int nv,
+		       int threads, struct img *mask, struct swatch_region *out, struct sw_err *err)
+{
+	memset(out, 0, sizeof *out);
+	memset(mask, 0, sizeof *mask);
+	if (!n->data || n->type != IMG_F32 || n->c != 3 || n->w < 1 || n->h < 1)
+		return sw_err_set(err, "swatch region: the normal map is not a 3-channel float image");
+	const int w = n->w, h = n->h, side = w > h ? w : h;
+	const int cs = (side + REGION_CELLS - 1) / REGION_CELLS;
+	const int gw = (w + cs - 1) / cs, gh = (h + cs - 1) / cs;
+	const size_t nc = (size_t)gw * gh;
+	out->cell_px = cs;
+	/* smoothing: over a few weave periods at least (a thread's crest and the gap beside it
+	 * one level), a 64th of the frame's short side */
+	const double sigma_px = fmax(4.0, (w < h ? w : h) / 64.0), sigma = fmax(1.0, sigma_px / cs);
+	struct energy_job J;
+	memset(&J, 0, sizeof J);
+	J.n = n;
+	J.cs = cs;
+	J.lag = cs > 2 ? cs : 2;
+	J.gw = gw;
+	J.gh = gh;
+	for (int k = 0; k < nv && k < 2 && lattice; k++) {
+		int vx = (int)lround(lattice[k][0]), vy = (int)lround(lattice[k][1]);
+		int hx = (int)lround(lattice[k][0] / 2), hy = (int)lround(lattice[k][1] / 2);
+		/* a vector too short to have a half apart from it says nothing */
+		if (abs(hx) + abs(hy) < 1 || (hx == vx && hy == vy))
+			continue;
+		J.v[J.nv][0] = vx;
+		J.v[J.nv][1] = vy;
+		J.hv[J.nv][0] = hx;
+		J.hv[J.nv][1] = hy;
+		J.nv++;
+	}
+	out->lattice_vectors = J.nv;
+	struct img e = { 0 }, eb = { 0 }, f = { 0 }, fb = { 0 }, hf = { 0 }, hb = { 0 };
+	int rc = -1;
+	if (img_alloc(&e, gw, gh, 1, IMG_F32, err) ||
+	    (J.nv && (img_alloc(&f, gw, gh, 1, IMG_F32, err) || img_alloc(&hf, gw, gh, 1, IMG_F32, err)))) {
+		img_free(&e);
+		img_free(&f);
+		img_free(&hf);
+		return sw_err_prefix(err, "swatch region");
+	}
+	J.e = e.data;
+	J.f = f.data;
+	J.hf = hf.data;
+	par_for(threads, gh, &J, energy_row);
+	rc = cvw_gaussian_blur(&e, &eb, sigma, 0, err);
+	if (!rc && J.nv)
+		rc = cvw_gaussian_blur(&f, &fb, sigma, 0, err) || cvw_gaussian_blur(&hf, &hb, sigma, 0, err) ? -1 : 0;
+	img_free(&e);
+	img_free(&f);
+	img_free(&hf);
+	if (rc) {
+		img_free(&eb);
+		img_free(&fb);
+		img_free(&hb);
+		return sw_err_prefix(err, "swatch region");
+	}
+	float *lg = eb.data;
+	unsigned char *bead_cell = sw_xcalloc(nc, 1), *in = sw_xmalloc(nc), *reg = sw_xmalloc(nc);
+	int *queue = sw_xmalloc(nc * sizeof *queue), *lab = sw_xmalloc(nc * sizeof *lab);
+	double lo = DBL_MAX, hi = -DBL_MAX;
+	for (size_t i = 0; i < nc; i++) {
+		lg[i] = (float)log10((double)lg[i] + 1e-12);
+		int x = (int)(i % gw), y = (int)(i / gw);
+		if (bead && bead[2] > 0 &&
+		    hypot((x + 0.5) * cs - bead[0], (y + 0.5) * cs - bead[1]) <= bead[2] * 1.3 + 2 + cs)
+			bead_cell[i] = 1;
+		else {
+			lo = lg[i] < lo ? lg[i] : lo;
+			hi = lg[i] > hi ? lg[i] : hi;
+		}
+	}
+	rc = 0;
+	if (!(hi > lo)) {
+		snprintf(out->why, sizeof out->why, "the relief is the same everywhere");
+		goto out;
+	}
+	/* two classes of log energy (Otsu over a histogram) */
+	long hist[HIST_BINS] = { 0 }, total = 0;
+	const double bw = (hi - lo) / HIST_BINS;
+	for (size_t i = 0; i < nc; i++)
+		if (!bead_cell[i]) {
+			int b = (int)((lg[i] - lo) / bw);
+			hist[b < 0 ? 0 : b >= HIST_BINS ? HIST_BINS - 1 : b]++;
+			total++;
+		}
+	double sum_all = 0;
+	for (int b = 0; b < HIST_BINS; b++)
+		sum_all += hist[b] * (lo + (b + 0.5) * bw);
+	double best = -1, m0 = 0, m1 = 0, c0 = 0, s0 = 0;
+	int tb = 0;
+	for (int b = 0; b + 1 < HIST_BINS; b++) {
+		c0 += hist[b];
+		s0 += hist[b] * (lo + (b + 0.5) * bw);
+		if (c0 <= 0 || c0 >= total)
+			continue;
+		double a0 = s0 / c0, a1 = (sum_all - s0) / (total - c0);
+		double v = c0 * (double)(total - c0) * (a1 - a0) * (a1 - a0);
+		if (v > best) {
+			best = v;
+			tb = b;
+			m0 = a0;
+			m1 = a1;
+		}
+	}
+	out->decades = m1 - m0;
+	if (!(best > 0) || m1 - m0 < 1.0) {
+		snprintf(out->why, sizeof out->why,
+			 "the relief's energy does not split in two (%.2f powers of ten apart, at least 1 needed): "
+			 "the swatch fills the frame, or nothing in it has relief",
+			 m1 - m0);
+		goto out;
+	}
+	/* the upper class's median, and the cells within half a power of ten of it */
+	long above = 0, half = 0;
+	for (int b = tb + 1; b < HIST_BINS; b++)
+		above += hist[b];
+	int mb = tb + 1;
+	for (; mb < HIST_BINS; mb++) {
+		half += hist[mb];
+		if (2 * half >= above)
+			break;
+	}
+	double thr = fmax(lo + (tb + 1) * bw, lo + (mb + 0.5) * bw - 0.5);
+	/* where the relief repeats: its difference at the lattice's vectors well under that at
+	 * their halves (a weave matches itself a cell on; the table's noise, the shadows of the
+	 * swatch's edge and the bead's on it, and the bead, do not) */
+	const float *fv = fb.data, *hv = hb.data;
+	for (size_t i = 0; i < nc; i++)
+		in[i] = !bead_cell[i] && lg[i] > thr && (!J.nv || fv[i] < REGION_REPEAT * hv[i]);
+	largest_part(in, gw, gh, queue, lab, reg);
+	fill_holes(reg, gw, gh, queue);
+	/* the energy's threshold crosses half a sigma outside the swatch's edge, where the
+	 * fabric's energy blurs out over the table, the repeat's near the edge: a sigma in (half
+	 * of one with the repeat) is on the fabric */
+	erode(reg, gw, gh, (int)ceil(J.nv ? sigma / 2 : sigma));
+	size_t cnt = 0;
+	int bx0 = gw, by0 = gh, bx1 = -1, by1 = -1;
+	for (int y = 0; y < gh; y++)
+		for (int x = 0; x < gw; x++)
+			if (reg[(size_t)y * gw + x]) {
+				cnt++;
+				bx0 = x < bx0 ? x : bx0;
+				bx1 = x > bx1 ? x : bx1;
+				by0 = y < by0 ? y : by0;
+				by1 = y > by1 ? y : by1;
+			}
+	out->fraction = (double)cnt / (double)nc;
+	if (out->fraction < 0.1) {
+		snprintf(out->why, sizeof out->why, "the relief's largest part holds %.1f%% of the frame, under 10%%",
+			 100 * out->fraction);
+		goto out;
+	}
+	if (img_alloc(mask, w, h, 1, IMG_F32, err)) {
+		rc = sw_err_prefix(err, "swatch region");
+		goto out;
+	}
+	float *m = mask->data;
+	for (int y = 0; y < h; y++) {
+		const unsigned char *rr = reg + (size_t)(y / cs) * gw;
+		for (int x = 0; x < w; x++)
+			m[(size_t)y * w + x] = rr[x / cs] ? 1.0f : 0.0f;
+	}
+	out->found = 1;
+	out->box[0] = bx0 * cs;
+	out->box[1] = by0 * cs;
+	out->box[2] = ((bx1 + 1) * cs < w ? (bx1 + 1) * cs : w) - out->box[0];
+	out->box[3] = ((by1 + 1) * cs < h ? (by1 + 1) * cs : h) - out->box[1];
+	snprintf(out->why, sizeof out->why,
+		 "the relief's energy on the swatch lies %.2f powers of ten above the rest's; its largest part, "
+		 "%.1f%% of the frame",
+		 m1 - m0, 100 * out->fraction);
+out:
+	img_free(&eb);
+	img_free(&fb);
+	img_free(&hb);
+	free(bead_cell);
+	free(in);
+	free(reg);
+	free(queue);
+	free(lab);
+	return rc;
+}

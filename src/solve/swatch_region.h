@@ -1,0 +1,37 @@
+/* swatch_region.h: where the swatch lies in the frame when the scan has no mask (a swatchd
+ * scan: the camera knows nothing of it), found from the relief: woven or knitted fabric has
+ * it, the table, the cards around the swatch and its shadows beside it are flat
+ * (docs/MAPS.md "Tile"). The tile is searched and cut inside it. */
+#ifndef SW_SWATCH_REGION_H
+#define SW_SWATCH_REGION_H
+
+#include "base/err.h"
+#include "img/img.h"
+
+struct swatch_region {
+	int found;          /* 1: mask holds the region; 0: nothing stands out (the swatch fills
+	                     * the frame, or the relief does not tell it from the rest) */
+	int box[4];         /* x, y, w, h of the region in pixels (found) */
+	double fraction;    /* the region's share of the frame (found) */
+	double decades;     /* how far the relief's energy on the swatch lies above the rest's,
+	                     * in powers of ten (the two classes' mean log energies) */
+	double cell_px;     /* the side of the cells the energy is judged in */
+	int lattice_vectors; /* the relief's lattice vectors the repeat was judged at (0: none) */
+	char why[160];      /* in words: what was found, or why nothing */
+};
+
+/* Finds the swatch in the normal map n (F32, 3 channels): the energy of the normals'
+ * differences over a short lag, averaged in cells and smoothed, split in two classes on a
+ * log scale (Otsu); the swatch is the largest 4-connected part of the cells within half a
+ * power of ten of the upper class's median where the relief also repeats (given nv of its
+ * lattice vectors, in pixels: the difference at each vector under 0.35 of that at its half),
+ * its holes filled and its edge pulled in by the smoothing's sigma (half of it with the
+ * repeat). The bead's disc (bead: x, y, radius in pixels; radius <= 0: none) takes no part.
+ * The classes must lie a power of ten apart and the region hold a tenth of the frame, else
+ * found is 0 and mask is left empty. mask (F32, 1 channel, 1 inside; img_free it) is filled
+ * when found. threads: 0 every core. Returns 0, or -1 with err (out of memory, n not a
+ * normal map). */
+int swatch_region_find(const struct img *n, const double bead[3], const double lattice[][2], int nv,
+		       int threads, struct img *mask, struct swatch_region *out, struct sw_err *err);
+
+#endif
