@@ -73,7 +73,7 @@ static const struct ctl_opt scan_opts[] = {
 	{ "--perforated", NULL, "also shoot the swatch over the black and the white backdrop, for\n"
 				"an alpha map (the scan waits for the operator at each swap)" },
 	{ "--wait", NULL, "follow the scan to its end: progress, prompts, then the scan,\n"
-			  "material, map and preview paths" },
+			  "material, map and preview paths and the solve's warnings" },
 	{ NULL, NULL, NULL },
 };
 static const struct ctl_opt calibrate_opts[] = {
@@ -921,6 +921,12 @@ static int run_wait(struct conn *c, const char *cmd, json_t *args)
 						json_decref(show);
 					}
 				}
+				/* the solve's warnings (a tile that does not repeat, a key that looks like
+				 * a typo), as the re-solve's --wait prints them */
+				size_t wi;
+				const json_t *w;
+				json_array_foreach(json_object_get(m, "warnings"), wi, w)
+					printf("  warning:  %s\n", json_string_value(w));
 				if (cancel_id >= 0)
 					fprintf(stderr, "swatchctl: %s had ended before the cancel\n", scan);
 			}
