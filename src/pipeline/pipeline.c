@@ -774,10 +774,10 @@ static int st_flatten(struct solve_run *r, struct sw_err *err)
 		struct swatch_region sr;
 		if (swatch_region_find(&m->normal, bead, lv, lat.relief.dim == 2 ? 2 : 0, o->threads, &r->region, &sr, err))
 			return -1;
-		sj = json_pack("{s:s, s:s, s:f, s:f, s:b, s:f}", "from", sr.found ? "relief" : "frame", "why", sr.why,
+		sj = json_pack("{s:s, s:s, s:f, s:f, s:b, s:f}", "from", sr.found ? "relief" : sr.fills ? "frame" : "none", "why", sr.why,
 			       "decades", sr.decades, "cell_px", sr.cell_px, "repeat", sr.lattice_vectors > 0, "seconds",
 			       sw_now() - t0);
-		if (sr.found) {
+		if (sr.found || sr.fills) {
 			json_object_set_new(sj, "box_px", json_pack("[i, i, i, i]", sr.box[0], sr.box[1], sr.box[2], sr.box[3]));
 			json_object_set_new(sj, "fraction", json_real(sr.fraction));
 		}

@@ -267,11 +267,15 @@ int swatch_region_find(const struct img *n, const double bead[3], const double l
 	}
 	out->decades = m1 - m0;
 	if (!(best > 0) || m1 - m0 < 1.0) {
+		/* nothing stands out: the swatch is the frame, the bead left out */
 		snprintf(out->why, sizeof out->why,
 			 "the relief's energy does not split in two (%.2f powers of ten apart, at least 1 needed): "
 			 "the swatch fills the frame, or nothing in it has relief",
 			 m1 - m0);
-		goto out;
+		for (size_t i = 0; i < nc; i++)
+			reg[i] = !bead_cell[i];
+		out->fills = 1;
+		goto region;
 	}
 	/* the upper class's median, and the cells within half a power of ten of it */
 	long above = 0, half = 0;
@@ -296,6 +300,7 @@ int swatch_region_find(const struct img *n, const double bead[3], const double l
 	 * fabric's energy blurs out over the table, the repeat's near the edge: a sigma in (half
 	 * of one with the repeat) is on the fabric */
 	erode(reg, gw, gh, (int)ceil(J.nv ? sigma / 2 : sigma));
+region:;
 	size_t cnt = 0;
 	int bx0 = gw, by0 = gh, bx1 = -1, by1 = -1;
 	for (int y = 0; y < gh; y++)
@@ -308,7 +313,7 @@ int swatch_region_find(const struct img *n, const double bead[3], const double l
 				by1 = y > by1 ? y : by1;
 			}
 	out->fraction = (double)cnt / (double)nc;
-	if (out->fraction < 0.1) {
+	if (out->fraction < 0.1 && !out->fills) {
 		snprintf(out->why, sizeof out->why, "the relief's largest part holds %.1f%% of the frame, under 10%%",
 			 100 * out->fraction);
 		goto out;
@@ -323,15 +328,16 @@ int swatch_region_find(const struct img *n, const double bead[3], const double l
 		for (int x = 0; x < w; x++)
 			m[(size_t)y * w + x] = rr[x / cs] ? 1.0f : 0.0f;
 	}
-	out->found = 1;
+	out->found = !out->fills;
 	out->box[0] = bx0 * cs;
 	out->box[1] = by0 * cs;
 	out->box[2] = ((bx1 + 1) * cs < w ? (bx1 + 1) * cs : w) - out->box[0];
 	out->box[3] = ((by1 + 1) * cs < h ? (by1 + 1) * cs : h) - out->box[1];
-	snprintf(out->why, sizeof out->why,
-		 "the relief's energy on the swatch lies %.2f powers of ten above the rest's; its largest part, "
-		 "%.1f%% of the frame",
-		 m1 - m0, 100 * out->fraction);
+	if (!out->fills)
+		snprintf(out->why, sizeof out->why,
+			 "the relief's energy on the swatch lies %.2f powers of ten above the rest's; its largest "
+			 "part, %.1f%% of the frame",
+			 m1 - m0, 100 * out->fraction);
 out:
 	img_free(&eb);
 	img_free(&fb);

@@ -9,8 +9,9 @@
 #include "img/img.h"
 
 struct swatch_region {
-	int found;          /* 1: mask holds the region; 0: nothing stands out (the swatch fills
-	                     * the frame, or the relief does not tell it from the rest) */
+	int found;          /* 1: mask holds the region found */
+	int fills;          /* 1: nothing stands out (the swatch fills the frame, or nothing has
+	                     * relief): mask holds the frame but the bead's disc */
 	int box[4];         /* x, y, w, h of the region in pixels (found) */
 	double fraction;    /* the region's share of the frame (found) */
 	double decades;     /* how far the relief's energy on the swatch lies above the rest's,
@@ -27,9 +28,10 @@ struct swatch_region {
  * lattice vectors, in pixels: the difference at each vector under 0.35 of that at its half),
  * its holes filled and its edge pulled in by the smoothing's sigma (half of it with the
  * repeat). The bead's disc (bead: x, y, radius in pixels; radius <= 0: none) takes no part.
- * The classes must lie a power of ten apart and the region hold a tenth of the frame, else
- * found is 0 and mask is left empty. mask (F32, 1 channel, 1 inside; img_free it) is filled
- * when found. threads: 0 every core. Returns 0, or -1 with err (out of memory, n not a
+ * When the classes lie less than a power of ten apart, fills is 1 and the mask is the frame
+ * but the bead; when the region holds less than a tenth of the frame, found and fills are 0
+ * and mask is left empty. mask (F32, 1 channel, 1 inside; img_free it) is filled when found
+ * or fills. threads: 0 every core. Returns 0, or -1 with err (out of memory, n not a
  * normal map). */
 int swatch_region_find(const struct img *n, const double bead[3], const double lattice[][2], int nv,
 		       int threads, struct img *mask, struct swatch_region *out, struct sw_err *err);

@@ -3,8 +3,8 @@
  * noisy table beside a bead, and beside a band of relief that does not repeat (as the shadows
  * of a swatch's edge and of the bead leave in the normals of a rendered scene): the region must
  * lie on the weave and hold most of it, leave out the bead and, given the weave's lattice, the
- * band; a weave that fills the frame, a table alone, and a map that is no normal map find
- * nothing (the last with an error). */
+ * band; a weave that fills the frame and a table alone are the frame but the bead, and a map
+ * that is no normal map is an error. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -145,11 +145,19 @@ static void test_nothing_stands_out(void **state)
 		}
 		struct swatch_region r;
 		struct sw_err err = { { 0 }, 0 };
-		assert_int_equal(swatch_region_find(&n, NULL, NULL, 0, 0, &mask, &r, &err), 0);
-		printf("%s: found %d, %.2f decades: %s\n", k ? "table alone" : "weave over the frame", r.found, r.decades, r.why);
+		/* the bead is left out all the same */
+		const double bead[3] = { 285, 128, 24 };
+		assert_int_equal(swatch_region_find(&n, bead, NULL, 0, 0, &mask, &r, &err), 0);
+		printf("%s: found %d fills %d, %.2f decades, box %d %d %d %d: %s\n", k ? "table alone" : "weave over the frame",
+		       r.found, r.fills, r.decades, r.box[0], r.box[1], r.box[2], r.box[3], r.why);
 		assert_false(r.found);
-		assert_null(mask.data);
+		assert_true(r.fills);
 		assert_non_null(strstr(r.why, "does not split"));
+		assert_non_null(mask.data);
+		assert_true(mask_at(&mask, 5, 5) == 1 && mask_at(&mask, 100, 200) == 1);
+		assert_true(mask_at(&mask, 285, 128) == 0);
+		assert_true(r.box[0] == 0 && r.box[1] == 0 && r.box[2] == FW && r.box[3] == FH);
+		img_free(&mask);
 		img_free(&n);
 	}
 }
