@@ -401,9 +401,10 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 	 * origin (satin-silk.jpeg's albedo, with what the highlight rejection leaves in it: 0.64
 	 * at its repeat, 0.40 far out, the relief 1.08 of its peak; its PNG variant 0.61 and
 	 * 0.42 with the glints clamped; a print over a weave keeps 0.03). Only where the swatch
-	 * is known (a mask): without one the window may hold the table and the bead beside the
-	 * swatch (a swatchd scan has no mask), whose albedo does not repeat either, and a plain
-	 * weave would be taken for a print. */
+	 * is known (a mask: the scan's, or for a scan without one, as swatchd's, the region the
+	 * solver found from the relief, solve/swatch_region.h): over the whole frame the window
+	 * may hold the table and the bead beside the swatch, whose albedo does not repeat
+	 * either, and a plain weave would be taken for a print. */
 	if (rep[0]->dim == 2 && rep[0]->far_ok && m->mask.data) {
 		double fa = rep[0]->far / fmax(rep[0]->peak, 1e-6);
 		double fr = rep[1]->dim == 2 ? rep[1]->far / fmax(rep[1]->peak, 1e-6) : 1.0;
