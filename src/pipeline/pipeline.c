@@ -706,7 +706,8 @@ static int st_solve(struct solve_run *r, struct sw_err *err)
 }
 
 /* flatten: the low frequencies out of the normals (and albedo), weighted by confidence and
- * the mask, the bead kept out; the mask joins the material. */
+ * the mask, the bead kept out; the mask joins the material. Without a mask, and with the
+ * tile on, the swatch's region found from the flattened relief (r->region, for the tile). */
 static int st_flatten(struct solve_run *r, struct sw_err *err)
 {
 	const struct solve_opts *o = r->o;
@@ -752,8 +753,10 @@ static int st_flatten(struct solve_run *r, struct sw_err *err)
 		m->mask = (struct img){ m->normal.w, m->normal.h, 1, IMG_F32, r->mask };
 		r->mask = NULL;
 	}
-	json_t *sj;
-	if (m->mask.data) {
+	json_t *sj = NULL;
+	if (!o->tile) {
+		/* no tile: nothing reads the region */
+	} else if (m->mask.data) {
 		sj = json_pack("{s:s}", "from", "mask");
 	} else {
 		/* no mask (a swatchd scan): the tile is searched and cut where the relief says
@@ -783,7 +786,8 @@ static int st_flatten(struct solve_run *r, struct sw_err *err)
 		}
 		LOG_I("swatch region: %s", sr.why);
 	}
-	json_object_set_new(r->mj, "swatch_region", sj);
+	if (sj)
+		json_object_set_new(r->mj, "swatch_region", sj);
 	m->mm_per_px = r->s.mm_per_px;
 	return 0;
 }
