@@ -234,8 +234,11 @@ int swatch_region_find(const struct img *n, const double bead[3], const double l
 	}
 	rc = 0;
 	if (!(hi > lo)) {
-		snprintf(out->why, sizeof out->why, "the relief is the same everywhere");
-		goto out;
+		snprintf(out->why, sizeof out->why, "the relief's energy is the same everywhere: the frame is the swatch");
+		for (size_t i = 0; i < nc; i++)
+			reg[i] = !bead_cell[i];
+		out->fills = 1;
+		goto region;
 	}
 	/* two classes of log energy (Otsu over a histogram) */
 	long hist[HIST_BINS] = { 0 }, total = 0;
@@ -313,6 +316,11 @@ region:;
 				by1 = y > by1 ? y : by1;
 			}
 	out->fraction = (double)cnt / (double)nc;
+	if (cnt == 0) {
+		out->fills = 0;
+		snprintf(out->why, sizeof out->why, "the bead covers the frame");
+		goto out;
+	}
 	if (out->fraction < 0.1 && !out->fills) {
 		snprintf(out->why, sizeof out->why, "the relief's largest part holds %.1f%% of the frame, under 10%%",
 			 100 * out->fraction);
@@ -337,7 +345,7 @@ region:;
 		snprintf(out->why, sizeof out->why,
 			 "the relief's energy on the swatch lies %.2f powers of ten above the rest's; its largest "
 			 "part, %.1f%% of the frame",
-			 m1 - m0, 100 * out->fraction);
+			 out->decades, 100 * out->fraction);
 out:
 	img_free(&eb);
 	img_free(&fb);

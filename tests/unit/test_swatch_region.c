@@ -3,8 +3,8 @@
  * noisy table beside a bead, and beside a band of relief that does not repeat (as the shadows
  * of a swatch's edge and of the bead leave in the normals of a rendered scene): the region must
  * lie on the weave and hold most of it, leave out the bead and, given the weave's lattice, the
- * band; a weave that fills the frame and a table alone are the frame but the bead, and a map
- * that is no normal map is an error. */
+ * band; a weave that fills the frame, a table alone and a flat map are the frame but the
+ * bead, and a map that is no normal map is an error. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -126,8 +126,9 @@ static void test_band_that_does_not_repeat(void **state)
 static void test_nothing_stands_out(void **state)
 {
 	(void)state;
-	/* a weave over the whole frame, then a table alone */
-	for (int k = 0; k < 2; k++) {
+	/* a weave over the whole frame, a table alone, and a map that is flat to the last bit */
+	static const char *const what[3] = { "weave over the frame", "table alone", "flat map" };
+	for (int k = 0; k < 3; k++) {
 		struct img n, mask;
 		struct fab_spec s = { .w = FW, .h = FH, .period = 8, .weave = FAB_PLAIN, .amp = 2.2, .noise = 0.004, .seed = 9 };
 		struct material m;
@@ -141,18 +142,18 @@ static void test_nothing_stands_out(void **state)
 			unsigned st = 11;
 			for (int y = 0; y < FH; y++)
 				for (int x = 0; x < FW; x++)
-					set_normal(&n, x, y, 0.004 * fab_gauss(&st), 0.004 * fab_gauss(&st));
+					set_normal(&n, x, y, k == 1 ? 0.004 * fab_gauss(&st) : 0, k == 1 ? 0.004 * fab_gauss(&st) : 0);
 		}
 		struct swatch_region r;
 		struct sw_err err = { { 0 }, 0 };
 		/* the bead is left out all the same */
 		const double bead[3] = { 285, 128, 24 };
 		assert_int_equal(swatch_region_find(&n, bead, NULL, 0, 0, &mask, &r, &err), 0);
-		printf("%s: found %d fills %d, %.2f decades, box %d %d %d %d: %s\n", k ? "table alone" : "weave over the frame",
+		printf("%s: found %d fills %d, %.2f decades, box %d %d %d %d: %s\n", what[k],
 		       r.found, r.fills, r.decades, r.box[0], r.box[1], r.box[2], r.box[3], r.why);
 		assert_false(r.found);
 		assert_true(r.fills);
-		assert_non_null(strstr(r.why, "does not split"));
+		assert_non_null(strstr(r.why, k == 2 ? "the same everywhere" : "does not split"));
 		assert_non_null(mask.data);
 		assert_true(mask_at(&mask, 5, 5) == 1 && mask_at(&mask, 100, 200) == 1);
 		assert_true(mask_at(&mask, 285, 128) == 0);
