@@ -498,13 +498,6 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 		/* the common repeat is longer than half the window: no lattice here (the plan
 		 * chooses from the groups' own repeats) */
 		LOG_D("tile: no common lattice of the groups' repeats within the window");
-		for (int g = 0; g < 3; g++)
-			if (rep[g]->dim)
-				for (int c = 0; c < 2; c++) {
-					rep[g]->a[c] *= f;
-					if (rep[g]->dim == 2)
-						rep[g]->b[c] *= f;
-				}
 		rc = 0;
 		goto out;
 	}
@@ -568,18 +561,20 @@ int tile_find_lattice(const struct material *m, const struct tile_opts *o, struc
 		lat->a[c] = a[c] * f;
 		lat->b[c] = b[c] * f;
 	}
-	for (int g = 0; g < 3; g++)
+	lat->found = 1;
+	lat->peak = vref;
+	lat->peaks_fitted = fitted;
+	rc = 0;
+out:
+	/* each group's repeat in full-frame pixels, also when there is no common lattice (stripes
+	 * alone: their period is still reported) */
+	for (int g = 0; g < 3 && rc == 0; g++)
 		if (rep[g]->dim)
 			for (int c = 0; c < 2; c++) {
 				rep[g]->a[c] *= f;
 				if (rep[g]->dim == 2)
 					rep[g]->b[c] *= f;
 			}
-	lat->found = 1;
-	lat->peak = vref;
-	lat->peaks_fitted = fitted;
-	rc = 0;
-out:
 	for (int g = 0; g < 3; g++)
 		free(j.g[g].r);
 	if (rc == 0 && !lat->found)

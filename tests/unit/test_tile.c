@@ -445,6 +445,44 @@ static void test_halved_window(void **state)
 	material_free(&m);
 }
 
+/* Stripes alone (a printed stripe on a smooth cloth: no lattice, no tile) in a halved window:
+ * the stripes' period still comes back in full-frame pixels. */
+static void test_halved_window_stripes(void **state)
+{
+	(void)state;
+	const int w = 256, h = 256;
+	const double period = 12.0;
+	struct material m;
+	memset(&m, 0, sizeof m);
+	assert_int_equal(img_alloc(&m.albedo, w, h, 3, IMG_F32, NULL), 0);
+	assert_int_equal(img_alloc(&m.normal, w, h, 3, IMG_F32, NULL), 0);
+	float *al = m.albedo.data, *n = m.normal.data;
+	uint32_t r = 5;
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++) {
+			size_t i = (size_t)y * w + x;
+			double v = 0.5 + 0.3 * tanh(3 * sin(2 * M_PI * x / period));
+			for (int c = 0; c < 3; c++) {
+				r = r * 1664525u + 1013904223u;
+				al[3 * i + c] = (float)(v * (c == 0 ? 1.0 : 0.7) + 0.002 * ((double)(r >> 8) / 16777216.0 - 0.5));
+			}
+			n[3 * i] = n[3 * i + 1] = 0.0f;
+			n[3 * i + 2] = 1.0f;
+		}
+	struct tile_opts o;
+	tile_opts_default(&o);
+	o.analysis_px = 100; /* a 256 px window halved */
+	struct tile_lattice l;
+	struct sw_err err = { 0 };
+	assert_int_equal(tile_find_lattice(&m, &o, &l, &err), 0);
+	printf("halved window, stripes alone: colour dim %d a (%.3f, %.3f), found %d\n", l.colour.dim, l.colour.a[0],
+	       l.colour.a[1], l.found);
+	assert_false(l.found);
+	assert_int_equal(l.colour.dim, 1);
+	assert_true(fabs(hypot(l.colour.a[0], l.colour.a[1]) - period) < 0.3);
+	material_free(&m);
+}
+
 /* tile_detail the plain way: every pair inside the rectangle (and the mask), in double. */
 static double ref_detail(const struct img *im, const struct img *mask, int x0, int y0, int w, int h)
 {
@@ -586,6 +624,7 @@ int main(void)
 		cmocka_unit_test(test_plaid),
 		cmocka_unit_test(test_plaid_plain_14),
 		cmocka_unit_test(test_plaid_twill),
+		cmocka_unit_test(test_halved_window_stripes),
 		cmocka_unit_test(test_stripe_twill),
 		cmocka_unit_test(test_stripes_knit),
 		cmocka_unit_test(test_check),
