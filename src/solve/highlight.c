@@ -35,6 +35,10 @@ struct hl_job {
 	 * those lights do not determine a fit. NULL with more lights: each fit solves its own. */
 	double (*tab)[3][TAB_LIGHTS];
 	uint8_t *tab_ok;
+	/* With the tables: tab_lam[use][k][j] (k < j, TAB_LIGHTS x TAB_LIGHTS a use), the least
+	 * eigenvalue of I - H_SS for the pair S = {k, j} deleted from the fit over `use`
+	 * (pair_gate); INFINITY where worst_pair cannot delete that pair. */
+	double *tab_lam;
 	float *normal, *albedo, *conf;
 	uint8_t *drop;
 	int pass;                       /* 1: histograms of the excess; 2: reject */
@@ -204,29 +208,77 @@ static void baselines(const struct hl_job *J, int n, int px, int py, double *b)
 		       fy * ((1 - fx) * (double)b01[k] + fx * (double)b11[k]);
 }
 
+/* A lower bound t on the deleted residual d = y - pred (the sample less the prediction of a
+ * fit without it) of any sample worst or worst_pair may call a glint, from the sample y and
+ * its baseline b. Both ask, with pred > 0, c = excess + b and rel = d / max(pred, noise) - b,
+ * that rel pred > excess pred + noise. Where pred >= noise that is d (1 + c) > c y + noise;
+ * where pred < noise it is d > c noise + noise^2 / pred, more than (1 + c) noise, and
+ * d = y - pred > y - noise. So, where 1 + c > 0 (b is a median of relative excesses, never
+ * below HLO = -1, and excess > 0), d > min((c y + noise) / (1 + c), max(y - noise,
+ * (1 + c) noise)); else no bound (-INFINITY). Negative where the baseline is (a sample
+ * below its fit's prediction can still stand above a baseline further below). Taken a
+ * millionth of itself and 1e-12 lower, for the rounding in those tests themselves. */
+static double need(const struct hl_opts *o, double y, double b)
+{
+	double c = o->excess + b, c1 = 1 + c;
+	if (!(c1 > 0))
+		return -INFINITY;
+	double t = fmin((c * y + o->noise) / c1, fmax(y - o->noise, c1 * o->noise));
+	return t - 1e-6 * fabs(t) - 1e-12;
+}
+
+/* 0 when no pair of lights in `use` can pass worst_pair's tests at this pixel, so that its
+ * search is skipped; 1 when one may. A pair S = {k, j} deleted from the fit F leaves the rest
+ * a sum of squares F->sse - d^T (I - H_SS) d >= 0, d the pair's deleted residuals
+ * ((I - H_SS)^-1 e_S): so d^T (I - H_SS) d <= F->sse, and lambda |d|^2 <= F->sse with
+ * lambda the least eigenvalue of I - H_SS (tab_lam). Both of a pair must have d > t (need),
+ * so the pair can pass only where lambda (t_k+^2 + t_j+^2) <= F->sse (t+ = max(t, 0)). The margin (a millionth,
+ * and 1e-12 of the samples' sum of squares) covers the rounding in e and d, which tab_lam
+ * keeps small: a pair whose lambda is under 1e-3 is always searched (its tab_lam is 0). */
+static int pair_gate(const struct hl_job *J, int n, uint64_t use, const double *y, const struct hl_full *F,
+		     const double *t)
+{
+	double yy = 0;
+	for (int k = 0; k < n; k++)
+		if (use >> k & 1)
+			yy += y[k] * y[k];
+	double lim = F->sse + 1e-12 * yy;
+	const double *lam = J->tab_lam + use * (size_t)(TAB_LIGHTS * TAB_LIGHTS);
+	double tp[TAB_LIGHTS];
+	for (int k = 0; k < n; k++)
+		tp[k] = t[k] > 0 ? t[k] * t[k] : 0;
+	for (int k = 0; k < n; k++)
+		for (int j = k + 1; j < n; j++)
+			if (use >> k & 1 && use >> j & 1 &&
+			    !(lam[k * TAB_LIGHTS + j] * (tp[k] + tp[j]) * (1 - 1e-6) > lim))
+				return 1;
+	return 0;
+}
+
 /* The light to drop from `use`, or -1: the one whose excess over the others' fit stands
  * furthest above its baseline, when that is more than the thresholds allow and the others
- * fit well (their RMS residual a fraction of the excess). */
-static int worst(const struct hl_job *J, int n, uint64_t use, const double *y, const double *base)
+ * fit well (their RMS residual a fraction of the excess). F: the pixel's fit over `use`
+ * (NULL without the tables), t: each light's need(), used with F only to pass over the lights
+ * whose deleted residual e_k / (1 - h_kk) cannot reach it (no division). */
+static int worst(const struct hl_job *J, int n, uint64_t use, const double *y, const double *base,
+		 const struct hl_full *F, const double *t)
 {
 	const struct hl_opts *o = J->o;
 	int best = -1;
 	double best_rel = 0;
-	struct hl_full F;
-	const struct hl_full *pf = J->tab && full_fit(J, n, use, y, &F) ? &F : NULL;
-	if (J->tab && !pf)
-		return -1; /* no subset of lights that do not determine a fit does */
 	for (int k = 0; k < n; k++) {
 		if (!(use >> k & 1))
 			continue;
-		double pred, rel, rms, x[3];
-		if (!loo(J, n, use, y, k, pf, &pred, &rel, &rms, x) || !(pred > 0))
+		if (F && !(F->e[k] > t[k] * (1 - hat(J, use, k, k))))
 			continue;
-		if (mirror_rank(J, n, use, x, k) > J->rank)
+		double pred, rel, rms, x[3];
+		if (!loo(J, n, use, y, k, F, &pred, &rel, &rms, x) || !(pred > 0))
 			continue;
 		rel -= base[k];
 		double ex = rel * pred;
 		if (!(ex > o->excess * pred + o->noise) || !(rms <= o->fit * ex))
+			continue;
+		if (mirror_rank(J, n, use, x, k) > J->rank)
 			continue;
 		if (rel > best_rel) {
 			best_rel = rel;
@@ -280,31 +332,28 @@ static int pair_fit(const struct hl_job *J, int n, uint64_t use, const double *y
 /* Two lights to drop together from `use` (bits into *pair), when no one light alone stands
  * out: with two glints, each one's fit from the others still holds the other's. The pair
  * whose smaller excess over the fit of the rest (above its baseline) is largest, when both
- * pass the thresholds and the rest fit well. Returns 1 when found. */
+ * pass the thresholds and the rest fit well. Returns 1 when found. F as for worst (the
+ * mirror ranks, the dearest test, come last). */
 static int worst_pair(const struct hl_job *J, int n, uint64_t use, const double *y, const double *base,
-		      uint64_t *pair)
+		      const struct hl_full *F, uint64_t *pair)
 {
 	const struct hl_opts *o = J->o;
 	double best_rel = 0;
 	int found = 0;
-	struct hl_full F;
-	const struct hl_full *pf = J->tab && full_fit(J, n, use, y, &F) ? &F : NULL;
-	if (J->tab && !pf)
-		return 0;
 	for (int k = 0; k < n; k++)
 		for (int j = k + 1; j < n; j++) {
 			uint64_t two = 1ull << k | 1ull << j;
 			if ((use & two) != two)
 				continue;
 			double x[3], pr[2], rms;
-			if (!pair_fit(J, n, use, y, k, j, pf, x, pr, &rms))
+			if (!pair_fit(J, n, use, y, k, j, F, x, pr, &rms))
 				continue;
 			double lo = INFINITY, exlo = INFINITY;
 			int ok = 1;
 			for (int q = 0; q < 2 && ok; q++) {
 				int i = q ? j : k;
 				double pred = pr[q];
-				if (!(pred > 0) || mirror_rank(J, n, use, x, i) > J->rank + 1) {
+				if (!(pred > 0)) {
 					ok = 0;
 					break;
 				}
@@ -315,11 +364,13 @@ static int worst_pair(const struct hl_job *J, int n, uint64_t use, const double 
 				lo = fmin(lo, rel);
 				exlo = fmin(exlo, ex);
 			}
-			if (ok && rms <= o->fit * exlo && lo > best_rel) {
-				best_rel = lo;
-				*pair = two;
-				found = 1;
-			}
+			if (!ok || !(rms <= o->fit * exlo) || !(lo > best_rel))
+				continue;
+			if (mirror_rank(J, n, use, x, k) > J->rank + 1 || mirror_rank(J, n, use, x, j) > J->rank + 1)
+				continue;
+			best_rel = lo;
+			*pair = two;
+			found = 1;
 		}
 	return found;
 }
@@ -455,96 +506,137 @@ uint64_t hl_usable_robust(const struct ps_frames *f, size_t i, double shadow, in
 	return above(f->n, y, sat, shadow, top[1]);
 }
 
+/* One pixel of either pass (inside the mask): pass 1 tallies its excesses, pass 2 drops its
+ * glints and solves it again without them. */
+static void pixel(struct hl_job *J, struct hl_stats *st, int n, int px, int py, size_t i)
+{
+	const struct ps_frames *f = J->f;
+	const struct hl_opts *o = J->o;
+	double y[SCAN_MAX_LIGHTS];
+	uint64_t kuse, use = hl_usable_robust(f, i, o->shadow, o->max_drop, y, &kuse), use0 = use;
+	int cnt = __builtin_popcountll(use);
+	if (cnt < 5)
+		return;
+	if (J->pass == 1) {
+		tally(J, n, use, y, px, py);
+		return;
+	}
+	st->pixels++;
+	double base[SCAN_MAX_LIGHTS], t[SCAN_MAX_LIGHTS];
+	baselines(J, n, px, py, base);
+	for (int k = 0; k < n; k++)
+		t[k] = need(o, y[k], base[k]);
+	uint64_t dropped = 0;
+	int nd = 0;
+	/* a drop leaves at least four lights: the rest's fit must have a residual to be
+	 * judged by (three always fit exactly) */
+	while (nd < o->max_drop && cnt > 4) {
+		struct hl_full F;
+		const struct hl_full *pf = NULL;
+		if (J->tab) {
+			if (!full_fit(J, n, use, y, &F))
+				break; /* no subset of lights that do not determine a fit does */
+			pf = &F;
+		}
+		int k = worst(J, n, use, y, base, pf, t);
+		uint64_t two;
+		if (k >= 0) {
+			use &= ~(1ull << k);
+			dropped |= 1ull << k;
+			cnt--;
+			nd++;
+			continue;
+		}
+		/* no single glint: two at once */
+		if (nd == 0 && o->max_drop >= 2 && cnt >= 6 && (!pf || pair_gate(J, n, use, y, pf, t)) &&
+		    worst_pair(J, n, use, y, base, pf, &two)) {
+			use &= ~two;
+			dropped |= two;
+			cnt -= 2;
+			nd += 2;
+		}
+		break;
+	}
+	/* nothing dropped: the kernel's output stands, even where the test against the
+	 * third-brightest sample would use more lights (with no glint there, those are
+	 * shadows: on burlap-holes solving them again too took the normals from 5.9 to
+	 * 6.2 degrees mean) */
+	if (!nd)
+		return;
+	double x[3];
+	if (!fit(J, n, use, y, x))
+		return;
+	double al = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+	if (!(al > 1e-12))
+		return;
+	double nn[3] = { x[0] / al, x[1] / al, x[2] / al };
+	double ss = 0, sc[3] = { 0 }, res = 0, yy = 0;
+	for (int k = 0; k < n; k++) {
+		if (!(use >> k & 1))
+			continue;
+		double s = J->a[k][0] * nn[0] + J->a[k][1] * nn[1] + J->a[k][2] * nn[2];
+		ss += s * s;
+		for (int c = 0; c < 3; c++)
+			sc[c] += s * ps_sample(f, k, c, i);
+		double e = y[k] - al * s;
+		res += e * e;
+		yy += y[k] * y[k];
+	}
+	double rel = yy > 0 ? sqrt(res / yy) : 1.0, q = rel * 20.0;
+	for (int c = 0; c < 3; c++) {
+		J->normal[3 * i + (size_t)c] = (float)nn[c];
+		J->albedo[3 * i + (size_t)c] = ss > 1e-20 ? (float)(sc[c] / ss) : 0.0f;
+	}
+	J->conf[i] = (float)((cnt - 2.0) / (n > 2 ? n - 2.0 : 1.0) / (1.0 + q * q));
+	if (J->drop)
+		J->drop[i] = (uint8_t)(dropped & 0xff);
+	st->rejected += nd > 0;
+	st->unshadowed += use0 != kuse;
+	st->samples += nd;
+	for (int k = 0; k < n; k++)
+		if (dropped >> k & 1)
+			st->per_light[k]++;
+}
+
+/* tab_lam[use][k][j] (pair_gate): the least eigenvalue of I - H_SS, (A + B) / 2 -
+ * sqrt(((A - B) / 2)^2 + c^2) with A, B, c as pair_fit has them; INFINITY where pair_fit
+ * takes no fit (the rest do not determine one, or det <= 1e-12), 0 (always searched) where it
+ * is under 1e-3. */
+static void pair_lambdas(const struct hl_job *J, int n, uint64_t use, double *lam)
+{
+	for (int k = 0; k < n; k++)
+		for (int j = k + 1; j < n; j++) {
+			uint64_t two = 1ull << k | 1ull << j;
+			double *l = &lam[k * TAB_LIGHTS + j];
+			*l = INFINITY;
+			if ((use & two) != two || !J->tab_ok[use & ~two])
+				continue;
+			double A = 1 - hat(J, use, k, k), B = 1 - hat(J, use, j, j), c = hat(J, use, k, j);
+			if (!(A * B - c * c > 1e-12))
+				continue;
+			double v = (A + B) / 2 - sqrt((A - B) * (A - B) / 4 + c * c);
+			*l = v >= 1e-3 ? v : 0;
+		}
+}
+
 static void rows(void *ctx, int task, int worker)
 {
 	struct hl_job *J = ctx;
 	const struct ps_frames *f = J->f;
-	const struct hl_opts *o = J->o;
 	const int n = f->n;
 	struct hl_stats *st = &J->st[worker];
 	int y0 = task * J->bs, y1 = y0 + J->bs > f->h ? f->h : y0 + J->bs;
-	for (size_t i = (size_t)y0 * (size_t)f->w; i < (size_t)y1 * (size_t)f->w; i++) {
-		int px = (int)(i % (size_t)f->w), py = (int)(i / (size_t)f->w);
-		if (J->pass == 1 && (px % J->step || py % J->step))
+	for (int py = y0; py < y1; py++) {
+		if (J->pass == 1 && py % J->step)
 			continue;
-		if (J->drop && J->pass == 2)
-			J->drop[i] = 0;
-		if (J->mask && !(J->mask[i] > 0.5f))
-			continue;
-		double y[SCAN_MAX_LIGHTS];
-		uint64_t kuse, use = hl_usable_robust(f, i, o->shadow, o->max_drop, y, &kuse), use0 = use;
-		int cnt = __builtin_popcountll(use);
-		if (cnt < 5)
-			continue;
-		if (J->pass == 1) {
-			tally(J, n, use, y, px, py);
-			continue;
-		}
-		st->pixels++;
-		double base[SCAN_MAX_LIGHTS];
-		baselines(J, n, px, py, base);
-		uint64_t dropped = 0;
-		int nd = 0;
-		/* a drop leaves at least four lights: the rest's fit must have a residual to be
-		 * judged by (three always fit exactly) */
-		while (nd < o->max_drop && cnt > 4) {
-			int k = worst(J, n, use, y, base);
-			uint64_t two;
-			if (k >= 0) {
-				use &= ~(1ull << k);
-				dropped |= 1ull << k;
-				cnt--;
-				nd++;
+		for (int px = 0; px < f->w; px += J->pass == 1 ? J->step : 1) {
+			size_t i = (size_t)py * (size_t)f->w + (size_t)px;
+			if (J->drop && J->pass == 2)
+				J->drop[i] = 0;
+			if (J->mask && !(J->mask[i] > 0.5f))
 				continue;
-			}
-			/* no single glint: two at once */
-			if (nd == 0 && o->max_drop >= 2 && cnt >= 6 && worst_pair(J, n, use, y, base, &two)) {
-				use &= ~two;
-				dropped |= two;
-				cnt -= 2;
-				nd += 2;
-			}
-			break;
+			pixel(J, st, n, px, py, i);
 		}
-		/* nothing dropped: the kernel's output stands, even where the test against the
-		 * third-brightest sample would use more lights (with no glint there, those are
-		 * shadows: on burlap-holes solving them again too took the normals from 5.9 to
-		 * 6.2 degrees mean) */
-		if (!nd)
-			continue;
-		double x[3];
-		if (!fit(J, n, use, y, x))
-			continue;
-		double al = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
-		if (!(al > 1e-12))
-			continue;
-		double nn[3] = { x[0] / al, x[1] / al, x[2] / al };
-		double ss = 0, sc[3] = { 0 }, res = 0, yy = 0;
-		for (int k = 0; k < n; k++) {
-			if (!(use >> k & 1))
-				continue;
-			double s = J->a[k][0] * nn[0] + J->a[k][1] * nn[1] + J->a[k][2] * nn[2];
-			ss += s * s;
-			for (int c = 0; c < 3; c++)
-				sc[c] += s * ps_sample(f, k, c, i);
-			double e = y[k] - al * s;
-			res += e * e;
-			yy += y[k] * y[k];
-		}
-		double rel = yy > 0 ? sqrt(res / yy) : 1.0, q = rel * 20.0;
-		for (int c = 0; c < 3; c++) {
-			J->normal[3 * i + (size_t)c] = (float)nn[c];
-			J->albedo[3 * i + (size_t)c] = ss > 1e-20 ? (float)(sc[c] / ss) : 0.0f;
-		}
-		J->conf[i] = (float)((cnt - 2.0) / (n > 2 ? n - 2.0 : 1.0) / (1.0 + q * q));
-		if (J->drop)
-			J->drop[i] = (uint8_t)(dropped & 0xff);
-		st->rejected += nd > 0;
-		st->unshadowed += use0 != kuse;
-		st->samples += nd;
-		for (int k = 0; k < n; k++)
-			if (dropped >> k & 1)
-				st->per_light[k]++;
 	}
 }
 
@@ -593,6 +685,7 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 		size_t nm = (size_t)1 << f->n;
 		J->tab = sw_xcalloc(nm, sizeof *J->tab);
 		J->tab_ok = sw_xcalloc(nm, 1);
+		J->tab_lam = sw_xcalloc(nm * TAB_LIGHTS * TAB_LIGHTS, sizeof *J->tab_lam);
 		for (size_t m = 0; m < nm; m++) {
 			double P[3][SCAN_MAX_LIGHTS];
 			if (!hl_pinv((const double (*)[3])J->a, f->n, m, P))
@@ -602,6 +695,9 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 				for (int k = 0; k < f->n; k++)
 					J->tab[m][i][k] = P[i][k];
 		}
+		for (size_t m = 0; m < nm; m++)
+			if (J->tab_ok[m])
+				pair_lambdas(J, f->n, m, J->tab_lam + m * TAB_LIGHTS * TAB_LIGHTS);
 	}
 	J->bs = hl_block_size(f->w, f->h);
 	/* a block's median from some 1000 of its pixels or more (a 128 px block: every 4th of
@@ -645,6 +741,7 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 	free(J->base);
 	free(J->tab);
 	free(J->tab_ok);
+	free(J->tab_lam);
 	free(J);
 	return 0;
 }
