@@ -223,8 +223,9 @@ static double need(const struct hl_opts *o, double y, double b)
 	double c = o->excess + b, c1 = 1 + c;
 	if (!(c1 > 0))
 		return -INFINITY;
-	double t = fmin((c * y + o->noise) / c1, fmax(y - o->noise, c1 * o->noise));
-	return t - 1e-6 * fabs(t) - 1e-12;
+	double t1 = (c * y + o->noise) / c1, a = y - o->noise, b2 = c1 * o->noise;
+	double t2 = a > b2 ? a : b2, t = t1 < t2 ? t1 : t2; /* fmin, fmax: no NaNs here */
+	return t - 1e-6 * (t < 0 ? -t : t) - 1e-12;
 }
 
 /* 0 when no pair of lights in `use` can pass worst_pair's tests at this pixel, so that its
@@ -458,27 +459,49 @@ static void samples(const struct ps_frames *f, size_t i, int rank, double *y, ui
 {
 	double v[SCAN_MAX_LIGHTS];
 	*sat = 0;
+	/* ps_sample_sat and ps_lum (frames.h), the block's address taken once */
+	const uint16_t *blk = ps_block(f, i / PS_LANES, 0) + i % PS_LANES;
+	const uint16_t *dk = f->dark ? blk + (size_t)f->dark_slot * 3 * PS_LANES : NULL;
 	for (int k = 0; k < f->n; k++) {
-		if (ps_sample_sat(f, k, i)) {
+		const uint16_t *p = blk + (size_t)f->slot[k] * 3 * PS_LANES;
+		if (p[0] == PS_SAT16) {
 			*sat |= 1ull << k;
 			y[k] = 0;
 			v[k] = 1.0;
 			continue;
 		}
-		y[k] = ps_lum(f, k, i);
+		float c[3];
+		for (int ch = 0; ch < 3; ch++) {
+			int q = p[ch * PS_LANES];
+			if (dk) {
+				int d = dk[ch * PS_LANES];
+				q = q > d ? q - d : 0;
+			}
+			c[ch] = (float)q * f->unit;
+		}
+		float lum = 0.2126f * c[0] + 0.7152f * c[1] + 0.0722f * c[2];
+		y[k] = lum;
 		v[k] = y[k];
 	}
 	top[0] = top[1] = 0;
-	for (int r = 0; r < rank && r < f->n; r++) {
-		int b = 0;
-		for (int k = 1; k < f->n - r; k++)
-			if (v[k] > v[b])
-				b = k;
-		if (r == 0)
-			top[0] = v[b];
-		top[1] = v[b];
-		v[b] = v[f->n - r - 1];
+	int R = rank < f->n ? rank : f->n;
+	if (R < 1)
+		return;
+	/* the R brightest, in order, by insertion */
+	double best[SCAN_MAX_LIGHTS];
+	for (int r = 0; r < R; r++)
+		best[r] = -INFINITY;
+	for (int k = 0; k < f->n; k++) {
+		double x = v[k];
+		if (!(x > best[R - 1]))
+			continue;
+		int r = R - 1;
+		for (; r > 0 && best[r - 1] < x; r--)
+			best[r] = best[r - 1];
+		best[r] = x;
 	}
+	top[0] = best[0];
+	top[1] = best[R - 1];
 }
 
 uint64_t hl_usable(const struct ps_frames *f, size_t i, double shadow, double *y)
