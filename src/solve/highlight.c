@@ -17,12 +17,22 @@
 #include "base/alloc.h"
 #include "math/mat3.h"
 #include "math/par.h"
+#include "math/vec8.h"
 
 #define HBINS 256          /* relative excess histogram over [HLO, HHI) */
 #define HLO (-1.0)
 #define HHI 1.56
 #define MIN_BLOCK_SAMPLES 24
 #define TAB_LIGHTS 8       /* up to this many lights, every subset's pseudo-inverse is tabled */
+
+/* gate8's data for the fit over the lights in one `use`, in float: the pseudo-inverse, each
+ * light's 1 - h_kk and each pair's tab_lam. ok: the prefilter
+ * takes that use (five lights or more, the fit determined, every 1 - h_kk at least 1e-3, the
+ * largest |a_k| times the largest row sum of |P| at most 10). */
+struct hl_vtab {
+	float P[3][TAB_LIGHTS], g[TAB_LIGHTS], lam[TAB_LIGHTS][TAB_LIGHTS];
+	int ok;
+};
 
 struct hl_job {
 	const struct ps_frames *f;
@@ -39,6 +49,9 @@ struct hl_job {
 	 * eigenvalue of I - H_SS for the pair S = {k, j} deleted from the fit over `use`
 	 * (pair_gate); INFINITY where worst_pair cannot delete that pair. */
 	double *tab_lam;
+	/* The eight-pixel prefilter (gate8): the lights in float, and per subset its data. */
+	float va[TAB_LIGHTS][3];
+	struct hl_vtab *vt;             /* [use], with the tables */
 	float *normal, *albedo, *conf;
 	uint8_t *drop;
 	int pass;                       /* 1: histograms of the excess; 2: reject */
@@ -642,6 +655,188 @@ static void pair_lambdas(const struct hl_job *J, int n, uint64_t use, double *la
 		}
 }
 
+/* Pass 2's prefilter over the eight pixels of block i0 (px0 .. px0 + 7 of row py, one
+ * block of the stack): the lanes (bits) where pixel() would drop nothing and leave the
+ * kernel's output as it is, known from the same bounds as worst's and pair_gate's, here in
+ * float with wide margins; the others go through pixel(). The lanes taken are those whose
+ * usable lights are the same set as the first lane's that hl_vtab takes (the same samples,
+ * shadow test and brightest as samples() and above(), that test in double as there: float
+ * sums in the same order, no fused multiply-adds in either clone), so that one fit serves
+ * them: for its every light, e_k at most t_k (1 - h_kk), and for every pair
+ * lambda (t_k+^2 + t_j+^2) above the sum of squares.
+ * t here is need()'s at the least baseline of the block corners around the eight pixels
+ * (each pixel's baseline is a blend of them, and need() does not fall as the baseline rises
+ * where y >= noise; no bound below that), less 1e-4 of itself and eps = 1e-4 of the samples'
+ * sum s1: each float residual is within some 1e-6 s1 of the double one when the lights are
+ * as well conditioned as vec asks (|a_k| times a row of |P| at most 10). */
+/* J->vt[use] (struct hl_vtab). */
+static void vtab(const struct hl_job *J, int n, uint64_t use, struct hl_vtab *V)
+{
+	V->ok = 0;
+	if (__builtin_popcountll(use) < 5 || !J->tab_ok[use])
+		return;
+	double amax = 0, pmax = 0;
+	for (int k = 0; k < n; k++) {
+		V->g[k] = 0;
+		for (int j = 0; j < n; j++)
+			V->lam[k][j] = 1e30f;
+		if (!(use >> k & 1))
+			continue;
+		double g = 1 - hat(J, use, k, k);
+		if (!(g >= 1e-3))
+			return;
+		V->g[k] = (float)g;
+		amax = fmax(amax, sqrt(J->a[k][0] * J->a[k][0] + J->a[k][1] * J->a[k][1] + J->a[k][2] * J->a[k][2]));
+	}
+	for (int i = 0; i < 3; i++) {
+		double r = 0;
+		for (int k = 0; k < n; k++) {
+			r += fabs(J->tab[use][i][k]);
+			V->P[i][k] = (float)J->tab[use][i][k];
+		}
+		pmax = fmax(pmax, r);
+	}
+	if (!(amax * pmax <= 10))
+		return;
+	const double *lam = J->tab_lam + use * (size_t)(TAB_LIGHTS * TAB_LIGHTS);
+	for (int k = 0; k < n; k++)
+		for (int j = k + 1; j < n; j++)
+			if (use >> k & 1 && use >> j & 1) {
+				double l = lam[k * TAB_LIGHTS + j];
+				V->lam[k][j] = (float)(l < 1e30 ? l : 1e30) * (1 - 1e-6f); /* not above */
+			}
+	V->ok = 1;
+}
+
+PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int py)
+{
+	typedef uint16_t v8s __attribute__((vector_size(16)));
+	const struct ps_frames *f = J->f;
+	const struct hl_opts *o = J->o;
+	const int n = f->n;
+	const uint16_t *blk = ps_block(f, i0 / PS_LANES, 0);
+	const uint16_t *dk = f->dark ? blk + (size_t)f->dark_slot * 3 * PS_LANES : NULL;
+	const v8f zero = { 0 }, ninf = zero - INFINITY;
+	v8f y[TAB_LIGHTS], best[TAB_LIGHTS];
+	v8i sat_k[TAB_LIGHTS];
+	int R = hl_shadow_rank(n, o->max_drop);
+	R = R < n ? R : n;
+	for (int r = 0; r < R; r++)
+		best[r] = ninf;
+	for (int k = 0; k < n; k++) {
+		const uint16_t *p = blk + (size_t)f->slot[k] * 3 * PS_LANES;
+		v8f c[3];
+		v8i sat = { 0 };
+		for (int ch = 0; ch < 3; ch++) {
+			v8s raw;
+			memcpy(&raw, p + ch * PS_LANES, sizeof raw);
+			v8i q = __builtin_convertvector(raw, v8i);
+			if (ch == 0)
+				sat = q == (int)PS_SAT16;
+			if (dk) {
+				v8s dr;
+				memcpy(&dr, dk + ch * PS_LANES, sizeof dr);
+				v8i d = __builtin_convertvector(dr, v8i);
+				q = (q - d) & (q > d);
+			}
+			c[ch] = __builtin_convertvector(q, v8f) * f->unit;
+		}
+		v8f lum = 0.2126f * c[0] + 0.7152f * c[1] + 0.0722f * c[2];
+		sat_k[k] = sat;
+		y[k] = V8_SEL(sat, zero, lum);
+		v8f x = V8_SEL(sat, zero + 1.0f, lum);
+		for (int r = 0; r < R; r++) {
+			v8i gt = x > best[r];
+			v8f hi = V8_SEL(gt, x, best[r]);
+			x = V8_SEL(gt, best[r], x);
+			best[r] = hi;
+		}
+	}
+	/* every light usable: unsaturated, above 0 and above shadow x the R-th brightest, in double */
+	uint64_t lane_use[PS_LANES], U = 0;
+	for (int l = 0; l < PS_LANES; l++) {
+		double ref = o->shadow * (double)best[R - 1][l];
+		uint64_t u = 0;
+		for (int k = 0; k < n; k++)
+			if (!sat_k[k][l] && (double)y[k][l] > ref && y[k][l] > 0)
+				u |= 1ull << k;
+		lane_use[l] = u;
+		if (!U && J->vt[u].ok)
+			U = u;
+	}
+	if (!U)
+		return 0;
+	unsigned full = 0;
+	for (int l = 0; l < PS_LANES; l++)
+		full |= (unsigned)(lane_use[l] == U) << l;
+	const struct hl_vtab *V = &J->vt[U];
+	const int cnt = __builtin_popcountll(U);
+	/* the least baseline of each light over the block corners the eight pixels blend */
+	double gy = (py + 0.5) / J->bs - 0.5;
+	gy = fmin(fmax(gy, 0), J->bh - 1);
+	int y0 = (int)gy, y1 = y0 + 1 < J->bh ? y0 + 1 : y0;
+	double ga = (px0 + 0.5) / J->bs - 0.5, gb = (px0 + PS_LANES - 1 + 0.5) / J->bs - 0.5;
+	ga = fmin(fmax(ga, 0), J->bw - 1);
+	gb = fmin(fmax(gb, 0), J->bw - 1);
+	int xa = (int)ga, xb = (int)gb + 1 < J->bw ? (int)gb + 1 : (int)gb;
+	v8f t[TAB_LIGHTS], s1 = zero, noise = zero + (float)o->noise;
+	for (int k = 0; k < n; k++)
+		if (U >> k & 1)
+			s1 += y[k];
+	for (int k = 0; k < n; k++) {
+		t[k] = ninf;
+		if (!(U >> k & 1))
+			continue;
+		float bmin = INFINITY;
+		for (int gyi = y0; gyi <= y1; gyi++)
+			for (int gxi = xa; gxi <= xb; gxi++) {
+				float b = J->base[((size_t)gyi * (size_t)J->bw + (size_t)gxi) * (size_t)n + (size_t)k];
+				bmin = b < bmin ? b : bmin;
+			}
+		float cc = (float)o->excess + bmin, c1 = 1 + cc;
+		if (!(c1 > 1e-3f))
+			continue;
+		v8f t1 = (cc * y[k] + noise) / c1, a = y[k] - noise, b2 = zero + c1 * (float)o->noise;
+		v8f t2 = V8_SEL(a > b2, a, b2), tk = V8_SEL(t1 < t2, t1, t2);
+		v8f mag = V8_SEL(tk < 0, -tk, tk);
+		tk = tk - 1e-4f * mag - 1e-4f * s1;
+		t[k] = V8_SEL(y[k] >= noise, tk, ninf);
+	}
+	/* the fit over all n lights, its residuals and their sum of squares */
+	v8f x[3];
+	for (int i = 0; i < 3; i++) {
+		x[i] = zero;
+		for (int k = 0; k < n; k++)
+			x[i] += V->P[i][k] * y[k];
+	}
+	v8f sse = zero;
+	v8i skip = (v8i)(zero == zero);
+	for (int k = 0; k < n; k++) {
+		if (!(U >> k & 1))
+			continue;
+		v8f e = y[k] - (J->va[k][0] * x[0] + J->va[k][1] * x[1] + J->va[k][2] * x[2]);
+		sse += e * e;
+		skip &= e <= t[k] * V->g[k];
+	}
+	if (cnt >= 6 && o->max_drop >= 2) {
+		/* the float sum of squares is off by at most 2 sqrt(n sse) eps + n eps^2 (eps
+		 * = 1e-4 s1, each e's bound), under 0.1 sse + 11 n eps^2 */
+		v8f lim = 1.11f * sse + 1.1e-7f * (float)n * s1 * s1, tp[TAB_LIGHTS];
+		for (int k = 0; k < n; k++) {
+			v8f tq = V8_SEL(t[k] > 0, t[k], zero);
+			tp[k] = tq * tq;
+		}
+		for (int k = 0; k < n; k++)
+			for (int j = k + 1; j < n; j++)
+				if (U >> k & 1 && U >> j & 1)
+					skip &= V->lam[k][j] * (tp[k] + tp[j]) * (1 - 1e-3f) > lim;
+	}
+	unsigned out = 0;
+	for (int l = 0; l < PS_LANES; l++)
+		out |= (unsigned)(skip[l] != 0) << l;
+	return out & full;
+}
+
 static void rows(void *ctx, int task, int worker)
 {
 	struct hl_job *J = ctx;
@@ -654,11 +849,23 @@ static void rows(void *ctx, int task, int worker)
 			continue;
 		for (int px = 0; px < f->w; px += J->pass == 1 ? J->step : 1) {
 			size_t i = (size_t)py * (size_t)f->w + (size_t)px;
-			if (J->drop && J->pass == 2)
-				J->drop[i] = 0;
-			if (J->mask && !(J->mask[i] > 0.5f))
-				continue;
-			pixel(J, st, n, px, py, i);
+			/* pass 2, a whole block of the stack in this row: the prefilter first */
+			unsigned easy = 0;
+			if (J->pass == 2 && J->vt && i % PS_LANES == 0 && px + PS_LANES <= f->w)
+				easy = gate8(J, i, px, py);
+			for (int l = 0; l < (easy ? PS_LANES : 1); l++) {
+				size_t il = i + (size_t)l;
+				if (J->drop && J->pass == 2)
+					J->drop[il] = 0;
+				if (J->mask && !(J->mask[il] > 0.5f))
+					continue;
+				if (easy >> l & 1)
+					st->pixels++;
+				else
+					pixel(J, st, n, px + l, py, il);
+			}
+			if (easy)
+				px += PS_LANES - 1;
 		}
 	}
 }
@@ -721,6 +928,12 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 		for (size_t m = 0; m < nm; m++)
 			if (J->tab_ok[m])
 				pair_lambdas(J, f->n, m, J->tab_lam + m * TAB_LIGHTS * TAB_LIGHTS);
+		J->vt = sw_xcalloc(nm, sizeof *J->vt);
+		for (int k = 0; k < f->n; k++)
+			for (int i = 0; i < 3; i++)
+				J->va[k][i] = (float)J->a[k][i];
+		for (size_t m = 0; m < nm; m++)
+			vtab(J, f->n, m, &J->vt[m]);
 	}
 	J->bs = hl_block_size(f->w, f->h);
 	/* a block's median from some 1000 of its pixels or more (a 128 px block: every 4th of
@@ -765,6 +978,7 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 	free(J->tab);
 	free(J->tab_ok);
 	free(J->tab_lam);
+	free(J->vt);
 	free(J);
 	return 0;
 }
