@@ -655,20 +655,6 @@ static void pair_lambdas(const struct hl_job *J, int n, uint64_t use, double *la
 		}
 }
 
-/* Pass 2's prefilter over the eight pixels of block i0 (px0 .. px0 + 7 of row py, one
- * block of the stack): the lanes (bits) where pixel() would drop nothing and leave the
- * kernel's output as it is, known from the same bounds as worst's and pair_gate's, here in
- * float with wide margins; the others go through pixel(). The lanes taken are those whose
- * usable lights are the same set as the first lane's that hl_vtab takes (the same samples,
- * shadow test and brightest as samples() and above(), that test in double as there: float
- * sums in the same order, no fused multiply-adds in either clone), so that one fit serves
- * them: for its every light, e_k at most t_k (1 - h_kk), and for every pair
- * lambda (t_k+^2 + t_j+^2) above the sum of squares.
- * t here is need()'s at the least baseline of the block corners around the eight pixels
- * (each pixel's baseline is a blend of them, and need() does not fall as the baseline rises
- * where y >= noise; no bound below that), less 1e-4 of itself and eps = 1e-4 of the samples'
- * sum s1: each float residual is within some 1e-6 s1 of the double one when the lights are
- * as well conditioned as vec asks (|a_k| times a row of |P| at most 10). */
 /* J->vt[use] (struct hl_vtab). */
 static void vtab(const struct hl_job *J, int n, uint64_t use, struct hl_vtab *V)
 {
@@ -708,7 +694,21 @@ static void vtab(const struct hl_job *J, int n, uint64_t use, struct hl_vtab *V)
 	V->ok = 1;
 }
 
-PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int py)
+/* Pass 2's prefilter over the eight pixels of block i0 (px0 .. px0 + 7 of row py, one
+ * block of the stack): the lanes (bits) where pixel() would drop nothing and leave the
+ * kernel's output as it is, known from the same bounds as worst's and pair_gate's, here in
+ * float with wide margins; into *idle, the lanes where pixel() would do nothing at all (fewer
+ * than five usable lights); the others go through pixel(). Each lane's usable lights are
+ * found as samples() and above() find them (the same float sums in the same order, no fused
+ * multiply-adds in either clone, the shadow test in double), and the lanes that share a set
+ * hl_vtab takes are tested together over that set's fit: for its every light, e_k at most
+ * t_k (1 - h_kk), and for every pair lambda (t_k+^2 + t_j+^2) above the sum of squares.
+ * t here is need()'s at the least baseline of the block corners around the eight pixels
+ * (each pixel's baseline is a blend of them, and need() does not fall as the baseline rises
+ * where y >= noise; no bound below that), less 1e-4 of itself and eps = 1e-4 of the samples'
+ * sum s1: each float residual is within some 1e-6 s1 of the double one for lights as well
+ * conditioned as hl_vtab asks. */
+PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int py, unsigned *idle)
 {
 	typedef uint16_t v8s __attribute__((vector_size(16)));
 	const struct ps_frames *f = J->f;
@@ -752,8 +752,10 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 			best[r] = hi;
 		}
 	}
-	/* every light usable: unsaturated, above 0 and above shadow x the R-th brightest, in double */
-	uint64_t lane_use[PS_LANES], U = 0;
+	/* each lane's usable lights: unsaturated, above 0 and above shadow x the R-th brightest,
+	 * in double as above() tests them; fewer than five: pixel() does nothing there */
+	uint64_t lane_use[PS_LANES];
+	unsigned todo = 0;
 	for (int l = 0; l < PS_LANES; l++) {
 		double ref = o->shadow * (double)best[R - 1][l];
 		uint64_t u = 0;
@@ -761,16 +763,13 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 			if (!sat_k[k][l] && (double)y[k][l] > ref && y[k][l] > 0)
 				u |= 1ull << k;
 		lane_use[l] = u;
-		if (!U && J->vt[u].ok)
-			U = u;
+		if (__builtin_popcountll(u) < 5)
+			*idle |= 1u << l;
+		else if (J->vt[u].ok)
+			todo |= 1u << l;
 	}
-	if (!U)
+	if (!todo)
 		return 0;
-	unsigned full = 0;
-	for (int l = 0; l < PS_LANES; l++)
-		full |= (unsigned)(lane_use[l] == U) << l;
-	const struct hl_vtab *V = &J->vt[U];
-	const int cnt = __builtin_popcountll(U);
 	/* the least baseline of each light over the block corners the eight pixels blend */
 	double gy = (py + 0.5) / J->bs - 0.5;
 	gy = fmin(fmax(gy, 0), J->bh - 1);
@@ -779,62 +778,73 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 	ga = fmin(fmax(ga, 0), J->bw - 1);
 	gb = fmin(fmax(gb, 0), J->bw - 1);
 	int xa = (int)ga, xb = (int)gb + 1 < J->bw ? (int)gb + 1 : (int)gb;
-	v8f t[TAB_LIGHTS], s1 = zero, noise = zero + (float)o->noise;
-	for (int k = 0; k < n; k++)
-		if (U >> k & 1)
-			s1 += y[k];
+	float bmin[TAB_LIGHTS];
 	for (int k = 0; k < n; k++) {
-		t[k] = ninf;
-		if (!(U >> k & 1))
-			continue;
-		float bmin = INFINITY;
+		bmin[k] = INFINITY;
 		for (int gyi = y0; gyi <= y1; gyi++)
 			for (int gxi = xa; gxi <= xb; gxi++) {
 				float b = J->base[((size_t)gyi * (size_t)J->bw + (size_t)gxi) * (size_t)n + (size_t)k];
-				bmin = b < bmin ? b : bmin;
+				bmin[k] = b < bmin[k] ? b : bmin[k];
 			}
-		float cc = (float)o->excess + bmin, c1 = 1 + cc;
-		if (!(c1 > 1e-3f))
-			continue;
-		v8f t1 = (cc * y[k] + noise) / c1, a = y[k] - noise, b2 = zero + c1 * (float)o->noise;
-		v8f t2 = V8_SEL(a > b2, a, b2), tk = V8_SEL(t1 < t2, t1, t2);
-		v8f mag = V8_SEL(tk < 0, -tk, tk);
-		tk = tk - 1e-4f * mag - 1e-4f * s1;
-		t[k] = V8_SEL(y[k] >= noise, tk, ninf);
-	}
-	/* the fit over all n lights, its residuals and their sum of squares */
-	v8f x[3];
-	for (int i = 0; i < 3; i++) {
-		x[i] = zero;
-		for (int k = 0; k < n; k++)
-			x[i] += V->P[i][k] * y[k];
-	}
-	v8f sse = zero;
-	v8i skip = (v8i)(zero == zero);
-	for (int k = 0; k < n; k++) {
-		if (!(U >> k & 1))
-			continue;
-		v8f e = y[k] - (J->va[k][0] * x[0] + J->va[k][1] * x[1] + J->va[k][2] * x[2]);
-		sse += e * e;
-		skip &= e <= t[k] * V->g[k];
-	}
-	if (cnt >= 6 && o->max_drop >= 2) {
-		/* the float sum of squares is off by at most 2 sqrt(n sse) eps + n eps^2 (eps
-		 * = 1e-4 s1, each e's bound), under 0.1 sse + 11 n eps^2 */
-		v8f lim = 1.11f * sse + 1.1e-7f * (float)n * s1 * s1, tp[TAB_LIGHTS];
-		for (int k = 0; k < n; k++) {
-			v8f tq = V8_SEL(t[k] > 0, t[k], zero);
-			tp[k] = tq * tq;
-		}
-		for (int k = 0; k < n; k++)
-			for (int j = k + 1; j < n; j++)
-				if (U >> k & 1 && U >> j & 1)
-					skip &= V->lam[k][j] * (tp[k] + tp[j]) * (1 - 1e-3f) > lim;
 	}
 	unsigned out = 0;
-	for (int l = 0; l < PS_LANES; l++)
-		out |= (unsigned)(skip[l] != 0) << l;
-	return out & full;
+	/* the lanes of one set of usable lights at a time (a block holds one or two, mostly) */
+	for (int round = 0; round < 3 && todo; round++) {
+		uint64_t U = lane_use[__builtin_ctz(todo)];
+		unsigned lanes = 0;
+		for (int l = 0; l < PS_LANES; l++)
+			lanes |= (unsigned)(todo >> l & 1 && lane_use[l] == U) << l;
+		todo &= ~lanes;
+		const struct hl_vtab *V = &J->vt[U];
+		const int cnt = __builtin_popcountll(U);
+		v8f t[TAB_LIGHTS], s1 = zero, noise = zero + (float)o->noise;
+		for (int k = 0; k < n; k++)
+			if (U >> k & 1)
+				s1 += y[k];
+		for (int k = 0; k < n; k++) {
+			t[k] = ninf;
+			float cc = (float)o->excess + bmin[k], c1 = 1 + cc;
+			if (!(U >> k & 1) || !(c1 > 1e-3f))
+				continue;
+			v8f t1 = (cc * y[k] + noise) / c1, a = y[k] - noise, b2 = zero + c1 * (float)o->noise;
+			v8f t2 = V8_SEL(a > b2, a, b2), tk = V8_SEL(t1 < t2, t1, t2);
+			v8f mag = V8_SEL(tk < 0, -tk, tk);
+			tk = tk - 1e-4f * mag - 1e-4f * s1;
+			t[k] = V8_SEL(y[k] >= noise, tk, ninf);
+		}
+		/* the fit over U, its residuals and their sum of squares */
+		v8f x[3];
+		for (int i = 0; i < 3; i++) {
+			x[i] = zero;
+			for (int k = 0; k < n; k++)
+				x[i] += V->P[i][k] * y[k];
+		}
+		v8f sse = zero;
+		v8i skip = (v8i)(zero == zero);
+		for (int k = 0; k < n; k++) {
+			if (!(U >> k & 1))
+				continue;
+			v8f e = y[k] - (J->va[k][0] * x[0] + J->va[k][1] * x[1] + J->va[k][2] * x[2]);
+			sse += e * e;
+			skip &= e <= t[k] * V->g[k];
+		}
+		if (cnt >= 6 && o->max_drop >= 2) {
+			/* the float sum of squares is off by at most 2 sqrt(n sse) eps + n eps^2
+			 * (eps = 1e-4 s1, each e's bound), under 0.1 sse + 11 n eps^2 */
+			v8f lim = 1.11f * sse + 1.1e-7f * (float)n * s1 * s1, tp[TAB_LIGHTS];
+			for (int k = 0; k < n; k++) {
+				v8f tq = V8_SEL(t[k] > 0, t[k], zero);
+				tp[k] = tq * tq;
+			}
+			for (int k = 0; k < n; k++)
+				for (int j = k + 1; j < n; j++)
+					if (U >> k & 1 && U >> j & 1)
+						skip &= V->lam[k][j] * (tp[k] + tp[j]) * (1 - 1e-3f) > lim;
+		}
+		for (int l = 0; l < PS_LANES; l++)
+			out |= (unsigned)(skip[l] != 0 && lanes >> l & 1) << l;
+	}
+	return out;
 }
 
 static void rows(void *ctx, int task, int worker)
@@ -850,10 +860,11 @@ static void rows(void *ctx, int task, int worker)
 		for (int px = 0; px < f->w; px += J->pass == 1 ? J->step : 1) {
 			size_t i = (size_t)py * (size_t)f->w + (size_t)px;
 			/* pass 2, a whole block of the stack in this row: the prefilter first */
-			unsigned easy = 0;
-			if (J->pass == 2 && J->vt && i % PS_LANES == 0 && px + PS_LANES <= f->w)
-				easy = gate8(J, i, px, py);
-			for (int l = 0; l < (easy ? PS_LANES : 1); l++) {
+			unsigned easy = 0, idle = 0;
+			int whole = J->pass == 2 && J->vt && i % PS_LANES == 0 && px + PS_LANES <= f->w;
+			if (whole)
+				easy = gate8(J, i, px, py, &idle);
+			for (int l = 0; l < (whole ? PS_LANES : 1); l++) {
 				size_t il = i + (size_t)l;
 				if (J->drop && J->pass == 2)
 					J->drop[il] = 0;
@@ -861,10 +872,10 @@ static void rows(void *ctx, int task, int worker)
 					continue;
 				if (easy >> l & 1)
 					st->pixels++;
-				else
+				else if (!(idle >> l & 1))
 					pixel(J, st, n, px + l, py, il);
 			}
-			if (easy)
+			if (whole)
 				px += PS_LANES - 1;
 		}
 	}
