@@ -7,7 +7,13 @@
  * bead's parallax, a flat field), so that excess has a smooth part that is model error, not
  * glints: a first pass takes, per light, the median excess over blocks of the image (a
  * histogram each, from a sample of the block's pixels in big frames), and a sample is a glint
- * only when its excess is that far above its block's (bilinear between block centres). */
+ * only when its excess is that far above its block's (bilinear between block centres).
+ * Most pixels hold no glint, and the second pass spends little on them, with the same
+ * results: a glint's deleted residual must exceed a bound from its sample and baseline
+ * (need), which no light's can where its full-fit residual is too small and no pair's can
+ * where the full fit's sum of squares is (pair_gate); an eight-pixel prefilter in float
+ * (gate8) applies those bounds with wide margins and leaves to pixel() only the pixels it
+ * cannot clear. */
 #include "solve/highlight.h"
 
 #include <math.h>
