@@ -567,7 +567,7 @@ static void pixel(struct hl_job *J, struct hl_stats *st, int n, int px, int py, 
 	double base[SCAN_MAX_LIGHTS], t[SCAN_MAX_LIGHTS];
 	baselines(J, n, px, py, base);
 	for (int k = 0; k < n; k++)
-		t[k] = need(o, y[k], base[k]);
+		t[k] = o->exhaustive ? -INFINITY : need(o, y[k], base[k]);
 	uint64_t dropped = 0;
 	int nd = 0;
 	/* a drop leaves at least four lights: the rest's fit must have a residual to be
@@ -590,7 +590,7 @@ static void pixel(struct hl_job *J, struct hl_stats *st, int n, int px, int py, 
 			continue;
 		}
 		/* no single glint: two at once */
-		if (nd == 0 && o->max_drop >= 2 && cnt >= 6 && (!pf || pair_gate(J, n, use, y, pf, t)) &&
+		if (nd == 0 && o->max_drop >= 2 && cnt >= 6 && (!pf || o->exhaustive || pair_gate(J, n, use, y, pf, t)) &&
 		    worst_pair(J, n, use, y, base, pf, &two)) {
 			use &= ~two;
 			dropped |= two;
@@ -867,7 +867,7 @@ static void rows(void *ctx, int task, int worker)
 			size_t i = (size_t)py * (size_t)f->w + (size_t)px;
 			/* pass 2, a whole block of the stack in this row: the prefilter first */
 			unsigned easy = 0, idle = 0;
-			int whole = J->pass == 2 && J->vt && i % PS_LANES == 0 && px + PS_LANES <= f->w;
+			int whole = J->pass == 2 && J->vt && !J->o->exhaustive && i % PS_LANES == 0 && px + PS_LANES <= f->w;
 			if (whole)
 				easy = gate8(J, i, px, py, &idle);
 			for (int l = 0; l < (whole ? PS_LANES : 1); l++) {

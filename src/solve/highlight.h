@@ -38,6 +38,9 @@ struct hl_opts {
 			  * directions (half vectors) are nearest the others' fitted normal, a
 			  * pair's among rank + 2 (0: HL_RANK) */
 	int threads;     /* 0: every core */
+	int exhaustive;  /* 1: every pixel through every test, none passed over by the bounds
+			  * that show no glint can pass (highlight.c; for tests: the results
+			  * are the same either way) */
 };
 #define HL_EXCESS 0.3
 #define HL_NOISE 0.004

@@ -10,6 +10,8 @@
  *   - a flat card: no lobe ("the surface is flat");
  *   - a glint six times the diffuse, which fools the kernels' shadow test: the pixels it
  *     left with too few lights are solved again (under a quarter as many 10 deg off);
+ *   - the second pass's bounds and prefilter change nothing: the same maps, drops and counts,
+ *     bit for bit, as every pixel through every test;
  *   - maps of another size: a clear error. */
 #include <math.h>
 #include <setjmp.h>
@@ -266,6 +268,61 @@ static void test_glint_shadow(void **state)
 	frames_free(&f);
 }
 
+/* The second pass's bounds and prefilter (highlight.c: need, pair_gate, gate8) pass over
+ * pixels only where no glint could be found: the results with them are those of every
+ * pixel through every test, to the bit, on a glinting swatch with shadows (pairs, singles,
+ * pixels left alone), on the same with two lights' powers wrong by 60% and 30% (baselines
+ * far from 0, below -excess for one) and on a Lambertian one. */
+static void test_bounds_exact(void **state)
+{
+	(void)state;
+	static const char *const name[3] = { "lobe", "lobe, powers off", "Lambertian" };
+	struct lobe lo = { .found = 1, .specular = 0.06, .along = 0.25, .across = 0.1, .dir_deg = 90 };
+	for (int v = 0; v < 3; v++) {
+		struct sw_err err = { { 0 }, 0 };
+		struct ps_lights L;
+		struct ps_frames f;
+		memset(&f, 0, sizeof f);
+		rig_lights(&L);
+		make_stack(&f, &L, v == 2 ? NULL : &lo, 0);
+		if (v == 1) {
+			L.intensity[0] = 1.6;
+			L.intensity[3] = 0.7;
+		}
+		struct ps_opts po = { 0.1, 0.98, 2, 0 };
+		struct ps_stats st;
+		struct img m[2][3];
+		uint8_t *drop[2];
+		struct hl_stats hs[2];
+		for (int e = 0; e < 2; e++) {
+			assert_int_equal(ps_solve(&f, &L, NULL, &po, &m[e][0], &m[e][1], &m[e][2], &st, &err), 0);
+			drop[e] = calloc((size_t)W * H, 1);
+			struct hl_opts ho = { .shadow = 0.1, .threads = 2, .exhaustive = e };
+			assert_int_equal(hl_reject(&f, &L, NULL, &ho, &m[e][0], &m[e][1], &m[e][2], drop[e], &hs[e], &err), 0);
+		}
+		long pairs = 0;
+		for (size_t i = 0; i < (size_t)W * H; i++)
+			pairs += __builtin_popcount(drop[1][i]) == 2;
+		printf("  %s: %ld of %ld pixels lost a sample (%ld two), bounds on and off\n", name[v],
+		       hs[0].rejected, hs[0].pixels, pairs);
+		assert_int_equal(hs[0].pixels, hs[1].pixels);
+		assert_int_equal(hs[0].rejected, hs[1].rejected);
+		assert_int_equal(hs[0].samples, hs[1].samples);
+		assert_int_equal(hs[0].unshadowed, hs[1].unshadowed);
+		assert_memory_equal(drop[0], drop[1], (size_t)W * H);
+		for (int c = 0; c < 3; c++)
+			assert_memory_equal(m[0][c].data, m[1][c].data, img_bytes(&m[0][c]));
+		if (v < 2)
+			assert_true(hs[0].rejected > 0);
+		for (int e = 0; e < 2; e++) {
+			free(drop[e]);
+			for (int c = 0; c < 3; c++)
+				img_free(&m[e][c]);
+		}
+		frames_free(&f);
+	}
+}
+
 static void test_bad_sizes(void **state)
 {
 	(void)state;
@@ -304,6 +361,7 @@ int main(void)
 		cmocka_unit_test(test_lambertian),
 		cmocka_unit_test(test_flat),
 		cmocka_unit_test(test_glint_shadow),
+		cmocka_unit_test(test_bounds_exact),
 		cmocka_unit_test(test_bad_sizes),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
