@@ -7,7 +7,13 @@
  * bead's parallax, a flat field), so that excess has a smooth part that is model error, not
  * glints: a first pass takes, per light, the median excess over blocks of the image (a
  * histogram each, from a sample of the block's pixels in big frames), and a sample is a glint
- * only when its excess is that far above its block's (bilinear between block centres). */
+ * only when its excess is that far above its block's (bilinear between block centres).
+ * Most pixels hold no glint, and the second pass spends little on them, with the same
+ * results: a glint's deleted residual must exceed a bound from its sample and baseline
+ * (need), which no light's can where its full-fit residual is too small and no pair's can
+ * where the full fit's sum of squares is (pair_gate); an eight-pixel prefilter in float
+ * (gate8) applies those bounds with wide margins and leaves to pixel() only the pixels it
+ * cannot clear. */
 #include "solve/highlight.h"
 
 #include <math.h>
@@ -17,12 +23,22 @@
 #include "base/alloc.h"
 #include "math/mat3.h"
 #include "math/par.h"
+#include "math/vec8.h"
 
 #define HBINS 256          /* relative excess histogram over [HLO, HHI) */
 #define HLO (-1.0)
 #define HHI 1.56
 #define MIN_BLOCK_SAMPLES 24
 #define TAB_LIGHTS 8       /* up to this many lights, every subset's pseudo-inverse is tabled */
+
+/* gate8's data for the fit over the lights in one `use`, in float: the pseudo-inverse, each
+ * light's 1 - h_kk and each pair's tab_lam. ok: the prefilter
+ * takes that use (five lights or more, the fit determined, every 1 - h_kk at least 1e-3, the
+ * largest |a_k| times the largest row sum of |P| at most 10). */
+struct hl_vtab {
+	float P[3][TAB_LIGHTS], g[TAB_LIGHTS], lam[TAB_LIGHTS][TAB_LIGHTS];
+	int ok;
+};
 
 struct hl_job {
 	const struct ps_frames *f;
@@ -35,6 +51,13 @@ struct hl_job {
 	 * those lights do not determine a fit. NULL with more lights: each fit solves its own. */
 	double (*tab)[3][TAB_LIGHTS];
 	uint8_t *tab_ok;
+	/* With the tables: tab_lam[use][k][j] (k < j, TAB_LIGHTS x TAB_LIGHTS a use), the least
+	 * eigenvalue of I - H_SS for the pair S = {k, j} deleted from the fit over `use`
+	 * (pair_gate); INFINITY where worst_pair cannot delete that pair. */
+	double *tab_lam;
+	/* The eight-pixel prefilter (gate8): the lights in float, and per subset its data. */
+	float va[TAB_LIGHTS][3];
+	struct hl_vtab *vt;             /* [use], with the tables */
 	float *normal, *albedo, *conf;
 	uint8_t *drop;
 	int pass;                       /* 1: histograms of the excess; 2: reject */
@@ -204,29 +227,78 @@ static void baselines(const struct hl_job *J, int n, int px, int py, double *b)
 		       fy * ((1 - fx) * (double)b01[k] + fx * (double)b11[k]);
 }
 
+/* A lower bound t on the deleted residual d = y - pred (the sample less the prediction of a
+ * fit without it) of any sample worst or worst_pair may call a glint, from the sample y and
+ * its baseline b. Both ask, with pred > 0, c = excess + b and rel = d / max(pred, noise) - b,
+ * that rel pred > excess pred + noise. Where pred >= noise that is d (1 + c) > c y + noise;
+ * where pred < noise it is d > c noise + noise^2 / pred, more than (1 + c) noise, and
+ * d = y - pred > y - noise. So, where 1 + c > 0 (b is a median of relative excesses, never
+ * below HLO = -1, and excess > 0), d > min((c y + noise) / (1 + c), max(y - noise,
+ * (1 + c) noise)); else no bound (-INFINITY). Negative where the baseline is (a sample
+ * below its fit's prediction can still stand above a baseline further below). Taken a
+ * millionth of itself and 1e-12 lower, for the rounding in those tests themselves. */
+static double need(const struct hl_opts *o, double y, double b)
+{
+	double c = o->excess + b, c1 = 1 + c;
+	if (!(c1 > 0))
+		return -INFINITY;
+	double t1 = (c * y + o->noise) / c1, a = y - o->noise, b2 = c1 * o->noise;
+	double t2 = a > b2 ? a : b2, t = t1 < t2 ? t1 : t2; /* fmin, fmax: no NaNs here */
+	return t - 1e-6 * (t < 0 ? -t : t) - 1e-12;
+}
+
+/* 0 when no pair of lights in `use` can pass worst_pair's tests at this pixel, so that its
+ * search is skipped; 1 when one may. A pair S = {k, j} deleted from the fit F leaves the rest
+ * a sum of squares F->sse - d^T (I - H_SS) d >= 0, d the pair's deleted residuals
+ * ((I - H_SS)^-1 e_S): so d^T (I - H_SS) d <= F->sse, and lambda |d|^2 <= F->sse with
+ * lambda the least eigenvalue of I - H_SS (tab_lam). Both of a pair must have d > t (need),
+ * so the pair can pass only where lambda (t_k+^2 + t_j+^2) <= F->sse (t+ = max(t, 0)). The margin (a millionth,
+ * and 1e-12 of the samples' sum of squares) covers the rounding in e and d, which tab_lam
+ * keeps small: a pair whose lambda is under 1e-3 is always searched (its tab_lam is 0). */
+static int pair_gate(const struct hl_job *J, int n, uint64_t use, const double *y, const struct hl_full *F,
+		     const double *t)
+{
+	double yy = 0;
+	for (int k = 0; k < n; k++)
+		if (use >> k & 1)
+			yy += y[k] * y[k];
+	double lim = F->sse + 1e-12 * yy;
+	const double *lam = J->tab_lam + use * (size_t)(TAB_LIGHTS * TAB_LIGHTS);
+	double tp[TAB_LIGHTS];
+	for (int k = 0; k < n; k++)
+		tp[k] = t[k] > 0 ? t[k] * t[k] : 0;
+	for (int k = 0; k < n; k++)
+		for (int j = k + 1; j < n; j++)
+			if (use >> k & 1 && use >> j & 1 &&
+			    !(lam[k * TAB_LIGHTS + j] * (tp[k] + tp[j]) * (1 - 1e-6) > lim))
+				return 1;
+	return 0;
+}
+
 /* The light to drop from `use`, or -1: the one whose excess over the others' fit stands
  * furthest above its baseline, when that is more than the thresholds allow and the others
- * fit well (their RMS residual a fraction of the excess). */
-static int worst(const struct hl_job *J, int n, uint64_t use, const double *y, const double *base)
+ * fit well (their RMS residual a fraction of the excess). F: the pixel's fit over `use`
+ * (NULL without the tables), t: each light's need(), used with F only to pass over the lights
+ * whose deleted residual e_k / (1 - h_kk) cannot reach it (no division). */
+static int worst(const struct hl_job *J, int n, uint64_t use, const double *y, const double *base,
+		 const struct hl_full *F, const double *t)
 {
 	const struct hl_opts *o = J->o;
 	int best = -1;
 	double best_rel = 0;
-	struct hl_full F;
-	const struct hl_full *pf = J->tab && full_fit(J, n, use, y, &F) ? &F : NULL;
-	if (J->tab && !pf)
-		return -1; /* no subset of lights that do not determine a fit does */
 	for (int k = 0; k < n; k++) {
 		if (!(use >> k & 1))
 			continue;
-		double pred, rel, rms, x[3];
-		if (!loo(J, n, use, y, k, pf, &pred, &rel, &rms, x) || !(pred > 0))
+		if (F && !(F->e[k] > t[k] * (1 - hat(J, use, k, k))))
 			continue;
-		if (mirror_rank(J, n, use, x, k) > J->rank)
+		double pred, rel, rms, x[3];
+		if (!loo(J, n, use, y, k, F, &pred, &rel, &rms, x) || !(pred > 0))
 			continue;
 		rel -= base[k];
 		double ex = rel * pred;
 		if (!(ex > o->excess * pred + o->noise) || !(rms <= o->fit * ex))
+			continue;
+		if (mirror_rank(J, n, use, x, k) > J->rank)
 			continue;
 		if (rel > best_rel) {
 			best_rel = rel;
@@ -280,31 +352,28 @@ static int pair_fit(const struct hl_job *J, int n, uint64_t use, const double *y
 /* Two lights to drop together from `use` (bits into *pair), when no one light alone stands
  * out: with two glints, each one's fit from the others still holds the other's. The pair
  * whose smaller excess over the fit of the rest (above its baseline) is largest, when both
- * pass the thresholds and the rest fit well. Returns 1 when found. */
+ * pass the thresholds and the rest fit well. Returns 1 when found. F as for worst (the
+ * mirror ranks, the dearest test, come last). */
 static int worst_pair(const struct hl_job *J, int n, uint64_t use, const double *y, const double *base,
-		      uint64_t *pair)
+		      const struct hl_full *F, uint64_t *pair)
 {
 	const struct hl_opts *o = J->o;
 	double best_rel = 0;
 	int found = 0;
-	struct hl_full F;
-	const struct hl_full *pf = J->tab && full_fit(J, n, use, y, &F) ? &F : NULL;
-	if (J->tab && !pf)
-		return 0;
 	for (int k = 0; k < n; k++)
 		for (int j = k + 1; j < n; j++) {
 			uint64_t two = 1ull << k | 1ull << j;
 			if ((use & two) != two)
 				continue;
 			double x[3], pr[2], rms;
-			if (!pair_fit(J, n, use, y, k, j, pf, x, pr, &rms))
+			if (!pair_fit(J, n, use, y, k, j, F, x, pr, &rms))
 				continue;
 			double lo = INFINITY, exlo = INFINITY;
 			int ok = 1;
 			for (int q = 0; q < 2 && ok; q++) {
 				int i = q ? j : k;
 				double pred = pr[q];
-				if (!(pred > 0) || mirror_rank(J, n, use, x, i) > J->rank + 1) {
+				if (!(pred > 0)) {
 					ok = 0;
 					break;
 				}
@@ -315,11 +384,13 @@ static int worst_pair(const struct hl_job *J, int n, uint64_t use, const double 
 				lo = fmin(lo, rel);
 				exlo = fmin(exlo, ex);
 			}
-			if (ok && rms <= o->fit * exlo && lo > best_rel) {
-				best_rel = lo;
-				*pair = two;
-				found = 1;
-			}
+			if (!ok || !(rms <= o->fit * exlo) || !(lo > best_rel))
+				continue;
+			if (mirror_rank(J, n, use, x, k) > J->rank + 1 || mirror_rank(J, n, use, x, j) > J->rank + 1)
+				continue;
+			best_rel = lo;
+			*pair = two;
+			found = 1;
 		}
 	return found;
 }
@@ -407,27 +478,49 @@ static void samples(const struct ps_frames *f, size_t i, int rank, double *y, ui
 {
 	double v[SCAN_MAX_LIGHTS];
 	*sat = 0;
+	/* ps_sample_sat and ps_lum (frames.h), the block's address taken once */
+	const uint16_t *blk = ps_block(f, i / PS_LANES, 0) + i % PS_LANES;
+	const uint16_t *dk = f->dark ? blk + (size_t)f->dark_slot * 3 * PS_LANES : NULL;
 	for (int k = 0; k < f->n; k++) {
-		if (ps_sample_sat(f, k, i)) {
+		const uint16_t *p = blk + (size_t)f->slot[k] * 3 * PS_LANES;
+		if (p[0] == PS_SAT16) {
 			*sat |= 1ull << k;
 			y[k] = 0;
 			v[k] = 1.0;
 			continue;
 		}
-		y[k] = ps_lum(f, k, i);
+		float c[3];
+		for (int ch = 0; ch < 3; ch++) {
+			int q = p[ch * PS_LANES];
+			if (dk) {
+				int d = dk[ch * PS_LANES];
+				q = q > d ? q - d : 0;
+			}
+			c[ch] = (float)q * f->unit;
+		}
+		float lum = 0.2126f * c[0] + 0.7152f * c[1] + 0.0722f * c[2];
+		y[k] = lum;
 		v[k] = y[k];
 	}
 	top[0] = top[1] = 0;
-	for (int r = 0; r < rank && r < f->n; r++) {
-		int b = 0;
-		for (int k = 1; k < f->n - r; k++)
-			if (v[k] > v[b])
-				b = k;
-		if (r == 0)
-			top[0] = v[b];
-		top[1] = v[b];
-		v[b] = v[f->n - r - 1];
+	int R = rank < f->n ? rank : f->n;
+	if (R < 1)
+		return;
+	/* the R brightest, in order, by insertion */
+	double best[SCAN_MAX_LIGHTS];
+	for (int r = 0; r < R; r++)
+		best[r] = -INFINITY;
+	for (int k = 0; k < f->n; k++) {
+		double x = v[k];
+		if (!(x > best[R - 1]))
+			continue;
+		int r = R - 1;
+		for (; r > 0 && best[r - 1] < x; r--)
+			best[r] = best[r - 1];
+		best[r] = x;
 	}
+	top[0] = best[0];
+	top[1] = best[R - 1];
 }
 
 uint64_t hl_usable(const struct ps_frames *f, size_t i, double shadow, double *y)
@@ -455,96 +548,342 @@ uint64_t hl_usable_robust(const struct ps_frames *f, size_t i, double shadow, in
 	return above(f->n, y, sat, shadow, top[1]);
 }
 
+/* One pixel of either pass (inside the mask): pass 1 tallies its excesses, pass 2 drops its
+ * glints and solves it again without them. */
+static void pixel(struct hl_job *J, struct hl_stats *st, int n, int px, int py, size_t i)
+{
+	const struct ps_frames *f = J->f;
+	const struct hl_opts *o = J->o;
+	double y[SCAN_MAX_LIGHTS];
+	uint64_t kuse, use = hl_usable_robust(f, i, o->shadow, o->max_drop, y, &kuse), use0 = use;
+	int cnt = __builtin_popcountll(use);
+	if (cnt < 5)
+		return;
+	if (J->pass == 1) {
+		tally(J, n, use, y, px, py);
+		return;
+	}
+	st->pixels++;
+	double base[SCAN_MAX_LIGHTS], t[SCAN_MAX_LIGHTS];
+	baselines(J, n, px, py, base);
+	for (int k = 0; k < n; k++)
+		t[k] = o->exhaustive ? -INFINITY : need(o, y[k], base[k]);
+	uint64_t dropped = 0;
+	int nd = 0;
+	/* a drop leaves at least four lights: the rest's fit must have a residual to be
+	 * judged by (three always fit exactly) */
+	while (nd < o->max_drop && cnt > 4) {
+		struct hl_full F;
+		const struct hl_full *pf = NULL;
+		if (J->tab) {
+			if (!full_fit(J, n, use, y, &F))
+				break; /* no subset of lights that do not determine a fit does */
+			pf = &F;
+		}
+		int k = worst(J, n, use, y, base, pf, t);
+		uint64_t two;
+		if (k >= 0) {
+			use &= ~(1ull << k);
+			dropped |= 1ull << k;
+			cnt--;
+			nd++;
+			continue;
+		}
+		/* no single glint: two at once */
+		if (nd == 0 && o->max_drop >= 2 && cnt >= 6 && (!pf || o->exhaustive || pair_gate(J, n, use, y, pf, t)) &&
+		    worst_pair(J, n, use, y, base, pf, &two)) {
+			use &= ~two;
+			dropped |= two;
+			cnt -= 2;
+			nd += 2;
+		}
+		break;
+	}
+	/* nothing dropped: the kernel's output stands, even where the test against the
+	 * third-brightest sample would use more lights (with no glint there, those are
+	 * shadows: on burlap-holes solving them again too took the normals from 5.9 to
+	 * 6.2 degrees mean) */
+	if (!nd)
+		return;
+	double x[3];
+	if (!fit(J, n, use, y, x))
+		return;
+	double al = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+	if (!(al > 1e-12))
+		return;
+	double nn[3] = { x[0] / al, x[1] / al, x[2] / al };
+	double ss = 0, sc[3] = { 0 }, res = 0, yy = 0;
+	for (int k = 0; k < n; k++) {
+		if (!(use >> k & 1))
+			continue;
+		double s = J->a[k][0] * nn[0] + J->a[k][1] * nn[1] + J->a[k][2] * nn[2];
+		ss += s * s;
+		for (int c = 0; c < 3; c++)
+			sc[c] += s * ps_sample(f, k, c, i);
+		double e = y[k] - al * s;
+		res += e * e;
+		yy += y[k] * y[k];
+	}
+	double rel = yy > 0 ? sqrt(res / yy) : 1.0, q = rel * 20.0;
+	for (int c = 0; c < 3; c++) {
+		J->normal[3 * i + (size_t)c] = (float)nn[c];
+		J->albedo[3 * i + (size_t)c] = ss > 1e-20 ? (float)(sc[c] / ss) : 0.0f;
+	}
+	J->conf[i] = (float)((cnt - 2.0) / (n > 2 ? n - 2.0 : 1.0) / (1.0 + q * q));
+	if (J->drop)
+		J->drop[i] = (uint8_t)(dropped & 0xff);
+	st->rejected += nd > 0;
+	st->unshadowed += use0 != kuse;
+	st->samples += nd;
+	for (int k = 0; k < n; k++)
+		if (dropped >> k & 1)
+			st->per_light[k]++;
+}
+
+/* tab_lam[use][k][j] (pair_gate): the least eigenvalue of I - H_SS, (A + B) / 2 -
+ * sqrt(((A - B) / 2)^2 + c^2) with A, B, c as pair_fit has them; INFINITY where pair_fit
+ * takes no fit (the rest do not determine one, or det <= 1e-12), 0 (always searched) where it
+ * is under 1e-3. */
+static void pair_lambdas(const struct hl_job *J, int n, uint64_t use, double *lam)
+{
+	for (int k = 0; k < n; k++)
+		for (int j = k + 1; j < n; j++) {
+			uint64_t two = 1ull << k | 1ull << j;
+			double *l = &lam[k * TAB_LIGHTS + j];
+			*l = INFINITY;
+			if ((use & two) != two || !J->tab_ok[use & ~two])
+				continue;
+			double A = 1 - hat(J, use, k, k), B = 1 - hat(J, use, j, j), c = hat(J, use, k, j);
+			if (!(A * B - c * c > 1e-12))
+				continue;
+			double v = (A + B) / 2 - sqrt((A - B) * (A - B) / 4 + c * c);
+			*l = v >= 1e-3 ? v : 0;
+		}
+}
+
+/* J->vt[use] (struct hl_vtab). */
+static void vtab(const struct hl_job *J, int n, uint64_t use, struct hl_vtab *V)
+{
+	V->ok = 0;
+	if (__builtin_popcountll(use) < 5 || !J->tab_ok[use])
+		return;
+	double amax = 0, pmax = 0;
+	for (int k = 0; k < n; k++) {
+		V->g[k] = 0;
+		for (int j = 0; j < n; j++)
+			V->lam[k][j] = 1e30f;
+		if (!(use >> k & 1))
+			continue;
+		double g = 1 - hat(J, use, k, k);
+		if (!(g >= 1e-3))
+			return;
+		V->g[k] = (float)g;
+		amax = fmax(amax, sqrt(J->a[k][0] * J->a[k][0] + J->a[k][1] * J->a[k][1] + J->a[k][2] * J->a[k][2]));
+	}
+	for (int i = 0; i < 3; i++) {
+		double r = 0;
+		for (int k = 0; k < n; k++) {
+			r += fabs(J->tab[use][i][k]);
+			V->P[i][k] = (float)J->tab[use][i][k];
+		}
+		pmax = fmax(pmax, r);
+	}
+	if (!(amax * pmax <= 10))
+		return;
+	const double *lam = J->tab_lam + use * (size_t)(TAB_LIGHTS * TAB_LIGHTS);
+	for (int k = 0; k < n; k++)
+		for (int j = k + 1; j < n; j++)
+			if (use >> k & 1 && use >> j & 1) {
+				double l = lam[k * TAB_LIGHTS + j];
+				V->lam[k][j] = (float)(l < 1e30 ? l : 1e30) * (1 - 1e-6f); /* not above */
+			}
+	V->ok = 1;
+}
+
+/* Pass 2's prefilter over the eight pixels of block i0 (px0 .. px0 + 7 of row py, one
+ * block of the stack): the lanes (bits) where pixel() would drop nothing and leave the
+ * kernel's output as it is, known from the same bounds as worst's and pair_gate's, here in
+ * float with wide margins; into *idle, the lanes where pixel() would do nothing at all (fewer
+ * than five usable lights); the others go through pixel(). Each lane's usable lights are
+ * found as samples() and above() find them (the same float sums in the same order, no fused
+ * multiply-adds in either clone, the shadow test in double), and the lanes that share a set
+ * hl_vtab takes are tested together over that set's fit: for its every light, e_k at most
+ * t_k (1 - h_kk), and for every pair lambda (t_k+^2 + t_j+^2) above the sum of squares.
+ * t here is need()'s at the least baseline of the block corners around the eight pixels
+ * (each pixel's baseline is a blend of them, and need() does not fall as the baseline rises
+ * where y >= noise; no bound below that), less 1e-4 of itself and eps = 1e-4 of the samples'
+ * sum s1: each float residual is within some 1e-6 s1 of the double one for lights as well
+ * conditioned as hl_vtab asks. */
+PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int py, unsigned *idle)
+{
+	typedef uint16_t v8s __attribute__((vector_size(16)));
+	const struct ps_frames *f = J->f;
+	const struct hl_opts *o = J->o;
+	const int n = f->n;
+	const uint16_t *blk = ps_block(f, i0 / PS_LANES, 0);
+	const uint16_t *dk = f->dark ? blk + (size_t)f->dark_slot * 3 * PS_LANES : NULL;
+	const v8f zero = { 0 }, ninf = zero - INFINITY;
+	v8f y[TAB_LIGHTS], best[TAB_LIGHTS];
+	v8i sat_k[TAB_LIGHTS];
+	int R = hl_shadow_rank(n, o->max_drop);
+	R = R < n ? R : n;
+	for (int r = 0; r < R; r++)
+		best[r] = ninf;
+	for (int k = 0; k < n; k++) {
+		const uint16_t *p = blk + (size_t)f->slot[k] * 3 * PS_LANES;
+		v8f c[3];
+		v8i sat = { 0 };
+		for (int ch = 0; ch < 3; ch++) {
+			v8s raw;
+			memcpy(&raw, p + ch * PS_LANES, sizeof raw);
+			v8i q = __builtin_convertvector(raw, v8i);
+			if (ch == 0)
+				sat = q == (int)PS_SAT16;
+			if (dk) {
+				v8s dr;
+				memcpy(&dr, dk + ch * PS_LANES, sizeof dr);
+				v8i d = __builtin_convertvector(dr, v8i);
+				q = (q - d) & (q > d);
+			}
+			c[ch] = __builtin_convertvector(q, v8f) * f->unit;
+		}
+		v8f lum = 0.2126f * c[0] + 0.7152f * c[1] + 0.0722f * c[2];
+		sat_k[k] = sat;
+		y[k] = V8_SEL(sat, zero, lum);
+		v8f x = V8_SEL(sat, zero + 1.0f, lum);
+		for (int r = 0; r < R; r++) {
+			v8i gt = x > best[r];
+			v8f hi = V8_SEL(gt, x, best[r]);
+			x = V8_SEL(gt, best[r], x);
+			best[r] = hi;
+		}
+	}
+	/* each lane's usable lights: unsaturated, above 0 and above shadow x the R-th brightest,
+	 * in double as above() tests them; fewer than five: pixel() does nothing there */
+	uint64_t lane_use[PS_LANES];
+	unsigned todo = 0;
+	for (int l = 0; l < PS_LANES; l++) {
+		double ref = o->shadow * (double)best[R - 1][l];
+		uint64_t u = 0;
+		for (int k = 0; k < n; k++)
+			if (!sat_k[k][l] && (double)y[k][l] > ref && y[k][l] > 0)
+				u |= 1ull << k;
+		lane_use[l] = u;
+		if (__builtin_popcountll(u) < 5)
+			*idle |= 1u << l;
+		else if (J->vt[u].ok)
+			todo |= 1u << l;
+	}
+	if (!todo)
+		return 0;
+	/* the least baseline of each light over the block corners the eight pixels blend */
+	double gy = (py + 0.5) / J->bs - 0.5;
+	gy = fmin(fmax(gy, 0), J->bh - 1);
+	int y0 = (int)gy, y1 = y0 + 1 < J->bh ? y0 + 1 : y0;
+	double ga = (px0 + 0.5) / J->bs - 0.5, gb = (px0 + PS_LANES - 1 + 0.5) / J->bs - 0.5;
+	ga = fmin(fmax(ga, 0), J->bw - 1);
+	gb = fmin(fmax(gb, 0), J->bw - 1);
+	int xa = (int)ga, xb = (int)gb + 1 < J->bw ? (int)gb + 1 : (int)gb;
+	float bmin[TAB_LIGHTS];
+	for (int k = 0; k < n; k++) {
+		bmin[k] = INFINITY;
+		for (int gyi = y0; gyi <= y1; gyi++)
+			for (int gxi = xa; gxi <= xb; gxi++) {
+				float b = J->base[((size_t)gyi * (size_t)J->bw + (size_t)gxi) * (size_t)n + (size_t)k];
+				bmin[k] = b < bmin[k] ? b : bmin[k];
+			}
+	}
+	unsigned out = 0;
+	/* the lanes of one set of usable lights at a time (a block holds one or two, mostly) */
+	for (int round = 0; round < 3 && todo; round++) {
+		uint64_t U = lane_use[__builtin_ctz(todo)];
+		unsigned lanes = 0;
+		for (int l = 0; l < PS_LANES; l++)
+			lanes |= (unsigned)(todo >> l & 1 && lane_use[l] == U) << l;
+		todo &= ~lanes;
+		const struct hl_vtab *V = &J->vt[U];
+		const int cnt = __builtin_popcountll(U);
+		v8f t[TAB_LIGHTS], s1 = zero, noise = zero + (float)o->noise;
+		for (int k = 0; k < n; k++)
+			if (U >> k & 1)
+				s1 += y[k];
+		for (int k = 0; k < n; k++) {
+			t[k] = ninf;
+			float cc = (float)o->excess + bmin[k], c1 = 1 + cc;
+			if (!(U >> k & 1) || !(c1 > 1e-3f))
+				continue;
+			v8f t1 = (cc * y[k] + noise) / c1, a = y[k] - noise, b2 = zero + c1 * (float)o->noise;
+			v8f t2 = V8_SEL(a > b2, a, b2), tk = V8_SEL(t1 < t2, t1, t2);
+			v8f mag = V8_SEL(tk < 0, -tk, tk);
+			tk = tk - 1e-4f * mag - 1e-4f * s1;
+			t[k] = V8_SEL(y[k] >= noise, tk, ninf);
+		}
+		/* the fit over U, its residuals and their sum of squares */
+		v8f x[3];
+		for (int i = 0; i < 3; i++) {
+			x[i] = zero;
+			for (int k = 0; k < n; k++)
+				x[i] += V->P[i][k] * y[k];
+		}
+		v8f sse = zero;
+		v8i skip = (v8i)(zero == zero);
+		for (int k = 0; k < n; k++) {
+			if (!(U >> k & 1))
+				continue;
+			v8f e = y[k] - (J->va[k][0] * x[0] + J->va[k][1] * x[1] + J->va[k][2] * x[2]);
+			sse += e * e;
+			skip &= e <= t[k] * V->g[k];
+		}
+		if (cnt >= 6 && o->max_drop >= 2) {
+			/* the float sum of squares is off by at most 2 sqrt(n sse) eps + n eps^2
+			 * (eps = 1e-4 s1, each e's bound), under 0.1 sse + 11 n eps^2 */
+			v8f lim = 1.11f * sse + 1.1e-7f * (float)n * s1 * s1, tp[TAB_LIGHTS];
+			for (int k = 0; k < n; k++) {
+				v8f tq = V8_SEL(t[k] > 0, t[k], zero);
+				tp[k] = tq * tq;
+			}
+			for (int k = 0; k < n; k++)
+				for (int j = k + 1; j < n; j++)
+					if (U >> k & 1 && U >> j & 1)
+						skip &= V->lam[k][j] * (tp[k] + tp[j]) * (1 - 1e-3f) > lim;
+		}
+		for (int l = 0; l < PS_LANES; l++)
+			out |= (unsigned)(skip[l] != 0 && lanes >> l & 1) << l;
+	}
+	return out;
+}
+
 static void rows(void *ctx, int task, int worker)
 {
 	struct hl_job *J = ctx;
 	const struct ps_frames *f = J->f;
-	const struct hl_opts *o = J->o;
 	const int n = f->n;
 	struct hl_stats *st = &J->st[worker];
 	int y0 = task * J->bs, y1 = y0 + J->bs > f->h ? f->h : y0 + J->bs;
-	for (size_t i = (size_t)y0 * (size_t)f->w; i < (size_t)y1 * (size_t)f->w; i++) {
-		int px = (int)(i % (size_t)f->w), py = (int)(i / (size_t)f->w);
-		if (J->pass == 1 && (px % J->step || py % J->step))
+	for (int py = y0; py < y1; py++) {
+		if (J->pass == 1 && py % J->step)
 			continue;
-		if (J->drop && J->pass == 2)
-			J->drop[i] = 0;
-		if (J->mask && !(J->mask[i] > 0.5f))
-			continue;
-		double y[SCAN_MAX_LIGHTS];
-		uint64_t kuse, use = hl_usable_robust(f, i, o->shadow, o->max_drop, y, &kuse), use0 = use;
-		int cnt = __builtin_popcountll(use);
-		if (cnt < 5)
-			continue;
-		if (J->pass == 1) {
-			tally(J, n, use, y, px, py);
-			continue;
-		}
-		st->pixels++;
-		double base[SCAN_MAX_LIGHTS];
-		baselines(J, n, px, py, base);
-		uint64_t dropped = 0;
-		int nd = 0;
-		/* a drop leaves at least four lights: the rest's fit must have a residual to be
-		 * judged by (three always fit exactly) */
-		while (nd < o->max_drop && cnt > 4) {
-			int k = worst(J, n, use, y, base);
-			uint64_t two;
-			if (k >= 0) {
-				use &= ~(1ull << k);
-				dropped |= 1ull << k;
-				cnt--;
-				nd++;
-				continue;
+		for (int px = 0; px < f->w; px += J->pass == 1 ? J->step : 1) {
+			size_t i = (size_t)py * (size_t)f->w + (size_t)px;
+			/* pass 2, a whole block of the stack in this row: the prefilter first */
+			unsigned easy = 0, idle = 0;
+			int whole = J->pass == 2 && J->vt && !J->o->exhaustive && i % PS_LANES == 0 && px + PS_LANES <= f->w;
+			if (whole)
+				easy = gate8(J, i, px, py, &idle);
+			for (int l = 0; l < (whole ? PS_LANES : 1); l++) {
+				size_t il = i + (size_t)l;
+				if (J->drop && J->pass == 2)
+					J->drop[il] = 0;
+				if (J->mask && !(J->mask[il] > 0.5f))
+					continue;
+				if (easy >> l & 1)
+					st->pixels++;
+				else if (!(idle >> l & 1))
+					pixel(J, st, n, px + l, py, il);
 			}
-			/* no single glint: two at once */
-			if (nd == 0 && o->max_drop >= 2 && cnt >= 6 && worst_pair(J, n, use, y, base, &two)) {
-				use &= ~two;
-				dropped |= two;
-				cnt -= 2;
-				nd += 2;
-			}
-			break;
+			if (whole)
+				px += PS_LANES - 1;
 		}
-		/* nothing dropped: the kernel's output stands, even where the test against the
-		 * third-brightest sample would use more lights (with no glint there, those are
-		 * shadows: on burlap-holes solving them again too took the normals from 5.9 to
-		 * 6.2 degrees mean) */
-		if (!nd)
-			continue;
-		double x[3];
-		if (!fit(J, n, use, y, x))
-			continue;
-		double al = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
-		if (!(al > 1e-12))
-			continue;
-		double nn[3] = { x[0] / al, x[1] / al, x[2] / al };
-		double ss = 0, sc[3] = { 0 }, res = 0, yy = 0;
-		for (int k = 0; k < n; k++) {
-			if (!(use >> k & 1))
-				continue;
-			double s = J->a[k][0] * nn[0] + J->a[k][1] * nn[1] + J->a[k][2] * nn[2];
-			ss += s * s;
-			for (int c = 0; c < 3; c++)
-				sc[c] += s * ps_sample(f, k, c, i);
-			double e = y[k] - al * s;
-			res += e * e;
-			yy += y[k] * y[k];
-		}
-		double rel = yy > 0 ? sqrt(res / yy) : 1.0, q = rel * 20.0;
-		for (int c = 0; c < 3; c++) {
-			J->normal[3 * i + (size_t)c] = (float)nn[c];
-			J->albedo[3 * i + (size_t)c] = ss > 1e-20 ? (float)(sc[c] / ss) : 0.0f;
-		}
-		J->conf[i] = (float)((cnt - 2.0) / (n > 2 ? n - 2.0 : 1.0) / (1.0 + q * q));
-		if (J->drop)
-			J->drop[i] = (uint8_t)(dropped & 0xff);
-		st->rejected += nd > 0;
-		st->unshadowed += use0 != kuse;
-		st->samples += nd;
-		for (int k = 0; k < n; k++)
-			if (dropped >> k & 1)
-				st->per_light[k]++;
 	}
 }
 
@@ -593,6 +932,7 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 		size_t nm = (size_t)1 << f->n;
 		J->tab = sw_xcalloc(nm, sizeof *J->tab);
 		J->tab_ok = sw_xcalloc(nm, 1);
+		J->tab_lam = sw_xcalloc(nm * TAB_LIGHTS * TAB_LIGHTS, sizeof *J->tab_lam);
 		for (size_t m = 0; m < nm; m++) {
 			double P[3][SCAN_MAX_LIGHTS];
 			if (!hl_pinv((const double (*)[3])J->a, f->n, m, P))
@@ -602,6 +942,15 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 				for (int k = 0; k < f->n; k++)
 					J->tab[m][i][k] = P[i][k];
 		}
+		for (size_t m = 0; m < nm; m++)
+			if (J->tab_ok[m])
+				pair_lambdas(J, f->n, m, J->tab_lam + m * TAB_LIGHTS * TAB_LIGHTS);
+		J->vt = sw_xcalloc(nm, sizeof *J->vt);
+		for (int k = 0; k < f->n; k++)
+			for (int i = 0; i < 3; i++)
+				J->va[k][i] = (float)J->a[k][i];
+		for (size_t m = 0; m < nm; m++)
+			vtab(J, f->n, m, &J->vt[m]);
 	}
 	J->bs = hl_block_size(f->w, f->h);
 	/* a block's median from some 1000 of its pixels or more (a 128 px block: every 4th of
@@ -645,6 +994,8 @@ int hl_reject(const struct ps_frames *f, const struct ps_lights *L, const float 
 	free(J->base);
 	free(J->tab);
 	free(J->tab_ok);
+	free(J->tab_lam);
+	free(J->vt);
 	free(J);
 	return 0;
 }
