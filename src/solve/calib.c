@@ -665,7 +665,7 @@ int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, st
 		float thr = 0.5f * dmax;
 		/* components above thr: keep the compact ones (the bright rim, mirroring the lit
 		 * swatch, is an arc: large or elongated) */
-		int nlab = 0, best = -1, nbright = 0;
+		int nlab = 0, best = -1, nbright = 0, nbelow = 0;
 		double bsx = 0, bsy = 0, bpeak = 0, barea = 0, other_peak = 0;
 		double ox = 0, oy = 0;
 		for (size_t p0 = 0; p0 < nw; p0++) {
@@ -710,6 +710,17 @@ int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, st
 			int compact = area <= fmax(0.08 * area_disc, 9.0) && (area < 6 || l1 <= 6.0 * fmax(l2, 0.25));
 			if (!compact)
 				continue;
+			/* A compact spot whose reflected ray points below the horizon (away from the
+			 * overhead camera's side of the swatch plane) mirrors the swatch or the table, not
+			 * a lamp: a lamp that lights the swatch's face stands above its plane. On a shiny
+			 * swatch that spot is the lamp's glint in the fabric seen at grazing from the bead
+			 * (satin-silk: light 2's, 17 degrees under the horizon, as bright as the lamp's). */
+			double cand[3];
+			calib_reflect(c, sx / sw + x0, sy / sw + y0, cand);
+			if (cand[2] <= 0) {
+				nbelow++;
+				continue;
+			}
 			nbright++;
 			if (peak > bpeak || (peak == bpeak && area < barea)) {
 				if (best >= 0 && bpeak > other_peak) {
@@ -729,8 +740,14 @@ int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, st
 			}
 		}
 		if (best < 0) {
-			sw_err_set(err, "light %d: no compact highlight on the sphere at (%.1f, %.1f) r %.1f "
-					"(only large or elongated bright areas)", k, c->center[0], c->center[1], r);
+			if (nbelow)
+				sw_err_set(err, "light %d: no highlight of a lamp on the sphere at (%.1f, %.1f) r %.1f "
+						"(%d compact bright spot%s, each reflecting a ray below the swatch's horizon: "
+						"the swatch or the table mirrored, not a lamp)", k, c->center[0], c->center[1], r,
+					   nbelow, nbelow > 1 ? "s" : "");
+			else
+				sw_err_set(err, "light %d: no compact highlight on the sphere at (%.1f, %.1f) r %.1f "
+						"(only large or elongated bright areas)", k, c->center[0], c->center[1], r);
 			goto out;
 		}
 		if (nbright > 1 && other_peak >= 0.8 * bpeak && hypot(ox - bsx, oy - bsy) > 2.5) {
