@@ -24,6 +24,7 @@
 #include "solve/lightsrc.h"
 #include "solve/nearlight.h"
 #include "solve/highlight.h"
+#include "solve/specfree.h"
 #include "solve/lobe_fit.h"
 #include "solve/photometric.h"
 
@@ -652,6 +653,27 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 		json_array_append_new(pl, json_integer(hs.per_light[k]));
 	json_object_set_new(h, "per_light", pl);
 	json_object_set_new(h, "enabled", json_boolean(r->o->highlights));
+	if (r->o->highlights) {
+		/* a shiny swatch: normals and albedo again from its colour's part orthogonal to
+		 * white, which the specular lobe does not reach (solve/specfree.h) */
+		struct sf_opts so = { .shadow = r->o->shadow, .threads = r->o->threads };
+		struct sf_stats ss;
+		if (sf_solve(&r->f, &r->L, r->mask, &so, &m->normal, &m->albedo, &ss, err)) {
+			json_decref(h);
+			free(drop);
+			return -1;
+		}
+		json_t *sf = json_object();
+		json_object_set_new(sf, "white_share", json_real(ss.white_share));
+		json_object_set_new(sf, "blocks", json_integer(ss.blocks));
+		json_object_set_new(sf, "gate", json_real(SF_GATE));
+		json_object_set_new(sf, "applied", json_boolean(ss.shiny));
+		json_object_set_new(sf, "pixels", json_integer(ss.pixels));
+		json_object_set_new(sf, "note", json_string(ss.shiny ? "shiny: normals and albedo from the colour's part orthogonal to white where the colour holds enough of it"
+							    : ss.white_share < 0 ? "too little colour to tell: normals from the luminance"
+										 : "not shiny: normals from the luminance"));
+		json_object_set_new(h, "specular_free", sf);
+	}
 	json_object_set_new(r->mj, "highlights", h);
 	if (!r->o->lobe) {
 		free(drop);
