@@ -186,7 +186,7 @@ int sf_solve(const struct ps_frames *f, const struct ps_lights *L, const float *
 		return sw_err_set(err, "specular-free solve: maps of %dx%d, frames of %dx%d, %d lights for %d frames",
 				  normal->w, normal->h, f->w, f->h, L->n, f->n);
 	double chroma = o && o->chroma > 0 ? o->chroma : SF_CHROMA, gate = o && o->gate > 0 ? o->gate : SF_GATE;
-	st->white_share = sf_white_share(f, mask, chroma, &st->blocks);
+	st->white_share = sf_white_share(f, mask, SF_BLOCK_CHROMA, &st->blocks);
 	st->shiny = st->white_share > gate;
 	if (!st->shiny)
 		return 0;

@@ -28,13 +28,14 @@
 #include "solve/frames.h"
 #include "solve/photometric.h"
 
-#define SF_CHROMA 0.5   /* a pixel's (a block's) sum of c_k over its sum of luminance */
+#define SF_CHROMA 1.0   /* a pixel's sum of c_k over its sum of luminance, to be solved from c */
+#define SF_BLOCK_CHROMA 0.5 /* a block's, to count in the white share */
 #define SF_GATE 0.025   /* the white share over which the swatch is shiny */
 #define SF_MIN_BLOCKS 16
 
 struct sf_opts {
 	double shadow;  /* the solve's shadow rejection (ps_opts.shadow) */
-	double chroma;  /* 0: SF_CHROMA */
+	double chroma;  /* 0: SF_CHROMA (the white share's blocks: SF_BLOCK_CHROMA) */
 	double gate;    /* 0: SF_GATE */
 	int threads;    /* 0: every core */
 };
