@@ -114,23 +114,29 @@ static void sf_rows(void *ctx, int band, int worker)
 			size_t i = (size_t)y * (size_t)f->w + (size_t)x;
 			if (j->mask && j->mask[i] <= 0.5f)
 				continue;
-			double l[SCAN_MAX_LIGHTS], c[SCAN_MAX_LIGHTS], sl = 0, sc = 0, cmax = 0;
+			double l[SCAN_MAX_LIGHTS], c[SCAN_MAX_LIGHTS], cmax = 0, cr[SCAN_MAX_LIGHTS];
 			uint64_t lit = 0;
 			for (int k = 0; k < n; k++)
 				if (sample_lc(f, k, i, &l[k], &c[k])) {
 					lit |= 1ull << k;
-					sl += l[k];
-					sc += c[k];
 					cmax = c[k] > cmax ? c[k] : cmax;
 				} else {
 					c[k] = 0;
 				}
-			if (!(sl > 0) || sc < j->chroma * sl)
-				continue;
 			uint64_t use = 0;
+			int nc = 0;
 			for (int k = 0; k < n; k++)
-				if ((lit >> k & 1) && c[k] > j->shadow * cmax && c[k] > 0)
+				if ((lit >> k & 1) && c[k] > j->shadow * cmax && c[k] > 0) {
 					use |= 1ull << k;
+					cr[nc++] = l[k] > 0 ? c[k] / l[k] : 0;
+				}
+			/* the colour's share of the diffuse: the second highest c_k / luminance (a
+			 * highlight only adds to the luminance, so the least specular lights hold it) */
+			if (nc < 3)
+				continue;
+			qsort(cr, (size_t)nc, sizeof(double), cmp_double);
+			if (cr[nc - 2] < j->chroma)
+				continue;
 			double P[3][SCAN_MAX_LIGHTS];
 			if (!hl_pinv((const double (*)[3])j->a, n, use, P))
 				continue;

@@ -1,0 +1,240 @@
+/* test_specfree.c: normals from the colour's part orthogonal to white (solve/specfree.h) on
+ * stacks made here (distant lights, a camera straight overhead, a red yarn's Lambert plus a
+ * white Ward lobe from maps/lobe.h, a little noise per channel): so these figures only say
+ * that it inverts its own model; the rendered scenes (make accuracy, docs/ACCURACY.md)
+ * measure it against the world.
+ *   - the bumpy red swatch with a strong anisotropic lobe: shiny (white share over the gate),
+ *     every pixel solved from its colour, normals within 0.5 deg mean where the luminance's
+ *     plain solve is degrees off, and the albedo's red within 3% of the truth;
+ *   - the same swatch, Lambertian: not shiny, nothing rewritten;
+ *   - a grey swatch with the lobe: too little colour to tell (white share -1), nothing
+ *     rewritten;
+ *   - maps of another size: a clear error. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "maps/lobe.h"
+#include "solve/frames.h"
+#include "solve/photometric.h"
+#include "solve/specfree.h"
+
+#define W 160
+#define H 128
+
+static const double RED[3] = { 0.55, 0.08, 0.12 }, GREY[3] = { 0.4, 0.4, 0.4 };
+
+static uint32_t hash(uint32_t a, uint32_t b)
+{
+	uint32_t h = a * 0x9E3779B1u ^ (b + 0x7F4A7C15u) * 0x85EBCA77u;
+	h ^= h >> 15;
+	h *= 0x2C1B3C6Du;
+	return h ^ (h >> 13);
+}
+
+static void rig_lights(struct ps_lights *L)
+{
+	memset(L, 0, sizeof *L);
+	L->n = 6;
+	for (int k = 0; k < 6; k++) {
+		double az = M_PI / 3 * k + 0.2, el = (k % 2 ? 58.0 : 40.0) * M_PI / 180;
+		L->dir[k][0] = cos(el) * cos(az);
+		L->dir[k][1] = cos(el) * sin(az);
+		L->dir[k][2] = sin(el);
+		L->intensity[k] = 1;
+	}
+}
+
+static void true_normal(int x, int y, double n[3])
+{
+	double gx = 0.55 * sin(0.52 * x) * (0.6 + 0.4 * cos(0.13 * y));
+	double gy = 0.45 * sin(0.47 * y + 0.8 * sin(0.11 * x));
+	double l = sqrt(gx * gx + gy * gy + 1);
+	n[0] = -gx / l;
+	n[1] = -gy / l;
+	n[2] = 1 / l;
+}
+
+/* albedo rho per channel, lobe lo (NULL: Lambertian) in white, noise 0.002 of full scale */
+static void make_stack(struct ps_frames *f, const struct ps_lights *L, const double rho[3], const struct lobe *lo)
+{
+	struct sw_err err = { { 0 }, 0 };
+	assert_int_equal(frames_begin(f, L->n, 0, 0, 0.98, &err), 0);
+	assert_int_equal(frames_alloc(f, W, H, &err), 0);
+	f->unit = 1.0f / 65535.0f;
+	f->saturation_checked = 1;
+	static const double v[3] = { 0, 0, 1 };
+	for (int y = 0; y < H; y++)
+		for (int x = 0; x < W; x++) {
+			size_t i = (size_t)y * W + (size_t)x;
+			double n[3];
+			true_normal(x, y, n);
+			for (int k = 0; k < L->n; k++) {
+				double s = n[0] * L->dir[k][0] + n[1] * L->dir[k][1] + n[2] * L->dir[k][2];
+				double spec = lobe_eval(lo, n, L->dir[k], v);
+				double q[3];
+				int sat = 0;
+				for (int c = 0; c < 3; c++) {
+					double noise = ((double)(hash((uint32_t)i, (uint32_t)(k * 3 + c)) % 2001) / 1000.0 - 1.0) * 0.002;
+					q[c] = (rho[c] * (s > 0 ? s : 0) + spec + noise) * 0.9 * 65535.0;
+					q[c] = q[c] < 0 ? 0 : q[c];
+					sat |= q[c] >= 0.98 * 65535.0;
+				}
+				/* saturated as frames_add marks it: all three channels at PS_SAT16 */
+				for (int c = 0; c < 3; c++)
+					*ps_at(f, f->slot[k], c, i) = sat ? (uint16_t)PS_SAT16 : (uint16_t)lrint(q[c]);
+			}
+		}
+}
+
+static double normal_err(const struct img *normal)
+{
+	double s = 0;
+	long m = 0;
+	for (int y = 2; y < H - 2; y++)
+		for (int x = 2; x < W - 2; x++) {
+			double t[3];
+			true_normal(x, y, t);
+			const float *p = img_f32(normal, x, y);
+			double d = p[0] * t[0] + p[1] * t[1] + p[2] * t[2];
+			s += acos(d > 1 ? 1 : d < -1 ? -1 : d) * 180 / M_PI;
+			m++;
+		}
+	return s / (double)m;
+}
+
+struct run {
+	struct img normal, albedo, conf, n0, a0;
+	struct sf_stats st;
+	double err0, err1;
+};
+
+static void run(const double rho[3], const struct lobe *lo, struct run *r)
+{
+	struct sw_err err = { { 0 }, 0 };
+	struct ps_lights L;
+	struct ps_frames f;
+	memset(&f, 0, sizeof f);
+	memset(r, 0, sizeof *r);
+	rig_lights(&L);
+	make_stack(&f, &L, rho, lo);
+	struct ps_opts po = { 0.1, 0.98, 2, 0 };
+	struct ps_stats pst;
+	assert_int_equal(ps_solve(&f, &L, NULL, &po, &r->normal, &r->albedo, &r->conf, &pst, &err), 0);
+	assert_int_equal(img_alloc(&r->n0, W, H, 3, IMG_F32, &err), 0);
+	assert_int_equal(img_alloc(&r->a0, W, H, 3, IMG_F32, &err), 0);
+	memcpy(r->n0.data, r->normal.data, img_bytes(&r->normal));
+	memcpy(r->a0.data, r->albedo.data, img_bytes(&r->albedo));
+	r->err0 = normal_err(&r->normal);
+	struct sf_opts so = { .shadow = 0.1, .threads = 2 };
+	assert_int_equal(sf_solve(&f, &L, NULL, &so, &r->normal, &r->albedo, &r->st, &err), 0);
+	r->err1 = normal_err(&r->normal);
+	frames_free(&f);
+}
+
+static void run_free(struct run *r)
+{
+	img_free(&r->normal);
+	img_free(&r->albedo);
+	img_free(&r->conf);
+	img_free(&r->n0);
+	img_free(&r->a0);
+}
+
+static int unchanged(const struct run *r)
+{
+	return memcmp(r->normal.data, r->n0.data, img_bytes(&r->n0)) == 0 &&
+	       memcmp(r->albedo.data, r->a0.data, img_bytes(&r->a0)) == 0;
+}
+
+static void test_shiny_red(void **state)
+{
+	(void)state;
+	struct lobe lo = { .found = 1, .specular = 0.08, .along = 0.25, .across = 0.1, .dir_deg = 90 };
+	struct run r;
+	run(RED, &lo, &r);
+	/* the albedo's channels over the inside, against the truth */
+	double sum[3] = { 0, 0, 0 };
+	long m = 0;
+	for (int y = 2; y < H - 2; y++)
+		for (int x = 2; x < W - 2; x++, m++)
+			for (int c = 0; c < 3; c++)
+				sum[c] += img_f32(&r.albedo, x, y)[c];
+	for (int c = 0; c < 3; c++)
+		sum[c] /= (double)m * 0.9;
+	printf("  shiny red: white share %.4f over %ld blocks, %ld pixels from their colour; normals %.2f -> %.2f deg; "
+	       "albedo %.3f %.3f %.3f (true %.2f %.2f %.2f)\n", r.st.white_share, r.st.blocks, r.st.pixels, r.err0, r.err1,
+	       sum[0], sum[1], sum[2], RED[0], RED[1], RED[2]);
+	assert_true(r.st.shiny);
+	assert_true(r.st.white_share > SF_GATE);
+	assert_true(r.st.pixels > (long)W * H * 9 / 10);
+	assert_true(r.err0 > 2.0);
+	assert_true(r.err1 < 0.5);
+	assert_true(fabs(sum[0] / RED[0] - 1) < 0.03);
+	run_free(&r);
+}
+
+static void test_matte_red(void **state)
+{
+	(void)state;
+	struct run r;
+	run(RED, NULL, &r);
+	printf("  matte red: white share %.4f over %ld blocks (gate %.3f), normals %.3f deg\n", r.st.white_share,
+	       r.st.blocks, SF_GATE, r.err1);
+	assert_true(r.st.white_share >= 0 && r.st.white_share < SF_GATE);
+	assert_false(r.st.shiny);
+	assert_int_equal(r.st.pixels, 0);
+	assert_true(unchanged(&r));
+	run_free(&r);
+}
+
+static void test_shiny_grey(void **state)
+{
+	(void)state;
+	struct lobe lo = { .found = 1, .specular = 0.08, .along = 0.25, .across = 0.1, .dir_deg = 90 };
+	struct run r;
+	run(GREY, &lo, &r);
+	printf("  shiny grey: white share %.4f (%ld blocks)\n", r.st.white_share, r.st.blocks);
+	assert_true(r.st.white_share < 0);
+	assert_false(r.st.shiny);
+	assert_true(unchanged(&r));
+	run_free(&r);
+}
+
+static void test_bad_sizes(void **state)
+{
+	(void)state;
+	struct sw_err err = { { 0 }, 0 };
+	struct ps_lights L;
+	struct ps_frames f;
+	memset(&f, 0, sizeof f);
+	rig_lights(&L);
+	make_stack(&f, &L, RED, NULL);
+	struct img n, a;
+	assert_int_equal(img_alloc(&n, W / 2, H, 3, IMG_F32, &err), 0);
+	assert_int_equal(img_alloc(&a, W / 2, H, 3, IMG_F32, &err), 0);
+	struct sf_stats st;
+	assert_int_equal(sf_solve(&f, &L, NULL, NULL, &n, &a, &st, &err), -1);
+	printf("  bad sizes: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "specular-free"));
+	img_free(&n);
+	img_free(&a);
+	frames_free(&f);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(test_shiny_red),
+		cmocka_unit_test(test_matte_red),
+		cmocka_unit_test(test_shiny_grey),
+		cmocka_unit_test(test_bad_sizes),
+	};
+	return cmocka_run_group_tests(tests, NULL, NULL);
+}
