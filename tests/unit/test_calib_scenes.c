@@ -22,7 +22,8 @@
 
 static char scenes[4096];
 
-static void find_bead(const char *name)
+/* mean_max, worst_max: the directions' bounds (degrees) */
+static void find_bead_within(const char *name, double mean_max, double worst_max)
 {
 	char dir[4200], tpath[4300];
 	snprintf(dir, sizeof dir, "%s/%s", scenes, name);
@@ -74,12 +75,17 @@ static void find_bead(const char *name)
 	}
 	printf("%s: light directions vs the truth at the bead: mean %.2f deg, worst %.2f deg\n", name, sum / c.n,
 	       worst);
-	assert_true(sum / c.n < 1.0);
-	assert_true(worst < 2.0);
+	assert_true(sum / c.n < mean_max);
+	assert_true(worst < worst_max);
 	free(mask);
 	frames_free(&f);
 	scan_free(&s);
 	json_decref(truth);
+}
+
+static void find_bead(const char *name)
+{
+	find_bead_within(name, 1.0, 2.0);
 }
 
 static void test_plain_plaid(void **state)
@@ -113,6 +119,18 @@ static void test_white_card(void **state)
 	find_bead("white-card");
 }
 
+/* a satin whose lamp glints, seen at grazing from the bead, are mirrored in it as brightly as
+ * the lamp: each below the horizon, so not taken for a lamp. Every lamp's own highlight is
+ * found within 0.3 px of where the renderer's lamp centre mirrors (4 to 7 clipped pixels);
+ * light 0's, 4 pixels, is 1.8 deg off even on the true circle (the highlight's place on the
+ * bead against the direction from the bead's centre), 2.2 on the found one, so the worst
+ * bound here is 2.5 deg and the mean's 1.2 (1.07 found) */
+static void test_satin_silk(void **state)
+{
+	(void)state;
+	find_bead_within("satin-silk", 1.2, 2.5);
+}
+
 int main(void)
 {
 	const char *src = getenv("SWATCH_SRC");
@@ -123,6 +141,7 @@ int main(void)
 		cmocka_unit_test(test_burlap_holes),
 		cmocka_unit_test(test_nonflat_unequal),
 		cmocka_unit_test(test_white_card),
+		cmocka_unit_test(test_satin_silk),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
