@@ -5,7 +5,9 @@
 #     highlight rejection are within 0.1 degree (mean, over the mask) of those without;
 #   - white-card (flat, Lambertian): swatch solve --lobe finds no lobe, and says why;
 #   - satin-silk (a satin's anisotropic highlights): rejection brings the normals' mean error
-#     against the renderer's truth down by at least 5 degrees (14.2 -> 5.5 when written).
+#     against the renderer's truth down by at least 5 degrees (14.2 -> 5.5 when written; 1.1
+#     since its normals come from the colour's part orthogonal to white, solve/specfree.h);
+#   - that solve from the colour runs on the satin (shiny) and not on the two matte scenes.
 set -u
 PY=""
 for p in python3 /usr/bin/python3; do
@@ -54,6 +56,10 @@ for s in ("plain-plaid", "white-card"):
           (s, hl["pixels_rejected"], hl["pixels_tested"], moved))
     if not moved <= 0.1:
         print("FAIL: %s's normals moved %.3f deg with highlight rejection" % (s, moved)); bad = 1
+    sf = hl["specular_free"]
+    print("%s: white share %.4f, specular-free solve %s" % (s, sf["white_share"], "applied" if sf["applied"] else "not applied"))
+    if sf["applied"]:
+        print("FAIL: the matte %s was taken for shiny" % s); bad = 1
 r = json.load(open(T + "/white-card/lobe/material.json"))["reflectance"]
 print("white-card --lobe: found %s: %s" % (r["found"], r["note"]))
 if r["found"] or r["specular"] != 0 or "flat" not in r["note"]:
@@ -64,6 +70,10 @@ _, no = load(d, "without")
 tn = A.read_png(d + "/truth/normal.png") * 2 - 1
 e1, e0 = float(A.angles_deg(nw, tn)[full].mean()), float(A.angles_deg(no, tn)[full].mean())
 print("satin-silk: normals %.2f deg mean against the truth without rejection, %.2f with" % (e0, e1))
+sf = json.load(open(d + "/with/material.json"))["highlights"]["specular_free"]
+print("satin-silk: white share %.4f, %d pixels solved from their colour" % (sf["white_share"], sf["pixels"]))
+if not sf["applied"] or sf["pixels"] <= 0:
+    print("FAIL: satin-silk was not solved from its colour"); bad = 1
 if not e1 <= e0 - 5:
     print("FAIL: satin-silk's normals did not gain 5 degrees from highlight rejection"); bad = 1
 sys.exit(bad)
