@@ -815,6 +815,8 @@ json_t *calib_to_json(const struct calib *c)
 		json_object_set_new(j, "model_note", json_string(c->model_note));
 	if (c->point) {
 		json_object_set_new(j, "position_from", json_string(c->position_from));
+		if (c->shading_colour)
+			json_object_set_new(j, "shading_from", json_string("colour orthogonal to white (a shiny swatch)"));
 		json_object_set_new(j, "power_from", json_string(c->power_from[0] ? c->power_from : "file"));
 		if (c->power_note[0])
 			json_object_set_new(j, "power_note", json_string(c->power_note));

@@ -45,6 +45,8 @@ struct calib {
 	char power_from[24];      /* "white card", "shading" (a flat surface's), "semi-calibrated" */
 	char power_note[240];     /* why the powers are found as they are ("" when plainly) */
 	double tilt_deg;          /* the swatch's cells' mean tilt under the flat fit (0 not measured) */
+	int shading_colour;       /* 1: the shading fit read the colour's part orthogonal to white (a
+				   * shiny swatch, solve/specfree.h), not the luminance */
 	char model_note[200];     /* why the model is the one it is */
 	double ref_mm[3];         /* the swatch centre on its plane: where dir and intensity hold */
 	double plane_z_mm;        /* the swatch's plane (z = -focal_px * mm_per_px), 0 unknown */

@@ -10,6 +10,7 @@
 #include "math/mat3.h"
 #include "math/par.h"
 #include "solve/semical.h"
+#include "solve/specfree.h"
 
 /* Over this mean tilt of the cells' normals under the flat fit's lamps the swatch is not
  * flat enough for it: the powers (and distances) come from its normals (semical.h). A flat
@@ -79,7 +80,10 @@ double nl_mean_distance(const struct calib *c)
 /* ---- the fit: distances along the rays and powers from a flat surface's shading ---- */
 
 /* Cells of the frames: each light's mean luminance over the cell's usable pixels (inside the
- * mask, off the bead, no light saturated or black) and the cell's point on the plane. */
+ * mask, off the bead, no light saturated or black) and the cell's point on the plane. With
+ * colour (a shiny swatch, specfree.h) the mean of each sample's colour part orthogonal to
+ * white instead, which a white specular lobe does not reach, over the cells whose colour
+ * holds at least SF_BLOCK_CHROMA of their luminance. */
 struct cells {
 	int n, nl;
 	double (*X)[3];
@@ -88,7 +92,7 @@ struct cells {
 };
 
 static int cells_make(struct cells *cl, const struct calib *c, const struct nl_geom *g, const struct ps_frames *f,
-		      const float *mask)
+		      const float *mask, int colour)
 {
 	int cs = (f->w < f->h ? f->w : f->h) / 24;
 	cs = cs < 4 ? 4 : cs;
@@ -99,11 +103,13 @@ static int cells_make(struct cells *cl, const struct calib *c, const struct nl_g
 	cl->lum = sw_xmalloc((size_t)gw * (size_t)gh * (size_t)nl * sizeof(double));
 	cl->w = sw_xmalloc((size_t)gw * (size_t)gh * sizeof(double));
 	double *acc = sw_xmalloc((size_t)nl * sizeof(double));
+	double *accl = sw_xmalloc((size_t)nl * sizeof(double));
 	for (int cy = 0; cy < gh; cy++)
 		for (int cx = 0; cx < gw; cx++) {
 			int cnt = 0, bad = 0;
 			double su = 0, sv = 0;
 			memset(acc, 0, (size_t)nl * sizeof(double));
+			memset(accl, 0, (size_t)nl * sizeof(double));
 			for (int y = cy * cs; y < (cy + 1) * cs; y++)
 				for (int x = cx * cs; x < (cx + 1) * cs; x++) {
 					size_t i = (size_t)y * (size_t)f->w + (size_t)x;
@@ -118,8 +124,16 @@ static int cells_make(struct cells *cl, const struct calib *c, const struct nl_g
 						bad++;
 						continue;
 					}
-					for (int k = 0; k < nl; k++)
-						acc[k] += ps_lum(f, k, i);
+					for (int k = 0; k < nl; k++) {
+						double l = 0, cc = 0;
+						if (colour) {
+							sf_sample(f, k, i, &l, &cc);
+							acc[k] += cc;
+							accl[k] += l;
+						} else {
+							acc[k] += ps_lum(f, k, i);
+						}
+					}
 					su += x;
 					sv += y;
 					cnt++;
@@ -127,9 +141,13 @@ static int cells_make(struct cells *cl, const struct calib *c, const struct nl_g
 			if (cnt < 0.8 * cs * cs)
 				continue;
 			int ok = 1;
-			for (int k = 0; k < nl; k++)
+			double sa = 0, sl = 0;
+			for (int k = 0; k < nl; k++) {
 				ok &= acc[k] > 0;
-			if (!ok)
+				sa += acc[k];
+				sl += accl[k];
+			}
+			if (!ok || (colour && sa < SF_BLOCK_CHROMA * sl))
 				continue;
 			int m = cl->n++;
 			nl_plane_point(g, su / cnt, sv / cnt, cl->X[m]);
@@ -142,6 +160,7 @@ static int cells_make(struct cells *cl, const struct calib *c, const struct nl_g
 	for (int k = 1; k < nl; k++)
 		memmove(cl->lum + (size_t)k * (size_t)cl->n, cl->lum + (size_t)k * stride, (size_t)cl->n * sizeof(double));
 	free(acc);
+	free(accl);
 	return cl->n;
 }
 
@@ -322,7 +341,11 @@ int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_fr
 				  f->n, f->w, f->h, nl, g->w, g->h);
 	struct cells cl;
 	int rc = 0;
-	if (cells_make(&cl, c, g, f, mask) < 4 * nl) {
+	/* a shiny swatch's lobe reads as falloff in its luminance: its cells from the colour */
+	long nb = 0;
+	double white = sf_white_share(f, mask, SF_BLOCK_CHROMA, &nb);
+	c->shading_colour = white > SF_SHADING_GATE;
+	if (cells_make(&cl, c, g, f, mask, c->shading_colour) < 4 * nl) {
 		snprintf(c->model_note, sizeof c->model_note,
 			 "distant lights: too little of the frames is usable flat surface (%d cells) to place the "
 			 "lamps; set calib.light_distance_mm", cl.n);

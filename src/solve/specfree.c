@@ -15,19 +15,6 @@
 #define SF_MAX_BLOCKS 20000 /* blocks measured at most (a stride over big frames) */
 #define SF_ROWS 16
 
-/* Pixel i under light k: its luminance and c, the norm of its colour's part orthogonal to
- * white; 0 when saturated. */
-static int sample_lc(const struct ps_frames *f, int k, size_t i, double *lum, double *c)
-{
-	if (ps_sample_sat(f, k, i))
-		return 0;
-	double r = ps_sample(f, k, 0, i), g = ps_sample(f, k, 1, i), b = ps_sample(f, k, 2, i);
-	double s = r + g + b, q = r * r + g * g + b * b - s * s / 3.0;
-	*lum = 0.2126 * r + 0.7152 * g + 0.0722 * b;
-	*c = q > 0 ? sqrt(q) : 0;
-	return 1;
-}
-
 static int cmp_double(const void *a, const void *b)
 {
 	double x = *(const double *)a, y = *(const double *)b;
@@ -54,7 +41,7 @@ double sf_white_share(const struct ps_frames *f, const float *mask, double chrom
 					double l[SCAN_MAX_LIGHTS], c[SCAN_MAX_LIGHTS];
 					int ok = 1;
 					for (int k = 0; k < n && ok; k++)
-						ok = sample_lc(f, k, i, &l[k], &c[k]);
+						ok = sf_sample(f, k, i, &l[k], &c[k]);
 					if (!ok)
 						continue;
 					for (int k = 0; k < n; k++) {
@@ -117,7 +104,7 @@ static void sf_rows(void *ctx, int band, int worker)
 			double l[SCAN_MAX_LIGHTS], c[SCAN_MAX_LIGHTS], cmax = 0, cr[SCAN_MAX_LIGHTS];
 			uint64_t lit = 0;
 			for (int k = 0; k < n; k++)
-				if (sample_lc(f, k, i, &l[k], &c[k])) {
+				if (sf_sample(f, k, i, &l[k], &c[k])) {
 					lit |= 1ull << k;
 					cmax = c[k] > cmax ? c[k] : cmax;
 				} else {

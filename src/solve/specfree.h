@@ -23,6 +23,8 @@
 #ifndef SW_SPECFREE_H
 #define SW_SPECFREE_H
 
+#include <math.h>
+
 #include "base/err.h"
 #include "img/img.h"
 #include "solve/frames.h"
@@ -32,6 +34,11 @@
 #define SF_BLOCK_CHROMA 0.5 /* a block's, to count in the white share */
 #define SF_GATE 0.025   /* the white share over which the swatch is shiny */
 #define SF_MIN_BLOCKS 16
+/* The white share over which the lamps' shading fit (nearlight.c) reads the colour, not the
+ * luminance: a lobe that strong reads as falloff (satin-silk 0.13: lamps 58 mm off from the
+ * luminance, 3.7 from the colour), while a sheen's is slight and the colour noisier
+ * (twill-stripe 0.040: 4.2 mm from the luminance, 3.3 from the colour, its JPEG's 4.2 and 5.3) */
+#define SF_SHADING_GATE 0.06
 
 struct sf_opts {
 	double shadow;  /* the solve's shadow rejection (ps_opts.shadow) */
@@ -46,6 +53,19 @@ struct sf_stats {
 	int shiny;          /* white_share > gate: the normals were solved again */
 	long pixels;        /* pixels solved from their colour */
 };
+
+/* Pixel i under light k: its luminance and c, the norm of its colour's part orthogonal to
+ * white; returns 0 (and sets neither) when saturated. */
+static inline int sf_sample(const struct ps_frames *f, int k, size_t i, double *lum, double *c)
+{
+	if (ps_sample_sat(f, k, i))
+		return 0;
+	double r = ps_sample(f, k, 0, i), g = ps_sample(f, k, 1, i), b = ps_sample(f, k, 2, i);
+	double s = r + g + b, q = r * r + g * g + b * b - s * s / 3.0;
+	*lum = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+	*c = q > 0 ? sqrt(q) : 0;
+	return 1;
+}
 
 /* The white share of f inside mask (NULL: all); *blocks the blocks it is over. Returns -1
  * when fewer than SF_MIN_BLOCKS qualify (too little colour to tell). */
