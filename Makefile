@@ -132,7 +132,7 @@ valgrind: all $(UNIT_BIN) $(TEST_TOOLS)
 # scenes: re-renders tests/scenes/ with Blender Cycles (tests/scenes/rig.py; Blender is not
 # a dependency of check: the renders are committed). accuracy: swatch against their truth, one
 # table and "N passed, N failed" (tests/tools/accuracy.py, docs/ACCURACY.md).
-SCENES  ?= plain-plaid twill-stripe burlap-holes nonflat-unequal white-card jersey-knit satin-silk
+SCENES  ?= plain-plaid twill-stripe burlap-holes nonflat-unequal white-card jersey-knit satin-silk two-beads
 NUMPY_PY = $(shell for p in python3 /usr/bin/python3; do $$p -c 'import numpy' 2>/dev/null && echo $$p && break; done)
 scenes:
 	for s in $(SCENES); do nice -n 19 blender -b --factory-startup --python tests/scenes/rig.py -- \

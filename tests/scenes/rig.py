@@ -38,16 +38,19 @@ LIGHT_D = 150.0        # light distance from the swatch centre, mm
 LIGHT_SIZE = 5.0       # bulb radius (a frosted globe), mm
 
 
-def light_positions(seed, centre):
+def light_positions(seed, centre, dist=None):
+    """Six lamps around centre: azimuths a sixth of a turn apart, elevations alternating near
+    40 and 58 deg; every lamp LIGHT_D away, or dist[k] (a scene's "light_d")."""
     rng = np.random.default_rng(seed)
     phase = rng.uniform(0, 2 * math.pi)
     out = []
     for i in range(6):
         az = phase + 2 * math.pi * i / 6 + rng.uniform(-0.1, 0.1)
         el = math.radians((40.0 if i % 2 == 0 else 58.0) + rng.uniform(-3, 3))
-        out.append([centre[0] + LIGHT_D * math.cos(el) * math.cos(az),
-                    centre[1] + LIGHT_D * math.cos(el) * math.sin(az),
-                    centre[2] + LIGHT_D * math.sin(el)])
+        d = LIGHT_D if dist is None else dist[i]
+        out.append([centre[0] + d * math.cos(el) * math.cos(az),
+                    centre[1] + d * math.cos(el) * math.sin(az),
+                    centre[2] + d * math.sin(el)])
     return out
 
 
@@ -494,6 +497,15 @@ SCENES = {
         "tangent": [0.0, 1.0, 0.0], "anisotropy_direction_deg": 90.0,
         "repeat_mm": [3.0, 3.0],
     },
+    "two-beads": {
+        "stresses": "two chrome beads in view (the reflected rays from both meet at the lamp) under near "
+                    "lamps at unequal distances (95-150 mm) and powers: light positions without a given distance",
+        "fabric": "plain", "pitch_mm": 1.0, "seed": 83, "beads": [(17.0, 16.0), (17.0, -16.0)],
+        "light_d": [95.0, 130.0, 110.0, 150.0, 100.0, 120.0],
+        "powers": [1.0, 0.8, 1.15, 0.9, 1.25, 0.75],
+        "spec": {"Specular": 0.25, "Roughness": 0.75},
+        "repeat_mm": [2.0, 2.0],
+    },
     "white-card": {
         "stresses": "a flat white card under nonflat-unequal's lights: the flat field, and a flat truth",
         "fabric": "card", "seed": 37, "powers": [1.0, 0.62, 1.35, 0.8, 1.18, 0.7],
@@ -580,15 +592,21 @@ def main(argv):
         card_ob.data.materials.append(new_material("black", lambda nt: principled(
             nt, colour=(0.03, 0.03, 0.03), Specular=0.2, Roughness=0.8)))
         hidden.append(card_ob)
-    bead_c = (BEAD_XY[0], BEAD_XY[1], zsw + BEAD_R)
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=96, ring_count=48, radius=BEAD_R, location=bead_c)
-    bead = bpy.context.active_object
-    bpy.ops.object.shade_smooth()
-    bead.data.materials.append(new_material("chrome", lambda nt: principled(
-        nt, colour=(0.9, 0.9, 0.9), Metallic=1.0, Roughness=0.0)))
+    # the chrome beads, resting on the swatch's plane: one at BEAD_XY, or a scene's "beads"
+    bead_cs = [(bx, by, zsw + BEAD_R) for bx, by in S.get("beads", [BEAD_XY])]
+    bead_c = bead_cs[0]
+    chrome = new_material("chrome", lambda nt: principled(
+        nt, colour=(0.9, 0.9, 0.9), Metallic=1.0, Roughness=0.0))
+    beads = []
+    for bc_w in bead_cs:
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=96, ring_count=48, radius=BEAD_R, location=bc_w)
+        bead = bpy.context.active_object
+        bpy.ops.object.shade_smooth()
+        bead.data.materials.append(chrome)
+        beads.append(bead)
 
     centre_w = np.array([0.5 * (SWATCH[0] + SWATCH[2]), 0.5 * (SWATCH[1] + SWATCH[3]), zsw])
-    lp = light_positions(S["seed"], centre_w)
+    lp = light_positions(S["seed"], centre_w, S.get("light_d"))
     powers = S.get("powers", [1.0] * 6)
     lights = []
     for k, P in enumerate(lp):
@@ -609,14 +627,14 @@ def main(argv):
         r = render_passes(sc, tmp, "light-%d" % k, 1000 + k)
         lin.append(r["Image"][:, :, :3])
     # truth: Normal, DiffCol and alpha with everything but the swatch hidden from the camera
-    for o in hidden + [bead]:
+    for o in hidden + beads:
         o.visible_camera = False
     sc.render.film_transparent = True
     for lo in lights:
         lo.hide_render = False
     truth = render_passes(sc, tmp, "truth", 7)
     sc.render.film_transparent = False
-    for o in hidden + [bead]:
+    for o in hidden + beads:
         o.visible_camera = True
     extra = {}
     if S.get("holes"):
@@ -720,6 +738,10 @@ def main(argv):
         "lights": tl, "light_radius_mm": LIGHT_SIZE,
         "bead": {"center_mm": (np.array(bead_c) - cam).tolist(), "radius_mm": BEAD_R, "center": bc[:2],
                  "radius": bc[2], "material": "Principled, metallic 1, roughness 0, base 0.9"},
+        **({"beads": [{"center_mm": (np.array(b) - cam).tolist(), "radius_mm": BEAD_R,
+                       "center": bead_circle(focal_px, size, np.array(b) - cam, BEAD_R)[:2],
+                       "radius": bead_circle(focal_px, size, np.array(b) - cam, BEAD_R)[2]} for b in bead_cs]}
+           if len(bead_cs) > 1 else {}),
         "material": {"bsdf": "Principled", **S["spec"],
                      **({"sheen": "Velvet BSDF added: sigma %g, colour %g" % (S["sheen"]["sigma"], S["sheen"]["weight"])}
                         if S.get("sheen") else {})},
