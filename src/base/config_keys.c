@@ -112,7 +112,7 @@ const struct cfg_key cfg_keys[] = {
 	/* [calibration] */
 	P("calibration.file", "", "current calibration; empty is STATE_DIR/calib.json"),
 	B("calibration.white_card", "false", "the rig has a white card: calibrate also shoots it (a flat field) after the sphere"),
-	D("calibration.bead_diameter_mm", "0", 0, 1000, "the chrome bead's diameter (mm), for its place in 3D; 0: the bead rests on the swatch's plane"),
+	D("calibration.bead_diameter_mm", "0", 0, 1000, "the chrome bead's diameter (mm), for its place in 3D; with two beads in view (a matched pair) both have it; 0: each bead rests on the swatch's plane (then they may differ)"),
 	D("calibration.light_distance_mm", "0", 0, 100000, "each lamp's distance from the swatch centre (mm); 0: found from the shading of the white card or the swatch"),
 
 	{ 0 }

@@ -26,6 +26,7 @@
 #include "solve/highlight.h"
 #include "solve/lobe_fit.h"
 #include "solve/photometric.h"
+#include "solve/twobead.h"
 
 #define MATERIAL_FORMAT "swatch-material/1"
 
@@ -204,20 +205,39 @@ static int flatfield_frames(const struct scan *s, double saturation, int n, int 
 }
 
 /* The lights as points (solve/nearlight.h): the bead in 3D, each lamp on its ray from the
- * bead, at the configured distance or where the shading of the white card (the scan's flat
- * field) or of the swatch puts it. What cannot be done leaves distant lights and says why
- * in c->model_note; only a white card that cannot be read is an error. */
+ * bead, where its ray from a second bead (c2, NULL none) meets it (solve/twobead.h), else at
+ * the configured distance or where the shading of the white card (the scan's flat field) or
+ * of the swatch puts it; the powers from that shading. What cannot be done leaves distant
+ * lights and says why in c->model_note (a second bead that cannot place the lamps: why in
+ * c->beads_note); only a white card that cannot be read is an error. */
 static int place_lights(const struct scan *s, const struct ps_frames *f, const float *mask,
-			const struct solve_opts *o, struct calib *c, struct sw_err *err)
+			const struct solve_opts *o, struct calib *c, struct calib *c2, struct sw_err *err)
 {
 	struct nl_geom g;
 	struct sw_err e = { { 0 }, 0 };
+	double dia = o ? o->bead_diameter_mm : 0;
 	if (nl_geom_init(&g, f->w, f->h, c->focal_px, s->mm_per_px, mask, &e) ||
-	    calib_bead(c, o ? o->bead_diameter_mm : 0, g.plane_z, &e)) {
+	    calib_bead(c, dia, g.plane_z, &e)) {
 		snprintf(c->model_note, sizeof c->model_note, "distant lights: %s", e.msg);
 		return 0;
 	}
-	struct nl_fit_opts fo = { o ? o->light_distance_mm : 0, "shading" };
+	struct nl_fit_opts fo = { o ? o->light_distance_mm : 0, "shading", NULL };
+	if (c2) {
+		char why[200];
+		if (calib_bead(c2, dia, g.plane_z, &e))
+			snprintf(c->beads_note, sizeof c->beads_note, "a second bead at (%.1f, %.1f), but %s: one bead",
+				 c2->center[0], c2->center[1], e.msg);
+		else if (tb_place(c, c2, why, sizeof why))
+			snprintf(c->beads_note, sizeof c->beads_note, "two beads, but %s: the lamps placed from one bead",
+				 why);
+		else {
+			fo.positions_from = "two-beads";
+			if (fo.distance_mm > 0)
+				snprintf(c->beads_note, sizeof c->beads_note, "calibration.light_distance_mm (%.0f) not used: "
+					 "two beads place the lamps", fo.distance_mm);
+			fo.distance_mm = 0;
+		}
+	}
 	if (!(fo.distance_mm > 0) && s->flatfield[0]) {
 		struct ps_frames wf;
 		float *wmask;
@@ -249,11 +269,26 @@ static int calibrate_frames(const struct scan *s, const struct ps_frames *f, con
 	double focal = pick_focal(s, f, o, focal_from);
 	if (calib_find_sphere(f, s, mask, focal, c, err))
 		return -1;
+	/* a second bead (under perspective: it serves only to place the lamps in 3D), found
+	 * before the highlights: each bead mirrors the other, lit */
+	struct calib c2;
+	int two = 1;
+	if (c->perspective) {
+		two = calib_find_second_bead(f, mask, c, &c2, c->beads_note, sizeof c->beads_note, err);
+		if (two < 0)
+			return -1;
+	}
 	if (calib_lights(f, focal, c, err))
 		return -1;
-	if (c->perspective)
-		return place_lights(s, f, mask, o, c, err);
-	return 0;
+	if (!c->perspective)
+		return 0;
+	struct sw_err e2 = { { 0 }, 0 };
+	if (two == 0 && calib_lights(f, focal, &c2, &e2)) {
+		snprintf(c->beads_note, sizeof c->beads_note, "a second bead at (%.1f, %.1f) r %.1f, but %s: one bead",
+			 c2.center[0], c2.center[1], c2.radius, e2.msg);
+		two = 1;
+	}
+	return place_lights(s, f, mask, o, c, two == 0 ? &c2 : NULL, err);
 }
 
 int calibrate_scan_opts(const char *scandir, const char *out, const struct solve_opts *o,

@@ -356,6 +356,46 @@ static int bead_seed(struct bead *b, struct sw_err *err)
 			spread = d > spread ? d : spread;
 		}
 	}
+	if (close < 2 || close * 2 < nh) {
+		/* two beads in view split the highlights between them, and their median may lie
+		 * on neither: the seed is then the median of the largest cluster (the highlight
+		 * with the most others within lim of it, and those) */
+		int bi = -1, bn = 0;
+		for (int i = 0; i < nh; i++) {
+			int m = 0;
+			for (int j = 0; j < nh; j++)
+				m += hypot(b->hx[j] - b->hx[i], b->hy[j] - b->hy[i]) <= b->lim;
+			if (m > bn) {
+				bn = m;
+				bi = i;
+			}
+		}
+		int m = 0;
+		for (int i = 0; i < nh && bi >= 0; i++)
+			if (hypot(b->hx[i] - b->hx[bi], b->hy[i] - b->hy[bi]) <= b->lim) {
+				tx[m] = b->hx[i];
+				ty[m] = b->hy[i];
+				m++;
+			}
+		for (int a = 0; a < m; a++)
+			for (int c = a + 1; c < m; c++) {
+				if (tx[c] < tx[a]) { double t = tx[a]; tx[a] = tx[c]; tx[c] = t; }
+				if (ty[c] < ty[a]) { double t = ty[a]; ty[a] = ty[c]; ty[c] = t; }
+			}
+		if (m >= 2) {
+			b->sx = tx[m / 2];
+			b->sy = ty[m / 2];
+		}
+		close = 0;
+		spread = 0;
+		for (int i = 0; i < nh; i++) {
+			double d = hypot(b->hx[i] - b->sx, b->hy[i] - b->sy);
+			if (d <= b->lim) {
+				close++;
+				spread = d > spread ? d : spread;
+			}
+		}
+	}
 	if (close < 2 || close * 2 < nh)
 		return sw_err_set(err, "no sphere found: the lights' highlights do not cluster on one bead "
 				       "(give 'sphere' in scan.json)");
@@ -536,11 +576,20 @@ static int bead_disc(struct bead *b, double *cx_out, double *cy_out, double *r_o
 			break;
 	}
 	br += 0.5; /* outline pixel centres sit half a pixel inside the edge */
+	/* the clustered highlights lie inside; one in three may not (a light whose highlight on
+	 * this bead is hidden: its brightest spot is elsewhere, and calib_lights says so) */
+	int near = 0, nout = 0, outside = -1;
 	for (int i = 0; i < b->nh; i++)
-		if (hypot(b->hx[i] - b->sx, b->hy[i] - b->sy) <= b->lim &&
-		    hypot(b->hx[i] - bcx, b->hy[i] - bcy) > br * 1.1 + 1)
-			return sw_err_set(err, "no sphere found: a highlight at (%.0f, %.0f) lies outside the disc "
-					       "found at (%.1f, %.1f) r %.1f", b->hx[i], b->hy[i], bcx, bcy, br);
+		if (hypot(b->hx[i] - b->sx, b->hy[i] - b->sy) <= b->lim) {
+			near++;
+			if (hypot(b->hx[i] - bcx, b->hy[i] - bcy) > br * 1.1 + 1) {
+				nout++;
+				outside = outside < 0 ? i : outside;
+			}
+		}
+	if (outside >= 0 && nout * 3 > near)
+		return sw_err_set(err, "no sphere found: a highlight at (%.0f, %.0f) lies outside the disc "
+				       "found at (%.1f, %.1f) r %.1f", b->hx[outside], b->hy[outside], bcx, bcy, br);
 	*cx_out = bcx;
 	*cy_out = bcy;
 	*r_out = br;
@@ -594,6 +643,52 @@ static int sphere_auto(const struct ps_frames *f, const float *mask, struct cali
 	return rc;
 }
 
+int calib_near_bead(const struct calib *c, double x, double y)
+{
+	if (c->radius > 0 && hypot(x - c->center[0], y - c->center[1]) < 1.5 * c->radius + 2)
+		return 1;
+	return c->radius2 > 0 && hypot(x - c->center2[0], y - c->center2[1]) < 1.5 * c->radius2 + 2;
+}
+
+int calib_find_second_bead(const struct ps_frames *f, const float *mask, struct calib *c, struct calib *c2,
+			   char *note, size_t notesz, struct sw_err *err)
+{
+	note[0] = '\0';
+	memset(c2, 0, sizeof *c2);
+	if (!(c->radius > 0))
+		return sw_err_set(err, "a second bead: the first bead's image circle is not known");
+	c2->w = f->w;
+	c2->h = f->h;
+	c2->n = f->n;
+	c2->focal_px = c->focal_px;
+	c2->perspective = c->perspective;
+	/* the first bead and what it mirrors around it, and the swatch, left out */
+	size_t np = (size_t)f->w * (size_t)f->h;
+	float *ex = sw_try_malloc_array(np, sizeof(float));
+	if (!ex)
+		return sw_err_set(err, "out of memory for the second bead's search (%dx%d)", f->w, f->h);
+	for (size_t i = 0; i < np; i++) {
+		double x = (double)(i % (size_t)f->w), y = (double)(i / (size_t)f->w);
+		ex[i] = (mask && mask[i] > 0.5f) || hypot(x - c->center[0], y - c->center[1]) < 1.6 * c->radius + 3 ? 1.0f
+															  : 0.0f;
+	}
+	struct sw_err e = { { 0 }, 0 };
+	int rc = sphere_auto(f, ex, c2, &e);
+	free(ex);
+	if (rc)
+		return 1; /* none in view: nothing to say */
+	if (hypot(c2->center[0] - c->center[0], c2->center[1] - c->center[1]) < c->radius + c2->radius) {
+		snprintf(note, notesz, "the second bead found at (%.1f, %.1f) r %.1f overlaps the first", c2->center[0],
+			 c2->center[1], c2->radius);
+		return 1;
+	}
+	memcpy(c2->center2, c->center, sizeof c2->center2);
+	c2->radius2 = c->radius;
+	memcpy(c->center2, c2->center, sizeof c->center2);
+	c->radius2 = c2->radius;
+	return 0;
+}
+
 int calib_find_sphere(const struct ps_frames *f, const struct scan *s, const float *mask,
 		      double focal_px, struct calib *c, struct sw_err *err)
 {
@@ -619,6 +714,53 @@ int calib_find_sphere(const struct ps_frames *f, const struct scan *s, const flo
 }
 
 /* ---- highlights ---- */
+
+/* The other bead as this one mirrors it: it stands on the table beside this one, so its
+ * image lies near the horizon (within 12 degrees of it; a bead 4 radii off spans 7) in the
+ * azimuth of the other bead's image (within 20 degrees). A lamp's highlight on the other bead,
+ * mirrored in this one, is as bright as a lamp's own. Only with the other bead known
+ * (c->radius2 > 0: calib_find_second_bead). */
+static int mirrors_other_bead(const struct calib *c, const double L[3])
+{
+	if (!(c->radius2 > 0))
+		return 0;
+	double az = atan2(-(c->center2[1] - c->center[1]), c->center2[0] - c->center[0]);
+	double d = fabs(atan2(L[1], L[0]) - az);
+	d = d > M_PI ? 2 * M_PI - d : d;
+	return fabs(L[2]) < 0.20791169081775934 /* sin 12 deg */ && d < 20.0 * M_PI / 180.0;
+}
+
+/* The brightest compact bright spot on the sphere and the brightest other one. */
+struct pick {
+	int n;
+	double bpeak, barea, bx, by, other_peak, ox, oy;
+};
+
+static void pick_add(struct pick *p, double peak, double area, double x, double y)
+{
+	if (p->n == 0 || peak > p->bpeak || (peak == p->bpeak && area < p->barea)) {
+		if (p->n > 0 && p->bpeak > p->other_peak) {
+			p->other_peak = p->bpeak;
+			p->ox = p->bx;
+			p->oy = p->by;
+		}
+		p->bpeak = peak;
+		p->barea = area;
+		p->bx = x;
+		p->by = y;
+	} else if (peak > p->other_peak) {
+		p->other_peak = peak;
+		p->ox = x;
+		p->oy = y;
+	}
+	p->n++;
+}
+
+/* Two highlights: the other spot nearly as bright and apart from the best. */
+static int pick_two(const struct pick *p)
+{
+	return p->n > 1 && p->other_peak >= 0.8 * p->bpeak && hypot(p->ox - p->bx, p->oy - p->by) > 2.5;
+}
 
 int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, struct sw_err *err)
 {
@@ -665,9 +807,8 @@ int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, st
 		float thr = 0.5f * dmax;
 		/* components above thr: keep the compact ones (the bright rim, mirroring the lit
 		 * swatch, is an arc: large or elongated) */
-		int nlab = 0, best = -1, nbright = 0;
-		double bsx = 0, bsy = 0, bpeak = 0, barea = 0, other_peak = 0;
-		double ox = 0, oy = 0;
+		int nlab = 0;
+		struct pick all = { 0 }, high = { 0 };
 		for (size_t p0 = 0; p0 < nw; p0++) {
 			if (lab[p0] || d[p0] < thr)
 				continue;
@@ -710,34 +851,28 @@ int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, st
 			int compact = area <= fmax(0.08 * area_disc, 9.0) && (area < 6 || l1 <= 6.0 * fmax(l2, 0.25));
 			if (!compact)
 				continue;
-			nbright++;
-			if (peak > bpeak || (peak == bpeak && area < barea)) {
-				if (best >= 0 && bpeak > other_peak) {
-					other_peak = bpeak;
-					ox = bsx;
-					oy = bsy;
-				}
-				best = nlab;
-				bpeak = peak;
-				barea = area;
-				bsx = sx / sw;
-				bsy = sy / sw;
-			} else if (peak > other_peak) {
-				other_peak = peak;
-				ox = sx / sw;
-				oy = sy / sw;
-			}
+			double hl[3];
+			calib_reflect(c, sx / sw + x0, sy / sw + y0, hl);
+			pick_add(&all, peak, area, sx / sw, sy / sw);
+			if (!mirrors_other_bead(c, hl))
+				pick_add(&high, peak, area, sx / sw, sy / sw);
 		}
-		if (best < 0) {
+		if (all.n == 0) {
 			sw_err_set(err, "light %d: no compact highlight on the sphere at (%.1f, %.1f) r %.1f "
 					"(only large or elongated bright areas)", k, c->center[0], c->center[1], r);
 			goto out;
 		}
-		if (nbright > 1 && other_peak >= 0.8 * bpeak && hypot(ox - bsx, oy - bsy) > 2.5) {
+		/* a second bright spot where this bead mirrors the other one (the lamp's highlight
+		 * on it) beside one elsewhere: the one elsewhere is the lamp */
+		const struct pick *use = &all;
+		if (pick_two(&all) && high.n > 0 && !pick_two(&high) && high.bpeak >= 0.8 * all.bpeak)
+			use = &high;
+		if (pick_two(use)) {
 			sw_err_set(err, "light %d: two highlights on the sphere, at (%.1f, %.1f) and (%.1f, %.1f): "
-					"was a second light on?", k, bsx + x0, bsy + y0, ox + x0, oy + y0);
+					"was a second light on?", k, use->bx + x0, use->by + y0, use->ox + x0, use->oy + y0);
 			goto out;
 		}
+		double bsx = use->bx, bsy = use->by;
 		struct calib_light *L = &c->lights[k];
 		L->highlight[0] = bsx + x0;
 		L->highlight[1] = bsy + y0;
@@ -773,6 +908,19 @@ json_t *calib_to_json(const struct calib *c)
 			json_object_set_new(ray, "direction", sw_json_vec(L->ray_dir, 3));
 			json_object_set_new(o, "ray", ray);
 		}
+		if (c->beads == 2) {
+			json_t *tb = json_object(), *r1 = json_object(), *r2 = json_object();
+			json_object_set_new(r1, "origin_mm", sw_json_vec(L->ray_origin, 3));
+			json_object_set_new(r1, "direction", sw_json_vec(L->ray1_dir, 3));
+			json_object_set_new(r2, "origin_mm", sw_json_vec(L->ray2_origin, 3));
+			json_object_set_new(r2, "direction", sw_json_vec(L->ray2_dir, 3));
+			json_object_set_new(tb, "highlight", sw_json_vec(L->highlight2, 2));
+			json_object_set_new(tb, "ray_1", r1);
+			json_object_set_new(tb, "ray_2", r2);
+			json_object_set_new(tb, "gap_mm", json_real(L->ray_gap_mm));
+			json_object_set_new(tb, "angle_deg", json_real(L->ray_angle_deg));
+			json_object_set_new(o, "two_beads", tb);
+		}
 		if (c->point) {
 			json_object_set_new(o, "position", sw_json_vec(L->position, 3));
 			json_object_set_new(o, "position_sigma_mm", json_real(L->position_sigma_mm));
@@ -793,6 +941,17 @@ json_t *calib_to_json(const struct calib *c)
 		json_object_set_new(b, "from", json_string(c->bead_from));
 		json_object_set_new(j, "bead", b);
 	}
+	if (c->beads == 2) {
+		json_t *b = json_object();
+		json_object_set_new(b, "center", sw_json_vec(c->center2, 2));
+		json_object_set_new(b, "radius", json_real(c->radius2));
+		json_object_set_new(b, "center_mm", sw_json_vec(c->bead2_center_mm, 3));
+		json_object_set_new(b, "radius_mm", json_real(c->bead2_radius_mm));
+		json_object_set_new(b, "from", json_string(c->bead2_from));
+		json_object_set_new(j, "bead_2", b);
+	}
+	if (c->beads_note[0])
+		json_object_set_new(j, "beads_note", json_string(c->beads_note));
 	json_object_set_new(j, "model", json_string(c->point ? "point" : "distant"));
 	if (c->model_note[0])
 		json_object_set_new(j, "model_note", json_string(c->model_note));

@@ -25,6 +25,12 @@ struct calib_light {
 	double position[3];       /* the lamp */
 	double position_sigma_mm; /* its 1-sigma uncertainty along the ray */
 	double power;             /* relative radiant intensity (mean 1) */
+	/* with two beads (calib.beads 2; solve/twobead.h): the second bead's highlight and its
+	 * reflected ray, and how the two rays meet. ray_dir above is then bead 1's ray through
+	 * the lamp where they meet; ray1_dir keeps bead 1's own */
+	double highlight2[2], ray2_origin[3], ray2_dir[3], ray1_dir[3];
+	double ray_gap_mm;        /* the rays' distance at their closest approach */
+	double ray_angle_deg;     /* the angle between them */
 };
 
 struct calib {
@@ -38,9 +44,16 @@ struct calib {
 	/* the bead in 3D (calib_bead; bead_radius_mm 0: not known) */
 	double bead_center_mm[3], bead_radius_mm;
 	char bead_from[24];       /* "diameter" (scan.json or config), "plane" (resting on the swatch's plane) */
+	/* a second bead (calib_find_second_bead): its image circle (radius2 0: none found);
+	 * beads 2 when it places the lamps (solve/twobead.h), with its place in 3D */
+	int beads;
+	double center2[2], radius2, bead2_center_mm[3], bead2_radius_mm;
+	char bead2_from[24];
+	char beads_note[240];     /* why a second bead is not used ("" when none is in view or it is) */
 	/* point lights (0: distant lights, dir and intensity only) */
 	int point;
-	char position_from[24];   /* "config" (calib.light_distance_mm), "white card", "shading",
+	char position_from[24];   /* "two-beads" (where the rays from two beads meet),
+	                           * "config" (calib.light_distance_mm), "white card", "shading",
 	                           * "semi-calibrated" (with the powers, from the swatch's normals) */
 	char power_from[24];      /* "white card", "shading" (a flat surface's), "semi-calibrated" */
 	char power_note[240];     /* why the powers are found as they are ("" when plainly) */
@@ -66,6 +79,17 @@ void calib_sphere_from_horizon(struct calib *c, double cx, double cy, double r);
  * they are degenerate (collinear, fewer than three). capture/beadfind.c's one-frame bead
  * finder shares it. */
 int calib_fit_circle(const double *px, const double *py, int n, double *cx, double *cy, double *r);
+/* A second bead beside c's (found first): the dark disc around each light's highlight off
+ * c's bead and outside mask, as calib_find_sphere finds the first. Returns 0 with c2's
+ * circle set and each bead told of the other (center2, radius2: calib_lights then leaves
+ * out the spot where one bead mirrors the other), 1 when there is none (why in note: "" when
+ * no second bead is in view, else what was wrong with the one found), -1 only on bad input. */
+int calib_find_second_bead(const struct ps_frames *f, const float *mask, struct calib *c, struct calib *c2,
+			   char *note, size_t notesz, struct sw_err *err);
+/* 1 when pixel (x, y) lies on or around one of c's beads (1.5 radii and 2 px): what the
+ * fits of the swatch's or a white card's shading leave out. */
+int calib_near_bead(const struct calib *c, double x, double y);
+
 /* With c's sphere set: each light's highlight and direction. focal_px 0 means orthographic.
  * A light with no highlight or with two is an error naming it. */
 int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, struct sw_err *err);

@@ -109,7 +109,7 @@ static int cells_make(struct cells *cl, const struct calib *c, const struct nl_g
 					size_t i = (size_t)y * (size_t)f->w + (size_t)x;
 					if (mask && mask[i] <= 0.5f)
 						continue;
-					if (c->radius > 0 && hypot(x - c->center[0], y - c->center[1]) < 1.5 * c->radius + 2)
+					if (calib_near_bead(c, x, y))
 						continue;
 					int ok = 1;
 					for (int k = 0; k < nl && ok; k++)
@@ -334,7 +334,17 @@ int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_fr
 	double t[SCAN_MAX_LIGHTS] = { 0 }, a[SCAN_MAX_LIGHTS] = { 0 }, sig[SCAN_MAX_LIGHTS] = { 0 };
 	double *e = sw_xmalloc((size_t)cl.n * sizeof(double));
 	const char *from;
-	if (o && o->distance_mm > 0) {
+	if (o && o->positions_from) {
+		from = o->from ? o->from : "shading";
+		for (int k = 0; k < nl; k++) {
+			const struct calib_light *L = &c->lights[k];
+			double v[3] = { L->position[0] - L->ray_origin[0], L->position[1] - L->ray_origin[1],
+					L->position[2] - L->ray_origin[2] };
+			t[k] = dot3(v, L->ray_dir);
+			sig[k] = L->position_sigma_mm;
+		}
+		fit_eval(&F, t, a, NULL);
+	} else if (o && o->distance_mm > 0) {
 		from = "config";
 		for (int k = 0; k < nl; k++) {
 			t[k] = t_at_distance(c, g, k, o->distance_mm);
@@ -444,7 +454,8 @@ int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_fr
 	nl_at_ref(c, g->ref);
 	c->point = 1;
 	c->plane_z_mm = g->plane_z;
-	snprintf(c->position_from, sizeof c->position_from, "%s", from);
+	int fixed = !strcmp(from, "config") || (o && o->positions_from);
+	snprintf(c->position_from, sizeof c->position_from, "%s", o && o->positions_from ? o->positions_from : from);
 	snprintf(c->power_from, sizeof c->power_from, "%s", strcmp(from, "config") ? from : "shading");
 	if (strcmp(from, "white card") != 0) {
 		/* a swatch that is not flat: its normals and the powers together (semical.h) */
@@ -452,7 +463,7 @@ int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_fr
 		if (c->tilt_deg > NL_TILT_DEG) {
 			struct sc_report rep;
 			char why[160];
-			int fit_d = strcmp(from, "config") != 0;
+			int fit_d = !fixed;
 			int sc = sc_fit(c, g, f, mask, fit_d, &rep, why, sizeof why, err);
 			if (sc < 0) {
 				rc = -1;
@@ -615,7 +626,7 @@ int nl_card_residual(const struct calib *c, const struct nl_geom *g, const struc
 						size_t i = (size_t)y * (size_t)f->w + (size_t)x;
 						if ((mask && mask[i] <= 0.5f) || ps_sample_sat(f, k, i))
 							continue;
-						if (c->radius > 0 && hypot(x - c->center[0], y - c->center[1]) < 1.5 * c->radius + 2)
+						if (calib_near_bead(c, x, y))
 							continue;
 						double X[3], P[3];
 						nl_plane_point(g, x, y, X);

@@ -42,6 +42,9 @@ void nl_plane_point(const struct nl_geom *g, double u, double v, double X[3]);
 struct nl_fit_opts {
 	double distance_mm;  /* > 0: every lamp this far from the swatch centre (the rig's geometry) */
 	const char *from;    /* what to record when fitted: "shading" or "white card" */
+	/* non-NULL: every light's position (and its sigma) is set already, on its ray, found so
+	 * ("two-beads": solve/twobead.h); only the powers are fitted, from the shading in f */
+	const char *positions_from;
 };
 
 /* Places c's lights on their rays (calib_bead first) and gives them powers: at

@@ -57,7 +57,7 @@ static void cells_make(struct sc_cells *cl, const struct calib *c, const struct 
 				for (int x = cx * cs; x < (cx + 1) * cs && good; x++) {
 					size_t i = (size_t)y * (size_t)f->w + (size_t)x;
 					if ((mask && mask[i] <= 0.5f) ||
-					    (c->radius > 0 && hypot(x - c->center[0], y - c->center[1]) < 1.5 * c->radius + 2)) {
+					    calib_near_bead(c, x, y)) {
 						good = 0;
 						break;
 					}
