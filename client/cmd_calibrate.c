@@ -15,9 +15,11 @@ static void usage(FILE *f)
 		"                   [--light-distance MM]\n"
 		"  -o, --out FILE   where to write (default SCANDIR/calib.json)\n"
 		"  --focal PX       focal length in pixels when scan.json has none (else orthographic)\n"
-		"  --bead-diameter MM  the chrome bead's diameter (default: it rests on the swatch's plane)\n"
-		"  --light-distance MM each lamp's distance from the swatch centre (default: from the\n"
-		"                   shading of the scan's white card, else of the swatch)\n"
+		"  --bead-diameter MM  the chrome bead's diameter, both beads' when two are in view\n"
+		"                   (default: each rests on the swatch's plane)\n"
+		"  --light-distance MM each lamp's distance from the swatch centre (default: where its rays\n"
+		"                   from two beads meet, else from the shading of the scan's white card,\n"
+		"                   else of the swatch; two beads in view take precedence over it)\n"
 		"  -q, --quiet      print nothing on success\n");
 }
 
@@ -89,6 +91,15 @@ int cmd_calibrate(int argc, char **argv)
 			       json_number_value(json_array_get(d, 2)), json_number_value(json_array_get(h, 0)),
 			       json_number_value(json_array_get(h, 1)));
 		}
+		json_t *b2 = json_object_get(j, "bead_2");
+		if (b2) {
+			json_t *c2 = json_object_get(b2, "center");
+			printf("second bead (%.2f, %.2f) r %.2f: each lamp where its rays from the two beads meet\n",
+			       json_number_value(json_array_get(c2, 0)), json_number_value(json_array_get(c2, 1)),
+			       json_number_value(json_object_get(b2, "radius")));
+		}
+		if (json_object_get(j, "beads_note"))
+			printf("beads: %s\n", json_string_value(json_object_get(j, "beads_note")));
 		const char *model = json_string_value(json_object_get(j, "model"));
 		if (model && !strcmp(model, "point")) {
 			printf("point lights (positions from %s, powers from %s), mm in the camera frame:\n",

@@ -5,8 +5,8 @@
 # tests/scenes/bounds.json (bounds swatch meets today, so an accuracy regression fails here;
 # `make accuracy` holds the physical bounds). docs/ACCURACY.md.
 #
-# The scenes: plain-plaid, twill-stripe, burlap-holes, white-card, jersey-knit and plain-plaid's JPEG
-# variant (ACCURACY_CI_SCENES overrides the list). Then the same measure on plain-plaid with
+# The scenes: plain-plaid, twill-stripe, burlap-holes, white-card, jersey-knit, two-beads (the lamps
+# where the rays from two beads meet) and plain-plaid's JPEG variant (ACCURACY_CI_SCENES overrides the list). Then the same measure on plain-plaid with
 # light 2's frame replaced by light 4's must fail: the bounds catch a regression; a malformed
 # bound must be named (exit 2).
 set -u
@@ -24,7 +24,7 @@ SCENES=$SWATCH_SRC/tests/scenes
 fail=0
 
 "$PY" "$ACC" --swatch "$SWATCH_BUILD/swatch" --scenes "$SCENES" --set ci \
-	--only "${ACCURACY_CI_SCENES:-plain-plaid,twill-stripe,burlap-holes,white-card,jersey-knit,plain-plaid.jpeg}" \
+	--only "${ACCURACY_CI_SCENES:-plain-plaid,twill-stripe,burlap-holes,white-card,jersey-knit,two-beads,plain-plaid.jpeg}" \
 	--work "$T/run" >"$T/table" 2>&1
 rc=$?
 cat "$T/table"
