@@ -91,7 +91,8 @@ int calib_find_second_bead(const struct ps_frames *f, const float *mask, struct 
 int calib_near_bead(const struct calib *c, double x, double y);
 
 /* With c's sphere set: each light's highlight and direction. focal_px 0 means orthographic.
- * A light with no highlight or with two is an error naming it. */
+ * A light with no highlight or with two is an error naming it; with a second bead known
+ * (c->radius2 > 0), a spot where this bead mirrors it does not count as a second highlight. */
 int calib_lights(const struct ps_frames *f, double focal_px, struct calib *c, struct sw_err *err);
 /* The light direction for a highlight at (u, v) on sphere c (perspective when c->perspective). */
 void calib_reflect(const struct calib *c, double u, double v, double dir[3]);
