@@ -352,31 +352,77 @@ double tile_detail(const struct img *im, int x0, int y0, int w, int h)
 	return detail(im, NULL, x0, y0, w, h, -FLT_MAX, FLT_MAX, 0);
 }
 
-/* mask eroded by margin pixels (a square): 1 where every pixel within margin is inside. */
-static void erode_mask(const struct img *mask, int margin, float *out)
+/* The mask eroded by margin px (a square of side 2 margin + 1; the frame's border counts as
+ * outside), in O(w h) whatever the margin: a row pass with a running count of the outside
+ * pixels in the window, then a column pass sliding the same count down each band of rows. */
+struct erode_job {
+	const float *m;
+	float *row, *out;
+	int w, h, margin;
+};
+
+#define ERODE_ROWS 64
+
+static void erode_rows(void *ctx, int block, int worker)
 {
-	const int w = mask->w, h = mask->h;
-	const float *m = mask->data;
-	float *row = sw_xmalloc((size_t)w * h * sizeof *row);
-	for (int y = 0; y < h; y++)
+	(void)worker;
+	const struct erode_job *j = ctx;
+	const int w = j->w, r = j->margin;
+	int y1 = (block + 1) * ERODE_ROWS < j->h ? (block + 1) * ERODE_ROWS : j->h;
+	for (int y = block * ERODE_ROWS; y < y1; y++) {
+		const float *m = j->m + (size_t)y * w;
+		float *o = j->row + (size_t)y * w;
+		int outside = 0; /* outside pixels in [x - r, x + r] within the row */
+		for (int x = 0; x < r && x < w; x++)
+			outside += !(m[x] > 0.5f);
 		for (int x = 0; x < w; x++) {
-			float v = 1;
-			for (int d = -margin; d <= margin && v > 0; d++) {
-				int xx = x + d;
-				v = xx < 0 || xx >= w || !(m[(size_t)y * w + xx] > 0.5f) ? 0 : v;
-			}
-			row[(size_t)y * w + x] = v;
+			if (x + r < w)
+				outside += !(m[x + r] > 0.5f);
+			if (x - r - 1 >= 0)
+				outside -= !(m[x - r - 1] > 0.5f);
+			o[x] = x - r >= 0 && x + r < w && outside == 0 ? 1.0f : 0.0f;
 		}
-	for (int y = 0; y < h; y++)
-		for (int x = 0; x < w; x++) {
-			float v = 1;
-			for (int d = -margin; d <= margin && v > 0; d++) {
-				int yy = y + d;
-				v = yy < 0 || yy >= h || !(row[(size_t)yy * w + x] > 0.5f) ? 0 : v;
-			}
-			out[(size_t)y * w + x] = v;
-		}
-	free(row);
+	}
+}
+
+static void erode_cols(void *ctx, int block, int worker)
+{
+	(void)worker;
+	const struct erode_job *j = ctx;
+	const int w = j->w, h = j->h, r = j->margin;
+	int y0 = block * ERODE_ROWS, y1 = y0 + ERODE_ROWS < h ? y0 + ERODE_ROWS : h;
+	int *outside = sw_xcalloc((size_t)w, sizeof *outside); /* per column, rows [y - r, y + r] */
+	for (int yy = y0 - r - 1; yy < y0 + r; yy++) /* the window of row y0 - 1 */
+		if (yy >= 0 && yy < h)
+			for (int x = 0; x < w; x++)
+				outside[x] += !(j->row[(size_t)yy * w + x] > 0.5f);
+	for (int y = y0; y < y1; y++) {
+		if (y + r < h)
+			for (int x = 0; x < w; x++)
+				outside[x] += !(j->row[(size_t)(y + r) * w + x] > 0.5f);
+		if (y - r - 1 >= 0)
+			for (int x = 0; x < w; x++)
+				outside[x] -= !(j->row[(size_t)(y - r - 1) * w + x] > 0.5f);
+		float *o = j->out + (size_t)y * w;
+		const int rows_in = y - r >= 0 && y + r < h;
+		for (int x = 0; x < w; x++)
+			o[x] = rows_in && outside[x] == 0 ? 1.0f : 0.0f;
+	}
+	free(outside);
+}
+
+/* Returns 0, or -1 when out of memory. */
+static int erode_mask(const struct img *mask, int margin, float *out, int threads)
+{
+	struct erode_job j = { mask->data, par_alloc_big((size_t)mask->w * mask->h * sizeof(float)), out, mask->w,
+			       mask->h, margin };
+	if (!j.row)
+		return -1;
+	int blocks = (mask->h + ERODE_ROWS - 1) / ERODE_ROWS;
+	par_for(threads, blocks, &j, erode_rows);
+	par_for(threads, blocks, &j, erode_cols);
+	free(j.row);
+	return 0;
 }
 
 double tile_detail_clamped(const struct img *im, const struct img *mask, int margin, float lo, float hi, int threads)
@@ -386,9 +432,12 @@ double tile_detail_clamped(const struct img *im, const struct img *mask, int mar
 	if (margin <= 0)
 		return detail(im, mask, 0, 0, im->w, im->h, lo, hi, threads);
 	struct img in;
-	if (img_alloc(&in, im->w, im->h, 1, IMG_F32, NULL))
+	if (par_img_alloc(&in, im->w, im->h, 1, NULL))
 		return detail(im, mask, 0, 0, im->w, im->h, lo, hi, threads);
-	erode_mask(mask, margin, in.data);
+	if (erode_mask(mask, margin, in.data, threads)) {
+		img_free(&in);
+		return detail(im, mask, 0, 0, im->w, im->h, lo, hi, threads);
+	}
 	double d = detail(im, &in, 0, 0, im->w, im->h, lo, hi, threads);
 	img_free(&in);
 	return d;

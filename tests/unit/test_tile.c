@@ -7,6 +7,7 @@
  * of the source's. The detail score (eight pixels at a time, interleaved or in planes) must
  * match a plain double-precision sum within 1e-5 (relative: its square roots are Newton steps
  * from a bit estimate) for every channel count, odd widths, rectangles, masks and threads. */
+#include <float.h>
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -551,6 +552,65 @@ static void clamp01(struct img *im)
 		d[i] = d[i] < 0 ? 0 : d[i] > 1 ? 1 : d[i];
 }
 
+/* The mask eroded the plain way: a pixel stays when every pixel within margin along x, then
+ * along y, is inside (> 0.5) and inside the frame. */
+static void erode_plain(const struct img *mask, int margin, struct img *out)
+{
+	const int w = mask->w, h = mask->h;
+	const float *m = mask->data;
+	float *row = calloc((size_t)w * h, sizeof *row), *o = out->data;
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++) {
+			int ok = 1;
+			for (int d = -margin; d <= margin; d++)
+				ok &= x + d >= 0 && x + d < w && m[(size_t)y * w + x + d] > 0.5f;
+			row[(size_t)y * w + x] = (float)ok;
+		}
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++) {
+			int ok = 1;
+			for (int d = -margin; d <= margin; d++)
+				ok &= y + d >= 0 && y + d < h && row[(size_t)(y + d) * w + x] > 0.5f;
+			o[(size_t)y * w + x] = (float)ok;
+		}
+	free(row);
+}
+
+/* tile_detail_clamped with a margin (the source's detail inside the swatch, off its edge):
+ * the same as over the mask eroded the plain way, at every margin and thread count, across
+ * the erosion's bands of 64 rows. */
+static void test_detail_eroded(void **state)
+{
+	(void)state;
+	unsigned seed = 11;
+	struct img im, mask, er;
+	const int w = 203, h = 150;
+	assert_int_equal(img_alloc(&im, w, h, 3, IMG_F32, NULL), 0);
+	assert_int_equal(img_alloc(&mask, w, h, 1, IMG_F32, NULL), 0);
+	assert_int_equal(img_alloc(&er, w, h, 1, IMG_F32, NULL), 0);
+	fill_random(&im, &seed);
+	float *m = mask.data;
+	for (int y = 0; y < h; y++) /* a disc and a bar: inside, with holes at random */
+		for (int x = 0; x < w; x++) {
+			seed = seed * 1664525u + 1013904223u;
+			int in = hypot(x - 80, y - 70) < 60 || (y > 20 && y < 60 && x > 120 && x < 200);
+			m[(size_t)y * w + x] = in && (seed >> 24) > 2 ? 1.0f : 0.0f;
+		}
+	const int margins[] = { 1, 3, 8, 40, 120 };
+	for (size_t k = 0; k < sizeof margins / sizeof margins[0]; k++) {
+		erode_plain(&mask, margins[k], &er);
+		double r = ref_detail(&im, &er, 0, 0, w, h);
+		for (int t = 1; t <= 3; t += 2) {
+			double a = tile_detail_clamped(&im, &mask, margins[k], -FLT_MAX, FLT_MAX, t);
+			if (!(fabs(a - r) <= 1e-5 * fabs(r) + 1e-12))
+				fail_msg("margin %d, %d threads: %g, eroded the plain way %g", margins[k], t, a, r);
+		}
+	}
+	img_free(&im);
+	img_free(&mask);
+	img_free(&er);
+}
+
 static void test_detail_reference(void **state)
 {
 	(void)state;
@@ -625,6 +685,7 @@ int main(void)
 		cmocka_unit_test(test_plaid_plain_14),
 		cmocka_unit_test(test_plaid_twill),
 		cmocka_unit_test(test_halved_window_stripes),
+		cmocka_unit_test(test_detail_eroded),
 		cmocka_unit_test(test_stripe_twill),
 		cmocka_unit_test(test_stripes_knit),
 		cmocka_unit_test(test_check),
