@@ -765,16 +765,19 @@ static void test_material_folder_load(void **state)
 		assert_true(fabsf(o[4 + c] * 2 - 1 - img_f32(&n, 10, 20)[c]) < 5e-4f);
 	}
 	render_material_free(&m);
-	/* PNG only: sRGB albedo and (n + 1) / 2 normals decode to the same maps */
+	/* PNG only: sRGB albedo and (n + 1) / 2 normals decode to the same maps, within the PNGs'
+	 * precision (docs/MAPS.md): a step of their 12 significant bits, so the normal within
+	 * 2 / 4095 and the linear albedo within the sRGB curve's steepest slope (2.28) of that */
 	snprintf(path, sizeof path, "%s/tile/albedo.exr", dir);
 	assert_int_equal(unlink(path), 0);
 	snprintf(path, sizeof path, "%s/tile/normal.exr", dir);
 	assert_int_equal(unlink(path), 0);
 	must(render_material_load(dir, &m, &err), &err);
 	rtex_sample(&m.tex, 10.5f / 48, 1 - 20.5f / 48, 0, o);
+	const float step = 1.0f / ((1 << EXPORT_PNG_BITS) - 1);
 	for (int c = 0; c < 3; c++) {
-		assert_true(fabsf(o[c] - img_f32(&a, 10, 20)[c]) < 2e-4f);
-		assert_true(fabsf(o[4 + c] * 2 - 1 - img_f32(&n, 10, 20)[c]) < 2e-4f);
+		assert_true(fabsf(o[c] - img_f32(&a, 10, 20)[c]) < 2.28f * step + 1e-5f);
+		assert_true(fabsf(o[4 + c] * 2 - 1 - img_f32(&n, 10, 20)[c]) < 2 * step + 1e-5f);
 	}
 	render_material_free(&m);
 	/* no tile/: the full-frame maps at mm_per_px */
