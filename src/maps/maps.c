@@ -21,11 +21,12 @@ void material_free(struct material *m)
 }
 
 /* Each map's files: PNG depth, encoding and filter, EXR sample type. Precision (docs/MAPS.md):
- * a PNG code is within half a step of the value, an EXR half within 2^-11 of it relatively.
- * The PNGs go through our deflate coder (literals and runs, mapio.h); the filters are
+ * a 16-bit PNG holds export.png_bits significant bits (readers ignoring sBIT within a step of
+ * them), an 8-bit one is within half a code, an EXR half within 2^-11 relatively. The PNGs go
+ * through our deflate coder (literals and runs, mapio.h); the filters are
  * bench/solve_export_bench.c's pick: on 16-bit maps with noise Paeth leaves the fewest bits
- * (a 24 MP solve's normals 86% of raw, albedo 77%, against 91% and 83% with Up), on the
- * 8-bit confidence no filter (about 1/4). */
+ * (at 12 bits the bench's normals 63% of raw, albedo 54%, against 66% with Up for the albedo),
+ * on the 8-bit confidence no filter (about 1/4). */
 static const struct map_spec {
 	const char *name;
 	int png_bits;
