@@ -48,13 +48,6 @@ static inline float srgb_fast(float v)
 	return srgb_tab[i] + (srgb_tab[i + 1] - srgb_tab[i]) * f;
 }
 
-static inline uint16_t to_code(float v)
-{
-	v = v > 0.0f ? v : 0.0f; /* NaN reads as 0 */
-	v = v < 1.0f ? v : 1.0f;
-	return (uint16_t)(int)(v * 65535.0f + 0.5f);
-}
-
 /* ---- files --------------------------------------------------------------------------------- */
 
 struct out {
@@ -114,16 +107,78 @@ static void le32(unsigned char *p, uint32_t v)
 
 /* ---- PNG ----------------------------------------------------------------------------------- */
 
+static inline uint16_t fill_code(int v, int up, int vmax, int mid, int ones)
+{
+	return (uint16_t)(v << up | (v == 0 ? 0 : v == vmax ? ones : mid));
+}
+
+/* Row y of im as codes of o->bits bits in o's encoding (both PNG writers). One straight loop
+ * per encoding. */
+PAR_CLONES PAR_VECTORISE
+static void png_codes(const struct img *im, const struct mapio_png *o, int y, uint16_t *restrict q)
+{
+	const int c = im->c;
+	const size_t n = (size_t)im->w * (size_t)c;
+	const float *restrict s = (const float *)im->data + (size_t)y * n;
+	const float lo = o->lo, scale = o->scale;
+	/* sig significant bits (PNG's sBIT): code v in the high bits, the low 16 - sig bits a
+	 * constant half of their range (all 0 at v = 0, all 1 at the top code), so that readers
+	 * ignoring sBIT get within a step of the value, 0 and 1 exactly, and the filtered low
+	 * bytes keep nothing but v's own low bits (replicating v's top bits there would add
+	 * noise to them wherever neighbours straddle a 256-code boundary) */
+	const int sig = o->bits == 16 && o->sig ? o->sig : o->bits;
+	const int vmax = (1 << sig) - 1, up = o->bits - sig;
+	const float top = (float)vmax;
+	const int mid = up ? 1 << (up - 1) : 0, ones = (1 << up) - 1;
+#define CODE(v) fill_code((int)((v) * top + 0.5f), up, vmax, mid, ones)
+#define CLAMP(v) ((v) > 0.0f ? ((v) < 1.0f ? (v) : 1.0f) : 0.0f) /* NaN reads as 0 */
+	switch (o->enc) {
+	case MAPIO_SRGB:
+		if (c == 4) {
+			for (size_t i = 0; i < n; i += 4) {
+				for (int k = 0; k < 3; k++) {
+					float v = srgb_fast(s[i + (size_t)k]);
+					q[i + (size_t)k] = CODE(CLAMP(v));
+				}
+				q[i + 3] = CODE(CLAMP(s[i + 3]));
+			}
+		} else {
+			for (size_t i = 0; i < n; i++) {
+				float v = srgb_fast(s[i]);
+				q[i] = CODE(CLAMP(v));
+			}
+		}
+		break;
+	case MAPIO_SIGNED:
+		for (size_t i = 0; i < n; i++) {
+			float v = (s[i] + 1.0f) * 0.5f;
+			q[i] = CODE(CLAMP(v));
+		}
+		break;
+	case MAPIO_RANGE:
+		for (size_t i = 0; i < n; i++) {
+			float v = (s[i] - lo) * scale;
+			q[i] = CODE(CLAMP(v));
+		}
+		break;
+	case MAPIO_PLAIN:
+		for (size_t i = 0; i < n; i++)
+			q[i] = CODE(CLAMP(s[i]));
+		break;
+	}
+#undef CODE
+#undef CLAMP
+}
+
 struct png_job {
 	const char *path;
 	const struct img *im;
-	enum mapio_enc enc;
-	float lo, scale;
+	struct mapio_png opt; /* the encoding (16 bits, every one significant) */
 	int fd, rows_per_band;
 	size_t rowbytes;
 	off_t *at;          /* [bands] file offset of band b's IDAT chunk */
 	size_t *raw;        /* [bands] raw (filtered) bytes of band b */
-	uLong *adler;       /* [bands] Adler-32 of band b's raw bytes */
+	uint32_t *adler;    /* [bands] Adler-32 of band b's raw bytes */
 	int last_band;
 };
 
@@ -133,34 +188,12 @@ static size_t band_data_bytes(size_t raw, int first)
 	return raw + 5 * blocks + (first ? 2 : 0);
 }
 
-/* One row: filter byte 0, then big-endian codes. Each encoding is its own straight loop (the
- * sRGB one reads a table); the byte swap is a loop of its own the compiler vectorises. */
-static void png_row(const struct png_job *j, int y, unsigned char *row, uint16_t *codes)
+/* One row: filter byte 0, then big-endian codes; the byte swap is a loop of its own the
+ * compiler vectorises. */
+static void png_row(const struct png_job *j, int y, unsigned char *row, uint16_t *restrict q)
 {
-	const struct img *im = j->im;
-	const int c = im->c;
-	const size_t n = (size_t)im->w * (size_t)c;
-	const float *restrict s = (const float *)im->data + (size_t)y * n;
-	uint16_t *restrict q = codes;
-	const float lo = j->lo, scale = j->scale;
-	switch (j->enc) {
-	case MAPIO_SRGB:
-		for (size_t i = 0; i < n; i++)
-			q[i] = to_code((c == 4 && i % 4 == 3) ? s[i] : srgb_fast(s[i]));
-		break;
-	case MAPIO_SIGNED:
-		for (size_t i = 0; i < n; i++)
-			q[i] = to_code((s[i] + 1.0f) * 0.5f);
-		break;
-	case MAPIO_RANGE:
-		for (size_t i = 0; i < n; i++)
-			q[i] = to_code((s[i] - lo) * scale);
-		break;
-	case MAPIO_PLAIN:
-		for (size_t i = 0; i < n; i++)
-			q[i] = to_code(s[i]);
-		break;
-	}
+	const size_t n = (size_t)j->im->w * (size_t)j->im->c;
+	png_codes(j->im, &j->opt, y, q);
 	row[0] = 0; /* filter: none */
 	unsigned char *restrict d = row + 1;
 	for (size_t i = 0; i < n; i++) {
@@ -221,7 +254,7 @@ static int png_band(void *ctx, int b, int worker, struct sw_err *err)
 	}
 	uLong crc = crc32(0L, buf + 4, (uInt)(data + 4));
 	be32(buf + 8 + data, (uint32_t)crc);
-	j->adler[b] = adler;
+	j->adler[b] = (uint32_t)adler;
 	int rc = sw_pwrite_all(j->fd, buf, data + 12, j->at[b]);
 	if (rc)
 		sw_err_errno(err, "writing %s", j->path);
@@ -240,6 +273,46 @@ static void chunk(unsigned char *p, const char *type, const unsigned char *data,
 	be32(p + 8 + len, (uint32_t)crc32(0L, p + 4, len + 4));
 }
 
+/* The bytes before the first IDAT: signature, IHDR, and an sBIT chunk when fewer than bits
+ * of them are significant (sig 0: all). */
+#define PNG_HEAD_MAX (8 + 25 + 12 + 4)
+static size_t png_head(unsigned char head[PNG_HEAD_MAX], const struct img *im, int bits, int sig)
+{
+	static const unsigned char magic[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
+	static const unsigned char color[5] = { 0, 0, 4, 2, 6 }; /* grey, -, grey+alpha, RGB, RGBA */
+	memcpy(head, magic, 8);
+	unsigned char ihdr[13];
+	be32(ihdr, (uint32_t)im->w);
+	be32(ihdr + 4, (uint32_t)im->h);
+	ihdr[8] = (unsigned char)bits;
+	ihdr[9] = color[im->c];
+	ihdr[10] = ihdr[11] = ihdr[12] = 0;
+	chunk(head + 8, "IHDR", ihdr, 13);
+	size_t n = 8 + 25;
+	if (sig && sig < bits) {
+		unsigned char sb[4] = { (unsigned char)sig, (unsigned char)sig, (unsigned char)sig, (unsigned char)sig };
+		chunk(head + n, "sBIT", sb, (uint32_t)im->c);
+		n += 12 + (size_t)im->c;
+	}
+	return n;
+}
+
+/* The last IDAT (the zlib stream's Adler-32, the bands' combined) and IEND at `at`. */
+static int png_tail(int fd, off_t at, const uint32_t *adler, const size_t *raw, int bands, const char *path,
+		    struct sw_err *err)
+{
+	uLong a = adler32(0L, Z_NULL, 0);
+	for (int b = 0; b < bands; b++)
+		a = adler32_combine(a, adler[b], (z_off_t)raw[b]);
+	unsigned char tail[16 + 12], ad[4];
+	be32(ad, (uint32_t)a);
+	chunk(tail, "IDAT", ad, 4);
+	chunk(tail + 16, "IEND", NULL, 0);
+	if (sw_pwrite_all(fd, tail, sizeof tail, at))
+		return sw_err_errno(err, "writing %s", path);
+	return 0;
+}
+
 int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc, float lo,
 		      float scale, int threads, struct sw_err *err)
 {
@@ -249,9 +322,10 @@ int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc
 	struct png_job j;
 	memset(&j, 0, sizeof j);
 	j.im = im;
-	j.enc = enc;
-	j.lo = lo;
-	j.scale = scale;
+	mapio_png_default(&j.opt);
+	j.opt.enc = enc;
+	j.opt.lo = lo;
+	j.opt.scale = scale;
 	j.rowbytes = 1 + (size_t)im->w * (size_t)im->c * 2;
 	j.rows_per_band = (int)(BAND_BYTES / j.rowbytes);
 	j.rows_per_band = j.rows_per_band < 1 ? 1 : j.rows_per_band;
@@ -260,7 +334,9 @@ int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc
 	j.at = sw_xcalloc((size_t)bands, sizeof *j.at);
 	j.raw = sw_xcalloc((size_t)bands, sizeof *j.raw);
 	j.adler = sw_xcalloc((size_t)bands, sizeof *j.adler);
-	off_t at = 8 + 25;
+	unsigned char head[PNG_HEAD_MAX];
+	const size_t nhead = png_head(head, im, 16, 0);
+	off_t at = (off_t)nhead;
 	for (int b = 0; b < bands; b++) {
 		int rows = b == bands - 1 ? im->h - b * j.rows_per_band : j.rows_per_band;
 		j.raw[b] = (size_t)rows * j.rowbytes;
@@ -273,34 +349,13 @@ int mapio_write_png16(const char *path, const struct img *im, enum mapio_enc enc
 		goto out_free;
 	j.fd = o.fd;
 	j.path = path;
-	unsigned char head[8 + 25];
-	static const unsigned char sig[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
-	static const unsigned char color[5] = { 0, 0, 4, 2, 6 }; /* grey, -, grey+alpha, RGB, RGBA */
-	memcpy(head, sig, 8);
-	unsigned char ihdr[13];
-	be32(ihdr, (uint32_t)im->w);
-	be32(ihdr + 4, (uint32_t)im->h);
-	ihdr[8] = 16;
-	ihdr[9] = color[im->c];
-	ihdr[10] = ihdr[11] = ihdr[12] = 0;
-	chunk(head + 8, "IHDR", ihdr, 13);
-	int ok = sw_pwrite_all(o.fd, head, sizeof head, 0) == 0;
+	int ok = sw_pwrite_all(o.fd, head, nhead, 0) == 0;
 	if (!ok)
 		sw_err_errno(err, "writing %s", path);
 	else
 		ok = par_for_err(threads, bands, &j, png_band, err) == 0;
-	if (ok) {
-		uLong a = adler32(0L, Z_NULL, 0);
-		for (int b = 0; b < bands; b++)
-			a = adler32_combine(a, j.adler[b], (z_off_t)j.raw[b]);
-		unsigned char tail[16 + 12], ad[4];
-		be32(ad, (uint32_t)a);
-		chunk(tail, "IDAT", ad, 4);
-		chunk(tail + 16, "IEND", NULL, 0);
-		ok = sw_pwrite_all(o.fd, tail, sizeof tail, at) == 0;
-		if (!ok)
-			sw_err_errno(err, "writing %s", path);
-	}
+	if (ok)
+		ok = png_tail(o.fd, at, j.adler, j.raw, bands, path, err) == 0;
 	rc = out_close(&o, ok, err);
 out_free:
 	free(j.at);
@@ -343,68 +398,6 @@ struct zpng_job {
 	struct sw_err first;    /* what the first band to fail said: the bands after it say the same */
 	off_t at;               /* where the next band's chunk goes */
 };
-
-static inline uint16_t fill_code(int v, int up, int vmax, int mid, int ones)
-{
-	return (uint16_t)(v << up | (v == 0 ? 0 : v == vmax ? ones : mid));
-}
-
-/* One row's samples as codes of opt->bits bits. One straight loop per encoding. */
-PAR_CLONES PAR_VECTORISE
-static void zpng_codes(const struct zpng_job *j, int y, uint16_t *restrict q)
-{
-	const int c = j->im->c;
-	const size_t n = (size_t)j->im->w * (size_t)c;
-	const float *restrict s = (const float *)j->im->data + (size_t)y * n;
-	const float lo = j->opt.lo, scale = j->opt.scale;
-	/* sig significant bits (PNG's sBIT): code v in the high bits, the low 16 - sig bits a
-	 * constant half of their range (all 0 at v = 0, all 1 at the top code), so that readers
-	 * ignoring sBIT get within a step of the value, 0 and 1 exactly, and the filtered low
-	 * bytes keep nothing but v's own low bits (replicating v's top bits there would add
-	 * noise to them wherever neighbours straddle a 256-code boundary) */
-	const int sig = j->opt.bits == 16 && j->opt.sig ? j->opt.sig : j->opt.bits;
-	const int vmax = (1 << sig) - 1, up = j->opt.bits - sig;
-	const float top = (float)vmax;
-	const int mid = up ? 1 << (up - 1) : 0, ones = (1 << up) - 1;
-#define CODE(v) fill_code((int)((v) * top + 0.5f), up, vmax, mid, ones)
-#define CLAMP(v) ((v) > 0.0f ? ((v) < 1.0f ? (v) : 1.0f) : 0.0f) /* NaN reads as 0 */
-	switch (j->opt.enc) {
-	case MAPIO_SRGB:
-		if (c == 4) {
-			for (size_t i = 0; i < n; i += 4) {
-				for (int k = 0; k < 3; k++) {
-					float v = srgb_fast(s[i + (size_t)k]);
-					q[i + (size_t)k] = CODE(CLAMP(v));
-				}
-				q[i + 3] = CODE(CLAMP(s[i + 3]));
-			}
-		} else {
-			for (size_t i = 0; i < n; i++) {
-				float v = srgb_fast(s[i]);
-				q[i] = CODE(CLAMP(v));
-			}
-		}
-		break;
-	case MAPIO_SIGNED:
-		for (size_t i = 0; i < n; i++) {
-			float v = (s[i] + 1.0f) * 0.5f;
-			q[i] = CODE(CLAMP(v));
-		}
-		break;
-	case MAPIO_RANGE:
-		for (size_t i = 0; i < n; i++) {
-			float v = (s[i] - lo) * scale;
-			q[i] = CODE(CLAMP(v));
-		}
-		break;
-	case MAPIO_PLAIN:
-		for (size_t i = 0; i < n; i++)
-			q[i] = CODE(CLAMP(s[i]));
-		break;
-	}
-#undef CODE
-#undef CLAMP
-}
 
 /* PNG's Paeth predictor of a byte from the one to its left (a), above (b) and above left (c). */
 static inline int paeth(int a, int b, int c)
@@ -580,9 +573,9 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 	uint16_t *cur = s->codes[0], *above = s->codes[1];
 	const int up = j->opt.filter == MAPIO_FILTER_UP || j->opt.filter == MAPIO_FILTER_PAETH;
 	if (up && y0 > 0)
-		zpng_codes(j, y0 - 1, above);
+		png_codes(j->im, &j->opt, y0 - 1, above);
 	for (int y = y0; y < y1; y++) {
-		zpng_codes(j, y, cur);
+		png_codes(j->im, &j->opt, y, cur);
 		zpng_filter(j, cur, y > 0 ? above : NULL, s->band + (size_t)(y - y0) * j->rowbytes);
 		uint16_t *t = above;
 		above = cur;
@@ -691,43 +684,16 @@ int mapio_write_png(const char *path, const struct img *im, const struct mapio_p
 	if (out_open(&o, path, err))
 		goto out_free;
 	j.fd = o.fd;
-	const int sbit = opt->sig && opt->sig < opt->bits;
-	unsigned char head[8 + 25 + 12 + 4];
-	static const unsigned char sig[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
-	static const unsigned char color[5] = { 0, 0, 4, 2, 6 }; /* grey, -, grey+alpha, RGB, RGBA */
-	memcpy(head, sig, 8);
-	unsigned char ihdr[13];
-	be32(ihdr, (uint32_t)im->w);
-	be32(ihdr + 4, (uint32_t)im->h);
-	ihdr[8] = (unsigned char)opt->bits;
-	ihdr[9] = color[im->c];
-	ihdr[10] = ihdr[11] = ihdr[12] = 0;
-	chunk(head + 8, "IHDR", ihdr, 13);
-	size_t nhead = 8 + 25;
-	if (sbit) { /* the significant bits of each channel */
-		unsigned char sb[4] = { (unsigned char)opt->sig, (unsigned char)opt->sig, (unsigned char)opt->sig,
-					(unsigned char)opt->sig };
-		chunk(head + nhead, "sBIT", sb, (uint32_t)im->c);
-		nhead += 12 + (size_t)im->c;
-	}
+	unsigned char head[PNG_HEAD_MAX];
+	size_t nhead = png_head(head, im, opt->bits, opt->sig);
 	j.at = (off_t)nhead;
 	int ok = sw_pwrite_all(o.fd, head, nhead, 0) == 0;
 	if (!ok)
 		sw_err_errno(err, "writing %s", path);
 	else
 		ok = par_for_err(workers, j.bands, &j, zpng_band, err) == 0;
-	if (ok) {
-		uLong a = adler32(0L, Z_NULL, 0);
-		for (int b = 0; b < j.bands; b++)
-			a = adler32_combine(a, j.adler[b], (z_off_t)j.raw[b]);
-		unsigned char tail[16 + 12], ad[4];
-		be32(ad, (uint32_t)a);
-		chunk(tail, "IDAT", ad, 4);
-		chunk(tail + 16, "IEND", NULL, 0);
-		ok = sw_pwrite_all(o.fd, tail, sizeof tail, j.at) == 0;
-		if (!ok)
-			sw_err_errno(err, "writing %s", path);
-	}
+	if (ok)
+		ok = png_tail(o.fd, j.at, j.adler, j.raw, j.bands, path, err) == 0;
 	rc = out_close(&o, ok, err);
 out_free:
 	for (int w = 0; w < workers; w++) {
