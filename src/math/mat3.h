@@ -1,8 +1,14 @@
-/* mat3.h: the 3x3 inverse of photometric stereo's normal equations (A^T A over a subset of
- * the lights), shared by the solve's subsets (solve/photometric.c) and the highlight test's
- * refits (solve/highlight.c). */
+/* mat3.h: 3-vectors and the 3x3 inverse of photometric stereo's normal equations (A^T A over
+ * a subset of the lights), shared by the solve's subsets (solve/photometric.c), the highlight
+ * test's refits (solve/highlight.c) and the light geometry (solve/calib.c, nearlight.c,
+ * semical.c, twobead.c). */
 #ifndef SW_MAT3_H
 #define SW_MAT3_H
+
+static inline double vec3_dot(const double a[3], const double b[3])
+{
+	return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 
 /* inv = M^-1 for M a sum of outer products of light directions. Returns 0, inv untouched,
  * when the lights do not determine a normal: det / (trace/3)^3 is 1 for an isotropic set and

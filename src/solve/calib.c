@@ -1,6 +1,7 @@
 /* calib.c: the chrome sphere: finding it, locating each light's highlight on it, turning the
  * highlight into a light direction (perspective or orthographic), and calib.json. */
 #include "solve/calib.h"
+#include "math/mat3.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -18,11 +19,6 @@ static void normalize3(double v[3])
 	if (l > 0)
 		for (int i = 0; i < 3; i++)
 			v[i] /= l;
-}
-
-static double dot3(const double a[3], const double b[3])
-{
-	return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
 /* The viewing ray (toward the scene) through pixel (u, v); principal point at the centre. */
@@ -57,7 +53,7 @@ static void sphere_centre(const struct calib *c, double C[3])
 	for (int i = 0; i < 3; i++)
 		axis[i] = a[i] + b[i];
 	normalize3(axis);
-	double half = 0.5 * acos(fmax(-1.0, fmin(1.0, dot3(a, b))));
+	double half = 0.5 * acos(fmax(-1.0, fmin(1.0, vec3_dot(a, b))));
 	double dist = 1.0 / sin(half);
 	for (int i = 0; i < 3; i++)
 		C[i] = axis[i] * dist;
@@ -70,7 +66,7 @@ static void sphere_hit(const struct calib *c, double u, double v, double P[3], d
 	double C[3], d[3];
 	sphere_centre(c, C);
 	pixel_ray(c, u, v, d);
-	double dc = dot3(d, C), disc = dc * dc - (dot3(C, C) - 1.0);
+	double dc = vec3_dot(d, C), disc = dc * dc - (vec3_dot(C, C) - 1.0);
 	double t = disc > 0 ? dc - sqrt(disc) : dc; /* a ray past the limb: the tangent point */
 	for (int i = 0; i < 3; i++) {
 		P[i] = t * d[i];
@@ -82,7 +78,7 @@ static void sphere_hit(const struct calib *c, double u, double v, double P[3], d
 
 static void reflect(const double N[3], const double V[3], double L[3])
 {
-	double nv = dot3(N, V);
+	double nv = vec3_dot(N, V);
 	for (int i = 0; i < 3; i++)
 		L[i] = 2.0 * nv * N[i] - V[i];
 	normalize3(L);
@@ -1033,7 +1029,7 @@ int calib_load(const char *path, struct calib *c, struct sw_err *err)
 			sw_err_set(err, "%s: lights[%d]: 'direction' must be [x, y, z]", path, i);
 			goto out;
 		}
-		double len = sqrt(dot3(L->dir, L->dir));
+		double len = sqrt(vec3_dot(L->dir, L->dir));
 		if (!(len > 1e-6) || !isfinite(len)) {
 			sw_err_set(err, "%s: lights[%d]: 'direction' has zero length", path, i);
 			goto out;

@@ -17,14 +17,9 @@
  * weave's cells tilt 0.2 to 1 degree (3 with a sheen lobe), a 2.5 mm fold's 7. */
 #define NL_TILT_DEG 4.5
 
-static double dot3(const double a[3], const double b[3])
-{
-	return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
 static double norm3(const double a[3])
 {
-	return sqrt(dot3(a, a));
+	return sqrt(vec3_dot(a, a));
 }
 
 int nl_geom_init(struct nl_geom *g, int w, int h, double focal_px, double mm_per_px, const float *mask,
@@ -178,7 +173,7 @@ struct fit {
 	double *b;       /* [cell] */
 };
 
-static void lamp_at(const struct calib *c, int k, double t, double P[3])
+void nl_lamp_at(const struct calib *c, int k, double t, double P[3])
 {
 	for (int i = 0; i < 3; i++)
 		P[i] = c->lights[k].ray_origin[i] + t * c->lights[k].ray_dir[i];
@@ -193,10 +188,10 @@ static double fit_eval(struct fit *F, const double *t, double *a, double *e)
 	int n = cl->n, nl = cl->nl;
 	for (int k = 0; k < nl; k++) {
 		double P[3];
-		lamp_at(F->c, k, t[k], P);
+		nl_lamp_at(F->c, k, t[k], P);
 		for (int p = 0; p < n; p++) {
 			double v[3] = { P[0] - cl->X[p][0], P[1] - cl->X[p][1], P[2] - cl->X[p][2] };
-			double d2 = dot3(v, v), vz = v[2] > 1e-9 ? v[2] : 1e-9;
+			double d2 = vec3_dot(v, v), vz = v[2] > 1e-9 ? v[2] : 1e-9;
 			F->r[(size_t)k * n + p] = cl->lum[(size_t)k * n + p] - (log(vz) - 1.5 * log(d2));
 		}
 	}
@@ -238,7 +233,7 @@ static double t_at_distance(const struct calib *c, const struct nl_geom *g, int 
 {
 	const struct calib_light *L = &c->lights[k];
 	double o[3] = { L->ray_origin[0] - g->ref[0], L->ray_origin[1] - g->ref[1], L->ray_origin[2] - g->ref[2] };
-	double b = dot3(o, L->ray_dir), q = dot3(o, o) - D * D, disc = b * b - q;
+	double b = vec3_dot(o, L->ray_dir), q = vec3_dot(o, o) - D * D, disc = b * b - q;
 	if (disc < 0)
 		return -1;
 	double t = -b + sqrt(disc);
@@ -301,14 +296,14 @@ static double flat_tilt(struct fit *F, const double *t, const double *a)
 	int n = cl->n, nl = cl->nl;
 	double P[SCAN_MAX_LIGHTS][3], sum = 0, cnt = 0;
 	for (int k = 0; k < nl; k++)
-		lamp_at(F->c, k, t[k], P[k]);
+		nl_lamp_at(F->c, k, t[k], P[k]);
 	for (int p = 0; p < n; p++) {
 		if (!(cl->w[p] > 0))
 			continue;
 		double M[3][3] = { { 0 } }, Mi[3][3], r[3] = { 0, 0, 0 };
 		for (int k = 0; k < nl; k++) {
 			double v[3] = { P[k][0] - cl->X[p][0], P[k][1] - cl->X[p][1], P[k][2] - cl->X[p][2] };
-			double d2 = dot3(v, v), s = exp(a[k]) / (d2 * sqrt(d2)), z = exp(cl->lum[(size_t)k * n + p]);
+			double d2 = vec3_dot(v, v), s = exp(a[k]) / (d2 * sqrt(d2)), z = exp(cl->lum[(size_t)k * n + p]);
 			for (int i = 0; i < 3; i++) {
 				r[i] += s * v[i] * z;
 				for (int j = 0; j < 3; j++)
@@ -317,7 +312,7 @@ static double flat_tilt(struct fit *F, const double *t, const double *a)
 		}
 		if (!mat3_inverse(M, Mi))
 			continue;
-		double b[3] = { dot3(Mi[0], r), dot3(Mi[1], r), dot3(Mi[2], r) }, len = norm3(b);
+		double b[3] = { vec3_dot(Mi[0], r), vec3_dot(Mi[1], r), vec3_dot(Mi[2], r) }, len = norm3(b);
 		if (!(len > 0))
 			continue;
 		sum += acos(fmax(-1.0, fmin(1.0, b[2] / len))) * 180.0 / M_PI;
@@ -363,7 +358,7 @@ int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_fr
 			const struct calib_light *L = &c->lights[k];
 			double v[3] = { L->position[0] - L->ray_origin[0], L->position[1] - L->ray_origin[1],
 					L->position[2] - L->ray_origin[2] };
-			t[k] = dot3(v, L->ray_dir);
+			t[k] = vec3_dot(v, L->ray_dir);
 			sig[k] = L->position_sigma_mm;
 		}
 		fit_eval(&F, t, a, NULL);
@@ -467,7 +462,7 @@ int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_fr
 	double Em = 0;
 	for (int k = 0; k < nl; k++) {
 		struct calib_light *L = &c->lights[k];
-		lamp_at(c, k, t[k], L->position);
+		nl_lamp_at(c, k, t[k], L->position);
 		L->power = exp(a[k]);
 		L->position_sigma_mm = sig[k];
 		Em += L->power / nl;
@@ -655,7 +650,7 @@ int nl_card_residual(const struct calib *c, const struct nl_geom *g, const struc
 						nl_plane_point(g, x, y, X);
 						for (int q = 0; q < 3; q++)
 							P[q] = c->lights[k].position[q] - X[q];
-						double d2 = dot3(P, P), vz = P[2] > 1e-9 ? P[2] : 1e-9;
+						double d2 = vec3_dot(P, P), vz = P[2] > 1e-9 ? P[2] : 1e-9;
 						double lum = ps_lum(f, k, i);
 						if (lum > 0)
 							buf[cnt++] = lum * d2 * sqrt(d2) / vz;
@@ -723,7 +718,7 @@ int nl_card_residual(const struct calib *c, const struct nl_geom *g, const struc
 		double v[3];
 		for (int i = 0; i < 3; i++)
 			v[i] = c->lights[k].position[i] - g->ref[i];
-		irr[k] = E[k] / dot3(v, v);
+		irr[k] = E[k] / vec3_dot(v, v);
 		im += irr[k] / nl;
 	}
 	for (int k = 0; k < nl; k++)
@@ -766,7 +761,7 @@ static void apply_rows(void *ctx, int band, int worker)
 				if (ps_sample_sat(f, k, i))
 					continue;
 				double v[3] = { j->P[k][0] - X[0], j->P[k][1] - X[1], j->P[k][2] - X[2] };
-				double d2 = dot3(v, v);
+				double d2 = vec3_dot(v, v);
 				float gk = (float)(j->k_gain[k] * d2 * sqrt(d2));
 				if (j->resid)
 					gk /= j->resid[k][i] > 1e-3f ? j->resid[k][i] : 1e-3f;
@@ -790,7 +785,7 @@ void nl_apply(struct ps_frames *f, const struct calib *c, const struct nl_geom *
 	for (int k = 0; k < f->n; k++) {
 		memcpy(j.P[k], c->lights[k].position, sizeof j.P[k]);
 		double v[3] = { j.P[k][0] - g->ref[0], j.P[k][1] - g->ref[1], j.P[k][2] - g->ref[2] };
-		ebar += power[k] / dot3(v, v) / f->n;
+		ebar += power[k] / vec3_dot(v, v) / f->n;
 	}
 	for (int k = 0; k < f->n; k++)
 		j.k_gain[k] = ebar / (D * power[k]);
@@ -805,7 +800,7 @@ void nl_apply(struct ps_frames *f, const struct calib *c, const struct nl_geom *
 			nl_plane_point(g, x, y, X);
 			for (int k = 0; k < f->n; k++) {
 				double v[3] = { j.P[k][0] - X[0], j.P[k][1] - X[1], j.P[k][2] - X[2] };
-				double d2 = dot3(v, v), gk = j.k_gain[k] * d2 * sqrt(d2);
+				double d2 = vec3_dot(v, v), gk = j.k_gain[k] * d2 * sqrt(d2);
 				if (resid)
 					gk /= resid[k][i] > 1e-3f ? resid[k][i] : 1e-3f;
 				gmax = gk > gmax ? gk : gmax;
@@ -848,10 +843,10 @@ static void correct_rows(void *ctx, int band, int worker)
 			for (int q = 0; q < 3; q++)
 				d[q] = (X[q] - g->ref[q]) / j->D;
 			double n0[3] = { n[0], n[1], n[2] };
-			double den = 1.0 - dot3(d, j->u);
+			double den = 1.0 - vec3_dot(d, j->u);
 			if (!(fabs(den) > 1e-3))
 				continue;
-			double t = dot3(d, n0) / den, xv[3];
+			double t = vec3_dot(d, n0) / den, xv[3];
 			for (int q = 0; q < 3; q++)
 				xv[q] = n0[q] + j->u[q] * t;
 			double len = norm3(xv);

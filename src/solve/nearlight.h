@@ -87,5 +87,7 @@ void nl_correct(const struct nl_geom *g, const struct ps_lights *L, double D, st
 
 /* D: the lamps' mean distance from the centre. */
 double nl_mean_distance(const struct calib *c);
+/* Lamp k's place t mm along its ray from the bead (ray_origin + t ray_dir) into P. */
+void nl_lamp_at(const struct calib *c, int k, double t, double P[3]);
 
 #endif

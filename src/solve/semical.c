@@ -31,11 +31,6 @@ struct sc_ctx {
 	double t[SCAN_MAX_LIGHTS];
 };
 
-static double dot3(const double a[3], const double b[3])
-{
-	return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
 /* Cells of cs x cs pixels, at most SC_MAX_CELLS spread over the frame, each wholly usable. */
 static void cells_make(struct sc_cells *cl, const struct calib *c, const struct nl_geom *g, const struct ps_frames *f,
 		       const float *mask)
@@ -176,7 +171,7 @@ static int cell_lights(int nl, const double (*P)[3], const double *s2, const dou
 	*zz = 0;
 	for (int k = 0; k < nl; k++) {
 		double v[3] = { P[k][0] - X[0], P[k][1] - X[1], P[k][2] - X[2] };
-		double d2 = dot3(v, v), s = s2[k] / (d2 * sqrt(d2));
+		double d2 = vec3_dot(v, v), s = s2[k] / (d2 * sqrt(d2));
 		for (int i = 0; i < 3; i++)
 			L[k][i] = v[i] * s;
 		for (int i = 0; i < 3; i++)
@@ -188,19 +183,19 @@ static int cell_lights(int nl, const double (*P)[3], const double *s2, const dou
 }
 
 /* Q at the lamps' places t (along their rays): its two smallest eigenvalues (per cell), the
- * smallest's eigenvector d (sum 1 when it can be signed so), and each cell's residual
- * under d in cl.r. Returns ev0, or INFINITY when no cell counts. */
-static double q_eval(struct sc_ctx *S, const double *t, double *ev1, double *d)
+ * smallest's eigenvector d (sum 1 when it can be signed so), and with residuals each cell's
+ * residual under d in cl.r (what robust_cut reads; the searches need only ev0). Returns ev0,
+ * or INFINITY when no cell counts. */
+static double q_eval(struct sc_ctx *S, const double *t, double *ev1, double *d, int residuals)
 {
 	const struct calib *c = S->c;
 	struct sc_cells *cl = &S->cl;
 	int nl = cl->nl;
 	double P[SCAN_MAX_LIGHTS][3], s2[SCAN_MAX_LIGHTS];
 	for (int k = 0; k < nl; k++) {
-		for (int i = 0; i < 3; i++)
-			P[k][i] = c->lights[k].ray_origin[i] + t[k] * c->lights[k].ray_dir[i];
+		nl_lamp_at(c, k, t[k], P[k]);
 		double v[3] = { P[k][0] - S->g->ref[0], P[k][1] - S->g->ref[1], P[k][2] - S->g->ref[2] };
-		s2[k] = dot3(v, v);
+		s2[k] = vec3_dot(v, v);
 	}
 	double Q[SCAN_MAX_LIGHTS][SCAN_MAX_LIGHTS] = { { 0 } }, W = 0;
 	for (int p = 0; p < cl->n; p++) {
@@ -216,7 +211,7 @@ static double q_eval(struct sc_ctx *S, const double *t, double *ev1, double *d)
 				GL[k][i] = Gi[i][0] * L[k][0] + Gi[i][1] * L[k][1] + Gi[i][2] * L[k][2];
 		for (int a = 0; a < nl; a++)
 			for (int b = a; b < nl; b++) {
-				double r = (a == b) - dot3(L[a], GL[b]);
+				double r = (a == b) - vec3_dot(L[a], GL[b]);
 				double q = cl->w[p] * z[a] * z[b] * r / zz;
 				Q[a][b] += q;
 				if (b != a)
@@ -239,7 +234,7 @@ static double q_eval(struct sc_ctx *S, const double *t, double *ev1, double *d)
 	if (ev1)
 		*ev1 = ev[1];
 	/* each cell's residual under d: |(I - P_p) diag(z) d|^2 / |z|^2 */
-	for (int p = 0; p < cl->n; p++) {
+	for (int p = 0; residuals && p < cl->n; p++) {
 		const double *z = cl->z + (size_t)p * (size_t)nl;
 		double L[SCAN_MAX_LIGHTS][3], Gi[3][3], y[SCAN_MAX_LIGHTS], zz;
 		if (!cell_lights(nl, P, s2, cl->X[p], z, L, Gi, &zz)) {
@@ -253,10 +248,10 @@ static double q_eval(struct sc_ctx *S, const double *t, double *ev1, double *d)
 			for (int i = 0; i < 3; i++)
 				Ly[i] += L[k][i] * y[k];
 		for (int i = 0; i < 3; i++)
-			b[i] = dot3(Gi[i], Ly);
+			b[i] = vec3_dot(Gi[i], Ly);
 		double r = 0;
 		for (int k = 0; k < nl; k++) {
-			double e = y[k] - dot3(L[k], b);
+			double e = y[k] - vec3_dot(L[k], b);
 			r += e * e;
 		}
 		cl->r[p] = r / zz;
@@ -267,7 +262,7 @@ static double q_eval(struct sc_ctx *S, const double *t, double *ev1, double *d)
 static double q_at(struct sc_ctx *S, const double *t)
 {
 	double d[SCAN_MAX_LIGHTS];
-	return q_eval(S, t, NULL, d);
+	return q_eval(S, t, NULL, d, 0);
 }
 
 /* t for the search: base scaled by exp(x), every lamp (k < 0) or lamp k, kept in range. */
@@ -371,13 +366,13 @@ int sc_fit(struct calib *c, const struct nl_geom *g, const struct ps_frames *f, 
 		const struct calib_light *L = &c->lights[k];
 		double v[3] = { L->position[0] - L->ray_origin[0], L->position[1] - L->ray_origin[1],
 				L->position[2] - L->ray_origin[2] };
-		S.t[k] = fmax(SC_T_MIN, dot3(v, L->ray_dir));
+		S.t[k] = fmax(SC_T_MIN, vec3_dot(v, L->ray_dir));
 	}
 	double t0[SCAN_MAX_LIGHTS], d[SCAN_MAX_LIGHTS], ev1 = 0;
 	memcpy(t0, S.t, sizeof t0);
 	/* the robust pass at the start's places: glints, cast shadows, interreflection out */
 	for (int pass = 0; pass < 2; pass++) {
-		q_eval(&S, S.t, NULL, d);
+		q_eval(&S, S.t, NULL, d, 1);
 		robust_cut(&S.cl);
 	}
 	if (fit_distances) {
@@ -393,7 +388,7 @@ int sc_fit(struct calib *c, const struct nl_geom *g, const struct ps_frames *f, 
 				break;
 		}
 	}
-	double ev0 = q_eval(&S, S.t, &ev1, d);
+	double ev0 = q_eval(&S, S.t, &ev1, d, 0);
 	int used = 0;
 	for (int p = 0; p < S.cl.n; p++)
 		used += S.cl.w[p] > 0;
@@ -429,10 +424,9 @@ int sc_fit(struct calib *c, const struct nl_geom *g, const struct ps_frames *f, 
 		struct calib_light *L = &c->lights[k];
 		double moved = fabs(S.t[k] - t0[k]);
 		rep->moved_mm = fmax(rep->moved_mm, moved);
-		for (int i = 0; i < 3; i++)
-			L->position[i] = L->ray_origin[i] + S.t[k] * L->ray_dir[i];
+		nl_lamp_at(c, k, S.t[k], L->position);
 		double v[3] = { L->position[0] - g->ref[0], L->position[1] - g->ref[1], L->position[2] - g->ref[2] };
-		pw[k] = dot3(v, v) / d[k];
+		pw[k] = vec3_dot(v, v) / d[k];
 		pm += pw[k] / nl;
 	}
 	for (int k = 0; k < nl; k++) {

@@ -1,14 +1,10 @@
 /* twobead.c: see twobead.h. */
 #include "solve/twobead.h"
+#include "math/mat3.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
-
-static double dot3(const double a[3], const double b[3])
-{
-	return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
 
 int tb_meet(const double o1[3], const double d1[3], const double o2[3], const double d2[3], struct tb_meet *m,
 	    char *why, size_t whysz)
@@ -18,7 +14,7 @@ int tb_meet(const double o1[3], const double d1[3], const double o2[3], const do
 	/* minimise |o1 + t1 d1 - o2 - t2 d2|^2: with w = o1 - o2, b = d1.d2,
 	 * t1 = (b (d2.w) - d1.w) / (1 - b^2), t2 = ((d2.w) - b (d1.w)) / (1 - b^2) */
 	double w[3] = { o1[0] - o2[0], o1[1] - o2[1], o1[2] - o2[2] };
-	double b = dot3(d1, d2), dw1 = dot3(d1, w), dw2 = dot3(d2, w), den = 1.0 - b * b;
+	double b = vec3_dot(d1, d2), dw1 = vec3_dot(d1, w), dw2 = vec3_dot(d2, w), den = 1.0 - b * b;
 	m->angle_deg = acos(fmax(-1.0, fmin(1.0, b))) * 180.0 / M_PI;
 	if (!(m->angle_deg >= TB_MIN_ANGLE_DEG)) {
 		snprintf(why, whysz, "the rays are near parallel (%.2f deg apart, under %.1f)", m->angle_deg,
@@ -38,7 +34,7 @@ int tb_meet(const double o1[3], const double d1[3], const double o2[3], const do
 		m->point[i] = 0.5 * (p1[i] + p2[i]);
 	}
 	double g[3] = { p1[0] - p2[0], p1[1] - p2[1], p1[2] - p2[2] };
-	m->gap = sqrt(dot3(g, g));
+	m->gap = sqrt(vec3_dot(g, g));
 	m->sigma = m->gap / sin(m->angle_deg * M_PI / 180.0);
 	return 0;
 }
@@ -78,7 +74,7 @@ int tb_place(struct calib *c, const struct calib *c2, char *note, size_t notesz)
 		A->ray_angle_deg = m[k].angle_deg;
 		double v[3] = { A->position[0] - A->ray_origin[0], A->position[1] - A->ray_origin[1],
 				A->position[2] - A->ray_origin[2] };
-		double l = sqrt(dot3(v, v));
+		double l = sqrt(vec3_dot(v, v));
 		for (int i = 0; i < 3; i++)
 			A->ray_dir[i] = v[i] / l;
 	}
