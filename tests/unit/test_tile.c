@@ -180,7 +180,7 @@ static void test_stripes_knit(void **state)
 static void test_check(void **state)
 {
 	(void)state;
-	struct fab_spec s = { .w = 320, .h = 320, .period = 7, .weave = FAB_PLAIN, .check = 2, .amp = 2.2,
+	struct fab_spec s = { .w = 320, .h = 320, .period = 7, .weave = FAB_PLAIN, .check = 4, .amp = 2.2,
 			      .noise = 0.004, .seed = 15 };
 	check_whole(&s, "check 4 over plain", 56, 56, 1.1);
 }
