@@ -90,7 +90,10 @@ out:
  * The solve holds its maps when it writes the page: reading the files back (a 24 MP map is
  * 50 to 300 MB of PNG) would cost more than the export. A map's samples are encoded as its PNG
  * encodes them (docs/MAPS.md: sRGB albedo, (n + 1) / 2 normals, the height over its range,
- * plain confidence and alpha; clamped, rounded to the file's depth) and area-averaged as
+ * plain confidence and alpha; clamped, rounded to the file's depth, but to all 16 bits where
+ * the file keeps export.png_bits of them: within a 12-bit step of the file, so a shown 8-bit
+ * sample may be a code from what `swatch check`'s page, made from the files, shows) and
+ * area-averaged as
  * cv::resize INTER_AREA averages the decoded file (math/resample.h: its weights), in one pass
  * over the map on every core, each task one row of the shown image. */
 enum page_enc { PAGE_PLAIN, PAGE_SRGB, PAGE_SIGNED, PAGE_RANGE };
