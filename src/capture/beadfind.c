@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "math/circle.h"
 #include "solve/calib.h"
 
 #define WORK_PX 1024   /* the search's frame at most this a side */
@@ -19,21 +20,9 @@ struct lumsrc {
 	int w, h;
 };
 
-static double sample(const struct img *im, size_t i)
-{
-	switch (im->type) {
-	case IMG_U8: return ((const uint8_t *)im->data)[i] / 255.0;
-	case IMG_U16: return ((const uint16_t *)im->data)[i] / 65535.0;
-	default: return ((const float *)im->data)[i];
-	}
-}
-
 static double frame_lum(const struct img *im, int x, int y)
 {
-	size_t i = ((size_t)y * (size_t)im->w + (size_t)x) * (size_t)im->c;
-	if (im->c < 3)
-		return sample(im, i);
-	return 0.2126 * sample(im, i) + 0.7152 * sample(im, i + 1) + 0.0722 * sample(im, i + 2);
+	return img_unit_lum(im, ((size_t)y * (size_t)im->w + (size_t)x) * (size_t)im->c);
 }
 
 static double px(const struct lumsrc *s, int x, int y)
@@ -164,64 +153,18 @@ static int edge_points(const struct lumsrc *s, double x, double y, double r0, do
 	return n;
 }
 
-static unsigned lcg(unsigned *s)
-{
-	*s = *s * 1664525u + 1013904223u;
-	return *s >> 8;
-}
-
 /* The circle most edge points lie on (within tol) holding (hx, hy), of radius in [rlo, rhi]:
- * 300 random triples, then refitted twice to its inliers. Returns its inliers, 0 none. */
-static int robust_circle(double *ex, double *ey, int n, double hx, double hy, double rlo, double rhi,
-			 double tol, double *cx, double *cy, double *r)
+ * 300 random triples, then refitted twice to its inliers (circle_robust). Fewer than 8 edge
+ * points: none (cf->inliers 0). Returns 0, or -1 out of memory. */
+static int disc_circle(const double *ex, const double *ey, int n, double hx, double hy, double rlo, double rhi,
+		       double tol, struct circle_found *cf)
 {
+	memset(cf, 0, sizeof *cf);
 	if (n < 8)
 		return 0;
-	unsigned seed = 2718281u;
-	int best = 0;
-	for (int it = 0; it < 300; it++) {
-		int i[3] = { (int)(lcg(&seed) % (unsigned)n), (int)(lcg(&seed) % (unsigned)n), (int)(lcg(&seed) % (unsigned)n) };
-		double px3[3] = { ex[i[0]], ex[i[1]], ex[i[2]] }, py3[3] = { ey[i[0]], ey[i[1]], ey[i[2]] };
-		double x, y, rr;
-		if (calib_fit_circle(px3, py3, 3, &x, &y, &rr) || rr < rlo || rr > rhi || hypot(hx - x, hy - y) >= rr)
-			continue;
-		int in = 0;
-		for (int k = 0; k < n; k++)
-			in += fabs(hypot(ex[k] - x, ey[k] - y) - rr) < tol;
-		if (in > best) {
-			best = in;
-			*cx = x;
-			*cy = y;
-			*r = rr;
-		}
-	}
-	if (!best)
-		return 0;
-	double *ix = malloc(sizeof *ix * (size_t)n), *iy = malloc(sizeof *iy * (size_t)n);
-	if (!ix || !iy) {
-		free(ix);
-		free(iy);
-		return best;
-	}
-	for (int pass = 0; pass < 2; pass++) {
-		int m = 0;
-		for (int k = 0; k < n; k++)
-			if (fabs(hypot(ex[k] - *cx, ey[k] - *cy) - *r) < tol) {
-				ix[m] = ex[k];
-				iy[m] = ey[k];
-				m++;
-			}
-		double x, y, rr;
-		if (m < 3 || calib_fit_circle(ix, iy, m, &x, &y, &rr))
-			break;
-		*cx = x;
-		*cy = y;
-		*r = rr;
-		best = m;
-	}
-	free(ix);
-	free(iy);
-	return best;
+	const struct circle_search cs = { .tries = 300, .seed = 2718281u, .tol = tol, .rmin = rlo, .rmax = rhi,
+					  .hold = 1, .hx = hx, .hy = hy, .max_outside = -1, .refits = 2, .refit_all = 1 };
+	return circle_robust(ex, ey, n, &cs, cf);
 }
 
 /* The threshold just above the dark core: its level (the 5th percentile of the window
@@ -292,16 +235,20 @@ int bead_find_frame(const struct img *frame, double focal_px, struct bead_found 
 	double cx = 0, cy = 0, r = 0, tau = 0;
 	for (int k = 0; k < nc && tried < TRY_CANDS && cands[k].score > 0; k++, tried++) {
 		const struct cand *c = &cands[k];
-		double reach = c->score / c->peak, half = 2.5 * reach + 8, x, y, rr;
+		double reach = c->score / c->peak, half = 2.5 * reach + 8;
 		double t = window_tau(&red, c->x, c->y, half);
 		int n_e = edge_points(&red, c->x, c->y, 0, half, t, ex, ey);
-		int got = robust_circle(ex, ey, n_e, c->x, c->y, 3, half, 1.0, &x, &y, &rr);
-		if (got > in) {
-			in = got;
+		struct circle_found cf;
+		if (disc_circle(ex, ey, n_e, c->x, c->y, 3, half, 1.0, &cf)) {
+			sw_err_set(err, "out of memory finding the bead");
+			goto out;
+		}
+		if (cf.inliers > in) {
+			in = cf.inliers;
 			best = k;
-			cx = x;
-			cy = y;
-			r = rr;
+			cx = cf.cx;
+			cy = cf.cy;
+			r = cf.r;
 			tau = t;
 			ne = n_e;
 		}
@@ -323,12 +270,16 @@ int bead_find_frame(const struct img *frame, double focal_px, struct bead_found 
 		struct lumsrc full = { NULL, frame, W, H };
 		double fx = cx * f + (f - 1) * 0.5, fy = cy * f + (f - 1) * 0.5, fr = r * f;
 		ne = edge_points(&full, fx, fy, 0.7 * fr, 1.3 * fr, tau, ex, ey);
-		double rx = fx, ry = fy, rr = fr;
-		int fin = robust_circle(ex, ey, ne, fx, fy, 0.7 * fr, 1.3 * fr, 1.0 * f, &rx, &ry, &rr);
+		struct circle_found cf;
+		if (disc_circle(ex, ey, ne, fx, fy, 0.7 * fr, 1.3 * fr, 1.0 * f, &cf)) {
+			sw_err_set(err, "out of memory finding the bead");
+			goto out;
+		}
+		int fin = cf.inliers;
 		if (fin >= NRAYS / 5) {
-			cx = rx;
-			cy = ry;
-			r = rr;
+			cx = cf.cx;
+			cy = cf.cy;
+			r = cf.r;
 			in = fin;
 		} else {
 			cx = fx;

@@ -8,15 +8,6 @@
 
 #include "capture/beadfind.h"
 
-static double sample(const struct img *im, size_t i)
-{
-	switch (im->type) {
-	case IMG_U8: return ((const uint8_t *)im->data)[i] / 255.0;
-	case IMG_U16: return ((const uint16_t *)im->data)[i] / 65535.0;
-	default: return ((const float *)im->data)[i];
-	}
-}
-
 static int cmp_double(const void *a, const void *b)
 {
 	double x = *(const double *)a, y = *(const double *)b;
@@ -67,7 +58,7 @@ int testshot_measure(const struct img *frame, double saturation, double focal_px
 		m = all = 0;
 		for (size_t i = 0; i < n; i += step) {
 			int x = (int)(i % (size_t)w), y = (int)(i / (size_t)w);
-			double v = sample(frame, i * (size_t)frame->c + (size_t)k);
+			double v = img_unit(frame, i * (size_t)frame->c + (size_t)k);
 			every[all++] = v;
 			if (r2 > 0 && (x - cx) * (x - cx) + (y - cy) * (y - cy) < r2)
 				continue;
@@ -96,9 +87,7 @@ int testshot_measure(const struct img *frame, double saturation, double focal_px
 			for (int dy = 0; dy < 2; dy++)
 				for (int dx = 0; dx < 2; dx++) {
 					size_t i = ((size_t)(2 * y + dy) * w + (size_t)(2 * x + dx)) * (size_t)frame->c;
-					s += ch == 3 ? 0.2126 * sample(frame, i) + 0.7152 * sample(frame, i + 1) +
-							       0.0722 * sample(frame, i + 2)
-						     : sample(frame, i);
+					s += img_unit_lum(frame, i);
 				}
 			lum[(size_t)y * lw + x] = (float)(s / 4);
 		}

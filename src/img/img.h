@@ -118,6 +118,26 @@ static inline float *img_f32(const struct img *im, int x, int y)
 	return (float *)im->data + ((size_t)y * (size_t)im->w + (size_t)x) * (size_t)im->c;
 }
 
+/* Sample i of im (its data's i-th, channels interleaved) at full scale 1: U8 /255, U16
+ * /65535, F32 as it is. */
+static inline double img_unit(const struct img *im, size_t i)
+{
+	switch (im->type) {
+	case IMG_U8: return ((const uint8_t *)im->data)[i] / 255.0;
+	case IMG_U16: return ((const uint16_t *)im->data)[i] / 65535.0;
+	default: return ((const float *)im->data)[i];
+	}
+}
+
+/* The luminance at full scale 1 of the pixel whose first sample is i: Rec. 709 weights over
+ * its RGB, or its first sample in a 1- or 2-channel image. */
+static inline double img_unit_lum(const struct img *im, size_t i)
+{
+	if (im->c < 3)
+		return img_unit(im, i);
+	return 0.2126 * img_unit(im, i) + 0.7152 * img_unit(im, i + 1) + 0.0722 * img_unit(im, i + 2);
+}
+
 #ifdef __cplusplus
 }
 #endif

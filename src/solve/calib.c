@@ -1,6 +1,7 @@
 /* calib.c: the chrome sphere: finding it, locating each light's highlight on it, turning the
  * highlight into a light direction (perspective or orthographic), and calib.json. */
 #include "solve/calib.h"
+#include "math/circle.h"
 #include "math/mat3.h"
 
 #include <math.h>
@@ -181,46 +182,6 @@ static float *median_lum(const struct ps_frames *f, int x0, int y0, int x1, int 
 	return m;
 }
 
-int calib_fit_circle(const double *px, const double *py, int n, double *cx, double *cy, double *r)
-{
-	double sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0, sxz = 0, syz = 0, sz = 0;
-	for (int i = 0; i < n; i++) {
-		double x = px[i], y = py[i], z = x * x + y * y;
-		sx += x; sy += y; sxx += x * x; syy += y * y; sxy += x * y;
-		sxz += x * z; syz += y * z; sz += z;
-	}
-	/* x^2 + y^2 + D x + E y + F = 0: [sxx sxy sx; sxy syy sy; sx sy n] [D E F] = -[sxz syz sz] */
-	double a[3][4] = { { sxx, sxy, sx, -sxz }, { sxy, syy, sy, -syz }, { sx, sy, (double)n, -sz } };
-	for (int c = 0; c < 3; c++) {
-		int p = c;
-		for (int rr = c + 1; rr < 3; rr++)
-			if (fabs(a[rr][c]) > fabs(a[p][c]))
-				p = rr;
-		if (fabs(a[p][c]) < 1e-12)
-			return -1;
-		for (int k = 0; k < 4; k++) {
-			double t = a[c][k];
-			a[c][k] = a[p][k];
-			a[p][k] = t;
-		}
-		for (int rr = 0; rr < 3; rr++) {
-			if (rr == c)
-				continue;
-			double m = a[rr][c] / a[c][c];
-			for (int k = 0; k < 4; k++)
-				a[rr][k] -= m * a[c][k];
-		}
-	}
-	double D = a[0][3] / a[0][0], E = a[1][3] / a[1][1], F = a[2][3] / a[2][2];
-	*cx = -D / 2;
-	*cy = -E / 2;
-	double r2 = *cx * *cx + *cy * *cy - F;
-	if (!(r2 > 0))
-		return -1;
-	*r = sqrt(r2);
-	return 0;
-}
-
 static int sphere_from_mask(const float *mask, int w, int h, struct calib *c)
 {
 	double sx = 0, sy = 0, n = 0;
@@ -249,12 +210,6 @@ static int sphere_from_mask(const float *mask, int w, int h, struct calib *c)
 	return 0;
 }
 
-static unsigned lcg(unsigned *s)
-{
-	*s = *s * 1664525u + 1013904223u;
-	return *s >> 8;
-}
-
 /* The image of the horizon on sphere c (where the reflected view ray is horizontal), as a
  * circle fitted to 32 points found by bisection along rays from the image centre. */
 static int horizon_circle(const struct calib *c, double hc[2], double *hr)
@@ -276,7 +231,7 @@ static int horizon_circle(const struct calib *c, double hc[2], double *hr)
 		px[i] = c->center[0] + du * lo;
 		py[i] = c->center[1] + dv * lo;
 	}
-	return calib_fit_circle(px, py, 32, &hc[0], &hc[1], hr);
+	return circle_fit(px, py, 32, &hc[0], &hc[1], hr);
 }
 
 /* The bead's search: what sphere_auto's steps hand each other. */
@@ -530,47 +485,17 @@ static int bead_disc(struct bead *b, double *cx_out, double *cy_out, double *r_o
 		}
 	if (nb_pts < 12)
 		return sw_err_set(err, "no sphere found: the dark region around the highlights is too small");
-	unsigned seed = 12345;
-	int best_in = -1;
-	double bcx = 0, bcy = 0, br = 0;
-	for (int it = 0; it < 400; it++) {
-		int i0 = (int)(lcg(&seed) % (unsigned)nb_pts), i1 = (int)(lcg(&seed) % (unsigned)nb_pts),
-		    i2 = (int)(lcg(&seed) % (unsigned)nb_pts);
-		double px[3] = { bx[i0], bx[i1], bx[i2] }, py[3] = { by[i0], by[i1], by[i2] };
-		double cx, cy, r;
-		if (calib_fit_circle(px, py, 3, &cx, &cy, &r) || r < 3 || r > b->half)
-			continue;
-		/* the circle must hold the whole dark region: a bright limb (the mirrored table)
-		 * cuts into the disc, and its inner arc fits a smaller circle */
-		int in = 0, out_pts = 0;
-		for (int i = 0; i < nb_pts; i++) {
-			double e = hypot(bx[i] - cx, by[i] - cy) - r;
-			in += fabs(e) < 1.5;
-			out_pts += e >= 1.5;
-		}
-		if (out_pts > nb_pts / 50)
-			continue;
-		if (in > best_in) {
-			best_in = in;
-			bcx = cx;
-			bcy = cy;
-			br = r;
-		}
-	}
-	if (best_in < nb_pts / 5)
+	/* the circle must hold the whole dark region (at most a 50th of the outline outside it):
+	 * a bright limb (the mirrored table) cuts into the disc, and its inner arc fits a
+	 * smaller circle */
+	const struct circle_search cs = { .tries = 400, .seed = 12345, .tol = 1.5, .rmin = 3, .rmax = b->half,
+					  .max_outside = nb_pts / 50, .refits = 2, .refit_all = 0 };
+	struct circle_found cf;
+	if (circle_robust(bx, by, nb_pts, &cs, &cf))
+		return sw_err_set(err, "no sphere found: out of memory fitting the bead's disc");
+	if (cf.votes < nb_pts / 5)
 		return sw_err_set(err, "no sphere found: the dark region around the highlights is not a disc");
-	for (int pass = 0; pass < 2; pass++) {
-		int m = 0;
-		for (int i = 0; i < nb_pts; i++)
-			if (fabs(hypot(bx[i] - bcx, by[i] - bcy) - br) < 1.5) {
-				bx[m] = bx[i];
-				by[m] = by[i];
-				m++;
-			}
-		nb_pts = m;
-		if (calib_fit_circle(bx, by, m, &bcx, &bcy, &br))
-			break;
-	}
+	double bcx = cf.cx, bcy = cf.cy, br = cf.r;
 	br += 0.5; /* outline pixel centres sit half a pixel inside the edge */
 	/* the clustered highlights lie inside; one in three may not (a light whose highlight on
 	 * this bead is hidden: its brightest spot is elsewhere, and calib_lights says so) */

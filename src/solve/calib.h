@@ -77,10 +77,6 @@ int calib_find_sphere(const struct ps_frames *f, const struct scan *s, const flo
  * Sets c's center, radius and sphere_from ("found"). */
 void calib_sphere_from_horizon(struct calib *c, double cx, double cy, double r);
 
-/* Kasa's algebraic circle fit to the n points (px, py): centre and radius; 0, or -1 when
- * they are degenerate (collinear, fewer than three). capture/beadfind.c's one-frame bead
- * finder shares it. */
-int calib_fit_circle(const double *px, const double *py, int n, double *cx, double *cy, double *r);
 /* A second bead beside c's (found first): the dark disc around each light's highlight off
  * c's bead and outside mask, as calib_find_sphere finds the first. Returns 0 with c2's
  * circle set and each bead told of the other (center2, radius2: calib_lights then leaves
