@@ -5,6 +5,15 @@
 # contact sheet, with no "no check yet" line; the same scan with the key off (the default)
 # makes no check and the page says how to make one. A check that cannot run (lights with no
 # frames to check: fewer than 4) is a warning in material.json, not a failed scan.
+# Those scans are swatch synth's, made by the model the solver inverts; the check's figures
+# are also judged on a Blender Cycles render (tests/scenes/plain-plaid, replayed on the mock
+# rig, frame checks, solve and check on): the daemon's check must be `swatch check`'s of the
+# same folder, and the frames the daemon stored, checked inside the renderer's swatch outline
+# (the scene's swatch-mask.png), must earn the scene's leave-one-out PSNR bounds
+# (tests/scenes/bounds.json, the accuracy set: median and worst). The daemon's own figures
+# are judged against those bounds too; a daemon scan has no mask, so its check compares the
+# whole frame but the bead (table, shadows, the swatch's edges) and falls short: a known
+# failure, reported as KNOWN, and a FAIL once it passes (then drop the mark).
 . "$(dirname "$0")/lib.sh"
 
 "$B/swatch" synth -o "$T/replay" --size 384x256 >"$T/synth.log" 2>&1 || { echo "FAIL - swatch synth"; exit 1; }
@@ -46,6 +55,66 @@ mat=$(echo "$last" | sed -n 's/.*"material":"\([^"]*\)".*/\1/p')
 check "check_relight off (the default): the scan exits 0, no check made" sh -c "[ $rc -eq 0 ] && [ ! -e '$dir/check' ] && ! grep -q '\"check\"' '$mat/material.json'"
 check "the page says how to make one, naming the key" sh -c "grep -q 'id=\"check-none\"' '$mat/index.html' && grep -q 'scan.check_relight = true' '$mat/index.html'"
 stop_daemon
+
+# the rendered plain-plaid (Blender Cycles, the renderer's truth beside it)
+SCENE=plain-plaid
+rm -rf "$T/replay"
+cp -r "$S/tests/scenes/$SCENE" "$T/replay"
+start_daemon -o scan.solve=true -o solve.threads=2 -o scan.check_relight=true
+out=$($CTL --json scan --label "$SCENE" --wait)
+rc=$?
+last=$(echo "$out" | tail -n 1)
+dir=$(echo "$last" | sed -n 's/.*"dir":"\([^"]*\)".*/\1/p')
+mat=$(echo "$last" | sed -n 's/.*"material":"\([^"]*\)".*/\1/p')
+stop_daemon
+check "$SCENE: the scan exits 0, the check made" sh -c "[ $rc -eq 0 ] && [ -s '$dir/check/check.json' ]"
+# bound NAME: the scene's bound for the figure NAME (a number, or {"bound": B, ...})
+bound() {
+	python3 -c 'import json, sys
+b = json.load(open(sys.argv[1]))["accuracy"][sys.argv[2]][sys.argv[3]]
+print(b["bound"] if isinstance(b, dict) else b)' "$S/tests/scenes/bounds.json" "$SCENE" "$1"
+}
+med_bound=$(bound loo_psnr_median_db) && worst_bound=$(bound loo_psnr_worst_db) || { echo "FAIL - $SCENE's bounds"; exit 1; }
+# earns CHECK.JSON: its median and worst PSNR at or above the scene's bounds
+earns() {
+	python3 - "$1" "$med_bound" "$worst_bound" <<'PY'
+import json, sys
+c = json.load(open(sys.argv[1]))
+mb, wb = float(sys.argv[2]), float(sys.argv[3])
+ps = [l["psnr"] for l in c["lights"]]
+print("  %s: median %.2f dB (bound %.1f), worst %.2f dB (bound %.1f), mask %s" %
+      (sys.argv[1], c["median_psnr"], mb, c["min_psnr"], wb, c["compared"]["mask"]))
+assert len(ps) == 6 and abs(min(ps) - c["min_psnr"]) < 1e-6
+sys.exit(0 if c["median_psnr"] >= mb and c["min_psnr"] >= wb else 1)
+PY
+}
+# the offline check of the daemon's folder, as it is (no mask) and inside the scene's mask
+cp -r "$dir" "$T/offline"
+rm -rf "$T/offline/check"
+check "$SCENE: swatch check of the daemon's folder runs" "$B/swatch" check "$T/offline" -o "$T/offline/check" -q
+check "$SCENE: the daemon's check figures are swatch check's" python3 - "$dir/check/check.json" "$T/offline/check/check.json" "$mat/material.json" <<'PY'
+import json, sys
+d, o, m = (json.load(open(p)) for p in sys.argv[1:4])
+assert [l["psnr"] for l in d["lights"]] == [l["psnr"] for l in o["lights"]], (d["lights"], o["lights"])
+assert d["flagged"] == o["flagged"] and d["compared"] == o["compared"]
+assert abs(m["check"]["median_psnr"] - d["median_psnr"]) < 1e-6 and m["check"]["flagged"] == d["flagged"]
+PY
+cp "$S/tests/scenes/$SCENE/swatch-mask.png" "$T/offline/"
+python3 -c 'import json, sys
+p = sys.argv[1]; s = json.load(open(p)); s["mask"] = "swatch-mask.png"; json.dump(s, open(p, "w"))' "$T/offline/scan.json"
+rm -rf "$T/offline/check-mask"
+check "$SCENE: swatch check of the daemon's folder with the scene's mask runs" "$B/swatch" check "$T/offline" -o "$T/offline/check-mask" -q
+check "$SCENE: inside the renderer's swatch, the daemon's frames earn the scene's bounds" earns "$T/offline/check-mask/check.json"
+# known DESCRIPTION COMMAND...: a known failure: reported KNOWN while it fails, a FAIL once
+# it passes (drop the mark)
+known() {
+	desc=$1
+	shift
+	if "$@"; then bad "$desc: passes now, a known failure no longer (drop the mark)"; else echo "KNOWN - $desc"; fi
+}
+known "$SCENE: the daemon's check earns the scene's bounds (no mask: it compares the whole frame but the bead)" \
+	earns "$dir/check/check.json"
+rm -rf "$T/offline"
 
 # three lights: the check needs four; the scan is done, the warning says why
 "$B/swatch" synth -o "$T/replay3" --size 192x128 --lights 3 >"$T/synth3.log" 2>&1 || { echo "FAIL - swatch synth --lights 3"; cat "$T/synth3.log"; exit 1; }
