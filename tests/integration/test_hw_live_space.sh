@@ -6,11 +6,12 @@
 # a frame at most 640 px a side with the swatch outlined in green and the bead in red, where
 # synth's truth has it; a Nikon without StartLiveView and a bare PTP camera have no live view:
 # a clear error naming the camera, exit 1, and the daemon keeps serving.
-# Free space: a camera with PTP's ImageSize (vcam, nikon) tells its frames' size, so a scan
-# whose frames would not fit (the camera set to 60000x40000) is refused before any shot,
-# naming the numbers, and one that fits runs; a camera without it (sony) scans the first time
-# with a warning that there was no free-space check and why, and after that capture uses its
-# size (no warning on the second scan).
+# Free space: a camera with PTP's ImageSize (the vcam and Nikon personalities; a Nikon's goes
+# through libgphoto2's Nikon driver) tells its frames' size, so on each a scan whose frames
+# would not fit (the camera set to 60000x40000) is refused before any shot, naming the
+# numbers, and one that fits runs; a camera without it (sony) scans the first time with a
+# warning that there was no free-space check and why, and after that capture uses its size
+# (no warning on the second scan).
 . "$(dirname "$0")/lib.sh"
 . "$(dirname "$0")/vcam.sh"
 
@@ -111,19 +112,21 @@ done
 # ---- the pre-flight's free space ---------------------------------------------------------
 rm -rf "$T/synth"
 "$SWATCH" synth -o "$T/synth" --size 384x256 >"$T/synth.log" 2>&1 || { echo "FAIL - swatch synth"; exit 1; }
-start_vcam 0 --personality vcam --image-size 60000x40000
-gp_daemon
-n=$(ls "$T/scans" 2>/dev/null | wc -l)
-out=$($CTL --json scan --wait 2>&1)
-rc=$?
-echo "  | $out" | cut -c1-400
-check "imagesize 60000x40000: the scan refused (exit 1), code io" sh -c "[ $rc -eq 1 ] && echo '$out' | grep -q '\"code\":\"io\"'"
-check "imagesize 60000x40000: the free and needed MB named, the frames' count and size" \
-	sh -c "echo '$out' | grep -q 'MB free; this scan needs about [0-9.]* MB: [0-9]* frames of 60000x40000'"
-check "imagesize 60000x40000: nothing created, no shutter fired" \
-	sh -c "[ \$(ls '$T/scans' 2>/dev/null | wc -l) -eq $n ] && ! grep -q '^capture' '$T/vcam.out'"
-stop_daemon
-stop_vcam
+for pers in vcam nikon; do
+	start_vcam 0 --personality "$pers" --image-size 60000x40000
+	gp_daemon
+	n=$(ls "$T/scans" 2>/dev/null | wc -l)
+	out=$($CTL --json scan --wait 2>&1)
+	rc=$?
+	echo "  | $out" | cut -c1-400
+	check "$pers: imagesize 60000x40000: the scan refused (exit 1), code io" sh -c "[ $rc -eq 1 ] && echo '$out' | grep -q '\"code\":\"io\"'"
+	check "$pers: imagesize 60000x40000: the free and needed MB named, the frames' count and size" \
+		sh -c "echo '$out' | grep -q 'MB free; this scan needs about [0-9.]* MB: [0-9]* frames of 60000x40000'"
+	check "$pers: imagesize 60000x40000: nothing created, no shutter fired" \
+		sh -c "[ \$(ls '$T/scans' 2>/dev/null | wc -l) -eq $n ] && ! grep -q '^capture' '$T/vcam.out'"
+	stop_daemon
+	stop_vcam
+done
 
 for pers in vcam nikon; do
 	start_vcam 0 --personality "$pers"
