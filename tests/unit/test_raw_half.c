@@ -5,7 +5,13 @@
  * averaged over each 2x2 block: mean angle within 0.6 degree and 99% of pixels within 1 degree
  * (docs/MAPS.md states it; measured 0.32 and 0.52). A tile asked for in mm spans the same millimetres both ways (half
  * the pixels), a tile asked for in pixels is read in the full frame's pixels. A scan of PNG
- * frames is solved at its full size with a warning. */
+ * frames is solved at its full size with a warning.
+ * Its figures come from our own DNG writer (tests/lib/dngwrite: uncompressed Bayer mosaics of
+ * a surface rendered by this test's own Lambertian model), not from a camera's RAW: no RAW
+ * file that we did not write is on this machine or in the repository (a search for DNG, NEF,
+ * CR2, CR3, ARW, ORF, RAF, RW2, PEF, SRW found only dngwrite's, in tests/fuzz/corpus and in
+ * test scratch folders), so how LibRaw's half size reads a camera's own file (its
+ * compression, its maker's black and white levels and colour matrix) is not tested here. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
