@@ -26,6 +26,7 @@
 #include "solve/highlight.h"
 #include "solve/specfree.h"
 #include "solve/lobe_fit.h"
+#include "solve/matte.h"
 #include "solve/photometric.h"
 #include "solve/swatch_region.h"
 #include "solve/tile.h"
@@ -249,12 +250,47 @@ static void card_free(struct card *cd)
 	memset(cd, 0, sizeof *cd);
 }
 
+/* How far in from a hole or the swatch's edge a perforated swatch's yarns count as its
+ * plane (px of the frames): a hole's rim is partly backdrop (alpha between 0 and 1) and its
+ * yarn flanks tilt steeply; the crowns that stay face the camera on the mean. */
+#define YARN_INSET_PX 2
+/* The share of a cell's pixels that must be yarn (nl_fit_opts.cell_share): burlap-holes'
+ * cells hold 0.3 to 0.5 of it inset so, a solid swatch's all. */
+#define YARN_CELL_SHARE 0.2
+
+/* A perforated swatch (backdrop frames): where its yarns are, from its matte on the frames'
+ * grid (solve/matte.h), YARN_INSET_PX in from every hole and the swatch's edge. 1 with
+ * *solid (w * h, the caller frees) and *count its pixels; 0 when the scan has no backdrop
+ * frames or no backdrop shows through them (an opaque swatch: its own mask serves); -1 with
+ * err when the matte cannot be made. */
+static int yarn_mask(const struct scan *s, const struct ps_frames *f, const float *mask, int threads, float **solid,
+		     size_t *count, struct sw_err *err)
+{
+	struct img alpha = { 0 };
+	*solid = NULL;
+	*count = 0;
+	int r = matte_alpha_threads(s, f->w, f->h, mask, threads, &alpha, NULL, err);
+	if (r <= 0)
+		return r;
+	float *m = sw_try_malloc_array((size_t)f->w * (size_t)f->h, sizeof *m);
+	if (!m) {
+		img_free(&alpha);
+		return sw_err_set(err, "out of memory for the yarns' mask (%dx%d)", f->w, f->h);
+	}
+	*count = matte_solid(alpha.data, f->w, f->h, YARN_INSET_PX, m);
+	img_free(&alpha);
+	*solid = m;
+	return 1;
+}
+
 /* The lights as points (solve/nearlight.h): the bead in 3D, each lamp on its ray from the
  * bead, where its ray from a second bead (c2, NULL none) meets it (solve/twobead.h), else at
  * the configured distance or where the shading of the white card (the scan's flat field) or
- * of the swatch puts it; the powers from that shading. What cannot be done leaves distant
- * lights and says why in c->model_note (a second bead that cannot place the lamps: why in
- * c->beads_note); only a white card that cannot be read is an error. */
+ * of the swatch puts it; the powers from that shading. A perforated swatch's shading is read
+ * on its yarns alone (yarn_mask: the holes show the backdrop, 10 mm or so below the plane).
+ * What cannot be done leaves distant lights and says why in c->model_note (a second bead that
+ * cannot place the lamps: why in c->beads_note); only a white card that cannot be read is an
+ * error. */
 static int place_lights(const struct scan *s, const struct ps_frames *f, const float *mask,
 			const struct solve_opts *o, struct card *cd, struct calib *c, struct calib *c2,
 			struct sw_err *err)
@@ -267,7 +303,7 @@ static int place_lights(const struct scan *s, const struct ps_frames *f, const f
 		snprintf(c->model_note, sizeof c->model_note, "distant lights: %s", e.msg);
 		return 0;
 	}
-	struct nl_fit_opts fo = { o ? o->light_distance_mm : 0, "shading", NULL };
+	struct nl_fit_opts fo = { o ? o->light_distance_mm : 0, "shading", NULL, 0 };
 	if (c2) {
 		char why[200];
 		if (calib_bead(c2, dia, g.plane_z, &e))
@@ -290,14 +326,29 @@ static int place_lights(const struct scan *s, const struct ps_frames *f, const f
 		fo.from = "white card";
 		return nl_place_lights(c, &g, &cd->wf, cd->wmask, &fo, err);
 	}
-	if (!(fo.distance_mm > 0) && (scan_role_frame(s, ROLE_BACKDROP, BACKDROP_BLACK) ||
-				      scan_role_frame(s, ROLE_BACKDROP, BACKDROP_WHITE))) {
-		snprintf(c->model_note, sizeof c->model_note, "distant lights: a perforated swatch shows its backdrop "
-			 "through its holes, so its shading cannot place the lamps; set calibration.light_distance_mm "
-			 "or give the scan a white card (flatfield)");
-		return 0;
+	float *solid = NULL;
+	size_t nsolid = 0;
+	int yr = yarn_mask(s, f, mask, o ? o->threads : 0, &solid, &nsolid, &e);
+	if (yr < 0) {
+		if (!(fo.distance_mm > 0) && !fo.positions_from) {
+			snprintf(c->model_note, sizeof c->model_note, "distant lights: a perforated swatch shows its "
+				 "backdrop through its holes, and its matte, which says where its yarns are, cannot be "
+				 "made (%s); set calibration.light_distance_mm or give the scan a white card (flatfield)",
+				 e.msg);
+			return 0;
+		}
+		/* the places are known: the powers from the whole mask, as a solid swatch's */
+	} else if (yr == 1) {
+		fo.from = "yarns";
+		fo.cell_share = YARN_CELL_SHARE;
 	}
-	return nl_place_lights(c, &g, f, mask, &fo, err);
+	int rc = nl_place_lights(c, &g, f, solid ? solid : mask, &fo, err);
+	if (rc == 0 && c->point && solid)
+		snprintf(c->model_note, sizeof c->model_note, "point lights; a perforated swatch: its yarns' shading "
+			 "read (%zu px, alpha >= 0.95 and %d px in from its holes and edge), not its backdrop's",
+			 nsolid, YARN_INSET_PX);
+	free(solid);
+	return rc;
 }
 
 /* Sphere and lights from the frames. */

@@ -923,7 +923,8 @@ static int enclosed_only(float *alpha, int w, int h)
 	return use;
 }
 
-int matte_from_scan_threads(const struct scan *s, struct material *m, int threads, json_t *info, struct sw_err *err)
+int matte_alpha_threads(const struct scan *s, int w, int h, const float *mask, int threads, struct img *alpha,
+			json_t *info, struct sw_err *err)
 {
 	const struct scan_frame *fw = scan_role_frame(s, ROLE_BACKDROP, BACKDROP_WHITE);
 	const struct scan_frame *fb = scan_role_frame(s, ROLE_BACKDROP, BACKDROP_BLACK);
@@ -942,8 +943,6 @@ int matte_from_scan_threads(const struct scan *s, struct material *m, int thread
 	int backlight = mode && !strcmp(mode, "backlight");
 	const struct scan_frame *cw = scan_role_frame(s, ROLE_CLEAN, BACKDROP_WHITE);
 	const struct scan_frame *cb = scan_role_frame(s, ROLE_CLEAN, BACKDROP_BLACK);
-	const struct img *ref = m->normal.data ? &m->normal : &m->albedo;
-	int w = ref->w, h = ref->h;
 	struct mframe iw = { 0 }, ib = { 0 }, bw = { 0 }, bb = { 0 };
 	struct luts lut = { NULL, NULL };
 	struct field fdw, fdb;
@@ -969,24 +968,24 @@ int matte_from_scan_threads(const struct scan *s, struct material *m, int thread
 			goto out;
 		if (r == 0) {
 			/* no backdrop seen bare: the swatch is opaque where it was shot */
-			img_free(&m->alpha);
+			img_free(alpha);
 			if (info)
 				json_object_set_new(info, "backdrops", json_string("none seen bare: opaque"));
 			rc = 0;
 			goto out;
 		}
 	}
-	img_free(&m->alpha);
-	if (par_img_alloc(&m->alpha, w, h, 1, err))
+	img_free(alpha);
+	if (par_img_alloc(alpha, w, h, 1, err))
 		goto out;
 	const size_t n = (size_t)w * h;
-	float *al = m->alpha.data;
+	float *al = alpha->data;
 	/* the transmission t = (Iw - Ib) . (Bw - Bb) / |Bw - Bb|^2, unclamped, into alpha's
 	 * buffer; the straightforward triangulation matte is 1 - t, clamped */
 	struct tri_job J = { &iw, &ib, clean ? &bw : NULL, clean ? &bb : NULL, clean ? NULL : &fdw, clean ? NULL : &fdb,
 			     w, h, iw.ch, al, 1, NULL, 1, 0, NULL, NULL, NULL, NULL };
 	tri_run(&J, threads, NULL, NULL, NULL);
-	const float *msk = m->mask.data && m->mask.w == w && m->mask.h == h ? m->mask.data : NULL;
+	const float *msk = mask;
 	size_t inside = 0, tri_open = 0;
 	for (size_t i = 0; i < n; i++)
 		if (!msk || msk[i] >= 0.5f) {
@@ -1037,13 +1036,6 @@ int matte_from_scan_threads(const struct scan *s, struct material *m, int thread
 			open += al[i] < 0.5f;
 		}
 	}
-	/* the frames go before the fill */
-	mf_free(&iw);
-	mf_free(&ib);
-	mf_free(&bw);
-	mf_free(&bb);
-	if (matte_fill_threads(m, threads, err))
-		goto out;
 	if (info) {
 		double cnt = inside ? (double)inside : 1.0;
 		json_object_set_new(info, "backdrops", json_string(clean ? "clean frames" : "estimated"));
@@ -1059,6 +1051,8 @@ int matte_from_scan_threads(const struct scan *s, struct material *m, int thread
 	}
 	rc = 1;
 out:
+	if (rc < 0)
+		img_free(alpha);
 	mf_free(&iw);
 	mf_free(&ib);
 	mf_free(&bw);
@@ -1066,6 +1060,51 @@ out:
 	free(lut.u8);
 	free(lut.u16);
 	return rc;
+}
+
+size_t matte_solid(const float *alpha, int w, int h, int r, float *solid)
+{
+	/* a min filter, rows then columns, over the indicator alpha >= 0.95: the run of solid
+	 * pixels reaching each pixel is counted so that each pass is O(n) */
+	size_t n = (size_t)w * (size_t)h, cnt = 0;
+	int *run = sw_xmalloc((size_t)(w > h ? w : h) * sizeof *run);
+	float *tmp = sw_xmalloc(n * sizeof *tmp);
+	for (int y = 0; y < h; y++) {
+		const float *a = alpha + (size_t)y * (size_t)w;
+		for (int x = 0; x < w; x++)
+			run[x] = a[x] >= 0.95f ? (x > 0 ? run[x - 1] : 0) + 1 : 0;
+		/* solid across [x - r, x + r]: the run ending at min(x + r, w - 1) reaches back to
+		 * x - r (or to the frame's edge) */
+		for (int x = 0; x < w; x++) {
+			int e = x + r < w ? x + r : w - 1, need = e - (x - r > 0 ? x - r : 0) + 1;
+			tmp[(size_t)y * (size_t)w + (size_t)x] = run[e] >= need ? 1.0f : 0.0f;
+		}
+	}
+	for (int x = 0; x < w; x++) {
+		for (int y = 0; y < h; y++)
+			run[y] = tmp[(size_t)y * (size_t)w + (size_t)x] > 0 ? (y > 0 ? run[y - 1] : 0) + 1 : 0;
+		for (int y = 0; y < h; y++) {
+			int e = y + r < h ? y + r : h - 1, need = e - (y - r > 0 ? y - r : 0) + 1;
+			float v = run[e] >= need ? 1.0f : 0.0f;
+			solid[(size_t)y * (size_t)w + (size_t)x] = v;
+			cnt += v > 0;
+		}
+	}
+	free(run);
+	free(tmp);
+	return cnt;
+}
+
+int matte_from_scan_threads(const struct scan *s, struct material *m, int threads, json_t *info, struct sw_err *err)
+{
+	const struct img *ref = m->normal.data ? &m->normal : &m->albedo;
+	int w = ref->w, h = ref->h;
+	const float *msk = m->mask.data && m->mask.w == w && m->mask.h == h ? m->mask.data : NULL;
+	/* (the frames are freed inside, before the fill) */
+	int r = matte_alpha_threads(s, w, h, msk, threads, &m->alpha, info, err);
+	if (r == 1 && matte_fill_threads(m, threads, err))
+		return -1;
+	return r;
 }
 
 int matte_from_scan(const struct scan *s, struct material *m, json_t *info, struct sw_err *err)

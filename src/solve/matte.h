@@ -46,6 +46,18 @@ int matte_fill(struct material *m, struct sw_err *err);
 /* The same over `threads` threads (0: every core). */
 int matte_fill_threads(struct material *m, int threads, struct sw_err *err);
 
+/* The alpha of a scan alone, w x h (the frames' grid), without the fill: what
+ * matte_from_scan computes, inside mask (w * h, NULL none: what the bare backdrop encloses),
+ * into alpha (allocated here; freed on failure). The same returns and info. */
+int matte_alpha_threads(const struct scan *s, int w, int h, const float *mask, int threads, struct img *alpha,
+			json_t *info, struct sw_err *err);
+
+/* The solid part of a perforated swatch, for what needs a surface on the swatch's plane (the
+ * lamps placed from its shading): solid[i] = 1 where every pixel within r (a square of
+ * 2 r + 1) has alpha >= 0.95, so that the holes, their rims and the swatch's edge (alpha 0
+ * outside it) are left out; else 0. Returns how many pixels are solid. */
+size_t matte_solid(const float *alpha, int w, int h, int r, float *solid);
+
 /* The matte of a scan: reads its backdrop frames (and clean frames when present), computes
  * m->alpha on the maps' grid and fills under it. The scan's "backdrop" picks the model:
  * "backlight" the plain triangulation, "operator" (or none) the shadow model (matte_shadow);

@@ -87,7 +87,7 @@ struct cells {
 };
 
 static int cells_make(struct cells *cl, const struct calib *c, const struct nl_geom *g, const struct ps_frames *f,
-		      const float *mask, int colour)
+		      const float *mask, int colour, double share)
 {
 	int cs = (f->w < f->h ? f->w : f->h) / 24;
 	cs = cs < 4 ? 4 : cs;
@@ -133,7 +133,7 @@ static int cells_make(struct cells *cl, const struct calib *c, const struct nl_g
 					sv += y;
 					cnt++;
 				}
-			if (cnt < 0.8 * cs * cs)
+			if (cnt < share * cs * cs)
 				continue;
 			int ok = 1;
 			double sa = 0, sl = 0;
@@ -321,6 +321,16 @@ static double flat_tilt(struct fit *F, const double *t, const double *a)
 	return cnt > 0 ? sum / cnt : 0;
 }
 
+/* Whose shading a fit read, for the notes. */
+static const char *surface_name(const char *from)
+{
+	if (!strcmp(from, "white card"))
+		return "the white card's";
+	if (!strcmp(from, "yarns"))
+		return "the yarns'";
+	return "the swatch's";
+}
+
 int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_frames *f, const float *mask,
 		    const struct nl_fit_opts *o, struct sw_err *err)
 {
@@ -340,10 +350,11 @@ int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_fr
 	long nb = 0;
 	double white = sf_white_share(f, mask, SF_BLOCK_CHROMA, &nb);
 	c->shading_colour = white > SF_SHADING_GATE;
-	if (cells_make(&cl, c, g, f, mask, c->shading_colour) < 4 * nl) {
+	double share = o && o->cell_share > 0 ? o->cell_share : 0.8;
+	if (cells_make(&cl, c, g, f, mask, c->shading_colour, share) < 4 * nl) {
 		snprintf(c->model_note, sizeof c->model_note,
 			 "distant lights: too little of the frames is usable flat surface (%d cells) to place the "
-			 "lamps; set calib.light_distance_mm", cl.n);
+			 "lamps; set calibration.light_distance_mm", cl.n);
 		cells_free(&cl);
 		return 0;
 	}
@@ -367,7 +378,7 @@ int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_fr
 		for (int k = 0; k < nl; k++) {
 			t[k] = t_at_distance(c, g, k, o->distance_mm);
 			if (t[k] < 0) {
-				rc = sw_err_set(err, "calib.light_distance_mm %.1f: light %d's ray from the bead never gets "
+				rc = sw_err_set(err, "calibration.light_distance_mm %.1f: light %d's ray from the bead never gets "
 						     "that far from the swatch centre", o->distance_mm, k);
 				goto out;
 			}
@@ -453,8 +464,8 @@ int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_fr
 		}
 		if (far >= 0 || loose >= 0) {
 			snprintf(c->model_note, sizeof c->model_note,
-				 "distant lights: the %s's shading does not tell light %d's distance (%s); set "
-				 "calib.light_distance_mm", from, far >= 0 ? far : loose,
+				 "distant lights: %s shading does not tell light %d's distance (%s); set "
+				 "calibration.light_distance_mm", surface_name(from), far >= 0 ? far : loose,
 				 far >= 0 ? "no nearer place explains it better" : "too loosely");
 			goto out;
 		}
@@ -474,7 +485,8 @@ int nl_place_lights(struct calib *c, const struct nl_geom *g, const struct ps_fr
 	c->plane_z_mm = g->plane_z;
 	int fixed = !strcmp(from, "config") || (o && o->positions_from);
 	snprintf(c->position_from, sizeof c->position_from, "%s", o && o->positions_from ? o->positions_from : from);
-	snprintf(c->power_from, sizeof c->power_from, "%s", strcmp(from, "config") ? from : "shading");
+	snprintf(c->power_from, sizeof c->power_from, "%s",
+		 strcmp(from, "config") ? from : o && o->from ? o->from : "shading");
 	if (strcmp(from, "white card") != 0) {
 		/* a swatch that is not flat: its normals and the powers together (semical.h) */
 		c->tilt_deg = flat_tilt(&F, t, a);

@@ -41,10 +41,14 @@ void nl_plane_point(const struct nl_geom *g, double u, double v, double X[3]);
 /* Where the lamps' distances come from. */
 struct nl_fit_opts {
 	double distance_mm;  /* > 0: every lamp this far from the swatch centre (the rig's geometry) */
-	const char *from;    /* what to record when fitted: "shading" or "white card" */
+	const char *from;    /* what to record when fitted: "shading", "white card" or "yarns" (a
+	                      * perforated swatch's solid part, mask its eroded matte) */
 	/* non-NULL: every light's position (and its sigma) is set already, on its ray, found so
 	 * ("two-beads": solve/twobead.h); only the powers are fitted, from the shading in f */
 	const char *positions_from;
+	/* the share of a cell's pixels that must be usable (inside mask, off the bead, nothing
+	 * saturated); 0: 0.8, a solid surface's. A perforated swatch's yarns fill less. */
+	double cell_share;
 };
 
 /* Places c's lights on their rays (calib_bead first) and gives them powers: at
