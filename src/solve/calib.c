@@ -1080,6 +1080,8 @@ int calib_load(const char *path, struct calib *c, struct sw_err *err)
 		c->radius = json_number_value(json_object_get(sp, "radius"));
 	}
 	snprintf(c->sphere_from, sizeof c->sphere_from, "file");
+	const char *mn = json_string_value(json_object_get(j, "model_note"));
+	snprintf(c->model_note, sizeof c->model_note, "%s", mn ? mn : "");
 	const char *pr = json_string_value(json_object_get(j, "projection"));
 	c->perspective = pr && strcmp(pr, "perspective") == 0;
 	c->focal_px = json_number_value(json_object_get(j, "focal_px"));

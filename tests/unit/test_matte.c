@@ -1,6 +1,8 @@
 /* test_matte.c: triangulation matting of a perforated procedural swatch over two uneven
  * backdrops with noise: alpha within 0.03 mean absolute error of its truth, with clean frames
- * and with the backdrops estimated; the fill under the holes; the matte from a scan folder. */
+ * and with the backdrops estimated; the fill under the holes; the matte from a scan folder;
+ * the solid part a perforated swatch's lamps are placed from (matte_solid) against a brute
+ * force erosion. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -341,6 +343,47 @@ static void test_from_scan(void **state)
 	free_frames(&f);
 }
 
+/* matte_solid against the definition: every pixel within r (clipped at the frame) has
+ * alpha >= 0.95; a swatch with square holes, a rim of partial alpha and an edge */
+static void test_solid(void **state)
+{
+	(void)state;
+	enum { w = 61, h = 47 };
+	float *a = malloc(sizeof(float) * w * h), *got = malloc(sizeof(float) * w * h);
+	assert_non_null(a);
+	assert_non_null(got);
+	for (int y = 0; y < h; y++)
+		for (int x = 0; x < w; x++) {
+			float v = x < 3 || y > h - 4 ? 0.0f : 1.0f;             /* off the swatch */
+			int cx = x % 11, cy = y % 12;
+			if (cx >= 4 && cx < 8 && cy >= 3 && cy < 6)
+				v = 0.0f;                                         /* a hole */
+			else if (cx == 3 && cy >= 3 && cy < 6)
+				v = 0.9f;                                         /* its rim, partly backdrop */
+			a[(size_t)y * w + x] = v;
+		}
+	for (int r = 0; r <= 3; r++) {
+		size_t n = matte_solid(a, w, h, r, got), want_n = 0;
+		for (int y = 0; y < h; y++)
+			for (int x = 0; x < w; x++) {
+				int want = 1;
+				for (int dy = -r; dy <= r && want; dy++)
+					for (int dx = -r; dx <= r && want; dx++) {
+						int xx = x + dx, yy = y + dy;
+						if (xx >= 0 && xx < w && yy >= 0 && yy < h)
+							want = a[(size_t)yy * w + xx] >= 0.95f;
+					}
+				want_n += (size_t)want;
+				assert_true(got[(size_t)y * w + x] == (want ? 1.0f : 0.0f));
+			}
+		assert_int_equal(n, want_n);
+		printf("solid, r %d: %zu of %d px\n", r, n, w * h);
+		assert_true(n > 0);
+	}
+	free(a);
+	free(got);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -352,6 +395,7 @@ int main(void)
 		cmocka_unit_test(test_unpremultiplied),
 		cmocka_unit_test(test_shadow_model),
 		cmocka_unit_test(test_from_scan),
+		cmocka_unit_test(test_solid),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }

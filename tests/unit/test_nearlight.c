@@ -34,10 +34,19 @@
 
 static char scenes[4096];
 
+/* What a scene's lamps must meet: the worst position (mm), the directions' mean and worst
+ * (degrees) and the worst irradiance (relative). */
+struct lamp_bounds {
+	double pos_worst, ang_mean, ang_worst, irr_worst;
+};
+
+/* the woven and flat scenes' (nonflat-unequal's fold lifts its centre 3 mm over the plane) */
+static const struct lamp_bounds solid_bounds = { 20.0, 1.2, 1.6, 0.03 };
+
 /* Calibrates scene `name` (light_distance_mm: 0 found) into a scratch calib.json and holds
- * its lamps against truth.json's. */
-static void scene_lamps_in(const char *dir, const char *name, double distance_mm, const char *want_from,
-			   const char *want_power_from)
+ * its lamps against truth.json's; returns the calibration. */
+static void scene_lamps_b(const char *dir, const char *name, double distance_mm, const char *want_from,
+			  const char *want_power_from, const struct lamp_bounds *b, struct calib *out_c)
 {
 	char tpath[4300], out[4300];
 	snprintf(tpath, sizeof tpath, "%s/truth/truth.json", dir);
@@ -93,11 +102,19 @@ static void scene_lamps_in(const char *dir, const char *name, double distance_mm
 	}
 	printf("%s: worst position %.1f mm, directions %.2f mean %.2f worst deg, irradiance %.2f%% worst\n", name,
 	       worst_pos, ang, worst_ang, worst_irr * 100);
-	assert_true(worst_pos < 20.0);
-	assert_true(ang < 1.2);   /* (nonflat-unequal's fold lifts its centre 3 mm over the plane) */
-	assert_true(worst_ang < 1.6);
-	assert_true(worst_irr < 0.03);
+	assert_true(worst_pos < b->pos_worst);
+	assert_true(ang < b->ang_mean);
+	assert_true(worst_ang < b->ang_worst);
+	assert_true(worst_irr < b->irr_worst);
 	json_decref(truth);
+	if (out_c)
+		*out_c = c;
+}
+
+static void scene_lamps_in(const char *dir, const char *name, double distance_mm, const char *want_from,
+			   const char *want_power_from)
+{
+	scene_lamps_b(dir, name, distance_mm, want_from, want_power_from, &solid_bounds, NULL);
 }
 
 static void scene_lamps(const char *name, double distance_mm, const char *want_from)
@@ -174,6 +191,35 @@ static void test_plain_plaid_distance(void **state)
 {
 	(void)state;
 	scene_lamps("plain-plaid", 148.0, "config");
+}
+
+/* A perforated swatch 10 mm over its black card: the lamps from its yarns' shading, its
+ * holes, their rims and its edge left out (its whole frame's shading, the card through the
+ * holes with the swatch's shadow on it, is what left it distant before). The directions at
+ * the centre hold the issue's 1 degree mean, 2 worst; the places come 5 to 22 mm too far
+ * along the rays and the powers up to 10% off (docs/ACCURACY.md: what the yarns' relief
+ * shows the camera is not flat), so those bounds are today's with a margin. */
+static void test_burlap_holes(void **state)
+{
+	(void)state;
+	char dir[4200];
+	snprintf(dir, sizeof dir, "%s/burlap-holes", scenes);
+	const struct lamp_bounds b = { 26.0, 1.0, 2.0, 0.12 };
+	struct calib c;
+	scene_lamps_b(dir, "burlap-holes", 0, "yarns", "yarns", &b, &c);
+	assert_non_null(strstr(c.model_note, "yarns' shading"));
+	assert_non_null(strstr(c.model_note, "perforated"));
+}
+
+/* the same with its rig's distance given: the places are the rays' at 150 mm, the powers
+ * still from the yarns */
+static void test_burlap_holes_distance(void **state)
+{
+	(void)state;
+	char dir[4200];
+	snprintf(dir, sizeof dir, "%s/burlap-holes", scenes);
+	const struct lamp_bounds b = { 5.0, 1.0, 2.0, 0.12 };
+	scene_lamps_b(dir, "burlap-holes (150 mm)", 150.0, "config", "yarns", &b, NULL);
 }
 
 /* ---- our own model ---- */
@@ -561,6 +607,8 @@ int main(void)
 		cmocka_unit_test(test_nonflat_unequal_nocard),
 		cmocka_unit_test(test_model_semical),
 		cmocka_unit_test(test_plain_plaid_distance),
+		cmocka_unit_test(test_burlap_holes),
+		cmocka_unit_test(test_burlap_holes_distance),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }
