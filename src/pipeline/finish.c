@@ -299,8 +299,8 @@ static int write_material_files(const struct material *shown, int tiled, const s
 	return 0;
 }
 
-int finish_material(const struct scan *s, struct material *m, const struct img *region, const struct solve_opts *o,
-		    const char *outdir, json_t *mj, struct sw_err *err)
+int finish_material(const struct scan *s, struct material *m, const json_t *alpha_info, const struct img *region,
+		    const struct solve_opts *o, const char *outdir, json_t *mj, struct sw_err *err)
 {
 	if (!m->normal.data)
 		return sw_err_set(err, "finish: no normal map");
@@ -319,8 +319,18 @@ int finish_material(const struct scan *s, struct material *m, const struct img *
 	if (cancelled(o, err))
 		return -1;
 	progress(o, "matte", 0, 4);
-	json_t *aj = json_object();
-	int r = s ? matte_from_scan_threads(s, m, o->threads, aj, err) : 0;
+	json_t *aj;
+	int r;
+	if (alpha_info) {
+		/* made already: what is left is the fill under it */
+		aj = json_deep_copy(alpha_info);
+		r = m->alpha.data ? 1 : 0;
+		if (r && matte_fill_threads(m, o->threads, err))
+			r = -1;
+	} else {
+		aj = json_object();
+		r = s ? matte_from_scan_threads(s, m, o->threads, aj, err) : 0;
+	}
 	if (r < 0) {
 		json_decref(aj);
 		return sw_err_prefix(err, "matte");

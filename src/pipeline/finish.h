@@ -16,9 +16,11 @@
  * "tile" holds "error", a line joins mj's "warnings" (an array, created when absent) and the
  * material files use the full frame. region (may be NULL): where the swatch is when m has no
  * mask (swatch_region_find), for the tile and its scores alone (the matte finds its own).
- * Returns 0, or -1 with err. */
-int finish_material(const struct scan *s, struct material *m, const struct img *region, const struct solve_opts *o,
-		    const char *outdir, json_t *mj, struct sw_err *err);
+ * alpha_info (may be NULL): m->alpha (empty: opaque) is the scan's matte made already
+ * (matte_alpha_threads, as the lamps of a perforated swatch were placed), with this info; it
+ * is filled under, not made again. Returns 0, or -1 with err. */
+int finish_material(const struct scan *s, struct material *m, const json_t *alpha_info, const struct img *region,
+		    const struct solve_opts *o, const char *outdir, json_t *mj, struct sw_err *err);
 
 /* The leave-one-light-out relighting check of the scan (render/check.h: check_scan, as
  * `swatch check` runs it, with o's solver settings) into scandir/check (check.json,

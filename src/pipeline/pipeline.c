@@ -258,29 +258,60 @@ static void card_free(struct card *cd)
  * cells hold 0.3 to 0.5 of it inset so, a solid swatch's all. */
 #define YARN_CELL_SHARE 0.2
 
+/* The matte a calibration made on the way (the yarns' mask), kept for the solve's finish,
+ * which would make the same one again: the frames' grid is the maps', the mask the same. */
+struct alpha_keep {
+	int made;        /* 1: alpha (NULL data: opaque) and info are the scan's matte */
+	struct img alpha;
+	json_t *info;
+};
+
+static void alpha_keep_free(struct alpha_keep *k)
+{
+	img_free(&k->alpha);
+	json_decref(k->info);
+	memset(k, 0, sizeof *k);
+}
+
 /* A perforated swatch (backdrop frames): where its yarns are, from its matte on the frames'
  * grid (solve/matte.h), YARN_INSET_PX in from every hole and the swatch's edge. 1 with
  * *solid (w * h, the caller frees) and *count its pixels; 0 when the scan has no backdrop
  * frames or no backdrop shows through them (an opaque swatch: its own mask serves); -1 with
- * err when the matte cannot be made. */
-static int yarn_mask(const struct scan *s, const struct ps_frames *f, const float *mask, int threads, float **solid,
-		     size_t *count, struct sw_err *err)
+ * err when the matte cannot be made. keep (may be NULL) takes the matte when one is made. */
+static int yarn_mask(const struct scan *s, const struct ps_frames *f, const float *mask, int threads,
+		     struct alpha_keep *keep, float **solid, size_t *count, struct sw_err *err)
 {
 	struct img alpha = { 0 };
 	*solid = NULL;
 	*count = 0;
-	int r = matte_alpha_threads(s, f->w, f->h, mask, threads, &alpha, NULL, err);
-	if (r <= 0)
+	if (!scan_role_frame(s, ROLE_BACKDROP, BACKDROP_BLACK) && !scan_role_frame(s, ROLE_BACKDROP, BACKDROP_WHITE))
+		return 0;
+	json_t *info = keep ? json_object() : NULL;
+	int r = matte_alpha_threads(s, f->w, f->h, mask, threads, &alpha, info, err);
+	if (r < 0) {
+		json_decref(info);
 		return r;
-	float *m = sw_try_malloc_array((size_t)f->w * (size_t)f->h, sizeof *m);
-	if (!m) {
-		img_free(&alpha);
-		return sw_err_set(err, "out of memory for the yarns' mask (%dx%d)", f->w, f->h);
 	}
-	*count = matte_solid(alpha.data, f->w, f->h, YARN_INSET_PX, m);
-	img_free(&alpha);
+	float *m = NULL;
+	if (r == 1) {
+		m = sw_try_malloc_array((size_t)f->w * (size_t)f->h, sizeof *m);
+		if (!m) {
+			img_free(&alpha);
+			json_decref(info);
+			return sw_err_set(err, "out of memory for the yarns' mask (%dx%d)", f->w, f->h);
+		}
+		*count = matte_solid(alpha.data, f->w, f->h, YARN_INSET_PX, m);
+	}
+	if (keep) {
+		alpha_keep_free(keep);
+		keep->made = 1;
+		keep->alpha = alpha;
+		keep->info = info;
+	} else {
+		img_free(&alpha);
+	}
 	*solid = m;
-	return 1;
+	return r;
 }
 
 /* The lights as points (solve/nearlight.h): the bead in 3D, each lamp on its ray from the
@@ -292,8 +323,8 @@ static int yarn_mask(const struct scan *s, const struct ps_frames *f, const floa
  * cannot place the lamps: why in c->beads_note); only a white card that cannot be read is an
  * error. */
 static int place_lights(const struct scan *s, const struct ps_frames *f, const float *mask,
-			const struct solve_opts *o, struct card *cd, struct calib *c, struct calib *c2,
-			struct sw_err *err)
+			const struct solve_opts *o, struct card *cd, struct alpha_keep *keep, struct calib *c,
+			struct calib *c2, struct sw_err *err)
 {
 	struct nl_geom g;
 	struct sw_err e = { { 0 }, 0 };
@@ -328,7 +359,7 @@ static int place_lights(const struct scan *s, const struct ps_frames *f, const f
 	}
 	float *solid = NULL;
 	size_t nsolid = 0;
-	int yr = yarn_mask(s, f, mask, o ? o->threads : 0, &solid, &nsolid, &e);
+	int yr = yarn_mask(s, f, mask, o ? o->threads : 0, keep, &solid, &nsolid, &e);
 	if (yr < 0) {
 		if (!(fo.distance_mm > 0) && !fo.positions_from) {
 			snprintf(c->model_note, sizeof c->model_note, "distant lights: a perforated swatch shows its "
@@ -353,8 +384,8 @@ static int place_lights(const struct scan *s, const struct ps_frames *f, const f
 
 /* Sphere and lights from the frames. */
 static int calibrate_frames(const struct scan *s, const struct ps_frames *f, const float *mask,
-			    const struct solve_opts *o, struct card *cd, struct calib *c, const char **focal_from,
-			    struct sw_err *err)
+			    const struct solve_opts *o, struct card *cd, struct alpha_keep *keep, struct calib *c,
+			    const char **focal_from, struct sw_err *err)
 {
 	memset(c, 0, sizeof *c);
 	double focal = pick_focal(s, f, o, focal_from);
@@ -379,7 +410,7 @@ static int calibrate_frames(const struct scan *s, const struct ps_frames *f, con
 			 c2.center[0], c2.center[1], c2.radius, e2.msg);
 		two = 1;
 	}
-	return place_lights(s, f, mask, o, cd, c, two == 0 ? &c2 : NULL, err);
+	return place_lights(s, f, mask, o, cd, keep, c, two == 0 ? &c2 : NULL, err);
 }
 
 int calibrate_scan_opts(const char *scandir, const char *out, const struct solve_opts *o,
@@ -410,7 +441,7 @@ int calibrate_scan_opts(const char *scandir, const char *out, const struct solve
 	struct calib c;
 	const char *focal_from;
 	struct card cd = { 0 };
-	rc = calibrate_frames(&s, &f, mask, o, &cd, &c, &focal_from, err);
+	rc = calibrate_frames(&s, &f, mask, o, &cd, NULL, &c, &focal_from, err);
 	card_free(&cd);
 	if (rc)
 		goto out;
@@ -537,6 +568,7 @@ struct solve_run {
 	struct solve_opts o_half;    /* solve.raw_half: the options in pixels halved */
 	int half;                    /* the RAW frames developed at half size */
 	struct card card;            /* the white card's frames, once read */
+	struct alpha_keep alpha;     /* the matte, when placing the lamps made it */
 	struct stage_plan plan;
 	struct scan s;
 	int have_scan;
@@ -713,7 +745,7 @@ static int calibrate_stage(struct solve_run *r, struct sw_err *err)
 		r->have_sphere = c->radius > 0;
 	} else {
 		const char *focal_from;
-		if (calibrate_frames(s, f, r->mask, o, &r->card, c, &focal_from, err))
+		if (calibrate_frames(s, f, r->mask, o, &r->card, &r->alpha, c, &focal_from, err))
 			return sw_err_prefix(err, "calibrate");
 		lights_from = "sphere";
 		r->have_sphere = 1;
@@ -1025,7 +1057,14 @@ static int st_finish(struct solve_run *r, struct sw_err *err)
 	struct solve_opts fo = *r->o;
 	fo.progress = plan_progress;
 	fo.user = &r->plan;
-	if (finish_material(&r->s, &r->m, r->region.data ? &r->region : NULL, &fo, r->outdir, r->mj, err))
+	if (r->alpha.made) {
+		/* the calibration made the matte (the yarns' mask): the material takes it */
+		img_free(&r->m.alpha);
+		r->m.alpha = r->alpha.alpha;
+		memset(&r->alpha.alpha, 0, sizeof r->alpha.alpha);
+	}
+	if (finish_material(&r->s, &r->m, r->alpha.made ? r->alpha.info : NULL, r->region.data ? &r->region : NULL, &fo,
+			    r->outdir, r->mj, err))
 		return sw_err_prefix(err, "finish");
 	json_t *ft = json_object_get(json_object_get(r->mj, "finish"), "timings");
 	const char *fk;
@@ -1162,6 +1201,7 @@ out:
 	free(r.weight);
 	free(r.mask);
 	card_free(&r.card);
+	alpha_keep_free(&r.alpha);
 	img_free(&r.region);
 	frames_free(&r.f);
 	material_free(&r.m);

@@ -78,7 +78,7 @@ static void run_finish(const struct scan *s, struct material *m, const struct so
 		       json_t *mj)
 {
 	struct sw_err err = { 0 };
-	int rc = finish_material(s, m, NULL, o, out, mj, &err);
+	int rc = finish_material(s, m, NULL, NULL, o, out, mj, &err);
 	if (rc)
 		printf("finish: %s\n", err.msg);
 	assert_int_equal(rc, 0);
@@ -341,7 +341,7 @@ static void test_cancel(void **state)
 	snprintf(out, sizeof out, "%s/cancelled", root);
 	json_t *mj = json_object();
 	struct sw_err err = { 0 };
-	assert_int_equal(finish_material(NULL, &m, NULL, &o, out, mj, &err), -1);
+	assert_int_equal(finish_material(NULL, &m, NULL, NULL, &o, out, mj, &err), -1);
 	assert_string_equal(err.msg, "cancelled");
 	json_decref(mj);
 	material_free(&m);
