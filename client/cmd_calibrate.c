@@ -19,7 +19,8 @@ static void usage(FILE *f)
 		"                   (default: each rests on the swatch's plane)\n"
 		"  --light-distance MM each lamp's distance from the swatch centre (default: where its rays\n"
 		"                   from two beads meet, else from the shading of the scan's white card,\n"
-		"                   else of the swatch; two beads in view take precedence over it)\n"
+		"                   else of the swatch, a perforated one's yarns alone; two beads in\n"
+		"                   view take precedence over it)\n"
 		"  -q, --quiet      print nothing on success\n");
 }
 
