@@ -44,5 +44,7 @@ int sw_exists(const char *path);
 int sw_path_is_contained(const char *rel);
 /* Seconds since an arbitrary start (CLOCK_MONOTONIC). */
 double sw_now(void);
+/* CPU seconds this process has used, every thread (CLOCK_PROCESS_CPUTIME_ID). */
+double sw_cpu_now(void);
 
 #endif

@@ -308,10 +308,11 @@ int finish_material(const struct scan *s, struct material *m, const struct img *
 	if (m->mm_per_px <= 0)
 		m->mm_per_px = mm;
 	/* stage times under our own key: the pipeline owns "timings" */
-	json_t *timings = json_object();
+	json_t *timings = json_object(), *cpu = json_object();
 	json_object_set_new(obj(mj, "finish"), "timings", timings);
+	json_object_set_new(obj(mj, "finish"), "timings_cpu", cpu);
 	json_t *files = obj(mj, "files");
-	double t0 = sw_now();
+	double t0 = sw_now(), c0 = sw_cpu_now();
 	struct material t;
 	memset(&t, 0, sizeof t);
 
@@ -338,8 +339,9 @@ int finish_material(const struct scan *s, struct material *m, const struct img *
 		json_object_set_new(mj, "alpha", aj);
 	else
 		json_decref(aj);
-	double t1 = sw_now();
+	double t1 = sw_now(), c1 = sw_cpu_now();
 	json_object_set_new(timings, "matte_s", json_real(t1 - t0));
+	json_object_set_new(cpu, "matte_s", json_real(c1 - c0));
 
 	/* height of the full frame */
 	if (cancelled(o, err))
@@ -349,8 +351,9 @@ int finish_material(const struct scan *s, struct material *m, const struct img *
 	if (height_from_normals_threads(&m->normal, o->threads, &m->height, err))
 		return -1;
 	json_object_set_new(mj, "height", height_json(&m->height, mm, o->threads));
-	double t2 = sw_now();
+	double t2 = sw_now(), c2 = sw_cpu_now();
 	json_object_set_new(timings, "height_s", json_real(t2 - t1));
+	json_object_set_new(cpu, "height_s", json_real(c2 - c1));
 
 	/* the seamless tile */
 	if (cancelled(o, err))
@@ -401,8 +404,9 @@ int finish_material(const struct scan *s, struct material *m, const struct img *
 	} else {
 		json_object_set_new(mj, "tile", json_pack("{s:b}", "enabled", 0));
 	}
-	double t3 = sw_now();
+	double t3 = sw_now(), c3 = sw_cpu_now();
 	json_object_set_new(timings, "tile_s", json_real(t3 - t2));
+	json_object_set_new(cpu, "tile_s", json_real(c3 - c2));
 
 	/* material files: the glTF and MaterialX show the tile (what repeats), else the frame */
 	int rc = -1;
@@ -421,6 +425,7 @@ int finish_material(const struct scan *s, struct material *m, const struct img *
 	if (write_material_files(tiled ? &t : m, tiled, o, outdir, mm, files, mj, err))
 		goto out;
 	json_object_set_new(timings, "export_s", json_real(sw_now() - t3));
+	json_object_set_new(cpu, "export_s", json_real(sw_cpu_now() - c3));
 	rc = 0;
 out:
 	material_free(&t);

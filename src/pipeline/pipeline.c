@@ -502,7 +502,7 @@ struct solve_run {
 	double nl_scale;
 	char outdir[PATH_MAX];
 	char mj_path[PATH_MAX + 16];
-	json_t *mj, *inputs, *timings, *warnings;
+	json_t *mj, *inputs, *timings, *timings_cpu, *warnings;
 };
 
 /* Full-frame pixel coordinates (pixel centres at integers) on the half-size grid, where pixel
@@ -931,7 +931,7 @@ static int st_flatten(struct solve_run *r, struct sw_err *err)
 	} else {
 		/* no mask (a swatchd scan): the tile is searched and cut where the relief says
 		 * the swatch is, not over the table and the bead beside it */
-		double t0 = sw_now(), bead[3] = { c->center[0], c->center[1], r->have_sphere ? c->radius : 0 };
+		double t0 = sw_now(), c0 = sw_cpu_now(), bead[3] = { c->center[0], c->center[1], r->have_sphere ? c->radius : 0 };
 		/* the relief's lattice over the whole frame (the table is flat: it adds nothing to
 		 * the normals' autocorrelation), to tell the weave from what merely has relief */
 		struct material nm;
@@ -947,9 +947,9 @@ static int st_flatten(struct solve_run *r, struct sw_err *err)
 		struct swatch_region sr;
 		if (swatch_region_find(&m->normal, bead, lv, lat.relief.dim == 2 ? 2 : 0, o->threads, &r->region, &sr, err))
 			return -1;
-		sj = json_pack("{s:s, s:s, s:f, s:f, s:b, s:f}", "from", sr.found ? "relief" : sr.fills ? "frame" : "none", "why", sr.why,
-			       "decades", sr.decades, "cell_px", sr.cell_px, "repeat", sr.lattice_vectors > 0, "seconds",
-			       sw_now() - t0);
+		sj = json_pack("{s:s, s:s, s:f, s:f, s:b, s:f, s:f}", "from", sr.found ? "relief" : sr.fills ? "frame" : "none", "why",
+			       sr.why, "decades", sr.decades, "cell_px", sr.cell_px, "repeat", sr.lattice_vectors > 0, "seconds",
+			       sw_now() - t0, "cpu_seconds", sw_cpu_now() - c0);
 		if (sr.found || sr.fills) {
 			json_object_set_new(sj, "box_px", json_pack("[i, i, i, i]", sr.box[0], sr.box[1], sr.box[2], sr.box[3]));
 			json_object_set_new(sj, "fraction", json_real(sr.fraction));
@@ -976,18 +976,20 @@ static int st_finish(struct solve_run *r, struct sw_err *err)
 	fo.user = &r->plan;
 	if (finish_material(&r->s, &r->m, r->region.data ? &r->region : NULL, &fo, r->outdir, r->mj, err))
 		return sw_err_prefix(err, "finish");
-	json_t *ft = json_object_get(json_object_get(r->mj, "finish"), "timings");
-	const char *fk;
-	json_t *fv;
-	json_object_foreach(ft, fk, fv) {
-		char name[64];
-		snprintf(name, sizeof name, "%s", fk);
-		size_t n = strlen(name);
-		if (n > 2 && strcmp(name + n - 2, "_s") == 0)
-			name[n - 2] = '\0';
-		if (strcmp(name, "export") == 0)
-			snprintf(name, sizeof name, "export_tile");
-		json_object_set(r->timings, name, fv);
+	for (int c = 0; c < 2; c++) {
+		json_t *ft = json_object_get(json_object_get(r->mj, "finish"), c ? "timings_cpu" : "timings");
+		const char *fk;
+		json_t *fv;
+		json_object_foreach(ft, fk, fv) {
+			char name[64];
+			snprintf(name, sizeof name, "%s", fk);
+			size_t n = strlen(name);
+			if (n > 2 && strcmp(name + n - 2, "_s") == 0)
+				name[n - 2] = '\0';
+			if (strcmp(name, "export") == 0)
+				snprintf(name, sizeof name, "export_tile");
+			json_object_set(c ? r->timings_cpu : r->timings, name, fv);
+		}
 	}
 	return 0;
 }
@@ -1060,9 +1062,10 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	r.scandir = scandir;
 	r.o = o;
 	r.timings = json_object();
+	r.timings_cpu = json_object();
 	r.mj = json_object();
 	r.warnings = json_array();
-	double t_start = sw_now();
+	double t_start = sw_now(), tc_start = sw_cpu_now();
 	int rc = -1;
 	for (size_t i = 0; i < sizeof solve_stages / sizeof solve_stages[0]; i++) {
 		const struct solve_stage *st = &solve_stages[i];
@@ -1074,26 +1077,30 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		}
 		if (st->reports)
 			plan_report(&r.plan, st->name);
-		double t = sw_now();
+		double t = sw_now(), tc = sw_cpu_now();
 		if (st->run(&r, err))
 			goto out;
 		json_object_set_new(r.timings, st->name, json_real(sw_now() - t));
+		json_object_set_new(r.timings_cpu, st->name, json_real(sw_cpu_now() - tc));
 	}
 	json_object_set_new(r.timings, "total", json_real(sw_now() - t_start));
+	json_object_set_new(r.timings_cpu, "total", json_real(sw_cpu_now() - tc_start));
 	/* every file in the folder but material.json itself, as it is now (preview included) */
 	json_object_set_new(r.mj, "folder_bytes", json_integer((json_int_t)export_folder_bytes(r.outdir, "material.json")));
 	json_object_set(r.mj, "timings", r.timings);
+	json_object_set(r.mj, "timings_cpu", r.timings_cpu);
 	json_object_set(r.mj, "warnings", r.warnings);
 	/* the results page before material.json, which says the folder is complete (its time
 	 * under timings.page, outside "total", which the page shows) */
 	{
-		double tp = sw_now();
+		double tp = sw_now(), tpc = sw_cpu_now();
 		struct sw_err pe = { { 0 }, 0 };
 		if (page_write_maps(r.outdir, r.mj, scandir, &r.m, o->threads, &pe) == 0)
 			json_object_set_new(json_object_get(r.mj, "files"), "page", json_string("index.html"));
 		else
 			json_array_append_new(r.warnings, json_sprintf("results page not written: %s", pe.msg));
 		json_object_set_new(r.timings, "page", json_real(sw_now() - tp));
+		json_object_set_new(r.timings_cpu, "page", json_real(sw_cpu_now() - tpc));
 	}
 	if (sw_json_write_atomic(r.mj_path, r.mj, err))
 		goto out;
@@ -1117,6 +1124,7 @@ out:
 	if (r.have_scan)
 		scan_free(&r.s);
 	json_decref(r.timings);
+	json_decref(r.timings_cpu);
 	json_decref(r.warnings);
 	json_decref(r.mj);
 	return rc;
