@@ -30,47 +30,74 @@ struct energy_job {
 	                    * lattice's vectors and at their halves (f, hf: NULL without vectors) */
 };
 
-/* |n(p + (dx, dy)) - n(p)|^2 over the x and y components into *s (and one count), when the
- * shifted pixel is in the frame. */
-static inline void diff_at(const struct img *n, int x, int y, int dx, int dy, double *s, long *cnt)
+/* d[x] = |n(x + dx, y + dy) - n(x, y)|^2 over the x and y components for x in [xa, xb), the
+ * shifted pixel's x in the frame there; p is row y of the normals, q row y + dy. */
+PAR_CLONES PAR_VECTORISE static void diff_row(const float *restrict p, const float *restrict q, int xa, int xb,
+					      int dx, double *restrict d)
 {
-	if (x + dx < 0 || y + dy < 0 || x + dx >= n->w || y + dy >= n->h)
+	for (int x = xa; x < xb; x++) {
+		double a = (double)q[3 * (x + dx)] - p[3 * x], b = (double)q[3 * (x + dx) + 1] - p[3 * x + 1];
+		d[x] = a * a + b * b;
+	}
+}
+
+/* Row y's differences at (dx, dy) added to the cells of the row of cells (sum[cx], cnt[cx]),
+ * the terms whose shifted pixel is in the frame. d: the row's scratch, w doubles. */
+static void diff_cells(const struct energy_job *J, int y, int dx, int dy, double *d, double *sum, long *cnt)
+{
+	const struct img *n = J->n;
+	const int w = n->w, cs = J->cs;
+	if (y + dy < 0 || y + dy >= n->h)
 		return;
-	const float *p = img_f32(n, x, y), *q = img_f32(n, x + dx, y + dy);
-	double a = (double)q[0] - p[0], b = (double)q[1] - p[1];
-	*s += a * a + b * b;
-	(*cnt)++;
+	const int xa = dx < 0 ? -dx : 0, xb = dx > 0 ? w - dx : w;
+	if (xa >= xb)
+		return;
+	diff_row(img_f32(n, 0, y), img_f32(n, 0, y + dy), xa, xb, dx, d);
+	for (int cx = xa / cs; cx < J->gw; cx++) {
+		const int lo = cx * cs > xa ? cx * cs : xa, hi = (cx + 1) * cs < xb ? (cx + 1) * cs : xb;
+		if (lo >= hi)
+			break;
+		double s = 0;
+		for (int x = lo; x < hi; x++)
+			s += d[x];
+		sum[cx] += s;
+		cnt[cx] += hi - lo;
+	}
 }
 
 /* One row of cells: each pixel's |n(x + lag) - n(x)|^2 + |n(y + lag) - n(y)|^2 over the x and y
  * components, averaged over the cell's pixels (the terms that stay in the frame); and with
- * lattice vectors, the same differences at each vector and at its half. */
+ * lattice vectors, the same differences at each vector and at its half. Row by row and
+ * shift by shift, each a pass along the row. */
 static void energy_row(void *ctx, int cy, int worker)
 {
 	(void)worker;
 	const struct energy_job *J = ctx;
 	const struct img *n = J->n;
-	const int L = J->lag, y0 = cy * J->cs, y1 = y0 + J->cs < n->h ? y0 + J->cs : n->h;
-	for (int cx = 0; cx < J->gw; cx++) {
-		const int x0 = cx * J->cs, x1 = x0 + J->cs < n->w ? x0 + J->cs : n->w;
-		double s = 0, sf = 0, sh = 0;
-		long cnt = 0, cf = 0, ch = 0;
-		for (int y = y0; y < y1; y++)
-			for (int x = x0; x < x1; x++) {
-				diff_at(n, x, y, L, 0, &s, &cnt);
-				diff_at(n, x, y, 0, L, &s, &cnt);
-				for (int k = 0; k < J->nv; k++) {
-					diff_at(n, x, y, J->v[k][0], J->v[k][1], &sf, &cf);
-					diff_at(n, x, y, J->hv[k][0], J->hv[k][1], &sh, &ch);
-				}
-			}
-		const size_t i = (size_t)cy * J->gw + cx;
-		J->e[i] = cnt ? (float)(s / (double)cnt) : 0.0f;
-		if (J->f) {
-			J->f[i] = cf ? (float)(sf / (double)cf) : 0.0f;
-			J->hf[i] = ch ? (float)(sh / (double)ch) : 0.0f;
+	const int L = J->lag, gw = J->gw, y0 = cy * J->cs, y1 = y0 + J->cs < n->h ? y0 + J->cs : n->h;
+	double *d = sw_xmalloc((size_t)n->w * sizeof *d), *acc = sw_xcalloc((size_t)gw * 3, sizeof *acc);
+	long *cnt = sw_xcalloc((size_t)gw * 3, sizeof *cnt);
+	double *s = acc, *sf = acc + gw, *sh = acc + 2 * gw;
+	long *c = cnt, *cf = cnt + gw, *ch = cnt + 2 * gw;
+	for (int y = y0; y < y1; y++) {
+		diff_cells(J, y, L, 0, d, s, c);
+		diff_cells(J, y, 0, L, d, s, c);
+		for (int k = 0; k < J->nv; k++) {
+			diff_cells(J, y, J->v[k][0], J->v[k][1], d, sf, cf);
+			diff_cells(J, y, J->hv[k][0], J->hv[k][1], d, sh, ch);
 		}
 	}
+	for (int cx = 0; cx < gw; cx++) {
+		const size_t i = (size_t)cy * gw + cx;
+		J->e[i] = c[cx] ? (float)(s[cx] / (double)c[cx]) : 0.0f;
+		if (J->f) {
+			J->f[i] = cf[cx] ? (float)(sf[cx] / (double)cf[cx]) : 0.0f;
+			J->hf[i] = ch[cx] ? (float)(sh[cx] / (double)ch[cx]) : 0.0f;
+		}
+	}
+	free(d);
+	free(acc);
+	free(cnt);
 }
 
 /* The largest 4-connected part of the cells with in[i] set, into out (1 there, else 0); its
@@ -155,6 +182,29 @@ static void erode(unsigned char *r, int gw, int gh, int k)
 			}
 	}
 	free(t);
+}
+
+struct fill_job {
+	struct img *mask;
+	const unsigned char *reg; /* gw x gh cells */
+	int cs, gw;
+};
+
+/* The mask's rows of one row of cells: 1 in the region's cells, else 0. */
+static void fill_cells(void *ctx, int cy, int worker)
+{
+	(void)worker;
+	const struct fill_job *J = ctx;
+	const int w = J->mask->w, y0 = cy * J->cs, y1 = y0 + J->cs < J->mask->h ? y0 + J->cs : J->mask->h;
+	const unsigned char *rr = J->reg + (size_t)cy * J->gw;
+	for (int y = y0; y < y1; y++) {
+		float *m = img_f32(J->mask, 0, y);
+		for (int cx = 0; cx < J->gw; cx++) {
+			const float v = rr[cx] ? 1.0f : 0.0f;
+			for (int x = cx * J->cs, x1 = x + J->cs < w ? x + J->cs : w; x < x1; x++)
+				m[x] = v;
+		}
+	}
 }
 
 int swatch_region_find(const struct img *n, const double bead[3], const double lattice[][2], int nv,
@@ -326,16 +376,12 @@ region:;
 			 100 * out->fraction);
 		goto out;
 	}
-	if (img_alloc(mask, w, h, 1, IMG_F32, err)) {
+	if (par_img_alloc(mask, w, h, 1, err)) {
 		rc = sw_err_prefix(err, "swatch region");
 		goto out;
 	}
-	float *m = mask->data;
-	for (int y = 0; y < h; y++) {
-		const unsigned char *rr = reg + (size_t)(y / cs) * gw;
-		for (int x = 0; x < w; x++)
-			m[(size_t)y * w + x] = rr[x / cs] ? 1.0f : 0.0f;
-	}
+	struct fill_job fj = { mask, reg, cs, gw };
+	par_for(threads, gh, &fj, fill_cells);
 	out->found = !out->fills;
 	out->box[0] = bx0 * cs;
 	out->box[1] = by0 * cs;
