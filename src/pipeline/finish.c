@@ -84,6 +84,10 @@ static int tile_scores(const struct material *src, const struct material *t, con
 	const char *names[4] = { "albedo", "normal", "alpha", "height" };
 	const struct img *ti[4] = { &t->albedo, &t->normal, &t->alpha, &t->height };
 	const struct img *si[4] = { &src->albedo, &src->normal, &src->alpha, &src->height };
+	/* the source maps' detail away from the mask's edge: the mask eroded once for them all
+	 * (else each map's score erodes it again) */
+	struct img inner;
+	const int eroded = !tile_mask_eroded(&src->mask, 8, threads, &inner);
 	for (int i = 0; i < 4; i++) {
 		if (!ti[i]->data)
 			continue;
@@ -101,13 +105,14 @@ static int tile_scores(const struct material *src, const struct material *t, con
 		json_object_set_new(seam, names[i], json_real(s));
 		json_object_set_new(seam_xy, names[i], json_pack("[f, f]", sx, sy));
 		if (si[i] && si[i]->data) {
-			double ds = tile_detail_clamped(si[i], &src->mask, 8, lo, hi, threads),
+			double ds = tile_detail_clamped(si[i], eroded ? &inner : &src->mask, eroded ? 0 : 8, lo, hi, threads),
 			       dt = tile_detail_clamped(ti[i], NULL, 0, lo, hi, threads);
 			json_object_set_new(detail, names[i],
 					    json_pack("{s:f, s:f, s:f}", "source", ds, "tile", dt, "ratio",
 						      ds > 0 ? dt / ds : 1.0));
 		}
 	}
+	img_free(&inner);
 	json_object_set_new(tj, "seam", seam);
 	json_object_set_new(tj, "seam_xy", seam_xy);
 	double ma, mn;

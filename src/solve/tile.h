@@ -125,5 +125,10 @@ double tile_detail_inside(const struct img *im, const struct img *mask, int marg
 /* The same with every value clamped to [lo, hi] first (the range a map is written in: an
  * albedo's PNG holds [0, 1]); mask NULL: the whole image, margin 0: the mask as it is. */
 double tile_detail_clamped(const struct img *im, const struct img *mask, int margin, float lo, float hi, int threads);
+/* The mask (> 0.5 inside) eroded by margin px (> 0), as tile_detail_inside and
+ * tile_detail_clamped erode it, into out (F32, 1 channel, 1 or 0; img_free it): for scoring
+ * several maps over one mask with margin 0, eroded once. Returns 0, or -1 (out of memory, no
+ * mask, margin <= 0: out left empty). */
+int tile_mask_eroded(const struct img *mask, int margin, int threads, struct img *out);
 
 #endif

@@ -425,6 +425,20 @@ static int erode_mask(const struct img *mask, int margin, float *out, int thread
 	return 0;
 }
 
+int tile_mask_eroded(const struct img *mask, int margin, int threads, struct img *out)
+{
+	memset(out, 0, sizeof *out);
+	if (!mask || !mask->data || mask->c != 1 || mask->type != IMG_F32 || margin <= 0)
+		return -1;
+	if (par_img_alloc(out, mask->w, mask->h, 1, NULL))
+		return -1;
+	if (erode_mask(mask, margin, out->data, threads)) {
+		img_free(out);
+		return -1;
+	}
+	return 0;
+}
+
 double tile_detail_clamped(const struct img *im, const struct img *mask, int margin, float lo, float hi, int threads)
 {
 	if (!mask || !mask->data || mask->w != im->w || mask->h != im->h)
@@ -432,12 +446,8 @@ double tile_detail_clamped(const struct img *im, const struct img *mask, int mar
 	if (margin <= 0)
 		return detail(im, mask, 0, 0, im->w, im->h, lo, hi, threads);
 	struct img in;
-	if (par_img_alloc(&in, im->w, im->h, 1, NULL))
+	if (tile_mask_eroded(mask, margin, threads, &in))
 		return detail(im, mask, 0, 0, im->w, im->h, lo, hi, threads);
-	if (erode_mask(mask, margin, in.data, threads)) {
-		img_free(&in);
-		return detail(im, mask, 0, 0, im->w, im->h, lo, hi, threads);
-	}
 	double d = detail(im, &in, 0, 0, im->w, im->h, lo, hi, threads);
 	img_free(&in);
 	return d;
