@@ -700,6 +700,13 @@ static void vtab(const struct hl_job *J, int n, uint64_t use, struct hl_vtab *V)
 	V->ok = 1;
 }
 
+/* gate8's least baselines (bmin) for the block corners key (y0, y1, xa, xb): one a task,
+ * key[0] -1 before the first. */
+struct gate_cache {
+	int key[4];
+	float bmin[TAB_LIGHTS];
+};
+
 /* Pass 2's prefilter over the eight pixels of block i0 (px0 .. px0 + 7 of row py, one
  * block of the stack): the lanes (bits) where pixel() would drop nothing and leave the
  * kernel's output as it is, known from the same bounds as worst's and pair_gate's, here in
@@ -714,7 +721,8 @@ static void vtab(const struct hl_job *J, int n, uint64_t use, struct hl_vtab *V)
  * where y >= noise; no bound below that), less 1e-4 of itself and eps = 1e-4 of the samples'
  * sum s1: each float residual is within some 1e-6 s1 of the double one for lights as well
  * conditioned as hl_vtab asks. */
-PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int py, unsigned *idle)
+PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int py, unsigned *idle,
+				 struct gate_cache *gc)
 {
 	typedef uint16_t v8s __attribute__((vector_size(16)));
 	const struct ps_frames *f = J->f;
@@ -724,7 +732,6 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 	const uint16_t *dk = f->dark ? blk + (size_t)f->dark_slot * 3 * PS_LANES : NULL;
 	const v8f zero = { 0 }, ninf = zero - INFINITY;
 	v8f y[TAB_LIGHTS], best[TAB_LIGHTS];
-	v8i sat_k[TAB_LIGHTS];
 	int R = hl_shadow_rank(n, o->max_drop);
 	R = R < n ? R : n;
 	for (int r = 0; r < R; r++)
@@ -748,7 +755,6 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 			c[ch] = __builtin_convertvector(q, v8f) * f->unit;
 		}
 		v8f lum = 0.2126f * c[0] + 0.7152f * c[1] + 0.0722f * c[2];
-		sat_k[k] = sat;
 		y[k] = V8_SEL(sat, zero, lum);
 		v8f x = V8_SEL(sat, zero + 1.0f, lum);
 		for (int r = 0; r < R; r++) {
@@ -759,15 +765,21 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 		}
 	}
 	/* each lane's usable lights: unsaturated, above 0 and above shadow x the R-th brightest,
-	 * in double as above() tests them; fewer than five: pixel() does nothing there */
+	 * in double as above() tests them (four lanes a vector; a saturated sample's y is 0, so
+	 * y > 0 leaves it out); fewer than five: pixel() does nothing there */
+	typedef long long v4l __attribute__((vector_size(4 * sizeof(long long))));
+	const v4d sh = { o->shadow, o->shadow, o->shadow, o->shadow }, dz = { 0 };
+	const v4d ref0 = sh * V8_TO_V4D(best[R - 1], 0), ref1 = sh * V8_TO_V4D(best[R - 1], 1);
+	v4l u0 = { 0 }, u1 = { 0 };
+	for (int k = 0; k < n; k++) {
+		const v4d y0 = V8_TO_V4D(y[k], 0), y1 = V8_TO_V4D(y[k], 1);
+		u0 |= (v4l)(y0 > ref0) & (v4l)(y0 > dz) & (long long)(1ull << k);
+		u1 |= (v4l)(y1 > ref1) & (v4l)(y1 > dz) & (long long)(1ull << k);
+	}
 	uint64_t lane_use[PS_LANES];
 	unsigned todo = 0;
 	for (int l = 0; l < PS_LANES; l++) {
-		double ref = o->shadow * (double)best[R - 1][l];
-		uint64_t u = 0;
-		for (int k = 0; k < n; k++)
-			if (!sat_k[k][l] && (double)y[k][l] > ref && y[k][l] > 0)
-				u |= 1ull << k;
+		uint64_t u = (uint64_t)(l < 4 ? u0[l] : u1[l - 4]);
 		lane_use[l] = u;
 		if (__builtin_popcountll(u) < 5)
 			*idle |= 1u << l;
@@ -776,7 +788,8 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 	}
 	if (!todo)
 		return 0;
-	/* the least baseline of each light over the block corners the eight pixels blend */
+	/* the least baseline of each light over the block corners the eight pixels blend (the
+	 * same corners for runs of blocks along a row: kept in gc) */
 	double gy = (py + 0.5) / J->bs - 0.5;
 	gy = fmin(fmax(gy, 0), J->bh - 1);
 	int y0 = (int)gy, y1 = y0 + 1 < J->bh ? y0 + 1 : y0;
@@ -784,15 +797,22 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 	ga = fmin(fmax(ga, 0), J->bw - 1);
 	gb = fmin(fmax(gb, 0), J->bw - 1);
 	int xa = (int)ga, xb = (int)gb + 1 < J->bw ? (int)gb + 1 : (int)gb;
-	float bmin[TAB_LIGHTS];
-	for (int k = 0; k < n; k++) {
-		bmin[k] = INFINITY;
-		for (int gyi = y0; gyi <= y1; gyi++)
-			for (int gxi = xa; gxi <= xb; gxi++) {
-				float b = J->base[((size_t)gyi * (size_t)J->bw + (size_t)gxi) * (size_t)n + (size_t)k];
-				bmin[k] = b < bmin[k] ? b : bmin[k];
-			}
+	if (gc->key[0] != y0 || gc->key[1] != y1 || gc->key[2] != xa || gc->key[3] != xb) {
+		gc->key[0] = y0;
+		gc->key[1] = y1;
+		gc->key[2] = xa;
+		gc->key[3] = xb;
+		for (int k = 0; k < n; k++) {
+			float m = INFINITY;
+			for (int gyi = y0; gyi <= y1; gyi++)
+				for (int gxi = xa; gxi <= xb; gxi++) {
+					float b = J->base[((size_t)gyi * (size_t)J->bw + (size_t)gxi) * (size_t)n + (size_t)k];
+					m = b < m ? b : m;
+				}
+			gc->bmin[k] = m;
+		}
 	}
+	const float *bmin = gc->bmin;
 	unsigned out = 0;
 	/* the lanes of one set of usable lights at a time (a block holds one or two, mostly) */
 	for (int round = 0; round < 3 && todo; round++) {
@@ -860,6 +880,7 @@ static void rows(void *ctx, int task, int worker)
 	const int n = f->n;
 	struct hl_stats *st = &J->st[worker];
 	int y0 = task * J->bs, y1 = y0 + J->bs > f->h ? f->h : y0 + J->bs;
+	struct gate_cache gc = { { -1, -1, -1, -1 }, { 0 } };
 	for (int py = y0; py < y1; py++) {
 		if (J->pass == 1 && py % J->step)
 			continue;
@@ -869,7 +890,7 @@ static void rows(void *ctx, int task, int worker)
 			unsigned easy = 0, idle = 0;
 			int whole = J->pass == 2 && J->vt && !J->o->exhaustive && i % PS_LANES == 0 && px + PS_LANES <= f->w;
 			if (whole)
-				easy = gate8(J, i, px, py, &idle);
+				easy = gate8(J, i, px, py, &idle, &gc);
 			for (int l = 0; l < (whole ? PS_LANES : 1); l++) {
 				size_t il = i + (size_t)l;
 				if (J->drop && J->pass == 2)
