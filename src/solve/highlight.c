@@ -404,8 +404,26 @@ static void tally(struct hl_job *J, int n, uint64_t use, const double *y, int px
 	if (J->tab && !pf)
 		return;
 	for (int k = 0; k < n; k++) {
-		double pred, rel, rms, x[3];
-		if (!(use >> k & 1) || !loo(J, n, use, y, k, pf, &pred, &rel, &rms, x) || !(pred > 0))
+		double pred, rel;
+		if (!(use >> k & 1))
+			continue;
+		if (pf) {
+			/* loo's prediction and excess (the same arithmetic), without the fit and
+			 * the RMS the histogram does not use */
+			if (!J->tab_ok[use & ~(1ull << k)])
+				continue;
+			double d = 1 - hat(J, use, k, k);
+			if (!(d > 1e-12))
+				continue;
+			double ek = pf->e[k] / d;
+			pred = y[k] - ek;
+			rel = ek / fmax(pred, J->o->noise);
+		} else {
+			double rms, x[3];
+			if (!loo(J, n, use, y, k, pf, &pred, &rel, &rms, x))
+				continue;
+		}
+		if (!(pred > 0))
 			continue;
 		int bin = (int)floor((rel - HLO) / (HHI - HLO) * HBINS);
 		bin = bin < 0 ? 0 : bin >= HBINS ? HBINS - 1 : bin;
