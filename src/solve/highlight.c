@@ -37,6 +37,7 @@
  * largest |a_k| times the largest row sum of |P| at most 10). */
 struct hl_vtab {
 	float P[3][TAB_LIGHTS], g[TAB_LIGHTS], lam[TAB_LIGHTS][TAB_LIGHTS];
+	float lam_min; /* the least lam over the pairs in `use` */
 	int ok;
 };
 
@@ -709,11 +710,13 @@ static void vtab(const struct hl_job *J, int n, uint64_t use, struct hl_vtab *V)
 	if (!(amax * pmax <= 10))
 		return;
 	const double *lam = J->tab_lam + use * (size_t)(TAB_LIGHTS * TAB_LIGHTS);
+	V->lam_min = 1e30f;
 	for (int k = 0; k < n; k++)
 		for (int j = k + 1; j < n; j++)
 			if (use >> k & 1 && use >> j & 1) {
 				double l = lam[k * TAB_LIGHTS + j];
 				V->lam[k][j] = (float)(l < 1e30 ? l : 1e30) * (1 - 1e-6f); /* not above */
+				V->lam_min = V->lam[k][j] < V->lam_min ? V->lam[k][j] : V->lam_min;
 			}
 	V->ok = 1;
 }
@@ -876,14 +879,29 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 			/* the float sum of squares is off by at most 2 sqrt(n sse) eps + n eps^2
 			 * (eps = 1e-4 s1, each e's bound), under 0.1 sse + 11 n eps^2 */
 			v8f lim = 1.11f * sse + 1.1e-7f * (float)n * s1 * s1, tp[TAB_LIGHTS];
+			/* the two least tp over U: lam_min (m1 + m2) bounds every pair's
+			 * lam (tp_k + tp_j) from below (float rounding is monotonic), so where
+			 * it clears lim every pair does, and only the other lanes are tested
+			 * pair by pair */
+			v8f m1 = zero + INFINITY, m2 = m1;
 			for (int k = 0; k < n; k++) {
 				v8f tq = V8_SEL(t[k] > 0, t[k], zero);
 				tp[k] = tq * tq;
+				if (!(U >> k & 1))
+					continue;
+				v8f hi = V8_SEL(tp[k] > m1, tp[k], m1);
+				m1 = V8_SEL(tp[k] < m1, tp[k], m1);
+				m2 = V8_SEL(hi < m2, hi, m2);
 			}
-			for (int k = 0; k < n; k++)
-				for (int j = k + 1; j < n; j++)
-					if (U >> k & 1 && U >> j & 1)
-						skip &= V->lam[k][j] * (tp[k] + tp[j]) * (1 - 1e-3f) > lim;
+			v8i quick = V->lam_min * (m1 + m2) * (1 - 1e-3f) > lim;
+			int all = 1;
+			for (int l = 0; l < PS_LANES; l++)
+				all &= !(lanes >> l & 1) || !skip[l] || quick[l];
+			if (!all)
+				for (int k = 0; k < n; k++)
+					for (int j = k + 1; j < n; j++)
+						if (U >> k & 1 && U >> j & 1)
+							skip &= V->lam[k][j] * (tp[k] + tp[j]) * (1 - 1e-3f) > lim;
 		}
 		for (int l = 0; l < PS_LANES; l++)
 			out |= (unsigned)(skip[l] != 0 && lanes >> l & 1) << l;
