@@ -9,12 +9,14 @@
 
 #include "base/alloc.h"
 #include "base/fs.h"
+#include "maps/mapio.h"
 #include "math/par.h"
 #include "render/render.h"
 
 #define PI 3.14159265358979323846
 #define BAND_ROWS 8
 #define NEAR_MM 1.0
+#define PREVIEW_ZLIB_LEVEL 6 /* the preview's PNG: as large as OpenCV's (libpng at 6) made it */
 
 void render_light_azel(struct render_light *l, double az_deg, double el_deg, double intensity)
 {
@@ -604,17 +606,45 @@ out:
 	return rc;
 }
 
+struct srgb_job {
+	const struct img *in;
+	struct img *out;
+};
+
+#define SRGB_ROWS 16
+
+/* Rows [16 b, 16 b + 16) of the image to sRGB (img_linear_to_srgb's values). */
+static void srgb_rows(void *ctx, int b, int worker)
+{
+	(void)worker;
+	const struct srgb_job *J = ctx;
+	const int y0 = b * SRGB_ROWS, y1 = y0 + SRGB_ROWS < J->in->h ? y0 + SRGB_ROWS : J->in->h;
+	const size_t row = (size_t)J->in->w * (size_t)J->in->c;
+	const float *s = (const float *)J->in->data + (size_t)y0 * row;
+	float *d = (float *)J->out->data + (size_t)y0 * row;
+	for (size_t i = 0, n = (size_t)(y1 - y0) * row; i < n; i++)
+		d[i] = s[i] > 0.0f ? linear_to_srgb(s[i]) : 0.0f;
+}
+
 int render_write_png(const char *path, const struct img *linear, struct sw_err *err)
 {
-	struct img s, q;
-	if (img_copy(linear, &s, err))
+	struct img s;
+	if (linear->type != IMG_F32)
+		return sw_err_set(err, "%s: the render is not a float image", path);
+	if (img_alloc(&s, linear->w, linear->h, linear->c, IMG_F32, err))
 		return -1;
-	img_linear_to_srgb(&s);
-	int rc = img_from_float(&s, IMG_U8, &q, err);
+	struct srgb_job J = { linear, &s };
+	par_for(0, (linear->h + SRGB_ROWS - 1) / SRGB_ROWS, &J, srgb_rows);
+	/* the 8-bit codes img_from_float would give (clamped to [0, 1], v * 255 + 0.5 rounded
+	 * down), filtered and deflated in row bands on every core by mapio's writer */
+	struct mapio_png o;
+	mapio_png_default(&o);
+	o.bits = 8;
+	o.enc = MAPIO_PLAIN;
+	o.coder = MAPIO_CODER_ZLIB;
+	o.level = PREVIEW_ZLIB_LEVEL;
+	o.filter = MAPIO_FILTER_PAETH;
+	int rc = mapio_write_png(path, &s, &o, err);
 	img_free(&s);
-	if (rc)
-		return -1;
-	rc = img_write_png(path, &q, 6, err);
-	img_free(&q);
 	return rc;
 }
