@@ -84,6 +84,10 @@ static int tile_scores(const struct material *src, const struct material *t, con
 	const char *names[4] = { "albedo", "normal", "alpha", "height" };
 	const struct img *ti[4] = { &t->albedo, &t->normal, &t->alpha, &t->height };
 	const struct img *si[4] = { &src->albedo, &src->normal, &src->alpha, &src->height };
+	/* the source maps' detail away from the mask's edge: the mask eroded once for them all
+	 * (else each map's score erodes it again) */
+	struct img inner;
+	const int eroded = !tile_mask_eroded(&src->mask, 8, threads, &inner);
 	for (int i = 0; i < 4; i++) {
 		if (!ti[i]->data)
 			continue;
@@ -101,13 +105,14 @@ static int tile_scores(const struct material *src, const struct material *t, con
 		json_object_set_new(seam, names[i], json_real(s));
 		json_object_set_new(seam_xy, names[i], json_pack("[f, f]", sx, sy));
 		if (si[i] && si[i]->data) {
-			double ds = tile_detail_clamped(si[i], &src->mask, 8, lo, hi, threads),
+			double ds = tile_detail_clamped(si[i], eroded ? &inner : &src->mask, eroded ? 0 : 8, lo, hi, threads),
 			       dt = tile_detail_clamped(ti[i], NULL, 0, lo, hi, threads);
 			json_object_set_new(detail, names[i],
 					    json_pack("{s:f, s:f, s:f}", "source", ds, "tile", dt, "ratio",
 						      ds > 0 ? dt / ds : 1.0));
 		}
 	}
+	img_free(&inner);
 	json_object_set_new(tj, "seam", seam);
 	json_object_set_new(tj, "seam_xy", seam_xy);
 	double ma, mn;
@@ -308,10 +313,11 @@ int finish_material(const struct scan *s, struct material *m, const json_t *alph
 	if (m->mm_per_px <= 0)
 		m->mm_per_px = mm;
 	/* stage times under our own key: the pipeline owns "timings" */
-	json_t *timings = json_object();
+	json_t *timings = json_object(), *cpu = json_object();
 	json_object_set_new(obj(mj, "finish"), "timings", timings);
+	json_object_set_new(obj(mj, "finish"), "timings_cpu", cpu);
 	json_t *files = obj(mj, "files");
-	double t0 = sw_now();
+	double t0 = sw_now(), c0 = sw_cpu_now();
 	struct material t;
 	memset(&t, 0, sizeof t);
 
@@ -348,8 +354,9 @@ int finish_material(const struct scan *s, struct material *m, const json_t *alph
 		json_object_set_new(mj, "alpha", aj);
 	else
 		json_decref(aj);
-	double t1 = sw_now();
+	double t1 = sw_now(), c1 = sw_cpu_now();
 	json_object_set_new(timings, "matte_s", json_real(t1 - t0));
+	json_object_set_new(cpu, "matte_s", json_real(c1 - c0));
 
 	/* height of the full frame */
 	if (cancelled(o, err))
@@ -359,8 +366,9 @@ int finish_material(const struct scan *s, struct material *m, const json_t *alph
 	if (height_from_normals_threads(&m->normal, o->threads, &m->height, err))
 		return -1;
 	json_object_set_new(mj, "height", height_json(&m->height, mm, o->threads));
-	double t2 = sw_now();
+	double t2 = sw_now(), c2 = sw_cpu_now();
 	json_object_set_new(timings, "height_s", json_real(t2 - t1));
+	json_object_set_new(cpu, "height_s", json_real(c2 - c1));
 
 	/* the seamless tile */
 	if (cancelled(o, err))
@@ -411,8 +419,9 @@ int finish_material(const struct scan *s, struct material *m, const json_t *alph
 	} else {
 		json_object_set_new(mj, "tile", json_pack("{s:b}", "enabled", 0));
 	}
-	double t3 = sw_now();
+	double t3 = sw_now(), c3 = sw_cpu_now();
 	json_object_set_new(timings, "tile_s", json_real(t3 - t2));
+	json_object_set_new(cpu, "tile_s", json_real(c3 - c2));
 
 	/* material files: the glTF and MaterialX show the tile (what repeats), else the frame */
 	int rc = -1;
@@ -431,6 +440,7 @@ int finish_material(const struct scan *s, struct material *m, const json_t *alph
 	if (write_material_files(tiled ? &t : m, tiled, o, outdir, mm, files, mj, err))
 		goto out;
 	json_object_set_new(timings, "export_s", json_real(sw_now() - t3));
+	json_object_set_new(cpu, "export_s", json_real(sw_cpu_now() - c3));
 	rc = 0;
 out:
 	material_free(&t);

@@ -37,6 +37,7 @@
  * largest |a_k| times the largest row sum of |P| at most 10). */
 struct hl_vtab {
 	float P[3][TAB_LIGHTS], g[TAB_LIGHTS], lam[TAB_LIGHTS][TAB_LIGHTS];
+	float lam_min; /* the least lam over the pairs in `use` */
 	int ok;
 };
 
@@ -404,8 +405,26 @@ static void tally(struct hl_job *J, int n, uint64_t use, const double *y, int px
 	if (J->tab && !pf)
 		return;
 	for (int k = 0; k < n; k++) {
-		double pred, rel, rms, x[3];
-		if (!(use >> k & 1) || !loo(J, n, use, y, k, pf, &pred, &rel, &rms, x) || !(pred > 0))
+		double pred, rel;
+		if (!(use >> k & 1))
+			continue;
+		if (pf) {
+			/* loo's prediction and excess (the same arithmetic), without the fit and
+			 * the RMS the histogram does not use */
+			if (!J->tab_ok[use & ~(1ull << k)])
+				continue;
+			double d = 1 - hat(J, use, k, k);
+			if (!(d > 1e-12))
+				continue;
+			double ek = pf->e[k] / d;
+			pred = y[k] - ek;
+			rel = ek / fmax(pred, J->o->noise);
+		} else {
+			double rms, x[3];
+			if (!loo(J, n, use, y, k, pf, &pred, &rel, &rms, x))
+				continue;
+		}
+		if (!(pred > 0))
 			continue;
 		int bin = (int)floor((rel - HLO) / (HHI - HLO) * HBINS);
 		bin = bin < 0 ? 0 : bin >= HBINS ? HBINS - 1 : bin;
@@ -691,14 +710,23 @@ static void vtab(const struct hl_job *J, int n, uint64_t use, struct hl_vtab *V)
 	if (!(amax * pmax <= 10))
 		return;
 	const double *lam = J->tab_lam + use * (size_t)(TAB_LIGHTS * TAB_LIGHTS);
+	V->lam_min = 1e30f;
 	for (int k = 0; k < n; k++)
 		for (int j = k + 1; j < n; j++)
 			if (use >> k & 1 && use >> j & 1) {
 				double l = lam[k * TAB_LIGHTS + j];
 				V->lam[k][j] = (float)(l < 1e30 ? l : 1e30) * (1 - 1e-6f); /* not above */
+				V->lam_min = V->lam[k][j] < V->lam_min ? V->lam[k][j] : V->lam_min;
 			}
 	V->ok = 1;
 }
+
+/* gate8's least baselines (bmin) for the block corners key (y0, y1, xa, xb): one a task,
+ * key[0] -1 before the first. */
+struct gate_cache {
+	int key[4];
+	float bmin[TAB_LIGHTS];
+};
 
 /* Pass 2's prefilter over the eight pixels of block i0 (px0 .. px0 + 7 of row py, one
  * block of the stack): the lanes (bits) where pixel() would drop nothing and leave the
@@ -714,7 +742,8 @@ static void vtab(const struct hl_job *J, int n, uint64_t use, struct hl_vtab *V)
  * where y >= noise; no bound below that), less 1e-4 of itself and eps = 1e-4 of the samples'
  * sum s1: each float residual is within some 1e-6 s1 of the double one for lights as well
  * conditioned as hl_vtab asks. */
-PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int py, unsigned *idle)
+PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int py, unsigned *idle,
+				 struct gate_cache *gc)
 {
 	typedef uint16_t v8s __attribute__((vector_size(16)));
 	const struct ps_frames *f = J->f;
@@ -724,7 +753,6 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 	const uint16_t *dk = f->dark ? blk + (size_t)f->dark_slot * 3 * PS_LANES : NULL;
 	const v8f zero = { 0 }, ninf = zero - INFINITY;
 	v8f y[TAB_LIGHTS], best[TAB_LIGHTS];
-	v8i sat_k[TAB_LIGHTS];
 	int R = hl_shadow_rank(n, o->max_drop);
 	R = R < n ? R : n;
 	for (int r = 0; r < R; r++)
@@ -748,7 +776,6 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 			c[ch] = __builtin_convertvector(q, v8f) * f->unit;
 		}
 		v8f lum = 0.2126f * c[0] + 0.7152f * c[1] + 0.0722f * c[2];
-		sat_k[k] = sat;
 		y[k] = V8_SEL(sat, zero, lum);
 		v8f x = V8_SEL(sat, zero + 1.0f, lum);
 		for (int r = 0; r < R; r++) {
@@ -759,15 +786,21 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 		}
 	}
 	/* each lane's usable lights: unsaturated, above 0 and above shadow x the R-th brightest,
-	 * in double as above() tests them; fewer than five: pixel() does nothing there */
+	 * in double as above() tests them (four lanes a vector; a saturated sample's y is 0, so
+	 * y > 0 leaves it out); fewer than five: pixel() does nothing there */
+	typedef long long v4l __attribute__((vector_size(4 * sizeof(long long))));
+	const v4d sh = { o->shadow, o->shadow, o->shadow, o->shadow }, dz = { 0 };
+	const v4d ref0 = sh * V8_TO_V4D(best[R - 1], 0), ref1 = sh * V8_TO_V4D(best[R - 1], 1);
+	v4l u0 = { 0 }, u1 = { 0 };
+	for (int k = 0; k < n; k++) {
+		const v4d y0 = V8_TO_V4D(y[k], 0), y1 = V8_TO_V4D(y[k], 1);
+		u0 |= (v4l)(y0 > ref0) & (v4l)(y0 > dz) & (long long)(1ull << k);
+		u1 |= (v4l)(y1 > ref1) & (v4l)(y1 > dz) & (long long)(1ull << k);
+	}
 	uint64_t lane_use[PS_LANES];
 	unsigned todo = 0;
 	for (int l = 0; l < PS_LANES; l++) {
-		double ref = o->shadow * (double)best[R - 1][l];
-		uint64_t u = 0;
-		for (int k = 0; k < n; k++)
-			if (!sat_k[k][l] && (double)y[k][l] > ref && y[k][l] > 0)
-				u |= 1ull << k;
+		uint64_t u = (uint64_t)(l < 4 ? u0[l] : u1[l - 4]);
 		lane_use[l] = u;
 		if (__builtin_popcountll(u) < 5)
 			*idle |= 1u << l;
@@ -776,7 +809,8 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 	}
 	if (!todo)
 		return 0;
-	/* the least baseline of each light over the block corners the eight pixels blend */
+	/* the least baseline of each light over the block corners the eight pixels blend (the
+	 * same corners for runs of blocks along a row: kept in gc) */
 	double gy = (py + 0.5) / J->bs - 0.5;
 	gy = fmin(fmax(gy, 0), J->bh - 1);
 	int y0 = (int)gy, y1 = y0 + 1 < J->bh ? y0 + 1 : y0;
@@ -784,15 +818,22 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 	ga = fmin(fmax(ga, 0), J->bw - 1);
 	gb = fmin(fmax(gb, 0), J->bw - 1);
 	int xa = (int)ga, xb = (int)gb + 1 < J->bw ? (int)gb + 1 : (int)gb;
-	float bmin[TAB_LIGHTS];
-	for (int k = 0; k < n; k++) {
-		bmin[k] = INFINITY;
-		for (int gyi = y0; gyi <= y1; gyi++)
-			for (int gxi = xa; gxi <= xb; gxi++) {
-				float b = J->base[((size_t)gyi * (size_t)J->bw + (size_t)gxi) * (size_t)n + (size_t)k];
-				bmin[k] = b < bmin[k] ? b : bmin[k];
-			}
+	if (gc->key[0] != y0 || gc->key[1] != y1 || gc->key[2] != xa || gc->key[3] != xb) {
+		gc->key[0] = y0;
+		gc->key[1] = y1;
+		gc->key[2] = xa;
+		gc->key[3] = xb;
+		for (int k = 0; k < n; k++) {
+			float m = INFINITY;
+			for (int gyi = y0; gyi <= y1; gyi++)
+				for (int gxi = xa; gxi <= xb; gxi++) {
+					float b = J->base[((size_t)gyi * (size_t)J->bw + (size_t)gxi) * (size_t)n + (size_t)k];
+					m = b < m ? b : m;
+				}
+			gc->bmin[k] = m;
+		}
 	}
+	const float *bmin = gc->bmin;
 	unsigned out = 0;
 	/* the lanes of one set of usable lights at a time (a block holds one or two, mostly) */
 	for (int round = 0; round < 3 && todo; round++) {
@@ -838,14 +879,29 @@ PAR_CLONES static unsigned gate8(const struct hl_job *J, size_t i0, int px0, int
 			/* the float sum of squares is off by at most 2 sqrt(n sse) eps + n eps^2
 			 * (eps = 1e-4 s1, each e's bound), under 0.1 sse + 11 n eps^2 */
 			v8f lim = 1.11f * sse + 1.1e-7f * (float)n * s1 * s1, tp[TAB_LIGHTS];
+			/* the two least tp over U: lam_min (m1 + m2) bounds every pair's
+			 * lam (tp_k + tp_j) from below (float rounding is monotonic), so where
+			 * it clears lim every pair does, and only the other lanes are tested
+			 * pair by pair */
+			v8f m1 = zero + INFINITY, m2 = m1;
 			for (int k = 0; k < n; k++) {
 				v8f tq = V8_SEL(t[k] > 0, t[k], zero);
 				tp[k] = tq * tq;
+				if (!(U >> k & 1))
+					continue;
+				v8f hi = V8_SEL(tp[k] > m1, tp[k], m1);
+				m1 = V8_SEL(tp[k] < m1, tp[k], m1);
+				m2 = V8_SEL(hi < m2, hi, m2);
 			}
-			for (int k = 0; k < n; k++)
-				for (int j = k + 1; j < n; j++)
-					if (U >> k & 1 && U >> j & 1)
-						skip &= V->lam[k][j] * (tp[k] + tp[j]) * (1 - 1e-3f) > lim;
+			v8i quick = V->lam_min * (m1 + m2) * (1 - 1e-3f) > lim;
+			int all = 1;
+			for (int l = 0; l < PS_LANES; l++)
+				all &= !(lanes >> l & 1) || !skip[l] || quick[l];
+			if (!all)
+				for (int k = 0; k < n; k++)
+					for (int j = k + 1; j < n; j++)
+						if (U >> k & 1 && U >> j & 1)
+							skip &= V->lam[k][j] * (tp[k] + tp[j]) * (1 - 1e-3f) > lim;
 		}
 		for (int l = 0; l < PS_LANES; l++)
 			out |= (unsigned)(skip[l] != 0 && lanes >> l & 1) << l;
@@ -860,6 +916,7 @@ static void rows(void *ctx, int task, int worker)
 	const int n = f->n;
 	struct hl_stats *st = &J->st[worker];
 	int y0 = task * J->bs, y1 = y0 + J->bs > f->h ? f->h : y0 + J->bs;
+	struct gate_cache gc = { { -1, -1, -1, -1 }, { 0 } };
 	for (int py = y0; py < y1; py++) {
 		if (J->pass == 1 && py % J->step)
 			continue;
@@ -869,7 +926,7 @@ static void rows(void *ctx, int task, int worker)
 			unsigned easy = 0, idle = 0;
 			int whole = J->pass == 2 && J->vt && !J->o->exhaustive && i % PS_LANES == 0 && px + PS_LANES <= f->w;
 			if (whole)
-				easy = gate8(J, i, px, py, &idle);
+				easy = gate8(J, i, px, py, &idle, &gc);
 			for (int l = 0; l < (whole ? PS_LANES : 1); l++) {
 				size_t il = i + (size_t)l;
 				if (J->drop && J->pass == 2)
