@@ -784,7 +784,7 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 {
 	struct material *m = &r->m;
 	size_t np = (size_t)r->f.w * (size_t)r->f.h;
-	uint8_t *drop = sw_xmalloc(np);
+	uint8_t *drop = sw_xmalloc(np), *diffuse = NULL;
 	struct hl_opts ho = { .shadow = r->o->shadow, .threads = r->o->threads };
 	struct hl_stats hs;
 	memset(drop, 0, np);
@@ -809,9 +809,12 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 		 * white, which the specular lobe does not reach (solve/specfree.h) */
 		struct sf_opts so = { .shadow = r->o->shadow, .threads = r->o->threads };
 		struct sf_stats ss;
+		if (r->o->lobe)
+			so.solved = diffuse = sw_xmalloc(np);
 		if (sf_solve(&r->f, &r->L, r->mask, &so, &m->normal, &m->albedo, &ss, err)) {
 			json_decref(h);
 			free(drop);
+			free(diffuse);
 			return -1;
 		}
 		json_t *sf = json_object();
@@ -830,13 +833,17 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 		free(drop);
 		return 0;
 	}
-	struct lobe_fit_opts lo = { .shadow = r->o->shadow, .threads = r->o->threads, .highlights = r->o->highlights };
+	/* where the normals came from the colour, the lobe from each sample less its diffuse */
+	struct lobe_fit_opts lo = { .shadow = r->o->shadow, .threads = r->o->threads, .highlights = r->o->highlights,
+				    .diffuse = diffuse, .albedo = &m->albedo };
 	struct lobe_fit_report rep;
 	if (lobe_fit(&r->f, &r->L, r->mask, &m->normal, &m->confidence, drop, &lo, &m->lobe, &rep, err)) {
 		free(drop);
+		free(diffuse);
 		return -1;
 	}
 	free(drop);
+	free(diffuse);
 	json_object_set_new(r->mj, "reflectance", lobe_report_json(&m->lobe, &rep));
 	if (m->lobe.found)
 		json_object_set_new(r->mj, "shading", lobe_shading_json(&m->lobe));

@@ -31,6 +31,8 @@ struct data {
 					* light's prediction misses) */
 	float *y;                      /* [np][n]: the samples */
 	double mean_y;
+	double ysum_last;              /* diffuse_pixel's samples' sum */
+	long diffuse;                  /* pixels whose residual is against their diffuse */
 };
 
 /* A candidate lobe: Ward (ax, ay, direction) or sheen (r). */
@@ -236,9 +238,46 @@ static int neighbour_normal(const struct img *normal, const struct img *conf, co
 	return 1;
 }
 
+/* Pixel (px, py), whose normal and albedo predict its diffuse part whole (lobe_fit_opts.
+ * diffuse), into sample D->np: every usable light's sample less E_k rho (l_k . n), rho the
+ * albedo's luminance, the lobe at the pixel's own normal and not projected (Q = 0).
+ * Returns 1 when taken (D->ysum_last its samples' sum). */
+static int diffuse_pixel(struct data *D, const struct img *normal, const struct img *albedo, int px, int py,
+			 uint64_t use, const double *y, int blk)
+{
+	const int n = D->n;
+	if (__builtin_popcountll(use) < 3)
+		return 0;
+	const float *nn = img_f32(normal, px, py), *al = img_f32(albedo, px, py);
+	double rho = 0.2126 * al[0] + 0.7152 * al[1] + 0.0722 * al[2];
+	if (!(rho > 0) || !(nn[2] > 0))
+		return 0;
+	long s = D->np++;
+	memset(D->Q + (size_t)s * (size_t)n * (size_t)n, 0, sizeof(float) * (size_t)n * (size_t)n);
+	for (int j = 0; j < 3; j++)
+		D->nrm[3 * s + j] = nn[j];
+	D->inc[s] = use;
+	D->fit[s] = use;
+	D->blk[s] = blk;
+	D->ysum_last = 0;
+	D->diffuse++;
+	for (int k = 0; k < n; k++) {
+		size_t q = (size_t)s * (size_t)n + (size_t)k;
+		D->r[q] = 0;
+		D->y[q] = (float)y[k];
+		if (!(use >> k & 1))
+			continue;
+		double sh = D->a[k][0] * nn[0] + D->a[k][1] * nn[1] + D->a[k][2] * nn[2];
+		D->r[q] = (float)(y[k] - rho * (sh > 0 ? sh : 0));
+		D->ysum_last += y[k];
+		D->ns++;
+	}
+	return 1;
+}
+
 static int collect(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
 		   const struct img *normal, const struct img *conf, const uint8_t *drop, double shadow,
-		   int robust, struct data *D)
+		   int robust, const struct lobe_fit_opts *o, struct data *D)
 {
 	const int n = f->n;
 	size_t npx = (size_t)f->w * (size_t)f->h;
@@ -277,6 +316,11 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 				continue;
 			double y[SCAN_MAX_LIGHTS], P[3][SCAN_MAX_LIGHTS];
 			uint64_t use = robust ? hl_usable_robust(f, i, shadow, 2, y, NULL) : hl_usable(f, i, shadow, y);
+			if (o->diffuse && o->diffuse[i] && o->albedo) {
+				if (D->np < cap && diffuse_pixel(D, normal, o->albedo, px, py, use, y, (py / bs) * bw + px / bs))
+					ysum += D->ysum_last;
+				continue;
+			}
 			uint64_t dr = drop ? drop[i] : 0;
 			uint64_t fitset = use & ~dr;
 			if (__builtin_popcountll(fitset) < 3 || !hl_pinv(D->a, n, fitset, P))
@@ -491,7 +535,10 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 	double min_gain = o->min_gain > 0 ? o->min_gain : LOBE_MIN_GAIN;
 	struct data D;
 	memset(&D, 0, sizeof D);
-	collect(f, L, mask, normal, conf, drop, o->shadow, o->highlights, &D);
+	if (o->diffuse && (!o->albedo || !o->albedo->data || o->albedo->w != f->w || o->albedo->h != f->h ||
+			   o->albedo->c != 3 || o->albedo->type != IMG_F32))
+		return sw_err_set(err, "lobe fit: the diffuse pixels' albedo is not a %dx%d RGB float map", f->w, f->h);
+	collect(f, L, mask, normal, conf, drop, o->shadow, o->highlights, o, &D);
 	rep->pixels = D.np;
 	rep->samples = D.ns;
 	size_t len = (size_t)D.np * (size_t)D.n;
@@ -605,7 +652,8 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 	 * best for its worst light, its weights scaled down as far as that helps */
 	rep->scale = 0;
 	rep->loo_gain = 0;
-	if (pick || pj >= 0) {
+	int fitted = pick || pj >= 0;
+	if (fitted) {
 		/* both at once only with LOBE_BOTH: with five lights a broad specular lobe and a
 		 * sheen trade off (weights 0.18 and 1.7 on plain-plaid) in a way the pixels'
 		 * own held-out samples do not catch and a held-out light does */
@@ -652,7 +700,7 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 			 "sheen %.1f%%, anisotropy %.1f%%)", out->specular > 0 ? "specular" : "",
 			 out->specular > 0 && out->sheen > 0 ? " and " : "", out->sheen > 0 ? "sheen" : "",
 			 100 * taken / sse0, 100 * rep->gain_spec, 100 * rep->gain_sheen, 100 * rep->gain_aniso);
-	} else if (pick || pj >= 0) {
+	} else if (fitted) {
 		snprintf(rep->why, sizeof rep->why, "the lobe that fits (%.1f%% of the residual) predicts no sample its "
 			 "pixel's fit did not see better than Lambert: specular stays 0", 100 * taken / sse0);
 	} else {

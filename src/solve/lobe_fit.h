@@ -45,6 +45,14 @@ struct lobe_fit_opts {
 	int highlights;    /* 1: the normals came through hl_reject (its shadow test,
 			    * hl_usable_robust, chose each pixel's lights), 0: the kernels' */
 	int threads;       /* 0: every core */
+	/* NULL, or w*h bytes: 1 where normal and albedo predict the pixel's diffuse part whole
+	 * (sf_opts.solved: solved from the colour's part orthogonal to white, which no lobe
+	 * reaches). There each sample's residual is the sample less that prediction, every
+	 * usable light's (the glints drop rejected too: they are the lobe), with the lobe
+	 * evaluated at the pixel's own normal and not projected through a fit, since no fit
+	 * took any of it. Elsewhere the leave-one-out residual above. */
+	const uint8_t *diffuse;
+	const struct img *albedo; /* the diffuse pixels' albedo (linear RGB; with diffuse) */
 };
 
 struct lobe_fit_report {

@@ -86,6 +86,7 @@ struct sf_job {
 	double a[SCAN_MAX_LIGHTS][3]; /* E_k L_k */
 	double shadow, chroma;
 	float *normal, *albedo;
+	uint8_t *map;                 /* sf_opts.solved (may be NULL) */
 	long *solved;                 /* per band */
 };
 
@@ -165,6 +166,8 @@ static void sf_rows(void *ctx, int band, int worker)
 				double a = sp[d] / ss + white;
 				al[d] = (float)(a > 0 ? a : 0);
 			}
+			if (j->map)
+				j->map[i] = 1;
 			cnt++;
 		}
 	j->solved[band] = cnt;
@@ -179,12 +182,14 @@ int sf_solve(const struct ps_frames *f, const struct ps_lights *L, const float *
 		return sw_err_set(err, "specular-free solve: maps of %dx%d, frames of %dx%d, %d lights for %d frames",
 				  normal->w, normal->h, f->w, f->h, L->n, f->n);
 	double chroma = o && o->chroma > 0 ? o->chroma : SF_CHROMA, gate = o && o->gate > 0 ? o->gate : SF_GATE;
+	if (o && o->solved)
+		memset(o->solved, 0, (size_t)f->w * (size_t)f->h);
 	st->white_share = sf_white_share(f, mask, SF_BLOCK_CHROMA, &st->blocks);
 	st->shiny = st->white_share > gate;
 	if (!st->shiny)
 		return 0;
 	struct sf_job j = { .f = f, .mask = mask, .shadow = o ? o->shadow : 0, .chroma = chroma,
-			    .normal = normal->data, .albedo = albedo->data };
+			    .normal = normal->data, .albedo = albedo->data, .map = o ? o->solved : NULL };
 	for (int k = 0; k < f->n; k++) {
 		double e = L->intensity[k] > 0 ? L->intensity[k] : 1.0;
 		for (int d = 0; d < 3; d++)

@@ -24,6 +24,7 @@
 #define SW_SPECFREE_H
 
 #include <math.h>
+#include <stdint.h>
 
 #include "base/err.h"
 #include "img/img.h"
@@ -45,6 +46,9 @@ struct sf_opts {
 	double chroma;  /* 0: SF_CHROMA (the white share's blocks: SF_BLOCK_CHROMA) */
 	double gate;    /* 0: SF_GATE */
 	int threads;    /* 0: every core */
+	uint8_t *solved; /* NULL, or w*h bytes written: 1 where the pixel was solved from its
+			  * colour (its normal and albedo then predict its diffuse part whole:
+			  * lobe_fit_opts.diffuse), else 0 */
 };
 
 struct sf_stats {

@@ -9,6 +9,9 @@
  *   - the same swatch, Lambertian: not shiny, nothing rewritten;
  *   - a grey swatch with the lobe: too little colour to tell (white share -1), nothing
  *     rewritten;
+ *   - the lobe fitted after it (solve/lobe_fit.h) from each sample less the diffuse its
+ *     colour predicts (lobe_fit_opts.diffuse): weight, roughness and direction of the
+ *     swatch's lobe within 15% (the direction within 5 deg);
  *   - maps of another size: a clear error. */
 #include <math.h>
 #include <setjmp.h>
@@ -22,6 +25,7 @@
 
 #include "maps/lobe.h"
 #include "solve/frames.h"
+#include "solve/lobe_fit.h"
 #include "solve/photometric.h"
 #include "solve/specfree.h"
 
@@ -207,6 +211,62 @@ static void test_shiny_grey(void **state)
 	run_free(&r);
 }
 
+/* The shiny red swatch's lobe from the residual against its diffuse, as swatch solve --lobe
+ * fits it where the normals came from the colour. */
+static void test_lobe_from_diffuse(void **state)
+{
+	(void)state;
+	struct sw_err err = { { 0 }, 0 };
+	const struct lobe lo = { .found = 1, .specular = 0.08, .along = 0.25, .across = 0.1, .dir_deg = 90 };
+	struct ps_lights L;
+	struct ps_frames f;
+	memset(&f, 0, sizeof f);
+	rig_lights(&L);
+	make_stack(&f, &L, RED, &lo);
+	struct img normal, albedo, conf;
+	struct ps_opts po = { 0.1, 0.98, 2, 0 };
+	struct ps_stats pst;
+	assert_int_equal(ps_solve(&f, &L, NULL, &po, &normal, &albedo, &conf, &pst, &err), 0);
+	uint8_t *solved = calloc((size_t)W * H, 1);
+	assert_non_null(solved);
+	struct sf_opts so = { .shadow = 0.1, .threads = 2, .solved = solved };
+	struct sf_stats st;
+	assert_int_equal(sf_solve(&f, &L, NULL, &so, &normal, &albedo, &st, &err), 0);
+	long marked = 0;
+	for (size_t i = 0; i < (size_t)W * H; i++)
+		marked += solved[i];
+	assert_int_equal(marked, st.pixels);
+	struct lobe_fit_opts fo = { .shadow = 0.1, .threads = 2, .highlights = 1, .diffuse = solved, .albedo = &albedo };
+	struct lobe fit;
+	struct lobe_fit_report rep;
+	assert_int_equal(lobe_fit(&f, &L, NULL, &normal, &conf, NULL, &fo, &fit, &rep, &err), 0);
+	/* the stack's samples are 0.9 of the model's: the lobe's weight too */
+	double ks = fit.specular / 0.9;
+	printf("  lobe from the diffuse: %s; specular %.4f (true %.3f), roughness %.3f / %.3f (true %.2f / %.2f), "
+	       "direction %.1f deg (true %.0f), residual %.4f -> %.4f\n", rep.why, ks, lo.specular, fit.along, fit.across,
+	       lo.along, lo.across, fit.dir_deg, lo.dir_deg, rep.rms_before, rep.rms_after);
+	assert_true(fit.found);
+	assert_true(fabs(ks / lo.specular - 1) < 0.15);
+	assert_true(fabs(fit.along / lo.along - 1) < 0.15);
+	assert_true(fabs(fit.across / lo.across - 1) < 0.15);
+	assert_true(fabs(fit.dir_deg - lo.dir_deg) < 5);
+	assert_true(fit.sheen == 0);
+	assert_true(rep.rms_after < 0.5 * rep.rms_before);
+	/* the albedo of the wrong size: a clear error */
+	struct img small;
+	assert_int_equal(img_alloc(&small, W / 2, H, 3, IMG_F32, &err), 0);
+	fo.albedo = &small;
+	assert_int_equal(lobe_fit(&f, &L, NULL, &normal, &conf, NULL, &fo, &fit, &rep, &err), -1);
+	printf("  the diffuse's albedo of another size: %s\n", err.msg);
+	assert_non_null(strstr(err.msg, "albedo"));
+	img_free(&small);
+	free(solved);
+	img_free(&normal);
+	img_free(&albedo);
+	img_free(&conf);
+	frames_free(&f);
+}
+
 static void test_bad_sizes(void **state)
 {
 	(void)state;
@@ -234,6 +294,7 @@ int main(void)
 		cmocka_unit_test(test_shiny_red),
 		cmocka_unit_test(test_matte_red),
 		cmocka_unit_test(test_shiny_grey),
+		cmocka_unit_test(test_lobe_from_diffuse),
 		cmocka_unit_test(test_bad_sizes),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
