@@ -17,6 +17,7 @@
 #include "solve/lightsrc.h"
 #include "solve/lobe_fit.h"
 #include "solve/photometric.h"
+#include "solve/specfree.h"
 
 struct solver_ctx {
 	const struct ps_frames *f;
@@ -74,19 +75,33 @@ static int solve_ps(void *user, const struct img *const *frames, const double (*
 	struct lobe_fit_opts lo = { .shadow = c->po.shadow, .threads = c->po.threads, .highlights = c->highlights };
 	struct lobe_fit_report rep;
 	int rc = 0;
+	uint8_t *diffuse = NULL;
 	if (c->highlights)
 		rc = hl_reject(&sub, &L, c->mask, &ho, normal, albedo, &conf, drop, &hs, err);
+	/* a shiny swatch's normals and albedo from its colour's part orthogonal to white, as the
+	 * solver's (solve/specfree.h); the lobe then from each sample less their diffuse */
+	if (!rc && c->highlights) {
+		struct sf_opts so = { .shadow = c->po.shadow, .threads = c->po.threads };
+		struct sf_stats ss;
+		if (c->lobe)
+			so.solved = diffuse = sw_xmalloc((size_t)sub.w * (size_t)sub.h);
+		rc = sf_solve(&sub, &L, c->mask, &so, normal, albedo, &ss, err);
+		lo.diffuse = diffuse;
+		lo.albedo = albedo;
+	}
 	if (!rc && c->lobe)
 		rc = lobe_fit(&sub, &L, c->mask, normal, &conf, drop, &lo, &c->fit, &rep, err);
 	/* relit with the lobe, the albedo and normals must be the lobe's too: solved again with
-	 * the lobe's share out of the samples (the plain fit holds what of it looks Lambertian) */
+	 * the lobe's share out of the samples (the plain fit holds what of it looks Lambertian;
+	 * the colour's diffuse holds none of it and is kept) */
 	img_free(&c->fit_normal);
 	if (!rc && c->lobe && c->fit.found) {
-		rc = lobe_normals(normal, &conf, c->mask, &c->fit_normal, err);
+		rc = lobe_normals(normal, &conf, c->mask, diffuse, &c->fit_normal, err);
 		if (!rc)
 			lobe_resolve(&sub, &L, c->mask, &c->fit, drop, &lo, &c->fit_normal, normal, albedo, &conf);
 	}
 	free(drop);
+	free(diffuse);
 	img_free(&conf);
 	if (rc) {
 		img_free(normal);
@@ -233,7 +248,8 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 	json_object_set_new(cmp, "excluded_sphere", json_integer(sphere));
 	json_object_set_new(cmp, "dark", json_boolean(f.dark_present));
 	json_object_set_new(j, "compared", cmp);
-	json_object_set_new(j, "model", json_string(ctx.lobe ? "lambert plus the lobe fitted from the other lights (albedo and normals solved again with its share out): intensity * "
+	json_object_set_new(j, "model", json_string(ctx.lobe ? "lambert plus the lobe fitted from the other lights (albedo and normals solved again with its share "
+							"out where not from the colour): intensity * "
 							"(albedo * max(0, n.l) + lobe), distant lights"
 						      : "lambert: albedo * intensity * max(0, n.l), distant lights"));
 	json_object_set_new(j, "highlights_rejected", json_boolean(ctx.highlights));

@@ -760,7 +760,7 @@ struct resolve_job {
 	const struct ps_lights *L;
 	const float *mask, *conf;
 	const struct lobe *lobe;
-	const uint8_t *drop;
+	const uint8_t *drop, *diffuse;
 	double shadow;
 	int robust;
 	float *normal, *albedo;
@@ -781,7 +781,7 @@ static void resolve_rows(void *ctx, int row, int worker)
 	}
 	for (int px = 0; px < f->w; px++) {
 		size_t i = (size_t)row * (size_t)f->w + (size_t)px;
-		if ((J->mask && !(J->mask[i] > 0.5f)) || !(J->conf[i] > 0))
+		if ((J->mask && !(J->mask[i] > 0.5f)) || !(J->conf[i] > 0) || (J->diffuse && J->diffuse[i]))
 			continue;
 		double y[SCAN_MAX_LIGHTS], P[3][SCAN_MAX_LIGHTS];
 		uint64_t use = J->robust ? hl_usable_robust(f, i, J->shadow, 2, y, NULL) : hl_usable(f, i, J->shadow, y);
@@ -827,8 +827,8 @@ static void resolve_rows(void *ctx, int row, int worker)
 	}
 }
 
-int lobe_normals(const struct img *normal, const struct img *conf, const float *mask, struct img *out,
-		 struct sw_err *err)
+int lobe_normals(const struct img *normal, const struct img *conf, const float *mask, const uint8_t *diffuse,
+		 struct img *out, struct sw_err *err)
 {
 	if (!normal->data || normal->c != 3 || normal->type != IMG_F32 || !conf->data || conf->w != normal->w ||
 	    conf->h != normal->h || conf->c != 1 || conf->type != IMG_F32)
@@ -840,7 +840,8 @@ int lobe_normals(const struct img *normal, const struct img *conf, const float *
 			double nb[3];
 			float *o = img_f32(out, x, y);
 			const float *nn = img_f32(normal, x, y);
-			int ok = neighbour_normal(normal, conf, mask, x, y, nb);
+			int ok = !(diffuse && diffuse[(size_t)y * (size_t)normal->w + (size_t)x]) &&
+				 neighbour_normal(normal, conf, mask, x, y, nb);
 			for (int c = 0; c < 3; c++)
 				o[c] = ok ? (float)nb[c] : nn[c];
 		}
@@ -855,8 +856,8 @@ long lobe_resolve(const struct ps_frames *f, const struct ps_lights *L, const fl
 	    normal->h != f->h || albedo->w != f->w || albedo->h != f->h || normal->c != 3 || albedo->c != 3 ||
 	    !lobe_normal->data || lobe_normal->w != f->w || lobe_normal->h != f->h || lobe_normal->c != 3)
 		return 0;
-	struct resolve_job J = { f, L, mask, conf->data, lobe, drop, o->shadow, o->highlights, normal->data, albedo->data,
-				 lobe_normal->data, { 0 } };
+	struct resolve_job J = { f, L, mask, conf->data, lobe, drop, o->diffuse, o->shadow, o->highlights, normal->data,
+				 albedo->data, lobe_normal->data, { 0 } };
 	par_for(o->threads, f->h, &J, resolve_rows);
 	long s = 0;
 	for (int t = 0; t < 64; t++)

@@ -79,10 +79,10 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 	     struct lobe_fit_report *rep, struct sw_err *err);
 
 /* The normals lobe_fit evaluates the lobe at, as a map: each pixel's neighbours' mean
- * (solved ones, the pixel's own where none is). out allocated here. Returns 0, or -1 with
- * err. */
-int lobe_normals(const struct img *normal, const struct img *conf, const float *mask, struct img *out,
-		 struct sw_err *err);
+ * (solved ones, the pixel's own where none is), the pixel's own where diffuse (may be NULL:
+ * lobe_fit_opts.diffuse) marks it. out allocated here. Returns 0, or -1 with err. */
+int lobe_normals(const struct img *normal, const struct img *conf, const float *mask, const uint8_t *diffuse,
+		 struct img *out, struct sw_err *err);
 
 /* Solves the pixels inside mask (conf > 0) again with the lobe's share out of their
  * samples: x = P (y - E_k lobe(n0, l_k)) over the lights each pixel's solve used (minus
@@ -93,8 +93,9 @@ int lobe_normals(const struct img *normal, const struct img *conf, const float *
  * relights these, with the lobe at n0 as it was fitted (lobe_fit's model: the lobe at a
  * fixed normal; evaluated at the new normal and solved again in turn, the two feed each
  * other, and on twill-stripe a lobe that predicts held-out lights better at n0 predicts them
- * worse). Pixels that do not solve keep theirs. Returns the pixels rewritten (0 when
- * !lobe->found). */
+ * worse). Pixels that do not solve keep theirs, and so do those o->diffuse marks (their
+ * diffuse came from the colour, which holds none of the lobe). Returns the pixels rewritten
+ * (0 when !lobe->found). */
 long lobe_resolve(const struct ps_frames *f, const struct ps_lights *L, const float *mask, const struct lobe *lobe,
 		  const uint8_t *drop, const struct lobe_fit_opts *o, const struct img *lobe_normal, struct img *normal,
 		  struct img *albedo, const struct img *conf);
