@@ -20,6 +20,8 @@ void render_shading_default(struct render_shading *sh)
 	sh->ward_across = 0.10;
 	sh->aniso_deg = 90.0;
 	sh->ambient = 0.06;
+	sh->sheen = 0;
+	sh->sheen_roughness = 0.5;
 }
 
 int render_model_parse(const char *name, enum render_model *out)
@@ -178,6 +180,9 @@ static void shading_from_json(struct render_shading *sh, const json_t *mj)
 	sh->ward_across = num(s, "ward_across", sh->ward_across);
 	sh->aniso_deg = num(s, "aniso_deg", sh->aniso_deg);
 	sh->ambient = num(s, "ambient", sh->ambient);
+	sh->sheen = fmax(num(s, "sheen", sh->sheen), 0.0);
+	sh->sheen_roughness = num(s, "sheen_roughness", sh->sheen_roughness);
+	sh->sheen_roughness = sh->sheen_roughness < 0.05 ? 0.05 : sh->sheen_roughness > 1 ? 1 : sh->sheen_roughness;
 }
 
 /* The repeat size in mm from material.json, or 0 when it says nothing usable. */

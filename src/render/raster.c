@@ -111,6 +111,7 @@ struct frame {
 	float L[RENDER_MAX_LIGHTS][3], LI[RENDER_MAX_LIGHTS];
 	float ambient, ks, shin, blinn_norm;
 	float ward_ix2, ward_iy2, ward_norm, acos_, asin_;
+	float sheen, sheen_ir, sheen_norm; /* weight, 1 / roughness, (2 + 1/r) / (2 pi) */
 	float exposure;
 	struct smp *buf[64]; /* each worker's samples of one band, taken at its first band */
 	struct img *out;
@@ -419,11 +420,21 @@ static void shade(const struct frame *f, const struct smp *S, float col[3])
 		col[0] += alb[0] * dif;
 		col[1] += alb[1] * dif;
 		col[2] += alb[2] * dif;
-		if (f->model == RENDER_LAMBERT || ndv <= 0)
-			continue;
 		float H[3] = { L[0] + V[0], L[1] + V[1], L[2] + V[2] };
 		norm3f(H);
 		float hn = dot3f(H, n);
+		if (f->sheen > 0 && ndv > 0) {
+			/* the sheen (maps/lobe.h's lobe_sheen): the Charlie distribution of sin(theta_h)
+			 * with the Ashikhmin visibility */
+			float s2 = 1 - hn * hn;
+			float D = f->sheen_norm * powf(s2 > 0 ? sqrtf(s2) : 0, f->sheen_ir);
+			float sh = f->sheen * D * ndl / (4 * (ndl + ndv - ndl * ndv)) * E;
+			col[0] += sh;
+			col[1] += sh;
+			col[2] += sh;
+		}
+		if (f->model == RENDER_LAMBERT || ndv <= 0)
+			continue;
 		if (hn <= 0)
 			continue;
 		float spec;
@@ -501,6 +512,10 @@ static void shading_setup(struct frame *f, const struct render_shading *sh, cons
 	f->ward_ix2 = (float)(1.0 / (ax * ax));
 	f->ward_iy2 = (float)(1.0 / (ay * ay));
 	f->ward_norm = (float)(sh->specular / (4.0 * ax * ay));
+	double sr = sh->sheen_roughness < 0.05 ? 0.05 : sh->sheen_roughness > 1 ? 1 : sh->sheen_roughness;
+	f->sheen = (float)(sh->sheen > 0 ? sh->sheen : 0);
+	f->sheen_ir = (float)(1 / sr);
+	f->sheen_norm = (float)((2 + 1 / sr) / (2 * PI));
 	f->acos_ = (float)cos(sh->aniso_deg * PI / 180);
 	f->asin_ = (float)sin(sh->aniso_deg * PI / 180);
 	f->exposure = (float)o->exposure;

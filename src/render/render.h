@@ -100,7 +100,8 @@ const char *render_shape_name(enum render_shape s);
 enum render_model { RENDER_LAMBERT, RENDER_BLINN, RENDER_WARD };
 
 /* Shading parameters. Radiance = albedo * max(0, n.l) * E per light (the paper's
- * b = E rho N.L, no 1/pi), plus the specular lobe scaled the same way. */
+ * b = E rho N.L, no 1/pi), plus the specular lobe and the sheen lobe (maps/lobe.h's
+ * lobe_sheen, whatever the model) scaled the same way. */
 struct render_shading {
 	enum render_model model;
 	double specular;    /* ks: Blinn-Phong and Ward lobe weight */
@@ -110,6 +111,8 @@ struct render_shading {
 	double aniso_deg;   /* anisotropy direction in the tile plane, degrees ccw from +u;
 	                     * 90 = along +v, the warp on the rig (threads up the frame) */
 	double ambient;     /* ambient irradiance, times albedo */
+	double sheen;       /* sheen weight (grey; 0: none), as the lobe fit measures it */
+	double sheen_roughness; /* its Charlie roughness, (0, 1] */
 };
 
 /* A material folder ready to render. */
@@ -122,7 +125,7 @@ struct render_material {
 };
 
 /* Defaults: Blinn-Phong, ks 0.04, shininess from roughness 0.8, Ward 0.35 / 0.1 along the
- * warp (90 degrees), ambient 0.06. */
+ * warp (90 degrees), ambient 0.06, no sheen (roughness 0.5). */
 void render_shading_default(struct render_shading *sh);
 /* "lambert", "blinn" (or "phong"), "ward" -> model. Returns 0, or -1 when unknown. */
 int render_model_parse(const char *name, enum render_model *out);
@@ -138,7 +141,8 @@ const char *render_model_name(enum render_model m);
  * The repeat size comes from material.json "tile" {"size_mm": S | [W, H]}, else from
  * "mm_per_px" ("inputs" "mm_per_px", or "tile" "mm_per_px") times the map size, else RENDER_DEFAULT_TILE_MM across.
  * Shading from material.json "shading" {"model", "specular", "shininess", "ward_along",
- * "ward_across", "aniso_deg", "ambient"} and "roughness" (glTF-style, to a shininess).
+ * "ward_across", "aniso_deg", "ambient", "sheen", "sheen_roughness"} and "roughness"
+ * (glTF-style, to a shininess).
  * Returns 0, or -1 with err naming the file. */
 int render_material_load(const char *dir, struct render_material *m, struct sw_err *err);
 /* The same from maps in memory (copied); size_mm <= 0 uses the default scale. */

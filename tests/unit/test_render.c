@@ -1,7 +1,8 @@
 /* test_render.c: the preview renderer and the flat relight: mip pyramids keep the mean and
  * wrap, mesh frames are orthonormal and agree with uv, relight and render of a flat
  * Lambertian material match a synthetic capture within its noise, the Ward highlight is
- * elongated along its direction (round when isotropic), alpha holes show the backdrop,
+ * elongated along its direction (round when isotropic), the sheen is the lobe fit's
+ * (maps/lobe.h) on a flat plane from overhead to grazing, alpha holes show the backdrop,
  * mipmaps stop the weave aliasing from afar, a weave on a plane at a grazing angle matches
  * its supersampled render (anisotropic footprints), threads do not change the image, material
  * folders load (tile/ first, EXR or PNG). */
@@ -18,6 +19,7 @@
 
 #include "render/render.h"
 #include "render_fixture.h"
+#include "maps/lobe.h"
 #include "maps/material.h"
 #include "testutil.h"
 #include "base/fs.h"
@@ -430,6 +432,60 @@ static void test_anisotropic_highlight_elongation(void **state)
 	render_material_free(&m);
 }
 
+/* The sheen lobe on a flat black plane seen straight down, under lights from overhead to
+ * grazing: every pixel is the fit's lobe_sheen (maps/lobe.h) times the weight, brighter
+ * toward grazing, and none without it. */
+static void test_sheen_matches_lobe(void **state)
+{
+	(void)state;
+	struct sw_err err;
+	struct render_material m;
+	specular_only(&m);
+	struct render_shading sh;
+	render_shading_default(&sh);
+	sh.model = RENDER_LAMBERT;
+	sh.ambient = 0;
+	sh.sheen = 0.8;
+	sh.sheen_roughness = 0.4;
+	static const double els[] = { 80, 50, 25 };
+	double last = 0;
+	for (size_t e = 0; e < sizeof els / sizeof *els; e++) {
+		double el = els[e] * PI / 180, l[3] = { cos(el), 0, sin(el) }, n0[3] = { 0, 0, 1 }, v[3] = { 0, 0, 1 };
+		double want = sh.sheen * lobe_sheen(n0, l, v, sh.sheen_roughness);
+		struct render_opts o;
+		plane_ortho(&o, 32, 32);
+		o.nlights = 1;
+		cam_to_world(l, o.lights[0].dir);
+		o.lights[0].intensity = 1;
+		struct img out;
+		must(render_image(&m, &sh, &o, &out, NULL, &err), &err);
+		double worst = 0;
+		for (int y = 4; y < 28; y++)
+			for (int x = 4; x < 28; x++)
+				for (int c = 0; c < 3; c++)
+					worst = fmax(worst, fabs(img_f32(&out, x, y)[c] - want));
+		print_message("sheen 0.8 (roughness 0.4), light at %2.0f deg: %.5f (lobe_sheen %.5f), off by %.2g at most\n",
+			      els[e], img_f32(&out, 16, 16)[1], want, worst);
+		assert_true(want > last);
+		assert_true(worst < 1e-3 * want + 1e-6);
+		last = want;
+		img_free(&out);
+	}
+	/* no sheen: black */
+	sh.sheen = 0;
+	struct render_opts o;
+	plane_ortho(&o, 32, 32);
+	o.nlights = 1;
+	double l[3] = { cos(0.4), 0, sin(0.4) };
+	cam_to_world(l, o.lights[0].dir);
+	o.lights[0].intensity = 1;
+	struct img out;
+	must(render_image(&m, &sh, &o, &out, NULL, &err), &err);
+	assert_true(img_f32(&out, 16, 16)[1] == 0);
+	img_free(&out);
+	render_material_free(&m);
+}
+
 /* ---- alpha cut-out ---- */
 
 static void test_alpha_holes_show_backdrop(void **state)
@@ -792,12 +848,14 @@ static void test_material_folder_load(void **state)
 	render_material_free(&m);
 	/* no scale at all: the default, said so */
 	snprintf(path, sizeof path, "%s/material.json", dir);
-	tu_write_str(dir, "material.json", "{\"shading\": {\"model\": \"ward\", \"aniso_deg\": 30}}");
+	tu_write_str(dir, "material.json", "{\"shading\": {\"model\": \"ward\", \"aniso_deg\": 30, \"sheen\": 0.3, "
+		     "\"sheen_roughness\": 0.4}}");
 	must(render_material_load(dir, &m, &err), &err);
 	assert_int_equal(m.scale_known, 0);
 	assert_true(fabs(m.size_mm[0] - RENDER_DEFAULT_TILE_MM) < 1e-9);
 	assert_int_equal(m.shading.model, RENDER_WARD);
 	assert_true(fabs(m.shading.aniso_deg - 30) < 1e-9);
+	assert_true(fabs(m.shading.sheen - 0.3) < 1e-9 && fabs(m.shading.sheen_roughness - 0.4) < 1e-9);
 	render_material_free(&m);
 	/* no maps: an error naming the folder */
 	snprintf(path, sizeof path, "%s/albedo.exr", dir);
@@ -873,6 +931,7 @@ int main(void)
 		cmocka_unit_test(test_relight_matches_capture),
 		cmocka_unit_test(test_render_flat_lambert_matches_capture),
 		cmocka_unit_test(test_anisotropic_highlight_elongation),
+		cmocka_unit_test(test_sheen_matches_lobe),
 		cmocka_unit_test(test_alpha_holes_show_backdrop),
 		cmocka_unit_test(test_mipmaps_stop_aliasing),
 		cmocka_unit_test(test_grazing_plane_matches_supersampled),
