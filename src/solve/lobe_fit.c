@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "base/alloc.h"
+#include "img/cv.h"
 #include "math/par.h"
 #include "solve/highlight.h"
 
@@ -863,4 +864,179 @@ long lobe_resolve(const struct ps_frames *f, const struct ps_lights *L, const fl
 	for (int t = 0; t < 64; t++)
 		s += J.changed[t];
 	return s;
+}
+
+/* ---- the specular weight map ---- */
+
+struct map_job {
+	const struct ps_frames *f;
+	const struct ps_lights *L;
+	const float *mask, *conf;
+	const struct img *normal;
+	const struct img *cimg;
+	const uint8_t *drop;
+	const struct lobe_fit_opts *o;
+	double a[SCAN_MAX_LIGHTS][3], E[SCAN_MAX_LIGHTS];
+	double dc, ds, ax, ay;
+	float *nd;          /* [w h][2]: sum of residual x lobe, sum of lobe squared */
+	uint8_t *in;        /* solved pixels inside the mask */
+};
+
+/* Pixel (px, py)'s residual against its lobe of unit specular weight, as lobe_fit sees it:
+ * nd[0] = sum r_k b_k, nd[1] = sum b_k^2. Returns 0 when the pixel gives nothing. */
+static int map_pixel(const struct map_job *J, int px, int py, float nd[2])
+{
+	const struct ps_frames *f = J->f;
+	const int n = f->n;
+	size_t i = (size_t)py * (size_t)f->w + (size_t)px;
+	double y[SCAN_MAX_LIGHTS], b[SCAN_MAX_LIGHTS], N = 0, D = 0;
+	uint64_t use = J->o->highlights ? hl_usable_robust(f, i, J->o->shadow, 2, y, NULL) : hl_usable(f, i, J->o->shadow, y);
+	if (J->o->diffuse && J->o->diffuse[i] && J->o->albedo) {
+		const float *nn = img_f32(J->normal, px, py), *al = img_f32(J->o->albedo, px, py);
+		double rho = 0.2126 * al[0] + 0.7152 * al[1] + 0.0722 * al[2], nv[3] = { nn[0], nn[1], nn[2] };
+		if (__builtin_popcountll(use) < 3 || !(rho > 0) || !(nn[2] > 0))
+			return 0;
+		for (int k = 0; k < n; k++) {
+			if (!(use >> k & 1))
+				continue;
+			double sh = J->a[k][0] * nv[0] + J->a[k][1] * nv[1] + J->a[k][2] * nv[2];
+			double bk = J->E[k] * lobe_ward(nv, J->L->dir[k], V, J->dc, J->ds, J->ax, J->ay);
+			N += (y[k] - rho * (sh > 0 ? sh : 0)) * bk;
+			D += bk * bk;
+		}
+	} else {
+		double P[3][SCAN_MAX_LIGHTS], nb[3];
+		uint64_t fitset = use & ~(uint64_t)(J->drop ? J->drop[i] : 0);
+		if (__builtin_popcountll(fitset) < 3 || !hl_pinv((const double (*)[3])J->a, n, fitset, P) ||
+		    !neighbour_normal(J->normal, J->cimg, J->mask, px, py, nb))
+			return 0;
+		for (int k = 0; k < n; k++)
+			b[k] = (fitset | use) >> k & 1 ? J->E[k] * lobe_ward(nb, J->L->dir[k], V, J->dc, J->ds, J->ax, J->ay) : 0;
+		for (int k = 0; k < n; k++) {
+			double Po[3][SCAN_MAX_LIGHTS];
+			uint64_t others = fitset & ~(1ull << k);
+			if (!(use >> k & 1) || __builtin_popcountll(others) < 4 ||
+			    !hl_pinv((const double (*)[3])J->a, n, others, Po))
+				continue;
+			double qy = 0, qb = 0;
+			for (int j = 0; j < n; j++) {
+				double q = J->a[k][0] * Po[0][j] + J->a[k][1] * Po[1][j] + J->a[k][2] * Po[2][j];
+				qy += q * y[j];
+				qb += q * b[j];
+			}
+			N += (y[k] - qy) * (b[k] - qb);
+			D += (b[k] - qb) * (b[k] - qb);
+		}
+	}
+	nd[0] = (float)N;
+	nd[1] = (float)D;
+	return D > 0;
+}
+
+static void map_rows(void *ctx, int row, int worker)
+{
+	(void)worker;
+	struct map_job *J = ctx;
+	for (int px = 0; px < J->f->w; px++) {
+		size_t i = (size_t)row * (size_t)J->f->w + (size_t)px;
+		float *nd = J->nd + 2 * i;
+		nd[0] = nd[1] = 0;
+		J->in[i] = (!J->mask || J->mask[i] > 0.5f) && J->conf[i] > 0;
+		if (J->in[i])
+			map_pixel(J, px, row, nd);
+	}
+}
+
+static int cmp_float(const void *a, const void *b)
+{
+	float x = *(const float *)a, y = *(const float *)b;
+	return x < y ? -1 : x > y;
+}
+
+int lobe_weight_map(const struct ps_frames *f, const struct ps_lights *L, const float *mask, const struct img *normal,
+		    const struct img *conf, const uint8_t *drop, const struct lobe_fit_opts *o, const struct lobe *lobe,
+		    struct img *out, struct lobe_map_stats *st, struct sw_err *err)
+{
+	memset(out, 0, sizeof *out);
+	memset(st, 0, sizeof *st);
+	if (!lobe->found || !(lobe->specular > 0))
+		return 0;
+	if (L->n != f->n)
+		return sw_err_set(err, "lobe map: %d light directions for %d light frames", L->n, f->n);
+	if (!conf->data || conf->w != f->w || conf->h != f->h || conf->c != 1 || conf->type != IMG_F32 ||
+	    !normal->data || normal->w != f->w || normal->h != f->h || normal->c != 3 || normal->type != IMG_F32)
+		return sw_err_set(err, "lobe map: the normal and confidence maps are not %dx%d float maps", f->w, f->h);
+	if (o->diffuse && (!o->albedo || !o->albedo->data || o->albedo->w != f->w || o->albedo->h != f->h ||
+			   o->albedo->c != 3 || o->albedo->type != IMG_F32))
+		return sw_err_set(err, "lobe map: the diffuse pixels' albedo is not a %dx%d RGB float map", f->w, f->h);
+	struct img nd, blur;
+	memset(&blur, 0, sizeof blur);
+	if (img_alloc(&nd, f->w, f->h, 2, IMG_F32, err))
+		return -1;
+	size_t np = (size_t)f->w * (size_t)f->h;
+	struct map_job J = { .f = f, .L = L, .mask = mask, .conf = conf->data, .normal = normal, .cimg = conf, .drop = drop,
+			     .o = o, .nd = nd.data, .in = sw_xmalloc(np) };
+	double a = lobe->dir_deg * M_PI / 180;
+	J.dc = cos(a);
+	J.ds = sin(a);
+	J.ax = fmax(lobe->along, 1e-3);
+	J.ay = fmax(lobe->across, 1e-3);
+	for (int k = 0; k < f->n; k++) {
+		J.E[k] = L->intensity[k] > 0 ? L->intensity[k] : 1.0;
+		for (int c = 0; c < 3; c++)
+			J.a[k][c] = J.E[k] * L->dir[k][c];
+	}
+	par_for(o->threads, f->h, &J, map_rows);
+	int rc = cvw_gaussian_blur(&nd, &blur, LOBE_MAP_SIGMA, 0, err);
+	if (!rc)
+		rc = img_alloc(out, f->w, f->h, 1, IMG_F32, err);
+	if (rc) {
+		img_free(&nd);
+		img_free(&blur);
+		free(J.in);
+		return -1;
+	}
+	const float *bd = blur.data;
+	float *m = out->data, *v = sw_xmalloc(sizeof(float) * np);
+	long nv = 0;
+	for (size_t i = 0; i < np; i++)
+		if (J.in[i])
+			v[nv++] = bd[2 * i + 1];
+	float dmin = nv ? (float)LOBE_MAP_MIN * kth(v, nv, nv / 2) : 0;
+	/* the weight per pixel, then its mean over the pixels that tell, weighted by what they saw */
+	double sw = 0, swd = 0;
+	for (size_t i = 0; i < np; i++) {
+		m[i] = -1;
+		if (!J.in[i])
+			continue;
+		st->pixels++;
+		if (!(bd[2 * i + 1] > dmin) || !(dmin > 0))
+			continue;
+		m[i] = bd[2 * i] / bd[2 * i + 1];
+		sw += (double)m[i] * bd[2 * i + 1];
+		swd += bd[2 * i + 1];
+	}
+	double mean = swd > 0 ? sw / swd : 0;
+	nv = 0;
+	for (size_t i = 0; i < np; i++) {
+		if (m[i] < 0 || !(mean > 0)) {
+			m[i] = 1;
+			continue;
+		}
+		double r = m[i] / mean;
+		m[i] = (float)(r < 0 ? 0 : r > LOBE_MAP_MAX ? LOBE_MAP_MAX : r);
+		v[nv++] = m[i];
+		st->told++;
+	}
+	if (nv) {
+		qsort(v, (size_t)nv, sizeof *v, cmp_float);
+		st->p05 = v[(size_t)(0.05 * (double)(nv - 1))];
+		st->p50 = v[nv / 2];
+		st->p95 = v[(size_t)(0.95 * (double)(nv - 1))];
+	}
+	free(v);
+	free(J.in);
+	img_free(&nd);
+	img_free(&blur);
+	return 0;
 }

@@ -100,6 +100,32 @@ long lobe_resolve(const struct ps_frames *f, const struct ps_lights *L, const fl
 		  const uint8_t *drop, const struct lobe_fit_opts *o, const struct img *lobe_normal, struct img *normal,
 		  struct img *albedo, const struct img *conf);
 
+/* Where the swatch's specular lobe is stronger or weaker (a satin's face yarn against its
+ * ground): per pixel, the weight of the lobe's specular shape (roughness and direction as
+ * fitted) that best explains the residual lobe_fit sees there (against the colour's diffuse,
+ * or the leave-one-out residual with the lobe put through the same prediction), as the least
+ * squares over a Gaussian window of LOBE_MAP_SIGMA px (sum of residual x lobe over sum of
+ * lobe squared); relative to the swatch's weight: the map's mean is 1 over the pixels whose
+ * window sees the lobe (their sum of lobe squared at least LOBE_MAP_MIN of the median
+ * pixel's), 1 where the window sees too little to tell, clamped to [0, LOBE_MAP_MAX]. Each
+ * pixel's specular is lobe->specular x the map. */
+#define LOBE_MAP_SIGMA 1.0
+#define LOBE_MAP_MIN 0.05
+#define LOBE_MAP_MAX 4.0
+
+struct lobe_map_stats {
+	long pixels;            /* inside the mask and solved */
+	long told;              /* of those, whose window saw enough of the lobe */
+	double p05, p50, p95;   /* the map's percentiles over those */
+};
+
+/* The map into out (F32, 1 channel, w x h; allocated here; 1 outside the mask), from the
+ * same inputs as lobe_fit (o->diffuse and o->albedo included) and its lobe. Returns 0 (no
+ * map, out->data NULL, when the lobe has no specular), or -1 with err. */
+int lobe_weight_map(const struct ps_frames *f, const struct ps_lights *L, const float *mask, const struct img *normal,
+		    const struct img *conf, const uint8_t *drop, const struct lobe_fit_opts *o, const struct lobe *lobe,
+		    struct img *out, struct lobe_map_stats *st, struct sw_err *err);
+
 /* material.json's "reflectance": {"found", "note", "model", "specular", "roughness_along",
  * "roughness_across", "anisotropy_ratio", "anisotropy_deg" (null when isotropic), "sheen",
  * "sheen_roughness", "residual_rms_before", "residual_rms_after", "gain", "gain_specular",

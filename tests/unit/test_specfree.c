@@ -12,6 +12,9 @@
  *   - the lobe fitted after it (solve/lobe_fit.h) from each sample less the diffuse its
  *     colour predicts (lobe_fit_opts.diffuse): weight, roughness and direction of the
  *     swatch's lobe within 15% (the direction within 5 deg);
+ *     and its specular weight map about 1 everywhere;
+ *   - two yarns, the ground's lobe a quarter of the face's: the weight map's ground over
+ *     its face within 0.15 of 0.25;
  *   - maps of another size: a clear error. */
 #include <math.h>
 #include <setjmp.h>
@@ -65,8 +68,17 @@ static void true_normal(int x, int y, double n[3])
 	n[2] = 1 / l;
 }
 
-/* albedo rho per channel, lobe lo (NULL: Lambertian) in white, noise 0.002 of full scale */
-static void make_stack(struct ps_frames *f, const struct ps_lights *L, const double rho[3], const struct lobe *lo)
+/* Whether pixel column x is the ground's (stripes of STRIPE px, the face's first). */
+#define STRIPE 8
+static int ground_col(int x)
+{
+	return (x / STRIPE) % 2 == 1;
+}
+
+/* albedo rho per channel, lobe lo (NULL: Lambertian) in white, times ground on the ground's
+ * columns (1: one lobe everywhere), noise 0.002 of full scale */
+static void make_stack_yarns(struct ps_frames *f, const struct ps_lights *L, const double rho[3], const struct lobe *lo,
+			     double ground)
 {
 	struct sw_err err = { { 0 }, 0 };
 	assert_int_equal(frames_begin(f, L->n, 0, 0, 0.98, &err), 0);
@@ -81,7 +93,7 @@ static void make_stack(struct ps_frames *f, const struct ps_lights *L, const dou
 			true_normal(x, y, n);
 			for (int k = 0; k < L->n; k++) {
 				double s = n[0] * L->dir[k][0] + n[1] * L->dir[k][1] + n[2] * L->dir[k][2];
-				double spec = lobe_eval(lo, n, L->dir[k], v);
+				double spec = lobe_eval(lo, n, L->dir[k], v) * (ground_col(x) ? ground : 1.0);
 				double q[3];
 				int sat = 0;
 				for (int c = 0; c < 3; c++) {
@@ -95,6 +107,11 @@ static void make_stack(struct ps_frames *f, const struct ps_lights *L, const dou
 					*ps_at(f, f->slot[k], c, i) = sat ? (uint16_t)PS_SAT16 : (uint16_t)lrint(q[c]);
 			}
 		}
+}
+
+static void make_stack(struct ps_frames *f, const struct ps_lights *L, const double rho[3], const struct lobe *lo)
+{
+	make_stack_yarns(f, L, rho, lo, 1.0);
 }
 
 static double normal_err(const struct img *normal)
@@ -252,6 +269,15 @@ static void test_lobe_from_diffuse(void **state)
 	assert_true(fabs(fit.dir_deg - lo.dir_deg) < 5);
 	assert_true(fit.sheen == 0);
 	assert_true(rep.rms_after < 0.5 * rep.rms_before);
+	/* one lobe everywhere: its weight map is 1 about everywhere */
+	struct img map;
+	struct lobe_map_stats ms;
+	assert_int_equal(lobe_weight_map(&f, &L, NULL, &normal, &conf, NULL, &fo, &fit, &map, &ms, &err), 0);
+	printf("  its weight map: %ld of %ld pixels tell, p05 / p50 / p95 %.3f / %.3f / %.3f\n", ms.told, ms.pixels,
+	       ms.p05, ms.p50, ms.p95);
+	assert_true(ms.told > ms.pixels / 2);
+	assert_true(ms.p05 > 0.8 && ms.p95 < 1.25 && fabs(ms.p50 - 1) < 0.05);
+	img_free(&map);
 	/* the albedo of the wrong size: a clear error */
 	struct img small;
 	assert_int_equal(img_alloc(&small, W / 2, H, 3, IMG_F32, &err), 0);
@@ -260,6 +286,66 @@ static void test_lobe_from_diffuse(void **state)
 	printf("  the diffuse's albedo of another size: %s\n", err.msg);
 	assert_non_null(strstr(err.msg, "albedo"));
 	img_free(&small);
+	free(solved);
+	img_free(&normal);
+	img_free(&albedo);
+	img_free(&conf);
+	frames_free(&f);
+}
+
+/* Two yarns, the ground's lobe a quarter of the face's: the weight map tells them apart. */
+static void test_lobe_weight_map_yarns(void **state)
+{
+	(void)state;
+	struct sw_err err = { { 0 }, 0 };
+	const struct lobe lo = { .found = 1, .specular = 0.1, .along = 0.25, .across = 0.1, .dir_deg = 90 };
+	const double ground = 0.25;
+	struct ps_lights L;
+	struct ps_frames f;
+	memset(&f, 0, sizeof f);
+	rig_lights(&L);
+	make_stack_yarns(&f, &L, RED, &lo, ground);
+	struct img normal, albedo, conf, map;
+	struct ps_opts po = { 0.1, 0.98, 2, 0 };
+	struct ps_stats pst;
+	assert_int_equal(ps_solve(&f, &L, NULL, &po, &normal, &albedo, &conf, &pst, &err), 0);
+	uint8_t *solved = calloc((size_t)W * H, 1);
+	assert_non_null(solved);
+	struct sf_opts so = { .shadow = 0.1, .threads = 2, .solved = solved };
+	struct sf_stats st;
+	assert_int_equal(sf_solve(&f, &L, NULL, &so, &normal, &albedo, &st, &err), 0);
+	struct lobe_fit_opts fo = { .shadow = 0.1, .threads = 2, .highlights = 1, .diffuse = solved, .albedo = &albedo };
+	struct lobe fit;
+	struct lobe_fit_report rep;
+	assert_int_equal(lobe_fit(&f, &L, NULL, &normal, &conf, NULL, &fo, &fit, &rep, &err), 0);
+	assert_true(fit.found && fit.specular > 0);
+	struct lobe_map_stats ms;
+	assert_int_equal(lobe_weight_map(&f, &L, NULL, &normal, &conf, NULL, &fo, &fit, &map, &ms, &err), 0);
+	assert_non_null(map.data);
+	/* each yarn's mean away from the stripes' edges (the window's reach) */
+	double s[2] = { 0, 0 };
+	long m[2] = { 0, 0 };
+	for (int y = 4; y < H - 4; y++)
+		for (int x = 4; x < W - 4; x++) {
+			int e = x % STRIPE;
+			if (e < 2 || e > STRIPE - 3)
+				continue;
+			s[ground_col(x)] += img_f32(&map, x, y)[0];
+			m[ground_col(x)]++;
+		}
+	double face = s[0] / (double)m[0], gr = s[1] / (double)m[1];
+	printf("  two yarns (ground %.2f of the face): map face %.3f, ground %.3f: ratio %.3f; %ld of %ld pixels tell; "
+	       "swatch specular %.4f, roughness %.3f / %.3f at %.1f deg\n", ground, face, gr, gr / face, ms.told, ms.pixels, fit.specular / 0.9, fit.along, fit.across, fit.dir_deg);
+	/* within 0.15: the swatch's one lobe, fitted over both yarns (whose normals differ), comes
+	 * out broader than either's (0.37 / 0.13 for 0.25 / 0.10), which takes more of the
+	 * ground's residual; with one yarn the map is within 0.06 of 1 (above) */
+	assert_true(fabs(gr / face - ground) < 0.15);
+	assert_true(face > 1.2 && gr < 0.8);
+	img_free(&map);
+	/* no specular: no map */
+	struct lobe none = { .found = 1, .sheen = 0.5, .sheen_roughness = 0.5 };
+	assert_int_equal(lobe_weight_map(&f, &L, NULL, &normal, &conf, NULL, &fo, &none, &map, &ms, &err), 0);
+	assert_null(map.data);
 	free(solved);
 	img_free(&normal);
 	img_free(&albedo);
@@ -295,6 +381,7 @@ int main(void)
 		cmocka_unit_test(test_matte_red),
 		cmocka_unit_test(test_shiny_grey),
 		cmocka_unit_test(test_lobe_from_diffuse),
+		cmocka_unit_test(test_lobe_weight_map_yarns),
 		cmocka_unit_test(test_bad_sizes),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
