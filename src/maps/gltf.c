@@ -44,7 +44,7 @@ static json_t *accessor(int view_i, int ctype, int count, const char *type)
 			 "type", type);
 }
 
-static void lobe_extensions(json_t *root, json_t *mat, const struct lobe *l);
+static void lobe_extensions(json_t *root, json_t *mat, const struct lobe *l, const char *specular);
 
 int gltf_write(const char *path, const struct gltf_material *g, struct sw_err *err)
 {
@@ -115,7 +115,7 @@ int gltf_write(const char *path, const struct gltf_material *g, struct sw_err *e
 	if (strcmp(g->alpha_mode, "MASK") == 0)
 		json_object_set_new(mat, "alphaCutoff", json_real(g->alpha_cutoff));
 	if (g->lobe && g->lobe->found)
-		lobe_extensions(root, mat, g->lobe);
+		lobe_extensions(root, mat, g->lobe, g->specular);
 	json_object_set_new(root, "materials", json_pack("[o]", mat));
 	int rc = sw_json_write_atomic(path, root, err);
 	json_decref(root);
@@ -149,7 +149,7 @@ void gltf_lobe_params(const struct lobe *l, struct gltf_lobe *o)
 }
 
 /* The lobe's extensions on material mat, declared in root's extensionsUsed. */
-static void lobe_extensions(json_t *root, json_t *mat, const struct lobe *l)
+static void lobe_extensions(json_t *root, json_t *mat, const struct lobe *l, const char *specular)
 {
 	struct gltf_lobe p;
 	gltf_lobe_params(l, &p);
@@ -158,8 +158,18 @@ static void lobe_extensions(json_t *root, json_t *mat, const struct lobe *l)
 	if (p.specular) {
 		json_object_set_new(pbr, "roughnessFactor", json_real(p.roughness));
 		double c = p.specular_color;
-		json_object_set_new(ext, "KHR_materials_specular",
-				    json_pack("{s:f, s:[f, f, f]}", "specularFactor", 1.0, "specularColorFactor", c, c, c));
+		json_t *sx = json_pack("{s:f}", "specularFactor", 1.0);
+		if (specular && l->map_scale > 0) {
+			/* the weight map: its alpha times the factors, the peak's F0 in the colour */
+			json_t *images = json_object_get(root, "images"), *textures = json_object_get(root, "textures");
+			json_array_append_new(images, json_pack("{s:s}", "uri", specular));
+			json_array_append_new(textures, json_pack("{s:i, s:i}", "sampler", 0, "source",
+								  (int)json_array_size(images) - 1));
+			json_object_set_new(sx, "specularTexture", json_pack("{s:i}", "index", (int)json_array_size(textures) - 1));
+			c *= l->map_scale;
+		}
+		json_object_set_new(sx, "specularColorFactor", json_pack("[f, f, f]", c, c, c));
+		json_object_set_new(ext, "KHR_materials_specular", sx);
 		json_array_append_new(used, json_string("KHR_materials_specular"));
 	}
 	if (p.aniso) {

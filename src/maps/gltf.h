@@ -19,6 +19,9 @@ struct gltf_material {
 	const struct lobe *lobe;   /* the measured lobe (NULL or not found: roughness only, no
 				    * extensions): KHR_materials_specular, _sheen, _anisotropy as
 				    * gltf_lobe_params gives them, roughnessFactor from it */
+	const char *specular;      /* URI of the specular weight map (material.h's specular: its
+				    * alpha the weight) or NULL: with the lobe's map_scale, the
+				    * specularTexture, specularColorFactor times map_scale */
 };
 
 /* The lobe as glTF's parameters (docs/MAPS.md "glTF"): F0 = specular (Ward's rho_s), as

@@ -16,6 +16,9 @@ struct lobe {
 				 * map's +x (right) toward +y (up), in [0, 180) */
 	double sheen;           /* sheen weight (grey) */
 	double sheen_roughness; /* Charlie roughness, (0, 1] */
+	double map_scale;       /* with a specular map (material.h's specular): a pixel's Ward
+				 * weight is specular * map_scale * its map value, in [0, 1]; 0: no
+				 * map, the one weight everywhere */
 };
 
 /* The Ward lobe of unit weight at normal n (unit) for light l and view v (unit), its

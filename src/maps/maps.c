@@ -18,6 +18,7 @@ void material_free(struct material *m)
 	img_free(&m->alpha);
 	img_free(&m->height);
 	img_free(&m->mask);
+	img_free(&m->specular);
 }
 
 /* Each map's files: PNG depth, encoding and filter, EXR sample type. Precision (docs/MAPS.md):
@@ -40,6 +41,8 @@ static const struct map_spec {
 	{ "height", 16, MAPIO_RANGE, MAPIO_FILTER_PAETH, 0 },
 	{ "confidence", 8, MAPIO_PLAIN, MAPIO_FILTER_NONE, 1 },
 	{ "alpha", 16, MAPIO_PLAIN, MAPIO_FILTER_PAETH, 1 },
+	/* PNG: grey and alpha both the map (export_maps_as); EXR: the map alone */
+	{ "specular", 16, MAPIO_PLAIN, MAPIO_FILTER_PAETH, 1 },
 };
 
 const char *export_formats_name(unsigned formats)
@@ -89,7 +92,8 @@ static void range_of(const struct img *im, float *lo, float *scale)
 	*scale = hi > *lo ? 1.0f / (hi - *lo) : 0.0f;
 }
 
-static int write_map(const char *dir, const struct map_spec *sp, const struct img *im,
+/* im as NAME.png and, with EXPORT_EXR, exr_im (NULL: im) as NAME.exr */
+static int write_map(const char *dir, const struct map_spec *sp, const struct img *im, const struct img *exr_im,
 		     const struct export_opts *o, json_t *files, struct sw_err *err)
 {
 	if (!im->data)
@@ -124,7 +128,7 @@ static int write_map(const char *dir, const struct map_spec *sp, const struct im
 		eo.half = sp->exr_half;
 		snprintf(rel, sizeof rel, "%s.exr", sp->name);
 		snprintf(path, sizeof path, "%s/%s", dir, rel);
-		if (exrio_write(path, im, &eo, err))
+		if (exrio_write(path, exr_im ? exr_im : im, &eo, err))
 			return -1;
 		if (f) {
 			char comp[64];
@@ -152,11 +156,24 @@ int export_maps_as(const char *dir, const struct material *m, const struct expor
 				  o->png_bits);
 	if (sw_mkdir_p(dir, 0755, err))
 		return -1;
-	const struct img *ims[] = { &m->albedo, &m->normal, &m->height, &m->confidence, &m->alpha };
-	for (size_t i = 0; i < sizeof map_specs / sizeof map_specs[0]; i++)
-		if (write_map(dir, &map_specs[i], ims[i], o, files, err))
+	/* the specular map as grey and alpha: glTF's specularTexture reads its alpha, MaterialX's
+	 * float image its first channel */
+	struct img sa;
+	memset(&sa, 0, sizeof sa);
+	if (m->specular.data) {
+		if (img_alloc(&sa, m->specular.w, m->specular.h, 2, IMG_F32, err))
 			return -1;
-	return 0;
+		const float *s = m->specular.data;
+		float *d = sa.data;
+		for (size_t i = 0; i < (size_t)sa.w * (size_t)sa.h; i++)
+			d[2 * i] = d[2 * i + 1] = s[i];
+	}
+	const struct img *ims[] = { &m->albedo, &m->normal, &m->height, &m->confidence, &m->alpha, &sa };
+	int rc = 0;
+	for (size_t i = 0; i < sizeof map_specs / sizeof map_specs[0] && !rc; i++)
+		rc = write_map(dir, &map_specs[i], ims[i], ims[i] == &sa ? &m->specular : NULL, o, files, err);
+	img_free(&sa);
+	return rc;
 }
 
 long long export_folder_bytes(const char *dir, const char *skip)

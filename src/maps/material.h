@@ -16,6 +16,9 @@ struct material {
 	struct img alpha;       /* F32 1 channel [0, 1]; data NULL when the fabric is opaque */
 	struct img height;      /* F32 1 channel, in pixels; data NULL until integrated */
 	struct img mask;        /* F32 1 channel: 1 inside the swatch; data NULL: everywhere */
+	struct img specular;    /* F32 1 channel in [0, 1]: each pixel's Ward weight over
+				 * lobe.specular * lobe.map_scale (solve/lobe_fit.h's weight map); data
+				 * NULL: one weight for the swatch */
 	double mm_per_px;       /* 0 unknown */
 	struct lobe lobe;       /* the measured reflectance lobe (solve/lobe_fit.h); found 0: none */
 };
@@ -41,7 +44,8 @@ struct export_opts {
 void export_opts_default(struct export_opts *o);
 
 /* Writes the maps present in m into dir as NAME.png (albedo 16-bit sRGB-encoded, normal 16-bit
- * (n+1)/2, height 16-bit over its range, alpha 16-bit, each of o->png_bits significant bits;
+ * (n+1)/2, height 16-bit over its range, alpha 16-bit, specular 16-bit grey and alpha both the
+ * map (glTF's KHR_materials_specular reads the alpha), each of o->png_bits significant bits;
  * confidence 8-bit; compressed) and, with EXPORT_EXR in o->formats, NAME.exr (ZIP; half
  * floats, height 32-bit; albedo linear, normal raw). Records each map in files (an object,
  * may be NULL): its "png" and "exr" file names and "files", each file's format, bits,

@@ -43,13 +43,21 @@ static void image_node(FILE *f, const char *name, const char *type, const char *
  * (1 + sqrt F0) / (1 - sqrt F0); specular_roughness (along across)^(1/4) and
  * specular_anisotropy 1 - across / along (MaterialX's alpha_x = r^2 / sqrt(1 - a), alpha_y =
  * r^2 sqrt(1 - a)), specular_rotation the direction in turns; sheen 1, sheen_color sheen / pi,
- * sheen_roughness sqrt(sheen_roughness). No lobe measured: specular 0. */
-static void lobe_inputs(FILE *f, const struct lobe *l, double roughness)
+ * sheen_roughness sqrt(sheen_roughness). No lobe measured: specular 0. With a weight map
+ * (map, from node graph graph's output specular_out), specular is the map and F0 the
+ * peak's, specular times map_scale. */
+static void lobe_inputs(FILE *f, const struct lobe *l, double roughness, int map, const char *graph)
 {
 	if (l->specular > 0) {
-		double f0 = l->specular > 0.9 ? 0.9 : l->specular, s0 = sqrt(f0);
+		double f0 = l->specular * (map ? l->map_scale : 1);
+		f0 = f0 > 0.9 ? 0.9 : f0;
+		double s0 = sqrt(f0);
 		double a = l->across > 1e-4 ? l->across : 1e-4, t = l->along > a ? l->along : a;
-		fputs("    <input name=\"specular\" type=\"float\" value=\"1\" />\n", f);
+		if (map)
+			fprintf(f, "    <input name=\"specular\" type=\"float\" nodegraph=\"NG_%s\" output=\"specular_out\" />\n",
+				graph);
+		else
+			fputs("    <input name=\"specular\" type=\"float\" value=\"1\" />\n", f);
 		fprintf(f, "    <input name=\"specular_IOR\" type=\"float\" value=\"%.4g\" />\n", (1 + s0) / (1 - s0));
 		fprintf(f, "    <input name=\"specular_roughness\" type=\"float\" value=\"%.4g\" />\n",
 			fmin(1, pow(a * t, 0.25)));
@@ -87,6 +95,9 @@ int mtlx_write(const char *path, const struct mtlx_material *m, struct sw_err *e
 	fputs("    <normalmap name=\"normal_map\" type=\"vector3\">\n", f);
 	fputs("      <input name=\"in\" type=\"vector3\" nodename=\"normal_image\" />\n", f);
 	fputs("    </normalmap>\n", f);
+	const int map = m->specular && m->lobe && m->lobe->found && m->lobe->specular > 0 && m->lobe->map_scale > 0;
+	if (map)
+		image_node(f, "specular_image", "float", m->specular, NULL);
 	if (m->alpha) {
 		image_node(f, "alpha_image", "float", m->alpha, NULL);
 		fputs("    <convert name=\"opacity_color\" type=\"color3\">\n", f);
@@ -97,13 +108,15 @@ int mtlx_write(const char *path, const struct mtlx_material *m, struct sw_err *e
 	fputs("    <output name=\"normal_out\" type=\"vector3\" nodename=\"normal_map\" />\n", f);
 	if (m->alpha)
 		fputs("    <output name=\"opacity_out\" type=\"color3\" nodename=\"opacity_color\" />\n", f);
+	if (map)
+		fputs("    <output name=\"specular_out\" type=\"float\" nodename=\"specular_image\" />\n", f);
 	fputs("  </nodegraph>\n", f);
 	fprintf(f, "  <standard_surface name=\"SR_%s\" type=\"surfaceshader\">\n", n);
 	fputs("    <input name=\"base\" type=\"float\" value=\"1\" />\n", f);
 	fprintf(f, "    <input name=\"base_color\" type=\"color3\" nodegraph=\"NG_%s\" output=\"base_color_out\" />\n", n);
 	fputs("    <input name=\"metalness\" type=\"float\" value=\"0\" />\n", f);
 	if (m->lobe && m->lobe->found)
-		lobe_inputs(f, m->lobe, m->roughness);
+		lobe_inputs(f, m->lobe, m->roughness, map, n);
 	else
 		fprintf(f, "    <input name=\"specular_roughness\" type=\"float\" value=\"%.4g\" />\n", m->roughness);
 	fprintf(f, "    <input name=\"normal\" type=\"vector3\" nodegraph=\"NG_%s\" output=\"normal_out\" />\n", n);

@@ -12,6 +12,8 @@ struct mtlx_material {
 	const char *normal;    /* tangent-space normal map, +Y up */
 	const char *alpha;     /* opacity texture, NULL when opaque */
 	double roughness;
+	const char *specular;  /* the specular weight map (material.h's), NULL: none; with the
+				* lobe's map_scale, standard_surface's specular from it */
 	const struct lobe *lobe; /* the measured lobe (NULL or not found: roughness only): the
 				  * standard_surface's specular, specular_IOR, specular_roughness,
 				  * specular_anisotropy, specular_rotation and sheen from it

@@ -255,11 +255,13 @@ static int write_material_files(const struct material *shown, int tiled, const s
 				const char *outdir, double mm, json_t *files, json_t *mj, struct sw_err *err)
 {
 	const char *pre = tiled ? "tile/" : "";
-	char albedo[64], normal[64], alpha[64], basecolor[64], path[4096];
+	char albedo[64], normal[64], alpha[64], basecolor[64], specular[64], path[4096];
 	snprintf(albedo, sizeof albedo, "%salbedo.png", pre);
 	snprintf(normal, sizeof normal, "%snormal.png", pre);
 	snprintf(alpha, sizeof alpha, "%salpha.png", pre);
 	snprintf(basecolor, sizeof basecolor, "%sbasecolor.png", pre);
+	snprintf(specular, sizeof specular, "%sspecular.png", pre);
+	const char *spec = shown->specular.data && shown->lobe.map_scale > 0 ? specular : NULL;
 	const char *mode = gltf_alpha_mode(&shown->alpha);
 	int has_alpha = strcmp(mode, "OPAQUE") != 0;
 	/* the physical size; without mm_per_px a nominal 0.1 mm per pixel */
@@ -274,6 +276,7 @@ static int write_material_files(const struct material *shown, int tiled, const s
 		.roughness = o->roughness,
 		.width_m = ref->w * pmm / 1000.0,
 		.lobe = &shown->lobe,
+		.specular = spec,
 		.height_m = ref->h * pmm / 1000.0,
 	};
 	snprintf(path, sizeof path, "%s/material.gltf", outdir);
@@ -285,6 +288,7 @@ static int write_material_files(const struct material *shown, int tiled, const s
 		.normal = normal,
 		.alpha = has_alpha ? alpha : NULL,
 		.roughness = o->roughness,
+		.specular = spec,
 		.lobe = &shown->lobe,
 	};
 	snprintf(path, sizeof path, "%s/material.mtlx", outdir);

@@ -842,9 +842,33 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 		free(diffuse);
 		return -1;
 	}
+	/* where the yarns differ: the specular lobe's weight per pixel */
+	json_t *refl = lobe_report_json(&m->lobe, &rep);
+	struct lobe_map_stats ms;
+	if (lobe_weight_map(&r->f, &r->L, r->mask, &m->normal, &m->confidence, drop, &lo, &m->lobe, &m->specular, &ms,
+			    err)) {
+		json_decref(refl);
+		free(drop);
+		free(diffuse);
+		return -1;
+	}
 	free(drop);
 	free(diffuse);
-	json_object_set_new(r->mj, "reflectance", lobe_report_json(&m->lobe, &rep));
+	if (m->specular.data && ms.told < ms.pixels / 10) {
+		json_object_set_new(refl, "specular_map", json_pack("{s:n, s:s, s:I, s:I}", "file", "note",
+								    "its lobe seen by too few pixels to map it: one weight",
+								    "pixels", (json_int_t)ms.pixels, "told", (json_int_t)ms.told));
+		img_free(&m->specular);
+	} else if (m->specular.data) {
+		m->lobe.map_scale = lobe_map_to_unit(&m->specular);
+		json_object_set_new(refl, "specular_map",
+				    json_pack("{s:s, s:f, s:I, s:I, s:f, s:f, s:f}", "file", "specular.png", "scale",
+					      m->lobe.map_scale, "pixels", (json_int_t)ms.pixels, "told", (json_int_t)ms.told,
+					      "p05", ms.p05, "p50", ms.p50, "p95", ms.p95));
+	} else {
+		json_object_set_new(refl, "specular_map", json_null());
+	}
+	json_object_set_new(r->mj, "reflectance", refl);
 	if (m->lobe.found)
 		json_object_set_new(r->mj, "shading", lobe_shading_json(&m->lobe));
 	return 0;

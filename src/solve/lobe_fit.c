@@ -1040,3 +1040,20 @@ int lobe_weight_map(const struct ps_frames *f, const struct ps_lights *L, const 
 	img_free(&blur);
 	return 0;
 }
+
+double lobe_map_to_unit(struct img *map)
+{
+	size_t np = (size_t)map->w * (size_t)map->h;
+	if (!map->data || !np)
+		return 0;
+	float *v = sw_xmalloc(sizeof(float) * np), *m = map->data;
+	memcpy(v, m, sizeof(float) * np);
+	double s = kth(v, (long)np, (long)(0.995 * (double)(np - 1)));
+	free(v);
+	s = s > 1 ? s : 1;
+	for (size_t i = 0; i < np; i++) {
+		double q = m[i] / s;
+		m[i] = (float)(q > 1 ? 1 : q < 0 ? 0 : q);
+	}
+	return s;
+}

@@ -126,6 +126,10 @@ int lobe_weight_map(const struct ps_frames *f, const struct ps_lights *L, const 
 		    const struct img *conf, const uint8_t *drop, const struct lobe_fit_opts *o, const struct lobe *lobe,
 		    struct img *out, struct lobe_map_stats *st, struct sw_err *err);
 
+/* Rescales map (lobe_weight_map's) into [0, 1] for the files: divided by its 99.5th
+ * percentile (at least 1), clipped at 1 above it. Returns that scale (lobe.map_scale). */
+double lobe_map_to_unit(struct img *map);
+
 /* material.json's "reflectance": {"found", "note", "model", "specular", "roughness_along",
  * "roughness_across", "anisotropy_ratio", "anisotropy_deg" (null when isotropic), "sheen",
  * "sheen_roughness", "residual_rms_before", "residual_rms_after", "gain", "gain_specular",

@@ -501,9 +501,9 @@ int tile_warp_maps(const struct material *src, const struct tile_plan *p, int in
 {
 	memset(dst, 0, sizeof *dst);
 	double M[6] = { p->A[0] / p->w, p->B[0] / p->h, p->origin[0], p->A[1] / p->w, p->B[1] / p->h, p->origin[1] };
-	const struct img *in[4] = { &src->albedo, &src->normal, &src->confidence, &src->alpha };
-	struct img *out[4] = { &dst->albedo, &dst->normal, &dst->confidence, &dst->alpha };
-	for (int i = 0; i < 4; i++) {
+	const struct img *in[5] = { &src->albedo, &src->normal, &src->confidence, &src->alpha, &src->specular };
+	struct img *out[5] = { &dst->albedo, &dst->normal, &dst->confidence, &dst->alpha, &dst->specular };
+	for (int i = 0; i < 5; i++) {
 		if (!in[i]->data)
 			continue;
 		if (cvw_warp_affine_interp(in[i], out[i], M, w, h, 0, (enum cvw_interp)interp, err)) {
@@ -517,6 +517,8 @@ int tile_warp_maps(const struct material *src, const struct tile_plan *p, int in
 		clamp_img(&dst->confidence, 0.0f, 1.0f);
 	if (dst->alpha.data)
 		clamp_img(&dst->alpha, 0.0f, 1.0f);
+	if (dst->specular.data)
+		clamp_img(&dst->specular, 0.0f, 1.0f);
 	if (dst->normal.data) {
 		/* The height field moves with the warp: its gradient in the tile's (physical)
 		 * axes is J^T g, J's columns being the unit vectors along A and B. */

@@ -1,7 +1,7 @@
 #!/bin/sh
 # test_gltf.sh: exported materials load in real tools. test_export writes a plain, a
 # perforated, an untiled and a shiny material (a measured lobe: KHR_materials_specular,
-# _anisotropy and _sheen); Khronos glTF-Validator (npm gltf-validator, installed by
+# _anisotropy and _sheen) and one with a specular weight map (specularTexture); Khronos glTF-Validator (npm gltf-validator, installed by
 # `make deps` into tools/node_modules) must report no error in any of them, and must report one
 # in a copy that names a missing texture (so the check itself is alive). The MaterialX files
 # must be well-formed and name textures that exist. Skips (77) when node or the validator is
@@ -28,7 +28,7 @@ SWATCH_KEEP_DIR="$OUT" "$BUILD/tests/test_export" >"$TMP/gltf-export.log" 2>&1 |
 	cat "$TMP/gltf-export.log"; echo "FAIL: test_export"; exit 1; }
 V="$ROOT/tests/gltf/validate.mjs"
 node "$V" "$OUT/plain/material.gltf" "$OUT/perforated/material.gltf" "$OUT/no-tile/material.gltf" \
-	"$OUT/shiny/material.gltf" || {
+	"$OUT/shiny/material.gltf" "$OUT/shiny-map/material.gltf" || {
 	echo "FAIL: glTF-Validator reported errors"; exit 1; }
 
 sed 's|tile/normal.png|tile/no-such-texture.png|' "$OUT/plain/material.gltf" >"$OUT/plain/broken.gltf"
@@ -39,7 +39,7 @@ echo "a material with a missing texture is refused, as it should be:"
 grep -m1 "error" "$TMP/gltf-broken.log" | sed 's/^/  /'
 
 command -v python3 >/dev/null 2>&1 || { echo "no python3: MaterialX check skipped"; exit 0; }
-for d in plain perforated no-tile shiny; do
+for d in plain perforated no-tile shiny shiny-map; do
 	python3 - "$OUT/$d/material.mtlx" <<'PY' || exit 1
 import os, sys, xml.etree.ElementTree as ET
 path = sys.argv[1]

@@ -292,6 +292,77 @@ static void test_shiny(void **state)
 	material_free(&m);
 }
 
+/* With a specular weight map (a face yarn and a ground at a quarter of its weight): the maps'
+ * specular.png (grey and alpha both the map) in the folder and the tile, the glTF's
+ * KHR_materials_specular specularTexture naming it (its alpha the weight) with the peak's
+ * colour factor (specular * map_scale / 0.04), the MaterialX's specular wired to it and F0
+ * the peak's. */
+static void test_shiny_map(void **state)
+{
+	(void)state;
+	struct fab_spec s = { .w = 96, .h = 80, .period = 8, .weave = FAB_TWILL, .amp = 2, .seed = 23 };
+	struct material m;
+	struct sw_err err = { 0 };
+	fab_make(&s, &m, NULL, NULL);
+	m.lobe = (struct lobe){ .found = 1, .specular = 0.06, .along = 0.25, .across = 0.09, .dir_deg = 90, .map_scale = 2 };
+	assert_int_equal(img_alloc(&m.specular, s.w, s.h, 1, IMG_F32, &err), 0);
+	for (int y = 0; y < s.h; y++)
+		for (int x = 0; x < s.w; x++)
+			*img_f32(&m.specular, x, y) = (x / 4) % 2 ? 0.25f : 1.0f;
+	struct solve_opts o;
+	solve_opts_default(&o);
+	char out[600], p[1024];
+	snprintf(out, sizeof out, "%s/shiny-map", root);
+	json_t *mj = json_object();
+	run_finish(NULL, &m, &o, out, mj);
+	must_exist(out, "specular.png");
+	must_exist(out, "tile/specular.png");
+	/* the full frame's file: grey and alpha the map, 12 significant bits */
+	struct img rd;
+	snprintf(p, sizeof p, "%s/specular.png", out);
+	assert_int_equal(img_load(p, &rd, NULL, &err), 0);
+	/* grey and alpha (the reader may give them as RGBA) */
+	assert_true(rd.c == 2 || rd.c == 4);
+	assert_int_equal(rd.type, IMG_U16);
+	double worst = 0;
+	for (int y = 0; y < s.h; y++)
+		for (int x = 0; x < s.w; x++)
+			for (int c = 0; c < rd.c; c++) {
+				double v = ((const uint16_t *)rd.data)[((size_t)y * s.w + x) * (size_t)rd.c + (size_t)c] / 65535.0;
+				worst = fmax(worst, fabs(v - *img_f32(&m.specular, x, y)));
+			}
+	printf("shiny-map: specular.png %dx%d, %d channels, within %.2g of the map\n", rd.w, rd.h, rd.c, worst);
+	assert_true(worst < 1.0 / 4095 + 1e-6);
+	img_free(&rd);
+	json_t *g;
+	snprintf(p, sizeof p, "%s/material.gltf", out);
+	assert_int_equal(sw_json_load(p, &g, &err), 0);
+	json_t *mat = json_array_get(json_object_get(g, "materials"), 0);
+	json_t *sp = json_object_get(json_object_get(mat, "extensions"), "KHR_materials_specular");
+	assert_non_null(sp);
+	json_t *tx = json_object_get(sp, "specularTexture");
+	assert_non_null(tx);
+	json_t *tex = json_array_get(json_object_get(g, "textures"), (size_t)json_integer_value(json_object_get(tx, "index")));
+	json_t *img = json_array_get(json_object_get(g, "images"), (size_t)json_integer_value(json_object_get(tex, "source")));
+	assert_string_equal(json_string_value(json_object_get(img, "uri")), "tile/specular.png");
+	assert_true(fabs(json_number_value(json_array_get(json_object_get(sp, "specularColorFactor"), 0)) - 3.0) < 1e-6);
+	json_decref(g);
+	snprintf(p, sizeof p, "%s/material.mtlx", out);
+	char *x = NULL;
+	size_t len = 0;
+	assert_int_equal(sw_read_file(p, 1 << 20, &x, &len, &err), 0);
+	assert_non_null(strstr(x, "<image name=\"specular_image\" type=\"float\">"));
+	assert_non_null(strstr(x, "value=\"tile/specular.png\""));
+	assert_non_null(strstr(x, "name=\"specular\" type=\"float\" nodegraph=\"NG_swatch\" output=\"specular_out\""));
+	/* F0 0.12: IOR (1 + sqrt 0.12) / (1 - sqrt 0.12) */
+	char ior[96];
+	snprintf(ior, sizeof ior, "name=\"specular_IOR\" type=\"float\" value=\"%.4g\"", (1 + sqrt(0.12)) / (1 - sqrt(0.12)));
+	assert_non_null(strstr(x, ior));
+	free(x);
+	json_decref(mj);
+	material_free(&m);
+}
+
 static void test_untileable(void **state)
 {
 	(void)state;
@@ -354,6 +425,7 @@ int main(void)
 		cmocka_unit_test(test_perforated),
 		cmocka_unit_test(test_no_tile),
 		cmocka_unit_test(test_shiny),
+		cmocka_unit_test(test_shiny_map),
 		cmocka_unit_test(test_untileable),
 		cmocka_unit_test(test_cancel),
 	};
