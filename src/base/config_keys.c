@@ -95,7 +95,7 @@ const struct cfg_key cfg_keys[] = {
 	D("solve.shadow", "0.1", 0.0, 1.0, "a sample below this fraction of the pixel's brightest is shadowed and rejected"),
 	D("solve.saturation", "0.98", 0.0, 1.0, "a sample above this fraction of full scale is saturated and rejected"),
 	B("solve.highlights", "true", "reject highlights: a sample brighter than the other lights' Lambertian fit predicts (a glint) is left out; a shiny swatch's normals from its colour's part orthogonal to white"),
-	B("solve.lobe", "false", "fit a specular or sheen lobe and write it into the material files (off: on the rendered scenes it predicts held-out lights better than Lambert, but not on satin-silk)"),
+	B("solve.lobe", "false", "fit a specular or sheen lobe and write it into the material files (off: on the rendered scenes it predicts held-out lights better than Lambert but on jersey-knit's JPEG, 0.05 dB worse)"),
 	B("solve.flatten", "true", "remove low-frequency error from the normals"),
 	D("solve.flatten_sigma", "0", 0, 10000, "Gaussian sigma in pixels for flattening; 0 chooses from the image and weave"),
 	B("solve.flatten_albedo", "true", "divide low-frequency illumination out of the albedo"),
