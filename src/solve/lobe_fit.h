@@ -11,7 +11,9 @@
  * means per light (blocks of highlight.h's size): the smooth part of the residual is the
  * light model's error (near lights, powers), which no lobe explains. Weights by linear least
  * squares (non-negative) over a grid of roughness, anisotropy and direction, refined around
- * the best. When the lobe takes less than LOBE_MIN_GAIN of the residual away, the data
+ * the best. Where the normals and albedo came from the colour (lobe_fit_opts.diffuse) the
+ * residual is instead each sample less the diffuse they predict, the lobe at the pixel's own
+ * normal and not projected. When the lobe takes less than LOBE_MIN_GAIN of the residual away, the data
  * cannot tell: nothing is found and the specular stays 0; so too on a surface too flat to
  * sample the lobe at more than the lights' few angles (LOBE_MIN_TILT_DEG).
  *
