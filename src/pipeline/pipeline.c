@@ -836,11 +836,25 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 	/* where the normals came from the colour, the lobe from each sample less its diffuse */
 	struct lobe_fit_opts lo = { .shadow = r->o->shadow, .threads = r->o->threads, .highlights = r->o->highlights,
 				    .diffuse = diffuse, .albedo = &m->albedo };
+	/* point lights: the lobe at each pixel's own light and view directions */
+	double pos[SCAN_MAX_LIGHTS][3];
+	if (r->point) {
+		for (int k = 0; k < r->c.n && k < SCAN_MAX_LIGHTS; k++)
+			memcpy(pos[k], r->c.lights[k].position, sizeof pos[k]);
+		lo.geom = &r->g;
+		lo.pos = (const double (*)[3])pos;
+		lo.dist = nl_mean_distance(&r->c);
+	}
 	struct lobe_fit_report rep;
 	if (lobe_fit(&r->f, &r->L, r->mask, &m->normal, &m->confidence, drop, &lo, &m->lobe, &rep, err)) {
 		free(drop);
 		free(diffuse);
 		return -1;
+	}
+	/* the scaled frames' weights in the albedo's units (nl_correct divides it by nl_scale) */
+	if (r->point && r->nl_scale > 0) {
+		m->lobe.specular /= r->nl_scale;
+		m->lobe.sheen /= r->nl_scale;
 	}
 	/* where the yarns differ: the specular lobe's weight per pixel */
 	json_t *refl = lobe_report_json(&m->lobe, &rep);

@@ -13,12 +13,56 @@
 
 static const double V[3] = { 0, 0, 1 };  /* the camera straight over the swatch */
 
+#define GEO(n) (4 * (n) + 3)
+
+/* Light k's direction at pixel (px, py) into l[k], the lobe's factor into s[k] and the view
+ * into v: with o->geom the lamps' own directions from the plane's point there, |P_k - X| /
+ * o->dist and the direction to the camera; else L's, 1 and straight up. */
+static void pixel_geom(const struct lobe_fit_opts *o, const struct ps_lights *L, int px, int py, double l[][3],
+		       double *s, double v[3])
+{
+	if (!o->geom || !o->pos || !(o->dist > 0)) {
+		for (int k = 0; k < L->n; k++) {
+			memcpy(l[k], L->dir[k], sizeof l[k]);
+			s[k] = 1;
+		}
+		memcpy(v, V, sizeof V);
+		return;
+	}
+	double X[3];
+	nl_plane_point(o->geom, px, py, X);
+	double xl = sqrt(X[0] * X[0] + X[1] * X[1] + X[2] * X[2]);
+	for (int i = 0; i < 3; i++)
+		v[i] = xl > 0 ? -X[i] / xl : V[i];
+	for (int k = 0; k < L->n; k++) {
+		double d[3] = { o->pos[k][0] - X[0], o->pos[k][1] - X[1], o->pos[k][2] - X[2] };
+		double dl = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+		for (int i = 0; i < 3; i++)
+			l[k][i] = dl > 0 ? d[i] / dl : L->dir[k][i];
+		s[k] = dl / o->dist;
+	}
+}
+
+/* pixel_geom into sample s's row of D->geo. */
+static void store_geom(float *g, int n, const struct lobe_fit_opts *o, const struct ps_lights *L, int px, int py)
+{
+	double l[SCAN_MAX_LIGHTS][3], sc[SCAN_MAX_LIGHTS], v[3];
+	pixel_geom(o, L, px, py, l, sc, v);
+	for (int k = 0; k < n; k++) {
+		for (int i = 0; i < 3; i++)
+			g[4 * k + i] = (float)l[k][i];
+		g[4 * k + 3] = (float)sc[k];
+	}
+	for (int i = 0; i < 3; i++)
+		g[4 * n + i] = (float)v[i];
+}
+
 /* The sampled pixels, their fits and residuals. */
 struct data {
 	int n;
 	long np, ns;                   /* pixels, samples (pixel x light) */
 	double a[SCAN_MAX_LIGHTS][3];  /* E_k L_k */
-	double l[SCAN_MAX_LIGHTS][3], E[SCAN_MAX_LIGHTS];
+	double E[SCAN_MAX_LIGHTS];
 	float *nrm;                    /* [np][3] */
 	float *Q;                      /* [np][n][n]: light k's prediction from the others'
 					* fit, Q[k] . y (the leave-one-out fit) */
@@ -31,6 +75,8 @@ struct data {
 	float *r0;                     /* [np][n]: the same with them in (what a held-out
 					* light's prediction misses) */
 	float *y;                      /* [np][n]: the samples */
+	float *geo;                    /* [np][GEO(n)]: per light its direction at the pixel and
+					* the lobe's factor (pixel_geom), then the view */
 	double mean_y;
 	double ysum_last;              /* diffuse_pixel's samples' sum */
 	long diffuse;                  /* pixels whose residual is against their diffuse */
@@ -91,13 +137,16 @@ static void basis(const struct data *D, struct cand *c, float *out, double *mean
 	for (long i = 0; i < D->np; i++) {
 		double nn[3] = { D->nrm[3 * i], D->nrm[3 * i + 1], D->nrm[3 * i + 2] };
 		double b[SCAN_MAX_LIGHTS];
+		const float *g = D->geo + (size_t)i * (size_t)GEO(n);
+		const double vw[3] = { g[4 * n], g[4 * n + 1], g[4 * n + 2] };
 		const float *Q = D->Q + (size_t)i * (size_t)n * (size_t)n;
 		for (int k = 0; k < n; k++) {
 			b[k] = 0;
 			if (!(D->fit[i] >> k & 1) && !(D->inc[i] >> k & 1))
 				continue;
-			b[k] = D->E[k] * (c->sheen ? lobe_sheen(nn, D->l[k], V, c->r)
-						   : lobe_ward(nn, D->l[k], V, dc, ds, c->ax, c->ay));
+			const double lk[3] = { g[4 * k], g[4 * k + 1], g[4 * k + 2] };
+			b[k] = D->E[k] * g[4 * k + 3] * (c->sheen ? lobe_sheen(nn, lk, vw, c->r)
+							      : lobe_ward(nn, lk, vw, dc, ds, c->ax, c->ay));
 			if (b[k] > 1e-6 && D->inc[i] >> k & 1)
 				ratio[nr++] = (float)(D->y[(size_t)i * (size_t)n + (size_t)k] / b[k]);
 		}
@@ -244,7 +293,7 @@ static int neighbour_normal(const struct img *normal, const struct img *conf, co
  * albedo's luminance, the lobe at the pixel's own normal and not projected (Q = 0).
  * Returns 1 when taken (D->ysum_last its samples' sum). */
 static int diffuse_pixel(struct data *D, const struct img *normal, const struct img *albedo, int px, int py,
-			 uint64_t use, const double *y, int blk)
+			 uint64_t use, const double *y, int blk, const struct lobe_fit_opts *o, const struct ps_lights *L)
 {
 	const int n = D->n;
 	if (__builtin_popcountll(use) < 3)
@@ -254,6 +303,7 @@ static int diffuse_pixel(struct data *D, const struct img *normal, const struct 
 	if (!(rho > 0) || !(nn[2] > 0))
 		return 0;
 	long s = D->np++;
+	store_geom(D->geo + (size_t)s * (size_t)GEO(n), n, o, L, px, py);
 	memset(D->Q + (size_t)s * (size_t)n * (size_t)n, 0, sizeof(float) * (size_t)n * (size_t)n);
 	for (int j = 0; j < 3; j++)
 		D->nrm[3 * s + j] = nn[j];
@@ -294,7 +344,6 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 		double e = L->intensity[k] > 0 ? L->intensity[k] : 1.0;
 		D->E[k] = e;
 		for (int i = 0; i < 3; i++) {
-			D->l[k][i] = L->dir[k][i];
 			D->a[k][i] = e * L->dir[k][i];
 		}
 	}
@@ -307,6 +356,7 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 	D->r = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)cap);
 	D->r0 = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)cap);
 	D->y = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)cap);
+	D->geo = sw_xmalloc(sizeof(float) * (size_t)GEO(n) * (size_t)cap);
 	int bs = hl_block_size(f->w, f->h), bw = (f->w + bs - 1) / bs, bh = (f->h + bs - 1) / bs;
 	D->nb = bw * bh;
 	double ysum = 0;
@@ -318,7 +368,7 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 			double y[SCAN_MAX_LIGHTS], P[3][SCAN_MAX_LIGHTS];
 			uint64_t use = robust ? hl_usable_robust(f, i, shadow, 2, y, NULL) : hl_usable(f, i, shadow, y);
 			if (o->diffuse && o->diffuse[i] && o->albedo) {
-				if (D->np < cap && diffuse_pixel(D, normal, o->albedo, px, py, use, y, (py / bs) * bw + px / bs))
+				if (D->np < cap && diffuse_pixel(D, normal, o->albedo, px, py, use, y, (py / bs) * bw + px / bs, o, L))
 					ysum += D->ysum_last;
 				continue;
 			}
@@ -349,6 +399,7 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 			if (!inc)
 				continue;
 			D->np++;
+			store_geom(D->geo + (size_t)s * (size_t)GEO(n), n, o, L, px, py);
 			for (int j = 0; j < 3; j++)
 				D->nrm[3 * s + j] = (float)nb[j];
 			D->inc[s] = inc;
@@ -418,6 +469,7 @@ static void data_free(struct data *D)
 	free(D->r);
 	free(D->r0);
 	free(D->y);
+	free(D->geo);
 }
 
 /* Evaluates cands [0, nc) against the residual and the sheen bases. */
@@ -451,7 +503,8 @@ static void ward_cand(struct cand *c, double alpha, double ratio, double deg)
 	c->deg = fmod(deg + 180.0, 180.0);
 }
 
-/* The best (candidate, sheen) pair over cands; *iso: only ratio 1. Returns the SSE removed. */
+/* The best (candidate, sheen) pair over cands; iso 1: only ratio 1, 2: only anisotropic ones.
+ * Returns the SSE removed. */
 static double best_pair(const struct cand *c, int nc, const struct cand *sh, int want_spec, int want_sheen, int iso,
 			int *bc, int *bj, double w[2])
 {
@@ -460,7 +513,7 @@ static double best_pair(const struct cand *c, int nc, const struct cand *sh, int
 	*bj = -1;
 	w[0] = w[1] = 0;
 	for (int i = want_spec ? 0 : -1; i < (want_spec ? nc : 0); i++) {
-		if (i >= 0 && iso && fabs(c[i].ax - c[i].ay) > 1e-9)
+		if (i >= 0 && ((iso == 1 && fabs(c[i].ax - c[i].ay) > 1e-9) || (iso == 2 && !(fabs(c[i].ax - c[i].ay) > 1e-9))))
 			continue;
 		for (int j = want_sheen ? 0 : -1; j < (want_sheen ? NSHEEN : 0); j++) {
 			double ww[2];
@@ -581,7 +634,7 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 	static const double ratios[] = { 2, 4, 8 };
 	const int na = (int)(sizeof alpha / sizeof alpha[0]), nr = (int)(sizeof ratios / sizeof ratios[0]), nd = 12;
 	int nc = na * (1 + nr * nd);
-	struct cand *c = sw_xcalloc((size_t)nc + 64, sizeof *c);
+	struct cand *c = sw_xcalloc((size_t)nc + 128, sizeof *c);
 	int m = 0;
 	for (int a = 0; a < na; a++) {
 		ward_cand(&c[m++], alpha[a], 1, 0);
@@ -593,9 +646,22 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 	int bc, bj;
 	double w[2];
 	best_pair(c, m, sh, 1, 1, 0, &bc, &bj, w);
-	/* refine around the best anisotropic (or isotropic) Ward lobe */
-	if (bc >= 0) {
-		struct cand b0 = c[bc];
+	/* refine around the best Ward lobe; where most pixels' residual is against the colour's
+	 * diffuse (the specular part whole), around the best isotropic and the best anisotropic
+	 * one, so that the anisotropy's gain compares refined with refined (satin-silk's sharp
+	 * anisotropic lobe between the grid's points lost to a refined isotropic one). Not on
+	 * the least squares' residual, where the fits have taken much of a lobe: refining both
+	 * there found anisotropic lobes that predict a held-out light worse (plain-plaid's check
+	 * 34.65 -> 32.12 dB, two-beads' 33.70 -> 32.94) */
+	int seeds[2] = { bc, -1 };
+	if (D.diffuse * 2 > D.np) {
+		best_pair(c, m, sh, 1, 1, 1, &seeds[0], &bj, w);
+		best_pair(c, m, sh, 1, 1, 2, &seeds[1], &bj, w);
+	}
+	for (int si = 0; si < 2; si++) {
+		if (seeds[si] < 0)
+			continue;
+		struct cand b0 = c[seeds[si]];
 		double a0 = sqrt(b0.ax * b0.ay), q0 = b0.ax / b0.ay;
 		int m0 = m;
 		for (int ia = -1; ia <= 1; ia++)
@@ -889,7 +955,8 @@ static int map_pixel(const struct map_job *J, int px, int py, float nd[2])
 	const struct ps_frames *f = J->f;
 	const int n = f->n;
 	size_t i = (size_t)py * (size_t)f->w + (size_t)px;
-	double y[SCAN_MAX_LIGHTS], b[SCAN_MAX_LIGHTS], N = 0, D = 0;
+	double y[SCAN_MAX_LIGHTS], b[SCAN_MAX_LIGHTS], N = 0, D = 0, gl[SCAN_MAX_LIGHTS][3], gs[SCAN_MAX_LIGHTS], gv[3];
+	pixel_geom(J->o, J->L, px, py, gl, gs, gv);
 	uint64_t use = J->o->highlights ? hl_usable_robust(f, i, J->o->shadow, 2, y, NULL) : hl_usable(f, i, J->o->shadow, y);
 	if (J->o->diffuse && J->o->diffuse[i] && J->o->albedo) {
 		const float *nn = img_f32(J->normal, px, py), *al = img_f32(J->o->albedo, px, py);
@@ -900,7 +967,7 @@ static int map_pixel(const struct map_job *J, int px, int py, float nd[2])
 			if (!(use >> k & 1))
 				continue;
 			double sh = J->a[k][0] * nv[0] + J->a[k][1] * nv[1] + J->a[k][2] * nv[2];
-			double bk = J->E[k] * lobe_ward(nv, J->L->dir[k], V, J->dc, J->ds, J->ax, J->ay);
+			double bk = J->E[k] * gs[k] * lobe_ward(nv, gl[k], gv, J->dc, J->ds, J->ax, J->ay);
 			N += (y[k] - rho * (sh > 0 ? sh : 0)) * bk;
 			D += bk * bk;
 		}
@@ -911,7 +978,7 @@ static int map_pixel(const struct map_job *J, int px, int py, float nd[2])
 		    !neighbour_normal(J->normal, J->cimg, J->mask, px, py, nb))
 			return 0;
 		for (int k = 0; k < n; k++)
-			b[k] = (fitset | use) >> k & 1 ? J->E[k] * lobe_ward(nb, J->L->dir[k], V, J->dc, J->ds, J->ax, J->ay) : 0;
+			b[k] = (fitset | use) >> k & 1 ? J->E[k] * gs[k] * lobe_ward(nb, gl[k], gv, J->dc, J->ds, J->ax, J->ay) : 0;
 		for (int k = 0; k < n; k++) {
 			double Po[3][SCAN_MAX_LIGHTS];
 			uint64_t others = fitset & ~(1ull << k);

@@ -30,6 +30,7 @@
 #include "img/img.h"
 #include "maps/lobe.h"
 #include "solve/frames.h"
+#include "solve/nearlight.h"
 #include "solve/photometric.h"
 
 #define LOBE_MIN_GAIN 0.03      /* of the residual's sum of squares */
@@ -55,6 +56,14 @@ struct lobe_fit_opts {
 	 * took any of it. Elsewhere the leave-one-out residual above. */
 	const uint8_t *diffuse;
 	const struct img *albedo; /* the diffuse pixels' albedo (linear RGB; with diffuse) */
+	/* Point lights (NULL: distant, L's directions everywhere, the view straight down): the
+	 * camera and plane, the lamps' positions (mm, camera frame) and their mean distance
+	 * from the swatch centre, with the frames scaled as nl_apply scales them. The lobe is
+	 * then taken at each pixel's own light and view directions, times |P_k - X| / dist (the
+	 * share of a lamp's falloff the scaling leaves on a lobe). */
+	const struct nl_geom *geom;
+	const double (*pos)[3];
+	double dist;
 };
 
 struct lobe_fit_report {

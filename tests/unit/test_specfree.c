@@ -29,6 +29,7 @@
 #include "maps/lobe.h"
 #include "solve/frames.h"
 #include "solve/lobe_fit.h"
+#include "solve/nearlight.h"
 #include "solve/photometric.h"
 #include "solve/specfree.h"
 
@@ -293,6 +294,108 @@ static void test_lobe_from_diffuse(void **state)
 	frames_free(&f);
 }
 
+/* Lamps NEAR_MM from the swatch centre along rig_lights' directions, the camera FOCAL px over
+ * a plane at MM_PX mm a pixel: the frames as nl_apply leaves them (each light's falloff
+ * folded out: rho n . (P_k - X) / D + lobe (n, l_k(X), v(X)) |P_k - X| / D), the solve's
+ * lights (P_k - X_c) / D (nl_solve_lights'). */
+#define NEAR_MM 90.0
+#define FOCAL 1000.0
+#define MM_PX 0.15
+static void make_stack_near(struct ps_frames *f, struct ps_lights *L, const struct nl_geom *g, double P[][3],
+			    const double rho[3], const struct lobe *lo)
+{
+	struct sw_err err = { { 0 }, 0 };
+	struct ps_lights d;
+	rig_lights(&d);
+	*L = d;
+	for (int k = 0; k < d.n; k++)
+		for (int i = 0; i < 3; i++) {
+			P[k][i] = g->ref[i] + NEAR_MM * d.dir[k][i];
+			L->dir[k][i] = d.dir[k][i];
+		}
+	assert_int_equal(frames_begin(f, L->n, 0, 0, 0.98, &err), 0);
+	assert_int_equal(frames_alloc(f, W, H, &err), 0);
+	f->unit = 1.0f / 65535.0f;
+	f->saturation_checked = 1;
+	for (int y = 0; y < H; y++)
+		for (int x = 0; x < W; x++) {
+			size_t i = (size_t)y * W + (size_t)x;
+			double n[3], X[3];
+			true_normal(x, y, n);
+			nl_plane_point(g, x, y, X);
+			double xl = sqrt(X[0] * X[0] + X[1] * X[1] + X[2] * X[2]), v[3] = { -X[0] / xl, -X[1] / xl, -X[2] / xl };
+			for (int k = 0; k < L->n; k++) {
+				double vk[3] = { P[k][0] - X[0], P[k][1] - X[1], P[k][2] - X[2] };
+				double dk = sqrt(vk[0] * vk[0] + vk[1] * vk[1] + vk[2] * vk[2]), l[3] = { vk[0] / dk, vk[1] / dk, vk[2] / dk };
+				double s = (n[0] * vk[0] + n[1] * vk[1] + n[2] * vk[2]) / NEAR_MM;
+				double spec = lobe_eval(lo, n, l, v) * dk / NEAR_MM;
+				int sat = 0;
+				double q[3];
+				for (int c = 0; c < 3; c++) {
+					double noise = ((double)(hash((uint32_t)i, (uint32_t)(k * 3 + c)) % 2001) / 1000.0 - 1.0) * 0.002;
+					q[c] = (rho[c] * (s > 0 ? s : 0) + spec + noise) * 0.9 * 65535.0;
+					q[c] = q[c] < 0 ? 0 : q[c];
+					sat |= q[c] >= 0.98 * 65535.0;
+				}
+				for (int c = 0; c < 3; c++)
+					*ps_at(f, f->slot[k], c, i) = sat ? (uint16_t)PS_SAT16 : (uint16_t)lrint(q[c]);
+			}
+		}
+}
+
+/* Under near lamps the lobe is fitted at each pixel's own light and view directions
+ * (lobe_fit_opts.geom): its roughness and direction as the lamps made it, where the distant
+ * lights' fit comes out broader. */
+static void test_lobe_near_lights(void **state)
+{
+	(void)state;
+	struct sw_err err = { { 0 }, 0 };
+	const struct lobe lo = { .found = 1, .specular = 0.06, .along = 0.16, .across = 0.06, .dir_deg = 90 };
+	struct nl_geom g;
+	assert_int_equal(nl_geom_init(&g, W, H, FOCAL, MM_PX, NULL, &err), 0);
+	struct ps_lights L;
+	struct ps_frames f;
+	double P[SCAN_MAX_LIGHTS][3];
+	memset(&f, 0, sizeof f);
+	make_stack_near(&f, &L, &g, P, RED, &lo);
+	struct img normal, albedo, conf;
+	struct ps_opts po = { 0.1, 0.98, 2, 0 };
+	struct ps_stats pst;
+	assert_int_equal(ps_solve(&f, &L, NULL, &po, &normal, &albedo, &conf, &pst, &err), 0);
+	uint8_t *solved = calloc((size_t)W * H, 1);
+	assert_non_null(solved);
+	struct sf_opts so = { .shadow = 0.1, .threads = 2, .solved = solved };
+	struct sf_stats st;
+	assert_int_equal(sf_solve(&f, &L, NULL, &so, &normal, &albedo, &st, &err), 0);
+	struct lobe_fit_opts fo = { .shadow = 0.1, .threads = 2, .highlights = 1, .diffuse = solved, .albedo = &albedo };
+	struct lobe far, near;
+	struct lobe_fit_report rf, rn;
+	assert_int_equal(lobe_fit(&f, &L, NULL, &normal, &conf, NULL, &fo, &far, &rf, &err), 0);
+	fo.geom = &g;
+	fo.pos = (const double (*)[3])P;
+	fo.dist = NEAR_MM;
+	assert_int_equal(lobe_fit(&f, &L, NULL, &normal, &conf, NULL, &fo, &near, &rn, &err), 0);
+	printf("  near lamps (%.0f mm over a %.0f x %.0f mm swatch, true %.2f / %.2f at %.0f deg): as distant %.3f / %.3f at "
+	       "%.1f deg, residual %.3f -> %.3f; at each pixel's own directions %.3f / %.3f at %.1f deg, specular %.4f "
+	       "(true %.3f), residual %.3f -> %.3f\n", NEAR_MM, W * MM_PX, H * MM_PX, lo.along, lo.across, lo.dir_deg,
+	       far.along, far.across, far.dir_deg, rf.rms_before, rf.rms_after, near.along, near.across, near.dir_deg,
+	       near.specular / 0.9, lo.specular, rn.rms_before, rn.rms_after);
+	assert_true(near.found);
+	assert_true(fabs(near.along / lo.along - 1) < 0.15 && fabs(near.across / lo.across - 1) < 0.15);
+	assert_true(fabs(near.dir_deg - lo.dir_deg) < 5);
+	assert_true(fabs(near.specular / 0.9 / lo.specular - 1) < 0.15);
+	assert_true(rn.rms_after < rf.rms_after);
+	/* the distant fit is off by more */
+	double ef = fabs(log(far.along / lo.along)) + fabs(log(far.across / lo.across));
+	double en = fabs(log(near.along / lo.along)) + fabs(log(near.across / lo.across));
+	assert_true(en < ef);
+	free(solved);
+	img_free(&normal);
+	img_free(&albedo);
+	img_free(&conf);
+	frames_free(&f);
+}
+
 /* Two yarns, the ground's lobe a quarter of the face's: the weight map tells them apart. */
 static void test_lobe_weight_map_yarns(void **state)
 {
@@ -382,6 +485,7 @@ int main(void)
 		cmocka_unit_test(test_shiny_grey),
 		cmocka_unit_test(test_lobe_from_diffuse),
 		cmocka_unit_test(test_lobe_weight_map_yarns),
+		cmocka_unit_test(test_lobe_near_lights),
 		cmocka_unit_test(test_bad_sizes),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
