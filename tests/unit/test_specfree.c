@@ -15,6 +15,9 @@
  *     and its specular weight map about 1 everywhere;
  *   - two yarns, the ground's lobe a quarter of the face's: the weight map's ground over
  *     its face within 0.15 of 0.25;
+ *   - lamps 90 mm from the swatch, the frames as nl_apply leaves them: the lobe at each
+ *     pixel's own light and view directions within 15% (direction within 5 deg), closer than
+ *     the fit that takes the lights as distant;
  *   - maps of another size: a clear error. */
 #include <math.h>
 #include <setjmp.h>
