@@ -867,7 +867,7 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 {
 	struct material *m = &r->m;
 	size_t np = (size_t)r->f.w * (size_t)r->f.h;
-	uint8_t *drop = sw_xmalloc(np);
+	uint8_t *drop = sw_xmalloc(np), *diffuse = NULL;
 	struct hl_opts ho = { .shadow = r->o->shadow, .threads = r->o->threads };
 	struct hl_stats hs;
 	memset(drop, 0, np);
@@ -892,9 +892,12 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 		 * white, which the specular lobe does not reach (solve/specfree.h) */
 		struct sf_opts so = { .shadow = r->o->shadow, .threads = r->o->threads };
 		struct sf_stats ss;
+		if (r->o->lobe)
+			so.solved = diffuse = sw_xmalloc(np);
 		if (sf_solve(&r->f, &r->L, r->mask, &so, &m->normal, &m->albedo, &ss, err)) {
 			json_decref(h);
 			free(drop);
+			free(diffuse);
 			return -1;
 		}
 		json_t *sf = json_object();
@@ -913,14 +916,56 @@ static int st_highlights(struct solve_run *r, struct sw_err *err)
 		free(drop);
 		return 0;
 	}
-	struct lobe_fit_opts lo = { .shadow = r->o->shadow, .threads = r->o->threads, .highlights = r->o->highlights };
+	/* where the normals came from the colour, the lobe from each sample less its diffuse */
+	struct lobe_fit_opts lo = { .shadow = r->o->shadow, .threads = r->o->threads, .highlights = r->o->highlights,
+				    .diffuse = diffuse, .albedo = &m->albedo };
+	/* point lights: the lobe at each pixel's own light and view directions */
+	double pos[SCAN_MAX_LIGHTS][3];
+	if (r->point) {
+		for (int k = 0; k < r->c.n && k < SCAN_MAX_LIGHTS; k++)
+			memcpy(pos[k], r->c.lights[k].position, sizeof pos[k]);
+		lo.geom = &r->g;
+		lo.pos = (const double (*)[3])pos;
+		lo.dist = nl_mean_distance(&r->c);
+	}
 	struct lobe_fit_report rep;
 	if (lobe_fit(&r->f, &r->L, r->mask, &m->normal, &m->confidence, drop, &lo, &m->lobe, &rep, err)) {
 		free(drop);
+		free(diffuse);
+		return -1;
+	}
+	/* the scaled frames' weights in the albedo's units (nl_correct divides it by nl_scale) */
+	if (r->point && r->nl_scale > 0) {
+		m->lobe.specular /= r->nl_scale;
+		m->lobe.sheen /= r->nl_scale;
+	}
+	/* where the yarns differ: the specular lobe's weight per pixel */
+	json_t *refl = lobe_report_json(&m->lobe, &rep);
+	struct lobe_map_stats ms;
+	if (lobe_weight_map(&r->f, &r->L, r->mask, &m->normal, &m->confidence, drop, &lo, &m->lobe, &m->specular, &ms,
+			    err)) {
+		json_decref(refl);
+		free(drop);
+		free(diffuse);
 		return -1;
 	}
 	free(drop);
-	json_object_set_new(r->mj, "reflectance", lobe_report_json(&m->lobe, &rep));
+	free(diffuse);
+	if (m->specular.data && ms.told < ms.pixels / 10) {
+		json_object_set_new(refl, "specular_map", json_pack("{s:n, s:s, s:I, s:I}", "file", "note",
+								    "its lobe seen by too few pixels to map it: one weight",
+								    "pixels", (json_int_t)ms.pixels, "told", (json_int_t)ms.told));
+		img_free(&m->specular);
+	} else if (m->specular.data) {
+		m->lobe.map_scale = lobe_map_to_unit(&m->specular);
+		json_object_set_new(refl, "specular_map",
+				    json_pack("{s:s, s:f, s:I, s:I, s:f, s:f, s:f}", "file", "specular.png", "scale",
+					      m->lobe.map_scale, "pixels", (json_int_t)ms.pixels, "told", (json_int_t)ms.told,
+					      "p05", ms.p05, "p50", ms.p50, "p95", ms.p95));
+	} else {
+		json_object_set_new(refl, "specular_map", json_null());
+	}
+	json_object_set_new(r->mj, "reflectance", refl);
 	if (m->lobe.found)
 		json_object_set_new(r->mj, "shading", lobe_shading_json(&m->lobe));
 	return 0;

@@ -7,17 +7,62 @@
 #include <string.h>
 
 #include "base/alloc.h"
+#include "img/cv.h"
 #include "math/par.h"
 #include "solve/highlight.h"
 
 static const double V[3] = { 0, 0, 1 };  /* the camera straight over the swatch */
+
+#define GEO(n) (4 * (n) + 3)
+
+/* Light k's direction at pixel (px, py) into l[k], the lobe's factor into s[k] and the view
+ * into v: with o->geom the lamps' own directions from the plane's point there, |P_k - X| /
+ * o->dist and the direction to the camera; else L's, 1 and straight up. */
+static void pixel_geom(const struct lobe_fit_opts *o, const struct ps_lights *L, int px, int py, double l[][3],
+		       double *s, double v[3])
+{
+	if (!o->geom || !o->pos || !(o->dist > 0)) {
+		for (int k = 0; k < L->n; k++) {
+			memcpy(l[k], L->dir[k], sizeof l[k]);
+			s[k] = 1;
+		}
+		memcpy(v, V, sizeof V);
+		return;
+	}
+	double X[3];
+	nl_plane_point(o->geom, px, py, X);
+	double xl = sqrt(X[0] * X[0] + X[1] * X[1] + X[2] * X[2]);
+	for (int i = 0; i < 3; i++)
+		v[i] = xl > 0 ? -X[i] / xl : V[i];
+	for (int k = 0; k < L->n; k++) {
+		double d[3] = { o->pos[k][0] - X[0], o->pos[k][1] - X[1], o->pos[k][2] - X[2] };
+		double dl = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+		for (int i = 0; i < 3; i++)
+			l[k][i] = dl > 0 ? d[i] / dl : L->dir[k][i];
+		s[k] = dl / o->dist;
+	}
+}
+
+/* pixel_geom into sample s's row of D->geo. */
+static void store_geom(float *g, int n, const struct lobe_fit_opts *o, const struct ps_lights *L, int px, int py)
+{
+	double l[SCAN_MAX_LIGHTS][3], sc[SCAN_MAX_LIGHTS], v[3];
+	pixel_geom(o, L, px, py, l, sc, v);
+	for (int k = 0; k < n; k++) {
+		for (int i = 0; i < 3; i++)
+			g[4 * k + i] = (float)l[k][i];
+		g[4 * k + 3] = (float)sc[k];
+	}
+	for (int i = 0; i < 3; i++)
+		g[4 * n + i] = (float)v[i];
+}
 
 /* The sampled pixels, their fits and residuals. */
 struct data {
 	int n;
 	long np, ns;                   /* pixels, samples (pixel x light) */
 	double a[SCAN_MAX_LIGHTS][3];  /* E_k L_k */
-	double l[SCAN_MAX_LIGHTS][3], E[SCAN_MAX_LIGHTS];
+	double E[SCAN_MAX_LIGHTS];
 	float *nrm;                    /* [np][3] */
 	float *Q;                      /* [np][n][n]: light k's prediction from the others'
 					* fit, Q[k] . y (the leave-one-out fit) */
@@ -30,7 +75,11 @@ struct data {
 	float *r0;                     /* [np][n]: the same with them in (what a held-out
 					* light's prediction misses) */
 	float *y;                      /* [np][n]: the samples */
+	float *geo;                    /* [np][GEO(n)]: per light its direction at the pixel and
+					* the lobe's factor (pixel_geom), then the view */
 	double mean_y;
+	double ysum_last;              /* diffuse_pixel's samples' sum */
+	long diffuse;                  /* pixels whose residual is against their diffuse */
 };
 
 /* A candidate lobe: Ward (ax, ay, direction) or sheen (r). */
@@ -88,13 +137,16 @@ static void basis(const struct data *D, struct cand *c, float *out, double *mean
 	for (long i = 0; i < D->np; i++) {
 		double nn[3] = { D->nrm[3 * i], D->nrm[3 * i + 1], D->nrm[3 * i + 2] };
 		double b[SCAN_MAX_LIGHTS];
+		const float *g = D->geo + (size_t)i * (size_t)GEO(n);
+		const double vw[3] = { g[4 * n], g[4 * n + 1], g[4 * n + 2] };
 		const float *Q = D->Q + (size_t)i * (size_t)n * (size_t)n;
 		for (int k = 0; k < n; k++) {
 			b[k] = 0;
 			if (!(D->fit[i] >> k & 1) && !(D->inc[i] >> k & 1))
 				continue;
-			b[k] = D->E[k] * (c->sheen ? lobe_sheen(nn, D->l[k], V, c->r)
-						   : lobe_ward(nn, D->l[k], V, dc, ds, c->ax, c->ay));
+			const double lk[3] = { g[4 * k], g[4 * k + 1], g[4 * k + 2] };
+			b[k] = D->E[k] * g[4 * k + 3] * (c->sheen ? lobe_sheen(nn, lk, vw, c->r)
+							      : lobe_ward(nn, lk, vw, dc, ds, c->ax, c->ay));
 			if (b[k] > 1e-6 && D->inc[i] >> k & 1)
 				ratio[nr++] = (float)(D->y[(size_t)i * (size_t)n + (size_t)k] / b[k]);
 		}
@@ -236,9 +288,47 @@ static int neighbour_normal(const struct img *normal, const struct img *conf, co
 	return 1;
 }
 
+/* Pixel (px, py), whose normal and albedo predict its diffuse part whole (lobe_fit_opts.
+ * diffuse), into sample D->np: every usable light's sample less E_k rho (l_k . n), rho the
+ * albedo's luminance, the lobe at the pixel's own normal and not projected (Q = 0).
+ * Returns 1 when taken (D->ysum_last its samples' sum). */
+static int diffuse_pixel(struct data *D, const struct img *normal, const struct img *albedo, int px, int py,
+			 uint64_t use, const double *y, int blk, const struct lobe_fit_opts *o, const struct ps_lights *L)
+{
+	const int n = D->n;
+	if (__builtin_popcountll(use) < 3)
+		return 0;
+	const float *nn = img_f32(normal, px, py), *al = img_f32(albedo, px, py);
+	double rho = 0.2126 * al[0] + 0.7152 * al[1] + 0.0722 * al[2];
+	if (!(rho > 0) || !(nn[2] > 0))
+		return 0;
+	long s = D->np++;
+	store_geom(D->geo + (size_t)s * (size_t)GEO(n), n, o, L, px, py);
+	memset(D->Q + (size_t)s * (size_t)n * (size_t)n, 0, sizeof(float) * (size_t)n * (size_t)n);
+	for (int j = 0; j < 3; j++)
+		D->nrm[3 * s + j] = nn[j];
+	D->inc[s] = use;
+	D->fit[s] = use;
+	D->blk[s] = blk;
+	D->ysum_last = 0;
+	D->diffuse++;
+	for (int k = 0; k < n; k++) {
+		size_t q = (size_t)s * (size_t)n + (size_t)k;
+		D->r[q] = 0;
+		D->y[q] = (float)y[k];
+		if (!(use >> k & 1))
+			continue;
+		double sh = D->a[k][0] * nn[0] + D->a[k][1] * nn[1] + D->a[k][2] * nn[2];
+		D->r[q] = (float)(y[k] - rho * (sh > 0 ? sh : 0));
+		D->ysum_last += y[k];
+		D->ns++;
+	}
+	return 1;
+}
+
 static int collect(const struct ps_frames *f, const struct ps_lights *L, const float *mask,
 		   const struct img *normal, const struct img *conf, const uint8_t *drop, double shadow,
-		   int robust, struct data *D)
+		   int robust, const struct lobe_fit_opts *o, struct data *D)
 {
 	const int n = f->n;
 	size_t npx = (size_t)f->w * (size_t)f->h;
@@ -254,7 +344,6 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 		double e = L->intensity[k] > 0 ? L->intensity[k] : 1.0;
 		D->E[k] = e;
 		for (int i = 0; i < 3; i++) {
-			D->l[k][i] = L->dir[k][i];
 			D->a[k][i] = e * L->dir[k][i];
 		}
 	}
@@ -267,6 +356,7 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 	D->r = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)cap);
 	D->r0 = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)cap);
 	D->y = sw_xmalloc(sizeof(float) * (size_t)n * (size_t)cap);
+	D->geo = sw_xmalloc(sizeof(float) * (size_t)GEO(n) * (size_t)cap);
 	int bs = hl_block_size(f->w, f->h), bw = (f->w + bs - 1) / bs, bh = (f->h + bs - 1) / bs;
 	D->nb = bw * bh;
 	double ysum = 0;
@@ -277,6 +367,11 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 				continue;
 			double y[SCAN_MAX_LIGHTS], P[3][SCAN_MAX_LIGHTS];
 			uint64_t use = robust ? hl_usable_robust(f, i, shadow, 2, y, NULL) : hl_usable(f, i, shadow, y);
+			if (o->diffuse && o->diffuse[i] && o->albedo) {
+				if (D->np < cap && diffuse_pixel(D, normal, o->albedo, px, py, use, y, (py / bs) * bw + px / bs, o, L))
+					ysum += D->ysum_last;
+				continue;
+			}
 			uint64_t dr = drop ? drop[i] : 0;
 			uint64_t fitset = use & ~dr;
 			if (__builtin_popcountll(fitset) < 3 || !hl_pinv(D->a, n, fitset, P))
@@ -304,6 +399,7 @@ static int collect(const struct ps_frames *f, const struct ps_lights *L, const f
 			if (!inc)
 				continue;
 			D->np++;
+			store_geom(D->geo + (size_t)s * (size_t)GEO(n), n, o, L, px, py);
 			for (int j = 0; j < 3; j++)
 				D->nrm[3 * s + j] = (float)nb[j];
 			D->inc[s] = inc;
@@ -373,6 +469,7 @@ static void data_free(struct data *D)
 	free(D->r);
 	free(D->r0);
 	free(D->y);
+	free(D->geo);
 }
 
 /* Evaluates cands [0, nc) against the residual and the sheen bases. */
@@ -406,7 +503,8 @@ static void ward_cand(struct cand *c, double alpha, double ratio, double deg)
 	c->deg = fmod(deg + 180.0, 180.0);
 }
 
-/* The best (candidate, sheen) pair over cands; *iso: only ratio 1. Returns the SSE removed. */
+/* The best (candidate, sheen) pair over cands; iso 1: only ratio 1, 2: only anisotropic ones.
+ * Returns the SSE removed. */
 static double best_pair(const struct cand *c, int nc, const struct cand *sh, int want_spec, int want_sheen, int iso,
 			int *bc, int *bj, double w[2])
 {
@@ -415,7 +513,7 @@ static double best_pair(const struct cand *c, int nc, const struct cand *sh, int
 	*bj = -1;
 	w[0] = w[1] = 0;
 	for (int i = want_spec ? 0 : -1; i < (want_spec ? nc : 0); i++) {
-		if (i >= 0 && iso && fabs(c[i].ax - c[i].ay) > 1e-9)
+		if (i >= 0 && ((iso == 1 && fabs(c[i].ax - c[i].ay) > 1e-9) || (iso == 2 && !(fabs(c[i].ax - c[i].ay) > 1e-9))))
 			continue;
 		for (int j = want_sheen ? 0 : -1; j < (want_sheen ? NSHEEN : 0); j++) {
 			double ww[2];
@@ -491,7 +589,10 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 	double min_gain = o->min_gain > 0 ? o->min_gain : LOBE_MIN_GAIN;
 	struct data D;
 	memset(&D, 0, sizeof D);
-	collect(f, L, mask, normal, conf, drop, o->shadow, o->highlights, &D);
+	if (o->diffuse && (!o->albedo || !o->albedo->data || o->albedo->w != f->w || o->albedo->h != f->h ||
+			   o->albedo->c != 3 || o->albedo->type != IMG_F32))
+		return sw_err_set(err, "lobe fit: the diffuse pixels' albedo is not a %dx%d RGB float map", f->w, f->h);
+	collect(f, L, mask, normal, conf, drop, o->shadow, o->highlights, o, &D);
 	rep->pixels = D.np;
 	rep->samples = D.ns;
 	size_t len = (size_t)D.np * (size_t)D.n;
@@ -533,7 +634,7 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 	static const double ratios[] = { 2, 4, 8 };
 	const int na = (int)(sizeof alpha / sizeof alpha[0]), nr = (int)(sizeof ratios / sizeof ratios[0]), nd = 12;
 	int nc = na * (1 + nr * nd);
-	struct cand *c = sw_xcalloc((size_t)nc + 64, sizeof *c);
+	struct cand *c = sw_xcalloc((size_t)nc + 128, sizeof *c);
 	int m = 0;
 	for (int a = 0; a < na; a++) {
 		ward_cand(&c[m++], alpha[a], 1, 0);
@@ -545,9 +646,22 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 	int bc, bj;
 	double w[2];
 	best_pair(c, m, sh, 1, 1, 0, &bc, &bj, w);
-	/* refine around the best anisotropic (or isotropic) Ward lobe */
-	if (bc >= 0) {
-		struct cand b0 = c[bc];
+	/* refine around the best Ward lobe; where most pixels' residual is against the colour's
+	 * diffuse (the specular part whole), around the best isotropic and the best anisotropic
+	 * one, so that the anisotropy's gain compares refined with refined (satin-silk's sharp
+	 * anisotropic lobe between the grid's points lost to a refined isotropic one). Not on
+	 * the least squares' residual, where the fits have taken much of a lobe: refining both
+	 * there found anisotropic lobes that predict a held-out light worse (plain-plaid's check
+	 * 34.65 -> 32.12 dB, two-beads' 33.70 -> 32.94) */
+	int seeds[2] = { bc, -1 };
+	if (D.diffuse * 2 > D.np) {
+		best_pair(c, m, sh, 1, 1, 1, &seeds[0], &bj, w);
+		best_pair(c, m, sh, 1, 1, 2, &seeds[1], &bj, w);
+	}
+	for (int si = 0; si < 2; si++) {
+		if (seeds[si] < 0)
+			continue;
+		struct cand b0 = c[seeds[si]];
 		double a0 = sqrt(b0.ax * b0.ay), q0 = b0.ax / b0.ay;
 		int m0 = m;
 		for (int ia = -1; ia <= 1; ia++)
@@ -605,7 +719,8 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 	 * best for its worst light, its weights scaled down as far as that helps */
 	rep->scale = 0;
 	rep->loo_gain = 0;
-	if (pick || pj >= 0) {
+	int fitted = pick || pj >= 0;
+	if (fitted) {
 		/* both at once only with LOBE_BOTH: with five lights a broad specular lobe and a
 		 * sheen trade off (weights 0.18 and 1.7 on plain-plaid) in a way the pixels'
 		 * own held-out samples do not catch and a held-out light does */
@@ -652,7 +767,7 @@ int lobe_fit(const struct ps_frames *f, const struct ps_lights *L, const float *
 			 "sheen %.1f%%, anisotropy %.1f%%)", out->specular > 0 ? "specular" : "",
 			 out->specular > 0 && out->sheen > 0 ? " and " : "", out->sheen > 0 ? "sheen" : "",
 			 100 * taken / sse0, 100 * rep->gain_spec, 100 * rep->gain_sheen, 100 * rep->gain_aniso);
-	} else if (pick || pj >= 0) {
+	} else if (fitted) {
 		snprintf(rep->why, sizeof rep->why, "the lobe that fits (%.1f%% of the residual) predicts no sample its "
 			 "pixel's fit did not see better than Lambert: specular stays 0", 100 * taken / sse0);
 	} else {
@@ -712,7 +827,7 @@ struct resolve_job {
 	const struct ps_lights *L;
 	const float *mask, *conf;
 	const struct lobe *lobe;
-	const uint8_t *drop;
+	const uint8_t *drop, *diffuse;
 	double shadow;
 	int robust;
 	float *normal, *albedo;
@@ -733,7 +848,7 @@ static void resolve_rows(void *ctx, int row, int worker)
 	}
 	for (int px = 0; px < f->w; px++) {
 		size_t i = (size_t)row * (size_t)f->w + (size_t)px;
-		if ((J->mask && !(J->mask[i] > 0.5f)) || !(J->conf[i] > 0))
+		if ((J->mask && !(J->mask[i] > 0.5f)) || !(J->conf[i] > 0) || (J->diffuse && J->diffuse[i]))
 			continue;
 		double y[SCAN_MAX_LIGHTS], P[3][SCAN_MAX_LIGHTS];
 		uint64_t use = J->robust ? hl_usable_robust(f, i, J->shadow, 2, y, NULL) : hl_usable(f, i, J->shadow, y);
@@ -779,8 +894,8 @@ static void resolve_rows(void *ctx, int row, int worker)
 	}
 }
 
-int lobe_normals(const struct img *normal, const struct img *conf, const float *mask, struct img *out,
-		 struct sw_err *err)
+int lobe_normals(const struct img *normal, const struct img *conf, const float *mask, const uint8_t *diffuse,
+		 struct img *out, struct sw_err *err)
 {
 	if (!normal->data || normal->c != 3 || normal->type != IMG_F32 || !conf->data || conf->w != normal->w ||
 	    conf->h != normal->h || conf->c != 1 || conf->type != IMG_F32)
@@ -792,7 +907,8 @@ int lobe_normals(const struct img *normal, const struct img *conf, const float *
 			double nb[3];
 			float *o = img_f32(out, x, y);
 			const float *nn = img_f32(normal, x, y);
-			int ok = neighbour_normal(normal, conf, mask, x, y, nb);
+			int ok = !(diffuse && diffuse[(size_t)y * (size_t)normal->w + (size_t)x]) &&
+				 neighbour_normal(normal, conf, mask, x, y, nb);
 			for (int c = 0; c < 3; c++)
 				o[c] = ok ? (float)nb[c] : nn[c];
 		}
@@ -807,11 +923,204 @@ long lobe_resolve(const struct ps_frames *f, const struct ps_lights *L, const fl
 	    normal->h != f->h || albedo->w != f->w || albedo->h != f->h || normal->c != 3 || albedo->c != 3 ||
 	    !lobe_normal->data || lobe_normal->w != f->w || lobe_normal->h != f->h || lobe_normal->c != 3)
 		return 0;
-	struct resolve_job J = { f, L, mask, conf->data, lobe, drop, o->shadow, o->highlights, normal->data, albedo->data,
-				 lobe_normal->data, { 0 } };
+	struct resolve_job J = { f, L, mask, conf->data, lobe, drop, o->diffuse, o->shadow, o->highlights, normal->data,
+				 albedo->data, lobe_normal->data, { 0 } };
 	par_for(o->threads, f->h, &J, resolve_rows);
 	long s = 0;
 	for (int t = 0; t < 64; t++)
 		s += J.changed[t];
+	return s;
+}
+
+/* ---- the specular weight map ---- */
+
+struct map_job {
+	const struct ps_frames *f;
+	const struct ps_lights *L;
+	const float *mask, *conf;
+	const struct img *normal;
+	const struct img *cimg;
+	const uint8_t *drop;
+	const struct lobe_fit_opts *o;
+	double a[SCAN_MAX_LIGHTS][3], E[SCAN_MAX_LIGHTS];
+	double dc, ds, ax, ay;
+	float *nd;          /* [w h][2]: sum of residual x lobe, sum of lobe squared */
+	uint8_t *in;        /* solved pixels inside the mask */
+};
+
+/* Pixel (px, py)'s residual against its lobe of unit specular weight, as lobe_fit sees it:
+ * nd[0] = sum r_k b_k, nd[1] = sum b_k^2. Returns 0 when the pixel gives nothing. */
+static int map_pixel(const struct map_job *J, int px, int py, float nd[2])
+{
+	const struct ps_frames *f = J->f;
+	const int n = f->n;
+	size_t i = (size_t)py * (size_t)f->w + (size_t)px;
+	double y[SCAN_MAX_LIGHTS], b[SCAN_MAX_LIGHTS], N = 0, D = 0, gl[SCAN_MAX_LIGHTS][3], gs[SCAN_MAX_LIGHTS], gv[3];
+	pixel_geom(J->o, J->L, px, py, gl, gs, gv);
+	uint64_t use = J->o->highlights ? hl_usable_robust(f, i, J->o->shadow, 2, y, NULL) : hl_usable(f, i, J->o->shadow, y);
+	if (J->o->diffuse && J->o->diffuse[i] && J->o->albedo) {
+		const float *nn = img_f32(J->normal, px, py), *al = img_f32(J->o->albedo, px, py);
+		double rho = 0.2126 * al[0] + 0.7152 * al[1] + 0.0722 * al[2], nv[3] = { nn[0], nn[1], nn[2] };
+		if (__builtin_popcountll(use) < 3 || !(rho > 0) || !(nn[2] > 0))
+			return 0;
+		for (int k = 0; k < n; k++) {
+			if (!(use >> k & 1))
+				continue;
+			double sh = J->a[k][0] * nv[0] + J->a[k][1] * nv[1] + J->a[k][2] * nv[2];
+			double bk = J->E[k] * gs[k] * lobe_ward(nv, gl[k], gv, J->dc, J->ds, J->ax, J->ay);
+			N += (y[k] - rho * (sh > 0 ? sh : 0)) * bk;
+			D += bk * bk;
+		}
+	} else {
+		double P[3][SCAN_MAX_LIGHTS], nb[3];
+		uint64_t fitset = use & ~(uint64_t)(J->drop ? J->drop[i] : 0);
+		if (__builtin_popcountll(fitset) < 3 || !hl_pinv((const double (*)[3])J->a, n, fitset, P) ||
+		    !neighbour_normal(J->normal, J->cimg, J->mask, px, py, nb))
+			return 0;
+		for (int k = 0; k < n; k++)
+			b[k] = (fitset | use) >> k & 1 ? J->E[k] * gs[k] * lobe_ward(nb, gl[k], gv, J->dc, J->ds, J->ax, J->ay) : 0;
+		for (int k = 0; k < n; k++) {
+			double Po[3][SCAN_MAX_LIGHTS];
+			uint64_t others = fitset & ~(1ull << k);
+			if (!(use >> k & 1) || __builtin_popcountll(others) < 4 ||
+			    !hl_pinv((const double (*)[3])J->a, n, others, Po))
+				continue;
+			double qy = 0, qb = 0;
+			for (int j = 0; j < n; j++) {
+				double q = J->a[k][0] * Po[0][j] + J->a[k][1] * Po[1][j] + J->a[k][2] * Po[2][j];
+				qy += q * y[j];
+				qb += q * b[j];
+			}
+			N += (y[k] - qy) * (b[k] - qb);
+			D += (b[k] - qb) * (b[k] - qb);
+		}
+	}
+	nd[0] = (float)N;
+	nd[1] = (float)D;
+	return D > 0;
+}
+
+static void map_rows(void *ctx, int row, int worker)
+{
+	(void)worker;
+	struct map_job *J = ctx;
+	for (int px = 0; px < J->f->w; px++) {
+		size_t i = (size_t)row * (size_t)J->f->w + (size_t)px;
+		float *nd = J->nd + 2 * i;
+		nd[0] = nd[1] = 0;
+		J->in[i] = (!J->mask || J->mask[i] > 0.5f) && J->conf[i] > 0;
+		if (J->in[i])
+			map_pixel(J, px, row, nd);
+	}
+}
+
+static int cmp_float(const void *a, const void *b)
+{
+	float x = *(const float *)a, y = *(const float *)b;
+	return x < y ? -1 : x > y;
+}
+
+int lobe_weight_map(const struct ps_frames *f, const struct ps_lights *L, const float *mask, const struct img *normal,
+		    const struct img *conf, const uint8_t *drop, const struct lobe_fit_opts *o, const struct lobe *lobe,
+		    struct img *out, struct lobe_map_stats *st, struct sw_err *err)
+{
+	memset(out, 0, sizeof *out);
+	memset(st, 0, sizeof *st);
+	if (!lobe->found || !(lobe->specular > 0))
+		return 0;
+	if (L->n != f->n)
+		return sw_err_set(err, "lobe map: %d light directions for %d light frames", L->n, f->n);
+	if (!conf->data || conf->w != f->w || conf->h != f->h || conf->c != 1 || conf->type != IMG_F32 ||
+	    !normal->data || normal->w != f->w || normal->h != f->h || normal->c != 3 || normal->type != IMG_F32)
+		return sw_err_set(err, "lobe map: the normal and confidence maps are not %dx%d float maps", f->w, f->h);
+	if (o->diffuse && (!o->albedo || !o->albedo->data || o->albedo->w != f->w || o->albedo->h != f->h ||
+			   o->albedo->c != 3 || o->albedo->type != IMG_F32))
+		return sw_err_set(err, "lobe map: the diffuse pixels' albedo is not a %dx%d RGB float map", f->w, f->h);
+	struct img nd, blur;
+	memset(&blur, 0, sizeof blur);
+	if (img_alloc(&nd, f->w, f->h, 2, IMG_F32, err))
+		return -1;
+	size_t np = (size_t)f->w * (size_t)f->h;
+	struct map_job J = { .f = f, .L = L, .mask = mask, .conf = conf->data, .normal = normal, .cimg = conf, .drop = drop,
+			     .o = o, .nd = nd.data, .in = sw_xmalloc(np) };
+	double a = lobe->dir_deg * M_PI / 180;
+	J.dc = cos(a);
+	J.ds = sin(a);
+	J.ax = fmax(lobe->along, 1e-3);
+	J.ay = fmax(lobe->across, 1e-3);
+	for (int k = 0; k < f->n; k++) {
+		J.E[k] = L->intensity[k] > 0 ? L->intensity[k] : 1.0;
+		for (int c = 0; c < 3; c++)
+			J.a[k][c] = J.E[k] * L->dir[k][c];
+	}
+	par_for(o->threads, f->h, &J, map_rows);
+	int rc = cvw_gaussian_blur(&nd, &blur, LOBE_MAP_SIGMA, 0, err);
+	if (!rc)
+		rc = img_alloc(out, f->w, f->h, 1, IMG_F32, err);
+	if (rc) {
+		img_free(&nd);
+		img_free(&blur);
+		free(J.in);
+		return -1;
+	}
+	const float *bd = blur.data;
+	float *m = out->data, *v = sw_xmalloc(sizeof(float) * np);
+	long nv = 0;
+	for (size_t i = 0; i < np; i++)
+		if (J.in[i])
+			v[nv++] = bd[2 * i + 1];
+	float dmin = nv ? (float)LOBE_MAP_MIN * kth(v, nv, nv / 2) : 0;
+	/* the weight per pixel, then its mean over the pixels that tell, weighted by what they saw */
+	double sw = 0, swd = 0;
+	for (size_t i = 0; i < np; i++) {
+		m[i] = -1;
+		if (!J.in[i])
+			continue;
+		st->pixels++;
+		if (!(bd[2 * i + 1] > dmin) || !(dmin > 0))
+			continue;
+		m[i] = bd[2 * i] / bd[2 * i + 1];
+		sw += (double)m[i] * bd[2 * i + 1];
+		swd += bd[2 * i + 1];
+	}
+	double mean = swd > 0 ? sw / swd : 0;
+	nv = 0;
+	for (size_t i = 0; i < np; i++) {
+		if (m[i] < 0 || !(mean > 0)) {
+			m[i] = 1;
+			continue;
+		}
+		double r = m[i] / mean;
+		m[i] = (float)(r < 0 ? 0 : r > LOBE_MAP_MAX ? LOBE_MAP_MAX : r);
+		v[nv++] = m[i];
+		st->told++;
+	}
+	if (nv) {
+		qsort(v, (size_t)nv, sizeof *v, cmp_float);
+		st->p05 = v[(size_t)(0.05 * (double)(nv - 1))];
+		st->p50 = v[nv / 2];
+		st->p95 = v[(size_t)(0.95 * (double)(nv - 1))];
+	}
+	free(v);
+	free(J.in);
+	img_free(&nd);
+	img_free(&blur);
+	return 0;
+}
+
+double lobe_map_to_unit(struct img *map)
+{
+	size_t np = (size_t)map->w * (size_t)map->h;
+	if (!map->data || !np)
+		return 0;
+	float *v = sw_xmalloc(sizeof(float) * np), *m = map->data;
+	memcpy(v, m, sizeof(float) * np);
+	double s = kth(v, (long)np, (long)(0.995 * (double)(np - 1)));
+	free(v);
+	s = s > 1 ? s : 1;
+	for (size_t i = 0; i < np; i++) {
+		double q = m[i] / s;
+		m[i] = (float)(q > 1 ? 1 : q < 0 ? 0 : q);
+	}
 	return s;
 }
