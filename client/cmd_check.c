@@ -22,9 +22,10 @@ static void usage(FILE *f)
 		"colour's part orthogonal to white, as the solver does), renders frame k from them\n"
 		"(Lambert, with --lobe plus the specular or sheen lobe fitted from those lights,\n"
 		"albedo and normals solved again with its share out where they came from the\n"
-		"luminance; the lights as calibrated) and compares\n"
-		"it with the captured frame k inside the swatch: RMSE and PSNR (-20 log10 of the RMS\n"
-		"error over full scale; higher is better) per light. The worst light also spoils the\n"
+		"luminance; the lights as calibrated) and compares it with the captured frame k\n"
+		"inside the swatch (the scan's mask; without one, where the swatch's relief says it\n"
+		"is, as the solver finds it for the tile): RMSE and PSNR (-20 log10 of the RMS error\n"
+		"over full scale; higher is better) per light. The worst light also spoils the\n"
 		"others' solves, so they are predicted again without it; a light is flagged when it\n"
 		"is more than --flag-db below that re-check's median. Prints what was measured, the\n"
 		"figures and the flags; writes DIR/check.json (the figures) and DIR/check.png (a row per\n"
@@ -66,7 +67,8 @@ static void print_report(const char *dir, const char *out, const struct check_re
 	       "of 1%% of full scale, 30 dB 3.2%%, 20 dB 10%%. How high depends on the fabric and the\n"
 	       "noise; what matters is a light far below the others.\n\n",
 	       dir, from ? from : "?", res->n - 1,
-	       json_is_string(json_object_get(cmp, "mask")) ? " mask" : "", res->lights[0].pixels,
+	       json_is_string(json_object_get(cmp, "mask")) ? " mask"
+	       : json_object_get(cmp, "swatch_region") ? " its relief shows" : "", res->lights[0].pixels,
 	       (long long)json_integer_value(json_object_get(cmp, "excluded_saturated")),
 	       (long long)json_integer_value(json_object_get(cmp, "excluded_sphere")));
 	int re = res->n >= 5;

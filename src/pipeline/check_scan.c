@@ -18,6 +18,7 @@
 #include "solve/lobe_fit.h"
 #include "solve/photometric.h"
 #include "solve/specfree.h"
+#include "solve/swatch_region.h"
 
 struct solver_ctx {
 	const struct ps_frames *f;
@@ -231,6 +232,34 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 
 	struct solver_ctx ctx = { &f, frames, mask, { o->shadow > 0 ? o->shadow : so.shadow, saturation, o->threads, 0 },
 				  so.highlights && !o->no_highlights, (so.lobe || o->lobe) && !o->no_lobe, { 0 }, { 0 }, 0, 0 };
+	/* without a mask (a swatchd scan) the frame holds the table, the bead and the swatch's
+	 * shadows and edges beside it, which no model of the swatch predicts: the frames are
+	 * compared where the swatch is, found from the relief of every light's normals as the
+	 * solve finds it for its tile (solve/swatch_region.h) */
+	struct swatch_region sr;
+	long outside = 0;
+	memset(&sr, 0, sizeof sr);
+	if (!mask) {
+		struct img an, aa, reg;
+		memset(&reg, 0, sizeof reg);
+		if (solve_ps(&ctx, fp, (const double (*)[3])dir, gain, f.n, NULL, &aa, &an, err))
+			goto out;
+		const double bead[3] = { cx, cy, r };
+		int rrc = swatch_region_of(&an, bead, o->threads, &reg, &sr, err);
+		img_free(&an);
+		img_free(&aa);
+		if (rrc)
+			goto out;
+		const float *rg = reg.data;
+		if (rg)
+			for (size_t i = 0; i < np; i++)
+				if (cm[i] > 0 && !(rg[i] > 0.5f)) {
+					cm[i] = 0;
+					outside++;
+				}
+		img_free(&reg);
+		ctx.solves = ctx.lobes_found = 0; /* the check's own solves are counted, not this one */
+	}
 	struct check_input in = {
 		.n = f.n, .frames = fp, .index = index, .lights = (const double (*)[3])dir,
 		.gains = gain, .mask = &cmask, .flag_db = o->flag_db, .lobe = &ctx.fit, .lobe_normal = &ctx.fit_normal,
@@ -246,6 +275,10 @@ int check_scan(const char *scandir, const char *outdir, const struct check_scan_
 	json_object_set_new(cmp, "mask", s.mask[0] ? json_string(s.mask) : json_null());
 	json_object_set_new(cmp, "excluded_saturated", json_integer(saturated));
 	json_object_set_new(cmp, "excluded_sphere", json_integer(sphere));
+	if (!mask) {
+		json_object_set_new(cmp, "swatch_region", swatch_region_json(&sr));
+		json_object_set_new(cmp, "excluded_outside_swatch", json_integer(outside));
+	}
 	json_object_set_new(cmp, "dark", json_boolean(f.dark_present));
 	json_object_set_new(j, "compared", cmp);
 	json_object_set_new(j, "model", json_string(ctx.lobe ? "lambert plus the lobe fitted from the other lights (albedo and normals solved again with its share "

@@ -1060,28 +1060,12 @@ static int st_flatten(struct solve_run *r, struct sw_err *err)
 		/* no mask (a swatchd scan): the tile is searched and cut where the relief says
 		 * the swatch is, not over the table and the bead beside it */
 		double t0 = sw_now(), c0 = sw_cpu_now(), bead[3] = { c->center[0], c->center[1], r->have_sphere ? c->radius : 0 };
-		/* the relief's lattice over the whole frame (the table is flat: it adds nothing to
-		 * the normals' autocorrelation), to tell the weave from what merely has relief */
-		struct material nm;
-		memset(&nm, 0, sizeof nm);
-		nm.normal = m->normal;
-		struct tile_opts to;
-		tile_opts_default(&to);
-		to.threads = o->threads;
-		struct tile_lattice lat;
-		if (tile_find_lattice(&nm, &to, &lat, err))
-			return sw_err_prefix(err, "swatch region");
-		const double lv[2][2] = { { lat.relief.a[0], lat.relief.a[1] }, { lat.relief.b[0], lat.relief.b[1] } };
 		struct swatch_region sr;
-		if (swatch_region_find(&m->normal, bead, lv, lat.relief.dim == 2 ? 2 : 0, o->threads, &r->region, &sr, err))
+		if (swatch_region_of(&m->normal, bead, o->threads, &r->region, &sr, err))
 			return -1;
-		sj = json_pack("{s:s, s:s, s:f, s:f, s:b, s:f, s:f}", "from", sr.found ? "relief" : sr.fills ? "frame" : "none", "why",
-			       sr.why, "decades", sr.decades, "cell_px", sr.cell_px, "repeat", sr.lattice_vectors > 0, "seconds",
-			       sw_now() - t0, "cpu_seconds", sw_cpu_now() - c0);
-		if (sr.found || sr.fills) {
-			json_object_set_new(sj, "box_px", json_pack("[i, i, i, i]", sr.box[0], sr.box[1], sr.box[2], sr.box[3]));
-			json_object_set_new(sj, "fraction", json_real(sr.fraction));
-		}
+		sj = swatch_region_json(&sr);
+		json_object_set_new(sj, "seconds", json_real(sw_now() - t0));
+		json_object_set_new(sj, "cpu_seconds", json_real(sw_cpu_now() - c0));
 		LOG_I("swatch region: %s", sr.why);
 	}
 	if (sj)

@@ -11,6 +11,8 @@
 #include "base/alloc.h"
 #include "img/cv.h"
 #include "math/par.h"
+#include "maps/material.h"
+#include "solve/tile.h"
 
 /* Cells at most this many a side: the energy is smooth at that scale, and the steps after it
  * (classes, parts, erosion) cost nothing beside the one pass over the normals. */
@@ -402,4 +404,31 @@ out:
 	free(queue);
 	free(lab);
 	return rc;
+}
+
+int swatch_region_of(const struct img *n, const double bead[3], int threads, struct img *mask,
+		     struct swatch_region *out, struct sw_err *err)
+{
+	struct material nm;
+	memset(&nm, 0, sizeof nm);
+	nm.normal = *n;
+	struct tile_opts to;
+	tile_opts_default(&to);
+	to.threads = threads;
+	struct tile_lattice lat;
+	if (tile_find_lattice(&nm, &to, &lat, err))
+		return sw_err_prefix(err, "swatch region");
+	const double lv[2][2] = { { lat.relief.a[0], lat.relief.a[1] }, { lat.relief.b[0], lat.relief.b[1] } };
+	return swatch_region_find(n, bead, lv, lat.relief.dim == 2 ? 2 : 0, threads, mask, out, err);
+}
+
+json_t *swatch_region_json(const struct swatch_region *r)
+{
+	json_t *j = json_pack("{s:s, s:s, s:f, s:f, s:b}", "from", r->found ? "relief" : r->fills ? "frame" : "none", "why",
+			      r->why, "decades", r->decades, "cell_px", r->cell_px, "repeat", r->lattice_vectors > 0);
+	if (j && (r->found || r->fills)) {
+		json_object_set_new(j, "box_px", json_pack("[i, i, i, i]", r->box[0], r->box[1], r->box[2], r->box[3]));
+		json_object_set_new(j, "fraction", json_real(r->fraction));
+	}
+	return j;
 }

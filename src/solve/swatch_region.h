@@ -5,6 +5,8 @@
 #ifndef SW_SWATCH_REGION_H
 #define SW_SWATCH_REGION_H
 
+#include <jansson.h>
+
 #include "base/err.h"
 #include "img/img.h"
 
@@ -35,5 +37,17 @@ struct swatch_region {
  * normal map). */
 int swatch_region_find(const struct img *n, const double bead[3], const double lattice[][2], int nv,
 		       int threads, struct img *mask, struct swatch_region *out, struct sw_err *err);
+
+/* swatch_region_find with the relief's own lattice: tile_find_lattice over the whole frame of
+ * n (the table is flat: it adds nothing to the normals' autocorrelation), which tells the
+ * weave from what merely has relief. What a maskless solve cuts its tile in and a maskless
+ * `swatch check` compares in. The same returns; err says "swatch region: ..." when the
+ * lattice search fails. */
+int swatch_region_of(const struct img *n, const double bead[3], int threads, struct img *mask,
+		     struct swatch_region *out, struct sw_err *err);
+
+/* material.json's and check.json's "swatch_region": from ("relief", "frame" or "none"), why,
+ * decades, cell_px, repeat, and box_px and fraction when there is a region. */
+json_t *swatch_region_json(const struct swatch_region *r);
 
 #endif

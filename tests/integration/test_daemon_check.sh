@@ -11,9 +11,9 @@
 # same folder, and the frames the daemon stored, checked inside the renderer's swatch outline
 # (the scene's swatch-mask.png), must earn the scene's leave-one-out PSNR bounds
 # (tests/scenes/bounds.json, the accuracy set: median and worst). The daemon's own figures
-# are judged against those bounds too; a daemon scan has no mask, so its check compares the
-# whole frame but the bead (table, shadows, the swatch's edges) and falls short: a known
-# failure, reported as KNOWN, and a FAIL once it passes (then drop the mark).
+# are judged against those bounds too: a daemon scan has no mask, so its check compares the
+# frames where the swatch's relief says the swatch is (check.json's compared.swatch_region),
+# not over the table, the bead and the shadows beside it.
 . "$(dirname "$0")/lib.sh"
 
 "$B/swatch" synth -o "$T/replay" --size 384x256 >"$T/synth.log" 2>&1 || { echo "FAIL - swatch synth"; exit 1; }
@@ -33,7 +33,7 @@ mc = m["check"]
 print("  check: median %.2f dB, lowest %.2f dB, %.1f s (the solve's total %.1f s)" %
       (mc["median_psnr"], mc["min_psnr"], m["timings"]["check"], m["timings"]["total"]))
 assert mc["dir"] == "../check" and abs(mc["median_psnr"] - c["median_psnr"]) < 1e-6, mc
-assert mc["median_psnr"] > 20 and isinstance(mc["flagged"], list) and mc["ok"] == (not mc["flagged"]), mc
+assert mc["median_psnr"] > 30 and isinstance(mc["flagged"], list) and mc["ok"] == (not mc["flagged"]), mc
 assert len(c["lights"]) == 6 and m["timings"]["check"] > 0
 PY
 P=$mat/index.html
@@ -105,15 +105,15 @@ p = sys.argv[1]; s = json.load(open(p)); s["mask"] = "swatch-mask.png"; json.dum
 rm -rf "$T/offline/check-mask"
 check "$SCENE: swatch check of the daemon's folder with the scene's mask runs" "$B/swatch" check "$T/offline" -o "$T/offline/check-mask" -q
 check "$SCENE: inside the renderer's swatch, the daemon's frames earn the scene's bounds" earns "$T/offline/check-mask/check.json"
-# known DESCRIPTION COMMAND...: a known failure: reported KNOWN while it fails, a FAIL once
-# it passes (drop the mark)
-known() {
-	desc=$1
-	shift
-	if "$@"; then bad "$desc: passes now, a known failure no longer (drop the mark)"; else echo "KNOWN - $desc"; fi
-}
-known "$SCENE: the daemon's check earns the scene's bounds (no mask: it compares the whole frame but the bead)" \
+check "$SCENE: the daemon's check earns the scene's bounds (no mask: inside the swatch its relief finds)" \
 	earns "$dir/check/check.json"
+check "$SCENE: the daemon's check compared inside the swatch found from the relief" python3 - "$dir/check/check.json" <<'PY'
+import json, sys
+c = json.load(open(sys.argv[1]))["compared"]
+r = c["swatch_region"]
+assert c["mask"] is None and r["from"] == "relief" and 0.3 < r["fraction"] < 0.95, c
+assert c["excluded_outside_swatch"] > 0, c
+PY
 rm -rf "$T/offline"
 
 # three lights: the check needs four; the scan is done, the warning says why
