@@ -44,5 +44,8 @@ int sw_exists(const char *path);
 int sw_path_is_contained(const char *rel);
 /* Seconds since an arbitrary start (CLOCK_MONOTONIC). */
 double sw_now(void);
+/* CPU seconds this process has used, every thread's user and system time (CLOCK_PROCESS_CPUTIME_ID):
+ * a stage's cost on a machine that others load, where wall-clock time is theirs too. */
+double sw_cpu_now(void);
 
 #endif

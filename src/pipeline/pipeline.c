@@ -503,6 +503,7 @@ struct solve_run {
 	char outdir[PATH_MAX];
 	char mj_path[PATH_MAX + 16];
 	json_t *mj, *inputs, *timings, *warnings;
+	json_t *cpu;           /* material.json "cpu_timings": each stage's CPU seconds, every thread */
 };
 
 /* Full-frame pixel coordinates (pixel centres at integers) on the half-size grid, where pixel
@@ -1060,6 +1061,7 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	r.scandir = scandir;
 	r.o = o;
 	r.timings = json_object();
+	r.cpu = json_object();
 	r.mj = json_object();
 	r.warnings = json_array();
 	double t_start = sw_now();
@@ -1074,10 +1076,11 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 		}
 		if (st->reports)
 			plan_report(&r.plan, st->name);
-		double t = sw_now();
+		double t = sw_now(), c = sw_cpu_now();
 		if (st->run(&r, err))
 			goto out;
 		json_object_set_new(r.timings, st->name, json_real(sw_now() - t));
+		json_object_set_new(r.cpu, st->name, json_real(sw_cpu_now() - c));
 	}
 	json_object_set_new(r.timings, "total", json_real(sw_now() - t_start));
 	/* every file in the folder but material.json itself, as it is now (preview included) */
@@ -1087,13 +1090,15 @@ int solve_scan(const char *scandir, const struct solve_opts *o, struct solve_res
 	/* the results page before material.json, which says the folder is complete (its time
 	 * under timings.page, outside "total", which the page shows) */
 	{
-		double tp = sw_now();
+		double tp = sw_now(), cp = sw_cpu_now();
 		struct sw_err pe = { { 0 }, 0 };
 		if (page_write_maps(r.outdir, r.mj, scandir, &r.m, o->threads, &pe) == 0)
 			json_object_set_new(json_object_get(r.mj, "files"), "page", json_string("index.html"));
 		else
 			json_array_append_new(r.warnings, json_sprintf("results page not written: %s", pe.msg));
 		json_object_set_new(r.timings, "page", json_real(sw_now() - tp));
+		json_object_set_new(r.cpu, "page", json_real(sw_cpu_now() - cp));
+		json_object_set(r.mj, "cpu_timings", r.cpu);
 	}
 	if (sw_json_write_atomic(r.mj_path, r.mj, err))
 		goto out;
@@ -1117,6 +1122,7 @@ out:
 	if (r.have_scan)
 		scan_free(&r.s);
 	json_decref(r.timings);
+	json_decref(r.cpu);
 	json_decref(r.warnings);
 	json_decref(r.mj);
 	return rc;
