@@ -3,11 +3,12 @@
  * when counting and when writing), the Huffman code of a block (lengths from the counts by the
  * two-queue method, limited to DEFL_MAXBITS by the JPEG standard's adjustment of the length
  * counts, then canonical codes), the block header (code lengths run-length coded with their
- * own code), the bit writer (a 64-bit buffer stored 8 bytes at a time) and Adler-32. */
+ * own code), the bit writer (a 64-bit buffer stored 8 bytes at a time), Adler-32 and CRC-32. */
 #include "img/deflate.h"
 
 #include <stdlib.h>
 #include <string.h>
+#include <zlib.h>
 
 #define MIN_RUN 16       /* a run shorter than this stays literals: a length code and its
 			  * distance cost about what a few of the commonest literals do */
@@ -529,9 +530,10 @@ void defl_sync(struct defl *d)
 #define ADLER_LANES 32
 #define ADLER_CHUNKS 160 /* chunks of 32 bytes before the lanes' sums must be reduced */
 
-uint32_t defl_adler32(uint32_t adler, const unsigned char *p, size_t n)
+/* The tail of fewer than 32 bytes, and the whole on a CPU without AVX2: s1, s2 as zlib keeps
+ * them, reduced at the end (n < 32 * ADLER_CHUNKS between reductions, as zlib's NMAX). */
+static uint32_t adler_portable(uint64_t s1, uint64_t s2, const unsigned char *p, size_t n)
 {
-	uint64_t s1 = adler & 0xffff, s2 = adler >> 16;
 	while (n >= ADLER_LANES) {
 		size_t k = n / ADLER_LANES;
 		k = k < ADLER_CHUNKS ? k : ADLER_CHUNKS;
@@ -567,4 +569,110 @@ uint32_t defl_adler32(uint32_t adler, const unsigned char *p, size_t n)
 	s1 %= ADLER_MOD;
 	s2 %= ADLER_MOD;
 	return (uint32_t)(s2 << 16 | s1);
+}
+
+#if defined(__x86_64__) && (defined(__clang__) || __GNUC__ >= 6)
+#include <immintrin.h>
+#define DEFL_X86 1
+
+/* The same in AVX2, 32 bytes a step: the bytes' sums (vpsadbw) into s1's lanes, the sum of
+ * s1's lanes before each step into ps (each step's s1 counts 32 times in s2), and the bytes
+ * weighted 32 down to 1 (vpmaddubsw, vpmaddwd) into s2's; reduced every ADLER_CHUNKS steps.
+ * The tail through adler_portable. */
+__attribute__((target("avx2"))) static uint32_t adler_avx2(uint64_t s1, uint64_t s2, const unsigned char *p,
+							     size_t n)
+{
+	const __m256i w = _mm256_setr_epi8(32, 31, 30, 29, 28, 27, 26, 25, 24, 23, 22, 21, 20, 19, 18, 17, 16, 15,
+					   14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1);
+	const __m256i ones = _mm256_set1_epi16(1), zero = _mm256_setzero_si256();
+	while (n >= ADLER_LANES) {
+		size_t k = n / ADLER_LANES;
+		k = k < ADLER_CHUNKS ? k : ADLER_CHUNKS;
+		__m256i vs1 = zero, vps = zero, vs2 = zero;
+		for (size_t q = 0; q < k; q++) {
+			__m256i b = _mm256_loadu_si256((const __m256i *)(p + q * ADLER_LANES));
+			vps = _mm256_add_epi32(vps, vs1);
+			vs1 = _mm256_add_epi32(vs1, _mm256_sad_epu8(b, zero));
+			vs2 = _mm256_add_epi32(vs2, _mm256_madd_epi16(_mm256_maddubs_epi16(b, w), ones));
+		}
+		uint32_t a1[8], aps[8], a2[8];
+		_mm256_storeu_si256((__m256i *)a1, vs1);
+		_mm256_storeu_si256((__m256i *)aps, vps);
+		_mm256_storeu_si256((__m256i *)a2, vs2);
+		uint64_t t1 = 0, tps = 0, t2 = 0;
+		for (int j = 0; j < 8; j++) {
+			t1 += a1[j];
+			tps += aps[j];
+			t2 += a2[j];
+		}
+		size_t m = k * ADLER_LANES;
+		s2 += (uint64_t)m * s1 + ADLER_LANES * tps + t2;
+		s1 += t1;
+		s1 %= ADLER_MOD;
+		s2 %= ADLER_MOD;
+		p += m;
+		n -= m;
+	}
+	return adler_portable(s1, s2, p, n);
+}
+#endif
+
+uint32_t defl_adler32(uint32_t adler, const unsigned char *p, size_t n)
+{
+	uint64_t s1 = adler & 0xffff, s2 = adler >> 16;
+#ifdef DEFL_X86
+	if (__builtin_cpu_supports("avx2"))
+		return adler_avx2(s1, s2, p, n);
+#endif
+	return adler_portable(s1, s2, p, n);
+}
+
+/* ---- CRC-32 -------------------------------------------------------------------------------- */
+
+#ifdef DEFL_X86
+/* Folding (Intel's "Fast CRC Computation for Generic Polynomials Using PCLMULQDQ"): the
+ * message in 16-byte lanes, four at a time, each lane carried 512 bits on by two carry-less
+ * products with x^(512+64-1), x^(512-1) mod P reflected (k1, k2), then the four into one
+ * 128 bits at a time (k3, k4). The 16 bytes left are congruent to the message so far: their
+ * CRC from a zero register, then the tail, through zlib's table. The initial CRC goes into
+ * the first lane as zlib's register would (inverted). */
+__attribute__((target("pclmul,sse4.1"))) static __m128i crc_fold(__m128i x, __m128i k, __m128i next)
+{
+	return _mm_xor_si128(_mm_xor_si128(_mm_clmulepi64_si128(x, k, 0x00), _mm_clmulepi64_si128(x, k, 0x11)),
+			     next);
+}
+
+__attribute__((target("pclmul,sse4.1"))) static uint32_t crc_clmul(uint32_t crc, const unsigned char *p, size_t n)
+{
+	const __m128i k12 = _mm_set_epi64x(0x1c6e41596ll, 0x154442bd4ll), k34 = _mm_set_epi64x(0x0ccaa009ell, 0x1751997d0ll);
+	__m128i x0 = _mm_xor_si128(_mm_loadu_si128((const __m128i *)p), _mm_cvtsi32_si128((int)~crc));
+	__m128i x1 = _mm_loadu_si128((const __m128i *)(p + 16)), x2 = _mm_loadu_si128((const __m128i *)(p + 32)),
+		x3 = _mm_loadu_si128((const __m128i *)(p + 48));
+	p += 64;
+	n -= 64;
+	for (; n >= 64; p += 64, n -= 64) {
+		x0 = crc_fold(x0, k12, _mm_loadu_si128((const __m128i *)p));
+		x1 = crc_fold(x1, k12, _mm_loadu_si128((const __m128i *)(p + 16)));
+		x2 = crc_fold(x2, k12, _mm_loadu_si128((const __m128i *)(p + 32)));
+		x3 = crc_fold(x3, k12, _mm_loadu_si128((const __m128i *)(p + 48)));
+	}
+	x0 = crc_fold(x0, k34, x1);
+	x0 = crc_fold(x0, k34, x2);
+	x0 = crc_fold(x0, k34, x3);
+	for (; n >= 16; p += 16, n -= 16)
+		x0 = crc_fold(x0, k34, _mm_loadu_si128((const __m128i *)p));
+	unsigned char rest[16];
+	_mm_storeu_si128((__m128i *)rest, x0);
+	uint32_t c = (uint32_t)crc32(0xffffffffu, rest, 16); /* zlib inverts: a zero register */
+	return (uint32_t)crc32_z(c, p, n);
+}
+#endif
+
+uint32_t defl_crc32(uint32_t crc, const unsigned char *p, size_t n)
+{
+#ifdef DEFL_X86
+	if (n >= 64 && __builtin_cpu_supports("pclmul") && __builtin_cpu_supports("sse4.1"))
+		return crc_clmul(crc, p, n);
+#endif
+	return (uint32_t)crc32_z(crc, p, n);
 }

@@ -55,8 +55,13 @@ void defl_sync(struct defl *d);
 /* Where the written bytes end (after defl_sync or a final block: every bit stored). */
 unsigned char *defl_end(struct defl *d);
 
-/* Adler-32 (RFC 1950) of p[0..n) continued from adler (1 to start): zlib's adler32, in a form
- * the compiler vectorises. */
+/* Adler-32 (RFC 1950) of p[0..n) continued from adler (1 to start): zlib's adler32, 32 bytes
+ * a step in AVX2 where the CPU has it (chosen at run time), else in 32 lanes of plain C. */
 uint32_t defl_adler32(uint32_t adler, const unsigned char *p, size_t n);
+
+/* CRC-32 (ISO 3309, the one PNG's chunks and zlib's crc32 carry) of p[0..n) continued from crc
+ * (0 to start): zlib's crc32, folded 64 bytes a step with carry-less multiplies (PCLMULQDQ)
+ * where the CPU has them. */
+uint32_t defl_crc32(uint32_t crc, const unsigned char *p, size_t n);
 
 #endif

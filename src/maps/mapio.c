@@ -609,7 +609,7 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 	}
 	be32(s->out, (uint32_t)len);
 	memcpy(s->out + 4, "IDAT", 4);
-	be32(data + len, (uint32_t)crc32(0L, s->out + 4, (uInt)(len + 4)));
+	be32(data + len, defl_crc32(0, s->out + 4, len + 4));
 	if (zpng_wait_turn(j, b, err))
 		return -1;
 	int rc = sw_pwrite_all(j->fd, s->out, len + 12, j->at);

@@ -369,10 +369,27 @@ static void test_adler(void **state)
 	free(p);
 }
 
+/* CRC-32 against zlib's at lengths around the folds (64 bytes, then 16), from any start. */
+static void test_crc(void **state)
+{
+	(void)state;
+	unsigned char *p = random_bytes(20000, 2);
+	memset(p + 15000, 0, 2000);
+	memset(p + 17000, 255, 3000);
+	const size_t ns[] = { 0, 1, 15, 16, 17, 63, 64, 65, 79, 80, 127, 128, 129, 191, 200, 4096, 9999, 20000 };
+	for (size_t i = 0; i < sizeof ns / sizeof ns[0]; i++)
+		for (size_t off = 0; off + ns[i] <= 20000; off += 3331) {
+			uint32_t start = i % 3 == 0 ? 0 : i % 3 == 1 ? 0xffffffffu : 0x12345678u;
+			assert_int_equal(defl_crc32(start, p + off, ns[i]), (uint32_t)crc32(start, p + off, (uInt)ns[i]));
+		}
+	free(p);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_random),
+		cmocka_unit_test(test_crc),
 		cmocka_unit_test(test_skewed),
 		cmocka_unit_test(test_one_symbol),
 		cmocka_unit_test(test_every_byte),
