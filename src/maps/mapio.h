@@ -13,6 +13,11 @@
  * (v - lo) * scale; all then clamped to [0, 1] and rounded to 16 bits. */
 enum mapio_enc { MAPIO_PLAIN, MAPIO_SRGB, MAPIO_SIGNED, MAPIO_RANGE };
 
+/* MAPIO_RANGE's lo and scale for im (F32): its lowest sample and 1 / (highest - lowest), 0 when
+ * flat (NaN passed over unless the first sample is one), found on threads threads (0: every
+ * core). */
+void mapio_range(const struct img *im, int threads, float *lo, float *scale);
+
 /* Writes im (F32, 1 to 4 channels; MAPIO_SRGB leaves a fourth channel linear) to path as a
  * 16-bit PNG, atomically (temporary file + rename; no fsync: material.json, written last, is
  * the record that the folder is complete). threads 0: every core. Returns 0, or -1 with err

@@ -75,20 +75,6 @@ static json_t *file_entry(const char *dir, const char *rel, const char *format, 
 	return f;
 }
 
-/* The PNG's height range (MAPIO_RANGE): material.json's png_min_px, png_max_px say the same. */
-static void range_of(const struct img *im, float *lo, float *scale)
-{
-	size_t n = (size_t)im->w * (size_t)im->h * (size_t)im->c;
-	const float *d = im->data;
-	float hi = d[0];
-	*lo = d[0];
-	for (size_t i = 1; i < n; i++) {
-		*lo = d[i] < *lo ? d[i] : *lo;
-		hi = d[i] > hi ? d[i] : hi;
-	}
-	*scale = hi > *lo ? 1.0f / (hi - *lo) : 0.0f;
-}
-
 static int write_map(const char *dir, const struct map_spec *sp, const struct img *im,
 		     const struct export_opts *o, json_t *files, struct sw_err *err)
 {
@@ -102,7 +88,7 @@ static int write_map(const char *dir, const struct map_spec *sp, const struct im
 	po.filter = sp->filter;
 	po.sig = po.bits == 16 ? o->png_bits : 0;
 	if (sp->enc == MAPIO_RANGE)
-		range_of(im, &po.lo, &po.scale);
+		mapio_range(im, po.threads, &po.lo, &po.scale); /* material.json's png_min_px, png_max_px */
 	snprintf(rel, sizeof rel, "%s.png", sp->name);
 	snprintf(path, sizeof path, "%s/%s", dir, rel);
 	if (mapio_write_png(path, im, &po, err))
