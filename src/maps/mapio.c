@@ -231,6 +231,12 @@ static void png_codes(const struct img *im, const struct mapio_png *o, int y, ui
 #undef CLAMP
 }
 
+void mapio_png_row(const struct img *im, const struct mapio_png *o, int y, uint16_t *q)
+{
+	pthread_once(&srgb_once, srgb_init);
+	png_codes(im, o, y, q);
+}
+
 struct png_job {
 	const char *path;
 	const struct img *im;

@@ -6,6 +6,8 @@
 #ifndef SW_MAPIO_H
 #define SW_MAPIO_H
 
+#include <stdint.h>
+
 #include "base/err.h"
 #include "img/img.h"
 
@@ -52,6 +54,12 @@ void mapio_png_default(struct mapio_png *o);
 /* What o compresses with, for material.json's "compression" (e.g. "deflate-huffman (literals
  * and runs, Up filter)"), in buf[0..size); returns buf. */
 const char *mapio_png_compression(const struct mapio_png *o, char *buf, size_t size);
+
+/* Row y of im (F32, 1 to 4 channels) as the codes mapio_write_png with o writes it, before the
+ * filter: im->w * im->c samples of o->bits bits into q, o->sig of them significant and the
+ * low bits filled as in the file; a reader that ignores sBIT gets q[i] / (2^bits - 1). For
+ * the results page, which shows the maps as their files hold them. */
+void mapio_png_row(const struct img *im, const struct mapio_png *o, int y, uint16_t *q);
 
 /* Writes im (F32, 1 to 4 channels; MAPIO_SRGB leaves a fourth channel linear) to path as an
  * 8- or 16-bit PNG compressed as o says, atomically as above: each row band its own deflate

@@ -75,6 +75,43 @@ static json_t *file_entry(const char *dir, const char *rel, const char *format, 
 	return f;
 }
 
+static void spec_png(const struct map_spec *sp, const struct img *im, const struct export_opts *o, int threads,
+		     struct mapio_png *po)
+{
+	mapio_png_default(po);
+	po->bits = sp->png_bits;
+	po->enc = sp->enc;
+	po->filter = sp->filter;
+	po->sig = po->bits == 16 ? o->png_bits : 0;
+	po->threads = threads;
+	if (sp->enc == MAPIO_RANGE)
+		mapio_range(im, threads, &po->lo, &po->scale); /* material.json's png_min_px, png_max_px */
+}
+
+static const struct img *spec_map(const struct material *m, size_t i)
+{
+	const struct img *ims[] = { &m->albedo, &m->normal, &m->height, &m->confidence, &m->alpha };
+	return ims[i];
+}
+
+int export_map_png(const struct material *m, const char *file, const struct export_opts *o, int threads,
+		   const struct img **im, struct mapio_png *po)
+{
+	for (size_t i = 0; i < sizeof map_specs / sizeof map_specs[0]; i++) {
+		char rel[160];
+		snprintf(rel, sizeof rel, "%s.png", map_specs[i].name);
+		if (strcmp(rel, file))
+			continue;
+		const struct img *mi = spec_map(m, i);
+		if (!mi->data || mi->type != IMG_F32 || mi->c < 1 || mi->c > 4)
+			return 0;
+		spec_png(&map_specs[i], mi, o, threads, po);
+		*im = mi;
+		return 1;
+	}
+	return 0;
+}
+
 static int write_map(const char *dir, const struct map_spec *sp, const struct img *im,
 		     const struct export_opts *o, json_t *files, struct sw_err *err)
 {
@@ -82,13 +119,7 @@ static int write_map(const char *dir, const struct map_spec *sp, const struct im
 		return 0;
 	char path[4096], rel[160];
 	struct mapio_png po;
-	mapio_png_default(&po);
-	po.bits = sp->png_bits;
-	po.enc = sp->enc;
-	po.filter = sp->filter;
-	po.sig = po.bits == 16 ? o->png_bits : 0;
-	if (sp->enc == MAPIO_RANGE)
-		mapio_range(im, po.threads, &po.lo, &po.scale); /* material.json's png_min_px, png_max_px */
+	spec_png(sp, im, o, 0, &po);
 	snprintf(rel, sizeof rel, "%s.png", sp->name);
 	snprintf(path, sizeof path, "%s/%s", dir, rel);
 	if (mapio_write_png(path, im, &po, err))
@@ -138,9 +169,8 @@ int export_maps_as(const char *dir, const struct material *m, const struct expor
 				  o->png_bits);
 	if (sw_mkdir_p(dir, 0755, err))
 		return -1;
-	const struct img *ims[] = { &m->albedo, &m->normal, &m->height, &m->confidence, &m->alpha };
 	for (size_t i = 0; i < sizeof map_specs / sizeof map_specs[0]; i++)
-		if (write_map(dir, &map_specs[i], ims[i], o, files, err))
+		if (write_map(dir, &map_specs[i], spec_map(m, i), o, files, err))
 			return -1;
 	return 0;
 }

@@ -9,6 +9,8 @@
 #include "img/img.h"
 #include "maps/lobe.h"
 
+struct mapio_png; /* maps/mapio.h */
+
 struct material {
 	struct img albedo;      /* F32 RGB, linear */
 	struct img normal;      /* F32 3 channels, unit vectors in the camera frame (+Y up) */
@@ -49,6 +51,13 @@ void export_opts_default(struct export_opts *o);
  * file (or the bad option). */
 int export_maps_as(const char *dir, const struct material *m, const struct export_opts *o, json_t *files,
 		   struct sw_err *err);
+/* How export_maps_as with o writes the full-frame map file (albedo.png, normal.png, height.png,
+ * confidence.png, alpha.png) of m: 1 with *im the map and *po its PNG options (depth,
+ * encoding, significant bits, filter; the height's range found on threads threads, 0: every
+ * core), for mapio_png_row to make the file's codes; 0 when file is none of them or m has no
+ * such map. */
+int export_map_png(const struct material *m, const char *file, const struct export_opts *o, int threads,
+		   const struct img **im, struct mapio_png *po);
 /* Bytes of every file under dir (recursively) but the one named skip at its top (may be
  * NULL): material.json's "folder_bytes". */
 long long export_folder_bytes(const char *dir, const char *skip);

@@ -15,6 +15,7 @@
 #include "base/json.h"
 #include "img/cv.h"
 #include "img/img.h"
+#include "maps/mapio.h"
 #include "maps/material.h"
 #include "math/par.h"
 #include "math/resample.h"
@@ -88,28 +89,21 @@ out:
 
 /* ---- a full-frame map from memory ---------------------------------------------------------
  * The solve holds its maps when it writes the page: reading the files back (a 24 MP map is
- * 50 to 300 MB of PNG) would cost more than the export. A map's samples are encoded as its PNG
- * encodes them (docs/MAPS.md: sRGB albedo, (n + 1) / 2 normals, the height over its range,
- * plain confidence and alpha; clamped, rounded to the file's depth, but to all 16 bits where
- * the file keeps export.png_bits of them: within a 12-bit step of the file, so a shown 8-bit
- * sample may be a code from what `swatch check`'s page, made from the files, shows) and
- * area-averaged as
+ * 50 to 300 MB of PNG) would cost more than the export. A map's rows become the codes its PNG
+ * holds through the export's own row encoder (export_map_png, mapio_png_row: sRGB albedo,
+ * (n + 1) / 2 normals, the height over its range, plain confidence and alpha; clamped,
+ * rounded to export.png_bits significant bits, the low bits filled as in the file), each code
+ * read as a reader that ignores sBIT reads it (code / (2^bits - 1), what `swatch check`'s page
+ * gets from the files), and area-averaged as
  * cv::resize INTER_AREA averages the decoded file (math/resample.h: its weights), in one pass
  * over the map on every core, each task one row of the shown image. */
-enum page_enc { PAGE_PLAIN, PAGE_SRGB, PAGE_SIGNED, PAGE_RANGE };
-
 struct page_map {
-	const struct img *im; /* F32, full frame */
-	enum page_enc enc;
-	int bits;             /* the PNG's depth: 8 or 16 */
+	const struct img *im;  /* F32, full frame */
+	struct mapio_png po;   /* how its PNG holds it */
 };
-
-#define SRGB_SEGS 16384 /* linear -> sRGB piecewise linear over [0, 1]: within 1e-6 */
 
 struct shrink_job {
 	const struct page_map *pm;
-	float lo, scale;        /* PAGE_RANGE */
-	const float *srgb;      /* SRGB_SEGS + 1 */
 	struct area_axis ax, ay;
 	int *ylo, *yhi;         /* each shown row's source rows [ylo, yhi) */
 	int *run;               /* x0, x1, cell: pixels of a row in one cell, with one weight */
@@ -117,48 +111,19 @@ struct shrink_job {
 	int nrun;
 	int *single;            /* the row's other pixels (in two cells) */
 	int nsingle;
-	double *acc[64];        /* a worker's row of sums */
+	double *acc[64];        /* a worker's row of sums, then its rows of values and codes */
 	struct img *out;
 };
 
-/* n samples of a row (c channels) encoded as the file encodes them into d: clamped to [0, 1]
- * (NaN reads as 0, as in the file) and rounded to the file's depth. */
-static void enc_row(const struct shrink_job *J, const float *restrict s, float *restrict d, size_t n, int c)
+/* Row y of the map as its file's reader gets it, into d: the file's codes over full scale. */
+PAR_CLONES PAR_VECTORISE
+static void file_row(const struct page_map *pm, int y, uint16_t *restrict q, float *restrict d)
 {
-	const float q = J->pm->bits == 8 ? 255.0f : 65535.0f, iq = 1.0f / q;
-	switch (J->pm->enc) {
-	case PAGE_SRGB:
-		for (size_t i = 0; i < n; i++) {
-			float v = s[i];
-			v = v > 0.0f ? (v < 1.0f ? v : 1.0f) : 0.0f;
-			if (!(c == 4 && i % 4 == 3)) {
-				float t = v * SRGB_SEGS;
-				int k = (int)t;
-				k = k < SRGB_SEGS ? k : SRGB_SEGS - 1;
-				v = J->srgb[k] + (J->srgb[k + 1] - J->srgb[k]) * (t - (float)k);
-			}
-			d[i] = v;
-		}
-		break;
-	case PAGE_SIGNED:
-		for (size_t i = 0; i < n; i++)
-			d[i] = (s[i] + 1.0f) * 0.5f;
-		break;
-	case PAGE_RANGE:
-		for (size_t i = 0; i < n; i++)
-			d[i] = (s[i] - J->lo) * J->scale;
-		break;
-	case PAGE_PLAIN:
-		for (size_t i = 0; i < n; i++)
-			d[i] = s[i];
-		break;
-	}
-	for (size_t i = 0; i < n; i++) {
-		float v = d[i];
-		v = v > 0.0f ? v : 0.0f;
-		v = v < 1.0f ? v : 1.0f;
-		d[i] = (float)(int)(v * q + 0.5f) * iq;
-	}
+	const size_t n = (size_t)pm->im->w * (size_t)pm->im->c;
+	mapio_png_row(pm->im, &pm->po, y, q);
+	const float iq = pm->po.bits == 8 ? 1.0f / 255.0f : 1.0f / 65535.0f;
+	for (size_t i = 0; i < n; i++)
+		d[i] = (float)q[i] * iq;
 }
 
 static int shrink_row(void *ctx, int cy, int worker, struct sw_err *err)
@@ -167,16 +132,18 @@ static int shrink_row(void *ctx, int cy, int worker, struct sw_err *err)
 	const struct img *im = J->pm->im;
 	const int c = im->c, ow = J->out->w;
 	const size_t n = (size_t)im->w * (size_t)c, on = (size_t)ow * (size_t)c;
-	if (!J->acc[worker] && !(J->acc[worker] = sw_try_malloc_array(on * sizeof(double) + n * sizeof(float) + on * sizeof(float), 1)))
+	if (!J->acc[worker] &&
+	    !(J->acc[worker] = sw_try_malloc_array(on * sizeof(double) + (n + on) * sizeof(float) + n * sizeof(uint16_t), 1)))
 		return sw_err_set(err, "out of memory for the page's images");
 	double *acc = J->acc[worker];
 	float *row = (float *)(acc + on), *rs = row + n;
+	uint16_t *codes = (uint16_t *)(rs + on);
 	memset(acc, 0, on * sizeof *acc);
 	for (int y = J->ylo[cy]; y < J->yhi[cy]; y++) {
 		int k = J->ay.c[2 * y] == cy ? 0 : 1;
 		if (J->ay.c[2 * y + k] != cy)
 			continue;
-		enc_row(J, (const float *)im->data + (size_t)y * n, row, n, c);
+		file_row(J->pm, y, codes, row);
 		/* the row's cells, then the row's weight */
 		memset(rs, 0, on * sizeof *rs);
 		for (int r = 0; r < J->nrun; r++) {
@@ -219,24 +186,6 @@ static int shrink_map(const struct page_map *pm, int w, int h, int threads, stru
 	struct shrink_job J;
 	memset(&J, 0, sizeof J);
 	J.pm = pm;
-	float srgb[SRGB_SEGS + 1];
-	if (pm->enc == PAGE_SRGB) {
-		for (int i = 0; i <= SRGB_SEGS; i++)
-			srgb[i] = linear_to_srgb((float)i / SRGB_SEGS);
-		J.srgb = srgb;
-	}
-	if (pm->enc == PAGE_RANGE) {
-		/* as the PNG's range (material.json's png_min_px, png_max_px) */
-		size_t n = (size_t)im->w * (size_t)im->h * (size_t)im->c;
-		const float *d = im->data;
-		float lo = d[0], hi = d[0];
-		for (size_t i = 1; i < n; i++) {
-			lo = d[i] < lo ? d[i] : lo;
-			hi = d[i] > hi ? d[i] : hi;
-		}
-		J.lo = lo;
-		J.scale = hi > lo ? 1.0f / (hi - lo) : 0.0f;
-	}
 	int rc = -1;
 	memset(out, 0, sizeof *out);
 	J.ylo = sw_try_malloc_array((size_t)h, sizeof *J.ylo);
@@ -469,6 +418,7 @@ static const char script[] =
 struct page_mem {
 	const struct material *m;
 	int threads;
+	struct export_opts eo; /* how the maps were written (export.png_bits from material.json) */
 };
 
 /* The map in memory that the full-frame file rel (albedo.png, ...) holds, as that file
@@ -477,28 +427,7 @@ static int mem_map(const struct page_mem *pg, const char *rel, struct page_map *
 {
 	if (!pg || !pg->m)
 		return 0;
-	const struct material *m = pg->m;
-	const struct {
-		const char *file;
-		const struct img *im;
-		enum page_enc enc;
-		int bits;
-	} maps[] = {
-		{ "albedo.png", &m->albedo, PAGE_SRGB, 16 },   { "normal.png", &m->normal, PAGE_SIGNED, 16 },
-		{ "height.png", &m->height, PAGE_RANGE, 16 },  { "confidence.png", &m->confidence, PAGE_PLAIN, 8 },
-		{ "alpha.png", &m->alpha, PAGE_PLAIN, 16 },
-	};
-	for (size_t i = 0; i < sizeof maps / sizeof *maps; i++)
-		if (!strcmp(rel, maps[i].file)) {
-			const struct img *im = maps[i].im;
-			if (!im->data || im->type != IMG_F32 || im->c < 1 || im->c > 4)
-				return 0;
-			pm->im = im;
-			pm->enc = maps[i].enc;
-			pm->bits = maps[i].bits;
-			return 1;
-		}
-	return 0;
+	return export_map_png(pg->m, rel, &pg->eo, pg->threads, &pm->im, &pm->po);
 }
 
 /* dir/rel shown as put_image shows it, from memory when the solve holds that map. Returns 0,
@@ -620,6 +549,26 @@ static int put_check(FILE *f, const char *scandir, struct sw_err *err)
 	return 0;
 }
 
+/* export.png_bits as material.json records it: the significant bits of the first 16-bit PNG
+ * among the full-frame maps' files; EXPORT_PNG_BITS when it records none. */
+static int png_bits_of(const json_t *mj)
+{
+	static const char *const names[] = { "normal", "albedo", "height", "alpha" };
+	const json_t *maps = json_object_get(mj, "maps");
+	for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
+		const json_t *files = json_object_get(json_object_get(maps, names[i]), "files"), *f;
+		size_t k;
+		json_array_foreach(files, k, f) {
+			const char *fmt = json_string_value(json_object_get(f, "format"));
+			json_int_t sig = json_integer_value(json_object_get(f, "significant_bits"));
+			if (fmt && !strcmp(fmt, "png") && json_integer_value(json_object_get(f, "bits")) == 16 && sig >= 8 &&
+			    sig <= 16)
+				return (int)sig;
+		}
+	}
+	return EXPORT_PNG_BITS;
+}
+
 int page_write(const char *dir, const json_t *mj, const char *scandir, struct sw_err *err)
 {
 	return page_write_maps(dir, mj, scandir, NULL, 0, err);
@@ -630,7 +579,6 @@ int page_write_maps(const char *dir, const json_t *mj_in, const char *scandir_in
 {
 	char path[PATH_MAX], scandir[PATH_MAX], p[PATH_MAX], tile_alb[PATH_MAX], tile_nrm[PATH_MAX];
 	const char *alb_rel, *nrm_rel;
-	const struct page_mem pg = { m, threads };
 	json_t *own = NULL;
 	const json_t *mj = mj_in;
 	if (!mj) {
@@ -638,6 +586,9 @@ int page_write_maps(const char *dir, const json_t *mj_in, const char *scandir_in
 			return -1;
 		mj = own;
 	}
+	struct page_mem pg = { m, threads, { 0 } };
+	export_opts_default(&pg.eo);
+	pg.eo.png_bits = png_bits_of(mj);
 	snprintf(scandir, sizeof scandir, "%s%s", scandir_in ? scandir_in : dir, scandir_in ? "" : "/..");
 	char *buf = NULL;
 	size_t len = 0;

@@ -42,11 +42,12 @@ chrome() {
 P=$T/twill/material/index.html
 check "the solve wrote material/index.html" [ -f "$P" ]
 # The solve makes the page's map images from the maps it holds; `swatch check` writes the page
-# again from the files. Each map's image the same within one 8-bit code, most samples exactly:
-# the files hold 12 significant bits (export.png_bits), within 1/4095 of the array, which moves
-# a sample across an 8-bit code's rounding at most 255/4095 (6.2%) of the time; the sRGB
-# table adds 0.1%. At the maps' size (twill, burlap's alpha) and shrunk (plain: 1000 px maps
-# shown at 480, the viewer's textures from the frame).
+# again from the files. The solve's images come from the files' own codes (the export's row
+# encoder, mapio_png_row), so each map's image is the same, sample for sample, but where the
+# area average's sums, taken in another order than OpenCV's resize of the decoded file, round
+# across an 8-bit code: one code apart, on at most 1 sample in 10000 (before the shared
+# encoder, up to 4% of them, 255/4095 allowed). At the maps' size (twill, burlap's alpha) and
+# shrunk (plain: 1000 px maps shown at 480, the viewer's textures from the frame).
 for m in twill burlap plain; do
 	cp "$T/$m/material/index.html" "$T/$m.solve.html"
 	"$B" check "$T/$m" >"$T/$m.check.out" 2>&1 || { echo "FAIL - check $m"; cat "$T/$m.check.out"; exit 1; }
@@ -93,7 +94,7 @@ for k in a:
     assert sa == sb, (k, sa, sb)
     diff = [abs(x - y) for x, y in zip(da, db) if x != y]
     assert not diff or max(diff) <= 1, (k, max(diff))
-    assert len(diff) <= len(da) * (255 / 4095 + 0.001), (k, len(diff), len(da))
+    assert len(diff) <= len(da) * 1e-4, (k, len(diff), len(da))
     print('  %s: %dx%d, %d of %d samples one code apart' % (k, sa[0], sa[1], len(diff), len(da)))
 PY
 done
