@@ -411,7 +411,7 @@ static void stored(struct defl *d, const unsigned char *in, size_t n, int final)
 	} while (at < n);
 }
 
-void defl_block(struct defl *d, const unsigned char *in, size_t n, const uint32_t *freq, int final)
+void defl_block(struct defl *dp, const unsigned char *in, size_t n, const uint32_t *freq, int final)
 {
 	uint32_t f[DEFL_NSYM];
 	if (freq)
@@ -440,10 +440,13 @@ void defl_block(struct defl *d, const unsigned char *in, size_t n, const uint32_
 	/* as stored: the header bits and padding to a byte, then LEN and NLEN per 65535 bytes */
 	uint64_t stored_bits = 8 * (uint64_t)(n + 5 * (n / STORED_MAX + (n % STORED_MAX || !n ? 1 : 0))) + 8;
 	if (h.bits + body > stored_bits) {
-		stored(d, in, n, final);
+		stored(dp, in, n, final);
 		return;
 	}
-	header_put(d, &h, final);
+	header_put(dp, &h, final);
+	/* the writer's state in a local the output's stores cannot alias: kept in registers
+	 * through the loop, not stored and loaded again after every 8 bytes written */
+	struct defl w = *dp, *d = &w;
 	uint32_t tab[256];
 	for (int s = 0; s < 256; s++)
 		tab[s] = h.ll_code[s] | (uint32_t)h.ll_len[s] << 16;
@@ -513,6 +516,7 @@ void defl_block(struct defl *d, const unsigned char *in, size_t n, const uint32_
 		align(d);
 	else
 		flush(d);
+	*dp = w;
 }
 
 void defl_sync(struct defl *d)
