@@ -49,6 +49,70 @@ static inline float srgb_fast(float v)
 	return srgb_tab[i] + (srgb_tab[i + 1] - srgb_tab[i]) * f;
 }
 
+/* linear -> sRGB for n samples of s into d (clamped to [0, 1]; NaN reads as 0). In AVX2 where
+ * the CPU has it: v = 2^e m with m in [1, 2), so v^(1/2.4) = 2^(5e/12) m^(5/12): the first a
+ * table of the ten octaves above 2^-9 (below it the curve is linear) in a register (vpermps),
+ * the second a polynomial of degree 7 (within 1.6e-7: the result within 2e-7 of
+ * linear_to_srgb, where the table is within 1e-6); elsewhere through srgb_fast. One way for
+ * a whole file: the tail of fewer than 8 samples goes through the same vectors. */
+#define SRGB_CHUNK 512
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+__attribute__((target("avx2,fma"))) static __m256 srgb8(__m256 v)
+{
+	const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
+	v = _mm256_min_ps(_mm256_max_ps(v, zero), one); /* max(NaN, 0) is 0 */
+	__m256i b = _mm256_castps_si256(v);
+	__m256 m = _mm256_castsi256_ps(_mm256_or_si256(_mm256_and_si256(b, _mm256_set1_epi32(0x007fffff)),
+						      _mm256_set1_epi32(0x3f800000)));
+	__m256 u = _mm256_fmsub_ps(m, _mm256_set1_ps(2.0f), _mm256_set1_ps(3.0f)); /* [-1, 1) */
+	__m256 p = _mm256_set1_ps(1.1494003e-05f);
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(-4.28655806e-05f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(0.000143551528f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(-0.000601622958f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(0.00281299377f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(-0.0159891695f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(0.16445188f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(1.18405361f));
+	/* 1.055 * 2^(5e/12) for e = -9 .. 0 (biased exponents 118 .. 127) */
+	const __m256 lo = _mm256_setr_ps(0.0784133441f, 0.104669257f, 0.139716696f, 0.186499414f, 0.24894685f,
+					 0.332304177f, 0.443572859f, 0.59209873f),
+		     hi = _mm256_setr_ps(0.790356983f, 1.055f, 0, 0, 0, 0, 0, 0);
+	__m256i k = _mm256_sub_epi32(_mm256_srli_epi32(b, 23), _mm256_set1_epi32(118));
+	__m256 sc = _mm256_blendv_ps(_mm256_permutevar8x32_ps(lo, k), _mm256_permutevar8x32_ps(hi, k),
+				     _mm256_castsi256_ps(_mm256_cmpgt_epi32(k, _mm256_set1_epi32(7))));
+	__m256 r = _mm256_fmsub_ps(sc, p, _mm256_set1_ps(0.055f));
+	__m256 lin = _mm256_mul_ps(v, _mm256_set1_ps(12.92f));
+	return _mm256_blendv_ps(r, lin, _mm256_cmp_ps(v, _mm256_set1_ps(0.0031308f), _CMP_LE_OQ));
+}
+
+__attribute__((target("avx2,fma"))) static void srgb_avx2(const float *s, float *d, size_t n)
+{
+	size_t i = 0;
+	for (; i + 8 <= n; i += 8)
+		_mm256_storeu_ps(d + i, srgb8(_mm256_loadu_ps(s + i)));
+	if (i < n) {
+		float t[8] = { 0 };
+		memcpy(t, s + i, (n - i) * sizeof *t);
+		_mm256_storeu_ps(t, srgb8(_mm256_loadu_ps(t)));
+		memcpy(d + i, t, (n - i) * sizeof *t);
+	}
+}
+#endif
+
+static void srgb_row(const float *s, float *d, size_t n)
+{
+#if defined(__x86_64__)
+	if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) {
+		srgb_avx2(s, d, n);
+		return;
+	}
+#endif
+	for (size_t i = 0; i < n; i++)
+		d[i] = srgb_fast(s[i]);
+}
+
 /* ---- files --------------------------------------------------------------------------------- */
 
 struct out {
@@ -195,19 +259,17 @@ static void png_codes(const struct img *im, const struct mapio_png *o, int y, ui
 #define CLAMP(v) ((v) > 0.0f ? ((v) < 1.0f ? (v) : 1.0f) : 0.0f) /* NaN reads as 0 */
 	switch (o->enc) {
 	case MAPIO_SRGB:
-		if (c == 4) {
-			for (size_t i = 0; i < n; i += 4) {
-				for (int k = 0; k < 3; k++) {
-					float v = srgb_fast(s[i + (size_t)k]);
-					q[i + (size_t)k] = CODE(CLAMP(v));
-				}
-				q[i + 3] = CODE(CLAMP(s[i + 3]));
-			}
-		} else {
-			for (size_t i = 0; i < n; i++) {
-				float v = srgb_fast(s[i]);
-				q[i] = CODE(CLAMP(v));
-			}
+		/* in chunks through srgb_row (a multiple of 4 samples: a fourth channel, linear,
+		 * is taken back from s) */
+		for (size_t i0 = 0; i0 < n; i0 += SRGB_CHUNK) {
+			const size_t m = n - i0 < SRGB_CHUNK ? n - i0 : SRGB_CHUNK;
+			float t[SRGB_CHUNK];
+			srgb_row(s + i0, t, m);
+			if (c == 4)
+				for (size_t k = 3; k < m; k += 4)
+					t[k] = s[i0 + k];
+			for (size_t k = 0; k < m; k++)
+				q[i0 + k] = CODE(CLAMP(t[k]));
 		}
 		break;
 	case MAPIO_SIGNED:

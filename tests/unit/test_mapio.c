@@ -319,6 +319,16 @@ static void test_png_shapes(void **state)
 					assert_int_equal(mapio_write_png(path, &im, &o, &err), 0);
 					assert_true(png_err_codes(path, &im, bits, MAPIO_PLAIN, 0, 1) <= 0.5 + 1e-3);
 				}
+		/* sRGB at all 16 bits: row lengths off the vectors' 8 samples and over the 512 of a
+		 * chunk, a fourth channel kept linear; within a tenth of a code of linear_to_srgb */
+		struct mapio_png o;
+		mapio_png_default(&o);
+		o.enc = MAPIO_SRGB;
+		o.threads = 2;
+		char path[1024];
+		snprintf(path, sizeof path, "%s/s%zu-srgb.png", dir, k);
+		assert_int_equal(mapio_write_png(path, &im, &o, &err), 0);
+		assert_true(png_err_codes(path, &im, 16, MAPIO_SRGB, 0, 1) <= 0.5 + 0.1);
 		img_free(&im);
 	}
 }
