@@ -8,6 +8,7 @@ struct run {
 	double wall, rss_bytes;
 	double load, calibrate, solve, flatten, finish, preview, export_maps, total; /* timings */
 	double page;                              /* timings.page (after total; NAN: not recorded) */
+	double export_cpu, page_cpu;              /* cpu_timings.export, .page: CPU s, every thread (NAN: none) */
 	double matte, height, tile, export_files; /* finish.timings (NAN: not recorded) */
 	int have_finish_split;                    /* finish.timings was there */
 	double folder_bytes;                      /* material.json's folder_bytes (NAN: not recorded) */
@@ -81,6 +82,9 @@ static int run_solve_exe_with(const char *build, const char *scandir, const char
 	r->total = num(t, "total");
 	r->page = num(t, "page");
 	r->folder_bytes = num(m, "folder_bytes");
+	json_t *ct = json_object_get(m, "cpu_timings");
+	r->export_cpu = num(ct, "export");
+	r->page_cpu = num(ct, "page");
 	/* the finish stages (tile branch) time themselves under finish.timings */
 	json_t *ft = json_object_get(json_object_get(m, "finish"), "timings");
 	r->matte = r->height = r->tile = r->export_files = NAN;

@@ -507,19 +507,20 @@ int main(int argc, char **argv)
 		printf("%-6s %9.1f %7.0f MB  %-26s %9s %7s %8s %7s\n", row_name[f], files[f] / 1e6, decoded[f] / 1e6, refs,
 		       s, x, rss, rx);
 	}
-	printf("\nstages (material.json timings, s; the results page after the total; the material folder's size)\n"
-	       "%-6s %6s %6s %6s %7s %6s %6s %6s %6s %7s %6s %6s %6s %9s\n", "stack", "load",
+	printf("\nstages (material.json timings, s; the results page after the total; the export's and the page's\n"
+	       "CPU seconds over every thread, cpu_timings; the material folder's size)\n"
+	       "%-6s %6s %6s %6s %7s %6s %6s %6s %6s %7s %6s %6s %6s %7s %6s %9s\n", "stack", "load",
 	       "calib", "solve", "flatten", "matte", "height", "tile", "files", "preview", "export", "total", "page",
-	       "folder");
+	       "exp-cpu", "pg-cpu", "folder");
 	for (int f = 0; f < NROWS; f++) {
 		const struct run *r = &best[f];
 		if (!r->ok) {
 			printf("%-6s (the solve failed)\n", row_name[f]);
 			continue;
 		}
-		printf("%-6s %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f %6.1f MB\n", row_name[f],
-		       r->load, r->calibrate, r->solve, r->flatten, r->matte, r->height, r->tile, r->export_files, r->preview,
-		       r->export_maps, r->total, r->page, r->folder_bytes / 1e6);
+		printf("%-6s %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f %6.2f %7.2f %6.2f %6.2f %6.2f %7.2f %6.2f %6.1f MB\n",
+		       row_name[f], r->load, r->calibrate, r->solve, r->flatten, r->matte, r->height, r->tile, r->export_files,
+		       r->preview, r->export_maps, r->total, r->page, r->export_cpu, r->page_cpu, r->folder_bytes / 1e6);
 	}
 	printf("\nthe load alone in this process (frames_load on every core, right after the references):\n");
 	for (int f = 0; f < NROWS; f++) {

@@ -10,9 +10,12 @@
  * which bench/run.sh runs just before this one) when it is there, else
  * BUILD/bench-scans/3000x2000-material's repeated 2 x 2 (a deflate window is 32 KB: a repeat
  * 3000 px away does not compress). Both synthetic: the noise, which decides how much 16-bit
- * maps compress, is the synth model's; the table says which was used. BUILD is where this
- * binary lives (BUILD/bench/), or SWATCH_BENCH_BUILD. Timings only: it never fails on a
- * slow machine. */
+ * maps compress, is the synth model's; the table says which was used. SWATCH_BENCH_MAPS=DIR
+ * takes a material folder's maps instead (its PNGs read back: e.g. decode_bench's solve of
+ * the 24 MP JPEG scan, BUILD/bench-decode/JPEG/material, real noise). BUILD is where this
+ * binary lives (BUILD/bench/), or SWATCH_BENCH_BUILD. Each export line gives the best wall
+ * time and the best CPU time (every thread's, CLOCK_PROCESS_CPUTIME_ID: what the writers cost
+ * on a machine others load). Timings only: it never fails on a slow machine. */
 #include <dirent.h>
 #include <limits.h>
 #include <math.h>
@@ -33,11 +36,16 @@
 static const double TARGET_EXPORT_S = 0.5;   /* all maps of a 24 MP scan (issue 25) */
 static const double TARGET_FOLDER_MB = 250;  /* the default material folder (issue 27) */
 
-static double now(void)
+static double clock_s(clockid_t id)
 {
 	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
+	clock_gettime(id, &ts);
 	return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+static double now(void)
+{
+	return clock_s(CLOCK_MONOTONIC);
 }
 
 static double file_mb(const char *path)
@@ -248,20 +256,22 @@ static int run_new(const char *dir, const struct material *m, void *arg, struct 
 static double time_export(const char *label, const char *dir, const struct material *m, export_fn fn, void *arg,
 			  double *mb_out)
 {
-	double best = INFINITY, mb = 0;
+	double best = INFINITY, best_cpu = INFINITY, mb = 0;
 	for (int r = 0; r < g_runs; r++) {
 		rm_dir(dir);
 		struct sw_err err;
-		double t = now();
+		double t = now(), c = clock_s(CLOCK_PROCESS_CPUTIME_ID);
 		if (fn(dir, m, arg, &err)) {
 			printf("  %-44s failed: %s\n", label, err.msg);
 			return INFINITY;
 		}
 		t = now() - t;
+		c = clock_s(CLOCK_PROCESS_CPUTIME_ID) - c;
 		best = t < best ? t : best;
+		best_cpu = c < best_cpu ? c : best_cpu;
 		mb = dir_mb(dir);
 	}
-	printf("  %-44s %7.3f s  %8.1f MB\n", label, best, mb);
+	printf("  %-44s %7.3f s  %6.3f CPU-s  %8.1f MB\n", label, best, best_cpu, mb);
 	if (mb_out) {
 		*mb_out = mb;
 		print_files(dir);
@@ -366,8 +376,16 @@ int main(void)
 	char src[PATH_MAX], out[PATH_MAX];
 	struct material m;
 	const char *what;
+	const char *given = getenv("SWATCH_BENCH_MAPS");
 	snprintf(src, sizeof src, "%s/bench-scans/6000x4000-material", build);
-	if (sw_exists(src) && load_material(src, 1, 1, &m) == 0) {
+	if (given && *given) {
+		if (load_material(given, 1, 1, &m)) {
+			fprintf(stderr, "solve_export_bench: SWATCH_BENCH_MAPS=%s: no albedo, normal and confidence "
+				"PNG or EXR to read there\n", given);
+			return 1;
+		}
+		what = given;
+	} else if (sw_exists(src) && load_material(src, 1, 1, &m) == 0) {
 		what = "solve_bench's 24 MP synthetic scan, solved";
 	} else {
 		snprintf(src, sizeof src, "%s/bench-scans/3000x2000-material", build);
