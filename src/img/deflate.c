@@ -446,7 +446,7 @@ void defl_block(struct defl *dp, const unsigned char *in, size_t n, const uint32
 	header_put(dp, &h, final);
 	/* the writer's state in a local the output's stores cannot alias: kept in registers
 	 * through the loop, not stored and loaded again after every 8 bytes written */
-	struct defl w = *dp, *d = &w;
+	struct defl st = *dp, *d = &st;
 	uint32_t tab[256];
 	for (int s = 0; s < 256; s++)
 		tab[s] = h.ll_code[s] | (uint32_t)h.ll_len[s] << 16;
@@ -486,8 +486,28 @@ void defl_block(struct defl *dp, const unsigned char *in, size_t n, const uint32
 		}
 		if (pair) {
 			uint32_t p0 = pair[w & 0xffff], p1 = pair[w >> 16];
-			put(d, (p0 & PAIR_CODE) | (uint64_t)(p1 & PAIR_CODE) << (p0 >> PAIR_SHIFT),
-			    (p0 >> PAIR_SHIFT) + (p1 >> PAIR_SHIFT));
+			uint64_t v = (p0 & PAIR_CODE) | (uint64_t)(p1 & PAIR_CODE) << (p0 >> PAIR_SHIFT);
+			unsigned nb = (p0 >> PAIR_SHIFT) + (p1 >> PAIR_SHIFT);
+			/* the next 4 bytes in the same store when they start no run (what the
+			 * loop's next turn would find) and all 8 codes fit the buffer beside the
+			 * 7 bits a flush may leave, short of 64 (flush shifts by the bytes
+			 * stored): one dependent shift and store every 8 bytes, the same bits */
+			if (i + 8 <= n) {
+				uint32_t w2 = load32(in + i + 4);
+				if (w2 != 0x01010101u * in[i + 3]) {
+					uint32_t p2 = pair[w2 & 0xffff], p3 = pair[w2 >> 16];
+					unsigned n2 = (p2 >> PAIR_SHIFT) + (p3 >> PAIR_SHIFT);
+					if (nb + n2 <= 56) {
+						uint64_t v2 = (p2 & PAIR_CODE) |
+							      (uint64_t)(p3 & PAIR_CODE) << (p2 >> PAIR_SHIFT);
+						put(d, v | v2 << nb, nb + n2);
+						flush(d);
+						i += 8;
+						continue;
+					}
+				}
+			}
+			put(d, v, nb);
 			flush(d);
 			i += 4;
 			continue;
@@ -516,7 +536,7 @@ void defl_block(struct defl *dp, const unsigned char *in, size_t n, const uint32
 		align(d);
 	else
 		flush(d);
-	*dp = w;
+	*dp = st;
 }
 
 void defl_sync(struct defl *d)

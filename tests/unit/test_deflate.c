@@ -369,6 +369,25 @@ static void test_adler(void **state)
 	free(p);
 }
 
+/* Codes of 7 and 8 bits in a block long enough for the table of byte pairs (160 symbols
+ * uniform): eight literals at a store fit the bit buffer only just, when they fit at all, so
+ * the emit loop's 8-byte stores meet the buffer's edge (64 bits with what a flush leaves). */
+static void test_wide_codes(void **state)
+{
+	(void)state;
+	const size_t ns[] = { 200003, (size_t)1 << 20 };
+	for (size_t k = 0; k < sizeof ns / sizeof ns[0]; k++) {
+		unsigned char *p = malloc(ns[k]);
+		assert_non_null(p);
+		uint32_t r = (uint32_t)(5 + k);
+		for (size_t i = 0; i < ns[k]; i++)
+			p[i] = (unsigned char)(rng_next(&r) % 160);
+		size_t zn = round_trip(p, ns[k], ns[k], ns[k], (int)k);
+		assert_true(zn < ns[k]); /* Huffman, not stored */
+		free(p);
+	}
+}
+
 /* CRC-32 against zlib's at lengths around the folds (64 bytes, then 16), from any start. */
 static void test_crc(void **state)
 {
@@ -390,6 +409,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(test_random),
 		cmocka_unit_test(test_crc),
+		cmocka_unit_test(test_wide_codes),
 		cmocka_unit_test(test_skewed),
 		cmocka_unit_test(test_one_symbol),
 		cmocka_unit_test(test_every_byte),
