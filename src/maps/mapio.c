@@ -183,7 +183,7 @@ struct range_job {
 /* The lowest and highest of a block's samples, d[0] among them (as the serial scan from d[0]:
  * NaN is never taken unless d[0] is one). */
 PAR_CLONES
-static void range_block(void *ctx, int b, int worker)
+static void map_range_block(void *ctx, int b, int worker)
 {
 	(void)worker;
 	const struct range_job *J = ctx;
@@ -219,7 +219,7 @@ void mapio_range(const struct img *im, int threads, float *lo, float *scale)
 		int blocks = (int)((n + RANGE_BLOCK - 1) / RANGE_BLOCK);
 		float *bl = sw_xcalloc((size_t)blocks, 2 * sizeof(float));
 		struct range_job J = { d, n, bl, bl + blocks };
-		par_for(n < 4 * RANGE_BLOCK ? 1 : threads, blocks, &J, range_block);
+		par_for(n < 4 * RANGE_BLOCK ? 1 : threads, blocks, &J, map_range_block);
 		for (int k = 0; k < blocks; k++) {
 			a = J.lo[k] < a ? J.lo[k] : a;
 			b = J.hi[k] > b ? J.hi[k] : b;
