@@ -21,6 +21,7 @@
 #include "base/fs.h"
 #include "img/deflate.h"
 #include "math/par.h"
+#include "math/vec8.h"
 
 _Static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the EXR writer stores host-order floats");
 
@@ -46,6 +47,70 @@ static inline float srgb_fast(float v)
 	i = i < SRGB_SEGS ? i : SRGB_SEGS - 1;
 	float f = t - (float)i;
 	return srgb_tab[i] + (srgb_tab[i + 1] - srgb_tab[i]) * f;
+}
+
+/* linear -> sRGB for n samples of s into d (clamped to [0, 1]; NaN reads as 0). In AVX2 where
+ * the CPU has it: v = 2^e m with m in [1, 2), so v^(1/2.4) = 2^(5e/12) m^(5/12): the first a
+ * table of the ten octaves above 2^-9 (below it the curve is linear) in a register (vpermps),
+ * the second a polynomial of degree 7 (within 1.6e-7: the result within 2e-7 of
+ * linear_to_srgb, where the table is within 1e-6); elsewhere through srgb_fast. One way for
+ * a whole file: the tail of fewer than 8 samples goes through the same vectors. */
+#define SRGB_CHUNK 512
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+__attribute__((target("avx2,fma"))) static __m256 srgb8(__m256 v)
+{
+	const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
+	v = _mm256_min_ps(_mm256_max_ps(v, zero), one); /* max(NaN, 0) is 0 */
+	__m256i b = _mm256_castps_si256(v);
+	__m256 m = _mm256_castsi256_ps(_mm256_or_si256(_mm256_and_si256(b, _mm256_set1_epi32(0x007fffff)),
+						      _mm256_set1_epi32(0x3f800000)));
+	__m256 u = _mm256_fmsub_ps(m, _mm256_set1_ps(2.0f), _mm256_set1_ps(3.0f)); /* [-1, 1) */
+	__m256 p = _mm256_set1_ps(1.1494003e-05f);
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(-4.28655806e-05f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(0.000143551528f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(-0.000601622958f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(0.00281299377f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(-0.0159891695f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(0.16445188f));
+	p = _mm256_fmadd_ps(p, u, _mm256_set1_ps(1.18405361f));
+	/* 1.055 * 2^(5e/12) for e = -9 .. 0 (biased exponents 118 .. 127) */
+	const __m256 lo = _mm256_setr_ps(0.0784133441f, 0.104669257f, 0.139716696f, 0.186499414f, 0.24894685f,
+					 0.332304177f, 0.443572859f, 0.59209873f),
+		     hi = _mm256_setr_ps(0.790356983f, 1.055f, 0, 0, 0, 0, 0, 0);
+	__m256i k = _mm256_sub_epi32(_mm256_srli_epi32(b, 23), _mm256_set1_epi32(118));
+	__m256 sc = _mm256_blendv_ps(_mm256_permutevar8x32_ps(lo, k), _mm256_permutevar8x32_ps(hi, k),
+				     _mm256_castsi256_ps(_mm256_cmpgt_epi32(k, _mm256_set1_epi32(7))));
+	__m256 r = _mm256_fmsub_ps(sc, p, _mm256_set1_ps(0.055f));
+	__m256 lin = _mm256_mul_ps(v, _mm256_set1_ps(12.92f));
+	return _mm256_blendv_ps(r, lin, _mm256_cmp_ps(v, _mm256_set1_ps(0.0031308f), _CMP_LE_OQ));
+}
+
+__attribute__((target("avx2,fma"))) static void srgb_avx2(const float *s, float *d, size_t n)
+{
+	size_t i = 0;
+	for (; i + 8 <= n; i += 8)
+		_mm256_storeu_ps(d + i, srgb8(_mm256_loadu_ps(s + i)));
+	if (i < n) {
+		float t[8] = { 0 };
+		memcpy(t, s + i, (n - i) * sizeof *t);
+		_mm256_storeu_ps(t, srgb8(_mm256_loadu_ps(t)));
+		memcpy(d + i, t, (n - i) * sizeof *t);
+	}
+}
+#endif
+
+static void srgb_row(const float *s, float *d, size_t n)
+{
+#if defined(__x86_64__)
+	if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) {
+		srgb_avx2(s, d, n);
+		return;
+	}
+#endif
+	for (size_t i = 0; i < n; i++)
+		d[i] = srgb_fast(s[i]);
 }
 
 /* ---- files --------------------------------------------------------------------------------- */
@@ -105,6 +170,66 @@ static void le32(unsigned char *p, uint32_t v)
 	p[3] = (unsigned char)(v >> 24);
 }
 
+/* ---- the range ----------------------------------------------------------------------------- */
+
+#define RANGE_BLOCK ((size_t)1 << 18)
+
+struct range_job {
+	const float *d;
+	size_t n;
+	float *lo, *hi; /* [blocks] */
+};
+
+/* The lowest and highest of a block's samples, d[0] among them (as the serial scan from d[0]:
+ * NaN is never taken unless d[0] is one). */
+PAR_CLONES
+static void map_range_block(void *ctx, int b, int worker)
+{
+	(void)worker;
+	const struct range_job *J = ctx;
+	const size_t i0 = (size_t)b * RANGE_BLOCK, i1 = i0 + RANGE_BLOCK < J->n ? i0 + RANGE_BLOCK : J->n;
+	const float *d = J->d;
+	const float first = d[0];
+	v8f a = { first, first, first, first, first, first, first, first }, z = a;
+	size_t i = i0;
+	for (; i + 8 <= i1; i += 8) {
+		v8f v = V8_LD(d + i);
+		a = V8_SEL(v < a, v, a);
+		z = V8_SEL(v > z, v, z);
+	}
+	float lo = first, hi = first;
+	for (int l = 0; l < 8; l++) {
+		lo = a[l] < lo ? a[l] : lo;
+		hi = z[l] > hi ? z[l] : hi;
+	}
+	for (; i < i1; i++) {
+		lo = d[i] < lo ? d[i] : lo;
+		hi = d[i] > hi ? d[i] : hi;
+	}
+	J->lo[b] = lo;
+	J->hi[b] = hi;
+}
+
+void mapio_range(const struct img *im, int threads, float *lo, float *scale)
+{
+	const size_t n = (size_t)im->w * (size_t)im->h * (size_t)im->c;
+	const float *d = im->data;
+	float a = n ? d[0] : 0.0f, b = a;
+	if (n) {
+		int blocks = (int)((n + RANGE_BLOCK - 1) / RANGE_BLOCK);
+		float *bl = sw_xcalloc((size_t)blocks, 2 * sizeof(float));
+		struct range_job J = { d, n, bl, bl + blocks };
+		par_for(n < 4 * RANGE_BLOCK ? 1 : threads, blocks, &J, map_range_block);
+		for (int k = 0; k < blocks; k++) {
+			a = J.lo[k] < a ? J.lo[k] : a;
+			b = J.hi[k] > b ? J.hi[k] : b;
+		}
+		free(bl);
+	}
+	*lo = a;
+	*scale = b > a ? 1.0f / (b - a) : 0.0f;
+}
+
 /* ---- PNG ----------------------------------------------------------------------------------- */
 
 static inline uint16_t fill_code(int v, int up, int vmax, int mid, int ones)
@@ -134,19 +259,17 @@ static void png_codes(const struct img *im, const struct mapio_png *o, int y, ui
 #define CLAMP(v) ((v) > 0.0f ? ((v) < 1.0f ? (v) : 1.0f) : 0.0f) /* NaN reads as 0 */
 	switch (o->enc) {
 	case MAPIO_SRGB:
-		if (c == 4) {
-			for (size_t i = 0; i < n; i += 4) {
-				for (int k = 0; k < 3; k++) {
-					float v = srgb_fast(s[i + (size_t)k]);
-					q[i + (size_t)k] = CODE(CLAMP(v));
-				}
-				q[i + 3] = CODE(CLAMP(s[i + 3]));
-			}
-		} else {
-			for (size_t i = 0; i < n; i++) {
-				float v = srgb_fast(s[i]);
-				q[i] = CODE(CLAMP(v));
-			}
+		/* in chunks through srgb_row (a multiple of 4 samples: a fourth channel, linear,
+		 * is taken back from s) */
+		for (size_t i0 = 0; i0 < n; i0 += SRGB_CHUNK) {
+			const size_t m = n - i0 < SRGB_CHUNK ? n - i0 : SRGB_CHUNK;
+			float t[SRGB_CHUNK];
+			srgb_row(s + i0, t, m);
+			if (c == 4)
+				for (size_t k = 3; k < m; k += 4)
+					t[k] = s[i0 + k];
+			for (size_t k = 0; k < m; k++)
+				q[i0 + k] = CODE(CLAMP(t[k]));
 		}
 		break;
 	case MAPIO_SIGNED:
@@ -168,6 +291,12 @@ static void png_codes(const struct img *im, const struct mapio_png *o, int y, ui
 	}
 #undef CODE
 #undef CLAMP
+}
+
+void mapio_png_row(const struct img *im, const struct mapio_png *o, int y, uint16_t *q)
+{
+	pthread_once(&srgb_once, srgb_init);
+	png_codes(im, o, y, q);
 }
 
 struct png_job {
@@ -379,7 +508,8 @@ struct zpng_scratch {
 	unsigned char *band;  /* the band's filtered rows */
 	unsigned char *out;   /* the IDAT chunk: length, type, data, CRC */
 	size_t out_cap;
-	uint16_t *codes[2];   /* a row's codes and the row above's */
+	uint16_t *codes;      /* a row's codes */
+	unsigned char *rows[2]; /* a row's bytes and the row above's, unfiltered */
 };
 
 struct zpng_job {
@@ -399,87 +529,106 @@ struct zpng_job {
 	off_t at;               /* where the next band's chunk goes */
 };
 
-/* PNG's Paeth predictor of a byte from the one to its left (a), above (b) and above left (c). */
-static inline int paeth(int a, int b, int c)
+/* PNG's Paeth predictor of a byte from the one to its left (a), above (b) and above left (c),
+ * in 16-bit arithmetic (|a + b - 2c| <= 510), so that the compiler can take 16 lanes a vector. */
+static inline int16_t paeth(int16_t a, int16_t b, int16_t c)
 {
-	int pa = abs(b - c), pb = abs(a - c), pc = abs(a + b - 2 * c);
+	int16_t pa = (int16_t)(b - c), pb = (int16_t)(a - c), pc = (int16_t)(pa + pb);
+	pa = pa < 0 ? (int16_t)-pa : pa;
+	pb = pb < 0 ? (int16_t)-pb : pb;
+	pc = pc < 0 ? (int16_t)-pc : pc;
 	return pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
 }
 
-/* A row's filter byte and filtered bytes into d from its codes q and the row above's (a,
- * NULL on the first row: Up is then no filter, Paeth is Sub). 16-bit samples are big-endian
- * and filtered byte by byte, as PNG does: high bytes less high bytes, low less low. */
+/* The row's bytes as the PNG holds them from its codes: 8-bit, or 16-bit big-endian. */
 PAR_CLONES PAR_VECTORISE
-static void zpng_filter(const struct zpng_job *j, const uint16_t *restrict q, const uint16_t *restrict a,
-			unsigned char *restrict d)
+static void zpng_bytes(int bits, const uint16_t *restrict q, size_t n, unsigned char *restrict x)
 {
-	const size_t n = (size_t)j->im->w * (size_t)j->im->c, c = (size_t)j->im->c;
-	enum mapio_filter f = j->opt.filter;
-	if (f == MAPIO_FILTER_UP && !a)
+	if (bits == 8) {
+		for (size_t i = 0; i < n; i++)
+			x[i] = (unsigned char)q[i];
+		return;
+	}
+	for (size_t i = 0; i < n; i++) {
+		x[2 * i] = (unsigned char)(q[i] >> 8);
+		x[2 * i + 1] = (unsigned char)q[i];
+	}
+}
+
+/* Paeth over bytes [from, n) of a row x with the row above u, bpp bytes a pixel, into d. */
+PAR_CLONES PAR_VECTORISE
+static void paeth_bytes(const unsigned char *restrict x, const unsigned char *restrict u, unsigned char *restrict d,
+			size_t from, size_t n, size_t bpp)
+{
+	for (size_t i = from; i < n; i++)
+		d[i] = (unsigned char)(x[i] - paeth(x[i - bpp], u[i], u[i - bpp]));
+}
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+/* The same in AVX2, 16 bytes a step widened to 16-bit lanes: four times the compiler's. */
+__attribute__((target("avx2"))) static size_t paeth_avx2(const unsigned char *x, const unsigned char *u,
+							  unsigned char *d, size_t from, size_t n, size_t bpp)
+{
+	size_t i = from;
+	for (; i + 16 <= n; i += 16) {
+		__m256i a = _mm256_cvtepu8_epi16(_mm_loadu_si128((const __m128i *)(x + i - bpp)));
+		__m256i b = _mm256_cvtepu8_epi16(_mm_loadu_si128((const __m128i *)(u + i)));
+		__m256i c = _mm256_cvtepu8_epi16(_mm_loadu_si128((const __m128i *)(u + i - bpp)));
+		__m256i bc = _mm256_sub_epi16(b, c), ac = _mm256_sub_epi16(a, c);
+		__m256i pa = _mm256_abs_epi16(bc), pb = _mm256_abs_epi16(ac),
+			pc = _mm256_abs_epi16(_mm256_add_epi16(bc, ac));
+		__m256i not_a = _mm256_or_si256(_mm256_cmpgt_epi16(pa, pb), _mm256_cmpgt_epi16(pa, pc));
+		__m256i p = _mm256_blendv_epi8(b, c, _mm256_cmpgt_epi16(pb, pc));
+		p = _mm256_blendv_epi8(a, p, not_a);
+		__m128i p8 = _mm_packus_epi16(_mm256_castsi256_si128(p), _mm256_extracti128_si256(p, 1));
+		_mm_storeu_si128((__m128i *)(d + i), _mm_sub_epi8(_mm_loadu_si128((const __m128i *)(x + i)), p8));
+	}
+	return i;
+}
+#endif
+
+/* A row's filter byte and filtered bytes into d from its bytes x (nb of them) and the row
+ * above's (u, NULL on the first row: Up is then no filter, Paeth is Sub), bpp bytes a pixel:
+ * PNG filters bytes, so a 16-bit sample's high byte is predicted from high bytes, its low
+ * from low. */
+PAR_CLONES PAR_VECTORISE
+static void zpng_filter(enum mapio_filter f, const unsigned char *restrict x, const unsigned char *restrict u,
+			size_t nb, size_t bpp, unsigned char *restrict d)
+{
+	if (f == MAPIO_FILTER_UP && !u)
 		f = MAPIO_FILTER_NONE; /* nothing above the first row: Up would be the row itself */
-	if (f == MAPIO_FILTER_PAETH && !a)
+	if (f == MAPIO_FILTER_PAETH && !u)
 		f = MAPIO_FILTER_SUB;  /* Paeth with zeros above */
 	static const unsigned char type[] = { [MAPIO_FILTER_NONE] = 0, [MAPIO_FILTER_SUB] = 1,
 					      [MAPIO_FILTER_UP] = 2, [MAPIO_FILTER_PAETH] = 4 };
 	d[0] = type[f];
 	d++;
-	if (j->opt.bits == 8) {
-		switch (f) {
-		case MAPIO_FILTER_NONE:
-			for (size_t i = 0; i < n; i++)
-				d[i] = (unsigned char)q[i];
-			break;
-		case MAPIO_FILTER_UP:
-			for (size_t i = 0; i < n; i++)
-				d[i] = (unsigned char)(q[i] - a[i]);
-			break;
-		case MAPIO_FILTER_SUB:
-			for (size_t i = 0; i < n; i++)
-				d[i] = (unsigned char)(i < c ? q[i] : q[i] - q[i - c]);
-			break;
-		case MAPIO_FILTER_PAETH:
-			for (size_t i = 0; i < c && i < n; i++) /* nothing to the left: Paeth is Up */
-				d[i] = (unsigned char)(q[i] - a[i]);
-			for (size_t i = c; i < n; i++)
-				d[i] = (unsigned char)(q[i] - paeth(q[i - c], a[i], a[i - c]));
-			break;
-		}
-		return;
-	}
+	const size_t lead = bpp < nb ? bpp : nb; /* the first pixel's bytes: nothing to the left */
 	switch (f) {
 	case MAPIO_FILTER_NONE:
-		for (size_t i = 0; i < n; i++) {
-			d[2 * i] = (unsigned char)(q[i] >> 8);
-			d[2 * i + 1] = (unsigned char)q[i];
-		}
+		memcpy(d, x, nb);
 		break;
 	case MAPIO_FILTER_UP:
-		for (size_t i = 0; i < n; i++) {
-			d[2 * i] = (unsigned char)((q[i] >> 8) - (a[i] >> 8));
-			d[2 * i + 1] = (unsigned char)(q[i] - a[i]);
-		}
+		for (size_t i = 0; i < nb; i++)
+			d[i] = (unsigned char)(x[i] - u[i]);
 		break;
 	case MAPIO_FILTER_SUB:
-		for (size_t i = 0; i < c && i < n; i++) {
-			d[2 * i] = (unsigned char)(q[i] >> 8);
-			d[2 * i + 1] = (unsigned char)q[i];
-		}
-		for (size_t i = c; i < n; i++) {
-			d[2 * i] = (unsigned char)((q[i] >> 8) - (q[i - c] >> 8));
-			d[2 * i + 1] = (unsigned char)(q[i] - q[i - c]);
-		}
+		memcpy(d, x, lead);
+		for (size_t i = lead; i < nb; i++)
+			d[i] = (unsigned char)(x[i] - x[i - bpp]);
 		break;
-	case MAPIO_FILTER_PAETH:
-		for (size_t i = 0; i < c && i < n; i++) {
-			d[2 * i] = (unsigned char)((q[i] >> 8) - (a[i] >> 8));
-			d[2 * i + 1] = (unsigned char)(q[i] - a[i]);
-		}
-		for (size_t i = c; i < n; i++) {
-			int l = q[i - c], u = a[i], ul = a[i - c];
-			d[2 * i] = (unsigned char)((q[i] >> 8) - paeth(l >> 8, u >> 8, ul >> 8));
-			d[2 * i + 1] = (unsigned char)((q[i] & 255) - paeth(l & 255, u & 255, ul & 255));
-		}
+	case MAPIO_FILTER_PAETH: {
+		for (size_t i = 0; i < lead; i++) /* nothing to the left: Paeth is Up */
+			d[i] = (unsigned char)(x[i] - u[i]);
+		size_t i = lead;
+#if defined(__x86_64__)
+		if (__builtin_cpu_supports("avx2"))
+			i = paeth_avx2(x, u, d, i, nb, bpp);
+#endif
+		paeth_bytes(x, u, d, i, nb, bpp);
 		break;
+	}
 	}
 }
 
@@ -557,9 +706,10 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 		s->out_cap = 8 + zpng_data_bound(j, full) + 4;
 		s->band = sw_try_malloc_array(full, 1);
 		s->out = sw_try_malloc_array(s->out_cap, 1);
-		s->codes[0] = sw_try_malloc_array(n, sizeof(uint16_t));
-		s->codes[1] = sw_try_malloc_array(n, sizeof(uint16_t));
-		if (!s->band || !s->out || !s->codes[0] || !s->codes[1]) {
+		s->codes = sw_try_malloc_array(n, sizeof(uint16_t));
+		s->rows[0] = sw_try_malloc_array(j->rowbytes, 1);
+		s->rows[1] = sw_try_malloc_array(j->rowbytes, 1);
+		if (!s->band || !s->out || !s->codes || !s->rows[0] || !s->rows[1]) {
 			errno = ENOMEM;
 			sw_err_errno(err, "writing %s", j->path);
 			zpng_done(j, err, 0);
@@ -570,14 +720,18 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 	y1 = y1 > j->im->h ? j->im->h : y1;
 	size_t raw = (size_t)(y1 - y0) * j->rowbytes;
 	j->raw[b] = raw;
-	uint16_t *cur = s->codes[0], *above = s->codes[1];
+	const size_t nb = j->rowbytes - 1, bpp = (size_t)j->im->c * (size_t)j->opt.bits / 8;
+	unsigned char *cur = s->rows[0], *above = s->rows[1];
 	const int up = j->opt.filter == MAPIO_FILTER_UP || j->opt.filter == MAPIO_FILTER_PAETH;
-	if (up && y0 > 0)
-		png_codes(j->im, &j->opt, y0 - 1, above);
+	if (up && y0 > 0) {
+		png_codes(j->im, &j->opt, y0 - 1, s->codes);
+		zpng_bytes(j->opt.bits, s->codes, n, above);
+	}
 	for (int y = y0; y < y1; y++) {
-		png_codes(j->im, &j->opt, y, cur);
-		zpng_filter(j, cur, y > 0 ? above : NULL, s->band + (size_t)(y - y0) * j->rowbytes);
-		uint16_t *t = above;
+		png_codes(j->im, &j->opt, y, s->codes);
+		zpng_bytes(j->opt.bits, s->codes, n, cur);
+		zpng_filter(j->opt.filter, cur, y > 0 ? above : NULL, nb, bpp, s->band + (size_t)(y - y0) * j->rowbytes);
+		unsigned char *t = above;
 		above = cur;
 		cur = t;
 	}
@@ -609,7 +763,7 @@ static int zpng_band(void *ctx, int b, int worker, struct sw_err *err)
 	}
 	be32(s->out, (uint32_t)len);
 	memcpy(s->out + 4, "IDAT", 4);
-	be32(data + len, (uint32_t)crc32(0L, s->out + 4, (uInt)(len + 4)));
+	be32(data + len, defl_crc32(0, s->out + 4, len + 4));
 	if (zpng_wait_turn(j, b, err))
 		return -1;
 	int rc = sw_pwrite_all(j->fd, s->out, len + 12, j->at);
@@ -699,8 +853,9 @@ out_free:
 	for (int w = 0; w < workers; w++) {
 		free(j.scratch[w].band);
 		free(j.scratch[w].out);
-		free(j.scratch[w].codes[0]);
-		free(j.scratch[w].codes[1]);
+		free(j.scratch[w].codes);
+		free(j.scratch[w].rows[0]);
+		free(j.scratch[w].rows[1]);
 	}
 	free(j.scratch);
 	pthread_cond_destroy(&j.turn);

@@ -6,12 +6,19 @@
 #ifndef SW_MAPIO_H
 #define SW_MAPIO_H
 
+#include <stdint.h>
+
 #include "base/err.h"
 #include "img/img.h"
 
 /* How F32 samples become PNG codes: v as it is, linear -> sRGB, (v + 1) / 2, or
  * (v - lo) * scale; all then clamped to [0, 1] and rounded to 16 bits. */
 enum mapio_enc { MAPIO_PLAIN, MAPIO_SRGB, MAPIO_SIGNED, MAPIO_RANGE };
+
+/* MAPIO_RANGE's lo and scale for im (F32): its lowest sample and 1 / (highest - lowest), 0 when
+ * flat (NaN passed over unless the first sample is one), found on threads threads (0: every
+ * core). */
+void mapio_range(const struct img *im, int threads, float *lo, float *scale);
 
 /* Writes im (F32, 1 to 4 channels; MAPIO_SRGB leaves a fourth channel linear) to path as a
  * 16-bit PNG, atomically (temporary file + rename; no fsync: material.json, written last, is
@@ -47,6 +54,12 @@ void mapio_png_default(struct mapio_png *o);
 /* What o compresses with, for material.json's "compression" (e.g. "deflate-huffman (literals
  * and runs, Up filter)"), in buf[0..size); returns buf. */
 const char *mapio_png_compression(const struct mapio_png *o, char *buf, size_t size);
+
+/* Row y of im (F32, 1 to 4 channels) as the codes mapio_write_png with o writes it, before the
+ * filter: im->w * im->c samples of o->bits bits into q, o->sig of them significant and the
+ * low bits filled as in the file; a reader that ignores sBIT gets q[i] / (2^bits - 1). For
+ * the results page, which shows the maps as their files hold them. */
+void mapio_png_row(const struct img *im, const struct mapio_png *o, int y, uint16_t *q);
 
 /* Writes im (F32, 1 to 4 channels; MAPIO_SRGB leaves a fourth channel linear) to path as an
  * 8- or 16-bit PNG compressed as o says, atomically as above: each row band its own deflate

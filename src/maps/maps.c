@@ -78,18 +78,44 @@ static json_t *file_entry(const char *dir, const char *rel, const char *format, 
 	return f;
 }
 
-/* The PNG's height range (MAPIO_RANGE): material.json's png_min_px, png_max_px say the same. */
-static void range_of(const struct img *im, float *lo, float *scale)
+static void spec_png(const struct map_spec *sp, const struct img *im, const struct export_opts *o, int threads,
+		     struct mapio_png *po)
 {
-	size_t n = (size_t)im->w * (size_t)im->h * (size_t)im->c;
-	const float *d = im->data;
-	float hi = d[0];
-	*lo = d[0];
-	for (size_t i = 1; i < n; i++) {
-		*lo = d[i] < *lo ? d[i] : *lo;
-		hi = d[i] > hi ? d[i] : hi;
+	mapio_png_default(po);
+	po->bits = sp->png_bits;
+	po->enc = sp->enc;
+	po->filter = sp->filter;
+	po->sig = po->bits == 16 ? o->png_bits : 0;
+	po->threads = threads;
+	if (sp->enc == MAPIO_RANGE)
+		mapio_range(im, threads, &po->lo, &po->scale); /* material.json's png_min_px, png_max_px */
+}
+
+static const struct img *spec_map(const struct material *m, size_t i)
+{
+	/* in map_specs' order; the specular PNG is made from its map in export_maps_as */
+	const struct img *ims[] = { &m->albedo, &m->normal, &m->height, &m->confidence, &m->alpha, &m->specular };
+	_Static_assert(sizeof ims / sizeof ims[0] == sizeof map_specs / sizeof map_specs[0], "a map per spec");
+	return ims[i];
+}
+
+int export_map_png(const struct material *m, const char *file, const struct export_opts *o, int threads,
+		   const struct img **im, struct mapio_png *po)
+{
+	for (size_t i = 0; i < sizeof map_specs / sizeof map_specs[0]; i++) {
+		char rel[160];
+		snprintf(rel, sizeof rel, "%s.png", map_specs[i].name);
+		if (strcmp(rel, file))
+			continue;
+		const struct img *mi = spec_map(m, i);
+		/* the specular PNG is its map twice (grey and alpha): the page reads its file */
+		if (mi == &m->specular || !mi->data || mi->type != IMG_F32 || mi->c < 1 || mi->c > 4)
+			return 0;
+		spec_png(&map_specs[i], mi, o, threads, po);
+		*im = mi;
+		return 1;
 	}
-	*scale = hi > *lo ? 1.0f / (hi - *lo) : 0.0f;
+	return 0;
 }
 
 /* im as NAME.png and, with EXPORT_EXR, exr_im (NULL: im) as NAME.exr */
@@ -100,13 +126,7 @@ static int write_map(const char *dir, const struct map_spec *sp, const struct im
 		return 0;
 	char path[4096], rel[160];
 	struct mapio_png po;
-	mapio_png_default(&po);
-	po.bits = sp->png_bits;
-	po.enc = sp->enc;
-	po.filter = sp->filter;
-	po.sig = po.bits == 16 ? o->png_bits : 0;
-	if (sp->enc == MAPIO_RANGE)
-		range_of(im, &po.lo, &po.scale);
+	spec_png(sp, im, o, 0, &po);
 	snprintf(rel, sizeof rel, "%s.png", sp->name);
 	snprintf(path, sizeof path, "%s/%s", dir, rel);
 	if (mapio_write_png(path, im, &po, err))
