@@ -144,6 +144,15 @@ static int out_close(struct out *o, int ok, struct sw_err *err)
 		unlink(o->tmp);
 		return -1;
 	}
+	/* a file renamed over an old one has its blocks allocated at once by ext4 (auto_da_alloc),
+	 * so the next journal commit, the fsync of material.json, waits for every map to reach
+	 * the disk: a solve into its old folder exported in 0.50 s where a new folder took 0.34
+	 * (24 MP). The old file goes first; the new one takes its name, as in a new folder. */
+	if (unlink(o->path) < 0 && errno != ENOENT) {
+		sw_err_errno(err, "replacing %s", o->path);
+		unlink(o->tmp);
+		return -1;
+	}
 	if (rename(o->tmp, o->path) < 0) {
 		sw_err_errno(err, "renaming %s into place", o->path);
 		unlink(o->tmp);
