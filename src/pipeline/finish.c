@@ -439,8 +439,6 @@ int finish_material(const struct scan *s, struct material *m, const json_t *alph
 			goto out;
 		json_object_set_new(files, "basecolor", json_pack("{s:s}", "png", "basecolor.png"));
 	}
-	if (tiled)
-		t.lobe = m->lobe;
 	if (write_material_files(tiled ? &t : m, tiled, o, outdir, mm, files, mj, err))
 		goto out;
 	json_object_set_new(timings, "export_s", json_real(sw_now() - t3));

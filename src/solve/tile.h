@@ -97,7 +97,8 @@ int tile_make_plan(const struct material *m, const struct tile_opts *o, struct t
 /* Warps every map of src present (albedo, normal, confidence, alpha) into dst by the plan's
  * one affine transform; normal vectors are turned with the warp, not copied as colours.
  * Height and mask are not warped (integrate the tile's normals instead). dst is filled
- * (material_free it); dst->mm_per_px is the tile's pixel size. Returns 0, or -1 with err. */
+ * (material_free it); dst->mm_per_px is the tile's pixel size, dst->lobe src's with its
+ * anisotropy direction turned as the normals are. Returns 0, or -1 with err. */
 int tile_apply(const struct material *src, const struct tile_plan *p, int interp, struct material *dst,
 	       struct sw_err *err);
 

@@ -551,6 +551,17 @@ int tile_warp_maps(const struct material *src, const struct tile_plan *p, int in
 			n[2] = (float)(mz / ml);
 		}
 	}
+	/* the lobe's anisotropy direction turns with the warp as the normals' slopes do: its
+	 * components along the unit vectors of A (the tile's x) and B (its rows, down) */
+	dst->lobe = src->lobe;
+	if (src->lobe.found && src->lobe.along != src->lobe.across) {
+		double la = len2(p->A), lb = len2(p->B), t = src->lobe.dir_deg * M_PI / 180.0;
+		double dx = cos(t), dr = -sin(t); /* in image axes: x right, rows down */
+		double u = (p->A[0] * dx + p->A[1] * dr) / la, v = (p->B[0] * dx + p->B[1] * dr) / lb;
+		double deg = atan2(-v, u) * 180.0 / M_PI;
+		deg = fmod(deg + 360.0, 180.0);
+		dst->lobe.dir_deg = deg >= 180.0 ? 0.0 : deg;
+	}
 	dst->mm_per_px = src->mm_per_px > 0 ? src->mm_per_px * len2(p->A) / p->w : 0;
 	return 0;
 }

@@ -18,6 +18,7 @@
 #include <cmocka.h>
 
 #include "../lib/fabgen.h"
+#include "img/cv.h"
 #include "solve/tile.h"
 
 /* check_fabric, and the tile holds the whole pattern: chosen "common", each side at least
@@ -378,6 +379,50 @@ static void test_user_size(void **state)
 	material_free(&m);
 }
 
+/* The lobe's anisotropy direction turns with the warp (the tile's axes along A and B, as the
+ * normals turn): in a tile whose edges are turned by phi from the image's axes (A along
+ * (cos phi, sin phi), rows down), a direction at theta (counter-clockwise toward up) lies at
+ * theta + phi; the plan's own tile of a weave turned by 20 degrees, the same by its A's angle;
+ * an isotropic lobe is kept as it is. */
+static void test_lobe_turns(void **state)
+{
+	(void)state;
+	struct fab_spec s = { .w = 256, .h = 256, .period = 10, .weave = FAB_PLAIN, .amp = 2.5, .noise = 0.004,
+			      .angle_deg = 20, .seed = 9 };
+	struct material m, t;
+	struct sw_err err = { 0 };
+	fab_make(&s, &m, NULL, NULL);
+	m.lobe = (struct lobe){ .found = 1, .specular = 0.1, .along = 0.2, .across = 0.1, .dir_deg = 160 };
+	const double phi = 15 * M_PI / 180;
+	struct tile_plan q = { .A = { 64 * cos(phi), 64 * sin(phi) }, .B = { -64 * sin(phi), 64 * cos(phi) },
+			       .origin = { 100, 60 }, .w = 64, .h = 64 };
+	assert_int_equal(tile_apply(&m, &q, CVW_LINEAR, &t, &err), 0);
+	printf("lobe at 160 deg, a tile turned by 15: %.4f deg (175 expected)\n", t.lobe.dir_deg);
+	assert_true(fabs(t.lobe.dir_deg - 175) < 1e-6);
+	assert_true(t.lobe.found && t.lobe.along == 0.2 && t.lobe.across == 0.1 && t.lobe.specular == 0.1);
+	material_free(&t);
+	m.lobe.dir_deg = 170; /* 185 wraps to 5 */
+	assert_int_equal(tile_apply(&m, &q, CVW_LINEAR, &t, &err), 0);
+	assert_true(fabs(t.lobe.dir_deg - 5) < 1e-6);
+	material_free(&t);
+	m.lobe.dir_deg = 160;
+	struct tile_opts o;
+	tile_opts_default(&o);
+	struct tile_plan p;
+	assert_int_equal(tile_make_plan(&m, &o, &p, &err), 0);
+	assert_int_equal(tile_apply(&m, &p, o.interp, &t, &err), 0);
+	double want = 160 + atan2(p.A[1], p.A[0]) * 180 / M_PI;
+	printf("the plan's tile (A (%.2f, %.2f)): %.3f deg (%.3f expected)\n", p.A[0], p.A[1], t.lobe.dir_deg, want);
+	assert_true(fabs(t.lobe.dir_deg - want) < 0.05);
+	material_free(&t);
+	m.lobe.along = m.lobe.across = 0.15;
+	m.lobe.dir_deg = 0;
+	assert_int_equal(tile_apply(&m, &q, CVW_LINEAR, &t, &err), 0);
+	assert_true(t.lobe.dir_deg == 0 && t.lobe.along == 0.15);
+	material_free(&t);
+	material_free(&m);
+}
+
 static void test_seam_detects_mismatch(void **state)
 {
 	(void)state;
@@ -696,6 +741,7 @@ int main(void)
 		cmocka_unit_test(test_tall_repeat),
 		cmocka_unit_test(test_repeat_too_large),
 		cmocka_unit_test(test_user_size),
+		cmocka_unit_test(test_lobe_turns),
 		cmocka_unit_test(test_seam_detects_mismatch),
 		cmocka_unit_test(test_halved_window),
 		cmocka_unit_test(test_detail_reference),
