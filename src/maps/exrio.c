@@ -10,6 +10,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "base/alloc.h"
 #include "math/par.h"
@@ -243,6 +244,10 @@ int exrio_write(const char *path, const struct img *im, const struct exrio_opts 
 		free(j);
 		return -1;
 	}
+	/* the old file goes before the new one is renamed over it (as mapio's: ext4 would
+	 * otherwise write the new one out at the next journal commit, material.json's fsync);
+	 * where it cannot go, exr_finish's rename replaces it or fails and says why */
+	(void)unlink(path);
 	rc = exr_finish(&j->ctxt);
 	free(j);
 	if (rc != EXR_ERR_SUCCESS)
