@@ -21,6 +21,7 @@
 #include "base/fs.h"
 #include "img/deflate.h"
 #include "math/par.h"
+#include "math/range.h"
 #include "math/vec8.h"
 
 _Static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the EXR writer stores host-order floats");
@@ -181,60 +182,10 @@ static void le32(unsigned char *p, uint32_t v)
 
 /* ---- the range ----------------------------------------------------------------------------- */
 
-#define RANGE_BLOCK ((size_t)1 << 18)
-
-struct range_job {
-	const float *d;
-	size_t n;
-	float *lo, *hi; /* [blocks] */
-};
-
-/* The lowest and highest of a block's samples, d[0] among them (as the serial scan from d[0]:
- * NaN is never taken unless d[0] is one). */
-PAR_CLONES
-static void map_range_block(void *ctx, int b, int worker)
-{
-	(void)worker;
-	const struct range_job *J = ctx;
-	const size_t i0 = (size_t)b * RANGE_BLOCK, i1 = i0 + RANGE_BLOCK < J->n ? i0 + RANGE_BLOCK : J->n;
-	const float *d = J->d;
-	const float first = d[0];
-	v8f a = { first, first, first, first, first, first, first, first }, z = a;
-	size_t i = i0;
-	for (; i + 8 <= i1; i += 8) {
-		v8f v = V8_LD(d + i);
-		a = V8_SEL(v < a, v, a);
-		z = V8_SEL(v > z, v, z);
-	}
-	float lo = first, hi = first;
-	for (int l = 0; l < 8; l++) {
-		lo = a[l] < lo ? a[l] : lo;
-		hi = z[l] > hi ? z[l] : hi;
-	}
-	for (; i < i1; i++) {
-		lo = d[i] < lo ? d[i] : lo;
-		hi = d[i] > hi ? d[i] : hi;
-	}
-	J->lo[b] = lo;
-	J->hi[b] = hi;
-}
-
 void mapio_range(const struct img *im, int threads, float *lo, float *scale)
 {
-	const size_t n = (size_t)im->w * (size_t)im->h * (size_t)im->c;
-	const float *d = im->data;
-	float a = n ? d[0] : 0.0f, b = a;
-	if (n) {
-		int blocks = (int)((n + RANGE_BLOCK - 1) / RANGE_BLOCK);
-		float *bl = sw_xcalloc((size_t)blocks, 2 * sizeof(float));
-		struct range_job J = { d, n, bl, bl + blocks };
-		par_for(n < 4 * RANGE_BLOCK ? 1 : threads, blocks, &J, map_range_block);
-		for (int k = 0; k < blocks; k++) {
-			a = J.lo[k] < a ? J.lo[k] : a;
-			b = J.hi[k] > b ? J.hi[k] : b;
-		}
-		free(bl);
-	}
+	float a, b;
+	range_f32(im->data, (size_t)im->w * (size_t)im->h * (size_t)im->c, threads, &a, &b);
 	*lo = a;
 	*scale = b > a ? 1.0f / (b - a) : 0.0f;
 }

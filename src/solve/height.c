@@ -18,6 +18,7 @@
 #include "base/alloc.h"
 #include "math/fft.h"
 #include "math/par.h"
+#include "math/range.h"
 #include "math/vec8.h"
 
 #define L FFT_LANES
@@ -323,60 +324,10 @@ int height_from_normals(const struct img *normal, struct img *height, struct sw_
 	return height_from_normals_threads(normal, 0, height, err);
 }
 
-/* height_range over blocks of samples on every core, eight lanes at a time: each lane keeps
- * the first sample until a smaller (larger) one comes, as the plain loop does. */
-struct range_job {
-	const float *d;
-	size_t n;
-	float *lo, *hi; /* per block */
-};
-#define RANGE_BLOCK ((size_t)1 << 18)
-
-PAR_CLONES
-static void range_block(void *ctx, int b, int worker)
-{
-	(void)worker;
-	const struct range_job *J = ctx;
-	const size_t i0 = (size_t)b * RANGE_BLOCK, i1 = i0 + RANGE_BLOCK < J->n ? i0 + RANGE_BLOCK : J->n;
-	const float *d = J->d;
-	const float first = d[0];
-	v8f a = { first, first, first, first, first, first, first, first }, z = a;
-	size_t i = i0;
-	for (; i + 8 <= i1; i += 8) {
-		v8f v = V8_LD(d + i);
-		a = V8_SEL(v < a, v, a);
-		z = V8_SEL(v > z, v, z);
-	}
-	float lo = first, hi = first;
-	for (int l = 0; l < 8; l++) {
-		lo = a[l] < lo ? a[l] : lo;
-		hi = z[l] > hi ? z[l] : hi;
-	}
-	for (; i < i1; i++) {
-		lo = d[i] < lo ? d[i] : lo;
-		hi = d[i] > hi ? d[i] : hi;
-	}
-	J->lo[b] = lo;
-	J->hi[b] = hi;
-}
-
 void height_range_threads(const struct img *height, int threads, double *lo, double *hi)
 {
-	const float *d = height->data;
-	size_t n = (size_t)height->w * height->h;
-	*lo = *hi = n ? d[0] : 0;
-	if (!n)
-		return;
-	int blocks = (int)((n + RANGE_BLOCK - 1) / RANGE_BLOCK);
-	float *bl = sw_xcalloc((size_t)blocks, 2 * sizeof(float));
-	struct range_job J = { d, n, bl, bl + blocks };
-	par_for(n < 4 * RANGE_BLOCK ? 1 : threads, blocks, &J, range_block);
-	float a = d[0], b = d[0];
-	for (int k = 0; k < blocks; k++) {
-		a = J.lo[k] < a ? J.lo[k] : a;
-		b = J.hi[k] > b ? J.hi[k] : b;
-	}
-	free(bl);
+	float a, b;
+	range_f32(height->data, (size_t)height->w * (size_t)height->h, threads, &a, &b);
 	*lo = a;
 	*hi = b;
 }
