@@ -3,6 +3,7 @@
 #include "solve/calib.h"
 #include "math/circle.h"
 #include "math/mat3.h"
+#include "math/par.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -155,30 +156,46 @@ int calib_bead(struct calib *c, double diameter_mm, double plane_z_mm, struct sw
 
 /* ---- sphere finding ---- */
 
-/* Median over the lights of the luminance, over the window [x0,x1) x [y0,y1). */
+struct median_job {
+	const struct ps_frames *f;
+	int x0, y0, x1;
+	float *m;
+};
+
+/* Row y0 + row of median_lum's window. */
+static void median_row(void *ctx, int row, int worker)
+{
+	(void)worker;
+	const struct median_job *J = ctx;
+	const struct ps_frames *f = J->f;
+	const int y = J->y0 + row, ww = J->x1 - J->x0;
+	float v[SCAN_MAX_LIGHTS];
+	for (int x = J->x0; x < J->x1; x++) {
+		size_t i = (size_t)y * (size_t)f->w + (size_t)x;
+		for (int k = 0; k < f->n; k++)
+			v[k] = ps_lum(f, k, i);
+		/* insertion sort: n is small */
+		for (int a = 1; a < f->n; a++) {
+			float t = v[a];
+			int b = a - 1;
+			while (b >= 0 && v[b] > t) {
+				v[b + 1] = v[b];
+				b--;
+			}
+			v[b + 1] = t;
+		}
+		J->m[(size_t)row * (size_t)ww + (size_t)(x - J->x0)] =
+			(f->n & 1) ? v[f->n / 2] : 0.5f * (v[f->n / 2 - 1] + v[f->n / 2]);
+	}
+}
+
+/* Median over the lights of the luminance, over the window [x0,x1) x [y0,y1), a row a block
+ * on every core (the whole frame when the sphere is searched: 24 MP of six lights). */
 static float *median_lum(const struct ps_frames *f, int x0, int y0, int x1, int y1)
 {
-	int ww = x1 - x0, wh = y1 - y0;
-	float *m = sw_xmalloc((size_t)ww * (size_t)wh * sizeof(float));
-	float v[SCAN_MAX_LIGHTS];
-	for (int y = y0; y < y1; y++)
-		for (int x = x0; x < x1; x++) {
-			size_t i = (size_t)y * (size_t)f->w + (size_t)x;
-			for (int k = 0; k < f->n; k++)
-				v[k] = ps_lum(f, k, i);
-			/* insertion sort: n is small */
-			for (int a = 1; a < f->n; a++) {
-				float t = v[a];
-				int b = a - 1;
-				while (b >= 0 && v[b] > t) {
-					v[b + 1] = v[b];
-					b--;
-				}
-				v[b + 1] = t;
-			}
-			m[(size_t)(y - y0) * (size_t)ww + (size_t)(x - x0)] =
-				(f->n & 1) ? v[f->n / 2] : 0.5f * (v[f->n / 2 - 1] + v[f->n / 2]);
-		}
+	float *m = sw_xmalloc((size_t)(x1 - x0) * (size_t)(y1 - y0) * sizeof(float));
+	struct median_job J = { f, x0, y0, x1, m };
+	par_for(0, y1 - y0, &J, median_row);
 	return m;
 }
 
