@@ -288,6 +288,20 @@ static int neighbour_normal(const struct img *normal, const struct img *conf, co
 	return 1;
 }
 
+/* The albedo's luminance at a pixel, rho: what its diffuse part of light k is E_k rho
+ * max(0, l_k . n) with (diffuse_part). */
+static double albedo_lum(const float *al)
+{
+	return 0.2126 * al[0] + 0.7152 * al[1] + 0.0722 * al[2];
+}
+
+/* rho max(0, a . n), a = E_k l_k: light k's diffuse part at normal n. */
+static double diffuse_part(const double a[3], double rho, const float *nn)
+{
+	double sh = a[0] * nn[0] + a[1] * nn[1] + a[2] * nn[2];
+	return rho * (sh > 0 ? sh : 0);
+}
+
 /* Pixel (px, py), whose normal and albedo predict its diffuse part whole (lobe_fit_opts.
  * diffuse), into sample D->np: every usable light's sample less E_k rho (l_k . n), rho the
  * albedo's luminance, the lobe at the pixel's own normal and not projected (Q = 0).
@@ -299,7 +313,7 @@ static int diffuse_pixel(struct data *D, const struct img *normal, const struct 
 	if (__builtin_popcountll(use) < 3)
 		return 0;
 	const float *nn = img_f32(normal, px, py), *al = img_f32(albedo, px, py);
-	double rho = 0.2126 * al[0] + 0.7152 * al[1] + 0.0722 * al[2];
+	double rho = albedo_lum(al);
 	if (!(rho > 0) || !(nn[2] > 0))
 		return 0;
 	long s = D->np++;
@@ -318,8 +332,7 @@ static int diffuse_pixel(struct data *D, const struct img *normal, const struct 
 		D->y[q] = (float)y[k];
 		if (!(use >> k & 1))
 			continue;
-		double sh = D->a[k][0] * nn[0] + D->a[k][1] * nn[1] + D->a[k][2] * nn[2];
-		D->r[q] = (float)(y[k] - rho * (sh > 0 ? sh : 0));
+		D->r[q] = (float)(y[k] - diffuse_part(D->a[k], rho, nn));
 		D->ysum_last += y[k];
 		D->ns++;
 	}
@@ -960,15 +973,14 @@ static int map_pixel(const struct map_job *J, int px, int py, float nd[2])
 	uint64_t use = J->o->highlights ? hl_usable_robust(f, i, J->o->shadow, 2, y, NULL) : hl_usable(f, i, J->o->shadow, y);
 	if (J->o->diffuse && J->o->diffuse[i] && J->o->albedo) {
 		const float *nn = img_f32(J->normal, px, py), *al = img_f32(J->o->albedo, px, py);
-		double rho = 0.2126 * al[0] + 0.7152 * al[1] + 0.0722 * al[2], nv[3] = { nn[0], nn[1], nn[2] };
+		double rho = albedo_lum(al), nv[3] = { nn[0], nn[1], nn[2] };
 		if (__builtin_popcountll(use) < 3 || !(rho > 0) || !(nn[2] > 0))
 			return 0;
 		for (int k = 0; k < n; k++) {
 			if (!(use >> k & 1))
 				continue;
-			double sh = J->a[k][0] * nv[0] + J->a[k][1] * nv[1] + J->a[k][2] * nv[2];
 			double bk = J->E[k] * gs[k] * lobe_ward(nv, gl[k], gv, J->dc, J->ds, J->ax, J->ay);
-			N += (y[k] - rho * (sh > 0 ? sh : 0)) * bk;
+			N += (y[k] - diffuse_part(J->a[k], rho, nn)) * bk;
 			D += bk * bk;
 		}
 	} else {
@@ -1012,12 +1024,6 @@ static void map_rows(void *ctx, int row, int worker)
 		if (J->in[i])
 			map_pixel(J, px, row, nd);
 	}
-}
-
-static int cmp_float(const void *a, const void *b)
-{
-	float x = *(const float *)a, y = *(const float *)b;
-	return x < y ? -1 : x > y;
 }
 
 int lobe_weight_map(const struct ps_frames *f, const struct ps_lights *L, const float *mask, const struct img *normal,
@@ -1096,10 +1102,9 @@ int lobe_weight_map(const struct ps_frames *f, const struct ps_lights *L, const 
 		st->told++;
 	}
 	if (nv) {
-		qsort(v, (size_t)nv, sizeof *v, cmp_float);
-		st->p05 = v[(size_t)(0.05 * (double)(nv - 1))];
-		st->p50 = v[nv / 2];
-		st->p95 = v[(size_t)(0.95 * (double)(nv - 1))];
+		st->p05 = kth(v, nv, (long)(0.05 * (double)(nv - 1)));
+		st->p50 = kth(v, nv, nv / 2);
+		st->p95 = kth(v, nv, (long)(0.95 * (double)(nv - 1)));
 	}
 	free(v);
 	free(J.in);
